@@ -1,0 +1,98 @@
+# lineloc — one front door.
+#   make test     everything (C unit tests under ASan+UBSan, Python tests, lint), ends "N passed, N failed"
+#   make demo     the firmware in the loop with the simulated robot (see README)
+#   make bench    benchmarks, figures written under docs/results/
+#   make lib      the C core as shared libraries for the host tool (float and double builds)
+# BUILD and VENV may be overridden (parallel work in one tree: `make test-c BUILD=build/mine`).
+
+BUILD ?= build
+VENV  ?= .venv
+CC    ?= gcc
+PY    := $(VENV)/bin/python
+
+WARN := -std=c11 -Wall -Wextra -Wpedantic -Werror -Wdouble-promotion -Wfloat-conversion \
+        -Wshadow -Wcast-qual -Wstrict-prototypes -Wmissing-prototypes -Wundef -Wvla
+# Tests compute references in double on purpose: the float-promotion warnings are for firmware code.
+TWARN := $(filter-out -Wdouble-promotion -Wfloat-conversion,$(WARN))
+INC  := -Ifirmware/core/include -Ifirmware/drivers/include
+SAN  := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
+OPT  ?= -O2
+
+CORE_SRC := $(sort $(wildcard firmware/core/src/*.c))
+DRV_SRC  := $(sort $(wildcard firmware/drivers/src/*.c))
+SHIM_SRC := $(sort $(wildcard host/csrc/*.c))
+LIB_SRC  := $(CORE_SRC) $(DRV_SRC)
+UNIT_SRC := $(sort $(wildcard tests/unit/test_*.c))
+SUPPORT_SRC := $(sort $(wildcard tests/unit/support/*.c))
+
+ASAN_DIR := $(BUILD)/asan
+LIB_DIR  := $(BUILD)/lib
+UNIT_BIN := $(patsubst tests/unit/%.c,$(ASAN_DIR)/tests/%,$(UNIT_SRC))
+
+.PHONY: all setup apt venv lib unit test test-c test-py lint bench demo clean help
+.DELETE_ON_ERROR:
+
+all: lib unit
+
+help:
+	@sed -n '2,7p' Makefile
+
+# --- dependencies (apt packages when missing, the venv) --------------------------------------
+setup: apt venv
+apt:
+	@tools/bootstrap.sh --apt-only
+venv: $(VENV)/.lineloc-stamp
+$(VENV)/.lineloc-stamp: host/pyproject.toml
+	@VENV=$(abspath $(VENV)) tools/bootstrap.sh --venv-only
+
+# --- C: unit tests under ASan+UBSan (float build) ----------------------------------------------
+ASAN_OBJ := $(patsubst %.c,$(ASAN_DIR)/obj/%.o,$(LIB_SRC) $(SUPPORT_SRC))
+$(ASAN_DIR)/obj/tests/%.o: tests/%.c
+	@mkdir -p $(dir $@)
+	$(CC) $(TWARN) $(INC) -Itests/unit -Itests/unit/support $(SAN) -g -O1 -MMD -MP -c $< -o $@
+$(ASAN_DIR)/obj/%.o: %.c
+	@mkdir -p $(dir $@)
+	$(CC) $(WARN) $(INC) -Itests/unit -Itests/unit/support $(SAN) -g -O1 -MMD -MP -c $< -o $@
+$(ASAN_DIR)/libtest.a: $(ASAN_OBJ)
+	@rm -f $@; ar rcs $@ $^
+$(ASAN_DIR)/tests/%: tests/unit/%.c $(ASAN_DIR)/libtest.a
+	@mkdir -p $(dir $@)
+	$(CC) $(TWARN) $(INC) -Itests/unit -Itests/unit/support $(SAN) -g -O1 -MMD -MP $< $(ASAN_DIR)/libtest.a -lcmocka -lm -o $@
+unit: $(UNIT_BIN)
+
+# --- C: the core as shared libraries for the host (same sources, float and double) -----------
+F32_OBJ := $(patsubst %.c,$(LIB_DIR)/f32/%.o,$(LIB_SRC) $(SHIM_SRC))
+F64_OBJ := $(patsubst %.c,$(LIB_DIR)/f64/%.o,$(LIB_SRC) $(SHIM_SRC))
+$(LIB_DIR)/f32/%.o: %.c
+	@mkdir -p $(dir $@)
+	$(CC) $(WARN) $(INC) $(OPT) -fPIC -MMD -MP -c $< -o $@
+$(LIB_DIR)/f64/%.o: %.c
+	@mkdir -p $(dir $@)
+	$(CC) $(WARN) $(INC) $(OPT) -DLLOC_CFG_REAL_DOUBLE -fPIC -MMD -MP -c $< -o $@
+$(LIB_DIR)/liblineloc_f32.so: $(F32_OBJ)
+	$(CC) -shared -o $@ $^ -lm
+$(LIB_DIR)/liblineloc_f64.so: $(F64_OBJ)
+	$(CC) -shared -o $@ $^ -lm
+lib: $(LIB_DIR)/liblineloc_f32.so $(LIB_DIR)/liblineloc_f64.so
+
+-include $(shell find $(BUILD) -name '*.d' 2>/dev/null)
+
+# --- tests -----------------------------------------------------------------------------------
+# Build failures are reported by make itself (non-zero exit) before any test runs.
+test: apt venv
+	@$(MAKE) --no-print-directory -j2 unit lib
+	@BUILD=$(BUILD) VENV=$(VENV) tools/run_tests.sh all $(UNIT_BIN)
+
+test-c: apt
+	@$(MAKE) --no-print-directory -j2 unit
+	@BUILD=$(BUILD) VENV=$(VENV) tools/run_tests.sh c $(UNIT_BIN)
+
+test-py: apt venv
+	@$(MAKE) --no-print-directory -j2 lib
+	@BUILD=$(BUILD) VENV=$(VENV) tools/run_tests.sh py
+
+lint: venv
+	@BUILD=$(BUILD) VENV=$(VENV) tools/run_tests.sh lint
+
+clean:
+	rm -rf $(BUILD)

@@ -1,0 +1,148 @@
+/**
+ * @file types.h
+ * @brief Types shared by every lineloc module: status codes, the numeric type, angles, poses,
+ *        lines in normal form and small symmetric covariances.
+ *
+ * Numeric builds (chosen at compile time):
+ *   - default: `lloc_real_t` is `float` (Cortex-M4F single-precision FPU);
+ *   - `LLOC_CFG_REAL_DOUBLE`: `lloc_real_t` is `double` (host reference build).
+ * Literals go through LLOC_R() so a float build never promotes to double by accident
+ * (`-Wdouble-promotion -Wfloat-conversion` are part of the strict build).
+ */
+#ifndef LINELOC_TYPES_H
+#define LINELOC_TYPES_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <math.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* ------------------------------------------------------------------------------------------ */
+/* Status                                                                                      */
+/* ------------------------------------------------------------------------------------------ */
+
+/** One status type for the whole project: 0 = OK, > 0 progress of a streaming parser, < 0 error. */
+typedef int32_t lloc_status_t;
+
+#define LLOC_OK               0   /**< done */
+#define LLOC_NEED_MORE        1   /**< streaming parser: feed more bytes */
+#define LLOC_FRAME_READY      2   /**< streaming parser: a complete, checked frame is available */
+
+#define LLOC_ERR_ARG        (-1)  /**< NULL pointer or argument outside its documented domain */
+#define LLOC_ERR_RANGE      (-2)  /**< configuration value out of range */
+#define LLOC_ERR_NONFINITE  (-3)  /**< NaN or Inf in an input */
+#define LLOC_ERR_FULL       (-4)  /**< fixed-capacity container is full (nothing overwritten) */
+#define LLOC_ERR_NOT_PD     (-5)  /**< innovation covariance not positive definite */
+#define LLOC_ERR_GATE       (-6)  /**< measurement rejected by the chi-square (NIS) gate */
+#define LLOC_ERR_JUMP       (-7)  /**< encoder step faster than the configured maximum wheel speed */
+#define LLOC_ERR_CRC        (-8)  /**< checksum mismatch */
+#define LLOC_ERR_FORMAT     (-9)  /**< malformed frame / telegram */
+#define LLOC_ERR_TIMEOUT    (-10) /**< no answer in time */
+#define LLOC_ERR_STATE      (-11) /**< call not allowed in the current state */
+#define LLOC_ERR_NOT_FOUND  (-12) /**< unknown id / no such element */
+#define LLOC_ERR_DEGENERATE (-13) /**< geometry without a unique answer (e.g. all points equal) */
+#define LLOC_ERR_IO         (-14) /**< the lower layer (HAL, flash, device) failed */
+
+/** A short, constant, human-readable name for a status ("OK", "ERR_GATE", ...). Never NULL. */
+const char *lloc_status_str(lloc_status_t st);
+
+#if defined(__GNUC__)
+#define LLOC_MUST_CHECK __attribute__((warn_unused_result))
+#else
+#define LLOC_MUST_CHECK
+#endif
+
+/* ------------------------------------------------------------------------------------------ */
+/* Numeric type                                                                                */
+/* ------------------------------------------------------------------------------------------ */
+
+#if defined(LLOC_CFG_REAL_DOUBLE)
+typedef double lloc_real_t;
+#define LLOC_SQRT  sqrt
+#define LLOC_SIN   sin
+#define LLOC_COS   cos
+#define LLOC_ATAN2 atan2
+#define LLOC_FABS  fabs
+#define LLOC_FLOOR floor
+#define LLOC_LOG   log
+#define LLOC_ERF   erf
+#define LLOC_EPS   2.220446049250313e-16
+#else
+typedef float lloc_real_t;
+#define LLOC_SQRT  sqrtf
+#define LLOC_SIN   sinf
+#define LLOC_COS   cosf
+#define LLOC_ATAN2 atan2f
+#define LLOC_FABS  fabsf
+#define LLOC_FLOOR floorf
+#define LLOC_LOG   logf
+#define LLOC_ERF   erff
+#define LLOC_EPS   1.1920929e-07f
+#endif
+
+/** A literal in the build's numeric type (explicit cast: no silent double promotion). */
+#define LLOC_R(x) ((lloc_real_t)(x))
+
+#define LLOC_PI     LLOC_R(3.14159265358979323846)
+#define LLOC_TWO_PI LLOC_R(6.28318530717958647692)
+
+/** True when x is neither NaN nor +-Inf. */
+static inline bool lloc_isfinite(lloc_real_t x) { return isfinite(x) != 0; }
+
+/** Wrap an angle to (-pi, pi]. Non-finite input is returned unchanged. */
+static inline lloc_real_t lloc_wrap_pi(lloc_real_t a)
+{
+    if (!lloc_isfinite(a)) {
+        return a;
+    }
+    if (a > LLOC_PI || a <= -LLOC_PI) {
+        a -= LLOC_TWO_PI * LLOC_FLOOR((a + LLOC_PI) / LLOC_TWO_PI);  /* now in [-pi, pi) */
+        if (a <= -LLOC_PI) {
+            a += LLOC_TWO_PI;
+        }
+        if (a > LLOC_PI) {  /* rounding at the upper edge */
+            a -= LLOC_TWO_PI;
+        }
+    }
+    return a;
+}
+
+/* ------------------------------------------------------------------------------------------ */
+/* Geometry                                                                                    */
+/* ------------------------------------------------------------------------------------------ */
+
+/** Robot pose in the world frame; theta is CCW-positive from the world x axis (REP 103). */
+typedef struct {
+    lloc_real_t x_m;
+    lloc_real_t y_m;
+    lloc_real_t theta_rad;
+} lloc_pose_t;
+
+/** Symmetric 2x2 covariance [[aa, ab], [ab, bb]] of a pair (a, b), in the pair's units squared. */
+typedef struct {
+    lloc_real_t aa;
+    lloc_real_t ab;
+    lloc_real_t bb;
+} lloc_cov2_t;
+
+/**
+ * An infinite line in normal form: the set of points p with p . (cos a, sin a) = d, d >= 0 for a
+ * canonical line. In the world frame this is the paper's (beta, rho) of eq. 8 (we call it
+ * (alpha, r)); in the robot frame the paper's (psi, r) of eq. 9 (we call it (psi, rho)).
+ * cov is the covariance of (angle_rad, dist_m): aa in rad^2, ab in rad*m, bb in m^2.
+ */
+typedef struct {
+    lloc_real_t angle_rad;
+    lloc_real_t dist_m;
+    lloc_cov2_t cov;
+} lloc_nline_t;
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* LINELOC_TYPES_H */

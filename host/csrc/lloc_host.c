@@ -1,0 +1,283 @@
+/*
+ * Flat C API over the core for the host tool (ctypes). Layout-independent: Python allocates an
+ * opaque buffer of lloc_host_ekf_size() bytes and talks in doubles, whatever the core's
+ * lloc_real_t is. Only this file knows both worlds; the core stays free of host concerns.
+ */
+#include <stddef.h>
+#include <string.h>
+
+#include "lineloc/config.h"
+#include "lineloc/ekf.h"
+
+/* Exported symbols: declared here to satisfy -Wmissing-prototypes. */
+size_t lloc_host_ekf_size(void);
+int lloc_host_real_size(void);
+const char *lloc_host_status_str(int32_t st);
+int lloc_host_param_count(void);
+const char *lloc_host_param_name(int i);
+void lloc_host_defaults(void *h);
+int32_t lloc_host_param_set(void *h, const char *name, double value);
+int32_t lloc_host_param_get(const void *h, const char *name, double *value);
+int32_t lloc_host_validate(const void *h, const char **bad_field);
+int32_t lloc_host_ekf_init(void *h, const double pose[3]);
+int32_t lloc_host_ekf_set_state(void *h, const double x[3], const double *P9);
+void lloc_host_ekf_state(const void *h, double x[3], double P9[9]);
+void lloc_host_ekf_stats(const void *h, uint32_t out[7]);
+void lloc_host_ekf_gates(const void *h, double out[2]);
+int32_t lloc_host_ekf_predict(void *h, double dl, double dr, double dt);
+int32_t lloc_host_ekf_update_line(void *h, const double meas[5], const double map[5], double rec[9]);
+int32_t lloc_host_ekf_update_heading(void *h, double heading, double var, double rec[9]);
+void lloc_host_motion(int mode, double track, const double x[3], double dl, double dr, double xo[3],
+                      double A9[9], double W6[6]);
+void lloc_host_line_expected(const double x[3], const double map[5], double out[5], double H6[6]);
+double lloc_host_chi2_quantile(unsigned dof, double p);
+
+typedef struct {
+    lloc_config_t cfg;
+    lloc_ekf_t ekf;
+} prv_host_t;
+
+size_t lloc_host_ekf_size(void) { return sizeof(prv_host_t); }
+int lloc_host_real_size(void) { return (int)sizeof(lloc_real_t); }
+const char *lloc_host_status_str(int32_t st) { return lloc_status_str(st); }
+
+/* ---- parameters by name ------------------------------------------------------------------ */
+enum { PRV_REAL, PRV_U8, PRV_I8, PRV_U32 };
+typedef struct {
+    const char *name;
+    size_t offset;
+    int type;
+} prv_param_t;
+
+#define PRV_P(name, field, type) {name, offsetof(lloc_config_t, field), type}
+static const prv_param_t prv_params[] = {
+    PRV_P("ts_s", ts_s, PRV_REAL),
+    PRV_P("odom.wheel_diameter_m", odom.wheel_diameter_m, PRV_REAL),
+    PRV_P("odom.track_m", odom.track_m, PRV_REAL),
+    PRV_P("odom.ticks_per_rev", odom.ticks_per_rev, PRV_U32),
+    PRV_P("odom.counter_bits", odom.counter_bits, PRV_U8),
+    PRV_P("odom.left_sign", odom.left_sign, PRV_I8),
+    PRV_P("odom.right_sign", odom.right_sign, PRV_I8),
+    PRV_P("odom.max_wheel_speed_m_s", odom.max_wheel_speed_m_s, PRV_REAL),
+    PRV_P("ekf.predict_mode", ekf.predict_mode, PRV_U8),
+    PRV_P("ekf.input_noise_delta", ekf.input_noise_delta, PRV_REAL),
+    PRV_P("ekf.q_floor_xy_m2_s", ekf.q_floor_xy_m2_s, PRV_REAL),
+    PRV_P("ekf.q_floor_theta_rad2_s", ekf.q_floor_theta_rad2_s, PRV_REAL),
+    PRV_P("ekf.heading_var_rad2", ekf.heading_var_rad2, PRV_REAL),
+    PRV_P("ekf.gate_prob", ekf.gate_prob, PRV_REAL),
+    PRV_P("ekf.init_sigma_xy_m", ekf.init_sigma_xy_m, PRV_REAL),
+    PRV_P("ekf.init_sigma_theta_rad", ekf.init_sigma_theta_rad, PRV_REAL),
+};
+#define PRV_NPARAMS ((int)(sizeof prv_params / sizeof prv_params[0]))
+
+int lloc_host_param_count(void) { return PRV_NPARAMS; }
+const char *lloc_host_param_name(int i) { return (i >= 0 && i < PRV_NPARAMS) ? prv_params[i].name : NULL; }
+
+static const prv_param_t *prv_find(const char *name)
+{
+    for (int i = 0; i < PRV_NPARAMS; ++i) {
+        if (strcmp(prv_params[i].name, name) == 0) {
+            return &prv_params[i];
+        }
+    }
+    return NULL;
+}
+
+void lloc_host_defaults(void *h)
+{
+    prv_host_t *p = h;
+    memset(p, 0, sizeof *p);
+    lloc_config_default(&p->cfg);
+}
+
+/* Sets the field as stored (no validation here: lloc_host_validate / init do that). */
+int32_t lloc_host_param_set(void *h, const char *name, double value)
+{
+    const prv_param_t *d = prv_find(name);
+    if (d == NULL) {
+        return LLOC_ERR_NOT_FOUND;
+    }
+    unsigned char *base = (unsigned char *)&((prv_host_t *)h)->cfg + d->offset;
+    switch (d->type) {
+    case PRV_REAL: { lloc_real_t v = (lloc_real_t)value; memcpy(base, &v, sizeof v); break; }
+    case PRV_U8: {
+        if (!(value >= 0.0 && value <= 255.0)) { return LLOC_ERR_RANGE; }
+        uint8_t v = (uint8_t)value; memcpy(base, &v, sizeof v); break;
+    }
+    case PRV_I8: {
+        if (!(value >= -128.0 && value <= 127.0)) { return LLOC_ERR_RANGE; }
+        int8_t v = (int8_t)value; memcpy(base, &v, sizeof v); break;
+    }
+    default: {
+        if (!(value >= 0.0 && value <= 4294967295.0)) { return LLOC_ERR_RANGE; }
+        uint32_t v = (uint32_t)value; memcpy(base, &v, sizeof v); break;
+    }
+    }
+    return LLOC_OK;
+}
+
+int32_t lloc_host_param_get(const void *h, const char *name, double *value)
+{
+    const prv_param_t *d = prv_find(name);
+    if (d == NULL) {
+        return LLOC_ERR_NOT_FOUND;
+    }
+    const unsigned char *base = (const unsigned char *)&((const prv_host_t *)h)->cfg + d->offset;
+    switch (d->type) {
+    case PRV_REAL: { lloc_real_t v; memcpy(&v, base, sizeof v); *value = (double)v; break; }
+    case PRV_U8: { uint8_t v; memcpy(&v, base, sizeof v); *value = v; break; }
+    case PRV_I8: { int8_t v; memcpy(&v, base, sizeof v); *value = v; break; }
+    default: { uint32_t v; memcpy(&v, base, sizeof v); *value = v; break; }
+    }
+    return LLOC_OK;
+}
+
+int32_t lloc_host_validate(const void *h, const char **bad_field)
+{
+    return lloc_config_validate(&((const prv_host_t *)h)->cfg, bad_field);
+}
+
+/* ---- filter -------------------------------------------------------------------------------- */
+static lloc_real_t prv_r(double v) { return (lloc_real_t)v; }
+
+static void prv_line_in(const double v[5], lloc_nline_t *l)
+{
+    l->angle_rad = prv_r(v[0]);
+    l->dist_m = prv_r(v[1]);
+    l->cov.aa = prv_r(v[2]);
+    l->cov.ab = prv_r(v[3]);
+    l->cov.bb = prv_r(v[4]);
+}
+
+static void prv_rec_out(const lloc_ekf_rec_t *r, double out[9])
+{
+    if (out == NULL) {
+        return;
+    }
+    out[0] = r->result;
+    out[1] = (double)r->innov[0];
+    out[2] = (double)r->innov[1];
+    out[3] = (double)r->S.aa;
+    out[4] = (double)r->S.ab;
+    out[5] = (double)r->S.bb;
+    out[6] = (double)r->nis;
+    out[7] = (double)r->test_ratio;
+    out[8] = r->kind;
+}
+
+int32_t lloc_host_ekf_init(void *h, const double pose[3])
+{
+    prv_host_t *p = h;
+    const lloc_pose_t p0 = {prv_r(pose[0]), prv_r(pose[1]), prv_r(pose[2])};
+    return lloc_ekf_init(&p->ekf, &p->cfg.ekf, p->cfg.odom.track_m, &p0);
+}
+
+int32_t lloc_host_ekf_set_state(void *h, const double x[3], const double *P9)
+{
+    prv_host_t *p = h;
+    const lloc_pose_t ps = {prv_r(x[0]), prv_r(x[1]), prv_r(x[2])};
+    if (P9 == NULL) {
+        return lloc_ekf_set_state(&p->ekf, &ps, NULL);
+    }
+    lloc_real_t P[9];
+    for (int i = 0; i < 9; ++i) {
+        P[i] = prv_r(P9[i]);
+    }
+    return lloc_ekf_set_state(&p->ekf, &ps, P);
+}
+
+void lloc_host_ekf_state(const void *h, double x[3], double P9[9])
+{
+    const prv_host_t *p = h;
+    for (int i = 0; i < 3; ++i) {
+        x[i] = (double)p->ekf.x[i];
+        for (int j = 0; j < 3; ++j) {
+            P9[i * 3 + j] = (double)p->ekf.P[i][j];
+        }
+    }
+}
+
+void lloc_host_ekf_stats(const void *h, uint32_t out[7])
+{
+    const lloc_ekf_stats_t *s = &((const prv_host_t *)h)->ekf.stats;
+    out[0] = s->predicts;
+    out[1] = s->line_fused;
+    out[2] = s->line_gated;
+    out[3] = s->heading_fused;
+    out[4] = s->heading_gated;
+    out[5] = s->rejected_nonfinite;
+    out[6] = s->rejected_not_pd;
+}
+
+void lloc_host_ekf_gates(const void *h, double out[2])
+{
+    const prv_host_t *p = h;
+    out[0] = (double)p->ekf.gate_chi2_1;
+    out[1] = (double)p->ekf.gate_chi2_2;
+}
+
+int32_t lloc_host_ekf_predict(void *h, double dl, double dr, double dt)
+{
+    prv_host_t *p = h;
+    const lloc_odom_delta_t d = {prv_r(dl), prv_r(dr), prv_r(0.5 * (dl + dr)),
+                                 prv_r((dr - dl) / (double)p->cfg.odom.track_m), prv_r(dt)};
+    return lloc_ekf_predict(&p->ekf, &d);
+}
+
+int32_t lloc_host_ekf_update_line(void *h, const double meas[5], const double map[5], double rec[9])
+{
+    lloc_nline_t m;
+    lloc_nline_t g;
+    lloc_ekf_rec_t r;
+    prv_line_in(meas, &m);
+    prv_line_in(map, &g);
+    const lloc_status_t st = lloc_ekf_update_line(&((prv_host_t *)h)->ekf, &m, &g, &r);
+    prv_rec_out(&r, rec);
+    return st;
+}
+
+int32_t lloc_host_ekf_update_heading(void *h, double heading, double var, double rec[9])
+{
+    lloc_ekf_rec_t r;
+    const lloc_status_t st = lloc_ekf_update_heading(&((prv_host_t *)h)->ekf, prv_r(heading), prv_r(var), &r);
+    prv_rec_out(&r, rec);
+    return st;
+}
+
+void lloc_host_motion(int mode, double track, const double x[3], double dl, double dr, double xo[3],
+                      double A9[9], double W6[6])
+{
+    const lloc_real_t xi[3] = {prv_r(x[0]), prv_r(x[1]), prv_r(x[2])};
+    lloc_real_t xr[3];
+    lloc_real_t A[3][3];
+    lloc_real_t W[3][2];
+    lloc_ekf_motion((uint8_t)mode, prv_r(track), xi, prv_r(dl), prv_r(dr), xr, A, W);
+    for (int i = 0; i < 3; ++i) {
+        xo[i] = (double)xr[i];
+        for (int j = 0; j < 3; ++j) {
+            A9[i * 3 + j] = (double)A[i][j];
+        }
+        W6[i * 2] = (double)W[i][0];
+        W6[i * 2 + 1] = (double)W[i][1];
+    }
+}
+
+void lloc_host_line_expected(const double x[3], const double map[5], double out[5], double H6[6])
+{
+    const lloc_real_t xi[3] = {prv_r(x[0]), prv_r(x[1]), prv_r(x[2])};
+    lloc_nline_t g;
+    lloc_nline_t e;
+    lloc_real_t H[2][3];
+    prv_line_in(map, &g);
+    lloc_ekf_line_expected(xi, &g, &e, H);
+    out[0] = (double)e.angle_rad;
+    out[1] = (double)e.dist_m;
+    out[2] = (double)e.cov.aa;
+    out[3] = (double)e.cov.ab;
+    out[4] = (double)e.cov.bb;
+    for (int i = 0; i < 6; ++i) {
+        H6[i] = (double)H[i / 3][i % 3];
+    }
+}
+
+double lloc_host_chi2_quantile(unsigned dof, double p) { return (double)lloc_chi2_quantile(dof, prv_r(p)); }

@@ -1,0 +1,1 @@
+"""The `lineloc` command line: one entry point, one module per subcommand."""

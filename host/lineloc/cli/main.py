@@ -1,0 +1,48 @@
+"""Entry point of the `lineloc` command."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import traceback
+
+from lineloc import __version__
+
+
+class UserError(Exception):
+    """An error the user can act on: printed as `error: ...`, exit status 1."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="lineloc",
+        description="Host tools for the lineloc EKF localizer (LRF lines + odometry + camera).",
+    )
+    parser.add_argument("--version", action="version", version=f"lineloc {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    from lineloc.cli import core_info
+
+    core_info.add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 0
+    try:
+        return int(args.func(args) or 0)
+    except UserError as exc:
+        if args.debug:
+            traceback.print_exc()
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,28 @@
+/* Shared helpers for the cmocka unit tests. Include after the cmocka prerequisites. */
+#ifndef LLOC_TEST_UTIL_H
+#define LLOC_TEST_UTIL_H
+
+#include <math.h>
+#include <stdint.h>
+
+/* cmocka prerequisites, in the order it wants them */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <cmocka.h>
+
+/* Assert |a - b| <= tol (doubles); prints the values on failure. */
+#define assert_near(a, b, tol) lloc_test_assert_near((double)(a), (double)(b), (double)(tol), #a, #b, __FILE__, __LINE__)
+void lloc_test_assert_near(double a, double b, double tol, const char *sa, const char *sb,
+                           const char *file, int line);
+
+/* Deterministic PRNG (xorshift64*), so every failure reproduces from its seed. */
+typedef struct {
+    uint64_t s;
+} lloc_rng_t;
+void lloc_rng_seed(lloc_rng_t *r, uint64_t seed);
+double lloc_rng_uniform(lloc_rng_t *r);                 /* [0, 1) */
+double lloc_rng_range(lloc_rng_t *r, double lo, double hi);
+double lloc_rng_normal(lloc_rng_t *r);                  /* N(0, 1), Box-Muller */
+
+#endif

@@ -1,0 +1,99 @@
+#!/usr/bin/env bash
+# Run the test programs and print one closing line "N passed, N failed[, N skipped]".
+#   tools/run_tests.sh all|c|py|lint [cmocka binaries...]
+# cmocka binaries run with TAP output; each "ok"/"not ok" line counts. A binary that exits
+# non-zero without reporting a failure (a sanitizer abort, a crash) counts as one more failure.
+# pytest results come from its JUnit XML; ruff and mypy count as one check each.
+set -uo pipefail
+
+mode=${1:-all}; shift || true
+build=${BUILD:-build}
+venv=${VENV:-.venv}
+py="$venv/bin/python"
+logdir="$build/test-logs"
+mkdir -p "$logdir"
+
+passed=0; failed=0; skipped=0
+failures=()
+
+run_cmocka() {
+    local bin=$1 name log rc ok notok skip
+    name=$(basename "$bin")
+    log="$logdir/$name.log"
+    CMOCKA_MESSAGE_OUTPUT=TAP ASAN_OPTIONS=halt_on_error=1:detect_leaks=1 \
+        UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 "$bin" >"$log" 2>&1
+    rc=$?
+    ok=$(grep -cE '^ok [0-9]+' "$log")
+    skip=$(grep -cE '^ok [0-9]+ .*# SKIP' "$log")
+    notok=$(grep -cE '^not ok [0-9]+' "$log")
+    ok=$((ok - skip))
+    if [ "$rc" != 0 ] && [ "$notok" = 0 ]; then
+        notok=1
+        failures+=("$name (exit $rc, crashed; see $log)")
+    elif [ "$notok" != 0 ]; then
+        failures+=("$name ($notok failed; see $log)")
+    fi
+    printf '  %-32s %3d passed %3d failed %3d skipped\n' "$name" "$ok" "$notok" "$skip"
+    passed=$((passed + ok)); failed=$((failed + notok)); skipped=$((skipped + skip))
+}
+
+run_pytest() {
+    local xml="$logdir/pytest.xml" rc counts
+    LINELOC_LIB_DIR="$(cd "$build/lib" 2>/dev/null && pwd)" "$py" -m pytest -q -rs \
+        --junitxml="$xml" tests/host tests/system 2>&1 | tee "$logdir/pytest.log" | tail -n 25
+    rc=${PIPESTATUS[0]}
+    if [ -f "$xml" ]; then
+        counts=$("$py" - "$xml" <<'PYEOF'
+import sys, xml.etree.ElementTree as ET
+root = ET.parse(sys.argv[1]).getroot()
+suites = [root] if root.tag == "testsuite" else list(root.iter("testsuite"))
+t = sum(int(s.get("tests", 0)) for s in suites)
+f = sum(int(s.get("failures", 0)) + int(s.get("errors", 0)) for s in suites)
+s = sum(int(s.get("skipped", 0)) for s in suites)
+print(t - f - s, f, s)
+PYEOF
+)
+        read -r p f s <<<"$counts"
+    else
+        p=0; f=0; s=0
+    fi
+    # exit 5 = no tests collected; anything else non-zero without a counted failure is a failure
+    if [ "$rc" != 0 ] && [ "$rc" != 5 ] && [ "$f" = 0 ]; then f=1; fi
+    [ "$f" != 0 ] && failures+=("pytest ($f failed; see $logdir/pytest.log)")
+    passed=$((passed + p)); failed=$((failed + f)); skipped=$((skipped + s))
+}
+
+run_check() {
+    local name=$1; shift
+    if "$@" >"$logdir/$name.log" 2>&1; then
+        passed=$((passed + 1)); printf '  %-32s ok\n' "$name"
+    else
+        failed=$((failed + 1)); failures+=("$name (see $logdir/$name.log)")
+        printf '  %-32s FAILED\n' "$name"; tail -n 20 "$logdir/$name.log"
+    fi
+}
+
+if [ "$mode" = all ] || [ "$mode" = c ]; then
+    echo "== C unit tests (cmocka, ASan+UBSan)"
+    for b in "$@"; do run_cmocka "$b"; done
+fi
+if [ "$mode" = all ] || [ "$mode" = py ]; then
+    echo "== Python tests (pytest)"
+    run_pytest
+fi
+if [ "$mode" = all ] || [ "$mode" = lint ]; then
+    echo "== lint"
+    run_check ruff "$venv/bin/ruff" check host tests
+    run_check mypy "$venv/bin/mypy" host/lineloc
+fi
+
+if [ ${#failures[@]} -gt 0 ]; then
+    echo "== failures"
+    for f in "${failures[@]}"; do echo "  $f"; done
+fi
+if [ "$skipped" != 0 ]; then
+    echo "$passed passed, $failed failed, $skipped skipped"
+else
+    echo "$passed passed, $failed failed"
+fi
+[ "$failed" = 0 ]
