@@ -141,6 +141,58 @@ typedef struct {
     lloc_cov2_t cov;
 } lloc_nline_t;
 
+
+/** A point in a plane frame (say which in the variable name: _robot, _world). */
+typedef struct {
+    lloc_real_t x_m;
+    lloc_real_t y_m;
+} lloc_point_t;
+
+/**
+ * A line segment: its two end points (in scan order: p1 from the lower beam index), the
+ * infinite line it lies on in normal form with the (angle, dist) covariance, and where it came
+ * from in the scan. Used for extracted segments (robot frame) and map segments (world frame).
+ */
+typedef struct {
+    lloc_point_t p1;
+    lloc_point_t p2;
+    lloc_nline_t line;
+    uint16_t n_points;      /**< points the fit used (0 for a map segment given by hand) */
+    uint16_t first_beam;    /**< beam index of p1 (map segments: 0) */
+    uint16_t last_beam;     /**< beam index of p2 */
+    lloc_real_t threshold_m;/**< the distance threshold the extractor used for this segment */
+} lloc_segment_t;
+
+/* ------------------------------------------------------------------------------------------ */
+/* Laser scans: the interface between any LRF driver and the line extractor                    */
+/* ------------------------------------------------------------------------------------------ */
+
+#ifndef LLOC_CFG_MAX_BEAMS
+#define LLOC_CFG_MAX_BEAMS 722u  /**< 181, 361, 401, 660, 682, 721 beams all fit */
+#endif
+
+/** Why a beam has no usable range (per-beam validity). */
+#define LLOC_BEAM_OK          0u  /**< a valid range */
+#define LLOC_BEAM_NO_RETURN   1u  /**< nothing within the maximum range */
+#define LLOC_BEAM_DAZZLE      2u  /**< SICK 0x1FFx-type error code: dazzled / measurement error */
+#define LLOC_BEAM_TOO_NEAR    3u  /**< below the configured minimum range */
+#define LLOC_BEAM_OUT_OF_RANGE 4u /**< above the configured maximum range */
+#define LLOC_BEAM_ERROR       5u  /**< any other error code from the device */
+
+/**
+ * One polar scan, beams counter-clockwise from start_angle_rad (robot frame, 0 = straight ahead,
+ * REP 103): beam i is at start_angle_rad + i * increment_rad. SICK LMS 2xx: 361 beams from
+ * -pi/2 in 0.5 degree steps.
+ */
+typedef struct {
+    uint32_t t_us;                          /**< time of the scan (middle), microseconds */
+    uint16_t n_beams;                       /**< <= LLOC_CFG_MAX_BEAMS */
+    lloc_real_t start_angle_rad;
+    lloc_real_t increment_rad;
+    uint16_t range_mm[LLOC_CFG_MAX_BEAMS];  /**< valid only where status is LLOC_BEAM_OK */
+    uint8_t status[LLOC_CFG_MAX_BEAMS];     /**< LLOC_BEAM_* */
+} lloc_scan_t;
+
 #ifdef __cplusplus
 }
 #endif
