@@ -1,0 +1,145 @@
+/**
+ * @file params.h
+ * @brief The parameter table: every field of lloc_config_t with a stable numeric id, a name, a
+ *        type, a unit, a range and its default. The one place that knows parameter names and ids;
+ *        the hostlink, the CAN get/set frames, the host tool and the config store all go through it.
+ *
+ * Ids are u16, stable forever and never reused (a removed parameter's id stays retired, so an old
+ * flash image or an old host tool can never set the wrong field). Ranges per module:
+ *
+ *   0x0000          invalid (never assigned)
+ *   0x0001..0x00FF  top level (lloc_config_t itself: ts_s)
+ *   0x0100..0x01FF  odom      0x0200..0x02FF  ekf
+ *   0x0300..0x03FF  lines     0x0400..0x04FF  match     0x0500..0x05FF  map
+ *   0x0600..0x06FF  localizer 0x0700..0x0EFF  reserved for further core modules
+ *   0x0F00..0x0FFF  drivers (LRF, CAN, hostlink)        0x1000..0xFFFF  reserved
+ *
+ * Values travel as a tagged union (lloc_param_value_t) so no double is needed in the float build.
+ * The table range is the inclusive envelope [min, max] (or (min, max] where min_excl is set) of
+ * one value; rules that involve several fields or sets such as {16, 32} are checked by
+ * lloc_config_validate, which every set runs on the whole candidate configuration.
+ */
+#ifndef LINELOC_PARAMS_H
+#define LINELOC_PARAMS_H
+
+#include "lineloc/config.h"
+#include "lineloc/types.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/** Parameter value types (also the type byte of a stored record: never renumber). */
+#define LLOC_PARAM_REAL 1u  /**< lloc_real_t: float in the firmware build, double in the host reference */
+#define LLOC_PARAM_U8   2u  /**< uint8_t */
+#define LLOC_PARAM_I8   3u  /**< int8_t */
+#define LLOC_PARAM_U32  4u  /**< uint32_t */
+
+/** Upper bound on the number of parameters (sizes the bitmaps of the config store). */
+#define LLOC_PARAMS_CAPACITY 256u
+
+/** A number of any parameter type; which member is meaningful follows from the type. */
+typedef union {
+    lloc_real_t r;   /**< LLOC_PARAM_REAL */
+    int32_t i32;     /**< LLOC_PARAM_I8 (sign-extended) */
+    uint32_t u32;    /**< LLOC_PARAM_U8, LLOC_PARAM_U32 */
+} lloc_param_num_t;
+
+/** A tagged parameter value, as it is got and set. */
+typedef struct {
+    uint8_t type;    /**< LLOC_PARAM_* */
+    lloc_param_num_t v;
+} lloc_param_value_t;
+
+/** One row of the parameter table (constant, lives in flash). */
+typedef struct {
+    uint16_t id;            /**< stable, unique, never reused */
+    uint8_t type;           /**< LLOC_PARAM_* */
+    bool min_excl;          /**< true: the range is (min, max]; false: [min, max] */
+    const char *name;       /**< "module.field", the same string lloc_config_validate reports */
+    const char *unit;       /**< SI unit ("m", "rad^2", "1" for dimensionless) */
+    lloc_param_num_t min;
+    lloc_param_num_t max;
+    lloc_param_num_t def;   /**< equals what lloc_config_default writes */
+    size_t offset;          /**< offsetof(lloc_config_t, field) */
+    const char *desc;       /**< one line for tools and docs */
+} lloc_param_desc_t;
+
+/** Value constructors (the host shim and protocol decoders build values with these). */
+static inline lloc_param_value_t lloc_param_real(lloc_real_t x)
+{
+    lloc_param_value_t v;
+    v.type = LLOC_PARAM_REAL;
+    v.v.r = x;
+    return v;
+}
+static inline lloc_param_value_t lloc_param_u8(uint8_t x)
+{
+    lloc_param_value_t v;
+    v.type = LLOC_PARAM_U8;
+    v.v.u32 = x;
+    return v;
+}
+static inline lloc_param_value_t lloc_param_i8(int8_t x)
+{
+    lloc_param_value_t v;
+    v.type = LLOC_PARAM_I8;
+    v.v.i32 = x;
+    return v;
+}
+static inline lloc_param_value_t lloc_param_u32(uint32_t x)
+{
+    lloc_param_value_t v;
+    v.type = LLOC_PARAM_U32;
+    v.v.u32 = x;
+    return v;
+}
+
+/** Number of rows in the table. */
+size_t lloc_params_count(void);
+
+/** Row i (0 <= i < count; table order = id order), or NULL. For iterating over all parameters. */
+const lloc_param_desc_t *lloc_params_at(size_t i);
+
+/** The row with this id, or NULL. */
+const lloc_param_desc_t *lloc_params_by_id(uint16_t id);
+
+/** The row with this exact name ("odom.track_m"), or NULL (also for a NULL name). */
+const lloc_param_desc_t *lloc_params_by_name(const char *name);
+
+/** Short type name: "real", "u8", "i8", "u32" ("?" for an unknown type). */
+const char *lloc_params_type_str(uint8_t type);
+
+/**
+ * Check one value against its row alone: type equal (else LLOC_ERR_ARG), finite
+ * (else LLOC_ERR_NONFINITE), within the range (else LLOC_ERR_RANGE; for I8/U8 also within the
+ * C type). Does not run the whole-config rules.
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_params_check(const lloc_param_desc_t *d, const lloc_param_value_t *value);
+
+/** Read parameter `id` of *cfg. @return LLOC_OK, LLOC_ERR_ARG (NULL), LLOC_ERR_NOT_FOUND. */
+LLOC_MUST_CHECK lloc_status_t lloc_params_get(const lloc_config_t *cfg, uint16_t id, lloc_param_value_t *value);
+
+/**
+ * Set parameter `id` of the active configuration *cfg: the value is checked alone
+ * (lloc_params_check), then the whole candidate configuration is validated and applied
+ * (lloc_config_apply). On any refusal *cfg is unchanged (bit for bit).
+ * @return LLOC_OK; LLOC_ERR_NOT_FOUND (unknown id); LLOC_ERR_ARG (NULL, or the value's type is
+ *         not the parameter's); LLOC_ERR_NONFINITE (NaN/Inf); LLOC_ERR_RANGE (outside the row's
+ *         range, or a whole-config rule failed). *bad_field (if non-NULL) names the refused
+ *         field on LLOC_ERR_NONFINITE/LLOC_ERR_RANGE, else NULL.
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_params_set(lloc_config_t *cfg, uint16_t id, const lloc_param_value_t *value,
+                                              const char **bad_field);
+
+/** Write one value into *cfg without any check (the config store decodes into a candidate with it). */
+void lloc_params_poke(lloc_config_t *cfg, const lloc_param_desc_t *d, const lloc_param_value_t *value);
+
+/** Every parameter back to its default (same as lloc_config_default). */
+void lloc_params_reset(lloc_config_t *cfg);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* LINELOC_PARAMS_H */

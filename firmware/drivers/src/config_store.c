@@ -1,0 +1,469 @@
+/* Two-bank, power-loss-safe configuration storage (see config_store.h and docs/config.md). */
+#include "lineloc/config_store.h"
+
+#include <string.h>
+
+#include "lineloc/params.h"
+
+#define PRV_CHUNK 32u  /* staging buffer for writes and CRC reads; a multiple of the write alignment */
+_Static_assert(PRV_CHUNK % LLOC_CFG_STORE_WRITE_ALIGN == 0u, "chunk must keep writes aligned");
+_Static_assert(LLOC_CFG_STORE_HDR_LEN % LLOC_CFG_STORE_WRITE_ALIGN == 0u, "header must keep the body aligned");
+
+/* header field offsets */
+#define PRV_H_MAGIC   0u
+#define PRV_H_VERSION 4u
+#define PRV_H_HDRLEN  6u
+#define PRV_H_SEQ     8u
+#define PRV_H_BODYLEN 12u
+#define PRV_H_BODYCRC 16u
+#define PRV_H_HDRCRC  20u
+#define PRV_H_COMMIT  24u  /* the commit word and its 4 padding bytes are the last write */
+
+/* ---- little helpers ---------------------------------------------------------------------- */
+
+static void prv_put_u16(uint8_t *p, uint16_t v)
+{
+    p[0] = (uint8_t)v;
+    p[1] = (uint8_t)(v >> 8);
+}
+
+static void prv_put_u32(uint8_t *p, uint32_t v)
+{
+    for (unsigned i = 0; i < 4u; ++i) {
+        p[i] = (uint8_t)(v >> (8u * i));
+    }
+}
+
+static uint16_t prv_get_u16(const uint8_t *p) { return (uint16_t)(p[0] | (p[1] << 8)); }
+
+static uint32_t prv_get_u32(const uint8_t *p)
+{
+    return (uint32_t)p[0] | ((uint32_t)p[1] << 8) | ((uint32_t)p[2] << 16) | ((uint32_t)p[3] << 24);
+}
+
+uint32_t lloc_cfg_store_crc32(uint32_t crc, const uint8_t *data, size_t n)
+{
+    /* bitwise: a few hundred bytes per save/load does not justify a 1 KiB table in flash */
+    crc = ~crc;
+    for (size_t i = 0; i < n; ++i) {
+        crc ^= data[i];
+        for (unsigned b = 0; b < 8u; ++b) {
+            crc = (crc >> 1) ^ (0xEDB88320u & (0u - (crc & 1u)));
+        }
+    }
+    return ~crc;
+}
+
+bool lloc_cfg_store_seq_newer(uint32_t a, uint32_t b)
+{
+    /* serial-number arithmetic (RFC 1982): 0 is newer than 0xFFFFFFFF */
+    const uint32_t d = a - b;
+    return d != 0u && d < 0x80000000u;
+}
+
+/* Bytes of a value of this type on flash (REAL: the build's native width). */
+static uint8_t prv_value_len(uint8_t type)
+{
+    switch (type) {
+    case LLOC_PARAM_REAL: return (uint8_t)sizeof(lloc_real_t);
+    case LLOC_PARAM_U8:
+    case LLOC_PARAM_I8: return 1u;
+    default: return 4u;
+    }
+}
+
+/* Encode a value; returns its length. */
+static uint8_t prv_encode_value(const lloc_param_value_t *v, uint8_t *out)
+{
+    switch (v->type) {
+    case LLOC_PARAM_REAL: {
+#if defined(LLOC_CFG_REAL_DOUBLE)
+        uint64_t bits;
+        memcpy(&bits, &v->v.r, sizeof bits);
+        prv_put_u32(out, (uint32_t)bits);
+        prv_put_u32(out + 4, (uint32_t)(bits >> 32));
+        return 8u;
+#else
+        uint32_t bits;
+        memcpy(&bits, &v->v.r, sizeof bits);
+        prv_put_u32(out, bits);
+        return 4u;
+#endif
+    }
+    case LLOC_PARAM_U8: out[0] = (uint8_t)v->v.u32; return 1u;
+    case LLOC_PARAM_I8: out[0] = (uint8_t)(int8_t)v->v.i32; return 1u;
+    default: prv_put_u32(out, v->v.u32); return 4u;
+    }
+}
+
+/* Decode a value of a known type; LLOC_ERR_FORMAT when the length does not fit the type. */
+static lloc_status_t prv_decode_value(uint8_t type, const uint8_t *in, uint8_t len, lloc_param_value_t *v)
+{
+    v->type = type;
+    switch (type) {
+    case LLOC_PARAM_REAL:
+        /* either width is accepted, so images move between the float and double builds */
+        if (len == 4u) {
+            const uint32_t bits = prv_get_u32(in);
+            float f;
+            memcpy(&f, &bits, sizeof f);
+            v->v.r = (lloc_real_t)f;
+        } else if (len == 8u) {
+            const uint64_t bits = (uint64_t)prv_get_u32(in) | ((uint64_t)prv_get_u32(in + 4) << 32);
+            double d;
+            memcpy(&d, &bits, sizeof d);
+            v->v.r = (lloc_real_t)d;
+        } else {
+            return LLOC_ERR_FORMAT;
+        }
+        return LLOC_OK;
+    case LLOC_PARAM_U8:
+        if (len != 1u) {
+            return LLOC_ERR_FORMAT;
+        }
+        v->v.u32 = in[0];
+        return LLOC_OK;
+    case LLOC_PARAM_I8:
+        if (len != 1u) {
+            return LLOC_ERR_FORMAT;
+        }
+        v->v.i32 = (int8_t)in[0];
+        return LLOC_OK;
+    case LLOC_PARAM_U32:
+        if (len != 4u) {
+            return LLOC_ERR_FORMAT;
+        }
+        v->v.u32 = prv_get_u32(in);
+        return LLOC_OK;
+    default:
+        return LLOC_ERR_FORMAT;
+    }
+}
+
+uint32_t lloc_cfg_store_body_len(void)
+{
+    uint32_t n = 0;
+    for (size_t i = 0; i < lloc_params_count(); ++i) {
+        n += LLOC_CFG_STORE_REC_HDR + prv_value_len(lloc_params_at(i)->type);
+    }
+    return n;
+}
+
+/* ---- checking one bank --------------------------------------------------------------------- */
+
+typedef struct {
+    uint32_t seq;
+    bool header_ok;      /* the header is complete and intact (its seq is meaningful) */
+    uint16_t n_records;
+    uint16_t n_unknown;
+    uint16_t n_missing;
+} prv_bank_t;
+
+static lloc_status_t prv_read(const lloc_cfg_flash_t *f, uint8_t bank, uint32_t off, uint8_t *dst, uint32_t n)
+{
+    return f->read(f->ctx, bank, off, dst, n) == LLOC_OK ? LLOC_OK : LLOC_ERR_IO;
+}
+
+static lloc_status_t prv_check_header(const lloc_cfg_flash_t *f, uint8_t bank, uint32_t *body_len,
+                                      uint32_t *body_crc, prv_bank_t *out)
+{
+    uint8_t h[LLOC_CFG_STORE_HDR_LEN];
+    if (prv_read(f, bank, 0u, h, sizeof h) != LLOC_OK) {
+        return LLOC_ERR_IO;
+    }
+    if (prv_get_u32(h + PRV_H_MAGIC) != LLOC_CFG_STORE_MAGIC || prv_get_u16(h + PRV_H_VERSION) != LLOC_CFG_STORE_VERSION ||
+        prv_get_u16(h + PRV_H_HDRLEN) != LLOC_CFG_STORE_HDR_LEN || prv_get_u32(h + PRV_H_COMMIT) != LLOC_CFG_STORE_COMMIT) {
+        return LLOC_ERR_FORMAT;  /* blank, foreign, or a save that never reached its commit */
+    }
+    if (lloc_cfg_store_crc32(0u, h, PRV_H_HDRCRC) != prv_get_u32(h + PRV_H_HDRCRC)) {
+        return LLOC_ERR_CRC;
+    }
+    *body_len = prv_get_u32(h + PRV_H_BODYLEN);
+    *body_crc = prv_get_u32(h + PRV_H_BODYCRC);
+    if (*body_len > f->bank_size - LLOC_CFG_STORE_HDR_LEN) {
+        return LLOC_ERR_FORMAT;
+    }
+    out->seq = prv_get_u32(h + PRV_H_SEQ);
+    out->header_ok = true;
+    return LLOC_OK;
+}
+
+/* Validate a bank completely and decode it into *cfg (which is garbage unless LLOC_OK). */
+static lloc_status_t prv_check_bank(const lloc_cfg_flash_t *f, uint8_t bank, lloc_config_t *cfg, prv_bank_t *out)
+{
+    memset(out, 0, sizeof *out);
+    uint32_t body_len = 0;
+    uint32_t body_crc = 0;
+    lloc_status_t st = prv_check_header(f, bank, &body_len, &body_crc, out);
+    if (st != LLOC_OK) {
+        return st;
+    }
+
+    /* pass 1: the body CRC, before trusting a single record */
+    uint8_t buf[PRV_CHUNK];
+    uint32_t crc = 0;
+    for (uint32_t off = 0; off < body_len; off += PRV_CHUNK) {
+        const uint32_t n = (body_len - off < PRV_CHUNK) ? body_len - off : PRV_CHUNK;
+        if (prv_read(f, bank, LLOC_CFG_STORE_HDR_LEN + off, buf, n) != LLOC_OK) {
+            return LLOC_ERR_IO;
+        }
+        crc = lloc_cfg_store_crc32(crc, buf, n);
+    }
+    if (crc != body_crc) {
+        return LLOC_ERR_CRC;
+    }
+
+    /* pass 2: records onto the defaults, so parameters the image lacks keep their defaults */
+    uint8_t seen[LLOC_PARAMS_CAPACITY / 8u];
+    memset(seen, 0, sizeof seen);
+    const lloc_param_desc_t *first = lloc_params_at(0);
+    lloc_config_default(cfg);
+    uint32_t off = 0;
+    while (off < body_len) {
+        uint8_t rh[LLOC_CFG_STORE_REC_HDR];
+        if (body_len - off < LLOC_CFG_STORE_REC_HDR) {
+            return LLOC_ERR_FORMAT;
+        }
+        if (prv_read(f, bank, LLOC_CFG_STORE_HDR_LEN + off, rh, sizeof rh) != LLOC_OK) {
+            return LLOC_ERR_IO;
+        }
+        const uint16_t id = prv_get_u16(rh);
+        const uint8_t type = rh[2];
+        const uint8_t len = rh[3];
+        off += LLOC_CFG_STORE_REC_HDR;
+        if (body_len - off < len) {
+            return LLOC_ERR_FORMAT;
+        }
+        const lloc_param_desc_t *d = lloc_params_by_id(id);
+        if (d == NULL) {
+            /* written by newer firmware (or a retired id): skip, count */
+            off += len;
+            if (out->n_unknown < UINT16_MAX) {
+                ++out->n_unknown;
+            }
+            continue;
+        }
+        const size_t ix = (size_t)(d - first);
+        if (type != d->type || len > 8u || (seen[ix / 8u] & (1u << (ix % 8u))) != 0u) {
+            return LLOC_ERR_FORMAT;  /* ids never change type; a duplicate means a broken writer */
+        }
+        uint8_t val[8];
+        if (prv_read(f, bank, LLOC_CFG_STORE_HDR_LEN + off, val, len) != LLOC_OK) {
+            return LLOC_ERR_IO;
+        }
+        off += len;
+        lloc_param_value_t v;
+        st = prv_decode_value(type, val, len, &v);
+        if (st != LLOC_OK) {
+            return st;
+        }
+        if (lloc_params_check(d, &v) != LLOC_OK) {
+            return LLOC_ERR_RANGE;
+        }
+        lloc_params_poke(cfg, d, &v);
+        seen[ix / 8u] = (uint8_t)(seen[ix / 8u] | (1u << (ix % 8u)));
+        ++out->n_records;
+    }
+    out->n_missing = (uint16_t)(lloc_params_count() - out->n_records);
+    return lloc_config_validate(cfg, NULL) == LLOC_OK ? LLOC_OK : LLOC_ERR_RANGE;
+}
+
+/* ---- public -------------------------------------------------------------------------------- */
+
+lloc_status_t lloc_cfg_store_init(lloc_cfg_store_t *st, const lloc_cfg_flash_t *flash)
+{
+    if (st == NULL || flash == NULL || flash->erase == NULL || flash->write == NULL || flash->read == NULL ||
+        flash->bank_size < 64u || flash->bank_size % LLOC_CFG_STORE_WRITE_ALIGN != 0u) {
+        return LLOC_ERR_ARG;
+    }
+    st->flash = flash;
+    st->active_bank = LLOC_CFG_BANK_NONE;
+    st->seq = 0u;
+    st->loaded = false;
+    return LLOC_OK;
+}
+
+lloc_status_t lloc_cfg_store_load(lloc_cfg_store_t *st, lloc_config_t *cfg, lloc_cfg_load_info_t *info)
+{
+    if (st == NULL || st->flash == NULL || cfg == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    lloc_cfg_load_info_t inf;
+    memset(&inf, 0, sizeof inf);
+    inf.bank = LLOC_CFG_BANK_NONE;
+
+    prv_bank_t b[2];
+    lloc_config_t cand[2];
+    bool any_header = false;
+    uint32_t newest_seen = 0u;
+    for (uint8_t i = 0; i < 2u; ++i) {
+        inf.bank_status[i] = prv_check_bank(st->flash, i, &cand[i], &b[i]);
+        if (b[i].header_ok && (!any_header || lloc_cfg_store_seq_newer(b[i].seq, newest_seen))) {
+            newest_seen = b[i].seq;
+            any_header = true;
+        }
+    }
+    uint8_t pick = LLOC_CFG_BANK_NONE;
+    if (inf.bank_status[0] == LLOC_OK && inf.bank_status[1] == LLOC_OK) {
+        pick = lloc_cfg_store_seq_newer(b[1].seq, b[0].seq) ? 1u : 0u;  /* equal: bank 0 */
+    } else if (inf.bank_status[0] == LLOC_OK) {
+        pick = 0u;
+    } else if (inf.bank_status[1] == LLOC_OK) {
+        pick = 1u;
+    }
+
+    if (pick == LLOC_CFG_BANK_NONE) {
+        lloc_config_default(cfg);
+        inf.source = LLOC_CFG_SRC_DEFAULTS;
+    } else {
+        *cfg = cand[pick];
+        inf.source = LLOC_CFG_SRC_FLASH;
+        inf.bank = pick;
+        inf.seq = b[pick].seq;
+        inf.n_records = b[pick].n_records;
+        inf.n_unknown = b[pick].n_unknown;
+        inf.n_missing = b[pick].n_missing;
+    }
+    st->active_bank = pick;
+    /* the next save must outrank every intact header, even one whose contents were refused, so
+     * that a refused-but-newer image can never win over what we write next */
+    st->seq = any_header ? newest_seen : 0u;
+    st->loaded = true;
+    if (info != NULL) {
+        *info = inf;
+    }
+    return LLOC_OK;
+}
+
+/* Body writer: records are staged in PRV_CHUNK bytes so that every write is aligned. */
+typedef struct {
+    const lloc_cfg_flash_t *f;
+    uint8_t bank;
+    uint32_t off;        /* body bytes already handed to the flash */
+    uint32_t crc;
+    uint32_t fill;
+    lloc_status_t st;
+    uint8_t buf[PRV_CHUNK];
+} prv_writer_t;
+
+static void prv_flush(prv_writer_t *w, uint32_t n)
+{
+    if (w->st == LLOC_OK && n > 0u &&
+        w->f->write(w->f->ctx, w->bank, LLOC_CFG_STORE_HDR_LEN + w->off, w->buf, n) != LLOC_OK) {
+        w->st = LLOC_ERR_IO;
+    }
+    w->off += n;
+    w->fill = 0;
+}
+
+static void prv_put(prv_writer_t *w, const uint8_t *p, uint32_t n)
+{
+    w->crc = lloc_cfg_store_crc32(w->crc, p, n);
+    for (uint32_t i = 0; i < n; ++i) {
+        w->buf[w->fill++] = p[i];
+        if (w->fill == PRV_CHUNK) {
+            prv_flush(w, PRV_CHUNK);
+        }
+    }
+}
+
+/* Bit-identical values (a REAL compared by its bits: the store must not round anything). */
+static bool prv_same(const lloc_param_value_t *a, const lloc_param_value_t *b)
+{
+    if (a->type != b->type) {
+        return false;
+    }
+    switch (a->type) {
+    case LLOC_PARAM_REAL: return memcmp(&a->v.r, &b->v.r, sizeof a->v.r) == 0;
+    case LLOC_PARAM_I8: return a->v.i32 == b->v.i32;
+    default: return a->v.u32 == b->v.u32;
+    }
+}
+
+lloc_status_t lloc_cfg_store_save(lloc_cfg_store_t *st, const lloc_config_t *cfg, const char **bad_field)
+{
+    if (bad_field != NULL) {
+        *bad_field = NULL;
+    }
+    if (st == NULL || st->flash == NULL || cfg == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    if (!st->loaded) {
+        return LLOC_ERR_STATE;  /* without a load we do not know which bank must be kept */
+    }
+    if (lloc_config_validate(cfg, bad_field) != LLOC_OK) {
+        return LLOC_ERR_RANGE;
+    }
+    const lloc_cfg_flash_t *f = st->flash;
+    const uint32_t body_len = lloc_cfg_store_body_len();
+    if (body_len > f->bank_size - LLOC_CFG_STORE_HDR_LEN) {
+        return LLOC_ERR_FULL;
+    }
+    const uint8_t bank = (st->active_bank == 0u) ? 1u : 0u;  /* never the active bank */
+    const uint32_t seq = st->seq + 1u;                        /* wraps 0xFFFFFFFF -> 0 */
+
+    if (f->erase(f->ctx, bank) != LLOC_OK) {
+        return LLOC_ERR_IO;
+    }
+    prv_writer_t w;
+    memset(&w, 0, sizeof w);
+    w.f = f;
+    w.bank = bank;
+    w.st = LLOC_OK;
+    for (size_t i = 0; i < lloc_params_count(); ++i) {
+        const lloc_param_desc_t *d = lloc_params_at(i);
+        lloc_param_value_t v;
+        uint8_t rec[LLOC_CFG_STORE_REC_HDR + 8u];
+        if (lloc_params_get(cfg, d->id, &v) != LLOC_OK) {
+            return LLOC_ERR_ARG;  /* unreachable: every row's id is found */
+        }
+        prv_put_u16(rec, d->id);
+        rec[2] = d->type;
+        rec[3] = prv_encode_value(&v, rec + LLOC_CFG_STORE_REC_HDR);
+        prv_put(&w, rec, LLOC_CFG_STORE_REC_HDR + rec[3]);
+    }
+    if (w.fill > 0u) {
+        const uint32_t padded = (w.fill + LLOC_CFG_STORE_WRITE_ALIGN - 1u) / LLOC_CFG_STORE_WRITE_ALIGN *
+                                LLOC_CFG_STORE_WRITE_ALIGN;
+        memset(w.buf + w.fill, 0xFF, padded - w.fill);  /* 0xFF = erased: programs nothing */
+        prv_flush(&w, padded);
+    }
+    if (w.st != LLOC_OK) {
+        return w.st;
+    }
+
+    uint8_t h[LLOC_CFG_STORE_HDR_LEN];
+    memset(h, 0xFF, sizeof h);
+    prv_put_u32(h + PRV_H_MAGIC, LLOC_CFG_STORE_MAGIC);
+    prv_put_u16(h + PRV_H_VERSION, (uint16_t)LLOC_CFG_STORE_VERSION);
+    prv_put_u16(h + PRV_H_HDRLEN, (uint16_t)LLOC_CFG_STORE_HDR_LEN);
+    prv_put_u32(h + PRV_H_SEQ, seq);
+    prv_put_u32(h + PRV_H_BODYLEN, body_len);
+    prv_put_u32(h + PRV_H_BODYCRC, w.crc);
+    prv_put_u32(h + PRV_H_HDRCRC, lloc_cfg_store_crc32(0u, h, PRV_H_HDRCRC));
+    prv_put_u32(h + PRV_H_COMMIT, LLOC_CFG_STORE_COMMIT);
+    /* header without the commit word first; the commit word last makes the bank valid */
+    if (f->write(f->ctx, bank, 0u, h, PRV_H_COMMIT) != LLOC_OK ||
+        f->write(f->ctx, bank, PRV_H_COMMIT, h + PRV_H_COMMIT, LLOC_CFG_STORE_HDR_LEN - PRV_H_COMMIT) != LLOC_OK) {
+        return LLOC_ERR_IO;
+    }
+
+    /* read back before switching: a bank that does not verify must not become the active one */
+    lloc_config_t back;
+    prv_bank_t info;
+    if (prv_check_bank(f, bank, &back, &info) != LLOC_OK || info.seq != seq) {
+        return LLOC_ERR_IO;
+    }
+    for (size_t i = 0; i < lloc_params_count(); ++i) {
+        const lloc_param_desc_t *d = lloc_params_at(i);
+        lloc_param_value_t a;
+        lloc_param_value_t b;
+        if (lloc_params_get(cfg, d->id, &a) != LLOC_OK || lloc_params_get(&back, d->id, &b) != LLOC_OK ||
+            !prv_same(&a, &b)) {
+            return LLOC_ERR_IO;
+        }
+    }
+    st->active_bank = bank;
+    st->seq = seq;
+    return LLOC_OK;
+}

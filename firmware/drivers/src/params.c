@@ -1,0 +1,201 @@
+/* The parameter table (see params.h). To add a parameter: one row below, with a new id from
+ * its module's range; the tests check ids, defaults and coverage against lloc_config_t. */
+#include "lineloc/params.h"
+
+#include <string.h>
+
+/* Compile-time proof that the type tag matches the field's C type: a mismatch makes the array
+ * size negative. Evaluates to 0, so it can be added to the offset. */
+#define PRV_TYPE_OK(field, ctype) \
+    (0u * sizeof(char[_Generic(((lloc_config_t *)0)->field, ctype: 1, default: -1)]))
+
+#define PRV_ROW(id_, name_, field, ctype, tag, mem, excl, unit_, lo, hi, def_, desc_)        \
+    {                                                                                        \
+        .id = (id_), .type = (tag), .min_excl = (excl), .name = (name_), .unit = (unit_),     \
+        .min = {.mem = (lo)}, .max = {.mem = (hi)}, .def = {.mem = (def_)},                  \
+        .offset = offsetof(lloc_config_t, field) + PRV_TYPE_OK(field, ctype), .desc = (desc_) \
+    }
+
+/* One row per parameter; ranges mirror the lloc_*_cfg_validate functions. */
+#define PRV_REAL(id, name, field, excl, unit, lo, hi, def, desc) \
+    PRV_ROW(id, name, field, lloc_real_t, LLOC_PARAM_REAL, r, excl, unit, LLOC_R(lo), LLOC_R(hi), LLOC_R(def), desc)
+#define PRV_U8(id, name, field, unit, lo, hi, def, desc) \
+    PRV_ROW(id, name, field, uint8_t, LLOC_PARAM_U8, u32, false, unit, lo, hi, def, desc)
+#define PRV_I8(id, name, field, unit, lo, hi, def, desc) \
+    PRV_ROW(id, name, field, int8_t, LLOC_PARAM_I8, i32, false, unit, lo, hi, def, desc)
+#define PRV_U32(id, name, field, unit, lo, hi, def, desc) \
+    PRV_ROW(id, name, field, uint32_t, LLOC_PARAM_U32, u32, false, unit, lo, hi, def, desc)
+
+static const lloc_param_desc_t prv_table[] = {
+    /* 0x0001.. top level */
+    PRV_REAL(0x0001u, "ts_s", ts_s, false, "s", 0.01, 1.0, 0.1, "cycle period (paper: 100 ms)"),
+    /* 0x0100.. odom */
+    PRV_REAL(0x0100u, "odom.wheel_diameter_m", odom.wheel_diameter_m, true, "m", 0.01, 2.0, 0.10,
+             "wheel diameter (paper: 10 cm)"),
+    PRV_REAL(0x0101u, "odom.track_m", odom.track_m, true, "m", 0.05, 5.0, 0.60,
+             "distance between the wheels L (paper: 60 cm)"),
+    PRV_U32(0x0102u, "odom.ticks_per_rev", odom.ticks_per_rev, "1", 1u, 1u << 24, 2048u,
+            "encoder counts per wheel revolution after quadrature"),
+    PRV_U8(0x0103u, "odom.counter_bits", odom.counter_bits, "1", 16u, 32u, 32u,
+           "encoder counter width: 16 or 32"),
+    PRV_I8(0x0104u, "odom.left_sign", odom.left_sign, "1", -1, 1, 1,
+           "left counter direction for forward travel: +1 or -1"),
+    PRV_I8(0x0105u, "odom.right_sign", odom.right_sign, "1", -1, 1, 1,
+           "right counter direction for forward travel: +1 or -1"),
+    PRV_REAL(0x0106u, "odom.max_wheel_speed_m_s", odom.max_wheel_speed_m_s, true, "m/s", 0.0, 20.0, 2.0,
+             "faster encoder steps are rejected as jumps"),
+    /* 0x0200.. ekf */
+    PRV_U8(0x0200u, "ekf.predict_mode", ekf.predict_mode, "1", LLOC_PREDICT_EULER, LLOC_PREDICT_MIDPOINT,
+           LLOC_PREDICT_MIDPOINT, "0 = Euler (paper eq. 1), 1 = midpoint heading"),
+    PRV_REAL(0x0201u, "ekf.input_noise_delta", ekf.input_noise_delta, false, "1", 0.0, 1.0, 0.01,
+             "wheel travel variance factor delta (paper eq. 7: 0.01)"),
+    PRV_REAL(0x0202u, "ekf.q_floor_xy_m2_s", ekf.q_floor_xy_m2_s, false, "m^2/s", 0.0, 1.0, 1e-6,
+             "process-noise floor on x and y"),
+    PRV_REAL(0x0203u, "ekf.q_floor_theta_rad2_s", ekf.q_floor_theta_rad2_s, false, "rad^2/s", 0.0, 1.0, 1e-6,
+             "process-noise floor on theta"),
+    PRV_REAL(0x0204u, "ekf.heading_var_rad2", ekf.heading_var_rad2, true, "rad^2", 0.0, 10.0, 0.0265,
+             "camera heading variance (paper: 0.0265)"),
+    PRV_REAL(0x0205u, "ekf.gate_prob", ekf.gate_prob, false, "1", 0.5, 0.99999, 0.999,
+             "chi-square gate probability"),
+    PRV_REAL(0x0206u, "ekf.init_sigma_xy_m", ekf.init_sigma_xy_m, true, "m", 0.0, 100.0, 0.05,
+             "initial standard deviation of x and y"),
+    PRV_REAL(0x0207u, "ekf.init_sigma_theta_rad", ekf.init_sigma_theta_rad, true, "rad", 0.0, 4.0, 0.05,
+             "initial standard deviation of theta"),
+};
+
+#define PRV_COUNT (sizeof prv_table / sizeof prv_table[0])
+_Static_assert(PRV_COUNT <= LLOC_PARAMS_CAPACITY, "raise LLOC_PARAMS_CAPACITY");
+
+size_t lloc_params_count(void) { return PRV_COUNT; }
+
+const lloc_param_desc_t *lloc_params_at(size_t i) { return i < PRV_COUNT ? &prv_table[i] : NULL; }
+
+const lloc_param_desc_t *lloc_params_by_id(uint16_t id)
+{
+    for (size_t i = 0; i < PRV_COUNT; ++i) {
+        if (prv_table[i].id == id) {
+            return &prv_table[i];
+        }
+    }
+    return NULL;
+}
+
+const lloc_param_desc_t *lloc_params_by_name(const char *name)
+{
+    if (name == NULL) {
+        return NULL;
+    }
+    for (size_t i = 0; i < PRV_COUNT; ++i) {
+        if (strcmp(prv_table[i].name, name) == 0) {
+            return &prv_table[i];
+        }
+    }
+    return NULL;
+}
+
+const char *lloc_params_type_str(uint8_t type)
+{
+    switch (type) {
+    case LLOC_PARAM_REAL: return "real";
+    case LLOC_PARAM_U8: return "u8";
+    case LLOC_PARAM_I8: return "i8";
+    case LLOC_PARAM_U32: return "u32";
+    default: return "?";
+    }
+}
+
+lloc_status_t lloc_params_check(const lloc_param_desc_t *d, const lloc_param_value_t *value)
+{
+    if (d == NULL || value == NULL || value->type != d->type) {
+        return LLOC_ERR_ARG;
+    }
+    bool ok;
+    switch (d->type) {
+    case LLOC_PARAM_REAL: {
+        const lloc_real_t x = value->v.r;
+        if (!lloc_isfinite(x)) {
+            return LLOC_ERR_NONFINITE;
+        }
+        ok = (d->min_excl ? x > d->min.r : x >= d->min.r) && x <= d->max.r;
+        break;
+    }
+    case LLOC_PARAM_I8:
+        ok = value->v.i32 >= INT8_MIN && value->v.i32 <= INT8_MAX && value->v.i32 >= d->min.i32 &&
+             value->v.i32 <= d->max.i32;
+        break;
+    case LLOC_PARAM_U8:
+        ok = value->v.u32 <= UINT8_MAX && value->v.u32 >= d->min.u32 && value->v.u32 <= d->max.u32;
+        break;
+    case LLOC_PARAM_U32:
+        ok = value->v.u32 >= d->min.u32 && value->v.u32 <= d->max.u32;
+        break;
+    default:
+        return LLOC_ERR_ARG;
+    }
+    return ok ? LLOC_OK : LLOC_ERR_RANGE;
+}
+
+lloc_status_t lloc_params_get(const lloc_config_t *cfg, uint16_t id, lloc_param_value_t *value)
+{
+    if (cfg == NULL || value == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    const lloc_param_desc_t *d = lloc_params_by_id(id);
+    if (d == NULL) {
+        return LLOC_ERR_NOT_FOUND;
+    }
+    /* memcpy through the byte offset: the field's type is proven by PRV_TYPE_OK */
+    const unsigned char *p = (const unsigned char *)cfg + d->offset;
+    value->type = d->type;
+    switch (d->type) {
+    case LLOC_PARAM_REAL: memcpy(&value->v.r, p, sizeof value->v.r); break;
+    case LLOC_PARAM_U8: { uint8_t x; memcpy(&x, p, sizeof x); value->v.u32 = x; break; }
+    case LLOC_PARAM_I8: { int8_t x; memcpy(&x, p, sizeof x); value->v.i32 = x; break; }
+    default: memcpy(&value->v.u32, p, sizeof value->v.u32); break;
+    }
+    return LLOC_OK;
+}
+
+void lloc_params_poke(lloc_config_t *cfg, const lloc_param_desc_t *d, const lloc_param_value_t *value)
+{
+    unsigned char *p = (unsigned char *)cfg + d->offset;
+    switch (d->type) {
+    case LLOC_PARAM_REAL: memcpy(p, &value->v.r, sizeof value->v.r); break;
+    case LLOC_PARAM_U8: { const uint8_t x = (uint8_t)value->v.u32; memcpy(p, &x, sizeof x); break; }
+    case LLOC_PARAM_I8: { const int8_t x = (int8_t)value->v.i32; memcpy(p, &x, sizeof x); break; }
+    default: memcpy(p, &value->v.u32, sizeof value->v.u32); break;
+    }
+}
+
+lloc_status_t lloc_params_set(lloc_config_t *cfg, uint16_t id, const lloc_param_value_t *value,
+                              const char **bad_field)
+{
+    if (bad_field != NULL) {
+        *bad_field = NULL;
+    }
+    if (cfg == NULL || value == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    const lloc_param_desc_t *d = lloc_params_by_id(id);
+    if (d == NULL) {
+        return LLOC_ERR_NOT_FOUND;
+    }
+    const lloc_status_t st = lloc_params_check(d, value);
+    if (st != LLOC_OK) {
+        if (bad_field != NULL && st != LLOC_ERR_ARG) {
+            *bad_field = d->name;
+        }
+        return st;
+    }
+    /* the whole candidate is validated, so cross-field rules hold after every single set */
+    lloc_config_t cand = *cfg;
+    lloc_params_poke(&cand, d, value);
+    return lloc_config_apply(cfg, &cand, bad_field);
+}
+
+void lloc_params_reset(lloc_config_t *cfg)
+{
+    if (cfg != NULL) {
+        lloc_config_default(cfg);
+    }
+}

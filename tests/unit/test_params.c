@@ -1,0 +1,370 @@
+/* Parameter table: complete (every lloc_config_t field, checked against a list kept here), ids
+ * unique and in their module's range, defaults equal lloc_config_default, ranges agree with
+ * lloc_config_validate at both edges, refused sets leave the active config bit-identical, and
+ * docs/config.md carries the table as generated from the C table.
+ *
+ * `test_params --doc-table` prints the markdown table for docs/config.md. */
+#include "test_util.h"
+
+#include <float.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "lineloc/params.h"
+
+/* Every field of lloc_config_t, maintained by hand: a field added to the struct must be added
+ * here and to the table, or test_table_covers_every_field fails. */
+typedef struct {
+    const char *name;
+    size_t offset;
+    size_t size;
+} prv_field_t;
+#define F(path) {#path, offsetof(lloc_config_t, path), sizeof(((lloc_config_t *)0)->path)}
+static const prv_field_t prv_fields[] = {
+    F(ts_s),
+    F(odom.wheel_diameter_m), F(odom.track_m), F(odom.ticks_per_rev), F(odom.counter_bits),
+    F(odom.left_sign), F(odom.right_sign), F(odom.max_wheel_speed_m_s),
+    F(ekf.predict_mode), F(ekf.input_noise_delta), F(ekf.q_floor_xy_m2_s), F(ekf.q_floor_theta_rad2_s),
+    F(ekf.heading_var_rad2), F(ekf.gate_prob), F(ekf.init_sigma_xy_m), F(ekf.init_sigma_theta_rad),
+};
+#undef F
+#define N_FIELDS (sizeof prv_fields / sizeof prv_fields[0])
+
+static size_t prv_type_size(uint8_t t)
+{
+    return t == LLOC_PARAM_REAL ? sizeof(lloc_real_t) : t == LLOC_PARAM_U32 ? 4u : 1u;
+}
+
+/* A config with every byte (padding included) set, so memcmp is meaningful. */
+static void prv_defaults(lloc_config_t *c)
+{
+    memset(c, 0xA5, sizeof *c);
+    lloc_config_default(c);
+}
+
+static void test_table_covers_every_field(void **state)
+{
+    (void)state;
+    assert_int_equal(lloc_params_count(), N_FIELDS);
+    for (size_t f = 0; f < N_FIELDS; ++f) {
+        const lloc_param_desc_t *d = lloc_params_by_name(prv_fields[f].name);
+        if (d == NULL) {
+            fail_msg("field %s has no parameter", prv_fields[f].name);
+        }
+        assert_int_equal(d->offset, prv_fields[f].offset);
+        assert_int_equal(prv_type_size(d->type), prv_fields[f].size);
+    }
+    /* and no two rows alias the same bytes, nor reach past the struct */
+    for (size_t i = 0; i < lloc_params_count(); ++i) {
+        const lloc_param_desc_t *a = lloc_params_at(i);
+        assert_true(a->offset + prv_type_size(a->type) <= sizeof(lloc_config_t));
+        for (size_t j = i + 1; j < lloc_params_count(); ++j) {
+            const lloc_param_desc_t *b = lloc_params_at(j);
+            assert_true(a->offset + prv_type_size(a->type) <= b->offset ||
+                        b->offset + prv_type_size(b->type) <= a->offset);
+        }
+    }
+    assert_null(lloc_params_at(lloc_params_count()));
+}
+
+static void test_ids_unique_and_in_module_range(void **state)
+{
+    (void)state;
+    for (size_t i = 0; i < lloc_params_count(); ++i) {
+        const lloc_param_desc_t *a = lloc_params_at(i);
+        assert_int_not_equal(a->id, 0);
+        assert_ptr_equal(lloc_params_by_id(a->id), a);
+        assert_ptr_equal(lloc_params_by_name(a->name), a);
+        if (i > 0) {
+            assert_true(lloc_params_at(i - 1)->id < a->id);  /* sorted, hence unique */
+        }
+        /* module prefix -> id block (params.h) */
+        unsigned block = 0x00u;
+        if (strncmp(a->name, "odom.", 5) == 0) {
+            block = 0x01u;
+        } else if (strncmp(a->name, "ekf.", 4) == 0) {
+            block = 0x02u;
+        } else {
+            assert_null(strchr(a->name, '.'));
+        }
+        assert_int_equal(a->id >> 8, block);
+        assert_non_null(a->unit);
+        assert_true(strlen(a->unit) > 0);
+        assert_non_null(a->desc);
+        assert_string_not_equal(lloc_params_type_str(a->type), "?");
+    }
+    assert_null(lloc_params_by_id(0));
+    assert_null(lloc_params_by_id(0xFFFF));
+    assert_null(lloc_params_by_name("odom.track"));
+    assert_null(lloc_params_by_name(NULL));
+}
+
+static void test_defaults_equal_config_default(void **state)
+{
+    (void)state;
+    lloc_config_t c;
+    prv_defaults(&c);
+    for (size_t i = 0; i < lloc_params_count(); ++i) {
+        const lloc_param_desc_t *d = lloc_params_at(i);
+        lloc_param_value_t v;
+        assert_int_equal(lloc_params_get(&c, d->id, &v), LLOC_OK);
+        assert_int_equal(v.type, d->type);
+        switch (d->type) {
+        case LLOC_PARAM_REAL: assert_memory_equal(&v.v.r, &d->def.r, sizeof v.v.r); break;
+        case LLOC_PARAM_I8: assert_int_equal(v.v.i32, d->def.i32); break;
+        default: assert_int_equal(v.v.u32, d->def.u32); break;
+        }
+        /* the default lies inside its own range */
+        assert_int_equal(lloc_params_check(d, &v), LLOC_OK);
+    }
+    /* spot-check the paper's values through the name API */
+    lloc_param_value_t v;
+    assert_int_equal(lloc_params_get(&c, lloc_params_by_name("odom.track_m")->id, &v), LLOC_OK);
+    assert_near(v.v.r, 0.60, 1e-7);
+    assert_int_equal(lloc_params_get(&c, lloc_params_by_name("ekf.heading_var_rad2")->id, &v), LLOC_OK);
+    assert_near(v.v.r, 0.0265, 1e-9);
+}
+
+/* Value at, or just past, an edge of the range. */
+static lloc_param_value_t prv_edge(const lloc_param_desc_t *d, bool upper, bool outside)
+{
+    lloc_param_value_t v;
+    v.type = d->type;
+    switch (d->type) {
+    case LLOC_PARAM_REAL: {
+        const lloc_real_t e = upper ? d->max.r : d->min.r;
+        const lloc_real_t away = upper ? LLOC_R(INFINITY) : LLOC_R(-INFINITY);
+#if defined(LLOC_CFG_REAL_DOUBLE)
+        v.v.r = outside ? nextafter(e, away) : e;
+#else
+        v.v.r = outside ? nextafterf(e, away) : e;
+#endif
+        break;
+    }
+    case LLOC_PARAM_I8:
+        v.v.i32 = (upper ? d->max.i32 : d->min.i32) + (outside ? (upper ? 1 : -1) : 0);
+        break;
+    default:
+        v.v.u32 = (upper ? d->max.u32 : d->min.u32) + (outside ? (upper ? 1u : 0xFFFFFFFFu) : 0u);
+        break;
+    }
+    return v;
+}
+
+/* The table's ranges agree with lloc_config_validate: inside edges are accepted by set (the
+ * whole config validates), values just outside are refused, by the table and by validate. */
+static void test_ranges_agree_with_validate(void **state)
+{
+    (void)state;
+    for (size_t i = 0; i < lloc_params_count(); ++i) {
+        const lloc_param_desc_t *d = lloc_params_at(i);
+        for (int upper = 0; upper < 2; ++upper) {
+            lloc_config_t c;
+            prv_defaults(&c);
+            const char *bad = NULL;
+            lloc_param_value_t in = prv_edge(d, upper != 0, false);
+            const bool open = !upper && d->min_excl;
+            const lloc_status_t st = lloc_params_set(&c, d->id, &in, &bad);
+            if (open) {
+                assert_int_equal(st, LLOC_ERR_RANGE);
+                lloc_param_value_t above = in;  /* the smallest value above an open edge is fine */
+#if defined(LLOC_CFG_REAL_DOUBLE)
+                above.v.r = nextafter(in.v.r, LLOC_R(INFINITY));
+#else
+                above.v.r = nextafterf(in.v.r, LLOC_R(INFINITY));
+#endif
+                assert_int_equal(lloc_params_set(&c, d->id, &above, &bad), LLOC_OK);
+            } else if (st != LLOC_OK) {
+                fail_msg("%s: inside edge refused (%s, bad %s)", d->name, lloc_status_str(st), bad ? bad : "-");
+            }
+            /* just outside: refused by the table, and validate agrees the field is bad */
+            lloc_param_value_t out = prv_edge(d, upper != 0, true);
+            prv_defaults(&c);
+            assert_int_equal(lloc_params_set(&c, d->id, &out, &bad), LLOC_ERR_RANGE);
+            assert_string_equal(bad, d->name);
+            if (d->type == LLOC_PARAM_I8 && (out.v.i32 < INT8_MIN || out.v.i32 > INT8_MAX)) {
+                continue;  /* not representable in the field: only the table can judge it */
+            }
+            if (d->type == LLOC_PARAM_U8 && out.v.u32 > UINT8_MAX) {
+                continue;
+            }
+            lloc_config_t raw;
+            prv_defaults(&raw);
+            lloc_params_poke(&raw, d, open ? &in : &out);
+            assert_int_equal(lloc_config_validate(&raw, &bad), LLOC_ERR_RANGE);
+            assert_string_equal(bad, d->name);
+        }
+    }
+}
+
+static void test_set_get_round_trip(void **state)
+{
+    (void)state;
+    lloc_config_t c;
+    prv_defaults(&c);
+    const char *bad = "x";
+    lloc_param_value_t v = lloc_param_real(LLOC_R(0.55));
+    const uint16_t track = lloc_params_by_name("odom.track_m")->id;
+    assert_int_equal(lloc_params_set(&c, track, &v, &bad), LLOC_OK);
+    assert_null(bad);
+    assert_true(c.odom.track_m == LLOC_R(0.55));
+    lloc_param_value_t g;
+    assert_int_equal(lloc_params_get(&c, track, &g), LLOC_OK);
+    assert_int_equal(g.type, LLOC_PARAM_REAL);
+    assert_true(g.v.r == LLOC_R(0.55));
+
+    v = lloc_param_u8(16u);
+    assert_int_equal(lloc_params_set(&c, lloc_params_by_name("odom.counter_bits")->id, &v, &bad), LLOC_OK);
+    assert_int_equal(c.odom.counter_bits, 16);
+    v = lloc_param_i8(-1);
+    assert_int_equal(lloc_params_set(&c, lloc_params_by_name("odom.left_sign")->id, &v, &bad), LLOC_OK);
+    assert_int_equal(c.odom.left_sign, -1);
+    v = lloc_param_u32(4096u);
+    assert_int_equal(lloc_params_set(&c, lloc_params_by_name("odom.ticks_per_rev")->id, &v, &bad), LLOC_OK);
+    assert_int_equal(c.odom.ticks_per_rev, 4096u);
+    assert_int_equal(lloc_params_get(&c, lloc_params_by_name("odom.left_sign")->id, &g), LLOC_OK);
+    assert_int_equal(g.type, LLOC_PARAM_I8);
+    assert_int_equal(g.v.i32, -1);
+
+    lloc_params_reset(&c);
+    lloc_config_t d;
+    prv_defaults(&d);
+    for (size_t i = 0; i < lloc_params_count(); ++i) {
+        const lloc_param_desc_t *p = lloc_params_at(i);
+        assert_memory_equal((const uint8_t *)&c + p->offset, (const uint8_t *)&d + p->offset, prv_type_size(p->type));
+    }
+}
+
+/* Every refusal: the right code, the active config unchanged bit for bit. */
+static void test_refused_sets_leave_config_untouched(void **state)
+{
+    (void)state;
+    lloc_config_t c;
+    prv_defaults(&c);
+    lloc_param_value_t v;
+    assert_int_equal(lloc_params_set(&c, lloc_params_by_name("odom.track_m")->id,
+                                     (v = lloc_param_real(LLOC_R(0.7)), &v), NULL), LLOC_OK);
+    lloc_config_t before;
+    memcpy(&before, &c, sizeof c);
+    const uint16_t track = lloc_params_by_name("odom.track_m")->id;
+    const uint16_t bits = lloc_params_by_name("odom.counter_bits")->id;
+    const uint16_t sign = lloc_params_by_name("odom.right_sign")->id;
+    struct {
+        uint16_t id;
+        lloc_param_value_t v;
+        lloc_status_t want;
+        const char *bad;
+    } cases[] = {
+        {track, lloc_param_real(LLOC_R(50.0)), LLOC_ERR_RANGE, "odom.track_m"},
+        {track, lloc_param_real(LLOC_R(-0.6)), LLOC_ERR_RANGE, "odom.track_m"},
+        {track, lloc_param_real(LLOC_R(0.05)), LLOC_ERR_RANGE, "odom.track_m"},  /* open lower edge */
+        {track, lloc_param_real(LLOC_R(NAN)), LLOC_ERR_NONFINITE, "odom.track_m"},
+        {track, lloc_param_real(LLOC_R(INFINITY)), LLOC_ERR_NONFINITE, "odom.track_m"},
+        {track, lloc_param_u32(1u), LLOC_ERR_ARG, NULL},                 /* wrong type */
+        {bits, lloc_param_u32(16u), LLOC_ERR_ARG, NULL},                 /* u32 for a u8 */
+        {bits, lloc_param_u8(24u), LLOC_ERR_RANGE, "odom.counter_bits"}, /* in the envelope, refused by validate */
+        {bits, lloc_param_u8(33u), LLOC_ERR_RANGE, "odom.counter_bits"},
+        {sign, lloc_param_i8(0), LLOC_ERR_RANGE, "odom.right_sign"},
+        {sign, lloc_param_i8(-2), LLOC_ERR_RANGE, "odom.right_sign"},
+        {0x7777u, lloc_param_real(LLOC_R(1.0)), LLOC_ERR_NOT_FOUND, NULL},
+        {0u, lloc_param_u8(1u), LLOC_ERR_NOT_FOUND, NULL},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; ++i) {
+        const char *bad = "sentinel";
+        const lloc_status_t st = lloc_params_set(&c, cases[i].id, &cases[i].v, &bad);
+        if (st != cases[i].want) {
+            fail_msg("case %zu: %s, want %s", i, lloc_status_str(st), lloc_status_str(cases[i].want));
+        }
+        if (cases[i].bad == NULL) {
+            assert_null(bad);
+        } else {
+            assert_string_equal(bad, cases[i].bad);
+        }
+        assert_memory_equal(&c, &before, sizeof c);
+    }
+    /* a tag value that is no type at all, a U8 value above 255, NULLs */
+    lloc_param_value_t junk = lloc_param_u8(7u);
+    junk.type = 99u;
+    assert_int_equal(lloc_params_set(&c, bits, &junk, NULL), LLOC_ERR_ARG);
+    junk = lloc_param_u8(16u);
+    junk.v.u32 = 256u + 16u;
+    assert_int_equal(lloc_params_set(&c, bits, &junk, NULL), LLOC_ERR_RANGE);
+    assert_int_equal(lloc_params_set(&c, bits, NULL, NULL), LLOC_ERR_ARG);
+    assert_int_equal(lloc_params_set(NULL, bits, &junk, NULL), LLOC_ERR_ARG);
+    assert_int_equal(lloc_params_get(NULL, bits, &junk), LLOC_ERR_ARG);
+    assert_int_equal(lloc_params_get(&c, bits, NULL), LLOC_ERR_ARG);
+    assert_int_equal(lloc_params_get(&c, 0x7777u, &junk), LLOC_ERR_NOT_FOUND);
+    assert_memory_equal(&c, &before, sizeof c);
+}
+
+/* ---- the docs table ------------------------------------------------------------------------ */
+
+static void prv_num(char *out, size_t cap, uint8_t type, lloc_param_num_t n)
+{
+    switch (type) {
+    case LLOC_PARAM_REAL: snprintf(out, cap, "%g", (double)n.r); break;
+    case LLOC_PARAM_I8: snprintf(out, cap, "%d", (int)n.i32); break;
+    default: snprintf(out, cap, "%lu", (unsigned long)n.u32); break;
+    }
+}
+
+static void prv_row(char *out, size_t cap, const lloc_param_desc_t *d)
+{
+    char lo[32], hi[32], def[32];
+    prv_num(lo, sizeof lo, d->type, d->min);
+    prv_num(hi, sizeof hi, d->type, d->max);
+    prv_num(def, sizeof def, d->type, d->def);
+    snprintf(out, cap, "| 0x%04X | `%s` | %s | %s | %s%s, %s] | %s | %s |", (unsigned)d->id, d->name,
+             lloc_params_type_str(d->type), d->unit, d->min_excl ? "(" : "[", lo, hi, def, d->desc);
+}
+
+#define PRV_DOC_HEAD "| id | name | type | unit | range | default | meaning |\n|---|---|---|---|---|---|---|\n"
+
+static void test_docs_table_matches(void **state)
+{
+    (void)state;
+    FILE *fp = fopen("docs/config.md", "rb");
+    if (fp == NULL) {
+        fail_msg("docs/config.md not found (run from the repository root)");
+    }
+    static char doc[65536];
+    const size_t n = fread(doc, 1, sizeof doc - 1, fp);
+    fclose(fp);
+    doc[n] = '\0';
+    /* the generated block, verbatim and contiguous */
+    static char want[16384];
+    size_t len = (size_t)snprintf(want, sizeof want, "%s", PRV_DOC_HEAD);
+    for (size_t i = 0; i < lloc_params_count(); ++i) {
+        char row[512];
+        prv_row(row, sizeof row, lloc_params_at(i));
+        len += (size_t)snprintf(want + len, sizeof want - len, "%s\n", row);
+    }
+    if (strstr(doc, want) == NULL) {
+        fail_msg("docs/config.md does not contain the current table; regenerate with "
+                 "build/asan/tests/test_params --doc-table. Expected:\n%s", want);
+    }
+}
+
+int main(int argc, char **argv)
+{
+    if (argc > 1 && strcmp(argv[1], "--doc-table") == 0) {
+        printf("%s", PRV_DOC_HEAD);
+        for (size_t i = 0; i < lloc_params_count(); ++i) {
+            char row[512];
+            prv_row(row, sizeof row, lloc_params_at(i));
+            printf("%s\n", row);
+        }
+        return 0;
+    }
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_table_covers_every_field),
+        cmocka_unit_test(test_ids_unique_and_in_module_range),
+        cmocka_unit_test(test_defaults_equal_config_default),
+        cmocka_unit_test(test_ranges_agree_with_validate),
+        cmocka_unit_test(test_set_get_round_trip),
+        cmocka_unit_test(test_refused_sets_leave_config_untouched),
+        cmocka_unit_test(test_docs_table_matches),
+    };
+    return cmocka_run_group_tests_name("params", tests, NULL, NULL);
+}
