@@ -108,6 +108,34 @@ static bool prv_cov2_finite(const lloc_cov2_t *c)
     return lloc_isfinite(c->aa) && lloc_isfinite(c->ab) && lloc_isfinite(c->bb);
 }
 
+/*
+ * Numerics of the float build (eps 1.2e-7): a P whose entries are of order 50 cannot hold an
+ * eigenvalue of 1e-8, so one update may not shrink an innovation variance by more than
+ * 1 / PRV_R_FLOOR_REL (the measurement variance is floored at that fraction of H P H^T), and an
+ * update whose P would fail a Cholesky test with a relative margin is refused (NOT_PD) rather
+ * than leaving an indefinite P behind. Neither bites in normal operation (reductions ~1e-2).
+ */
+#define PRV_R_FLOOR_REL (LLOC_R(64.0) * LLOC_EPS)
+#define PRV_PD_MARGIN_REL (LLOC_R(8.0) * LLOC_EPS)
+
+/* LDL^T of a symmetric 3x3 (row-major): every pivot positive and above its margin of the diagonal. */
+static bool prv_pd3(const lloc_real_t *P)
+{
+    const lloc_real_t d0 = P[0];
+    if (!(d0 > LLOC_R(0.0))) {
+        return false;
+    }
+    const lloc_real_t l10 = P[3] / d0;
+    const lloc_real_t l20 = P[6] / d0;
+    const lloc_real_t d1 = P[4] - l10 * P[3];
+    if (!(d1 > PRV_PD_MARGIN_REL * P[4])) {
+        return false;
+    }
+    const lloc_real_t l21 = (P[7] - l20 * P[3]) / d1;
+    const lloc_real_t d2 = P[8] - l20 * P[6] - l21 * l21 * d1;
+    return d2 > PRV_PD_MARGIN_REL * P[8];
+}
+
 /* Positive semi-definite 2x2 (a zero map covariance is allowed). */
 static bool prv_cov2_psd(const lloc_cov2_t *c)
 {
@@ -311,6 +339,15 @@ static lloc_status_t prv_fuse(lloc_ekf_t *ekf, int m, const lloc_real_t *H, /* m
             S[a][b] = acc;
         }
     }
+    /* the measurement variance, floored (see PRV_R_FLOOR_REL); a larger diagonal keeps R PSD */
+    lloc_cov2_t Rf = *R;
+    if (Rf.aa < PRV_R_FLOOR_REL * S[0][0]) {
+        Rf.aa = PRV_R_FLOOR_REL * S[0][0];
+    }
+    if (m == 2 && Rf.bb < PRV_R_FLOOR_REL * S[1][1]) {
+        Rf.bb = PRV_R_FLOOR_REL * S[1][1];
+    }
+    R = &Rf;
     S[0][0] += R->aa;
     if (m == 2) {
         const lloc_real_t s01 = LLOC_R(0.5) * (S[0][1] + S[1][0]) + R->ab;
@@ -432,6 +469,10 @@ static lloc_status_t prv_fuse(lloc_ekf_t *ekf, int m, const lloc_real_t *H, /* m
     if (!prv_all_finite(xn, LLOC_NX) || !prv_all_finite(&Pn[0][0], LLOC_NX * LLOC_NX)) {
         ekf->stats.rejected_nonfinite++;
         return LLOC_ERR_NONFINITE;
+    }
+    if (!prv_pd3(&Pn[0][0])) {  /* beyond what lloc_real_t can represent: keep the old, valid P */
+        ekf->stats.rejected_not_pd++;
+        return LLOC_ERR_NOT_PD;
     }
     memcpy(ekf->x, xn, sizeof xn);
     memcpy(ekf->P, Pn, sizeof Pn);

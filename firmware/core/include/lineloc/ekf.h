@@ -20,6 +20,9 @@
  *
  * Every update computes the innovation nu and its covariance S once, gates nu^T S^-1 nu with a
  * chi-square threshold for the configured probability, and applies a Joseph-form covariance update.
+ * Numerics: one update shrinks an innovation variance by at most a factor 1/(64 eps) of lloc_real_t
+ * (the measurement variance is floored there), and an update that would leave P not positive
+ * definite with a margin is refused (LLOC_ERR_NOT_PD); both matter only far from normal operation.
  */
 #ifndef LINELOC_EKF_H
 #define LINELOC_EKF_H
@@ -61,7 +64,7 @@ typedef struct {
     uint32_t heading_fused;
     uint32_t heading_gated;
     uint32_t rejected_nonfinite;  /**< any input or result with NaN/Inf */
-    uint32_t rejected_not_pd;     /**< S (or an input covariance) not positive definite */
+    uint32_t rejected_not_pd;     /**< S, an input covariance or the updated P not positive definite */
 } lloc_ekf_stats_t;
 
 /** Measurement kinds in an update record. */
