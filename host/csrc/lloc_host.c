@@ -7,7 +7,10 @@
 #include <string.h>
 
 #include "lineloc/config.h"
+#include <math.h>
+
 #include "lineloc/ekf.h"
+#include "lineloc/params.h"
 
 /* Exported symbols: declared here to satisfy -Wmissing-prototypes. */
 size_t lloc_host_ekf_size(void);
@@ -15,6 +18,8 @@ int lloc_host_real_size(void);
 const char *lloc_host_status_str(int32_t st);
 int lloc_host_param_count(void);
 const char *lloc_host_param_name(int i);
+const char *lloc_host_param_unit(int i);
+int32_t lloc_host_param_info(int i, double out[6]);
 void lloc_host_defaults(void *h);
 int32_t lloc_host_param_set(void *h, const char *name, double value);
 int32_t lloc_host_param_get(const void *h, const char *name, double *value);
@@ -41,46 +46,46 @@ size_t lloc_host_ekf_size(void) { return sizeof(prv_host_t); }
 int lloc_host_real_size(void) { return (int)sizeof(lloc_real_t); }
 const char *lloc_host_status_str(int32_t st) { return lloc_status_str(st); }
 
-/* ---- parameters by name ------------------------------------------------------------------ */
-enum { PRV_REAL, PRV_U8, PRV_I8, PRV_U32 };
-typedef struct {
-    const char *name;
-    size_t offset;
-    int type;
-} prv_param_t;
+/* ---- parameters by name: the firmware's own table (params.h) ------------------------------- */
+int lloc_host_param_count(void) { return (int)lloc_params_count(); }
 
-#define PRV_P(name, field, type) {name, offsetof(lloc_config_t, field), type}
-static const prv_param_t prv_params[] = {
-    PRV_P("ts_s", ts_s, PRV_REAL),
-    PRV_P("odom.wheel_diameter_m", odom.wheel_diameter_m, PRV_REAL),
-    PRV_P("odom.track_m", odom.track_m, PRV_REAL),
-    PRV_P("odom.ticks_per_rev", odom.ticks_per_rev, PRV_U32),
-    PRV_P("odom.counter_bits", odom.counter_bits, PRV_U8),
-    PRV_P("odom.left_sign", odom.left_sign, PRV_I8),
-    PRV_P("odom.right_sign", odom.right_sign, PRV_I8),
-    PRV_P("odom.max_wheel_speed_m_s", odom.max_wheel_speed_m_s, PRV_REAL),
-    PRV_P("ekf.predict_mode", ekf.predict_mode, PRV_U8),
-    PRV_P("ekf.input_noise_delta", ekf.input_noise_delta, PRV_REAL),
-    PRV_P("ekf.q_floor_xy_m2_s", ekf.q_floor_xy_m2_s, PRV_REAL),
-    PRV_P("ekf.q_floor_theta_rad2_s", ekf.q_floor_theta_rad2_s, PRV_REAL),
-    PRV_P("ekf.heading_var_rad2", ekf.heading_var_rad2, PRV_REAL),
-    PRV_P("ekf.gate_prob", ekf.gate_prob, PRV_REAL),
-    PRV_P("ekf.init_sigma_xy_m", ekf.init_sigma_xy_m, PRV_REAL),
-    PRV_P("ekf.init_sigma_theta_rad", ekf.init_sigma_theta_rad, PRV_REAL),
-};
-#define PRV_NPARAMS ((int)(sizeof prv_params / sizeof prv_params[0]))
+static const lloc_param_desc_t *prv_at(int i) { return i >= 0 ? lloc_params_at((size_t)i) : NULL; }
 
-int lloc_host_param_count(void) { return PRV_NPARAMS; }
-const char *lloc_host_param_name(int i) { return (i >= 0 && i < PRV_NPARAMS) ? prv_params[i].name : NULL; }
-
-static const prv_param_t *prv_find(const char *name)
+const char *lloc_host_param_name(int i)
 {
-    for (int i = 0; i < PRV_NPARAMS; ++i) {
-        if (strcmp(prv_params[i].name, name) == 0) {
-            return &prv_params[i];
-        }
+    const lloc_param_desc_t *d = prv_at(i);
+    return d != NULL ? d->name : NULL;
+}
+
+const char *lloc_host_param_unit(int i)
+{
+    const lloc_param_desc_t *d = prv_at(i);
+    return d != NULL ? d->unit : NULL;
+}
+
+static double prv_num(uint8_t type, lloc_param_num_t n)
+{
+    switch (type) {
+    case LLOC_PARAM_REAL: return (double)n.r;
+    case LLOC_PARAM_I8: return (double)n.i32;
+    default: return (double)n.u32;
     }
-    return NULL;
+}
+
+/* id, type, min, max, default and whether the lower bound is exclusive, for host tools. */
+int32_t lloc_host_param_info(int i, double out[6])
+{
+    const lloc_param_desc_t *d = prv_at(i);
+    if (d == NULL) {
+        return LLOC_ERR_NOT_FOUND;
+    }
+    out[0] = d->id;
+    out[1] = d->type;
+    out[2] = prv_num(d->type, d->min);
+    out[3] = prv_num(d->type, d->max);
+    out[4] = prv_num(d->type, d->def);
+    out[5] = d->min_excl ? 1.0 : 0.0;
+    return LLOC_OK;
 }
 
 void lloc_host_defaults(void *h)
@@ -90,46 +95,55 @@ void lloc_host_defaults(void *h)
     lloc_config_default(&p->cfg);
 }
 
-/* Sets the field as stored (no validation here: lloc_host_validate / init do that). */
+/* Range-checks the one value against its table row and stores it. The whole configuration is
+ * validated by lloc_host_validate / lloc_host_ekf_init, so several fields can change together. */
 int32_t lloc_host_param_set(void *h, const char *name, double value)
 {
-    const prv_param_t *d = prv_find(name);
+    const lloc_param_desc_t *d = lloc_params_by_name(name);
     if (d == NULL) {
         return LLOC_ERR_NOT_FOUND;
     }
-    unsigned char *base = (unsigned char *)&((prv_host_t *)h)->cfg + d->offset;
-    switch (d->type) {
-    case PRV_REAL: { lloc_real_t v = (lloc_real_t)value; memcpy(base, &v, sizeof v); break; }
-    case PRV_U8: {
-        if (!(value >= 0.0 && value <= 255.0)) { return LLOC_ERR_RANGE; }
-        uint8_t v = (uint8_t)value; memcpy(base, &v, sizeof v); break;
+    lloc_param_value_t v;
+    if (d->type == LLOC_PARAM_REAL) {
+        v = lloc_param_real((lloc_real_t)value);
+    } else if (!isfinite(value) || value != floor(value)) {
+        return LLOC_ERR_RANGE;  /* NaN or a fraction for an integer parameter */
+    } else if (d->type == LLOC_PARAM_I8) {
+        if (value < -128.0 || value > 127.0) {
+            return LLOC_ERR_RANGE;
+        }
+        v = lloc_param_i8((int8_t)value);
+    } else if (d->type == LLOC_PARAM_U8) {
+        if (value < 0.0 || value > 255.0) {
+            return LLOC_ERR_RANGE;
+        }
+        v = lloc_param_u8((uint8_t)value);
+    } else {
+        if (value < 0.0 || value > 4294967295.0) {
+            return LLOC_ERR_RANGE;
+        }
+        v = lloc_param_u32((uint32_t)value);
     }
-    case PRV_I8: {
-        if (!(value >= -128.0 && value <= 127.0)) { return LLOC_ERR_RANGE; }
-        int8_t v = (int8_t)value; memcpy(base, &v, sizeof v); break;
+    const lloc_status_t st = lloc_params_check(d, &v);
+    if (st != LLOC_OK) {
+        return st;
     }
-    default: {
-        if (!(value >= 0.0 && value <= 4294967295.0)) { return LLOC_ERR_RANGE; }
-        uint32_t v = (uint32_t)value; memcpy(base, &v, sizeof v); break;
-    }
-    }
+    lloc_params_poke(&((prv_host_t *)h)->cfg, d, &v);
     return LLOC_OK;
 }
 
 int32_t lloc_host_param_get(const void *h, const char *name, double *value)
 {
-    const prv_param_t *d = prv_find(name);
+    const lloc_param_desc_t *d = lloc_params_by_name(name);
+    lloc_param_value_t v;
     if (d == NULL) {
         return LLOC_ERR_NOT_FOUND;
     }
-    const unsigned char *base = (const unsigned char *)&((const prv_host_t *)h)->cfg + d->offset;
-    switch (d->type) {
-    case PRV_REAL: { lloc_real_t v; memcpy(&v, base, sizeof v); *value = (double)v; break; }
-    case PRV_U8: { uint8_t v; memcpy(&v, base, sizeof v); *value = v; break; }
-    case PRV_I8: { int8_t v; memcpy(&v, base, sizeof v); *value = v; break; }
-    default: { uint32_t v; memcpy(&v, base, sizeof v); *value = v; break; }
+    const lloc_status_t st = lloc_params_get(&((const prv_host_t *)h)->cfg, d->id, &v);
+    if (st == LLOC_OK) {
+        *value = prv_num(v.type, v.v);
     }
-    return LLOC_OK;
+    return st;
 }
 
 int32_t lloc_host_validate(const void *h, const char **bad_field)

@@ -1,0 +1,243 @@
+/* Global line map (paper §III.A.2); the covariance model is described in docs/match.md. */
+#include "lineloc/map.h"
+
+#include <string.h>
+
+void lloc_map_init(lloc_map_t *map)
+{
+    if (map != NULL) {
+        memset(map, 0, sizeof *map);
+    }
+}
+
+static bool prv_cov_finite(const lloc_cov2_t *c)
+{
+    return lloc_isfinite(c->aa) && lloc_isfinite(c->ab) && lloc_isfinite(c->bb);
+}
+
+/* Positive semi-definite up to float rounding (a transformed rank-1 covariance may come out
+ * with a determinant a few ulps below zero). */
+static bool prv_cov_psd(const lloc_cov2_t *c)
+{
+    const lloc_real_t det = c->aa * c->bb - c->ab * c->ab;
+    return c->aa >= LLOC_R(0.0) && c->bb >= LLOC_R(0.0) &&
+           det >= -LLOC_R(1e-5) * (c->aa * c->bb + LLOC_EPS);
+}
+
+static bool prv_seg_finite(const lloc_segment_t *s)
+{
+    return lloc_isfinite(s->p1.x_m) && lloc_isfinite(s->p1.y_m) && lloc_isfinite(s->p2.x_m) &&
+           lloc_isfinite(s->p2.y_m) && lloc_isfinite(s->line.angle_rad) &&
+           lloc_isfinite(s->line.dist_m) && prv_cov_finite(&s->line.cov);
+}
+
+static lloc_real_t prv_len(const lloc_point_t *a, const lloc_point_t *b)
+{
+    const lloc_real_t dx = b->x_m - a->x_m;
+    const lloc_real_t dy = b->y_m - a->y_m;
+    return LLOC_SQRT(dx * dx + dy * dy);
+}
+
+/* Same line, canonical normal: dist >= 0, angle in (-pi, pi]. */
+static void prv_canonical(lloc_nline_t *l)
+{
+    if (l->dist_m < LLOC_R(0.0)) {
+        l->dist_m = -l->dist_m;
+        l->angle_rad += LLOC_PI;
+        l->cov.ab = -l->cov.ab;  /* d(-r) = -dr */
+    }
+    l->angle_rad = lloc_wrap_pi(l->angle_rad);
+}
+
+lloc_status_t lloc_map_add(lloc_map_t *map, const lloc_segment_t *seg_world)
+{
+    if (map == NULL || seg_world == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    if (!prv_seg_finite(seg_world)) {
+        map->rejected_invalid++;
+        return LLOC_ERR_NONFINITE;
+    }
+    if (prv_len(&seg_world->p1, &seg_world->p2) < LLOC_MAP_MIN_LENGTH_M ||
+        !prv_cov_psd(&seg_world->line.cov)) {
+        map->rejected_invalid++;
+        return LLOC_ERR_DEGENERATE;
+    }
+    if (map->n >= LLOC_CFG_MAX_MAP_LINES) {
+        map->rejected_full++;
+        return LLOC_ERR_FULL;
+    }
+    lloc_segment_t *d = &map->seg[map->n];
+    *d = *seg_world;
+    prv_canonical(&d->line);
+    map->n++;
+    return LLOC_OK;
+}
+
+lloc_status_t lloc_map_line_from_points(const lloc_point_t *p1, const lloc_point_t *p2,
+                                        lloc_real_t sigma_m, lloc_nline_t *out)
+{
+    if (p1 == NULL || p2 == NULL || out == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    if (!lloc_isfinite(p1->x_m) || !lloc_isfinite(p1->y_m) || !lloc_isfinite(p2->x_m) ||
+        !lloc_isfinite(p2->y_m) || !lloc_isfinite(sigma_m)) {
+        return LLOC_ERR_NONFINITE;
+    }
+    const lloc_real_t len = prv_len(p1, p2);
+    if (len < LLOC_MAP_MIN_LENGTH_M || sigma_m < LLOC_R(0.0)) {
+        return LLOC_ERR_DEGENERATE;
+    }
+    /* normal = direction turned +90 degrees, flipped so that r >= 0 */
+    lloc_real_t nx = -(p2->y_m - p1->y_m) / len;
+    lloc_real_t ny = (p2->x_m - p1->x_m) / len;
+    const lloc_real_t mx = LLOC_R(0.5) * (p1->x_m + p2->x_m);
+    const lloc_real_t my = LLOC_R(0.5) * (p1->y_m + p2->y_m);
+    lloc_real_t r = nx * mx + ny * my;
+    if (r < LLOC_R(0.0)) {
+        nx = -nx;
+        ny = -ny;
+        r = -r;
+    }
+    out->angle_rad = LLOC_ATAN2(ny, nx);
+    out->dist_m = r;
+    /* End-point offsets e1, e2 ~ N(0, s^2) along the normal: d(alpha) = (e2 - e1)/L, midpoint
+     * offset (e1 + e2)/2, uncorrelated; dr = d(alpha) * k + offset with k = dr/d(alpha) at m. */
+    const lloc_real_t k = -ny * mx + nx * my;
+    const lloc_real_t s2 = sigma_m * sigma_m;
+    const lloc_real_t var_a = LLOC_R(2.0) * s2 / (len * len);
+    out->cov.aa = var_a;
+    out->cov.ab = k * var_a;
+    out->cov.bb = LLOC_R(0.5) * s2 + k * k * var_a;
+    return LLOC_OK;
+}
+
+lloc_status_t lloc_map_load(lloc_map_t *map, const lloc_segment_t *segs_world, size_t n,
+                            lloc_real_t default_sigma_m, size_t *n_added)
+{
+    size_t added = 0;
+    lloc_status_t first = LLOC_OK;
+    if (map == NULL || (segs_world == NULL && n > 0u)) {
+        first = LLOC_ERR_ARG;
+        n = 0;
+    }
+    for (size_t i = 0; i < n; ++i) {
+        lloc_segment_t s = segs_world[i];
+        const lloc_cov2_t given = s.line.cov;
+        lloc_status_t st = lloc_map_line_from_points(&s.p1, &s.p2, default_sigma_m, &s.line);
+        const bool has_cov = given.aa != LLOC_R(0.0) || given.ab != LLOC_R(0.0) ||
+                             given.bb != LLOC_R(0.0);
+        if (st == LLOC_OK && has_cov) {
+            s.line.cov = given;  /* the survey's own covariance wins over the default */
+        }
+        if (st == LLOC_OK) {
+            st = lloc_map_add(map, &s);
+        } else {
+            map->rejected_invalid++;
+        }
+        if (st == LLOC_OK) {
+            added++;
+        } else if (first == LLOC_OK) {
+            first = st;
+        }
+        if (st == LLOC_ERR_FULL) {
+            break;
+        }
+    }
+    if (n_added != NULL) {
+        *n_added = added;
+    }
+    return first;
+}
+
+lloc_status_t lloc_map_segment_to_world(const lloc_segment_t *seg_robot, const lloc_pose_t *pose,
+                                        const lloc_real_t *P3x3, lloc_segment_t *seg_world)
+{
+    if (seg_robot == NULL || pose == NULL || seg_world == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    if (!prv_seg_finite(seg_robot) || !lloc_isfinite(pose->x_m) || !lloc_isfinite(pose->y_m) ||
+        !lloc_isfinite(pose->theta_rad)) {
+        return LLOC_ERR_NONFINITE;
+    }
+    if (P3x3 != NULL) {
+        for (int i = 0; i < 9; ++i) {
+            if (!lloc_isfinite(P3x3[i])) {
+                return LLOC_ERR_NONFINITE;
+            }
+        }
+    }
+    const lloc_real_t c = LLOC_COS(pose->theta_rad);
+    const lloc_real_t s = LLOC_SIN(pose->theta_rad);
+    lloc_segment_t w = *seg_robot;
+    /* end points: p_world = R(theta) p_robot + t (robot -> world: the paper's G itself) */
+    w.p1.x_m = c * seg_robot->p1.x_m - s * seg_robot->p1.y_m + pose->x_m;
+    w.p1.y_m = s * seg_robot->p1.x_m + c * seg_robot->p1.y_m + pose->y_m;
+    w.p2.x_m = c * seg_robot->p2.x_m - s * seg_robot->p2.y_m + pose->x_m;
+    w.p2.y_m = s * seg_robot->p2.x_m + c * seg_robot->p2.y_m + pose->y_m;
+
+    const lloc_real_t alpha = seg_robot->line.angle_rad + pose->theta_rad;
+    const lloc_real_t ca = LLOC_COS(alpha);
+    const lloc_real_t sa = LLOC_SIN(alpha);
+    lloc_real_t r = seg_robot->line.dist_m + pose->x_m * ca + pose->y_m * sa;
+    const lloc_real_t k = -pose->x_m * sa + pose->y_m * ca;  /* dr/dalpha = dr/dpsi = dr/dtheta */
+    const lloc_real_t sg = r < LLOC_R(0.0) ? -LLOC_R(1.0) : LLOC_R(1.0);
+    w.line.angle_rad = lloc_wrap_pi(r < LLOC_R(0.0) ? alpha + LLOC_PI : alpha);
+    w.line.dist_m = sg * r;
+
+    /* fit covariance through J_l = [[1, 0], [sg k, sg]] */
+    const lloc_cov2_t *C = &seg_robot->line.cov;
+    lloc_cov2_t out;
+    out.aa = C->aa;
+    out.ab = sg * (k * C->aa + C->ab);
+    out.bb = k * k * C->aa + LLOC_R(2.0) * k * C->ab + C->bb;
+    if (P3x3 != NULL) {
+        /* pose covariance through J_p = [[0, 0, 1], [sg ca, sg sa, sg k]] */
+        const lloc_real_t J[2][3] = {{LLOC_R(0.0), LLOC_R(0.0), LLOC_R(1.0)}, {sg * ca, sg * sa, sg * k}};
+        lloc_real_t JP[2][3];
+        for (int i = 0; i < 2; ++i) {
+            for (int j = 0; j < 3; ++j) {
+                JP[i][j] = J[i][0] * P3x3[0 * 3 + j] + J[i][1] * P3x3[1 * 3 + j] + J[i][2] * P3x3[2 * 3 + j];
+            }
+        }
+        out.aa += JP[0][0] * J[0][0] + JP[0][1] * J[0][1] + JP[0][2] * J[0][2];
+        out.ab += JP[0][0] * J[1][0] + JP[0][1] * J[1][1] + JP[0][2] * J[1][2];
+        out.bb += JP[1][0] * J[1][0] + JP[1][1] * J[1][1] + JP[1][2] * J[1][2];
+    }
+    w.line.cov = out;
+    *seg_world = w;
+    return LLOC_OK;
+}
+
+lloc_status_t lloc_map_build_from_scan_segments(lloc_map_t *map, const lloc_segment_t *segs_robot,
+                                                size_t n, const lloc_pose_t *pose,
+                                                const lloc_real_t *P3x3, size_t *n_added)
+{
+    size_t added = 0;
+    lloc_status_t first = LLOC_OK;
+    if (map == NULL || pose == NULL || (segs_robot == NULL && n > 0u)) {
+        first = LLOC_ERR_ARG;
+        n = 0;
+    }
+    for (size_t i = 0; i < n; ++i) {
+        lloc_segment_t w;
+        lloc_status_t st = lloc_map_segment_to_world(&segs_robot[i], pose, P3x3, &w);
+        if (st == LLOC_OK) {
+            st = lloc_map_add(map, &w);
+        } else {
+            map->rejected_invalid++;
+        }
+        if (st == LLOC_OK) {
+            added++;
+        } else if (first == LLOC_OK) {
+            first = st;
+        }
+        if (st == LLOC_ERR_FULL) {
+            break;
+        }
+    }
+    if (n_added != NULL) {
+        *n_added = added;
+    }
+    return first;
+}
