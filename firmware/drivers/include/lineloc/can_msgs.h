@@ -1,0 +1,210 @@
+/**
+ * @file can_msgs.h
+ * @brief The CAN frames of firmware/can/lineloc.dbc in our own types: the checked camera-heading
+ *        receiver, and encoders for pose, pose covariance, status and parameter responses.
+ *
+ * A thin hand-written layer over the code cantools generates from the DBC
+ * (lineloc/lineloc_can.h, symbols prefixed lineloc_can_). The generated helpers convert between
+ * wire integers and physical values in double; that is confined to this pack/unpack boundary
+ * (one conversion per signal per frame), everything handed out is lloc_real_t.
+ *
+ * Classic CAN, 11-bit identifiers, 500 kbit/s, every frame 8 bytes. Frame table, resolutions and
+ * ranges: docs/protocol/can.md.
+ */
+#ifndef LINELOC_CAN_MSGS_H
+#define LINELOC_CAN_MSGS_H
+
+#include "lineloc/types.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* Identifiers (equal to the generated LINELOC_CAN_*_FRAME_ID; checked by a static assert). */
+#define LLOC_CAN_ID_CAMERA_HEADING 0x100u  /**< CAMERA -> LOCALIZER */
+#define LLOC_CAN_ID_POSE           0x180u  /**< LOCALIZER -> HOST */
+#define LLOC_CAN_ID_POSE_COV       0x181u  /**< LOCALIZER -> HOST */
+#define LLOC_CAN_ID_STATUS         0x182u  /**< LOCALIZER -> HOST */
+#define LLOC_CAN_ID_PARAM_REQUEST  0x610u  /**< HOST -> LOCALIZER */
+#define LLOC_CAN_ID_PARAM_RESPONSE 0x611u  /**< LOCALIZER -> HOST */
+#define LLOC_CAN_DLC               8u      /**< every lineloc frame carries 8 data bytes */
+
+/** One classic CAN data frame (standard 11-bit id). */
+typedef struct {
+    uint32_t id;
+    uint8_t dlc;
+    uint8_t data[8];
+} lloc_can_frame_t;
+
+/* ------------------------------------------------------------------------------------------ */
+/* Camera heading in                                                                           */
+/* ------------------------------------------------------------------------------------------ */
+
+/** Receiver limits (const; the caller owns it). */
+typedef struct {
+    uint16_t max_age_ms;        /**< SampleAge above this is stale; default 200 ms */
+    lloc_real_t max_var_rad2;   /**< HeadingVar above this is out of range; default 0.5 rad^2 */
+    uint8_t max_counter_jump;   /**< a counter step above this (mod 256) re-synchronises; [1, 255], default 10 */
+} lloc_can_heading_cfg_t;
+
+/**
+ * Receiver counters; they only grow. Every frame passed in lands in exactly one of accepted or
+ * the rejection counters, in the order the checks run (id, dlc, counter, value, age).
+ */
+typedef struct {
+    uint32_t accepted;
+    uint32_t wrong_id;        /**< not LLOC_CAN_ID_CAMERA_HEADING (or an extended-id value) */
+    uint32_t wrong_dlc;       /**< DLC other than 8 */
+    uint32_t repeated;        /**< rolling counter did not advance */
+    uint32_t resync;          /**< counter stepped by more than max_counter_jump (restart or old frame) */
+    uint32_t not_available;   /**< Heading raw -32768: the camera has no heading (its NaN) */
+    uint32_t out_of_range;    /**< heading, variance or quality outside its range */
+    uint32_t stale;           /**< SampleAge > max_age_ms */
+    uint32_t lost;            /**< not a rejection: frames missing according to counter gaps */
+} lloc_can_heading_stats_t;
+
+/** Receiver state (caller-owned). */
+typedef struct {
+    const lloc_can_heading_cfg_t *cfg;
+    bool have_counter;        /**< false until the first well-formed frame */
+    uint8_t last_counter;
+    lloc_can_heading_stats_t stats;
+} lloc_can_heading_rx_t;
+
+/** One accepted heading sample. */
+typedef struct {
+    lloc_real_t heading_rad;  /**< wrapped to (-pi, pi], CCW from world x */
+    lloc_real_t var_rad2;     /**< > 0 */
+    uint8_t quality_pct;      /**< 0..100, informational */
+    uint8_t counter;
+    uint16_t age_ms;
+    uint32_t t_sample_us;     /**< now_us - age (wrapping): when the image was taken */
+    uint8_t lost_before;      /**< frames missing between the previous well-formed frame and this one */
+} lloc_can_heading_t;
+
+/** Defaults: max age 200 ms, max variance 0.5 rad^2, max counter jump 10. */
+void lloc_can_heading_cfg_default(lloc_can_heading_cfg_t *cfg);
+
+/** LLOC_OK, or LLOC_ERR_RANGE with *bad_field (if non-NULL) naming the first bad field. */
+LLOC_MUST_CHECK lloc_status_t lloc_can_heading_cfg_validate(const lloc_can_heading_cfg_t *cfg,
+                                                            const char **bad_field);
+
+/** Zero the counters; the first well-formed frame is then accepted with any counter value. */
+void lloc_can_heading_rx_init(lloc_can_heading_rx_t *rx, const lloc_can_heading_cfg_t *cfg);
+
+/** Sum of the rejection counters (everything but accepted and lost). */
+uint32_t lloc_can_heading_rejected(const lloc_can_heading_stats_t *s);
+
+/**
+ * Check and decode one received frame (any id may be passed: the receive path can hand every
+ * frame here). Checks, in order; the first failure counts and returns:
+ *   id != LLOC_CAN_ID_CAMERA_HEADING -> LLOC_ERR_NOT_FOUND  (wrong_id)
+ *   dlc != 8                         -> LLOC_ERR_FORMAT     (wrong_dlc)
+ *   counter == last                  -> LLOC_ERR_STATE      (repeated; reference kept)
+ *   counter - last > max_jump        -> LLOC_ERR_STATE      (resync; the new counter becomes the
+ *                                                            reference, so the next frame passes)
+ *   heading raw -32768               -> LLOC_ERR_NONFINITE  (not_available)
+ *   heading/variance/quality range   -> LLOC_ERR_RANGE      (out_of_range)
+ *   SampleAge > max_age_ms           -> LLOC_ERR_TIMEOUT    (stale)
+ * A well-formed new frame moves the counter reference even when its values are then rejected
+ * (it was not lost). A gap 2..max_jump is accepted and adds (gap - 1) to stats.lost.
+ * now_us: the local time the frame was received. out is written only on LLOC_OK.
+ * @return LLOC_OK, one of the above, or LLOC_ERR_ARG for NULL pointers (not counted).
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_can_heading_decode(lloc_can_heading_rx_t *rx, uint32_t id,
+                                                      uint8_t dlc, const uint8_t *data,
+                                                      uint32_t now_us, lloc_can_heading_t *out);
+
+/* ------------------------------------------------------------------------------------------ */
+/* Localizer out                                                                               */
+/* ------------------------------------------------------------------------------------------ */
+
+/** Transmit state: the rolling counters (caller-owned). */
+typedef struct {
+    uint8_t pose_counter;    /**< of the next LocalizerPose */
+    uint8_t status_counter;  /**< of the next LocalizerStatus */
+} lloc_can_tx_t;
+
+void lloc_can_tx_init(lloc_can_tx_t *tx);
+
+/** |x|, |y| limit of the pose frame: 20-bit signed millimetres. */
+#define LLOC_CAN_POSE_XY_MAX_M LLOC_R(524.287)
+/** Saturation of the sigmas in the covariance frame (12 bits of 1 mm / 1 mrad). */
+#define LLOC_CAN_SIGMA_MAX LLOC_R(4.095)
+
+/**
+ * Encode the pose (1 mm, 0.1 mrad) and its covariance (sigmas 1 mm / 1 mrad saturating at
+ * 4.095, correlations 0.01 clamped to [-1, 1]) into the LocalizerPose and LocalizerPoseCov
+ * frames; the covariance frame carries the pose counter mod 16. P9: 3x3 row-major [x y theta]
+ * (e.g. &ekf.P[0][0]); the upper triangle is used.
+ * @return LLOC_OK (both frames written, counter advanced), LLOC_ERR_NONFINITE (NaN/Inf anywhere),
+ *         LLOC_ERR_RANGE (|x| or |y| > 524.287 m, or a negative variance), LLOC_ERR_ARG (NULL).
+ *         On error nothing is written and the counter does not move.
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_can_pose_encode(lloc_can_tx_t *tx, const lloc_pose_t *pose,
+                                                   const lloc_real_t *P9, lloc_can_frame_t *pose_frame,
+                                                   lloc_can_frame_t *cov_frame);
+
+/* Health bits of LocalizerStatus (bit positions as in the DBC; bits 6, 7 are not sent). */
+#define LLOC_CAN_HEALTH_EKF_INIT        (1u << 0)
+#define LLOC_CAN_HEALTH_LRF_OK          (1u << 1)
+#define LLOC_CAN_HEALTH_HEADING_OK      (1u << 2)
+#define LLOC_CAN_HEALTH_ODOM_OK         (1u << 3)
+#define LLOC_CAN_HEALTH_CONFIG_DEFAULTS (1u << 4)
+#define LLOC_CAN_HEALTH_LOST            (1u << 5)
+
+/** What the status frame reports. Totals are sent modulo the field width. */
+typedef struct {
+    uint8_t health;             /**< LLOC_CAN_HEALTH_* */
+    uint32_t heading_fused;     /**< total, sent mod 65536 */
+    uint32_t heading_rejected;  /**< total, sent mod 65536 */
+    uint32_t lines_fused;       /**< in the last cycle, saturates at 255 */
+    uint32_t lrf_errors;        /**< total, sent mod 256 */
+} lloc_can_status_t;
+
+/** Encode LocalizerStatus and advance the status counter. @return LLOC_OK or LLOC_ERR_ARG. */
+LLOC_MUST_CHECK lloc_status_t lloc_can_status_encode(lloc_can_tx_t *tx, const lloc_can_status_t *st,
+                                                     lloc_can_frame_t *out);
+
+/* ------------------------------------------------------------------------------------------ */
+/* Parameters                                                                                  */
+/* ------------------------------------------------------------------------------------------ */
+
+#define LLOC_CAN_PARAM_GET            0u
+#define LLOC_CAN_PARAM_SET            1u
+#define LLOC_CAN_PARAM_SAVE           2u
+#define LLOC_CAN_PARAM_RESET_DEFAULTS 3u
+
+/** A parameter request (the ids are the configuration store's). */
+typedef struct {
+    uint8_t op;          /**< LLOC_CAN_PARAM_* */
+    uint8_t seq;         /**< 0..15, echoed */
+    uint16_t param_id;
+    lloc_real_t value;   /**< for SET; IEEE single on the wire */
+} lloc_can_param_req_t;
+
+/**
+ * Decode a ParamRequest.
+ * @return LLOC_OK, LLOC_ERR_NOT_FOUND (other id), LLOC_ERR_FORMAT (dlc != 8), LLOC_ERR_RANGE
+ *         (unknown op), LLOC_ERR_NONFINITE (SET with NaN/Inf), LLOC_ERR_ARG (NULL).
+ *         On LLOC_ERR_RANGE / LLOC_ERR_NONFINITE *out is still filled so the caller can answer
+ *         with that result.
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_can_param_request_decode(uint32_t id, uint8_t dlc,
+                                                            const uint8_t *data,
+                                                            lloc_can_param_req_t *out);
+
+/**
+ * Encode the ParamResponse to req: op, seq, id echoed, result (clamped to int8), value (the
+ * parameter's value after the operation).
+ * @return LLOC_OK or LLOC_ERR_ARG.
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_can_param_response_encode(const lloc_can_param_req_t *req,
+                                                             lloc_status_t result, lloc_real_t value,
+                                                             lloc_can_frame_t *out);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* LINELOC_CAN_MSGS_H */

@@ -1,0 +1,270 @@
+/* The CAN frames in our types, over the cantools-generated pack/unpack (see can_msgs.h). */
+#include "lineloc/can_msgs.h"
+
+#include <string.h>
+
+#include "lineloc/lineloc_can.h"
+
+/* Our ids and length must be the DBC's (a regenerated header with other ids fails to build). */
+_Static_assert(LLOC_CAN_ID_CAMERA_HEADING == LINELOC_CAN_CAMERA_HEADING_FRAME_ID, "id");
+_Static_assert(LLOC_CAN_ID_POSE == LINELOC_CAN_LOCALIZER_POSE_FRAME_ID, "id");
+_Static_assert(LLOC_CAN_ID_POSE_COV == LINELOC_CAN_LOCALIZER_POSE_COV_FRAME_ID, "id");
+_Static_assert(LLOC_CAN_ID_STATUS == LINELOC_CAN_LOCALIZER_STATUS_FRAME_ID, "id");
+_Static_assert(LLOC_CAN_ID_PARAM_REQUEST == LINELOC_CAN_PARAM_REQUEST_FRAME_ID, "id");
+_Static_assert(LLOC_CAN_ID_PARAM_RESPONSE == LINELOC_CAN_PARAM_RESPONSE_FRAME_ID, "id");
+_Static_assert(LINELOC_CAN_CAMERA_HEADING_LENGTH == LLOC_CAN_DLC, "dlc");
+_Static_assert(LINELOC_CAN_LOCALIZER_POSE_LENGTH == LLOC_CAN_DLC, "dlc");
+_Static_assert(LINELOC_CAN_LOCALIZER_POSE_COV_LENGTH == LLOC_CAN_DLC, "dlc");
+_Static_assert(LINELOC_CAN_LOCALIZER_STATUS_LENGTH == LLOC_CAN_DLC, "dlc");
+_Static_assert(LINELOC_CAN_PARAM_REQUEST_LENGTH == LLOC_CAN_DLC, "dlc");
+_Static_assert(LINELOC_CAN_PARAM_RESPONSE_LENGTH == LLOC_CAN_DLC, "dlc");
+_Static_assert(LLOC_CAN_PARAM_RESET_DEFAULTS == LINELOC_CAN_PARAM_REQUEST_PARAM_OP_RESET_DEFAULTS_CHOICE,
+               "op");
+
+#define PRV_HEADING_NOT_AVAILABLE_RAW INT16_MIN  /* the camera's "no heading" (DBC comment) */
+
+void lloc_can_heading_cfg_default(lloc_can_heading_cfg_t *cfg)
+{
+    cfg->max_age_ms = 200u;            /* two camera periods */
+    cfg->max_var_rad2 = LLOC_R(0.5);   /* sigma 40 deg: a heading worse than that is no help */
+    cfg->max_counter_jump = 10u;       /* 1 s of frames at 10 Hz */
+}
+
+lloc_status_t lloc_can_heading_cfg_validate(const lloc_can_heading_cfg_t *cfg, const char **bad_field)
+{
+    const char *bad = NULL;
+    if (cfg == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    if (cfg->max_age_ms == 0u) {
+        bad = "can_heading.max_age_ms";
+    } else if (!lloc_isfinite(cfg->max_var_rad2) || !(cfg->max_var_rad2 > LLOC_R(0.0))) {
+        bad = "can_heading.max_var_rad2";
+    } else if (cfg->max_counter_jump == 0u) {
+        bad = "can_heading.max_counter_jump";
+    }
+    if (bad_field != NULL) {
+        *bad_field = bad;
+    }
+    return bad == NULL ? LLOC_OK : LLOC_ERR_RANGE;
+}
+
+void lloc_can_heading_rx_init(lloc_can_heading_rx_t *rx, const lloc_can_heading_cfg_t *cfg)
+{
+    memset(rx, 0, sizeof(*rx));
+    rx->cfg = cfg;
+}
+
+uint32_t lloc_can_heading_rejected(const lloc_can_heading_stats_t *s)
+{
+    return s->wrong_id + s->wrong_dlc + s->repeated + s->resync + s->not_available +
+           s->out_of_range + s->stale;
+}
+
+lloc_status_t lloc_can_heading_decode(lloc_can_heading_rx_t *rx, uint32_t id, uint8_t dlc,
+                                      const uint8_t *data, uint32_t now_us, lloc_can_heading_t *out)
+{
+    if (rx == NULL || rx->cfg == NULL || data == NULL || out == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    lloc_can_heading_stats_t *s = &rx->stats;
+    if (id != LLOC_CAN_ID_CAMERA_HEADING) {
+        s->wrong_id++;
+        return LLOC_ERR_NOT_FOUND;
+    }
+    struct lineloc_can_camera_heading_t m;
+    if (dlc != LLOC_CAN_DLC || lineloc_can_camera_heading_unpack(&m, data, dlc) != 0) {
+        s->wrong_dlc++;
+        return LLOC_ERR_FORMAT;
+    }
+
+    /* Rolling counter: the step modulo 256 tells repeat (0), loss (2..max) or restart (more). */
+    uint8_t lost_before = 0u;
+    if (rx->have_counter) {
+        const uint8_t step = (uint8_t)(m.counter - rx->last_counter);
+        if (step == 0u) {
+            s->repeated++;
+            return LLOC_ERR_STATE;
+        }
+        if (step > rx->cfg->max_counter_jump) {
+            rx->last_counter = m.counter;  /* re-synchronise on this frame */
+            s->resync++;
+            return LLOC_ERR_STATE;
+        }
+        lost_before = (uint8_t)(step - 1u);
+    }
+    rx->have_counter = true;
+    rx->last_counter = m.counter;
+    s->lost += lost_before;
+
+    if (m.heading == PRV_HEADING_NOT_AVAILABLE_RAW) {
+        s->not_available++;
+        return LLOC_ERR_NONFINITE;
+    }
+    const lloc_real_t var_rad2 = (lloc_real_t)lineloc_can_camera_heading_heading_var_decode(m.heading_var);
+    if (!lineloc_can_camera_heading_heading_is_in_range(m.heading) ||
+        !lineloc_can_camera_heading_heading_var_is_in_range(m.heading_var) ||
+        !lineloc_can_camera_heading_quality_is_in_range(m.quality) || var_rad2 > rx->cfg->max_var_rad2) {
+        s->out_of_range++;
+        return LLOC_ERR_RANGE;
+    }
+    if (m.sample_age > rx->cfg->max_age_ms) {
+        s->stale++;
+        return LLOC_ERR_TIMEOUT;
+    }
+
+    /* raw +-31416 is +-3.1416 rad, just past pi: wrap into (-pi, pi] */
+    out->heading_rad = lloc_wrap_pi((lloc_real_t)lineloc_can_camera_heading_heading_decode(m.heading));
+    out->var_rad2 = var_rad2;
+    out->quality_pct = m.quality;
+    out->counter = m.counter;
+    out->age_ms = m.sample_age;
+    out->t_sample_us = now_us - (uint32_t)m.sample_age * 1000u;
+    out->lost_before = lost_before;
+    s->accepted++;
+    return LLOC_OK;
+}
+
+void lloc_can_tx_init(lloc_can_tx_t *tx) { memset(tx, 0, sizeof(*tx)); }
+
+static void prv_frame(lloc_can_frame_t *f, uint32_t id) { f->id = id; f->dlc = LLOC_CAN_DLC; }
+
+/* sqrt of a variance, saturated at the field maximum (the wire says "at least that") */
+static lloc_real_t prv_sigma(lloc_real_t var)
+{
+    const lloc_real_t s = LLOC_SQRT(var);
+    return s > LLOC_CAN_SIGMA_MAX ? LLOC_CAN_SIGMA_MAX : s;
+}
+
+/* correlation from the unsaturated sigmas, clamped (rounding can push it just past 1) */
+static lloc_real_t prv_corr(lloc_real_t pij, lloc_real_t pii, lloc_real_t pjj)
+{
+    const lloc_real_t den = LLOC_SQRT(pii) * LLOC_SQRT(pjj);
+    if (!(den > LLOC_R(0.0))) {
+        return LLOC_R(0.0);
+    }
+    lloc_real_t c = pij / den;
+    if (c > LLOC_R(1.0)) {
+        c = LLOC_R(1.0);
+    } else if (c < LLOC_R(-1.0)) {
+        c = LLOC_R(-1.0);
+    }
+    return c;
+}
+
+lloc_status_t lloc_can_pose_encode(lloc_can_tx_t *tx, const lloc_pose_t *pose, const lloc_real_t *P9,
+                                   lloc_can_frame_t *pose_frame, lloc_can_frame_t *cov_frame)
+{
+    if (tx == NULL || pose == NULL || P9 == NULL || pose_frame == NULL || cov_frame == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    if (!lloc_isfinite(pose->x_m) || !lloc_isfinite(pose->y_m) || !lloc_isfinite(pose->theta_rad)) {
+        return LLOC_ERR_NONFINITE;
+    }
+    /* upper triangle and diagonal: xx xy xt / yy yt / tt */
+    const lloc_real_t pxx = P9[0], pxy = P9[1], pxt = P9[2], pyy = P9[4], pyt = P9[5], ptt = P9[8];
+    if (!lloc_isfinite(pxx) || !lloc_isfinite(pxy) || !lloc_isfinite(pxt) || !lloc_isfinite(pyy) ||
+        !lloc_isfinite(pyt) || !lloc_isfinite(ptt)) {
+        return LLOC_ERR_NONFINITE;
+    }
+    /* checked before encoding: the generated encode would wrap an out-of-range value silently */
+    if (!lineloc_can_localizer_pose_pose_x_is_in_phys_range((double)pose->x_m) ||
+        !lineloc_can_localizer_pose_pose_y_is_in_phys_range((double)pose->y_m) || pxx < LLOC_R(0.0) ||
+        pyy < LLOC_R(0.0) || ptt < LLOC_R(0.0)) {
+        return LLOC_ERR_RANGE;
+    }
+
+    struct lineloc_can_localizer_pose_t p;
+    p.pose_x = lineloc_can_localizer_pose_pose_x_encode((double)pose->x_m);
+    p.pose_y = lineloc_can_localizer_pose_pose_y_encode((double)pose->y_m);
+    p.pose_theta = lineloc_can_localizer_pose_pose_theta_encode((double)lloc_wrap_pi(pose->theta_rad));
+    p.counter = tx->pose_counter;
+
+    struct lineloc_can_localizer_pose_cov_t c;
+    c.sigma_x = lineloc_can_localizer_pose_cov_sigma_x_encode((double)prv_sigma(pxx));
+    c.sigma_y = lineloc_can_localizer_pose_cov_sigma_y_encode((double)prv_sigma(pyy));
+    c.sigma_theta = lineloc_can_localizer_pose_cov_sigma_theta_encode((double)prv_sigma(ptt));
+    c.corr_xy = lineloc_can_localizer_pose_cov_corr_xy_encode((double)prv_corr(pxy, pxx, pyy));
+    c.corr_x_theta = lineloc_can_localizer_pose_cov_corr_x_theta_encode((double)prv_corr(pxt, pxx, ptt));
+    c.corr_y_theta = lineloc_can_localizer_pose_cov_corr_y_theta_encode((double)prv_corr(pyt, pyy, ptt));
+    c.counter = (uint8_t)(tx->pose_counter & 0x0Fu);
+
+    prv_frame(pose_frame, LLOC_CAN_ID_POSE);
+    prv_frame(cov_frame, LLOC_CAN_ID_POSE_COV);
+    if (lineloc_can_localizer_pose_pack(pose_frame->data, &p, sizeof(pose_frame->data)) != (int)LLOC_CAN_DLC ||
+        lineloc_can_localizer_pose_cov_pack(cov_frame->data, &c, sizeof(cov_frame->data)) != (int)LLOC_CAN_DLC) {
+        return LLOC_ERR_FORMAT;  /* cannot happen with 8-byte buffers; kept so a DBC change shows */
+    }
+    tx->pose_counter++;
+    return LLOC_OK;
+}
+
+lloc_status_t lloc_can_status_encode(lloc_can_tx_t *tx, const lloc_can_status_t *st, lloc_can_frame_t *out)
+{
+    if (tx == NULL || st == NULL || out == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    struct lineloc_can_localizer_status_t m;
+    m.health_ekf_init = (st->health & LLOC_CAN_HEALTH_EKF_INIT) != 0u ? 1u : 0u;
+    m.health_lrf_ok = (st->health & LLOC_CAN_HEALTH_LRF_OK) != 0u ? 1u : 0u;
+    m.health_heading_ok = (st->health & LLOC_CAN_HEALTH_HEADING_OK) != 0u ? 1u : 0u;
+    m.health_odom_ok = (st->health & LLOC_CAN_HEALTH_ODOM_OK) != 0u ? 1u : 0u;
+    m.health_config_defaults = (st->health & LLOC_CAN_HEALTH_CONFIG_DEFAULTS) != 0u ? 1u : 0u;
+    m.health_lost = (st->health & LLOC_CAN_HEALTH_LOST) != 0u ? 1u : 0u;
+    m.counter = tx->status_counter;
+    m.heading_fused = (uint16_t)(st->heading_fused & 0xFFFFu);
+    m.heading_rejected = (uint16_t)(st->heading_rejected & 0xFFFFu);
+    m.lines_fused = st->lines_fused > 255u ? 255u : (uint8_t)st->lines_fused;
+    m.lrf_errors = (uint8_t)(st->lrf_errors & 0xFFu);
+    prv_frame(out, LLOC_CAN_ID_STATUS);
+    if (lineloc_can_localizer_status_pack(out->data, &m, sizeof(out->data)) != (int)LLOC_CAN_DLC) {
+        return LLOC_ERR_FORMAT;
+    }
+    tx->status_counter++;
+    return LLOC_OK;
+}
+
+lloc_status_t lloc_can_param_request_decode(uint32_t id, uint8_t dlc, const uint8_t *data,
+                                            lloc_can_param_req_t *out)
+{
+    if (data == NULL || out == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    if (id != LLOC_CAN_ID_PARAM_REQUEST) {
+        return LLOC_ERR_NOT_FOUND;
+    }
+    struct lineloc_can_param_request_t m;
+    if (dlc != LLOC_CAN_DLC || lineloc_can_param_request_unpack(&m, data, dlc) != 0) {
+        return LLOC_ERR_FORMAT;
+    }
+    out->op = m.param_op;
+    out->seq = m.param_seq;
+    out->param_id = m.param_id;
+    out->value = (lloc_real_t)m.param_value;
+    if (!lineloc_can_param_request_param_op_is_in_range(m.param_op)) {
+        return LLOC_ERR_RANGE;
+    }
+    if (m.param_op == LLOC_CAN_PARAM_SET && !lloc_isfinite(out->value)) {
+        return LLOC_ERR_NONFINITE;
+    }
+    return LLOC_OK;
+}
+
+lloc_status_t lloc_can_param_response_encode(const lloc_can_param_req_t *req, lloc_status_t result,
+                                             lloc_real_t value, lloc_can_frame_t *out)
+{
+    if (req == NULL || out == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    struct lineloc_can_param_response_t m;
+    m.param_op = (uint8_t)(req->op & 0x0Fu);
+    m.param_seq = (uint8_t)(req->seq & 0x0Fu);
+    m.param_id = req->param_id;
+    m.param_result = (int8_t)(result < INT8_MIN ? INT8_MIN : (result > INT8_MAX ? INT8_MAX : result));
+    m.param_value = (float)value;
+    prv_frame(out, LLOC_CAN_ID_PARAM_RESPONSE);
+    if (lineloc_can_param_response_pack(out->data, &m, sizeof(out->data)) != (int)LLOC_CAN_DLC) {
+        return LLOC_ERR_FORMAT;
+    }
+    return LLOC_OK;
+}

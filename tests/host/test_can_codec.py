@@ -1,0 +1,307 @@
+"""The CAN database and its Python codec: DBC sanity, generated C up to date, vectors, frames
+packed by hand from the bit layout, round trips (hypothesis), python-can virtual bus."""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import math
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+import can
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from lineloc.links import can as lcan
+
+ROOT = Path(__file__).resolve().parents[2]
+VEC_DIR = ROOT / "tests" / "vectors" / "can"
+MESSAGES = ("CameraHeading", "LocalizerPose", "LocalizerPoseCov", "LocalizerStatus",
+            "ParamRequest", "ParamResponse")
+_channel_ids = itertools.count()
+
+
+def _msg(name: str):  # type: ignore[no-untyped-def]
+    return lcan.load_db().get_message_by_name(name)
+
+
+# --- the database itself ---------------------------------------------------------------------
+
+
+def test_dbc_loads_with_documented_frames() -> None:
+    db = lcan.load_db()
+    assert sorted(m.name for m in db.messages) == sorted(MESSAGES)
+    assert {n.name for n in db.nodes} == {"LOCALIZER", "CAMERA", "HOST"}
+    ids = {m.name: m.frame_id for m in db.messages}
+    assert ids == {"CameraHeading": lcan.ID_CAMERA_HEADING, "LocalizerPose": lcan.ID_POSE,
+                   "LocalizerPoseCov": lcan.ID_POSE_COV, "LocalizerStatus": lcan.ID_STATUS,
+                   "ParamRequest": lcan.ID_PARAM_REQUEST, "ParamResponse": lcan.ID_PARAM_RESPONSE}
+    for m in db.messages:
+        assert not m.is_extended_frame and m.frame_id <= 0x7FF
+        assert m.length == 8
+        # every frame fits: the last bit of every little-endian signal is inside 8 bytes
+        assert all(s.start + s.length <= 64 and s.byte_order == "little_endian"
+                   for s in m.signals)
+        assert m.comment, m.name
+        assert all(s.comment for s in m.signals), m.name
+        assert m.senders
+    # the heading input outranks everything the localizer sends (lower id wins arbitration)
+    assert lcan.ID_CAMERA_HEADING < min(lcan.ID_POSE, lcan.ID_STATUS, lcan.ID_PARAM_RESPONSE)
+    assert _msg("CameraHeading").senders == ["CAMERA"]
+    assert _msg("LocalizerPose").cycle_time == 100
+
+
+def test_signals_have_units_and_ranges() -> None:
+    units = {("CameraHeading", "Heading"): "rad", ("CameraHeading", "HeadingVar"): "rad2",
+             ("CameraHeading", "SampleAge"): "ms", ("LocalizerPose", "PoseX"): "m",
+             ("LocalizerPose", "PoseTheta"): "rad", ("LocalizerPoseCov", "SigmaTheta"): "rad"}
+    for (mname, sname), unit in units.items():
+        assert _msg(mname).get_signal_by_name(sname).unit == unit
+    for m in lcan.load_db().messages:
+        for s in m.signals:
+            assert s.minimum is not None and s.maximum is not None, (m.name, s.name)
+
+
+def test_generated_c_and_vectors_are_current() -> None:
+    """The committed lineloc_can.{h,c} and tests/vectors/can/ equal a fresh generation."""
+    out = subprocess.run([sys.executable, str(ROOT / "tools" / "gen_can.py"), "--check"],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+
+
+# --- vectors (also read by tests/unit/test_can_msgs.c) ---------------------------------------
+
+
+def _read_vectors(path: Path) -> list[tuple[int, bytes, list[tuple[str, float, int, float]]]]:
+    frames: list[tuple[int, bytes, list[tuple[str, float, int, float]]]] = []
+    for line in path.read_text().splitlines():
+        if line.startswith("frame "):
+            _, _, fid, dlc, hexdata = line.split()
+            data = bytes.fromhex(hexdata)
+            assert len(data) == int(dlc)
+            frames.append((int(fid, 16), data, []))
+        elif line.startswith("sig "):
+            _, name, inp, raw, phys = line.split()
+            frames[-1][2].append((name, float(inp), int(raw), float(phys)))
+    return frames
+
+
+@pytest.mark.parametrize("path", sorted(VEC_DIR.glob("*.txt")), ids=lambda p: p.stem)
+def test_vectors_decode_as_recorded(path: Path) -> None:
+    frames = _read_vectors(path)
+    assert len(frames) >= 20
+    for fid, data, sigs in frames:
+        name, phys = lcan.decode(fid, data)
+        raw = lcan.decode_raw(fid, data)
+        m = _msg(name)
+        assert [s[0] for s in sigs] == [s.name for s in m.signals]
+        for sname, _inp, r, p in sigs:
+            if m.get_signal_by_name(sname).is_float:
+                assert struct.unpack("<I", struct.pack("<f", raw[sname]))[0] == r
+                assert (math.isnan(p) and math.isnan(phys[sname])) or phys[sname] == p
+            else:
+                assert raw[sname] == r and phys[sname] == p
+        inputs = {s[0]: s[1] for s in sigs}
+        assert lcan.encode(name, inputs) == data
+
+
+def test_vector_files_cover_every_message() -> None:
+    stems = {p.stem for p in VEC_DIR.glob("*.txt")}
+    assert stems == {"camera_heading", "localizer_pose", "localizer_pose_cov", "localizer_status",
+                     "param_request", "param_response"}
+
+
+# --- frames packed by hand from the bit layout (independent of cantools) ---------------------
+
+
+def _pack(fields: list[tuple[int, int, int]]) -> bytes:
+    """(start bit, length, raw) little-endian fields -> 8 bytes; negative raws two's complement."""
+    v = 0
+    for start, length, raw in fields:
+        v |= (raw & ((1 << length) - 1)) << start
+    return v.to_bytes(8, "little")
+
+
+def test_hand_packed_frames_match_cantools() -> None:
+    assert lcan.encode_heading(0.1234, 0.0265, 7, 30, 90) == bytes.fromhex("d2045a0a071e005a")
+    assert lcan.encode_heading(-1.5, 0.0265, 263, 30, 90) == _pack(
+        [(0, 16, -15000), (16, 16, 2650), (32, 8, 7), (40, 16, 30), (56, 8, 90)])
+    pose = {"PoseX": -1.5, "PoseY": 2.25, "PoseTheta": -0.5, "Counter": 19}
+    assert lcan.encode("LocalizerPose", pose) == _pack(
+        [(0, 20, -1500), (20, 20, 2250), (40, 16, -5000), (56, 8, 19)])
+    cov = {"SigmaX": 0.1, "SigmaY": 0.2, "SigmaTheta": 0.05, "CorrXY": 0.5, "CorrXTheta": -0.25,
+           "CorrYTheta": 0.0, "Counter": 3}
+    assert lcan.encode("LocalizerPoseCov", cov) == _pack(
+        [(0, 12, 100), (12, 12, 200), (24, 12, 50), (36, 8, 50), (44, 8, -25), (52, 8, 0),
+         (60, 4, 3)])
+    status = {"HealthEkfInit": 1, "HealthLrfOk": 0, "HealthHeadingOk": 1, "HealthOdomOk": 0,
+              "HealthConfigDefaults": 0, "HealthLost": 1, "Counter": 255, "HeadingFused": 4464,
+              "HeadingRejected": 3, "LinesFused": 255, "LrfErrors": 1}
+    assert lcan.encode("LocalizerStatus", status) == _pack(
+        [(0, 8, 0x25), (8, 8, 255), (16, 16, 4464), (32, 16, 3), (48, 8, 255), (56, 8, 1)])
+    req = lcan.param_request(lcan.PARAM_SET, 5, 0x1234, 0.25)
+    assert req.arbitration_id == 0x610 and not req.is_extended_id
+    assert bytes(req.data) == bytes([0x51, 0x34, 0x12, 0x00]) + struct.pack("<f", 0.25)
+    resp = {"ParamOp": 1, "ParamSeq": 5, "ParamId": 0x1234, "ParamResult": -2, "ParamValue": 1.5}
+    assert lcan.encode("ParamResponse", resp) == bytes.fromhex("513412fe0000c03f")
+
+
+def test_heading_nan_is_the_not_available_marker_and_angles_wrap() -> None:
+    data = lcan.encode_heading(math.nan, 0.0265, 1, 10)
+    assert lcan.decode_raw(lcan.ID_CAMERA_HEADING, data)["Heading"] == -32768
+    data = lcan.encode_heading(4.0, 0.0265, 1, 10)
+    assert lcan.decode(lcan.ID_CAMERA_HEADING, data)[1]["Heading"] == pytest.approx(
+        4.0 - 2 * math.pi, abs=5e-5)
+
+
+def test_python_rounds_half_lsb_ties_to_even() -> None:
+    """The one place C (round half away from zero) and cantools differ; see docs/protocol/can.md."""
+    base = {"SigmaX": 0, "SigmaY": 0, "SigmaTheta": 0, "CorrXY": 0.0, "CorrXTheta": 0,
+            "CorrYTheta": 0, "Counter": 0}
+
+    def corr_raw(v: float) -> int:
+        data = lcan.encode("LocalizerPoseCov", dict(base, CorrXY=v))
+        return int(lcan.decode_raw(lcan.ID_POSE_COV, data)["CorrXY"])
+
+    assert corr_raw(0.005) == 0  # C gives 1
+    assert corr_raw(-0.005) == 0  # C gives -1
+    assert corr_raw(0.025) == 2  # C gives 3
+
+
+# --- refusals --------------------------------------------------------------------------------
+
+
+def test_bad_inputs_raise_codec_errors() -> None:
+    good = {"PoseX": 0.0, "PoseY": 0.0, "PoseTheta": 0.0, "Counter": 0}
+    with pytest.raises(lcan.CanCodecError):
+        lcan.encode("LocalizerPose", dict(good, PoseX=600.0))  # out of range
+    with pytest.raises(lcan.CanCodecError):
+        lcan.encode("LocalizerPose", {"PoseX": 0.0})  # missing signals
+    with pytest.raises(lcan.CanCodecError):
+        lcan.encode_heading(0.0, 0.0, 0, 0)  # variance 0 is below the range
+    data = lcan.encode("LocalizerPose", good)
+    with pytest.raises(lcan.CanCodecError, match="7 data bytes"):
+        lcan.decode(lcan.ID_POSE, data[:7])
+    with pytest.raises(lcan.CanCodecError, match="unknown"):
+        lcan.decode(0x7FF, data)
+    with pytest.raises(lcan.CanCodecError, match="extended"):
+        lcan.decode(lcan.ID_POSE, data, is_extended_id=True)
+    with pytest.raises(lcan.CanCodecError):
+        lcan.from_message(can.Message(arbitration_id=lcan.ID_POSE, is_remote_frame=True,
+                                      is_extended_id=False))
+    with pytest.raises(lcan.CanCodecError):
+        lcan.cov_to_signals(np.diag([1.0, -1.0, 1.0]), 0)
+    with pytest.raises(lcan.CanCodecError, match="not found"):
+        lcan.load_db(str(ROOT / "no_such.dbc"))
+
+
+# --- properties ------------------------------------------------------------------------------
+
+
+def _raw_strategy(sig) -> st.SearchStrategy[float | int]:  # type: ignore[no-untyped-def]
+    if sig.is_float:
+        return st.floats(width=32, allow_nan=False, min_value=-(2.0**127), max_value=2.0**127)
+    lo = round((sig.minimum - sig.offset) / sig.scale)
+    hi = round((sig.maximum - sig.offset) / sig.scale)
+    return st.integers(lo, hi)
+
+
+@pytest.mark.parametrize("name", MESSAGES)
+@settings(max_examples=150, deadline=None)
+@given(data=st.data())
+def test_raw_round_trip(name: str, data: st.DataObject) -> None:
+    """Any in-range raw values: encode(decode(frame)) == frame, and the raws come back."""
+    m = _msg(name)
+    raw = {s.name: data.draw(_raw_strategy(s), label=s.name) for s in m.signals}
+    frame = bytes(m.encode(raw, scaling=False, strict=False))
+    assert len(frame) == 8
+    back = lcan.decode_raw(m.frame_id, frame)
+    for k, v in raw.items():
+        assert back[k] == v
+    _, phys = lcan.decode(m.frame_id, frame)
+    assert lcan.encode(name, phys) == frame
+
+
+@pytest.mark.parametrize("name", MESSAGES)
+@settings(max_examples=150, deadline=None)
+@given(data=st.data())
+def test_physical_round_trip_within_half_lsb(name: str, data: st.DataObject) -> None:
+    m = _msg(name)
+    phys = {}
+    for s in m.signals:
+        if s.is_float:
+            phys[s.name] = data.draw(st.floats(-1e6, 1e6, width=32), label=s.name)
+        elif s.scale == 1:
+            phys[s.name] = data.draw(st.integers(int(s.minimum), int(s.maximum)), label=s.name)
+        else:
+            phys[s.name] = data.draw(st.floats(s.minimum, s.maximum), label=s.name)
+    _, back = lcan.decode(m.frame_id, lcan.encode(name, phys))
+    for s in m.signals:
+        half_lsb = 0.0 if s.is_float else s.scale / 2 * (1 + 1e-9)
+        assert abs(back[s.name] - phys[s.name]) <= half_lsb, s.name
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    sd=st.tuples(st.floats(1e-3, 4.0), st.floats(1e-3, 4.0), st.floats(1e-3, 3.0)),
+    rho=st.tuples(st.floats(-0.9, 0.9), st.floats(-0.9, 0.9), st.floats(-0.9, 0.9)),
+)
+def test_covariance_round_trip(sd: tuple[float, float, float],
+                               rho: tuple[float, float, float]) -> None:
+    s = np.array(sd)
+    C = np.array([[1, rho[0], rho[1]], [rho[0], 1, rho[2]], [rho[1], rho[2], 1]])
+    P = C * np.outer(s, s)
+    sig = lcan.cov_to_signals(P, 21)
+    assert sig["Counter"] == 5
+    _, dec = lcan.decode(lcan.ID_POSE_COV, lcan.encode("LocalizerPoseCov", sig))
+    P2 = lcan.cov_from_signals(dec)
+    sd_tol = 0.0005 * (1 + 1e-9)  # half an LSB of the sigmas (m, m, rad)
+    assert np.all(np.abs(np.sqrt(np.diag(P2)) - s) <= sd_tol)
+    corr_tol = 0.005 * (1 + 1e-9)  # half an LSB of the correlations
+    C2 = P2 / np.outer(np.sqrt(np.diag(P2)), np.sqrt(np.diag(P2)))
+    assert np.all(np.abs(C2 - C) <= corr_tol)
+
+
+def test_covariance_saturates_and_clamps() -> None:
+    sig = lcan.cov_to_signals(np.array([[100.0, 20.0, 0.5], [20.0, 1.0, 0.0], [0.5, 0.0, 0.0]]), 0)
+    assert sig["SigmaX"] == pytest.approx(4.095) and sig["CorrXY"] == 1.0
+    assert sig["CorrXTheta"] == 0.0  # theta variance 0: no correlation defined
+
+
+# --- python-can ------------------------------------------------------------------------------
+
+
+def test_virtual_bus_send_receive() -> None:
+    ch = f"lineloc-test-{next(_channel_ids)}"
+    with lcan.open_bus("virtual", ch) as tx, lcan.open_bus("virtual", ch) as rx:
+        msg = lcan.to_message("LocalizerPose", {"PoseX": 1.234, "PoseY": -0.5, "PoseTheta": 0.75,
+                                                "Counter": 9})
+        tx.send(msg)
+        got = rx.recv(timeout=1.0)
+        assert got is not None
+        name, sig = lcan.from_message(got)
+        pose = lcan.pose_from_signals(sig)
+        assert name == "LocalizerPose"
+        assert pose == lcan.Pose(1.234, -0.5, 0.75, 9)
+        tx.send(can.Message(arbitration_id=lcan.ID_CAMERA_HEADING, is_extended_id=False,
+                            data=lcan.encode_heading(0.5, 0.0265, 3, 20)))
+        got = rx.recv(timeout=1.0)
+        assert got is not None
+        assert lcan.from_message(got)[1]["Heading"] == pytest.approx(0.5, abs=5e-5)
+
+
+def test_bus_arguments_and_open_failure() -> None:
+    p = argparse.ArgumentParser()
+    lcan.add_bus_arguments(p)
+    args = p.parse_args(["-i", "virtual", "-c", "x", "-b", "250000"])
+    assert (args.interface, args.channel, args.bitrate) == ("virtual", "x", 250000)
+    assert p.parse_args([]).bitrate == 500_000
+    with lcan.open_bus_from_args(args) as bus:
+        assert bus is not None
+    with pytest.raises(lcan.CanBusError, match="no_such_interface"):
+        lcan.open_bus("no_such_interface", "x")

@@ -1,0 +1,802 @@
+/* CAN: the generated pack/unpack against the cantools vectors (bit for bit), frames packed by hand
+ * from the bit layout, and the hand-written layer: every heading rejection counted, the encoders'
+ * scaling, saturation and refusals, and random frames that must never crash.
+ * Vector files: $LLOC_VECTOR_DIR/can/ (default tests/vectors/can/, run from the repository root). */
+#include "test_util.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "lineloc/can_msgs.h"
+#include "lineloc/lineloc_can.h"
+
+#define HALF_MM_M 0.0005       /* half an LSB of PoseX/PoseY */
+#define HALF_LSB_THETA_RAD 0.00005
+#define FLOAT_REL_TOL 1e-6     /* float build: relative */
+
+/* ---------------------------------------------------------------------------------------- */
+/* Generic access to the generated code, one table row per signal                            */
+/* ---------------------------------------------------------------------------------------- */
+
+typedef struct {
+    const char *name;
+    int64_t (*get_raw)(const void *m);
+    double (*decode)(const void *m);
+    void (*encode)(void *m, double phys);
+} prv_sig_t;
+
+typedef struct {
+    const char *name;
+    const char *file;
+    uint32_t id;
+    size_t size;
+    int (*unpack)(void *m, const uint8_t *src, size_t n);
+    int (*pack)(uint8_t *dst, const void *m, size_t n);
+    const prv_sig_t *sigs;
+    size_t n_sigs;
+} prv_msg_t;
+
+#define MSG_FNS(msg)                                                                               \
+    static int prv_unpack_##msg(void *m, const uint8_t *s, size_t n)                               \
+    {                                                                                              \
+        return lineloc_can_##msg##_unpack((struct lineloc_can_##msg##_t *)m, s, n);                \
+    }                                                                                              \
+    static int prv_pack_##msg(uint8_t *d, const void *m, size_t n)                                 \
+    {                                                                                              \
+        return lineloc_can_##msg##_pack(d, (const struct lineloc_can_##msg##_t *)m, n);            \
+    }
+#define SIG_FNS(msg, sig)                                                                          \
+    static int64_t prv_get_##msg##_##sig(const void *m)                                            \
+    {                                                                                              \
+        return (int64_t)((const struct lineloc_can_##msg##_t *)m)->sig;                            \
+    }                                                                                              \
+    static double prv_dec_##msg##_##sig(const void *m)                                             \
+    {                                                                                              \
+        return lineloc_can_##msg##_##sig##_decode(((const struct lineloc_can_##msg##_t *)m)->sig); \
+    }                                                                                              \
+    static void prv_enc_##msg##_##sig(void *m, double v)                                           \
+    {                                                                                              \
+        ((struct lineloc_can_##msg##_t *)m)->sig = lineloc_can_##msg##_##sig##_encode(v);          \
+    }
+/* IEEE float signals: the raw value is the bit pattern */
+#define SIG_FNS_F(msg, sig)                                                                        \
+    static int64_t prv_get_##msg##_##sig(const void *m)                                            \
+    {                                                                                              \
+        uint32_t b;                                                                                \
+        memcpy(&b, &((const struct lineloc_can_##msg##_t *)m)->sig, sizeof(b));                    \
+        return (int64_t)b;                                                                         \
+    }                                                                                              \
+    static double prv_dec_##msg##_##sig(const void *m)                                             \
+    {                                                                                              \
+        return lineloc_can_##msg##_##sig##_decode(((const struct lineloc_can_##msg##_t *)m)->sig); \
+    }                                                                                              \
+    static void prv_enc_##msg##_##sig(void *m, double v)                                           \
+    {                                                                                              \
+        ((struct lineloc_can_##msg##_t *)m)->sig = lineloc_can_##msg##_##sig##_encode(v);          \
+    }
+#define SIG(msg, sig, nm) { nm, prv_get_##msg##_##sig, prv_dec_##msg##_##sig, prv_enc_##msg##_##sig }
+#define MSG(msg, nm, file, id, tbl) \
+    { nm, file, id, sizeof(struct lineloc_can_##msg##_t), prv_unpack_##msg, prv_pack_##msg, tbl, \
+      sizeof(tbl) / sizeof(tbl[0]) }
+
+MSG_FNS(camera_heading)
+SIG_FNS(camera_heading, heading)
+SIG_FNS(camera_heading, heading_var)
+SIG_FNS(camera_heading, counter)
+SIG_FNS(camera_heading, sample_age)
+SIG_FNS(camera_heading, quality)
+static const prv_sig_t prv_sigs_heading[] = {
+    SIG(camera_heading, heading, "Heading"),       SIG(camera_heading, heading_var, "HeadingVar"),
+    SIG(camera_heading, counter, "Counter"),       SIG(camera_heading, sample_age, "SampleAge"),
+    SIG(camera_heading, quality, "Quality"),
+};
+
+MSG_FNS(localizer_pose)
+SIG_FNS(localizer_pose, pose_x)
+SIG_FNS(localizer_pose, pose_y)
+SIG_FNS(localizer_pose, pose_theta)
+SIG_FNS(localizer_pose, counter)
+static const prv_sig_t prv_sigs_pose[] = {
+    SIG(localizer_pose, pose_x, "PoseX"),         SIG(localizer_pose, pose_y, "PoseY"),
+    SIG(localizer_pose, pose_theta, "PoseTheta"), SIG(localizer_pose, counter, "Counter"),
+};
+
+MSG_FNS(localizer_pose_cov)
+SIG_FNS(localizer_pose_cov, sigma_x)
+SIG_FNS(localizer_pose_cov, sigma_y)
+SIG_FNS(localizer_pose_cov, sigma_theta)
+SIG_FNS(localizer_pose_cov, corr_xy)
+SIG_FNS(localizer_pose_cov, corr_x_theta)
+SIG_FNS(localizer_pose_cov, corr_y_theta)
+SIG_FNS(localizer_pose_cov, counter)
+static const prv_sig_t prv_sigs_cov[] = {
+    SIG(localizer_pose_cov, sigma_x, "SigmaX"),
+    SIG(localizer_pose_cov, sigma_y, "SigmaY"),
+    SIG(localizer_pose_cov, sigma_theta, "SigmaTheta"),
+    SIG(localizer_pose_cov, corr_xy, "CorrXY"),
+    SIG(localizer_pose_cov, corr_x_theta, "CorrXTheta"),
+    SIG(localizer_pose_cov, corr_y_theta, "CorrYTheta"),
+    SIG(localizer_pose_cov, counter, "Counter"),
+};
+
+MSG_FNS(localizer_status)
+SIG_FNS(localizer_status, health_ekf_init)
+SIG_FNS(localizer_status, health_lrf_ok)
+SIG_FNS(localizer_status, health_heading_ok)
+SIG_FNS(localizer_status, health_odom_ok)
+SIG_FNS(localizer_status, health_config_defaults)
+SIG_FNS(localizer_status, health_lost)
+SIG_FNS(localizer_status, counter)
+SIG_FNS(localizer_status, heading_fused)
+SIG_FNS(localizer_status, heading_rejected)
+SIG_FNS(localizer_status, lines_fused)
+SIG_FNS(localizer_status, lrf_errors)
+static const prv_sig_t prv_sigs_status[] = {
+    SIG(localizer_status, health_ekf_init, "HealthEkfInit"),
+    SIG(localizer_status, health_lrf_ok, "HealthLrfOk"),
+    SIG(localizer_status, health_heading_ok, "HealthHeadingOk"),
+    SIG(localizer_status, health_odom_ok, "HealthOdomOk"),
+    SIG(localizer_status, health_config_defaults, "HealthConfigDefaults"),
+    SIG(localizer_status, health_lost, "HealthLost"),
+    SIG(localizer_status, counter, "Counter"),
+    SIG(localizer_status, heading_fused, "HeadingFused"),
+    SIG(localizer_status, heading_rejected, "HeadingRejected"),
+    SIG(localizer_status, lines_fused, "LinesFused"),
+    SIG(localizer_status, lrf_errors, "LrfErrors"),
+};
+
+MSG_FNS(param_request)
+SIG_FNS(param_request, param_op)
+SIG_FNS(param_request, param_seq)
+SIG_FNS(param_request, param_id)
+SIG_FNS_F(param_request, param_value)
+static const prv_sig_t prv_sigs_req[] = {
+    SIG(param_request, param_op, "ParamOp"),       SIG(param_request, param_seq, "ParamSeq"),
+    SIG(param_request, param_id, "ParamId"),       SIG(param_request, param_value, "ParamValue"),
+};
+
+MSG_FNS(param_response)
+SIG_FNS(param_response, param_op)
+SIG_FNS(param_response, param_seq)
+SIG_FNS(param_response, param_id)
+SIG_FNS(param_response, param_result)
+SIG_FNS_F(param_response, param_value)
+static const prv_sig_t prv_sigs_resp[] = {
+    SIG(param_response, param_op, "ParamOp"),         SIG(param_response, param_seq, "ParamSeq"),
+    SIG(param_response, param_id, "ParamId"),         SIG(param_response, param_result, "ParamResult"),
+    SIG(param_response, param_value, "ParamValue"),
+};
+
+static const prv_msg_t prv_msgs[] = {
+    MSG(camera_heading, "CameraHeading", "camera_heading.txt", 0x100u, prv_sigs_heading),
+    MSG(localizer_pose, "LocalizerPose", "localizer_pose.txt", 0x180u, prv_sigs_pose),
+    MSG(localizer_pose_cov, "LocalizerPoseCov", "localizer_pose_cov.txt", 0x181u, prv_sigs_cov),
+    MSG(localizer_status, "LocalizerStatus", "localizer_status.txt", 0x182u, prv_sigs_status),
+    MSG(param_request, "ParamRequest", "param_request.txt", 0x610u, prv_sigs_req),
+    MSG(param_response, "ParamResponse", "param_response.txt", 0x611u, prv_sigs_resp),
+};
+
+/* ---------------------------------------------------------------------------------------- */
+/* Vector files                                                                              */
+/* ---------------------------------------------------------------------------------------- */
+
+#define PRV_MAX_SIGS 16
+
+typedef struct {
+    uint32_t id;
+    uint8_t dlc;
+    uint8_t data[8];
+    size_t n;
+    char names[PRV_MAX_SIGS][32];
+    double input[PRV_MAX_SIGS];
+    int64_t raw[PRV_MAX_SIGS];
+    double phys[PRV_MAX_SIGS];
+} prv_vec_t;
+
+static FILE *prv_open(const char *file)
+{
+    const char *dir = getenv("LLOC_VECTOR_DIR");
+    char path[512];
+    snprintf(path, sizeof(path), "%s/can/%s", dir != NULL ? dir : "tests/vectors", file);
+    FILE *f = fopen(path, "r");
+    if (f == NULL) {
+        print_error("cannot open vector file %s (run from the repository root)\n", path);
+    }
+    return f;
+}
+
+static void prv_hex(const char *hex, uint8_t *out, uint8_t n)
+{
+    assert_int_equal(strlen(hex), 2u * n);
+    for (uint8_t i = 0; i < n; ++i) {
+        unsigned b = 0;
+        assert_int_equal(sscanf(hex + 2 * i, "%2x", &b), 1);
+        out[i] = (uint8_t)b;
+    }
+}
+
+/* Read the next vector from f (expects `frame` then its `sig` lines). Returns 0 at EOF. */
+static int prv_next(FILE *f, prv_vec_t *v, char *pending, size_t pending_sz, const char *msg_name)
+{
+    char line[256];
+    /* find the frame line (maybe already read as the end of the previous vector) */
+    if (pending[0] == '\0') {
+        do {
+            if (fgets(line, sizeof(line), f) == NULL) {
+                return 0;
+            }
+        } while (line[0] == '#' || line[0] == '\n');
+    } else {
+        snprintf(line, sizeof(line), "%s", pending);
+        pending[0] = '\0';
+    }
+    char name[64], hex[64];
+    unsigned id = 0, dlc = 0;
+    assert_int_equal(sscanf(line, "frame %63s %x %u %63s", name, &id, &dlc, hex), 4);
+    assert_string_equal(name, msg_name);
+    assert_true(dlc <= 8u);
+    memset(v, 0, sizeof(*v));
+    v->id = id;
+    v->dlc = (uint8_t)dlc;
+    prv_hex(hex, v->data, v->dlc);
+    while (fgets(line, sizeof(line), f) != NULL) {
+        if (strncmp(line, "frame ", 6) == 0) {
+            snprintf(pending, pending_sz, "%s", line);
+            break;
+        }
+        char in[64], ph[64];
+        long long raw = 0;
+        assert_true(v->n < PRV_MAX_SIGS);
+        assert_int_equal(sscanf(line, "sig %31s %63s %lld %63s", v->names[v->n], in, &raw, ph), 4);
+        v->input[v->n] = strtod(in, NULL);
+        v->raw[v->n] = (int64_t)raw;
+        v->phys[v->n] = strtod(ph, NULL);
+        v->n++;
+    }
+    return 1;
+}
+
+static void prv_same_double(double got, double want, const char *what)
+{
+    if (isnan(want)) {
+        if (!isnan(got)) {
+            print_error("%s: got %.17g, want nan\n", what, got);
+            fail();
+        }
+        return;
+    }
+    if (memcmp(&got, &want, sizeof(got)) != 0) {
+        print_error("%s: got %.17g, want %.17g (not bit-identical)\n", what, got, want);
+        fail();
+    }
+}
+
+static void test_vectors_decode_and_encode_bit_for_bit(void **state)
+{
+    (void)state;
+    unsigned total = 0;
+    for (size_t k = 0; k < sizeof(prv_msgs) / sizeof(prv_msgs[0]); ++k) {
+        const prv_msg_t *m = &prv_msgs[k];
+        FILE *f = prv_open(m->file);
+        assert_non_null(f);
+        char pending[256] = "";
+        prv_vec_t v;
+        unsigned n_frames = 0;
+        while (prv_next(f, &v, pending, sizeof(pending), m->name)) {
+            uint8_t st[64];
+            assert_true(m->size <= sizeof(st));
+            assert_int_equal(v.id, m->id);
+            assert_int_equal(v.n, m->n_sigs);
+            /* decode: raw integers and physical values identical to cantools' */
+            memset(st, 0xA5, sizeof(st));
+            assert_int_equal(m->unpack(st, v.data, v.dlc), 0);
+            for (size_t i = 0; i < m->n_sigs; ++i) {
+                assert_string_equal(v.names[i], m->sigs[i].name);
+                if (m->sigs[i].get_raw(st) != v.raw[i]) {
+                    print_error("%s frame %u %s: raw %lld, cantools %lld\n", m->name, n_frames,
+                                v.names[i], (long long)m->sigs[i].get_raw(st), (long long)v.raw[i]);
+                    fail();
+                }
+                prv_same_double(m->sigs[i].decode(st), v.phys[i], v.names[i]);
+            }
+            /* encode: the same physical inputs give the same bytes (--use-round) */
+            memset(st, 0, sizeof(st));
+            for (size_t i = 0; i < m->n_sigs; ++i) {
+                m->sigs[i].encode(st, v.input[i]);
+            }
+            uint8_t out[8];
+            memset(out, 0xEE, sizeof(out));
+            assert_int_equal(m->pack(out, st, sizeof(out)), (int)v.dlc);
+            assert_memory_equal(out, v.data, v.dlc);
+            n_frames++;
+        }
+        fclose(f);
+        assert_true(n_frames >= 20u);  /* a truncated file must not pass quietly */
+        total += n_frames;
+    }
+    assert_true(total >= 120u);
+}
+
+/* The generated unpack refuses short buffers instead of reading past them. */
+static void test_generated_unpack_refuses_short_buffers(void **state)
+{
+    (void)state;
+    uint8_t d[8] = {0};
+    for (size_t k = 0; k < sizeof(prv_msgs) / sizeof(prv_msgs[0]); ++k) {
+        uint8_t st[64];
+        memset(st, 0, sizeof(st));
+        for (size_t n = 0; n < 8u; ++n) {
+            assert_true(prv_msgs[k].unpack(st, d, n) < 0);
+            assert_true(prv_msgs[k].pack(d, st, n) < 0);
+        }
+    }
+}
+
+/* Where --use-round still differs from Python: exact half-LSB ties. C's round() goes away from
+ * zero, Python's round() to even (cantools gives 0 for CorrXY 0.005); the vectors avoid ties. */
+static void test_half_lsb_tie_rounds_away_from_zero_in_c(void **state)
+{
+    (void)state;
+    assert_int_equal(lineloc_can_localizer_pose_cov_corr_xy_encode(0.005), 1);
+    assert_int_equal(lineloc_can_localizer_pose_cov_corr_xy_encode(-0.005), -1);
+    assert_int_equal(lineloc_can_localizer_pose_cov_corr_xy_encode(0.025), 3);  /* Python: 2 */
+}
+
+/* ---------------------------------------------------------------------------------------- */
+/* Frames packed by hand from the bit layout (independent of cantools)                       */
+/* ---------------------------------------------------------------------------------------- */
+
+static void prv_le64(uint64_t v, uint8_t out[8])
+{
+    for (int i = 0; i < 8; ++i) {
+        out[i] = (uint8_t)(v >> (8 * i));
+    }
+}
+
+static void test_hand_packed_heading_decodes(void **state)
+{
+    (void)state;
+    /* Heading 0.1234 rad = raw 1234, HeadingVar 0.0265 = 2650, Counter 7, SampleAge 30 ms, Quality 90 */
+    const uint64_t v = (uint64_t)1234u | ((uint64_t)2650u << 16) | ((uint64_t)7u << 32) |
+                       ((uint64_t)30u << 40) | ((uint64_t)90u << 56);
+    uint8_t d[8];
+    prv_le64(v, d);
+    const uint8_t literal[8] = {0xD2, 0x04, 0x5A, 0x0A, 0x07, 0x1E, 0x00, 0x5A};
+    assert_memory_equal(d, literal, 8);
+
+    lloc_can_heading_cfg_t cfg;
+    lloc_can_heading_cfg_default(&cfg);
+    lloc_can_heading_rx_t rx;
+    lloc_can_heading_rx_init(&rx, &cfg);
+    lloc_can_heading_t h;
+    assert_int_equal(lloc_can_heading_decode(&rx, 0x100u, 8u, d, 1000000u, &h), LLOC_OK);
+    assert_near(h.heading_rad, 0.1234, 0.1234 * FLOAT_REL_TOL);
+    assert_near(h.var_rad2, 0.0265, 0.0265 * FLOAT_REL_TOL);
+    assert_int_equal(h.counter, 7);
+    assert_int_equal(h.age_ms, 30);
+    assert_int_equal(h.quality_pct, 90);
+    assert_int_equal(h.t_sample_us, 1000000u - 30000u);
+    assert_int_equal(h.lost_before, 0);
+    assert_int_equal(rx.stats.accepted, 1);
+
+    /* negative heading: -1.5 rad = raw -15000 (two's complement 0xC568) */
+    d[0] = 0x68;
+    d[1] = 0xC5;
+    d[4] = 8;
+    assert_int_equal(lloc_can_heading_decode(&rx, 0x100u, 8u, d, 0u, &h), LLOC_OK);
+    assert_near(h.heading_rad, -1.5, 1.5 * FLOAT_REL_TOL);
+    assert_int_equal(h.t_sample_us, (uint32_t)(0u - 30000u));  /* wraps like the clock */
+}
+
+static void test_hand_packed_pose_and_cov(void **state)
+{
+    (void)state;
+    lloc_can_tx_t tx;
+    lloc_can_tx_init(&tx);
+    tx.pose_counter = 19;  /* cov frame carries 19 mod 16 = 3 */
+    const lloc_pose_t pose = {LLOC_R(-1.5), LLOC_R(2.25), LLOC_R(-0.5)};
+    /* sigmas 0.1 m, 0.2 m, 0.05 rad; correlations 0.5, -0.25, 0 */
+    const lloc_real_t P[9] = {LLOC_R(0.01),   LLOC_R(0.01),  LLOC_R(-0.00125),
+                              LLOC_R(0.01),   LLOC_R(0.04),  LLOC_R(0.0),
+                              LLOC_R(-0.00125), LLOC_R(0.0), LLOC_R(0.0025)};
+    lloc_can_frame_t fp, fc;
+    assert_int_equal(lloc_can_pose_encode(&tx, &pose, P, &fp, &fc), LLOC_OK);
+    assert_int_equal(fp.id, 0x180u);
+    assert_int_equal(fp.dlc, 8u);
+    assert_int_equal(fc.id, 0x181u);
+    assert_int_equal(tx.pose_counter, 20);
+
+    /* PoseX -1500 (20 bits), PoseY 2250 (20 bits), PoseTheta -5000 (16 bits), Counter 19 */
+    const uint64_t vp = ((uint64_t)(uint32_t)-1500 & 0xFFFFFu) | (((uint64_t)2250u & 0xFFFFFu) << 20) |
+                        (((uint64_t)(uint16_t)-5000) << 40) | ((uint64_t)19u << 56);
+    uint8_t want[8];
+    prv_le64(vp, want);
+    assert_memory_equal(fp.data, want, 8);
+
+    /* SigmaX 100, SigmaY 200, SigmaTheta 50 (12 bits each); Corr 50, -25, 0 (8 bits); Counter 3 */
+    const uint64_t vc = (uint64_t)100u | ((uint64_t)200u << 12) | ((uint64_t)50u << 24) |
+                        ((uint64_t)50u << 36) | ((uint64_t)(uint8_t)-25 << 44) | ((uint64_t)0u << 52) |
+                        ((uint64_t)3u << 60);
+    prv_le64(vc, want);
+    assert_memory_equal(fc.data, want, 8);
+}
+
+static void test_hand_packed_status_and_param(void **state)
+{
+    (void)state;
+    lloc_can_tx_t tx;
+    lloc_can_tx_init(&tx);
+    tx.status_counter = 255;
+    const lloc_can_status_t st = {LLOC_CAN_HEALTH_EKF_INIT | LLOC_CAN_HEALTH_HEADING_OK |
+                                      LLOC_CAN_HEALTH_LOST | 0xC0u /* unsent bits dropped */,
+                                  70000u, 3u, 300u, 257u};
+    lloc_can_frame_t f;
+    assert_int_equal(lloc_can_status_encode(&tx, &st, &f), LLOC_OK);
+    assert_int_equal(f.id, 0x182u);
+    assert_int_equal(tx.status_counter, 0);  /* wraps */
+    const uint64_t vs = (uint64_t)0x25u | ((uint64_t)255u << 8) | ((uint64_t)(70000u - 65536u) << 16) |
+                        ((uint64_t)3u << 32) | ((uint64_t)255u << 48) | ((uint64_t)1u << 56);
+    uint8_t want[8];
+    prv_le64(vs, want);
+    assert_memory_equal(f.data, want, 8);
+
+    /* ParamRequest SET seq 5 id 0x1234 value 0.25f (0x3E800000), byte 3 reserved */
+    const uint8_t req[8] = {0x51, 0x34, 0x12, 0x00, 0x00, 0x00, 0x80, 0x3E};
+    lloc_can_param_req_t r;
+    assert_int_equal(lloc_can_param_request_decode(0x610u, 8u, req, &r), LLOC_OK);
+    assert_int_equal(r.op, LLOC_CAN_PARAM_SET);
+    assert_int_equal(r.seq, 5);
+    assert_int_equal(r.param_id, 0x1234);
+    assert_true(r.value == LLOC_R(0.25));
+
+    /* response: echo + result -2 (0xFE) + value 1.5f (0x3FC00000) */
+    assert_int_equal(lloc_can_param_response_encode(&r, LLOC_ERR_RANGE, LLOC_R(1.5), &f), LLOC_OK);
+    const uint8_t resp[8] = {0x51, 0x34, 0x12, 0xFE, 0x00, 0x00, 0xC0, 0x3F};
+    assert_int_equal(f.id, 0x611u);
+    assert_int_equal(f.dlc, 8u);
+    assert_memory_equal(f.data, resp, 8);
+}
+
+/* ---------------------------------------------------------------------------------------- */
+/* Heading receiver: every rejection counted                                                 */
+/* ---------------------------------------------------------------------------------------- */
+
+static void prv_heading_frame(uint8_t d[8], int16_t heading_raw, uint16_t var_raw, uint8_t counter,
+                              uint16_t age_ms, uint8_t quality)
+{
+    const uint64_t v = (uint64_t)(uint16_t)heading_raw | ((uint64_t)var_raw << 16) |
+                       ((uint64_t)counter << 32) | ((uint64_t)age_ms << 40) | ((uint64_t)quality << 56);
+    prv_le64(v, d);
+}
+
+typedef struct {
+    lloc_can_heading_cfg_t cfg;
+    lloc_can_heading_rx_t rx;
+    lloc_can_heading_t out;
+    uint8_t counter;
+} prv_rx_fixture_t;
+
+static void prv_fixture(prv_rx_fixture_t *fx)
+{
+    lloc_can_heading_cfg_default(&fx->cfg);
+    lloc_can_heading_rx_init(&fx->rx, &fx->cfg);
+    fx->counter = 0;
+    memset(&fx->out, 0, sizeof(fx->out));
+}
+
+/* send a good frame with counter c */
+static lloc_status_t prv_send(prv_rx_fixture_t *fx, int16_t h, uint16_t var, uint8_t c, uint16_t age, uint8_t q)
+{
+    uint8_t d[8];
+    prv_heading_frame(d, h, var, c, age, q);
+    return lloc_can_heading_decode(&fx->rx, LLOC_CAN_ID_CAMERA_HEADING, 8u, d, 5000000u, &fx->out);
+}
+
+static void test_heading_cfg(void **state)
+{
+    (void)state;
+    lloc_can_heading_cfg_t c;
+    lloc_can_heading_cfg_default(&c);
+    const char *bad = "x";
+    assert_int_equal(lloc_can_heading_cfg_validate(&c, &bad), LLOC_OK);
+    assert_null(bad);
+    c.max_var_rad2 = LLOC_R(NAN);
+    assert_int_equal(lloc_can_heading_cfg_validate(&c, &bad), LLOC_ERR_RANGE);
+    assert_string_equal(bad, "can_heading.max_var_rad2");
+    lloc_can_heading_cfg_default(&c);
+    c.max_counter_jump = 0;
+    assert_int_equal(lloc_can_heading_cfg_validate(&c, &bad), LLOC_ERR_RANGE);
+    assert_string_equal(bad, "can_heading.max_counter_jump");
+    lloc_can_heading_cfg_default(&c);
+    c.max_age_ms = 0;
+    assert_int_equal(lloc_can_heading_cfg_validate(&c, &bad), LLOC_ERR_RANGE);
+    assert_int_equal(lloc_can_heading_cfg_validate(NULL, &bad), LLOC_ERR_ARG);
+}
+
+static void test_heading_wrong_id_and_dlc(void **state)
+{
+    (void)state;
+    prv_rx_fixture_t fx;
+    prv_fixture(&fx);
+    uint8_t d[8];
+    prv_heading_frame(d, 100, 2650, 1, 10, 50);
+    assert_int_equal(lloc_can_heading_decode(&fx.rx, 0x101u, 8u, d, 0u, &fx.out), LLOC_ERR_NOT_FOUND);
+    assert_int_equal(lloc_can_heading_decode(&fx.rx, 0x180u, 8u, d, 0u, &fx.out), LLOC_ERR_NOT_FOUND);
+    assert_int_equal(lloc_can_heading_decode(&fx.rx, 0x80000100u, 8u, d, 0u, &fx.out), LLOC_ERR_NOT_FOUND);
+    assert_int_equal(fx.rx.stats.wrong_id, 3);
+    for (uint8_t dlc = 0; dlc <= 15u; ++dlc) {
+        if (dlc == 8u) {
+            continue;
+        }
+        assert_int_equal(lloc_can_heading_decode(&fx.rx, 0x100u, dlc, d, 0u, &fx.out), LLOC_ERR_FORMAT);
+    }
+    assert_int_equal(fx.rx.stats.wrong_dlc, 15);
+    assert_int_equal(fx.rx.stats.accepted, 0);
+    assert_false(fx.rx.have_counter);  /* malformed frames do not set the counter reference */
+    /* NULLs: refused, not counted */
+    assert_int_equal(lloc_can_heading_decode(&fx.rx, 0x100u, 8u, NULL, 0u, &fx.out), LLOC_ERR_ARG);
+    assert_int_equal(lloc_can_heading_decode(&fx.rx, 0x100u, 8u, d, 0u, NULL), LLOC_ERR_ARG);
+    assert_int_equal(lloc_can_heading_decode(NULL, 0x100u, 8u, d, 0u, &fx.out), LLOC_ERR_ARG);
+    assert_int_equal(lloc_can_heading_rejected(&fx.rx.stats), 18);
+}
+
+static void test_heading_counter_repeat_jump_resync_wrap(void **state)
+{
+    (void)state;
+    prv_rx_fixture_t fx;
+    prv_fixture(&fx);
+    assert_int_equal(prv_send(&fx, 100, 2650, 250, 10, 50), LLOC_OK);     /* first: any counter */
+    assert_int_equal(prv_send(&fx, 100, 2650, 250, 10, 50), LLOC_ERR_STATE); /* repeat */
+    assert_int_equal(fx.rx.stats.repeated, 1);
+    assert_int_equal(prv_send(&fx, 100, 2650, 251, 10, 50), LLOC_OK);
+    assert_int_equal(fx.out.lost_before, 0);
+    /* 251 -> 254: two lost, the frame itself accepted */
+    assert_int_equal(prv_send(&fx, 100, 2650, 254, 10, 50), LLOC_OK);
+    assert_int_equal(fx.out.lost_before, 2);
+    assert_int_equal(fx.rx.stats.lost, 2);
+    /* wrap 254 -> 255 -> 0 -> 3 (two lost across the wrap) */
+    assert_int_equal(prv_send(&fx, 100, 2650, 255, 10, 50), LLOC_OK);
+    assert_int_equal(prv_send(&fx, 100, 2650, 0, 10, 50), LLOC_OK);
+    assert_int_equal(prv_send(&fx, 100, 2650, 3, 10, 50), LLOC_OK);
+    assert_int_equal(fx.out.lost_before, 2);
+    assert_int_equal(fx.rx.stats.lost, 4);
+    /* exactly max_counter_jump (10) still counts as loss; 11 is a restart */
+    assert_int_equal(prv_send(&fx, 100, 2650, 13, 10, 50), LLOC_OK);
+    assert_int_equal(fx.out.lost_before, 9);
+    assert_int_equal(prv_send(&fx, 100, 2650, 24, 10, 50), LLOC_ERR_STATE);
+    assert_int_equal(fx.rx.stats.resync, 1);
+    assert_int_equal(fx.rx.stats.lost, 13);                                  /* not counted as loss */
+    assert_int_equal(prv_send(&fx, 100, 2650, 25, 10, 50), LLOC_OK);      /* re-synchronised */
+    assert_int_equal(fx.out.lost_before, 0);
+    /* a counter going backwards (an old frame) is a resync too */
+    assert_int_equal(prv_send(&fx, 100, 2650, 20, 10, 50), LLOC_ERR_STATE);
+    assert_int_equal(fx.rx.stats.resync, 2);
+    assert_int_equal(fx.rx.stats.accepted, 8);
+    assert_int_equal(lloc_can_heading_rejected(&fx.rx.stats), 3);
+}
+
+static void test_heading_values_rejected_and_counted(void **state)
+{
+    (void)state;
+    prv_rx_fixture_t fx;
+    prv_fixture(&fx);
+    uint8_t c = 0;
+    assert_int_equal(prv_send(&fx, 0, 2650, c++, 10, 50), LLOC_OK);
+    /* camera's NaN */
+    assert_int_equal(prv_send(&fx, INT16_MIN, 2650, c++, 10, 50), LLOC_ERR_NONFINITE);
+    assert_int_equal(fx.rx.stats.not_available, 1);
+    /* heading just past +-3.1416 */
+    assert_int_equal(prv_send(&fx, 31417, 2650, c++, 10, 50), LLOC_ERR_RANGE);
+    assert_int_equal(prv_send(&fx, -31417, 2650, c++, 10, 50), LLOC_ERR_RANGE);
+    assert_int_equal(prv_send(&fx, INT16_MAX, 2650, c++, 10, 50), LLOC_ERR_RANGE);
+    /* variance 0, variance above the configured 0.5 rad^2 */
+    assert_int_equal(prv_send(&fx, 0, 0, c++, 10, 50), LLOC_ERR_RANGE);
+    assert_int_equal(prv_send(&fx, 0, 50001, c++, 10, 50), LLOC_ERR_RANGE);
+    /* quality above 100 % */
+    assert_int_equal(prv_send(&fx, 0, 2650, c++, 10, 101), LLOC_ERR_RANGE);
+    assert_int_equal(fx.rx.stats.out_of_range, 6);
+    /* stale: 201 ms > 200 ms; 200 ms passes */
+    assert_int_equal(prv_send(&fx, 0, 2650, c++, 201, 50), LLOC_ERR_TIMEOUT);
+    assert_int_equal(prv_send(&fx, 0, 2650, c++, 65535, 50), LLOC_ERR_TIMEOUT);
+    assert_int_equal(fx.rx.stats.stale, 2);
+    assert_int_equal(prv_send(&fx, 0, 2650, c++, 200, 50), LLOC_OK);
+    /* the rejected frames were well formed: no loss reported across them */
+    assert_int_equal(fx.out.lost_before, 0);
+    assert_int_equal(fx.rx.stats.lost, 0);
+    /* edges that pass: +-31416 (wrapped into (-pi, pi]), variance just under 0.5 (raw 50000 is
+     * 0.5000000000000001 in double: which side of 0.5 it lands is not worth pinning), quality 100 */
+    assert_int_equal(prv_send(&fx, 31416, 49999, c++, 0, 100), LLOC_OK);
+    assert_true(fx.out.heading_rad <= LLOC_PI && fx.out.heading_rad > -LLOC_PI);
+    assert_near(fabs(fx.out.heading_rad), 3.14159265, 1e-4);
+    assert_near(fx.out.var_rad2, 0.49999, 0.5 * FLOAT_REL_TOL);
+    assert_int_equal(prv_send(&fx, -31416, 1, c++, 0, 0), LLOC_OK);
+    assert_true(fx.out.heading_rad <= LLOC_PI && fx.out.heading_rad > -LLOC_PI);
+    assert_int_equal(fx.rx.stats.accepted, 4);
+    assert_int_equal(lloc_can_heading_rejected(&fx.rx.stats), 9);
+    /* a repeat of a rejected frame's counter is a repeat (reference moved) */
+    assert_int_equal(prv_send(&fx, 0, 2650, (uint8_t)(c - 1u), 0, 0), LLOC_ERR_STATE);
+    assert_int_equal(fx.rx.stats.repeated, 1);
+}
+
+/* Random frames (any id, dlc, bytes): never a crash, every frame lands in exactly one counter,
+ * and accepted samples always satisfy the documented ranges. */
+static void test_heading_random_frames(void **state)
+{
+    (void)state;
+    prv_rx_fixture_t fx;
+    prv_fixture(&fx);
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 42u);
+    const uint32_t n = 20000u;
+    for (uint32_t i = 0; i < n; ++i) {
+        uint8_t d[8];
+        for (int k = 0; k < 8; ++k) {
+            d[k] = (uint8_t)(lloc_rng_uniform(&rng) * 256.0);
+        }
+        const uint32_t id = lloc_rng_uniform(&rng) < 0.8 ? 0x100u : (uint32_t)(lloc_rng_uniform(&rng) * 2048.0);
+        const uint8_t dlc = lloc_rng_uniform(&rng) < 0.8 ? 8u : (uint8_t)(lloc_rng_uniform(&rng) * 16.0);
+        if (lloc_rng_uniform(&rng) < 0.5) {
+            d[4] = (uint8_t)(fx.rx.last_counter + 1u);  /* often in sequence, so values get checked */
+        }
+        const lloc_status_t st = lloc_can_heading_decode(&fx.rx, id, dlc, d, i * 1000u, &fx.out);
+        if (st == LLOC_OK) {
+            assert_true(fx.out.heading_rad > -LLOC_PI && fx.out.heading_rad <= LLOC_PI);
+            assert_true(fx.out.var_rad2 > LLOC_R(0.0) && fx.out.var_rad2 <= fx.cfg.max_var_rad2);
+            assert_true(fx.out.age_ms <= fx.cfg.max_age_ms);
+            assert_true(fx.out.quality_pct <= 100u);
+        }
+    }
+    assert_int_equal(fx.rx.stats.accepted + lloc_can_heading_rejected(&fx.rx.stats), n);
+    assert_true(fx.rx.stats.accepted > 0u);
+    assert_true(fx.rx.stats.out_of_range > 0u && fx.rx.stats.stale > 0u && fx.rx.stats.wrong_id > 0u);
+}
+
+/* ---------------------------------------------------------------------------------------- */
+/* Encoders                                                                                  */
+/* ---------------------------------------------------------------------------------------- */
+
+static void prv_P_diag(lloc_real_t P[9], lloc_real_t a, lloc_real_t b, lloc_real_t c)
+{
+    memset(P, 0, 9 * sizeof(P[0]));
+    P[0] = a;
+    P[4] = b;
+    P[8] = c;
+}
+
+static void test_pose_encode_round_trip_and_wrap(void **state)
+{
+    (void)state;
+    lloc_can_tx_t tx;
+    lloc_can_tx_init(&tx);
+    lloc_real_t P[9];
+    prv_P_diag(P, LLOC_R(1e-4), LLOC_R(1e-4), LLOC_R(1e-4));
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 7u);
+    for (int i = 0; i < 2000; ++i) {
+        const lloc_pose_t p = {(lloc_real_t)lloc_rng_range(&rng, -500.0, 500.0),
+                               (lloc_real_t)lloc_rng_range(&rng, -500.0, 500.0),
+                               (lloc_real_t)lloc_rng_range(&rng, -10.0, 10.0)};
+        lloc_can_frame_t fp, fc;
+        assert_int_equal(lloc_can_pose_encode(&tx, &p, P, &fp, &fc), LLOC_OK);
+        struct lineloc_can_localizer_pose_t m;
+        assert_int_equal(lineloc_can_localizer_pose_unpack(&m, fp.data, fp.dlc), 0);
+        assert_near(lineloc_can_localizer_pose_pose_x_decode(m.pose_x), p.x_m, HALF_MM_M);
+        assert_near(lineloc_can_localizer_pose_pose_y_decode(m.pose_y), p.y_m, HALF_MM_M);
+        const double dth = lineloc_can_localizer_pose_pose_theta_decode(m.pose_theta) -
+                           (double)lloc_wrap_pi(p.theta_rad);
+        assert_near(dth, 0.0, HALF_LSB_THETA_RAD + 1e-6);  /* + float wrap error */
+        assert_int_equal(m.counter, (uint8_t)i);
+        struct lineloc_can_localizer_pose_cov_t c;
+        assert_int_equal(lineloc_can_localizer_pose_cov_unpack(&c, fc.data, fc.dlc), 0);
+        assert_int_equal(c.counter, (uint8_t)i & 0x0Fu);
+        assert_int_equal(c.sigma_x, 10);  /* 0.01 m */
+    }
+}
+
+static void test_pose_encode_refuses_and_saturates(void **state)
+{
+    (void)state;
+    lloc_can_tx_t tx;
+    lloc_can_tx_init(&tx);
+    lloc_real_t P[9];
+    prv_P_diag(P, LLOC_R(1e-4), LLOC_R(1e-4), LLOC_R(1e-4));
+    lloc_can_frame_t fp, fc;
+    memset(&fp, 0x77, sizeof(fp));
+    lloc_pose_t p = {LLOC_R(NAN), LLOC_R(0.0), LLOC_R(0.0)};
+    assert_int_equal(lloc_can_pose_encode(&tx, &p, P, &fp, &fc), LLOC_ERR_NONFINITE);
+    p.x_m = LLOC_R(0.0);
+    p.theta_rad = LLOC_R(INFINITY);
+    assert_int_equal(lloc_can_pose_encode(&tx, &p, P, &fp, &fc), LLOC_ERR_NONFINITE);
+    p.theta_rad = LLOC_R(0.0);
+    p.y_m = LLOC_R(524.3);
+    assert_int_equal(lloc_can_pose_encode(&tx, &p, P, &fp, &fc), LLOC_ERR_RANGE);
+    p.y_m = LLOC_R(-524.3);
+    assert_int_equal(lloc_can_pose_encode(&tx, &p, P, &fp, &fc), LLOC_ERR_RANGE);
+    p.y_m = LLOC_R(0.0);
+    P[4] = LLOC_R(-1e-6);
+    assert_int_equal(lloc_can_pose_encode(&tx, &p, P, &fp, &fc), LLOC_ERR_RANGE);
+    P[4] = LLOC_R(1e-4);
+    P[5] = LLOC_R(NAN);
+    assert_int_equal(lloc_can_pose_encode(&tx, &p, P, &fp, &fc), LLOC_ERR_NONFINITE);
+    assert_int_equal(lloc_can_pose_encode(&tx, NULL, P, &fp, &fc), LLOC_ERR_ARG);
+    assert_int_equal(lloc_can_pose_encode(&tx, &p, NULL, &fp, &fc), LLOC_ERR_ARG);
+    /* nothing written, counter unmoved */
+    assert_int_equal(tx.pose_counter, 0);
+    assert_int_equal(fp.id, 0x77777777u);
+
+    /* saturation and clamping: var 100 m^2 -> sigma 4.095; |corr| > 1 (not PSD) -> +-1; zero var -> corr 0 */
+    prv_P_diag(P, LLOC_R(100.0), LLOC_R(1.0), LLOC_R(0.0));
+    P[1] = LLOC_R(20.0);   /* corr 2 */
+    P[2] = LLOC_R(0.5);    /* theta var 0: corr 0 */
+    assert_int_equal(lloc_can_pose_encode(&tx, &p, P, &fp, &fc), LLOC_OK);
+    struct lineloc_can_localizer_pose_cov_t c;
+    assert_int_equal(lineloc_can_localizer_pose_cov_unpack(&c, fc.data, fc.dlc), 0);
+    assert_int_equal(c.sigma_x, 4095);
+    assert_int_equal(c.sigma_y, 1000);
+    assert_int_equal(c.sigma_theta, 0);
+    assert_int_equal(c.corr_xy, 100);
+    assert_int_equal(c.corr_x_theta, 0);
+    P[1] = LLOC_R(-20.0);
+    assert_int_equal(lloc_can_pose_encode(&tx, &p, P, &fp, &fc), LLOC_OK);
+    assert_int_equal(lineloc_can_localizer_pose_cov_unpack(&c, fc.data, fc.dlc), 0);
+    assert_int_equal(c.corr_xy, -100);
+    /* extremes of x that still fit */
+    p.x_m = LLOC_R(524.287);
+    p.y_m = LLOC_R(-524.287);
+    assert_int_equal(lloc_can_pose_encode(&tx, &p, P, &fp, &fc), LLOC_OK);
+    struct lineloc_can_localizer_pose_t m;
+    assert_int_equal(lineloc_can_localizer_pose_unpack(&m, fp.data, fp.dlc), 0);
+    assert_int_equal(m.pose_x, 524287);
+    assert_int_equal(m.pose_y, -524287);
+}
+
+static void test_param_request_refusals(void **state)
+{
+    (void)state;
+    uint8_t d[8] = {0x01, 0x07, 0x00, 0x00, 0x00, 0x00, 0xC0, 0x7F};  /* SET id 7 value NaN */
+    lloc_can_param_req_t r;
+    assert_int_equal(lloc_can_param_request_decode(0x610u, 8u, d, &r), LLOC_ERR_NONFINITE);
+    assert_int_equal(r.param_id, 7);  /* filled, so the caller can answer */
+    d[0] = 0x00;  /* GET ignores the value */
+    assert_int_equal(lloc_can_param_request_decode(0x610u, 8u, d, &r), LLOC_OK);
+    d[6] = 0x80;  /* +inf */
+    d[0] = 0x01;
+    assert_int_equal(lloc_can_param_request_decode(0x610u, 8u, d, &r), LLOC_ERR_NONFINITE);
+    d[0] = 0x04;  /* op 4: unknown */
+    assert_int_equal(lloc_can_param_request_decode(0x610u, 8u, d, &r), LLOC_ERR_RANGE);
+    assert_int_equal(r.op, 4);
+    assert_int_equal(lloc_can_param_request_decode(0x611u, 8u, d, &r), LLOC_ERR_NOT_FOUND);
+    assert_int_equal(lloc_can_param_request_decode(0x610u, 7u, d, &r), LLOC_ERR_FORMAT);
+    assert_int_equal(lloc_can_param_request_decode(0x610u, 8u, NULL, &r), LLOC_ERR_ARG);
+    /* result codes outside int8 are clamped, not wrapped */
+    lloc_can_frame_t f;
+    r.op = 0;
+    r.seq = 3;
+    assert_int_equal(lloc_can_param_response_encode(&r, -200, LLOC_R(0.0), &f), LLOC_OK);
+    assert_int_equal((int8_t)f.data[3], -128);
+    assert_int_equal(lloc_can_param_response_encode(&r, 1000, LLOC_R(0.0), &f), LLOC_OK);
+    assert_int_equal((int8_t)f.data[3], 127);
+    assert_int_equal(lloc_can_param_response_encode(NULL, 0, LLOC_R(0.0), &f), LLOC_ERR_ARG);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_vectors_decode_and_encode_bit_for_bit),
+        cmocka_unit_test(test_generated_unpack_refuses_short_buffers),
+        cmocka_unit_test(test_half_lsb_tie_rounds_away_from_zero_in_c),
+        cmocka_unit_test(test_hand_packed_heading_decodes),
+        cmocka_unit_test(test_hand_packed_pose_and_cov),
+        cmocka_unit_test(test_hand_packed_status_and_param),
+        cmocka_unit_test(test_heading_cfg),
+        cmocka_unit_test(test_heading_wrong_id_and_dlc),
+        cmocka_unit_test(test_heading_counter_repeat_jump_resync_wrap),
+        cmocka_unit_test(test_heading_values_rejected_and_counted),
+        cmocka_unit_test(test_heading_random_frames),
+        cmocka_unit_test(test_pose_encode_round_trip_and_wrap),
+        cmocka_unit_test(test_pose_encode_refuses_and_saturates),
+        cmocka_unit_test(test_param_request_refusals),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
