@@ -29,7 +29,7 @@ ASAN_DIR := $(BUILD)/asan
 LIB_DIR  := $(BUILD)/lib
 UNIT_BIN := $(patsubst tests/unit/%.c,$(ASAN_DIR)/tests/%,$(UNIT_SRC))
 
-.PHONY: all setup apt venv lib unit test test-c test-py lint bench demo clean help
+.PHONY: all setup apt venv lib unit test test-c test-py lint bench figures demo clean help
 .DELETE_ON_ERROR:
 
 all: lib unit
@@ -93,6 +93,20 @@ test-py: apt venv
 
 lint: venv
 	@BUILD=$(BUILD) VENV=$(VENV) tools/run_tests.sh lint
+
+# --- benchmarks (host, -O2, float core) --------------------------------------------------------
+CSAIL_CLF ?= ../shared/data/mit_csail/mit-csail.clf
+BENCH_DIR := $(BUILD)/bench
+$(BENCH_DIR)/bench_lines: tools/bench/bench_lines.c $(CORE_SRC)
+	@mkdir -p $(dir $@)
+	$(CC) $(TWARN) $(INC) -O2 $^ -lm -o $@
+bench: $(BENCH_DIR)/bench_lines
+	@mkdir -p docs/results
+	$(BENCH_DIR)/bench_lines $(CSAIL_CLF) docs/results/bench_lines.md 20
+
+# --- figures for docs/ (matplotlib, Agg) --------------------------------------------------------
+figures: lib
+	LINELOC_LIB_DIR=$(abspath $(LIB_DIR)) $(PY) tools/figures_lines.py
 
 clean:
 	rm -rf $(BUILD)

@@ -1,0 +1,781 @@
+/* Line segments from a polar scan: the paper's sequential LSQ (§III.A.1) and split-and-merge,
+ * with the first-order (psi, rho) covariance (§III.A.3). Derivations: docs/lines.md. */
+#include "lineloc/lines.h"
+
+#include <string.h>
+
+/* ---- configuration ------------------------------------------------------------------------ */
+
+void lloc_lines_cfg_default(lloc_lines_cfg_t *cfg)
+{
+    cfg->algorithm = LLOC_LINES_ALGO_LSQ;
+    cfg->fit = LLOC_LINES_FIT_TLS;
+    cfg->dynamic_threshold = false;
+    cfg->refine_ends = true;
+    cfg->n1 = 10u;
+    cfg->min_points = 8u;
+    cfg->max_skip = 2u;
+    cfg->n2_frac = LLOC_R(0.75);          /* paper §III.A.1 */
+    cfg->min_range_m = LLOC_R(0.40);      /* paper §III.A.1 */
+    cfg->max_range_m = LLOC_R(30.0);
+    cfg->dist_thresh_m = LLOC_R(0.05);
+    cfg->dist_thresh_max_m = LLOC_R(0.10);
+    cfg->dyn_scale = LLOC_R(3.0);
+    cfg->dist_thresh_min_m = LLOC_R(0.02);
+    cfg->max_gap_m = LLOC_R(0.25);
+    cfg->sigma_r0_m = LLOC_R(0.01);       /* LMS 2xx: about 1 cm (1 sigma) indoors */
+    cfg->sigma_r1 = LLOC_R(0.0);
+    cfg->sigma_phi_rad = LLOC_R(0.0);
+}
+
+/* NaN-safe closed-interval test: a NaN fails every comparison. */
+static bool prv_in(lloc_real_t v, lloc_real_t lo, lloc_real_t hi) { return v >= lo && v <= hi; }
+
+lloc_status_t lloc_lines_cfg_validate(const lloc_lines_cfg_t *cfg, const char **bad_field)
+{
+    const char *bad = NULL;
+    if (cfg == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    if (cfg->algorithm > LLOC_LINES_ALGO_SPLIT_MERGE) {
+        bad = "lines.algorithm";
+    } else if (cfg->fit > LLOC_LINES_FIT_SLOPE) {
+        bad = "lines.fit";
+    } else if (cfg->n1 < 3u || cfg->n1 > LLOC_LINES_MAX_N1) {
+        bad = "lines.n1";
+    } else if (cfg->min_points < 2u || cfg->min_points > 1000u) {
+        bad = "lines.min_points";
+    } else if (cfg->max_skip > 100u) {
+        bad = "lines.max_skip";
+    } else if (!(cfg->n2_frac > LLOC_R(0.0) && cfg->n2_frac <= LLOC_R(1.0))) {
+        bad = "lines.n2_frac";
+    } else if (!prv_in(cfg->min_range_m, LLOC_R(0.0), LLOC_R(10.0))) {
+        bad = "lines.min_range_m";
+    } else if (!(cfg->max_range_m > cfg->min_range_m && cfg->max_range_m <= LLOC_R(1000.0))) {
+        bad = "lines.max_range_m";
+    } else if (!(cfg->dist_thresh_m > LLOC_R(0.0) && cfg->dist_thresh_m <= LLOC_R(5.0))) {
+        bad = "lines.dist_thresh_m";
+    } else if (!prv_in(cfg->dist_thresh_min_m, LLOC_R(0.0), LLOC_R(5.0))) {
+        bad = "lines.dist_thresh_min_m";
+    } else if (!(cfg->dist_thresh_max_m > LLOC_R(0.0) && cfg->dist_thresh_max_m >= cfg->dist_thresh_min_m &&
+                 cfg->dist_thresh_max_m <= LLOC_R(5.0))) {
+        bad = "lines.dist_thresh_max_m";
+    } else if (!prv_in(cfg->dyn_scale, LLOC_R(1.0), LLOC_R(10.0))) {
+        bad = "lines.dyn_scale";
+    } else if (!(cfg->max_gap_m > LLOC_R(0.0) && cfg->max_gap_m <= LLOC_R(100.0))) {
+        bad = "lines.max_gap_m";
+    } else if (!prv_in(cfg->sigma_r0_m, LLOC_R(0.0), LLOC_R(1.0))) {
+        bad = "lines.sigma_r0_m";
+    } else if (!prv_in(cfg->sigma_r1, LLOC_R(0.0), LLOC_R(0.1))) {
+        bad = "lines.sigma_r1";
+    } else if (!prv_in(cfg->sigma_phi_rad, LLOC_R(0.0), LLOC_R(0.1))) {
+        bad = "lines.sigma_phi_rad";
+    }
+    if (bad_field != NULL) {
+        *bad_field = bad;
+    }
+    return bad == NULL ? LLOC_OK : LLOC_ERR_RANGE;
+}
+
+uint16_t lloc_lines_n2(const lloc_lines_cfg_t *cfg)
+{
+    /* the small offset keeps 0.7f * 10 = 7.0000005f from rounding up to 8 */
+    lloc_real_t f = cfg->n2_frac * (lloc_real_t)cfg->n1 - LLOC_R(1e-4);
+    uint16_t n2 = (uint16_t)f;
+    if ((lloc_real_t)n2 < f) {
+        n2++;
+    }
+    if (n2 < 2u) {
+        n2 = 2u;
+    }
+    return n2 > cfg->n1 ? cfg->n1 : n2;
+}
+
+/* ---- fitting -------------------------------------------------------------------------------- */
+
+/* Running sums relative to an origin o near the points, so float sums of squares do not cancel. */
+typedef struct {
+    lloc_point_t o;
+    lloc_real_t n, sx, sy, sxx, sxy, syy;
+} prv_sums_t;
+
+/* A line n . p = c in absolute coordinates (unit n; c of either sign until canonicalised). */
+typedef struct {
+    lloc_real_t nx, ny, c;
+} prv_line_t;
+
+static void prv_sums_reset(prv_sums_t *s, lloc_point_t o)
+{
+    s->o = o;
+    s->n = s->sx = s->sy = s->sxx = s->sxy = s->syy = LLOC_R(0.0);
+}
+
+static void prv_sums_add(prv_sums_t *s, lloc_point_t p)
+{
+    const lloc_real_t x = p.x_m - s->o.x_m;
+    const lloc_real_t y = p.y_m - s->o.y_m;
+    s->n += LLOC_R(1.0);
+    s->sx += x;
+    s->sy += y;
+    s->sxx += x * x;
+    s->sxy += x * y;
+    s->syy += y * y;
+}
+
+/*
+ * The line through the centroid (mx, my) (relative to o) with central moments a = Sxx, b = Sxy,
+ * c = Syy. TLS: the direction is the major eigenvector, angle phi with tan(2 phi) = 2b / (a - c);
+ * half-angle formulas give cos/sin phi with sqrt only (no atan2). Slope variant: eq. 19 is
+ * m = b / a, eq. 20 k = my - m mx; -m x + y = k is the line (eqs. 22-23 in normal form).
+ * Returns false when no unique line exists.
+ */
+static bool prv_line_from_moments(uint8_t fit, lloc_point_t o, lloc_real_t mx, lloc_real_t my, lloc_real_t a,
+                                  lloc_real_t b, lloc_real_t c, prv_line_t *l, lloc_real_t *h_out)
+{
+    const lloc_real_t amc = a - c;
+    const lloc_real_t h = LLOC_SQRT(amc * amc + LLOC_R(4.0) * b * b);
+    const lloc_real_t tr = a + c;
+    if (!(tr > LLOC_R(0.0)) || !(h > LLOC_R(64.0) * LLOC_EPS * tr)) {
+        return false;  /* coincident points or an isotropic cloud: no direction */
+    }
+    lloc_real_t nx;
+    lloc_real_t ny;
+    if (fit == LLOC_LINES_FIT_SLOPE) {
+        if (!(a > LLOC_R(64.0) * LLOC_EPS * tr)) {
+            return false;  /* eq. 19's denominator vanishes: a line parallel to the y axis */
+        }
+        const lloc_real_t m = b / a;                              /* eq. 19 */
+        const lloc_real_t inv = LLOC_R(1.0) / LLOC_SQRT(LLOC_R(1.0) + m * m);
+        nx = -m * inv;
+        ny = inv;
+    } else {
+        const lloc_real_t c2 = amc / h;   /* cos 2phi */
+        const lloc_real_t s2 = LLOC_R(2.0) * b / h;
+        lloc_real_t cp;
+        lloc_real_t sp;
+        if (c2 >= LLOC_R(0.0)) {
+            cp = LLOC_SQRT(LLOC_R(0.5) * (LLOC_R(1.0) + c2));
+            sp = s2 / (LLOC_R(2.0) * cp);
+        } else {
+            sp = LLOC_SQRT(LLOC_R(0.5) * (LLOC_R(1.0) - c2));
+            cp = s2 / (LLOC_R(2.0) * sp);
+        }
+        nx = -sp;  /* normal = direction turned by +90 degrees */
+        ny = cp;
+    }
+    l->nx = nx;
+    l->ny = ny;
+    /* eq. 20 / the TLS line passes through the centroid */
+    l->c = nx * (mx + o.x_m) + ny * (my + o.y_m);
+    if (h_out != NULL) {
+        *h_out = h;
+    }
+    return true;
+}
+
+static bool prv_sums_line(uint8_t fit, const prv_sums_t *s, prv_line_t *l)
+{
+    if (s->n < LLOC_R(2.0)) {
+        return false;
+    }
+    const lloc_real_t inv = LLOC_R(1.0) / s->n;
+    const lloc_real_t mx = s->sx * inv;
+    const lloc_real_t my = s->sy * inv;
+    const lloc_real_t a = s->sxx - s->sx * mx;
+    const lloc_real_t b = s->sxy - s->sx * my;
+    const lloc_real_t c = s->syy - s->sy * my;
+    return prv_line_from_moments(fit, s->o, mx, my, a, b, c, l, NULL);
+}
+
+static lloc_real_t prv_dist(const prv_line_t *l, lloc_point_t p)
+{
+    return LLOC_FABS(l->nx * p.x_m + l->ny * p.y_m - l->c);
+}
+
+/* The points a final fit runs over: [k0, k1] where mark is NULL or mark[k] == id. */
+typedef struct {
+    const lloc_point_t *pt;
+    const lloc_real_t *range_m;  /* NULL: |p| */
+    const uint16_t *mark;
+    uint16_t id;
+    size_t k0, k1;
+} prv_set_t;
+
+static bool prv_set_has(const prv_set_t *s, size_t k) { return s->mark == NULL || s->mark[k] == s->id; }
+
+/*
+ * Final fit of a set: two passes (mean, then central moments) for float accuracy, the line,
+ * canonical normal form, end points and the covariance (docs/lines.md, "Covariance"):
+ *   nu_k = n . dp_k (noise across the line), s_k^2 = var(nu_k), u_k = t . (p_k - mean),
+ *   D = lambda_max - lambda_min = h, e0 = t . mean,
+ *   dpsi = -sum(u_k nu_k) / D,  drho = e0 dpsi + mean(nu_k),
+ * so var psi = sum(u^2 s^2) / D^2, cov(psi, nu_bar) = -sum(u s^2) / (N D), var nu_bar = sum(s^2) / N^2.
+ */
+static bool prv_fit_set(const lloc_lines_cfg_t *cfg, const prv_set_t *set, lloc_segment_t *seg, prv_line_t *line)
+{
+    lloc_real_t n = LLOC_R(0.0);
+    lloc_real_t sx = LLOC_R(0.0);
+    lloc_real_t sy = LLOC_R(0.0);
+    const lloc_point_t o = set->pt[set->k0];
+    size_t first = set->k0;
+    size_t last = set->k0;
+    bool any = false;
+    for (size_t k = set->k0; k <= set->k1; ++k) {
+        if (prv_set_has(set, k)) {
+            n += LLOC_R(1.0);
+            sx += set->pt[k].x_m - o.x_m;
+            sy += set->pt[k].y_m - o.y_m;
+            if (!any) {
+                first = k;
+                any = true;
+            }
+            last = k;
+        }
+    }
+    if (n < LLOC_R(2.0)) {
+        return false;
+    }
+    const lloc_real_t mx = sx / n;
+    const lloc_real_t my = sy / n;
+    lloc_real_t a = LLOC_R(0.0);
+    lloc_real_t b = LLOC_R(0.0);
+    lloc_real_t c = LLOC_R(0.0);
+    for (size_t k = first; k <= last; ++k) {
+        if (prv_set_has(set, k)) {
+            const lloc_real_t x = set->pt[k].x_m - o.x_m - mx;
+            const lloc_real_t y = set->pt[k].y_m - o.y_m - my;
+            a += x * x;
+            b += x * y;
+            c += y * y;
+        }
+    }
+    prv_line_t l;
+    lloc_real_t h;
+    if (!prv_line_from_moments(cfg->fit, o, mx, my, a, b, c, &l, &h)) {
+        return false;
+    }
+    if (l.c < LLOC_R(0.0)) {  /* canonical: rho >= 0 */
+        l.nx = -l.nx;
+        l.ny = -l.ny;
+        l.c = -l.c;
+    }
+    const lloc_real_t tx = -l.ny;
+    const lloc_real_t ty = l.nx;
+    const lloc_real_t cx = o.x_m + mx;  /* centroid, absolute */
+    const lloc_real_t cy = o.y_m + my;
+
+    /* covariance sums */
+    lloc_real_t su2s2 = LLOC_R(0.0);
+    lloc_real_t sus2 = LLOC_R(0.0);
+    lloc_real_t ss2 = LLOC_R(0.0);
+    const lloc_real_t sphi2 = cfg->sigma_phi_rad * cfg->sigma_phi_rad;
+    for (size_t k = first; k <= last; ++k) {
+        if (!prv_set_has(set, k)) {
+            continue;
+        }
+        const lloc_point_t p = set->pt[k];
+        const lloc_real_t r = set->range_m != NULL ? set->range_m[k] : LLOC_SQRT(p.x_m * p.x_m + p.y_m * p.y_m);
+        const lloc_real_t pn = l.nx * p.x_m + l.ny * p.y_m;  /* r cos(phi - psi) */
+        const lloc_real_t pt = tx * p.x_m + ty * p.y_m;      /* r sin(phi - psi) */
+        const lloc_real_t sr = cfg->sigma_r0_m + cfg->sigma_r1 * r;
+        const lloc_real_t cosr = r > LLOC_R(0.0) ? pn / r : LLOC_R(0.0);
+        const lloc_real_t s2 = sr * sr * cosr * cosr + sphi2 * pt * pt;
+        const lloc_real_t u = tx * (p.x_m - cx) + ty * (p.y_m - cy);
+        su2s2 += u * u * s2;
+        sus2 += u * s2;
+        ss2 += s2;
+    }
+    const lloc_real_t e0 = tx * cx + ty * cy;
+    const lloc_real_t var_psi = su2s2 / (h * h);
+    const lloc_real_t cov_pn = -sus2 / (n * h);
+    const lloc_real_t var_nu = ss2 / (n * n);
+    seg->line.cov.aa = var_psi;
+    seg->line.cov.ab = e0 * var_psi + cov_pn;
+    seg->line.cov.bb = e0 * e0 * var_psi + LLOC_R(2.0) * e0 * cov_pn + var_nu;
+
+    seg->line.angle_rad = lloc_wrap_pi(LLOC_ATAN2(l.ny, l.nx));
+    seg->line.dist_m = l.c;
+    const lloc_point_t p1 = set->pt[first];
+    const lloc_point_t p2 = set->pt[last];
+    const lloc_real_t d1 = l.nx * p1.x_m + l.ny * p1.y_m - l.c;
+    const lloc_real_t d2 = l.nx * p2.x_m + l.ny * p2.y_m - l.c;
+    seg->p1.x_m = p1.x_m - d1 * l.nx;
+    seg->p1.y_m = p1.y_m - d1 * l.ny;
+    seg->p2.x_m = p2.x_m - d2 * l.nx;
+    seg->p2.y_m = p2.y_m - d2 * l.ny;
+    seg->n_points = (uint16_t)n;
+    seg->first_beam = (uint16_t)first;  /* point indices; the caller maps them to beams */
+    seg->last_beam = (uint16_t)last;
+    seg->threshold_m = LLOC_R(0.0);
+    if (line != NULL) {
+        *line = l;
+    }
+    return lloc_isfinite(seg->line.angle_rad) && lloc_isfinite(seg->line.dist_m) &&
+           lloc_isfinite(seg->line.cov.aa) && lloc_isfinite(seg->line.cov.ab) && lloc_isfinite(seg->line.cov.bb);
+}
+
+lloc_status_t lloc_lines_fit(const lloc_lines_cfg_t *cfg, const lloc_point_t *pts, size_t n, lloc_segment_t *seg)
+{
+    if (cfg == NULL || pts == NULL || seg == NULL || n < 2u || n > LLOC_CFG_MAX_BEAMS) {
+        return LLOC_ERR_ARG;
+    }
+    for (size_t k = 0; k < n; ++k) {
+        if (!lloc_isfinite(pts[k].x_m) || !lloc_isfinite(pts[k].y_m)) {
+            return LLOC_ERR_NONFINITE;
+        }
+    }
+    const prv_set_t set = {pts, NULL, NULL, 0u, 0u, n - 1u};
+    lloc_segment_t s;
+    memset(&s, 0, sizeof s);
+    if (!prv_fit_set(cfg, &set, &s, NULL)) {
+        return LLOC_ERR_DEGENERATE;
+    }
+    s.first_beam = 0u;
+    s.last_beam = 0u;
+    *seg = s;
+    return LLOC_OK;
+}
+
+/* ---- scan -> points --------------------------------------------------------------------- */
+
+static lloc_status_t prv_points(const lloc_lines_cfg_t *cfg, const lloc_scan_t *scan, lloc_lines_work_t *w,
+                                size_t *n_pts, lloc_lines_stats_t *st)
+{
+    const uint16_t nb = scan->n_beams;
+    if (!(w->trig_n == nb && (uint16_t)(w->trig_check ^ 0xA5A5u) == nb && w->trig_start_rad == scan->start_angle_rad &&
+          w->trig_inc_rad == scan->increment_rad)) {
+        for (uint16_t i = 0; i < nb; ++i) {
+            const lloc_real_t ang = scan->start_angle_rad + (lloc_real_t)i * scan->increment_rad;  /* eqs. 17-18 */
+            w->cos_b[i] = LLOC_COS(ang);
+            w->sin_b[i] = LLOC_SIN(ang);
+        }
+        w->trig_start_rad = scan->start_angle_rad;
+        w->trig_inc_rad = scan->increment_rad;
+        w->trig_n = nb;
+        w->trig_check = (uint16_t)(nb ^ 0xA5A5u);
+    }
+    const lloc_real_t rmin = cfg->min_range_m;
+    const lloc_real_t rmax = cfg->max_range_m;
+    size_t n = 0;
+    for (uint16_t i = 0; i < nb; ++i) {
+        if (scan->status[i] != LLOC_BEAM_OK) {
+            st->n_invalid++;
+            continue;
+        }
+        const lloc_real_t r = (lloc_real_t)scan->range_mm[i] * LLOC_R(0.001);
+        if (r < rmin) {
+            st->n_too_near++;  /* paper: nearer than 40 cm is noise */
+            continue;
+        }
+        if (r > rmax) {
+            st->n_too_far++;
+            continue;
+        }
+        w->pt[n].x_m = r * w->cos_b[i];
+        w->pt[n].y_m = r * w->sin_b[i];
+        w->range_m[n] = r;
+        w->beam[n] = i;
+        w->mark[n] = 0u;
+        n++;
+    }
+    st->n_points = (uint16_t)n;
+    if (n == 0u) {
+        return LLOC_ERR_DEGENERATE;
+    }
+    /* gap-free runs, found backwards: run_end[k] = last point reachable without a jump > max_gap */
+    const lloc_real_t g2 = cfg->max_gap_m * cfg->max_gap_m;
+    w->run_end[n - 1u] = (uint16_t)(n - 1u);
+    for (size_t k = n - 1u; k-- > 0u;) {
+        const lloc_real_t dx = w->pt[k + 1u].x_m - w->pt[k].x_m;
+        const lloc_real_t dy = w->pt[k + 1u].y_m - w->pt[k].y_m;
+        w->run_end[k] = (dx * dx + dy * dy > g2) ? (uint16_t)k : w->run_end[k + 1u];
+    }
+    *n_pts = n;
+    return LLOC_OK;
+}
+
+/* Is the end point k of a fit an outlier of it: farther than max(thr / 2, 3 sigma across the line)?
+ * Catches the points of the next wall that a corner lets within thr of this one. */
+static bool prv_end_off(const lloc_lines_cfg_t *cfg, const lloc_lines_work_t *w, const prv_line_t *l, size_t k,
+                        lloc_real_t thr)
+{
+    const lloc_point_t p = w->pt[k];
+    const lloc_real_t r = w->range_m[k];
+    const lloc_real_t d = prv_dist(l, p);
+    const lloc_real_t sr = cfg->sigma_r0_m + cfg->sigma_r1 * r;
+    const lloc_real_t pn = l->nx * p.x_m + l->ny * p.y_m;
+    const lloc_real_t pt = -l->ny * p.x_m + l->nx * p.y_m;
+    const lloc_real_t s2 = sr * sr * (pn * pn) / (r * r) + cfg->sigma_phi_rad * cfg->sigma_phi_rad * pt * pt;
+    const lloc_real_t g = LLOC_R(0.5) * thr;
+    return d > g && d * d > LLOC_R(9.0) * s2;
+}
+
+/* Previous / next member of a set before k1 / after k0 (the set has at least two members). */
+static size_t prv_prev(const prv_set_t *set, size_t k)
+{
+    do {
+        k--;
+    } while (k > set->k0 && !prv_set_has(set, k));
+    return k;
+}
+
+static size_t prv_next(const prv_set_t *set, size_t k)
+{
+    do {
+        k++;
+    } while (k < set->k1 && !prv_set_has(set, k));
+    return k;
+}
+
+/* Fit a set, trim off-line end points (refine_ends), store it as a segment or count it. The
+ * set's k0/k1 are updated to the points finally used. */
+static void prv_emit(const lloc_lines_cfg_t *cfg, const lloc_lines_work_t *w, prv_set_t *set, lloc_real_t thr,
+                     lloc_segment_t *out, size_t cap, size_t *n_out, lloc_lines_stats_t *st)
+{
+    lloc_segment_t s;
+    prv_line_t l;
+    for (unsigned it = 0;; ++it) {
+        if (!prv_fit_set(cfg, set, &s, &l)) {
+            st->n_groups_rejected++;
+            return;
+        }
+        if (!cfg->refine_ends || it >= 8u || s.n_points <= cfg->min_points) {
+            break;
+        }
+        bool trimmed = false;
+        if (prv_end_off(cfg, w, &l, set->k1, thr)) {
+            set->k1 = prv_prev(set, set->k1);
+            trimmed = true;
+        }
+        if (set->k1 > set->k0 && prv_end_off(cfg, w, &l, set->k0, thr)) {
+            set->k0 = prv_next(set, set->k0);
+            trimmed = true;
+        }
+        if (!trimmed) {
+            break;
+        }
+    }
+    if (s.n_points < cfg->min_points) {
+        st->n_short++;
+        return;
+    }
+    if (*n_out >= cap) {
+        st->n_full++;
+        return;
+    }
+    s.first_beam = w->beam[s.first_beam];
+    s.last_beam = w->beam[s.last_beam];
+    s.threshold_m = thr;
+    out[(*n_out)++] = s;
+}
+
+/* ---- the paper's extractor ---------------------------------------------------------------- */
+
+/* k-th smallest (0-based) of v[0..n-1], reordering v: quickselect, O(n) expected, n <= N1. */
+static lloc_real_t prv_select(lloc_real_t *v, size_t n, size_t k)
+{
+    size_t lo = 0;
+    size_t hi = n - 1u;
+    while (lo < hi) {
+        const size_t mid = lo + (hi - lo) / 2u;
+        lloc_real_t t = v[mid];
+        v[mid] = v[hi];
+        v[hi] = t;
+        const lloc_real_t piv = v[hi];
+        size_t store = lo;
+        for (size_t i = lo; i < hi; ++i) {
+            if (v[i] < piv) {
+                t = v[i];
+                v[i] = v[store];
+                v[store] = t;
+                store++;
+            }
+        }
+        t = v[store];
+        v[store] = v[hi];
+        v[hi] = t;
+        if (k == store) {
+            break;
+        }
+        if (k < store) {
+            hi = store - 1u;
+        } else {
+            lo = store + 1u;
+        }
+    }
+    return v[k];
+}
+
+static void prv_lsq(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, size_t n_pts, lloc_segment_t *out,
+                    size_t cap, size_t *n_out, lloc_lines_stats_t *st)
+{
+    const size_t n1 = cfg->n1;
+    const size_t n2 = lloc_lines_n2(cfg);
+    const lloc_real_t g2 = cfg->max_gap_m * cfg->max_gap_m;
+    uint16_t id = 0;
+    size_t k = 0;
+    size_t lo = 0;  /* first point not claimed by an earlier segment */
+    while (k + n1 <= n_pts) {
+        const size_t ge = k + n1 - 1u;  /* group end */
+        if (w->run_end[k] < ge) {       /* the group would straddle a gap */
+            k = (size_t)w->run_end[k] + 1u;
+            continue;
+        }
+        st->n_groups++;
+        prv_sums_t s;
+        prv_line_t l;
+        prv_sums_reset(&s, w->pt[k]);
+        for (size_t j = k; j <= ge; ++j) {
+            prv_sums_add(&s, w->pt[j]);
+        }
+        if (!prv_sums_line(cfg->fit, &s, &l)) {
+            st->n_groups_rejected++;
+            k++;
+            continue;
+        }
+        lloc_real_t thr = cfg->dist_thresh_m;
+        if (cfg->dynamic_threshold) {
+            /* paper: the N2-th smallest distance becomes the threshold if below disTmax */
+            for (size_t j = 0; j < n1; ++j) {
+                w->dist[j] = prv_dist(&l, w->pt[k + j]);
+            }
+            const lloc_real_t dn2 = prv_select(w->dist, n1, n2 - 1u);
+            if (!(dn2 < cfg->dist_thresh_max_m)) {
+                st->n_groups_rejected++;
+                k++;
+                continue;
+            }
+            /* our additions (paper: scale 1, floor 0): a margin for the growth, see docs/lines.md */
+            thr = cfg->dyn_scale * dn2;
+            thr = thr < cfg->dist_thresh_min_m ? cfg->dist_thresh_min_m : thr;
+            thr = thr > cfg->dist_thresh_max_m ? cfg->dist_thresh_max_m : thr;
+        }
+        /* inliers of the group; refit on them (paper: "a new best fit line ... on these points") */
+        id++;
+        prv_sums_t si;
+        prv_sums_reset(&si, w->pt[k]);
+        size_t first = ge + 1u;
+        size_t last = k;
+        size_t n_in = 0;
+        for (size_t j = k; j <= ge; ++j) {
+            if (prv_dist(&l, w->pt[j]) <= thr) {
+                if (n_in == 0u) {
+                    first = j;
+                    prv_sums_reset(&si, w->pt[j]);
+                }
+                prv_sums_add(&si, w->pt[j]);
+                w->mark[j] = id;
+                last = j;
+                n_in++;
+            }
+        }
+        if (n_in < n2 || !prv_sums_line(cfg->fit, &si, &l)) {
+            for (size_t j = k; j <= ge; ++j) {
+                w->mark[j] = 0u;
+            }
+            id--;
+            st->n_groups_rejected++;
+            k++;
+            continue;
+        }
+        /* grow over the following points */
+        size_t skip = 0;
+        for (size_t j = ge + 1u; j < n_pts; ++j) {
+            const lloc_point_t p = w->pt[j];
+            if (prv_dist(&l, p) <= thr) {
+                const lloc_real_t dx = p.x_m - w->pt[last].x_m;
+                const lloc_real_t dy = p.y_m - w->pt[last].y_m;
+                if (dx * dx + dy * dy > g2) {
+                    break;  /* too far from its neighbour: the segment ends */
+                }
+                prv_sums_add(&si, p);
+                prv_line_t ln;
+                if (prv_sums_line(cfg->fit, &si, &ln)) {
+                    l = ln;
+                }
+                w->mark[j] = id;
+                last = j;
+                skip = 0;
+            } else if (++skip > cfg->max_skip) {
+                break;
+            }
+        }
+        if (cfg->refine_ends) {
+            /* our addition: the paper's end is the first inlier of the seed group; points before
+             * it that no segment claimed and that lie on the grown line belong to it too (this
+             * recovers the points a corner's failed groups skipped) */
+            while (first > lo && w->run_end[first - 1u] >= first && prv_dist(&l, w->pt[first - 1u]) <= thr) {
+                first--;
+                w->mark[first] = id;
+            }
+        }
+        prv_set_t set = {w->pt, w->range_m, w->mark, id, first, last};
+        prv_emit(cfg, w, &set, thr, out, cap, n_out, st);
+        k = set.k1 + 1u;
+        lo = k;
+    }
+}
+
+/* ---- split and merge ----------------------------------------------------------------------- */
+
+/* Largest distance of a point in [s, e] to the TLS (or slope) fit of [s, e]; < 0 if no line. */
+static lloc_real_t prv_max_resid(const lloc_lines_cfg_t *cfg, const lloc_lines_work_t *w, size_t s, size_t e)
+{
+    prv_sums_t sm;
+    prv_line_t l;
+    prv_sums_reset(&sm, w->pt[s]);
+    for (size_t k = s; k <= e; ++k) {
+        prv_sums_add(&sm, w->pt[k]);
+    }
+    if (!prv_sums_line(cfg->fit, &sm, &l)) {
+        return LLOC_R(-1.0);
+    }
+    lloc_real_t dm = LLOC_R(0.0);
+    for (size_t k = s; k <= e; ++k) {
+        const lloc_real_t d = prv_dist(&l, w->pt[k]);
+        dm = d > dm ? d : dm;
+    }
+    return dm;
+}
+
+static void prv_split_merge(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, size_t n_pts, lloc_segment_t *out,
+                            size_t cap, size_t *n_out, lloc_lines_stats_t *st)
+{
+    const lloc_real_t thr = cfg->dist_thresh_m;
+    const size_t minp = cfg->min_points;
+    size_t n_cand = 0;
+    size_t k = 0;
+    while (k < n_pts) {
+        const size_t re = w->run_end[k];
+        size_t sp = 0;  /* stack of intervals; left pieces are popped first (scan order) */
+        w->iv_s[sp] = (uint16_t)k;
+        w->iv_e[sp] = (uint16_t)re;
+        sp++;
+        while (sp > 0u) {
+            sp--;
+            const size_t s = w->iv_s[sp];
+            const size_t e = w->iv_e[sp];
+            st->n_groups++;
+            if (e - s + 1u < minp) {
+                st->n_short++;
+                continue;
+            }
+            /* farthest point from the chord p_s -> p_e (iterative end-point fit) */
+            const lloc_point_t a = w->pt[s];
+            const lloc_real_t dx = w->pt[e].x_m - a.x_m;
+            const lloc_real_t dy = w->pt[e].y_m - a.y_m;
+            const lloc_real_t len = LLOC_SQRT(dx * dx + dy * dy);
+            size_t kmax = s;
+            lloc_real_t dmax = LLOC_R(0.0);
+            for (size_t j = s + 1u; j < e; ++j) {
+                const lloc_real_t px = w->pt[j].x_m - a.x_m;
+                const lloc_real_t py = w->pt[j].y_m - a.y_m;
+                /* |cross| = len * distance; a zero-length chord degrades to distance * 0: use |p - a| */
+                const lloc_real_t d = len > LLOC_R(1e-6) ? LLOC_FABS(dx * py - dy * px)
+                                                         : LLOC_SQRT(px * px + py * py);
+                if (d > dmax) {
+                    dmax = d;
+                    kmax = j;
+                }
+            }
+            if (len > LLOC_R(1e-6)) {
+                dmax /= len;
+            }
+            if (dmax > thr && kmax > s) {
+                /* right piece first onto the stack so the left one comes off first */
+                w->iv_s[sp] = (uint16_t)(kmax + 1u);
+                w->iv_e[sp] = (uint16_t)e;
+                sp++;
+                w->iv_s[sp] = (uint16_t)s;
+                w->iv_e[sp] = (uint16_t)kmax;
+                sp++;
+            } else {
+                w->cand_s[n_cand] = (uint16_t)s;
+                w->cand_e[n_cand] = (uint16_t)e;
+                n_cand++;
+            }
+        }
+        k = re + 1u;
+    }
+    /* merge adjacent collinear pieces (greedy, left to right) */
+    size_t i = 0;
+    size_t lo = 0;  /* first point not claimed by an earlier segment */
+    while (i < n_cand) {
+        size_t s = w->cand_s[i];
+        size_t e = w->cand_e[i];
+        i++;
+        while (i < n_cand && (size_t)w->cand_s[i] == e + 1u && w->run_end[e] > e) {
+            const lloc_real_t r = prv_max_resid(cfg, w, s, w->cand_e[i]);
+            if (!(r >= LLOC_R(0.0) && r <= thr)) {
+                break;
+            }
+            e = w->cand_e[i];
+            st->n_merged++;
+            i++;
+        }
+        if (cfg->refine_ends) {
+            /* claim neighbouring points of dropped short pieces that lie on the line (a corner
+             * split one point off leaves a stub that would otherwise shorten the segment) */
+            const size_t hi = i < n_cand ? w->cand_s[i] : n_pts;
+            prv_sums_t sm;
+            prv_line_t l;
+            prv_sums_reset(&sm, w->pt[s]);
+            for (size_t j = s; j <= e; ++j) {
+                prv_sums_add(&sm, w->pt[j]);
+            }
+            if (prv_sums_line(cfg->fit, &sm, &l)) {
+                while (s > lo && w->run_end[s - 1u] >= s && prv_dist(&l, w->pt[s - 1u]) <= thr) {
+                    s--;
+                }
+                while (e + 1u < hi && w->run_end[e] > e && prv_dist(&l, w->pt[e + 1u]) <= thr) {
+                    e++;
+                }
+            }
+        }
+        prv_set_t set = {w->pt, w->range_m, NULL, 0u, s, e};
+        prv_emit(cfg, w, &set, thr, out, cap, n_out, st);
+        lo = set.k1 + 1u;
+    }
+}
+
+/* ---- entry point ---------------------------------------------------------------------------- */
+
+lloc_status_t lloc_lines_extract(const lloc_lines_cfg_t *cfg, const lloc_scan_t *scan, lloc_lines_work_t *work,
+                                 lloc_segment_t *out, size_t cap, size_t *n_out, lloc_lines_stats_t *stats)
+{
+    lloc_lines_stats_t st;
+    memset(&st, 0, sizeof st);
+    if (stats != NULL) {
+        *stats = st;
+    }
+    if (n_out != NULL) {
+        *n_out = 0;
+    }
+    if (cfg == NULL || scan == NULL || work == NULL || n_out == NULL || (out == NULL && cap > 0u)) {
+        return LLOC_ERR_ARG;
+    }
+    if (lloc_lines_cfg_validate(cfg, NULL) != LLOC_OK) {
+        return LLOC_ERR_RANGE;
+    }
+    if (!lloc_isfinite(scan->start_angle_rad) || !lloc_isfinite(scan->increment_rad)) {
+        return LLOC_ERR_NONFINITE;
+    }
+    if (scan->n_beams == 0u || scan->n_beams > LLOC_CFG_MAX_BEAMS || scan->increment_rad == LLOC_R(0.0) ||
+        LLOC_FABS(scan->increment_rad) * (lloc_real_t)(scan->n_beams - 1u) > LLOC_TWO_PI + LLOC_R(1e-3)) {
+        return LLOC_ERR_ARG;
+    }
+    size_t n_pts = 0;
+    lloc_status_t rc = prv_points(cfg, scan, work, &n_pts, &st);
+    if (rc == LLOC_OK) {
+        if (cfg->algorithm == LLOC_LINES_ALGO_SPLIT_MERGE) {
+            prv_split_merge(cfg, work, n_pts, out, cap, n_out, &st);
+        } else {
+            prv_lsq(cfg, work, n_pts, out, cap, n_out, &st);
+        }
+        rc = st.n_full > 0u ? LLOC_ERR_FULL : LLOC_OK;
+    }
+    if (stats != NULL) {
+        *stats = st;
+    }
+    return rc;
+}
