@@ -1,0 +1,404 @@
+/**
+ * @file hostlink.h
+ * @brief The hostlink: framed, checksummed, versioned, sequence-numbered messages over a serial
+ *        line between the robot and a PC. The schema is docs/protocol/hostlink.md; the Python
+ *        twin is host/lineloc/links/hostlink.py; both follow the same table.
+ *
+ * Wire format of one frame (all multi-byte fields little-endian):
+ *
+ *     COBS( version u8 | type u8 | seq u16 | payload[0..LLOC_HOSTLINK_MAX_PAYLOAD] | crc u16 ) 0x00
+ *
+ * - crc = CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection, no final xor; check value
+ *   0x29B1 for "123456789") over version..payload, appended low byte first.
+ * - COBS removes every 0x00 from the frame, so 0x00 only ever marks the end of a frame and a
+ *   receiver resynchronises at the next 0x00 after garbage. Empty frames (0x00 0x00) are ignored.
+ * - seq counts frames per direction and wraps 65535 -> 0; the receiver counts gaps as lost frames.
+ *
+ * Everything here is caller-owned state: no malloc, no globals, no I/O.
+ */
+#ifndef LINELOC_HOSTLINK_H
+#define LINELOC_HOSTLINK_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "lineloc/types.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* ------------------------------------------------------------------------------------------ */
+/* Protocol constants (part of the protocol: both ends must agree, so they are not knobs)       */
+/* ------------------------------------------------------------------------------------------ */
+
+#define LLOC_HOSTLINK_VERSION      1u
+#define LLOC_HOSTLINK_HEADER_SIZE  4u     /**< version, type, seq */
+#define LLOC_HOSTLINK_CRC_SIZE     2u
+#define LLOC_HOSTLINK_MAX_PAYLOAD  1024u  /**< largest payload of any frame, bytes */
+/** Largest unencoded frame: header + payload + CRC. */
+#define LLOC_HOSTLINK_MAX_FRAME (LLOC_HOSTLINK_HEADER_SIZE + LLOC_HOSTLINK_MAX_PAYLOAD + LLOC_HOSTLINK_CRC_SIZE)
+/** COBS adds one byte per 254 (rounded up, at least one); then the 0x00 delimiter. */
+#define LLOC_COBS_MAX_ENCODED(n) ((n) + ((n) / 254u) + 1u)
+#define LLOC_HOSTLINK_MAX_ENCODED (LLOC_COBS_MAX_ENCODED(LLOC_HOSTLINK_MAX_FRAME) + 1u)
+
+/* Message types (docs/protocol/hostlink.md, "Message types"). Robot -> host unless noted. */
+#define LLOC_HL_LOG        0x01u  /**< text log line */
+#define LLOC_HL_STATUS     0x02u  /**< list of (counter id, u32 value) */
+#define LLOC_HL_SCAN       0x10u  /**< raw scan, one chunk of up to LLOC_HL_SCAN_MAX_BEAMS beams */
+#define LLOC_HL_TICKS      0x11u  /**< raw encoder counters */
+#define LLOC_HL_HEADING    0x12u  /**< camera heading as received */
+#define LLOC_HL_POSE       0x20u  /**< pose estimate + covariance */
+#define LLOC_HL_SEGMENTS   0x21u  /**< extracted segments (robot frame) */
+#define LLOC_HL_PAIRS      0x22u  /**< segment <-> map line pairs with the matching criteria */
+#define LLOC_HL_UPDATE     0x23u  /**< one EKF update record */
+#define LLOC_HL_PARAM_REQ  0x30u  /**< host -> robot: parameter list/get/set/save/reset */
+#define LLOC_HL_PARAM_RESP 0x31u  /**< robot -> host: the answer to a PARAM_REQ */
+
+/* Capacities of the variable-length messages (each keeps its payload <= MAX_PAYLOAD). */
+#define LLOC_HL_LOG_MAX_TEXT       200u
+#define LLOC_HL_STATUS_MAX         64u
+#define LLOC_HL_SCAN_MAX_BEAMS     256u  /**< a 361-beam scan travels as 2 chunks */
+#define LLOC_HL_SEGMENTS_MAX       24u
+#define LLOC_HL_PAIRS_MAX          32u
+
+/* Wire sizes (bytes). Fixed messages: the whole payload; variable ones: header + n * element. */
+#define LLOC_HL_LOG_HDR_SIZE       6u   /* t_us u32, level u8, n u8 */
+#define LLOC_HL_STATUS_HDR_SIZE    6u   /* t_us u32, n u16 */
+#define LLOC_HL_STATUS_ELEM_SIZE   6u   /* id u16, value u32 */
+#define LLOC_HL_SCAN_HDR_SIZE      20u  /* t_us, scan_id, n_beams, first, count, start, incr */
+#define LLOC_HL_SCAN_ELEM_SIZE     3u   /* range_mm u16 + status u8 */
+#define LLOC_HL_TICKS_SIZE         12u
+#define LLOC_HL_HEADING_SIZE       13u
+#define LLOC_HL_POSE_SIZE          40u
+#define LLOC_HL_SEGMENTS_HDR_SIZE  6u   /* t_us u32, n u16 */
+#define LLOC_HL_SEGMENT_SIZE       42u  /* 9 x f32 + 3 x u16 */
+#define LLOC_HL_PAIRS_HDR_SIZE     6u
+#define LLOC_HL_PAIR_SIZE          21u  /* 2 x u16, u8, 4 x f32 */
+#define LLOC_HL_UPDATE_SIZE        36u
+#define LLOC_HL_PARAM_REQ_SIZE     8u
+#define LLOC_HL_PARAM_RESP_SIZE    12u
+
+_Static_assert(LLOC_HL_TICKS_SIZE == 4u + 4u + 4u, "ticks layout");
+_Static_assert(LLOC_HL_HEADING_SIZE == 4u + 4u + 4u + 1u, "heading layout");
+_Static_assert(LLOC_HL_POSE_SIZE == 4u + 3u * 4u + 6u * 4u, "pose layout");
+_Static_assert(LLOC_HL_SCAN_HDR_SIZE == 4u + 4u * 2u + 2u * 4u, "scan header layout");
+_Static_assert(LLOC_HL_SEGMENT_SIZE == 9u * 4u + 3u * 2u, "segment layout");
+_Static_assert(LLOC_HL_PAIR_SIZE == 2u * 2u + 1u + 4u * 4u, "pair layout");
+_Static_assert(LLOC_HL_UPDATE_SIZE == 4u + 1u + 1u + 2u + 7u * 4u, "update layout");
+_Static_assert(LLOC_HL_PARAM_REQ_SIZE == 1u + 1u + 2u + 4u, "param request layout");
+_Static_assert(LLOC_HL_PARAM_RESP_SIZE == 2u + 1u + 1u + 2u + 4u + 2u, "param response layout");
+_Static_assert(LLOC_HL_LOG_HDR_SIZE + LLOC_HL_LOG_MAX_TEXT <= LLOC_HOSTLINK_MAX_PAYLOAD, "log fits");
+_Static_assert(LLOC_HL_LOG_MAX_TEXT <= 255u, "log n is a u8");
+_Static_assert(LLOC_HL_STATUS_HDR_SIZE + LLOC_HL_STATUS_MAX * LLOC_HL_STATUS_ELEM_SIZE
+                   <= LLOC_HOSTLINK_MAX_PAYLOAD, "status fits");
+_Static_assert(LLOC_HL_SCAN_HDR_SIZE + LLOC_HL_SCAN_MAX_BEAMS * LLOC_HL_SCAN_ELEM_SIZE
+                   <= LLOC_HOSTLINK_MAX_PAYLOAD, "scan chunk fits");
+_Static_assert(LLOC_HL_SEGMENTS_HDR_SIZE + LLOC_HL_SEGMENTS_MAX * LLOC_HL_SEGMENT_SIZE
+                   <= LLOC_HOSTLINK_MAX_PAYLOAD, "segments fit");
+_Static_assert(LLOC_HL_PAIRS_HDR_SIZE + LLOC_HL_PAIRS_MAX * LLOC_HL_PAIR_SIZE
+                   <= LLOC_HOSTLINK_MAX_PAYLOAD, "pairs fit");
+_Static_assert(sizeof(float) == 4u, "wire floats are IEEE-754 binary32");
+
+/* Log levels */
+#define LLOC_HL_LEVEL_DEBUG 0u
+#define LLOC_HL_LEVEL_INFO  1u
+#define LLOC_HL_LEVEL_WARN  2u
+#define LLOC_HL_LEVEL_ERROR 3u
+
+/* Pair criteria flags (bit set = that test passed) */
+#define LLOC_HL_PAIR_OVERLAP  0x01u  /**< overlap test O < T */
+#define LLOC_HL_PAIR_PSI      0x02u  /**< |d_psi| < T_psi */
+#define LLOC_HL_PAIR_RHO      0x04u  /**< |d_rho| < T_rho */
+#define LLOC_HL_PAIR_MAHAL    0x08u  /**< Mahalanobis test (when enabled) */
+#define LLOC_HL_PAIR_ACCEPTED 0x10u  /**< the pair was used for an update */
+
+/* Parameter operations and value types */
+#define LLOC_HL_PARAM_LIST  0u  /**< param_id = first id to list; answered by one RESP per parameter
+                                     then a RESP with param_id LLOC_HL_PARAM_END */
+#define LLOC_HL_PARAM_GET   1u
+#define LLOC_HL_PARAM_SET   2u
+#define LLOC_HL_PARAM_SAVE  3u  /**< write the active configuration to flash */
+#define LLOC_HL_PARAM_RESET 4u  /**< restore defaults (not saved until SAVE) */
+#define LLOC_HL_PARAM_OP_MAX LLOC_HL_PARAM_RESET
+#define LLOC_HL_PARAM_END   0xFFFFu
+#define LLOC_HL_VT_NONE 0u
+#define LLOC_HL_VT_F32  1u
+#define LLOC_HL_VT_I32  2u
+
+/* Status counter ids: high byte = module. docs/protocol/hostlink.md lists them. */
+#define LLOC_HL_CNT_HL_FRAMES_OK    0x0001u
+#define LLOC_HL_CNT_HL_CRC_ERRORS   0x0002u
+#define LLOC_HL_CNT_HL_COBS_ERRORS  0x0003u
+#define LLOC_HL_CNT_HL_OVERSIZE     0x0004u
+#define LLOC_HL_CNT_HL_FORMAT       0x0005u
+#define LLOC_HL_CNT_HL_BAD_VERSION  0x0006u
+#define LLOC_HL_CNT_HL_UNKNOWN_TYPE 0x0007u
+#define LLOC_HL_CNT_HL_LOST         0x0008u
+#define LLOC_HL_CNT_HL_TX_FRAMES    0x0009u
+#define LLOC_HL_CNT_EKF_BASE        0x0100u  /**< + index of the field in lloc_ekf_stats_t */
+#define LLOC_HL_CNT_SICK_BASE       0x0200u
+#define LLOC_HL_CNT_CAN_BASE        0x0300u
+#define LLOC_HL_CNT_APP_BASE        0x0400u
+
+/* ------------------------------------------------------------------------------------------ */
+/* Messages: wire values (float = binary32 on the wire, whatever the build's lloc_real_t)       */
+/* ------------------------------------------------------------------------------------------ */
+
+typedef struct {
+    uint32_t t_us;
+    uint8_t level;                       /**< LLOC_HL_LEVEL_* */
+    uint8_t n;                           /**< text bytes, <= LLOC_HL_LOG_MAX_TEXT */
+    char text[LLOC_HL_LOG_MAX_TEXT + 1]; /**< UTF-8, not validated; unpack adds a NUL */
+} lloc_hl_log_t;
+
+typedef struct {
+    uint16_t id;      /**< LLOC_HL_CNT_* */
+    uint32_t value;
+} lloc_hl_counter_t;
+
+typedef struct {
+    uint32_t t_us;
+    uint16_t n;
+    lloc_hl_counter_t c[LLOC_HL_STATUS_MAX];
+} lloc_hl_status_t;
+
+/** One chunk of a scan: beams first_beam .. first_beam + count - 1 of a scan of n_beams. */
+typedef struct {
+    uint32_t t_us;
+    uint16_t scan_id;            /**< the same for every chunk of one scan, +1 per scan */
+    uint16_t n_beams;            /**< beams in the whole scan, >= 1 */
+    uint16_t first_beam;
+    uint16_t count;              /**< 1 .. LLOC_HL_SCAN_MAX_BEAMS, first_beam + count <= n_beams */
+    float start_angle_rad;       /**< angle of beam 0 of the scan (not of this chunk) */
+    float increment_rad;         /**< beam i is at start_angle_rad + i * increment_rad */
+    uint16_t range_mm[LLOC_HL_SCAN_MAX_BEAMS];
+    uint8_t status[LLOC_HL_SCAN_MAX_BEAMS]; /**< LLOC_BEAM_* */
+} lloc_hl_scan_t;
+
+typedef struct {
+    uint32_t t_us;
+    uint32_t left_raw;   /**< free-running counter as read (16-bit counters zero-extended) */
+    uint32_t right_raw;
+} lloc_hl_ticks_t;
+
+typedef struct {
+    uint32_t t_us;
+    float heading_rad;
+    float var_rad2;
+    uint8_t counter;     /**< the sender's rolling counter */
+} lloc_hl_heading_t;
+
+typedef struct {
+    uint32_t t_us;
+    float x_m;
+    float y_m;
+    float theta_rad;
+    float p_xx_m2, p_xy_m2, p_xt_m_rad, p_yy_m2, p_yt_m_rad, p_tt_rad2;  /**< upper triangle of P */
+} lloc_hl_pose_t;
+
+typedef struct {
+    float x1_m, y1_m, x2_m, y2_m;  /**< end points, robot frame */
+    float psi_rad, rho_m;          /**< normal form, robot frame */
+    float cov_pp_rad2, cov_pr_rad_m, cov_rr_m2;
+    uint16_t n_points, first_beam, last_beam;
+} lloc_hl_segment_t;
+
+typedef struct {
+    uint32_t t_us;
+    uint16_t n;
+    lloc_hl_segment_t s[LLOC_HL_SEGMENTS_MAX];
+} lloc_hl_segments_t;
+
+typedef struct {
+    uint16_t local_idx;  /**< index in the SEGMENTS message of the same cycle */
+    uint16_t map_idx;    /**< index of the map line */
+    uint8_t flags;       /**< LLOC_HL_PAIR_* */
+    float d_psi_rad, d_rho_m, overlap_m, mahal2;  /**< the tested quantities; NaN = not computed */
+} lloc_hl_pair_t;
+
+typedef struct {
+    uint32_t t_us;
+    uint16_t n;
+    lloc_hl_pair_t p[LLOC_HL_PAIRS_MAX];
+} lloc_hl_pairs_t;
+
+typedef struct {
+    uint32_t t_us;
+    uint8_t kind;        /**< LLOC_MEAS_LINE / LLOC_MEAS_HEADING */
+    uint8_t dim;         /**< 2 or 1 */
+    int16_t result;      /**< lloc_status_t: LLOC_OK fused, else why rejected */
+    float innov[2];      /**< (psi rad, rho m) or (heading rad, 0) */
+    float s_aa, s_ab, s_bb;
+    float nis;
+    float test_ratio;
+} lloc_hl_update_t;
+
+/** The 4 value bytes carry a float or an int32 according to vtype. */
+typedef struct {
+    uint8_t vtype;       /**< LLOC_HL_VT_* */
+    float f32;           /**< valid when vtype == LLOC_HL_VT_F32 */
+    int32_t i32;         /**< valid when vtype == LLOC_HL_VT_I32 */
+} lloc_hl_value_t;
+
+typedef struct {
+    uint8_t op;          /**< LLOC_HL_PARAM_* */
+    uint16_t param_id;
+    lloc_hl_value_t value;
+} lloc_hl_param_req_t;
+
+typedef struct {
+    uint16_t req_seq;    /**< seq of the request frame this answers */
+    uint8_t op;
+    uint16_t param_id;
+    lloc_hl_value_t value;
+    int16_t result;      /**< lloc_status_t */
+} lloc_hl_param_resp_t;
+
+/** Any message; type selects the member. */
+typedef struct {
+    uint8_t type;        /**< LLOC_HL_* */
+    union {
+        lloc_hl_log_t log;
+        lloc_hl_status_t status;
+        lloc_hl_scan_t scan;
+        lloc_hl_ticks_t ticks;
+        lloc_hl_heading_t heading;
+        lloc_hl_pose_t pose;
+        lloc_hl_segments_t segments;
+        lloc_hl_pairs_t pairs;
+        lloc_hl_update_t update;
+        lloc_hl_param_req_t param_req;
+        lloc_hl_param_resp_t param_resp;
+    } u;
+} lloc_hl_msg_t;
+
+/* ------------------------------------------------------------------------------------------ */
+/* Building blocks                                                                             */
+/* ------------------------------------------------------------------------------------------ */
+
+/** CRC-16/CCITT-FALSE, continuing from crc (start with 0xFFFF). */
+uint16_t lloc_crc16_ccitt(uint16_t crc, const uint8_t *data, size_t len);
+
+/**
+ * COBS-encode src[0..len) into dst (no delimiter appended).
+ * @return LLOC_OK, LLOC_ERR_ARG (NULL), LLOC_ERR_FULL when cap < LLOC_COBS_MAX_ENCODED(len).
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_cobs_encode(const uint8_t *src, size_t len, uint8_t *dst, size_t cap,
+                                               size_t *out_len);
+
+/**
+ * COBS-decode src[0..len) (one frame, delimiter excluded) into dst; dst may equal src.
+ * @return LLOC_OK, LLOC_ERR_FORMAT (a 0x00 inside, or a code running past the end),
+ *         LLOC_ERR_FULL (decoded data longer than cap), LLOC_ERR_ARG.
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_cobs_decode(const uint8_t *src, size_t len, uint8_t *dst, size_t cap,
+                                               size_t *out_len);
+
+/** True for the message types of this protocol version. */
+bool lloc_hostlink_type_known(uint8_t type);
+
+/**
+ * Check a payload against its type's layout (lengths, counts within capacity, enum ranges).
+ * @return LLOC_OK, LLOC_ERR_NOT_FOUND (unknown type), LLOC_ERR_FORMAT.
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_hostlink_payload_check(uint8_t type, const uint8_t *payload, size_t len);
+
+/**
+ * Serialize a message into payload[0..cap). @return LLOC_OK, LLOC_ERR_ARG, LLOC_ERR_NOT_FOUND
+ * (unknown type), LLOC_ERR_RANGE (a count above its capacity, enum out of range),
+ * LLOC_ERR_FULL (cap too small).
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_hostlink_msg_pack(const lloc_hl_msg_t *msg, uint8_t *payload, size_t cap,
+                                                     size_t *out_len);
+
+/** Parse a payload of the given type. @return LLOC_OK or as lloc_hostlink_payload_check. */
+LLOC_MUST_CHECK lloc_status_t lloc_hostlink_msg_unpack(uint8_t type, const uint8_t *payload, size_t len,
+                                                       lloc_hl_msg_t *msg);
+
+/**
+ * Build one complete wire frame (COBS + trailing 0x00) from a payload.
+ * @return LLOC_OK, LLOC_ERR_ARG, LLOC_ERR_RANGE (payload > MAX_PAYLOAD), LLOC_ERR_FULL (out too small;
+ *         LLOC_HOSTLINK_MAX_ENCODED always suffices).
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_hostlink_frame_encode(uint8_t type, uint16_t seq, const uint8_t *payload,
+                                                         size_t len, uint8_t *out, size_t cap, size_t *out_len);
+
+/**
+ * Fill msg with the SCAN chunk of scan that starts at first_beam (up to LLOC_HL_SCAN_MAX_BEAMS
+ * beams). Send a scan as: for (first = 0; first < n_beams; first += LLOC_HL_SCAN_MAX_BEAMS).
+ * @return LLOC_OK, LLOC_ERR_ARG (NULL), LLOC_ERR_RANGE (n_beams 0 or above LLOC_CFG_MAX_BEAMS,
+ *         first_beam >= n_beams).
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_hostlink_scan_chunk(const lloc_scan_t *scan, uint16_t scan_id,
+                                                       uint16_t first_beam, lloc_hl_msg_t *msg);
+
+/* ------------------------------------------------------------------------------------------ */
+/* Sender                                                                                      */
+/* ------------------------------------------------------------------------------------------ */
+
+typedef struct {
+    uint16_t seq;          /**< seq of the next frame */
+    uint32_t frames;       /**< frames built */
+    uint32_t errors;       /**< messages refused (pack or encode failed) */
+    uint8_t scratch[LLOC_HOSTLINK_MAX_PAYLOAD];
+} lloc_hostlink_tx_t;
+
+void lloc_hostlink_tx_init(lloc_hostlink_tx_t *tx, uint16_t first_seq);
+
+/** Pack msg and frame it with the next seq into out. seq advances only on success. */
+LLOC_MUST_CHECK lloc_status_t lloc_hostlink_tx_msg(lloc_hostlink_tx_t *tx, const lloc_hl_msg_t *msg,
+                                                   uint8_t *out, size_t cap, size_t *out_len);
+
+/* ------------------------------------------------------------------------------------------ */
+/* Streaming receiver                                                                          */
+/* ------------------------------------------------------------------------------------------ */
+
+typedef struct {
+    uint32_t frames_ok;     /**< frames delivered */
+    uint32_t crc_errors;
+    uint32_t cobs_errors;   /**< undecodable COBS, or shorter than header + CRC */
+    uint32_t oversize;      /**< a frame longer than LLOC_HOSTLINK_MAX_FRAME (decoded) */
+    uint32_t format_errors; /**< payload does not match its type's layout */
+    uint32_t bad_version;
+    uint32_t unknown_type;
+    uint32_t lost_frames;   /**< sum of forward seq gaps (includes frames that failed the CRC) */
+    uint32_t seq_resets;    /**< seq jumped backwards (sender restarted); no loss counted */
+    uint32_t bytes;         /**< bytes fed */
+} lloc_hostlink_counters_t;
+
+typedef struct {
+    uint8_t type;
+    uint16_t seq;
+    const uint8_t *payload; /**< points into the receiver; valid until the next feed */
+    size_t len;
+} lloc_hostlink_frame_t;
+
+typedef struct {
+    uint8_t buf[LLOC_COBS_MAX_ENCODED(LLOC_HOSTLINK_MAX_FRAME)]; /**< one COBS frame, decoded in place */
+    size_t n;                 /**< bytes collected of the current frame */
+    bool discarding;          /**< oversize: drop bytes until the next 0x00 */
+    bool have_seq;
+    uint16_t next_seq;        /**< expected seq of the next frame */
+    lloc_hostlink_frame_t frame;
+    lloc_hostlink_counters_t cnt;
+} lloc_hostlink_rx_t;
+
+void lloc_hostlink_rx_init(lloc_hostlink_rx_t *rx);
+
+/**
+ * Feed bytes in any chunking. Stops after the first complete, valid frame.
+ * @param consumed bytes of data used (the rest must be fed again after handling the frame)
+ * @return LLOC_FRAME_READY (rx->frame is valid, payload passed lloc_hostlink_payload_check),
+ *         LLOC_NEED_MORE (all of data consumed, no frame), LLOC_ERR_ARG.
+ * Rejected frames are only counted (rx->cnt); the receiver resynchronises at the next 0x00.
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_hostlink_rx_feed(lloc_hostlink_rx_t *rx, const uint8_t *data, size_t len,
+                                                    size_t *consumed);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* LINELOC_HOSTLINK_H */

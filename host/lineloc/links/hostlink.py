@@ -1,0 +1,749 @@
+"""The hostlink codec: the Python twin of firmware/drivers/src/hostlink.c.
+
+Wire format (docs/protocol/hostlink.md is the one schema both sides follow)::
+
+    COBS(version u8 | type u8 | seq u16 | payload | crc16 u16) 0x00
+
+CRC-16/CCITT-FALSE over version..payload, appended little-endian; every field little-endian.
+
+- `encode_frame(type, seq, payload)` / `Encoder.encode(msg)` build wire bytes;
+- `Decoder.feed(data)` takes any chunking, returns the complete valid `Frame`s and keeps the same
+  counters as the C receiver (`Counters`);
+- the message classes (`Log`, `Status`, `Scan`, ...) `pack()` to and `unpack()` from payloads;
+  `decode_message(frame)` picks the class by type;
+- `ScanAssembler` joins the chunks of a scan.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass, field, fields
+from typing import ClassVar
+
+VERSION = 1
+HEADER_SIZE = 4
+CRC_SIZE = 2
+MAX_PAYLOAD = 1024
+MAX_FRAME = HEADER_SIZE + MAX_PAYLOAD + CRC_SIZE
+
+LOG_MAX_TEXT = 200
+STATUS_MAX = 64
+SCAN_MAX_BEAMS = 256
+SEGMENTS_MAX = 24
+PAIRS_MAX = 32
+
+LEVEL_DEBUG, LEVEL_INFO, LEVEL_WARN, LEVEL_ERROR = 0, 1, 2, 3
+
+PAIR_OVERLAP, PAIR_PSI, PAIR_RHO, PAIR_MAHAL, PAIR_ACCEPTED = 0x01, 0x02, 0x04, 0x08, 0x10
+
+PARAM_LIST, PARAM_GET, PARAM_SET, PARAM_SAVE, PARAM_RESET = 0, 1, 2, 3, 4
+PARAM_END = 0xFFFF
+VT_NONE, VT_F32, VT_I32 = 0, 1, 2
+
+CNT_HL_FRAMES_OK = 0x0001
+CNT_HL_CRC_ERRORS = 0x0002
+CNT_HL_COBS_ERRORS = 0x0003
+CNT_HL_OVERSIZE = 0x0004
+CNT_HL_FORMAT = 0x0005
+CNT_HL_BAD_VERSION = 0x0006
+CNT_HL_UNKNOWN_TYPE = 0x0007
+CNT_HL_LOST = 0x0008
+CNT_HL_TX_FRAMES = 0x0009
+CNT_EKF_BASE = 0x0100
+CNT_SICK_BASE = 0x0200
+CNT_CAN_BASE = 0x0300
+CNT_APP_BASE = 0x0400
+
+
+class HostlinkError(ValueError):
+    """Base class of the codec's errors."""
+
+
+class CobsError(HostlinkError):
+    """Bytes that are not a valid COBS encoding."""
+
+
+class FormatError(HostlinkError):
+    """A payload that does not match its type's layout."""
+
+
+# ---------------------------------------------------------------------------------------------
+# CRC and COBS
+# ---------------------------------------------------------------------------------------------
+
+
+def crc16(data: bytes, crc: int = 0xFFFF) -> int:
+    """CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection, no final xor)."""
+    for b in data:
+        crc ^= b << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else (crc << 1)
+            crc &= 0xFFFF
+    return crc
+
+
+def cobs_encode(data: bytes) -> bytes:
+    """COBS-encode (no delimiter)."""
+    out = bytearray([0])
+    code_at = 0
+    code = 1
+    for i, b in enumerate(data):
+        if b == 0:
+            out[code_at] = code
+            code_at = len(out)
+            out.append(0)
+            code = 1
+            continue
+        out.append(b)
+        code += 1
+        if code == 0xFF:
+            out[code_at] = code
+            if i + 1 < len(data):
+                code_at = len(out)
+                out.append(0)
+                code = 1
+            else:
+                code_at = -1
+    if code_at >= 0:
+        out[code_at] = code
+    return bytes(out)
+
+
+def cobs_decode(data: bytes) -> bytes:
+    """Decode one COBS frame (delimiter excluded). Raises CobsError."""
+    out = bytearray()
+    r = 0
+    n = len(data)
+    while r < n:
+        code = data[r]
+        r += 1
+        if code == 0:
+            raise CobsError("zero byte inside a COBS frame")
+        run = code - 1
+        if run > n - r:
+            raise CobsError("COBS code runs past the end of the frame")
+        block = data[r : r + run]
+        if 0 in block:
+            raise CobsError("zero byte inside a COBS frame")
+        out += block
+        r += run
+        if code != 0xFF and r < n:
+            out.append(0)
+    return bytes(out)
+
+
+# ---------------------------------------------------------------------------------------------
+# Messages
+# ---------------------------------------------------------------------------------------------
+
+Field = tuple[str, int | float | str]
+
+
+def _f32(x: float) -> float:
+    """The float32 value nearest to x (what the wire carries)."""
+    return float(struct.unpack("<f", struct.pack("<f", x))[0])
+
+
+def _need(cond: bool, what: str) -> None:
+    if not cond:
+        raise FormatError(what)
+
+
+class Message:
+    """Base of every message class: TYPE, pack(), unpack(), flat fields for the vectors."""
+
+    TYPE: ClassVar[int]
+    NAME: ClassVar[str]
+
+    def pack(self) -> bytes:
+        raise NotImplementedError
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Message:
+        raise NotImplementedError
+
+    def flat(self) -> list[Field]:
+        """(name, value) pairs in the order of tests/vectors/hostlink/README.md."""
+        out: list[Field] = []
+        for f in fields(self):  # type: ignore[arg-type]
+            out.append((f.name, getattr(self, f.name)))
+        return out
+
+
+def _fixed(fmt: str, payload: bytes, name: str) -> tuple[int | float, ...]:
+    _need(len(payload) == struct.calcsize(fmt), f"{name}: length {len(payload)}")
+    return struct.unpack(fmt, payload)
+
+
+def _list_n(payload: bytes, hdr: int, elem: int, max_n: int, name: str) -> int:
+    _need(len(payload) >= hdr, f"{name}: short header")
+    n = int(struct.unpack_from("<H", payload, 4)[0])
+    _need(n <= max_n and len(payload) == hdr + n * elem, f"{name}: length/count mismatch")
+    return n
+
+
+@dataclass
+class Log(Message):
+    TYPE: ClassVar[int] = 0x01
+    NAME: ClassVar[str] = "log"
+    t_us: int = 0
+    level: int = LEVEL_INFO
+    text: bytes = b""  # UTF-8, not validated
+
+    def pack(self) -> bytes:
+        if len(self.text) > LOG_MAX_TEXT:
+            raise HostlinkError("log text too long")
+        return struct.pack("<IBB", self.t_us, self.level, len(self.text)) + self.text
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Log:
+        _need(len(payload) >= 6, "log: short")
+        t, lvl, n = struct.unpack_from("<IBB", payload)
+        _need(n <= LOG_MAX_TEXT and len(payload) == 6 + n, "log: length")
+        return cls(t, lvl, bytes(payload[6:]))
+
+    @property
+    def string(self) -> str:
+        return self.text.decode("utf-8", errors="replace")
+
+    def flat(self) -> list[Field]:
+        return [("t_us", self.t_us), ("level", self.level), ("n", len(self.text)),
+                ("text_hex", self.text.hex())]
+
+
+@dataclass
+class Status(Message):
+    TYPE: ClassVar[int] = 0x02
+    NAME: ClassVar[str] = "status"
+    t_us: int = 0
+    counters: list[tuple[int, int]] = field(default_factory=list)  # (id, value)
+
+    def pack(self) -> bytes:
+        if len(self.counters) > STATUS_MAX:
+            raise HostlinkError("too many counters")
+        out = struct.pack("<IH", self.t_us, len(self.counters))
+        return out + b"".join(struct.pack("<HI", i, v) for i, v in self.counters)
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Status:
+        n = _list_n(payload, 6, 6, STATUS_MAX, "status")
+        t = int(struct.unpack_from("<I", payload)[0])
+        cs = [tuple(struct.unpack_from("<HI", payload, 6 + 6 * k)) for k in range(n)]
+        return cls(t, [(int(a), int(b)) for a, b in cs])
+
+    def flat(self) -> list[Field]:
+        out: list[Field] = [("t_us", self.t_us), ("n", len(self.counters))]
+        for k, (i, v) in enumerate(self.counters):
+            out += [(f"id[{k}]", i), (f"value[{k}]", v)]
+        return out
+
+
+@dataclass
+class Scan(Message):
+    """One chunk of a scan: beams first_beam .. first_beam + len(range_mm) - 1 of n_beams."""
+
+    TYPE: ClassVar[int] = 0x10
+    NAME: ClassVar[str] = "scan"
+    t_us: int = 0
+    scan_id: int = 0
+    n_beams: int = 1
+    first_beam: int = 0
+    start_angle_rad: float = 0.0
+    increment_rad: float = 0.0
+    range_mm: list[int] = field(default_factory=lambda: [0])
+    status: list[int] = field(default_factory=lambda: [0])
+
+    def pack(self) -> bytes:
+        c = len(self.range_mm)
+        if not (1 <= c <= SCAN_MAX_BEAMS and len(self.status) == c
+                and self.first_beam + c <= self.n_beams):
+            raise HostlinkError("scan chunk: bad count")
+        out = struct.pack("<IHHHHff", self.t_us, self.scan_id, self.n_beams, self.first_beam, c,
+                          self.start_angle_rad, self.increment_rad)
+        return out + struct.pack(f"<{c}H", *self.range_mm) + bytes(self.status)
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Scan:
+        _need(len(payload) >= 20, "scan: short")
+        t, sid, nb, first, c, a0, da = struct.unpack_from("<IHHHHff", payload)
+        _need(1 <= c <= SCAN_MAX_BEAMS and first + c <= nb and len(payload) == 20 + 3 * c,
+              "scan: count/length")
+        r = list(struct.unpack_from(f"<{c}H", payload, 20))
+        s = list(payload[20 + 2 * c :])
+        return cls(t, sid, nb, first, a0, da, r, s)
+
+    def flat(self) -> list[Field]:
+        out: list[Field] = [("t_us", self.t_us), ("scan_id", self.scan_id),
+                            ("n_beams", self.n_beams), ("first_beam", self.first_beam),
+                            ("count", len(self.range_mm)),
+                            ("start_angle_rad", self.start_angle_rad),
+                            ("increment_rad", self.increment_rad)]
+        out += [(f"range_mm[{i}]", v) for i, v in enumerate(self.range_mm)]
+        out += [(f"status[{i}]", v) for i, v in enumerate(self.status)]
+        return out
+
+
+@dataclass
+class Ticks(Message):
+    TYPE: ClassVar[int] = 0x11
+    NAME: ClassVar[str] = "ticks"
+    t_us: int = 0
+    left_raw: int = 0
+    right_raw: int = 0
+
+    def pack(self) -> bytes:
+        return struct.pack("<III", self.t_us, self.left_raw, self.right_raw)
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Ticks:
+        t, a, b = _fixed("<III", payload, "ticks")
+        return cls(int(t), int(a), int(b))
+
+
+@dataclass
+class Heading(Message):
+    TYPE: ClassVar[int] = 0x12
+    NAME: ClassVar[str] = "heading"
+    t_us: int = 0
+    heading_rad: float = 0.0
+    var_rad2: float = 0.0
+    counter: int = 0
+
+    def pack(self) -> bytes:
+        return struct.pack("<IffB", self.t_us, self.heading_rad, self.var_rad2, self.counter)
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Heading:
+        t, h, v, c = _fixed("<IffB", payload, "heading")
+        return cls(int(t), float(h), float(v), int(c))
+
+
+@dataclass
+class Pose(Message):
+    TYPE: ClassVar[int] = 0x20
+    NAME: ClassVar[str] = "pose"
+    t_us: int = 0
+    x_m: float = 0.0
+    y_m: float = 0.0
+    theta_rad: float = 0.0
+    p_xx_m2: float = 0.0
+    p_xy_m2: float = 0.0
+    p_xt_m_rad: float = 0.0
+    p_yy_m2: float = 0.0
+    p_yt_m_rad: float = 0.0
+    p_tt_rad2: float = 0.0
+
+    def pack(self) -> bytes:
+        return struct.pack("<I9f", self.t_us, self.x_m, self.y_m, self.theta_rad, self.p_xx_m2,
+                           self.p_xy_m2, self.p_xt_m_rad, self.p_yy_m2, self.p_yt_m_rad,
+                           self.p_tt_rad2)
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Pose:
+        v = _fixed("<I9f", payload, "pose")
+        return cls(int(v[0]), *(float(x) for x in v[1:]))
+
+    def covariance(self) -> list[list[float]]:
+        """The full symmetric 3x3 P over (x, y, theta)."""
+        return [[self.p_xx_m2, self.p_xy_m2, self.p_xt_m_rad],
+                [self.p_xy_m2, self.p_yy_m2, self.p_yt_m_rad],
+                [self.p_xt_m_rad, self.p_yt_m_rad, self.p_tt_rad2]]
+
+
+@dataclass
+class Segment:
+    x1_m: float = 0.0
+    y1_m: float = 0.0
+    x2_m: float = 0.0
+    y2_m: float = 0.0
+    psi_rad: float = 0.0
+    rho_m: float = 0.0
+    cov_pp_rad2: float = 0.0
+    cov_pr_rad_m: float = 0.0
+    cov_rr_m2: float = 0.0
+    n_points: int = 0
+    first_beam: int = 0
+    last_beam: int = 0
+
+    FMT: ClassVar[str] = "<9fHHH"
+
+
+@dataclass
+class Segments(Message):
+    TYPE: ClassVar[int] = 0x21
+    NAME: ClassVar[str] = "segments"
+    t_us: int = 0
+    segments: list[Segment] = field(default_factory=list)
+
+    def pack(self) -> bytes:
+        if len(self.segments) > SEGMENTS_MAX:
+            raise HostlinkError("too many segments")
+        out = struct.pack("<IH", self.t_us, len(self.segments))
+        return out + b"".join(
+            struct.pack(Segment.FMT, *(getattr(s, f.name) for f in fields(Segment)))
+            for s in self.segments)
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Segments:
+        n = _list_n(payload, 6, 42, SEGMENTS_MAX, "segments")
+        t = int(struct.unpack_from("<I", payload)[0])
+        segs = []
+        for k in range(n):
+            v = struct.unpack_from(Segment.FMT, payload, 6 + 42 * k)
+            segs.append(Segment(*v))  # struct gives floats for f, ints for H
+        return cls(t, segs)
+
+    def flat(self) -> list[Field]:
+        out: list[Field] = [("t_us", self.t_us), ("n", len(self.segments))]
+        for k, s in enumerate(self.segments):
+            out += [(f"s[{k}].{f.name}", getattr(s, f.name)) for f in fields(Segment)]
+        return out
+
+
+@dataclass
+class Pair:
+    local_idx: int = 0
+    map_idx: int = 0
+    flags: int = 0
+    d_psi_rad: float = 0.0
+    d_rho_m: float = 0.0
+    overlap_m: float = 0.0
+    mahal2: float = 0.0
+
+    FMT: ClassVar[str] = "<HHBffff"
+
+
+@dataclass
+class Pairs(Message):
+    TYPE: ClassVar[int] = 0x22
+    NAME: ClassVar[str] = "pairs"
+    t_us: int = 0
+    pairs: list[Pair] = field(default_factory=list)
+
+    def pack(self) -> bytes:
+        if len(self.pairs) > PAIRS_MAX:
+            raise HostlinkError("too many pairs")
+        out = struct.pack("<IH", self.t_us, len(self.pairs))
+        return out + b"".join(
+            struct.pack(Pair.FMT, *(getattr(p, f.name) for f in fields(Pair))) for p in self.pairs)
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Pairs:
+        n = _list_n(payload, 6, 21, PAIRS_MAX, "pairs")
+        t = int(struct.unpack_from("<I", payload)[0])
+        ps = []
+        for k in range(n):
+            v = struct.unpack_from(Pair.FMT, payload, 6 + 21 * k)
+            ps.append(Pair(*v))
+        return cls(t, ps)
+
+    def flat(self) -> list[Field]:
+        out: list[Field] = [("t_us", self.t_us), ("n", len(self.pairs))]
+        for k, p in enumerate(self.pairs):
+            out += [(f"p[{k}].{f.name}", getattr(p, f.name)) for f in fields(Pair)]
+        return out
+
+
+@dataclass
+class Update(Message):
+    TYPE: ClassVar[int] = 0x23
+    NAME: ClassVar[str] = "update"
+    t_us: int = 0
+    kind: int = 1
+    dim: int = 2
+    result: int = 0
+    innov0: float = 0.0
+    innov1: float = 0.0
+    s_aa: float = 0.0
+    s_ab: float = 0.0
+    s_bb: float = 0.0
+    nis: float = 0.0
+    test_ratio: float = 0.0
+
+    def pack(self) -> bytes:
+        return struct.pack("<IBBh7f", self.t_us, self.kind, self.dim, self.result, self.innov0,
+                           self.innov1, self.s_aa, self.s_ab, self.s_bb, self.nis,
+                           self.test_ratio)
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Update:
+        v = _fixed("<IBBh7f", payload, "update")
+        return cls(*(int(x) for x in v[:4]), *(float(x) for x in v[4:]))
+
+    def flat(self) -> list[Field]:
+        out = super().flat()
+        return [("innov[0]", v) if k == "innov0" else ("innov[1]", v) if k == "innov1" else (k, v)
+                for k, v in out]
+
+
+def _value_bytes(vtype: int, value: int | float) -> bytes:
+    if vtype == VT_F32:
+        return struct.pack("<f", float(value))
+    if vtype == VT_I32:
+        return struct.pack("<i", int(value))
+    return b"\0\0\0\0"
+
+
+def _value_get(vtype: int, raw: bytes) -> int | float:
+    if vtype == VT_F32:
+        return float(struct.unpack("<f", raw)[0])
+    if vtype == VT_I32:
+        return int(struct.unpack("<i", raw)[0])
+    return 0
+
+
+@dataclass
+class ParamReq(Message):
+    """Host -> robot. LIST: param_id = first id; answered by one ParamResp per parameter and a
+    ParamResp with param_id PARAM_END."""
+
+    TYPE: ClassVar[int] = 0x30
+    NAME: ClassVar[str] = "param_req"
+    op: int = PARAM_GET
+    vtype: int = VT_NONE
+    param_id: int = 0
+    value: int | float = 0
+
+    def pack(self) -> bytes:
+        if self.op > PARAM_RESET or self.vtype > VT_I32:
+            raise HostlinkError("param request: op or vtype out of range")
+        return (struct.pack("<BBH", self.op, self.vtype, self.param_id)
+                + _value_bytes(self.vtype, self.value))
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> ParamReq:
+        _need(len(payload) == 8, "param_req: length")
+        op, vt, pid = struct.unpack_from("<BBH", payload)
+        _need(op <= PARAM_RESET and vt <= VT_I32, "param_req: op/vtype")
+        return cls(op, vt, pid, _value_get(vt, payload[4:8]))
+
+
+@dataclass
+class ParamResp(Message):
+    TYPE: ClassVar[int] = 0x31
+    NAME: ClassVar[str] = "param_resp"
+    req_seq: int = 0
+    op: int = PARAM_GET
+    vtype: int = VT_NONE
+    param_id: int = 0
+    value: int | float = 0
+    result: int = 0
+
+    def pack(self) -> bytes:
+        if self.op > PARAM_RESET or self.vtype > VT_I32:
+            raise HostlinkError("param response: op or vtype out of range")
+        return (struct.pack("<HBBH", self.req_seq, self.op, self.vtype, self.param_id)
+                + _value_bytes(self.vtype, self.value) + struct.pack("<h", self.result))
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> ParamResp:
+        _need(len(payload) == 12, "param_resp: length")
+        rs, op, vt, pid = struct.unpack_from("<HBBH", payload)
+        _need(op <= PARAM_RESET and vt <= VT_I32, "param_resp: op/vtype")
+        res = int(struct.unpack_from("<h", payload, 10)[0])
+        return cls(rs, op, vt, pid, _value_get(vt, payload[6:10]), res)
+
+
+@dataclass
+class FullScan:
+    """A scan joined from its chunks."""
+
+    t_us: int
+    scan_id: int
+    start_angle_rad: float
+    increment_rad: float
+    range_mm: list[int]
+    status: list[int]
+
+
+class ScanAssembler:
+    """Joins SCAN chunks by scan_id. A scan whose chunks stop arriving (a lost frame) is
+    dropped when the next scan_id starts and counted in `incomplete`."""
+
+    def __init__(self) -> None:
+        self.incomplete = 0
+        self.complete = 0
+        self._cur: Scan | None = None
+        self._ranges: list[int | None] = []
+        self._status: list[int] = []
+
+    def add(self, chunk: Scan) -> FullScan | None:
+        cur = self._cur
+        if cur is None or (chunk.scan_id, chunk.n_beams, chunk.t_us) != (
+                cur.scan_id, cur.n_beams, cur.t_us):
+            if cur is not None:
+                self.incomplete += 1
+            self._cur = cur = chunk
+            self._ranges = [None] * chunk.n_beams
+            self._status = [0] * chunk.n_beams
+        for i, (r, st) in enumerate(zip(chunk.range_mm, chunk.status, strict=True)):
+            self._ranges[chunk.first_beam + i] = r
+            self._status[chunk.first_beam + i] = st
+        if any(r is None for r in self._ranges):
+            return None
+        self._cur = None
+        self.complete += 1
+        return FullScan(cur.t_us, cur.scan_id, cur.start_angle_rad, cur.increment_rad,
+                        [int(r or 0) for r in self._ranges], self._status)
+
+
+MESSAGES: dict[int, type[Message]] = {
+    c.TYPE: c
+    for c in (Log, Status, Scan, Ticks, Heading, Pose, Segments, Pairs, Update, ParamReq,
+              ParamResp)
+}
+BY_NAME: dict[str, type[Message]] = {c.NAME: c for c in MESSAGES.values()}
+
+
+def unpack_payload(type_: int, payload: bytes) -> Message:
+    """Parse a payload; raises KeyError for an unknown type, FormatError for a bad layout."""
+    return MESSAGES[type_].unpack(payload)
+
+
+# ---------------------------------------------------------------------------------------------
+# Frames
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Frame:
+    type: int
+    seq: int
+    payload: bytes
+
+
+def encode_frame(type_: int, seq: int, payload: bytes, version: int = VERSION) -> bytes:
+    """One wire frame (COBS + 0x00). `version` other than VERSION only for tests."""
+    if len(payload) > MAX_PAYLOAD:
+        raise HostlinkError("payload too long")
+    body = struct.pack("<BBH", version, type_, seq & 0xFFFF) + payload
+    return cobs_encode(body + struct.pack("<H", crc16(body))) + b"\0"
+
+
+def decode_message(frame: Frame) -> Message:
+    return unpack_payload(frame.type, frame.payload)
+
+
+class Encoder:
+    """Numbers frames; seq wraps 65535 -> 0."""
+
+    def __init__(self, first_seq: int = 0) -> None:
+        self.seq = first_seq & 0xFFFF
+        self.frames = 0
+
+    def encode(self, msg: Message) -> bytes:
+        out = encode_frame(msg.TYPE, self.seq, msg.pack())
+        self.seq = (self.seq + 1) & 0xFFFF
+        self.frames += 1
+        return out
+
+
+@dataclass
+class Counters:
+    """The same counters, with the same meaning, as lloc_hostlink_counters_t."""
+
+    frames_ok: int = 0
+    crc_errors: int = 0
+    cobs_errors: int = 0
+    oversize: int = 0
+    format_errors: int = 0
+    bad_version: int = 0
+    unknown_type: int = 0
+    lost_frames: int = 0
+    seq_resets: int = 0
+    bytes: int = 0
+
+
+_MAX_COBS = MAX_FRAME + MAX_FRAME // 254 + 1  # the C receiver's buffer size
+
+
+def _payload_ok(type_: int, payload: bytes) -> bool:
+    try:
+        MESSAGES[type_].unpack(payload)
+    except FormatError:
+        return False
+    return True
+
+
+class Decoder:
+    """Streaming receiver: feed any chunking, get the valid frames; resyncs at each 0x00."""
+
+    def __init__(self) -> None:
+        self.counters = Counters()
+        self._buf = bytearray()
+        self._discarding = False
+        self._next_seq: int | None = None
+
+    def feed(self, data: bytes) -> list[Frame]:
+        out: list[Frame] = []
+        c = self.counters
+        c.bytes += len(data)
+        start = 0
+        while start < len(data):
+            z = data.find(b"\0", start)
+            chunk = data[start:] if z < 0 else data[start:z]
+            if not self._discarding:
+                room = _MAX_COBS - len(self._buf)
+                if len(chunk) > room:
+                    c.oversize += 1
+                    self._discarding = True
+                    self._buf.clear()
+                else:
+                    self._buf += chunk
+            if z < 0:
+                break
+            if self._buf and not self._discarding:
+                f = self._frame(bytes(self._buf))
+                if f is not None:
+                    out.append(f)
+            self._buf.clear()
+            self._discarding = False
+            start = z + 1
+        return out
+
+    def _frame(self, enc: bytes) -> Frame | None:
+        c = self.counters
+        try:
+            raw = cobs_decode(enc)
+        except CobsError:
+            c.cobs_errors += 1
+            return None
+        if len(raw) < HEADER_SIZE + CRC_SIZE:
+            c.cobs_errors += 1
+            return None
+        if len(raw) > MAX_FRAME:
+            c.oversize += 1
+            return None
+        body, crc = raw[:-2], int(struct.unpack("<H", raw[-2:])[0])
+        if crc16(body) != crc:
+            c.crc_errors += 1
+            return None
+        if body[0] != VERSION:
+            c.bad_version += 1
+            return None
+        seq = int(struct.unpack_from("<H", body, 2)[0])
+        if self._next_seq is not None:
+            gap = (seq - self._next_seq) & 0xFFFF
+            if gap >= 0x8000:
+                c.seq_resets += 1
+            else:
+                c.lost_frames += gap
+        self._next_seq = (seq + 1) & 0xFFFF
+        type_ = body[1]
+        payload = body[HEADER_SIZE:]
+        if type_ not in MESSAGES:
+            c.unknown_type += 1
+            return None
+        if not _payload_ok(type_, payload):
+            c.format_errors += 1
+            return None
+        c.frames_ok += 1
+        return Frame(type_, seq, payload)
+
+
+def same_value(a: int | float | str, b: int | float | str) -> bool:
+    """Equality for vector fields: NaN equals NaN; floats compared exactly."""
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return a == b

@@ -1,0 +1,200 @@
+#!/usr/bin/env python3
+"""Write tests/vectors/hostlink/{frames,streams}.txt from the Python hostlink codec.
+
+    .venv/bin/python tools/gen_hostlink_vectors.py [--check]
+
+--check compares with the committed files instead of writing (non-zero exit when they differ).
+The codec is cross-checked here against independent means before anything is written: the CRC
+against binascii.crc_hqx (CPython's own CRC-CCITT) and the check value 0x29B1 of "123456789".
+The format is described in tests/vectors/hostlink/README.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import binascii
+import math
+import struct
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "host"))
+
+from lineloc.links import hostlink as hl  # noqa: E402
+
+OUT = ROOT / "tests" / "vectors" / "hostlink"
+
+
+def _fmt(v: int | float | str) -> str:
+    if isinstance(v, float):
+        return "nan" if math.isnan(v) else repr(v)
+    if isinstance(v, str) and v == "":
+        return "-"  # an empty string (e.g. an empty log text)
+    return str(v)
+
+
+def f32(x: float) -> float:
+    return float(struct.unpack("<f", struct.pack("<f", x))[0])
+
+
+def messages() -> list[tuple[str, int, hl.Message]]:
+    """(name, seq, message): every type, plus payloads that stress COBS and the value ranges."""
+    v: list[tuple[str, int, hl.Message]] = []
+    v.append(("log_info", 1, hl.Log(123456, hl.LEVEL_INFO, b"lineloc up")))
+    v.append(("log_utf8_error", 2, hl.Log(0xFFFFFFFF, hl.LEVEL_ERROR,
+                                          "Gier \u03c8 = 90\u00b0".encode())))
+    v.append(("log_empty", 3, hl.Log(0, hl.LEVEL_DEBUG, b"")))
+    v.append(("log_max", 4, hl.Log(7, hl.LEVEL_WARN, bytes((i % 94) + 33 for i in range(200)))))
+    v.append(("status_three", 5, hl.Status(1000, [(hl.CNT_HL_FRAMES_OK, 42),
+                                                   (hl.CNT_HL_CRC_ERRORS, 0),
+                                                   (hl.CNT_EKF_BASE + 2, 0xDEADBEEF)])))
+    v.append(("status_empty", 6, hl.Status(0, [])))
+    v.append(("status_max", 7, hl.Status(9, [(i, i * 1000003) for i in range(hl.STATUS_MAX)])))
+    # a 361-beam LMS 2xx scan travels as two chunks: 256 + 105 beams
+    a0, da = f32(-math.pi / 2), f32(math.pi / 360)
+    rng = [(1000 + 37 * i) % 8183 for i in range(361)]
+    st = [0 if i % 17 else (1 + i % 5) for i in range(361)]
+    v.append(("scan_chunk0_of_361", 100, hl.Scan(5_000_000, 77, 361, 0, a0, da, rng[:256],
+                                                 st[:256])))
+    v.append(("scan_chunk1_of_361", 101, hl.Scan(5_000_000, 77, 361, 256, a0, da, rng[256:],
+                                                 st[256:])))
+    v.append(("scan_one_beam_zero_range", 102, hl.Scan(0, 0, 1, 0, 0.0, 0.0, [0], [1])))
+    v.append(("scan_all_0xff", 103, hl.Scan(0xFFFFFFFF, 0xFFFF, 0xFFFF, 0xFFFF - 255,
+                                            f32(float("nan")), float("inf"),
+                                            [0xFFFF] * 255, [0xFF] * 255)))
+    v.append(("ticks_small", 8, hl.Ticks(1, 2, 3)))
+    v.append(("ticks_wrap_values", 9, hl.Ticks(0, 0xFFFFFFFF, 0x00010000)))
+    v.append(("heading", 10, hl.Heading(2_000_000, f32(1.5707963), f32(0.0265), 255)))
+    v.append(("heading_negative", 11, hl.Heading(3, f32(-3.1415925), f32(1e-6), 0)))
+    v.append(("pose", 12, hl.Pose(4_000_000, f32(1.25), f32(-2.5), f32(0.7853982),
+                                  f32(1e-4), f32(-2e-6), f32(3e-7), f32(2e-4), f32(-1e-7),
+                                  f32(1e-3))))
+    v.append(("pose_zero", 0xFFFF, hl.Pose()))
+    segs = [hl.Segment(f32(0.5 + i), f32(-1.0), f32(0.5 + i), f32(1.0), f32(0.0), f32(0.5 + i),
+                       f32(1e-4), f32(-1e-6), f32(4e-6), 40 + i, 10 * i, 10 * i + 39)
+            for i in range(3)]
+    v.append(("segments_three", 13, hl.Segments(100_000, segs)))
+    v.append(("segments_empty", 14, hl.Segments(0, [])))
+    v.append(("segments_max", 15, hl.Segments(1, [hl.Segment(f32(i), f32(-i), f32(2 * i),
+                                                              f32(0.25), f32(0.1 * i), f32(3.0),
+                                                              f32(1e-5), 0.0, f32(1e-6), i, i, i)
+                                                   for i in range(hl.SEGMENTS_MAX)])))
+    v.append(("pairs_two", 16, hl.Pairs(100_000, [
+        hl.Pair(0, 3, hl.PAIR_OVERLAP | hl.PAIR_PSI | hl.PAIR_RHO | hl.PAIR_ACCEPTED,
+                f32(0.01), f32(-0.02), f32(0.0), float("nan")),
+        hl.Pair(2, 1, hl.PAIR_OVERLAP, f32(0.4), f32(0.3), f32(0.15), f32(12.5))])))
+    v.append(("pairs_empty", 17, hl.Pairs(0, [])))
+    v.append(("update_line_fused", 18, hl.Update(100_000, 1, 2, 0, f32(0.002), f32(-0.013),
+                                                 f32(1e-4), f32(1e-6), f32(4e-4), f32(0.46),
+                                                 f32(0.077))))
+    v.append(("update_heading_gated", 19, hl.Update(200_000, 2, 1, -6, f32(0.9), 0.0,
+                                                    f32(0.03), 0.0, 0.0, f32(27.0),
+                                                    f32(4.0))))
+    v.append(("param_req_get", 20, hl.ParamReq(hl.PARAM_GET, hl.VT_NONE, 0x0102, 0)))
+    v.append(("param_req_set_f32", 21, hl.ParamReq(hl.PARAM_SET, hl.VT_F32, 0x0103,
+                                                   f32(0.0265))))
+    v.append(("param_req_set_i32_negative", 22, hl.ParamReq(hl.PARAM_SET, hl.VT_I32, 7, -2)))
+    v.append(("param_req_list", 23, hl.ParamReq(hl.PARAM_LIST, hl.VT_NONE, 0, 0)))
+    v.append(("param_req_save", 24, hl.ParamReq(hl.PARAM_SAVE, hl.VT_NONE, 0, 0)))
+    v.append(("param_req_reset", 25, hl.ParamReq(hl.PARAM_RESET, hl.VT_NONE, 0, 0)))
+    v.append(("param_resp_ok", 26, hl.ParamResp(21, hl.PARAM_SET, hl.VT_F32, 0x0103,
+                                                f32(0.0265), 0)))
+    v.append(("param_resp_range_error", 27, hl.ParamResp(22, hl.PARAM_SET, hl.VT_I32, 7, -2,
+                                                         -2)))
+    v.append(("param_resp_list_end", 28, hl.ParamResp(23, hl.PARAM_LIST, hl.VT_NONE,
+                                                      hl.PARAM_END, 0, 0)))
+    return v
+
+
+def frame_block(name: str, seq: int, m: hl.Message) -> str:
+    payload = m.pack()
+    wire = hl.encode_frame(m.TYPE, seq, payload)
+    body = struct.pack("<BBH", hl.VERSION, m.TYPE, seq) + payload
+    assert binascii.crc_hqx(body, 0xFFFF) == hl.crc16(body)  # independent CRC
+    assert hl.Decoder().feed(wire) == [hl.Frame(m.TYPE, seq, payload)]
+    lines = [f"frame {name}", f"type 0x{m.TYPE:02x} {m.NAME}", f"seq {seq}",
+             f"payload {payload.hex()}", f"wire {wire.hex()}"]
+    lines += [f"field {k} {_fmt(val)}" for k, val in m.flat()]
+    lines.append("end")
+    return "\n".join(lines) + "\n"
+
+
+def _raw_frame(body: bytes, crc_fix: int = 0) -> bytes:
+    """Frame an arbitrary body (for rejected frames); crc_fix flips CRC bits."""
+    crc = binascii.crc_hqx(body, 0xFFFF) ^ crc_fix
+    return hl.cobs_encode(body + struct.pack("<H", crc)) + b"\0"
+
+
+def streams() -> list[tuple[str, bytes]]:
+    t = hl.Ticks(1, 2, 3).pack()
+    good = hl.encode_frame(hl.Ticks.TYPE, 0, t)
+    s: list[tuple[str, bytes]] = []
+    s.append(("good_single", good))
+    s.append(("bad_crc", _raw_frame(struct.pack("<BBH", 1, 0x11, 0) + t, crc_fix=0x0001)))
+    s.append(("bad_version", _raw_frame(struct.pack("<BBH", 2, 0x11, 0) + t)))
+    s.append(("unknown_type", _raw_frame(struct.pack("<BBH", 1, 0x7F, 0) + t)))
+    s.append(("ticks_short_payload", _raw_frame(struct.pack("<BBH", 1, 0x11, 0) + t[:-1])))
+    s.append(("scan_count_beyond_n_beams",
+              _raw_frame(struct.pack("<BBH", 1, 0x10, 0)
+                         + struct.pack("<IHHHHff", 0, 0, 10, 5, 6, 0.0, 0.0) + bytes(18))))
+    s.append(("param_req_bad_op", _raw_frame(struct.pack("<BBH", 1, 0x30, 0)
+                                             + bytes([9, 0, 0, 0, 0, 0, 0, 0]))))
+    s.append(("cobs_code_past_end", bytes([0x05, 0x01, 0x02, 0x00])))
+    s.append(("runt_frame", hl.cobs_encode(b"\x01\x11\x00") + b"\0"))
+    s.append(("empty_frames_ignored", b"\0\0\0" + good + b"\0"))
+    s.append(("oversize_then_good", b"\x01" * 1200 + b"\0" + good))
+    s.append(("garbage_then_good", bytes([0x13, 0x37, 0xFF, 0x42, 0x00]) + good))
+    seqs = [hl.encode_frame(0x11, q, t) for q in (10, 11, 14, 15)]
+    s.append(("seq_gap_two_lost", b"".join(seqs)))
+    wrap = [hl.encode_frame(0x11, q, t) for q in (65534, 65535, 0, 1)]
+    s.append(("seq_wrap_no_loss", b"".join(wrap)))
+    s.append(("seq_wrap_with_loss", b"".join(hl.encode_frame(0x11, q, t) for q in (65534, 2))))
+    s.append(("seq_reset_backwards", b"".join(hl.encode_frame(0x11, q, t)
+                                              for q in (500, 501, 0, 1))))
+    return s
+
+
+def stream_block(name: str, wire: bytes) -> str:
+    d = hl.Decoder()
+    frames = d.feed(wire)
+    c = d.counters
+    lines = [f"stream {name}", f"wire {wire.hex()}"]
+    lines += [f"expect {k} {getattr(c, k)}" for k in vars(c)]
+    lines.append(f"frames {' '.join(str(f.seq) for f in frames) or '-'}")
+    lines.append("end")
+    return "\n".join(lines) + "\n"
+
+
+HEADER = ("# Generated by tools/gen_hostlink_vectors.py from host/lineloc/links/hostlink.py;\n"
+          "# format: tests/vectors/hostlink/README.md. Do not edit by hand.\n")
+
+
+def render() -> dict[str, str]:
+    assert hl.crc16(b"123456789") == 0x29B1 == binascii.crc_hqx(b"123456789", 0xFFFF)
+    frames = HEADER + "\n".join(frame_block(*x) for x in messages())
+    strs = HEADER + "\n".join(stream_block(*x) for x in streams())
+    return {"frames.txt": frames, "streams.txt": strs}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--check", action="store_true", help="fail if the committed files differ")
+    args = ap.parse_args()
+    files = render()
+    bad = 0
+    for name, text in files.items():
+        p = OUT / name
+        if args.check:
+            if not p.exists() or p.read_text() != text:
+                print(f"error: {p} is not current; run tools/gen_hostlink_vectors.py")
+                bad += 1
+        else:
+            OUT.mkdir(parents=True, exist_ok=True)
+            p.write_text(text)
+            print(f"wrote {p.relative_to(ROOT)}")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
