@@ -17,6 +17,9 @@ TWARN := $(filter-out -Wdouble-promotion -Wfloat-conversion,$(WARN))
 INC  := -Ifirmware/core/include -Ifirmware/drivers/include
 SAN  := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 OPT  ?= -O2
+# V=1 shows the compiler command lines
+Q := $(if $(V),,@)
+SAY = $(if $(V),@true,@echo)
 
 CORE_SRC := $(sort $(wildcard firmware/core/src/*.c))
 DRV_SRC  := $(sort $(wildcard firmware/drivers/src/*.c))
@@ -49,15 +52,18 @@ $(VENV)/.lineloc-stamp: host/pyproject.toml
 ASAN_OBJ := $(patsubst %.c,$(ASAN_DIR)/obj/%.o,$(LIB_SRC) $(SUPPORT_SRC))
 $(ASAN_DIR)/obj/tests/%.o: tests/%.c
 	@mkdir -p $(dir $@)
-	$(CC) $(TWARN) $(INC) -Itests/unit -Itests/unit/support $(SAN) -g -O1 -MMD -MP -c $< -o $@
+	$(SAY) "  CC  $@"
+	$(Q)$(CC) $(TWARN) $(INC) -Itests/unit -Itests/unit/support $(SAN) -g -O1 -MMD -MP -c $< -o $@
 $(ASAN_DIR)/obj/%.o: %.c
 	@mkdir -p $(dir $@)
-	$(CC) $(WARN) $(INC) -Itests/unit -Itests/unit/support $(SAN) -g -O1 -MMD -MP -c $< -o $@
+	$(SAY) "  CC  $@"
+	$(Q)$(CC) $(WARN) $(INC) -Itests/unit -Itests/unit/support $(SAN) -g -O1 -MMD -MP -c $< -o $@
 $(ASAN_DIR)/libtest.a: $(ASAN_OBJ)
 	@rm -f $@; ar rcs $@ $^
 $(ASAN_DIR)/tests/%: tests/unit/%.c $(ASAN_DIR)/libtest.a
 	@mkdir -p $(dir $@)
-	$(CC) $(TWARN) $(INC) -Itests/unit -Itests/unit/support $(SAN) -g -O1 -MMD -MP $< $(ASAN_DIR)/libtest.a -lcmocka -lm -o $@
+	$(SAY) "  CC  $@"
+	$(Q)$(CC) $(TWARN) $(INC) -Itests/unit -Itests/unit/support $(SAN) -g -O1 -MMD -MP $< $(ASAN_DIR)/libtest.a -lcmocka -lm -o $@
 unit: $(UNIT_BIN)
 
 # --- C: the core as shared libraries for the host (same sources, float and double) -----------
@@ -65,14 +71,18 @@ F32_OBJ := $(patsubst %.c,$(LIB_DIR)/f32/%.o,$(LIB_SRC) $(SHIM_SRC))
 F64_OBJ := $(patsubst %.c,$(LIB_DIR)/f64/%.o,$(LIB_SRC) $(SHIM_SRC))
 $(LIB_DIR)/f32/%.o: %.c
 	@mkdir -p $(dir $@)
-	$(CC) $(WARN) $(INC) $(OPT) -fPIC -MMD -MP -c $< -o $@
+	$(SAY) "  CC  $@"
+	$(Q)$(CC) $(WARN) $(INC) $(OPT) -fPIC -MMD -MP -c $< -o $@
 $(LIB_DIR)/f64/%.o: %.c
 	@mkdir -p $(dir $@)
-	$(CC) $(WARN) $(INC) $(OPT) -DLLOC_CFG_REAL_DOUBLE -fPIC -MMD -MP -c $< -o $@
+	$(SAY) "  CC  $@"
+	$(Q)$(CC) $(WARN) $(INC) $(OPT) -DLLOC_CFG_REAL_DOUBLE -fPIC -MMD -MP -c $< -o $@
 $(LIB_DIR)/liblineloc_f32.so: $(F32_OBJ)
-	$(CC) -shared -o $@ $^ -lm
+	$(SAY) "  CC  $@"
+	$(Q)$(CC) -shared -o $@ $^ -lm
 $(LIB_DIR)/liblineloc_f64.so: $(F64_OBJ)
-	$(CC) -shared -o $@ $^ -lm
+	$(SAY) "  CC  $@"
+	$(Q)$(CC) -shared -o $@ $^ -lm
 lib: $(LIB_DIR)/liblineloc_f32.so $(LIB_DIR)/liblineloc_f64.so
 
 -include $(shell find $(BUILD) -name '*.d' 2>/dev/null)
@@ -99,7 +109,8 @@ CSAIL_CLF ?= ../shared/data/mit_csail/mit-csail.clf
 BENCH_DIR := $(BUILD)/bench
 $(BENCH_DIR)/bench_lines: tools/bench/bench_lines.c $(CORE_SRC)
 	@mkdir -p $(dir $@)
-	$(CC) $(TWARN) $(INC) -O2 $^ -lm -o $@
+	$(SAY) "  CC  $@"
+	$(Q)$(CC) $(TWARN) $(INC) -O2 $^ -lm -o $@
 bench: $(BENCH_DIR)/bench_lines
 	@mkdir -p docs/results
 	$(BENCH_DIR)/bench_lines $(CSAIL_CLF) docs/results/bench_lines.md 20

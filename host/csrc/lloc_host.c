@@ -37,10 +37,12 @@ void lloc_host_motion(int mode, double track, const double x[3], double dl, doub
 void lloc_host_line_expected(const double x[3], const double map[5], double out[5], double H6[6]);
 double lloc_host_chi2_quantile(unsigned dof, double p);
 
+/* Every host struct starts with the configuration, so the parameter accessors serve them all. */
 typedef struct {
     lloc_config_t cfg;
     lloc_ekf_t ekf;
 } prv_host_t;
+_Static_assert(offsetof(prv_host_t, cfg) == 0, "cfg must be the first member");
 
 size_t lloc_host_ekf_size(void) { return sizeof(prv_host_t); }
 int lloc_host_real_size(void) { return (int)sizeof(lloc_real_t); }
@@ -128,7 +130,7 @@ int32_t lloc_host_param_set(void *h, const char *name, double value)
     if (st != LLOC_OK) {
         return st;
     }
-    lloc_params_poke(&((prv_host_t *)h)->cfg, d, &v);
+    lloc_params_poke((lloc_config_t *)h, d, &v);  /* cfg is the first member */
     return LLOC_OK;
 }
 
@@ -139,7 +141,7 @@ int32_t lloc_host_param_get(const void *h, const char *name, double *value)
     if (d == NULL) {
         return LLOC_ERR_NOT_FOUND;
     }
-    const lloc_status_t st = lloc_params_get(&((const prv_host_t *)h)->cfg, d->id, &v);
+    const lloc_status_t st = lloc_params_get((const lloc_config_t *)h, d->id, &v);
     if (st == LLOC_OK) {
         *value = prv_num(v.type, v.v);
     }

@@ -8,7 +8,9 @@
 #include <stddef.h>
 #include <string.h>
 
+#include "lineloc/config.h"
 #include "lineloc/lines.h"
+#include "lineloc/params.h"
 
 #define LLOC_HOST_LINES_SEG_W 13
 #define LLOC_HOST_LINES_NSTATS 9
@@ -28,7 +30,7 @@ int32_t lloc_host_lines_extract(void *h, int n_beams, double start_rad, double i
                                 const uint8_t *status, double *out, int cap, int *n_out, uint32_t *stats);
 
 typedef struct {
-    lloc_lines_cfg_t cfg;
+    lloc_config_t cfg;  /* first member: the generic parameter accessors address it */
     lloc_scan_t scan;
     lloc_lines_work_t work;
     lloc_segment_t seg[LLOC_HOST_LINES_MAX_SEG];
@@ -39,44 +41,28 @@ int lloc_host_lines_seg_width(void) { return LLOC_HOST_LINES_SEG_W; }
 int lloc_host_lines_stats_count(void) { return LLOC_HOST_LINES_NSTATS; }
 int lloc_host_lines_max_beams(void) { return (int)LLOC_CFG_MAX_BEAMS; }
 
-enum { PRV_REAL, PRV_U8, PRV_U16, PRV_BOOL };
-typedef struct {
-    const char *name;
-    size_t offset;
-    int type;
-} prv_lparam_t;
+/* Parameters by name go through the firmware's one parameter table (params.h), via the generic
+ * accessors of lloc_host.c: the configuration is the first member of the host struct. */
+int32_t lloc_host_param_set(void *h, const char *name, double value);
+int32_t lloc_host_param_get(const void *h, const char *name, double *value);
 
-#define PRV_L(name, field, type) {"lines." name, offsetof(lloc_lines_cfg_t, field), type}
-static const prv_lparam_t prv_lparams[] = {
-    PRV_L("algorithm", algorithm, PRV_U8),
-    PRV_L("fit", fit, PRV_U8),
-    PRV_L("dynamic_threshold", dynamic_threshold, PRV_BOOL),
-    PRV_L("refine_ends", refine_ends, PRV_BOOL),
-    PRV_L("n1", n1, PRV_U16),
-    PRV_L("min_points", min_points, PRV_U16),
-    PRV_L("max_skip", max_skip, PRV_U16),
-    PRV_L("n2_frac", n2_frac, PRV_REAL),
-    PRV_L("min_range_m", min_range_m, PRV_REAL),
-    PRV_L("max_range_m", max_range_m, PRV_REAL),
-    PRV_L("dist_thresh_m", dist_thresh_m, PRV_REAL),
-    PRV_L("dist_thresh_max_m", dist_thresh_max_m, PRV_REAL),
-    PRV_L("dyn_scale", dyn_scale, PRV_REAL),
-    PRV_L("dist_thresh_min_m", dist_thresh_min_m, PRV_REAL),
-    PRV_L("max_gap_m", max_gap_m, PRV_REAL),
-    PRV_L("sigma_r0_m", sigma_r0_m, PRV_REAL),
-    PRV_L("sigma_r1", sigma_r1, PRV_REAL),
-    PRV_L("sigma_phi_rad", sigma_phi_rad, PRV_REAL),
-};
-#define PRV_NLPARAMS ((int)(sizeof prv_lparams / sizeof prv_lparams[0]))
+static bool prv_is_lines(const lloc_param_desc_t *d) { return strncmp(d->name, "lines.", 6) == 0; }
 
-int lloc_host_lines_param_count(void) { return PRV_NLPARAMS; }
-const char *lloc_host_lines_param_name(int i) { return (i >= 0 && i < PRV_NLPARAMS) ? prv_lparams[i].name : NULL; }
-
-static const prv_lparam_t *prv_lfind(const char *name)
+int lloc_host_lines_param_count(void)
 {
-    for (int i = 0; i < PRV_NLPARAMS; ++i) {
-        if (strcmp(prv_lparams[i].name, name) == 0) {
-            return &prv_lparams[i];
+    int n = 0;
+    for (size_t i = 0; i < lloc_params_count(); ++i) {
+        n += prv_is_lines(lloc_params_at(i)) ? 1 : 0;
+    }
+    return n;
+}
+
+const char *lloc_host_lines_param_name(int k)
+{
+    for (size_t i = 0; i < lloc_params_count(); ++i) {
+        const lloc_param_desc_t *d = lloc_params_at(i);
+        if (prv_is_lines(d) && k-- == 0) {
+            return d->name;
         }
     }
     return NULL;
@@ -86,90 +72,24 @@ void lloc_host_lines_defaults(void *h)
 {
     prv_lines_host_t *p = h;
     memset(p, 0, sizeof *p);
-    lloc_lines_cfg_default(&p->cfg);
+    lloc_config_default(&p->cfg);
 }
 
-/* Stored as given (validation happens in lloc_host_lines_validate / extract). */
 int32_t lloc_host_lines_param_set(void *h, const char *name, double value)
 {
-    const prv_lparam_t *d = prv_lfind(name);
-    if (d == NULL) {
-        return LLOC_ERR_NOT_FOUND;
-    }
-    unsigned char *base = (unsigned char *)&((prv_lines_host_t *)h)->cfg + d->offset;
-    switch (d->type) {
-    case PRV_REAL: {
-        const lloc_real_t v = (lloc_real_t)value;
-        memcpy(base, &v, sizeof v);
-        break;
-    }
-    case PRV_U8: {
-        if (!(value >= 0.0 && value <= 255.0)) {
-            return LLOC_ERR_RANGE;
-        }
-        const uint8_t v = (uint8_t)value;
-        memcpy(base, &v, sizeof v);
-        break;
-    }
-    case PRV_U16: {
-        if (!(value >= 0.0 && value <= 65535.0)) {
-            return LLOC_ERR_RANGE;
-        }
-        const uint16_t v = (uint16_t)value;
-        memcpy(base, &v, sizeof v);
-        break;
-    }
-    default: {
-        if (!(value == 0.0 || value == 1.0)) {
-            return LLOC_ERR_RANGE;
-        }
-        const bool v = value != 0.0;
-        memcpy(base, &v, sizeof v);
-        break;
-    }
-    }
-    return LLOC_OK;
+    const lloc_param_desc_t *d = lloc_params_by_name(name);
+    return (d == NULL || !prv_is_lines(d)) ? LLOC_ERR_NOT_FOUND : lloc_host_param_set(h, name, value);
 }
 
 int32_t lloc_host_lines_param_get(const void *h, const char *name, double *value)
 {
-    const prv_lparam_t *d = prv_lfind(name);
-    if (d == NULL) {
-        return LLOC_ERR_NOT_FOUND;
-    }
-    const unsigned char *base = (const unsigned char *)&((const prv_lines_host_t *)h)->cfg + d->offset;
-    switch (d->type) {
-    case PRV_REAL: {
-        lloc_real_t v;
-        memcpy(&v, base, sizeof v);
-        *value = (double)v;
-        break;
-    }
-    case PRV_U8: {
-        uint8_t v;
-        memcpy(&v, base, sizeof v);
-        *value = v;
-        break;
-    }
-    case PRV_U16: {
-        uint16_t v;
-        memcpy(&v, base, sizeof v);
-        *value = v;
-        break;
-    }
-    default: {
-        bool v;
-        memcpy(&v, base, sizeof v);
-        *value = v ? 1.0 : 0.0;
-        break;
-    }
-    }
-    return LLOC_OK;
+    const lloc_param_desc_t *d = lloc_params_by_name(name);
+    return (d == NULL || !prv_is_lines(d)) ? LLOC_ERR_NOT_FOUND : lloc_host_param_get(h, name, value);
 }
 
 int32_t lloc_host_lines_validate(const void *h, const char **bad_field)
 {
-    return lloc_lines_cfg_validate(&((const prv_lines_host_t *)h)->cfg, bad_field);
+    return lloc_lines_cfg_validate(&((const prv_lines_host_t *)h)->cfg.lines, bad_field);
 }
 
 /*
@@ -213,7 +133,7 @@ int32_t lloc_host_lines_extract(void *h, int n_beams, double start_rad, double i
     const size_t capn = (size_t)cap < LLOC_HOST_LINES_MAX_SEG ? (size_t)cap : LLOC_HOST_LINES_MAX_SEG;
     size_t n = 0;
     lloc_lines_stats_t st;
-    const lloc_status_t rc = lloc_lines_extract(&p->cfg, sc, &p->work, p->seg, capn, &n, &st);
+    const lloc_status_t rc = lloc_lines_extract(&p->cfg.lines, sc, &p->work, p->seg, capn, &n, &st);
     for (size_t k = 0; k < n; ++k) {
         const lloc_segment_t *g = &p->seg[k];
         double *o = out + k * LLOC_HOST_LINES_SEG_W;

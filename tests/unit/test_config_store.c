@@ -10,7 +10,7 @@
 #include "lineloc/config_store.h"
 #include "lineloc/params.h"
 
-#define BANK_SIZE 256u
+#define BANK_SIZE 512u
 
 /* Every parameter equal, bit for bit. */
 static bool prv_same_cfg(const lloc_config_t *a, const lloc_config_t *b)
@@ -37,6 +37,9 @@ static void prv_random_cfg(lloc_rng_t *r, lloc_config_t *c)
     prv_defaults(c);
     for (size_t i = 0; i < lloc_params_count(); ++i) {
         const lloc_param_desc_t *d = lloc_params_at(i);
+        /* Cross-field rules (lines.dist_thresh_min_m <= lines.dist_thresh_max_m, ...) refuse some
+         * combinations of individually valid values: draw again, a bounded number of times. */
+        for (int attempt = 0;; ++attempt) {
         lloc_param_value_t v;
         v.type = d->type;
         switch (d->type) {
@@ -51,8 +54,12 @@ static void prv_random_cfg(lloc_rng_t *r, lloc_config_t *c)
         default: v.v.u32 = d->min.u32 + (uint32_t)(lloc_rng_uniform(r) * (double)(d->max.u32 - d->min.u32)); break;
         }
         const char *bad = NULL;
-        if (lloc_params_set(c, d->id, &v, &bad) != LLOC_OK) {
-            fail_msg("random value for %s refused", d->name);
+        if (lloc_params_set(c, d->id, &v, &bad) == LLOC_OK) {
+            break;
+        }
+        if (attempt >= 50) {
+            fail_msg("random values for %s refused 50 times", d->name);
+        }
         }
     }
     const char *bad = NULL;

@@ -27,6 +27,12 @@ static const prv_field_t prv_fields[] = {
     F(odom.left_sign), F(odom.right_sign), F(odom.max_wheel_speed_m_s),
     F(ekf.predict_mode), F(ekf.input_noise_delta), F(ekf.q_floor_xy_m2_s), F(ekf.q_floor_theta_rad2_s),
     F(ekf.heading_var_rad2), F(ekf.gate_prob), F(ekf.init_sigma_xy_m), F(ekf.init_sigma_theta_rad),
+    F(lines.algorithm), F(lines.fit), F(lines.dynamic_threshold), F(lines.refine_ends), F(lines.n1),
+    F(lines.min_points), F(lines.max_skip), F(lines.n2_frac), F(lines.min_range_m), F(lines.max_range_m),
+    F(lines.dist_thresh_m), F(lines.dist_thresh_max_m), F(lines.dyn_scale), F(lines.dist_thresh_min_m),
+    F(lines.max_gap_m), F(lines.sigma_r0_m), F(lines.sigma_r1), F(lines.sigma_phi_rad),
+    F(match.overlap_t_m), F(match.t_rho_m2), F(match.t_psi_rad2), F(match.use_mahalanobis),
+    F(match.mahal_prob), F(match.ambiguity_ratio),
 };
 #undef F
 #define N_FIELDS (sizeof prv_fields / sizeof prv_fields[0])
@@ -85,6 +91,10 @@ static void test_ids_unique_and_in_module_range(void **state)
             block = 0x01u;
         } else if (strncmp(a->name, "ekf.", 4) == 0) {
             block = 0x02u;
+        } else if (strncmp(a->name, "lines.", 6) == 0) {
+            block = 0x03u;
+        } else if (strncmp(a->name, "match.", 6) == 0) {
+            block = 0x04u;
         } else {
             assert_null(strchr(a->name, '.'));
         }
@@ -152,6 +162,22 @@ static lloc_param_value_t prv_edge(const lloc_param_desc_t *d, bool upper, bool 
     return v;
 }
 
+/* Fields bound by a cross-field rule in lloc_config_validate (lines.c). */
+static bool prv_cross_partners(const char *a, const char *b)
+{
+    static const char *const pairs[][2] = {
+        {"lines.dist_thresh_min_m", "lines.dist_thresh_max_m"},
+        {"lines.min_range_m", "lines.max_range_m"},
+    };
+    for (size_t i = 0; i < sizeof pairs / sizeof pairs[0]; ++i) {
+        if ((strcmp(a, pairs[i][0]) == 0 && strcmp(b, pairs[i][1]) == 0) ||
+            (strcmp(a, pairs[i][1]) == 0 && strcmp(b, pairs[i][0]) == 0)) {
+            return true;
+        }
+    }
+    return false;
+}
+
 /* The table's ranges agree with lloc_config_validate: inside edges are accepted by set (the
  * whole config validates), values just outside are refused, by the table and by validate. */
 static void test_ranges_agree_with_validate(void **state)
@@ -193,7 +219,10 @@ static void test_ranges_agree_with_validate(void **state)
             prv_defaults(&raw);
             lloc_params_poke(&raw, d, open ? &in : &out);
             assert_int_equal(lloc_config_validate(&raw, &bad), LLOC_ERR_RANGE);
-            assert_string_equal(bad, d->name);
+            /* A cross-field rule may name its partner: the pair is refused either way. */
+            if (strcmp(bad, d->name) != 0 && !prv_cross_partners(bad, d->name)) {
+                fail_msg("%s out of range, but validate names %s", d->name, bad);
+            }
         }
     }
 }

@@ -6,6 +6,8 @@ void lloc_config_default(lloc_config_t *cfg)
     cfg->ts_s = LLOC_R(0.1);  /* paper §IV.A */
     lloc_odom_cfg_default(&cfg->odom);
     lloc_ekf_cfg_default(&cfg->ekf);
+    lloc_lines_cfg_default(&cfg->lines);
+    lloc_match_cfg_default(&cfg->match);
 }
 
 lloc_status_t lloc_config_validate(const lloc_config_t *cfg, const char **bad_field)
@@ -23,6 +25,14 @@ lloc_status_t lloc_config_validate(const lloc_config_t *cfg, const char **bad_fi
     } else if (lloc_ekf_cfg_validate(&cfg->ekf, &bad) != LLOC_OK) {
         if (bad == NULL) {
             bad = "ekf";
+        }
+    } else if (lloc_lines_cfg_validate(&cfg->lines, &bad) != LLOC_OK) {
+        if (bad == NULL) {
+            bad = "lines";
+        }
+    } else if (lloc_match_cfg_validate(&cfg->match, &bad) != LLOC_OK) {
+        if (bad == NULL) {
+            bad = "match";
         }
     }
     if (bad_field != NULL) {

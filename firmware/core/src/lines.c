@@ -10,8 +10,8 @@ void lloc_lines_cfg_default(lloc_lines_cfg_t *cfg)
 {
     cfg->algorithm = LLOC_LINES_ALGO_LSQ;
     cfg->fit = LLOC_LINES_FIT_TLS;
-    cfg->dynamic_threshold = false;
-    cfg->refine_ends = true;
+    cfg->dynamic_threshold = 0u;
+    cfg->refine_ends = 1u;
     cfg->n1 = 10u;
     cfg->min_points = 8u;
     cfg->max_skip = 2u;
@@ -41,6 +41,10 @@ lloc_status_t lloc_lines_cfg_validate(const lloc_lines_cfg_t *cfg, const char **
         bad = "lines.algorithm";
     } else if (cfg->fit > LLOC_LINES_FIT_SLOPE) {
         bad = "lines.fit";
+    } else if (cfg->dynamic_threshold > 1u) {
+        bad = "lines.dynamic_threshold";
+    } else if (cfg->refine_ends > 1u) {
+        bad = "lines.refine_ends";
     } else if (cfg->n1 < 3u || cfg->n1 > LLOC_LINES_MAX_N1) {
         bad = "lines.n1";
     } else if (cfg->min_points < 2u || cfg->min_points > 1000u) {

@@ -30,8 +30,8 @@ lloc_status_t lloc_match_cfg_validate(const lloc_match_cfg_t *cfg, const char **
         bad = "match.overlap_t_m";
     } else if (!prv_in_open_closed(cfg->t_rho_m2, LLOC_R(0.0), LLOC_R(100.0))) {
         bad = "match.t_rho_m2";
-    } else if (!prv_in_open_closed(cfg->t_psi_rad2, LLOC_R(0.0), LLOC_R(0.25) * LLOC_PI * LLOC_PI)) {
-        /* beyond (pi/2)^2 a line could match its own opposite normal */
+    } else if (!prv_in_open_closed(cfg->t_psi_rad2, LLOC_R(0.0), LLOC_R(2.4674))) {
+        /* 2.4674 is just under (pi/2)^2: beyond, a line could match its own opposite normal */
         bad = "match.t_psi_rad2";
     } else if (cfg->use_mahalanobis > 1u) {
         bad = "match.use_mahalanobis";

@@ -8,6 +8,8 @@
 #define LINELOC_CONFIG_H
 
 #include "lineloc/ekf.h"
+#include "lineloc/lines.h"
+#include "lineloc/match.h"
 #include "lineloc/odom.h"
 #include "lineloc/types.h"
 
@@ -19,6 +21,8 @@ typedef struct {
     lloc_real_t ts_s;       /**< cycle period, [0.01, 1]; paper: 0.1 s */
     lloc_odom_cfg_t odom;   /**< robot geometry and encoders */
     lloc_ekf_cfg_t ekf;     /**< filter noise, gates, initial uncertainty */
+    lloc_lines_cfg_t lines; /**< line extraction (paper §III.A.1) */
+    lloc_match_cfg_t match; /**< map matching (paper §III.A.2) */
 } lloc_config_t;
 
 /** The paper's defaults everywhere (Ts 100 ms, wheel 10 cm, L 60 cm, delta 0.01, 0.0265 rad^2). */

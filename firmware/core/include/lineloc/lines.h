@@ -54,13 +54,13 @@ extern "C" {
 typedef struct {
     uint8_t algorithm;              /**< LLOC_LINES_ALGO_* */
     uint8_t fit;                    /**< LLOC_LINES_FIT_* */
-    bool dynamic_threshold;         /**< LSQ only: the paper's dynamic threshold; default false */
-    bool refine_ends;               /**< claim unclaimed on-line neighbours before a segment's first
+    uint8_t dynamic_threshold;      /**< 0/1, LSQ only: the paper's dynamic threshold; default 0 */
+    uint8_t refine_ends;            /**< 0/1: claim unclaimed on-line neighbours before a segment's first
                                          point (LSQ) / of dropped stubs (split-merge), and trim end
-                                         points off the final fit (corners); paper: false; default true */
-    uint16_t n1;                    /**< group size N1, [3, LLOC_LINES_MAX_N1]; default 10 */
-    uint16_t min_points;            /**< fewer points: no segment, [2, 1000]; default 8 */
-    uint16_t max_skip;              /**< LSQ growth: consecutive outliers tolerated, [0, 100]; default 2 */
+                                         points off the final fit (corners); paper: 0; default 1 */
+    uint32_t n1;                    /**< group size N1, [3, LLOC_LINES_MAX_N1]; default 10 */
+    uint32_t min_points;            /**< fewer points: no segment, [2, 1000]; default 8 */
+    uint32_t max_skip;              /**< LSQ growth: consecutive outliers tolerated, [0, 100]; default 2 */
     lloc_real_t n2_frac;            /**< N2 = ceil(n2_frac * N1) >= 2, (0, 1]; paper 0.75 */
     lloc_real_t min_range_m;        /**< nearer beams dropped, [0, 10]; paper 0.40 */
     lloc_real_t max_range_m;        /**< farther beams dropped, (min_range_m, 1000]; default 30 */

@@ -43,7 +43,7 @@ extern "C" {
 typedef struct {
     lloc_real_t overlap_t_m;      /**< T: overlap-rate threshold, (0, 20] m */
     lloc_real_t t_rho_m2;         /**< T_rho on (rho_L - rho_G)^2, (0, 100] m^2 */
-    lloc_real_t t_psi_rad2;       /**< T_psi on wrap(psi_L - psi_G)^2, (0, pi^2/4] rad^2 */
+    lloc_real_t t_psi_rad2;       /**< T_psi on wrap(psi_L - psi_G)^2, (0, 2.4674] rad^2 (just under (pi/2)^2) */
     uint8_t use_mahalanobis;      /**< 0 or 1: add the chi-square gate with both covariances */
     lloc_real_t mahal_prob;       /**< chi-square gate probability (2 dof), [0.5, 0.99999] */
     lloc_real_t ambiguity_ratio;  /**< (0, 1]: ambiguous if best >= ratio * second; 1 = off */
