@@ -112,6 +112,24 @@ lloc_status_t lloc_map_line_from_points(const lloc_point_t *p1, const lloc_point
     return LLOC_OK;
 }
 
+/* Add one prepared segment (st: how its preparation went), count it, keep the first error.
+ * @return true when the map is full and the caller should stop. */
+static bool prv_add_counted(lloc_map_t *map, lloc_status_t st, const lloc_segment_t *seg, size_t *added,
+                            lloc_status_t *first)
+{
+    if (st == LLOC_OK) {
+        st = lloc_map_add(map, seg);
+    } else {
+        map->rejected_invalid++;
+    }
+    if (st == LLOC_OK) {
+        (*added)++;
+    } else if (*first == LLOC_OK) {
+        *first = st;
+    }
+    return st == LLOC_ERR_FULL;
+}
+
 lloc_status_t lloc_map_load(lloc_map_t *map, const lloc_segment_t *segs_world, size_t n,
                             lloc_real_t default_sigma_m, size_t *n_added)
 {
@@ -130,17 +148,7 @@ lloc_status_t lloc_map_load(lloc_map_t *map, const lloc_segment_t *segs_world, s
         if (st == LLOC_OK && has_cov) {
             s.line.cov = given;  /* the survey's own covariance wins over the default */
         }
-        if (st == LLOC_OK) {
-            st = lloc_map_add(map, &s);
-        } else {
-            map->rejected_invalid++;
-        }
-        if (st == LLOC_OK) {
-            added++;
-        } else if (first == LLOC_OK) {
-            first = st;
-        }
-        if (st == LLOC_ERR_FULL) {
+        if (prv_add_counted(map, st, &s, &added, &first)) {
             break;
         }
     }
@@ -222,17 +230,7 @@ lloc_status_t lloc_map_build_from_scan_segments(lloc_map_t *map, const lloc_segm
     for (size_t i = 0; i < n; ++i) {
         lloc_segment_t w;
         lloc_status_t st = lloc_map_segment_to_world(&segs_robot[i], pose, P3x3, &w);
-        if (st == LLOC_OK) {
-            st = lloc_map_add(map, &w);
-        } else {
-            map->rejected_invalid++;
-        }
-        if (st == LLOC_OK) {
-            added++;
-        } else if (first == LLOC_OK) {
-            first = st;
-        }
-        if (st == LLOC_ERR_FULL) {
+        if (prv_add_counted(map, st, &w, &added, &first)) {
             break;
         }
     }
