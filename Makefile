@@ -119,5 +119,10 @@ bench: $(BENCH_DIR)/bench_lines
 figures: lib
 	LINELOC_LIB_DIR=$(abspath $(LIB_DIR)) $(PY) tools/figures_lines.py
 
+# The paper's experiment in the simulator needs the localizer cycle and the simulator (open issue).
+demo:
+	@echo "make demo: not built yet: it needs the localizer cycle and the simulator (see README, Status)" >&2
+	@exit 2
+
 clean:
 	rm -rf $(BUILD)
