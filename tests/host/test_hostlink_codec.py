@@ -480,3 +480,16 @@ def test_scan_assembler_joins_chunks_and_counts_incomplete() -> None:
     after = hl.Scan(c0.t_us + 2, 79, 361, 0, 0.0, 0.0, c0.range_mm, c0.status)
     assert a.add(after) is None
     assert a.incomplete == 1 and a.complete == 1
+
+
+def test_doc_bandwidth_figure() -> None:
+    """The bandwidth figure in docs/protocol/hostlink.md is the one the encoder gives."""
+    import re
+    from pathlib import Path
+
+    from lineloc.links.hostlink import cycle_budget_bytes
+
+    doc = (Path(__file__).resolve().parents[2] / "docs/protocol/hostlink.md").read_text()
+    m = re.search(r"\*\*(\d+) bytes on the wire\*\*", doc)
+    assert m, "bandwidth figure missing from docs/protocol/hostlink.md"
+    assert int(m.group(1)) == round(cycle_budget_bytes())

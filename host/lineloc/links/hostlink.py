@@ -18,8 +18,9 @@ from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
-from typing import ClassVar
+from typing import Any, ClassVar
 
 VERSION = 1
 HEADER_SIZE = 4
@@ -181,6 +182,30 @@ def _list_n(payload: bytes, hdr: int, elem: int, max_n: int, name: str) -> int:
     n = int(struct.unpack_from("<H", payload, 4)[0])
     _need(n <= max_n and len(payload) == hdr + n * elem, f"{name}: length/count mismatch")
     return n
+
+
+# SEGMENTS and PAIRS share one layout: t_us u32 | n u16 | n fixed-size elements.
+def _pack_elems(t_us: int, elems: Sequence[Any], elem_cls: Any, max_n: int, name: str) -> bytes:
+    if len(elems) > max_n:
+        raise HostlinkError(f"too many {name}")
+    out = struct.pack("<IH", t_us, len(elems))
+    return out + b"".join(
+        struct.pack(elem_cls.FMT, *(getattr(e, f.name) for f in fields(elem_cls))) for e in elems)
+
+
+def _unpack_elems(payload: bytes, elem_cls: Any, max_n: int, name: str) -> tuple[int, list[Any]]:
+    size = struct.calcsize(elem_cls.FMT)
+    n = _list_n(payload, 6, size, max_n, name)
+    t = int(struct.unpack_from("<I", payload)[0])
+    # struct gives floats for f, ints for H/B
+    return t, [elem_cls(*struct.unpack_from(elem_cls.FMT, payload, 6 + size * k)) for k in range(n)]
+
+
+def _flat_elems(t_us: int, elems: Sequence[Any], elem_cls: Any, prefix: str) -> list[Field]:
+    out: list[Field] = [("t_us", t_us), ("n", len(elems))]
+    for k, e in enumerate(elems):
+        out += [(f"{prefix}[{k}].{f.name}", getattr(e, f.name)) for f in fields(elem_cls)]
+    return out
 
 
 @dataclass
@@ -377,28 +402,14 @@ class Segments(Message):
     segments: list[Segment] = field(default_factory=list)
 
     def pack(self) -> bytes:
-        if len(self.segments) > SEGMENTS_MAX:
-            raise HostlinkError("too many segments")
-        out = struct.pack("<IH", self.t_us, len(self.segments))
-        return out + b"".join(
-            struct.pack(Segment.FMT, *(getattr(s, f.name) for f in fields(Segment)))
-            for s in self.segments)
+        return _pack_elems(self.t_us, self.segments, Segment, SEGMENTS_MAX, "segments")
 
     @classmethod
     def unpack(cls, payload: bytes) -> Segments:
-        n = _list_n(payload, 6, 42, SEGMENTS_MAX, "segments")
-        t = int(struct.unpack_from("<I", payload)[0])
-        segs = []
-        for k in range(n):
-            v = struct.unpack_from(Segment.FMT, payload, 6 + 42 * k)
-            segs.append(Segment(*v))  # struct gives floats for f, ints for H
-        return cls(t, segs)
+        return cls(*_unpack_elems(payload, Segment, SEGMENTS_MAX, "segments"))
 
     def flat(self) -> list[Field]:
-        out: list[Field] = [("t_us", self.t_us), ("n", len(self.segments))]
-        for k, s in enumerate(self.segments):
-            out += [(f"s[{k}].{f.name}", getattr(s, f.name)) for f in fields(Segment)]
-        return out
+        return _flat_elems(self.t_us, self.segments, Segment, "s")
 
 
 @dataclass
@@ -422,28 +433,14 @@ class Pairs(Message):
     pairs: list[Pair] = field(default_factory=list)
 
     def pack(self) -> bytes:
-        if len(self.pairs) > PAIRS_MAX:
-            raise HostlinkError("too many pairs")
-        out = struct.pack("<IH", self.t_us, len(self.pairs))
-        return out + b"".join(
-            struct.pack(Pair.FMT, *(getattr(p, f.name) for f in fields(Pair))) for p in self.pairs)
+        return _pack_elems(self.t_us, self.pairs, Pair, PAIRS_MAX, "pairs")
 
     @classmethod
     def unpack(cls, payload: bytes) -> Pairs:
-        n = _list_n(payload, 6, 21, PAIRS_MAX, "pairs")
-        t = int(struct.unpack_from("<I", payload)[0])
-        ps = []
-        for k in range(n):
-            v = struct.unpack_from(Pair.FMT, payload, 6 + 21 * k)
-            ps.append(Pair(*v))
-        return cls(t, ps)
+        return cls(*_unpack_elems(payload, Pair, PAIRS_MAX, "pairs"))
 
     def flat(self) -> list[Field]:
-        out: list[Field] = [("t_us", self.t_us), ("n", len(self.pairs))]
-        for k, p in enumerate(self.pairs):
-            out += [(f"p[{k}].{f.name}", getattr(p, f.name)) for f in fields(Pair)]
-        return out
-
+        return _flat_elems(self.t_us, self.pairs, Pair, "p")
 
 @dataclass
 class Update(Message):
@@ -747,3 +744,38 @@ def same_value(a: int | float | str, b: int | float | str) -> bool:
     if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
         return True
     return a == b
+
+
+def cycle_budget_bytes(
+    n_beams: int = 361,
+    n_segments: int = 6,
+    n_pairs: int = 6,
+    n_updates: int = 7,
+    n_counters: int = 16,
+    status_every_cycles: int = 10,
+) -> float:
+    """Wire bytes of one cycle at full telemetry (docs/protocol/hostlink.md, Bandwidth).
+
+    A scan of typical indoor ranges (1-8 m) in SCAN_MAX_BEAMS chunks, ticks, heading, pose,
+    segments, pairs, one update record per fused measurement, and a status message every
+    `status_every_cycles` cycles (amortized).
+    """
+    enc = Encoder()
+    ranges = [1000 + (37 * k) % 7000 for k in range(n_beams)]
+    total = 0.0
+    for first in range(0, n_beams, SCAN_MAX_BEAMS):
+        n = min(SCAN_MAX_BEAMS, n_beams - first)
+        total += len(enc.encode(Scan(123456, 1, n_beams, first, -1.5707964, 0.008726646,
+                                     ranges[first:first + n], [0] * n)))
+    total += len(enc.encode(Ticks(123456, 100000, 100500)))
+    total += len(enc.encode(Heading(123456, 0.5, 0.0265, 7)))
+    total += len(enc.encode(Pose(123456, 1.0, 2.0, 0.5, 1e-4, 1e-6, 1e-6, 1e-4, 1e-6, 1e-5)))
+    seg = Segment(1.0, -1.0, 1.0, 1.0, 0.1, 1.0, 1e-5, 1e-7, 1e-6, 40, 10, 50)
+    total += len(enc.encode(Segments(123456, [seg] * n_segments)))
+    pair = Pair(1, 2, PAIR_ACCEPTED, 0.01, 0.02, 0.1, 1.5)
+    total += len(enc.encode(Pairs(123456, [pair] * n_pairs)))
+    for _ in range(n_updates):
+        total += len(enc.encode(Update(123456, 1, 2, 0, 0.01, 0.02, 1e-4, 1e-6, 1e-4, 1.2, 0.1)))
+    status = Status(123456, [(k, 1000 + k) for k in range(n_counters)])
+    total += len(enc.encode(status)) / status_every_cycles
+    return total
