@@ -2,6 +2,7 @@
 #   make test     everything (C unit tests under ASan+UBSan, SIL, STM32 images, QEMU, Python, lint); ends "N passed, N failed"
 #   make demo     the firmware in the loop with the simulated robot (see README)
 #   make bench    benchmarks (line extraction; instructions per cycle on the M4F in QEMU) -> docs/results/
+#   make consistency  NEES/NIS/errors on every simulated world with a surveyed map -> docs/results/
 #   make lib      the C core as shared libraries for the host tool (float and double builds)
 #   make fw-posix the firmware's posix SIL port, build/fw/posix/lineloc-fw
 #   make firmware the STM32F407 and STM32F103 images (arm-none-eabi-gcc), sizes and budgets
@@ -37,13 +38,13 @@ ASAN_DIR := $(BUILD)/asan
 LIB_DIR  := $(BUILD)/lib
 UNIT_BIN := $(patsubst tests/unit/%.c,$(ASAN_DIR)/tests/%,$(UNIT_SRC))
 
-.PHONY: all setup apt venv lib unit fw-posix test test-c test-py lint bench figures demo golden clean help
+.PHONY: all setup apt venv lib unit fw-posix test test-c test-py lint bench figures demo golden consistency clean help
 .DELETE_ON_ERROR:
 
 all: lib unit fw-posix firmware
 
 help:
-	@sed -n '2,9p' Makefile
+	@sed -n '2,10p' Makefile
 
 # --- dependencies (apt packages when missing, the venv) --------------------------------------
 setup: apt venv
@@ -143,6 +144,11 @@ bench: $(BENCH_DIR)/bench_lines
 	@mkdir -p docs/results
 	$(BENCH_DIR)/bench_lines $(CSAIL_CLF) docs/results/bench_lines.md 20
 	@$(MAKE) --no-print-directory target-bench BUILD=$(BUILD)
+
+# --- honest uncertainty on the simulator (docs/ekf.md §9): every world, seeds 1..10, surveyed map
+consistency: apt venv
+	@$(MAKE) --no-print-directory -j2 lib
+	@LINELOC_LIB_DIR=$(abspath $(LIB_DIR)) $(PY) tools/consistency.py --out docs/results $(CONSISTENCY_ARGS)
 
 # --- figures for docs/ (matplotlib, Agg) --------------------------------------------------------
 figures: lib

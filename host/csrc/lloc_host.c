@@ -40,11 +40,20 @@ void lloc_host_motion(int mode, double track, const double x[3], double dl, doub
                       double A9[9], double W6[6]);
 void lloc_host_line_expected(const double x[3], const double map[5], double out[5], double H6[6]);
 double lloc_host_chi2_quantile(unsigned dof, double p);
+int32_t lloc_host_ekf_set_map(void *h, const double *rows, int n, const double *anchor12, int *bad_row);
+int lloc_host_ekf_map(const void *h, double *rows, int cap, double anchor13[13]);
+int32_t lloc_host_ekf_update_map_line(void *h, const double meas[5], int map_idx, double rec[9]);
+int lloc_host_ekf_consider(const void *h, int which, int map_idx, double out9[9]);
+void lloc_host_ekf_consider_reset(void *h, int anchor_on);
+void lloc_host_ekf_consider_anchor(void *h);
+void lloc_host_ekf_world_cov(const void *h, double P9[9]);
+void lloc_host_ekf_consider_info(const void *h, uint32_t out[5]);
 
 /* Every host struct starts with the configuration, so the parameter accessors serve them all. */
 typedef struct {
     lloc_config_t cfg;
     lloc_ekf_t ekf;
+    lloc_map_t map;  /* the map lloc_host_ekf_update_map_line fuses against (lloc_host_ekf_set_map) */
 } prv_host_t;
 _Static_assert(offsetof(prv_host_t, cfg) == 0, "cfg must be the first member");
 
@@ -302,6 +311,7 @@ int32_t lloc_host_ekf_update_line(void *h, const double meas[5], const double ma
     lloc_nline_t m;
     lloc_nline_t g;
     lloc_ekf_rec_t r;
+    memset(&r, 0, sizeof r);
     prv_line_in(meas, &m);
     prv_line_in(map, &g);
     const lloc_status_t st = lloc_ekf_update_line(&((prv_host_t *)h)->ekf, &m, &g, &r);
@@ -312,6 +322,7 @@ int32_t lloc_host_ekf_update_line(void *h, const double meas[5], const double ma
 int32_t lloc_host_ekf_update_heading(void *h, double heading, double var, double rec[9])
 {
     lloc_ekf_rec_t r;
+    memset(&r, 0, sizeof r);
     const lloc_status_t st = lloc_ekf_update_heading(&((prv_host_t *)h)->ekf, prv_r(heading), prv_r(var), &r);
     prv_rec_out(&r, rec);
     return st;
@@ -354,3 +365,182 @@ void lloc_host_line_expected(const double x[3], const double map[5], double out[
 }
 
 double lloc_host_chi2_quantile(unsigned dof, double p) { return (double)lloc_chi2_quantile(dof, prv_r(p)); }
+
+/* ---- the map and the consider states (docs/ekf.md §3.1) ------------------------------------ */
+#define PRV_MAPSEG_N 9
+
+/*
+ * Replace the filter's map: n world rows x1 y1 x2 y2 angle dist cov_aa cov_ab cov_bb (as
+ * lloc_host_loc_set_map), each through lloc_map_add (stored canonical). anchor12 (NULL: not
+ * anchored) = anchor pose x y theta, then its P row-major: the map is marked anchored with it, as
+ * lloc_map_build_anchored leaves it. The consider states are not touched: call
+ * lloc_host_ekf_consider_reset / _anchor as the localizer would. *bad_row: the refused row or -1;
+ * on any error the map is left empty.
+ */
+int32_t lloc_host_ekf_set_map(void *h, const double *rows, int n, const double *anchor12, int *bad_row)
+{
+    prv_host_t *p = h;
+    *bad_row = -1;
+    if (n < 0 || (rows == NULL && n > 0)) {
+        return LLOC_ERR_ARG;
+    }
+    lloc_map_init(&p->map);
+    for (int i = 0; i < n; ++i) {
+        const double *r = &rows[i * PRV_MAPSEG_N];
+        lloc_segment_t sg;
+        memset(&sg, 0, sizeof sg);
+        sg.p1.x_m = prv_r(r[0]);
+        sg.p1.y_m = prv_r(r[1]);
+        sg.p2.x_m = prv_r(r[2]);
+        sg.p2.y_m = prv_r(r[3]);
+        prv_line_in(&r[4], &sg.line);
+        const lloc_status_t st = lloc_map_add(&p->map, &sg);
+        if (st != LLOC_OK) {
+            *bad_row = i;
+            lloc_map_init(&p->map);  /* no half map */
+            return st;
+        }
+    }
+    if (anchor12 != NULL) {
+        for (int i = 0; i < 12; ++i) {
+            if (!isfinite(anchor12[i])) {
+                lloc_map_init(&p->map);
+                return LLOC_ERR_NONFINITE;
+            }
+        }
+        p->map.anchor.on = 1u;
+        p->map.anchor.pose.x_m = prv_r(anchor12[0]);
+        p->map.anchor.pose.y_m = prv_r(anchor12[1]);
+        p->map.anchor.pose.theta_rad = prv_r(anchor12[2]);
+        for (int i = 0; i < 9; ++i) {
+            p->map.anchor.P[i / 3][i % 3] = prv_r(anchor12[3 + i]);
+        }
+    }
+    return LLOC_OK;
+}
+
+/* The stored map (rows as lloc_host_ekf_set_map, up to cap) and its anchor (anchor13, may be
+ * NULL: on (0/1), pose x y theta, P row-major; zero when not anchored). Returns the rows written;
+ * with rows NULL only the number of lines in the map. */
+int lloc_host_ekf_map(const void *h, double *rows, int cap, double anchor13[13])
+{
+    const lloc_map_t *m = &((const prv_host_t *)h)->map;
+    if (rows == NULL) {
+        return (int)m->n;
+    }
+    int n = 0;
+    for (; n < (int)m->n && n < cap; ++n) {
+        const lloc_segment_t *sg = &m->seg[n];
+        const double v[PRV_MAPSEG_N] = {(double)sg->p1.x_m, (double)sg->p1.y_m, (double)sg->p2.x_m,
+                                        (double)sg->p2.y_m, (double)sg->line.angle_rad,
+                                        (double)sg->line.dist_m, (double)sg->line.cov.aa,
+                                        (double)sg->line.cov.ab, (double)sg->line.cov.bb};
+        memcpy(&rows[n * PRV_MAPSEG_N], v, sizeof v);
+    }
+    if (anchor13 != NULL) {
+        const lloc_map_anchor_t *a = &m->anchor;
+        const int on = a->on != 0u;
+        anchor13[0] = on ? 1.0 : 0.0;
+        anchor13[1] = on ? (double)a->pose.x_m : 0.0;
+        anchor13[2] = on ? (double)a->pose.y_m : 0.0;
+        anchor13[3] = on ? (double)a->pose.theta_rad : 0.0;
+        for (int i = 0; i < 9; ++i) {
+            anchor13[4 + i] = on ? (double)a->P[i / 3][i % 3] : 0.0;
+        }
+    }
+    return n;
+}
+
+int32_t lloc_host_ekf_update_map_line(void *h, const double meas[5], int map_idx, double rec[9])
+{
+    prv_host_t *p = h;
+    lloc_nline_t m;
+    lloc_ekf_rec_t r;
+    memset(&r, 0, sizeof r);
+    if (map_idx < 0 || map_idx > 0xFFFF) {
+        r.kind = LLOC_MEAS_LINE;
+        r.dim = 2u;
+        r.result = (int16_t)LLOC_ERR_ARG;
+        prv_rec_out(&r, rec);
+        return LLOC_ERR_ARG;
+    }
+    prv_line_in(meas, &m);
+    const lloc_status_t st = lloc_ekf_update_map_line(&p->ekf, &m, &p->map, (uint16_t)map_idx, &r);
+    prv_rec_out(&r, rec);
+    return st;
+}
+
+/*
+ * One consider cross-covariance, row-major 3 x cols: which 0 = odo_C (cov(pose error, (scale_l,
+ * scale_r, track)), 3x3), 1 = anchor_C (3x3), 2 = the slot of map line map_idx (3x2, 6 values).
+ * Returns the number of values written, or 0 (out zeroed: no slot for map_idx, anchor off) and
+ * -1 for a bad which.
+ */
+int lloc_host_ekf_consider(const void *h, int which, int map_idx, double out9[9])
+{
+    const lloc_ekf_consider_t *cs = &((const prv_host_t *)h)->ekf.cs;
+    memset(out9, 0, 9 * sizeof out9[0]);
+    if (which == 0 || (which == 1 && cs->anchor_on != 0u)) {
+        for (int i = 0; i < 9; ++i) {
+            out9[i] = (double)(which == 0 ? cs->odo_C : cs->anchor_C)[i / 3][i % 3];
+        }
+        return 9;
+    }
+    if (which == 1) {
+        return 0;
+    }
+    if (which != 2) {
+        return -1;
+    }
+    for (size_t k = 0; k < LLOC_CFG_EKF_CONSIDER_SLOTS; ++k) {
+        const lloc_ekf_slot_t *sl = &cs->slot[k];
+        if (sl->map_idx != LLOC_EKF_SLOT_FREE && (int)sl->map_idx == map_idx) {
+            for (int i = 0; i < 6; ++i) {
+                out9[i] = (double)sl->C[i / 2][i % 2];
+            }
+            return 6;
+        }
+    }
+    return 0;
+}
+
+/* A new map (lloc_ekf_consider_reset): with anchor_on, the stored map's anchor (a map placed
+ * elsewhere); the state is then taken as in its frame. */
+void lloc_host_ekf_consider_reset(void *h, int anchor_on)
+{
+    prv_host_t *p = h;
+    lloc_ekf_consider_reset(&p->ekf, anchor_on != 0 ? &p->map.anchor : NULL);
+}
+
+/* The stored (anchored) map was just placed from the current estimate: the state moves into its
+ * frame (lloc_ekf_consider_anchor). */
+void lloc_host_ekf_consider_anchor(void *h)
+{
+    prv_host_t *p = h;
+    lloc_ekf_consider_anchor(&p->ekf, &p->map.anchor);
+}
+
+/* lloc_ekf_world_cov, row-major. */
+void lloc_host_ekf_world_cov(const void *h, double P9[9])
+{
+    lloc_real_t Pw[LLOC_NX][LLOC_NX];
+    lloc_ekf_world_cov(&((const prv_host_t *)h)->ekf, Pw);
+    for (int i = 0; i < 9; ++i) {
+        P9[i] = (double)Pw[i / 3][i % 3];
+    }
+}
+
+/* anchor_on, stamp, consider_evicted, slots in use, slot capacity. */
+void lloc_host_ekf_consider_info(const void *h, uint32_t out[5])
+{
+    const lloc_ekf_t *e = &((const prv_host_t *)h)->ekf;
+    uint32_t used = 0;
+    for (size_t k = 0; k < LLOC_CFG_EKF_CONSIDER_SLOTS; ++k) {
+        used += e->cs.slot[k].map_idx != LLOC_EKF_SLOT_FREE ? 1u : 0u;
+    }
+    out[0] = e->cs.anchor_on;
+    out[1] = e->cs.stamp;
+    out[2] = e->stats.consider_evicted;
+    out[3] = used;
+    out[4] = (uint32_t)LLOC_CFG_EKF_CONSIDER_SLOTS;
+}

@@ -4,6 +4,8 @@
  * sets the configuration by parameter name ("lines.n1", ...).
  * A segment comes out as LLOC_HOST_LINES_SEG_W doubles:
  *   x1 y1 x2 y2 psi rho cov_psi_psi cov_psi_rho cov_rho_rho n_points first_beam last_beam threshold
+ * and, from lloc_host_lines_extract_moving, its range-offset Jacobian dbias (2 doubles per segment,
+ * in a separate array: the 13 columns are also the localizer's segment rows).
  */
 #include <stddef.h>
 #include <string.h>
@@ -28,6 +30,10 @@ int32_t lloc_host_lines_param_get(const void *h, const char *name, double *value
 int32_t lloc_host_lines_validate(const void *h, const char **bad_field);
 int32_t lloc_host_lines_extract(void *h, int n_beams, double start_rad, double inc_rad, const double *range_m,
                                 const uint8_t *status, double *out, int cap, int *n_out, uint32_t *stats);
+int32_t lloc_host_lines_extract_moving(void *h, int n_beams, double start_rad, double inc_rad, const double *range_m,
+                                       const uint8_t *status, const double *twist, double *out, double *dbias,
+                                       int cap, int *n_out, uint32_t *stats);
+double lloc_host_lines_beam_offsets(const void *h, int n_beams, double *offset_s);
 
 typedef struct {
     lloc_config_t cfg;  /* first member: the generic parameter accessors address it */
@@ -73,6 +79,7 @@ void lloc_host_lines_defaults(void *h)
     prv_lines_host_t *p = h;
     memset(p, 0, sizeof *p);
     lloc_config_default(&p->cfg);
+    lloc_lines_work_init(&p->work);
 }
 
 int32_t lloc_host_lines_param_set(void *h, const char *name, double value)
@@ -92,6 +99,20 @@ int32_t lloc_host_lines_validate(const void *h, const char **bad_field)
     return lloc_lines_cfg_validate(&((const prv_lines_host_t *)h)->cfg.lines, bad_field);
 }
 
+/* The timing model of lines.h: offset_s[i] (may be NULL) = time of beam i after beam 0; returns the
+ * reference time after beam 0 (the scan's middle). */
+double lloc_host_lines_beam_offsets(const void *h, int n_beams, double *offset_s)
+{
+    const lloc_lines_cfg_t *c = &((const prv_lines_host_t *)h)->cfg.lines;
+    if (n_beams < 1 || n_beams > (int)LLOC_CFG_MAX_BEAMS) {
+        return 0.0;
+    }
+    for (int i = 0; offset_s != NULL && i < n_beams; ++i) {
+        offset_s[i] = (double)lloc_lines_beam_offset_s(c, (uint16_t)n_beams, (uint16_t)i);
+    }
+    return (double)lloc_lines_ref_offset_s(c, (uint16_t)n_beams);
+}
+
 /*
  * One scan in metres (status NULL: every beam valid; a non-finite or negative range becomes
  * LLOC_BEAM_ERROR, one beyond 65.535 m LLOC_BEAM_OUT_OF_RANGE), segments out as rows of
@@ -100,6 +121,16 @@ int32_t lloc_host_lines_validate(const void *h, const char **bad_field)
  */
 int32_t lloc_host_lines_extract(void *h, int n_beams, double start_rad, double inc_rad, const double *range_m,
                                 const uint8_t *status, double *out, int cap, int *n_out, uint32_t *stats)
+{
+    return lloc_host_lines_extract_moving(h, n_beams, start_rad, inc_rad, range_m, status, NULL, out, NULL, cap,
+                                          n_out, stats);
+}
+
+/* As lloc_host_lines_extract, with the sensor twist (vx_m_s, vy_m_s, w_rad_s; NULL: none) for the
+ * de-skew and dbias (may be NULL) receiving 2 doubles per segment (d psi/d b, d rho/d b). */
+int32_t lloc_host_lines_extract_moving(void *h, int n_beams, double start_rad, double inc_rad, const double *range_m,
+                                       const uint8_t *status, const double *twist, double *out, double *dbias,
+                                       int cap, int *n_out, uint32_t *stats)
 {
     prv_lines_host_t *p = h;
     if (n_out != NULL) {
@@ -133,7 +164,14 @@ int32_t lloc_host_lines_extract(void *h, int n_beams, double start_rad, double i
     const size_t capn = (size_t)cap < LLOC_HOST_LINES_MAX_SEG ? (size_t)cap : LLOC_HOST_LINES_MAX_SEG;
     size_t n = 0;
     lloc_lines_stats_t st;
-    const lloc_status_t rc = lloc_lines_extract(&p->cfg.lines, sc, &p->work, p->seg, capn, &n, &st);
+    lloc_lines_twist_t tw;
+    if (twist != NULL) {
+        tw.vx_m_s = (lloc_real_t)twist[0];
+        tw.vy_m_s = (lloc_real_t)twist[1];
+        tw.w_rad_s = (lloc_real_t)twist[2];
+    }
+    const lloc_status_t rc = lloc_lines_extract_moving(&p->cfg.lines, sc, twist != NULL ? &tw : NULL, &p->work,
+                                                       p->seg, capn, &n, &st);
     for (size_t k = 0; k < n; ++k) {
         const lloc_segment_t *g = &p->seg[k];
         double *o = out + k * LLOC_HOST_LINES_SEG_W;
@@ -150,6 +188,10 @@ int32_t lloc_host_lines_extract(void *h, int n_beams, double start_rad, double i
         o[10] = g->first_beam;
         o[11] = g->last_beam;
         o[12] = (double)g->threshold_m;
+        if (dbias != NULL) {
+            dbias[2u * k] = (double)g->dbias[0];
+            dbias[2u * k + 1u] = (double)g->dbias[1];
+        }
     }
     *n_out = (int)n;
     if (stats != NULL) {

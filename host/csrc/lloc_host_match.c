@@ -21,6 +21,26 @@ int lloc_host_match_layout(int what);
 void lloc_host_match_cfg_default(double cfg[PRV_CFG_N]);
 int32_t lloc_host_match_cfg_validate(const double cfg[PRV_CFG_N], const char **bad_field);
 int32_t lloc_host_match_line_from_points(const double p4[4], double sigma_m, double out5[5]);
+int32_t lloc_host_match_line_from_survey(const double p4[4], double sigma_perp_m, double sigma_angle_rad,
+                                         double out5[5]);
+int32_t lloc_host_match_line_from_survey(const double p4[4], double sigma_perp_m, double sigma_angle_rad,
+                                         double out5[5])
+{
+    const lloc_point_t a = {(lloc_real_t)p4[0], (lloc_real_t)p4[1]};
+    const lloc_point_t b = {(lloc_real_t)p4[2], (lloc_real_t)p4[3]};
+    lloc_nline_t l;
+    const lloc_status_t st =
+        lloc_map_line_from_survey(&a, &b, (lloc_real_t)sigma_perp_m, (lloc_real_t)sigma_angle_rad, &l);
+    if (st == LLOC_OK) {
+        out5[0] = (double)l.angle_rad;
+        out5[1] = (double)l.dist_m;
+        out5[2] = (double)l.cov.aa;
+        out5[3] = (double)l.cov.ab;
+        out5[4] = (double)l.cov.bb;
+    }
+    return st;
+}
+
 int32_t lloc_host_match_to_world(const double seg[PRV_SEG_N], const double pose[3], const double *P9,
                                  double out[PRV_SEG_N]);
 void lloc_host_match_transform_points(const double pose[3], const double seg[PRV_SEG_N], double out4[4]);

@@ -21,6 +21,7 @@ _PD = ctypes.POINTER(ctypes.c_double)
 _I32 = ctypes.c_int32
 
 STATUS_OK = 0
+MAP_SEG_N = 9  # map rows: x1 y1 x2 y2 angle dist cov_aa cov_ab cov_bb (world frame)
 STATS_FIELDS = (
     "predicts",
     "line_fused",
@@ -110,6 +111,23 @@ class Core:
             "lloc_host_motion": (None, [ctypes.c_int, _D, _PD, _D, _D, _PD, _PD, _PD]),
             "lloc_host_line_expected": (None, [_PD, _PD, _PD, _PD]),
             "lloc_host_chi2_quantile": (_D, [ctypes.c_uint, _D]),
+            "lloc_host_ekf_set_map": (
+                _I32,
+                [ctypes.c_void_p, _PD, ctypes.c_int, _PD, ctypes.POINTER(ctypes.c_int)],
+            ),
+            "lloc_host_ekf_map": (ctypes.c_int, [ctypes.c_void_p, _PD, ctypes.c_int, _PD]),
+            "lloc_host_ekf_update_map_line": (_I32, [ctypes.c_void_p, _PD, ctypes.c_int, _PD]),
+            "lloc_host_ekf_consider": (
+                ctypes.c_int,
+                [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, _PD],
+            ),
+            "lloc_host_ekf_consider_reset": (None, [ctypes.c_void_p, ctypes.c_int]),
+            "lloc_host_ekf_world_cov": (None, [ctypes.c_void_p, _PD]),
+            "lloc_host_ekf_consider_anchor": (None, [ctypes.c_void_p]),
+            "lloc_host_ekf_consider_info": (
+                None,
+                [ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint32)],
+            ),
         }
         for name, (res, args) in sig.items():
             try:
@@ -226,6 +244,100 @@ class Ekf:
         rec = (_D * 9)()
         self.core.lib.lloc_host_ekf_update_heading(self._buf, heading_rad, var_rad2, rec)
         return UpdateRecord.from_array(rec)
+
+    # ---- the map and the consider states (docs/ekf.md §3.1) -----------------------------------
+    def set_map(
+        self,
+        rows: object,
+        anchor_pose: object | None = None,
+        anchor_P: object | None = None,
+    ) -> None:
+        """Give the filter a map for update_map_line: world rows x1 y1 x2 y2 angle dist cov_aa
+        cov_ab cov_bb (stored canonical by lloc_map_add), optionally anchored at anchor_pose with
+        covariance anchor_P (a first-scan map: the rows' covariances are then the fit parts).
+        The consider states are left alone: call consider_reset() (and consider_anchor() for an
+        anchored map placed from the current estimate) as the localizer does."""
+        m = np.ascontiguousarray(np.asarray(rows, dtype=np.float64))
+        if m.size == 0:
+            m = m.reshape(0, MAP_SEG_N)
+        if m.ndim != 2 or m.shape[1] != MAP_SEG_N:
+            raise ValueError(f"map rows must have {MAP_SEG_N} columns, got shape {m.shape}")
+        if (anchor_pose is None) != (anchor_P is None):
+            raise ValueError("an anchor needs both its pose and its P")
+        anchor = None
+        if anchor_pose is not None:
+            a = np.concatenate(
+                [np.asarray(anchor_pose, float).reshape(3), np.asarray(anchor_P, float).reshape(9)]
+            )
+            anchor = _arr(a, 12)
+        bad = ctypes.c_int(-1)
+        st = self.core.lib.lloc_host_ekf_set_map(
+            self._buf, m.ctypes.data_as(_PD), m.shape[0], anchor, ctypes.byref(bad)
+        )
+        if st != STATUS_OK:
+            where = f"row {bad.value}" if bad.value >= 0 else "map"
+            raise CoreError(st, f"map: {where}: {self.core.status_str(st)}")
+
+    def map_rows(self) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
+        """The stored map rows (canonical, in the core's precision) and its anchor (pose, P) or
+        None."""
+        n = self.core.lib.lloc_host_ekf_map(self._buf, None, 0, None)
+        out = np.zeros((max(n, 1), MAP_SEG_N), dtype=np.float64)
+        anc = (_D * 13)()
+        n = self.core.lib.lloc_host_ekf_map(self._buf, out.ctypes.data_as(_PD), n, anc)
+        a = np.array(anc)
+        anchor = (a[1:4], a[4:].reshape(3, 3)) if a[0] != 0.0 else None
+        return out[:n].copy(), anchor
+
+    def update_map_line(self, meas: object, map_idx: int) -> UpdateRecord:
+        """Fuse meas = (psi, rho, var_psi, cov, var_rho) (robot frame) matched to map line
+        map_idx, the map's error as ekf.map_model says (lloc_ekf_update_map_line)."""
+        rec = (_D * 9)()
+        self.core.lib.lloc_host_ekf_update_map_line(self._buf, _arr(meas, 5), int(map_idx), rec)
+        return UpdateRecord.from_array(rec)
+
+    def _consider(self, which: int, map_idx: int = 0) -> np.ndarray | None:
+        out = (_D * 9)()
+        n = self.core.lib.lloc_host_ekf_consider(self._buf, which, map_idx, out)
+        if n <= 0:
+            return None
+        return np.array(out[:n]).reshape(3, n // 3)
+
+    def odo_C(self) -> np.ndarray:
+        """cov(pose error, (left scale, right scale, track) errors), 3x3."""
+        C = self._consider(0)
+        assert C is not None
+        return C
+
+    def anchor_C(self) -> np.ndarray | None:
+        """cov(pose error, map anchor error), 3x3; None while the anchor is off."""
+        return self._consider(1)
+
+    def slot_C(self, map_idx: int) -> np.ndarray | None:
+        """cov(pose error, (alpha, r) error of map line map_idx), 3x2; None without a slot."""
+        return self._consider(2, map_idx)
+
+    def consider_reset(self, anchor_on: bool = False) -> None:
+        """A new map (lloc_ekf_consider_reset): map-line slots freed; with anchor_on the set
+        map's anchor is taken (a map placed elsewhere: the state is now in its frame, C_a = 0);
+        odo_C kept."""
+        self.core.lib.lloc_host_ekf_consider_reset(self._buf, int(bool(anchor_on)))
+
+    def world_cov(self) -> np.ndarray:
+        """lloc_ekf_world_cov: P, plus the anchor's share with an anchored map (3x3)."""
+        out = np.zeros(9)
+        self.core.lib.lloc_host_ekf_world_cov(self._buf, out.ctypes.data_as(_PD))
+        return out.reshape(3, 3)
+
+    def consider_anchor(self) -> None:
+        self.core.lib.lloc_host_ekf_consider_anchor(self._buf)
+
+    def consider_info(self) -> dict[str, int]:
+        """anchor_on, stamp, consider_evicted, slots_used, slots (capacity)."""
+        out = (ctypes.c_uint32 * 5)()
+        self.core.lib.lloc_host_ekf_consider_info(self._buf, out)
+        keys = ("anchor_on", "stamp", "consider_evicted", "slots_used", "slots")
+        return dict(zip(keys, list(out), strict=True))
 
 
 @cache

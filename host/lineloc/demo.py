@@ -1,9 +1,13 @@
 """The paper's experiment (Sec. IV, Figs. 6-10) on the simulated robot, through the firmware.
 
-One simulated run of the paper's room with realistic sensors and one with ideal sensors (same
-seed, same path); each goes through the localizer in the three configurations of Fig. 9
-(odometry only, EKF + LRF, EKF + LRF + camera). Written to one folder: the summary table
-(Markdown + JSON), Figs. 9/10/6-7/8 as PNG, the MCAP log of the main run and CSV trajectories.
+One simulated run of the paper's room with realistic sensors (systematic range error, interlaced
+sweeps, mixed pixels, two people walking about) and one with ideal sensors (same seed, same
+path); each goes through the localizer in the three configurations of Fig. 9 (odometry only,
+EKF + LRF, EKF + LRF + camera) with the map built from the first scan, as in the paper, and the
+realistic run also in the two fused ones against the surveyed floor plan (walls off by up to
+2 cm / 0.3 deg, that accuracy stated), with the NEES of each. Written to one folder: the summary
+table (Markdown + JSON), Figs. 9/10/6-7/8 as PNG, the MCAP log of the main run and CSV
+trajectories.
 `summary_markdown()` holds only deterministic figures, so a fixed seed gives a fixed summary
 (tests/golden/demo_summary.md).
 
@@ -28,15 +32,40 @@ import numpy as np
 
 from lineloc.core import Core, load_core
 from lineloc.logs.model import RunLog
-from lineloc.metrics import Errors, errors
+from lineloc.metrics import Errors, consistency, errors
 from lineloc.pipeline import MODE_LABELS, MODES, RunResult, run_localizer, with_run
 
 SENSORS = ("realistic", "ideal")
+MAPS = ("first_scan", "survey")
+MAP_LABELS = {"first_scan": "first scan", "survey": "surveyed"}
 MAIN_RUN = ("realistic", "lrf_camera")
+# (sensors, mode, map) of every run: the paper's three configurations with the map from the first
+# scan, realistic and ideal, and the two fused ones against the surveyed floor plan (each wall off
+# by up to 2 cm / 0.3 deg, that accuracy stated), where the filter's honesty (NEES) is judged
+RUNS: tuple[tuple[str, str, str], ...] = (
+    *((se, mo, "first_scan") for se in SENSORS for mo in ("odom", "lrf", "lrf_camera")),
+    ("realistic", "lrf", "survey"),
+    ("realistic", "lrf_camera", "survey"),
+)
 GOAL_POS_RMSE_M = 0.02
 STRETCH_POS_RMSE_M = 0.01
 GOAL_HEADING_RMSE_DEG = 0.5
+GOAL_NEES = (1.5, 4.5)  # docs/ekf.md §9: not overconfident, not grossly conservative
 MEAS_LINE, MEAS_HEADING = 1, 2  # LLOC_MEAS_* of firmware/core/include/lineloc/ekf.h
+# The simulated robot starts exactly at the pose it is told (the paper measures the path from
+# there): its start pose is stated to 1 mm / 1 mrad instead of the default 5 cm / 0.05 rad of a
+# robot placed by hand. With a map from the first scan that start pose is the map's anchor, so
+# the default would make the filter (rightly) claim 5 cm it never errs by (docs/demo.md).
+DEMO_PARAMS: dict[str, float] = {"ekf.init_sigma_xy_m": 0.001, "ekf.init_sigma_theta_rad": 0.001}
+# The ideal LRF measures every beam at once (the simulator's ideal mode has no sweep timing), so
+# the firmware is told so: no de-skew (with it, EKF + LRF would move exact beams: 0.95 mm RMSE
+# instead of 0.10 mm on seed 1).
+IDEAL_PARAMS: dict[str, float] = {"lines.deskew": 0.0}
+
+
+def run_params(sensors: str) -> dict[str, float]:
+    """The parameters the demo's robot runs with (DEMO_PARAMS, plus IDEAL_PARAMS when ideal)."""
+    return {**DEMO_PARAMS, **(IDEAL_PARAMS if sensors == "ideal" else {})}
 
 
 @dataclass(frozen=True)
@@ -61,6 +90,8 @@ class Row:
     summary: dict[str, float]
     lines_per_cycle: float
     headings_fused: int
+    map: str = "first_scan"
+    nees: float = float("nan")
 
 
 @dataclass
@@ -70,11 +101,11 @@ class DemoResult:
     files: list[Path] = field(default_factory=list)
     seconds: float = 0.0
 
-    def row(self, sensors: str, mode: str) -> Row:
+    def row(self, sensors: str, mode: str, map_: str = "first_scan") -> Row:
         for r in self.rows:
-            if r.sensors == sensors and r.mode == mode:
+            if r.sensors == sensors and r.mode == mode and r.map == map_:
                 return r
-        raise KeyError((sensors, mode))
+        raise KeyError((sensors, mode, map_))
 
 
 def _fused_counts(res: RunResult) -> tuple[float, int]:
@@ -98,19 +129,20 @@ def summary_markdown(result: DemoResult) -> str:
     out = [
         f"# lineloc demo: {c.world}, seed {c.seed}, {c.duration_s:g} s",
         "",
-        "| sensors | configuration | position RMSE [cm] | position max [cm] | position final [cm] "
-        "| heading RMSE [deg] | heading max [deg] | heading final [deg] | lines fused / cycle "
-        "| headings fused |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| sensors | map | configuration | position RMSE [cm] | position max [cm] "
+        "| position final [cm] | heading RMSE [deg] | heading max [deg] | heading final [deg] "
+        "| NEES | lines fused / cycle | headings fused |",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in result.rows:
         s = r.summary
         out.append(
-            f"| {r.sensors} | {MODE_LABELS[r.mode]} | {100 * s['pos_rmse_m']:.2f} "
+            f"| {r.sensors} | {MAP_LABELS[r.map]} | {MODE_LABELS[r.mode]} "
+            f"| {100 * s['pos_rmse_m']:.2f} "
             f"| {100 * s['pos_max_m']:.2f} | {100 * s['pos_final_m']:.2f} "
             f"| {np.rad2deg(s['heading_rmse_rad']):.3f} | {np.rad2deg(s['heading_max_rad']):.3f} "
-            f"| {np.rad2deg(s['heading_final_rad']):.3f} | {r.lines_per_cycle:.2f} "
-            f"| {r.headings_fused} |"
+            f"| {np.rad2deg(s['heading_final_rad']):.3f} | {r.nees:.2f} "
+            f"| {r.lines_per_cycle:.2f} | {r.headings_fused} |"
         )
     out += ["", *verdicts(result)]
     return "\n".join(out) + "\n"
@@ -146,6 +178,15 @@ def verdicts(result: DemoResult) -> list[str]:
         f"- The camera {verb} the position RMSE by {abs(1000 * d_pos):.2f} mm and changes the "
         f"heading RMSE by {d_head:+.3f} deg (EKF + LRF + camera vs EKF + LRF, realistic sensors)."
     )
+    sv = result.row("realistic", "lrf_camera", "survey")
+    lo, hi = GOAL_NEES
+    lines.append(
+        f"- Surveyed map (walls off by up to 2 cm / 0.3 deg, that accuracy stated): EKF + LRF + "
+        f"camera position RMSE {100 * sv.summary['pos_rmse_m']:.2f} cm, heading RMSE "
+        f"{np.rad2deg(sv.summary['heading_rmse_rad']):.3f} deg, NEES {sv.nees:.2f} (3 = "
+        f"consistent). One run's NEES rests on a few walls' errors; the goal ({lo:g}..{hi:g}) is "
+        "judged over ten seeds per world by `make consistency` (docs/results/consistency.md)."
+    )
     return lines
 
 
@@ -171,39 +212,52 @@ def run_demo(cfg: DemoConfig, say: Callable[[str], None] = print) -> DemoResult:
     if cfg.engine == "firmware" and cfg.double:
         raise ValueError("the firmware is the float build: the double core needs engine 'library'")
     logs: dict[str, RunLog] = {}
-    runs: dict[tuple[str, str], RunResult] = {}
+    runs: dict[tuple[str, str, str], RunResult] = {}
     main_log: RunLog | None = None
     if cfg.engine == "firmware":
         logs, runs, main_log = _firmware_runs(cfg, core, step)
     else:
         logs, runs = _library_runs(cfg, core, step)
     rows: list[Row] = []
-    errs: dict[tuple[str, str], Errors] = {}
-    for sensors in SENSORS:
-        for mode in MODES:
-            res = runs[(sensors, mode)]
-            truth = logs[sensors].truth
-            assert truth is not None
-            e = errors(res.estimate, truth)
-            errs[(sensors, mode)] = e
-            lpc, nh = _fused_counts(res)
-            rows.append(Row(sensors, mode, e.summary(), lpc, nh))
-            s = e.summary()
-            step(
-                f"{sensors:9s} {MODE_LABELS[mode]:20s} position RMSE "
-                f"{100 * s['pos_rmse_m']:7.2f} cm, heading RMSE "
-                f"{np.rad2deg(s['heading_rmse_rad']):6.3f} deg"
-            )
+    errs: dict[tuple[str, str, str], Errors] = {}
+    for key in RUNS:
+        sensors, mode, map_ = key
+        res = runs[key]
+        truth = logs[sensors].truth
+        assert truth is not None
+        e = errors(res.estimate, truth)
+        errs[key] = e
+        lpc, nh = _fused_counts(res)
+        nees = consistency(res.diagnostics, res.estimate, truth).nees_mean
+        rows.append(Row(sensors, mode, e.summary(), lpc, nh, map_, nees))
+        s = e.summary()
+        step(
+            f"{sensors:9s} {MAP_LABELS[map_]:10s} {MODE_LABELS[mode]:20s} position RMSE "
+            f"{100 * s['pos_rmse_m']:7.2f} cm, heading RMSE "
+            f"{np.rad2deg(s['heading_rmse_rad']):6.3f} deg, NEES {nees:6.2f}"
+        )
     return _write(cfg, core, logs, runs, errs, rows, main_log, step, t0)
+
+
+def survey_map(log: RunLog, double: bool = False) -> np.ndarray:
+    """The log's surveyed walls as map rows with the accuracy the log states (1 sigma = bound /
+    sqrt(3)): what `lineloc replay --given-map` takes by default."""
+    from lineloc.match import Matcher
+
+    ms = log.meta["map_survey"]
+    assert log.map_segments is not None
+    mt = Matcher(double=double)
+    sp, sa = float(ms["sigma_perp_m"]), float(ms["sigma_angle_rad"])
+    return np.array([mt.survey_segment(w[:2], w[2:], sp, sa) for w in log.map_segments])
 
 
 def _library_runs(
     cfg: DemoConfig, core: Core, step: Callable[[str], None]
-) -> tuple[dict[str, RunLog], dict[tuple[str, str], RunResult]]:
+) -> tuple[dict[str, RunLog], dict[tuple[str, str, str], RunResult]]:
     from lineloc.sim import SimConfig, simulate
 
     logs: dict[str, RunLog] = {}
-    runs: dict[tuple[str, str], RunResult] = {}
+    runs: dict[tuple[str, str, str], RunResult] = {}
     for sensors in SENSORS:
         sc = SimConfig(seed=cfg.seed, duration_s=cfg.duration_s, ideal=sensors == "ideal")
         logs[sensors] = simulate(cfg.world, sc)
@@ -213,26 +267,34 @@ def _library_runs(
             f"{len(lg.ticks.t_us)} cycles, {len(lg.scans.t_us)} scans, "
             f"{len(lg.headings.t_us)} camera headings"
         )
-    for sensors in SENSORS:
-        for mode in MODES:
-            runs[(sensors, mode)] = run_localizer(logs[sensors], mode, core=core)
+    for sensors, mode, map_ in RUNS:
+        lg = logs[sensors]
+        given = survey_map(lg, cfg.double) if map_ == "survey" else None
+        runs[(sensors, mode, map_)] = run_localizer(
+            lg, mode, run_params(sensors), core=core, given_map=given
+        )
     return logs, runs
 
 
-def _sil_job(job: tuple[str, int, float, str, str, str]) -> tuple[str, str, RunLog, float, float]:
+def _sil_job(
+    job: tuple[str, int, float, str, str, str, str],
+) -> tuple[str, str, str, RunLog, float, float]:
     """One SIL run (in a worker process): the firmware in `mode`, its capture as a RunLog."""
-    from lineloc.sim import SimConfig
+    from lineloc.sim import SimConfig, simulate
     from lineloc.sim.sil import run_sil_detailed
 
-    world, seed, duration, sensors, mode, fw = job
+    world, seed, duration, sensors, mode, map_, fw = job
     sc = SimConfig(seed=seed, duration_s=duration, ideal=sensors == "ideal")
-    r = run_sil_detailed(world, sc, overrides={"loc.mode": str(MODES[mode])}, fw=Path(fw))
-    return sensors, mode, r.log, r.plant.realtime_factor, r.plant.wall_s
+    given = survey_map(simulate(world, sc)) if map_ == "survey" else None
+    ov = {"loc.mode": str(MODES[mode])}
+    ov.update({k: f"{v:.17g}" for k, v in run_params(sensors).items()})
+    r = run_sil_detailed(world, sc, overrides=ov, fw=Path(fw), given_map=given)
+    return sensors, mode, map_, r.log, r.plant.realtime_factor, r.plant.wall_s
 
 
 def _firmware_runs(
     cfg: DemoConfig, core: Core, step: Callable[[str], None]
-) -> tuple[dict[str, RunLog], dict[tuple[str, str], RunResult], RunLog]:
+) -> tuple[dict[str, RunLog], dict[tuple[str, str, str], RunResult], RunLog]:
     from concurrent.futures import ProcessPoolExecutor
 
     from lineloc.logs.hostlink_capture import pose0_from_params
@@ -241,30 +303,30 @@ def _firmware_runs(
     fw = cfg.firmware if cfg.firmware is not None else firmware_path()
     if not fw.is_file():
         raise FileNotFoundError(f"lineloc-fw not found at {fw} (run `make fw-posix`)")
-    jobs = [
-        (cfg.world, cfg.seed, cfg.duration_s, se, mo, str(fw)) for se in SENSORS for mo in MODES
-    ]
-    sil: dict[tuple[str, str], RunLog] = {}
+    jobs = [(cfg.world, cfg.seed, cfg.duration_s, se, mo, ma, str(fw)) for se, mo, ma in RUNS]
+    sil: dict[tuple[str, str, str], RunLog] = {}
     step(f"firmware in the loop: {fw}, {len(jobs)} runs, {cfg.jobs} at a time")
     with ProcessPoolExecutor(max_workers=max(1, cfg.jobs)) as pool:
-        for sensors, mode, log, rtf, wall in pool.map(_sil_job, jobs):
-            sil[(sensors, mode)] = log
+        for sensors, mode, map_, log, rtf, wall in pool.map(_sil_job, jobs):
+            sil[(sensors, mode, map_)] = log
             fwm = log.meta["firmware"]
             step(
-                f"SIL {sensors:9s} {MODE_LABELS[mode]:20s} {len(log.ticks.t_us)} cycles in "
-                f"{wall:.1f} s ({rtf:.0f}x real time), hostlink frames lost "
-                f"{fwm['hostlink']['lost_frames']}, CRC errors {fwm['hostlink']['crc_errors']}"
+                f"SIL {sensors:9s} {MAP_LABELS[map_]:10s} {MODE_LABELS[mode]:20s} "
+                f"{len(log.ticks.t_us)} cycles in {wall:.1f} s ({rtf:.0f}x real time), hostlink "
+                f"frames lost {fwm['hostlink']['lost_frames']}, CRC errors "
+                f"{fwm['hostlink']['crc_errors']}"
             )
     names = set(core.param_names())
-    runs: dict[tuple[str, str], RunResult] = {}
-    for (sensors, mode), log in sil.items():
+    runs: dict[tuple[str, str, str], RunResult] = {}
+    for (sensors, mode, map_), log in sil.items():
         params = {
             k: float(v)
             for k, v in log.meta["firmware"]["params"].items()
             if k in names and k != "loc.mode"
         }
         pose0 = pose0_from_params(log.meta["firmware"]["params"])
-        res = run_localizer(log, mode, params, core=core, pose0=pose0)
+        given = survey_map(log) if map_ == "survey" else None
+        res = run_localizer(log, mode, params, core=core, pose0=pose0, given_map=given)
         est = log.estimate
         assert est is not None
         same = all(
@@ -273,22 +335,22 @@ def _firmware_runs(
         )
         if not same:
             raise RuntimeError(
-                f"the firmware's poses ({sensors}, {mode}) differ from the replay of its captured "
-                "inputs through the shared library"
+                f"the firmware's poses ({sensors}, {map_}, {mode}) differ from the replay of its "
+                "captured inputs through the shared library"
             )
         res.estimate = est  # the firmware's own (identical) numbers, covariance included
-        runs[(sensors, mode)] = res
+        runs[(sensors, mode, map_)] = res
     step("replayed every capture through the shared library: bit-identical poses")
-    logs = {se: sil[(se, "lrf_camera")] for se in SENSORS}
-    return logs, runs, sil[MAIN_RUN]
+    logs = {se: sil[(se, "lrf_camera", "first_scan")] for se in SENSORS}
+    return logs, runs, sil[(*MAIN_RUN, "first_scan")]
 
 
 def _write(
     cfg: DemoConfig,
     core: Core,
     logs: dict[str, RunLog],
-    runs: dict[tuple[str, str], RunResult],
-    errs: dict[tuple[str, str], Errors],
+    runs: dict[tuple[str, str, str], RunResult],
+    errs: dict[tuple[str, str, str], Errors],
     rows: list[Row],
     main_log: RunLog | None,
     step: Callable[[str], None],
@@ -311,7 +373,7 @@ def _write(
     )
     result.files += [out / "summary.md", out / "summary.json"]
     if main_log is None:
-        main_log = _attach(logs[MAIN_RUN[0]], runs[MAIN_RUN], cfg, core)
+        main_log = _attach(logs[MAIN_RUN[0]], runs[(*MAIN_RUN, "first_scan")], cfg, core)
     else:
         meta = dict(main_log.meta)
         meta["demo"] = _config_json(cfg)
@@ -330,10 +392,11 @@ def _write(
             result.files += write_csv(
                 out, logs[sensors], prefix=f"{sensors}_", parts=("truth", "headings", "ticks")
             )
-        for (sensors, mode), res in runs.items():
+        for (sensors, mode, map_), res in runs.items():
             lg = replace(logs[sensors], estimate=res.estimate, diagnostics=[])
+            tag = "" if map_ == "first_scan" else f"{map_}_"
             result.files += write_csv(
-                out, lg, prefix=f"{sensors}_{mode}_", parts=("estimate", "error")
+                out, lg, prefix=f"{sensors}_{tag}{mode}_", parts=("estimate", "error")
             )
         step(f"wrote CSV trajectories to {out}")
     if cfg.plots:
@@ -355,8 +418,8 @@ def _pick_cycle(res: RunResult) -> int:
 def _figures(
     out: Path,
     logs: dict[str, RunLog],
-    runs: dict[tuple[str, str], RunResult],
-    errs: dict[tuple[str, str], Errors],
+    runs: dict[tuple[str, str, str], RunResult],
+    errs: dict[tuple[str, str, str], Errors],
     cfg: DemoConfig,
 ) -> list[Path]:
     from lineloc import plots
@@ -370,7 +433,7 @@ def _figures(
             plots.trajectories(
                 out / f"fig9_trajectories_{sensors}.png",
                 lg.truth,
-                {m: runs[(sensors, m)].estimate for m in MODES},
+                {m: runs[(sensors, m, "first_scan")].estimate for m in MODES},
                 MODE_LABELS,
                 lg.map_segments,
                 f"Fig. 9: {cfg.world}, {sensors} sensors, seed {cfg.seed}",
@@ -379,12 +442,12 @@ def _figures(
         files.append(
             plots.deviation(
                 out / f"fig10_deviation_{sensors}.png",
-                {m: errs[(sensors, m)] for m in MODES},
+                {m: errs[(sensors, m, "first_scan")] for m in MODES},
                 MODE_LABELS,
                 f"Fig. 10: deviation from the true path ({sensors} sensors)",
             )
         )
-    main = runs[MAIN_RUN]
+    main = runs[(*MAIN_RUN, "first_scan")]
     lg = logs[MAIN_RUN[0]]
     k = _pick_cycle(main)
     d: dict[str, Any] = main.diagnostics[k]

@@ -1,7 +1,10 @@
 """Line extraction through the C core (firmware/core/src/lines.c), via host/csrc/lloc_host_lines.c.
 
 Nothing is computed here: `LineExtractor.extract` hands one scan to the C extractor and returns
-its segments as a NumPy array with the columns of `SEG_FIELDS` (robot frame, metres, radians).
+its segments as a NumPy array with the columns of `SEG_FIELDS` (robot frame, metres, radians),
+and each segment's range-offset Jacobian (`DBIAS_FIELDS`, kept apart: `SEG_FIELDS` is also the
+localizer's segment row). With a `twist` (sensor velocity in the sensor frame) the C extractor
+de-skews the scan per beam timing (lines.h); `beam_offsets_s` exposes that timing model.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ SEG_FIELDS = (
     "last_beam",
     "threshold",
 )
+DBIAS_FIELDS = ("dpsi_db", "drho_db")  # rad/m, m/m: d(psi, rho) / d(common range offset)
 STATS_FIELDS = (
     "n_points",
     "n_invalid",
@@ -71,6 +75,24 @@ def _bind(core: Core) -> ctypes.CDLL:
         "lloc_host_lines_param_set": (_I32, [ctypes.c_void_p, ctypes.c_char_p, _D]),
         "lloc_host_lines_param_get": (_I32, [ctypes.c_void_p, ctypes.c_char_p, _PD]),
         "lloc_host_lines_validate": (_I32, [ctypes.c_void_p, ctypes.POINTER(ctypes.c_char_p)]),
+        "lloc_host_lines_beam_offsets": (_D, [ctypes.c_void_p, ctypes.c_int, _PD]),
+        "lloc_host_lines_extract_moving": (
+            _I32,
+            [
+                ctypes.c_void_p,
+                ctypes.c_int,
+                _D,
+                _D,
+                _PD,
+                ctypes.POINTER(ctypes.c_uint8),
+                _PD,
+                _PD,
+                _PD,
+                ctypes.c_int,
+                ctypes.POINTER(ctypes.c_int),
+                ctypes.POINTER(ctypes.c_uint32),
+            ],
+        ),
         "lloc_host_lines_extract": (
             _I32,
             [
@@ -100,11 +122,13 @@ def _bind(core: Core) -> ctypes.CDLL:
 
 @dataclass(frozen=True)
 class Extraction:
-    """The result of one scan: status, segments (n x len(SEG_FIELDS)) and counters."""
+    """The result of one scan: status, segments (n x len(SEG_FIELDS)), counters, and the
+    range-offset Jacobian of each segment (n x len(DBIAS_FIELDS))."""
 
     status: int
     segments: np.ndarray
     stats: dict[str, int]
+    dbias: np.ndarray
 
     def column(self, name: str) -> np.ndarray:
         return self.segments[:, SEG_FIELDS.index(name)]
@@ -149,6 +173,16 @@ class LineExtractor:
             field = bad.value.decode() if bad.value else "?"
             raise CoreError(st, f"invalid line configuration: {field} ({self.core.status_str(st)})")
 
+    def beam_offsets_s(self, n_beams: int) -> tuple[np.ndarray, float]:
+        """The C timing model (lines.h): each beam's time after beam 0, and the reference time
+        (the scan's middle) after beam 0, in seconds, for the configured sweeps."""
+        if n_beams < 1 or n_beams > self.max_beams:
+            raise ValueError(f"scan of {n_beams} beams (1..{self.max_beams} supported)")
+        off = np.zeros(n_beams, dtype=np.float64)
+        ptr = off.ctypes.data_as(_PD)
+        ref = float(self.lib.lloc_host_lines_beam_offsets(self._buf, n_beams, ptr))
+        return off, ref
+
     def extract(
         self,
         ranges_m: object,
@@ -156,8 +190,10 @@ class LineExtractor:
         increment_rad: float = np.pi / 360,
         status: object | None = None,
         cap: int = 256,
+        twist: tuple[float, float, float] | None = None,
     ) -> Extraction:
-        """Segments of one scan. status: per-beam LLOC_BEAM_* codes (None: all valid)."""
+        """Segments of one scan. status: per-beam LLOC_BEAM_* codes (None: all valid). twist:
+        the sensor's (vx_m_s, vy_m_s, w_rad_s) in its own frame at the scan time (None: none)."""
         r = np.ascontiguousarray(np.asarray(ranges_m, dtype=np.float64).reshape(-1))
         n = r.size
         if n < 1 or n > self.max_beams:
@@ -168,17 +204,25 @@ class LineExtractor:
             if s.size != n:
                 raise ValueError("status must have one entry per beam")
             st_ptr = s.ctypes.data_as(ctypes.POINTER(ctypes.c_uint8))
+        tw = None
+        if twist is not None:
+            tw = np.ascontiguousarray(np.asarray(twist, dtype=np.float64).reshape(-1))
+            if tw.size != 3:
+                raise ValueError("twist is (vx_m_s, vy_m_s, w_rad_s)")
         out = np.zeros((cap, self.width), dtype=np.float64)
+        db = np.zeros((cap, len(DBIAS_FIELDS)), dtype=np.float64)
         n_out = ctypes.c_int()
         stats = (ctypes.c_uint32 * len(STATS_FIELDS))()
-        rc = self.lib.lloc_host_lines_extract(
+        rc = self.lib.lloc_host_lines_extract_moving(
             self._buf,
             n,
             float(start_angle_rad),
             float(increment_rad),
             r.ctypes.data_as(_PD),
             st_ptr,
+            tw.ctypes.data_as(_PD) if tw is not None else None,
             out.ctypes.data_as(_PD),
+            db.ctypes.data_as(_PD),
             cap,
             ctypes.byref(n_out),
             stats,
@@ -187,4 +231,5 @@ class LineExtractor:
             int(rc),
             out[: n_out.value].copy(),
             dict(zip(STATS_FIELDS, (int(v) for v in stats), strict=True)),
+            db[: n_out.value].copy(),
         )

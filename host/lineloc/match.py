@@ -73,6 +73,7 @@ class Matcher:
             "lloc_host_match_cfg_default": (None, [_PD]),
             "lloc_host_match_cfg_validate": (_I32, [_PD, ctypes.POINTER(ctypes.c_char_p)]),
             "lloc_host_match_line_from_points": (_I32, [_PD, _D, _PD]),
+            "lloc_host_match_line_from_survey": (_I32, [_PD, _D, _D, _PD]),
             "lloc_host_match_to_world": (_I32, [_PD, _PD, _PD, _PD]),
             "lloc_host_match_transform_points": (None, [_PD, _PD, _PD]),
             "lloc_host_match_run": (
@@ -125,10 +126,32 @@ class Matcher:
             raise CoreError(st, f"line_from_points: {self.core.status_str(st)}")
         return np.array(out)
 
+    def line_from_survey(
+        self, p1: object, p2: object, sigma_perp_m: float, sigma_angle_rad: float
+    ) -> np.ndarray:
+        """(angle, dist, cov_aa, cov_ab, cov_bb) of a surveyed wall through p1, p2: its offset
+        along the normal off by sigma_perp_m at its middle, its direction by sigma_angle_rad."""
+        out = (_D * 5)()
+        both = [np.asarray(p1, float).ravel(), np.asarray(p2, float).ravel()]
+        pts = self._buf(np.concatenate(both), 4)
+        st = self._lib.lloc_host_match_line_from_survey(pts, sigma_perp_m, sigma_angle_rad, out)
+        if st != 0:
+            raise CoreError(st, f"line_from_survey: {self.core.status_str(st)}")
+        return np.array(out)
+
     def segment(self, p1: object, p2: object, sigma_m: float) -> np.ndarray:
         """A segment row from two end points, its covariance from the end-point sigma."""
         p = np.concatenate([np.asarray(p1, float).ravel(), np.asarray(p2, float).ravel()])
         return np.concatenate([p, self.line_from_points(p[:2], p[2:], sigma_m)])
+
+    def survey_segment(
+        self, p1: object, p2: object, sigma_perp_m: float, sigma_angle_rad: float
+    ) -> np.ndarray:
+        """A segment row from two end points with a survey accuracy (line_from_survey)."""
+        p = np.concatenate([np.asarray(p1, float).ravel(), np.asarray(p2, float).ravel()])
+        return np.concatenate(
+            [p, self.line_from_survey(p[:2], p[2:], sigma_perp_m, sigma_angle_rad)]
+        )
 
     def to_world(self, seg_robot: object, pose: object, P: object | None = None) -> np.ndarray:
         out = (_D * SEG_N)()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -51,3 +52,133 @@ def errors(estimate: Poses, truth: Poses) -> Errors:
         raise ValueError("non-finite estimate")
     t_s = (estimate.t_us - estimate.t_us[0]) * 1e-6
     return Errors(t_s, np.hypot(dx, dy), dx, dy, dth)
+
+
+# --- consistency: NEES against a reference, NIS of the filter's own updates -----------------------
+
+MEAS_LINE, MEAS_HEADING = 1, 2  # LLOC_MEAS_* of firmware/core/include/lineloc/ekf.h
+
+
+def chi2_mean_band(dof: int, n: int, p: float = 0.95) -> tuple[float, float]:
+    """Two-sided band of the mean of n independent chi-square(dof) samples (Wilson-Hilferty,
+    better than 1 % for n * dof >= 10): a consistent filter's mean NIS / NEES falls inside it with
+    probability p."""
+    from statistics import NormalDist
+
+    if n <= 0 or dof <= 0:
+        return (float("nan"), float("nan"))
+    k = float(dof * n)
+    z = NormalDist().inv_cdf(0.5 + 0.5 * p)
+    a = 2.0 / (9.0 * k)
+
+    def q(zz: float) -> float:
+        t = 1.0 - a + zz * np.sqrt(a)
+        return float(k * t * t * t) / n
+
+    return (q(-z), q(z))
+
+
+def nees(estimate: Poses, truth: Poses) -> np.ndarray:
+    """(N,) e^T P^-1 e of the estimate against the truth at its times (3 dof: x, y, heading);
+    NaN where the estimate carries no covariance."""
+    if estimate.cov is None:
+        return np.full(len(estimate), np.nan)
+    idx = np.clip(np.searchsorted(truth.t_us, estimate.t_us), 0, len(truth) - 1)
+    e = np.stack(
+        [
+            estimate.x_m - truth.x_m[idx],
+            estimate.y_m - truth.y_m[idx],
+            wrap_pi(estimate.theta_rad - truth.theta_rad[idx]),
+        ],
+        axis=1,
+    )
+    P = np.asarray(estimate.cov, dtype=float)
+    with np.errstate(all="ignore"):
+        sol = np.linalg.solve(P, e[:, :, None])[:, :, 0]
+    return np.asarray(np.einsum("ni,ni->n", e, sol), dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class Consistency:
+    """What a replay's user asks of the filter's honesty (docs/ekf.md, "How it is checked")."""
+
+    nees_mean: float  # over the cycles after the first `skip` (NaN without a reference)
+    nees_band: tuple[float, float]  # 95 % band of a mean of independent chi2(3) (indicative)
+    line_nis_mean: float  # fused line updates (2 dof)
+    line_nis_band: tuple[float, float]
+    heading_nis_mean: float  # fused headings (1 dof)
+    heading_nis_band: tuple[float, float]
+    lines_fused: int
+    lines_rejected: int  # refused by the EKF (gate, not PD, ...)
+    headings_fused: int
+    headings_rejected: int
+    scans: int  # cycles that fused a scan (or built the map from it)
+    scans_without_pair: int  # of those, how many matched no line
+
+    def summary(self) -> dict[str, float]:
+        n_l = self.lines_fused + self.lines_rejected
+        n_h = self.headings_fused + self.headings_rejected
+        return {
+            "nees_mean": self.nees_mean,
+            "line_nis_mean": self.line_nis_mean,
+            "heading_nis_mean": self.heading_nis_mean,
+            "line_reject_rate": self.lines_rejected / n_l if n_l else float("nan"),
+            "heading_reject_rate": self.headings_rejected / n_h if n_h else float("nan"),
+            "scans_without_pair_rate": self.scans_without_pair / self.scans
+            if self.scans
+            else float("nan"),
+        }
+
+
+def consistency(
+    diagnostics: list[dict[str, Any]],
+    estimate: Poses,
+    truth: Poses | None = None,
+    skip: int = 10,
+) -> Consistency:
+    """NEES (with a reference), NIS and rejection figures of one run's diagnostics records
+    (lineloc.pipeline.RunResult.diagnostics). The first `skip` cycles are left out of the NEES
+    (the start pose's own error is not the filter's)."""
+    from lineloc.localizer import FLAG_SCAN_USED, UPDATE_FIELDS
+
+    ki, ri, ni = (UPDATE_FIELDS.index(f) for f in ("kind", "result", "nis"))
+    lnis: list[float] = []
+    hnis: list[float] = []
+    l_rej = h_rej = scans = no_pair = 0
+    for d in diagnostics:
+        for u in d["updates"]:
+            kind, ok = int(u[ki]), int(u[ri]) == 0
+            if kind == MEAS_LINE:
+                if ok:
+                    lnis.append(float(u[ni]))
+                else:
+                    l_rej += 1
+            elif kind == MEAS_HEADING:
+                if ok:
+                    hnis.append(float(u[ni]))
+                else:
+                    h_rej += 1
+        if int(d["flags"]) & FLAG_SCAN_USED:
+            scans += 1
+            no_pair += len(d["pairs"]) == 0
+    n_e = float("nan")
+    n_cycles = 0
+    if truth is not None and len(truth):
+        v = nees(estimate, truth)[skip:]
+        v = v[np.isfinite(v)]
+        n_cycles = int(v.size)
+        n_e = float(v.mean()) if v.size else float("nan")
+    return Consistency(
+        nees_mean=n_e,
+        nees_band=chi2_mean_band(3, n_cycles),
+        line_nis_mean=float(np.mean(lnis)) if lnis else float("nan"),
+        line_nis_band=chi2_mean_band(2, len(lnis)),
+        heading_nis_mean=float(np.mean(hnis)) if hnis else float("nan"),
+        heading_nis_band=chi2_mean_band(1, len(hnis)),
+        lines_fused=len(lnis),
+        lines_rejected=l_rej,
+        headings_fused=len(hnis),
+        headings_rejected=h_rej,
+        scans=scans,
+        scans_without_pair=no_pair,
+    )

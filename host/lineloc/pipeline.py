@@ -173,12 +173,13 @@ def with_run(
     res: RunResult,
     core: Core,
     given: np.ndarray | None = None,
-    sigma_m: float | None = None,
+    map_accuracy: Mapping[str, Any] | None = None,
     extra: Mapping[str, Any] | None = None,
 ) -> RunLog:
     """`log` with the estimate and diagnostics of `res`, and meta['localizer'] saying how they were
-    computed (mode, parameters, start pose, core build, map source; what `lineloc replay` and
-    `lineloc tune` read back). `extra` adds top-level meta entries."""
+    computed (mode, parameters, start pose, core build, map source and the given map's accuracy as
+    lineloc.cli.common.MapAccuracy.to_meta(); what `lineloc replay` and `lineloc tune` read back).
+    `extra` adds top-level meta entries."""
     meta = dict(log.meta)
     meta["localizer"] = {
         "mode": res.mode,
@@ -186,7 +187,7 @@ def with_run(
         "pose0": list(start_pose(log)),
         "core": core.real_name,
         "given_map": given is not None,
-        "map_sigma_m": sigma_m,
+        "map_accuracy": dict(map_accuracy) if map_accuracy is not None else None,
     }
     meta.update(extra or {})
     return replace(log, meta=meta, estimate=res.estimate, diagnostics=res.diagnostics)

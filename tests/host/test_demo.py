@@ -56,11 +56,27 @@ def test_odometry_alone_is_far_worse(demo: DemoResult) -> None:
 def test_ideal_sensors_reach_millimetres(demo: DemoResult) -> None:
     tol_pos_m = 0.005
     tol_heading_rad = np.deg2rad(0.1)
+    odom = demo.row("ideal", "odom").summary
     for mode in ("lrf", "lrf_camera"):
         s = demo.row("ideal", mode).summary
         assert s["pos_rmse_m"] < tol_pos_m, mode
         assert s["heading_rmse_rad"] < tol_heading_rad, mode
         assert s["pos_rmse_m"] < demo.row("realistic", mode).summary["pos_rmse_m"]
+        # exact wheels: fusing exact lines must not make the estimate worse than odometry alone
+        assert s["pos_rmse_m"] <= odom["pos_rmse_m"], mode
+
+
+def test_surveyed_map_rows(demo: DemoResult) -> None:
+    """The fused configurations against the surveyed floor plan: the goal holds there too, the
+    covariance is neither overconfident nor useless on this seed (the 95 % goal band over ten
+    seeds is `make consistency`'s), and the camera is fused only with the camera."""
+    for mode in ("lrf", "lrf_camera"):
+        r = demo.row("realistic", mode, "survey")
+        assert r.summary["pos_rmse_m"] <= 0.02, mode
+        assert 0.3 < r.nees < 10.0, (mode, r.nees)
+        assert r.lines_per_cycle >= 2.0
+    assert demo.row("realistic", "lrf", "survey").headings_fused == 0
+    assert demo.row("realistic", "lrf_camera", "survey").headings_fused > 100
 
 
 def test_camera_headings_are_fused_only_with_the_camera(demo: DemoResult) -> None:

@@ -47,6 +47,7 @@ def test_every_scan_extracts(scans: list, algo: int, dynamic: bool) -> None:
         assert res.status == STATUS_OK, f"scan {s.index}: status {res.status}"
         seg = res.segments
         assert np.isfinite(seg).all(), f"scan {s.index}: non-finite output"
+        assert res.dbias.shape == (len(seg), 2) and np.isfinite(res.dbias).all()
         if len(seg):
             assert (seg[:, 5] >= 0).all()  # rho >= 0
             assert (np.abs(seg[:, 4]) <= np.pi + 1e-6).all()

@@ -14,7 +14,7 @@ from lineloc.logs.model import RunLog
 from lineloc.sim import WORLDS, SimConfig, World, get_world, raycast, simulate, simulate_detailed
 from lineloc.sim import lrf as lrf_mod
 from lineloc.sim.camera import wrap_pi
-from lineloc.sim.scenario import ERROR_TOGGLES
+from lineloc.sim.scenario import ERROR_COUNTS, ERROR_TOGGLES
 
 BEAM_OK, BEAM_NO_RETURN = 0, 1
 ANGLES = -np.pi / 2 + np.pi / 360 * np.arange(361)
@@ -23,8 +23,9 @@ MAX_RANGE_M = 8.183
 
 
 def only(**on: object) -> SimConfig:
-    """Every error source off except the ones named (with their figures)."""
+    """Every error source off (no people either) except the ones named (with their figures)."""
     kw: dict[str, object] = {k: False for k in ERROR_TOGGLES}
+    kw.update({k: 0 for k in ERROR_COUNTS})
     kw.update(on)
     return SimConfig(**kw)  # type: ignore[arg-type]
 
@@ -176,13 +177,14 @@ def test_mixed_pixels_only_at_depth_edges() -> None:
 def test_beyond_max_range_is_no_return() -> None:
     segs = np.array([[-2.0, -2.0, 12.0, -2.0], [12.0, -2.0, 12.0, 5.0], [12.0, 5.0, -2.0, 5.0],
                      [-2.0, 5.0, -2.0, -2.0]])
-    hall = World("hall", segs, (1.2, 0.7, 0.0), "paper_loop", "14 m x 7 m hall", False, {})
+    hall = World("empty_hall", segs, (1.2, 0.7, 0.0), "paper_loop", "14 m x 7 m hall", False, {})
     for cfg in (SimConfig(seed=1, ideal=True, duration_s=20.0),
                 SimConfig(seed=1, duration_s=20.0)):
         res = simulate_detailed(hall, cfg)
         st = res.log.scans.status
         true_m = res.scan_true_m
-        far = true_m > MAX_RANGE_M + 0.1  # beyond the reach even with bias and noise
+        # beyond the reach even with bias and noise (and no person at the footprint's edge)
+        far = (true_m > MAX_RANGE_M + 0.1) & ~res.scan_mixed
         assert far.sum() > 1000
         assert np.all(st[far] != BEAM_OK)
         assert np.mean(st[far] == BEAM_NO_RETURN) > 0.99  # the rest: the rare dazzle codes
@@ -392,14 +394,16 @@ def test_toggling_one_source_leaves_the_others() -> None:
 @pytest.mark.parametrize("name", WORLDS)
 def test_world_closed_and_trajectory_in_free_space(name: str) -> None:
     world = get_world(name)
-    assert world.closed
     res = simulate_detailed(name, SimConfig(seed=1))
     tr = res.log.truth
     assert tr is not None
     ang = np.linspace(-np.pi, np.pi, 3600, endpoint=False)
+    n_open = 0
     for k in range(0, len(tr), 25):  # from the start pose and along the run
         r = raycast(world, (tr.x_m[k], tr.y_m[k], 0.0), ang, MAX_RANGE_M)
-        assert np.all(np.isfinite(r)), (name, k)
+        assert np.all(np.isfinite(r)) or not world.closed, (name, k)
+        n_open += int(np.count_nonzero(~np.isfinite(r)))
+    assert (n_open == 0) == world.closed  # `closed` is honest both ways
     clearance_m = 0.35
     d = _wall_distance(np.stack([tr.x_m, tr.y_m], axis=1), world.segments)
     assert d.min() > clearance_m

@@ -31,7 +31,9 @@ from lineloc.tune import (
 
 @pytest.fixture(scope="module")
 def log15() -> RunLog:
-    return simulate("paper_room", SimConfig(seed=3, duration_s=15.0))
+    # no people: a person in front of a wall for a few of the 150 cycles doubles this short run's
+    # error, and the tests below compare configurations, not crowds
+    return simulate("paper_room", SimConfig(seed=3, duration_s=15.0, people=0))
 
 
 @pytest.fixture(scope="module")
@@ -70,8 +72,10 @@ def test_baseline_first_best_not_worse(
 
 
 def test_bad_range_scores_worse(log15: RunLog, core32: Core, table: dict[str, ParamInfo]) -> None:
-    # a 1-2 m point-to-line threshold merges walls into one segment: lines are wrong
-    r = parse_range("lines.dist_thresh_m=1:2", table, core32)
+    # at least 100-200 points per segment: most walls give no line, the estimate rides on the
+    # odometry (a 1-2 m distance threshold used to do it, until the end trimming cleaned up the
+    # merged segments it makes: 1.6x the baseline, docs/lines.md)
+    r = parse_range("lines.min_points=100:200", table, core32)
     res = tune(Setup(log15, "lrf_camera", {}), [r], grid_points([r], 2), jobs=1, table=table)
     base = res.baseline.score
     for o in res.outcomes[1:]:

@@ -67,7 +67,8 @@ def test_sim_replay_plot_tune_and_load_onto_the_firmware(tmp_path: Path) -> None
     )
     assert rc == 0, err
     tuned = read_config(best)
-    value = tuned["lines.dist_thresh_m"]
+    # the best candidate, or the baseline (the default 0.05, not written) when none beats it
+    value = tuned.get("lines.dist_thresh_m", 0.05)
     assert value in (0.03, 0.05, 0.07)
 
     hl = tmp_path / "hl.pty"

@@ -26,9 +26,12 @@ import pytest
 
 from lineloc.cli.main import main
 from lineloc.config_file import read_config
+from lineloc.core import load_core
 
 ROOT = Path(__file__).resolve().parents[2]
 GOLDEN = ROOT / "tests" / "golden" / "config_list.txt"
+# every row of the firmware's parameter table (firmware/drivers/src/params.c, read through the core)
+N_PARAMS = len(load_core().param_names())
 
 
 def _fw_path() -> Path:
@@ -175,7 +178,7 @@ def test_list_json(fw: Firmware, which: str) -> None:
     assert rc == 0, err
     doc = json.loads(out)
     assert doc["restart_pending"] is False  # hostlink STATUS flags / CAN HealthRestartPending
-    assert len(doc["params"]) == 56
+    assert len(doc["params"]) == N_PARAMS
     for r in doc["params"]:
         assert r["value"] == r["default"] and not r["differs"], r["name"]
     track = next(r for r in doc["params"] if r["name"] == "odom.track_m")
@@ -296,7 +299,7 @@ def test_dump_edit_load_dump_round_trips(fw: Firmware, which: str, tmp_path: Pat
     link = _link(fw, which)
     first = tmp_path / "first.toml"
     rc, out, err = cli("config", "dump", str(first), *link)
-    assert rc == 0 and out == f"wrote 56 parameters to {first}\n", err
+    assert rc == 0 and out == f"wrote {N_PARAMS} parameters to {first}\n", err
     values = read_config(first)
     assert values["odom.track_m"] == 0.6 and values["lines.n1"] == 10  # shortest decimals, ints
     text = first.read_text()
@@ -311,7 +314,7 @@ def test_dump_edit_load_dump_round_trips(fw: Firmware, which: str, tmp_path: Pat
         "would set odom.track_m = 0.52 m (now 0.6)",
         "would set lines.n1 = 14 (now 10)",
         "would set app.telemetry = 0 (now 1)",
-        f"3 to change, 53 already equal, 0 not in {edited}",
+        f"3 to change, {N_PARAMS - 3} already equal, 0 not in {edited}",
     ]
     assert get(fw, link, "lines.n1") == 10  # a dry run changes nothing
     rc, out, err = cli("config", "load", str(edited), *link)
@@ -320,13 +323,13 @@ def test_dump_edit_load_dump_round_trips(fw: Firmware, which: str, tmp_path: Pat
         "set odom.track_m = 0.52 m (was 0.6)",
         "set lines.n1 = 14 (was 10)",
         "set app.telemetry = 0 (was 1)",
-        "3 set, 0 refused, 53 already equal",
+        f"3 set, 0 refused, {N_PARAMS - 3} already equal",
     ]
     second = tmp_path / "second.toml"
     assert cli("config", "dump", str(second), *_other(fw, which))[0] == 0
     assert read_config(second) == read_config(edited)
     rc, out, _ = cli("config", "load", str(second), *link)
-    assert rc == 0 and out == "0 set, 0 refused, 56 already equal\n"
+    assert rc == 0 and out == f"0 set, 0 refused, {N_PARAMS} already equal\n"
 
 
 def test_dump_to_stdout_and_load_with_save(fw: Firmware, tmp_path: Path) -> None:

@@ -18,7 +18,7 @@ def test_demo_writes_table_figures_log_and_csv(
     out = tmp_path / "demo"
     assert main(["demo", "--duration", "20", "--out", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "| sensors | configuration | position RMSE [cm]" in text
+    assert "| sensors | map | configuration | position RMSE [cm]" in text
     assert str(out) in text
     for name in (
         "fig9_trajectories_realistic.png",
@@ -31,7 +31,9 @@ def test_demo_writes_table_figures_log_and_csv(
         data = (out / name).read_bytes()
         assert data[:8] == PNG_MAGIC and len(data) > 10_000, name
     md = (out / "summary.md").read_text()
-    assert md.count("\n| realistic |") == 3 and md.count("\n| ideal |") == 3
+    assert md.count("\n| realistic | first scan |") == 3
+    assert md.count("\n| ideal | first scan |") == 3
+    assert md.count("\n| realistic | surveyed |") == 2
     from lineloc.logs.mcap_io import read_mcap
 
     log = read_mcap(out / "demo_realistic_lrf_camera.mcap")

@@ -10,7 +10,7 @@
 #include "lineloc/config_store.h"
 #include "lineloc/params.h"
 
-#define BANK_SIZE 512u
+#define BANK_SIZE 1024u  /* the smallest real bank: one STM32F103 page (ports/stm32f1/flash_f1.c) */
 
 /* Every parameter equal, bit for bit. */
 static bool prv_same_cfg(const lloc_config_t *a, const lloc_config_t *b)

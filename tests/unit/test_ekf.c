@@ -437,6 +437,7 @@ static void test_predict_input_noise_by_hand(void **state)
     lloc_ekf_cfg_t cfg;
     lloc_ekf_cfg_default(&cfg);
     cfg.predict_mode = LLOC_PREDICT_EULER;
+    cfg.odo_model = LLOC_ODO_PAPER;  /* eq. 7 */
     cfg.q_floor_xy_m2_s = LLOC_R(0.0);
     cfg.q_floor_theta_rad2_s = LLOC_R(0.0);
     lloc_ekf_t e;
@@ -1127,7 +1128,28 @@ static void test_cfg_validate_each_field(void **state)
     BAD(c.init_sigma_theta_rad = LLOC_R(4.5), "ekf.init_sigma_theta_rad");
     BAD(c.init_sigma_theta_rad = LLOC_R(-INFINITY), "ekf.init_sigma_theta_rad");
     BAD(c.init_sigma_theta_rad = LLOC_R(NAN), "ekf.init_sigma_theta_rad");
+    BAD(c.odo_model = 2u, "ekf.odo_model");
+    BAD(c.wheel_var_m2_per_m = LLOC_R(-1e-9), "ekf.wheel_var_m2_per_m");
+    BAD(c.wheel_var_m2_per_m = LLOC_R(0.11), "ekf.wheel_var_m2_per_m");
+    BAD(c.wheel_var_m2_per_m = LLOC_R(NAN), "ekf.wheel_var_m2_per_m");
+    BAD(c.turn_var_rad2_per_rad = LLOC_R(-1e-9), "ekf.turn_var_rad2_per_rad");
+    BAD(c.turn_var_rad2_per_rad = LLOC_R(NAN), "ekf.turn_var_rad2_per_rad");
+    BAD(c.wheel_scale_sigma = LLOC_R(0.21), "ekf.wheel_scale_sigma");
+    BAD(c.wheel_scale_sigma = LLOC_R(NAN), "ekf.wheel_scale_sigma");
+    BAD(c.track_sigma = LLOC_R(-0.01), "ekf.track_sigma");
+    BAD(c.track_sigma = LLOC_R(INFINITY), "ekf.track_sigma");
+    BAD(c.map_model = 2u, "ekf.map_model");
+    BAD(c.lrf_bias_sigma_m = LLOC_R(-1e-3), "ekf.lrf_bias_sigma_m");
+    BAD(c.lrf_bias_sigma_m = LLOC_R(1.5), "ekf.lrf_bias_sigma_m");
+    BAD(c.lrf_bias_sigma_m = LLOC_R(NAN), "ekf.lrf_bias_sigma_m");
     /* the documented range ends are accepted */
+    GOOD(c.odo_model = LLOC_ODO_PAPER);
+    GOOD(c.wheel_var_m2_per_m = LLOC_R(0.1));
+    GOOD(c.turn_var_rad2_per_rad = LLOC_R(0.0));
+    GOOD(c.wheel_scale_sigma = LLOC_R(0.2));
+    GOOD(c.track_sigma = LLOC_R(0.0));
+    GOOD(c.map_model = LLOC_MAP_ERR_NOISE);
+    GOOD(c.lrf_bias_sigma_m = LLOC_R(1.0));
     GOOD(c.predict_mode = LLOC_PREDICT_EULER);
     GOOD(c.input_noise_delta = LLOC_R(0.0));
     GOOD(c.input_noise_delta = LLOC_R(1.0));
@@ -1152,6 +1174,16 @@ static void test_cfg_validate_each_field(void **state)
     assert_int_equal(lloc_ekf_set_state(&e, &pn, NULL), LLOC_ERR_NONFINITE);
     const lloc_real_t Pbad[9] = {LLOC_R(1e-2), 0, 0, 0, LLOC_R(-1e-2), 0, 0, 0, LLOC_R(1e-2)};
     assert_int_equal(lloc_ekf_set_state(&e, &p, Pbad), LLOC_ERR_NOT_PD);
+    /* ... and a P0 with a positive diagonal that is not positive definite (|rho_xy| > 1), or not
+     * symmetric: the filter would otherwise start from a covariance no update accepts */
+    const lloc_real_t Pcorr[9] = {LLOC_R(1e-2), LLOC_R(1.1e-2), 0, LLOC_R(1.1e-2), LLOC_R(1e-2), 0, 0, 0,
+                                  LLOC_R(1e-2)};
+    assert_int_equal(lloc_ekf_set_state(&e, &p, Pcorr), LLOC_ERR_NOT_PD);
+    const lloc_real_t Pasym[9] = {LLOC_R(1e-2), LLOC_R(5e-3), 0, 0, LLOC_R(1e-2), 0, 0, 0, LLOC_R(1e-2)};
+    assert_int_equal(lloc_ekf_set_state(&e, &p, Pasym), LLOC_ERR_NOT_PD);
+    assert_near(e.P[0][1], 0.0, 0.0);  /* refused: P unchanged */
+    const lloc_real_t Pok[9] = {LLOC_R(1e-2), LLOC_R(5e-3), 0, LLOC_R(5e-3), LLOC_R(1e-2), 0, 0, 0, LLOC_R(1e-2)};
+    assert_int_equal(lloc_ekf_set_state(&e, &p, Pok), LLOC_OK);
 }
 
 static void test_config_apply_keeps_active(void **state)

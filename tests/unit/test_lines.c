@@ -322,7 +322,36 @@ static void test_defaults_and_validation(void **state)
     CASE(c.sigma_r0_m = NAN, "lines.sigma_r0_m");
     CASE(c.sigma_r1 = -1.0f, "lines.sigma_r1");
     CASE(c.sigma_phi_rad = 1.0f, "lines.sigma_phi_rad");
+    CASE(c.deskew = 2, "lines.deskew");
+    CASE(c.n_sweeps = 0, "lines.n_sweeps");
+    CASE(c.n_sweeps = 5, "lines.n_sweeps");
+    CASE(c.sweep_s = 0.0f, "lines.sweep_s");
+    CASE(c.sweep_s = NAN, "lines.sweep_s");
+    CASE(c.sweep_s = 1.5f, "lines.sweep_s");
+    CASE(c.fov_share = 0.0f, "lines.fov_share");
+    CASE(c.fov_share = 1.01f, "lines.fov_share");
+    CASE(c.sigma_bias_m = -0.001f, "lines.sigma_bias_m");
+    CASE(c.sigma_bias_m = 0.51f, "lines.sigma_bias_m");
+    CASE(c.sigma_bias_m = NAN, "lines.sigma_bias_m");
+    CASE(c.min_length_m = -0.1f, "lines.min_length_m");
+    CASE(c.min_length_m = NAN, "lines.min_length_m");
+    CASE(c.min_length_m = 101.0f, "lines.min_length_m");
 #undef CASE
+    /* the new fields' documented defaults */
+    lloc_lines_cfg_default(&c);
+    assert_int_equal(c.deskew, 1);
+    assert_int_equal(c.n_sweeps, 2);
+    assert_near(c.sweep_s, 1.0 / 75.0, 1e-9);
+    assert_near(c.fov_share, 0.5, 0.0);
+    assert_near(c.sigma_bias_m, 0.02, 1e-9);
+    assert_near(c.min_length_m, 0.3, 1e-7);
+    /* the edges are inside */
+    c.n_sweeps = 1;
+    c.fov_share = 1.0f;
+    c.sweep_s = 1.0f;
+    c.sigma_bias_m = 0.5f;
+    c.min_length_m = 0.0f;
+    assert_int_equal(lloc_lines_cfg_validate(&c, &bad), LLOC_OK);
     assert_int_equal(lloc_lines_cfg_validate(NULL, &bad), LLOC_ERR_ARG);
 }
 
@@ -617,13 +646,14 @@ static void test_dynamic_threshold(void **state)
 }
 
 /* Monte Carlo: empirical variances of (psi, rho) vs the predicted covariance, ratio in [0.8, 1.25]. */
-static void prv_mc(uint8_t algo, const wall_t *w, double s0, double s1, double sphi)
+static void prv_mc(uint8_t algo, const wall_t *w, double s0, double s1, double sphi, double sb)
 {
     enum { N = 3000 };
     lloc_lines_cfg_t c = prv_cfg(algo, LLOC_LINES_FIT_TLS, false);
     c.sigma_r0_m = (lloc_real_t)s0;
     c.sigma_r1 = (lloc_real_t)s1;
     c.sigma_phi_rad = (lloc_real_t)sphi;
+    c.sigma_bias_m = (lloc_real_t)sb;  /* 0: independent beams only */
     c.dist_thresh_m = 0.10f;  /* every point an inlier: the same set each trial */
     c.max_gap_m = 0.5f;
     double psi0, rho0;
@@ -639,6 +669,7 @@ static void prv_mc(uint8_t algo, const wall_t *w, double s0, double s1, double s
         g_scan.n_beams = nb;
         g_scan.start_angle_rad = (lloc_real_t)(-PI / 2);
         g_scan.increment_rad = (lloc_real_t)(0.5 * DEG);
+        const double bias = sb * lloc_rng_normal(&rng);  /* one offset for every beam of this scan */
         for (unsigned i = 0; i < nb; ++i) {
             const double a = -PI / 2 + i * 0.5 * DEG + sphi * lloc_rng_normal(&rng);
             const double den = cos(a - psi0);
@@ -650,7 +681,7 @@ static void prv_mc(uint8_t algo, const wall_t *w, double s0, double s1, double s
                 g_scan.status[i] = LLOC_BEAM_NO_RETURN;
                 continue;
             }
-            const double rn = r + (s0 + s1 * r) * lloc_rng_normal(&rng);
+            const double rn = r + bias + (s0 + s1 * r) * lloc_rng_normal(&rng);
             /* keep sub-mm resolution out of it: ranges are whole mm, so use sigma >> 1 mm */
             g_scan.range_mm[i] = (uint16_t)floor(rn * 1000.0 + 0.5);
             g_scan.status[i] = LLOC_BEAM_OK;
@@ -678,9 +709,9 @@ static void prv_mc(uint8_t algo, const wall_t *w, double s0, double s1, double s
     const double cpr = spr / cnt - (sp / cnt) * (sr / cnt);
     const double ratio_p = vp / (paa / cnt);
     const double ratio_r = vr / (pbb / cnt);
-    print_message("# mc algo %u wall (%.1f,%.1f)-(%.1f,%.1f) s0 %.3f s1 %.3f sphi %.4f: var psi ratio %.3f, "
+    print_message("# mc algo %u wall (%.1f,%.1f)-(%.1f,%.1f) s0 %.3f s1 %.3f sphi %.4f sb %.3f: var psi ratio %.3f, "
                   "var rho ratio %.3f, corr emp %.3f pred %.3f\n",
-                  algo, w->x1, w->y1, w->x2, w->y2, s0, s1, sphi, ratio_p, ratio_r, cpr / sqrt(vp * vr),
+                  algo, w->x1, w->y1, w->x2, w->y2, s0, s1, sphi, sb, ratio_p, ratio_r, cpr / sqrt(vp * vr),
                   pab / sqrt(paa * pbb));
     assert_true(ratio_p >= 0.8 && ratio_p <= 1.25);
     assert_true(ratio_r >= 0.8 && ratio_r <= 1.25);
@@ -694,10 +725,584 @@ static void test_covariance_monte_carlo(void **state)
     const wall_t oblique = {0.8, 2.2, 3.5, 0.4};  /* centroid off the foot point: psi/rho correlated */
     const wall_t front = {2.0, -1.0, 2.0, 1.5};
     for (int a = 0; a < 2; ++a) {
-        prv_mc(k_algos[a], &oblique, 0.010, 0.0, 0.0);
-        prv_mc(k_algos[a], &front, 0.010, 0.0, 0.0);
-        prv_mc(k_algos[a], &oblique, 0.005, 0.005, 0.002);
+        prv_mc(k_algos[a], &oblique, 0.010, 0.0, 0.0, 0.0);
+        prv_mc(k_algos[a], &front, 0.010, 0.0, 0.0, 0.0);
+        prv_mc(k_algos[a], &oblique, 0.005, 0.005, 0.002, 0.0);
+        /* a range offset common to the scan on top: the predicted covariance includes it */
+        prv_mc(k_algos[a], &oblique, 0.010, 0.0, 0.0, 0.020);
+        prv_mc(k_algos[a], &front, 0.010, 0.0, 0.0, 0.020);
     }
+}
+
+/* ---- correlated range error (lines.h, "Correlated range error") ----------------------------- */
+
+/* Add b_mm to every valid range of g_scan. */
+static void prv_shift_ranges(const lloc_scan_t *src, int b_mm)
+{
+    g_scan = *src;
+    for (unsigned i = 0; i < g_scan.n_beams; ++i) {
+        if (g_scan.status[i] == LLOC_BEAM_OK) {
+            g_scan.range_mm[i] = (uint16_t)((int)g_scan.range_mm[i] + b_mm);
+        }
+    }
+}
+
+/* dbias = d(psi, rho)/db against a central difference: every range +-B, the same points refitted. */
+static void test_bias_jacobian_finite_difference(void **state)
+{
+    (void)state;
+    static lloc_scan_t base;
+    const wall_t walls[] = {
+        {1.0, -1.5, 1.0, 1.5},   /* straight ahead, near */
+        {3.0, -2.0, 3.0, 2.0},   /* ahead, farther */
+        {6.0, -1.0, 6.0, 3.0},   /* far, off-centre: oblique incidence */
+        {0.8, 2.2, 3.5, 0.4},    /* oblique, foot point off the segment */
+        {-2.0, 1.2, 3.0, 1.2},   /* to the left, grazing at one end */
+        {0.5, -3.0, 4.0, -0.6},  /* to the right, steep */
+    };
+    enum { B_MM = 20 };
+    const double tol_rel = 0.02;
+    for (size_t wi = 0; wi < sizeof walls / sizeof walls[0]; ++wi) {
+        for (int a = 0; a < 2; ++a) {
+            lloc_lines_cfg_t c = prv_cfg(k_algos[a], LLOC_LINES_FIT_TLS, false);
+            c.dist_thresh_m = 0.10f;  /* every point an inlier: the same set in the three fits */
+            c.max_gap_m = 1.0f;
+            c.refine_ends = 0u;
+            c.min_length_m = 0.0f;
+            prv_cast(&base, 361, -PI / 2, 0.5 * DEG, &walls[wi], 1, 0.0, NULL, NULL);
+            lloc_segment_t s0, sp, sm;
+            prv_shift_ranges(&base, 0);
+            expect_n(prv_extract(&c, NULL), 1);
+            s0 = g_seg[0];
+            prv_shift_ranges(&base, B_MM);
+            expect_n(prv_extract(&c, NULL), 1);
+            sp = g_seg[0];
+            prv_shift_ranges(&base, -B_MM);
+            expect_n(prv_extract(&c, NULL), 1);
+            sm = g_seg[0];
+            assert_int_equal(sp.n_points, s0.n_points);
+            assert_int_equal(sm.n_points, s0.n_points);
+            const double b = B_MM * 1e-3;
+            const double fd_psi = prv_wrap((double)sp.line.angle_rad - (double)sm.line.angle_rad) / (2.0 * b);
+            const double fd_rho = ((double)sp.line.dist_m - (double)sm.line.dist_m) / (2.0 * b);
+            print_message("# dbias wall %zu algo %d: dpsi/db %.5f (fd %.5f) rad/m, drho/db %.5f (fd %.5f)\n", wi, a,
+                          (double)s0.dbias[0], fd_psi, (double)s0.dbias[1], fd_rho);
+            assert_near(s0.dbias[0], fd_psi, tol_rel * fabs(fd_psi) + 2e-4);
+            assert_near(s0.dbias[1], fd_rho, tol_rel * fabs(fd_rho) + 2e-4);
+            /* the covariance gains exactly sigma_b^2 J J^T */
+            lloc_lines_cfg_t c0 = c;
+            c0.sigma_bias_m = 0.0f;
+            prv_shift_ranges(&base, 0);
+            expect_n(prv_extract(&c0, NULL), 1);
+            const double sb2 = (double)c.sigma_bias_m * (double)c.sigma_bias_m;
+            const double j0 = s0.dbias[0], j1 = s0.dbias[1];
+            assert_near(s0.line.cov.aa, (double)g_seg[0].line.cov.aa + sb2 * j0 * j0, 1e-6 * (double)s0.line.cov.aa);
+            assert_near(s0.line.cov.ab, (double)g_seg[0].line.cov.ab + sb2 * j0 * j1,
+                        1e-6 * sqrt((double)s0.line.cov.aa * (double)s0.line.cov.bb));
+            assert_near(s0.line.cov.bb, (double)g_seg[0].line.cov.bb + sb2 * j1 * j1, 1e-6 * (double)s0.line.cov.bb);
+            assert_near(g_seg[0].dbias[0], s0.dbias[0], 0.0);  /* J does not depend on sigma_b */
+        }
+    }
+    /* lloc_lines_fit (points as beams from the origin) gives the same J as the extractor */
+    lloc_point_t p[50];
+    for (int i = 0; i < 50; ++i) {
+        p[i].x_m = (lloc_real_t)(0.8 + 2.7 * i / 49.0);
+        p[i].y_m = (lloc_real_t)(2.2 - 1.8 * i / 49.0);
+    }
+    lloc_lines_cfg_t c = prv_cfg(LLOC_LINES_ALGO_LSQ, LLOC_LINES_FIT_TLS, false);
+    lloc_segment_t s0, sp;
+    assert_int_equal(lloc_lines_fit(&c, p, 50, &s0), LLOC_OK);
+    for (int i = 0; i < 50; ++i) {  /* every point 1 mm farther along its own beam */
+        const double r = hypot((double)p[i].x_m, (double)p[i].y_m);
+        p[i].x_m = (lloc_real_t)((double)p[i].x_m * (r + 1e-3) / r);
+        p[i].y_m = (lloc_real_t)((double)p[i].y_m * (r + 1e-3) / r);
+    }
+    assert_int_equal(lloc_lines_fit(&c, p, 50, &sp), LLOC_OK);
+    assert_near(s0.dbias[0], prv_wrap((double)sp.line.angle_rad - (double)s0.line.angle_rad) / 1e-3, 0.01);
+    assert_near(s0.dbias[1], ((double)sp.line.dist_m - (double)s0.line.dist_m) / 1e-3, 0.01);
+}
+
+/* A long wall's covariance stops shrinking at the sigma_b level as points are added (denser
+ * beams over the same wall); with sigma_b = 0 it keeps shrinking like 1/N. */
+static void test_bias_floor_long_wall(void **state)
+{
+    (void)state;
+    const wall_t w = {3.0, -4.0, 3.0, 4.0};  /* 8 m wall, 3 m ahead: 106 degrees of the field */
+    const unsigned nbs[3] = {181, 361, 721};
+    double var_rho[2][3], var_psi[2][3], jr[3];
+    for (int with_bias = 0; with_bias < 2; ++with_bias) {
+        for (int k = 0; k < 3; ++k) {
+            lloc_lines_cfg_t c = prv_cfg(LLOC_LINES_ALGO_LSQ, LLOC_LINES_FIT_TLS, false);
+            c.sigma_bias_m = with_bias ? 0.02f : 0.0f;
+            c.dist_thresh_m = 0.10f;
+            c.max_gap_m = 1.0f;
+            prv_cast(&g_scan, nbs[k], -PI / 2, PI / (nbs[k] - 1), &w, 1, 0.0, NULL, NULL);
+            expect_n(prv_extract(&c, NULL), 1);
+            var_rho[with_bias][k] = g_seg[0].line.cov.bb;
+            var_psi[with_bias][k] = g_seg[0].line.cov.aa;
+            jr[k] = g_seg[0].dbias[1];
+            print_message("# long wall %u beams, %u points, sigma_b %.2f: sigma_rho %.2f mm, sigma_psi %.3f mrad\n",
+                          nbs[k], g_seg[0].n_points, (double)c.sigma_bias_m, 1e3 * sqrt(var_rho[with_bias][k]),
+                          1e3 * sqrt(var_psi[with_bias][k]));
+        }
+    }
+    for (int k = 0; k < 3; ++k) {
+        /* never below the common part: sigma_b^2 (drho/db)^2, and drho/db is about mean cos = 0.6 .. 1 */
+        assert_true(jr[k] > 0.5 && jr[k] < 1.0);
+        assert_true(var_rho[1][k] >= 0.02 * 0.02 * jr[k] * jr[k]);
+    }
+    /* independent beams: 4x the points, about 1/4 of the variance; with the common part: > 0.9 */
+    assert_true(var_rho[0][2] < 0.35 * var_rho[0][0]);
+    assert_true(var_rho[1][2] > 0.9 * var_rho[1][0]);
+    assert_true(sqrt(var_rho[1][2]) > 0.01);  /* 1 cm at least, whatever the number of points */
+}
+
+/* ---- the work area ------------------------------------------------------------------------ */
+
+static void test_work_init(void **state)
+{
+    (void)state;
+    wall_t w[4];
+    prv_room(w, 0.2);
+    prv_cast(&g_scan, 361, -PI / 2, 0.5 * DEG, w, 4, 0.0, NULL, NULL);
+    const lloc_lines_cfg_t c = prv_cfg(LLOC_LINES_ALGO_LSQ, LLOC_LINES_FIT_TLS, false);
+    size_t n = prv_extract(&c, NULL);
+    static lloc_segment_t ref[64];
+    memcpy(ref, g_seg, sizeof ref);
+    /* garbage that happens to look like a valid table for this geometry, then init: rebuilt */
+    memset(&g_work, 0x5A, sizeof g_work);
+    g_work.trig_n = 361;
+    g_work.trig_check = (uint16_t)(361u ^ 0xA5A5u);
+    g_work.trig_start_rad = g_scan.start_angle_rad;
+    g_work.trig_inc_rad = g_scan.increment_rad;
+    lloc_lines_work_init(&g_work);
+    assert_int_equal(g_work.trig_n, 0);
+    assert_int_equal(prv_extract(&c, NULL), n);
+    assert_memory_equal(ref, g_seg, n * sizeof g_seg[0]);
+}
+
+/* ---- per-beam timing and de-skew (lines.h, lloc_lines_twist_t) --------------------------- */
+
+/* The timing model against its formula (and, for 361 beams / 2 sweeps, the simulator's: even
+ * beams from the first sweep, odd from the second, 0.5 deg of field per 1/720 of a sweep). */
+static void test_beam_timing(void **state)
+{
+    (void)state;
+    lloc_lines_cfg_t c;
+    lloc_lines_cfg_default(&c);
+    const double T = 1.0 / 75.0;
+    double hi = 0.0;
+    for (unsigned i = 0; i < 361; ++i) {
+        const double sim = (i % 2) * T + (0.5 * i) / 360.0 * T;  /* host/lineloc/sim/lrf.py */
+        assert_near(lloc_lines_beam_offset_s(&c, 361, (uint16_t)i), sim, 1e-7);
+        hi = fmax(hi, sim);
+    }
+    assert_near(lloc_lines_ref_offset_s(&c, 361), 0.5 * hi, 1e-7);
+    assert_near(hi, T + 359.0 / 720.0 * T, 1e-12);  /* the last beam of the second sweep */
+    /* one sweep over the whole revolution (a scanner without interlacing) */
+    c.n_sweeps = 1;
+    c.fov_share = 1.0f;
+    assert_near(lloc_lines_beam_offset_s(&c, 181, 180), T, 1e-7);
+    assert_near(lloc_lines_ref_offset_s(&c, 181), 0.5 * T, 1e-7);
+    /* four sweeps of 721 beams: the latest is beam 719 (sweep 3) */
+    c.n_sweeps = 4;
+    c.fov_share = 0.5f;
+    assert_near(lloc_lines_ref_offset_s(&c, 721), 0.5 * (3.0 * T + 719.0 / 720.0 * 0.5 * T), 1e-7);
+    /* degenerate counts */
+    assert_near(lloc_lines_beam_offset_s(&c, 1, 0), 0.0, 0.0);
+    assert_near(lloc_lines_ref_offset_s(&c, 1), 0.0, 0.0);
+    assert_near(lloc_lines_beam_offset_s(&c, 361, 361), 0.0, 0.0);
+    c.n_sweeps = 2;
+    assert_near(lloc_lines_ref_offset_s(&c, 2), 0.5 * (T + 0.5 * T), 1e-7);
+}
+
+/* The pose at tau of a sensor moving with the constant twist (vx, vy, w), exact. */
+static void prv_twist_pose(double vx, double vy, double w, double tau, double pose[3])
+{
+    const double th = w * tau;
+    const double a = fabs(th) > 1e-12 ? sin(th) / th : 1.0;
+    const double b = fabs(th) > 1e-12 ? (1.0 - cos(th)) / th : 0.0;
+    pose[0] = tau * (a * vx - b * vy);
+    pose[1] = tau * (b * vx + a * vy);
+    pose[2] = th;
+}
+
+/* Ray-cast walls (given in the frame of the sensor at the reference time) with every beam taken
+ * from the sensor pose at its own time; noise-free, whole mm. */
+static void prv_cast_moving(lloc_scan_t *sc, const lloc_lines_cfg_t *c, const wall_t *walls, size_t nw, double vx,
+                            double vy, double w)
+{
+    const unsigned nb = 361;
+    const double t_ref = lloc_lines_ref_offset_s(c, (uint16_t)nb);
+    memset(sc, 0, sizeof *sc);
+    sc->n_beams = (uint16_t)nb;
+    sc->start_angle_rad = (lloc_real_t)(-PI / 2);
+    sc->increment_rad = (lloc_real_t)(0.5 * DEG);
+    for (unsigned i = 0; i < nb; ++i) {
+        double pose[3];
+        prv_twist_pose(vx, vy, w, (double)lloc_lines_beam_offset_s(c, (uint16_t)nb, (uint16_t)i) - t_ref, pose);
+        /* the walls in the beam's own sensor frame */
+        wall_t local[8];
+        const double cs = cos(pose[2]), sn = sin(pose[2]);
+        for (size_t j = 0; j < nw; ++j) {
+            const double x1 = walls[j].x1 - pose[0], y1 = walls[j].y1 - pose[1];
+            const double x2 = walls[j].x2 - pose[0], y2 = walls[j].y2 - pose[1];
+            local[j] = (wall_t){cs * x1 + sn * y1, -sn * x1 + cs * y1, cs * x2 + sn * y2, -sn * x2 + cs * y2};
+        }
+        static lloc_scan_t one;
+        prv_cast(&one, nb, -PI / 2, 0.5 * DEG, local, nw, 0.0, NULL, NULL);
+        sc->range_mm[i] = one.range_mm[i];
+        sc->status[i] = one.status[i];
+    }
+}
+
+/* Worst (psi, rho) error of the walls that 20 beams or more see, in the reference frame (a wall
+ * not found: pi and 1 km). */
+static void prv_wall_errors(size_t n, const wall_t *walls, size_t nw, double *e_psi, double *e_rho, size_t *n_walls)
+{
+    static lloc_scan_t tmp;
+    static int hit[LLOC_CFG_MAX_BEAMS];
+    prv_cast(&tmp, 361, -PI / 2, 0.5 * DEG, walls, nw, 0.0, NULL, hit);
+    *e_psi = 0.0;
+    *e_rho = 0.0;
+    *n_walls = 0;
+    for (size_t j = 0; j < nw; ++j) {
+        unsigned hits = 0;
+        for (unsigned i = 0; i < 361; ++i) {
+            hits += hit[i] == (int)j;
+        }
+        if (hits < 20u) {
+            continue;
+        }
+        (*n_walls)++;
+        const int k = prv_find(g_seg, n, &walls[j]);
+        if (k < 0) {  /* lost: the worst error there is */
+            *e_psi = PI;
+            *e_rho = 1e3;
+            continue;
+        }
+        double psi, rho;
+        prv_truth(&walls[j], &psi, &rho);
+        *e_psi = fmax(*e_psi, fabs(prv_wrap((double)g_seg[k].line.angle_rad - psi)));
+        *e_rho = fmax(*e_rho, fabs((double)g_seg[k].line.dist_m - rho));
+    }
+}
+
+static void test_deskew_moving_sensor(void **state)
+{
+    (void)state;
+    wall_t w[4];
+    prv_room(w, 25.0 * DEG);
+    const struct {
+        double vx, vy, w;
+    } tw[4] = {{1.5, 0.0, 0.0}, {0.0, 0.0, 2.0}, {1.0, 0.3, -1.2}, {-0.8, 0.0, 3.0}};
+    for (int a = 0; a < 2; ++a) {
+        for (int t = 0; t < 4; ++t) {
+            lloc_lines_cfg_t c = prv_cfg(k_algos[a], LLOC_LINES_FIT_TLS, false);
+            prv_cast_moving(&g_scan, &c, w, 4, tw[t].vx, tw[t].vy, tw[t].w);
+            const lloc_lines_twist_t twist = {(lloc_real_t)tw[t].vx, (lloc_real_t)tw[t].vy, (lloc_real_t)tw[t].w};
+            size_t n = 0;
+            assert_int_equal(lloc_lines_extract_moving(&c, &g_scan, &twist, &g_work, g_seg, 64, &n, NULL), LLOC_OK);
+            double ep, er;
+            size_t nw;
+            prv_wall_errors(n, w, 4, &ep, &er, &nw);
+            /* without de-skew: the scan as if taken at one instant */
+            size_t n0 = 0;
+            assert_int_equal(lloc_lines_extract(&c, &g_scan, &g_work, g_seg, 64, &n0, NULL), LLOC_OK);
+            double ep0 = 0.0, er0 = 0.0;
+            prv_wall_errors(n0, w, 4, &ep0, &er0, &nw);
+            print_message("# deskew algo %d twist (%.1f, %.1f, %.1f): psi err %.2f mrad (%.4g without), "
+                          "rho err %.2f mm (%.4g without), %zu segments (%zu without)\n", a, tw[t].vx, tw[t].vy, tw[t].w, 1e3 * ep,
+                          1e3 * ep0, 1e3 * er, 1e3 * er0, n, n0);
+            expect_n(n, nw);
+            assert_true(ep < TOL0_PSI_RAD);
+            assert_true(er < TOL0_RHO_M);
+            assert_true(ep0 > 2.0 * ep || er0 > 2.0 * er);  /* de-skew mattered */
+        }
+    }
+}
+
+/* Field by field, bit for bit (the struct's padding is not compared). */
+static void prv_assert_same_seg(const lloc_segment_t *a, const lloc_segment_t *b)
+{
+    assert_memory_equal(&a->p1, &b->p1, sizeof a->p1);
+    assert_memory_equal(&a->p2, &b->p2, sizeof a->p2);
+    assert_memory_equal(&a->line, &b->line, sizeof a->line);
+    assert_int_equal(a->n_points, b->n_points);
+    assert_int_equal(a->first_beam, b->first_beam);
+    assert_int_equal(a->last_beam, b->last_beam);
+    assert_memory_equal(&a->threshold_m, &b->threshold_m, sizeof a->threshold_m);
+    assert_memory_equal(a->dbias, b->dbias, sizeof a->dbias);
+}
+
+/* twist NULL, deskew = 0 or a zero twist: bit for bit lloc_lines_extract; a non-finite twist is refused. */
+static void test_deskew_off_is_identical(void **state)
+{
+    (void)state;
+    wall_t w[4];
+    prv_room(w, -0.4);
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 31);
+    prv_cast(&g_scan, 361, -PI / 2, 0.5 * DEG, w, 4, 0.010, &rng, NULL);
+    static lloc_segment_t ref[64], got[64];
+    for (int a = 0; a < 2; ++a) {
+        lloc_lines_cfg_t c = prv_cfg(k_algos[a], LLOC_LINES_FIT_TLS, a == 0);
+        size_t n_ref = 0, n = 0;
+        lloc_lines_stats_t st_ref, st;
+        memset(ref, 0, sizeof ref);
+        assert_int_equal(lloc_lines_extract(&c, &g_scan, &g_work, ref, 64, &n_ref, &st_ref), LLOC_OK);
+        const lloc_lines_twist_t zero = {0.0f, 0.0f, 0.0f};
+        const lloc_lines_twist_t fast = {2.0f, 0.5f, 3.0f};
+        for (int k = 0; k < 3; ++k) {
+            c.deskew = k == 1 ? 0u : 1u;
+            const lloc_lines_twist_t *tw = k == 0 ? NULL : k == 1 ? &fast : &zero;
+            memset(got, 0, sizeof got);
+            assert_int_equal(lloc_lines_extract_moving(&c, &g_scan, tw, &g_work, got, 64, &n, &st), LLOC_OK);
+            assert_int_equal(n, n_ref);
+            for (size_t i = 0; i < n; ++i) {
+                prv_assert_same_seg(&got[i], &ref[i]);
+            }
+            assert_memory_equal(&st, &st_ref, sizeof st);
+        }
+        c.deskew = 1u;
+        const lloc_lines_twist_t bad = {NAN, 0.0f, 0.0f};
+        n = 5;
+        assert_int_equal(lloc_lines_extract_moving(&c, &g_scan, &bad, &g_work, got, 64, &n, NULL),
+                         LLOC_ERR_NONFINITE);
+        assert_int_equal(n, 0);
+        const lloc_lines_twist_t bad_w = {0.0f, 0.0f, INFINITY};
+        assert_int_equal(lloc_lines_extract_moving(&c, &g_scan, &bad_w, &g_work, got, 64, &n, NULL),
+                         LLOC_ERR_NONFINITE);
+        /* a spin beyond the series' range (libm branch) still gives finite output */
+        const lloc_lines_twist_t spin = {0.0f, 0.0f, 40.0f};
+        assert_true(lloc_lines_extract_moving(&c, &g_scan, &spin, &g_work, got, 64, &n, NULL) == LLOC_OK);
+        for (size_t i = 0; i < n; ++i) {
+            assert_true(isfinite(got[i].line.angle_rad) && isfinite(got[i].line.cov.bb));
+        }
+    }
+}
+
+/* ---- the paper's rules, each decided by a scan built for it (§III.A.1) ------------------------ */
+
+/* A scan with exactly N1 = 10 usable points, beams 175..184, on the wall x = 2 m moved by
+ * off_m[k] along x: one group, so its fate is the extractor's verdict on that group. */
+static void prv_rule_scan(const double off_m[10])
+{
+    memset(&g_scan, 0, sizeof g_scan);
+    g_scan.n_beams = 361;
+    g_scan.start_angle_rad = (lloc_real_t)(-PI / 2);
+    g_scan.increment_rad = (lloc_real_t)(0.5 * DEG);
+    for (unsigned i = 0; i < 361; ++i) {
+        g_scan.status[i] = LLOC_BEAM_NO_RETURN;
+    }
+    for (unsigned k = 0; k < 10; ++k) {
+        const double phi = -PI / 2 + (175 + k) * 0.5 * DEG;
+        g_scan.range_mm[175 + k] = (uint16_t)floor((2.0 + off_m[k]) / cos(phi) * 1000.0 + 0.5);
+        g_scan.status[175 + k] = LLOC_BEAM_OK;
+    }
+}
+
+/* The distances of the 10 points to their own TLS line (computed here, in double), ascending. */
+static void prv_rule_dists(double d[10])
+{
+    double x[10], y[10], mx = 0, my = 0;
+    for (unsigned k = 0; k < 10; ++k) {
+        const double phi = -PI / 2 + (175 + k) * 0.5 * DEG;
+        x[k] = g_scan.range_mm[175 + k] * 1e-3 * cos(phi);
+        y[k] = g_scan.range_mm[175 + k] * 1e-3 * sin(phi);
+        mx += x[k] / 10;
+        my += y[k] / 10;
+    }
+    double a = 0, b = 0, c = 0;
+    for (unsigned k = 0; k < 10; ++k) {
+        a += (x[k] - mx) * (x[k] - mx);
+        b += (x[k] - mx) * (y[k] - my);
+        c += (y[k] - my) * (y[k] - my);
+    }
+    const double ph = 0.5 * atan2(2 * b, a - c);
+    const double nx = -sin(ph), ny = cos(ph);
+    for (unsigned k = 0; k < 10; ++k) {
+        d[k] = fabs(nx * (x[k] - mx) + ny * (y[k] - my));
+    }
+    for (unsigned i = 1; i < 10; ++i) {  /* insertion sort */
+        for (unsigned j = i; j > 0 && d[j] < d[j - 1]; --j) {
+            const double t = d[j];
+            d[j] = d[j - 1];
+            d[j - 1] = t;
+        }
+    }
+}
+
+/* N1 = 10, N2 = 8, nothing of ours in the way (no end refinement, no length or count minimum). */
+static lloc_lines_cfg_t prv_rule_cfg(bool dyn)
+{
+    lloc_lines_cfg_t c = prv_cfg(LLOC_LINES_ALGO_LSQ, LLOC_LINES_FIT_TLS, dyn);
+    c.refine_ends = 0u;
+    c.min_points = 2u;
+    c.min_length_m = 0.0f;
+    c.max_gap_m = 0.5f;
+    c.dyn_scale = 1.0f;          /* the paper's threshold: d_N2 itself */
+    c.dist_thresh_min_m = 0.0f;
+    assert_int_equal(lloc_lines_n2(&c), 8);
+    return c;
+}
+
+static size_t prv_rule_run(const lloc_lines_cfg_t *c, lloc_lines_stats_t *st)
+{
+    size_t n = 99;
+    assert_int_equal(lloc_lines_extract(c, &g_scan, &g_work, g_seg, 64, &n, st), LLOC_OK);
+    assert_int_equal(st->n_groups, 1);
+    assert_int_equal(st->n_groups_rejected, n == 0u ? 1 : 0);
+    return n;
+}
+
+/* (a) The dynamic threshold is the N2-th smallest distance of the group. Sorted distances here
+ * are about 0.3 0.5 1.4 3.8 4.2 5.7 6.4 | 17.4 | 57.6 61.9 mm: with disTmax = 40 mm only the
+ * 8th (N2-th) gives a line: the 9th, 10th (largest) are above disTmax, the 7th leaves 7 < N2
+ * inliers. The segment's threshold is d_N2 (and dyn_scale * d_N2 with a scale). */
+static void test_rule_dynamic_threshold_is_n2th_distance(void **state)
+{
+    (void)state;
+    const double off[10] = {0, 0, 0, 0, 0.02, 0, 0, 0, 0.06, -0.06};
+    prv_rule_scan(off);
+    double d[10];
+    prv_rule_dists(d);
+    lloc_lines_cfg_t c = prv_rule_cfg(true);
+    c.dist_thresh_max_m = 0.04f;
+    /* the construction: d_7 well below d_8 < disTmax < d_9 */
+    assert_true(d[6] < 0.5 * d[7] && d[7] < 0.035 && d[8] > 0.045);
+    lloc_lines_stats_t st;
+    expect_n(prv_rule_run(&c, &st), 1);
+    assert_int_equal(g_seg[0].n_points, 8);
+    assert_near(g_seg[0].threshold_m, d[7], 2e-4);
+    /* with a scale: 3 d_N2 (52 mm, below d_9 = 58 mm: still 8 inliers) when disTmax allows it */
+    c.dyn_scale = 3.0f;
+    c.dist_thresh_max_m = 0.10f;
+    assert_true(3.0 * d[7] < d[8] - 0.003);
+    expect_n(prv_rule_run(&c, &st), 1);
+    assert_int_equal(g_seg[0].n_points, 8);
+    assert_near(g_seg[0].threshold_m, 3.0 * d[7], 6e-4);
+}
+
+/* (b) N2 inliers make a line, N2 - 1 do not (fixed threshold 40 mm; the outliers are > 70 mm
+ * from the group's line, the inliers < 10 mm). */
+static void test_rule_n2_inliers(void **state)
+{
+    (void)state;
+    lloc_lines_cfg_t c = prv_rule_cfg(false);
+    c.dist_thresh_m = 0.04f;
+    lloc_lines_stats_t st;
+    double d[10];
+    const double two_out[10] = {-0.08, 0.08, 0, 0, 0, 0, 0, 0, 0, 0};    /* 8 = N2 inliers */
+    prv_rule_scan(two_out);
+    prv_rule_dists(d);
+    assert_true(d[7] < 0.01 && d[8] > 0.07);
+    expect_n(prv_rule_run(&c, &st), 1);
+    assert_int_equal(g_seg[0].n_points, 8);
+    const double three_out[10] = {0.08, -0.08, 0, -0.08, 0, 0, 0, 0, 0, 0};  /* 7 = N2 - 1 */
+    prv_rule_scan(three_out);
+    prv_rule_dists(d);
+    assert_true(d[6] < 0.01 && d[7] > 0.07);
+    expect_n(prv_rule_run(&c, &st), 0);
+    /* the same 7 inliers make a line when N2 is 7 (n2_frac 0.7): it is the count that decided */
+    c.n2_frac = 0.7f;
+    expect_n(prv_rule_run(&c, &st), 1);
+    assert_int_equal(g_seg[0].n_points, 7);
+}
+
+/* (c) "If the N2-th distance was smaller than disTmax, it would be chosen": d_N2 >= disTmax
+ * rejects the group, even at equality, and even when every point is within 1.5 disTmax. */
+static void test_rule_dist_thresh_max_rejects(void **state)
+{
+    (void)state;
+    const double off[10] = {0, 0, 0, 0, 0.02, 0, 0, 0, 0.06, -0.06};
+    prv_rule_scan(off);
+    lloc_lines_cfg_t c = prv_rule_cfg(true);
+    lloc_lines_stats_t st;
+    c.dist_thresh_max_m = 0.10f;
+    expect_n(prv_rule_run(&c, &st), 1);
+    const lloc_real_t dn2 = g_seg[0].threshold_m;  /* d_N2 exactly as the extractor computes it */
+    c.dist_thresh_max_m = dn2;                     /* equal: not smaller, rejected */
+    expect_n(prv_rule_run(&c, &st), 0);
+#if defined(LLOC_CFG_REAL_DOUBLE)
+    c.dist_thresh_max_m = nextafter(dn2, 1.0);
+#else
+    c.dist_thresh_max_m = nextafterf(dn2, 1.0f);   /* one ulp above: accepted, threshold d_N2 */
+#endif
+    expect_n(prv_rule_run(&c, &st), 1);
+    assert_true(g_seg[0].threshold_m == dn2);
+    /* well above: every point within 1.5 disTmax, d_N2 (17 mm) above disTmax (15 mm) */
+    const double near_all[10] = {0, 0.005, -0.005, 0.0, 0.018, -0.018, 0.0, 0.005, 0.018, -0.018};
+    prv_rule_scan(near_all);
+    double d[10];
+    prv_rule_dists(d);
+    c.dist_thresh_max_m = 0.015f;
+    assert_true(d[7] > 0.0155 && d[9] < 1.5 * 0.015);
+    expect_n(prv_rule_run(&c, &st), 0);
+    c.dist_thresh_max_m = 0.025f;  /* the same group with a larger disTmax: a line */
+    expect_n(prv_rule_run(&c, &st), 1);
+}
+
+/* ---- short segments ------------------------------------------------------------------------- */
+
+/* A 0.25 m board 1 m ahead (29 points): dropped below min_length_m, kept above; counted as short. */
+static void test_min_length(void **state)
+{
+    (void)state;
+    const wall_t w = {1.0, -0.125, 1.0, 0.125};
+    prv_cast(&g_scan, 361, -PI / 2, 0.5 * DEG, &w, 1, 0.0, NULL, NULL);
+    for (int a = 0; a < 2; ++a) {
+        lloc_lines_cfg_t c = prv_cfg(k_algos[a], LLOC_LINES_FIT_TLS, false);
+        lloc_lines_stats_t st;
+        c.min_length_m = 0.3f;
+        expect_n(prv_extract(&c, &st), 0);
+        assert_true(st.n_short >= 1);
+        c.min_length_m = 0.2f;
+        expect_n(prv_extract(&c, &st), 1);
+        assert_true(g_seg[0].n_points > 20);
+        c.min_length_m = 0.0f;
+        expect_n(prv_extract(&c, &st), 1);
+    }
+}
+
+/* Short walls that end at corners, noise-free (whole mm): the corner's points of the next wall
+ * that lie within disT of this one are trimmed, so the fitted angle stays within the noise-free
+ * tolerance: worst 0.55 mrad here, 8.6 mrad without the studentised end test (lines.c,
+ * prv_end_off). The back wall (0.45 m) of a niche 0.8 / 1.1 / 1.5 m deep, turned by -18..18 deg;
+ * both extractors. */
+static void test_short_walls_at_corners(void **state)
+{
+    (void)state;
+    const double depth[3] = {0.8, 1.1, 1.5};
+    double worst = 0.0;
+    for (int di = 0; di < 3; ++di) {
+        for (int rot = -2; rot <= 2; ++rot) {
+            const double d = depth[di];
+            wall_t w[3] = {{0.3, 0.25, d, 0.25}, {d, 0.25, d, -0.2}, {d, -0.2, 0.3, -0.2}};
+            prv_rotate(w, 3, rot * 9.0 * DEG);
+            prv_cast(&g_scan, 361, -PI / 2, 0.5 * DEG, w, 3, 0.0, NULL, NULL);
+            for (int a = 0; a < 2; ++a) {
+                const lloc_lines_cfg_t c = prv_cfg(k_algos[a], LLOC_LINES_FIT_TLS, false);
+                const size_t n = prv_extract(&c, NULL);
+                const int k = prv_find(g_seg, n, &w[1]);
+                if (k < 0) {
+                    prv_dump(n);
+                }
+                assert_true(k >= 0);
+                double psi, rho;
+                prv_truth(&w[1], &psi, &rho);
+                const double e = fabs(prv_wrap((double)g_seg[k].line.angle_rad - psi));
+                worst = fmax(worst, e);
+                if (e >= TOL0_PSI_RAD) {
+                    print_error("niche depth %.1f rot %d algo %d: psi error %.4f rad\n", d, rot, a, e);
+                    prv_dump(n);
+                }
+                assert_true(e < TOL0_PSI_RAD);
+                assert_near(g_seg[k].line.dist_m, rho, TOL0_RHO_M);
+            }
+        }
+    }
+    print_message("# short walls at corners: worst psi error %.2f mrad\n", 1e3 * worst);
 }
 
 static void test_bad_input(void **state)
@@ -834,6 +1439,17 @@ int main(void)
         cmocka_unit_test(test_beam_counts),
         cmocka_unit_test(test_dynamic_threshold),
         cmocka_unit_test(test_covariance_monte_carlo),
+        cmocka_unit_test(test_bias_jacobian_finite_difference),
+        cmocka_unit_test(test_bias_floor_long_wall),
+        cmocka_unit_test(test_work_init),
+        cmocka_unit_test(test_beam_timing),
+        cmocka_unit_test(test_deskew_moving_sensor),
+        cmocka_unit_test(test_deskew_off_is_identical),
+        cmocka_unit_test(test_rule_dynamic_threshold_is_n2th_distance),
+        cmocka_unit_test(test_rule_n2_inliers),
+        cmocka_unit_test(test_rule_dist_thresh_max_rejects),
+        cmocka_unit_test(test_min_length),
+        cmocka_unit_test(test_short_walls_at_corners),
         cmocka_unit_test(test_bad_input),
         cmocka_unit_test(test_random_scans_are_safe),
     };

@@ -157,6 +157,7 @@ static lloc_config_t prv_cfg(uint8_t mode, uint8_t map_source)
     lloc_config_default(&c);
     c.loc.mode = mode;
     c.loc.map_source = map_source;
+    c.lines.deskew = 0u;  /* prv_render casts every beam from one pose (test_scan_while_turning: timed) */
     return c;
 }
 
@@ -457,7 +458,14 @@ static void test_given_map_converges(void **state)
     }
     assert_true(prv_pos_err(&g_diag, &s) < CONVERGE_M);
     assert_near(g_diag.pose.theta_rad, s.th, CONVERGE_RAD);
-    assert_true(g_diag.P[0][0] < (lloc_real_t)(0.01 * 0.01));
+    /* x is seen on one wall only (x = 3 m; the LRF looks forward): twenty scans of it cannot know x
+     * better than that wall's error, its map variance (end points 5 mm: 1.25e-5 m^2) plus the LRF's
+     * bias on it (ekf.lrf_bias_sigma_m^2). The map error is a bias: P stays at that floor (with the
+     * map error as fresh noise it would fall below it, test_consider_given_map_floor). */
+    const double floor_xx = 0.5 * 0.005 * 0.005 + (double)c.ekf.lrf_bias_sigma_m * (double)c.ekf.lrf_bias_sigma_m;
+    print_message("# given map: P_xx %.3g m^2, the one-wall floor %.3g m^2\n", (double)g_diag.P[0][0], floor_xx);
+    assert_true((double)g_diag.P[0][0] > 0.95 * floor_xx);
+    assert_true((double)g_diag.P[0][0] < 1.5 * floor_xx);
 
     /* a map with a NaN line is refused and the old one stays */
     map.seg[2].line.dist_m = LLOC_R(NAN);
@@ -467,6 +475,156 @@ static void test_given_map_converges(void **state)
     map.n = (uint16_t)(LLOC_CFG_MAX_MAP_LINES + 1u);
     assert_int_equal(lloc_loc_set_map(&g_loc, &map), LLOC_ERR_ARG);
     assert_int_equal(lloc_loc_set_map(NULL, &map), LLOC_ERR_ARG);
+}
+
+/* ---- timing: a heading at its sample time, a scan measured over two sweeps ------------------------ */
+
+/* The robot turns on the spot at 1 rad/s (exact odometry, no scans) and the camera reports the
+ * exact heading it had age_us before each cycle. Carried from its sample time, the heading agrees
+ * with the odometry whatever its age; fused as if taken now (the paper's variant, latency_comp 0)
+ * it lags by age x 1 rad/s and drags the estimate back. Returns the worst heading error. */
+static double prv_heading_age_run(uint32_t age_us, uint8_t latency_comp)
+{
+    lloc_config_t c = prv_cfg(LLOC_LOC_MODE_LRF_CAMERA, LLOC_LOC_MAP_GIVEN);
+    c.loc.latency_comp = latency_comp;
+    sim_t s;
+    prv_sim_init(&s, 0.0, 0.0, 0.0, 1.0);
+    prv_init(&g_loc, &c, 0.0, 0.0, 0.0);
+    lloc_loc_input_t in = prv_input(&s);
+    prv_step_ok(&g_loc, &in);
+    const double w = 1.0;
+    double worst = 0.0;
+    for (int k = 0; k < 50; ++k) {
+        prv_sim_move(&s, 0.0, w, 0.1);
+        in = prv_input(&s);
+        if (k >= 3) {  /* the history covers the age from the fourth cycle on */
+            in.heading_valid = 1u;
+            in.heading_t_us = s.t_us - age_us;
+            in.heading_rad = (lloc_real_t)prv_wrap(s.th - w * (double)age_us * 1e-6);
+            in.heading_var_rad2 = LLOC_R(0.0265);
+        }
+        prv_step_ok(&g_loc, &in);
+        if (k >= 3) {
+            assert_true((g_diag.flags & LLOC_LOC_F_HEADING_USED) != 0u);
+        }
+        const double e = fabs(prv_wrap((double)g_diag.pose.theta_rad - s.th));
+        worst = e > worst ? e : worst;
+    }
+    return worst;
+}
+
+static void test_heading_at_sample_time(void **state)
+{
+    (void)state;
+    static const uint32_t ages_us[] = {0u, 20000u, 50000u, 100000u, 150000u, 230000u, 300000u};
+    for (size_t i = 0; i < sizeof ages_us / sizeof ages_us[0]; ++i) {
+        const double with = prv_heading_age_run(ages_us[i], 1u);
+        const double without = prv_heading_age_run(ages_us[i], 0u);
+        print_message("# heading %3u ms old at 1 rad/s: worst error carried %.5f rad, fused as now %.4f rad\n",
+                      (unsigned)(ages_us[i] / 1000u), with, without);
+        assert_true(with < 2e-3);  /* the odometry's own quantisation and float rounding */
+        if (ages_us[i] >= 100000u) {
+            assert_true(without > 10.0 * with);
+        }
+    }
+    /* a heading older than the kept odometry (16 cycles) cannot be carried: stale, counted */
+    lloc_config_t c = prv_cfg(LLOC_LOC_MODE_LRF_CAMERA, LLOC_LOC_MAP_GIVEN);
+    c.loc.max_heading_age_us = 5000000u;
+    sim_t s;
+    prv_sim_init(&s, 0.0, 0.0, 0.0, 1.0);
+    prv_init(&g_loc, &c, 0.0, 0.0, 0.0);
+    lloc_loc_input_t in = prv_input(&s);
+    prv_step_ok(&g_loc, &in);
+    for (int k = 0; k < 30; ++k) {
+        prv_sim_move(&s, 0.0, 0.5, 0.1);
+        in = prv_input(&s);
+        prv_step_ok(&g_loc, &in);
+    }
+    in.heading_valid = 1u;
+    in.heading_t_us = s.t_us - 2000000u;  /* 20 cycles ago */
+    in.heading_rad = LLOC_R(0.0);
+    in.heading_var_rad2 = LLOC_R(0.0265);
+    prv_sim_move(&s, 0.0, 0.5, 0.1);
+    in.t_us = s.t_us;
+    in.left_raw = prv_input(&s).left_raw;
+    in.right_raw = prv_input(&s).right_raw;
+    prv_step_ok(&g_loc, &in);
+    assert_true((g_diag.flags & LLOC_LOC_F_HEADING_STALE) != 0u);
+    assert_int_equal(g_diag.counters.headings_stale, 1);
+    assert_int_equal(g_diag.n_updates, 0);
+}
+
+/* Ray-cast the room as an LMS 2xx does while the robot moves at (v, w): beam i from the pose at
+ * its own time, two interlaced sweeps of 1/75 s, the field in half a sweep (lines.h "Per-beam
+ * timing"), the scan stamped with its middle; s is the robot at that middle. */
+static void prv_render_timed(lloc_scan_t *sc, const sim_t *s, double v, double w, double sigma_m, lloc_rng_t *rng)
+{
+    static lloc_scan_t one;
+    const double T = 1.0 / 75.0;
+    const double t_ref = 0.5 * (0.0 + (T + 359.0 / 360.0 * 0.5 * T));  /* min: beam 0, max: beam 359 */
+    const double zero[3] = {0.0, 0.0, 0.0};
+    memset(sc, 0, sizeof *sc);
+    for (unsigned i = 0; i < 361u; ++i) {
+        const double tau = (double)(i % 2u) * T + (double)i / 360.0 * 0.5 * T - t_ref;
+        double x = s->x, y = s->y, th = s->th;
+        prv_arc(&x, &y, &th, v, w, tau);
+        prv_render(&one, x, y, th, zero, s->t_us, sigma_m, rng);  /* all beams from here; keep beam i */
+        sc->range_mm[i] = one.range_mm[i];
+        sc->status[i] = one.status[i];
+    }
+    sc->t_us = (uint32_t)s->t_us;
+    sc->n_beams = one.n_beams;
+    sc->start_angle_rad = one.start_angle_rad;
+    sc->increment_rad = one.increment_rad;
+}
+
+/* Turning at 1 rad/s while driving 0.3 m/s, the beams of one scan span 20 ms and the two sweeps
+ * disagree by 0.013 rad: with the de-skew the lines are those of one pose; without, every wall is
+ * two interleaved lines and the pose estimate suffers. Returns the RMS position error over the
+ * run, *rms_rad the heading's. */
+static double prv_turning_run(uint8_t deskew, double *rms_rad)
+{
+    lloc_config_t c = prv_cfg(LLOC_LOC_MODE_LRF, LLOC_LOC_MAP_GIVEN);
+    c.lines.deskew = deskew;
+    sim_t s;
+    prv_sim_init(&s, -1.0, -0.5, 0.0, 1.0);
+    prv_init(&g_loc, &c, s.x, s.y, s.th);
+    lloc_map_t map;
+    prv_room_map(&map);
+    assert_int_equal(lloc_loc_set_map(&g_loc, &map), LLOC_OK);
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 11u);
+    lloc_loc_input_t in = prv_input(&s);
+    prv_step_ok(&g_loc, &in);
+    const double v = 0.3, w = 1.0;
+    double se = 0.0, sth = 0.0;
+    const int n = 40;
+    for (int k = 0; k < n; ++k) {
+        prv_sim_move(&s, v, w, 0.1);
+        prv_render_timed(&g_scan, &s, v, w, 0.005, &rng);
+        in = prv_input(&s);
+        in.scan = &g_scan;
+        prv_step_ok(&g_loc, &in);
+        const double e = prv_pos_err(&g_diag, &s);
+        const double eth = prv_wrap((double)g_diag.pose.theta_rad - s.th);
+        se += e * e;
+        sth += eth * eth;
+    }
+    *rms_rad = sqrt(sth / n);
+    return sqrt(se / n);
+}
+
+static void test_scan_while_turning(void **state)
+{
+    (void)state;
+    double rad_on, rad_off;
+    const double on = prv_turning_run(1u, &rad_on);
+    const double off = prv_turning_run(0u, &rad_off);
+    print_message("# turning 1 rad/s, two interlaced sweeps: RMS error de-skewed %.4f m %.4f rad, "
+                  "as one instant %.4f m %.4f rad\n", on, rad_on, off, rad_off);
+    assert_true(on < 0.005);
+    assert_true(rad_on < 0.002);
+    assert_true(off > 1.5 * on);
 }
 
 /* ---- heading ----------------------------------------------------------------------------------- */
@@ -864,7 +1022,7 @@ static void test_mount_transform(void **state)
     assert_near(e_fwd.y_m, e0.y_m, MOUNT_TOL_M);
     assert_near(e_fwd.theta_rad, e0.theta_rad, 0.005);
     assert_true(hypot((double)e_odd.x_m, (double)e_odd.y_m) < MOUNT_TOL_M);
-    assert_true(hypot((double)e_wrong.x_m, (double)e_wrong.y_m) > 0.1);
+    assert_true(hypot((double)e_wrong.x_m, (double)e_wrong.y_m) > 5.0 * MOUNT_TOL_M);
 }
 
 /* A localizer copied as a whole keeps working on its own configuration. */
@@ -897,6 +1055,8 @@ int main(void)
         cmocka_unit_test(test_map_from_first_scan),
         cmocka_unit_test(test_given_map_converges),
         cmocka_unit_test(test_heading_fusion),
+        cmocka_unit_test(test_heading_at_sample_time),
+        cmocka_unit_test(test_scan_while_turning),
         cmocka_unit_test(test_heading_nonfinite_and_stale),
         cmocka_unit_test(test_stale_repeated_and_bad_scans),
         cmocka_unit_test(test_time_backwards_and_null),

@@ -130,6 +130,17 @@ lloc_status_t lloc_app_start(lloc_app_t *app)
     return LLOC_OK;
 }
 
+lloc_status_t lloc_app_set_map(lloc_app_t *app, const lloc_map_t *map)
+{
+    if (app == NULL || map == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    if (!app->started) {
+        return LLOC_ERR_STATE;
+    }
+    return lloc_loc_set_map(&app->loc, map);
+}
+
 static void prv_update_flags(lloc_app_t *app)
 {
     const lloc_loc_diag_t *dg = &app->diag;

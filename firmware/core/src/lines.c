@@ -12,6 +12,8 @@ void lloc_lines_cfg_default(lloc_lines_cfg_t *cfg)
     cfg->fit = LLOC_LINES_FIT_TLS;
     cfg->dynamic_threshold = 0u;
     cfg->refine_ends = 1u;
+    cfg->deskew = 1u;
+    cfg->n_sweeps = 2u;                   /* LMS 2xx at 0.5 deg: two interlaced 1 deg sweeps */
     cfg->n1 = 10u;
     cfg->min_points = 8u;
     cfg->max_skip = 2u;
@@ -26,10 +28,44 @@ void lloc_lines_cfg_default(lloc_lines_cfg_t *cfg)
     cfg->sigma_r0_m = LLOC_R(0.01);       /* LMS 2xx: about 1 cm (1 sigma) indoors */
     cfg->sigma_r1 = LLOC_R(0.0);
     cfg->sigma_phi_rad = LLOC_R(0.0);
+    cfg->sigma_bias_m = LLOC_R(0.02);     /* LMS 211/221/291 mm mode: systematic +-35 mm ~ 35/sqrt(3) */
+    cfg->min_length_m = LLOC_R(0.3);      /* docs/lines.md, "Short segments at corners" */
+    cfg->sweep_s = LLOC_R(1.0 / 75.0);    /* LMS 2xx mirror: 75 revolutions per second */
+    cfg->fov_share = LLOC_R(0.5);         /* 180 deg of a 360 deg revolution */
+}
+
+void lloc_lines_work_init(lloc_lines_work_t *work)
+{
+    work->trig_n = 0u;  /* no table: the first scan builds it */
+    work->trig_check = 0u;
 }
 
 /* NaN-safe closed-interval test: a NaN fails every comparison. */
 static bool prv_in(lloc_real_t v, lloc_real_t lo, lloc_real_t hi) { return v >= lo && v <= hi; }
+
+/* The fields added with the timing model and the correlated range error. */
+static const char *prv_validate_more(const lloc_lines_cfg_t *cfg)
+{
+    if (cfg->deskew > 1u) {
+        return "lines.deskew";
+    }
+    if (cfg->n_sweeps < 1u || cfg->n_sweeps > 4u) {
+        return "lines.n_sweeps";
+    }
+    if (!(cfg->sweep_s > LLOC_R(0.0) && cfg->sweep_s <= LLOC_R(1.0))) {
+        return "lines.sweep_s";
+    }
+    if (!(cfg->fov_share > LLOC_R(0.0) && cfg->fov_share <= LLOC_R(1.0))) {
+        return "lines.fov_share";
+    }
+    if (!prv_in(cfg->sigma_bias_m, LLOC_R(0.0), LLOC_R(0.5))) {
+        return "lines.sigma_bias_m";
+    }
+    if (!prv_in(cfg->min_length_m, LLOC_R(0.0), LLOC_R(100.0))) {
+        return "lines.min_length_m";
+    }
+    return NULL;
+}
 
 lloc_status_t lloc_lines_cfg_validate(const lloc_lines_cfg_t *cfg, const char **bad_field)
 {
@@ -74,6 +110,8 @@ lloc_status_t lloc_lines_cfg_validate(const lloc_lines_cfg_t *cfg, const char **
         bad = "lines.sigma_r1";
     } else if (!prv_in(cfg->sigma_phi_rad, LLOC_R(0.0), LLOC_R(0.1))) {
         bad = "lines.sigma_phi_rad";
+    } else {
+        bad = prv_validate_more(cfg);
     }
     if (bad_field != NULL) {
         *bad_field = bad;
@@ -278,6 +316,8 @@ typedef struct {
     prv_line_t l;              /* canonical: c >= 0 */
     lloc_point_t o;            /* origin of the sums: the point k0 */
     lloc_real_t n, mx, my, h;  /* members, mean relative to o, lambda_max - lambda_min */
+    lloc_real_t ssr;           /* lambda_min: the sum of squared distances to the TLS line */
+    lloc_real_t suu;           /* lambda_max: the sum of squared positions along it */
     size_t first, last;        /* first / last member */
 } prv_fit_t;
 
@@ -358,12 +398,28 @@ static bool prv_fit_line(uint8_t fit, const prv_set_t *set, prv_fit_t *f)
     f->mx = mx;
     f->my = my;
     f->h = h;
+    f->ssr = LLOC_R(0.5) * (a + c - h);
+    f->suu = LLOC_R(0.5) * (a + c + h);
     f->first = first;
     f->last = last;
     return true;
 }
 
-/* The rest of the fit f of set: covariance, psi, end points, into *seg. False when not finite. */
+/* End points: the first and last member projected onto the line. */
+static void prv_fit_ends(const prv_line_t *l, lloc_point_t p1, lloc_point_t p2, lloc_segment_t *seg)
+{
+    const lloc_real_t d1 = l->nx * p1.x_m + l->ny * p1.y_m - l->c;
+    const lloc_real_t d2 = l->nx * p2.x_m + l->ny * p2.y_m - l->c;
+    seg->p1.x_m = p1.x_m - d1 * l->nx;
+    seg->p1.y_m = p1.y_m - d1 * l->ny;
+    seg->p2.x_m = p2.x_m - d2 * l->nx;
+    seg->p2.y_m = p2.y_m - d2 * l->ny;
+}
+
+/* The rest of the fit f of set: covariance, psi, end points, into *seg. False when not finite.
+ * The range-offset Jacobian (lines.h, "Correlated range error"): a common offset b moves point k
+ * by b e_k, so nu_k = b cos(phi_k - psi) = b c_k and, by the same propagation as the noise,
+ * dpsi/db = -sum(u_k c_k) / D, drho/db = e0 dpsi/db + mean(c_k). */
 static bool prv_fit_out(const lloc_lines_cfg_t *cfg, const prv_set_t *set, const prv_fit_t *f, lloc_segment_t *seg)
 {
     const prv_line_t l = f->l;
@@ -380,6 +436,8 @@ static bool prv_fit_out(const lloc_lines_cfg_t *cfg, const prv_set_t *set, const
     lloc_real_t su2s2 = LLOC_R(0.0);
     lloc_real_t sus2 = LLOC_R(0.0);
     lloc_real_t ss2 = LLOC_R(0.0);
+    lloc_real_t suc = LLOC_R(0.0);
+    lloc_real_t sc = LLOC_R(0.0);
     const lloc_real_t sphi2 = cfg->sigma_phi_rad * cfg->sigma_phi_rad;
     const lloc_real_t sr0 = cfg->sigma_r0_m;
     const lloc_real_t sr1 = cfg->sigma_r1;
@@ -402,32 +460,33 @@ static bool prv_fit_out(const lloc_lines_cfg_t *cfg, const prv_set_t *set, const
             su2s2 += u * u * s2;
             sus2 += u * s2;
             ss2 += s2;
+            suc += u * cosr;
+            sc += cosr;
         }
     }
     const lloc_real_t e0 = tx * cx + ty * cy;
     const lloc_real_t var_psi = su2s2 / (h * h);
     const lloc_real_t cov_pn = -sus2 / (n * h);
     const lloc_real_t var_nu = ss2 / (n * n);
-    seg->line.cov.aa = var_psi;
-    seg->line.cov.ab = e0 * var_psi + cov_pn;
-    seg->line.cov.bb = e0 * e0 * var_psi + LLOC_R(2.0) * e0 * cov_pn + var_nu;
+    const lloc_real_t jpsi = -suc / h;         /* dpsi/db */
+    const lloc_real_t jrho = e0 * jpsi + sc / n; /* drho/db */
+    const lloc_real_t sb2 = cfg->sigma_bias_m * cfg->sigma_bias_m;
+    seg->line.cov.aa = var_psi + sb2 * jpsi * jpsi;
+    seg->line.cov.ab = e0 * var_psi + cov_pn + sb2 * jpsi * jrho;
+    seg->line.cov.bb = e0 * e0 * var_psi + LLOC_R(2.0) * e0 * cov_pn + var_nu + sb2 * jrho * jrho;
+    seg->dbias[0] = jpsi;
+    seg->dbias[1] = jrho;
 
     seg->line.angle_rad = lloc_wrap_pi(LLOC_ATAN2(l.ny, l.nx));
     seg->line.dist_m = l.c;
-    const lloc_point_t p1 = pt[first];
-    const lloc_point_t p2 = pt[last];
-    const lloc_real_t d1 = l.nx * p1.x_m + l.ny * p1.y_m - l.c;
-    const lloc_real_t d2 = l.nx * p2.x_m + l.ny * p2.y_m - l.c;
-    seg->p1.x_m = p1.x_m - d1 * l.nx;
-    seg->p1.y_m = p1.y_m - d1 * l.ny;
-    seg->p2.x_m = p2.x_m - d2 * l.nx;
-    seg->p2.y_m = p2.y_m - d2 * l.ny;
+    prv_fit_ends(&l, pt[first], pt[last], seg);
     seg->n_points = (uint16_t)n;
     seg->first_beam = (uint16_t)first;  /* point indices; the caller maps them to beams */
     seg->last_beam = (uint16_t)last;
     seg->threshold_m = LLOC_R(0.0);
     return lloc_isfinite(seg->line.angle_rad) && lloc_isfinite(seg->line.dist_m) &&
-           lloc_isfinite(seg->line.cov.aa) && lloc_isfinite(seg->line.cov.ab) && lloc_isfinite(seg->line.cov.bb);
+           lloc_isfinite(seg->line.cov.aa) && lloc_isfinite(seg->line.cov.ab) && lloc_isfinite(seg->line.cov.bb) &&
+           lloc_isfinite(seg->dbias[0]) && lloc_isfinite(seg->dbias[1]);
 }
 
 lloc_status_t lloc_lines_fit(const lloc_lines_cfg_t *cfg, const lloc_point_t *pts, size_t n, lloc_segment_t *seg)
@@ -455,8 +514,70 @@ lloc_status_t lloc_lines_fit(const lloc_lines_cfg_t *cfg, const lloc_point_t *pt
 
 /* ---- scan -> points --------------------------------------------------------------------- */
 
-static lloc_status_t prv_points(const lloc_lines_cfg_t *cfg, const lloc_scan_t *scan, lloc_lines_work_t *w,
-                                size_t *n_pts, lloc_lines_stats_t *st)
+lloc_real_t lloc_lines_beam_offset_s(const lloc_lines_cfg_t *cfg, uint16_t n_beams, uint16_t i)
+{
+    if (n_beams < 2u || i >= n_beams) {
+        return LLOC_R(0.0);
+    }
+    const lloc_real_t frac = (lloc_real_t)i / (lloc_real_t)(n_beams - 1u);
+    return (lloc_real_t)(i % cfg->n_sweeps) * cfg->sweep_s + frac * cfg->fov_share * cfg->sweep_s;
+}
+
+lloc_real_t lloc_lines_ref_offset_s(const lloc_lines_cfg_t *cfg, uint16_t n_beams)
+{
+    /* beam 0 is the earliest (offset 0); the latest is among the last n_sweeps beams, since a
+     * later sweep starts after the whole field of an earlier one (fov_share <= 1) */
+    lloc_real_t hi = LLOC_R(0.0);
+    for (uint16_t k = 0; k < cfg->n_sweeps && k < n_beams; ++k) {
+        const lloc_real_t o = lloc_lines_beam_offset_s(cfg, n_beams, (uint16_t)(n_beams - 1u - k));
+        hi = o > hi ? o : hi;
+    }
+    return LLOC_R(0.5) * hi;
+}
+
+/* De-skew of one scan (lines.h, lloc_lines_twist_t): the twist and the timing, prepared once. */
+typedef struct {
+    lloc_real_t vx, vy, w;  /* the twist */
+    lloc_real_t t_ref;      /* reference time after beam 0 */
+} prv_deskew_t;
+
+/* sin(th), cos(th), sin(th)/th and (1 - cos(th))/th: series for the small angles a scan turns
+ * through (|th| <= 0.25 rad: |w| < 18 rad/s; error below 1e-7 in every term), libm beyond. */
+static void prv_small_rot(lloc_real_t th, lloc_real_t *sn, lloc_real_t *cs, lloc_real_t *a, lloc_real_t *b)
+{
+    if (LLOC_FABS(th) <= LLOC_R(0.25)) {
+        const lloc_real_t t2 = th * th;
+        *a = LLOC_R(1.0) - t2 * (LLOC_R(1.0) / LLOC_R(6.0) - t2 * (LLOC_R(1.0) / LLOC_R(120.0)));
+        *b = th * (LLOC_R(0.5) - t2 * (LLOC_R(1.0) / LLOC_R(24.0) - t2 * (LLOC_R(1.0) / LLOC_R(720.0))));
+        *sn = th * *a;
+        *cs = LLOC_R(1.0) - th * *b;
+    } else {
+        *sn = LLOC_SIN(th);
+        *cs = LLOC_COS(th);
+        *a = *sn / th;
+        *b = (LLOC_R(1.0) - *cs) / th;
+    }
+}
+
+/* Point p of beam i (measured at tau_i = off_i - t_ref) as seen from the sensor at t_ref:
+ * p_ref = R(w tau) p + t(tau), t(tau) = tau (A vx - B vy, B vx + A vy). */
+static lloc_point_t prv_deskew(const lloc_lines_cfg_t *cfg, const prv_deskew_t *d, uint16_t nb, uint16_t i,
+                               lloc_point_t p)
+{
+    const lloc_real_t tau = lloc_lines_beam_offset_s(cfg, nb, i) - d->t_ref;
+    lloc_real_t sn;
+    lloc_real_t cs;
+    lloc_real_t a;
+    lloc_real_t b;
+    prv_small_rot(d->w * tau, &sn, &cs, &a, &b);
+    lloc_point_t q;
+    q.x_m = cs * p.x_m - sn * p.y_m + tau * (a * d->vx - b * d->vy);
+    q.y_m = sn * p.x_m + cs * p.y_m + tau * (b * d->vx + a * d->vy);
+    return q;
+}
+
+static lloc_status_t prv_points(const lloc_lines_cfg_t *cfg, const lloc_scan_t *scan, const prv_deskew_t *dsk,
+                                lloc_lines_work_t *w, size_t *n_pts, lloc_lines_stats_t *st)
 {
     const uint16_t nb = scan->n_beams;
 #if LLOC_CFG_LINES_TRIG_TABLE
@@ -505,6 +626,9 @@ static lloc_status_t prv_points(const lloc_lines_cfg_t *cfg, const lloc_scan_t *
         p.x_m = r * LLOC_COS(ang);
         p.y_m = r * LLOC_SIN(ang);
 #endif
+        if (dsk != NULL) {
+            p = prv_deskew(cfg, dsk, nb, i, p);
+        }
         if (n > 0u) {
             const lloc_real_t dx = p.x_m - prev.x_m;
             const lloc_real_t dy = p.y_m - prev.y_m;
@@ -527,11 +651,19 @@ static lloc_status_t prv_points(const lloc_lines_cfg_t *cfg, const lloc_scan_t *
     return LLOC_OK;
 }
 
-/* Is the end point k of a fit an outlier of it: farther than max(thr / 2, 3 sigma across the line)?
- * Catches the points of the next wall that a corner lets within thr of this one. */
-static bool prv_end_off(const lloc_lines_cfg_t *cfg, const prv_set_t *set, const prv_line_t *l, size_t k,
+/* Is the end point k of a fit an outlier of it? Catches the points of the next wall that a corner
+ * lets within thr of this one. Either test trims it:
+ *  - farther than max(thr / 2, 3 sigma across the line), sigma from the noise model;
+ *  - farther than LLOC_LINES_TRIM_FLOOR_M and more than 3 times the spread of the other points:
+ *    the externally studentised residual d / (s_(k) sqrt(1 - h_k)) > 3, with the leverage
+ *    h_k = 1/n + u_k^2 / Suu and s_(k)^2 = (SSR - d^2 / (1 - h_k)) / (n - 3) (SSR = lambda_min, the
+ *    fit's sum of squared distances). This one adapts to the data: on clean walls it finds corner
+ *    points a few mm off that the noise model (1 cm) would keep (docs/lines.md, "Short segments
+ *    at corners"). */
+static bool prv_end_off(const lloc_lines_cfg_t *cfg, const prv_set_t *set, const prv_fit_t *f, size_t k,
                         lloc_real_t thr)
 {
+    const prv_line_t *l = &f->l;
     const lloc_point_t p = set->pt[k];
     const lloc_real_t r = prv_range(set->range_mm, set->beam, k);
     const lloc_real_t d = prv_dist(l, p);
@@ -540,7 +672,19 @@ static bool prv_end_off(const lloc_lines_cfg_t *cfg, const prv_set_t *set, const
     const lloc_real_t pt = -l->ny * p.x_m + l->nx * p.y_m;
     const lloc_real_t s2 = sr * sr * (pn * pn) / (r * r) + cfg->sigma_phi_rad * cfg->sigma_phi_rad * pt * pt;
     const lloc_real_t g = LLOC_R(0.5) * thr;
-    return d > g && d * d > LLOC_R(9.0) * s2;
+    if (d > g && d * d > LLOC_R(9.0) * s2) {
+        return true;
+    }
+    if (!(d > LLOC_LINES_TRIM_FLOOR_M) || !(f->n > LLOC_R(3.0))) {
+        return false;
+    }
+    const lloc_real_t u = -l->ny * (p.x_m - f->o.x_m - f->mx) + l->nx * (p.y_m - f->o.y_m - f->my);
+    const lloc_real_t hk = LLOC_R(1.0) / f->n + u * u / f->suu;
+    if (!(hk < LLOC_R(1.0))) {
+        return false;
+    }
+    const lloc_real_t s2k = (f->ssr - d * d / (LLOC_R(1.0) - hk)) / (f->n - LLOC_R(3.0));
+    return d * d > LLOC_R(9.0) * (LLOC_R(1.0) - hk) * (s2k > LLOC_R(0.0) ? s2k : LLOC_R(0.0));
 }
 
 /* Previous / next member of a set before k1 / after k0 (the set has at least two members). */
@@ -576,16 +720,16 @@ static void prv_emit(const lloc_lines_cfg_t *cfg, prv_set_t *set, lloc_real_t th
             st->n_groups_rejected++;
             return;
         }
-        if (!cfg->refine_ends || it >= 8u || (uint16_t)f.n <= cfg->min_points) {
-            break;
+        if (!cfg->refine_ends || it >= LLOC_LINES_TRIM_MAX || (uint16_t)f.n < cfg->min_points) {
+            break;  /* a fit trimmed below min_points is dropped: it was not one wall */
         }
         prv_set_t t = *set;
         bool trimmed = false;
-        if (prv_end_off(cfg, &t, &f.l, t.k1, thr)) {
+        if (prv_end_off(cfg, &t, &f, t.k1, thr)) {
             t.k1 = prv_prev(&t, t.k1);
             trimmed = true;
         }
-        if (t.k1 > t.k0 && prv_end_off(cfg, &t, &f.l, t.k0, thr)) {
+        if (t.k1 > t.k0 && prv_end_off(cfg, &t, &f, t.k0, thr)) {
             t.k0 = prv_next(&t, t.k0);
             trimmed = true;
         }
@@ -602,8 +746,10 @@ static void prv_emit(const lloc_lines_cfg_t *cfg, prv_set_t *set, lloc_real_t th
         st->n_groups_rejected++;
         return;
     }
-    if (s.n_points < cfg->min_points) {
-        st->n_short++;
+    const lloc_real_t dx = s.p2.x_m - s.p1.x_m;
+    const lloc_real_t dy = s.p2.y_m - s.p1.y_m;
+    if (s.n_points < cfg->min_points || dx * dx + dy * dy < cfg->min_length_m * cfg->min_length_m) {
+        st->n_short++;  /* too few points, or too short: corners bias short segments (docs/lines.md) */
         return;
     }
     if (*n_out >= cap) {
@@ -653,6 +799,105 @@ static lloc_real_t prv_select(lloc_real_t *v, size_t n, size_t k)
     return v[k];
 }
 
+/* A seed of the paper's extractor: the inliers' running sums and line, the threshold, the first
+ * and last inlier. */
+typedef struct {
+    prv_sums_t s;
+    prv_line_t l;
+    lloc_real_t thr;
+    size_t first, last;
+} prv_seed_t;
+
+/* The group [k, k + n1 - 1]: fit, threshold (fixed, or the paper's dynamic one), inliers marked in
+ * w->bits and refitted on (paper: "a new best fit line ... on these points"). False (bits clear,
+ * counted) when the group makes no line. */
+static bool prv_lsq_seed(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, size_t k, size_t n2, prv_seed_t *sd,
+                         lloc_lines_stats_t *st)
+{
+    const size_t n1 = cfg->n1;
+    const size_t ge = k + n1 - 1u;  /* group end */
+    prv_sums_t s;
+    prv_line_t l;
+    prv_sums_reset(&s, w->pt[k]);
+    for (size_t j = k; j <= ge; ++j) {
+        prv_sums_add(&s, w->pt[j]);
+    }
+    if (!prv_sums_line(cfg->fit, &s, &l)) {
+        st->n_groups_rejected++;
+        return false;
+    }
+    lloc_real_t thr = cfg->dist_thresh_m;
+    if (cfg->dynamic_threshold) {
+        /* paper: the N2-th smallest distance becomes the threshold if below disTmax */
+        for (size_t j = 0; j < n1; ++j) {
+            w->dist[j] = prv_dist(&l, w->pt[k + j]);
+        }
+        const lloc_real_t dn2 = prv_select(w->dist, n1, n2 - 1u);
+        if (!(dn2 < cfg->dist_thresh_max_m)) {
+            st->n_groups_rejected++;
+            return false;
+        }
+        /* our additions (paper: scale 1, floor 0): a margin for the growth, see docs/lines.md */
+        thr = cfg->dyn_scale * dn2;
+        thr = thr < cfg->dist_thresh_min_m ? cfg->dist_thresh_min_m : thr;
+        thr = thr > cfg->dist_thresh_max_m ? cfg->dist_thresh_max_m : thr;
+    }
+    prv_sums_reset(&sd->s, w->pt[k]);
+    sd->first = ge + 1u;
+    sd->last = k;
+    size_t n_in = 0;
+    for (size_t j = k; j <= ge; ++j) {
+        if (prv_dist(&l, w->pt[j]) <= thr) {
+            if (n_in == 0u) {
+                sd->first = j;
+                prv_sums_reset(&sd->s, w->pt[j]);
+            }
+            prv_sums_add(&sd->s, w->pt[j]);
+            prv_bit_set(w->bits, j);
+            sd->last = j;
+            n_in++;
+        }
+    }
+    if (n_in < n2 || !prv_sums_line(cfg->fit, &sd->s, &l)) {  /* paper: at least N2 inliers */
+        for (size_t j = k; j <= ge; ++j) {
+            prv_bit_clr(w->bits, j);
+        }
+        st->n_groups_rejected++;
+        return false;
+    }
+    sd->l = l;
+    sd->thr = thr;
+    return true;
+}
+
+/* Grow a seed over the points after from: each inlier refits the line from the running sums; a
+ * jump of more than max_gap_m from the last inlier, or more than max_skip outliers in a row, end it. */
+static void prv_lsq_grow(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, size_t from, size_t n_pts, prv_seed_t *sd)
+{
+    const lloc_real_t g2 = cfg->max_gap_m * cfg->max_gap_m;
+    size_t skip = 0;
+    for (size_t j = from; j < n_pts; ++j) {
+        const lloc_point_t p = w->pt[j];
+        if (prv_dist(&sd->l, p) <= sd->thr) {
+            const lloc_real_t dx = p.x_m - w->pt[sd->last].x_m;
+            const lloc_real_t dy = p.y_m - w->pt[sd->last].y_m;
+            if (dx * dx + dy * dy > g2) {
+                break;  /* too far from its neighbour: the segment ends */
+            }
+            prv_sums_add(&sd->s, p);
+            prv_line_t ln;
+            if (prv_sums_line(cfg->fit, &sd->s, &ln)) {
+                sd->l = ln;
+            }
+            prv_bit_set(w->bits, j);
+            sd->last = j;
+            skip = 0;
+        } else if (++skip > cfg->max_skip) {
+            break;
+        }
+    }
+}
+
 /*
  * The inliers of the segment being built are the set bits of w->bits (the paper's "points of
  * this line"). Invariant: at the start of every group no bit at or after lo is set (bits before
@@ -663,7 +908,6 @@ static void prv_lsq(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, const uin
 {
     const size_t n1 = cfg->n1;
     const size_t n2 = lloc_lines_n2(cfg);
-    const lloc_real_t g2 = cfg->max_gap_m * cfg->max_gap_m;
     size_t k = 0;
     size_t lo = 0;  /* first point not claimed by an earlier segment */
     while (k + n1 <= n_pts) {
@@ -674,96 +918,27 @@ static void prv_lsq(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, const uin
             continue;
         }
         st->n_groups++;
-        prv_sums_t s;
-        prv_line_t l;
-        prv_sums_reset(&s, w->pt[k]);
-        for (size_t j = k; j <= ge; ++j) {
-            prv_sums_add(&s, w->pt[j]);
-        }
-        if (!prv_sums_line(cfg->fit, &s, &l)) {
-            st->n_groups_rejected++;
-            k++;
+        prv_seed_t sd;
+        if (!prv_lsq_seed(cfg, w, k, n2, &sd, st)) {
+            k++;  /* paper: a failed group moves on by one point */
             continue;
         }
-        lloc_real_t thr = cfg->dist_thresh_m;
-        if (cfg->dynamic_threshold) {
-            /* paper: the N2-th smallest distance becomes the threshold if below disTmax */
-            for (size_t j = 0; j < n1; ++j) {
-                w->dist[j] = prv_dist(&l, w->pt[k + j]);
-            }
-            const lloc_real_t dn2 = prv_select(w->dist, n1, n2 - 1u);
-            if (!(dn2 < cfg->dist_thresh_max_m)) {
-                st->n_groups_rejected++;
-                k++;
-                continue;
-            }
-            /* our additions (paper: scale 1, floor 0): a margin for the growth, see docs/lines.md */
-            thr = cfg->dyn_scale * dn2;
-            thr = thr < cfg->dist_thresh_min_m ? cfg->dist_thresh_min_m : thr;
-            thr = thr > cfg->dist_thresh_max_m ? cfg->dist_thresh_max_m : thr;
-        }
-        /* inliers of the group; refit on them (paper: "a new best fit line ... on these points") */
-        prv_sums_t si;
-        prv_sums_reset(&si, w->pt[k]);
-        size_t first = ge + 1u;
-        size_t last = k;
-        size_t n_in = 0;
-        for (size_t j = k; j <= ge; ++j) {
-            if (prv_dist(&l, w->pt[j]) <= thr) {
-                if (n_in == 0u) {
-                    first = j;
-                    prv_sums_reset(&si, w->pt[j]);
-                }
-                prv_sums_add(&si, w->pt[j]);
-                prv_bit_set(w->bits, j);
-                last = j;
-                n_in++;
-            }
-        }
-        if (n_in < n2 || !prv_sums_line(cfg->fit, &si, &l)) {
-            for (size_t j = k; j <= ge; ++j) {
-                prv_bit_clr(w->bits, j);
-            }
-            st->n_groups_rejected++;
-            k++;
-            continue;
-        }
-        /* grow over the following points */
-        size_t skip = 0;
-        for (size_t j = ge + 1u; j < n_pts; ++j) {
-            const lloc_point_t p = w->pt[j];
-            if (prv_dist(&l, p) <= thr) {
-                const lloc_real_t dx = p.x_m - w->pt[last].x_m;
-                const lloc_real_t dy = p.y_m - w->pt[last].y_m;
-                if (dx * dx + dy * dy > g2) {
-                    break;  /* too far from its neighbour: the segment ends */
-                }
-                prv_sums_add(&si, p);
-                prv_line_t ln;
-                if (prv_sums_line(cfg->fit, &si, &ln)) {
-                    l = ln;
-                }
-                prv_bit_set(w->bits, j);
-                last = j;
-                skip = 0;
-            } else if (++skip > cfg->max_skip) {
-                break;
-            }
-        }
+        prv_lsq_grow(cfg, w, ge + 1u, n_pts, &sd);
+        size_t first = sd.first;
         if (cfg->refine_ends) {
             /* our addition: the paper's end is the first inlier of the seed group; points before
              * it that no segment claimed and that lie on the grown line belong to it too (this
              * recovers the points a corner's failed groups skipped) */
-            while (first > lo && !prv_bit_get(w->gap, first - 1u) && prv_dist(&l, w->pt[first - 1u]) <= thr) {
+            while (first > lo && !prv_bit_get(w->gap, first - 1u) && prv_dist(&sd.l, w->pt[first - 1u]) <= sd.thr) {
                 first--;
                 prv_bit_set(w->bits, first);
             }
         }
-        prv_set_t set = {w->pt, range_mm, w->beam, w->bits, first, last};
-        prv_emit(cfg, &set, thr, out, cap, n_out, st);
+        prv_set_t set = {w->pt, range_mm, w->beam, w->bits, first, sd.last};
+        prv_emit(cfg, &set, sd.thr, out, cap, n_out, st);
         k = set.k1 + 1u;
         lo = k;
-        for (size_t j = k; j <= last; ++j) {  /* end points the emit trimmed off: not members any more */
+        for (size_t j = k; j <= sd.last; ++j) {  /* end points the emit trimmed off: not members any more */
             prv_bit_clr(w->bits, j);
         }
     }
@@ -921,6 +1096,13 @@ static void prv_split_merge(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, c
 lloc_status_t lloc_lines_extract(const lloc_lines_cfg_t *cfg, const lloc_scan_t *scan, lloc_lines_work_t *work,
                                  lloc_segment_t *out, size_t cap, size_t *n_out, lloc_lines_stats_t *stats)
 {
+    return lloc_lines_extract_moving(cfg, scan, NULL, work, out, cap, n_out, stats);
+}
+
+lloc_status_t lloc_lines_extract_moving(const lloc_lines_cfg_t *cfg, const lloc_scan_t *scan,
+                                        const lloc_lines_twist_t *twist, lloc_lines_work_t *work, lloc_segment_t *out,
+                                        size_t cap, size_t *n_out, lloc_lines_stats_t *stats)
+{
     lloc_lines_stats_t st;
     memset(&st, 0, sizeof st);
     if (stats != NULL) {
@@ -942,8 +1124,19 @@ lloc_status_t lloc_lines_extract(const lloc_lines_cfg_t *cfg, const lloc_scan_t 
         LLOC_FABS(scan->increment_rad) * (lloc_real_t)(scan->n_beams - 1u) > LLOC_TWO_PI + LLOC_R(1e-3)) {
         return LLOC_ERR_ARG;
     }
+    prv_deskew_t dsk;
+    const bool moving = twist != NULL && cfg->deskew != 0u;
+    if (moving) {
+        if (!lloc_isfinite(twist->vx_m_s) || !lloc_isfinite(twist->vy_m_s) || !lloc_isfinite(twist->w_rad_s)) {
+            return LLOC_ERR_NONFINITE;
+        }
+        dsk.vx = twist->vx_m_s;
+        dsk.vy = twist->vy_m_s;
+        dsk.w = twist->w_rad_s;
+        dsk.t_ref = lloc_lines_ref_offset_s(cfg, scan->n_beams);
+    }
     size_t n_pts = 0;
-    lloc_status_t rc = prv_points(cfg, scan, work, &n_pts, &st);
+    lloc_status_t rc = prv_points(cfg, scan, moving ? &dsk : NULL, work, &n_pts, &st);
     if (rc == LLOC_OK) {
         if (cfg->algorithm == LLOC_LINES_ALGO_SPLIT_MERGE) {
             prv_split_merge(cfg, work, scan->range_mm, n_pts, out, cap, n_out, &st);

@@ -70,25 +70,20 @@ lloc_status_t lloc_loc_init(lloc_localizer_t *loc, const lloc_config_t *cfg, con
     lloc_odom_init(&loc->odom, &loc->cfg.odom);
     const lloc_status_t st = lloc_ekf_init(&loc->ekf, &loc->cfg.ekf, loc->cfg.odom.track_m, pose0);
     lloc_map_init(&loc->map);
-    loc->work.trig_n = 0u;  /* the extractor's table guard: see lloc_lines_work_t */
-    loc->work.trig_check = 0u;
+    lloc_lines_work_init(&loc->work);
     loc->t_prev_us = 0u;
     loc->t_prev2_us = 0u;
     memset(&loc->prev_delta, 0, sizeof loc->prev_delta);
     loc->last_scan_t_us = 0u;
     loc->last_heading_t_us = 0u;
+    memset(loc->hist, 0, sizeof loc->hist);
+    loc->hist_n = 0u;
+    loc->hist_head = 0u;
     loc->primed = false;
     loc->have_scan = false;
     loc->have_heading = false;
     memset(&loc->cnt, 0, sizeof loc->cnt);
     return st;  /* LLOC_OK: config and pose were checked above */
-}
-
-static bool prv_seg_finite(const lloc_segment_t *s)
-{
-    return lloc_isfinite(s->p1.x_m) && lloc_isfinite(s->p1.y_m) && lloc_isfinite(s->p2.x_m) &&
-           lloc_isfinite(s->p2.y_m) && lloc_isfinite(s->line.angle_rad) && lloc_isfinite(s->line.dist_m) &&
-           lloc_isfinite(s->line.cov.aa) && lloc_isfinite(s->line.cov.ab) && lloc_isfinite(s->line.cov.bb);
 }
 
 lloc_status_t lloc_loc_set_map(lloc_localizer_t *loc, const lloc_map_t *map)
@@ -97,13 +92,16 @@ lloc_status_t lloc_loc_set_map(lloc_localizer_t *loc, const lloc_map_t *map)
         return LLOC_ERR_ARG;
     }
     for (uint16_t i = 0; i < map->n; ++i) {
-        if (!prv_seg_finite(&map->seg[i])) {
+        if (!lloc_segment_finite(&map->seg[i])) {
             return LLOC_ERR_NONFINITE;
         }
     }
     if (map != &loc->map) {
         memcpy(&loc->map, map, sizeof loc->map);
     }
+    /* a new map: its lines' errors are independent of the pose error so far, its anchor (a map
+     * built elsewhere from one pose) too */
+    lloc_ekf_consider_reset(&loc->ekf, &loc->map.anchor);
     loc->cnt.map_lines = loc->map.n;
     return LLOC_OK;
 }
@@ -130,7 +128,7 @@ static void prv_diag_end(const lloc_localizer_t *loc, lloc_loc_diag_t *diag, llo
 {
     diag->status = st;
     lloc_ekf_get_pose(&loc->ekf, &diag->pose);
-    memcpy(diag->P, loc->ekf.P, sizeof diag->P);
+    lloc_ekf_world_cov(&loc->ekf, diag->P);  /* with a first-scan map: + its anchor's uncertainty */
     diag->counters = loc->cnt;
 }
 
@@ -200,15 +198,54 @@ static lloc_pose_t prv_sensor_pose(const lloc_localizer_t *loc, lloc_real_t g)
     return p;
 }
 
+/* The LRF's velocity in its own frame while the scan was taken (lloc_lines_twist_t), from the
+ * odometry step around it: the robot's (ds/dt, 0, dtheta/dt) moved to the mount (lever arm) and
+ * turned into the sensor's axes. Zero for a step without time. */
+static lloc_lines_twist_t prv_sensor_twist(const lloc_loc_cfg_t *lc, const lloc_odom_delta_t *d)
+{
+    lloc_lines_twist_t tw = {LLOC_R(0.0), LLOC_R(0.0), LLOC_R(0.0)};
+    if (!(d->dt_s > LLOC_R(0.0))) {
+        return tw;
+    }
+    const lloc_real_t v = d->ds_m / d->dt_s;
+    const lloc_real_t w = d->dtheta_rad / d->dt_s;
+    const lloc_real_t vx = v - w * lc->lrf_y_m;  /* v + w x r_mount, robot axes */
+    const lloc_real_t vy = w * lc->lrf_x_m;
+    const lloc_real_t c = LLOC_COS(lc->lrf_yaw_rad);
+    const lloc_real_t sn = LLOC_SIN(lc->lrf_yaw_rad);
+    tw.vx_m_s = c * vx + sn * vy;
+    tw.vy_m_s = -sn * vx + c * vy;
+    tw.w_rad_s = w;
+    return tw;
+}
+
+/* cov - sigma_b^2 J_b J_b^T: the part of each segment's covariance that is not the range offset
+ * common to its beams (lines.h, "Correlated range error"), kept positive semi-definite. */
+static void prv_drop_offset_part(const lloc_lines_cfg_t *lc, lloc_segment_t *seg, size_t n)
+{
+    const lloc_real_t v = lc->sigma_bias_m * lc->sigma_bias_m;
+    for (size_t i = 0; i < n; ++i) {
+        lloc_cov2_t c = seg[i].line.cov;
+        c.aa -= v * seg[i].dbias[0] * seg[i].dbias[0];
+        c.ab -= v * seg[i].dbias[0] * seg[i].dbias[1];
+        c.bb -= v * seg[i].dbias[1] * seg[i].dbias[1];
+        if (lloc_cov2_is_psd(&c)) {
+            seg[i].line.cov = c;  /* else (float rounding of a tiny remainder): keep the whole */
+        }
+    }
+}
+
 static void prv_fuse_scan(lloc_localizer_t *loc, const lloc_scan_t *scan, const lloc_pose_t *sensor,
-                          lloc_loc_diag_t *diag)
+                          const lloc_odom_delta_t *motion, lloc_loc_diag_t *diag)
 {
     /* the segments live in the diag only: extracted there (sensor frame), carried into the robot
-     * frame in place, matched from there (docs/localizer.md, "Memory") */
+     * frame in place, matched from there (docs/localizer.md, "Memory"); each beam moved to where
+     * the sensor was at the scan's time (lines.deskew) */
     lloc_segment_t *seg = diag->seg;
     size_t n = 0;
-    lloc_status_t st = lloc_lines_extract(&loc->cfg.lines, scan, &loc->work, seg, LLOC_LOC_MAX_SEGMENTS, &n,
-                                          &diag->lines);
+    const lloc_lines_twist_t tw = prv_sensor_twist(&loc->cfg.loc, motion);
+    lloc_status_t st = lloc_lines_extract_moving(&loc->cfg.lines, scan, &tw, &loc->work, seg, LLOC_LOC_MAX_SEGMENTS,
+                                                 &n, &diag->lines);
     if (st != LLOC_OK && st != LLOC_ERR_FULL && st != LLOC_ERR_DEGENERATE) {
         diag->flags |= LLOC_LOC_F_SCAN_BAD;  /* a geometry prv_scan_sane let through */
         loc->cnt.scans_bad++;
@@ -238,9 +275,14 @@ static void prv_fuse_scan(lloc_localizer_t *loc, const lloc_scan_t *scan, const 
             loc->cnt.scans_no_map++;
             return;
         }
-        /* paper §III.A.2: the map is the first scan, placed at the pose estimate with its P */
+        /* paper §III.A.2: the map is the first scan, placed at the pose estimate; that pose's error
+         * is shared by every line: the map's anchor, a consider state of the EKF (docs/ekf.md).
+         * The part of each line's covariance that the LRF's range offset gives it is left out:
+         * every later scan of the same wall carries nearly the same offset (it is in R there). */
+        prv_drop_offset_part(&loc->cfg.lines, seg, m);
         size_t added = 0;
-        st = lloc_map_build_from_scan_segments(&loc->map, seg, m, &pose, &loc->ekf.P[0][0], &added);
+        st = lloc_map_build_anchored(&loc->map, seg, m, &pose, &loc->ekf.P[0][0], &added);
+        lloc_ekf_consider_anchor(&loc->ekf, &loc->map.anchor);  /* the state is now in the map's frame */
         if (st == LLOC_ERR_FULL) {
             diag->flags |= LLOC_LOC_F_MAP_FULL;
         }
@@ -263,9 +305,9 @@ static void prv_fuse_scan(lloc_localizer_t *loc, const lloc_scan_t *scan, const 
         lloc_loc_update_t *u = &diag->upd[diag->n_updates++];
         u->local_idx = pr->local_idx;
         u->map_idx = pr->map_idx;
-        /* eqs. 13-16 with the measured line and the map line, each with its own covariance */
-        if (lloc_ekf_update_line(&loc->ekf, &seg[pr->local_idx].line, &loc->map.seg[pr->map_idx].line,
-                                 &u->rec) == LLOC_OK) {
+        /* eqs. 13-16 with the measured line and the map line, the map's error a consider state */
+        if (lloc_ekf_update_map_line(&loc->ekf, &seg[pr->local_idx].line, &loc->map, pr->map_idx, &u->rec) ==
+            LLOC_OK) {
             loc->cnt.lines_fused++;
         } else {
             loc->cnt.lines_rejected++;
@@ -274,6 +316,49 @@ static void prv_fuse_scan(lloc_localizer_t *loc, const lloc_scan_t *scan, const 
     diag->n_pairs = (uint16_t)np;
     diag->flags |= LLOC_LOC_F_SCAN_USED;
     loc->cnt.scans_used++;
+}
+
+/* Record the odometry heading change of the cycle ending at t_us. */
+static void prv_hist_push(lloc_localizer_t *loc, uint64_t t_us, lloc_real_t dtheta_rad)
+{
+    loc->hist_head = (uint16_t)((loc->hist_head + 1u) % LLOC_CFG_LOC_HEADING_HISTORY);
+    loc->hist[loc->hist_head].t_us = (uint32_t)t_us;
+    loc->hist[loc->hist_head].dtheta_rad = dtheta_rad;
+    if (loc->hist_n < LLOC_CFG_LOC_HEADING_HISTORY) {
+        loc->hist_n++;
+    }
+}
+
+/* How far t lies after the stamp s, both the low 32 bits of a time (negative: before). */
+static int32_t prv_after_us(uint32_t t, uint32_t s) { return (int32_t)(t - s); }
+
+/* The odometry's heading change from t_h to the newest entry (the cycle time), the cycle that holds
+ * t_h taken pro rata. False when t_h lies before what the history covers. */
+static bool prv_hist_carry(const lloc_localizer_t *loc, uint64_t t_h64, lloc_real_t *dth)
+{
+    const uint32_t t_h = (uint32_t)t_h64;
+    lloc_real_t sum = LLOC_R(0.0);
+    size_t k = loc->hist_head;
+    for (size_t n = 0; n < loc->hist_n; ++n) {
+        const lloc_loc_hist_t *e = &loc->hist[k];
+        if (prv_after_us(t_h, e->t_us) >= 0) {
+            *dth = sum;  /* t_h at or after this entry's end: nothing of it is later */
+            return true;
+        }
+        if (n + 1u >= loc->hist_n) {
+            break;  /* the oldest entry's start is unknown */
+        }
+        const size_t kp = (k + LLOC_CFG_LOC_HEADING_HISTORY - 1u) % LLOC_CFG_LOC_HEADING_HISTORY;
+        const uint32_t t0 = loc->hist[kp].t_us;
+        if (prv_after_us(t_h, t0) >= 0) {  /* inside (t0, e->t_us]: the part after t_h */
+            const lloc_real_t f = (lloc_real_t)prv_after_us(e->t_us, t_h) / (lloc_real_t)prv_after_us(e->t_us, t0);
+            *dth = sum + f * e->dtheta_rad;
+            return true;
+        }
+        sum += e->dtheta_rad;
+        k = kp;
+    }
+    return false;
 }
 
 static void prv_heading(lloc_localizer_t *loc, const lloc_loc_input_t *in, lloc_loc_diag_t *diag)
@@ -294,13 +379,21 @@ static void prv_heading(lloc_localizer_t *loc, const lloc_loc_input_t *in, lloc_
         loc->cnt.headings_repeated++;
         return;
     }
+    /* the heading at its sample time, carried to the cycle time by the odometry since (its error
+     * is already in P: S = P_theta + var stays on the safe side, docs/localizer.md) */
+    lloc_real_t carry = LLOC_R(0.0);
+    if (loc->cfg.loc.latency_comp != 0u && age_us > 0u && !prv_hist_carry(loc, in->heading_t_us, &carry)) {
+        diag->flags |= LLOC_LOC_F_HEADING_STALE;
+        loc->cnt.headings_stale++;
+        return;
+    }
     loc->have_heading = true;
     loc->last_heading_t_us = in->heading_t_us;
     const lloc_real_t var = in->heading_var_rad2 == LLOC_R(0.0) ? loc->cfg.ekf.heading_var_rad2 : in->heading_var_rad2;
     lloc_loc_update_t *u = &diag->upd[diag->n_updates++];
     u->local_idx = LLOC_LOC_IDX_NONE;
     u->map_idx = LLOC_LOC_IDX_NONE;
-    if (lloc_ekf_update_heading(&loc->ekf, in->heading_rad, var, &u->rec) == LLOC_OK) {
+    if (lloc_ekf_update_heading(&loc->ekf, lloc_wrap_pi(in->heading_rad + carry), var, &u->rec) == LLOC_OK) {
         diag->flags |= LLOC_LOC_F_HEADING_USED;
         loc->cnt.headings_used++;
     } else {
@@ -389,7 +482,7 @@ lloc_status_t lloc_loc_step(lloc_localizer_t *loc, const lloc_loc_input_t *in, l
             prv_predict(loc, &d1);
         }
         const lloc_pose_t sensor = prv_sensor_pose(loc, g);
-        prv_fuse_scan(loc, scan, &sensor, diag);
+        prv_fuse_scan(loc, scan, &sensor, (diag->flags & LLOC_LOC_F_SCAN_LATE) != 0u ? &loc->prev_delta : &d, diag);
         if (!first) {
             prv_predict(loc, &d2);
         }
@@ -399,10 +492,12 @@ lloc_status_t lloc_loc_step(lloc_localizer_t *loc, const lloc_loc_input_t *in, l
         }
         if (scan != NULL) {
             const lloc_pose_t sensor = prv_sensor_pose(loc, LLOC_R(0.0));
-            prv_fuse_scan(loc, scan, &sensor, diag);
+            prv_fuse_scan(loc, scan, &sensor, (diag->flags & LLOC_LOC_F_SCAN_LATE) != 0u ? &loc->prev_delta : &d,
+                          diag);
         }
     }
 
+    prv_hist_push(loc, in->t_us, d.dtheta_rad);
     if (in->heading_valid != 0u && lc->mode == LLOC_LOC_MODE_LRF_CAMERA) {
         prv_heading(loc, in, diag);
     }

@@ -10,27 +10,6 @@ void lloc_map_init(lloc_map_t *map)
     }
 }
 
-static bool prv_cov_finite(const lloc_cov2_t *c)
-{
-    return lloc_isfinite(c->aa) && lloc_isfinite(c->ab) && lloc_isfinite(c->bb);
-}
-
-/* Positive semi-definite up to float rounding (a transformed rank-1 covariance may come out
- * with a determinant a few ulps below zero). */
-static bool prv_cov_psd(const lloc_cov2_t *c)
-{
-    const lloc_real_t det = c->aa * c->bb - c->ab * c->ab;
-    return c->aa >= LLOC_R(0.0) && c->bb >= LLOC_R(0.0) &&
-           det >= -LLOC_R(1e-5) * (c->aa * c->bb + LLOC_EPS);
-}
-
-static bool prv_seg_finite(const lloc_segment_t *s)
-{
-    return lloc_isfinite(s->p1.x_m) && lloc_isfinite(s->p1.y_m) && lloc_isfinite(s->p2.x_m) &&
-           lloc_isfinite(s->p2.y_m) && lloc_isfinite(s->line.angle_rad) &&
-           lloc_isfinite(s->line.dist_m) && prv_cov_finite(&s->line.cov);
-}
-
 static lloc_real_t prv_len(const lloc_point_t *a, const lloc_point_t *b)
 {
     const lloc_real_t dx = b->x_m - a->x_m;
@@ -54,12 +33,12 @@ lloc_status_t lloc_map_add(lloc_map_t *map, const lloc_segment_t *seg_world)
     if (map == NULL || seg_world == NULL) {
         return LLOC_ERR_ARG;
     }
-    if (!prv_seg_finite(seg_world)) {
+    if (!lloc_segment_finite(seg_world)) {
         map->rejected_invalid++;
         return LLOC_ERR_NONFINITE;
     }
     if (prv_len(&seg_world->p1, &seg_world->p2) < LLOC_MAP_MIN_LENGTH_M ||
-        !prv_cov_psd(&seg_world->line.cov)) {
+        !lloc_cov2_is_psd(&seg_world->line.cov)) {
         map->rejected_invalid++;
         return LLOC_ERR_DEGENERATE;
     }
@@ -109,6 +88,32 @@ lloc_status_t lloc_map_line_from_points(const lloc_point_t *p1, const lloc_point
     out->cov.aa = var_a;
     out->cov.ab = k * var_a;
     out->cov.bb = LLOC_R(0.5) * s2 + k * k * var_a;
+    return LLOC_OK;
+}
+
+lloc_status_t lloc_map_line_from_survey(const lloc_point_t *p1, const lloc_point_t *p2, lloc_real_t sigma_perp_m,
+                                        lloc_real_t sigma_angle_rad, lloc_nline_t *out)
+{
+    if (out == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    if (!lloc_isfinite(sigma_perp_m) || !lloc_isfinite(sigma_angle_rad)) {
+        return LLOC_ERR_NONFINITE;
+    }
+    if (sigma_perp_m < LLOC_R(0.0) || sigma_angle_rad < LLOC_R(0.0)) {
+        return LLOC_ERR_DEGENERATE;
+    }
+    const lloc_status_t st = lloc_map_line_from_points(p1, p2, LLOC_R(0.0), out);
+    if (st != LLOC_OK) {
+        return st;
+    }
+    const lloc_real_t mx = LLOC_R(0.5) * (p1->x_m + p2->x_m);
+    const lloc_real_t my = LLOC_R(0.5) * (p1->y_m + p2->y_m);
+    const lloc_real_t k = -LLOC_SIN(out->angle_rad) * mx + LLOC_COS(out->angle_rad) * my;  /* dr/dalpha at m */
+    const lloc_real_t va = sigma_angle_rad * sigma_angle_rad;
+    out->cov.aa = va;
+    out->cov.ab = k * va;
+    out->cov.bb = sigma_perp_m * sigma_perp_m + k * k * va;
     return LLOC_OK;
 }
 
@@ -164,7 +169,7 @@ lloc_status_t lloc_map_segment_to_world(const lloc_segment_t *seg_robot, const l
     if (seg_robot == NULL || pose == NULL || seg_world == NULL) {
         return LLOC_ERR_ARG;
     }
-    if (!prv_seg_finite(seg_robot) || !lloc_isfinite(pose->x_m) || !lloc_isfinite(pose->y_m) ||
+    if (!lloc_segment_finite(seg_robot) || !lloc_isfinite(pose->x_m) || !lloc_isfinite(pose->y_m) ||
         !lloc_isfinite(pose->theta_rad)) {
         return LLOC_ERR_NONFINITE;
     }
@@ -213,6 +218,9 @@ lloc_status_t lloc_map_segment_to_world(const lloc_segment_t *seg_robot, const l
         out.bb += JP[1][0] * J[1][0] + JP[1][1] * J[1][1] + JP[1][2] * J[1][2];
     }
     w.line.cov = out;
+    /* the range-offset sensitivity through the same J_l (lloc_segment_t.dbias) */
+    w.dbias[0] = seg_robot->dbias[0];
+    w.dbias[1] = sg * (k * seg_robot->dbias[0] + seg_robot->dbias[1]);
     *seg_world = w;
     return LLOC_OK;
 }
@@ -238,4 +246,80 @@ lloc_status_t lloc_map_build_from_scan_segments(lloc_map_t *map, const lloc_segm
         *n_added = added;
     }
     return first;
+}
+
+lloc_status_t lloc_map_build_anchored(lloc_map_t *map, const lloc_segment_t *segs_robot, size_t n,
+                                      const lloc_pose_t *pose, const lloc_real_t *P3x3, size_t *n_added)
+{
+    if (map == NULL || pose == NULL) {
+        if (n_added != NULL) {
+            *n_added = 0u;
+        }
+        return LLOC_ERR_ARG;
+    }
+    if (P3x3 != NULL) {
+        for (int i = 0; i < 9; ++i) {
+            if (!lloc_isfinite(P3x3[i])) {
+                if (n_added != NULL) {
+                    *n_added = 0u;
+                }
+                return LLOC_ERR_NONFINITE;
+            }
+        }
+    }
+    map->n = 0u;
+    memset(&map->anchor, 0, sizeof map->anchor);
+    const lloc_status_t st = lloc_map_build_from_scan_segments(map, segs_robot, n, pose, NULL, n_added);
+    if (P3x3 != NULL && map->n > 0u) {
+        map->anchor.on = 1u;
+        map->anchor.pose = *pose;
+        for (int i = 0; i < 3; ++i) {
+            for (int j = 0; j < 3; ++j) {
+                map->anchor.P[i][j] = LLOC_R(0.5) * (P3x3[i * 3 + j] + P3x3[j * 3 + i]);
+            }
+        }
+    }
+    return st;
+}
+
+lloc_status_t lloc_map_anchor_jacobian(const lloc_map_t *map, uint16_t i, lloc_real_t G[2][3])
+{
+    if (map == NULL || G == NULL || i >= map->n) {
+        return LLOC_ERR_ARG;
+    }
+    memset(G, 0, 6u * sizeof(lloc_real_t));
+    if (map->anchor.on == 0u) {
+        return LLOC_ERR_STATE;
+    }
+    /* alpha = psi + theta0, r = rho + x0 cos(alpha) + y0 sin(alpha), both at the canonical sign */
+    const lloc_real_t a = map->seg[i].line.angle_rad;
+    const lloc_real_t ca = LLOC_COS(a);
+    const lloc_real_t sa = LLOC_SIN(a);
+    G[0][2] = LLOC_R(1.0);
+    G[1][0] = ca;
+    G[1][1] = sa;
+    G[1][2] = -map->anchor.pose.x_m * sa + map->anchor.pose.y_m * ca;
+    return LLOC_OK;
+}
+
+lloc_status_t lloc_map_line_cov_total(const lloc_map_t *map, uint16_t i, lloc_cov2_t *out)
+{
+    if (map == NULL || out == NULL || i >= map->n) {
+        return LLOC_ERR_ARG;
+    }
+    *out = map->seg[i].line.cov;
+    lloc_real_t G[2][3];
+    if (lloc_map_anchor_jacobian(map, i, G) != LLOC_OK) {
+        return LLOC_OK;  /* not anchored: the line's own covariance is all of it */
+    }
+    lloc_real_t GP[2][3];
+    for (int r = 0; r < 2; ++r) {
+        for (int c = 0; c < 3; ++c) {
+            GP[r][c] = G[r][0] * map->anchor.P[0][c] + G[r][1] * map->anchor.P[1][c] + G[r][2] * map->anchor.P[2][c];
+        }
+    }
+    out->aa += GP[0][0] * G[0][0] + GP[0][1] * G[0][1] + GP[0][2] * G[0][2];
+    out->ab += GP[0][0] * G[1][0] + GP[0][1] * G[1][1] + GP[0][2] * G[1][2];
+    out->bb += GP[1][0] * G[1][0] + GP[1][1] * G[1][1] + GP[1][2] * G[1][2];
+    return LLOC_OK;
 }

@@ -91,14 +91,6 @@ static lloc_real_t prv_fold_half_pi(lloc_real_t d)
     return d;
 }
 
-static bool prv_local_ok(const lloc_segment_t *s)
-{
-    return lloc_isfinite(s->p1.x_m) && lloc_isfinite(s->p1.y_m) && lloc_isfinite(s->p2.x_m) &&
-           lloc_isfinite(s->p2.y_m) && lloc_isfinite(s->line.angle_rad) &&
-           lloc_isfinite(s->line.dist_m) && lloc_isfinite(s->line.cov.aa) &&
-           lloc_isfinite(s->line.cov.ab) && lloc_isfinite(s->line.cov.bb);
-}
-
 /* nu^T S^-1 nu for a 2x2 S; false when S is not positive definite. */
 static bool prv_mahal2(const lloc_real_t nu[2], const lloc_cov2_t *S, lloc_real_t *m2)
 {
@@ -215,7 +207,7 @@ lloc_status_t lloc_match_run(const lloc_match_cfg_t *cfg, const lloc_map_t *map,
 
     for (size_t i = 0; i < n_local; ++i) {
         const lloc_segment_t *L = &local[i];
-        if (!prv_local_ok(L)) {
+        if (!lloc_segment_finite(L)) {
             st->local_invalid++;
             continue;
         }

@@ -1,4 +1,4 @@
-/* Status names for logs and telemetry. */
+/* Status names for logs and telemetry; the shared checks of covariances and segments. */
 #include "lineloc/types.h"
 
 const char *lloc_status_str(lloc_status_t st)
@@ -23,4 +23,24 @@ const char *lloc_status_str(lloc_status_t st)
     case LLOC_ERR_IO: return "ERR_IO";
     default: return "UNKNOWN";
     }
+}
+
+bool lloc_cov2_finite(const lloc_cov2_t *c)
+{
+    return lloc_isfinite(c->aa) && lloc_isfinite(c->ab) && lloc_isfinite(c->bb);
+}
+
+bool lloc_cov2_is_psd(const lloc_cov2_t *c)
+{
+    if (!lloc_cov2_finite(c) || !(c->aa >= LLOC_R(0.0)) || !(c->bb >= LLOC_R(0.0))) {
+        return false;
+    }
+    return c->aa * c->bb - c->ab * c->ab >= -LLOC_COV2_PSD_TOL_REL * c->aa * c->bb;
+}
+
+bool lloc_segment_finite(const lloc_segment_t *s)
+{
+    return lloc_isfinite(s->p1.x_m) && lloc_isfinite(s->p1.y_m) && lloc_isfinite(s->p2.x_m) &&
+           lloc_isfinite(s->p2.y_m) && lloc_isfinite(s->line.angle_rad) && lloc_isfinite(s->line.dist_m) &&
+           lloc_cov2_finite(&s->line.cov);
 }

@@ -9,11 +9,17 @@
 #define PRV_TYPE_OK(field, ctype) \
     (0u * sizeof(char[_Generic(((lloc_config_t *)0)->field, ctype: 1, default: -1)]))
 
+#if LLOC_CFG_PARAMS_DESC
+#define PRV_DESC(d) (d)
+#else
+#define PRV_DESC(d) ""
+#endif
+
 #define PRV_ROW(id_, name_, field, ctype, tag, mem, excl, unit_, lo, hi, def_, desc_)        \
     {                                                                                        \
         .id = (id_), .type = (tag), .min_excl = (excl), .name = (name_), .unit = (unit_),     \
         .min = {.mem = (lo)}, .max = {.mem = (hi)}, .def = {.mem = (def_)},                  \
-        .offset = offsetof(lloc_config_t, field) + PRV_TYPE_OK(field, ctype), .desc = (desc_) \
+        .offset = offsetof(lloc_config_t, field) + PRV_TYPE_OK(field, ctype), .desc = PRV_DESC(desc_) \
     }
 
 /* One row per parameter; ranges mirror the lloc_*_cfg_validate functions. */
@@ -62,6 +68,20 @@ static const lloc_param_desc_t prv_table[] = {
              "initial standard deviation of x and y"),
     PRV_REAL(0x0207u, "ekf.init_sigma_theta_rad", ekf.init_sigma_theta_rad, true, "rad", 0.0, 4.0, 0.05,
              "initial standard deviation of theta"),
+    PRV_U8(0x0208u, "ekf.odo_model", ekf.odo_model, "1", LLOC_ODO_PAPER, LLOC_ODO_DISTANCE, LLOC_ODO_DISTANCE,
+           "odometry noise: 0 = paper eq. 7 (delta d^2 per cycle), 1 = per distance and turn + systematic"),
+    PRV_REAL(0x0209u, "ekf.wheel_var_m2_per_m", ekf.wheel_var_m2_per_m, false, "m^2/m", 0.0, 0.1, 1e-4,
+             "random wheel travel variance per metre of that wheel's travel (odo_model 1)"),
+    PRV_REAL(0x020Au, "ekf.turn_var_rad2_per_rad", ekf.turn_var_rad2_per_rad, false, "rad^2/rad", 0.0, 0.1, 1e-4,
+             "heading variance per radian turned (odo_model 1)"),
+    PRV_REAL(0x020Bu, "ekf.wheel_scale_sigma", ekf.wheel_scale_sigma, false, "1", 0.0, 0.2, 0.005,
+             "systematic wheel travel scale error per wheel, 1 sigma (odo_model 1, consider)"),
+    PRV_REAL(0x020Cu, "ekf.track_sigma", ekf.track_sigma, false, "1", 0.0, 0.2, 0.01,
+             "systematic effective track error, 1 sigma (odo_model 1, consider)"),
+    PRV_U8(0x020Du, "ekf.map_model", ekf.map_model, "1", LLOC_MAP_ERR_NOISE, LLOC_MAP_ERR_CONSIDER,
+           LLOC_MAP_ERR_CONSIDER, "map line error: 0 = fresh noise every update, 1 = consider state (a bias)"),
+    PRV_REAL(0x020Eu, "ekf.lrf_bias_sigma_m", ekf.lrf_bias_sigma_m, false, "m", 0.0, 1.0, 0.015,
+             "LRF systematic range error per wall, 1 sigma, carried with a given map's wall error"),
     /* 0x0300.. lines (paper §III.A.1) */
     PRV_U8(0x0300u, "lines.algorithm", lines.algorithm, "1", 0u, 1u, 0u,
            "0 = the paper's sequential least squares, 1 = split-and-merge"),
@@ -98,6 +118,18 @@ static const lloc_param_desc_t prv_table[] = {
              "range noise model: part proportional to range"),
     PRV_REAL(0x0311u, "lines.sigma_phi_rad", lines.sigma_phi_rad, false, "rad", 0.0, 0.1, 0.0,
              "bearing noise"),
+    PRV_U8(0x0312u, "lines.deskew", lines.deskew, "1", 0u, 1u, 1u,
+           "1 = move each beam's point to the scan's reference time (sensor twist given)"),
+    PRV_U8(0x0313u, "lines.n_sweeps", lines.n_sweeps, "1", 1u, 4u, 2u,
+           "interlaced mirror sweeps per scan (LMS 2xx at 0.5 deg: 2)"),
+    PRV_REAL(0x0314u, "lines.sweep_s", lines.sweep_s, true, "s", 0.0, 1.0, 1.0 / 75.0,
+             "one mirror sweep (LMS 2xx: 1/75 s)"),
+    PRV_REAL(0x0315u, "lines.fov_share", lines.fov_share, true, "1", 0.0, 1.0, 0.5,
+             "share of a sweep the field of view takes (LMS 2xx: 180/360)"),
+    PRV_REAL(0x0316u, "lines.sigma_bias_m", lines.sigma_bias_m, false, "m", 0.0, 0.5, 0.02,
+             "range error common to all beams of a segment, 1 sigma (LMS 221: +-35 mm systematic)"),
+    PRV_REAL(0x0317u, "lines.min_length_m", lines.min_length_m, false, "m", 0.0, 100.0, 0.3,
+             "shorter segments are dropped"),
     /* 0x0400.. match (paper §III.A.2) */
     PRV_REAL(0x0400u, "match.overlap_t_m", match.overlap_t_m, true, "m", 0.0, 20.0, 2.5,
              "T: overlap-rate threshold"),

@@ -36,6 +36,8 @@ static const char prv_usage[] =
     "  --flash FILE             config flash: two banks in FILE (created erased when missing);\n"
     "                           without it an erased flash in RAM (nothing persists)\n"
     "  --set NAME=VALUE         set a parameter after the flash load (repeatable)\n"
+    "  --map FILE               the localizer's map: a 'lineloc-map 1' text file (docs/sil.md);\n"
+    "                           give it with --set loc.map_source=1\n"
     "  --encoder-bits 16|32     width of the wheel encoder counters (default 32)\n"
     "  --plant stdio            lockstep with a plant on stdin/stdout: ready / step / done / quit\n"
     "                           (without it: free running on CLOCK_MONOTONIC, encoders 0)\n"
@@ -355,7 +357,7 @@ static void prv_run_free(void)
 
 /* ---- options -------------------------------------------------------------------------------------- */
 
-enum { OPT_LRF = 256, OPT_CAN, OPT_HOSTLINK, OPT_HOSTLINK_PTY, OPT_FLASH, OPT_SET, OPT_PLANT, OPT_ENC_BITS, OPT_VERSION };
+enum { OPT_LRF = 256, OPT_CAN, OPT_HOSTLINK, OPT_HOSTLINK_PTY, OPT_FLASH, OPT_SET, OPT_MAP, OPT_PLANT, OPT_ENC_BITS, OPT_VERSION };
 
 int main(int argc, char **argv)
 {
@@ -366,13 +368,14 @@ int main(int argc, char **argv)
         {"hostlink-pty", required_argument, NULL, OPT_HOSTLINK_PTY},
         {"flash", required_argument, NULL, OPT_FLASH},
         {"set", required_argument, NULL, OPT_SET},
+        {"map", required_argument, NULL, OPT_MAP},
         {"plant", required_argument, NULL, OPT_PLANT},
         {"encoder-bits", required_argument, NULL, OPT_ENC_BITS},
         {"version", no_argument, NULL, OPT_VERSION},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0},
     };
-    const char *lrf = NULL, *can = NULL, *host = NULL, *host_pty = NULL, *flash = NULL;
+    const char *lrf = NULL, *can = NULL, *host = NULL, *host_pty = NULL, *flash = NULL, *map_path = NULL;
     const char *sets[PRV_MAX_SETS];
     size_t n_sets = 0u;
     bool lockstep = false;
@@ -398,6 +401,7 @@ int main(int argc, char **argv)
         case OPT_HOSTLINK: host = optarg; break;
         case OPT_HOSTLINK_PTY: host_pty = optarg; break;
         case OPT_FLASH: flash = optarg; break;
+        case OPT_MAP: map_path = optarg; break;
         case OPT_SET:
             if (n_sets >= PRV_MAX_SETS) {
                 prv_die(LLOC_POSIX_EXIT_USAGE, "--set: more than %u given", PRV_MAX_SETS);
@@ -496,9 +500,20 @@ int main(int argc, char **argv)
                     lloc_status_str(st));
         }
     }
+    static lloc_map_t map;  /* read before the start, so a bad file fails before any traffic */
+    if (map_path != NULL && !lloc_posix_map_load(map_path, &map, prv_err, sizeof(prv_err))) {
+        prv_die(LLOC_POSIX_EXIT_USAGE, "%s", prv_err);
+    }
     st = lloc_app_start(&prv_app);
     if (st != LLOC_OK) {
         prv_die(LLOC_POSIX_EXIT_USAGE, "app start: %s", lloc_status_str(st));
+    }
+    if (map_path != NULL) {
+        st = lloc_app_set_map(&prv_app, &map);
+        if (st != LLOC_OK) {
+            prv_die(LLOC_POSIX_EXIT_USAGE, "--map %s: %s", map_path, lloc_status_str(st));
+        }
+        lloc_posix_log("map %s: %u lines", map_path, (unsigned)map.n);
     }
     if (lockstep) {
         prv_run_lockstep();

@@ -14,6 +14,7 @@
 #include <stdint.h>
 
 #include "lineloc/hal.h"
+#include "lineloc/map.h"
 
 #define LLOC_POSIX_ERRLEN 512u
 #define LLOC_POSIX_RING_SIZE 16384u   /**< bytes per direction per byte channel */
@@ -136,6 +137,12 @@ bool lloc_posix_led(void);
 
 /** path NULL: an erased RAM flash that does not persist. */
 bool lloc_posix_flash_open(const char *path, char *err, size_t errlen);
+
+/* ---- map file (--map FILE; map_file.c, format in docs/sil.md "Map file") ------------------ */
+
+/** Read a "lineloc-map 1" text file into *map (emptied first). false with err set on a file that
+ * cannot be read, a bad header, a malformed or refused line (its number given) or too many lines. */
+bool lloc_posix_map_load(const char *path, lloc_map_t *map, char *err, size_t errlen);
 void lloc_posix_flash_close(void);
 
 /* ---- log (main.c) ----------------------------------------------------------------------------- */

@@ -15,6 +15,7 @@ from lineloc.cli.common import (
     read_log,
     recorded_run,
 )
+from lineloc.metrics import Consistency
 from lineloc.pipeline import with_run
 
 
@@ -41,14 +42,35 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.set_defaults(func=run)
 
 
+def consistency_lines(c: Consistency) -> list[str]:
+    """The replay's honesty summary in plain words: NEES against the reference (when there is
+    one), mean NIS against its 95 % band, rejection rates."""
+
+    def band(b: tuple[float, float]) -> str:
+        return f"[{b[0]:.2f}, {b[1]:.2f}]"
+
+    s = c.summary()
+    out = []
+    if np.isfinite(c.nees_mean):
+        out.append(f"NEES mean {c.nees_mean:.2f} (3 = consistent; above: overconfident)")
+    out.append(
+        f"line NIS mean {c.line_nis_mean:.2f} over {c.lines_fused} fused (band "
+        f"{band(c.line_nis_band)}), {c.lines_rejected} rejected "
+        f"({100 * s['line_reject_rate']:.1f} %); heading NIS mean {c.heading_nis_mean:.2f} "
+        f"(band {band(c.heading_nis_band)}), {c.headings_rejected} rejected; "
+        f"scans without a pair {c.scans_without_pair} of {c.scans}"
+    )
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
     from lineloc.core import CoreError, CoreLibraryError, load_core
     from lineloc.logs.mcap_io import write_mcap
-    from lineloc.metrics import errors
+    from lineloc.metrics import consistency, errors
     from lineloc.pipeline import run_localizer
 
     log = read_log(args.log)
-    mode, params, use_given, sigma = recorded_run(log, args)
+    mode, params, use_given, acc = recorded_run(log, args)
     params.update(parse_sets(args.set))
     if "loc.mode" in params:
         raise UserError("give the configuration with --mode, not --set loc.mode")
@@ -56,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         core = load_core(double=args.double)
         if use_given:
-            given = given_map(log, args.log, sigma, args.double)
+            given = given_map(log, args.log, acc, args.double)
         res = run_localizer(log, mode, params, core=core, given_map=given)
     except CoreLibraryError as exc:
         raise UserError(f"{exc} (run `make lib` first)") from exc
@@ -78,15 +100,21 @@ def run(args: argparse.Namespace) -> int:
             "vs the recorded estimate: "
             + ("identical" if same else f"max position difference {1000 * dpos.max():.3f} mm")
         )
-    if log.truth is not None and len(log.truth):
-        s = errors(res.estimate, log.truth).summary()
+    if use_given:
+        n_map = len(given) if given is not None else 0
+        print(f"given map: {n_map} lines, accuracy {acc.describe()}")
+    truth = log.truth if log.truth is not None and len(log.truth) else None
+    if truth is not None:
+        s = errors(res.estimate, truth).summary()
         print(
             f"vs truth: position RMSE {100 * s['pos_rmse_m']:.2f} cm "
             f"(max {100 * s['pos_max_m']:.2f}), heading RMSE "
             f"{np.rad2deg(s['heading_rmse_rad']):.3f} deg"
         )
+    for line in consistency_lines(consistency(res.diagnostics, res.estimate, truth)):
+        print(line)
     if args.out or args.csv:
-        out_log = with_run(log, res, core, given, sigma)
+        out_log = with_run(log, res, core, given, acc.to_meta() if given is not None else None)
         if args.out:
             args.out.parent.mkdir(parents=True, exist_ok=True)
             write_mcap(args.out, out_log)

@@ -273,9 +273,9 @@ def run(args: argparse.Namespace) -> int:
             raise UserError(f"{path} has no reference trajectory (truth); tune needs one")
         logs.append(lg)
     log = logs[0]
-    mode, base, use_given, sigma = recorded_run(log, args)
+    mode, base, use_given, acc = recorded_run(log, args)
     maps: list[np.ndarray | None] = [
-        given_map(lg, path, sigma, args.double) if use_given else None
+        given_map(lg, path, acc, args.double) if use_given else None
         for path, lg in zip(args.log, logs, strict=True)
     ]
     given = maps[0]
@@ -349,6 +349,7 @@ def run(args: argparse.Namespace) -> int:
         except (CoreError, ValueError) as exc:
             raise UserError(str(exc)) from exc
         args.replay_out.parent.mkdir(parents=True, exist_ok=True)
-        write_mcap(args.replay_out, with_run(log, rr, core, given, sigma))
+        acc_meta = acc.to_meta() if given is not None else None
+        write_mcap(args.replay_out, with_run(log, rr, core, given, acc_meta))
         print(f"wrote {args.replay_out}")
     return 0

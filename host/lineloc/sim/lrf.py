@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from lineloc.sim.worlds import World, raycast
+from lineloc.sim.worlds import World, raycast_parts
 
 F64 = npt.NDArray[np.float64]
 
@@ -106,20 +106,35 @@ class ScanResult:
     status: npt.NDArray[np.uint8]
     true_m: F64  # exact centre-ray range at each beam's own pose (inf: no wall at all)
     mixed: npt.NDArray[np.bool_]  # the footprint straddled a depth edge
+    person: npt.NDArray[np.bool_]  # the centre ray ends on a person, not on a wall
+
+
+def _cast(world: World, poses: F64, ang: F64,
+          circles: F64 | None) -> tuple[F64, npt.NDArray[np.bool_]]:
+    """Range to the nearest wall or person along each ray, and whether it is a person."""
+    r, rc = raycast_parts(world, poses, ang, circles)
+    return np.minimum(r, rc), rc < r
 
 
 def measure(world: World, poses: F64, sys_err: Systematic, noise_n: F64, drop_u: F64,
             sigma_m: float, p_no_return: float, p_dazzle: float, mixed_on: bool,
-            footprint_rad: float, n_sub: int, edge_m: float, max_mm: int) -> ScanResult:
+            footprint_rad: float, n_sub: int, edge_m: float, max_mm: int,
+            circles: F64 | None = None) -> ScanResult:
     """One scan from the sensor poses of its beams (N_BEAMS, 3). noise_n: standard normals,
-    drop_u: uniforms in [0, 1), one per beam, from their own streams."""
+    drop_u: uniforms in [0, 1), one per beam, from their own streams. circles: the people as
+    (x, y, radius) at each beam's time, (N_BEAMS, P, 3), or None."""
     ang = beam_angles()
     if mixed_on and n_sub > 1:
         offs = np.linspace(-0.5 * footprint_rad, 0.5 * footprint_rad, n_sub)
         a_sub = (ang[:, None] + offs[None, :]).ravel()
         p_sub = np.repeat(poses, n_sub, axis=0)
-        sub = raycast(world, p_sub, a_sub, np.inf).reshape(N_BEAMS, n_sub)
-        centre = sub[:, n_sub // 2] if n_sub % 2 else raycast(world, poses, ang, np.inf)
+        c_sub = None if circles is None else np.repeat(circles, n_sub, axis=0)
+        sub_f, person_f = _cast(world, p_sub, a_sub, c_sub)
+        sub = sub_f.reshape(N_BEAMS, n_sub)
+        if n_sub % 2:
+            centre, person = sub[:, n_sub // 2], person_f.reshape(N_BEAMS, n_sub)[:, n_sub // 2]
+        else:
+            centre, person = _cast(world, poses, ang, circles)
         fin = np.isfinite(sub)
         # a depth edge is a jump between neighbouring sub-rays (a corner or a wall seen at a
         # grazing angle spreads the ranges too, but continuously, and is not a mixed pixel)
@@ -133,7 +148,7 @@ def measure(world: World, poses: F64, sys_err: Systematic, noise_n: F64, drop_u:
             blend = (wgt * np.where(fin, sub, 0.0)).sum(axis=1) / wgt.sum(axis=1)
         r = np.where(mixed, blend, centre)
     else:
-        centre = raycast(world, poses, ang, np.inf)
+        centre, person = _cast(world, poses, ang, circles)
         mixed = np.zeros(N_BEAMS, bool)
         r = centre.copy()
     fin = np.isfinite(r)
@@ -146,4 +161,4 @@ def measure(world: World, poses: F64, sys_err: Systematic, noise_n: F64, drop_u:
     status = np.where((drop_u >= p_no_return) & (drop_u < p_no_return + p_dazzle), BEAM_DAZZLE,
                       status)
     range_mm = np.where(status == BEAM_OK, mm, 0).astype(np.uint16)  # as the B0 decoder does
-    return ScanResult(range_mm, status.astype(np.uint8), centre, mixed)
+    return ScanResult(range_mm, status.astype(np.uint8), centre, mixed, person)

@@ -25,7 +25,9 @@ rests at its start pose.
 LRF: the scans the simulator keeps (one per cycle) are streamed with exactly its ranges; the
 scans it superseded (2.75 per cycle, never used by a firmware that picks the newest) and the ones
 before its span get ranges computed here from the truth with the same device bias, noise and
-dropout figures from a plant-only random stream (single centre ray per beam: no mixed pixels).
+dropout figures from a plant-only random stream (single centre ray per beam: no mixed pixels),
+against the true walls and the simulator's people (SimResult.people) at each beam's time. The
+map the firmware's user is given (log.map_segments) is the simulator's surveyed map.
 Telegram timing follows docs/sim.md: the last byte of a kept scan arrives at the simulator's
 arrive_us (its arrival jitter is the device's output delay).
 
@@ -219,8 +221,15 @@ def _extra_scans(sim: SimResult, ns: I64, first_end_us: float, period_us: float,
                              c.lrf_mount_yaw_rad)
     ang = np.tile(lrf.beam_angles(), ns.shape[0])
     flat = poses.reshape(-1, 3)
+    bt_flat = bt.reshape(-1)
+    ppl = sim.people  # the same people as in the kept scans, each at the beam's own time
+
+    def circles(k: int, n: int) -> npt.NDArray[np.float64] | None:
+        return ppl.circles_at(bt_flat[k:k + n]) if ppl.count else None
+
     chunk = 361 * 16  # cache-sized pieces: one 700k-ray call is 10x slower
-    r = np.concatenate([raycast(sim.world, flat[k:k + chunk], ang[k:k + chunk], np.inf)
+    r = np.concatenate([raycast(sim.world, flat[k:k + chunk], ang[k:k + chunk], np.inf,
+                                circles(k, chunk))
                         for k in range(0, flat.shape[0], chunk)]).reshape(ns.shape[0], lrf.N_BEAMS)
     noise = rng.standard_normal(r.shape)
     drop = rng.uniform(size=r.shape)

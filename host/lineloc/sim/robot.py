@@ -20,7 +20,7 @@ import numpy.typing as npt
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
 
-TRAJECTORIES: tuple[str, ...] = ("paper_loop", "corridor", "figure8")
+TRAJECTORIES: tuple[str, ...] = ("paper_loop", "corridor", "figure8", "hall_loop")
 
 
 @dataclass(frozen=True)
@@ -69,6 +69,14 @@ def _period(name: str) -> list[Leg]:
     if name == "figure8":
         # Two circles of r = 1.5 m about the two pillars, CCW then CW, through the crossing point.
         return [_arc(1.5, 2 * np.pi, 0.3), _arc(1.5, -2 * np.pi, 0.3)]
+    if name == "hall_loop":
+        # A large CCW loop round the hall's row of columns: straights of 9.5 m and 2.5 m at
+        # 0.5 m/s, corners of r = 1.25 m at 0.4 m/s; one lap (24 m + 7.9 m) takes 67.6 s.
+        vs, va = 0.5, 0.4
+        legs = []
+        for length in (9.5, 2.5, 9.5, 2.5):
+            legs += [_straight(length, vs), _arc(1.25, q, va)]
+        return legs
     raise ValueError(f"unknown trajectory {name!r}; known: {', '.join(TRAJECTORIES)}")
 
 

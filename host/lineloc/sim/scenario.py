@@ -5,8 +5,14 @@ what the firmware would see (encoder counters at each cycle, the LMS scans the f
 camera headings as decoded from CAN) plus the ground truth, as a lineloc.logs.model.RunLog.
 
 Randomness: one numpy SeedSequence per run, one child stream per error source (SOURCES, in a
-fixed order). Every stream draws the same amount whatever the toggles say, so switching one error
-source on or off leaves the draws of all the others unchanged.
+fixed order; new sources are appended, so the older streams keep their spawn keys and draws).
+Every stream draws the same amount whatever the toggles say, so switching one error source on or
+off leaves the draws of all the others unchanged. (The people stream draws as many waypoints as
+the walk needs; it feeds nothing else.)
+
+The world is less than ideal the way a building is: the map given to the robot (log.map_segments)
+is a survey of the walls, each wall off by a small shift and rotation (map_survey), while the LRF
+sees the true walls; and people walk about (people), seen by the LRF only.
 """
 
 from __future__ import annotations
@@ -21,20 +27,25 @@ import numpy.typing as npt
 from lineloc.logs.model import Headings, Poses, RunLog, Scans, Ticks
 from lineloc.sim import camera as cam
 from lineloc.sim import lrf
+from lineloc.sim.people import PEOPLE_DT_US, People, simulate_people
 from lineloc.sim.robot import TRAJECTORIES, Truth, encoder_counts, integrate, script_legs
 from lineloc.sim.worlds import World, get_world
 
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
 
-SIM_VERSION = 1
+SIM_VERSION = 2  # 2: surveyed map, people, the hall
 SOURCES: tuple[str, ...] = ("lrf_device", "lrf_noise", "lrf_dropout", "lrf_timing", "wheel_slip",
-                            "camera_noise", "camera_dropout", "camera_timing")
+                            "camera_noise", "camera_dropout", "camera_timing", "map_survey",
+                            "people")
 # The toggles `ideal` switches off (everything random or not-as-nominal). Quantization stays.
 ERROR_TOGGLES: tuple[str, ...] = ("wheel_errors", "wheel_slip", "lrf_bias", "lrf_noise",
                                   "lrf_dropouts", "lrf_mixed_pixels", "lrf_motion",
                                   "lrf_arrive_jitter", "camera_noise", "camera_dropouts",
-                                  "camera_jitter")
+                                  "camera_jitter", "map_survey")
+# Counts `ideal` sets to 0.
+ERROR_COUNTS: tuple[str, ...] = ("people",)
+MAX_PEOPLE = 20
 
 
 @dataclass(frozen=True)
@@ -45,7 +56,7 @@ class SimConfig:
     seed: int = 0  # root of the SeedSequence
     duration_s: float = 70.0  # simulated time from cycle 0 to the last cycle, s
     ts_s: float = 0.1  # localizer cycle period Ts, s (the paper's 100 ms)
-    trajectory: str = "auto"  # "paper_loop", "corridor", "figure8"; "auto" = the world's own
+    trajectory: str = "auto"  # one of robot.TRAJECTORIES; "auto" = the world's own
     ideal: bool = False  # True: every error source below off (quantization stays)
     t0_s: float = 1.0  # robot clock at cycle 0, s (keeps every time stamp positive)
     substep_s: float = 0.001  # ground-truth integration step, s (must divide ts_s)
@@ -101,6 +112,15 @@ class SimConfig:
     camera_burst_mean_frames: float = 8.0  # mean burst length, frames
     camera_jitter: bool = True
     camera_jitter_s: float = 0.004  # extra latency uniform in [0, this], s
+    # --- the map given to the robot: a survey of the walls, never exact ---
+    map_survey: bool = True  # log.map_segments = the walls, each off by a survey error
+    map_shift_max_m: float = 0.02  # each wall shifted along its normal by U(-this, +this), m
+    map_rot_max_deg: float = 0.3  # each wall turned about its midpoint by U(-this, +this), deg
+    # --- people walking about (seen by the LRF, not by the camera) ---
+    people: int = 2  # number of pedestrians (ideal: 0)
+    people_speed_m_s: float = 0.8  # walking speed
+    people_radius_m: float = 0.2  # a person is a circle of this radius to the LRF
+    people_keep_off_m: float = 0.45  # a person waits / steps aside within this of the robot
 
     def validate(self) -> None:
         """Raise ValueError naming the first field that is out of its domain."""
@@ -109,14 +129,16 @@ class SimConfig:
             if isinstance(v, float) and not np.isfinite(v):
                 raise ValueError(f"SimConfig.{f.name} is not finite")
         positive = ("duration_s", "ts_s", "substep_s", "blend_s", "wheel_diameter_m", "track_m",
-                    "lrf_max_range_m", "camera_rate_hz", "camera_burst_mean_frames")
+                    "lrf_max_range_m", "camera_rate_hz", "camera_burst_mean_frames",
+                    "people_speed_m_s", "people_radius_m", "people_keep_off_m")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"SimConfig.{name} must be > 0")
         non_negative = ("t0_s", "lead_in_s", "slip_sigma_m_per_sqrt_m", "lrf_sys_max_m",
                         "lrf_sigma_m", "lrf_footprint_deg", "lrf_mixed_edge_m", "lrf_phase_s",
                         "lrf_latency_nominal_s", "lrf_arrive_jitter_s", "camera_phase_s",
-                        "camera_latency_s", "camera_var_rad2", "camera_jitter_s")
+                        "camera_latency_s", "camera_var_rad2", "camera_jitter_s",
+                        "map_shift_max_m", "map_rot_max_deg")
         for name in non_negative:
             if not getattr(self, name) >= 0:
                 raise ValueError(f"SimConfig.{name} must be >= 0")
@@ -136,12 +158,21 @@ class SimConfig:
             raise ValueError("SimConfig.lrf_arrive_jitter_s must be below one scan period")
         if self.ts_s <= lrf.SCAN_PERIOD_S:
             raise ValueError("SimConfig.ts_s must exceed the LMS scan period (26.7 ms)")
+        if isinstance(self.people, bool) or not isinstance(self.people, int) \
+                or not 0 <= self.people <= MAX_PEOPLE:
+            raise ValueError(f"SimConfig.people must be an integer in 0..{MAX_PEOPLE}")
+        if self.people_radius_m >= 1.0:
+            raise ValueError("SimConfig.people_radius_m must be below 1 m")
+        if self.map_rot_max_deg >= 45.0:
+            raise ValueError("SimConfig.map_rot_max_deg must be below 45 deg")
 
     def effective(self) -> SimConfig:
-        """The configuration actually simulated: with ideal=True every error toggle is off."""
+        """The configuration actually simulated: with ideal=True every error toggle is off and
+        there are no people."""
         if not self.ideal:
             return self
         off: dict[str, Any] = {k: False for k in ERROR_TOGGLES}
+        off.update({k: 0 for k in ERROR_COUNTS})
         return dataclasses.replace(self, **off)
 
 
@@ -164,11 +195,34 @@ class SimResult:
     lrf_timing_u: F64  # (M,) its uniform draw for scan n's arrival jitter (used if enabled)
     camera_capture_us: I64  # all frames, lost ones included
     camera_lost: npt.NDArray[np.bool_]
+    map_true: F64  # (L, 4) the true walls (what the LRF sees); log.map_segments is the survey
+    map_shift_m: F64  # (L,) survey error applied to each wall: shift along its normal (n = +90
+    #                   deg from x1y1->x2y2), m (zeros when map_survey is off)
+    map_rot_rad: F64  # (L,) and rotation about its midpoint, CCW, rad
+    people: People  # every person's path (count 0: none)
+    scan_person: npt.NDArray[np.bool_]  # (N, 361) the centre ray ended on a person
 
 
-def _streams(seed: int) -> dict[str, np.random.Generator]:
+def _streams(seed: int) -> tuple[dict[str, np.random.Generator],
+                                 dict[str, np.random.SeedSequence]]:
     children = np.random.SeedSequence(seed).spawn(len(SOURCES))
-    return {name: np.random.default_rng(ch) for name, ch in zip(SOURCES, children, strict=True)}
+    ss = dict(zip(SOURCES, children, strict=True))
+    return {name: np.random.default_rng(ch) for name, ch in ss.items()}, ss
+
+
+def survey_map(segments: F64, shift_m: F64, rot_rad: F64) -> F64:
+    """Each wall shifted along its normal (+90 deg from x1y1->x2y2) by shift_m and turned about
+    its midpoint by rot_rad (CCW); lengths kept."""
+    seg = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
+    a, b = seg[:, :2], seg[:, 2:]
+    mid = 0.5 * (a + b)
+    half = 0.5 * (b - a)
+    length = np.maximum(np.hypot(half[:, 0], half[:, 1]), 1e-300)
+    normal = np.stack([-half[:, 1], half[:, 0]], axis=1) / length[:, None]
+    mid = mid + np.asarray(shift_m, float)[:, None] * normal
+    c, s = np.cos(rot_rad), np.sin(rot_rad)
+    h = np.stack([c * half[:, 0] - s * half[:, 1], s * half[:, 0] + c * half[:, 1]], axis=1)
+    return np.asarray(np.concatenate([mid - h, mid + h], axis=1), dtype=np.float64)
 
 
 def _us(t_s: float) -> int:
@@ -193,7 +247,7 @@ def simulate_detailed(world: str | World, cfg: SimConfig | None = None) -> SimRe
         raise ValueError("ts_s, substep_s, t0_s must be positive with substep_s dividing both")
     n_cyc = int(round(c.duration_s / c.ts_s))
     t_cyc = t0_us + ts_us * np.arange(n_cyc + 1, dtype=np.int64)
-    rng = _streams(c.seed)
+    rng, seeds = _streams(c.seed)
 
     # --- ground truth ---
     track_true = c.track_m * (1.0 + (c.track_err if c.wheel_errors else 0.0))
@@ -202,6 +256,25 @@ def simulate_detailed(world: str | World, cfg: SimConfig | None = None) -> SimRe
     truth = integrate(legs, t0_us, t0_us - pre_us, int(t_cyc[-1]) + pre_us, dt_us, c.blend_s,
                       w.start_pose, track_true)
     k_nodes = truth.node(t_cyc)
+
+    # --- the map given to the robot: the survey of the true walls ---
+    sv_u = rng["map_survey"].uniform(-1.0, 1.0, size=(w.segments.shape[0], 2))
+    if c.map_survey:
+        map_shift = c.map_shift_max_m * sv_u[:, 0]
+        map_rot = np.deg2rad(c.map_rot_max_deg) * sv_u[:, 1]
+        map_given = survey_map(w.segments, map_shift, map_rot)
+    else:
+        map_shift = np.zeros(w.segments.shape[0])
+        map_rot = np.zeros(w.segments.shape[0])
+        map_given = w.segments.copy()
+
+    # --- people: among the true walls, out of the robot's way ---
+    t_hi_us = truth.t0_us + truth.dt_us * (truth.s_left_m.shape[0] - 1)
+    g0_us = -(-truth.t0_us // PEOPLE_DT_US) * PEOPLE_DT_US
+    grid_us = np.arange(g0_us, t_hi_us + 1, PEOPLE_DT_US, dtype=np.int64)
+    people = simulate_people(w.segments, grid_us, truth.pose_at(grid_us)[:, :2], seeds["people"],
+                             c.people, c.people_speed_m_s, c.people_radius_m,
+                             c.people_keep_off_m)
 
     # --- encoders ---
     travel = np.stack([truth.s_left_m[k_nodes], truth.s_right_m[k_nodes]], axis=1)
@@ -260,12 +333,16 @@ def simulate_detailed(world: str | World, cfg: SimConfig | None = None) -> SimRe
     status = np.zeros((n_cyc, lrf.N_BEAMS), np.uint8)
     true_m = np.zeros((n_cyc, lrf.N_BEAMS))
     mixed = np.zeros((n_cyc, lrf.N_BEAMS), bool)
+    on_person = np.zeros((n_cyc, lrf.N_BEAMS), bool)
     max_mm = _us(c.lrf_max_range_m * 1e-3)  # metres -> mm, rounded
+    circ_all = people.circles_at(beam_t_us) if people.count else None  # at each beam's time
     for j in range(n_cyc):
+        circ = None if circ_all is None else circ_all[j]
         res = lrf.measure(w, sensor[j], sys_err, noise_n[j], drop_u[j], sigma, p_nr, p_dz,
                           c.lrf_mixed_pixels, np.deg2rad(c.lrf_footprint_deg),
-                          c.lrf_mixed_sub_rays, c.lrf_mixed_edge_m, max_mm)
+                          c.lrf_mixed_sub_rays, c.lrf_mixed_edge_m, max_mm, circ)
         rng_mm[j], status[j], true_m[j], mixed[j] = res.range_mm, res.status, res.true_m, res.mixed
+        on_person[j] = res.person
 
     # --- camera ---
     n_frames = int(np.floor((span_s - c.camera_phase_s) * c.camera_rate_hz)) + 1
@@ -292,7 +369,8 @@ def simulate_detailed(world: str | World, cfg: SimConfig | None = None) -> SimRe
                    n_streamed, keep.shape[0], scan_t_us,
                    np.asarray(start_rel_s[keep] + t0_us * 1e-6, dtype=np.float64),
                    n_frames, int(lost.sum()), int((burst & ~single).sum()) if c.camera_dropouts
-                   else 0, int(deliver.sum()), var_q, status),
+                   else 0, int(deliver.sum()), var_q, status)
+        | _meta_world_errors(c, w, map_shift, map_rot, people, on_person, truth),
         ticks=Ticks(t_us=t_cyc.copy(), left=left, right=right),
         scans=Scans(t_us=scan_t_us, arrive_us=scan_arr_us, start_angle_rad=lrf.START_ANGLE_RAD,
                     increment_rad=lrf.INCREMENT_RAD, range_mm=rng_mm, status=status),
@@ -300,10 +378,48 @@ def simulate_detailed(world: str | World, cfg: SimConfig | None = None) -> SimRe
                           var_rad2=np.full(int(deliver.sum()), var_q)),
         truth=Poses(t_us=t_cyc.copy(), x_m=pose_c[:, 0], y_m=pose_c[:, 1],
                     theta_rad=cam.wrap_pi(pose_c[:, 2])),
-        map_segments=w.segments.copy(),
+        map_segments=map_given,
     )
+    log.meta["world"]["true_segments"] = w.segments.tolist()
     return SimResult(log, w, c, truth, sys_err, n_all[keep], beam_t_us, true_m, mixed, travel,
-                     slip, n_all, jit_u, cap_us, lost)
+                     slip, n_all, jit_u, cap_us, lost, w.segments.copy(), map_shift, map_rot,
+                     people, on_person)
+
+
+def _meta_world_errors(c: SimConfig, w: World, shift_m: F64, rot_rad: F64, people: People,
+                       on_person: npt.NDArray[np.bool_], truth: Truth) -> dict[str, Any]:
+    """meta["map_survey"] (the survey error: its stated accuracy and what was applied) and
+    meta["people"]."""
+    on = c.map_survey
+    shift_max = c.map_shift_max_m if on else 0.0
+    rot_max = c.map_rot_max_deg if on else 0.0
+    min_d: float | None = None
+    if people.count:
+        rob = truth.pose_at(people.t_us)[:, :2]
+        min_d = float(np.hypot(*(people.xy_m - rob[None]).transpose(2, 0, 1)).min())
+    return {
+        "map_survey": {
+            "enabled": on, "shift_max_m": shift_max, "rot_max_deg": rot_max,
+            # the 1-sigma of the uniform draws: bound / sqrt(3)
+            "sigma_perp_m": shift_max / np.sqrt(3.0),
+            "sigma_angle_rad": float(np.deg2rad(rot_max) / np.sqrt(3.0)),
+            "model": "each wall of the given map shifted along its normal by U(-shift_max, "
+                     "+shift_max) and turned about its midpoint by U(-rot_max, +rot_max), "
+                     "independently; the LRF sees the true walls (meta.world.true_segments)",
+            "shift_m": [float(v) for v in shift_m], "rot_rad": [float(v) for v in rot_rad],
+        },
+        "people": {
+            "count": people.count, "speed_m_s": c.people_speed_m_s,
+            "radius_m": c.people_radius_m, "keep_off_robot_m": c.people_keep_off_m,
+            "grid_s": PEOPLE_DT_US * 1e-6,
+            "seen": "by the LRF as circles at each beam's own time; not by the camera",
+            "waypoints": [int(len(wp)) for wp in people.waypoints],
+            "evade_steps": people.evade_steps, "detour_steps": people.detour_steps,
+            "wait_steps": people.wait_steps, "replans": people.replans,
+            "min_robot_distance_m": min_d,
+            "beams_on_people": int(on_person.sum()),
+        },
+    }
 
 
 def _meta(cfg_in: SimConfig, c: SimConfig, w: World, traj: str, track_true: float,

@@ -13,6 +13,7 @@ emulator/camera/slcan/hostlink counters).
 
 from __future__ import annotations
 
+import tempfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,7 +51,10 @@ def run_sil_detailed(world: str | World, cfg: SimConfig | None = None,
                      overrides: Mapping[str, Any] | None = None, faults: Faults | None = None,
                      *, fw: Path | None = None,
                      pose0_params: tuple[str, str, str] | None = POSE0_PARAMS,
+                     given_map: np.ndarray | None = None,
                      progress: Callable[[int, int], None] | None = None) -> SilRun:
+    """given_map: map rows (lineloc.match's 9 columns) the firmware starts with (`--map`, written
+    as a map file; loc.map_source = 1), e.g. the surveyed walls with their stated accuracy."""
     sim = simulate_detailed(world, cfg)
     tr0 = sim.log.truth
     assert tr0 is not None
@@ -58,8 +62,16 @@ def run_sil_detailed(world: str | World, cfg: SimConfig | None = None,
     ov: dict[str, Any] = {}
     if pose0_params is not None:
         ov.update({k: repr(v) for k, v in zip(pose0_params, p0, strict=True)})
+    if given_map is not None:
+        ov["loc.map_source"] = "1"
     ov.update(dict(overrides or {}))
-    res = run_plant(sim, fw, ov, faults, progress=progress)
+    with tempfile.TemporaryDirectory(prefix="lineloc-sil-map-") as td:
+        extra: list[str] = []
+        if given_map is not None:
+            from lineloc.mapfile import write_map
+
+            extra = ["--map", str(write_map(Path(td) / "map.txt", given_map))]
+        res = run_plant(sim, fw, ov, faults, extra_args=extra, progress=progress)
     cap = res.stats.pop("capture")
     meta = dict(sim.log.meta)
     meta["generator"] = "lineloc.sim.sil"

@@ -14,7 +14,7 @@ import numpy.typing as npt
 
 F64 = npt.NDArray[np.float64]
 
-WORLDS: tuple[str, ...] = ("paper_room", "l_corridor", "pillar_room")
+WORLDS: tuple[str, ...] = ("paper_room", "l_corridor", "pillar_room", "hall")
 
 
 @dataclass(frozen=True)
@@ -25,6 +25,7 @@ class World:
     trajectory: str  # the scripted trajectory this world was laid out for
     description: str
     closed: bool  # True: every ray from inside hits a wall within the LMS 221's 8.183 m
+    #               (False for the hall: along it many beams get no return)
     dims: dict[str, float]  # the figures docs/sim.md quotes
 
 
@@ -134,7 +135,37 @@ def _pillar_room() -> World:
     )
 
 
-_BUILDERS = {"paper_room": _paper_room, "l_corridor": _l_corridor, "pillar_room": _pillar_room}
+def _hall() -> World:
+    # A 16 m x 10 m open hall (a gym, a factory floor): a row of four 0.5 m square columns along
+    # its middle line and furniture along the walls. Along the hall (and across it from near a
+    # wall) beams run past the LMS 221's 8.183 m and get no return: not closed.
+    w, h, col, cy = 16.0, 10.0, 0.5, 5.0
+    col_x = (3.5, 6.5, 9.5, 12.5)
+    segs: list[list[float]] = []
+    segs += _box(0.0, 0.0, w, h)
+    for cx in col_x:
+        segs += _box(cx - 0.5 * col, cy - 0.5 * col, cx + 0.5 * col, cy + 0.5 * col)
+    segs += [[5.0, 0.0, 5.0, 0.6], [5.0, 0.6, 8.0, 0.6], [8.0, 0.6, 8.0, 0.0]]  # shelf
+    segs += [[11.0, 0.0, 11.0, 0.5], [11.0, 0.5, 12.2, 0.5], [12.2, 0.5, 12.2, 0.0]]  # cabinet
+    segs += [[6.0, h, 6.0, 9.2], [6.0, 9.2, 10.0, 9.2], [10.0, 9.2, 10.0, h]]  # counter
+    segs += [[0.0, 4.0, 0.5, 4.0], [0.5, 4.0, 0.5, 6.0], [0.5, 6.0, 0.0, 6.0]]  # bench
+    segs += [[w, 6.5, 15.4, 6.5], [15.4, 6.5, 15.4, 8.0], [15.4, 8.0, w, 8.0]]  # cabinet
+    segs += _box(1.0, 8.6, 1.8, 9.4)  # a free-standing crate near the top-left corner
+    return World(
+        name="hall",
+        segments=np.asarray(segs, float),
+        start_pose=(3.25, 2.5, 0.0),
+        trajectory="hall_loop",
+        description="16 m x 10 m open hall with a row of four 0.5 m square columns, a shelf, "
+        "two cabinets, a counter, a bench and a crate; beams beyond 8.183 m get no return",
+        closed=False,
+        dims={"hall_w_m": w, "hall_h_m": h, "column_m": col, "column_y_m": cy,
+              **{f"column_{i + 1}_x_m": x for i, x in enumerate(col_x)}},
+    )
+
+
+_BUILDERS = {"paper_room": _paper_room, "l_corridor": _l_corridor, "pillar_room": _pillar_room,
+             "hall": _hall}
 
 
 def get_world(name: str) -> World:
@@ -145,26 +176,50 @@ def get_world(name: str) -> World:
         raise ValueError(f"unknown world {name!r}; known: {', '.join(WORLDS)}") from None
 
 
-def raycast(world: World | npt.ArrayLike, pose_xyt: npt.ArrayLike, beam_angles_rad: npt.ArrayLike,
-            max_range_m: float = np.inf) -> F64:
-    """Exact range from the sensor pose along each beam to the nearest wall, np.inf where no wall
-    is hit within max_range_m.
+def ray_circle_distance(pose_xyt: npt.ArrayLike, beam_angles_rad: npt.ArrayLike,
+                        circles_xyr: npt.ArrayLike) -> F64:
+    """Exact distance along each beam to each circle, (M, P); np.inf where the beam misses it.
 
-    pose_xyt: the sensor's pose (x_m, y_m, theta_rad) in the world frame, shape (3,), or one pose
-    per beam, shape (M, 3). beam_angles_rad: (M,) in the sensor frame (CCW from its x axis).
-    world: a World or an (N, 4) segment array. Vectorised over beams x segments.
-    """
-    segs = world.segments if isinstance(world, World) else np.asarray(world, float)
-    segs = np.asarray(segs, float).reshape(-1, 4)
+    circles_xyr: (P, 3) centre x, y and radius (m) for every beam, or (M, P, 3), one set per beam
+    (people seen at each beam's own time). pose_xyt as in raycast. From inside a circle the
+    distance is where the beam leaves it."""
+    pose, ang = _rays(pose_xyt, beam_angles_rad)
+    phi = pose[:, 2] + ang
+    return _cast_circles(pose, np.cos(phi), np.sin(phi), circles_xyr)
+
+
+def _rays(pose_xyt: npt.ArrayLike, beam_angles_rad: npt.ArrayLike) -> tuple[F64, F64]:
     ang = np.atleast_1d(np.asarray(beam_angles_rad, float))
     pose = np.asarray(pose_xyt, float)
     if pose.ndim == 1:
         pose = np.broadcast_to(pose, (ang.shape[0], 3))
     if pose.shape != (ang.shape[0], 3):
         raise ValueError("pose_xyt must be (3,) or (M, 3) with M = len(beam_angles_rad)")
-    phi = pose[:, 2] + ang
-    dx = np.cos(phi)[:, None]
-    dy = np.sin(phi)[:, None]
+    return pose, ang
+
+
+def _cast_circles(pose: F64, dx: F64, dy: F64, circles_xyr: npt.ArrayLike) -> F64:
+    m = pose.shape[0]
+    circ = np.asarray(circles_xyr, float)
+    if circ.ndim == 2:
+        circ = np.broadcast_to(circ[None], (m,) + circ.shape)
+    if circ.ndim != 3 or circ.shape[0] != m or circ.shape[2] != 3:
+        raise ValueError("circles_xyr must be (P, 3) or (M, P, 3) with M = len(beam_angles_rad)")
+    fx = pose[:, 0, None] - circ[..., 0]  # ray origin relative to the centre
+    fy = pose[:, 1, None] - circ[..., 1]
+    b = fx * dx[:, None] + fy * dy[:, None]  # |f + t d|^2 = r^2: t^2 + 2 b t + |f|^2 - r^2 = 0
+    disc = b * b - (fx * fx + fy * fy - circ[..., 2] ** 2)
+    sq = np.sqrt(np.maximum(disc, 0.0))
+    t_in, t_out = -b - sq, -b + sq
+    t = np.where(t_in > 1e-9, t_in, np.where(t_out > 1e-9, t_out, np.inf))
+    return np.asarray(np.where(disc >= 0.0, t, np.inf), dtype=np.float64)
+
+
+_CAST_PAIRS = 65536  # ray x segment pairs per piece: bounded temporaries for long calls
+
+
+def _cast_walls(segs: F64, pose: F64, dx: F64, dy: F64) -> F64:
+    """Nearest wall along each ray (M,) of direction (dx, dy) (M, 1) from pose[:, :2]."""
     ax = segs[None, :, 0] - pose[:, 0, None]  # segment start relative to the ray origin
     ay = segs[None, :, 1] - pose[:, 1, None]
     ex = (segs[:, 2] - segs[:, 0])[None, :]
@@ -175,6 +230,47 @@ def raycast(world: World | npt.ArrayLike, pose_xyt: npt.ArrayLike, beam_angles_r
         u = (ax * dy - ay * dx) / den  # position along the segment, 0..1
     eps_u = 1e-12  # corners where two walls meet are hit by both
     hit = (den != 0.0) & (t > 1e-9) & (u >= -eps_u) & (u <= 1.0 + eps_u)
-    r = np.where(hit, t, np.inf).min(axis=1) if segs.shape[0] else np.full(ang.shape, np.inf)
-    r = np.where(r <= max_range_m, r, np.inf)
-    return np.asarray(r, dtype=np.float64)
+    return np.asarray(np.where(hit, t, np.inf).min(axis=1), dtype=np.float64)
+
+
+def raycast_parts(world: World | npt.ArrayLike, pose_xyt: npt.ArrayLike,
+                  beam_angles_rad: npt.ArrayLike,
+                  circles_xyr: npt.ArrayLike | None = None) -> tuple[F64, F64]:
+    """(nearest wall, nearest circle) along each beam, both (M,), np.inf where none is hit; no
+    range limit. Arguments as in raycast."""
+    segs = world.segments if isinstance(world, World) else np.asarray(world, float)
+    segs = np.asarray(segs, float).reshape(-1, 4)
+    pose, ang = _rays(pose_xyt, beam_angles_rad)
+    phi = pose[:, 2] + ang
+    dx = np.cos(phi)
+    dy = np.sin(phi)
+    m = ang.shape[0]
+    if not segs.shape[0] or not m:
+        r = np.full(ang.shape, np.inf)
+    else:
+        # rays in pieces (a 700k-ray call would allocate rays x segments temporaries at once)
+        step = max(16, _CAST_PAIRS // segs.shape[0])
+        r = np.concatenate([_cast_walls(segs, pose[k:k + step], dx[k:k + step, None],
+                                        dy[k:k + step, None]) for k in range(0, m, step)])
+    rc = np.full(ang.shape, np.inf)
+    if circles_xyr is not None:
+        tc = _cast_circles(pose, dx, dy, circles_xyr)
+        if tc.shape[1]:
+            rc = tc.min(axis=1)
+    return np.asarray(r, dtype=np.float64), np.asarray(rc, dtype=np.float64)
+
+
+def raycast(world: World | npt.ArrayLike, pose_xyt: npt.ArrayLike, beam_angles_rad: npt.ArrayLike,
+            max_range_m: float = np.inf, circles_xyr: npt.ArrayLike | None = None) -> F64:
+    """Exact range from the sensor pose along each beam to the nearest wall, np.inf where no wall
+    is hit within max_range_m.
+
+    pose_xyt: the sensor's pose (x_m, y_m, theta_rad) in the world frame, shape (3,), or one pose
+    per beam, shape (M, 3). beam_angles_rad: (M,) in the sensor frame (CCW from its x axis).
+    world: a World or an (N, 4) segment array. Vectorised over beams x segments.
+    circles_xyr: optional round obstacles (people), (P, 3) or one set per beam (M, P, 3): see
+    ray_circle_distance; the nearest of walls and circles is returned.
+    """
+    r_wall, r_circ = raycast_parts(world, pose_xyt, beam_angles_rad, circles_xyr)
+    r = np.minimum(r_wall, r_circ)
+    return np.asarray(np.where(r <= max_range_m, r, np.inf), dtype=np.float64)

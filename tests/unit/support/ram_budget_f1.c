@@ -12,7 +12,8 @@
 #define PRV_L(m) {"loc." #m, sizeof(((lloc_localizer_t *)0)->m)}
 
 static const ram_part_t prv_parts[] = {
-    {"lloc_app_t", sizeof(lloc_app_t)}, PRV_A(loc),     PRV_L(work),       PRV_L(map),       PRV_A(diag),
+    {"lloc_app_t", sizeof(lloc_app_t)}, PRV_A(loc),     PRV_L(work),       PRV_L(map),       PRV_L(ekf),
+    {"ekf.cs", sizeof(lloc_ekf_consider_t)}, PRV_L(hist),   PRV_A(diag),
     PRV_A(scan_next),                   PRV_A(sick_parser), PRV_A(hl_rx),  PRV_A(hl_msg),    PRV_A(hl_frame),
     PRV_A(hl_ring),                     PRV_A(rx_chunk),    PRV_A(hl_tx),
 };
@@ -24,7 +25,8 @@ const char *ram_f1_caps(void)
 {
     return PRV_STR(LLOC_CFG_MAX_BEAMS) " beams, trig table " PRV_STR(LLOC_CFG_LINES_TRIG_TABLE) ", "
         PRV_STR(LLOC_CFG_APP_HOST_TX_RING) " B ring, " PRV_STR(LLOC_CFG_MAX_MAP_LINES) " map lines, "
-        PRV_STR(LLOC_CFG_LOC_MAX_SEGMENTS) " segments, " PRV_STR(LLOC_CFG_LOC_MAX_PAIRS) " pairs";
+        PRV_STR(LLOC_CFG_LOC_MAX_SEGMENTS) " segments, " PRV_STR(LLOC_CFG_LOC_MAX_PAIRS) " pairs, "
+        PRV_STR(LLOC_CFG_EKF_CONSIDER_SLOTS) " consider slots, " PRV_STR(LLOC_CFG_LOC_HEADING_HISTORY) " history";
 }
 
 const ram_part_t *ram_f1_parts(size_t *n)

@@ -73,6 +73,12 @@ LLOC_MUST_CHECK lloc_status_t lloc_app_set_param(lloc_app_t *app, const char *na
 /** Start the localizer and the LRF session. @return LLOC_OK or the localizer's init error. */
 LLOC_MUST_CHECK lloc_status_t lloc_app_start(lloc_app_t *app);
 
+/** Give the localizer a map (a floor plan, a survey; lloc_loc_set_map) after lloc_app_start and
+ * before the first cycle, e.g. the posix port's --map FILE. With loc.map_source FIRST_SCAN a
+ * non-empty map means no map is built. @return LLOC_OK; LLOC_ERR_STATE before lloc_app_start;
+ * lloc_loc_set_map's errors (the old map stays). */
+LLOC_MUST_CHECK lloc_status_t lloc_app_set_map(lloc_app_t *app, const lloc_map_t *map);
+
 /** One pass of the main loop (see above). */
 void lloc_app_poll(lloc_app_t *app);
 

@@ -11,6 +11,9 @@
  * A scan carries its own time. With latency compensation the cycle's odometry is split at the
  * scan's time, (t_prev, t_scan] then the lines, then (t_scan, t_now]; without it (the paper's
  * variant) the lines are fused after the whole prediction, as if the scan were taken at t_now.
+ * A camera heading carries its sample time too: with latency compensation it is carried to the
+ * cycle time by the odometry's heading change since then (the last LLOC_CFG_LOC_HEADING_HISTORY
+ * cycles are kept); without it, it is fused as if taken at t_now (the paper's variant).
  * lloc_scan_t.t_us is 32 bit: the localizer reads it as the 64-bit time within +-2^31 us
  * (35 min) of the cycle time.
  *
@@ -109,7 +112,8 @@ extern "C" {
                                                    its lines carried forward by the previous cycle's odometry */
 #define LLOC_LOC_F_MAP_BUILT_NOW   (1u << 4)  /**< the map was built from this scan (no line update) */
 #define LLOC_LOC_F_HEADING_USED    (1u << 5)  /**< the heading was fused */
-#define LLOC_LOC_F_HEADING_STALE   (1u << 6)  /**< the heading was older than max_heading_age_us: rejected */
+#define LLOC_LOC_F_HEADING_STALE   (1u << 6)  /**< the heading was older than max_heading_age_us, or than the
+                                                   odometry history that carries it to now: rejected */
 #define LLOC_LOC_F_ODOM_REJECTED   (1u << 7)  /**< encoder jump: zero motion predicted */
 #define LLOC_LOC_F_SCAN_BAD        (1u << 8)  /**< scan refused: beams 0 / > max, non-finite or zero angles */
 #define LLOC_LOC_F_SCAN_REPEATED   (1u << 9)  /**< the scan was not newer than the last one fused: ignored */
@@ -120,6 +124,20 @@ extern "C" {
 #define LLOC_LOC_F_SPLIT           (1u << 14) /**< the prediction was split at the scan time */
 #define LLOC_LOC_F_TIME_BACKWARDS  (1u << 15) /**< t_us did not grow: the step was refused */
 #define LLOC_LOC_F_MAP_FULL        (1u << 16) /**< building the map ran out of capacity */
+
+/** Cycles of odometry kept to carry a camera heading from its sample time to the cycle time
+ * (docs/localizer.md, "Camera heading at its sample time"); a heading older than what they cover
+ * is stale. 16 cycles = 1.6 s at the paper's 100 ms. */
+#ifndef LLOC_CFG_LOC_HEADING_HISTORY
+#define LLOC_CFG_LOC_HEADING_HISTORY 16u
+#endif
+
+/** One cycle of the odometry history: the heading change over (previous entry's t, t]. The time
+ * is the cycle time's low 32 bits (differences modulo 2^32: the history spans seconds). */
+typedef struct {
+    uint32_t t_us;
+    lloc_real_t dtheta_rad;
+} lloc_loc_hist_t;
 
 /** Counters since lloc_loc_init; they only grow. */
 typedef struct {
@@ -186,6 +204,9 @@ typedef struct {
     lloc_odom_delta_t prev_delta;              /**< odometry of (t_prev2, t_prev]: carries late scans */
     uint64_t last_scan_t_us;                   /**< time of the last scan fused */
     uint64_t last_heading_t_us;                /**< time of the last heading tried */
+    lloc_loc_hist_t hist[LLOC_CFG_LOC_HEADING_HISTORY]; /**< odometry heading changes, a ring */
+    uint16_t hist_n;                           /**< entries in use */
+    uint16_t hist_head;                        /**< index of the newest entry */
     bool primed;
     bool have_scan;
     bool have_heading;

@@ -69,7 +69,7 @@ typedef double lloc_real_t;
 #define LLOC_FABS  fabs
 #define LLOC_FLOOR floor
 #define LLOC_LOG   log
-#define LLOC_ERF   erf
+#define LLOC_EXP   exp
 #define LLOC_EPS   2.220446049250313e-16
 #else
 typedef float lloc_real_t;
@@ -80,7 +80,7 @@ typedef float lloc_real_t;
 #define LLOC_FABS  fabsf
 #define LLOC_FLOOR floorf
 #define LLOC_LOG   logf
-#define LLOC_ERF   erff
+#define LLOC_EXP   expf
 #define LLOC_EPS   1.1920929e-07f
 #endif
 
@@ -142,6 +142,19 @@ typedef struct {
 } lloc_nline_t;
 
 
+/**
+ * The one positive semi-definiteness test for 2x2 covariances (map lines, measured lines, the
+ * measurement noise of an update): finite, aa >= 0, bb >= 0 and det >= -LLOC_COV2_PSD_TOL_REL * aa * bb.
+ * The tolerance admits a rank-1 covariance carried through a rotation in float (its determinant
+ * comes out a few ulps below zero); every module uses this one function, so what the map accepts
+ * an update accepts too.
+ */
+#define LLOC_COV2_PSD_TOL_REL LLOC_R(1e-5)
+bool lloc_cov2_is_psd(const lloc_cov2_t *c);
+
+/** True when all three entries are finite. */
+bool lloc_cov2_finite(const lloc_cov2_t *c);
+
 /** A point in a plane frame (say which in the variable name: _robot, _world). */
 typedef struct {
     lloc_real_t x_m;
@@ -161,7 +174,13 @@ typedef struct {
     uint16_t first_beam;    /**< beam index of p1 (map segments: 0) */
     uint16_t last_beam;     /**< beam index of p2 */
     lloc_real_t threshold_m;/**< the distance threshold the extractor used for this segment */
+    lloc_real_t dbias[2];   /**< d(angle, dist)/db for a range offset b common to every beam of the
+                                 fit: [0] in rad/m, [1] in m/m (lines.h, "Correlated range error");
+                                 zero for a map segment given by hand */
 } lloc_segment_t;
+
+/** The one "segment is finite" check (end points, line, covariance): map, matcher and localizer. */
+bool lloc_segment_finite(const lloc_segment_t *s);
 
 /* ------------------------------------------------------------------------------------------ */
 /* Laser scans: the interface between any LRF driver and the line extractor                    */

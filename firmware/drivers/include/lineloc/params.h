@@ -52,6 +52,13 @@ typedef struct {
     lloc_param_num_t v;
 } lloc_param_value_t;
 
+/** 1: the table carries each parameter's one-line description; 0: every desc is "" (the MCU
+ * images, whose firmware never sends it: the host tools read the descriptions from their own build
+ * of this table; 3.5 kB of flash). */
+#ifndef LLOC_CFG_PARAMS_DESC
+#define LLOC_CFG_PARAMS_DESC 1
+#endif
+
 /** One row of the parameter table (constant, lives in flash). */
 typedef struct {
     uint16_t id;            /**< stable, unique, never reused */
@@ -63,7 +70,7 @@ typedef struct {
     lloc_param_num_t max;
     lloc_param_num_t def;   /**< equals what lloc_config_default writes */
     size_t offset;          /**< offsetof(lloc_config_t, field) */
-    const char *desc;       /**< one line for tools and docs */
+    const char *desc;       /**< one line for tools and docs ("" without LLOC_CFG_PARAMS_DESC) */
 } lloc_param_desc_t;
 
 /** Value constructors (the host shim and protocol decoders build values with these). */
