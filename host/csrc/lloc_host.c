@@ -367,7 +367,7 @@ void lloc_host_line_expected(const double x[3], const double map[5], double out[
 double lloc_host_chi2_quantile(unsigned dof, double p) { return (double)lloc_chi2_quantile(dof, prv_r(p)); }
 
 /* ---- the map and the consider states (docs/ekf.md §3.1) ------------------------------------ */
-#define PRV_MAPSEG_N 9
+#define PRV_MAPSEG_N ((int)LLOC_MAP_ROW_N)
 
 /*
  * Replace the filter's map: n world rows x1 y1 x2 y2 angle dist cov_aa cov_ab cov_bb (as
@@ -386,15 +386,11 @@ int32_t lloc_host_ekf_set_map(void *h, const double *rows, int n, const double *
     }
     lloc_map_init(&p->map);
     for (int i = 0; i < n; ++i) {
-        const double *r = &rows[i * PRV_MAPSEG_N];
-        lloc_segment_t sg;
-        memset(&sg, 0, sizeof sg);
-        sg.p1.x_m = prv_r(r[0]);
-        sg.p1.y_m = prv_r(r[1]);
-        sg.p2.x_m = prv_r(r[2]);
-        sg.p2.y_m = prv_r(r[3]);
-        prv_line_in(&r[4], &sg.line);
-        const lloc_status_t st = lloc_map_add(&p->map, &sg);
+        lloc_real_t row[LLOC_MAP_ROW_N];
+        for (unsigned k = 0; k < LLOC_MAP_ROW_N; ++k) {
+            row[k] = prv_r(rows[i * PRV_MAPSEG_N + (int)k]);
+        }
+        const lloc_status_t st = lloc_map_add_row(&p->map, row);
         if (st != LLOC_OK) {
             *bad_row = i;
             lloc_map_init(&p->map);  /* no half map */

@@ -27,7 +27,7 @@
 #define PRV_SEG_N 13
 #define PRV_PAIR_N 17
 #define PRV_UPD_N 11
-#define PRV_MAPSEG_N 9
+#define PRV_MAPSEG_N ((int)LLOC_MAP_ROW_N)
 #define PRV_OFF_SEG (PRV_HDR_N + PRV_LSTATS_N + PRV_MSTATS_N + PRV_CNT_N)
 #define PRV_OFF_PAIR (PRV_OFF_SEG + (int)LLOC_LOC_MAX_SEGMENTS * PRV_SEG_N)
 #define PRV_OFF_UPD (PRV_OFF_PAIR + (int)LLOC_LOC_MAX_PAIRS * PRV_PAIR_N)
@@ -108,19 +108,11 @@ int32_t lloc_host_loc_set_map(void *h, const double *rows, int n, int *bad_row)
     }
     lloc_map_init(&p->map);
     for (int i = 0; i < n; ++i) {
-        const double *r = &rows[i * PRV_MAPSEG_N];
-        lloc_segment_t s;
-        memset(&s, 0, sizeof s);
-        s.p1.x_m = (lloc_real_t)r[0];
-        s.p1.y_m = (lloc_real_t)r[1];
-        s.p2.x_m = (lloc_real_t)r[2];
-        s.p2.y_m = (lloc_real_t)r[3];
-        s.line.angle_rad = (lloc_real_t)r[4];
-        s.line.dist_m = (lloc_real_t)r[5];
-        s.line.cov.aa = (lloc_real_t)r[6];
-        s.line.cov.ab = (lloc_real_t)r[7];
-        s.line.cov.bb = (lloc_real_t)r[8];
-        const lloc_status_t st = lloc_map_add(&p->map, &s);
+        lloc_real_t row[LLOC_MAP_ROW_N];
+        for (unsigned k = 0; k < LLOC_MAP_ROW_N; ++k) {
+            row[k] = (lloc_real_t)rows[i * PRV_MAPSEG_N + (int)k];
+        }
+        const lloc_status_t st = lloc_map_add_row(&p->map, row);
         if (st != LLOC_OK) {
             *bad_row = i;
             return st;

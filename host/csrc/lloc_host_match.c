@@ -23,6 +23,16 @@ int32_t lloc_host_match_cfg_validate(const double cfg[PRV_CFG_N], const char **b
 int32_t lloc_host_match_line_from_points(const double p4[4], double sigma_m, double out5[5]);
 int32_t lloc_host_match_line_from_survey(const double p4[4], double sigma_perp_m, double sigma_angle_rad,
                                          double out5[5]);
+/* (angle, dist, cov_aa, cov_ab, cov_bb) of a line as doubles. */
+static void prv_nline_out(const lloc_nline_t *l, double out5[5])
+{
+    out5[0] = (double)l->angle_rad;
+    out5[1] = (double)l->dist_m;
+    out5[2] = (double)l->cov.aa;
+    out5[3] = (double)l->cov.ab;
+    out5[4] = (double)l->cov.bb;
+}
+
 int32_t lloc_host_match_line_from_survey(const double p4[4], double sigma_perp_m, double sigma_angle_rad,
                                          double out5[5])
 {
@@ -32,11 +42,7 @@ int32_t lloc_host_match_line_from_survey(const double p4[4], double sigma_perp_m
     const lloc_status_t st =
         lloc_map_line_from_survey(&a, &b, (lloc_real_t)sigma_perp_m, (lloc_real_t)sigma_angle_rad, &l);
     if (st == LLOC_OK) {
-        out5[0] = (double)l.angle_rad;
-        out5[1] = (double)l.dist_m;
-        out5[2] = (double)l.cov.aa;
-        out5[3] = (double)l.cov.ab;
-        out5[4] = (double)l.cov.bb;
+        prv_nline_out(&l, out5);
     }
     return st;
 }
@@ -130,11 +136,7 @@ int32_t lloc_host_match_line_from_points(const double p4[4], double sigma_m, dou
     lloc_nline_t l;
     const lloc_status_t st = lloc_map_line_from_points(&a, &b, (lloc_real_t)sigma_m, &l);
     if (st == LLOC_OK) {
-        out5[0] = (double)l.angle_rad;
-        out5[1] = (double)l.dist_m;
-        out5[2] = (double)l.cov.aa;
-        out5[3] = (double)l.cov.ab;
-        out5[4] = (double)l.cov.bb;
+        prv_nline_out(&l, out5);
     }
     return st;
 }

@@ -53,6 +53,25 @@ lloc_status_t lloc_map_add(lloc_map_t *map, const lloc_segment_t *seg_world)
     return LLOC_OK;
 }
 
+lloc_status_t lloc_map_add_row(lloc_map_t *map, const lloc_real_t row[LLOC_MAP_ROW_N])
+{
+    if (map == NULL || row == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    lloc_segment_t s;
+    memset(&s, 0, sizeof s);
+    s.p1.x_m = row[0];
+    s.p1.y_m = row[1];
+    s.p2.x_m = row[2];
+    s.p2.y_m = row[3];
+    s.line.angle_rad = row[4];
+    s.line.dist_m = row[5];
+    s.line.cov.aa = row[6];
+    s.line.cov.ab = row[7];
+    s.line.cov.bb = row[8];
+    return lloc_map_add(map, &s);
+}
+
 lloc_status_t lloc_map_line_from_points(const lloc_point_t *p1, const lloc_point_t *p2,
                                         lloc_real_t sigma_m, lloc_nline_t *out)
 {

@@ -16,7 +16,7 @@
 #include <string.h>
 
 #define PRV_MAP_LINE_MAX 512u
-#define PRV_MAP_FIELDS 9
+#define PRV_MAP_FIELDS ((int)LLOC_MAP_ROW_N)
 
 /* The n numbers after the keyword; false on anything else on the line. */
 static bool prv_numbers(const char *s, double *v, int n)
@@ -78,18 +78,11 @@ bool lloc_posix_map_load(const char *path, lloc_map_t *map, char *err, size_t er
                 ok = false;
                 break;
             }
-            lloc_segment_t s;
-            memset(&s, 0, sizeof s);
-            s.p1.x_m = (lloc_real_t)v[0];
-            s.p1.y_m = (lloc_real_t)v[1];
-            s.p2.x_m = (lloc_real_t)v[2];
-            s.p2.y_m = (lloc_real_t)v[3];
-            s.line.angle_rad = (lloc_real_t)v[4];
-            s.line.dist_m = (lloc_real_t)v[5];
-            s.line.cov.aa = (lloc_real_t)v[6];
-            s.line.cov.ab = (lloc_real_t)v[7];
-            s.line.cov.bb = (lloc_real_t)v[8];
-            const lloc_status_t st = lloc_map_add(map, &s);
+            lloc_real_t row[LLOC_MAP_ROW_N];
+            for (unsigned k = 0; k < LLOC_MAP_ROW_N; ++k) {
+                row[k] = (lloc_real_t)v[k];
+            }
+            const lloc_status_t st = lloc_map_add_row(map, row);
             if (st != LLOC_OK) {
                 (void)snprintf(err, errlen, "--map %s: line %u: %s (at most %u lines; finite, >= 1 cm, PSD covariance)",
                                path, lineno, lloc_status_str(st), (unsigned)LLOC_CFG_MAX_MAP_LINES);

@@ -67,6 +67,13 @@ void lloc_map_init(lloc_map_t *map);
  */
 LLOC_MUST_CHECK lloc_status_t lloc_map_add(lloc_map_t *map, const lloc_segment_t *seg_world);
 
+/** A map row, the layout map files, the host tools and their shims exchange: x1 y1 x2 y2 (m,
+ * world) alpha (rad) r (m) cov_aa (rad^2) cov_ab (m rad) cov_bb (m^2). */
+#define LLOC_MAP_ROW_N 9u
+
+/** lloc_map_add of the segment a row describes (its line and covariance as given). */
+LLOC_MUST_CHECK lloc_status_t lloc_map_add_row(lloc_map_t *map, const lloc_real_t row[LLOC_MAP_ROW_N]);
+
 /**
  * The normal form of the line through p1, p2 and the covariance of a surveyed wall: its offset
  * along the normal off by N(0, sigma_perp_m^2) at the wall's middle and its direction off by
