@@ -377,12 +377,13 @@ void lloc_ekf_motion(uint8_t mode, lloc_real_t track_m, const lloc_real_t x[LLOC
     x_out[LLOC_ITH] = lloc_wrap_pi(th + dth);
 }
 
-/* g = df/d(dth) at a fixed s: how a heading change moves the state (turn noise, track error). */
-static void prv_turn_jacobian(uint8_t mode, lloc_real_t s, lloc_real_t thm, lloc_real_t g[LLOC_NX])
+/* g = df/d(dth) at a fixed s: how a heading change moves the state (turn noise, track error):
+ * [-k s sin(thm), k s cos(thm), 1] = [k A[0][2], k A[1][2], 1] with A from lloc_ekf_motion. */
+static void prv_turn_jacobian(uint8_t mode, lloc_real_t A[LLOC_NX][LLOC_NX], lloc_real_t g[LLOC_NX])
 {
     const lloc_real_t k = (mode == LLOC_PREDICT_MIDPOINT) ? LLOC_R(0.5) : LLOC_R(0.0);
-    g[LLOC_IX] = -k * s * LLOC_SIN(thm);
-    g[LLOC_IY] = k * s * LLOC_COS(thm);
+    g[LLOC_IX] = k * A[0][2];
+    g[LLOC_IY] = k * A[1][2];
     g[LLOC_ITH] = LLOC_R(1.0);
 }
 
@@ -476,11 +477,8 @@ lloc_status_t lloc_ekf_predict(lloc_ekf_t *ekf, const lloc_odom_delta_t *d)
     lloc_real_t W[LLOC_NX][2];
     lloc_real_t xn[LLOC_NX];
     lloc_ekf_motion(cfg->predict_mode, ekf->track_m, ekf->x, d->d_left_m, d->d_right_m, xn, A, W);
-    const lloc_real_t s = LLOC_R(0.5) * (d->d_left_m + d->d_right_m);
-    const lloc_real_t dth = (d->d_right_m - d->d_left_m) / ekf->track_m;
-    const lloc_real_t k = (cfg->predict_mode == LLOC_PREDICT_MIDPOINT) ? LLOC_R(0.5) : LLOC_R(0.0);
     lloc_real_t g[LLOC_NX];
-    prv_turn_jacobian(cfg->predict_mode, s, ekf->x[LLOC_ITH] + k * dth, g);
+    prv_turn_jacobian(cfg->predict_mode, A, g);
     lloc_real_t q[3];
     lloc_real_t B[LLOC_NX][3];
     lloc_real_t sig[3];

@@ -535,44 +535,29 @@ lloc_real_t lloc_lines_ref_offset_s(const lloc_lines_cfg_t *cfg, uint16_t n_beam
     return LLOC_R(0.5) * hi;
 }
 
-/* De-skew of one scan (lines.h, lloc_lines_twist_t): the twist and the timing, prepared once. */
+/* De-skew of one scan (lines.h, lloc_lines_twist_t): the twist and the timing, prepared once, so
+ * a beam's time is (i mod ns) T + i per_beam - t_ref without a division per beam. */
 typedef struct {
     lloc_real_t vx, vy, w;  /* the twist */
     lloc_real_t t_ref;      /* reference time after beam 0 */
+    lloc_real_t sweep_s;    /* T */
+    lloc_real_t per_beam_s; /* fov_share T / (N - 1) */
+    uint16_t n_sweeps;
 } prv_deskew_t;
 
-/* sin(th), cos(th), sin(th)/th and (1 - cos(th))/th: series for the small angles a scan turns
- * through (|th| <= 0.25 rad: |w| < 18 rad/s; error below 1e-7 in every term), libm beyond. */
-static void prv_small_rot(lloc_real_t th, lloc_real_t *sn, lloc_real_t *cs, lloc_real_t *a, lloc_real_t *b)
+/* Point p of beam i (measured at tau_i = off_i - t_ref) as seen from the sensor at t_ref,
+ * p_ref = R(w tau) p + t(tau), to second order in th = w tau: cos th = 1 - th^2/2, sin th = th,
+ * t(tau) = tau (vx, vy). A scan lasts 20 ms, so |th| <= 0.02 rad below 2 rad/s: the terms left
+ * out (th^3/6 |p|, tau th |v| / 2) stay below 0.1 mm at 8 m and 1 m/s (lines.h, "Per-beam
+ * timing"); 10 flops a point, the cost the M4F cycle budget allows (docs/lines.md). */
+static lloc_point_t prv_deskew(const prv_deskew_t *d, uint16_t i, lloc_point_t p)
 {
-    if (LLOC_FABS(th) <= LLOC_R(0.25)) {
-        const lloc_real_t t2 = th * th;
-        *a = LLOC_R(1.0) - t2 * (LLOC_R(1.0) / LLOC_R(6.0) - t2 * (LLOC_R(1.0) / LLOC_R(120.0)));
-        *b = th * (LLOC_R(0.5) - t2 * (LLOC_R(1.0) / LLOC_R(24.0) - t2 * (LLOC_R(1.0) / LLOC_R(720.0))));
-        *sn = th * *a;
-        *cs = LLOC_R(1.0) - th * *b;
-    } else {
-        *sn = LLOC_SIN(th);
-        *cs = LLOC_COS(th);
-        *a = *sn / th;
-        *b = (LLOC_R(1.0) - *cs) / th;
-    }
-}
-
-/* Point p of beam i (measured at tau_i = off_i - t_ref) as seen from the sensor at t_ref:
- * p_ref = R(w tau) p + t(tau), t(tau) = tau (A vx - B vy, B vx + A vy). */
-static lloc_point_t prv_deskew(const lloc_lines_cfg_t *cfg, const prv_deskew_t *d, uint16_t nb, uint16_t i,
-                               lloc_point_t p)
-{
-    const lloc_real_t tau = lloc_lines_beam_offset_s(cfg, nb, i) - d->t_ref;
-    lloc_real_t sn;
-    lloc_real_t cs;
-    lloc_real_t a;
-    lloc_real_t b;
-    prv_small_rot(d->w * tau, &sn, &cs, &a, &b);
+    const lloc_real_t tau = (lloc_real_t)(i % d->n_sweeps) * d->sweep_s + (lloc_real_t)i * d->per_beam_s - d->t_ref;
+    const lloc_real_t th = d->w * tau;
+    const lloc_real_t cs = LLOC_R(1.0) - LLOC_R(0.5) * th * th;
     lloc_point_t q;
-    q.x_m = cs * p.x_m - sn * p.y_m + tau * (a * d->vx - b * d->vy);
-    q.y_m = sn * p.x_m + cs * p.y_m + tau * (b * d->vx + a * d->vy);
+    q.x_m = cs * p.x_m - th * p.y_m + tau * d->vx;
+    q.y_m = th * p.x_m + cs * p.y_m + tau * d->vy;
     return q;
 }
 
@@ -627,7 +612,7 @@ static lloc_status_t prv_points(const lloc_lines_cfg_t *cfg, const lloc_scan_t *
         p.y_m = r * LLOC_SIN(ang);
 #endif
         if (dsk != NULL) {
-            p = prv_deskew(cfg, dsk, nb, i, p);
+            p = prv_deskew(dsk, i, p);
         }
         if (n > 0u) {
             const lloc_real_t dx = p.x_m - prev.x_m;
@@ -1125,15 +1110,21 @@ lloc_status_t lloc_lines_extract_moving(const lloc_lines_cfg_t *cfg, const lloc_
         return LLOC_ERR_ARG;
     }
     prv_deskew_t dsk;
-    const bool moving = twist != NULL && cfg->deskew != 0u;
+    bool moving = twist != NULL && cfg->deskew != 0u;
     if (moving) {
         if (!lloc_isfinite(twist->vx_m_s) || !lloc_isfinite(twist->vy_m_s) || !lloc_isfinite(twist->w_rad_s)) {
             return LLOC_ERR_NONFINITE;
         }
+        /* a sensor at rest needs no de-skew: the same points, without the work */
+        moving = twist->vx_m_s != LLOC_R(0.0) || twist->vy_m_s != LLOC_R(0.0) || twist->w_rad_s != LLOC_R(0.0);
         dsk.vx = twist->vx_m_s;
         dsk.vy = twist->vy_m_s;
         dsk.w = twist->w_rad_s;
         dsk.t_ref = lloc_lines_ref_offset_s(cfg, scan->n_beams);
+        dsk.sweep_s = cfg->sweep_s;
+        dsk.per_beam_s = scan->n_beams >= 2u ? cfg->fov_share * cfg->sweep_s / (lloc_real_t)(scan->n_beams - 1u)
+                                             : LLOC_R(0.0);
+        dsk.n_sweeps = cfg->n_sweeps;
     }
     size_t n_pts = 0;
     lloc_status_t rc = prv_points(cfg, scan, moving ? &dsk : NULL, work, &n_pts, &st);

@@ -82,4 +82,6 @@ class RunLog:
     truth: Poses | None = None
     estimate: Poses | None = None
     diagnostics: list[dict[str, Any]] = field(default_factory=list)
-    map_segments: F64 | None = None  # (L, 4) world x1 y1 x2 y2 of the world's walls (truth)
+    # (L, 4) world x1 y1 x2 y2: the map the robot is given (the simulator's: a survey of the walls,
+    # each off by its survey error, meta["map_survey"]; the true walls: meta["world"])
+    map_segments: F64 | None = None
