@@ -72,10 +72,11 @@ def test_baseline_first_best_not_worse(
 
 
 def test_bad_range_scores_worse(log15: RunLog, core32: Core, table: dict[str, ParamInfo]) -> None:
-    # at least 100-200 points per segment: most walls give no line, the estimate rides on the
-    # odometry (a 1-2 m distance threshold used to do it, until the end trimming cleaned up the
-    # merged segments it makes: 1.6x the baseline, docs/lines.md)
-    r = parse_range("lines.min_points=100:200", table, core32)
+    # every beam nearer than 5-8 m dropped: in the 4.8 m x 3.6 m arena almost no wall is left, the
+    # estimate rides on the odometry (4.3x the baseline; a 1-2 m distance threshold or 100-200
+    # points per segment no longer do it since the end trimming and the correlated range error
+    # made the lines robust to them: 1.6x)
+    r = parse_range("lines.min_range_m=5:8", table, core32)
     res = tune(Setup(log15, "lrf_camera", {}), [r], grid_points([r], 2), jobs=1, table=table)
     base = res.baseline.score
     for o in res.outcomes[1:]:

@@ -654,6 +654,7 @@ static void prv_mc(uint8_t algo, const wall_t *w, double s0, double s1, double s
     c.sigma_r1 = (lloc_real_t)s1;
     c.sigma_phi_rad = (lloc_real_t)sphi;
     c.sigma_bias_m = (lloc_real_t)sb;  /* 0: independent beams only */
+    c.sigma_tilt_m = 0.0f;             /* the draws below have no tilt (test_tilt_term_finite_difference) */
     c.dist_thresh_m = 0.10f;  /* every point an inlier: the same set each trial */
     c.max_gap_m = 0.5f;
     double psi0, rho0;
@@ -820,6 +821,64 @@ static void test_bias_jacobian_finite_difference(void **state)
     assert_int_equal(lloc_lines_fit(&c, p, 50, &sp), LLOC_OK);
     assert_near(s0.dbias[0], prv_wrap((double)sp.line.angle_rad - (double)s0.line.angle_rad) / 1e-3, 0.01);
     assert_near(s0.dbias[1], ((double)sp.line.dist_m - (double)s0.line.dist_m) / 1e-3, 0.01);
+}
+
+/* The tilt term: a range error that grows linearly along the wall, D u_k / len along each beam
+ * (u_k the point's place along the line from the centroid, len the segment's length as the fit
+ * sees it, sqrt(12 var(u))), refitted, against what the covariance gains, sigma_t^2 K K^T. */
+static void test_tilt_term_finite_difference(void **state)
+{
+    (void)state;
+    static const double ends[3][4] = {{0.8, 2.2, 3.5, 0.4}, {3.0, -2.0, 3.0, 2.0}, {0.5, -3.0, 4.0, -0.6}};
+    for (int w = 0; w < 3; ++w) {
+        enum { N = 80 };
+        lloc_point_t p[N], q[N];
+        for (int i = 0; i < N; ++i) {
+            p[i].x_m = (lloc_real_t)(ends[w][0] + (ends[w][2] - ends[w][0]) * i / (N - 1.0));
+            p[i].y_m = (lloc_real_t)(ends[w][1] + (ends[w][3] - ends[w][1]) * i / (N - 1.0));
+        }
+        lloc_lines_cfg_t c = prv_cfg(LLOC_LINES_ALGO_LSQ, LLOC_LINES_FIT_TLS, false);
+        c.sigma_tilt_m = 0.0f;
+        lloc_segment_t s0, s1, sp, sm;
+        assert_int_equal(lloc_lines_fit(&c, p, N, &s0), LLOC_OK);
+        c.sigma_tilt_m = 0.02f;
+        assert_int_equal(lloc_lines_fit(&c, p, N, &s1), LLOC_OK);
+        const double st2 = 0.02 * 0.02;
+        const double k2psi = ((double)s1.line.cov.aa - (double)s0.line.cov.aa) / st2;
+        const double k2rho = ((double)s1.line.cov.bb - (double)s0.line.cov.bb) / st2;
+        const double kpr = ((double)s1.line.cov.ab - (double)s0.line.cov.ab) / st2;
+        /* the perturbation: u_k along the fitted direction from the centroid */
+        const double psi = (double)s0.line.angle_rad;
+        const double tx = -sin(psi), ty = cos(psi);
+        double cx = 0.0, cy = 0.0, suu = 0.0;
+        for (int i = 0; i < N; ++i) {
+            cx += (double)p[i].x_m / N;
+            cy += (double)p[i].y_m / N;
+        }
+        for (int i = 0; i < N; ++i) {
+            const double u = tx * ((double)p[i].x_m - cx) + ty * ((double)p[i].y_m - cy);
+            suu += u * u;
+        }
+        const double len = sqrt(12.0 * suu / N) + 1e-3;
+        const double D = 2e-3;
+        for (int sgn = -1; sgn <= 1; sgn += 2) {
+            for (int i = 0; i < N; ++i) {
+                const double u = tx * ((double)p[i].x_m - cx) + ty * ((double)p[i].y_m - cy);
+                const double r = hypot((double)p[i].x_m, (double)p[i].y_m);
+                const double dr = sgn * D * u / len;
+                q[i].x_m = (lloc_real_t)((double)p[i].x_m * (r + dr) / r);
+                q[i].y_m = (lloc_real_t)((double)p[i].y_m * (r + dr) / r);
+            }
+            assert_int_equal(lloc_lines_fit(&c, q, N, sgn > 0 ? &sp : &sm), LLOC_OK);
+        }
+        const double fd_psi = prv_wrap((double)sp.line.angle_rad - (double)sm.line.angle_rad) / (2.0 * D);
+        const double fd_rho = ((double)sp.line.dist_m - (double)sm.line.dist_m) / (2.0 * D);
+        print_message("# tilt wall %d: K_psi^2 %.5f (fd %.5f), K_rho^2 %.5f (fd %.5f), K_psi K_rho %.5f (fd %.5f)\n", w,
+                      k2psi, fd_psi * fd_psi, k2rho, fd_rho * fd_rho, kpr, fd_psi * fd_rho);
+        assert_near(k2psi, fd_psi * fd_psi, 0.03 * fd_psi * fd_psi + 1e-4);
+        assert_near(k2rho, fd_rho * fd_rho, 0.03 * fd_rho * fd_rho + 1e-4);
+        assert_near(kpr, fd_psi * fd_rho, 0.03 * fabs(fd_psi * fd_rho) + 1e-4);
+    }
 }
 
 /* A long wall's covariance stops shrinking at the sigma_b level as points are added (denser
@@ -1441,6 +1500,7 @@ int main(void)
         cmocka_unit_test(test_covariance_monte_carlo),
         cmocka_unit_test(test_bias_jacobian_finite_difference),
         cmocka_unit_test(test_bias_floor_long_wall),
+        cmocka_unit_test(test_tilt_term_finite_difference),
         cmocka_unit_test(test_work_init),
         cmocka_unit_test(test_beam_timing),
         cmocka_unit_test(test_deskew_moving_sensor),

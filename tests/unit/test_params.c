@@ -35,7 +35,7 @@ static const prv_field_t prv_fields[] = {
     F(lines.min_points), F(lines.max_skip), F(lines.n2_frac), F(lines.min_range_m), F(lines.max_range_m),
     F(lines.dist_thresh_m), F(lines.dist_thresh_max_m), F(lines.dyn_scale), F(lines.dist_thresh_min_m),
     F(lines.max_gap_m), F(lines.sigma_r0_m), F(lines.sigma_r1), F(lines.sigma_phi_rad),
-    F(lines.deskew), F(lines.n_sweeps), F(lines.sweep_s), F(lines.fov_share), F(lines.sigma_bias_m),
+    F(lines.deskew), F(lines.n_sweeps), F(lines.sweep_s), F(lines.fov_share), F(lines.sigma_bias_m), F(lines.sigma_tilt_m),
     F(lines.min_length_m),
     F(match.overlap_t_m), F(match.t_rho_m2), F(match.t_psi_rad2), F(match.use_mahalanobis),
     F(match.mahal_prob), F(match.ambiguity_ratio),

@@ -23,7 +23,7 @@ void lloc_ekf_cfg_default(lloc_ekf_cfg_t *cfg)
     cfg->wheel_scale_sigma = LLOC_R(0.005);     /* 0.5 % per wheel: tyre wear, load, calibration */
     cfg->track_sigma = LLOC_R(0.01);            /* 1 %: the contact patches' effective track */
     cfg->map_model = LLOC_MAP_ERR_CONSIDER;
-    cfg->lrf_bias_sigma_m = LLOC_R(0.015);      /* docs/ekf.md, "The LRF's bias per wall" */
+    cfg->lrf_bias_sigma_m = LLOC_R(0.01);       /* docs/ekf.md, "The LRF's bias per wall" */
 }
 
 static bool prv_in(lloc_real_t v, lloc_real_t lo, lloc_real_t hi)

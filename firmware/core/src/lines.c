@@ -29,6 +29,7 @@ void lloc_lines_cfg_default(lloc_lines_cfg_t *cfg)
     cfg->sigma_r1 = LLOC_R(0.0);
     cfg->sigma_phi_rad = LLOC_R(0.0);
     cfg->sigma_bias_m = LLOC_R(0.02);     /* LMS 211/221/291 mm mode: systematic +-35 mm ~ 35/sqrt(3) */
+    cfg->sigma_tilt_m = LLOC_R(0.01);     /* docs/lines.md, "Correlated range error": by measurement */
     cfg->min_length_m = LLOC_R(0.3);      /* docs/lines.md, "Short segments at corners" */
     cfg->sweep_s = LLOC_R(1.0 / 75.0);    /* LMS 2xx mirror: 75 revolutions per second */
     cfg->fov_share = LLOC_R(0.5);         /* 180 deg of a 360 deg revolution */
@@ -57,6 +58,9 @@ static const char *prv_validate_more(const lloc_lines_cfg_t *cfg)
     }
     if (!(cfg->fov_share > LLOC_R(0.0) && cfg->fov_share <= LLOC_R(1.0))) {
         return "lines.fov_share";
+    }
+    if (!prv_in(cfg->sigma_tilt_m, LLOC_R(0.0), LLOC_R(0.5))) {
+        return "lines.sigma_tilt_m";
     }
     if (!prv_in(cfg->sigma_bias_m, LLOC_R(0.0), LLOC_R(0.5))) {
         return "lines.sigma_bias_m";
@@ -437,6 +441,7 @@ static bool prv_fit_out(const lloc_lines_cfg_t *cfg, const prv_set_t *set, const
     lloc_real_t sus2 = LLOC_R(0.0);
     lloc_real_t ss2 = LLOC_R(0.0);
     lloc_real_t suc = LLOC_R(0.0);
+    lloc_real_t su2c = LLOC_R(0.0);
     lloc_real_t sc = LLOC_R(0.0);
     const lloc_real_t sphi2 = cfg->sigma_phi_rad * cfg->sigma_phi_rad;
     const lloc_real_t sr0 = cfg->sigma_r0_m;
@@ -461,6 +466,7 @@ static bool prv_fit_out(const lloc_lines_cfg_t *cfg, const prv_set_t *set, const
             sus2 += u * s2;
             ss2 += s2;
             suc += u * cosr;
+            su2c += u * u * cosr;
             sc += cosr;
         }
     }
@@ -471,9 +477,14 @@ static bool prv_fit_out(const lloc_lines_cfg_t *cfg, const prv_set_t *set, const
     const lloc_real_t jpsi = -suc / h;         /* dpsi/db */
     const lloc_real_t jrho = e0 * jpsi + sc / n; /* drho/db */
     const lloc_real_t sb2 = cfg->sigma_bias_m * cfg->sigma_bias_m;
-    seg->line.cov.aa = var_psi + sb2 * jpsi * jpsi;
-    seg->line.cov.ab = e0 * var_psi + cov_pn + sb2 * jpsi * jrho;
-    seg->line.cov.bb = e0 * e0 * var_psi + LLOC_R(2.0) * e0 * cov_pn + var_nu + sb2 * jrho * jrho;
+    /* a tilt: the error differs by D between the ends, point k moves by (u_k / len) D c_k */
+    const lloc_real_t len = LLOC_SQRT(LLOC_R(12.0) * f->suu / n) + LLOC_R(1e-3);
+    const lloc_real_t kpsi = -su2c / (h * len);
+    const lloc_real_t krho = e0 * kpsi + suc / (n * len);
+    const lloc_real_t st2 = cfg->sigma_tilt_m * cfg->sigma_tilt_m;
+    seg->line.cov.aa = var_psi + sb2 * jpsi * jpsi + st2 * kpsi * kpsi;
+    seg->line.cov.ab = e0 * var_psi + cov_pn + sb2 * jpsi * jrho + st2 * kpsi * krho;
+    seg->line.cov.bb = e0 * e0 * var_psi + LLOC_R(2.0) * e0 * cov_pn + var_nu + sb2 * jrho * jrho + st2 * krho * krho;
     seg->dbias[0] = jpsi;
     seg->dbias[1] = jrho;
 

@@ -80,7 +80,7 @@ static const lloc_param_desc_t prv_table[] = {
              "systematic effective track error, 1 sigma (odo_model 1, consider)"),
     PRV_U8(0x020Du, "ekf.map_model", ekf.map_model, "1", LLOC_MAP_ERR_NOISE, LLOC_MAP_ERR_CONSIDER,
            LLOC_MAP_ERR_CONSIDER, "map line error: 0 = fresh noise every update, 1 = consider state (a bias)"),
-    PRV_REAL(0x020Eu, "ekf.lrf_bias_sigma_m", ekf.lrf_bias_sigma_m, false, "m", 0.0, 1.0, 0.015,
+    PRV_REAL(0x020Eu, "ekf.lrf_bias_sigma_m", ekf.lrf_bias_sigma_m, false, "m", 0.0, 1.0, 0.01,
              "LRF systematic range error per wall, 1 sigma, carried with a given map's wall error"),
     /* 0x0300.. lines (paper §III.A.1) */
     PRV_U8(0x0300u, "lines.algorithm", lines.algorithm, "1", 0u, 1u, 0u,
@@ -130,6 +130,8 @@ static const lloc_param_desc_t prv_table[] = {
              "range error common to all beams of a segment, 1 sigma (LMS 221: +-35 mm systematic)"),
     PRV_REAL(0x0317u, "lines.min_length_m", lines.min_length_m, false, "m", 0.0, 100.0, 0.3,
              "shorter segments are dropped"),
+    PRV_REAL(0x0318u, "lines.sigma_tilt_m", lines.sigma_tilt_m, false, "m", 0.0, 0.5, 0.01,
+             "how much that error differs between a segment's ends, 1 sigma (a tilt)"),
     /* 0x0400.. match (paper §III.A.2) */
     PRV_REAL(0x0400u, "match.overlap_t_m", match.overlap_t_m, true, "m", 0.0, 20.0, 2.5,
              "T: overlap-rate threshold"),

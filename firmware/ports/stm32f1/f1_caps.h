@@ -4,12 +4,12 @@
  * check tests/unit/support/ram_budget_f1.c includes it.
  *   361 beams = the LMS 2xx 180 deg / 0.5 deg variant the app's session asks for;
  *   the app's hostlink output ring down to about one largest frame (LLOC_HOSTLINK_MAX_ENCODED 1036);
- *   14 segments and 12 pairs per cycle;
+ *   13 segments and 12 pairs per cycle;
  *   no beam direction table in the line extractor (cosf/sinf per beam and scan instead: the same
  *   points bit for bit, 2.9 kB less RAM);
  *   map 24 lines (a room), consider slots for the 12 most recently fused of them (the others are
- *   treated as uncorrelated again when next seen: docs/ekf.md, "Slots"), 8 cycles of odometry to
- *   carry a camera heading (0.8 s at 100 ms);
+ *   treated as uncorrelated again when next seen: docs/ekf.md, "Slots"), 6 cycles of odometry to
+ *   carry a camera heading (0.6 s at 100 ms, twice the default loc.max_heading_age_us);
  *   no parameter descriptions in flash (the host tools have their own). */
 #ifndef LINELOC_F1_CAPS_H
 #define LINELOC_F1_CAPS_H
@@ -18,8 +18,8 @@
 #define LLOC_CFG_APP_HOST_TX_RING 1040u
 #define LLOC_CFG_MAX_MAP_LINES 24u
 #define LLOC_CFG_EKF_CONSIDER_SLOTS 12u
-#define LLOC_CFG_LOC_HEADING_HISTORY 8u
-#define LLOC_CFG_LOC_MAX_SEGMENTS 14u
+#define LLOC_CFG_LOC_HEADING_HISTORY 6u
+#define LLOC_CFG_LOC_MAX_SEGMENTS 13u
 #define LLOC_CFG_LOC_MAX_PAIRS 12u
 #define LLOC_CFG_LINES_TRIG_TABLE 0
 

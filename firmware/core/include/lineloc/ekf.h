@@ -106,7 +106,7 @@ typedef struct {
     uint8_t map_model;                 /**< LLOC_MAP_ERR_*; default LLOC_MAP_ERR_CONSIDER */
     lloc_real_t lrf_bias_sigma_m;      /**< CONSIDER: the LRF's systematic range error as one wall sees
                                             it, 1 sigma, carried with the wall's map error on r,
-                                            [0, 1] m; default 0.015 (docs/ekf.md) */
+                                            [0, 1] m; default 0.01 (docs/ekf.md) */
 } lloc_ekf_cfg_t;
 
 /** Counters; they only grow (telemetry carries them). */

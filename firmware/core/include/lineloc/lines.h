@@ -45,6 +45,12 @@
  * lloc_segment_t.dbias = J_b = (dpsi/db, drho/db); the covariance includes sigma_bias_m^2 J_b J_b^T
  * (it does not shrink with the number of points). A filter that carries the range offset as a
  * (consider) state uses dbias and takes cov - sigma_bias_m^2 J_b J_b^T as the independent part.
+ * The same error also differs along a wall (the LMS's systematic error changes with range and
+ * beam angle): a difference D between the two ends moves point k by (u_k / len) D along its beam,
+ * len = sqrt(12 var(u)) the segment's length as the fit sees it, so
+ *     dpsi/dD = -sum(u_k^2 c_k) / (h len),    drho/dD = e0 dpsi/dD + sum(u_k c_k) / (n len),
+ * and the covariance includes sigma_tilt_m^2 K K^T too: a wall's angle is not trusted beyond
+ * sigma_tilt_m / len.
  *
  * No allocation: the caller owns the configuration, a scratch lloc_lines_work_t (18 B per beam in
  * float with the direction table, 10 B without, plus 0.3 kB: 13.4 kB at 722 beams, 6.9 kB at 362;
@@ -109,6 +115,9 @@ typedef struct {
     lloc_real_t sigma_r0_m;         /**< range noise sigma_r = sigma_r0_m + sigma_r1 * range, [0, 1]; default 0.01 */
     lloc_real_t sigma_r1;           /**< range-proportional part (m/m), [0, 0.1]; default 0 */
     lloc_real_t sigma_phi_rad;      /**< bearing noise, [0, 0.1]; default 0 */
+    lloc_real_t sigma_tilt_m;       /**< 1 sigma of how much that error differs between a segment's
+                                         two ends (a tilt of sigma_tilt_m / length), [0, 0.5] m;
+                                         default 0.01 (docs/lines.md, "Correlated range error") */
     lloc_real_t sigma_bias_m;       /**< 1 sigma of a range error common to all beams of a segment,
                                          [0, 0.5]; default 0.02 (LMS 211/221/291 mm mode: systematic
                                          +-35 mm, data sheet 8 008 970; uniform in +-35 mm has
