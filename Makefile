@@ -150,6 +150,13 @@ consistency: apt venv
 	@$(MAKE) --no-print-directory -j2 lib
 	@LINELOC_LIB_DIR=$(abspath $(LIB_DIR)) $(PY) tools/consistency.py --out docs/results $(CONSISTENCY_ARGS)
 
+# --- lost and found on the simulator (issue 13): kidnaps, unknown starts, false alarms ----------
+# RELOC_ARGS=--quick for a short run (docs/results/reloc.md says which command wrote it)
+.PHONY: reloc-eval
+reloc-eval: apt venv
+	@$(MAKE) --no-print-directory -j2 lib
+	@LINELOC_LIB_DIR=$(abspath $(LIB_DIR)) $(PY) tools/reloc_eval.py --out docs/results $(RELOC_ARGS)
+
 # --- figures for docs/ (matplotlib, Agg) --------------------------------------------------------
 figures: lib
 	LINELOC_LIB_DIR=$(abspath $(LIB_DIR)) $(PY) tools/figures_lines.py

@@ -104,6 +104,28 @@ def messages() -> list[tuple[str, int, hl.Message]]:
                                                          -2)))
     v.append(("param_resp_list_end", 28, hl.ParamResp(23, hl.PARAM_LIST, hl.VT_NONE,
                                                       hl.PARAM_END, 0, 0)))
+    # version 2: the integrity record and the commands
+    v.append(("integ_tracking", 29, hl.Integ(300_000, 0x22, hl.INTEG_TRACKING, 0, 0, 0, 0, 0,
+                                             f32(0.9375), f32(1.75))))
+    v.append(("integ_lost_verifying", 30, hl.Integ(
+        0xFFFFFFFF, hl.LOC_F_LOST | 0x2, hl.INTEG_LOST, 0x11, 2, 0, 3, 1200, f32(0.125),
+        f32(37.5), f32(0.8125), f32(0.25), f32(-3.5), f32(12.25), f32(-1.5707964), 38_000,
+        2, 5, 1, 0, 4)))
+    v.append(("integ_refused_max", 31, hl.Integ(
+        7, 0xFFFFFFFF, hl.INTEG_STATE_MAX, 0x7F, hl.RELOC_STATUS_MAX, 2, 255, 0xFFFFFFFF,
+        f32(-1.0), float("nan"), 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0xFFFFFFFF, 0xFFFFFFFF,
+        0xFFFFFFFF, 0xFFFFFFFF, 0xFFFFFFFF)))
+    v.append(("cmd_set_pose", 32, hl.Cmd(hl.CMD_SET_POSE, [f32(1.5), f32(-2.25), f32(0.5),
+                                                            f32(0.1), f32(0.0872665)])))
+    v.append(("cmd_set_pose_nan", 33, hl.Cmd(hl.CMD_SET_POSE, [float("nan"), 0.0, 0.0,
+                                                                f32(0.1), f32(0.05)])))
+    v.append(("cmd_relocalize", 34, hl.Cmd(hl.CMD_RELOCALIZE, [0.0] * hl.CMD_NARGS)))
+    v.append(("cmd_unknown", 35, hl.Cmd(0xEE, [f32(1.0)] * hl.CMD_NARGS)))
+    v.append(("cmd_resp_ok", 36, hl.CmdResp(32, hl.CMD_SET_POSE, 0, 0, hl.INTEG_LOST, 1)))
+    v.append(("cmd_resp_nonfinite_x", 37, hl.CmdResp(33, hl.CMD_SET_POSE, 1, -3,
+                                                     hl.INTEG_TRACKING, 0)))
+    v.append(("cmd_resp_no_map", 38, hl.CmdResp(34, hl.CMD_RELOCALIZE, 2, -11,
+                                                hl.INTEG_DEGRADED, 5)))
     return v
 
 
@@ -126,22 +148,36 @@ def _raw_frame(body: bytes, crc_fix: int = 0) -> bytes:
     return hl.cobs_encode(body + struct.pack("<H", crc)) + b"\0"
 
 
+def _hdr(type_: int, seq: int = 0, version: int = hl.VERSION) -> bytes:
+    return struct.pack("<BBH", version, type_, seq)
+
+
 def streams() -> list[tuple[str, bytes]]:
     t = hl.Ticks(1, 2, 3).pack()
     good = hl.encode_frame(hl.Ticks.TYPE, 0, t)
     s: list[tuple[str, bytes]] = []
     s.append(("good_single", good))
-    s.append(("bad_crc", _raw_frame(struct.pack("<BBH", 1, 0x11, 0) + t, crc_fix=0x0001)))
-    s.append(("bad_version", _raw_frame(struct.pack("<BBH", 2, 0x11, 0) + t)))
-    s.append(("unknown_type", _raw_frame(struct.pack("<BBH", 1, 0x7F, 0) + t)))
-    s.append(("ticks_short_payload", _raw_frame(struct.pack("<BBH", 1, 0x11, 0) + t[:-1])))
+    s.append(("bad_crc", _raw_frame(_hdr(0x11) + t, crc_fix=0x0001)))
+    s.append(("bad_version", _raw_frame(_hdr(0x11, version=hl.VERSION + 1) + t)))
+    s.append(("old_version_1", _raw_frame(_hdr(0x11, version=1) + t)))  # a version 1 robot
+    s.append(("unknown_type", _raw_frame(_hdr(0x7F) + t)))
+    s.append(("ticks_short_payload", _raw_frame(_hdr(0x11) + t[:-1])))
     s.append(("scan_count_beyond_n_beams",
-              _raw_frame(struct.pack("<BBH", 1, 0x10, 0)
-                         + struct.pack("<IHHHHff", 0, 0, 10, 5, 6, 0.0, 0.0) + bytes(18))))
-    s.append(("param_req_bad_op", _raw_frame(struct.pack("<BBH", 1, 0x30, 0)
-                                             + bytes([9, 0, 0, 0, 0, 0, 0, 0]))))
+              _raw_frame(_hdr(0x10) + struct.pack("<IHHHHff", 0, 0, 10, 5, 6, 0.0, 0.0)
+                         + bytes(18))))
+    s.append(("param_req_bad_op", _raw_frame(_hdr(0x30) + bytes([9, 0, 0, 0, 0, 0, 0, 0]))))
+    integ = bytearray(hl.Integ().pack())
+    integ[8] = hl.INTEG_STATE_MAX + 1
+    s.append(("integ_bad_state", _raw_frame(_hdr(0x24) + bytes(integ))))
+    integ = bytearray(hl.Integ().pack())
+    integ[10] = hl.RELOC_STATUS_MAX + 1
+    s.append(("integ_bad_reloc_status", _raw_frame(_hdr(0x24) + bytes(integ))))
+    cmd = hl.Cmd(hl.CMD_SET_POSE, [1.0, 2.0, 0.5, 0.1, 0.05]).pack()
+    s.append(("cmd_truncated", _raw_frame(_hdr(0x40) + cmd[:-1])))
+    s.append(("cmd_too_long", _raw_frame(_hdr(0x40) + cmd + b"\x01")))
+    s.append(("cmd_resp_bad_state", _raw_frame(_hdr(0x41) + bytes([1, 0, 1, 0, 0, 0, 3, 0]))))
     s.append(("cobs_code_past_end", bytes([0x05, 0x01, 0x02, 0x00])))
-    s.append(("runt_frame", hl.cobs_encode(b"\x01\x11\x00") + b"\0"))
+    s.append(("runt_frame", hl.cobs_encode(bytes([hl.VERSION, 0x11, 0x00])) + b"\0"))
     s.append(("empty_frames_ignored", b"\0\0\0" + good + b"\0"))
     s.append(("oversize_then_good", b"\x01" * 1200 + b"\0" + good))
     s.append(("garbage_then_good", bytes([0x13, 0x37, 0xFF, 0x42, 0x00]) + good))

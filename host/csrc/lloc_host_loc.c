@@ -7,7 +7,9 @@
  *   header (20):  status t_us flags n_segments segments_dropped n_pairs n_updates scan_frac
  *                 x y theta P00 P01 P02 P10 P11 P12 P20 P21 P22
  *   lines stats (9, lloc_lines_stats_t order), match stats (12, lloc_match_stats_t order),
- *   counters (18, lloc_loc_counters_t order),
+ *   counters (23, lloc_loc_counters_t order),
+ *   integ (14): state reasons reloc_status reloc_reason n_hyp bad_ms explained_share nis_mean
+ *               best_score second_score best_x best_y best_theta reloc_ops  (lloc_loc_integ_t)
  *   segments  LLOC_LOC_MAX_SEGMENTS x 13: x1 y1 x2 y2 psi rho cov_pp cov_pr cov_rr n_points
  *                                          first_beam last_beam threshold  (robot frame; as lineloc.lines)
  *   pairs     LLOC_LOC_MAX_PAIRS x 17: local map o_ab o_cd d_psi d_rho mahal2 cost exp_psi exp_rho
@@ -23,12 +25,14 @@
 #define PRV_HDR_N 20
 #define PRV_LSTATS_N 9
 #define PRV_MSTATS_N 12
-#define PRV_CNT_N 18
+#define PRV_CNT_N 23
+#define PRV_INTEG_N 14
 #define PRV_SEG_N 13
 #define PRV_PAIR_N 17
 #define PRV_UPD_N 11
 #define PRV_MAPSEG_N ((int)LLOC_MAP_ROW_N)
-#define PRV_OFF_SEG (PRV_HDR_N + PRV_LSTATS_N + PRV_MSTATS_N + PRV_CNT_N)
+#define PRV_OFF_INTEG (PRV_HDR_N + PRV_LSTATS_N + PRV_MSTATS_N + PRV_CNT_N)
+#define PRV_OFF_SEG (PRV_OFF_INTEG + PRV_INTEG_N)
 #define PRV_OFF_PAIR (PRV_OFF_SEG + (int)LLOC_LOC_MAX_SEGMENTS * PRV_SEG_N)
 #define PRV_OFF_UPD (PRV_OFF_PAIR + (int)LLOC_LOC_MAX_PAIRS * PRV_PAIR_N)
 #define PRV_TOTAL (PRV_OFF_UPD + (int)LLOC_LOC_MAX_UPDATES * PRV_UPD_N)
@@ -42,6 +46,9 @@ int32_t lloc_host_loc_init(void *h, const double pose[3], const char **bad_field
 int32_t lloc_host_loc_set_map(void *h, const double *rows, int n, int *bad_row);
 int lloc_host_loc_map(const void *h, double *rows, int cap);
 void lloc_host_loc_counters(const void *h, uint32_t out[PRV_CNT_N]);
+int32_t lloc_host_loc_set_pose(void *h, double x_m, double y_m, double theta_rad, double sigma_xy_m,
+                               double sigma_theta_rad);
+int32_t lloc_host_loc_relocalize(void *h);
 int32_t lloc_host_loc_step(void *h, uint64_t t_us, uint32_t left_raw, uint32_t right_raw, int n_beams,
                            uint64_t scan_t_us, double start_rad, double inc_rad, const uint16_t *range_mm,
                            const uint8_t *status, int heading_valid, uint64_t heading_t_us, double heading_rad,
@@ -77,6 +84,7 @@ int lloc_host_loc_layout(int what)
     case 13: return (int)LLOC_CFG_MAX_BEAMS;
     case 14: return (int)sizeof(lloc_localizer_t);
     case 15: return (int)sizeof(lloc_loc_diag_t);
+    case 16: return PRV_INTEG_N;
     default: return -1;
     }
 }
@@ -151,6 +159,35 @@ void lloc_host_loc_counters(const void *h, uint32_t out[PRV_CNT_N])
     prv_counters(&((const prv_loc_host_t *)h)->loc.cnt, out);
 }
 
+int32_t lloc_host_loc_set_pose(void *h, double x_m, double y_m, double theta_rad, double sigma_xy_m,
+                               double sigma_theta_rad)
+{
+    prv_loc_host_t *p = h;
+    const lloc_pose_t pose = {(lloc_real_t)x_m, (lloc_real_t)y_m, (lloc_real_t)theta_rad};
+    return lloc_loc_set_pose(&p->loc, &pose, (lloc_real_t)sigma_xy_m, (lloc_real_t)sigma_theta_rad);
+}
+
+int32_t lloc_host_loc_relocalize(void *h) { return lloc_loc_relocalize(&((prv_loc_host_t *)h)->loc); }
+
+static void prv_integ_out(const lloc_loc_integ_t *g, double *o)
+{
+    const double v[PRV_INTEG_N] = {g->state,
+                                   g->reasons,
+                                   g->reloc_status,
+                                   g->reloc_reason,
+                                   g->n_hyp,
+                                   g->bad_ms,
+                                   (double)g->explained_share,
+                                   (double)g->nis_mean,
+                                   (double)g->best_score,
+                                   (double)g->second_score,
+                                   (double)g->best_pose.x_m,
+                                   (double)g->best_pose.y_m,
+                                   (double)g->best_pose.theta_rad,
+                                   g->reloc_ops};
+    memcpy(o, v, sizeof v);
+}
+
 static void prv_diag_out(const lloc_loc_diag_t *d, double *o)
 {
     const double hdr[PRV_HDR_N] = {(double)d->status,     (double)d->t_us,      (double)d->flags,
@@ -175,6 +212,7 @@ static void prv_diag_out(const lloc_loc_diag_t *d, double *o)
     for (int i = 0; i < PRV_CNT_N; ++i) {
         o[PRV_HDR_N + PRV_LSTATS_N + PRV_MSTATS_N + i] = cnt[i];
     }
+    prv_integ_out(&d->integ, o + PRV_OFF_INTEG);
     for (int k = 0; k < d->n_segments; ++k) {
         const lloc_segment_t *g = &d->seg[k];
         double *r = o + PRV_OFF_SEG + k * PRV_SEG_N;

@@ -134,6 +134,8 @@ class CaptureStats:
     can_reconnects: int
     hl_connected: bool | None  # None: no hostlink in this capture
     can_connected: bool | None
+    integ_state: int | None = None  # the robot's last integrity state (hostlink INTEG), if any
+    peer_version: int | None = None  # a hostlink version the robot's refused frames carried
 
 
 class Capture:
@@ -182,6 +184,7 @@ class Capture:
         self._sessions: list[_HlSession] = []
         self._hl_link = _Link()
         self._hl_bytes = 0
+        self._version_warned: int | None = None  # the peer version already reported
         self._serial: Any = None
         self._bus: can.BusABC | None = None
         self._can_link = _Link()
@@ -338,6 +341,12 @@ class Capture:
             s.dec.rx_us = now_us
             s.cap.feed(chunk)
             self._hl_bytes += len(chunk)
+            peer = s.dec.peer_version
+            warn = peer is not None and peer != self._version_warned
+            if warn:
+                self._version_warned = peer
+        if warn and peer is not None:
+            self._event(f"{hl.VersionError(peer)}; its frames are refused (counted as bad)")
 
     def _hl_lost(self, port: Any, exc: BaseException) -> None:
         _close_quietly(port)
@@ -428,6 +437,10 @@ class Capture:
             cycles = sum(len(s.cap.cycles) for s in self._sessions)
             n_can = len(self._can)
             hl_bytes = self._hl_bytes
+            integ = next((st for s in reversed(self._sessions)
+                          if (st := s.cap.integ_state()) is not None), None)
+            peer = next((s.dec.peer_version for s in reversed(self._sessions)
+                         if s.dec.peer_version is not None), None)
             done = self._t_end is not None  # closed by stop(), not lost
             hl_up = None if self.port is None else (self._serial is not None or done)
             can_up = None if self.can_interface is None else (self._bus is not None or done)
@@ -448,6 +461,8 @@ class Capture:
             can_reconnects=self._can_link.reconnects,
             hl_connected=hl_up,
             can_connected=can_up,
+            integ_state=integ,
+            peer_version=peer,
         )
 
     # ------------------------------------------------------------------ results
@@ -716,6 +731,10 @@ def format_status(st: CaptureStats, frames_per_s: float, kb_per_s: float) -> str
         if st.bad_frames:
             parts.append(f"bad {st.bad_frames}")
         parts.append(f"cycles {st.cycles}")
+        if st.integ_state is not None:
+            parts.append(hl.INTEG_STATE_NAMES.get(st.integ_state, f"state {st.integ_state}"))
+        if st.peer_version is not None and st.frames == 0:
+            parts.append(f"[robot speaks hostlink v{st.peer_version}, this tool v{hl.VERSION}]")
     if st.can_connected is not None:
         parts.append(f"can {st.can_frames}")
     rec = st.hl_reconnects + st.can_reconnects

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import ctypes
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -43,6 +43,9 @@ FLAG_NO_MAP = 1 << 13
 FLAG_SPLIT = 1 << 14
 FLAG_TIME_BACKWARDS = 1 << 15
 FLAG_MAP_FULL = 1 << 16
+FLAG_LOST = 1 << 17
+FLAG_RELOC_FOUND = 1 << 18
+FLAG_POSE_SET = 1 << 19
 FLAG_NAMES = {
     v: k[5:].lower()
     for k, v in dict(globals()).items()
@@ -101,8 +104,70 @@ COUNTER_FIELDS = (
     "headings_rejected",
     "headings_repeated",
     "map_lines",
+    "lost",
+    "degraded",
+    "reloc_found",
+    "reloc_refused",
+    "poses_set",
 )
 IDX_NONE = 0xFFFF
+
+# lloc_loc_diag_t.integ (lloc_loc_integ_t), one row of the host shim: the integrity monitor's
+# state and the global localization's (integrity.h, reloc.h)
+INTEG_FIELDS = (
+    "state",  # INTEG_STATES
+    "reasons",  # INTEG_REASONS bits
+    "reloc_status",  # RELOC_STATUS
+    "reloc_reason",  # RELOC_REASONS, when REFUSED
+    "n_hyp",  # hypotheses alive
+    "bad_ms",  # the run of bad scans so far
+    "explained_share",  # of the last scan with walls in view (-1: none yet)
+    "nis_mean",  # windowed mean line NIS
+    "best_score",
+    "second_score",
+    "best_x",  # best_pose (valid when n_hyp > 0)
+    "best_y",
+    "best_theta",
+    "reloc_ops",  # work units the search spent this cycle
+)
+INTEG_INT_FIELDS = frozenset(
+    ("state", "reasons", "reloc_status", "reloc_reason", "n_hyp", "bad_ms", "reloc_ops")
+)
+# LLOC_INTEG_* (state), LLOC_INTEG_R_* (reason bits), LLOC_RELOC_* (status), LLOC_RELOC_WHY_*
+INTEG_TRACKING, INTEG_DEGRADED, INTEG_LOST = 0, 1, 2
+INTEG_STATES = ("TRACKING", "DEGRADED", "LOST")
+INTEG_REASONS = {
+    1 << 0: "unexplained",
+    1 << 1: "nis",
+    1 << 2: "heading",
+    1 << 3: "cov",
+    1 << 4: "command",
+    1 << 5: "start",
+    1 << 6: "recovered",
+}
+RELOC_IDLE, RELOC_SEARCHING, RELOC_VERIFYING, RELOC_FOUND, RELOC_AMBIGUOUS, RELOC_REFUSED = range(6)
+RELOC_STATUS = ("IDLE", "SEARCHING", "VERIFYING", "FOUND", "AMBIGUOUS", "REFUSED")
+RELOC_REASONS = ("none", "map_parallel", "no_map")
+
+
+def integ_state_name(state: int) -> str:
+    """"TRACKING", "DEGRADED", "LOST" or "?"."""
+    return INTEG_STATES[state] if 0 <= state < len(INTEG_STATES) else "?"
+
+
+def integ_reason_names(reasons: int) -> list[str]:
+    return [name for bit, name in INTEG_REASONS.items() if reasons & bit]
+
+
+def reloc_status_name(status: int) -> str:
+    return RELOC_STATUS[status] if 0 <= status < len(RELOC_STATUS) else "?"
+
+
+def integ_row(integ: Mapping[str, Any]) -> list[float]:
+    """A Step.integ dict as one row of numbers in INTEG_FIELDS order (0 for what it lacks)."""
+    bp = integ.get("best_pose") or (0.0, 0.0, 0.0)
+    vals = {**integ, "best_x": bp[0], "best_y": bp[1], "best_theta": bp[2]}
+    return [float(vals.get(f, 0.0)) for f in INTEG_FIELDS]
 
 _D = ctypes.c_double
 _PD = ctypes.POINTER(ctypes.c_double)
@@ -150,9 +215,16 @@ class Step:
     match_stats: dict[str, int]
     scan_frac: float = 1.0  # f of the latency split (1: not split)
     segments_dropped: int = 0
+    # the integrity monitor and the search (INTEG_FIELDS; best_pose as [x, y, theta])
+    integ: dict[str, Any] = field(default_factory=dict)
 
     def flag_names(self) -> list[str]:
         return [name for bit, name in FLAG_NAMES.items() if self.flags & bit]
+
+    @property
+    def state(self) -> int:
+        """The integrity state (INTEG_TRACKING / _DEGRADED / _LOST)."""
+        return int(self.integ.get("state", INTEG_TRACKING))
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable (lists and plain numbers), for logs."""
@@ -169,6 +241,7 @@ class Step:
             "match_stats": dict(self.match_stats),
             "scan_frac": self.scan_frac,
             "segments_dropped": self.segments_dropped,
+            "integ": dict(self.integ),
         }
 
 
@@ -187,6 +260,8 @@ def _bind(core: Core) -> ctypes.CDLL:
         "lloc_host_loc_set_map": (_I32, [_VP, _PD, _INT, ctypes.POINTER(_INT)]),
         "lloc_host_loc_map": (_INT, [_VP, _PD, _INT]),
         "lloc_host_loc_counters": (None, [_VP, ctypes.POINTER(_U32)]),
+        "lloc_host_loc_set_pose": (_I32, [_VP, _D, _D, _D, _D, _D]),
+        "lloc_host_loc_relocalize": (_I32, [_VP]),
         "lloc_host_loc_step": (
             _I32,
             [_VP, _U64, _U32, _U32, _INT, _U64, _D, _D, _VP, _VP, _INT, _U64, _D, _D, _VP],
@@ -208,6 +283,8 @@ def _bind(core: Core) -> ctypes.CDLL:
         len(MATCH_STATS_FIELDS),
         len(COUNTER_FIELDS),
     ]
+    layout.append(lib.lloc_host_loc_layout(16))
+    want.append(len(INTEG_FIELDS))
     if layout != want or lib.lloc_host_loc_layout(9) != MAP_SEG_N:
         raise CoreLibraryError(f"{core.path}: localizer row layout {layout} differs from {want}")
     _BOUND.add(id(lib))
@@ -259,7 +336,8 @@ class Localizer:
         self._o_ls = _HDR_N
         self._o_ms = self._o_ls + n_ls
         self._o_cnt = self._o_ms + n_ms
-        self._o_seg = self._o_cnt + n_c
+        self._o_integ = self._o_cnt + n_c
+        self._o_seg = self._o_integ + len(INTEG_FIELDS)
         self._o_pair = self._o_seg + self._max_seg * self._seg_n
         self._o_upd = self._o_pair + self._max_pair * self._pair_n
         if map_segments is not None:
@@ -353,6 +431,13 @@ class Localizer:
         n_seg, dropped, n_pair, n_upd = int(hdr[3]), int(hdr[4]), int(hdr[5]), int(hdr[6])
         ls = o[self._o_ls : self._o_ms].tolist()
         ms = o[self._o_ms : self._o_cnt].tolist()
+        ig = o[self._o_integ : self._o_seg].tolist()
+        integ: dict[str, Any] = {
+            k: int(v) if k in INTEG_INT_FIELDS else v
+            for k, v in zip(INTEG_FIELDS, ig, strict=True)
+            if not k.startswith("best_")
+        }
+        integ["best_pose"] = ig[10:13]
         return Step(
             status=int(st),
             t_us=int(hdr[1]),
@@ -373,7 +458,47 @@ class Localizer:
             match_stats={k: int(v) for k, v in zip(MATCH_STATS_FIELDS, ms, strict=True)},
             scan_frac=float(hdr[7]),
             segments_dropped=dropped,
+            integ=integ,
         )
+
+    def set_pose(
+        self,
+        x_m: float,
+        y_m: float,
+        theta_rad: float,
+        sigma_xy_m: float = 0.1,
+        sigma_theta_rad: float = 0.05,
+    ) -> None:
+        """Set the pose from outside (an operator, the host): lloc_loc_set_pose. It takes effect
+        at the next step (flag POSE_SET): the EKF restarts there with this sigma, a search stops,
+        and the monitor waits for good scans to confirm it (DEGRADED, reason RECOVERED). Raises
+        CoreError for a non-finite pose, a sigma <= 0 (or above 1000 m / pi) or a position out of
+        the firmware's range."""
+        st = self._lib.lloc_host_loc_set_pose(
+            self._h, float(x_m), float(y_m), float(theta_rad), float(sigma_xy_m),
+            float(sigma_theta_rad),
+        )
+        if st != 0:
+            raise CoreError(
+                st,
+                f"set_pose({x_m!r}, {y_m!r}, {theta_rad!r}, sigma_xy_m={sigma_xy_m!r}, "
+                f"sigma_theta_rad={sigma_theta_rad!r}) refused: {self.core.status_str(st)}",
+            )
+
+    def relocalize(self) -> None:
+        """Ask for a global localization now (lloc_loc_relocalize): the state becomes LOST
+        (reason COMMAND) and the search starts at the next step. Raises CoreError when the map is
+        empty or this build has no search (LLOC_ERR_STATE), or the map cannot fix a pose (fewer
+        than two non-parallel lines, LLOC_ERR_DEGENERATE; the state stays as it was)."""
+        st = self._lib.lloc_host_loc_relocalize(self._h)
+        if st != 0:
+            why = {
+                "ERR_STATE": "the map is empty (or this build has no global localization)",
+                "ERR_DEGENERATE": "the map cannot fix a pose (fewer than two non-parallel "
+                "lines)",
+            }
+            name = self.core.status_str(st)
+            raise CoreError(st, f"relocalize refused: {why.get(name, name)}")
 
     def map_segments(self) -> np.ndarray:
         """The current map, world rows x1 y1 x2 y2 angle dist cov_aa cov_ab cov_bb."""

@@ -11,13 +11,13 @@ replay of a recorded log computes what the recording run computed.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
 from lineloc.core import Core
-from lineloc.localizer import HeadingIn, Localizer, ScanIn
+from lineloc.localizer import INTEG_FIELDS, HeadingIn, Localizer, ScanIn, integ_row
 from lineloc.logs.model import Poses, RunLog
 
 MODES: dict[str, int] = {"odom": 0, "lrf": 1, "lrf_camera": 2}
@@ -113,6 +113,10 @@ class RunResult:
     counters: dict[str, int]
     map_segments: np.ndarray
     statuses: np.ndarray  # (N,) step status per cycle
+    flags: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # (N,) LLOC_LOC_F_*
+    # the integrity monitor and the search per cycle: one (N,) array per INTEG_FIELDS name
+    # (best_x/best_y/best_theta: the search's best pose); kept with or without diagnostics
+    integ: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def run_localizer(
@@ -144,12 +148,16 @@ def run_localizer(
     th = np.zeros(n)
     cov = np.zeros((n, 3, 3))
     statuses = np.zeros(n, dtype=np.int32)
+    flags = np.zeros(n, dtype=np.int64)
+    integ = np.zeros((n, len(INTEG_FIELDS)))
     diags: list[dict[str, Any]] = []
     for k, (si, scan_in, hi, head_in) in enumerate(cycle_inputs(log, sched)):
         st = loc.step(int(ticks.t_us[k]), int(ticks.left[k]), int(ticks.right[k]), scan_in, head_in)
         statuses[k] = st.status
         x[k], y[k], th[k] = st.pose
         cov[k] = st.P
+        flags[k] = st.flags
+        integ[k] = integ_row(st.integ)
         if keep_diagnostics:
             d = st.to_dict()
             d["scan_idx"] = si
@@ -165,6 +173,8 @@ def run_localizer(
         counters=loc.counters(),
         map_segments=loc.map_segments(),
         statuses=statuses,
+        flags=flags,
+        integ={f: integ[:, i].copy() for i, f in enumerate(INTEG_FIELDS)},
     )
 
 

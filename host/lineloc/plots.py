@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -19,6 +19,9 @@ import numpy as np  # noqa: E402
 
 from lineloc.logs.model import Poses  # noqa: E402
 from lineloc.metrics import Errors  # noqa: E402
+
+if TYPE_CHECKING:
+    from lineloc.integrity import IntegSeries
 
 COLORS = {"truth": "k", "odom": "tab:red", "lrf": "tab:blue", "lrf_camera": "tab:green"}
 
@@ -244,21 +247,83 @@ def trajectory_cov(
     return _finish_world_frame(fig, ax, path, title)
 
 
+STATE_COLORS = ("tab:green", "tab:orange", "tab:red")  # TRACKING, DEGRADED, LOST
+
+
+def integ_strip(
+    ax: plt.Axes, t_s: np.ndarray, series: IntegSeries, kidnap_t_s: float | None = None
+) -> None:
+    """The integrity state over time as a coloured strip (TRACKING / DEGRADED / LOST), the
+    search's AMBIGUOUS hatched over it, a relocalization found as a black tick."""
+    from lineloc.localizer import FLAG_RELOC_FOUND, INTEG_STATES, RELOC_AMBIGUOUS
+
+    t = np.asarray(t_s, dtype=float)
+    if t.size == 0:
+        return
+    step = float(np.median(np.diff(t))) if t.size > 1 else 0.1
+    edges = np.append(t, t[-1] + step)  # cycle k covers [t_k, t_k+1)
+
+    def spans(m: np.ndarray) -> list[tuple[float, float]]:
+        b = np.concatenate([[False], m, [False]]).astype(np.int8)
+        e = np.flatnonzero(np.diff(b))
+        pairs = zip(e[::2], e[1::2], strict=True)
+        return [(float(edges[a]), float(edges[z] - edges[a])) for a, z in pairs]
+
+    for i, name in enumerate(INTEG_STATES):
+        sp = spans(series.state == i)
+        if sp:
+            ax.broken_barh(sp, (0, 1), color=STATE_COLORS[i], lw=0, label=name)
+    sp = spans(series.reloc_status == RELOC_AMBIGUOUS)
+    if sp:
+        ax.broken_barh(sp, (0, 1), facecolor="none", edgecolor="k", hatch="///", lw=0,
+                       label="AMBIGUOUS")
+    if series.flags is not None:
+        for j, k in enumerate(np.flatnonzero(series.flags & FLAG_RELOC_FOUND)):
+            ax.axvline(t[k], color="k", lw=1.5, label="relocalized" if j == 0 else None)
+    if kidnap_t_s is not None:
+        ax.axvline(kidnap_t_s, color="tab:purple", lw=1.5, ls="--", label="kidnap")
+    ax.set_ylim(0, 1)
+    ax.set_yticks([])
+    ax.set_ylabel("integrity", fontsize=8)
+    ax.legend(fontsize=7, loc="lower right", ncol=6, bbox_to_anchor=(1.0, 1.0), frameon=False)
+
+
 def error_time(
-    path: Path, t_s: np.ndarray, err: Errors, estimate: Poses, title: str, n_sigma: float = 3.0
+    path: Path,
+    t_s: np.ndarray,
+    err: Errors,
+    estimate: Poses,
+    title: str,
+    n_sigma: float = 3.0,
+    integ: IntegSeries | None = None,
+    kidnap_t_s: float | None = None,
 ) -> Path:
-    """Error in x, y, heading against time with the filter's own ±n_sigma band."""
-    fig, axes = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
+    """Error in x, y, heading against time with the filter's own ±n_sigma band; with `integ` a
+    strip of the integrity state under it (and the band left out where the state is LOST: the
+    covariance then only says "not to be used")."""
+    n_ax = 3 if integ is None else 4
+    ratios = [1.0, 1.0, 1.0] + ([0.3] if integ is not None else [])
+    fig, axes = plt.subplots(
+        n_ax, 1, figsize=(9, 7.5 + (1.0 if integ is not None else 0.0)), sharex=True,
+        gridspec_kw={"height_ratios": ratios},
+    )
     cov = estimate.cov
+    lost = None
+    if integ is not None and len(integ) == len(t_s):
+        from lineloc.localizer import INTEG_LOST
+
+        lost = integ.state == INTEG_LOST
     series = (
         (100.0 * err.dx_m, 0, 100.0, "x error [cm]"),
         (100.0 * err.dy_m, 1, 100.0, "y error [cm]"),
         (np.rad2deg(err.heading_rad), 2, float(np.rad2deg(1.0)), "heading error [deg]"),
     )
-    for ax, (e, i, k, lab) in zip(axes, series, strict=True):
+    for ax, (e, i, k, lab) in zip(axes[:3], series, strict=True):
         ax.plot(t_s, e, color="tab:green", lw=1.0, label="estimate − reference")
         if cov is not None:
             sd = k * np.sqrt(np.clip(cov[:, i, i], 0.0, None))
+            if lost is not None:
+                sd = np.where(lost, np.nan, sd)
             ax.fill_between(
                 t_s,
                 -n_sigma * sd,
@@ -269,11 +334,40 @@ def error_time(
                 label=f"±{n_sigma:g}σ (filter)",
             )
         ax.axhline(0.0, color="0.4", lw=0.6)
+        if kidnap_t_s is not None:
+            ax.axvline(kidnap_t_s, color="tab:purple", lw=1.0, ls="--")
         ax.set_ylabel(lab)
         ax.grid(alpha=0.3)
+    if integ is not None:
+        integ_strip(axes[3], t_s, integ, kidnap_t_s)
     axes[0].legend(fontsize=8, loc="upper right")
     axes[0].set_title(title, fontsize=10)
     axes[-1].set_xlabel("time [s] (log clock)")
+    return _save(fig, path)
+
+
+def integrity_time(
+    path: Path, t_s: np.ndarray, series: IntegSeries, title: str,
+    kidnap_t_s: float | None = None,
+) -> Path:
+    """The integrity record alone (also for a firmware capture without a reference): the state
+    strip, the hypotheses of the search alive, and the search's status."""
+    from lineloc.localizer import RELOC_STATUS
+
+    fig, (a0, a1, a2) = plt.subplots(
+        3, 1, figsize=(9, 5.5), sharex=True, gridspec_kw={"height_ratios": [0.5, 1.0, 1.0]}
+    )
+    integ_strip(a0, t_s, series, kidnap_t_s)
+    a1.step(t_s, series.n_hyp, where="post", color="tab:blue", lw=1.0)
+    a1.set_ylabel("hypotheses alive")
+    a1.grid(alpha=0.3)
+    a2.step(t_s, series.reloc_status, where="post", color="k", lw=1.0)
+    a2.set_yticks(range(len(RELOC_STATUS)))
+    a2.set_yticklabels(RELOC_STATUS, fontsize=7)
+    a2.set_ylabel("search")
+    a2.grid(alpha=0.3)
+    a2.set_xlabel("time [s] (log clock)")
+    fig.suptitle(title, fontsize=10)
     return _save(fig, path)
 
 

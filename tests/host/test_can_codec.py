@@ -22,7 +22,8 @@ from lineloc.links import can as lcan
 ROOT = Path(__file__).resolve().parents[2]
 VEC_DIR = ROOT / "tests" / "vectors" / "can"
 MESSAGES = ("CameraHeading", "LocalizerPose", "LocalizerPoseCov", "LocalizerStatus",
-            "ParamRequest", "ParamResponse")
+            "LocalizerIntegrity", "ParamRequest", "ParamResponse", "LocalizerSetPose",
+            "LocalizerSetPoseSigma", "LocalizerRelocalize", "LocalizerCommandAck")
 _channel_ids = itertools.count()
 
 
@@ -40,7 +41,12 @@ def test_dbc_loads_with_documented_frames() -> None:
     ids = {m.name: m.frame_id for m in db.messages}
     assert ids == {"CameraHeading": lcan.ID_CAMERA_HEADING, "LocalizerPose": lcan.ID_POSE,
                    "LocalizerPoseCov": lcan.ID_POSE_COV, "LocalizerStatus": lcan.ID_STATUS,
-                   "ParamRequest": lcan.ID_PARAM_REQUEST, "ParamResponse": lcan.ID_PARAM_RESPONSE}
+                   "LocalizerIntegrity": lcan.ID_INTEGRITY,
+                   "ParamRequest": lcan.ID_PARAM_REQUEST, "ParamResponse": lcan.ID_PARAM_RESPONSE,
+                   "LocalizerSetPose": lcan.ID_SET_POSE,
+                   "LocalizerSetPoseSigma": lcan.ID_SET_POSE_SIGMA,
+                   "LocalizerRelocalize": lcan.ID_RELOCALIZE,
+                   "LocalizerCommandAck": lcan.ID_CMD_ACK}
     for m in db.messages:
         assert not m.is_extended_frame and m.frame_id <= 0x7FF
         assert m.length == 8
@@ -54,12 +60,22 @@ def test_dbc_loads_with_documented_frames() -> None:
     assert lcan.ID_CAMERA_HEADING < min(lcan.ID_POSE, lcan.ID_STATUS, lcan.ID_PARAM_RESPONSE)
     assert _msg("CameraHeading").senders == ["CAMERA"]
     assert _msg("LocalizerPose").cycle_time == 100
+    assert _msg("LocalizerIntegrity").cycle_time == 100
+    # the host's commands: after the outputs, beside the parameter traffic; answered by the robot
+    for name in ("LocalizerSetPose", "LocalizerSetPoseSigma", "LocalizerRelocalize"):
+        assert _msg(name).senders == ["HOST"] and _msg(name).send_type == "Event"
+    assert _msg("LocalizerCommandAck").senders == ["LOCALIZER"]
+    assert lcan.ID_INTEGRITY < lcan.ID_PARAM_REQUEST < lcan.ID_SET_POSE
 
 
 def test_signals_have_units_and_ranges() -> None:
     units = {("CameraHeading", "Heading"): "rad", ("CameraHeading", "HeadingVar"): "rad2",
              ("CameraHeading", "SampleAge"): "ms", ("LocalizerPose", "PoseX"): "m",
-             ("LocalizerPose", "PoseTheta"): "rad", ("LocalizerPoseCov", "SigmaTheta"): "rad"}
+             ("LocalizerPose", "PoseTheta"): "rad", ("LocalizerPoseCov", "SigmaTheta"): "rad",
+             ("LocalizerSetPose", "PoseX"): "m", ("LocalizerSetPose", "PoseTheta"): "rad",
+             ("LocalizerSetPoseSigma", "SigmaXY"): "m",
+             ("LocalizerSetPoseSigma", "SigmaTheta"): "rad",
+             ("LocalizerIntegrity", "BadTime"): "s"}
     for (mname, sname), unit in units.items():
         assert _msg(mname).get_signal_by_name(sname).unit == unit
     for m in lcan.load_db().messages:
@@ -113,7 +129,9 @@ def test_vectors_decode_as_recorded(path: Path) -> None:
 def test_vector_files_cover_every_message() -> None:
     stems = {p.stem for p in VEC_DIR.glob("*.txt")}
     assert stems == {"camera_heading", "localizer_pose", "localizer_pose_cov", "localizer_status",
-                     "param_request", "param_response"}
+                     "localizer_integrity", "param_request", "param_response",
+                     "localizer_set_pose", "localizer_set_pose_sigma", "localizer_relocalize",
+                     "localizer_command_ack"}
 
 
 # --- frames packed by hand from the bit layout (independent of cantools) ---------------------
@@ -140,16 +158,48 @@ def test_hand_packed_frames_match_cantools() -> None:
         [(0, 12, 100), (12, 12, 200), (24, 12, 50), (36, 8, 50), (44, 8, -25), (52, 8, 0),
          (60, 4, 3)])
     status = {"HealthEkfInit": 1, "HealthLrfOk": 0, "HealthHeadingOk": 1, "HealthOdomOk": 0,
-              "HealthConfigDefaults": 0, "HealthLost": 1, "HealthRestartPending": 1, "Counter": 255,
-              "HeadingFused": 4464,
+              "HealthConfigDefaults": 0, "HealthLost": 1, "HealthRestartPending": 1,
+              "HealthDegraded": 1, "Counter": 255, "HeadingFused": 4464,
               "HeadingRejected": 3, "LinesFused": 255, "LrfErrors": 1}
     assert lcan.encode("LocalizerStatus", status) == _pack(
-        [(0, 8, 0x65), (8, 8, 255), (16, 16, 4464), (32, 16, 3), (48, 8, 255), (56, 8, 1)])
+        [(0, 8, 0xE5), (8, 8, 255), (16, 16, 4464), (32, 16, 3), (48, 8, 255), (56, 8, 1)])
+    integ = {"IntegState": 2, "RelocStatus": 3, "RelocReason": 0, "PoseSet": 0,
+             "ReasonUnexplained": 1, "ReasonNis": 0, "ReasonHeading": 0, "ReasonCov": 0,
+             "ReasonCommand": 1, "ReasonStart": 0, "ReasonRecovered": 0, "RelocFound": 1,
+             "NHyp": 4, "BestScore": 0.81, "SecondScore": -0.25, "ExplainedShare": -1.0,
+             "BadTime": 1.3, "Counter": 7}
+    assert lcan.encode("LocalizerIntegrity", integ) == _pack(
+        [(0, 2, 2), (2, 3, 3), (5, 2, 0), (7, 1, 0), (8, 1, 1), (12, 1, 1), (15, 1, 1),
+         (16, 8, 4), (24, 8, 81), (32, 8, -25), (40, 8, -100), (48, 8, 13), (56, 8, 7)])
+    assert lcan.integ_reasons(lcan.decode(lcan.ID_INTEGRITY, lcan.encode(
+        "LocalizerIntegrity", integ))[1]) == 0x11  # UNEXPLAINED | COMMAND, the hostlink's byte
+    ack = {"CmdKind": 1, "CmdSeq": 9, "CmdResult": -3, "CmdDetail": 1, "IntegState": 2,
+           "RelocStatus": 1}
+    assert lcan.encode("LocalizerCommandAck", ack) == _pack(
+        [(0, 4, 1), (4, 4, 9), (8, 8, -3), (16, 8, 1), (24, 2, 2), (26, 3, 1)])
     req = lcan.param_request(lcan.PARAM_SET, 5, 0x1234, 0.25)
     assert req.arbitration_id == 0x610 and not req.is_extended_id
     assert bytes(req.data) == bytes([0x51, 0x34, 0x12, 0x00]) + struct.pack("<f", 0.25)
     resp = {"ParamOp": 1, "ParamSeq": 5, "ParamId": 0x1234, "ParamResult": -2, "ParamValue": 1.5}
     assert lcan.encode("ParamResponse", resp) == bytes.fromhex("513412fe0000c03f")
+
+
+def test_command_frames_by_hand() -> None:
+    """lineloc pose set over CAN: the sigma frame, then the pose frame, one CmdSeq (1 mm, 0.1 mrad);
+    relocalize: its CmdSeq. The bit layout of docs/protocol/can.md, packed here by hand."""
+    sig, pose = lcan.set_pose_messages(1.5, -2.25, 0.5 + 2 * math.pi, 0.1, 0.05, 9 + 16)
+    assert (sig.arbitration_id, pose.arbitration_id) == (lcan.ID_SET_POSE_SIGMA, lcan.ID_SET_POSE)
+    assert bytes(sig.data) == _pack([(0, 16, 100), (16, 16, 500), (32, 4, 9)])
+    assert bytes(pose.data) == _pack([(0, 20, 1500), (20, 20, -2250), (40, 16, 5000), (56, 4, 9)])
+    assert bytes(lcan.relocalize_message(12).data) == _pack([(0, 4, 12)])
+    # theta wraps into [-pi, pi]; pi itself is sent at the signal's edge
+    _, p = lcan.set_pose_messages(0.0, 0.0, math.pi, 0.1, 0.05, 0)
+    assert lcan.decode_raw(lcan.ID_SET_POSE, bytes(p.data))["PoseTheta"] == 31416
+    # outside the DBC ranges: refused here (the CLI checks before; the robot checks again)
+    for bad in ((0.0, 0.0, 0.0, 0.0, 0.05), (0.0, 0.0, 0.0, 70.0, 0.05),
+                (0.0, 0.0, 0.0, 0.1, 3.2), (600.0, 0.0, 0.0, 0.1, 0.05)):
+        with pytest.raises(lcan.CanCodecError):
+            lcan.set_pose_messages(*bad, 0)
 
 
 def test_heading_nan_is_the_not_available_marker_and_angles_wrap() -> None:

@@ -76,7 +76,7 @@ def load(path: Path) -> list[Vector]:
 
 FRAMES = load(VEC / "frames.txt")
 STREAMS = load(VEC / "streams.txt")
-TICK_WIRE = bytes.fromhex("0301110102010101020201010203010103573500")  # README: worked by hand
+TICK_WIRE = bytes.fromhex("03021101020101010202010102030101031add00")  # README: worked by hand
 
 
 def _same(text: str, value: int | float | str) -> bool:
@@ -243,6 +243,50 @@ def test_message_validation() -> None:
         hl.Log(0, 0, b"x" * (hl.LOG_MAX_TEXT + 1)).pack()
     with pytest.raises(KeyError):
         hl.unpack_payload(0x7F, b"")
+    # version 2: the integrity record's enums, the command layouts
+    with pytest.raises(hl.HostlinkError):
+        hl.Integ(state=hl.INTEG_STATE_MAX + 1).pack()
+    with pytest.raises(hl.HostlinkError):
+        hl.Integ(reloc_status=hl.RELOC_STATUS_MAX + 1).pack()
+    bad = bytearray(hl.Integ().pack())
+    bad[8] = 3
+    with pytest.raises(hl.FormatError):
+        hl.Integ.unpack(bytes(bad))
+    with pytest.raises(hl.FormatError):
+        hl.Integ.unpack(hl.Integ().pack()[:-1])
+    with pytest.raises(hl.HostlinkError):
+        hl.Cmd(hl.CMD_SET_POSE, [0.0] * 4).pack()
+    with pytest.raises(hl.FormatError):
+        hl.Cmd.unpack(hl.Cmd().pack() + b"\0")
+    with pytest.raises(hl.HostlinkError):
+        hl.CmdResp(state=3).pack()
+    assert len(hl.Integ().pack()) == 69 and len(hl.Cmd().pack()) == 21
+    assert len(hl.CmdResp().pack()) == 8
+    g = hl.Integ(state=hl.INTEG_LOST, reasons=0x11, reloc_status=1)
+    assert (g.state_name, g.reason_names, g.reloc_status_name) == (
+        "LOST", ["UNEXPLAINED", "COMMAND"], "SEARCHING")
+
+
+def test_another_version_is_refused_and_named() -> None:
+    """A frame of another version is counted bad_version (as before) and its version kept, so a
+    tool can say which side to update; a good frame does not clear it."""
+    d = hl.Decoder()
+    assert d.peer_version is None
+    tick = hl.Ticks(1, 2, 3).pack()
+    assert d.feed(hl.encode_frame(hl.Ticks.TYPE, 0, tick, version=1)) == []
+    assert d.counters.bad_version == 1 and d.peer_version == 1
+    assert len(d.feed(hl.encode_frame(hl.Ticks.TYPE, 1, tick))) == 1
+    assert d.peer_version == 1
+    err = str(hl.VersionError(1))
+    assert "robot speaks hostlink version 1, this lineloc speaks version 2" in err
+    assert "update the firmware" in err
+    assert "update this tool" in str(hl.VersionError(3))
+    # a damaged frame says nothing about the version (its CRC fails first)
+    d = hl.Decoder()
+    w = bytearray(hl.encode_frame(hl.Ticks.TYPE, 0, tick, version=1))
+    w[3] ^= 0x40
+    d.feed(bytes(w))
+    assert d.peer_version is None
 
 
 # --------------------------------------------------------------------------------------------
@@ -286,6 +330,11 @@ messages = st.one_of(
               st.integers(-(2**31), 2**31 - 1), st.integers(-32768, 32767)),
     st.builds(hl.ParamResp, u16, st.integers(0, 4), st.just(hl.VT_NONE), u16, st.just(0),
               st.integers(-32768, 32767)),
+    st.builds(hl.Integ, u32, u32, st.integers(0, hl.INTEG_STATE_MAX), u8,
+              st.integers(0, hl.RELOC_STATUS_MAX), u8, u8, u32, *([f32n] * 7), *([u32] * 6)),
+    st.builds(hl.Cmd, u8, st.lists(f32n, min_size=hl.CMD_NARGS, max_size=hl.CMD_NARGS)),
+    st.builds(hl.CmdResp, u16, u8, u8, st.integers(-32768, 32767),
+              st.integers(0, hl.INTEG_STATE_MAX), st.integers(0, hl.RELOC_STATUS_MAX)),
 )
 
 
@@ -440,7 +489,8 @@ def hostile_streams(draw: st.DrawFn) -> bytes:
         elif kind == 3:
             parts.append(draw(st.binary(max_size=80)))
         else:  # another protocol version
-            parts.append(hl.encode_frame(0x11, seq, bytes(12), version=draw(st.integers(2, 255))))
+            v = draw(st.integers(0, 255).filter(lambda v: v != hl.VERSION))
+            parts.append(hl.encode_frame(0x11, seq, bytes(12), version=v))
     return b"".join(parts)
 
 

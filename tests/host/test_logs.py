@@ -621,3 +621,42 @@ def test_csv_without_truth_writes_no_error_file(tmp_path: Path) -> None:
     log = make_log(5, truth=False)
     names = {p.name for p in write_csv(tmp_path, log)}
     assert names == {"estimate.csv", "headings.csv", "ticks.csv"}
+
+
+def test_captured_integrity_reaches_diagnostics_csv_and_mcap(tmp_path: Path) -> None:
+    """A hostlink capture's INTEG (version 2): per cycle in diagnostics["integ"] / ["flags"] /
+    ["counters"], as integrity.csv, and through MCAP unchanged (/diagnostics is lossless)."""
+    from lineloc.links import hostlink as hl
+    from lineloc.logs.hostlink_capture import INTEG_COUNTER_KEYS, INTEG_KEYS, capture_bytes
+
+    enc = hl.Encoder()
+    wire = b""
+    for k in range(3):
+        t = 100_000 * (k + 1)
+        wire += enc.encode(hl.Ticks(t, 10 * k, 10 * k))
+        wire += enc.encode(hl.Pose(t, 1.0, 2.0, 0.5, 1e-4, 0.0, 0.0, 1e-4, 0.0, 1e-4))
+        if k < 2:  # the last cycle lost its INTEG: no integ keys there, no CSV row
+            wire += enc.encode(hl.Integ(t, hl.LOC_F_LOST | (hl.LOC_F_POSE_SET if k else 0),
+                                        hl.INTEG_LOST, 0x11, 2, 0, 3, 1200 + k, 0.125, 37.5,
+                                        0.8125, 0.25, -3.5, 12.25, -1.5, 38_000, 2, 5, 1, 0, k))
+    log = capture_bytes(wire)
+    d = log.diagnostics
+    assert len(d) == 3 and "integ" not in d[2] and "flags" not in d[2]
+    assert set(d[0]["integ"]) == {*INTEG_KEYS, "best_pose"}
+    assert d[1]["integ"]["state"] == hl.INTEG_LOST and d[1]["integ"]["reasons"] == 0x11
+    assert d[1]["integ"]["best_pose"] == [-3.5, 12.25, -1.5]
+    assert d[1]["flags"] == hl.LOC_F_LOST | hl.LOC_F_POSE_SET
+    assert d[1]["counters"] == dict(zip(INTEG_COUNTER_KEYS, (2, 5, 1, 0, 1), strict=True))
+    paths = write_csv(tmp_path, log)
+    assert tmp_path / "integrity.csv" in paths
+    with open(tmp_path / "integrity.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["t_s"] for r in rows] == ["0.100000", "0.200000"]
+    assert rows[1]["state"] == "2" and rows[1]["bad_ms"] == "1201"
+    assert float(rows[1]["best_score"]) == 0.8125 and float(rows[1]["best_y_m"]) == 12.25
+    assert rows[1]["flags"] == str(hl.LOC_F_LOST | hl.LOC_F_POSE_SET)
+    assert rows[1]["poses_set"] == "1"
+    write_mcap(tmp_path / "c.mcap", log)
+    back = read_mcap(tmp_path / "c.mcap")
+    assert back.diagnostics[1]["integ"] == d[1]["integ"]
+    assert back.diagnostics[1]["counters"] == d[1]["counters"]

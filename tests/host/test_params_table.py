@@ -73,7 +73,7 @@ def test_restart_parameters_are_the_ones_docs_app_md_lists() -> None:
     table = table[: table.index("\n\n")]
     listed = set(re.findall(r"`([a-z0-9_.]+)`", table))
     assert {r.name for r in P.table() if r.restart} == listed
-    assert len(listed) == 10
+    assert len(listed) == 11
 
 
 def _f32(x: float) -> float:

@@ -199,7 +199,7 @@ def _footprint_touches_a_person(res: SimResult) -> np.ndarray:
 
 def test_new_sources_leave_every_older_stream_as_it_was() -> None:
     assert SOURCES[:len(OLD_SOURCES)] == OLD_SOURCES  # appended: old spawn keys unchanged
-    assert SOURCES[len(OLD_SOURCES):] == ("map_survey", "people")
+    assert SOURCES[len(OLD_SOURCES):] == ("map_survey", "people", "scenario")
     base = SimConfig(seed=13, duration_s=10.0)
     on = simulate_detailed("paper_room", base)
     off = simulate_detailed("paper_room", dataclasses.replace(base, map_survey=False, people=0))

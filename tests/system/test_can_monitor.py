@@ -83,11 +83,22 @@ def by_hand(frame_id: int, data: bytes) -> dict[str, float]:
                 "CorrYTheta": _bits(v, 52, 8, True) * 0.01, "Counter": _bits(v, 60, 4)}
     if frame_id == 0x182:
         names = ["HealthEkfInit", "HealthLrfOk", "HealthHeadingOk", "HealthOdomOk",
-                 "HealthConfigDefaults", "HealthLost", "HealthRestartPending"]
+                 "HealthConfigDefaults", "HealthLost", "HealthRestartPending", "HealthDegraded"]
         out: dict[str, float] = {n: _bits(v, i, 1) for i, n in enumerate(names)}
         out.update(Counter=_bits(v, 8, 8), HeadingFused=_bits(v, 16, 16),
                    HeadingRejected=_bits(v, 32, 16), LinesFused=_bits(v, 48, 8),
                    LrfErrors=_bits(v, 56, 8))
+        return out
+    if frame_id == 0x183:
+        bits = ["PoseSet", "ReasonUnexplained", "ReasonNis", "ReasonHeading", "ReasonCov",
+                "ReasonCommand", "ReasonStart", "ReasonRecovered", "RelocFound"]
+        out = {"IntegState": _bits(v, 0, 2), "RelocStatus": _bits(v, 2, 3),
+               "RelocReason": _bits(v, 5, 2)}
+        out.update({n: _bits(v, 7 + i, 1) for i, n in enumerate(bits)})
+        out.update(NHyp=_bits(v, 16, 8), BestScore=_bits(v, 24, 8, True) * 0.01,
+                   SecondScore=_bits(v, 32, 8, True) * 0.01,
+                   ExplainedShare=_bits(v, 40, 8, True) * 0.01, BadTime=_bits(v, 48, 8) * 0.1,
+                   Counter=_bits(v, 56, 8))
         return out
     raise AssertionError(f"no hand decode for 0x{frame_id:X}")
 
@@ -115,7 +126,8 @@ def test_monitor_decodes_the_firmwares_pose_and_status_for_one_second(can_pty: P
     assert rc == 0, err
     assert 1.0 <= time.monotonic() - t0 < 3.0
     frames, rest = parse(out)
-    names = {0x180: "LocalizerPose", 0x181: "LocalizerPoseCov", 0x182: "LocalizerStatus"}
+    names = {0x180: "LocalizerPose", 0x181: "LocalizerPoseCov", 0x182: "LocalizerStatus",
+             0x183: "LocalizerIntegrity"}
     per_id = {i: [f for f in frames if f[1] == i] for i in names}
     assert {f[1] for f in frames} == set(names)  # nothing else on this bus
     for fid, fs in per_id.items():
@@ -138,13 +150,17 @@ def test_monitor_decodes_the_firmwares_pose_and_status_for_one_second(can_pty: P
     for f in per_id[0x182]:
         s = f[4]
         assert s["HealthEkfInit"][0] == 1 and s["HealthLost"][0] == 0
+    for f in per_id[0x183]:  # a known start pose, no LRF: TRACKING, no search, no scan yet
+        s = f[4]
+        assert s["IntegState"] == (0, "(TRACKING)") and s["RelocStatus"] == (0, "(IDLE)")
+        assert s["ExplainedShare"][0] == -1.0
     times = [f[0] for f in frames]
     assert times[0] == 0.0 and times == sorted(times) and times[-1] < 1.0
     # the summary: total, then one row per id with its rate
     assert rest[0].startswith(f"--- {len(frames)} frames in 1.")
     assert rest[1].split() == ["id", "name", "frames", "rate/s"]
     rows = {r.split()[0]: r.split() for r in rest[2:]}
-    assert set(rows) == {"180", "181", "182"}
+    assert set(rows) == {"180", "181", "182", "183"}
     for fid in names:
         r = rows[f"{fid:03X}"]
         assert r[1] == names[fid] and int(r[2]) == len(per_id[fid])
@@ -183,7 +199,8 @@ def test_unknown_short_and_extended_frames_are_shown_raw() -> None:
                     "Quality=100 %")
     # a float32 signal: ParamValue bytes 4..7 = 0x411F0000 = 9.9375
     line, _ = format_frame(0.0, 0x610, bytes.fromhex("1101010000001F41"))
-    assert line.endswith("ParamRequest  ParamOp=1  ParamSeq=1  ParamId=257  ParamValue=9.9375")
+    assert line.endswith("ParamRequest  ParamOp=1 (SET)  ParamSeq=1  ParamId=257  "
+                         "ParamValue=9.9375")  # a named value shows its DBC name
 
 
 def test_empty_bus_summary_and_usage_errors() -> None:

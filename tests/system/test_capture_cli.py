@@ -159,14 +159,15 @@ def validate_all_messages(path: Path) -> dict[str, int]:
 def frames_in_log(log: object) -> int:
     """How many hostlink frames the RunLog accounts for, counted from its content (free running:
     no scans, no headings): the start-up parameter list and its end marker, LOG lines, STATUS
-    messages, one TICKS and one POSE per cycle, the UPDATE records."""
+    messages, one TICKS, one POSE and one INTEG per cycle, the UPDATE records."""
     fwm = log.meta["firmware"]  # type: ignore[attr-defined]
     assert log.scans.t_us.size == 0 and log.headings.t_us.size == 0  # type: ignore[attr-defined]
     n_cyc = int(log.ticks.t_us.shape[0])  # type: ignore[attr-defined]
     assert len(log.estimate) == n_cyc  # type: ignore[attr-defined]
     updates = sum(len(d["updates"]) for d in log.diagnostics)  # type: ignore[attr-defined]
+    integ = sum(1 for d in log.diagnostics if "integ" in d)  # type: ignore[attr-defined]
     return (len(fwm["params"]) + int(fwm["param_list_complete"]) + len(fwm["log"])
-            + int(fwm["status_messages"]) + 2 * n_cyc + updates)
+            + int(fwm["status_messages"]) + 2 * n_cyc + integ + updates)
 
 
 def open_pty(path: Path) -> int:

@@ -13,8 +13,12 @@
  * output file names. Exit code (SYS_EXIT_EXTENDED): 0 done, else PRV_EXIT_* below.
  *
  * File formats: all little endian, no padding; tests/target/qemu_io.py writes and reads them.
- *   input  header (24 B): "LLQI" u16 version=1, u8 mode (LLOC_LOC_MODE_*), u8 0, u32 n_cycles,
+ *   input  header (24 B): "LLQI" u16 version=1, u8 mode (LLOC_LOC_MODE_*), u8 options, u32 n_cycles,
  *                         f32 pose0 x_m y_m theta_rad
+ *          options bits:  1 a given map follows: u32 n, n x 9 f32 world rows (lloc_map_add_row:
+ *                           x1 y1 x2 y2 angle dist cov_aa cov_ab cov_bb), map_source GIVEN
+ *                         2 loc.start_unknown = 1 (start LOST and search the given map)
+ *                         4 a u32 reloc.budget_ops follows (after the map, if any)
  *          per cycle:     u64 t_us, u32 left_raw, u32 right_raw, u8 has_scan, u8 has_heading,
  *                         u16 n_beams,
  *                         [has_scan]    u64 scan_t_us, f32 start_rad, f32 inc_rad,
@@ -24,7 +28,7 @@
  *          per cycle (72 B): i32 status, u32 flags, f32 x y theta, f32 P[3][3] (row major),
  *                         f32 scan_frac, u16 n_segments segments_dropped n_pairs n_updates,
  *                         u32 lines_fused_total
- *          trailer:       u32 counters[18] (lloc_loc_counters_t order), u32 n_map,
+ *          trailer:       u32 counters[N] (lloc_loc_counters_t order, N of its uint32_t), u32 n_map,
  *                         n_map x f32 (x1 y1 x2 y2 angle dist cov_aa cov_ab cov_bb)
  *   libm probe input:     "LLQM" u16 version=1, u16 0, u32 n, then n x (f32 a, f32 b)
  *   libm probe output:    "LLQN" u16 version=1, u16 7, u32 n, then n x f32 (sinf(a) cosf(a)
@@ -215,7 +219,8 @@ static lloc_real_t prv_f32(const uint8_t *p)
 
 _Static_assert(sizeof(float) == 4, "f32 fields");
 _Static_assert(sizeof(lloc_real_t) == sizeof(float), "the target image is the float build");
-_Static_assert(sizeof(lloc_loc_counters_t) == 18u * sizeof(uint32_t), "counters layout");
+#define PRV_N_COUNTERS (sizeof(lloc_loc_counters_t) / sizeof(uint32_t))
+_Static_assert(sizeof(lloc_loc_counters_t) == PRV_N_COUNTERS * sizeof(uint32_t), "counters layout");
 
 /* The command line "NAME IN OUT": split in place into in/out (no spaces inside the names). */
 static bool prv_args(char *cmd, const char **in_name, const char **out_name)
@@ -255,6 +260,12 @@ static lloc_scan_t g_scan;
 static prv_in_t g_in;
 static prv_out_t g_out;
 static char g_cmd[512];
+static lloc_map_t g_map;
+
+#define PRV_OPT_MAP           0x01u
+#define PRV_OPT_START_UNKNOWN 0x02u
+#define PRV_OPT_BUDGET        0x04u
+#define PRV_OPT_ALL           0x07u
 
 static void prv_finish(uint32_t code)
 {
@@ -397,7 +408,7 @@ int main(void)
         prv_finish(PRV_EXIT_TRUNCATED);
     }
     if (memcmp(hdr, "LLQI", 4) != 0 || prv_u16(hdr + 4) != 1u || hdr[6] > LLOC_LOC_MODE_LRF_CAMERA ||
-        hdr[7] != 0u) {
+        (hdr[7] & ~PRV_OPT_ALL) != 0u) {
         prv_say("qemu_core: bad input header\n");
         prv_finish(PRV_EXIT_HEADER);
     }
@@ -407,8 +418,44 @@ int main(void)
     /* as lloc_host_loc_defaults + param loc.mode + lloc_host_loc_init */
     lloc_config_default(&g_cfg);
     g_cfg.loc.mode = hdr[6];
+    const uint32_t opts = hdr[7];
+    lloc_map_init(&g_map);
+    if ((opts & PRV_OPT_MAP) != 0u) {
+        uint8_t b[4 * LLOC_MAP_ROW_N];
+        if (!prv_read(&g_in, b, 4u)) {
+            prv_finish(PRV_EXIT_TRUNCATED);
+        }
+        const uint32_t n_map = prv_u32(b);
+        for (uint32_t i = 0; i < n_map; ++i) {
+            if (!prv_read(&g_in, b, sizeof b)) {
+                prv_finish(PRV_EXIT_TRUNCATED);
+            }
+            lloc_real_t row[LLOC_MAP_ROW_N];
+            for (unsigned k = 0; k < LLOC_MAP_ROW_N; ++k) {
+                row[k] = prv_f32(b + 4u * k);
+            }
+            if (lloc_map_add_row(&g_map, row) != LLOC_OK) {
+                prv_say("qemu_core: a map row was refused (or the map is full)\n");
+                prv_finish(PRV_EXIT_BAD_REC);
+            }
+        }
+        g_cfg.loc.map_source = LLOC_LOC_MAP_GIVEN;
+    }
+    if ((opts & PRV_OPT_START_UNKNOWN) != 0u) {
+        g_cfg.loc.start_unknown = 1u;
+    }
+    if ((opts & PRV_OPT_BUDGET) != 0u) {
+        uint8_t b[4];
+        if (!prv_read(&g_in, b, sizeof b)) {
+            prv_finish(PRV_EXIT_TRUNCATED);
+        }
+#if LLOC_CFG_RELOC
+        g_cfg.reloc.budget_ops = prv_u32(b);
+#endif
+    }
     const char *bad = NULL;
-    if (lloc_config_validate(&g_cfg, &bad) != LLOC_OK || lloc_loc_init(&g_loc, &g_cfg, &pose0) != LLOC_OK) {
+    if (lloc_config_validate(&g_cfg, &bad) != LLOC_OK || lloc_loc_init(&g_loc, &g_cfg, &pose0) != LLOC_OK ||
+        ((opts & PRV_OPT_MAP) != 0u && lloc_loc_set_map(&g_loc, &g_map) != LLOC_OK)) {
         prv_say("qemu_core: lloc_loc_init refused the configuration or pose0\n");
         prv_finish(PRV_EXIT_INIT);
     }
@@ -429,9 +476,9 @@ int main(void)
         lloc_qemu_mark_end(k);
         prv_put_diag(&g_diag, st);
     }
-    uint32_t cnt[18];
+    uint32_t cnt[PRV_N_COUNTERS];
     memcpy(cnt, &g_loc.cnt, sizeof cnt);  /* all uint32_t, in declaration order */
-    for (unsigned i = 0; i < 18u; ++i) {
+    for (unsigned i = 0; i < PRV_N_COUNTERS; ++i) {
         prv_put_u32(&g_out, cnt[i]);
     }
     const lloc_map_t *m = lloc_loc_map(&g_loc);

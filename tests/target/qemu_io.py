@@ -4,8 +4,11 @@ The input file is one recorded run cut into localizer cycles exactly as
 `lineloc.pipeline.run_localizer` feeds the host core: `lineloc.pipeline.cycle_schedule` picks, per
 cycle, the newest scan and the newest camera heading that arrived in it. Little endian, no padding:
 
-    header (24 B)   "LLQI", u16 version = 1, u8 mode (0 odom, 1 lrf, 2 lrf_camera), u8 0,
+    header (24 B)   "LLQI", u16 version = 1, u8 mode (0 odom, 1 lrf, 2 lrf_camera), u8 options,
                     u32 n_cycles, f32 pose0 x_m y_m theta_rad
+    options         bit 0: a given map follows, u32 n, n x 9 f32 world rows (x1 y1 x2 y2 angle
+                    dist cov_aa cov_ab cov_bb); bit 1: loc.start_unknown = 1; bit 2: a u32
+                    reloc.budget_ops follows (after the map)
     per cycle       u64 t_us, u32 left_raw, u32 right_raw, u8 has_scan, u8 has_heading,
                     u16 n_beams (0 without a scan)
       has_scan      u64 scan_t_us, f32 start_angle_rad, f32 increment_rad,
@@ -19,7 +22,7 @@ image sees the same bits the host build sees. The output file (what the image wr
     header (12 B)   "LLQO", u16 version = 1, u16 sizeof(lloc_real_t) = 4, u32 n_cycles
     per cycle (72 B) i32 status, u32 flags, f32 x y theta, f32 P[3][3] row major, f32 scan_frac,
                     u16 n_segments segments_dropped n_pairs n_updates, u32 lines_fused (cumulative)
-    trailer         u32 counters[18] (lloc_loc_counters_t order), u32 n_map,
+    trailer         u32 counters[N] (lloc_loc_counters_t order, N = len(COUNTER_FIELDS)), u32 n_map,
                     n_map x 9 f32 (x1 y1 x2 y2 angle dist cov_aa cov_ab cov_bb, world)
 
 Usage as a tool:
@@ -45,6 +48,18 @@ from lineloc.pipeline import MODES, cycle_inputs, cycle_schedule, start_pose
 IN_MAGIC = b"LLQI"
 OUT_MAGIC = b"LLQO"
 VERSION = 1
+OPT_MAP, OPT_START_UNKNOWN, OPT_BUDGET = 0x01, 0x02, 0x04
+
+
+def header_size(data: bytes) -> int:
+    """Bytes of an input file before its first cycle record: the header and its options."""
+    opts = data[7]
+    off = 24
+    if opts & OPT_MAP:
+        off += 4 + 36 * int.from_bytes(data[24:28], "little")
+    if opts & OPT_BUDGET:
+        off += 4
+    return off
 OUT_REC = np.dtype(
     [
         ("status", "<i4"),
@@ -87,8 +102,13 @@ def write_input(
     log: RunLog,
     mode: str = "lrf_camera",
     pose0: tuple[float, float, float] | None = None,
+    map_rows: np.ndarray | None = None,
+    start_unknown: bool = False,
+    budget_ops: int | None = None,
 ) -> int:
-    """Write `log` as an input file, cycle by cycle as run_localizer feeds it. Returns n_cycles."""
+    """Write `log` as an input file, cycle by cycle as run_localizer feeds it. Returns n_cycles.
+    `map_rows` (n x 9, world) is given to the localizer (map_source GIVEN); `start_unknown` and
+    `budget_ops` set loc.start_unknown and reloc.budget_ops."""
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r}")
     p0 = pose0 if pose0 is not None else start_pose(log)
@@ -97,8 +117,15 @@ def write_input(
     n = int(ticks.t_us.shape[0])
     start = _f32(scans.start_angle_rad)
     inc = _f32(scans.increment_rad)
-    parts = [IN_MAGIC, struct.pack("<HBBI", VERSION, MODES[mode], 0, n)]
+    opts = (OPT_MAP if map_rows is not None else 0) | (OPT_START_UNKNOWN if start_unknown else 0)
+    opts |= OPT_BUDGET if budget_ops is not None else 0
+    parts = [IN_MAGIC, struct.pack("<HBBI", VERSION, MODES[mode], opts, n)]
     parts += [_f32(v) for v in p0]
+    if map_rows is not None:
+        m = np.asarray(map_rows, dtype=np.float64).reshape(-1, 9)
+        parts += [struct.pack("<I", len(m)), np.ascontiguousarray(m, dtype="<f4").tobytes()]
+    if budget_ops is not None:
+        parts.append(struct.pack("<I", int(budget_ops)))
     for k in range(n):
         si = int(sched.scan_idx[k])
         hi = int(sched.heading_idx[k])

@@ -15,6 +15,7 @@
 #include "lineloc/app.h"
 #include "lineloc/config_store.h"
 #include "lineloc/hostlink.h"
+#include "lineloc/lineloc_can.h"
 #include "lineloc/localizer.h"
 #include "lineloc/params.h"
 #include "lineloc/sick_lms2xx.h"
@@ -300,8 +301,9 @@ static void sim_run_until(sim_t *s, uint64_t t_end_us)
     }
 }
 
-/* Fresh HAL, LMS, camera; app initialised (from whatever the flash holds) and started. */
-static void sim_start(sim_t *s, bool keep_flash)
+/* Fresh HAL, LMS, camera; app initialised (from whatever the flash holds), the parameters of
+ * sets ("name=value" strings, NULL-terminated; NULL for none) set, and started. */
+static void sim_start_with(sim_t *s, bool keep_flash, const char *const *sets)
 {
     uint8_t flash[2][LLOC_FAKE_HAL_BANK];
     if (keep_flash) {
@@ -322,9 +324,18 @@ static void sim_start(sim_t *s, bool keep_flash)
     s->cam.age_ms = 40u;
     g_cap_len = 0;
     assert_int_equal(lloc_app_init(&g_app), LLOC_OK);
+    for (size_t i = 0; sets != NULL && sets[i] != NULL; ++i) {
+        char name[64];
+        const char *eq = strchr(sets[i], '=');
+        assert_non_null(eq);
+        snprintf(name, sizeof name, "%.*s", (int)(eq - sets[i]), sets[i]);
+        assert_int_equal(lloc_app_set_param(&g_app, name, eq + 1), LLOC_OK);
+    }
     assert_int_equal(lloc_app_start(&g_app), LLOC_OK);
     capture_drain();
 }
+
+static void sim_start(sim_t *s, bool keep_flash) { sim_start_with(s, keep_flash, NULL); }
 
 /* ---- reading the capture -------------------------------------------------------------------- */
 
@@ -407,6 +418,70 @@ static uint16_t pid(const char *name)
     const lloc_param_desc_t *d = lloc_params_by_name(name);
     assert_non_null(d);
     return d->id;
+}
+
+/* A CMD from the host; returns its seq. */
+static uint16_t host_cmd(uint8_t cmd, float a0, float a1, float a2, float a3, float a4)
+{
+    lloc_hl_msg_t m;
+    memset(&m, 0, sizeof m);
+    m.type = LLOC_HL_CMD;
+    m.u.cmd.cmd = cmd;
+    const float a[LLOC_HL_CMD_NARGS] = {a0, a1, a2, a3, a4};
+    memcpy(m.u.cmd.arg, a, sizeof a);
+    uint8_t out[LLOC_HOSTLINK_MAX_ENCODED];
+    size_t n = 0;
+    const uint16_t seq = g_host_tx.seq;
+    assert_int_equal(lloc_hostlink_tx_msg(&g_host_tx, &m, out, sizeof out, &n), LLOC_OK);
+    assert_true(lloc_fake_hal_inject(LLOC_HAL_UART_HOST, out, n));
+    return seq;
+}
+
+/* Run until the CMD_RESP to req_seq shows up after capture offset from; returns it. */
+static lloc_hl_cmd_resp_t host_wait_cmd(size_t from, uint16_t req_seq)
+{
+    for (int k = 0; k < 50; ++k) {
+        sim_step(&g_sim);
+        cap_reader_t r;
+        cap_open(&r, from);
+        while (cap_next(&r)) {
+            if (r.msg.type == LLOC_HL_CMD_RESP && r.msg.u.cmd_resp.req_seq == req_seq) {
+                return r.msg.u.cmd_resp;
+            }
+        }
+    }
+    fail_msg("no CMD_RESP to seq %u", req_seq);
+    lloc_hl_cmd_resp_t none;
+    memset(&none, 0, sizeof none);
+    return none;
+}
+
+/* The first INTEG after capture offset from (running cycles until one comes), and the POSE of
+ * the same cycle. */
+static lloc_hl_integ_t host_next_integ(size_t from, lloc_hl_pose_t *pose)
+{
+    for (int k = 0; k < 300; ++k) {
+        sim_step(&g_sim);
+        cap_reader_t r;
+        cap_open(&r, from);
+        lloc_hl_pose_t last;
+        memset(&last, 0, sizeof last);
+        while (cap_next(&r)) {
+            if (r.msg.type == LLOC_HL_POSE) {
+                last = r.msg.u.pose;
+            } else if (r.msg.type == LLOC_HL_INTEG) {
+                assert_int_equal(r.msg.u.integ.t_us, last.t_us);  /* right after its cycle's POSE */
+                if (pose != NULL) {
+                    *pose = last;
+                }
+                return r.msg.u.integ;
+            }
+        }
+    }
+    fail_msg("no INTEG");
+    lloc_hl_integ_t none;
+    memset(&none, 0, sizeof none);
+    return none;
 }
 
 /* ---- tests ---------------------------------------------------------------------------------- */
@@ -923,7 +998,12 @@ static void test_params_hostlink(void **state)
         }
     }
     assert_true(end);
-    assert_int_equal(n, 8u);
+    size_t want = 0;
+    for (size_t i = 0; i < lloc_params_count(); ++i) {
+        want += lloc_params_at(i)->id >= 0x0700u ? 1u : 0u;
+    }
+    assert_int_equal(n, want);
+    assert_true(want >= 8u);
 }
 
 static lloc_hal_can_frame_t can_param_req(uint8_t op, uint8_t seq, uint16_t id, float value)
@@ -1192,9 +1272,14 @@ static void test_can_outputs(void **state)
         cov += lloc_fake_hal.can_tx[i].id == 0x181u;
         status += lloc_fake_hal.can_tx[i].id == 0x182u;
     }
+    size_t integ = 0;
+    for (size_t i = 0; i < lloc_fake_hal.can_tx_len; ++i) {
+        integ += lloc_fake_hal.can_tx[i].id == 0x183u;
+    }
     assert_int_equal(pose, 10u);
     assert_int_equal(cov, 10u);
     assert_int_equal(status, 10u);
+    assert_int_equal(integ, 10u);
     const lloc_hal_can_frame_t f = can_param_req(1u, 1u, pid("app.can_pose_period"), 5.0f);
     assert_true(lloc_fake_hal_can_inject(&f));
     const size_t from = lloc_fake_hal.can_tx_len;
@@ -1238,6 +1323,306 @@ static void test_status_reports_hal_rx_drops(void **state)
     assert_int_equal(host, 3u);
 }
 
+/* Every cycle carries an INTEG right after its POSE, with the diag's state, flags and counters. */
+static void test_integ_telemetry_every_cycle(void **state)
+{
+    (void)state;
+    sim_start(&g_sim, false);
+    sim_run_until(&g_sim, 2000000u);
+    cap_reader_t r;
+    cap_open(&r, 0);
+    size_t ticks = 0, integ = 0;
+    uint8_t prev = 0;
+    while (cap_next(&r)) {
+        if (r.msg.type == LLOC_HL_TICKS) {
+            ticks++;
+        } else if (r.msg.type == LLOC_HL_INTEG) {
+            assert_int_equal(prev, LLOC_HL_POSE);
+            assert_true(r.msg.u.integ.state <= LLOC_INTEG_LOST);
+            integ++;
+        }
+        prev = r.msg.type;
+    }
+    assert_int_equal(ticks, 20u);
+    assert_int_equal(integ, ticks);
+    /* the next one is that cycle's diag */
+    const lloc_hl_integ_t g = host_next_integ(g_cap_len, NULL);
+    assert_int_equal(g.flags, g_app.diag.flags);
+    assert_int_equal(g.state, g_app.diag.integ.state);
+    assert_int_equal(g.reasons, g_app.diag.integ.reasons);
+    assert_int_equal(g.poses_set, g_app.diag.counters.poses_set);
+    assert_int_equal(g.lost, g_app.diag.counters.lost);
+    assert_true(g.explained_share == (float)g_app.diag.integ.explained_share);
+    /* telemetry off: no INTEG either */
+    const size_t from = g_cap_len;
+    lloc_hostlink_tx_init(&g_host_tx, 100u);
+    const uint16_t s = host_param_req(LLOC_HL_PARAM_SET, pid("app.telemetry"), LLOC_HL_VT_I32, 0.0f, 0);
+    assert_int_equal(host_wait_resp(from, s, LLOC_HL_PARAM_SET).result, LLOC_OK);
+    const size_t from2 = g_cap_len;
+    sim_run_until(&g_sim, g_sim.t_us + 500000u);
+    cap_open(&r, from2);
+    while (cap_next(&r)) {
+        assert_int_not_equal(r.msg.type, LLOC_HL_INTEG);
+    }
+}
+
+/* SET_POSE over the hostlink: answered OK, takes effect at the next cycle (flag POSE_SET, the
+ * counter, the pose), and the monitor waits for good scans (DEGRADED, RECOVERED). */
+static void test_cmd_set_pose_hostlink(void **state)
+{
+    (void)state;
+    sim_start(&g_sim, false);
+    lloc_hostlink_tx_init(&g_host_tx, 0u);
+    sim_run_until(&g_sim, 1000000u);
+    const float x = (float)world_x(&g_sim.world, g_sim.t_us) + 0.03f;
+    size_t from = g_cap_len;
+    const uint16_t s = host_cmd(LLOC_HL_CMD_SET_POSE, x, 0.02f, 0.01f, 0.1f, 0.05f);
+    const lloc_hl_cmd_resp_t a = host_wait_cmd(from, s);
+    assert_int_equal(a.cmd, LLOC_HL_CMD_SET_POSE);
+    assert_int_equal(a.result, LLOC_OK);
+    assert_int_equal(a.detail, 0u);
+    assert_int_equal(lloc_app_stats(&g_app)->hl_cmd_requests, 1u);
+    /* the answer comes in the poll that took the request, before the cycle applies it */
+    lloc_hl_pose_t pose;
+    const lloc_hl_integ_t g = host_next_integ(from, &pose);
+    assert_true((g.flags & LLOC_LOC_F_POSE_SET) != 0u);
+    assert_int_equal(g.poses_set, 1u);
+    assert_near(pose.x_m, x, 0.05);  /* restarted there, then one cycle of odometry and lines */
+    assert_near(pose.y_m, 0.02, 0.05);
+    assert_near(pose.theta_rad, 0.01, 0.05);
+    assert_int_equal(g.state, LLOC_INTEG_DEGRADED);
+    assert_true((g.reasons & LLOC_INTEG_R_RECOVERED) != 0u);
+    /* the flag is for that cycle only */
+    const lloc_hl_integ_t g2 = host_next_integ(g_cap_len, NULL);
+    assert_true((g2.flags & LLOC_LOC_F_POSE_SET) == 0u);
+    assert_int_equal(g2.poses_set, 1u);
+}
+
+/* Bad input: refused with the status and the argument, nothing taken; an unknown command is
+ * answered NOT_FOUND; a truncated CMD frame is dropped by the receiver (format error). */
+static void test_cmd_refusals_hostlink(void **state)
+{
+    (void)state;
+    sim_start(&g_sim, false);
+    lloc_hostlink_tx_init(&g_host_tx, 0u);
+    sim_run_until(&g_sim, 500000u);
+    static const struct {
+        uint8_t cmd;
+        float a[5];
+        int16_t result;
+        uint8_t detail;
+    } rows[] = {
+        {LLOC_HL_CMD_SET_POSE, {NAN, 0.0f, 0.0f, 0.1f, 0.05f}, LLOC_ERR_NONFINITE, LLOC_HL_CMD_ARG_X},
+        {LLOC_HL_CMD_SET_POSE, {0.0f, INFINITY, 0.0f, 0.1f, 0.05f}, LLOC_ERR_NONFINITE, LLOC_HL_CMD_ARG_Y},
+        {LLOC_HL_CMD_SET_POSE, {0.0f, 0.0f, NAN, 0.1f, 0.05f}, LLOC_ERR_NONFINITE, LLOC_HL_CMD_ARG_THETA},
+        {LLOC_HL_CMD_SET_POSE, {0.0f, 0.0f, 0.0f, NAN, 0.05f}, LLOC_ERR_NONFINITE, LLOC_HL_CMD_ARG_SIGMA_XY},
+        {LLOC_HL_CMD_SET_POSE, {0.0f, 0.0f, 0.0f, 0.1f, -INFINITY}, LLOC_ERR_NONFINITE,
+         LLOC_HL_CMD_ARG_SIGMA_THETA},
+        {LLOC_HL_CMD_SET_POSE, {0.0f, 0.0f, 0.0f, 0.0f, 0.05f}, LLOC_ERR_RANGE, LLOC_HL_CMD_ARG_SIGMA_XY},
+        {LLOC_HL_CMD_SET_POSE, {0.0f, 0.0f, 0.0f, -0.1f, 0.05f}, LLOC_ERR_RANGE, LLOC_HL_CMD_ARG_SIGMA_XY},
+        {LLOC_HL_CMD_SET_POSE, {0.0f, 0.0f, 0.0f, 1001.0f, 0.05f}, LLOC_ERR_RANGE, LLOC_HL_CMD_ARG_SIGMA_XY},
+        {LLOC_HL_CMD_SET_POSE, {0.0f, 0.0f, 0.0f, 0.1f, 0.0f}, LLOC_ERR_RANGE, LLOC_HL_CMD_ARG_SIGMA_THETA},
+        {LLOC_HL_CMD_SET_POSE, {0.0f, 0.0f, 0.0f, 0.1f, 3.2f}, LLOC_ERR_RANGE, LLOC_HL_CMD_ARG_SIGMA_THETA},
+        {LLOC_HL_CMD_SET_POSE, {600.0f, 0.0f, 0.0f, 0.1f, 0.05f}, LLOC_ERR_RANGE, LLOC_HL_CMD_ARG_X},
+        {LLOC_HL_CMD_SET_POSE, {0.0f, -500.5f, 0.0f, 0.1f, 0.05f}, LLOC_ERR_RANGE, LLOC_HL_CMD_ARG_Y},
+        {0xEEu, {0.0f, 0.0f, 0.0f, 0.0f, 0.0f}, LLOC_ERR_NOT_FOUND, 0u},
+        {0u, {0.0f, 0.0f, 0.0f, 0.0f, 0.0f}, LLOC_ERR_NOT_FOUND, 0u},
+    };
+    const size_t nrow = sizeof rows / sizeof rows[0];
+    for (size_t i = 0; i < nrow; ++i) {
+        const size_t from = g_cap_len;
+        const uint16_t s = host_cmd(rows[i].cmd, rows[i].a[0], rows[i].a[1], rows[i].a[2], rows[i].a[3], rows[i].a[4]);
+        const lloc_hl_cmd_resp_t a = host_wait_cmd(from, s);
+        if (a.result != rows[i].result || a.detail != rows[i].detail) {
+            fail_msg("row %zu: result %d detail %u, want %d %u", i, a.result, a.detail, rows[i].result,
+                     rows[i].detail);
+        }
+        assert_int_equal(a.cmd, rows[i].cmd);
+        assert_int_equal(a.state, g_app.loc.integ.state);
+    }
+    assert_int_equal(lloc_app_stats(&g_app)->hl_cmd_requests, nrow);
+    assert_int_equal(lloc_app_stats(&g_app)->hl_cmd_refused, nrow);
+    const lloc_hl_integ_t g = host_next_integ(g_cap_len, NULL);
+    assert_int_equal(g.poses_set, 0u);  /* nothing was taken */
+    assert_true((g.flags & LLOC_LOC_F_POSE_SET) == 0u);
+    /* a truncated CMD: the receiver's format error, no answer */
+    uint8_t payload[LLOC_HL_CMD_SIZE] = {LLOC_HL_CMD_SET_POSE};
+    uint8_t out[64];
+    size_t n = 0;
+    const uint32_t fmt0 = g_app.hl_rx.cnt.format_errors;
+    assert_int_equal(lloc_hostlink_frame_encode(LLOC_HL_CMD, g_host_tx.seq, payload, sizeof payload - 1u, out,
+                                                sizeof out, &n), LLOC_OK);
+    assert_true(lloc_fake_hal_inject(LLOC_HAL_UART_HOST, out, n));
+    sim_run_until(&g_sim, g_sim.t_us + 300000u);
+    assert_int_equal(g_app.hl_rx.cnt.format_errors, fmt0 + 1u);
+    assert_int_equal(lloc_app_stats(&g_app)->hl_cmd_requests, nrow);
+}
+
+/* RELOCALIZE: with a map (built from the first scan) the state becomes LOST, reason COMMAND, and
+ * the search runs; with an empty given map it is refused (ERR_STATE, NO_MAP). */
+static void test_cmd_relocalize_hostlink(void **state)
+{
+    (void)state;
+    sim_start(&g_sim, false);
+    lloc_hostlink_tx_init(&g_host_tx, 0u);
+    sim_run_until(&g_sim, 1000000u);
+    assert_true(g_app.loc.map.n >= 2u);
+    size_t from = g_cap_len;
+    uint16_t s = host_cmd(LLOC_HL_CMD_RELOCALIZE, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f);
+    lloc_hl_cmd_resp_t a = host_wait_cmd(from, s);
+    assert_int_equal(a.cmd, LLOC_HL_CMD_RELOCALIZE);
+    assert_int_equal(a.result, LLOC_OK);
+    assert_int_equal(a.state, LLOC_INTEG_LOST);  /* at once: the answer says so */
+    const lloc_hl_integ_t g = host_next_integ(from, NULL);
+    assert_int_equal(g.state, LLOC_INTEG_LOST);
+    assert_true((g.reasons & LLOC_INTEG_R_COMMAND) != 0u);
+    assert_true((g.flags & LLOC_LOC_F_LOST) != 0u);
+    assert_int_equal(g.lost, 1u);
+    assert_true((lloc_app_flags(&g_app) & LLOC_APP_F_LOST) != 0u);
+
+    static const char *const given[] = {"loc.map_source=1", NULL};
+    sim_start_with(&g_sim, false, given);
+    lloc_hostlink_tx_init(&g_host_tx, 0u);
+    sim_run_until(&g_sim, 300000u);
+    from = g_cap_len;
+    s = host_cmd(LLOC_HL_CMD_RELOCALIZE, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f);
+    a = host_wait_cmd(from, s);
+    assert_int_equal(a.result, LLOC_ERR_STATE);
+    assert_int_equal(a.detail, LLOC_HL_CMD_WHY_NO_MAP);
+    assert_int_equal(lloc_app_stats(&g_app)->hl_cmd_refused, 1u);
+}
+
+/* CAN: a CommandAck for every well-formed command; SetPose takes the staged sigmas of a
+ * SetPoseSigma with its CmdSeq, else ekf.init_sigma_*; refusals name the argument. */
+static lloc_hal_can_frame_t can_set_pose(double x, double y, double th, uint8_t seq)
+{
+    struct lineloc_can_localizer_set_pose_t m;
+    m.pose_x = lineloc_can_localizer_set_pose_pose_x_encode(x);
+    m.pose_y = lineloc_can_localizer_set_pose_pose_y_encode(y);
+    m.pose_theta = lineloc_can_localizer_set_pose_pose_theta_encode(th);
+    m.cmd_seq = seq;
+    lloc_hal_can_frame_t f;
+    memset(&f, 0, sizeof f);
+    f.id = 0x612u;
+    f.dlc = 8u;
+    assert_int_equal(lineloc_can_localizer_set_pose_pack(f.data, &m, 8u), 8);
+    return f;
+}
+
+static lloc_hal_can_frame_t can_sigma(uint16_t sxy_raw, uint16_t sth_raw, uint8_t seq)
+{
+    struct lineloc_can_localizer_set_pose_sigma_t m = {sxy_raw, sth_raw, seq};
+    lloc_hal_can_frame_t f;
+    memset(&f, 0, sizeof f);
+    f.id = 0x613u;
+    f.dlc = 8u;
+    assert_int_equal(lineloc_can_localizer_set_pose_sigma_pack(f.data, &m, 8u), 8);
+    return f;
+}
+
+static bool can_find_ack(size_t from, uint8_t kind, uint8_t seq, struct lineloc_can_localizer_command_ack_t *out)
+{
+    for (size_t i = from; i < lloc_fake_hal.can_tx_len; ++i) {
+        const lloc_hal_can_frame_t *f = &lloc_fake_hal.can_tx[i];
+        if (f->id == 0x615u && lineloc_can_localizer_command_ack_unpack(out, f->data, f->dlc) == 0 &&
+            out->cmd_kind == kind && out->cmd_seq == seq) {
+            return true;
+        }
+    }
+    return false;
+}
+
+static void test_cmd_can(void **state)
+{
+    (void)state;
+    sim_start(&g_sim, false);
+    sim_run_until(&g_sim, 1000000u);
+    struct lineloc_can_localizer_command_ack_t ack;
+    /* sigma 0.2 m / 0.1 rad staged for seq 5, then the pose of seq 5 */
+    size_t from = lloc_fake_hal.can_tx_len;
+    lloc_hal_can_frame_t f = can_sigma(200u, 1000u, 5u);
+    assert_true(lloc_fake_hal_can_inject(&f));
+    f = can_set_pose(0.25, -0.125, 0.5, 5u);
+    assert_true(lloc_fake_hal_can_inject(&f));
+    lloc_fake_hal.time_us = g_sim.t_us;
+    lloc_app_poll(&g_app);  /* the same poll: no cycle in between (not due) */
+    assert_true(can_find_ack(from, LLOC_CAN_CMD_SET_POSE_SIGMA, 5u, &ack));
+    assert_int_equal(ack.cmd_result, LLOC_OK);
+    assert_true(can_find_ack(from, LLOC_CAN_CMD_SET_POSE, 5u, &ack));
+    assert_int_equal(ack.cmd_result, LLOC_OK);
+    assert_int_equal(g_app.loc.pose_pending, 1u);
+    assert_near(g_app.loc.pending_pose.x_m, 0.25, 1e-6);
+    assert_near(g_app.loc.pending_pose.y_m, -0.125, 1e-6);
+    assert_near(g_app.loc.pending_sigma_xy_m, 0.2, 1e-6);
+    assert_near(g_app.loc.pending_sigma_theta_rad, 0.1, 1e-6);
+    /* the next cycle: PoseSet in LocalizerIntegrity (0x183, bit 7) and the pose near the set one */
+    from = lloc_fake_hal.can_tx_len;
+    sim_run_until(&g_sim, g_sim.t_us + 100000u);
+    bool pose_set = false;
+    for (size_t i = from; i < lloc_fake_hal.can_tx_len; ++i) {
+        pose_set = pose_set || (lloc_fake_hal.can_tx[i].id == 0x183u && (lloc_fake_hal.can_tx[i].data[0] & 0x80u) != 0u);
+    }
+    assert_true(pose_set);
+    assert_int_equal(g_app.diag.counters.poses_set, 1u);
+    assert_near(g_app.diag.pose.x_m, 0.25, 0.1);
+    /* without a matching SetPoseSigma: the configured initial sigmas */
+    from = lloc_fake_hal.can_tx_len;
+    f = can_sigma(300u, 1000u, 6u);
+    assert_true(lloc_fake_hal_can_inject(&f));
+    f = can_set_pose(0.5, 0.0, 0.0, 7u);
+    assert_true(lloc_fake_hal_can_inject(&f));
+    lloc_fake_hal.time_us = g_sim.t_us;
+    lloc_app_poll(&g_app);
+    assert_true(can_find_ack(from, LLOC_CAN_CMD_SET_POSE, 7u, &ack));
+    assert_int_equal(ack.cmd_result, LLOC_OK);
+    const double s0 = (double)g_app.loc.cfg.ekf.init_sigma_xy_m;
+    assert_near(g_app.loc.pending_sigma_xy_m, s0, 1e-9);
+    /* refusals */
+    struct {
+        lloc_hal_can_frame_t f;
+        uint8_t kind, seq;
+        int8_t result;
+        uint8_t detail;
+    } rows[4] = {
+        {can_set_pose(510.0, 0.0, 0.0, 1u), LLOC_CAN_CMD_SET_POSE, 1u, LLOC_ERR_RANGE, LLOC_CAN_ARG_X},
+        {can_set_pose(0.0, 0.0, 0.0, 2u), LLOC_CAN_CMD_SET_POSE, 2u, LLOC_ERR_RANGE, LLOC_CAN_ARG_THETA},
+        {can_sigma(0u, 1000u, 3u), LLOC_CAN_CMD_SET_POSE_SIGMA, 3u, LLOC_ERR_RANGE, LLOC_CAN_ARG_SIGMA_XY},
+        {can_sigma(100u, 40000u, 4u), LLOC_CAN_CMD_SET_POSE_SIGMA, 4u, LLOC_ERR_RANGE, LLOC_CAN_ARG_SIGMA_THETA},
+    };
+    rows[1].f.data[5] = 0xB9u;  /* PoseTheta (bits 40..55) raw 0x7AB9 = 31417: beyond pi */
+    rows[1].f.data[6] = 0x7Au;
+    const uint32_t refused0 = lloc_app_stats(&g_app)->can_cmd_refused;
+    for (size_t i = 0; i < 4u; ++i) {
+        from = lloc_fake_hal.can_tx_len;
+        assert_true(lloc_fake_hal_can_inject(&rows[i].f));
+        sim_step(&g_sim);
+        assert_true(can_find_ack(from, rows[i].kind, rows[i].seq, &ack));
+        assert_int_equal(ack.cmd_result, rows[i].result);
+        assert_int_equal(ack.cmd_detail, rows[i].detail);
+    }
+    assert_int_equal(lloc_app_stats(&g_app)->can_cmd_refused, refused0 + 4u);
+    /* a wrong DLC: counted, not answered */
+    from = lloc_fake_hal.can_tx_len;
+    f = can_set_pose(0.0, 0.0, 0.0, 8u);
+    f.dlc = 7u;
+    assert_true(lloc_fake_hal_can_inject(&f));
+    sim_step(&g_sim);
+    assert_false(can_find_ack(from, LLOC_CAN_CMD_SET_POSE, 8u, &ack));
+    assert_int_equal(lloc_app_stats(&g_app)->can_cmd_refused, refused0 + 5u);
+    /* Relocalize: acknowledged, LOST */
+    from = lloc_fake_hal.can_tx_len;
+    struct lineloc_can_localizer_relocalize_t rm = {9u};
+    memset(&f, 0, sizeof f);
+    f.id = 0x614u;
+    f.dlc = 8u;
+    assert_int_equal(lineloc_can_localizer_relocalize_pack(f.data, &rm, 8u), 8);
+    assert_true(lloc_fake_hal_can_inject(&f));
+    sim_step(&g_sim);
+    assert_true(can_find_ack(from, LLOC_CAN_CMD_RELOCALIZE, 9u, &ack));
+    assert_int_equal(ack.cmd_result, LLOC_OK);
+    assert_int_equal(ack.integ_state, LLOC_INTEG_LOST);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1257,6 +1642,11 @@ int main(void)
         cmocka_unit_test(test_hostlink_backpressure),
         cmocka_unit_test(test_can_outputs),
         cmocka_unit_test(test_status_reports_hal_rx_drops),
+        cmocka_unit_test(test_integ_telemetry_every_cycle),
+        cmocka_unit_test(test_cmd_set_pose_hostlink),
+        cmocka_unit_test(test_cmd_refusals_hostlink),
+        cmocka_unit_test(test_cmd_relocalize_hostlink),
+        cmocka_unit_test(test_cmd_can),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

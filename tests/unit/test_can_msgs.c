@@ -128,6 +128,7 @@ SIG_FNS(localizer_status, health_odom_ok)
 SIG_FNS(localizer_status, health_config_defaults)
 SIG_FNS(localizer_status, health_lost)
 SIG_FNS(localizer_status, health_restart_pending)
+SIG_FNS(localizer_status, health_degraded)
 SIG_FNS(localizer_status, counter)
 SIG_FNS(localizer_status, heading_fused)
 SIG_FNS(localizer_status, heading_rejected)
@@ -141,6 +142,7 @@ static const prv_sig_t prv_sigs_status[] = {
     SIG(localizer_status, health_config_defaults, "HealthConfigDefaults"),
     SIG(localizer_status, health_lost, "HealthLost"),
     SIG(localizer_status, health_restart_pending, "HealthRestartPending"),
+    SIG(localizer_status, health_degraded, "HealthDegraded"),
     SIG(localizer_status, counter, "Counter"),
     SIG(localizer_status, heading_fused, "HeadingFused"),
     SIG(localizer_status, heading_rejected, "HeadingRejected"),
@@ -170,6 +172,86 @@ static const prv_sig_t prv_sigs_resp[] = {
     SIG(param_response, param_value, "ParamValue"),
 };
 
+MSG_FNS(localizer_integrity)
+SIG_FNS(localizer_integrity, integ_state)
+SIG_FNS(localizer_integrity, reloc_status)
+SIG_FNS(localizer_integrity, reloc_reason)
+SIG_FNS(localizer_integrity, pose_set)
+SIG_FNS(localizer_integrity, reason_unexplained)
+SIG_FNS(localizer_integrity, reason_nis)
+SIG_FNS(localizer_integrity, reason_heading)
+SIG_FNS(localizer_integrity, reason_cov)
+SIG_FNS(localizer_integrity, reason_command)
+SIG_FNS(localizer_integrity, reason_start)
+SIG_FNS(localizer_integrity, reason_recovered)
+SIG_FNS(localizer_integrity, reloc_found)
+SIG_FNS(localizer_integrity, n_hyp)
+SIG_FNS(localizer_integrity, best_score)
+SIG_FNS(localizer_integrity, second_score)
+SIG_FNS(localizer_integrity, explained_share)
+SIG_FNS(localizer_integrity, bad_time)
+SIG_FNS(localizer_integrity, counter)
+static const prv_sig_t prv_sigs_integ[] = {
+    SIG(localizer_integrity, integ_state, "IntegState"),
+    SIG(localizer_integrity, reloc_status, "RelocStatus"),
+    SIG(localizer_integrity, reloc_reason, "RelocReason"),
+    SIG(localizer_integrity, pose_set, "PoseSet"),
+    SIG(localizer_integrity, reason_unexplained, "ReasonUnexplained"),
+    SIG(localizer_integrity, reason_nis, "ReasonNis"),
+    SIG(localizer_integrity, reason_heading, "ReasonHeading"),
+    SIG(localizer_integrity, reason_cov, "ReasonCov"),
+    SIG(localizer_integrity, reason_command, "ReasonCommand"),
+    SIG(localizer_integrity, reason_start, "ReasonStart"),
+    SIG(localizer_integrity, reason_recovered, "ReasonRecovered"),
+    SIG(localizer_integrity, reloc_found, "RelocFound"),
+    SIG(localizer_integrity, n_hyp, "NHyp"),
+    SIG(localizer_integrity, best_score, "BestScore"),
+    SIG(localizer_integrity, second_score, "SecondScore"),
+    SIG(localizer_integrity, explained_share, "ExplainedShare"),
+    SIG(localizer_integrity, bad_time, "BadTime"),
+    SIG(localizer_integrity, counter, "Counter"),
+};
+
+MSG_FNS(localizer_set_pose)
+SIG_FNS(localizer_set_pose, pose_x)
+SIG_FNS(localizer_set_pose, pose_y)
+SIG_FNS(localizer_set_pose, pose_theta)
+SIG_FNS(localizer_set_pose, cmd_seq)
+static const prv_sig_t prv_sigs_set_pose[] = {
+    SIG(localizer_set_pose, pose_x, "PoseX"),         SIG(localizer_set_pose, pose_y, "PoseY"),
+    SIG(localizer_set_pose, pose_theta, "PoseTheta"), SIG(localizer_set_pose, cmd_seq, "CmdSeq"),
+};
+
+MSG_FNS(localizer_set_pose_sigma)
+SIG_FNS(localizer_set_pose_sigma, sigma_xy)
+SIG_FNS(localizer_set_pose_sigma, sigma_theta)
+SIG_FNS(localizer_set_pose_sigma, cmd_seq)
+static const prv_sig_t prv_sigs_sigma[] = {
+    SIG(localizer_set_pose_sigma, sigma_xy, "SigmaXY"),
+    SIG(localizer_set_pose_sigma, sigma_theta, "SigmaTheta"),
+    SIG(localizer_set_pose_sigma, cmd_seq, "CmdSeq"),
+};
+
+MSG_FNS(localizer_relocalize)
+SIG_FNS(localizer_relocalize, cmd_seq)
+static const prv_sig_t prv_sigs_reloc[] = {
+    SIG(localizer_relocalize, cmd_seq, "CmdSeq"),
+};
+
+MSG_FNS(localizer_command_ack)
+SIG_FNS(localizer_command_ack, cmd_kind)
+SIG_FNS(localizer_command_ack, cmd_seq)
+SIG_FNS(localizer_command_ack, cmd_result)
+SIG_FNS(localizer_command_ack, cmd_detail)
+SIG_FNS(localizer_command_ack, integ_state)
+SIG_FNS(localizer_command_ack, reloc_status)
+static const prv_sig_t prv_sigs_ack[] = {
+    SIG(localizer_command_ack, cmd_kind, "CmdKind"),     SIG(localizer_command_ack, cmd_seq, "CmdSeq"),
+    SIG(localizer_command_ack, cmd_result, "CmdResult"), SIG(localizer_command_ack, cmd_detail, "CmdDetail"),
+    SIG(localizer_command_ack, integ_state, "IntegState"),
+    SIG(localizer_command_ack, reloc_status, "RelocStatus"),
+};
+
 static const prv_msg_t prv_msgs[] = {
     MSG(camera_heading, "CameraHeading", "camera_heading.txt", 0x100u, prv_sigs_heading),
     MSG(localizer_pose, "LocalizerPose", "localizer_pose.txt", 0x180u, prv_sigs_pose),
@@ -177,13 +259,18 @@ static const prv_msg_t prv_msgs[] = {
     MSG(localizer_status, "LocalizerStatus", "localizer_status.txt", 0x182u, prv_sigs_status),
     MSG(param_request, "ParamRequest", "param_request.txt", 0x610u, prv_sigs_req),
     MSG(param_response, "ParamResponse", "param_response.txt", 0x611u, prv_sigs_resp),
+    MSG(localizer_integrity, "LocalizerIntegrity", "localizer_integrity.txt", 0x183u, prv_sigs_integ),
+    MSG(localizer_set_pose, "LocalizerSetPose", "localizer_set_pose.txt", 0x612u, prv_sigs_set_pose),
+    MSG(localizer_set_pose_sigma, "LocalizerSetPoseSigma", "localizer_set_pose_sigma.txt", 0x613u, prv_sigs_sigma),
+    MSG(localizer_relocalize, "LocalizerRelocalize", "localizer_relocalize.txt", 0x614u, prv_sigs_reloc),
+    MSG(localizer_command_ack, "LocalizerCommandAck", "localizer_command_ack.txt", 0x615u, prv_sigs_ack),
 };
 
 /* ---------------------------------------------------------------------------------------- */
 /* Vector files                                                                              */
 /* ---------------------------------------------------------------------------------------- */
 
-#define PRV_MAX_SIGS 16
+#define PRV_MAX_SIGS 24
 
 typedef struct {
     uint32_t id;
@@ -317,7 +404,7 @@ static void test_vectors_decode_and_encode_bit_for_bit(void **state)
         assert_true(n_frames >= 20u);  /* a truncated file must not pass quietly */
         total += n_frames;
     }
-    assert_true(total >= 120u);
+    assert_true(total >= 11u * 27u);  /* every message: min, max, zero and 24 random frames */
 }
 
 /* The generated unpack refuses short buffers instead of reading past them. */
@@ -431,13 +518,13 @@ static void test_hand_packed_status_and_param(void **state)
     lloc_can_tx_init(&tx);
     tx.status_counter = 255;
     const lloc_can_status_t st = {LLOC_CAN_HEALTH_EKF_INIT | LLOC_CAN_HEALTH_HEADING_OK |
-                                      LLOC_CAN_HEALTH_LOST | 0x80u /* an unsent bit dropped */,
+                                      LLOC_CAN_HEALTH_LOST | LLOC_CAN_HEALTH_DEGRADED /* bit 7 */,
                                   70000u, 3u, 300u, 257u};
     lloc_can_frame_t f;
     assert_int_equal(lloc_can_status_encode(&tx, &st, &f), LLOC_OK);
     assert_int_equal(f.id, 0x182u);
     assert_int_equal(tx.status_counter, 0);  /* wraps */
-    const uint64_t vs = (uint64_t)0x25u | ((uint64_t)255u << 8) | ((uint64_t)(70000u - 65536u) << 16) |
+    const uint64_t vs = (uint64_t)0xA5u | ((uint64_t)255u << 8) | ((uint64_t)(70000u - 65536u) << 16) |
                         ((uint64_t)3u << 32) | ((uint64_t)255u << 48) | ((uint64_t)1u << 56);
     uint8_t want[8];
     prv_le64(vs, want);
@@ -782,6 +869,122 @@ static void test_param_request_refusals(void **state)
     assert_int_equal(lloc_can_param_response_encode(NULL, 0, LLOC_R(0.0), &f), LLOC_ERR_ARG);
 }
 
+/* ---------------------------------------------------------------------------------------- */
+/* Integrity out, commands in                                                                */
+/* ---------------------------------------------------------------------------------------- */
+
+static void test_hand_packed_integrity(void **state)
+{
+    (void)state;
+    lloc_can_tx_t tx;
+    lloc_can_tx_init(&tx);
+    tx.integ_counter = 200;
+    /* LOST (2), VERIFYING (2), reason NONE, PoseSet; reasons COMMAND | UNEXPLAINED (0x11); RelocFound;
+     * 3 hypotheses; scores 0.81 / 0.25; explained -1 (none yet); bad 1.26 s -> 13 tenths */
+    const lloc_can_integ_t g = {2u, 0x11u, 2u, 0u, 1u, 1u, 3u, LLOC_R(0.81), LLOC_R(0.25), LLOC_R(-1.0), 1260u};
+    lloc_can_frame_t f;
+    assert_int_equal(lloc_can_integ_encode(&tx, &g, &f), LLOC_OK);
+    assert_int_equal(f.id, 0x183u);
+    assert_int_equal(f.dlc, 8u);
+    assert_int_equal(tx.integ_counter, 201);
+    const uint64_t v = (uint64_t)2u | ((uint64_t)2u << 2) | ((uint64_t)0u << 5) | ((uint64_t)1u << 7) |
+                       ((uint64_t)0x11u << 8) | ((uint64_t)1u << 15) | ((uint64_t)3u << 16) |
+                       ((uint64_t)81u << 24) | ((uint64_t)25u << 32) | ((uint64_t)(uint8_t)-100 << 40) |
+                       ((uint64_t)13u << 48) | ((uint64_t)200u << 56);
+    uint8_t want[8];
+    prv_le64(v, want);
+    assert_memory_equal(f.data, want, 8);
+    /* out of range: enums to their maximum, scores clamped, NaN -> 0, n_hyp and time saturate */
+    const lloc_can_integ_t h = {9u, 0xFFu, 9u, 9u, 0u, 0u, 1000u, LLOC_R(3.0), LLOC_R(NAN), LLOC_R(-7.0), 100000u};
+    assert_int_equal(lloc_can_integ_encode(&tx, &h, &f), LLOC_OK);
+    struct lineloc_can_localizer_integrity_t m;
+    assert_int_equal(lineloc_can_localizer_integrity_unpack(&m, f.data, f.dlc), 0);
+    assert_int_equal(m.integ_state, 2);
+    assert_int_equal(m.reloc_status, 5);
+    assert_int_equal(m.reloc_reason, 3);
+    assert_int_equal(m.reason_recovered, 1);
+    assert_int_equal(m.reloc_found, 0);  /* bit 7 of reasons does not leak into RelocFound */
+    assert_int_equal(m.n_hyp, 255);
+    assert_int_equal(m.best_score, 100);
+    assert_int_equal(m.second_score, 0);
+    assert_int_equal(m.explained_share, -100);
+    assert_int_equal(m.bad_time, 255);
+    assert_int_equal(m.counter, 201);
+    assert_int_equal(lloc_can_integ_encode(NULL, &h, &f), LLOC_ERR_ARG);
+}
+
+static void test_command_frames_decode_and_refuse(void **state)
+{
+    (void)state;
+    lloc_can_cmd_t c;
+    /* SetPose: x 1.5 m, y -2.25 m, theta 0.5 rad, CmdSeq 9 */
+    uint8_t d[8];
+    prv_le64(((uint64_t)1500u & 0xFFFFFu) | (((uint64_t)(uint32_t)-2250 & 0xFFFFFu) << 20) |
+                 ((uint64_t)5000u << 40) | ((uint64_t)9u << 56),
+             d);
+    assert_int_equal(lloc_can_cmd_decode(0x612u, 8u, d, &c), LLOC_OK);
+    assert_int_equal(c.kind, LLOC_CAN_CMD_SET_POSE);
+    assert_int_equal(c.seq, 9);
+    assert_near(c.x_m, 1.5, 1e-6);
+    assert_near(c.y_m, -2.25, 1e-6);
+    assert_near(c.theta_rad, 0.5, 1e-6);
+    /* theta raw 31417: beyond pi, refused with the argument named */
+    prv_le64(((uint64_t)31417u << 40) | ((uint64_t)3u << 56), d);
+    assert_int_equal(lloc_can_cmd_decode(0x612u, 8u, d, &c), LLOC_ERR_RANGE);
+    assert_int_equal(c.bad_arg, LLOC_CAN_ARG_THETA);
+    assert_int_equal(c.seq, 3);  /* filled, so the ack can echo it */
+    /* SetPoseSigma: 0.1 m (raw 100), 0.05 rad (raw 500), CmdSeq 9 */
+    prv_le64((uint64_t)100u | ((uint64_t)500u << 16) | ((uint64_t)9u << 32), d);
+    assert_int_equal(lloc_can_cmd_decode(0x613u, 8u, d, &c), LLOC_OK);
+    assert_int_equal(c.kind, LLOC_CAN_CMD_SET_POSE_SIGMA);
+    assert_near(c.sigma_xy_m, 0.1, 1e-6);
+    assert_near(c.sigma_theta_rad, 0.05, 1e-6);
+    prv_le64((uint64_t)0u | ((uint64_t)500u << 16), d);  /* sigma_xy 0 */
+    assert_int_equal(lloc_can_cmd_decode(0x613u, 8u, d, &c), LLOC_ERR_RANGE);
+    assert_int_equal(c.bad_arg, LLOC_CAN_ARG_SIGMA_XY);
+    prv_le64((uint64_t)100u, d);  /* sigma_theta 0 */
+    assert_int_equal(lloc_can_cmd_decode(0x613u, 8u, d, &c), LLOC_ERR_RANGE);
+    assert_int_equal(c.bad_arg, LLOC_CAN_ARG_SIGMA_THETA);
+    prv_le64((uint64_t)100u | ((uint64_t)31416u << 16), d);  /* 3.1416 > pi (range ends at 3.1415) */
+    assert_int_equal(lloc_can_cmd_decode(0x613u, 8u, d, &c), LLOC_ERR_RANGE);
+    assert_int_equal(c.bad_arg, LLOC_CAN_ARG_SIGMA_THETA);
+    /* Relocalize */
+    memset(d, 0, sizeof d);
+    d[0] = 0x0Cu;
+    assert_int_equal(lloc_can_cmd_decode(0x614u, 8u, d, &c), LLOC_OK);
+    assert_int_equal(c.kind, LLOC_CAN_CMD_RELOCALIZE);
+    assert_int_equal(c.seq, 12);
+    /* truncated, other ids, NULL */
+    for (uint8_t dlc = 0; dlc < 8u; ++dlc) {
+        assert_int_equal(lloc_can_cmd_decode(0x612u, dlc, d, &c), LLOC_ERR_FORMAT);
+        assert_int_equal(lloc_can_cmd_decode(0x614u, dlc, d, &c), LLOC_ERR_FORMAT);
+    }
+    assert_int_equal(lloc_can_cmd_decode(0x615u, 8u, d, &c), LLOC_ERR_NOT_FOUND);
+    assert_int_equal(lloc_can_cmd_decode(0x611u, 8u, d, &c), LLOC_ERR_NOT_FOUND);
+    assert_int_equal(lloc_can_cmd_decode(0x612u, 8u, NULL, &c), LLOC_ERR_ARG);
+    assert_int_equal(lloc_can_cmd_decode(0x612u, 8u, d, NULL), LLOC_ERR_ARG);
+}
+
+static void test_command_ack_hand_packed(void **state)
+{
+    (void)state;
+    lloc_can_cmd_t c;
+    memset(&c, 0, sizeof c);
+    c.kind = LLOC_CAN_CMD_SET_POSE;
+    c.seq = 9;
+    lloc_can_frame_t f;
+    /* refused: -3 (0xFD), detail 1 (x), LOST, SEARCHING */
+    assert_int_equal(lloc_can_cmd_ack_encode(&c, LLOC_ERR_NONFINITE, 1u, 2u, 1u, &f), LLOC_OK);
+    assert_int_equal(f.id, 0x615u);
+    const uint8_t want[8] = {0x91, 0xFD, 0x01, 0x02 | (1u << 2), 0, 0, 0, 0};
+    assert_memory_equal(f.data, want, 8);
+    /* result clamped to int8 */
+    c.kind = LLOC_CAN_CMD_RELOCALIZE;
+    assert_int_equal(lloc_can_cmd_ack_encode(&c, -1000, 0u, 0u, 0u, &f), LLOC_OK);
+    assert_int_equal((int8_t)f.data[1], -128);
+    assert_int_equal(lloc_can_cmd_ack_encode(NULL, 0, 0u, 0u, 0u, &f), LLOC_ERR_ARG);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -799,6 +1002,9 @@ int main(void)
         cmocka_unit_test(test_pose_encode_round_trip_and_wrap),
         cmocka_unit_test(test_pose_encode_refuses_and_saturates),
         cmocka_unit_test(test_param_request_refusals),
+        cmocka_unit_test(test_hand_packed_integrity),
+        cmocka_unit_test(test_command_frames_decode_and_refuse),
+        cmocka_unit_test(test_command_ack_hand_packed),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -300,6 +300,45 @@ static void prv_flatten(const lloc_hl_msg_t *m, flats_t *l)
         prv_value_val(l, &m->u.param_resp.value);
         prv_add(l, m->u.param_resp.result, "result");
         break;
+    case LLOC_HL_INTEG: {
+        const lloc_hl_integ_t *g = &m->u.integ;
+        prv_add(l, g->t_us, "t_us");
+        prv_add(l, g->flags, "flags");
+        prv_add(l, g->state, "state");
+        prv_add(l, g->reasons, "reasons");
+        prv_add(l, g->reloc_status, "reloc_status");
+        prv_add(l, g->reloc_reason, "reloc_reason");
+        prv_add(l, g->n_hyp, "n_hyp");
+        prv_add(l, g->bad_ms, "bad_ms");
+        prv_add(l, g->explained_share, "explained_share");
+        prv_add(l, g->nis_mean, "nis_mean");
+        prv_add(l, g->best_score, "best_score");
+        prv_add(l, g->second_score, "second_score");
+        prv_add(l, g->best_x_m, "best_x_m");
+        prv_add(l, g->best_y_m, "best_y_m");
+        prv_add(l, g->best_theta_rad, "best_theta_rad");
+        prv_add(l, g->reloc_ops, "reloc_ops");
+        prv_add(l, g->lost, "lost");
+        prv_add(l, g->degraded, "degraded");
+        prv_add(l, g->reloc_found, "reloc_found");
+        prv_add(l, g->reloc_refused, "reloc_refused");
+        prv_add(l, g->poses_set, "poses_set");
+        break;
+    }
+    case LLOC_HL_CMD:
+        prv_add(l, m->u.cmd.cmd, "cmd");
+        for (size_t i = 0; i < LLOC_HL_CMD_NARGS; ++i) {
+            prv_add(l, m->u.cmd.arg[i], "arg[%zu]", i);
+        }
+        break;
+    case LLOC_HL_CMD_RESP:
+        prv_add(l, m->u.cmd_resp.req_seq, "req_seq");
+        prv_add(l, m->u.cmd_resp.cmd, "cmd");
+        prv_add(l, m->u.cmd_resp.detail, "detail");
+        prv_add(l, m->u.cmd_resp.result, "result");
+        prv_add(l, m->u.cmd_resp.state, "state");
+        prv_add(l, m->u.cmd_resp.reloc_status, "reloc_status");
+        break;
     default:
         fail_msg("unexpected type 0x%02x", m->type);
     }
@@ -541,8 +580,8 @@ static void test_cobs_round_trip_random(void **state)
 static void test_hand_computed_frame(void **state)
 {
     (void)state;
-    static const uint8_t want[] = {0x03, 0x01, 0x11, 0x01, 0x02, 0x01, 0x01, 0x01, 0x02, 0x02,
-                                   0x01, 0x01, 0x02, 0x03, 0x01, 0x01, 0x03, 0x57, 0x35, 0x00};
+    static const uint8_t want[] = {0x03, 0x02, 0x11, 0x01, 0x02, 0x01, 0x01, 0x01, 0x02, 0x02,
+                                   0x01, 0x01, 0x02, 0x03, 0x01, 0x01, 0x03, 0x1A, 0xDD, 0x00};
     lloc_hl_msg_t m;
     memset(&m, 0, sizeof m);
     m.type = LLOC_HL_TICKS;
@@ -557,9 +596,9 @@ static void test_hand_computed_frame(void **state)
     assert_int_equal(n, sizeof want);
     assert_memory_equal(out, want, n);
     assert_int_equal(tx.seq, 1);
-    /* frame body CRC = 0x3557 (binascii.crc_hqx), appended low byte first */
-    const uint8_t body[] = {1, 0x11, 0, 0, 1, 0, 0, 0, 2, 0, 0, 0, 3, 0, 0, 0};
-    assert_int_equal(lloc_crc16_ccitt(0xFFFFu, body, sizeof body), 0x3557);
+    /* frame body CRC = 0xDD1A (binascii.crc_hqx), appended low byte first */
+    const uint8_t body[] = {2, 0x11, 0, 0, 1, 0, 0, 0, 2, 0, 0, 0, 3, 0, 0, 0};
+    assert_int_equal(lloc_crc16_ccitt(0xFFFFu, body, sizeof body), 0xDD1A);
 }
 
 /* ------------------------------------------------------------------------------------------ */
@@ -860,8 +899,8 @@ static void test_oversize_frames(void **state)
         assert_int_equal(lloc_hostlink_rx_feed(&rx, wire, sizeof wire, &used), LLOC_NEED_MORE);
     }
     assert_int_equal(rx.cnt.oversize, 1);
-    const uint8_t tick[] = {0x03, 0x01, 0x11, 0x01, 0x02, 0x01, 0x01, 0x01, 0x02, 0x02,
-                            0x01, 0x01, 0x02, 0x03, 0x01, 0x01, 0x03, 0x57, 0x35, 0x00};
+    const uint8_t tick[] = {0x03, 0x02, 0x11, 0x01, 0x02, 0x01, 0x01, 0x01, 0x02, 0x02,
+                            0x01, 0x01, 0x02, 0x03, 0x01, 0x01, 0x03, 0x1A, 0xDD, 0x00};
     const uint8_t zero = 0;
     assert_int_equal(lloc_hostlink_rx_feed(&rx, &zero, 1, &used), LLOC_NEED_MORE);
     assert_int_equal(lloc_hostlink_rx_feed(&rx, tick, sizeof tick, &used), LLOC_FRAME_READY);
@@ -956,8 +995,8 @@ static void test_seq_wrap_and_lost_frames(void **state)
 static void test_two_frames_in_one_chunk(void **state)
 {
     (void)state;
-    static const uint8_t tick[] = {0x03, 0x01, 0x11, 0x01, 0x02, 0x01, 0x01, 0x01, 0x02, 0x02,
-                                   0x01, 0x01, 0x02, 0x03, 0x01, 0x01, 0x03, 0x57, 0x35, 0x00};
+    static const uint8_t tick[] = {0x03, 0x02, 0x11, 0x01, 0x02, 0x01, 0x01, 0x01, 0x02, 0x02,
+                                   0x01, 0x01, 0x02, 0x03, 0x01, 0x01, 0x03, 0x1A, 0xDD, 0x00};
     uint8_t two[2 * sizeof tick];
     memcpy(two, tick, sizeof tick);
     memcpy(two + sizeof tick, tick, sizeof tick);
@@ -1004,6 +1043,29 @@ static void test_pack_refuses_bad_messages(void **state)
     m.type = LLOC_HL_PARAM_REQ;
     m.u.param_req.op = LLOC_HL_PARAM_OP_MAX + 1;
     assert_int_equal(lloc_hostlink_msg_pack(&m, buf, sizeof buf, &n), LLOC_ERR_RANGE);
+    memset(&m, 0, sizeof m);
+    m.type = LLOC_HL_INTEG;
+    m.u.integ.state = LLOC_HL_INTEG_STATE_MAX + 1u;  /* no such integrity state */
+    assert_int_equal(lloc_hostlink_msg_pack(&m, buf, sizeof buf, &n), LLOC_ERR_RANGE);
+    m.u.integ.state = LLOC_HL_INTEG_STATE_MAX;
+    m.u.integ.reloc_status = LLOC_HL_RELOC_STATUS_MAX + 1u;
+    assert_int_equal(lloc_hostlink_msg_pack(&m, buf, sizeof buf, &n), LLOC_ERR_RANGE);
+    m.u.integ.reloc_status = LLOC_HL_RELOC_STATUS_MAX;
+    assert_int_equal(lloc_hostlink_msg_pack(&m, buf, sizeof buf, &n), LLOC_OK);
+    assert_int_equal(n, LLOC_HL_INTEG_SIZE);
+    memset(&m, 0, sizeof m);
+    m.type = LLOC_HL_CMD_RESP;
+    m.u.cmd_resp.state = LLOC_HL_INTEG_STATE_MAX + 1u;
+    assert_int_equal(lloc_hostlink_msg_pack(&m, buf, sizeof buf, &n), LLOC_ERR_RANGE);
+    /* any cmd byte packs: the robot answers an unknown one */
+    memset(&m, 0, sizeof m);
+    m.type = LLOC_HL_CMD;
+    m.u.cmd.cmd = 0xEEu;
+    assert_int_equal(lloc_hostlink_msg_pack(&m, buf, sizeof buf, &n), LLOC_OK);
+    assert_int_equal(n, LLOC_HL_CMD_SIZE);
+    assert_int_equal(lloc_hostlink_msg_unpack(LLOC_HL_CMD, buf, LLOC_HL_CMD_SIZE - 1u, &m), LLOC_ERR_FORMAT);
+    assert_int_equal(lloc_hostlink_msg_unpack(LLOC_HL_CMD, buf, LLOC_HL_CMD_SIZE + 1u, &m), LLOC_ERR_FORMAT);
+    assert_int_equal(lloc_hostlink_msg_unpack(LLOC_HL_INTEG, buf, 0, &m), LLOC_ERR_FORMAT);
     m.type = 0x7F;
     assert_int_equal(lloc_hostlink_msg_pack(&m, buf, sizeof buf, &n), LLOC_ERR_NOT_FOUND);
     assert_int_equal(lloc_hostlink_msg_pack(NULL, buf, sizeof buf, &n), LLOC_ERR_ARG);

@@ -32,6 +32,12 @@
 /* A 6 m x 4 m room, walls as segments (world frame). */
 static const double k_room[4][4] = {
     {-3.0, -2.0, 3.0, -2.0}, {3.0, -2.0, 3.0, 2.0}, {3.0, 2.0, -3.0, 2.0}, {-3.0, 2.0, -3.0, -2.0}};
+/* The same room with its north-east corner cut away (an L: no symmetry), for lost and found. */
+static const double k_lroom[6][4] = {{-3.0, -2.0, 3.0, -2.0}, {3.0, -2.0, 3.0, 0.5}, {3.0, 0.5, 1.0, 0.5},
+                                     {1.0, 0.5, 1.0, 2.0},    {1.0, 2.0, -3.0, 2.0}, {-3.0, 2.0, -3.0, -2.0}};
+/* The walls prv_render casts and prv_room_map maps (k_room unless a test says otherwise). */
+static const double (*g_walls)[4] = k_room;
+static int g_n_walls = 4;
 
 /* big state: static, not on a cmocka test's stack */
 static lloc_localizer_t g_loc, g_loc2;
@@ -111,9 +117,9 @@ static void prv_render(lloc_scan_t *sc, double x, double y, double th, const dou
         const double a = sth - PI / 2 + i * 0.5 * DEG;
         const double dx = cos(a), dy = sin(a);
         double best = 1e30;
-        for (int j = 0; j < 4; ++j) {
-            const double x1 = k_room[j][0] - sx, y1 = k_room[j][1] - sy;
-            const double ex = k_room[j][2] - k_room[j][0], ey = k_room[j][3] - k_room[j][1];
+        for (int j = 0; j < g_n_walls; ++j) {
+            const double x1 = g_walls[j][0] - sx, y1 = g_walls[j][1] - sy;
+            const double ex = g_walls[j][2] - g_walls[j][0], ey = g_walls[j][3] - g_walls[j][1];
             const double den = dx * ey - dy * ex;
             if (fabs(den) < 1e-12) {
                 continue;
@@ -139,13 +145,13 @@ static void prv_render(lloc_scan_t *sc, double x, double y, double th, const dou
 static void prv_room_map(lloc_map_t *map)
 {
     lloc_map_init(map);
-    for (int j = 0; j < 4; ++j) {
+    for (int j = 0; j < g_n_walls; ++j) {
         lloc_segment_t s;
         memset(&s, 0, sizeof s);
-        s.p1.x_m = (lloc_real_t)k_room[j][0];
-        s.p1.y_m = (lloc_real_t)k_room[j][1];
-        s.p2.x_m = (lloc_real_t)k_room[j][2];
-        s.p2.y_m = (lloc_real_t)k_room[j][3];
+        s.p1.x_m = (lloc_real_t)g_walls[j][0];
+        s.p1.y_m = (lloc_real_t)g_walls[j][1];
+        s.p2.x_m = (lloc_real_t)g_walls[j][2];
+        s.p2.y_m = (lloc_real_t)g_walls[j][3];
         assert_int_equal(lloc_map_line_from_points(&s.p1, &s.p2, LLOC_R(0.005), &s.line), LLOC_OK);
         assert_int_equal(lloc_map_add(map, &s), LLOC_OK);
     }
@@ -1042,12 +1048,363 @@ static void test_copy_is_independent(void **state)
     assert_near(g_diag.pose.x_m, 200 * prv_mpt(), TOL_ODOM_M);
 }
 
+
+/* ---- lost and found (integrity.h, reloc.h) -------------------------------------------------- */
+
+static int prv_restore_room(void **state)
+{
+    (void)state;
+    g_walls = k_room;
+    g_n_walls = 4;
+    return 0;
+}
+
+static void prv_use_lroom(void)
+{
+    g_walls = k_lroom;
+    g_n_walls = 6;
+}
+
+/* One 100 ms cycle: the robot moves at (v, w), the LRF scans at the cycle time, the camera (when on)
+ * gives the true heading + N(0, 2 deg). */
+static void prv_cycle(lloc_localizer_t *loc, sim_t *s, double v, double w, bool camera, lloc_rng_t *rng)
+{
+    static const double zero[3] = {0.0, 0.0, 0.0};
+    prv_sim_move(s, v, w, 0.1);
+    lloc_loc_input_t in = prv_input(s);
+    prv_render(&g_scan, s->x, s->y, s->th, zero, s->t_us, 0.010, rng);
+    in.scan = &g_scan;
+    if (camera) {
+        in.heading_valid = 1u;
+        in.heading_t_us = s->t_us;
+        in.heading_rad = (lloc_real_t)prv_wrap(s->th + 2.0 * DEG * lloc_rng_normal(rng));
+        in.heading_var_rad2 = (lloc_real_t)((2.0 * DEG) * (2.0 * DEG));
+    }
+    prv_step_ok(loc, &in);
+}
+
+/* Carry the robot (wheels still: no ticks): the truth jumps. */
+static void prv_kidnap(sim_t *s, double dx, double dy, double dth)
+{
+    s->x += dx;
+    s->y += dy;
+    s->th = prv_wrap(s->th + dth);
+}
+
+static lloc_config_t prv_lost_cfg(bool camera)
+{
+    lloc_config_t c = prv_cfg(camera ? LLOC_LOC_MODE_LRF_CAMERA : LLOC_LOC_MODE_LRF, LLOC_LOC_MAP_GIVEN);
+    return c;
+}
+
+static void prv_start_in_lroom(const lloc_config_t *c, sim_t *s, double x, double y, double th)
+{
+    prv_use_lroom();
+    prv_sim_init(s, x, y, th, 1.0);
+    prv_init(&g_loc, c, x, y, th);
+    lloc_map_t map;
+    prv_room_map(&map);
+    assert_int_equal(lloc_loc_set_map(&g_loc, &map), LLOC_OK);
+}
+
+static void test_normal_runs_stay_tracking(void **state)
+{
+    (void)state;
+    /* a minute of driving in circles in the L room, camera on and off: never LOST, TRACKING at the
+     * end and for nearly all of it */
+    for (int cam = 0; cam < 2; ++cam) {
+        const lloc_config_t c = prv_lost_cfg(cam != 0);
+        sim_t s;
+        prv_start_in_lroom(&c, &s, -1.0, -0.6, 0.0);  /* a 1 m circle around (-1, 0.4) */
+        lloc_rng_t rng;
+        lloc_rng_seed(&rng, 11u + (uint64_t)cam);
+        int tracking = 0;
+        for (int k = 0; k < 600; ++k) {
+            prv_cycle(&g_loc, &s, 0.25, 0.25, cam != 0, &rng);
+            assert_int_not_equal(g_diag.integ.state, LLOC_INTEG_LOST);
+            assert_true((g_diag.flags & LLOC_LOC_F_LOST) == 0u);
+            tracking += g_diag.integ.state == LLOC_INTEG_TRACKING;
+        }
+        print_message("# normal run (camera %d): TRACKING %d of 600 cycles, explained share %.2f, NIS mean %.2f\n",
+                      cam, tracking, (double)g_diag.integ.explained_share, (double)g_diag.integ.nis_mean);
+        assert_int_equal(g_diag.integ.state, LLOC_INTEG_TRACKING);
+        assert_true(tracking >= 570);
+        assert_int_equal(g_diag.counters.lost, 0u);
+        assert_true(prv_pos_err(&g_diag, &s) < LRF_MAX_ERR_M);
+    }
+}
+
+static void test_kidnap_is_detected_and_said(void **state)
+{
+    (void)state;
+    const lloc_config_t c = prv_lost_cfg(true);
+    sim_t s;
+    prv_start_in_lroom(&c, &s, -1.5, -0.8, 0.4);
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 5u);
+    for (int k = 0; k < 20; ++k) {
+        prv_cycle(&g_loc, &s, 0.0, 0.0, true, &rng);
+        assert_int_equal(g_diag.integ.state, LLOC_INTEG_TRACKING);
+    }
+    /* carried 1 m and turned 45 deg while standing (the measured case) */
+    prv_kidnap(&s, 0.8, 0.6, 45.0 * DEG);
+    const uint64_t t_kidnap = s.t_us;
+    uint64_t t_lost = 0u;
+    uint32_t fused_at_lost = 0u;
+    for (int k = 0; k < 30 && t_lost == 0u; ++k) {
+        prv_cycle(&g_loc, &s, 0.0, 0.0, true, &rng);
+        if (g_diag.integ.state == LLOC_INTEG_LOST) {
+            t_lost = g_diag.t_us;
+            fused_at_lost = g_diag.counters.lines_fused;
+        }
+    }
+    assert_true(t_lost != 0u);
+    const double detect_s = (double)(t_lost - t_kidnap) * 1e-6;
+    print_message("# kidnap 1 m / 45 deg standing: LOST after %.1f s\n", detect_s);
+    assert_true(detect_s <= 2.0);
+    assert_true((g_diag.integ.reasons & LLOC_INTEG_R_UNEXPLAINED) != 0u);
+    assert_true((g_diag.flags & LLOC_LOC_F_LOST) != 0u);
+    assert_int_equal(g_diag.counters.lost, 1u);
+    /* a lost robot says so in P too: the lost covariance, not centimetres */
+    assert_true((double)g_diag.P[0][0] >= 0.99 * (double)(c.integ.lost_sigma_xy_m * c.integ.lost_sigma_xy_m));
+    /* and fuses no line while lost, whatever the search does */
+    if (LLOC_CFG_RELOC == 0) {
+        for (int k = 0; k < 20; ++k) {
+            prv_cycle(&g_loc, &s, 0.0, 0.0, true, &rng);
+            assert_int_equal(g_diag.integ.state, LLOC_INTEG_LOST);
+            assert_int_equal(g_diag.counters.lines_fused, fused_at_lost);
+        }
+    } else {
+        prv_cycle(&g_loc, &s, 0.0, 0.0, true, &rng);
+        if (g_diag.integ.state == LLOC_INTEG_LOST) {  /* else found at once */
+            assert_int_equal(g_diag.n_updates, 1);  /* the camera heading only */
+            assert_int_equal(g_diag.upd[0].rec.kind, LLOC_MEAS_HEADING);
+            assert_int_equal(g_diag.counters.lines_fused, fused_at_lost);
+        }
+    }
+}
+
+static void test_set_pose(void **state)
+{
+    (void)state;
+    const lloc_config_t c = prv_lost_cfg(false);
+    sim_t s;
+    prv_start_in_lroom(&c, &s, -1.0, -1.0, 0.0);
+    const lloc_pose_t bad_nan = {LLOC_R(NAN), LLOC_R(0.0), LLOC_R(0.0)};
+    const lloc_pose_t far = {LLOC_R(600.0), LLOC_R(0.0), LLOC_R(0.0)};
+    const lloc_pose_t p = {LLOC_R(-2.0), LLOC_R(-1.2), LLOC_R(0.5)};
+    assert_int_equal(lloc_loc_set_pose(NULL, &p, LLOC_R(0.1), LLOC_R(0.1)), LLOC_ERR_ARG);
+    assert_int_equal(lloc_loc_set_pose(&g_loc, NULL, LLOC_R(0.1), LLOC_R(0.1)), LLOC_ERR_ARG);
+    assert_int_equal(lloc_loc_set_pose(&g_loc, &bad_nan, LLOC_R(0.1), LLOC_R(0.1)), LLOC_ERR_NONFINITE);
+    assert_int_equal(lloc_loc_set_pose(&g_loc, &p, LLOC_R(NAN), LLOC_R(0.1)), LLOC_ERR_NONFINITE);
+    assert_int_equal(lloc_loc_set_pose(&g_loc, &p, LLOC_R(0.0), LLOC_R(0.1)), LLOC_ERR_RANGE);
+    assert_int_equal(lloc_loc_set_pose(&g_loc, &p, LLOC_R(0.1), LLOC_R(-1.0)), LLOC_ERR_RANGE);
+    assert_int_equal(lloc_loc_set_pose(&g_loc, &p, LLOC_R(1001.0), LLOC_R(0.1)), LLOC_ERR_RANGE);
+    assert_int_equal(lloc_loc_set_pose(&g_loc, &p, LLOC_R(0.1), LLOC_R(3.2)), LLOC_ERR_RANGE);
+    assert_int_equal(lloc_loc_set_pose(&g_loc, &far, LLOC_R(0.1), LLOC_R(0.1)), LLOC_ERR_RANGE);
+
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 3u);
+    for (int k = 0; k < 10; ++k) {
+        prv_cycle(&g_loc, &s, 0.0, 0.0, false, &rng);
+        assert_true((g_diag.flags & LLOC_LOC_F_POSE_SET) == 0u);
+    }
+    assert_int_equal(g_diag.counters.poses_set, 0u);
+    /* the robot is carried to p; the operator says where, to 5 cm / 3 deg: the next step takes it */
+    prv_kidnap(&s, (double)p.x_m - s.x, (double)p.y_m - s.y, (double)p.theta_rad - s.th);
+    assert_int_equal(lloc_loc_set_pose(&g_loc, &p, LLOC_R(0.05), LLOC_R(3.0 * DEG)), LLOC_OK);
+    prv_sim_move(&s, 0.0, 0.0, 0.1);
+    lloc_loc_input_t in = prv_input(&s);
+    prv_step_ok(&g_loc, &in);  /* no scan: the pose as given, P as given */
+    assert_true((g_diag.flags & LLOC_LOC_F_POSE_SET) != 0u);
+    assert_int_equal(g_diag.counters.poses_set, 1u);
+    assert_near(g_diag.pose.x_m, p.x_m, 1e-4);
+    assert_near(g_diag.pose.theta_rad, p.theta_rad, 1e-4);
+    assert_near(g_diag.P[0][0], 0.05 * 0.05, 1e-5);
+    assert_int_equal(g_diag.integ.state, LLOC_INTEG_DEGRADED);
+    assert_int_equal(g_diag.integ.reasons, LLOC_INTEG_R_RECOVERED);
+    /* confirmed by good scans: TRACKING, and the lines pull it to the truth */
+    for (int k = 0; k < 10; ++k) {
+        prv_cycle(&g_loc, &s, 0.0, 0.0, false, &rng);
+    }
+    assert_int_equal(g_diag.integ.state, LLOC_INTEG_TRACKING);
+    assert_true(prv_pos_err(&g_diag, &s) < CONVERGE_M);
+    /* a pose set while lost ends it */
+    assert_int_equal(lloc_loc_relocalize(&g_loc), LLOC_CFG_RELOC ? LLOC_OK : LLOC_ERR_STATE);
+    if (LLOC_CFG_RELOC) {
+        prv_cycle(&g_loc, &s, 0.0, 0.0, false, &rng);
+        assert_int_equal(g_diag.integ.state, LLOC_INTEG_LOST);
+        const lloc_pose_t here = {(lloc_real_t)s.x, (lloc_real_t)s.y, (lloc_real_t)s.th};
+        assert_int_equal(lloc_loc_set_pose(&g_loc, &here, LLOC_R(0.05), LLOC_R(0.05)), LLOC_OK);
+        prv_cycle(&g_loc, &s, 0.0, 0.0, false, &rng);
+        assert_int_not_equal(g_diag.integ.state, LLOC_INTEG_LOST);
+        assert_int_equal(g_diag.integ.reloc_status, LLOC_RELOC_IDLE);
+    }
+}
+
+static void test_relocalize_command(void **state)
+{
+    (void)state;
+    lloc_config_t c = prv_lost_cfg(false);
+    prv_init(&g_loc, &c, 0.0, 0.0, 0.0);
+    assert_int_equal(lloc_loc_relocalize(NULL), LLOC_ERR_ARG);
+    /* no map: nothing to search */
+    assert_int_equal(lloc_loc_relocalize(&g_loc), LLOC_ERR_STATE);
+    if (LLOC_CFG_RELOC == 0) {
+        return;
+    }
+    /* a corridor of two parallel walls cannot fix a pose: refused, the state stays */
+    lloc_map_t map;
+    lloc_map_init(&map);
+    const double walls[2][4] = {{-5.0, -1.0, 5.0, -1.0}, {5.0, 1.0, -5.0, 1.0}};
+    for (int j = 0; j < 2; ++j) {
+        lloc_segment_t sg;
+        memset(&sg, 0, sizeof sg);
+        sg.p1 = (lloc_point_t){(lloc_real_t)walls[j][0], (lloc_real_t)walls[j][1]};
+        sg.p2 = (lloc_point_t){(lloc_real_t)walls[j][2], (lloc_real_t)walls[j][3]};
+        assert_int_equal(lloc_map_line_from_points(&sg.p1, &sg.p2, LLOC_R(0.005), &sg.line), LLOC_OK);
+        assert_int_equal(lloc_map_add(&map, &sg), LLOC_OK);
+    }
+    assert_int_equal(lloc_loc_set_map(&g_loc, &map), LLOC_OK);
+    assert_int_equal(lloc_loc_relocalize(&g_loc), LLOC_ERR_DEGENERATE);
+    lloc_loc_input_t in;
+    memset(&in, 0, sizeof in);
+    in.t_us = 1000u;
+    prv_step_ok(&g_loc, &in);
+    assert_int_equal(g_diag.integ.state, LLOC_INTEG_TRACKING);
+    /* the L room: LOST at once with the reason, the search under way */
+    sim_t s;
+    prv_start_in_lroom(&c, &s, 0.0, -1.0, 0.0);
+    assert_int_equal(lloc_loc_relocalize(&g_loc), LLOC_OK);
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 9u);
+    prv_cycle(&g_loc, &s, 0.0, 0.0, false, &rng);
+    assert_int_equal(g_diag.integ.state, LLOC_INTEG_LOST);
+    assert_true((g_diag.integ.reasons & LLOC_INTEG_R_COMMAND) != 0u);
+    assert_true(g_diag.integ.reloc_status == LLOC_RELOC_SEARCHING || g_diag.integ.reloc_status == LLOC_RELOC_VERIFYING);
+    /* a lost robot with no map line in view (every beam without a return) stays LOST, never guesses */
+    for (int k = 0; k < 100; ++k) {
+        prv_sim_move(&s, 0.0, 0.0, 0.1);
+        lloc_loc_input_t in2 = prv_input(&s);
+        memset(&g_scan, 0, sizeof g_scan);
+        g_scan.t_us = (uint32_t)s.t_us;
+        g_scan.n_beams = 361u;
+        g_scan.start_angle_rad = (lloc_real_t)(-PI / 2);
+        g_scan.increment_rad = (lloc_real_t)(0.5 * DEG);
+        for (unsigned i = 0; i < 361u; ++i) {
+            g_scan.status[i] = LLOC_BEAM_NO_RETURN;
+        }
+        in2.scan = &g_scan;
+        prv_step_ok(&g_loc, &in2);
+        assert_int_equal(g_diag.integ.state, LLOC_INTEG_LOST);
+        assert_true((g_diag.flags & LLOC_LOC_F_RELOC_FOUND) == 0u);
+    }
+    assert_int_equal(g_diag.counters.reloc_found, 0u);
+}
+
+static void test_start_unknown(void **state)
+{
+    (void)state;
+    lloc_config_t c = prv_lost_cfg(true);
+    c.loc.start_unknown = 1u;
+    c.loc.map_source = LLOC_LOC_MAP_FIRST_SCAN;
+    const char *bad = NULL;
+    assert_int_equal(lloc_config_validate(&c, &bad), LLOC_ERR_RANGE);
+    assert_string_equal(bad, "loc.start_unknown");  /* a first-scan map needs a known start */
+    c.loc.map_source = LLOC_LOC_MAP_GIVEN;
+    prv_use_lroom();
+    prv_init(&g_loc, &c, 0.0, 0.0, 0.0);
+    lloc_loc_input_t in;
+    memset(&in, 0, sizeof in);
+    in.t_us = 1000u;
+    prv_step_ok(&g_loc, &in);
+    assert_int_equal(g_diag.integ.state, LLOC_INTEG_LOST);
+    assert_int_equal(g_diag.integ.reasons, LLOC_INTEG_R_START);
+    assert_int_equal(g_diag.integ.reloc_status, LLOC_RELOC_IDLE);  /* no map yet: nothing to search */
+    assert_true((double)g_diag.P[0][0] >= 99.0 && (double)g_diag.P[2][2] >= 9.8);
+    if (LLOC_CFG_RELOC) {
+        lloc_map_t map;
+        prv_room_map(&map);
+        assert_int_equal(lloc_loc_set_map(&g_loc, &map), LLOC_OK);
+        in.t_us = 2000u;
+        prv_step_ok(&g_loc, &in);
+        assert_int_not_equal(g_diag.integ.reloc_status, LLOC_RELOC_IDLE);
+    }
+}
+
+/* Kidnapped in the L room (standing or driving, camera on or off): detected, found again by the
+ * global localization, and back to the truth; the time from detection to <= 5 cm / 1 deg. */
+static void prv_kidnap_recovery(bool camera, double v, double dx, double dy, double dth, double *detect_s,
+                                double *recover_s)
+{
+    const lloc_config_t c = prv_lost_cfg(camera);
+    sim_t s;
+    prv_start_in_lroom(&c, &s, -1.0, -0.6, 0.0);
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 21u);
+    const double w = v > 0.0 ? v : 0.0;  /* a circle of 1 m radius around (-1, 0.4) */
+    for (int k = 0; k < 20; ++k) {
+        prv_cycle(&g_loc, &s, v, w, camera, &rng);
+    }
+    prv_kidnap(&s, dx, dy, dth);
+    const uint64_t t0 = s.t_us;
+    uint64_t t_lost = 0u, t_ok = 0u;
+    uint32_t ops_max = 0u;
+    for (int k = 0; k < 200 && t_ok == 0u; ++k) {
+        prv_cycle(&g_loc, &s, v, w, camera, &rng);
+        ops_max = g_diag.integ.reloc_ops > ops_max ? g_diag.integ.reloc_ops : ops_max;
+        if (t_lost == 0u && g_diag.integ.state == LLOC_INTEG_LOST) {
+            t_lost = g_diag.t_us;
+        }
+        const double e_th = fabs(prv_wrap((double)g_diag.pose.theta_rad - s.th));
+        if (t_lost != 0u && g_diag.integ.state != LLOC_INTEG_LOST && prv_pos_err(&g_diag, &s) <= 0.05 &&
+            e_th <= 1.0 * DEG) {
+            t_ok = g_diag.t_us;
+        }
+    }
+    *detect_s = t_lost != 0u ? (double)(t_lost - t0) * 1e-6 : -1.0;
+    *recover_s = t_ok != 0u ? (double)(t_ok - t_lost) * 1e-6 : -1.0;
+    print_message("# kidnap (%.1f, %.1f) m / %.0f deg, v %.1f m/s, camera %d: LOST after %.1f s, "
+                  "within 5 cm / 1 deg %.1f s later, search work per cycle at most %u units\n",
+                  dx, dy, dth / DEG, v, (int)camera, *detect_s, *recover_s, (unsigned)ops_max);
+    /* found: confirmed by the scans, TRACKING, and it stays there */
+    for (int k = 0; k < 20; ++k) {
+        prv_cycle(&g_loc, &s, v, w, camera, &rng);
+    }
+    assert_int_equal(g_diag.integ.state, LLOC_INTEG_TRACKING);
+    assert_true(prv_pos_err(&g_diag, &s) <= 0.05);
+    assert_true(ops_max <= c.reloc.budget_ops + c.reloc.budget_ops / 10u);
+}
+
+static void test_kidnap_recovers(void **state)
+{
+    (void)state;
+    if (LLOC_CFG_RELOC == 0) {
+        skip();
+    }
+    double det, rec;
+    prv_kidnap_recovery(true, 0.0, 2.8, 0.1, 100.0 * DEG, &det, &rec);
+    assert_true(det >= 0.0 && det <= 2.0);
+    assert_true(rec >= 0.0 && rec <= 10.0);
+    prv_kidnap_recovery(false, 0.0, 2.8, 0.1, 100.0 * DEG, &det, &rec);
+    assert_true(det >= 0.0 && det <= 2.0);
+    assert_true(rec >= 0.0 && rec <= 10.0);
+    prv_kidnap_recovery(true, 0.2, 0.3, -0.2, -20.0 * DEG, &det, &rec);
+    assert_true(det >= 0.0 && det <= 2.0);
+    assert_true(rec >= 0.0 && rec <= 10.0);
+}
+
 int main(void)
 {
-    printf("# sizeof(lloc_localizer_t) = %zu (of which lloc_lines_work_t %zu), sizeof(lloc_loc_diag_t) = %zu "
-           "(lloc_real_t %zu bytes, %u beams)\n",
-           sizeof(lloc_localizer_t), sizeof(lloc_lines_work_t), sizeof(lloc_loc_diag_t), sizeof(lloc_real_t),
-           (unsigned)LLOC_CFG_MAX_BEAMS);
+    printf("# sizeof(lloc_localizer_t) = %zu (of which lloc_lines_work_t %zu, lloc_integ_t %zu, the search %zu), "
+           "sizeof(lloc_loc_diag_t) = %zu (lloc_real_t %zu bytes, %u beams)\n",
+           sizeof(lloc_localizer_t), sizeof(lloc_lines_work_t), sizeof(lloc_integ_t),
+#if LLOC_CFG_RELOC
+           sizeof(lloc_reloc_t) + sizeof(lloc_pose_t),
+#else
+           (size_t)0,
+#endif
+           sizeof(lloc_loc_diag_t), sizeof(lloc_real_t), (unsigned)LLOC_CFG_MAX_BEAMS);
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_config_validation),
         cmocka_unit_test(test_odom_only_equals_kinematics),
@@ -1066,6 +1423,12 @@ int main(void)
         cmocka_unit_test(test_late_scan_carried),
         cmocka_unit_test(test_mount_transform),
         cmocka_unit_test(test_copy_is_independent),
+        cmocka_unit_test_teardown(test_normal_runs_stay_tracking, prv_restore_room),
+        cmocka_unit_test_teardown(test_kidnap_is_detected_and_said, prv_restore_room),
+        cmocka_unit_test_teardown(test_set_pose, prv_restore_room),
+        cmocka_unit_test_teardown(test_relocalize_command, prv_restore_room),
+        cmocka_unit_test_teardown(test_start_unknown, prv_restore_room),
+        cmocka_unit_test_teardown(test_kidnap_recovers, prv_restore_room),
     };
     return cmocka_run_group_tests_name("localizer", tests, NULL, NULL);
 }

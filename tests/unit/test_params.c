@@ -40,7 +40,15 @@ static const prv_field_t prv_fields[] = {
     F(match.overlap_t_m), F(match.t_rho_m2), F(match.t_psi_rad2), F(match.use_mahalanobis),
     F(match.mahal_prob), F(match.ambiguity_ratio),
     F(loc.mode), F(loc.map_source), F(loc.latency_comp), F(loc.max_scan_age_us), F(loc.max_heading_age_us),
-    F(loc.lrf_x_m), F(loc.lrf_y_m), F(loc.lrf_yaw_rad),
+    F(loc.lrf_x_m), F(loc.lrf_y_m), F(loc.lrf_yaw_rad), F(loc.start_unknown), F(loc.reloc_auto),
+    F(integ.lost_after_ms), F(integ.degraded_after_ms), F(integ.good_after_scans), F(integ.min_wall_segments),
+    F(integ.min_wall_length_m), F(integ.min_explained_share), F(integ.nis_mean_max), F(integ.nis_cap),
+    F(integ.heading_reject_count), F(integ.max_sigma_xy_m), F(integ.max_sigma_theta_rad), F(integ.lost_sigma_xy_m),
+    F(integ.good_share), F(integ.free_space), F(integ.through_margin_m), F(integ.agree_angle_rad),
+    F(reloc.min_pair_angle_rad), F(reloc.angle_tol_rad), F(reloc.length_slack_m), F(reloc.min_seg_length_m),
+    F(reloc.heading_gate_sigmas), F(reloc.match_psi_rad), F(reloc.match_rho_m), F(reloc.through_margin_m),
+    F(reloc.beam_stride), F(reloc.budget_ops), F(reloc.verify_cycles), F(reloc.min_match_share),
+    F(reloc.max_through_share), F(reloc.accept_margin), F(reloc.init_sigma_xy_m), F(reloc.init_sigma_theta_rad),
     F(app.cycle_us), F(app.x0_m), F(app.y0_m), F(app.theta0_rad), F(app.telemetry), F(app.can_pose_period),
     FN(app.lrf_baud, "lrf.baud"), FN(app.lrf_latency_us, "lrf.latency_us"),
 };
@@ -51,6 +59,17 @@ static const prv_field_t prv_fields[] = {
 static size_t prv_type_size(uint8_t t)
 {
     return t == LLOC_PARAM_REAL ? sizeof(lloc_real_t) : t == LLOC_PARAM_U32 ? 4u : 1u;
+}
+
+/* The bytes a row covers in lloc_config_t: its type's, except a U32 row over a uint16_t field. */
+static size_t prv_row_size(const lloc_param_desc_t *d)
+{
+    if (d->type == LLOC_PARAM_U32 && d->size == 2u) {
+        assert_true(d->max.u32 <= UINT16_MAX);  /* the range keeps every value within the field */
+        return 2u;
+    }
+    assert_int_equal(d->size, prv_type_size(d->type));
+    return d->size;
 }
 
 /* A config with every byte (padding included) set, so memcmp is meaningful. */
@@ -70,16 +89,15 @@ static void test_table_covers_every_field(void **state)
             fail_msg("field %s has no parameter", prv_fields[f].name);
         }
         assert_int_equal(d->offset, prv_fields[f].offset);
-        assert_int_equal(prv_type_size(d->type), prv_fields[f].size);
+        assert_int_equal(prv_row_size(d), prv_fields[f].size);
     }
     /* and no two rows alias the same bytes, nor reach past the struct */
     for (size_t i = 0; i < lloc_params_count(); ++i) {
         const lloc_param_desc_t *a = lloc_params_at(i);
-        assert_true(a->offset + prv_type_size(a->type) <= sizeof(lloc_config_t));
+        assert_true(a->offset + prv_row_size(a) <= sizeof(lloc_config_t));
         for (size_t j = i + 1; j < lloc_params_count(); ++j) {
             const lloc_param_desc_t *b = lloc_params_at(j);
-            assert_true(a->offset + prv_type_size(a->type) <= b->offset ||
-                        b->offset + prv_type_size(b->type) <= a->offset);
+            assert_true(a->offset + prv_row_size(a) <= b->offset || b->offset + prv_row_size(b) <= a->offset);
         }
     }
     assert_null(lloc_params_at(lloc_params_count()));
@@ -110,6 +128,10 @@ static void test_ids_unique_and_in_module_range(void **state)
             block = 0x06u;
         } else if (strncmp(a->name, "app.", 4) == 0 || strncmp(a->name, "lrf.", 4) == 0) {
             block = 0x07u;  /* the firmware application (docs/app.md) */
+        } else if (strncmp(a->name, "integ.", 6) == 0) {
+            block = 0x08u;
+        } else if (strncmp(a->name, "reloc.", 6) == 0) {
+            block = 0x09u;
         } else {
             assert_null(strchr(a->name, '.'));
         }
@@ -183,6 +205,8 @@ static bool prv_cross_partners(const char *a, const char *b)
     static const char *const pairs[][2] = {
         {"lines.dist_thresh_min_m", "lines.dist_thresh_max_m"},
         {"lines.min_range_m", "lines.max_range_m"},
+        {"integ.degraded_after_ms", "integ.lost_after_ms"},
+        {"loc.start_unknown", "loc.map_source"},
     };
     for (size_t i = 0; i < sizeof pairs / sizeof pairs[0]; ++i) {
         if ((strcmp(a, pairs[i][0]) == 0 && strcmp(b, pairs[i][1]) == 0) ||
@@ -193,8 +217,27 @@ static bool prv_cross_partners(const char *a, const char *b)
     return false;
 }
 
+/* Partners of a cross-field rule set so that the whole envelope of row d is allowed: the
+ * DEGRADED time up to the largest LOST time, the LOST time down to a DEGRADED time of 0, an unknown
+ * start with a given map, the bad-scan share up to a good-scan share of 1 and back. */
+static void prv_permissive(lloc_config_t *c, const lloc_param_desc_t *d)
+{
+    if (strcmp(d->name, "integ.degraded_after_ms") == 0) {
+        c->integ.lost_after_ms = 60000u;
+    } else if (strcmp(d->name, "integ.lost_after_ms") == 0) {
+        c->integ.degraded_after_ms = 0u;
+    } else if (strcmp(d->name, "loc.start_unknown") == 0) {
+        c->loc.map_source = LLOC_LOC_MAP_GIVEN;
+    } else if (strcmp(d->name, "integ.min_explained_share") == 0) {
+        c->integ.good_share = LLOC_R(1.0);
+    } else if (strcmp(d->name, "integ.good_share") == 0) {
+        c->integ.min_explained_share = LLOC_R(0.0);
+    }
+}
+
 /* The table's ranges agree with lloc_config_validate: inside edges are accepted by set (the
- * whole config validates), values just outside are refused, by the table and by validate. */
+ * whole config validates, its cross-field partners permitting), values just outside are refused,
+ * by the table and by validate. */
 static void test_ranges_agree_with_validate(void **state)
 {
     (void)state;
@@ -203,6 +246,7 @@ static void test_ranges_agree_with_validate(void **state)
         for (int upper = 0; upper < 2; ++upper) {
             lloc_config_t c;
             prv_defaults(&c);
+            prv_permissive(&c, d);
             const char *bad = NULL;
             lloc_param_value_t in = prv_edge(d, upper != 0, false);
             const bool open = !upper && d->min_excl;
@@ -271,12 +315,26 @@ static void test_set_get_round_trip(void **state)
     assert_int_equal(g.type, LLOC_PARAM_I8);
     assert_int_equal(g.v.i32, -1);
 
+    /* a U32 row over a uint16_t field writes its 2 bytes only */
+    const lloc_param_desc_t *good = lloc_params_by_name("integ.good_after_scans");
+    const uint16_t walls_before = c.integ.min_wall_segments;
+    v = lloc_param_u32(77u);
+    assert_int_equal(lloc_params_set(&c, good->id, &v, &bad), LLOC_OK);
+    assert_int_equal(c.integ.good_after_scans, 77u);
+    assert_int_equal(c.integ.min_wall_segments, walls_before);
+    assert_int_equal(lloc_params_get(&c, good->id, &g), LLOC_OK);
+    assert_int_equal(g.type, LLOC_PARAM_U32);
+    assert_int_equal(g.v.u32, 77u);
+    v = lloc_param_u32(65536u + 7u);  /* would wrap to 7 in the field: refused by the range first */
+    assert_int_equal(lloc_params_set(&c, good->id, &v, &bad), LLOC_ERR_RANGE);
+    assert_int_equal(c.integ.good_after_scans, 77u);
+
     lloc_params_reset(&c);
     lloc_config_t d;
     prv_defaults(&d);
     for (size_t i = 0; i < lloc_params_count(); ++i) {
         const lloc_param_desc_t *p = lloc_params_at(i);
-        assert_memory_equal((const uint8_t *)&c + p->offset, (const uint8_t *)&d + p->offset, prv_type_size(p->type));
+        assert_memory_equal((const uint8_t *)&c + p->offset, (const uint8_t *)&d + p->offset, prv_row_size(p));
     }
 }
 
@@ -397,7 +455,8 @@ static void test_restart_rows_copy_and_same(void **state)
     (void)state;
     static const char *const restart[] = {"odom.track_m", "odom.counter_bits", "ekf.gate_prob",
                                           "ekf.init_sigma_xy_m", "ekf.init_sigma_theta_rad", "loc.map_source",
-                                          "app.x0_m", "app.y0_m", "app.theta0_rad", "lrf.baud"};
+                                          "loc.start_unknown", "app.x0_m", "app.y0_m", "app.theta0_rad",
+                                          "lrf.baud"};
     size_t n = 0;
     for (size_t i = 0; i < lloc_params_count(); ++i) {
         n += lloc_params_needs_restart(lloc_params_at(i)) ? 1u : 0u;
@@ -407,6 +466,9 @@ static void test_restart_rows_copy_and_same(void **state)
         assert_true(lloc_params_needs_restart(lloc_params_by_name(restart[i])));
     }
     assert_false(lloc_params_needs_restart(lloc_params_by_name("lines.dist_thresh_m")));
+    assert_false(lloc_params_needs_restart(lloc_params_by_name("loc.reloc_auto")));
+    assert_false(lloc_params_needs_restart(lloc_params_by_name("integ.lost_after_ms")));
+    assert_false(lloc_params_needs_restart(lloc_params_by_name("reloc.budget_ops")));
     assert_false(lloc_params_needs_restart(NULL));
 
     lloc_config_t a, b;

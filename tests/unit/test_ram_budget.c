@@ -13,12 +13,12 @@
 #include "lineloc/app.h"
 #include "lineloc/app_state.h"
 
-/* Budgets of sizeof(lloc_app_t), docs/app.md "Memory". F4: 32 KiB RAM = this + stack (4 KiB) +
- * the port's DMA/UART rings (2.4 KiB) + a margin (27 KiB since the consider states, 1.8 KiB, and
- * the heading history, docs/ekf.md). F1: 20 KiB = this + stack (2 KiB) + the port's buffers
- * (2.3 KiB) + 0.1 KiB. */
-#define RAM_BUDGET_APP_F4_B 27648u
-#define RAM_BUDGET_APP_F1_B 16000u
+/* Budgets of sizeof(lloc_app_t), docs/app.md "Memory". F4: 40 KiB RAM (issue 13 let it grow from
+ * 32 KiB for the global localization, docs/targets.md) = this + stack (4 KiB) + the port's DMA/UART
+ * rings (2.2 KiB) + a margin. F1: 20 KiB = this + stack (2 KiB) + the port's buffers (2.3 KiB): the
+ * image check (port.mk) has 80 B left at this budget. */
+#define RAM_BUDGET_APP_F4_B 33792u
+#define RAM_BUDGET_APP_F1_B 16200u
 
 #define PRV_A(m) {"app." #m, sizeof(((lloc_app_t *)0)->m)}
 #define PRV_L(m) {"loc." #m, sizeof(((lloc_localizer_t *)0)->m)}
@@ -29,7 +29,7 @@ static const ram_part_t prv_f4[] = {
     {"lloc_app_t", sizeof(lloc_app_t)},
     PRV_A(loc), PRV_L(work), PRV_W(cos_b), PRV_W(sin_b), PRV_W(pt), PRV_W(beam), PRV_W(gap), PRV_W(bits),
     PRV_W(dist), PRV_L(map), PRV_L(cfg), PRV_L(ekf), {"ekf.cs", sizeof(lloc_ekf_consider_t)}, PRV_L(hist),
-    PRV_L(odom), PRV_L(cnt),
+    PRV_L(odom), PRV_L(cnt), PRV_L(integ), PRV_L(reloc),
     PRV_A(diag), PRV_D(seg), PRV_D(pairs), PRV_D(upd),
     PRV_A(scan_next), PRV_A(sick_parser), PRV_A(sick),
     PRV_A(hl_ring), PRV_A(hl_rx), PRV_A(hl_msg), PRV_A(hl_frame), PRV_A(hl_tx), PRV_A(rx_chunk),
@@ -77,10 +77,13 @@ static void test_per_beam_scratch_and_single_copies(void **state)
     assert_true(sizeof(lloc_lines_work_t) <= per_beam_bits + 2u * 4u * LLOC_LINES_BIT_WORDS +
                                                  sizeof(lloc_real_t) * LLOC_LINES_MAX_N1 + 32u);
     /* one scan buffer in the app, one copy of the cycle's segments and pairs (in the diag); the
-     * localizer is its scratch, its map, the EKF's consider states and the heading history */
+     * localizer is its scratch, its map, the EKF's consider states, the heading history, the
+     * integrity monitor and the search */
+    const size_t search = LLOC_CFG_RELOC ? sizeof(((lloc_localizer_t *)0)->reloc) : 0u;
     assert_true(sizeof(lloc_localizer_t) < sizeof(lloc_lines_work_t) + sizeof(lloc_map_t) +
                                                sizeof(lloc_ekf_consider_t) +
-                                               sizeof(((lloc_localizer_t *)0)->hist) + 1024u);
+                                               sizeof(((lloc_localizer_t *)0)->hist) + sizeof(lloc_integ_t) +
+                                               search + 1024u);
     /* the hostlink sender packs and encodes in the caller's frame buffer: no payload copy */
     assert_true(sizeof(lloc_hostlink_tx_t) < 64u);
     /* the default ring holds one cycle's largest telemetry */

@@ -29,10 +29,22 @@ sys.path.insert(0, str(ROOT / "tests" / "target"))
 
 import qemu_io  # noqa: E402
 
-from lineloc.localizer import FLAG_SCAN_USED  # noqa: E402
+from lineloc.localizer import FLAG_LOST, FLAG_SCAN_USED  # noqa: E402
+from lineloc.reloc_eval import MODE_NO_CAMERA, Trial  # noqa: E402
 from lineloc.sim import SimConfig, simulate  # noqa: E402
+from lineloc.sim.sil import stated_map_rows  # noqa: E402
 
 GOAL_INSNS = 150_000  # under 1 ms at 168 MHz with one instruction per clock
+GOAL_SEARCH_INSNS = 1_500_000  # issue 13: any cycle while searching (under 9 % of 100 ms)
+# searching runs: (trial, what): a given map (the stated survey), the search's own default budget
+SEARCH_TRIALS: tuple[tuple[Trial, str], ...] = (
+    (Trial("unknown", "paper_room", 1201), "paper room, unknown start, camera"),
+    (Trial("unknown", "paper_room", 1201, MODE_NO_CAMERA), "paper room, unknown start, no camera"),
+    (Trial("kidnap", "paper_room", 1001), "paper room, kidnap while standing, camera"),
+    (Trial("kidnap", "l_corridor", 2001, driving=True), "L corridor, kidnap while driving, camera"),
+    (Trial("unknown", "hall", 4201, MODE_NO_CAMERA), "hall, unknown start, no camera"),
+    (Trial("unknown", "sym_room", 5201, MODE_NO_CAMERA), "symmetric room, unknown, no camera"),
+)
 F_CPU_HZ = 168e6
 TIMEOUT_S = 120.0
 M4F_MACHINE = qemu_io.MACHINES["m4f"]
@@ -110,7 +122,7 @@ def truncated_input(src: Path, dst: Path, n_cycles: int, log_n: int) -> None:
     if n_cycles > log_n:
         raise ValueError("more cycles than the input has")
     data = src.read_bytes()
-    off = 24
+    off = qemu_io.header_size(data)
     for _ in range(n_cycles):
         has_scan, has_head = data[off + 16], data[off + 17]
         nb = int.from_bytes(data[off + 18 : off + 20], "little")
@@ -120,6 +132,40 @@ def truncated_input(src: Path, dst: Path, n_cycles: int, log_n: int) -> None:
 
 def stats(x: np.ndarray) -> tuple[int, int, int, int]:
     return int(x.min()), int(np.median(x)), int(np.percentile(x, 95)), int(x.max())
+
+
+def searching_rows(args: argparse.Namespace) -> tuple[list[str], int]:
+    """Count the searching runs; Markdown rows and the largest count of a searching cycle."""
+    rows: list[str] = []
+    worst = 0
+    for trial, what in SEARCH_TRIALS:
+        log = simulate(trial.world, trial.sim_config())
+        inp, out, cnt = args.work / "s_in.bin", args.work / "s_out.bin", args.work / "s_counts.txt"
+        unknown = trial.kind == "unknown"
+        n = qemu_io.write_input(inp, log, trial.mode, pose0=(0.0, 0.0, 0.0) if unknown else None,
+                                map_rows=stated_map_rows(log), start_unknown=unknown,
+                                budget_ops=args.budget)
+        counts = np.asarray(
+            plugin_counts(args.elf, args.plugin.resolve(), inp, out, cnt), dtype=np.int64
+        )
+        if counts.size != n:
+            raise SystemExit(f"error: {counts.size} counted cycles, {n} in the input")
+        rec = qemu_io.read_output(out).rec
+        lost = (rec["flags"] & FLAG_LOST) != 0
+        track = ~lost & (np.arange(n) >= 2)
+        for name, sel in (("searching (LOST)", lost), ("tracking", track)):
+            if not sel.any():
+                rows.append(f"| {what} | {name} | 0 | | | | | | |")
+                continue
+            mn, med, p95, mx = stats(counts[sel])
+            goal = GOAL_SEARCH_INSNS if name.startswith("searching") else GOAL_INSNS
+            if name.startswith("searching"):
+                worst = max(worst, mx)
+            rows.append(f"| {what} | {name} | {int(sel.sum())} | {mn:,} | {med:,} | {p95:,} | "
+                        f"{mx:,} | {mx / F_CPU_HZ * 1e3:.3f} ms | "
+                        f"{'yes' if mx <= goal else 'no'} (<= {goal:,}) |")
+            print(f"  {what:44s} {name:17s} n={int(sel.sum()):4d} median {med:8d} max {mx:8d}")
+    return rows, worst
 
 
 def main() -> None:
@@ -132,6 +178,9 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=30.0, help="simulated seconds")
     ap.add_argument("--trace-cycles", type=int, default=4,
                     help="cycles cross-checked against the exec trace (0: none)")
+    ap.add_argument("--budget", type=int, default=None,
+                    help="reloc.budget_ops of the searching runs (default: the configuration's)")
+    ap.add_argument("--no-search", action="store_true", help="skip the searching runs")
     args = ap.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
     inp, out, cnt = args.work / "in.bin", args.work / "out.bin", args.work / "counts.txt"
@@ -215,6 +264,28 @@ def main() -> None:
         "the chip comes later (DWT CYCCNT, which QEMU reads as 0).",
         "",
     ]
+    if not args.no_search:
+        print("searching runs (given map, lost on purpose):")
+        srows, worst = searching_rows(args)
+        budget = "the default `reloc.budget_ops`" if args.budget is None else \
+            f"`reloc.budget_ops` {args.budget}"
+        lines += [
+            "## While searching (issue 13)",
+            "",
+            "Runs from `make reloc-eval`'s trials, localized on the image with the stated survey "
+            f"as the given map and {budget}: an unknown start (`loc.start_unknown`, the search "
+            "from cycle 0) or a kidnap at 12 s. A cycle counts as searching when its diagnostics "
+            "carry LOST; the rest after cycle 1 as tracking. Goal: <= "
+            f"{GOAL_SEARCH_INSNS:,} instructions in any cycle while searching (8.9 % of the "
+            "100 ms cycle at 168 MHz, 1 IPC).",
+            "",
+            "| run | cycles | n | min | median | p95 | max | max at 168 MHz, 1 IPC | within goal |",
+            "|---|---|---:|---:|---:|---:|---:|---:|---|",
+            *srows,
+            "",
+            f"Largest searching cycle: {worst:,} instructions.",
+            "",
+        ]
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text("\n".join(lines))

@@ -155,11 +155,12 @@ static void prv_update_flags(lloc_app_t *app)
     }
     const bool heading_ok = app->heading_fused_ever && dg->t_us - app->last_heading_fused_us <= LLOC_APP_HEADING_OK_US;
     fl = heading_ok ? (fl | LLOC_APP_F_HEADING_OK) : (fl & ~LLOC_APP_F_HEADING_OK);
-    const lloc_real_t sxy2 = LLOC_APP_LOST_SIGMA_XY_M * LLOC_APP_LOST_SIGMA_XY_M;
-    const lloc_real_t sth2 = LLOC_APP_LOST_SIGMA_THETA_RAD * LLOC_APP_LOST_SIGMA_THETA_RAD;
-    const lloc_real_t pxy = dg->P[0][0] + dg->P[1][1];
-    const bool lost = !(pxy <= sxy2) || !(dg->P[2][2] <= sth2);  /* NaN counts as lost */
-    fl = lost ? (fl | LLOC_APP_F_LOST) : (fl & ~LLOC_APP_F_LOST);
+    fl &= ~(LLOC_APP_F_LOST | LLOC_APP_F_DEGRADED);
+    if (dg->integ.state == LLOC_INTEG_LOST) {
+        fl |= LLOC_APP_F_LOST;
+    } else if (dg->integ.state == LLOC_INTEG_DEGRADED) {
+        fl |= LLOC_APP_F_DEGRADED;
+    }
     app->flags = fl;
 }
 

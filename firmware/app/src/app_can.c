@@ -1,5 +1,6 @@
-/* CAN: camera headings and parameter requests in; pose, covariance, status and parameter
- * responses out (docs/app.md, "CAN"; frames: docs/protocol/can.md). */
+/* CAN: camera headings, parameter requests and commands in; pose, covariance, status, integrity,
+ * parameter responses and command acknowledgements out (docs/app.md, "CAN"; frames:
+ * docs/protocol/can.md). */
 #include <string.h>
 
 #include "app_priv.h"
@@ -12,6 +13,7 @@ void lloc_app_can_start(lloc_app_t *app)
     lloc_can_tx_init(&app->can_tx);
     app->heading_next_valid = false;
     app->can_pose_countdown = 0u;
+    app->can_sigma_seq = 0xFFu;
 }
 
 static void prv_send(lloc_app_t *app, const lloc_can_frame_t *f)
@@ -98,6 +100,43 @@ static void prv_param(lloc_app_t *app, const lloc_hal_can_frame_t *f)
     }
 }
 
+/* SetPose (with the sigmas of a SetPoseSigma of the same CmdSeq, else ekf.init_sigma_*),
+ * SetPoseSigma (staged), Relocalize: each answered by one CommandAck. */
+static void prv_cmd(lloc_app_t *app, const lloc_hal_can_frame_t *f)
+{
+    lloc_can_cmd_t c;
+    lloc_status_t st = lloc_can_cmd_decode(f->id, f->dlc, f->data, &c);
+    if (st == LLOC_ERR_FORMAT) {
+        app->stats.can_cmd_refused++;  /* wrong DLC: no seq to echo, not answered */
+        return;
+    }
+    uint8_t detail = c.bad_arg;
+    if (st == LLOC_OK && c.kind == LLOC_CAN_CMD_SET_POSE_SIGMA) {
+        app->can_sigma_seq = c.seq;
+        app->can_sigma_xy_m = c.sigma_xy_m;
+        app->can_sigma_theta_rad = c.sigma_theta_rad;
+    } else if (st == LLOC_OK && c.kind == LLOC_CAN_CMD_SET_POSE) {
+        const bool staged = app->can_sigma_seq == c.seq;
+        const lloc_real_t a[5] = {c.x_m, c.y_m, c.theta_rad,
+                                  staged ? app->can_sigma_xy_m : app->loc.cfg.ekf.init_sigma_xy_m,
+                                  staged ? app->can_sigma_theta_rad : app->loc.cfg.ekf.init_sigma_theta_rad};
+        app->can_sigma_seq = 0xFFu;  /* the sigmas belong to this pose only */
+        st = lloc_app_cmd_set_pose(app, a, &detail);
+    } else if (st == LLOC_OK) {
+        st = lloc_app_cmd_relocalize(app, &detail);
+    }
+    app->stats.can_cmd_requests++;
+    if (st != LLOC_OK) {
+        app->stats.can_cmd_refused++;
+    }
+    uint8_t state, reloc;
+    lloc_app_integ_now(app, &state, &reloc);
+    lloc_can_frame_t out;
+    if (lloc_can_cmd_ack_encode(&c, st, detail, state, reloc, &out) == LLOC_OK) {
+        prv_send(app, &out);
+    }
+}
+
 void lloc_app_can_poll(lloc_app_t *app)
 {
     unsigned i = 0u;
@@ -114,6 +153,8 @@ void lloc_app_can_poll(lloc_app_t *app)
             prv_heading(app, &f, now);
         } else if (f.id == LLOC_CAN_ID_PARAM_REQUEST) {
             prv_param(app, &f);
+        } else if (f.id >= LLOC_CAN_ID_SET_POSE && f.id <= LLOC_CAN_ID_RELOCALIZE) {
+            prv_cmd(app, &f);
         } else {
             app->stats.can_rx_ignored++;
         }
@@ -147,6 +188,9 @@ static uint8_t prv_health(const lloc_app_t *app)
     }
     if ((fl & LLOC_APP_F_RESTART_PENDING) != 0u) {
         h |= LLOC_CAN_HEALTH_RESTART_PENDING;
+    }
+    if ((fl & LLOC_APP_F_DEGRADED) != 0u) {
+        h |= LLOC_CAN_HEALTH_DEGRADED;
     }
     return h;
 }
@@ -183,6 +227,14 @@ void lloc_app_can_cycle(lloc_app_t *app)
     s.lines_fused = lines;
     s.lrf_errors = app->sick_parser.stats.crc_errors + app->sick.stats.timeouts;
     if (lloc_can_status_encode(&app->can_tx, &s, &f1) == LLOC_OK) {
+        prv_send(app, &f1);
+    }
+    const lloc_loc_integ_t *ig = &app->diag.integ;
+    const lloc_can_integ_t g = {ig->state, ig->reasons, ig->reloc_status, ig->reloc_reason,
+                                (app->diag.flags & LLOC_LOC_F_POSE_SET) != 0u ? 1u : 0u,
+                                (app->diag.flags & LLOC_LOC_F_RELOC_FOUND) != 0u ? 1u : 0u,
+                                ig->n_hyp, ig->best_score, ig->second_score, ig->explained_share, ig->bad_ms};
+    if (lloc_can_integ_encode(&app->can_tx, &g, &f1) == LLOC_OK) {
         prv_send(app, &f1);
     }
 }

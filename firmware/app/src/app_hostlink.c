@@ -1,5 +1,5 @@
 /* The hostlink: per-cycle telemetry in the capture's order (docs/sil.md), STATUS once per second,
- * parameter requests and their answers, log lines; whole frames through a byte ring
+ * parameter requests and commands with their answers, log lines; whole frames through a byte ring
  * (docs/app.md, "Hostlink"). */
 #include <string.h>
 
@@ -164,6 +164,38 @@ static void prv_param_req(lloc_app_t *app, uint16_t req_seq, const lloc_hl_param
     lloc_app_hl_param_resp(app, req_seq, rq->op, rq->param_id, st);
 }
 
+/* The wire's enums are the core's. */
+_Static_assert(LLOC_HL_INTEG_STATE_MAX == LLOC_INTEG_LOST && LLOC_HL_RELOC_STATUS_MAX == LLOC_RELOC_REFUSED,
+               "INTEG enums");
+
+/* Answer one CMD with one CMD_RESP (an unknown command: LLOC_ERR_NOT_FOUND). */
+static void prv_cmd(lloc_app_t *app, uint16_t req_seq, const lloc_hl_cmd_t *c)
+{
+    lloc_status_t st = LLOC_ERR_NOT_FOUND;
+    uint8_t detail = 0u;
+    if (c->cmd == LLOC_HL_CMD_SET_POSE) {
+        lloc_real_t a[LLOC_HL_CMD_NARGS];
+        for (size_t i = 0; i < LLOC_HL_CMD_NARGS; ++i) {
+            a[i] = (lloc_real_t)c->arg[i];
+        }
+        st = lloc_app_cmd_set_pose(app, a, &detail);
+    } else if (c->cmd == LLOC_HL_CMD_RELOCALIZE) {
+        st = lloc_app_cmd_relocalize(app, &detail);
+    }
+    app->stats.hl_cmd_requests++;
+    if (st != LLOC_OK) {
+        app->stats.hl_cmd_refused++;
+    }
+    lloc_hl_cmd_resp_t *r = &app->hl_msg.u.cmd_resp;
+    app->hl_msg.type = LLOC_HL_CMD_RESP;
+    r->req_seq = req_seq;
+    r->cmd = c->cmd;
+    r->detail = detail;
+    r->result = (int16_t)st;
+    lloc_app_integ_now(app, &r->state, &r->reloc_status);
+    lloc_app_hl_send(app);
+}
+
 static void prv_feed(lloc_app_t *app, const uint8_t *p, size_t n)
 {
     size_t off = 0u;
@@ -175,13 +207,18 @@ static void prv_feed(lloc_app_t *app, const uint8_t *p, size_t n)
             break;
         }
         const lloc_hostlink_frame_t *fr = &app->hl_rx.frame;
-        if (fr->type != LLOC_HL_PARAM_REQ) {
+        if (fr->type != LLOC_HL_PARAM_REQ && fr->type != LLOC_HL_CMD) {
             app->stats.hl_rx_ignored++;
             continue;
         }
         lloc_hl_msg_t *m = &app->hl_msg;
         if (lloc_hostlink_msg_unpack(fr->type, fr->payload, fr->len, m) != LLOC_OK) {
             app->stats.hl_rx_ignored++;  /* the receiver checked the layout already */
+            continue;
+        }
+        if (fr->type == LLOC_HL_CMD) {
+            const lloc_hl_cmd_t c = m->u.cmd;  /* hl_msg is reused for the answer */
+            prv_cmd(app, fr->seq, &c);
             continue;
         }
         const lloc_hl_param_req_t rq = m->u.param_req;  /* hl_msg is reused for the answers */
@@ -214,6 +251,36 @@ static void prv_pose(lloc_app_t *app)
     p->p_yt_m_rad = (float)dg->P[1][2];
     p->p_tt_rad2 = (float)dg->P[2][2];
     lloc_app_hl_send(app);
+}
+
+static void prv_integ(lloc_app_t *app)
+{
+    const lloc_loc_diag_t *dg = &app->diag;
+    const lloc_loc_integ_t *ig = &dg->integ;
+    lloc_hl_integ_t *g = &app->hl_msg.u.integ;
+    app->hl_msg.type = LLOC_HL_INTEG;
+    g->t_us = (uint32_t)app->in.t_us;
+    g->flags = dg->flags;
+    g->state = ig->state;
+    g->reasons = ig->reasons;
+    g->reloc_status = ig->reloc_status;
+    g->reloc_reason = ig->reloc_reason;
+    g->n_hyp = ig->n_hyp;
+    g->bad_ms = ig->bad_ms;
+    g->explained_share = (float)ig->explained_share;
+    g->nis_mean = (float)ig->nis_mean;
+    g->best_score = (float)ig->best_score;
+    g->second_score = (float)ig->second_score;
+    g->best_x_m = (float)ig->best_pose.x_m;
+    g->best_y_m = (float)ig->best_pose.y_m;
+    g->best_theta_rad = (float)ig->best_pose.theta_rad;
+    g->reloc_ops = ig->reloc_ops;
+    g->lost = dg->counters.lost;
+    g->degraded = dg->counters.degraded;
+    g->reloc_found = dg->counters.reloc_found;
+    g->reloc_refused = dg->counters.reloc_refused;
+    g->poses_set = dg->counters.poses_set;
+    lloc_app_hl_send(app);  /* an enum out of range is refused (counted): a bug, not traffic */
 }
 
 static void prv_segments(lloc_app_t *app, uint32_t t_us)
@@ -395,6 +462,7 @@ void lloc_app_hl_cycle(lloc_app_t *app, const lloc_scan_t *scan)
         tk->right_raw = in->right_raw;
         lloc_app_hl_send(app);
         prv_pose(app);
+        prv_integ(app);
         if (scan != NULL) {
             prv_segments(app, scan->t_us);
             prv_pairs(app, scan->t_us);

@@ -40,6 +40,15 @@ LLOC_MUST_CHECK lloc_status_t lloc_app_param_from_real(const lloc_param_desc_t *
                                                        lloc_param_value_t *out);
 void lloc_app_flash_bind(lloc_app_t *app);
 
+/* ---- app_cmd.c: the host's commands, from either link ---- */
+/* a = x_m, y_m, theta_rad, sigma_xy_m, sigma_theta_rad (world); *detail: LLOC_HL_CMD_ARG_* of a refusal.
+ * @return lloc_loc_set_pose's status (the pose takes effect at the next cycle). */
+LLOC_MUST_CHECK lloc_status_t lloc_app_cmd_set_pose(lloc_app_t *app, const lloc_real_t a[5], uint8_t *detail);
+/* *detail: LLOC_HL_CMD_WHY_* of a refusal. @return lloc_loc_relocalize's status. */
+LLOC_MUST_CHECK lloc_status_t lloc_app_cmd_relocalize(lloc_app_t *app, uint8_t *detail);
+/* The integrity state and the search's status right now (for the answers). */
+void lloc_app_integ_now(const lloc_app_t *app, uint8_t *state, uint8_t *reloc_status);
+
 /* ---- app_lrf.c ---- */
 LLOC_MUST_CHECK lloc_status_t lloc_app_lrf_start(lloc_app_t *app);
 void lloc_app_lrf_poll(lloc_app_t *app);

@@ -9,6 +9,10 @@ void lloc_config_default(lloc_config_t *cfg)
     lloc_lines_cfg_default(&cfg->lines);
     lloc_match_cfg_default(&cfg->match);
     lloc_loc_cfg_default(&cfg->loc);
+    lloc_integ_cfg_default(&cfg->integ);
+#if LLOC_CFG_RELOC
+    lloc_reloc_cfg_default(&cfg->reloc);
+#endif
     lloc_app_cfg_default(&cfg->app);
 }
 
@@ -88,6 +92,18 @@ lloc_status_t lloc_config_validate(const lloc_config_t *cfg, const char **bad_fi
         if (bad == NULL) {
             bad = "loc";
         }
+    } else if (lloc_integ_cfg_validate(&cfg->integ, &bad) != LLOC_OK) {
+        if (bad == NULL) {
+            bad = "integ";
+        }
+#if LLOC_CFG_RELOC
+    } else if (lloc_reloc_cfg_validate(&cfg->reloc, &bad) != LLOC_OK) {
+        if (bad == NULL) {
+            bad = "reloc";
+        }
+#endif
+    } else if (cfg->loc.start_unknown != 0u && cfg->loc.map_source != LLOC_LOC_MAP_GIVEN) {
+        bad = "loc.start_unknown";  /* a first-scan map is placed at the start pose: it must be known */
     } else if (lloc_app_cfg_validate(&cfg->app, &bad) != LLOC_OK) {
         if (bad == NULL) {
             bad = "app";

@@ -77,7 +77,7 @@ lloc_status_t lloc_lines_cfg_validate(const lloc_lines_cfg_t *cfg, const char **
     if (cfg == NULL) {
         return LLOC_ERR_ARG;
     }
-    if (cfg->algorithm > LLOC_LINES_ALGO_SPLIT_MERGE) {
+    if (cfg->algorithm > LLOC_LINES_ALGO_MAX) {
         bad = "lines.algorithm";
     } else if (cfg->fit > LLOC_LINES_FIT_SLOPE) {
         bad = "lines.fit";
@@ -942,6 +942,7 @@ static void prv_lsq(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, const uin
 
 /* ---- split and merge ----------------------------------------------------------------------- */
 
+#if LLOC_CFG_LINES_SPLIT_MERGE
 /* Largest distance of a point in [s, e] to the TLS (or slope) fit of [s, e]; < 0 if no line. */
 static lloc_real_t prv_max_resid(const lloc_lines_cfg_t *cfg, const lloc_lines_work_t *w, size_t s, size_t e)
 {
@@ -1088,6 +1089,7 @@ static void prv_split_merge(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, c
 }
 
 /* ---- entry point ---------------------------------------------------------------------------- */
+#endif /* LLOC_CFG_LINES_SPLIT_MERGE */
 
 lloc_status_t lloc_lines_extract(const lloc_lines_cfg_t *cfg, const lloc_scan_t *scan, lloc_lines_work_t *work,
                                  lloc_segment_t *out, size_t cap, size_t *n_out, lloc_lines_stats_t *stats)
@@ -1140,9 +1142,12 @@ lloc_status_t lloc_lines_extract_moving(const lloc_lines_cfg_t *cfg, const lloc_
     size_t n_pts = 0;
     lloc_status_t rc = prv_points(cfg, scan, moving ? &dsk : NULL, work, &n_pts, &st);
     if (rc == LLOC_OK) {
+#if LLOC_CFG_LINES_SPLIT_MERGE
         if (cfg->algorithm == LLOC_LINES_ALGO_SPLIT_MERGE) {
             prv_split_merge(cfg, work, scan->range_mm, n_pts, out, cap, n_out, &st);
-        } else {
+        } else
+#endif
+        {
             prv_lsq(cfg, work, scan->range_mm, n_pts, out, cap, n_out, &st);
         }
         rc = st.n_full > 0u ? LLOC_ERR_FULL : LLOC_OK;

@@ -14,6 +14,8 @@ void lloc_loc_cfg_default(lloc_loc_cfg_t *cfg)
     cfg->lrf_x_m = LLOC_R(0.0);
     cfg->lrf_y_m = LLOC_R(0.0);
     cfg->lrf_yaw_rad = LLOC_R(0.0);
+    cfg->start_unknown = 0u;
+    cfg->reloc_auto = 1u;
 }
 
 static bool prv_in(lloc_real_t x, lloc_real_t lim) { return x >= -lim && x <= lim; }  /* NaN fails */
@@ -40,12 +42,19 @@ lloc_status_t lloc_loc_cfg_validate(const lloc_loc_cfg_t *cfg, const char **bad_
         bad = "loc.lrf_y_m";
     } else if (!prv_in(cfg->lrf_yaw_rad, LLOC_LOC_MAX_YAW_RAD)) {
         bad = "loc.lrf_yaw_rad";
+    } else if (cfg->start_unknown > 1u) {
+        bad = "loc.start_unknown";
+    } else if (cfg->reloc_auto > 1u) {
+        bad = "loc.reloc_auto";
     }
     if (bad_field != NULL) {
         *bad_field = bad;
     }
     return bad == NULL ? LLOC_OK : LLOC_ERR_RANGE;
 }
+
+static void prv_become_lost(lloc_localizer_t *loc, uint8_t reason, bool was_lost);
+static void prv_search_start(lloc_localizer_t *loc);
 
 /* The module state points into its own config copy: re-point every step, so a localizer that
  * was copied as a whole (memcpy, struct assignment) still uses its own configuration. */
@@ -83,6 +92,18 @@ lloc_status_t lloc_loc_init(lloc_localizer_t *loc, const lloc_config_t *cfg, con
     loc->have_scan = false;
     loc->have_heading = false;
     memset(&loc->cnt, 0, sizeof loc->cnt);
+    lloc_integ_init(&loc->integ);
+#if LLOC_CFG_RELOC
+    lloc_reloc_init(&loc->reloc);
+    loc->reloc_motion = (lloc_pose_t){LLOC_R(0.0), LLOC_R(0.0), LLOC_R(0.0)};
+#endif
+    loc->pose_pending = 0u;
+    memset(&loc->pending_pose, 0, sizeof loc->pending_pose);
+    loc->pending_sigma_xy_m = LLOC_R(0.0);
+    loc->pending_sigma_theta_rad = LLOC_R(0.0);
+    if (loc->cfg.loc.start_unknown != 0u) {
+        prv_become_lost(loc, LLOC_INTEG_R_START, false);  /* the search starts once there is a map */
+    }
     return st;  /* LLOC_OK: config and pose were checked above */
 }
 
@@ -103,10 +124,294 @@ lloc_status_t lloc_loc_set_map(lloc_localizer_t *loc, const lloc_map_t *map)
      * built elsewhere from one pose) too */
     lloc_ekf_consider_reset(&loc->ekf, &loc->map.anchor);
     loc->cnt.map_lines = loc->map.n;
+    if (loc->integ.state == LLOC_INTEG_LOST) {
+        prv_search_start(loc);  /* search the new map (an unknown start waits for one) */
+    }
     return LLOC_OK;
 }
 
 const lloc_map_t *lloc_loc_map(const lloc_localizer_t *loc) { return loc != NULL ? &loc->map : NULL; }
+
+/* ---- lost and found (integrity.h, reloc.h; docs/integrity.md) ------------------------------- */
+
+/* The covariance of a lost estimate: the position anywhere within lost_sigma_xy_m, the heading
+ * unknown (a camera heading, the only measurement fused while lost, brings it back). */
+static void prv_lost_cov(const lloc_localizer_t *loc, lloc_real_t P[LLOC_NX][LLOC_NX])
+{
+    const lloc_real_t s = loc->cfg.integ.lost_sigma_xy_m;
+    memset(P, 0, sizeof(lloc_real_t) * LLOC_NX * LLOC_NX);
+    P[LLOC_IX][LLOC_IX] = s * s;
+    P[LLOC_IY][LLOC_IY] = s * s;
+    P[LLOC_ITH][LLOC_ITH] = LLOC_R(3.14159265) * LLOC_R(3.14159265);
+}
+
+#if LLOC_CFG_RELOC
+/* Does the search run while lost? Always when asked for (command, unknown start), else by config. */
+static bool prv_search_wanted(const lloc_localizer_t *loc)
+{
+    return loc->integ.state == LLOC_INTEG_LOST &&
+           (loc->cfg.loc.reloc_auto != 0u ||
+            (loc->integ.reasons & (LLOC_INTEG_R_COMMAND | LLOC_INTEG_R_START)) != 0u);
+}
+#endif
+
+/* (Re)start the search against the current map if it is wanted. */
+static void prv_search_start(lloc_localizer_t *loc)
+{
+#if LLOC_CFG_RELOC
+    lloc_reloc_init(&loc->reloc);
+    loc->reloc_motion = (lloc_pose_t){LLOC_R(0.0), LLOC_R(0.0), LLOC_R(0.0)};
+    if (!prv_search_wanted(loc) || loc->map.n == 0u) {
+        return;  /* IDLE: an empty map waits for lloc_loc_set_map */
+    }
+    if (lloc_reloc_start(&loc->reloc, &loc->cfg.reloc, &loc->map) != LLOC_OK) {
+        loc->cnt.reloc_refused++;  /* REFUSED with its reason: stays lost, says why */
+    }
+#else
+    (void)loc;
+#endif
+}
+
+/* The estimate is lost (was_lost: it already was before this verdict): say so in P, stop fusing
+ * lines (prv_fuse_scan), search. reason: forced with this reason; 0: the monitor's own verdict. */
+static void prv_become_lost(lloc_localizer_t *loc, uint8_t reason, bool was_lost)
+{
+    if (reason != 0u) {
+        lloc_integ_force_lost(&loc->integ, reason);
+    }
+    if (!was_lost) {
+        loc->cnt.lost++;
+        lloc_pose_t pose;
+        lloc_real_t P[LLOC_NX][LLOC_NX];
+        lloc_ekf_get_pose(&loc->ekf, &pose);
+        prv_lost_cov(loc, P);
+        const lloc_status_t st = lloc_ekf_set_state(&loc->ekf, &pose, &P[0][0]);
+        (void)st;  /* a finite pose (the EKF keeps no other) and a diagonal P: cannot fail */
+    }
+    prv_search_start(loc);
+}
+
+/* A new pose (found by the search, or from the host): the EKF restarts there. */
+static lloc_status_t prv_new_pose(lloc_localizer_t *loc, const lloc_pose_t *pose, const lloc_real_t *P)
+{
+    const lloc_status_t st = lloc_ekf_set_state(&loc->ekf, pose, P);
+    if (st == LLOC_OK) {
+        lloc_integ_new_pose(&loc->integ);
+#if LLOC_CFG_RELOC
+        lloc_reloc_init(&loc->reloc);
+#endif
+    }
+    return st;
+}
+
+lloc_status_t lloc_loc_set_pose(lloc_localizer_t *loc, const lloc_pose_t *pose, lloc_real_t sigma_xy_m,
+                                lloc_real_t sigma_theta_rad)
+{
+    if (loc == NULL || pose == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    if (!lloc_isfinite(pose->x_m) || !lloc_isfinite(pose->y_m) || !lloc_isfinite(pose->theta_rad) ||
+        !lloc_isfinite(sigma_xy_m) || !lloc_isfinite(sigma_theta_rad)) {
+        return LLOC_ERR_NONFINITE;
+    }
+    if (!(sigma_xy_m > LLOC_R(0.0)) || sigma_xy_m > LLOC_R(1000.0) || !(sigma_theta_rad > LLOC_R(0.0)) ||
+        sigma_theta_rad > LLOC_R(3.14159265) || !prv_in(pose->x_m, LLOC_APP_MAX_POSE0_M) ||
+        !prv_in(pose->y_m, LLOC_APP_MAX_POSE0_M)) {
+        return LLOC_ERR_RANGE;
+    }
+    loc->pending_pose = *pose;
+    loc->pending_pose.theta_rad = lloc_wrap_pi(pose->theta_rad);
+    loc->pending_sigma_xy_m = sigma_xy_m;
+    loc->pending_sigma_theta_rad = sigma_theta_rad;
+    loc->pose_pending = 1u;
+    return LLOC_OK;
+}
+
+lloc_status_t lloc_loc_relocalize(lloc_localizer_t *loc)
+{
+    if (loc == NULL) {
+        return LLOC_ERR_ARG;
+    }
+#if LLOC_CFG_RELOC
+    if (loc->map.n == 0u) {
+        return LLOC_ERR_STATE;
+    }
+    /* the map must be able to fix a pose before the estimate is given up */
+    lloc_reloc_t *r = &loc->reloc;
+    if (lloc_reloc_start(r, &loc->cfg.reloc, &loc->map) != LLOC_OK) {
+        const uint8_t why = r->reason;
+        lloc_reloc_init(r);
+        if (loc->integ.state == LLOC_INTEG_LOST) {
+            r->status = LLOC_RELOC_REFUSED;  /* a running search is no better off */
+            r->reason = why;
+        }
+        return LLOC_ERR_DEGENERATE;
+    }
+    loc->pose_pending = 0u;
+    prv_become_lost(loc, LLOC_INTEG_R_COMMAND, loc->integ.state == LLOC_INTEG_LOST);
+    return LLOC_OK;
+#else
+    (void)loc;
+    return LLOC_ERR_STATE;
+#endif
+}
+
+/* The arc of one odometry piece (midpoint rule), composed onto the search's motion. */
+static void prv_motion_add(lloc_localizer_t *loc, const lloc_odom_delta_t *d)
+{
+#if LLOC_CFG_RELOC
+    lloc_pose_t *m = &loc->reloc_motion;
+    const lloc_real_t half = m->theta_rad + LLOC_R(0.5) * d->dtheta_rad;
+    m->x_m += d->ds_m * LLOC_COS(half);
+    m->y_m += d->ds_m * LLOC_SIN(half);
+    m->theta_rad = lloc_wrap_pi(m->theta_rad + d->dtheta_rad);
+#else
+    (void)loc;
+    (void)d;
+#endif
+}
+
+/* One step of the search: with this scan's segments (robot frame) or none. FOUND restarts the EKF
+ * at the hypothesis's pose. @return true when it did. */
+static bool prv_search_step(lloc_localizer_t *loc, const lloc_segment_t *seg, size_t n, const lloc_scan_t *scan,
+                            const lloc_pose_t *sensor, lloc_loc_diag_t *diag)
+{
+#if LLOC_CFG_RELOC
+    lloc_reloc_t *r = &loc->reloc;
+    if (r->status == LLOC_RELOC_IDLE || r->status == LLOC_RELOC_REFUSED) {
+        return false;
+    }
+    /* the camera's absolute heading, as the EKF holds it while lost (only headings are fused) */
+    lloc_reloc_heading_t h = {0u, LLOC_R(0.0), LLOC_R(0.0)};
+    const lloc_real_t pth = loc->ekf.P[LLOC_ITH][LLOC_ITH];
+    if (loc->cfg.loc.mode == LLOC_LOC_MODE_LRF_CAMERA && loc->have_heading && pth < LLOC_R(0.25)) {
+        h.valid = 1u;
+        h.heading_rad = loc->ekf.x[LLOC_ITH];
+        h.var_rad2 = pth;
+    }
+    lloc_reloc_result_t res;
+    const lloc_status_t st = lloc_reloc_step(r, &loc->cfg.reloc, &loc->map, seg, n, scan, sensor,
+                                             &loc->reloc_motion, &h, &res);
+    loc->reloc_motion = (lloc_pose_t){LLOC_R(0.0), LLOC_R(0.0), LLOC_R(0.0)};
+    diag->integ.reloc_ops = res.ops;
+    if (st != LLOC_OK || res.status != LLOC_RELOC_FOUND) {
+        return false;
+    }
+    if (prv_new_pose(loc, &res.pose, &res.P[0][0]) != LLOC_OK) {
+        return false;  /* a non-finite or non-PD result: the search goes on (reloc re-initialised) */
+    }
+    diag->flags |= LLOC_LOC_F_RELOC_FOUND;
+    loc->cnt.reloc_found++;
+    return true;
+#else
+    (void)loc, (void)seg, (void)n, (void)scan, (void)sensor, (void)diag;
+    return false;
+#endif
+}
+
+/* The integrity evidence of one fused scan (integrity.h): each wall-long segment explained (fused),
+ * contradicting (the map has a wall at it or in front of it, at the pose it was matched at) or no
+ * evidence; the line updates' NIS. */
+static void prv_scan_evidence(lloc_localizer_t *loc, const lloc_pose_t *pose, const lloc_pose_t *sensor,
+                              const lloc_segment_t *seg, size_t m, const lloc_loc_diag_t *diag, uint64_t t_us)
+{
+    const lloc_integ_cfg_t *ic = &loc->cfg.integ;
+    for (uint16_t k = 0; k < diag->n_updates; ++k) {
+        if (diag->upd[k].rec.kind == LLOC_MEAS_LINE) {
+            lloc_integ_line_nis(&loc->integ, ic, diag->upd[k].rec.nis);
+        }
+    }
+    const lloc_real_t c = LLOC_COS(pose->theta_rad);
+    const lloc_real_t sn = LLOC_SIN(pose->theta_rad);
+    const lloc_point_t o = {pose->x_m + c * sensor->x_m - sn * sensor->y_m,
+                            pose->y_m + sn * sensor->x_m + c * sensor->y_m};
+    lloc_integ_scan_t ev = {LLOC_R(0.0), LLOC_R(0.0), 0u};
+    for (size_t i = 0; i < m; ++i) {
+        const lloc_real_t dx = seg[i].p2.x_m - seg[i].p1.x_m;
+        const lloc_real_t dy = seg[i].p2.y_m - seg[i].p1.y_m;
+        const lloc_real_t len = LLOC_SQRT(dx * dx + dy * dy);
+        if (!(len >= ic->min_wall_length_m)) {
+            continue;
+        }
+        bool fused = false;
+        for (uint16_t k = 0; k < diag->n_updates && !fused; ++k) {
+            fused = diag->upd[k].local_idx == (uint16_t)i && diag->upd[k].rec.result == LLOC_OK;
+        }
+        bool agrees = fused;
+        if (!fused) {
+            /* the segment's middle in the world, and the first map wall along the ray to it */
+            const lloc_real_t mx = LLOC_R(0.5) * (seg[i].p1.x_m + seg[i].p2.x_m);
+            const lloc_real_t my = LLOC_R(0.5) * (seg[i].p1.y_m + seg[i].p2.y_m);
+            const lloc_point_t mw = {pose->x_m + c * mx - sn * my, pose->y_m + sn * mx + c * my};
+            const lloc_real_t ox = mw.x_m - o.x_m;
+            const lloc_real_t oy = mw.y_m - o.y_m;
+            const lloc_real_t d = LLOC_SQRT(ox * ox + oy * oy);
+            if (!(d > LLOC_R(1e-3))) {
+                continue;
+            }
+            const lloc_real_t tol = ic->through_margin_m / d;
+            size_t j = 0;
+            const lloc_real_t hit = lloc_integ_ray_hit(&o, &mw, loc->map.seg, loc->map.n, LLOC_R(1e6), &j);
+            if (hit < LLOC_R(0.0)) {
+                continue;  /* outside the map: no evidence */
+            }
+            if (hit > LLOC_R(1.0) + tol) {  /* in the map's free space */
+                if (ic->free_space == 0u || loc->cfg.loc.map_source != LLOC_LOC_MAP_GIVEN) {
+                    continue;  /* a first-scan map does not hold what its scan did not see */
+                }
+            } else if (hit >= LLOC_R(1.0) - tol) {  /* at a map wall: agrees when it runs the same way */
+                const lloc_real_t d_psi = lloc_wrap_pi(LLOC_R(2.0) * (seg[i].line.angle_rad + pose->theta_rad -
+                                                                      loc->map.seg[j].line.angle_rad));
+                agrees = LLOC_FABS(d_psi) <= LLOC_R(2.0) * ic->agree_angle_rad;  /* lines: angles mod pi */
+            }
+        }
+        ev.wall_length_m += len;
+        ev.n_wall_segments++;
+        if (agrees) {
+            ev.fused_length_m += len;
+        }
+    }
+    lloc_integ_scan(&loc->integ, ic, t_us, &ev);
+}
+
+static void prv_integ_report(const lloc_localizer_t *loc, lloc_loc_integ_t *o)
+{
+    const lloc_integ_t *m = &loc->integ;
+    o->state = m->state;
+    o->reasons = m->reasons;
+    o->bad_ms = m->bad_ms;
+    o->explained_share = m->explained_share;
+    o->nis_mean = m->nis_mean;
+#if LLOC_CFG_RELOC
+    const lloc_reloc_t *r = &loc->reloc;
+    o->reloc_status = r->status;
+    o->reloc_reason = r->reason;
+    uint8_t n = 0u;
+    lloc_real_t best = LLOC_R(-1e9);
+    lloc_real_t second = LLOC_R(-1e9);
+    for (size_t i = 0; i < LLOC_CFG_RELOC_MAX_HYP; ++i) {
+        const lloc_reloc_hyp_t *hp = &r->hyp[i];
+        if (hp->alive == 0u) {
+            continue;
+        }
+        ++n;
+        const lloc_real_t sc = hp->age > 0u ? hp->score_sum / (lloc_real_t)hp->age : hp->last_score;
+        if (sc > best) {
+            second = best;
+            best = sc;
+            o->best_pose = hp->pose;
+        } else if (sc > second) {
+            second = sc;
+        }
+    }
+    o->n_hyp = n;
+    o->best_score = n > 0u ? best : LLOC_R(0.0);
+    o->second_score = n > 1u ? second : LLOC_R(0.0);
+#else
+    o->reloc_status = LLOC_RELOC_IDLE;
+    o->reloc_reason = m->state == LLOC_INTEG_LOST ? LLOC_RELOC_WHY_NOT_BUILT : LLOC_RELOC_WHY_NONE;
+#endif
+}
 
 /* ---- the cycle ------------------------------------------------------------------------------ */
 
@@ -122,6 +427,7 @@ static void prv_diag_begin(lloc_loc_diag_t *diag, uint64_t t_us)
     diag->n_updates = 0u;
     memset(&diag->lines, 0, sizeof diag->lines);
     memset(&diag->match, 0, sizeof diag->match);
+    memset(&diag->integ, 0, sizeof diag->integ);
 }
 
 static void prv_diag_end(const lloc_localizer_t *loc, lloc_loc_diag_t *diag, lloc_status_t st)
@@ -129,6 +435,10 @@ static void prv_diag_end(const lloc_localizer_t *loc, lloc_loc_diag_t *diag, llo
     diag->status = st;
     lloc_ekf_get_pose(&loc->ekf, &diag->pose);
     lloc_ekf_world_cov(&loc->ekf, diag->P);  /* with a first-scan map: + its anchor's uncertainty */
+    prv_integ_report(loc, &diag->integ);
+    if (loc->integ.state == LLOC_INTEG_LOST) {
+        diag->flags |= LLOC_LOC_F_LOST;
+    }
     diag->counters = loc->cnt;
 }
 
@@ -164,6 +474,9 @@ static void prv_predict(lloc_localizer_t *loc, const lloc_odom_delta_t *d)
 {
     if (lloc_ekf_predict(&loc->ekf, d) != LLOC_OK) {
         loc->cnt.predict_failed++;  /* state unchanged: the next cycle predicts from here */
+    }
+    if (loc->integ.state == LLOC_INTEG_LOST) {
+        prv_motion_add(loc, d);  /* carries the search's hypotheses */
     }
 }
 
@@ -235,7 +548,7 @@ static void prv_drop_offset_part(const lloc_lines_cfg_t *lc, lloc_segment_t *seg
     }
 }
 
-static void prv_fuse_scan(lloc_localizer_t *loc, const lloc_scan_t *scan, const lloc_pose_t *sensor,
+static void prv_fuse_scan(lloc_localizer_t *loc, const lloc_scan_t *scan, uint64_t scan_t_us, const lloc_pose_t *sensor,
                           const lloc_odom_delta_t *motion, lloc_loc_diag_t *diag)
 {
     /* the segments live in the diag only: extracted there (sensor frame), carried into the robot
@@ -294,6 +607,17 @@ static void prv_fuse_scan(lloc_localizer_t *loc, const lloc_scan_t *scan, const 
         return;
     }
 
+    if (loc->integ.state == LLOC_INTEG_LOST) {
+        /* no line is fused into a lost estimate: the search gets the scan; when it accepts a
+         * hypothesis the EKF restarts there and this scan's lines are fused at once */
+        loc->searched = 1u;
+        if (!prv_search_step(loc, seg, m, scan, sensor, diag)) {
+            loc->cnt.scans_used++;
+            return;
+        }
+        lloc_ekf_get_pose(&loc->ekf, &pose);
+    }
+
     size_t np = 0;
     st = lloc_match_run(&loc->cfg.match, &loc->map, &pose, &loc->ekf.P[0][0], seg, m, diag->pairs,
                         LLOC_LOC_MAX_PAIRS, &np, &diag->match);
@@ -316,6 +640,7 @@ static void prv_fuse_scan(lloc_localizer_t *loc, const lloc_scan_t *scan, const 
     diag->n_pairs = (uint16_t)np;
     diag->flags |= LLOC_LOC_F_SCAN_USED;
     loc->cnt.scans_used++;
+    prv_scan_evidence(loc, &pose, sensor, seg, m, diag, scan_t_us);
 }
 
 /* Record the odometry heading change of the cycle ending at t_us. */
@@ -393,12 +718,16 @@ static void prv_heading(lloc_localizer_t *loc, const lloc_loc_input_t *in, lloc_
     lloc_loc_update_t *u = &diag->upd[diag->n_updates++];
     u->local_idx = LLOC_LOC_IDX_NONE;
     u->map_idx = LLOC_LOC_IDX_NONE;
-    if (lloc_ekf_update_heading(&loc->ekf, lloc_wrap_pi(in->heading_rad + carry), var, &u->rec) == LLOC_OK) {
+    const bool ok = lloc_ekf_update_heading(&loc->ekf, lloc_wrap_pi(in->heading_rad + carry), var, &u->rec) == LLOC_OK;
+    if (ok) {
         diag->flags |= LLOC_LOC_F_HEADING_USED;
         loc->cnt.headings_used++;
     } else {
         diag->flags |= LLOC_LOC_F_HEADING_REJECTED;
         loc->cnt.headings_rejected++;
+    }
+    if (loc->integ.state != LLOC_INTEG_LOST) {
+        lloc_integ_heading(&loc->integ, &loc->cfg.integ, ok ? 1u : 0u);
     }
 }
 
@@ -432,6 +761,18 @@ lloc_status_t lloc_loc_step(lloc_localizer_t *loc, const lloc_loc_input_t *in, l
     if (first) {
         diag->flags |= LLOC_LOC_F_PRIMED;
     }
+    if (loc->pose_pending != 0u) {
+        loc->pose_pending = 0u;  /* the host's pose, at the start of the cycle it was given in */
+        lloc_real_t P[LLOC_NX][LLOC_NX] = {{LLOC_R(0.0)}};
+        P[LLOC_IX][LLOC_IX] = loc->pending_sigma_xy_m * loc->pending_sigma_xy_m;
+        P[LLOC_IY][LLOC_IY] = P[LLOC_IX][LLOC_IX];
+        P[LLOC_ITH][LLOC_ITH] = loc->pending_sigma_theta_rad * loc->pending_sigma_theta_rad;
+        if (prv_new_pose(loc, &loc->pending_pose, &P[0][0]) == LLOC_OK) {
+            diag->flags |= LLOC_LOC_F_POSE_SET;
+            loc->cnt.poses_set++;
+        }
+    }
+    loc->searched = 0u;
 
     /* which scan, if any, is fused this cycle, and where in the cycle it lies */
     const lloc_scan_t *scan = NULL;
@@ -482,7 +823,8 @@ lloc_status_t lloc_loc_step(lloc_localizer_t *loc, const lloc_loc_input_t *in, l
             prv_predict(loc, &d1);
         }
         const lloc_pose_t sensor = prv_sensor_pose(loc, g);
-        prv_fuse_scan(loc, scan, &sensor, (diag->flags & LLOC_LOC_F_SCAN_LATE) != 0u ? &loc->prev_delta : &d, diag);
+        prv_fuse_scan(loc, scan, loc->last_scan_t_us, &sensor,
+                      (diag->flags & LLOC_LOC_F_SCAN_LATE) != 0u ? &loc->prev_delta : &d, diag);
         if (!first) {
             prv_predict(loc, &d2);
         }
@@ -492,8 +834,8 @@ lloc_status_t lloc_loc_step(lloc_localizer_t *loc, const lloc_loc_input_t *in, l
         }
         if (scan != NULL) {
             const lloc_pose_t sensor = prv_sensor_pose(loc, LLOC_R(0.0));
-            prv_fuse_scan(loc, scan, &sensor, (diag->flags & LLOC_LOC_F_SCAN_LATE) != 0u ? &loc->prev_delta : &d,
-                          diag);
+            prv_fuse_scan(loc, scan, loc->last_scan_t_us, &sensor,
+                          (diag->flags & LLOC_LOC_F_SCAN_LATE) != 0u ? &loc->prev_delta : &d, diag);
         }
     }
 
@@ -501,6 +843,16 @@ lloc_status_t lloc_loc_step(lloc_localizer_t *loc, const lloc_loc_input_t *in, l
     if (in->heading_valid != 0u && lc->mode == LLOC_LOC_MODE_LRF_CAMERA) {
         prv_heading(loc, in, diag);
     }
+
+    if (loc->integ.state == LLOC_INTEG_LOST && loc->searched == 0u) {
+        (void)prv_search_step(loc, NULL, 0u, NULL, NULL, diag);  /* no scan: the search goes on working */
+    }
+    const uint8_t was = loc->integ.state;
+    lloc_integ_cycle(&loc->integ, &loc->cfg.integ, &loc->ekf.P[0][0]);
+    if (was != LLOC_INTEG_LOST && loc->integ.state == LLOC_INTEG_LOST) {
+        prv_become_lost(loc, 0u, false);  /* the monitor's verdict: P says so, the search starts */
+    }
+    loc->cnt.degraded = loc->integ.degraded_count;
 
     loc->primed = true;
     loc->t_prev2_us = first ? in->t_us : loc->t_prev_us;

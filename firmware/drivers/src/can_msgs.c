@@ -20,6 +20,20 @@ _Static_assert(LINELOC_CAN_PARAM_REQUEST_LENGTH == LLOC_CAN_DLC, "dlc");
 _Static_assert(LINELOC_CAN_PARAM_RESPONSE_LENGTH == LLOC_CAN_DLC, "dlc");
 _Static_assert(LLOC_CAN_PARAM_RESET_DEFAULTS == LINELOC_CAN_PARAM_REQUEST_PARAM_OP_RESET_DEFAULTS_CHOICE,
                "op");
+_Static_assert(LLOC_CAN_ID_INTEGRITY == LINELOC_CAN_LOCALIZER_INTEGRITY_FRAME_ID, "id");
+_Static_assert(LLOC_CAN_ID_SET_POSE == LINELOC_CAN_LOCALIZER_SET_POSE_FRAME_ID, "id");
+_Static_assert(LLOC_CAN_ID_SET_POSE_SIGMA == LINELOC_CAN_LOCALIZER_SET_POSE_SIGMA_FRAME_ID, "id");
+_Static_assert(LLOC_CAN_ID_RELOCALIZE == LINELOC_CAN_LOCALIZER_RELOCALIZE_FRAME_ID, "id");
+_Static_assert(LLOC_CAN_ID_CMD_ACK == LINELOC_CAN_LOCALIZER_COMMAND_ACK_FRAME_ID, "id");
+_Static_assert(LINELOC_CAN_LOCALIZER_INTEGRITY_LENGTH == LLOC_CAN_DLC, "dlc");
+_Static_assert(LINELOC_CAN_LOCALIZER_SET_POSE_LENGTH == LLOC_CAN_DLC, "dlc");
+_Static_assert(LINELOC_CAN_LOCALIZER_SET_POSE_SIGMA_LENGTH == LLOC_CAN_DLC, "dlc");
+_Static_assert(LINELOC_CAN_LOCALIZER_RELOCALIZE_LENGTH == LLOC_CAN_DLC, "dlc");
+_Static_assert(LINELOC_CAN_LOCALIZER_COMMAND_ACK_LENGTH == LLOC_CAN_DLC, "dlc");
+_Static_assert(LLOC_CAN_CMD_SET_POSE == LINELOC_CAN_LOCALIZER_COMMAND_ACK_CMD_KIND_SET_POSE_CHOICE &&
+                   LLOC_CAN_CMD_SET_POSE_SIGMA == LINELOC_CAN_LOCALIZER_COMMAND_ACK_CMD_KIND_SET_POSE_SIGMA_CHOICE &&
+                   LLOC_CAN_CMD_RELOCALIZE == LINELOC_CAN_LOCALIZER_COMMAND_ACK_CMD_KIND_RELOCALIZE_CHOICE,
+               "command kinds");
 
 #define PRV_HEADING_NOT_AVAILABLE_RAW INT16_MIN  /* the camera's "no heading" (DBC comment) */
 
@@ -212,6 +226,7 @@ lloc_status_t lloc_can_status_encode(lloc_can_tx_t *tx, const lloc_can_status_t 
     m.health_config_defaults = (st->health & LLOC_CAN_HEALTH_CONFIG_DEFAULTS) != 0u ? 1u : 0u;
     m.health_lost = (st->health & LLOC_CAN_HEALTH_LOST) != 0u ? 1u : 0u;
     m.health_restart_pending = (st->health & LLOC_CAN_HEALTH_RESTART_PENDING) != 0u ? 1u : 0u;
+    m.health_degraded = (st->health & LLOC_CAN_HEALTH_DEGRADED) != 0u ? 1u : 0u;
     m.counter = tx->status_counter;
     m.heading_fused = (uint16_t)(st->heading_fused & 0xFFFFu);
     m.heading_rejected = (uint16_t)(st->heading_rejected & 0xFFFFu);
@@ -222,6 +237,137 @@ lloc_status_t lloc_can_status_encode(lloc_can_tx_t *tx, const lloc_can_status_t 
         return LLOC_ERR_FORMAT;
     }
     tx->status_counter++;
+    return LLOC_OK;
+}
+
+/* x clamped to [-1, 1]; NaN -> 0 (the generated encode would round NaN) */
+static double prv_unit(lloc_real_t x)
+{
+    if (!(x >= LLOC_R(-1.0))) {
+        return x < LLOC_R(0.0) ? -1.0 : 0.0;
+    }
+    return x > LLOC_R(1.0) ? 1.0 : (double)x;
+}
+
+static uint8_t prv_bit(uint8_t bits, unsigned b) { return (uint8_t)((bits >> b) & 1u); }
+
+lloc_status_t lloc_can_integ_encode(lloc_can_tx_t *tx, const lloc_can_integ_t *in, lloc_can_frame_t *out)
+{
+    if (tx == NULL || in == NULL || out == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    struct lineloc_can_localizer_integrity_t m;
+    m.integ_state = in->state > 2u ? 2u : in->state;
+    m.reloc_status = in->reloc_status > 5u ? 5u : in->reloc_status;
+    m.reloc_reason = in->reloc_reason > 3u ? 3u : in->reloc_reason;
+    m.pose_set = in->pose_set != 0u ? 1u : 0u;
+    m.reason_unexplained = prv_bit(in->reasons, 0u);
+    m.reason_nis = prv_bit(in->reasons, 1u);
+    m.reason_heading = prv_bit(in->reasons, 2u);
+    m.reason_cov = prv_bit(in->reasons, 3u);
+    m.reason_command = prv_bit(in->reasons, 4u);
+    m.reason_start = prv_bit(in->reasons, 5u);
+    m.reason_recovered = prv_bit(in->reasons, 6u);
+    m.reloc_found = in->reloc_found != 0u ? 1u : 0u;
+    m.n_hyp = in->n_hyp > 255u ? 255u : (uint8_t)in->n_hyp;
+    m.best_score = lineloc_can_localizer_integrity_best_score_encode(prv_unit(in->best_score));
+    m.second_score = lineloc_can_localizer_integrity_second_score_encode(prv_unit(in->second_score));
+    m.explained_share = lineloc_can_localizer_integrity_explained_share_encode(prv_unit(in->explained_share));
+    const uint32_t tenths = (in->bad_ms + 50u) / 100u;  /* 0.1 s, rounded */
+    m.bad_time = in->bad_ms >= 25500u ? 255u : (uint8_t)tenths;
+    m.counter = tx->integ_counter;
+    prv_frame(out, LLOC_CAN_ID_INTEGRITY);
+    if (lineloc_can_localizer_integrity_pack(out->data, &m, sizeof(out->data)) != (int)LLOC_CAN_DLC) {
+        return LLOC_ERR_FORMAT;
+    }
+    tx->integ_counter++;
+    return LLOC_OK;
+}
+
+/* The three command frames: unpack, convert, check what the wire itself can get wrong. */
+static lloc_status_t prv_cmd_set_pose(const uint8_t *data, lloc_can_cmd_t *out)
+{
+    struct lineloc_can_localizer_set_pose_t m;
+    if (lineloc_can_localizer_set_pose_unpack(&m, data, LLOC_CAN_DLC) != 0) {
+        return LLOC_ERR_FORMAT;
+    }
+    out->kind = LLOC_CAN_CMD_SET_POSE;
+    out->seq = m.cmd_seq;
+    out->x_m = (lloc_real_t)lineloc_can_localizer_set_pose_pose_x_decode(m.pose_x);
+    out->y_m = (lloc_real_t)lineloc_can_localizer_set_pose_pose_y_decode(m.pose_y);
+    out->theta_rad = (lloc_real_t)lineloc_can_localizer_set_pose_pose_theta_decode(m.pose_theta);
+    if (!lineloc_can_localizer_set_pose_pose_theta_is_in_range(m.pose_theta)) {
+        out->bad_arg = LLOC_CAN_ARG_THETA;
+        return LLOC_ERR_RANGE;
+    }
+    return LLOC_OK;
+}
+
+static lloc_status_t prv_cmd_sigma(const uint8_t *data, lloc_can_cmd_t *out)
+{
+    struct lineloc_can_localizer_set_pose_sigma_t m;
+    if (lineloc_can_localizer_set_pose_sigma_unpack(&m, data, LLOC_CAN_DLC) != 0) {
+        return LLOC_ERR_FORMAT;
+    }
+    out->kind = LLOC_CAN_CMD_SET_POSE_SIGMA;
+    out->seq = m.cmd_seq;
+    out->sigma_xy_m = (lloc_real_t)lineloc_can_localizer_set_pose_sigma_sigma_xy_decode(m.sigma_xy);
+    out->sigma_theta_rad = (lloc_real_t)lineloc_can_localizer_set_pose_sigma_sigma_theta_decode(m.sigma_theta);
+    if (m.sigma_xy == 0u) {
+        out->bad_arg = LLOC_CAN_ARG_SIGMA_XY;  /* a sigma of 0 would claim a perfect pose */
+        return LLOC_ERR_RANGE;
+    }
+    if (!lineloc_can_localizer_set_pose_sigma_sigma_theta_is_in_range(m.sigma_theta)) {
+        out->bad_arg = LLOC_CAN_ARG_SIGMA_THETA;
+        return LLOC_ERR_RANGE;
+    }
+    return LLOC_OK;
+}
+
+lloc_status_t lloc_can_cmd_decode(uint32_t id, uint8_t dlc, const uint8_t *data, lloc_can_cmd_t *out)
+{
+    if (data == NULL || out == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    if (id != LLOC_CAN_ID_SET_POSE && id != LLOC_CAN_ID_SET_POSE_SIGMA && id != LLOC_CAN_ID_RELOCALIZE) {
+        return LLOC_ERR_NOT_FOUND;
+    }
+    if (dlc != LLOC_CAN_DLC) {
+        return LLOC_ERR_FORMAT;
+    }
+    memset(out, 0, sizeof *out);
+    if (id == LLOC_CAN_ID_SET_POSE) {
+        return prv_cmd_set_pose(data, out);
+    }
+    if (id == LLOC_CAN_ID_SET_POSE_SIGMA) {
+        return prv_cmd_sigma(data, out);
+    }
+    struct lineloc_can_localizer_relocalize_t m;
+    if (lineloc_can_localizer_relocalize_unpack(&m, data, LLOC_CAN_DLC) != 0) {
+        return LLOC_ERR_FORMAT;
+    }
+    out->kind = LLOC_CAN_CMD_RELOCALIZE;
+    out->seq = m.cmd_seq;
+    return LLOC_OK;
+}
+
+lloc_status_t lloc_can_cmd_ack_encode(const lloc_can_cmd_t *cmd, lloc_status_t result, uint8_t detail,
+                                      uint8_t state, uint8_t reloc_status, lloc_can_frame_t *out)
+{
+    if (cmd == NULL || out == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    struct lineloc_can_localizer_command_ack_t m;
+    m.cmd_kind = (uint8_t)(cmd->kind & 0x0Fu);
+    m.cmd_seq = (uint8_t)(cmd->seq & 0x0Fu);
+    m.cmd_result = (int8_t)(result < INT8_MIN ? INT8_MIN : (result > INT8_MAX ? INT8_MAX : result));
+    m.cmd_detail = detail;
+    m.integ_state = state > 2u ? 2u : state;
+    m.reloc_status = reloc_status > 5u ? 5u : reloc_status;
+    prv_frame(out, LLOC_CAN_ID_CMD_ACK);
+    if (lineloc_can_localizer_command_ack_pack(out->data, &m, sizeof(out->data)) != (int)LLOC_CAN_DLC) {
+        return LLOC_ERR_FORMAT;
+    }
     return LLOC_OK;
 }
 

@@ -220,6 +220,9 @@ bool lloc_hostlink_type_known(uint8_t type)
     case LLOC_HL_UPDATE:
     case LLOC_HL_PARAM_REQ:
     case LLOC_HL_PARAM_RESP:
+    case LLOC_HL_INTEG:
+    case LLOC_HL_CMD:
+    case LLOC_HL_CMD_RESP:
         return true;
     default:
         return false;
@@ -287,6 +290,18 @@ lloc_status_t lloc_hostlink_payload_check(uint8_t type, const uint8_t *p, size_t
             return LLOC_ERR_FORMAT;
         }
         return LLOC_OK;
+    case LLOC_HL_INTEG:
+        if (len != LLOC_HL_INTEG_SIZE || p[8] > LLOC_HL_INTEG_STATE_MAX || p[10] > LLOC_HL_RELOC_STATUS_MAX) {
+            return LLOC_ERR_FORMAT;
+        }
+        return LLOC_OK;
+    case LLOC_HL_CMD:
+        return len == LLOC_HL_CMD_SIZE ? LLOC_OK : LLOC_ERR_FORMAT;  /* an unknown cmd is answered, not dropped */
+    case LLOC_HL_CMD_RESP:
+        if (len != LLOC_HL_CMD_RESP_SIZE || p[6] > LLOC_HL_INTEG_STATE_MAX || p[7] > LLOC_HL_RELOC_STATUS_MAX) {
+            return LLOC_ERR_FORMAT;
+        }
+        return LLOC_OK;
     default:
         return LLOC_ERR_NOT_FOUND;
     }
@@ -337,6 +352,17 @@ static size_t prv_wire_size(const lloc_hl_msg_t *m)
     case LLOC_HL_PARAM_RESP:
         return (m->u.param_resp.op <= LLOC_HL_PARAM_OP_MAX && m->u.param_resp.value.vtype <= LLOC_HL_VT_I32)
                    ? LLOC_HL_PARAM_RESP_SIZE
+                   : 0u;
+    case LLOC_HL_INTEG:
+        return (m->u.integ.state <= LLOC_HL_INTEG_STATE_MAX && m->u.integ.reloc_status <= LLOC_HL_RELOC_STATUS_MAX)
+                   ? LLOC_HL_INTEG_SIZE
+                   : 0u;
+    case LLOC_HL_CMD:
+        return LLOC_HL_CMD_SIZE;
+    case LLOC_HL_CMD_RESP:
+        return (m->u.cmd_resp.state <= LLOC_HL_INTEG_STATE_MAX &&
+                m->u.cmd_resp.reloc_status <= LLOC_HL_RELOC_STATUS_MAX)
+                   ? LLOC_HL_CMD_RESP_SIZE
                    : 0u;
     default:
         return 0u;
@@ -472,6 +498,12 @@ lloc_status_t lloc_hostlink_msg_pack(const lloc_hl_msg_t *m, uint8_t *payload, s
         prv_u16(&w, m->u.param_req.param_id);
         prv_value_bytes(&w, &m->u.param_req.value);
         break;
+    case LLOC_HL_CMD:
+        prv_u8(&w, m->u.cmd.cmd);
+        for (size_t i = 0; i < LLOC_HL_CMD_NARGS; ++i) {
+            prv_f32(&w, m->u.cmd.arg[i]);
+        }
+        break;
     case LLOC_HL_PARAM_RESP:
         prv_u16(&w, m->u.param_resp.req_seq);
         prv_u8(&w, m->u.param_resp.op);
@@ -479,6 +511,35 @@ lloc_status_t lloc_hostlink_msg_pack(const lloc_hl_msg_t *m, uint8_t *payload, s
         prv_u16(&w, m->u.param_resp.param_id);
         prv_value_bytes(&w, &m->u.param_resp.value);
         prv_u16(&w, (uint16_t)m->u.param_resp.result);
+        break;
+    case LLOC_HL_INTEG: {
+        const lloc_hl_integ_t *g = &m->u.integ;
+        prv_u32(&w, g->t_us);
+        prv_u32(&w, g->flags);
+        prv_u8(&w, g->state);
+        prv_u8(&w, g->reasons);
+        prv_u8(&w, g->reloc_status);
+        prv_u8(&w, g->reloc_reason);
+        prv_u8(&w, g->n_hyp);
+        prv_u32(&w, g->bad_ms);
+        const float f[7] = {g->explained_share, g->nis_mean, g->best_score, g->second_score,
+                            g->best_x_m, g->best_y_m, g->best_theta_rad};
+        for (size_t i = 0; i < 7u; ++i) {
+            prv_f32(&w, f[i]);
+        }
+        const uint32_t u[6] = {g->reloc_ops, g->lost, g->degraded, g->reloc_found, g->reloc_refused, g->poses_set};
+        for (size_t i = 0; i < 6u; ++i) {
+            prv_u32(&w, u[i]);
+        }
+        break;
+    }
+    case LLOC_HL_CMD_RESP:
+        prv_u16(&w, m->u.cmd_resp.req_seq);
+        prv_u8(&w, m->u.cmd_resp.cmd);
+        prv_u8(&w, m->u.cmd_resp.detail);
+        prv_u16(&w, (uint16_t)m->u.cmd_resp.result);
+        prv_u8(&w, m->u.cmd_resp.state);
+        prv_u8(&w, m->u.cmd_resp.reloc_status);
         break;
     default:
         return LLOC_ERR_NOT_FOUND;
@@ -503,6 +564,20 @@ lloc_status_t lloc_hostlink_msg_unpack(uint8_t type, const uint8_t *payload, siz
     m->type = type;
     prv_rd_t r = {payload, 0u};
     switch (type) {
+    case LLOC_HL_PARAM_REQ: {
+        lloc_hl_param_req_t *q = &m->u.param_req;
+        q->op = prv_g8(&r);
+        const uint8_t vt = prv_g8(&r);
+        q->param_id = prv_g16(&r);
+        prv_value_get(&r, vt, &q->value);
+        break;
+    }
+    case LLOC_HL_CMD:
+        m->u.cmd.cmd = prv_g8(&r);
+        for (size_t i = 0; i < LLOC_HL_CMD_NARGS; ++i) {
+            m->u.cmd.arg[i] = prv_gf(&r);
+        }
+        break;
     case LLOC_HL_LOG:
         m->u.log.t_us = prv_g32(&r);
         m->u.log.level = prv_g8(&r);
@@ -610,14 +685,6 @@ lloc_status_t lloc_hostlink_msg_unpack(uint8_t type, const uint8_t *payload, siz
         u->test_ratio = prv_gf(&r);
         break;
     }
-    case LLOC_HL_PARAM_REQ: {
-        lloc_hl_param_req_t *q = &m->u.param_req;
-        q->op = prv_g8(&r);
-        const uint8_t vt = prv_g8(&r);
-        q->param_id = prv_g16(&r);
-        prv_value_get(&r, vt, &q->value);
-        break;
-    }
     case LLOC_HL_PARAM_RESP: {
         lloc_hl_param_resp_t *q = &m->u.param_resp;
         q->req_seq = prv_g16(&r);
@@ -626,6 +693,41 @@ lloc_status_t lloc_hostlink_msg_unpack(uint8_t type, const uint8_t *payload, siz
         q->param_id = prv_g16(&r);
         prv_value_get(&r, vt, &q->value);
         q->result = (int16_t)prv_g16(&r);
+        break;
+    }
+    case LLOC_HL_INTEG: {
+        lloc_hl_integ_t *g = &m->u.integ;
+        g->t_us = prv_g32(&r);
+        g->flags = prv_g32(&r);
+        g->state = prv_g8(&r);
+        g->reasons = prv_g8(&r);
+        g->reloc_status = prv_g8(&r);
+        g->reloc_reason = prv_g8(&r);
+        g->n_hyp = prv_g8(&r);
+        g->bad_ms = prv_g32(&r);
+        g->explained_share = prv_gf(&r);
+        g->nis_mean = prv_gf(&r);
+        g->best_score = prv_gf(&r);
+        g->second_score = prv_gf(&r);
+        g->best_x_m = prv_gf(&r);
+        g->best_y_m = prv_gf(&r);
+        g->best_theta_rad = prv_gf(&r);
+        g->reloc_ops = prv_g32(&r);
+        g->lost = prv_g32(&r);
+        g->degraded = prv_g32(&r);
+        g->reloc_found = prv_g32(&r);
+        g->reloc_refused = prv_g32(&r);
+        g->poses_set = prv_g32(&r);
+        break;
+    }
+    case LLOC_HL_CMD_RESP: {
+        lloc_hl_cmd_resp_t *q = &m->u.cmd_resp;
+        q->req_seq = prv_g16(&r);
+        q->cmd = prv_g8(&r);
+        q->detail = prv_g8(&r);
+        q->result = (int16_t)prv_g16(&r);
+        q->state = prv_g8(&r);
+        q->reloc_status = prv_g8(&r);
         break;
     }
     default:

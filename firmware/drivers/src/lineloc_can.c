@@ -698,6 +698,7 @@ int lineloc_can_localizer_status_pack(
     dst_p[0] |= pack_left_shift_u8(src_p->health_config_defaults, 4u, 0x10u);
     dst_p[0] |= pack_left_shift_u8(src_p->health_lost, 5u, 0x20u);
     dst_p[0] |= pack_left_shift_u8(src_p->health_restart_pending, 6u, 0x40u);
+    dst_p[0] |= pack_left_shift_u8(src_p->health_degraded, 7u, 0x80u);
     dst_p[1] |= pack_left_shift_u8(src_p->counter, 0u, 0xffu);
     dst_p[2] |= pack_left_shift_u16(src_p->heading_fused, 0u, 0xffu);
     dst_p[3] |= pack_right_shift_u16(src_p->heading_fused, 8u, 0xffu);
@@ -725,6 +726,7 @@ int lineloc_can_localizer_status_unpack(
     dst_p->health_config_defaults = unpack_right_shift_u8(src_p[0], 4u, 0x10u);
     dst_p->health_lost = unpack_right_shift_u8(src_p[0], 5u, 0x20u);
     dst_p->health_restart_pending = unpack_right_shift_u8(src_p[0], 6u, 0x40u);
+    dst_p->health_degraded = unpack_right_shift_u8(src_p[0], 7u, 0x80u);
     dst_p->counter = unpack_right_shift_u8(src_p[1], 0u, 0xffu);
     dst_p->heading_fused = unpack_right_shift_u16(src_p[2], 0u, 0xffu);
     dst_p->heading_fused |= unpack_left_shift_u16(src_p[3], 8u, 0xffu);
@@ -885,6 +887,26 @@ bool lineloc_can_localizer_status_health_restart_pending_is_in_phys_range(double
     return ((value >= 0.0) && (value <= 1.0));
 }
 
+uint8_t lineloc_can_localizer_status_health_degraded_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double lineloc_can_localizer_status_health_degraded_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool lineloc_can_localizer_status_health_degraded_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool lineloc_can_localizer_status_health_degraded_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 1.0));
+}
+
 uint8_t lineloc_can_localizer_status_counter_encode(double value)
 {
     return (uint8_t)(cantools_unsigned_from_double(round(value)));
@@ -991,6 +1013,459 @@ bool lineloc_can_localizer_status_lrf_errors_is_in_range(uint8_t value)
 }
 
 bool lineloc_can_localizer_status_lrf_errors_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+int lineloc_can_localizer_integrity_pack(
+    uint8_t *dst_p,
+    const struct lineloc_can_localizer_integrity_t *src_p,
+    size_t size)
+{
+    uint8_t best_score;
+    uint8_t explained_share;
+    uint8_t second_score;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->integ_state, 0u, 0x03u);
+    dst_p[0] |= pack_left_shift_u8(src_p->reloc_status, 2u, 0x1cu);
+    dst_p[0] |= pack_left_shift_u8(src_p->reloc_reason, 5u, 0x60u);
+    dst_p[0] |= pack_left_shift_u8(src_p->pose_set, 7u, 0x80u);
+    dst_p[1] |= pack_left_shift_u8(src_p->reason_unexplained, 0u, 0x01u);
+    dst_p[1] |= pack_left_shift_u8(src_p->reason_nis, 1u, 0x02u);
+    dst_p[1] |= pack_left_shift_u8(src_p->reason_heading, 2u, 0x04u);
+    dst_p[1] |= pack_left_shift_u8(src_p->reason_cov, 3u, 0x08u);
+    dst_p[1] |= pack_left_shift_u8(src_p->reason_command, 4u, 0x10u);
+    dst_p[1] |= pack_left_shift_u8(src_p->reason_start, 5u, 0x20u);
+    dst_p[1] |= pack_left_shift_u8(src_p->reason_recovered, 6u, 0x40u);
+    dst_p[1] |= pack_left_shift_u8(src_p->reloc_found, 7u, 0x80u);
+    dst_p[2] |= pack_left_shift_u8(src_p->n_hyp, 0u, 0xffu);
+    best_score = (uint8_t)src_p->best_score;
+    dst_p[3] |= pack_left_shift_u8(best_score, 0u, 0xffu);
+    second_score = (uint8_t)src_p->second_score;
+    dst_p[4] |= pack_left_shift_u8(second_score, 0u, 0xffu);
+    explained_share = (uint8_t)src_p->explained_share;
+    dst_p[5] |= pack_left_shift_u8(explained_share, 0u, 0xffu);
+    dst_p[6] |= pack_left_shift_u8(src_p->bad_time, 0u, 0xffu);
+    dst_p[7] |= pack_left_shift_u8(src_p->counter, 0u, 0xffu);
+
+    return (8);
+}
+
+int lineloc_can_localizer_integrity_unpack(
+    struct lineloc_can_localizer_integrity_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint8_t best_score;
+    uint8_t explained_share;
+    uint8_t second_score;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->integ_state = unpack_right_shift_u8(src_p[0], 0u, 0x03u);
+    dst_p->reloc_status = unpack_right_shift_u8(src_p[0], 2u, 0x1cu);
+    dst_p->reloc_reason = unpack_right_shift_u8(src_p[0], 5u, 0x60u);
+    dst_p->pose_set = unpack_right_shift_u8(src_p[0], 7u, 0x80u);
+    dst_p->reason_unexplained = unpack_right_shift_u8(src_p[1], 0u, 0x01u);
+    dst_p->reason_nis = unpack_right_shift_u8(src_p[1], 1u, 0x02u);
+    dst_p->reason_heading = unpack_right_shift_u8(src_p[1], 2u, 0x04u);
+    dst_p->reason_cov = unpack_right_shift_u8(src_p[1], 3u, 0x08u);
+    dst_p->reason_command = unpack_right_shift_u8(src_p[1], 4u, 0x10u);
+    dst_p->reason_start = unpack_right_shift_u8(src_p[1], 5u, 0x20u);
+    dst_p->reason_recovered = unpack_right_shift_u8(src_p[1], 6u, 0x40u);
+    dst_p->reloc_found = unpack_right_shift_u8(src_p[1], 7u, 0x80u);
+    dst_p->n_hyp = unpack_right_shift_u8(src_p[2], 0u, 0xffu);
+    best_score = unpack_right_shift_u8(src_p[3], 0u, 0xffu);
+    dst_p->best_score = (int8_t)best_score;
+    second_score = unpack_right_shift_u8(src_p[4], 0u, 0xffu);
+    dst_p->second_score = (int8_t)second_score;
+    explained_share = unpack_right_shift_u8(src_p[5], 0u, 0xffu);
+    dst_p->explained_share = (int8_t)explained_share;
+    dst_p->bad_time = unpack_right_shift_u8(src_p[6], 0u, 0xffu);
+    dst_p->counter = unpack_right_shift_u8(src_p[7], 0u, 0xffu);
+
+    return (0);
+}
+
+int lineloc_can_localizer_integrity_init(struct lineloc_can_localizer_integrity_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct lineloc_can_localizer_integrity_t));
+
+    return 0;
+}
+
+uint8_t lineloc_can_localizer_integrity_integ_state_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double lineloc_can_localizer_integrity_integ_state_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool lineloc_can_localizer_integrity_integ_state_is_in_range(uint8_t value)
+{
+    return (value <= 2u);
+}
+
+bool lineloc_can_localizer_integrity_integ_state_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 2.0));
+}
+
+uint8_t lineloc_can_localizer_integrity_reloc_status_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double lineloc_can_localizer_integrity_reloc_status_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool lineloc_can_localizer_integrity_reloc_status_is_in_range(uint8_t value)
+{
+    return (value <= 5u);
+}
+
+bool lineloc_can_localizer_integrity_reloc_status_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 5.0));
+}
+
+uint8_t lineloc_can_localizer_integrity_reloc_reason_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double lineloc_can_localizer_integrity_reloc_reason_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool lineloc_can_localizer_integrity_reloc_reason_is_in_range(uint8_t value)
+{
+    return (value <= 3u);
+}
+
+bool lineloc_can_localizer_integrity_reloc_reason_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 3.0));
+}
+
+uint8_t lineloc_can_localizer_integrity_pose_set_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double lineloc_can_localizer_integrity_pose_set_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool lineloc_can_localizer_integrity_pose_set_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool lineloc_can_localizer_integrity_pose_set_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 1.0));
+}
+
+uint8_t lineloc_can_localizer_integrity_reason_unexplained_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double lineloc_can_localizer_integrity_reason_unexplained_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool lineloc_can_localizer_integrity_reason_unexplained_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool lineloc_can_localizer_integrity_reason_unexplained_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 1.0));
+}
+
+uint8_t lineloc_can_localizer_integrity_reason_nis_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double lineloc_can_localizer_integrity_reason_nis_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool lineloc_can_localizer_integrity_reason_nis_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool lineloc_can_localizer_integrity_reason_nis_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 1.0));
+}
+
+uint8_t lineloc_can_localizer_integrity_reason_heading_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double lineloc_can_localizer_integrity_reason_heading_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool lineloc_can_localizer_integrity_reason_heading_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool lineloc_can_localizer_integrity_reason_heading_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 1.0));
+}
+
+uint8_t lineloc_can_localizer_integrity_reason_cov_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double lineloc_can_localizer_integrity_reason_cov_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool lineloc_can_localizer_integrity_reason_cov_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool lineloc_can_localizer_integrity_reason_cov_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 1.0));
+}
+
+uint8_t lineloc_can_localizer_integrity_reason_command_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double lineloc_can_localizer_integrity_reason_command_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool lineloc_can_localizer_integrity_reason_command_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool lineloc_can_localizer_integrity_reason_command_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 1.0));
+}
+
+uint8_t lineloc_can_localizer_integrity_reason_start_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double lineloc_can_localizer_integrity_reason_start_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool lineloc_can_localizer_integrity_reason_start_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool lineloc_can_localizer_integrity_reason_start_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 1.0));
+}
+
+uint8_t lineloc_can_localizer_integrity_reason_recovered_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double lineloc_can_localizer_integrity_reason_recovered_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool lineloc_can_localizer_integrity_reason_recovered_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool lineloc_can_localizer_integrity_reason_recovered_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 1.0));
+}
+
+uint8_t lineloc_can_localizer_integrity_reloc_found_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double lineloc_can_localizer_integrity_reloc_found_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool lineloc_can_localizer_integrity_reloc_found_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool lineloc_can_localizer_integrity_reloc_found_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 1.0));
+}
+
+uint8_t lineloc_can_localizer_integrity_n_hyp_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double lineloc_can_localizer_integrity_n_hyp_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool lineloc_can_localizer_integrity_n_hyp_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool lineloc_can_localizer_integrity_n_hyp_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+int8_t lineloc_can_localizer_integrity_best_score_encode(double value)
+{
+    return (int8_t)(round(value / 0.01));
+}
+
+double lineloc_can_localizer_integrity_best_score_decode(int8_t value)
+{
+    return ((double)value * 0.01);
+}
+
+bool lineloc_can_localizer_integrity_best_score_is_in_range(int8_t value)
+{
+    return ((value >= -100) && (value <= 100));
+}
+
+bool lineloc_can_localizer_integrity_best_score_is_in_phys_range(double value)
+{
+    return ((value >= -1.0) && (value <= 1.0));
+}
+
+int8_t lineloc_can_localizer_integrity_second_score_encode(double value)
+{
+    return (int8_t)(round(value / 0.01));
+}
+
+double lineloc_can_localizer_integrity_second_score_decode(int8_t value)
+{
+    return ((double)value * 0.01);
+}
+
+bool lineloc_can_localizer_integrity_second_score_is_in_range(int8_t value)
+{
+    return ((value >= -100) && (value <= 100));
+}
+
+bool lineloc_can_localizer_integrity_second_score_is_in_phys_range(double value)
+{
+    return ((value >= -1.0) && (value <= 1.0));
+}
+
+int8_t lineloc_can_localizer_integrity_explained_share_encode(double value)
+{
+    return (int8_t)(round(value / 0.01));
+}
+
+double lineloc_can_localizer_integrity_explained_share_decode(int8_t value)
+{
+    return ((double)value * 0.01);
+}
+
+bool lineloc_can_localizer_integrity_explained_share_is_in_range(int8_t value)
+{
+    return ((value >= -100) && (value <= 100));
+}
+
+bool lineloc_can_localizer_integrity_explained_share_is_in_phys_range(double value)
+{
+    return ((value >= -1.0) && (value <= 1.0));
+}
+
+uint8_t lineloc_can_localizer_integrity_bad_time_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value / 0.1)));
+}
+
+double lineloc_can_localizer_integrity_bad_time_decode(uint8_t value)
+{
+    return ((double)value * 0.1);
+}
+
+bool lineloc_can_localizer_integrity_bad_time_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool lineloc_can_localizer_integrity_bad_time_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 25.5));
+}
+
+uint8_t lineloc_can_localizer_integrity_counter_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double lineloc_can_localizer_integrity_counter_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool lineloc_can_localizer_integrity_counter_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool lineloc_can_localizer_integrity_counter_is_in_phys_range(double value)
 {
     return ((value >= 0.0) && (value <= 255.0));
 }
@@ -1303,4 +1778,508 @@ bool lineloc_can_param_response_param_value_is_in_range(float value)
 bool lineloc_can_param_response_param_value_is_in_phys_range(double value)
 {
     return ((value >= -3.4e+38) && (value <= 3.4e+38));
+}
+
+int lineloc_can_localizer_set_pose_pack(
+    uint8_t *dst_p,
+    const struct lineloc_can_localizer_set_pose_t *src_p,
+    size_t size)
+{
+    uint16_t pose_theta;
+    uint32_t pose_x;
+    uint32_t pose_y;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    pose_x = (uint32_t)src_p->pose_x;
+    dst_p[0] |= pack_left_shift_u32(pose_x, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u32(pose_x, 8u, 0xffu);
+    dst_p[2] |= pack_right_shift_u32(pose_x, 16u, 0x0fu);
+    pose_y = (uint32_t)src_p->pose_y;
+    dst_p[2] |= pack_left_shift_u32(pose_y, 4u, 0xf0u);
+    dst_p[3] |= pack_right_shift_u32(pose_y, 4u, 0xffu);
+    dst_p[4] |= pack_right_shift_u32(pose_y, 12u, 0xffu);
+    pose_theta = (uint16_t)src_p->pose_theta;
+    dst_p[5] |= pack_left_shift_u16(pose_theta, 0u, 0xffu);
+    dst_p[6] |= pack_right_shift_u16(pose_theta, 8u, 0xffu);
+    dst_p[7] |= pack_left_shift_u8(src_p->cmd_seq, 0u, 0x0fu);
+
+    return (8);
+}
+
+int lineloc_can_localizer_set_pose_unpack(
+    struct lineloc_can_localizer_set_pose_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint16_t pose_theta;
+    uint32_t pose_x;
+    uint32_t pose_y;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    pose_x = unpack_right_shift_u32(src_p[0], 0u, 0xffu);
+    pose_x |= unpack_left_shift_u32(src_p[1], 8u, 0xffu);
+    pose_x |= unpack_left_shift_u32(src_p[2], 16u, 0x0fu);
+
+    if ((pose_x & (1u << 19)) != 0u) {
+        pose_x |= 0xfff00000u;
+    }
+
+    dst_p->pose_x = (int32_t)pose_x;
+    pose_y = unpack_right_shift_u32(src_p[2], 4u, 0xf0u);
+    pose_y |= unpack_left_shift_u32(src_p[3], 4u, 0xffu);
+    pose_y |= unpack_left_shift_u32(src_p[4], 12u, 0xffu);
+
+    if ((pose_y & (1u << 19)) != 0u) {
+        pose_y |= 0xfff00000u;
+    }
+
+    dst_p->pose_y = (int32_t)pose_y;
+    pose_theta = unpack_right_shift_u16(src_p[5], 0u, 0xffu);
+    pose_theta |= unpack_left_shift_u16(src_p[6], 8u, 0xffu);
+    dst_p->pose_theta = (int16_t)pose_theta;
+    dst_p->cmd_seq = unpack_right_shift_u8(src_p[7], 0u, 0x0fu);
+
+    return (0);
+}
+
+int lineloc_can_localizer_set_pose_init(struct lineloc_can_localizer_set_pose_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct lineloc_can_localizer_set_pose_t));
+
+    return 0;
+}
+
+int32_t lineloc_can_localizer_set_pose_pose_x_encode(double value)
+{
+    return (int32_t)(round(value / 0.001));
+}
+
+double lineloc_can_localizer_set_pose_pose_x_decode(int32_t value)
+{
+    return ((double)value * 0.001);
+}
+
+bool lineloc_can_localizer_set_pose_pose_x_is_in_range(int32_t value)
+{
+    return ((value >= -524288) && (value <= 524287));
+}
+
+bool lineloc_can_localizer_set_pose_pose_x_is_in_phys_range(double value)
+{
+    return ((value >= -524.288) && (value <= 524.287));
+}
+
+int32_t lineloc_can_localizer_set_pose_pose_y_encode(double value)
+{
+    return (int32_t)(round(value / 0.001));
+}
+
+double lineloc_can_localizer_set_pose_pose_y_decode(int32_t value)
+{
+    return ((double)value * 0.001);
+}
+
+bool lineloc_can_localizer_set_pose_pose_y_is_in_range(int32_t value)
+{
+    return ((value >= -524288) && (value <= 524287));
+}
+
+bool lineloc_can_localizer_set_pose_pose_y_is_in_phys_range(double value)
+{
+    return ((value >= -524.288) && (value <= 524.287));
+}
+
+int16_t lineloc_can_localizer_set_pose_pose_theta_encode(double value)
+{
+    return (int16_t)(round(value / 0.0001));
+}
+
+double lineloc_can_localizer_set_pose_pose_theta_decode(int16_t value)
+{
+    return ((double)value * 0.0001);
+}
+
+bool lineloc_can_localizer_set_pose_pose_theta_is_in_range(int16_t value)
+{
+    return ((value >= -31416) && (value <= 31416));
+}
+
+bool lineloc_can_localizer_set_pose_pose_theta_is_in_phys_range(double value)
+{
+    return ((value >= -3.1416) && (value <= 3.1416));
+}
+
+uint8_t lineloc_can_localizer_set_pose_cmd_seq_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double lineloc_can_localizer_set_pose_cmd_seq_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool lineloc_can_localizer_set_pose_cmd_seq_is_in_range(uint8_t value)
+{
+    return (value <= 15u);
+}
+
+bool lineloc_can_localizer_set_pose_cmd_seq_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 15.0));
+}
+
+int lineloc_can_localizer_set_pose_sigma_pack(
+    uint8_t *dst_p,
+    const struct lineloc_can_localizer_set_pose_sigma_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u16(src_p->sigma_xy, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u16(src_p->sigma_xy, 8u, 0xffu);
+    dst_p[2] |= pack_left_shift_u16(src_p->sigma_theta, 0u, 0xffu);
+    dst_p[3] |= pack_right_shift_u16(src_p->sigma_theta, 8u, 0xffu);
+    dst_p[4] |= pack_left_shift_u8(src_p->cmd_seq, 0u, 0x0fu);
+
+    return (8);
+}
+
+int lineloc_can_localizer_set_pose_sigma_unpack(
+    struct lineloc_can_localizer_set_pose_sigma_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->sigma_xy = unpack_right_shift_u16(src_p[0], 0u, 0xffu);
+    dst_p->sigma_xy |= unpack_left_shift_u16(src_p[1], 8u, 0xffu);
+    dst_p->sigma_theta = unpack_right_shift_u16(src_p[2], 0u, 0xffu);
+    dst_p->sigma_theta |= unpack_left_shift_u16(src_p[3], 8u, 0xffu);
+    dst_p->cmd_seq = unpack_right_shift_u8(src_p[4], 0u, 0x0fu);
+
+    return (0);
+}
+
+int lineloc_can_localizer_set_pose_sigma_init(struct lineloc_can_localizer_set_pose_sigma_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct lineloc_can_localizer_set_pose_sigma_t));
+
+    return 0;
+}
+
+uint16_t lineloc_can_localizer_set_pose_sigma_sigma_xy_encode(double value)
+{
+    return (uint16_t)(cantools_unsigned_from_double(round(value / 0.001)));
+}
+
+double lineloc_can_localizer_set_pose_sigma_sigma_xy_decode(uint16_t value)
+{
+    return ((double)value * 0.001);
+}
+
+bool lineloc_can_localizer_set_pose_sigma_sigma_xy_is_in_range(uint16_t value)
+{
+    return (value >= 1u);
+}
+
+bool lineloc_can_localizer_set_pose_sigma_sigma_xy_is_in_phys_range(double value)
+{
+    return ((value >= 0.001) && (value <= 65.535));
+}
+
+uint16_t lineloc_can_localizer_set_pose_sigma_sigma_theta_encode(double value)
+{
+    return (uint16_t)(cantools_unsigned_from_double(round(value / 0.0001)));
+}
+
+double lineloc_can_localizer_set_pose_sigma_sigma_theta_decode(uint16_t value)
+{
+    return ((double)value * 0.0001);
+}
+
+bool lineloc_can_localizer_set_pose_sigma_sigma_theta_is_in_range(uint16_t value)
+{
+    return ((value >= 1u) && (value <= 31415u));
+}
+
+bool lineloc_can_localizer_set_pose_sigma_sigma_theta_is_in_phys_range(double value)
+{
+    return ((value >= 0.0001) && (value <= 3.1415));
+}
+
+uint8_t lineloc_can_localizer_set_pose_sigma_cmd_seq_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double lineloc_can_localizer_set_pose_sigma_cmd_seq_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool lineloc_can_localizer_set_pose_sigma_cmd_seq_is_in_range(uint8_t value)
+{
+    return (value <= 15u);
+}
+
+bool lineloc_can_localizer_set_pose_sigma_cmd_seq_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 15.0));
+}
+
+int lineloc_can_localizer_relocalize_pack(
+    uint8_t *dst_p,
+    const struct lineloc_can_localizer_relocalize_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->cmd_seq, 0u, 0x0fu);
+
+    return (8);
+}
+
+int lineloc_can_localizer_relocalize_unpack(
+    struct lineloc_can_localizer_relocalize_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->cmd_seq = unpack_right_shift_u8(src_p[0], 0u, 0x0fu);
+
+    return (0);
+}
+
+int lineloc_can_localizer_relocalize_init(struct lineloc_can_localizer_relocalize_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct lineloc_can_localizer_relocalize_t));
+
+    return 0;
+}
+
+uint8_t lineloc_can_localizer_relocalize_cmd_seq_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double lineloc_can_localizer_relocalize_cmd_seq_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool lineloc_can_localizer_relocalize_cmd_seq_is_in_range(uint8_t value)
+{
+    return (value <= 15u);
+}
+
+bool lineloc_can_localizer_relocalize_cmd_seq_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 15.0));
+}
+
+int lineloc_can_localizer_command_ack_pack(
+    uint8_t *dst_p,
+    const struct lineloc_can_localizer_command_ack_t *src_p,
+    size_t size)
+{
+    uint8_t cmd_result;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->cmd_kind, 0u, 0x0fu);
+    dst_p[0] |= pack_left_shift_u8(src_p->cmd_seq, 4u, 0xf0u);
+    cmd_result = (uint8_t)src_p->cmd_result;
+    dst_p[1] |= pack_left_shift_u8(cmd_result, 0u, 0xffu);
+    dst_p[2] |= pack_left_shift_u8(src_p->cmd_detail, 0u, 0xffu);
+    dst_p[3] |= pack_left_shift_u8(src_p->integ_state, 0u, 0x03u);
+    dst_p[3] |= pack_left_shift_u8(src_p->reloc_status, 2u, 0x1cu);
+
+    return (8);
+}
+
+int lineloc_can_localizer_command_ack_unpack(
+    struct lineloc_can_localizer_command_ack_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint8_t cmd_result;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->cmd_kind = unpack_right_shift_u8(src_p[0], 0u, 0x0fu);
+    dst_p->cmd_seq = unpack_right_shift_u8(src_p[0], 4u, 0xf0u);
+    cmd_result = unpack_right_shift_u8(src_p[1], 0u, 0xffu);
+    dst_p->cmd_result = (int8_t)cmd_result;
+    dst_p->cmd_detail = unpack_right_shift_u8(src_p[2], 0u, 0xffu);
+    dst_p->integ_state = unpack_right_shift_u8(src_p[3], 0u, 0x03u);
+    dst_p->reloc_status = unpack_right_shift_u8(src_p[3], 2u, 0x1cu);
+
+    return (0);
+}
+
+int lineloc_can_localizer_command_ack_init(struct lineloc_can_localizer_command_ack_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct lineloc_can_localizer_command_ack_t));
+
+    return 0;
+}
+
+uint8_t lineloc_can_localizer_command_ack_cmd_kind_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double lineloc_can_localizer_command_ack_cmd_kind_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool lineloc_can_localizer_command_ack_cmd_kind_is_in_range(uint8_t value)
+{
+    return ((value >= 1u) && (value <= 3u));
+}
+
+bool lineloc_can_localizer_command_ack_cmd_kind_is_in_phys_range(double value)
+{
+    return ((value >= 1.0) && (value <= 3.0));
+}
+
+uint8_t lineloc_can_localizer_command_ack_cmd_seq_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double lineloc_can_localizer_command_ack_cmd_seq_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool lineloc_can_localizer_command_ack_cmd_seq_is_in_range(uint8_t value)
+{
+    return (value <= 15u);
+}
+
+bool lineloc_can_localizer_command_ack_cmd_seq_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 15.0));
+}
+
+int8_t lineloc_can_localizer_command_ack_cmd_result_encode(double value)
+{
+    return (int8_t)(round(value));
+}
+
+double lineloc_can_localizer_command_ack_cmd_result_decode(int8_t value)
+{
+    return ((double)value);
+}
+
+bool lineloc_can_localizer_command_ack_cmd_result_is_in_range(int8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool lineloc_can_localizer_command_ack_cmd_result_is_in_phys_range(double value)
+{
+    return ((value >= -128.0) && (value <= 127.0));
+}
+
+uint8_t lineloc_can_localizer_command_ack_cmd_detail_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double lineloc_can_localizer_command_ack_cmd_detail_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool lineloc_can_localizer_command_ack_cmd_detail_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool lineloc_can_localizer_command_ack_cmd_detail_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+uint8_t lineloc_can_localizer_command_ack_integ_state_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double lineloc_can_localizer_command_ack_integ_state_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool lineloc_can_localizer_command_ack_integ_state_is_in_range(uint8_t value)
+{
+    return (value <= 2u);
+}
+
+bool lineloc_can_localizer_command_ack_integ_state_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 2.0));
+}
+
+uint8_t lineloc_can_localizer_command_ack_reloc_status_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double lineloc_can_localizer_command_ack_reloc_status_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool lineloc_can_localizer_command_ack_reloc_status_is_in_range(uint8_t value)
+{
+    return (value <= 5u);
+}
+
+bool lineloc_can_localizer_command_ack_reloc_status_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 5.0));
 }

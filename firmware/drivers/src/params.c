@@ -10,17 +10,19 @@
     (0u * sizeof(char[_Generic(((lloc_config_t *)0)->field, ctype: 1, default: -1)]))
 
 #if LLOC_CFG_PARAMS_DESC
-#define PRV_DESC(d) (d)
+#define PRV_DESC(d) , .desc = (d)
 #else
-#define PRV_DESC(d) ""
+#define PRV_DESC(d)
 #endif
 
 #define PRV_ROW(id_, name_, field, ctype, tag, mem, excl, unit_, lo, hi, def_, desc_)        \
     {                                                                                        \
         .id = (id_), .type = (tag), .min_excl = (excl), .name = (name_), .unit = (unit_),     \
         .min = {.mem = (lo)}, .max = {.mem = (hi)}, .def = {.mem = (def_)},                  \
-        .offset = offsetof(lloc_config_t, field) + PRV_TYPE_OK(field, ctype), .desc = PRV_DESC(desc_) \
+        .offset = (uint16_t)(offsetof(lloc_config_t, field) + PRV_TYPE_OK(field, ctype)),     \
+        .size = (uint8_t)sizeof(ctype) PRV_DESC(desc_)                                        \
     }
+_Static_assert(sizeof(lloc_config_t) <= UINT16_MAX, "lloc_param_desc_t.offset is 16 bit");
 
 /* One row per parameter; ranges mirror the lloc_*_cfg_validate functions. */
 #define PRV_REAL(id, name, field, excl, unit, lo, hi, def, desc) \
@@ -31,6 +33,9 @@
     PRV_ROW(id, name, field, int8_t, LLOC_PARAM_I8, i32, false, unit, lo, hi, def, desc)
 #define PRV_U32(id, name, field, unit, lo, hi, def, desc) \
     PRV_ROW(id, name, field, uint32_t, LLOC_PARAM_U32, u32, false, unit, lo, hi, def, desc)
+/* a uint16_t field: a U32 value on the wire and in flash (the range keeps it within 16 bits) */
+#define PRV_U16(id, name, field, unit, lo, hi, def, desc) \
+    PRV_ROW(id, name, field, uint16_t, LLOC_PARAM_U32, u32, false, unit, lo, hi, def, desc)
 
 static const lloc_param_desc_t prv_table[] = {
     /* 0x0001.. top level */
@@ -83,7 +88,7 @@ static const lloc_param_desc_t prv_table[] = {
     PRV_REAL(0x020Eu, "ekf.lrf_bias_sigma_m", ekf.lrf_bias_sigma_m, false, "m", 0.0, 1.0, 0.01,
              "LRF systematic range error per wall, 1 sigma, carried with a given map's wall error"),
     /* 0x0300.. lines (paper §III.A.1) */
-    PRV_U8(0x0300u, "lines.algorithm", lines.algorithm, "1", 0u, 1u, 0u,
+    PRV_U8(0x0300u, "lines.algorithm", lines.algorithm, "1", 0u, LLOC_LINES_ALGO_MAX, 0u,
            "0 = the paper's sequential least squares, 1 = split-and-merge"),
     PRV_U8(0x0301u, "lines.fit", lines.fit, "1", 0u, 1u, 0u,
            "0 = total least squares (normal form), 1 = paper eqs. 19-20 slope/intercept"),
@@ -160,6 +165,10 @@ static const lloc_param_desc_t prv_table[] = {
     PRV_REAL(0x0606u, "loc.lrf_y_m", loc.lrf_y_m, false, "m", -5.0, 5.0, 0.0, "LRF origin y in the robot frame"),
     PRV_REAL(0x0607u, "loc.lrf_yaw_rad", loc.lrf_yaw_rad, false, "rad", -3.14159265, 3.14159265, 0.0,
              "LRF x axis relative to the robot x axis, CCW"),
+    PRV_U8(0x0608u, "loc.start_unknown", loc.start_unknown, "1", 0u, 1u, 0u,
+           "1 = the start pose is unknown: start LOST and search the given map (needs loc.map_source 1)"),
+    PRV_U8(0x0609u, "loc.reloc_auto", loc.reloc_auto, "1", 0u, 1u, 1u,
+           "1 = search the map whenever the integrity monitor says LOST; 0 = only when asked"),
     /* 0x0700.. the firmware application (docs/app.md): 0x0700.. app.*, 0x0710.. lrf.* */
     PRV_U32(0x0700u, "app.cycle_us", app.cycle_us, "us", LLOC_APP_MIN_CYCLE_US, LLOC_APP_MAX_CYCLE_US, 100000u,
             "scheduler period Ts: cycles run at k * cycle_us"),
@@ -175,6 +184,75 @@ static const lloc_param_desc_t prv_table[] = {
             "LRF streaming rate: 9600, 19200, 38400 or 500000 (LMS 221 on RS-422); at the next start"),
     PRV_U32(0x0711u, "lrf.latency_us", app.lrf_latency_us, "us", 0u, LLOC_APP_MAX_LRF_LATENCY_US, 30000u,
             "scan stamp = arrival of its last byte minus this (LMS sweep-to-output delay)"),
+    /* 0x0800.. the integrity monitor (integrity.h): TRACKING / DEGRADED / LOST */
+    PRV_U32(0x0800u, "integ.lost_after_ms", integ.lost_after_ms, "ms", 100u, 60000u, 1000u,
+            "a run of bad scans this long: LOST"),
+    PRV_U32(0x0801u, "integ.degraded_after_ms", integ.degraded_after_ms, "ms", 0u, 60000u, 300u,
+            "a run of bad scans this long: DEGRADED (<= integ.lost_after_ms)"),
+    PRV_U16(0x0802u, "integ.good_after_scans", integ.good_after_scans, "scans", 1u, 100u, 3u,
+            "good scans in a row from DEGRADED back to TRACKING"),
+    PRV_U16(0x0803u, "integ.min_wall_segments", integ.min_wall_segments, "1", 1u, 16u, 1u,
+            "walls in view: at least this many segments agree with the map or contradict it"),
+    PRV_REAL(0x0804u, "integ.min_wall_length_m", integ.min_wall_length_m, false, "m", 0.1, 10.0, 0.5,
+             "shorter segments are not counted as walls (people, chair legs)"),
+    PRV_REAL(0x0805u, "integ.min_explained_share", integ.min_explained_share, false, "1", 0.0, 1.0, 0.3,
+             "a scan with a smaller explained share (agreeing / agreeing + contradicting length) is bad"),
+    PRV_REAL(0x0806u, "integ.nis_mean_max", integ.nis_mean_max, false, "1", 1.0, 1000.0, 8.0,
+             "windowed mean line NIS above this: DEGRADED (its expectation is 2)"),
+    PRV_REAL(0x0807u, "integ.nis_cap", integ.nis_cap, false, "1", 1.0, 1e6, 50.0,
+             "one line update's NIS counts at most this in the window"),
+    PRV_U16(0x0808u, "integ.heading_reject_count", integ.heading_reject_count, "1", 1u, 1000u, 5u,
+            "camera headings rejected in a row: evidence against the estimate"),
+    PRV_REAL(0x0809u, "integ.max_sigma_xy_m", integ.max_sigma_xy_m, true, "m", 0.0, 1000.0, 0.5,
+             "position sigma of P above this: DEGRADED"),
+    PRV_REAL(0x080Au, "integ.max_sigma_theta_rad", integ.max_sigma_theta_rad, true, "rad", 0.0, 3.2, 0.35,
+             "heading sigma of P above this: DEGRADED"),
+    PRV_REAL(0x080Bu, "integ.lost_sigma_xy_m", integ.lost_sigma_xy_m, true, "m", 0.0, 1000.0, 10.0,
+             "sigma of x and y in the covariance reported while LOST"),
+    PRV_REAL(0x080Cu, "integ.good_share", integ.good_share, false, "1", 0.0, 1.0, 0.6,
+             "a scan with at least this explained share is good: it ends a run of bad ones"),
+    PRV_U8(0x080Du, "integ.free_space", integ.free_space, "1", 0u, 1u, 1u,
+           "1: with a given map, a wall segment in the map's free space contradicts it"),
+    PRV_REAL(0x080Eu, "integ.through_margin_m", integ.through_margin_m, false, "m", 0.01, 5.0, 0.2,
+             "a map wall this near a segment (along the ray to it) is at it"),
+    PRV_REAL(0x080Fu, "integ.agree_angle_rad", integ.agree_angle_rad, true, "rad", 0.0, 1.0, 0.17,
+             "a segment at a map wall agrees with it within this angle"),
+#if LLOC_CFG_RELOC
+    /* 0x0900.. the global localization (reloc.h); a build without it (LLOC_CFG_RELOC 0, the
+     * stm32f1 image) has no such parameters: they would do nothing */
+    PRV_REAL(0x0900u, "reloc.min_pair_angle_rad", reloc.min_pair_angle_rad, false, "rad", 0.05, 1.5, 0.35,
+             "segment pairs at least this far from parallel build hypotheses"),
+    PRV_REAL(0x0901u, "reloc.angle_tol_rad", reloc.angle_tol_rad, true, "rad", 0.0, 0.3, 0.05,
+             "a segment pair's angle difference vs a map line pair's"),
+    PRV_REAL(0x0902u, "reloc.length_slack_m", reloc.length_slack_m, false, "m", 0.0, 5.0, 0.3,
+             "a map line may be this much shorter than a segment seen of it"),
+    PRV_REAL(0x0903u, "reloc.min_seg_length_m", reloc.min_seg_length_m, false, "m", 0.05, 10.0, 0.4,
+             "shorter segments build no hypothesis"),
+    PRV_REAL(0x0904u, "reloc.heading_gate_sigmas", reloc.heading_gate_sigmas, false, "1", 0.0, 10.0, 3.0,
+             "camera prune: |theta - heading| <= k sigma; 0 = off"),
+    PRV_REAL(0x0905u, "reloc.match_psi_rad", reloc.match_psi_rad, true, "rad", 0.0, 0.3, 0.05,
+             "scoring: a segment is explained by a map line within this angle"),
+    PRV_REAL(0x0906u, "reloc.match_rho_m", reloc.match_rho_m, true, "m", 0.0, 1.0, 0.10,
+             "scoring: ... and within this distance"),
+    PRV_REAL(0x0907u, "reloc.through_margin_m", reloc.through_margin_m, true, "m", 0.0, 5.0, 0.30,
+             "a beam this much beyond the map's wall went through it"),
+    PRV_U32(0x0908u, "reloc.beam_stride", reloc.beam_stride, "1", 1u, 64u, 6u,
+            "every k-th usable beam in the free-space check"),
+    PRV_U32(0x0909u, "reloc.budget_ops", reloc.budget_ops, "1", 1000u, 10000000u, 25000u,
+            "work units per cycle (one is 28-55 Cortex-M4F instructions)"),
+    PRV_U32(0x090Au, "reloc.verify_cycles", reloc.verify_cycles, "scans", 1u, 100u, 5u,
+            "scans a hypothesis must survive before it may be accepted"),
+    PRV_REAL(0x090Bu, "reloc.min_match_share", reloc.min_match_share, true, "1", 0.0, 1.0, 0.6,
+             "a survivor explains at least this share of the scan's segment length"),
+    PRV_REAL(0x090Cu, "reloc.max_through_share", reloc.max_through_share, false, "1", 0.0, 1.0, 0.05,
+             "... and at most this share of its sampled beams go through walls"),
+    PRV_REAL(0x090Du, "reloc.accept_margin", reloc.accept_margin, false, "1", 0.0, 1.0, 0.15,
+             "the best's mean score beats every other survivor's by this, else AMBIGUOUS"),
+    PRV_REAL(0x090Eu, "reloc.init_sigma_xy_m", reloc.init_sigma_xy_m, true, "m", 0.0, 10.0, 0.15,
+             "sigma of x and y of an accepted pose, before its lines are fused"),
+    PRV_REAL(0x090Fu, "reloc.init_sigma_theta_rad", reloc.init_sigma_theta_rad, true, "rad", 0.0, 3.2, 0.05,
+             "sigma of theta of an accepted pose"),
+#endif
 };
 
 #define PRV_COUNT (sizeof prv_table / sizeof prv_table[0])
@@ -258,14 +336,22 @@ lloc_status_t lloc_params_get(const lloc_config_t *cfg, uint16_t id, lloc_param_
     if (d == NULL) {
         return LLOC_ERR_NOT_FOUND;
     }
-    /* memcpy through the byte offset: the field's type is proven by PRV_TYPE_OK */
+    /* memcpy through the byte offset: the field's type (and size) is proven by PRV_TYPE_OK */
     const unsigned char *p = (const unsigned char *)cfg + d->offset;
     value->type = d->type;
     switch (d->type) {
     case LLOC_PARAM_REAL: memcpy(&value->v.r, p, sizeof value->v.r); break;
     case LLOC_PARAM_U8: { uint8_t x; memcpy(&x, p, sizeof x); value->v.u32 = x; break; }
     case LLOC_PARAM_I8: { int8_t x; memcpy(&x, p, sizeof x); value->v.i32 = x; break; }
-    default: memcpy(&value->v.u32, p, sizeof value->v.u32); break;
+    default:
+        if (d->size == sizeof(uint16_t)) {
+            uint16_t x;
+            memcpy(&x, p, sizeof x);
+            value->v.u32 = x;
+        } else {
+            memcpy(&value->v.u32, p, sizeof value->v.u32);
+        }
+        break;
     }
     return LLOC_OK;
 }
@@ -277,7 +363,14 @@ void lloc_params_poke(lloc_config_t *cfg, const lloc_param_desc_t *d, const lloc
     case LLOC_PARAM_REAL: memcpy(p, &value->v.r, sizeof value->v.r); break;
     case LLOC_PARAM_U8: { const uint8_t x = (uint8_t)value->v.u32; memcpy(p, &x, sizeof x); break; }
     case LLOC_PARAM_I8: { const int8_t x = (int8_t)value->v.i32; memcpy(p, &x, sizeof x); break; }
-    default: memcpy(p, &value->v.u32, sizeof value->v.u32); break;
+    default:
+        if (d->size == sizeof(uint16_t)) {
+            const uint16_t x = (uint16_t)value->v.u32;  /* the row's range is within 16 bits */
+            memcpy(p, &x, sizeof x);
+        } else {
+            memcpy(p, &value->v.u32, sizeof value->v.u32);
+        }
+        break;
     }
 }
 
@@ -290,6 +383,7 @@ static const uint16_t prv_restart_ids[] = {
     0x0206u, /* ekf.init_sigma_xy_m: the initial covariance */
     0x0207u, /* ekf.init_sigma_theta_rad */
     0x0601u, /* loc.map_source: the map is built or given at start */
+    0x0608u, /* loc.start_unknown: the start (LOST, search) is decided at init */
     0x0701u, /* app.x0_m: the start pose */
     0x0702u, /* app.y0_m */
     0x0703u, /* app.theta0_rad */

@@ -35,7 +35,8 @@ static const char prv_usage[] =
     "  --hostlink-pty LINK      ... on a new pty whose slave is symlinked to LINK\n"
     "  --flash FILE             config flash: two banks in FILE (created erased when missing);\n"
     "                           without it an erased flash in RAM (nothing persists)\n"
-    "  --set NAME=VALUE         set a parameter after the flash load (repeatable)\n"
+    "  --set NAME=VALUE         set a parameter after the flash load (repeatable; one refused by a\n"
+    "                           rule over several parameters is retried after the others)\n"
     "  --map FILE               the localizer's map: a 'lineloc-map 1' text file (docs/sil.md);\n"
     "                           give it with --set loc.map_source=1\n"
     "  --encoder-bits 16|32     width of the wheel encoder counters (default 32)\n"
@@ -186,6 +187,60 @@ static bool prv_parse_u64(const char *s, uint64_t max, uint64_t *out)
     }
     *out = v;
     return true;
+}
+
+/* ---- --set ---------------------------------------------------------------------------------------- */
+
+/* NAME=VALUE into name (NUL-terminated); the value's text. Dies on a malformed item. */
+static const char *prv_split_set(const char *item, char *name, size_t cap)
+{
+    const char *eq = strchr(item, '=');
+    const size_t nl = eq != NULL ? (size_t)(eq - item) : 0u;
+    if (eq == NULL || nl == 0u || nl >= cap) {
+        prv_die(LLOC_POSIX_EXIT_USAGE, "--set %s: expected NAME=VALUE", item);
+    }
+    memcpy(name, item, nl);
+    name[nl] = '\0';
+    return eq + 1;
+}
+
+/* Every --set, in order; one refused only by a rule over several parameters (LLOC_ERR_RANGE, e.g.
+ * loc.start_unknown=1 before loc.map_source=1) is tried again after the others, as long as a pass
+ * makes progress. The first one that stays refused ends the program. */
+static void prv_apply_sets(const char *const *sets, size_t n_sets)
+{
+    static bool done[PRV_MAX_SETS];
+    size_t left = n_sets;
+    for (bool progress = true; left > 0u && progress;) {
+        progress = false;
+        for (size_t i = 0u; i < n_sets; i++) {
+            char name[128];
+            if (done[i]) {
+                continue;
+            }
+            const char *value = prv_split_set(sets[i], name, sizeof name);
+            const lloc_status_t st = lloc_app_set_param(&prv_app, name, value);
+            if (st == LLOC_OK) {
+                done[i] = true;
+                progress = true;
+                left--;
+            } else if (st != LLOC_ERR_RANGE) {
+                break;  /* not a value a later set could make acceptable: reported below */
+            }
+        }
+    }
+    for (size_t i = 0u; i < n_sets; i++) {
+        char name[128];
+        if (done[i]) {
+            continue;
+        }
+        const lloc_status_t st = lloc_app_set_param(&prv_app, name, prv_split_set(sets[i], name, sizeof name));
+        const char *why = st == LLOC_ERR_NOT_FOUND ? "no such parameter"
+                          : st == LLOC_ERR_FORMAT  ? "not a valid value"
+                          : st == LLOC_ERR_RANGE   ? "out of range, refused"
+                                                   : "refused";
+        prv_die(LLOC_POSIX_EXIT_USAGE, "--set %s: parameter '%s': %s (%s)", sets[i], name, why, lloc_status_str(st));
+    }
 }
 
 /* ---- one pass ------------------------------------------------------------------------------------- */
@@ -481,25 +536,7 @@ int main(int argc, char **argv)
     if (st != LLOC_OK) {
         prv_die(LLOC_POSIX_EXIT_USAGE, "app init: %s", lloc_status_str(st));
     }
-    for (size_t i = 0u; i < n_sets; i++) {
-        char name[128];
-        const char *eq = strchr(sets[i], '=');
-        const size_t nl = eq != NULL ? (size_t)(eq - sets[i]) : 0u;
-        if (eq == NULL || nl == 0u || nl >= sizeof(name)) {
-            prv_die(LLOC_POSIX_EXIT_USAGE, "--set %s: expected NAME=VALUE", sets[i]);
-        }
-        memcpy(name, sets[i], nl);
-        name[nl] = '\0';
-        st = lloc_app_set_param(&prv_app, name, eq + 1);
-        if (st != LLOC_OK) {
-            const char *why = st == LLOC_ERR_NOT_FOUND ? "no such parameter"
-                              : st == LLOC_ERR_FORMAT  ? "not a valid value"
-                              : st == LLOC_ERR_RANGE   ? "out of range, refused"
-                                                       : "refused";
-            prv_die(LLOC_POSIX_EXIT_USAGE, "--set %s: parameter '%s': %s (%s)", sets[i], name, why,
-                    lloc_status_str(st));
-        }
-    }
+    prv_apply_sets(sets, n_sets);
     static lloc_map_t map;  /* read before the start, so a bad file fails before any traffic */
     if (map_path != NULL && !lloc_posix_map_load(map_path, &map, prv_err, sizeof(prv_err))) {
         prv_die(LLOC_POSIX_EXIT_USAGE, "%s", prv_err);

@@ -4,13 +4,20 @@
  * check tests/unit/support/ram_budget_f1.c includes it.
  *   361 beams = the LMS 2xx 180 deg / 0.5 deg variant the app's session asks for;
  *   the app's hostlink output ring down to about one largest frame (LLOC_HOSTLINK_MAX_ENCODED 1036);
- *   13 segments and 12 pairs per cycle;
+ *   12 segments and 11 pairs per cycle;
  *   no beam direction table in the line extractor (cosf/sinf per beam and scan instead: the same
  *   points bit for bit, 2.9 kB less RAM);
  *   map 24 lines (a room), consider slots for the 12 most recently fused of them (the others are
  *   treated as uncorrelated again when next seen: docs/ekf.md, "Slots"), 6 cycles of odometry to
  *   carry a camera heading (0.6 s at 100 ms, twice the default loc.max_heading_age_us);
- *   no parameter descriptions in flash (the host tools have their own). */
+ *   no parameter descriptions in flash (the host tools have their own);
+ *   the integrity monitor's NIS window over the last 8 line updates (24 by default);
+ *   the core's own sinf/cosf (LLOC_CFG_OWN_TRIG 1, types.h: newlib's carry a large-argument
+ *   reduction the core never needs, about 4 kB);
+ *   only the paper's line extractor (LLOC_CFG_LINES_SPLIT_MERGE 0: split-and-merge is for comparing
+ *   the two on the host);
+ *   no global localization (LLOC_CFG_RELOC 0; docs/reloc.md, "Targets"): the integrity monitor
+ *   says LOST, the pose comes back from the host (lineloc pose set). */
 #ifndef LINELOC_F1_CAPS_H
 #define LINELOC_F1_CAPS_H
 
@@ -19,10 +26,14 @@
 #define LLOC_CFG_MAX_MAP_LINES 24u
 #define LLOC_CFG_EKF_CONSIDER_SLOTS 12u
 #define LLOC_CFG_LOC_HEADING_HISTORY 6u
-#define LLOC_CFG_LOC_MAX_SEGMENTS 13u
-#define LLOC_CFG_LOC_MAX_PAIRS 12u
+#define LLOC_CFG_LOC_MAX_SEGMENTS 12u
+#define LLOC_CFG_LOC_MAX_PAIRS 11u
 #define LLOC_CFG_LINES_TRIG_TABLE 0
 
 #define LLOC_CFG_PARAMS_DESC 0
+#define LLOC_CFG_RELOC 0
+#define LLOC_CFG_LINES_SPLIT_MERGE 0
+#define LLOC_CFG_OWN_TRIG 1
+#define LLOC_CFG_INTEG_WINDOW 8u
 
 #endif /* LINELOC_F1_CAPS_H */

@@ -29,7 +29,7 @@ F4_CFLAGS := $(WARN) $(FW_INC) -Ifirmware/ports/stm32f4 -Ifirmware/ports/cortexm
              -g -ffunction-sections -fdata-sections -fno-common -ffp-contract=off \
              -fstack-usage $(F4_CAPS) $(F4_LTO)
 F4_LDS := firmware/ports/stm32f4/stm32f407vg.ld
-F4_STACK ?= 0x0A00
+F4_STACK ?= 0x1000
 F4_LDFLAGS := $(F4_CPU) $(F4_LTO) -nostartfiles --specs=nano.specs -Wl,--gc-sections \
               -Wl,--defsym,F4_STACK_SIZE=$(F4_STACK) -Wl,-T,$(F4_LDS) -Wl,-Map,$(F4_DIR)/lineloc-f4.map \
               -Wl,--print-memory-usage -Wl,--no-warn-rwx-segments
@@ -37,9 +37,10 @@ F4_PORT_SRC := $(sort $(wildcard firmware/ports/stm32f4/*.c)) $(sort $(wildcard 
 F4_SRC := $(CORE_SRC) $(DRV_SRC) $(APP_SRC) $(F4_PORT_SRC)
 F4_OBJ := $(patsubst %.c,$(F4_DIR)/obj/%.o,$(F4_SRC))
 F4_ELF := $(F4_DIR)/lineloc-f4.elf
-# budgets (issue 8): flash = text + data <= 64 KiB, RAM = data + bss (incl. .noinit, stack) <= 32 KiB
-F4_BUDGET_FLASH := 65536
-F4_BUDGET_RAM   := 32768
+# budgets: flash = text + data <= 128 KiB, RAM = data + bss (incl. .noinit, stack) <= 40 KiB (issue 8 set
+# 64 and 32 KiB; issue 13, the global localization, moved them: docs/targets.md, "Budgets")
+F4_BUDGET_FLASH := 131072
+F4_BUDGET_RAM   := 40960
 
 $(F4_DIR)/obj/%.o: %.c firmware/ports/stm32f4/port.mk
 	@mkdir -p $(dir $@)

@@ -2,8 +2,9 @@
 
 A line is `time  id  [dlc] data  name  signal=value unit ...`: time in seconds since the first
 frame, the id in hex, the data bytes, then the DBC decode (physical values, or the wire integers
-with --raw). Ids the DBC does not know, extended ids and frames that do not fit their message are
-shown raw with the reason. The monitor stops after --count frames, after --duration seconds or
+with --raw); a signal with named values shows its name too (`IntegState=2 (LOST)`). Ids the DBC
+does not know, extended ids and frames that do not fit their message are shown raw with the
+reason. The monitor stops after --count frames, after --duration seconds or
 at Ctrl-C, and prints a summary: frames and rate per id.
 """
 
@@ -60,6 +61,9 @@ def _signal_text(sig: Any, value: Any, raw: bool) -> str:
         v = f"{float(value):.7g}"
     elif sig.scale == 1 and sig.offset == 0:
         v = str(int(value))
+        choice = (sig.choices or {}).get(int(value))
+        if choice is not None:
+            return f"{sig.name}={v} ({choice})"  # the DBC's VAL_ name: IntegState=2 (LOST)
     else:
         v = f"{float(value):.{_decimals(float(sig.scale))}f}"
     unit = f" {sig.unit}" if sig.unit else ""

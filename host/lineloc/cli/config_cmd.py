@@ -17,10 +17,10 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from lineloc import params as P
-from lineloc.cli.errors import UsageError, UserError
+from lineloc.cli.errors import UserError
+from lineloc.cli.transport import add_transport, chosen
 from lineloc.params import ParamInfo, Value
 
-CAN_OPTS = ("interface", "channel", "bitrate")
 APP_FLAGS_ID = 0x0400  # STATUS counter: lloc_app_flags() (docs/app.md "Flags and counters")
 APP_F_RESTART_PENDING = 1 << 10
 STATUS_WAIT_S = 1.2  # STATUS comes once per second
@@ -251,39 +251,12 @@ class CanParams:
 
 
 def _add_transport(p: argparse.ArgumentParser) -> None:
-    from lineloc.links import can as lcan
-    from lineloc.links import serial_link as sl
-
-    sl.add_serial_arguments(p)
-    lcan.add_bus_arguments(p)
-    # CAN is chosen by giving one of its options: their documented defaults apply then
-    p.set_defaults(can_defaults={k: p.get_default(k) for k in CAN_OPTS})
-    p.set_defaults(**{k: None for k in CAN_OPTS})
-    p.add_argument("--slcan-sleep", type=float, default=0.0, metavar="S",
-                   help="with -i slcan: wait S seconds after opening the adapter (python-can's "
-                   "sleep_after_open; 2 for adapters that reset on open; default 0)")
-    p.add_argument("--timeout", type=float, default=1.0, metavar="S",
-                   help=f"seconds to wait for each answer of the robot (default 1; "
-                   f"{RETRIES} retries)")
+    add_transport(p, RETRIES)
 
 
 def open_link(args: argparse.Namespace) -> ParamLink:
-    can_given = [k for k in CAN_OPTS if getattr(args, k, None) is not None]
-    if args.port and can_given:
-        raise UsageError(
-            f"two transports: give --port (hostlink) or --{'/--'.join(can_given)} (CAN), "
-            "not both")
-    if not args.port and not can_given:
-        raise UsageError(
-            "no transport: give --port PORT (hostlink) or --interface/--channel (CAN), "
-            "e.g. -p /dev/ttyUSB0 or -i slcan -c /dev/ttyACM0")
-    if args.timeout <= 0:
-        raise UsageError(f"--timeout must be positive, not {args.timeout:g}")
-    if args.port:
+    if chosen(args) == "hostlink":
         return HostlinkParams(args.port, args.baud, args.timeout)
-    for k in CAN_OPTS:
-        if getattr(args, k) is None:
-            setattr(args, k, args.can_defaults[k])
     return CanParams(args, args.timeout)
 
 
@@ -368,6 +341,7 @@ def _with_link(args: argparse.Namespace, body: Any) -> int:
     from lineloc.config_file import ConfigFileError
     from lineloc.core import CoreLibraryError
     from lineloc.links.can import CanBusError, CanCodecError
+    from lineloc.links.hostlink import HostlinkError
     from lineloc.links.serial_link import SerialLinkError
 
     try:
@@ -381,7 +355,8 @@ def _with_link(args: argparse.Namespace, body: Any) -> int:
         raise UserError(
             f"no answer from the robot over {link.name}: {exc} (is the firmware running, and "
             "is this its port?)") from exc
-    except (SerialLinkError, CanBusError, CanCodecError, P.ParamError, ConfigFileError) as exc:
+    except (SerialLinkError, CanBusError, CanCodecError, HostlinkError, P.ParamError,
+            ConfigFileError) as exc:  # HostlinkError: a robot of another hostlink version
         raise UserError(str(exc)) from exc
     finally:
         link.close()

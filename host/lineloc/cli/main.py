@@ -27,6 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
         core_info,
         demo_cmd,
         plot,
+        pose_cmd,
         replay,
         sim_cmd,
         tune,
@@ -41,6 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
     config_cmd.add_parser(sub)
     can_cmd.add_parser(sub)
     capture_cmd.add_parser(sub)
+    pose_cmd.add_parser(sub)
     return parser
 
 

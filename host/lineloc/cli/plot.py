@@ -13,7 +13,7 @@ import numpy as np
 from lineloc.cli.common import read_log
 from lineloc.cli.errors import UsageError, UserError
 
-FIGURES = ("trajectory", "error", "scan", "nis")
+FIGURES = ("trajectory", "error", "scan", "nis", "integrity")
 # Update rows of diagnostics captured from the firmware (`source: "hostlink"`): the hostlink
 # field order of lineloc.logs.hostlink_capture; the C core's own rows are
 # lineloc.localizer.UPDATE_FIELDS. Pairs from the hostlink carry no map end points.
@@ -35,12 +35,14 @@ DEFAULT_FIGURES = ("trajectory", "error", "nis")
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser(
         "plot",
-        help="draw a log's trajectory, error, one scan's lines and the NIS (PNG)",
+        help="draw a log's trajectory, error, one scan's lines, the NIS and the integrity (PNG)",
         description="Figures of one recorded (or replayed) log: the estimated path with 3-sigma "
         "covariance ellipses and the reference path; the error against the reference over "
         "time with the filter's own 3-sigma band; the segments and pairs of the cycle nearest "
         "--scan T; the NIS of the line and heading updates with their 95 %% chi-square "
-        "interval. A log without an estimate: run `lineloc replay LOG --out X.mcap` first.",
+        "interval; the integrity state (TRACKING / DEGRADED / LOST) over time, as a strip "
+        "under the error and as a figure of its own with the search's status and hypotheses. "
+        "A log without an estimate: run `lineloc replay LOG --out X.mcap` first.",
     )
     p.add_argument("log", type=Path, help="input .mcap log")
     p.add_argument(
@@ -58,7 +60,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
         metavar="LIST",
         help="comma-separated figures of "
         + ",".join(FIGURES)
-        + " (default trajectory,error,nis, plus scan with --scan)",
+        + " (default trajectory,error,nis, plus scan with --scan and integrity when the "
+        "diagnostics carry the state)",
     )
     p.add_argument(
         "--every",
@@ -126,8 +129,14 @@ def run(args: argparse.Namespace) -> int:
     if not (args.ellipse_scale > 0 and math.isfinite(args.ellipse_scale)):
         raise UsageError("--ellipse-scale must be a positive number")
     log = read_log(args.log)
+    diags = [d for d in log.diagnostics if isinstance(d, dict)]
 
-    from lineloc import plots
+    from lineloc import integrity, plots
+
+    integ = integrity.series_from_diagnostics(diags)  # None: the log carries no state
+    if args.what is None and integ is not None:
+        what.append("integrity")
+    kid = integrity.kidnap_of(log)
     from lineloc.metrics import errors
 
     out_dir = args.out if args.out is not None else args.log.parent
@@ -173,10 +182,15 @@ def run(args: argparse.Namespace) -> int:
                     f"{stem}: error vs reference: position RMSE {100 * s['pos_rmse_m']:.2f} "
                     f"cm, heading RMSE {math.degrees(s['heading_rmse_rad']):.3f} deg"
                 )
+                t_s = est.t_us * 1e-6
+                strip = integ if integ is not None and np.array_equal(
+                    integ.t_us, est.t_us) else None
                 written.append(
-                    plots.error_time(out_dir / f"{stem}_error.png", est.t_us * 1e-6, e, est, title)
+                    plots.error_time(
+                        out_dir / f"{stem}_error.png", t_s, e, est, title, integ=strip,
+                        kidnap_t_s=None if kid is None or strip is None else kid["t_us"] * 1e-6,
+                    )
                 )
-    diags = [d for d in log.diagnostics if isinstance(d, dict)]
     if "scan" in what:
         if not diags:
             _skip("scan", "the log has no diagnostics")
@@ -207,6 +221,22 @@ def run(args: argparse.Namespace) -> int:
                     )
                 except CoreLibraryError as exc:
                     _skip("nis", f"{exc} (run `make lib` first)")
+    if "integrity" in what:
+        if integ is None:
+            _skip("integrity", "the log's diagnostics carry no integrity state")
+        else:
+            f = integrity.figures(integ)
+            title = (
+                f"{stem}: integrity: " + ", ".join(
+                    f"{k} {v:.1f} s" for k, v in f.time_in_state_s.items()
+                ) + f"; LOST entered {f.lost_entries}x, relocalizations found {f.reloc_found}"
+            )
+            written.append(
+                plots.integrity_time(
+                    out_dir / f"{stem}_integrity.png", integ.t_us * 1e-6, integ, title,
+                    None if kid is None else kid["t_us"] * 1e-6,
+                )
+            )
     if not written:
         raise UserError(f"{args.log}: none of the figures ({','.join(what)}) could be drawn")
     for w in written:

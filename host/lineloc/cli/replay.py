@@ -64,6 +64,7 @@ def consistency_lines(c: Consistency) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from lineloc import integrity
     from lineloc.core import CoreError, CoreLibraryError, load_core
     from lineloc.logs.mcap_io import write_mcap
     from lineloc.metrics import consistency, errors
@@ -71,6 +72,10 @@ def run(args: argparse.Namespace) -> int:
 
     log = read_log(args.log)
     mode, params, use_given, acc = recorded_run(log, args)
+    if integrity.start_unknown(log) and "loc.start_unknown" not in params:
+        # a simulated power-on at an unknown pose: the robot starts lost against the given map
+        params["loc.start_unknown"] = 1.0
+        use_given = True
     params.update(parse_sets(args.set))
     if "loc.mode" in params:
         raise UserError("give the configuration with --mode, not --set loc.mode")
@@ -112,6 +117,11 @@ def run(args: argparse.Namespace) -> int:
             f"{np.rad2deg(s['heading_rmse_rad']):.3f} deg"
         )
     for line in consistency_lines(consistency(res.diagnostics, res.estimate, truth)):
+        print(line)
+    series = integrity.series_from_result(res.estimate.t_us, res.integ, res.flags)
+    figs = integrity.figures(series, res.estimate, truth, integrity.kidnap_of(log),
+                             integrity.start_unknown(log))
+    for line in integrity.summary_lines(figs):
         print(line)
     if args.out or args.csv:
         out_log = with_run(log, res, core, given, acc.to_meta() if given is not None else None)

@@ -28,8 +28,20 @@ ID_CAMERA_HEADING = 0x100
 ID_POSE = 0x180
 ID_POSE_COV = 0x181
 ID_STATUS = 0x182
+ID_INTEGRITY = 0x183
 ID_PARAM_REQUEST = 0x610
 ID_PARAM_RESPONSE = 0x611
+ID_SET_POSE = 0x612
+ID_SET_POSE_SIGMA = 0x613
+ID_RELOCALIZE = 0x614
+ID_CMD_ACK = 0x615
+
+# LocalizerCommandAck.CmdKind
+CMD_SET_POSE, CMD_SET_POSE_SIGMA, CMD_RELOCALIZE = 1, 2, 3
+# the DBC ranges of the command signals (the robot refuses the rest; docs/protocol/can.md)
+CAN_POSE_XY_MAX_M = 524.287
+CAN_SIGMA_XY_RANGE_M = (0.001, 65.535)
+CAN_SIGMA_THETA_RANGE_RAD = (0.0001, 3.1415)
 
 PARAM_GET, PARAM_SET, PARAM_SAVE, PARAM_RESET_DEFAULTS = 0, 1, 2, 3
 HEADING_NOT_AVAILABLE_RAW = -32768  # Heading raw value meaning "camera has no heading"
@@ -170,6 +182,33 @@ def cov_to_signals(P: np.ndarray, counter: int) -> dict[str, float]:
     return {"SigmaX": float(sat[0]), "SigmaY": float(sat[1]), "SigmaTheta": float(sat[2]),
             "CorrXY": corr(0, 1), "CorrXTheta": corr(0, 2), "CorrYTheta": corr(1, 2),
             "Counter": counter % 16}
+
+
+def set_pose_messages(x_m: float, y_m: float, theta_rad: float, sigma_xy_m: float,
+                      sigma_theta_rad: float, seq: int) -> list[can.Message]:
+    """LocalizerSetPoseSigma then LocalizerSetPose with the same CmdSeq (the robot takes the
+    sigmas for that pose). theta is wrapped to [-pi, pi]; values outside the DBC ranges raise
+    CanCodecError (strict encoding)."""
+    seq %= 16
+    th = math.remainder(theta_rad, 2.0 * math.pi)
+    return [to_message("LocalizerSetPoseSigma", {"SigmaXY": sigma_xy_m,
+                                                 "SigmaTheta": sigma_theta_rad, "CmdSeq": seq}),
+            to_message("LocalizerSetPose", {"PoseX": x_m, "PoseY": y_m,
+                                            "PoseTheta": max(-3.1416, min(3.1416, th)),
+                                            "CmdSeq": seq})]
+
+
+def relocalize_message(seq: int) -> can.Message:
+    return to_message("LocalizerRelocalize", {"CmdSeq": seq % 16})
+
+
+INTEG_REASON_SIGNALS = ("ReasonUnexplained", "ReasonNis", "ReasonHeading", "ReasonCov",
+                        "ReasonCommand", "ReasonStart", "ReasonRecovered")
+
+
+def integ_reasons(s: Mapping[str, Any]) -> int:
+    """LocalizerIntegrity's reason bits as the hostlink's `reasons` byte (LLOC_INTEG_R_*)."""
+    return sum(1 << i for i, n in enumerate(INTEG_REASON_SIGNALS) if int(s[n]))
 
 
 def param_request(op: int, seq: int, param_id: int, value: float = 0.0) -> can.Message:

@@ -12,6 +12,10 @@ CRC-16/CCITT-FALSE over version..payload, appended little-endian; every field li
 - the message classes (`Log`, `Status`, `Scan`, ...) `pack()` to and `unpack()` from payloads;
   `decode_message(frame)` picks the class by type;
 - `ScanAssembler` joins the chunks of a scan.
+
+Version 2 (this codec) added INTEG (0x24) and the commands CMD (0x40) / CMD_RESP (0x41); frames
+of any other version are counted `bad_version` and dropped, and `Decoder.peer_version` keeps the
+version such a frame carried, so a tool can say "the robot speaks version 1" instead of timing out.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any, ClassVar
 
-VERSION = 1
+VERSION = 2
 HEADER_SIZE = 4
 CRC_SIZE = 2
 MAX_PAYLOAD = 1024
@@ -42,6 +46,29 @@ PAIR_OVERLAP, PAIR_PSI, PAIR_RHO, PAIR_MAHAL, PAIR_ACCEPTED = 0x01, 0x02, 0x04, 
 PARAM_LIST, PARAM_GET, PARAM_SET, PARAM_SAVE, PARAM_RESET = 0, 1, 2, 3, 4
 PARAM_END = 0xFFFF
 VT_NONE, VT_F32, VT_I32 = 0, 1, 2
+
+# integrity state (LLOC_INTEG_*), its reasons (LLOC_INTEG_R_*), the search (LLOC_RELOC_*)
+INTEG_TRACKING, INTEG_DEGRADED, INTEG_LOST = 0, 1, 2
+INTEG_STATE_NAMES = {INTEG_TRACKING: "TRACKING", INTEG_DEGRADED: "DEGRADED", INTEG_LOST: "LOST"}
+INTEG_REASON_NAMES = {1 << 0: "UNEXPLAINED", 1 << 1: "NIS", 1 << 2: "HEADING", 1 << 3: "COV",
+                      1 << 4: "COMMAND", 1 << 5: "START", 1 << 6: "RECOVERED"}
+RELOC_STATUS_NAMES = {0: "IDLE", 1: "SEARCHING", 2: "VERIFYING", 3: "FOUND", 4: "AMBIGUOUS",
+                      5: "REFUSED"}
+RELOC_REASON_NAMES = {0: "NONE", 1: "MAP_PARALLEL", 2: "NO_MAP", 3: "NOT_BUILT"}
+INTEG_STATE_MAX = 2
+RELOC_STATUS_MAX = 5
+# lloc_loc_diag_t.flags bits the integrity telemetry is read for (localizer.h, LLOC_LOC_F_*)
+LOC_F_LOST = 1 << 17
+LOC_F_RELOC_FOUND = 1 << 18
+LOC_F_POSE_SET = 1 << 19
+
+# commands (CMD.cmd) and the detail of a refusal (CMD_RESP.detail)
+CMD_SET_POSE, CMD_RELOCALIZE = 1, 2
+CMD_NARGS = 5
+CMD_ARG_NAMES = {1: "x", 2: "y", 3: "theta", 4: "sigma_xy", 5: "sigma_theta"}
+CMD_WHY_NAMES = {1: "this firmware has no global localization (LLOC_CFG_RELOC 0)",
+                 2: "the robot has no map (none was given, or no scan yet to build one from)",
+                 3: "the map cannot fix a pose (fewer than two non-parallel lines)"}
 
 CNT_HL_FRAMES_OK = 0x0001
 CNT_HL_CRC_ERRORS = 0x0002
@@ -68,6 +95,18 @@ class CobsError(HostlinkError):
 
 class FormatError(HostlinkError):
     """A payload that does not match its type's layout."""
+
+
+class VersionError(HostlinkError):
+    """The peer speaks another hostlink version (its frames are refused)."""
+
+    def __init__(self, peer: int) -> None:
+        self.peer = peer
+        newer = "newer" if peer > VERSION else "older"
+        super().__init__(
+            f"the robot speaks hostlink version {peer}, this lineloc speaks version {VERSION} "
+            f"(the robot's firmware is {newer}): update "
+            f"{'this tool' if peer > VERSION else 'the firmware'} so both speak the same version")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -482,6 +521,115 @@ class Update(Message):
                 for k, v in out]
 
 
+@dataclass
+class Integ(Message):
+    """The integrity monitor and the search, once per cycle (version 2)."""
+
+    TYPE: ClassVar[int] = 0x24
+    NAME: ClassVar[str] = "integ"
+    t_us: int = 0
+    flags: int = 0
+    state: int = INTEG_TRACKING
+    reasons: int = 0
+    reloc_status: int = 0
+    reloc_reason: int = 0
+    n_hyp: int = 0
+    bad_ms: int = 0
+    explained_share: float = -1.0
+    nis_mean: float = 0.0
+    best_score: float = 0.0
+    second_score: float = 0.0
+    best_x_m: float = 0.0
+    best_y_m: float = 0.0
+    best_theta_rad: float = 0.0
+    reloc_ops: int = 0
+    lost: int = 0
+    degraded: int = 0
+    reloc_found: int = 0
+    reloc_refused: int = 0
+    poses_set: int = 0
+
+    FMT: ClassVar[str] = "<IIBBBBBI7f6I"
+
+    def pack(self) -> bytes:
+        if not (0 <= self.state <= INTEG_STATE_MAX and 0 <= self.reloc_status <= RELOC_STATUS_MAX):
+            raise HostlinkError("integ: state or reloc_status out of range")
+        return struct.pack(self.FMT, *(getattr(self, f.name) for f in fields(self)))
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Integ:
+        v = _fixed(cls.FMT, payload, "integ")
+        _need(int(v[2]) <= INTEG_STATE_MAX and int(v[4]) <= RELOC_STATUS_MAX,
+              "integ: state/reloc_status")
+        return cls(*(int(x) for x in v[:8]), *(float(x) for x in v[8:15]),
+                   *(int(x) for x in v[15:]))
+
+    @property
+    def state_name(self) -> str:
+        return INTEG_STATE_NAMES.get(self.state, "?")
+
+    @property
+    def reason_names(self) -> list[str]:
+        return [n for b, n in INTEG_REASON_NAMES.items() if self.reasons & b]
+
+    @property
+    def reloc_status_name(self) -> str:
+        return RELOC_STATUS_NAMES.get(self.reloc_status, "?")
+
+
+@dataclass
+class Cmd(Message):
+    """Host -> robot: a command (version 2). SET_POSE: args x_m, y_m, theta_rad, sigma_xy_m,
+    sigma_theta_rad; RELOCALIZE: no args (zeros). Answered by one CmdResp."""
+
+    TYPE: ClassVar[int] = 0x40
+    NAME: ClassVar[str] = "cmd"
+    cmd: int = CMD_SET_POSE
+    args: list[float] = field(default_factory=lambda: [0.0] * CMD_NARGS)
+
+    def pack(self) -> bytes:
+        if len(self.args) != CMD_NARGS or not 0 <= self.cmd <= 255:
+            raise HostlinkError(f"cmd: {CMD_NARGS} args and a u8 command")
+        return struct.pack(f"<B{CMD_NARGS}f", self.cmd, *self.args)
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Cmd:
+        v = _fixed(f"<B{CMD_NARGS}f", payload, "cmd")
+        return cls(int(v[0]), [float(x) for x in v[1:]])
+
+    def flat(self) -> list[Field]:
+        return [("cmd", self.cmd)] + [(f"arg[{i}]", a) for i, a in enumerate(self.args)]
+
+
+@dataclass
+class CmdResp(Message):
+    """Robot -> host: the answer to one Cmd (version 2)."""
+
+    TYPE: ClassVar[int] = 0x41
+    NAME: ClassVar[str] = "cmd_resp"
+    req_seq: int = 0
+    cmd: int = CMD_SET_POSE
+    detail: int = 0
+    result: int = 0
+    state: int = INTEG_TRACKING
+    reloc_status: int = 0
+
+    FMT: ClassVar[str] = "<HBBhBB"
+
+    def pack(self) -> bytes:
+        if not (0 <= self.state <= INTEG_STATE_MAX and 0 <= self.reloc_status <= RELOC_STATUS_MAX):
+            raise HostlinkError("cmd_resp: state or reloc_status out of range")
+        return struct.pack(self.FMT, self.req_seq, self.cmd, self.detail, self.result, self.state,
+                           self.reloc_status)
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> CmdResp:
+        v = _fixed(cls.FMT, payload, "cmd_resp")
+        _need(int(v[4]) <= INTEG_STATE_MAX and int(v[5]) <= RELOC_STATUS_MAX,
+              "cmd_resp: state/reloc_status")
+        return cls(*(int(x) for x in v))
+
+
 def _value_bytes(vtype: int, value: int | float) -> bytes:
     if vtype == VT_F32:
         return struct.pack("<f", float(value))
@@ -595,8 +743,8 @@ class ScanAssembler:
 
 MESSAGES: dict[int, type[Message]] = {
     c.TYPE: c
-    for c in (Log, Status, Scan, Ticks, Heading, Pose, Segments, Pairs, Update, ParamReq,
-              ParamResp)
+    for c in (Log, Status, Scan, Ticks, Heading, Pose, Segments, Pairs, Update, Integ, ParamReq,
+              ParamResp, Cmd, CmdResp)
 }
 BY_NAME: dict[str, type[Message]] = {c.NAME: c for c in MESSAGES.values()}
 
@@ -679,6 +827,8 @@ class Decoder:
         self._buf = bytearray()
         self._discarding = False
         self._next_seq: int | None = None
+        # the version of the last frame refused for its version (its CRC was good), else None
+        self.peer_version: int | None = None
 
     def feed(self, data: bytes) -> list[Frame]:
         out: list[Frame] = []
@@ -726,6 +876,7 @@ class Decoder:
             return None
         if body[0] != VERSION:
             c.bad_version += 1
+            self.peer_version = int(body[0])
             return None
         seq = int(struct.unpack_from("<H", body, 2)[0])
         if self._next_seq is not None:
@@ -765,7 +916,8 @@ def cycle_budget_bytes(
     """Wire bytes of one cycle at full telemetry (docs/protocol/hostlink.md, Bandwidth).
 
     A scan of typical indoor ranges (1-8 m) in SCAN_MAX_BEAMS chunks, ticks, heading, pose,
-    segments, pairs, one update record per fused measurement, and a status message every
+    segments, pairs, the integrity record, one update record per fused measurement, and a status
+    message every
     `status_every_cycles` cycles (amortized).
     """
     enc = Encoder()
@@ -782,6 +934,7 @@ def cycle_budget_bytes(
     total += len(enc.encode(Segments(123456, [seg] * n_segments)))
     pair = Pair(1, 2, PAIR_ACCEPTED, 0.01, 0.02, 0.1, 1.5)
     total += len(enc.encode(Pairs(123456, [pair] * n_pairs)))
+    total += len(enc.encode(Integ(123456, 0x22, INTEG_TRACKING, 0, 0, 0, 0, 0, 0.95, 1.8)))
     for _ in range(n_updates):
         total += len(enc.encode(Update(123456, 1, 2, 0, 0.01, 0.02, 1e-4, 1e-6, 1e-4, 1.2, 0.1)))
     status = Status(123456, [(k, 1000 + k) for k in range(n_counters)])

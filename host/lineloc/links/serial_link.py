@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import serial  # type: ignore[import-untyped]
@@ -140,10 +141,33 @@ class HostlinkClient:
                         end = time.monotonic() + timeout_s  # a list keeps coming
             if got:
                 raise TimeoutError(f"parameter list incomplete after {len(got)} entries")
+        self.check_version()
         raise TimeoutError(
             f"no answer to the parameter request (op {req.op}, id 0x{req.param_id:04X}) "
             f"in {retries + 1} x {timeout_s:g} s"
         )
+
+    def check_version(self) -> None:
+        """hl.VersionError when the robot's frames were refused for their version (so silence
+        has a reason the user can act on)."""
+        if self.decoder.peer_version is not None:
+            raise hl.VersionError(self.decoder.peer_version)
+
+    def command(self, cmd: hl.Cmd, timeout_s: float = 1.0,
+                on_message: Callable[[hl.Message], None] | None = None) -> hl.CmdResp:
+        """Send a command and return the robot's CmdResp to it. Not repeated on silence: a
+        command acts (a repeat would set the pose twice); TimeoutError (or hl.VersionError)
+        when no answer comes. Every other message read meanwhile goes to on_message."""
+        seq = self.send(cmd)
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            for msg in self.read_messages(0.05):
+                if isinstance(msg, hl.CmdResp) and msg.req_seq == seq:
+                    return msg
+                if on_message is not None:
+                    on_message(msg)
+        self.check_version()
+        raise TimeoutError(f"no answer to the command (cmd {cmd.cmd}) in {timeout_s:g} s")
 
     def wait_status(self, timeout_s: float) -> dict[int, int] | None:
         """The robot's next STATUS (id -> value; the parts of a split STATUS, which share one

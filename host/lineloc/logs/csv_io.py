@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 from collections.abc import Collection, Iterable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -30,6 +31,15 @@ _COV_IJ = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)]  # the 6 unique terms
 ERROR_HEADER = ["t_s", "dx_m", "dy_m", "dpos_m", "dtheta_rad"]
 HEADINGS_HEADER = ["t_s", "arrive_s", "heading_rad", "var_rad2"]
 TICKS_HEADER = ["t_s", "left_ticks", "right_ticks"]
+# one row per cycle whose diagnostics carry "integ" (a hostlink capture, version 2); the names of
+# diagnostics["integ"], ["flags"] and ["counters"] (lineloc.logs.hostlink_capture)
+INTEGRITY_HEADER = ["t_s", "state", "reasons", "reloc_status", "reloc_reason", "n_hyp", "bad_ms",
+                    "explained_share", "nis_mean", "best_score", "second_score", "best_x_m",
+                    "best_y_m", "best_theta_rad", "reloc_ops", "flags", "lost", "degraded",
+                    "reloc_found", "reloc_refused", "poses_set"]
+_INTEG_INTS = ("state", "reasons", "reloc_status", "reloc_reason", "n_hyp", "bad_ms")
+_INTEG_FLOATS = ("explained_share", "nis_mean", "best_score", "second_score")
+_INTEG_COUNTERS = ("lost", "degraded", "reloc_found", "reloc_refused", "poses_set")
 
 
 def _t_s(t_us: int) -> str:
@@ -73,14 +83,38 @@ def pose_error(estimate: Poses, truth: Poses) -> tuple[np.ndarray, ...]:
     return dx, dy, np.hypot(dx, dy), dth
 
 
-CSV_PARTS = ("truth", "estimate", "error", "headings", "ticks")
+def _integrity_rows(log: RunLog) -> list[list[str]]:
+    """A value the diagnostics do not carry (a simulator run has no counters) is left empty."""
+
+    def i(v: Any) -> str:
+        return "" if v is None else str(int(v))
+
+    def f(v: Any) -> str:
+        return "" if v is None else _g(v)
+
+    rows = []
+    for d in log.diagnostics:
+        g = d.get("integ")
+        if not isinstance(g, dict):
+            continue
+        bp = list(g.get("best_pose") or [None] * 3)
+        cnt = d.get("counters") or {}
+        rows.append([_t_s(d["t_us"])] + [i(g.get(k)) for k in _INTEG_INTS]
+                    + [f(g.get(k)) for k in _INTEG_FLOATS] + [f(v) for v in bp]
+                    + [i(g.get("reloc_ops")), i(d.get("flags"))]
+                    + [i(cnt.get(k)) for k in _INTEG_COUNTERS])
+    return rows
+
+
+CSV_PARTS = ("truth", "estimate", "error", "headings", "ticks", "integrity")
 
 
 def write_csv(
     out_dir: str | Path, log: RunLog, prefix: str = "", parts: Collection[str] = CSV_PARTS
 ) -> list[Path]:
-    """Write truth.csv, estimate.csv, error.csv, headings.csv, ticks.csv (those of `parts` that
-    have data: no truth -> no truth.csv or error.csv) into `out_dir` (created). Returns the paths.
+    """Write truth.csv, estimate.csv, error.csv, headings.csv, ticks.csv, integrity.csv (those
+    of `parts` that have data: no truth -> no truth.csv or error.csv; integrity.csv only when the
+    diagnostics carry the integrity record) into `out_dir` (created). Returns the paths.
 
     error.csv needs truth and estimate at the same times (as the simulator logs them); when the
     times differ it is left out rather than interpolated."""
@@ -121,4 +155,8 @@ def write_csv(
             for t, a, b in zip(tk.t_us, tk.left, tk.right, strict=True)
         )
         out.append(_write(d / f"{prefix}ticks.csv", TICKS_HEADER, rows))
+    if "integrity" in parts:
+        irows = _integrity_rows(log)
+        if irows:
+            out.append(_write(d / f"{prefix}integrity.csv", INTEGRITY_HEADER, irows))
     return out

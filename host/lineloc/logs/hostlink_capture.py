@@ -2,10 +2,10 @@
 
 The firmware's per-cycle order (docs/sil.md, "What the firmware sends on the hostlink"):
 the `Scan` chunks of the scan the localizer used this cycle (if any), the `Heading` it was given
-(if any), then `Ticks` (the cycle's marker), then `Pose`, `Segments`, `Pairs`, `Update` records
-of that cycle, and a `Status` once per second. So "scans and heading since the previous `Ticks`
-belong to the next `Ticks`"; what follows a `Ticks` up to the next scan/heading/ticks describes
-that cycle's output.
+(if any), then `Ticks` (the cycle's marker), then `Pose`, `Integ`, `Segments`, `Pairs`, `Update`
+records of that cycle, and a `Status` once per second. So "scans and heading since the previous
+`Ticks` belong to the next `Ticks`"; what follows a `Ticks` up to the next scan/heading/ticks
+describes that cycle's output.
 
 The RunLog gets:
 - `ticks`: every `Ticks` (t_us, raw counters);
@@ -15,7 +15,10 @@ The RunLog gets:
 - `estimate`: the `Pose` of each cycle (mean and covariance, float32 values as sent);
 - `diagnostics`: one dict per cycle: t_us, pose, P, segments (rows in `Segment` field order, the
   first 12 of lineloc.lines.SEG_FIELDS), pairs, updates (hostlink field order), the flags that
-  follow from them; `source: "hostlink"`;
+  follow from them; `source: "hostlink"`; with an `Integ` (hostlink version 2): `flags` (the
+  cycle's LLOC_LOC_F_*), `integ` (the integrity monitor and the search: INTEG_KEYS, names as in
+  lloc_loc_integ_t, `best_pose` [x, y, theta]) and `counters` (lost, degraded, reloc_found,
+  reloc_refused, poses_set: lloc_loc_counters_t totals);
 - `meta["firmware"]`: the PARAM_LIST the firmware sent at start (`params` by name when the
   parameter table is known, else by id), the last `Status` counters, `Log` lines, and the
   receiver's counters (frames, lost frames from the sequence numbers, CRC/COBS errors).
@@ -57,6 +60,7 @@ class _Cycle:
     updates: list[hl.Update] = field(default_factory=list)
     scan: hl.FullScan | None = None
     heading: hl.Heading | None = None
+    integ: hl.Integ | None = None
 
 
 class HostlinkCapture:
@@ -109,6 +113,11 @@ class HostlinkCapture:
                 self.orphans += 1
             else:
                 cur.pose = msg
+        elif isinstance(msg, hl.Integ):
+            if cur is None:
+                self.orphans += 1
+            else:
+                cur.integ = msg
         elif isinstance(msg, hl.Segments):
             if cur is None:
                 self.orphans += 1
@@ -233,10 +242,17 @@ class HostlinkCapture:
         return RunLog(meta=m, ticks=ticks, scans=scans, headings=heads, estimate=est,
                       diagnostics=diags)
 
+    def integ_state(self) -> int | None:
+        """The integrity state of the last cycle that reported one (None: none did)."""
+        for c in reversed(self.cycles):
+            if c.integ is not None:
+                return c.integ.state
+        return None
+
     @staticmethod
     def _diag(c: _Cycle, t_us: int) -> dict[str, Any]:
         p = c.pose
-        return {
+        out: dict[str, Any] = {
             "t_us": int(t_us),
             "source": "hostlink",
             "pose": [p.x_m, p.y_m, p.theta_rad] if p else None,
@@ -247,6 +263,14 @@ class HostlinkCapture:
             "scan_used": c.scan is not None,
             "heading_used": c.heading is not None,
         }
+        g = c.integ
+        if g is not None:
+            out["flags"] = g.flags
+            integ: dict[str, Any] = {k: getattr(g, k) for k in INTEG_KEYS}
+            integ["best_pose"] = [g.best_x_m, g.best_y_m, g.best_theta_rad]
+            out["integ"] = integ
+            out["counters"] = {k: getattr(g, k) for k in INTEG_COUNTER_KEYS}
+        return out
 
 
 _SEG_KEYS = ("x1_m", "y1_m", "x2_m", "y2_m", "psi_rad", "rho_m", "cov_pp_rad2", "cov_pr_rad_m",
@@ -254,6 +278,11 @@ _SEG_KEYS = ("x1_m", "y1_m", "x2_m", "y2_m", "psi_rad", "rho_m", "cov_pp_rad2", 
 _PAIR_KEYS = ("local_idx", "map_idx", "flags", "d_psi_rad", "d_rho_m", "overlap_m", "mahal2")
 _UPD_KEYS = ("kind", "dim", "result", "innov0", "innov1", "s_aa", "s_ab", "s_bb", "nis",
              "test_ratio")
+# diagnostics["integ"] (the names of lloc_loc_integ_t; best_pose is added as [x, y, theta])
+INTEG_KEYS = ("state", "reasons", "reloc_status", "reloc_reason", "n_hyp", "bad_ms",
+              "explained_share", "nis_mean", "best_score", "second_score", "reloc_ops")
+# diagnostics["counters"] (lloc_loc_counters_t totals the INTEG carries)
+INTEG_COUNTER_KEYS = ("lost", "degraded", "reloc_found", "reloc_refused", "poses_set")
 
 
 def _near(t32: int, ref64: int) -> int:

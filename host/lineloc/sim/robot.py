@@ -20,7 +20,8 @@ import numpy.typing as npt
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
 
-TRAJECTORIES: tuple[str, ...] = ("paper_loop", "corridor", "figure8", "hall_loop")
+TRAJECTORIES: tuple[str, ...] = ("paper_loop", "corridor", "figure8", "hall_loop", "sym_loop",
+                                  "stand")
 
 
 @dataclass(frozen=True)
@@ -77,6 +78,17 @@ def _period(name: str) -> list[Leg]:
         for length in (9.5, 2.5, 9.5, 2.5):
             legs += [_straight(length, vs), _arc(1.25, q, va)]
         return legs
+    if name == "sym_loop":
+        # The symmetric room's loop: a rounded rectangle of 4.6 m x 2.6 m (straights 3.6 m and
+        # 1.6 m, corner radius 0.5 m) round the two pillars, one lap at 0.3 m/s (0.2 m/s in the
+        # corners), one at 0.4 m/s (0.25 m/s).
+        legs = []
+        for vs, va in ((0.3, 0.2), (0.4, 0.25)):
+            for length in (3.6, 1.6, 3.6, 1.6):
+                legs += [_straight(length, vs), _arc(0.5, q, va)]
+        return legs
+    if name == "stand":
+        return [_stop(10.0)]  # the robot stands where it is (a power-on at an unknown pose)
     raise ValueError(f"unknown trajectory {name!r}; known: {', '.join(TRAJECTORIES)}")
 
 
@@ -90,6 +102,23 @@ def script_legs(name: str, duration_s: float, lead_in_s: float = 1.0) -> list[Le
             legs.append(leg)
             total += leg.duration_s
     return legs
+
+
+def cut_legs(legs: list[Leg], t_cut_s: float) -> list[Leg]:
+    """The script up to t_cut_s (script time), then standing: the leg under way at t_cut_s is cut
+    there and a stop follows (the raised-cosine ramp of `commanded` is centred on the cut)."""
+    out: list[Leg] = []
+    t = 0.0
+    for leg in legs:
+        if t + leg.duration_s >= t_cut_s:
+            if t_cut_s > t:
+                out.append(Leg(t_cut_s - t, leg.v_m_s, leg.omega_rad_s))
+            break
+        out.append(leg)
+        t += leg.duration_s
+    total = sum(leg.duration_s for leg in legs)
+    out.append(_stop(max(total - t_cut_s, 0.0) + 10.0))
+    return out
 
 
 def commanded(legs: list[Leg], tau_s: F64, blend_s: float) -> tuple[F64, F64]:

@@ -13,6 +13,10 @@ the walk needs; it feeds nothing else.)
 The world is less than ideal the way a building is: the map given to the robot (log.map_segments)
 is a survey of the walls, each wall off by a small shift and rotation (map_survey), while the LRF
 sees the true walls; and people walk about (people), seen by the LRF only.
+
+Scenarios for the integrity monitor and the global localization (lineloc.sim.kidnap): a kidnap
+(the robot carried elsewhere, standing or driving), a power-on at an unknown pose (the robot is not
+told where it starts, or starts at a drawn pose), a door that the map has shut but is open.
 """
 
 from __future__ import annotations
@@ -27,17 +31,26 @@ import numpy.typing as npt
 from lineloc.logs.model import Headings, Poses, RunLog, Scans, Ticks
 from lineloc.sim import camera as cam
 from lineloc.sim import lrf
+from lineloc.sim.kidnap import MAX_TRIES as SCENARIO_TRIES
+from lineloc.sim.kidnap import Carry, compose, plan_kidnap, random_start, relative
 from lineloc.sim.people import PEOPLE_DT_US, People, simulate_people
-from lineloc.sim.robot import TRAJECTORIES, Truth, encoder_counts, integrate, script_legs
-from lineloc.sim.worlds import World, get_world
+from lineloc.sim.robot import (
+    TRAJECTORIES,
+    Truth,
+    cut_legs,
+    encoder_counts,
+    integrate,
+    script_legs,
+)
+from lineloc.sim.worlds import World, door_open_world, get_world
 
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
 
-SIM_VERSION = 2  # 2: surveyed map, people, the hall
+SIM_VERSION = 3  # 2: surveyed map, people, the hall; 3: kidnaps, unknown starts, doors, sym_room
 SOURCES: tuple[str, ...] = ("lrf_device", "lrf_noise", "lrf_dropout", "lrf_timing", "wheel_slip",
                             "camera_noise", "camera_dropout", "camera_timing", "map_survey",
-                            "people")
+                            "people", "scenario")
 # The toggles `ideal` switches off (everything random or not-as-nominal). Quantization stays.
 ERROR_TOGGLES: tuple[str, ...] = ("wheel_errors", "wheel_slip", "lrf_bias", "lrf_noise",
                                   "lrf_dropouts", "lrf_mixed_pixels", "lrf_motion",
@@ -121,6 +134,31 @@ class SimConfig:
     people_speed_m_s: float = 0.8  # walking speed
     people_radius_m: float = 0.2  # a person is a circle of this radius to the LRF
     people_keep_off_m: float = 0.45  # a person waits / steps aside within this of the robot
+    # --- scenarios (lineloc.sim.kidnap; not error sources: `ideal` leaves them as they are) ---
+    kidnap_t_s: float = -1.0  # < 0: none; else the robot is carried off at this time after cycle 0
+    kidnap_dist_m: float = 1.0  # how far it is carried
+    kidnap_turn_deg: float = 90.0  # and turned, CCW (signed)
+    kidnap_dir_deg: float | None = None  # direction of the carry (world); None: the first valid
+    kidnap_random: bool = False  # distance, turn and direction drawn (stream "scenario")
+    kidnap_driving: bool = False  # False: it stops before, stands after; True: drives on
+    kidnap_rest_s: float = 1.0  # standing: its script is cut this long before the carry
+    kidnap_drive_s: float = 15.0  # driving: it drives on this long after the carry, then stops
+    start_unknown: bool = False  # the robot is not told its start: meta["pose0"] = pose0_told
+    pose0_told_x_m: float = 0.0  # what it is told instead (arbitrary, or deliberately wrong)
+    pose0_told_y_m: float = 0.0
+    pose0_told_theta_rad: float = 0.0
+    start_random: bool = False  # the start is drawn (a valid pose, stream "scenario"); it stands
+    door_open: bool = False  # the world's door variant: shut in the map, open in the world
+
+    @property
+    def pose0_told(self) -> tuple[float, float, float]:
+        """The start pose the robot is told with start_unknown."""
+        return (self.pose0_told_x_m, self.pose0_told_y_m, self.pose0_told_theta_rad)
+
+    @property
+    def kidnap(self) -> bool:
+        """A kidnap is configured."""
+        return self.kidnap_t_s >= 0.0
 
     def validate(self) -> None:
         """Raise ValueError naming the first field that is out of its domain."""
@@ -165,6 +203,25 @@ class SimConfig:
             raise ValueError("SimConfig.people_radius_m must be below 1 m")
         if self.map_rot_max_deg >= 45.0:
             raise ValueError("SimConfig.map_rot_max_deg must be below 45 deg")
+        self._validate_scenario()
+
+    def _validate_scenario(self) -> None:
+        if self.kidnap_dir_deg is not None and not np.isfinite(self.kidnap_dir_deg):
+            raise ValueError("SimConfig.kidnap_dir_deg is not finite")
+        if self.start_random and self.trajectory not in ("auto", "stand"):
+            raise ValueError("SimConfig.start_random: the robot stands (trajectory auto/stand)")
+        if not self.kidnap:
+            return
+        if not self.kidnap_t_s < self.duration_s:
+            raise ValueError("SimConfig.kidnap_t_s must lie within the run (below duration_s)")
+        if not self.kidnap_driving and self.kidnap_t_s < self.kidnap_rest_s:
+            raise ValueError("SimConfig.kidnap_t_s must be >= kidnap_rest_s (standing)")
+        if not 0.0 < self.kidnap_dist_m <= 50.0:
+            raise ValueError("SimConfig.kidnap_dist_m must be within (0, 50] m")
+        if not -180.0 <= self.kidnap_turn_deg <= 180.0:
+            raise ValueError("SimConfig.kidnap_turn_deg must be within [-180, 180]")
+        if not (self.kidnap_rest_s >= 0.0 and self.kidnap_drive_s >= 0.0):
+            raise ValueError("SimConfig.kidnap_rest_s / kidnap_drive_s must be >= 0")
 
     def effective(self) -> SimConfig:
         """The configuration actually simulated: with ideal=True every error toggle is off and
@@ -201,6 +258,9 @@ class SimResult:
     map_rot_rad: F64  # (L,) and rotation about its midpoint, CCW, rad
     people: People  # every person's path (count 0: none)
     scan_person: npt.NDArray[np.bool_]  # (N, 361) the centre ray ended on a person
+    map_plan: F64 | None = None  # (L, 4) the floor plan the survey was taken of (map_shift's
+    #                              rows); the true walls but for a door variant's shut door
+    carry: Carry | None = None  # the kidnap, if any
 
 
 def _streams(seed: int) -> tuple[dict[str, np.random.Generator],
@@ -239,7 +299,11 @@ def simulate_detailed(world: str | World, cfg: SimConfig | None = None) -> SimRe
     cfg_in.validate()
     c = cfg_in.effective()
     w = get_world(world) if isinstance(world, str) else world
+    if c.door_open and not w.variant:
+        w = door_open_world(w)
     traj = w.trajectory if c.trajectory == "auto" else c.trajectory
+    if c.start_random:
+        traj = "stand"
     if traj not in TRAJECTORIES:
         raise ValueError(f"unknown trajectory {traj!r}; known: {', '.join(TRAJECTORIES)}")
     ts_us, dt_us, t0_us = _us(c.ts_s), _us(c.substep_s), _us(c.t0_s)
@@ -249,24 +313,36 @@ def simulate_detailed(world: str | World, cfg: SimConfig | None = None) -> SimRe
     t_cyc = t0_us + ts_us * np.arange(n_cyc + 1, dtype=np.int64)
     rng, seeds = _streams(c.seed)
 
-    # --- ground truth ---
+    # --- ground truth (and the scenario: where it starts, a kidnap) ---
     track_true = c.track_m * (1.0 + (c.track_err if c.wheel_errors else 0.0))
+    mount = (c.lrf_mount_x_m, c.lrf_mount_y_m, c.lrf_mount_yaw_rad)
+    reach_m = c.lrf_max_range_m - 0.0005  # what comes back as a valid range
+    u_start = rng["scenario"].uniform(size=(SCENARIO_TRIES, 3))  # fixed amounts, always drawn
+    u_kid = rng["scenario"].uniform(size=(SCENARIO_TRIES, 4))
+    start = w.start_pose
+    if c.start_random:
+        start = random_start(w.segments, w.start_pose[:2], u_start, mount, reach_m)
     legs = script_legs(traj, c.duration_s, c.lead_in_s)
+    if c.kidnap:
+        legs = cut_legs(legs, c.kidnap_t_s + c.kidnap_drive_s if c.kidnap_driving
+                        else c.kidnap_t_s - c.kidnap_rest_s)
     pre_us = dt_us * int(np.ceil(0.2e6 / dt_us))
     truth = integrate(legs, t0_us, t0_us - pre_us, int(t_cyc[-1]) + pre_us, dt_us, c.blend_s,
-                      w.start_pose, track_true)
+                      start, track_true)
+    carry = _kidnap(c, w, truth, t0_us, u_kid, mount, reach_m) if c.kidnap else None
     k_nodes = truth.node(t_cyc)
 
-    # --- the map given to the robot: the survey of the true walls ---
-    sv_u = rng["map_survey"].uniform(-1.0, 1.0, size=(w.segments.shape[0], 2))
+    # --- the map given to the robot: the survey of the floor plan (the true walls) ---
+    plan = w.plan
+    sv_u = rng["map_survey"].uniform(-1.0, 1.0, size=(plan.shape[0], 2))
     if c.map_survey:
         map_shift = c.map_shift_max_m * sv_u[:, 0]
         map_rot = np.deg2rad(c.map_rot_max_deg) * sv_u[:, 1]
-        map_given = survey_map(w.segments, map_shift, map_rot)
+        map_given = survey_map(plan, map_shift, map_rot)
     else:
-        map_shift = np.zeros(w.segments.shape[0])
-        map_rot = np.zeros(w.segments.shape[0])
-        map_given = w.segments.copy()
+        map_shift = np.zeros(plan.shape[0])
+        map_rot = np.zeros(plan.shape[0])
+        map_given = plan.copy()
 
     # --- people: among the true walls, out of the robot's way ---
     t_hi_us = truth.t0_us + truth.dt_us * (truth.s_left_m.shape[0] - 1)
@@ -381,9 +457,49 @@ def simulate_detailed(world: str | World, cfg: SimConfig | None = None) -> SimRe
         map_segments=map_given,
     )
     log.meta["world"]["true_segments"] = w.segments.tolist()
+    log.meta["world"]["variant"] = w.variant
+    if w.map_plan is not None:
+        log.meta["world"]["plan_segments"] = w.map_plan.tolist()
+        log.meta["world"]["door"] = None if w.door is None else w.door.tolist()
+    log.meta["scenario"] = _meta_scenario(c, w, start, carry)
+    if c.start_unknown:
+        log.meta["pose0"] = [float(v) for v in c.pose0_told]
     return SimResult(log, w, c, truth, sys_err, n_all[keep], beam_t_us, true_m, mixed, travel,
                      slip, n_all, jit_u, cap_us, lost, w.segments.copy(), map_shift, map_rot,
-                     people, on_person)
+                     people, on_person, plan.copy(), carry)
+
+
+def _kidnap(c: SimConfig, w: World, truth: Truth, t0_us: int, u: F64,
+            mount: tuple[float, float, float], reach_m: float) -> Carry:
+    """Resolve the configured kidnap and move the truth's nodes from its time on (in place)."""
+    t_us = t0_us + truth.dt_us * int(round(c.kidnap_t_s * 1e6 / truth.dt_us))
+    k = int(truth.node(np.int64(t_us)))
+    pose_from = (float(truth.x_m[k]), float(truth.y_m[k]), float(truth.theta_rad[k]))
+    after = np.stack([truth.x_m[k:], truth.y_m[k:], truth.theta_rad[k:]], axis=1)
+    rel = relative(pose_from, after)
+    rel_path = rel[::10] if c.kidnap_driving else None  # the path it drives, every 10 ms
+    carry = plan_kidnap(w.segments, pose_from, rel_path, u, t_us=t_us, t_s=c.kidnap_t_s,
+                        dist_m=c.kidnap_dist_m, turn_deg=c.kidnap_turn_deg,
+                        dir_deg=c.kidnap_dir_deg, random=c.kidnap_random,
+                        driving=c.kidnap_driving, mount=mount, max_range_m=reach_m)
+    moved = compose(carry.pose_to, rel)
+    truth.x_m[k:], truth.y_m[k:], truth.theta_rad[k:] = moved[:, 0], moved[:, 1], moved[:, 2]
+    return carry
+
+
+def _meta_scenario(c: SimConfig, w: World, start: tuple[float, float, float],
+                   carry: Carry | None) -> dict[str, Any]:
+    """meta["scenario"]: where the robot started and whether it was told, the kidnap (time,
+    from, to), the door."""
+    return {
+        "start_pose": [float(v) for v in start],
+        "start_random": c.start_random,
+        "start_unknown": c.start_unknown,
+        "pose0_told": [float(v) for v in c.pose0_told] if c.start_unknown else None,
+        "kidnap": carry.to_meta() if carry is not None else None,
+        "door_open": w.variant == "door_open",
+        "door": None if w.door is None else w.door.tolist(),
+    }
 
 
 def _meta_world_errors(c: SimConfig, w: World, shift_m: F64, rot_rad: F64, people: People,

@@ -51,19 +51,30 @@ def run_sil_detailed(world: str | World, cfg: SimConfig | None = None,
                      overrides: Mapping[str, Any] | None = None, faults: Faults | None = None,
                      *, fw: Path | None = None,
                      pose0_params: tuple[str, str, str] | None = POSE0_PARAMS,
-                     given_map: np.ndarray | None = None,
+                     given_map: np.ndarray | None = None, survey_map: bool = False,
                      progress: Callable[[int, int], None] | None = None) -> SilRun:
     """given_map: map rows (lineloc.match's 9 columns) the firmware starts with (`--map`, written
-    as a map file; loc.map_source = 1), e.g. the surveyed walls with their stated accuracy."""
+    as a map file; loc.map_source = 1), e.g. the surveyed walls with their stated accuracy;
+    survey_map: give it exactly that, the simulator's surveyed map (log.map_segments) with the
+    accuracy meta["map_survey"] states. With cfg.start_unknown the firmware is told
+    cfg.pose0_told and starts lost (loc.start_unknown = 1); it needs a map then."""
     sim = simulate_detailed(world, cfg)
     tr0 = sim.log.truth
     assert tr0 is not None
     p0 = (float(tr0.x_m[0]), float(tr0.y_m[0]), float(tr0.theta_rad[0]))
+    if survey_map and given_map is None:
+        given_map = stated_map_rows(sim.log)
     ov: dict[str, Any] = {}
+    if sim.cfg.start_unknown:
+        if given_map is None:
+            raise ValueError("an unknown start needs the map (given_map or survey_map)")
+        p0 = sim.cfg.pose0_told
     if pose0_params is not None:
         ov.update({k: repr(v) for k, v in zip(pose0_params, p0, strict=True)})
     if given_map is not None:
         ov["loc.map_source"] = "1"
+    if sim.cfg.start_unknown:
+        ov["loc.start_unknown"] = "1"  # after map_source: the firmware checks each in turn
     ov.update(dict(overrides or {}))
     with tempfile.TemporaryDirectory(prefix="lineloc-sil-map-") as td:
         extra: list[str] = []
@@ -85,6 +96,21 @@ def run_sil_detailed(world: str | World, cfg: SimConfig | None = None,
     log.truth = truth_at(sim, log.ticks.t_us)
     log.map_segments = None if sim.log.map_segments is None else sim.log.map_segments.copy()
     return SilRun(log, sim, res)
+
+
+def stated_map_rows(log: RunLog) -> np.ndarray:
+    """The log's map (the simulator's survey) as map rows (lineloc.match's 9 columns), each wall
+    with the accuracy the log states (meta["map_survey"]: 1 sigma along its normal and in
+    direction; a floor of 1 mm / 0.01 deg for an exact map)."""
+    from lineloc.match import Matcher
+
+    ms = log.meta.get("map_survey") or {}
+    perp = max(float(ms.get("sigma_perp_m", 0.0)), 1e-3)
+    ang = max(float(ms.get("sigma_angle_rad", 0.0)), float(np.deg2rad(0.01)))
+    if log.map_segments is None:
+        raise ValueError("the log has no map")
+    mt = Matcher()
+    return np.array([mt.survey_segment(w[:2], w[2:], perp, ang) for w in log.map_segments])
 
 
 def run_sil(world: str | World, cfg: SimConfig | None = None,

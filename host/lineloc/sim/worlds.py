@@ -3,18 +3,29 @@
 A world is a set of wall segments, an (N, 4) array of x1 y1 x2 y2 in the world frame (metres),
 plus a start pose and the name of the scripted trajectory it was laid out for. Walls have no
 thickness: a plate is its front face. Dimensions are documented in docs/sim.md.
+
+Every world also has a door variant (`get_world(name, door_open=True)`): the floor plan the robot
+is given (`World.map_plan`) has a door that is shut, the world the LRF sees has it open, and the
+room or corridor behind it is seen through the opening (and is in the plan too).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
 F64 = npt.NDArray[np.float64]
+I64 = npt.NDArray[np.int64]
 
-WORLDS: tuple[str, ...] = ("paper_room", "l_corridor", "pillar_room", "hall")
+WORLDS: tuple[str, ...] = ("paper_room", "l_corridor", "pillar_room", "hall", "sym_room")
+# Worlds whose walls have a rigid twin (a rotation that maps the walls onto themselves): there the
+# LRF alone cannot tell a pose from its twin; the camera's absolute heading can. The paper's room is
+# one of them: the cement room is centred on the arena and the plates are laid out alike on
+# opposite sides, so the room is point-symmetric about the arena's centre (2.4, 1.8).
+SYMMETRIC_WORLDS: tuple[str, ...] = ("paper_room", "sym_room")
 
 
 @dataclass(frozen=True)
@@ -27,6 +38,16 @@ class World:
     closed: bool  # True: every ray from inside hits a wall within the LMS 221's 8.183 m
     #               (False for the hall: along it many beams get no return)
     dims: dict[str, float]  # the figures docs/sim.md quotes
+    # The walls as the floor plan has them (what the map given to the robot is surveyed from);
+    # None: the same as `segments`. The door variant's plan has the door shut.
+    map_plan: F64 | None = None
+    door: F64 | None = None  # (4,) the door segment of the plan that the world lacks (door open)
+    variant: str = ""  # "" or "door_open"
+
+    @property
+    def plan(self) -> F64:
+        """The floor plan's walls: map_plan, else the walls themselves."""
+        return self.segments if self.map_plan is None else self.map_plan
 
 
 def _box(x0: float, y0: float, x1: float, y1: float) -> list[list[float]]:
@@ -164,16 +185,103 @@ def _hall() -> World:
     )
 
 
+def _sym_room() -> World:
+    # A plain 6 m x 4 m room with point-symmetric features: two 0.3 m square pillars on the middle
+    # line and two 0.6 m x 0.3 m cabinets, one on the bottom wall and its twin on the top wall.
+    # Turned by 180 deg about the centre (3, 2) the walls map onto themselves: a pose and its twin
+    # (6 - x, 4 - y, theta + pi) see the same scan, and only the camera's heading tells them apart.
+    w, h, p = 6.0, 4.0, 0.3
+    segs: list[list[float]] = []
+    segs += _box(0.0, 0.0, w, h)
+    for cx in (2.0, 4.0):
+        segs += _box(cx - 0.5 * p, 0.5 * h - 0.5 * p, cx + 0.5 * p, 0.5 * h + 0.5 * p)
+    cab = [[1.0, 0.0, 1.0, 0.3], [1.0, 0.3, 1.6, 0.3], [1.6, 0.3, 1.6, 0.0]]
+    segs += cab
+    segs += [[w - x1, h - y1, w - x2, h - y2] for x1, y1, x2, y2 in cab]  # its twin
+    return World(
+        name="sym_room",
+        segments=np.asarray(segs, float),
+        start_pose=(1.2, 0.7, 0.0),
+        trajectory="sym_loop",
+        description="6 m x 4 m room, point-symmetric about its centre: two 0.3 m pillars, two "
+        "0.6 m x 0.3 m cabinets on opposite walls; a pose and its 180 deg twin see the same scan",
+        closed=True,
+        dims={"room_w_m": w, "room_h_m": h, "pillar_m": p, "pillar_1_x_m": 2.0,
+              "pillar_2_x_m": 4.0, "pillar_y_m": 0.5 * h, "cabinet_w_m": 0.6,
+              "cabinet_d_m": 0.3},
+    )
+
+
 _BUILDERS = {"paper_room": _paper_room, "l_corridor": _l_corridor, "pillar_room": _pillar_room,
-             "hall": _hall}
+             "hall": _hall, "sym_room": _sym_room}
 
 
-def get_world(name: str) -> World:
-    """The named world (one of WORLDS). Raises ValueError for an unknown name."""
+def _split(seg: list[float], a_m: float, b_m: float) -> list[list[float]]:
+    """A wall cut at a_m and b_m from its first end: [before, door, after]."""
+    x1, y1, x2, y2 = seg
+    n = float(np.hypot(x2 - x1, y2 - y1))
+    ux, uy = (x2 - x1) / n, (y2 - y1) / n
+    pa = [x1 + a_m * ux, y1 + a_m * uy]
+    pb = [x1 + b_m * ux, y1 + b_m * uy]
+    return [[x1, y1, *pa], [*pa, *pb], [*pb, x2, y2]]
+
+
+# Where each world's door is and what lies behind it (docs/sim.md, "A door left open"): the wall
+# (its row in the world) and the door's span along it from the wall's first end, or None where a
+# segment of the world is the door already; the walls of the room behind; and whether the variant
+# is still closed (from the pillar room's far side a beam through the door runs out of range).
+_DOORS: dict[str, tuple[int, tuple[float, float] | None, list[list[float]], bool]] = {
+    # the top wall's second plate: behind it the cement room, 1.0 m back
+    "paper_room": (8, None, [], True),
+    # the back of the niche in the first leg, into a 3.1 m x 2.55 m room
+    "l_corridor": (10, None, [[3.4, 1.85, 4.5, 1.85], [4.5, 1.85, 4.5, 4.4], [4.5, 4.4, 1.4, 4.4],
+                              [1.4, 4.4, 1.4, 1.85], [1.4, 1.85, 2.5, 1.85]], True),
+    # 0.9 m in the left wall (y 4.0..4.9), into a 1.5 m x 3 m store room
+    "pillar_room": (3, (1.1, 2.0), [[0.0, 3.0, -1.5, 3.0], [-1.5, 3.0, -1.5, 6.0],
+                                    [-1.5, 6.0, 0.0, 6.0]], False),
+    # a 1.2 m double door in the right wall (y 2.0..3.2), into a 3 m x 3.5 m room
+    "hall": (1, (2.0, 3.2), [[16.0, 1.0, 19.0, 1.0], [19.0, 1.0, 19.0, 4.5],
+                             [19.0, 4.5, 16.0, 4.5]], False),
+    # 0.9 m in the right wall (y 1.55..2.45), into a 2.5 m x 2.4 m room: the twin wall has none
+    "sym_room": (1, (1.55, 2.45), [[6.0, 0.8, 8.5, 0.8], [8.5, 0.8, 8.5, 3.2],
+                                   [8.5, 3.2, 6.0, 3.2]], True),
+}
+
+
+def door_open_world(base: World) -> World:
+    """The door variant of a world: the plan (map_plan) has the door shut, the world has it open.
+
+    The plan is the world's walls with the door's wall cut into [before, door, after] (a plate
+    that is the door stays as it is) and the room behind; the world is the plan without the door.
+    So the plan's segments are the world's plus exactly one, the door."""
+    row, span, behind, closed = _DOORS[base.name]
+    segs = base.segments.tolist()
+    pieces = [segs[row]] if span is None else _split(segs[row], *span)
+    door_i = row if span is None else row + 1
+    plan = segs[:row] + pieces + segs[row + 1:] + behind
+    door = plan[door_i]
+    true = plan[:door_i] + plan[door_i + 1:]
+    return dataclasses.replace(
+        base,
+        segments=np.asarray(true, float),
+        map_plan=np.asarray(plan, float),
+        door=np.asarray(door, float),
+        variant="door_open",
+        closed=closed,
+        description=base.description + "; a door the map has shut is open, the room behind it "
+        "in view",
+        dims={**base.dims, "door_w_m": float(np.hypot(door[2] - door[0], door[3] - door[1]))},
+    )
+
+
+def get_world(name: str, door_open: bool = False) -> World:
+    """The named world (one of WORLDS); with door_open its door variant (door_open_world).
+    Raises ValueError for an unknown name."""
     try:
-        return _BUILDERS[name]()
+        w = _BUILDERS[name]()
     except KeyError:
         raise ValueError(f"unknown world {name!r}; known: {', '.join(WORLDS)}") from None
+    return door_open_world(w) if door_open else w
 
 
 def ray_circle_distance(pose_xyt: npt.ArrayLike, beam_angles_rad: npt.ArrayLike,
@@ -220,6 +328,11 @@ _CAST_PAIRS = 65536  # ray x segment pairs per piece: bounded temporaries for lo
 
 def _cast_walls(segs: F64, pose: F64, dx: F64, dy: F64) -> F64:
     """Nearest wall along each ray (M,) of direction (dx, dy) (M, 1) from pose[:, :2]."""
+    return np.asarray(_wall_hits(segs, pose, dx, dy).min(axis=1), dtype=np.float64)
+
+
+def _wall_hits(segs: F64, pose: F64, dx: F64, dy: F64) -> F64:
+    """Distance along each ray to each wall, (M, N); np.inf where the ray misses it."""
     ax = segs[None, :, 0] - pose[:, 0, None]  # segment start relative to the ray origin
     ay = segs[None, :, 1] - pose[:, 1, None]
     ex = (segs[:, 2] - segs[:, 0])[None, :]
@@ -230,7 +343,7 @@ def _cast_walls(segs: F64, pose: F64, dx: F64, dy: F64) -> F64:
         u = (ax * dy - ay * dx) / den  # position along the segment, 0..1
     eps_u = 1e-12  # corners where two walls meet are hit by both
     hit = (den != 0.0) & (t > 1e-9) & (u >= -eps_u) & (u <= 1.0 + eps_u)
-    return np.asarray(np.where(hit, t, np.inf).min(axis=1), dtype=np.float64)
+    return np.asarray(np.where(hit, t, np.inf), dtype=np.float64)
 
 
 def raycast_parts(world: World | npt.ArrayLike, pose_xyt: npt.ArrayLike,
@@ -258,6 +371,32 @@ def raycast_parts(world: World | npt.ArrayLike, pose_xyt: npt.ArrayLike,
         if tc.shape[1]:
             rc = tc.min(axis=1)
     return np.asarray(r, dtype=np.float64), np.asarray(rc, dtype=np.float64)
+
+
+def raycast_index(world: World | npt.ArrayLike, pose_xyt: npt.ArrayLike,
+                  beam_angles_rad: npt.ArrayLike, max_range_m: float = np.inf) -> tuple[F64, I64]:
+    """Like raycast (walls only), and which wall each beam hits: (range (M,), row of the wall in
+    the segment array (M,), -1 where none is hit within max_range_m)."""
+    segs = world.segments if isinstance(world, World) else np.asarray(world, float)
+    segs = np.asarray(segs, float).reshape(-1, 4)
+    pose, ang = _rays(pose_xyt, beam_angles_rad)
+    phi = pose[:, 2] + ang
+    dx, dy = np.cos(phi)[:, None], np.sin(phi)[:, None]
+    m = ang.shape[0]
+    if not segs.shape[0] or not m:
+        return np.full(ang.shape, np.inf), np.full(ang.shape, -1, dtype=np.int64)
+    step = max(16, _CAST_PAIRS // segs.shape[0])
+    r_all, i_all = [], []
+    for k in range(0, m, step):
+        t = _wall_hits(segs, pose[k:k + step], dx[k:k + step], dy[k:k + step])
+        i = np.argmin(t, axis=1)
+        r_all.append(t[np.arange(t.shape[0]), i])
+        i_all.append(i)
+    r = np.concatenate(r_all)
+    idx = np.concatenate(i_all).astype(np.int64)
+    hit = r <= max_range_m
+    return (np.asarray(np.where(hit, r, np.inf), dtype=np.float64),
+            np.asarray(np.where(hit, idx, -1), dtype=np.int64))
 
 
 def raycast(world: World | npt.ArrayLike, pose_xyt: npt.ArrayLike, beam_angles_rad: npt.ArrayLike,

@@ -27,7 +27,7 @@
 extern "C" {
 #endif
 
-#define LLOC_APP_VERSION "0.6.0"
+#define LLOC_APP_VERSION "0.7.0"  /* 0.7: hostlink version 2, CAN "lineloc 2" (issue 13) */
 
 /* The application state. Its members are defined in app_state.h (internal to firmware/app and
  * its unit tests); ports only need its size and address. */
@@ -42,21 +42,21 @@ extern "C" {
 #define LLOC_APP_F_LOC_PRIMED      (1u << 4)  /**< the localizer has run its first step */
 #define LLOC_APP_F_HEADING_OK      (1u << 5)  /**< a heading was fused in the last LLOC_APP_HEADING_OK_US */
 #define LLOC_APP_F_ODOM_REJECTED   (1u << 6)  /**< the last cycle's encoder step was rejected as a jump */
-#define LLOC_APP_F_LOST            (1u << 7)  /**< the covariance exceeds LLOC_APP_LOST_SIGMA_* */
+#define LLOC_APP_F_LOST            (1u << 7)  /**< the integrity monitor says LOST (the pose is not to be used) */
 #define LLOC_APP_F_FLASH_ERROR     (1u << 8)  /**< the flash is unusable, or the last save failed */
 #define LLOC_APP_F_OVERRUN         (1u << 9)  /**< the last cycle ran more than one cycle late */
 #define LLOC_APP_F_RESTART_PENDING (1u << 10) /**< a parameter that takes effect at the next start changed */
 #define LLOC_APP_F_ENCODER_BITS    (1u << 11) /**< odom.counter_bits differs from lloc_hal_encoder_bits() */
 #define LLOC_APP_F_LOC_ERROR       (1u << 12) /**< the last lloc_loc_step returned an error */
+#define LLOC_APP_F_DEGRADED        (1u << 13) /**< the integrity monitor says DEGRADED (use with care) */
 
 /** Bounds of one lloc_app_poll (watchdog-friendly: the work per pass is bounded). */
 #define LLOC_APP_MAX_UART_BYTES_PER_POLL 4096u  /**< per UART (LRF, hostlink) */
 #define LLOC_APP_MAX_CAN_FRAMES_PER_POLL 64u
 
-/** Health thresholds. */
-#define LLOC_APP_HEADING_OK_US      1000000u     /**< HEADING_OK: a fused heading within this */
-#define LLOC_APP_LOST_SIGMA_XY_M    LLOC_R(1.0)  /**< LOST: sqrt(P_xx + P_yy) above this ... */
-#define LLOC_APP_LOST_SIGMA_THETA_RAD LLOC_R(0.5)/**< ... or sqrt(P_tt) above this */
+/** Health threshold: HEADING_OK means a fused heading within this. (LOST and DEGRADED are the
+ * integrity monitor's: integ.* parameters, docs/integrity.md.) */
+#define LLOC_APP_HEADING_OK_US      1000000u
 
 /** STATUS is sent with the first cycle at least this long after the previous one. */
 #define LLOC_APP_STATUS_PERIOD_US 1000000u

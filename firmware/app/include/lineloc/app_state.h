@@ -32,15 +32,15 @@ extern "C" {
 
 /**
  * The most one cycle's telemetry can be (docs/app.md, "Hostlink", sizing): every SCAN chunk full,
- * HEADING, TICKS, POSE, SEGMENTS and PAIRS at the localizer's capacities, an UPDATE per pair and
- * the heading, and a STATUS report (once per second). 6,450 B at the default capacities, 5,651 B
- * at 362 beams, 4,272 B with the stm32f1 port's.
+ * HEADING, TICKS, POSE, INTEG, SEGMENTS and PAIRS at the localizer's capacities, an UPDATE per
+ * pair and the heading, and a STATUS report (once per second). 6,527 B at the default capacities,
+ * 5,728 B with the stm32f4 port's, 3,963 B with the stm32f1 port's (docs/app.md, "Ring sizing").
  */
 #define LLOC_APP_HL_CYCLE_MAX_BYTES                                                                        \
     ((LLOC_CFG_MAX_BEAMS + LLOC_HL_SCAN_MAX_BEAMS - 1u) / LLOC_HL_SCAN_MAX_BEAMS *                          \
          LLOC_APP_HL_FRAME_MAX(LLOC_HL_SCAN_HDR_SIZE + LLOC_HL_SCAN_MAX_BEAMS * LLOC_HL_SCAN_ELEM_SIZE) +    \
      LLOC_APP_HL_FRAME_MAX(LLOC_HL_HEADING_SIZE) + LLOC_APP_HL_FRAME_MAX(LLOC_HL_TICKS_SIZE) +               \
-     LLOC_APP_HL_FRAME_MAX(LLOC_HL_POSE_SIZE) +                                                              \
+     LLOC_APP_HL_FRAME_MAX(LLOC_HL_POSE_SIZE) + LLOC_APP_HL_FRAME_MAX(LLOC_HL_INTEG_SIZE) +                   \
      LLOC_APP_HL_FRAME_MAX(LLOC_HL_SEGMENTS_HDR_SIZE +                                                       \
                            LLOC_APP_MIN(LLOC_LOC_MAX_SEGMENTS, LLOC_HL_SEGMENTS_MAX) * LLOC_HL_SEGMENT_SIZE) + \
      LLOC_APP_HL_FRAME_MAX(LLOC_HL_PAIRS_HDR_SIZE +                                                          \
@@ -99,6 +99,10 @@ typedef struct {
     uint32_t config_saves;        /**< successful saves */
     uint32_t config_save_errors;  /**< failed saves */
     uint32_t params_changed;      /**< successful SET / RESET from any source */
+    uint32_t hl_cmd_requests;     /**< hostlink CMD answered */
+    uint32_t hl_cmd_refused;      /**< ... of which with a result other than LLOC_OK */
+    uint32_t can_cmd_requests;    /**< SetPose / SetPoseSigma / Relocalize frames answered */
+    uint32_t can_cmd_refused;     /**< ... of which with a result other than LLOC_OK (or not answered: DLC) */
 } lloc_app_stats_t;
 
 /** A byte ring (whole frames go in, the HAL takes what it can). */
@@ -153,6 +157,9 @@ typedef struct {
     uint8_t heading_used_counter;
     lloc_can_tx_t can_tx;
     uint32_t can_pose_countdown;       /**< cycles until the next pose frame */
+    uint8_t can_sigma_seq;             /**< CmdSeq of the staged LocalizerSetPoseSigma, 0xFF: none */
+    lloc_real_t can_sigma_xy_m;        /**< the staged sigmas, for the SetPose with that CmdSeq */
+    lloc_real_t can_sigma_theta_rad;
 
     /* ---- hostlink ---- */
     lloc_hostlink_tx_t hl_tx;

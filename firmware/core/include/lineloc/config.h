@@ -8,9 +8,11 @@
 #define LINELOC_CONFIG_H
 
 #include "lineloc/ekf.h"
+#include "lineloc/integrity.h"
 #include "lineloc/lines.h"
 #include "lineloc/match.h"
 #include "lineloc/odom.h"
+#include "lineloc/reloc.h"
 #include "lineloc/types.h"
 
 /* only lloc_loc_cfg_t: the rest of localizer.h needs the complete lloc_config_t */
@@ -66,6 +68,10 @@ typedef struct {
     lloc_lines_cfg_t lines; /**< line extraction (paper §III.A.1) */
     lloc_match_cfg_t match; /**< map matching (paper §III.A.2) */
     lloc_loc_cfg_t loc;     /**< the localizer cycle: mode, map source, latency, LRF mount */
+    lloc_integ_cfg_t integ; /**< the integrity monitor (TRACKING / DEGRADED / LOST) */
+#if LLOC_CFG_RELOC
+    lloc_reloc_cfg_t reloc; /**< the global localization against the map (not in a build without it) */
+#endif
     lloc_app_cfg_t app;     /**< the firmware application: cycle, start pose, telemetry, LRF link */
 } lloc_config_t;
 

@@ -82,6 +82,13 @@ extern "C" {
 /** Extractors (lloc_lines_cfg_t.algorithm). */
 #define LLOC_LINES_ALGO_LSQ         0u  /**< the paper's sequential least squares (default) */
 #define LLOC_LINES_ALGO_SPLIT_MERGE 1u  /**< iterative end-point fit + merge */
+/** 0: the build has only the paper's extractor (a small target; split-and-merge is for comparing
+ * them on the host): lines.algorithm SPLIT_MERGE is refused. */
+#ifndef LLOC_CFG_LINES_SPLIT_MERGE
+#define LLOC_CFG_LINES_SPLIT_MERGE 1
+#endif
+/** The largest lines.algorithm this build takes. */
+#define LLOC_LINES_ALGO_MAX (LLOC_CFG_LINES_SPLIT_MERGE ? LLOC_LINES_ALGO_SPLIT_MERGE : LLOC_LINES_ALGO_LSQ)
 
 /** Line fits (lloc_lines_cfg_t.fit). */
 #define LLOC_LINES_FIT_TLS   0u  /**< total least squares, normal form (default) */

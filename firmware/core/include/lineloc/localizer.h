@@ -60,6 +60,10 @@ typedef struct {
     lloc_real_t lrf_x_m;        /**< LRF origin in the robot frame, [-5, 5]; default 0 */
     lloc_real_t lrf_y_m;        /**< [-5, 5]; default 0 */
     lloc_real_t lrf_yaw_rad;    /**< LRF x axis vs robot x axis, CCW, [-pi, pi]; default 0 */
+    uint8_t start_unknown;      /**< 0/1: the start pose is unknown: start LOST and search the (given)
+                                     map first; needs map_source GIVEN; default 0 */
+    uint8_t reloc_auto;         /**< 0/1: search the map whenever the integrity monitor says LOST;
+                                     0 = only when asked (lloc_loc_relocalize); default 1 */
 } lloc_loc_cfg_t;
 
 /** Defaults as documented in lloc_loc_cfg_t. */
@@ -80,10 +84,12 @@ LLOC_MUST_CHECK lloc_status_t lloc_loc_cfg_validate(const lloc_loc_cfg_t *cfg, c
 
 #include "lineloc/config.h"
 #include "lineloc/ekf.h"
+#include "lineloc/integrity.h"
 #include "lineloc/lines.h"
 #include "lineloc/map.h"
 #include "lineloc/match.h"
 #include "lineloc/odom.h"
+#include "lineloc/reloc.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -124,6 +130,11 @@ extern "C" {
 #define LLOC_LOC_F_SPLIT           (1u << 14) /**< the prediction was split at the scan time */
 #define LLOC_LOC_F_TIME_BACKWARDS  (1u << 15) /**< t_us did not grow: the step was refused */
 #define LLOC_LOC_F_MAP_FULL        (1u << 16) /**< building the map ran out of capacity */
+#define LLOC_LOC_F_LOST            (1u << 17) /**< the integrity monitor says LOST: no line was fused, the
+                                                   pose is not to be used, P is the lost covariance */
+#define LLOC_LOC_F_RELOC_FOUND     (1u << 18) /**< the global localization was accepted this cycle: the
+                                                   EKF restarted at its pose */
+#define LLOC_LOC_F_POSE_SET        (1u << 19) /**< a pose from the host (lloc_loc_set_pose) took effect */
 
 /** Cycles of odometry kept to carry a camera heading from its sample time to the cycle time
  * (docs/localizer.md, "Camera heading at its sample time"); a heading older than what they cover
@@ -159,7 +170,28 @@ typedef struct {
     uint32_t headings_rejected; /**< refused by the EKF (gate, variance <= 0) */
     uint32_t headings_repeated;
     uint32_t map_lines;         /**< lines in the map now (not cumulative) */
+    uint32_t lost;              /**< times the integrity monitor entered LOST */
+    uint32_t degraded;          /**< times it went from TRACKING to DEGRADED */
+    uint32_t reloc_found;       /**< global localizations accepted */
+    uint32_t reloc_refused;     /**< searches the map could not serve (too few non-parallel lines) */
+    uint32_t poses_set;         /**< poses set from the host */
 } lloc_loc_counters_t;
+
+/** The integrity state and the search, for telemetry (one cycle's view). */
+typedef struct {
+    uint8_t state;              /**< LLOC_INTEG_* */
+    uint8_t reasons;            /**< LLOC_INTEG_R_* */
+    uint8_t reloc_status;       /**< LLOC_RELOC_* (IDLE when not searching) */
+    uint8_t reloc_reason;       /**< LLOC_RELOC_WHY_* when REFUSED */
+    uint8_t n_hyp;              /**< hypotheses alive */
+    uint32_t bad_ms;            /**< the run of bad scans so far, ms */
+    lloc_real_t explained_share;/**< of the last scan with walls in view (-1: none yet) */
+    lloc_real_t nis_mean;       /**< windowed mean line NIS (0: none) */
+    lloc_real_t best_score;     /**< the search's best hypothesis (mean score), 0 if none */
+    lloc_real_t second_score;   /**< its runner-up */
+    lloc_pose_t best_pose;      /**< the best hypothesis's pose (valid when n_hyp > 0) */
+    uint32_t reloc_ops;         /**< work units the search spent this cycle */
+} lloc_loc_integ_t;
 
 /** One EKF update of the cycle. */
 typedef struct {
@@ -187,6 +219,7 @@ typedef struct {
     lloc_loc_update_t upd[LLOC_LOC_MAX_UPDATES];    /**< in the order applied */
     lloc_lines_stats_t lines;                       /**< this cycle's extraction (zero if none) */
     lloc_match_stats_t match;                       /**< this cycle's matching (zero if none) */
+    lloc_loc_integ_t integ;                         /**< integrity state and the search */
     lloc_loc_counters_t counters;                   /**< cumulative */
 } lloc_loc_diag_t;
 
@@ -210,6 +243,16 @@ typedef struct {
     bool primed;
     bool have_scan;
     bool have_heading;
+    lloc_integ_t integ;                        /**< the integrity monitor */
+#if LLOC_CFG_RELOC
+    lloc_reloc_t reloc;                        /**< the global localization (runs while LOST) */
+    lloc_pose_t reloc_motion;                  /**< odometry since the search's last step (its robot frame) */
+#endif
+    uint8_t searched;                          /**< the search had its step in this cycle */
+    uint8_t pose_pending;                      /**< a host pose waits for the next step */
+    lloc_pose_t pending_pose;
+    lloc_real_t pending_sigma_xy_m;
+    lloc_real_t pending_sigma_theta_rad;
     lloc_loc_counters_t cnt;
 } lloc_localizer_t;
 
@@ -239,6 +282,24 @@ LLOC_MUST_CHECK lloc_status_t lloc_loc_init(lloc_localizer_t *loc, const lloc_co
  * with NaN/Inf); on error the old map stays.
  */
 LLOC_MUST_CHECK lloc_status_t lloc_loc_set_map(lloc_localizer_t *loc, const lloc_map_t *map);
+
+/**
+ * Set the pose from outside (the host, an operator): x, y, theta with sigma_xy_m, sigma_theta_rad.
+ * Takes effect at the next lloc_loc_step (flag POSE_SET): the EKF restarts there, a search stops,
+ * the integrity monitor waits for good scans to confirm it (DEGRADED, RECOVERED).
+ * @return LLOC_OK; LLOC_ERR_ARG (NULL); LLOC_ERR_NONFINITE; LLOC_ERR_RANGE (sigma <= 0, sigma_xy
+ *         above 1000 m or sigma_theta above pi, |x|, |y| above LLOC_APP_MAX_POSE0_M).
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_loc_set_pose(lloc_localizer_t *loc, const lloc_pose_t *pose,
+                                                lloc_real_t sigma_xy_m, lloc_real_t sigma_theta_rad);
+
+/**
+ * Ask for a global localization now: the state becomes LOST (reason COMMAND) and the search starts
+ * at the next step. @return LLOC_OK; LLOC_ERR_ARG; LLOC_ERR_STATE when this build has no search
+ * (LLOC_CFG_RELOC 0) or the map is empty; LLOC_ERR_DEGENERATE when the map cannot fix a pose
+ * (fewer than two non-parallel lines; the state stays as it was).
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_loc_relocalize(lloc_localizer_t *loc);
 
 /** The current map (read only). */
 const lloc_map_t *lloc_loc_map(const lloc_localizer_t *loc);

@@ -60,6 +60,20 @@ const char *lloc_status_str(lloc_status_t st);
 /* Numeric type                                                                                */
 /* ------------------------------------------------------------------------------------------ */
 
+/**
+ * sin and cos in float for the angles the core computes (|x| up to 1e5 rad: reduced by pi/2 in
+ * three parts, Cody & Waite, then the single-precision minimax polynomials of Moshier's Cephes on
+ * [-pi/4, pi/4]; within 2 ulp of the exact value, tests/unit/test_trig.c). Beyond 1e5 rad the
+ * reduction loses digits (never an angle of ours). NaN and Inf give NaN. A target whose libm
+ * sinf/cosf carry a large-argument reduction it never needs (newlib: about 4 kB on a Cortex-M3)
+ * sets LLOC_CFG_OWN_TRIG 1 and the core calls these instead.
+ */
+#ifndef LLOC_CFG_OWN_TRIG
+#define LLOC_CFG_OWN_TRIG 0
+#endif
+float lloc_sinf(float x);
+float lloc_cosf(float x);
+
 #if defined(LLOC_CFG_REAL_DOUBLE)
 typedef double lloc_real_t;
 #define LLOC_SQRT  sqrt
@@ -74,8 +88,13 @@ typedef double lloc_real_t;
 #else
 typedef float lloc_real_t;
 #define LLOC_SQRT  sqrtf
+#if LLOC_CFG_OWN_TRIG
+#define LLOC_SIN   lloc_sinf
+#define LLOC_COS   lloc_cosf
+#else
 #define LLOC_SIN   sinf
 #define LLOC_COS   cosf
+#endif
 #define LLOC_ATAN2 atan2f
 #define LLOC_FABS  fabsf
 #define LLOC_FLOOR floorf
@@ -83,6 +102,7 @@ typedef float lloc_real_t;
 #define LLOC_EXP   expf
 #define LLOC_EPS   1.1920929e-07f
 #endif
+
 
 /** A literal in the build's numeric type (explicit cast: no silent double promotion). */
 #define LLOC_R(x) ((lloc_real_t)(x))

@@ -1,7 +1,8 @@
 /**
  * @file can_msgs.h
  * @brief The CAN frames of firmware/can/lineloc.dbc in our own types: the checked camera-heading
- *        receiver, and encoders for pose, pose covariance, status and parameter responses.
+ *        receiver, encoders for pose, pose covariance, status, integrity and parameter responses,
+ *        and the host's commands (set pose, relocalize) with their acknowledgement.
  *
  * A thin hand-written layer over the code cantools generates from the DBC
  * (lineloc/lineloc_can.h, symbols prefixed lineloc_can_). The generated helpers convert between
@@ -25,8 +26,13 @@ extern "C" {
 #define LLOC_CAN_ID_POSE           0x180u  /**< LOCALIZER -> HOST */
 #define LLOC_CAN_ID_POSE_COV       0x181u  /**< LOCALIZER -> HOST */
 #define LLOC_CAN_ID_STATUS         0x182u  /**< LOCALIZER -> HOST */
+#define LLOC_CAN_ID_INTEGRITY      0x183u  /**< LOCALIZER -> HOST */
 #define LLOC_CAN_ID_PARAM_REQUEST  0x610u  /**< HOST -> LOCALIZER */
 #define LLOC_CAN_ID_PARAM_RESPONSE 0x611u  /**< LOCALIZER -> HOST */
+#define LLOC_CAN_ID_SET_POSE       0x612u  /**< HOST -> LOCALIZER */
+#define LLOC_CAN_ID_SET_POSE_SIGMA 0x613u  /**< HOST -> LOCALIZER */
+#define LLOC_CAN_ID_RELOCALIZE     0x614u  /**< HOST -> LOCALIZER */
+#define LLOC_CAN_ID_CMD_ACK        0x615u  /**< LOCALIZER -> HOST */
 #define LLOC_CAN_DLC               8u      /**< every lineloc frame carries 8 data bytes */
 
 /** One classic CAN data frame (standard 11-bit id). */
@@ -123,6 +129,7 @@ LLOC_MUST_CHECK lloc_status_t lloc_can_heading_decode(lloc_can_heading_rx_t *rx,
 typedef struct {
     uint8_t pose_counter;    /**< of the next LocalizerPose */
     uint8_t status_counter;  /**< of the next LocalizerStatus */
+    uint8_t integ_counter;   /**< of the next LocalizerIntegrity */
 } lloc_can_tx_t;
 
 void lloc_can_tx_init(lloc_can_tx_t *tx);
@@ -145,7 +152,7 @@ LLOC_MUST_CHECK lloc_status_t lloc_can_pose_encode(lloc_can_tx_t *tx, const lloc
                                                    const lloc_real_t *P9, lloc_can_frame_t *pose_frame,
                                                    lloc_can_frame_t *cov_frame);
 
-/* Health bits of LocalizerStatus (bit positions as in the DBC; bits 6, 7 are not sent). */
+/* Health bits of LocalizerStatus (bit positions as in the DBC). */
 #define LLOC_CAN_HEALTH_EKF_INIT        (1u << 0)
 #define LLOC_CAN_HEALTH_LRF_OK          (1u << 1)
 #define LLOC_CAN_HEALTH_HEADING_OK      (1u << 2)
@@ -153,6 +160,7 @@ LLOC_MUST_CHECK lloc_status_t lloc_can_pose_encode(lloc_can_tx_t *tx, const lloc
 #define LLOC_CAN_HEALTH_CONFIG_DEFAULTS (1u << 4)
 #define LLOC_CAN_HEALTH_LOST            (1u << 5)
 #define LLOC_CAN_HEALTH_RESTART_PENDING (1u << 6)
+#define LLOC_CAN_HEALTH_DEGRADED        (1u << 7)  /**< the integrity monitor says DEGRADED (LOST: bit 5) */
 
 /** What the status frame reports. Totals are sent modulo the field width. */
 typedef struct {
@@ -166,6 +174,72 @@ typedef struct {
 /** Encode LocalizerStatus and advance the status counter. @return LLOC_OK or LLOC_ERR_ARG. */
 LLOC_MUST_CHECK lloc_status_t lloc_can_status_encode(lloc_can_tx_t *tx, const lloc_can_status_t *st,
                                                      lloc_can_frame_t *out);
+
+/** What LocalizerIntegrity reports (the core's lloc_loc_integ_t and the cycle's flags). */
+typedef struct {
+    uint8_t state;               /**< LLOC_INTEG_* (0..2) */
+    uint8_t reasons;             /**< LLOC_INTEG_R_* bits 0..6 */
+    uint8_t reloc_status;        /**< LLOC_RELOC_* (0..5) */
+    uint8_t reloc_reason;        /**< LLOC_RELOC_WHY_* (0..3) */
+    uint8_t pose_set;            /**< 1: a host pose took effect this cycle */
+    uint8_t reloc_found;         /**< 1: the search was accepted this cycle */
+    uint32_t n_hyp;              /**< saturates at 255 */
+    lloc_real_t best_score;      /**< clamped to [-1, 1] (NaN: 0) */
+    lloc_real_t second_score;
+    lloc_real_t explained_share; /**< [-1, 1]; -1: no scan with walls yet */
+    uint32_t bad_ms;             /**< sent in 0.1 s, saturating at 25.5 s */
+} lloc_can_integ_t;
+
+/**
+ * Encode LocalizerIntegrity and advance its counter. Enums beyond their DBC range are sent as
+ * their maximum. @return LLOC_OK or LLOC_ERR_ARG.
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_can_integ_encode(lloc_can_tx_t *tx, const lloc_can_integ_t *in,
+                                                    lloc_can_frame_t *out);
+
+/* ------------------------------------------------------------------------------------------ */
+/* Commands from a host: set pose, its sigmas, relocalize; each answered by one CommandAck      */
+/* ------------------------------------------------------------------------------------------ */
+
+#define LLOC_CAN_CMD_SET_POSE       1u  /**< LocalizerSetPose */
+#define LLOC_CAN_CMD_SET_POSE_SIGMA 2u  /**< LocalizerSetPoseSigma */
+#define LLOC_CAN_CMD_RELOCALIZE     3u  /**< LocalizerRelocalize */
+
+/** The first bad argument of a refused command (CommandAck.CmdDetail; the hostlink's numbering). */
+#define LLOC_CAN_ARG_NONE        0u
+#define LLOC_CAN_ARG_X           1u
+#define LLOC_CAN_ARG_Y           2u
+#define LLOC_CAN_ARG_THETA       3u
+#define LLOC_CAN_ARG_SIGMA_XY    4u
+#define LLOC_CAN_ARG_SIGMA_THETA 5u
+
+/** A decoded command. */
+typedef struct {
+    uint8_t kind;                /**< LLOC_CAN_CMD_* */
+    uint8_t seq;                 /**< CmdSeq, 0..15, echoed */
+    uint8_t bad_arg;             /**< LLOC_CAN_ARG_*: what the decoder refused (LLOC_ERR_RANGE) */
+    lloc_real_t x_m, y_m, theta_rad;           /**< SET_POSE (1 mm, 0.1 mrad) */
+    lloc_real_t sigma_xy_m, sigma_theta_rad;   /**< SET_POSE_SIGMA (1 mm, 0.1 mrad) */
+} lloc_can_cmd_t;
+
+/**
+ * Decode one of the three command frames.
+ * @return LLOC_OK; LLOC_ERR_NOT_FOUND (another id); LLOC_ERR_FORMAT (dlc != 8: nothing to echo);
+ *         LLOC_ERR_RANGE (PoseTheta raw beyond +-31416, a sigma of raw 0: out->bad_arg says which;
+ *         *out is filled so the caller can acknowledge with that result); LLOC_ERR_ARG (NULL).
+ * |x|, |y| and sigma upper limits are the localizer's to judge (lloc_loc_set_pose).
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_can_cmd_decode(uint32_t id, uint8_t dlc, const uint8_t *data,
+                                                  lloc_can_cmd_t *out);
+
+/**
+ * Encode the LocalizerCommandAck to cmd: kind and seq echoed, result (clamped to int8), detail
+ * (LLOC_CAN_ARG_* or the hostlink's LLOC_HL_CMD_WHY_*), the integrity state and search status now.
+ * @return LLOC_OK or LLOC_ERR_ARG.
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_can_cmd_ack_encode(const lloc_can_cmd_t *cmd, lloc_status_t result,
+                                                      uint8_t detail, uint8_t state, uint8_t reloc_status,
+                                                      lloc_can_frame_t *out);
 
 /* ------------------------------------------------------------------------------------------ */
 /* Parameters                                                                                  */

@@ -33,7 +33,9 @@ extern "C" {
 /* Protocol constants (part of the protocol: both ends must agree, so they are not knobs)       */
 /* ------------------------------------------------------------------------------------------ */
 
-#define LLOC_HOSTLINK_VERSION      1u
+/** 2: INTEG telemetry and the CMD / CMD_RESP commands (issue 13); version 1 frames are refused
+ * (counted bad_version), docs/protocol/hostlink.md "Versions". */
+#define LLOC_HOSTLINK_VERSION      2u
 #define LLOC_HOSTLINK_HEADER_SIZE  4u     /**< version, type, seq */
 #define LLOC_HOSTLINK_CRC_SIZE     2u
 #define LLOC_HOSTLINK_MAX_PAYLOAD  1024u  /**< largest payload of any frame, bytes */
@@ -53,8 +55,11 @@ extern "C" {
 #define LLOC_HL_SEGMENTS   0x21u  /**< extracted segments (robot frame) */
 #define LLOC_HL_PAIRS      0x22u  /**< segment <-> map line pairs with the matching criteria */
 #define LLOC_HL_UPDATE     0x23u  /**< one EKF update record */
+#define LLOC_HL_INTEG      0x24u  /**< integrity state, the search, the cycle's flags (version 2) */
 #define LLOC_HL_PARAM_REQ  0x30u  /**< host -> robot: parameter list/get/set/save/reset */
 #define LLOC_HL_PARAM_RESP 0x31u  /**< robot -> host: the answer to a PARAM_REQ */
+#define LLOC_HL_CMD        0x40u  /**< host -> robot: a command (set pose, relocalize; version 2) */
+#define LLOC_HL_CMD_RESP   0x41u  /**< robot -> host: the answer to a CMD (version 2) */
 
 /* Capacities of the variable-length messages (each keeps its payload <= MAX_PAYLOAD). */
 #define LLOC_HL_LOG_MAX_TEXT       200u
@@ -79,6 +84,10 @@ extern "C" {
 #define LLOC_HL_UPDATE_SIZE        36u
 #define LLOC_HL_PARAM_REQ_SIZE     8u
 #define LLOC_HL_PARAM_RESP_SIZE    12u
+#define LLOC_HL_INTEG_SIZE         69u
+#define LLOC_HL_CMD_SIZE           21u  /* cmd u8, 5 x f32 */
+#define LLOC_HL_CMD_RESP_SIZE      8u
+#define LLOC_HL_CMD_NARGS          5u
 
 _Static_assert(LLOC_HL_TICKS_SIZE == 4u + 4u + 4u, "ticks layout");
 _Static_assert(LLOC_HL_HEADING_SIZE == 4u + 4u + 4u + 1u, "heading layout");
@@ -89,6 +98,9 @@ _Static_assert(LLOC_HL_PAIR_SIZE == 2u * 2u + 1u + 4u * 4u, "pair layout");
 _Static_assert(LLOC_HL_UPDATE_SIZE == 4u + 1u + 1u + 2u + 7u * 4u, "update layout");
 _Static_assert(LLOC_HL_PARAM_REQ_SIZE == 1u + 1u + 2u + 4u, "param request layout");
 _Static_assert(LLOC_HL_PARAM_RESP_SIZE == 2u + 1u + 1u + 2u + 4u + 2u, "param response layout");
+_Static_assert(LLOC_HL_INTEG_SIZE == 4u + 4u + 5u * 1u + 4u + 7u * 4u + 4u + 5u * 4u, "integ layout");
+_Static_assert(LLOC_HL_CMD_SIZE == 1u + LLOC_HL_CMD_NARGS * 4u, "command layout");
+_Static_assert(LLOC_HL_CMD_RESP_SIZE == 2u + 1u + 1u + 2u + 1u + 1u, "command response layout");
 _Static_assert(LLOC_HL_LOG_HDR_SIZE + LLOC_HL_LOG_MAX_TEXT <= LLOC_HOSTLINK_MAX_PAYLOAD, "log fits");
 _Static_assert(LLOC_HL_LOG_MAX_TEXT <= 255u, "log n is a u8");
 _Static_assert(LLOC_HL_STATUS_HDR_SIZE + LLOC_HL_STATUS_MAX * LLOC_HL_STATUS_ELEM_SIZE
@@ -126,6 +138,26 @@ _Static_assert(sizeof(float) == 4u, "wire floats are IEEE-754 binary32");
 #define LLOC_HL_VT_NONE 0u
 #define LLOC_HL_VT_F32  1u
 #define LLOC_HL_VT_I32  2u
+
+/* INTEG enums (the core's LLOC_INTEG_* and LLOC_RELOC_*; app_hostlink.c asserts they agree) */
+#define LLOC_HL_INTEG_STATE_MAX  2u  /**< 0 TRACKING, 1 DEGRADED, 2 LOST */
+#define LLOC_HL_RELOC_STATUS_MAX 5u  /**< 0 IDLE, 1 SEARCHING, 2 VERIFYING, 3 FOUND, 4 AMBIGUOUS, 5 REFUSED */
+
+/* Commands (CMD.cmd; an unknown one is answered LLOC_ERR_NOT_FOUND) */
+#define LLOC_HL_CMD_SET_POSE   1u  /**< args: x_m, y_m, theta_rad, sigma_xy_m, sigma_theta_rad (world) */
+#define LLOC_HL_CMD_RELOCALIZE 2u  /**< no args (send 0): search the map now */
+/* CMD_RESP.detail: SET_POSE refused: the first bad argument (1-based, 0 = none) */
+#define LLOC_HL_CMD_ARG_NONE        0u
+#define LLOC_HL_CMD_ARG_X           1u
+#define LLOC_HL_CMD_ARG_Y           2u
+#define LLOC_HL_CMD_ARG_THETA       3u
+#define LLOC_HL_CMD_ARG_SIGMA_XY    4u
+#define LLOC_HL_CMD_ARG_SIGMA_THETA 5u
+/* CMD_RESP.detail: RELOCALIZE refused: why */
+#define LLOC_HL_CMD_WHY_NONE         0u
+#define LLOC_HL_CMD_WHY_NO_SEARCH    1u  /**< this build has no global localization (LLOC_CFG_RELOC 0) */
+#define LLOC_HL_CMD_WHY_NO_MAP       2u  /**< the map is empty */
+#define LLOC_HL_CMD_WHY_MAP_PARALLEL 3u  /**< fewer than two non-parallel map lines: no pose can be fixed */
 
 /* Status counter ids: high byte = module. docs/protocol/hostlink.md lists them. */
 #define LLOC_HL_CNT_HL_FRAMES_OK    0x0001u
@@ -256,6 +288,41 @@ typedef struct {
     int16_t result;      /**< lloc_status_t */
 } lloc_hl_param_resp_t;
 
+/** The integrity monitor and the search, once per cycle (lloc_loc_diag_t.integ, flags, counters). */
+typedef struct {
+    uint32_t t_us;           /**< the cycle time */
+    uint32_t flags;          /**< the cycle's LLOC_LOC_F_* */
+    uint8_t state;           /**< LLOC_INTEG_*: 0 TRACKING, 1 DEGRADED, 2 LOST */
+    uint8_t reasons;         /**< LLOC_INTEG_R_* bits */
+    uint8_t reloc_status;    /**< LLOC_RELOC_* */
+    uint8_t reloc_reason;    /**< LLOC_RELOC_WHY_* */
+    uint8_t n_hyp;           /**< hypotheses alive */
+    uint32_t bad_ms;         /**< the run of bad scans so far */
+    float explained_share;   /**< of the last scan with walls in view (-1: none yet) */
+    float nis_mean;          /**< windowed mean line NIS (0: none) */
+    float best_score;        /**< the search's best hypothesis, mean score (0: none) */
+    float second_score;      /**< its runner-up */
+    float best_x_m, best_y_m, best_theta_rad; /**< the best hypothesis's pose (world; n_hyp > 0) */
+    uint32_t reloc_ops;      /**< work units the search spent this cycle */
+    uint32_t lost, degraded, reloc_found, reloc_refused, poses_set; /**< lloc_loc_counters_t totals */
+} lloc_hl_integ_t;
+
+/** A command from the host. */
+typedef struct {
+    uint8_t cmd;                        /**< LLOC_HL_CMD_* */
+    float arg[LLOC_HL_CMD_NARGS];       /**< as the command defines; unused ones 0 */
+} lloc_hl_cmd_t;
+
+/** The answer to one CMD. */
+typedef struct {
+    uint16_t req_seq;    /**< seq of the CMD frame this answers */
+    uint8_t cmd;         /**< the request's cmd */
+    uint8_t detail;      /**< LLOC_HL_CMD_ARG_* (SET_POSE) or LLOC_HL_CMD_WHY_* (RELOCALIZE) */
+    int16_t result;      /**< lloc_status_t */
+    uint8_t state;       /**< the integrity state when answered (a new pose shows from the next cycle) */
+    uint8_t reloc_status;/**< LLOC_RELOC_* when answered */
+} lloc_hl_cmd_resp_t;
+
 /** Any message; type selects the member. */
 typedef struct {
     uint8_t type;        /**< LLOC_HL_* */
@@ -271,6 +338,9 @@ typedef struct {
         lloc_hl_update_t update;
         lloc_hl_param_req_t param_req;
         lloc_hl_param_resp_t param_resp;
+        lloc_hl_integ_t integ;
+        lloc_hl_cmd_t cmd;
+        lloc_hl_cmd_resp_t cmd_resp;
     } u;
 } lloc_hl_msg_t;
 

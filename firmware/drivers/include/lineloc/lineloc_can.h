@@ -49,32 +49,64 @@ extern "C" {
 #define LINELOC_CAN_LOCALIZER_POSE_FRAME_ID (0x180u)
 #define LINELOC_CAN_LOCALIZER_POSE_COV_FRAME_ID (0x181u)
 #define LINELOC_CAN_LOCALIZER_STATUS_FRAME_ID (0x182u)
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_FRAME_ID (0x183u)
 #define LINELOC_CAN_PARAM_REQUEST_FRAME_ID (0x610u)
 #define LINELOC_CAN_PARAM_RESPONSE_FRAME_ID (0x611u)
+#define LINELOC_CAN_LOCALIZER_SET_POSE_FRAME_ID (0x612u)
+#define LINELOC_CAN_LOCALIZER_SET_POSE_SIGMA_FRAME_ID (0x613u)
+#define LINELOC_CAN_LOCALIZER_RELOCALIZE_FRAME_ID (0x614u)
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_FRAME_ID (0x615u)
 
 /* Frame lengths in bytes. */
 #define LINELOC_CAN_CAMERA_HEADING_LENGTH (8u)
 #define LINELOC_CAN_LOCALIZER_POSE_LENGTH (8u)
 #define LINELOC_CAN_LOCALIZER_POSE_COV_LENGTH (8u)
 #define LINELOC_CAN_LOCALIZER_STATUS_LENGTH (8u)
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_LENGTH (8u)
 #define LINELOC_CAN_PARAM_REQUEST_LENGTH (8u)
 #define LINELOC_CAN_PARAM_RESPONSE_LENGTH (8u)
+#define LINELOC_CAN_LOCALIZER_SET_POSE_LENGTH (8u)
+#define LINELOC_CAN_LOCALIZER_SET_POSE_SIGMA_LENGTH (8u)
+#define LINELOC_CAN_LOCALIZER_RELOCALIZE_LENGTH (8u)
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_LENGTH (8u)
 
 /* Extended or standard frame types. */
 #define LINELOC_CAN_CAMERA_HEADING_IS_EXTENDED (0)
 #define LINELOC_CAN_LOCALIZER_POSE_IS_EXTENDED (0)
 #define LINELOC_CAN_LOCALIZER_POSE_COV_IS_EXTENDED (0)
 #define LINELOC_CAN_LOCALIZER_STATUS_IS_EXTENDED (0)
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_IS_EXTENDED (0)
 #define LINELOC_CAN_PARAM_REQUEST_IS_EXTENDED (0)
 #define LINELOC_CAN_PARAM_RESPONSE_IS_EXTENDED (0)
+#define LINELOC_CAN_LOCALIZER_SET_POSE_IS_EXTENDED (0)
+#define LINELOC_CAN_LOCALIZER_SET_POSE_SIGMA_IS_EXTENDED (0)
+#define LINELOC_CAN_LOCALIZER_RELOCALIZE_IS_EXTENDED (0)
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_IS_EXTENDED (0)
 
 /* Frame cycle times in milliseconds. */
 #define LINELOC_CAN_CAMERA_HEADING_CYCLE_TIME_MS (100u)
 #define LINELOC_CAN_LOCALIZER_POSE_CYCLE_TIME_MS (100u)
 #define LINELOC_CAN_LOCALIZER_POSE_COV_CYCLE_TIME_MS (100u)
 #define LINELOC_CAN_LOCALIZER_STATUS_CYCLE_TIME_MS (100u)
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_CYCLE_TIME_MS (100u)
 
 /* Signal choices. */
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_INTEG_STATE_TRACKING_CHOICE (0u)
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_INTEG_STATE_DEGRADED_CHOICE (1u)
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_INTEG_STATE_LOST_CHOICE (2u)
+
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_RELOC_STATUS_IDLE_CHOICE (0u)
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_RELOC_STATUS_SEARCHING_CHOICE (1u)
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_RELOC_STATUS_VERIFYING_CHOICE (2u)
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_RELOC_STATUS_FOUND_CHOICE (3u)
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_RELOC_STATUS_AMBIGUOUS_CHOICE (4u)
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_RELOC_STATUS_REFUSED_CHOICE (5u)
+
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_RELOC_REASON_NONE_CHOICE (0u)
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_RELOC_REASON_MAP_PARALLEL_CHOICE (1u)
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_RELOC_REASON_NO_MAP_CHOICE (2u)
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_RELOC_REASON_NOT_BUILT_CHOICE (3u)
+
 #define LINELOC_CAN_PARAM_REQUEST_PARAM_OP_GET_CHOICE (0u)
 #define LINELOC_CAN_PARAM_REQUEST_PARAM_OP_SET_CHOICE (1u)
 #define LINELOC_CAN_PARAM_REQUEST_PARAM_OP_SAVE_CHOICE (2u)
@@ -94,13 +126,42 @@ extern "C" {
 #define LINELOC_CAN_PARAM_RESPONSE_PARAM_RESULT_ERR_ARG_CHOICE (-1)
 #define LINELOC_CAN_PARAM_RESPONSE_PARAM_RESULT_OK_CHOICE (0)
 
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_CMD_KIND_SET_POSE_CHOICE (1u)
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_CMD_KIND_SET_POSE_SIGMA_CHOICE (2u)
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_CMD_KIND_RELOCALIZE_CHOICE (3u)
+
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_CMD_RESULT_ERR_DEGENERATE_CHOICE (-13)
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_CMD_RESULT_ERR_NOT_FOUND_CHOICE (-12)
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_CMD_RESULT_ERR_STATE_CHOICE (-11)
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_CMD_RESULT_ERR_FORMAT_CHOICE (-9)
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_CMD_RESULT_ERR_NONFINITE_CHOICE (-3)
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_CMD_RESULT_ERR_RANGE_CHOICE (-2)
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_CMD_RESULT_ERR_ARG_CHOICE (-1)
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_CMD_RESULT_OK_CHOICE (0)
+
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_INTEG_STATE_TRACKING_CHOICE (0u)
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_INTEG_STATE_DEGRADED_CHOICE (1u)
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_INTEG_STATE_LOST_CHOICE (2u)
+
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_RELOC_STATUS_IDLE_CHOICE (0u)
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_RELOC_STATUS_SEARCHING_CHOICE (1u)
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_RELOC_STATUS_VERIFYING_CHOICE (2u)
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_RELOC_STATUS_FOUND_CHOICE (3u)
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_RELOC_STATUS_AMBIGUOUS_CHOICE (4u)
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_RELOC_STATUS_REFUSED_CHOICE (5u)
+
 /* Frame Names. */
 #define LINELOC_CAN_CAMERA_HEADING_NAME "CameraHeading"
 #define LINELOC_CAN_LOCALIZER_POSE_NAME "LocalizerPose"
 #define LINELOC_CAN_LOCALIZER_POSE_COV_NAME "LocalizerPoseCov"
 #define LINELOC_CAN_LOCALIZER_STATUS_NAME "LocalizerStatus"
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_NAME "LocalizerIntegrity"
 #define LINELOC_CAN_PARAM_REQUEST_NAME "ParamRequest"
 #define LINELOC_CAN_PARAM_RESPONSE_NAME "ParamResponse"
+#define LINELOC_CAN_LOCALIZER_SET_POSE_NAME "LocalizerSetPose"
+#define LINELOC_CAN_LOCALIZER_SET_POSE_SIGMA_NAME "LocalizerSetPoseSigma"
+#define LINELOC_CAN_LOCALIZER_RELOCALIZE_NAME "LocalizerRelocalize"
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_NAME "LocalizerCommandAck"
 
 /* Signal Names. */
 #define LINELOC_CAN_CAMERA_HEADING_HEADING_NAME "Heading"
@@ -126,11 +187,30 @@ extern "C" {
 #define LINELOC_CAN_LOCALIZER_STATUS_HEALTH_CONFIG_DEFAULTS_NAME "HealthConfigDefaults"
 #define LINELOC_CAN_LOCALIZER_STATUS_HEALTH_LOST_NAME "HealthLost"
 #define LINELOC_CAN_LOCALIZER_STATUS_HEALTH_RESTART_PENDING_NAME "HealthRestartPending"
+#define LINELOC_CAN_LOCALIZER_STATUS_HEALTH_DEGRADED_NAME "HealthDegraded"
 #define LINELOC_CAN_LOCALIZER_STATUS_COUNTER_NAME "Counter"
 #define LINELOC_CAN_LOCALIZER_STATUS_HEADING_FUSED_NAME "HeadingFused"
 #define LINELOC_CAN_LOCALIZER_STATUS_HEADING_REJECTED_NAME "HeadingRejected"
 #define LINELOC_CAN_LOCALIZER_STATUS_LINES_FUSED_NAME "LinesFused"
 #define LINELOC_CAN_LOCALIZER_STATUS_LRF_ERRORS_NAME "LrfErrors"
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_INTEG_STATE_NAME "IntegState"
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_RELOC_STATUS_NAME "RelocStatus"
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_RELOC_REASON_NAME "RelocReason"
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_POSE_SET_NAME "PoseSet"
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_REASON_UNEXPLAINED_NAME "ReasonUnexplained"
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_REASON_NIS_NAME "ReasonNis"
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_REASON_HEADING_NAME "ReasonHeading"
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_REASON_COV_NAME "ReasonCov"
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_REASON_COMMAND_NAME "ReasonCommand"
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_REASON_START_NAME "ReasonStart"
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_REASON_RECOVERED_NAME "ReasonRecovered"
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_RELOC_FOUND_NAME "RelocFound"
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_N_HYP_NAME "NHyp"
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_BEST_SCORE_NAME "BestScore"
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_SECOND_SCORE_NAME "SecondScore"
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_EXPLAINED_SHARE_NAME "ExplainedShare"
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_BAD_TIME_NAME "BadTime"
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_COUNTER_NAME "Counter"
 #define LINELOC_CAN_PARAM_REQUEST_PARAM_OP_NAME "ParamOp"
 #define LINELOC_CAN_PARAM_REQUEST_PARAM_SEQ_NAME "ParamSeq"
 #define LINELOC_CAN_PARAM_REQUEST_PARAM_ID_NAME "ParamId"
@@ -140,6 +220,20 @@ extern "C" {
 #define LINELOC_CAN_PARAM_RESPONSE_PARAM_ID_NAME "ParamId"
 #define LINELOC_CAN_PARAM_RESPONSE_PARAM_RESULT_NAME "ParamResult"
 #define LINELOC_CAN_PARAM_RESPONSE_PARAM_VALUE_NAME "ParamValue"
+#define LINELOC_CAN_LOCALIZER_SET_POSE_POSE_X_NAME "PoseX"
+#define LINELOC_CAN_LOCALIZER_SET_POSE_POSE_Y_NAME "PoseY"
+#define LINELOC_CAN_LOCALIZER_SET_POSE_POSE_THETA_NAME "PoseTheta"
+#define LINELOC_CAN_LOCALIZER_SET_POSE_CMD_SEQ_NAME "CmdSeq"
+#define LINELOC_CAN_LOCALIZER_SET_POSE_SIGMA_SIGMA_XY_NAME "SigmaXY"
+#define LINELOC_CAN_LOCALIZER_SET_POSE_SIGMA_SIGMA_THETA_NAME "SigmaTheta"
+#define LINELOC_CAN_LOCALIZER_SET_POSE_SIGMA_CMD_SEQ_NAME "CmdSeq"
+#define LINELOC_CAN_LOCALIZER_RELOCALIZE_CMD_SEQ_NAME "CmdSeq"
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_CMD_KIND_NAME "CmdKind"
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_CMD_SEQ_NAME "CmdSeq"
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_CMD_RESULT_NAME "CmdResult"
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_CMD_DETAIL_NAME "CmdDetail"
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_INTEG_STATE_NAME "IntegState"
+#define LINELOC_CAN_LOCALIZER_COMMAND_ACK_RELOC_STATUS_NAME "RelocStatus"
 
 /**
  * Signals in message CameraHeading.
@@ -366,7 +460,7 @@ struct lineloc_can_localizer_status_t {
     uint8_t health_config_defaults;
 
     /**
-     * 1 when the localizer considers itself lost (covariance too large).
+     * 1 when the integrity monitor says LOST: the pose is not to be used (LocalizerIntegrity tells why).
      *
      * Range: 0..1 (0..1 -)
      * Scale: 1
@@ -382,6 +476,15 @@ struct lineloc_can_localizer_status_t {
      * Offset: 0
      */
     uint8_t health_restart_pending;
+
+    /**
+     * 1 when the integrity monitor says DEGRADED: some evidence against the pose, or a new pose not yet confirmed.
+     *
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t health_degraded;
 
     /**
      * Rolling counter, +1 (mod 256) per frame.
@@ -427,6 +530,177 @@ struct lineloc_can_localizer_status_t {
      * Offset: 0
      */
     uint8_t lrf_errors;
+};
+
+/**
+ * Signals in message LocalizerIntegrity.
+ *
+ * The integrity monitor and the global localization, once per cycle (100 ms), after LocalizerStatus.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct lineloc_can_localizer_integrity_t {
+    /**
+     * TRACKING: the estimate agrees with what the sensors see; DEGRADED: use with care; LOST: do not use, a search runs (or a pose is needed).
+     *
+     * Range: 0..2 (0..2 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t integ_state;
+
+    /**
+     * The global localization: IDLE (not searching), SEARCHING, VERIFYING, FOUND (accepted this cycle), AMBIGUOUS (several equally good poses: not guessed), REFUSED (the map cannot fix a pose, RelocReason says why).
+     *
+     * Range: 0..5 (0..5 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t reloc_status;
+
+    /**
+     * Why the search was REFUSED (NOT_BUILT: this firmware has no global localization; a pose must come from a host).
+     *
+     * Range: 0..3 (0..3 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t reloc_reason;
+
+    /**
+     * 1 in the cycle a pose set by a host (LocalizerSetPose, hostlink) took effect.
+     *
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t pose_set;
+
+    /**
+     * Scans whose wall segments the map does not explain.
+     *
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t reason_unexplained;
+
+    /**
+     * Windowed mean line NIS above integ.nis_mean_max.
+     *
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t reason_nis;
+
+    /**
+     * The camera heading was rejected integ.heading_reject_count times in a row.
+     *
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t reason_heading;
+
+    /**
+     * The covariance is above integ.max_sigma_xy_m / integ.max_sigma_theta_rad.
+     *
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t reason_cov;
+
+    /**
+     * A relocalization was asked for.
+     *
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t reason_command;
+
+    /**
+     * The start pose is unknown (loc.start_unknown).
+     *
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t reason_start;
+
+    /**
+     * A new pose (search or host) not yet confirmed by good scans.
+     *
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t reason_recovered;
+
+    /**
+     * 1 in the cycle the global localization was accepted (the filter restarted at its pose).
+     *
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t reloc_found;
+
+    /**
+     * Hypotheses alive in the search (saturates at 255).
+     *
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t n_hyp;
+
+    /**
+     * Mean score of the best hypothesis (explained share minus through share), 0 when none.
+     *
+     * Range: -100..100 (-1..1 -)
+     * Scale: 0.01
+     * Offset: 0
+     */
+    int8_t best_score;
+
+    /**
+     * Mean score of the runner-up: close to BestScore means ambiguous.
+     *
+     * Range: -100..100 (-1..1 -)
+     * Scale: 0.01
+     * Offset: 0
+     */
+    int8_t second_score;
+
+    /**
+     * Share of the last scan's wall length that was fused; -1 before the first scan with walls in view.
+     *
+     * Range: -100..100 (-1..1 -)
+     * Scale: 0.01
+     * Offset: 0
+     */
+    int8_t explained_share;
+
+    /**
+     * How long the current run of bad scans has lasted (saturates at 25.5 s).
+     *
+     * Range: 0..255 (0..25.5 s)
+     * Scale: 0.1
+     * Offset: 0
+     */
+    uint8_t bad_time;
+
+    /**
+     * Rolling counter, +1 (mod 256) per frame.
+     *
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t counter;
 };
 
 /**
@@ -526,6 +800,168 @@ struct lineloc_can_param_response_t {
      * Offset: 0
      */
     float param_value;
+};
+
+/**
+ * Signals in message LocalizerSetPose.
+ *
+ * Set the pose from a host (an operator who knows where the robot is). Takes effect at the next cycle; answered by one LocalizerCommandAck. Its sigmas come from a LocalizerSetPoseSigma with the same CmdSeq sent just before, else from ekf.init_sigma_xy_m / ekf.init_sigma_theta_rad.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct lineloc_can_localizer_set_pose_t {
+    /**
+     * World x, 1 mm resolution; |x| above 500 m is refused.
+     *
+     * Range: -524288..524287 (-524.288..524.287 m)
+     * Scale: 0.001
+     * Offset: 0
+     */
+    int32_t pose_x;
+
+    /**
+     * World y, 1 mm resolution; |y| above 500 m is refused.
+     *
+     * Range: -524288..524287 (-524.288..524.287 m)
+     * Scale: 0.001
+     * Offset: 0
+     */
+    int32_t pose_y;
+
+    /**
+     * Heading, CCW from world x (REP 103); a raw value outside +-31416 is refused.
+     *
+     * Range: -31416..31416 (-3.1416..3.1416 rad)
+     * Scale: 0.0001
+     * Offset: 0
+     */
+    int16_t pose_theta;
+
+    /**
+     * Request tag chosen by the host, echoed in the acknowledgement.
+     *
+     * Range: 0..15 (0..15 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t cmd_seq;
+};
+
+/**
+ * Signals in message LocalizerSetPoseSigma.
+ *
+ * The uncertainty of the next LocalizerSetPose with the same CmdSeq (standard deviations). Answered by one LocalizerCommandAck.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct lineloc_can_localizer_set_pose_sigma_t {
+    /**
+     * Standard deviation of x and y; raw 0 is refused.
+     *
+     * Range: 1..65535 (0.001..65.535 m)
+     * Scale: 0.001
+     * Offset: 0
+     */
+    uint16_t sigma_xy;
+
+    /**
+     * Standard deviation of theta; raw 0 and above pi are refused.
+     *
+     * Range: 1..31415 (0.0001..3.1415 rad)
+     * Scale: 0.0001
+     * Offset: 0
+     */
+    uint16_t sigma_theta;
+
+    /**
+     * Must equal the CmdSeq of the LocalizerSetPose it belongs to.
+     *
+     * Range: 0..15 (0..15 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t cmd_seq;
+};
+
+/**
+ * Signals in message LocalizerRelocalize.
+ *
+ * Start a global localization against the map now (the state becomes LOST, reason COMMAND). Answered by one LocalizerCommandAck.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct lineloc_can_localizer_relocalize_t {
+    /**
+     * Request tag chosen by the host, echoed in the acknowledgement.
+     *
+     * Range: 0..15 (0..15 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t cmd_seq;
+};
+
+/**
+ * Signals in message LocalizerCommandAck.
+ *
+ * Answer to LocalizerSetPose, LocalizerSetPoseSigma and LocalizerRelocalize.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct lineloc_can_localizer_command_ack_t {
+    /**
+     * Which request this answers.
+     *
+     * Range: 1..3 (1..3 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t cmd_kind;
+
+    /**
+     * Echo of the request.
+     *
+     * Range: 0..15 (0..15 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t cmd_seq;
+
+    /**
+     * lloc_status_t (0 = OK, negative = refused).
+     *
+     * Range: -128..127 (-128..127 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    int8_t cmd_result;
+
+    /**
+     * When refused: SET_POSE / SET_POSE_SIGMA the first bad argument (1 x, 2 y, 3 theta, 4 sigma_xy, 5 sigma_theta); RELOCALIZE why (1 no search in this firmware, 2 no map, 3 the map cannot fix a pose).
+     *
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t cmd_detail;
+
+    /**
+     * The integrity state when answered (a new pose shows from the next cycle).
+     *
+     * Range: 0..2 (0..2 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t integ_state;
+
+    /**
+     * The search's status when answered.
+     *
+     * Range: 0..5 (0..5 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t reloc_status;
 };
 
 /**
@@ -1603,6 +2039,46 @@ bool lineloc_can_localizer_status_health_restart_pending_is_in_phys_range(double
  *
  * @return Encoded signal.
  */
+uint8_t lineloc_can_localizer_status_health_degraded_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_status_health_degraded_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_status_health_degraded_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_status_health_degraded_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
 uint8_t lineloc_can_localizer_status_counter_encode(double value);
 
 /**
@@ -1795,6 +2271,763 @@ bool lineloc_can_localizer_status_lrf_errors_is_in_range(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_status_lrf_errors_is_in_phys_range(double value);
+
+/**
+ * Pack message LocalizerIntegrity.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int lineloc_can_localizer_integrity_pack(
+    uint8_t *dst_p,
+    const struct lineloc_can_localizer_integrity_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message LocalizerIntegrity.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int lineloc_can_localizer_integrity_unpack(
+    struct lineloc_can_localizer_integrity_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from LocalizerIntegrity.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int lineloc_can_localizer_integrity_init(struct lineloc_can_localizer_integrity_t *msg_p);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t lineloc_can_localizer_integrity_integ_state_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_integrity_integ_state_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_integ_state_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_integ_state_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t lineloc_can_localizer_integrity_reloc_status_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_integrity_reloc_status_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_reloc_status_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_reloc_status_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t lineloc_can_localizer_integrity_reloc_reason_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_integrity_reloc_reason_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_reloc_reason_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_reloc_reason_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t lineloc_can_localizer_integrity_pose_set_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_integrity_pose_set_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_pose_set_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_pose_set_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t lineloc_can_localizer_integrity_reason_unexplained_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_integrity_reason_unexplained_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_reason_unexplained_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_reason_unexplained_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t lineloc_can_localizer_integrity_reason_nis_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_integrity_reason_nis_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_reason_nis_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_reason_nis_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t lineloc_can_localizer_integrity_reason_heading_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_integrity_reason_heading_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_reason_heading_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_reason_heading_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t lineloc_can_localizer_integrity_reason_cov_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_integrity_reason_cov_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_reason_cov_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_reason_cov_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t lineloc_can_localizer_integrity_reason_command_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_integrity_reason_command_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_reason_command_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_reason_command_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t lineloc_can_localizer_integrity_reason_start_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_integrity_reason_start_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_reason_start_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_reason_start_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t lineloc_can_localizer_integrity_reason_recovered_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_integrity_reason_recovered_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_reason_recovered_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_reason_recovered_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t lineloc_can_localizer_integrity_reloc_found_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_integrity_reloc_found_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_reloc_found_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_reloc_found_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t lineloc_can_localizer_integrity_n_hyp_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_integrity_n_hyp_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_n_hyp_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_n_hyp_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+int8_t lineloc_can_localizer_integrity_best_score_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_integrity_best_score_decode(int8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_best_score_is_in_range(int8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_best_score_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+int8_t lineloc_can_localizer_integrity_second_score_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_integrity_second_score_decode(int8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_second_score_is_in_range(int8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_second_score_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+int8_t lineloc_can_localizer_integrity_explained_share_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_integrity_explained_share_decode(int8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_explained_share_is_in_range(int8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_explained_share_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t lineloc_can_localizer_integrity_bad_time_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_integrity_bad_time_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_bad_time_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_bad_time_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t lineloc_can_localizer_integrity_counter_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_integrity_counter_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_counter_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_counter_is_in_phys_range(double value);
 
 /**
  * Pack message ParamRequest.
@@ -2229,6 +3462,714 @@ bool lineloc_can_param_response_param_value_is_in_range(float value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_param_response_param_value_is_in_phys_range(double value);
+
+/**
+ * Pack message LocalizerSetPose.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int lineloc_can_localizer_set_pose_pack(
+    uint8_t *dst_p,
+    const struct lineloc_can_localizer_set_pose_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message LocalizerSetPose.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int lineloc_can_localizer_set_pose_unpack(
+    struct lineloc_can_localizer_set_pose_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from LocalizerSetPose.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int lineloc_can_localizer_set_pose_init(struct lineloc_can_localizer_set_pose_t *msg_p);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+int32_t lineloc_can_localizer_set_pose_pose_x_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_set_pose_pose_x_decode(int32_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_set_pose_pose_x_is_in_range(int32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_set_pose_pose_x_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+int32_t lineloc_can_localizer_set_pose_pose_y_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_set_pose_pose_y_decode(int32_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_set_pose_pose_y_is_in_range(int32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_set_pose_pose_y_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+int16_t lineloc_can_localizer_set_pose_pose_theta_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_set_pose_pose_theta_decode(int16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_set_pose_pose_theta_is_in_range(int16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_set_pose_pose_theta_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t lineloc_can_localizer_set_pose_cmd_seq_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_set_pose_cmd_seq_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_set_pose_cmd_seq_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_set_pose_cmd_seq_is_in_phys_range(double value);
+
+/**
+ * Pack message LocalizerSetPoseSigma.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int lineloc_can_localizer_set_pose_sigma_pack(
+    uint8_t *dst_p,
+    const struct lineloc_can_localizer_set_pose_sigma_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message LocalizerSetPoseSigma.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int lineloc_can_localizer_set_pose_sigma_unpack(
+    struct lineloc_can_localizer_set_pose_sigma_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from LocalizerSetPoseSigma.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int lineloc_can_localizer_set_pose_sigma_init(struct lineloc_can_localizer_set_pose_sigma_t *msg_p);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint16_t lineloc_can_localizer_set_pose_sigma_sigma_xy_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_set_pose_sigma_sigma_xy_decode(uint16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_set_pose_sigma_sigma_xy_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_set_pose_sigma_sigma_xy_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint16_t lineloc_can_localizer_set_pose_sigma_sigma_theta_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_set_pose_sigma_sigma_theta_decode(uint16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_set_pose_sigma_sigma_theta_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_set_pose_sigma_sigma_theta_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t lineloc_can_localizer_set_pose_sigma_cmd_seq_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_set_pose_sigma_cmd_seq_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_set_pose_sigma_cmd_seq_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_set_pose_sigma_cmd_seq_is_in_phys_range(double value);
+
+/**
+ * Pack message LocalizerRelocalize.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int lineloc_can_localizer_relocalize_pack(
+    uint8_t *dst_p,
+    const struct lineloc_can_localizer_relocalize_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message LocalizerRelocalize.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int lineloc_can_localizer_relocalize_unpack(
+    struct lineloc_can_localizer_relocalize_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from LocalizerRelocalize.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int lineloc_can_localizer_relocalize_init(struct lineloc_can_localizer_relocalize_t *msg_p);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t lineloc_can_localizer_relocalize_cmd_seq_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_relocalize_cmd_seq_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_relocalize_cmd_seq_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_relocalize_cmd_seq_is_in_phys_range(double value);
+
+/**
+ * Pack message LocalizerCommandAck.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int lineloc_can_localizer_command_ack_pack(
+    uint8_t *dst_p,
+    const struct lineloc_can_localizer_command_ack_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message LocalizerCommandAck.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int lineloc_can_localizer_command_ack_unpack(
+    struct lineloc_can_localizer_command_ack_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from LocalizerCommandAck.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int lineloc_can_localizer_command_ack_init(struct lineloc_can_localizer_command_ack_t *msg_p);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t lineloc_can_localizer_command_ack_cmd_kind_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_command_ack_cmd_kind_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_command_ack_cmd_kind_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_command_ack_cmd_kind_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t lineloc_can_localizer_command_ack_cmd_seq_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_command_ack_cmd_seq_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_command_ack_cmd_seq_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_command_ack_cmd_seq_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+int8_t lineloc_can_localizer_command_ack_cmd_result_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_command_ack_cmd_result_decode(int8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_command_ack_cmd_result_is_in_range(int8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_command_ack_cmd_result_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t lineloc_can_localizer_command_ack_cmd_detail_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_command_ack_cmd_detail_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_command_ack_cmd_detail_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_command_ack_cmd_detail_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t lineloc_can_localizer_command_ack_integ_state_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_command_ack_integ_state_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_command_ack_integ_state_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_command_ack_integ_state_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t lineloc_can_localizer_command_ack_reloc_status_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double lineloc_can_localizer_command_ack_reloc_status_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_command_ack_reloc_status_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_command_ack_reloc_status_is_in_phys_range(double value);
 
 
 #ifdef __cplusplus

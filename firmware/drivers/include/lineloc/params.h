@@ -12,7 +12,8 @@
  *   0x0100..0x01FF  odom      0x0200..0x02FF  ekf
  *   0x0300..0x03FF  lines     0x0400..0x04FF  match     0x0500..0x05FF  map
  *   0x0600..0x06FF  localizer 0x0700..0x07FF  application (app.*, lrf.*; docs/app.md)
- *   0x0800..0x0EFF  reserved for further modules
+ *   0x0800..0x08FF  integ (integrity monitor)           0x0900..0x09FF  reloc (global localization)
+ *   0x0A00..0x0EFF  reserved for further modules
  *   0x0F00..0x0FFF  drivers (LRF, CAN, hostlink)        0x1000..0xFFFF  reserved
  *
  * Values travel as a tagged union (lloc_param_value_t) so no double is needed in the float build.
@@ -34,7 +35,7 @@ extern "C" {
 #define LLOC_PARAM_REAL 1u  /**< lloc_real_t: float in the firmware build, double in the host reference */
 #define LLOC_PARAM_U8   2u  /**< uint8_t */
 #define LLOC_PARAM_I8   3u  /**< int8_t */
-#define LLOC_PARAM_U32  4u  /**< uint32_t */
+#define LLOC_PARAM_U32  4u  /**< uint32_t (or a uint16_t field: lloc_param_desc_t.size 2) */
 
 /** Upper bound on the number of parameters (sizes the bitmaps of the config store). */
 #define LLOC_PARAMS_CAPACITY 256u
@@ -52,9 +53,9 @@ typedef struct {
     lloc_param_num_t v;
 } lloc_param_value_t;
 
-/** 1: the table carries each parameter's one-line description; 0: every desc is "" (the MCU
- * images, whose firmware never sends it: the host tools read the descriptions from their own build
- * of this table; 3.5 kB of flash). */
+/** 1: the table carries each parameter's one-line description; 0: the rows have no desc member
+ * (the MCU images, whose firmware never sends it: the host tools read the descriptions from their
+ * own build of this table; 3.5 kB of flash for the texts and 4 B per row for the pointer). */
 #ifndef LLOC_CFG_PARAMS_DESC
 #define LLOC_CFG_PARAMS_DESC 1
 #endif
@@ -62,15 +63,19 @@ typedef struct {
 /** One row of the parameter table (constant, lives in flash). */
 typedef struct {
     uint16_t id;            /**< stable, unique, never reused */
-    uint8_t type;           /**< LLOC_PARAM_* */
+    uint8_t type;           /**< LLOC_PARAM_*: how the value travels and is stored in flash */
     bool min_excl;          /**< true: the range is (min, max]; false: [min, max] */
     const char *name;       /**< "module.field", the same string lloc_config_validate reports */
     const char *unit;       /**< SI unit ("m", "rad^2", "1" for dimensionless) */
     lloc_param_num_t min;
     lloc_param_num_t max;
     lloc_param_num_t def;   /**< equals what lloc_config_default writes */
-    size_t offset;          /**< offsetof(lloc_config_t, field) */
-    const char *desc;       /**< one line for tools and docs ("" without LLOC_CFG_PARAMS_DESC) */
+    uint16_t offset;        /**< offsetof(lloc_config_t, field) */
+    uint8_t size;           /**< bytes of the field: the type's, or 2 for a U32 row over a uint16_t
+                                 field (its range fits 16 bits; on the wire and in flash it is a u32) */
+#if LLOC_CFG_PARAMS_DESC
+    const char *desc;       /**< one line for tools and docs (not in a build without descriptions) */
+#endif
 } lloc_param_desc_t;
 
 /** Value constructors (the host shim and protocol decoders build values with these). */
@@ -146,7 +151,8 @@ void lloc_params_poke(lloc_config_t *cfg, const lloc_param_desc_t *d, const lloc
 /**
  * True when a change of this parameter takes effect at the next start (lloc_app_start) rather
  * than at the next cycle: the odometry's geometry and counter width, the gate and the initial
- * covariance, the map source, the start pose and the LRF baud (docs/app.md). The one list.
+ * covariance, the map source, the unknown start, the start pose and the LRF baud (docs/app.md).
+ * The one list.
  */
 bool lloc_params_needs_restart(const lloc_param_desc_t *d);
 

@@ -1,0 +1,300 @@
+/* The integrity monitor: TRACKING / DEGRADED / LOST from the evidence of each cycle (integrity.h,
+ * docs/integrity.md). */
+#include "lineloc/integrity.h"
+
+#include <string.h>
+
+void lloc_integ_cfg_default(lloc_integ_cfg_t *cfg)
+{
+    cfg->lost_after_ms = 1000u;        /* 1 s of scans the map does not explain: a kidnap, not a person */
+    cfg->degraded_after_ms = 300u;
+    cfg->good_after_scans = 3u;
+    cfg->min_wall_segments = 1u;
+    cfg->min_wall_length_m = LLOC_R(0.5);   /* people and chair legs are shorter */
+    cfg->min_explained_share = LLOC_R(0.3);
+    cfg->good_share = LLOC_R(0.6);
+    cfg->free_space = 1u;
+    cfg->through_margin_m = LLOC_R(0.2);    /* 10 sigma of the LMS's range noise, a map a little wrong */
+    cfg->agree_angle_rad = LLOC_R(0.17);
+    cfg->nis_mean_max = LLOC_R(8.0);        /* 4x the 2 dof mean */
+    cfg->nis_cap = LLOC_R(50.0);
+    cfg->heading_reject_count = 5u;
+    cfg->max_sigma_xy_m = LLOC_R(0.5);
+    cfg->max_sigma_theta_rad = LLOC_R(0.35);  /* 20 deg */
+    cfg->lost_sigma_xy_m = LLOC_R(10.0);
+}
+
+/* lo < x <= hi (open_lo) or lo <= x <= hi; NaN fails both */
+static bool prv_in(lloc_real_t x, lloc_real_t lo, lloc_real_t hi, bool open_lo)
+{
+    return (open_lo ? x > lo : x >= lo) && x <= hi;
+}
+
+lloc_status_t lloc_integ_cfg_validate(const lloc_integ_cfg_t *cfg, const char **bad_field)
+{
+    const char *bad = NULL;
+    if (cfg == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    if (cfg->lost_after_ms < 100u || cfg->lost_after_ms > 60000u) {
+        bad = "integ.lost_after_ms";
+    } else if (cfg->degraded_after_ms > cfg->lost_after_ms) {
+        bad = "integ.degraded_after_ms";
+    } else if (cfg->good_after_scans < 1u || cfg->good_after_scans > 100u) {
+        bad = "integ.good_after_scans";
+    } else if (cfg->min_wall_segments < 1u || cfg->min_wall_segments > 16u) {
+        bad = "integ.min_wall_segments";
+    } else if (!prv_in(cfg->min_wall_length_m, LLOC_R(0.1), LLOC_R(10.0), false)) {
+        bad = "integ.min_wall_length_m";
+    } else if (!prv_in(cfg->min_explained_share, LLOC_R(0.0), LLOC_R(1.0), false)) {
+        bad = "integ.min_explained_share";
+    } else if (!prv_in(cfg->good_share, cfg->min_explained_share, LLOC_R(1.0), false)) {
+        bad = "integ.good_share";
+    } else if (cfg->free_space > 1u) {
+        bad = "integ.free_space";
+    } else if (!prv_in(cfg->through_margin_m, LLOC_R(0.01), LLOC_R(5.0), false)) {
+        bad = "integ.through_margin_m";
+    } else if (!prv_in(cfg->agree_angle_rad, LLOC_R(0.0), LLOC_R(1.0), true)) {
+        bad = "integ.agree_angle_rad";
+    } else if (!prv_in(cfg->nis_mean_max, LLOC_R(1.0), LLOC_R(1000.0), false)) {
+        bad = "integ.nis_mean_max";
+    } else if (!prv_in(cfg->nis_cap, LLOC_R(1.0), LLOC_R(1e6), false)) {
+        bad = "integ.nis_cap";
+    } else if (cfg->heading_reject_count < 1u || cfg->heading_reject_count > 1000u) {
+        bad = "integ.heading_reject_count";
+    } else if (!prv_in(cfg->max_sigma_xy_m, LLOC_R(0.0), LLOC_R(1000.0), true)) {
+        bad = "integ.max_sigma_xy_m";
+    } else if (!prv_in(cfg->max_sigma_theta_rad, LLOC_R(0.0), LLOC_R(3.2), true)) {
+        bad = "integ.max_sigma_theta_rad";
+    } else if (!prv_in(cfg->lost_sigma_xy_m, LLOC_R(0.0), LLOC_R(1000.0), true)) {
+        bad = "integ.lost_sigma_xy_m";
+    }
+    if (bad_field != NULL) {
+        *bad_field = bad;
+    }
+    return bad == NULL ? LLOC_OK : LLOC_ERR_RANGE;
+}
+
+/* ---- does a segment contradict the map? ------------------------------------------------------ */
+
+lloc_real_t lloc_integ_ray_hit(const lloc_point_t *o, const lloc_point_t *m, const lloc_segment_t *map_seg,
+                               size_t n, lloc_real_t max_factor, size_t *idx)
+{
+    const lloc_real_t ux = m->x_m - o->x_m;  /* the ray o + t u, t = 1 at the segment's middle */
+    const lloc_real_t uy = m->y_m - o->y_m;
+    lloc_real_t best = max_factor;
+    bool hit = false;
+    for (size_t i = 0; i < n; ++i) {
+        const lloc_segment_t *g = &map_seg[i];
+        const lloc_real_t ex = g->p2.x_m - g->p1.x_m;
+        const lloc_real_t ey = g->p2.y_m - g->p1.y_m;
+        const lloc_real_t den = ux * ey - uy * ex;
+        if (!(LLOC_FABS(den) > LLOC_R(1e-9))) {
+            continue;  /* parallel (or NaN) */
+        }
+        const lloc_real_t wx = g->p1.x_m - o->x_m;
+        const lloc_real_t wy = g->p1.y_m - o->y_m;
+        const lloc_real_t t = (wx * ey - wy * ex) / den;  /* along the ray */
+        const lloc_real_t s = (wx * uy - wy * ux) / den;  /* along the map segment, 0..1 */
+        if (t > LLOC_R(0.0) && t < best && s >= LLOC_R(0.0) && s <= LLOC_R(1.0)) {
+            best = t;
+            hit = true;
+            *idx = i;
+        }
+    }
+    return hit ? best : LLOC_R(-1.0);
+}
+
+static void prv_forget(lloc_integ_t *m)
+{
+    m->good_scans = 0u;
+    m->heading_rejects = 0u;
+    m->bad_run = 0u;
+    m->last_bad_us = 0u;
+    m->bad_ms = 0u;
+    m->explained_share = LLOC_R(-1.0);
+    memset(m->nis_win, 0, sizeof m->nis_win);
+    m->nis_n = 0u;
+    m->nis_head = 0u;
+    m->nis_mean = LLOC_R(0.0);
+}
+
+void lloc_integ_init(lloc_integ_t *m)
+{
+    memset(m, 0, sizeof *m);
+    prv_forget(m);
+    m->state = LLOC_INTEG_TRACKING;
+    m->reasons = 0u;
+}
+
+void lloc_integ_line_nis(lloc_integ_t *m, const lloc_integ_cfg_t *cfg, lloc_real_t nis)
+{
+    lloc_real_t v = nis;
+    if (!lloc_isfinite(v) || v > cfg->nis_cap) {
+        v = cfg->nis_cap;
+    } else if (v < LLOC_R(0.0)) {
+        v = LLOC_R(0.0);
+    }
+    m->nis_win[m->nis_head] = v;
+    m->nis_head = (uint16_t)((m->nis_head + 1u) % LLOC_CFG_INTEG_WINDOW);
+    if (m->nis_n < LLOC_CFG_INTEG_WINDOW) {
+        m->nis_n++;
+    }
+    lloc_real_t sum = LLOC_R(0.0);
+    for (uint16_t i = 0; i < m->nis_n; ++i) {
+        sum += m->nis_win[i];  /* the ring's used entries are the first nis_n until it wraps */
+    }
+    m->nis_mean = sum / (lloc_real_t)m->nis_n;
+}
+
+void lloc_integ_heading(lloc_integ_t *m, const lloc_integ_cfg_t *cfg, uint8_t accepted)
+{
+    (void)cfg;
+    if (accepted != 0u) {
+        m->heading_rejects = 0u;
+    } else if (m->heading_rejects < UINT16_MAX) {
+        m->heading_rejects++;
+    }
+}
+
+void lloc_integ_scan(lloc_integ_t *m, const lloc_integ_cfg_t *cfg, uint64_t t_us, const lloc_integ_scan_t *ev)
+{
+    if (ev->n_wall_segments < cfg->min_wall_segments || !(ev->wall_length_m > LLOC_R(0.0))) {
+        /* no walls in view: no evidence either way; a run of bad scans pauses (the time without
+         * walls is not counted) */
+        if (m->bad_run != 0u && t_us > m->last_bad_us) {
+            m->last_bad_us = t_us;
+        }
+        return;
+    }
+    lloc_real_t share = ev->fused_length_m / ev->wall_length_m;
+    if (!lloc_isfinite(share) || share < LLOC_R(0.0)) {
+        share = LLOC_R(0.0);
+    } else if (share > LLOC_R(1.0)) {
+        share = LLOC_R(1.0);
+    }
+    m->explained_share = share;
+    if (share < cfg->min_explained_share) {
+        if (m->bad_run == 0u) {
+            m->bad_run = 1u;
+            m->bad_ms = 0u;
+        } else if (t_us > m->last_bad_us) {
+            const uint64_t d_ms = (t_us - m->last_bad_us) / 1000u;
+            const uint64_t sum = (uint64_t)m->bad_ms + d_ms;
+            m->bad_ms = sum > UINT32_MAX ? UINT32_MAX : (uint32_t)sum;
+        }
+        if (t_us > m->last_bad_us) {
+            m->last_bad_us = t_us;  /* a stamp going backwards adds nothing */
+        }
+        m->good_scans = 0u;
+    } else if (share >= cfg->good_share) {
+        m->bad_run = 0u;
+        m->bad_ms = 0u;
+        if (m->good_scans < UINT16_MAX) {
+            m->good_scans++;
+        }
+    } else if (m->bad_run != 0u && t_us > m->last_bad_us) {
+        /* between the two thresholds: neither ends a run nor starts one (a lost estimate that
+         * happens to explain part of a scan); its time counts on */
+        const uint64_t sum = (uint64_t)m->bad_ms + (t_us - m->last_bad_us) / 1000u;
+        m->bad_ms = sum > UINT32_MAX ? UINT32_MAX : (uint32_t)sum;
+        m->last_bad_us = t_us;
+        m->good_scans = 0u;
+    } else {
+        m->good_scans = 0u;
+    }
+}
+
+static void prv_enter(lloc_integ_t *m, uint8_t state)
+{
+    if (state == LLOC_INTEG_LOST && m->state != LLOC_INTEG_LOST) {
+        m->lost_count++;
+    } else if (state == LLOC_INTEG_DEGRADED && m->state == LLOC_INTEG_TRACKING) {
+        m->degraded_count++;
+    }
+    m->state = state;
+}
+
+/* sqrt of a variance; a non-finite one is as large as can be (never "small") */
+static lloc_real_t prv_sigma(lloc_real_t var)
+{
+    if (!lloc_isfinite(var)) {
+        return LLOC_R(1e30);
+    }
+    return var > LLOC_R(0.0) ? LLOC_SQRT(var) : LLOC_R(0.0);
+}
+
+void lloc_integ_cycle(lloc_integ_t *m, const lloc_integ_cfg_t *cfg, const lloc_real_t *P)
+{
+    /* the position block's largest eigenvalue (closed form for a symmetric 2x2) */
+    const lloc_real_t a = P[0];
+    const lloc_real_t b = LLOC_R(0.5) * (P[1] + P[3]);
+    const lloc_real_t c = P[4];
+    const lloc_real_t h = LLOC_R(0.5) * (a - c);
+    const lloc_real_t lmax = LLOC_R(0.5) * (a + c) + LLOC_SQRT(h * h + b * b);
+    m->sigma_xy_m = prv_sigma(lmax);
+    m->sigma_theta_rad = prv_sigma(P[8]);
+
+    if (m->state == LLOC_INTEG_LOST) {
+        return;  /* only a new pose leaves LOST (lloc_integ_new_pose) */
+    }
+    uint8_t why = 0u;
+    const bool unexplained = m->bad_run != 0u && m->bad_ms >= cfg->degraded_after_ms;
+    const bool heading_bad = m->heading_rejects >= cfg->heading_reject_count;
+    if (unexplained) {
+        why |= LLOC_INTEG_R_UNEXPLAINED;
+    }
+    if (m->nis_n > 0u && m->nis_mean > cfg->nis_mean_max) {
+        why |= LLOC_INTEG_R_NIS;
+    }
+    if (heading_bad) {
+        why |= LLOC_INTEG_R_HEADING;
+    }
+    if (!(m->sigma_xy_m <= cfg->max_sigma_xy_m) || !(m->sigma_theta_rad <= cfg->max_sigma_theta_rad)) {
+        why |= LLOC_INTEG_R_COV;  /* NaN counts as too large */
+    }
+    /* LOST: the scans have disagreed for lost_after_ms, or for half as long while the camera
+     * disagrees too (two sensors against the estimate) */
+    const uint32_t lost_ms = heading_bad ? cfg->lost_after_ms / 2u : cfg->lost_after_ms;
+    if (m->bad_run != 0u && m->bad_ms >= lost_ms) {
+        m->reasons = (uint8_t)(why | LLOC_INTEG_R_UNEXPLAINED);
+        prv_enter(m, LLOC_INTEG_LOST);
+        return;
+    }
+    /* a new pose, and a run of bad scans that ended, wait for good_after_scans good scans */
+    const uint8_t sticky = (uint8_t)(m->reasons & (LLOC_INTEG_R_RECOVERED | LLOC_INTEG_R_UNEXPLAINED));
+    if (m->state == LLOC_INTEG_DEGRADED && m->good_scans < cfg->good_after_scans) {
+        why |= sticky;
+    } else {
+        why = (uint8_t)(why & ~LLOC_INTEG_R_RECOVERED);
+    }
+    m->reasons = why;
+    prv_enter(m, why == 0u ? LLOC_INTEG_TRACKING : LLOC_INTEG_DEGRADED);
+}
+
+void lloc_integ_force_lost(lloc_integ_t *m, uint8_t reason)
+{
+    m->reasons = (uint8_t)(m->state == LLOC_INTEG_LOST ? (m->reasons | reason) : reason);
+    prv_enter(m, LLOC_INTEG_LOST);
+}
+
+void lloc_integ_new_pose(lloc_integ_t *m)
+{
+    prv_forget(m);
+    m->reasons = LLOC_INTEG_R_RECOVERED;
+    m->state = LLOC_INTEG_DEGRADED;
+}
+
+const char *lloc_integ_state_str(uint8_t state)
+{
+    switch (state) {
+    case LLOC_INTEG_TRACKING:
+        return "TRACKING";
+    case LLOC_INTEG_DEGRADED:
+        return "DEGRADED";
+    case LLOC_INTEG_LOST:
+        return "LOST";
+    default:
+        return "?";
+    }
+}
