@@ -1,7 +1,7 @@
 # lineloc — one front door.
 #   make test     everything (C unit tests under ASan+UBSan, SIL, STM32 images, QEMU, Python, lint); ends "N passed, N failed"
 #   make demo     the firmware in the loop with the simulated robot (see README)
-#   make bench    benchmarks (line extraction; instructions per cycle on the M4F in QEMU) -> docs/results/
+#   make bench    benchmarks (line extraction; instructions per cycle and per search step on the M4F in QEMU) -> docs/results/
 #   make consistency  NEES/NIS/errors on every simulated world with a surveyed map -> docs/results/
 #   make lib      the C core as shared libraries for the host tool (float and double builds)
 #   make fw-posix the firmware's posix SIL port, build/fw/posix/lineloc-fw
@@ -144,6 +144,16 @@ bench: $(BENCH_DIR)/bench_lines
 	@mkdir -p docs/results
 	$(BENCH_DIR)/bench_lines $(CSAIL_CLF) docs/results/bench_lines.md 20
 	@$(MAKE) --no-print-directory target-bench BUILD=$(BUILD)
+	@$(MAKE) --no-print-directory bench-reloc BUILD=$(BUILD)
+
+# the global-localization search on the M4F in QEMU, instructions per step (docs/reloc.md
+# "Work budget"); the plugin's rule is in tests/target/target.mk, included below, so it is made
+# from the recipe (a prerequisite here would be expanded before TGT_PLUGIN is defined)
+.PHONY: bench-reloc
+bench-reloc: apt
+	@$(MAKE) --no-print-directory $(TGT_PLUGIN) BUILD=$(BUILD)
+	@BENCH_CMD="make bench-reloc" PLUGIN=$(TGT_PLUGIN) ARM_PREFIX=$(ARM_PREFIX) \
+	    sh tools/bench/reloc_m4f/run.sh $(BUILD) docs/results/bench_reloc_m4f.md
 
 # --- honest uncertainty on the simulator (docs/ekf.md §9): every world, seeds 1..10, surveyed map
 consistency: apt venv

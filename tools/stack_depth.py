@@ -17,7 +17,7 @@ from __future__ import annotations
 import argparse
 import re
 import sys
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 _NODE = re.compile(r'node: \{ title: "([^"]+)" label: "([^"]*)"')
@@ -63,7 +63,7 @@ def main() -> int:
     cycles: set[str] = set()
     on_path: set[str] = set()
 
-    @lru_cache(maxsize=None)
+    @cache
     def deepest(node: str, need: str) -> tuple[int, tuple[str, ...]]:
         """(bytes, chain) of the deepest chain from node; through `need` when it is given."""
         own = frames.get(node, a.leaf if node not in calls else 0)

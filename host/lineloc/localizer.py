@@ -435,7 +435,7 @@ class Localizer:
         integ: dict[str, Any] = {
             k: int(v) if k in INTEG_INT_FIELDS else v
             for k, v in zip(INTEG_FIELDS, ig, strict=True)
-            if not k.startswith("best_")
+            if k not in ("best_x", "best_y", "best_theta")
         }
         integ["best_pose"] = ig[10:13]
         return Step(

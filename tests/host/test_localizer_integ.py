@@ -47,8 +47,9 @@ def test_flags_and_fields_named() -> None:
     assert set(INTEG_REASONS.values()) >= {"unexplained", "nis", "command", "start", "recovered"}
     loc = Localizer(load_core(), params={"loc.mode": MODE_ODOM})
     st = loc.step(0, 0, 0)
-    assert set(st.integ) == {f for f in INTEG_FIELDS if not f.startswith("best_")} | {
-        "best_pose"}
+    pose_parts = ("best_x", "best_y", "best_theta")
+    assert set(st.integ) == {f for f in INTEG_FIELDS if f not in pose_parts} | {"best_pose"}
+    assert "best_score" in st.integ and "second_score" in st.integ
     assert st.integ["state"] == INTEG_TRACKING and st.state == INTEG_TRACKING
     assert len(st.integ["best_pose"]) == 3
     assert st.to_dict()["integ"] == st.integ

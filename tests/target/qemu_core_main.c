@@ -40,6 +40,7 @@
 #include <string.h>
 
 #include "lineloc/localizer.h"
+#include "qemu_semihost.h"
 
 #if !defined(__arm__)
 #error "a Cortex-M test image (arm-none-eabi-gcc)"
@@ -57,47 +58,17 @@
 #define PRV_EXIT_BAD_REC   9   /* a record field out of its domain (has_scan > 1, ...) */
 #define PRV_EXIT_FAULT     99  /* a Cortex-M fault handler ran */
 
-/* ---- ARM semihosting (ARM DUI 0471, "Semihosting operations"; bkpt 0xAB on M profile) ------ */
-#define PRV_SYS_OPEN          0x01u
-#define PRV_SYS_CLOSE         0x02u
-#define PRV_SYS_WRITE0        0x04u
-#define PRV_SYS_WRITE         0x05u
-#define PRV_SYS_READ          0x06u
-#define PRV_SYS_GET_CMDLINE   0x15u
-#define PRV_SYS_EXIT_EXTENDED 0x20u
-#define PRV_ADP_STOPPED_APPLICATION_EXIT 0x20026u
+/* ---- ARM semihosting: tests/target/qemu_semihost.h ------------------------------------------ */
 #define PRV_OPEN_RB 1u  /* fopen mode "rb" */
 #define PRV_OPEN_WB 5u  /* "wb" */
 
-void lloc_qemu_fault(void);
-void lloc_qemu_mark_begin(uint32_t cycle);
-void lloc_qemu_mark_end(uint32_t cycle);
 int main(void);
-
-static int32_t prv_semi(uint32_t op, const void *arg)
-{
-    register uint32_t r0 __asm__("r0") = op;
-    register const void *r1 __asm__("r1") = arg;
-    __asm__ volatile("bkpt 0xAB" : "+r"(r0) : "r"(r1) : "memory");
-    return (int32_t)r0;
-}
-
-static void prv_exit(uint32_t code)
-{
-    const uint32_t blk[2] = {PRV_ADP_STOPPED_APPLICATION_EXIT, code};
-    (void)prv_semi(PRV_SYS_EXIT_EXTENDED, blk);
-    for (;;) {
-        /* not reached under QEMU */
-    }
-}
-
-static void prv_say(const char *s) { (void)prv_semi(PRV_SYS_WRITE0, s); }
 
 /* Fault handlers (the vector table in qemu_startup.s points here): say so and exit, never hang. */
 void lloc_qemu_fault(void)
 {
-    prv_say("qemu_core: fault\n");
-    prv_exit(PRV_EXIT_FAULT);
+    lloc_semi_say("qemu_core: fault\n");
+    lloc_semi_exit(PRV_EXIT_FAULT);
 }
 
 /* Markers around lloc_loc_step for the instruction counter (tools/qemu/insn_count.c counts the
@@ -108,13 +79,13 @@ __attribute__((noipa)) void lloc_qemu_mark_end(uint32_t cycle) { (void)cycle; }
 static int32_t prv_open(const char *name, uint32_t mode)
 {
     const uint32_t blk[3] = {(uint32_t)(uintptr_t)name, mode, (uint32_t)strlen(name)};
-    return prv_semi(PRV_SYS_OPEN, blk);
+    return lloc_semi(LLOC_SEMI_OPEN, blk);
 }
 
 static void prv_close(int32_t fh)
 {
     const uint32_t blk[1] = {(uint32_t)fh};
-    (void)prv_semi(PRV_SYS_CLOSE, blk);
+    (void)lloc_semi(LLOC_SEMI_CLOSE, blk);
 }
 
 /* ---- buffered input (semihosting calls are slow: read in blocks) ----------------------------- */
@@ -129,7 +100,7 @@ typedef struct {
 static void prv_fill(prv_in_t *in)
 {
     const uint32_t blk[3] = {(uint32_t)in->fh, (uint32_t)(uintptr_t)in->buf, (uint32_t)sizeof in->buf};
-    const int32_t not_read = prv_semi(PRV_SYS_READ, blk);
+    const int32_t not_read = lloc_semi(LLOC_SEMI_READ, blk);
     in->pos = 0;
     if (not_read < 0 || (uint32_t)not_read > sizeof in->buf) {
         in->len = 0;
@@ -176,7 +147,7 @@ static void prv_flush(prv_out_t *o)
 {
     if (o->len > 0u && !o->failed) {
         const uint32_t blk[3] = {(uint32_t)o->fh, (uint32_t)(uintptr_t)o->buf, o->len};
-        o->failed = prv_semi(PRV_SYS_WRITE, blk) != 0;  /* returns the bytes NOT written */
+        o->failed = lloc_semi(LLOC_SEMI_WRITE, blk) != 0;  /* returns the bytes NOT written */
     }
     o->len = 0;
 }
@@ -276,7 +247,7 @@ static void prv_finish(uint32_t code)
     if (g_out.fh > 0) {
         prv_close(g_out.fh);
     }
-    prv_exit(g_out.failed && code == PRV_EXIT_OK ? PRV_EXIT_WRITE : code);
+    lloc_semi_exit(g_out.failed && code == PRV_EXIT_OK ? PRV_EXIT_WRITE : code);
 }
 
 /* One cycle record into *in (scan into g_scan, as lloc_host_loc_step fills p->scan). */
@@ -383,18 +354,18 @@ int main(void)
     const uint32_t cblk[2] = {(uint32_t)(uintptr_t)g_cmd, (uint32_t)sizeof g_cmd - 1u};
     const char *in_name = NULL;
     const char *out_name = NULL;
-    if (prv_semi(PRV_SYS_GET_CMDLINE, cblk) != 0 || !prv_args(g_cmd, &in_name, &out_name)) {
-        prv_say("qemu_core: usage: -semihosting-config ...,arg=qemu_core,arg=IN,arg=OUT\n");
+    if (lloc_semi(LLOC_SEMI_GET_CMDLINE, cblk) != 0 || !prv_args(g_cmd, &in_name, &out_name)) {
+        lloc_semi_say("qemu_core: usage: -semihosting-config ...,arg=qemu_core,arg=IN,arg=OUT\n");
         prv_finish(PRV_EXIT_CMDLINE);
     }
     g_in.fh = prv_open(in_name, PRV_OPEN_RB);
     if (g_in.fh < 0) {
-        prv_say("qemu_core: cannot open the input file\n");
+        lloc_semi_say("qemu_core: cannot open the input file\n");
         prv_finish(PRV_EXIT_OPEN_IN);
     }
     g_out.fh = prv_open(out_name, PRV_OPEN_WB);
     if (g_out.fh < 0) {
-        prv_say("qemu_core: cannot open the output file\n");
+        lloc_semi_say("qemu_core: cannot open the output file\n");
         prv_finish(PRV_EXIT_OPEN_OUT);
     }
     uint8_t hdr[24];
@@ -409,7 +380,7 @@ int main(void)
     }
     if (memcmp(hdr, "LLQI", 4) != 0 || prv_u16(hdr + 4) != 1u || hdr[6] > LLOC_LOC_MODE_LRF_CAMERA ||
         (hdr[7] & ~PRV_OPT_ALL) != 0u) {
-        prv_say("qemu_core: bad input header\n");
+        lloc_semi_say("qemu_core: bad input header\n");
         prv_finish(PRV_EXIT_HEADER);
     }
     const uint32_t n_cycles = prv_u32(hdr + 8);
@@ -435,28 +406,32 @@ int main(void)
                 row[k] = prv_f32(b + 4u * k);
             }
             if (lloc_map_add_row(&g_map, row) != LLOC_OK) {
-                prv_say("qemu_core: a map row was refused (or the map is full)\n");
+                lloc_semi_say("qemu_core: a map row was refused (or the map is full)\n");
                 prv_finish(PRV_EXIT_BAD_REC);
             }
         }
         g_cfg.loc.map_source = LLOC_LOC_MAP_GIVEN;
     }
     if ((opts & PRV_OPT_START_UNKNOWN) != 0u) {
+#if defined(LLOC_CFG_RELOC)  /* loc.start_unknown came with the search (a core before it: refused) */
         g_cfg.loc.start_unknown = 1u;
+#else
+        prv_finish(PRV_EXIT_HEADER);
+#endif
     }
     if ((opts & PRV_OPT_BUDGET) != 0u) {
         uint8_t b[4];
         if (!prv_read(&g_in, b, sizeof b)) {
             prv_finish(PRV_EXIT_TRUNCATED);
         }
-#if LLOC_CFG_RELOC
+#if defined(LLOC_CFG_RELOC) && LLOC_CFG_RELOC
         g_cfg.reloc.budget_ops = prv_u32(b);
 #endif
     }
     const char *bad = NULL;
     if (lloc_config_validate(&g_cfg, &bad) != LLOC_OK || lloc_loc_init(&g_loc, &g_cfg, &pose0) != LLOC_OK ||
         ((opts & PRV_OPT_MAP) != 0u && lloc_loc_set_map(&g_loc, &g_map) != LLOC_OK)) {
-        prv_say("qemu_core: lloc_loc_init refused the configuration or pose0\n");
+        lloc_semi_say("qemu_core: lloc_loc_init refused the configuration or pose0\n");
         prv_finish(PRV_EXIT_INIT);
     }
 
@@ -468,7 +443,7 @@ int main(void)
         lloc_loc_input_t in;
         const uint32_t rc = prv_read_cycle(&in);
         if (rc != PRV_EXIT_OK) {
-            prv_say("qemu_core: bad or truncated cycle record\n");
+            lloc_semi_say("qemu_core: bad or truncated cycle record\n");
             prv_finish(rc);
         }
         lloc_qemu_mark_begin(k);

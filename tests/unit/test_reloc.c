@@ -731,6 +731,19 @@ static void test_plated_walls_are_one_wall(void **state)
     const int cement = g_world.n - 4;
     assert_near(g_r.run_lo_m[cement], 0.0, 0.0);
     assert_near(g_r.run_hi_m[cement], 7.0, 1e-4);
+    /* the left wall runs through the origin: its plates surveyed 1 cm either side of x = 0 get
+     * normals pi apart (dist_m >= 0), and are still one wall */
+    for (int k = 11; k <= 13; ++k) {
+        const double x = (k % 2 == 0) ? -0.01 : 0.01;
+        g_world.w[k][0] = x;
+        g_world.w[k][2] = x;
+    }
+    t_map_from(&g_map, &g_world);
+    assert_true(fabs(lloc_wrap_pi(g_map.seg[11].line.angle_rad - g_map.seg[12].line.angle_rad)) > 3.0);
+    assert_int_equal(lloc_reloc_start(&g_r, &c, &g_map), LLOC_OK);
+    for (int k = 11; k <= 13; ++k) {
+        assert_near(g_r.run_hi_m[k] - g_r.run_lo_m[k], 3.6, 1e-3);
+    }
 }
 
 /* The camera heading prunes the tree: same room and pose, far fewer candidates, still found. */

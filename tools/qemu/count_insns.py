@@ -158,12 +158,12 @@ def searching_rows(args: argparse.Namespace) -> tuple[list[str], int]:
                 rows.append(f"| {what} | {name} | 0 | | | | | | |")
                 continue
             mn, med, p95, mx = stats(counts[sel])
-            goal = GOAL_SEARCH_INSNS if name.startswith("searching") else GOAL_INSNS
+            verdict = "-"  # tracking with a given map: compare_tracking.py holds it against before
             if name.startswith("searching"):
                 worst = max(worst, mx)
+                verdict = f"{'yes' if mx <= GOAL_SEARCH_INSNS else 'no'} (<= {GOAL_SEARCH_INSNS:,})"
             rows.append(f"| {what} | {name} | {int(sel.sum())} | {mn:,} | {med:,} | {p95:,} | "
-                        f"{mx:,} | {mx / F_CPU_HZ * 1e3:.3f} ms | "
-                        f"{'yes' if mx <= goal else 'no'} (<= {goal:,}) |")
+                        f"{mx:,} | {mx / F_CPU_HZ * 1e3:.3f} ms | {verdict} |")
             print(f"  {what:44s} {name:17s} n={int(sel.sum()):4d} median {med:8d} max {mx:8d}")
     return rows, worst
 
@@ -275,7 +275,8 @@ def main() -> None:
             "Runs from `make reloc-eval`'s trials, localized on the image with the stated survey "
             f"as the given map and {budget}: an unknown start (`loc.start_unknown`, the search "
             "from cycle 0) or a kidnap at 12 s. A cycle counts as searching when its diagnostics "
-            "carry LOST; the rest after cycle 1 as tracking. Goal: <= "
+            "carry LOST; the rest after cycle 1 as tracking (after the search, with the given map: "
+            "`tools/qemu/compare_tracking.py` compares such cycles with an older image). Goal: <= "
             f"{GOAL_SEARCH_INSNS:,} instructions in any cycle while searching (8.9 % of the "
             "100 ms cycle at 168 MHz, 1 IPC).",
             "",

@@ -135,16 +135,23 @@ void lloc_integ_line_nis(lloc_integ_t *m, const lloc_integ_cfg_t *cfg, lloc_real
     } else if (v < LLOC_R(0.0)) {
         v = LLOC_R(0.0);
     }
+    const lloc_real_t leaving = m->nis_n == LLOC_CFG_INTEG_WINDOW ? m->nis_win[m->nis_head] : LLOC_R(0.0);
     m->nis_win[m->nis_head] = v;
-    m->nis_head = (uint16_t)((m->nis_head + 1u) % LLOC_CFG_INTEG_WINDOW);
+    m->nis_head = (uint16_t)(m->nis_head + 1u == LLOC_CFG_INTEG_WINDOW ? 0u : m->nis_head + 1u);
     if (m->nis_n < LLOC_CFG_INTEG_WINDOW) {
         m->nis_n++;
     }
-    lloc_real_t sum = LLOC_R(0.0);
-    for (uint16_t i = 0; i < m->nis_n; ++i) {
-        sum += m->nis_win[i];  /* the ring's used entries are the first nis_n until it wraps */
+    if (m->nis_head == 0u) {
+        /* once per lap: the sum afresh, so the running sum's rounding never builds up */
+        lloc_real_t sum = LLOC_R(0.0);
+        for (uint16_t i = 0; i < m->nis_n; ++i) {
+            sum += m->nis_win[i];
+        }
+        m->nis_sum = sum;
+    } else {
+        m->nis_sum += v - leaving;
     }
-    m->nis_mean = sum / (lloc_real_t)m->nis_n;
+    m->nis_mean = m->nis_sum / (lloc_real_t)m->nis_n;
 }
 
 void lloc_integ_heading(lloc_integ_t *m, const lloc_integ_cfg_t *cfg, uint8_t accepted)

@@ -326,17 +326,21 @@ static void prv_scan_evidence(lloc_localizer_t *loc, const lloc_pose_t *pose, co
     const lloc_point_t o = {pose->x_m + c * sensor->x_m - sn * sensor->y_m,
                             pose->y_m + sn * sensor->x_m + c * sensor->y_m};
     lloc_integ_scan_t ev = {LLOC_R(0.0), LLOC_R(0.0), 0u};
-    for (size_t i = 0; i < m; ++i) {
+    uint32_t fused_bits[(LLOC_LOC_MAX_SEGMENTS + 31u) / 32u] = {0u};  /* one pass over the updates */
+    for (uint16_t k = 0; k < diag->n_updates; ++k) {
+        const uint16_t li = diag->upd[k].local_idx;
+        if (li < LLOC_LOC_MAX_SEGMENTS && diag->upd[k].rec.result == LLOC_OK) {
+            fused_bits[li / 32u] |= 1u << (li % 32u);
+        }
+    }
+    for (size_t i = 0; i < m && i < LLOC_LOC_MAX_SEGMENTS; ++i) {
         const lloc_real_t dx = seg[i].p2.x_m - seg[i].p1.x_m;
         const lloc_real_t dy = seg[i].p2.y_m - seg[i].p1.y_m;
         const lloc_real_t len = LLOC_SQRT(dx * dx + dy * dy);
         if (!(len >= ic->min_wall_length_m)) {
             continue;
         }
-        bool fused = false;
-        for (uint16_t k = 0; k < diag->n_updates && !fused; ++k) {
-            fused = diag->upd[k].local_idx == (uint16_t)i && diag->upd[k].rec.result == LLOC_OK;
-        }
+        const bool fused = (fused_bits[i / 32u] >> (i % 32u) & 1u) != 0u;
         bool agrees = fused;
         if (!fused) {
             /* the segment's middle in the world, and the first map wall along the ray to it */
@@ -389,7 +393,8 @@ static void prv_integ_report(const lloc_localizer_t *loc, lloc_loc_integ_t *o)
     uint8_t n = 0u;
     lloc_real_t best = LLOC_R(-1e9);
     lloc_real_t second = LLOC_R(-1e9);
-    for (size_t i = 0; i < LLOC_CFG_RELOC_MAX_HYP; ++i) {
+    const size_t n_slots = r->status == LLOC_RELOC_IDLE ? 0u : LLOC_CFG_RELOC_MAX_HYP; /* none alive */
+    for (size_t i = 0; i < n_slots; ++i) {
         const lloc_reloc_hyp_t *hp = &r->hyp[i];
         if (hp->alive == 0u) {
             continue;

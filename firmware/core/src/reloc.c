@@ -606,8 +606,12 @@ static bool prv_wall_beams(const prv_input_t *in, prv_beams_t *bm, const prv_mra
     }
     const lloc_real_t len = LLOC_SQRT(g->dd);
     const lloc_real_t ux = g->dx / len, uy = g->dy / len;
-    const lloc_real_t v1x = g->m1.x_m - bm->o.x_m, v1y = g->m1.y_m - bm->o.y_m;
-    const lloc_real_t v2x = g->m2.x_m - bm->o.x_m, v2y = g->m2.y_m - bm->o.y_m;
+    /* The wall's ends are pulled in by match_rho_m (at most a quarter of it): where a wall ends
+     * is as uncertain as a match (a survey error of a few cm, the hypothesis before its nudge),
+     * and a beam through the 3 cm joint between two plates is no beam through a wall. */
+    const lloc_real_t e = prv_minr(in->cfg->match_rho_m, LLOC_R(0.25) * len);
+    const lloc_real_t v1x = g->m1.x_m + ux * e - bm->o.x_m, v1y = g->m1.y_m + uy * e - bm->o.y_m;
+    const lloc_real_t v2x = g->m2.x_m - ux * e - bm->o.x_m, v2y = g->m2.y_m - uy * e - bm->o.y_m;
     const lloc_real_t cr = ux * v1y - uy * v1x;  /* signed distance of the wall's line */
     const lloc_real_t h = LLOC_FABS(cr);
     if (!(h >= PRV_MIN_WALL_DIST_M)) {
@@ -1137,10 +1141,10 @@ static void prv_index_build(lloc_reloc_t *r, const lloc_map_t *map)
 #define PRV_RUN_MAX 32u /* collinear neighbours looked at per line (more: the run stays shorter) */
 
 /* run_lo_m / run_hi_m of every usable line (lloc_reloc_t). The neighbours come from the angle
- * index: the line's bucket and the two beside it, the dist_m window by binary search, so the cost
- * is O(n log n) plus the neighbours, not O(n^2). Lines near the origin (dist_m within match_rho_m
- * of 0, where the normal may flip by pi) only join their own representation: a shorter run only
- * keeps the constraints as strict as without runs. */
+ * index: the line's bucket and the two beside it, the dist_m window by binary search, and the
+ * three opposite buckets (a line through the origin, dist_m ~ 0, has its normal either way; the
+ * plates of one such wall may come out on both sides), so the cost is O(n log n) plus the
+ * neighbours, not O(n^2). */
 static void prv_runs_build(lloc_reloc_t *r, const lloc_map_t *map, const lloc_reloc_cfg_t *cfg)
 {
     const lloc_real_t gap = cfg->length_slack_m;
@@ -1155,15 +1159,21 @@ static void prv_runs_build(lloc_reloc_t *r, const lloc_map_t *map, const lloc_re
             const lloc_real_t nx = LLOC_COS(mj.raw.alpha), ny = LLOC_SIN(mj.raw.alpha);
             lloc_real_t c_lo[PRV_RUN_MAX], c_hi[PRV_RUN_MAX];
             uint32_t n = 0u;
-            for (uint32_t db = 0u; db < 3u && n < PRV_RUN_MAX; ++db) {
-                const uint32_t bb = (b + PRV_B - 1u + db) % PRV_B;
+            /* the line's bucket and its neighbours at dist_m ~ r; and the opposite ones at
+             * dist_m ~ -r: a line through (near) the origin has its normal either way */
+            for (uint32_t db = 0u; db < 6u && n < PRV_RUN_MAX; ++db) {
+                const bool flip = db >= 3u;
+                const uint32_t bb = (b + PRV_B - 1u + db % 3u + (flip ? PRV_B / 2u : 0u)) % PRV_B;
+                const lloc_real_t rc = flip ? -mj.raw.r : mj.raw.r;
                 const uint32_t end = r->bucket_start[bb + 1u];
-                for (uint32_t q = prv_lower_bound(r, map, r->bucket_start[bb], end, mj.raw.r - rho);
-                     q < end && n < PRV_RUN_MAX && map->seg[r->order[q]].line.dist_m <= mj.raw.r + rho; ++q) {
+                for (uint32_t q = prv_lower_bound(r, map, r->bucket_start[bb], end, rc - rho);
+                     q < end && n < PRV_RUN_MAX && map->seg[r->order[q]].line.dist_m <= rc + rho; ++q) {
                     const uint16_t k = r->order[q];
                     prv_mraw_t gk;
-                    if (k == j || !prv_mraw(&map->seg[k], &gk) ||
-                        !(prv_angle_dist(gk.alpha, mj.raw.alpha) <= cfg->match_psi_rad)) {
+                    const lloc_real_t da = prv_mraw(&map->seg[k], &gk) ? prv_angle_dist(gk.alpha, mj.raw.alpha)
+                                                                         : LLOC_R(-1.0);
+                    if (k == j || !(da >= LLOC_R(0.0)) ||
+                        !(flip ? da >= LLOC_PI - cfg->match_psi_rad : da <= cfg->match_psi_rad)) {
                         continue;
                     }
                     const lloc_real_t e1 = nx * (gk.m1.x_m - mj.raw.m1.x_m) + ny * (gk.m1.y_m - mj.raw.m1.y_m);

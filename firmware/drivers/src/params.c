@@ -239,7 +239,7 @@ static const lloc_param_desc_t prv_table[] = {
     PRV_U32(0x0908u, "reloc.beam_stride", reloc.beam_stride, "1", 1u, 64u, 6u,
             "every k-th usable beam in the free-space check"),
     PRV_U32(0x0909u, "reloc.budget_ops", reloc.budget_ops, "1", 1000u, 10000000u, 25000u,
-            "work units per cycle (one is 28-55 Cortex-M4F instructions)"),
+            "work units per cycle (one is 28-63 Cortex-M4F instructions)"),
     PRV_U32(0x090Au, "reloc.verify_cycles", reloc.verify_cycles, "scans", 1u, 100u, 5u,
             "scans a hypothesis must survive before it may be accepted"),
     PRV_REAL(0x090Bu, "reloc.min_match_share", reloc.min_match_share, true, "1", 0.0, 1.0, 0.6,

@@ -116,6 +116,7 @@ typedef struct {
     uint16_t nis_n;                 /**< entries in use */
     uint16_t nis_head;              /**< next slot to write */
     lloc_real_t nis_mean;           /**< their mean (0: none) */
+    lloc_real_t nis_sum;            /**< their sum, kept running (summed afresh once per lap of the ring) */
     lloc_real_t sigma_xy_m;         /**< of the last P seen */
     lloc_real_t sigma_theta_rad;
     uint32_t lost_count;            /**< times LOST was entered (since init) */

@@ -1,0 +1,146 @@
+/*
+ * Host program: writes scenes.h, the inputs of the M4F benchmark of the global-localization search
+ * (bench.c). The scenes are tests/unit/test_reloc.c's, made by its own simulator (the test is
+ * included here), so the benchmark and the unit test see the same worlds, scans and segments:
+ *   lroom  the L room with a pillar, 10 walls, no camera        (test_found_asymmetric_room)
+ *   rand   the L room among 490 random walls, 500 lines          (test_budget_500_line_maps)
+ *   bldg   a building of 12 x 10 rooms, 504 walls, with camera   (test_budget_500_line_maps)
+ * Usage: gen_scenes OUT.h  (built by run.sh with -Itests/unit -Itests/unit/support).
+ * The output fills bench.c's bench_scene_t (designated initializers: a changed field fails to build).
+ */
+int prv_unused_test_main(void);
+#define main prv_unused_test_main
+#include "test_reloc.c"
+#undef main
+
+/* %#.9g: every float exactly, always with a decimal point, so the f suffix makes a literal */
+static void prv_put_f(FILE *f, const char *before, lloc_real_t v)
+{
+    fprintf(f, "%s%#.9gf", before, (double)v);
+}
+
+static void prv_put_pose(FILE *f, const char *field, const lloc_pose_t *p)
+{
+    fprintf(f, "    .%s = {", field);
+    prv_put_f(f, "", p->x_m);
+    prv_put_f(f, ", ", p->y_m);
+    prv_put_f(f, ", ", p->theta_rad);
+    fputs("},\n", f);
+}
+
+/* Every field of the segment, so the M4F gets what the unit test gives the host build. */
+static void prv_put_segment(FILE *f, const lloc_segment_t *s)
+{
+    prv_put_f(f, "    {.p1 = {", s->p1.x_m);
+    prv_put_f(f, ", ", s->p1.y_m);
+    prv_put_f(f, "}, .p2 = {", s->p2.x_m);
+    prv_put_f(f, ", ", s->p2.y_m);
+    prv_put_f(f, "},\n     .line = {", s->line.angle_rad);
+    prv_put_f(f, ", ", s->line.dist_m);
+    prv_put_f(f, ", {", s->line.cov.aa);
+    prv_put_f(f, ", ", s->line.cov.ab);
+    prv_put_f(f, ", ", s->line.cov.bb);
+    fprintf(f, "}},\n     .n_points = %u, .first_beam = %u, .last_beam = %u", s->n_points, s->first_beam,
+            s->last_beam);
+    prv_put_f(f, ", .threshold_m = ", s->threshold_m);
+    prv_put_f(f, ", .dbias = {", s->dbias[0]);
+    prv_put_f(f, ", ", s->dbias[1]);
+    fputs("}},\n", f);
+}
+
+/* what goes before number k of a list: 16 numbers a line */
+static const char *prv_sep(size_t k)
+{
+    if (k == 0u) {
+        return "\n    ";
+    }
+    return k % 16u ? ", " : ",\n    ";
+}
+
+/* One scene: the map's walls, then what the LRF sees from `truth` (t_observe fills g_scan, g_seg). */
+static void prv_emit(FILE *f, const char *name, const t_world_t *w, const double truth[3],
+                     const lloc_reloc_heading_t *heading)
+{
+    const t_lrf_t lrf = t_lrf_sick();
+    const size_t n_seg = t_observe(w, truth, &lrf, NULL);
+
+    /* as t_map_from loads them: end points only, the map computes the line */
+    fprintf(f, "static const lloc_segment_t %s_walls[] = {\n", name);
+    for (int k = 0; k < w->n; ++k) {
+        prv_put_f(f, "    {.p1 = {", (lloc_real_t)w->w[k][0]);
+        prv_put_f(f, ", ", (lloc_real_t)w->w[k][1]);
+        prv_put_f(f, "}, .p2 = {", (lloc_real_t)w->w[k][2]);
+        prv_put_f(f, ", ", (lloc_real_t)w->w[k][3]);
+        fputs("}},\n", f);
+    }
+    fprintf(f, "};\nstatic const lloc_segment_t %s_seg[] = {\n", name);
+    for (size_t k = 0; k < n_seg; ++k) {
+        prv_put_segment(f, &g_seg[k]);
+    }
+    fputs("};\n", f);
+    fprintf(f, "static const uint16_t %s_range_mm[] = {", name);
+    for (size_t k = 0; k < g_scan.n_beams; ++k) {
+        fprintf(f, "%s%u", prv_sep(k), g_scan.range_mm[k]);
+    }
+    fprintf(f, "\n};\nstatic const uint8_t %s_status[] = {", name);
+    for (size_t k = 0; k < g_scan.n_beams; ++k) {
+        fprintf(f, "%s%u", prv_sep(k), g_scan.status[k]);
+    }
+    fputs("\n};\n", f);
+
+    fprintf(f, "static const bench_scene_t %s_scene = {\n", name);
+    fprintf(f, "    .name = \"%s\",\n", name);
+    fprintf(f, "    .walls = %s_walls, .n_walls = %d,\n", name, w->n);
+    fprintf(f, "    .seg = %s_seg, .n_seg = %zu,\n", name, n_seg);
+    fprintf(f, "    .range_mm = %s_range_mm, .status = %s_status, .n_beams = %u,\n", name, name, g_scan.n_beams);
+    prv_put_f(f, "    .start_angle_rad = ", g_scan.start_angle_rad);
+    prv_put_f(f, ", .increment_rad = ", g_scan.increment_rad);
+    fputs(",\n", f);
+    const lloc_pose_t truth_f = t_pose(truth);
+    const lloc_pose_t mount = t_mount(&lrf);
+    prv_put_pose(f, "truth", &truth_f);
+    prv_put_pose(f, "mount", &mount);
+    if (heading != NULL) {
+        prv_put_f(f, "    .has_heading = true, .heading = {.valid = 1u, .heading_rad = ", heading->heading_rad);
+        prv_put_f(f, ", .var_rad2 = ", heading->var_rad2);
+        fputs("},\n", f);
+    }
+    fputs("};\n\n", f);
+}
+
+int main(int argc, char **argv)
+{
+    if (argc != 2) {
+        fprintf(stderr, "usage: gen_scenes OUT.h\n");
+        return 2;
+    }
+    FILE *f = fopen(argv[1], "w");
+    if (f == NULL) {
+        perror(argv[1]);
+        return 1;
+    }
+    fputs("/* Generated by tools/bench/reloc_m4f/gen_scenes.c from tests/unit/test_reloc.c. */\n\n", f);
+
+    t_world_l(&g_world);
+    const double lroom_truth[3] = {3.5, 2.0, 0.3};
+    prv_emit(f, "lroom", &g_world, lroom_truth, NULL);
+
+    /* the seed and layout of test_budget_500_line_maps */
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 500);
+    t_world_random(&g_world, &rng, 500, 60.0, 25.0, 25.0);
+    const double rand_truth[3] = {25.0 + 3.5, 25.0 + 2.0, 0.3};
+    prv_emit(f, "rand", &g_world, rand_truth, NULL);
+
+    t_world_building(&g_world, 12, 10, 5.0);
+    const double bldg_truth[3] = {26.0, 21.0, 0.8};
+    const lloc_reloc_heading_t camera = t_heading(bldg_truth[2] + 0.05, 0.0265);
+    prv_emit(f, "bldg", &g_world, bldg_truth, &camera);
+
+    fputs("static const bench_scene_t *const bench_scenes[] = {&lroom_scene, &rand_scene, &bldg_scene};\n", f);
+    if (fclose(f) != 0) {
+        perror(argv[1]);
+        return 1;
+    }
+    return 0;
+}
