@@ -458,6 +458,52 @@ static void test_mahalanobis_gate(void **state)
     assert_near(pr[0].cost, pr[0].mahal2, 1e-6);
 }
 
+/* A person a metre beyond a short wall's end (the side of a door niche, 0.25 m) on its line:
+ * the paper's overlap rates let it pass (O = 2.0 < T = 2.5); with the pose known to a few cm the
+ * segment must overlap the wall's extent, and it does not. */
+static void test_segment_wholly_beyond_a_short_wall(void **state)
+{
+    (void)state;
+    const double walls[1][4] = {{3.0, 1.6, 3.0, 1.85}};  /* the niche side, x = 3 */
+    lloc_map_t m;
+    prv_map_from(&m, walls, 1, 0.01);
+    lloc_match_cfg_t cfg = prv_cfg();
+    const lloc_pose_t pe = {LLOC_R(0.0), LLOC_R(0.8), LLOC_R(0.0)};
+    /* robot frame: the person at x = 3.0, y from -0.2 to 0.1 (world 0.6 .. 0.9) */
+    const lloc_segment_t person = prv_local(3.0, -0.2, 3.0, 0.1, 0.01);
+    lloc_real_t P[9] = {0};
+    P[0] = P[4] = LLOC_R(0.025 * 0.025);
+    P[8] = LLOC_R(1e-5);
+    lloc_match_pair_t pr[1];
+    size_t np = 9;
+    lloc_match_stats_t st;
+    assert_int_equal(lloc_match_run(&cfg, &m, &pe, P, &person, 1, pr, 1, &np, &st), LLOC_OK);
+    assert_int_equal(np, 0);
+    assert_int_equal(st.fail_overlap, 1);
+    /* the paper's tests alone (off, no pose covariance, or a first-scan map) take it */
+    lloc_match_cfg_t paper = cfg;
+    paper.overlap_sigmas = LLOC_R(0.0);
+    assert_int_equal(lloc_match_run(&paper, &m, &pe, P, &person, 1, pr, 1, &np, &st), LLOC_OK);
+    assert_int_equal(np, 1);
+    assert_true(pr[0].o_ab_m < cfg.overlap_t_m && pr[0].o_ab_m > LLOC_R(1.5));
+    assert_int_equal(lloc_match_run(&cfg, &m, &pe, NULL, &person, 1, pr, 1, &np, &st), LLOC_OK);
+    assert_int_equal(np, 1);
+    m.anchor.on = 1u;
+    assert_int_equal(lloc_match_run(&cfg, &m, &pe, P, &person, 1, pr, 1, &np, &st), LLOC_OK);
+    assert_int_equal(np, 1);
+    m.anchor.on = 0u;
+    /* a pose known to 0.5 m only: the widened extent reaches the person */
+    P[0] = P[4] = LLOC_R(0.25);
+    assert_int_equal(lloc_match_run(&cfg, &m, &pe, P, &person, 1, pr, 1, &np, &st), LLOC_OK);
+    assert_int_equal(np, 1);
+    /* a segment that overlaps the wall and runs past its end (a row of plates seen as one line)
+     * is not touched by the test */
+    P[0] = P[4] = LLOC_R(0.025 * 0.025);
+    const lloc_segment_t longer = prv_local(3.0, 0.85, 3.0, 1.5, 0.01);
+    assert_int_equal(lloc_match_run(&cfg, &m, &pe, P, &longer, 1, pr, 1, &np, &st), LLOC_OK);
+    assert_int_equal(np, 1);
+}
+
 static void test_cfg_validation(void **state)
 {
     (void)state;
@@ -465,8 +511,8 @@ static void test_cfg_validation(void **state)
     struct {
         const char *field;
         lloc_match_cfg_t c;
-    } cases[8];
-    for (int i = 0; i < 8; ++i) {
+    } cases[11];
+    for (int i = 0; i < 11; ++i) {
         cases[i].c = good;
     }
     cases[0].field = "match.overlap_t_m";     cases[0].c.overlap_t_m = LLOC_R(0.0);
@@ -477,7 +523,10 @@ static void test_cfg_validation(void **state)
     cases[5].field = "match.mahal_prob";      cases[5].c.mahal_prob = LLOC_R(1.0);
     cases[6].field = "match.ambiguity_ratio"; cases[6].c.ambiguity_ratio = LLOC_R(0.0);
     cases[7].field = "match.ambiguity_ratio"; cases[7].c.ambiguity_ratio = LLOC_R(1.5);
-    for (int i = 0; i < 8; ++i) {
+    cases[8].field = "match.overlap_sigmas";  cases[8].c.overlap_sigmas = LLOC_R(-0.1);
+    cases[9].field = "match.overlap_sigmas";  cases[9].c.overlap_sigmas = LLOC_R(NAN);
+    cases[10].field = "match.overlap_margin_m"; cases[10].c.overlap_margin_m = LLOC_R(0.0);
+    for (int i = 0; i < 11; ++i) {
         const char *bad = NULL;
         assert_int_equal(lloc_match_cfg_validate(&cases[i].c, &bad), LLOC_ERR_RANGE);
         assert_non_null(bad);
@@ -546,6 +595,7 @@ int main(void)
         cmocka_unit_test(test_angle_wrap_at_pi),
         cmocka_unit_test(test_line_through_robot_rho_near_zero),
         cmocka_unit_test(test_mahalanobis_gate),
+        cmocka_unit_test(test_segment_wholly_beyond_a_short_wall),
         cmocka_unit_test(test_cfg_validation),
         cmocka_unit_test(test_bad_input_and_capacity),
     };

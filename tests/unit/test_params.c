@@ -38,7 +38,7 @@ static const prv_field_t prv_fields[] = {
     F(lines.deskew), F(lines.n_sweeps), F(lines.sweep_s), F(lines.fov_share), F(lines.sigma_bias_m), F(lines.sigma_tilt_m),
     F(lines.min_length_m),
     F(match.overlap_t_m), F(match.t_rho_m2), F(match.t_psi_rad2), F(match.use_mahalanobis),
-    F(match.mahal_prob), F(match.ambiguity_ratio),
+    F(match.mahal_prob), F(match.ambiguity_ratio), F(match.overlap_sigmas), F(match.overlap_margin_m),
     F(loc.mode), F(loc.map_source), F(loc.latency_comp), F(loc.max_scan_age_us), F(loc.max_heading_age_us),
     F(loc.lrf_x_m), F(loc.lrf_y_m), F(loc.lrf_yaw_rad), F(loc.start_unknown), F(loc.reloc_auto),
     F(integ.lost_after_ms), F(integ.degraded_after_ms), F(integ.good_after_scans), F(integ.min_wall_segments),

@@ -13,6 +13,10 @@ void lloc_match_cfg_default(lloc_match_cfg_t *cfg)
     cfg->use_mahalanobis = 0u;          /* the paper's tests only */
     cfg->mahal_prob = LLOC_R(0.999);
     cfg->ambiguity_ratio = LLOC_R(0.5);
+    /* T lets a segment lie wholly beyond a short wall's end (a person a metre from a door jamb of
+     * a surveyed map was fused to it, and held the pose 25 cm off at 2.5 cm sigma) */
+    cfg->overlap_sigmas = LLOC_R(3.0);
+    cfg->overlap_margin_m = LLOC_R(0.15);
 }
 
 static bool prv_in_open_closed(lloc_real_t v, lloc_real_t lo, lloc_real_t hi)
@@ -28,6 +32,10 @@ lloc_status_t lloc_match_cfg_validate(const lloc_match_cfg_t *cfg, const char **
     }
     if (!prv_in_open_closed(cfg->overlap_t_m, LLOC_R(0.0), LLOC_R(20.0))) {
         bad = "match.overlap_t_m";
+    } else if (!(cfg->overlap_sigmas >= LLOC_R(0.0) && cfg->overlap_sigmas <= LLOC_R(10.0))) {
+        bad = "match.overlap_sigmas";
+    } else if (!prv_in_open_closed(cfg->overlap_margin_m, LLOC_R(0.0), LLOC_R(20.0))) {
+        bad = "match.overlap_margin_m";
     } else if (!prv_in_open_closed(cfg->t_rho_m2, LLOC_R(0.0), LLOC_R(100.0))) {
         bad = "match.t_rho_m2";
     } else if (!prv_in_open_closed(cfg->t_psi_rad2, LLOC_R(0.0), LLOC_R(2.4674))) {
@@ -103,10 +111,30 @@ static bool prv_mahal2(const lloc_real_t nu[2], const lloc_cov2_t *S, lloc_real_
 }
 
 /* All tests of one (local, map) trial; fills *pr and returns true when every gate passes. */
+/* Does the local segment p1-p2 (robot frame) overlap the map segment g1-g2 (length len), its
+ * extent widened by the margin and k sigma at the end points' range? (sig_xy < 0: not tested) */
+static bool prv_extent_overlaps(const lloc_match_cfg_t *cfg, const lloc_point_t *p1, const lloc_point_t *p2,
+                                const lloc_point_t *g1, const lloc_point_t *g2, lloc_real_t len,
+                                lloc_real_t sig_xy, lloc_real_t sig_th)
+{
+    if (!(sig_xy >= LLOC_R(0.0)) || !(len > LLOC_R(0.0))) {
+        return true;
+    }
+    const lloc_real_t ux = (g2->x_m - g1->x_m) / len, uy = (g2->y_m - g1->y_m) / len;
+    const lloc_real_t t1 = ux * (p1->x_m - g1->x_m) + uy * (p1->y_m - g1->y_m);
+    const lloc_real_t t2 = ux * (p2->x_m - g1->x_m) + uy * (p2->y_m - g1->y_m);
+    const lloc_real_t r1 = p1->x_m * p1->x_m + p1->y_m * p1->y_m;
+    const lloc_real_t r2 = p2->x_m * p2->x_m + p2->y_m * p2->y_m;
+    const lloc_real_t r = LLOC_SQRT(r1 > r2 ? r1 : r2);
+    const lloc_real_t tol = cfg->overlap_margin_m + cfg->overlap_sigmas * (sig_xy + r * sig_th);
+    const lloc_real_t lo = t1 < t2 ? t1 : t2, hi = t1 < t2 ? t2 : t1;
+    return hi >= -tol && lo <= len + tol;
+}
+
 static bool prv_trial(const lloc_match_cfg_t *cfg, const lloc_real_t x[LLOC_NX], lloc_real_t c,
                       lloc_real_t s, const lloc_pose_t *pose, const lloc_real_t *P3x3,
-                      lloc_real_t chi2, const lloc_segment_t *L, const lloc_segment_t *G,
-                      lloc_match_pair_t *pr, lloc_match_stats_t *st)
+                      lloc_real_t chi2, lloc_real_t sig_xy, lloc_real_t sig_th, const lloc_segment_t *L,
+                      const lloc_segment_t *G, lloc_match_pair_t *pr, lloc_match_stats_t *st)
 {
     /* cheap first: the angle between the two lines needs no trigonometry */
     const lloc_real_t dpsi_fold = prv_fold_half_pi(L->line.angle_rad - (G->line.angle_rad - x[LLOC_ITH]));
@@ -136,7 +164,8 @@ static bool prv_trial(const lloc_match_cfg_t *cfg, const lloc_real_t x[LLOC_NX],
     const lloc_real_t len = prv_dist(&pr->g1_robot, &pr->g2_robot);
     pr->o_ab_m = prv_overlap(&L->p1, &pr->g1_robot, &pr->g2_robot, len);
     pr->o_cd_m = prv_overlap(&L->p2, &pr->g1_robot, &pr->g2_robot, len);
-    if (!(pr->o_ab_m < cfg->overlap_t_m && pr->o_cd_m < cfg->overlap_t_m)) {
+    if (!(pr->o_ab_m < cfg->overlap_t_m && pr->o_cd_m < cfg->overlap_t_m) ||
+        !prv_extent_overlaps(cfg, &L->p1, &L->p2, &pr->g1_robot, &pr->g2_robot, len, sig_xy, sig_th)) {
         st->fail_overlap++;
         return false;
     }
@@ -202,6 +231,16 @@ lloc_status_t lloc_match_run(const lloc_match_cfg_t *cfg, const lloc_map_t *map,
     const lloc_real_t c = LLOC_COS(pose->theta_rad);
     const lloc_real_t s = LLOC_SIN(pose->theta_rad);
     const lloc_real_t chi2 = lloc_chi2_quantile(2u, cfg->mahal_prob);
+    /* the pose's sigmas for the extent test (-1: not tested): position = the xy block's largest
+     * eigenvalue (closed form), heading = P's own */
+    lloc_real_t sig_xy = LLOC_R(-1.0), sig_th = LLOC_R(0.0);
+    if (P3x3 != NULL && cfg->overlap_sigmas > LLOC_R(0.0) && map->anchor.on == 0u) {
+        const lloc_real_t h = LLOC_R(0.5) * (P3x3[0] - P3x3[4]);
+        const lloc_real_t b = LLOC_R(0.5) * (P3x3[1] + P3x3[3]);
+        const lloc_real_t lmax = LLOC_R(0.5) * (P3x3[0] + P3x3[4]) + LLOC_SQRT(h * h + b * b);
+        sig_xy = lmax > LLOC_R(0.0) ? LLOC_SQRT(lmax) : LLOC_R(0.0);
+        sig_th = P3x3[8] > LLOC_R(0.0) ? LLOC_SQRT(P3x3[8]) : LLOC_R(0.0);
+    }
     size_t np = 0;
     lloc_status_t result = LLOC_OK;
 
@@ -217,7 +256,7 @@ lloc_status_t lloc_match_run(const lloc_match_cfg_t *cfg, const lloc_map_t *map,
         bool have_second = false;
         lloc_real_t second_cost = LLOC_R(0.0);
         for (uint16_t j = 0; j < map->n; ++j) {
-            if (!prv_trial(cfg, x, c, s, pose, P3x3, chi2, L, &map->seg[j], &trial, st)) {
+            if (!prv_trial(cfg, x, c, s, pose, P3x3, chi2, sig_xy, sig_th, L, &map->seg[j], &trial, st)) {
                 continue;
             }
             trial.local_idx = (uint16_t)i;

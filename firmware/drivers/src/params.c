@@ -150,6 +150,10 @@ static const lloc_param_desc_t prv_table[] = {
              "chi-square gate probability (2 dof)"),
     PRV_REAL(0x0405u, "match.ambiguity_ratio", match.ambiguity_ratio, true, "1", 0.0, 1.0, 0.5,
              "ambiguous if best cost >= ratio * second best; 1 = off"),
+    PRV_REAL(0x0406u, "match.overlap_sigmas", match.overlap_sigmas, false, "1", 0.0, 10.0, 3.0,
+             "given maps: a segment must overlap its wall's extent within k pose sigma; 0 = off"),
+    PRV_REAL(0x0407u, "match.overlap_margin_m", match.overlap_margin_m, true, "m", 0.0, 20.0, 0.15,
+             "... plus this margin"),
     /* 0x0600.. localizer cycle (paper Fig. 1) */
     PRV_U8(0x0600u, "loc.mode", loc.mode, "1", LLOC_LOC_MODE_ODOM, LLOC_LOC_MODE_LRF_CAMERA, LLOC_LOC_MODE_LRF_CAMERA,
            "0 = odometry only, 1 = EKF + LRF lines, 2 = EKF + LRF + camera heading (paper Fig. 9)"),

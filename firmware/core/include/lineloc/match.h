@@ -47,6 +47,15 @@ typedef struct {
     uint8_t use_mahalanobis;      /**< 0 or 1: add the chi-square gate with both covariances */
     lloc_real_t mahal_prob;       /**< chi-square gate probability (2 dof), [0.5, 0.99999] */
     lloc_real_t ambiguity_ratio;  /**< (0, 1]: ambiguous if best >= ratio * second; 1 = off */
+    /** Beside the paper's overlap rates (which a segment lying wholly beyond a short map wall's
+     * end can pass: a person a metre from a door jamb): the local segment must overlap the map
+     * segment's extent, widened by overlap_margin_m + k sigma_end (sigma_end = the position sigma,
+     * P's largest, + the end point's range times the heading sigma; k = overlap_sigmas). Only
+     * with the pose covariance and a map whose extents are the walls' (not a first-scan map,
+     * whose walls are only what its scan saw). 0 = off (the paper's tests only). [0, 10];
+     * default 3. */
+    lloc_real_t overlap_sigmas;
+    lloc_real_t overlap_margin_m; /**< ... (map survey, end trimming), (0, 20] m; default 0.15 */
 } lloc_match_cfg_t;
 
 /** One accepted pair. The innovation is local minus expected, in the consistent normal. */
