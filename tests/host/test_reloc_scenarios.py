@@ -30,12 +30,22 @@ from lineloc.reloc_eval import (
 
 KIDNAPS = [Trial("kidnap", w, trial_seed_base(w) + 1, driving=d)
            for w in ALL_WORLDS for d in (False, True)]
+# the trials that broke a rule once (docs/reloc.md, docs/match.md), kept as regressions:
+# l_corridor 2205: a person beside a door niche's side fused as that wall (the pose 25 cm off);
+# paper_room 1101 without the camera: the plates of the walls through the origin not joined, so only
+# the point-symmetric twin was generated and taken; sym_room 5303: the twin carried off along the
+# room by the nudge along a direction no wall fixes, then killed, the survivor taken;
+# paper_room 1010: the truth against single plates never generated, a pose 1.5 m off taken.
 UNKNOWN = [Trial("unknown", "paper_room", trial_seed_base("paper_room") + 201),
-           Trial("unknown", "pillar_room", trial_seed_base("pillar_room") + 201, start="random")]
-SYMMETRIC = [Trial("kidnap", SYM_ROOM, trial_seed_base(SYM_ROOM) + 101, MODE_NO_CAMERA)]
+           Trial("unknown", "pillar_room", trial_seed_base("pillar_room") + 201, start="random"),
+           Trial("unknown", "l_corridor", trial_seed_base("l_corridor") + 205)]
+SYMMETRIC = [Trial("kidnap", SYM_ROOM, trial_seed_base(SYM_ROOM) + 101, MODE_NO_CAMERA),
+             Trial("kidnap", "paper_room", trial_seed_base("paper_room") + 101, MODE_NO_CAMERA),
+             Trial("unknown", SYM_ROOM, trial_seed_base(SYM_ROOM) + 303, MODE_NO_CAMERA)]
+HARD = [Trial("kidnap", "paper_room", trial_seed_base("paper_room") + 10)]
 NORMAL = [Trial("normal", "paper_room", 1, variant="door"),
           Trial("normal", "l_corridor", 1, variant="crowd")]
-ALL = KIDNAPS + UNKNOWN + SYMMETRIC + NORMAL
+ALL = KIDNAPS + UNKNOWN + SYMMETRIC + HARD + NORMAL
 
 
 @pytest.fixture(scope="module")
@@ -75,10 +85,21 @@ def test_unknown_start_localized_within_5_s(trial: Trial,
     assert localized(r), f"not localized within {GOAL_LOCALIZE_S} s: " + _why(r)
 
 
-def test_symmetric_room_without_camera_guesses_nothing(results: dict[str, TrialResult]) -> None:
-    r = results[SYMMETRIC[0].label]
+@pytest.mark.parametrize("trial", SYMMETRIC, ids=lambda t: t.label)
+def test_symmetric_room_without_camera_guesses_nothing(trial: Trial,
+                                                       results: dict[str, TrialResult]) -> None:
+    r = results[trial.label]
+    assert r.get("lost_entries") >= 1, _why(r)  # lost after the kidnap, or from the start
+    assert no_guess(r), "a pose was accepted in a symmetric room without the camera: " + _why(r)
+
+
+@pytest.mark.parametrize("trial", HARD, ids=lambda t: t.label)
+def test_ambiguous_spot_is_never_taken_for_a_pose(trial: Trial,
+                                                  results: dict[str, TrialResult]) -> None:
+    """A standing robot whose scan two poses explain: found right, or AMBIGUOUS; never wrong."""
+    r = results[trial.label]
     assert detected(r), _why(r)
-    assert no_guess(r), "a pose was accepted in the symmetric room without the camera: " + _why(r)
+    assert r.found_wrong == 0, "a relocalization accepted > 0.3 m off: " + _why(r)
 
 
 @pytest.mark.parametrize("trial", NORMAL, ids=lambda t: t.label)
@@ -94,8 +115,10 @@ def test_never_confidently_wrong(results: dict[str, TrialResult]) -> None:
 
 
 def test_the_evaluation_judges_these_trials_met(results: dict[str, TrialResult]) -> None:
-    """make reloc-eval's own verdicts on this small set (a goal no trial here measures: n/a)."""
-    goals = judge(list(results.values()))
+    """make reloc-eval's own verdicts on this small set (a goal no trial here measures: n/a);
+    the standing robot of HARD is not recovered by design (AMBIGUOUS), so it is left out here."""
+    hard = {t.label for t in HARD}
+    goals = judge([r for r in results.values() if r.trial.label not in hard])
     assert len(goals) == 7
     missed = [f"{g.name}: {g.figure} (goal {g.goal}); {g.failed}" for g in goals if g.met is False]
     assert not missed, "\n".join(missed)

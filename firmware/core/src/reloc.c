@@ -432,8 +432,10 @@ static void prv_neq_apply(const prv_neq_t *q, lloc_pose_t *p, lloc_real_t max_xy
     if (!(q->w > LLOC_R(0.0))) {
         return;
     }
-    const lloc_real_t lxy = LLOC_R(1e-3) * (q->a[0] + q->a[3]) + LLOC_R(1e-9);
-    const lloc_real_t lth = LLOC_R(1e-3) * q->a[5] + LLOC_R(1e-9);
+    /* damping 5 % of the trace: a direction no matched line fixes stays put (with 0.1 %, walls a few
+     * tenths of a degree off parallel turned a cm of cross-wall residual into cm along them) */
+    const lloc_real_t lxy = LLOC_R(0.05) * (q->a[0] + q->a[3]) + LLOC_R(1e-9);
+    const lloc_real_t lth = LLOC_R(0.05) * q->a[5] + LLOC_R(1e-9);
     /* Cholesky of the damped 3x3 */
     const lloc_real_t a00 = q->a[0] + lxy, a01 = q->a[1], a02 = q->a[2];
     const lloc_real_t a11 = q->a[3] + lxy, a12 = q->a[4], a22 = q->a[5] + lth;
