@@ -85,6 +85,88 @@ def test_cli_replay_rejects_bad_overrides(
     assert msg in capsys.readouterr().err
 
 
+def test_cli_replay_app_settings_are_refused(
+    recorded: tuple[Path, object], capsys: pytest.CaptureFixture[str]
+) -> None:
+    """--set app.x0_m was accepted and had no effect (issue 14): it is an error now."""
+    path, _ = recorded
+    assert main(["replay", str(path), "--set", "app.x0_m=5"]) == 1
+    err = capsys.readouterr().err
+    assert "app.x0_m" in err and "--pose0" in err
+
+
+def test_cli_replay_pose0_moves_the_start(
+    recorded: tuple[Path, object], capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    path, res = recorded
+    out = tmp_path / "moved.mcap"
+    # 0.15 m off with an honest 0.15 m sigma, against the log's surveyed map: the estimate starts
+    # there and the scans pull it back (a first-scan map would be placed at the wrong pose)
+    assert main(["replay", str(path), "--given-map", "--pose0", "1.35,0.7,0,0.15,0.05",
+                 "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "start pose: 1.35 m, 0.7 m, 0 rad (--pose0)" in text
+    est = read_mcap(out).estimate
+    assert est is not None
+    truth = read_mcap(path).truth
+    assert truth is not None
+    assert abs(est.x_m[0] - truth.x_m[0]) > 0.05  # the first cycle is off, where it was told
+    assert np.hypot(est.x_m[-1] - truth.x_m[-1], est.y_m[-1] - truth.y_m[-1]) < 0.05
+    for bad in ("1,2", "1,2,x", "1,2,3,0,0.1", "1,2,nan"):
+        assert main(["replay", str(path), "--pose0", bad]) == 1
+        assert "--pose0" in capsys.readouterr().err
+
+
+def test_cli_replay_map_file(
+    recorded: tuple[Path, object], capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    """--map FILE localizes against that file; a broken one is refused with its line number."""
+    from lineloc.mapfile import write_map
+    from lineloc.sim.sil import stated_map_rows
+
+    path, _ = recorded
+    log = read_mcap(path)
+    rows = stated_map_rows(log)
+    good = write_map(tmp_path / "room.map", rows, "the survey")
+    assert main(["replay", str(path), "--map", str(good)]) == 0
+    text = capsys.readouterr().out
+    assert f"given map: {len(rows)} lines from {good}" in text
+    rmse = float(text.split("position RMSE ")[1].split(" cm")[0])
+    # the same walls through the log's own map: the same run
+    assert main(["replay", str(path), "--given-map"]) == 0
+    same = capsys.readouterr().out
+    assert rmse == float(same.split("position RMSE ")[1].split(" cm")[0])
+    assert rmse < 5.0  # and it tracked
+    bad = tmp_path / "bad.map"
+    bad.write_text(good.read_text().replace("line ", "line x ", 1))
+    assert main(["replay", str(path), "--map", str(bad)]) == 1
+    assert "bad.map: line" in capsys.readouterr().err
+    assert main(["replay", str(path), "--map", str(good), "--given-map"]) == 1
+    assert "not both" in capsys.readouterr().err
+
+
+def test_replay_warns_in_plain_words() -> None:
+    from lineloc.cli.replay import warnings
+
+    assert warnings({"cycles": 700, "odom_rejected": 51}, 700, 10)[0].startswith(
+        "warning: 51 odometry steps")
+    assert "odom.counter_bits" in warnings({"cycles": 700, "odom_rejected": 51}, 700, 0)[0]
+    w = warnings({"cycles": 700, "odom_rejected": 0}, 700, 600)
+    assert len(w) == 1 and "--pose0" in w[0] and "LRF mount" in w[0]
+    assert warnings({"cycles": 700, "odom_rejected": 0}, 700, 100) == []
+
+
+def test_cli_replay_warns_on_a_wrong_counter_width(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A 16-bit counter replayed with the 32-bit default: the rejected jumps are named."""
+    log = simulate("paper_room", SimConfig(seed=3, duration_s=30.0, counter_bits=16))
+    path = tmp_path / "c16.mcap"
+    write_mcap(path, log)
+    assert main(["replay", str(path)]) == 0
+    assert "check odom.counter_bits" in capsys.readouterr().out
+
+
 def test_cli_replay_rejects_a_missing_or_broken_file(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

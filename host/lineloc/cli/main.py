@@ -26,6 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
         config_cmd,
         core_info,
         demo_cmd,
+        map_cmd,
         plot,
         pose_cmd,
         replay,
@@ -43,6 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
     can_cmd.add_parser(sub)
     capture_cmd.add_parser(sub)
     pose_cmd.add_parser(sub)
+    map_cmd.add_parser(sub)
     return parser
 
 

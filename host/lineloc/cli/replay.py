@@ -37,6 +37,19 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
         help="parameter override, e.g. --set ekf.heading_var_rad2=0.03 (repeatable)",
     )
     add_core_options(p)
+    p.add_argument(
+        "--map",
+        type=Path,
+        metavar="FILE",
+        help="the map to localize against: a map file (docs/sil.md, 'Map file'; each line with its "
+        "covariance), in place of the log's own",
+    )
+    p.add_argument(
+        "--pose0",
+        metavar="X,Y,THETA[,SXY,STH]",
+        help="the start pose (m, m, rad) in place of the log's, and optionally its standard "
+        "deviations (m, rad: ekf.init_sigma_xy_m / ekf.init_sigma_theta_rad)",
+    )
     p.add_argument("--out", type=Path, help="write the log with the new estimates (.mcap)")
     p.add_argument("--csv", type=Path, metavar="DIR", help="write the CSV trajectories here")
     p.set_defaults(func=run)
@@ -63,6 +76,54 @@ def consistency_lines(c: Consistency) -> list[str]:
     return out
 
 
+# the firmware application's own settings: the core the replay runs never reads them
+_APP_ONLY = "app."
+# warnings: scans that matched nothing (share); a rejected odometry step is never right (a step
+# beyond odom.max_wheel_speed_m_s: a counter that wrapped where the settings say it cannot)
+WARN_UNMATCHED = 0.5
+
+
+def parse_pose0(text: str) -> tuple[tuple[float, float, float], dict[str, float]]:
+    """--pose0 X,Y,THETA[,SXY,STH]: the pose and the parameters its sigmas set."""
+    try:
+        v = [float(t) for t in text.split(",")]
+    except ValueError:
+        v = []
+    if len(v) not in (3, 5) or not all(np.isfinite(v)):
+        raise UserError(f"--pose0 {text!r}: want X,Y,THETA or X,Y,THETA,SIGMA_XY,SIGMA_THETA "
+                        "(finite numbers: m, m, rad, m, rad)")
+    params: dict[str, float] = {}
+    if len(v) == 5:
+        if not (v[3] > 0.0 and v[4] > 0.0):
+            raise UserError(f"--pose0 {text!r}: the sigmas must be > 0")
+        params = {"ekf.init_sigma_xy_m": v[3], "ekf.init_sigma_theta_rad": v[4]}
+    return (v[0], v[1], v[2]), params
+
+
+def check_sets(sets: dict[str, float]) -> None:
+    """A --set the replay would ignore is an error, not silence."""
+    for name in sets:
+        if name.startswith(_APP_ONLY):
+            hint = " (the start pose: --pose0 X,Y,THETA)" if name in (
+                "app.x0_m", "app.y0_m", "app.theta0_rad") else ""
+            raise UserError(f"--set {name}: a setting of the firmware application, which the "
+                            f"replay does not run; nothing would read it{hint}")
+
+
+def warnings(counters: dict[str, int], scans: int, unmatched: int) -> list[str]:
+    """Plain words when the data contradicts the settings."""
+    out = []
+    cycles = max(1, int(counters.get("cycles", 0)))
+    jumps = int(counters.get("odom_rejected", 0))
+    if jumps > 0:
+        out.append(f"warning: {jumps} odometry steps of {cycles} cycles were rejected as jumps: "
+                   "check odom.counter_bits (16 or 32) and odom.ticks_per_rev against the robot")
+    if scans > 0 and unmatched > WARN_UNMATCHED * scans:
+        out.append(f"warning: {unmatched} of {scans} scans matched no map line: check the map "
+                   "(--map, --given-map), the start pose (--pose0) and the LRF mount (lrf.*)")
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
     from lineloc import integrity
     from lineloc.core import CoreError, CoreLibraryError, load_core
@@ -76,15 +137,36 @@ def run(args: argparse.Namespace) -> int:
         # a simulated power-on at an unknown pose: the robot starts lost against the given map
         params["loc.start_unknown"] = 1.0
         use_given = True
-    params.update(parse_sets(args.set))
+    sets = parse_sets(args.set)
+    check_sets(sets)
+    params.update(sets)
     if "loc.mode" in params:
         raise UserError("give the configuration with --mode, not --set loc.mode")
+    pose0 = None
+    if args.pose0 is not None:
+        pose0, sig = parse_pose0(args.pose0)
+        params.update(sig)
     given = None
+    map_file = None
+    if args.map is not None:
+        if args.given_map:
+            raise UserError("give either --map FILE or --given-map (the log's own map), not both")
+        from lineloc.mapfile import MapFileError, read_map
+
+        try:
+            map_file = read_map(args.map)
+        except MapFileError as exc:
+            raise UserError(str(exc)) from exc
+        if len(map_file) == 0:
+            raise UserError(f"{args.map}: the map file holds no line")
+        use_given = True
     try:
         core = load_core(double=args.double)
-        if use_given:
+        if map_file is not None:
+            given = map_file
+        elif use_given:
             given = given_map(log, args.log, acc, args.double)
-        res = run_localizer(log, mode, params, core=core, given_map=given)
+        res = run_localizer(log, mode, params, core=core, given_map=given, pose0=pose0)
     except CoreLibraryError as exc:
         raise UserError(f"{exc} (run `make lib` first)") from exc
     except (CoreError, ValueError) as exc:
@@ -105,7 +187,11 @@ def run(args: argparse.Namespace) -> int:
             "vs the recorded estimate: "
             + ("identical" if same else f"max position difference {1000 * dpos.max():.3f} mm")
         )
-    if use_given:
+    if pose0 is not None:
+        print(f"start pose: {pose0[0]:g} m, {pose0[1]:g} m, {pose0[2]:g} rad (--pose0)")
+    if map_file is not None:
+        print(f"given map: {len(map_file)} lines from {args.map} (their own covariance)")
+    elif use_given:
         n_map = len(given) if given is not None else 0
         print(f"given map: {n_map} lines, accuracy {acc.describe()}")
     truth = log.truth if log.truth is not None and len(log.truth) else None
@@ -116,7 +202,10 @@ def run(args: argparse.Namespace) -> int:
             f"(max {100 * s['pos_max_m']:.2f}), heading RMSE "
             f"{np.rad2deg(s['heading_rmse_rad']):.3f} deg"
         )
-    for line in consistency_lines(consistency(res.diagnostics, res.estimate, truth)):
+    cons = consistency(res.diagnostics, res.estimate, truth)
+    for line in consistency_lines(cons):
+        print(line)
+    for line in warnings(dict(res.counters), cons.scans, cons.scans_without_pair):
         print(line)
     series = integrity.series_from_result(res.estimate.t_us, res.integ, res.flags)
     figs = integrity.figures(series, res.estimate, truth, integrity.kidnap_of(log),
@@ -124,7 +213,12 @@ def run(args: argparse.Namespace) -> int:
     for line in integrity.summary_lines(figs):
         print(line)
     if args.out or args.csv:
-        out_log = with_run(log, res, core, given, acc.to_meta() if given is not None else None)
+        meta: dict[str, float | str] | None = None
+        if map_file is not None:
+            meta = {"kind": "file", "source": str(args.map)}  # each line carries its covariance
+        elif given is not None:
+            meta = acc.to_meta()
+        out_log = with_run(log, res, core, given, meta)
         if args.out:
             args.out.parent.mkdir(parents=True, exist_ok=True)
             write_mcap(args.out, out_log)

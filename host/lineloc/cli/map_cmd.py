@@ -1,0 +1,182 @@
+"""`lineloc map import|show`: a floor plan into a map file, and a map file drawn (issue 14, "Map
+builder and map files"; docs/sil.md "Map file" for the format the firmware and the replay read).
+
+- `map import PLAN.csv --out MAP`: a floor plan as a CSV of wall end points, one wall per row:
+
+      # comments and blank lines are skipped
+      x1_m,y1_m,x2_m,y2_m[,sigma_perp_m,sigma_angle_deg]
+
+  (a header row naming the columns is allowed). Each wall gets the covariance of its survey: its
+  offset along the normal off by sigma_perp_m at its middle, its direction by sigma_angle_deg
+  (lloc_map_line_from_survey), from its own columns or from `--sigma-perp` / `--sigma-angle`
+  (default 1 cm / 0.2 deg, the replay's default for a map of unknown accuracy). A row that is not
+  numbers, not finite, too short to be a wall or has a negative sigma is reported with its line
+  number and skipped; a plan with no usable wall is an error.
+- `map show MAP --out PNG [--log LOG]`: the walls, with the scan points of a log at its reference
+  poses (the truth, else the estimate) over them when one is given.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from lineloc.cli.errors import UserError
+
+DEFAULT_SIGMA_PERP_M = 0.01
+DEFAULT_SIGMA_ANGLE_DEG = 0.2
+HEADER = ("x1_m", "y1_m", "x2_m", "y2_m")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser("map", help="map files: import a floor plan (CSV), draw a map",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    msub = p.add_subparsers(dest="map_cmd", required=True)
+    imp = msub.add_parser("import", help="a floor plan (CSV of wall end points) into a map file")
+    imp.add_argument("plan", type=Path,
+                     help="CSV: x1_m,y1_m,x2_m,y2_m[,sigma_perp_m,sigma_angle_deg]")
+    imp.add_argument("--out", type=Path, required=True, help="the map file to write")
+    imp.add_argument("--sigma-perp", type=float, default=DEFAULT_SIGMA_PERP_M, metavar="M",
+                     help=f"survey accuracy across a wall, 1 sigma (default "
+                     f"{DEFAULT_SIGMA_PERP_M})")
+    imp.add_argument("--sigma-angle", type=float, default=DEFAULT_SIGMA_ANGLE_DEG, metavar="DEG",
+                     help=f"... of its direction (default {DEFAULT_SIGMA_ANGLE_DEG} deg)")
+    imp.set_defaults(func=run_import)
+    show = msub.add_parser("show", help="draw a map file (PNG), with a log's scans over it")
+    show.add_argument("map", type=Path, help="a map file")
+    show.add_argument("--out", type=Path, required=True, help="the PNG to write")
+    show.add_argument("--log", type=Path, help="a log (.mcap) whose scans to draw over the map")
+    show.add_argument("--every", type=int, default=10, metavar="N",
+                      help="draw every N-th scan of the log (default 10)")
+    show.set_defaults(func=run_show)
+
+
+def read_plan(path: Path, sigma_perp_m: float, sigma_angle_rad: float
+              ) -> tuple[list[tuple[int, list[float], float, float]], list[str]]:
+    """The walls of a plan as (line number, end points, sigma_perp_m, sigma_angle_rad), and the
+    problems of the rows that were skipped."""
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise UserError(f"{path}: {exc.strerror or exc}") from exc
+    walls: list[tuple[int, list[float], float, float]] = []
+    problems: list[str] = []
+    for k, row in enumerate(csv.reader(text.splitlines()), start=1):
+        cells = [c.strip() for c in row]
+        if not cells or not any(cells) or cells[0].startswith("#"):
+            continue
+        if k == 1 and tuple(cells[:4]) == HEADER:
+            continue
+        if len(cells) not in (4, 6):
+            problems.append(f"{path}: line {k}: want 4 or 6 columns, got {len(cells)}")
+            continue
+        try:
+            v = [float(c) for c in cells]
+        except ValueError:
+            problems.append(f"{path}: line {k}: not a number")
+            continue
+        if not all(math.isfinite(x) for x in v):
+            problems.append(f"{path}: line {k}: not finite")
+            continue
+        sp, sa = (v[4], math.radians(v[5])) if len(v) == 6 else (sigma_perp_m, sigma_angle_rad)
+        if sp < 0.0 or sa < 0.0:
+            problems.append(f"{path}: line {k}: a negative sigma")
+            continue
+        walls.append((k, v[:4], sp, sa))
+    return walls, problems
+
+
+def run_import(args: argparse.Namespace) -> int:
+    from lineloc.core import CoreError, CoreLibraryError
+    from lineloc.mapfile import write_map
+    from lineloc.match import Matcher
+
+    if not (args.sigma_perp >= 0.0 and args.sigma_angle >= 0.0):
+        raise UserError("--sigma-perp and --sigma-angle must be >= 0")
+    walls, problems = read_plan(args.plan, args.sigma_perp, math.radians(args.sigma_angle))
+    try:
+        mt = Matcher()
+    except CoreLibraryError as exc:
+        raise UserError(f"{exc} (run `make lib` first)") from exc
+    rows = []
+    for k, p, sp, sa in walls:
+        try:
+            rows.append(mt.survey_segment(p[:2], p[2:], sp, sa))
+        except CoreError as exc:  # too short to be a wall (or a sigma the core refuses)
+            problems.append(f"{args.plan}: line {k}: not a wall ({exc})")
+    for msg in sorted(problems, key=lambda m: int(m.split(": line ")[1].split(":")[0])):
+        print(f"skipped: {msg}", file=sys.stderr)
+    if not rows:
+        raise UserError(f"{args.plan}: no usable wall")
+    if not args.out.parent.is_dir():
+        raise UserError(f"{args.out.parent}: no such directory")
+    write_map(args.out, np.asarray(rows), f"imported from {args.plan.name} by lineloc map import")
+    print(f"wrote {args.out}: {len(rows)} walls ({len(problems)} rows skipped)")
+    return 0
+
+
+def _scan_points(log: object, every: int) -> np.ndarray:
+    """World points of every N-th scan at the log's reference poses (truth, else estimate)."""
+    scans = getattr(log, "scans", None)
+    ref = getattr(log, "truth", None)
+    if ref is None or len(ref) == 0:
+        ref = getattr(log, "estimate", None)
+    if scans is None or ref is None or len(ref) == 0 or scans.n_beams == 0:
+        raise UserError("the log has no scans or no reference poses to place them")
+    meta = getattr(log, "meta", {}) or {}
+    cfg = meta.get("sim_config_effective") or meta.get("sim_config") or {}
+    mx, my, myaw = (float(cfg.get(k, 0.0)) for k in
+                    ("lrf_mount_x_m", "lrf_mount_y_m", "lrf_mount_yaw_rad"))
+    ang = scans.start_angle_rad + scans.increment_rad * np.arange(scans.n_beams)
+    out = []
+    for i in range(0, len(scans.t_us), max(1, every)):
+        ok = (scans.status[i] == 0) & (scans.range_mm[i] > 0)
+        r = 0.001 * scans.range_mm[i][ok].astype(float)
+        a = ang[ok] + myaw
+        px, py = mx + r * np.cos(a), my + r * np.sin(a)
+        k = min(int(np.searchsorted(ref.t_us, scans.t_us[i])), len(ref) - 1)
+        c, s = math.cos(ref.theta_rad[k]), math.sin(ref.theta_rad[k])
+        out.append(np.column_stack([ref.x_m[k] + c * px - s * py, ref.y_m[k] + s * px + c * py]))
+    return np.concatenate(out) if out else np.zeros((0, 2))
+
+
+def run_show(args: argparse.Namespace) -> int:
+    from lineloc.mapfile import MapFileError, read_map
+
+    try:
+        rows = read_map(args.map)
+    except MapFileError as exc:
+        raise UserError(str(exc)) from exc
+    pts = None
+    if args.log is not None:
+        from lineloc.cli.common import read_log
+
+        pts = _scan_points(read_log(args.log), args.every)
+    if not args.out.parent.is_dir():
+        raise UserError(f"{args.out.parent}: no such directory")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 6))
+    if pts is not None and len(pts):
+        ax.plot(pts[:, 0], pts[:, 1], ",", color="tab:orange", alpha=0.5,
+                label=f"scan points ({args.log.name}, every {args.every}. scan)")
+    for i, r in enumerate(rows):
+        ax.plot([r[0], r[2]], [r[1], r[3]], "k-", lw=1.5, label="map walls" if i == 0 else None)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"{args.map.name}: {len(rows)} walls")
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(args.out, dpi=120)
+    plt.close(fig)
+    print(f"wrote {args.out}")
+    return 0
