@@ -48,7 +48,7 @@ static const prv_field_t prv_fields[] = {
     F(reloc.min_pair_angle_rad), F(reloc.angle_tol_rad), F(reloc.length_slack_m), F(reloc.min_seg_length_m),
     F(reloc.heading_gate_sigmas), F(reloc.match_psi_rad), F(reloc.match_rho_m), F(reloc.through_margin_m),
     F(reloc.beam_stride), F(reloc.budget_ops), F(reloc.verify_cycles), F(reloc.min_match_share),
-    F(reloc.max_through_share), F(reloc.accept_margin), F(reloc.init_sigma_xy_m), F(reloc.init_sigma_theta_rad),
+    F(reloc.max_through_share), F(reloc.accept_margin), F(reloc.accept_min_score), F(reloc.init_sigma_xy_m), F(reloc.init_sigma_theta_rad),
     F(app.cycle_us), F(app.x0_m), F(app.y0_m), F(app.theta0_rad), F(app.telemetry), F(app.can_pose_period),
     FN(app.lrf_baud, "lrf.baud"), FN(app.lrf_latency_us, "lrf.latency_us"),
 };

@@ -746,6 +746,54 @@ static void test_plated_walls_are_one_wall(void **state)
     }
 }
 
+/* A pose is accepted only when it explains most of the scan (accept_min_score): the L room with
+ * a long unexplained segment (clutter the map does not have) added to every scan. */
+static void test_accept_needs_a_high_score(void **state)
+{
+    (void)state;
+    lloc_reloc_cfg_t c = t_cfg();
+    t_world_l(&g_world);
+    t_map_from(&g_map, &g_world);
+    const double truth[3] = {3.5, 2.0, 0.3};
+    const t_lrf_t l = t_lrf_sick();
+    const lloc_pose_t mount = t_mount(&l);
+    size_t n = t_observe(&g_world, truth, &l, NULL);
+    double total = 0.0;
+    for (size_t k = 0; k < n; ++k) {
+        total += hypot((double)(g_seg[k].p2.x_m - g_seg[k].p1.x_m), (double)(g_seg[k].p2.y_m - g_seg[k].p1.y_m));
+    }
+    /* clutter of a third of the scan's length, 1.5 m ahead, across the view */
+    const double len = 0.5 * total;
+    g_seg[n] = g_seg[0];
+    g_seg[n].p1.x_m = LLOC_R(1.5);
+    g_seg[n].p1.y_m = (lloc_real_t)(-0.5 * len);
+    g_seg[n].p2.x_m = LLOC_R(1.5);
+    g_seg[n].p2.y_m = (lloc_real_t)(0.5 * len);
+    g_seg[n].line.angle_rad = LLOC_R(0.0);
+    g_seg[n].line.dist_m = LLOC_R(1.5);
+    n++;
+    for (int pass = 0; pass < 2; ++pass) {
+        c.accept_min_score = pass == 0 ? LLOC_R(0.85) : LLOC_R(0.5);
+        assert_int_equal(lloc_reloc_start(&g_r, &c, &g_map), LLOC_OK);
+        lloc_reloc_result_t out;
+        int found = 0;
+        for (int step = 1; step <= 20 && found == 0; ++step) {
+            assert_int_equal(lloc_reloc_step(&g_r, &c, &g_map, g_seg, n, &g_scan, &mount, NULL, NULL, &out), LLOC_OK);
+            found = out.status == LLOC_RELOC_FOUND ? step : 0;
+        }
+        printf("# clutter: accept_min_score %.2f: best %.3f, %s\n", (double)c.accept_min_score,
+               (double)out.best_score, found ? "FOUND" : "not found");
+        assert_true(out.best_score > LLOC_R(0.5) && out.best_score < LLOC_R(0.85));
+        if (pass == 0) {
+            assert_int_equal(found, 0);
+            assert_int_equal(out.status, LLOC_RELOC_VERIFYING);
+        } else {
+            assert_true(found > 0);
+            assert_true(t_pose_near(&out.pose, truth, POS_TOL_M, ANG_TOL_RAD));
+        }
+    }
+}
+
 /* The camera heading prunes the tree: same room and pose, far fewer candidates, still found. */
 static void test_heading_prunes_and_finds(void **state)
 {
@@ -1331,6 +1379,7 @@ int main(void)
         cmocka_unit_test(test_heading_prunes_and_finds),
         cmocka_unit_test(test_symmetric_room),
         cmocka_unit_test(test_plated_walls_are_one_wall),
+        cmocka_unit_test(test_accept_needs_a_high_score),
         cmocka_unit_test(test_no_accept_before_generation_complete),
         cmocka_unit_test(test_nothing_in_view_stays_searching),
         cmocka_unit_test(test_budget_500_line_maps),

@@ -97,6 +97,9 @@ void lloc_reloc_cfg_default(lloc_reloc_cfg_t *cfg)
     cfg->min_match_share = LLOC_R(0.6);
     cfg->max_through_share = LLOC_R(0.05);
     cfg->accept_margin = LLOC_R(0.15);
+    /* the truth explains 0.95-1.0 of a scan in the simulator; on the LEGO arena's first-scan map a
+     * lone survivor explaining 0.6-0.85 was taken 97 cm / 89 deg off */
+    cfg->accept_min_score = LLOC_R(0.85);
     cfg->init_sigma_xy_m = LLOC_R(0.15);
     cfg->init_sigma_theta_rad = LLOC_R(0.05);
 }
@@ -141,6 +144,8 @@ lloc_status_t lloc_reloc_cfg_validate(const lloc_reloc_cfg_t *cfg, const char **
         bad = "reloc.max_through_share";
     } else if (!prv_in(cfg->accept_margin, LLOC_R(0.0), LLOC_R(1.0), false)) {
         bad = "reloc.accept_margin";
+    } else if (!prv_in(cfg->accept_min_score, LLOC_R(0.0), LLOC_R(1.0), false)) {
+        bad = "reloc.accept_min_score";
     } else if (!prv_in(cfg->init_sigma_xy_m, LLOC_R(0.0), LLOC_R(10.0), true)) {
         bad = "reloc.init_sigma_xy_m";
     } else if (!prv_in(cfg->init_sigma_theta_rad, LLOC_R(0.0), LLOC_R(3.2), true)) {
@@ -2052,7 +2057,7 @@ static void prv_decide(lloc_reloc_t *r, const lloc_reloc_cfg_t *cfg, lloc_reloc_
         out->second_score = second;
         out->best_age = h->age;
         if (!r->gen_active) {
-            const bool verified = h->age >= cfg->verify_cycles;
+            const bool verified = h->age >= cfg->verify_cycles && prv_mean(h) >= cfg->accept_min_score;
             const bool clear = !have_second || (diff > LLOC_R(0.0) && diff >= cfg->accept_margin);
             status = !verified ? LLOC_RELOC_VERIFYING : (clear ? LLOC_RELOC_FOUND : LLOC_RELOC_AMBIGUOUS);
         }

@@ -256,6 +256,8 @@ static const lloc_param_desc_t prv_table[] = {
              "sigma of x and y of an accepted pose, before its lines are fused"),
     PRV_REAL(0x090Fu, "reloc.init_sigma_theta_rad", reloc.init_sigma_theta_rad, true, "rad", 0.0, 3.2, 0.05,
              "sigma of theta of an accepted pose"),
+    PRV_REAL(0x0910u, "reloc.accept_min_score", reloc.accept_min_score, false, "1", 0.0, 1.0, 0.85,
+             "the best's mean score is at least this, else it is verified on"),
 #endif
 };
 

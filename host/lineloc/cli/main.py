@@ -26,6 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
         config_cmd,
         core_info,
         demo_cmd,
+        import_cmd,
         map_cmd,
         plot,
         pose_cmd,
@@ -45,6 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     capture_cmd.add_parser(sub)
     pose_cmd.add_parser(sub)
     map_cmd.add_parser(sub)
+    import_cmd.add_parser(sub)
     return parser
 
 

@@ -196,7 +196,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"given map: {n_map} lines, accuracy {acc.describe()}")
     truth = log.truth if log.truth is not None and len(log.truth) else None
     if truth is not None:
-        s = errors(res.estimate, truth).summary()
+        try:
+            s = errors(res.estimate, truth).summary()
+        except ValueError as exc:  # a reference that does not cover the run
+            print(f"vs truth: not compared ({exc})")
+            truth = None
+    if truth is not None:
         print(
             f"vs truth: position RMSE {100 * s['pos_rmse_m']:.2f} cm "
             f"(max {100 * s['pos_max_m']:.2f}), heading RMSE "

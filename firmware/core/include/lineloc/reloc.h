@@ -105,6 +105,7 @@ typedef struct {
     lloc_real_t min_match_share;      /**< a survivor explains at least this share of the scan's segments, (0, 1]; default 0.6 */
     lloc_real_t max_through_share;    /**< ... and at most this share of its beams go through walls, [0, 1]; default 0.05 */
     lloc_real_t accept_margin;        /**< the best's mean score exceeds every other survivor's by this, [0, 1]; default 0.15 */
+    lloc_real_t accept_min_score;     /**< ... and is at least this (a lone survivor explaining little is no pose), [0, 1]; default 0.85 */
     lloc_real_t init_sigma_xy_m;      /**< the accepted pose's covariance before its lines are fused, (0, 10]; default 0.15 */
     lloc_real_t init_sigma_theta_rad; /**< (0, 3.2]; default 0.05 */
 } lloc_reloc_cfg_t;

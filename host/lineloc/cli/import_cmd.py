@@ -1,0 +1,48 @@
+"""`lineloc import FILE --format F --out LOG.mcap`: a public laser + odometry log into lineloc's log
+(issue 14, "Readers"), which `lineloc replay`, `plot` and `map show` then take.
+
+Formats so far: `lego` (the LEGO arena of ../shared/data/lego_arena_brenner: FILE is any of its
+three files or their common prefix; lineloc.logs.lego says how ticks, scans and the reference are
+turned into the log). Every skipped line is reported with its file and line number; a log with
+no usable record is an error (exit 1).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from lineloc.cli.errors import UserError
+
+FORMATS = ("lego",)
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser("import", help="a public laser + odometry log into a lineloc log (.mcap)",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("file", type=Path, help="the log (for lego: one of its files, or the prefix)")
+    p.add_argument("--format", choices=FORMATS, required=True, help="the log's format")
+    p.add_argument("--out", type=Path, required=True, help="the lineloc log to write (.mcap)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from lineloc.logs.lego import LegoLogError, read_lego
+    from lineloc.logs.mcap_io import write_mcap
+
+    if not args.out.parent.is_dir():
+        raise UserError(f"{args.out.parent}: no such directory")
+    try:
+        log, problems = read_lego(args.file)
+    except LegoLogError as exc:
+        raise UserError(str(exc)) from exc
+    for msg in problems:
+        print(f"note: {msg}", file=sys.stderr)
+    write_mcap(args.out, log)
+    dur = (log.ticks.t_us[-1] - log.ticks.t_us[0]) * 1e-6
+    print(f"wrote {args.out}: {len(log.ticks.t_us)} cycles over {dur:.1f} s, "
+          f"{len(log.scans.t_us)} scans of {log.scans.n_beams} beams, {len(log.truth or [])} "
+          f"reference positions, {len(log.map_segments if log.map_segments is not None else [])}"
+          f" map walls; {len(problems)} notes")
+    return 0
