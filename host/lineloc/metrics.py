@@ -54,6 +54,20 @@ def errors(estimate: Poses, truth: Poses) -> Errors:
     return Errors(t_s, np.hypot(dx, dy), dx, dy, dth)
 
 
+def at_reference(estimate: Poses, truth: Poses) -> Poses | None:
+    """The estimate at the reference's times, for a sparse reference (poses at some cycles only,
+    e.g. the 406 GMapping poses of the CSAIL log); None unless every reference time is an
+    estimate time."""
+    if len(truth) == 0 or len(estimate) == 0:
+        return None
+    idx = np.clip(np.searchsorted(estimate.t_us, truth.t_us), 0, len(estimate) - 1)
+    if not np.array_equal(estimate.t_us[idx], truth.t_us):
+        return None
+    cov = estimate.cov[idx] if estimate.cov is not None else None
+    return Poses(estimate.t_us[idx], estimate.x_m[idx], estimate.y_m[idx],
+                 estimate.theta_rad[idx], cov)
+
+
 # --- consistency: NEES against a reference, NIS of the filter's own updates -----------------------
 
 MEAS_LINE, MEAS_HEADING = 1, 2  # LLOC_MEAS_* of firmware/core/include/lineloc/ekf.h

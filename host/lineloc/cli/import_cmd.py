@@ -3,8 +3,9 @@
 
 Formats so far: `lego` (the LEGO arena of ../shared/data/lego_arena_brenner: FILE is any of its
 three files or their common prefix; lineloc.logs.lego says how ticks, scans and the reference are
-turned into the log). Every skipped line is reported with its file and line number; a log with
-no usable record is an error (exit 1).
+turned into the log) and `carmen` (old-style FLASER lines, e.g. the MIT CSAIL log; the odometry
+poses become wheel travel: lineloc.logs.carmen). Every skipped line is reported with its file
+and line number; a log with no usable record is an error (exit 1).
 """
 
 from __future__ import annotations
@@ -15,27 +16,38 @@ from pathlib import Path
 
 from lineloc.cli.errors import UserError
 
-FORMATS = ("lego",)
+FORMATS = ("lego", "carmen")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("import", help="a public laser + odometry log into a lineloc log (.mcap)",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("file", type=Path, help="the log (for lego: one of its files, or the prefix)")
+    p.add_argument("file", type=Path,
+                   help="the log (lego: one of its three files, or their prefix; carmen: the .clf)")
     p.add_argument("--format", choices=FORMATS, required=True, help="the log's format")
     p.add_argument("--out", type=Path, required=True, help="the lineloc log to write (.mcap)")
+    p.add_argument("--reference", type=Path, metavar="FILE",
+                   help="carmen: reference poses by scan index (e.g. mit-csail.gmapping_corrected_"
+                   "poses.txt); the log then starts at the first referenced scan, from that pose")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from lineloc.logs.carmen import CarmenLogError, read_carmen, read_reference, with_reference
     from lineloc.logs.lego import LegoLogError, read_lego
     from lineloc.logs.mcap_io import write_mcap
 
     if not args.out.parent.is_dir():
         raise UserError(f"{args.out.parent}: no such directory")
+    if args.reference is not None and args.format != "carmen":
+        raise UserError("--reference is for --format carmen (the lego log has its own)")
     try:
-        log, problems = read_lego(args.file)
-    except LegoLogError as exc:
+        log, problems = read_lego(args.file) if args.format == "lego" else read_carmen(args.file)
+        if args.reference is not None:
+            ref, more = read_reference(args.reference, len(log.ticks.t_us))
+            problems += more
+            log = with_reference(log, ref)
+    except (LegoLogError, CarmenLogError) as exc:
         raise UserError(str(exc)) from exc
     for msg in problems:
         print(f"note: {msg}", file=sys.stderr)

@@ -128,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
     from lineloc import integrity
     from lineloc.core import CoreError, CoreLibraryError, load_core
     from lineloc.logs.mcap_io import write_mcap
-    from lineloc.metrics import consistency, errors
+    from lineloc.metrics import at_reference, consistency, errors
     from lineloc.pipeline import run_localizer
 
     log = read_log(args.log)
@@ -195,19 +195,26 @@ def run(args: argparse.Namespace) -> int:
         n_map = len(given) if given is not None else 0
         print(f"given map: {n_map} lines, accuracy {acc.describe()}")
     truth = log.truth if log.truth is not None and len(log.truth) else None
+    est_ref = res.estimate
     if truth is not None:
         try:
             s = errors(res.estimate, truth).summary()
-        except ValueError as exc:  # a reference that does not cover the run
-            print(f"vs truth: not compared ({exc})")
-            truth = None
+        except ValueError as exc:  # a sparse reference (some cycles), or one that does not fit
+            sub = at_reference(res.estimate, truth)
+            if sub is None:
+                print(f"vs truth: not compared ({exc})")
+                truth = None
+            else:
+                est_ref = sub
+                s = errors(sub, truth).summary()
+                print(f"vs truth at its {len(truth)} reference poses (a sparse reference):")
     if truth is not None:
         print(
             f"vs truth: position RMSE {100 * s['pos_rmse_m']:.2f} cm "
             f"(max {100 * s['pos_max_m']:.2f}), heading RMSE "
             f"{np.rad2deg(s['heading_rmse_rad']):.3f} deg"
         )
-    cons = consistency(res.diagnostics, res.estimate, truth)
+    cons = consistency(res.diagnostics, est_ref, truth, skip=10 if est_ref is res.estimate else 1)
     for line in consistency_lines(cons):
         print(line)
     for line in warnings(dict(res.counters), cons.scans, cons.scans_without_pair):
