@@ -93,3 +93,45 @@ def test_show_draws_the_map_and_the_scans(
     bad.write_text("lineloc-map 1\nline 1 2 3\n")
     assert main(["map", "show", str(bad), "--out", str(tmp_path / "b.png")]) == 1
     assert "bad.map: line 2" in capsys.readouterr().err
+
+
+def test_build_from_a_log_with_reference_poses(
+    run_log: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The map built from the simulated run's scans at its true poses lies on the true walls
+    (independent: the world's plan), and the robot localizes against it."""
+    out = tmp_path / "built.map"
+    assert main(["map", "build", str(run_log), "--out", str(out)]) == 0
+    assert "lines from" in capsys.readouterr().out
+    rows = read_map(out)
+    assert len(rows) >= 4
+    walls = get_world("paper_room").segments
+    for r in rows:
+        mid = 0.5 * (r[:2] + r[2:4])
+        best = None
+        for w in walls:
+            a, b = w[:2], w[2:]
+            u = (b - a) / np.hypot(*(b - a))
+            n = np.array([-u[1], u[0]])
+            d = abs(float((mid - a) @ n))
+            ang = abs(np.angle(np.exp(2j * (np.arctan2(r[3] - r[1], r[2] - r[0])
+                                          - np.arctan2(u[1], u[0]))))) / 2
+            t = float((mid - a) @ u)
+            if -0.05 <= t <= np.hypot(*(b - a)) + 0.05:
+                cand = (d, ang)
+                best = cand if best is None or cand < best else best
+        assert best is not None and best[0] < 0.02 and best[1] < np.deg2rad(0.5), r
+        assert r[6] > 0 and r[8] > 0  # each line carries its covariance
+    assert main(["replay", str(run_log), "--map", str(out)]) == 0
+    rmse_cm = float(capsys.readouterr().out.split("position RMSE ")[1].split(" cm")[0])
+    assert rmse_cm < 2.0
+
+
+def test_build_needs_reference_poses(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from dataclasses import replace
+
+    log = simulate("paper_room", SimConfig(seed=2, duration_s=3.0))
+    path = tmp_path / "notruth.mcap"
+    write_mcap(path, replace(log, truth=None))
+    assert main(["map", "build", str(path), "--out", str(tmp_path / "m.map")]) == 1
+    assert "no reference poses" in capsys.readouterr().err

@@ -1,5 +1,6 @@
-"""`lineloc map import|show`: a floor plan into a map file, and a map file drawn (issue 14, "Map
-builder and map files"; docs/sil.md "Map file" for the format the firmware and the replay read).
+"""`lineloc map import|build|show`: a floor plan or a log into a map file, and a map file drawn
+(issue 14, "Map builder and map files"; docs/sil.md "Map file" for the format the firmware and
+the replay read).
 
 - `map import PLAN.csv --out MAP`: a floor plan as a CSV of wall end points, one wall per row:
 
@@ -12,6 +13,9 @@ builder and map files"; docs/sil.md "Map file" for the format the firmware and t
   (default 1 cm / 0.2 deg, the replay's default for a map of unknown accuracy). A row that is not
   numbers, not finite, too short to be a wall or has a negative sigma is reported with its line
   number and skipped; a plan with no usable wall is an error.
+- `map build LOG --out MAP`: from a log with reference poses (lineloc.mapbuild: the robot's own
+  extractor on every referenced scan, segments merged where collinear and overlapping, each line
+  with the covariance of its estimate, lines seen in few scans or short dropped).
 - `map show MAP --out PNG [--log LOG]`: the walls, with the scan points of a log at its reference
   poses (the truth, else the estimate) over them when one is given.
 """
@@ -47,6 +51,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     imp.add_argument("--sigma-angle", type=float, default=DEFAULT_SIGMA_ANGLE_DEG, metavar="DEG",
                      help=f"... of its direction (default {DEFAULT_SIGMA_ANGLE_DEG} deg)")
     imp.set_defaults(func=run_import)
+    bld = msub.add_parser("build", help="a map file from a log with reference poses")
+    bld.add_argument("log", type=Path, help="a log (.mcap) with reference poses (truth)")
+    bld.add_argument("--out", type=Path, required=True, help="the map file to write")
+    bld.add_argument("--min-obs", type=int, default=3, metavar="N",
+                     help="drop lines seen in fewer scans (default 3)")
+    bld.add_argument("--every", type=int, default=1, metavar="K",
+                     help="use every K-th referenced scan (default 1)")
+    bld.set_defaults(func=run_build)
     show = msub.add_parser("show", help="draw a map file (PNG), with a log's scans over it")
     show.add_argument("map", type=Path, help="a map file")
     show.add_argument("--out", type=Path, required=True, help="the PNG to write")
@@ -117,6 +129,32 @@ def run_import(args: argparse.Namespace) -> int:
         raise UserError(f"{args.out.parent}: no such directory")
     write_map(args.out, np.asarray(rows), f"imported from {args.plan.name} by lineloc map import")
     print(f"wrote {args.out}: {len(rows)} walls ({len(problems)} rows skipped)")
+    return 0
+
+
+def run_build(args: argparse.Namespace) -> int:
+    from lineloc.cli.common import read_log
+    from lineloc.core import CoreError, CoreLibraryError
+    from lineloc.mapbuild import BuildConfig, build
+    from lineloc.mapfile import write_map
+
+    if args.min_obs < 1 or args.every < 1:
+        raise UserError("--min-obs and --every must be >= 1")
+    if not args.out.parent.is_dir():
+        raise UserError(f"{args.out.parent}: no such directory")
+    log = read_log(args.log)
+    try:
+        rows, fig = build(log, BuildConfig(min_obs=args.min_obs, every=args.every))
+    except CoreLibraryError as exc:
+        raise UserError(f"{exc} (run `make lib` first)") from exc
+    except (CoreError, ValueError) as exc:
+        raise UserError(f"{args.log}: {exc}") from exc
+    if len(rows) == 0:
+        raise UserError(f"{args.log}: no line was seen often enough for the map")
+    write_map(args.out, rows, f"built from {args.log.name} by lineloc map build")
+    print(f"wrote {args.out}: {fig['lines']} lines from {fig['segments']} segments "
+          f"({fig['dropped_few_scans']} seen in fewer than {args.min_obs} scans and "
+          f"{fig['dropped_short']} short lines dropped)")
     return 0
 
 
