@@ -167,9 +167,13 @@ def _scan_points(log: object, every: int) -> np.ndarray:
     if scans is None or ref is None or len(ref) == 0 or scans.n_beams == 0:
         raise UserError("the log has no scans or no reference poses to place them")
     meta = getattr(log, "meta", {}) or {}
+    # the LRF mount: the log's localizer parameters (loc.lrf_*: an imported log), else the
+    # simulator's configuration, else the robot's origin
+    params = (meta.get("localizer") or {}).get("params") or {}
     cfg = meta.get("sim_config_effective") or meta.get("sim_config") or {}
-    mx, my, myaw = (float(cfg.get(k, 0.0)) for k in
-                    ("lrf_mount_x_m", "lrf_mount_y_m", "lrf_mount_yaw_rad"))
+    mx, my, myaw = (float(params.get(p, cfg.get(c, 0.0))) for p, c in
+                    (("loc.lrf_x_m", "lrf_mount_x_m"), ("loc.lrf_y_m", "lrf_mount_y_m"),
+                     ("loc.lrf_yaw_rad", "lrf_mount_yaw_rad")))
     ang = scans.start_angle_rad + scans.increment_rad * np.arange(scans.n_beams)
     out = []
     for i in range(0, len(scans.t_us), max(1, every)):
