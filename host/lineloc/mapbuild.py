@@ -88,6 +88,27 @@ class _Line:
         self.refit()
 
 
+def lrf_mount(log: RunLog) -> tuple[float, float, float]:
+    """The LRF mount (x, y, yaw) in the robot frame: the log's localizer parameters (loc.lrf_*:
+    an imported log), else the simulator's configuration, else the robot's origin."""
+    params = (log.meta.get("localizer") or {}).get("params") or {}
+    cfg = log.meta.get("sim_config_effective") or log.meta.get("sim_config") or {}
+    x, y, yaw = (float(params.get(p, cfg.get(c, 0.0))) for p, c in
+                 (("loc.lrf_x_m", "lrf_mount_x_m"), ("loc.lrf_y_m", "lrf_mount_y_m"),
+                  ("loc.lrf_yaw_rad", "lrf_mount_yaw_rad")))
+    return x, y, yaw
+
+
+def sensor_to_world(px: np.ndarray, py: np.ndarray, pose: tuple[float, float, float],
+                    mount: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """Points of the sensor frame through the mount and the robot's pose into the world."""
+    mx, my, myaw = mount
+    cm, sm = math.cos(myaw), math.sin(myaw)
+    qx, qy = mx + cm * px - sm * py, my + sm * px + cm * py
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    return pose[0] + c * qx - s * qy, pose[1] + s * qx + c * qy
+
+
 MAX_INTERP_GAP_US = 100_000  # a dense reference: interpolated between samples this close
 
 
@@ -117,8 +138,7 @@ def observed_segments(log: RunLog, cfg: BuildConfig) -> list[tuple[int, np.ndarr
     ex = LineExtractor()
     for name, value in lines_params.items():
         ex.set_param(name, value)
-    mx, my, myaw = (float(params.get(k, 0.0)) for k in ("loc.lrf_x_m", "loc.lrf_y_m",
-                                                        "loc.lrf_yaw_rad"))
+    mount = lrf_mount(log)
     tr = log.truth
     sc = log.scans
     out = []
@@ -132,15 +152,9 @@ def observed_segments(log: RunLog, cfg: BuildConfig) -> list[tuple[int, np.ndarr
             continue
         r = 0.001 * sc.range_mm[i].astype(np.float64)
         seg = ex.extract(r, sc.start_angle_rad, sc.increment_rad, status=sc.status[i]).segments
-        x0, y0, th0 = ref
-        c, s = math.cos(th0), math.sin(th0)
-        cm, sm = math.cos(myaw), math.sin(myaw)
-        for row in seg:
-            ends = []
-            for px, py in ((row[0], row[1]), (row[2], row[3])):
-                qx, qy = mx + cm * px - sm * py, my + sm * px + cm * py  # sensor -> robot
-                ends.append(np.array([x0 + c * qx - s * qy, y0 + s * qx + c * qy]))
-            out.append((i, ends[0], ends[1]))
+        wx, wy = sensor_to_world(seg[:, [0, 2]], seg[:, [1, 3]], ref, mount)
+        for j in range(len(seg)):
+            out.append((i, np.array([wx[j, 0], wy[j, 0]]), np.array([wx[j, 1], wy[j, 1]])))
     if used == 0:
         raise ValueError("no scan has a reference pose at its cycle")
     return out

@@ -39,9 +39,9 @@ def test_every_record_is_read() -> None:
 def test_the_first_scan_lies_on_the_walls() -> None:
     """Beam angles, the 4 deg mount and 30 mm offset, and the start pose, checked together: the
     points of the first scan (robot standing at the start) lie along the walls. Within 10 cm: the
-    scans put the walls 3-13 cm from where the start pose and the 2 m arena say (a shift of the
-    whole scan by about (+4.5, +9.5) cm: the reference's origin or the walls' inner faces are not
-    where the course's figures put them; docs/logs.md)."""
+    scans put the walls several cm from where the start pose and the 2 m arena say (the
+    reference's origin or the walls' inner faces are not where the course's figures put them;
+    docs/logs.md)."""
     log, _ = read_lego(MOTORS)
     sc = log.scans
     ok = sc.range_mm[0] > 0

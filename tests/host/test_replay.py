@@ -146,7 +146,7 @@ def test_cli_replay_map_file(
 
 
 def test_replay_warns_in_plain_words() -> None:
-    from lineloc.cli.replay import warnings
+    from lineloc.cli.replay import data_warnings as warnings
 
     assert warnings({"cycles": 700, "odom_rejected": 51}, 700, 10)[0].startswith(
         "warning: 51 odometry steps")

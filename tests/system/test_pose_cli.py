@@ -35,6 +35,20 @@ POSE_TOL_M = 1e-6  # float32 of the set pose: a free run does not move
 THETA_TOL_RAD = 1e-6
 CAN_TOL_M = 0.0005  # half a millimetre: the CAN pose signals' LSB
 CAN_TOL_RAD = 0.00005
+# Waits are counted in the firmware's own cycles (its telemetry), never in seconds; the wall
+# clock only stops a test whose firmware died or hangs, so a busy machine changes no verdict.
+CYCLES = 30  # a command takes effect at the next cycle: 30 are plenty
+STUCK_S = 120.0  # liveness backstop only
+CMD_TIMEOUT = "30"  # the CLI's own --timeout: it returns as soon as the robot answers
+
+
+def wait_for_paths(proc: subprocess.Popen[bytes], *paths: Path) -> None:
+    """Until the firmware has made its ptys (it dies: the test fails with its stderr)."""
+    end = time.monotonic() + STUCK_S
+    while not all(p.exists() for p in paths):
+        if proc.poll() is not None or time.monotonic() > end:
+            raise AssertionError(f"lineloc-fw did not come up: {proc.communicate()[1]!r}")
+        time.sleep(0.01)
 
 
 def room_map(path: Path) -> Path:
@@ -57,11 +71,7 @@ class Firmware:
         self.p = subprocess.Popen(
             [str(FW), "--hostlink-pty", str(self.hl), "--can", f"slcan-pty:{self.can}", *extra],
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        end = time.monotonic() + 10.0
-        while not (self.hl.exists() and self.can.exists()):
-            if self.p.poll() is not None or time.monotonic() > end:
-                raise AssertionError(f"lineloc-fw did not come up: {self.p.communicate()[1]!r}")
-            time.sleep(0.01)
+        wait_for_paths(self.p, self.hl, self.can)
 
     def stop(self) -> None:
         self.p.terminate()
@@ -77,24 +87,26 @@ class Firmware:
     def bus(self) -> list[str]:
         return ["-i", "slcan", "-c", str(self.can)]
 
-    def integ(self, until: object = None, timeout_s: float = 2.0) -> tuple[hl.Integ, hl.Pose]:
+    def integ(self, until: object = None) -> tuple[hl.Integ, hl.Pose]:
         """The next INTEG (and its cycle's POSE) from the hostlink for which until(integ) holds
-        (any one when until is None)."""
+        (any one when until is None), within CYCLES of the firmware's cycles."""
         from lineloc.links.serial_link import HostlinkClient, open_serial
 
         port = open_serial(str(self.hl))
         try:
             client = HostlinkClient(port)
             pose: hl.Pose | None = None
-            end = time.monotonic() + timeout_s
-            while time.monotonic() < end:
+            cycles = 0
+            end = time.monotonic() + STUCK_S
+            while cycles < CYCLES and time.monotonic() < end:
                 for m in client.read_messages(0.05):
                     if isinstance(m, hl.Pose):
                         pose = m
                     elif isinstance(m, hl.Integ) and pose is not None and pose.t_us == m.t_us:
+                        cycles += 1
                         if until is None or until(m):  # type: ignore[operator]
                             return m, pose
-            raise AssertionError("no INTEG from the firmware")
+            raise AssertionError(f"no matching INTEG in {cycles} cycles of the firmware")
         finally:
             port.close()
 
@@ -282,10 +294,15 @@ def test_raw_can_commands_refused_with_the_argument(fw: Firmware) -> None:
     with can.Bus(interface="slcan", channel=str(fw.can), bitrate=500000,
                  sleep_after_open=0) as bus:
         def ack(data: bytes, fid: int) -> dict[str, int]:
+            """The LocalizerCommandAck within CYCLES of the firmware's cycles (its 0x183
+            LocalizerIntegrity comes once a cycle)."""
             bus.send(can.Message(arbitration_id=fid, is_extended_id=False, data=data))
-            end = time.monotonic() + 2.0
-            while time.monotonic() < end:
+            cycles = 0
+            end = time.monotonic() + STUCK_S
+            while cycles < CYCLES and time.monotonic() < end:
                 m = bus.recv(timeout=0.1)
+                if m is not None and m.arbitration_id == 0x183:
+                    cycles += 1
                 if m is not None and m.arbitration_id == 0x615:
                     v = int.from_bytes(m.data, "little")  # docs/protocol/can.md, by hand
                     return {"kind": v & 0xF, "seq": (v >> 4) & 0xF,
@@ -327,10 +344,7 @@ def test_pose_set_over_socketcan(tmp_path: Path) -> None:
                          stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                          stderr=subprocess.PIPE)
     try:
-        end = time.monotonic() + 10.0
-        while not hlp.exists():
-            assert p.poll() is None and time.monotonic() < end
-            time.sleep(0.01)
+        wait_for_paths(p, hlp)
         rc, out, err = cli("pose", "set", "1", "1", "0", "-i", "socketcan", "-c", "vcan0")
         assert rc == 0 and "took effect" in out, err
     finally:
@@ -357,12 +371,14 @@ def test_a_version_1_robot_is_named_not_timed_out() -> None:
     t = threading.Thread(target=robot, daemon=True)
     t.start()
     try:
-        rc, out, err = cli("pose", "set", "1", "2", "0", "--no-wait", "--timeout", "0.3", "-p",
-                           os.ttyname(slave))
+        # a generous --timeout: the CLI says "version 1" as soon as such frames come
+        rc, out, err = cli("pose", "set", "1", "2", "0", "--no-wait", "--timeout", CMD_TIMEOUT,
+                           "-p", os.ttyname(slave))
         assert rc == 1, out
         assert "the robot speaks hostlink version 1, this lineloc speaks version 2" in err, err
         assert "update the firmware" in err
-        rc, out, err = cli("config", "get", "ts_s", "--timeout", "0.2", "-p", os.ttyname(slave))
+        rc, out, err = cli("config", "get", "ts_s", "--timeout", CMD_TIMEOUT, "-p",
+                           os.ttyname(slave))
         assert rc == 1 and "hostlink version 1" in err, err
     finally:
         stop.set()

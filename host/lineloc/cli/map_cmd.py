@@ -166,24 +166,18 @@ def _scan_points(log: object, every: int) -> np.ndarray:
         ref = getattr(log, "estimate", None)
     if scans is None or ref is None or len(ref) == 0 or scans.n_beams == 0:
         raise UserError("the log has no scans or no reference poses to place them")
-    meta = getattr(log, "meta", {}) or {}
-    # the LRF mount: the log's localizer parameters (loc.lrf_*: an imported log), else the
-    # simulator's configuration, else the robot's origin
-    params = (meta.get("localizer") or {}).get("params") or {}
-    cfg = meta.get("sim_config_effective") or meta.get("sim_config") or {}
-    mx, my, myaw = (float(params.get(p, cfg.get(c, 0.0))) for p, c in
-                    (("loc.lrf_x_m", "lrf_mount_x_m"), ("loc.lrf_y_m", "lrf_mount_y_m"),
-                     ("loc.lrf_yaw_rad", "lrf_mount_yaw_rad")))
+    from lineloc.mapbuild import lrf_mount, sensor_to_world
+
+    mount = lrf_mount(log)  # type: ignore[arg-type]
     ang = scans.start_angle_rad + scans.increment_rad * np.arange(scans.n_beams)
     out = []
     for i in range(0, len(scans.t_us), max(1, every)):
         ok = (scans.status[i] == 0) & (scans.range_mm[i] > 0)
         r = 0.001 * scans.range_mm[i][ok].astype(float)
-        a = ang[ok] + myaw
-        px, py = mx + r * np.cos(a), my + r * np.sin(a)
         k = min(int(np.searchsorted(ref.t_us, scans.t_us[i])), len(ref) - 1)
-        c, s = math.cos(ref.theta_rad[k]), math.sin(ref.theta_rad[k])
-        out.append(np.column_stack([ref.x_m[k] + c * px - s * py, ref.y_m[k] + s * px + c * py]))
+        pose = (float(ref.x_m[k]), float(ref.y_m[k]), float(ref.theta_rad[k]))
+        wx, wy = sensor_to_world(r * np.cos(ang[ok]), r * np.sin(ang[ok]), pose, mount)
+        out.append(np.column_stack([wx, wy]))
     return np.concatenate(out) if out else np.zeros((0, 2))
 
 

@@ -110,7 +110,7 @@ def check_sets(sets: dict[str, float]) -> None:
                             f"replay does not run; nothing would read it{hint}")
 
 
-def warnings(counters: dict[str, int], scans: int, unmatched: int) -> list[str]:
+def data_warnings(counters: dict[str, int], scans: int, unmatched: int) -> list[str]:
     """Plain words when the data contradicts the settings."""
     out = []
     cycles = max(1, int(counters.get("cycles", 0)))
@@ -217,7 +217,7 @@ def run(args: argparse.Namespace) -> int:
     cons = consistency(res.diagnostics, est_ref, truth, skip=10 if est_ref is res.estimate else 1)
     for line in consistency_lines(cons):
         print(line)
-    for line in warnings(dict(res.counters), cons.scans, cons.scans_without_pair):
+    for line in data_warnings(dict(res.counters), cons.scans, cons.scans_without_pair):
         print(line)
     series = integrity.series_from_result(res.estimate.t_us, res.integ, res.flags)
     figs = integrity.figures(series, res.estimate, truth, integrity.kidnap_of(log),

@@ -133,7 +133,10 @@ class HostlinkClient:
             got: list[hl.ParamResp] = []
             end = time.monotonic() + timeout_s
             while time.monotonic() < end:
-                for msg in self.read_messages(0.05):
+                msgs = self.read_messages(0.05)
+                if not msgs:
+                    self.check_version()  # a robot of another version never answers: say so now
+                for msg in msgs:
                     if isinstance(msg, hl.ParamResp) and msg.req_seq == seq and msg.op == req.op:
                         got.append(msg)
                         if req.op != hl.PARAM_LIST or msg.param_id == hl.PARAM_END:
@@ -161,7 +164,10 @@ class HostlinkClient:
         seq = self.send(cmd)
         end = time.monotonic() + timeout_s
         while time.monotonic() < end:
-            for msg in self.read_messages(0.05):
+            msgs = self.read_messages(0.05)
+            if not msgs:
+                self.check_version()  # a robot of another version never answers: say so now
+            for msg in msgs:
                 if isinstance(msg, hl.CmdResp) and msg.req_seq == seq:
                     return msg
                 if on_message is not None:
