@@ -7,6 +7,11 @@
 
 #include "lineloc/integrity.h"
 
+#define HALF_PI 1.5707963267948966
+
+/* a scan's evidence by length only (no directional sums) */
+#define SCAN_EV(wall, fused, n) {.wall_length_m = (wall), .fused_length_m = (fused), .n_wall_segments = (n)}
+
 #define MS 1000u /* us */
 
 typedef struct {
@@ -31,7 +36,7 @@ static void prv_fx(fx_t *f)
 static void prv_cycle(fx_t *f, double share, uint32_t period_ms)
 {
     f->t_us += (uint64_t)period_ms * MS;
-    lloc_integ_scan_t ev = {LLOC_R(6.0), (lloc_real_t)(6.0 * share), 3u};
+    lloc_integ_scan_t ev = SCAN_EV(LLOC_R(6.0), (lloc_real_t)(6.0 * share), 3u);
     if (share < 0.0) {
         ev.n_wall_segments = 0u;
         ev.wall_length_m = LLOC_R(0.0);
@@ -189,7 +194,7 @@ static void test_no_walls_in_view_is_no_evidence(void **state)
     const uint32_t before = f.m.bad_ms;
     for (int i = 0; i < 100; ++i) {
         f.t_us += 100u * MS;
-        const lloc_integ_scan_t one = {LLOC_R(5.0), LLOC_R(0.0), 1u};
+        const lloc_integ_scan_t one = SCAN_EV(LLOC_R(5.0), LLOC_R(0.0), 1u);
         lloc_integ_scan(&f.m, &f.cfg, f.t_us, &one);
         lloc_integ_cycle(&f.m, &f.cfg, f.P);
         prv_cycle(&f, -1.0, 100u);
@@ -382,19 +387,164 @@ static void test_forced_lost_and_bad_evidence(void **state)
     assert_int_equal(f.m.lost_count, 1u);
     /* NaN lengths, a fused length above the wall length, time going backwards: no crash, clamped */
     prv_fx(&f);
-    const lloc_integ_scan_t nan_ev = {LLOC_R(NAN), LLOC_R(1.0), 3u};
+    const lloc_integ_scan_t nan_ev = SCAN_EV(LLOC_R(NAN), LLOC_R(1.0), 3u);
     lloc_integ_scan(&f.m, &f.cfg, f.t_us, &nan_ev);
     assert_near(f.m.explained_share, -1.0, 0.0);  /* no walls: no evidence */
-    const lloc_integ_scan_t over = {LLOC_R(1.0), LLOC_R(5.0), 3u};
+    const lloc_integ_scan_t over = SCAN_EV(LLOC_R(1.0), LLOC_R(5.0), 3u);
     lloc_integ_scan(&f.m, &f.cfg, f.t_us, &over);
     assert_near(f.m.explained_share, 1.0, 0.0);
-    const lloc_integ_scan_t nan_fused = {LLOC_R(1.0), LLOC_R(NAN), 3u};
+    const lloc_integ_scan_t nan_fused = SCAN_EV(LLOC_R(1.0), LLOC_R(NAN), 3u);
     lloc_integ_scan(&f.m, &f.cfg, f.t_us, &nan_fused);
     assert_near(f.m.explained_share, 0.0, 0.0);
     lloc_integ_scan(&f.m, &f.cfg, f.t_us - 5000000u, &nan_fused);
     assert_int_equal(f.m.bad_ms, 0u);
     assert_string_equal(lloc_integ_state_str(LLOC_INTEG_LOST), "LOST");
     assert_string_equal(lloc_integ_state_str(7u), "?");
+}
+
+/* Adds a wall of len_m whose normal points at normal_rad, agreeing (fused) or contradicting. */
+static void prv_add_wall(lloc_integ_scan_t *ev, double normal_rad, double len_m, bool agrees)
+{
+    const double nx = cos(normal_rad), ny = sin(normal_rad);
+    const lloc_real_t nn[3] = {(lloc_real_t)(len_m * nx * nx), (lloc_real_t)(len_m * nx * ny),
+                               (lloc_real_t)(len_m * ny * ny)};
+    ev->wall_length_m += (lloc_real_t)len_m;
+    ev->n_wall_segments++;
+    for (int q = 0; q < 3; ++q) {
+        ev->wall_nn[q] += nn[q];
+        if (agrees) {
+            ev->fused_nn[q] += nn[q];
+        }
+    }
+    if (agrees) {
+        ev->fused_length_m += (lloc_real_t)len_m;
+    }
+}
+
+/* make soak, seed 1, cycle 975 868: the estimate 0.97 m off along the x walls of the 5 m x 4 m
+ * room. The two walls along x (normal y, 4.9 m and 1.8 m) are fused, the 3.93 m wall across x
+ * (normal x) contradicts: 63 % of the length is explained, a good scan by length, and three of them
+ * took the monitor back to TRACKING 0.97 m off. Across x nothing is explained: such a scan is not
+ * good, only in between, so DEGRADED after lost_after_ms and never TRACKING again; not LOST (an
+ * open door the map holds shut leaves one direction unexplained too: reloc-eval, door open). */
+static void test_offset_along_the_walls_is_seen_across_them(void **state)
+{
+    (void)state;
+    for (int turn = 0; turn < 12; ++turn) {  /* any heading of the robot: the frame does not matter */
+        const double rot = turn * 0.29;
+        lloc_integ_scan_t ev;
+        memset(&ev, 0, sizeof ev);
+        prv_add_wall(&ev, rot + HALF_PI, 4.9, true);
+        prv_add_wall(&ev, rot - HALF_PI, 1.8, true);
+        prv_add_wall(&ev, rot, 3.93, false);
+        assert_true(ev.fused_length_m / ev.wall_length_m > 0.6);  /* good by length alone */
+        const lloc_real_t across = lloc_integ_dir_share(&ev, LLOC_R(0.5));
+        assert_true(across >= LLOC_R(0.0) && across < LLOC_R(0.1));
+        fx_t f;
+        prv_fx(&f);
+        int ms;
+        int degraded_ms = -1;
+        for (ms = 100; ms <= 30000; ms += 100) {
+            f.t_us += 100u * MS;
+            lloc_integ_scan(&f.m, &f.cfg, f.t_us, &ev);
+            lloc_integ_cycle(&f.m, &f.cfg, f.P);
+            if (degraded_ms < 0 && f.m.state == LLOC_INTEG_DEGRADED) {
+                degraded_ms = ms;
+            }
+            if (degraded_ms >= 0) {
+                assert_int_equal(f.m.state, LLOC_INTEG_DEGRADED);  /* for good, with its reason */
+                assert_true((f.m.reasons & LLOC_INTEG_R_UNEXPLAINED) != 0u);
+            }
+        }
+        assert_in_range(degraded_ms, 1000, 1200);  /* lost_after_ms after the first such scan */
+        assert_true(f.m.explained_share > LLOC_R(0.6));  /* the share of the lengths, as reported */
+    }
+}
+
+/* What is not evidence across: a corridor's two 10 m walls fused and a 1 m wall across it that the
+ * map does not hold (a cart, an unmapped door): 5 % of the wall faces x, below the 20 % a direction
+ * needs. The scan stays good and TRACKING stays. No walls, NaN sums: -1 (no directional evidence). */
+static void test_too_little_wall_across_is_no_evidence(void **state)
+{
+    (void)state;
+    lloc_integ_scan_t ev;
+    memset(&ev, 0, sizeof ev);
+    prv_add_wall(&ev, HALF_PI, 10.0, true);
+    prv_add_wall(&ev, -HALF_PI, 10.0, true);
+    prv_add_wall(&ev, 0.0, 1.0, false);
+    assert_true(lloc_integ_dir_share(&ev, LLOC_R(0.5)) > LLOC_R(0.9));
+    fx_t f;
+    prv_fx(&f);
+    for (int i = 0; i < 100; ++i) {
+        f.t_us += 100u * MS;
+        lloc_integ_scan(&f.m, &f.cfg, f.t_us, &ev);
+        lloc_integ_cycle(&f.m, &f.cfg, f.P);
+        assert_int_equal(f.m.state, LLOC_INTEG_TRACKING);
+    }
+    /* walls across both ways, a third of the x wall contradicting: a person's shadow is short, a
+     * cabinet long; share 0.67 across x, good */
+    memset(&ev, 0, sizeof ev);
+    prv_add_wall(&ev, HALF_PI, 4.0, true);
+    prv_add_wall(&ev, 0.0, 2.0, true);
+    prv_add_wall(&ev, 0.0, 1.0, false);
+    const lloc_real_t across = lloc_integ_dir_share(&ev, LLOC_R(0.5));
+    assert_true(across > LLOC_R(0.6) && across < LLOC_R(0.7));
+    memset(&ev, 0, sizeof ev);
+    assert_near(lloc_integ_dir_share(&ev, LLOC_R(0.5)), -1.0, 0.0);
+    ev.wall_length_m = LLOC_R(4.0);
+    ev.wall_nn[0] = LLOC_R(NAN);
+    ev.wall_nn[2] = LLOC_R(4.0);
+    ev.fused_nn[2] = LLOC_R(NAN);
+    const lloc_real_t nan_share = lloc_integ_dir_share(&ev, LLOC_R(0.5));
+    assert_true(nan_share == LLOC_R(-1.0) || (nan_share >= LLOC_R(0.0) && nan_share <= LLOC_R(1.0)));
+}
+
+/* make soak seed 4, cycle 202 172: a kidnap, four bad scans (the run 300 ms, not yet DEGRADED by
+ * itself), then the LRF silent for seconds. The camera's headings were rejected (DEGRADED, heading)
+ * and then accepted again: the monitor went TRACKING 0.6 m off with no good scan since. With an
+ * open run of bad scans only good scans end DEGRADED. */
+static void test_degraded_with_an_open_bad_run_waits_for_good_scans(void **state)
+{
+    (void)state;
+    fx_t f;
+    prv_fx(&f);
+    for (int i = 0; i < 3; ++i) {
+        prv_cycle(&f, 0.0, 100u);  /* bad, 200 ms < degraded_after_ms */
+    }
+    assert_int_equal(f.m.state, LLOC_INTEG_TRACKING);
+    for (uint16_t i = 0; i < f.cfg.heading_reject_count; ++i) {
+        lloc_integ_heading(&f.m, &f.cfg, 0u);
+    }
+    f.t_us += 100u * MS;
+    lloc_integ_cycle(&f.m, &f.cfg, f.P);  /* the LRF silent from here */
+    assert_int_equal(f.m.state, LLOC_INTEG_DEGRADED);
+    assert_int_equal(f.m.reasons, LLOC_INTEG_R_HEADING);
+    lloc_integ_heading(&f.m, &f.cfg, 1u);
+    for (int i = 0; i < 50; ++i) {  /* 5 s of camera agreeing, no scans */
+        lloc_integ_heading(&f.m, &f.cfg, 1u);
+        f.t_us += 100u * MS;
+        lloc_integ_cycle(&f.m, &f.cfg, f.P);
+        assert_int_equal(f.m.state, LLOC_INTEG_DEGRADED);
+        assert_true((f.m.reasons & LLOC_INTEG_R_UNEXPLAINED) != 0u);
+        assert_true((f.m.reasons & LLOC_INTEG_R_HEADING) == 0u);  /* that reason is over */
+    }
+    for (uint16_t i = 0; i < f.cfg.good_after_scans; ++i) {
+        assert_int_equal(f.m.state, LLOC_INTEG_DEGRADED);
+        prv_cycle(&f, 1.0, 100u);
+    }
+    assert_int_equal(f.m.state, LLOC_INTEG_TRACKING);
+    assert_int_equal(f.m.reasons, 0u);
+    /* without the open run (a good scan last), the camera's reason ends with the camera's */
+    for (uint16_t i = 0; i < f.cfg.heading_reject_count; ++i) {
+        lloc_integ_heading(&f.m, &f.cfg, 0u);
+    }
+    f.t_us += 100u * MS;
+    lloc_integ_cycle(&f.m, &f.cfg, f.P);
+    assert_int_equal(f.m.state, LLOC_INTEG_DEGRADED);
+    lloc_integ_heading(&f.m, &f.cfg, 1u);
+    f.t_us += 100u * MS;
+    lloc_integ_cycle(&f.m, &f.cfg, f.P);
+    assert_int_equal(f.m.state, LLOC_INTEG_TRACKING);
 }
 
 int main(void)
@@ -410,6 +560,9 @@ int main(void)
         cmocka_unit_test(test_camera_disagreement_halves_the_time_to_lost),
         cmocka_unit_test(test_covariance_growth_degrades),
         cmocka_unit_test(test_forced_lost_and_bad_evidence),
+        cmocka_unit_test(test_offset_along_the_walls_is_seen_across_them),
+        cmocka_unit_test(test_too_little_wall_across_is_no_evidence),
+        cmocka_unit_test(test_degraded_with_an_open_bad_run_waits_for_good_scans),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

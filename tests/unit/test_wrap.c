@@ -14,6 +14,9 @@
 #include "lineloc/localizer.h"
 #include "lineloc/map.h"
 
+/* a scan's evidence by length only (no directional sums) */
+#define SCAN_EV(wall, fused, n) {.wall_length_m = (wall), .fused_length_m = (fused), .n_wall_segments = (n)}
+
 #define PI_D 3.14159265358979323846
 #define DEG_D (PI_D / 180.0)
 #define TRACK_M 0.6
@@ -332,8 +335,8 @@ static void test_integrity_runs_saturate(void **state)
     lloc_integ_t m;
     lloc_integ_init(&m);
     const lloc_real_t P[9] = {LLOC_R(1e-4), 0, 0, 0, LLOC_R(1e-4), 0, 0, 0, LLOC_R(1e-4)};
-    const lloc_integ_scan_t good = {LLOC_R(4.0), LLOC_R(4.0), 3u};
-    const lloc_integ_scan_t bad = {LLOC_R(4.0), LLOC_R(0.0), 3u};
+    const lloc_integ_scan_t good = SCAN_EV(LLOC_R(4.0), LLOC_R(4.0), 3u);
+    const lloc_integ_scan_t bad = SCAN_EV(LLOC_R(4.0), LLOC_R(0.0), 3u);
     /* good scans in a row: at UINT16_MAX they stay there (a wrap to 0 would count as none) */
     m.good_scans = UINT16_MAX - 1u;
     lloc_integ_scan(&m, &cfg, 1000000u, &good);
@@ -379,8 +382,8 @@ static void test_integrity_nis_degraded_waits_for_good_scans(void **state)
     lloc_integ_t m;
     lloc_integ_init(&m);
     const lloc_real_t P[9] = {LLOC_R(1e-4), 0, 0, 0, LLOC_R(1e-4), 0, 0, 0, LLOC_R(1e-4)};
-    const lloc_integ_scan_t good = {LLOC_R(4.0), LLOC_R(4.0), 3u};
-    const lloc_integ_scan_t between = {LLOC_R(4.0), LLOC_R(1.8), 3u};  /* share 0.45 */
+    const lloc_integ_scan_t good = SCAN_EV(LLOC_R(4.0), LLOC_R(4.0), 3u);
+    const lloc_integ_scan_t between = SCAN_EV(LLOC_R(4.0), LLOC_R(1.8), 3u);  /* share 0.45 */
     uint64_t t = 1000000u;
     for (int k = 0; k < 5; ++k, t += 100000u) {
         lloc_integ_scan(&m, &cfg, t, &good);

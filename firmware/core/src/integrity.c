@@ -106,6 +106,45 @@ lloc_real_t lloc_integ_ray_hit(const lloc_point_t *o, const lloc_point_t *m, con
     return hit ? best : LLOC_R(-1.0);
 }
 
+/* cos 2phi, sin 2phi for phi = k * 22.5 deg, k = 0..7 (half a turn: u and -u are one direction) */
+static const lloc_real_t k_dir_c2s2[8][2] = {
+    {LLOC_R(1.0), LLOC_R(0.0)},                          {LLOC_R(0.70710678), LLOC_R(0.70710678)},
+    {LLOC_R(0.0), LLOC_R(1.0)},                          {LLOC_R(-0.70710678), LLOC_R(0.70710678)},
+    {LLOC_R(-1.0), LLOC_R(0.0)},                         {LLOC_R(-0.70710678), LLOC_R(-0.70710678)},
+    {LLOC_R(0.0), LLOC_R(-1.0)},                         {LLOC_R(0.70710678), LLOC_R(-0.70710678)},
+};
+
+/* u^T A u for u = (cos phi, sin phi) and A = (xx, xy, yy) */
+static lloc_real_t prv_quad(const lloc_real_t *a, const lloc_real_t *c2s2)
+{
+    return LLOC_R(0.5) * (a[0] + a[2]) + LLOC_R(0.5) * (a[0] - a[2]) * c2s2[0] + a[1] * c2s2[1];
+}
+
+lloc_real_t lloc_integ_dir_share(const lloc_integ_scan_t *ev, lloc_real_t min_wall_length_m)
+{
+    lloc_real_t floor_m = LLOC_INTEG_DIR_MIN_SHARE * ev->wall_length_m;
+    if (!(floor_m >= min_wall_length_m)) {
+        floor_m = min_wall_length_m;  /* (also for a NaN length) */
+    }
+    lloc_real_t worst = LLOC_R(-1.0);
+    for (size_t k = 0; k < 8u; ++k) {
+        const lloc_real_t all = prv_quad(ev->wall_nn, k_dir_c2s2[k]);
+        if (!(all >= floor_m)) {
+            continue;  /* too little wall faces this way to say anything (or NaN) */
+        }
+        lloc_real_t share = prv_quad(ev->fused_nn, k_dir_c2s2[k]) / all;
+        if (!lloc_isfinite(share) || share < LLOC_R(0.0)) {
+            share = LLOC_R(0.0);
+        } else if (share > LLOC_R(1.0)) {
+            share = LLOC_R(1.0);
+        }
+        if (worst < LLOC_R(0.0) || share < worst) {
+            worst = share;
+        }
+    }
+    return worst;
+}
+
 static void prv_forget(lloc_integ_t *m)
 {
     m->good_scans = 0u;
@@ -182,7 +221,13 @@ void lloc_integ_scan(lloc_integ_t *m, const lloc_integ_cfg_t *cfg, uint64_t t_us
         share = LLOC_R(1.0);
     }
     m->explained_share = share;
-    if (share >= cfg->good_share) {
+    /* a scan that leaves one direction unexplained is not good, however much of its length is (a
+     * pose off along two walls: make soak, docs/integrity.md); it is not bad either (an open door
+     * the map holds shut leaves one direction unexplained too, and a search there would be a false
+     * alarm): in between */
+    const lloc_real_t across = lloc_integ_dir_share(ev, cfg->min_wall_length_m);
+    const bool one_way_unexplained = across >= LLOC_R(0.0) && across < cfg->good_share;
+    if (share >= cfg->good_share && !one_way_unexplained) {
         m->bad_run = LLOC_INTEG_RUN_NONE;
         m->bad_ms = 0u;
         if (m->good_scans < UINT16_MAX) {
@@ -277,6 +322,13 @@ void lloc_integ_cycle(lloc_integ_t *m, const lloc_integ_cfg_t *cfg, const lloc_r
         (uint8_t)(m->reasons & (LLOC_INTEG_R_RECOVERED | LLOC_INTEG_R_UNEXPLAINED | LLOC_INTEG_R_NIS));
     if (m->state == LLOC_INTEG_DEGRADED && m->good_scans < cfg->good_after_scans) {
         why |= sticky;
+        if (m->bad_run != LLOC_INTEG_RUN_NONE) {
+            /* the last scans with walls disagreed and no good one came since: whatever made it
+             * DEGRADED (the camera, P), it stays until good scans (make soak seed 4: a kidnap, four
+             * bad scans, then the LRF silent; the camera accepted again and it went TRACKING
+             * 0.6 m off) */
+            why |= LLOC_INTEG_R_UNEXPLAINED;
+        }
     } else {
         why = (uint8_t)(why & ~LLOC_INTEG_R_RECOVERED);
     }

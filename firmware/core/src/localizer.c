@@ -326,7 +326,8 @@ static void prv_scan_evidence(lloc_localizer_t *loc, const lloc_pose_t *pose, co
     const lloc_real_t sn = LLOC_SIN(pose->theta_rad);
     const lloc_point_t o = {pose->x_m + c * sensor->x_m - sn * sensor->y_m,
                             pose->y_m + sn * sensor->x_m + c * sensor->y_m};
-    lloc_integ_scan_t ev = {LLOC_R(0.0), LLOC_R(0.0), 0u};
+    lloc_integ_scan_t ev;
+    (void)memset(&ev, 0, sizeof ev);
     uint32_t fused_bits[(LLOC_LOC_MAX_SEGMENTS + 31u) / 32u] = {0u};  /* one pass over the updates */
     for (uint16_t k = 0; k < diag->n_updates; ++k) {
         const uint16_t li = diag->upd[k].local_idx;
@@ -372,8 +373,16 @@ static void prv_scan_evidence(lloc_localizer_t *loc, const lloc_pose_t *pose, co
                 agrees = LLOC_FABS(d_psi) <= LLOC_R(2.0) * ic->agree_angle_rad;  /* lines: angles mod pi */
             }
         }
+        /* len n n^T, n = (-dy, dx) / len: which way this wall faces (the robot's frame serves) */
+        const lloc_real_t nn[3] = {dy * dy / len, -dx * dy / len, dx * dx / len};
         ev.wall_length_m += len;
         ev.n_wall_segments++;
+        for (size_t q = 0; q < 3u; ++q) {
+            ev.wall_nn[q] += nn[q];
+            if (agrees) {
+                ev.fused_nn[q] += nn[q];
+            }
+        }
         if (agrees) {
             ev.fused_length_m += len;
         }

@@ -20,7 +20,8 @@
  *     min_explained_share is bad, one at or above good_share good, one between neither. A run of
  *     bad scans, timed on the scans' clock, makes DEGRADED after degraded_after_ms and LOST after
  *     lost_after_ms (the run's length from its first bad scan to its last scan; a good scan ends
- *     it, one in between does not).
+ *     it, one in between does not). A scan that leaves one direction unexplained (its share across
+ *     that direction, lloc_integ_dir_share, below good_share) is at best in between.
  *   - windowed NIS: the mean NIS of the last LLOC_CFG_INTEG_WINDOW line updates (accepted or not,
  *     each capped at nis_cap) above nis_mean_max: DEGRADED (consistently large innovations that the
  *     gate still lets through: a slow drift, a map a little wrong).
@@ -30,7 +31,8 @@
  *     after lost_after_ms / 2 (two independent sensors disagree with the estimate).
  *   - P: sqrt of the largest eigenvalue of P's position block above max_sigma_xy_m, or sigma_theta
  *     above max_sigma_theta_rad: DEGRADED (the estimate is honest but no longer useful).
- * DEGRADED returns to TRACKING after good_after_scans good scans in a row (and no other reason).
+ * DEGRADED returns to TRACKING after good_after_scans good scans in a row (and no other reason);
+ * while a run of bad or in-between scans is open, no reason ends before them (UNEXPLAINED stays).
  * LOST is left only by a new pose: a global localization that was accepted (then DEGRADED until
  * good scans confirm it) or a pose set from the host.
  *
@@ -91,7 +93,24 @@ typedef struct {
     lloc_real_t wall_length_m;      /**< length of the agreeing and the contradicting segments */
     lloc_real_t fused_length_m;     /**< of the agreeing ones */
     uint16_t n_wall_segments;       /**< how many segments that is */
+    /** sum of length * n n^T over the agreeing and contradicting segments (n: the unit normal, in any
+     *  one frame; xx, xy, yy), m: how much wall faces each direction. All zero: no directional
+     *  evidence (only the share of the lengths counts) */
+    lloc_real_t wall_nn[3];
+    lloc_real_t fused_nn[3];        /**< ... over the agreeing ones */
 } lloc_integ_scan_t;
+
+/** A direction is evidence of its own when at least this share of the scan's wall length faces it
+ *  (sum len (n.u)^2, and at least min_wall_length_m): lloc_integ_dir_share. */
+#define LLOC_INTEG_DIR_MIN_SHARE LLOC_R(0.2)
+
+/**
+ * The smallest explained share over the directions u of the plane with enough wall facing them:
+ * sum_fused len (n.u)^2 / sum_all len (n.u)^2, sampled every 22.5 degrees. A pose off along a wall
+ * leaves the walls parallel to the offset explained and those across it contradicted: its share of
+ * the lengths can look good, its share across the offset is 0. -1 when no direction has enough wall.
+ */
+lloc_real_t lloc_integ_dir_share(const lloc_integ_scan_t *ev, lloc_real_t min_wall_length_m);
 
 /**
  * Where the ray from o through m (the middle of a segment, both world frame) first meets one of the
