@@ -206,30 +206,6 @@ static void prv_cycle(lloc_app_t *app)
     lloc_hal_led_set(lrf_ok ? (app->stats.cycles & 1u) != 0u : app->stats.cycles % 10u == 0u);
 }
 
-void lloc_app_grid_restart(lloc_app_t *app, uint64_t now)
-{
-    const uint32_t cycle_us = app->loc.cfg.app.cycle_us;
-    app->next_cycle_us = (now / cycle_us + 1u) * cycle_us;
-}
-
-bool lloc_app_uart_drain(lloc_app_t *app, lloc_hal_uart_t uart, lloc_app_feed_fn feed)
-{
-    size_t total = 0u;
-    while (total < LLOC_APP_MAX_UART_BYTES_PER_POLL) {
-        size_t cap = LLOC_APP_MAX_UART_BYTES_PER_POLL - total;
-        if (cap > sizeof app->rx_chunk) {
-            cap = sizeof app->rx_chunk;
-        }
-        const size_t n = lloc_hal_uart_read(uart, app->rx_chunk, cap);
-        if (n == 0u) {
-            break;
-        }
-        total += n;
-        feed(app, app->rx_chunk, n);
-    }
-    return total >= LLOC_APP_MAX_UART_BYTES_PER_POLL;
-}
-
 void lloc_app_poll(lloc_app_t *app)
 {
     if (app == NULL || !app->started) {

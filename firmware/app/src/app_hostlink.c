@@ -1,6 +1,6 @@
 /* The hostlink: per-cycle telemetry in the capture's order (docs/sil.md), STATUS once per second,
- * parameter requests and commands with their answers, log lines; whole frames through a byte ring
- * (docs/app.md, "Hostlink"). */
+ * parameter requests, commands and map requests with their answers (docs/app.md, "Hostlink").
+ * Frames go out through app_hl_tx.c (the ring, log lines, parameter answers). */
 #include <string.h>
 
 #include "app_priv.h"
@@ -15,118 +15,7 @@ void lloc_app_hl_start(lloc_app_t *app)
     app->hl_ring.len = 0u;
 }
 
-/* ---- the ring ---------------------------------------------------------------------------- */
-
-static void prv_ring_put(lloc_app_ring_t *r, const uint8_t *p, size_t n)
-{
-    size_t tail = ((size_t)r->head + r->len) % LLOC_CFG_APP_HOST_TX_RING;
-    for (size_t i = 0; i < n; ++i) {
-        r->buf[tail] = p[i];
-        tail = tail + 1u == LLOC_CFG_APP_HOST_TX_RING ? 0u : tail + 1u;
-    }
-    r->len = (uint16_t)(r->len + n);
-}
-
-void lloc_app_hl_flush(lloc_app_t *app)
-{
-    lloc_app_ring_t *r = &app->hl_ring;
-    /* at most two contiguous pieces (before and after the wrap) */
-    for (unsigned k = 0; k < 2u && r->len > 0u; ++k) {
-        size_t piece = LLOC_CFG_APP_HOST_TX_RING - r->head;
-        if (piece > r->len) {
-            piece = r->len;
-        }
-        const size_t w = lloc_hal_uart_write(LLOC_HAL_UART_HOST, &r->buf[r->head], piece);
-        const size_t taken = w < piece ? w : piece;
-        r->head = (uint16_t)(((size_t)r->head + taken) % LLOC_CFG_APP_HOST_TX_RING);
-        r->len = (uint16_t)(r->len - taken);
-        if (taken < piece) {
-            break;  /* the HAL is full: the rest goes in a later poll */
-        }
-    }
-}
-
-void lloc_app_hl_send(lloc_app_t *app)
-{
-    size_t n = 0u;
-    if (lloc_hostlink_tx_msg(&app->hl_tx, &app->hl_msg, app->hl_frame, sizeof app->hl_frame, &n) != LLOC_OK) {
-        return;  /* counted in hl_tx.errors (a message outside its layout: a bug, not traffic) */
-    }
-    if (LLOC_CFG_APP_HOST_TX_RING - app->hl_ring.len < n) {
-        lloc_app_hl_flush(app);  /* make room if the HAL takes some now */
-    }
-    if (LLOC_CFG_APP_HOST_TX_RING - app->hl_ring.len < n) {
-        app->stats.hl_tx_dropped++;  /* its seq is used: the host counts the gap as lost */
-        return;
-    }
-    prv_ring_put(&app->hl_ring, app->hl_frame, n);
-    app->stats.hl_tx_frames++;
-}
-
-/* ---- log lines --------------------------------------------------------------------------- */
-
-static size_t prv_append(char *dst, size_t at, size_t cap, const char *s)
-{
-    for (; s != NULL && *s != '\0' && at < cap; ++s) {
-        dst[at++] = *s;
-    }
-    return at;
-}
-
-void lloc_app_hl_log(lloc_app_t *app, uint8_t level, const char *text, const char *arg, bool with_num, uint32_t num)
-{
-    lloc_hl_log_t *lg = &app->hl_msg.u.log;
-    memset(lg, 0, sizeof *lg);
-    app->hl_msg.type = LLOC_HL_LOG;
-    lg->t_us = (uint32_t)lloc_hal_time_us();
-    lg->level = level;
-    size_t at = prv_append(lg->text, 0u, LLOC_HL_LOG_MAX_TEXT, text);
-    at = prv_append(lg->text, at, LLOC_HL_LOG_MAX_TEXT, arg);
-    if (with_num) {
-        char digits[11];
-        size_t nd = 0u;
-        do {
-            digits[nd++] = (char)('0' + num % 10u);
-            num /= 10u;
-        } while (num != 0u && nd < sizeof digits);
-        at = prv_append(lg->text, at, LLOC_HL_LOG_MAX_TEXT, " ");
-        while (nd > 0u && at < LLOC_HL_LOG_MAX_TEXT) {
-            lg->text[at++] = digits[--nd];
-        }
-    }
-    lg->n = (uint8_t)at;
-    lloc_app_hl_send(app);
-}
-
-/* ---- parameters -------------------------------------------------------------------------- */
-
-void lloc_app_hl_param_resp(lloc_app_t *app, uint16_t req_seq, uint8_t op, uint16_t id, lloc_status_t result)
-{
-    lloc_hl_param_resp_t *r = &app->hl_msg.u.param_resp;
-    memset(r, 0, sizeof *r);
-    app->hl_msg.type = LLOC_HL_PARAM_RESP;
-    r->req_seq = req_seq;
-    r->op = op;
-    r->param_id = id;
-    r->result = (int16_t)result;
-    lloc_param_value_t v;
-    if (id != 0u && id != LLOC_HL_PARAM_END && lloc_params_get(&app->cfg, id, &v) == LLOC_OK) {
-        lloc_app_param_to_hl(&v, &r->value);
-    }
-    lloc_app_hl_send(app);
-}
-
-void lloc_app_hl_param_list(lloc_app_t *app, uint16_t req_seq, uint16_t first_id)
-{
-    const size_t n = lloc_params_count();
-    for (size_t i = 0; i < n; ++i) {
-        const lloc_param_desc_t *d = lloc_params_at(i);
-        if (d != NULL && d->id >= first_id) {
-            lloc_app_hl_param_resp(app, req_seq, LLOC_HL_PARAM_LIST, d->id, LLOC_OK);
-        }
-    }
-    lloc_app_hl_param_resp(app, req_seq, LLOC_HL_PARAM_LIST, LLOC_HL_PARAM_END, LLOC_OK);
-}
+/* ---- requests ----------------------------------------------------------------------------- */
 
 static void prv_param_req(lloc_app_t *app, uint16_t req_seq, const lloc_hl_param_req_t *rq)
 {
