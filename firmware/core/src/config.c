@@ -28,11 +28,6 @@ void lloc_app_cfg_default(lloc_app_cfg_t *cfg)
     cfg->lrf_latency_us = 30000u;            /* sweep-to-output delay, docs/sim.md "Timing" */
 }
 
-static bool prv_in_abs(lloc_real_t x, lloc_real_t lim)
-{
-    return x >= -lim && x <= lim;  /* false for NaN */
-}
-
 lloc_status_t lloc_app_cfg_validate(const lloc_app_cfg_t *cfg, const char **bad_field)
 {
     const char *bad = NULL;
@@ -42,11 +37,11 @@ lloc_status_t lloc_app_cfg_validate(const lloc_app_cfg_t *cfg, const char **bad_
     const uint32_t b = cfg->lrf_baud;
     if (cfg->cycle_us < LLOC_APP_MIN_CYCLE_US || cfg->cycle_us > LLOC_APP_MAX_CYCLE_US) {
         bad = "app.cycle_us";
-    } else if (!prv_in_abs(cfg->x0_m, LLOC_APP_MAX_POSE0_M)) {
+    } else if (!lloc_in_abs(cfg->x0_m, LLOC_APP_MAX_POSE0_M)) {
         bad = "app.x0_m";
-    } else if (!prv_in_abs(cfg->y0_m, LLOC_APP_MAX_POSE0_M)) {
+    } else if (!lloc_in_abs(cfg->y0_m, LLOC_APP_MAX_POSE0_M)) {
         bad = "app.y0_m";
-    } else if (!prv_in_abs(cfg->theta0_rad, LLOC_R(3.14159265))) {
+    } else if (!lloc_in_abs(cfg->theta0_rad, LLOC_R(3.14159265))) {
         bad = "app.theta0_rad";
     } else if (cfg->telemetry > 1u) {
         bad = "app.telemetry";

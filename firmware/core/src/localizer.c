@@ -4,55 +4,6 @@
 
 #include <string.h>
 
-void lloc_loc_cfg_default(lloc_loc_cfg_t *cfg)
-{
-    cfg->mode = LLOC_LOC_MODE_LRF_CAMERA;  /* the paper's full system */
-    cfg->map_source = LLOC_LOC_MAP_FIRST_SCAN;  /* paper §III.A.2 */
-    cfg->latency_comp = 1u;
-    cfg->max_scan_age_us = 200000u;     /* two LMS scans at 75 Hz plus transfer: anything older is history */
-    cfg->max_heading_age_us = 300000u;  /* three cycles: the camera node may lag behind the LRF */
-    cfg->lrf_x_m = LLOC_R(0.0);
-    cfg->lrf_y_m = LLOC_R(0.0);
-    cfg->lrf_yaw_rad = LLOC_R(0.0);
-    cfg->start_unknown = 0u;
-    cfg->reloc_auto = 1u;
-}
-
-static bool prv_in(lloc_real_t x, lloc_real_t lim) { return x >= -lim && x <= lim; }  /* NaN fails */
-
-lloc_status_t lloc_loc_cfg_validate(const lloc_loc_cfg_t *cfg, const char **bad_field)
-{
-    const char *bad = NULL;
-    if (cfg == NULL) {
-        return LLOC_ERR_ARG;
-    }
-    if (cfg->mode > LLOC_LOC_MODE_LRF_CAMERA) {
-        bad = "loc.mode";
-    } else if (cfg->map_source > LLOC_LOC_MAP_GIVEN) {
-        bad = "loc.map_source";
-    } else if (cfg->latency_comp > 1u) {
-        bad = "loc.latency_comp";
-    } else if (cfg->max_scan_age_us < LLOC_LOC_MIN_AGE_US || cfg->max_scan_age_us > LLOC_LOC_MAX_AGE_US) {
-        bad = "loc.max_scan_age_us";
-    } else if (cfg->max_heading_age_us < LLOC_LOC_MIN_AGE_US || cfg->max_heading_age_us > LLOC_LOC_MAX_AGE_US) {
-        bad = "loc.max_heading_age_us";
-    } else if (!prv_in(cfg->lrf_x_m, LLOC_LOC_MAX_MOUNT_M)) {
-        bad = "loc.lrf_x_m";
-    } else if (!prv_in(cfg->lrf_y_m, LLOC_LOC_MAX_MOUNT_M)) {
-        bad = "loc.lrf_y_m";
-    } else if (!prv_in(cfg->lrf_yaw_rad, LLOC_LOC_MAX_YAW_RAD)) {
-        bad = "loc.lrf_yaw_rad";
-    } else if (cfg->start_unknown > 1u) {
-        bad = "loc.start_unknown";
-    } else if (cfg->reloc_auto > 1u) {
-        bad = "loc.reloc_auto";
-    }
-    if (bad_field != NULL) {
-        *bad_field = bad;
-    }
-    return bad == NULL ? LLOC_OK : LLOC_ERR_RANGE;
-}
-
 static void prv_become_lost(lloc_localizer_t *loc, uint8_t reason, bool was_lost);
 static void prv_search_start(lloc_localizer_t *loc);
 
@@ -216,8 +167,8 @@ lloc_status_t lloc_loc_set_pose(lloc_localizer_t *loc, const lloc_pose_t *pose, 
         return LLOC_ERR_NONFINITE;
     }
     if (!(sigma_xy_m > LLOC_R(0.0)) || sigma_xy_m > LLOC_R(1000.0) || !(sigma_theta_rad > LLOC_R(0.0)) ||
-        sigma_theta_rad > LLOC_R(3.14159265) || !prv_in(pose->x_m, LLOC_APP_MAX_POSE0_M) ||
-        !prv_in(pose->y_m, LLOC_APP_MAX_POSE0_M)) {
+        sigma_theta_rad > LLOC_R(3.14159265) || !lloc_in_abs(pose->x_m, LLOC_APP_MAX_POSE0_M) ||
+        !lloc_in_abs(pose->y_m, LLOC_APP_MAX_POSE0_M)) {
         return LLOC_ERR_RANGE;
     }
     loc->pending_pose = *pose;

@@ -113,6 +113,9 @@ typedef float lloc_real_t;
 /** True when x is neither NaN nor +-Inf. */
 static inline bool lloc_isfinite(lloc_real_t x) { return isfinite(x) != 0; }
 
+/** True when -lim <= x <= lim; false for NaN (the range checks of the configuration). */
+static inline bool lloc_in_abs(lloc_real_t x, lloc_real_t lim) { return x >= -lim && x <= lim; }
+
 /** Wrap an angle to (-pi, pi]. Non-finite input is returned unchanged. Exact enough for every angle
  * the core computes; beyond about 2e9 rad (float) one turn is below the input's
  * resolution and the result may lie outside (-pi, pi]: a caller taking angles from outside checks
