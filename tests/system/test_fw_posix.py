@@ -464,6 +464,38 @@ def test_flash_file_in_use_is_refused(procs: list[Lockstep], tmp_path: Path) -> 
     fw.quit()
 
 
+# the config flash and the map store are one bank-file module (bank_file.c): the same rules, each
+# message with its own option
+BANK_FILES = [("--flash", 2 * BANK_SIZE, "flash image"),
+              ("--map-store", 2 * 3 * 131072, "map store")]
+
+
+@pytest.mark.parametrize("opt, size, noun", BANK_FILES)
+def test_bank_file_of_the_wrong_size_is_refused_with_its_option(tmp_path: Path, opt: str, size: int,
+                                                                noun: str) -> None:
+    f = tmp_path / "bank.bin"
+    f.write_bytes(b"\xff" * 1000)
+    r = run_fw(opt, str(f), "--plant", "stdio")
+    assert r.returncode == 2
+    assert r.stderr.decode().splitlines()[-1] == (
+        f"lineloc-fw: error: {opt} {f}: size 1000 bytes, expected {size} (2 banks of {size // 2}); "
+        f"not a lineloc-fw {noun}?")
+    assert f.read_bytes() == b"\xff" * 1000
+
+
+@pytest.mark.parametrize("opt, size, noun", BANK_FILES)
+def test_bank_file_created_erased_then_in_use(procs: list[Lockstep], tmp_path: Path, opt: str,
+                                              size: int, noun: str) -> None:
+    f = tmp_path / "bank.bin"
+    fw = start(procs, opt, str(f))
+    assert f.read_bytes() == b"\xff" * size
+    r = run_fw(opt, str(f), "--plant", "stdio")
+    assert r.returncode == 2
+    assert r.stderr.decode().splitlines()[-1].startswith(
+        f"lineloc-fw: error: {opt} {f}: in use by another process (")
+    fw.quit()
+
+
 def test_set_refusals_name_the_parameter() -> None:
     r = run_fw("--set", "odom.track_m=99", "--plant", "stdio")
     assert r.returncode == 2

@@ -12,8 +12,6 @@
 
 #include "lineloc/slcan.h"
 
-#define PRV_RXQ 256u  /* received frames waiting for lloc_hal_can_recv */
-
 static lloc_posix_can_mode_t prv_mode;
 static lloc_posix_chan_t prv_chan;
 static char prv_what[LLOC_POSIX_PATH_MAX + 16u];
@@ -25,10 +23,6 @@ static const lloc_slcan_adapter_cfg_t prv_ad_cfg = {
     .serial = "LL01",
 };
 
-static lloc_hal_can_frame_t prv_q[PRV_RXQ];
-static size_t prv_q_head;
-static size_t prv_q_count;
-static uint32_t prv_q_dropped;
 static uint32_t prv_rtr_ignored;  /* remote frames from the host: the HAL frame has no RTR bit */
 static uint32_t prv_tx_frames;
 
@@ -41,17 +35,6 @@ uint32_t lloc_posix_can_take_tx_frames(void)
     const uint32_t n = prv_tx_frames;
     prv_tx_frames = 0u;
     return n;
-}
-
-void lloc_posix_can_rx_push(const lloc_hal_can_frame_t *f)
-{
-    if (prv_q_count >= PRV_RXQ) {
-        prv_q_dropped++;
-        prv_ad.status_flags |= (uint8_t)(LLOC_SLCAN_F_OVERRUN | LLOC_SLCAN_F_RX_FULL);
-        return;
-    }
-    prv_q[(prv_q_head + prv_q_count) % PRV_RXQ] = *f;
-    prv_q_count++;
 }
 
 static void prv_reply(const char *s, size_t n)
@@ -86,7 +69,9 @@ void lloc_posix_slcan_sink(void *ctx, const uint8_t *p, size_t n)
                     f.id = sf->id | (sf->ext ? LLOC_HAL_CAN_EFF : 0u);
                     f.dlc = sf->dlc;
                     memcpy(f.data, sf->data, sizeof(f.data));
-                    lloc_posix_can_rx_push(&f);
+                    if (!lloc_posix_can_rx_push(&f)) {
+                        prv_ad.status_flags |= (uint8_t)(LLOC_SLCAN_F_OVERRUN | LLOC_SLCAN_F_RX_FULL);
+                    }
                 }
             }
         } else if (lloc_slcan_adapter_reject(&prv_ad, reply, sizeof(reply), &len) != LLOC_OK) {
@@ -145,9 +130,10 @@ void lloc_posix_can_log_stats(void)
     if (prv_mode == LLOC_POSIX_CAN_NONE) {
         return;
     }
-    if (prv_q_dropped != 0u || prv_rtr_ignored != 0u) {
+    const uint32_t dropped = lloc_posix_can_rx_dropped();
+    if (dropped != 0u || prv_rtr_ignored != 0u) {
         lloc_posix_log("%s: %u received frames dropped (queue full), %u remote frames ignored", prv_what,
-                       prv_q_dropped, prv_rtr_ignored);
+                       dropped, prv_rtr_ignored);
     }
     if (prv_mode == LLOC_POSIX_CAN_SLCAN && (prv_rx.cnt.bad != 0u || prv_rx.cnt.too_long != 0u)) {
         lloc_posix_log("%s: slcan lines refused: %u malformed, %u too long; %u commands answered BEL", prv_what,
@@ -157,13 +143,7 @@ void lloc_posix_can_log_stats(void)
 
 bool lloc_hal_can_recv(lloc_hal_can_frame_t *f)
 {
-    if (f == NULL || prv_q_count == 0u) {
-        return false;
-    }
-    *f = prv_q[prv_q_head];
-    prv_q_head = (prv_q_head + 1u) % PRV_RXQ;
-    prv_q_count--;
-    return true;
+    return f != NULL && lloc_posix_can_rx_pop(f);
 }
 
 lloc_status_t lloc_hal_can_send(const lloc_hal_can_frame_t *f)

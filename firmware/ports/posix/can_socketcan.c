@@ -91,7 +91,7 @@ static int prv_read_one(char *err, size_t errlen)
     }
     f.dlc = cf.len;
     memcpy(f.data, cf.data, 8u);
-    lloc_posix_can_rx_push(&f);
+    (void)lloc_posix_can_rx_push(&f);  /* a full queue counts the frame as dropped */
     return 1;
 }
 

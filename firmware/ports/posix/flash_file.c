@@ -1,158 +1,71 @@
-/* posix port: the config flash as a file of two banks (--flash FILE), or in RAM without a file.
- * NOR semantics as on the real part: erase sets a whole bank to 0xFF; a write may only clear bits
- * (1 -> 0), and a write that would set one is refused (LLOC_ERR_IO) with nothing changed. The file
- * is created erased when missing and locked against a second lineloc-fw on the same file. Every
- * erase and write goes to the file before the call returns, so a killed firmware leaves the file
- * exactly as far as the last completed call (what config_store's power-loss design expects). */
+/* posix port: the HAL's two flashes as bank files (bank_file.c). The config flash (--flash FILE):
+ * two banks of an STM32F4 16 KiB sector each, erased whole. The map flash (--map-store FILE): laid
+ * out as the STM32F407's map region (docs/targets.md), two banks of three 128 KiB sectors, an erase
+ * clears whole sectors; its image is what the map store reads in place (and the localizer uses)
+ * through lloc_hal_map_flash_base(), as on a target with memory-mapped flash. Without a file the
+ * banks are erased RAM that does not persist. */
 #include "posix_port.h"
 
-#include <errno.h>
-#include <fcntl.h>
-#include <stdio.h>
-#include <string.h>
-#include <sys/stat.h>
-#include <unistd.h>
-
 #define PRV_BANKS 2u
-#define PRV_SIZE (PRV_BANKS * LLOC_POSIX_FLASH_BANK_SIZE)
 
-static int prv_fd = -1;
-static uint8_t prv_ram[PRV_SIZE];   /* the image (a copy of the file when there is one) */
-static bool prv_ready;
+static _Alignas(8) uint8_t prv_cfg_ram[PRV_BANKS * LLOC_POSIX_FLASH_BANK_SIZE];
+static _Alignas(8) uint8_t prv_map_ram[PRV_BANKS * LLOC_POSIX_MAP_BANK_SIZE];
 
-static bool prv_pwrite_all(uint32_t off, const uint8_t *src, uint32_t n)
-{
-    uint32_t done = 0u;
-    while (done < n) { /* bounded: each pass writes > 0 bytes or fails */
-        const ssize_t w = pwrite(prv_fd, src + done, n - done, (off_t)(off + done));
-        if (w < 0 && errno == EINTR) {
-            continue;
-        }
-        if (w <= 0) {
-            return false;
-        }
-        done += (uint32_t)w;
-    }
-    return true;
-}
+static lloc_posix_bankfile_t prv_cfg = {
+    .option = "--flash", .name = "flash", .noun = "flash image", .ram = prv_cfg_ram,
+    .bank_size = LLOC_POSIX_FLASH_BANK_SIZE, .sector_size = LLOC_POSIX_FLASH_BANK_SIZE, .banks = PRV_BANKS,
+    .log_erase = false,  /* every config save erases a bank: routine */
+    .fd = -1, .ready = false,
+};
+static lloc_posix_bankfile_t prv_map = {
+    .option = "--map-store", .name = "map flash", .noun = "map store", .ram = prv_map_ram,
+    .bank_size = LLOC_POSIX_MAP_BANK_SIZE, .sector_size = LLOC_POSIX_MAP_SECTOR, .banks = PRV_BANKS,
+    .log_erase = true,  /* on a target an upload's erase stalls the robot for seconds: say when */
+    .fd = -1, .ready = false,
+};
+
+/* ---- the config flash ------------------------------------------------------------------------- */
 
 bool lloc_posix_flash_open(const char *path, char *err, size_t errlen)
 {
-    memset(prv_ram, 0xFF, sizeof(prv_ram));
-    prv_ready = true;
-    if (path == NULL) {
-        return true;
-    }
-    prv_fd = open(path, O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-    if (prv_fd < 0) {
-        (void)snprintf(err, errlen, "--flash %s: %s", path, strerror(errno));
-        return false;
-    }
-    struct flock lk;
-    memset(&lk, 0, sizeof(lk));
-    lk.l_type = F_WRLCK;
-    lk.l_whence = SEEK_SET;
-    if (fcntl(prv_fd, F_SETLK, &lk) != 0) {
-        (void)snprintf(err, errlen, "--flash %s: in use by another process (%s)", path, strerror(errno));
-        lloc_posix_flash_close();
-        return false;
-    }
-    struct stat st;
-    if (fstat(prv_fd, &st) != 0) {
-        (void)snprintf(err, errlen, "--flash %s: %s", path, strerror(errno));
-        lloc_posix_flash_close();
-        return false;
-    }
-    if (st.st_size == 0) {
-        if (!prv_pwrite_all(0u, prv_ram, PRV_SIZE) || fsync(prv_fd) != 0) {
-            (void)snprintf(err, errlen, "--flash %s: cannot create the erased image: %s", path, strerror(errno));
-            lloc_posix_flash_close();
-            return false;
-        }
-        lloc_posix_log("--flash %s: created, %u banks of %u bytes, erased", path, PRV_BANKS,
-                       LLOC_POSIX_FLASH_BANK_SIZE);
-        return true;
-    }
-    if (st.st_size != (off_t)PRV_SIZE) {
-        (void)snprintf(err, errlen, "--flash %s: size %lld bytes, expected %u (%u banks of %u); not a lineloc-fw flash image?",
-                       path, (long long)st.st_size, PRV_SIZE, PRV_BANKS, LLOC_POSIX_FLASH_BANK_SIZE);
-        lloc_posix_flash_close();
-        return false;
-    }
-    uint32_t done = 0u;
-    while (done < PRV_SIZE) {
-        const ssize_t r = pread(prv_fd, prv_ram + done, PRV_SIZE - done, (off_t)done);
-        if (r < 0 && errno == EINTR) {
-            continue;
-        }
-        if (r <= 0) {
-            (void)snprintf(err, errlen, "--flash %s: read: %s", path, r < 0 ? strerror(errno) : "short file");
-            lloc_posix_flash_close();
-            return false;
-        }
-        done += (uint32_t)r;
-    }
-    return true;
+    return lloc_posix_bankfile_open(&prv_cfg, path, err, errlen);
 }
 
-void lloc_posix_flash_close(void)
-{
-    if (prv_fd >= 0) {
-        (void)fsync(prv_fd);
-        (void)close(prv_fd); /* also drops the lock */
-        prv_fd = -1;
-    }
-}
+void lloc_posix_flash_close(void) { lloc_posix_bankfile_close(&prv_cfg); }
 
 uint32_t lloc_hal_flash_bank_size(void) { return LLOC_POSIX_FLASH_BANK_SIZE; }
 
-static bool prv_range_ok(uint8_t bank, uint32_t offset, uint32_t n)
-{
-    return prv_ready && bank < PRV_BANKS && offset <= LLOC_POSIX_FLASH_BANK_SIZE &&
-           n <= LLOC_POSIX_FLASH_BANK_SIZE - offset;
-}
-
 lloc_status_t lloc_hal_flash_erase(uint8_t bank)
 {
-    if (!prv_range_ok(bank, 0u, 0u)) {
-        return LLOC_ERR_ARG;
-    }
-    const uint32_t base = (uint32_t)bank * LLOC_POSIX_FLASH_BANK_SIZE;
-    memset(&prv_ram[base], 0xFF, LLOC_POSIX_FLASH_BANK_SIZE);
-    if (prv_fd >= 0 && !prv_pwrite_all(base, &prv_ram[base], LLOC_POSIX_FLASH_BANK_SIZE)) {
-        lloc_posix_log("flash: erase bank %u: %s", bank, strerror(errno));
-        return LLOC_ERR_IO;
-    }
-    return LLOC_OK;
+    return lloc_posix_bankfile_erase(&prv_cfg, bank, LLOC_POSIX_FLASH_BANK_SIZE);
 }
 
 lloc_status_t lloc_hal_flash_write(uint8_t bank, uint32_t offset, const uint8_t *src, uint32_t n)
 {
-    if (src == NULL || !prv_range_ok(bank, offset, n)) {
-        return LLOC_ERR_ARG;
-    }
-    const uint32_t base = (uint32_t)bank * LLOC_POSIX_FLASH_BANK_SIZE + offset;
-    for (uint32_t i = 0u; i < n; i++) {
-        if ((prv_ram[base + i] & src[i]) != src[i]) {
-            lloc_posix_log("flash: write bank %u offset %u: byte %u would set bits (0x%02X over 0x%02X): "
-                           "refused, erase first",
-                           bank, offset, offset + i, src[i], prv_ram[base + i]);
-            return LLOC_ERR_IO;
-        }
-    }
-    memcpy(&prv_ram[base], src, n);
-    if (prv_fd >= 0 && !prv_pwrite_all(base, src, n)) {
-        lloc_posix_log("flash: write bank %u: %s", bank, strerror(errno));
-        return LLOC_ERR_IO;
-    }
-    return LLOC_OK;
+    return lloc_posix_bankfile_write(&prv_cfg, bank, offset, src, n);
 }
 
 lloc_status_t lloc_hal_flash_read(uint8_t bank, uint32_t offset, uint8_t *dst, uint32_t n)
 {
-    if (dst == NULL || !prv_range_ok(bank, offset, n)) {
-        return LLOC_ERR_ARG;
-    }
-    memcpy(dst, &prv_ram[(uint32_t)bank * LLOC_POSIX_FLASH_BANK_SIZE + offset], n);
-    return LLOC_OK;
+    return lloc_posix_bankfile_read(&prv_cfg, bank, offset, dst, n);
+}
+
+/* ---- the map flash ---------------------------------------------------------------------------- */
+
+bool lloc_posix_map_flash_open(const char *path, char *err, size_t errlen)
+{
+    return lloc_posix_bankfile_open(&prv_map, path, err, errlen);
+}
+
+void lloc_posix_map_flash_close(void) { lloc_posix_bankfile_close(&prv_map); }
+
+uint32_t lloc_hal_map_flash_bank_size(void) { return LLOC_POSIX_MAP_BANK_SIZE; }
+
+const uint8_t *lloc_hal_map_flash_base(uint8_t bank) { return lloc_posix_bankfile_base(&prv_map, bank); }
+
+lloc_status_t lloc_hal_map_flash_erase(uint8_t bank, uint32_t n) { return lloc_posix_bankfile_erase(&prv_map, bank, n); }
+
+lloc_status_t lloc_hal_map_flash_write(uint8_t bank, uint32_t offset, const uint8_t *src, uint32_t n)
+{
+    return lloc_posix_bankfile_write(&prv_map, bank, offset, src, n);
 }

@@ -52,19 +52,6 @@ static const char prv_usage[] =
     "A --lrf or --hostlink device that fails while running (EIO, hang-up, unplugged) is not an\n"
     "exit: the line goes down and is reopened with backoff (docs/reliability.md).\n";
 
-void lloc_posix_log(const char *fmt, ...)
-{
-    char buf[1024];
-    va_list ap;
-    va_start(ap, fmt);
-    const int n = vsnprintf(buf, sizeof(buf), fmt, ap);
-    va_end(ap);
-    if (n < 0) {
-        return;
-    }
-    (void)fprintf(stderr, "lineloc-fw: %s\n", buf);
-}
-
 static void prv_on_signal(int sig) { prv_signal = sig; }
 
 static void prv_cleanup(void)

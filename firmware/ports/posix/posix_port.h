@@ -1,7 +1,13 @@
 /**
  * @file posix_port.h
- * Internal interface between the files of the posix SIL port (main.c wiring, hal_posix.c,
- * uart_posix.c, can_slcan.c, can_socketcan.c, flash_file.c). Not part of the HAL contract.
+ * Internal interface between the files of the posix SIL port. Not part of the HAL contract.
+ *
+ * Calls run one way (docs/sil.md, "Port files"): main.c (options, wiring, the loops) calls the
+ * devices, and they never call main.c back. The devices: uart_posix.c (the byte channels and the
+ * two UARTs), can_slcan.c (the HAL CAN, slcan or) -> can_socketcan.c, flash_file.c (the two
+ * flashes) -> bank_file.c, hal_posix.c (time, encoders, LED), map_file.c (--map). Below them all:
+ * posix_log.c (the log line) and can_rxq.c (the frames both CAN backends receive).
+ * tools/lint/call_cycles.py (make lint-c) fails on a cycle between files.
  *
  * Errors at this level are reported as text: functions that can fail fill a caller buffer with a
  * message in the `--option ARG: reason` form that main() prints after "lineloc-fw: error: ".
@@ -121,12 +127,18 @@ lloc_posix_can_mode_t lloc_posix_can_mode(void);
 lloc_posix_chan_t *lloc_posix_can_chan(void);
 /** Sink for bytes from the slcan host: parses lines, answers commands, queues frames. */
 void lloc_posix_slcan_sink(void *ctx, const uint8_t *p, size_t n);
-/** Queue a frame received from the bus for lloc_hal_can_recv (used by both backends). */
-void lloc_posix_can_rx_push(const lloc_hal_can_frame_t *f);
 /** Log the CAN counters that are not zero (at exit). */
 void lloc_posix_can_log_stats(void);
 /** Frames written to the bus this step (socketcan; reset by the call). */
 uint32_t lloc_posix_can_take_tx_frames(void);
+
+/* the received frames (can_rxq.c), filled by both backends */
+/** Queue a frame received from the bus for lloc_hal_can_recv. false: the queue is full, the frame
+ * is dropped and counted (lloc_posix_can_rx_dropped). */
+bool lloc_posix_can_rx_push(const lloc_hal_can_frame_t *f);
+/** The oldest queued frame into *f; false when none waits. */
+bool lloc_posix_can_rx_pop(lloc_hal_can_frame_t *f);
+uint32_t lloc_posix_can_rx_dropped(void);
 
 /* socketcan backend (can_socketcan.c) */
 bool lloc_posix_socketcan_open(const char *iface, char *err, size_t errlen);
@@ -147,19 +159,47 @@ void lloc_posix_set_encoder_bits(uint8_t bits);
 /** True when the app has set the LED (for a log line on change). */
 bool lloc_posix_led(void);
 
-/* ---- flash (flash_file.c) --------------------------------------------------------------------- */
+/* ---- bank files: flash banks in RAM mirrored to a file (bank_file.c) --------------------------- */
 
-#define LLOC_POSIX_FLASH_BANK_SIZE 16384u  /**< an STM32F4 16 KiB sector per bank */
+/** One emulated flash: the caller provides the image and the constants, the module the rest. */
+typedef struct {
+    const char *option;    /**< "--flash": starts every message about the file */
+    const char *name;      /**< "flash": starts the run-time log lines */
+    const char *noun;      /**< "flash image": what a file of the wrong size is said not to be */
+    uint8_t *ram;          /**< banks * bank_size bytes: the image (a copy of the file when there is one) */
+    uint32_t bank_size;
+    uint32_t sector_size;  /**< the erase unit; divides bank_size */
+    uint8_t banks;
+    bool log_erase;        /**< log every erase */
+    int fd;                /**< -1: no file (initialise so) */
+    bool ready;            /**< opened, with or without a file */
+} lloc_posix_bankfile_t;
 
-/** path NULL: an erased RAM flash that does not persist. */
-bool lloc_posix_flash_open(const char *path, char *err, size_t errlen);
+/** Erase the image; with a path, open (created erased when missing), lock and read the file.
+ * path NULL: the image only, nothing persists. false with err "OPTION PATH: reason". */
+bool lloc_posix_bankfile_open(lloc_posix_bankfile_t *bf, const char *path, char *err, size_t errlen);
+/** Sync and close the file (drops the lock); the image stays. */
+void lloc_posix_bankfile_close(lloc_posix_bankfile_t *bf);
+/** The image of a bank (NULL for a bank that does not exist). */
+const uint8_t *lloc_posix_bankfile_base(const lloc_posix_bankfile_t *bf, uint8_t bank);
+/** Erase the sectors that hold the first n bytes of bank. LLOC_ERR_ARG, LLOC_ERR_IO (the file). */
+lloc_status_t lloc_posix_bankfile_erase(lloc_posix_bankfile_t *bf, uint8_t bank, uint32_t n);
+/** Program n bytes; LLOC_ERR_IO (nothing changed) when one would set a bit, or the file failed. */
+lloc_status_t lloc_posix_bankfile_write(lloc_posix_bankfile_t *bf, uint8_t bank, uint32_t offset, const uint8_t *src,
+                                        uint32_t n);
+lloc_status_t lloc_posix_bankfile_read(const lloc_posix_bankfile_t *bf, uint8_t bank, uint32_t offset, uint8_t *dst,
+                                       uint32_t n);
 
-/* ---- map flash (map_flash_file.c: --map-store FILE) ------------------------------------------- */
+/* ---- the HAL's flashes as bank files (flash_file.c) -------------------------------------------- */
 
-#define LLOC_POSIX_MAP_SECTOR    131072u  /**< an STM32F407 128 KiB sector */
+#define LLOC_POSIX_FLASH_BANK_SIZE 16384u  /**< config flash: an STM32F4 16 KiB sector per bank */
+#define LLOC_POSIX_MAP_SECTOR    131072u  /**< map flash: an STM32F407 128 KiB sector */
 #define LLOC_POSIX_MAP_BANK_SIZE (3u * LLOC_POSIX_MAP_SECTOR)  /**< as the F4's map banks */
 
-/** path NULL: erased RAM banks that do not persist. */
+/** --flash FILE; path NULL: an erased RAM flash that does not persist. */
+bool lloc_posix_flash_open(const char *path, char *err, size_t errlen);
+void lloc_posix_flash_close(void);
+/** --map-store FILE; path NULL: erased RAM banks that do not persist. */
 bool lloc_posix_map_flash_open(const char *path, char *err, size_t errlen);
 void lloc_posix_map_flash_close(void);
 
@@ -168,9 +208,8 @@ void lloc_posix_map_flash_close(void);
 /** Read a "lineloc-map 1" text file into *map (emptied first). false with err set on a file that
  * cannot be read, a bad header, a malformed or refused line (its number given) or too many lines. */
 bool lloc_posix_map_load(const char *path, lloc_map_t *map, char *err, size_t errlen);
-void lloc_posix_flash_close(void);
 
-/* ---- log (main.c) ----------------------------------------------------------------------------- */
+/* ---- log (posix_log.c) ------------------------------------------------------------------------- */
 
 /** printf-style line on stderr, prefixed "lineloc-fw: " (never on stdout). */
 void lloc_posix_log(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
