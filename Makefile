@@ -6,7 +6,7 @@
 #   make evaluate the C core on the public real logs (DATA=../shared/data) -> docs/results/real-data.md
 #   make lib      the C core as shared libraries for the host tool (float and double builds)
 #   make fw-posix the firmware's posix SIL port, build/fw/posix/lineloc-fw
-#   make lint-c   static analysis of the C firmware: cppcheck, clang-tidy, MISRA C:2012 (docs/misra.md)
+#   make lint-c   static analysis of the C firmware: cppcheck, clang-tidy, MISRA C:2012, call cycles (docs/misra.md)
 #   make firmware the STM32F407 and STM32F103 images (arm-none-eabi-gcc), sizes and budgets
 #   make fuzz     every parser and loader under libFuzzer, FUZZ_SECONDS each (docs/fuzzing.md)
 # BUILD and VENV may be overridden (parallel work in one tree: `make test-c BUILD=build/mine`).
@@ -254,6 +254,16 @@ FIRMWARE_CHECKS  :=
 TARGET_TESTS     :=
 ARM_PREFIX ?= arm-none-eabi-
 -include $(sort $(wildcard firmware/ports/*/port.mk)) $(wildcard tests/target/target.mk)
+
+# --- calls run one way (STYLE.md; docs/misra.md "Static analysis"): no two files of a program call
+# each other, directly or round a circle. The file-level graph from the objects' symbols (nm) of
+# every link: the posix firmware, the host library and, where the cross compiler is installed,
+# both STM32 images (LTO objects, read by the toolchain's nm). tools/lint_c.sh call-cycles runs it.
+ARM_CC_OK := $(shell command -v $(ARM_PREFIX)gcc 2>/dev/null)
+.PHONY: call-cycles
+call-cycles: $(FW_POSIX_OBJ) $(F32_OBJ) $(if $(ARM_CC_OK),$(F1_OBJ) $(F4_OBJ))
+	@python3 tools/lint/call_cycles.py --group posix $(FW_POSIX_OBJ) --group host-lib $(F32_OBJ) \
+	    $(if $(ARM_CC_OK),--nm $(ARM_PREFIX)nm --group stm32f1 $(F1_OBJ) --group stm32f4 $(F4_OBJ))
 
 # --- fuzzing (docs/fuzzing.md): libFuzzer harnesses of every parser and loader ----------------
 include tools/fuzz/fuzz.mk

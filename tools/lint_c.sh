@@ -3,7 +3,9 @@
 #   tools/lint_c.sh cppcheck     cppcheck on every build configuration (posix float, double, stm32f4, stm32f1)
 #   tools/lint_c.sh clang-tidy   clang-tidy (.clang-tidy) on core, drivers, app and the posix port
 #   tools/lint_c.sh misra        the MISRA C:2012 check of core + drivers (tools/misra_report.py --check)
-#   tools/lint_c.sh all          the three
+#   tools/lint_c.sh call-cycles  calls run one way: no cycle in the file-level call graph of any program
+#                                (tools/lint/call_cycles.py via `make call-cycles`, which makes the objects)
+#   tools/lint_c.sh all          the four
 # Each fails (exit 1) on any finding that is not suppressed with its reason. BUILD (default build)
 # holds the logs and caches under $BUILD/lint. Needs cppcheck and clang-tidy (make apt installs them).
 set -uo pipefail
@@ -120,17 +122,26 @@ run_misra() {
     python3 tools/misra_report.py --check --build "$build"
 }
 
+# --- call cycles -------------------------------------------------------------------------------
+# The graph comes from the objects of the real builds, so make brings them up to date first (after
+# make test or make fw-posix there is nothing to do); only the checker's own lines are printed.
+run_call_cycles() {
+    "${MAKE:-make}" --no-print-directory -s -j"$JOBS" BUILD="$build" SAY=@true call-cycles
+}
+
 mode=${1:-all}
 case "$mode" in
 cppcheck) run_cppcheck ;;
 clang-tidy) run_clang_tidy ;;
 misra) run_misra ;;
+call-cycles) run_call_cycles ;;
 all)
     rc=0
     run_cppcheck || rc=1
     run_clang_tidy || rc=1
     run_misra || rc=1
+    run_call_cycles || rc=1
     exit "$rc"
     ;;
-*) echo "usage: tools/lint_c.sh cppcheck|clang-tidy|misra|all" >&2; exit 2 ;;
+*) echo "usage: tools/lint_c.sh cppcheck|clang-tidy|misra|call-cycles|all" >&2; exit 2 ;;
 esac

@@ -144,9 +144,9 @@ DEVIATIONS = {
 STATIC_ANALYSIS = """
 ## Static analysis
 
-`make lint-c` runs three checks; `make test` and `make lint` run the same three, each a pass/fail
-line of the summary (`cppcheck`, `clang-tidy`, `misra`). Any finding fails unless it is fixed or
-suppressed with its reason. Tools: Debian 12's cppcheck 2.10 and clang-tidy 14 (`make apt`,
+`make lint-c` runs four checks; `make test` and `make lint` run the same four, each a pass/fail
+line of the summary (`cppcheck`, `clang-tidy`, `misra`, `call-cycles`). Any finding fails unless
+it is fixed or suppressed with its reason. Tools: Debian 12's cppcheck 2.10 and clang-tidy 14 (`make apt`,
 `tools/bootstrap.sh --lint`, installs them). Logs: `$BUILD/lint/`.
 
 | check | what it runs | configuration | suppressions (each with its reason) |
@@ -154,12 +154,15 @@ suppressed with its reason. Tools: Debian 12's cppcheck 2.10 and clang-tidy 14 (
 | cppcheck | `--enable=warning,style,performance,portability`, four runs: the posix SIL build (float), the double build, stm32f4 and stm32f1 (their caps force-included as in port.mk); core, drivers, app, the ports, host/csrc | `tools/lint_c.sh` | `tools/lint/cppcheck-suppressions.txt`; inline `cppcheck-suppress id ; reason` at the line |
 | clang-tidy | bugprone, cert, clang-analyzer, misc, readability, with the Makefile's warning flags; core, drivers (without the generated CAN code), app, posix port | `.clang-tidy` (the checks left out and why) | `NOLINT(check)` with its reason at the line; `tools/lint/clang-tidy-suppressions.txt` for files under edit elsewhere |
 | misra | cppcheck's MISRA C:2012 addon on core and drivers | `tools/misra_report.py` | the deviations below (per rule, with the files they cover) |
+| call-cycles | calls run one way: the file-level graph of each program (file A uses file B when a symbol A leaves undefined is defined by B, from `nm` of the objects) has no cycle; the posix firmware, the host library, the stm32f1 and stm32f4 images (LTO objects, the toolchain's nm; where arm-none-eabi-gcc is installed); a cycle fails, printed as the files round it with the symbols of each step | `tools/lint/call_cycles.py`, `make call-cycles` (makes the objects first) | none: move the shared helper into a file below both (docs/app.md, "Sources and layers") |
 
-Run one: `tools/lint_c.sh cppcheck|clang-tidy|misra` (about 25 s, 2 min and 1 min on this
-2-core machine). Rewrite this page: `make misra-report`.
+Run one: `tools/lint_c.sh cppcheck|clang-tidy|misra|call-cycles` (about 25 s, 2 min, 1 min and
+10 s on this 2-core machine, the last with the objects built). Rewrite this page: `make misra-report`.
 
 What is enforced: cppcheck and clang-tidy clean; MISRA mandatory and required rules clean or
-deviated below (a finding outside its deviation's files fails); advisory rules counted.
+deviated below (a finding outside its deviation's files fails); advisory rules counted; no call
+cycle between files. The call graph sees what the linker sees: calls through function pointers
+(the callbacks a lower layer is handed) and static inline functions of headers are not in it.
 
 Not covered yet: clang-tidy on the stm32 ports (their register and vector-table layouts are
 32-bit; on the host's 64-bit target clang-tidy misreads them: cppcheck checks them) and on the

@@ -4,7 +4,7 @@
 # cmocka binaries run with TAP output; each "ok"/"not ok" line counts. A binary that exits
 # non-zero without reporting a failure (a sanitizer abort, a crash) counts as one more failure.
 # pytest results come from its JUnit XML; ruff, mypy and the C static analysis (cppcheck,
-# clang-tidy, misra: tools/lint_c.sh) count as one check each; each libFuzzer harness
+# clang-tidy, misra, call-cycles: tools/lint_c.sh) count as one check each; each libFuzzer harness
 # ($BUILD/fuzz/bin, tools/fuzz/run.sh test: its regression inputs, then FUZZ_TEST_SECONDS of
 # fuzzing) counts as one check.
 set -uo pipefail
@@ -113,6 +113,7 @@ if [ "$mode" = all ] || [ "$mode" = lint ]; then
     run_check cppcheck env BUILD="$build" tools/lint_c.sh cppcheck
     run_check clang-tidy env BUILD="$build" tools/lint_c.sh clang-tidy
     run_check misra env BUILD="$build" tools/lint_c.sh misra
+    run_check call-cycles env BUILD="$build" tools/lint_c.sh call-cycles
 fi
 
 if [ ${#failures[@]} -gt 0 ]; then
