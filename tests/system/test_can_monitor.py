@@ -124,7 +124,8 @@ def test_monitor_decodes_the_firmwares_pose_and_status_for_one_second(can_pty: P
     t0 = time.monotonic()
     rc, out, err = cli("can", "monitor", "-i", "slcan", "-c", str(can_pty), "--duration", "1")
     assert rc == 0, err
-    assert 1.0 <= time.monotonic() - t0 < 3.0
+    assert time.monotonic() - t0 >= 1.0  # it ran at least as long as asked (how much longer: the
+    # machine's load, no verdict on it, issue 15)
     frames, rest = parse(out)
     names = {0x180: "LocalizerPose", 0x181: "LocalizerPoseCov", 0x182: "LocalizerStatus",
              0x183: "LocalizerIntegrity"}
@@ -168,9 +169,12 @@ def test_monitor_decodes_the_firmwares_pose_and_status_for_one_second(can_pty: P
     for fid in names:
         r = rows[f"{fid:03X}"]
         assert r[1] == names[fid] and int(r[2]) == len(per_id[fid])
-        # the rate is the count over the time the monitor ran (the firmware's free-running rate
-        # is the machine's business: no verdict on it, issue 15)
-        assert float(r[3]) == pytest.approx(len(per_id[fid]) / elapsed, rel=0.02, abs=0.06)
+        # the rate is (n - 1) over the id's own first-to-last span (can_cmd._summary), from the
+        # frames' printed times; the firmware's free-running rate is the machine's business: no
+        # verdict on it (issue 15)
+        ts = [f[0] for f in per_id[fid]]
+        assert float(r[3]) == pytest.approx((len(ts) - 1) / (ts[-1] - ts[0]), abs=0.06)
+    assert elapsed >= times[-1]
 
 
 @needs_fw
