@@ -147,13 +147,13 @@ void lloc_app_can_poll(lloc_app_t *app)
         }
         app->stats.can_rx_frames++;
         const uint64_t now = lloc_hal_time_us();
-        if ((f.id & LLOC_HAL_CAN_EFF) != 0u) {
-            app->stats.can_rx_ignored++;  /* lineloc uses 11-bit ids only */
-        } else if (f.id == LLOC_CAN_ID_CAMERA_HEADING) {
+        /* lineloc uses 11-bit ids only: an extended frame is ignored like an id it does not use */
+        const bool ours = (f.id & LLOC_HAL_CAN_EFF) == 0u;
+        if (ours && f.id == LLOC_CAN_ID_CAMERA_HEADING) {
             prv_heading(app, &f, now);
-        } else if (f.id == LLOC_CAN_ID_PARAM_REQUEST) {
+        } else if (ours && f.id == LLOC_CAN_ID_PARAM_REQUEST) {
             prv_param(app, &f);
-        } else if (f.id >= LLOC_CAN_ID_SET_POSE && f.id <= LLOC_CAN_ID_RELOCALIZE) {
+        } else if (ours && f.id >= LLOC_CAN_ID_SET_POSE && f.id <= LLOC_CAN_ID_RELOCALIZE) {
             prv_cmd(app, &f);
         } else {
             app->stats.can_rx_ignored++;

@@ -246,7 +246,10 @@ static void prv_segments(lloc_app_t *app, uint32_t t_us)
     lloc_hl_segments_t *s = &app->hl_msg.u.segments;
     app->hl_msg.type = LLOC_HL_SEGMENTS;
     s->t_us = t_us;
-    uint16_t n = dg->n_segments <= LLOC_LOC_MAX_SEGMENTS ? dg->n_segments : (uint16_t)LLOC_LOC_MAX_SEGMENTS;
+    uint16_t n = dg->n_segments;
+    if (n > LLOC_LOC_MAX_SEGMENTS) {
+        n = LLOC_LOC_MAX_SEGMENTS;
+    }
     if (n > LLOC_HL_SEGMENTS_MAX) {
         app->stats.segments_truncated += (uint32_t)(n - LLOC_HL_SEGMENTS_MAX);
         n = LLOC_HL_SEGMENTS_MAX;
@@ -280,7 +283,10 @@ static void prv_pairs(lloc_app_t *app, uint32_t t_us)
     lloc_hl_pairs_t *s = &app->hl_msg.u.pairs;
     app->hl_msg.type = LLOC_HL_PAIRS;
     s->t_us = t_us;
-    const uint16_t n = dg->n_pairs <= LLOC_LOC_MAX_PAIRS ? dg->n_pairs : (uint16_t)LLOC_LOC_MAX_PAIRS;
+    uint16_t n = dg->n_pairs;
+    if (n > LLOC_LOC_MAX_PAIRS) {
+        n = LLOC_LOC_MAX_PAIRS;
+    }
     s->n = n;
     const uint8_t passed = (uint8_t)(LLOC_HL_PAIR_OVERLAP | LLOC_HL_PAIR_PSI | LLOC_HL_PAIR_RHO |
                                      (app->loc.cfg.match.use_mahalanobis != 0u ? LLOC_HL_PAIR_MAHAL : 0u));
@@ -360,10 +366,10 @@ _Static_assert(sizeof(lloc_can_heading_stats_t) % sizeof(uint32_t) == 0u, "can s
 #define PRV_CNT_HAL_ERRORS   0x0510u  /* + lloc_hal_uart_t: lloc_hal_uart_errors (device failures, framing) */
 
 /* The counters of one STATUS report (prv_status below) fit the messages the ring sizing counts. */
-_Static_assert(9u + (sizeof(lloc_ekf_stats_t) + sizeof(lloc_loc_counters_t) + sizeof(lloc_sick_parser_stats_t) +
+_Static_assert((size_t)9u + (sizeof(lloc_ekf_stats_t) + sizeof(lloc_loc_counters_t) + sizeof(lloc_sick_parser_stats_t) +
                      sizeof(lloc_sick_session_stats_t) + sizeof(lloc_can_heading_stats_t) + sizeof(uint32_t) +
-                     sizeof(lloc_app_stats_t)) / sizeof(uint32_t) + 2u * LLOC_HAL_UART_COUNT
-                   <= LLOC_APP_HL_STATUS_FRAMES * LLOC_HL_STATUS_MAX,
+                     sizeof(lloc_app_stats_t)) / sizeof(uint32_t) + (size_t)2u * LLOC_HAL_UART_COUNT
+                   <= (size_t)LLOC_APP_HL_STATUS_FRAMES * LLOC_HL_STATUS_MAX,
                "STATUS counters exceed LLOC_APP_HL_STATUS_FRAMES messages: update the ring sizing");
 
 static void prv_status(lloc_app_t *app, uint32_t t_us)

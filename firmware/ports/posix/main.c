@@ -485,7 +485,7 @@ int main(int argc, char **argv)
             if (strcmp(optarg, "16") != 0 && strcmp(optarg, "32") != 0) {
                 prv_die(LLOC_POSIX_EXIT_USAGE, "--encoder-bits %s: 16 or 32", optarg);
             }
-            enc_bits = (uint8_t)atoi(optarg);
+            enc_bits = optarg[0] == '1' ? 16u : 32u;  /* "16" or "32", checked above */
             break;
         case ':':
             prv_die(LLOC_POSIX_EXIT_USAGE, "option %s needs an argument (see --help)", arg_opt);
