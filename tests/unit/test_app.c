@@ -1272,6 +1272,14 @@ static void test_set_param_text(void **state)
         {"lrf.baud", "-1", LLOC_ERR_RANGE},          {"lrf.baud", "1.5", LLOC_ERR_FORMAT},
         {"odom.left_sign", "-1", LLOC_OK},           {"odom.left_sign", "2", LLOC_ERR_RANGE},
         {"app.x0_m", "2.5", LLOC_OK},
+        /* lineloc/parse.h: the whole text, decimal; overflow is a range error, not infinity */
+        {"odom.track_m", " 0.5", LLOC_ERR_FORMAT},   {"odom.track_m", "0.5 ", LLOC_ERR_FORMAT},
+        {"odom.track_m", "0x1p-1", LLOC_ERR_FORMAT}, {"odom.track_m", "1e39", LLOC_ERR_RANGE},
+        {"odom.track_m", "1e-50", LLOC_ERR_RANGE},   {"odom.track_m", "-Inf", LLOC_ERR_NONFINITE},
+        {"lrf.baud", "4294967296", LLOC_ERR_RANGE},  {"lrf.baud", "99999999999999999999999", LLOC_ERR_RANGE},
+        {"lrf.baud", "3.8e4", LLOC_ERR_FORMAT},      {"odom.left_sign", "2147483648", LLOC_ERR_RANGE},
+        {"odom.left_sign", "-2147483649", LLOC_ERR_RANGE}, {"odom.left_sign", "+1", LLOC_OK},
+        {"odom.left_sign", "-1", LLOC_OK},
     };
     for (size_t i = 0; i < sizeof rows / sizeof rows[0]; ++i) {
         const lloc_status_t got = lloc_app_set_param(&g_app, rows[i].name, rows[i].text);
@@ -1288,6 +1296,49 @@ static void test_set_param_text(void **state)
     assert_int_equal(g_app.sick.cfg.baud, 38400u);
     assert_int_equal(lloc_app_set_param(&g_app, "odom.track_m", "0.6"), LLOC_ERR_STATE);
     assert_int_equal(lloc_app_start(&g_app), LLOC_ERR_STATE);
+}
+
+/* Every parameter's default, minimum and maximum, printed as %.9g (reals) or %d/%u (integers),
+ * sets the value it was printed from, bit for bit. */
+static void test_set_param_text_round_trip(void **state)
+{
+    (void)state;
+    size_t reals = 0u;
+    for (size_t i = 0; i < lloc_params_count(); ++i) {
+        const lloc_param_desc_t *d = lloc_params_at(i);
+        const lloc_param_num_t vals[3] = {d->def, d->min, d->max};
+        for (size_t k = 0; k < 3u; ++k) {
+            char text[40];
+            if (d->type == LLOC_PARAM_REAL) {
+                (void)snprintf(text, sizeof text, "%.9g", (double)vals[k].r);
+            } else if (d->type == LLOC_PARAM_I8) {
+                (void)snprintf(text, sizeof text, "%d", (int)vals[k].i32);
+            } else {
+                (void)snprintf(text, sizeof text, "%u", (unsigned)vals[k].u32);
+            }
+            lloc_fake_hal_reset();
+            assert_int_equal(lloc_app_init(&g_app), LLOC_OK);
+            const lloc_status_t st = lloc_app_set_param(&g_app, d->name, text);
+            if (st == LLOC_ERR_RANGE) {
+                continue;  /* an excluded minimum, or a value another parameter's rule refuses */
+            }
+            if (st != LLOC_OK) {
+                print_message("# %s = \"%s\": %s\n", d->name, text, lloc_status_str(st));
+            }
+            assert_int_equal(st, LLOC_OK);
+            lloc_param_value_t got;
+            assert_int_equal(lloc_params_get(&g_app.cfg, d->id, &got), LLOC_OK);
+            if (d->type == LLOC_PARAM_REAL) {
+                assert_memory_equal(&got.v.r, &vals[k].r, sizeof got.v.r);
+                reals++;
+            } else if (d->type == LLOC_PARAM_I8) {
+                assert_int_equal(got.v.i32, vals[k].i32);
+            } else {
+                assert_int_equal(got.v.u32, vals[k].u32);
+            }
+        }
+    }
+    assert_true(reals > 100u);
 }
 
 /* Bounded work per poll: at most 4096 bytes per UART and 64 CAN frames. */
@@ -1823,6 +1874,7 @@ int main(void)
         cmocka_unit_test(test_params_can),
         cmocka_unit_test(test_config_save_load_reset),
         cmocka_unit_test(test_set_param_text),
+        cmocka_unit_test(test_set_param_text_round_trip),
         cmocka_unit_test(test_drain_bounds),
         cmocka_unit_test(test_hostlink_backpressure),
         cmocka_unit_test(test_can_outputs),

@@ -180,6 +180,19 @@ def map_file(c: dict[str, dict[str, bytes]], tmp: Path) -> None:
         b"lineloc-map 1\n# a comment\nline 0 0 1 0 1.5707963 0 1e-4 0 1e-4\n")
 
 
+def parse(c: dict[str, dict[str, bytes]]) -> None:
+    """fuzz_parse.c: the text itself. What users type, what the host prints (Python's repr of
+    a float32 / a double), the boundaries of both formats, the nonfinite words, junk."""
+    texts = ["0", "-0", "1", "+7", "-1", "0.5", ".5", "5.", "1e-06", "1E+5", "3.4028235e+38",
+             "1.4e-45", "7.006492321624086e-46", "1.17549435e-38", "1.7976931348623157e+308",
+             "5e-324", "2.2250738585072014e-308", "16777217", "0.30000000000000004",
+             "1.000000059604644775390625", "4294967295", "-2147483648", "99999999999999999999",
+             "1e999999", "0e-999999", "inf", "-Infinity", "nan", "nan(0x1)", "0x10", " 1", "1 ",
+             "1e", "1.2.3", "", "0." + "0" * 300 + "15e301"]
+    for i, t in enumerate(texts):
+        put(c, "parse", f"t{i:02d}_{t[:20]}", t.encode())
+
+
 def main() -> int:
     c: dict[str, dict[str, bytes]] = {}
     sick(c)
@@ -189,6 +202,7 @@ def main() -> int:
     config_store(c)
     map_store(c)
     lines(c)
+    parse(c)
     tmp = ROOT / "build" / "fuzz-seed-tmp"
     tmp.mkdir(parents=True, exist_ok=True)
     map_file(c, tmp)

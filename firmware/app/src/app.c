@@ -1,11 +1,10 @@
 /* The firmware application: start-up, the Ts cycle on its grid, the main-loop pass
  * (docs/app.md). */
-#include <errno.h>
-#include <stdlib.h>
 #include <string.h>
 
 #include "app_priv.h"
 #include "lineloc/hal.h"
+#include "lineloc/parse.h"
 
 lloc_status_t lloc_app_init(lloc_app_t *app)
 {
@@ -34,46 +33,29 @@ lloc_status_t lloc_app_init(lloc_app_t *app)
     return LLOC_OK;
 }
 
-/* Text -> value of row d (decimal; reals as strtof/strtod read them). */
+/* Text -> value of row d (lineloc/parse.h: decimal, correctly rounded reals; integers in the
+ * union's range, the table's own range is checked with the whole config by the set). */
 static lloc_status_t prv_parse(const lloc_param_desc_t *d, const char *text, lloc_param_value_t *out)
 {
-    char *end = NULL;
-    errno = 0;
     if (d->type == LLOC_PARAM_REAL) {
-#if defined(LLOC_CFG_REAL_DOUBLE)
-        const lloc_real_t x = strtod(text, &end);
-#else
-        const lloc_real_t x = strtof(text, &end);
-#endif
-        if (end == text || *end != '\0') {
-            return LLOC_ERR_FORMAT;
+        lloc_real_t x = 0;
+        const lloc_status_t st = lloc_parse_real(text, &x);
+        if (st == LLOC_OK) {
+            *out = lloc_param_real(x);
         }
-        if (!lloc_isfinite(x)) {
-            return LLOC_ERR_NONFINITE;
-        }
-        if (errno == ERANGE) {
-            return LLOC_ERR_RANGE;
-        }
-        *out = lloc_param_real(x);
-        return LLOC_OK;
+        return st;
     }
-    const long long x = strtoll(text, &end, 10);
-    if (end == text || *end != '\0') {
-        return LLOC_ERR_FORMAT;
-    }
-    if (errno == ERANGE || x < (long long)INT32_MIN || x > (long long)UINT32_MAX) {
-        return LLOC_ERR_RANGE;
+    const bool is_signed = d->type == LLOC_PARAM_I8;
+    int64_t x = 0;
+    const lloc_status_t st =
+        lloc_parse_int(text, is_signed ? (int64_t)INT32_MIN : 0, is_signed ? (int64_t)INT32_MAX : (int64_t)UINT32_MAX, &x);
+    if (st != LLOC_OK) {
+        return st;
     }
     out->type = d->type;
-    if (d->type == LLOC_PARAM_I8) {
-        if (x > INT32_MAX) {
-            return LLOC_ERR_RANGE;
-        }
+    if (is_signed) {
         out->v.i32 = (int32_t)x;
     } else {
-        if (x < 0) {
-            return LLOC_ERR_RANGE;
-        }
         out->v.u32 = (uint32_t)x;
     }
     return LLOC_OK;
