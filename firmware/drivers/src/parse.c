@@ -375,6 +375,7 @@ lloc_status_t lloc_parse_f32(const char *text, float *out)
     if (text == NULL || out == NULL) {
         return LLOC_ERR_ARG;
     }
+    /* cppcheck-suppress unassignedVariable ; written through a.d (prv_scan, the shifts) */
     uint8_t digits[LLOC_PARSE_F32_DIGITS];
     prv_dec_t a = {digits, LLOC_PARSE_F32_DIGITS, 0u, 0, false};
     uint64_t bits = 0u;
@@ -397,6 +398,7 @@ lloc_status_t lloc_parse_f64(const char *text, double *out)
     if (text == NULL || out == NULL) {
         return LLOC_ERR_ARG;
     }
+    /* cppcheck-suppress unassignedVariable ; written through a.d (prv_scan, the shifts) */
     uint8_t digits[LLOC_PARSE_F64_DIGITS];
     prv_dec_t a = {digits, LLOC_PARSE_F64_DIGITS, 0u, 0, false};
     uint64_t bits = 0u;
