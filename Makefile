@@ -34,6 +34,8 @@ APP_SRC  := $(sort $(wildcard firmware/app/src/*.c))
 POSIX_SRC := $(sort $(wildcard firmware/ports/posix/*.c))
 SHIM_SRC := $(sort $(wildcard host/csrc/*.c))
 LIB_SRC  := $(CORE_SRC) $(DRV_SRC)
+# the posix port's own portable code that unit tests exercise (the slcan codec its HAL CAN runs over)
+PORT_TEST_SRC := firmware/ports/posix/slcan.c
 UNIT_SRC := $(sort $(wildcard tests/unit/test_*.c))
 SUPPORT_SRC := $(sort $(wildcard tests/unit/support/*.c))
 
@@ -63,7 +65,7 @@ venv:
 	@VENV=$(abspath $(VENV)) tools/bootstrap.sh --venv-only
 
 # --- C: unit tests under ASan+UBSan (float build) ----------------------------------------------
-ASAN_OBJ := $(patsubst %.c,$(ASAN_DIR)/obj/%.o,$(LIB_SRC) $(APP_SRC) $(SUPPORT_SRC))
+ASAN_OBJ := $(patsubst %.c,$(ASAN_DIR)/obj/%.o,$(LIB_SRC) $(APP_SRC) $(SUPPORT_SRC) $(PORT_TEST_SRC))
 $(ASAN_DIR)/obj/tests/%.o: tests/%.c
 	@mkdir -p $(dir $@)
 	$(SAY) "  CC  $@"
@@ -77,7 +79,7 @@ $(ASAN_DIR)/libtest.a: $(ASAN_OBJ)
 $(ASAN_DIR)/tests/%: tests/unit/%.c $(ASAN_DIR)/libtest.a
 	@mkdir -p $(dir $@)
 	$(SAY) "  CC  $@"
-	$(Q)$(CC) $(TWARN) $(FW_INC) -Itests/unit -Itests/unit/support $(SAN) -g -O1 -MMD -MP $< $(ASAN_DIR)/libtest.a -lcmocka -lm -o $@
+	$(Q)$(CC) $(TWARN) $(FW_INC) -Itests/unit -Itests/unit/support -Ifirmware/ports/posix $(SAN) -g -O1 -MMD -MP $< $(ASAN_DIR)/libtest.a -lcmocka -lm -o $@
 unit: $(UNIT_BIN)
 
 # --- the firmware, posix software-in-the-loop port: lineloc-fw (see docs/sil.md) ---------------

@@ -2,7 +2,7 @@
 # Static analysis of the C firmware (docs/misra.md, "How to run"):
 #   tools/lint_c.sh cppcheck     cppcheck on every build configuration (posix float, double, stm32f4, stm32f1)
 #   tools/lint_c.sh clang-tidy   clang-tidy (.clang-tidy) on core, drivers, app and the posix port
-#   tools/lint_c.sh misra        the MISRA C:2012 check of core + drivers (tools/misra_report.py --check)
+#   tools/lint_c.sh misra        the MISRA C:2012 check of core + drivers + the posix slcan codec (tools/misra_report.py --check)
 #   tools/lint_c.sh all          the three
 # Each fails (exit 1) on any finding that is not suppressed with its reason. BUILD (default build)
 # holds the logs and caches under $BUILD/lint. Needs cppcheck and clang-tidy (make apt installs them).

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""MISRA C:2012 check of firmware/core and firmware/drivers with cppcheck's misra addon.
+"""MISRA C:2012 check of firmware/core and firmware/drivers (and the slcan codec of the posix port,
+which was a driver before issue 15 moved it there) with cppcheck's misra addon.
 
     tools/misra_report.py --check [--build DIR]     fail on a mandatory or required finding that no
                                                    deviation below covers (make lint-c, make test)
@@ -70,7 +71,9 @@ BEFORE = {
 
 # Deviations of mandatory and required rules: the files a deviation covers (globs) and its reason.
 # A finding of such a rule outside those files fails --check.
-ALL = ["firmware/core/*", "firmware/drivers/*"]
+# the posix port's slcan codec: portable code like the drivers, checked as they are
+SLCAN = "firmware/ports/posix/slcan.c"
+ALL = ["firmware/core/*", "firmware/drivers/*", SLCAN]
 FAULT_WORK = ["firmware/drivers/src/hostlink.c", "firmware/drivers/src/can_msgs.c"]
 DEVIATIONS = {
     "1.4": (["firmware/drivers/src/params.c"],
@@ -87,7 +90,7 @@ DEVIATIONS = {
             "level of braces per dimension, which `-Wmissing-braces` asks for); `{w1, w2}` and "
             "`{&a, &b}` initialise every element of a two-element array. cppcheck 2.10 counts "
             "neither as complete."),
-    "10.2": (["firmware/drivers/src/slcan.c"],
+    "10.2": ([SLCAN],
              "`(char)('0' + f->dlc)`: the DLC digit of an SLCAN frame, dlc <= 8 (checked when the "
              "frame is built), the conversion the rule's own exception describes; cast to char."),
     "10.4": (ALL,
@@ -153,7 +156,7 @@ suppressed with its reason. Tools: Debian 12's cppcheck 2.10 and clang-tidy 14 (
 |---|---|---|---|
 | cppcheck | `--enable=warning,style,performance,portability`, four runs: the posix SIL build (float), the double build, stm32f4 and stm32f1 (their caps force-included as in port.mk); core, drivers, app, the ports, host/csrc | `tools/lint_c.sh` | `tools/lint/cppcheck-suppressions.txt`; inline `cppcheck-suppress id ; reason` at the line |
 | clang-tidy | bugprone, cert, clang-analyzer, misc, readability, with the Makefile's warning flags; core, drivers (without the generated CAN code), app, posix port | `.clang-tidy` (the checks left out and why) | `NOLINT(check)` with its reason at the line; `tools/lint/clang-tidy-suppressions.txt` for files under edit elsewhere |
-| misra | cppcheck's MISRA C:2012 addon on core and drivers | `tools/misra_report.py` | the deviations below (per rule, with the files they cover) |
+| misra | cppcheck's MISRA C:2012 addon on core, drivers and the posix port's slcan codec | `tools/misra_report.py` | the deviations below (per rule, with the files they cover) |
 
 Run one: `tools/lint_c.sh cppcheck|clang-tidy|misra` (about 25 s, 2 min and 1 min on this
 2-core machine). Rewrite this page: `make misra-report`.
@@ -168,7 +171,7 @@ host shim `host/csrc`; MISRA on the app and the ports.
 
 
 def files() -> list[str]:
-    src = sorted(glob.glob("firmware/core/src/*.c") + glob.glob("firmware/drivers/src/*.c"))
+    src = sorted(glob.glob("firmware/core/src/*.c") + glob.glob("firmware/drivers/src/*.c") + [SLCAN])
     return [f for f in src if f not in GENERATED]
 
 
@@ -235,9 +238,10 @@ def write(found: list[tuple[str, int, str]], path: str) -> None:
         f"({version}, its `misra` addon, Amendments 1-2 rule set of the addon); "
         "checked by `make lint-c` and `make test` (`tools/misra_report.py --check`: a mandatory or "
         "required finding outside its deviation fails). Scope: `firmware/core/src`, "
-        "`firmware/drivers/src` and the headers they include, the float build (`-D__GNUC__`, "
+        "`firmware/drivers/src`, `firmware/ports/posix/slcan.c` (the SIL port's slcan codec, a "
+        "driver until issue 15) and the headers they include, the float build (`-D__GNUC__`, "
         "default capacities), without the generated CAN code (`lineloc_can.c/.h`, cantools). "
-        "The app and the ports are checked by cppcheck and clang-tidy (`make lint-c`), not "
+        "The app and the rest of the ports are checked by cppcheck and clang-tidy (`make lint-c`), not "
         "against MISRA. Rules are named by number and a short title of ours: the rule texts "
         "belong to MISRA (cppcheck prints numbers only).",
         "",
@@ -286,7 +290,7 @@ def write(found: list[tuple[str, int, str]], path: str) -> None:
               "Each covers the files named; a finding of the rule elsewhere fails the check.", ""]
     for r in sorted(DEVIATIONS, key=rule_key):
         globs, reason = DEVIATIONS[r]
-        scope = "core and drivers" if globs == ALL else ", ".join(f"`{g}`" for g in globs)
+        scope = "core, drivers, slcan.c" if globs == ALL else ", ".join(f"`{g}`" for g in globs)
         lines += [f"### Rule {r} ({CAT_NAME[CATEGORY[r]]}, {TITLE.get(r, '')}): "
                   f"{count.get(r, 0)} finding(s)", "", f"Scope: {scope}.", "", reason, ""]
     lines += ["## Advisory rules, notes", "",

@@ -1371,6 +1371,44 @@ static void test_drain_bounds(void **state)
     assert_int_equal(lloc_app_stats(&g_app)->can_rx_frames, 100u);
 }
 
+/* The port's receive filter is the app's (lloc_hal_can_set_filter, set once at start): every
+ * 11-bit id the app consumes is in it, and every id in it is one the app consumes (a frame of any
+ * other id is counted in can_rx_ignored). Nothing is filtered before the start. */
+static void test_can_filter_is_what_the_app_consumes(void **state)
+{
+    (void)state;
+    lloc_fake_hal_reset();
+    assert_int_equal(lloc_app_init(&g_app), LLOC_OK);
+    assert_int_equal(lloc_fake_hal.can_filter_sets, 0u);
+    sim_start(&g_sim, false);
+    assert_int_equal(lloc_fake_hal.can_filter_sets, 1u);
+    const size_t n = lloc_fake_hal.can_filter_n;
+    assert_true(n > 0u && n <= LLOC_HAL_CAN_FILTER_MAX);
+    size_t consumed = 0u;
+    for (uint32_t id = 0u; id <= LLOC_HAL_CAN_STD_MAX; ++id) {
+        lloc_hal_can_frame_t f;
+        memset(&f, 0, sizeof f);
+        f.id = id;
+        f.dlc = 8u;
+        const uint32_t ignored = lloc_app_stats(&g_app)->can_rx_ignored;
+        assert_true(lloc_fake_hal_can_inject(&f));
+        lloc_app_poll(&g_app);
+        assert_int_equal(lloc_fake_hal_can_pending(), 0u);
+        const bool used = lloc_app_stats(&g_app)->can_rx_ignored == ignored;
+        bool listed = false;
+        for (size_t i = 0; i < n; ++i) {
+            listed = listed || lloc_fake_hal.can_filter[i] == id;
+        }
+        if (used != listed) {
+            print_message("# id 0x%03X: consumed %d, in the filter %d\n", (unsigned)id, used, listed);
+        }
+        assert_true(used == listed);
+        consumed += used ? 1u : 0u;
+    }
+    assert_int_equal(consumed, n);
+    assert_int_equal(lloc_fake_hal.can_filter_sets, 1u);
+}
+
 /* The hostlink UART refuses bytes: frames wait in the ring, then are dropped whole; when the UART
  * takes bytes again the stream decodes with no CRC/COBS error and the host sees the gap. */
 static void test_hostlink_backpressure(void **state)
@@ -1876,6 +1914,7 @@ int main(void)
         cmocka_unit_test(test_set_param_text),
         cmocka_unit_test(test_set_param_text_round_trip),
         cmocka_unit_test(test_drain_bounds),
+        cmocka_unit_test(test_can_filter_is_what_the_app_consumes),
         cmocka_unit_test(test_hostlink_backpressure),
         cmocka_unit_test(test_can_outputs),
         cmocka_unit_test(test_status_reports_hal_rx_drops),

@@ -6,7 +6,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "lineloc/slcan.h"
+#include "slcan.h"
 
 /* Feed a whole string; return the status of the last byte and count FRAME_READY results. */
 static lloc_status_t prv_feed(lloc_slcan_rx_t *rx, const char *s, size_t n, int *ready)

@@ -21,7 +21,8 @@ FUZZ_SRC     := $(sort $(wildcard tools/fuzz/fuzz_*.c))
 FUZZ_NAMES   := $(patsubst tools/fuzz/fuzz_%.c,%,$(FUZZ_SRC))
 FUZZ_BINS    := $(patsubst %,$(FUZZ_DIR)/bin/fuzz_%,$(FUZZ_NAMES))
 # what the harnesses link: core, drivers, the RAM flash of the unit tests, the posix map file reader
-FUZZ_LIB_SRC := $(LIB_SRC) tests/unit/support/fake_flash.c firmware/ports/posix/map_file.c
+# and slcan codec
+FUZZ_LIB_SRC := $(LIB_SRC) tests/unit/support/fake_flash.c firmware/ports/posix/map_file.c $(PORT_TEST_SRC)
 FUZZ_LIB_OBJ := $(patsubst %.c,$(FUZZ_DIR)/obj/%.o,$(FUZZ_LIB_SRC))
 
 # glibc's NAN is a float: clang (not gcc) flags `double v = NAN` in the port's map reader

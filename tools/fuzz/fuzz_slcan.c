@@ -1,4 +1,4 @@
-/* slcan (Lawicel ASCII CAN) lines (firmware/drivers/src/slcan.c), host and adapter ends.
+/* slcan (Lawicel ASCII CAN) lines (firmware/ports/posix/slcan.c), host and adapter ends.
  *
  * Input: a byte stream fed one byte at a time to the line parser, every parsed line handed to
  * an adapter. Checks: each byte gives one of the documented results; a parsed frame is within
@@ -8,7 +8,7 @@
  * with the streaming parser. */
 #include "fuzz_util.h"
 
-#include "lineloc/slcan.h"
+#include "slcan.h"
 
 static void prv_same_frame(const lloc_slcan_frame_t *a, const lloc_slcan_frame_t *b)
 {

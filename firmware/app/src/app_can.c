@@ -6,8 +6,18 @@
 #include "app_priv.h"
 #include "lineloc/hal.h"
 
+/* The frames lloc_app_can_poll consumes, and so the port's receive filter: the one list a port
+ * learns them from (lineloc/hal.h lloc_hal_can_set_filter; no port includes the CAN database). */
+static const uint16_t prv_rx_ids[] = {LLOC_CAN_ID_CAMERA_HEADING, LLOC_CAN_ID_PARAM_REQUEST, LLOC_CAN_ID_SET_POSE,
+                                      LLOC_CAN_ID_SET_POSE_SIGMA, LLOC_CAN_ID_RELOCALIZE};
+_Static_assert(sizeof prv_rx_ids / sizeof prv_rx_ids[0] <= LLOC_HAL_CAN_FILTER_MAX, "one filter list");
+_Static_assert(LLOC_CAN_ID_SET_POSE_SIGMA == LLOC_CAN_ID_SET_POSE + 1u &&
+                   LLOC_CAN_ID_RELOCALIZE == LLOC_CAN_ID_SET_POSE + 2u, "the command range of the poll");
+
 void lloc_app_can_start(lloc_app_t *app)
 {
+    /* LLOC_ERR_IO (no controller) only: then every send fails too and is counted there */
+    (void)lloc_hal_can_set_filter(prv_rx_ids, sizeof prv_rx_ids / sizeof prv_rx_ids[0]);
     lloc_can_heading_cfg_default(&app->heading_cfg);
     lloc_can_heading_rx_init(&app->heading_rx, &app->heading_cfg);
     lloc_can_tx_init(&app->can_tx);

@@ -98,6 +98,35 @@ void lloc_app_hl_log(lloc_app_t *app, uint8_t level, const char *text, const cha
     lloc_app_hl_send(app);
 }
 
+_Static_assert(LLOC_APP_LOG_INFO == LLOC_HL_LEVEL_INFO && LLOC_APP_LOG_WARN == LLOC_HL_LEVEL_WARN &&
+                   LLOC_APP_LOG_ERROR == LLOC_HL_LEVEL_ERROR, "app.h spells the hostlink levels");
+_Static_assert(LLOC_APP_LOG_MAX_TEXT == LLOC_HL_LOG_MAX_TEXT, "app.h spells the hostlink text limit");
+
+lloc_status_t lloc_app_log_frame(uint8_t level, uint16_t seq, uint32_t t_us, const char *text, uint8_t *dst,
+                                 size_t cap, size_t *len)
+{
+    if (text == NULL || dst == NULL || len == NULL || level > LLOC_APP_LOG_ERROR) {
+        return LLOC_ERR_ARG;
+    }
+    uint8_t payload[LLOC_HL_LOG_HDR_SIZE + LLOC_HL_LOG_MAX_TEXT];
+    size_t n = 0u;
+    while (n < LLOC_HL_LOG_MAX_TEXT && text[n] != '\0') {
+        n++;
+    }
+    for (unsigned i = 0u; i < 4u; i++) {
+        payload[i] = (uint8_t)(t_us >> (8u * i));
+    }
+    payload[4] = level;
+    payload[5] = (uint8_t)n;
+    (void)memcpy(&payload[LLOC_HL_LOG_HDR_SIZE], text, n);
+    const size_t plen = LLOC_HL_LOG_HDR_SIZE + n;
+    const lloc_status_t st = lloc_hostlink_payload_check(LLOC_HL_LOG, payload, plen);
+    if (st != LLOC_OK) {
+        return st;  /* unreachable: the layout is the one checked */
+    }
+    return lloc_hostlink_frame_encode(LLOC_HL_LOG, seq, payload, plen, dst, cap, len);
+}
+
 /* ---- parameters -------------------------------------------------------------------------- */
 
 void lloc_app_hl_param_resp(lloc_app_t *app, uint16_t req_seq, uint8_t op, uint16_t id, lloc_status_t result)

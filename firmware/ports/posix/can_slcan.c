@@ -4,13 +4,18 @@
  * slcan direction: frames the host transmits (t/T lines, answered z/Z) are frames the firmware
  * receives from the bus; frames the firmware sends are sent to the host as t/T lines, as an
  * adapter forwards what it receives. While the host has not opened the channel (O/L), there is no
- * bus: lloc_hal_can_send answers LLOC_ERR_IO. */
+ * bus: lloc_hal_can_send answers LLOC_ERR_IO.
+ *
+ * Receive filter (lloc_hal_can_set_filter, the app's list): applied here in software, to frames
+ * from either transport, as the STM32 ports' bxCAN filters do in hardware: only data frames with
+ * a listed 11-bit id reach lloc_hal_can_recv, none before the list is set; the rest is counted
+ * (the exit log's "filtered"). */
 #include "posix_port.h"
 
 #include <stdio.h>
 #include <string.h>
 
-#include "lineloc/slcan.h"
+#include "slcan.h"
 
 #define PRV_RXQ 256u  /* received frames waiting for lloc_hal_can_recv */
 
@@ -31,6 +36,9 @@ static size_t prv_q_count;
 static uint32_t prv_q_dropped;
 static uint32_t prv_rtr_ignored;  /* remote frames from the host: the HAL frame has no RTR bit */
 static uint32_t prv_tx_frames;
+static uint16_t prv_filter[LLOC_HAL_CAN_FILTER_MAX];
+static size_t prv_filter_n;    /* 0 until lloc_hal_can_set_filter: nothing is received */
+static uint32_t prv_filtered;  /* frames whose id is not in the list */
 
 lloc_posix_can_mode_t lloc_posix_can_mode(void) { return prv_mode; }
 
@@ -43,8 +51,39 @@ uint32_t lloc_posix_can_take_tx_frames(void)
     return n;
 }
 
+lloc_status_t lloc_hal_can_set_filter(const uint16_t *ids, size_t n)
+{
+    if ((ids == NULL && n > 0u) || n > LLOC_HAL_CAN_FILTER_MAX) {
+        return LLOC_ERR_ARG;
+    }
+    for (size_t i = 0u; i < n; i++) {
+        if (ids[i] > LLOC_HAL_CAN_STD_MAX) {
+            return LLOC_ERR_ARG;
+        }
+    }
+    for (size_t i = 0u; i < n; i++) {
+        prv_filter[i] = ids[i];
+    }
+    prv_filter_n = n;
+    return prv_mode == LLOC_POSIX_CAN_NONE ? LLOC_ERR_IO : LLOC_OK;  /* no --can: no bus */
+}
+
+static bool prv_accepted(uint32_t id)
+{
+    for (size_t i = 0u; i < prv_filter_n; i++) {
+        if (id == prv_filter[i]) {  /* an extended id (LLOC_HAL_CAN_EFF set) never equals one */
+            return true;
+        }
+    }
+    return false;
+}
+
 void lloc_posix_can_rx_push(const lloc_hal_can_frame_t *f)
 {
+    if (!prv_accepted(f->id)) {
+        prv_filtered++;
+        return;
+    }
     if (prv_q_count >= PRV_RXQ) {
         prv_q_dropped++;
         prv_ad.status_flags |= (uint8_t)(LLOC_SLCAN_F_OVERRUN | LLOC_SLCAN_F_RX_FULL);
@@ -145,9 +184,10 @@ void lloc_posix_can_log_stats(void)
     if (prv_mode == LLOC_POSIX_CAN_NONE) {
         return;
     }
-    if (prv_q_dropped != 0u || prv_rtr_ignored != 0u) {
-        lloc_posix_log("%s: %u received frames dropped (queue full), %u remote frames ignored", prv_what,
-                       prv_q_dropped, prv_rtr_ignored);
+    if (prv_q_dropped != 0u || prv_rtr_ignored != 0u || prv_filtered != 0u) {
+        lloc_posix_log("%s: %u received frames dropped (queue full), %u remote frames ignored, %u filtered "
+                       "(an id the firmware does not consume)",
+                       prv_what, prv_q_dropped, prv_rtr_ignored, prv_filtered);
     }
     if (prv_mode == LLOC_POSIX_CAN_SLCAN && (prv_rx.cnt.bad != 0u || prv_rx.cnt.too_long != 0u)) {
         lloc_posix_log("%s: slcan lines refused: %u malformed, %u too long; %u commands answered BEL", prv_what,

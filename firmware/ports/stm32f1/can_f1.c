@@ -3,8 +3,9 @@
  * Bit timing from PCLK1 = 36 MHz: prescaler 4 -> tq = 111.1 ns, 18 tq per bit = SYNC 1 + BS1 15 +
  * BS2 2, sample point 16/18 = 88.9 %, SJW 1 tq (BTR = SJW 0, TS2 1, TS1 14, BRP 3). On the HSI
  * fallback PCLK1 is 32 MHz: prescaler 4, 16 tq = 1 + 13 + 2 (87.5 %).
- * Filters: bank 0 in 16-bit identifier-list mode holds 0x100 (CameraHeading) and 0x610
- * (ParamRequest), each twice (four slots), into FIFO 0; nothing else is accepted.
+ * Filters: banks 0 and 1 in 16-bit identifier-list mode, eight slots into FIFO 0, hold the ids
+ * the app gives lloc_hal_can_set_filter (unused slots repeat the first); nothing else is
+ * accepted, and nothing at all before that call (FINIT stays set: reception off, RM0008 24.4.1).
  * The F103's bxCAN shares its 512-byte packet SRAM with the USB peripheral: they cannot be used at
  * the same time (RM0008 24.1), so this port never enables USB.
  * Receive: FIFO 0 message-pending interrupt -> a software ring (the hardware FIFO is 3 deep, a
@@ -15,7 +16,6 @@
 #include "f1_port.h"
 
 #include "lineloc/hal.h"
-#include "lineloc/lineloc_can.h"
 
 #ifndef LLOC_F1_CAN_RX_RING
 #define LLOC_F1_CAN_RX_RING 8u
@@ -23,6 +23,7 @@
 _Static_assert((LLOC_F1_CAN_RX_RING & (LLOC_F1_CAN_RX_RING - 1u)) == 0u, "power of two");
 
 #define PRV_WAIT_LOOPS 100000u
+#define PRV_BANKS 3u /* bit 0 and 1 of the filter registers (FA1R, FM1R, ...): banks 0 and 1 */
 
 static lloc_hal_can_frame_t prv_rx[LLOC_F1_CAN_RX_RING];
 static volatile uint32_t prv_rx_head; /* ISR writes */
@@ -58,18 +59,7 @@ void lloc_f1_can_init(void)
     CAN_CAN_BTR = (0u << CAN_CAN_BTR_SJW_Pos) | (1u << CAN_CAN_BTR_TS2_Pos) |
                   ((fast ? 14u : 12u) << CAN_CAN_BTR_TS1_Pos) | (3u << CAN_CAN_BTR_BRP_Pos);
 
-    CAN_CAN_FMR |= CAN_CAN_FMR_FINIT_Msk;
-    CAN_CAN_FA1R &= ~CAN_CAN_FA1R_FACT0_Msk;
-    CAN_CAN_FM1R |= CAN_CAN_FM1R_FBM0_Msk;    /* list mode */
-    CAN_CAN_FS1R &= ~CAN_CAN_FS1R_FSC0_Msk;   /* two 16-bit filters per register */
-    CAN_CAN_FFA1R &= ~CAN_CAN_FFA1R_FFA0_Msk; /* FIFO 0 */
-    /* 16-bit filter: STID[10:0] in bits 15:5, RTR bit 4, IDE bit 3 (both 0: data, standard) */
-    const uint32_t a = (uint32_t)LINELOC_CAN_CAMERA_HEADING_FRAME_ID << 5;
-    const uint32_t b = (uint32_t)LINELOC_CAN_PARAM_REQUEST_FRAME_ID << 5;
-    CAN_F0R1 = a | (b << 16);
-    CAN_F0R2 = a | (b << 16);
-    CAN_CAN_FA1R |= CAN_CAN_FA1R_FACT0_Msk;
-    CAN_CAN_FMR &= ~CAN_CAN_FMR_FINIT_Msk;
+    CAN_CAN_FMR |= CAN_CAN_FMR_FINIT_Msk;  /* no reception until lloc_hal_can_set_filter */
 
     CAN_CAN_IER = CAN_CAN_IER_FMPIE0_Msk;
     cortexm_nvic_set_prio(CAN1_RX0_IRQn, 0x60u);
@@ -77,6 +67,39 @@ void lloc_f1_can_init(void)
     CAN_CAN_MCR &= ~CAN_CAN_MCR_INRQ_Msk;  /* normal mode after 11 recessive bits on the bus */
     (void)prv_wait_msr(CAN_CAN_MSR_INAK_Msk, 0u);  /* no bus yet: it opens later by itself */
     prv_inited = true;
+}
+
+lloc_status_t lloc_hal_can_set_filter(const uint16_t *ids, size_t n)
+{
+    if ((ids == NULL && n > 0u) || n > LLOC_HAL_CAN_FILTER_MAX) {
+        return LLOC_ERR_ARG;
+    }
+    for (size_t i = 0u; i < n; i++) {
+        if (ids[i] > LLOC_HAL_CAN_STD_MAX) {
+            return LLOC_ERR_ARG;
+        }
+    }
+    if (!prv_inited) {
+        return LLOC_ERR_IO;
+    }
+    CAN_CAN_FMR |= CAN_CAN_FMR_FINIT_Msk;
+    CAN_CAN_FA1R &= ~PRV_BANKS;  /* off while they change */
+    CAN_CAN_FM1R |= PRV_BANKS;   /* identifier list */
+    CAN_CAN_FS1R &= ~PRV_BANKS;  /* two 16-bit slots per register */
+    CAN_CAN_FFA1R &= ~PRV_BANKS; /* FIFO 0 */
+    /* F0R1, F0R2, F1R1, F1R2 (consecutive words): a 16-bit slot is STID[10:0] << 5, RTR and IDE 0
+     * (data frames, standard ids) */
+    volatile uint32_t *fr = &CAN_F0R1;
+    for (uint32_t k = 0u; k < 4u && n > 0u; k++) {
+        const uint32_t lo = ids[2u * k < n ? 2u * k : 0u];
+        const uint32_t hi = ids[2u * k + 1u < n ? 2u * k + 1u : 0u];
+        fr[k] = (lo << 5) | (hi << 21);
+    }
+    if (n > 0u) {
+        CAN_CAN_FA1R |= PRV_BANKS;
+    }
+    CAN_CAN_FMR &= ~CAN_CAN_FMR_FINIT_Msk;
+    return LLOC_OK;
 }
 
 static bool prv_open(void)

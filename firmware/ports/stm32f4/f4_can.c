@@ -5,9 +5,10 @@
  * 75..90 %, 87.5 % nominal); SJW 1 tq. BTR = SJW-1 << 24 | BS2-1 << 20 | BS1-1 << 16 | BRP-1.
  * (With the HSI fallback, 16 MHz / BRP 2 = 8 MHz, 16 tq: 1 + 13 + 2, 87.5 %.)
  *
- * Filters: bank 0 in 16-bit identifier-list mode holds the two standard ids this node
- * consumes, 0x100 CameraHeading and 0x610 ParamRequest (firmware/can/lineloc.dbc), both to
- * FIFO 0; everything else is dropped by the hardware. RX FIFO 0 interrupt copies frames into
+ * Filters: banks 0 and 1 in 16-bit identifier-list mode, eight slots to FIFO 0, hold the standard
+ * ids the app gives lloc_hal_can_set_filter (the frames it consumes; unused slots repeat the
+ * first); everything else is dropped by the hardware, and everything until that call (FINIT stays
+ * set: reception off, RM0090 32.4.1). RX FIFO 0 interrupt copies frames into
  * a queue (full: counted, dropped). TX: the three mailboxes are the send queue (TXFP = 1:
  * sent in request order); none free is LLOC_ERR_FULL. Bus-off: ABOM = 1 lets the controller
  * rejoin after 128 x 11 recessive bits; while ESR.BOFF is set lloc_hal_can_send returns
@@ -20,13 +21,13 @@
 #endif
 _Static_assert((F4_CAN_RX_QUEUE & (F4_CAN_RX_QUEUE - 1u)) == 0u, "power of two");
 
-#define PRV_ID_HEADING 0x100u
-#define PRV_ID_PARAM_REQ 0x610u
+#define PRV_BANKS 3u /* bits 0 and 1 of the filter registers (FA1R, FM1R, ...): banks 0 and 1 */
 #define PRV_INIT_POLLS 200000u
 #define PRV_IRQ_PRIO (6u << 4)
 
 static lloc_hal_can_frame_t prv_rxq[F4_CAN_RX_QUEUE];
 static volatile uint32_t prv_rx_head, prv_rx_tail;
+static bool prv_ctrl; /* the controller acknowledged initialisation: its registers answer */
 static bool prv_up;
 static volatile uint32_t prv_rx_dropped, prv_busoff_events;
 
@@ -60,17 +61,8 @@ void f4_can_init(void)
     CAN1_MCR = CAN1_MCR_INRQ_Msk | CAN1_MCR_ABOM_Msk | CAN1_MCR_TXFP_Msk;
     CAN1_BTR = prv_btr(f4_clocks()->pclk1_hz);
 
-    CAN1_FMR |= CAN1_FMR_FINIT_Msk;
-    CAN1_FA1R &= ~CAN1_FA1R_FACT0_Msk;
-    CAN1_FS1R &= ~CAN1_FS1R_FSC0_Msk;  /* two 16-bit scales */
-    CAN1_FM1R |= CAN1_FM1R_FBM0_Msk;   /* identifier list */
-    CAN1_FFA1R &= ~CAN1_FFA1R_FFA0_Msk; /* FIFO 0 */
-    /* 16-bit filter word: STID[10:0] << 5 | RTR << 4 | IDE << 3 (RM0090 32.7.4, figure 342) */
-    const uint32_t w = ((PRV_ID_PARAM_REQ << 5) << 16) | (PRV_ID_HEADING << 5);
-    CAN1_F0R1 = w;
-    CAN1_F0R2 = w;
-    CAN1_FA1R |= CAN1_FA1R_FACT0_Msk;
-    CAN1_FMR &= ~CAN1_FMR_FINIT_Msk;
+    CAN1_FMR |= CAN1_FMR_FINIT_Msk; /* no reception until lloc_hal_can_set_filter */
+    prv_ctrl = true;
 
     CAN1_IER = CAN1_IER_FMPIE0_Msk | CAN1_IER_FOVIE0_Msk | CAN1_IER_BOFIE_Msk | CAN1_IER_ERRIE_Msk;
     CAN1_MCR &= ~CAN1_MCR_INRQ_Msk;
@@ -84,6 +76,39 @@ void f4_can_init(void)
     cortexm_nvic_enable(CAN1_RX0_IRQn);
     cortexm_nvic_enable(CAN1_SCE_IRQn);
     prv_up = true;
+}
+
+lloc_status_t lloc_hal_can_set_filter(const uint16_t *ids, size_t n)
+{
+    if ((ids == NULL && n > 0u) || n > LLOC_HAL_CAN_FILTER_MAX) {
+        return LLOC_ERR_ARG;
+    }
+    for (size_t i = 0u; i < n; i++) {
+        if (ids[i] > LLOC_HAL_CAN_STD_MAX) {
+            return LLOC_ERR_ARG;
+        }
+    }
+    if (!prv_ctrl) {
+        return LLOC_ERR_IO;
+    }
+    CAN1_FMR |= CAN1_FMR_FINIT_Msk;  /* CAN2SB kept: banks 0..13 are CAN1's */
+    CAN1_FA1R &= ~PRV_BANKS;         /* off while they change */
+    CAN1_FS1R &= ~PRV_BANKS;         /* two 16-bit slots per register */
+    CAN1_FM1R |= PRV_BANKS;          /* identifier list */
+    CAN1_FFA1R &= ~PRV_BANKS;        /* FIFO 0 */
+    /* F0R1, F0R2, F1R1, F1R2 (consecutive words): a 16-bit slot is STID[10:0] << 5 | RTR << 4 |
+     * IDE << 3, RTR = IDE = 0: data frames with standard ids (RM0090 32.7.4, figure 342) */
+    volatile uint32_t *fr = &CAN1_F0R1;
+    for (uint32_t k = 0u; k < 4u && n > 0u; k++) {
+        const uint32_t lo = ids[2u * k < n ? 2u * k : 0u];
+        const uint32_t hi = ids[2u * k + 1u < n ? 2u * k + 1u : 0u];
+        fr[k] = (lo << 5) | (hi << 21);
+    }
+    if (n > 0u) {
+        CAN1_FA1R |= PRV_BANKS;
+    }
+    CAN1_FMR &= ~CAN1_FMR_FINIT_Msk;
+    return LLOC_OK;
 }
 
 void CAN1_RX0_IRQHandler(void);

@@ -8,11 +8,8 @@
  * UART, DMA and CAN interrupts sooner). */
 #include "f4_port.h"
 
-#include <string.h>
-
 #include "cortexm_fault.h"
 #include "lineloc/app.h"
-#include "lineloc/hostlink.h"
 
 static lloc_app_t prv_app;
 static uint16_t prv_boot_seq = 0x7F00u; /* the app then starts at 0: a "restart" for the host */
@@ -26,28 +23,14 @@ static size_t prv_put(char *buf, size_t cap, size_t n, const char *s)
     return n;
 }
 
-/* One hostlink Log frame, written straight to the HAL (the app is not running yet). */
+/* One hostlink Log frame (framed by the app: lloc_app_log_frame), written straight to the HAL:
+ * the app is not running yet. */
 static void prv_log(uint8_t level, const char *text)
 {
-    uint8_t payload[LLOC_HL_LOG_HDR_SIZE + LLOC_HL_LOG_MAX_TEXT];
-    size_t n = 0u;
-    /* cppcheck-suppress arrayIndexOutOfBoundsCond ; every caller's text is NUL-terminated within its array */
-    while (n < LLOC_HL_LOG_MAX_TEXT && text[n] != '\0') {
-        n++;
-    }
-    const uint32_t t_us = (uint32_t)lloc_hal_time_us();
-    for (unsigned i = 0u; i < 4u; i++) {
-        payload[i] = (uint8_t)(t_us >> (8u * i));
-    }
-    payload[4] = level;
-    payload[5] = (uint8_t)n;
-    memcpy(&payload[LLOC_HL_LOG_HDR_SIZE], text, n);
-    const size_t len = LLOC_HL_LOG_HDR_SIZE + n;
-    uint8_t frame[LLOC_COBS_MAX_ENCODED(LLOC_HOSTLINK_HEADER_SIZE + sizeof(payload) + 2u) + 1u];
+    uint8_t frame[LLOC_APP_LOG_FRAME_MAX];
     size_t flen = 0u;
-    if (lloc_hostlink_payload_check(LLOC_HL_LOG, payload, len) != LLOC_OK ||
-        lloc_hostlink_frame_encode(LLOC_HL_LOG, prv_boot_seq, payload, len, frame, sizeof(frame),
-                                   &flen) != LLOC_OK) {
+    if (lloc_app_log_frame(level, prv_boot_seq, (uint32_t)lloc_hal_time_us(), text, frame, sizeof(frame), &flen) !=
+        LLOC_OK) {
         return;
     }
     prv_boot_seq++;
@@ -60,7 +43,7 @@ static void prv_log(uint8_t level, const char *text)
 
 static void prv_report_boot(bool fault, const cortexm_fault_t *rec)
 {
-    char text[LLOC_HL_LOG_MAX_TEXT + 1u];
+    char text[LLOC_APP_LOG_MAX_TEXT + 1u];
     const uint32_t fl = f4_boot_flags();
     size_t n = prv_put(text, sizeof(text), 0u, "stm32f4: boot, clock ");
     n = prv_put(text, sizeof(text), n,
@@ -74,11 +57,11 @@ static void prv_report_boot(bool fault, const cortexm_fault_t *rec)
         n = prv_put(text, sizeof(text), n, ", CAN down");
     }
     (void)n;
-    prv_log((fl & (F4_BOOT_CLK_HSI | F4_BOOT_IWDG_RESET)) != 0u ? LLOC_HL_LEVEL_WARN : LLOC_HL_LEVEL_INFO,
+    prv_log((fl & (F4_BOOT_CLK_HSI | F4_BOOT_IWDG_RESET)) != 0u ? LLOC_APP_LOG_WARN : LLOC_APP_LOG_INFO,
             text);
     if (fault) {
         (void)cortexm_fault_format(rec, text, sizeof(text));
-        prv_log(LLOC_HL_LEVEL_ERROR, text);
+        prv_log(LLOC_APP_LOG_ERROR, text);
     }
 }
 
@@ -112,10 +95,10 @@ int main(void)
     f4_iwdg_start();
 
     if (lloc_app_init(&prv_app) != LLOC_OK) {
-        prv_log(LLOC_HL_LEVEL_ERROR, "stm32f4: lloc_app_init failed");
+        prv_log(LLOC_APP_LOG_ERROR, "stm32f4: lloc_app_init failed");
     }
     if (lloc_app_start(&prv_app) != LLOC_OK) {
-        prv_log(LLOC_HL_LEVEL_ERROR, "stm32f4: lloc_app_start failed");
+        prv_log(LLOC_APP_LOG_ERROR, "stm32f4: lloc_app_start failed");
     }
     for (;;) {
         lloc_app_poll(&prv_app);

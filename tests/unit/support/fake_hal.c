@@ -132,6 +132,24 @@ uint32_t lloc_hal_uart_errors(lloc_hal_uart_t u)
     return (unsigned)u < LLOC_HAL_UART_COUNT ? lloc_fake_hal.uart_errors[u] : 0u;
 }
 
+lloc_status_t lloc_hal_can_set_filter(const uint16_t *ids, size_t n)
+{
+    if ((ids == NULL && n > 0u) || n > LLOC_HAL_CAN_FILTER_MAX) {
+        return LLOC_ERR_ARG;
+    }
+    for (size_t i = 0; i < n; ++i) {
+        if (ids[i] > LLOC_HAL_CAN_STD_MAX) {
+            return LLOC_ERR_ARG;
+        }
+    }
+    for (size_t i = 0; i < n; ++i) {
+        lloc_fake_hal.can_filter[i] = ids[i];
+    }
+    lloc_fake_hal.can_filter_n = n;
+    lloc_fake_hal.can_filter_sets++;
+    return LLOC_OK;
+}
+
 bool lloc_hal_can_recv(lloc_hal_can_frame_t *f)
 {
     if (f == NULL || lloc_fake_hal.can_rx_len == 0u) {

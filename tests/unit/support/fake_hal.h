@@ -42,6 +42,9 @@ typedef struct {
     lloc_hal_can_frame_t can_tx[LLOC_FAKE_HAL_CAN];
     size_t can_tx_len;                        /* frames sent (the log stops at capacity) */
     bool can_refuse;                          /* send returns LLOC_ERR_FULL */
+    uint16_t can_filter[LLOC_HAL_CAN_FILTER_MAX]; /* the last lloc_hal_can_set_filter list (recorded, */
+    size_t can_filter_n;                      /* not applied: the app's handling of any id stays testable) */
+    uint32_t can_filter_sets;
     uint8_t flash[2][LLOC_FAKE_HAL_BANK];
     uint32_t bank_size;
     bool flash_fail;                          /* erase/write/read return LLOC_ERR_IO */

@@ -19,6 +19,7 @@
 #define LINELOC_APP_H
 
 #include <stdbool.h>
+#include <stddef.h>
 #include <stdint.h>
 
 #include "lineloc/types.h"
@@ -92,6 +93,29 @@ const lloc_app_stats_t *lloc_app_stats(const lloc_app_t *app);
 
 /** The active configuration (read only; NULL for NULL). */
 const lloc_config_t *lloc_app_config(const lloc_app_t *app);
+
+/* ---- a port's own messages, before the app runs ------------------------------------------ */
+
+/** Levels of lloc_app_log_frame (the hostlink Log levels, docs/protocol/hostlink.md). */
+#define LLOC_APP_LOG_INFO  1u
+#define LLOC_APP_LOG_WARN  2u
+#define LLOC_APP_LOG_ERROR 3u
+/** Longest text of one message (longer text is cut). */
+#define LLOC_APP_LOG_MAX_TEXT 200u
+/** Bytes of the largest frame lloc_app_log_frame writes (COBS and the delimiter included). */
+#define LLOC_APP_LOG_FRAME_MAX LLOC_APP_HL_FRAME_MAX(LLOC_HL_LOG_HDR_SIZE + LLOC_APP_LOG_MAX_TEXT)
+
+/**
+ * One hostlink Log message (level, t_us, the NUL-terminated text) as a whole encoded frame with
+ * sequence number seq, for a port to write to LLOC_HAL_UART_HOST itself while the app is not
+ * running: the stm32f4 port's boot report (reset cause, clock, the fault record of the previous
+ * run), sent before lloc_app_init so that it goes out even if the app never does. The hostlink
+ * framing stays the app's business; a port needs no drivers header. Stateless.
+ * @return LLOC_OK and *len; LLOC_ERR_ARG for NULL or a level above LLOC_APP_LOG_ERROR;
+ *         LLOC_ERR_FULL when cap is too small for the frame.
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_app_log_frame(uint8_t level, uint16_t seq, uint32_t t_us, const char *text,
+                                                 uint8_t *dst, size_t cap, size_t *len);
 
 #ifdef __cplusplus
 }

@@ -93,6 +93,22 @@ static inline bool lloc_hal_can_frame_ok(const lloc_hal_can_frame_t *f)
     return id <= (ext ? LLOC_HAL_CAN_EXT_MAX : LLOC_HAL_CAN_STD_MAX);
 }
 
+/** Most identifiers lloc_hal_can_set_filter takes (the bxCAN ports: two filter banks of four
+ * 16-bit identifiers in list mode). */
+#define LLOC_HAL_CAN_FILTER_MAX 8u
+
+/**
+ * Receive only data frames with these 11-bit identifiers from now on (the bxCAN ports filter in
+ * hardware, the posix port in software); every other frame, remote and 29-bit ones included, is
+ * dropped before lloc_hal_can_recv. Until the first call nothing is received. The ids are the
+ * caller's (the app's: the frames it consumes, firmware/app/src/app_can.c), so a port knows no
+ * frame of the CAN database. n = 0 receives nothing. Replaces the previous list.
+ * @return LLOC_OK; LLOC_ERR_ARG for ids NULL with n > 0, n > LLOC_HAL_CAN_FILTER_MAX or an id
+ *         above LLOC_HAL_CAN_STD_MAX (the filter is unchanged); LLOC_ERR_IO when the port has no
+ *         working controller (the bus stays closed; lloc_hal_can_send says so too).
+ */
+lloc_status_t lloc_hal_can_set_filter(const uint16_t *ids, size_t n);
+
 /** Take the oldest received frame into *f; false when none is waiting. Never blocks. */
 bool lloc_hal_can_recv(lloc_hal_can_frame_t *f);
 

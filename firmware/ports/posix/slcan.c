@@ -1,5 +1,5 @@
-/* Lawicel SLCAN text codec and adapter state machine (see lineloc/slcan.h). */
-#include "lineloc/slcan.h"
+/* Lawicel SLCAN text codec and adapter state machine (see slcan.h; part of the posix port). */
+#include "slcan.h"
 
 #include <string.h>
 

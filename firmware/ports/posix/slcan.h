@@ -15,6 +15,11 @@
  *               code / mask   and an empty line (python-can sends one after `S<n>`)
  *
  * Hex digits are accepted in upper and lower case; the encoder writes upper case.
+ *
+ * Part of the posix SIL port (the transport its HAL CAN runs over, can_slcan.c), not of the
+ * drivers: no firmware image but the SIL one uses it, and a port includes no drivers header
+ * (DESIGN.md: ports -> hal). Still portable C with no I/O; unit-tested (tests/unit/test_slcan.c),
+ * fuzzed (tools/fuzz/fuzz_slcan.c) and in the MISRA check's scope like the drivers.
  */
 #ifndef LINELOC_SLCAN_H
 #define LINELOC_SLCAN_H
