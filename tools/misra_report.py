@@ -108,7 +108,7 @@ DEVIATIONS = {
              "read as signed two's complement (`(int32_t)(cur - prev)`, the wrap-safe way of "
              "odom.c and localizer.c, tested at the wrap in test_odom and test_localizer); small "
              "counts converted to `lloc_real_t` (`(lloc_real_t)(n_beams - 1u)`, < 2^24, exact); "
-             "SLCAN/config digits (`(uint8_t)(d - '0')` after a range check); a byte offset "
+             "SLCAN/config/parameter-text digits (`(uint8_t)(d - '0')` after a range check); a byte offset "
              "`(size_t)(4u * i)` in map_store.c (i < LLOC_MAP_ROW_N), widened explicitly for "
              "clang-tidy's bugprone-implicit-widening-of-multiplication-result."),
     "12.2": (ALL,

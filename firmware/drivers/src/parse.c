@@ -31,12 +31,13 @@ typedef struct {
     uint32_t mant_bits; /* stored mantissa bits (23, 52) */
     uint32_t exp_bits;  /* exponent bits (8, 11) */
     int32_t bias;       /* -(the exponent bias): -127, -1023 */
+    int32_t exp_inf;    /* the biased exponent of infinity: 2^exp_bits - 1 */
     int32_t dp_max;     /* dp beyond this: at least 10^dp_max, above the largest finite value */
     int32_t dp_min;     /* dp below this: under half the smallest subnormal, rounds to zero */
 } prv_fmt_t;
 
-static const prv_fmt_t prv_f32_fmt = {23u, 8u, -127, 39, -46};
-static const prv_fmt_t prv_f64_fmt = {52u, 11u, -1023, 310, -330};
+static const prv_fmt_t prv_f32_fmt = {23u, 8u, -127, 255, 39, -46};
+static const prv_fmt_t prv_f64_fmt = {52u, 11u, -1023, 2047, 310, -330};
 
 static bool prv_is_digit(char c)
 {
@@ -333,8 +334,7 @@ static lloc_status_t prv_to_bits(prv_dec_t *a, const prv_fmt_t *f, uint64_t *bit
         prv_shift(a, -n);
         exp += n;
     }
-    const int32_t exp_inf = (int32_t)(1u << f->exp_bits) - 1;
-    if (exp - f->bias >= exp_inf) {
+    if (exp - f->bias >= f->exp_inf) {
         return LLOC_ERR_RANGE;
     }
     prv_shift(a, (int32_t)f->mant_bits + 1);
@@ -342,7 +342,7 @@ static lloc_status_t prv_to_bits(prv_dec_t *a, const prv_fmt_t *f, uint64_t *bit
     if (mant == (uint64_t)2u << f->mant_bits) {  /* rounding carried into a new bit */
         mant >>= 1;
         exp++;
-        if (exp - f->bias >= exp_inf) {
+        if (exp - f->bias >= f->exp_inf) {
             return LLOC_ERR_RANGE;
         }
     }
@@ -352,7 +352,8 @@ static lloc_status_t prv_to_bits(prv_dec_t *a, const prv_fmt_t *f, uint64_t *bit
     if ((mant & ((uint64_t)1u << f->mant_bits)) == 0u) {
         exp = f->bias;  /* subnormal: exponent field 0 */
     }
-    *bits = (mant & (((uint64_t)1u << f->mant_bits) - 1u)) | ((uint64_t)(uint32_t)(exp - f->bias) << f->mant_bits);
+    const int32_t biased = exp - f->bias;  /* 0 (subnormal) .. exp_inf - 1 */
+    *bits = (mant & (((uint64_t)1u << f->mant_bits) - 1u)) | ((uint64_t)(uint32_t)biased << f->mant_bits);
     return LLOC_OK;
 }
 
@@ -456,7 +457,8 @@ lloc_status_t lloc_parse_int(const char *text, int64_t min, int64_t max, int64_t
         return LLOC_ERR_RANGE;
     }
     /* -(2^63) without overflowing: -(mag - 1) - 1 */
-    const int64_t v = neg ? (mag == 0u ? 0 : -(int64_t)(mag - 1u) - 1) : (int64_t)mag;
+    const uint64_t below = mag - 1u;  /* used only when mag > 0 */
+    const int64_t v = neg ? (mag == 0u ? 0 : -(int64_t)below - 1) : (int64_t)mag;
     if (v < min || v > max) {
         return LLOC_ERR_RANGE;
     }
