@@ -1272,6 +1272,14 @@ static void test_set_param_text(void **state)
         {"lrf.baud", "-1", LLOC_ERR_RANGE},          {"lrf.baud", "1.5", LLOC_ERR_FORMAT},
         {"odom.left_sign", "-1", LLOC_OK},           {"odom.left_sign", "2", LLOC_ERR_RANGE},
         {"app.x0_m", "2.5", LLOC_OK},
+        /* lineloc/parse.h: the whole text, decimal; overflow is a range error, not infinity */
+        {"odom.track_m", " 0.5", LLOC_ERR_FORMAT},   {"odom.track_m", "0.5 ", LLOC_ERR_FORMAT},
+        {"odom.track_m", "0x1p-1", LLOC_ERR_FORMAT}, {"odom.track_m", "1e39", LLOC_ERR_RANGE},
+        {"odom.track_m", "1e-50", LLOC_ERR_RANGE},   {"odom.track_m", "-Inf", LLOC_ERR_NONFINITE},
+        {"lrf.baud", "4294967296", LLOC_ERR_RANGE},  {"lrf.baud", "99999999999999999999999", LLOC_ERR_RANGE},
+        {"lrf.baud", "3.8e4", LLOC_ERR_FORMAT},      {"odom.left_sign", "2147483648", LLOC_ERR_RANGE},
+        {"odom.left_sign", "-2147483649", LLOC_ERR_RANGE}, {"odom.left_sign", "+1", LLOC_OK},
+        {"odom.left_sign", "-1", LLOC_OK},
     };
     for (size_t i = 0; i < sizeof rows / sizeof rows[0]; ++i) {
         const lloc_status_t got = lloc_app_set_param(&g_app, rows[i].name, rows[i].text);
@@ -1288,6 +1296,49 @@ static void test_set_param_text(void **state)
     assert_int_equal(g_app.sick.cfg.baud, 38400u);
     assert_int_equal(lloc_app_set_param(&g_app, "odom.track_m", "0.6"), LLOC_ERR_STATE);
     assert_int_equal(lloc_app_start(&g_app), LLOC_ERR_STATE);
+}
+
+/* Every parameter's default, minimum and maximum, printed as %.9g (reals) or %d/%u (integers),
+ * sets the value it was printed from, bit for bit. */
+static void test_set_param_text_round_trip(void **state)
+{
+    (void)state;
+    size_t reals = 0u;
+    for (size_t i = 0; i < lloc_params_count(); ++i) {
+        const lloc_param_desc_t *d = lloc_params_at(i);
+        const lloc_param_num_t vals[3] = {d->def, d->min, d->max};
+        for (size_t k = 0; k < 3u; ++k) {
+            char text[40];
+            if (d->type == LLOC_PARAM_REAL) {
+                (void)snprintf(text, sizeof text, "%.9g", (double)vals[k].r);
+            } else if (d->type == LLOC_PARAM_I8) {
+                (void)snprintf(text, sizeof text, "%d", (int)vals[k].i32);
+            } else {
+                (void)snprintf(text, sizeof text, "%u", (unsigned)vals[k].u32);
+            }
+            lloc_fake_hal_reset();
+            assert_int_equal(lloc_app_init(&g_app), LLOC_OK);
+            const lloc_status_t st = lloc_app_set_param(&g_app, d->name, text);
+            if (st == LLOC_ERR_RANGE) {
+                continue;  /* an excluded minimum, or a value another parameter's rule refuses */
+            }
+            if (st != LLOC_OK) {
+                print_message("# %s = \"%s\": %s\n", d->name, text, lloc_status_str(st));
+            }
+            assert_int_equal(st, LLOC_OK);
+            lloc_param_value_t got;
+            assert_int_equal(lloc_params_get(&g_app.cfg, d->id, &got), LLOC_OK);
+            if (d->type == LLOC_PARAM_REAL) {
+                assert_memory_equal(&got.v.r, &vals[k].r, sizeof got.v.r);
+                reals++;
+            } else if (d->type == LLOC_PARAM_I8) {
+                assert_int_equal(got.v.i32, vals[k].i32);
+            } else {
+                assert_int_equal(got.v.u32, vals[k].u32);
+            }
+        }
+    }
+    assert_true(reals > 100u);
 }
 
 /* Bounded work per poll: at most 4096 bytes per UART and 64 CAN frames. */
@@ -1318,6 +1369,44 @@ static void test_drain_bounds(void **state)
     assert_int_equal(lloc_fake_hal_pending(LLOC_HAL_UART_LRF), 0u);
     assert_int_equal(lloc_fake_hal_can_pending(), 0u);
     assert_int_equal(lloc_app_stats(&g_app)->can_rx_frames, 100u);
+}
+
+/* The port's receive filter is the app's (lloc_hal_can_set_filter, set once at start): every
+ * 11-bit id the app consumes is in it, and every id in it is one the app consumes (a frame of any
+ * other id is counted in can_rx_ignored). Nothing is filtered before the start. */
+static void test_can_filter_is_what_the_app_consumes(void **state)
+{
+    (void)state;
+    lloc_fake_hal_reset();
+    assert_int_equal(lloc_app_init(&g_app), LLOC_OK);
+    assert_int_equal(lloc_fake_hal.can_filter_sets, 0u);
+    sim_start(&g_sim, false);
+    assert_int_equal(lloc_fake_hal.can_filter_sets, 1u);
+    const size_t n = lloc_fake_hal.can_filter_n;
+    assert_true(n > 0u && n <= LLOC_HAL_CAN_FILTER_MAX);
+    size_t consumed = 0u;
+    for (uint32_t id = 0u; id <= LLOC_HAL_CAN_STD_MAX; ++id) {
+        lloc_hal_can_frame_t f;
+        memset(&f, 0, sizeof f);
+        f.id = id;
+        f.dlc = 8u;
+        const uint32_t ignored = lloc_app_stats(&g_app)->can_rx_ignored;
+        assert_true(lloc_fake_hal_can_inject(&f));
+        lloc_app_poll(&g_app);
+        assert_int_equal(lloc_fake_hal_can_pending(), 0u);
+        const bool used = lloc_app_stats(&g_app)->can_rx_ignored == ignored;
+        bool listed = false;
+        for (size_t i = 0; i < n; ++i) {
+            listed = listed || lloc_fake_hal.can_filter[i] == id;
+        }
+        if (used != listed) {
+            print_message("# id 0x%03X: consumed %d, in the filter %d\n", (unsigned)id, used, listed);
+        }
+        assert_true(used == listed);
+        consumed += used ? 1u : 0u;
+    }
+    assert_int_equal(consumed, n);
+    assert_int_equal(lloc_fake_hal.can_filter_sets, 1u);
 }
 
 /* The hostlink UART refuses bytes: frames wait in the ring, then are dropped whole; when the UART
@@ -1823,7 +1912,9 @@ int main(void)
         cmocka_unit_test(test_params_can),
         cmocka_unit_test(test_config_save_load_reset),
         cmocka_unit_test(test_set_param_text),
+        cmocka_unit_test(test_set_param_text_round_trip),
         cmocka_unit_test(test_drain_bounds),
+        cmocka_unit_test(test_can_filter_is_what_the_app_consumes),
         cmocka_unit_test(test_hostlink_backpressure),
         cmocka_unit_test(test_can_outputs),
         cmocka_unit_test(test_status_reports_hal_rx_drops),

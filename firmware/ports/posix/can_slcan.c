@@ -4,13 +4,18 @@
  * slcan direction: frames the host transmits (t/T lines, answered z/Z) are frames the firmware
  * receives from the bus; frames the firmware sends are sent to the host as t/T lines, as an
  * adapter forwards what it receives. While the host has not opened the channel (O/L), there is no
- * bus: lloc_hal_can_send answers LLOC_ERR_IO. */
+ * bus: lloc_hal_can_send answers LLOC_ERR_IO.
+ *
+ * Receive filter (lloc_hal_can_set_filter, the app's list): applied in software by the receive
+ * queue (can_rxq.c), to frames from either transport, as the STM32 ports' bxCAN filters do in hardware: only data frames with
+ * a listed 11-bit id reach lloc_hal_can_recv, none before the list is set; the rest is counted
+ * (the exit log's "filtered"). */
 #include "posix_port.h"
 
 #include <stdio.h>
 #include <string.h>
 
-#include "lineloc/slcan.h"
+#include "slcan.h"
 
 static lloc_posix_can_mode_t prv_mode;
 static lloc_posix_chan_t prv_chan;
@@ -35,6 +40,20 @@ uint32_t lloc_posix_can_take_tx_frames(void)
     const uint32_t n = prv_tx_frames;
     prv_tx_frames = 0u;
     return n;
+}
+
+lloc_status_t lloc_hal_can_set_filter(const uint16_t *ids, size_t n)
+{
+    if ((ids == NULL && n > 0u) || n > LLOC_HAL_CAN_FILTER_MAX) {
+        return LLOC_ERR_ARG;
+    }
+    for (size_t i = 0u; i < n; i++) {
+        if (ids[i] > LLOC_HAL_CAN_STD_MAX) {
+            return LLOC_ERR_ARG;
+        }
+    }
+    lloc_posix_can_rx_set_filter(ids, n);
+    return prv_mode == LLOC_POSIX_CAN_NONE ? LLOC_ERR_IO : LLOC_OK;  /* no --can: no bus */
 }
 
 static void prv_reply(const char *s, size_t n)
@@ -131,9 +150,11 @@ void lloc_posix_can_log_stats(void)
         return;
     }
     const uint32_t dropped = lloc_posix_can_rx_dropped();
-    if (dropped != 0u || prv_rtr_ignored != 0u) {
-        lloc_posix_log("%s: %u received frames dropped (queue full), %u remote frames ignored", prv_what,
-                       dropped, prv_rtr_ignored);
+    const uint32_t filtered = lloc_posix_can_rx_filtered();
+    if (dropped != 0u || prv_rtr_ignored != 0u || filtered != 0u) {
+        lloc_posix_log("%s: %u received frames dropped (queue full), %u remote frames ignored, %u filtered "
+                       "(an id the firmware does not consume)",
+                       prv_what, dropped, prv_rtr_ignored, filtered);
     }
     if (prv_mode == LLOC_POSIX_CAN_SLCAN && (prv_rx.cnt.bad != 0u || prv_rx.cnt.too_long != 0u)) {
         lloc_posix_log("%s: slcan lines refused: %u malformed, %u too long; %u commands answered BEL", prv_what,

@@ -134,11 +134,16 @@ uint32_t lloc_posix_can_take_tx_frames(void);
 
 /* the received frames (can_rxq.c), filled by both backends */
 /** Queue a frame received from the bus for lloc_hal_can_recv. false: the queue is full, the frame
- * is dropped and counted (lloc_posix_can_rx_dropped). */
+ * is dropped and counted (lloc_posix_can_rx_dropped). A frame the filter refuses is counted
+ * (lloc_posix_can_rx_filtered), and true: it is no overrun. */
 bool lloc_posix_can_rx_push(const lloc_hal_can_frame_t *f);
 /** The oldest queued frame into *f; false when none waits. */
 bool lloc_posix_can_rx_pop(lloc_hal_can_frame_t *f);
 uint32_t lloc_posix_can_rx_dropped(void);
+/** The receive filter (lloc_hal_can_set_filter, checked there): only these 11-bit ids are queued,
+ *  the others counted (lloc_posix_can_rx_filtered); none before the first call. */
+void lloc_posix_can_rx_set_filter(const uint16_t *ids, size_t n);
+uint32_t lloc_posix_can_rx_filtered(void);
 
 /* socketcan backend (can_socketcan.c) */
 bool lloc_posix_socketcan_open(const char *iface, char *err, size_t errlen);
