@@ -170,7 +170,8 @@ def write_builtin_map(path: Path, rows: np.ndarray, index: MapIndex) -> None:
     for r in rows:
         out.append(
             f"    {{{{{f(r[0])}, {f(r[1])}}}, {{{f(r[2])}, {f(r[3])}}}, "
-            f"{{{f(r[4])}, {f(r[5])}, {{{f(r[6])}, {f(r[7])}, {f(r[8])}}}}}, 0u, 0u, 0u, 0.0f, {{0.0f, 0.0f}}}},"
+            f"{{{f(r[4])}, {f(r[5])}, {{{f(r[6])}, {f(r[7])}, {f(r[8])}}}}}, "
+            f"0u, 0u, 0u, 0.0f, {{0.0f, 0.0f}}}},"
         )
     out.append("};")
     out.append(f"static const uint32_t prv_builtin_start[{len(index.start)}] = {{")
@@ -231,12 +232,14 @@ def map_size_rows(args: argparse.Namespace) -> list[str]:
     out = [
         "## Map size: a room and a 2,016-line building (issue 14)",
         "",
-        f"The run above localized against its room's map ({len(rows_room)} lines, the stated survey, "
-        f"every line visited) and against a building of {BUILDING_TILES[0] * BUILDING_TILES[1]} copies "
+        f"The run above localized against its room's map ({len(rows_room)} lines, the stated "
+        f"survey, every line visited) and against a building of "
+        f"{BUILDING_TILES[0] * BUILDING_TILES[1]} copies "
         f"of that room ({len(rows_b)} lines, `lineloc.sim.worlds.tile_walls`, the robot in copy "
         f"{BUILDING_HOME}) held in the image's flash with its spatial index "
-        f"({index.nx} x {index.ny} cells of {index.cell_m:g} m, {per_cell.mean():.1f} lines per cell on "
-        f"average, {per_cell.max()} at most; image `{args.building_elf.name}`). Cycles: a scan fused, "
+        f"({index.nx} x {index.ny} cells of {index.cell_m:g} m, {per_cell.mean():.1f} lines per "
+        f"cell on average, {per_cell.max()} at most; image `{args.building_elf.name}`). "
+        f"Cycles: a scan fused, "
         f"not LOST, from cycle 2. Goal: within {100 * GOAL_MAP_SIZE_REL:.0f} % (mean).",
         "",
         "| map | lines | n | mean | median | p95 | max |",
@@ -250,10 +253,12 @@ def map_size_rows(args: argparse.Namespace) -> list[str]:
         mn, med, p95, mx = stats(counts[sel])
         means[name] = float(counts[sel].mean())
         out.append(
-            f"| {name} | {nl} | {int(sel.sum())} | {means[name]:,.0f} | {med:,} | {p95:,} | {mx:,} |"
+            f"| {name} | {nl} | {int(sel.sum())} | {means[name]:,.0f} | {med:,} | {p95:,} "
+            f"| {mx:,} |"
         )
         print(
-            f"  map size: {name:8s} {nl:5d} lines n={int(sel.sum()):4d} mean {means[name]:9.0f} max {mx:8d}"
+            f"  map size: {name:8s} {nl:5d} lines n={int(sel.sum()):4d} "
+            f"mean {means[name]:9.0f} max {mx:8d}"
         )
     rel = means["building"] / means["room"] - 1.0
     out += [
@@ -261,7 +266,8 @@ def map_size_rows(args: argparse.Namespace) -> list[str]:
         f"Building vs room: {100 * rel:+.1f} % per cycle (mean): "
         f"{'within' if abs(rel) <= GOAL_MAP_SIZE_REL else 'NOT within'} the goal. The two "
         f"estimates differ by at most {1000 * d_pose[0]:.2f} mm, {1000 * d_pose[1]:.2f} mm, "
-        f"{np.degrees(d_pose[2]):.3f} deg (x, y, theta) over the {int(both.sum())} cycles both count.",
+        f"{np.degrees(d_pose[2]):.3f} deg (x, y, theta) over the {int(both.sum())} cycles "
+        f"both count.",
         "",
     ]
     print(f"  map size: building vs room {100 * rel:+.1f} %")
