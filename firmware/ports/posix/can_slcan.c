@@ -44,13 +44,8 @@ uint32_t lloc_posix_can_take_tx_frames(void)
 
 lloc_status_t lloc_hal_can_set_filter(const uint16_t *ids, size_t n)
 {
-    if ((ids == NULL && n > 0u) || n > LLOC_HAL_CAN_FILTER_MAX) {
+    if (!lloc_hal_can_filter_ok(ids, n)) {
         return LLOC_ERR_ARG;
-    }
-    for (size_t i = 0u; i < n; i++) {
-        if (ids[i] > LLOC_HAL_CAN_STD_MAX) {
-            return LLOC_ERR_ARG;
-        }
     }
     lloc_posix_can_rx_set_filter(ids, n);
     return prv_mode == LLOC_POSIX_CAN_NONE ? LLOC_ERR_IO : LLOC_OK;  /* no --can: no bus */

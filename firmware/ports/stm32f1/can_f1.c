@@ -13,6 +13,7 @@
  * (TXFP), LLOC_ERR_FULL when none is empty. Automatic bus-off recovery (ABOM). */
 #include <string.h>
 
+#include "bxcan_filter.h"
 #include "f1_port.h"
 
 #include "lineloc/hal.h"
@@ -71,13 +72,8 @@ void lloc_f1_can_init(void)
 
 lloc_status_t lloc_hal_can_set_filter(const uint16_t *ids, size_t n)
 {
-    if ((ids == NULL && n > 0u) || n > LLOC_HAL_CAN_FILTER_MAX) {
+    if (!lloc_hal_can_filter_ok(ids, n)) {
         return LLOC_ERR_ARG;
-    }
-    for (size_t i = 0u; i < n; i++) {
-        if (ids[i] > LLOC_HAL_CAN_STD_MAX) {
-            return LLOC_ERR_ARG;
-        }
     }
     if (!prv_inited) {
         return LLOC_ERR_IO;
@@ -87,15 +83,13 @@ lloc_status_t lloc_hal_can_set_filter(const uint16_t *ids, size_t n)
     CAN_CAN_FM1R |= PRV_BANKS;   /* identifier list */
     CAN_CAN_FS1R &= ~PRV_BANKS;  /* two 16-bit slots per register */
     CAN_CAN_FFA1R &= ~PRV_BANKS; /* FIFO 0 */
-    /* F0R1, F0R2, F1R1, F1R2 (consecutive words): a 16-bit slot is STID[10:0] << 5, RTR and IDE 0
-     * (data frames, standard ids) */
-    volatile uint32_t *fr = &CAN_F0R1;
-    for (uint32_t k = 0u; k < 4u && n > 0u; k++) {
-        const uint32_t lo = ids[2u * k < n ? 2u * k : 0u];
-        const uint32_t hi = ids[2u * k + 1u < n ? 2u * k + 1u : 0u];
-        fr[k] = (lo << 5) | (hi << 21);
-    }
     if (n > 0u) {
+        uint32_t words[4];
+        lloc_bxcan_filter_words(ids, n, words);
+        volatile uint32_t *fr = &CAN_F0R1;  /* F0R1, F0R2, F1R1, F1R2: consecutive words */
+        for (uint32_t k = 0u; k < 4u; k++) {
+            fr[k] = words[k];
+        }
         CAN_CAN_FA1R |= PRV_BANKS;
     }
     CAN_CAN_FMR &= ~CAN_CAN_FMR_FINIT_Msk;

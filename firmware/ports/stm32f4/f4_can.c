@@ -14,6 +14,7 @@
  * rejoin after 128 x 11 recessive bits; while ESR.BOFF is set lloc_hal_can_send returns
  * LLOC_ERR_IO and the SCE interrupt counts the events. No controller (init mode never
  * acknowledged: no clock, QEMU) means the bus is not open: send returns LLOC_ERR_IO. */
+#include "bxcan_filter.h"
 #include "f4_port.h"
 
 #ifndef F4_CAN_RX_QUEUE
@@ -80,13 +81,8 @@ void f4_can_init(void)
 
 lloc_status_t lloc_hal_can_set_filter(const uint16_t *ids, size_t n)
 {
-    if ((ids == NULL && n > 0u) || n > LLOC_HAL_CAN_FILTER_MAX) {
+    if (!lloc_hal_can_filter_ok(ids, n)) {
         return LLOC_ERR_ARG;
-    }
-    for (size_t i = 0u; i < n; i++) {
-        if (ids[i] > LLOC_HAL_CAN_STD_MAX) {
-            return LLOC_ERR_ARG;
-        }
     }
     if (!prv_ctrl) {
         return LLOC_ERR_IO;
@@ -96,15 +92,13 @@ lloc_status_t lloc_hal_can_set_filter(const uint16_t *ids, size_t n)
     CAN1_FS1R &= ~PRV_BANKS;         /* two 16-bit slots per register */
     CAN1_FM1R |= PRV_BANKS;          /* identifier list */
     CAN1_FFA1R &= ~PRV_BANKS;        /* FIFO 0 */
-    /* F0R1, F0R2, F1R1, F1R2 (consecutive words): a 16-bit slot is STID[10:0] << 5 | RTR << 4 |
-     * IDE << 3, RTR = IDE = 0: data frames with standard ids (RM0090 32.7.4, figure 342) */
-    volatile uint32_t *fr = &CAN1_F0R1;
-    for (uint32_t k = 0u; k < 4u && n > 0u; k++) {
-        const uint32_t lo = ids[2u * k < n ? 2u * k : 0u];
-        const uint32_t hi = ids[2u * k + 1u < n ? 2u * k + 1u : 0u];
-        fr[k] = (lo << 5) | (hi << 21);
-    }
     if (n > 0u) {
+        uint32_t words[4];
+        lloc_bxcan_filter_words(ids, n, words);
+        volatile uint32_t *fr = &CAN1_F0R1;  /* F0R1, F0R2, F1R1, F1R2: consecutive words */
+        for (uint32_t k = 0u; k < 4u; k++) {
+            fr[k] = words[k];
+        }
         CAN1_FA1R |= PRV_BANKS;
     }
     CAN1_FMR &= ~CAN1_FMR_FINIT_Msk;

@@ -97,6 +97,21 @@ static inline bool lloc_hal_can_frame_ok(const lloc_hal_can_frame_t *f)
  * 16-bit identifiers in list mode). */
 #define LLOC_HAL_CAN_FILTER_MAX 8u
 
+/** The arguments lloc_hal_can_set_filter takes (each port checks them with this): ids non-NULL
+ *  when n > 0, n <= LLOC_HAL_CAN_FILTER_MAX, each id within 11 bits. */
+static inline bool lloc_hal_can_filter_ok(const uint16_t *ids, size_t n)
+{
+    if ((ids == NULL && n > 0u) || n > LLOC_HAL_CAN_FILTER_MAX) {
+        return false;
+    }
+    for (size_t i = 0u; i < n; i++) {
+        if (ids[i] > LLOC_HAL_CAN_STD_MAX) {
+            return false;
+        }
+    }
+    return true;
+}
+
 /**
  * Receive only data frames with these 11-bit identifiers from now on (the bxCAN ports filter in
  * hardware, the posix port in software); every other frame, remote and 29-bit ones included, is
