@@ -21,6 +21,7 @@ const char *lloc_status_str(lloc_status_t st)
     case LLOC_ERR_NOT_FOUND: return "ERR_NOT_FOUND";
     case LLOC_ERR_DEGENERATE: return "ERR_DEGENERATE";
     case LLOC_ERR_IO: return "ERR_IO";
+    case LLOC_ERR_OVERFLOW: return "ERR_OVERFLOW";
     default: return "UNKNOWN";
     }
 }

@@ -46,6 +46,7 @@ typedef int32_t lloc_status_t;
 #define LLOC_ERR_NOT_FOUND  (-12) /**< unknown id / no such element */
 #define LLOC_ERR_DEGENERATE (-13) /**< geometry without a unique answer (e.g. all points equal) */
 #define LLOC_ERR_IO         (-14) /**< the lower layer (HAL, flash, device) failed */
+#define LLOC_ERR_OVERFLOW   (-15) /**< a fixed-point result did not fit its type: saturated and counted (fixed.h) */
 
 /** A short, constant, human-readable name for a status ("OK", "ERR_GATE", ...). Never NULL. */
 const char *lloc_status_str(lloc_status_t st);

@@ -1,0 +1,219 @@
+/**
+ * @file fixed.h
+ * @brief Fixed-point arithmetic for cores without an FPU (STM32F103, Cortex-M3): Q types with the
+ *        format in their names, saturating arithmetic that counts every saturation, a 128-bit
+ *        integer, integer square roots, sin/cos and atan2 in a binary angle unit, and a 62-bit
+ *        mantissa/exponent number for quantities that span many decades (docs/fixed-point.md).
+ *
+ * Integers only: no float or double is declared, computed or converted here (lineloc/fixed_real.h
+ * holds the conversions to and from lloc_real_t for hosts and tests). Plain C99 with <stdint.h>;
+ * no allocation, no state outside the caller's objects.
+ *
+ * Q formats. lloc_qI_F_t is a two's-complement integer of I + F bits (32 or 64) whose value is
+ * raw / 2^F; I counts the sign bit, so lloc_q18_14_t spans [-2^17, 2^17) with a step of 2^-14.
+ * The quantity and its unit are in the variable name (`rho_mm_q14`: millimetres in Q18.14):
+ *   lloc_q16_16_t  general purpose, [-32768, 32768), step 1.5e-5
+ *   lloc_q2_30_t   sines, cosines, unit-vector components, dimensionless ratios: [-2, 2), 9.3e-10
+ *   lloc_q18_14_t  lengths in millimetres: +-131 m, step 61 nm (2^-14 mm)
+ *   lloc_q16_48_t  angle increments in turns (2^48 per turn): a beam increment to 3.6e-15 turn
+ *   lloc_q14_50_t, lloc_q24_40_t, lloc_q34_30_t, lloc_q36_28_t: 64-bit Q formats of the line
+ *                  covariance and its Jacobians (lines_fx.h says which is which)
+ * Angles: lloc_bam32_t, a binary angle of 2^32 units per turn (BAM32; 1 unit = 1.46e-9 rad =
+ * 8.4e-8 deg), [-pi, pi) as int32. Angle sums and differences are taken modulo one turn
+ * (lloc_fx_angle_add/sub): that is what an angle is, not an overflow. +pi is -2^31 (= -pi).
+ *
+ * Saturation. Every operation that can leave its result type saturates to the type's limit,
+ * increments a counter of the caller's lloc_fx_stats_t and never wraps; lloc_fx_stats_status()
+ * turns the counters into LLOC_OK or LLOC_ERR_OVERFLOW. Rounding is to nearest, halves away from
+ * zero, unless a function says floor.
+ *
+ * Accuracy (measured over the whole domain, tests/unit/test_fixed.c; docs/fixed-point.md):
+ *   lloc_fx_isqrt32/64/128   exact floor(sqrt(x)) (every 32-bit input; 64/128 dense sweeps)
+ *   lloc_fx_sincos           within 0.8 unit of Q2.30 (7.5e-10) of the exact value (2^22 inputs
+ *                            spread over the turn, every input near a table node or a quadrant edge)
+ *   lloc_fx_atan2            within 0.55 BAM32 unit (8e-10 rad) of the exact angle of its integer
+ *                            inputs, 0.5 of it the final rounding (all radii, all directions)
+ *   lloc_fx_xf_*             relative error below 2^-60 per operation
+ */
+#ifndef LINELOC_FIXED_H
+#define LINELOC_FIXED_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "lineloc/types.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* ------------------------------------------------------------------------------------------ */
+/* Types                                                                                       */
+/* ------------------------------------------------------------------------------------------ */
+
+typedef int32_t lloc_q16_16_t;  /**< Q16.16, general purpose */
+typedef int32_t lloc_q2_30_t;   /**< Q2.30: sin, cos, unit-vector components, ratios in [-2, 2) */
+typedef int32_t lloc_q18_14_t;  /**< Q18.14: millimetres (lengths, coordinates, distances) */
+typedef int64_t lloc_q16_48_t;  /**< Q16.48: turns (angle increments) */
+typedef int64_t lloc_q14_50_t;  /**< Q14.50 (64-bit) */
+typedef int64_t lloc_q24_40_t;  /**< Q24.40 (64-bit) */
+typedef int64_t lloc_q34_30_t;  /**< Q34.30 (64-bit) */
+typedef int64_t lloc_q36_28_t;  /**< Q36.28 (64-bit) */
+typedef int32_t lloc_bam32_t;   /**< binary angle: 2^32 units per turn, [-pi, pi) */
+
+#define LLOC_Q30_ONE   ((int32_t)1 << 30)  /**< 1.0 in Q2.30 */
+#define LLOC_Q14_ONE   ((int32_t)1 << 14)  /**< 1 mm in Q18.14 */
+#define LLOC_Q16_ONE   ((int32_t)1 << 16)  /**< 1.0 in Q16.16 */
+#define LLOC_Q48_TURN  ((int64_t)1 << 48)  /**< one turn in Q16.48 */
+#define LLOC_BAM32_QUARTER ((int32_t)1 << 30)  /**< pi/2 */
+#define LLOC_BAM32_MIN INT32_MIN           /**< -pi (and +pi) */
+
+/** Saturation counters (the caller owns them; several operations may share one). */
+typedef struct {
+    uint32_t n_overflow;  /**< results that did not fit their type and were saturated */
+    uint32_t n_div_zero;  /**< divisions by zero (saturated to the sign's limit, 0/0 to 0) */
+} lloc_fx_stats_t;
+
+/** Zero the counters. */
+void lloc_fx_stats_reset(lloc_fx_stats_t *st);
+
+/** LLOC_OK when no counter is set, else LLOC_ERR_OVERFLOW. st NULL: LLOC_ERR_ARG. */
+lloc_status_t lloc_fx_stats_status(const lloc_fx_stats_t *st);
+
+/** A 128-bit two's-complement integer (value hi * 2^64 + lo, hi's top bit the sign); the same
+ * layout holds an unsigned 128-bit value where a function says so. */
+typedef struct {
+    uint64_t hi;
+    uint64_t lo;
+} lloc_fx_i128_t;
+
+/* ------------------------------------------------------------------------------------------ */
+/* Saturating arithmetic (every saturation counted in *st, which must not be NULL)             */
+/* ------------------------------------------------------------------------------------------ */
+
+int32_t lloc_fx_sat32(int64_t v, lloc_fx_stats_t *st);            /**< clamp to int32 */
+int32_t lloc_fx_add32(int32_t a, int32_t b, lloc_fx_stats_t *st); /**< a + b */
+int32_t lloc_fx_sub32(int32_t a, int32_t b, lloc_fx_stats_t *st); /**< a - b */
+/** round(a * b / 2^frac), frac <= 62: the product of two Q numbers with frac fraction bits in all. */
+int32_t lloc_fx_mul32(int32_t a, int32_t b, unsigned frac, lloc_fx_stats_t *st);
+/** round(a * 2^frac / b), frac <= 31; b = 0: the sign's limit (0 for a = 0), counted. */
+int32_t lloc_fx_div32(int32_t a, int32_t b, unsigned frac, lloc_fx_stats_t *st);
+
+int64_t lloc_fx_add64(int64_t a, int64_t b, lloc_fx_stats_t *st);
+int64_t lloc_fx_sub64(int64_t a, int64_t b, lloc_fx_stats_t *st);
+/** round(a * b / 2^frac), frac <= 126, through the exact 128-bit product. */
+int64_t lloc_fx_mul64(int64_t a, int64_t b, unsigned frac, lloc_fx_stats_t *st);
+/** round(a * 2^frac / b), frac <= 63; b = 0 as lloc_fx_div32. */
+int64_t lloc_fx_div64(int64_t a, int64_t b, unsigned frac, lloc_fx_stats_t *st);
+
+/** Q16.16 shorthands. */
+static inline lloc_q16_16_t lloc_q16_16_mul(lloc_q16_16_t a, lloc_q16_16_t b, lloc_fx_stats_t *st)
+{
+    return lloc_fx_mul32(a, b, 16u, st);
+}
+static inline lloc_q16_16_t lloc_q16_16_div(lloc_q16_16_t a, lloc_q16_16_t b, lloc_fx_stats_t *st)
+{
+    return lloc_fx_div32(a, b, 16u, st);
+}
+
+/** Shifts of signed values without the undefined or implementation-defined cases of C's own:
+ * floor(v / 2^s) and round(v / 2^s) for s <= 63 (s >= 64 gives 0 or -1 / 0). */
+int64_t lloc_fx_asr64(int64_t v, unsigned s);
+int64_t lloc_fx_rshr64(int64_t v, unsigned s);
+/** v * 2^s, saturated and counted when it does not fit. */
+int64_t lloc_fx_shl64(int64_t v, unsigned s, lloc_fx_stats_t *st);
+
+/* ------------------------------------------------------------------------------------------ */
+/* 128-bit integers (exact; the caller keeps values in range where a function says so)        */
+/* ------------------------------------------------------------------------------------------ */
+
+lloc_fx_i128_t lloc_fx_i128_from_i64(int64_t v);
+lloc_fx_i128_t lloc_fx_i128_from_u64(uint64_t v);
+lloc_fx_i128_t lloc_fx_i128_add(lloc_fx_i128_t a, lloc_fx_i128_t b);  /**< modulo 2^128 */
+lloc_fx_i128_t lloc_fx_i128_sub(lloc_fx_i128_t a, lloc_fx_i128_t b);  /**< modulo 2^128 */
+lloc_fx_i128_t lloc_fx_i128_neg(lloc_fx_i128_t a);
+bool lloc_fx_i128_is_neg(lloc_fx_i128_t a);
+bool lloc_fx_i128_is_zero(lloc_fx_i128_t a);
+/** -1, 0, 1 as a < b, a == b, a > b (signed / unsigned). */
+int lloc_fx_i128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b);
+int lloc_fx_u128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b);
+/** |a| as an unsigned value (exact for every a, INT128_MIN included). */
+lloc_fx_i128_t lloc_fx_i128_abs(lloc_fx_i128_t a);
+/** Exact products: int64 x int64 and uint64 x uint64. */
+lloc_fx_i128_t lloc_fx_i128_mul_i64(int64_t a, int64_t b);
+lloc_fx_i128_t lloc_fx_u128_mul_u64(uint64_t a, uint64_t b);
+/** a * b; counted and saturated when the result leaves the signed 128-bit range. */
+lloc_fx_i128_t lloc_fx_i128_mul_i128_i64(lloc_fx_i128_t a, int64_t b, lloc_fx_stats_t *st);
+/** Logical shifts of the 128 bits (s >= 128 gives 0), and floor / round shifts of a signed value. */
+lloc_fx_i128_t lloc_fx_u128_shl(lloc_fx_i128_t a, unsigned s);
+lloc_fx_i128_t lloc_fx_u128_shr(lloc_fx_i128_t a, unsigned s);
+lloc_fx_i128_t lloc_fx_i128_asr(lloc_fx_i128_t a, unsigned s);
+lloc_fx_i128_t lloc_fx_i128_rshr(lloc_fx_i128_t a, unsigned s);
+/** a * 2^s, saturated and counted when it leaves the signed range. */
+lloc_fx_i128_t lloc_fx_i128_shl(lloc_fx_i128_t a, unsigned s, lloc_fx_stats_t *st);
+/** Bits of an unsigned value: 0 for 0, else floor(log2) + 1. */
+unsigned lloc_fx_u128_bitlen(lloc_fx_i128_t a);
+unsigned lloc_fx_u64_bitlen(uint64_t a);
+/** Unsigned division a / b (b != 0): quotient, remainder in *rem (may be NULL). b = 0: all ones. */
+lloc_fx_i128_t lloc_fx_u128_div(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_i128_t *rem);
+/** Signed division rounded to nearest; b = 0 saturates (0/0 = 0) and is counted. */
+lloc_fx_i128_t lloc_fx_i128_div_round(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_stats_t *st);
+/** The value as int64, saturated and counted when it does not fit. */
+int64_t lloc_fx_i128_to_i64(lloc_fx_i128_t a, lloc_fx_stats_t *st);
+
+/* ------------------------------------------------------------------------------------------ */
+/* Square roots, sin/cos, atan2                                                                */
+/* ------------------------------------------------------------------------------------------ */
+
+uint32_t lloc_fx_isqrt32(uint32_t x);             /**< floor(sqrt(x)) <= 65535 */
+uint32_t lloc_fx_isqrt64(uint64_t x);             /**< floor(sqrt(x)) <= 2^32 - 1 */
+uint64_t lloc_fx_isqrt128(lloc_fx_i128_t x);      /**< floor(sqrt(x)), x unsigned */
+
+/** sin and cos of a BAM32 angle in Q2.30 (both in [-2^30, 2^30]): a 129-entry quarter-wave table
+ * (pi/256 apart, Q1.31) and the Taylor series to the fourth power about the nearest entry. */
+void lloc_fx_sincos(lloc_bam32_t a, lloc_q2_30_t *s, lloc_q2_30_t *c);
+
+/** The angle of the vector (x, y) in BAM32 (atan2(y, x); any int64 scale, only the ratio counts):
+ * 64-bit CORDIC (vectoring, 36 steps) in the first octant. (0, 0) gives 0; (x < 0, 0) gives -2^31. */
+lloc_bam32_t lloc_fx_atan2(int64_t y, int64_t x);
+
+/** Angle arithmetic modulo one turn (never an overflow: see above). */
+lloc_bam32_t lloc_fx_angle_add(lloc_bam32_t a, lloc_bam32_t b);
+lloc_bam32_t lloc_fx_angle_sub(lloc_bam32_t a, lloc_bam32_t b);
+
+/* ------------------------------------------------------------------------------------------ */
+/* A 62-bit mantissa with a binary exponent, for quantities spanning many decades              */
+/* ------------------------------------------------------------------------------------------ */
+
+/**
+ * value = m * 2^e with |m| in [2^61, 2^62) (m = 0, e = 0 for zero): an integer-only "block
+ * floating" number with 61 bits of precision, for the line covariance (20 decades between a 30 m
+ * wall and a 1 mm one; docs/fixed-point.md, "Why a mantissa for the covariance"). Exponents are
+ * clamped to +-LLOC_FX_XF_EMAX; results beyond that saturate and are counted. Nothing here
+ * decides anything in the extractor: its decisions are taken on fixed-point integers.
+ */
+typedef struct {
+    int64_t m;
+    int32_t e;
+} lloc_fx_xf_t;
+
+#define LLOC_FX_XF_EMAX 4000
+
+lloc_fx_xf_t lloc_fx_xf_from_i64(int64_t v, int32_t frac);            /**< v / 2^frac */
+lloc_fx_xf_t lloc_fx_xf_from_i128(lloc_fx_i128_t v, int32_t frac);    /**< v / 2^frac */
+lloc_fx_xf_t lloc_fx_xf_mul(lloc_fx_xf_t a, lloc_fx_xf_t b, lloc_fx_stats_t *st);
+/** a / b; b = 0 saturates (0/0 = 0) and is counted. */
+lloc_fx_xf_t lloc_fx_xf_div(lloc_fx_xf_t a, lloc_fx_xf_t b, lloc_fx_stats_t *st);
+lloc_fx_xf_t lloc_fx_xf_add(lloc_fx_xf_t a, lloc_fx_xf_t b, lloc_fx_stats_t *st);
+lloc_fx_xf_t lloc_fx_xf_sub(lloc_fx_xf_t a, lloc_fx_xf_t b, lloc_fx_stats_t *st);
+lloc_fx_xf_t lloc_fx_xf_neg(lloc_fx_xf_t a);
+/** sqrt(a), a >= 0 (a negative one gives 0, counted as an overflow). */
+lloc_fx_xf_t lloc_fx_xf_sqrt(lloc_fx_xf_t a, lloc_fx_stats_t *st);
+/** round(a * 2^frac) as int64, saturated and counted when it does not fit. */
+int64_t lloc_fx_xf_to_q(lloc_fx_xf_t a, int32_t frac, lloc_fx_stats_t *st);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* LINELOC_FIXED_H */

@@ -1,0 +1,812 @@
+/* Fixed-point arithmetic (fixed.h): saturating operations with counters, 128-bit integers,
+ * integer square roots, sin/cos from a quarter-wave table, CORDIC atan2, and the 62-bit
+ * mantissa/exponent number. Integers only. Accuracy and the choices: docs/fixed-point.md. */
+#include "lineloc/fixed.h"
+
+/* ---- counters ------------------------------------------------------------------------------ */
+
+void lloc_fx_stats_reset(lloc_fx_stats_t *st)
+{
+    st->n_overflow = 0u;
+    st->n_div_zero = 0u;
+}
+
+lloc_status_t lloc_fx_stats_status(const lloc_fx_stats_t *st)
+{
+    if (st == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    return (st->n_overflow == 0u && st->n_div_zero == 0u) ? LLOC_OK : LLOC_ERR_OVERFLOW;
+}
+
+static void prv_overflow(lloc_fx_stats_t *st)
+{
+    if (st->n_overflow < UINT32_MAX) {
+        st->n_overflow++;
+    }
+}
+
+static void prv_div_zero(lloc_fx_stats_t *st)
+{
+    if (st->n_div_zero < UINT32_MAX) {
+        st->n_div_zero++;
+    }
+}
+
+/* ---- two's complement without implementation-defined conversions --------------------------- */
+
+/* The int64 whose two's-complement bits are u (C leaves the conversion of values >= 2^63 to the
+ * implementation; this spells it out). */
+static int64_t prv_u64_to_i64(uint64_t u)
+{
+    if (u <= (uint64_t)INT64_MAX) {
+        return (int64_t)u;
+    }
+    return -(int64_t)(~u) - 1;  /* ~u <= INT64_MAX */
+}
+
+static uint64_t prv_i64_to_u64(int64_t v) { return (uint64_t)v; }  /* defined: modulo 2^64 */
+
+/* |v| as uint64, exact for INT64_MIN */
+static uint64_t prv_abs64(int64_t v) { return v < 0 ? (uint64_t)0 - (uint64_t)v : (uint64_t)v; }
+
+static int32_t prv_u32_to_i32(uint32_t u)
+{
+    if (u <= (uint32_t)INT32_MAX) {
+        return (int32_t)u;
+    }
+    return -(int32_t)(~u) - 1;
+}
+
+/* ---- saturating 32/64-bit arithmetic ------------------------------------------------------- */
+
+int32_t lloc_fx_sat32(int64_t v, lloc_fx_stats_t *st)
+{
+    if (v > (int64_t)INT32_MAX) {
+        prv_overflow(st);
+        return INT32_MAX;
+    }
+    if (v < (int64_t)INT32_MIN) {
+        prv_overflow(st);
+        return INT32_MIN;
+    }
+    return (int32_t)v;
+}
+
+int32_t lloc_fx_add32(int32_t a, int32_t b, lloc_fx_stats_t *st) { return lloc_fx_sat32((int64_t)a + (int64_t)b, st); }
+int32_t lloc_fx_sub32(int32_t a, int32_t b, lloc_fx_stats_t *st) { return lloc_fx_sat32((int64_t)a - (int64_t)b, st); }
+
+int64_t lloc_fx_asr64(int64_t v, unsigned s)
+{
+    if (s >= 64u) {
+        return v < 0 ? -1 : 0;
+    }
+    if (v >= 0) {
+        return (int64_t)((uint64_t)v >> s);
+    }
+    /* floor(v / 2^s) = ~(~v >> s) for negative v; ~v = -v - 1 >= 0 */
+    const uint64_t w = ~prv_i64_to_u64(v);
+    return prv_u64_to_i64(~(w >> s));
+}
+
+int64_t lloc_fx_rshr64(int64_t v, unsigned s)
+{
+    if (s == 0u) {
+        return v;
+    }
+    if (s >= 64u) {
+        return 0;
+    }
+    /* round half away from zero on the magnitude */
+    const uint64_t m = prv_abs64(v);
+    const uint64_t r = (m >> s) + ((m >> (s - 1u)) & 1u);
+    return v < 0 ? -(int64_t)r : (int64_t)r;  /* r <= 2^63 >> 1 + 1: fits */
+}
+
+int64_t lloc_fx_shl64(int64_t v, unsigned s, lloc_fx_stats_t *st)
+{
+    if (v == 0) {
+        return 0;
+    }
+    const uint64_t m = prv_abs64(v);
+    const uint64_t lim = v < 0 ? (uint64_t)1u << 63 : (uint64_t)INT64_MAX;  /* largest magnitude */
+    if (s >= 64u || m > (lim >> s)) {
+        prv_overflow(st);
+        return v < 0 ? INT64_MIN : INT64_MAX;
+    }
+    const uint64_t r = m << s;
+    return v < 0 ? prv_u64_to_i64((uint64_t)0u - r) : (int64_t)r;
+}
+
+int32_t lloc_fx_mul32(int32_t a, int32_t b, unsigned frac, lloc_fx_stats_t *st)
+{
+    return lloc_fx_sat32(lloc_fx_rshr64((int64_t)a * (int64_t)b, frac), st);
+}
+
+int32_t lloc_fx_div32(int32_t a, int32_t b, unsigned frac, lloc_fx_stats_t *st)
+{
+    if (b == 0) {
+        prv_div_zero(st);
+        return a > 0 ? INT32_MAX : (a < 0 ? INT32_MIN : 0);
+    }
+    const int64_t num = lloc_fx_shl64((int64_t)a, frac > 31u ? 31u : frac, st);
+    const uint64_t un = prv_abs64(num);
+    const uint64_t ud = prv_abs64((int64_t)b);
+    const uint64_t q = (un + ud / 2u) / ud;  /* un <= 2^62, no wrap */
+    const bool neg = (a < 0) != (b < 0);
+    return lloc_fx_sat32(neg ? -(int64_t)q : (int64_t)q, st);
+}
+
+int64_t lloc_fx_add64(int64_t a, int64_t b, lloc_fx_stats_t *st)
+{
+    if ((b > 0 && a > INT64_MAX - b) || (b < 0 && a < INT64_MIN - b)) {
+        prv_overflow(st);
+        return b > 0 ? INT64_MAX : INT64_MIN;
+    }
+    return a + b;
+}
+
+int64_t lloc_fx_sub64(int64_t a, int64_t b, lloc_fx_stats_t *st)
+{
+    if ((b < 0 && a > INT64_MAX + b) || (b > 0 && a < INT64_MIN + b)) {
+        prv_overflow(st);
+        return b < 0 ? INT64_MAX : INT64_MIN;
+    }
+    return a - b;
+}
+
+int64_t lloc_fx_mul64(int64_t a, int64_t b, unsigned frac, lloc_fx_stats_t *st)
+{
+    return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(a, b), frac), st);
+}
+
+int64_t lloc_fx_div64(int64_t a, int64_t b, unsigned frac, lloc_fx_stats_t *st)
+{
+    if (b == 0) {
+        prv_div_zero(st);
+        return a > 0 ? INT64_MAX : (a < 0 ? INT64_MIN : 0);
+    }
+    const lloc_fx_i128_t num = lloc_fx_i128_shl(lloc_fx_i128_from_i64(a), frac > 63u ? 63u : frac, st);
+    return lloc_fx_i128_to_i64(lloc_fx_i128_div_round(num, lloc_fx_i128_from_i64(b), st), st);
+}
+
+/* ---- 128-bit integers ---------------------------------------------------------------------- */
+
+static lloc_fx_i128_t prv_i128(uint64_t hi, uint64_t lo)
+{
+    lloc_fx_i128_t r;
+    r.hi = hi;
+    r.lo = lo;
+    return r;
+}
+
+lloc_fx_i128_t lloc_fx_i128_from_i64(int64_t v) { return prv_i128(v < 0 ? UINT64_MAX : 0u, prv_i64_to_u64(v)); }
+lloc_fx_i128_t lloc_fx_i128_from_u64(uint64_t v) { return prv_i128(0u, v); }
+
+lloc_fx_i128_t lloc_fx_i128_add(lloc_fx_i128_t a, lloc_fx_i128_t b)
+{
+    const uint64_t lo = a.lo + b.lo;
+    return prv_i128(a.hi + b.hi + (lo < a.lo ? 1u : 0u), lo);
+}
+
+lloc_fx_i128_t lloc_fx_i128_sub(lloc_fx_i128_t a, lloc_fx_i128_t b)
+{
+    return prv_i128(a.hi - b.hi - (a.lo < b.lo ? 1u : 0u), a.lo - b.lo);
+}
+
+lloc_fx_i128_t lloc_fx_i128_neg(lloc_fx_i128_t a) { return lloc_fx_i128_sub(prv_i128(0u, 0u), a); }
+bool lloc_fx_i128_is_neg(lloc_fx_i128_t a) { return (a.hi >> 63) != 0u; }
+bool lloc_fx_i128_is_zero(lloc_fx_i128_t a) { return a.hi == 0u && a.lo == 0u; }
+
+int lloc_fx_u128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
+{
+    if (a.hi != b.hi) {
+        return a.hi < b.hi ? -1 : 1;
+    }
+    if (a.lo != b.lo) {
+        return a.lo < b.lo ? -1 : 1;
+    }
+    return 0;
+}
+
+int lloc_fx_i128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
+{
+    /* flipping the sign bit maps the signed order onto the unsigned one */
+    const uint64_t sign = (uint64_t)1u << 63;
+    return lloc_fx_u128_cmp(prv_i128(a.hi ^ sign, a.lo), prv_i128(b.hi ^ sign, b.lo));
+}
+
+lloc_fx_i128_t lloc_fx_i128_abs(lloc_fx_i128_t a) { return lloc_fx_i128_is_neg(a) ? lloc_fx_i128_neg(a) : a; }
+
+lloc_fx_i128_t lloc_fx_u128_mul_u64(uint64_t a, uint64_t b)
+{
+    const uint64_t m32 = 0xFFFFFFFFu;
+    const uint64_t a0 = a & m32;
+    const uint64_t a1 = a >> 32;
+    const uint64_t b0 = b & m32;
+    const uint64_t b1 = b >> 32;
+    const uint64_t p00 = a0 * b0;
+    const uint64_t p01 = a0 * b1;
+    const uint64_t p10 = a1 * b0;
+    const uint64_t p11 = a1 * b1;
+    const uint64_t mid = (p00 >> 32) + (p01 & m32) + (p10 & m32);  /* < 3 * 2^32 */
+    const uint64_t lo = (p00 & m32) | (mid << 32);
+    const uint64_t hi = p11 + (p01 >> 32) + (p10 >> 32) + (mid >> 32);
+    return prv_i128(hi, lo);
+}
+
+lloc_fx_i128_t lloc_fx_i128_mul_i64(int64_t a, int64_t b)
+{
+    const lloc_fx_i128_t m = lloc_fx_u128_mul_u64(prv_abs64(a), prv_abs64(b));
+    return ((a < 0) != (b < 0)) ? lloc_fx_i128_neg(m) : m;
+}
+
+lloc_fx_i128_t lloc_fx_i128_mul_i128_i64(lloc_fx_i128_t a, int64_t b, lloc_fx_stats_t *st)
+{
+    const bool neg = lloc_fx_i128_is_neg(a) != (b < 0);
+    const lloc_fx_i128_t ma = lloc_fx_i128_abs(a);
+    const uint64_t mb = prv_abs64(b);
+    const lloc_fx_i128_t p0 = lloc_fx_u128_mul_u64(ma.lo, mb);
+    const lloc_fx_i128_t p1 = lloc_fx_u128_mul_u64(ma.hi, mb);  /* weight 2^64 */
+    const uint64_t hi = p0.hi + p1.lo;
+    const bool carry = hi < p0.hi;
+    const uint64_t lim = (uint64_t)1u << 63;  /* magnitude limit of the high word */
+    if (p1.hi != 0u || carry || hi > lim || (hi == lim && (!neg || p0.lo != 0u))) {
+        prv_overflow(st);
+        return neg ? prv_i128(lim, 0u) : prv_i128(lim - 1u, UINT64_MAX);
+    }
+    const lloc_fx_i128_t m = prv_i128(hi, p0.lo);
+    return neg ? lloc_fx_i128_neg(m) : m;
+}
+
+lloc_fx_i128_t lloc_fx_u128_shl(lloc_fx_i128_t a, unsigned s)
+{
+    if (s == 0u) {
+        return a;
+    }
+    if (s >= 128u) {
+        return prv_i128(0u, 0u);
+    }
+    if (s >= 64u) {
+        return prv_i128(a.lo << (s - 64u), 0u);
+    }
+    return prv_i128((a.hi << s) | (a.lo >> (64u - s)), a.lo << s);
+}
+
+lloc_fx_i128_t lloc_fx_u128_shr(lloc_fx_i128_t a, unsigned s)
+{
+    if (s == 0u) {
+        return a;
+    }
+    if (s >= 128u) {
+        return prv_i128(0u, 0u);
+    }
+    if (s >= 64u) {
+        return prv_i128(0u, a.hi >> (s - 64u));
+    }
+    return prv_i128(a.hi >> s, (a.lo >> s) | (a.hi << (64u - s)));
+}
+
+lloc_fx_i128_t lloc_fx_i128_asr(lloc_fx_i128_t a, unsigned s)
+{
+    if (!lloc_fx_i128_is_neg(a)) {
+        return lloc_fx_u128_shr(a, s);
+    }
+    /* floor for negative a: ~(~a >> s) */
+    const lloc_fx_i128_t w = lloc_fx_u128_shr(prv_i128(~a.hi, ~a.lo), s);
+    return prv_i128(~w.hi, ~w.lo);
+}
+
+lloc_fx_i128_t lloc_fx_i128_rshr(lloc_fx_i128_t a, unsigned s)
+{
+    if (s == 0u) {
+        return a;
+    }
+    const bool neg = lloc_fx_i128_is_neg(a);
+    const lloc_fx_i128_t m = lloc_fx_i128_abs(a);
+    lloc_fx_i128_t r = lloc_fx_u128_shr(m, s);
+    if (s <= 128u && (lloc_fx_u128_shr(m, s - 1u).lo & 1u) != 0u) {
+        r = lloc_fx_i128_add(r, prv_i128(0u, 1u));
+    }
+    return neg ? lloc_fx_i128_neg(r) : r;
+}
+
+unsigned lloc_fx_u64_bitlen(uint64_t a)
+{
+    unsigned n = 0u;
+#if defined(__GNUC__)
+    if (a != 0u) {
+        n = 64u - (unsigned)__builtin_clzll(a);
+    }
+#else
+    while (a != 0u) {
+        a >>= 1;
+        n++;
+    }
+#endif
+    return n;
+}
+
+unsigned lloc_fx_u128_bitlen(lloc_fx_i128_t a)
+{
+    return a.hi != 0u ? 64u + lloc_fx_u64_bitlen(a.hi) : lloc_fx_u64_bitlen(a.lo);
+}
+
+lloc_fx_i128_t lloc_fx_i128_shl(lloc_fx_i128_t a, unsigned s, lloc_fx_stats_t *st)
+{
+    const bool neg = lloc_fx_i128_is_neg(a);
+    const lloc_fx_i128_t m = lloc_fx_i128_abs(a);
+    const unsigned bl = lloc_fx_u128_bitlen(m);
+    if (bl == 0u || s == 0u) {
+        return a;
+    }
+    if (bl + s > 127u) {
+        prv_overflow(st);
+        return neg ? prv_i128((uint64_t)1u << 63, 0u) : prv_i128(((uint64_t)1u << 63) - 1u, UINT64_MAX);
+    }
+    const lloc_fx_i128_t r = lloc_fx_u128_shl(m, s);
+    return neg ? lloc_fx_i128_neg(r) : r;
+}
+
+lloc_fx_i128_t lloc_fx_u128_div(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_i128_t *rem)
+{
+    if (lloc_fx_i128_is_zero(b)) {
+        if (rem != NULL) {
+            *rem = a;
+        }
+        return prv_i128(UINT64_MAX, UINT64_MAX);
+    }
+    if (a.hi == 0u && b.hi == 0u) {  /* the common case: one native division */
+        if (rem != NULL) {
+            *rem = prv_i128(0u, a.lo % b.lo);
+        }
+        return prv_i128(0u, a.lo / b.lo);
+    }
+    lloc_fx_i128_t q = prv_i128(0u, 0u);
+    lloc_fx_i128_t r = a;
+    const unsigned la = lloc_fx_u128_bitlen(a);
+    const unsigned lb = lloc_fx_u128_bitlen(b);
+    if (la >= lb) {
+        unsigned k = la - lb;
+        lloc_fx_i128_t d = lloc_fx_u128_shl(b, k);
+        for (;;) {
+            q = lloc_fx_u128_shl(q, 1u);
+            if (lloc_fx_u128_cmp(r, d) >= 0) {
+                r = lloc_fx_i128_sub(r, d);
+                q.lo |= 1u;
+            }
+            if (k == 0u) {
+                break;
+            }
+            k--;
+            d = lloc_fx_u128_shr(d, 1u);
+        }
+    }
+    if (rem != NULL) {
+        *rem = r;
+    }
+    return q;
+}
+
+lloc_fx_i128_t lloc_fx_i128_div_round(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_stats_t *st)
+{
+    const bool neg = lloc_fx_i128_is_neg(a) != lloc_fx_i128_is_neg(b);
+    if (lloc_fx_i128_is_zero(b)) {
+        prv_div_zero(st);
+        if (lloc_fx_i128_is_zero(a)) {
+            return a;
+        }
+        return lloc_fx_i128_is_neg(a) ? prv_i128((uint64_t)1u << 63, 0u) : prv_i128(((uint64_t)1u << 63) - 1u, UINT64_MAX);
+    }
+    const lloc_fx_i128_t ma = lloc_fx_i128_abs(a);
+    const lloc_fx_i128_t mb = lloc_fx_i128_abs(b);
+    lloc_fx_i128_t r;
+    lloc_fx_i128_t q = lloc_fx_u128_div(ma, mb, &r);
+    /* round half away from zero: 2 r >= |b|, i.e. r >= |b| - r */
+    if (lloc_fx_u128_cmp(r, lloc_fx_i128_sub(mb, r)) >= 0) {
+        q = lloc_fx_i128_add(q, prv_i128(0u, 1u));
+    }
+    if (lloc_fx_i128_is_neg(q) && !(neg && q.hi == ((uint64_t)1u << 63) && q.lo == 0u)) {
+        prv_overflow(st);  /* |q| >= 2^127: only -2^127 is representable */
+        return neg ? prv_i128((uint64_t)1u << 63, 0u) : prv_i128(((uint64_t)1u << 63) - 1u, UINT64_MAX);
+    }
+    return neg ? lloc_fx_i128_neg(q) : q;
+}
+
+int64_t lloc_fx_i128_to_i64(lloc_fx_i128_t a, lloc_fx_stats_t *st)
+{
+    const uint64_t ext = (a.lo >> 63) != 0u ? UINT64_MAX : 0u;
+    if (a.hi != ext) {
+        prv_overflow(st);
+        return lloc_fx_i128_is_neg(a) ? INT64_MIN : INT64_MAX;
+    }
+    return prv_u64_to_i64(a.lo);
+}
+
+/* ---- square roots -------------------------------------------------------------------------- */
+
+/* Digit by digit, two bits of x per step (the classic restoring method): exact floor. */
+uint32_t lloc_fx_isqrt32(uint32_t x)
+{
+    uint32_t res = 0u;
+    uint32_t bit = (uint32_t)1u << 30;
+    while (bit > x) {
+        bit >>= 2;
+    }
+    while (bit != 0u) {
+        if (x >= res + bit) {
+            x -= res + bit;
+            res = (res >> 1) + bit;
+        } else {
+            res >>= 1;
+        }
+        bit >>= 2;
+    }
+    return res;
+}
+
+uint32_t lloc_fx_isqrt64(uint64_t x)
+{
+    uint64_t res = 0u;
+    uint64_t bit = (uint64_t)1u << 62;
+    while (bit > x) {
+        bit >>= 2;
+    }
+    while (bit != 0u) {
+        if (x >= res + bit) {
+            x -= res + bit;
+            res = (res >> 1) + bit;
+        } else {
+            res >>= 1;
+        }
+        bit >>= 2;
+    }
+    return (uint32_t)res;
+}
+
+uint64_t lloc_fx_isqrt128(lloc_fx_i128_t x)
+{
+    if (x.hi == 0u) {
+        return (uint64_t)lloc_fx_isqrt64(x.lo);
+    }
+    lloc_fx_i128_t res = prv_i128(0u, 0u);
+    const unsigned bl = lloc_fx_u128_bitlen(x);
+    lloc_fx_i128_t bit = lloc_fx_u128_shl(prv_i128(0u, 1u), (bl - 1u) & ~1u);
+    while (!lloc_fx_i128_is_zero(bit)) {
+        const lloc_fx_i128_t t = lloc_fx_i128_add(res, bit);
+        res = lloc_fx_u128_shr(res, 1u);
+        if (lloc_fx_u128_cmp(x, t) >= 0) {
+            x = lloc_fx_i128_sub(x, t);
+            res = lloc_fx_i128_add(res, bit);
+        }
+        bit = lloc_fx_u128_shr(bit, 2u);
+    }
+    return res.lo;
+}
+
+/* ---- sin, cos ------------------------------------------------------------------------------ */
+
+/* round(sin(k pi / 256) * 2^31), k = 0..128, unsigned Q1.31 (tools/fixed/gen_tables.py;
+ * test_fixed checks them): a table half an output LSB finer than the Q2.30 results */
+static const uint32_t prv_sin_tab[129] = {
+    0u, 26352928u, 52701887u, 79042909u, 105372028u, 131685278u, 157978697u, 184248325u,
+    210490206u, 236700388u, 262874923u, 289009871u, 315101295u, 341145265u, 367137861u, 393075166u,
+    418953276u, 444768294u, 470516330u, 496193509u, 521795963u, 547319836u, 572761285u, 598116479u,
+    623381598u, 648552838u, 673626408u, 698598533u, 723465451u, 748223418u, 772868706u, 797397602u,
+    821806413u, 846091463u, 870249095u, 894275671u, 918167572u, 941921200u, 965532978u, 988999351u,
+    1012316784u, 1035481766u, 1058490808u, 1081340445u, 1104027237u, 1126547765u, 1148898640u, 1171076495u,
+    1193077991u, 1214899813u, 1236538675u, 1257991320u, 1279254516u, 1300325060u, 1321199781u, 1341875533u,
+    1362349204u, 1382617710u, 1402678000u, 1422527051u, 1442161874u, 1461579514u, 1480777044u, 1499751576u,
+    1518500250u, 1537020244u, 1555308768u, 1573363068u, 1591180426u, 1608758157u, 1626093616u, 1643184191u,
+    1660027308u, 1676620432u, 1692961062u, 1709046739u, 1724875040u, 1740443581u, 1755750017u, 1770792044u,
+    1785567396u, 1800073849u, 1814309216u, 1828271356u, 1841958164u, 1855367581u, 1868497586u, 1881346202u,
+    1893911494u, 1906191570u, 1918184581u, 1929888720u, 1941302225u, 1952423377u, 1963250501u, 1973781967u,
+    1984016189u, 1993951625u, 2003586779u, 2012920201u, 2021950484u, 2030676269u, 2039096241u, 2047209133u,
+    2055013723u, 2062508835u, 2069693342u, 2076566160u, 2083126254u, 2089372638u, 2095304370u, 2100920556u,
+    2106220352u, 2111202959u, 2115867626u, 2120213651u, 2124240380u, 2127947206u, 2131333572u, 2134398966u,
+    2137142927u, 2139565043u, 2141664948u, 2143442326u, 2144896910u, 2146028480u, 2146836866u, 2147321946u,
+    2147483648u,
+/* round(atan(2^-i) / (2 pi) * 2^40), i = 0..35 (tools/fixed/gen_tables.py) */
+};
+
+#define PRV_TWO_PI_Q28 1686629713  /* round(2 pi * 2^28) */
+
+/* round(v / k) for k > 0 */
+static int64_t prv_div_round(int64_t v, int64_t k)
+{
+    return v >= 0 ? (v + k / 2) / k : -((-v + k / 2) / k);
+}
+
+static int32_t prv_clamp_unit(int64_t v)
+{
+    if (v > (int64_t)LLOC_Q30_ONE) {
+        return LLOC_Q30_ONE;
+    }
+    if (v < -(int64_t)LLOC_Q30_ONE) {
+        return -LLOC_Q30_ONE;
+    }
+    return (int32_t)v;
+}
+
+void lloc_fx_sincos(lloc_bam32_t a, lloc_q2_30_t *s, lloc_q2_30_t *c)
+{
+    const uint32_t u = (uint32_t)a;              /* the angle as 0 .. 2^32 - 1 (one turn) */
+    const uint32_t quad = u >> 30;               /* quadrant */
+    const uint32_t r = u & 0x3FFFFFFFu;          /* angle within it: 2^30 = pi/2 */
+    const uint32_t k = (r + ((uint32_t)1u << 22)) >> 23;  /* nearest node, 0..128 (pi/256 apart) */
+    const int64_t du = (int64_t)r - (int64_t)(k << 23);   /* [-2^22, 2^22] units of 2^-32 turn */
+    /* the offset d in rad, Q36: du * 2 pi / 2^32 = du * (2 pi 2^28) / 2^24 in Q36 */
+    const int64_t d = lloc_fx_rshr64(du * (int64_t)PRV_TWO_PI_Q28, 24u);  /* |d| <= pi/512: < 2^28.7 */
+    const int64_t d2 = lloc_fx_rshr64(d * d, 36u);
+    const int64_t d3 = lloc_fx_rshr64(d2 * d, 36u);
+    const int64_t d4 = lloc_fx_rshr64(d2 * d2, 36u);
+    const int64_t sk = (int64_t)prv_sin_tab[k];           /* Q31 */
+    const int64_t ck = (int64_t)prv_sin_tab[128u - k];
+    /* sin(x + d) = S (1 - d^2/2 + d^4/24) + C (d - d^3/6), cos(x + d) = C (...) - S (...), in Q36;
+     * a Q31 times a Q36 is a Q67 (below 2^60) */
+    const int64_t even_s = sk * 32 - lloc_fx_rshr64(sk * d2, 32u) + prv_div_round(lloc_fx_rshr64(sk * d4, 31u), 24);
+    const int64_t even_c = ck * 32 - lloc_fx_rshr64(ck * d2, 32u) + prv_div_round(lloc_fx_rshr64(ck * d4, 31u), 24);
+    const int64_t odd_s = lloc_fx_rshr64(sk * d, 31u) - prv_div_round(lloc_fx_rshr64(sk * d3, 31u), 6);
+    const int64_t odd_c = lloc_fx_rshr64(ck * d, 31u) - prv_div_round(lloc_fx_rshr64(ck * d3, 31u), 6);
+    const int32_t sv = prv_clamp_unit(lloc_fx_rshr64(even_s + odd_c, 6u));
+    const int32_t cv = prv_clamp_unit(lloc_fx_rshr64(even_c - odd_s, 6u));
+    switch (quad) {
+    case 0u:
+        *s = sv;
+        *c = cv;
+        break;
+    case 1u:
+        *s = cv;
+        *c = -sv;
+        break;
+    case 2u:
+        *s = -sv;
+        *c = -cv;
+        break;
+    default:
+        *s = -cv;
+        *c = sv;
+        break;
+    }
+}
+
+/* ---- atan2 --------------------------------------------------------------------------------- */
+
+/* round(atan(2^-i) / (2 pi) * 2^40), i = 0..35 (tools/fixed/gen_tables.py) */
+#define PRV_CORDIC_STEPS 36u
+static const int64_t prv_atan_tab[PRV_CORDIC_STEPS] = {
+    137438953472, 81134951838, 42869480287, 21761217566,
+    10922836750, 5466743129, 2734038620, 1367102738,
+    683561799, 341782203, 170891265, 85445653,
+    42722829, 21361415, 10680707, 5340354,
+    2670177, 1335088, 667544, 333772,
+    166886, 83443, 41722, 20861,
+    10430, 5215, 2608, 1304,
+    652, 326, 163, 81,
+    41, 20, 10, 5,
+};
+
+/* atan(y / x) for 0 <= y <= x, x in [2^60, 2^61), in units of 2^-40 turn: CORDIC vectoring. The
+ * residual after 36 steps is below atan(2^-35) (0.02 BAM32 units), the table's rounding below
+ * 18 * 2^-40 turn (0.07 units); x stays below 2^62.3 (gain 1.65 of a vector up to sqrt 2 * 2^61). */
+static int64_t prv_cordic_atan(int64_t x, int64_t y)
+{
+    int64_t z = 0;
+    for (unsigned i = 0u; i < PRV_CORDIC_STEPS; ++i) {
+        const int64_t xs = lloc_fx_asr64(x, i);
+        const int64_t ys = lloc_fx_asr64(y, i);
+        if (y >= 0) {
+            x += ys;
+            y -= xs;
+            z += prv_atan_tab[i];
+        } else {
+            x -= ys;
+            y += xs;
+            z -= prv_atan_tab[i];
+        }
+    }
+    return z;
+}
+
+lloc_bam32_t lloc_fx_atan2(int64_t y, int64_t x)
+{
+    uint64_t ux = prv_abs64(x);
+    uint64_t uy = prv_abs64(y);
+    if (ux == 0u && uy == 0u) {
+        return 0;
+    }
+    /* first octant: the larger magnitude is the x of the CORDIC, scaled into [2^60, 2^61) */
+    const bool swap = uy > ux;
+    const uint64_t big = swap ? uy : ux;
+    const uint64_t small = swap ? ux : uy;
+    const unsigned bl = lloc_fx_u64_bitlen(big);
+    uint64_t bx;
+    uint64_t by;
+    if (bl <= 61u) {
+        bx = big << (61u - bl);
+        by = small << (61u - bl);
+    } else {  /* at most 3 bits off; rounding keeps the ratio to 2^-60 */
+        const unsigned sh = bl - 61u;
+        bx = (big >> sh) + ((big >> (sh - 1u)) & 1u);
+        by = (small >> sh) + ((small >> (sh - 1u)) & 1u);
+        if (bx > ((uint64_t)1u << 61)) {
+            bx = (uint64_t)1u << 61;
+        }
+        by = by > bx ? bx : by;
+    }
+    ux = bx;
+    uy = by;
+    int64_t t = prv_cordic_atan((int64_t)ux, (int64_t)uy);  /* [0, 2^37]: 0 .. pi/4 */
+    const int64_t quarter = (int64_t)1 << 38;                 /* pi/2 in 2^-40 turn */
+    if (swap) {
+        t = quarter - t;
+    }
+    /* quadrant from the signs: [0, pi/2] -> (-pi, pi] */
+    if (x < 0) {
+        t = 2 * quarter - t;
+    }
+    if (y < 0) {
+        t = -t;
+    }
+    /* to BAM32, modulo one turn (+pi becomes -2^31) */
+    const int64_t b = lloc_fx_rshr64(t, 8u);
+    return prv_u32_to_i32((uint32_t)(prv_i64_to_u64(b) & 0xFFFFFFFFu));
+}
+
+lloc_bam32_t lloc_fx_angle_add(lloc_bam32_t a, lloc_bam32_t b)
+{
+    return prv_u32_to_i32((uint32_t)a + (uint32_t)b);
+}
+
+lloc_bam32_t lloc_fx_angle_sub(lloc_bam32_t a, lloc_bam32_t b)
+{
+    return prv_u32_to_i32((uint32_t)a - (uint32_t)b);
+}
+
+/* ---- the 62-bit mantissa number ------------------------------------------------------------ */
+
+#define PRV_XF_MBITS 62u  /* |m| in [2^61, 2^62) */
+
+static lloc_fx_xf_t prv_xf(int64_t m, int32_t e)
+{
+    lloc_fx_xf_t r;
+    r.m = m;
+    r.e = e;
+    return r;
+}
+
+/* Normalise an exact magnitude mag * 2^e with sign neg; saturates beyond the exponent range. */
+static lloc_fx_xf_t prv_xf_norm(bool neg, lloc_fx_i128_t mag, int32_t e, lloc_fx_stats_t *st)
+{
+    const unsigned bl = lloc_fx_u128_bitlen(mag);
+    if (bl == 0u) {
+        return prv_xf(0, 0);
+    }
+    int32_t ee = e;
+    if (bl > PRV_XF_MBITS) {
+        const unsigned sh = bl - PRV_XF_MBITS;
+        mag = lloc_fx_i128_rshr(mag, sh);
+        ee += (int32_t)sh;
+        if (lloc_fx_u128_bitlen(mag) > PRV_XF_MBITS) {  /* rounding carried into a new bit */
+            mag = lloc_fx_u128_shr(mag, 1u);
+            ee += 1;
+        }
+    } else {
+        const unsigned sh = PRV_XF_MBITS - bl;
+        mag = lloc_fx_u128_shl(mag, sh);
+        ee -= (int32_t)sh;
+    }
+    if (ee > LLOC_FX_XF_EMAX) {
+        if (st != NULL) {
+            prv_overflow(st);
+        }
+        const int64_t top = ((int64_t)1 << PRV_XF_MBITS) - 1;
+        return prv_xf(neg ? -top : top, LLOC_FX_XF_EMAX);
+    }
+    if (ee < -LLOC_FX_XF_EMAX) {
+        return prv_xf(0, 0);  /* below 2^-3938: zero (no quantity of ours comes near) */
+    }
+    const int64_t m = (int64_t)mag.lo;
+    return prv_xf(neg ? -m : m, ee);
+}
+
+lloc_fx_xf_t lloc_fx_xf_from_i128(lloc_fx_i128_t v, int32_t frac)
+{
+    return prv_xf_norm(lloc_fx_i128_is_neg(v), lloc_fx_i128_abs(v), -frac, NULL);
+}
+
+lloc_fx_xf_t lloc_fx_xf_from_i64(int64_t v, int32_t frac)
+{
+    return lloc_fx_xf_from_i128(lloc_fx_i128_from_i64(v), frac);
+}
+
+lloc_fx_xf_t lloc_fx_xf_neg(lloc_fx_xf_t a) { return prv_xf(-a.m, a.e); }
+
+lloc_fx_xf_t lloc_fx_xf_mul(lloc_fx_xf_t a, lloc_fx_xf_t b, lloc_fx_stats_t *st)
+{
+    if (a.m == 0 || b.m == 0) {
+        return prv_xf(0, 0);
+    }
+    const lloc_fx_i128_t p = lloc_fx_u128_mul_u64(prv_abs64(a.m), prv_abs64(b.m));
+    return prv_xf_norm((a.m < 0) != (b.m < 0), p, a.e + b.e, st);
+}
+
+lloc_fx_xf_t lloc_fx_xf_div(lloc_fx_xf_t a, lloc_fx_xf_t b, lloc_fx_stats_t *st)
+{
+    if (b.m == 0) {
+        prv_div_zero(st);
+        if (a.m == 0) {
+            return prv_xf(0, 0);
+        }
+        const int64_t top = ((int64_t)1 << PRV_XF_MBITS) - 1;
+        return prv_xf(a.m < 0 ? -top : top, LLOC_FX_XF_EMAX);
+    }
+    if (a.m == 0) {
+        return prv_xf(0, 0);
+    }
+    /* (|ma| 2^62) / |mb| in (2^61, 2^63): 62 or 63 bits, rounded */
+    const lloc_fx_i128_t num = lloc_fx_u128_shl(lloc_fx_i128_from_u64(prv_abs64(a.m)), 62u);
+    const lloc_fx_i128_t den = lloc_fx_i128_from_u64(prv_abs64(b.m));
+    lloc_fx_i128_t rem;
+    lloc_fx_i128_t q = lloc_fx_u128_div(num, den, &rem);
+    if (lloc_fx_u128_cmp(rem, lloc_fx_i128_sub(den, rem)) >= 0) {
+        q = lloc_fx_i128_add(q, prv_i128(0u, 1u));
+    }
+    return prv_xf_norm((a.m < 0) != (b.m < 0), q, a.e - b.e - 62, st);
+}
+
+lloc_fx_xf_t lloc_fx_xf_add(lloc_fx_xf_t a, lloc_fx_xf_t b, lloc_fx_stats_t *st)
+{
+    if (a.m == 0) {
+        return b;
+    }
+    if (b.m == 0) {
+        return a;
+    }
+    if (a.e < b.e) {
+        const lloc_fx_xf_t t = a;
+        a = b;
+        b = t;
+    }
+    const int32_t diff = a.e - b.e;
+    if (diff > 64) {
+        return a;  /* b is below 2^-3 of a's last bit */
+    }
+    /* exact sum at b's exponent: |a.m| 2^diff < 2^126 */
+    const lloc_fx_i128_t ai = lloc_fx_u128_shl(lloc_fx_i128_from_u64(prv_abs64(a.m)), (unsigned)diff);
+    const lloc_fx_i128_t sa = a.m < 0 ? lloc_fx_i128_neg(ai) : ai;
+    const lloc_fx_i128_t s = lloc_fx_i128_add(sa, lloc_fx_i128_from_i64(b.m));
+    return prv_xf_norm(lloc_fx_i128_is_neg(s), lloc_fx_i128_abs(s), b.e, st);
+}
+
+lloc_fx_xf_t lloc_fx_xf_sub(lloc_fx_xf_t a, lloc_fx_xf_t b, lloc_fx_stats_t *st)
+{
+    return lloc_fx_xf_add(a, lloc_fx_xf_neg(b), st);
+}
+
+lloc_fx_xf_t lloc_fx_xf_sqrt(lloc_fx_xf_t a, lloc_fx_stats_t *st)
+{
+    if (a.m <= 0) {
+        if (a.m < 0) {
+            prv_overflow(st);
+        }
+        return prv_xf(0, 0);
+    }
+    /* m 2^e = (m 2^L) 2^(e - L) with e - L even and m 2^L < 2^125 */
+    const unsigned l = ((a.e % 2) != 0) ? 63u : 62u;
+    const lloc_fx_i128_t big = lloc_fx_u128_shl(lloc_fx_i128_from_u64((uint64_t)a.m), l);
+    const uint64_t r = lloc_fx_isqrt128(big);
+    return prv_xf_norm(false, lloc_fx_i128_from_u64(r), (a.e - (int32_t)l) / 2, st);
+}
+
+int64_t lloc_fx_xf_to_q(lloc_fx_xf_t a, int32_t frac, lloc_fx_stats_t *st)
+{
+    if (a.m == 0) {
+        return 0;
+    }
+    const int32_t s = a.e + frac;
+    if (s >= 0) {
+        return lloc_fx_shl64(a.m, (unsigned)(s > 64 ? 64 : s), st);
+    }
+    return lloc_fx_rshr64(a.m, (unsigned)(-s > 64 ? 64 : -s));
+}
