@@ -162,7 +162,7 @@ misra-report:
 # --- benchmarks (host, -O2, float core) --------------------------------------------------------
 CSAIL_CLF ?= ../shared/data/mit_csail/mit-csail.clf
 BENCH_DIR := $(BUILD)/bench
-$(BENCH_DIR)/bench_lines: tools/bench/bench_lines.c $(CORE_SRC)
+$(BENCH_DIR)/bench_lines: tools/bench/bench_lines.c tools/common/clf.c $(CORE_SRC)
 	@mkdir -p $(dir $@)
 	$(SAY) "  CC  $@"
 	$(Q)$(CC) $(TWARN) $(INC) -O2 $^ -lm -o $@
@@ -182,6 +182,37 @@ bench-reloc: apt
 	@$(MAKE) --no-print-directory $(TGT_PLUGIN) BUILD=$(BUILD)
 	@BENCH_CMD="make bench-reloc" PLUGIN=$(TGT_PLUGIN) ARM_PREFIX=$(ARM_PREFIX) \
 	    sh tools/bench/reloc_m4f/run.sh $(BUILD) docs/results/bench_reloc_m4f.md
+
+# --- fixed point (issue 16, docs/fixed-point.md): the fixed-point extractor against the double --
+# build on every CSAIL scan (docs/results/fixed-lines.md), and fixed.c + lines_fx.c for the
+# Cortex-M3 (no float or double helper may be referenced; code size)
+FIXED_DIR := $(BUILD)/fixed
+FX_M3_SRC := firmware/core/src/fixed.c firmware/core/src/lines_fx.c
+$(FIXED_DIR)/compare_lines_f64: tools/fixed/compare_lines.c tools/common/clf.c $(CORE_SRC)
+	@mkdir -p $(dir $@)
+	$(SAY) "  CC  $@"
+	$(Q)$(CC) $(TWARN) $(INC) -O2 -DLLOC_CFG_REAL_DOUBLE $^ -lm -o $@
+$(FIXED_DIR)/compare_lines_f32: tools/fixed/compare_lines.c tools/common/clf.c $(CORE_SRC)
+	@mkdir -p $(dir $@)
+	$(SAY) "  CC  $@"
+	$(Q)$(CC) $(TWARN) $(INC) -O2 $^ -lm -o $@
+.PHONY: fixed-compare fixed-m3
+fixed-compare: $(FIXED_DIR)/compare_lines_f64 $(FIXED_DIR)/compare_lines_f32
+	@mkdir -p docs/results
+	@rc=0; $(FIXED_DIR)/compare_lines_f64 $(CSAIL_CLF) docs/results/fixed-lines.md $(FIXED_DIR)/double.dump || rc=1; \
+	 $(FIXED_DIR)/compare_lines_f32 $(CSAIL_CLF) docs/results/fixed-lines.md $(FIXED_DIR)/double.dump || rc=1; \
+	 echo "wrote docs/results/fixed-lines.md"; exit $$rc
+FX_M3_FLAGS := $(WARN) -mcpu=cortex-m3 -mthumb -mfloat-abi=soft -ffunction-sections -fdata-sections $(INC)
+$(FIXED_DIR)/m3-O2/%.o: %.c
+	@mkdir -p $(dir $@)
+	$(SAY) "  CC  $@"
+	$(Q)$(ARM_PREFIX)gcc $(FX_M3_FLAGS) -O2 -c $< -o $@
+$(FIXED_DIR)/m3-f1/%.o: %.c
+	@mkdir -p $(dir $@)
+	$(SAY) "  CC  $@"
+	$(Q)$(ARM_PREFIX)gcc $(FX_M3_FLAGS) -include firmware/ports/stm32f1/f1_caps.h -Os -c $< -o $@
+fixed-m3: $(patsubst %.c,$(FIXED_DIR)/m3-O2/%.o,$(FX_M3_SRC)) $(patsubst %.c,$(FIXED_DIR)/m3-f1/%.o,$(FX_M3_SRC))
+	@FX_NM=$(ARM_PREFIX)nm FX_SIZE=$(ARM_PREFIX)size sh tools/fixed/check_m3.sh $(FIXED_DIR) $(FX_M3_SRC)
 
 # --- soak (issue 15 item 6, docs/reliability.md "Soak"): the core for SOAK_CYCLES cycles against
 # its own plant with faults mixed in (tools/soak/soak.c), then one SIL run under valgrind memcheck

@@ -11,9 +11,7 @@
 #include <time.h>
 
 #include "lineloc/lines.h"
-
-#define MAX_LINE 65536
-#define NO_RETURN_M 81.9
+#include "../common/clf.h"
 
 typedef struct {
     const char *name;
@@ -34,65 +32,6 @@ static double now_us(void)
     return (double)ts.tv_sec * 1e6 + (double)ts.tv_nsec * 1e-3;
 }
 
-static lloc_scan_t *load(const char *path, size_t *n_scans)
-{
-    FILE *f = fopen(path, "r");
-    if (f == NULL) {
-        perror(path);
-        return NULL;
-    }
-    char *line = malloc(MAX_LINE);
-    size_t cap = 256, n = 0;
-    lloc_scan_t *scans = malloc(cap * sizeof *scans);
-    while (line != NULL && scans != NULL && fgets(line, MAX_LINE, f) != NULL) {
-        if (strncmp(line, "FLASER ", 7) != 0) {
-            continue;
-        }
-        char *p = line + 7, *end;
-        const long nb = strtol(p, &end, 10);
-        if (end == p || nb < 2 || nb > (long)LLOC_CFG_MAX_BEAMS) {
-            fprintf(stderr, "bad FLASER line (beams %ld)\n", nb);
-            continue;
-        }
-        if (n == cap) {
-            cap *= 2;
-            lloc_scan_t *g = realloc(scans, cap * sizeof *scans);
-            if (g == NULL) {
-                break;
-            }
-            scans = g;
-        }
-        lloc_scan_t *s = &scans[n];
-        memset(s, 0, sizeof *s);
-        s->n_beams = (uint16_t)nb;
-        s->start_angle_rad = (lloc_real_t)(-3.14159265358979323846 / 2);
-        s->increment_rad = (lloc_real_t)(3.14159265358979323846 / (double)(nb - 1));
-        p = end;
-        bool ok = true;
-        for (long i = 0; i < nb; ++i) {
-            const double r = strtod(p, &end);
-            if (end == p) {
-                ok = false;
-                break;
-            }
-            p = end;
-            if (!(r >= 0.0) || r * 1000.0 >= 65535.0 || r >= NO_RETURN_M) {
-                s->status[i] = LLOC_BEAM_NO_RETURN;
-            } else {
-                s->range_mm[i] = (uint16_t)(r * 1000.0 + 0.5);
-                s->status[i] = LLOC_BEAM_OK;
-            }
-        }
-        if (ok) {
-            n++;
-        }
-    }
-    free(line);
-    fclose(f);
-    *n_scans = n;
-    return scans;
-}
-
 int main(int argc, char **argv)
 {
     if (argc < 2) {
@@ -101,7 +40,7 @@ int main(int argc, char **argv)
     }
     const int passes = argc > 3 ? atoi(argv[3]) : 20;
     size_t n = 0;
-    lloc_scan_t *scans = load(argv[1], &n);
+    lloc_scan_t *scans = lloc_tool_clf_load(argv[1], &n);
     if (scans == NULL || n == 0 || passes < 1) {
         fprintf(stderr, "no scans\n");
         return 1;

@@ -649,8 +649,7 @@ lloc_bam32_t lloc_fx_atan2(int64_t y, int64_t x)
         t = -t;
     }
     /* to BAM32, modulo one turn (+pi becomes -2^31) */
-    const int64_t b = lloc_fx_rshr64(t, 8u);
-    return prv_u32_to_i32((uint32_t)(prv_i64_to_u64(b) & 0xFFFFFFFFu));
+    return lloc_fx_bam32_from_i64(lloc_fx_rshr64(t, 8u));
 }
 
 lloc_bam32_t lloc_fx_angle_add(lloc_bam32_t a, lloc_bam32_t b)
@@ -661,6 +660,11 @@ lloc_bam32_t lloc_fx_angle_add(lloc_bam32_t a, lloc_bam32_t b)
 lloc_bam32_t lloc_fx_angle_sub(lloc_bam32_t a, lloc_bam32_t b)
 {
     return prv_u32_to_i32((uint32_t)a - (uint32_t)b);
+}
+
+lloc_bam32_t lloc_fx_bam32_from_i64(int64_t units)
+{
+    return prv_u32_to_i32((uint32_t)(prv_i64_to_u64(units) & 0xFFFFFFFFu));
 }
 
 /* ---- the 62-bit mantissa number ------------------------------------------------------------ */

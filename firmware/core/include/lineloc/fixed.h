@@ -180,6 +180,8 @@ lloc_bam32_t lloc_fx_atan2(int64_t y, int64_t x);
 /** Angle arithmetic modulo one turn (never an overflow: see above). */
 lloc_bam32_t lloc_fx_angle_add(lloc_bam32_t a, lloc_bam32_t b);
 lloc_bam32_t lloc_fx_angle_sub(lloc_bam32_t a, lloc_bam32_t b);
+/** An angle counted in BAM32 units by a wider integer, reduced modulo one turn. */
+lloc_bam32_t lloc_fx_bam32_from_i64(int64_t units);
 
 /* ------------------------------------------------------------------------------------------ */
 /* A 62-bit mantissa with a binary exponent, for quantities spanning many decades              */

@@ -1,0 +1,1243 @@
+/* Line segments from a polar scan in fixed point (lines_fx.h): lines.c function for function,
+ * the same decisions taken on integers. Units, scaling and why this is a second file for now:
+ * docs/fixed-point.md. Each function below says which one of lines.c it mirrors where the name
+ * alone does not. */
+#include "lineloc/lines_fx.h"
+
+#include <string.h>
+
+#define PRV_MM(mm) ((int32_t)(mm) * LLOC_Q14_ONE)   /* integer millimetres in Q18.14 */
+#define PRV_Q30_TENTH 107374182                      /* 0.1 in Q2.30 */
+#define PRV_TRIM_FLOOR PRV_MM(2)                     /* LLOC_LINES_TRIM_FLOOR_M */
+/* lloc_lines_extract's field-of-view bound 2 pi + 1e-3 rad, in Q16.48 turns */
+#define PRV_FOV_MAX (LLOC_Q48_TURN + LLOC_Q48_TURN / 6283)
+
+/* ---- configuration ------------------------------------------------------------------------ */
+
+void lloc_lines_fx_cfg_default(lloc_lines_fx_cfg_t *cfg)
+{
+    /* lloc_lines_cfg_default, in fixed units */
+    cfg->algorithm = LLOC_LINES_ALGO_LSQ;
+    cfg->fit = LLOC_LINES_FIT_TLS;
+    cfg->dynamic_threshold = 0u;
+    cfg->refine_ends = 1u;
+    cfg->n1 = 10u;
+    cfg->n2 = 8u;  /* ceil(0.75 * 10) */
+    cfg->min_points = 8u;
+    cfg->max_skip = 2u;
+    cfg->min_range_mm_q14 = PRV_MM(400);
+    cfg->max_range_mm_q14 = PRV_MM(30000);
+    cfg->dist_thresh_mm_q14 = PRV_MM(50);
+    cfg->dist_thresh_max_mm_q14 = PRV_MM(100);
+    cfg->dist_thresh_min_mm_q14 = PRV_MM(20);
+    cfg->dyn_scale_q16 = 3u * (uint32_t)LLOC_Q16_ONE;
+    cfg->max_gap_mm_q14 = PRV_MM(250);
+    cfg->sigma_r0_mm_q14 = PRV_MM(10);
+    cfg->sigma_r1_q30 = 0;
+    cfg->sigma_phi_rad_q30 = 0;
+    cfg->sigma_tilt_mm_q14 = PRV_MM(10);
+    cfg->sigma_bias_mm_q14 = PRV_MM(20);
+    cfg->min_length_mm_q14 = PRV_MM(300);
+}
+
+static bool prv_in(int32_t v, int32_t lo, int32_t hi) { return v >= lo && v <= hi; }
+
+static const char *prv_validate_more(const lloc_lines_fx_cfg_t *cfg)
+{
+    if (!prv_in(cfg->sigma_tilt_mm_q14, 0, PRV_MM(500))) {
+        return "lines.sigma_tilt_m";
+    }
+    if (!prv_in(cfg->sigma_bias_mm_q14, 0, PRV_MM(500))) {
+        return "lines.sigma_bias_m";
+    }
+    if (!prv_in(cfg->min_length_mm_q14, 0, PRV_MM(100000))) {
+        return "lines.min_length_m";
+    }
+    if (cfg->n2 < 2u || cfg->n2 > cfg->n1) {
+        return "lines.n2_frac";
+    }
+    return NULL;
+}
+
+lloc_status_t lloc_lines_fx_cfg_validate(const lloc_lines_fx_cfg_t *cfg, const char **bad_field)
+{
+    const char *bad = NULL;
+    if (cfg == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    if (cfg->algorithm > LLOC_LINES_ALGO_MAX) {
+        bad = "lines.algorithm";
+    } else if (cfg->fit > LLOC_LINES_FIT_SLOPE) {
+        bad = "lines.fit";
+    } else if (cfg->dynamic_threshold > 1u) {
+        bad = "lines.dynamic_threshold";
+    } else if (cfg->refine_ends > 1u) {
+        bad = "lines.refine_ends";
+    } else if (cfg->n1 < 3u || cfg->n1 > LLOC_LINES_MAX_N1) {
+        bad = "lines.n1";
+    } else if (cfg->min_points < 2u || cfg->min_points > 1000u) {
+        bad = "lines.min_points";
+    } else if (cfg->max_skip > 100u) {
+        bad = "lines.max_skip";
+    } else if (!prv_in(cfg->min_range_mm_q14, 0, PRV_MM(10000))) {
+        bad = "lines.min_range_m";
+    } else if (!(cfg->max_range_mm_q14 > cfg->min_range_mm_q14 && cfg->max_range_mm_q14 <= PRV_MM(131071))) {
+        bad = "lines.max_range_m";
+    } else if (!(cfg->dist_thresh_mm_q14 > 0 && cfg->dist_thresh_mm_q14 <= PRV_MM(5000))) {
+        bad = "lines.dist_thresh_m";
+    } else if (!prv_in(cfg->dist_thresh_min_mm_q14, 0, PRV_MM(5000))) {
+        bad = "lines.dist_thresh_min_m";
+    } else if (!(cfg->dist_thresh_max_mm_q14 > 0 && cfg->dist_thresh_max_mm_q14 >= cfg->dist_thresh_min_mm_q14 &&
+                 cfg->dist_thresh_max_mm_q14 <= PRV_MM(5000))) {
+        bad = "lines.dist_thresh_max_m";
+    } else if (cfg->dyn_scale_q16 < (uint32_t)LLOC_Q16_ONE || cfg->dyn_scale_q16 > 10u * (uint32_t)LLOC_Q16_ONE) {
+        bad = "lines.dyn_scale";
+    } else if (!(cfg->max_gap_mm_q14 > 0 && cfg->max_gap_mm_q14 <= PRV_MM(100000))) {
+        bad = "lines.max_gap_m";
+    } else if (!prv_in(cfg->sigma_r0_mm_q14, 0, PRV_MM(1000))) {
+        bad = "lines.sigma_r0_m";
+    } else if (!prv_in(cfg->sigma_r1_q30, 0, PRV_Q30_TENTH)) {
+        bad = "lines.sigma_r1";
+    } else if (!prv_in(cfg->sigma_phi_rad_q30, 0, PRV_Q30_TENTH)) {
+        bad = "lines.sigma_phi_rad";
+    } else {
+        bad = prv_validate_more(cfg);
+    }
+    if (bad_field != NULL) {
+        *bad_field = bad;
+    }
+    return bad == NULL ? LLOC_OK : LLOC_ERR_RANGE;
+}
+
+/* ---- small integer helpers --------------------------------------------------------------- */
+
+static int64_t prv_sq_i32(int64_t v) { return v * v; }  /* |v| < 2^31.5 */
+
+/* a += v (exact, modulo 2^128) */
+static void prv_acc(lloc_fx_i128_t *a, int64_t v)
+{
+    const uint64_t u = (uint64_t)v;
+    const uint64_t lo = a->lo + u;
+    a->hi += (v < 0 ? UINT64_MAX : 0u) + (lo < a->lo ? 1u : 0u);
+    a->lo = lo;
+}
+
+static void prv_acc128(lloc_fx_i128_t *a, lloc_fx_i128_t v) { *a = lloc_fx_i128_add(*a, v); }
+
+/* a * n for a small count n (exact; the results of this file stay far below 2^127) */
+static lloc_fx_i128_t prv_mul_n(lloc_fx_i128_t a, uint32_t n)
+{
+    const lloc_fx_i128_t p = lloc_fx_u128_mul_u64(a.lo, (uint64_t)n);
+    lloc_fx_i128_t r;
+    r.lo = p.lo;
+    r.hi = p.hi + a.hi * (uint64_t)n;  /* modulo 2^128: right for negative a too */
+    return r;
+}
+
+/* round(num / den), den > 0, |num| < 2^63 - den */
+static int64_t prv_div_round(int64_t num, int64_t den)
+{
+    return num >= 0 ? (num + den / 2) / den : -((-num + den / 2) / den);
+}
+
+/* Scale two 128-bit values by one power of two so that the larger magnitude has 31 bits:
+ * x = *ox 2^shift (rounded), same for y. False when both are zero. */
+static bool prv_norm2(lloc_fx_i128_t x, lloc_fx_i128_t y, int32_t *ox, int32_t *oy, int32_t *shift)
+{
+    const unsigned bx = lloc_fx_u128_bitlen(lloc_fx_i128_abs(x));
+    const unsigned by = lloc_fx_u128_bitlen(lloc_fx_i128_abs(y));
+    const unsigned bl = bx > by ? bx : by;
+    if (bl == 0u) {
+        return false;
+    }
+    int64_t vx;
+    int64_t vy;
+    lloc_fx_stats_t dummy;  /* nothing here can saturate: the values are brought to 31 bits */
+    lloc_fx_stats_reset(&dummy);
+    if (bl > 31u) {
+        vx = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(x, bl - 31u), &dummy);
+        vy = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(y, bl - 31u), &dummy);
+        *shift = (int32_t)bl - 31;
+    } else {
+        vx = lloc_fx_i128_to_i64(x, &dummy) * ((int64_t)1 << (31u - bl));
+        vy = lloc_fx_i128_to_i64(y, &dummy) * ((int64_t)1 << (31u - bl));
+        *shift = (int32_t)bl - 31;
+    }
+    /* the rounding may reach 2^31 */
+    *ox = (int32_t)(vx > INT32_MAX ? INT32_MAX : (vx < -INT32_MAX ? -INT32_MAX : vx));
+    *oy = (int32_t)(vy > INT32_MAX ? INT32_MAX : (vy < -INT32_MAX ? -INT32_MAX : vy));
+    return true;
+}
+
+/* ---- fitting -------------------------------------------------------------------------------- */
+
+/* Exact running sums of the points (Q18.14 mm): no origin is needed, nothing cancels. */
+typedef struct {
+    uint32_t n;
+    int64_t sx, sy;                /* Q14, |.| < 2^40 */
+    lloc_fx_i128_t sxx, sxy, syy;  /* Q28, |.| < 2^70 */
+} prv_sums_t;
+
+/* A line n . p = c: unit normal in Q2.30, c in Q20.44 mm (either sign until canonicalised). */
+typedef struct {
+    int32_t nx, ny;
+    int64_t c;
+} prv_line_t;
+
+/* n times the central moments (n Sxx - Sx^2, ...): exact, Q28 mm^2 */
+typedef struct {
+    lloc_fx_i128_t a, b, c;
+} prv_mom_t;
+
+/* the direction's magnitude h = n (lambda_max - lambda_min) as hn 2^shift */
+typedef struct {
+    uint32_t hn;
+    int32_t shift;
+} prv_h_t;
+
+static void prv_sums_reset(prv_sums_t *s)
+{
+    (void)memset(s, 0, sizeof *s);
+}
+
+static void prv_sums_add(prv_sums_t *s, lloc_fx_point_t p)
+{
+    const int64_t x = (int64_t)p.x_mm_q14;
+    const int64_t y = (int64_t)p.y_mm_q14;
+    s->n++;
+    s->sx += x;
+    s->sy += y;
+    prv_acc(&s->sxx, x * x);
+    prv_acc(&s->sxy, x * y);
+    prv_acc(&s->syy, y * y);
+}
+
+static void prv_moments(const prv_sums_t *s, prv_mom_t *m)
+{
+    m->a = lloc_fx_i128_sub(prv_mul_n(s->sxx, s->n), lloc_fx_i128_mul_i64(s->sx, s->sx));
+    m->b = lloc_fx_i128_sub(prv_mul_n(s->sxy, s->n), lloc_fx_i128_mul_i64(s->sx, s->sy));
+    m->c = lloc_fx_i128_sub(prv_mul_n(s->syy, s->n), lloc_fx_i128_mul_i64(s->sy, s->sy));
+}
+
+/* hn 2^(shift + 46) > tr, exactly (the float build's h > 64 eps tr: 64 eps = 2^-46) */
+static bool prv_h_above(prv_h_t h, lloc_fx_i128_t tr)
+{
+    const int32_t k = h.shift + 46;
+    const lloc_fx_i128_t hv = lloc_fx_i128_from_u64((uint64_t)h.hn);
+    if (k >= 0) {
+        if ((int32_t)lloc_fx_u128_bitlen(hv) + k > 127) {
+            return true;  /* beyond any trace of ours (< 2^81) */
+        }
+        return lloc_fx_u128_cmp(lloc_fx_u128_shl(hv, (unsigned)k), tr) > 0;
+    }
+    /* hn > tr / 2^-k  <=>  hn > floor(tr / 2^-k) for an integer hn */
+    return lloc_fx_u128_cmp(hv, lloc_fx_u128_shr(tr, (unsigned)(-k))) > 0;
+}
+
+/* cp, sp of the half angle from cos 2phi, sin 2phi (Q2.30), the well-conditioned branch */
+static void prv_half_angle(int64_t c2, int64_t s2, int64_t *cp, int64_t *sp)
+{
+    if (c2 >= 0) {
+        *cp = (int64_t)lloc_fx_isqrt64((uint64_t)(LLOC_Q30_ONE + c2) << 29);  /* sqrt((1 + c2) / 2) */
+        *sp = prv_div_round(s2 * ((int64_t)1 << 29), *cp);                    /* s2 / (2 cp) */
+    } else {
+        *sp = (int64_t)lloc_fx_isqrt64((uint64_t)(LLOC_Q30_ONE - c2) << 29);
+        *cp = prv_div_round(s2 * ((int64_t)1 << 29), *sp);
+    }
+}
+
+/* c = n . centroid in Q44 from the centroid in Q24 (mx24 = Sx 2^10 / n, rounded) */
+static int64_t prv_line_c(int32_t nx, int32_t ny, int64_t mx24, int64_t my24)
+{
+    lloc_fx_stats_t dummy;  /* |c| <= 65535 mm: 2^60 in Q44 */
+    lloc_fx_stats_reset(&dummy);
+    const lloc_fx_i128_t v = lloc_fx_i128_add(lloc_fx_i128_mul_i64((int64_t)nx, mx24), lloc_fx_i128_mul_i64((int64_t)ny, my24));
+    return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(v, 10u), &dummy);
+}
+
+static void prv_centroid(const prv_sums_t *s, int64_t *mx24, int64_t *my24)
+{
+    *mx24 = prv_div_round(s->sx * 1024, (int64_t)s->n);  /* |sx| < 2^40: no overflow */
+    *my24 = prv_div_round(s->sy * 1024, (int64_t)s->n);
+}
+
+/*
+ * prv_line_from_moments of lines.c: the line through the centroid with the moments m. TLS: the
+ * half-angle formulas from cos 2phi = (a - c) / h, sin 2phi = 2b / h (square roots and divisions
+ * only); slope variant (eq. 19): the normal is (-b, a) / |.|. The moments are exact; (a - c, 2b)
+ * are taken to 31 bits (2^-31 of the direction) for the division. False when no unique line.
+ */
+static bool prv_line_from_moments(uint8_t fit, const prv_sums_t *s, const prv_mom_t *m, prv_line_t *l, prv_h_t *h_out)
+{
+    const lloc_fx_i128_t tr = lloc_fx_i128_add(m->a, m->c);
+    if (lloc_fx_i128_is_zero(tr) || lloc_fx_i128_is_neg(tr)) {
+        return false;  /* coincident points */
+    }
+    int32_t u;
+    int32_t v;
+    prv_h_t h;
+    if (!prv_norm2(lloc_fx_i128_sub(m->a, m->c), lloc_fx_i128_add(m->b, m->b), &u, &v, &h.shift)) {
+        return false;  /* an isotropic cloud: no direction */
+    }
+    h.hn = lloc_fx_isqrt64((uint64_t)prv_sq_i32(u) + (uint64_t)prv_sq_i32(v));
+    if (!prv_h_above(h, tr)) {
+        return false;
+    }
+    int64_t nx;
+    int64_t ny;
+    if (fit == LLOC_LINES_FIT_SLOPE) {
+        /* a > 64 eps tr, i.e. a 2^46 > tr (a < 2^81: the shift fits) */
+        if (!(lloc_fx_i128_cmp(lloc_fx_u128_shl(m->a, 46u), tr) > 0)) {
+            return false;  /* eq. 19's denominator vanishes: a line parallel to the y axis */
+        }
+        int32_t p;
+        int32_t q;
+        int32_t sh;
+        (void)prv_norm2(lloc_fx_i128_neg(m->b), m->a, &p, &q, &sh);
+        const int64_t hq = (int64_t)lloc_fx_isqrt64((uint64_t)prv_sq_i32(p) + (uint64_t)prv_sq_i32(q));
+        nx = prv_div_round((int64_t)p * LLOC_Q30_ONE, hq);
+        ny = prv_div_round((int64_t)q * LLOC_Q30_ONE, hq);
+    } else {
+        const int64_t c2 = prv_div_round((int64_t)u * LLOC_Q30_ONE, (int64_t)h.hn);  /* cos 2phi */
+        const int64_t s2 = prv_div_round((int64_t)v * LLOC_Q30_ONE, (int64_t)h.hn);
+        int64_t cp;
+        int64_t sp;
+        prv_half_angle(c2, s2, &cp, &sp);
+        nx = -sp;  /* normal = direction turned by +90 degrees */
+        ny = cp;
+    }
+    l->nx = (int32_t)nx;  /* |n| <= 2^30 (+ a rounding) */
+    l->ny = (int32_t)ny;
+    int64_t mx24;
+    int64_t my24;
+    prv_centroid(s, &mx24, &my24);
+    l->c = prv_line_c(l->nx, l->ny, mx24, my24);  /* the line passes through the centroid */
+    if (h_out != NULL) {
+        *h_out = h;
+    }
+    return true;
+}
+
+static bool prv_sums_line(uint8_t fit, const prv_sums_t *s, prv_line_t *l)
+{
+    if (s->n < 2u) {
+        return false;
+    }
+    prv_mom_t m;
+    prv_moments(s, &m);
+    return prv_line_from_moments(fit, s, &m, l, NULL);
+}
+
+/* n . p - c in Q44 (|.| < 2^62) */
+static int64_t prv_signed_dist44(const prv_line_t *l, lloc_fx_point_t p)
+{
+    return (int64_t)l->nx * p.x_mm_q14 + (int64_t)l->ny * p.y_mm_q14 - l->c;
+}
+
+/* |n . p - c| in Q18.14 mm (< 2^31 for every point the scan type can hold) */
+static lloc_q18_14_t prv_dist(const prv_line_t *l, lloc_fx_point_t p)
+{
+    const int64_t d = lloc_fx_rshr64(prv_signed_dist44(l, p), 30u);
+    const int64_t a = d < 0 ? -d : d;
+    return (lloc_q18_14_t)(a > INT32_MAX ? INT32_MAX : a);
+}
+
+/* ---- per-point bits (as lines.c) ---------------------------------------------------------- */
+
+static void prv_bit_set(uint32_t *b, size_t k) { b[k >> 5] |= (uint32_t)1u << (k & 31u); }
+static void prv_bit_clr(uint32_t *b, size_t k) { b[k >> 5] &= ~((uint32_t)1u << (k & 31u)); }
+static bool prv_bit_get(const uint32_t *b, size_t k) { return ((b[k >> 5] >> (k & 31u)) & 1u) != 0u; }
+
+static unsigned prv_ctz(uint32_t w)  /* w != 0 */
+{
+#if defined(__GNUC__)
+    return (unsigned)__builtin_ctz(w);
+#else
+    unsigned n = 0u;
+    while ((w & 1u) == 0u) {
+        w >>= 1;
+        n++;
+    }
+    return n;
+#endif
+}
+
+static size_t prv_bit_next(const uint32_t *b, size_t from, size_t to)
+{
+    while (from < to) {
+        const uint32_t w = b[from >> 5] >> (from & 31u);
+        if (w != 0u) {
+            const size_t k = from + prv_ctz(w);
+            return k < to ? k : to;
+        }
+        from = (from | 31u) + 1u;
+    }
+    return to;
+}
+
+static size_t prv_clr_next(const uint32_t *b, size_t from, size_t to)
+{
+    while (from < to) {
+        const uint32_t w = ~b[from >> 5] >> (from & 31u);
+        if (w != 0u) {
+            const size_t k = from + prv_ctz(w);
+            return k < to ? k : to;
+        }
+        from = (from | 31u) + 1u;
+    }
+    return to;
+}
+
+/* the range of point k in Q14: the scan's range (integer mm), or |p| when range_mm is NULL */
+static int64_t prv_range14(const uint16_t *range_mm, const uint16_t *beam, size_t k, lloc_fx_point_t p)
+{
+    if (range_mm != NULL) {
+        return (int64_t)range_mm[beam[k]] * LLOC_Q14_ONE;
+    }
+    return (int64_t)lloc_fx_isqrt64((uint64_t)prv_sq_i32(p.x_mm_q14) + (uint64_t)prv_sq_i32(p.y_mm_q14));
+}
+
+typedef struct {
+    const lloc_fx_point_t *pt;
+    const uint16_t *range_mm;
+    const uint16_t *beam;
+    const uint32_t *mark;
+    size_t k0, k1;
+} prv_set_t;
+
+static bool prv_set_has(const prv_set_t *s, size_t k) { return s->mark == NULL || prv_bit_get(s->mark, k); }
+
+/* The fit of a set (prv_fit_t of lines.c): the canonical line, the centroid, n lambda_min and
+ * n lambda_max (exact to 2^-31 of lambda_min: from the determinant, no cancellation). */
+typedef struct {
+    prv_line_t l;              /* canonical: c >= 0 */
+    uint32_t n;
+    int64_t mx24, my24;        /* centroid, Q24 mm */
+    int64_t e0_44;             /* t . centroid, Q44 mm */
+    lloc_fx_i128_t ssr;        /* n lambda_min, Q28 mm^2 */
+    lloc_fx_i128_t suu;        /* n lambda_max */
+    lloc_fx_i128_t hh;         /* n (lambda_max - lambda_min) */
+    size_t first, last;
+} prv_fit_t;
+
+static bool prv_set_run(const prv_set_t *set, size_t k, size_t *s, size_t *e)
+{
+    if (k > set->k1) {
+        return false;
+    }
+    if (set->mark == NULL) {
+        *s = k;
+        *e = set->k1;
+        return true;
+    }
+    const size_t a = prv_bit_next(set->mark, k, set->k1 + 1u);
+    if (a > set->k1) {
+        return false;
+    }
+    *s = a;
+    *e = prv_clr_next(set->mark, a, set->k1 + 1u) - 1u;
+    return true;
+}
+
+/* n lambda_min = 2 (AC - B^2) / (A + C + H), with A, B, C the moments taken to 61 bits by one
+ * shift (their product then fits 128 bits) and H = n h from the direction's magnitude. */
+static lloc_fx_i128_t prv_ssr(const prv_mom_t *m, prv_h_t h)
+{
+    const unsigned ba = lloc_fx_u128_bitlen(m->a);
+    const unsigned bb = lloc_fx_u128_bitlen(lloc_fx_i128_abs(m->b));
+    const unsigned bc = lloc_fx_u128_bitlen(m->c);
+    unsigned bl = ba > bb ? ba : bb;
+    bl = bc > bl ? bc : bl;
+    const unsigned t = bl > 61u ? bl - 61u : 0u;
+    lloc_fx_stats_t dummy;
+    lloc_fx_stats_reset(&dummy);
+    const int64_t a = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(m->a, t), &dummy);
+    const int64_t b = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(m->b, t), &dummy);
+    const int64_t c = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(m->c, t), &dummy);
+    lloc_fx_i128_t det = lloc_fx_i128_sub(lloc_fx_i128_mul_i64(a, c), lloc_fx_i128_mul_i64(b, b));
+    if (lloc_fx_i128_is_neg(det)) {
+        det = lloc_fx_i128_from_u64(0u);  /* a rounding of collinear points */
+    }
+    /* H / 2^t */
+    const int32_t k = h.shift - (int32_t)t;
+    const uint64_t hv = k >= 0 ? (uint64_t)h.hn << (unsigned)k : (uint64_t)lloc_fx_rshr64((int64_t)h.hn, (unsigned)(-k));
+    const lloc_fx_i128_t den = lloc_fx_i128_from_u64((uint64_t)a + (uint64_t)c + hv);  /* < 2^63 */
+    const lloc_fx_i128_t q = lloc_fx_i128_div_round(det, den, &dummy);
+    return lloc_fx_u128_shl(q, t + 1u);
+}
+
+static bool prv_fit_line(uint8_t fit, const prv_set_t *set, prv_fit_t *f)
+{
+    const lloc_fx_point_t *pt = set->pt;
+    prv_sums_t sm;
+    prv_sums_reset(&sm);
+    size_t first = set->k0;
+    size_t last = first;
+    bool any = false;
+    size_t s;
+    size_t e;
+    for (size_t k = set->k0; prv_set_run(set, k, &s, &e); k = e + 1u) {
+        if (!any) {
+            first = s;
+            any = true;
+        }
+        last = e;
+        for (size_t j = s; j <= e; ++j) {
+            prv_sums_add(&sm, pt[j]);
+        }
+    }
+    if (sm.n < 2u) {
+        return false;
+    }
+    prv_mom_t m;
+    prv_moments(&sm, &m);
+    prv_line_t l;
+    prv_h_t h;
+    if (!prv_line_from_moments(fit, &sm, &m, &l, &h)) {
+        return false;
+    }
+    if (l.c < 0) {  /* canonical: rho >= 0 */
+        l.nx = -l.nx;
+        l.ny = -l.ny;
+        l.c = -l.c;
+    }
+    f->l = l;
+    f->n = sm.n;
+    prv_centroid(&sm, &f->mx24, &f->my24);
+    {
+        lloc_fx_stats_t dummy;
+        lloc_fx_stats_reset(&dummy);
+        const lloc_fx_i128_t e0 = lloc_fx_i128_add(lloc_fx_i128_mul_i64(-(int64_t)l.ny, f->mx24),
+                                                   lloc_fx_i128_mul_i64((int64_t)l.nx, f->my24));
+        f->e0_44 = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(e0, 10u), &dummy);
+    }
+    const lloc_fx_i128_t tr = lloc_fx_i128_add(m.a, m.c);
+    lloc_fx_i128_t ssr = prv_ssr(&m, h);
+    const lloc_fx_i128_t half = lloc_fx_u128_shr(tr, 1u);
+    if (lloc_fx_i128_cmp(ssr, half) > 0) {
+        ssr = half;
+    }
+    f->ssr = ssr;
+    f->suu = lloc_fx_i128_sub(tr, ssr);
+    f->hh = lloc_fx_i128_sub(f->suu, ssr);
+    f->first = first;
+    f->last = last;
+    return true;
+}
+
+/* End points: the first and last member projected onto the line; false when one is beyond
+ * Q18.14 (a point far off a meaningless fit; counted). */
+static bool prv_fit_ends(const prv_line_t *l, lloc_fx_point_t p1, lloc_fx_point_t p2, lloc_fx_segment_t *seg,
+                         lloc_fx_stats_t *fx)
+{
+    const int64_t d1 = lloc_fx_rshr64(prv_signed_dist44(l, p1), 30u);  /* Q14, < 2^32 */
+    const int64_t d2 = lloc_fx_rshr64(prv_signed_dist44(l, p2), 30u);
+    const uint32_t before = fx->n_overflow;
+    seg->p1.x_mm_q14 = lloc_fx_sat32((int64_t)p1.x_mm_q14 - lloc_fx_rshr64(d1 * l->nx, 30u), fx);
+    seg->p1.y_mm_q14 = lloc_fx_sat32((int64_t)p1.y_mm_q14 - lloc_fx_rshr64(d1 * l->ny, 30u), fx);
+    seg->p2.x_mm_q14 = lloc_fx_sat32((int64_t)p2.x_mm_q14 - lloc_fx_rshr64(d2 * l->nx, 30u), fx);
+    seg->p2.y_mm_q14 = lloc_fx_sat32((int64_t)p2.y_mm_q14 - lloc_fx_rshr64(d2 * l->ny, 30u), fx);
+    return fx->n_overflow == before;
+}
+
+/* The covariance sums of prv_fit_out over the members (lines.c: same terms). */
+typedef struct {
+    lloc_fx_i128_t su2s2;  /* sum u^2 s^2, Q50 mm^4 */
+    lloc_fx_i128_t sus2;   /* sum u s^2, Q50 mm^3 */
+    lloc_fx_i128_t ss2;    /* sum s^2, Q36 mm^2 */
+    lloc_fx_i128_t suc;    /* sum u cos, Q44 mm */
+    lloc_fx_i128_t su2c;   /* sum u^2 cos, Q58 mm^2 */
+    int64_t sc;            /* sum cos, Q30 */
+} prv_cov_sums_t;
+
+static void prv_cov_point(const lloc_lines_fx_cfg_t *cfg, const prv_fit_t *f, lloc_fx_point_t p, int64_t r14,
+                          prv_cov_sums_t *cs)
+{
+    const prv_line_t *l = &f->l;
+    const int64_t pn44 = (int64_t)l->nx * p.x_mm_q14 + (int64_t)l->ny * p.y_mm_q14;  /* r cos(phi - psi) */
+    const int64_t pt44 = -(int64_t)l->ny * p.x_mm_q14 + (int64_t)l->nx * p.y_mm_q14; /* r sin(phi - psi) */
+    const int64_t sr14 = (int64_t)cfg->sigma_r0_mm_q14 + lloc_fx_rshr64((int64_t)cfg->sigma_r1_q30 * r14, 30u);
+    const int64_t cosr30 = r14 > 0 ? prv_div_round(pn44, r14) : 0;                /* Q44 / Q14 = Q30 */
+    const int64_t sc18 = lloc_fx_rshr64(sr14 * cosr30, 26u);                       /* Q18 mm */
+    const int64_t sp18 = lloc_fx_rshr64((int64_t)cfg->sigma_phi_rad_q30 * lloc_fx_rshr64(pt44, 30u), 26u);
+    const uint64_t s2 = (uint64_t)(sc18 * sc18) + (uint64_t)(sp18 * sp18);         /* Q36 mm^2, < 2^63 */
+    const int64_t u14 = lloc_fx_rshr64(pt44 - f->e0_44, 30u);                     /* t . (p - centroid) */
+    const int64_t u2 = u14 * u14;                                                  /* Q28 */
+    prv_acc128(&cs->su2s2, lloc_fx_u128_mul_u64((uint64_t)lloc_fx_rshr64(u2, 14u), s2));
+    prv_acc128(&cs->sus2, lloc_fx_i128_mul_i64(u14, (int64_t)s2));
+    prv_acc(&cs->ss2, (int64_t)s2);
+    prv_acc(&cs->suc, u14 * cosr30);
+    prv_acc128(&cs->su2c, lloc_fx_i128_mul_i64(u2, cosr30));
+    cs->sc += cosr30;
+}
+
+/* The outputs of prv_fit_out from the sums, in the mantissa/exponent form (docs/fixed-point.md,
+ * "Why a mantissa for the covariance"): the formulas of lines.c, in millimetres. */
+static void prv_cov_out(const lloc_lines_fx_cfg_t *cfg, const prv_fit_t *f, const prv_cov_sums_t *cs,
+                        lloc_fx_segment_t *seg, lloc_fx_stats_t *st)
+{
+    const lloc_fx_xf_t n = lloc_fx_xf_from_i64((int64_t)f->n, 0);
+    const lloc_fx_xf_t h = lloc_fx_xf_div(lloc_fx_xf_from_i128(f->hh, 28), n, st);          /* mm^2 */
+    const lloc_fx_xf_t e0 = lloc_fx_xf_from_i64(f->e0_44, 44);                              /* mm */
+    const lloc_fx_xf_t var_psi = lloc_fx_xf_div(lloc_fx_xf_from_i128(cs->su2s2, 50), lloc_fx_xf_mul(h, h, st), st);
+    const lloc_fx_xf_t cov_pn = lloc_fx_xf_neg(lloc_fx_xf_div(lloc_fx_xf_from_i128(cs->sus2, 50), lloc_fx_xf_mul(n, h, st), st));
+    const lloc_fx_xf_t var_nu = lloc_fx_xf_div(lloc_fx_xf_from_i128(cs->ss2, 36), lloc_fx_xf_mul(n, n, st), st);
+    const lloc_fx_xf_t suc = lloc_fx_xf_from_i128(cs->suc, 44);
+    const lloc_fx_xf_t jpsi = lloc_fx_xf_neg(lloc_fx_xf_div(suc, h, st));                  /* dpsi/db */
+    const lloc_fx_xf_t jrho = lloc_fx_xf_add(lloc_fx_xf_mul(e0, jpsi, st),
+                                             lloc_fx_xf_div(lloc_fx_xf_from_i64(cs->sc, 30), n, st), st);
+    const lloc_fx_xf_t sb2 = lloc_fx_xf_from_i64(prv_sq_i32(cfg->sigma_bias_mm_q14), 28);
+    /* a tilt: len = sqrt(12 suu / n) + 1 mm, suu = (n lambda_max) / n */
+    const lloc_fx_xf_t suu = lloc_fx_xf_div(lloc_fx_xf_from_i128(f->suu, 28), n, st);
+    const lloc_fx_xf_t len = lloc_fx_xf_add(
+        lloc_fx_xf_sqrt(lloc_fx_xf_div(lloc_fx_xf_mul(lloc_fx_xf_from_i64(12, 0), suu, st), n, st), st),
+        lloc_fx_xf_from_i64(1, 0), st);
+    const lloc_fx_xf_t kpsi = lloc_fx_xf_neg(lloc_fx_xf_div(lloc_fx_xf_from_i128(cs->su2c, 58), lloc_fx_xf_mul(h, len, st), st));
+    const lloc_fx_xf_t krho = lloc_fx_xf_add(lloc_fx_xf_mul(e0, kpsi, st), lloc_fx_xf_div(suc, lloc_fx_xf_mul(n, len, st), st), st);
+    const lloc_fx_xf_t st2 = lloc_fx_xf_from_i64(prv_sq_i32(cfg->sigma_tilt_mm_q14), 28);
+    /* aa, ab, bb as in lines.c */
+    lloc_fx_xf_t aa = lloc_fx_xf_add(var_psi, lloc_fx_xf_mul(sb2, lloc_fx_xf_mul(jpsi, jpsi, st), st), st);
+    aa = lloc_fx_xf_add(aa, lloc_fx_xf_mul(st2, lloc_fx_xf_mul(kpsi, kpsi, st), st), st);
+    lloc_fx_xf_t ab = lloc_fx_xf_add(lloc_fx_xf_mul(e0, var_psi, st), cov_pn, st);
+    ab = lloc_fx_xf_add(ab, lloc_fx_xf_mul(sb2, lloc_fx_xf_mul(jpsi, jrho, st), st), st);
+    ab = lloc_fx_xf_add(ab, lloc_fx_xf_mul(st2, lloc_fx_xf_mul(kpsi, krho, st), st), st);
+    const lloc_fx_xf_t two_e0 = lloc_fx_xf_add(e0, e0, st);
+    lloc_fx_xf_t bb = lloc_fx_xf_add(lloc_fx_xf_mul(lloc_fx_xf_mul(e0, e0, st), var_psi, st),
+                                     lloc_fx_xf_mul(two_e0, cov_pn, st), st);
+    bb = lloc_fx_xf_add(bb, var_nu, st);
+    bb = lloc_fx_xf_add(bb, lloc_fx_xf_mul(sb2, lloc_fx_xf_mul(jrho, jrho, st), st), st);
+    bb = lloc_fx_xf_add(bb, lloc_fx_xf_mul(st2, lloc_fx_xf_mul(krho, krho, st), st), st);
+    seg->cov_psi2_q50 = lloc_fx_xf_to_q(aa, 50, st);
+    seg->cov_psi_rho_q40 = lloc_fx_xf_to_q(ab, 40, st);
+    seg->cov_rho2_q28 = lloc_fx_xf_to_q(bb, 28, st);
+    seg->dpsi_db_q40 = lloc_fx_xf_to_q(jpsi, 40, st);
+    seg->drho_db_q30 = lloc_fx_xf_to_q(jrho, 30, st);
+}
+
+/* prv_fit_out of lines.c: covariance, psi, end points into *seg. False (counted in *fx) when an
+ * output does not fit its format; the float build's "not finite". */
+static bool prv_fit_out(const lloc_lines_fx_cfg_t *cfg, const prv_set_t *set, const prv_fit_t *f, lloc_fx_segment_t *seg,
+                        lloc_fx_stats_t *fx)
+{
+    lloc_fx_stats_t st;
+    lloc_fx_stats_reset(&st);
+    prv_cov_sums_t cs;
+    (void)memset(&cs, 0, sizeof cs);
+    size_t s;
+    size_t e;
+    for (size_t k = f->first; prv_set_run(set, k, &s, &e); k = e + 1u) {
+        for (size_t j = s; j <= e; ++j) {
+            prv_cov_point(cfg, f, set->pt[j], prv_range14(set->range_mm, set->beam, j, set->pt[j]), &cs);
+        }
+    }
+    prv_cov_out(cfg, f, &cs, seg, &st);
+    seg->psi_bam32 = lloc_fx_atan2((int64_t)f->l.ny, (int64_t)f->l.nx);
+    seg->rho_mm_q14 = lloc_fx_sat32(lloc_fx_rshr64(f->l.c, 30u), &st);
+    const bool ends_ok = prv_fit_ends(&f->l, set->pt[f->first], set->pt[f->last], seg, &st);
+    seg->n_points = (uint16_t)f->n;
+    seg->first_beam = (uint16_t)f->first;  /* point indices; the caller maps them to beams */
+    seg->last_beam = (uint16_t)f->last;
+    seg->threshold_mm_q14 = 0;
+    if (fx != NULL) {
+        fx->n_overflow += st.n_overflow;
+        fx->n_div_zero += st.n_div_zero;
+    }
+    return ends_ok && lloc_fx_stats_status(&st) == LLOC_OK;
+}
+
+lloc_status_t lloc_lines_fx_fit(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_point_t *pts, size_t n,
+                                lloc_fx_segment_t *seg, lloc_fx_stats_t *fx)
+{
+    if (cfg == NULL || pts == NULL || seg == NULL || n < 2u || n > LLOC_CFG_MAX_BEAMS) {
+        return LLOC_ERR_ARG;
+    }
+    for (size_t k = 0; k < n; ++k) {
+        if (pts[k].x_mm_q14 < -PRV_MM(65535) || pts[k].x_mm_q14 > PRV_MM(65535) || pts[k].y_mm_q14 < -PRV_MM(65535) ||
+            pts[k].y_mm_q14 > PRV_MM(65535)) {
+            return LLOC_ERR_ARG;
+        }
+    }
+    const prv_set_t set = {pts, NULL, NULL, NULL, 0u, n - 1u};
+    lloc_fx_segment_t s;
+    (void)memset(&s, 0, sizeof s);
+    prv_fit_t f;
+    if (!prv_fit_line(cfg->fit, &set, &f)) {
+        return LLOC_ERR_DEGENERATE;
+    }
+    lloc_fx_stats_t st;
+    lloc_fx_stats_reset(&st);
+    const bool ok = prv_fit_out(cfg, &set, &f, &s, &st);
+    if (fx != NULL) {
+        fx->n_overflow += st.n_overflow;
+        fx->n_div_zero += st.n_div_zero;
+    }
+    if (!ok) {
+        return LLOC_ERR_OVERFLOW;
+    }
+    s.first_beam = 0u;
+    s.last_beam = 0u;
+    *seg = s;
+    return LLOC_OK;
+}
+
+/* ---- scan -> points ------------------------------------------------------------------------ */
+
+static lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_scan_t *scan, lloc_lines_fx_work_t *w,
+                                size_t *n_pts, lloc_lines_stats_t *st)
+{
+    const uint16_t nb = scan->n_beams;
+    const int64_t rmin = (int64_t)cfg->min_range_mm_q14;
+    const int64_t rmax = (int64_t)cfg->max_range_mm_q14;
+    const uint64_t g2 = (uint64_t)prv_sq_i32(cfg->max_gap_mm_q14);  /* Q28, < 2^62 */
+    (void)memset(w->gap, 0, ((nb + 31u) / 32u) * sizeof w->gap[0]);
+    lloc_fx_point_t prev = {0, 0};
+    size_t n = 0;
+    for (uint16_t i = 0; i < nb; ++i) {
+        if (scan->status[i] != LLOC_BEAM_OK) {
+            st->n_invalid++;
+            continue;
+        }
+        const int64_t r = (int64_t)scan->range_mm[i];
+        if (r * LLOC_Q14_ONE < rmin) {
+            st->n_too_near++;
+            continue;
+        }
+        if (r * LLOC_Q14_ONE > rmax) {
+            st->n_too_far++;
+            continue;
+        }
+        /* eqs. 17-18: beam angle start + i inc (the increment rounded once per beam, not summed) */
+        const int64_t off = lloc_fx_rshr64((int64_t)i * scan->increment_turn_q48, 16u);
+        const lloc_bam32_t ang = lloc_fx_angle_add(scan->start_bam32, lloc_fx_bam32_from_i64(off));
+        lloc_q2_30_t sn;
+        lloc_q2_30_t cs;
+        lloc_fx_sincos(ang, &sn, &cs);
+        lloc_fx_point_t p;
+        p.x_mm_q14 = (int32_t)lloc_fx_rshr64(r * cs, 16u);  /* Q30 mm -> Q14, |.| <= 65535 mm */
+        p.y_mm_q14 = (int32_t)lloc_fx_rshr64(r * sn, 16u);
+        if (n > 0u) {
+            const int64_t dx = (int64_t)p.x_mm_q14 - prev.x_mm_q14;
+            const int64_t dy = (int64_t)p.y_mm_q14 - prev.y_mm_q14;
+            if ((uint64_t)(dx * dx) + (uint64_t)(dy * dy) > g2) {
+                prv_bit_set(w->gap, n - 1u);
+            }
+        }
+        w->pt[n] = p;
+        w->beam[n] = i;
+        prev = p;
+        n++;
+    }
+    (void)memset(w->bits, 0, ((n + 31u) / 32u) * sizeof w->bits[0]);
+    st->n_points = (uint16_t)n;
+    if (n == 0u) {
+        return LLOC_ERR_DEGENERATE;
+    }
+    prv_bit_set(w->gap, n - 1u);
+    *n_pts = n;
+    return LLOC_OK;
+}
+
+/*
+ * prv_end_off of lines.c: is the end point k an outlier of the fit? The two tests, rearranged so
+ * that they need no division and no square root, on exact products (128 bits):
+ *  - d > thr / 2 and d^2 > 9 s^2, s^2 = sr^2 pn^2 / r^2 + sphi^2 pt^2:
+ *        2 d > thr and d^2 r^2 > 9 ((sr pn)^2 + (sphi pt r)^2);
+ *  - the studentised residual: with w = 1 - h_k = ((n - 1) Suu - n^2 u^2) / (n Suu) (n-scaled
+ *    moments) and s_(k)^2 = (SSR - d^2 / w) / (n - 3), the test d^2 > 9 w max(s_(k)^2, 0) is
+ *        (n + 6) n d^2 > 9 w SSR
+ *    (where s_(k)^2 <= 0 both are true, since n > 3).
+ */
+static bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_set_t *set, const prv_fit_t *f, size_t k,
+                        lloc_q18_14_t thr)
+{
+    const prv_line_t *l = &f->l;
+    const lloc_fx_point_t p = set->pt[k];
+    const int64_t r = prv_range14(set->range_mm, set->beam, k, p);
+    const int64_t d = (int64_t)prv_dist(l, p);
+    const int64_t sr = (int64_t)cfg->sigma_r0_mm_q14 + lloc_fx_rshr64((int64_t)cfg->sigma_r1_q30 * r, 30u);
+    const int64_t pn = lloc_fx_rshr64((int64_t)l->nx * p.x_mm_q14 + (int64_t)l->ny * p.y_mm_q14, 30u);
+    const int64_t ptq = -(int64_t)l->ny * p.x_mm_q14 + (int64_t)l->nx * p.y_mm_q14;  /* Q44 */
+    const int64_t pt = lloc_fx_rshr64(ptq, 30u);
+    if (2 * d > (int64_t)thr) {
+        const lloc_fx_i128_t dr = lloc_fx_u128_mul_u64((uint64_t)(d * r), (uint64_t)(d * r));  /* Q56 */
+        const int64_t a1 = sr * pn;                                                          /* Q28 */
+        const int64_t a2 = lloc_fx_rshr64((int64_t)cfg->sigma_phi_rad_q30 * pt, 30u) * r;   /* Q28 */
+        const lloc_fx_i128_t s2r2 = lloc_fx_i128_add(lloc_fx_i128_mul_i64(a1, a1), lloc_fx_i128_mul_i64(a2, a2));
+        if (lloc_fx_u128_cmp(dr, prv_mul_n(s2r2, 9u)) > 0) {
+            return true;
+        }
+    }
+    if (!(d > PRV_TRIM_FLOOR) || !(f->n > 3u)) {
+        return false;
+    }
+    const int64_t u = lloc_fx_rshr64(ptq - f->e0_44, 30u);
+    const uint64_t n = (uint64_t)f->n;
+    const lloc_fx_i128_t nu2 = lloc_fx_u128_mul_u64((uint64_t)(u * u), n * n);
+    const lloc_fx_i128_t lhs = prv_mul_n(f->suu, f->n - 1u);
+    if (!(lloc_fx_i128_cmp(lhs, nu2) > 0)) {
+        return false;  /* h_k >= 1 */
+    }
+    const lloc_fx_i128_t w32 = lloc_fx_u128_div(lloc_fx_u128_shl(lloc_fx_i128_sub(lhs, nu2), 32u), prv_mul_n(f->suu, f->n), NULL);
+    const lloc_fx_i128_t left = lloc_fx_u128_shl(lloc_fx_u128_mul_u64((uint64_t)(d * d), (n + 6u) * n), 32u);
+    lloc_fx_stats_t dummy;  /* w32 <= 2^32 and SSR < 2^80: the product fits */
+    lloc_fx_stats_reset(&dummy);
+    const lloc_fx_i128_t right = prv_mul_n(lloc_fx_i128_mul_i128_i64(f->ssr, (int64_t)w32.lo, &dummy), 9u);
+    return lloc_fx_u128_cmp(left, right) > 0;
+}
+
+static size_t prv_prev(const prv_set_t *set, size_t k)
+{
+    do {
+        k--;
+    } while (k > set->k0 && !prv_set_has(set, k));
+    return k;
+}
+
+static size_t prv_next(const prv_set_t *set, size_t k)
+{
+    do {
+        k++;
+    } while (k < set->k1 && !prv_set_has(set, k));
+    return k;
+}
+
+/* Output of one extraction: the array, its fill and the counters. */
+typedef struct {
+    lloc_fx_segment_t *seg;
+    size_t cap;
+    size_t *n;
+    lloc_lines_stats_t *st;
+    lloc_fx_stats_t *fx;
+} prv_out_t;
+
+/* prv_emit of lines.c. h >= 1e-6 m^2 there is n h >= n 2^28 here (Q28 mm^2). */
+static void prv_emit(const lloc_lines_fx_cfg_t *cfg, prv_set_t *set, lloc_q18_14_t thr, prv_out_t *o)
+{
+    lloc_fx_segment_t s;
+    prv_fit_t f;
+    lloc_lines_stats_t *st = o->st;
+    for (unsigned it = 0;; ++it) {
+        if (!prv_fit_line(cfg->fit, set, &f)) {
+            st->n_groups_rejected++;
+            return;
+        }
+        if (!cfg->refine_ends || it >= LLOC_LINES_TRIM_MAX || f.n < cfg->min_points) {
+            break;
+        }
+        prv_set_t t = *set;
+        bool trimmed = false;
+        if (prv_end_off(cfg, &t, &f, t.k1, thr)) {
+            t.k1 = prv_prev(&t, t.k1);
+            trimmed = true;
+        }
+        if (t.k1 > t.k0 && prv_end_off(cfg, &t, &f, t.k0, thr)) {
+            t.k0 = prv_next(&t, t.k0);
+            trimmed = true;
+        }
+        if (!trimmed) {
+            break;
+        }
+        const lloc_fx_i128_t h_floor = lloc_fx_u128_shl(lloc_fx_i128_from_u64((uint64_t)f.n), 28u);
+        if (lloc_fx_i128_cmp(f.hh, h_floor) < 0 && !prv_fit_out(cfg, set, &f, &s, o->fx)) {
+            st->n_groups_rejected++;
+            return;
+        }
+        *set = t;
+    }
+    if (!prv_fit_out(cfg, set, &f, &s, o->fx)) {
+        st->n_groups_rejected++;
+        return;
+    }
+    const int64_t dx = (int64_t)s.p2.x_mm_q14 - s.p1.x_mm_q14;
+    const int64_t dy = (int64_t)s.p2.y_mm_q14 - s.p1.y_mm_q14;
+    if (s.n_points < cfg->min_points ||
+        (uint64_t)(dx * dx) + (uint64_t)(dy * dy) < (uint64_t)prv_sq_i32(cfg->min_length_mm_q14)) {
+        st->n_short++;
+        return;
+    }
+    if (*o->n >= o->cap) {
+        st->n_full++;
+        return;
+    }
+    s.first_beam = set->beam[s.first_beam];
+    s.last_beam = set->beam[s.last_beam];
+    s.threshold_mm_q14 = thr;
+    o->seg[(*o->n)++] = s;
+}
+
+/* ---- the paper's extractor ---------------------------------------------------------------- */
+
+/* k-th smallest (0-based) of v[0..n-1], reordering v: the quickselect of lines.c. */
+static lloc_q18_14_t prv_select(lloc_q18_14_t *v, size_t n, size_t k)
+{
+    size_t lo = 0;
+    size_t hi = n - 1u;
+    while (lo < hi) {
+        const size_t mid = lo + (hi - lo) / 2u;
+        lloc_q18_14_t t = v[mid];
+        v[mid] = v[hi];
+        v[hi] = t;
+        const lloc_q18_14_t piv = v[hi];
+        size_t store = lo;
+        for (size_t i = lo; i < hi; ++i) {
+            if (v[i] < piv) {
+                t = v[i];
+                v[i] = v[store];
+                v[store] = t;
+                store++;
+            }
+        }
+        t = v[store];
+        v[store] = v[hi];
+        v[hi] = t;
+        if (k == store) {
+            break;
+        }
+        if (k < store) {
+            hi = store - 1u;
+        } else {
+            lo = store + 1u;
+        }
+    }
+    return v[k];
+}
+
+typedef struct {
+    prv_sums_t s;
+    prv_line_t l;
+    lloc_q18_14_t thr;
+    size_t first, last;
+} prv_seed_t;
+
+static bool prv_lsq_seed(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, size_t k, prv_seed_t *sd,
+                         lloc_lines_stats_t *st)
+{
+    const size_t n1 = cfg->n1;
+    const size_t n2 = cfg->n2;
+    const size_t ge = k + n1 - 1u;
+    prv_sums_t s;
+    prv_line_t l;
+    prv_sums_reset(&s);
+    for (size_t j = k; j <= ge; ++j) {
+        prv_sums_add(&s, w->pt[j]);
+    }
+    if (!prv_sums_line(cfg->fit, &s, &l)) {
+        st->n_groups_rejected++;
+        return false;
+    }
+    lloc_q18_14_t thr = cfg->dist_thresh_mm_q14;
+    if (cfg->dynamic_threshold != 0u) {
+        /* paper: the N2-th smallest distance becomes the threshold if below disTmax */
+        for (size_t j = 0; j < n1; ++j) {
+            w->dist[j] = prv_dist(&l, w->pt[k + j]);
+        }
+        const lloc_q18_14_t dn2 = prv_select(w->dist, n1, n2 - 1u);
+        if (!(dn2 < cfg->dist_thresh_max_mm_q14)) {
+            st->n_groups_rejected++;
+            return false;
+        }
+        /* below disTmax (5 m) times at most 10: < 2^30.3 */
+        thr = (lloc_q18_14_t)lloc_fx_rshr64((int64_t)cfg->dyn_scale_q16 * dn2, 16u);
+        thr = thr < cfg->dist_thresh_min_mm_q14 ? cfg->dist_thresh_min_mm_q14 : thr;
+        thr = thr > cfg->dist_thresh_max_mm_q14 ? cfg->dist_thresh_max_mm_q14 : thr;
+    }
+    prv_sums_reset(&sd->s);
+    sd->first = ge + 1u;
+    sd->last = k;
+    size_t n_in = 0;
+    for (size_t j = k; j <= ge; ++j) {
+        if (prv_dist(&l, w->pt[j]) <= thr) {
+            if (n_in == 0u) {
+                sd->first = j;
+            }
+            prv_sums_add(&sd->s, w->pt[j]);
+            prv_bit_set(w->bits, j);
+            sd->last = j;
+            n_in++;
+        }
+    }
+    if (n_in < n2 || !prv_sums_line(cfg->fit, &sd->s, &l)) {
+        for (size_t j = k; j <= ge; ++j) {
+            prv_bit_clr(w->bits, j);
+        }
+        st->n_groups_rejected++;
+        return false;
+    }
+    sd->l = l;
+    sd->thr = thr;
+    return true;
+}
+
+static void prv_lsq_grow(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, size_t from, size_t n_pts,
+                         prv_seed_t *sd)
+{
+    const uint64_t g2 = (uint64_t)prv_sq_i32(cfg->max_gap_mm_q14);
+    size_t skip = 0;
+    for (size_t j = from; j < n_pts; ++j) {
+        const lloc_fx_point_t p = w->pt[j];
+        if (prv_dist(&sd->l, p) <= sd->thr) {
+            const int64_t dx = (int64_t)p.x_mm_q14 - w->pt[sd->last].x_mm_q14;
+            const int64_t dy = (int64_t)p.y_mm_q14 - w->pt[sd->last].y_mm_q14;
+            if ((uint64_t)(dx * dx) + (uint64_t)(dy * dy) > g2) {
+                break;
+            }
+            prv_sums_add(&sd->s, p);
+            prv_line_t ln;
+            if (prv_sums_line(cfg->fit, &sd->s, &ln)) {
+                sd->l = ln;
+            }
+            prv_bit_set(w->bits, j);
+            sd->last = j;
+            skip = 0;
+        } else if (++skip > cfg->max_skip) {
+            break;
+        }
+    }
+}
+
+static void prv_lsq(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, const uint16_t *range_mm, size_t n_pts,
+                    prv_out_t *o)
+{
+    const size_t n1 = cfg->n1;
+    size_t k = 0;
+    size_t lo = 0;
+    while (k + n1 <= n_pts) {
+        const size_t ge = k + n1 - 1u;
+        const size_t re = prv_bit_next(w->gap, k, ge);
+        if (re < ge) {
+            k = re + 1u;
+            continue;
+        }
+        o->st->n_groups++;
+        prv_seed_t sd;
+        if (!prv_lsq_seed(cfg, w, k, &sd, o->st)) {
+            k++;
+            continue;
+        }
+        prv_lsq_grow(cfg, w, ge + 1u, n_pts, &sd);
+        size_t first = sd.first;
+        if (cfg->refine_ends != 0u) {
+            while (first > lo && !prv_bit_get(w->gap, first - 1u) && prv_dist(&sd.l, w->pt[first - 1u]) <= sd.thr) {
+                first--;
+                prv_bit_set(w->bits, first);
+            }
+        }
+        prv_set_t set = {w->pt, range_mm, w->beam, w->bits, first, sd.last};
+        prv_emit(cfg, &set, sd.thr, o);
+        k = set.k1 + 1u;
+        lo = k;
+        for (size_t j = k; j <= sd.last; ++j) {
+            prv_bit_clr(w->bits, j);
+        }
+    }
+}
+
+/* ---- split and merge ----------------------------------------------------------------------- */
+
+#if LLOC_CFG_LINES_SPLIT_MERGE
+/* Largest distance of a point in [s, e] to the fit of [s, e]; < 0 if no line. */
+static int64_t prv_max_resid(const lloc_lines_fx_cfg_t *cfg, const lloc_lines_fx_work_t *w, size_t s, size_t e)
+{
+    prv_sums_t sm;
+    prv_line_t l;
+    prv_sums_reset(&sm);
+    for (size_t k = s; k <= e; ++k) {
+        prv_sums_add(&sm, w->pt[k]);
+    }
+    if (!prv_sums_line(cfg->fit, &sm, &l)) {
+        return -1;
+    }
+    lloc_q18_14_t dm = 0;
+    for (size_t k = s; k <= e; ++k) {
+        const lloc_q18_14_t d = prv_dist(&l, w->pt[k]);
+        dm = d > dm ? d : dm;
+    }
+    return (int64_t)dm;
+}
+
+typedef struct {
+    bool have;
+    size_t s, e;
+    size_t lo;
+} prv_merge_t;
+
+static void prv_merge_emit(const lloc_lines_fx_cfg_t *cfg, const lloc_lines_fx_work_t *w, const uint16_t *range_mm,
+                           prv_merge_t *m, size_t hi, prv_out_t *o)
+{
+    const lloc_q18_14_t thr = cfg->dist_thresh_mm_q14;
+    size_t s = m->s;
+    size_t e = m->e;
+    if (cfg->refine_ends != 0u) {
+        prv_sums_t sm;
+        prv_line_t l;
+        prv_sums_reset(&sm);
+        for (size_t j = s; j <= e; ++j) {
+            prv_sums_add(&sm, w->pt[j]);
+        }
+        if (prv_sums_line(cfg->fit, &sm, &l)) {
+            while (s > m->lo && !prv_bit_get(w->gap, s - 1u) && prv_dist(&l, w->pt[s - 1u]) <= thr) {
+                s--;
+            }
+            while (e + 1u < hi && !prv_bit_get(w->gap, e) && prv_dist(&l, w->pt[e + 1u]) <= thr) {
+                e++;
+            }
+        }
+    }
+    prv_set_t set = {w->pt, range_mm, w->beam, NULL, s, e};
+    prv_emit(cfg, &set, thr, o);
+    m->lo = set.k1 + 1u;
+    m->have = false;
+}
+
+static void prv_merge_offer(const lloc_lines_fx_cfg_t *cfg, const lloc_lines_fx_work_t *w, const uint16_t *range_mm,
+                            prv_merge_t *m, size_t s, size_t e, prv_out_t *o)
+{
+    if (m->have) {
+        if (s == m->e + 1u && !prv_bit_get(w->gap, m->e)) {
+            const int64_t r = prv_max_resid(cfg, w, m->s, e);
+            if (r >= 0 && r <= (int64_t)cfg->dist_thresh_mm_q14) {
+                m->e = e;
+                o->st->n_merged++;
+                return;
+            }
+        }
+        prv_merge_emit(cfg, w, range_mm, m, s, o);
+    }
+    m->have = true;
+    m->s = s;
+    m->e = e;
+}
+
+/* The farthest point of (s, e) from the chord p_s -> p_e, and whether it is farther than thr:
+ * |cross| / len > thr as cross^2 > thr^2 len^2 (exact); a chord of 1e-6 m or less (len^2 <= 268
+ * in Q28, the float build's test) compares the distance to p_s instead. */
+static bool prv_chord_split(const lloc_lines_fx_work_t *w, size_t s, size_t e, lloc_q18_14_t thr, size_t *kmax)
+{
+    const lloc_fx_point_t a = w->pt[s];
+    const int64_t dx = (int64_t)w->pt[e].x_mm_q14 - a.x_mm_q14;
+    const int64_t dy = (int64_t)w->pt[e].y_mm_q14 - a.y_mm_q14;
+    const uint64_t len2 = (uint64_t)(dx * dx) + (uint64_t)(dy * dy);
+    const bool chord = len2 > 268u;
+    lloc_fx_i128_t dmax = lloc_fx_i128_from_u64(0u);
+    *kmax = s;
+    for (size_t j = s + 1u; j < e; ++j) {
+        const int64_t px = (int64_t)w->pt[j].x_mm_q14 - a.x_mm_q14;
+        const int64_t py = (int64_t)w->pt[j].y_mm_q14 - a.y_mm_q14;
+        const lloc_fx_i128_t d = chord ? lloc_fx_i128_abs(lloc_fx_i128_sub(lloc_fx_i128_mul_i64(dx, py), lloc_fx_i128_mul_i64(dy, px)))
+                                       : lloc_fx_i128_from_u64((uint64_t)(px * px) + (uint64_t)(py * py));
+        if (lloc_fx_u128_cmp(d, dmax) > 0) {
+            dmax = d;
+            *kmax = j;
+        }
+    }
+    const lloc_fx_i128_t t2 = lloc_fx_i128_from_u64((uint64_t)prv_sq_i32(thr));
+    if (chord) {
+        /* dmax < 2^63.5: its square fits */
+        const lloc_fx_i128_t d2 = lloc_fx_u128_mul_u64(dmax.lo, dmax.lo);
+        const bool big = dmax.hi != 0u;
+        return big || lloc_fx_u128_cmp(d2, lloc_fx_u128_mul_u64(t2.lo, len2)) > 0;
+    }
+    return lloc_fx_u128_cmp(dmax, t2) > 0;
+}
+
+static void prv_split_merge(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, const uint16_t *range_mm,
+                            size_t n_pts, prv_out_t *o)
+{
+    const lloc_q18_14_t thr = cfg->dist_thresh_mm_q14;
+    const size_t minp = cfg->min_points;
+    prv_merge_t m = {false, 0u, 0u, 0u};
+    size_t k = 0;
+    while (k < n_pts) {
+        const size_t re = prv_bit_next(w->gap, k, n_pts);
+        prv_bit_set(w->bits, k);
+        size_t top = k;
+        while (top <= re) {
+            const size_t s = top;
+            prv_bit_clr(w->bits, s);
+            const size_t e = prv_bit_next(w->bits, s + 1u, re + 1u) - 1u;
+            o->st->n_groups++;
+            if (e - s + 1u < minp) {
+                o->st->n_short++;
+                top = e + 1u;
+                continue;
+            }
+            size_t kmax;
+            if (prv_chord_split(w, s, e, thr, &kmax) && kmax > s) {
+                prv_bit_set(w->bits, kmax + 1u);
+                prv_bit_set(w->bits, s);
+            } else {
+                prv_merge_offer(cfg, w, range_mm, &m, s, e, o);
+                top = e + 1u;
+            }
+        }
+        k = re + 1u;
+    }
+    if (m.have) {
+        prv_merge_emit(cfg, w, range_mm, &m, n_pts, o);
+    }
+}
+#endif /* LLOC_CFG_LINES_SPLIT_MERGE */
+
+/* ---- entry point ---------------------------------------------------------------------------- */
+
+static bool prv_scan_ok(const lloc_fx_scan_t *scan)
+{
+    if (scan->n_beams == 0u || scan->n_beams > LLOC_CFG_MAX_BEAMS || scan->increment_turn_q48 == 0) {
+        return false;
+    }
+    const int64_t inc = scan->increment_turn_q48;
+    const uint64_t mag = inc < 0 ? (uint64_t)0 - (uint64_t)inc : (uint64_t)inc;
+    /* |inc| (n - 1) <= one turn + 1e-3 rad; |inc| above a turn fails on its own */
+    return mag <= (uint64_t)PRV_FOV_MAX && mag * (uint64_t)(scan->n_beams - 1u) <= (uint64_t)PRV_FOV_MAX;
+}
+
+lloc_status_t lloc_lines_fx_extract(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_scan_t *scan,
+                                    lloc_lines_fx_work_t *work, lloc_fx_segment_t *out, size_t cap, size_t *n_out,
+                                    lloc_lines_stats_t *stats, lloc_fx_stats_t *fx)
+{
+    lloc_lines_stats_t st;
+    (void)memset(&st, 0, sizeof st);
+    if (stats != NULL) {
+        *stats = st;
+    }
+    if (n_out != NULL) {
+        *n_out = 0;
+    }
+    if (cfg == NULL || scan == NULL || work == NULL || n_out == NULL || (out == NULL && cap > 0u)) {
+        return LLOC_ERR_ARG;
+    }
+    if (lloc_lines_fx_cfg_validate(cfg, NULL) != LLOC_OK) {
+        return LLOC_ERR_RANGE;
+    }
+    if (!prv_scan_ok(scan)) {
+        return LLOC_ERR_ARG;
+    }
+    lloc_fx_stats_t fst;
+    lloc_fx_stats_reset(&fst);
+    prv_out_t o = {out, cap, n_out, &st, &fst};
+    size_t n_pts = 0;
+    lloc_status_t rc = prv_points(cfg, scan, work, &n_pts, &st);
+    if (rc == LLOC_OK) {
+#if LLOC_CFG_LINES_SPLIT_MERGE
+        if (cfg->algorithm == LLOC_LINES_ALGO_SPLIT_MERGE) {
+            prv_split_merge(cfg, work, scan->range_mm, n_pts, &o);
+        } else
+#endif
+        {
+            prv_lsq(cfg, work, scan->range_mm, n_pts, &o);
+        }
+        if (lloc_fx_stats_status(&fst) != LLOC_OK) {
+            rc = LLOC_ERR_OVERFLOW;
+        } else {
+            rc = st.n_full > 0u ? LLOC_ERR_FULL : LLOC_OK;
+        }
+    }
+    if (fx != NULL) {
+        fx->n_overflow += fst.n_overflow;
+        fx->n_div_zero += fst.n_div_zero;
+    }
+    if (stats != NULL) {
+        *stats = st;
+    }
+    return rc;
+}
