@@ -39,15 +39,15 @@ static void prv_div_zero(lloc_fx_stats_t *st)
  * implementation; this spells it out). */
 static int64_t prv_u64_to_i64(uint64_t u)
 {
-    if (u <= (uint64_t)INT64_MAX) {
+    if (u <= (uint64_t)LLOC_FX_I64_MAX) {
         return (int64_t)u;
     }
-    return -(int64_t)(~u) - 1;  /* ~u <= INT64_MAX */
+    return -(int64_t)(~u) - 1;  /* ~u <= LLOC_FX_I64_MAX */
 }
 
 static uint64_t prv_i64_to_u64(int64_t v) { return (uint64_t)v; }  /* defined: modulo 2^64 */
 
-/* |v| as uint64, exact for INT64_MIN */
+/* |v| as uint64, exact for LLOC_FX_I64_MIN */
 static uint64_t prv_abs64(int64_t v) { return v < 0 ? (uint64_t)0 - (uint64_t)v : (uint64_t)v; }
 
 static int32_t prv_u32_to_i32(uint32_t u)
@@ -99,7 +99,8 @@ int64_t lloc_fx_rshr64(int64_t v, unsigned s)
     }
     /* round half away from zero on the magnitude */
     const uint64_t m = prv_abs64(v);
-    const uint64_t r = (m >> s) + ((m >> (s - 1u)) & 1u);
+    const unsigned s1 = s - 1u;
+    const uint64_t r = (m >> s) + ((m >> s1) & (uint64_t)1u);
     return v < 0 ? -(int64_t)r : (int64_t)r;  /* r <= 2^63 >> 1 + 1: fits */
 }
 
@@ -109,10 +110,10 @@ int64_t lloc_fx_shl64(int64_t v, unsigned s, lloc_fx_stats_t *st)
         return 0;
     }
     const uint64_t m = prv_abs64(v);
-    const uint64_t lim = v < 0 ? (uint64_t)1u << 63 : (uint64_t)INT64_MAX;  /* largest magnitude */
+    const uint64_t lim = v < 0 ? (uint64_t)1u << 63 : (uint64_t)LLOC_FX_I64_MAX;  /* largest magnitude */
     if (s >= 64u || m > (lim >> s)) {
         prv_overflow(st);
-        return v < 0 ? INT64_MIN : INT64_MAX;
+        return v < 0 ? LLOC_FX_I64_MIN : LLOC_FX_I64_MAX;
     }
     const uint64_t r = m << s;
     return v < 0 ? prv_u64_to_i64((uint64_t)0u - r) : (int64_t)r;
@@ -139,18 +140,18 @@ int32_t lloc_fx_div32(int32_t a, int32_t b, unsigned frac, lloc_fx_stats_t *st)
 
 int64_t lloc_fx_add64(int64_t a, int64_t b, lloc_fx_stats_t *st)
 {
-    if ((b > 0 && a > INT64_MAX - b) || (b < 0 && a < INT64_MIN - b)) {
+    if ((b > 0 && a > LLOC_FX_I64_MAX - b) || (b < 0 && a < LLOC_FX_I64_MIN - b)) {
         prv_overflow(st);
-        return b > 0 ? INT64_MAX : INT64_MIN;
+        return b > 0 ? LLOC_FX_I64_MAX : LLOC_FX_I64_MIN;
     }
     return a + b;
 }
 
 int64_t lloc_fx_sub64(int64_t a, int64_t b, lloc_fx_stats_t *st)
 {
-    if ((b < 0 && a > INT64_MAX + b) || (b > 0 && a < INT64_MIN + b)) {
+    if ((b < 0 && a > LLOC_FX_I64_MAX + b) || (b > 0 && a < LLOC_FX_I64_MIN + b)) {
         prv_overflow(st);
-        return b < 0 ? INT64_MAX : INT64_MIN;
+        return b < 0 ? LLOC_FX_I64_MAX : LLOC_FX_I64_MIN;
     }
     return a - b;
 }
@@ -164,7 +165,7 @@ int64_t lloc_fx_div64(int64_t a, int64_t b, unsigned frac, lloc_fx_stats_t *st)
 {
     if (b == 0) {
         prv_div_zero(st);
-        return a > 0 ? INT64_MAX : (a < 0 ? INT64_MIN : 0);
+        return a > 0 ? LLOC_FX_I64_MAX : (a < 0 ? LLOC_FX_I64_MIN : 0);
     }
     const lloc_fx_i128_t num = lloc_fx_i128_shl(lloc_fx_i128_from_i64(a), frac > 63u ? 63u : frac, st);
     return lloc_fx_i128_to_i64(lloc_fx_i128_div_round(num, lloc_fx_i128_from_i64(b), st), st);
@@ -418,7 +419,7 @@ int64_t lloc_fx_i128_to_i64(lloc_fx_i128_t a, lloc_fx_stats_t *st)
     const uint64_t ext = (a.lo >> 63) != 0u ? UINT64_MAX : 0u;
     if (a.hi != ext) {
         prv_overflow(st);
-        return lloc_fx_i128_is_neg(a) ? INT64_MIN : INT64_MAX;
+        return lloc_fx_i128_is_neg(a) ? LLOC_FX_I64_MIN : LLOC_FX_I64_MAX;
     }
     return prv_u64_to_i64(a.lo);
 }
@@ -623,12 +624,14 @@ lloc_bam32_t lloc_fx_atan2(int64_t y, int64_t x)
     uint64_t bx;
     uint64_t by;
     if (bl <= 61u) {
-        bx = big << (61u - bl);
-        by = small << (61u - bl);
+        const unsigned sh = 61u - bl;
+        bx = big << sh;
+        by = small << sh;
     } else {  /* at most 3 bits off; rounding keeps the ratio to 2^-60 */
         const unsigned sh = bl - 61u;
-        bx = (big >> sh) + ((big >> (sh - 1u)) & 1u);
-        by = (small >> sh) + ((small >> (sh - 1u)) & 1u);
+        const unsigned sh1 = sh - 1u;
+        bx = (big >> sh) + ((big >> sh1) & (uint64_t)1u);
+        by = (small >> sh) + ((small >> sh1) & (uint64_t)1u);
         if (bx > ((uint64_t)1u << 61)) {
             bx = (uint64_t)1u << 61;
         }
@@ -637,7 +640,7 @@ lloc_bam32_t lloc_fx_atan2(int64_t y, int64_t x)
     ux = bx;
     uy = by;
     int64_t t = prv_cordic_atan((int64_t)ux, (int64_t)uy);  /* [0, 2^37]: 0 .. pi/4 */
-    const int64_t quarter = (int64_t)1 << 38;                 /* pi/2 in 2^-40 turn */
+    const int64_t quarter = (int64_t)274877906944;            /* pi/2 in 2^-40 turn: 2^38 */
     if (swap) {
         t = quarter - t;
     }
@@ -669,7 +672,8 @@ lloc_bam32_t lloc_fx_bam32_from_i64(int64_t units)
 
 /* ---- the 62-bit mantissa number ------------------------------------------------------------ */
 
-#define PRV_XF_MBITS 62u  /* |m| in [2^61, 2^62) */
+#define PRV_XF_MBITS 62u                          /* |m| in [2^61, 2^62) */
+#define PRV_XF_TOP ((int64_t)0x3FFFFFFFFFFFFFFF)   /* 2^62 - 1 */
 
 static lloc_fx_xf_t prv_xf(int64_t m, int32_t e)
 {
@@ -704,7 +708,7 @@ static lloc_fx_xf_t prv_xf_norm(bool neg, lloc_fx_i128_t mag, int32_t e, lloc_fx
         if (st != NULL) {
             prv_overflow(st);
         }
-        const int64_t top = ((int64_t)1 << PRV_XF_MBITS) - 1;
+        const int64_t top = PRV_XF_TOP;
         return prv_xf(neg ? -top : top, LLOC_FX_XF_EMAX);
     }
     if (ee < -LLOC_FX_XF_EMAX) {
@@ -742,7 +746,7 @@ lloc_fx_xf_t lloc_fx_xf_div(lloc_fx_xf_t a, lloc_fx_xf_t b, lloc_fx_stats_t *st)
         if (a.m == 0) {
             return prv_xf(0, 0);
         }
-        const int64_t top = ((int64_t)1 << PRV_XF_MBITS) - 1;
+        const int64_t top = PRV_XF_TOP;
         return prv_xf(a.m < 0 ? -top : top, LLOC_FX_XF_EMAX);
     }
     if (a.m == 0) {

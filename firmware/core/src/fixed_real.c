@@ -56,11 +56,11 @@ int64_t lloc_fx_q_from_real(lloc_real_t x, unsigned frac, lloc_fx_stats_t *st)
     v = LLOC_FLOOR(v + LLOC_R(0.5));
     if (v >= LLOC_R(9223372036854775807.0)) {
         st->n_overflow++;
-        return INT64_MAX;
+        return LLOC_FX_I64_MAX;
     }
     if (v < LLOC_R(-9223372036854775808.0)) {
         st->n_overflow++;
-        return INT64_MIN;
+        return LLOC_FX_I64_MIN;
     }
     return (int64_t)v;
 }

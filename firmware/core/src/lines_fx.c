@@ -8,7 +8,7 @@
 
 #define PRV_MM(mm) ((int32_t)(mm) * LLOC_Q14_ONE)   /* integer millimetres in Q18.14 */
 #define PRV_Q30_TENTH 107374182                      /* 0.1 in Q2.30 */
-#define PRV_TRIM_FLOOR PRV_MM(2)                     /* LLOC_LINES_TRIM_FLOOR_M */
+#define PRV_TRIM_FLOOR ((int64_t)2 * LLOC_Q14_ONE)   /* LLOC_LINES_TRIM_FLOOR_M */
 /* lloc_lines_extract's field-of-view bound 2 pi + 1e-3 rad, in Q16.48 turns */
 #define PRV_FOV_MAX (LLOC_Q48_TURN + LLOC_Q48_TURN / 6283)
 
@@ -159,8 +159,10 @@ static bool prv_norm2(lloc_fx_i128_t x, lloc_fx_i128_t y, int32_t *ox, int32_t *
         vy = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(y, bl - 31u), &dummy);
         *shift = (int32_t)bl - 31;
     } else {
-        vx = lloc_fx_i128_to_i64(x, &dummy) * ((int64_t)1 << (31u - bl));
-        vy = lloc_fx_i128_to_i64(y, &dummy) * ((int64_t)1 << (31u - bl));
+        const unsigned up = 31u - bl;
+        const int64_t scale = (int64_t)((uint64_t)1u << up);  /* < 2^31 */
+        vx = lloc_fx_i128_to_i64(x, &dummy) * scale;
+        vy = lloc_fx_i128_to_i64(y, &dummy) * scale;
         *shift = (int32_t)bl - 31;
     }
     /* the rounding may reach 2^31 */
@@ -176,31 +178,31 @@ typedef struct {
     uint32_t n;
     int64_t sx, sy;                /* Q14, |.| < 2^40 */
     lloc_fx_i128_t sxx, sxy, syy;  /* Q28, |.| < 2^70 */
-} prv_sums_t;
+} prv_fx_sums_t;
 
 /* A line n . p = c: unit normal in Q2.30, c in Q20.44 mm (either sign until canonicalised). */
 typedef struct {
     int32_t nx, ny;
     int64_t c;
-} prv_line_t;
+} prv_fx_line_t;
 
 /* n times the central moments (n Sxx - Sx^2, ...): exact, Q28 mm^2 */
 typedef struct {
     lloc_fx_i128_t a, b, c;
-} prv_mom_t;
+} prv_fx_mom_t;
 
 /* the direction's magnitude h = n (lambda_max - lambda_min) as hn 2^shift */
 typedef struct {
     uint32_t hn;
     int32_t shift;
-} prv_h_t;
+} prv_fx_h_t;
 
-static void prv_sums_reset(prv_sums_t *s)
+static void prv_sums_reset(prv_fx_sums_t *s)
 {
     (void)memset(s, 0, sizeof *s);
 }
 
-static void prv_sums_add(prv_sums_t *s, lloc_fx_point_t p)
+static void prv_sums_add(prv_fx_sums_t *s, lloc_fx_point_t p)
 {
     const int64_t x = (int64_t)p.x_mm_q14;
     const int64_t y = (int64_t)p.y_mm_q14;
@@ -212,7 +214,7 @@ static void prv_sums_add(prv_sums_t *s, lloc_fx_point_t p)
     prv_acc(&s->syy, y * y);
 }
 
-static void prv_moments(const prv_sums_t *s, prv_mom_t *m)
+static void prv_moments(const prv_fx_sums_t *s, prv_fx_mom_t *m)
 {
     m->a = lloc_fx_i128_sub(prv_mul_n(s->sxx, s->n), lloc_fx_i128_mul_i64(s->sx, s->sx));
     m->b = lloc_fx_i128_sub(prv_mul_n(s->sxy, s->n), lloc_fx_i128_mul_i64(s->sx, s->sy));
@@ -220,7 +222,7 @@ static void prv_moments(const prv_sums_t *s, prv_mom_t *m)
 }
 
 /* hn 2^(shift + 46) > tr, exactly (the float build's h > 64 eps tr: 64 eps = 2^-46) */
-static bool prv_h_above(prv_h_t h, lloc_fx_i128_t tr)
+static bool prv_h_above(prv_fx_h_t h, lloc_fx_i128_t tr)
 {
     const int32_t k = h.shift + 46;
     const lloc_fx_i128_t hv = lloc_fx_i128_from_u64((uint64_t)h.hn);
@@ -239,10 +241,10 @@ static void prv_half_angle(int64_t c2, int64_t s2, int64_t *cp, int64_t *sp)
 {
     if (c2 >= 0) {
         *cp = (int64_t)lloc_fx_isqrt64((uint64_t)(LLOC_Q30_ONE + c2) << 29);  /* sqrt((1 + c2) / 2) */
-        *sp = prv_div_round(s2 * ((int64_t)1 << 29), *cp);                    /* s2 / (2 cp) */
+        *sp = prv_div_round(s2 * (int64_t)536870912, *cp);                    /* s2 / (2 cp) */
     } else {
         *sp = (int64_t)lloc_fx_isqrt64((uint64_t)(LLOC_Q30_ONE - c2) << 29);
-        *cp = prv_div_round(s2 * ((int64_t)1 << 29), *sp);
+        *cp = prv_div_round(s2 * (int64_t)536870912, *sp);
     }
 }
 
@@ -255,7 +257,7 @@ static int64_t prv_line_c(int32_t nx, int32_t ny, int64_t mx24, int64_t my24)
     return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(v, 10u), &dummy);
 }
 
-static void prv_centroid(const prv_sums_t *s, int64_t *mx24, int64_t *my24)
+static void prv_centroid(const prv_fx_sums_t *s, int64_t *mx24, int64_t *my24)
 {
     *mx24 = prv_div_round(s->sx * 1024, (int64_t)s->n);  /* |sx| < 2^40: no overflow */
     *my24 = prv_div_round(s->sy * 1024, (int64_t)s->n);
@@ -267,7 +269,7 @@ static void prv_centroid(const prv_sums_t *s, int64_t *mx24, int64_t *my24)
  * only); slope variant (eq. 19): the normal is (-b, a) / |.|. The moments are exact; (a - c, 2b)
  * are taken to 31 bits (2^-31 of the direction) for the division. False when no unique line.
  */
-static bool prv_line_from_moments(uint8_t fit, const prv_sums_t *s, const prv_mom_t *m, prv_line_t *l, prv_h_t *h_out)
+static bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t *s, const prv_fx_mom_t *m, prv_fx_line_t *l, prv_fx_h_t *h_out)
 {
     const lloc_fx_i128_t tr = lloc_fx_i128_add(m->a, m->c);
     if (lloc_fx_i128_is_zero(tr) || lloc_fx_i128_is_neg(tr)) {
@@ -275,7 +277,7 @@ static bool prv_line_from_moments(uint8_t fit, const prv_sums_t *s, const prv_mo
     }
     int32_t u;
     int32_t v;
-    prv_h_t h;
+    prv_fx_h_t h;
     if (!prv_norm2(lloc_fx_i128_sub(m->a, m->c), lloc_fx_i128_add(m->b, m->b), &u, &v, &h.shift)) {
         return false;  /* an isotropic cloud: no direction */
     }
@@ -293,7 +295,9 @@ static bool prv_line_from_moments(uint8_t fit, const prv_sums_t *s, const prv_mo
         int32_t p;
         int32_t q;
         int32_t sh;
-        (void)prv_norm2(lloc_fx_i128_neg(m->b), m->a, &p, &q, &sh);
+        if (!prv_norm2(lloc_fx_i128_neg(m->b), m->a, &p, &q, &sh)) {
+            return false;  /* not reached: a > 0 */
+        }
         const int64_t hq = (int64_t)lloc_fx_isqrt64((uint64_t)prv_sq_i32(p) + (uint64_t)prv_sq_i32(q));
         nx = prv_div_round((int64_t)p * LLOC_Q30_ONE, hq);
         ny = prv_div_round((int64_t)q * LLOC_Q30_ONE, hq);
@@ -318,24 +322,24 @@ static bool prv_line_from_moments(uint8_t fit, const prv_sums_t *s, const prv_mo
     return true;
 }
 
-static bool prv_sums_line(uint8_t fit, const prv_sums_t *s, prv_line_t *l)
+static bool prv_sums_line(uint8_t fit, const prv_fx_sums_t *s, prv_fx_line_t *l)
 {
     if (s->n < 2u) {
         return false;
     }
-    prv_mom_t m;
+    prv_fx_mom_t m;
     prv_moments(s, &m);
     return prv_line_from_moments(fit, s, &m, l, NULL);
 }
 
 /* n . p - c in Q44 (|.| < 2^62) */
-static int64_t prv_signed_dist44(const prv_line_t *l, lloc_fx_point_t p)
+static int64_t prv_signed_dist44(const prv_fx_line_t *l, lloc_fx_point_t p)
 {
     return (int64_t)l->nx * p.x_mm_q14 + (int64_t)l->ny * p.y_mm_q14 - l->c;
 }
 
 /* |n . p - c| in Q18.14 mm (< 2^31 for every point the scan type can hold) */
-static lloc_q18_14_t prv_dist(const prv_line_t *l, lloc_fx_point_t p)
+static lloc_q18_14_t prv_dist(const prv_fx_line_t *l, lloc_fx_point_t p)
 {
     const int64_t d = lloc_fx_rshr64(prv_signed_dist44(l, p), 30u);
     const int64_t a = d < 0 ? -d : d;
@@ -403,14 +407,14 @@ typedef struct {
     const uint16_t *beam;
     const uint32_t *mark;
     size_t k0, k1;
-} prv_set_t;
+} prv_fx_set_t;
 
-static bool prv_set_has(const prv_set_t *s, size_t k) { return s->mark == NULL || prv_bit_get(s->mark, k); }
+static bool prv_set_has(const prv_fx_set_t *s, size_t k) { return s->mark == NULL || prv_bit_get(s->mark, k); }
 
-/* The fit of a set (prv_fit_t of lines.c): the canonical line, the centroid, n lambda_min and
+/* The fit of a set (prv_fx_fit_t of lines.c): the canonical line, the centroid, n lambda_min and
  * n lambda_max (exact to 2^-31 of lambda_min: from the determinant, no cancellation). */
 typedef struct {
-    prv_line_t l;              /* canonical: c >= 0 */
+    prv_fx_line_t l;              /* canonical: c >= 0 */
     uint32_t n;
     int64_t mx24, my24;        /* centroid, Q24 mm */
     int64_t e0_44;             /* t . centroid, Q44 mm */
@@ -418,9 +422,9 @@ typedef struct {
     lloc_fx_i128_t suu;        /* n lambda_max */
     lloc_fx_i128_t hh;         /* n (lambda_max - lambda_min) */
     size_t first, last;
-} prv_fit_t;
+} prv_fx_fit_t;
 
-static bool prv_set_run(const prv_set_t *set, size_t k, size_t *s, size_t *e)
+static bool prv_set_run(const prv_fx_set_t *set, size_t k, size_t *s, size_t *e)
 {
     if (k > set->k1) {
         return false;
@@ -441,7 +445,7 @@ static bool prv_set_run(const prv_set_t *set, size_t k, size_t *s, size_t *e)
 
 /* n lambda_min = 2 (AC - B^2) / (A + C + H), with A, B, C the moments taken to 61 bits by one
  * shift (their product then fits 128 bits) and H = n h from the direction's magnitude. */
-static lloc_fx_i128_t prv_ssr(const prv_mom_t *m, prv_h_t h)
+static lloc_fx_i128_t prv_ssr(const prv_fx_mom_t *m, prv_fx_h_t h)
 {
     const unsigned ba = lloc_fx_u128_bitlen(m->a);
     const unsigned bb = lloc_fx_u128_bitlen(lloc_fx_i128_abs(m->b));
@@ -466,10 +470,10 @@ static lloc_fx_i128_t prv_ssr(const prv_mom_t *m, prv_h_t h)
     return lloc_fx_u128_shl(q, t + 1u);
 }
 
-static bool prv_fit_line(uint8_t fit, const prv_set_t *set, prv_fit_t *f)
+static bool prv_fit_line(uint8_t fit, const prv_fx_set_t *set, prv_fx_fit_t *f)
 {
     const lloc_fx_point_t *pt = set->pt;
-    prv_sums_t sm;
+    prv_fx_sums_t sm;
     prv_sums_reset(&sm);
     size_t first = set->k0;
     size_t last = first;
@@ -489,10 +493,10 @@ static bool prv_fit_line(uint8_t fit, const prv_set_t *set, prv_fit_t *f)
     if (sm.n < 2u) {
         return false;
     }
-    prv_mom_t m;
+    prv_fx_mom_t m;
     prv_moments(&sm, &m);
-    prv_line_t l;
-    prv_h_t h;
+    prv_fx_line_t l;
+    prv_fx_h_t h;
     if (!prv_line_from_moments(fit, &sm, &m, &l, &h)) {
         return false;
     }
@@ -527,7 +531,7 @@ static bool prv_fit_line(uint8_t fit, const prv_set_t *set, prv_fit_t *f)
 
 /* End points: the first and last member projected onto the line; false when one is beyond
  * Q18.14 (a point far off a meaningless fit; counted). */
-static bool prv_fit_ends(const prv_line_t *l, lloc_fx_point_t p1, lloc_fx_point_t p2, lloc_fx_segment_t *seg,
+static bool prv_fit_ends(const prv_fx_line_t *l, lloc_fx_point_t p1, lloc_fx_point_t p2, lloc_fx_segment_t *seg,
                          lloc_fx_stats_t *fx)
 {
     const int64_t d1 = lloc_fx_rshr64(prv_signed_dist44(l, p1), 30u);  /* Q14, < 2^32 */
@@ -548,12 +552,12 @@ typedef struct {
     lloc_fx_i128_t suc;    /* sum u cos, Q44 mm */
     lloc_fx_i128_t su2c;   /* sum u^2 cos, Q58 mm^2 */
     int64_t sc;            /* sum cos, Q30 */
-} prv_cov_sums_t;
+} prv_fx_cov_sums_t;
 
-static void prv_cov_point(const lloc_lines_fx_cfg_t *cfg, const prv_fit_t *f, lloc_fx_point_t p, int64_t r14,
-                          prv_cov_sums_t *cs)
+static void prv_cov_point(const lloc_lines_fx_cfg_t *cfg, const prv_fx_fit_t *f, lloc_fx_point_t p, int64_t r14,
+                          prv_fx_cov_sums_t *cs)
 {
-    const prv_line_t *l = &f->l;
+    const prv_fx_line_t *l = &f->l;
     const int64_t pn44 = (int64_t)l->nx * p.x_mm_q14 + (int64_t)l->ny * p.y_mm_q14;  /* r cos(phi - psi) */
     const int64_t pt44 = -(int64_t)l->ny * p.x_mm_q14 + (int64_t)l->nx * p.y_mm_q14; /* r sin(phi - psi) */
     const int64_t sr14 = (int64_t)cfg->sigma_r0_mm_q14 + lloc_fx_rshr64((int64_t)cfg->sigma_r1_q30 * r14, 30u);
@@ -573,7 +577,7 @@ static void prv_cov_point(const lloc_lines_fx_cfg_t *cfg, const prv_fit_t *f, ll
 
 /* The outputs of prv_fit_out from the sums, in the mantissa/exponent form (docs/fixed-point.md,
  * "Why a mantissa for the covariance"): the formulas of lines.c, in millimetres. */
-static void prv_cov_out(const lloc_lines_fx_cfg_t *cfg, const prv_fit_t *f, const prv_cov_sums_t *cs,
+static void prv_cov_out(const lloc_lines_fx_cfg_t *cfg, const prv_fx_fit_t *f, const prv_fx_cov_sums_t *cs,
                         lloc_fx_segment_t *seg, lloc_fx_stats_t *st)
 {
     const lloc_fx_xf_t n = lloc_fx_xf_from_i64((int64_t)f->n, 0);
@@ -616,12 +620,12 @@ static void prv_cov_out(const lloc_lines_fx_cfg_t *cfg, const prv_fit_t *f, cons
 
 /* prv_fit_out of lines.c: covariance, psi, end points into *seg. False (counted in *fx) when an
  * output does not fit its format; the float build's "not finite". */
-static bool prv_fit_out(const lloc_lines_fx_cfg_t *cfg, const prv_set_t *set, const prv_fit_t *f, lloc_fx_segment_t *seg,
+static bool prv_fit_out(const lloc_lines_fx_cfg_t *cfg, const prv_fx_set_t *set, const prv_fx_fit_t *f, lloc_fx_segment_t *seg,
                         lloc_fx_stats_t *fx)
 {
     lloc_fx_stats_t st;
     lloc_fx_stats_reset(&st);
-    prv_cov_sums_t cs;
+    prv_fx_cov_sums_t cs;
     (void)memset(&cs, 0, sizeof cs);
     size_t s;
     size_t e;
@@ -657,10 +661,10 @@ lloc_status_t lloc_lines_fx_fit(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_po
             return LLOC_ERR_ARG;
         }
     }
-    const prv_set_t set = {pts, NULL, NULL, NULL, 0u, n - 1u};
+    const prv_fx_set_t set = {pts, NULL, NULL, NULL, 0u, n - 1u};
     lloc_fx_segment_t s;
     (void)memset(&s, 0, sizeof s);
-    prv_fit_t f;
+    prv_fx_fit_t f;
     if (!prv_fit_line(cfg->fit, &set, &f)) {
         return LLOC_ERR_DEGENERATE;
     }
@@ -747,10 +751,10 @@ static lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_sc
  *        (n + 6) n d^2 > 9 w SSR
  *    (where s_(k)^2 <= 0 both are true, since n > 3).
  */
-static bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_set_t *set, const prv_fit_t *f, size_t k,
+static bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_fx_set_t *set, const prv_fx_fit_t *f, size_t k,
                         lloc_q18_14_t thr)
 {
-    const prv_line_t *l = &f->l;
+    const prv_fx_line_t *l = &f->l;
     const lloc_fx_point_t p = set->pt[k];
     const int64_t r = prv_range14(set->range_mm, set->beam, k, p);
     const int64_t d = (int64_t)prv_dist(l, p);
@@ -785,7 +789,7 @@ static bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_set_t *set, co
     return lloc_fx_u128_cmp(left, right) > 0;
 }
 
-static size_t prv_prev(const prv_set_t *set, size_t k)
+static size_t prv_prev(const prv_fx_set_t *set, size_t k)
 {
     do {
         k--;
@@ -793,7 +797,7 @@ static size_t prv_prev(const prv_set_t *set, size_t k)
     return k;
 }
 
-static size_t prv_next(const prv_set_t *set, size_t k)
+static size_t prv_next(const prv_fx_set_t *set, size_t k)
 {
     do {
         k++;
@@ -808,13 +812,13 @@ typedef struct {
     size_t *n;
     lloc_lines_stats_t *st;
     lloc_fx_stats_t *fx;
-} prv_out_t;
+} prv_fx_out_t;
 
 /* prv_emit of lines.c. h >= 1e-6 m^2 there is n h >= n 2^28 here (Q28 mm^2). */
-static void prv_emit(const lloc_lines_fx_cfg_t *cfg, prv_set_t *set, lloc_q18_14_t thr, prv_out_t *o)
+static void prv_emit(const lloc_lines_fx_cfg_t *cfg, prv_fx_set_t *set, lloc_q18_14_t thr, prv_fx_out_t *o)
 {
     lloc_fx_segment_t s;
-    prv_fit_t f;
+    prv_fx_fit_t f;
     lloc_lines_stats_t *st = o->st;
     for (unsigned it = 0;; ++it) {
         if (!prv_fit_line(cfg->fit, set, &f)) {
@@ -824,7 +828,7 @@ static void prv_emit(const lloc_lines_fx_cfg_t *cfg, prv_set_t *set, lloc_q18_14
         if (!cfg->refine_ends || it >= LLOC_LINES_TRIM_MAX || f.n < cfg->min_points) {
             break;
         }
-        prv_set_t t = *set;
+        prv_fx_set_t t = *set;
         bool trimmed = false;
         if (prv_end_off(cfg, &t, &f, t.k1, thr)) {
             t.k1 = prv_prev(&t, t.k1);
@@ -903,20 +907,20 @@ static lloc_q18_14_t prv_select(lloc_q18_14_t *v, size_t n, size_t k)
 }
 
 typedef struct {
-    prv_sums_t s;
-    prv_line_t l;
+    prv_fx_sums_t s;
+    prv_fx_line_t l;
     lloc_q18_14_t thr;
     size_t first, last;
-} prv_seed_t;
+} prv_fx_seed_t;
 
-static bool prv_lsq_seed(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, size_t k, prv_seed_t *sd,
+static bool prv_lsq_seed(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, size_t k, prv_fx_seed_t *sd,
                          lloc_lines_stats_t *st)
 {
     const size_t n1 = cfg->n1;
     const size_t n2 = cfg->n2;
     const size_t ge = k + n1 - 1u;
-    prv_sums_t s;
-    prv_line_t l;
+    prv_fx_sums_t s;
+    prv_fx_line_t l;
     prv_sums_reset(&s);
     for (size_t j = k; j <= ge; ++j) {
         prv_sums_add(&s, w->pt[j]);
@@ -969,7 +973,7 @@ static bool prv_lsq_seed(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w
 }
 
 static void prv_lsq_grow(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, size_t from, size_t n_pts,
-                         prv_seed_t *sd)
+                         prv_fx_seed_t *sd)
 {
     const uint64_t g2 = (uint64_t)prv_sq_i32(cfg->max_gap_mm_q14);
     size_t skip = 0;
@@ -982,7 +986,7 @@ static void prv_lsq_grow(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w
                 break;
             }
             prv_sums_add(&sd->s, p);
-            prv_line_t ln;
+            prv_fx_line_t ln;
             if (prv_sums_line(cfg->fit, &sd->s, &ln)) {
                 sd->l = ln;
             }
@@ -996,7 +1000,7 @@ static void prv_lsq_grow(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w
 }
 
 static void prv_lsq(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, const uint16_t *range_mm, size_t n_pts,
-                    prv_out_t *o)
+                    prv_fx_out_t *o)
 {
     const size_t n1 = cfg->n1;
     size_t k = 0;
@@ -1009,7 +1013,7 @@ static void prv_lsq(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, con
             continue;
         }
         o->st->n_groups++;
-        prv_seed_t sd;
+        prv_fx_seed_t sd;
         if (!prv_lsq_seed(cfg, w, k, &sd, o->st)) {
             k++;
             continue;
@@ -1022,7 +1026,7 @@ static void prv_lsq(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, con
                 prv_bit_set(w->bits, first);
             }
         }
-        prv_set_t set = {w->pt, range_mm, w->beam, w->bits, first, sd.last};
+        prv_fx_set_t set = {w->pt, range_mm, w->beam, w->bits, first, sd.last};
         prv_emit(cfg, &set, sd.thr, o);
         k = set.k1 + 1u;
         lo = k;
@@ -1038,8 +1042,8 @@ static void prv_lsq(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, con
 /* Largest distance of a point in [s, e] to the fit of [s, e]; < 0 if no line. */
 static int64_t prv_max_resid(const lloc_lines_fx_cfg_t *cfg, const lloc_lines_fx_work_t *w, size_t s, size_t e)
 {
-    prv_sums_t sm;
-    prv_line_t l;
+    prv_fx_sums_t sm;
+    prv_fx_line_t l;
     prv_sums_reset(&sm);
     for (size_t k = s; k <= e; ++k) {
         prv_sums_add(&sm, w->pt[k]);
@@ -1059,17 +1063,17 @@ typedef struct {
     bool have;
     size_t s, e;
     size_t lo;
-} prv_merge_t;
+} prv_fx_merge_t;
 
 static void prv_merge_emit(const lloc_lines_fx_cfg_t *cfg, const lloc_lines_fx_work_t *w, const uint16_t *range_mm,
-                           prv_merge_t *m, size_t hi, prv_out_t *o)
+                           prv_fx_merge_t *m, size_t hi, prv_fx_out_t *o)
 {
     const lloc_q18_14_t thr = cfg->dist_thresh_mm_q14;
     size_t s = m->s;
     size_t e = m->e;
     if (cfg->refine_ends != 0u) {
-        prv_sums_t sm;
-        prv_line_t l;
+        prv_fx_sums_t sm;
+        prv_fx_line_t l;
         prv_sums_reset(&sm);
         for (size_t j = s; j <= e; ++j) {
             prv_sums_add(&sm, w->pt[j]);
@@ -1083,14 +1087,14 @@ static void prv_merge_emit(const lloc_lines_fx_cfg_t *cfg, const lloc_lines_fx_w
             }
         }
     }
-    prv_set_t set = {w->pt, range_mm, w->beam, NULL, s, e};
+    prv_fx_set_t set = {w->pt, range_mm, w->beam, NULL, s, e};
     prv_emit(cfg, &set, thr, o);
     m->lo = set.k1 + 1u;
     m->have = false;
 }
 
 static void prv_merge_offer(const lloc_lines_fx_cfg_t *cfg, const lloc_lines_fx_work_t *w, const uint16_t *range_mm,
-                            prv_merge_t *m, size_t s, size_t e, prv_out_t *o)
+                            prv_fx_merge_t *m, size_t s, size_t e, prv_fx_out_t *o)
 {
     if (m->have) {
         if (s == m->e + 1u && !prv_bit_get(w->gap, m->e)) {
@@ -1141,11 +1145,11 @@ static bool prv_chord_split(const lloc_lines_fx_work_t *w, size_t s, size_t e, l
 }
 
 static void prv_split_merge(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, const uint16_t *range_mm,
-                            size_t n_pts, prv_out_t *o)
+                            size_t n_pts, prv_fx_out_t *o)
 {
     const lloc_q18_14_t thr = cfg->dist_thresh_mm_q14;
     const size_t minp = cfg->min_points;
-    prv_merge_t m = {false, 0u, 0u, 0u};
+    prv_fx_merge_t m = {false, 0u, 0u, 0u};
     size_t k = 0;
     while (k < n_pts) {
         const size_t re = prv_bit_next(w->gap, k, n_pts);
@@ -1214,7 +1218,7 @@ lloc_status_t lloc_lines_fx_extract(const lloc_lines_fx_cfg_t *cfg, const lloc_f
     }
     lloc_fx_stats_t fst;
     lloc_fx_stats_reset(&fst);
-    prv_out_t o = {out, cap, n_out, &st, &fst};
+    prv_fx_out_t o = {out, cap, n_out, &st, &fst};
     size_t n_pts = 0;
     lloc_status_t rc = prv_points(cfg, scan, work, &n_pts, &st);
     if (rc == LLOC_OK) {

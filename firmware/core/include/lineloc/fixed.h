@@ -61,12 +61,14 @@ typedef int64_t lloc_q34_30_t;  /**< Q34.30 (64-bit) */
 typedef int64_t lloc_q36_28_t;  /**< Q36.28 (64-bit) */
 typedef int32_t lloc_bam32_t;   /**< binary angle: 2^32 units per turn, [-pi, pi) */
 
-#define LLOC_Q30_ONE   ((int32_t)1 << 30)  /**< 1.0 in Q2.30 */
-#define LLOC_Q14_ONE   ((int32_t)1 << 14)  /**< 1 mm in Q18.14 */
-#define LLOC_Q16_ONE   ((int32_t)1 << 16)  /**< 1.0 in Q16.16 */
-#define LLOC_Q48_TURN  ((int64_t)1 << 48)  /**< one turn in Q16.48 */
-#define LLOC_BAM32_QUARTER ((int32_t)1 << 30)  /**< pi/2 */
-#define LLOC_BAM32_MIN INT32_MIN           /**< -pi (and +pi) */
+#define LLOC_Q30_ONE   ((int32_t)1073741824)        /**< 1.0 in Q2.30 (2^30) */
+#define LLOC_Q14_ONE   ((int32_t)16384)             /**< 1 mm in Q18.14 (2^14) */
+#define LLOC_Q16_ONE   ((int32_t)65536)             /**< 1.0 in Q16.16 (2^16) */
+#define LLOC_Q48_TURN  ((int64_t)281474976710656)   /**< one turn in Q16.48 (2^48) */
+#define LLOC_BAM32_QUARTER ((int32_t)1073741824)    /**< pi/2 (2^30) */
+#define LLOC_BAM32_MIN (-(int32_t)2147483647 - 1)   /**< -pi (and +pi) */
+#define LLOC_FX_I64_MAX ((int64_t)0x7FFFFFFFFFFFFFFF)  /**< INT64_MAX, spelt as a signed constant */
+#define LLOC_FX_I64_MIN (-LLOC_FX_I64_MAX - 1)
 
 /** Saturation counters (the caller owns them; several operations may share one). */
 typedef struct {
