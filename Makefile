@@ -207,12 +207,17 @@ $(FIXED_DIR)/m3-O2/%.o: %.c
 	@mkdir -p $(dir $@)
 	$(SAY) "  CC  $@"
 	$(Q)$(ARM_PREFIX)gcc $(FX_M3_FLAGS) -O2 -c $< -o $@
-$(FIXED_DIR)/m3-f1/%.o: %.c
+# the F103's flags (-Os, its capacities) with call graphs for tools/stack_depth.py; the float
+# extractor (lines.c, soft float) built the same way for comparison
+$(FIXED_DIR)/m3-f1/%.o $(FIXED_DIR)/m3-f1-float/%.o: %.c
 	@mkdir -p $(dir $@)
 	$(SAY) "  CC  $@"
-	$(Q)$(ARM_PREFIX)gcc $(FX_M3_FLAGS) -include firmware/ports/stm32f1/f1_caps.h -Os -c $< -o $@
-fixed-m3: $(patsubst %.c,$(FIXED_DIR)/m3-O2/%.o,$(FX_M3_SRC)) $(patsubst %.c,$(FIXED_DIR)/m3-f1/%.o,$(FX_M3_SRC))
-	@FX_NM=$(ARM_PREFIX)nm FX_SIZE=$(ARM_PREFIX)size sh tools/fixed/check_m3.sh $(FIXED_DIR) $(FX_M3_SRC)
+	$(Q)$(ARM_PREFIX)gcc $(FX_M3_FLAGS) -include firmware/ports/stm32f1/f1_caps.h -Os -fcallgraph-info=su -c $< -o $@
+FX_M3_FLOAT_SRC := firmware/core/src/lines.c firmware/core/src/types.c
+fixed-m3: $(patsubst %.c,$(FIXED_DIR)/m3-O2/%.o,$(FX_M3_SRC)) $(patsubst %.c,$(FIXED_DIR)/m3-f1/%.o,$(FX_M3_SRC)) \
+          $(patsubst %.c,$(FIXED_DIR)/m3-f1-float/%.o,$(FX_M3_FLOAT_SRC))
+	@FX_NM=$(ARM_PREFIX)nm FX_SIZE=$(ARM_PREFIX)size FX_GCC=$(ARM_PREFIX)gcc \
+	    sh tools/fixed/check_m3.sh $(FIXED_DIR) "$(FX_M3_FLOAT_SRC)" $(FX_M3_SRC)
 
 # --- soak (issue 15 item 6, docs/reliability.md "Soak"): the core for SOAK_CYCLES cycles against
 # its own plant with faults mixed in (tools/soak/soak.c), then one SIL run under valgrind memcheck

@@ -486,31 +486,46 @@ static void test_xf_against_long_double(void **state)
         const int64_t mb = (int64_t)(prv_rand_width(&r) >> 1) * ((prv_rand64(&r) & 1u) ? -1 : 1);
         const int32_t fa = (int32_t)(prv_rand64(&r) % 400u) - 200;
         const int32_t fb = (int32_t)(prv_rand64(&r) % 400u) - 200;
-        const lloc_fx_xf_t a = lloc_fx_xf_from_i64(ma, fa);
-        const lloc_fx_xf_t b = lloc_fx_xf_from_i64(mb, fb);
+        lloc_fx_xf_t a;
+        lloc_fx_xf_t b;
+        lloc_fx_xf_t x;
+        lloc_fx_xf_from_i64(&a, ma, fa);
+        lloc_fx_xf_from_i64(&b, mb, fb);
         const long double va = ldexpl((long double)ma, -fa);
         const long double vb = ldexpl((long double)mb, -fb);
         prv_xf_rel(a, va, &emax);
-        prv_xf_rel(lloc_fx_xf_mul(a, b, &st), va * vb, &emax);
+        lloc_fx_xf_mul(&x, &a, &b, &st);
+        prv_xf_rel(x, va * vb, &emax);
         if (mb != 0) {
-            prv_xf_rel(lloc_fx_xf_div(a, b, &st), va / vb, &emax);
+            lloc_fx_xf_div(&x, &a, &b, &st);
+            prv_xf_rel(x, va / vb, &emax);
         }
+        /* in place: r may be an operand */
+        lloc_fx_xf_t c = a;
+        lloc_fx_xf_mul(&c, &c, &b, &st);
+        lloc_fx_xf_mul(&x, &a, &b, &st);
+        assert_true(c.m == x.m && c.e == x.e);
         /* a sum with cancellation keeps the relative error of its inputs' rounding only: check
          * against the sum of the rounded inputs */
         const long double sa = prv_xf_val(a) + prv_xf_val(b);
-        const lloc_fx_xf_t s = lloc_fx_xf_add(a, b, &st);
+        lloc_fx_xf_t s;
+        lloc_fx_xf_add(&s, &a, &b, &st);
+        lloc_fx_xf_t s2;
+        lloc_fx_xf_sub(&s2, &s, &b, &st);  /* (a + b) - b */
+        (void)s2;
         if (sa != 0.0L) {
             const double e = (double)fabsl((prv_xf_val(s) - sa) / sa);
             assert_true(e <= TOL_XF_REL || fabsl(sa) < fabsl(prv_xf_val(a)) * 1e-15L);
         }
         if (ma > 0) {
-            prv_xf_rel(lloc_fx_xf_sqrt(a, &st), sqrtl(prv_xf_val(a)), &emax);
+            lloc_fx_xf_sqrt(&x, &a, &st);
+            prv_xf_rel(x, sqrtl(prv_xf_val(a)), &emax);
         }
         /* to Q: round(a 2^q) where it fits */
         const int32_t q = (int32_t)(prv_rand64(&r) % 80u) - 20;
         const long double want = va * ldexpl(1.0L, q);
         lloc_fx_stats_reset(&st);
-        const int64_t got = lloc_fx_xf_to_q(a, q, &st);
+        const int64_t got = lloc_fx_xf_to_q(&a, q, &st);
         if (fabsl(want) >= 9.2e18L && fabsl(want) < 9.3e18L) {
             continue;  /* at the edge of int64: either answer is right */
         }
@@ -527,16 +542,21 @@ static void test_xf_against_long_double(void **state)
     /* saturation at the exponent's end; division by zero */
     lloc_fx_stats_t st;
     lloc_fx_stats_reset(&st);
-    lloc_fx_xf_t big = lloc_fx_xf_from_i64(1, -3000);
-    big = lloc_fx_xf_mul(big, big, &st);
+    lloc_fx_xf_t big;
+    lloc_fx_xf_t t;
+    lloc_fx_xf_from_i64(&big, 1, -3000);
+    lloc_fx_xf_mul(&big, &big, &big, &st);
     assert_int_equal(st.n_overflow, 1);
     assert_int_equal(big.e, LLOC_FX_XF_EMAX);
-    (void)lloc_fx_xf_div(big, lloc_fx_xf_from_i64(0, 0), &st);
+    lloc_fx_xf_from_i64(&t, 0, 0);
+    lloc_fx_xf_div(&t, &big, &t, &st);
     assert_int_equal(st.n_div_zero, 1);
-    (void)lloc_fx_xf_sqrt(lloc_fx_xf_from_i64(-4, 0), &st);
+    lloc_fx_xf_from_i64(&t, -4, 0);
+    lloc_fx_xf_sqrt(&t, &t, &st);
     assert_int_equal(st.n_overflow, 2);
-    const lloc_fx_xf_t tiny = lloc_fx_xf_mul(lloc_fx_xf_from_i64(1, 3000), lloc_fx_xf_from_i64(1, 3000), &st);
-    assert_true(tiny.m == 0);
+    lloc_fx_xf_from_i64(&t, 1, 3000);
+    lloc_fx_xf_mul(&t, &t, &t, &st);
+    assert_true(t.m == 0);
 }
 
 int main(void)

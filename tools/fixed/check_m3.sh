@@ -3,9 +3,12 @@
 # Cortex-M3 reference no floating-point helper (__aeabi_f*, __aeabi_d*, the __aeabi_*2f/*2d
 # conversions, libm), and what the extractor costs in flash: a link with --gc-sections from
 # lloc_lines_fx_extract (and lloc_lines_fx_fit), libgcc's integer helpers and newlib-nano's
-# memset/memcpy included. Usage: check_m3.sh BUILD_FIXED_DIR SRC...
+# memset/memcpy included; for the F103's flags also the deepest static call chain
+# (tools/stack_depth.py) and the same two figures for the float extractor (lines.c with its
+# soft-float helpers). Usage: check_m3.sh BUILD_FIXED_DIR "FLOAT_SRC..." SRC...
 set -eu
 dir=$1; shift
+float_src=$1; shift
 gcc=${FX_GCC:-arm-none-eabi-gcc}
 nm=${FX_NM:-arm-none-eabi-nm}
 size=${FX_SIZE:-arm-none-eabi-size}
@@ -37,5 +40,16 @@ for v in m3-O2 m3-f1; do
     # shellcheck disable=SC2086
     $size $objs | sed 's/^/  /'
     $size "$dir/$v/fixed.elf" | awk 'NR == 2 {printf "  linked from lloc_lines_fx_extract/_fit (--gc-sections, with libgcc and memset/memcpy): text %d B, data %d B, bss %d B\n", $1, $2, $3}'
+    if [ "$v" = m3-f1 ]; then
+        python3 tools/stack_depth.py "$dir/m3-f1" --root lloc_lines_fx_extract | head -1 | sed 's/^/  stack, /'
+        fobjs=""
+        for s in $float_src; do fobjs="$fobjs $dir/m3-f1-float/${s%.c}.o"; done
+        # shellcheck disable=SC2086
+        $gcc -mcpu=cortex-m3 -mthumb -mfloat-abi=soft -nostartfiles --specs=nano.specs -Wl,--gc-sections \
+            -Wl,--entry=lloc_lines_extract -Wl,--undefined=lloc_lines_fit -Wl,--no-warn-rwx-segments \
+            $fobjs -lm -lgcc -lc -o "$dir/m3-f1-float/float.elf"
+        $size "$dir/m3-f1-float/float.elf" | awk 'NR == 2 {printf "  for comparison, the float extractor (lines.c, soft float), linked the same way: text %d B, data %d B\n", $1, $2}'
+        python3 tools/stack_depth.py "$dir/m3-f1-float" --root lloc_lines_extract | head -1 | sed 's/^/  float extractor stack, /'
+    fi
 done
 exit $rc

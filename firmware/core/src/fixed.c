@@ -173,73 +173,77 @@ int64_t lloc_fx_div64(int64_t a, int64_t b, unsigned frac, lloc_fx_stats_t *st)
 
 /* ---- 128-bit integers ---------------------------------------------------------------------- */
 
-static lloc_fx_i128_t prv_i128(uint64_t hi, uint64_t lo)
+
+/* In-place operations on the two words of a 128-bit value: the arithmetic below is written with
+ * them instead of calls that return structures, so that it needs a few registers and no
+ * temporaries on the stack (the fixed-point extractor's deepest call chain runs through here). */
+static inline void prv_w_neg(uint64_t *hi, uint64_t *lo)
 {
-    lloc_fx_i128_t r;
-    r.hi = hi;
-    r.lo = lo;
-    return r;
+    *lo = ~*lo + 1u;
+    *hi = ~*hi + (*lo == 0u ? 1u : 0u);
 }
 
-lloc_fx_i128_t lloc_fx_i128_from_i64(int64_t v) { return prv_i128(v < 0 ? UINT64_MAX : 0u, prv_i64_to_u64(v)); }
-lloc_fx_i128_t lloc_fx_i128_from_u64(uint64_t v) { return prv_i128(0u, v); }
-
-lloc_fx_i128_t lloc_fx_i128_add(lloc_fx_i128_t a, lloc_fx_i128_t b)
+static inline void prv_w_inc(uint64_t *hi, uint64_t *lo)
 {
-    const uint64_t lo = a.lo + b.lo;
-    return prv_i128(a.hi + b.hi + (lo < a.lo ? 1u : 0u), lo);
-}
-
-lloc_fx_i128_t lloc_fx_i128_sub(lloc_fx_i128_t a, lloc_fx_i128_t b)
-{
-    return prv_i128(a.hi - b.hi - (a.lo < b.lo ? 1u : 0u), a.lo - b.lo);
-}
-
-lloc_fx_i128_t lloc_fx_i128_neg(lloc_fx_i128_t a) { return lloc_fx_i128_sub(prv_i128(0u, 0u), a); }
-bool lloc_fx_i128_is_neg(lloc_fx_i128_t a) { return (a.hi >> 63) != 0u; }
-bool lloc_fx_i128_is_zero(lloc_fx_i128_t a) { return a.hi == 0u && a.lo == 0u; }
-
-int lloc_fx_u128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
-{
-    if (a.hi != b.hi) {
-        return a.hi < b.hi ? -1 : 1;
+    (*lo)++;
+    if (*lo == 0u) {
+        (*hi)++;
     }
-    if (a.lo != b.lo) {
-        return a.lo < b.lo ? -1 : 1;
+}
+
+static inline void prv_w_shr(uint64_t *hi, uint64_t *lo, unsigned s)
+{
+    if (s == 0u) {
+        return;
     }
-    return 0;
+    if (s >= 128u) {
+        *hi = 0u;
+        *lo = 0u;
+    } else if (s >= 64u) {
+        *lo = *hi >> (s - 64u);
+        *hi = 0u;
+    } else {
+        *lo = (*lo >> s) | (*hi << (64u - s));
+        *hi >>= s;
+    }
 }
 
-int lloc_fx_i128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
+static inline void prv_w_shl(uint64_t *hi, uint64_t *lo, unsigned s)
 {
-    /* flipping the sign bit maps the signed order onto the unsigned one */
-    const uint64_t sign = (uint64_t)1u << 63;
-    return lloc_fx_u128_cmp(prv_i128(a.hi ^ sign, a.lo), prv_i128(b.hi ^ sign, b.lo));
+    if (s == 0u) {
+        return;
+    }
+    if (s >= 128u) {
+        *hi = 0u;
+        *lo = 0u;
+    } else if (s >= 64u) {
+        *hi = *lo << (s - 64u);
+        *lo = 0u;
+    } else {
+        *hi = (*hi << s) | (*lo >> (64u - s));
+        *lo <<= s;
+    }
 }
 
-lloc_fx_i128_t lloc_fx_i128_abs(lloc_fx_i128_t a) { return lloc_fx_i128_is_neg(a) ? lloc_fx_i128_neg(a) : a; }
-
-lloc_fx_i128_t lloc_fx_u128_mul_u64(uint64_t a, uint64_t b)
+/* bit k of the value (0 beyond 127) */
+static inline uint64_t prv_w_bit(uint64_t hi, uint64_t lo, unsigned k)
 {
-    const uint64_t m32 = 0xFFFFFFFFu;
-    const uint64_t a0 = a & m32;
-    const uint64_t a1 = a >> 32;
-    const uint64_t b0 = b & m32;
-    const uint64_t b1 = b >> 32;
-    const uint64_t p00 = a0 * b0;
-    const uint64_t p01 = a0 * b1;
-    const uint64_t p10 = a1 * b0;
-    const uint64_t p11 = a1 * b1;
-    const uint64_t mid = (p00 >> 32) + (p01 & m32) + (p10 & m32);  /* < 3 * 2^32 */
-    const uint64_t lo = (p00 & m32) | (mid << 32);
-    const uint64_t hi = p11 + (p01 >> 32) + (p10 >> 32) + (mid >> 32);
-    return prv_i128(hi, lo);
+    if (k < 64u) {
+        return (lo >> k) & (uint64_t)1u;
+    }
+    return k < 128u ? (hi >> (k - 64u)) & (uint64_t)1u : (uint64_t)0u;
 }
 
-lloc_fx_i128_t lloc_fx_i128_mul_i64(int64_t a, int64_t b)
+static inline bool prv_w_ge(uint64_t ahi, uint64_t alo, uint64_t bhi, uint64_t blo)
 {
-    const lloc_fx_i128_t m = lloc_fx_u128_mul_u64(prv_abs64(a), prv_abs64(b));
-    return ((a < 0) != (b < 0)) ? lloc_fx_i128_neg(m) : m;
+    return ahi > bhi || (ahi == bhi && alo >= blo);
+}
+
+static inline void prv_w_sub(uint64_t *ahi, uint64_t *alo, uint64_t bhi, uint64_t blo)
+{
+    const uint64_t borrow = *alo < blo ? 1u : 0u;
+    *alo -= blo;
+    *ahi -= bhi + borrow;
 }
 
 lloc_fx_i128_t lloc_fx_i128_mul_i128_i64(lloc_fx_i128_t a, int64_t b, lloc_fx_stats_t *st)
@@ -254,38 +258,10 @@ lloc_fx_i128_t lloc_fx_i128_mul_i128_i64(lloc_fx_i128_t a, int64_t b, lloc_fx_st
     const uint64_t lim = (uint64_t)1u << 63;  /* magnitude limit of the high word */
     if (p1.hi != 0u || carry || hi > lim || (hi == lim && (!neg || p0.lo != 0u))) {
         prv_overflow(st);
-        return neg ? prv_i128(lim, 0u) : prv_i128(lim - 1u, UINT64_MAX);
+        return neg ? lloc_fx_i128_make(lim, 0u) : lloc_fx_i128_make(lim - 1u, UINT64_MAX);
     }
-    const lloc_fx_i128_t m = prv_i128(hi, p0.lo);
+    const lloc_fx_i128_t m = lloc_fx_i128_make(hi, p0.lo);
     return neg ? lloc_fx_i128_neg(m) : m;
-}
-
-lloc_fx_i128_t lloc_fx_u128_shl(lloc_fx_i128_t a, unsigned s)
-{
-    if (s == 0u) {
-        return a;
-    }
-    if (s >= 128u) {
-        return prv_i128(0u, 0u);
-    }
-    if (s >= 64u) {
-        return prv_i128(a.lo << (s - 64u), 0u);
-    }
-    return prv_i128((a.hi << s) | (a.lo >> (64u - s)), a.lo << s);
-}
-
-lloc_fx_i128_t lloc_fx_u128_shr(lloc_fx_i128_t a, unsigned s)
-{
-    if (s == 0u) {
-        return a;
-    }
-    if (s >= 128u) {
-        return prv_i128(0u, 0u);
-    }
-    if (s >= 64u) {
-        return prv_i128(0u, a.hi >> (s - 64u));
-    }
-    return prv_i128(a.hi >> s, (a.lo >> s) | (a.hi << (64u - s)));
 }
 
 lloc_fx_i128_t lloc_fx_i128_asr(lloc_fx_i128_t a, unsigned s)
@@ -294,8 +270,8 @@ lloc_fx_i128_t lloc_fx_i128_asr(lloc_fx_i128_t a, unsigned s)
         return lloc_fx_u128_shr(a, s);
     }
     /* floor for negative a: ~(~a >> s) */
-    const lloc_fx_i128_t w = lloc_fx_u128_shr(prv_i128(~a.hi, ~a.lo), s);
-    return prv_i128(~w.hi, ~w.lo);
+    const lloc_fx_i128_t w = lloc_fx_u128_shr(lloc_fx_i128_make(~a.hi, ~a.lo), s);
+    return lloc_fx_i128_make(~w.hi, ~w.lo);
 }
 
 lloc_fx_i128_t lloc_fx_i128_rshr(lloc_fx_i128_t a, unsigned s)
@@ -303,13 +279,21 @@ lloc_fx_i128_t lloc_fx_i128_rshr(lloc_fx_i128_t a, unsigned s)
     if (s == 0u) {
         return a;
     }
-    const bool neg = lloc_fx_i128_is_neg(a);
-    const lloc_fx_i128_t m = lloc_fx_i128_abs(a);
-    lloc_fx_i128_t r = lloc_fx_u128_shr(m, s);
-    if (s <= 128u && (lloc_fx_u128_shr(m, s - 1u).lo & 1u) != 0u) {
-        r = lloc_fx_i128_add(r, prv_i128(0u, 1u));
+    uint64_t hi = a.hi;
+    uint64_t lo = a.lo;
+    const bool neg = (hi >> 63) != 0u;
+    if (neg) {
+        prv_w_neg(&hi, &lo);  /* the magnitude (2^127 for the most negative value) */
     }
-    return neg ? lloc_fx_i128_neg(r) : r;
+    const uint64_t half = prv_w_bit(hi, lo, s - 1u);
+    prv_w_shr(&hi, &lo, s);
+    if (half != 0u) {
+        prv_w_inc(&hi, &lo);
+    }
+    if (neg) {
+        prv_w_neg(&hi, &lo);
+    }
+    return lloc_fx_i128_make(hi, lo);
 }
 
 unsigned lloc_fx_u64_bitlen(uint64_t a)
@@ -343,7 +327,7 @@ lloc_fx_i128_t lloc_fx_i128_shl(lloc_fx_i128_t a, unsigned s, lloc_fx_stats_t *s
     }
     if (bl + s > 127u) {
         prv_overflow(st);
-        return neg ? prv_i128((uint64_t)1u << 63, 0u) : prv_i128(((uint64_t)1u << 63) - 1u, UINT64_MAX);
+        return neg ? lloc_fx_i128_make((uint64_t)1u << 63, 0u) : lloc_fx_i128_make(((uint64_t)1u << 63) - 1u, UINT64_MAX);
     }
     const lloc_fx_i128_t r = lloc_fx_u128_shl(m, s);
     return neg ? lloc_fx_i128_neg(r) : r;
@@ -351,67 +335,87 @@ lloc_fx_i128_t lloc_fx_i128_shl(lloc_fx_i128_t a, unsigned s, lloc_fx_stats_t *s
 
 lloc_fx_i128_t lloc_fx_u128_div(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_i128_t *rem)
 {
-    if (lloc_fx_i128_is_zero(b)) {
+    if (b.hi == 0u && b.lo == 0u) {
         if (rem != NULL) {
             *rem = a;
         }
-        return prv_i128(UINT64_MAX, UINT64_MAX);
+        return lloc_fx_i128_make(UINT64_MAX, UINT64_MAX);
     }
     if (a.hi == 0u && b.hi == 0u) {  /* the common case: one native division */
         if (rem != NULL) {
-            *rem = prv_i128(0u, a.lo % b.lo);
+            *rem = lloc_fx_i128_make(0u, a.lo % b.lo);
         }
-        return prv_i128(0u, a.lo / b.lo);
+        return lloc_fx_i128_make(0u, a.lo / b.lo);
     }
-    lloc_fx_i128_t q = prv_i128(0u, 0u);
-    lloc_fx_i128_t r = a;
+    /* shift and subtract, from the quotient's top bit */
+    uint64_t qhi = 0u;
+    uint64_t qlo = 0u;
+    uint64_t rhi = a.hi;
+    uint64_t rlo = a.lo;
     const unsigned la = lloc_fx_u128_bitlen(a);
     const unsigned lb = lloc_fx_u128_bitlen(b);
     if (la >= lb) {
         unsigned k = la - lb;
-        lloc_fx_i128_t d = lloc_fx_u128_shl(b, k);
+        uint64_t dhi = b.hi;
+        uint64_t dlo = b.lo;
+        prv_w_shl(&dhi, &dlo, k);
         for (;;) {
-            q = lloc_fx_u128_shl(q, 1u);
-            if (lloc_fx_u128_cmp(r, d) >= 0) {
-                r = lloc_fx_i128_sub(r, d);
-                q.lo |= 1u;
+            prv_w_shl(&qhi, &qlo, 1u);
+            if (prv_w_ge(rhi, rlo, dhi, dlo)) {
+                prv_w_sub(&rhi, &rlo, dhi, dlo);
+                qlo |= 1u;
             }
             if (k == 0u) {
                 break;
             }
             k--;
-            d = lloc_fx_u128_shr(d, 1u);
+            prv_w_shr(&dhi, &dlo, 1u);
         }
     }
     if (rem != NULL) {
-        *rem = r;
+        *rem = lloc_fx_i128_make(rhi, rlo);
     }
-    return q;
+    return lloc_fx_i128_make(qhi, qlo);
 }
 
 lloc_fx_i128_t lloc_fx_i128_div_round(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_stats_t *st)
 {
-    const bool neg = lloc_fx_i128_is_neg(a) != lloc_fx_i128_is_neg(b);
-    if (lloc_fx_i128_is_zero(b)) {
+    const bool na = (a.hi >> 63) != 0u;
+    const bool nb = (b.hi >> 63) != 0u;
+    const uint64_t top = (uint64_t)1u << 63;
+    if (b.hi == 0u && b.lo == 0u) {
         prv_div_zero(st);
-        if (lloc_fx_i128_is_zero(a)) {
+        if (a.hi == 0u && a.lo == 0u) {
             return a;
         }
-        return lloc_fx_i128_is_neg(a) ? prv_i128((uint64_t)1u << 63, 0u) : prv_i128(((uint64_t)1u << 63) - 1u, UINT64_MAX);
+        return na ? lloc_fx_i128_make(top, 0u) : lloc_fx_i128_make(top - 1u, UINT64_MAX);
     }
-    const lloc_fx_i128_t ma = lloc_fx_i128_abs(a);
-    const lloc_fx_i128_t mb = lloc_fx_i128_abs(b);
+    lloc_fx_i128_t ma = a;
+    lloc_fx_i128_t mb = b;
+    if (na) {
+        prv_w_neg(&ma.hi, &ma.lo);
+    }
+    if (nb) {
+        prv_w_neg(&mb.hi, &mb.lo);
+    }
     lloc_fx_i128_t r;
     lloc_fx_i128_t q = lloc_fx_u128_div(ma, mb, &r);
     /* round half away from zero: 2 r >= |b|, i.e. r >= |b| - r */
-    if (lloc_fx_u128_cmp(r, lloc_fx_i128_sub(mb, r)) >= 0) {
-        q = lloc_fx_i128_add(q, prv_i128(0u, 1u));
+    uint64_t dhi = mb.hi;
+    uint64_t dlo = mb.lo;
+    prv_w_sub(&dhi, &dlo, r.hi, r.lo);
+    if (prv_w_ge(r.hi, r.lo, dhi, dlo)) {
+        prv_w_inc(&q.hi, &q.lo);
     }
-    if (lloc_fx_i128_is_neg(q) && !(neg && q.hi == ((uint64_t)1u << 63) && q.lo == 0u)) {
+    const bool neg = na != nb;
+    if ((q.hi >> 63) != 0u && !(neg && q.hi == top && q.lo == 0u)) {
         prv_overflow(st);  /* |q| >= 2^127: only -2^127 is representable */
-        return neg ? prv_i128((uint64_t)1u << 63, 0u) : prv_i128(((uint64_t)1u << 63) - 1u, UINT64_MAX);
+        return neg ? lloc_fx_i128_make(top, 0u) : lloc_fx_i128_make(top - 1u, UINT64_MAX);
     }
-    return neg ? lloc_fx_i128_neg(q) : q;
+    if (neg) {
+        prv_w_neg(&q.hi, &q.lo);
+    }
+    return q;
 }
 
 int64_t lloc_fx_i128_to_i64(lloc_fx_i128_t a, lloc_fx_stats_t *st)
@@ -470,19 +474,27 @@ uint64_t lloc_fx_isqrt128(lloc_fx_i128_t x)
     if (x.hi == 0u) {
         return (uint64_t)lloc_fx_isqrt64(x.lo);
     }
-    lloc_fx_i128_t res = prv_i128(0u, 0u);
-    const unsigned bl = lloc_fx_u128_bitlen(x);
-    lloc_fx_i128_t bit = lloc_fx_u128_shl(prv_i128(0u, 1u), (bl - 1u) & ~1u);
-    while (!lloc_fx_i128_is_zero(bit)) {
-        const lloc_fx_i128_t t = lloc_fx_i128_add(res, bit);
-        res = lloc_fx_u128_shr(res, 1u);
-        if (lloc_fx_u128_cmp(x, t) >= 0) {
-            x = lloc_fx_i128_sub(x, t);
-            res = lloc_fx_i128_add(res, bit);
+    /* the digit-by-digit method of lloc_fx_isqrt64 on two words */
+    uint64_t xhi = x.hi;
+    uint64_t xlo = x.lo;
+    uint64_t rhi = 0u;
+    uint64_t rlo = 0u;
+    uint64_t bhi = 0u;
+    uint64_t blo = 1u;
+    prv_w_shl(&bhi, &blo, (lloc_fx_u128_bitlen(x) - 1u) & ~1u);
+    while (bhi != 0u || blo != 0u) {
+        uint64_t thi = rhi + bhi;  /* t = res + bit */
+        const uint64_t tlo = rlo + blo;
+        thi += tlo < rlo ? 1u : 0u;
+        prv_w_shr(&rhi, &rlo, 1u);
+        if (prv_w_ge(xhi, xlo, thi, tlo)) {
+            prv_w_sub(&xhi, &xlo, thi, tlo);
+            rlo += blo;
+            rhi += bhi + (rlo < blo ? 1u : 0u);
         }
-        bit = lloc_fx_u128_shr(bit, 2u);
+        prv_w_shr(&bhi, &blo, 2u);
     }
-    return res.lo;
+    return rlo;
 }
 
 /* ---- sin, cos ------------------------------------------------------------------------------ */
@@ -675,146 +687,196 @@ lloc_bam32_t lloc_fx_bam32_from_i64(int64_t units)
 #define PRV_XF_MBITS 62u                          /* |m| in [2^61, 2^62) */
 #define PRV_XF_TOP ((int64_t)0x3FFFFFFFFFFFFFFF)   /* 2^62 - 1 */
 
-static lloc_fx_xf_t prv_xf(int64_t m, int32_t e)
+/* *r = (-1)^neg (hi 2^64 + lo) 2^e, normalised; saturates beyond the exponent range. */
+static void prv_xf_norm(lloc_fx_xf_t *r, bool neg, uint64_t hi, uint64_t lo, int32_t e, lloc_fx_stats_t *st)
 {
-    lloc_fx_xf_t r;
-    r.m = m;
-    r.e = e;
-    return r;
-}
-
-/* Normalise an exact magnitude mag * 2^e with sign neg; saturates beyond the exponent range. */
-static lloc_fx_xf_t prv_xf_norm(bool neg, lloc_fx_i128_t mag, int32_t e, lloc_fx_stats_t *st)
-{
-    const unsigned bl = lloc_fx_u128_bitlen(mag);
+    const unsigned bl = hi != 0u ? 64u + lloc_fx_u64_bitlen(hi) : lloc_fx_u64_bitlen(lo);
     if (bl == 0u) {
-        return prv_xf(0, 0);
+        r->m = 0;
+        r->e = 0;
+        return;
     }
     int32_t ee = e;
     if (bl > PRV_XF_MBITS) {
         const unsigned sh = bl - PRV_XF_MBITS;
-        mag = lloc_fx_i128_rshr(mag, sh);
+        const uint64_t half = prv_w_bit(hi, lo, sh - 1u);
+        prv_w_shr(&hi, &lo, sh);
+        if (half != 0u) {
+            prv_w_inc(&hi, &lo);
+        }
         ee += (int32_t)sh;
-        if (lloc_fx_u128_bitlen(mag) > PRV_XF_MBITS) {  /* rounding carried into a new bit */
-            mag = lloc_fx_u128_shr(mag, 1u);
+        if ((lo >> PRV_XF_MBITS) != 0u) {  /* rounding carried into a new bit */
+            prv_w_shr(&hi, &lo, 1u);
             ee += 1;
         }
     } else {
-        const unsigned sh = PRV_XF_MBITS - bl;
-        mag = lloc_fx_u128_shl(mag, sh);
-        ee -= (int32_t)sh;
+        prv_w_shl(&hi, &lo, PRV_XF_MBITS - bl);
+        ee -= (int32_t)(PRV_XF_MBITS - bl);
     }
     if (ee > LLOC_FX_XF_EMAX) {
         if (st != NULL) {
             prv_overflow(st);
         }
-        const int64_t top = PRV_XF_TOP;
-        return prv_xf(neg ? -top : top, LLOC_FX_XF_EMAX);
+        r->m = neg ? -PRV_XF_TOP : PRV_XF_TOP;
+        r->e = LLOC_FX_XF_EMAX;
+        return;
     }
     if (ee < -LLOC_FX_XF_EMAX) {
-        return prv_xf(0, 0);  /* below 2^-3938: zero (no quantity of ours comes near) */
+        r->m = 0;  /* below 2^-3938: zero (no quantity of ours comes near) */
+        r->e = 0;
+        return;
     }
-    const int64_t m = (int64_t)mag.lo;
-    return prv_xf(neg ? -m : m, ee);
+    const int64_t m = (int64_t)lo;  /* < 2^62 */
+    r->m = neg ? -m : m;
+    r->e = ee;
 }
 
-lloc_fx_xf_t lloc_fx_xf_from_i128(lloc_fx_i128_t v, int32_t frac)
+void lloc_fx_xf_from_i128(lloc_fx_xf_t *r, lloc_fx_i128_t v, int32_t frac)
 {
-    return prv_xf_norm(lloc_fx_i128_is_neg(v), lloc_fx_i128_abs(v), -frac, NULL);
-}
-
-lloc_fx_xf_t lloc_fx_xf_from_i64(int64_t v, int32_t frac)
-{
-    return lloc_fx_xf_from_i128(lloc_fx_i128_from_i64(v), frac);
-}
-
-lloc_fx_xf_t lloc_fx_xf_neg(lloc_fx_xf_t a) { return prv_xf(-a.m, a.e); }
-
-lloc_fx_xf_t lloc_fx_xf_mul(lloc_fx_xf_t a, lloc_fx_xf_t b, lloc_fx_stats_t *st)
-{
-    if (a.m == 0 || b.m == 0) {
-        return prv_xf(0, 0);
+    uint64_t hi = v.hi;
+    uint64_t lo = v.lo;
+    const bool neg = (hi >> 63) != 0u;
+    if (neg) {
+        prv_w_neg(&hi, &lo);  /* the magnitude, unsigned */
     }
-    const lloc_fx_i128_t p = lloc_fx_u128_mul_u64(prv_abs64(a.m), prv_abs64(b.m));
-    return prv_xf_norm((a.m < 0) != (b.m < 0), p, a.e + b.e, st);
+    prv_xf_norm(r, neg, hi, lo, -frac, NULL);
 }
 
-lloc_fx_xf_t lloc_fx_xf_div(lloc_fx_xf_t a, lloc_fx_xf_t b, lloc_fx_stats_t *st)
+void lloc_fx_xf_from_i64(lloc_fx_xf_t *r, int64_t v, int32_t frac)
 {
-    if (b.m == 0) {
+    prv_xf_norm(r, v < 0, 0u, prv_abs64(v), -frac, NULL);
+}
+
+void lloc_fx_xf_neg(lloc_fx_xf_t *r, const lloc_fx_xf_t *a)
+{
+    r->m = -a->m;
+    r->e = a->e;
+}
+
+void lloc_fx_xf_mul(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, const lloc_fx_xf_t *b, lloc_fx_stats_t *st)
+{
+    const int64_t am = a->m;
+    const int64_t bm = b->m;
+    const int32_t e = a->e + b->e;
+    if (am == 0 || bm == 0) {
+        r->m = 0;
+        r->e = 0;
+        return;
+    }
+    const lloc_fx_i128_t p = lloc_fx_u128_mul_u64(prv_abs64(am), prv_abs64(bm));
+    prv_xf_norm(r, (am < 0) != (bm < 0), p.hi, p.lo, e, st);
+}
+
+void lloc_fx_xf_div(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, const lloc_fx_xf_t *b, lloc_fx_stats_t *st)
+{
+    const int64_t am = a->m;
+    const int64_t bm = b->m;
+    const int32_t e = a->e - b->e - 62;
+    if (bm == 0) {
         prv_div_zero(st);
-        if (a.m == 0) {
-            return prv_xf(0, 0);
+        r->m = am == 0 ? 0 : (am < 0 ? -PRV_XF_TOP : PRV_XF_TOP);
+        r->e = am == 0 ? 0 : LLOC_FX_XF_EMAX;
+        return;
+    }
+    if (am == 0) {
+        r->m = 0;
+        r->e = 0;
+        return;
+    }
+    /* (|ma| 2^62) / |mb| in (2^61, 2^63), bit by bit on one word: the remainder stays below
+     * |mb| < 2^62, so doubling it cannot overflow; rounded to nearest */
+    const uint64_t den = prv_abs64(bm);
+    uint64_t rem = prv_abs64(am);
+    uint64_t q = rem >= den ? 1u : 0u;
+    rem -= q * den;
+    for (unsigned i = 0u; i < 62u; ++i) {
+        rem <<= 1;
+        q <<= 1;
+        if (rem >= den) {
+            rem -= den;
+            q |= 1u;
         }
-        const int64_t top = PRV_XF_TOP;
-        return prv_xf(a.m < 0 ? -top : top, LLOC_FX_XF_EMAX);
     }
-    if (a.m == 0) {
-        return prv_xf(0, 0);
+    if (rem >= den - rem) {
+        q++;  /* q < 2^63: no carry out */
     }
-    /* (|ma| 2^62) / |mb| in (2^61, 2^63): 62 or 63 bits, rounded */
-    const lloc_fx_i128_t num = lloc_fx_u128_shl(lloc_fx_i128_from_u64(prv_abs64(a.m)), 62u);
-    const lloc_fx_i128_t den = lloc_fx_i128_from_u64(prv_abs64(b.m));
-    lloc_fx_i128_t rem;
-    lloc_fx_i128_t q = lloc_fx_u128_div(num, den, &rem);
-    if (lloc_fx_u128_cmp(rem, lloc_fx_i128_sub(den, rem)) >= 0) {
-        q = lloc_fx_i128_add(q, prv_i128(0u, 1u));
-    }
-    return prv_xf_norm((a.m < 0) != (b.m < 0), q, a.e - b.e - 62, st);
+    const lloc_fx_i128_t qq = lloc_fx_i128_make(0u, q);
+    prv_xf_norm(r, (am < 0) != (bm < 0), qq.hi, qq.lo, e, st);
 }
 
-lloc_fx_xf_t lloc_fx_xf_add(lloc_fx_xf_t a, lloc_fx_xf_t b, lloc_fx_stats_t *st)
+void lloc_fx_xf_add(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, const lloc_fx_xf_t *b, lloc_fx_stats_t *st)
 {
-    if (a.m == 0) {
-        return b;
+    /* the one with the larger exponent first */
+    const bool swap = a->e < b->e;
+    const int64_t am = swap ? b->m : a->m;
+    const int32_t ae = swap ? b->e : a->e;
+    const int64_t bm = swap ? a->m : b->m;
+    const int32_t be = swap ? a->e : b->e;
+    if (am == 0 || bm == 0) {
+        r->m = am == 0 ? bm : am;
+        r->e = am == 0 ? be : ae;
+        return;
     }
-    if (b.m == 0) {
-        return a;
-    }
-    if (a.e < b.e) {
-        const lloc_fx_xf_t t = a;
-        a = b;
-        b = t;
-    }
-    const int32_t diff = a.e - b.e;
+    const int32_t diff = ae - be;
     if (diff > 64) {
-        return a;  /* b is below 2^-3 of a's last bit */
+        r->m = am;  /* b is below 2^-3 of a's last bit */
+        r->e = ae;
+        return;
     }
-    /* exact sum at b's exponent: |a.m| 2^diff < 2^126 */
-    const lloc_fx_i128_t ai = lloc_fx_u128_shl(lloc_fx_i128_from_u64(prv_abs64(a.m)), (unsigned)diff);
-    const lloc_fx_i128_t sa = a.m < 0 ? lloc_fx_i128_neg(ai) : ai;
-    const lloc_fx_i128_t s = lloc_fx_i128_add(sa, lloc_fx_i128_from_i64(b.m));
-    return prv_xf_norm(lloc_fx_i128_is_neg(s), lloc_fx_i128_abs(s), b.e, st);
+    /* the exact sum at b's exponent, |a.m| 2^diff < 2^126, as sign and magnitude on two words */
+    uint64_t hi = 0u;
+    uint64_t lo = prv_abs64(am);
+    prv_w_shl(&hi, &lo, (unsigned)diff);
+    const uint64_t ub = prv_abs64(bm);
+    bool neg = am < 0;
+    if ((am < 0) == (bm < 0)) {
+        lo += ub;
+        hi += lo < ub ? 1u : 0u;
+    } else if (prv_w_ge(hi, lo, 0u, ub)) {
+        prv_w_sub(&hi, &lo, 0u, ub);
+    } else {
+        lo = ub - lo;  /* hi is 0 here */
+        neg = !neg;
+    }
+    prv_xf_norm(r, neg, hi, lo, be, st);
 }
 
-lloc_fx_xf_t lloc_fx_xf_sub(lloc_fx_xf_t a, lloc_fx_xf_t b, lloc_fx_stats_t *st)
+void lloc_fx_xf_sub(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, const lloc_fx_xf_t *b, lloc_fx_stats_t *st)
 {
-    return lloc_fx_xf_add(a, lloc_fx_xf_neg(b), st);
+    lloc_fx_xf_t nb;
+    lloc_fx_xf_neg(&nb, b);
+    lloc_fx_xf_add(r, a, &nb, st);
 }
 
-lloc_fx_xf_t lloc_fx_xf_sqrt(lloc_fx_xf_t a, lloc_fx_stats_t *st)
+void lloc_fx_xf_sqrt(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, lloc_fx_stats_t *st)
 {
-    if (a.m <= 0) {
-        if (a.m < 0) {
+    const int64_t m = a->m;
+    const int32_t e = a->e;
+    if (m <= 0) {
+        if (m < 0) {
             prv_overflow(st);
         }
-        return prv_xf(0, 0);
+        r->m = 0;
+        r->e = 0;
+        return;
     }
     /* m 2^e = (m 2^L) 2^(e - L) with e - L even and m 2^L < 2^125 */
-    const unsigned l = ((a.e % 2) != 0) ? 63u : 62u;
-    const lloc_fx_i128_t big = lloc_fx_u128_shl(lloc_fx_i128_from_u64((uint64_t)a.m), l);
-    const uint64_t r = lloc_fx_isqrt128(big);
-    return prv_xf_norm(false, lloc_fx_i128_from_u64(r), (a.e - (int32_t)l) / 2, st);
+    const unsigned l = ((e % 2) != 0) ? 63u : 62u;
+    uint64_t hi = 0u;
+    uint64_t lo = (uint64_t)m;
+    prv_w_shl(&hi, &lo, l);
+    const uint64_t root = lloc_fx_isqrt128(lloc_fx_i128_make(hi, lo));
+    prv_xf_norm(r, false, 0u, root, (e - (int32_t)l) / 2, st);
 }
 
-int64_t lloc_fx_xf_to_q(lloc_fx_xf_t a, int32_t frac, lloc_fx_stats_t *st)
+int64_t lloc_fx_xf_to_q(const lloc_fx_xf_t *a, int32_t frac, lloc_fx_stats_t *st)
 {
-    if (a.m == 0) {
+    if (a->m == 0) {
         return 0;
     }
-    const int32_t s = a.e + frac;
+    const int32_t s = a->e + frac;
     if (s >= 0) {
-        return lloc_fx_shl64(a.m, (unsigned)(s > 64 ? 64 : s), st);
+        return lloc_fx_shl64(a->m, (unsigned)(s > 64 ? 64 : s), st);
     }
-    return lloc_fx_rshr64(a.m, (unsigned)(-s > 64 ? 64 : -s));
+    return lloc_fx_rshr64(a->m, (unsigned)(-s > 64 ? 64 : -s));
 }

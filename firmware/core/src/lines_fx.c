@@ -111,6 +111,14 @@ lloc_status_t lloc_lines_fx_cfg_validate(const lloc_lines_fx_cfg_t *cfg, const c
 
 /* ---- small integer helpers --------------------------------------------------------------- */
 
+/* Kept out of line where inlining would put sibling frames on one chain (docs/fixed-point.md,
+ * "Stack"); no effect on a result. */
+#if defined(__GNUC__)
+#define PRV_NOINLINE __attribute__((noinline))
+#else
+#define PRV_NOINLINE
+#endif
+
 static int64_t prv_sq_i32(int64_t v) { return v * v; }  /* |v| < 2^31.5 */
 
 /* a += v (exact, modulo 2^128) */
@@ -142,8 +150,11 @@ static int64_t prv_div_round(int64_t num, int64_t den)
 
 /* Scale two 128-bit values by one power of two so that the larger magnitude has 31 bits:
  * x = *ox 2^shift (rounded), same for y. False when both are zero. */
-static bool prv_norm2(lloc_fx_i128_t x, lloc_fx_i128_t y, int32_t *ox, int32_t *oy, int32_t *shift)
+static PRV_NOINLINE bool prv_norm2(const lloc_fx_i128_t *px, const lloc_fx_i128_t *py, int32_t *ox, int32_t *oy,
+                                    int32_t *shift)
 {
+    const lloc_fx_i128_t x = *px;
+    const lloc_fx_i128_t y = *py;
     const unsigned bx = lloc_fx_u128_bitlen(lloc_fx_i128_abs(x));
     const unsigned by = lloc_fx_u128_bitlen(lloc_fx_i128_abs(y));
     const unsigned bl = bx > by ? bx : by;
@@ -249,13 +260,19 @@ static void prv_half_angle(int64_t c2, int64_t s2, int64_t *cp, int64_t *sp)
 }
 
 /* c = n . centroid in Q44 from the centroid in Q24 (mx24 = Sx 2^10 / n, rounded) */
-static int64_t prv_line_c(int32_t nx, int32_t ny, int64_t mx24, int64_t my24)
+/* round((ax mx24 + ay my24) / 2^10): a Q2.30 vector times a Q24 point in Q44, in 64 bits (the
+ * products reach 2^70): each coordinate split into its Q14 part and the 10 bits below it. */
+static int64_t prv_dot24(int32_t ax, int32_t ay, int64_t mx24, int64_t my24)
 {
-    lloc_fx_stats_t dummy;  /* |c| <= 65535 mm: 2^60 in Q44 */
-    lloc_fx_stats_reset(&dummy);
-    const lloc_fx_i128_t v = lloc_fx_i128_add(lloc_fx_i128_mul_i64((int64_t)nx, mx24), lloc_fx_i128_mul_i64((int64_t)ny, my24));
-    return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(v, 10u), &dummy);
+    const int64_t xh = lloc_fx_asr64(mx24, 10u);  /* < 2^30 */
+    const int64_t yh = lloc_fx_asr64(my24, 10u);
+    const int64_t xl = mx24 - xh * 1024;          /* [0, 1024) */
+    const int64_t yl = my24 - yh * 1024;
+    return (int64_t)ax * xh + (int64_t)ay * yh + lloc_fx_rshr64((int64_t)ax * xl + (int64_t)ay * yl, 10u);
 }
+
+/* c = n . centroid in Q44 (|c| <= 65535 mm: 2^60) */
+static int64_t prv_line_c(int32_t nx, int32_t ny, int64_t mx24, int64_t my24) { return prv_dot24(nx, ny, mx24, my24); }
 
 static void prv_centroid(const prv_fx_sums_t *s, int64_t *mx24, int64_t *my24)
 {
@@ -269,7 +286,7 @@ static void prv_centroid(const prv_fx_sums_t *s, int64_t *mx24, int64_t *my24)
  * only); slope variant (eq. 19): the normal is (-b, a) / |.|. The moments are exact; (a - c, 2b)
  * are taken to 31 bits (2^-31 of the direction) for the division. False when no unique line.
  */
-static bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t *s, const prv_fx_mom_t *m, prv_fx_line_t *l, prv_fx_h_t *h_out)
+static PRV_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t *s, const prv_fx_mom_t *m, prv_fx_line_t *l, prv_fx_h_t *h_out)
 {
     const lloc_fx_i128_t tr = lloc_fx_i128_add(m->a, m->c);
     if (lloc_fx_i128_is_zero(tr) || lloc_fx_i128_is_neg(tr)) {
@@ -278,7 +295,9 @@ static bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t *s, const prv
     int32_t u;
     int32_t v;
     prv_fx_h_t h;
-    if (!prv_norm2(lloc_fx_i128_sub(m->a, m->c), lloc_fx_i128_add(m->b, m->b), &u, &v, &h.shift)) {
+    const lloc_fx_i128_t amc = lloc_fx_i128_sub(m->a, m->c);
+    const lloc_fx_i128_t b2 = lloc_fx_i128_add(m->b, m->b);
+    if (!prv_norm2(&amc, &b2, &u, &v, &h.shift)) {
         return false;  /* an isotropic cloud: no direction */
     }
     h.hn = lloc_fx_isqrt64((uint64_t)prv_sq_i32(u) + (uint64_t)prv_sq_i32(v));
@@ -295,7 +314,8 @@ static bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t *s, const prv
         int32_t p;
         int32_t q;
         int32_t sh;
-        if (!prv_norm2(lloc_fx_i128_neg(m->b), m->a, &p, &q, &sh)) {
+        const lloc_fx_i128_t mb = lloc_fx_i128_neg(m->b);
+        if (!prv_norm2(&mb, &m->a, &p, &q, &sh)) {
             return false;  /* not reached: a > 0 */
         }
         const int64_t hq = (int64_t)lloc_fx_isqrt64((uint64_t)prv_sq_i32(p) + (uint64_t)prv_sq_i32(q));
@@ -445,7 +465,7 @@ static bool prv_set_run(const prv_fx_set_t *set, size_t k, size_t *s, size_t *e)
 
 /* n lambda_min = 2 (AC - B^2) / (A + C + H), with A, B, C the moments taken to 61 bits by one
  * shift (their product then fits 128 bits) and H = n h from the direction's magnitude. */
-static lloc_fx_i128_t prv_ssr(const prv_fx_mom_t *m, prv_fx_h_t h)
+static PRV_NOINLINE lloc_fx_i128_t prv_ssr(const prv_fx_mom_t *m, prv_fx_h_t h)
 {
     const unsigned ba = lloc_fx_u128_bitlen(m->a);
     const unsigned bb = lloc_fx_u128_bitlen(lloc_fx_i128_abs(m->b));
@@ -453,28 +473,32 @@ static lloc_fx_i128_t prv_ssr(const prv_fx_mom_t *m, prv_fx_h_t h)
     unsigned bl = ba > bb ? ba : bb;
     bl = bc > bl ? bc : bl;
     const unsigned t = bl > 61u ? bl - 61u : 0u;
-    lloc_fx_stats_t dummy;
+    lloc_fx_stats_t dummy;  /* the moments by 2^t fit 61 bits */
     lloc_fx_stats_reset(&dummy);
     const int64_t a = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(m->a, t), &dummy);
     const int64_t b = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(m->b, t), &dummy);
     const int64_t c = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(m->c, t), &dummy);
     lloc_fx_i128_t det = lloc_fx_i128_sub(lloc_fx_i128_mul_i64(a, c), lloc_fx_i128_mul_i64(b, b));
     if (lloc_fx_i128_is_neg(det)) {
-        det = lloc_fx_i128_from_u64(0u);  /* a rounding of collinear points */
+        return lloc_fx_i128_from_u64(0u);  /* a rounding of collinear points */
     }
     /* H / 2^t */
     const int32_t k = h.shift - (int32_t)t;
     const uint64_t hv = k >= 0 ? (uint64_t)h.hn << (unsigned)k : (uint64_t)lloc_fx_rshr64((int64_t)h.hn, (unsigned)(-k));
-    const lloc_fx_i128_t den = lloc_fx_i128_from_u64((uint64_t)a + (uint64_t)c + hv);  /* < 2^63 */
-    const lloc_fx_i128_t q = lloc_fx_i128_div_round(det, den, &dummy);
-    return lloc_fx_u128_shl(q, t + 1u);
+    const uint64_t den = (uint64_t)a + (uint64_t)c + hv;  /* < 2^63 */
+    lloc_fx_i128_t rem;
+    det = lloc_fx_u128_div(det, lloc_fx_i128_from_u64(den), &rem);
+    if (rem.lo >= den - rem.lo) {  /* rounded; rem < den: one word */
+        det = lloc_fx_i128_add(det, lloc_fx_i128_from_u64(1u));
+    }
+    return lloc_fx_u128_shl(det, t + 1u);
 }
 
-static bool prv_fit_line(uint8_t fit, const prv_fx_set_t *set, prv_fx_fit_t *f)
+/* the sums of a set's members, its first and last member */
+static PRV_NOINLINE void prv_set_sums(const prv_fx_set_t *set, prv_fx_sums_t *sm, size_t *first_out, size_t *last_out)
 {
     const lloc_fx_point_t *pt = set->pt;
-    prv_fx_sums_t sm;
-    prv_sums_reset(&sm);
+    prv_sums_reset(sm);
     size_t first = set->k0;
     size_t last = first;
     bool any = false;
@@ -487,9 +511,19 @@ static bool prv_fit_line(uint8_t fit, const prv_fx_set_t *set, prv_fx_fit_t *f)
         }
         last = e;
         for (size_t j = s; j <= e; ++j) {
-            prv_sums_add(&sm, pt[j]);
+            prv_sums_add(sm, pt[j]);
         }
     }
+    *first_out = first;
+    *last_out = last;
+}
+
+static PRV_NOINLINE bool prv_fit_line(uint8_t fit, const prv_fx_set_t *set, prv_fx_fit_t *f)
+{
+    prv_fx_sums_t sm;
+    size_t first;
+    size_t last;
+    prv_set_sums(set, &sm, &first, &last);
     if (sm.n < 2u) {
         return false;
     }
@@ -508,13 +542,7 @@ static bool prv_fit_line(uint8_t fit, const prv_fx_set_t *set, prv_fx_fit_t *f)
     f->l = l;
     f->n = sm.n;
     prv_centroid(&sm, &f->mx24, &f->my24);
-    {
-        lloc_fx_stats_t dummy;
-        lloc_fx_stats_reset(&dummy);
-        const lloc_fx_i128_t e0 = lloc_fx_i128_add(lloc_fx_i128_mul_i64(-(int64_t)l.ny, f->mx24),
-                                                   lloc_fx_i128_mul_i64((int64_t)l.nx, f->my24));
-        f->e0_44 = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(e0, 10u), &dummy);
-    }
+    f->e0_44 = prv_dot24(-l.ny, l.nx, f->mx24, f->my24);  /* t . centroid, t = (-ny, nx) */
     const lloc_fx_i128_t tr = lloc_fx_i128_add(m.a, m.c);
     lloc_fx_i128_t ssr = prv_ssr(&m, h);
     const lloc_fx_i128_t half = lloc_fx_u128_shr(tr, 1u);
@@ -554,7 +582,7 @@ typedef struct {
     int64_t sc;            /* sum cos, Q30 */
 } prv_fx_cov_sums_t;
 
-static void prv_cov_point(const lloc_lines_fx_cfg_t *cfg, const prv_fx_fit_t *f, lloc_fx_point_t p, int64_t r14,
+static PRV_NOINLINE void prv_cov_point(const lloc_lines_fx_cfg_t *cfg, const prv_fx_fit_t *f, lloc_fx_point_t p, int64_t r14,
                           prv_fx_cov_sums_t *cs)
 {
     const prv_fx_line_t *l = &f->l;
@@ -575,52 +603,115 @@ static void prv_cov_point(const lloc_lines_fx_cfg_t *cfg, const prv_fx_fit_t *f,
     cs->sc += cosr30;
 }
 
-/* The outputs of prv_fit_out from the sums, in the mantissa/exponent form (docs/fixed-point.md,
- * "Why a mantissa for the covariance"): the formulas of lines.c, in millimetres. */
-static void prv_cov_out(const lloc_lines_fx_cfg_t *cfg, const prv_fx_fit_t *f, const prv_fx_cov_sums_t *cs,
-                        lloc_fx_segment_t *seg, lloc_fx_stats_t *st)
+/* The terms of prv_fit_out's covariance in the mantissa/exponent form (docs/fixed-point.md, "Why a
+ * mantissa for the covariance"), in millimetres and radians: the formulas of lines.c. They are
+ * computed in three sibling steps (not nested, not inlined) so that the deepest call chain holds the
+ * temporaries of one step only (docs/fixed-point.md, "Stack"). */
+typedef struct {
+    lloc_fx_xf_t n, h, e0;           /* points, lambda_max - lambda_min (mm^2), t . centroid (mm) */
+    lloc_fx_xf_t var_psi, cov_pn, var_nu;
+    lloc_fx_xf_t jpsi, jrho;         /* d(psi, rho)/db */
+    lloc_fx_xf_t kpsi, krho;         /* d(psi, rho)/dD, the tilt */
+} prv_fx_cov_t;
+
+static PRV_NOINLINE void prv_cov_base(const prv_fx_fit_t *f, const prv_fx_cov_sums_t *cs, prv_fx_cov_t *c,
+                                      lloc_fx_stats_t *st)
 {
-    const lloc_fx_xf_t n = lloc_fx_xf_from_i64((int64_t)f->n, 0);
-    const lloc_fx_xf_t h = lloc_fx_xf_div(lloc_fx_xf_from_i128(f->hh, 28), n, st);          /* mm^2 */
-    const lloc_fx_xf_t e0 = lloc_fx_xf_from_i64(f->e0_44, 44);                              /* mm */
-    const lloc_fx_xf_t var_psi = lloc_fx_xf_div(lloc_fx_xf_from_i128(cs->su2s2, 50), lloc_fx_xf_mul(h, h, st), st);
-    const lloc_fx_xf_t cov_pn = lloc_fx_xf_neg(lloc_fx_xf_div(lloc_fx_xf_from_i128(cs->sus2, 50), lloc_fx_xf_mul(n, h, st), st));
-    const lloc_fx_xf_t var_nu = lloc_fx_xf_div(lloc_fx_xf_from_i128(cs->ss2, 36), lloc_fx_xf_mul(n, n, st), st);
-    const lloc_fx_xf_t suc = lloc_fx_xf_from_i128(cs->suc, 44);
-    const lloc_fx_xf_t jpsi = lloc_fx_xf_neg(lloc_fx_xf_div(suc, h, st));                  /* dpsi/db */
-    const lloc_fx_xf_t jrho = lloc_fx_xf_add(lloc_fx_xf_mul(e0, jpsi, st),
-                                             lloc_fx_xf_div(lloc_fx_xf_from_i64(cs->sc, 30), n, st), st);
-    const lloc_fx_xf_t sb2 = lloc_fx_xf_from_i64(prv_sq_i32(cfg->sigma_bias_mm_q14), 28);
-    /* a tilt: len = sqrt(12 suu / n) + 1 mm, suu = (n lambda_max) / n */
-    const lloc_fx_xf_t suu = lloc_fx_xf_div(lloc_fx_xf_from_i128(f->suu, 28), n, st);
-    const lloc_fx_xf_t len = lloc_fx_xf_add(
-        lloc_fx_xf_sqrt(lloc_fx_xf_div(lloc_fx_xf_mul(lloc_fx_xf_from_i64(12, 0), suu, st), n, st), st),
-        lloc_fx_xf_from_i64(1, 0), st);
-    const lloc_fx_xf_t kpsi = lloc_fx_xf_neg(lloc_fx_xf_div(lloc_fx_xf_from_i128(cs->su2c, 58), lloc_fx_xf_mul(h, len, st), st));
-    const lloc_fx_xf_t krho = lloc_fx_xf_add(lloc_fx_xf_mul(e0, kpsi, st), lloc_fx_xf_div(suc, lloc_fx_xf_mul(n, len, st), st), st);
-    const lloc_fx_xf_t st2 = lloc_fx_xf_from_i64(prv_sq_i32(cfg->sigma_tilt_mm_q14), 28);
-    /* aa, ab, bb as in lines.c */
-    lloc_fx_xf_t aa = lloc_fx_xf_add(var_psi, lloc_fx_xf_mul(sb2, lloc_fx_xf_mul(jpsi, jpsi, st), st), st);
-    aa = lloc_fx_xf_add(aa, lloc_fx_xf_mul(st2, lloc_fx_xf_mul(kpsi, kpsi, st), st), st);
-    lloc_fx_xf_t ab = lloc_fx_xf_add(lloc_fx_xf_mul(e0, var_psi, st), cov_pn, st);
-    ab = lloc_fx_xf_add(ab, lloc_fx_xf_mul(sb2, lloc_fx_xf_mul(jpsi, jrho, st), st), st);
-    ab = lloc_fx_xf_add(ab, lloc_fx_xf_mul(st2, lloc_fx_xf_mul(kpsi, krho, st), st), st);
-    const lloc_fx_xf_t two_e0 = lloc_fx_xf_add(e0, e0, st);
-    lloc_fx_xf_t bb = lloc_fx_xf_add(lloc_fx_xf_mul(lloc_fx_xf_mul(e0, e0, st), var_psi, st),
-                                     lloc_fx_xf_mul(two_e0, cov_pn, st), st);
-    bb = lloc_fx_xf_add(bb, var_nu, st);
-    bb = lloc_fx_xf_add(bb, lloc_fx_xf_mul(sb2, lloc_fx_xf_mul(jrho, jrho, st), st), st);
-    bb = lloc_fx_xf_add(bb, lloc_fx_xf_mul(st2, lloc_fx_xf_mul(krho, krho, st), st), st);
-    seg->cov_psi2_q50 = lloc_fx_xf_to_q(aa, 50, st);
-    seg->cov_psi_rho_q40 = lloc_fx_xf_to_q(ab, 40, st);
-    seg->cov_rho2_q28 = lloc_fx_xf_to_q(bb, 28, st);
-    seg->dpsi_db_q40 = lloc_fx_xf_to_q(jpsi, 40, st);
-    seg->drho_db_q30 = lloc_fx_xf_to_q(jrho, 30, st);
+    lloc_fx_xf_t t;
+    lloc_fx_xf_t d;
+    lloc_fx_xf_from_i64(&c->n, (int64_t)f->n, 0);
+    lloc_fx_xf_from_i128(&t, f->hh, 28);
+    lloc_fx_xf_div(&c->h, &t, &c->n, st);                 /* h = (n h) / n */
+    lloc_fx_xf_from_i64(&c->e0, f->e0_44, 44);
+    lloc_fx_xf_mul(&d, &c->h, &c->h, st);
+    lloc_fx_xf_from_i128(&t, cs->su2s2, 50);
+    lloc_fx_xf_div(&c->var_psi, &t, &d, st);              /* sum u^2 s^2 / h^2 */
+    lloc_fx_xf_mul(&d, &c->n, &c->h, st);
+    lloc_fx_xf_from_i128(&t, cs->sus2, 50);
+    lloc_fx_xf_div(&t, &t, &d, st);
+    lloc_fx_xf_neg(&c->cov_pn, &t);                       /* -sum u s^2 / (n h) */
+    lloc_fx_xf_mul(&d, &c->n, &c->n, st);
+    lloc_fx_xf_from_i128(&t, cs->ss2, 36);
+    lloc_fx_xf_div(&c->var_nu, &t, &d, st);               /* sum s^2 / n^2 */
+}
+
+static PRV_NOINLINE void prv_cov_jac(const prv_fx_fit_t *f, const prv_fx_cov_sums_t *cs, prv_fx_cov_t *c,
+                                     lloc_fx_stats_t *st)
+{
+    lloc_fx_xf_t suc;
+    lloc_fx_xf_t t;
+    lloc_fx_xf_t d;
+    lloc_fx_xf_t len;
+    lloc_fx_xf_from_i128(&suc, cs->suc, 44);
+    lloc_fx_xf_div(&t, &suc, &c->h, st);
+    lloc_fx_xf_neg(&c->jpsi, &t);                         /* dpsi/db = -sum u c / h */
+    lloc_fx_xf_mul(&t, &c->e0, &c->jpsi, st);
+    lloc_fx_xf_from_i64(&d, cs->sc, 30);
+    lloc_fx_xf_div(&d, &d, &c->n, st);
+    lloc_fx_xf_add(&c->jrho, &t, &d, st);                 /* drho/db = e0 dpsi/db + mean c */
+    /* a tilt: len = sqrt(12 suu / n) + 1 mm with suu = (n lambda_max) / n */
+    lloc_fx_xf_from_i128(&t, f->suu, 28);
+    lloc_fx_xf_from_i64(&d, 12, 0);
+    lloc_fx_xf_mul(&t, &t, &d, st);
+    lloc_fx_xf_mul(&d, &c->n, &c->n, st);
+    lloc_fx_xf_div(&t, &t, &d, st);
+    lloc_fx_xf_sqrt(&t, &t, st);
+    lloc_fx_xf_from_i64(&d, 1, 0);
+    lloc_fx_xf_add(&len, &t, &d, st);
+    lloc_fx_xf_mul(&d, &c->h, &len, st);
+    lloc_fx_xf_from_i128(&t, cs->su2c, 58);
+    lloc_fx_xf_div(&t, &t, &d, st);
+    lloc_fx_xf_neg(&c->kpsi, &t);                         /* -sum u^2 c / (h len) */
+    lloc_fx_xf_mul(&t, &c->e0, &c->kpsi, st);
+    lloc_fx_xf_mul(&d, &c->n, &len, st);
+    lloc_fx_xf_div(&d, &suc, &d, st);
+    lloc_fx_xf_add(&c->krho, &t, &d, st);                 /* e0 kpsi + sum u c / (n len) */
+}
+
+/* *r = *a + sigma_b^2 x1 y1 + sigma_t^2 x2 y2 (the correlated range error's two terms) */
+static PRV_NOINLINE void prv_cov_terms(const lloc_lines_fx_cfg_t *cfg, lloc_fx_xf_t *r, const lloc_fx_xf_t *a,
+                                       const lloc_fx_xf_t *x1, const lloc_fx_xf_t *y1, const lloc_fx_xf_t *x2,
+                                       const lloc_fx_xf_t *y2, lloc_fx_stats_t *st)
+{
+    lloc_fx_xf_t w;
+    lloc_fx_xf_t t;
+    lloc_fx_xf_t acc = *a;
+    lloc_fx_xf_from_i64(&w, prv_sq_i32(cfg->sigma_bias_mm_q14), 28);
+    lloc_fx_xf_mul(&t, x1, y1, st);
+    lloc_fx_xf_mul(&t, &w, &t, st);
+    lloc_fx_xf_add(&acc, &acc, &t, st);
+    lloc_fx_xf_from_i64(&w, prv_sq_i32(cfg->sigma_tilt_mm_q14), 28);
+    lloc_fx_xf_mul(&t, x2, y2, st);
+    lloc_fx_xf_mul(&t, &w, &t, st);
+    lloc_fx_xf_add(r, &acc, &t, st);
+}
+
+/* aa, ab, bb of lines.c and dbias, in their Q formats */
+static PRV_NOINLINE void prv_cov_final(const lloc_lines_fx_cfg_t *cfg, const prv_fx_cov_t *c, lloc_fx_segment_t *seg,
+                                       lloc_fx_stats_t *st)
+{
+    lloc_fx_xf_t v;
+    lloc_fx_xf_t t;
+    prv_cov_terms(cfg, &v, &c->var_psi, &c->jpsi, &c->jpsi, &c->kpsi, &c->kpsi, st);
+    seg->cov_psi2_q50 = lloc_fx_xf_to_q(&v, 50, st);
+    lloc_fx_xf_mul(&t, &c->e0, &c->var_psi, st);
+    lloc_fx_xf_add(&t, &t, &c->cov_pn, st);               /* e0 var psi + cov(psi, nu) */
+    prv_cov_terms(cfg, &v, &t, &c->jpsi, &c->jrho, &c->kpsi, &c->krho, st);
+    seg->cov_psi_rho_q40 = lloc_fx_xf_to_q(&v, 40, st);
+    /* e0^2 var psi + 2 e0 cov_pn + var nu = e0 (e0 var psi + cov_pn) + e0 cov_pn + var nu */
+    lloc_fx_xf_mul(&t, &c->e0, &t, st);
+    lloc_fx_xf_mul(&v, &c->e0, &c->cov_pn, st);
+    lloc_fx_xf_add(&t, &t, &v, st);
+    lloc_fx_xf_add(&t, &t, &c->var_nu, st);
+    prv_cov_terms(cfg, &v, &t, &c->jrho, &c->jrho, &c->krho, &c->krho, st);
+    seg->cov_rho2_q28 = lloc_fx_xf_to_q(&v, 28, st);
+    seg->dpsi_db_q40 = lloc_fx_xf_to_q(&c->jpsi, 40, st);
+    seg->drho_db_q30 = lloc_fx_xf_to_q(&c->jrho, 30, st);
 }
 
 /* prv_fit_out of lines.c: covariance, psi, end points into *seg. False (counted in *fx) when an
  * output does not fit its format; the float build's "not finite". */
-static bool prv_fit_out(const lloc_lines_fx_cfg_t *cfg, const prv_fx_set_t *set, const prv_fx_fit_t *f, lloc_fx_segment_t *seg,
+static PRV_NOINLINE bool prv_fit_out(const lloc_lines_fx_cfg_t *cfg, const prv_fx_set_t *set, const prv_fx_fit_t *f, lloc_fx_segment_t *seg,
                         lloc_fx_stats_t *fx)
 {
     lloc_fx_stats_t st;
@@ -634,7 +725,10 @@ static bool prv_fit_out(const lloc_lines_fx_cfg_t *cfg, const prv_fx_set_t *set,
             prv_cov_point(cfg, f, set->pt[j], prv_range14(set->range_mm, set->beam, j, set->pt[j]), &cs);
         }
     }
-    prv_cov_out(cfg, f, &cs, seg, &st);
+    prv_fx_cov_t cv;
+    prv_cov_base(f, &cs, &cv, &st);
+    prv_cov_jac(f, &cs, &cv, &st);
+    prv_cov_final(cfg, &cv, seg, &st);
     seg->psi_bam32 = lloc_fx_atan2((int64_t)f->l.ny, (int64_t)f->l.nx);
     seg->rho_mm_q14 = lloc_fx_sat32(lloc_fx_rshr64(f->l.c, 30u), &st);
     const bool ends_ok = prv_fit_ends(&f->l, set->pt[f->first], set->pt[f->last], seg, &st);
@@ -686,7 +780,7 @@ lloc_status_t lloc_lines_fx_fit(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_po
 
 /* ---- scan -> points ------------------------------------------------------------------------ */
 
-static lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_scan_t *scan, lloc_lines_fx_work_t *w,
+static PRV_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_scan_t *scan, lloc_lines_fx_work_t *w,
                                 size_t *n_pts, lloc_lines_stats_t *st)
 {
     const uint16_t nb = scan->n_beams;
@@ -751,7 +845,7 @@ static lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_sc
  *        (n + 6) n d^2 > 9 w SSR
  *    (where s_(k)^2 <= 0 both are true, since n > 3).
  */
-static bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_fx_set_t *set, const prv_fx_fit_t *f, size_t k,
+static PRV_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_fx_set_t *set, const prv_fx_fit_t *f, size_t k,
                         lloc_q18_14_t thr)
 {
     const prv_fx_line_t *l = &f->l;
@@ -815,7 +909,7 @@ typedef struct {
 } prv_fx_out_t;
 
 /* prv_emit of lines.c. h >= 1e-6 m^2 there is n h >= n 2^28 here (Q28 mm^2). */
-static void prv_emit(const lloc_lines_fx_cfg_t *cfg, prv_fx_set_t *set, lloc_q18_14_t thr, prv_fx_out_t *o)
+static PRV_NOINLINE void prv_emit(const lloc_lines_fx_cfg_t *cfg, prv_fx_set_t *set, lloc_q18_14_t thr, prv_fx_out_t *o)
 {
     lloc_fx_segment_t s;
     prv_fx_fit_t f;
@@ -913,7 +1007,7 @@ typedef struct {
     size_t first, last;
 } prv_fx_seed_t;
 
-static bool prv_lsq_seed(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, size_t k, prv_fx_seed_t *sd,
+static PRV_NOINLINE bool prv_lsq_seed(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, size_t k, prv_fx_seed_t *sd,
                          lloc_lines_stats_t *st)
 {
     const size_t n1 = cfg->n1;
@@ -972,7 +1066,7 @@ static bool prv_lsq_seed(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w
     return true;
 }
 
-static void prv_lsq_grow(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, size_t from, size_t n_pts,
+static PRV_NOINLINE void prv_lsq_grow(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, size_t from, size_t n_pts,
                          prv_fx_seed_t *sd)
 {
     const uint64_t g2 = (uint64_t)prv_sq_i32(cfg->max_gap_mm_q14);
@@ -999,7 +1093,7 @@ static void prv_lsq_grow(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w
     }
 }
 
-static void prv_lsq(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, const uint16_t *range_mm, size_t n_pts,
+static PRV_NOINLINE void prv_lsq(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, const uint16_t *range_mm, size_t n_pts,
                     prv_fx_out_t *o)
 {
     const size_t n1 = cfg->n1;
@@ -1144,7 +1238,7 @@ static bool prv_chord_split(const lloc_lines_fx_work_t *w, size_t s, size_t e, l
     return lloc_fx_u128_cmp(dmax, t2) > 0;
 }
 
-static void prv_split_merge(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, const uint16_t *range_mm,
+static PRV_NOINLINE void prv_split_merge(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, const uint16_t *range_mm,
                             size_t n_pts, prv_fx_out_t *o)
 {
     const lloc_q18_14_t thr = cfg->dist_thresh_mm_q14;

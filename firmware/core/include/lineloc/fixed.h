@@ -129,26 +129,103 @@ int64_t lloc_fx_shl64(int64_t v, unsigned s, lloc_fx_stats_t *st);
 /* 128-bit integers (exact; the caller keeps values in range where a function says so)        */
 /* ------------------------------------------------------------------------------------------ */
 
-lloc_fx_i128_t lloc_fx_i128_from_i64(int64_t v);
-lloc_fx_i128_t lloc_fx_i128_from_u64(uint64_t v);
-lloc_fx_i128_t lloc_fx_i128_add(lloc_fx_i128_t a, lloc_fx_i128_t b);  /**< modulo 2^128 */
-lloc_fx_i128_t lloc_fx_i128_sub(lloc_fx_i128_t a, lloc_fx_i128_t b);  /**< modulo 2^128 */
-lloc_fx_i128_t lloc_fx_i128_neg(lloc_fx_i128_t a);
-bool lloc_fx_i128_is_neg(lloc_fx_i128_t a);
-bool lloc_fx_i128_is_zero(lloc_fx_i128_t a);
-/** -1, 0, 1 as a < b, a == b, a > b (signed / unsigned). */
-int lloc_fx_i128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b);
-int lloc_fx_u128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b);
-/** |a| as an unsigned value (exact for every a, INT128_MIN included). */
-lloc_fx_i128_t lloc_fx_i128_abs(lloc_fx_i128_t a);
-/** Exact products: int64 x int64 and uint64 x uint64. */
-lloc_fx_i128_t lloc_fx_i128_mul_i64(int64_t a, int64_t b);
-lloc_fx_i128_t lloc_fx_u128_mul_u64(uint64_t a, uint64_t b);
+/* The small operations are inline (defined below): returned by value through a call they would
+ * each need a temporary on the stack; inline, the compiler keeps the two words in registers. */
+static inline lloc_fx_i128_t lloc_fx_i128_make(uint64_t hi, uint64_t lo)
+{
+    lloc_fx_i128_t r;
+    r.hi = hi;
+    r.lo = lo;
+    return r;
+}
+static inline lloc_fx_i128_t lloc_fx_i128_from_i64(int64_t v) { return lloc_fx_i128_make(v < 0 ? UINT64_MAX : 0u, (uint64_t)v); }
+static inline lloc_fx_i128_t lloc_fx_i128_from_u64(uint64_t v) { return lloc_fx_i128_make(0u, v); }
+/** modulo 2^128 */
+static inline lloc_fx_i128_t lloc_fx_i128_add(lloc_fx_i128_t a, lloc_fx_i128_t b)
+{
+    const uint64_t lo = a.lo + b.lo;
+    return lloc_fx_i128_make(a.hi + b.hi + (lo < a.lo ? 1u : 0u), lo);
+}
+/** modulo 2^128 */
+static inline lloc_fx_i128_t lloc_fx_i128_sub(lloc_fx_i128_t a, lloc_fx_i128_t b)
+{
+    return lloc_fx_i128_make(a.hi - b.hi - (a.lo < b.lo ? 1u : 0u), a.lo - b.lo);
+}
+static inline lloc_fx_i128_t lloc_fx_i128_neg(lloc_fx_i128_t a) { return lloc_fx_i128_sub(lloc_fx_i128_make(0u, 0u), a); }
+static inline bool lloc_fx_i128_is_neg(lloc_fx_i128_t a) { return (a.hi >> 63) != 0u; }
+static inline bool lloc_fx_i128_is_zero(lloc_fx_i128_t a) { return a.hi == 0u && a.lo == 0u; }
+/** -1, 0, 1 as a < b, a == b, a > b, unsigned */
+static inline int lloc_fx_u128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
+{
+    if (a.hi != b.hi) {
+        return a.hi < b.hi ? -1 : 1;
+    }
+    if (a.lo != b.lo) {
+        return a.lo < b.lo ? -1 : 1;
+    }
+    return 0;
+}
+/** -1, 0, 1 as a < b, a == b, a > b, signed (flipping the sign bit maps it onto the unsigned order) */
+static inline int lloc_fx_i128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
+{
+    const uint64_t sign = (uint64_t)1u << 63;
+    return lloc_fx_u128_cmp(lloc_fx_i128_make(a.hi ^ sign, a.lo), lloc_fx_i128_make(b.hi ^ sign, b.lo));
+}
+/** |a| as an unsigned value (exact for every a, -2^127 included) */
+static inline lloc_fx_i128_t lloc_fx_i128_abs(lloc_fx_i128_t a) { return lloc_fx_i128_is_neg(a) ? lloc_fx_i128_neg(a) : a; }
+/** exact uint64 x uint64 */
+static inline lloc_fx_i128_t lloc_fx_u128_mul_u64(uint64_t a, uint64_t b)
+{
+    const uint64_t m32 = 0xFFFFFFFFu;
+    const uint64_t a0 = a & m32;
+    const uint64_t a1 = a >> 32;
+    const uint64_t b0 = b & m32;
+    const uint64_t b1 = b >> 32;
+    const uint64_t p00 = a0 * b0;
+    const uint64_t p01 = a0 * b1;
+    const uint64_t p10 = a1 * b0;
+    const uint64_t p11 = a1 * b1;
+    const uint64_t mid = (p00 >> 32) + (p01 & m32) + (p10 & m32);  /* < 3 * 2^32 */
+    return lloc_fx_i128_make(p11 + (p01 >> 32) + (p10 >> 32) + (mid >> 32), (p00 & m32) | (mid << 32));
+}
+/** exact int64 x int64 */
+static inline lloc_fx_i128_t lloc_fx_i128_mul_i64(int64_t a, int64_t b)
+{
+    const uint64_t ua = a < 0 ? (uint64_t)0u - (uint64_t)a : (uint64_t)a;
+    const uint64_t ub = b < 0 ? (uint64_t)0u - (uint64_t)b : (uint64_t)b;
+    const lloc_fx_i128_t m = lloc_fx_u128_mul_u64(ua, ub);
+    return ((a < 0) != (b < 0)) ? lloc_fx_i128_neg(m) : m;
+}
+/** Logical shifts of the 128 bits (s >= 128 gives 0). */
+static inline lloc_fx_i128_t lloc_fx_u128_shl(lloc_fx_i128_t a, unsigned s)
+{
+    if (s == 0u) {
+        return a;
+    }
+    if (s >= 128u) {
+        return lloc_fx_i128_make(0u, 0u);
+    }
+    if (s >= 64u) {
+        return lloc_fx_i128_make(a.lo << (s - 64u), 0u);
+    }
+    return lloc_fx_i128_make((a.hi << s) | (a.lo >> (64u - s)), a.lo << s);
+}
+static inline lloc_fx_i128_t lloc_fx_u128_shr(lloc_fx_i128_t a, unsigned s)
+{
+    if (s == 0u) {
+        return a;
+    }
+    if (s >= 128u) {
+        return lloc_fx_i128_make(0u, 0u);
+    }
+    if (s >= 64u) {
+        return lloc_fx_i128_make(0u, a.hi >> (s - 64u));
+    }
+    return lloc_fx_i128_make(a.hi >> s, (a.lo >> s) | (a.hi << (64u - s)));
+}
 /** a * b; counted and saturated when the result leaves the signed 128-bit range. */
 lloc_fx_i128_t lloc_fx_i128_mul_i128_i64(lloc_fx_i128_t a, int64_t b, lloc_fx_stats_t *st);
-/** Logical shifts of the 128 bits (s >= 128 gives 0), and floor / round shifts of a signed value. */
-lloc_fx_i128_t lloc_fx_u128_shl(lloc_fx_i128_t a, unsigned s);
-lloc_fx_i128_t lloc_fx_u128_shr(lloc_fx_i128_t a, unsigned s);
+/** Floor and round shifts of a signed value. */
 lloc_fx_i128_t lloc_fx_i128_asr(lloc_fx_i128_t a, unsigned s);
 lloc_fx_i128_t lloc_fx_i128_rshr(lloc_fx_i128_t a, unsigned s);
 /** a * 2^s, saturated and counted when it leaves the signed range. */
@@ -203,18 +280,20 @@ typedef struct {
 
 #define LLOC_FX_XF_EMAX 4000
 
-lloc_fx_xf_t lloc_fx_xf_from_i64(int64_t v, int32_t frac);            /**< v / 2^frac */
-lloc_fx_xf_t lloc_fx_xf_from_i128(lloc_fx_i128_t v, int32_t frac);    /**< v / 2^frac */
-lloc_fx_xf_t lloc_fx_xf_mul(lloc_fx_xf_t a, lloc_fx_xf_t b, lloc_fx_stats_t *st);
+/* *r = the result; r may be one of the operands. Pointers, not values, so that a chain of these
+ * needs no hidden temporaries on the stack. */
+void lloc_fx_xf_from_i64(lloc_fx_xf_t *r, int64_t v, int32_t frac);             /**< v / 2^frac */
+void lloc_fx_xf_from_i128(lloc_fx_xf_t *r, lloc_fx_i128_t v, int32_t frac);     /**< v / 2^frac */
+void lloc_fx_xf_mul(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, const lloc_fx_xf_t *b, lloc_fx_stats_t *st);
 /** a / b; b = 0 saturates (0/0 = 0) and is counted. */
-lloc_fx_xf_t lloc_fx_xf_div(lloc_fx_xf_t a, lloc_fx_xf_t b, lloc_fx_stats_t *st);
-lloc_fx_xf_t lloc_fx_xf_add(lloc_fx_xf_t a, lloc_fx_xf_t b, lloc_fx_stats_t *st);
-lloc_fx_xf_t lloc_fx_xf_sub(lloc_fx_xf_t a, lloc_fx_xf_t b, lloc_fx_stats_t *st);
-lloc_fx_xf_t lloc_fx_xf_neg(lloc_fx_xf_t a);
+void lloc_fx_xf_div(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, const lloc_fx_xf_t *b, lloc_fx_stats_t *st);
+void lloc_fx_xf_add(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, const lloc_fx_xf_t *b, lloc_fx_stats_t *st);
+void lloc_fx_xf_sub(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, const lloc_fx_xf_t *b, lloc_fx_stats_t *st);
+void lloc_fx_xf_neg(lloc_fx_xf_t *r, const lloc_fx_xf_t *a);
 /** sqrt(a), a >= 0 (a negative one gives 0, counted as an overflow). */
-lloc_fx_xf_t lloc_fx_xf_sqrt(lloc_fx_xf_t a, lloc_fx_stats_t *st);
+void lloc_fx_xf_sqrt(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, lloc_fx_stats_t *st);
 /** round(a * 2^frac) as int64, saturated and counted when it does not fit. */
-int64_t lloc_fx_xf_to_q(lloc_fx_xf_t a, int32_t frac, lloc_fx_stats_t *st);
+int64_t lloc_fx_xf_to_q(const lloc_fx_xf_t *a, int32_t frac, lloc_fx_stats_t *st);
 
 #ifdef __cplusplus
 }
