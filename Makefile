@@ -9,6 +9,8 @@
 #   make lint-c   static analysis of the C firmware: cppcheck, clang-tidy, MISRA C:2012 (docs/misra.md)
 #   make firmware the STM32F407 and STM32F103 images (arm-none-eabi-gcc), sizes and budgets
 #   make fuzz     every parser and loader under libFuzzer, FUZZ_SECONDS each (docs/fuzzing.md)
+#   make fixed-compare / fixed-m3   the fixed-point extractor vs the double build on the CSAIL scans;
+#                 its Cortex-M3 build: no float symbol, size, stack (docs/fixed-point.md)
 # BUILD and VENV may be overridden (parallel work in one tree: `make test-c BUILD=build/mine`).
 
 BUILD ?= build
@@ -47,7 +49,7 @@ UNIT_BIN := $(patsubst tests/unit/%.c,$(ASAN_DIR)/tests/%,$(UNIT_SRC))
 all: lib unit fw-posix firmware
 
 help:
-	@sed -n '2,12p' Makefile
+	@sed -n '2,14p' Makefile
 
 # --- dependencies (apt packages when missing, the venv) --------------------------------------
 setup: apt venv
@@ -188,14 +190,15 @@ bench-reloc: apt
 # Cortex-M3 (no float or double helper may be referenced; code size)
 FIXED_DIR := $(BUILD)/fixed
 FX_M3_SRC := firmware/core/src/fixed.c firmware/core/src/lines_fx.c
-$(FIXED_DIR)/compare_lines_f64: tools/fixed/compare_lines.c tools/common/clf.c $(CORE_SRC)
+CORE_H := $(wildcard firmware/core/include/lineloc/*.h) tools/common/clf.h
+$(FIXED_DIR)/compare_lines_f64: tools/fixed/compare_lines.c tools/common/clf.c $(CORE_SRC) $(CORE_H)
 	@mkdir -p $(dir $@)
 	$(SAY) "  CC  $@"
-	$(Q)$(CC) $(TWARN) $(INC) -O2 -DLLOC_CFG_REAL_DOUBLE $^ -lm -o $@
-$(FIXED_DIR)/compare_lines_f32: tools/fixed/compare_lines.c tools/common/clf.c $(CORE_SRC)
+	$(Q)$(CC) $(TWARN) $(INC) -O2 -DLLOC_CFG_REAL_DOUBLE $(filter %.c,$^) -lm -o $@
+$(FIXED_DIR)/compare_lines_f32: tools/fixed/compare_lines.c tools/common/clf.c $(CORE_SRC) $(CORE_H)
 	@mkdir -p $(dir $@)
 	$(SAY) "  CC  $@"
-	$(Q)$(CC) $(TWARN) $(INC) -O2 $^ -lm -o $@
+	$(Q)$(CC) $(TWARN) $(INC) -O2 $(filter %.c,$^) -lm -o $@
 .PHONY: fixed-compare fixed-m3
 fixed-compare: $(FIXED_DIR)/compare_lines_f64 $(FIXED_DIR)/compare_lines_f32
 	@mkdir -p docs/results
@@ -206,13 +209,13 @@ FX_M3_FLAGS := $(WARN) -mcpu=cortex-m3 -mthumb -mfloat-abi=soft -ffunction-secti
 $(FIXED_DIR)/m3-O2/%.o: %.c
 	@mkdir -p $(dir $@)
 	$(SAY) "  CC  $@"
-	$(Q)$(ARM_PREFIX)gcc $(FX_M3_FLAGS) -O2 -c $< -o $@
+	$(Q)$(ARM_PREFIX)gcc $(FX_M3_FLAGS) -O2 -MMD -MP -c $< -o $@
 # the F103's flags (-Os, its capacities) with call graphs for tools/stack_depth.py; the float
 # extractor (lines.c, soft float) built the same way for comparison
 $(FIXED_DIR)/m3-f1/%.o $(FIXED_DIR)/m3-f1-float/%.o: %.c
 	@mkdir -p $(dir $@)
 	$(SAY) "  CC  $@"
-	$(Q)$(ARM_PREFIX)gcc $(FX_M3_FLAGS) -include firmware/ports/stm32f1/f1_caps.h -Os -fcallgraph-info=su -c $< -o $@
+	$(Q)$(ARM_PREFIX)gcc $(FX_M3_FLAGS) -include firmware/ports/stm32f1/f1_caps.h -Os -fcallgraph-info=su -MMD -MP -c $< -o $@
 FX_M3_FLOAT_SRC := firmware/core/src/lines.c firmware/core/src/types.c
 fixed-m3: $(patsubst %.c,$(FIXED_DIR)/m3-O2/%.o,$(FX_M3_SRC)) $(patsubst %.c,$(FIXED_DIR)/m3-f1/%.o,$(FX_M3_SRC)) \
           $(patsubst %.c,$(FIXED_DIR)/m3-f1-float/%.o,$(FX_M3_FLOAT_SRC))
