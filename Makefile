@@ -9,8 +9,8 @@
 #   make lint-c   static analysis of the C firmware: cppcheck, clang-tidy, MISRA C:2012 (docs/misra.md)
 #   make firmware the STM32F407 and STM32F103 images (arm-none-eabi-gcc), sizes and budgets
 #   make fuzz     every parser and loader under libFuzzer, FUZZ_SECONDS each (docs/fuzzing.md)
-#   make fixed-compare / fixed-m3   the fixed-point extractor vs the double build on the CSAIL scans;
-#                 its Cortex-M3 build: no float symbol, size, stack (docs/fixed-point.md)
+#   make fixed-compare / fixed-m3 / fixed-m3-bench   the fixed-point extractor vs the double build on
+#                 the CSAIL scans; its Cortex-M3 build (no float symbol, size, stack; instructions) (docs/fixed-point.md)
 # BUILD and VENV may be overridden (parallel work in one tree: `make test-c BUILD=build/mine`).
 
 BUILD ?= build
@@ -221,6 +221,36 @@ fixed-m3: $(patsubst %.c,$(FIXED_DIR)/m3-O2/%.o,$(FX_M3_SRC)) $(patsubst %.c,$(F
           $(patsubst %.c,$(FIXED_DIR)/m3-f1-float/%.o,$(FX_M3_FLOAT_SRC))
 	@FX_NM=$(ARM_PREFIX)nm FX_SIZE=$(ARM_PREFIX)size FX_GCC=$(ARM_PREFIX)gcc \
 	    sh tools/fixed/check_m3.sh $(FIXED_DIR) "$(FX_M3_FLOAT_SRC)" $(FX_M3_SRC)
+
+# instructions per scan of both extractors on a Cortex-M3 under QEMU (docs/fixed-point.md); the
+# scans come from $(CSAIL_CLF) through the host package's reader ($(PY), PYTHONPATH=host); the
+# plugin's rule is in tests/target/target.mk (made from the recipe, as bench-reloc does)
+FX_BENCH_DIR := $(FIXED_DIR)/m3-bench
+FX_BENCH_SRC := $(CORE_SRC) tools/fixed/bench_m3.c
+FX_BENCH_OBJ := $(patsubst %.c,$(FX_BENCH_DIR)/obj/%.o,$(FX_BENCH_SRC)) $(FX_BENCH_DIR)/obj/qemu_startup.o
+$(FX_BENCH_DIR)/scans.h: tools/fixed/gen_m3_scans.py
+	@mkdir -p $(dir $@)
+	$(SAY) "  GEN $@"
+	$(Q)PYTHONPATH=host $(PY) tools/fixed/gen_m3_scans.py $(CSAIL_CLF) $@ --stride 20
+$(FX_BENCH_DIR)/obj/tools/fixed/bench_m3.o: $(FX_BENCH_DIR)/scans.h
+$(FX_BENCH_DIR)/obj/%.o: %.c
+	@mkdir -p $(dir $@)
+	$(SAY) "  CC  $@"
+	$(Q)$(ARM_PREFIX)gcc $(WARN) -mcpu=cortex-m3 -mthumb -mfloat-abi=soft -include firmware/ports/stm32f1/f1_caps.h \
+	    -Os -g -ffunction-sections -fdata-sections -fno-common $(INC) -Itests/target \
+	    -DBENCH_SCANS_H='"$(abspath $(FX_BENCH_DIR)/scans.h)"' -MMD -MP -c $< -o $@
+$(FX_BENCH_DIR)/obj/qemu_startup.o: tests/target/qemu_startup.s
+	@mkdir -p $(dir $@)
+	$(Q)$(ARM_PREFIX)gcc -mcpu=cortex-m3 -mthumb -mfloat-abi=soft -c $< -o $@
+$(FX_BENCH_DIR)/bench_m3.elf: $(FX_BENCH_OBJ) tests/target/qemu_lm3s6965.ld
+	$(SAY) "  LD  $@"
+	$(Q)$(ARM_PREFIX)gcc -mcpu=cortex-m3 -mthumb -mfloat-abi=soft -nostartfiles --specs=nano.specs -Wl,--gc-sections \
+	    -Ltests/target -Tqemu_lm3s6965.ld -o $@ $(FX_BENCH_OBJ) -lm
+.PHONY: fixed-m3-bench
+fixed-m3-bench: $(FX_BENCH_DIR)/bench_m3.elf
+	@$(MAKE) --no-print-directory $(TGT_PLUGIN) BUILD=$(BUILD)
+	@python3 tools/fixed/m3_insns.py --elf $(FX_BENCH_DIR)/bench_m3.elf --plugin $(TGT_PLUGIN) \
+	    --nm $(ARM_PREFIX)nm --out docs/results/fixed-m3-insns.md
 
 # --- soak (issue 15 item 6, docs/reliability.md "Soak"): the core for SOAK_CYCLES cycles against
 # its own plant with faults mixed in (tools/soak/soak.c), then one SIL run under valgrind memcheck

@@ -53,11 +53,14 @@ def main() -> None:
     tab = [rnd(sin(k * p / 256) * 2**31) for k in range(129)]
     print("/* round(sin(k pi / 256) * 2^31), k = 0..128 (tools/fixed/gen_tables.py) */")
     for i in range(0, 129, 8):
-        print("    " + ", ".join(f"{v}u" for v in tab[i:i + 8]) + ",")
+        print("    " + ", ".join(f"{v}u" for v in tab[i : i + 8]) + ",")
     print("/* round(atan(2^-i) / (2 pi) * 2^40), i = 0..35 (tools/fixed/gen_tables.py) */")
-    at = [rnd((p / 4 if i == 0 else atan_small(Decimal(2) ** -i)) / (2 * p) * 2**40) for i in range(36)]
+    at = [
+        rnd((p / 4 if i == 0 else atan_small(Decimal(2) ** -i)) / (2 * p) * 2**40)
+        for i in range(36)
+    ]
     for i in range(0, 36, 4):
-        print("    " + ", ".join(f"{v}" for v in at[i:i + 4]) + ",")
+        print("    " + ", ".join(f"{v}" for v in at[i : i + 4]) + ",")
     print(f"/* 2 pi * 2^28 = {rnd(2 * p * 2**28)} */")
 
 

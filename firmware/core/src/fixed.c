@@ -173,14 +173,15 @@ int64_t lloc_fx_div64(int64_t a, int64_t b, unsigned frac, lloc_fx_stats_t *st)
 
 /* ---- 128-bit integers ---------------------------------------------------------------------- */
 
-
 /* In-place operations on the two words of a 128-bit value: the arithmetic below is written with
  * them instead of calls that return structures, so that it needs a few registers and no
  * temporaries on the stack (the fixed-point extractor's deepest call chain runs through here). */
 static inline void prv_w_neg(uint64_t *hi, uint64_t *lo)
 {
-    *lo = ~*lo + 1u;
-    *hi = ~*hi + (*lo == 0u ? 1u : 0u);
+    /* -(hi 2^64 + lo) = (~hi + [lo == 0]) 2^64 + (2^64 - lo) */
+    const uint64_t carry = *lo == 0u ? 1u : 0u;
+    *lo = (uint64_t)0u - *lo;
+    *hi = ~*hi + carry;
 }
 
 static inline void prv_w_inc(uint64_t *hi, uint64_t *lo)
@@ -231,7 +232,11 @@ static inline uint64_t prv_w_bit(uint64_t hi, uint64_t lo, unsigned k)
     if (k < 64u) {
         return (lo >> k) & (uint64_t)1u;
     }
-    return k < 128u ? (hi >> (k - 64u)) & (uint64_t)1u : (uint64_t)0u;
+    if (k >= 128u) {
+        return 0u;
+    }
+    const unsigned kh = k - 64u;
+    return (hi >> kh) & (uint64_t)1u;
 }
 
 static inline bool prv_w_ge(uint64_t ahi, uint64_t alo, uint64_t bhi, uint64_t blo)
