@@ -107,7 +107,13 @@ DEVIATIONS = {
              "counts converted to `lloc_real_t` (`(lloc_real_t)(n_beams - 1u)`, < 2^24, exact); "
              "SLCAN/config digits (`(uint8_t)(d - '0')` after a range check); a byte offset "
              "`(size_t)(4u * i)` in map_store.c (i < LLOC_MAP_ROW_N), widened explicitly for "
-             "clang-tidy's bugprone-implicit-widening-of-multiplication-result."),
+             "clang-tidy's bugprone-implicit-widening-of-multiplication-result. In the fixed-point "
+             "code (fixed.c, lines_fx.c, docs/fixed-point.md): squares of 64-bit coordinate "
+             "differences, non-negative and below 2^63 by the documented bounds, taken as "
+             "`(uint64_t)(dx * dx)` so that their sum cannot overflow; the two's-complement "
+             "helpers that spell out signed shifts (`(int64_t)((uint64_t)v >> s)` for v >= 0, "
+             "`-(int64_t)(~u) - 1`); shift counts and beam counts below 64 and 722 converted to "
+             "the other operand's type."),
     "12.2": (ALL,
              "Flag and bit masks `1u << n` with n < 32 (`LLOC_LOC_F_*`, `1u << (i % 32u)`): the "
              "left operand is `unsigned int`, 32 bits on every target (gcc x86-64, Cortex-M3/M4). "
