@@ -24,8 +24,8 @@
  * an end point beyond 131 m): such a set is dropped like a non-finite fit of the float build,
  * counted in the lloc_fx_stats_t and reported as LLOC_ERR_OVERFLOW; never wrapped.
  *
- * Memory: lloc_lines_fx_work_t is 10 B per beam + 0.5 kB (no direction table: lloc_fx_sincos is a
- * table lookup and four products, cheaper than the float build's table is worth).
+ * Memory: lloc_lines_fx_work_t is 10 B per beam + 0.35 kB (3964 B at 361 beams; no direction table:
+ * lloc_fx_sincos is a table lookup and a few products).
  */
 #ifndef LINELOC_LINES_FX_H
 #define LINELOC_LINES_FX_H
