@@ -1,0 +1,887 @@
+/* Fixed-point arithmetic (fixed.h): saturating operations with counters, 128-bit integers,
+ * integer square roots, sin/cos from a quarter-wave table, CORDIC atan2, and the 62-bit
+ * mantissa/exponent number. Integers only. Accuracy and the choices: docs/fixed-point.md. */
+#include "lineloc/fixed.h"
+
+/* ---- counters ------------------------------------------------------------------------------ */
+
+void lloc_fx_stats_reset(lloc_fx_stats_t *st)
+{
+    st->n_overflow = 0u;
+    st->n_div_zero = 0u;
+}
+
+lloc_status_t lloc_fx_stats_status(const lloc_fx_stats_t *st)
+{
+    if (st == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    return (st->n_overflow == 0u && st->n_div_zero == 0u) ? LLOC_OK : LLOC_ERR_OVERFLOW;
+}
+
+static void prv_overflow(lloc_fx_stats_t *st)
+{
+    if (st->n_overflow < UINT32_MAX) {
+        st->n_overflow++;
+    }
+}
+
+static void prv_div_zero(lloc_fx_stats_t *st)
+{
+    if (st->n_div_zero < UINT32_MAX) {
+        st->n_div_zero++;
+    }
+}
+
+/* ---- two's complement without implementation-defined conversions --------------------------- */
+
+/* The int64 whose two's-complement bits are u (C leaves the conversion of values >= 2^63 to the
+ * implementation; this spells it out). */
+static int64_t prv_u64_to_i64(uint64_t u)
+{
+    if (u <= (uint64_t)LLOC_FX_I64_MAX) {
+        return (int64_t)u;
+    }
+    return -(int64_t)(~u) - 1;  /* ~u <= LLOC_FX_I64_MAX */
+}
+
+static uint64_t prv_i64_to_u64(int64_t v) { return (uint64_t)v; }  /* defined: modulo 2^64 */
+
+/* |v| as uint64, exact for LLOC_FX_I64_MIN */
+static uint64_t prv_abs64(int64_t v) { return v < 0 ? (uint64_t)0 - (uint64_t)v : (uint64_t)v; }
+
+static int32_t prv_u32_to_i32(uint32_t u)
+{
+    if (u <= (uint32_t)INT32_MAX) {
+        return (int32_t)u;
+    }
+    return -(int32_t)(~u) - 1;
+}
+
+/* ---- saturating 32/64-bit arithmetic ------------------------------------------------------- */
+
+int32_t lloc_fx_sat32(int64_t v, lloc_fx_stats_t *st)
+{
+    if (v > (int64_t)INT32_MAX) {
+        prv_overflow(st);
+        return INT32_MAX;
+    }
+    if (v < (int64_t)INT32_MIN) {
+        prv_overflow(st);
+        return INT32_MIN;
+    }
+    return (int32_t)v;
+}
+
+int32_t lloc_fx_add32(int32_t a, int32_t b, lloc_fx_stats_t *st) { return lloc_fx_sat32((int64_t)a + (int64_t)b, st); }
+int32_t lloc_fx_sub32(int32_t a, int32_t b, lloc_fx_stats_t *st) { return lloc_fx_sat32((int64_t)a - (int64_t)b, st); }
+
+int64_t lloc_fx_asr64(int64_t v, unsigned s)
+{
+    if (s >= 64u) {
+        return v < 0 ? -1 : 0;
+    }
+    if (v >= 0) {
+        return (int64_t)((uint64_t)v >> s);
+    }
+    /* floor(v / 2^s) = ~(~v >> s) for negative v; ~v = -v - 1 >= 0 */
+    const uint64_t w = ~prv_i64_to_u64(v);
+    return prv_u64_to_i64(~(w >> s));
+}
+
+int64_t lloc_fx_rshr64(int64_t v, unsigned s)
+{
+    if (s == 0u) {
+        return v;
+    }
+    if (s >= 64u) {
+        return 0;
+    }
+    /* round half away from zero on the magnitude */
+    const uint64_t m = prv_abs64(v);
+    const unsigned s1 = s - 1u;
+    const uint64_t r = (m >> s) + ((m >> s1) & (uint64_t)1u);
+    return v < 0 ? -(int64_t)r : (int64_t)r;  /* r <= 2^63 >> 1 + 1: fits */
+}
+
+int64_t lloc_fx_shl64(int64_t v, unsigned s, lloc_fx_stats_t *st)
+{
+    if (v == 0) {
+        return 0;
+    }
+    const uint64_t m = prv_abs64(v);
+    const uint64_t lim = v < 0 ? (uint64_t)1u << 63 : (uint64_t)LLOC_FX_I64_MAX;  /* largest magnitude */
+    if (s >= 64u || m > (lim >> s)) {
+        prv_overflow(st);
+        return v < 0 ? LLOC_FX_I64_MIN : LLOC_FX_I64_MAX;
+    }
+    const uint64_t r = m << s;
+    return v < 0 ? prv_u64_to_i64((uint64_t)0u - r) : (int64_t)r;
+}
+
+int32_t lloc_fx_mul32(int32_t a, int32_t b, unsigned frac, lloc_fx_stats_t *st)
+{
+    return lloc_fx_sat32(lloc_fx_rshr64((int64_t)a * (int64_t)b, frac), st);
+}
+
+int32_t lloc_fx_div32(int32_t a, int32_t b, unsigned frac, lloc_fx_stats_t *st)
+{
+    if (b == 0) {
+        prv_div_zero(st);
+        return a > 0 ? INT32_MAX : (a < 0 ? INT32_MIN : 0);
+    }
+    const int64_t num = lloc_fx_shl64((int64_t)a, frac > 31u ? 31u : frac, st);
+    const uint64_t un = prv_abs64(num);
+    const uint64_t ud = prv_abs64((int64_t)b);
+    const uint64_t q = (un + ud / 2u) / ud;  /* un <= 2^62, no wrap */
+    const bool neg = (a < 0) != (b < 0);
+    return lloc_fx_sat32(neg ? -(int64_t)q : (int64_t)q, st);
+}
+
+int64_t lloc_fx_add64(int64_t a, int64_t b, lloc_fx_stats_t *st)
+{
+    if ((b > 0 && a > LLOC_FX_I64_MAX - b) || (b < 0 && a < LLOC_FX_I64_MIN - b)) {
+        prv_overflow(st);
+        return b > 0 ? LLOC_FX_I64_MAX : LLOC_FX_I64_MIN;
+    }
+    return a + b;
+}
+
+int64_t lloc_fx_sub64(int64_t a, int64_t b, lloc_fx_stats_t *st)
+{
+    if ((b < 0 && a > LLOC_FX_I64_MAX + b) || (b > 0 && a < LLOC_FX_I64_MIN + b)) {
+        prv_overflow(st);
+        return b < 0 ? LLOC_FX_I64_MAX : LLOC_FX_I64_MIN;
+    }
+    return a - b;
+}
+
+int64_t lloc_fx_mul64(int64_t a, int64_t b, unsigned frac, lloc_fx_stats_t *st)
+{
+    return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(a, b), frac), st);
+}
+
+int64_t lloc_fx_div64(int64_t a, int64_t b, unsigned frac, lloc_fx_stats_t *st)
+{
+    if (b == 0) {
+        prv_div_zero(st);
+        return a > 0 ? LLOC_FX_I64_MAX : (a < 0 ? LLOC_FX_I64_MIN : 0);
+    }
+    const lloc_fx_i128_t num = lloc_fx_i128_shl(lloc_fx_i128_from_i64(a), frac > 63u ? 63u : frac, st);
+    return lloc_fx_i128_to_i64(lloc_fx_i128_div_round(num, lloc_fx_i128_from_i64(b), st), st);
+}
+
+/* ---- 128-bit integers ---------------------------------------------------------------------- */
+
+/* In-place operations on the two words of a 128-bit value: the arithmetic below is written with
+ * them instead of calls that return structures, so that it needs a few registers and no
+ * temporaries on the stack (the fixed-point extractor's deepest call chain runs through here). */
+static inline void prv_w_neg(uint64_t *hi, uint64_t *lo)
+{
+    /* -(hi 2^64 + lo) = (~hi + [lo == 0]) 2^64 + (2^64 - lo) */
+    const uint64_t carry = *lo == 0u ? 1u : 0u;
+    *lo = (uint64_t)0u - *lo;
+    *hi = ~*hi + carry;
+}
+
+static inline void prv_w_inc(uint64_t *hi, uint64_t *lo)
+{
+    (*lo)++;
+    if (*lo == 0u) {
+        (*hi)++;
+    }
+}
+
+static inline void prv_w_shr(uint64_t *hi, uint64_t *lo, unsigned s)
+{
+    if (s == 0u) {
+        return;
+    }
+    if (s >= 128u) {
+        *hi = 0u;
+        *lo = 0u;
+    } else if (s >= 64u) {
+        *lo = *hi >> (s - 64u);
+        *hi = 0u;
+    } else {
+        *lo = (*lo >> s) | (*hi << (64u - s));
+        *hi >>= s;
+    }
+}
+
+static inline void prv_w_shl(uint64_t *hi, uint64_t *lo, unsigned s)
+{
+    if (s == 0u) {
+        return;
+    }
+    if (s >= 128u) {
+        *hi = 0u;
+        *lo = 0u;
+    } else if (s >= 64u) {
+        *hi = *lo << (s - 64u);
+        *lo = 0u;
+    } else {
+        *hi = (*hi << s) | (*lo >> (64u - s));
+        *lo <<= s;
+    }
+}
+
+/* bit k of the value (0 beyond 127) */
+static inline uint64_t prv_w_bit(uint64_t hi, uint64_t lo, unsigned k)
+{
+    if (k < 64u) {
+        return (lo >> k) & (uint64_t)1u;
+    }
+    if (k >= 128u) {
+        return 0u;
+    }
+    const unsigned kh = k - 64u;
+    return (hi >> kh) & (uint64_t)1u;
+}
+
+static inline bool prv_w_ge(uint64_t ahi, uint64_t alo, uint64_t bhi, uint64_t blo)
+{
+    return ahi > bhi || (ahi == bhi && alo >= blo);
+}
+
+static inline void prv_w_sub(uint64_t *ahi, uint64_t *alo, uint64_t bhi, uint64_t blo)
+{
+    const uint64_t borrow = *alo < blo ? 1u : 0u;
+    *alo -= blo;
+    *ahi -= bhi + borrow;
+}
+
+lloc_fx_i128_t lloc_fx_i128_mul_i128_i64(lloc_fx_i128_t a, int64_t b, lloc_fx_stats_t *st)
+{
+    const bool neg = lloc_fx_i128_is_neg(a) != (b < 0);
+    const lloc_fx_i128_t ma = lloc_fx_i128_abs(a);
+    const uint64_t mb = prv_abs64(b);
+    const lloc_fx_i128_t p0 = lloc_fx_u128_mul_u64(ma.lo, mb);
+    const lloc_fx_i128_t p1 = lloc_fx_u128_mul_u64(ma.hi, mb);  /* weight 2^64 */
+    const uint64_t hi = p0.hi + p1.lo;
+    const bool carry = hi < p0.hi;
+    const uint64_t lim = (uint64_t)1u << 63;  /* magnitude limit of the high word */
+    if (p1.hi != 0u || carry || hi > lim || (hi == lim && (!neg || p0.lo != 0u))) {
+        prv_overflow(st);
+        return neg ? lloc_fx_i128_make(lim, 0u) : lloc_fx_i128_make(lim - 1u, UINT64_MAX);
+    }
+    const lloc_fx_i128_t m = lloc_fx_i128_make(hi, p0.lo);
+    return neg ? lloc_fx_i128_neg(m) : m;
+}
+
+lloc_fx_i128_t lloc_fx_i128_asr(lloc_fx_i128_t a, unsigned s)
+{
+    if (!lloc_fx_i128_is_neg(a)) {
+        return lloc_fx_u128_shr(a, s);
+    }
+    /* floor for negative a: ~(~a >> s) */
+    const lloc_fx_i128_t w = lloc_fx_u128_shr(lloc_fx_i128_make(~a.hi, ~a.lo), s);
+    return lloc_fx_i128_make(~w.hi, ~w.lo);
+}
+
+lloc_fx_i128_t lloc_fx_i128_rshr(lloc_fx_i128_t a, unsigned s)
+{
+    if (s == 0u) {
+        return a;
+    }
+    uint64_t hi = a.hi;
+    uint64_t lo = a.lo;
+    const bool neg = (hi >> 63) != 0u;
+    if (neg) {
+        prv_w_neg(&hi, &lo);  /* the magnitude (2^127 for the most negative value) */
+    }
+    const uint64_t half = prv_w_bit(hi, lo, s - 1u);
+    prv_w_shr(&hi, &lo, s);
+    if (half != 0u) {
+        prv_w_inc(&hi, &lo);
+    }
+    if (neg) {
+        prv_w_neg(&hi, &lo);
+    }
+    return lloc_fx_i128_make(hi, lo);
+}
+
+unsigned lloc_fx_u64_bitlen(uint64_t a)
+{
+    unsigned n = 0u;
+#if defined(__GNUC__)
+    if (a != 0u) {
+        n = 64u - (unsigned)__builtin_clzll(a);
+    }
+#else
+    while (a != 0u) {
+        a >>= 1;
+        n++;
+    }
+#endif
+    return n;
+}
+
+unsigned lloc_fx_u128_bitlen(lloc_fx_i128_t a)
+{
+    return a.hi != 0u ? 64u + lloc_fx_u64_bitlen(a.hi) : lloc_fx_u64_bitlen(a.lo);
+}
+
+lloc_fx_i128_t lloc_fx_i128_shl(lloc_fx_i128_t a, unsigned s, lloc_fx_stats_t *st)
+{
+    const bool neg = lloc_fx_i128_is_neg(a);
+    const lloc_fx_i128_t m = lloc_fx_i128_abs(a);
+    const unsigned bl = lloc_fx_u128_bitlen(m);
+    if (bl == 0u || s == 0u) {
+        return a;
+    }
+    if (bl + s > 127u) {
+        prv_overflow(st);
+        return neg ? lloc_fx_i128_make((uint64_t)1u << 63, 0u) : lloc_fx_i128_make(((uint64_t)1u << 63) - 1u, UINT64_MAX);
+    }
+    const lloc_fx_i128_t r = lloc_fx_u128_shl(m, s);
+    return neg ? lloc_fx_i128_neg(r) : r;
+}
+
+lloc_fx_i128_t lloc_fx_u128_div(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_i128_t *rem)
+{
+    if (b.hi == 0u && b.lo == 0u) {
+        if (rem != NULL) {
+            *rem = a;
+        }
+        return lloc_fx_i128_make(UINT64_MAX, UINT64_MAX);
+    }
+    if (a.hi == 0u && b.hi == 0u) {  /* the common case: one native division */
+        if (rem != NULL) {
+            *rem = lloc_fx_i128_make(0u, a.lo % b.lo);
+        }
+        return lloc_fx_i128_make(0u, a.lo / b.lo);
+    }
+    /* shift and subtract, from the quotient's top bit */
+    uint64_t qhi = 0u;
+    uint64_t qlo = 0u;
+    uint64_t rhi = a.hi;
+    uint64_t rlo = a.lo;
+    const unsigned la = lloc_fx_u128_bitlen(a);
+    const unsigned lb = lloc_fx_u128_bitlen(b);
+    if (la >= lb) {
+        unsigned k = la - lb;
+        uint64_t dhi = b.hi;
+        uint64_t dlo = b.lo;
+        prv_w_shl(&dhi, &dlo, k);
+        for (;;) {
+            prv_w_shl(&qhi, &qlo, 1u);
+            if (prv_w_ge(rhi, rlo, dhi, dlo)) {
+                prv_w_sub(&rhi, &rlo, dhi, dlo);
+                qlo |= 1u;
+            }
+            if (k == 0u) {
+                break;
+            }
+            k--;
+            prv_w_shr(&dhi, &dlo, 1u);
+        }
+    }
+    if (rem != NULL) {
+        *rem = lloc_fx_i128_make(rhi, rlo);
+    }
+    return lloc_fx_i128_make(qhi, qlo);
+}
+
+lloc_fx_i128_t lloc_fx_i128_div_round(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_stats_t *st)
+{
+    const bool na = (a.hi >> 63) != 0u;
+    const bool nb = (b.hi >> 63) != 0u;
+    const uint64_t top = (uint64_t)1u << 63;
+    if (b.hi == 0u && b.lo == 0u) {
+        prv_div_zero(st);
+        if (a.hi == 0u && a.lo == 0u) {
+            return a;
+        }
+        return na ? lloc_fx_i128_make(top, 0u) : lloc_fx_i128_make(top - 1u, UINT64_MAX);
+    }
+    lloc_fx_i128_t ma = a;
+    lloc_fx_i128_t mb = b;
+    if (na) {
+        prv_w_neg(&ma.hi, &ma.lo);
+    }
+    if (nb) {
+        prv_w_neg(&mb.hi, &mb.lo);
+    }
+    lloc_fx_i128_t r;
+    lloc_fx_i128_t q = lloc_fx_u128_div(ma, mb, &r);
+    /* round half away from zero: 2 r >= |b|, i.e. r >= |b| - r */
+    uint64_t dhi = mb.hi;
+    uint64_t dlo = mb.lo;
+    prv_w_sub(&dhi, &dlo, r.hi, r.lo);
+    if (prv_w_ge(r.hi, r.lo, dhi, dlo)) {
+        prv_w_inc(&q.hi, &q.lo);
+    }
+    const bool neg = na != nb;
+    if ((q.hi >> 63) != 0u && !(neg && q.hi == top && q.lo == 0u)) {
+        prv_overflow(st);  /* |q| >= 2^127: only -2^127 is representable */
+        return neg ? lloc_fx_i128_make(top, 0u) : lloc_fx_i128_make(top - 1u, UINT64_MAX);
+    }
+    if (neg) {
+        prv_w_neg(&q.hi, &q.lo);
+    }
+    return q;
+}
+
+int64_t lloc_fx_i128_to_i64(lloc_fx_i128_t a, lloc_fx_stats_t *st)
+{
+    const uint64_t ext = (a.lo >> 63) != 0u ? UINT64_MAX : 0u;
+    if (a.hi != ext) {
+        prv_overflow(st);
+        return lloc_fx_i128_is_neg(a) ? LLOC_FX_I64_MIN : LLOC_FX_I64_MAX;
+    }
+    return prv_u64_to_i64(a.lo);
+}
+
+/* ---- square roots -------------------------------------------------------------------------- */
+
+/* Digit by digit, two bits of x per step (the classic restoring method): exact floor. */
+uint32_t lloc_fx_isqrt32(uint32_t x)
+{
+    uint32_t res = 0u;
+    uint32_t bit = (uint32_t)1u << 30;
+    while (bit > x) {
+        bit >>= 2;
+    }
+    while (bit != 0u) {
+        if (x >= res + bit) {
+            x -= res + bit;
+            res = (res >> 1) + bit;
+        } else {
+            res >>= 1;
+        }
+        bit >>= 2;
+    }
+    return res;
+}
+
+uint32_t lloc_fx_isqrt64(uint64_t x)
+{
+    uint64_t res = 0u;
+    uint64_t bit = (uint64_t)1u << 62;
+    while (bit > x) {
+        bit >>= 2;
+    }
+    while (bit != 0u) {
+        if (x >= res + bit) {
+            x -= res + bit;
+            res = (res >> 1) + bit;
+        } else {
+            res >>= 1;
+        }
+        bit >>= 2;
+    }
+    return (uint32_t)res;
+}
+
+uint64_t lloc_fx_isqrt128(lloc_fx_i128_t x)
+{
+    if (x.hi == 0u) {
+        return (uint64_t)lloc_fx_isqrt64(x.lo);
+    }
+    /* the digit-by-digit method of lloc_fx_isqrt64 on two words */
+    uint64_t xhi = x.hi;
+    uint64_t xlo = x.lo;
+    uint64_t rhi = 0u;
+    uint64_t rlo = 0u;
+    uint64_t bhi = 0u;
+    uint64_t blo = 1u;
+    prv_w_shl(&bhi, &blo, (lloc_fx_u128_bitlen(x) - 1u) & ~1u);
+    while (bhi != 0u || blo != 0u) {
+        uint64_t thi = rhi + bhi;  /* t = res + bit */
+        const uint64_t tlo = rlo + blo;
+        thi += tlo < rlo ? 1u : 0u;
+        prv_w_shr(&rhi, &rlo, 1u);
+        if (prv_w_ge(xhi, xlo, thi, tlo)) {
+            prv_w_sub(&xhi, &xlo, thi, tlo);
+            rlo += blo;
+            rhi += bhi + (rlo < blo ? 1u : 0u);
+        }
+        prv_w_shr(&bhi, &blo, 2u);
+    }
+    return rlo;
+}
+
+/* ---- sin, cos ------------------------------------------------------------------------------ */
+
+/* round(sin(k pi / 256) * 2^31), k = 0..128, unsigned Q1.31 (tools/fixed/gen_tables.py;
+ * test_fixed checks them): a table half an output LSB finer than the Q2.30 results */
+static const uint32_t prv_sin_tab[129] = {
+    0u, 26352928u, 52701887u, 79042909u, 105372028u, 131685278u, 157978697u, 184248325u,
+    210490206u, 236700388u, 262874923u, 289009871u, 315101295u, 341145265u, 367137861u, 393075166u,
+    418953276u, 444768294u, 470516330u, 496193509u, 521795963u, 547319836u, 572761285u, 598116479u,
+    623381598u, 648552838u, 673626408u, 698598533u, 723465451u, 748223418u, 772868706u, 797397602u,
+    821806413u, 846091463u, 870249095u, 894275671u, 918167572u, 941921200u, 965532978u, 988999351u,
+    1012316784u, 1035481766u, 1058490808u, 1081340445u, 1104027237u, 1126547765u, 1148898640u, 1171076495u,
+    1193077991u, 1214899813u, 1236538675u, 1257991320u, 1279254516u, 1300325060u, 1321199781u, 1341875533u,
+    1362349204u, 1382617710u, 1402678000u, 1422527051u, 1442161874u, 1461579514u, 1480777044u, 1499751576u,
+    1518500250u, 1537020244u, 1555308768u, 1573363068u, 1591180426u, 1608758157u, 1626093616u, 1643184191u,
+    1660027308u, 1676620432u, 1692961062u, 1709046739u, 1724875040u, 1740443581u, 1755750017u, 1770792044u,
+    1785567396u, 1800073849u, 1814309216u, 1828271356u, 1841958164u, 1855367581u, 1868497586u, 1881346202u,
+    1893911494u, 1906191570u, 1918184581u, 1929888720u, 1941302225u, 1952423377u, 1963250501u, 1973781967u,
+    1984016189u, 1993951625u, 2003586779u, 2012920201u, 2021950484u, 2030676269u, 2039096241u, 2047209133u,
+    2055013723u, 2062508835u, 2069693342u, 2076566160u, 2083126254u, 2089372638u, 2095304370u, 2100920556u,
+    2106220352u, 2111202959u, 2115867626u, 2120213651u, 2124240380u, 2127947206u, 2131333572u, 2134398966u,
+    2137142927u, 2139565043u, 2141664948u, 2143442326u, 2144896910u, 2146028480u, 2146836866u, 2147321946u,
+    2147483648u,
+/* round(atan(2^-i) / (2 pi) * 2^40), i = 0..35 (tools/fixed/gen_tables.py) */
+};
+
+#define PRV_TWO_PI_Q28 1686629713  /* round(2 pi * 2^28) */
+
+/* round(v / k) for k > 0 */
+static int64_t prv_div_round(int64_t v, int64_t k)
+{
+    return v >= 0 ? (v + k / 2) / k : -((-v + k / 2) / k);
+}
+
+static int32_t prv_clamp_unit(int64_t v)
+{
+    if (v > (int64_t)LLOC_Q30_ONE) {
+        return LLOC_Q30_ONE;
+    }
+    if (v < -(int64_t)LLOC_Q30_ONE) {
+        return -LLOC_Q30_ONE;
+    }
+    return (int32_t)v;
+}
+
+void lloc_fx_sincos(lloc_bam32_t a, lloc_q2_30_t *s, lloc_q2_30_t *c)
+{
+    const uint32_t u = (uint32_t)a;              /* the angle as 0 .. 2^32 - 1 (one turn) */
+    const uint32_t quad = u >> 30;               /* quadrant */
+    const uint32_t r = u & 0x3FFFFFFFu;          /* angle within it: 2^30 = pi/2 */
+    const uint32_t k = (r + ((uint32_t)1u << 22)) >> 23;  /* nearest node, 0..128 (pi/256 apart) */
+    const int64_t du = (int64_t)r - (int64_t)(k << 23);   /* [-2^22, 2^22] units of 2^-32 turn */
+    /* the offset d in rad, Q36: du * 2 pi / 2^32 = du * (2 pi 2^28) / 2^24 in Q36 */
+    const int64_t d = lloc_fx_rshr64(du * (int64_t)PRV_TWO_PI_Q28, 24u);  /* |d| <= pi/512: < 2^28.7 */
+    const int64_t d2 = lloc_fx_rshr64(d * d, 36u);
+    const int64_t d3 = lloc_fx_rshr64(d2 * d, 36u);
+    const int64_t d4 = lloc_fx_rshr64(d2 * d2, 36u);
+    const int64_t sk = (int64_t)prv_sin_tab[k];           /* Q31 */
+    const int64_t ck = (int64_t)prv_sin_tab[128u - k];
+    /* sin(x + d) = S (1 - d^2/2 + d^4/24) + C (d - d^3/6), cos(x + d) = C (...) - S (...), in Q36;
+     * a Q31 times a Q36 is a Q67 (below 2^60) */
+    const int64_t even_s = sk * 32 - lloc_fx_rshr64(sk * d2, 32u) + prv_div_round(lloc_fx_rshr64(sk * d4, 31u), 24);
+    const int64_t even_c = ck * 32 - lloc_fx_rshr64(ck * d2, 32u) + prv_div_round(lloc_fx_rshr64(ck * d4, 31u), 24);
+    const int64_t odd_s = lloc_fx_rshr64(sk * d, 31u) - prv_div_round(lloc_fx_rshr64(sk * d3, 31u), 6);
+    const int64_t odd_c = lloc_fx_rshr64(ck * d, 31u) - prv_div_round(lloc_fx_rshr64(ck * d3, 31u), 6);
+    const int32_t sv = prv_clamp_unit(lloc_fx_rshr64(even_s + odd_c, 6u));
+    const int32_t cv = prv_clamp_unit(lloc_fx_rshr64(even_c - odd_s, 6u));
+    switch (quad) {
+    case 0u:
+        *s = sv;
+        *c = cv;
+        break;
+    case 1u:
+        *s = cv;
+        *c = -sv;
+        break;
+    case 2u:
+        *s = -sv;
+        *c = -cv;
+        break;
+    default:
+        *s = -cv;
+        *c = sv;
+        break;
+    }
+}
+
+/* ---- atan2 --------------------------------------------------------------------------------- */
+
+/* round(atan(2^-i) / (2 pi) * 2^40), i = 0..35 (tools/fixed/gen_tables.py) */
+#define PRV_CORDIC_STEPS 36u
+static const int64_t prv_atan_tab[PRV_CORDIC_STEPS] = {
+    137438953472, 81134951838, 42869480287, 21761217566,
+    10922836750, 5466743129, 2734038620, 1367102738,
+    683561799, 341782203, 170891265, 85445653,
+    42722829, 21361415, 10680707, 5340354,
+    2670177, 1335088, 667544, 333772,
+    166886, 83443, 41722, 20861,
+    10430, 5215, 2608, 1304,
+    652, 326, 163, 81,
+    41, 20, 10, 5,
+};
+
+/* atan(y / x) for 0 <= y <= x, x in [2^60, 2^61), in units of 2^-40 turn: CORDIC vectoring. The
+ * residual after 36 steps is below atan(2^-35) (0.02 BAM32 units), the table's rounding below
+ * 18 * 2^-40 turn (0.07 units); x stays below 2^62.3 (gain 1.65 of a vector up to sqrt 2 * 2^61). */
+static int64_t prv_cordic_atan(int64_t x, int64_t y)
+{
+    int64_t z = 0;
+    for (unsigned i = 0u; i < PRV_CORDIC_STEPS; ++i) {
+        const int64_t xs = lloc_fx_asr64(x, i);
+        const int64_t ys = lloc_fx_asr64(y, i);
+        if (y >= 0) {
+            x += ys;
+            y -= xs;
+            z += prv_atan_tab[i];
+        } else {
+            x -= ys;
+            y += xs;
+            z -= prv_atan_tab[i];
+        }
+    }
+    return z;
+}
+
+lloc_bam32_t lloc_fx_atan2(int64_t y, int64_t x)
+{
+    uint64_t ux = prv_abs64(x);
+    uint64_t uy = prv_abs64(y);
+    if (ux == 0u && uy == 0u) {
+        return 0;
+    }
+    /* first octant: the larger magnitude is the x of the CORDIC, scaled into [2^60, 2^61) */
+    const bool swap = uy > ux;
+    const uint64_t big = swap ? uy : ux;
+    const uint64_t small = swap ? ux : uy;
+    const unsigned bl = lloc_fx_u64_bitlen(big);
+    uint64_t bx;
+    uint64_t by;
+    if (bl <= 61u) {
+        const unsigned sh = 61u - bl;
+        bx = big << sh;
+        by = small << sh;
+    } else {  /* at most 3 bits off; rounding keeps the ratio to 2^-60 */
+        const unsigned sh = bl - 61u;
+        const unsigned sh1 = sh - 1u;
+        bx = (big >> sh) + ((big >> sh1) & (uint64_t)1u);
+        by = (small >> sh) + ((small >> sh1) & (uint64_t)1u);
+        if (bx > ((uint64_t)1u << 61)) {
+            bx = (uint64_t)1u << 61;
+        }
+        by = by > bx ? bx : by;
+    }
+    ux = bx;
+    uy = by;
+    int64_t t = prv_cordic_atan((int64_t)ux, (int64_t)uy);  /* [0, 2^37]: 0 .. pi/4 */
+    const int64_t quarter = (int64_t)274877906944;            /* pi/2 in 2^-40 turn: 2^38 */
+    if (swap) {
+        t = quarter - t;
+    }
+    /* quadrant from the signs: [0, pi/2] -> (-pi, pi] */
+    if (x < 0) {
+        t = 2 * quarter - t;
+    }
+    if (y < 0) {
+        t = -t;
+    }
+    /* to BAM32, modulo one turn (+pi becomes -2^31) */
+    return lloc_fx_bam32_from_i64(lloc_fx_rshr64(t, 8u));
+}
+
+lloc_bam32_t lloc_fx_angle_add(lloc_bam32_t a, lloc_bam32_t b)
+{
+    return prv_u32_to_i32((uint32_t)a + (uint32_t)b);
+}
+
+lloc_bam32_t lloc_fx_angle_sub(lloc_bam32_t a, lloc_bam32_t b)
+{
+    return prv_u32_to_i32((uint32_t)a - (uint32_t)b);
+}
+
+lloc_bam32_t lloc_fx_bam32_from_i64(int64_t units)
+{
+    return prv_u32_to_i32((uint32_t)(prv_i64_to_u64(units) & 0xFFFFFFFFu));
+}
+
+/* ---- the 62-bit mantissa number ------------------------------------------------------------ */
+
+#define PRV_XF_MBITS 62u                          /* |m| in [2^61, 2^62) */
+#define PRV_XF_TOP ((int64_t)0x3FFFFFFFFFFFFFFF)   /* 2^62 - 1 */
+
+/* *r = (-1)^neg (hi 2^64 + lo) 2^e, normalised; saturates beyond the exponent range. */
+static void prv_xf_norm(lloc_fx_xf_t *r, bool neg, uint64_t hi, uint64_t lo, int32_t e, lloc_fx_stats_t *st)
+{
+    const unsigned bl = hi != 0u ? 64u + lloc_fx_u64_bitlen(hi) : lloc_fx_u64_bitlen(lo);
+    if (bl == 0u) {
+        r->m = 0;
+        r->e = 0;
+        return;
+    }
+    int32_t ee = e;
+    if (bl > PRV_XF_MBITS) {
+        const unsigned sh = bl - PRV_XF_MBITS;
+        const uint64_t half = prv_w_bit(hi, lo, sh - 1u);
+        prv_w_shr(&hi, &lo, sh);
+        if (half != 0u) {
+            prv_w_inc(&hi, &lo);
+        }
+        ee += (int32_t)sh;
+        if ((lo >> PRV_XF_MBITS) != 0u) {  /* rounding carried into a new bit */
+            prv_w_shr(&hi, &lo, 1u);
+            ee += 1;
+        }
+    } else {
+        prv_w_shl(&hi, &lo, PRV_XF_MBITS - bl);
+        ee -= (int32_t)(PRV_XF_MBITS - bl);
+    }
+    if (ee > LLOC_FX_XF_EMAX) {
+        if (st != NULL) {
+            prv_overflow(st);
+        }
+        r->m = neg ? -PRV_XF_TOP : PRV_XF_TOP;
+        r->e = LLOC_FX_XF_EMAX;
+        return;
+    }
+    if (ee < -LLOC_FX_XF_EMAX) {
+        r->m = 0;  /* below 2^-3938: zero (no quantity of ours comes near) */
+        r->e = 0;
+        return;
+    }
+    const int64_t m = (int64_t)lo;  /* < 2^62 */
+    r->m = neg ? -m : m;
+    r->e = ee;
+}
+
+void lloc_fx_xf_from_i128(lloc_fx_xf_t *r, lloc_fx_i128_t v, int32_t frac)
+{
+    uint64_t hi = v.hi;
+    uint64_t lo = v.lo;
+    const bool neg = (hi >> 63) != 0u;
+    if (neg) {
+        prv_w_neg(&hi, &lo);  /* the magnitude, unsigned */
+    }
+    prv_xf_norm(r, neg, hi, lo, -frac, NULL);
+}
+
+void lloc_fx_xf_from_i64(lloc_fx_xf_t *r, int64_t v, int32_t frac)
+{
+    prv_xf_norm(r, v < 0, 0u, prv_abs64(v), -frac, NULL);
+}
+
+void lloc_fx_xf_neg(lloc_fx_xf_t *r, const lloc_fx_xf_t *a)
+{
+    r->m = -a->m;
+    r->e = a->e;
+}
+
+void lloc_fx_xf_mul(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, const lloc_fx_xf_t *b, lloc_fx_stats_t *st)
+{
+    const int64_t am = a->m;
+    const int64_t bm = b->m;
+    const int32_t e = a->e + b->e;
+    if (am == 0 || bm == 0) {
+        r->m = 0;
+        r->e = 0;
+        return;
+    }
+    const lloc_fx_i128_t p = lloc_fx_u128_mul_u64(prv_abs64(am), prv_abs64(bm));
+    prv_xf_norm(r, (am < 0) != (bm < 0), p.hi, p.lo, e, st);
+}
+
+void lloc_fx_xf_div(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, const lloc_fx_xf_t *b, lloc_fx_stats_t *st)
+{
+    const int64_t am = a->m;
+    const int64_t bm = b->m;
+    const int32_t e = a->e - b->e - 62;
+    if (bm == 0) {
+        prv_div_zero(st);
+        r->m = am == 0 ? 0 : (am < 0 ? -PRV_XF_TOP : PRV_XF_TOP);
+        r->e = am == 0 ? 0 : LLOC_FX_XF_EMAX;
+        return;
+    }
+    if (am == 0) {
+        r->m = 0;
+        r->e = 0;
+        return;
+    }
+    /* (|ma| 2^62) / |mb| in (2^61, 2^63), bit by bit on one word: the remainder stays below
+     * |mb| < 2^62, so doubling it cannot overflow; rounded to nearest */
+    const uint64_t den = prv_abs64(bm);
+    uint64_t rem = prv_abs64(am);
+    uint64_t q = rem >= den ? 1u : 0u;
+    rem -= q * den;
+    for (unsigned i = 0u; i < 62u; ++i) {
+        rem <<= 1;
+        q <<= 1;
+        if (rem >= den) {
+            rem -= den;
+            q |= 1u;
+        }
+    }
+    if (rem >= den - rem) {
+        q++;  /* q < 2^63: no carry out */
+    }
+    const lloc_fx_i128_t qq = lloc_fx_i128_make(0u, q);
+    prv_xf_norm(r, (am < 0) != (bm < 0), qq.hi, qq.lo, e, st);
+}
+
+void lloc_fx_xf_add(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, const lloc_fx_xf_t *b, lloc_fx_stats_t *st)
+{
+    /* the one with the larger exponent first */
+    const bool swap = a->e < b->e;
+    const int64_t am = swap ? b->m : a->m;
+    const int32_t ae = swap ? b->e : a->e;
+    const int64_t bm = swap ? a->m : b->m;
+    const int32_t be = swap ? a->e : b->e;
+    if (am == 0 || bm == 0) {
+        r->m = am == 0 ? bm : am;
+        r->e = am == 0 ? be : ae;
+        return;
+    }
+    const int32_t diff = ae - be;
+    if (diff > 64) {
+        r->m = am;  /* b is below 2^-3 of a's last bit */
+        r->e = ae;
+        return;
+    }
+    /* the exact sum at b's exponent, |a.m| 2^diff < 2^126, as sign and magnitude on two words */
+    uint64_t hi = 0u;
+    uint64_t lo = prv_abs64(am);
+    prv_w_shl(&hi, &lo, (unsigned)diff);
+    const uint64_t ub = prv_abs64(bm);
+    bool neg = am < 0;
+    if ((am < 0) == (bm < 0)) {
+        lo += ub;
+        hi += lo < ub ? 1u : 0u;
+    } else if (prv_w_ge(hi, lo, 0u, ub)) {
+        prv_w_sub(&hi, &lo, 0u, ub);
+    } else {
+        lo = ub - lo;  /* hi is 0 here */
+        neg = !neg;
+    }
+    prv_xf_norm(r, neg, hi, lo, be, st);
+}
+
+void lloc_fx_xf_sub(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, const lloc_fx_xf_t *b, lloc_fx_stats_t *st)
+{
+    lloc_fx_xf_t nb;
+    lloc_fx_xf_neg(&nb, b);
+    lloc_fx_xf_add(r, a, &nb, st);
+}
+
+void lloc_fx_xf_sqrt(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, lloc_fx_stats_t *st)
+{
+    const int64_t m = a->m;
+    const int32_t e = a->e;
+    if (m <= 0) {
+        if (m < 0) {
+            prv_overflow(st);
+        }
+        r->m = 0;
+        r->e = 0;
+        return;
+    }
+    /* m 2^e = (m 2^L) 2^(e - L) with e - L even and m 2^L < 2^125 */
+    const unsigned l = ((e % 2) != 0) ? 63u : 62u;
+    uint64_t hi = 0u;
+    uint64_t lo = (uint64_t)m;
+    prv_w_shl(&hi, &lo, l);
+    const uint64_t root = lloc_fx_isqrt128(lloc_fx_i128_make(hi, lo));
+    prv_xf_norm(r, false, 0u, root, (e - (int32_t)l) / 2, st);
+}
+
+int64_t lloc_fx_xf_to_q(const lloc_fx_xf_t *a, int32_t frac, lloc_fx_stats_t *st)
+{
+    if (a->m == 0) {
+        return 0;
+    }
+    const int32_t s = a->e + frac;
+    if (s >= 0) {
+        return lloc_fx_shl64(a->m, (unsigned)(s > 64 ? 64 : s), st);
+    }
+    return lloc_fx_rshr64(a->m, (unsigned)(-s > 64 ? 64 : -s));
+}
