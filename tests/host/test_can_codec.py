@@ -1,11 +1,14 @@
-"""The CAN database and its Python codec: DBC sanity, generated C up to date, vectors, frames
-packed by hand from the bit layout, round trips (hypothesis), python-can virtual bus."""
+"""The CAN database and its Python codec: DBC sanity, generated C up to date, vectors, the scaling
+rule (cantools' rounding, which the firmware's integer scaling reproduces: every tie, every raw
+value), frames packed by hand from the bit layout, round trips (hypothesis), python-can virtual
+bus."""
 
 from __future__ import annotations
 
 import argparse
 import itertools
 import math
+import re
 import struct
 import subprocess
 import sys
@@ -21,6 +24,7 @@ from lineloc.links import can as lcan
 
 ROOT = Path(__file__).resolve().parents[2]
 VEC_DIR = ROOT / "tests" / "vectors" / "can"
+SCALE_H = ROOT / "firmware" / "drivers" / "include" / "lineloc" / "lineloc_can_scale.h"
 MESSAGES = ("CameraHeading", "LocalizerPose", "LocalizerPoseCov", "LocalizerStatus",
             "LocalizerIntegrity", "ParamRequest", "ParamResponse", "LocalizerSetPose",
             "LocalizerSetPoseSigma", "LocalizerRelocalize", "LocalizerCommandAck")
@@ -84,54 +88,181 @@ def test_signals_have_units_and_ranges() -> None:
 
 
 def test_generated_c_and_vectors_are_current() -> None:
-    """The committed lineloc_can.{h,c} and tests/vectors/can/ equal a fresh generation."""
+    """The committed lineloc_can.{h,c}, lineloc_can_scale.h and tests/vectors/can/ equal a fresh
+    generation."""
     out = subprocess.run([sys.executable, str(ROOT / "tools" / "gen_can.py"), "--check"],
                          capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
 
 
+def test_generated_c_has_no_double() -> None:
+    """Issue 16: the generated codec packs wire integers only (--no-floating-point-numbers, and
+    gen_can.py removes the physical range checks cantools still writes in double)."""
+    for p in (ROOT / "firmware" / "drivers" / "src" / "lineloc_can.c",
+              ROOT / "firmware" / "drivers" / "include" / "lineloc" / "lineloc_can.h"):
+        text = p.read_text()
+        assert "double" not in text and "math.h" not in text and "_encode(" not in text, p
+
+
 # --- vectors (also read by tests/unit/test_can_msgs.c) ---------------------------------------
 
 
-def _read_vectors(path: Path) -> list[tuple[int, bytes, list[tuple[str, float, int, float]]]]:
-    frames: list[tuple[int, bytes, list[tuple[str, float, int, float]]]] = []
+Sig = tuple[str, float | None, int, float]
+
+
+def _read_vectors(path: Path) -> list[tuple[bool, int, bytes, list[Sig]]]:
+    """(from raw values?, id, data, [(signal, input or None, raw, phys)]) per frame."""
+    frames: list[tuple[bool, int, bytes, list[Sig]]] = []
     for line in path.read_text().splitlines():
-        if line.startswith("frame "):
-            _, _, fid, dlc, hexdata = line.split()
+        if line.startswith(("frame ", "rawframe ")):
+            kind, _, fid, dlc, hexdata = line.split()
             data = bytes.fromhex(hexdata)
             assert len(data) == int(dlc)
-            frames.append((int(fid, 16), data, []))
+            frames.append((kind == "rawframe", int(fid, 16), data, []))
         elif line.startswith("sig "):
             _, name, inp, raw, phys = line.split()
-            frames[-1][2].append((name, float(inp), int(raw), float(phys)))
+            assert (inp == "-") == frames[-1][0]
+            frames[-1][3].append((name, None if inp == "-" else float(inp), int(raw), float(phys)))
     return frames
 
 
-@pytest.mark.parametrize("path", sorted(VEC_DIR.glob("*.txt")), ids=lambda p: p.stem)
+MESSAGE_FILES = sorted(p for p in VEC_DIR.glob("*.txt") if p.stem != "scaling")
+
+
+@pytest.mark.parametrize("path", MESSAGE_FILES, ids=lambda p: p.stem)
 def test_vectors_decode_as_recorded(path: Path) -> None:
     frames = _read_vectors(path)
-    assert len(frames) >= 20
-    for fid, data, sigs in frames:
+    assert sum(not f[0] for f in frames) >= 20 and sum(f[0] for f in frames) >= 4
+    for from_raw, fid, data, sigs in frames:
         name, phys = lcan.decode(fid, data)
         raw = lcan.decode_raw(fid, data)
         m = _msg(name)
         assert [s[0] for s in sigs] == [s.name for s in m.signals]
         for sname, _inp, r, p in sigs:
-            if m.get_signal_by_name(sname).is_float:
+            sig = m.get_signal_by_name(sname)
+            if sig.is_float:
                 assert struct.unpack("<I", struct.pack("<f", raw[sname]))[0] == r
                 assert (math.isnan(p) and math.isnan(phys[sname])) or phys[sname] == p
-            else:
-                assert raw[sname] == r and phys[sname] == p
+                continue
+            assert raw[sname] == r and phys[sname] == p
+            # the firmware's decode (raw / 10^k in single precision) is this double's nearest float
+            k = lcan.signal_scaling(name, sname)[0]
+            assert np.float32(r) / np.float32(10**k) == np.float32(p), (name, sname, r)
+        if from_raw:
+            assert bytes(m.encode(raw, scaling=False, strict=False)) == data
+            continue
         inputs = {s[0]: s[1] for s in sigs}
         assert lcan.encode(name, inputs) == data
+        for sname, inp, r, _p in sigs:
+            if not m.get_signal_by_name(sname).is_float:
+                assert inp is not None and lcan.raw_from_phys(name, sname, inp) == (r, lcan.RAW_OK)
 
 
 def test_vector_files_cover_every_message() -> None:
-    stems = {p.stem for p in VEC_DIR.glob("*.txt")}
+    stems = {p.stem for p in MESSAGE_FILES}
     assert stems == {"camera_heading", "localizer_pose", "localizer_pose_cov", "localizer_status",
                      "localizer_integrity", "param_request", "param_response",
                      "localizer_set_pose", "localizer_set_pose_sigma", "localizer_relocalize",
                      "localizer_command_ack"}
+
+
+# --- the scaling rule (also read by tests/unit/test_can_msgs.c) ------------------------------
+
+
+def test_scaling_vectors() -> None:
+    """tests/vectors/can/scaling.txt: raw_from_phys gives what lloc_can_raw_from_real gives."""
+    counts = {lcan.RAW_OK: 0, lcan.RAW_RANGE: 0, lcan.RAW_NONFINITE: 0}
+    for line in (VEC_DIR / "scaling.txt").read_text().splitlines():
+        if not line.startswith("scale "):
+            continue
+        _, msg, sig, dec, lo, hi, inp, status, raw = line.split()
+        assert lcan.signal_scaling(msg, sig) == (int(dec), int(lo), int(hi))
+        assert float(inp) == np.float32(inp) or math.isnan(float(inp))  # singles: the firmware's
+        assert lcan.raw_from_phys(msg, sig, float(inp)) == (int(raw), status), line
+        counts[status] += 1
+    assert counts[lcan.RAW_OK] >= 100 and counts[lcan.RAW_RANGE] >= 100
+    assert counts[lcan.RAW_NONFINITE] >= 30
+
+
+# one DBC signal per scale 10^-k, to ask cantools itself
+SCALE_SIGNALS = {0: ("LocalizerPose", "Counter"), 1: ("LocalizerIntegrity", "BadTime"),
+                 2: ("LocalizerPoseCov", "CorrXY"), 3: ("LocalizerPose", "PoseX"),
+                 4: ("LocalizerPose", "PoseTheta"), 5: ("CameraHeading", "HeadingVar")}
+
+
+def _tie_q31() -> list[int]:
+    m = re.search(r"#define LINELOC_CAN_TIE_TOWARD_ZERO_Q31 \{([^}]*)\}", SCALE_H.read_text())
+    assert m
+    return [int(x.strip().rstrip("u"), 16) for x in m.group(1).split(",")]
+
+
+def _c_model(v: np.ndarray, k: int) -> np.ndarray:
+    """lloc_can_raw_from_real of can_msgs.c (float build) in NumPy: the single's bits times 10^k
+    rounded in integers, ties to even unless LINELOC_CAN_TIE_TOWARD_ZERO_Q31 says toward zero;
+    unsaturated (capped at 2^40)."""
+    u64 = np.uint64
+    bits = v.astype(np.float32).view(np.uint32).astype(u64)
+    bexp = (bits >> u64(23)) & u64(0xFF)
+    m = np.where(bexp != 0, (bits & u64(0x7FFFFF)) | u64(0x800000), bits & u64(0x7FFFFF))
+    e = np.where(bexp != 0, bexp.astype(np.int64) - 150, -149)
+    t = m * u64(10**k)
+    cap = u64(1 << 40)
+    big = np.minimum(np.where(e > 20, cap, t << np.clip(e, 0, 20).astype(u64)), cap)
+    sh = np.clip(-e, 1, 41).astype(u64)
+    n = t >> sh
+    rem = t & ((u64(1) << sh) - u64(1))
+    half = u64(1) << (sh - u64(1))
+    x = (u64(2) * n + u64(1)) & u64(0xFFFFFFFF)
+    for _ in range(32):
+        x = np.where(x < u64(1 << 31), x << u64(1), x)
+    toward = (n < u64(1 << 31)) & (x > u64(_tie_q31()[k]))
+    tie = np.where(((n & u64(1)) == 0) | toward, n, n + u64(1))
+    small = np.where(rem > half, n + u64(1), np.where(rem < half, n, tie))
+    mag = np.where(e >= 0, big, np.where(-e > 41, u64(0), small)).astype(np.int64)
+    out: np.ndarray = np.where((bits >> u64(31)) != 0, -mag, mag)
+    return out
+
+
+def test_firmware_rounding_is_cantools_at_every_tie() -> None:
+    """The rule the firmware implements (modelled here from its bits) against cantools' double
+    arithmetic, round(v / scale) half to even: every half-LSB tie n + 1/2, |n| < 2^20 (2^17 at
+    1e-5), as its nearest single and two singles on either side; plus cantools itself on a
+    sample. Where cantools' quotient of an exact tie falls below the tie (1e-5 only: its double
+    is 8.2e-17 too large) the rounding goes toward zero, and the model with it."""
+    rng = np.random.default_rng(16)
+    for k, (mname, sname) in SCALE_SIGNALS.items():
+        if k == 0:
+            continue
+        scale = 10.0**-k
+        n = np.arange(-(1 << (17 if k == 5 else 20)), 1 << (17 if k == 5 else 20), dtype=np.int64)
+        v0 = ((n + 0.5) * scale).astype(np.float32)
+        for d in (-2, -1, 0, 1, 2):
+            v = v0
+            for _ in range(abs(d)):
+                v = np.nextafter(v, np.float32(np.inf if d > 0 else -np.inf))
+            want = np.rint(v.astype(np.float64) / float(f"1e-{k}"))
+            got = _c_model(v, k)
+            bad = np.nonzero(got != want.astype(np.int64))[0]
+            assert bad.size == 0, (k, d, v[bad[:3]], got[bad[:3]], want[bad[:3]])
+        # exact single ties j / 2^(k+1), j odd, to 2^31 LSB at 1e-5
+        if k == 5:
+            j = np.arange(1, 1374389, 2, dtype=np.int64)
+            v = np.concatenate([j, -j]).astype(np.float32) / np.float32(64)
+            assert np.array_equal(_c_model(v, k), np.rint(v.astype(np.float64) / 1e-5))
+        sig = _msg(mname).get_signal_by_name(sname)
+        sample = rng.choice(v0, 3000)
+        assert [sig.conversion.numeric_scaled_to_raw(float(x)) for x in sample] == \
+            list(np.rint(sample.astype(np.float64) / float(f"1e-{k}")).astype(np.int64))
+
+
+def test_firmware_decode_is_the_float_nearest_cantools() -> None:
+    """raw / 10^k in single precision (what lloc_can_real_from_raw computes) is the float
+    nearest cantools' raw * scale in double, for every |raw| <= 2^20 and every scale."""
+    raw = np.arange(-(1 << 20), (1 << 20) + 1, dtype=np.int64)
+    for k in range(6):
+        f = raw.astype(np.float32) / np.float32(10**k)
+        d = (raw.astype(np.float64) * float(f"1e-{k}")).astype(np.float32)
+        assert np.array_equal(f.view(np.uint32), d.view(np.uint32)), k
 
 
 # --- frames packed by hand from the bit layout (independent of cantools) ---------------------
@@ -210,8 +341,9 @@ def test_heading_nan_is_the_not_available_marker_and_angles_wrap() -> None:
         4.0 - 2 * math.pi, abs=5e-5)
 
 
-def test_python_rounds_half_lsb_ties_to_even() -> None:
-    """The one place C (round half away from zero) and cantools differ; see docs/protocol/can.md."""
+def test_half_lsb_ties_round_as_cantools() -> None:
+    """Ties go to even, as Python's round (and now the firmware: before issue 16 its C round()
+    went away from zero, 0.125 -> 13); 1e-5 ties with a significand above 1.357 toward zero."""
     base = {"SigmaX": 0, "SigmaY": 0, "SigmaTheta": 0, "CorrXY": 0.0, "CorrXTheta": 0,
             "CorrYTheta": 0, "Counter": 0}
 
@@ -219,9 +351,29 @@ def test_python_rounds_half_lsb_ties_to_even() -> None:
         data = lcan.encode("LocalizerPoseCov", dict(base, CorrXY=v))
         return int(lcan.decode_raw(lcan.ID_POSE_COV, data)["CorrXY"])
 
-    assert corr_raw(0.005) == 0  # C gives 1
-    assert corr_raw(-0.005) == 0  # C gives -1
-    assert corr_raw(0.025) == 2  # C gives 3
+    assert corr_raw(0.005) == 0  # the double 0.005 / 0.01 is exactly 0.5
+    assert corr_raw(-0.005) == 0
+    assert corr_raw(0.025) == 2
+    assert corr_raw(0.125) == 12 and corr_raw(-0.125) == -12 and corr_raw(0.375) == 38
+    assert lcan.raw_from_phys("CameraHeading", "HeadingVar", 0.484375) == (48437, lcan.RAW_OK)
+    assert lcan.raw_from_phys("CameraHeading", "HeadingVar", 0.046875) == (4688, lcan.RAW_OK)
+
+
+def test_range_is_the_rounded_raw_range() -> None:
+    """A value encodes when it rounds into the DBC range (the firmware's rule), not only when it
+    lies inside it: half an LSB outside is the range's end; beyond, CanCodecError."""
+    pose = {"PoseX": 0.0, "PoseY": 0.0, "PoseTheta": 0.0, "Counter": 0}
+    data = lcan.encode("LocalizerPose", dict(pose, PoseX=524.2874))  # cantools' strict: refused
+    assert lcan.decode_raw(lcan.ID_POSE, data)["PoseX"] == 524287
+    with pytest.raises(lcan.CanCodecError, match="does not round into"):
+        lcan.encode("LocalizerPose", dict(pose, PoseX=524.2876))
+    with pytest.raises(lcan.CanCodecError):
+        lcan.encode("LocalizerPose", dict(pose, PoseX=math.nan))
+    assert lcan.raw_from_phys("LocalizerPoseCov", "SigmaX", 9.0) == (4095, lcan.RAW_RANGE)
+    assert lcan.raw_from_phys("LocalizerPoseCov", "CorrXY", -math.inf) == (-100, lcan.RAW_NONFINITE)
+    assert lcan.raw_from_phys("CameraHeading", "HeadingVar", math.nan) == (1, lcan.RAW_NONFINITE)
+    with pytest.raises(lcan.CanCodecError):
+        lcan.signal_scaling("ParamRequest", "ParamValue")
 
 
 # --- refusals --------------------------------------------------------------------------------

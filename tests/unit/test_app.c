@@ -15,6 +15,7 @@
 #include "lineloc/app.h"
 #include "lineloc/config_store.h"
 #include "lineloc/hostlink.h"
+#include "lineloc/can_msgs.h"
 #include "lineloc/lineloc_can.h"
 #include "lineloc/localizer.h"
 #include "lineloc/params.h"
@@ -1769,9 +1770,22 @@ static void test_cmd_relocalize_hostlink(void **state)
 static lloc_hal_can_frame_t can_set_pose(double x, double y, double th, uint8_t seq)
 {
     struct lineloc_can_localizer_set_pose_t m;
-    m.pose_x = lineloc_can_localizer_set_pose_pose_x_encode(x);
-    m.pose_y = lineloc_can_localizer_set_pose_pose_y_encode(y);
-    m.pose_theta = lineloc_can_localizer_set_pose_pose_theta_encode(th);
+    int32_t xr = 0, yr = 0, thr = 0;  /* the host's rounding (lineloc.links.can), in range here */
+    assert_int_equal(lloc_can_raw_from_real((lloc_real_t)x, LINELOC_CAN_LOCALIZER_SET_POSE_POSE_X_DECIMALS,
+                                            LINELOC_CAN_LOCALIZER_SET_POSE_POSE_X_RAW_MIN,
+                                            LINELOC_CAN_LOCALIZER_SET_POSE_POSE_X_RAW_MAX, &xr),
+                     LLOC_OK);
+    assert_int_equal(lloc_can_raw_from_real((lloc_real_t)y, LINELOC_CAN_LOCALIZER_SET_POSE_POSE_Y_DECIMALS,
+                                            LINELOC_CAN_LOCALIZER_SET_POSE_POSE_Y_RAW_MIN,
+                                            LINELOC_CAN_LOCALIZER_SET_POSE_POSE_Y_RAW_MAX, &yr),
+                     LLOC_OK);
+    assert_int_equal(lloc_can_raw_from_real((lloc_real_t)th, LINELOC_CAN_LOCALIZER_SET_POSE_POSE_THETA_DECIMALS,
+                                            LINELOC_CAN_LOCALIZER_SET_POSE_POSE_THETA_RAW_MIN,
+                                            LINELOC_CAN_LOCALIZER_SET_POSE_POSE_THETA_RAW_MAX, &thr),
+                     LLOC_OK);
+    m.pose_x = xr;
+    m.pose_y = yr;
+    m.pose_theta = (int16_t)thr;
     m.cmd_seq = seq;
     lloc_hal_can_frame_t f;
     memset(&f, 0, sizeof f);

@@ -1,7 +1,9 @@
-/* CAN: the generated pack/unpack against the cantools vectors (bit for bit), frames packed by hand
- * from the bit layout, and the hand-written layer: every heading rejection counted, the encoders'
- * scaling, saturation and refusals, and random frames that must never crash.
- * Vector files: $LLOC_VECTOR_DIR/can/ (default tests/vectors/can/, run from the repository root). */
+/* CAN: the generated pack/unpack and the scaling layer against the cantools vectors (bit for bit),
+ * the scaling exhaustively against cantools' own double arithmetic (every half-LSB tie, every raw
+ * value), frames packed by hand from the bit layout, and the hand-written layer: every heading
+ * rejection counted, the encoders' scaling, saturation and refusals, and random frames that must
+ * never crash. Vector files: $LLOC_VECTOR_DIR/can/ (default tests/vectors/can/, run from the
+ * repository root). */
 #include "test_util.h"
 
 #include <stdio.h>
@@ -10,10 +12,14 @@
 
 #include "lineloc/can_msgs.h"
 #include "lineloc/lineloc_can.h"
+#include "lineloc/lineloc_can_scale.h"
 
 #define HALF_MM_M 0.0005       /* half an LSB of PoseX/PoseY */
 #define HALF_LSB_THETA_RAD 0.00005
 #define FLOAT_REL_TOL 1e-6     /* float build: relative */
+
+/* the scales as cantools holds them (the doubles nearest 10^-k), per decimals k */
+static const double prv_scale_d[LINELOC_CAN_MAX_DECIMALS + 1u] = {1.0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-5};
 
 /* ---------------------------------------------------------------------------------------- */
 /* Generic access to the generated code, one table row per signal                            */
@@ -21,9 +27,12 @@
 
 typedef struct {
     const char *name;
-    int64_t (*get_raw)(const void *m);
-    double (*decode)(const void *m);
-    void (*encode)(void *m, double phys);
+    int64_t (*get_raw)(const void *m);   /* float signals: the IEEE bits */
+    void (*set_raw)(void *m, int64_t raw);
+    bool (*in_range)(int64_t raw);       /* the generated _is_in_range (false if the member cannot hold raw) */
+    uint8_t decimals;                    /* lineloc_can_scale.h */
+    int32_t raw_min, raw_max;
+    bool is_float;
 } prv_sig_t;
 
 typedef struct {
@@ -46,18 +55,20 @@ typedef struct {
     {                                                                                              \
         return lineloc_can_##msg##_pack(d, (const struct lineloc_can_##msg##_t *)m, n);            \
     }
+#define PRV_MEMBER_T(msg, sig) __typeof__(((struct lineloc_can_##msg##_t *)NULL)->sig)
 #define SIG_FNS(msg, sig)                                                                          \
     static int64_t prv_get_##msg##_##sig(const void *m)                                            \
     {                                                                                              \
         return (int64_t)((const struct lineloc_can_##msg##_t *)m)->sig;                            \
     }                                                                                              \
-    static double prv_dec_##msg##_##sig(const void *m)                                             \
+    static void prv_set_##msg##_##sig(void *m, int64_t v)                                          \
     {                                                                                              \
-        return lineloc_can_##msg##_##sig##_decode(((const struct lineloc_can_##msg##_t *)m)->sig); \
+        ((struct lineloc_can_##msg##_t *)m)->sig = (PRV_MEMBER_T(msg, sig))v;                      \
     }                                                                                              \
-    static void prv_enc_##msg##_##sig(void *m, double v)                                           \
+    static bool prv_inr_##msg##_##sig(int64_t v)                                                   \
     {                                                                                              \
-        ((struct lineloc_can_##msg##_t *)m)->sig = lineloc_can_##msg##_##sig##_encode(v);          \
+        return v == (int64_t)(PRV_MEMBER_T(msg, sig))v &&                                          \
+               lineloc_can_##msg##_##sig##_is_in_range((PRV_MEMBER_T(msg, sig))v);                 \
     }
 /* IEEE float signals: the raw value is the bit pattern */
 #define SIG_FNS_F(msg, sig)                                                                        \
@@ -67,15 +78,22 @@ typedef struct {
         memcpy(&b, &((const struct lineloc_can_##msg##_t *)m)->sig, sizeof(b));                    \
         return (int64_t)b;                                                                         \
     }                                                                                              \
-    static double prv_dec_##msg##_##sig(const void *m)                                             \
+    static void prv_set_##msg##_##sig(void *m, int64_t v)                                          \
     {                                                                                              \
-        return lineloc_can_##msg##_##sig##_decode(((const struct lineloc_can_##msg##_t *)m)->sig); \
+        const uint32_t b = (uint32_t)v;                                                            \
+        memcpy(&((struct lineloc_can_##msg##_t *)m)->sig, &b, sizeof(b));                          \
     }                                                                                              \
-    static void prv_enc_##msg##_##sig(void *m, double v)                                           \
+    static bool prv_inr_##msg##_##sig(int64_t v)                                                   \
     {                                                                                              \
-        ((struct lineloc_can_##msg##_t *)m)->sig = lineloc_can_##msg##_##sig##_encode(v);          \
+        const uint32_t b = (uint32_t)v;                                                            \
+        float f;                                                                                   \
+        memcpy(&f, &b, sizeof(f));                                                                 \
+        return lineloc_can_##msg##_##sig##_is_in_range(f);                                         \
     }
-#define SIG(msg, sig, nm) { nm, prv_get_##msg##_##sig, prv_dec_##msg##_##sig, prv_enc_##msg##_##sig }
+#define SIG(msg, sig, nm, up) \
+    { nm, prv_get_##msg##_##sig, prv_set_##msg##_##sig, prv_inr_##msg##_##sig, up##_DECIMALS, up##_RAW_MIN, \
+      up##_RAW_MAX, false }
+#define SIG_F(msg, sig, nm) { nm, prv_get_##msg##_##sig, prv_set_##msg##_##sig, prv_inr_##msg##_##sig, 0u, 0, 0, true }
 #define MSG(msg, nm, file, id, tbl) \
     { nm, file, id, sizeof(struct lineloc_can_##msg##_t), prv_unpack_##msg, prv_pack_##msg, tbl, \
       sizeof(tbl) / sizeof(tbl[0]) }
@@ -87,9 +105,11 @@ SIG_FNS(camera_heading, counter)
 SIG_FNS(camera_heading, sample_age)
 SIG_FNS(camera_heading, quality)
 static const prv_sig_t prv_sigs_heading[] = {
-    SIG(camera_heading, heading, "Heading"),       SIG(camera_heading, heading_var, "HeadingVar"),
-    SIG(camera_heading, counter, "Counter"),       SIG(camera_heading, sample_age, "SampleAge"),
-    SIG(camera_heading, quality, "Quality"),
+    SIG(camera_heading, heading, "Heading", LINELOC_CAN_CAMERA_HEADING_HEADING),
+    SIG(camera_heading, heading_var, "HeadingVar", LINELOC_CAN_CAMERA_HEADING_HEADING_VAR),
+    SIG(camera_heading, counter, "Counter", LINELOC_CAN_CAMERA_HEADING_COUNTER),
+    SIG(camera_heading, sample_age, "SampleAge", LINELOC_CAN_CAMERA_HEADING_SAMPLE_AGE),
+    SIG(camera_heading, quality, "Quality", LINELOC_CAN_CAMERA_HEADING_QUALITY),
 };
 
 MSG_FNS(localizer_pose)
@@ -98,8 +118,10 @@ SIG_FNS(localizer_pose, pose_y)
 SIG_FNS(localizer_pose, pose_theta)
 SIG_FNS(localizer_pose, counter)
 static const prv_sig_t prv_sigs_pose[] = {
-    SIG(localizer_pose, pose_x, "PoseX"),         SIG(localizer_pose, pose_y, "PoseY"),
-    SIG(localizer_pose, pose_theta, "PoseTheta"), SIG(localizer_pose, counter, "Counter"),
+    SIG(localizer_pose, pose_x, "PoseX", LINELOC_CAN_LOCALIZER_POSE_POSE_X),
+    SIG(localizer_pose, pose_y, "PoseY", LINELOC_CAN_LOCALIZER_POSE_POSE_Y),
+    SIG(localizer_pose, pose_theta, "PoseTheta", LINELOC_CAN_LOCALIZER_POSE_POSE_THETA),
+    SIG(localizer_pose, counter, "Counter", LINELOC_CAN_LOCALIZER_POSE_COUNTER),
 };
 
 MSG_FNS(localizer_pose_cov)
@@ -111,13 +133,13 @@ SIG_FNS(localizer_pose_cov, corr_x_theta)
 SIG_FNS(localizer_pose_cov, corr_y_theta)
 SIG_FNS(localizer_pose_cov, counter)
 static const prv_sig_t prv_sigs_cov[] = {
-    SIG(localizer_pose_cov, sigma_x, "SigmaX"),
-    SIG(localizer_pose_cov, sigma_y, "SigmaY"),
-    SIG(localizer_pose_cov, sigma_theta, "SigmaTheta"),
-    SIG(localizer_pose_cov, corr_xy, "CorrXY"),
-    SIG(localizer_pose_cov, corr_x_theta, "CorrXTheta"),
-    SIG(localizer_pose_cov, corr_y_theta, "CorrYTheta"),
-    SIG(localizer_pose_cov, counter, "Counter"),
+    SIG(localizer_pose_cov, sigma_x, "SigmaX", LINELOC_CAN_LOCALIZER_POSE_COV_SIGMA_X),
+    SIG(localizer_pose_cov, sigma_y, "SigmaY", LINELOC_CAN_LOCALIZER_POSE_COV_SIGMA_Y),
+    SIG(localizer_pose_cov, sigma_theta, "SigmaTheta", LINELOC_CAN_LOCALIZER_POSE_COV_SIGMA_THETA),
+    SIG(localizer_pose_cov, corr_xy, "CorrXY", LINELOC_CAN_LOCALIZER_POSE_COV_CORR_XY),
+    SIG(localizer_pose_cov, corr_x_theta, "CorrXTheta", LINELOC_CAN_LOCALIZER_POSE_COV_CORR_X_THETA),
+    SIG(localizer_pose_cov, corr_y_theta, "CorrYTheta", LINELOC_CAN_LOCALIZER_POSE_COV_CORR_Y_THETA),
+    SIG(localizer_pose_cov, counter, "Counter", LINELOC_CAN_LOCALIZER_POSE_COV_COUNTER),
 };
 
 MSG_FNS(localizer_status)
@@ -135,19 +157,21 @@ SIG_FNS(localizer_status, heading_rejected)
 SIG_FNS(localizer_status, lines_fused)
 SIG_FNS(localizer_status, lrf_errors)
 static const prv_sig_t prv_sigs_status[] = {
-    SIG(localizer_status, health_ekf_init, "HealthEkfInit"),
-    SIG(localizer_status, health_lrf_ok, "HealthLrfOk"),
-    SIG(localizer_status, health_heading_ok, "HealthHeadingOk"),
-    SIG(localizer_status, health_odom_ok, "HealthOdomOk"),
-    SIG(localizer_status, health_config_defaults, "HealthConfigDefaults"),
-    SIG(localizer_status, health_lost, "HealthLost"),
-    SIG(localizer_status, health_restart_pending, "HealthRestartPending"),
-    SIG(localizer_status, health_degraded, "HealthDegraded"),
-    SIG(localizer_status, counter, "Counter"),
-    SIG(localizer_status, heading_fused, "HeadingFused"),
-    SIG(localizer_status, heading_rejected, "HeadingRejected"),
-    SIG(localizer_status, lines_fused, "LinesFused"),
-    SIG(localizer_status, lrf_errors, "LrfErrors"),
+    SIG(localizer_status, health_ekf_init, "HealthEkfInit", LINELOC_CAN_LOCALIZER_STATUS_HEALTH_EKF_INIT),
+    SIG(localizer_status, health_lrf_ok, "HealthLrfOk", LINELOC_CAN_LOCALIZER_STATUS_HEALTH_LRF_OK),
+    SIG(localizer_status, health_heading_ok, "HealthHeadingOk", LINELOC_CAN_LOCALIZER_STATUS_HEALTH_HEADING_OK),
+    SIG(localizer_status, health_odom_ok, "HealthOdomOk", LINELOC_CAN_LOCALIZER_STATUS_HEALTH_ODOM_OK),
+    SIG(localizer_status, health_config_defaults, "HealthConfigDefaults",
+        LINELOC_CAN_LOCALIZER_STATUS_HEALTH_CONFIG_DEFAULTS),
+    SIG(localizer_status, health_lost, "HealthLost", LINELOC_CAN_LOCALIZER_STATUS_HEALTH_LOST),
+    SIG(localizer_status, health_restart_pending, "HealthRestartPending",
+        LINELOC_CAN_LOCALIZER_STATUS_HEALTH_RESTART_PENDING),
+    SIG(localizer_status, health_degraded, "HealthDegraded", LINELOC_CAN_LOCALIZER_STATUS_HEALTH_DEGRADED),
+    SIG(localizer_status, counter, "Counter", LINELOC_CAN_LOCALIZER_STATUS_COUNTER),
+    SIG(localizer_status, heading_fused, "HeadingFused", LINELOC_CAN_LOCALIZER_STATUS_HEADING_FUSED),
+    SIG(localizer_status, heading_rejected, "HeadingRejected", LINELOC_CAN_LOCALIZER_STATUS_HEADING_REJECTED),
+    SIG(localizer_status, lines_fused, "LinesFused", LINELOC_CAN_LOCALIZER_STATUS_LINES_FUSED),
+    SIG(localizer_status, lrf_errors, "LrfErrors", LINELOC_CAN_LOCALIZER_STATUS_LRF_ERRORS),
 };
 
 MSG_FNS(param_request)
@@ -156,8 +180,10 @@ SIG_FNS(param_request, param_seq)
 SIG_FNS(param_request, param_id)
 SIG_FNS_F(param_request, param_value)
 static const prv_sig_t prv_sigs_req[] = {
-    SIG(param_request, param_op, "ParamOp"),       SIG(param_request, param_seq, "ParamSeq"),
-    SIG(param_request, param_id, "ParamId"),       SIG(param_request, param_value, "ParamValue"),
+    SIG(param_request, param_op, "ParamOp", LINELOC_CAN_PARAM_REQUEST_PARAM_OP),
+    SIG(param_request, param_seq, "ParamSeq", LINELOC_CAN_PARAM_REQUEST_PARAM_SEQ),
+    SIG(param_request, param_id, "ParamId", LINELOC_CAN_PARAM_REQUEST_PARAM_ID),
+    SIG_F(param_request, param_value, "ParamValue"),
 };
 
 MSG_FNS(param_response)
@@ -167,9 +193,11 @@ SIG_FNS(param_response, param_id)
 SIG_FNS(param_response, param_result)
 SIG_FNS_F(param_response, param_value)
 static const prv_sig_t prv_sigs_resp[] = {
-    SIG(param_response, param_op, "ParamOp"),         SIG(param_response, param_seq, "ParamSeq"),
-    SIG(param_response, param_id, "ParamId"),         SIG(param_response, param_result, "ParamResult"),
-    SIG(param_response, param_value, "ParamValue"),
+    SIG(param_response, param_op, "ParamOp", LINELOC_CAN_PARAM_RESPONSE_PARAM_OP),
+    SIG(param_response, param_seq, "ParamSeq", LINELOC_CAN_PARAM_RESPONSE_PARAM_SEQ),
+    SIG(param_response, param_id, "ParamId", LINELOC_CAN_PARAM_RESPONSE_PARAM_ID),
+    SIG(param_response, param_result, "ParamResult", LINELOC_CAN_PARAM_RESPONSE_PARAM_RESULT),
+    SIG_F(param_response, param_value, "ParamValue"),
 };
 
 MSG_FNS(localizer_integrity)
@@ -192,24 +220,25 @@ SIG_FNS(localizer_integrity, explained_share)
 SIG_FNS(localizer_integrity, bad_time)
 SIG_FNS(localizer_integrity, counter)
 static const prv_sig_t prv_sigs_integ[] = {
-    SIG(localizer_integrity, integ_state, "IntegState"),
-    SIG(localizer_integrity, reloc_status, "RelocStatus"),
-    SIG(localizer_integrity, reloc_reason, "RelocReason"),
-    SIG(localizer_integrity, pose_set, "PoseSet"),
-    SIG(localizer_integrity, reason_unexplained, "ReasonUnexplained"),
-    SIG(localizer_integrity, reason_nis, "ReasonNis"),
-    SIG(localizer_integrity, reason_heading, "ReasonHeading"),
-    SIG(localizer_integrity, reason_cov, "ReasonCov"),
-    SIG(localizer_integrity, reason_command, "ReasonCommand"),
-    SIG(localizer_integrity, reason_start, "ReasonStart"),
-    SIG(localizer_integrity, reason_recovered, "ReasonRecovered"),
-    SIG(localizer_integrity, reloc_found, "RelocFound"),
-    SIG(localizer_integrity, n_hyp, "NHyp"),
-    SIG(localizer_integrity, best_score, "BestScore"),
-    SIG(localizer_integrity, second_score, "SecondScore"),
-    SIG(localizer_integrity, explained_share, "ExplainedShare"),
-    SIG(localizer_integrity, bad_time, "BadTime"),
-    SIG(localizer_integrity, counter, "Counter"),
+    SIG(localizer_integrity, integ_state, "IntegState", LINELOC_CAN_LOCALIZER_INTEGRITY_INTEG_STATE),
+    SIG(localizer_integrity, reloc_status, "RelocStatus", LINELOC_CAN_LOCALIZER_INTEGRITY_RELOC_STATUS),
+    SIG(localizer_integrity, reloc_reason, "RelocReason", LINELOC_CAN_LOCALIZER_INTEGRITY_RELOC_REASON),
+    SIG(localizer_integrity, pose_set, "PoseSet", LINELOC_CAN_LOCALIZER_INTEGRITY_POSE_SET),
+    SIG(localizer_integrity, reason_unexplained, "ReasonUnexplained",
+        LINELOC_CAN_LOCALIZER_INTEGRITY_REASON_UNEXPLAINED),
+    SIG(localizer_integrity, reason_nis, "ReasonNis", LINELOC_CAN_LOCALIZER_INTEGRITY_REASON_NIS),
+    SIG(localizer_integrity, reason_heading, "ReasonHeading", LINELOC_CAN_LOCALIZER_INTEGRITY_REASON_HEADING),
+    SIG(localizer_integrity, reason_cov, "ReasonCov", LINELOC_CAN_LOCALIZER_INTEGRITY_REASON_COV),
+    SIG(localizer_integrity, reason_command, "ReasonCommand", LINELOC_CAN_LOCALIZER_INTEGRITY_REASON_COMMAND),
+    SIG(localizer_integrity, reason_start, "ReasonStart", LINELOC_CAN_LOCALIZER_INTEGRITY_REASON_START),
+    SIG(localizer_integrity, reason_recovered, "ReasonRecovered", LINELOC_CAN_LOCALIZER_INTEGRITY_REASON_RECOVERED),
+    SIG(localizer_integrity, reloc_found, "RelocFound", LINELOC_CAN_LOCALIZER_INTEGRITY_RELOC_FOUND),
+    SIG(localizer_integrity, n_hyp, "NHyp", LINELOC_CAN_LOCALIZER_INTEGRITY_N_HYP),
+    SIG(localizer_integrity, best_score, "BestScore", LINELOC_CAN_LOCALIZER_INTEGRITY_BEST_SCORE),
+    SIG(localizer_integrity, second_score, "SecondScore", LINELOC_CAN_LOCALIZER_INTEGRITY_SECOND_SCORE),
+    SIG(localizer_integrity, explained_share, "ExplainedShare", LINELOC_CAN_LOCALIZER_INTEGRITY_EXPLAINED_SHARE),
+    SIG(localizer_integrity, bad_time, "BadTime", LINELOC_CAN_LOCALIZER_INTEGRITY_BAD_TIME),
+    SIG(localizer_integrity, counter, "Counter", LINELOC_CAN_LOCALIZER_INTEGRITY_COUNTER),
 };
 
 MSG_FNS(localizer_set_pose)
@@ -218,8 +247,10 @@ SIG_FNS(localizer_set_pose, pose_y)
 SIG_FNS(localizer_set_pose, pose_theta)
 SIG_FNS(localizer_set_pose, cmd_seq)
 static const prv_sig_t prv_sigs_set_pose[] = {
-    SIG(localizer_set_pose, pose_x, "PoseX"),         SIG(localizer_set_pose, pose_y, "PoseY"),
-    SIG(localizer_set_pose, pose_theta, "PoseTheta"), SIG(localizer_set_pose, cmd_seq, "CmdSeq"),
+    SIG(localizer_set_pose, pose_x, "PoseX", LINELOC_CAN_LOCALIZER_SET_POSE_POSE_X),
+    SIG(localizer_set_pose, pose_y, "PoseY", LINELOC_CAN_LOCALIZER_SET_POSE_POSE_Y),
+    SIG(localizer_set_pose, pose_theta, "PoseTheta", LINELOC_CAN_LOCALIZER_SET_POSE_POSE_THETA),
+    SIG(localizer_set_pose, cmd_seq, "CmdSeq", LINELOC_CAN_LOCALIZER_SET_POSE_CMD_SEQ),
 };
 
 MSG_FNS(localizer_set_pose_sigma)
@@ -227,15 +258,15 @@ SIG_FNS(localizer_set_pose_sigma, sigma_xy)
 SIG_FNS(localizer_set_pose_sigma, sigma_theta)
 SIG_FNS(localizer_set_pose_sigma, cmd_seq)
 static const prv_sig_t prv_sigs_sigma[] = {
-    SIG(localizer_set_pose_sigma, sigma_xy, "SigmaXY"),
-    SIG(localizer_set_pose_sigma, sigma_theta, "SigmaTheta"),
-    SIG(localizer_set_pose_sigma, cmd_seq, "CmdSeq"),
+    SIG(localizer_set_pose_sigma, sigma_xy, "SigmaXY", LINELOC_CAN_LOCALIZER_SET_POSE_SIGMA_SIGMA_XY),
+    SIG(localizer_set_pose_sigma, sigma_theta, "SigmaTheta", LINELOC_CAN_LOCALIZER_SET_POSE_SIGMA_SIGMA_THETA),
+    SIG(localizer_set_pose_sigma, cmd_seq, "CmdSeq", LINELOC_CAN_LOCALIZER_SET_POSE_SIGMA_CMD_SEQ),
 };
 
 MSG_FNS(localizer_relocalize)
 SIG_FNS(localizer_relocalize, cmd_seq)
 static const prv_sig_t prv_sigs_reloc[] = {
-    SIG(localizer_relocalize, cmd_seq, "CmdSeq"),
+    SIG(localizer_relocalize, cmd_seq, "CmdSeq", LINELOC_CAN_LOCALIZER_RELOCALIZE_CMD_SEQ),
 };
 
 MSG_FNS(localizer_command_ack)
@@ -246,10 +277,12 @@ SIG_FNS(localizer_command_ack, cmd_detail)
 SIG_FNS(localizer_command_ack, integ_state)
 SIG_FNS(localizer_command_ack, reloc_status)
 static const prv_sig_t prv_sigs_ack[] = {
-    SIG(localizer_command_ack, cmd_kind, "CmdKind"),     SIG(localizer_command_ack, cmd_seq, "CmdSeq"),
-    SIG(localizer_command_ack, cmd_result, "CmdResult"), SIG(localizer_command_ack, cmd_detail, "CmdDetail"),
-    SIG(localizer_command_ack, integ_state, "IntegState"),
-    SIG(localizer_command_ack, reloc_status, "RelocStatus"),
+    SIG(localizer_command_ack, cmd_kind, "CmdKind", LINELOC_CAN_LOCALIZER_COMMAND_ACK_CMD_KIND),
+    SIG(localizer_command_ack, cmd_seq, "CmdSeq", LINELOC_CAN_LOCALIZER_COMMAND_ACK_CMD_SEQ),
+    SIG(localizer_command_ack, cmd_result, "CmdResult", LINELOC_CAN_LOCALIZER_COMMAND_ACK_CMD_RESULT),
+    SIG(localizer_command_ack, cmd_detail, "CmdDetail", LINELOC_CAN_LOCALIZER_COMMAND_ACK_CMD_DETAIL),
+    SIG(localizer_command_ack, integ_state, "IntegState", LINELOC_CAN_LOCALIZER_COMMAND_ACK_INTEG_STATE),
+    SIG(localizer_command_ack, reloc_status, "RelocStatus", LINELOC_CAN_LOCALIZER_COMMAND_ACK_RELOC_STATUS),
 };
 
 static const prv_msg_t prv_msgs[] = {
@@ -276,6 +309,7 @@ typedef struct {
     uint32_t id;
     uint8_t dlc;
     uint8_t data[8];
+    bool from_raw;  /* a `rawframe`: packed from raw values (any in the bit width), no inputs */
     size_t n;
     char names[PRV_MAX_SIGS][32];
     double input[PRV_MAX_SIGS];
@@ -305,7 +339,7 @@ static void prv_hex(const char *hex, uint8_t *out, uint8_t n)
     }
 }
 
-/* Read the next vector from f (expects `frame` then its `sig` lines). Returns 0 at EOF. */
+/* Read the next vector from f (a `frame` or `rawframe` line, then its `sig` lines). 0 at EOF. */
 static int prv_next(FILE *f, prv_vec_t *v, char *pending, size_t pending_sz, const char *msg_name)
 {
     char line[256];
@@ -320,17 +354,19 @@ static int prv_next(FILE *f, prv_vec_t *v, char *pending, size_t pending_sz, con
         snprintf(line, sizeof(line), "%s", pending);
         pending[0] = '\0';
     }
-    char name[64], hex[64];
+    char kind[16], name[64], hex[64];
     unsigned id = 0, dlc = 0;
-    assert_int_equal(sscanf(line, "frame %63s %x %u %63s", name, &id, &dlc, hex), 4);
+    assert_int_equal(sscanf(line, "%15s %63s %x %u %63s", kind, name, &id, &dlc, hex), 5);
+    assert_true(strcmp(kind, "frame") == 0 || strcmp(kind, "rawframe") == 0);
     assert_string_equal(name, msg_name);
     assert_true(dlc <= 8u);
     memset(v, 0, sizeof(*v));
     v->id = id;
     v->dlc = (uint8_t)dlc;
+    v->from_raw = strcmp(kind, "rawframe") == 0;
     prv_hex(hex, v->data, v->dlc);
     while (fgets(line, sizeof(line), f) != NULL) {
-        if (strncmp(line, "frame ", 6) == 0) {
+        if (strncmp(line, "frame ", 6) == 0 || strncmp(line, "rawframe ", 9) == 0) {
             snprintf(pending, pending_sz, "%s", line);
             break;
         }
@@ -338,7 +374,8 @@ static int prv_next(FILE *f, prv_vec_t *v, char *pending, size_t pending_sz, con
         long long raw = 0;
         assert_true(v->n < PRV_MAX_SIGS);
         assert_int_equal(sscanf(line, "sig %31s %63s %lld %63s", v->names[v->n], in, &raw, ph), 4);
-        v->input[v->n] = strtod(in, NULL);
+        assert_true(v->from_raw == (strcmp(in, "-") == 0));
+        v->input[v->n] = v->from_raw ? 0.0 : strtod(in, NULL);
         v->raw[v->n] = (int64_t)raw;
         v->phys[v->n] = strtod(ph, NULL);
         v->n++;
@@ -346,65 +383,169 @@ static int prv_next(FILE *f, prv_vec_t *v, char *pending, size_t pending_sz, con
     return 1;
 }
 
-static void prv_same_double(double got, double want, const char *what)
+/* got must be the lloc_real_t nearest cantools' double want, bit for bit (NaN: any NaN) */
+static void prv_same_real(lloc_real_t got, double want, const char *what)
 {
+    const lloc_real_t w = (lloc_real_t)want;
     if (isnan(want)) {
         if (!isnan(got)) {
-            print_error("%s: got %.17g, want nan\n", what, got);
+            print_error("%s: got %.9g, want nan\n", what, (double)got);
             fail();
         }
         return;
     }
-    if (memcmp(&got, &want, sizeof(got)) != 0) {
-        print_error("%s: got %.17g, want %.17g (not bit-identical)\n", what, got, want);
+    if (memcmp(&got, &w, sizeof(got)) != 0) {
+        print_error("%s: got %.9g, want %.9g (cantools %.17g; not bit-identical)\n", what, (double)got,
+                    (double)w, want);
         fail();
     }
+}
+
+/* Decode: the generated unpack gives cantools' raw values, lloc_can_real_from_raw the nearest
+ * lloc_real_t to cantools' physical values. Encode (frames from inputs): lloc_can_raw_from_real
+ * gives cantools' raw values, and the generated pack the same bytes. */
+static void prv_check_vector(const prv_msg_t *m, const prv_vec_t *v, unsigned n_frame)
+{
+    uint8_t st[64];
+    assert_true(m->size <= sizeof(st));
+    assert_int_equal(v->id, m->id);
+    assert_int_equal(v->n, m->n_sigs);
+    memset(st, 0xA5, sizeof(st));
+    assert_int_equal(m->unpack(st, v->data, v->dlc), 0);
+    for (size_t i = 0; i < m->n_sigs; ++i) {
+        const prv_sig_t *g = &m->sigs[i];
+        assert_string_equal(v->names[i], g->name);
+        const int64_t raw = g->get_raw(st);
+        if (raw != v->raw[i]) {
+            print_error("%s frame %u %s: raw %lld, cantools %lld\n", m->name, n_frame, g->name, (long long)raw,
+                        (long long)v->raw[i]);
+            fail();
+        }
+        if (g->is_float) {
+            float f;
+            const uint32_t b = (uint32_t)raw;
+            memcpy(&f, &b, sizeof f);
+            prv_same_real((lloc_real_t)f, v->phys[i], g->name);
+        } else {
+            prv_same_real(lloc_can_real_from_raw((int32_t)raw, g->decimals), v->phys[i], g->name);
+        }
+    }
+    if (v->from_raw) {
+        return;
+    }
+    memset(st, 0, sizeof(st));
+    for (size_t i = 0; i < m->n_sigs; ++i) {
+        const prv_sig_t *g = &m->sigs[i];
+        if (g->is_float) {
+            const float f = (float)v->input[i];
+            uint32_t b;
+            memcpy(&b, &f, sizeof b);
+            g->set_raw(st, (int64_t)b);
+            continue;
+        }
+        int32_t raw = 0;
+        assert_int_equal(lloc_can_raw_from_real((lloc_real_t)v->input[i], g->decimals, g->raw_min, g->raw_max, &raw),
+                         LLOC_OK);
+        if (raw != v->raw[i]) {
+            print_error("%s frame %u %s: encode %.17g -> raw %d, cantools %lld\n", m->name, n_frame, g->name,
+                        v->input[i], raw, (long long)v->raw[i]);
+            fail();
+        }
+        g->set_raw(st, raw);
+    }
+    uint8_t out[8];
+    memset(out, 0xEE, sizeof(out));
+    assert_int_equal(m->pack(out, st, sizeof(out)), (int)v->dlc);
+    assert_memory_equal(out, v->data, v->dlc);
 }
 
 static void test_vectors_decode_and_encode_bit_for_bit(void **state)
 {
     (void)state;
-    unsigned total = 0;
+    unsigned total = 0, total_raw = 0;
     for (size_t k = 0; k < sizeof(prv_msgs) / sizeof(prv_msgs[0]); ++k) {
         const prv_msg_t *m = &prv_msgs[k];
         FILE *f = prv_open(m->file);
         assert_non_null(f);
         char pending[256] = "";
         prv_vec_t v;
-        unsigned n_frames = 0;
+        unsigned n_frames = 0, n_raw = 0;
         while (prv_next(f, &v, pending, sizeof(pending), m->name)) {
-            uint8_t st[64];
-            assert_true(m->size <= sizeof(st));
-            assert_int_equal(v.id, m->id);
-            assert_int_equal(v.n, m->n_sigs);
-            /* decode: raw integers and physical values identical to cantools' */
-            memset(st, 0xA5, sizeof(st));
-            assert_int_equal(m->unpack(st, v.data, v.dlc), 0);
-            for (size_t i = 0; i < m->n_sigs; ++i) {
-                assert_string_equal(v.names[i], m->sigs[i].name);
-                if (m->sigs[i].get_raw(st) != v.raw[i]) {
-                    print_error("%s frame %u %s: raw %lld, cantools %lld\n", m->name, n_frames,
-                                v.names[i], (long long)m->sigs[i].get_raw(st), (long long)v.raw[i]);
-                    fail();
-                }
-                prv_same_double(m->sigs[i].decode(st), v.phys[i], v.names[i]);
+            prv_check_vector(m, &v, n_frames + n_raw);
+            if (v.from_raw) {
+                n_raw++;
+            } else {
+                n_frames++;
             }
-            /* encode: the same physical inputs give the same bytes (--use-round) */
-            memset(st, 0, sizeof(st));
-            for (size_t i = 0; i < m->n_sigs; ++i) {
-                m->sigs[i].encode(st, v.input[i]);
-            }
-            uint8_t out[8];
-            memset(out, 0xEE, sizeof(out));
-            assert_int_equal(m->pack(out, st, sizeof(out)), (int)v.dlc);
-            assert_memory_equal(out, v.data, v.dlc);
-            n_frames++;
         }
         fclose(f);
         assert_true(n_frames >= 20u);  /* a truncated file must not pass quietly */
+        assert_true(n_raw >= 4u);
         total += n_frames;
+        total_raw += n_raw;
     }
     assert_true(total >= 11u * 27u);  /* every message: min, max, zero and 24 random frames */
+    assert_true(total_raw >= 11u * 6u);
+}
+
+/* tests/vectors/can/scaling.txt: one physical value -> status and raw, for every distinct scaling
+ * (range ends, -0, ties, next to ties, half an LSB outside, far outside, NaN, infinities). */
+static void test_scaling_vectors(void **state)
+{
+    (void)state;
+    FILE *f = prv_open("scaling.txt");
+    assert_non_null(f);
+    char line[256];
+    unsigned n = 0, n_ok = 0, n_range = 0, n_nonfinite = 0;
+    while (fgets(line, sizeof(line), f) != NULL) {
+        if (line[0] == '#' || line[0] == '\n') {
+            continue;
+        }
+        char msg[64], sig[64], in[64], status[16];
+        unsigned dec = 0;
+        long lo = 0, hi = 0, want = 0;
+        assert_int_equal(sscanf(line, "scale %63s %63s %u %ld %ld %63s %15s %ld", msg, sig, &dec, &lo, &hi, in, status,
+                                &want),
+                         8);
+        const lloc_real_t v = (lloc_real_t)strtod(in, NULL);
+        int32_t raw = 12345;
+        const lloc_status_t st = lloc_can_raw_from_real(v, (uint8_t)dec, (int32_t)lo, (int32_t)hi, &raw);
+        const lloc_status_t want_st = strcmp(status, "ok") == 0      ? LLOC_OK
+                                      : strcmp(status, "range") == 0 ? LLOC_ERR_RANGE
+                                                                     : LLOC_ERR_NONFINITE;
+        if (st != want_st || raw != (int32_t)want) {
+            print_error("%s.%s %s: status %d raw %d, want %s %ld\n", msg, sig, in, (int)st, raw, status, want);
+            fail();
+        }
+        n++;
+        n_ok += st == LLOC_OK ? 1u : 0u;
+        n_range += st == LLOC_ERR_RANGE ? 1u : 0u;
+        n_nonfinite += st == LLOC_ERR_NONFINITE ? 1u : 0u;
+    }
+    fclose(f);
+    printf("    %u scaling vectors: %u ok, %u range, %u nonfinite\n", n, n_ok, n_range, n_nonfinite);
+    assert_true(n >= 300u && n_ok >= 100u && n_range >= 100u && n_nonfinite >= 30u);
+}
+
+/* The scaling header's ranges are the generated _is_in_range's: both ends in, one past each out. */
+static void test_scale_header_matches_generated_ranges(void **state)
+{
+    (void)state;
+    for (size_t k = 0; k < sizeof(prv_msgs) / sizeof(prv_msgs[0]); ++k) {
+        for (size_t i = 0; i < prv_msgs[k].n_sigs; ++i) {
+            const prv_sig_t *g = &prv_msgs[k].sigs[i];
+            if (g->is_float) {
+                continue;
+            }
+            if (!g->in_range(g->raw_min) || !g->in_range(g->raw_max) || g->in_range((int64_t)g->raw_min - 1) ||
+                g->in_range((int64_t)g->raw_max + 1)) {
+                print_error("%s.%s: [%d, %d] is not the generated range\n", prv_msgs[k].name, g->name, g->raw_min,
+                            g->raw_max);
+                fail();
+            }
+            assert_true(g->decimals <= LINELOC_CAN_MAX_DECIMALS);
+        }
+    }
 }
 
 /* The generated unpack refuses short buffers instead of reading past them. */
@@ -422,14 +563,141 @@ static void test_generated_unpack_refuses_short_buffers(void **state)
     }
 }
 
-/* Where --use-round still differs from Python: exact half-LSB ties. C's round() goes away from
- * zero, Python's round() to even (cantools gives 0 for CorrXY 0.005); the vectors avoid ties. */
-static void test_half_lsb_tie_rounds_away_from_zero_in_c(void **state)
+/* ---------------------------------------------------------------------------------------- */
+/* The scaling against cantools' own double arithmetic, exhaustively                         */
+/* ---------------------------------------------------------------------------------------- */
+
+/* cantools' encode of v: round(v / scale) in double, half to even (rint, default rounding mode) */
+static double prv_cantools_raw(float v, uint8_t k) { return rint((double)v / prv_scale_d[k]); }
+
+static void prv_check_encode(float v, uint8_t k, int32_t lo, int32_t hi)
+{
+    int32_t raw = 0;
+    const lloc_status_t st = lloc_can_raw_from_real((lloc_real_t)v, k, lo, hi, &raw);
+    const double want = prv_cantools_raw(v, k);
+    const lloc_status_t want_st = want < (double)lo || want > (double)hi ? LLOC_ERR_RANGE : LLOC_OK;
+    const int32_t want_raw = want < (double)lo ? lo : (want > (double)hi ? hi : (int32_t)want);
+    if (st != want_st || raw != want_raw) {
+        print_error("10^-%u: %.9g (%a) -> %d (status %d), cantools %.0f\n", (unsigned)k, (double)v, (double)v, raw,
+                    (int)st, want);
+        fail();
+    }
+}
+
+/* Every half-LSB tie n + 1/2 with |n| < 2^20 (2^17 for 10^-5), as the single nearest to it and
+ * the two singles on either side: the exact ties (where the rounding rule shows: half to even,
+ * and toward zero where cantools' quotient falls below the tie) and the values closest to them. */
+static void test_scaling_every_tie_as_cantools(void **state)
 {
     (void)state;
-    assert_int_equal(lineloc_can_localizer_pose_cov_corr_xy_encode(0.005), 1);
-    assert_int_equal(lineloc_can_localizer_pose_cov_corr_xy_encode(-0.005), -1);
-    assert_int_equal(lineloc_can_localizer_pose_cov_corr_xy_encode(0.025), 3);  /* Python: 2 */
+    const int32_t lim = 1 << 20;
+    uint32_t checked = 0;
+    for (uint8_t k = 1u; k <= LINELOC_CAN_MAX_DECIMALS; ++k) {
+        const int32_t n_max = k == 5u ? (1 << 17) : lim;
+        for (int32_t n = -n_max; n < n_max; ++n) {
+            const float v0 = (float)(((double)n + 0.5) * prv_scale_d[k]);
+            float v = nextafterf(nextafterf(v0, -INFINITY), -INFINITY);
+            for (int d = 0; d < 5; ++d) {
+                prv_check_encode(v, k, -lim, lim);
+                v = nextafterf(v, INFINITY);
+                checked++;
+            }
+        }
+    }
+    /* every exact single tie up to 2^31 for 10^-5, the scale whose ties cantools bends: v = j / 64 */
+    for (int32_t j = 1; j < 1374389; j += 2) {
+        prv_check_encode((float)j / 64.0f, 5u, INT32_MIN, INT32_MAX);
+        prv_check_encode(-(float)j / 64.0f, 5u, INT32_MIN, INT32_MAX);
+        checked += 2u;
+    }
+    printf("    %u values next to ties: as cantools\n", (unsigned)checked);
+}
+
+/* Random bit patterns (all exponents, subnormals, +-0, NaN, Inf) against cantools' arithmetic. */
+static void test_scaling_random_floats_as_cantools(void **state)
+{
+    (void)state;
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 16u);
+    for (uint32_t i = 0; i < 400000u; ++i) {
+        const uint32_t b = (uint32_t)(lloc_rng_uniform(&rng) * 4294967296.0);
+        float v;
+        memcpy(&v, &b, sizeof v);
+        const uint8_t k = (uint8_t)(i % (LINELOC_CAN_MAX_DECIMALS + 1u));
+        const int32_t lo = i % 3u == 0u ? INT32_MIN : -524288, hi = i % 3u == 0u ? INT32_MAX : 524287;
+        if (isnan(v) || isinf(v)) {
+            int32_t raw = 0;
+            assert_int_equal(lloc_can_raw_from_real((lloc_real_t)v, k, lo, hi, &raw), LLOC_ERR_NONFINITE);
+            assert_int_equal(raw, isnan(v) ? 0 : (v > 0.0f ? hi : lo));
+            continue;
+        }
+        prv_check_encode(v, k, lo, hi);
+        /* and a value of the signal ranges' size: ~1e-4 .. 1e6 */
+        const float w = (float)lloc_rng_range(&rng, -600.0, 600.0) * (i % 2u == 0u ? 1.0f : 1e-3f);
+        prv_check_encode(w, k, lo, hi);
+    }
+    int32_t raw = 7;
+    assert_int_equal(lloc_can_raw_from_real(LLOC_R(1.0), 6u, 0, 10, &raw), LLOC_ERR_ARG);
+    assert_int_equal(lloc_can_raw_from_real(LLOC_R(1.0), 0u, 10, 0, &raw), LLOC_ERR_ARG);
+    assert_int_equal(lloc_can_raw_from_real(LLOC_R(1.0), 0u, 0, 10, NULL), LLOC_ERR_ARG);
+    assert_int_equal(raw, 7);
+    /* NaN is 0 clamped into the range */
+    assert_int_equal(lloc_can_raw_from_real(LLOC_R(NAN), 5u, 1, 65535, &raw), LLOC_ERR_NONFINITE);
+    assert_int_equal(raw, 1);
+}
+
+/* Decode: every raw value |raw| <= 2^20 at every scale is the float nearest cantools' double
+ * raw * scale (raw / 10^k in single precision is correctly rounded). */
+static void test_scaling_decode_every_raw_as_cantools(void **state)
+{
+    (void)state;
+    for (uint8_t k = 0u; k <= LINELOC_CAN_MAX_DECIMALS; ++k) {
+        for (int32_t raw = -(1 << 20); raw <= (1 << 20); ++raw) {
+            const lloc_real_t got = lloc_can_real_from_raw(raw, k);
+            const lloc_real_t want = (lloc_real_t)((double)raw * prv_scale_d[k]);
+            if (memcmp(&got, &want, sizeof got) != 0) {
+                print_error("10^-%u: raw %d -> %.9g, cantools %.17g\n", (unsigned)k, raw, (double)got,
+                            (double)raw * prv_scale_d[k]);
+                fail();
+            }
+        }
+    }
+    assert_true(lloc_can_real_from_raw(5, 6u) == LLOC_R(0.0));
+}
+
+/* Ties: half to even (C's round() would go away from zero), and cantools' bend at 1e-5. */
+static void test_scaling_ties(void **state)
+{
+    (void)state;
+    int32_t r = 0;
+    const struct {
+        lloc_real_t v;
+        uint8_t k;
+        int32_t want;
+    } rows[] = {
+        {LLOC_R(0.125), 2u, 12},  {LLOC_R(-0.125), 2u, -12}, {LLOC_R(0.375), 2u, 38},  {LLOC_R(0.625), 2u, 62},
+        {LLOC_R(0.0625), 3u, 62}, {LLOC_R(1.5625), 3u, 1562}, {LLOC_R(0.03125), 4u, 312}, {LLOC_R(0.5), 0u, 0},
+        {LLOC_R(1.5), 0u, 2},     {LLOC_R(-2.5), 0u, -2},
+        /* 0.484375 = 48437.5 LSB: cantools' quotient 48437.49999999999 -> 48437 (to even: 48438) */
+        {LLOC_R(0.484375), 5u, 48437}, {LLOC_R(0.046875), 5u, 4688},
+    };
+    for (size_t i = 0; i < sizeof rows / sizeof rows[0]; ++i) {
+        assert_int_equal(lloc_can_raw_from_real(rows[i].v, rows[i].k, -100000, 100000, &r), LLOC_OK);
+        assert_int_equal(r, rows[i].want);
+    }
+    /* the integrity frame's BadTime from whole ms: half to even too */
+    lloc_can_tx_t tx;
+    lloc_can_tx_init(&tx);
+    const uint32_t ms[] = {150u, 250u, 350u, 1249u, 1250u, 1251u, 25449u, 25450u, 25451u, 25500u, 99999u};
+    const uint8_t tenths[] = {2u, 2u, 4u, 12u, 12u, 13u, 254u, 254u, 255u, 255u, 255u};
+    for (size_t i = 0; i < sizeof ms / sizeof ms[0]; ++i) {
+        lloc_can_integ_t g;
+        memset(&g, 0, sizeof g);
+        g.bad_ms = ms[i];
+        lloc_can_frame_t f;
+        assert_int_equal(lloc_can_integ_encode(&tx, &g, &f), LLOC_OK);
+        assert_int_equal(f.data[6], tenths[i]);
+    }
 }
 
 /* ---------------------------------------------------------------------------------------- */
@@ -911,9 +1179,9 @@ static void test_pose_encode_round_trip_and_wrap(void **state)
         assert_int_equal(lloc_can_pose_encode(&tx, &p, P, &fp, &fc), LLOC_OK);
         struct lineloc_can_localizer_pose_t m;
         assert_int_equal(lineloc_can_localizer_pose_unpack(&m, fp.data, fp.dlc), 0);
-        assert_near(lineloc_can_localizer_pose_pose_x_decode(m.pose_x), p.x_m, HALF_MM_M);
-        assert_near(lineloc_can_localizer_pose_pose_y_decode(m.pose_y), p.y_m, HALF_MM_M);
-        const double dth = lineloc_can_localizer_pose_pose_theta_decode(m.pose_theta) -
+        assert_near((double)m.pose_x * 1e-3, p.x_m, HALF_MM_M);
+        assert_near((double)m.pose_y * 1e-3, p.y_m, HALF_MM_M);
+        const double dth = (double)m.pose_theta * 1e-4 -
                            (double)lloc_wrap_pi(p.theta_rad);
         assert_near(dth, 0.0, HALF_LSB_THETA_RAD + 1e-6);  /* + float wrap error */
         assert_int_equal(m.counter, (uint8_t)i);
@@ -955,7 +1223,7 @@ static void test_pose_encode_huge_theta(void **state)
         assert_int_equal(st, LLOC_OK);
         struct lineloc_can_localizer_pose_t m;
         assert_int_equal(lineloc_can_localizer_pose_unpack(&m, fp.data, fp.dlc), 0);
-        assert_near(lineloc_can_localizer_pose_pose_theta_decode(m.pose_theta), (double)w, HALF_LSB_THETA_RAD + 1e-6);
+        assert_near((double)m.pose_theta * 1e-4, (double)w, HALF_LSB_THETA_RAD + 1e-6);
     }
 #if !defined(LLOC_CFG_REAL_DOUBLE)
     assert_true(refused >= 1u);  /* 1e30 does not wrap in float: the refusal is exercised */
@@ -1177,7 +1445,12 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_vectors_decode_and_encode_bit_for_bit),
         cmocka_unit_test(test_generated_unpack_refuses_short_buffers),
-        cmocka_unit_test(test_half_lsb_tie_rounds_away_from_zero_in_c),
+        cmocka_unit_test(test_scaling_vectors),
+        cmocka_unit_test(test_scale_header_matches_generated_ranges),
+        cmocka_unit_test(test_scaling_every_tie_as_cantools),
+        cmocka_unit_test(test_scaling_random_floats_as_cantools),
+        cmocka_unit_test(test_scaling_decode_every_raw_as_cantools),
+        cmocka_unit_test(test_scaling_ties),
         cmocka_unit_test(test_hand_packed_heading_decodes),
         cmocka_unit_test(test_hand_packed_pose_and_cov),
         cmocka_unit_test(test_hand_packed_status_and_param),

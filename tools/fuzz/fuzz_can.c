@@ -7,7 +7,9 @@
  * variance and quality <= 100; every call is counted exactly once (accepted or one rejection);
  * decoded commands and parameter requests encode their answers; unpack -> pack is a fixed point
  * (bits outside the signals come back 0, then stay). The encoders get the fuzz bytes as floats
- * (NaN, Inf, huge) and must refuse or saturate without undefined behaviour. */
+ * (NaN, Inf, huge) and must refuse or saturate without undefined behaviour. The scaling layer
+ * (issue 16) gets each frame's first four bytes as a float and must give cantools' rounding,
+ * round(v / scale) in double, saturated, and decode its result to the float nearest cantools'. */
 #include "fuzz_util.h"
 
 #include "lineloc/can_msgs.h"
@@ -48,6 +50,26 @@ static void prv_generated(const uint8_t *d, uint8_t dlc)
     PRV_CANON(localizer_set_pose_sigma);
     PRV_CANON(localizer_relocalize);
     PRV_CANON(localizer_command_ack);
+}
+
+/* lloc_can_raw_from_real / lloc_can_real_from_raw against cantools' double arithmetic */
+static void prv_scaling(const uint8_t d[8])
+{
+    static const double scale[6] = {1.0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-5};
+    float v;
+    memcpy(&v, d, sizeof v);
+    const uint8_t k = (uint8_t)(d[4] % 6u);
+    const int32_t lo = (d[5] & 1u) != 0u ? INT32_MIN : -524288, hi = (d[5] & 1u) != 0u ? INT32_MAX : 524287;
+    int32_t raw = 0;
+    const lloc_status_t st = lloc_can_raw_from_real(v, k, lo, hi, &raw);
+    if (isnan(v) || isinf(v)) {
+        FUZZ_CHECK(st == LLOC_ERR_NONFINITE && raw == (isnan(v) ? 0 : (v > 0.0f ? hi : lo)));
+        return;
+    }
+    const double q = rint((double)v / scale[k]);
+    const double want = q < (double)lo ? (double)lo : (q > (double)hi ? (double)hi : q);
+    FUZZ_CHECK((double)raw == want && (st == LLOC_OK) == (q == want) && (st == LLOC_OK || st == LLOC_ERR_RANGE));
+    FUZZ_CHECK(fabs((double)raw) >= 16777216.0 || lloc_can_real_from_raw(raw, k) == (float)((double)raw * scale[k]));
 }
 
 static void prv_encoders(fuzz_in_t *in, lloc_can_tx_t *tx)
@@ -143,6 +165,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             FUZZ_CHECK(ps == LLOC_ERR_NOT_FOUND || ps == LLOC_ERR_FORMAT);
         }
         prv_generated(d, dlc);
+        prv_scaling(d);
     }
     return 0;
 }

@@ -1,9 +1,11 @@
-/* The CAN frames in our types, over the cantools-generated pack/unpack (see can_msgs.h). */
+/* The CAN frames in our types, over the cantools-generated pack/unpack (see can_msgs.h), and the
+ * integer scaling between wire integers and physical values (issue 16). */
 #include "lineloc/can_msgs.h"
 
 #include <string.h>
 
 #include "lineloc/lineloc_can.h"
+#include "lineloc/lineloc_can_scale.h"
 
 /* Our ids and length must be the DBC's (a regenerated header with other ids fails to build). */
 _Static_assert(LLOC_CAN_ID_CAMERA_HEADING == LINELOC_CAN_CAMERA_HEADING_FRAME_ID, "id");
@@ -36,6 +38,134 @@ _Static_assert(LLOC_CAN_CMD_SET_POSE == LINELOC_CAN_LOCALIZER_COMMAND_ACK_CMD_KI
                "command kinds");
 
 #define PRV_HEADING_NOT_AVAILABLE_RAW INT16_MIN  /* the camera's "no heading" (DBC comment) */
+
+/* ------------------------------------------------------------------------------------------ */
+/* Scaling (docs/protocol/can.md, "Scaling")                                                   */
+/* ------------------------------------------------------------------------------------------ */
+
+_Static_assert(LINELOC_CAN_MAX_DECIMALS == 5u, "one row per scale 10^0 ... 10^-5 below");
+
+static int32_t prv_clamp(int64_t v, int32_t lo, int32_t hi)
+{
+    return v < (int64_t)lo ? lo : (v > (int64_t)hi ? hi : (int32_t)v);
+}
+
+/* NaN: 0 clamped into the range; +-Inf: the nearer end */
+static lloc_status_t prv_nonfinite(bool is_nan, bool negative, int32_t lo, int32_t hi, int32_t *raw)
+{
+    *raw = is_nan ? prv_clamp(0, lo, hi) : (negative ? lo : hi);
+    return LLOC_ERR_NONFINITE;
+}
+
+static lloc_status_t prv_saturate(int64_t v, int32_t lo, int32_t hi, int32_t *raw)
+{
+    *raw = prv_clamp(v, lo, hi);
+    return (v < (int64_t)lo || v > (int64_t)hi) ? LLOC_ERR_RANGE : LLOC_OK;
+}
+
+#if defined(LLOC_CFG_REAL_DOUBLE)
+/* The host reference build computes cantools' own expression: value / scale in double, rounded
+ * half to even (rint in the default rounding mode is Python's round). */
+static const double prv_scale_d[LINELOC_CAN_MAX_DECIMALS + 1u] = {1.0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-5};
+
+lloc_status_t lloc_can_raw_from_real(lloc_real_t value, uint8_t decimals, int32_t raw_min, int32_t raw_max,
+                                     int32_t *raw)
+{
+    if (raw == NULL || decimals > LINELOC_CAN_MAX_DECIMALS || raw_min > raw_max) {
+        return LLOC_ERR_ARG;
+    }
+    if (!lloc_isfinite(value)) {
+        return prv_nonfinite(isnan(value) != 0, value < 0.0, raw_min, raw_max, raw);
+    }
+    const double q = rint(value / prv_scale_d[decimals]);
+    const double lim = 1099511627776.0;  /* 2^40: far outside every range, exact in int64 */
+    return prv_saturate((int64_t)(q < -lim ? -lim : (q > lim ? lim : q)), raw_min, raw_max, raw);
+}
+
+lloc_real_t lloc_can_real_from_raw(int32_t raw, uint8_t decimals)
+{
+    return decimals > LINELOC_CAN_MAX_DECIMALS ? 0.0 : (double)raw * prv_scale_d[decimals];
+}
+#else
+static const uint32_t prv_pow10[LINELOC_CAN_MAX_DECIMALS + 1u] = {1u, 10u, 100u, 1000u, 10000u, 100000u};
+static const uint32_t prv_tie_q31[LINELOC_CAN_MAX_DECIMALS + 1u] = LINELOC_CAN_TIE_TOWARD_ZERO_Q31;
+#define PRV_MAG_MAX ((uint64_t)1u << 40)  /* far outside every range (int32) */
+
+/* the bits of a single (C11 6.5.2.3: reading the other member reinterprets them) */
+typedef union {
+    float f;
+    uint32_t u;
+} prv_f32_bits_t;
+_Static_assert(sizeof(float) == sizeof(uint32_t), "IEEE single");
+
+/* An exact tie n + 1/2 (n < 2^31) that cantools' double quotient puts just below the tie:
+ * its significand (2n + 1 normalised to [2^31, 2^32)) above the threshold of the scale. */
+static bool prv_tie_toward_zero(uint64_t n, uint8_t k)
+{
+    if (n >= ((uint64_t)1u << 31)) {
+        return false;  /* beyond int32: saturated whichever way it goes */
+    }
+    uint32_t x = (uint32_t)(2u * (uint32_t)n + 1u);
+    while ((x & 0x80000000u) == 0u) {
+        x <<= 1u;
+    }
+    return x > prv_tie_q31[k];
+}
+
+/* |value| * 10^k rounded as cantools rounds it (ties to even, but see prv_tie_toward_zero),
+ * from the value's IEEE bits: |value| = m * 2^e exactly, m < 2^24, so the product
+ * m * 10^k < 2^41 is exact in 64 bits and the rounding is that of its binary fraction.
+ * Saturates at PRV_MAG_MAX. */
+static uint64_t prv_scaled_mag(uint32_t bits, uint8_t k)
+{
+    const uint32_t bexp = (bits >> 23) & 0xFFu;
+    uint32_t m = bits & 0x7FFFFFu;
+    int32_t e = -149;  /* subnormal */
+    if (bexp != 0u) {
+        m |= 0x800000u;
+        e = (int32_t)bexp - 150;
+    }
+    const uint64_t t = (uint64_t)m * prv_pow10[k];
+    if (e >= 0) {
+        return e > 20 ? PRV_MAG_MAX : ((t << (uint32_t)e) > PRV_MAG_MAX ? PRV_MAG_MAX : (t << (uint32_t)e));
+    }
+    const uint32_t sh = (uint32_t)(-e);
+    if (sh > 41u) {
+        return 0u;  /* t < 2^41: below 1/2, not a tie */
+    }
+    const uint32_t sh_half = sh - 1u;
+    const uint64_t half = (uint64_t)1u << sh_half;
+    const uint64_t n = t >> sh;
+    const uint64_t rem = t & ((half << 1u) - 1u);
+    if (rem != half) {
+        return rem > half ? n + 1u : n;
+    }
+    return ((n & 1u) == 0u || prv_tie_toward_zero(n, k)) ? n : n + 1u;
+}
+
+lloc_status_t lloc_can_raw_from_real(lloc_real_t value, uint8_t decimals, int32_t raw_min, int32_t raw_max,
+                                     int32_t *raw)
+{
+    if (raw == NULL || decimals > LINELOC_CAN_MAX_DECIMALS || raw_min > raw_max) {
+        return LLOC_ERR_ARG;
+    }
+    prv_f32_bits_t pun;
+    pun.f = value;
+    const uint32_t bits = pun.u;
+    const bool negative = (bits >> 31) != 0u;
+    if ((bits & 0x7F800000u) == 0x7F800000u) {
+        return prv_nonfinite((bits & 0x7FFFFFu) != 0u, negative, raw_min, raw_max, raw);
+    }
+    const int64_t mag = (int64_t)prv_scaled_mag(bits, decimals);
+    return prv_saturate(negative ? -mag : mag, raw_min, raw_max, raw);
+}
+
+lloc_real_t lloc_can_real_from_raw(int32_t raw, uint8_t decimals)
+{
+    /* correctly rounded, hence the float nearest cantools' double raw * scale (|raw| < 2^24) */
+    return decimals > LINELOC_CAN_MAX_DECIMALS ? 0.0f : (float)raw / (float)prv_pow10[decimals];
+}
+#endif
 
 void lloc_can_heading_cfg_default(lloc_can_heading_cfg_t *cfg)
 {
@@ -146,7 +276,8 @@ lloc_status_t lloc_can_heading_decode(lloc_can_heading_rx_t *rx, uint32_t id, ui
         s->wrong_dlc++;
         return LLOC_ERR_FORMAT;
     }
-    const lloc_real_t var_rad2 = (lloc_real_t)lineloc_can_camera_heading_heading_var_decode(m.heading_var);
+    const lloc_real_t var_rad2 =
+        lloc_can_real_from_raw((int32_t)m.heading_var, LINELOC_CAN_CAMERA_HEADING_HEADING_VAR_DECIMALS);
     const lloc_status_t vst = prv_heading_values(rx, &m, var_rad2);
     const uint8_t step = prv_heading_sequence(rx, m.counter, vst == LLOC_OK);
     if (step == 0u) {
@@ -168,7 +299,8 @@ lloc_status_t lloc_can_heading_decode(lloc_can_heading_rx_t *rx, uint32_t id, ui
     s->lost += lost_before;
 
     /* raw +-31416 is +-3.1416 rad, just past pi: wrap into (-pi, pi] */
-    out->heading_rad = lloc_wrap_pi((lloc_real_t)lineloc_can_camera_heading_heading_decode(m.heading));
+    out->heading_rad =
+        lloc_wrap_pi(lloc_can_real_from_raw(m.heading, LINELOC_CAN_CAMERA_HEADING_HEADING_DECIMALS));
     out->var_rad2 = var_rad2;
     out->quality_pct = m.quality;
     out->counter = m.counter;
@@ -180,6 +312,17 @@ lloc_status_t lloc_can_heading_decode(lloc_can_heading_rx_t *rx, uint32_t id, ui
 }
 
 void lloc_can_tx_init(lloc_can_tx_t *tx) { memset(tx, 0, sizeof(*tx)); }
+
+/* The raw value of a saturating signal: the status only says whether it saturated. */
+static int32_t prv_sat(lloc_real_t v, uint8_t decimals, int32_t raw_min, int32_t raw_max)
+{
+    int32_t raw = 0;
+    (void)lloc_can_raw_from_real(v, decimals, raw_min, raw_max, &raw);
+    return raw;
+}
+
+/* The arguments of lloc_can_raw_from_real for one signal of lineloc_can_scale.h */
+#define PRV_SCALE(sig) sig##_DECIMALS, sig##_RAW_MIN, sig##_RAW_MAX
 
 static void prv_frame(lloc_can_frame_t *f, uint32_t id) { f->id = id; f->dlc = LLOC_CAN_DLC; }
 
@@ -221,29 +364,33 @@ lloc_status_t lloc_can_pose_encode(lloc_can_tx_t *tx, const lloc_pose_t *pose, c
         !lloc_isfinite(pyt) || !lloc_isfinite(ptt)) {
         return LLOC_ERR_NONFINITE;
     }
-    /* checked before encoding: the generated encode would wrap an out-of-range value silently;
-     * a theta so large (float: beyond about 2e9 rad) that lloc_wrap_pi cannot bring it into
-     * (-pi, pi] would overflow the int16 conversion (undefined; tools/fuzz/regress/can/) */
+    /* checked before encoding: the pack would wrap an out-of-range raw value silently; a theta
+     * so large (float: beyond about 2e9 rad) that lloc_wrap_pi cannot bring it into (-pi, pi]
+     * is out of range too (it overflowed the int16 conversion once: tools/fuzz/regress/can/) */
     const lloc_real_t theta = lloc_wrap_pi(pose->theta_rad);
-    if (!lineloc_can_localizer_pose_pose_x_is_in_phys_range((double)pose->x_m) ||
-        !lineloc_can_localizer_pose_pose_y_is_in_phys_range((double)pose->y_m) || pxx < LLOC_R(0.0) ||
-        pyy < LLOC_R(0.0) || ptt < LLOC_R(0.0) || !(LLOC_FABS(theta) <= LLOC_PI)) {
+    int32_t x_raw = 0;
+    int32_t y_raw = 0;
+    int32_t th_raw = 0;
+    if (lloc_can_raw_from_real(pose->x_m, PRV_SCALE(LINELOC_CAN_LOCALIZER_POSE_POSE_X), &x_raw) != LLOC_OK ||
+        lloc_can_raw_from_real(pose->y_m, PRV_SCALE(LINELOC_CAN_LOCALIZER_POSE_POSE_Y), &y_raw) != LLOC_OK ||
+        lloc_can_raw_from_real(theta, PRV_SCALE(LINELOC_CAN_LOCALIZER_POSE_POSE_THETA), &th_raw) != LLOC_OK ||
+        pxx < LLOC_R(0.0) || pyy < LLOC_R(0.0) || ptt < LLOC_R(0.0)) {
         return LLOC_ERR_RANGE;
     }
 
     struct lineloc_can_localizer_pose_t p;
-    p.pose_x = lineloc_can_localizer_pose_pose_x_encode((double)pose->x_m);
-    p.pose_y = lineloc_can_localizer_pose_pose_y_encode((double)pose->y_m);
-    p.pose_theta = lineloc_can_localizer_pose_pose_theta_encode((double)theta);
+    p.pose_x = x_raw;
+    p.pose_y = y_raw;
+    p.pose_theta = (int16_t)th_raw;
     p.counter = tx->pose_counter;
 
     struct lineloc_can_localizer_pose_cov_t c;
-    c.sigma_x = lineloc_can_localizer_pose_cov_sigma_x_encode((double)prv_sigma(pxx));
-    c.sigma_y = lineloc_can_localizer_pose_cov_sigma_y_encode((double)prv_sigma(pyy));
-    c.sigma_theta = lineloc_can_localizer_pose_cov_sigma_theta_encode((double)prv_sigma(ptt));
-    c.corr_xy = lineloc_can_localizer_pose_cov_corr_xy_encode((double)prv_corr(pxy, pxx, pyy));
-    c.corr_x_theta = lineloc_can_localizer_pose_cov_corr_x_theta_encode((double)prv_corr(pxt, pxx, ptt));
-    c.corr_y_theta = lineloc_can_localizer_pose_cov_corr_y_theta_encode((double)prv_corr(pyt, pyy, ptt));
+    c.sigma_x = (uint16_t)prv_sat(prv_sigma(pxx), PRV_SCALE(LINELOC_CAN_LOCALIZER_POSE_COV_SIGMA_X));
+    c.sigma_y = (uint16_t)prv_sat(prv_sigma(pyy), PRV_SCALE(LINELOC_CAN_LOCALIZER_POSE_COV_SIGMA_Y));
+    c.sigma_theta = (uint16_t)prv_sat(prv_sigma(ptt), PRV_SCALE(LINELOC_CAN_LOCALIZER_POSE_COV_SIGMA_THETA));
+    c.corr_xy = (int8_t)prv_sat(prv_corr(pxy, pxx, pyy), PRV_SCALE(LINELOC_CAN_LOCALIZER_POSE_COV_CORR_XY));
+    c.corr_x_theta = (int8_t)prv_sat(prv_corr(pxt, pxx, ptt), PRV_SCALE(LINELOC_CAN_LOCALIZER_POSE_COV_CORR_X_THETA));
+    c.corr_y_theta = (int8_t)prv_sat(prv_corr(pyt, pyy, ptt), PRV_SCALE(LINELOC_CAN_LOCALIZER_POSE_COV_CORR_Y_THETA));
     c.counter = (uint8_t)(tx->pose_counter & 0x0Fu);
 
     prv_frame(pose_frame, LLOC_CAN_ID_POSE);
@@ -283,13 +430,19 @@ lloc_status_t lloc_can_status_encode(lloc_can_tx_t *tx, const lloc_can_status_t 
     return LLOC_OK;
 }
 
-/* x clamped to [-1, 1]; NaN -> 0 (the generated encode would round NaN) */
-static double prv_unit(lloc_real_t x)
+/* 0.1 s from whole milliseconds, rounded half to even (Python's round(ms / 100), exact here),
+ * saturating at 25.5 s */
+static uint8_t prv_tenths(uint32_t ms)
 {
-    if (!(x >= LLOC_R(-1.0))) {
-        return x < LLOC_R(0.0) ? -1.0 : 0.0;
+    if (ms >= 25500u) {
+        return 255u;
     }
-    return x > LLOC_R(1.0) ? 1.0 : (double)x;
+    uint32_t t = ms / 100u;
+    const uint32_t r = ms % 100u;
+    if (r > 50u || (r == 50u && (t & 1u) != 0u)) {
+        t++;
+    }
+    return (uint8_t)t;
 }
 
 static uint8_t prv_bit(uint8_t bits, unsigned b) { return (uint8_t)((bits >> b) & 1u); }
@@ -313,11 +466,12 @@ lloc_status_t lloc_can_integ_encode(lloc_can_tx_t *tx, const lloc_can_integ_t *i
     m.reason_recovered = prv_bit(in->reasons, 6u);
     m.reloc_found = in->reloc_found != 0u ? 1u : 0u;
     m.n_hyp = in->n_hyp > 255u ? 255u : (uint8_t)in->n_hyp;
-    m.best_score = lineloc_can_localizer_integrity_best_score_encode(prv_unit(in->best_score));
-    m.second_score = lineloc_can_localizer_integrity_second_score_encode(prv_unit(in->second_score));
-    m.explained_share = lineloc_can_localizer_integrity_explained_share_encode(prv_unit(in->explained_share));
-    const uint32_t tenths = (in->bad_ms + 50u) / 100u;  /* 0.1 s, rounded */
-    m.bad_time = in->bad_ms >= 25500u ? 255u : (uint8_t)tenths;
+    /* clamped to [-1, 1], NaN sent as 0 (lloc_can_raw_from_real saturates) */
+    m.best_score = (int8_t)prv_sat(in->best_score, PRV_SCALE(LINELOC_CAN_LOCALIZER_INTEGRITY_BEST_SCORE));
+    m.second_score = (int8_t)prv_sat(in->second_score, PRV_SCALE(LINELOC_CAN_LOCALIZER_INTEGRITY_SECOND_SCORE));
+    m.explained_share =
+        (int8_t)prv_sat(in->explained_share, PRV_SCALE(LINELOC_CAN_LOCALIZER_INTEGRITY_EXPLAINED_SHARE));
+    m.bad_time = prv_tenths(in->bad_ms);
     m.counter = tx->integ_counter;
     prv_frame(out, LLOC_CAN_ID_INTEGRITY);
     if (lineloc_can_localizer_integrity_pack(out->data, &m, sizeof(out->data)) != (int)LLOC_CAN_DLC) {
@@ -336,9 +490,9 @@ static lloc_status_t prv_cmd_set_pose(const uint8_t *data, lloc_can_cmd_t *out)
     }
     out->kind = LLOC_CAN_CMD_SET_POSE;
     out->seq = m.cmd_seq;
-    out->x_m = (lloc_real_t)lineloc_can_localizer_set_pose_pose_x_decode(m.pose_x);
-    out->y_m = (lloc_real_t)lineloc_can_localizer_set_pose_pose_y_decode(m.pose_y);
-    out->theta_rad = (lloc_real_t)lineloc_can_localizer_set_pose_pose_theta_decode(m.pose_theta);
+    out->x_m = lloc_can_real_from_raw(m.pose_x, LINELOC_CAN_LOCALIZER_SET_POSE_POSE_X_DECIMALS);
+    out->y_m = lloc_can_real_from_raw(m.pose_y, LINELOC_CAN_LOCALIZER_SET_POSE_POSE_Y_DECIMALS);
+    out->theta_rad = lloc_can_real_from_raw(m.pose_theta, LINELOC_CAN_LOCALIZER_SET_POSE_POSE_THETA_DECIMALS);
     if (!lineloc_can_localizer_set_pose_pose_theta_is_in_range(m.pose_theta)) {
         out->bad_arg = LLOC_CAN_ARG_THETA;
         return LLOC_ERR_RANGE;
@@ -354,8 +508,10 @@ static lloc_status_t prv_cmd_sigma(const uint8_t *data, lloc_can_cmd_t *out)
     }
     out->kind = LLOC_CAN_CMD_SET_POSE_SIGMA;
     out->seq = m.cmd_seq;
-    out->sigma_xy_m = (lloc_real_t)lineloc_can_localizer_set_pose_sigma_sigma_xy_decode(m.sigma_xy);
-    out->sigma_theta_rad = (lloc_real_t)lineloc_can_localizer_set_pose_sigma_sigma_theta_decode(m.sigma_theta);
+    out->sigma_xy_m =
+        lloc_can_real_from_raw((int32_t)m.sigma_xy, LINELOC_CAN_LOCALIZER_SET_POSE_SIGMA_SIGMA_XY_DECIMALS);
+    out->sigma_theta_rad =
+        lloc_can_real_from_raw((int32_t)m.sigma_theta, LINELOC_CAN_LOCALIZER_SET_POSE_SIGMA_SIGMA_THETA_DECIMALS);
     if (m.sigma_xy == 0u) {
         out->bad_arg = LLOC_CAN_ARG_SIGMA_XY;  /* a sigma of 0 would claim a perfect pose */
         return LLOC_ERR_RANGE;

@@ -29,7 +29,6 @@
  * SOFTWARE.
  */
 
-#include <math.h>
 #include <string.h>
 
 #include "lineloc/lineloc_can.h"
@@ -130,15 +129,6 @@ static inline uint32_t unpack_right_shift_u32(
     return (uint32_t)((uint32_t)(value & mask) >> shift);
 }
 
-static uint64_t cantools_unsigned_from_double(double value)
-{
-    if (value < 0) {
-        return 0;
-    }
-
-    return (uint64_t)value;
-}
-
 int lineloc_can_camera_heading_pack(
     uint8_t *dst_p,
     const struct lineloc_can_camera_heading_t *src_p,
@@ -198,54 +188,14 @@ int lineloc_can_camera_heading_init(struct lineloc_can_camera_heading_t *msg_p)
     return 0;
 }
 
-int16_t lineloc_can_camera_heading_heading_encode(double value)
-{
-    return (int16_t)(round(value / 0.0001));
-}
-
-double lineloc_can_camera_heading_heading_decode(int16_t value)
-{
-    return ((double)value * 0.0001);
-}
-
 bool lineloc_can_camera_heading_heading_is_in_range(int16_t value)
 {
     return ((value >= -31416) && (value <= 31416));
 }
 
-bool lineloc_can_camera_heading_heading_is_in_phys_range(double value)
-{
-    return ((value >= -3.1416) && (value <= 3.1416));
-}
-
-uint16_t lineloc_can_camera_heading_heading_var_encode(double value)
-{
-    return (uint16_t)(cantools_unsigned_from_double(round(value / 1e-05)));
-}
-
-double lineloc_can_camera_heading_heading_var_decode(uint16_t value)
-{
-    return ((double)value * 1e-05);
-}
-
 bool lineloc_can_camera_heading_heading_var_is_in_range(uint16_t value)
 {
     return (value >= 1u);
-}
-
-bool lineloc_can_camera_heading_heading_var_is_in_phys_range(double value)
-{
-    return ((value >= 1e-05) && (value <= 0.65535));
-}
-
-uint8_t lineloc_can_camera_heading_counter_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_camera_heading_counter_decode(uint8_t value)
-{
-    return ((double)value);
 }
 
 bool lineloc_can_camera_heading_counter_is_in_range(uint8_t value)
@@ -255,21 +205,6 @@ bool lineloc_can_camera_heading_counter_is_in_range(uint8_t value)
     return (true);
 }
 
-bool lineloc_can_camera_heading_counter_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
-}
-
-uint16_t lineloc_can_camera_heading_sample_age_encode(double value)
-{
-    return (uint16_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_camera_heading_sample_age_decode(uint16_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_camera_heading_sample_age_is_in_range(uint16_t value)
 {
     (void)value;
@@ -277,29 +212,9 @@ bool lineloc_can_camera_heading_sample_age_is_in_range(uint16_t value)
     return (true);
 }
 
-bool lineloc_can_camera_heading_sample_age_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 65535.0));
-}
-
-uint8_t lineloc_can_camera_heading_quality_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_camera_heading_quality_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_camera_heading_quality_is_in_range(uint8_t value)
 {
     return (value <= 100u);
-}
-
-bool lineloc_can_camera_heading_quality_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 100.0));
 }
 
 int lineloc_can_localizer_pose_pack(
@@ -381,34 +296,9 @@ int lineloc_can_localizer_pose_init(struct lineloc_can_localizer_pose_t *msg_p)
     return 0;
 }
 
-int32_t lineloc_can_localizer_pose_pose_x_encode(double value)
-{
-    return (int32_t)(round(value / 0.001));
-}
-
-double lineloc_can_localizer_pose_pose_x_decode(int32_t value)
-{
-    return ((double)value * 0.001);
-}
-
 bool lineloc_can_localizer_pose_pose_x_is_in_range(int32_t value)
 {
     return ((value >= -524288) && (value <= 524287));
-}
-
-bool lineloc_can_localizer_pose_pose_x_is_in_phys_range(double value)
-{
-    return ((value >= -524.288) && (value <= 524.287));
-}
-
-int32_t lineloc_can_localizer_pose_pose_y_encode(double value)
-{
-    return (int32_t)(round(value / 0.001));
-}
-
-double lineloc_can_localizer_pose_pose_y_decode(int32_t value)
-{
-    return ((double)value * 0.001);
 }
 
 bool lineloc_can_localizer_pose_pose_y_is_in_range(int32_t value)
@@ -416,39 +306,9 @@ bool lineloc_can_localizer_pose_pose_y_is_in_range(int32_t value)
     return ((value >= -524288) && (value <= 524287));
 }
 
-bool lineloc_can_localizer_pose_pose_y_is_in_phys_range(double value)
-{
-    return ((value >= -524.288) && (value <= 524.287));
-}
-
-int16_t lineloc_can_localizer_pose_pose_theta_encode(double value)
-{
-    return (int16_t)(round(value / 0.0001));
-}
-
-double lineloc_can_localizer_pose_pose_theta_decode(int16_t value)
-{
-    return ((double)value * 0.0001);
-}
-
 bool lineloc_can_localizer_pose_pose_theta_is_in_range(int16_t value)
 {
     return ((value >= -31416) && (value <= 31416));
-}
-
-bool lineloc_can_localizer_pose_pose_theta_is_in_phys_range(double value)
-{
-    return ((value >= -3.1416) && (value <= 3.1416));
-}
-
-uint8_t lineloc_can_localizer_pose_counter_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_pose_counter_decode(uint8_t value)
-{
-    return ((double)value);
 }
 
 bool lineloc_can_localizer_pose_counter_is_in_range(uint8_t value)
@@ -456,11 +316,6 @@ bool lineloc_can_localizer_pose_counter_is_in_range(uint8_t value)
     (void)value;
 
     return (true);
-}
-
-bool lineloc_can_localizer_pose_counter_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
 }
 
 int lineloc_can_localizer_pose_cov_pack(
@@ -540,34 +395,9 @@ int lineloc_can_localizer_pose_cov_init(struct lineloc_can_localizer_pose_cov_t 
     return 0;
 }
 
-uint16_t lineloc_can_localizer_pose_cov_sigma_x_encode(double value)
-{
-    return (uint16_t)(cantools_unsigned_from_double(round(value / 0.001)));
-}
-
-double lineloc_can_localizer_pose_cov_sigma_x_decode(uint16_t value)
-{
-    return ((double)value * 0.001);
-}
-
 bool lineloc_can_localizer_pose_cov_sigma_x_is_in_range(uint16_t value)
 {
     return (value <= 4095u);
-}
-
-bool lineloc_can_localizer_pose_cov_sigma_x_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 4.095));
-}
-
-uint16_t lineloc_can_localizer_pose_cov_sigma_y_encode(double value)
-{
-    return (uint16_t)(cantools_unsigned_from_double(round(value / 0.001)));
-}
-
-double lineloc_can_localizer_pose_cov_sigma_y_decode(uint16_t value)
-{
-    return ((double)value * 0.001);
 }
 
 bool lineloc_can_localizer_pose_cov_sigma_y_is_in_range(uint16_t value)
@@ -575,39 +405,9 @@ bool lineloc_can_localizer_pose_cov_sigma_y_is_in_range(uint16_t value)
     return (value <= 4095u);
 }
 
-bool lineloc_can_localizer_pose_cov_sigma_y_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 4.095));
-}
-
-uint16_t lineloc_can_localizer_pose_cov_sigma_theta_encode(double value)
-{
-    return (uint16_t)(cantools_unsigned_from_double(round(value / 0.001)));
-}
-
-double lineloc_can_localizer_pose_cov_sigma_theta_decode(uint16_t value)
-{
-    return ((double)value * 0.001);
-}
-
 bool lineloc_can_localizer_pose_cov_sigma_theta_is_in_range(uint16_t value)
 {
     return (value <= 4095u);
-}
-
-bool lineloc_can_localizer_pose_cov_sigma_theta_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 4.095));
-}
-
-int8_t lineloc_can_localizer_pose_cov_corr_xy_encode(double value)
-{
-    return (int8_t)(round(value / 0.01));
-}
-
-double lineloc_can_localizer_pose_cov_corr_xy_decode(int8_t value)
-{
-    return ((double)value * 0.01);
 }
 
 bool lineloc_can_localizer_pose_cov_corr_xy_is_in_range(int8_t value)
@@ -615,39 +415,9 @@ bool lineloc_can_localizer_pose_cov_corr_xy_is_in_range(int8_t value)
     return ((value >= -100) && (value <= 100));
 }
 
-bool lineloc_can_localizer_pose_cov_corr_xy_is_in_phys_range(double value)
-{
-    return ((value >= -1.0) && (value <= 1.0));
-}
-
-int8_t lineloc_can_localizer_pose_cov_corr_x_theta_encode(double value)
-{
-    return (int8_t)(round(value / 0.01));
-}
-
-double lineloc_can_localizer_pose_cov_corr_x_theta_decode(int8_t value)
-{
-    return ((double)value * 0.01);
-}
-
 bool lineloc_can_localizer_pose_cov_corr_x_theta_is_in_range(int8_t value)
 {
     return ((value >= -100) && (value <= 100));
-}
-
-bool lineloc_can_localizer_pose_cov_corr_x_theta_is_in_phys_range(double value)
-{
-    return ((value >= -1.0) && (value <= 1.0));
-}
-
-int8_t lineloc_can_localizer_pose_cov_corr_y_theta_encode(double value)
-{
-    return (int8_t)(round(value / 0.01));
-}
-
-double lineloc_can_localizer_pose_cov_corr_y_theta_decode(int8_t value)
-{
-    return ((double)value * 0.01);
 }
 
 bool lineloc_can_localizer_pose_cov_corr_y_theta_is_in_range(int8_t value)
@@ -655,29 +425,9 @@ bool lineloc_can_localizer_pose_cov_corr_y_theta_is_in_range(int8_t value)
     return ((value >= -100) && (value <= 100));
 }
 
-bool lineloc_can_localizer_pose_cov_corr_y_theta_is_in_phys_range(double value)
-{
-    return ((value >= -1.0) && (value <= 1.0));
-}
-
-uint8_t lineloc_can_localizer_pose_cov_counter_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_pose_cov_counter_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_localizer_pose_cov_counter_is_in_range(uint8_t value)
 {
     return (value <= 15u);
-}
-
-bool lineloc_can_localizer_pose_cov_counter_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 15.0));
 }
 
 int lineloc_can_localizer_status_pack(
@@ -747,34 +497,9 @@ int lineloc_can_localizer_status_init(struct lineloc_can_localizer_status_t *msg
     return 0;
 }
 
-uint8_t lineloc_can_localizer_status_health_ekf_init_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_status_health_ekf_init_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_localizer_status_health_ekf_init_is_in_range(uint8_t value)
 {
     return (value <= 1u);
-}
-
-bool lineloc_can_localizer_status_health_ekf_init_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 1.0));
-}
-
-uint8_t lineloc_can_localizer_status_health_lrf_ok_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_status_health_lrf_ok_decode(uint8_t value)
-{
-    return ((double)value);
 }
 
 bool lineloc_can_localizer_status_health_lrf_ok_is_in_range(uint8_t value)
@@ -782,39 +507,9 @@ bool lineloc_can_localizer_status_health_lrf_ok_is_in_range(uint8_t value)
     return (value <= 1u);
 }
 
-bool lineloc_can_localizer_status_health_lrf_ok_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 1.0));
-}
-
-uint8_t lineloc_can_localizer_status_health_heading_ok_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_status_health_heading_ok_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_localizer_status_health_heading_ok_is_in_range(uint8_t value)
 {
     return (value <= 1u);
-}
-
-bool lineloc_can_localizer_status_health_heading_ok_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 1.0));
-}
-
-uint8_t lineloc_can_localizer_status_health_odom_ok_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_status_health_odom_ok_decode(uint8_t value)
-{
-    return ((double)value);
 }
 
 bool lineloc_can_localizer_status_health_odom_ok_is_in_range(uint8_t value)
@@ -822,39 +517,9 @@ bool lineloc_can_localizer_status_health_odom_ok_is_in_range(uint8_t value)
     return (value <= 1u);
 }
 
-bool lineloc_can_localizer_status_health_odom_ok_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 1.0));
-}
-
-uint8_t lineloc_can_localizer_status_health_config_defaults_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_status_health_config_defaults_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_localizer_status_health_config_defaults_is_in_range(uint8_t value)
 {
     return (value <= 1u);
-}
-
-bool lineloc_can_localizer_status_health_config_defaults_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 1.0));
-}
-
-uint8_t lineloc_can_localizer_status_health_lost_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_status_health_lost_decode(uint8_t value)
-{
-    return ((double)value);
 }
 
 bool lineloc_can_localizer_status_health_lost_is_in_range(uint8_t value)
@@ -862,59 +527,14 @@ bool lineloc_can_localizer_status_health_lost_is_in_range(uint8_t value)
     return (value <= 1u);
 }
 
-bool lineloc_can_localizer_status_health_lost_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 1.0));
-}
-
-uint8_t lineloc_can_localizer_status_health_restart_pending_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_status_health_restart_pending_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_localizer_status_health_restart_pending_is_in_range(uint8_t value)
 {
     return (value <= 1u);
 }
 
-bool lineloc_can_localizer_status_health_restart_pending_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 1.0));
-}
-
-uint8_t lineloc_can_localizer_status_health_degraded_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_status_health_degraded_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_localizer_status_health_degraded_is_in_range(uint8_t value)
 {
     return (value <= 1u);
-}
-
-bool lineloc_can_localizer_status_health_degraded_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 1.0));
-}
-
-uint8_t lineloc_can_localizer_status_counter_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_status_counter_decode(uint8_t value)
-{
-    return ((double)value);
 }
 
 bool lineloc_can_localizer_status_counter_is_in_range(uint8_t value)
@@ -924,41 +544,11 @@ bool lineloc_can_localizer_status_counter_is_in_range(uint8_t value)
     return (true);
 }
 
-bool lineloc_can_localizer_status_counter_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
-}
-
-uint16_t lineloc_can_localizer_status_heading_fused_encode(double value)
-{
-    return (uint16_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_status_heading_fused_decode(uint16_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_localizer_status_heading_fused_is_in_range(uint16_t value)
 {
     (void)value;
 
     return (true);
-}
-
-bool lineloc_can_localizer_status_heading_fused_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 65535.0));
-}
-
-uint16_t lineloc_can_localizer_status_heading_rejected_encode(double value)
-{
-    return (uint16_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_status_heading_rejected_decode(uint16_t value)
-{
-    return ((double)value);
 }
 
 bool lineloc_can_localizer_status_heading_rejected_is_in_range(uint16_t value)
@@ -968,21 +558,6 @@ bool lineloc_can_localizer_status_heading_rejected_is_in_range(uint16_t value)
     return (true);
 }
 
-bool lineloc_can_localizer_status_heading_rejected_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 65535.0));
-}
-
-uint8_t lineloc_can_localizer_status_lines_fused_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_status_lines_fused_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_localizer_status_lines_fused_is_in_range(uint8_t value)
 {
     (void)value;
@@ -990,31 +565,11 @@ bool lineloc_can_localizer_status_lines_fused_is_in_range(uint8_t value)
     return (true);
 }
 
-bool lineloc_can_localizer_status_lines_fused_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
-}
-
-uint8_t lineloc_can_localizer_status_lrf_errors_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_status_lrf_errors_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_localizer_status_lrf_errors_is_in_range(uint8_t value)
 {
     (void)value;
 
     return (true);
-}
-
-bool lineloc_can_localizer_status_lrf_errors_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
 }
 
 int lineloc_can_localizer_integrity_pack(
@@ -1104,34 +659,9 @@ int lineloc_can_localizer_integrity_init(struct lineloc_can_localizer_integrity_
     return 0;
 }
 
-uint8_t lineloc_can_localizer_integrity_integ_state_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_integrity_integ_state_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_localizer_integrity_integ_state_is_in_range(uint8_t value)
 {
     return (value <= 2u);
-}
-
-bool lineloc_can_localizer_integrity_integ_state_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 2.0));
-}
-
-uint8_t lineloc_can_localizer_integrity_reloc_status_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_integrity_reloc_status_decode(uint8_t value)
-{
-    return ((double)value);
 }
 
 bool lineloc_can_localizer_integrity_reloc_status_is_in_range(uint8_t value)
@@ -1139,39 +669,9 @@ bool lineloc_can_localizer_integrity_reloc_status_is_in_range(uint8_t value)
     return (value <= 5u);
 }
 
-bool lineloc_can_localizer_integrity_reloc_status_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 5.0));
-}
-
-uint8_t lineloc_can_localizer_integrity_reloc_reason_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_integrity_reloc_reason_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_localizer_integrity_reloc_reason_is_in_range(uint8_t value)
 {
     return (value <= 3u);
-}
-
-bool lineloc_can_localizer_integrity_reloc_reason_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 3.0));
-}
-
-uint8_t lineloc_can_localizer_integrity_pose_set_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_integrity_pose_set_decode(uint8_t value)
-{
-    return ((double)value);
 }
 
 bool lineloc_can_localizer_integrity_pose_set_is_in_range(uint8_t value)
@@ -1179,39 +679,9 @@ bool lineloc_can_localizer_integrity_pose_set_is_in_range(uint8_t value)
     return (value <= 1u);
 }
 
-bool lineloc_can_localizer_integrity_pose_set_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 1.0));
-}
-
-uint8_t lineloc_can_localizer_integrity_reason_unexplained_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_integrity_reason_unexplained_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_localizer_integrity_reason_unexplained_is_in_range(uint8_t value)
 {
     return (value <= 1u);
-}
-
-bool lineloc_can_localizer_integrity_reason_unexplained_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 1.0));
-}
-
-uint8_t lineloc_can_localizer_integrity_reason_nis_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_integrity_reason_nis_decode(uint8_t value)
-{
-    return ((double)value);
 }
 
 bool lineloc_can_localizer_integrity_reason_nis_is_in_range(uint8_t value)
@@ -1219,39 +689,9 @@ bool lineloc_can_localizer_integrity_reason_nis_is_in_range(uint8_t value)
     return (value <= 1u);
 }
 
-bool lineloc_can_localizer_integrity_reason_nis_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 1.0));
-}
-
-uint8_t lineloc_can_localizer_integrity_reason_heading_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_integrity_reason_heading_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_localizer_integrity_reason_heading_is_in_range(uint8_t value)
 {
     return (value <= 1u);
-}
-
-bool lineloc_can_localizer_integrity_reason_heading_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 1.0));
-}
-
-uint8_t lineloc_can_localizer_integrity_reason_cov_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_integrity_reason_cov_decode(uint8_t value)
-{
-    return ((double)value);
 }
 
 bool lineloc_can_localizer_integrity_reason_cov_is_in_range(uint8_t value)
@@ -1259,39 +699,9 @@ bool lineloc_can_localizer_integrity_reason_cov_is_in_range(uint8_t value)
     return (value <= 1u);
 }
 
-bool lineloc_can_localizer_integrity_reason_cov_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 1.0));
-}
-
-uint8_t lineloc_can_localizer_integrity_reason_command_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_integrity_reason_command_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_localizer_integrity_reason_command_is_in_range(uint8_t value)
 {
     return (value <= 1u);
-}
-
-bool lineloc_can_localizer_integrity_reason_command_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 1.0));
-}
-
-uint8_t lineloc_can_localizer_integrity_reason_start_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_integrity_reason_start_decode(uint8_t value)
-{
-    return ((double)value);
 }
 
 bool lineloc_can_localizer_integrity_reason_start_is_in_range(uint8_t value)
@@ -1299,59 +709,14 @@ bool lineloc_can_localizer_integrity_reason_start_is_in_range(uint8_t value)
     return (value <= 1u);
 }
 
-bool lineloc_can_localizer_integrity_reason_start_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 1.0));
-}
-
-uint8_t lineloc_can_localizer_integrity_reason_recovered_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_integrity_reason_recovered_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_localizer_integrity_reason_recovered_is_in_range(uint8_t value)
 {
     return (value <= 1u);
 }
 
-bool lineloc_can_localizer_integrity_reason_recovered_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 1.0));
-}
-
-uint8_t lineloc_can_localizer_integrity_reloc_found_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_integrity_reloc_found_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_localizer_integrity_reloc_found_is_in_range(uint8_t value)
 {
     return (value <= 1u);
-}
-
-bool lineloc_can_localizer_integrity_reloc_found_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 1.0));
-}
-
-uint8_t lineloc_can_localizer_integrity_n_hyp_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_integrity_n_hyp_decode(uint8_t value)
-{
-    return ((double)value);
 }
 
 bool lineloc_can_localizer_integrity_n_hyp_is_in_range(uint8_t value)
@@ -1361,39 +726,9 @@ bool lineloc_can_localizer_integrity_n_hyp_is_in_range(uint8_t value)
     return (true);
 }
 
-bool lineloc_can_localizer_integrity_n_hyp_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
-}
-
-int8_t lineloc_can_localizer_integrity_best_score_encode(double value)
-{
-    return (int8_t)(round(value / 0.01));
-}
-
-double lineloc_can_localizer_integrity_best_score_decode(int8_t value)
-{
-    return ((double)value * 0.01);
-}
-
 bool lineloc_can_localizer_integrity_best_score_is_in_range(int8_t value)
 {
     return ((value >= -100) && (value <= 100));
-}
-
-bool lineloc_can_localizer_integrity_best_score_is_in_phys_range(double value)
-{
-    return ((value >= -1.0) && (value <= 1.0));
-}
-
-int8_t lineloc_can_localizer_integrity_second_score_encode(double value)
-{
-    return (int8_t)(round(value / 0.01));
-}
-
-double lineloc_can_localizer_integrity_second_score_decode(int8_t value)
-{
-    return ((double)value * 0.01);
 }
 
 bool lineloc_can_localizer_integrity_second_score_is_in_range(int8_t value)
@@ -1401,39 +736,9 @@ bool lineloc_can_localizer_integrity_second_score_is_in_range(int8_t value)
     return ((value >= -100) && (value <= 100));
 }
 
-bool lineloc_can_localizer_integrity_second_score_is_in_phys_range(double value)
-{
-    return ((value >= -1.0) && (value <= 1.0));
-}
-
-int8_t lineloc_can_localizer_integrity_explained_share_encode(double value)
-{
-    return (int8_t)(round(value / 0.01));
-}
-
-double lineloc_can_localizer_integrity_explained_share_decode(int8_t value)
-{
-    return ((double)value * 0.01);
-}
-
 bool lineloc_can_localizer_integrity_explained_share_is_in_range(int8_t value)
 {
     return ((value >= -100) && (value <= 100));
-}
-
-bool lineloc_can_localizer_integrity_explained_share_is_in_phys_range(double value)
-{
-    return ((value >= -1.0) && (value <= 1.0));
-}
-
-uint8_t lineloc_can_localizer_integrity_bad_time_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value / 0.1)));
-}
-
-double lineloc_can_localizer_integrity_bad_time_decode(uint8_t value)
-{
-    return ((double)value * 0.1);
 }
 
 bool lineloc_can_localizer_integrity_bad_time_is_in_range(uint8_t value)
@@ -1443,31 +748,11 @@ bool lineloc_can_localizer_integrity_bad_time_is_in_range(uint8_t value)
     return (true);
 }
 
-bool lineloc_can_localizer_integrity_bad_time_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 25.5));
-}
-
-uint8_t lineloc_can_localizer_integrity_counter_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_integrity_counter_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_localizer_integrity_counter_is_in_range(uint8_t value)
 {
     (void)value;
 
     return (true);
-}
-
-bool lineloc_can_localizer_integrity_counter_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
 }
 
 int lineloc_can_param_request_pack(
@@ -1529,54 +814,14 @@ int lineloc_can_param_request_init(struct lineloc_can_param_request_t *msg_p)
     return 0;
 }
 
-uint8_t lineloc_can_param_request_param_op_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_param_request_param_op_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_param_request_param_op_is_in_range(uint8_t value)
 {
     return (value <= 3u);
 }
 
-bool lineloc_can_param_request_param_op_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 3.0));
-}
-
-uint8_t lineloc_can_param_request_param_seq_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_param_request_param_seq_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_param_request_param_seq_is_in_range(uint8_t value)
 {
     return (value <= 15u);
-}
-
-bool lineloc_can_param_request_param_seq_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 15.0));
-}
-
-uint16_t lineloc_can_param_request_param_id_encode(double value)
-{
-    return (uint16_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_param_request_param_id_decode(uint16_t value)
-{
-    return ((double)value);
 }
 
 bool lineloc_can_param_request_param_id_is_in_range(uint16_t value)
@@ -1586,29 +831,9 @@ bool lineloc_can_param_request_param_id_is_in_range(uint16_t value)
     return (true);
 }
 
-bool lineloc_can_param_request_param_id_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 65535.0));
-}
-
-float lineloc_can_param_request_param_value_encode(double value)
-{
-    return (float)(value);
-}
-
-double lineloc_can_param_request_param_value_decode(float value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_param_request_param_value_is_in_range(float value)
 {
     return ((value >= -3.4e+38f) && (value <= 3.4e+38f));
-}
-
-bool lineloc_can_param_request_param_value_is_in_phys_range(double value)
-{
-    return ((value >= -3.4e+38) && (value <= 3.4e+38));
 }
 
 int lineloc_can_param_response_pack(
@@ -1676,54 +901,14 @@ int lineloc_can_param_response_init(struct lineloc_can_param_response_t *msg_p)
     return 0;
 }
 
-uint8_t lineloc_can_param_response_param_op_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_param_response_param_op_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_param_response_param_op_is_in_range(uint8_t value)
 {
     return (value <= 3u);
 }
 
-bool lineloc_can_param_response_param_op_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 3.0));
-}
-
-uint8_t lineloc_can_param_response_param_seq_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_param_response_param_seq_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_param_response_param_seq_is_in_range(uint8_t value)
 {
     return (value <= 15u);
-}
-
-bool lineloc_can_param_response_param_seq_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 15.0));
-}
-
-uint16_t lineloc_can_param_response_param_id_encode(double value)
-{
-    return (uint16_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_param_response_param_id_decode(uint16_t value)
-{
-    return ((double)value);
 }
 
 bool lineloc_can_param_response_param_id_is_in_range(uint16_t value)
@@ -1733,21 +918,6 @@ bool lineloc_can_param_response_param_id_is_in_range(uint16_t value)
     return (true);
 }
 
-bool lineloc_can_param_response_param_id_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 65535.0));
-}
-
-int8_t lineloc_can_param_response_param_result_encode(double value)
-{
-    return (int8_t)(round(value));
-}
-
-double lineloc_can_param_response_param_result_decode(int8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_param_response_param_result_is_in_range(int8_t value)
 {
     (void)value;
@@ -1755,29 +925,9 @@ bool lineloc_can_param_response_param_result_is_in_range(int8_t value)
     return (true);
 }
 
-bool lineloc_can_param_response_param_result_is_in_phys_range(double value)
-{
-    return ((value >= -128.0) && (value <= 127.0));
-}
-
-float lineloc_can_param_response_param_value_encode(double value)
-{
-    return (float)(value);
-}
-
-double lineloc_can_param_response_param_value_decode(float value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_param_response_param_value_is_in_range(float value)
 {
     return ((value >= -3.4e+38f) && (value <= 3.4e+38f));
-}
-
-bool lineloc_can_param_response_param_value_is_in_phys_range(double value)
-{
-    return ((value >= -3.4e+38) && (value <= 3.4e+38));
 }
 
 int lineloc_can_localizer_set_pose_pack(
@@ -1859,34 +1009,9 @@ int lineloc_can_localizer_set_pose_init(struct lineloc_can_localizer_set_pose_t 
     return 0;
 }
 
-int32_t lineloc_can_localizer_set_pose_pose_x_encode(double value)
-{
-    return (int32_t)(round(value / 0.001));
-}
-
-double lineloc_can_localizer_set_pose_pose_x_decode(int32_t value)
-{
-    return ((double)value * 0.001);
-}
-
 bool lineloc_can_localizer_set_pose_pose_x_is_in_range(int32_t value)
 {
     return ((value >= -524288) && (value <= 524287));
-}
-
-bool lineloc_can_localizer_set_pose_pose_x_is_in_phys_range(double value)
-{
-    return ((value >= -524.288) && (value <= 524.287));
-}
-
-int32_t lineloc_can_localizer_set_pose_pose_y_encode(double value)
-{
-    return (int32_t)(round(value / 0.001));
-}
-
-double lineloc_can_localizer_set_pose_pose_y_decode(int32_t value)
-{
-    return ((double)value * 0.001);
 }
 
 bool lineloc_can_localizer_set_pose_pose_y_is_in_range(int32_t value)
@@ -1894,49 +1019,14 @@ bool lineloc_can_localizer_set_pose_pose_y_is_in_range(int32_t value)
     return ((value >= -524288) && (value <= 524287));
 }
 
-bool lineloc_can_localizer_set_pose_pose_y_is_in_phys_range(double value)
-{
-    return ((value >= -524.288) && (value <= 524.287));
-}
-
-int16_t lineloc_can_localizer_set_pose_pose_theta_encode(double value)
-{
-    return (int16_t)(round(value / 0.0001));
-}
-
-double lineloc_can_localizer_set_pose_pose_theta_decode(int16_t value)
-{
-    return ((double)value * 0.0001);
-}
-
 bool lineloc_can_localizer_set_pose_pose_theta_is_in_range(int16_t value)
 {
     return ((value >= -31416) && (value <= 31416));
 }
 
-bool lineloc_can_localizer_set_pose_pose_theta_is_in_phys_range(double value)
-{
-    return ((value >= -3.1416) && (value <= 3.1416));
-}
-
-uint8_t lineloc_can_localizer_set_pose_cmd_seq_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_set_pose_cmd_seq_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_localizer_set_pose_cmd_seq_is_in_range(uint8_t value)
 {
     return (value <= 15u);
-}
-
-bool lineloc_can_localizer_set_pose_cmd_seq_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 15.0));
 }
 
 int lineloc_can_localizer_set_pose_sigma_pack(
@@ -1986,34 +1076,9 @@ int lineloc_can_localizer_set_pose_sigma_init(struct lineloc_can_localizer_set_p
     return 0;
 }
 
-uint16_t lineloc_can_localizer_set_pose_sigma_sigma_xy_encode(double value)
-{
-    return (uint16_t)(cantools_unsigned_from_double(round(value / 0.001)));
-}
-
-double lineloc_can_localizer_set_pose_sigma_sigma_xy_decode(uint16_t value)
-{
-    return ((double)value * 0.001);
-}
-
 bool lineloc_can_localizer_set_pose_sigma_sigma_xy_is_in_range(uint16_t value)
 {
     return (value >= 1u);
-}
-
-bool lineloc_can_localizer_set_pose_sigma_sigma_xy_is_in_phys_range(double value)
-{
-    return ((value >= 0.001) && (value <= 65.535));
-}
-
-uint16_t lineloc_can_localizer_set_pose_sigma_sigma_theta_encode(double value)
-{
-    return (uint16_t)(cantools_unsigned_from_double(round(value / 0.0001)));
-}
-
-double lineloc_can_localizer_set_pose_sigma_sigma_theta_decode(uint16_t value)
-{
-    return ((double)value * 0.0001);
 }
 
 bool lineloc_can_localizer_set_pose_sigma_sigma_theta_is_in_range(uint16_t value)
@@ -2021,29 +1086,9 @@ bool lineloc_can_localizer_set_pose_sigma_sigma_theta_is_in_range(uint16_t value
     return ((value >= 1u) && (value <= 31415u));
 }
 
-bool lineloc_can_localizer_set_pose_sigma_sigma_theta_is_in_phys_range(double value)
-{
-    return ((value >= 0.0001) && (value <= 3.1415));
-}
-
-uint8_t lineloc_can_localizer_set_pose_sigma_cmd_seq_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_set_pose_sigma_cmd_seq_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_localizer_set_pose_sigma_cmd_seq_is_in_range(uint8_t value)
 {
     return (value <= 15u);
-}
-
-bool lineloc_can_localizer_set_pose_sigma_cmd_seq_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 15.0));
 }
 
 int lineloc_can_localizer_relocalize_pack(
@@ -2085,24 +1130,9 @@ int lineloc_can_localizer_relocalize_init(struct lineloc_can_localizer_relocaliz
     return 0;
 }
 
-uint8_t lineloc_can_localizer_relocalize_cmd_seq_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_relocalize_cmd_seq_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_localizer_relocalize_cmd_seq_is_in_range(uint8_t value)
 {
     return (value <= 15u);
-}
-
-bool lineloc_can_localizer_relocalize_cmd_seq_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 15.0));
 }
 
 int lineloc_can_localizer_command_ack_pack(
@@ -2160,54 +1190,14 @@ int lineloc_can_localizer_command_ack_init(struct lineloc_can_localizer_command_
     return 0;
 }
 
-uint8_t lineloc_can_localizer_command_ack_cmd_kind_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_command_ack_cmd_kind_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_localizer_command_ack_cmd_kind_is_in_range(uint8_t value)
 {
     return ((value >= 1u) && (value <= 3u));
 }
 
-bool lineloc_can_localizer_command_ack_cmd_kind_is_in_phys_range(double value)
-{
-    return ((value >= 1.0) && (value <= 3.0));
-}
-
-uint8_t lineloc_can_localizer_command_ack_cmd_seq_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_command_ack_cmd_seq_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_localizer_command_ack_cmd_seq_is_in_range(uint8_t value)
 {
     return (value <= 15u);
-}
-
-bool lineloc_can_localizer_command_ack_cmd_seq_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 15.0));
-}
-
-int8_t lineloc_can_localizer_command_ack_cmd_result_encode(double value)
-{
-    return (int8_t)(round(value));
-}
-
-double lineloc_can_localizer_command_ack_cmd_result_decode(int8_t value)
-{
-    return ((double)value);
 }
 
 bool lineloc_can_localizer_command_ack_cmd_result_is_in_range(int8_t value)
@@ -2217,21 +1207,6 @@ bool lineloc_can_localizer_command_ack_cmd_result_is_in_range(int8_t value)
     return (true);
 }
 
-bool lineloc_can_localizer_command_ack_cmd_result_is_in_phys_range(double value)
-{
-    return ((value >= -128.0) && (value <= 127.0));
-}
-
-uint8_t lineloc_can_localizer_command_ack_cmd_detail_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_command_ack_cmd_detail_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_localizer_command_ack_cmd_detail_is_in_range(uint8_t value)
 {
     (void)value;
@@ -2239,47 +1214,12 @@ bool lineloc_can_localizer_command_ack_cmd_detail_is_in_range(uint8_t value)
     return (true);
 }
 
-bool lineloc_can_localizer_command_ack_cmd_detail_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 255.0));
-}
-
-uint8_t lineloc_can_localizer_command_ack_integ_state_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_command_ack_integ_state_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_localizer_command_ack_integ_state_is_in_range(uint8_t value)
 {
     return (value <= 2u);
 }
 
-bool lineloc_can_localizer_command_ack_integ_state_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 2.0));
-}
-
-uint8_t lineloc_can_localizer_command_ack_reloc_status_encode(double value)
-{
-    return (uint8_t)(cantools_unsigned_from_double(round(value)));
-}
-
-double lineloc_can_localizer_command_ack_reloc_status_decode(uint8_t value)
-{
-    return ((double)value);
-}
-
 bool lineloc_can_localizer_command_ack_reloc_status_is_in_range(uint8_t value)
 {
     return (value <= 5u);
-}
-
-bool lineloc_can_localizer_command_ack_reloc_status_is_in_phys_range(double value)
-{
-    return ((value >= 0.0) && (value <= 5.0));
 }

@@ -5,9 +5,11 @@
  *        and the host's commands (set pose, relocalize) with their acknowledgement.
  *
  * A thin hand-written layer over the code cantools generates from the DBC
- * (lineloc/lineloc_can.h, symbols prefixed lineloc_can_). The generated helpers convert between
- * wire integers and physical values in double; that is confined to this pack/unpack boundary
- * (one conversion per signal per frame), everything handed out is lloc_real_t.
+ * (lineloc/lineloc_can.h, symbols prefixed lineloc_can_), which packs and unpacks wire integers
+ * only (generated with --no-floating-point-numbers, issue 16). The scaling between wire integers
+ * and physical values is lloc_can_raw_from_real / lloc_can_real_from_raw below: integer and
+ * single-precision arithmetic, no double in the float build, and bit for bit what cantools
+ * (Python) computes. Everything handed out is lloc_real_t.
  *
  * Classic CAN, 11-bit identifiers, 500 kbit/s, every frame 8 bytes. Frame table, resolutions and
  * ranges: docs/protocol/can.md.
@@ -15,6 +17,7 @@
 #ifndef LINELOC_CAN_MSGS_H
 #define LINELOC_CAN_MSGS_H
 
+#include "lineloc/lineloc_can_scale.h"
 #include "lineloc/types.h"
 
 #ifdef __cplusplus
@@ -48,6 +51,35 @@ typedef struct {
 #ifndef LLOC_CFG_ANSWER_MALFORMED
 #define LLOC_CFG_ANSWER_MALFORMED 1
 #endif
+
+/* ------------------------------------------------------------------------------------------ */
+/* Scaling between wire integers and physical values (issue 16)                                */
+/* ------------------------------------------------------------------------------------------ */
+
+/**
+ * Physical value -> wire integer of a signal with scale 10^-decimals and offset 0 (its decimals
+ * and DBC range in raw units: lineloc/lineloc_can_scale.h), rounded exactly as cantools' Python
+ * encode rounds, round(value / scale) in double, half to even, for every lloc_real_t value. The
+ * float build needs no double for it: the value's bits times 10^decimals are rounded in
+ * integers, ties to even, except the exact ties that cantools' double quotient puts just below
+ * the tie (LINELOC_CAN_TIE_TOWARD_ZERO_Q31: only scale 1e-5, significand above 1.357), which go
+ * toward zero there too. The double build computes cantools' own expression. Then saturated into
+ * [raw_min, raw_max]. docs/protocol/can.md, "Scaling".
+ * @return LLOC_OK; LLOC_ERR_RANGE (the rounded value is outside [raw_min, raw_max]: *raw is the
+ *         nearer end); LLOC_ERR_NONFINITE (NaN: *raw = 0 clamped into the range; +-Inf: the
+ *         nearer end); LLOC_ERR_ARG (raw NULL, decimals > LINELOC_CAN_MAX_DECIMALS or
+ *         raw_min > raw_max; *raw untouched).
+ */
+lloc_status_t lloc_can_raw_from_real(lloc_real_t value, uint8_t decimals, int32_t raw_min, int32_t raw_max,
+                                     int32_t *raw);
+
+/**
+ * Wire integer -> physical value, raw * 10^-decimals: the lloc_real_t nearest to cantools'
+ * decode (raw * scale in double). Float build: raw / 10^decimals in single precision, which is
+ * correctly rounded and therefore that nearest float for |raw| < 2^24 (docs/protocol/can.md);
+ * double build: cantools' own product. decimals > LINELOC_CAN_MAX_DECIMALS: 0.
+ */
+lloc_real_t lloc_can_real_from_raw(int32_t raw, uint8_t decimals);
 
 /* ------------------------------------------------------------------------------------------ */
 /* Camera heading in                                                                           */
@@ -171,8 +203,9 @@ void lloc_can_tx_init(lloc_can_tx_t *tx);
  * frames; the covariance frame carries the pose counter mod 16. P9: 3x3 row-major [x y theta]
  * (e.g. &ekf.P[0][0]); the upper triangle is used.
  * @return LLOC_OK (both frames written, counter advanced), LLOC_ERR_NONFINITE (NaN/Inf anywhere),
- *         LLOC_ERR_RANGE (|x| or |y| > 524.287 m, a negative variance, or a theta too large to wrap:
- *         float beyond about 2e9 rad), LLOC_ERR_ARG (NULL).
+ *         LLOC_ERR_RANGE (x or y that does not round into the signal's [-524.288, 524.287] m, a
+ *         negative variance, or a theta too large to wrap: float beyond about 2e9 rad),
+ *         LLOC_ERR_ARG (NULL).
  *         On error nothing is written and the counter does not move.
  */
 LLOC_MUST_CHECK lloc_status_t lloc_can_pose_encode(lloc_can_tx_t *tx, const lloc_pose_t *pose,

@@ -1002,24 +1002,6 @@ int lineloc_can_camera_heading_unpack(
 int lineloc_can_camera_heading_init(struct lineloc_can_camera_heading_t *msg_p);
 
 /**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-int16_t lineloc_can_camera_heading_heading_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_camera_heading_heading_decode(int16_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1027,37 +1009,6 @@ double lineloc_can_camera_heading_heading_decode(int16_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_camera_heading_heading_is_in_range(int16_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_camera_heading_heading_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint16_t lineloc_can_camera_heading_heading_var_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_camera_heading_heading_var_decode(uint16_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -1069,37 +1020,6 @@ double lineloc_can_camera_heading_heading_var_decode(uint16_t value);
 bool lineloc_can_camera_heading_heading_var_is_in_range(uint16_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_camera_heading_heading_var_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_camera_heading_counter_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_camera_heading_counter_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1107,37 +1027,6 @@ double lineloc_can_camera_heading_counter_decode(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_camera_heading_counter_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_camera_heading_counter_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint16_t lineloc_can_camera_heading_sample_age_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_camera_heading_sample_age_decode(uint16_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -1149,37 +1038,6 @@ double lineloc_can_camera_heading_sample_age_decode(uint16_t value);
 bool lineloc_can_camera_heading_sample_age_is_in_range(uint16_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_camera_heading_sample_age_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_camera_heading_quality_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_camera_heading_quality_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1187,19 +1045,6 @@ double lineloc_can_camera_heading_quality_decode(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_camera_heading_quality_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_camera_heading_quality_is_in_phys_range(double value);
 
 /**
  * Pack message LocalizerPose.
@@ -1239,24 +1084,6 @@ int lineloc_can_localizer_pose_unpack(
 int lineloc_can_localizer_pose_init(struct lineloc_can_localizer_pose_t *msg_p);
 
 /**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-int32_t lineloc_can_localizer_pose_pose_x_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_pose_pose_x_decode(int32_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1264,37 +1091,6 @@ double lineloc_can_localizer_pose_pose_x_decode(int32_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_pose_pose_x_is_in_range(int32_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_pose_pose_x_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-int32_t lineloc_can_localizer_pose_pose_y_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_pose_pose_y_decode(int32_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -1306,37 +1102,6 @@ double lineloc_can_localizer_pose_pose_y_decode(int32_t value);
 bool lineloc_can_localizer_pose_pose_y_is_in_range(int32_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_pose_pose_y_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-int16_t lineloc_can_localizer_pose_pose_theta_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_pose_pose_theta_decode(int16_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1346,37 +1111,6 @@ double lineloc_can_localizer_pose_pose_theta_decode(int16_t value);
 bool lineloc_can_localizer_pose_pose_theta_is_in_range(int16_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_pose_pose_theta_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_pose_counter_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_pose_counter_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1384,19 +1118,6 @@ double lineloc_can_localizer_pose_counter_decode(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_pose_counter_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_pose_counter_is_in_phys_range(double value);
 
 /**
  * Pack message LocalizerPoseCov.
@@ -1436,24 +1157,6 @@ int lineloc_can_localizer_pose_cov_unpack(
 int lineloc_can_localizer_pose_cov_init(struct lineloc_can_localizer_pose_cov_t *msg_p);
 
 /**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint16_t lineloc_can_localizer_pose_cov_sigma_x_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_pose_cov_sigma_x_decode(uint16_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1461,37 +1164,6 @@ double lineloc_can_localizer_pose_cov_sigma_x_decode(uint16_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_pose_cov_sigma_x_is_in_range(uint16_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_pose_cov_sigma_x_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint16_t lineloc_can_localizer_pose_cov_sigma_y_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_pose_cov_sigma_y_decode(uint16_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -1503,37 +1175,6 @@ double lineloc_can_localizer_pose_cov_sigma_y_decode(uint16_t value);
 bool lineloc_can_localizer_pose_cov_sigma_y_is_in_range(uint16_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_pose_cov_sigma_y_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint16_t lineloc_can_localizer_pose_cov_sigma_theta_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_pose_cov_sigma_theta_decode(uint16_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1541,37 +1182,6 @@ double lineloc_can_localizer_pose_cov_sigma_theta_decode(uint16_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_pose_cov_sigma_theta_is_in_range(uint16_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_pose_cov_sigma_theta_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-int8_t lineloc_can_localizer_pose_cov_corr_xy_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_pose_cov_corr_xy_decode(int8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -1583,37 +1193,6 @@ double lineloc_can_localizer_pose_cov_corr_xy_decode(int8_t value);
 bool lineloc_can_localizer_pose_cov_corr_xy_is_in_range(int8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_pose_cov_corr_xy_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-int8_t lineloc_can_localizer_pose_cov_corr_x_theta_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_pose_cov_corr_x_theta_decode(int8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1621,37 +1200,6 @@ double lineloc_can_localizer_pose_cov_corr_x_theta_decode(int8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_pose_cov_corr_x_theta_is_in_range(int8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_pose_cov_corr_x_theta_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-int8_t lineloc_can_localizer_pose_cov_corr_y_theta_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_pose_cov_corr_y_theta_decode(int8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -1663,37 +1211,6 @@ double lineloc_can_localizer_pose_cov_corr_y_theta_decode(int8_t value);
 bool lineloc_can_localizer_pose_cov_corr_y_theta_is_in_range(int8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_pose_cov_corr_y_theta_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_pose_cov_counter_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_pose_cov_counter_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1701,19 +1218,6 @@ double lineloc_can_localizer_pose_cov_counter_decode(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_pose_cov_counter_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_pose_cov_counter_is_in_phys_range(double value);
 
 /**
  * Pack message LocalizerStatus.
@@ -1753,24 +1257,6 @@ int lineloc_can_localizer_status_unpack(
 int lineloc_can_localizer_status_init(struct lineloc_can_localizer_status_t *msg_p);
 
 /**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_status_health_ekf_init_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_status_health_ekf_init_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1778,37 +1264,6 @@ double lineloc_can_localizer_status_health_ekf_init_decode(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_status_health_ekf_init_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_status_health_ekf_init_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_status_health_lrf_ok_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_status_health_lrf_ok_decode(uint8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -1820,37 +1275,6 @@ double lineloc_can_localizer_status_health_lrf_ok_decode(uint8_t value);
 bool lineloc_can_localizer_status_health_lrf_ok_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_status_health_lrf_ok_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_status_health_heading_ok_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_status_health_heading_ok_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1858,37 +1282,6 @@ double lineloc_can_localizer_status_health_heading_ok_decode(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_status_health_heading_ok_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_status_health_heading_ok_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_status_health_odom_ok_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_status_health_odom_ok_decode(uint8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -1900,37 +1293,6 @@ double lineloc_can_localizer_status_health_odom_ok_decode(uint8_t value);
 bool lineloc_can_localizer_status_health_odom_ok_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_status_health_odom_ok_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_status_health_config_defaults_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_status_health_config_defaults_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -1938,37 +1300,6 @@ double lineloc_can_localizer_status_health_config_defaults_decode(uint8_t value)
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_status_health_config_defaults_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_status_health_config_defaults_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_status_health_lost_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_status_health_lost_decode(uint8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -1980,37 +1311,6 @@ double lineloc_can_localizer_status_health_lost_decode(uint8_t value);
 bool lineloc_can_localizer_status_health_lost_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_status_health_lost_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_status_health_restart_pending_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_status_health_restart_pending_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2018,37 +1318,6 @@ double lineloc_can_localizer_status_health_restart_pending_decode(uint8_t value)
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_status_health_restart_pending_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_status_health_restart_pending_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_status_health_degraded_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_status_health_degraded_decode(uint8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -2060,37 +1329,6 @@ double lineloc_can_localizer_status_health_degraded_decode(uint8_t value);
 bool lineloc_can_localizer_status_health_degraded_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_status_health_degraded_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_status_counter_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_status_counter_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2098,37 +1336,6 @@ double lineloc_can_localizer_status_counter_decode(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_status_counter_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_status_counter_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint16_t lineloc_can_localizer_status_heading_fused_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_status_heading_fused_decode(uint16_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -2140,37 +1347,6 @@ double lineloc_can_localizer_status_heading_fused_decode(uint16_t value);
 bool lineloc_can_localizer_status_heading_fused_is_in_range(uint16_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_status_heading_fused_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint16_t lineloc_can_localizer_status_heading_rejected_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_status_heading_rejected_decode(uint16_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2178,37 +1354,6 @@ double lineloc_can_localizer_status_heading_rejected_decode(uint16_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_status_heading_rejected_is_in_range(uint16_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_status_heading_rejected_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_status_lines_fused_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_status_lines_fused_decode(uint8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -2220,37 +1365,6 @@ double lineloc_can_localizer_status_lines_fused_decode(uint8_t value);
 bool lineloc_can_localizer_status_lines_fused_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_status_lines_fused_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_status_lrf_errors_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_status_lrf_errors_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2258,19 +1372,6 @@ double lineloc_can_localizer_status_lrf_errors_decode(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_status_lrf_errors_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_status_lrf_errors_is_in_phys_range(double value);
 
 /**
  * Pack message LocalizerIntegrity.
@@ -2310,24 +1411,6 @@ int lineloc_can_localizer_integrity_unpack(
 int lineloc_can_localizer_integrity_init(struct lineloc_can_localizer_integrity_t *msg_p);
 
 /**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_integrity_integ_state_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_integrity_integ_state_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2335,37 +1418,6 @@ double lineloc_can_localizer_integrity_integ_state_decode(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_integrity_integ_state_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_integrity_integ_state_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_integrity_reloc_status_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_integrity_reloc_status_decode(uint8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -2377,37 +1429,6 @@ double lineloc_can_localizer_integrity_reloc_status_decode(uint8_t value);
 bool lineloc_can_localizer_integrity_reloc_status_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_integrity_reloc_status_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_integrity_reloc_reason_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_integrity_reloc_reason_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2415,37 +1436,6 @@ double lineloc_can_localizer_integrity_reloc_reason_decode(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_integrity_reloc_reason_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_integrity_reloc_reason_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_integrity_pose_set_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_integrity_pose_set_decode(uint8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -2457,37 +1447,6 @@ double lineloc_can_localizer_integrity_pose_set_decode(uint8_t value);
 bool lineloc_can_localizer_integrity_pose_set_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_integrity_pose_set_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_integrity_reason_unexplained_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_integrity_reason_unexplained_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2495,37 +1454,6 @@ double lineloc_can_localizer_integrity_reason_unexplained_decode(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_integrity_reason_unexplained_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_integrity_reason_unexplained_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_integrity_reason_nis_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_integrity_reason_nis_decode(uint8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -2537,37 +1465,6 @@ double lineloc_can_localizer_integrity_reason_nis_decode(uint8_t value);
 bool lineloc_can_localizer_integrity_reason_nis_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_integrity_reason_nis_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_integrity_reason_heading_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_integrity_reason_heading_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2575,37 +1472,6 @@ double lineloc_can_localizer_integrity_reason_heading_decode(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_integrity_reason_heading_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_integrity_reason_heading_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_integrity_reason_cov_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_integrity_reason_cov_decode(uint8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -2617,37 +1483,6 @@ double lineloc_can_localizer_integrity_reason_cov_decode(uint8_t value);
 bool lineloc_can_localizer_integrity_reason_cov_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_integrity_reason_cov_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_integrity_reason_command_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_integrity_reason_command_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2655,37 +1490,6 @@ double lineloc_can_localizer_integrity_reason_command_decode(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_integrity_reason_command_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_integrity_reason_command_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_integrity_reason_start_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_integrity_reason_start_decode(uint8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -2697,37 +1501,6 @@ double lineloc_can_localizer_integrity_reason_start_decode(uint8_t value);
 bool lineloc_can_localizer_integrity_reason_start_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_integrity_reason_start_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_integrity_reason_recovered_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_integrity_reason_recovered_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2735,37 +1508,6 @@ double lineloc_can_localizer_integrity_reason_recovered_decode(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_integrity_reason_recovered_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_integrity_reason_recovered_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_integrity_reloc_found_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_integrity_reloc_found_decode(uint8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -2777,37 +1519,6 @@ double lineloc_can_localizer_integrity_reloc_found_decode(uint8_t value);
 bool lineloc_can_localizer_integrity_reloc_found_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_integrity_reloc_found_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_integrity_n_hyp_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_integrity_n_hyp_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2815,37 +1526,6 @@ double lineloc_can_localizer_integrity_n_hyp_decode(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_integrity_n_hyp_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_integrity_n_hyp_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-int8_t lineloc_can_localizer_integrity_best_score_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_integrity_best_score_decode(int8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -2857,37 +1537,6 @@ double lineloc_can_localizer_integrity_best_score_decode(int8_t value);
 bool lineloc_can_localizer_integrity_best_score_is_in_range(int8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_integrity_best_score_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-int8_t lineloc_can_localizer_integrity_second_score_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_integrity_second_score_decode(int8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2895,37 +1544,6 @@ double lineloc_can_localizer_integrity_second_score_decode(int8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_integrity_second_score_is_in_range(int8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_integrity_second_score_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-int8_t lineloc_can_localizer_integrity_explained_share_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_integrity_explained_share_decode(int8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -2937,37 +1555,6 @@ double lineloc_can_localizer_integrity_explained_share_decode(int8_t value);
 bool lineloc_can_localizer_integrity_explained_share_is_in_range(int8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_integrity_explained_share_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_integrity_bad_time_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_integrity_bad_time_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -2977,37 +1564,6 @@ double lineloc_can_localizer_integrity_bad_time_decode(uint8_t value);
 bool lineloc_can_localizer_integrity_bad_time_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_integrity_bad_time_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_integrity_counter_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_integrity_counter_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -3015,19 +1571,6 @@ double lineloc_can_localizer_integrity_counter_decode(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_integrity_counter_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_integrity_counter_is_in_phys_range(double value);
 
 /**
  * Pack message ParamRequest.
@@ -3067,24 +1610,6 @@ int lineloc_can_param_request_unpack(
 int lineloc_can_param_request_init(struct lineloc_can_param_request_t *msg_p);
 
 /**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_param_request_param_op_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_param_request_param_op_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -3092,37 +1617,6 @@ double lineloc_can_param_request_param_op_decode(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_param_request_param_op_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_param_request_param_op_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_param_request_param_seq_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_param_request_param_seq_decode(uint8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -3134,37 +1628,6 @@ double lineloc_can_param_request_param_seq_decode(uint8_t value);
 bool lineloc_can_param_request_param_seq_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_param_request_param_seq_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint16_t lineloc_can_param_request_param_id_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_param_request_param_id_decode(uint16_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -3174,37 +1637,6 @@ double lineloc_can_param_request_param_id_decode(uint16_t value);
 bool lineloc_can_param_request_param_id_is_in_range(uint16_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_param_request_param_id_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-float lineloc_can_param_request_param_value_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_param_request_param_value_decode(float value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -3212,19 +1644,6 @@ double lineloc_can_param_request_param_value_decode(float value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_param_request_param_value_is_in_range(float value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_param_request_param_value_is_in_phys_range(double value);
 
 /**
  * Pack message ParamResponse.
@@ -3264,24 +1683,6 @@ int lineloc_can_param_response_unpack(
 int lineloc_can_param_response_init(struct lineloc_can_param_response_t *msg_p);
 
 /**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_param_response_param_op_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_param_response_param_op_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -3289,37 +1690,6 @@ double lineloc_can_param_response_param_op_decode(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_param_response_param_op_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_param_response_param_op_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_param_response_param_seq_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_param_response_param_seq_decode(uint8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -3331,37 +1701,6 @@ double lineloc_can_param_response_param_seq_decode(uint8_t value);
 bool lineloc_can_param_response_param_seq_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_param_response_param_seq_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint16_t lineloc_can_param_response_param_id_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_param_response_param_id_decode(uint16_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -3369,37 +1708,6 @@ double lineloc_can_param_response_param_id_decode(uint16_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_param_response_param_id_is_in_range(uint16_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_param_response_param_id_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-int8_t lineloc_can_param_response_param_result_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_param_response_param_result_decode(int8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -3411,37 +1719,6 @@ double lineloc_can_param_response_param_result_decode(int8_t value);
 bool lineloc_can_param_response_param_result_is_in_range(int8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_param_response_param_result_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-float lineloc_can_param_response_param_value_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_param_response_param_value_decode(float value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -3449,19 +1726,6 @@ double lineloc_can_param_response_param_value_decode(float value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_param_response_param_value_is_in_range(float value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_param_response_param_value_is_in_phys_range(double value);
 
 /**
  * Pack message LocalizerSetPose.
@@ -3501,24 +1765,6 @@ int lineloc_can_localizer_set_pose_unpack(
 int lineloc_can_localizer_set_pose_init(struct lineloc_can_localizer_set_pose_t *msg_p);
 
 /**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-int32_t lineloc_can_localizer_set_pose_pose_x_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_set_pose_pose_x_decode(int32_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -3526,37 +1772,6 @@ double lineloc_can_localizer_set_pose_pose_x_decode(int32_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_set_pose_pose_x_is_in_range(int32_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_set_pose_pose_x_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-int32_t lineloc_can_localizer_set_pose_pose_y_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_set_pose_pose_y_decode(int32_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -3568,37 +1783,6 @@ double lineloc_can_localizer_set_pose_pose_y_decode(int32_t value);
 bool lineloc_can_localizer_set_pose_pose_y_is_in_range(int32_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_set_pose_pose_y_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-int16_t lineloc_can_localizer_set_pose_pose_theta_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_set_pose_pose_theta_decode(int16_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -3608,37 +1792,6 @@ double lineloc_can_localizer_set_pose_pose_theta_decode(int16_t value);
 bool lineloc_can_localizer_set_pose_pose_theta_is_in_range(int16_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_set_pose_pose_theta_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_set_pose_cmd_seq_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_set_pose_cmd_seq_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -3646,19 +1799,6 @@ double lineloc_can_localizer_set_pose_cmd_seq_decode(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_set_pose_cmd_seq_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_set_pose_cmd_seq_is_in_phys_range(double value);
 
 /**
  * Pack message LocalizerSetPoseSigma.
@@ -3698,24 +1838,6 @@ int lineloc_can_localizer_set_pose_sigma_unpack(
 int lineloc_can_localizer_set_pose_sigma_init(struct lineloc_can_localizer_set_pose_sigma_t *msg_p);
 
 /**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint16_t lineloc_can_localizer_set_pose_sigma_sigma_xy_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_set_pose_sigma_sigma_xy_decode(uint16_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -3723,37 +1845,6 @@ double lineloc_can_localizer_set_pose_sigma_sigma_xy_decode(uint16_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_set_pose_sigma_sigma_xy_is_in_range(uint16_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_set_pose_sigma_sigma_xy_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint16_t lineloc_can_localizer_set_pose_sigma_sigma_theta_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_set_pose_sigma_sigma_theta_decode(uint16_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -3765,37 +1856,6 @@ double lineloc_can_localizer_set_pose_sigma_sigma_theta_decode(uint16_t value);
 bool lineloc_can_localizer_set_pose_sigma_sigma_theta_is_in_range(uint16_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_set_pose_sigma_sigma_theta_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_set_pose_sigma_cmd_seq_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_set_pose_sigma_cmd_seq_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -3803,19 +1863,6 @@ double lineloc_can_localizer_set_pose_sigma_cmd_seq_decode(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_set_pose_sigma_cmd_seq_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_set_pose_sigma_cmd_seq_is_in_phys_range(double value);
 
 /**
  * Pack message LocalizerRelocalize.
@@ -3855,24 +1902,6 @@ int lineloc_can_localizer_relocalize_unpack(
 int lineloc_can_localizer_relocalize_init(struct lineloc_can_localizer_relocalize_t *msg_p);
 
 /**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_relocalize_cmd_seq_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_relocalize_cmd_seq_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -3880,19 +1909,6 @@ double lineloc_can_localizer_relocalize_cmd_seq_decode(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_relocalize_cmd_seq_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_relocalize_cmd_seq_is_in_phys_range(double value);
 
 /**
  * Pack message LocalizerCommandAck.
@@ -3932,24 +1948,6 @@ int lineloc_can_localizer_command_ack_unpack(
 int lineloc_can_localizer_command_ack_init(struct lineloc_can_localizer_command_ack_t *msg_p);
 
 /**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_command_ack_cmd_kind_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_command_ack_cmd_kind_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -3957,37 +1955,6 @@ double lineloc_can_localizer_command_ack_cmd_kind_decode(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_command_ack_cmd_kind_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_command_ack_cmd_kind_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_command_ack_cmd_seq_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_command_ack_cmd_seq_decode(uint8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -3999,37 +1966,6 @@ double lineloc_can_localizer_command_ack_cmd_seq_decode(uint8_t value);
 bool lineloc_can_localizer_command_ack_cmd_seq_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_command_ack_cmd_seq_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-int8_t lineloc_can_localizer_command_ack_cmd_result_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_command_ack_cmd_result_decode(int8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -4037,37 +1973,6 @@ double lineloc_can_localizer_command_ack_cmd_result_decode(int8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_command_ack_cmd_result_is_in_range(int8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_command_ack_cmd_result_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_command_ack_cmd_detail_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_command_ack_cmd_detail_decode(uint8_t value);
 
 /**
  * Check that given signal is in allowed range.
@@ -4079,37 +1984,6 @@ double lineloc_can_localizer_command_ack_cmd_detail_decode(uint8_t value);
 bool lineloc_can_localizer_command_ack_cmd_detail_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_command_ack_cmd_detail_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_command_ack_integ_state_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_command_ack_integ_state_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -4119,37 +1993,6 @@ double lineloc_can_localizer_command_ack_integ_state_decode(uint8_t value);
 bool lineloc_can_localizer_command_ack_integ_state_is_in_range(uint8_t value);
 
 /**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_command_ack_integ_state_is_in_phys_range(double value);
-
-/**
- * Encode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to encode.
- *
- * @return Encoded signal.
- */
-uint8_t lineloc_can_localizer_command_ack_reloc_status_encode(double value);
-
-/**
- * Decode given signal by applying scaling and offset.
- *
- * @param[in] value Signal to decode.
- *
- * @return Decoded signal.
- */
-double lineloc_can_localizer_command_ack_reloc_status_decode(uint8_t value);
-
-/**
  * Check that given signal is in allowed range.
  *
  * @param[in] value Signal to check.
@@ -4157,20 +2000,6 @@ double lineloc_can_localizer_command_ack_reloc_status_decode(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_command_ack_reloc_status_is_in_range(uint8_t value);
-
-/**
- * Check that given physical value is in allowed range before encoding.
- *
- * Use this BEFORE calling _encode() to avoid silent integer overflow:
- *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
- *   is_in_phys_range(-1.0) correctly returns false.
- *
- * @param[in] value Physical signal value to check.
- *
- * @return true if in range, false otherwise.
- */
-bool lineloc_can_localizer_command_ack_reloc_status_is_in_phys_range(double value);
-
 
 #ifdef __cplusplus
 }
