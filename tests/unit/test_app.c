@@ -1140,6 +1140,10 @@ static void test_params_can(void **state)
         {1u, 0x0710u, 57600.0f, LLOC_ERR_RANGE, 500000.0f}, /* lrf.baud not in the set */
         {1u, 0x7777u, 1.0f, LLOC_ERR_NOT_FOUND, 0.0f},
         {0u, 0x0101u, 0.0f, LLOC_OK, 0.6f},                 /* GET odom.track_m */
+        /* integers travel through int32 / uint32 (no float -> int64: soft double; issue 16) */
+        {1u, 0x0600u, -1.0f, LLOC_ERR_RANGE, 2.0f},         /* a u8 below 0 */
+        {1u, 0x0104u, -2.0f, LLOC_ERR_RANGE, 1.0f},         /* odom.left_sign (i8) -2 */
+        {1u, 0x0102u, 4294967040.0f, LLOC_ERR_RANGE, 2048.0f}, /* ticks_per_rev 2^32 - 256 */
         {1u, 0x0600u, 1.0f, LLOC_OK, 1.0f},                 /* loc.mode 1: live */
     };
     const size_t ncase = sizeof cases / sizeof cases[0];
@@ -1170,7 +1174,7 @@ static void test_params_can(void **state)
     assert_int_equal(g_app.loc.cfg.loc.mode, 1u);
     assert_int_equal(g_app.cfg.app.lrf_baud, 500000u);
     assert_int_equal(lloc_app_stats(&g_app)->can_param_requests, ncase);
-    assert_int_equal(lloc_app_stats(&g_app)->can_param_refused, 5u);
+    assert_int_equal(lloc_app_stats(&g_app)->can_param_refused, 8u);
     /* a request with a wrong DLC is answered ERR_FORMAT with its op, seq and id (issue 15) */
     size_t from = lloc_fake_hal.can_tx_len;
     lloc_hal_can_frame_t bad = can_param_req(0u, 9u, 0x0101u, 0.0f);
@@ -1182,14 +1186,14 @@ static void test_params_can(void **state)
     assert_true(can_find_resp(from, 9u, &res, &val));
     assert_int_equal(res, LLOC_ERR_FORMAT);
     assert_true(val == 0.0f);
-    assert_int_equal(lloc_app_stats(&g_app)->can_param_refused, 6u);
+    assert_int_equal(lloc_app_stats(&g_app)->can_param_refused, 9u);
     /* ... but one with DLC 0 carries no seq: an answer could only match the wrong request */
     from = lloc_fake_hal.can_tx_len;
     bad.dlc = 0u;
     assert_true(lloc_fake_hal_can_inject(&bad));
     sim_step(&g_sim);
     assert_false(can_find_resp(from, 9u, &res, &val));
-    assert_int_equal(lloc_app_stats(&g_app)->can_param_refused, 7u);
+    assert_int_equal(lloc_app_stats(&g_app)->can_param_refused, 10u);
 }
 
 /* SAVE writes the flash; a restart loads it (no defaults flag); RESET restores the defaults (the

@@ -93,5 +93,7 @@ lloc_status_t lloc_app_param_from_real(const lloc_param_desc_t *d, lloc_real_t x
     if (x < LLOC_R(-2147483648.0) || x > LLOC_R(4294967040.0)) {
         return LLOC_ERR_RANGE;
     }
-    return prv_int_value(d, (int64_t)x, out);
+    /* through int32 / uint32, not (int64_t)x: libgcc converts a float to 64 bits in soft double
+     * (__aeabi_f2lz), which was the last double in the CAN path of the images (issue 16) */
+    return prv_int_value(d, x < LLOC_R(0.0) ? (int64_t)(int32_t)x : (int64_t)(uint32_t)x, out);
 }
