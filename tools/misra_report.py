@@ -9,7 +9,8 @@ which was a driver before issue 15 moved it there) with cppcheck's misra addon.
 
 Standard library only (runs with the system python3). The rule texts are MISRA's and not free:
 rules are named by number and a short title of our own; cppcheck prints numbers only.
-The generated CAN code (lineloc_can.c/.h, cantools) is left out.
+The generated CAN code (lineloc_can.c/.h, cantools; lineloc_can_scale.h, tools/gen_can.py) is left
+out.
 """
 # ruff: noqa: E501  (the markdown table rows of the report are single lines)
 from __future__ import annotations
@@ -24,7 +25,8 @@ import subprocess
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-GENERATED = ("firmware/drivers/src/lineloc_can.c", "firmware/drivers/include/lineloc/lineloc_can.h")
+GENERATED = ("firmware/drivers/src/lineloc_can.c", "firmware/drivers/include/lineloc/lineloc_can.h",
+             "firmware/drivers/include/lineloc/lineloc_can_scale.h")
 
 # Category of every rule the cppcheck 2.10 addon checks (M mandatory, R required, A advisory), from
 # MISRA C:2012 with Amendments 1 and 2. Rules not listed are not checked by the addon.
@@ -58,7 +60,8 @@ TITLE = {
     "15.7": "if ... else if without a final else", "17.7": "return value not used",
     "17.8": "parameter modified", "18.4": "pointer arithmetic with + and -",
     "19.2": "union", "20.1": "#include after code", "20.5": "#undef",
-    "20.7": "macro parameter not parenthesised", "21.15": "memcpy/memcmp of incompatible pointers",
+    "20.7": "macro parameter not parenthesised", "20.10": "# and ## operators",
+    "21.15": "memcpy/memcmp of incompatible pointers",
 }
 
 # Findings at commit fd6b056 (issue 15 opened), same command and scope.
@@ -249,7 +252,7 @@ def write(found: list[tuple[str, int, str]], path: str) -> None:
         "required finding outside its deviation fails). Scope: `firmware/core/src`, "
         "`firmware/drivers/src`, `firmware/ports/posix/slcan.c` (the SIL port's slcan codec, a "
         "driver until issue 15) and the headers they include, the float build (`-D__GNUC__`, "
-        "default capacities), without the generated CAN code (`lineloc_can.c/.h`, cantools). "
+        "default capacities), without the generated CAN code (`lineloc_can.c/.h`, cantools; `lineloc_can_scale.h`, tools/gen_can.py). "
         "The app and the rest of the ports are checked by cppcheck and clang-tidy (`make lint-c`), not "
         "against MISRA. Rules are named by number and a short title of ours: the rule texts "
         "belong to MISRA (cppcheck prints numbers only).",
