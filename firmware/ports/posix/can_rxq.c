@@ -15,11 +15,11 @@ static uint32_t prv_filtered;  /* frames whose id is not in the list */
 
 void lloc_posix_can_rx_set_filter(const uint16_t *ids, size_t n)
 {
-    const size_t m = n < LLOC_HAL_CAN_FILTER_MAX ? n : LLOC_HAL_CAN_FILTER_MAX;
-    for (size_t i = 0u; i < m; i++) {
+    size_t i = 0u;
+    for (; i < n && i < LLOC_HAL_CAN_FILTER_MAX; i++) {  /* n checked by lloc_hal_can_set_filter */
         prv_filter[i] = ids[i];
     }
-    prv_filter_n = m;
+    prv_filter_n = i;
 }
 
 static bool prv_accepted(uint32_t id)

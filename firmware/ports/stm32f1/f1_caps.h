@@ -42,9 +42,10 @@
 #define LLOC_CFG_INTEG_WINDOW 8u
 #define LLOC_CFG_MAP_STORE 0
 /* Issue 15 on the F103 (docs/reliability.md): its UARTs are on-chip and never lose their device,
- * so the link-down handling is left out (288 B); malformed hostlink requests and short CAN
- * ParamRequests are counted but not answered (464 B): the image had 256 B of flash left. */
+ * so the link-down handling is left out (288 B). Malformed hostlink requests and short CAN
+ * ParamRequests are answered with their error, as on the other ports (440 B): the CAN codec
+ * without soft double (issue 16) made the room. */
 #define LLOC_CFG_APP_UART_LINK 0
-#define LLOC_CFG_ANSWER_MALFORMED 0
+#define LLOC_CFG_ANSWER_MALFORMED 1
 
 #endif /* LINELOC_F1_CAPS_H */
