@@ -54,6 +54,7 @@ RUNTIME_ERRORS = (
     ("lineloc.links.serial_link", "SerialLinkError"),
     ("lineloc.links.hostlink", "HostlinkError"),
     ("lineloc.links.map_upload", "MapUploadError"),
+    ("lineloc.camera.sources", "SourceError"),
 )
 # ... and those that mean a bad command line (exit 2)
 USAGE_ERRORS = (("lineloc.tune", "SpecError"),)

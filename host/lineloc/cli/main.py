@@ -23,6 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     from lineloc.cli import (
         calibrate_cmd,
+        camera_cmd,
         can_cmd,
         capture_cmd,
         config_cmd,
@@ -50,6 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
     map_cmd.add_parser(sub)
     import_cmd.add_parser(sub)
     calibrate_cmd.add_parser(sub)
+    camera_cmd.add_parser(sub)
     return parser
 
 
