@@ -175,6 +175,7 @@ bench: $(BENCH_DIR)/bench_lines lib fw-posix venv
 	$(BENCH_DIR)/bench_lines $(CSAIL_CLF) docs/results/bench_lines.md 20
 	@LINELOC_LIB_DIR=$(abspath $(LIB_DIR)) $(PY) tools/bench/host_speed.py \
 	    --fw $(abspath $(FW_DIR)/posix/lineloc-fw) --out docs/results/bench_host.md
+	@$(PY) tools/bench/camera_speed.py --out docs/results/bench_camera.md
 	@$(MAKE) --no-print-directory target-bench BUILD=$(BUILD)
 	@$(MAKE) --no-print-directory bench-reloc BUILD=$(BUILD)
 
