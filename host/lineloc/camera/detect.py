@@ -52,7 +52,7 @@ class DetectorConfig:
     var_floor_rad2: float = 1e-5  # the CAN frame's smallest HeadingVar (raw 1)
     # the image centre's uncertainty, px per axis: the robot's tilt on the floor and the
     # mirror's calibration (a bearing error of centre_jitter_px / r at radius r)
-    centre_jitter_px: float = 0.62  # fitted: NIS mean 1 over 300 synthetic images (docs)
+    centre_jitter_px: float = 0.53  # fitted: NIS mean ~1 over 300 synthetic images (docs)
     var_safety: float = 1.0  # multiplies the estimated variance
 
 
