@@ -247,6 +247,13 @@ def test_an_option_nothing_reads_is_a_usage_error(files: dict[str, Path], argv: 
     (["sim", "X.mcap", "--world", "attic"], EXIT_USAGE, ("unknown world",)),
     (["replay", "LOG", "--pose0", "1,2"], EXIT_USAGE, ("--pose0",)),
     (["tune", "LOG", *TUNE, "--out", "X", "--table", "X"], EXIT_USAGE, ("different files",)),
+    (["camera"], EXIT_USAGE, ("--folder --video --sim",)),
+    (["camera", "--sim", "attic"], EXIT_USAGE, ("unknown world",)),
+    (["camera", "--sim", "paper_room", "--rate", "0"], EXIT_USAGE, ("--rate",)),
+    (["camera", "--sim", "paper_room", "--count", "-1"], EXIT_USAGE, ("--count",)),
+    (["camera", "--folder", "X", "--paper-phi0", "0"], EXIT_RUNTIME, ("not a directory",)),
+    (["camera", "--sim", "paper_room", "--duration", "0.4", "--no-pace", "--interface",
+      "no-such-if"], EXIT_RUNTIME, ("cannot open CAN bus",)),
 ], ids=lambda a: " ".join(a[:1] + a[-2:]) if isinstance(a, list) else None)
 def test_exit_status(files: dict[str, Path], argv: list[str], status: int,
                      words: tuple[str, ...]) -> None:
