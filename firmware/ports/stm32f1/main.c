@@ -20,8 +20,10 @@ int main(void)
     lloc_f1_watchdog_init();
     cortexm_irq_enable();
 
-    /* init only fails for NULL; start fails for a configuration the localizer refuses -- then the
-     * LED stays on and the loop still serves the hostlink/CAN so the parameters can be fixed */
+    /* init only fails for NULL; start only for a configuration the localizer refuses, and the
+     * one it starts with has passed lloc_config_validate (a stored bank that fails it loads the
+     * defaults). Should start fail anyway, the LED stays on and the loop idles: lloc_app_poll
+     * does nothing, hostlink and CAN included, until the app has started. */
     const bool ok = lloc_app_init(&prv_app) == LLOC_OK && lloc_app_start(&prv_app) == LLOC_OK;
     lloc_hal_led_set(!ok);
     for (;;) {
