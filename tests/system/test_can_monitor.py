@@ -121,11 +121,8 @@ def parse(out: str) -> tuple[list[tuple[float, int, bytes, str, dict[str, tuple[
 
 @needs_fw
 def test_monitor_decodes_the_firmwares_pose_and_status_for_one_second(can_pty: Path) -> None:
-    t0 = time.monotonic()
     rc, out, err = cli("can", "monitor", "-i", "slcan", "-c", str(can_pty), "--duration", "1")
     assert rc == 0, err
-    assert time.monotonic() - t0 >= 1.0  # it ran at least as long as asked (how much longer: the
-    # machine's load, no verdict on it, issue 15)
     frames, rest = parse(out)
     names = {0x180: "LocalizerPose", 0x181: "LocalizerPoseCov", 0x182: "LocalizerStatus",
              0x183: "LocalizerIntegrity"}

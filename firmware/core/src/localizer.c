@@ -325,7 +325,8 @@ static void prv_scan_evidence(lloc_localizer_t *loc, const lloc_pose_t *pose, co
             }
         }
         /* len n n^T, n = (-dy, dx) / len: which way this wall faces (the robot's frame serves) */
-        const lloc_real_t nn[3] = {dy * dy / len, -dx * dy / len, dx * dx / len};
+        const lloc_real_t inv = LLOC_R(1.0) / len;
+        const lloc_real_t nn[3] = {dy * dy * inv, -dx * dy * inv, dx * dx * inv};
         ev.wall_length_m += len;
         ev.n_wall_segments++;
         for (size_t q = 0; q < 3u; ++q) {
