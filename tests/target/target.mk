@@ -27,7 +27,7 @@ TGT_M3_CPU  := -mcpu=cortex-m3 -mthumb -mfloat-abi=soft
 # index of 20 KiB); every run the comparison tests feed it has a room-sized map, where the capacity
 # changes nothing (map.h: the store and the consider slots stay 64)
 TGT_M3_CAPS := -DLLOC_CFG_MAX_MAP_LINES=256u
-TGT_SRC := $(CORE_SRC) tests/target/qemu_core_main.c
+TGT_SRC := $(CORE_SRC) tests/target/qemu_core_main.c tests/target/tio_semi.c tests/target/llqi.c
 TGT_LDFLAGS := -nostartfiles --specs=nano.specs -Wl,--gc-sections -Ltests/target
 TGT_LDS := tests/target/qemu_sections.ld
 
@@ -83,6 +83,33 @@ $(TGT_BLDG_ELF): $(filter-out $(TGT_DIR)/m4f/obj/tests/target/qemu_core_main.o,$
 	    $(filter-out $(TGT_DIR)/m4f/obj/tests/target/qemu_core_main.o,$(TGT_M4F_OBJ)) $(TGT_BLDG_OBJ) -lm
 	$(Q)$(TGT_SIZE) $@
 
+# the fixed-point core (issue 16) on the Cortex-M3 with the F103's capacities and flags, and the same
+# source as a host program (UBSan on: undefined behaviour would be the one way the two could
+# differ); tests/target/test_qemu_fixed.py requires their outputs to be byte for byte equal
+TGT_FX_SRC := $(CORE_SRC) tests/target/qemu_fixed_main.c tests/target/llqi.c
+TGT_FX_CAPS := -include firmware/ports/stm32f1/f1_caps.h
+TGT_FX_OBJ := $(patsubst %.c,$(TGT_DIR)/m3fx/obj/%.o,$(TGT_FX_SRC) tests/target/tio_semi.c) $(TGT_DIR)/m3/obj/qemu_startup.o
+TGT_FX_ELF := $(TGT_DIR)/qemu_fixed_m3.elf
+TGT_FX_HOST := $(TGT_DIR)/fixed_host
+$(TGT_DIR)/m3fx/obj/%.o: %.c tests/target/target.mk
+	@mkdir -p $(dir $@)
+	$(SAY) "  CC  $@"
+	$(Q)$(TGT_CC) $(TGT_M3_CPU) $(TGT_FX_CAPS) $(WARN) -Ifirmware/core/include -Os -g -ffunction-sections \
+	    -fdata-sections -fno-common -MMD -MP -c $< -o $@
+$(TGT_FX_ELF): $(TGT_FX_OBJ) tests/target/qemu_lm3s6965.ld $(TGT_LDS)
+	$(SAY) "  LD  $@"
+	$(Q)$(TGT_CC) $(TGT_M3_CPU) $(TGT_LDFLAGS) -Tqemu_lm3s6965.ld -o $@ $(TGT_FX_OBJ) -lm
+	$(Q)$(TGT_SIZE) $@
+$(TGT_FX_HOST): $(TGT_FX_SRC) tests/target/tio_stdio.c $(wildcard tests/target/*.h) $(CORE_H) tests/target/target.mk
+	@mkdir -p $(dir $@)
+	$(SAY) "  CC  $@"
+	$(Q)$(CC) $(TGT_FX_CAPS) $(WARN) -Ifirmware/core/include -O2 -g -fsanitize=undefined -fno-sanitize-recover=undefined \
+	    $(filter %.c,$^) -lm -o $@
+.PHONY: fixed-bitexact
+fixed-bitexact: $(TGT_FX_ELF) $(TGT_FX_HOST) lib venv
+	@LINELOC_LIB_DIR=$(abspath $(LIB_DIR)) LINELOC_TARGET_DIR=$(abspath $(TGT_DIR)) \
+	    $(PY) -m pytest -q -rs tests/target/test_qemu_fixed.py
+
 # the counting plugin (qemu-plugin.h from Debian's QEMU source package, see the script)
 TGT_PLUGIN := $(TGT_DIR)/libinsn_count.so
 $(TGT_PLUGIN): tools/qemu/insn_count.c tools/qemu/build_plugin.sh
@@ -92,7 +119,7 @@ $(TGT_PLUGIN): tools/qemu/insn_count.c tools/qemu/build_plugin.sh
 target-images: $(TGT_M4F_ELF) $(TGT_M3_ELF)
 # the QEMU test programs; tests/target/test_qemu_core.py runs them (from tools/run_tests.sh once
 # tests/target is among its pytest dirs, or alone with `make target-py`)
-TARGET_TESTS += $(TGT_M4F_ELF) $(TGT_M3_ELF)
+TARGET_TESTS += $(TGT_M4F_ELF) $(TGT_M3_ELF) $(TGT_FX_ELF) $(TGT_FX_HOST)
 # the QEMU comparison tests alone (they skip with the reason when qemu-system-arm is missing)
 target-py: target-images lib venv
 	@LINELOC_LIB_DIR=$(abspath $(LIB_DIR)) LINELOC_TARGET_DIR=$(abspath $(TGT_DIR)) \
