@@ -148,6 +148,22 @@ static void prv_rle_beam(sbuf_t *b, const uint8_t *v, size_t n)
 
 static lloc_scan_t g_scan; /* test-only scratch (2 KB); firmware code has no globals */
 
+/* Every B0 the vectors decode, decoded again into the fixed-point scan type: the same status, info,
+ * ranges and beam statuses (the fixed decoder shares the values step; this pins that it stays so). */
+static lloc_fx_scan_t g_fx_scan;
+static void prv_check_fx_twin(const lloc_sick_event_t *ev, const lloc_sick_scan_cfg_t *cfg, lloc_status_t st,
+                              const lloc_sick_b0_info_t *info)
+{
+    lloc_sick_b0_info_t fi;
+    assert_int_equal(lloc_sick_decode_b0_fx(ev, cfg, 0u, &g_fx_scan, &fi), st);
+    assert_memory_equal(&fi, info, sizeof fi);
+    if (st == LLOC_OK) {
+        assert_int_equal(g_fx_scan.n_beams, g_scan.n_beams);
+        assert_memory_equal(g_fx_scan.range_mm, g_scan.range_mm, g_scan.n_beams * sizeof g_scan.range_mm[0]);
+        assert_memory_equal(g_fx_scan.status, g_scan.status, g_scan.n_beams);
+    }
+}
+
 static void prv_describe(sbuf_t *b, const lloc_sick_event_t *ev, const lloc_sick_scan_cfg_t *cfg)
 {
     if (ev->kind == LLOC_SICK_EV_ACK) {
@@ -164,6 +180,7 @@ static void prv_describe(sbuf_t *b, const lloc_sick_event_t *ev, const lloc_sick
     if (ev->cmd == LLOC_SICK_REPLY_VALUES) {
         lloc_sick_b0_info_t info;
         st = lloc_sick_decode_b0(ev, cfg, 0u, &g_scan, &info);
+        prv_check_fx_twin(ev, cfg, st, &info);
         if (st == LLOC_OK) {
             const long start = lround((double)g_scan.start_angle_rad * 180.0 / PI_D * 1000.0);
             const long inc = lround((double)g_scan.increment_rad * 180.0 / PI_D * 1000.0);
@@ -656,6 +673,32 @@ static void test_feed_api_contract(void **state)
 /* ------------------------------------------------------------------------------------------ */
 /* Decoders                                                                                     */
 /* ------------------------------------------------------------------------------------------ */
+
+/* The fixed-point geometry of every variant against the exact values (long double): within half a
+ * unit of BAM32 and of Q16.48 turns, and the last beam of 180 deg / 0.5 deg lands on +pi/2 within
+ * 2e-9 rad (361 steps of the rounded increment). */
+static void test_b0_geometry_fx(void **state)
+{
+    (void)state;
+    static const uint16_t variants[][2] = {{180u, 100u}, {180u, 50u}, {100u, 100u}, {100u, 50u}, {100u, 25u}};
+    for (size_t v = 0; v < sizeof variants / sizeof variants[0]; ++v) {
+        lloc_bam32_t start = 0;
+        lloc_q16_48_t inc = 0;
+        lloc_sick_geometry_fx(variants[v][0], variants[v][1], &start, &inc);
+        const long double start_exact = -(long double)variants[v][0] / 720.0L * 4294967296.0L;
+        const long double inc_exact = (long double)variants[v][1] / 36000.0L * 281474976710656.0L;
+        assert_true(fabsl((long double)start - start_exact) <= 0.5L);
+        assert_true(fabsl((long double)inc - inc_exact) <= 0.5L);
+    }
+    lloc_bam32_t start = 0;
+    lloc_q16_48_t inc = 0;
+    lloc_sick_geometry_fx(180u, 50u, &start, &inc);
+    assert_int_equal(start, -(int32_t)0x40000000);  /* -pi/2 exactly */
+    const long double last_turn = (long double)start / 4294967296.0L + 360.0L * (long double)inc / 281474976710656.0L;
+    assert_true(fabsl(last_turn * 2.0L * 3.14159265358979323846L - 3.14159265358979323846L / 2.0L) < 2e-9L);
+    assert_int_equal(lloc_sick_decode_b0_fx(NULL, &(lloc_sick_scan_cfg_t){180u, 50u, LLOC_SICK_RANGE_8M}, 0u,
+                                            &g_fx_scan, NULL), LLOC_ERR_ARG);
+}
 
 static void test_b0_geometry_and_limits(void **state)
 {
@@ -1186,6 +1229,7 @@ int main(void)
         cmocka_unit_test(test_random_garbage_between_frames),
         cmocka_unit_test(test_feed_api_contract),
         cmocka_unit_test(test_b0_geometry_and_limits),
+        cmocka_unit_test(test_b0_geometry_fx),
         cmocka_unit_test(test_value_codes_and_status),
         cmocka_unit_test(test_session_full_handshake),
         cmocka_unit_test(test_session_nak_then_retry),

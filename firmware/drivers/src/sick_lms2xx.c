@@ -354,16 +354,11 @@ static bool prv_is_reply(const lloc_sick_event_t *ev, uint8_t cmd)
            ev->data_len >= 1u && ev->len == (uint16_t)(ev->data_len + 1u);
 }
 
-lloc_status_t lloc_sick_decode_b0(const lloc_sick_event_t *ev, const lloc_sick_scan_cfg_t *cfg, uint32_t t_us,
-                                  lloc_scan_t *scan, lloc_sick_b0_info_t *info)
+/* The B0 telegram's checks and its values into range_mm/status (the part both scan types share);
+ * *in filled as far as the header allowed. */
+static lloc_status_t prv_b0_values(const lloc_sick_event_t *ev, const lloc_sick_scan_cfg_t *cfg,
+                                   uint16_t *range_mm, uint8_t *status, lloc_sick_b0_info_t *in)
 {
-    lloc_sick_b0_info_t local;
-    /* cppcheck-suppress uninitvar ; only its address is taken here, the memset below writes it */
-    lloc_sick_b0_info_t *in = (info != NULL) ? info : &local;
-    (void)memset(in, 0, sizeof *in);
-    if (ev == NULL || cfg == NULL || scan == NULL) {
-        return LLOC_ERR_ARG;
-    }
     const uint16_t expected = lloc_sick_variant_beams(cfg->angle_deg, cfg->res_cdeg);
     if (expected == 0u || cfg->range_mode > LLOC_SICK_RANGE_16BIT) {
         return LLOC_ERR_ARG;
@@ -384,12 +379,6 @@ lloc_status_t lloc_sick_decode_b0(const lloc_sick_event_t *ev, const lloc_sick_s
     }
     static const uint32_t mm_per_unit[3] = {10u, 1u, 100u};  /* cm, mm, 10 cm */
     const uint32_t mult = mm_per_unit[in->units];
-    const lloc_real_t deg = LLOC_PI / LLOC_R(180.0);
-    scan->t_us = t_us;
-    scan->n_beams = in->n;
-    /* beam 0 is the LMS's right-hand side: -angle/2 from straight ahead, CCW steps */
-    scan->start_angle_rad = -LLOC_R(0.5) * (lloc_real_t)cfg->angle_deg * deg;
-    scan->increment_rad = (lloc_real_t)cfg->res_cdeg * LLOC_R(0.01) * deg;
     for (uint16_t i = 0; i < in->n; ++i) {
         const uint16_t w = (uint16_t)(d[2u + 2u * i] | ((uint16_t)d[3u + 2u * i] << 8));
         uint16_t r = 0u;
@@ -408,9 +397,63 @@ lloc_status_t lloc_sick_decode_b0(const lloc_sick_event_t *ev, const lloc_sick_s
                 in->n_valid++;
             }
         }
-        scan->range_mm[i] = (uint16_t)mm;
-        scan->status[i] = bs;
+        range_mm[i] = (uint16_t)mm;
+        status[i] = bs;
     }
+    return LLOC_OK;
+}
+
+lloc_status_t lloc_sick_decode_b0(const lloc_sick_event_t *ev, const lloc_sick_scan_cfg_t *cfg, uint32_t t_us,
+                                  lloc_scan_t *scan, lloc_sick_b0_info_t *info)
+{
+    lloc_sick_b0_info_t local;
+    /* cppcheck-suppress uninitvar ; only its address is taken here, the memset below writes it */
+    lloc_sick_b0_info_t *in = (info != NULL) ? info : &local;
+    (void)memset(in, 0, sizeof *in);
+    if (ev == NULL || cfg == NULL || scan == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    const lloc_status_t st = prv_b0_values(ev, cfg, scan->range_mm, scan->status, in);
+    if (st != LLOC_OK) {
+        return st;
+    }
+    const lloc_real_t deg = LLOC_PI / LLOC_R(180.0);
+    scan->t_us = t_us;
+    scan->n_beams = in->n;
+    /* beam 0 is the LMS's right-hand side: -angle/2 from straight ahead, CCW steps */
+    scan->start_angle_rad = -LLOC_R(0.5) * (lloc_real_t)cfg->angle_deg * deg;
+    scan->increment_rad = (lloc_real_t)cfg->res_cdeg * LLOC_R(0.01) * deg;
+    return LLOC_OK;
+}
+
+void lloc_sick_geometry_fx(uint16_t angle_deg, uint16_t res_cdeg, lloc_bam32_t *start_bam32,
+                           lloc_q16_48_t *increment_turn_q48)
+{
+    /* -angle/2 degrees = -angle * 2^32 / 720 BAM32 units, rounded to nearest (exact for 180 deg:
+     * -2^30); res_cdeg / 36000 turn = res_cdeg * 2^48 / 36000, rounded (0.5 deg: 2^48 / 720, off by
+     * 0.24 unit = 5e-12 rad a beam). Both fit: angle <= 360, res <= 36000. */
+    const uint64_t start_units = (((uint64_t)angle_deg << 32) + 360u) / 720u;
+    *start_bam32 = (lloc_bam32_t)(-(int64_t)start_units);
+    *increment_turn_q48 = (lloc_q16_48_t)((((uint64_t)res_cdeg << 48) + 18000u) / 36000u);
+}
+
+lloc_status_t lloc_sick_decode_b0_fx(const lloc_sick_event_t *ev, const lloc_sick_scan_cfg_t *cfg, uint32_t t_us,
+                                     lloc_fx_scan_t *scan, lloc_sick_b0_info_t *info)
+{
+    lloc_sick_b0_info_t local;
+    /* cppcheck-suppress uninitvar ; only its address is taken here, the memset below writes it */
+    lloc_sick_b0_info_t *in = (info != NULL) ? info : &local;
+    (void)memset(in, 0, sizeof *in);
+    if (ev == NULL || cfg == NULL || scan == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    const lloc_status_t st = prv_b0_values(ev, cfg, scan->range_mm, scan->status, in);
+    if (st != LLOC_OK) {
+        return st;
+    }
+    scan->t_us = t_us;
+    scan->n_beams = in->n;
+    lloc_sick_geometry_fx(cfg->angle_deg, cfg->res_cdeg, &scan->start_bam32, &scan->increment_turn_q48);
     return LLOC_OK;
 }
 

@@ -33,6 +33,7 @@
 #ifndef LINELOC_SICK_LMS2XX_H
 #define LINELOC_SICK_LMS2XX_H
 
+#include "lineloc/lines_fx.h"
 #include "lineloc/types.h"
 
 #ifdef __cplusplus
@@ -291,6 +292,19 @@ uint8_t lloc_sick_code_beam_status(uint8_t code);
  */
 LLOC_MUST_CHECK lloc_status_t lloc_sick_decode_b0(const lloc_sick_event_t *ev, const lloc_sick_scan_cfg_t *cfg,
                                                   uint32_t t_us, lloc_scan_t *scan, lloc_sick_b0_info_t *info);
+
+/**
+ * The scan geometry in the fixed-point units (lines_fx.h) from the variant, in integers only: the
+ * first beam at -angle/2 in BAM32 and the step in turns Q16.48, each rounded once to nearest
+ * (180 deg: -2^30 exactly; 0.5 deg: 2^48/720 within 0.24 unit). For the fixed-point build (issue 16).
+ */
+void lloc_sick_geometry_fx(uint16_t angle_deg, uint16_t res_cdeg, lloc_bam32_t *start_bam32,
+                           lloc_q16_48_t *increment_turn_q48);
+
+/** lloc_sick_decode_b0 into the fixed-point scan type (lloc_sick_geometry_fx; the same ranges,
+ * statuses, checks and errors). No float is involved. */
+LLOC_MUST_CHECK lloc_status_t lloc_sick_decode_b0_fx(const lloc_sick_event_t *ev, const lloc_sick_scan_cfg_t *cfg,
+                                                     uint32_t t_us, lloc_fx_scan_t *scan, lloc_sick_b0_info_t *info);
 
 /** A0 mode-change reply: *result = data[0] (LLOC_SICK_A0_*). LLOC_ERR_FORMAT unless cmd A0 and LEN 3. */
 LLOC_MUST_CHECK lloc_status_t lloc_sick_decode_a0(const lloc_sick_event_t *ev, uint8_t *result,
