@@ -1,0 +1,128 @@
+/**
+ * @file map_fx.h
+ * @brief The global line map (map.h) in fixed point, and the expected observation of a map line
+ *        from a pose with its Jacobians (lloc_ekf_line_expected of ekf.h), for cores without an FPU
+ *        (docs/fixed-point-match.md).
+ *
+ * Integers only (no float or double here or in map_fx.c); the conversions from and to the real
+ * build's map, pose and covariances are in lineloc/map_fx_real.h (hosts and tests).
+ *
+ * Units and formats (the shared design of the fixed core, issue 16):
+ *   pose         x, y in Q18.14 mm (world frame, +-131 m: the fixed build's world), theta BAM32
+ *   map line     end points Q18.14 mm (world), alpha BAM32, r Q18.14 mm (r >= 0)
+ *   covariances  int64 Q40.24 in milli-units: lengths in mm, angles in mrad (lloc_q40_24_t):
+ *                range +-5.5e11 (sigma 741 m / 741 rad), step 6e-8
+ *   H            d(psi mrad, rho mm)/d(x mm, y mm, theta mrad) in Q2.30 (entries 0, -1, -+cos, -+sin)
+ *   J            d(psi mrad, rho mm)/d(alpha mrad, r mm) in Q24.40 (mm/mrad; 1 and +-1 exact)
+ *
+ * A world line (alpha, r) seen from (x, y, theta) (ekf.h, "Line correction"):
+ *     psi = alpha - theta,  rho = r - x cos(alpha) - y sin(alpha)
+ * flipped to (psi + pi, -rho) when rho < 0 (the robot is on the other side of the line). rho is
+ * exact in Q20.44 before its one rounding to Q18.14 (the sign test is taken on the exact value);
+ * it saturates beyond +-131 m (a pose and a line far apart in a world bigger than the fixed
+ * build's): counted, reported as LLOC_ERR_OVERFLOW, never wrapped.
+ */
+#ifndef LINELOC_MAP_FX_H
+#define LINELOC_MAP_FX_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "lineloc/fixed.h"
+#include "lineloc/lines_fx.h"
+#include "lineloc/map.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/** A covariance entry: Q40.24 in milli-units (mm^2, mm mrad, mrad^2; per mille for ratios). */
+typedef int64_t lloc_q40_24_t;
+
+#define LLOC_Q24_ONE ((int64_t)16777216)  /**< 1.0 in Q40.24 (2^24) */
+
+/** Symmetric 2x2 covariance [[aa, ab], [ab, bb]] in Q40.24 milli-units. */
+typedef struct {
+    lloc_q40_24_t aa;
+    lloc_q40_24_t ab;
+    lloc_q40_24_t bb;
+} lloc_fx_cov2_t;
+
+/** Robot pose in the world frame: mm in Q18.14 (+-131 m), heading BAM32 (CCW, REP 103). */
+typedef struct {
+    lloc_q18_14_t x_mm_q14;
+    lloc_q18_14_t y_mm_q14;
+    lloc_bam32_t theta_bam32;
+} lloc_fx_pose_t;
+
+/** A map line (the fixed twin of a lloc_map_t entry; world frame, canonical: r >= 0). */
+typedef struct {
+    lloc_fx_point_t p1;         /**< end points, Q18.14 mm */
+    lloc_fx_point_t p2;
+    lloc_bam32_t alpha_bam32;   /**< normal angle */
+    lloc_q18_14_t r_mm_q14;     /**< distance from the origin, >= 0 */
+    lloc_fx_cov2_t cov;         /**< of (alpha mrad, r mm): aa mrad^2, ab mrad mm, bb mm^2 */
+} lloc_fx_mapline_t;
+
+/** The expected observation of a map line from a pose (lloc_map_fx_line_robot). */
+typedef struct {
+    lloc_bam32_t psi_bam32;       /**< robot-frame normal angle */
+    lloc_q18_14_t rho_mm_q14;     /**< >= 0 (saturated at 131 m: see the status) */
+    uint8_t flipped;              /**< 1: the map normal points away from the robot (psi + pi, -rho) */
+    lloc_q2_30_t H_q30[2][3];     /**< d(psi mrad, rho mm)/d(x mm, y mm, theta mrad), Q2.30 */
+    lloc_q24_40_t J_q40[2][2];    /**< d(psi mrad, rho mm)/d(alpha mrad, r mm), Q24.40 (mm/mrad) */
+    lloc_fx_cov2_t cov;           /**< the map line's covariance carried into (psi mrad, rho mm): J C J^T */
+} lloc_fx_expected_t;
+
+/** The fixed map (caller-owned; lloc_map_fx_init before use). As lloc_map_t: lines added one by one
+ * live in store; a bigger map is attached read-only (ext). Read lines through lloc_map_fx_lines(). */
+typedef struct {
+    lloc_fx_mapline_t store[LLOC_CFG_MAP_STORE_LINES];  /**< lloc_map_fx_add */
+    const lloc_fx_mapline_t *ext;   /**< attached lines (lloc_map_fx_attach), NULL: store */
+    uint16_t n;                     /**< lines in use */
+    uint8_t anchor_on;              /**< 1: a first-scan map anchored on anchor_pose (map.h) */
+    lloc_fx_pose_t anchor_pose;     /**< the pose the lines were placed from */
+    lloc_q40_24_t anchor_P[3][3];   /**< its covariance then, Q40.24 (mm^2, mm mrad, mrad^2) */
+    uint32_t rejected_full;         /**< adds refused: full */
+    uint32_t rejected_invalid;      /**< adds refused: not canonical, too short, cov not PSD */
+} lloc_fx_map_t;
+
+/** The map's lines [0 .. map->n - 1]. */
+static inline const lloc_fx_mapline_t *lloc_map_fx_lines(const lloc_fx_map_t *map)
+{
+    return map->ext != NULL ? map->ext : map->store;
+}
+
+/** Empty the map, anchor off, counters zero. */
+void lloc_map_fx_init(lloc_fx_map_t *map);
+
+/** Is a line one the map keeps: r >= 0, p1 - p2 at least LLOC_MAP_MIN_LENGTH_M (10 mm), cov PSD
+ * (aa >= 0, bb >= 0, aa bb - ab^2 >= -2^-16 aa bb: the real build's relative tolerance, about). */
+bool lloc_map_fx_line_valid(const lloc_fx_mapline_t *ml);
+
+/** Add one line (copied). @return LLOC_OK; LLOC_ERR_FULL (rejected_full++); LLOC_ERR_DEGENERATE
+ * (not valid, rejected_invalid++); LLOC_ERR_STATE (an attached map is read only); LLOC_ERR_ARG. */
+LLOC_MUST_CHECK lloc_status_t lloc_map_fx_add(lloc_fx_map_t *map, const lloc_fx_mapline_t *ml);
+
+/** Make the map the n read-only lines at lines (each checked). @return LLOC_OK; LLOC_ERR_RANGE
+ * (n > LLOC_CFG_MAX_MAP_LINES); LLOC_ERR_DEGENERATE (a bad line; map unchanged); LLOC_ERR_ARG. */
+LLOC_MUST_CHECK lloc_status_t lloc_map_fx_attach(lloc_fx_map_t *map, const lloc_fx_mapline_t *lines, uint32_t n);
+
+/**
+ * The expected observation of map line ml from pose (lloc_ekf_line_expected in fixed point):
+ * psi, rho, the flip, H, J and the map covariance carried into (psi, rho).
+ * @return LLOC_OK; LLOC_ERR_OVERFLOW (rho or a covariance entry beyond its format: saturated, out
+ *         filled with the saturated values, never wrapped); LLOC_ERR_ARG (NULL).
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_map_fx_line_robot(const lloc_fx_pose_t *pose, const lloc_fx_mapline_t *ml,
+                                                     lloc_fx_expected_t *out);
+
+/** lloc_map_fx_line_robot counting every saturation in *fx (may be NULL). */
+LLOC_MUST_CHECK lloc_status_t lloc_map_fx_line_robot_st(const lloc_fx_pose_t *pose, const lloc_fx_mapline_t *ml,
+                                                        lloc_fx_expected_t *out, lloc_fx_stats_t *fx);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* LINELOC_MAP_FX_H */

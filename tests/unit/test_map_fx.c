@@ -1,0 +1,441 @@
+/* The fixed-point map and expected observation (map_fx.h): lloc_map_fx_line_robot against a double
+ * reference of the same equations on the same (fixed) inputs, and against the float build's
+ * lloc_ekf_line_expected, over many random poses and lines; the edge cases (rho ~ 0, lines through
+ * the robot, the flip, world coordinates near the +-131 m limit with the overflow counted, never
+ * wrapped); the map's storage rules and the conversions of map_fx_real.h. */
+#include "test_util.h"
+
+#include <stdio.h>
+#include <string.h>
+
+#include "lineloc/ekf.h"
+#include "lineloc/fixed_real.h"
+#include "lineloc/map.h"
+#include "lineloc/map_fx.h"
+#include "lineloc/map_fx_real.h"
+
+#define PI 3.14159265358979323846
+#define TWO32 4294967296.0
+
+/* fixed vs the double reference of the same equations on the same fixed inputs: the fixed
+ * arithmetic's own error (sin/cos 7.5e-10, one rounding of rho to 2^-14 mm, J to 2^-40) */
+#define TOL_PSI_RAD 1.0e-9           /* psi is alpha - theta in BAM32: exact */
+#define TOL_RHO_FIX_MM 2.0e-4        /* sin/cos error x 185 m + 2^-15 mm */
+#define TOL_H 2.0e-9
+#define TOL_J_MM_PER_MRAD 3.0e-7     /* sin/cos error x 185 m / 1000 + 2^-41 */
+#define TOL_COV_REL 1.0e-6           /* of sqrt(aa bb) of the carried covariance */
+/* fixed vs the float build (float's error dominates: 24 bits of 20 m is 2.4 um) */
+#define TOL_RHO_FLOAT_MM 0.02
+#define TOL_PSI_FLOAT_RAD 2.0e-6
+#define TOL_COV_FLOAT_REL 1.0e-4
+#define N_RANDOM 20000
+
+static double bam_rad(lloc_bam32_t a) { return (double)a * (2.0 * PI / TWO32); }
+static double q14_mm(int32_t v) { return (double)v / 16384.0; }
+static double q24(int64_t v) { return (double)v / 16777216.0; }
+static double q30(int32_t v) { return (double)v / 1073741824.0; }
+static double q40(int64_t v) { return (double)v / 1099511627776.0; }
+
+static double wrap(double a)
+{
+    while (a > PI) {
+        a -= 2.0 * PI;
+    }
+    while (a <= -PI) {
+        a += 2.0 * PI;
+    }
+    return a;
+}
+
+typedef struct {
+    double psi, rho;  /* rad, mm */
+    int flipped;
+    double H[2][3];
+    double J[2][2];   /* mm/mrad */
+    double cov[3];    /* mrad^2, mrad mm, mm^2 */
+} ref_t;
+
+/* ekf.c prv_line_expected in double, in the fixed build's units, from the fixed inputs */
+static void ref_expected(const lloc_fx_pose_t *p, const lloc_fx_mapline_t *ml, ref_t *o)
+{
+    const double x = q14_mm(p->x_mm_q14), y = q14_mm(p->y_mm_q14);
+    const double a = bam_rad(ml->alpha_bam32);
+    const double ca = cos(a), sa = sin(a);
+    double psi = a - bam_rad(p->theta_bam32);
+    double rho = q14_mm(ml->r_mm_q14) - x * ca - y * sa;
+    double jra = (x * sa - y * ca) / 1000.0;
+    double sgn = 1.0;
+    if (rho < 0.0) {
+        sgn = -1.0;
+        rho = -rho;
+        psi += PI;
+        jra = -jra;
+    }
+    o->psi = wrap(psi);
+    o->rho = rho;
+    o->flipped = sgn < 0.0;
+    const double aa = q24(ml->cov.aa), ab = q24(ml->cov.ab), bb = q24(ml->cov.bb);
+    o->cov[0] = aa;
+    o->cov[1] = jra * aa + sgn * ab;
+    o->cov[2] = jra * jra * aa + 2.0 * jra * sgn * ab + bb;
+    const double H[2][3] = {{0.0, 0.0, -1.0}, {-sgn * ca, -sgn * sa, 0.0}};
+    memcpy(o->H, H, sizeof H);
+    o->J[0][0] = 1.0;
+    o->J[0][1] = 0.0;
+    o->J[1][0] = jra;
+    o->J[1][1] = sgn;
+}
+
+static lloc_bam32_t rad_bam(double a)
+{
+    int64_t v = llround(wrap(a) / (2.0 * PI) * TWO32);
+    if (v >= 2147483648LL) {
+        v -= 4294967296LL;
+    }
+    return (lloc_bam32_t)v;
+}
+
+static lloc_fx_mapline_t make_line(double alpha_rad, double r_mm, double sa_mrad, double sr_mm, double corr)
+{
+    lloc_fx_mapline_t ml;
+    memset(&ml, 0, sizeof ml);
+    ml.alpha_bam32 = rad_bam(alpha_rad);
+    ml.r_mm_q14 = (int32_t)llround(r_mm * 16384.0);
+    /* end points: +-1 m along the line from its foot point (clamped inside the format) */
+    const double fx = r_mm * cos(alpha_rad), fy = r_mm * sin(alpha_rad);
+    const double tx = -sin(alpha_rad) * 1000.0, ty = cos(alpha_rad) * 1000.0;
+    ml.p1.x_mm_q14 = (int32_t)llround(fmax(fmin(fx - tx, 131000.0), -131000.0) * 16384.0);
+    ml.p1.y_mm_q14 = (int32_t)llround(fmax(fmin(fy - ty, 131000.0), -131000.0) * 16384.0);
+    ml.p2.x_mm_q14 = (int32_t)llround(fmax(fmin(fx + tx, 131000.0), -131000.0) * 16384.0);
+    ml.p2.y_mm_q14 = (int32_t)llround(fmax(fmin(fy + ty, 131000.0), -131000.0) * 16384.0);
+    ml.cov.aa = llround(sa_mrad * sa_mrad * 16777216.0);
+    ml.cov.ab = llround(corr * sa_mrad * sr_mm * 16777216.0);
+    ml.cov.bb = llround(sr_mm * sr_mm * 16777216.0);
+    return ml;
+}
+
+static lloc_fx_pose_t make_pose(double x_mm, double y_mm, double th_rad)
+{
+    lloc_fx_pose_t p;
+    p.x_mm_q14 = (int32_t)llround(x_mm * 16384.0);
+    p.y_mm_q14 = (int32_t)llround(y_mm * 16384.0);
+    p.theta_bam32 = rad_bam(th_rad);
+    return p;
+}
+
+/* |fixed - reference| of every output, asserted within the named tolerances; returns |d rho| */
+static double check_against_ref(const lloc_fx_pose_t *p, const lloc_fx_mapline_t *ml, const lloc_fx_expected_t *e)
+{
+    ref_t r;
+    ref_expected(p, ml, &r);
+    const double rho = q14_mm(e->rho_mm_q14);
+    if (r.flipped != e->flipped) {
+        /* only where rho is within the fixed error of zero: the same line either way */
+        assert_true(r.rho < TOL_RHO_FIX_MM && rho < TOL_RHO_FIX_MM);
+        return fabs(rho - r.rho);
+    }
+    assert_true(fabs(wrap(bam_rad(e->psi_bam32) - r.psi)) <= TOL_PSI_RAD);
+    assert_near(rho, r.rho, TOL_RHO_FIX_MM);
+    for (int i = 0; i < 2; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            assert_near(q30(e->H_q30[i][j]), r.H[i][j], TOL_H);
+        }
+        for (int j = 0; j < 2; ++j) {
+            assert_near(q40(e->J_q40[i][j]), r.J[i][j], TOL_J_MM_PER_MRAD);
+        }
+    }
+    const double scale = sqrt(r.cov[0] * r.cov[2]) + 1e-6;
+    assert_near(q24(e->cov.aa), r.cov[0], TOL_COV_REL * scale);
+    assert_near(q24(e->cov.ab), r.cov[1], TOL_COV_REL * scale);
+    assert_near(q24(e->cov.bb), r.cov[2], TOL_COV_REL * scale + 1e-7);
+    return fabs(rho - r.rho);
+}
+
+/* against the float build's lloc_ekf_line_expected on the same inputs (converted to m, rad) */
+static void check_against_float(const lloc_fx_pose_t *p, const lloc_fx_mapline_t *ml, const lloc_fx_expected_t *e)
+{
+    lloc_pose_t rp;
+    lloc_fx_pose_to_real(p, &rp);
+    lloc_segment_t seg;
+    lloc_fx_mapline_to_segment(ml, &seg);
+    const lloc_real_t x[LLOC_NX] = {rp.x_m, rp.y_m, rp.theta_rad};
+    lloc_nline_t fl;
+    lloc_real_t H[2][LLOC_NX];
+    lloc_ekf_line_expected(x, &seg.line, &fl, H);
+    lloc_nline_t got;
+    lloc_real_t gH[2][3];
+    lloc_fx_expected_to_real(e, &got, gH);
+    if ((double)fl.dist_m * 1000.0 < TOL_RHO_FLOAT_MM) {
+        return;  /* a line through the robot: the normal's side is float rounding */
+    }
+    assert_true(fabs(wrap((double)got.angle_rad - (double)fl.angle_rad)) <= TOL_PSI_FLOAT_RAD);
+    assert_near((double)got.dist_m * 1000.0, (double)fl.dist_m * 1000.0, TOL_RHO_FLOAT_MM);
+    for (int i = 0; i < 2; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            assert_near(gH[i][j], H[i][j], 1e-6);
+        }
+    }
+    const double scale = sqrt((double)fl.cov.aa * (double)fl.cov.bb);
+    assert_near(got.cov.aa, fl.cov.aa, TOL_COV_FLOAT_REL * scale);
+    assert_near(got.cov.ab, fl.cov.ab, TOL_COV_FLOAT_REL * scale);
+    assert_near(got.cov.bb, fl.cov.bb, TOL_COV_FLOAT_REL * scale);
+}
+
+static void test_random_poses_and_lines(void **state)
+{
+    (void)state;
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 16u);
+    double worst = 0.0;
+    unsigned n_flip = 0;
+    for (int k = 0; k < N_RANDOM; ++k) {
+        /* rooms to buildings: the pose and r within 20 m (every 10th: 45 m and 60 m, rho up to
+         * 124 m, near the format's 131 m), any heading */
+        const bool wide = (k % 10 == 0);
+        const double span = wide ? 45000.0 : 20000.0;
+        const lloc_fx_pose_t p = make_pose(lloc_rng_range(&rng, -span, span), lloc_rng_range(&rng, -span, span),
+                                           lloc_rng_range(&rng, -PI, PI));
+        const lloc_fx_mapline_t ml = make_line(lloc_rng_range(&rng, -PI, PI), lloc_rng_range(&rng, 0.0, wide ? 60000.0 : span),
+                                               lloc_rng_range(&rng, 0.1, 50.0), lloc_rng_range(&rng, 1.0, 100.0),
+                                               lloc_rng_range(&rng, -0.95, 0.95));
+        lloc_fx_expected_t e;
+        lloc_fx_stats_t fx;
+        lloc_fx_stats_reset(&fx);
+        assert_int_equal(lloc_map_fx_line_robot_st(&p, &ml, &e, &fx), LLOC_OK);
+        assert_int_equal(fx.n_overflow, 0);
+        const double d = check_against_ref(&p, &ml, &e);
+        worst = d > worst ? d : worst;
+        n_flip += e.flipped;
+        if (!wide) {
+            check_against_float(&p, &ml, &e);
+        }
+    }
+    printf("map_fx: %d random pose/line pairs (%u flipped): worst |rho - double| %.3g mm\n", N_RANDOM, n_flip, worst);
+    assert_true(n_flip > N_RANDOM / 5);  /* both sides exercised */
+}
+
+static void test_flip_convention(void **state)
+{
+    (void)state;
+    /* the wall x = 2 m (alpha 0, r 2000 mm) seen from x = 5 m: the robot is beyond it */
+    const lloc_fx_pose_t p = make_pose(5000.0, 0.0, 0.3);
+    const lloc_fx_mapline_t ml = make_line(0.0, 2000.0, 5.0, 20.0, 0.5);
+    lloc_fx_expected_t e;
+    assert_int_equal(lloc_map_fx_line_robot(&p, &ml, &e), LLOC_OK);
+    assert_int_equal(e.flipped, 1);
+    assert_near(q14_mm(e.rho_mm_q14), 3000.0, 1e-9);
+    assert_true(fabs(wrap(bam_rad(e.psi_bam32) - (PI - 0.3))) < 1e-8);
+    assert_int_equal(e.H_q30[1][0], LLOC_Q30_ONE);   /* -sgn cos(0) with sgn = -1 */
+    assert_int_equal(e.H_q30[0][2], -LLOC_Q30_ONE);
+    assert_int_equal(e.J_q40[1][1], -((int64_t)1 << 40));
+    /* cov.ab = jr aa - ab with jr = -(x sin 0 - y cos 0)/1000 = 0 here */
+    assert_true(e.cov.ab == -ml.cov.ab);
+    (void)check_against_ref(&p, &ml, &e);
+    /* the same wall from x = 1 m: not flipped, the signs the other way */
+    const lloc_fx_pose_t p2 = make_pose(1000.0, 500.0, 0.3);
+    assert_int_equal(lloc_map_fx_line_robot(&p2, &ml, &e), LLOC_OK);
+    assert_int_equal(e.flipped, 0);
+    assert_int_equal(e.H_q30[1][0], -LLOC_Q30_ONE);
+    assert_int_equal(e.J_q40[1][1], (int64_t)1 << 40);
+    (void)check_against_ref(&p2, &ml, &e);
+}
+
+static void test_lines_through_the_robot(void **state)
+{
+    (void)state;
+    /* alpha 0 (cos exactly 1, sin 0): r = x gives rho exactly 0, not flipped (rho < 0 flips) */
+    const lloc_fx_pose_t p = make_pose(1234.5, -777.0, 1.0);
+    lloc_fx_mapline_t ml = make_line(0.0, 1234.5, 5.0, 20.0, 0.0);
+    lloc_fx_expected_t e;
+    assert_int_equal(lloc_map_fx_line_robot(&p, &ml, &e), LLOC_OK);
+    assert_int_equal(e.rho_mm_q14, 0);
+    assert_int_equal(e.flipped, 0);
+    assert_int_equal(e.psi_bam32, lloc_fx_angle_sub(0, p.theta_bam32));
+    /* one unit less of r: rho = -2^-14 mm exactly, flipped to +1 unit, psi + pi */
+    ml.r_mm_q14 -= 1;
+    assert_int_equal(lloc_map_fx_line_robot(&p, &ml, &e), LLOC_OK);
+    assert_int_equal(e.rho_mm_q14, 1);
+    assert_int_equal(e.flipped, 1);
+    assert_int_equal(e.psi_bam32, lloc_fx_angle_add(lloc_fx_angle_sub(0, p.theta_bam32), LLOC_BAM32_MIN));
+    /* random lines through random poses: rho within the fixed error of 0, either side, and the
+     * rest (H, J, cov) as the reference of the side taken */
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 7u);
+    for (int k = 0; k < 2000; ++k) {
+        const lloc_fx_pose_t q = make_pose(lloc_rng_range(&rng, -30000.0, 30000.0),
+                                           lloc_rng_range(&rng, -30000.0, 30000.0), lloc_rng_range(&rng, -PI, PI));
+        const double a = lloc_rng_range(&rng, -PI, PI);
+        const double r = q14_mm(q.x_mm_q14) * cos(a) + q14_mm(q.y_mm_q14) * sin(a);
+        const lloc_fx_mapline_t l = make_line(r >= 0.0 ? a : a + PI, fabs(r), 1.0, 10.0, 0.2);
+        assert_int_equal(lloc_map_fx_line_robot(&q, &l, &e), LLOC_OK);
+        assert_true(q14_mm(e.rho_mm_q14) < 1e-3);
+        (void)check_against_ref(&q, &l, &e);
+    }
+}
+
+static void test_world_limit_overflow_counted(void **state)
+{
+    (void)state;
+    lloc_fx_expected_t e;
+    lloc_fx_stats_t fx;
+    /* near the corner of the fixed world, the wall x = 128.5 m 1.5 m away: fits, as the reference */
+    const lloc_fx_pose_t p = make_pose(130000.0, -130000.0, -2.0);
+    const lloc_fx_mapline_t near = make_line(0.0, 128500.0, 2.0, 10.0, 0.3);
+    lloc_fx_stats_reset(&fx);
+    assert_int_equal(lloc_map_fx_line_robot_st(&p, &near, &e, &fx), LLOC_OK);
+    assert_int_equal(fx.n_overflow, 0);
+    (void)check_against_ref(&p, &near, &e);
+    assert_int_equal(e.flipped, 1);
+    assert_near(q14_mm(e.rho_mm_q14), 1500.0, 1e-9);
+    assert_near(q40(e.J_q40[1][0]), -130.0, 1e-9);  /* -(x sin 0 - y cos 0) / 1000 mm/mrad */
+    /* a wall 100 m from the origin on the far side: rho = 100 + 184 m, beyond Q18.14's 131 m:
+     * saturated at the top (not wrapped to a small or negative value), counted, LLOC_ERR_OVERFLOW */
+    const lloc_fx_mapline_t far = make_line(3.0 * PI / 4.0, 100000.0, 2.0, 10.0, 0.3);
+    lloc_fx_stats_reset(&fx);
+    assert_int_equal(lloc_map_fx_line_robot_st(&p, &far, &e, &fx), LLOC_ERR_OVERFLOW);
+    assert_int_equal(fx.n_overflow, 1);
+    assert_int_equal(e.rho_mm_q14, INT32_MAX);
+    assert_int_equal(e.flipped, 0);
+    /* the plain call reports it too */
+    assert_int_equal(lloc_map_fx_line_robot(&p, &far, &e), LLOC_ERR_OVERFLOW);
+    /* the extreme values the types hold: products exact, no wrap anywhere */
+    const lloc_fx_pose_t pmax = {INT32_MIN, INT32_MIN, 0};
+    lloc_fx_mapline_t lmax = near;
+    lmax.alpha_bam32 = LLOC_BAM32_MIN;  /* normal -x: rho = r + x = (2^31 - 1) - 2^31 units */
+    lmax.r_mm_q14 = INT32_MAX;
+    lloc_fx_stats_reset(&fx);
+    assert_int_equal(lloc_map_fx_line_robot_st(&pmax, &lmax, &e, &fx), LLOC_OK);
+    assert_int_equal(e.rho_mm_q14, 1);
+    assert_int_equal(e.flipped, 1);
+    /* a map covariance so large that the carried one leaves Q40.24 (jr = 100 mm/mrad,
+     * jr^2 aa = 1e4 aa): saturated and counted, not wrapped */
+    const lloc_fx_pose_t p100 = make_pose(100000.0, 0.0, 0.0);
+    lloc_fx_mapline_t huge = make_line(PI / 2.0, 1000.0, 2.0, 10.0, 0.0);
+    huge.cov.aa = LLOC_FX_I64_MAX / 2;
+    lloc_fx_stats_reset(&fx);
+    assert_int_equal(lloc_map_fx_line_robot_st(&p100, &huge, &e, &fx), LLOC_ERR_OVERFLOW);
+    assert_true(fx.n_overflow >= 1u);
+    assert_true(e.cov.bb == LLOC_FX_I64_MAX);
+    assert_true(e.cov.ab == LLOC_FX_I64_MAX);
+    /* NULL */
+    assert_int_equal(lloc_map_fx_line_robot(NULL, &near, &e), LLOC_ERR_ARG);
+    assert_int_equal(lloc_map_fx_line_robot(&p, NULL, &e), LLOC_ERR_ARG);
+    assert_int_equal(lloc_map_fx_line_robot(&p, &near, NULL), LLOC_ERR_ARG);
+}
+
+static void test_map_storage_rules(void **state)
+{
+    (void)state;
+    static lloc_fx_map_t m;
+    lloc_map_fx_init(&m);
+    lloc_fx_mapline_t ok = make_line(0.5, 3000.0, 2.0, 10.0, 0.3);
+    assert_int_equal(lloc_map_fx_add(&m, &ok), LLOC_OK);
+    lloc_fx_mapline_t bad = ok;
+    bad.r_mm_q14 = -1;
+    assert_int_equal(lloc_map_fx_add(&m, &bad), LLOC_ERR_DEGENERATE);
+    bad = ok;
+    bad.p2 = bad.p1;
+    bad.p2.x_mm_q14 += 9 * LLOC_Q14_ONE;  /* 9 mm: too short */
+    assert_int_equal(lloc_map_fx_add(&m, &bad), LLOC_ERR_DEGENERATE);
+    bad.p2.x_mm_q14 += LLOC_Q14_ONE;      /* 10 mm: long enough */
+    assert_int_equal(lloc_map_fx_add(&m, &bad), LLOC_OK);
+    bad = ok;
+    bad.cov.ab = bad.cov.aa + bad.cov.bb;  /* |corr| > 1 */
+    assert_int_equal(lloc_map_fx_add(&m, &bad), LLOC_ERR_DEGENERATE);
+    bad = ok;
+    bad.cov.aa = -1;
+    assert_int_equal(lloc_map_fx_add(&m, &bad), LLOC_ERR_DEGENERATE);
+    /* rank 1 (corr 1), rounded: kept as the real build keeps it */
+    bad = make_line(0.5, 3000.0, 2.0, 10.0, 1.0);
+    assert_int_equal(lloc_map_fx_add(&m, &bad), LLOC_OK);
+    assert_int_equal(m.rejected_invalid, 4);
+    while (m.n < LLOC_CFG_MAP_STORE_LINES) {
+        assert_int_equal(lloc_map_fx_add(&m, &ok), LLOC_OK);
+    }
+    assert_int_equal(lloc_map_fx_add(&m, &ok), LLOC_ERR_FULL);
+    assert_int_equal(m.rejected_full, 1);
+    static lloc_fx_mapline_t ext[3];
+    ext[0] = ok;
+    ext[1] = ok;
+    ext[2] = ok;
+    assert_int_equal(lloc_map_fx_attach(&m, ext, 3u), LLOC_OK);
+    assert_int_equal(m.n, 3);
+    assert_ptr_equal(lloc_map_fx_lines(&m), ext);
+    assert_int_equal(lloc_map_fx_add(&m, &ok), LLOC_ERR_STATE);
+    ext[1].r_mm_q14 = -5;
+    assert_int_equal(lloc_map_fx_attach(&m, ext, 3u), LLOC_ERR_DEGENERATE);
+    assert_int_equal(lloc_map_fx_attach(&m, ext, LLOC_CFG_MAX_MAP_LINES + 1u), LLOC_ERR_RANGE);
+    assert_int_equal(lloc_map_fx_attach(NULL, ext, 1u), LLOC_ERR_ARG);
+    assert_false(lloc_map_fx_line_valid(NULL));
+}
+
+static void test_conversions_from_real(void **state)
+{
+    (void)state;
+    static lloc_map_t rm;
+    static lloc_fx_map_t fm;
+    lloc_map_init(&rm);
+    const lloc_point_t a = {LLOC_R(-1.0), LLOC_R(2.0)}, b = {LLOC_R(4.0), LLOC_R(2.5)};
+    lloc_segment_t s;
+    memset(&s, 0, sizeof s);
+    s.p1 = a;
+    s.p2 = b;
+    assert_int_equal(lloc_map_line_from_survey(&a, &b, LLOC_R(0.02), LLOC_R(0.005), &s.line), LLOC_OK);
+    assert_int_equal(lloc_map_add(&rm, &s), LLOC_OK);
+    lloc_fx_stats_t fx;
+    lloc_fx_stats_reset(&fx);
+    assert_int_equal(lloc_map_fx_from_real(&rm, &fm, &fx), LLOC_OK);
+    assert_int_equal(fm.n, 1);
+    lloc_segment_t back;
+    lloc_fx_mapline_to_segment(&fm.store[0], &back);
+    const lloc_segment_t *o = &lloc_map_lines(&rm)[0];
+    assert_near(back.p2.x_m, o->p2.x_m, 1e-6);
+    assert_near(back.line.angle_rad, o->line.angle_rad, 1e-6);
+    assert_near(back.line.dist_m, o->line.dist_m, 1e-6);
+    assert_near(back.line.cov.aa, o->line.cov.aa, 1e-6 * o->line.cov.aa);
+    assert_near(back.line.cov.bb, o->line.cov.bb, 1e-6 * o->line.cov.bb);
+    /* a pose and P */
+    const lloc_pose_t rp = {LLOC_R(12.5), LLOC_R(-3.25), LLOC_R(2.0)};
+    lloc_fx_pose_t fp;
+    assert_int_equal(lloc_fx_pose_from_real(&rp, &fp, &fx), LLOC_OK);
+    assert_int_equal(fp.x_mm_q14, 12500 * LLOC_Q14_ONE);
+    const lloc_pose_t far = {LLOC_R(132.0), LLOC_R(0.0), LLOC_R(0.0)};
+    assert_int_equal(lloc_fx_pose_from_real(&far, &fp, &fx), LLOC_ERR_OVERFLOW);
+    assert_int_equal(fp.x_mm_q14, INT32_MAX);
+    const lloc_pose_t nan = {LLOC_R(NAN), LLOC_R(0.0), LLOC_R(0.0)};
+    assert_int_equal(lloc_fx_pose_from_real(&nan, &fp, NULL), LLOC_ERR_NONFINITE);
+    const lloc_real_t P[9] = {LLOC_R(1e-4), LLOC_R(2e-5), LLOC_R(1e-6), LLOC_R(2e-5), LLOC_R(4e-4), LLOC_R(0.0),
+                              LLOC_R(1e-6), LLOC_R(0.0), LLOC_R(3e-4)};
+    lloc_q40_24_t Pq[3][3];
+    assert_int_equal(lloc_fx_cov3_from_real(P, Pq, NULL), LLOC_OK);
+    assert_near(q24(Pq[0][0]), 100.0, 1e-4);  /* 1e-4 m^2 = 100 mm^2 */
+    assert_near(q24(Pq[2][2]), 300.0, 1e-4);  /* 3e-4 rad^2 = 300 mrad^2 */
+    lloc_real_t Pb[9];
+    lloc_fx_cov3_to_real((const lloc_q40_24_t(*)[3])Pq, Pb);  /* C11: no implicit const on an array of arrays */
+    assert_near(Pb[1], P[1], 1e-9);
+    /* anchored maps carry their anchor */
+    rm.anchor.on = 1u;
+    rm.anchor.pose = rp;
+    memcpy(rm.anchor.P, P, sizeof P);
+    assert_int_equal(lloc_map_fx_from_real(&rm, &fm, NULL), LLOC_OK);
+    assert_int_equal(fm.anchor_on, 1);
+    assert_int_equal(fm.anchor_P[1][1], Pq[1][1]);
+    /* a map beyond the fixed world is refused, the fixed map left empty */
+    rm.anchor.on = 0u;
+    rm.store[0].p2.x_m = LLOC_R(140.0);
+    assert_int_equal(lloc_map_fx_from_real(&rm, &fm, NULL), LLOC_ERR_OVERFLOW);
+    assert_int_equal(fm.n, 0);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_random_poses_and_lines),
+        cmocka_unit_test(test_flip_convention),
+        cmocka_unit_test(test_lines_through_the_robot),
+        cmocka_unit_test(test_world_limit_overflow_counted),
+        cmocka_unit_test(test_map_storage_rules),
+        cmocka_unit_test(test_conversions_from_real),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
