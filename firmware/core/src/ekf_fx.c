@@ -1,0 +1,423 @@
+/* The pose EKF in fixed point: configuration, state, the consider states' bookkeeping, the world
+ * covariance, the motion model and the prediction (ekf.c's first half, function for function;
+ * formats and guards in docs/fixed-point-ekf.md). The updates are in ekf_fx_update.c. */
+#include "ekf_fx_priv.h"
+
+#include <string.h>
+
+/* 2^32 / (2 pi) in Q30: BAM32 units per radian (60-digit arithmetic) */
+#define PRV_TURN_BAM_Q30 ((int64_t)733972625820500307)
+
+/* ---------------------------------------------------------------------------------------- */
+/* configuration                                                                              */
+/* ---------------------------------------------------------------------------------------- */
+
+/* The upper ends of lloc_ekf_cfg_validate's ranges in fixed units (m -> mm, rad -> mrad). */
+#define PRV_Q24(v) ((int64_t)(v) * LLOC_Q24_ONE)
+#define PRV_Q40(v) ((int64_t)(v) * LLOC_EKF_FX_J_ONE)
+#define PRV_MAX_FLOOR_Q40 PRV_Q40(1000000)        /* 1 m^2/s, 1 rad^2/s */
+#define PRV_MAX_HEADING_VAR_Q24 PRV_Q24(10000000) /* 10 rad^2 */
+#define PRV_MAX_GATE_Q24 PRV_Q24(100)             /* above the 2-dof quantile of p = 0.99999 (23.0) */
+#define PRV_MAX_INIT_XY_Q24 PRV_Q24(10000000000)  /* (100 m)^2 */
+#define PRV_MAX_INIT_TH_Q24 PRV_Q24(16000000)     /* (4 rad)^2 */
+#define PRV_MAX_RATE_Q40 PRV_Q40(100)             /* 0.1 m^2/m = 100 mm^2/mm; 0.1 rad^2/rad */
+#define PRV_MAX_REL_VAR_Q24 PRV_Q24(40000)        /* (0.2 = 200 per mille)^2 */
+#define PRV_MAX_BIAS_VAR_Q24 PRV_Q24(1000000)     /* (1 m)^2 */
+
+static bool prv_in(int64_t v, int64_t lo, int64_t hi)
+{
+    return v >= lo && v <= hi;
+}
+
+lloc_status_t lloc_ekf_fx_cfg_validate(const lloc_ekf_fx_cfg_t *cfg, const char **bad_field)
+{
+    const char *bad = NULL;
+    if (cfg == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    if (cfg->predict_mode != LLOC_PREDICT_EULER && cfg->predict_mode != LLOC_PREDICT_MIDPOINT) {
+        bad = "ekf.predict_mode";
+    } else if (cfg->odo_model != LLOC_ODO_PAPER && cfg->odo_model != LLOC_ODO_DISTANCE) {
+        bad = "ekf.odo_model";
+    } else if (cfg->map_model != LLOC_MAP_ERR_NOISE && cfg->map_model != LLOC_MAP_ERR_CONSIDER) {
+        bad = "ekf.map_model";
+    } else if (!prv_in(cfg->input_noise_delta_q30, 0, LLOC_Q30_ONE)) {
+        bad = "ekf.input_noise_delta";
+    } else if (!prv_in(cfg->q_floor_xy_mm2_per_s, 0, PRV_MAX_FLOOR_Q40)) {
+        bad = "ekf.q_floor_xy_m2_s";
+    } else if (!prv_in(cfg->q_floor_theta_mrad2_per_s, 0, PRV_MAX_FLOOR_Q40)) {
+        bad = "ekf.q_floor_theta_rad2_s";
+    } else if (!prv_in(cfg->heading_var_mrad2, 1, PRV_MAX_HEADING_VAR_Q24)) {
+        bad = "ekf.heading_var_rad2";
+    } else if (!prv_in(cfg->gate_chi2_1, 1, PRV_MAX_GATE_Q24) || !prv_in(cfg->gate_chi2_2, 1, PRV_MAX_GATE_Q24)) {
+        bad = "ekf.gate_prob";
+    } else if (!prv_in(cfg->init_var_xy_mm2, 1, PRV_MAX_INIT_XY_Q24)) {
+        bad = "ekf.init_sigma_xy_m";
+    } else if (!prv_in(cfg->init_var_theta_mrad2, 1, PRV_MAX_INIT_TH_Q24)) {
+        bad = "ekf.init_sigma_theta_rad";
+    } else if (!prv_in(cfg->wheel_var_mm2_per_mm, 0, PRV_MAX_RATE_Q40)) {
+        bad = "ekf.wheel_var_m2_per_m";
+    } else if (!prv_in(cfg->turn_var_mrad2_per_mrad, 0, PRV_MAX_RATE_Q40)) {
+        bad = "ekf.turn_var_rad2_per_rad";
+    } else if (!prv_in(cfg->wheel_scale_var_pm2, 0, PRV_MAX_REL_VAR_Q24)) {
+        bad = "ekf.wheel_scale_sigma";
+    } else if (!prv_in(cfg->track_var_pm2, 0, PRV_MAX_REL_VAR_Q24)) {
+        bad = "ekf.track_sigma";
+    } else if (!prv_in(cfg->lrf_bias_var_mm2, 0, PRV_MAX_BIAS_VAR_Q24)) {
+        bad = "ekf.lrf_bias_sigma_m";
+    }
+    if (bad_field != NULL) {
+        *bad_field = bad;
+    }
+    return bad == NULL ? LLOC_OK : LLOC_ERR_RANGE;
+}
+
+/* ---------------------------------------------------------------------------------------- */
+/* state                                                                                      */
+/* ---------------------------------------------------------------------------------------- */
+
+static void prv_anchor_copy(lloc_ekf_fx_consider_t *cs, const lloc_fx_map_t *map)
+{
+    cs->anchor_on = (map != NULL && map->anchor_on != 0u) ? 1u : 0u;
+    if (cs->anchor_on != 0u) {
+        cs->anchor_pose = map->anchor_pose;
+        (void)memcpy(cs->anchor_P, map->anchor_P, sizeof cs->anchor_P);
+    } else {
+        (void)memset(&cs->anchor_pose, 0, sizeof cs->anchor_pose);
+        (void)memset(cs->anchor_P, 0, sizeof cs->anchor_P);
+    }
+    (void)memset(cs->anchor_C, 0, sizeof cs->anchor_C);
+}
+
+void lloc_ekf_fx_consider_reset(lloc_ekf_fx_t *ekf, const lloc_fx_map_t *map)
+{
+    if (ekf == NULL) {
+        return;
+    }
+    lloc_ekf_fx_priv_slots_free(&ekf->cs);
+    prv_anchor_copy(&ekf->cs, map);  /* odo_C is kept: the odometry did not change */
+}
+
+void lloc_ekf_fx_consider_anchor(lloc_ekf_fx_t *ekf, const lloc_fx_map_t *map)
+{
+    if (ekf == NULL) {
+        return;
+    }
+    lloc_ekf_fx_priv_slots_free(&ekf->cs);
+    prv_anchor_copy(&ekf->cs, map);
+    if (ekf->cs.anchor_on == 0u) {
+        return;
+    }
+    /* the map frame is defined by the pose the map was placed from: here, now */
+    (void)memset(ekf->P, 0, sizeof ekf->P);
+    ekf->P[LLOC_IX][LLOC_IX] = LLOC_EKF_FX_ANCHOR_P_Q24;
+    ekf->P[LLOC_IY][LLOC_IY] = LLOC_EKF_FX_ANCHOR_P_Q24;
+    ekf->P[LLOC_ITH][LLOC_ITH] = LLOC_EKF_FX_ANCHOR_P_Q24;
+    (void)memset(ekf->cs.odo_C, 0, sizeof ekf->cs.odo_C);
+}
+
+/* A Q18.14 mm difference as mm/mrad in Q24.40 (divided by 1000): the lever arm of a rotation. */
+static int64_t prv_lever_q40(int64_t d_mm_q14)
+{
+    lloc_fx_stats_t st = {0u, 0u};  /* |d| < 2^33 Q14: the quotient always fits */
+    const lloc_fx_i128_t num = lloc_fx_i128_shl(lloc_fx_i128_from_i64(d_mm_q14), LLOC_EKF_FX_JF - 14u, &st);
+    return lloc_fx_i128_to_i64(lloc_fx_i128_div_round(num, lloc_fx_i128_from_i64(1000), &st), &st);
+}
+
+lloc_status_t lloc_ekf_fx_world_cov(const lloc_ekf_fx_t *ekf, lloc_q40_24_t Pw[LLOC_NX][LLOC_NX])
+{
+    if (ekf == NULL || Pw == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    (void)memcpy(Pw, ekf->P, sizeof ekf->P);
+    const lloc_ekf_fx_consider_t *cs = &ekf->cs;
+    if (cs->anchor_on == 0u) {
+        return LLOC_OK;
+    }
+    /* J = d(world pose)/d(anchor error): the map frame turned about the anchor point */
+    int64_t J[LLOC_NX][LLOC_NX] = {{LLOC_EKF_FX_J_ONE, 0, 0}, {0, LLOC_EKF_FX_J_ONE, 0}, {0, 0, LLOC_EKF_FX_J_ONE}};
+    J[0][2] = -prv_lever_q40((int64_t)ekf->x.y_mm_q14 - cs->anchor_pose.y_mm_q14);
+    J[1][2] = prv_lever_q40((int64_t)ekf->x.x_mm_q14 - cs->anchor_pose.x_mm_q14);
+    lloc_fx_stats_t st = {0u, 0u};
+    int64_t JP[LLOC_NX][LLOC_NX];
+    lloc_ekf_fx_priv_jx(&JP[0][0], 3, &J[0][0], 3, &cs->anchor_P[0][0], 3, 3, 3, 3, &st);
+    for (int i = 0; i < LLOC_NX; ++i) {
+        for (int j = i; j < LLOC_NX; ++j) {
+            lloc_fx_i128_t acc = lloc_fx_i128_shl(lloc_fx_i128_from_i64(ekf->P[i][j]), LLOC_EKF_FX_JF, &st);
+            for (int k = 0; k < LLOC_NX; ++k) {
+                lloc_ekf_fx_priv_mac(&acc, JP[i][k], J[j][k], &st);
+                lloc_ekf_fx_priv_mac(&acc, J[i][k], cs->anchor_C[j][k], &st);
+                lloc_ekf_fx_priv_mac(&acc, cs->anchor_C[i][k], J[j][k], &st);
+            }
+            Pw[i][j] = lloc_ekf_fx_priv_q24(acc, &st);
+            Pw[j][i] = Pw[i][j];
+        }
+    }
+    return lloc_fx_stats_status(&st);
+}
+
+lloc_status_t lloc_ekf_fx_set_state(lloc_ekf_fx_t *ekf, const lloc_fx_pose_t *pose, const lloc_q40_24_t *P0)
+{
+    if (ekf == NULL || ekf->cfg == NULL || pose == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    /* integers: a symmetric P0 converted entry by entry is exactly symmetric, so no tolerance */
+    if (P0 != NULL && !lloc_ekf_fx_priv_pd3(P0)) {
+        ekf->stats.rejected_not_pd++;
+        return LLOC_ERR_NOT_PD;
+    }
+    ekf->x = *pose;
+    if (P0 != NULL) {
+        (void)memcpy(ekf->P, P0, sizeof ekf->P);
+    } else {
+        (void)memset(ekf->P, 0, sizeof ekf->P);
+        ekf->P[LLOC_IX][LLOC_IX] = ekf->cfg->init_var_xy_mm2;
+        ekf->P[LLOC_IY][LLOC_IY] = ekf->cfg->init_var_xy_mm2;
+        ekf->P[LLOC_ITH][LLOC_ITH] = ekf->cfg->init_var_theta_mrad2;
+    }
+    /* a pose from outside: its error is independent of every consider parameter's */
+    lloc_ekf_fx_priv_slots_free(&ekf->cs);
+    (void)memset(ekf->cs.anchor_C, 0, sizeof ekf->cs.anchor_C);
+    (void)memset(ekf->cs.odo_C, 0, sizeof ekf->cs.odo_C);
+    return LLOC_OK;
+}
+
+lloc_status_t lloc_ekf_fx_init(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_cfg_t *cfg, lloc_q18_14_t track_mm_q14,
+                               const lloc_fx_pose_t *pose0)
+{
+    if (ekf == NULL || cfg == NULL || pose0 == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    if (lloc_ekf_fx_cfg_validate(cfg, NULL) != LLOC_OK || track_mm_q14 <= 0) {
+        return LLOC_ERR_RANGE;
+    }
+    (void)memset(ekf, 0, sizeof *ekf);
+    ekf->cfg = cfg;
+    ekf->track_mm_q14 = track_mm_q14;
+    return lloc_ekf_fx_set_state(ekf, pose0, NULL);
+}
+
+void lloc_ekf_fx_get_pose(const lloc_ekf_fx_t *ekf, lloc_fx_pose_t *pose)
+{
+    *pose = ekf->x;
+}
+
+/* ---------------------------------------------------------------------------------------- */
+/* prediction (eqs. 1, 3-7)                                                                   */
+/* ---------------------------------------------------------------------------------------- */
+
+/* round(num / den) of a 128-bit numerator as int64 (saturated, counted). */
+static int64_t prv_div(lloc_fx_i128_t num, int64_t den, lloc_fx_stats_t *st)
+{
+    return lloc_fx_i128_to_i64(lloc_fx_i128_div_round(num, lloc_fx_i128_from_i64(den), st), st);
+}
+
+/* x + round(ssum c / 2^31): a Q18.14 coordinate moved by s cos (ssum = 2 s in Q14, c Q2.30). */
+static lloc_q18_14_t prv_move(lloc_q18_14_t x, int64_t ssum, lloc_q2_30_t c, lloc_fx_stats_t *st)
+{
+    const int64_t d = lloc_fx_mul64(ssum, c, 31u, st);
+    return lloc_fx_sat32((int64_t)x + d, st);
+}
+
+lloc_status_t lloc_ekf_fx_motion(uint8_t mode, lloc_q18_14_t track_mm_q14, const lloc_fx_pose_t *x,
+                                 lloc_q18_14_t d_left_mm_q14, lloc_q18_14_t d_right_mm_q14, lloc_fx_pose_t *x_out,
+                                 lloc_q24_40_t A[LLOC_NX][LLOC_NX], lloc_q24_40_t W[LLOC_NX][2], lloc_fx_stats_t *fx)
+{
+    if (x == NULL || x_out == NULL || fx == NULL || track_mm_q14 <= 0) {
+        return LLOC_ERR_ARG;
+    }
+    lloc_fx_stats_t st = {0u, 0u};
+    const int64_t ssum = (int64_t)d_left_mm_q14 + d_right_mm_q14;   /* 2 s, Q14 mm */
+    const int64_t ddiff = (int64_t)d_right_mm_q14 - d_left_mm_q14;  /* CCW positive; eq. 1 has L-R */
+    /* dth = (dr - dl) / L in BAM32 units (not reduced: a step may turn more than half a turn) */
+    const int64_t dth_u = prv_div(lloc_fx_i128_mul_i64(ddiff, PRV_TURN_BAM_Q30), (int64_t)track_mm_q14 << 30, &st);
+    const bool mid = (mode == LLOC_PREDICT_MIDPOINT);
+    /* midpoint: heading half-way through the step; Euler (eq. 1): heading at its start */
+    const lloc_bam32_t thm = lloc_fx_angle_add(x->theta_bam32, mid ? lloc_fx_bam32_from_i64(lloc_fx_rshr64(dth_u, 1u)) : 0);
+    lloc_q2_30_t sn;
+    lloc_q2_30_t c;
+    lloc_fx_sincos(thm, &sn, &c);
+    if (A != NULL) {  /* eq. 5: d(x mm)/d(theta mrad) = -s sin(thm) / 1000 */
+        (void)memset(A, 0, sizeof(int64_t) * LLOC_NX * LLOC_NX);
+        A[0][0] = LLOC_EKF_FX_J_ONE;
+        A[1][1] = LLOC_EKF_FX_J_ONE;
+        A[2][2] = LLOC_EKF_FX_J_ONE;
+        /* ssum (Q14, = 2 s) sin (Q30) = s sin in Q45; / 1000 and to Q40: / (1000 2^5) */
+        A[0][2] = -prv_div(lloc_fx_i128_mul_i64(ssum, sn), 32000, &st);
+        A[1][2] = prv_div(lloc_fx_i128_mul_i64(ssum, c), 32000, &st);
+    }
+    if (W != NULL) {  /* eq. 6, written for the wheel inputs (dl, dr) */
+        /* g = k s / L, k = 1/2 (midpoint) or 0: ssum / (4 L) in Q40 */
+        const int64_t g = mid ? prv_div(lloc_fx_i128_shl(lloc_fx_i128_from_i64(ssum), LLOC_EKF_FX_JF, &st),
+                                        4 * (int64_t)track_mm_q14, &st) : 0;
+        const int64_t hc = (int64_t)c << 9;   /* cos / 2 in Q40 */
+        const int64_t hs = (int64_t)sn << 9;
+        const int64_t gs = lloc_fx_mul64(g, sn, 30u, &st);
+        const int64_t gc = lloc_fx_mul64(g, c, 30u, &st);
+        W[0][0] = lloc_fx_add64(hc, gs, &st);
+        W[0][1] = lloc_fx_sub64(hc, gs, &st);
+        W[1][0] = lloc_fx_sub64(hs, gc, &st);
+        W[1][1] = lloc_fx_add64(hs, gc, &st);
+        /* d(theta mrad)/d(d mm) = 1000 / L_mm = 1000 2^14 / L_q14, in Q40 */
+        W[2][1] = prv_div(lloc_fx_i128_shl(lloc_fx_i128_from_i64(1000), LLOC_EKF_FX_JF + 14u, &st), track_mm_q14, &st);
+        W[2][0] = -W[2][1];
+    }
+    const lloc_q18_14_t xo = prv_move(x->x_mm_q14, ssum, c, &st);
+    const lloc_q18_14_t yo = prv_move(x->y_mm_q14, ssum, sn, &st);
+    x_out->theta_bam32 = lloc_fx_angle_add(x->theta_bam32, lloc_fx_bam32_from_i64(dth_u));
+    x_out->x_mm_q14 = xo;
+    x_out->y_mm_q14 = yo;
+    fx->n_overflow += st.n_overflow;
+    fx->n_div_zero += st.n_div_zero;
+    return lloc_fx_stats_status(&st) == LLOC_OK ? LLOC_OK : LLOC_ERR_OVERFLOW;
+}
+
+/* The inputs' noise of one step (ekf.c's prv_input_noise): wheel variances q[0..1] (mm^2), the turn
+ * variance q[2] (mrad^2), the systematic errors' Jacobian B (Q40, state per per mille) and their
+ * variances sig (per mille^2). */
+static void prv_input_noise(const lloc_ekf_fx_t *ekf, lloc_q18_14_t dl, lloc_q18_14_t dr,
+                            int64_t W[LLOC_NX][2], const int64_t g[LLOC_NX], int64_t q[3],
+                            int64_t B[LLOC_NX][3], int64_t sig[3], lloc_fx_stats_t *st)
+{
+    const lloc_ekf_fx_cfg_t *cfg = ekf->cfg;
+    (void)memset(B, 0, sizeof(int64_t) * LLOC_NX * 3u);
+    (void)memset(sig, 0, sizeof(int64_t) * 3u);
+    if (cfg->odo_model == LLOC_ODO_PAPER) {  /* eq. 7: delta (Q30) d^2 (Q28) -> Q24 */
+        q[0] = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(cfg->input_noise_delta_q30, (int64_t)dl * dl), 34u), st);
+        q[1] = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(cfg->input_noise_delta_q30, (int64_t)dr * dr), 34u), st);
+        q[2] = 0;
+        return;
+    }
+    const int64_t adl = dl < 0 ? -(int64_t)dl : (int64_t)dl;
+    const int64_t adr = dr < 0 ? -(int64_t)dr : (int64_t)dr;
+    /* dth in mrad, Q40: (dr - dl) 1000 / L */
+    const int64_t dth = prv_div(lloc_fx_i128_shl(lloc_fx_i128_from_i64(((int64_t)dr - dl) * 1000), LLOC_EKF_FX_JF, st),
+                                ekf->track_mm_q14, st);
+    const int64_t adth = dth < 0 ? -dth : dth;
+    q[0] = lloc_fx_mul64(cfg->wheel_var_mm2_per_mm, adl, 30u, st);   /* Q40 Q14 -> Q24 */
+    q[1] = lloc_fx_mul64(cfg->wheel_var_mm2_per_mm, adr, 30u, st);
+    q[2] = lloc_fx_mul64(cfg->turn_var_mrad2_per_mrad, adth, 56u, st);  /* Q40 Q40 -> Q24 */
+    /* true travel d_i (1 + e_i), true track L (1 + e_t): df/de = [W_l d_l, W_r d_r, -dth g], per mille */
+    for (int i = 0; i < LLOC_NX; ++i) {
+        B[i][LLOC_ODO_C_SCALE_L] = prv_div(lloc_fx_i128_mul_i64(W[i][0], dl), (int64_t)1000 << 14, st);
+        B[i][LLOC_ODO_C_SCALE_R] = prv_div(lloc_fx_i128_mul_i64(W[i][1], dr), (int64_t)1000 << 14, st);
+        B[i][LLOC_ODO_C_TRACK] = -prv_div(lloc_fx_i128_mul_i64(dth, g[i]), (int64_t)1000 << 40, st);
+    }
+    sig[LLOC_ODO_C_SCALE_L] = cfg->wheel_scale_var_pm2;
+    sig[LLOC_ODO_C_SCALE_R] = cfg->wheel_scale_var_pm2;
+    sig[LLOC_ODO_C_TRACK] = cfg->track_var_pm2;
+}
+
+/* The terms that P' and C' share: AP = A P, AC = A C, BS = B diag(sig), WQ = W diag(q), gq = g qt. */
+typedef struct {
+    int64_t AP[LLOC_NX][LLOC_NX];
+    int64_t AC[LLOC_NX][3];
+    int64_t BS[LLOC_NX][3];
+    int64_t WQ[LLOC_NX][2];
+    int64_t gq[LLOC_NX];
+} prv_prop_t;
+
+/* eq. 4 with the consider odometry errors (ekf.c's prv_propagate), upper triangle, mirrored:
+ *   P' = A P A^T + A C B^T + B C^T A^T + B diag(sig) B^T + W Q W^T + g qt g^T */
+static void prv_propagate(const lloc_ekf_fx_t *ekf, int64_t A[LLOC_NX][LLOC_NX], int64_t W[LLOC_NX][2],
+                          const int64_t g[LLOC_NX], const int64_t q[3], int64_t B[LLOC_NX][3],
+                          const int64_t sig[3], prv_prop_t *t, int64_t Pn[LLOC_NX][LLOC_NX], lloc_fx_stats_t *st)
+{
+    lloc_ekf_fx_priv_jx(&t->AP[0][0], 3, &A[0][0], 3, &ekf->P[0][0], 3, 3, 3, 3, st);
+    lloc_ekf_fx_priv_jx(&t->AC[0][0], 3, &A[0][0], 3, &ekf->cs.odo_C[0][0], 3, 3, 3, 3, st);
+    for (int i = 0; i < LLOC_NX; ++i) {
+        for (int m = 0; m < 3; ++m) {
+            t->BS[i][m] = lloc_fx_mul64(B[i][m], sig[m], LLOC_EKF_FX_JF, st);
+        }
+        t->WQ[i][0] = lloc_fx_mul64(W[i][0], q[0], LLOC_EKF_FX_JF, st);
+        t->WQ[i][1] = lloc_fx_mul64(W[i][1], q[1], LLOC_EKF_FX_JF, st);
+        t->gq[i] = lloc_fx_mul64(g[i], q[2], LLOC_EKF_FX_JF, st);
+    }
+    for (int i = 0; i < LLOC_NX; ++i) {
+        for (int j = i; j < LLOC_NX; ++j) {
+            lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
+            for (int m = 0; m < LLOC_NX; ++m) {
+                lloc_ekf_fx_priv_mac(&acc, t->AP[i][m], A[j][m], st);
+                lloc_ekf_fx_priv_mac(&acc, t->AC[i][m], B[j][m], st);
+                lloc_ekf_fx_priv_mac(&acc, t->AC[j][m], B[i][m], st);
+                lloc_ekf_fx_priv_mac(&acc, t->BS[i][m], B[j][m], st);
+            }
+            lloc_ekf_fx_priv_mac(&acc, t->WQ[i][0], W[j][0], st);
+            lloc_ekf_fx_priv_mac(&acc, t->WQ[i][1], W[j][1], st);
+            lloc_ekf_fx_priv_mac(&acc, t->gq[i], g[j], st);
+            Pn[i][j] = lloc_ekf_fx_priv_q24(acc, st);
+            Pn[j][i] = Pn[i][j];
+        }
+    }
+}
+
+/* The floor's variance over dt: rate (Q40 per s) dt_us / 10^6, in Q24. */
+static int64_t prv_floor_q24(int64_t rate_q40, uint32_t dt_us, lloc_fx_stats_t *st)
+{
+    return prv_div(lloc_fx_i128_mul_i64(rate_q40, (int64_t)dt_us), (int64_t)1000000 << 16, st);
+}
+
+/* C <- A C for every consider block but the odometry's (the map and its anchor do not move). By
+ * Cauchy-Schwarz |C'_ij| <= sqrt(P'_ii Sig_jj): with P' in range these cannot saturate. */
+static void prv_consider_predict(lloc_ekf_fx_t *ekf, const int64_t *A9, lloc_fx_stats_t *st)
+{
+    lloc_ekf_fx_consider_t *cs = &ekf->cs;
+    if (cs->anchor_on != 0u) {
+        lloc_ekf_fx_priv_xcov_predict(&cs->anchor_C[0][0], 3, 3, A9, st);
+    }
+    for (size_t i = 0; i < LLOC_CFG_EKF_CONSIDER_SLOTS; ++i) {
+        if (cs->slot[i].map_idx != LLOC_EKF_SLOT_FREE) {
+            lloc_ekf_fx_priv_xcov_predict(&cs->slot[i].C[0][0], 2, 2, A9, st);
+        }
+    }
+}
+
+lloc_status_t lloc_ekf_fx_predict(lloc_ekf_fx_t *ekf, lloc_q18_14_t d_left_mm_q14, lloc_q18_14_t d_right_mm_q14,
+                                  uint32_t dt_us)
+{
+    if (ekf == NULL || ekf->cfg == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    const lloc_ekf_fx_cfg_t *cfg = ekf->cfg;
+    lloc_fx_stats_t st = {0u, 0u};
+    int64_t A[LLOC_NX][LLOC_NX];
+    int64_t W[LLOC_NX][2];
+    lloc_fx_pose_t xn;
+    /* its status is the counters in st, checked with the rest below */
+    const lloc_status_t ms = lloc_ekf_fx_motion(cfg->predict_mode, ekf->track_mm_q14, &ekf->x, d_left_mm_q14,
+                                                d_right_mm_q14, &xn, A, W, &st);
+    /* g = df/d(dth) at fixed s = [k A02, k A12, 1] (turn noise, track error) */
+    const bool mid = cfg->predict_mode == LLOC_PREDICT_MIDPOINT;
+    const int64_t g[LLOC_NX] = {mid ? lloc_fx_rshr64(A[0][2], 1u) : 0, mid ? lloc_fx_rshr64(A[1][2], 1u) : 0,
+                                LLOC_EKF_FX_J_ONE};
+    int64_t q[3];
+    int64_t B[LLOC_NX][3];
+    int64_t sig[3];
+    prv_input_noise(ekf, d_left_mm_q14, d_right_mm_q14, W, g, q, B, sig, &st);
+    prv_prop_t t;
+    int64_t Pn[LLOC_NX][LLOC_NX];
+    prv_propagate(ekf, A, W, g, q, B, sig, &t, Pn, &st);
+    const int64_t fxy = prv_floor_q24(cfg->q_floor_xy_mm2_per_s, dt_us, &st);
+    Pn[LLOC_IX][LLOC_IX] = lloc_fx_add64(Pn[LLOC_IX][LLOC_IX], fxy, &st);
+    Pn[LLOC_IY][LLOC_IY] = lloc_fx_add64(Pn[LLOC_IY][LLOC_IY], fxy, &st);
+    Pn[LLOC_ITH][LLOC_ITH] = lloc_fx_add64(Pn[LLOC_ITH][LLOC_ITH], prv_floor_q24(cfg->q_floor_theta_mrad2_per_s, dt_us, &st), &st);
+    int64_t Cn[LLOC_NX][3];
+    for (int i = 0; i < LLOC_NX; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            Cn[i][j] = lloc_fx_add64(t.AC[i][j], t.BS[i][j], &st);  /* C' = A C + B diag(sig) */
+        }
+    }
+    if (ms != LLOC_OK || lloc_fx_stats_status(&st) != LLOC_OK) {  /* the float build's non-finite guard */
+        ekf->stats.rejected_overflow++;
+        return LLOC_ERR_OVERFLOW;
+    }
+    ekf->x = xn;
+    (void)memcpy(ekf->P, Pn, sizeof Pn);
+    (void)memcpy(ekf->cs.odo_C, Cn, sizeof Cn);
+    prv_consider_predict(ekf, &A[0][0], &st);
+    if (st.n_overflow != 0u) {  /* not expected (see prv_consider_predict): counted all the same */
+        ekf->stats.rejected_overflow++;
+    }
+    ekf->stats.predicts++;
+    return LLOC_OK;
+}

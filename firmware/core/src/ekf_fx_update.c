@@ -1,0 +1,634 @@
+/* The fixed-point EKF's corrections (ekf.c's second half, function for function): the generic fused
+ * update with consider blocks, the line, map-line and heading measurements, the map-line slots.
+ * Formats, the update's form and the guards: docs/fixed-point-ekf.md. */
+#include "ekf_fx_priv.h"
+
+#include <string.h>
+
+/* Floor of a measurement variance, absolute (the float build's is relative to H P H^T: float's
+ * resolution is relative, Q40.24's absolute): 256 LSB = 1.5e-5 mm^2 / mrad^2 (3.9 um, 3.9 urad),
+ * so an update always leaves its measured direction with a variance of hundreds of LSB. */
+#define PRV_R_FLOOR_Q24 ((int64_t)256)
+/* S positive definite: det S > 2^-40 S00 S11 (the float build: eps S00 S11) */
+#define PRV_S_DET_SHIFT 40u
+
+static void prv_rec_init(lloc_ekf_fx_rec_t *rec, uint8_t kind, uint8_t dim)
+{
+    (void)memset(rec, 0, sizeof *rec);
+    rec->kind = kind;
+    rec->dim = dim;
+}
+
+/* One consider block (ekf.c's prv_blk_t): C = cov(pose error, c) (3 x k, stride ldc, Q24), Sig its
+ * parameters' covariance (k x k, Q24), D = d(measurement)/d(c) (m x k, Q40). */
+typedef struct {
+    int64_t *C;
+    int ldc;
+    const int64_t *Sig;
+    int64_t D[2][3];
+    int k;
+} prv_blk_t;
+
+/* What one update computes before the gate. */
+typedef struct {
+    int m;
+    int64_t U[LLOC_NX][2];   /* cov(pose error, innovation) = P H^T + Z, Q24 */
+    int64_t Z[LLOC_NX][2];   /* sum of C D^T over the blocks */
+    int64_t S[2][2];
+    lloc_fx_xf_t Si[2][2];   /* S^-1 (1 / milli-unit^2) */
+    lloc_fx_xf_t K[LLOC_NX][2];  /* U S^-1 */
+} prv_terms_t;
+
+/* Z = sum C D^T and the blocks' D Sig D^T into acc (Q64) */
+static void prv_blocks(const prv_blk_t *blk, int nb, int m, prv_terms_t *t, lloc_fx_i128_t rt[2][2],
+                       lloc_fx_stats_t *st)
+{
+    lloc_fx_i128_t z[LLOC_NX][2];
+    (void)memset(z, 0, sizeof z);
+    for (int b = 0; b < nb; ++b) {
+        const prv_blk_t *q = &blk[b];
+        for (int a = 0; a < m; ++a) {
+            int64_t ds[3];  /* (D Sig)[a][.] */
+            for (int j = 0; j < q->k; ++j) {
+                lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
+                for (int l = 0; l < q->k; ++l) {
+                    lloc_ekf_fx_priv_mac(&acc, q->D[a][l], q->Sig[l * q->k + j], st);
+                }
+                ds[j] = lloc_ekf_fx_priv_q24(acc, st);
+            }
+            for (int i = 0; i < LLOC_NX; ++i) {
+                for (int j = 0; j < q->k; ++j) {
+                    lloc_ekf_fx_priv_mac(&z[i][a], q->C[i * q->ldc + j], q->D[a][j], st);
+                }
+            }
+            for (int c = 0; c < m; ++c) {
+                for (int j = 0; j < q->k; ++j) {
+                    lloc_ekf_fx_priv_mac(&rt[a][c], ds[j], q->D[c][j], st);
+                }
+            }
+        }
+    }
+    for (int i = 0; i < LLOC_NX; ++i) {
+        for (int a = 0; a < m; ++a) {
+            t->Z[i][a] = lloc_ekf_fx_priv_q24(z[i][a], st);
+        }
+    }
+}
+
+/* Step 1: U, Z and S = H P H^T + H Z + Z^T H^T + D Sig D^T + R (R's diagonal floored). */
+static void prv_innovation_cov(const lloc_ekf_fx_t *ekf, const int64_t *H, const lloc_fx_cov2_t *R,
+                               const prv_blk_t *blk, int nb, prv_terms_t *t, lloc_fx_stats_t *st)
+{
+    const int m = t->m;
+    lloc_fx_i128_t s[2][2];
+    (void)memset(s, 0, sizeof s);
+    (void)memset(t->Z, 0, sizeof t->Z);
+    (void)memset(t->U, 0, sizeof t->U);
+    prv_blocks(blk, nb, m, t, s, st);
+    for (int i = 0; i < LLOC_NX; ++i) {
+        for (int a = 0; a < m; ++a) {
+            lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
+            for (int j = 0; j < LLOC_NX; ++j) {
+                lloc_ekf_fx_priv_mac(&acc, ekf->P[i][j], H[a * LLOC_NX + j], st);
+            }
+            t->U[i][a] = lloc_fx_add64(lloc_ekf_fx_priv_q24(acc, st), t->Z[i][a], st);
+        }
+    }
+    for (int a = 0; a < m; ++a) {
+        for (int c = 0; c < m; ++c) {
+            for (int j = 0; j < LLOC_NX; ++j) {
+                lloc_ekf_fx_priv_mac(&s[a][c], H[a * LLOC_NX + j], t->U[j][c], st);  /* H P H^T + H Z */
+                lloc_ekf_fx_priv_mac(&s[a][c], t->Z[j][a], H[c * LLOC_NX + j], st);  /* Z^T H^T */
+            }
+        }
+    }
+    const int64_t r_diag[2] = {R->aa, R->bb};
+    for (int a = 0; a < m; ++a) {
+        t->S[a][a] = lloc_fx_add64(lloc_ekf_fx_priv_q24(s[a][a], st), r_diag[a] < PRV_R_FLOOR_Q24 ? PRV_R_FLOOR_Q24 : r_diag[a], st);
+    }
+    if (m == 2) {  /* the two orders' sum, halved in the one rounding: symmetric */
+        const lloc_fx_i128_t both = lloc_fx_i128_add(lloc_fx_i128_asr(s[0][1], 1u), lloc_fx_i128_asr(s[1][0], 1u));
+        t->S[0][1] = lloc_fx_add64(lloc_ekf_fx_priv_q24(both, st), R->ab, st);
+        t->S[1][0] = t->S[0][1];
+    }
+}
+
+/* Step 2: S positive definite (else NOT_PD) and S^-1 = adj(S) / det in the mantissa form. */
+static lloc_status_t prv_invert(prv_terms_t *t, lloc_fx_stats_t *st)
+{
+    lloc_fx_xf_t one;
+    lloc_fx_xf_from_i64(&one, 1, 0);
+    if (t->m == 1) {
+        if (t->S[0][0] <= 0) {
+            return LLOC_ERR_NOT_PD;
+        }
+        lloc_fx_xf_t s;
+        lloc_fx_xf_from_i64(&s, t->S[0][0], (int32_t)LLOC_EKF_FX_CF);
+        lloc_fx_xf_div(&t->Si[0][0], &one, &s, st);
+        return LLOC_OK;
+    }
+    const lloc_fx_i128_t d0 = lloc_fx_i128_mul_i64(t->S[0][0], t->S[1][1]);
+    const lloc_fx_i128_t det = lloc_fx_i128_sub(d0, lloc_fx_i128_mul_i64(t->S[0][1], t->S[0][1]));  /* exact */
+    if (t->S[0][0] <= 0 || t->S[1][1] <= 0 || lloc_fx_i128_cmp(det, lloc_fx_i128_asr(d0, PRV_S_DET_SHIFT)) <= 0) {
+        return LLOC_ERR_NOT_PD;
+    }
+    lloc_fx_xf_t xd;
+    lloc_fx_xf_t inv;
+    lloc_fx_xf_from_i128(&xd, det, 2 * (int32_t)LLOC_EKF_FX_CF);
+    lloc_fx_xf_div(&inv, &one, &xd, st);
+    lloc_fx_xf_t e;
+    lloc_fx_xf_from_i64(&e, t->S[1][1], (int32_t)LLOC_EKF_FX_CF);
+    lloc_fx_xf_mul(&t->Si[0][0], &e, &inv, st);
+    lloc_fx_xf_from_i64(&e, t->S[0][0], (int32_t)LLOC_EKF_FX_CF);
+    lloc_fx_xf_mul(&t->Si[1][1], &e, &inv, st);
+    lloc_fx_xf_from_i64(&e, -t->S[0][1], (int32_t)LLOC_EKF_FX_CF);
+    lloc_fx_xf_mul(&t->Si[0][1], &e, &inv, st);
+    t->Si[1][0] = t->Si[0][1];
+    return LLOC_OK;
+}
+
+/* Step 3: NIS = nu^T S^-1 nu against the gate; the decision on the Q40.24 integers. */
+static lloc_status_t prv_gate(const prv_terms_t *t, const int64_t nu[2], int64_t gate, lloc_ekf_fx_rec_t *rec,
+                              lloc_fx_stats_t *st)
+{
+    lloc_fx_xf_t nis = {0, 0};
+    for (int a = 0; a < t->m; ++a) {
+        lloc_fx_xf_t na;
+        lloc_fx_xf_from_i64(&na, nu[a], (int32_t)LLOC_EKF_FX_CF);
+        for (int b = 0; b < t->m; ++b) {
+            lloc_fx_xf_t nb;
+            lloc_fx_xf_t p;
+            lloc_fx_xf_from_i64(&nb, nu[b], (int32_t)LLOC_EKF_FX_CF);
+            lloc_fx_xf_mul(&p, &na, &t->Si[a][b], st);
+            lloc_fx_xf_mul(&p, &p, &nb, st);
+            lloc_fx_xf_add(&nis, &nis, &p, st);
+        }
+    }
+    /* an NIS beyond Q40.24 (5.5e11) is a wild outlier, not an overflow of the filter: saturated
+     * in the record, gated, not counted */
+    lloc_fx_stats_t local = {0u, 0u};
+    rec->nis = lloc_fx_xf_to_q(&nis, (int32_t)LLOC_EKF_FX_CF, &local);
+    lloc_fx_xf_t g;
+    lloc_fx_xf_t r;
+    lloc_fx_xf_from_i64(&g, gate, (int32_t)LLOC_EKF_FX_CF);
+    lloc_fx_xf_div(&r, &nis, &g, &local);
+    rec->test_ratio = lloc_fx_xf_to_q(&r, (int32_t)LLOC_EKF_FX_CF, &local);
+    return rec->nis > gate ? LLOC_ERR_GATE : LLOC_OK;
+}
+
+/* Step 4: K = U S^-1 and P' = P - K U^T (= the Joseph form for this gain), upper triangle, mirrored:
+ * the subtraction exact, the correction rounded once from the mantissa form. */
+static void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_terms_t *t, int64_t Pn[LLOC_NX][LLOC_NX], lloc_fx_stats_t *st)
+{
+    const int m = t->m;
+    lloc_fx_xf_t u[LLOC_NX][2];
+    for (int i = 0; i < LLOC_NX; ++i) {
+        for (int a = 0; a < m; ++a) {
+            lloc_fx_xf_from_i64(&u[i][a], t->U[i][a], (int32_t)LLOC_EKF_FX_CF);
+        }
+    }
+    for (int i = 0; i < LLOC_NX; ++i) {
+        for (int b = 0; b < m; ++b) {
+            lloc_fx_xf_t acc = {0, 0};
+            for (int a = 0; a < m; ++a) {
+                lloc_fx_xf_t p;
+                lloc_fx_xf_mul(&p, &u[i][a], &t->Si[a][b], st);
+                lloc_fx_xf_add(&acc, &acc, &p, st);
+            }
+            t->K[i][b] = acc;
+        }
+    }
+    for (int i = 0; i < LLOC_NX; ++i) {
+        for (int j = i; j < LLOC_NX; ++j) {
+            lloc_fx_xf_t w = {0, 0};
+            for (int a = 0; a < m; ++a) {
+                lloc_fx_xf_t p;
+                lloc_fx_xf_mul(&p, &t->K[i][a], &u[j][a], st);
+                lloc_fx_xf_add(&w, &w, &p, st);
+            }
+            Pn[i][j] = lloc_fx_sub64(ekf->P[i][j], lloc_fx_xf_to_q(&w, (int32_t)LLOC_EKF_FX_CF, st), st);
+            Pn[j][i] = Pn[i][j];
+        }
+    }
+}
+
+/* Step 5: x' = x + K nu (x, y in Q18.14 mm; theta by its BAM32 correction, modulo a turn). */
+static void prv_state_update(const lloc_ekf_fx_t *ekf, const prv_terms_t *t, const int64_t nu[2], lloc_fx_pose_t *xn,
+                             lloc_fx_stats_t *st)
+{
+    lloc_fx_xf_t dx[LLOC_NX];
+    for (int i = 0; i < LLOC_NX; ++i) {
+        dx[i].m = 0;
+        dx[i].e = 0;
+        for (int a = 0; a < t->m; ++a) {
+            lloc_fx_xf_t n;
+            lloc_fx_xf_t p;
+            lloc_fx_xf_from_i64(&n, nu[a], (int32_t)LLOC_EKF_FX_CF);
+            lloc_fx_xf_mul(&p, &t->K[i][a], &n, st);
+            lloc_fx_xf_add(&dx[i], &dx[i], &p, st);
+        }
+    }
+    xn->x_mm_q14 = lloc_fx_sat32((int64_t)ekf->x.x_mm_q14 + lloc_fx_xf_to_q(&dx[0], 14, st), st);
+    xn->y_mm_q14 = lloc_fx_sat32((int64_t)ekf->x.y_mm_q14 + lloc_fx_xf_to_q(&dx[1], 14, st), st);
+    xn->theta_bam32 = lloc_fx_angle_add(ekf->x.theta_bam32, lloc_ekf_fx_priv_mrad_to_bam(&dx[2], st));
+}
+
+/* C <- C - K V for one 3 x k block, V = H C (+ D Sig for the measurement's own blocks): the float
+ * build's M C - K D Sig. By Cauchy-Schwarz |C'_ij| <= sqrt(P'_ii Sig_jj): it cannot saturate. */
+static void prv_xcov_apply(int64_t *C, int ldc, int k, const int64_t *H, const prv_blk_t *own, const prv_terms_t *t,
+                           lloc_fx_stats_t *st)
+{
+    for (int j = 0; j < k; ++j) {
+        lloc_fx_xf_t v[2];
+        for (int a = 0; a < t->m; ++a) {
+            lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
+            for (int i = 0; i < LLOC_NX; ++i) {
+                lloc_ekf_fx_priv_mac(&acc, H[a * LLOC_NX + i], C[i * ldc + j], st);
+            }
+            for (int l = 0; own != NULL && l < own->k; ++l) {
+                lloc_ekf_fx_priv_mac(&acc, own->D[a][l], own->Sig[l * own->k + j], st);
+            }
+            lloc_fx_xf_from_i128(&v[a], acc, (int32_t)(LLOC_EKF_FX_CF + LLOC_EKF_FX_JF));
+        }
+        for (int i = 0; i < LLOC_NX; ++i) {
+            lloc_fx_xf_t w = {0, 0};
+            for (int a = 0; a < t->m; ++a) {
+                lloc_fx_xf_t p;
+                lloc_fx_xf_mul(&p, &t->K[i][a], &v[a], st);
+                lloc_fx_xf_add(&w, &w, &p, st);
+            }
+            C[i * ldc + j] = lloc_fx_sub64(C[i * ldc + j], lloc_fx_xf_to_q(&w, (int32_t)LLOC_EKF_FX_CF, st), st);
+        }
+    }
+}
+
+/* Step 6, after the update is accepted: every cross-covariance moves (ekf.c's prv_consider_update). */
+static void prv_consider_update(lloc_ekf_fx_t *ekf, const int64_t *H, const prv_terms_t *t, const prv_blk_t *blk,
+                                int nb, lloc_fx_stats_t *st)
+{
+    lloc_ekf_fx_consider_t *cs = &ekf->cs;
+    const prv_blk_t *own_anchor = NULL;
+    const prv_blk_t *own_line = NULL;
+    for (int b = 0; b < nb; ++b) {
+        if (blk[b].C == &cs->anchor_C[0][0]) {
+            own_anchor = &blk[b];
+        } else {
+            own_line = &blk[b];  /* a map line's block: its slot or the caller's fresh one */
+        }
+    }
+    prv_xcov_apply(&cs->odo_C[0][0], 3, 3, H, NULL, t, st);
+    if (cs->anchor_on != 0u) {
+        prv_xcov_apply(&cs->anchor_C[0][0], 3, 3, H, own_anchor, t, st);
+    }
+    for (size_t i = 0; i < LLOC_CFG_EKF_CONSIDER_SLOTS; ++i) {
+        int64_t *C = &cs->slot[i].C[0][0];
+        if (cs->slot[i].map_idx != LLOC_EKF_SLOT_FREE && (own_line == NULL || own_line->C != C)) {
+            prv_xcov_apply(C, 2, 2, H, NULL, t, st);
+        }
+    }
+    if (own_line != NULL) {
+        prv_xcov_apply(own_line->C, own_line->ldc, own_line->k, H, own_line, t, st);
+    }
+}
+
+/*
+ * Fuse a measurement of dimension m (1 or 2): H (m x 3, Q40), innovation nu (Q24), noise R, the
+ * consider blocks it depends on. The state and the cross-covariances change only when everything
+ * passed; an overflow anywhere before that is LLOC_ERR_OVERFLOW with the state unchanged.
+ */
+static lloc_status_t prv_fuse(lloc_ekf_fx_t *ekf, int m, const int64_t *H, const int64_t nu[2], const lloc_fx_cov2_t *R,
+                              int64_t gate, const prv_blk_t *blk, int nb, lloc_ekf_fx_rec_t *rec)
+{
+    lloc_fx_stats_t st = {0u, 0u};
+    prv_terms_t t;
+    t.m = m;
+    prv_innovation_cov(ekf, H, R, blk, nb, &t, &st);
+    rec->S.aa = t.S[0][0];
+    rec->S.ab = (m == 2) ? t.S[0][1] : 0;
+    rec->S.bb = (m == 2) ? t.S[1][1] : 0;
+    rec->innov[0] = nu[0];
+    rec->innov[1] = (m == 2) ? nu[1] : 0;
+    if (lloc_fx_stats_status(&st) != LLOC_OK) {
+        ekf->stats.rejected_overflow++;
+        return LLOC_ERR_OVERFLOW;
+    }
+    lloc_status_t s = prv_invert(&t, &st);
+    if (s == LLOC_ERR_NOT_PD) {
+        ekf->stats.rejected_not_pd++;
+        return s;
+    }
+    s = prv_gate(&t, nu, gate, rec, &st);
+    if (s != LLOC_OK) {
+        return s;  /* a gated update is counted by the caller */
+    }
+    int64_t Pn[LLOC_NX][LLOC_NX];
+    prv_cov_update(ekf, &t, Pn, &st);
+    lloc_fx_pose_t xn;
+    prv_state_update(ekf, &t, nu, &xn, &st);
+    if (lloc_fx_stats_status(&st) != LLOC_OK) {
+        ekf->stats.rejected_overflow++;
+        return LLOC_ERR_OVERFLOW;
+    }
+    if (!lloc_ekf_fx_priv_pd3(&Pn[0][0])) {  /* keep the old, valid P */
+        ekf->stats.rejected_not_pd++;
+        return LLOC_ERR_NOT_PD;
+    }
+    ekf->x = xn;
+    (void)memcpy(ekf->P, Pn, sizeof Pn);
+    prv_consider_update(ekf, H, &t, blk, nb, &st);
+    if (st.n_overflow != 0u) {  /* not expected (Cauchy-Schwarz, above): counted all the same */
+        ekf->stats.rejected_overflow++;
+    }
+    return LLOC_OK;
+}
+
+/* ---------------------------------------------------------------------------------------- */
+/* line measurement                                                                           */
+/* ---------------------------------------------------------------------------------------- */
+
+/* PSD as lloc_cov2_is_psd and map_fx's line check: aa, bb >= 0, det >= -2^-16 aa bb (exact). */
+static bool prv_cov2_psd(const lloc_fx_cov2_t *c)
+{
+    if (c->aa < 0 || c->bb < 0) {
+        return false;
+    }
+    const lloc_fx_i128_t d0 = lloc_fx_i128_mul_i64(c->aa, c->bb);
+    const lloc_fx_i128_t det = lloc_fx_i128_sub(d0, lloc_fx_i128_mul_i64(c->ab, c->ab));
+    return lloc_fx_i128_cmp(det, lloc_fx_i128_neg(lloc_fx_i128_asr(d0, 16u))) >= 0;
+}
+
+/* The expected line and the input checks shared by both line updates; H to Q40. */
+static lloc_status_t prv_line_prepare(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas, const lloc_fx_mapline_t *ml,
+                                      lloc_fx_expected_t *e, int64_t H[2][LLOC_NX])
+{
+    if (!prv_cov2_psd(&meas->cov) || !prv_cov2_psd(&ml->cov)) {
+        ekf->stats.rejected_not_pd++;
+        return LLOC_ERR_NOT_PD;
+    }
+    if (lloc_map_fx_line_robot(&ekf->x, ml, e) != LLOC_OK) {  /* rho or the covariance saturated */
+        ekf->stats.rejected_overflow++;
+        return LLOC_ERR_OVERFLOW;
+    }
+    for (int a = 0; a < 2; ++a) {
+        for (int j = 0; j < LLOC_NX; ++j) {
+            H[a][j] = (int64_t)e->H_q30[a][j] * 1024;  /* Q30 -> Q40, exact */
+        }
+    }
+    return LLOC_OK;
+}
+
+/* The innovation of a measured line against the expected one (ekf.c's prv_line_innovation): a
+ * line near the robot may come with the opposite normal; it is taken with the normal nearest the
+ * expected one, (psi + pi, -rho), before differencing; *zab is its cross term in that form. */
+static void prv_line_innovation(const lloc_ekf_fx_line_t *meas, const lloc_fx_expected_t *e, int64_t nu[2], int64_t *zab)
+{
+    lloc_bam32_t zpsi = meas->psi_bam32;
+    int64_t zrho = meas->rho_mm_q14;
+    *zab = meas->cov.ab;
+    const lloc_bam32_t d = lloc_fx_angle_sub(zpsi, e->psi_bam32);
+    if (d > LLOC_BAM32_QUARTER || d < -LLOC_BAM32_QUARTER) {  /* |d| > pi/2 (-pi included) */
+        zpsi = lloc_fx_angle_add(zpsi, LLOC_BAM32_MIN);
+        zrho = -zrho;
+        *zab = -*zab;
+    }
+    nu[0] = lloc_ekf_fx_priv_bam_to_mrad_q24(lloc_fx_angle_sub(zpsi, e->psi_bam32));
+    nu[1] = (zrho - e->rho_mm_q14) * 1024;  /* Q14 -> Q24, exact (|.| < 2^33) */
+}
+
+static void prv_count_line(lloc_ekf_fx_t *ekf, lloc_status_t st)
+{
+    if (st == LLOC_OK) {
+        ekf->stats.line_fused++;
+    } else if (st == LLOC_ERR_GATE) {
+        ekf->stats.line_gated++;
+    }
+}
+
+lloc_status_t lloc_ekf_fx_update_line(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas, const lloc_fx_mapline_t *ml,
+                                      lloc_ekf_fx_rec_t *rec)
+{
+    lloc_ekf_fx_rec_t local;
+    if (rec == NULL) {
+        rec = &local;
+    }
+    prv_rec_init(rec, LLOC_MEAS_LINE, 2u);
+    if (ekf == NULL || ekf->cfg == NULL || meas == NULL || ml == NULL) {
+        rec->result = (int16_t)LLOC_ERR_ARG;
+        return LLOC_ERR_ARG;
+    }
+    lloc_fx_expected_t e;
+    int64_t H[2][LLOC_NX];
+    lloc_status_t st = prv_line_prepare(ekf, meas, ml, &e, H);
+    if (st == LLOC_OK) {
+        int64_t nu[2];
+        int64_t zab;
+        prv_line_innovation(meas, &e, nu, &zab);
+        /* the map line's covariance as fresh noise: R = R_z + J Sigma_map J^T (saturating: an
+         * overflow here is one of the update) */
+        lloc_fx_stats_t fx = {0u, 0u};
+        const lloc_fx_cov2_t R = {lloc_fx_add64(meas->cov.aa, e.cov.aa, &fx), lloc_fx_add64(zab, e.cov.ab, &fx),
+                                  lloc_fx_add64(meas->cov.bb, e.cov.bb, &fx)};
+        if (fx.n_overflow != 0u) {
+            ekf->stats.rejected_overflow++;
+            st = LLOC_ERR_OVERFLOW;
+        } else {
+            st = prv_fuse(ekf, 2, &H[0][0], nu, &R, ekf->cfg->gate_chi2_2, NULL, 0, rec);
+        }
+        prv_count_line(ekf, st);
+    }
+    rec->result = (int16_t)st;
+    return st;
+}
+
+/* The slot of map line idx, or -1. */
+static int prv_slot_find(const lloc_ekf_fx_consider_t *cs, uint16_t idx)
+{
+    for (size_t i = 0; i < LLOC_CFG_EKF_CONSIDER_SLOTS; ++i) {
+        if (cs->slot[i].map_idx == idx) {
+            return (int)i;
+        }
+    }
+    return -1;
+}
+
+/* 16-bit LRU stamps, ages clamped as in ekf.c (prv_slot_age_clamp) */
+#define PRV_AGE_CLAMP_EVERY 0x3FFFu
+#define PRV_AGE_MAX 0x8000u
+static void prv_slot_age_clamp(lloc_ekf_fx_consider_t *cs)
+{
+    for (size_t i = 0; i < LLOC_CFG_EKF_CONSIDER_SLOTS; ++i) {
+        if (cs->slot[i].map_idx != LLOC_EKF_SLOT_FREE && (uint16_t)(cs->stamp - cs->slot[i].used) > PRV_AGE_MAX) {
+            cs->slot[i].used = (uint16_t)(cs->stamp - PRV_AGE_MAX);
+        }
+    }
+}
+
+/* A slot for map line idx: a free one, else the least recently fused one (counted). */
+static int prv_slot_take(lloc_ekf_fx_t *ekf, uint16_t idx)
+{
+    lloc_ekf_fx_consider_t *cs = &ekf->cs;
+    int best = 0;
+    uint16_t best_age = 0u;
+    for (size_t i = 0; i < LLOC_CFG_EKF_CONSIDER_SLOTS; ++i) {
+        if (cs->slot[i].map_idx == LLOC_EKF_SLOT_FREE) {
+            best = (int)i;
+            best_age = UINT16_MAX;
+            break;
+        }
+        const uint16_t age = (uint16_t)(cs->stamp - cs->slot[i].used);
+        if (age >= best_age) {
+            best = (int)i;
+            best_age = age;
+        }
+    }
+    if (best_age != UINT16_MAX) {
+        ekf->stats.consider_evicted++;
+    }
+    cs->slot[best].map_idx = idx;
+    (void)memset(cs->slot[best].C, 0, sizeof cs->slot[best].C);
+    return best;
+}
+
+/* The consider block of map line ml: its slot's cross-covariance (or the zero one `fresh` of a line
+ * never fused), Sig = the line's covariance + the LRF's bias on r, D = J (Q40). */
+static void prv_line_block(lloc_ekf_fx_t *ekf, const lloc_fx_mapline_t *ml, const lloc_fx_expected_t *e, int slot,
+                           int64_t fresh[LLOC_NX][2], int64_t Sig[4], prv_blk_t *blk, lloc_fx_stats_t *st)
+{
+    Sig[0] = ml->cov.aa;
+    Sig[1] = ml->cov.ab;
+    Sig[2] = ml->cov.ab;
+    Sig[3] = lloc_fx_add64(ml->cov.bb, ekf->cfg->lrf_bias_var_mm2, st);
+    (void)memset(blk, 0, sizeof *blk);
+    blk->C = slot >= 0 ? &ekf->cs.slot[slot].C[0][0] : &fresh[0][0];
+    blk->ldc = 2;
+    blk->Sig = Sig;
+    blk->k = 2;
+    for (int a = 0; a < 2; ++a) {
+        blk->D[a][0] = e->J_q40[a][0];
+        blk->D[a][1] = e->J_q40[a][1];
+    }
+}
+
+/* After a fused map-line update: the line keeps (or takes) its slot, stamped. */
+static void prv_slot_commit(lloc_ekf_fx_t *ekf, uint16_t map_idx, int slot, int64_t fresh[LLOC_NX][2])
+{
+    lloc_ekf_fx_consider_t *cs = &ekf->cs;
+    const int s = slot >= 0 ? slot : prv_slot_take(ekf, map_idx);
+    if (slot < 0) {
+        (void)memcpy(cs->slot[s].C, fresh, sizeof cs->slot[s].C);
+    }
+    cs->stamp++;
+    cs->slot[s].used = cs->stamp;
+    if ((cs->stamp & PRV_AGE_CLAMP_EVERY) == 0u) {
+        prv_slot_age_clamp(cs);
+    }
+}
+
+lloc_status_t lloc_ekf_fx_update_map_line(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas, const lloc_fx_map_t *map,
+                                          uint16_t map_idx, lloc_ekf_fx_rec_t *rec)
+{
+    lloc_ekf_fx_rec_t local;
+    if (rec == NULL) {
+        rec = &local;
+    }
+    prv_rec_init(rec, LLOC_MEAS_LINE, 2u);
+    if (ekf == NULL || ekf->cfg == NULL || meas == NULL || map == NULL || map_idx >= map->n) {
+        rec->result = (int16_t)LLOC_ERR_ARG;
+        return LLOC_ERR_ARG;
+    }
+    const lloc_fx_mapline_t *ml = &lloc_map_fx_lines(map)[map_idx];
+    if (ekf->cfg->map_model == LLOC_MAP_ERR_NOISE) {
+        return lloc_ekf_fx_update_line(ekf, meas, ml, rec);
+    }
+    lloc_fx_expected_t e;
+    int64_t H[2][LLOC_NX];
+    lloc_status_t st = prv_line_prepare(ekf, meas, ml, &e, H);
+    if (st == LLOC_OK) {
+        int64_t nu[2];
+        int64_t zab;
+        prv_line_innovation(meas, &e, nu, &zab);
+        const lloc_fx_cov2_t R = {meas->cov.aa, zab, meas->cov.bb};
+        const int slot = prv_slot_find(&ekf->cs, map_idx);
+        int64_t fresh[LLOC_NX][2];
+        (void)memset(fresh, 0, sizeof fresh);
+        int64_t Sig[4];
+        prv_blk_t blk;
+        lloc_fx_stats_t fx = {0u, 0u};
+        prv_line_block(ekf, ml, &e, slot, fresh, Sig, &blk, &fx);
+        if (fx.n_overflow != 0u) {
+            ekf->stats.rejected_overflow++;
+            st = LLOC_ERR_OVERFLOW;
+        } else {
+            st = prv_fuse(ekf, 2, &H[0][0], nu, &R, ekf->cfg->gate_chi2_2, &blk, 1, rec);
+        }
+        if (st == LLOC_OK) {
+            prv_slot_commit(ekf, map_idx, slot, fresh);
+        }
+        prv_count_line(ekf, st);
+    }
+    rec->result = (int16_t)st;
+    return st;
+}
+
+/* ---------------------------------------------------------------------------------------- */
+/* heading measurement (the camera)                                                           */
+/* ---------------------------------------------------------------------------------------- */
+
+lloc_status_t lloc_ekf_fx_update_heading(lloc_ekf_fx_t *ekf, lloc_bam32_t heading_bam32, lloc_q40_24_t var_mrad2,
+                                         lloc_ekf_fx_rec_t *rec)
+{
+    lloc_ekf_fx_rec_t local;
+    if (rec == NULL) {
+        rec = &local;
+    }
+    prv_rec_init(rec, LLOC_MEAS_HEADING, 1u);
+    if (ekf == NULL || ekf->cfg == NULL) {
+        rec->result = (int16_t)LLOC_ERR_ARG;
+        return LLOC_ERR_ARG;
+    }
+    lloc_status_t st;
+    if (var_mrad2 <= 0) {
+        ekf->stats.rejected_not_pd++;
+        st = LLOC_ERR_NOT_PD;
+    } else {
+        const int64_t H[2][LLOC_NX] = {{0, 0, LLOC_EKF_FX_J_ONE}, {0, 0, 0}};
+        const int64_t nu[2] = {lloc_ekf_fx_priv_bam_to_mrad_q24(lloc_fx_angle_sub(heading_bam32, ekf->x.theta_bam32)), 0};
+        const lloc_fx_cov2_t R = {var_mrad2, 0, 0};
+        /* the camera sees the world's heading: in an anchored map's frame that is theta plus the
+         * anchor's heading error, D = [0 0 1] on the anchor (docs/ekf.md §3.1) */
+        prv_blk_t blk;
+        (void)memset(&blk, 0, sizeof blk);
+        blk.C = &ekf->cs.anchor_C[0][0];
+        blk.ldc = 3;
+        blk.Sig = &ekf->cs.anchor_P[0][0];
+        blk.k = 3;
+        blk.D[0][2] = LLOC_EKF_FX_J_ONE;
+        st = prv_fuse(ekf, 1, &H[0][0], nu, &R, ekf->cfg->gate_chi2_1, &blk, ekf->cs.anchor_on != 0u ? 1 : 0, rec);
+        if (st == LLOC_OK) {
+            ekf->stats.heading_fused++;
+        } else if (st == LLOC_ERR_GATE) {
+            ekf->stats.heading_gated++;
+        }
+    }
+    rec->result = (int16_t)st;
+    return st;
+}
+
+/* ---------------------------------------------------------------------------------------- */
+/* a fixed extractor's segment as a measured line                                            */
+/* ---------------------------------------------------------------------------------------- */
+
+lloc_status_t lloc_ekf_fx_line_from_segment(const lloc_fx_segment_t *seg, lloc_ekf_fx_line_t *out)
+{
+    if (seg == NULL || out == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    lloc_fx_stats_t st = {0u, 0u};
+    out->psi_bam32 = seg->psi_bam32;
+    out->rho_mm_q14 = seg->rho_mm_q14;
+    /* rad^2 Q50 -> mrad^2 Q24: x 10^6 / 2^26; rad mm Q40 -> mrad mm Q24: x 1000 / 2^16; mm^2 Q28 -> Q24 */
+    out->cov.aa = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(seg->cov_psi2_q50, 1000000), 26u), &st);
+    out->cov.ab = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(seg->cov_psi_rho_q40, 1000), 16u), &st);
+    out->cov.bb = lloc_fx_rshr64(seg->cov_rho2_q28, 4u);
+    return lloc_fx_stats_status(&st);
+}
