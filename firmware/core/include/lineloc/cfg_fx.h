@@ -1,0 +1,120 @@
+/**
+ * @file cfg_fx.h
+ * @brief The configuration of a target without float: IEEE-754 binary32 values (the parameter
+ *        table's and the configuration store's LLOC_PARAM_REAL records, params.h, config_store.h)
+ *        converted to the fixed formats with integer arithmetic only (docs/fixed-point-misc.md).
+ *
+ * A binary32 value is taken apart into sign, 24-bit significand M and exponent E (value
+ * M 2^E; subnormals M < 2^23 with E = -149) and scaled by integer shifts and products: no
+ * floating-point operation and no soft-float helper.
+ *
+ * Rounding (both as lloc_fx_q_from_real, fixed_real.h): to nearest, halves up (floor(x + 1/2));
+ * NaN gives 0 and +-Inf or a value beyond int64 the int64 limit, each counted in st->n_overflow.
+ *
+ * Two modes for the conversion of a whole module configuration, because the float and the double
+ * build's lloc_lines_fx_cfg_from_real do not give the same result for every binary32 value:
+ *   LLOC_CFG_FX_EXACT   the exact value (the double build: a binary32 value, widened to double, is
+ *                       multiplied by 1000 and by 2^k without rounding, and compared with the
+ *                       decimal bounds of the validation exactly);
+ *   LLOC_CFG_FX_AS_F32  the float build bit for bit: m * 1000.0f and x + 0.5f rounded to binary32
+ *                       (to nearest, ties to even) as the float build rounds them, the bounds as
+ *                       their binary32 values (0.1f > 0.1: the float build accepts sigma_r1 = 0.1f,
+ *                       the double build refuses it).
+ * A configuration written by the float firmware loads into a fixed build in either mode.
+ */
+#ifndef LINELOC_CFG_FX_H
+#define LINELOC_CFG_FX_H
+
+#include "lineloc/fixed.h"
+#include "lineloc/lines_fx.h"
+#include "lineloc/odom_fx.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define LLOC_CFG_FX_EXACT  0u  /**< the exact value: what the double build computes */
+#define LLOC_CFG_FX_AS_F32 1u  /**< what the float build computes, bit for bit */
+
+/**
+ * round(x 2^frac) of the binary32 value x with these bits, halves up, as int64 (x 2^frac in
+ * Q-frac). frac may be negative. NaN: 0, counted; +-Inf and |x 2^frac| beyond int64: the limit,
+ * counted (-2^63 itself fits). Subnormals exact. st must not be NULL.
+ */
+int64_t lloc_fx_from_f32_bits(uint32_t bits, int frac, lloc_fx_stats_t *st);
+
+/** As lloc_fx_from_f32_bits with a status: LLOC_ERR_NONFINITE (NaN, Inf), LLOC_ERR_OVERFLOW
+ * (outside [lo, hi]: *out clamped), LLOC_OK. Each non-OK result is counted in st. */
+LLOC_MUST_CHECK lloc_status_t lloc_fx_q_from_f32_bits(uint32_t bits, int frac, int64_t lo, int64_t hi, int64_t *out,
+                                                      lloc_fx_stats_t *st);
+
+/** lloc_lines_cfg_t as the configuration store holds it: every lloc_real_t field as its binary32
+ * bit pattern (same names, same meaning). */
+typedef struct {
+    uint8_t algorithm;
+    uint8_t fit;
+    uint8_t dynamic_threshold;
+    uint8_t refine_ends;
+    uint8_t deskew;
+    uint8_t n_sweeps;
+    uint32_t n1;
+    uint32_t min_points;
+    uint32_t max_skip;
+    uint32_t n2_frac;
+    uint32_t min_range_m;
+    uint32_t max_range_m;
+    uint32_t dist_thresh_m;
+    uint32_t dist_thresh_max_m;
+    uint32_t dyn_scale;
+    uint32_t dist_thresh_min_m;
+    uint32_t max_gap_m;
+    uint32_t sigma_r0_m;
+    uint32_t sigma_r1;
+    uint32_t sigma_phi_rad;
+    uint32_t sigma_tilt_m;
+    uint32_t sigma_bias_m;
+    uint32_t min_length_m;
+    uint32_t sweep_s;
+    uint32_t fov_share;
+} lloc_lines_cfg_f32_t;
+
+/**
+ * lloc_lines_fx_cfg_from_real from the binary32 fields: the same validation (lloc_lines_cfg_validate,
+ * its bounds as the mode says), the same values bit for bit (mode LLOC_CFG_FX_AS_F32: the float
+ * build's lloc_lines_fx_cfg_from_real; LLOC_CFG_FX_EXACT: the double build's), then
+ * lloc_lines_fx_cfg_validate. @return LLOC_OK, LLOC_ERR_ARG (NULL, unknown mode), LLOC_ERR_RANGE
+ * with *bad_field (if not NULL) "lines.<field>" (out untouched).
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_lines_fx_cfg_from_f32(const lloc_lines_cfg_f32_t *in, uint8_t mode,
+                                                         lloc_lines_fx_cfg_t *out, const char **bad_field);
+
+/** lloc_odom_cfg_t with its lloc_real_t fields as binary32 bit patterns. */
+typedef struct {
+    uint32_t wheel_diameter_m;
+    uint32_t track_m;
+    uint32_t ticks_per_rev;
+    uint8_t counter_bits;
+    int8_t left_sign;
+    int8_t right_sign;
+    uint32_t max_wheel_speed_m_s;
+    uint32_t wheel_ratio;
+} lloc_odom_cfg_f32_t;
+
+/**
+ * The fixed odometry configuration (odom_fx.h) of a binary32 one: lloc_odom_cfg_validate's checks
+ * (the bounds as the mode says: track_m = 0.05f passes in the double build, not in the float one),
+ * then pi D / ticks_per_rev and 2^32 / (2 pi L) through lloc_fx_xf_t (61 bits: every
+ * constant within 1 unit of its format of the exact value). @return LLOC_OK, LLOC_ERR_ARG,
+ * LLOC_ERR_RANGE with *bad_field "odom.<field>" (out untouched).
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_odom_fx_cfg_from_f32(const lloc_odom_cfg_f32_t *in, uint8_t mode,
+                                                        lloc_odom_fx_cfg_t *out, const char **bad_field);
+
+/** lloc_odom_cfg_default in fixed units (through lloc_odom_fx_cfg_from_f32). */
+void lloc_odom_fx_cfg_default(lloc_odom_fx_cfg_t *cfg);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* LINELOC_CFG_FX_H */
