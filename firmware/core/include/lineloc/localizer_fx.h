@@ -1,0 +1,155 @@
+/**
+ * @file localizer_fx.h
+ * @brief The localizer cycle in fixed point (issue 16): predict from the encoders, extract the
+ *        scan's lines, match them to the map, fuse them and the camera heading -- lloc_loc_step
+ *        (localizer.h) for a core without an FPU, in the units of the fixed-point modules:
+ *        odometry odom_fx.h, extractor lines_fx.h, map map_fx.h / map_fx_build.h, matcher
+ *        match_fx.h, EKF ekf_fx.h (positions Q18.14 mm, angles BAM32, covariances Q40.24 in mm and
+ *        mrad). docs/fixed-point.md, "The localizer".
+ *
+ * The same cycle as lloc_loc_step, decision for decision: the refused steps (time backwards), the
+ * first step priming the encoders, an encoder jump predicting no motion, the scan checks (bad,
+ * stale by max_scan_age_us, repeated, late), the prediction split at the scan's time (latency_comp),
+ * the late scan carried by the share of the previous cycle's motion after its time, the segments
+ * carried from the LRF's frame (mount and carry) to the robot's, the first-scan map with its anchor
+ * (dropping the part of each line's covariance that the common range offset gives it), matching and
+ * one update per pair, the camera heading carried from its sample time by the odometry history
+ * (stale, repeated, the configured variance for 0), the pose from the host at the start of a cycle.
+ * Differences, by design (docs/fixed-point.md):
+ *   - the split of a step at the scan's time is exact: the first part is d * num / den rounded, the
+ *     second d minus the first (the float build scales both and their sum may differ by rounding);
+ *   - no de-skew of a moving sensor yet (the fixed extractor has no lloc_lines_extract_moving): a
+ *     configuration with lines.deskew = 1 is refused by lloc_loc_fx_cfg_validate;
+ *   - no global localization (LLOC_CFG_RELOC: the F103 has none either), no map index and no map
+ *     view (every line of the map is tried: the F103 keeps a room of 24 lines).
+ */
+#ifndef LINELOC_LOCALIZER_FX_H
+#define LINELOC_LOCALIZER_FX_H
+
+#include "lineloc/ekf_fx.h"
+#include "lineloc/lines_fx.h"
+#include "lineloc/localizer.h"
+#include "lineloc/map_fx.h"
+#include "lineloc/match_fx.h"
+#include "lineloc/odom_fx.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/** The localizer's own settings in fixed units (lloc_loc_cfg_t). */
+typedef struct {
+    uint8_t mode;                  /**< LLOC_LOC_MODE_* */
+    uint8_t map_source;            /**< LLOC_LOC_MAP_* */
+    uint8_t latency_comp;          /**< 0/1 */
+    uint32_t max_scan_age_us;      /**< [1e3, 1e7] */
+    uint32_t max_heading_age_us;   /**< [1e3, 1e7] */
+    lloc_fx_pose_t lrf_mount;      /**< the LRF's origin and x axis in the robot frame (|x|, |y| <= 5 m) */
+} lloc_loc_fx_own_cfg_t;
+
+/** Everything the fixed localizer is configured with. */
+typedef struct {
+    lloc_loc_fx_own_cfg_t loc;
+    lloc_odom_fx_cfg_t odom;
+    lloc_lines_fx_cfg_t lines;
+    lloc_match_fx_cfg_t match;
+    lloc_ekf_fx_cfg_t ekf;
+    lloc_q18_14_t track_mm_q14;    /**< the odometry's track (the EKF's turn Jacobian) */
+} lloc_loc_fx_cfg_t;
+
+/** LLOC_OK, LLOC_ERR_ARG, or LLOC_ERR_RANGE with *bad_field (if not NULL) the real parameter's name. */
+LLOC_MUST_CHECK lloc_status_t lloc_loc_fx_cfg_validate(const lloc_loc_fx_cfg_t *cfg, const char **bad_field);
+
+/** One cycle of the odometry history: the heading change over (previous entry's t, t], BAM32 units. */
+typedef struct {
+    uint32_t t_us;
+    int32_t dtheta_bam;
+} lloc_loc_fx_hist_t;
+
+/** One EKF update of the cycle. */
+typedef struct {
+    lloc_ekf_fx_rec_t rec;
+    uint16_t local_idx;  /**< into lloc_loc_fx_diag_t.seg (LLOC_LOC_IDX_NONE: heading) */
+    uint16_t map_idx;
+} lloc_loc_fx_update_t;
+
+/** What one step did (lloc_loc_diag_t in fixed units); also the cycle's storage for its segments. */
+typedef struct {
+    uint64_t t_us;
+    lloc_status_t status;
+    uint32_t flags;                                   /**< LLOC_LOC_F_* */
+    lloc_fx_pose_t pose;                              /**< after the step (world) */
+    lloc_q40_24_t P[LLOC_NX][LLOC_NX];                /**< its covariance (world; mm, mrad) */
+    uint32_t scan_frac_q32;                           /**< f of the split in Q0.32 (2^32 - 1: not split) */
+    uint16_t n_segments;
+    uint16_t segments_dropped;
+    uint16_t n_pairs;
+    uint16_t n_updates;
+    lloc_fx_segment_t seg[LLOC_LOC_MAX_SEGMENTS];     /**< robot frame */
+    lloc_match_fx_pair_t pairs[LLOC_LOC_MAX_PAIRS];
+    lloc_loc_fx_update_t upd[LLOC_LOC_MAX_UPDATES];
+    lloc_lines_stats_t lines;
+    lloc_match_stats_t match;
+    lloc_fx_stats_t fx;                               /**< saturations of this cycle (0 in normal operation) */
+    lloc_loc_counters_t counters;                     /**< cumulative */
+} lloc_loc_fx_diag_t;
+
+/** The fixed localizer (caller-owned). */
+typedef struct {
+    lloc_loc_fx_cfg_t cfg;                    /**< copy taken by lloc_loc_fx_init */
+    lloc_odom_fx_t odom;
+    lloc_ekf_fx_t ekf;
+    lloc_fx_map_t map;
+    lloc_lines_fx_work_t work;
+    uint64_t t_prev_us;
+    uint64_t t_prev2_us;
+    lloc_odom_fx_delta_t prev_delta;          /**< odometry of (t_prev2, t_prev] */
+    uint64_t last_scan_t_us;
+    uint64_t last_heading_t_us;
+    lloc_loc_fx_hist_t hist[LLOC_CFG_LOC_HEADING_HISTORY];
+    uint16_t hist_n;
+    uint16_t hist_head;
+    bool primed;
+    bool have_scan;
+    bool have_heading;
+    uint8_t pose_pending;
+    lloc_fx_pose_t pending_pose;
+    lloc_q40_24_t pending_var_xy_mm2;
+    lloc_q40_24_t pending_var_theta_mrad2;
+    lloc_loc_counters_t cnt;
+    uint32_t fx_overflow_total;               /**< saturations since init, all modules */
+} lloc_localizer_fx_t;
+
+/** One cycle's inputs (lloc_loc_input_t in fixed units). */
+typedef struct {
+    uint64_t t_us;
+    uint32_t left_raw;
+    uint32_t right_raw;
+    const lloc_fx_scan_t *scan;     /**< newest scan of this cycle, or NULL */
+    uint8_t heading_valid;
+    uint64_t heading_t_us;
+    lloc_bam32_t heading_bam32;     /**< world frame, CCW */
+    lloc_q40_24_t heading_var_mrad2;/**< > 0; 0: the configured ekf heading variance */
+} lloc_loc_fx_input_t;
+
+/** Validate *cfg and start at pose0 with an empty map. LLOC_OK, LLOC_ERR_ARG, LLOC_ERR_RANGE. */
+LLOC_MUST_CHECK lloc_status_t lloc_loc_fx_init(lloc_localizer_fx_t *loc, const lloc_loc_fx_cfg_t *cfg,
+                                               const lloc_fx_pose_t *pose0);
+
+/** Use map (copied; lines checked by lloc_map_fx_line_valid). LLOC_OK, LLOC_ERR_ARG, LLOC_ERR_RANGE
+ * (a line the map would not keep). The consider states of the old map are reset. */
+LLOC_MUST_CHECK lloc_status_t lloc_loc_fx_set_map(lloc_localizer_fx_t *loc, const lloc_fx_map_t *map);
+
+/** The pose from the host, taken at the start of the next step (variances in Q40.24 mm^2, mrad^2 > 0). */
+LLOC_MUST_CHECK lloc_status_t lloc_loc_fx_set_pose(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *pose,
+                                                   lloc_q40_24_t var_xy_mm2, lloc_q40_24_t var_theta_mrad2);
+
+/** One cycle. @return LLOC_OK, LLOC_ERR_ARG, LLOC_ERR_STATE (t_us did not grow: refused, counted). */
+LLOC_MUST_CHECK lloc_status_t lloc_loc_fx_step(lloc_localizer_fx_t *loc, const lloc_loc_fx_input_t *in,
+                                               lloc_loc_fx_diag_t *diag);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* LINELOC_LOCALIZER_FX_H */

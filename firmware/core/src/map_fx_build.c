@@ -1,0 +1,155 @@
+/* Segments between frames and the first-scan map in fixed point (map_fx_build.h). */
+#include "lineloc/map_fx_build.h"
+
+#include <string.h>
+
+/* (a * b) / 2^s rounded, a, b any int64, the product in 128 bits; saturated to int64 and counted. */
+static int64_t prv_mul_shr(int64_t a, int64_t b, unsigned s, lloc_fx_stats_t *fx)
+{
+    return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(a, b), s), fx);
+}
+
+/* c * x - s * y (and the like) for Q2.30 c, s and Q18.14 x, y, to Q18.14 + t: every product is
+ * below 2^61, the sum below 2^62. */
+static int32_t prv_rot(lloc_q2_30_t c, int32_t x, lloc_q2_30_t s, int32_t y, int32_t t, lloc_fx_stats_t *fx)
+{
+    const int64_t v = (int64_t)c * (int64_t)x - (int64_t)s * (int64_t)y;
+    return lloc_fx_sat32(lloc_fx_rshr64(v, 30u) + (int64_t)t, fx);
+}
+
+static void prv_point(const lloc_fx_point_t *p, lloc_q2_30_t c, lloc_q2_30_t s, const lloc_fx_pose_t *pose,
+                      lloc_fx_point_t *out, lloc_fx_stats_t *fx)
+{
+    const int32_t x = p->x_mm_q14;
+    const int32_t y = p->y_mm_q14;
+    out->x_mm_q14 = prv_rot(c, x, s, y, pose->x_mm_q14, fx);
+    out->y_mm_q14 = prv_rot(s, x, -c, y, pose->y_mm_q14, fx);  /* s x + c y */
+}
+
+lloc_status_t lloc_fx_segment_rigid(const lloc_fx_segment_t *seg, const lloc_fx_pose_t *pose, lloc_fx_segment_t *out,
+                                    lloc_fx_stats_t *fx)
+{
+    if (seg == NULL || pose == NULL || out == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    lloc_fx_stats_t st;
+    lloc_fx_stats_reset(&st);
+    const lloc_fx_segment_t in = *seg;  /* out may alias seg */
+    lloc_fx_segment_t w = in;
+    lloc_q2_30_t c = 0;
+    lloc_q2_30_t s = 0;
+    lloc_fx_sincos(pose->theta_bam32, &s, &c);
+    prv_point(&in.p1, c, s, pose, &w.p1, &st);
+    prv_point(&in.p2, c, s, pose, &w.p2, &st);
+
+    const lloc_bam32_t alpha = lloc_fx_angle_add(in.psi_bam32, pose->theta_bam32);
+    lloc_q2_30_t sa = 0;
+    lloc_q2_30_t ca = 0;
+    lloc_fx_sincos(alpha, &sa, &ca);
+    /* r = rho + x cos(alpha) + y sin(alpha); k = dr/dalpha = -x sin(alpha) + y cos(alpha): Q18.14 */
+    const int64_t proj = (int64_t)pose->x_mm_q14 * ca + (int64_t)pose->y_mm_q14 * sa;
+    const int64_t r = (int64_t)in.rho_mm_q14 + lloc_fx_rshr64(proj, 30u);
+    /* k in Q20.44 (not rounded to Q14: k^2 aa is the largest term of var rho' far from the origin) */
+    const int64_t k_q44 = (int64_t)pose->y_mm_q14 * ca - (int64_t)pose->x_mm_q14 * sa;
+    const bool neg = r < 0;
+    w.psi_bam32 = neg ? lloc_fx_angle_add(alpha, LLOC_BAM32_MIN) : alpha;
+    w.rho_mm_q14 = lloc_fx_sat32(neg ? -r : r, &st);
+
+    /* the covariance through J = [[1, 0], [sg k, sg]]: k (Q44 mm/rad) x aa (Q50 rad^2) = Q94 -> Q40 */
+    const int64_t k_aa_q40 = prv_mul_shr(k_q44, in.cov_psi2_q50, 54u, &st);
+    const int64_t ab_q40 = lloc_fx_add64(k_aa_q40, in.cov_psi_rho_q40, &st);
+    w.cov_psi_rho_q40 = neg ? -ab_q40 : ab_q40;
+    /* bb' = k (k aa) + 2 k ab + bb: Q44 x Q40 = Q84 -> Q28 (the factor 2 in the shift) */
+    const int64_t t1 = prv_mul_shr(k_q44, k_aa_q40, 56u, &st);
+    const int64_t t2 = prv_mul_shr(k_q44, in.cov_psi_rho_q40, 55u, &st);
+    w.cov_rho2_q28 = lloc_fx_add64(lloc_fx_add64(t1, t2, &st), in.cov_rho2_q28, &st);
+    /* dbias: dpsi/db unchanged; drho/db' = sg (k dpsi/db + drho/db): Q44 x Q40 = Q84 -> Q30 */
+    const int64_t db = lloc_fx_add64(prv_mul_shr(k_q44, in.dpsi_db_q40, 54u, &st), in.drho_db_q30, &st);
+    w.drho_db_q30 = neg ? -db : db;
+    *out = w;
+    if (fx != NULL) {
+        fx->n_overflow += st.n_overflow;
+        fx->n_div_zero += st.n_div_zero;
+    }
+    return lloc_fx_stats_status(&st);
+}
+
+lloc_status_t lloc_map_fx_line_from_segment(const lloc_fx_segment_t *seg_world, lloc_fx_mapline_t *out,
+                                            lloc_fx_stats_t *fx)
+{
+    if (seg_world == NULL || out == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    lloc_fx_stats_t st;
+    lloc_fx_stats_reset(&st);
+    (void)memset(out, 0, sizeof *out);
+    out->p1 = seg_world->p1;
+    out->p2 = seg_world->p2;
+    out->alpha_bam32 = seg_world->psi_bam32;
+    out->r_mm_q14 = seg_world->rho_mm_q14;
+    /* rad^2 Q50 -> mrad^2 Q24: x 10^6 / 2^26; rad mm Q40 -> mrad mm Q24: x 1000 / 2^16; mm^2 Q28 -> Q24 */
+    out->cov.aa = prv_mul_shr(seg_world->cov_psi2_q50, 1000000, 26u, &st);
+    out->cov.ab = prv_mul_shr(seg_world->cov_psi_rho_q40, 1000, 16u, &st);
+    out->cov.bb = lloc_fx_rshr64(seg_world->cov_rho2_q28, 4u);
+    if (fx != NULL) {
+        fx->n_overflow += st.n_overflow;
+        fx->n_div_zero += st.n_div_zero;
+    }
+    return lloc_fx_stats_status(&st);
+}
+
+/* The first error a refused segment gives the call (FULL ends it). true: stop. */
+static bool prv_add_one(lloc_fx_map_t *map, const lloc_fx_segment_t *seg, const lloc_fx_pose_t *pose, size_t *added,
+                        lloc_status_t *first, lloc_fx_stats_t *fx)
+{
+    lloc_fx_segment_t w;
+    lloc_fx_mapline_t ml;
+    lloc_status_t st = lloc_fx_segment_rigid(seg, pose, &w, fx);
+    if (st == LLOC_OK) {
+        st = lloc_map_fx_line_from_segment(&w, &ml, fx);
+    }
+    if (st == LLOC_OK) {
+        st = lloc_map_fx_add(map, &ml);
+    }
+    if (st == LLOC_OK) {
+        ++*added;
+    } else if (*first == LLOC_OK) {
+        *first = st;
+    }
+    return st == LLOC_ERR_FULL;
+}
+
+lloc_status_t lloc_map_fx_build_anchored(lloc_fx_map_t *map, const lloc_fx_segment_t *segs_robot, size_t n,
+                                         const lloc_fx_pose_t *pose, const lloc_q40_24_t *P3x3, size_t *n_added,
+                                         lloc_fx_stats_t *fx)
+{
+    size_t added = 0u;
+    lloc_status_t first = LLOC_OK;
+    if (map == NULL || pose == NULL || (segs_robot == NULL && n > 0u)) {
+        if (n_added != NULL) {
+            *n_added = 0u;
+        }
+        return LLOC_ERR_ARG;
+    }
+    lloc_map_fx_init(map);  /* empty, in the store, anchor off */
+    for (size_t i = 0; i < n; ++i) {
+        if (prv_add_one(map, &segs_robot[i], pose, &added, &first, fx)) {
+            break;
+        }
+    }
+    if (P3x3 != NULL && map->n > 0u) {
+        map->anchor_on = 1u;
+        map->anchor_pose = *pose;
+        for (int i = 0; i < 3; ++i) {
+            for (int j = 0; j < 3; ++j) {
+                const int64_t a = P3x3[i * 3 + j];
+                const int64_t b = P3x3[j * 3 + i];
+                map->anchor_P[i][j] = lloc_fx_asr64(a, 1u) + lloc_fx_asr64(b, 1u) + ((a & b) & 1);  /* (a + b) / 2 */
+            }
+        }
+    }
+    if (n_added != NULL) {
+        *n_added = added;
+    }
+    return first;
+}
