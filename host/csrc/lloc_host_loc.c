@@ -17,10 +17,19 @@
  *   updates   LLOC_LOC_MAX_UPDATES x 11: kind result innov0 innov1 S_aa S_ab S_bb nis test_ratio
  *                                         local_idx map_idx
  * Only the rows in use are written. Map rows: x1 y1 x2 y2 angle dist cov_aa cov_ab cov_bb (world).
+ *
+ * The fixed-point core (issue 16, localizer_fx.h): lloc_host_loc_use_fixed(h, 1) before init runs
+ * every step through lloc_loc_fx_step instead, on the inputs converted as the target would get them
+ * (localizer_fx_real.h), and writes the same row, its fixed values converted back (so every host
+ * tool -- replay, the demo's metrics, the comparison with the double build -- reads both alike). The
+ * fixed build has no map index (a grid is refused), no global localization, no integrity monitor
+ * yet (its row is TRACKING with no evidence).
  */
 #include <string.h>
 
 #include "lineloc/localizer.h"
+#include "lineloc/localizer_fx_real.h"
+#include "lineloc/map_fx_real.h"
 
 #define PRV_HDR_N 20
 #define PRV_LSTATS_N 9
@@ -48,9 +57,13 @@ int32_t lloc_host_loc_set_map(void *h, const double *rows, int n, void *seg_buf,
                               int *bad_row);
 int lloc_host_loc_map(const void *h, double *rows, int cap);
 void lloc_host_loc_counters(const void *h, uint32_t out[PRV_CNT_N]);
+static lloc_real_t pose_var(double sigma) { return (lloc_real_t)(sigma * sigma); }
+
 int32_t lloc_host_loc_set_pose(void *h, double x_m, double y_m, double theta_rad, double sigma_xy_m,
                                double sigma_theta_rad);
 int32_t lloc_host_loc_relocalize(void *h);
+int32_t lloc_host_loc_use_fixed(void *h, int on);
+uint32_t lloc_host_loc_fx_saturations(const void *h);
 int32_t lloc_host_loc_step(void *h, uint64_t t_us, uint32_t left_raw, uint32_t right_raw, int n_beams,
                            uint64_t scan_t_us, double start_rad, double inc_rad, const uint16_t *range_mm,
                            const uint8_t *status, int heading_valid, uint64_t heading_t_us, double heading_rad,
@@ -63,6 +76,12 @@ typedef struct {
     lloc_loc_diag_t diag;
     lloc_map_t map;     /* staging for lloc_host_loc_set_map */
     lloc_map_grid_t grid; /* the attached map's index (its arrays are the caller's) */
+    uint8_t fixed;        /* 1: the fixed-point core (lloc_host_loc_use_fixed) */
+    lloc_loc_fx_cfg_t fcfg;
+    lloc_localizer_fx_t floc;
+    lloc_loc_fx_diag_t fdiag;
+    lloc_fx_scan_t fscan;
+    lloc_fx_map_t fmap;
 } prv_loc_host_t;
 _Static_assert(offsetof(prv_loc_host_t, cfg) == 0, "cfg must be the first member");
 
@@ -110,7 +129,38 @@ int32_t lloc_host_loc_init(void *h, const double pose[3], const char **bad_field
         return st;
     }
     const lloc_pose_t p0 = {(lloc_real_t)pose[0], (lloc_real_t)pose[1], (lloc_real_t)pose[2]};
-    return lloc_loc_init(&p->loc, &p->cfg, &p0);
+    const lloc_status_t ist = lloc_loc_init(&p->loc, &p->cfg, &p0);
+    if (ist != LLOC_OK || p->fixed == 0u) {
+        return ist;
+    }
+    const lloc_status_t fst = lloc_loc_fx_cfg_from_real(&p->cfg, &p->fcfg, bad_field);
+    if (fst != LLOC_OK) {
+        return fst;
+    }
+    lloc_fx_stats_t fx;
+    lloc_fx_stats_reset(&fx);
+    lloc_fx_pose_t fp0;
+    if (lloc_fx_pose_from_real(&p0, &fp0, &fx) != LLOC_OK) {
+        if (bad_field != NULL) {
+            *bad_field = "pose0";
+        }
+        return LLOC_ERR_RANGE;  /* beyond the fixed build's +-131 m */
+    }
+    return lloc_loc_fx_init(&p->floc, &p->fcfg, &fp0);
+}
+
+/* The fixed core's saturations since init, all modules (0 in normal operation; the float core: 0). */
+uint32_t lloc_host_loc_fx_saturations(const void *h)
+{
+    const prv_loc_host_t *p = h;
+    return p->fixed != 0u ? p->floc.fx_overflow_total : 0u;
+}
+
+int32_t lloc_host_loc_use_fixed(void *h, int on)
+{
+    prv_loc_host_t *p = h;
+    p->fixed = on != 0 ? 1u : 0u;
+    return LLOC_OK;
 }
 
 /*
@@ -167,15 +217,36 @@ int32_t lloc_host_loc_set_map(void *h, const double *rows, int n, void *seg_buf,
     if (st != LLOC_OK) {
         return st;
     }
+    if (p->fixed != 0u) {
+        if (grid != NULL) {
+            return LLOC_ERR_RANGE;  /* the fixed build has no map index */
+        }
+        lloc_fx_stats_t fx;
+        lloc_fx_stats_reset(&fx);
+        const lloc_status_t cst = lloc_map_fx_from_real(&p->map, &p->fmap, &fx);
+        if (cst != LLOC_OK) {
+            return cst;
+        }
+        const lloc_status_t fst = lloc_loc_fx_set_map(&p->floc, &p->fmap);
+        if (fst != LLOC_OK) {
+            return fst;
+        }
+    }
     return lloc_loc_set_map(&p->loc, &p->map);
 }
 
 int lloc_host_loc_map(const void *h, double *rows, int cap)
 {
-    const lloc_map_t *m = lloc_loc_map(&((const prv_loc_host_t *)h)->loc);
+    const prv_loc_host_t *p = h;
+    const lloc_map_t *m = lloc_loc_map(&p->loc);
+    const int n_map = p->fixed != 0u ? (int)p->floc.map.n : (int)m->n;
     int n = 0;
-    for (; n < (int)m->n && n < cap; ++n) {
-        const lloc_segment_t *s = &lloc_map_lines(m)[n];
+    for (; n < n_map && n < cap; ++n) {
+        lloc_segment_t fs;
+        if (p->fixed != 0u) {
+            lloc_fx_mapline_to_segment(&lloc_map_fx_lines(&p->floc.map)[n], &fs);
+        }
+        const lloc_segment_t *s = p->fixed != 0u ? &fs : &lloc_map_lines(m)[n];
         double *r = &rows[n * PRV_MAPSEG_N];
         r[0] = (double)s->p1.x_m;
         r[1] = (double)s->p1.y_m;
@@ -197,7 +268,8 @@ static void prv_counters(const lloc_loc_counters_t *c, uint32_t *out)
 
 void lloc_host_loc_counters(const void *h, uint32_t out[PRV_CNT_N])
 {
-    prv_counters(&((const prv_loc_host_t *)h)->loc.cnt, out);
+    const prv_loc_host_t *p = h;
+    prv_counters(p->fixed != 0u ? &p->floc.cnt : &p->loc.cnt, out);
 }
 
 int32_t lloc_host_loc_set_pose(void *h, double x_m, double y_m, double theta_rad, double sigma_xy_m,
@@ -205,10 +277,25 @@ int32_t lloc_host_loc_set_pose(void *h, double x_m, double y_m, double theta_rad
 {
     prv_loc_host_t *p = h;
     const lloc_pose_t pose = {(lloc_real_t)x_m, (lloc_real_t)y_m, (lloc_real_t)theta_rad};
-    return lloc_loc_set_pose(&p->loc, &pose, (lloc_real_t)sigma_xy_m, (lloc_real_t)sigma_theta_rad);
+    const lloc_status_t st = lloc_loc_set_pose(&p->loc, &pose, (lloc_real_t)sigma_xy_m, (lloc_real_t)sigma_theta_rad);
+    if (st != LLOC_OK || p->fixed == 0u) {
+        return st;
+    }
+    lloc_fx_stats_t fx;
+    lloc_fx_stats_reset(&fx);
+    lloc_fx_pose_t fp;
+    if (lloc_fx_pose_from_real(&pose, &fp, &fx) != LLOC_OK) {
+        return LLOC_ERR_RANGE;
+    }
+    return lloc_loc_fx_set_pose(&p->floc, &fp, lloc_fx_q40_24_from_real(pose_var(sigma_xy_m), &fx),
+                                lloc_fx_q40_24_from_real(pose_var(sigma_theta_rad), &fx));
 }
 
-int32_t lloc_host_loc_relocalize(void *h) { return lloc_loc_relocalize(&((prv_loc_host_t *)h)->loc); }
+int32_t lloc_host_loc_relocalize(void *h)
+{
+    prv_loc_host_t *p = h;
+    return p->fixed != 0u ? LLOC_ERR_STATE : lloc_loc_relocalize(&p->loc);  /* no search in the fixed build */
+}
 
 static void prv_integ_out(const lloc_loc_integ_t *g, double *o)
 {
@@ -309,6 +396,99 @@ static void prv_diag_out(const lloc_loc_diag_t *d, double *o)
     }
 }
 
+/* The fixed cycle's record in the real one's units (then written by prv_diag_out). */
+static void prv_fx_rec_to_real(const lloc_ekf_fx_rec_t *f, lloc_ekf_rec_t *r)
+{
+    const double q24 = 1.0 / 16777216.0;
+    memset(r, 0, sizeof *r);
+    r->kind = f->kind;
+    r->dim = f->dim;
+    r->result = f->result;
+    r->innov[0] = (lloc_real_t)((double)f->innov[0] * q24 * 1e-3);  /* psi, heading: mrad -> rad */
+    r->innov[1] = (lloc_real_t)((double)f->innov[1] * q24 * 1e-3);  /* rho: mm -> m */
+    r->S.aa = (lloc_real_t)((double)f->S.aa * q24 * 1e-6);
+    r->S.ab = (lloc_real_t)((double)f->S.ab * q24 * 1e-6);
+    r->S.bb = (lloc_real_t)((double)f->S.bb * q24 * 1e-6);
+    r->nis = (lloc_real_t)((double)f->nis * q24);
+    r->test_ratio = (lloc_real_t)((double)f->test_ratio * q24);
+}
+
+static void prv_fx_pair_to_real(const lloc_match_fx_pair_t *f, lloc_match_pair_t *r)
+{
+    const double q14m = 1.0 / 16384.0 * 1e-3;
+    memset(r, 0, sizeof *r);
+    r->local_idx = f->local_idx;
+    r->map_idx = f->map_idx;
+    r->o_ab_m = (lloc_real_t)((double)f->o_ab_mm_q20 / 1048576.0 * 1e-3);
+    r->o_cd_m = (lloc_real_t)((double)f->o_cd_mm_q20 / 1048576.0 * 1e-3);
+    r->d_psi_rad = lloc_fx_bam32_to_rad(f->d_psi_bam32);
+    r->d_rho_m = (lloc_real_t)((double)f->d_rho_mm_q14 * q14m);
+    r->mahal2 = (lloc_real_t)((double)f->mahal2_q32 / 4294967296.0);
+    r->cost = (lloc_real_t)((double)f->cost_q32 / 4294967296.0);
+    lloc_real_t H[2][3];
+    lloc_fx_expected_to_real(&f->expected, &r->expected, H);
+    r->g1_robot.x_m = (lloc_real_t)((double)f->g1_robot.x_mm_q14 * q14m);
+    r->g1_robot.y_m = (lloc_real_t)((double)f->g1_robot.y_mm_q14 * q14m);
+    r->g2_robot.x_m = (lloc_real_t)((double)f->g2_robot.x_mm_q14 * q14m);
+    r->g2_robot.y_m = (lloc_real_t)((double)f->g2_robot.y_mm_q14 * q14m);
+}
+
+static void prv_fx_diag_to_real(const lloc_loc_fx_diag_t *f, lloc_loc_diag_t *d)
+{
+    d->t_us = f->t_us;
+    d->status = f->status;
+    d->flags = f->flags;
+    lloc_fx_pose_to_real(&f->pose, &d->pose);
+    lloc_fx_cov3_to_real(f->P, &d->P[0][0]);
+    d->scan_frac = f->scan_frac_q32 == 0xFFFFFFFFu ? LLOC_R(1.0) : (lloc_real_t)((double)f->scan_frac_q32 / 4294967296.0);
+    d->n_segments = f->n_segments;
+    d->segments_dropped = f->segments_dropped;
+    d->n_pairs = f->n_pairs;
+    d->n_updates = f->n_updates;
+    for (uint16_t k = 0; k < f->n_segments; ++k) {
+        lloc_fx_segment_to_real(&f->seg[k], &d->seg[k]);
+    }
+    for (uint16_t k = 0; k < f->n_pairs; ++k) {
+        prv_fx_pair_to_real(&f->pairs[k], &d->pairs[k]);
+    }
+    for (uint16_t k = 0; k < f->n_updates; ++k) {
+        prv_fx_rec_to_real(&f->upd[k].rec, &d->upd[k].rec);
+        d->upd[k].local_idx = f->upd[k].local_idx;
+        d->upd[k].map_idx = f->upd[k].map_idx;
+    }
+    d->lines = f->lines;
+    d->match = f->match;
+    memset(&d->integ, 0, sizeof d->integ);
+    d->integ.explained_share = LLOC_R(-1.0);
+    d->counters = f->counters;
+}
+
+/* A scan geometry or a heading the target could not receive (NaN, Inf: its decoders give integers)
+ * is refused and counted as the float core counts it; the rest of the cycle goes on. */
+static int32_t prv_step_fixed(prv_loc_host_t *p, const lloc_loc_input_t *in, double *out)
+{
+    lloc_loc_input_t a = *in;
+    if (a.scan != NULL && (!lloc_isfinite(a.scan->start_angle_rad) || !lloc_isfinite(a.scan->increment_rad))) {
+        p->floc.cnt.scans_bad++;
+        a.scan = NULL;
+    }
+    if (a.heading_valid != 0u && (!lloc_isfinite(a.heading_rad) || !lloc_isfinite(a.heading_var_rad2))) {
+        p->floc.cnt.heading_nonfinite++;
+        a.heading_valid = 0u;
+    }
+    lloc_loc_fx_input_t fin;
+    lloc_status_t st = lloc_loc_fx_input_from_real(&a, &p->fscan, &fin);
+    if (st != LLOC_OK) {
+        return st;
+    }
+    st = lloc_loc_fx_step(&p->floc, &fin, &p->fdiag);
+    if (out != NULL) {
+        prv_fx_diag_to_real(&p->fdiag, &p->diag);
+        prv_diag_out(&p->diag, out);
+    }
+    return st;
+}
+
 /* n_beams < 0: no scan. More beams than LLOC_CFG_MAX_BEAMS: only that many are copied and the
  * scan keeps its beam count, so the localizer refuses and counts it like the firmware would. */
 int32_t lloc_host_loc_step(void *h, uint64_t t_us, uint32_t left_raw, uint32_t right_raw, int n_beams,
@@ -342,6 +522,9 @@ int32_t lloc_host_loc_step(void *h, uint64_t t_us, uint32_t left_raw, uint32_t r
     in.heading_t_us = heading_t_us;
     in.heading_rad = (lloc_real_t)heading_rad;
     in.heading_var_rad2 = (lloc_real_t)heading_var_rad2;
+    if (p->fixed != 0u) {
+        return prv_step_fixed(p, &in, out);
+    }
     const lloc_status_t st = lloc_loc_step(&p->loc, &in, &p->diag);
     if (out != NULL) {
         prv_diag_out(&p->diag, out);

@@ -271,6 +271,8 @@ def _bind(core: Core) -> ctypes.CDLL:
         "lloc_host_loc_counters": (None, [_VP, ctypes.POINTER(_U32)]),
         "lloc_host_loc_set_pose": (_I32, [_VP, _D, _D, _D, _D, _D]),
         "lloc_host_loc_relocalize": (_I32, [_VP]),
+        "lloc_host_loc_use_fixed": (_I32, [_VP, _INT]),
+        "lloc_host_loc_fx_saturations": (_U32, [_VP]),
         "lloc_host_loc_step": (
             _I32,
             [_VP, _U64, _U32, _U32, _INT, _U64, _D, _D, _VP, _VP, _INT, _U64, _D, _D, _VP],
@@ -311,13 +313,19 @@ class Localizer:
         params: Mapping[str, float] | None = None,
         map_segments: np.ndarray | None = None,
         map_index: MapIndex | None = None,
+        fixed: bool = False,
     ) -> None:
+        """`fixed`: run every step through the fixed-point core (localizer_fx.h, issue 16) on the
+        inputs as the target gets them; its results come back in the same units and rows. It has
+        no map index, no global localization and no de-skew (lines.deskew must be 0)."""
         self.core = core if core is not None else load_core()
+        self.fixed = bool(fixed)
         lib = _bind(self.core)
         self._lib = lib
         self._buf = ctypes.create_string_buffer(int(lib.lloc_host_loc_size()))
         self._h = ctypes.cast(self._buf, _VP).value
         lib.lloc_host_loc_defaults(self._h)
+        lib.lloc_host_loc_use_fixed(self._h, 1 if self.fixed else 0)
         names = set(self.core.param_names())
         for name, value in (params or {}).items():
             if name not in names:
@@ -521,6 +529,10 @@ class Localizer:
                 f"set_pose({x_m!r}, {y_m!r}, {theta_rad!r}, sigma_xy_m={sigma_xy_m!r}, "
                 f"sigma_theta_rad={sigma_theta_rad!r}) refused: {self.core.status_str(st)}",
             )
+
+    def fx_saturations(self) -> int:
+        """Saturations of the fixed-point core since init (0 in normal operation; 0 for float)."""
+        return int(self._lib.lloc_host_loc_fx_saturations(self._h))
 
     def relocalize(self) -> None:
         """Ask for a global localization now (lloc_loc_relocalize): the state becomes LOST

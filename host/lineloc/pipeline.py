@@ -130,8 +130,10 @@ def run_localizer(
     pose0: tuple[float, float, float] | None = None,
     keep_diagnostics: bool = True,
     progress: Callable[[int, int], None] | None = None,
+    fixed: bool = False,
 ) -> RunResult:
-    """Feed every cycle of `log` to a fresh localizer in `mode` with parameter overrides."""
+    """Feed every cycle of `log` to a fresh localizer in `mode` with parameter overrides
+    (`fixed`: the fixed-point core, Localizer's argument)."""
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r} (one of {', '.join(MODES)})")
     full = {"loc.mode": float(MODES[mode])}
@@ -139,7 +141,8 @@ def run_localizer(
     if full["loc.mode"] != MODES[mode]:
         raise ValueError("give the mode with `mode`, not as a loc.mode parameter")
     p0 = pose0 if pose0 is not None else start_pose(log)
-    loc = Localizer(core, pose0=p0, params=full, map_segments=given_map, map_index=map_index)
+    loc = Localizer(core, pose0=p0, params=full, map_segments=given_map, map_index=map_index,
+                    fixed=fixed)
     sched = cycle_schedule(log)
     ticks = log.ticks
     n = int(ticks.t_us.shape[0])
@@ -184,7 +187,8 @@ def run_localizer(
         estimate=Poses(est_t, x, y, th, cov),
         diagnostics=diags,
         counters=loc.counters() | {"odometry_gaps": len(gaps),
-                                   "odometry_gaps_relocalized": gaps_relocalized},
+                                   "odometry_gaps_relocalized": gaps_relocalized}
+        | ({"fx_saturations": loc.fx_saturations()} if fixed else {}),
         map_segments=loc.map_segments(),
         statuses=statuses,
         flags=flags,

@@ -1,0 +1,587 @@
+/* One localizer cycle in fixed point (localizer_fx.h): lloc_loc_step's control flow over the
+ * fixed-point modules. The function names follow localizer.c's, so the two read side by side. */
+#include "lineloc/localizer_fx.h"
+
+#include <string.h>
+
+#include "lineloc/map_fx_build.h"
+
+#define PRV_Q32_ONE 0xFFFFFFFFu  /* "not split" in scan_frac_q32 */
+
+static void prv_bind(lloc_localizer_fx_t *loc)
+{
+    loc->odom.cfg = &loc->cfg.odom;
+    loc->ekf.cfg = &loc->cfg.ekf;
+}
+
+static void prv_fx_add(lloc_localizer_fx_t *loc, lloc_loc_fx_diag_t *diag, const lloc_fx_stats_t *st)
+{
+    diag->fx.n_overflow += st->n_overflow;
+    diag->fx.n_div_zero += st->n_div_zero;
+    loc->fx_overflow_total += st->n_overflow + st->n_div_zero;
+}
+
+lloc_status_t lloc_loc_fx_cfg_validate(const lloc_loc_fx_cfg_t *cfg, const char **bad_field)
+{
+    const char *bad = NULL;
+    if (cfg == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    const lloc_loc_fx_own_cfg_t *lc = &cfg->loc;
+    const int32_t mount_max = (int32_t)5000 << 14;  /* LLOC_LOC_MAX_MOUNT_M */
+    if (lc->mode > LLOC_LOC_MODE_LRF_CAMERA) {
+        bad = "loc.mode";
+    } else if (lc->map_source > LLOC_LOC_MAP_GIVEN) {
+        bad = "loc.map_source";
+    } else if (lc->latency_comp > 1u) {
+        bad = "loc.latency_comp";
+    } else if (lc->max_scan_age_us < 1000u || lc->max_scan_age_us > LLOC_LOC_MAX_AGE_US) {
+        bad = "loc.max_scan_age_us";
+    } else if (lc->max_heading_age_us < 1000u || lc->max_heading_age_us > LLOC_LOC_MAX_AGE_US) {
+        bad = "loc.max_heading_age_us";
+    } else if (lc->lrf_mount.x_mm_q14 < -mount_max || lc->lrf_mount.x_mm_q14 > mount_max) {
+        bad = "loc.lrf_x_m";
+    } else if (lc->lrf_mount.y_mm_q14 < -mount_max || lc->lrf_mount.y_mm_q14 > mount_max) {
+        bad = "loc.lrf_y_m";
+    } else if (cfg->track_mm_q14 <= 0) {
+        bad = "odom.track_m";
+    }
+    lloc_status_t st = bad != NULL ? LLOC_ERR_RANGE : LLOC_OK;
+    if (st == LLOC_OK) {
+        st = lloc_odom_fx_cfg_validate(&cfg->odom, &bad);
+    }
+    if (st == LLOC_OK) {
+        st = lloc_lines_fx_cfg_validate(&cfg->lines, &bad);
+    }
+    if (st == LLOC_OK) {
+        st = lloc_match_fx_cfg_validate(&cfg->match, &bad);
+    }
+    if (st == LLOC_OK) {
+        st = lloc_ekf_fx_cfg_validate(&cfg->ekf, &bad);
+    }
+    if (bad_field != NULL) {
+        *bad_field = bad;
+    }
+    return st;
+}
+
+lloc_status_t lloc_loc_fx_init(lloc_localizer_fx_t *loc, const lloc_loc_fx_cfg_t *cfg, const lloc_fx_pose_t *pose0)
+{
+    if (loc == NULL || cfg == NULL || pose0 == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    if (lloc_loc_fx_cfg_validate(cfg, NULL) != LLOC_OK) {
+        return LLOC_ERR_RANGE;
+    }
+    (void)memset(loc, 0, sizeof *loc);
+    loc->cfg = *cfg;
+    lloc_odom_fx_init(&loc->odom, &loc->cfg.odom);
+    lloc_map_fx_init(&loc->map);
+    return lloc_ekf_fx_init(&loc->ekf, &loc->cfg.ekf, loc->cfg.track_mm_q14, pose0);
+}
+
+lloc_status_t lloc_loc_fx_set_map(lloc_localizer_fx_t *loc, const lloc_fx_map_t *map)
+{
+    if (loc == NULL || map == NULL || map->n > LLOC_CFG_MAX_MAP_LINES) {
+        return LLOC_ERR_ARG;
+    }
+    for (uint16_t i = 0; i < map->n; ++i) {
+        if (!lloc_map_fx_line_valid(&lloc_map_fx_lines(map)[i])) {
+            return LLOC_ERR_RANGE;
+        }
+    }
+    if (map != &loc->map) {
+        (void)memcpy(&loc->map, map, sizeof loc->map);
+    }
+    lloc_ekf_fx_consider_reset(&loc->ekf, &loc->map);
+    loc->cnt.map_lines = loc->map.n;
+    return LLOC_OK;
+}
+
+lloc_status_t lloc_loc_fx_set_pose(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *pose, lloc_q40_24_t var_xy_mm2,
+                                   lloc_q40_24_t var_theta_mrad2)
+{
+    if (loc == NULL || pose == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    if (var_xy_mm2 <= 0 || var_theta_mrad2 <= 0) {
+        return LLOC_ERR_RANGE;
+    }
+    loc->pending_pose = *pose;
+    loc->pending_var_xy_mm2 = var_xy_mm2;
+    loc->pending_var_theta_mrad2 = var_theta_mrad2;
+    loc->pose_pending = 1u;
+    return LLOC_OK;
+}
+
+/* ---- the cycle ------------------------------------------------------------------------------ */
+
+static void prv_diag_begin(lloc_loc_fx_diag_t *diag, uint64_t t_us)
+{
+    diag->t_us = t_us;
+    diag->status = LLOC_OK;
+    diag->flags = 0u;
+    diag->scan_frac_q32 = PRV_Q32_ONE;
+    diag->n_segments = 0u;
+    diag->segments_dropped = 0u;
+    diag->n_pairs = 0u;
+    diag->n_updates = 0u;
+    (void)memset(&diag->lines, 0, sizeof diag->lines);
+    (void)memset(&diag->match, 0, sizeof diag->match);
+    lloc_fx_stats_reset(&diag->fx);
+}
+
+static void prv_diag_end(lloc_localizer_fx_t *loc, lloc_loc_fx_diag_t *diag, lloc_status_t st)
+{
+    diag->status = st;
+    lloc_ekf_fx_get_pose(&loc->ekf, &diag->pose);
+    if (lloc_ekf_fx_world_cov(&loc->ekf, diag->P) != LLOC_OK) {
+        diag->fx.n_overflow++;  /* saturated entries: reported, the filter's own P is unchanged */
+        loc->fx_overflow_total++;
+    }
+    diag->counters = loc->cnt;
+}
+
+/* The 64-bit time of a 32-bit scan stamp: the one within +-2^31 us of the cycle time. */
+static uint64_t prv_scan_time(uint64_t t_now_us, uint32_t t32_us)
+{
+    const uint32_t back = (uint32_t)t_now_us - t32_us;  /* modulo 2^32 */
+    if (back < 0x80000000u) {
+        return back <= t_now_us ? t_now_us - back : 0u;
+    }
+    return t_now_us + (uint64_t)(0u - back);
+}
+
+static bool prv_scan_sane(const lloc_fx_scan_t *sc)
+{
+    return sc->n_beams >= 1u && sc->n_beams <= LLOC_CFG_MAX_BEAMS && sc->increment_turn_q48 != 0;
+}
+
+/* v * num / den rounded to nearest (|v| < 2^40, 0 <= num <= den < 2^32: the product fits 2^72 -> i128). */
+static int64_t prv_part(int64_t v, uint64_t num, uint64_t den)
+{
+    if (den == 0u || num >= den) {
+        return v;
+    }
+    const lloc_fx_i128_t p = lloc_fx_i128_mul_i64(v, (int64_t)num);
+    lloc_fx_stats_t st;
+    lloc_fx_stats_reset(&st);
+    const lloc_fx_i128_t q = lloc_fx_i128_div_round(p, lloc_fx_i128_from_u64(den), &st);
+    return lloc_fx_i128_to_i64(q, &st);
+}
+
+/* d split at num/den: first = d * num/den (rounded), rest = d - first, field by field (exact sum). */
+static void prv_split(const lloc_odom_fx_delta_t *d, uint64_t num, uint64_t den, lloc_odom_fx_delta_t *first,
+                      lloc_odom_fx_delta_t *rest)
+{
+    first->d_left_mm_q14 = (lloc_q18_14_t)prv_part(d->d_left_mm_q14, num, den);
+    first->d_right_mm_q14 = (lloc_q18_14_t)prv_part(d->d_right_mm_q14, num, den);
+    first->ds_mm_q14 = (lloc_q18_14_t)prv_part(d->ds_mm_q14, num, den);
+    first->dtheta_bam = prv_part(d->dtheta_bam, num, den);
+    first->dt_us = (uint32_t)prv_part((int64_t)d->dt_us, num, den);
+    rest->d_left_mm_q14 = d->d_left_mm_q14 - first->d_left_mm_q14;
+    rest->d_right_mm_q14 = d->d_right_mm_q14 - first->d_right_mm_q14;
+    rest->ds_mm_q14 = d->ds_mm_q14 - first->ds_mm_q14;
+    rest->dtheta_bam = d->dtheta_bam - first->dtheta_bam;
+    rest->dt_us = d->dt_us - first->dt_us;
+}
+
+static void prv_predict(lloc_localizer_fx_t *loc, const lloc_odom_fx_delta_t *d)
+{
+    if (lloc_ekf_fx_predict(&loc->ekf, d->d_left_mm_q14, d->d_right_mm_q14, d->dt_us) != LLOC_OK) {
+        loc->cnt.predict_failed++;  /* state unchanged: the next cycle predicts from here */
+    }
+}
+
+/* Where the sensor was at the scan's time, in the robot frame of the fusion time (localizer.c's
+ * prv_sensor_pose): the mount composed with the inverse of the motion after a late scan's time,
+ * g = gnum/gden of the previous cycle's odometry (0: none), as the midpoint arc. */
+static lloc_fx_pose_t prv_sensor_pose(const lloc_localizer_fx_t *loc, uint64_t gnum, uint64_t gden)
+{
+    const lloc_fx_pose_t *mnt = &loc->cfg.loc.lrf_mount;
+    if (gnum == 0u) {
+        return *mnt;
+    }
+    lloc_fx_stats_t st;
+    lloc_fx_stats_reset(&st);
+    const int64_t ds = prv_part(loc->prev_delta.ds_mm_q14, gnum, gden);        /* Q14 mm */
+    const int64_t dth = prv_part(loc->prev_delta.dtheta_bam, gnum, gden);      /* BAM, a step's turn */
+    lloc_q2_30_t sh = 0;
+    lloc_q2_30_t chh = 0;
+    lloc_fx_sincos((lloc_bam32_t)lloc_fx_asr64(dth, 1u), &sh, &chh);
+    const int64_t fx = lloc_fx_rshr64(ds * chh, 30u);  /* forward motion in the scan-time frame */
+    const int64_t fy = lloc_fx_rshr64(ds * sh, 30u);
+    lloc_q2_30_t s = 0;
+    lloc_q2_30_t c = 0;
+    lloc_fx_sincos(lloc_fx_bam32_from_i64(dth), &s, &c);
+    /* the scan-time frame seen from t_prev: rotation by -dth, origin at -(R^T f) */
+    const int64_t rx = -lloc_fx_rshr64(c * fx + s * fy, 30u);
+    const int64_t ry = -lloc_fx_rshr64(-s * fx + c * fy, 30u);
+    /* then the mount, in that frame: R(-dth) m + r */
+    lloc_fx_pose_t p;
+    p.x_mm_q14 = lloc_fx_sat32(rx + lloc_fx_rshr64(c * mnt->x_mm_q14 + s * mnt->y_mm_q14, 30u), &st);
+    p.y_mm_q14 = lloc_fx_sat32(ry + lloc_fx_rshr64(-s * mnt->x_mm_q14 + c * mnt->y_mm_q14, 30u), &st);
+    p.theta_bam32 = lloc_fx_angle_add(lloc_fx_bam32_from_i64(-dth), mnt->theta_bam32);
+    return p;
+}
+
+/* cov - sigma_b^2 J_b J_b^T (localizer.c's prv_drop_offset_part) in the segment's formats, kept when
+ * it stays positive semi-definite (exactly: aa, bb >= 0 and aa bb >= ab^2). */
+static void prv_drop_offset_part(const lloc_lines_fx_cfg_t *lc, lloc_fx_segment_t *seg, size_t n)
+{
+    const int64_t v_q28 = (int64_t)lc->sigma_bias_mm_q14 * lc->sigma_bias_mm_q14;  /* mm^2 */
+    lloc_fx_stats_t st;
+    for (size_t i = 0; i < n; ++i) {
+        lloc_fx_stats_reset(&st);
+        const int64_t dp = seg[i].dpsi_db_q40;  /* rad/mm */
+        const int64_t dr = seg[i].drho_db_q30;  /* mm/mm */
+        /* v dp^2: Q28 Q40 Q40 = Q108 -> Q50; v dp dr: Q98 -> Q40; v dr^2: Q88 -> Q28 */
+        const lloc_fx_i128_t aa = lloc_fx_i128_rshr(lloc_fx_i128_mul_i128_i64(lloc_fx_i128_mul_i64(dp, dp), v_q28, &st), 58u);
+        const lloc_fx_i128_t ab = lloc_fx_i128_rshr(lloc_fx_i128_mul_i128_i64(lloc_fx_i128_mul_i64(dp, dr), v_q28, &st), 58u);
+        const lloc_fx_i128_t bb = lloc_fx_i128_rshr(lloc_fx_i128_mul_i128_i64(lloc_fx_i128_mul_i64(dr, dr), v_q28, &st), 60u);
+        const int64_t caa = lloc_fx_sub64(seg[i].cov_psi2_q50, lloc_fx_i128_to_i64(aa, &st), &st);
+        const int64_t cab = lloc_fx_sub64(seg[i].cov_psi_rho_q40, lloc_fx_i128_to_i64(ab, &st), &st);
+        const int64_t cbb = lloc_fx_sub64(seg[i].cov_rho2_q28, lloc_fx_i128_to_i64(bb, &st), &st);
+        /* aa bb (Q78) >= ab^2 (Q80) / 4 */
+        const lloc_fx_i128_t det_l = lloc_fx_i128_mul_i64(caa, cbb);
+        const lloc_fx_i128_t det_r = lloc_fx_i128_asr(lloc_fx_i128_mul_i64(cab, cab), 2u);
+        if (st.n_overflow == 0u && caa >= 0 && cbb >= 0 && lloc_fx_i128_cmp(det_l, det_r) >= 0) {
+            seg[i].cov_psi2_q50 = caa;
+            seg[i].cov_psi_rho_q40 = cab;
+            seg[i].cov_rho2_q28 = cbb;
+        }
+    }
+}
+
+/* The first scan becomes the map, anchored on the pose estimate (paper §III.A.2; localizer.c). */
+static void prv_build_map(lloc_localizer_fx_t *loc, lloc_fx_segment_t *seg, size_t m, lloc_loc_fx_diag_t *diag)
+{
+    prv_drop_offset_part(&loc->cfg.lines, seg, m);
+    lloc_fx_pose_t pose;
+    lloc_ekf_fx_get_pose(&loc->ekf, &pose);
+    size_t added = 0u;
+    lloc_fx_stats_t st;
+    lloc_fx_stats_reset(&st);
+    const lloc_status_t bst = lloc_map_fx_build_anchored(&loc->map, seg, m, &pose, &loc->ekf.P[0][0], &added, &st);
+    prv_fx_add(loc, diag, &st);
+    lloc_ekf_fx_consider_anchor(&loc->ekf, &loc->map);  /* the state is now in the map's frame */
+    if (bst == LLOC_ERR_FULL) {
+        diag->flags |= LLOC_LOC_F_MAP_FULL;
+    }
+    if (added > 0u) {
+        diag->flags |= LLOC_LOC_F_MAP_BUILT_NOW;
+    }
+    loc->cnt.map_lines = loc->map.n;
+    loc->cnt.scans_used++;
+}
+
+/* Match against every map line and fuse each pair (eqs. 13-16, the map's error as configured). */
+static void prv_match_fuse(lloc_localizer_fx_t *loc, const lloc_fx_segment_t *seg, size_t m, lloc_loc_fx_diag_t *diag)
+{
+    lloc_fx_pose_t pose;
+    lloc_ekf_fx_get_pose(&loc->ekf, &pose);
+    size_t np = 0u;
+    lloc_fx_stats_t fx;
+    lloc_fx_stats_reset(&fx);
+    const lloc_status_t st = lloc_match_fx_run(&loc->cfg.match, &loc->map, NULL, &pose, &loc->ekf.P[0][0], seg, m,
+                                               diag->pairs, LLOC_LOC_MAX_PAIRS, &np, &diag->match, &fx);
+    prv_fx_add(loc, diag, &fx);
+    if (st != LLOC_OK && st != LLOC_ERR_FULL) {
+        np = 0u;  /* FULL pairs are valid; nothing else reaches here with a pose the EKF kept */
+    }
+    for (size_t k = 0; k < np; ++k) {
+        const lloc_match_fx_pair_t *pr = &diag->pairs[k];
+        lloc_loc_fx_update_t *u = &diag->upd[diag->n_updates++];
+        u->local_idx = pr->local_idx;
+        u->map_idx = pr->map_idx;
+        lloc_ekf_fx_line_t meas;
+        lloc_status_t ust = lloc_ekf_fx_line_from_segment(&seg[pr->local_idx], &meas);
+        if (ust == LLOC_OK) {
+            ust = lloc_ekf_fx_update_map_line(&loc->ekf, &meas, &loc->map, pr->map_idx, &u->rec);
+        } else {
+            (void)memset(&u->rec, 0, sizeof u->rec);
+            u->rec.kind = LLOC_MEAS_LINE;
+            u->rec.dim = 2u;
+            u->rec.result = (int16_t)ust;
+        }
+        if (ust == LLOC_OK) {
+            loc->cnt.lines_fused++;
+        } else {
+            loc->cnt.lines_rejected++;
+        }
+    }
+    diag->n_pairs = (uint16_t)np;
+    diag->flags |= LLOC_LOC_F_SCAN_USED;
+    loc->cnt.scans_used++;
+}
+
+/* Extract, carry into the robot frame, then build the map or match and fuse. */
+static void prv_fuse_scan(lloc_localizer_fx_t *loc, const lloc_fx_scan_t *scan, const lloc_fx_pose_t *sensor,
+                          lloc_loc_fx_diag_t *diag)
+{
+    lloc_fx_segment_t *seg = diag->seg;
+    size_t n = 0u;
+    lloc_fx_stats_t st;
+    lloc_fx_stats_reset(&st);
+    const lloc_status_t est = lloc_lines_fx_extract(&loc->cfg.lines, scan, &loc->work, seg, LLOC_LOC_MAX_SEGMENTS,
+                                                    &n, &diag->lines, &st);
+    prv_fx_add(loc, diag, &st);
+    if (est != LLOC_OK && est != LLOC_ERR_FULL && est != LLOC_ERR_DEGENERATE && est != LLOC_ERR_OVERFLOW) {
+        diag->flags |= LLOC_LOC_F_SCAN_BAD;
+        loc->cnt.scans_bad++;
+        return;
+    }
+    uint32_t dropped = diag->lines.n_full;
+    size_t m = 0u;
+    for (size_t i = 0; i < n; ++i) {
+        const lloc_fx_segment_t s_sensor = seg[i];  /* m <= i */
+        lloc_fx_stats_reset(&st);
+        if (lloc_fx_segment_rigid(&s_sensor, sensor, &seg[m], &st) == LLOC_OK) {
+            ++m;
+        } else {
+            ++dropped;
+            prv_fx_add(loc, diag, &st);
+        }
+    }
+    diag->n_segments = (uint16_t)m;
+    diag->segments_dropped = (uint16_t)(dropped > UINT16_MAX ? UINT16_MAX : dropped);
+    if (loc->map.n == 0u) {
+        if (loc->cfg.loc.map_source != LLOC_LOC_MAP_FIRST_SCAN) {
+            diag->flags |= LLOC_LOC_F_NO_MAP;
+            loc->cnt.scans_no_map++;
+            return;
+        }
+        prv_build_map(loc, seg, m, diag);
+        return;
+    }
+    prv_match_fuse(loc, seg, m, diag);
+}
+
+static void prv_hist_push(lloc_localizer_fx_t *loc, uint64_t t_us, int64_t dtheta_bam)
+{
+    loc->hist_head = (uint16_t)((loc->hist_head + 1u) % LLOC_CFG_LOC_HEADING_HISTORY);
+    loc->hist[loc->hist_head].t_us = (uint32_t)t_us;
+    loc->hist[loc->hist_head].dtheta_bam = (int32_t)lloc_fx_bam32_from_i64(dtheta_bam);  /* a cycle turns < pi */
+    if (loc->hist_n < LLOC_CFG_LOC_HEADING_HISTORY) {
+        loc->hist_n++;
+    }
+}
+
+static int32_t prv_after_us(uint32_t t, uint32_t s) { return (int32_t)(t - s); }
+
+/* The odometry's heading change from t_h to the cycle time (localizer.c's prv_hist_carry). */
+static bool prv_hist_carry(const lloc_localizer_fx_t *loc, uint64_t t_h64, int64_t *dth)
+{
+    const uint32_t t_h = (uint32_t)t_h64;
+    int64_t sum = 0;
+    size_t k = loc->hist_head;
+    for (size_t n = 0; n < loc->hist_n; ++n) {
+        const lloc_loc_fx_hist_t *e = &loc->hist[k];
+        if (prv_after_us(t_h, e->t_us) >= 0) {
+            *dth = sum;
+            return true;
+        }
+        if (n + 1u >= loc->hist_n) {
+            break;
+        }
+        const size_t kp = (k + LLOC_CFG_LOC_HEADING_HISTORY - 1u) % LLOC_CFG_LOC_HEADING_HISTORY;
+        const uint32_t t0 = loc->hist[kp].t_us;
+        if (prv_after_us(t_h, t0) >= 0) {
+            *dth = sum + prv_part(e->dtheta_bam, (uint32_t)prv_after_us(e->t_us, t_h),
+                                  (uint32_t)prv_after_us(e->t_us, t0));
+            return true;
+        }
+        sum += e->dtheta_bam;
+        k = kp;
+    }
+    return false;
+}
+
+static void prv_heading(lloc_localizer_fx_t *loc, const lloc_loc_fx_input_t *in, lloc_loc_fx_diag_t *diag)
+{
+    const uint64_t age_us = in->t_us > in->heading_t_us ? in->t_us - in->heading_t_us : 0u;
+    if (age_us > loc->cfg.loc.max_heading_age_us) {
+        diag->flags |= LLOC_LOC_F_HEADING_STALE;
+        loc->cnt.headings_stale++;
+        return;
+    }
+    if (loc->have_heading && in->heading_t_us <= loc->last_heading_t_us) {
+        diag->flags |= LLOC_LOC_F_HEADING_REPEATED;
+        loc->cnt.headings_repeated++;
+        return;
+    }
+    int64_t carry = 0;
+    if (loc->cfg.loc.latency_comp != 0u && age_us > 0u && !prv_hist_carry(loc, in->heading_t_us, &carry)) {
+        diag->flags |= LLOC_LOC_F_HEADING_STALE;
+        loc->cnt.headings_stale++;
+        return;
+    }
+    loc->have_heading = true;
+    loc->last_heading_t_us = in->heading_t_us;
+    const lloc_q40_24_t var = in->heading_var_mrad2 == 0 ? loc->cfg.ekf.heading_var_mrad2 : in->heading_var_mrad2;
+    lloc_loc_fx_update_t *u = &diag->upd[diag->n_updates++];
+    u->local_idx = LLOC_LOC_IDX_NONE;
+    u->map_idx = LLOC_LOC_IDX_NONE;
+    const lloc_bam32_t h = lloc_fx_angle_add(in->heading_bam32, lloc_fx_bam32_from_i64(carry));
+    if (lloc_ekf_fx_update_heading(&loc->ekf, h, var, &u->rec) == LLOC_OK) {
+        diag->flags |= LLOC_LOC_F_HEADING_USED;
+        loc->cnt.headings_used++;
+    } else {
+        diag->flags |= LLOC_LOC_F_HEADING_REJECTED;
+        loc->cnt.headings_rejected++;
+    }
+}
+
+/* Which scan is fused this cycle, and where in the cycle it lies: f = fnum/fden of this cycle's
+ * odometry before the scan's time (fnum = fden: not split), g = gnum/gden of the previous cycle's
+ * after a late scan's time (gnum = 0: none). NULL: none. */
+typedef struct {
+    const lloc_fx_scan_t *scan;
+    uint64_t fnum;
+    uint64_t fden;
+    uint64_t gnum;
+    uint64_t gden;
+} prv_pick_t;
+
+static prv_pick_t prv_pick_scan(lloc_localizer_fx_t *loc, const lloc_loc_fx_input_t *in, bool first,
+                                lloc_loc_fx_diag_t *diag)
+{
+    prv_pick_t p = {NULL, 1u, 1u, 0u, 1u};
+    const lloc_loc_fx_own_cfg_t *lc = &loc->cfg.loc;
+    if (in->scan == NULL || lc->mode < LLOC_LOC_MODE_LRF) {
+        return p;
+    }
+    uint64_t ts = prv_scan_time(in->t_us, in->scan->t_us);
+    if (ts > in->t_us) {
+        ts = in->t_us;
+    }
+    if (!prv_scan_sane(in->scan)) {
+        diag->flags |= LLOC_LOC_F_SCAN_BAD;
+        loc->cnt.scans_bad++;
+    } else if (in->t_us - ts > lc->max_scan_age_us) {
+        diag->flags |= LLOC_LOC_F_SCAN_STALE;
+        loc->cnt.scans_stale++;
+    } else if (loc->have_scan && ts <= loc->last_scan_t_us) {
+        diag->flags |= LLOC_LOC_F_SCAN_REPEATED;
+        loc->cnt.scans_repeated++;
+    } else {
+        p.scan = in->scan;
+        loc->have_scan = true;
+        loc->last_scan_t_us = ts;
+        if (!first && ts <= loc->t_prev_us) {
+            diag->flags |= LLOC_LOC_F_SCAN_LATE;
+            loc->cnt.scans_late++;
+            if (lc->latency_comp != 0u) {
+                p.fnum = 0u;
+                if (loc->t_prev_us > loc->t_prev2_us) {
+                    const uint64_t back = loc->t_prev_us - ts;
+                    const uint64_t span = loc->t_prev_us - loc->t_prev2_us;
+                    p.gnum = back >= span ? span : back;
+                    p.gden = span;
+                }
+            }
+        } else if (!first && lc->latency_comp != 0u) {
+            p.fnum = ts - loc->t_prev_us;
+            p.fden = in->t_us - loc->t_prev_us;
+        }
+    }
+    return p;
+}
+
+/* num / den (num < den) in Q0.32, truncated; a span beyond 2^32 us first loses its low bits. */
+static uint32_t prv_frac_q32(uint64_t num, uint64_t den)
+{
+    while (den > UINT32_MAX) {
+        num >>= 1;
+        den >>= 1;
+    }
+    return (uint32_t)((num << 32) / den);
+}
+
+static void prv_pose_pending(lloc_localizer_fx_t *loc, lloc_loc_fx_diag_t *diag)
+{
+    loc->pose_pending = 0u;
+    lloc_q40_24_t P[LLOC_NX][LLOC_NX];
+    (void)memset(P, 0, sizeof P);
+    P[LLOC_IX][LLOC_IX] = loc->pending_var_xy_mm2;
+    P[LLOC_IY][LLOC_IY] = loc->pending_var_xy_mm2;
+    P[LLOC_ITH][LLOC_ITH] = loc->pending_var_theta_mrad2;
+    if (lloc_ekf_fx_set_state(&loc->ekf, &loc->pending_pose, &P[0][0]) == LLOC_OK) {
+        diag->flags |= LLOC_LOC_F_POSE_SET;
+        loc->cnt.poses_set++;
+    }
+}
+
+lloc_status_t lloc_loc_fx_step(lloc_localizer_fx_t *loc, const lloc_loc_fx_input_t *in, lloc_loc_fx_diag_t *diag)
+{
+    if (loc == NULL || in == NULL || diag == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    prv_bind(loc);
+    prv_diag_begin(diag, in->t_us);
+    if (loc->primed && in->t_us <= loc->t_prev_us) {
+        loc->cnt.time_backwards++;
+        diag->flags |= LLOC_LOC_F_TIME_BACKWARDS;
+        prv_diag_end(loc, diag, LLOC_ERR_STATE);
+        return LLOC_ERR_STATE;
+    }
+    const bool first = !loc->primed;
+    loc->cnt.cycles++;
+
+    /* odometry over (t_prev, t_now]; the first step only primes the counters */
+    const uint64_t dt64 = first ? 0u : in->t_us - loc->t_prev_us;
+    const uint32_t dt_us = dt64 > UINT32_MAX ? UINT32_MAX : (uint32_t)dt64;
+    lloc_odom_fx_delta_t d;
+    lloc_fx_stats_t st;
+    lloc_fx_stats_reset(&st);
+    if (lloc_odom_fx_update(&loc->odom, in->left_raw, in->right_raw, dt_us, &d, &st) != LLOC_OK) {
+        (void)memset(&d, 0, sizeof d);  /* a jump: the filter still predicts, with zero motion */
+        d.dt_us = dt_us;
+        diag->flags |= LLOC_LOC_F_ODOM_REJECTED;
+        loc->cnt.odom_rejected++;
+    }
+    prv_fx_add(loc, diag, &st);
+    if (first) {
+        diag->flags |= LLOC_LOC_F_PRIMED;
+    }
+    if (loc->pose_pending != 0u) {
+        prv_pose_pending(loc, diag);
+    }
+
+    const prv_pick_t pk = prv_pick_scan(loc, in, first, diag);
+    if (pk.scan != NULL && pk.fnum < pk.fden) {
+        lloc_odom_fx_delta_t d1;
+        lloc_odom_fx_delta_t d2;
+        prv_split(&d, pk.fnum, pk.fden, &d1, &d2);
+        diag->flags |= LLOC_LOC_F_SPLIT;
+        diag->scan_frac_q32 = prv_frac_q32(pk.fnum, pk.fden);
+        if (!first) {
+            prv_predict(loc, &d1);
+        }
+        const lloc_fx_pose_t sensor = prv_sensor_pose(loc, pk.gnum, pk.gden);
+        prv_fuse_scan(loc, pk.scan, &sensor, diag);
+        if (!first) {
+            prv_predict(loc, &d2);
+        }
+    } else {
+        if (!first) {
+            prv_predict(loc, &d);
+        }
+        if (pk.scan != NULL) {
+            const lloc_fx_pose_t sensor = prv_sensor_pose(loc, 0u, 1u);
+            prv_fuse_scan(loc, pk.scan, &sensor, diag);
+        }
+    }
+
+    prv_hist_push(loc, in->t_us, d.dtheta_bam);
+    if (in->heading_valid != 0u && loc->cfg.loc.mode == LLOC_LOC_MODE_LRF_CAMERA) {
+        prv_heading(loc, in, diag);
+    }
+
+    loc->primed = true;
+    loc->t_prev2_us = first ? in->t_us : loc->t_prev_us;
+    loc->t_prev_us = in->t_us;
+    loc->prev_delta = d;
+    prv_diag_end(loc, diag, LLOC_OK);
+    return LLOC_OK;
+}
