@@ -44,6 +44,8 @@ SUPPORT_SRC := $(sort $(wildcard tests/unit/support/*.c))
 ASAN_DIR := $(BUILD)/asan
 LIB_DIR  := $(BUILD)/lib
 UNIT_BIN := $(patsubst tests/unit/%.c,$(ASAN_DIR)/tests/%,$(UNIT_SRC))
+# the fixed-point EKF's test once more against the double build (docs/fixed-point-ekf.md)
+UNIT_BIN += $(ASAN_DIR)/tests/test_ekf_fx_f64
 
 .PHONY: all setup apt apt-host venv lib unit fw-posix test test-c test-py test-fuzz lint lint-c misra-report bench figures demo golden consistency clean help
 .DELETE_ON_ERROR:
@@ -83,6 +85,11 @@ $(ASAN_DIR)/tests/%: tests/unit/%.c $(ASAN_DIR)/libtest.a
 	$(SAY) "  CC  $@"
 	$(Q)$(CC) $(TWARN) $(FW_INC) -Itests/unit -Itests/unit/support -Ifirmware/ports/posix $(SAN) -g -O1 -MMD -MP $< $(ASAN_DIR)/libtest.a -lcmocka -lm -o $@
 unit: $(UNIT_BIN)
+# the same source with lloc_real_t = double and the core compiled in double (as compare_lines_f64)
+$(ASAN_DIR)/tests/test_ekf_fx_f64: tests/unit/test_ekf_fx.c tests/unit/support/test_util.c $(CORE_SRC)
+	@mkdir -p $(dir $@)
+	$(SAY) "  CC  $@"
+	$(Q)$(CC) $(TWARN) $(INC) -Itests/unit -Itests/unit/support $(SAN) -g -O1 -DLLOC_CFG_REAL_DOUBLE $(filter %.c,$^) -lcmocka -lm -o $@
 
 # --- the firmware, posix software-in-the-loop port: lineloc-fw (see docs/sil.md) ---------------
 # Release build (-O2, float core) for the demo, and an ASan+UBSan build for the system tests.
@@ -195,6 +202,8 @@ FIXED_DIR := $(BUILD)/fixed
 FX_M3_SRC := firmware/core/src/fixed.c firmware/core/src/lines_fx.c
 # the fixed map and matcher (fxmatch; docs/fixed-point-match.md)
 FX_M3_SRC += firmware/core/src/map_fx.c
+# the fixed-point EKF (docs/fixed-point-ekf.md): no float symbol either
+FX_M3_SRC += firmware/core/src/ekf_fx.c firmware/core/src/ekf_fx_mat.c firmware/core/src/ekf_fx_update.c
 CORE_H := $(wildcard firmware/core/include/lineloc/*.h) tools/common/clf.h
 $(FIXED_DIR)/compare_lines_f64: tools/fixed/compare_lines.c tools/common/clf.c $(CORE_SRC) $(CORE_H)
 	@mkdir -p $(dir $@)

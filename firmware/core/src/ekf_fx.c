@@ -250,8 +250,8 @@ lloc_status_t lloc_ekf_fx_motion(uint8_t mode, lloc_q18_14_t track_mm_q14, const
         /* g = k s / L, k = 1/2 (midpoint) or 0: ssum / (4 L) in Q40 */
         const int64_t g = mid ? prv_div(lloc_fx_i128_shl(lloc_fx_i128_from_i64(ssum), LLOC_EKF_FX_JF, &st),
                                         4 * (int64_t)track_mm_q14, &st) : 0;
-        const int64_t hc = (int64_t)c << 9;   /* cos / 2 in Q40 */
-        const int64_t hs = (int64_t)sn << 9;
+        const int64_t hc = (int64_t)c * 512;  /* cos / 2 in Q40 */
+        const int64_t hs = (int64_t)sn * 512;
         const int64_t gs = lloc_fx_mul64(g, sn, 30u, &st);
         const int64_t gc = lloc_fx_mul64(g, c, 30u, &st);
         W[0][0] = lloc_fx_add64(hc, gs, &st);
