@@ -668,6 +668,54 @@ static void test_slots_evicted_alike(void **state)
     prv_cmp_report("slots evicted (LRU)", &c);
 }
 
+/* a new map frees every slot and keeps the odometry's cross-covariance; an anchored one is copied */
+static void test_consider_reset(void **state)
+{
+    (void)state;
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 61u);
+    prv_cmp_t c;
+    memset(&c, 0, sizeof c);
+    prv_setup(LLOC_ODO_DISTANCE, LLOC_MAP_ERR_CONSIDER, LLOC_PREDICT_MIDPOINT);
+    wline_t w[ROOM_N];
+    prv_room(w);
+    prv_map_set(w, ROOM_N);
+    prv_start(2.0, 1.5, 0.2, NULL);
+    for (int k = 0; k < 20; ++k) {
+        prv_predict(&c, prv_q14(0.05), prv_q14(0.06), 0.1);
+        const uint16_t idx = (uint16_t)(k % ROOM_N);
+        const lloc_nline_t z = prv_observe(&rng, &w[idx], (double)g_r.x[0], (double)g_r.x[1], (double)g_r.x[2],
+                                           0.3 * DEG, 0.005, 1.0);
+        prv_line(&c, &z, idx, false);
+    }
+    static lloc_ekf_fx_consider_t before;
+    before = g_f.cs;
+    lloc_ekf_fx_consider_reset(&g_f, NULL);
+    lloc_ekf_consider_reset(&g_r, NULL);
+    for (size_t i = 0; i < LLOC_CFG_EKF_CONSIDER_SLOTS; ++i) {
+        assert_int_equal(g_f.cs.slot[i].map_idx, LLOC_EKF_SLOT_FREE);
+    }
+    assert_memory_equal(g_f.cs.odo_C, before.odo_C, sizeof before.odo_C);
+    assert_int_equal(g_f.cs.anchor_on, 0u);
+    g_fmap.anchor_on = 1u;
+    g_fmap.anchor_pose = g_f.x;
+    memcpy(g_fmap.anchor_P, g_f.P, sizeof g_f.P);
+    lloc_ekf_fx_consider_reset(&g_f, &g_fmap);
+    assert_int_equal(g_f.cs.anchor_on, 1u);
+    assert_memory_equal(g_f.cs.anchor_P, g_f.P, sizeof g_f.P);
+    /* the same fusion goes on alike after the reset */
+    for (int k = 0; k < 20; ++k) {
+        const uint16_t idx = (uint16_t)(k % ROOM_N);
+        const lloc_nline_t z = prv_observe(&rng, &w[idx], (double)g_r.x[0], (double)g_r.x[1], (double)g_r.x[2],
+                                           0.3 * DEG, 0.005, 1.0);
+        g_fmap.anchor_on = 0u;
+        lloc_ekf_fx_consider_reset(&g_f, NULL);
+        lloc_ekf_consider_reset(&g_r, NULL);
+        prv_line(&c, &z, idx, false);
+    }
+    prv_cmp_report("consider reset", &c);
+}
+
 /* P near its limits: a 100 m initial sigma meeting sub-millimetre lines; variances far below one
  * LSB (measurement variance 0: floored); thousands of updates with tiny variances */
 static void test_p_near_limits(void **state)
@@ -700,8 +748,12 @@ static void test_p_near_limits(void **state)
         assert_true(sf == LLOC_OK || sf == LLOC_ERR_NOT_PD);
         assert_true(lloc_ekf_fx_set_state(&g_f, &g_f.x, &g_f.P[0][0]) == LLOC_OK);  /* still PD */
         if (k == 0) {  /* the first update: 100 m to 0.1 mm in one step, exact in fixed point */
-            printf("P near limits: after the first update var x %.3e mm^2 (measurement 1e-2 mm^2)\n",
-                   (double)g_f.P[0][0] / Q24);
+            lloc_ekf_rec_t rr;
+            const lloc_status_t sr = lloc_ekf_update_line(&g_r, &z, &lloc_map_lines(&g_rmap)[idx].line, &rr);
+            printf("P near limits: after the first update var x %.3e mm^2 (measurement 1e-2 mm^2); the real "
+                   "build %.3e mm^2 (status %d: its R floor, 64 eps of H P H^T)\n",
+                   (double)g_f.P[0][0] / Q24, (double)g_r.P[0][0] * 1e6, (int)sr);
+            assert_true(fabs((double)g_f.P[0][0] / Q24 - 1e-2) < 1e-4);
         }
     }
     printf("P near limits: var x %.3e, y %.3e mm^2, theta %.3e mrad^2 after 2000 tiny updates (%u refused not PD)\n",
@@ -886,6 +938,7 @@ int main(void)
         cmocka_unit_test(test_random_sequences_consider),
         cmocka_unit_test(test_room_drive),
         cmocka_unit_test(test_slots_evicted_alike),
+        cmocka_unit_test(test_consider_reset),
         cmocka_unit_test(test_p_near_limits),
         cmocka_unit_test(test_overflow_on_purpose),
         cmocka_unit_test(test_bad_inputs),

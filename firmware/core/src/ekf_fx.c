@@ -275,7 +275,7 @@ lloc_status_t lloc_ekf_fx_motion(uint8_t mode, lloc_q18_14_t track_mm_q14, const
 /* The inputs' noise of one step (ekf.c's prv_input_noise): wheel variances q[0..1] (mm^2), the turn
  * variance q[2] (mrad^2), the systematic errors' Jacobian B (Q40, state per per mille) and their
  * variances sig (per mille^2). */
-static void prv_input_noise(const lloc_ekf_fx_t *ekf, lloc_q18_14_t dl, lloc_q18_14_t dr,
+static LLOC_EKF_FX_NOINLINE void prv_input_noise(const lloc_ekf_fx_t *ekf, lloc_q18_14_t dl, lloc_q18_14_t dr,
                             int64_t W[LLOC_NX][2], const int64_t g[LLOC_NX], int64_t q[3],
                             int64_t B[LLOC_NX][3], int64_t sig[3], lloc_fx_stats_t *st)
 {
@@ -318,11 +318,14 @@ typedef struct {
 } prv_prop_t;
 
 /* eq. 4 with the consider odometry errors (ekf.c's prv_propagate), upper triangle, mirrored:
- *   P' = A P A^T + A C B^T + B C^T A^T + B diag(sig) B^T + W Q W^T + g qt g^T */
-static void prv_propagate(const lloc_ekf_fx_t *ekf, int64_t A[LLOC_NX][LLOC_NX], int64_t W[LLOC_NX][2],
+ *   P' = A P A^T + A C B^T + B C^T A^T + B diag(sig) B^T + W Q W^T + g qt g^T,  C' = A C + B diag(sig) */
+static LLOC_EKF_FX_NOINLINE void prv_propagate(const lloc_ekf_fx_t *ekf, int64_t A[LLOC_NX][LLOC_NX], int64_t W[LLOC_NX][2],
                           const int64_t g[LLOC_NX], const int64_t q[3], int64_t B[LLOC_NX][3],
-                          const int64_t sig[3], prv_prop_t *t, int64_t Pn[LLOC_NX][LLOC_NX], lloc_fx_stats_t *st)
+                          const int64_t sig[3], int64_t Pn[LLOC_NX][LLOC_NX], int64_t Cn[LLOC_NX][3],
+                          lloc_fx_stats_t *st)
 {
+    prv_prop_t tt;
+    prv_prop_t *t = &tt;
     lloc_ekf_fx_priv_jx(&t->AP[0][0], 3, &A[0][0], 3, &ekf->P[0][0], 3, 3, 3, 3, st);
     lloc_ekf_fx_priv_jx(&t->AC[0][0], 3, &A[0][0], 3, &ekf->cs.odo_C[0][0], 3, 3, 3, 3, st);
     for (int i = 0; i < LLOC_NX; ++i) {
@@ -347,6 +350,9 @@ static void prv_propagate(const lloc_ekf_fx_t *ekf, int64_t A[LLOC_NX][LLOC_NX],
             lloc_ekf_fx_priv_mac(&acc, t->gq[i], g[j], st);
             Pn[i][j] = lloc_ekf_fx_priv_q24(acc, st);
             Pn[j][i] = Pn[i][j];
+        }
+        for (int j = 0; j < 3; ++j) {
+            Cn[i][j] = lloc_fx_add64(t->AC[i][j], t->BS[i][j], st);
         }
     }
 }
@@ -394,19 +400,13 @@ lloc_status_t lloc_ekf_fx_predict(lloc_ekf_fx_t *ekf, lloc_q18_14_t d_left_mm_q1
     int64_t B[LLOC_NX][3];
     int64_t sig[3];
     prv_input_noise(ekf, d_left_mm_q14, d_right_mm_q14, W, g, q, B, sig, &st);
-    prv_prop_t t;
     int64_t Pn[LLOC_NX][LLOC_NX];
-    prv_propagate(ekf, A, W, g, q, B, sig, &t, Pn, &st);
+    int64_t Cn[LLOC_NX][3];
+    prv_propagate(ekf, A, W, g, q, B, sig, Pn, Cn, &st);
     const int64_t fxy = prv_floor_q24(cfg->q_floor_xy_mm2_per_s, dt_us, &st);
     Pn[LLOC_IX][LLOC_IX] = lloc_fx_add64(Pn[LLOC_IX][LLOC_IX], fxy, &st);
     Pn[LLOC_IY][LLOC_IY] = lloc_fx_add64(Pn[LLOC_IY][LLOC_IY], fxy, &st);
     Pn[LLOC_ITH][LLOC_ITH] = lloc_fx_add64(Pn[LLOC_ITH][LLOC_ITH], prv_floor_q24(cfg->q_floor_theta_mrad2_per_s, dt_us, &st), &st);
-    int64_t Cn[LLOC_NX][3];
-    for (int i = 0; i < LLOC_NX; ++i) {
-        for (int j = 0; j < 3; ++j) {
-            Cn[i][j] = lloc_fx_add64(t.AC[i][j], t.BS[i][j], &st);  /* C' = A C + B diag(sig) */
-        }
-    }
     if (ms != LLOC_OK || lloc_fx_stats_status(&st) != LLOC_OK) {  /* the float build's non-finite guard */
         ekf->stats.rejected_overflow++;
         return LLOC_ERR_OVERFLOW;

@@ -70,19 +70,40 @@ static bool prv_pivot_ok(const lloc_fx_xf_t *p, int64_t diag, lloc_fx_stats_t *s
     return d.m > 0;
 }
 
+/* The last pivot det / M2, det from its cofactor expansion (the cofactors exact in 128 bits, the
+ * three products summed in the mantissa form); out of line: its frame and prv_pivot_ok's apart. */
+#define P(i, j) P9[(i) * LLOC_NX + (j)]
+static LLOC_EKF_FX_NOINLINE void prv_pivot2(const int64_t *P9, const lloc_fx_xf_t *xm2, lloc_fx_xf_t *d, lloc_fx_stats_t *st)
+{
+    /* det = P00 (P11 P22 - P12^2) - P01 (P01 P22 - P12 P02) + P02 (P01 P12 - P11 P02) */
+    const int64_t row[3] = {P(0, 0), -P(0, 1), P(0, 2)};
+    const int64_t cf[3][4] = {{P(1, 1), P(2, 2), P(1, 2), P(1, 2)}, {P(0, 1), P(2, 2), P(1, 2), P(0, 2)},
+                              {P(0, 1), P(1, 2), P(1, 1), P(0, 2)}};
+    lloc_fx_xf_t det = {0, 0};
+    for (int k = 0; k < 3; ++k) {
+        const lloc_fx_i128_t c = lloc_fx_i128_sub(lloc_fx_i128_mul_i64(cf[k][0], cf[k][1]), lloc_fx_i128_mul_i64(cf[k][2], cf[k][3]));
+        lloc_fx_xf_t t;
+        lloc_fx_xf_t a;
+        lloc_fx_xf_from_i128(&t, c, 0);
+        lloc_fx_xf_from_i64(&a, row[k], 0);
+        lloc_fx_xf_mul(&t, &a, &t, st);
+        lloc_fx_xf_add(&det, &det, &t, st);
+    }
+    lloc_fx_xf_div(d, &det, xm2, st);
+}
+
 /*
  * LDL^T pivots of a symmetric 3x3 from its leading minors: d0 = P00, d1 = M2 / P00 with the 2x2
  * minor M2 exact in 128 bits, d2 = det / M2 with the determinant from its cofactor expansion
  * (the cofactors exact in 128 bits, the three products summed in the 61-bit mantissa form).
  */
-#define P(i, j) P9[(i) * LLOC_NX + (j)]
 bool lloc_ekf_fx_priv_pd3(const int64_t *P9)
 {
     lloc_fx_stats_t st = {0u, 0u};
     if (P(0, 1) != P(1, 0) || P(0, 2) != P(2, 0) || P(1, 2) != P(2, 1)) {
         return false;
     }
-    if (P(0, 0) <= PRV_PD_MARGIN_LSB || P(1, 1) <= 0 || P(2, 2) <= 0) {
+    if (P(0, 0) <= PRV_PD_MARGIN_LSB || P(1, 1) <= 0 || P(2, 2) <= 0 || P(0, 1) == LLOC_FX_I64_MIN) {
         return false;
     }
     const lloc_fx_i128_t m2 = lloc_fx_i128_sub(lloc_fx_i128_mul_i64(P(0, 0), P(1, 1)), lloc_fx_i128_mul_i64(P(0, 1), P(0, 1)));
@@ -95,24 +116,7 @@ bool lloc_ekf_fx_priv_pd3(const int64_t *P9)
     if (!prv_pivot_ok(&d, P(1, 1), &st)) {
         return false;
     }
-    /* det = P00 (P11 P22 - P12^2) - P01 (P01 P22 - P12 P02) + P02 (P01 P12 - P11 P02) */
-    const lloc_fx_i128_t c0 = lloc_fx_i128_sub(lloc_fx_i128_mul_i64(P(1, 1), P(2, 2)), lloc_fx_i128_mul_i64(P(1, 2), P(1, 2)));
-    const lloc_fx_i128_t c1 = lloc_fx_i128_sub(lloc_fx_i128_mul_i64(P(0, 1), P(2, 2)), lloc_fx_i128_mul_i64(P(1, 2), P(0, 2)));
-    const lloc_fx_i128_t c2 = lloc_fx_i128_sub(lloc_fx_i128_mul_i64(P(0, 1), P(1, 2)), lloc_fx_i128_mul_i64(P(1, 1), P(0, 2)));
-    lloc_fx_xf_t det;
-    lloc_fx_xf_t t;
-    lloc_fx_xf_t a;
-    lloc_fx_xf_from_i128(&t, c0, 0);
-    lloc_fx_xf_mul(&det, &x00, &t, &st);
-    lloc_fx_xf_from_i128(&t, c1, 0);
-    lloc_fx_xf_from_i64(&a, P(0, 1), 0);
-    lloc_fx_xf_mul(&t, &a, &t, &st);
-    lloc_fx_xf_sub(&det, &det, &t, &st);
-    lloc_fx_xf_from_i128(&t, c2, 0);
-    lloc_fx_xf_from_i64(&a, P(0, 2), 0);
-    lloc_fx_xf_mul(&t, &a, &t, &st);
-    lloc_fx_xf_add(&det, &det, &t, &st);
-    lloc_fx_xf_div(&d, &det, &xm2, &st);
+    prv_pivot2(P9, &xm2, &d, &st);
     return prv_pivot_ok(&d, P(2, 2), &st) && st.n_overflow == 0u && st.n_div_zero == 0u;
 }
 #undef P

@@ -9,6 +9,14 @@
 #define LLOC_EKF_FX_JF 40u  /* fraction bits of a Jacobian (Q24.40) */
 #define LLOC_EKF_FX_J_ONE ((int64_t)1 << 40)
 
+/* Kept out of line where inlining would put sibling frames on one chain (the stack of the F103,
+ * docs/fixed-point-ekf.md, "On the Cortex-M3"); no effect on a result. */
+#if defined(__GNUC__)
+#define LLOC_EKF_FX_NOINLINE __attribute__((noinline))
+#else
+#define LLOC_EKF_FX_NOINLINE
+#endif
+
 /* acc += a b, exact; a 128-bit signed overflow saturates acc and counts in *st (never a wrap). */
 void lloc_ekf_fx_priv_mac(lloc_fx_i128_t *acc, int64_t a, int64_t b, lloc_fx_stats_t *st);
 

@@ -40,7 +40,7 @@ typedef struct {
 } prv_terms_t;
 
 /* Z = sum C D^T and the blocks' D Sig D^T into acc (Q64) */
-static void prv_blocks(const prv_blk_t *blk, int nb, int m, prv_terms_t *t, lloc_fx_i128_t rt[2][2],
+static LLOC_EKF_FX_NOINLINE void prv_blocks(const prv_blk_t *blk, int nb, int m, prv_terms_t *t, lloc_fx_i128_t rt[2][2],
                        lloc_fx_stats_t *st)
 {
     lloc_fx_i128_t z[LLOC_NX][2];
@@ -76,7 +76,7 @@ static void prv_blocks(const prv_blk_t *blk, int nb, int m, prv_terms_t *t, lloc
 }
 
 /* Step 1: U, Z and S = H P H^T + H Z + Z^T H^T + D Sig D^T + R (R's diagonal floored). */
-static void prv_innovation_cov(const lloc_ekf_fx_t *ekf, const int64_t *H, const lloc_fx_cov2_t *R,
+static LLOC_EKF_FX_NOINLINE void prv_innovation_cov(const lloc_ekf_fx_t *ekf, const int64_t *H, const lloc_fx_cov2_t *R,
                                const prv_blk_t *blk, int nb, prv_terms_t *t, lloc_fx_stats_t *st)
 {
     const int m = t->m;
@@ -114,7 +114,7 @@ static void prv_innovation_cov(const lloc_ekf_fx_t *ekf, const int64_t *H, const
 }
 
 /* Step 2: S positive definite (else NOT_PD) and S^-1 = adj(S) / det in the mantissa form. */
-static lloc_status_t prv_invert(prv_terms_t *t, lloc_fx_stats_t *st)
+static LLOC_EKF_FX_NOINLINE lloc_status_t prv_invert(prv_terms_t *t, lloc_fx_stats_t *st)
 {
     lloc_fx_xf_t one;
     lloc_fx_xf_from_i64(&one, 1, 0);
@@ -148,7 +148,7 @@ static lloc_status_t prv_invert(prv_terms_t *t, lloc_fx_stats_t *st)
 }
 
 /* Step 3: NIS = nu^T S^-1 nu against the gate; the decision on the Q40.24 integers. */
-static lloc_status_t prv_gate(const prv_terms_t *t, const int64_t nu[2], int64_t gate, lloc_ekf_fx_rec_t *rec,
+static LLOC_EKF_FX_NOINLINE lloc_status_t prv_gate(const prv_terms_t *t, const int64_t nu[2], int64_t gate, lloc_ekf_fx_rec_t *rec,
                               lloc_fx_stats_t *st)
 {
     lloc_fx_xf_t nis = {0, 0};
@@ -178,7 +178,7 @@ static lloc_status_t prv_gate(const prv_terms_t *t, const int64_t nu[2], int64_t
 
 /* Step 4: K = U S^-1 and P' = P - K U^T (= the Joseph form for this gain), upper triangle, mirrored:
  * the subtraction exact, the correction rounded once from the mantissa form. */
-static void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_terms_t *t, int64_t Pn[LLOC_NX][LLOC_NX], lloc_fx_stats_t *st)
+static LLOC_EKF_FX_NOINLINE void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_terms_t *t, int64_t Pn[LLOC_NX][LLOC_NX], lloc_fx_stats_t *st)
 {
     const int m = t->m;
     lloc_fx_xf_t u[LLOC_NX][2];
@@ -213,7 +213,7 @@ static void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_terms_t *t, int64_t Pn[
 }
 
 /* Step 5: x' = x + K nu (x, y in Q18.14 mm; theta by its BAM32 correction, modulo a turn). */
-static void prv_state_update(const lloc_ekf_fx_t *ekf, const prv_terms_t *t, const int64_t nu[2], lloc_fx_pose_t *xn,
+static LLOC_EKF_FX_NOINLINE void prv_state_update(const lloc_ekf_fx_t *ekf, const prv_terms_t *t, const int64_t nu[2], lloc_fx_pose_t *xn,
                              lloc_fx_stats_t *st)
 {
     lloc_fx_xf_t dx[LLOC_NX];
@@ -235,7 +235,7 @@ static void prv_state_update(const lloc_ekf_fx_t *ekf, const prv_terms_t *t, con
 
 /* C <- C - K V for one 3 x k block, V = H C (+ D Sig for the measurement's own blocks): the float
  * build's M C - K D Sig. By Cauchy-Schwarz |C'_ij| <= sqrt(P'_ii Sig_jj): it cannot saturate. */
-static void prv_xcov_apply(int64_t *C, int ldc, int k, const int64_t *H, const prv_blk_t *own, const prv_terms_t *t,
+static LLOC_EKF_FX_NOINLINE void prv_xcov_apply(int64_t *C, int ldc, int k, const int64_t *H, const prv_blk_t *own, const prv_terms_t *t,
                            lloc_fx_stats_t *st)
 {
     for (int j = 0; j < k; ++j) {
@@ -263,7 +263,7 @@ static void prv_xcov_apply(int64_t *C, int ldc, int k, const int64_t *H, const p
 }
 
 /* Step 6, after the update is accepted: every cross-covariance moves (ekf.c's prv_consider_update). */
-static void prv_consider_update(lloc_ekf_fx_t *ekf, const int64_t *H, const prv_terms_t *t, const prv_blk_t *blk,
+static LLOC_EKF_FX_NOINLINE void prv_consider_update(lloc_ekf_fx_t *ekf, const int64_t *H, const prv_terms_t *t, const prv_blk_t *blk,
                                 int nb, lloc_fx_stats_t *st)
 {
     lloc_ekf_fx_consider_t *cs = &ekf->cs;
@@ -524,22 +524,12 @@ static void prv_slot_commit(lloc_ekf_fx_t *ekf, uint16_t map_idx, int slot, int6
     }
 }
 
-lloc_status_t lloc_ekf_fx_update_map_line(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas, const lloc_fx_map_t *map,
-                                          uint16_t map_idx, lloc_ekf_fx_rec_t *rec)
+/* The map line's error as a consider state (its slot): lloc_ekf_fx_update_map_line's main path, out of
+ * line so that its frame and lloc_ekf_fx_update_line's are never on one chain. */
+static LLOC_EKF_FX_NOINLINE lloc_status_t prv_map_line_consider(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas,
+                                                                const lloc_fx_mapline_t *ml, uint16_t map_idx,
+                                                                lloc_ekf_fx_rec_t *rec)
 {
-    lloc_ekf_fx_rec_t local;
-    if (rec == NULL) {
-        rec = &local;
-    }
-    prv_rec_init(rec, LLOC_MEAS_LINE, 2u);
-    if (ekf == NULL || ekf->cfg == NULL || meas == NULL || map == NULL || map_idx >= map->n) {
-        rec->result = (int16_t)LLOC_ERR_ARG;
-        return LLOC_ERR_ARG;
-    }
-    const lloc_fx_mapline_t *ml = &lloc_map_fx_lines(map)[map_idx];
-    if (ekf->cfg->map_model == LLOC_MAP_ERR_NOISE) {
-        return lloc_ekf_fx_update_line(ekf, meas, ml, rec);
-    }
     lloc_fx_expected_t e;
     int64_t H[2][LLOC_NX];
     lloc_status_t st = prv_line_prepare(ekf, meas, ml, &e, H);
@@ -566,6 +556,26 @@ lloc_status_t lloc_ekf_fx_update_map_line(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_
         }
         prv_count_line(ekf, st);
     }
+    return st;
+}
+
+lloc_status_t lloc_ekf_fx_update_map_line(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas, const lloc_fx_map_t *map,
+                                          uint16_t map_idx, lloc_ekf_fx_rec_t *rec)
+{
+    if (ekf != NULL && ekf->cfg != NULL && ekf->cfg->map_model == LLOC_MAP_ERR_NOISE && map != NULL &&
+        map_idx < map->n) {
+        return lloc_ekf_fx_update_line(ekf, meas, &lloc_map_fx_lines(map)[map_idx], rec);
+    }
+    lloc_ekf_fx_rec_t local;
+    if (rec == NULL) {
+        rec = &local;
+    }
+    prv_rec_init(rec, LLOC_MEAS_LINE, 2u);
+    if (ekf == NULL || ekf->cfg == NULL || meas == NULL || map == NULL || map_idx >= map->n) {
+        rec->result = (int16_t)LLOC_ERR_ARG;
+        return LLOC_ERR_ARG;
+    }
+    const lloc_status_t st = prv_map_line_consider(ekf, meas, &lloc_map_fx_lines(map)[map_idx], map_idx, rec);
     rec->result = (int16_t)st;
     return st;
 }
