@@ -1,0 +1,509 @@
+/* binary32 bit patterns to fixed point (cfg_fx.h): lloc_fx_from_f32_bits against the C compiler's
+ * conversion (long double: x 2^frac is exact there, floor(x + 1/2) rounds as the function must)
+ * over every special pattern, ties, a dense sweep and random patterns; the lines configuration
+ * from its binary32 fields bit for bit what this build's lloc_lines_fx_cfg_from_real gives (built
+ * as float: mode LLOC_CFG_FX_AS_F32; built with -DLLOC_CFG_REAL_DOUBLE: mode LLOC_CFG_FX_EXACT),
+ * and the exact mode against the exact value. */
+#include "test_util.h"
+
+#include <float.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "lineloc/cfg_fx.h"
+#include "lineloc/fixed_real.h"
+#include "lineloc/lines.h"
+
+#if defined(LLOC_CFG_REAL_DOUBLE)
+#define MODE_OF_BUILD LLOC_CFG_FX_EXACT
+#else
+#define MODE_OF_BUILD LLOC_CFG_FX_AS_F32
+#endif
+
+#define N_RANDOM_PATTERNS 1000000u  /* per frac */
+#define N_RANDOM_CONFIGS 300000u
+
+static uint32_t prv_bits(float f)
+{
+    uint32_t b;
+    memcpy(&b, &f, sizeof b);
+    return b;
+}
+static float prv_float(uint32_t b)
+{
+    float f;
+    memcpy(&f, &b, sizeof f);
+    return f;
+}
+
+/* the reference: the C compiler's conversion in long double (64-bit significand) */
+static int64_t prv_ref(uint32_t bits, int frac, int *counted)
+{
+    const float f = prv_float(bits);
+    *counted = 0;
+    if (isnan(f)) {
+        *counted = 1;
+        return 0;
+    }
+    if (isinf(f)) {
+        *counted = 1;
+        return f < 0.0f ? INT64_MIN : INT64_MAX;
+    }
+    const long double v = floorl(ldexpl((long double)f, frac) + 0.5L);
+    if (v >= 9223372036854775808.0L) {
+        *counted = 1;
+        return INT64_MAX;
+    }
+    if (v < -9223372036854775808.0L) {
+        *counted = 1;
+        return INT64_MIN;
+    }
+    return (int64_t)v;
+}
+
+static const int k_fracs[] = {-30, -1, 0, 1, 14, 16, 24, 28, 30, 40, 44, 48, 50, 60, 62, 63, 64, 100, 150, 200};
+#define N_FRACS (sizeof k_fracs / sizeof k_fracs[0])
+
+static uint32_t s_n_checked;
+
+static void prv_check(uint32_t bits, int frac)
+{
+    lloc_fx_stats_t st;
+    lloc_fx_stats_reset(&st);
+    int counted;
+    const int64_t want = prv_ref(bits, frac, &counted);
+    const int64_t got = lloc_fx_from_f32_bits(bits, frac, &st);
+    if (got != want || st.n_overflow != (uint32_t)counted) {
+        printf("bits 0x%08x frac %d: got %lld (counted %u), want %lld (counted %d)\n", (unsigned)bits, frac,
+               (long long)got, (unsigned)st.n_overflow, (long long)want, counted);
+        fail();
+    }
+    s_n_checked++;
+}
+
+static void test_special_patterns(void **state)
+{
+    (void)state;
+    static const uint32_t special[] = {
+        0x00000000u, 0x80000000u,                          /* +-0 */
+        0x00000001u, 0x80000001u, 0x007FFFFFu, 0x807FFFFFu, /* subnormal extremes */
+        0x00400000u, 0x00000002u, 0x00000003u,             /* subnormals */
+        0x00800000u, 0x80800000u, 0x00800001u,             /* smallest normals */
+        0x7F7FFFFFu, 0xFF7FFFFFu,                          /* largest finite */
+        0x7F800000u, 0xFF800000u,                          /* +-Inf */
+        0x7FC00000u, 0xFFC00000u, 0x7F800001u, 0x7FFFFFFFu, 0xFFFFFFFFu, /* NaNs, signalling and quiet */
+        0x3F000000u, 0xBF000000u, 0x3F800000u, 0xBF800000u, /* +-0.5, +-1 */
+        0x5F000000u, 0xDF000000u, 0x5EFFFFFFu, 0xDEFFFFFFu, /* +-2^63 and just below */
+        0x3DCCCCCDu, 0x3F19999Au, 0x428311ECu,             /* 0.1f, 0.6f, 65.535f */
+    };
+    for (size_t i = 0; i < sizeof special / sizeof special[0]; ++i) {
+        for (int frac = -200; frac <= 200; ++frac) {
+            prv_check(special[i], frac);
+        }
+    }
+    /* -2^63 fits (not counted), 2^63 does not */
+    lloc_fx_stats_t st;
+    lloc_fx_stats_reset(&st);
+    assert_true(lloc_fx_from_f32_bits(0xDF000000u, 0, &st) == INT64_MIN);
+    assert_int_equal(st.n_overflow, 0u);
+    assert_true(lloc_fx_from_f32_bits(0x5F000000u, 0, &st) == INT64_MAX);
+    assert_int_equal(st.n_overflow, 1u);
+}
+
+/* every tie k + 1/2 rounds up (towards +inf), as lloc_fx_q_from_real: 2.5 -> 3, -2.5 -> -2 */
+static void test_ties_round_half_up(void **state)
+{
+    (void)state;
+    lloc_fx_stats_t st;
+    lloc_fx_stats_reset(&st);
+    assert_true(lloc_fx_from_f32_bits(prv_bits(2.5f), 0, &st) == 3);
+    assert_true(lloc_fx_from_f32_bits(prv_bits(-2.5f), 0, &st) == -2);
+    assert_true(lloc_fx_from_f32_bits(prv_bits(-0.5f), 0, &st) == 0);
+    assert_true(lloc_fx_from_f32_bits(prv_bits(0.5f), 0, &st) == 1);
+    assert_true(lloc_fx_from_f32_bits(prv_bits(-1.5f), 0, &st) == -1);
+    for (int k = -(1 << 20); k <= (1 << 20); ++k) {
+        const float f = (float)k + 0.5f;  /* exact below 2^23 */
+        for (int frac = -3; frac <= 3; ++frac) {
+            prv_check(prv_bits(ldexpf(f, -frac)), frac);
+        }
+    }
+    assert_int_equal(st.n_overflow, 0u);
+}
+
+/* a dense sweep: 2^24 patterns spread over all 2^32 (every exponent, sign and low-bit pattern:
+ * bits = i * 256 + (i mod 251)), at the formats the core uses */
+static void test_dense_sweep(void **state)
+{
+    (void)state;
+    static const int fracs[] = {14, 16, 30, 44};
+    s_n_checked = 0u;
+    for (size_t j = 0; j < sizeof fracs / sizeof fracs[0]; ++j) {
+        for (uint32_t i = 0; i < (1u << 24); ++i) {
+            prv_check(i * 256u + i % 251u, fracs[j]);
+        }
+    }
+    printf("  dense sweep: %u patterns x frac in {14, 16, 30, 44}: all equal\n", (unsigned)(s_n_checked / 4u));
+}
+
+static void test_random_patterns(void **state)
+{
+    (void)state;
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 77u);
+    for (size_t j = 0; j < N_FRACS; ++j) {
+        for (uint32_t i = 0; i < N_RANDOM_PATTERNS / 4u; ++i) {
+            prv_check((uint32_t)(lloc_rng_uniform(&rng) * 4294967296.0), k_fracs[j]);
+        }
+    }
+    /* the values where rounding decides: within a few units of a tie, at every scale */
+    for (uint32_t i = 0; i < N_RANDOM_PATTERNS; ++i) {
+        const int frac = (int)(lloc_rng_uniform(&rng) * 70.0) - 5;
+        const int64_t k = (int64_t)(lloc_rng_uniform(&rng) * 16777216.0) - 8388608;
+        const float tie = ldexpf((float)k + 0.5f, -frac);
+        const uint32_t b = prv_bits(tie);
+        for (uint32_t d = 0; d < 3u; ++d) {
+            prv_check(b + d, frac);
+            prv_check(b - d, frac);
+        }
+    }
+}
+
+static void test_status_form(void **state)
+{
+    (void)state;
+    lloc_fx_stats_t st;
+    lloc_fx_stats_reset(&st);
+    int64_t v = 99;
+    assert_int_equal(lloc_fx_q_from_f32_bits(prv_bits(1.25f), 14, 0, INT32_MAX, &v, &st), LLOC_OK);
+    assert_true(v == 20480);
+    assert_int_equal(lloc_fx_q_from_f32_bits(0x7FC00000u, 14, 0, INT32_MAX, &v, &st), LLOC_ERR_NONFINITE);
+    assert_true(v == 0);
+    assert_int_equal(lloc_fx_q_from_f32_bits(0xFF800000u, 14, -5, 5, &v, &st), LLOC_ERR_NONFINITE);
+    assert_true(v == -5);
+    assert_int_equal(lloc_fx_q_from_f32_bits(prv_bits(131072.0f), 14, INT32_MIN, INT32_MAX, &v, &st), LLOC_ERR_OVERFLOW);
+    assert_true(v == INT32_MAX);
+    assert_int_equal(lloc_fx_q_from_f32_bits(prv_bits(1e30f), 40, INT64_MIN, INT64_MAX, &v, &st), LLOC_ERR_OVERFLOW);
+    assert_true(v == INT64_MAX);
+    assert_int_equal(st.n_overflow, 4u);
+    assert_int_equal(lloc_fx_q_from_f32_bits(0u, 0, 1, 0, &v, &st), LLOC_ERR_ARG);
+    assert_int_equal(lloc_fx_q_from_f32_bits(0u, 0, 0, 1, NULL, &st), LLOC_ERR_ARG);
+}
+
+/* this build's conversion, where the float build is exact too (|x 2^frac| < 2^22) */
+static void test_equals_q_from_real_where_exact(void **state)
+{
+    (void)state;
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 5u);
+    for (uint32_t i = 0; i < 200000u; ++i) {
+        const unsigned frac = (unsigned)(lloc_rng_uniform(&rng) * 31.0);
+        const float f = (float)lloc_rng_range(&rng, -1.0, 1.0) * ldexpf(1.0f, 21 - (int)frac);
+        lloc_fx_stats_t a;
+        lloc_fx_stats_t b;
+        lloc_fx_stats_reset(&a);
+        lloc_fx_stats_reset(&b);
+        assert_true(lloc_fx_from_f32_bits(prv_bits(f), (int)frac, &a) == lloc_fx_q_from_real((lloc_real_t)f, frac, &b));
+    }
+}
+
+/* ---- the lines configuration ------------------------------------------------------------------ */
+
+#define REAL_FIELDS(X) \
+    X(n2_frac) X(min_range_m) X(max_range_m) X(dist_thresh_m) X(dist_thresh_max_m) X(dyn_scale) \
+    X(dist_thresh_min_m) X(max_gap_m) X(sigma_r0_m) X(sigma_r1) X(sigma_phi_rad) X(sigma_tilt_m) \
+    X(sigma_bias_m) X(min_length_m) X(sweep_s) X(fov_share)
+
+/* the bounds of each real field as lloc_lines_cfg_validate has them */
+typedef struct {
+    float lo;
+    float hi;
+} prv_range_t;
+
+static const prv_range_t k_ranges[] = {
+    {0.0f, 1.0f},   /* n2_frac */
+    {0.0f, 10.0f},  /* min_range_m */
+    {0.0f, 1000.0f},/* max_range_m */
+    {0.0f, 5.0f},   /* dist_thresh_m */
+    {0.0f, 5.0f},   /* dist_thresh_max_m */
+    {1.0f, 10.0f},  /* dyn_scale */
+    {0.0f, 5.0f},   /* dist_thresh_min_m */
+    {0.0f, 100.0f}, /* max_gap_m */
+    {0.0f, 1.0f},   /* sigma_r0_m */
+    {0.0f, 0.1f},   /* sigma_r1 */
+    {0.0f, 0.1f},   /* sigma_phi_rad */
+    {0.0f, 0.5f},   /* sigma_tilt_m */
+    {0.0f, 0.5f},   /* sigma_bias_m */
+    {0.0f, 100.0f}, /* min_length_m */
+    {0.0f, 1.0f},   /* sweep_s */
+    {0.0f, 1.0f},   /* fov_share */
+};
+#define N_REAL (sizeof k_ranges / sizeof k_ranges[0])
+
+static float prv_draw(lloc_rng_t *rng, prv_range_t r, int mostly_valid)
+{
+    const double u = lloc_rng_uniform(rng);
+    if (mostly_valid != 0 || u < 0.85) {
+        /* valid: uniform, often of a "round" decimal value as a user types it */
+        const double x = lloc_rng_range(rng, (double)r.lo, (double)r.hi);
+        if (lloc_rng_uniform(rng) < 0.5) {
+            return (float)(floor(x * 1000.0 + 0.5) / 1000.0);
+        }
+        return (float)x;
+    }
+    if (u < 0.95) {
+        /* at a bound or one or two binary32 steps beside it */
+        const float b = lloc_rng_uniform(rng) < 0.5 ? r.lo : r.hi;
+        const int d = (int)(lloc_rng_uniform(rng) * 5.0) - 2;
+        float f = b;
+        for (int i = 0; i < (d < 0 ? -d : d); ++i) {
+            f = nextafterf(f, d < 0 ? -FLT_MAX : FLT_MAX);
+        }
+        return f;
+    }
+    return prv_float((uint32_t)(lloc_rng_uniform(rng) * 4294967296.0));  /* anything, NaN included */
+}
+
+static void prv_make(lloc_rng_t *rng, int mostly_valid, lloc_lines_cfg_t *c, lloc_lines_cfg_f32_t *b)
+{
+    lloc_lines_cfg_default(c);
+    float v[N_REAL];
+    for (size_t i = 0; i < N_REAL; ++i) {
+        v[i] = lloc_rng_uniform(rng) < 0.3 && mostly_valid == 0 ? prv_float(0u) : prv_draw(rng, k_ranges[i], mostly_valid);
+        if (lloc_rng_uniform(rng) < 0.4) {
+            v[i] = prv_draw(rng, k_ranges[i], mostly_valid);
+        }
+    }
+    /* keep the pairs in order most of the time, as a real configuration has them */
+    if (lloc_rng_uniform(rng) < 0.9 && v[2] <= v[1]) {
+        v[2] = v[1] + (float)lloc_rng_range(rng, 0.001, 100.0);
+    }
+    if (lloc_rng_uniform(rng) < 0.9 && v[4] < v[6]) {
+        const float t = v[4];
+        v[4] = v[6];
+        v[6] = t;
+    }
+    size_t i = 0;
+#define SET(name) \
+    c->name = (lloc_real_t)v[i];  \
+    b->name = prv_bits(v[i]);     \
+    ++i;
+    REAL_FIELDS(SET)
+#undef SET
+    c->algorithm = (uint8_t)(lloc_rng_uniform(rng) < 0.97 ? (lloc_rng_uniform(rng) < 0.5 ? 0u : LLOC_LINES_ALGO_MAX) : 9u);
+    c->fit = (uint8_t)(lloc_rng_uniform(rng) < 0.97 ? (lloc_rng_uniform(rng) < 0.5 ? 0u : 1u) : 2u);
+    c->dynamic_threshold = (uint8_t)(lloc_rng_uniform(rng) < 0.97 ? (lloc_rng_uniform(rng) < 0.5 ? 0u : 1u) : 2u);
+    c->refine_ends = (uint8_t)(lloc_rng_uniform(rng) < 0.97 ? (lloc_rng_uniform(rng) < 0.5 ? 0u : 1u) : 3u);
+    c->deskew = (uint8_t)(lloc_rng_uniform(rng) < 0.97 ? (lloc_rng_uniform(rng) < 0.5 ? 0u : 1u) : 2u);
+    c->n_sweeps = (uint8_t)(lloc_rng_uniform(rng) * 5.5);
+    c->n1 = (uint32_t)(lloc_rng_uniform(rng) * (double)(LLOC_LINES_MAX_N1 + 3u));
+    c->min_points = (uint32_t)(lloc_rng_uniform(rng) * 1005.0);
+    c->max_skip = (uint32_t)(lloc_rng_uniform(rng) * 103.0);
+    if (mostly_valid != 0) {
+        c->n_sweeps = (uint8_t)(1u + c->n_sweeps % 4u);
+        c->n1 = 3u + c->n1 % (LLOC_LINES_MAX_N1 - 2u);
+        c->min_points = 2u + c->min_points % 999u;
+        c->max_skip %= 101u;
+        c->algorithm = c->algorithm > LLOC_LINES_ALGO_MAX ? 0u : c->algorithm;
+        c->fit = c->fit > 1u ? 1u : c->fit;
+        c->dynamic_threshold = c->dynamic_threshold > 1u ? 1u : c->dynamic_threshold;
+        c->refine_ends = c->refine_ends > 1u ? 1u : c->refine_ends;
+        c->deskew = c->deskew > 1u ? 1u : c->deskew;
+    }
+    b->algorithm = c->algorithm;
+    b->fit = c->fit;
+    b->dynamic_threshold = c->dynamic_threshold;
+    b->refine_ends = c->refine_ends;
+    b->deskew = c->deskew;
+    b->n_sweeps = c->n_sweeps;
+    b->n1 = c->n1;
+    b->min_points = c->min_points;
+    b->max_skip = c->max_skip;
+}
+
+/* the binary32 form of a real configuration whose fields hold binary32 values */
+static void prv_bits_of(const lloc_lines_cfg_t *c, lloc_lines_cfg_f32_t *b)
+{
+#define SETB(name) b->name = prv_bits((float)c->name);
+    REAL_FIELDS(SETB)
+#undef SETB
+    b->algorithm = c->algorithm;
+    b->fit = c->fit;
+    b->dynamic_threshold = c->dynamic_threshold;
+    b->refine_ends = c->refine_ends;
+    b->deskew = c->deskew;
+    b->n_sweeps = c->n_sweeps;
+    b->n1 = c->n1;
+    b->min_points = c->min_points;
+    b->max_skip = c->max_skip;
+}
+
+static bool prv_same(const lloc_lines_fx_cfg_t *a, const lloc_lines_fx_cfg_t *b)
+{
+    return a->algorithm == b->algorithm && a->fit == b->fit && a->dynamic_threshold == b->dynamic_threshold &&
+           a->refine_ends == b->refine_ends && a->n1 == b->n1 && a->n2 == b->n2 && a->min_points == b->min_points &&
+           a->max_skip == b->max_skip && a->min_range_mm_q14 == b->min_range_mm_q14 &&
+           a->max_range_mm_q14 == b->max_range_mm_q14 && a->dist_thresh_mm_q14 == b->dist_thresh_mm_q14 &&
+           a->dist_thresh_max_mm_q14 == b->dist_thresh_max_mm_q14 &&
+           a->dist_thresh_min_mm_q14 == b->dist_thresh_min_mm_q14 && a->dyn_scale_q16 == b->dyn_scale_q16 &&
+           a->max_gap_mm_q14 == b->max_gap_mm_q14 && a->sigma_r0_mm_q14 == b->sigma_r0_mm_q14 &&
+           a->sigma_r1_q30 == b->sigma_r1_q30 && a->sigma_phi_rad_q30 == b->sigma_phi_rad_q30 &&
+           a->sigma_tilt_mm_q14 == b->sigma_tilt_mm_q14 && a->sigma_bias_mm_q14 == b->sigma_bias_mm_q14 &&
+           a->min_length_mm_q14 == b->min_length_mm_q14;
+}
+
+/* the exact mode against the exact values (long double: f 1000 2^14 has 34 significant bits) */
+static int32_t prv_exact_mm(uint32_t bits) { return (int32_t)floorl((long double)prv_float(bits) * 16384000.0L + 0.5L); }
+
+static void prv_check_exact_fields(const lloc_lines_cfg_f32_t *b, const lloc_lines_fx_cfg_t *x)
+{
+    assert_int_equal(x->min_range_mm_q14, prv_exact_mm(b->min_range_m));
+    assert_int_equal(x->dist_thresh_mm_q14, prv_exact_mm(b->dist_thresh_m));
+    assert_int_equal(x->dist_thresh_max_mm_q14, prv_exact_mm(b->dist_thresh_max_m));
+    assert_int_equal(x->dist_thresh_min_mm_q14, prv_exact_mm(b->dist_thresh_min_m));
+    assert_int_equal(x->max_gap_mm_q14, prv_exact_mm(b->max_gap_m));
+    assert_int_equal(x->sigma_r0_mm_q14, prv_exact_mm(b->sigma_r0_m));
+    assert_int_equal(x->sigma_tilt_mm_q14, prv_exact_mm(b->sigma_tilt_m));
+    assert_int_equal(x->sigma_bias_mm_q14, prv_exact_mm(b->sigma_bias_m));
+    assert_int_equal(x->min_length_mm_q14, prv_exact_mm(b->min_length_m));
+    assert_int_equal(x->sigma_r1_q30, (int32_t)floorl(ldexpl((long double)prv_float(b->sigma_r1), 30) + 0.5L));
+    assert_int_equal(x->sigma_phi_rad_q30, (int32_t)floorl(ldexpl((long double)prv_float(b->sigma_phi_rad), 30) + 0.5L));
+    assert_int_equal((int64_t)x->dyn_scale_q16, (int64_t)floorl(ldexpl((long double)prv_float(b->dyn_scale), 16) + 0.5L));
+    const long double n2x = ceill((long double)prv_float(b->n2_frac) * (long double)b->n1 - 1e-4L);
+    const uint32_t n2 = n2x < 2.0L ? 2u : (n2x > (long double)b->n1 ? b->n1 : (uint32_t)n2x);
+    assert_int_equal(x->n2, n2);
+}
+
+static void test_lines_cfg_bit_for_bit(void **state)
+{
+    (void)state;
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 2024u);
+    uint32_t n_ok = 0u;
+    uint32_t n_range = 0u;
+    uint32_t n_mode_diff = 0u;   /* the two modes' results differ (status or a field) */
+    uint32_t n_status_diff_modes = 0u;
+    for (uint32_t k = 0; k < N_RANDOM_CONFIGS; ++k) {
+        lloc_lines_cfg_t c;
+        lloc_lines_cfg_f32_t b;
+        prv_make(&rng, (k % 2u == 0u) ? 1 : 0, &c, &b);
+        lloc_lines_fx_cfg_t want;
+        lloc_lines_fx_cfg_t got;
+        lloc_lines_fx_cfg_t other;
+        memset(&want, 0, sizeof want);
+        memset(&got, 0, sizeof got);
+        memset(&other, 0, sizeof other);
+        const lloc_status_t sw = lloc_lines_fx_cfg_from_real(&c, &want);
+        const lloc_status_t sg = lloc_lines_fx_cfg_from_f32(&b, MODE_OF_BUILD, &got, NULL);
+        if (sw != sg || (sw == LLOC_OK && !prv_same(&want, &got))) {
+            printf("config %u: status %d vs %d\n", (unsigned)k, (int)sw, (int)sg);
+            fail();
+        }
+        n_ok += sw == LLOC_OK ? 1u : 0u;
+        n_range += sw == LLOC_ERR_RANGE ? 1u : 0u;
+        const uint8_t om = MODE_OF_BUILD == LLOC_CFG_FX_EXACT ? LLOC_CFG_FX_AS_F32 : LLOC_CFG_FX_EXACT;
+        const lloc_status_t so = lloc_lines_fx_cfg_from_f32(&b, om, &other, NULL);
+        if (so != sg) {
+            n_status_diff_modes++;
+        }
+        if (so != sg || (so == LLOC_OK && !prv_same(&other, &got))) {
+            n_mode_diff++;
+        }
+        if (so == LLOC_OK || sg == LLOC_OK) {
+            prv_check_exact_fields(&b, om == LLOC_CFG_FX_EXACT ? &other : &got);
+        }
+    }
+    printf("  %u random configurations: %u valid, %u refused, all bit for bit as this build's "
+           "lloc_lines_fx_cfg_from_real (mode %s); the other mode differs in %u (status in %u)\n",
+           (unsigned)N_RANDOM_CONFIGS, (unsigned)n_ok, (unsigned)n_range,
+           MODE_OF_BUILD == LLOC_CFG_FX_EXACT ? "EXACT" : "AS_F32", (unsigned)n_mode_diff,
+           (unsigned)n_status_diff_modes);
+    assert_true(n_ok > N_RANDOM_CONFIGS / 4u);
+    assert_true(n_range > N_RANDOM_CONFIGS / 4u);
+}
+
+/* N2 where it is decided: every n2_frac within 3 binary32 steps of (k + 1e-4) / n1 */
+static void test_n2_at_its_edges(void **state)
+{
+    (void)state;
+    uint32_t n = 0u;
+    for (uint32_t n1 = 3u; n1 <= LLOC_LINES_MAX_N1; ++n1) {
+        for (uint32_t k = 1u; k <= n1; ++k) {
+            const float x0 = (float)(((double)k + 1e-4) / (double)n1);
+            for (int d = -3; d <= 3; ++d) {
+                const uint32_t bits = prv_bits(x0) + (uint32_t)d;
+                const float f = prv_float(bits);
+                if (!(f > 0.0f && f <= 1.0f)) {
+                    continue;
+                }
+                lloc_lines_cfg_t c;
+                lloc_lines_cfg_default(&c);
+                c.n1 = n1;
+                c.n2_frac = (lloc_real_t)f;
+                lloc_lines_fx_cfg_t want;
+                lloc_lines_fx_cfg_t got;
+                lloc_lines_cfg_f32_t b;
+                prv_bits_of(&c, &b);
+                assert_int_equal(lloc_lines_fx_cfg_from_real(&c, &want), LLOC_OK);
+                assert_int_equal(lloc_lines_fx_cfg_from_f32(&b, MODE_OF_BUILD, &got, NULL), LLOC_OK);
+                assert_int_equal(got.n2, want.n2);
+                assert_int_equal(got.n2, lloc_lines_n2(&c) < 2u ? 2u : lloc_lines_n2(&c));
+                n++;
+            }
+        }
+    }
+    printf("  N2: %u n2_frac values at the edges of ceil(n2_frac N1 - 1e-4), N1 = 3..%u: all equal\n", (unsigned)n,
+           (unsigned)LLOC_LINES_MAX_N1);
+}
+
+/* where the two modes differ: the float build rounds f * 1000 to binary32 and its Q14 value keeps 24
+ * bits (4.2009387f m: 68828176 units, exactly 68828180.4); sigma_r1 = 0.1f passes the float build's
+ * real validation (0.1f <= 0.1f) but not its fixed one (107374184 > 0.1 in Q30): refused in both */
+static void test_modes_differ_where_the_builds_do(void **state)
+{
+    (void)state;
+    lloc_lines_cfg_t c;
+    lloc_lines_cfg_default(&c);
+    lloc_lines_cfg_f32_t b;
+    prv_bits_of(&c, &b);
+    lloc_lines_fx_cfg_t x;
+    lloc_lines_fx_cfg_t d;
+    lloc_lines_fx_cfg_default(&d);
+    assert_int_equal(lloc_lines_fx_cfg_from_f32(&b, LLOC_CFG_FX_EXACT, &x, NULL), LLOC_OK);
+    assert_true(prv_same(&x, &d));  /* the defaults, in both modes */
+    assert_int_equal(lloc_lines_fx_cfg_from_f32(&b, LLOC_CFG_FX_AS_F32, &x, NULL), LLOC_OK);
+    assert_true(prv_same(&x, &d));
+    b.max_gap_m = prv_bits(4.2009387f);
+    assert_int_equal(lloc_lines_fx_cfg_from_f32(&b, LLOC_CFG_FX_EXACT, &x, NULL), LLOC_OK);
+    assert_int_equal(x.max_gap_mm_q14, 68828180);
+    assert_int_equal(lloc_lines_fx_cfg_from_f32(&b, LLOC_CFG_FX_AS_F32, &x, NULL), LLOC_OK);
+    assert_int_equal(x.max_gap_mm_q14, 68828176);
+    b.sigma_r1 = prv_bits(0.1f);
+    const char *bad = NULL;
+    assert_int_equal(lloc_lines_fx_cfg_from_f32(&b, LLOC_CFG_FX_AS_F32, &x, &bad), LLOC_ERR_RANGE);
+    assert_string_equal(bad, "lines.sigma_r1");
+    bad = NULL;
+    assert_int_equal(lloc_lines_fx_cfg_from_f32(&b, LLOC_CFG_FX_EXACT, &x, &bad), LLOC_ERR_RANGE);
+    assert_string_equal(bad, "lines.sigma_r1");
+    c.sigma_r1 = 0.1f;
+    assert_int_equal(lloc_lines_fx_cfg_from_real(&c, &x), LLOC_ERR_RANGE);
+    b.sigma_r1 = 0x7FC00000u;
+    assert_int_equal(lloc_lines_fx_cfg_from_f32(&b, LLOC_CFG_FX_AS_F32, &x, &bad), LLOC_ERR_RANGE);
+    assert_int_equal(lloc_lines_fx_cfg_from_f32(NULL, LLOC_CFG_FX_AS_F32, &x, &bad), LLOC_ERR_ARG);
+    assert_int_equal(lloc_lines_fx_cfg_from_f32(&b, 2u, &x, &bad), LLOC_ERR_ARG);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_special_patterns),
+        cmocka_unit_test(test_ties_round_half_up),
+        cmocka_unit_test(test_dense_sweep),
+        cmocka_unit_test(test_random_patterns),
+        cmocka_unit_test(test_status_form),
+        cmocka_unit_test(test_equals_q_from_real_where_exact),
+        cmocka_unit_test(test_lines_cfg_bit_for_bit),
+        cmocka_unit_test(test_n2_at_its_edges),
+        cmocka_unit_test(test_modes_differ_where_the_builds_do),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
