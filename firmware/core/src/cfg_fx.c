@@ -273,6 +273,8 @@ static const prv_bound_t k_20 = {0x41A00000u, 0};
 static const prv_bound_t k_65_535 = {0x428311ECu, 1};
 static const prv_bound_t k_100 = {0x42C80000u, 0};
 static const prv_bound_t k_1000 = {0x447A0000u, 0};
+static const prv_bound_t k_3_2 = {0x404CCCCDu, 1};
+static const prv_bound_t k_1e6 = {0x49742400u, 0};
 
 /* ---- the lines configuration --------------------------------------------------------------- */
 
@@ -601,4 +603,155 @@ void lloc_odom_fx_cfg_default(lloc_odom_fx_cfg_t *cfg)
     static const lloc_odom_cfg_f32_t k_def = {0x3DCCCCCDu, 0x3F19999Au, 2048u, 32u, 1, 1, 0x40000000u, 0x3F800000u};
     const lloc_status_t s = lloc_odom_fx_cfg_from_f32(&k_def, LLOC_CFG_FX_EXACT, cfg, NULL);
     (void)s;  /* LLOC_OK: the defaults validate (tests/unit/test_odom_fx.c) */
+}
+
+/* ---- the integrity configuration ----------------------------------------------------------- */
+
+static const char *prv_integ_reals(const lloc_integ_cfg_f32_t *c, uint8_t mode)
+{
+    const int cmp_share = prv_cmp_ff(c->good_share, c->min_explained_share);
+    if (!prv_in(c->min_wall_length_m, k_0_1, k_10, mode)) {
+        return "integ.min_wall_length_m";
+    }
+    if (!prv_in(c->min_explained_share, k_0, k_1, mode)) {
+        return "integ.min_explained_share";
+    }
+    if (!((cmp_share == 0 || cmp_share == 1) && prv_le(c->good_share, k_1, mode))) {
+        return "integ.good_share";
+    }
+    if (c->free_space > 1u) {
+        return "integ.free_space";
+    }
+    if (!prv_in(c->through_margin_m, k_0_01, k_5, mode)) {
+        return "integ.through_margin_m";
+    }
+    if (!prv_in_open(c->agree_angle_rad, k_0, k_1, mode)) {
+        return "integ.agree_angle_rad";
+    }
+    if (!prv_in(c->nis_mean_max, k_1, k_1000, mode)) {
+        return "integ.nis_mean_max";
+    }
+    if (!prv_in(c->nis_cap, k_1, k_1e6, mode)) {
+        return "integ.nis_cap";
+    }
+    if (c->heading_reject_count < 1u || c->heading_reject_count > 1000u) {
+        return "integ.heading_reject_count";
+    }
+    if (!prv_in_open(c->max_sigma_xy_m, k_0, k_1000, mode)) {
+        return "integ.max_sigma_xy_m";
+    }
+    if (!prv_in_open(c->max_sigma_theta_rad, k_0, k_3_2, mode)) {
+        return "integ.max_sigma_theta_rad";
+    }
+    if (!prv_in_open(c->lost_sigma_xy_m, k_0, k_1000, mode)) {
+        return "integ.lost_sigma_xy_m";
+    }
+    return NULL;
+}
+
+static const char *prv_integ_validate(const lloc_integ_cfg_f32_t *c, uint8_t mode)
+{
+    if (c->lost_after_ms < 100u || c->lost_after_ms > 60000u) {
+        return "integ.lost_after_ms";
+    }
+    if (c->degraded_after_ms > c->lost_after_ms) {
+        return "integ.degraded_after_ms";
+    }
+    if (c->good_after_scans < 1u || c->good_after_scans > 100u) {
+        return "integ.good_after_scans";
+    }
+    if (c->min_wall_segments < 1u || c->min_wall_segments > 16u) {
+        return "integ.min_wall_segments";
+    }
+    return prv_integ_reals(c, mode);
+}
+
+/* floor((1000 x)^2 2^24) of a validated x > 0, saturated at UINT64_MAX */
+static uint64_t prv_var_q24(uint32_t bits)
+{
+    const prv_f32_t f = prv_decode(bits);
+    const uint64_t a = (uint64_t)f.m * 1000u;  /* < 2^34 */
+    const lloc_fx_i128_t sq = lloc_fx_u128_mul_u64(a, a);  /* value sq 2^(2e), < 2^68 */
+    const int32_t s = 2 * f.e + 24;
+    lloc_fx_i128_t v;
+    if (s >= 0) {
+        if (s >= 60) {
+            return UINT64_MAX;
+        }
+        v = lloc_fx_u128_shl(sq, (unsigned)s);
+    } else {
+        v = lloc_fx_u128_shr(sq, (unsigned)(-s));
+    }
+    return v.hi != 0u ? UINT64_MAX : v.lo;
+}
+
+static void prv_integ_convert(const lloc_integ_cfg_f32_t *in, lloc_integ_fx_cfg_t *c, lloc_fx_stats_t *st)
+{
+    c->lost_after_ms = in->lost_after_ms;
+    c->degraded_after_ms = in->degraded_after_ms;
+    c->good_after_scans = in->good_after_scans;
+    c->min_wall_segments = in->min_wall_segments;
+    c->min_wall_length_mm_q14 = prv_mm_q14(in->min_wall_length_m, LLOC_CFG_FX_EXACT, st);
+    c->min_explained_share_q30 = lloc_fx_sat32(prv_q(in->min_explained_share, 1u, 30, LLOC_CFG_FX_EXACT, st), st);
+    c->good_share_q30 = lloc_fx_sat32(prv_q(in->good_share, 1u, 30, LLOC_CFG_FX_EXACT, st), st);
+    c->free_space = in->free_space;
+    c->through_margin_mm_q14 = prv_mm_q14(in->through_margin_m, LLOC_CFG_FX_EXACT, st);
+    /* rad -> BAM32: x 2^31 / pi */
+    lloc_fx_xf_t a;
+    lloc_fx_xf_t pi;
+    lloc_fx_xf_t k;
+    prv_xf_of(&a, in->agree_angle_rad, 1);
+    lloc_fx_xf_from_i64(&pi, PRV_PI_Q60, 60);
+    lloc_fx_xf_from_i64(&k, 1, -31);
+    lloc_fx_xf_div(&k, &k, &pi, st);
+    lloc_fx_xf_mul(&a, &a, &k, st);
+    c->agree_angle_bam32 = lloc_fx_sat32(lloc_fx_xf_to_q(&a, 0, st), st);
+    /* a positive value below one unit of its format is the smallest positive one, not 0 (which
+     * the validation refuses where the real one is accepted) */
+    c->agree_angle_bam32 = c->agree_angle_bam32 < 1 ? 1 : c->agree_angle_bam32;
+    c->nis_mean_max_q24 = prv_q(in->nis_mean_max, 1u, 24, LLOC_CFG_FX_EXACT, st);
+    c->nis_cap_q24 = prv_q(in->nis_cap, 1u, 24, LLOC_CFG_FX_EXACT, st);
+    c->heading_reject_count = in->heading_reject_count;
+    c->max_var_xy_mm2_q24 = prv_var_q24(in->max_sigma_xy_m);
+    const uint64_t vt = prv_var_q24(in->max_sigma_theta_rad);
+    c->max_var_theta_mrad2_q24 = vt > (uint64_t)LLOC_FX_I64_MAX ? LLOC_FX_I64_MAX : (int64_t)vt;
+    c->lost_sigma_xy_mm_q14 = prv_q(in->lost_sigma_xy_m, 1000u, 14, LLOC_CFG_FX_EXACT, st);
+    c->max_var_xy_mm2_q24 = c->max_var_xy_mm2_q24 < 1u ? 1u : c->max_var_xy_mm2_q24;
+    c->max_var_theta_mrad2_q24 = c->max_var_theta_mrad2_q24 < 1 ? 1 : c->max_var_theta_mrad2_q24;
+    c->lost_sigma_xy_mm_q14 = c->lost_sigma_xy_mm_q14 < 1 ? 1 : c->lost_sigma_xy_mm_q14;
+}
+
+lloc_status_t lloc_integ_fx_cfg_from_f32(const lloc_integ_cfg_f32_t *in, uint8_t mode, lloc_integ_fx_cfg_t *out,
+                                         const char **bad_field)
+{
+    if (in == NULL || out == NULL || (mode != LLOC_CFG_FX_EXACT && mode != LLOC_CFG_FX_AS_F32)) {
+        return LLOC_ERR_ARG;
+    }
+    const char *bad = prv_integ_validate(in, mode);
+    if (bad_field != NULL) {
+        *bad_field = bad;
+    }
+    if (bad != NULL) {
+        return LLOC_ERR_RANGE;
+    }
+    lloc_fx_stats_t st;
+    lloc_fx_stats_reset(&st);
+    lloc_integ_fx_cfg_t c;
+    prv_integ_convert(in, &c, &st);
+    if (lloc_fx_stats_status(&st) != LLOC_OK || lloc_integ_fx_cfg_validate(&c, bad_field) != LLOC_OK) {
+        return LLOC_ERR_RANGE;
+    }
+    *out = c;
+    return LLOC_OK;
+}
+
+void lloc_integ_fx_cfg_default(lloc_integ_fx_cfg_t *cfg)
+{
+    /* lloc_integ_cfg_default: 1000 ms, 300 ms, 3, 1, 0.5f, 0.3f, 0.6f, 1, 0.2f, 0.17f, 8, 50, 5,
+     * 0.5f, 0.35f, 10 */
+    static const lloc_integ_cfg_f32_t k_def = {1000u,       300u,        3u, 1u,          0x3F000000u, 0x3E99999Au,
+                                               0x3F19999Au, 1u,          0x3E4CCCCDu, 0x3E2E147Bu, 0x41000000u,
+                                               0x42480000u, 5u,          0x3F000000u, 0x3EB33333u, 0x41200000u};
+    const lloc_status_t s = lloc_integ_fx_cfg_from_f32(&k_def, LLOC_CFG_FX_EXACT, cfg, NULL);
+    (void)s;  /* LLOC_OK: the defaults validate (tests/unit/test_integrity_fx.c) */
 }

@@ -26,6 +26,7 @@
 #define LINELOC_CFG_FX_H
 
 #include "lineloc/fixed.h"
+#include "lineloc/integrity_fx.h"
 #include "lineloc/lines_fx.h"
 #include "lineloc/odom_fx.h"
 
@@ -109,6 +110,41 @@ typedef struct {
  */
 LLOC_MUST_CHECK lloc_status_t lloc_odom_fx_cfg_from_f32(const lloc_odom_cfg_f32_t *in, uint8_t mode,
                                                         lloc_odom_fx_cfg_t *out, const char **bad_field);
+
+/** lloc_integ_cfg_t with its lloc_real_t fields as binary32 bit patterns. */
+typedef struct {
+    uint32_t lost_after_ms;
+    uint32_t degraded_after_ms;
+    uint16_t good_after_scans;
+    uint16_t min_wall_segments;
+    uint32_t min_wall_length_m;
+    uint32_t min_explained_share;
+    uint32_t good_share;
+    uint8_t free_space;
+    uint32_t through_margin_m;
+    uint32_t agree_angle_rad;
+    uint32_t nis_mean_max;
+    uint32_t nis_cap;
+    uint16_t heading_reject_count;
+    uint32_t max_sigma_xy_m;
+    uint32_t max_sigma_theta_rad;
+    uint32_t lost_sigma_xy_m;
+} lloc_integ_cfg_f32_t;
+
+/**
+ * The fixed integrity configuration (integrity_fx.h) of a binary32 one: lloc_integ_cfg_validate's
+ * checks (the bounds as the mode says), then every value exactly: lengths round(x 1000 2^14),
+ * shares round(x 2^30) (exact for x >= 2^-7), NIS round(x 2^24) (exact), the sigma limits as
+ * floor((1000 x)^2 2^24) (mm^2, mrad^2: the comparison sigma <= max becomes var <= that, exact but
+ * for the 2^-24 below the exact square), the agree angle in BAM32 (61-bit mantissa arithmetic,
+ * within 0.5 unit + 2^-40). There is no float build's conversion to match bit for bit here, so the
+ * mode decides the validation only. @return LLOC_OK, LLOC_ERR_ARG, LLOC_ERR_RANGE with *bad_field.
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_integ_fx_cfg_from_f32(const lloc_integ_cfg_f32_t *in, uint8_t mode,
+                                                         lloc_integ_fx_cfg_t *out, const char **bad_field);
+
+/** lloc_integ_cfg_default in fixed units. */
+void lloc_integ_fx_cfg_default(lloc_integ_fx_cfg_t *cfg);
 
 /** lloc_odom_cfg_default in fixed units (through lloc_odom_fx_cfg_from_f32). */
 void lloc_odom_fx_cfg_default(lloc_odom_fx_cfg_t *cfg);
