@@ -22,8 +22,8 @@
  * every step through lloc_loc_fx_step instead, on the inputs converted as the target would get them
  * (localizer_fx_real.h), and writes the same row, its fixed values converted back (so every host
  * tool -- replay, the demo's metrics, the comparison with the double build -- reads both alike). The
- * fixed build has no map index (a grid is refused), no global localization, no integrity monitor
- * yet (its row is TRACKING with no evidence).
+ * fixed build has no map index (a grid is refused) and no global localization (LOST until a pose
+ * is set, as on the F103).
  */
 #include <string.h>
 
@@ -459,7 +459,14 @@ static void prv_fx_diag_to_real(const lloc_loc_fx_diag_t *f, lloc_loc_diag_t *d)
     d->lines = f->lines;
     d->match = f->match;
     memset(&d->integ, 0, sizeof d->integ);
-    d->integ.explained_share = LLOC_R(-1.0);
+    d->integ.state = f->integ_state;
+    d->integ.reasons = f->integ_reasons;
+    d->integ.bad_ms = f->integ_bad_ms;
+    d->integ.explained_share = f->explained_share_q30 < 0 ? LLOC_R(-1.0)
+                                                          : (lloc_real_t)((double)f->explained_share_q30 / 1073741824.0);
+    d->integ.nis_mean = (lloc_real_t)((double)f->nis_mean_q24 / 16777216.0);
+    d->integ.reloc_status = LLOC_RELOC_IDLE;
+    d->integ.reloc_reason = f->integ_state == LLOC_INTEG_LOST ? LLOC_RELOC_WHY_NOT_BUILT : LLOC_RELOC_WHY_NONE;
     d->counters = f->counters;
 }
 

@@ -59,6 +59,9 @@ lloc_status_t lloc_loc_fx_cfg_validate(const lloc_loc_fx_cfg_t *cfg, const char 
     if (st == LLOC_OK) {
         st = lloc_ekf_fx_cfg_validate(&cfg->ekf, &bad);
     }
+    if (st == LLOC_OK) {
+        st = lloc_integ_fx_cfg_validate(&cfg->integ, &bad);
+    }
     if (bad_field != NULL) {
         *bad_field = bad;
     }
@@ -77,6 +80,7 @@ lloc_status_t lloc_loc_fx_init(lloc_localizer_fx_t *loc, const lloc_loc_fx_cfg_t
     loc->cfg = *cfg;
     lloc_odom_fx_init(&loc->odom, &loc->cfg.odom);
     lloc_map_fx_init(&loc->map);
+    lloc_integ_fx_init(&loc->integ);
     return lloc_ekf_fx_init(&loc->ekf, &loc->cfg.ekf, loc->cfg.track_mm_q14, pose0);
 }
 
@@ -114,6 +118,34 @@ lloc_status_t lloc_loc_fx_set_pose(lloc_localizer_fx_t *loc, const lloc_fx_pose_
     return LLOC_OK;
 }
 
+/* ---- lost (integrity_fx.h; localizer.c's prv_become_lost without the search) ------------------ */
+
+/* (3.14159265 rad)^2 in mrad^2 Q40.24: the float build's lost heading variance */
+#define PRV_LOST_VAR_THETA_Q24 ((int64_t)165584484493211)
+
+/* The estimate is lost: P says so (the position anywhere within lost_sigma_xy, the heading unknown),
+ * no line is fused any more. The F103's fixed build has no search: a pose from the host ends it. */
+static void prv_become_lost(lloc_localizer_fx_t *loc, uint8_t reason, bool was_lost)
+{
+    if (reason != 0u) {
+        lloc_integ_fx_force_lost(&loc->integ, reason);
+    }
+    if (!was_lost) {
+        loc->cnt.lost++;
+        lloc_fx_pose_t pose;
+        lloc_ekf_fx_get_pose(&loc->ekf, &pose);
+        const int64_t s = loc->cfg.integ.lost_sigma_xy_mm_q14;
+        const int64_t v = lloc_fx_rshr64(s * s, 4u);  /* Q28 -> Q24 mm^2 (s <= 1000 m in Q14 < 2^34) */
+        lloc_q40_24_t P[LLOC_NX][LLOC_NX];
+        (void)memset(P, 0, sizeof P);
+        P[LLOC_IX][LLOC_IX] = v;
+        P[LLOC_IY][LLOC_IY] = v;
+        P[LLOC_ITH][LLOC_ITH] = PRV_LOST_VAR_THETA_Q24;
+        const lloc_status_t st = lloc_ekf_fx_set_state(&loc->ekf, &pose, &P[0][0]);
+        (void)st;  /* the pose the EKF keeps and a diagonal P: cannot fail */
+    }
+}
+
 /* ---- the cycle ------------------------------------------------------------------------------ */
 
 static void prv_diag_begin(lloc_loc_fx_diag_t *diag, uint64_t t_us)
@@ -138,6 +170,14 @@ static void prv_diag_end(lloc_localizer_fx_t *loc, lloc_loc_fx_diag_t *diag, llo
     if (lloc_ekf_fx_world_cov(&loc->ekf, diag->P) != LLOC_OK) {
         diag->fx.n_overflow++;  /* saturated entries: reported, the filter's own P is unchanged */
         loc->fx_overflow_total++;
+    }
+    diag->integ_state = loc->integ.state;
+    diag->integ_reasons = loc->integ.reasons;
+    diag->integ_bad_ms = loc->integ.bad_ms;
+    diag->explained_share_q30 = loc->integ.explained_share_q30;
+    diag->nis_mean_q24 = loc->integ.nis_mean_q24;
+    if (loc->integ.state == LLOC_INTEG_LOST) {
+        diag->flags |= LLOC_LOC_F_LOST;
     }
     diag->counters = loc->cnt;
 }
@@ -276,10 +316,10 @@ static void prv_build_map(lloc_localizer_fx_t *loc, lloc_fx_segment_t *seg, size
 }
 
 /* Match against every map line and fuse each pair (eqs. 13-16, the map's error as configured). */
-static void prv_match_fuse(lloc_localizer_fx_t *loc, const lloc_fx_segment_t *seg, size_t m, lloc_loc_fx_diag_t *diag)
+static void prv_match_fuse(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *at, const lloc_fx_segment_t *seg, size_t m,
+                           lloc_loc_fx_diag_t *diag)
 {
-    lloc_fx_pose_t pose;
-    lloc_ekf_fx_get_pose(&loc->ekf, &pose);
+    const lloc_fx_pose_t pose = *at;
     size_t np = 0u;
     lloc_fx_stats_t fx;
     lloc_fx_stats_reset(&fx);
@@ -313,6 +353,103 @@ static void prv_match_fuse(lloc_localizer_fx_t *loc, const lloc_fx_segment_t *se
     diag->n_pairs = (uint16_t)np;
     diag->flags |= LLOC_LOC_F_SCAN_USED;
     loc->cnt.scans_used++;
+}
+
+/* Is a segment that was not fused explained by the map (at a wall running the same way), or does it
+ * contradict it (a wall in front of it; free space of a given map)? 1 agrees, 0 contradicts, -1 no
+ * evidence (localizer.c's prv_scan_evidence, the ray part). */
+static int prv_ray_verdict(const lloc_localizer_fx_t *loc, const lloc_fx_pose_t *pose, const lloc_fx_point_t *o,
+                           const lloc_fx_segment_t *sg)
+{
+    const lloc_integ_fx_cfg_t *ic = &loc->cfg.integ;
+    lloc_q2_30_t s = 0;
+    lloc_q2_30_t c = 0;
+    lloc_fx_sincos(pose->theta_bam32, &s, &c);
+    lloc_fx_stats_t st;
+    lloc_fx_stats_reset(&st);
+    /* the segment's middle (Q14, exact halving of the Q14 sum in Q15 first) in the world */
+    const int64_t mx2 = (int64_t)sg->p1.x_mm_q14 + sg->p2.x_mm_q14;  /* Q14 x 2 */
+    const int64_t my2 = (int64_t)sg->p1.y_mm_q14 + sg->p2.y_mm_q14;
+    lloc_fx_point_t mw;
+    mw.x_mm_q14 = lloc_fx_sat32((int64_t)pose->x_mm_q14 + lloc_fx_rshr64(c * mx2 - s * my2, 31u), &st);
+    mw.y_mm_q14 = lloc_fx_sat32((int64_t)pose->y_mm_q14 + lloc_fx_rshr64(s * mx2 + c * my2, 31u), &st);
+    const int64_t ox = (int64_t)mw.x_mm_q14 - o->x_mm_q14;
+    const int64_t oy = (int64_t)mw.y_mm_q14 - o->y_mm_q14;
+    const int64_t lim = (int64_t)1 << 31;  /* a ray beyond 131 m: no evidence (and no overflow below) */
+    if (ox >= lim || ox <= -lim || oy >= lim || oy <= -lim) {
+        return -1;
+    }
+    const uint64_t d2 = (uint64_t)(ox * ox) + (uint64_t)(oy * oy);  /* Q28, < 2^63 */
+    const int64_t d_q14 = (int64_t)lloc_fx_isqrt64(d2);
+    if (st.n_overflow != 0u || d_q14 <= ((int64_t)1 << 14)) {
+        return -1;  /* 1 mm or less from the sensor (or beyond the world): no evidence */
+    }
+    size_t j = 0u;
+    const int64_t hit = lloc_integ_fx_ray_hit(o, &mw, lloc_map_fx_lines(&loc->map), NULL, loc->map.n,
+                                              (int64_t)1000000 << 32, &j);
+    if (hit < 0) {
+        return -1;  /* outside the map */
+    }
+    /* hit vs 1 +- margin/d, as hit d vs (d +- margin) 2^32: Q32 x Q14 in 128 bits */
+    const lloc_fx_i128_t hd = lloc_fx_i128_mul_i64(hit, d_q14);
+    const lloc_fx_i128_t hi = lloc_fx_i128_shl(lloc_fx_i128_from_i64(d_q14 + ic->through_margin_mm_q14), 32u, &st);
+    const lloc_fx_i128_t lo = lloc_fx_i128_shl(lloc_fx_i128_from_i64(d_q14 - ic->through_margin_mm_q14), 32u, &st);
+    if (lloc_fx_i128_cmp(hd, hi) > 0) {  /* in the map's free space */
+        return (ic->free_space == 0u || loc->cfg.loc.map_source != LLOC_LOC_MAP_GIVEN) ? -1 : 0;
+    }
+    if (lloc_fx_i128_cmp(hd, lo) >= 0) {  /* at a map wall: agrees when it runs the same way (mod pi) */
+        const lloc_bam32_t d = lloc_fx_angle_sub(lloc_fx_angle_add(sg->psi_bam32, pose->theta_bam32),
+                                                 lloc_map_fx_lines(&loc->map)[j].alpha_bam32);
+        const lloc_bam32_t d2x = lloc_fx_angle_add(d, d);
+        const int64_t a = d2x < 0 ? -(int64_t)d2x : (int64_t)d2x;
+        return a <= 2 * (int64_t)ic->agree_angle_bam32 ? 1 : 0;
+    }
+    return 0;  /* a map wall in front of it */
+}
+
+/* The integrity evidence of one fused scan (localizer.c's prv_scan_evidence). */
+static void prv_scan_evidence(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *pose_in, const lloc_fx_pose_t *sensor,
+                              const lloc_fx_segment_t *seg, size_t m, const lloc_loc_fx_diag_t *diag, uint64_t t_us)
+{
+    const lloc_integ_fx_cfg_t *ic = &loc->cfg.integ;
+    for (uint16_t k = 0; k < diag->n_updates; ++k) {
+        if (diag->upd[k].rec.kind == LLOC_MEAS_LINE) {
+            lloc_integ_fx_line_nis(&loc->integ, ic, diag->upd[k].rec.nis);
+        }
+    }
+    const lloc_fx_pose_t pose = *pose_in;  /* the pose the scan was matched at */
+    lloc_q2_30_t s = 0;
+    lloc_q2_30_t c = 0;
+    lloc_fx_sincos(pose.theta_bam32, &s, &c);
+    lloc_fx_stats_t st;
+    lloc_fx_stats_reset(&st);
+    const lloc_fx_point_t o = {
+        lloc_fx_sat32((int64_t)pose.x_mm_q14 + lloc_fx_rshr64((int64_t)c * sensor->x_mm_q14 - (int64_t)s * sensor->y_mm_q14, 30u), &st),
+        lloc_fx_sat32((int64_t)pose.y_mm_q14 + lloc_fx_rshr64((int64_t)s * sensor->x_mm_q14 + (int64_t)c * sensor->y_mm_q14, 30u), &st)};
+    lloc_integ_fx_scan_t ev;
+    (void)memset(&ev, 0, sizeof ev);
+    uint32_t fused_bits[(LLOC_LOC_MAX_SEGMENTS + 31u) / 32u] = {0u};
+    for (uint16_t k = 0; k < diag->n_updates; ++k) {
+        const uint16_t li = diag->upd[k].local_idx;
+        if (li < LLOC_LOC_MAX_SEGMENTS && diag->upd[k].rec.result == LLOC_OK) {
+            fused_bits[li / 32u] |= 1u << (li % 32u);
+        }
+    }
+    for (size_t i = 0; i < m && i < LLOC_LOC_MAX_SEGMENTS; ++i) {
+        if (lloc_integ_fx_seg_length(&seg[i].p1, &seg[i].p2) < ic->min_wall_length_mm_q14) {
+            continue;
+        }
+        bool agrees = ((fused_bits[i / 32u] >> (i % 32u)) & 1u) != 0u;
+        if (!agrees) {
+            const int v = prv_ray_verdict(loc, &pose, &o, &seg[i]);
+            if (v < 0) {
+                continue;
+            }
+            agrees = v > 0;
+        }
+        lloc_integ_fx_scan_add(&ev, &seg[i].p1, &seg[i].p2, agrees);
+    }
+    lloc_integ_fx_scan(&loc->integ, ic, t_us, &ev);
 }
 
 /* Extract, carry into the robot frame, then build the map or match and fuse. */
@@ -354,7 +491,14 @@ static void prv_fuse_scan(lloc_localizer_fx_t *loc, const lloc_fx_scan_t *scan, 
         prv_build_map(loc, seg, m, diag);
         return;
     }
-    prv_match_fuse(loc, seg, m, diag);
+    if (loc->integ.state == LLOC_INTEG_LOST) {
+        loc->cnt.scans_used++;  /* no line is fused into a lost estimate (no search in this build) */
+        return;
+    }
+    lloc_fx_pose_t pose;
+    lloc_ekf_fx_get_pose(&loc->ekf, &pose);  /* the evidence is judged at the pose matched at */
+    prv_match_fuse(loc, &pose, seg, m, diag);
+    prv_scan_evidence(loc, &pose, sensor, seg, m, diag, loc->last_scan_t_us);
 }
 
 static void prv_hist_push(lloc_localizer_fx_t *loc, uint64_t t_us, int64_t dtheta_bam)
@@ -423,12 +567,16 @@ static void prv_heading(lloc_localizer_fx_t *loc, const lloc_loc_fx_input_t *in,
     u->local_idx = LLOC_LOC_IDX_NONE;
     u->map_idx = LLOC_LOC_IDX_NONE;
     const lloc_bam32_t h = lloc_fx_angle_add(in->heading_bam32, lloc_fx_bam32_from_i64(carry));
-    if (lloc_ekf_fx_update_heading(&loc->ekf, h, var, &u->rec) == LLOC_OK) {
+    const bool ok = lloc_ekf_fx_update_heading(&loc->ekf, h, var, &u->rec) == LLOC_OK;
+    if (ok) {
         diag->flags |= LLOC_LOC_F_HEADING_USED;
         loc->cnt.headings_used++;
     } else {
         diag->flags |= LLOC_LOC_F_HEADING_REJECTED;
         loc->cnt.headings_rejected++;
+    }
+    if (loc->integ.state != LLOC_INTEG_LOST) {
+        lloc_integ_fx_heading(&loc->integ, &loc->cfg.integ, ok ? 1u : 0u);
     }
 }
 
@@ -507,6 +655,7 @@ static void prv_pose_pending(lloc_localizer_fx_t *loc, lloc_loc_fx_diag_t *diag)
     P[LLOC_IY][LLOC_IY] = loc->pending_var_xy_mm2;
     P[LLOC_ITH][LLOC_ITH] = loc->pending_var_theta_mrad2;
     if (lloc_ekf_fx_set_state(&loc->ekf, &loc->pending_pose, &P[0][0]) == LLOC_OK) {
+        lloc_integ_fx_new_pose(&loc->integ);
         diag->flags |= LLOC_LOC_F_POSE_SET;
         loc->cnt.poses_set++;
     }
@@ -577,6 +726,13 @@ lloc_status_t lloc_loc_fx_step(lloc_localizer_fx_t *loc, const lloc_loc_fx_input
     if (in->heading_valid != 0u && loc->cfg.loc.mode == LLOC_LOC_MODE_LRF_CAMERA) {
         prv_heading(loc, in, diag);
     }
+
+    const uint8_t was = loc->integ.state;
+    lloc_integ_fx_cycle(&loc->integ, &loc->cfg.integ, &loc->ekf.P[0][0]);
+    if (was != LLOC_INTEG_LOST && loc->integ.state == LLOC_INTEG_LOST) {
+        prv_become_lost(loc, 0u, false);  /* the monitor's verdict: P says so */
+    }
+    loc->cnt.degraded = loc->integ.degraded_count;
 
     loc->primed = true;
     loc->t_prev2_us = first ? in->t_us : loc->t_prev_us;

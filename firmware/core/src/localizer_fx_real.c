@@ -17,6 +17,8 @@ static uint32_t prv_bits(lloc_real_t v)
 }
 
 /* the odometry through the target's own path: binary32 fields -> lloc_odom_fx_cfg_from_f32 */
+static uint8_t prv_mode(void);
+
 static lloc_status_t prv_odom(const lloc_odom_cfg_t *in, lloc_odom_fx_cfg_t *out, const char **bad)
 {
     lloc_odom_cfg_f32_t f;
@@ -29,12 +31,40 @@ static lloc_status_t prv_odom(const lloc_odom_cfg_t *in, lloc_odom_fx_cfg_t *out
     f.right_sign = in->right_sign;
     f.max_wheel_speed_m_s = prv_bits(in->max_wheel_speed_m_s);
     f.wheel_ratio = prv_bits(in->wheel_ratio);
+    return lloc_odom_fx_cfg_from_f32(&f, prv_mode(), out, bad);
+}
+
+static uint8_t prv_mode(void)
+{
 #ifdef LLOC_CFG_REAL_DOUBLE
-    const uint8_t mode = LLOC_CFG_FX_EXACT;
+    return LLOC_CFG_FX_EXACT;
 #else
-    const uint8_t mode = LLOC_CFG_FX_AS_F32;
+    return LLOC_CFG_FX_AS_F32;
 #endif
-    return lloc_odom_fx_cfg_from_f32(&f, mode, out, bad);
+}
+
+/* the integrity monitor through the binary32 path too */
+static lloc_status_t prv_integ(const lloc_integ_cfg_t *in, lloc_integ_fx_cfg_t *out, const char **bad)
+{
+    lloc_integ_cfg_f32_t f;
+    (void)memset(&f, 0, sizeof f);
+    f.lost_after_ms = in->lost_after_ms;
+    f.degraded_after_ms = in->degraded_after_ms;
+    f.good_after_scans = in->good_after_scans;
+    f.min_wall_segments = in->min_wall_segments;
+    f.min_wall_length_m = prv_bits(in->min_wall_length_m);
+    f.min_explained_share = prv_bits(in->min_explained_share);
+    f.good_share = prv_bits(in->good_share);
+    f.free_space = in->free_space;
+    f.through_margin_m = prv_bits(in->through_margin_m);
+    f.agree_angle_rad = prv_bits(in->agree_angle_rad);
+    f.nis_mean_max = prv_bits(in->nis_mean_max);
+    f.nis_cap = prv_bits(in->nis_cap);
+    f.heading_reject_count = in->heading_reject_count;
+    f.max_sigma_xy_m = prv_bits(in->max_sigma_xy_m);
+    f.max_sigma_theta_rad = prv_bits(in->max_sigma_theta_rad);
+    f.lost_sigma_xy_m = prv_bits(in->lost_sigma_xy_m);
+    return lloc_integ_fx_cfg_from_f32(&f, prv_mode(), out, bad);
 }
 
 lloc_status_t lloc_loc_fx_cfg_from_real(const lloc_config_t *in, lloc_loc_fx_cfg_t *out, const char **bad_field)
@@ -63,6 +93,9 @@ lloc_status_t lloc_loc_fx_cfg_from_real(const lloc_config_t *in, lloc_loc_fx_cfg
     }
     if (st == LLOC_OK) {
         st = prv_odom(&in->odom, &out->odom, &bad);
+    }
+    if (st == LLOC_OK) {
+        st = prv_integ(&in->integ, &out->integ, &bad);
     }
     if (st == LLOC_OK) {
         lloc_fx_stats_t fx;

@@ -20,13 +20,19 @@
  *     second d minus the first (the float build scales both and their sum may differ by rounding);
  *   - no de-skew of a moving sensor yet (the fixed extractor has no lloc_lines_extract_moving): a
  *     configuration with lines.deskew = 1 is refused by lloc_loc_fx_cfg_validate;
- *   - no global localization (LLOC_CFG_RELOC: the F103 has none either), no map index and no map
- *     view (every line of the map is tried: the F103 keeps a room of 24 lines).
+ *   - no global localization (LLOC_CFG_RELOC: the F103 has none either): LOST stays LOST until a
+ *     pose comes from the host (lloc_loc_fx_set_pose); no map index and no map view (every line of
+ *     the map is tried: the F103 keeps a room of 24 lines).
+ * The integrity monitor (integrity_fx.h) takes the same evidence as in localizer.c: every line
+ * update's NIS, each wall-long segment explained (fused, or at a map wall running the same way) or
+ * contradicting (a map wall in front of it, or free space in a given map), the camera's verdicts,
+ * P at the end of the cycle; LOST sets P to lost_sigma_xy / pi and fuses no line.
  */
 #ifndef LINELOC_LOCALIZER_FX_H
 #define LINELOC_LOCALIZER_FX_H
 
 #include "lineloc/ekf_fx.h"
+#include "lineloc/integrity_fx.h"
 #include "lineloc/lines_fx.h"
 #include "lineloc/localizer.h"
 #include "lineloc/map_fx.h"
@@ -54,6 +60,7 @@ typedef struct {
     lloc_lines_fx_cfg_t lines;
     lloc_match_fx_cfg_t match;
     lloc_ekf_fx_cfg_t ekf;
+    lloc_integ_fx_cfg_t integ;
     lloc_q18_14_t track_mm_q14;    /**< the odometry's track (the EKF's turn Jacobian) */
 } lloc_loc_fx_cfg_t;
 
@@ -91,6 +98,11 @@ typedef struct {
     lloc_lines_stats_t lines;
     lloc_match_stats_t match;
     lloc_fx_stats_t fx;                               /**< saturations of this cycle (0 in normal operation) */
+    uint8_t integ_state;                              /**< LLOC_INTEG_* after the cycle */
+    uint8_t integ_reasons;                            /**< LLOC_INTEG_R_* */
+    uint32_t integ_bad_ms;
+    lloc_q2_30_t explained_share_q30;                 /**< of the last scan with walls (LLOC_INTEG_FX_SHARE_NONE) */
+    lloc_q40_24_t nis_mean_q24;
     lloc_loc_counters_t counters;                     /**< cumulative */
 } lloc_loc_fx_diag_t;
 
@@ -116,6 +128,7 @@ typedef struct {
     lloc_fx_pose_t pending_pose;
     lloc_q40_24_t pending_var_xy_mm2;
     lloc_q40_24_t pending_var_theta_mrad2;
+    lloc_integ_fx_t integ;                    /**< the integrity monitor */
     lloc_loc_counters_t cnt;
     uint32_t fx_overflow_total;               /**< saturations since init, all modules */
 } lloc_localizer_fx_t;
