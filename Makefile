@@ -194,7 +194,7 @@ bench-reloc: apt
 FIXED_DIR := $(BUILD)/fixed
 FX_M3_SRC := firmware/core/src/fixed.c firmware/core/src/lines_fx.c
 # the fixed map and matcher (fxmatch; docs/fixed-point-match.md)
-FX_M3_SRC += firmware/core/src/map_fx.c
+FX_M3_SRC += firmware/core/src/map_fx.c firmware/core/src/match_fx.c
 CORE_H := $(wildcard firmware/core/include/lineloc/*.h) tools/common/clf.h
 $(FIXED_DIR)/compare_lines_f64: tools/fixed/compare_lines.c tools/common/clf.c $(CORE_SRC) $(CORE_H)
 	@mkdir -p $(dir $@)

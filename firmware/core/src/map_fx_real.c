@@ -244,3 +244,59 @@ lloc_status_t lloc_fx_segment_from_real(const lloc_segment_t *in, lloc_fx_segmen
     out->threshold_mm_q14 = prv_mm_q14(in->threshold_m, st);
     return prv_status(st, before);
 }
+
+/* round(v) of a double known to fit */
+static int64_t prv_round_d(double v)
+{
+    return (int64_t)llround(v);
+}
+
+lloc_status_t lloc_match_fx_cfg_from_real(const lloc_match_cfg_t *in, lloc_match_fx_cfg_t *out)
+{
+    if (in == NULL || out == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    if (lloc_match_cfg_validate(in, NULL) != LLOC_OK) {
+        return LLOC_ERR_RANGE;
+    }
+    lloc_fx_stats_t st;
+    lloc_fx_stats_reset(&st);
+    const double bam_per_rad = 4294967296.0 / 6.283185307179586476925;
+    lloc_match_fx_cfg_t c;
+    c.overlap_t_mm_q14 = prv_mm_q14(in->overlap_t_m, &st);
+    c.t_rho_mm2_q28 = (uint64_t)prv_round_d((double)in->t_rho_m2 * 1.0e6 * 268435456.0);
+    c.t_psi_bam2 = (uint64_t)prv_round_d((double)in->t_psi_rad2 * bam_per_rad * bam_per_rad);
+    c.use_mahalanobis = in->use_mahalanobis;
+    c.chi2_q24 = prv_round_d((double)lloc_chi2_quantile(2u, in->mahal_prob) * 16777216.0);
+    c.ambiguity_ratio_q30 = (lloc_q2_30_t)prv_round_d((double)in->ambiguity_ratio * 1073741824.0);
+    c.overlap_sigmas_q16 = (uint32_t)prv_round_d((double)in->overlap_sigmas * 65536.0);
+    c.overlap_margin_mm_q14 = prv_mm_q14(in->overlap_margin_m, &st);
+    if (lloc_fx_stats_status(&st) != LLOC_OK || lloc_match_fx_cfg_validate(&c, NULL) != LLOC_OK) {
+        return LLOC_ERR_RANGE;
+    }
+    *out = c;
+    return LLOC_OK;
+}
+
+static lloc_real_t prv_m64(int64_t v_q14)
+{
+    return lloc_fx_q_to_real(v_q14, 14u) / PRV_MILLI;
+}
+
+void lloc_match_fx_pair_to_real(const lloc_match_fx_pair_t *in, lloc_match_pair_t *out)
+{
+    (void)memset(out, 0, sizeof *out);
+    out->local_idx = in->local_idx;
+    out->map_idx = in->map_idx;
+    out->o_ab_m = lloc_fx_q_to_real(in->o_ab_mm_q20, 20u) / PRV_MILLI;
+    out->o_cd_m = lloc_fx_q_to_real(in->o_cd_mm_q20, 20u) / PRV_MILLI;
+    out->d_psi_rad = lloc_fx_bam32_to_rad(in->d_psi_bam32);
+    out->d_rho_m = prv_m64(in->d_rho_mm_q14);
+    out->mahal2 = lloc_fx_q_to_real(in->mahal2_q32, 32u);
+    out->cost = lloc_fx_q_to_real(in->cost_q32, 32u);
+    lloc_fx_expected_to_real(&in->expected, &out->expected, NULL);
+    out->g1_robot.x_m = prv_m64(in->g1_robot.x_mm_q14);
+    out->g1_robot.y_m = prv_m64(in->g1_robot.y_mm_q14);
+    out->g2_robot.x_m = prv_m64(in->g2_robot.x_mm_q14);
+    out->g2_robot.y_m = prv_m64(in->g2_robot.y_mm_q14);
+}

@@ -14,6 +14,7 @@
 
 #include "lineloc/fixed_real.h"
 #include "lineloc/map_fx.h"
+#include "lineloc/match_fx.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -58,6 +59,17 @@ void lloc_fx_expected_to_real(const lloc_fx_expected_t *in, lloc_nline_t *line, 
 /** A robot-frame segment of the real build as a fixed one (the inverse of lloc_fx_segment_to_real;
  * for tests that feed the fixed matcher the float extractor's segments). */
 LLOC_MUST_CHECK lloc_status_t lloc_fx_segment_from_real(const lloc_segment_t *in, lloc_fx_segment_t *out, lloc_fx_stats_t *fx);
+
+/**
+ * The fixed matcher's configuration of a real one: lengths in Q18.14 mm, T_rho in Q28 mm^2, T_psi in
+ * BAM32^2, chi2 = lloc_chi2_quantile(2, mahal_prob) in Q24 (the gate probability is configuration:
+ * the quantile is computed here, on the host), the ratio in Q2.30, k in Q16.16. Scalings in double.
+ * @return LLOC_OK, LLOC_ERR_ARG (NULL), LLOC_ERR_RANGE (in or the result does not validate; out untouched).
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_match_fx_cfg_from_real(const lloc_match_cfg_t *in, lloc_match_fx_cfg_t *out);
+
+/** A fixed pair in the real build's units (m, rad; mahal2 and cost as numbers; -1: not computable). */
+void lloc_match_fx_pair_to_real(const lloc_match_fx_pair_t *in, lloc_match_pair_t *out);
 
 #ifdef __cplusplus
 }

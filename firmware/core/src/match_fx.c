@@ -1,0 +1,608 @@
+/* Local-to-global segment matching in fixed point (match_fx.h): match.c function for function,
+ * the decisions taken on integers. Formats, bounds and what is exact: docs/fixed-point-match.md. */
+#include "lineloc/match_fx.h"
+
+#include <string.h>
+
+#define PRV_MM(mm) ((int32_t)(mm) * LLOC_Q14_ONE)   /* integer millimetres in Q18.14 */
+#define PRV_MM2_Q28(mm2) ((uint64_t)(mm2) << 28)     /* integer mm^2 in Q28 */
+/* mrad in Q24 per BAM32 unit, in Q32: 2 pi 1000 2^24 / 2^32 = 24.5437 (nu_psi of the Mahalanobis form) */
+#define PRV_MRAD_Q24_PER_BAM_Q32 ((int64_t)105414357067)
+/* (pi/2)^2 - eps = 2.4674 rad^2 in BAM32^2: round(2.4674 (2^32 / 2 pi)^2) (match.c's bound) */
+#define PRV_T_PSI_MAX_BAM2 ((uint64_t)1152920990491958784u)
+#define PRV_LOCAL_MAX_Q14 ((int64_t)65536 * LLOC_Q14_ONE)  /* the scan type's reach, 65536 mm */
+#define PRV_P_MAX ((int64_t)1 << 62)                      /* |P_ij| bound (the S sums fit) */
+
+void lloc_match_fx_cfg_default(lloc_match_fx_cfg_t *cfg)
+{
+    /* lloc_match_cfg_default in fixed units (values and reasons in match.c) */
+    cfg->overlap_t_mm_q14 = PRV_MM(2500);
+    cfg->t_rho_mm2_q28 = PRV_MM2_Q28(90000);                   /* (0.30 m)^2 */
+    cfg->t_psi_bam2 = (uint64_t)32007411789210984u;            /* 0.0685 rad^2 = (15 deg)^2 */
+    cfg->use_mahalanobis = 0u;
+    cfg->chi2_q24 = 231785805;                                 /* chi2_2(0.999) = 13.8155 */
+    cfg->ambiguity_ratio_q30 = LLOC_Q30_ONE / 2;
+    cfg->overlap_sigmas_q16 = 3u * (uint32_t)LLOC_Q16_ONE;
+    cfg->overlap_margin_mm_q14 = PRV_MM(150);
+}
+
+lloc_status_t lloc_match_fx_cfg_validate(const lloc_match_fx_cfg_t *cfg, const char **bad_field)
+{
+    const char *bad = NULL;
+    if (cfg == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    if (cfg->overlap_t_mm_q14 <= 0 || cfg->overlap_t_mm_q14 > PRV_MM(20000)) {
+        bad = "match.overlap_t_m";
+    } else if (cfg->overlap_sigmas_q16 > 10u * (uint32_t)LLOC_Q16_ONE) {
+        bad = "match.overlap_sigmas";
+    } else if (cfg->overlap_margin_mm_q14 <= 0 || cfg->overlap_margin_mm_q14 > PRV_MM(20000)) {
+        bad = "match.overlap_margin_m";
+    } else if (cfg->t_rho_mm2_q28 == 0u || cfg->t_rho_mm2_q28 > PRV_MM2_Q28(100000000)) {
+        bad = "match.t_rho_m2";
+    } else if (cfg->t_psi_bam2 == 0u || cfg->t_psi_bam2 > PRV_T_PSI_MAX_BAM2) {
+        bad = "match.t_psi_rad2";
+    } else if (cfg->use_mahalanobis > 1u) {
+        bad = "match.use_mahalanobis";
+    } else if (cfg->chi2_q24 <= 0 || cfg->chi2_q24 > 64 * LLOC_Q24_ONE) {
+        bad = "match.mahal_prob";
+    } else if (cfg->ambiguity_ratio_q30 <= 0 || cfg->ambiguity_ratio_q30 > LLOC_Q30_ONE) {
+        bad = "match.ambiguity_ratio";
+    }
+    if (bad_field != NULL) {
+        *bad_field = bad;
+    }
+    return bad == NULL ? LLOC_OK : LLOC_ERR_RANGE;
+}
+
+/* ---- 192-bit integers: the Mahalanobis gate's products need up to 191 bits ---------------- */
+
+typedef struct {
+    uint64_t w[3];  /* two's complement, w[0] least significant */
+} prv_i192_t;
+
+static void prv_i192_neg(prv_i192_t *r)
+{
+    uint64_t carry = 1u;
+    for (int i = 0; i < 3; ++i) {
+        const uint64_t v = ~r->w[i] + carry;
+        carry = (carry != 0u && v == 0u) ? 1u : 0u;
+        r->w[i] = v;
+    }
+}
+
+/* r = a * b, exact (|a| < 2^127, |b| < 2^63) */
+static void prv_i192_mul(prv_i192_t *r, lloc_fx_i128_t a, int64_t b)
+{
+    const lloc_fx_i128_t ua = lloc_fx_i128_abs(a);
+    const uint64_t ub = b < 0 ? (uint64_t)0u - (uint64_t)b : (uint64_t)b;
+    const lloc_fx_i128_t lo = lloc_fx_u128_mul_u64(ua.lo, ub);
+    const lloc_fx_i128_t hi = lloc_fx_u128_mul_u64(ua.hi, ub);
+    r->w[0] = lo.lo;
+    r->w[1] = lo.hi + hi.lo;
+    r->w[2] = hi.hi + (r->w[1] < lo.hi ? 1u : 0u);
+    if (lloc_fx_i128_is_neg(a) != (b < 0)) {
+        prv_i192_neg(r);
+    }
+}
+
+/* r += s * a (s = +1 or -1), modulo 2^192 (the callers' sums stay below 2^191) */
+static void prv_i192_acc(prv_i192_t *r, const prv_i192_t *a, int s)
+{
+    prv_i192_t t = *a;
+    if (s < 0) {
+        prv_i192_neg(&t);
+    }
+    uint64_t carry = 0u;
+    for (int i = 0; i < 3; ++i) {
+        const uint64_t v = r->w[i] + t.w[i];
+        const uint64_t c1 = v < r->w[i] ? 1u : 0u;
+        r->w[i] = v + carry;
+        carry = c1 | ((r->w[i] < v) ? 1u : 0u);
+    }
+}
+
+/* -1, 0, 1 as a < b, a == b, a > b (signed) */
+static int prv_i192_cmp(const prv_i192_t *a, const prv_i192_t *b)
+{
+    const uint64_t sign = (uint64_t)1u << 63;
+    for (int i = 2; i >= 0; --i) {
+        const uint64_t x = i == 2 ? a->w[i] ^ sign : a->w[i];
+        const uint64_t y = i == 2 ? b->w[i] ^ sign : b->w[i];
+        if (x != y) {
+            return x < y ? -1 : 1;
+        }
+    }
+    return 0;
+}
+
+/* a non-negative a / 2^frac as a mantissa number: shifted right until it fits 126 bits (the
+ * mantissa keeps 61 of them anyway) */
+static void prv_i192_to_xf(lloc_fx_xf_t *r, const prv_i192_t *a, int32_t frac)
+{
+    const unsigned bits = a->w[2] != 0u ? 128u + lloc_fx_u64_bitlen(a->w[2]) : 64u + lloc_fx_u64_bitlen(a->w[1]);
+    const unsigned s = bits > 126u ? bits - 126u : 0u;  /* <= 65: a < 2^191 */
+    lloc_fx_i128_t v;
+    if (s == 0u) {
+        v = lloc_fx_i128_make(a->w[1], a->w[0]);
+    } else if (s < 64u) {
+        v = lloc_fx_i128_make((a->w[1] >> s) | (a->w[2] << (64u - s)), (a->w[0] >> s) | (a->w[1] << (64u - s)));
+    } else if (s == 64u) {
+        v = lloc_fx_i128_make(a->w[2], a->w[1]);
+    } else {
+        v = lloc_fx_i128_make(a->w[2] >> (s - 64u), (a->w[1] >> (s - 64u)) | (a->w[2] << (128u - s)));
+    }
+    lloc_fx_xf_from_i128(r, v, frac - (int32_t)s);
+}
+
+/* ---- geometry ------------------------------------------------------------------------------ */
+
+/* eq. 21, corrected: world -> robot is R(theta)^T (p - t); Q14 x Q30 products exact in 64 bits
+ * (|p - t| < 2^32, |c| + |s| <= sqrt(2) 2^30: each sum < 2^62.5), one rounding to Q14 */
+static void prv_to_robot(lloc_q2_30_t c, lloc_q2_30_t s, const lloc_fx_pose_t *pose, const lloc_fx_point_t *pw,
+                         lloc_fx_point64_t *pr)
+{
+    const int64_t dx = (int64_t)pw->x_mm_q14 - (int64_t)pose->x_mm_q14;
+    const int64_t dy = (int64_t)pw->y_mm_q14 - (int64_t)pose->y_mm_q14;
+    pr->x_mm_q14 = lloc_fx_rshr64(c * dx + s * dy, 30u);
+    pr->y_mm_q14 = lloc_fx_rshr64(c * dy - s * dx, 30u);
+}
+
+void lloc_match_fx_transform_point(const lloc_fx_pose_t *pose, const lloc_fx_point_t *p_world,
+                                   lloc_fx_point64_t *p_robot)
+{
+    lloc_q2_30_t s;
+    lloc_q2_30_t c;
+    lloc_fx_sincos(pose->theta_bam32, &s, &c);
+    prv_to_robot(c, s, pose, p_world, p_robot);
+}
+
+/* |(dx, dy)| in Q20 mm for differences in Q14 (|d| < 2^35): floor of the exact root of the exact
+ * square (< 2^71, times 2^12) */
+static int64_t prv_norm_q20(int64_t dx, int64_t dy)
+{
+    const lloc_fx_i128_t sq = lloc_fx_i128_add(lloc_fx_i128_mul_i64(dx, dx), lloc_fx_i128_mul_i64(dy, dy));
+    return (int64_t)lloc_fx_isqrt128(lloc_fx_u128_shl(sq, 12u));
+}
+
+static int64_t prv_dist_q20(const lloc_fx_point_t *a, const lloc_fx_point64_t *b)
+{
+    return prv_norm_q20((int64_t)a->x_mm_q14 - b->x_mm_q14, (int64_t)a->y_mm_q14 - b->y_mm_q14);
+}
+
+/* The paper's overlap rate of a local end point p against g1-g2 of length len (Q20 mm) */
+static int64_t prv_overlap_q20(const lloc_fx_point_t *p, const lloc_fx_point64_t *g1, const lloc_fx_point64_t *g2,
+                               int64_t len_q20)
+{
+    const int64_t o = prv_dist_q20(p, g1) + prv_dist_q20(p, g2) - len_q20;
+    return o < 0 ? -o : o;
+}
+
+/* (p - g1) . (g2 - g1) / len in Q20 mm: the exact dot product (Q28, < 2^71), one rounded division */
+static int64_t prv_along_q20(const lloc_fx_point_t *p, const lloc_fx_point64_t *g1, const lloc_fx_point64_t *g2,
+                             int64_t len_q20, lloc_fx_stats_t *fx)
+{
+    const int64_t ux = g2->x_mm_q14 - g1->x_mm_q14;
+    const int64_t uy = g2->y_mm_q14 - g1->y_mm_q14;
+    const lloc_fx_i128_t dot = lloc_fx_i128_add(lloc_fx_i128_mul_i64(ux, (int64_t)p->x_mm_q14 - g1->x_mm_q14),
+                                                lloc_fx_i128_mul_i64(uy, (int64_t)p->y_mm_q14 - g1->y_mm_q14));
+    const lloc_fx_i128_t q = lloc_fx_i128_div_round(lloc_fx_i128_shl(dot, 12u, fx), lloc_fx_i128_from_i64(len_q20), fx);
+    return lloc_fx_i128_to_i64(q, fx);
+}
+
+/* The extent-overlap test of match.c (prv_extent_overlaps): the local segment must overlap the
+ * map segment's extent widened by margin + k (sig_xy + r sig_th), r = the farther end point's
+ * range; sig_xy < 0: not tested. Lengths in Q20 mm, sig_th in Q20 mrad, k in Q16.16. */
+static bool prv_extent_overlaps(const lloc_match_fx_cfg_t *cfg, const lloc_fx_segment_t *L,
+                                const lloc_fx_point64_t *g1, const lloc_fx_point64_t *g2, int64_t len_q20,
+                                int64_t sig_xy_q20, int64_t sig_th_q20, lloc_fx_stats_t *fx)
+{
+    if (sig_xy_q20 < 0 || len_q20 <= 0) {
+        return true;
+    }
+    const int64_t t1 = prv_along_q20(&L->p1, g1, g2, len_q20, fx);
+    const int64_t t2 = prv_along_q20(&L->p2, g1, g2, len_q20, fx);
+    const int64_t x1 = L->p1.x_mm_q14, y1 = L->p1.y_mm_q14, x2 = L->p2.x_mm_q14, y2 = L->p2.y_mm_q14;
+    const int64_t r1 = x1 * x1 + y1 * y1;  /* < 2^61: local points within +-2^30 */
+    const int64_t r2 = x2 * x2 + y2 * y2;
+    const int64_t r_q20 = (int64_t)lloc_fx_isqrt128(lloc_fx_u128_shl(lloc_fx_i128_from_i64(r1 > r2 ? r1 : r2), 12u));
+    /* r sig_th: mm x mrad / 1000 = mm */
+    const int64_t r_th = lloc_fx_mul64(r_q20, sig_th_q20, 20u, fx) / 1000;
+    const int64_t k_sig = lloc_fx_mul64((int64_t)cfg->overlap_sigmas_q16, lloc_fx_add64(sig_xy_q20, r_th, fx), 16u, fx);
+    const int64_t tol = lloc_fx_add64((int64_t)cfg->overlap_margin_mm_q14 * 64, k_sig, fx);
+    const int64_t lo = t1 < t2 ? t1 : t2;
+    const int64_t hi = t1 < t2 ? t2 : t1;
+    return hi >= -tol && lo <= lloc_fx_add64(len_q20, tol, fx);
+}
+
+/* An angle difference folded to [-pi/2, pi/2] (match.c prv_fold_half_pi), BAM32 in int64 */
+static int64_t prv_fold_half_pi(lloc_bam32_t d)
+{
+    int64_t v = d;
+    if (v > (int64_t)LLOC_BAM32_QUARTER) {
+        v -= (int64_t)2 * LLOC_BAM32_QUARTER;
+    } else if (v < -(int64_t)LLOC_BAM32_QUARTER) {
+        v += (int64_t)2 * LLOC_BAM32_QUARTER;
+    }
+    return v;
+}
+
+/* ---- covariances and the Mahalanobis gate ------------------------------------------------- */
+
+/* The local segment's (psi, rho) covariance in Q40.24 (mrad^2, mrad mm, mm^2): rad^2 Q50 x 1e6 /
+ * 2^26 = x 15625 / 2^20, rad mm Q40 x 1000 / 2^16 = x 125 / 2^13, mm^2 Q28 / 2^4. ab with the
+ * sign of the consistent normal. */
+static void prv_local_cov(const lloc_fx_segment_t *L, bool flip, lloc_fx_cov2_t *c, lloc_fx_stats_t *fx)
+{
+    c->aa = lloc_fx_mul64(L->cov_psi2_q50, 15625, 20u, fx);
+    c->ab = lloc_fx_mul64(L->cov_psi_rho_q40, flip ? -125 : 125, 13u, fx);
+    c->bb = lloc_fx_rshr64(L->cov_rho2_q28, 4u);
+}
+
+/* S += H P H^T: each entry one sum of nine exact products H_aj H_bk P_jk (Q30 Q30 Q24 = Q84,
+ * |.| < 2^123 each, the sum < 2^127), rounded once to Q24 */
+static void prv_add_hph(const lloc_fx_expected_t *e, const lloc_q40_24_t *P, lloc_fx_cov2_t *S, lloc_fx_stats_t *fx)
+{
+    static const uint8_t rows[3][2] = {{0u, 0u}, {0u, 1u}, {1u, 1u}};
+    int64_t add[3];
+    for (int n = 0; n < 3; ++n) {
+        lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
+        for (int j = 0; j < 3; ++j) {
+            for (int k = 0; k < 3; ++k) {
+                const int64_t hh = (int64_t)e->H_q30[rows[n][0]][j] * (int64_t)e->H_q30[rows[n][1]][k];
+                acc = lloc_fx_i128_add(acc, lloc_fx_i128_mul_i64(hh, P[3 * j + k]));
+            }
+        }
+        add[n] = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(acc, 60u), fx);
+    }
+    S->aa = lloc_fx_add64(S->aa, add[0], fx);
+    S->ab = lloc_fx_add64(S->ab, add[1], fx);
+    S->bb = lloc_fx_add64(S->bb, add[2], fx);
+}
+
+/* The chi-square gate nu^T S^-1 nu < chi2 as nu^T adj(S) nu < chi2 det(S), exact (192 bits), and
+ * nu^T S^-1 nu in Q32.32 for the record and the cost. nu in Q24 (mrad, mm). false: S is not
+ * positive definite (aa <= 0 or det <= 0, exact), *m2 = -1.0. */
+static bool prv_mahal2(const lloc_fx_cov2_t *S, int64_t nu_psi, int64_t nu_rho, lloc_q40_24_t chi2_q24,
+                       bool *pass, int64_t *m2_q32, lloc_fx_stats_t *fx)
+{
+    *pass = false;
+    *m2_q32 = -LLOC_MATCH_FX_COST_ONE;
+    const lloc_fx_i128_t det = lloc_fx_i128_sub(lloc_fx_i128_mul_i64(S->aa, S->bb), lloc_fx_i128_mul_i64(S->ab, S->ab));
+    if (S->aa <= 0 || lloc_fx_i128_is_neg(det) || lloc_fx_i128_is_zero(det)) {
+        return false;
+    }
+    prv_i192_t num;
+    prv_i192_t t;
+    prv_i192_mul(&num, lloc_fx_i128_mul_i64(nu_psi, nu_psi), S->bb);
+    prv_i192_mul(&t, lloc_fx_i128_mul_i64(nu_psi, nu_rho), S->ab);
+    prv_i192_acc(&num, &t, -1);
+    prv_i192_acc(&num, &t, -1);
+    prv_i192_mul(&t, lloc_fx_i128_mul_i64(nu_rho, nu_rho), S->aa);
+    prv_i192_acc(&num, &t, 1);  /* Q72, >= 0 (S is positive definite) */
+    prv_i192_mul(&t, det, chi2_q24);  /* Q48 x Q24 = Q72 */
+    *pass = prv_i192_cmp(&num, &t) < 0;
+    lloc_fx_xf_t xn;
+    lloc_fx_xf_t xd;
+    prv_i192_to_xf(&xn, &num, 72);
+    lloc_fx_xf_from_i128(&xd, det, 48);
+    lloc_fx_xf_div(&xn, &xn, &xd, fx);
+    *m2_q32 = lloc_fx_xf_to_q(&xn, 32, fx);
+    return true;
+}
+
+/* v^2 for |v| < 2^32, as uint64 */
+static uint64_t prv_sq_u64(int64_t v)
+{
+    const uint64_t u = v < 0 ? (uint64_t)0u - (uint64_t)v : (uint64_t)v;
+    return u * u;
+}
+
+/* d^2 / T in Q32.32, floor (d^2 < T after the gates, so < 1.0) */
+static int64_t prv_ratio_q32(uint64_t d2, uint64_t t)
+{
+    const lloc_fx_i128_t q = lloc_fx_u128_div(lloc_fx_u128_shl(lloc_fx_i128_from_u64(d2), 32u), lloc_fx_i128_from_u64(t), NULL);
+    return q.hi != 0u || (q.lo >> 63) != 0u ? LLOC_FX_I64_MAX : (int64_t)q.lo;
+}
+
+/* ---- one (local, map) trial ----------------------------------------------------------------- */
+
+/* What every trial of one run shares */
+typedef struct {
+    const lloc_match_fx_cfg_t *cfg;
+    const lloc_fx_pose_t *pose;
+    const lloc_q40_24_t *P;     /* NULL: no H P H^T */
+    lloc_q2_30_t c;             /* cos, sin of theta */
+    lloc_q2_30_t s;
+    int64_t sig_xy_q20;         /* the extent test's position sigma (< 0: test off), mm Q20 */
+    int64_t sig_th_q20;         /* heading sigma, mrad Q20 */
+    lloc_fx_stats_t *fx;
+} prv_ctx_t;
+
+/* The expected line and the local one in the normal nearest it (lloc_ekf_update_line's rule);
+ * false when the map line is beyond Q18.14 from the robot (rho saturated at 131 m: the local line
+ * is within 65.5 m, so T_rho <= 10 m fails whatever the exact value) */
+static bool prv_expect(const prv_ctx_t *cx, const lloc_fx_segment_t *L, const lloc_fx_mapline_t *G,
+                       lloc_match_fx_pair_t *pr, bool *flip)
+{
+    lloc_fx_stats_t lfx;
+    lloc_fx_stats_reset(&lfx);
+    const lloc_status_t es = lloc_map_fx_line_robot_st(cx->pose, G, &pr->expected, &lfx);
+    if (pr->expected.rho_mm_q14 == INT32_MAX) {
+        return false;
+    }
+    if (es != LLOC_OK) {
+        cx->fx->n_overflow += lfx.n_overflow;  /* the carried covariance: an abnormal map line */
+    }
+    const lloc_bam32_t d = lloc_fx_angle_sub(L->psi_bam32, pr->expected.psi_bam32);
+    *flip = d > LLOC_BAM32_QUARTER || d < -LLOC_BAM32_QUARTER;  /* |wrap(d)| > pi/2 */
+    const lloc_bam32_t zpsi = *flip ? lloc_fx_angle_add(L->psi_bam32, LLOC_BAM32_MIN) : L->psi_bam32;
+    const int64_t zrho = *flip ? -(int64_t)L->rho_mm_q14 : (int64_t)L->rho_mm_q14;
+    pr->d_psi_bam32 = lloc_fx_angle_sub(zpsi, pr->expected.psi_bam32);
+    pr->d_rho_mm_q14 = zrho - (int64_t)pr->expected.rho_mm_q14;
+    return true;
+}
+
+/* S, the Mahalanobis form and the cost; false when the gate (if on) rejects */
+static bool prv_gate_cost(const prv_ctx_t *cx, const lloc_fx_segment_t *L, bool flip, lloc_match_fx_pair_t *pr)
+{
+    const uint32_t sat_before = cx->fx->n_overflow;
+    lloc_fx_cov2_t S;
+    prv_local_cov(L, flip, &S, cx->fx);
+    S.aa = lloc_fx_add64(S.aa, pr->expected.cov.aa, cx->fx);
+    S.ab = lloc_fx_add64(S.ab, pr->expected.cov.ab, cx->fx);
+    S.bb = lloc_fx_add64(S.bb, pr->expected.cov.bb, cx->fx);
+    if (cx->P != NULL) {
+        prv_add_hph(&pr->expected, cx->P, &S, cx->fx);
+    }
+    /* nu in Q24: psi BAM32 -> mrad, rho Q14 -> Q24 (|d rho| < 10 m after the T_rho gate) */
+    const int64_t nu_psi = lloc_fx_mul64(pr->d_psi_bam32, PRV_MRAD_Q24_PER_BAM_Q32, 32u, cx->fx);
+    const int64_t nu_rho = pr->d_rho_mm_q14 * 1024;
+    bool pass = false;
+    const bool s_ok = prv_mahal2(&S, nu_psi, nu_rho, cx->cfg->chi2_q24, &pass, &pr->mahal2_q32, cx->fx) &&
+                      cx->fx->n_overflow == sat_before;  /* a saturated S decides nothing */
+    if (cx->cfg->use_mahalanobis != 0u) {
+        if (!s_ok || !pass) {
+            return false;
+        }
+        pr->cost_q32 = pr->mahal2_q32;
+    } else {
+        const uint64_t drho2 = prv_sq_u64(pr->d_rho_mm_q14);
+        const int64_t dpsi = pr->d_psi_bam32;
+        pr->cost_q32 = prv_ratio_q32(drho2, cx->cfg->t_rho_mm2_q28) +
+                       prv_ratio_q32((uint64_t)(dpsi * dpsi), cx->cfg->t_psi_bam2);
+    }
+    return true;
+}
+
+/* All tests of one trial in match.c's order (cheap first); fills *pr, true when every gate passes */
+static bool prv_trial(const prv_ctx_t *cx, const lloc_fx_segment_t *L, const lloc_fx_mapline_t *G,
+                      lloc_match_fx_pair_t *pr, lloc_match_stats_t *st)
+{
+    /* T_psi on the angle between the lines: wrap(psi_L - (alpha_G - theta)) folded, squared exactly */
+    const int64_t fold = prv_fold_half_pi(lloc_fx_angle_sub(L->psi_bam32,
+                                                            lloc_fx_angle_sub(G->alpha_bam32, cx->pose->theta_bam32)));
+    if ((uint64_t)(fold * fold) >= cx->cfg->t_psi_bam2) {
+        st->fail_psi++;
+        return false;
+    }
+    bool flip = false;
+    if (!prv_expect(cx, L, G, pr, &flip) ||
+        prv_sq_u64(pr->d_rho_mm_q14) >= cx->cfg->t_rho_mm2_q28) {
+        st->fail_rho++;  /* |d rho| < 2^32 units: the square fits uint64 */
+        return false;
+    }
+    prv_to_robot(cx->c, cx->s, cx->pose, &G->p1, &pr->g1_robot);
+    prv_to_robot(cx->c, cx->s, cx->pose, &G->p2, &pr->g2_robot);
+    const int64_t len = prv_norm_q20(pr->g2_robot.x_mm_q14 - pr->g1_robot.x_mm_q14,
+                                     pr->g2_robot.y_mm_q14 - pr->g1_robot.y_mm_q14);
+    pr->o_ab_mm_q20 = prv_overlap_q20(&L->p1, &pr->g1_robot, &pr->g2_robot, len);
+    pr->o_cd_mm_q20 = prv_overlap_q20(&L->p2, &pr->g1_robot, &pr->g2_robot, len);
+    const int64_t t_q20 = (int64_t)cx->cfg->overlap_t_mm_q14 * 64;
+    if (!(pr->o_ab_mm_q20 < t_q20 && pr->o_cd_mm_q20 < t_q20) ||
+        !prv_extent_overlaps(cx->cfg, L, &pr->g1_robot, &pr->g2_robot, len, cx->sig_xy_q20, cx->sig_th_q20, cx->fx)) {
+        st->fail_overlap++;
+        return false;
+    }
+    if (!prv_gate_cost(cx, L, flip, pr)) {
+        st->fail_mahal++;
+        return false;
+    }
+    return true;
+}
+
+/* ---- the run -------------------------------------------------------------------------------- */
+
+/* A local segment within the ranges the fixed extractor can deliver (lloc_segment_finite's twin) */
+static bool prv_local_valid(const lloc_fx_segment_t *L)
+{
+    const int64_t v[4] = {L->p1.x_mm_q14, L->p1.y_mm_q14, L->p2.x_mm_q14, L->p2.y_mm_q14};
+    for (int i = 0; i < 4; ++i) {
+        if (v[i] > PRV_LOCAL_MAX_Q14 || v[i] < -PRV_LOCAL_MAX_Q14) {
+            return false;
+        }
+    }
+    return L->rho_mm_q14 >= 0 && (int64_t)L->rho_mm_q14 <= PRV_LOCAL_MAX_Q14 && L->cov_psi2_q50 >= 0 &&
+           L->cov_rho2_q28 >= 0;
+}
+
+/* The pose and P inside their formats: a saturated coordinate has left the fixed world; P's
+ * entries within 2^62 (sigma 1e5 km: abnormal beyond) and its diagonal >= 0 */
+static bool prv_pose_ok(const lloc_fx_pose_t *pose, const lloc_q40_24_t *P)
+{
+    if (pose->x_mm_q14 == INT32_MAX || pose->x_mm_q14 == INT32_MIN || pose->y_mm_q14 == INT32_MAX ||
+        pose->y_mm_q14 == INT32_MIN) {
+        return false;
+    }
+    for (int i = 0; P != NULL && i < 9; ++i) {
+        if (P[i] > PRV_P_MAX || P[i] < -PRV_P_MAX || ((i % 4) == 0 && P[i] < 0)) {
+            return false;
+        }
+    }
+    return true;
+}
+
+/* The extent test's sigmas (match.c): position = sqrt of the xy block's largest eigenvalue
+ * (tr + sqrt((Pxx - Pyy)^2 + (Pxy + Pyx)^2)) / 2, exact sums in 128 bits; heading = sqrt(Ptt) */
+static void prv_pose_sigmas(const lloc_q40_24_t *P, int64_t *sig_xy_q20, int64_t *sig_th_q20)
+{
+    const int64_t d = P[0] - P[4];         /* |.| <= 2^62 */
+    const int64_t b = P[1] + P[3];         /* |.| <= 2^63 - 2 */
+    const lloc_fx_i128_t disc = lloc_fx_i128_add(lloc_fx_i128_mul_i64(d, d), lloc_fx_i128_mul_i64(b, b));
+    const lloc_fx_i128_t tr = lloc_fx_i128_add(lloc_fx_i128_from_i64(P[0]), lloc_fx_i128_from_i64(P[4]));
+    const lloc_fx_i128_t twice = lloc_fx_i128_add(tr, lloc_fx_i128_from_u64(lloc_fx_isqrt128(disc)));
+    /* sqrt(lmax) in Q20 = sqrt(2 lmax 2^15) (lmax Q24 x 2^16 = Q40) */
+    *sig_xy_q20 = (int64_t)lloc_fx_isqrt128(lloc_fx_u128_shl(twice, 15u));
+    *sig_th_q20 = (int64_t)lloc_fx_isqrt128(lloc_fx_u128_shl(lloc_fx_i128_from_i64(P[8]), 16u));
+}
+
+/* best >= ratio * second, exactly on the Q32 costs (Q62 products in 128 bits) */
+static bool prv_ambiguous(int64_t best, int64_t second, lloc_q2_30_t ratio_q30)
+{
+    const lloc_fx_i128_t lhs = lloc_fx_i128_mul_i64(best, LLOC_Q30_ONE);
+    const lloc_fx_i128_t rhs = lloc_fx_i128_mul_i64(second, ratio_q30);
+    return lloc_fx_i128_cmp(lhs, rhs) >= 0;
+}
+
+/* Offer one local segment's best pair: one-to-one, the map segment keeps the cheaper proposal */
+static lloc_status_t prv_offer(const lloc_match_fx_pair_t *best, lloc_match_fx_pair_t *pairs, size_t cap,
+                               size_t *np, lloc_match_stats_t *st)
+{
+    size_t k = 0;
+    while (k < *np && pairs[k].map_idx != best->map_idx) {
+        ++k;
+    }
+    if (k < *np) {
+        st->lost_one_to_one++;
+        if (best->cost_q32 < pairs[k].cost_q32) {
+            pairs[k] = *best;
+        }
+    } else if (*np < cap) {
+        pairs[*np] = *best;
+        (*np)++;
+    } else {
+        st->dropped_full++;
+        return LLOC_ERR_FULL;
+    }
+    return LLOC_OK;
+}
+
+/* sorted by local index (a replacement may have disturbed the order); n is small */
+static void prv_sort(lloc_match_fx_pair_t *pairs, size_t np)
+{
+    for (size_t a = 1; a < np; ++a) {
+        const lloc_match_fx_pair_t t = pairs[a];
+        size_t b = a;
+        while (b > 0u && pairs[b - 1u].local_idx > t.local_idx) {
+            pairs[b] = pairs[b - 1u];
+            --b;
+        }
+        pairs[b] = t;
+    }
+}
+
+/* One local segment against every line in view: its best pair (false: none or ambiguous) */
+static bool prv_best_for(const prv_ctx_t *cx, const lloc_fx_map_t *map, const lloc_map_fx_view_t *view,
+                         const lloc_fx_segment_t *L, uint16_t li, lloc_match_fx_pair_t *best, lloc_match_stats_t *st)
+{
+    const lloc_fx_mapline_t *lines = lloc_map_fx_lines(map);
+    const uint16_t n_visit = view != NULL ? view->n : map->n;
+    lloc_match_fx_pair_t trial;
+    bool have_best = false;
+    bool have_second = false;
+    int64_t second = 0;
+    for (uint16_t k = 0; k < n_visit; ++k) {
+        const uint16_t j = (view != NULL && view->id != NULL) ? view->id[k] : k;
+        if (!prv_trial(cx, L, &lines[j], &trial, st)) {
+            continue;
+        }
+        trial.local_idx = li;
+        trial.map_idx = j;
+        if (!have_best || trial.cost_q32 < best->cost_q32) {
+            if (have_best) {
+                second = best->cost_q32;
+                have_second = true;
+            }
+            *best = trial;
+            have_best = true;
+        } else if (!have_second || trial.cost_q32 < second) {
+            second = trial.cost_q32;
+            have_second = true;
+        }
+    }
+    if (!have_best) {
+        st->no_candidate++;
+        return false;
+    }
+    if (have_second && cx->cfg->ambiguity_ratio_q30 < LLOC_Q30_ONE &&
+        prv_ambiguous(best->cost_q32, second, cx->cfg->ambiguity_ratio_q30)) {
+        st->ambiguous++;
+        return false;
+    }
+    return true;
+}
+
+/* The arguments of lloc_match_fx_run: LLOC_OK, LLOC_ERR_ARG or LLOC_ERR_RANGE */
+static lloc_status_t prv_args_ok(const lloc_match_fx_cfg_t *cfg, const lloc_fx_map_t *map,
+                                 const lloc_map_fx_view_t *view, const lloc_fx_pose_t *pose,
+                                 const lloc_q40_24_t *P3x3, const lloc_fx_segment_t *local, size_t n_local,
+                                 const lloc_match_fx_pair_t *pairs, size_t cap, const size_t *n_pairs)
+{
+    if (cfg == NULL || map == NULL || pose == NULL || n_pairs == NULL || (local == NULL && n_local > 0u) ||
+        (pairs == NULL && cap > 0u) || n_local > UINT16_MAX) {
+        return LLOC_ERR_ARG;
+    }
+    for (uint16_t k = 0; view != NULL && k < view->n; ++k) {
+        const uint16_t id = view->id != NULL ? view->id[k] : k;
+        if (id >= map->n) {
+            return LLOC_ERR_ARG;  /* a view of another map */
+        }
+    }
+    return prv_pose_ok(pose, P3x3) ? LLOC_OK : LLOC_ERR_RANGE;
+}
+
+lloc_status_t lloc_match_fx_run(const lloc_match_fx_cfg_t *cfg, const lloc_fx_map_t *map,
+                                const lloc_map_fx_view_t *view, const lloc_fx_pose_t *pose,
+                                const lloc_q40_24_t *P3x3, const lloc_fx_segment_t *local, size_t n_local,
+                                lloc_match_fx_pair_t *pairs, size_t cap, size_t *n_pairs,
+                                lloc_match_stats_t *stats, lloc_fx_stats_t *fx)
+{
+    lloc_match_stats_t scratch;
+    lloc_match_stats_t *st = stats != NULL ? stats : &scratch;
+    (void)memset(st, 0, sizeof *st);
+    if (n_pairs != NULL) {
+        *n_pairs = 0;
+    }
+    const lloc_status_t arg = prv_args_ok(cfg, map, view, pose, P3x3, local, n_local, pairs, cap, n_pairs);
+    if (arg != LLOC_OK) {
+        return arg;
+    }
+    lloc_fx_stats_t lfx;
+    lloc_fx_stats_reset(&lfx);
+    prv_ctx_t cx = {cfg, pose, P3x3, 0, 0, -1, 0, &lfx};
+    lloc_fx_sincos(pose->theta_bam32, &cx.s, &cx.c);
+    if (P3x3 != NULL && cfg->overlap_sigmas_q16 > 0u && map->anchor_on == 0u) {
+        prv_pose_sigmas(P3x3, &cx.sig_xy_q20, &cx.sig_th_q20);
+    }
+    st->n_local = (uint16_t)n_local;
+    st->n_map = view != NULL ? view->n : map->n;
+    size_t np = 0;
+    lloc_status_t result = LLOC_OK;
+    for (size_t i = 0; i < n_local; ++i) {
+        lloc_match_fx_pair_t best;
+        if (!prv_local_valid(&local[i])) {
+            st->local_invalid++;
+        } else if (prv_best_for(&cx, map, view, &local[i], (uint16_t)i, &best, st) &&
+                   prv_offer(&best, pairs, cap, &np, st) != LLOC_OK) {
+            result = LLOC_ERR_FULL;
+        }
+    }
+    prv_sort(pairs, np);
+    *n_pairs = np;
+    st->n_pairs = (uint16_t)np;
+    if (fx != NULL) {
+        fx->n_overflow += lfx.n_overflow;
+        fx->n_div_zero += lfx.n_div_zero;
+    }
+    return lloc_fx_stats_status(&lfx) != LLOC_OK ? LLOC_ERR_OVERFLOW : result;
+}
