@@ -201,7 +201,7 @@ bench-reloc: apt
 FIXED_DIR := $(BUILD)/fixed
 FX_M3_SRC := firmware/core/src/fixed.c firmware/core/src/lines_fx.c
 # the fixed map and matcher (fxmatch; docs/fixed-point-match.md)
-FX_M3_SRC += firmware/core/src/map_fx.c
+FX_M3_SRC += firmware/core/src/map_fx.c firmware/core/src/match_fx.c
 # the fixed-point EKF (docs/fixed-point-ekf.md): no float symbol either
 FX_M3_SRC += firmware/core/src/ekf_fx.c firmware/core/src/ekf_fx_mat.c firmware/core/src/ekf_fx_update.c
 CORE_H := $(wildcard firmware/core/include/lineloc/*.h) tools/common/clf.h
