@@ -1,14 +1,16 @@
 """The fixed-point core on the Cortex-M3 under QEMU against the same source built for the host,
 byte for byte (issue 16: "compared with the host's fixed build bit for bit").
 
-Given a localizer input file (tests/target/llqi.h) -- one simulated run (paper_room, seed 5, 40 s:
-401 scans of 361 beams) and, when ../shared/data is there, all 1988 scans of the MIT CSAIL log --
-when the M3 image (qemu_fixed_main.c, -M lm3s6965evb, no FPU, the F103's capacities and -Os) and
-the host program built from the same source (UBSan on) run it, then their outputs are equal byte
-for byte: every segment's integer fields, status and counters. Integer arithmetic has no libm
-excuse; a difference would be undefined or implementation-defined behaviour, or a type-width bug.
-A second check makes the comparison meaningful: the runs find segments on most scans and
-report no saturation (an all-zero output would also be "equal").
+Given a localizer input file (tests/target/llqi.h) -- simulated runs (paper_room, seed 5, 40 s: 401
+cycles with a 361-beam scan each, the map from the first scan and the surveyed one) and, when
+../shared/data is there, all 1988 scans of the MIT CSAIL log (raw odometry, the map from its first
+scan: the estimate goes LOST on the way, so those paths run too) -- when the M3 image
+(qemu_fixed_main.c: lloc_loc_fx_step every cycle; -M lm3s6965evb, no FPU, the F103's capacities and
+-Os) and the host program built from the same source (UBSan on) run it, then their outputs are
+equal byte for byte: every cycle's pose, P, flags, segments, pairs and update records, the counters.
+Integer arithmetic has no libm excuse; a difference would be undefined or implementation-defined
+behaviour, or a type-width bug. A second check makes the comparison meaningful: lines are fused in
+most cycles and nothing saturated (an all-zero output would also be "equal").
 """
 
 from __future__ import annotations
@@ -28,7 +30,10 @@ ROOT = Path(__file__).resolve().parents[2]
 CSAIL = ROOT.parent / "shared" / "data" / "mit_csail" / "mit-csail.clf"
 QEMU_TIMEOUT_S = 300.0
 SEG_BYTES = 6 * 4 + 5 * 8 + 3 * 2 + 4
-SCAN_HDR_BYTES = 4 + 2 + 9 * 2 + 2 * 4
+CYCLE_BYTES = 4 + 4 + 3 * 4 + 9 * 8 + 3 * 2 + 9 * 2 + 4
+PAIR_BYTES = 4
+UPD_BYTES = 1 + 2 + 3 * 8
+N_COUNTERS = 25
 
 
 def _target_dir() -> Path:
@@ -58,24 +63,20 @@ def programs() -> tuple[Path, Path]:
 
 
 def _summary(data: bytes) -> tuple[int, int, int]:
-    """(scans, scans with segments, saturations) of an LLFO output, parsing every record."""
-    assert data[:4] == b"LLFO" and struct.unpack_from("<HH", data, 4) == (1, 0)
+    """(cycles, cycles that fused a line, saturations) of an LLFO output, parsing every record."""
+    assert data[:4] == b"LLFO" and struct.unpack_from("<HH", data, 4) == (2, 0)
     n_cycles = struct.unpack_from("<I", data, 8)[0]
-    pos, scans, with_seg, sat = 12, 0, 0, 0
+    pos, fused, sat = 12 + 16, 0, 0
     for _ in range(n_cycles):
-        has_scan = data[pos]
-        pos += 1
-        if not has_scan:
-            continue
-        status, n = struct.unpack_from("<iH", data, pos)
-        n_overflow, n_div0 = struct.unpack_from("<II", data, pos + 6 + 18)
-        assert status in (0, -4, -12), f"extractor status {status}"  # OK, FULL, DEGENERATE
-        scans += 1
-        with_seg += int(n > 0)
-        sat += n_overflow + n_div0
-        pos += SCAN_HDR_BYTES + n * SEG_BYTES
+        n_seg, n_pairs, n_upd = struct.unpack_from("<HHH", data, pos + 92)
+        sat += struct.unpack_from("<I", data, pos + CYCLE_BYTES - 4)[0]
+        pos += CYCLE_BYTES + n_seg * SEG_BYTES + n_pairs * PAIR_BYTES
+        results = [struct.unpack_from("<Bh", data, pos + k * UPD_BYTES) for k in range(n_upd)]
+        fused += int(any(kind == 1 and res == 0 for kind, res in results))
+        pos += n_upd * UPD_BYTES
+    pos += N_COUNTERS * 4 + 4
     assert pos == len(data), "trailing bytes"
-    return scans, with_seg, sat
+    return n_cycles, fused, sat
 
 
 def _compare(programs: tuple[Path, Path], inp: Path, tmp: Path) -> tuple[int, int, int]:
@@ -94,12 +95,15 @@ def _compare(programs: tuple[Path, Path], inp: Path, tmp: Path) -> tuple[int, in
     return _summary(a)
 
 
-def test_simulated_run_is_bit_exact(programs: tuple[Path, Path], tmp_path: Path) -> None:
+@pytest.mark.parametrize("map_", ["first_scan", "survey"])
+def test_simulated_run_is_bit_exact(programs: tuple[Path, Path], tmp_path: Path, map_: str) -> None:
+    from lineloc.demo import survey_map
+
     log = simulate("paper_room", SimConfig(seed=5, duration_s=40.0))
     inp = tmp_path / "in.bin"
-    q.write_input(inp, log, "lrf_camera")
-    scans, with_seg, sat = _compare(programs, inp, tmp_path)
-    assert scans >= 390 and with_seg >= 0.95 * scans and sat == 0, (scans, with_seg, sat)
+    q.write_input(inp, log, "lrf_camera", map_rows=survey_map(log) if map_ == "survey" else None)
+    cycles, fused, sat = _compare(programs, inp, tmp_path)
+    assert cycles == 401 and fused >= 0.9 * cycles and sat == 0, (cycles, fused, sat)
 
 
 def test_csail_scans_are_bit_exact(programs: tuple[Path, Path], tmp_path: Path) -> None:
@@ -107,11 +111,17 @@ def test_csail_scans_are_bit_exact(programs: tuple[Path, Path], tmp_path: Path) 
         pytest.skip(f"{CSAIL} not found (../shared/data beside the checkout)")
     from lineloc.logs.carmen import read_carmen
 
+    from lineloc.pipeline import start_pose
+
     log, _ = read_carmen(CSAIL)
     inp = tmp_path / "in.bin"
-    q.write_input(inp, log, "lrf")
-    scans, with_seg, sat = _compare(programs, inp, tmp_path)
-    assert scans >= 1900 and with_seg >= 0.95 * scans and sat == 0, (scans, with_seg, sat)
+    # the log's frame starts 576 m out, beyond the fixed build's +-131 m world: with a map from the
+    # first scan the frame is the robot's own choice, so the run starts at the origin
+    q.write_input(inp, log, "lrf", pose0=(0.0, 0.0, start_pose(log)[2]))
+    cycles, fused, sat = _compare(programs, inp, tmp_path)
+    # the first-scan map covers the first room only: lines are fused until the robot leaves it, then
+    # the estimate is LOST (no search in this build) and stays so -- both paths ran, byte for byte
+    assert cycles >= 1900 and fused >= 40 and sat == 0, (cycles, fused, sat)
 
 
 def test_bad_input_is_a_clear_exit_code(programs: tuple[Path, Path], tmp_path: Path) -> None:
