@@ -110,7 +110,6 @@ def test_csail_scans_are_bit_exact(programs: tuple[Path, Path], tmp_path: Path) 
     if not CSAIL.is_file():
         pytest.skip(f"{CSAIL} not found (../shared/data beside the checkout)")
     from lineloc.logs.carmen import read_carmen
-
     from lineloc.pipeline import start_pose
 
     log, _ = read_carmen(CSAIL)
