@@ -19,6 +19,7 @@
  *                           x1 y1 x2 y2 angle dist cov_aa cov_ab cov_bb), map_source GIVEN
  *                         2 loc.start_unknown = 1 (start LOST and search the given map)
  *                         4 a u32 reloc.budget_ops follows (after the map, if any)
+ *                        16 lines.deskew = 0 (as the fixed-point image runs: the cycle-cost comparison)
  *                         8 the image's built-in map (flash, with its spatial index) is attached
  *                           (lloc_map_attach), map_source GIVEN; an image without one exits
  *                           LLOC_TIO_EXIT_HEADER
@@ -174,6 +175,9 @@ static void prv_options(uint32_t opts)
 #else
         prv_fail("qemu_core: this image has no built-in map\n", LLOC_TIO_EXIT_HEADER);
 #endif
+    }
+    if ((opts & LLOC_LLQI_OPT_NO_DESKEW) != 0u) {
+        g_cfg.lines.deskew = 0u;
     }
     if ((opts & LLOC_LLQI_OPT_START_UNKNOWN) != 0u) {
 #if defined(LLOC_CFG_RELOC)  /* loc.start_unknown came with the search (a core before it: refused) */

@@ -7,7 +7,7 @@
  * behaviour, an implementation-defined shift, an uninitialised field, a 32/64-bit mix-up).
  *
  * Input: the LLQI file of the float image (llqi.h, the format in qemu_core_main.c; option 0x01, a
- * given map, is taken). The configuration is lloc_config_default with the file's mode and
+ * given map, is taken, and 0x10, no de-skew, which this image always has). The configuration is lloc_config_default with the file's mode and
  * lines.deskew = 0 (the fixed extractor has no de-skew yet), converted by lloc_loc_fx_cfg_from_real
  * once at the start, as the host tool does before it writes a target's parameters; every cycle then
  * runs lloc_loc_fx_step (localizer_fx.h) on its inputs converted by lloc_loc_fx_input_from_real
@@ -183,8 +183,8 @@ static void prv_run(void)
         lloc_tio_finish(LLOC_TIO_EXIT_TRUNCATED);
     }
     const uint32_t hrc = lloc_llqi_header(first, &h);
-    if (hrc != LLOC_TIO_EXIT_OK || (h.options & ~LLOC_LLQI_OPT_MAP) != 0u) {
-        prv_fail("qemu_fixed: bad input header (only option 0x01, a map, is taken)\n",
+    if (hrc != LLOC_TIO_EXIT_OK || (h.options & ~(LLOC_LLQI_OPT_MAP | LLOC_LLQI_OPT_NO_DESKEW)) != 0u) {
+        prv_fail("qemu_fixed: bad input header (options 0x01, a map, and 0x10 are taken)\n",
                  hrc != 0u ? hrc : LLOC_TIO_EXIT_HEADER);
     }
     prv_init(&h);

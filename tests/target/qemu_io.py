@@ -49,6 +49,7 @@ IN_MAGIC = b"LLQI"
 OUT_MAGIC = b"LLQO"
 VERSION = 1
 OPT_MAP, OPT_START_UNKNOWN, OPT_BUDGET, OPT_BUILTIN_MAP = 0x01, 0x02, 0x04, 0x08
+OPT_NO_DESKEW = 0x10
 
 
 def header_size(data: bytes) -> int:
@@ -106,11 +107,12 @@ def write_input(
     start_unknown: bool = False,
     budget_ops: int | None = None,
     builtin_map: bool = False,
+    no_deskew: bool = False,
 ) -> int:
     """Write `log` as an input file, cycle by cycle as run_localizer feeds it. Returns n_cycles.
     `map_rows` (n x 9, world) is given to the localizer (map_source GIVEN); `start_unknown` and
     `budget_ops` set loc.start_unknown and reloc.budget_ops; `builtin_map` attaches the image's
-    own (an image built with LLOC_QEMU_BUILTIN_MAP)."""
+    own (an image built with LLOC_QEMU_BUILTIN_MAP); `no_deskew` sets lines.deskew = 0."""
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r}")
     p0 = pose0 if pose0 is not None else start_pose(log)
@@ -122,6 +124,7 @@ def write_input(
     opts = (OPT_MAP if map_rows is not None else 0) | (OPT_START_UNKNOWN if start_unknown else 0)
     opts |= OPT_BUDGET if budget_ops is not None else 0
     opts |= OPT_BUILTIN_MAP if builtin_map else 0
+    opts |= OPT_NO_DESKEW if no_deskew else 0
     if builtin_map and map_rows is not None:
         raise ValueError("either map_rows or the built-in map")
     parts = [IN_MAGIC, struct.pack("<HBBI", VERSION, MODES[mode], opts, n)]

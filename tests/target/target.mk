@@ -105,6 +105,19 @@ $(TGT_FX_HOST): $(TGT_FX_SRC) tests/target/tio_stdio.c $(wildcard tests/target/*
 	$(SAY) "  CC  $@"
 	$(Q)$(CC) $(TGT_FX_CAPS) $(WARN) -Ifirmware/core/include -O2 -g -fsanitize=undefined -fno-sanitize-recover=undefined \
 	    $(filter %.c,$^) -lm -o $@
+# the float core built the same way (the F103's capacities, -Os, soft float): the cycle-cost
+# comparison of tools/fixed/m3_cycle_insns.py (make fixed-m3-cycle-bench)
+TGT_F1F_OBJ := $(patsubst %.c,$(TGT_DIR)/m3fx/obj/%.o,$(CORE_SRC) tests/target/qemu_core_main.c tests/target/llqi.c \
+                 tests/target/tio_semi.c) $(TGT_DIR)/m3/obj/qemu_startup.o
+TGT_F1F_ELF := $(TGT_DIR)/qemu_core_m3f1.elf
+$(TGT_F1F_ELF): $(TGT_F1F_OBJ) tests/target/qemu_lm3s6965.ld $(TGT_LDS)
+	$(SAY) "  LD  $@"
+	$(Q)$(TGT_CC) $(TGT_M3_CPU) $(TGT_LDFLAGS) -Tqemu_lm3s6965.ld -o $@ $(TGT_F1F_OBJ) -lm
+	$(Q)$(TGT_SIZE) $@
+.PHONY: fixed-m3-cycle-bench
+fixed-m3-cycle-bench: $(TGT_FX_ELF) $(TGT_F1F_ELF) $(TGT_PLUGIN) lib venv
+	@LINELOC_LIB_DIR=$(abspath $(LIB_DIR)) $(PY) tools/fixed/m3_cycle_insns.py --fixed $(TGT_FX_ELF) \
+	    --float $(TGT_F1F_ELF) --plugin $(abspath $(TGT_PLUGIN)) --nm $(ARM_PREFIX)nm --out docs/results/fixed-m3-cycle.md
 .PHONY: fixed-bitexact
 fixed-bitexact: $(TGT_FX_ELF) $(TGT_FX_HOST) lib venv
 	@LINELOC_LIB_DIR=$(abspath $(LIB_DIR)) LINELOC_TARGET_DIR=$(abspath $(TGT_DIR)) \

@@ -9,6 +9,12 @@
  * instructions executed from `begin` (inclusive) to `end` (exclusive), then a last line
  * "total N" with every instruction the guest executed. Single vCPU (the Cortex-M boards).
  *
+ * Optional ranges=FILE: lines "START END BUCKET" (hex or decimal addresses, END exclusive, bucket
+ * 0..63): every instruction whose address falls in a range also counts for its bucket, but only
+ * while a begin/end pair is open; FILE's name is reused for the output's "bucket B N" lines (after
+ * the pairs). A per-function or per-module breakdown of what the pairs executed (self time: an
+ * instruction counts where it is, not for its caller). tools/fixed/m3_cycle_insns.py writes it.
+ *
  * Used by tools/qemu/count_insns.py with begin/end = lloc_qemu_mark_begin/_end of the test image
  * (tests/target/qemu_core_main.c), so a pair is one lloc_loc_step call plus the few instructions
  * of the call sequence. Built by tools/qemu/build_plugin.sh against the qemu-plugin.h of
@@ -33,6 +39,19 @@ static char g_out[4096];
 static uint64_t *g_counts;
 static size_t g_n;
 static size_t g_cap;
+#define PRV_MAX_BUCKETS 64
+#define PRV_MAX_RANGES 4096
+typedef struct {
+    uint64_t start;
+    uint64_t end;
+    unsigned bucket;
+} prv_range_t;
+static prv_range_t g_ranges[PRV_MAX_RANGES];
+static size_t g_n_ranges;
+static uint64_t g_bucket[PRV_MAX_BUCKETS];      /* every execution in a bucket's ranges */
+static uint64_t g_bucket_at[PRV_MAX_BUCKETS];   /* ... when `begin` last executed */
+static uint64_t g_bucket_sum[PRV_MAX_BUCKETS];  /* ... summed over the closed pairs */
+static int g_have_ranges;
 
 static void prv_on_begin(unsigned int vcpu, void *udata)
 {
@@ -40,6 +59,7 @@ static void prv_on_begin(unsigned int vcpu, void *udata)
     (void)udata;
     g_begin_at = g_total;
     g_open = 1;
+    memcpy(g_bucket_at, g_bucket, sizeof g_bucket);
 }
 
 static void prv_on_end(unsigned int vcpu, void *udata)
@@ -50,6 +70,9 @@ static void prv_on_end(unsigned int vcpu, void *udata)
         return;
     }
     g_open = 0;
+    for (size_t b = 0; b < PRV_MAX_BUCKETS; ++b) {
+        g_bucket_sum[b] += g_bucket[b] - g_bucket_at[b];
+    }
     if (g_n == g_cap) {
         const size_t cap = g_cap ? 2 * g_cap : 1024;
         uint64_t *p = realloc(g_counts, cap * sizeof *p);
@@ -60,6 +83,52 @@ static void prv_on_end(unsigned int vcpu, void *udata)
         g_cap = cap;
     }
     g_counts[g_n++] = g_total - g_begin_at;
+}
+
+/* The bucket of an address (ranges sorted by start, disjoint), or -1. */
+static int prv_bucket_of(uint64_t va)
+{
+    size_t lo = 0;
+    size_t hi = g_n_ranges;
+    while (lo < hi) {
+        const size_t mid = lo + (hi - lo) / 2;
+        if (va < g_ranges[mid].start) {
+            hi = mid;
+        } else if (va >= g_ranges[mid].end) {
+            lo = mid + 1;
+        } else {
+            return (int)g_ranges[mid].bucket;
+        }
+    }
+    return -1;
+}
+
+static int prv_cmp_range(const void *a, const void *b)
+{
+    const prv_range_t *x = a;
+    const prv_range_t *y = b;
+    return x->start < y->start ? -1 : (x->start > y->start ? 1 : 0);
+}
+
+static int prv_read_ranges(const char *path)
+{
+    FILE *f = fopen(path, "r");
+    if (f == NULL) {
+        return -1;
+    }
+    unsigned long long s = 0;
+    unsigned long long e = 0;
+    unsigned b = 0;
+    while (fscanf(f, "%llx %llx %u", &s, &e, &b) == 3) {
+        if (g_n_ranges == PRV_MAX_RANGES || b >= PRV_MAX_BUCKETS || e <= s) {
+            fclose(f);
+            return -1;
+        }
+        g_ranges[g_n_ranges++] = (prv_range_t){s, e, b};
+    }
+    fclose(f);
+    qsort(g_ranges, g_n_ranges, sizeof g_ranges[0], prv_cmp_range);
+    return 0;
 }
 
 static void prv_tb_trans(qemu_plugin_id_t id, struct qemu_plugin_tb *tb)
@@ -78,6 +147,10 @@ static void prv_tb_trans(qemu_plugin_id_t id, struct qemu_plugin_tb *tb)
             qemu_plugin_register_vcpu_insn_exec_cb(insn, prv_on_end, QEMU_PLUGIN_CB_NO_REGS, NULL);
         }
         qemu_plugin_register_vcpu_insn_exec_inline(insn, QEMU_PLUGIN_INLINE_ADD_U64, &g_total, 1);
+        const int b = g_have_ranges ? prv_bucket_of(va) : -1;
+        if (b >= 0) {
+            qemu_plugin_register_vcpu_insn_exec_inline(insn, QEMU_PLUGIN_INLINE_ADD_U64, &g_bucket[b], 1);
+        }
     }
 }
 
@@ -92,6 +165,11 @@ static void prv_exit(qemu_plugin_id_t id, void *udata)
     }
     for (size_t i = 0; i < g_n; ++i) {
         fprintf(f, "%" PRIu64 "\n", g_counts[i]);
+    }
+    for (size_t b = 0; g_have_ranges && b < PRV_MAX_BUCKETS; ++b) {
+        if (g_bucket_sum[b] != 0u) {
+            fprintf(f, "bucket %zu %" PRIu64 "\n", b, g_bucket_sum[b]);
+        }
     }
     fprintf(f, "total %" PRIu64 "\n", g_total);
     fclose(f);
@@ -111,6 +189,12 @@ QEMU_PLUGIN_EXPORT int qemu_plugin_install(qemu_plugin_id_t id, const qemu_info_
         } else if (strncmp(a, "end=", 4) == 0) {
             g_end_va = strtoull(a + 4, &end, 0);
             have |= (end != a + 4 && *end == '\0') ? 2 : 0;
+        } else if (strncmp(a, "ranges=", 7) == 0) {
+            if (prv_read_ranges(a + 7) != 0) {
+                fprintf(stderr, "insn_count: cannot read the ranges '%s'\n", a + 7);
+                return -1;
+            }
+            g_have_ranges = 1;
         } else if (strncmp(a, "out=", 4) == 0 && strlen(a + 4) < sizeof g_out) {
             strcpy(g_out, a + 4);
             have |= 4;

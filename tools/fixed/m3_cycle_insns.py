@@ -1,0 +1,201 @@
+"""Executed Cortex-M3 instructions per localizer cycle: the fixed-point core against the float core
+compiled soft-float, on the same run (issue 16's goal: at least 3x fewer, median and max).
+
+    make fixed-m3-cycle-bench BUILD=build      (builds both images and the plugin, then runs this)
+
+Both QEMU images (-M lm3s6965evb, a Cortex-M3 without FPU) are built like the STM32F103 image:
+the F103's capacities (firmware/ports/stm32f1/f1_caps.h) and -Os. The float one runs lloc_loc_step
+(tests/target/qemu_core_main.c), the fixed one lloc_loc_fx_step (qemu_fixed_main.c), on one
+simulated demo run (paper_room, seed 1, 70 s, LRF + camera, the map from the first scan,
+lines.deskew = 0 on both: the fixed extractor has no de-skew yet). The counting plugin
+(tools/qemu/insn_count.c) counts the instructions between the markers around each step and, with
+its ranges file, which source file they were executed in (self time, from the ELF's symbols and
+their DWARF file names; the soft-float and libm routines have none of the project's files).
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "tests" / "target"))
+
+import qemu_io  # noqa: E402
+
+from lineloc.sim import SimConfig, simulate  # noqa: E402
+
+GOAL_RATIO = 3.0
+F_CPU_HZ = 72e6
+CYCLE_S = 0.1
+GOAL_CPU = 0.10
+SEED, DURATION_S = 1, 70.0
+# source file -> part of the cycle
+GROUPS = (
+    ("extraction", ("lines.c", "lines_fx.c")),
+    ("matching", ("match.c", "match_fx.c", "map.c", "map_fx.c", "map_fx_build.c")),
+    ("EKF", ("ekf.c", "ekf_fx.c", "ekf_fx_mat.c", "ekf_fx_update.c")),
+    ("integrity", ("integrity.c", "integrity_fx.c")),
+    ("odometry", ("odom.c", "odom_fx.c")),
+    ("localizer", ("localizer.c", "localizer_fx.c")),
+    ("arithmetic (fixed.c, types.c: own sin/cos)", ("fixed.c", "types.c")),
+    ("C library (memset, memcpy)", ()),
+    ("64-bit integer division (libgcc)", ()),
+    ("soft float and libm", ()),
+)
+CLIB = ("memset", "memcpy", "memmove", "__aeabi_mem")
+IDIV = ("__aeabi_ldivmod", "__aeabi_uldivmod", "__udivmoddi4", "__divdi3", "__udivdi3", "__moddi3",
+        "__umoddi3", "__aeabi_idiv", "__aeabi_uidiv", "__divsi3", "__udivsi3", "__aeabi_llsl",
+        "__aeabi_llsr", "__aeabi_lasr", "__aeabi_lmul", "__muldi3", "__ashldi3", "__lshrdi3",
+        "__ashrdi3", "__clzdi2", "__clzsi2", "__ctzdi2")
+
+
+def _group_of(sym: str, src: str | None) -> int:
+    base = Path(src).name if src else ""
+    for i, (_, files) in enumerate(GROUPS):
+        if base in files:
+            return i
+    if sym.startswith(CLIB):
+        return len(GROUPS) - 3
+    if sym in IDIV:
+        return len(GROUPS) - 2
+    return len(GROUPS) - 1
+
+
+def ranges(nm: str, elf: Path, out: Path) -> None:
+    """The ranges file of every function in the image (nm -l -S: address, size, DWARF file)."""
+    res = subprocess.run([nm, "-l", "-S", "--defined-only", str(elf)], capture_output=True,
+                         text=True, check=True)
+    rows = []
+    for line in res.stdout.splitlines():
+        parts = line.split()
+        if len(parts) < 4 or parts[2] not in ("T", "t", "W", "w"):
+            continue
+        addr, size, name = int(parts[0], 16) & ~1, int(parts[1], 16), parts[3]
+        src = parts[4].rsplit(":", 1)[0] if len(parts) > 4 else None
+        if size > 0:
+            rows.append((addr, addr + size, _group_of(name, src)))
+    rows.sort()
+    merged: list[tuple[int, int, int]] = []
+    for s, e, g in rows:  # aliases share an address: keep the first
+        if merged and s < merged[-1][1]:
+            continue
+        merged.append((s, e, g))
+    out.write_text("".join(f"{s:x} {e:x} {g}\n" for s, e, g in merged))
+
+
+def count(elf: Path, inp: Path, plugin: Path, nm: str, tmp: Path) -> tuple[np.ndarray, dict[int, int]]:
+    sym = {}
+    res = subprocess.run([nm, str(elf)], capture_output=True, text=True, check=True)
+    for line in res.stdout.splitlines():
+        p = line.split()
+        if len(p) == 3 and p[2] in ("lloc_qemu_mark_begin", "lloc_qemu_mark_end"):
+            sym[p[2]] = int(p[0], 16) & ~1
+    rng = tmp / f"{elf.stem}.ranges"
+    ranges(nm, elf, rng)
+    counts = tmp / f"{elf.stem}.counts"
+    out = tmp / f"{elf.stem}.out"
+    plug = (f"{plugin},begin={sym['lloc_qemu_mark_begin']:#x},end={sym['lloc_qemu_mark_end']:#x},"
+            f"ranges={rng},out={counts}")
+    r = qemu_io.run_image(elf, "lm3s6965evb", inp, out, 1200.0, plugin=plug)
+    if r.returncode != 0:
+        sys.exit(f"error: {elf.name} exited with {r.returncode}: {r.stderr.strip()}")
+    per, buckets = [], defaultdict(int)
+    for line in counts.read_text().splitlines():
+        p = line.split()
+        if len(p) == 1:
+            per.append(int(p[0]))
+        elif p[0] == "bucket":
+            buckets[int(p[1])] += int(p[2])
+    return np.asarray(per, dtype=np.int64), dict(buckets)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--fixed", type=Path, required=True)
+    ap.add_argument("--float", dest="flt", type=Path, required=True)
+    ap.add_argument("--plugin", type=Path, required=True)
+    ap.add_argument("--nm", default="arm-none-eabi-nm")
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--cmd", default="make fixed-m3-cycle-bench")
+    a = ap.parse_args()
+    log = simulate("paper_room", SimConfig(seed=SEED, duration_s=DURATION_S))
+    with tempfile.TemporaryDirectory() as td:
+        tmp = Path(td)
+        inp = tmp / "in.bin"
+        n = qemu_io.write_input(inp, log, "lrf_camera", no_deskew=True)
+        c_flt, b_flt = count(a.flt, inp, a.plugin, a.nm, tmp)
+        c_fx, b_fx = count(a.fixed, inp, a.plugin, a.nm, tmp)
+    if len(c_flt) != n or len(c_fx) != n:
+        sys.exit(f"error: {len(c_flt)} / {len(c_fx)} counted cycles of {n}")
+    busy = np.asarray([k for k in range(n) if k > 0])  # the first step only primes the encoders
+
+    def stats(v: np.ndarray) -> tuple[int, int, int]:
+        w = v[busy]
+        return int(np.median(w)), int(np.percentile(w, 90)), int(w.max())
+
+    sf, sx = stats(c_flt), stats(c_fx)
+    ratio_med, ratio_max = sf[0] / sx[0], sf[2] / sx[2]
+    ok = ratio_med >= GOAL_RATIO and ratio_max >= GOAL_RATIO
+    budget = GOAL_CPU * F_CPU_HZ * CYCLE_S  # cycles of the 72 MHz core in 10 % of 100 ms
+    lines = [
+        "# The localizer cycle on the Cortex-M3: fixed point against soft float",
+        "",
+        f"Written by `{a.cmd}` (tools/fixed/m3_cycle_insns.py; docs/fixed-point.md). paper_room,",
+        f"seed {SEED}, {DURATION_S:g} s ({n} cycles of 100 ms), LRF + camera, the map from the first",
+        "scan, lines.deskew = 0 on both; both images for `-M lm3s6965evb` (Cortex-M3, no FPU) with",
+        "the F103's capacities and `-Os`. Executed instructions per `lloc_loc_step` /",
+        "`lloc_loc_fx_step` (QEMU plugin tools/qemu/insn_count.c; the first, priming step left out).",
+        "",
+        "| core | median | p90 | max |",
+        "|---|---:|---:|---:|",
+        f"| float, soft float (`lloc_loc_step`) | {sf[0]:,} | {sf[1]:,} | {sf[2]:,} |",
+        f"| fixed point (`lloc_loc_fx_step`) | {sx[0]:,} | {sx[1]:,} | {sx[2]:,} |",
+        "",
+        f"Float / fixed: median {ratio_med:.2f}x, max {ratio_max:.2f}x (goal: at least "
+        f"{GOAL_RATIO:g}x on both): **{'met' if ok else 'not met'}**.",
+        "",
+        "## CPU share at 72 MHz, 10 Hz",
+        "",
+        "QEMU counts instructions, not clock cycles: the M3 takes more than one cycle for loads,",
+        "taken branches, multiplies (the 64-bit ones: 3 to 5) and divides (2 to 12), and the F103's",
+        "flash adds wait states (2 at 72 MHz, hidden by its prefetch buffer in straight code). The",
+        "CPU share is therefore stated for a range of cycles per instruction (CPI), not measured:",
+        "",
+        "| core | CPI 1.0 | CPI 1.5 | CPI 2.0 | goal |",
+        "|---|---:|---:|---:|---|",
+    ]
+    for name, s in (("float, soft float (max cycle)", sf), ("fixed point (max cycle)", sx),
+                    ("fixed point (median cycle)", (sx[0], 0, sx[0]))):
+        shares = [s[2] * cpi / (F_CPU_HZ * CYCLE_S) for cpi in (1.0, 1.5, 2.0)]
+        lines.append(f"| {name} | " + " | ".join(f"{v:.1%}" for v in shares) +
+                     f" | < {GOAL_CPU:.0%} |")
+    lines += [
+        "",
+        f"10 % of a 100 ms cycle at 72 MHz is {budget:,.0f} clock cycles; the fixed core's worst "
+        f"cycle fits it up to a CPI of {budget / sx[2]:.2f}, its median up to {budget / sx[0]:.2f}.",
+        "",
+        "## Where the instructions go (all cycles, self time by source file)",
+        "",
+        "| part | float, soft float | share | fixed point | share |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    tf, tx = sum(b_flt.values()), sum(b_fx.values())
+    for i, (name, _) in enumerate(GROUPS):
+        vf, vx = b_flt.get(i, 0), b_fx.get(i, 0)
+        if vf == 0 and vx == 0:
+            continue
+        lines.append(f"| {name} | {vf / n:,.0f} | {vf / tf:.1%} | {vx / n:,.0f} | {vx / tx:.1%} |")
+    lines += [f"| all (per cycle) | {tf / n:,.0f} | | {tx / n:,.0f} | |", ""]
+    a.out.write_text("\n".join(lines))
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
