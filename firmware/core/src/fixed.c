@@ -76,33 +76,7 @@ int32_t lloc_fx_sat32(int64_t v, lloc_fx_stats_t *st)
 int32_t lloc_fx_add32(int32_t a, int32_t b, lloc_fx_stats_t *st) { return lloc_fx_sat32((int64_t)a + (int64_t)b, st); }
 int32_t lloc_fx_sub32(int32_t a, int32_t b, lloc_fx_stats_t *st) { return lloc_fx_sat32((int64_t)a - (int64_t)b, st); }
 
-int64_t lloc_fx_asr64(int64_t v, unsigned s)
-{
-    if (s >= 64u) {
-        return v < 0 ? -1 : 0;
-    }
-    if (v >= 0) {
-        return (int64_t)((uint64_t)v >> s);
-    }
-    /* floor(v / 2^s) = ~(~v >> s) for negative v; ~v = -v - 1 >= 0 */
-    const uint64_t w = ~prv_i64_to_u64(v);
-    return prv_u64_to_i64(~(w >> s));
-}
-
-int64_t lloc_fx_rshr64(int64_t v, unsigned s)
-{
-    if (s == 0u) {
-        return v;
-    }
-    if (s >= 64u) {
-        return 0;
-    }
-    /* round half away from zero on the magnitude */
-    const uint64_t m = prv_abs64(v);
-    const unsigned s1 = s - 1u;
-    const uint64_t r = (m >> s) + ((m >> s1) & (uint64_t)1u);
-    return v < 0 ? -(int64_t)r : (int64_t)r;  /* r <= 2^63 >> 1 + 1: fits */
-}
+/* lloc_fx_asr64 and lloc_fx_rshr64 are inline in fixed.h (called per point in the hot loops) */
 
 int64_t lloc_fx_shl64(int64_t v, unsigned s, lloc_fx_stats_t *st)
 {
@@ -176,7 +150,7 @@ int64_t lloc_fx_div64(int64_t a, int64_t b, unsigned frac, lloc_fx_stats_t *st)
 /* In-place operations on the two words of a 128-bit value: the arithmetic below is written with
  * them instead of calls that return structures, so that it needs a few registers and no
  * temporaries on the stack (the fixed-point extractor's deepest call chain runs through here). */
-static inline void prv_w_neg(uint64_t *hi, uint64_t *lo)
+LLOC_FX_INLINE void prv_w_neg(uint64_t *hi, uint64_t *lo)
 {
     /* -(hi 2^64 + lo) = (~hi + [lo == 0]) 2^64 + (2^64 - lo) */
     const uint64_t carry = *lo == 0u ? 1u : 0u;
@@ -184,7 +158,7 @@ static inline void prv_w_neg(uint64_t *hi, uint64_t *lo)
     *hi = ~*hi + carry;
 }
 
-static inline void prv_w_inc(uint64_t *hi, uint64_t *lo)
+LLOC_FX_INLINE void prv_w_inc(uint64_t *hi, uint64_t *lo)
 {
     (*lo)++;
     if (*lo == 0u) {
@@ -192,7 +166,7 @@ static inline void prv_w_inc(uint64_t *hi, uint64_t *lo)
     }
 }
 
-static inline void prv_w_shr(uint64_t *hi, uint64_t *lo, unsigned s)
+LLOC_FX_INLINE void prv_w_shr(uint64_t *hi, uint64_t *lo, unsigned s)
 {
     if (s == 0u) {
         return;
@@ -209,7 +183,7 @@ static inline void prv_w_shr(uint64_t *hi, uint64_t *lo, unsigned s)
     }
 }
 
-static inline void prv_w_shl(uint64_t *hi, uint64_t *lo, unsigned s)
+LLOC_FX_INLINE void prv_w_shl(uint64_t *hi, uint64_t *lo, unsigned s)
 {
     if (s == 0u) {
         return;
@@ -227,7 +201,7 @@ static inline void prv_w_shl(uint64_t *hi, uint64_t *lo, unsigned s)
 }
 
 /* bit k of the value (0 beyond 127) */
-static inline uint64_t prv_w_bit(uint64_t hi, uint64_t lo, unsigned k)
+LLOC_FX_INLINE uint64_t prv_w_bit(uint64_t hi, uint64_t lo, unsigned k)
 {
     if (k < 64u) {
         return (lo >> k) & (uint64_t)1u;
@@ -239,12 +213,12 @@ static inline uint64_t prv_w_bit(uint64_t hi, uint64_t lo, unsigned k)
     return (hi >> kh) & (uint64_t)1u;
 }
 
-static inline bool prv_w_ge(uint64_t ahi, uint64_t alo, uint64_t bhi, uint64_t blo)
+LLOC_FX_INLINE bool prv_w_ge(uint64_t ahi, uint64_t alo, uint64_t bhi, uint64_t blo)
 {
     return ahi > bhi || (ahi == bhi && alo >= blo);
 }
 
-static inline void prv_w_sub(uint64_t *ahi, uint64_t *alo, uint64_t bhi, uint64_t blo)
+LLOC_FX_INLINE void prv_w_sub(uint64_t *ahi, uint64_t *alo, uint64_t bhi, uint64_t blo)
 {
     const uint64_t borrow = *alo < blo ? 1u : 0u;
     *alo -= blo;
@@ -338,6 +312,148 @@ lloc_fx_i128_t lloc_fx_i128_shl(lloc_fx_i128_t a, unsigned s, lloc_fx_stats_t *s
     return neg ? lloc_fx_i128_neg(r) : r;
 }
 
+/*
+ * floor((u1 2^32 + u0) / v) for u1 < v (the quotient fits 32 bits): Knuth's algorithm D with
+ * 16-bit digits, as divlu of Hacker's Delight (2nd ed., fig. 9-3). v is normalised (top bit
+ * set); each quotient digit is estimated by one 32-bit division by the divisor's top half and
+ * corrected at most twice.
+ */
+LLOC_FX_INLINE uint32_t prv_divlu(uint32_t u1, uint32_t u0, uint32_t v)
+{
+    const uint32_t b = 65536u;
+    const unsigned s = 32u - (unsigned)lloc_fx_u64_bitlen((uint64_t)v);  /* v != 0 */
+    const uint32_t vn = v << s;
+    const uint32_t vn1 = vn >> 16;
+    const uint32_t vn0 = vn & 0xFFFFu;
+    const uint32_t un32 = s == 0u ? u1 : ((u1 << s) | (u0 >> (32u - s)));
+    const uint32_t un10 = u0 << s;
+    const uint32_t un1 = un10 >> 16;
+    const uint32_t un0 = un10 & 0xFFFFu;
+    uint32_t q1 = un32 / vn1;
+    uint32_t rhat = un32 - q1 * vn1;
+    while (q1 >= b || q1 * vn0 > b * rhat + un1) {
+        q1--;
+        rhat += vn1;
+        if (rhat >= b) {
+            break;
+        }
+    }
+    const uint32_t un21 = un32 * b + un1 - q1 * vn;  /* modulo 2^32: the true value is below vn */
+    uint32_t q0 = un21 / vn1;
+    rhat = un21 - q0 * vn1;
+    while (q0 >= b || q0 * vn0 > b * rhat + un0) {
+        q0--;
+        rhat += vn1;
+        if (rhat >= b) {
+            break;
+        }
+    }
+    return q1 * b + q0;
+}
+
+uint64_t lloc_fx_udiv64_u32(uint64_t u, uint32_t v)
+{
+    if (v == 0u) {
+        return UINT64_MAX;
+    }
+    const uint32_t hi = (uint32_t)(u >> 32);
+    const uint32_t lo = (uint32_t)u;
+    if (v <= 0xFFFFu) {
+        /* a 16-bit divisor (a count of points): schoolbook on 32-, 16- and 16-bit digits, each
+         * partial dividend below v 2^16 <= 2^32, so one hardware division per digit */
+        const uint32_t q2 = hi / v;
+        const uint32_t m1 = ((hi - q2 * v) << 16) | (lo >> 16);
+        const uint32_t q1 = m1 / v;
+        const uint32_t m0 = ((m1 - q1 * v) << 16) | (lo & 0xFFFFu);
+        return ((uint64_t)q2 << 32) + ((uint64_t)q1 << 16) + (uint64_t)(m0 / v);
+    }
+    if (hi < v) {
+        return (uint64_t)prv_divlu(hi, lo, v);
+    }
+    return ((uint64_t)(hi / v) << 32) | (uint64_t)prv_divlu(hi % v, lo, v);
+}
+
+/*
+ * floor((u1 2^64 + u0) / v) for u1 < v (the quotient fits 64 bits), and the remainder: divlu
+ * (above) one level up, with 32-bit digits on 64-bit words. Each digit estimate is a 64-by-32-bit
+ * division (lloc_fx_udiv64_u32) by the normalised divisor's top word, corrected at most twice;
+ * no product below leaves 64 bits (q1 < b where q1 vn0 is formed, rhat < b where b rhat is).
+ */
+uint64_t lloc_fx_udiv128_u64(uint64_t u1, uint64_t u0, uint64_t v, uint64_t *rem)
+{
+    const uint64_t b = (uint64_t)1u << 32;
+    const uint64_t m32 = 0xFFFFFFFFu;
+    const unsigned s = 64u - lloc_fx_u64_bitlen(v);  /* v > u1 >= 0: v != 0 */
+    const uint64_t vn = v << s;
+    const uint64_t vn1 = vn >> 32;
+    const uint64_t vn0 = vn & m32;
+    const uint64_t un32 = s == 0u ? u1 : ((u1 << s) | (u0 >> (64u - s)));
+    const uint64_t un10 = u0 << s;
+    const uint64_t un1 = un10 >> 32;
+    const uint64_t un0 = un10 & m32;
+    uint64_t q1 = lloc_fx_udiv64_u32(un32, (uint32_t)vn1);
+    uint64_t rhat = un32 - q1 * vn1;  /* q1 vn1 <= un32 */
+    while (q1 >= b || q1 * vn0 > b * rhat + un1) {
+        q1--;
+        rhat += vn1;
+        if (rhat >= b) {
+            break;
+        }
+    }
+    const uint64_t un21 = un32 * b + un1 - q1 * vn;  /* modulo 2^64: the true value is below vn */
+    uint64_t q0 = lloc_fx_udiv64_u32(un21, (uint32_t)vn1);
+    rhat = un21 - q0 * vn1;
+    while (q0 >= b || q0 * vn0 > b * rhat + un0) {
+        q0--;
+        rhat += vn1;
+        if (rhat >= b) {
+            break;
+        }
+    }
+    if (rem != NULL) {
+        *rem = (un21 * b + un0 - q0 * vn) >> s;
+    }
+    return q1 * b + q0;
+}
+
+/* q b as 192 bits: *top (bits 128..191) and the low 128 bits */
+static lloc_fx_i128_t prv_mul_u128_u64(lloc_fx_i128_t b, uint64_t q, uint64_t *top)
+{
+    const lloc_fx_i128_t p0 = lloc_fx_u128_mul_u64(q, b.lo);
+    const lloc_fx_i128_t p1 = lloc_fx_u128_mul_u64(q, b.hi);  /* weight 2^64 */
+    const uint64_t mid = p0.hi + p1.lo;
+    *top = p1.hi + (mid < p1.lo ? 1u : 0u);
+    return lloc_fx_i128_make(mid, p0.lo);
+}
+
+/*
+ * A divisor of more than 64 bits (the quotient is below 2^64): the quotient of a and b both cut
+ * to b's top 64 bits (a >> t over b >> t, one lloc_fx_udiv128_u64) is within [q - 1, q + 2] of
+ * the true q (the cut divisor is low by less than 2^-63 of itself, the cut dividend by less than
+ * one unit), then corrected exactly against q b.
+ */
+static uint64_t prv_u128_div_wide(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_i128_t *r)
+{
+    const unsigned t = lloc_fx_u64_bitlen(b.hi);  /* 1..64 */
+    const lloc_fx_i128_t as = lloc_fx_u128_shr(a, t);
+    const lloc_fx_i128_t bs = lloc_fx_u128_shr(b, t);  /* 64 bits, the top one set; as.hi < bs */
+    uint64_t q = lloc_fx_udiv128_u64(as.hi, as.lo, bs.lo, NULL);
+    uint64_t top;
+    lloc_fx_i128_t p = prv_mul_u128_u64(b, q, &top);
+    while (top != 0u || lloc_fx_u128_cmp(p, a) > 0) {
+        q--;
+        top -= lloc_fx_u128_cmp(p, b) < 0 ? 1u : 0u;
+        p = lloc_fx_i128_sub(p, b);
+    }
+    lloc_fx_i128_t rr = lloc_fx_i128_sub(a, p);
+    while (lloc_fx_u128_cmp(rr, b) >= 0) {
+        q++;
+        rr = lloc_fx_i128_sub(rr, b);
+    }
+    *r = rr;
+    return q;
+}
+
 lloc_fx_i128_t lloc_fx_u128_div(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_i128_t *rem)
 {
     if (b.hi == 0u && b.lo == 0u) {
@@ -346,41 +462,25 @@ lloc_fx_i128_t lloc_fx_u128_div(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_i128
         }
         return lloc_fx_i128_make(UINT64_MAX, UINT64_MAX);
     }
-    if (a.hi == 0u && b.hi == 0u) {  /* the common case: one native division */
-        if (rem != NULL) {
-            *rem = lloc_fx_i128_make(0u, a.lo % b.lo);
-        }
-        return lloc_fx_i128_make(0u, a.lo / b.lo);
-    }
-    /* shift and subtract, from the quotient's top bit */
-    uint64_t qhi = 0u;
-    uint64_t qlo = 0u;
-    uint64_t rhi = a.hi;
-    uint64_t rlo = a.lo;
-    const unsigned la = lloc_fx_u128_bitlen(a);
-    const unsigned lb = lloc_fx_u128_bitlen(b);
-    if (la >= lb) {
-        unsigned k = la - lb;
-        uint64_t dhi = b.hi;
-        uint64_t dlo = b.lo;
-        prv_w_shl(&dhi, &dlo, k);
-        for (;;) {
-            prv_w_shl(&qhi, &qlo, 1u);
-            if (prv_w_ge(rhi, rlo, dhi, dlo)) {
-                prv_w_sub(&rhi, &rlo, dhi, dlo);
-                qlo |= 1u;
-            }
-            if (k == 0u) {
-                break;
-            }
-            k--;
-            prv_w_shr(&dhi, &dlo, 1u);
-        }
+    lloc_fx_i128_t q;
+    lloc_fx_i128_t r;
+    if (lloc_fx_u128_cmp(a, b) < 0) {
+        q = lloc_fx_i128_make(0u, 0u);
+        r = a;
+    } else if (b.hi == 0u) {
+        /* a 64-bit divisor: the high word first when the quotient has more than 64 bits */
+        const uint64_t qh = a.hi >= b.lo ? a.hi / b.lo : 0u;
+        uint64_t rl;
+        const uint64_t ql = lloc_fx_udiv128_u64(a.hi - qh * b.lo, a.lo, b.lo, &rl);
+        q = lloc_fx_i128_make(qh, ql);
+        r = lloc_fx_i128_make(0u, rl);
+    } else {
+        q = lloc_fx_i128_make(0u, prv_u128_div_wide(a, b, &r));
     }
     if (rem != NULL) {
-        *rem = lloc_fx_i128_make(rhi, rlo);
+        *rem = r;
     }
-    return lloc_fx_i128_make(qhi, qlo);
+    return q;
 }
 
 lloc_fx_i128_t lloc_fx_i128_div_round(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_stats_t *st)
@@ -435,71 +535,105 @@ int64_t lloc_fx_i128_to_i64(lloc_fx_i128_t a, lloc_fx_stats_t *st)
 
 /* ---- square roots -------------------------------------------------------------------------- */
 
-/* Digit by digit, two bits of x per step (the classic restoring method): exact floor. */
+/*
+ * floor(sqrt(xn)) for xn in [2^30, 2^32), i.e. in [2^15, 2^16): two integer Newton steps
+ * g <- floor((g + floor(xn / g)) / 2) from a linear first guess, each one hardware division on the
+ * M3. The guess 34133 + (xn - 2^30) / (3 2^15) (a chord of sqrt on [2^30, 2^32) moved up by half
+ * its error) is within 4.2 % of the root; one step leaves 8.8e-4, the second 3.9e-7 of 2^16 =
+ * 0.03. An integer Newton step from any guess is >= floor(sqrt(xn)), so the second one is that
+ * root or one above it: one correction. Exact (tests/unit/test_fixed.c: every square and its
+ * neighbours; every 32-bit input checked once when it was written).
+ */
+static uint32_t prv_isqrt32_norm(uint32_t xn)
+{
+    uint32_t g = 34133u + ((xn - ((uint32_t)1u << 30)) >> 15) / 3u;  /* < 66902 */
+    g = (g + xn / g) >> 1;
+    g = (g + xn / g) >> 1;
+    if ((uint64_t)g * g > (uint64_t)xn) {
+        g--;
+    }
+    return g;
+}
+
+/* the even shift that brings the top bit of x (x != 0) to bit 63 or 62 */
+static unsigned prv_even_norm64(uint64_t x) { return (64u - lloc_fx_u64_bitlen(x)) & ~1u; }
+
+/* floor(sqrt(x)): x scaled by 4^k into [2^30, 2^32), then floor(floor(sqrt(4^k x)) / 2^k), which
+ * is floor(sqrt(x)) exactly */
 uint32_t lloc_fx_isqrt32(uint32_t x)
 {
-    uint32_t res = 0u;
-    uint32_t bit = (uint32_t)1u << 30;
-    while (bit > x) {
-        bit >>= 2;
+    if (x == 0u) {
+        return 0u;
     }
-    while (bit != 0u) {
-        if (x >= res + bit) {
-            x -= res + bit;
-            res = (res >> 1) + bit;
-        } else {
-            res >>= 1;
-        }
-        bit >>= 2;
-    }
-    return res;
+    const unsigned sh = prv_even_norm64((uint64_t)x) - 32u;
+    return prv_isqrt32_norm(x << sh) >> (sh / 2u);
 }
 
+/*
+ * floor(sqrt(x)) for 64 bits: x scaled by 4^k into [2^62, 2^64) (hi, lo its 32-bit words), the
+ * root r1 of hi exact (above), then one step of the "Karatsuba" square root (Zimmermann): with
+ * rem = hi - r1^2 <= 2 r1 the root is r1 2^16 + q, q = floor((rem 2^15 + floor(lo / 2^17)) / r1)
+ * (a 32-bit division: rem 2^15 < 2^32 - 2^16), within one of floor(sqrt) either way (the
+ * neglected E^2 / 8A^3 term is below 1, the truncations below 1). Then corrected exactly.
+ */
 uint32_t lloc_fx_isqrt64(uint64_t x)
 {
-    uint64_t res = 0u;
-    uint64_t bit = (uint64_t)1u << 62;
-    while (bit > x) {
-        bit >>= 2;
+    if ((x >> 32) == 0u) {
+        return lloc_fx_isqrt32((uint32_t)x);
     }
-    while (bit != 0u) {
-        if (x >= res + bit) {
-            x -= res + bit;
-            res = (res >> 1) + bit;
-        } else {
-            res >>= 1;
-        }
-        bit >>= 2;
+    const unsigned sh = prv_even_norm64(x);  /* <= 30 */
+    const uint64_t xn = x << sh;
+    const uint32_t hi = (uint32_t)(xn >> 32);
+    const uint32_t lo = (uint32_t)xn;
+    const uint32_t r1 = prv_isqrt32_norm(hi);
+    const uint32_t rem = hi - r1 * r1;
+    const uint32_t q = ((rem << 15) + (lo >> 17)) / r1;
+    uint64_t r = ((uint64_t)r1 << 16) + q;
+    if (r > (uint64_t)UINT32_MAX) {
+        r = UINT32_MAX;  /* the root of a 64-bit value is below 2^32 */
     }
-    return (uint32_t)res;
+    while (r * r > xn) {
+        r--;
+    }
+    uint64_t left = xn - r * r;  /* (r + 1)^2 <= xn  <=>  xn - r^2 >= 2 r + 1 */
+    while (left > 2u * r) {
+        left -= 2u * r + 1u;
+        r++;
+    }
+    return (uint32_t)(r >> (sh / 2u));
 }
 
+/* floor(sqrt(x)) for 128 bits: lloc_fx_isqrt64's Karatsuba step one level up. x scaled by 4^k
+ * so that its top bit is bit 127 or 126; r1 = floor(sqrt(hi)) (exact, < 2^32), rem = hi - r1^2 <=
+ * 2 r1, q = floor((rem 2^31 + floor(lo / 2^33)) / r1) (rem 2^31 < 2^64 - 2^32), the root r1 2^32 + q
+ * within one of floor(sqrt) (the same bounds as there), then corrected exactly on 128 bits. */
 uint64_t lloc_fx_isqrt128(lloc_fx_i128_t x)
 {
     if (x.hi == 0u) {
         return (uint64_t)lloc_fx_isqrt64(x.lo);
     }
-    /* the digit-by-digit method of lloc_fx_isqrt64 on two words */
-    uint64_t xhi = x.hi;
-    uint64_t xlo = x.lo;
-    uint64_t rhi = 0u;
-    uint64_t rlo = 0u;
-    uint64_t bhi = 0u;
-    uint64_t blo = 1u;
-    prv_w_shl(&bhi, &blo, (lloc_fx_u128_bitlen(x) - 1u) & ~1u);
-    while (bhi != 0u || blo != 0u) {
-        uint64_t thi = rhi + bhi;  /* t = res + bit */
-        const uint64_t tlo = rlo + blo;
-        thi += tlo < rlo ? 1u : 0u;
-        prv_w_shr(&rhi, &rlo, 1u);
-        if (prv_w_ge(xhi, xlo, thi, tlo)) {
-            prv_w_sub(&xhi, &xlo, thi, tlo);
-            rlo += blo;
-            rhi += bhi + (rlo < blo ? 1u : 0u);
-        }
-        prv_w_shr(&bhi, &blo, 2u);
+    const unsigned sh = (128u - lloc_fx_u128_bitlen(x)) & ~1u;  /* <= 62 */
+    const lloc_fx_i128_t xn = lloc_fx_u128_shl(x, sh);
+    const uint64_t r1 = (uint64_t)lloc_fx_isqrt64(xn.hi);  /* xn.hi >= 2^62: r1 >= 2^31 */
+    const uint64_t rem = xn.hi - r1 * r1;
+    const uint64_t q = lloc_fx_udiv64_u32((rem << 31) + (xn.lo >> 33), (uint32_t)r1);
+    const uint64_t top = r1 << 32;
+    uint64_t r = q > UINT64_MAX - top ? UINT64_MAX : top + q;  /* the root of 128 bits is below 2^64 */
+    lloc_fx_i128_t sq = lloc_fx_u128_mul_u64(r, r);
+    while (lloc_fx_u128_cmp(sq, xn) > 0) {
+        sq = lloc_fx_i128_sub(sq, lloc_fx_i128_make(0u, r));  /* (r - 1)^2 = r^2 - 2 r + 1 */
+        sq = lloc_fx_i128_sub(sq, lloc_fx_i128_make(0u, r - 1u));
+        r--;
     }
-    return rlo;
+    /* (r + 1)^2 <= xn  <=>  xn - r^2 > 2 r */
+    lloc_fx_i128_t left = lloc_fx_i128_sub(xn, sq);
+    lloc_fx_i128_t two_r = lloc_fx_u128_shl(lloc_fx_i128_make(0u, r), 1u);
+    while (lloc_fx_u128_cmp(left, two_r) > 0) {
+        left = lloc_fx_i128_sub(left, lloc_fx_i128_add(two_r, lloc_fx_i128_make(0u, 1u)));
+        r++;
+        two_r = lloc_fx_u128_shl(lloc_fx_i128_make(0u, r), 1u);
+    }
+    return r >> (sh / 2u);
 }
 
 /* ---- sin, cos ------------------------------------------------------------------------------ */
@@ -529,8 +663,11 @@ static const uint32_t prv_sin_tab[129] = {
 
 #define PRV_TWO_PI_Q28 1686629713  /* round(2 pi * 2^28) */
 
-/* round(v / k) for k > 0 */
-static int64_t prv_div_round(int64_t v, int64_t k)
+/* round(v / 2^s) for 1 <= s <= 63 and v < 2^63 (lloc_fx_rshr64 of a non-negative value) */
+static uint64_t prv_urshr64(uint64_t v, unsigned s) { return (v + ((uint64_t)1u << (s - 1u))) >> s; }
+
+/* round(v / k) for k > 0, |v| < 2^31 - k */
+static int32_t prv_div_round32(int32_t v, int32_t k)
 {
     return v >= 0 ? (v + k / 2) / k : -((-v + k / 2) / k);
 }
@@ -552,20 +689,23 @@ void lloc_fx_sincos(lloc_bam32_t a, lloc_q2_30_t *s, lloc_q2_30_t *c)
     const uint32_t quad = u >> 30;               /* quadrant */
     const uint32_t r = u & 0x3FFFFFFFu;          /* angle within it: 2^30 = pi/2 */
     const uint32_t k = (r + ((uint32_t)1u << 22)) >> 23;  /* nearest node, 0..128 (pi/256 apart) */
-    const int64_t du = (int64_t)r - (int64_t)(k << 23);   /* [-2^22, 2^22] units of 2^-32 turn */
-    /* the offset d in rad, Q36: du * 2 pi / 2^32 = du * (2 pi 2^28) / 2^24 in Q36 */
-    const int64_t d = lloc_fx_rshr64(du * (int64_t)PRV_TWO_PI_Q28, 24u);  /* |d| <= pi/512: < 2^28.7 */
-    const int64_t d2 = lloc_fx_rshr64(d * d, 36u);
-    const int64_t d3 = lloc_fx_rshr64(d2 * d, 36u);
-    const int64_t d4 = lloc_fx_rshr64(d2 * d2, 36u);
-    const int64_t sk = (int64_t)prv_sin_tab[k];           /* Q31 */
-    const int64_t ck = (int64_t)prv_sin_tab[128u - k];
+    const int32_t du = (int32_t)r - (int32_t)(k << 23);   /* [-2^22, 2^22] units of 2^-32 turn */
+    /* the offset d in rad, Q36: du * 2 pi / 2^32 = du * (2 pi 2^28) / 2^24 in Q36. d and its powers
+     * are held in 32 bits (their bounds below), so each product is one 32 x 32 -> 64 multiply and
+     * the small quotients one 32-bit division; the values are those of the 64-bit expressions. */
+    const int32_t d = (int32_t)lloc_fx_rshr64((int64_t)du * PRV_TWO_PI_Q28, 24u);  /* |d| <= pi/512: < 2^28.7 */
+    const uint32_t d2 = (uint32_t)prv_urshr64((uint64_t)((int64_t)d * d), 36u);  /* < 2^21.4 */
+    const int32_t d3 = (int32_t)lloc_fx_rshr64((int64_t)d * d2, 36u);             /* < 2^14.1 */
+    const uint32_t d4 = (uint32_t)prv_urshr64((uint64_t)d2 * d2, 36u);             /* < 2^6.8 */
+    const uint64_t sk = (uint64_t)prv_sin_tab[k];           /* Q31, <= 2^31 */
+    const uint64_t ck = (uint64_t)prv_sin_tab[128u - k];
     /* sin(x + d) = S (1 - d^2/2 + d^4/24) + C (d - d^3/6), cos(x + d) = C (...) - S (...), in Q36;
-     * a Q31 times a Q36 is a Q67 (below 2^60) */
-    const int64_t even_s = sk * 32 - lloc_fx_rshr64(sk * d2, 32u) + prv_div_round(lloc_fx_rshr64(sk * d4, 31u), 24);
-    const int64_t even_c = ck * 32 - lloc_fx_rshr64(ck * d2, 32u) + prv_div_round(lloc_fx_rshr64(ck * d4, 31u), 24);
-    const int64_t odd_s = lloc_fx_rshr64(sk * d, 31u) - prv_div_round(lloc_fx_rshr64(sk * d3, 31u), 6);
-    const int64_t odd_c = lloc_fx_rshr64(ck * d, 31u) - prv_div_round(lloc_fx_rshr64(ck * d3, 31u), 6);
+     * a Q31 times a Q36 is a Q67 (below 2^60); the d^4 and d^3 terms are below 2^6.8 and 2^14.1.
+     * The even terms are non-negative: rounded as unsigned values (the same result, fewer steps). */
+    const int64_t even_s = (int64_t)(sk * 32u - prv_urshr64(sk * d2, 32u) + ((uint32_t)prv_urshr64(sk * d4, 31u) + 12u) / 24u);
+    const int64_t even_c = (int64_t)(ck * 32u - prv_urshr64(ck * d2, 32u) + ((uint32_t)prv_urshr64(ck * d4, 31u) + 12u) / 24u);
+    const int64_t odd_s = lloc_fx_rshr64((int64_t)sk * d, 31u) - prv_div_round32((int32_t)lloc_fx_rshr64((int64_t)sk * d3, 31u), 6);
+    const int64_t odd_c = lloc_fx_rshr64((int64_t)ck * d, 31u) - prv_div_round32((int32_t)lloc_fx_rshr64((int64_t)ck * d3, 31u), 6);
     const int32_t sv = prv_clamp_unit(lloc_fx_rshr64(even_s + odd_c, 6u));
     const int32_t cv = prv_clamp_unit(lloc_fx_rshr64(even_c - odd_s, 6u));
     switch (quad) {
@@ -788,20 +928,11 @@ void lloc_fx_xf_div(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, const lloc_fx_xf_t *
         r->e = 0;
         return;
     }
-    /* (|ma| 2^62) / |mb| in (2^61, 2^63), bit by bit on one word: the remainder stays below
-     * |mb| < 2^62, so doubling it cannot overflow; rounded to nearest */
+    /* (|ma| 2^62) / |mb| in (2^61, 2^63) (both mantissas in [2^61, 2^62)), rounded to nearest */
     const uint64_t den = prv_abs64(bm);
-    uint64_t rem = prv_abs64(am);
-    uint64_t q = rem >= den ? 1u : 0u;
-    rem -= q * den;
-    for (unsigned i = 0u; i < 62u; ++i) {
-        rem <<= 1;
-        q <<= 1;
-        if (rem >= den) {
-            rem -= den;
-            q |= 1u;
-        }
-    }
+    const uint64_t num = prv_abs64(am);
+    uint64_t rem;
+    uint64_t q = lloc_fx_udiv128_u64(num >> 2, num << 62, den, &rem);  /* num / 4 < den */
     if (rem >= den - rem) {
         q++;  /* q < 2^63: no carry out */
     }

@@ -121,8 +121,8 @@ lloc_status_t lloc_lines_fx_cfg_validate(const lloc_lines_fx_cfg_t *cfg, const c
 
 static int64_t prv_sq_i32(int64_t v) { return v * v; }  /* |v| < 2^31.5 */
 
-/* a += v (exact, modulo 2^128) */
-static void prv_acc(lloc_fx_i128_t *a, int64_t v)
+/* a += v (exact, modulo 2^128); inline: three per point in the sums */
+LLOC_FX_INLINE void prv_acc(lloc_fx_i128_t *a, int64_t v)
 {
     const uint64_t u = (uint64_t)v;
     const uint64_t lo = a->lo + u;
@@ -130,10 +130,10 @@ static void prv_acc(lloc_fx_i128_t *a, int64_t v)
     a->lo = lo;
 }
 
-static void prv_acc128(lloc_fx_i128_t *a, lloc_fx_i128_t v) { *a = lloc_fx_i128_add(*a, v); }
+LLOC_FX_INLINE void prv_acc128(lloc_fx_i128_t *a, lloc_fx_i128_t v) { *a = lloc_fx_i128_add(*a, v); }
 
 /* a * n for a small count n (exact; the results of this file stay far below 2^127) */
-static lloc_fx_i128_t prv_mul_n(lloc_fx_i128_t a, uint32_t n)
+LLOC_FX_INLINE lloc_fx_i128_t prv_mul_n(lloc_fx_i128_t a, uint32_t n)
 {
     const lloc_fx_i128_t p = lloc_fx_u128_mul_u64(a.lo, (uint64_t)n);
     lloc_fx_i128_t r;
@@ -142,10 +142,24 @@ static lloc_fx_i128_t prv_mul_n(lloc_fx_i128_t a, uint32_t n)
     return r;
 }
 
-/* round(num / den), den > 0, |num| < 2^63 - den */
-static int64_t prv_div_round(int64_t num, int64_t den)
+/* round(num / den), 0 < den < 2^32, |num| < 2^63 - den: every divisor of this file fits 32 bits
+ * (a count, a range in Q14, a root of at most 2^31.5), so the division is lloc_fx_udiv64_u32 (the
+ * M3's hardware divide), not libgcc's 64-bit one */
+static int64_t prv_div_round(int64_t num, uint32_t den)
 {
-    return num >= 0 ? (num + den / 2) / den : -((-num + den / 2) / den);
+    const uint64_t m = (num < 0 ? (uint64_t)0u - (uint64_t)num : (uint64_t)num) + (uint64_t)(den / 2u);
+    const int64_t q = (int64_t)lloc_fx_udiv64_u32(m, den);
+    return num < 0 ? -q : q;
+}
+
+/* round(|x| / 2^k) for k >= 1 where the result has at most 32 bits (|x| < 2^(k + 31)): the one
+ * 64-bit word of |x| >> (k - 1) that holds it, then halved with the rounding bit (the same value
+ * as lloc_fx_i128_rshr, without its 128-bit rounding and negation) */
+static int64_t prv_rshr_mag31(lloc_fx_i128_t x, unsigned k)
+{
+    const uint64_t w = lloc_fx_u128_shr(lloc_fx_i128_abs(x), k - 1u).lo;  /* < 2^32 */
+    const int64_t m = (int64_t)((w + 1u) >> 1);
+    return lloc_fx_i128_is_neg(x) ? -m : m;
 }
 
 /* Scale two 128-bit values by one power of two so that the larger magnitude has 31 bits:
@@ -163,19 +177,18 @@ static PRV_NOINLINE bool prv_norm2(const lloc_fx_i128_t *px, const lloc_fx_i128_
     }
     int64_t vx;
     int64_t vy;
-    lloc_fx_stats_t dummy;  /* nothing here can saturate: the values are brought to 31 bits */
-    lloc_fx_stats_reset(&dummy);
     if (bl > 31u) {
-        vx = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(x, bl - 31u), &dummy);
-        vy = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(y, bl - 31u), &dummy);
-        *shift = (int32_t)bl - 31;
+        vx = prv_rshr_mag31(x, bl - 31u);
+        vy = prv_rshr_mag31(y, bl - 31u);
     } else {
         const unsigned up = 31u - bl;
         const int64_t scale = (int64_t)((uint64_t)1u << up);  /* < 2^31 */
+        lloc_fx_stats_t dummy;  /* both below 2^31: nothing saturates */
+        lloc_fx_stats_reset(&dummy);
         vx = lloc_fx_i128_to_i64(x, &dummy) * scale;
         vy = lloc_fx_i128_to_i64(y, &dummy) * scale;
-        *shift = (int32_t)bl - 31;
     }
+    *shift = (int32_t)bl - 31;
     /* the rounding may reach 2^31 */
     *ox = (int32_t)(vx > INT32_MAX ? INT32_MAX : (vx < -INT32_MAX ? -INT32_MAX : vx));
     *oy = (int32_t)(vy > INT32_MAX ? INT32_MAX : (vy < -INT32_MAX ? -INT32_MAX : vy));
@@ -225,6 +238,19 @@ static void prv_sums_add(prv_fx_sums_t *s, lloc_fx_point_t p)
     prv_acc(&s->syy, y * y);
 }
 
+/* the inverse of prv_sums_add (exact: the sums are integers) */
+static void prv_sums_sub(prv_fx_sums_t *s, lloc_fx_point_t p)
+{
+    const int64_t x = (int64_t)p.x_mm_q14;
+    const int64_t y = (int64_t)p.y_mm_q14;
+    s->n--;
+    s->sx -= x;
+    s->sy -= y;
+    prv_acc(&s->sxx, -(x * x));
+    prv_acc(&s->sxy, -(x * y));
+    prv_acc(&s->syy, -(y * y));
+}
+
 static void prv_moments(const prv_fx_sums_t *s, prv_fx_mom_t *m)
 {
     m->a = lloc_fx_i128_sub(prv_mul_n(s->sxx, s->n), lloc_fx_i128_mul_i64(s->sx, s->sx));
@@ -252,10 +278,10 @@ static void prv_half_angle(int64_t c2, int64_t s2, int64_t *cp, int64_t *sp)
 {
     if (c2 >= 0) {
         *cp = (int64_t)lloc_fx_isqrt64((uint64_t)(LLOC_Q30_ONE + c2) << 29);  /* sqrt((1 + c2) / 2) */
-        *sp = prv_div_round(s2 * (int64_t)536870912, *cp);                    /* s2 / (2 cp) */
+        *sp = prv_div_round(s2 * (int64_t)536870912, (uint32_t)*cp);  /* s2 / (2 cp) */
     } else {
         *sp = (int64_t)lloc_fx_isqrt64((uint64_t)(LLOC_Q30_ONE - c2) << 29);
-        *cp = prv_div_round(s2 * (int64_t)536870912, *sp);
+        *cp = prv_div_round(s2 * (int64_t)536870912, (uint32_t)*sp);
     }
 }
 
@@ -276,8 +302,8 @@ static int64_t prv_line_c(int32_t nx, int32_t ny, int64_t mx24, int64_t my24) { 
 
 static void prv_centroid(const prv_fx_sums_t *s, int64_t *mx24, int64_t *my24)
 {
-    *mx24 = prv_div_round(s->sx * 1024, (int64_t)s->n);  /* |sx| < 2^40: no overflow */
-    *my24 = prv_div_round(s->sy * 1024, (int64_t)s->n);
+    *mx24 = prv_div_round(s->sx * 1024, s->n);  /* |sx| < 2^40: no overflow */
+    *my24 = prv_div_round(s->sy * 1024, s->n);
 }
 
 /*
@@ -319,11 +345,11 @@ static PRV_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t 
             return false;  /* not reached: a > 0 */
         }
         const int64_t hq = (int64_t)lloc_fx_isqrt64((uint64_t)prv_sq_i32(p) + (uint64_t)prv_sq_i32(q));
-        nx = prv_div_round((int64_t)p * LLOC_Q30_ONE, hq);
-        ny = prv_div_round((int64_t)q * LLOC_Q30_ONE, hq);
+        nx = prv_div_round((int64_t)p * LLOC_Q30_ONE, (uint32_t)hq);
+        ny = prv_div_round((int64_t)q * LLOC_Q30_ONE, (uint32_t)hq);
     } else {
-        const int64_t c2 = prv_div_round((int64_t)u * LLOC_Q30_ONE, (int64_t)h.hn);  /* cos 2phi */
-        const int64_t s2 = prv_div_round((int64_t)v * LLOC_Q30_ONE, (int64_t)h.hn);
+        const int64_t c2 = prv_div_round((int64_t)u * LLOC_Q30_ONE, h.hn);  /* cos 2phi */
+        const int64_t s2 = prv_div_round((int64_t)v * LLOC_Q30_ONE, h.hn);
         int64_t cp;
         int64_t sp;
         prv_half_angle(c2, s2, &cp, &sp);
@@ -364,6 +390,15 @@ static lloc_q18_14_t prv_dist(const prv_fx_line_t *l, lloc_fx_point_t p)
     const int64_t d = lloc_fx_rshr64(prv_signed_dist44(l, p), 30u);
     const int64_t a = d < 0 ? -d : d;
     return (lloc_q18_14_t)(a > INT32_MAX ? INT32_MAX : a);
+}
+
+/* |p - q|^2 in Q28 for two points of a scan (|x|, |y| < 2^30, so each difference fits 32 bits and
+ * its square is one 32 x 32 -> 64-bit multiply) */
+static uint64_t prv_gap2(lloc_fx_point_t p, lloc_fx_point_t q)
+{
+    const int32_t dx = p.x_mm_q14 - q.x_mm_q14;
+    const int32_t dy = p.y_mm_q14 - q.y_mm_q14;
+    return (uint64_t)((int64_t)dx * dx) + (uint64_t)((int64_t)dy * dy);
 }
 
 /* ---- per-point bits (as lines.c) ---------------------------------------------------------- */
@@ -518,12 +553,20 @@ static PRV_NOINLINE void prv_set_sums(const prv_fx_set_t *set, prv_fx_sums_t *sm
     *last_out = last;
 }
 
-static PRV_NOINLINE bool prv_fit_line(uint8_t fit, const prv_fx_set_t *set, prv_fx_fit_t *f)
+/* known: the sums of the set's members when the caller has them (then k0 and k1 are members), or
+ * NULL: summed here */
+static PRV_NOINLINE bool prv_fit_line(uint8_t fit, const prv_fx_set_t *set, const prv_fx_sums_t *known, prv_fx_fit_t *f)
 {
     prv_fx_sums_t sm;
     size_t first;
     size_t last;
-    prv_set_sums(set, &sm, &first, &last);
+    if (known != NULL) {
+        sm = *known;
+        first = set->k0;
+        last = set->k1;
+    } else {
+        prv_set_sums(set, &sm, &first, &last);
+    }
     if (sm.n < 2u) {
         return false;
     }
@@ -588,11 +631,20 @@ static PRV_NOINLINE void prv_cov_point(const lloc_lines_fx_cfg_t *cfg, const prv
     const prv_fx_line_t *l = &f->l;
     const int64_t pn44 = (int64_t)l->nx * p.x_mm_q14 + (int64_t)l->ny * p.y_mm_q14;  /* r cos(phi - psi) */
     const int64_t pt44 = -(int64_t)l->ny * p.x_mm_q14 + (int64_t)l->nx * p.y_mm_q14; /* r sin(phi - psi) */
-    const int64_t sr14 = (int64_t)cfg->sigma_r0_mm_q14 + lloc_fx_rshr64((int64_t)cfg->sigma_r1_q30 * r14, 30u);
-    const int64_t cosr30 = r14 > 0 ? prv_div_round(pn44, r14) : 0;                /* Q44 / Q14 = Q30 */
+    /* a zero sigma_r1 or sigma_phi (the defaults) skips its products: the terms are 0 either way */
+    const int64_t sr14 = (int64_t)cfg->sigma_r0_mm_q14 +
+                         (cfg->sigma_r1_q30 != 0 ? lloc_fx_rshr64((int64_t)cfg->sigma_r1_q30 * r14, 30u) : 0);
+    const int64_t cosr30 = r14 > 0 ? prv_div_round(pn44, (uint32_t)r14) : 0;     /* Q44 / Q14 = Q30 */
     const int64_t sc18 = lloc_fx_rshr64(sr14 * cosr30, 26u);                       /* Q18 mm */
-    const int64_t sp18 = lloc_fx_rshr64((int64_t)cfg->sigma_phi_rad_q30 * lloc_fx_rshr64(pt44, 30u), 26u);
-    const uint64_t s2 = (uint64_t)(sc18 * sc18) + (uint64_t)(sp18 * sp18);         /* Q36 mm^2, < 2^63 */
+    const int64_t sp18 = cfg->sigma_phi_rad_q30 != 0
+                             ? lloc_fx_rshr64((int64_t)cfg->sigma_phi_rad_q30 * lloc_fx_rshr64(pt44, 30u), 26u)
+                             : 0;
+    /* sigma_r <= 1 m + 0.1 |p| and sigma_phi |pt| <= 0.1 |p| with |p| <= 92.7 m (a corner of the
+     * point domain): both magnitudes below 2^31.4 in Q18, so each square is one 32 x 32 -> 64-bit
+     * multiply; their sum is (sigma_r cos)^2 + (sigma_phi r sin)^2 <= (10.3 m)^2: < 2^63 */
+    const uint32_t msc = (uint32_t)(sc18 < 0 ? -sc18 : sc18);
+    const uint32_t msp = (uint32_t)(sp18 < 0 ? -sp18 : sp18);
+    const uint64_t s2 = (uint64_t)msc * msc + (uint64_t)msp * msp;                 /* Q36 mm^2 */
     const int64_t u14 = lloc_fx_rshr64(pt44 - f->e0_44, 30u);                     /* t . (p - centroid) */
     const int64_t u2 = u14 * u14;                                                  /* Q28 */
     prv_acc128(&cs->su2s2, lloc_fx_u128_mul_u64((uint64_t)lloc_fx_rshr64(u2, 14u), s2));
@@ -759,7 +811,7 @@ lloc_status_t lloc_lines_fx_fit(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_po
     lloc_fx_segment_t s;
     (void)memset(&s, 0, sizeof s);
     prv_fx_fit_t f;
-    if (!prv_fit_line(cfg->fit, &set, &f)) {
+    if (!prv_fit_line(cfg->fit, &set, NULL, &f)) {
         return LLOC_ERR_DEGENERATE;
     }
     lloc_fx_stats_t st;
@@ -811,12 +863,11 @@ static PRV_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, con
         lloc_q2_30_t cs;
         lloc_fx_sincos(ang, &sn, &cs);
         lloc_fx_point_t p;
-        p.x_mm_q14 = (int32_t)lloc_fx_rshr64(r * cs, 16u);  /* Q30 mm -> Q14, |.| <= 65535 mm */
-        p.y_mm_q14 = (int32_t)lloc_fx_rshr64(r * sn, 16u);
+        const int32_t r32 = (int32_t)scan->range_mm[i];  /* 32 x 32 -> 64-bit products */
+        p.x_mm_q14 = (int32_t)lloc_fx_rshr64((int64_t)r32 * cs, 16u);  /* Q30 mm -> Q14, |.| <= 65535 mm */
+        p.y_mm_q14 = (int32_t)lloc_fx_rshr64((int64_t)r32 * sn, 16u);
         if (n > 0u) {
-            const int64_t dx = (int64_t)p.x_mm_q14 - prev.x_mm_q14;
-            const int64_t dy = (int64_t)p.y_mm_q14 - prev.y_mm_q14;
-            if ((uint64_t)(dx * dx) + (uint64_t)(dy * dy) > g2) {
+            if (prv_gap2(p, prev) > g2) {
                 prv_bit_set(w->gap, n - 1u);
             }
         }
@@ -908,14 +959,18 @@ typedef struct {
     lloc_fx_stats_t *fx;
 } prv_fx_out_t;
 
-/* prv_emit of lines.c. h >= 1e-6 m^2 there is n h >= n 2^28 here (Q28 mm^2). */
-static PRV_NOINLINE void prv_emit(const lloc_lines_fx_cfg_t *cfg, prv_fx_set_t *set, lloc_q18_14_t thr, prv_fx_out_t *o)
+/* prv_emit of lines.c. h >= 1e-6 m^2 there is n h >= n 2^28 here (Q28 mm^2). sums: the exact sums
+ * of the set's members, with k0 and k1 members (the LSQ growth has them), kept up to date as the
+ * ends are trimmed, so that no fit sums the members again; or NULL (each fit sums them). Either
+ * way the fits are the same: the sums are integers. */
+static PRV_NOINLINE void prv_emit(const lloc_lines_fx_cfg_t *cfg, prv_fx_set_t *set, prv_fx_sums_t *sums, lloc_q18_14_t thr,
+                                  prv_fx_out_t *o)
 {
     lloc_fx_segment_t s;
     prv_fx_fit_t f;
     lloc_lines_stats_t *st = o->st;
     for (unsigned it = 0;; ++it) {
-        if (!prv_fit_line(cfg->fit, set, &f)) {
+        if (!prv_fit_line(cfg->fit, set, sums, &f)) {
             st->n_groups_rejected++;
             return;
         }
@@ -924,11 +979,18 @@ static PRV_NOINLINE void prv_emit(const lloc_lines_fx_cfg_t *cfg, prv_fx_set_t *
         }
         prv_fx_set_t t = *set;
         bool trimmed = false;
+        /* a trimmed end leaves *sums at once: from here the set is either t or rejected */
         if (prv_end_off(cfg, &t, &f, t.k1, thr)) {
+            if (sums != NULL) {
+                prv_sums_sub(sums, t.pt[t.k1]);
+            }
             t.k1 = prv_prev(&t, t.k1);
             trimmed = true;
         }
         if (t.k1 > t.k0 && prv_end_off(cfg, &t, &f, t.k0, thr)) {
+            if (sums != NULL) {
+                prv_sums_sub(sums, t.pt[t.k0]);
+            }
             t.k0 = prv_next(&t, t.k0);
             trimmed = true;
         }
@@ -1074,9 +1136,7 @@ static PRV_NOINLINE void prv_lsq_grow(const lloc_lines_fx_cfg_t *cfg, lloc_lines
     for (size_t j = from; j < n_pts; ++j) {
         const lloc_fx_point_t p = w->pt[j];
         if (prv_dist(&sd->l, p) <= sd->thr) {
-            const int64_t dx = (int64_t)p.x_mm_q14 - w->pt[sd->last].x_mm_q14;
-            const int64_t dy = (int64_t)p.y_mm_q14 - w->pt[sd->last].y_mm_q14;
-            if ((uint64_t)(dx * dx) + (uint64_t)(dy * dy) > g2) {
+            if (prv_gap2(p, w->pt[sd->last]) > g2) {
                 break;
             }
             prv_sums_add(&sd->s, p);
@@ -1118,10 +1178,11 @@ static PRV_NOINLINE void prv_lsq(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_w
             while (first > lo && !prv_bit_get(w->gap, first - 1u) && prv_dist(&sd.l, w->pt[first - 1u]) <= sd.thr) {
                 first--;
                 prv_bit_set(w->bits, first);
+                prv_sums_add(&sd.s, w->pt[first]);
             }
         }
         prv_fx_set_t set = {w->pt, range_mm, w->beam, w->bits, first, sd.last};
-        prv_emit(cfg, &set, sd.thr, o);
+        prv_emit(cfg, &set, &sd.s, sd.thr, o);  /* sd.s: the sums of the members first..sd.last */
         k = set.k1 + 1u;
         lo = k;
         for (size_t j = k; j <= sd.last; ++j) {
@@ -1182,7 +1243,7 @@ static void prv_merge_emit(const lloc_lines_fx_cfg_t *cfg, const lloc_lines_fx_w
         }
     }
     prv_fx_set_t set = {w->pt, range_mm, w->beam, NULL, s, e};
-    prv_emit(cfg, &set, thr, o);
+    prv_emit(cfg, &set, NULL, thr, o);
     m->lo = set.k1 + 1u;
     m->have = false;
 }
