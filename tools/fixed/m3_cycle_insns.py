@@ -45,6 +45,7 @@ GROUPS = (
     ("odometry", ("odom.c", "odom_fx.c")),
     ("localizer", ("localizer.c", "localizer_fx.c")),
     ("arithmetic (fixed.c, types.c: own sin/cos)", ("fixed.c", "types.c")),
+    ("the image's markers around the step", ("qemu_core_main.c", "qemu_fixed_main.c")),
     ("C library (memset, memcpy)", ()),
     ("64-bit integer division (libgcc)", ()),
     ("soft float and libm", ()),
