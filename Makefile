@@ -204,6 +204,8 @@ FX_M3_SRC := firmware/core/src/fixed.c firmware/core/src/lines_fx.c
 FX_M3_SRC += firmware/core/src/map_fx.c firmware/core/src/match_fx.c
 # the fixed-point EKF (docs/fixed-point-ekf.md): no float symbol either
 FX_M3_SRC += firmware/core/src/ekf_fx.c firmware/core/src/ekf_fx_mat.c firmware/core/src/ekf_fx_update.c
+# the fixed-point localizer and its segment transforms (docs/fixed-point.md, "The localizer")
+FX_M3_SRC += firmware/core/src/map_fx_build.c firmware/core/src/localizer_fx.c
 CORE_H := $(wildcard firmware/core/include/lineloc/*.h) tools/common/clf.h
 $(FIXED_DIR)/compare_lines_f64: tools/fixed/compare_lines.c tools/common/clf.c $(CORE_SRC) $(CORE_H)
 	@mkdir -p $(dir $@)
