@@ -195,6 +195,8 @@ FIXED_DIR := $(BUILD)/fixed
 FX_M3_SRC := firmware/core/src/fixed.c firmware/core/src/lines_fx.c
 # the fixed map and matcher (fxmatch; docs/fixed-point-match.md)
 FX_M3_SRC += firmware/core/src/map_fx.c
+# the fixed odometry, configuration conversion and integrity monitor (fxmisc, docs/fixed-point-misc.md)
+FX_M3_SRC += firmware/core/src/odom_fx.c firmware/core/src/cfg_fx.c firmware/core/src/integrity_fx.c
 CORE_H := $(wildcard firmware/core/include/lineloc/*.h) tools/common/clf.h
 $(FIXED_DIR)/compare_lines_f64: tools/fixed/compare_lines.c tools/common/clf.c $(CORE_SRC) $(CORE_H)
 	@mkdir -p $(dir $@)
