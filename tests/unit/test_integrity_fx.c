@@ -859,6 +859,47 @@ static void test_ray_hit_matches_the_float(void **state)
     assert_true(worst <= RAY_T_TOL);
 }
 
+/* exact ties decide as the float build's comparisons: share == good_share is good (>=), share ==
+ * min_explained_share is not bad (<); built on the fixed evidence directly (wall 2^24 units) */
+static void test_ties_at_the_shares(void **state)
+{
+    (void)state;
+    lloc_integ_fx_cfg_t c;
+    lloc_integ_fx_cfg_default(&c);
+    const int64_t w = (int64_t)1 << 24;
+    lloc_integ_fx_scan_t ev;
+    memset(&ev, 0, sizeof ev);
+    ev.wall_length_mm_q14 = w;
+    ev.n_wall_segments = 3u;
+    lloc_integ_fx_t x;
+    lloc_integ_fx_init(&x);
+    ev.fused_length_mm_q14 = (int64_t)c.good_share_q30 >> 6;  /* exactly good_share: 0.6f = 10066330 / 2^24 */
+    assert_true(((int64_t)c.good_share_q30 & 63) == 0);
+    lloc_integ_fx_scan(&x, &c, 1000000u, &ev);
+    assert_int_equal(x.good_scans, 1u);
+    ev.fused_length_mm_q14 -= 1;
+    lloc_integ_fx_scan(&x, &c, 1100000u, &ev);
+    assert_int_equal(x.bad_run, LLOC_INTEG_RUN_PARTIAL);
+    lloc_integ_fx_init(&x);
+    ev.fused_length_mm_q14 = (int64_t)c.min_explained_share_q30 >> 6;  /* exactly min_explained_share */
+    assert_true(((int64_t)c.min_explained_share_q30 & 63) == 0);
+    lloc_integ_fx_scan(&x, &c, 1000000u, &ev);
+    assert_int_equal(x.bad_run, LLOC_INTEG_RUN_PARTIAL);
+    ev.fused_length_mm_q14 -= 1;
+    lloc_integ_fx_scan(&x, &c, 1100000u, &ev);
+    assert_int_equal(x.bad_run, LLOC_INTEG_RUN_BAD);
+    /* the bounds' modes: through_margin_m = 0.01f (< 0.01) passes the float build, not the double */
+    lloc_integ_cfg_t rc;
+    lloc_integ_cfg_default(&rc);
+    rc.through_margin_m = 0.01f;
+    const lloc_integ_cfg_f32_t b = prv_cfg_bits(&rc);
+    lloc_integ_fx_cfg_t out;
+    const char *bad = NULL;
+    assert_int_equal(lloc_integ_fx_cfg_from_f32(&b, LLOC_CFG_FX_AS_F32, &out, &bad), LLOC_OK);
+    assert_int_equal(lloc_integ_fx_cfg_from_f32(&b, LLOC_CFG_FX_EXACT, &out, &bad), LLOC_ERR_RANGE);
+    assert_string_equal(bad, "integ.through_margin_m");
+}
+
 /* integrity.c: lloc_integ_new_pose forgets the window but not its running sum (prv_forget resets
  * nis_n, nis_head and nis_mean, not nis_sum): the next NIS value's mean carries the old window's
  * sum. The fixed monitor forgets the sum too. This pins both (a fix of integrity.c turns the
@@ -1037,6 +1078,7 @@ int main(void)
         cmocka_unit_test(test_degraded_with_an_open_bad_run_waits_for_good_scans),
         cmocka_unit_test(test_scan_add_and_dir_share_match_the_float),
         cmocka_unit_test(test_ray_hit_matches_the_float),
+        cmocka_unit_test(test_ties_at_the_shares),
         cmocka_unit_test(test_new_pose_forgets_the_nis_sum),
         cmocka_unit_test(test_random_sequences_same_decisions),
     };
