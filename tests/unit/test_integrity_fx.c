@@ -92,8 +92,21 @@ typedef struct {
     bool strict;       /* fail at the first difference (the ported cases) */
 } tw_t;
 
-static void prv_fxcfg(const tw_t *f, lloc_integ_fx_cfg_t *c)
+/* the configuration as a binary32 store holds it (a no-op in the float build; in the double build
+ * the monitor must see the same values as the fixed one converts) */
+static void prv_round_cfg(lloc_integ_cfg_t *c)
 {
+    lloc_real_t *r[] = {&c->min_wall_length_m, &c->min_explained_share, &c->good_share, &c->through_margin_m,
+                        &c->agree_angle_rad, &c->nis_mean_max, &c->nis_cap, &c->max_sigma_xy_m,
+                        &c->max_sigma_theta_rad, &c->lost_sigma_xy_m};
+    for (size_t i = 0; i < sizeof r / sizeof r[0]; ++i) {
+        *r[i] = (lloc_real_t)(float)*r[i];
+    }
+}
+
+static void prv_fxcfg(tw_t *f, lloc_integ_fx_cfg_t *c)
+{
+    prv_round_cfg(&f->cfg);
     const lloc_integ_cfg_f32_t b = prv_cfg_bits(&f->cfg);
     assert_int_equal(lloc_integ_fx_cfg_from_f32(&b, LLOC_CFG_FX_EXACT, c, NULL), LLOC_OK);
 }
