@@ -503,6 +503,24 @@ static void test_too_little_wall_across_is_no_evidence(void **state)
  * itself), then the LRF silent for seconds. The camera's headings were rejected (DEGRADED, heading)
  * and then accepted again: the monitor went TRACKING 0.6 m off with no good scan since. With an
  * open run of bad scans only good scans end DEGRADED. */
+/* A new pose forgets the NIS window, sum included: the first NIS after it is the whole mean (the sum
+ * was once kept until the window's next lap, so a recovered estimate inherited the lost one's NIS;
+ * found by the fixed-point twin's comparison, issue 16). */
+static void test_new_pose_forgets_the_nis_sum(void **state)
+{
+    (void)state;
+    fx_t f;
+    prv_fx(&f);
+    for (int i = 0; i < 3; ++i) {
+        lloc_integ_line_nis(&f.m, &f.cfg, LLOC_R(400.0));  /* lost: huge innovations */
+    }
+    lloc_integ_new_pose(&f.m);
+    lloc_integ_line_nis(&f.m, &f.cfg, LLOC_R(1.5));
+    assert_int_equal(f.m.nis_n, 1u);
+    assert_true(fabs((double)f.m.nis_mean - 1.5) < 1e-6);
+    assert_true(fabs((double)f.m.nis_sum - 1.5) < 1e-6);
+}
+
 static void test_degraded_with_an_open_bad_run_waits_for_good_scans(void **state)
 {
     (void)state;
@@ -563,6 +581,7 @@ int main(void)
         cmocka_unit_test(test_offset_along_the_walls_is_seen_across_them),
         cmocka_unit_test(test_too_little_wall_across_is_no_evidence),
         cmocka_unit_test(test_degraded_with_an_open_bad_run_waits_for_good_scans),
+        cmocka_unit_test(test_new_pose_forgets_the_nis_sum),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -156,6 +156,7 @@ static void prv_forget(lloc_integ_t *m)
     (void)memset(m->nis_win, 0, sizeof m->nis_win);
     m->nis_n = 0u;
     m->nis_head = 0u;
+    m->nis_sum = LLOC_R(0.0);  /* with the window: a new pose's first NIS must not inherit the old sum */
     m->nis_mean = LLOC_R(0.0);
 }
 
