@@ -76,33 +76,7 @@ int32_t lloc_fx_sat32(int64_t v, lloc_fx_stats_t *st)
 int32_t lloc_fx_add32(int32_t a, int32_t b, lloc_fx_stats_t *st) { return lloc_fx_sat32((int64_t)a + (int64_t)b, st); }
 int32_t lloc_fx_sub32(int32_t a, int32_t b, lloc_fx_stats_t *st) { return lloc_fx_sat32((int64_t)a - (int64_t)b, st); }
 
-int64_t lloc_fx_asr64(int64_t v, unsigned s)
-{
-    if (s >= 64u) {
-        return v < 0 ? -1 : 0;
-    }
-    if (v >= 0) {
-        return (int64_t)((uint64_t)v >> s);
-    }
-    /* floor(v / 2^s) = ~(~v >> s) for negative v; ~v = -v - 1 >= 0 */
-    const uint64_t w = ~prv_i64_to_u64(v);
-    return prv_u64_to_i64(~(w >> s));
-}
-
-int64_t lloc_fx_rshr64(int64_t v, unsigned s)
-{
-    if (s == 0u) {
-        return v;
-    }
-    if (s >= 64u) {
-        return 0;
-    }
-    /* round half away from zero on the magnitude */
-    const uint64_t m = prv_abs64(v);
-    const unsigned s1 = s - 1u;
-    const uint64_t r = (m >> s) + ((m >> s1) & (uint64_t)1u);
-    return v < 0 ? -(int64_t)r : (int64_t)r;  /* r <= 2^63 >> 1 + 1: fits */
-}
+/* lloc_fx_asr64 and lloc_fx_rshr64 are inline in fixed.h (called per point in the hot loops) */
 
 int64_t lloc_fx_shl64(int64_t v, unsigned s, lloc_fx_stats_t *st)
 {
@@ -435,43 +409,72 @@ int64_t lloc_fx_i128_to_i64(lloc_fx_i128_t a, lloc_fx_stats_t *st)
 
 /* ---- square roots -------------------------------------------------------------------------- */
 
-/* Digit by digit, two bits of x per step (the classic restoring method): exact floor. */
-uint32_t lloc_fx_isqrt32(uint32_t x)
+/*
+ * floor(sqrt(xn)) for xn in [2^30, 2^32), i.e. in [2^15, 2^16): two integer Newton steps
+ * g <- floor((g + floor(xn / g)) / 2) from a linear first guess, each one hardware division on the
+ * M3. The guess 34133 + (xn - 2^30) / (3 2^15) (a chord of sqrt on [2^30, 2^32) moved up by half
+ * its error) is within 4.2 % of the root; one step leaves 8.8e-4, the second 3.9e-7 of 2^16 =
+ * 0.03. An integer Newton step from any guess is >= floor(sqrt(xn)), so the second one is that
+ * root or one above it: one correction. Exact (tests/unit/test_fixed.c: every square and its
+ * neighbours; every 32-bit input checked once when it was written).
+ */
+static uint32_t prv_isqrt32_norm(uint32_t xn)
 {
-    uint32_t res = 0u;
-    uint32_t bit = (uint32_t)1u << 30;
-    while (bit > x) {
-        bit >>= 2;
+    uint32_t g = 34133u + ((xn - ((uint32_t)1u << 30)) >> 15) / 3u;  /* < 66902 */
+    g = (g + xn / g) >> 1;
+    g = (g + xn / g) >> 1;
+    if ((uint64_t)g * g > (uint64_t)xn) {
+        g--;
     }
-    while (bit != 0u) {
-        if (x >= res + bit) {
-            x -= res + bit;
-            res = (res >> 1) + bit;
-        } else {
-            res >>= 1;
-        }
-        bit >>= 2;
-    }
-    return res;
+    return g;
 }
 
+/* the even shift that brings the top bit of x (x != 0) to bit 63 or 62 */
+static unsigned prv_even_norm64(uint64_t x) { return (64u - lloc_fx_u64_bitlen(x)) & ~1u; }
+
+/* floor(sqrt(x)): x scaled by 4^k into [2^30, 2^32), then floor(floor(sqrt(4^k x)) / 2^k), which
+ * is floor(sqrt(x)) exactly */
+uint32_t lloc_fx_isqrt32(uint32_t x)
+{
+    if (x == 0u) {
+        return 0u;
+    }
+    const unsigned sh = prv_even_norm64((uint64_t)x) - 32u;
+    return prv_isqrt32_norm(x << sh) >> (sh / 2u);
+}
+
+/*
+ * floor(sqrt(x)) for 64 bits: x scaled by 4^k into [2^62, 2^64) (hi, lo its 32-bit words), the
+ * root r1 of hi exact (above), then one step of the "Karatsuba" square root (Zimmermann): with
+ * rem = hi - r1^2 <= 2 r1 the root is r1 2^16 + q, q = floor((rem 2^15 + floor(lo / 2^17)) / r1)
+ * (a 32-bit division: rem 2^15 < 2^32 - 2^16), within one of floor(sqrt) either way (the
+ * neglected E^2 / 8A^3 term is below 1, the truncations below 1). Then corrected exactly.
+ */
 uint32_t lloc_fx_isqrt64(uint64_t x)
 {
-    uint64_t res = 0u;
-    uint64_t bit = (uint64_t)1u << 62;
-    while (bit > x) {
-        bit >>= 2;
+    if ((x >> 32) == 0u) {
+        return lloc_fx_isqrt32((uint32_t)x);
     }
-    while (bit != 0u) {
-        if (x >= res + bit) {
-            x -= res + bit;
-            res = (res >> 1) + bit;
-        } else {
-            res >>= 1;
-        }
-        bit >>= 2;
+    const unsigned sh = prv_even_norm64(x);  /* <= 30 */
+    const uint64_t xn = x << sh;
+    const uint32_t hi = (uint32_t)(xn >> 32);
+    const uint32_t lo = (uint32_t)xn;
+    const uint32_t r1 = prv_isqrt32_norm(hi);
+    const uint32_t rem = hi - r1 * r1;
+    const uint32_t q = ((rem << 15) + (lo >> 17)) / r1;
+    uint64_t r = ((uint64_t)r1 << 16) + q;
+    if (r > (uint64_t)UINT32_MAX) {
+        r = UINT32_MAX;  /* the root of a 64-bit value is below 2^32 */
     }
-    return (uint32_t)res;
+    while (r * r > xn) {
+        r--;
+    }
+    uint64_t left = xn - r * r;  /* (r + 1)^2 <= xn  <=>  xn - r^2 >= 2 r + 1 */
+    while (left > 2u * r) {
+        left -= 2u * r + 1u;
+        r++;
+    }
+    return (uint32_t)(r >> (sh / 2u));
 }
 
 uint64_t lloc_fx_isqrt128(lloc_fx_i128_t x)
@@ -529,8 +532,8 @@ static const uint32_t prv_sin_tab[129] = {
 
 #define PRV_TWO_PI_Q28 1686629713  /* round(2 pi * 2^28) */
 
-/* round(v / k) for k > 0 */
-static int64_t prv_div_round(int64_t v, int64_t k)
+/* round(v / k) for k > 0, |v| < 2^31 - k */
+static int32_t prv_div_round32(int32_t v, int32_t k)
 {
     return v >= 0 ? (v + k / 2) / k : -((-v + k / 2) / k);
 }
@@ -552,20 +555,22 @@ void lloc_fx_sincos(lloc_bam32_t a, lloc_q2_30_t *s, lloc_q2_30_t *c)
     const uint32_t quad = u >> 30;               /* quadrant */
     const uint32_t r = u & 0x3FFFFFFFu;          /* angle within it: 2^30 = pi/2 */
     const uint32_t k = (r + ((uint32_t)1u << 22)) >> 23;  /* nearest node, 0..128 (pi/256 apart) */
-    const int64_t du = (int64_t)r - (int64_t)(k << 23);   /* [-2^22, 2^22] units of 2^-32 turn */
-    /* the offset d in rad, Q36: du * 2 pi / 2^32 = du * (2 pi 2^28) / 2^24 in Q36 */
-    const int64_t d = lloc_fx_rshr64(du * (int64_t)PRV_TWO_PI_Q28, 24u);  /* |d| <= pi/512: < 2^28.7 */
-    const int64_t d2 = lloc_fx_rshr64(d * d, 36u);
-    const int64_t d3 = lloc_fx_rshr64(d2 * d, 36u);
-    const int64_t d4 = lloc_fx_rshr64(d2 * d2, 36u);
+    const int32_t du = (int32_t)r - (int32_t)(k << 23);   /* [-2^22, 2^22] units of 2^-32 turn */
+    /* the offset d in rad, Q36: du * 2 pi / 2^32 = du * (2 pi 2^28) / 2^24 in Q36. d and its powers
+     * are held in 32 bits (their bounds below), so each product is one 32 x 32 -> 64 multiply and
+     * the small quotients one 32-bit division; the values are those of the 64-bit expressions. */
+    const int32_t d = (int32_t)lloc_fx_rshr64((int64_t)du * PRV_TWO_PI_Q28, 24u);  /* |d| <= pi/512: < 2^28.7 */
+    const int32_t d2 = (int32_t)lloc_fx_rshr64((int64_t)d * d, 36u);    /* < 2^21.4 */
+    const int32_t d3 = (int32_t)lloc_fx_rshr64((int64_t)d2 * d, 36u);   /* < 2^14.1 */
+    const int32_t d4 = (int32_t)lloc_fx_rshr64((int64_t)d2 * d2, 36u);  /* < 2^6.8 */
     const int64_t sk = (int64_t)prv_sin_tab[k];           /* Q31 */
     const int64_t ck = (int64_t)prv_sin_tab[128u - k];
     /* sin(x + d) = S (1 - d^2/2 + d^4/24) + C (d - d^3/6), cos(x + d) = C (...) - S (...), in Q36;
-     * a Q31 times a Q36 is a Q67 (below 2^60) */
-    const int64_t even_s = sk * 32 - lloc_fx_rshr64(sk * d2, 32u) + prv_div_round(lloc_fx_rshr64(sk * d4, 31u), 24);
-    const int64_t even_c = ck * 32 - lloc_fx_rshr64(ck * d2, 32u) + prv_div_round(lloc_fx_rshr64(ck * d4, 31u), 24);
-    const int64_t odd_s = lloc_fx_rshr64(sk * d, 31u) - prv_div_round(lloc_fx_rshr64(sk * d3, 31u), 6);
-    const int64_t odd_c = lloc_fx_rshr64(ck * d, 31u) - prv_div_round(lloc_fx_rshr64(ck * d3, 31u), 6);
+     * a Q31 times a Q36 is a Q67 (below 2^60); the d^4 and d^3 terms are below 2^6.8 and 2^14.1 */
+    const int64_t even_s = sk * 32 - lloc_fx_rshr64(sk * d2, 32u) + prv_div_round32((int32_t)lloc_fx_rshr64(sk * d4, 31u), 24);
+    const int64_t even_c = ck * 32 - lloc_fx_rshr64(ck * d2, 32u) + prv_div_round32((int32_t)lloc_fx_rshr64(ck * d4, 31u), 24);
+    const int64_t odd_s = lloc_fx_rshr64(sk * d, 31u) - prv_div_round32((int32_t)lloc_fx_rshr64(sk * d3, 31u), 6);
+    const int64_t odd_c = lloc_fx_rshr64(ck * d, 31u) - prv_div_round32((int32_t)lloc_fx_rshr64(ck * d3, 31u), 6);
     const int32_t sv = prv_clamp_unit(lloc_fx_rshr64(even_s + odd_c, 6u));
     const int32_t cv = prv_clamp_unit(lloc_fx_rshr64(even_c - odd_s, 6u));
     switch (quad) {

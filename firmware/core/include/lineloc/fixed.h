@@ -120,8 +120,33 @@ static inline lloc_q16_16_t lloc_q16_16_div(lloc_q16_16_t a, lloc_q16_16_t b, ll
 
 /** Shifts of signed values without the undefined or implementation-defined cases of C's own:
  * floor(v / 2^s) and round(v / 2^s) for s <= 63 (s >= 64 gives 0 or -1 / 0). */
-int64_t lloc_fx_asr64(int64_t v, unsigned s);
-int64_t lloc_fx_rshr64(int64_t v, unsigned s);
+static inline int64_t lloc_fx_asr64(int64_t v, unsigned s)
+{
+    if (s >= 64u) {
+        return v < 0 ? -1 : 0;
+    }
+    if (v >= 0) {
+        return (int64_t)((uint64_t)v >> s);
+    }
+    /* floor(v / 2^s) = ~(~v >> s) for negative v; ~v = -v - 1 in [0, 2^63) */
+    const uint64_t w = ~(uint64_t)v;
+    return -(int64_t)(w >> s) - 1;
+}
+/* Inline (as the 128-bit operations below): it is called several times per point in the line
+ * extractor, and the call costs as much as the shift on the M3. */
+static inline int64_t lloc_fx_rshr64(int64_t v, unsigned s)
+{
+    if (s == 0u) {
+        return v;
+    }
+    if (s >= 64u) {
+        return 0;
+    }
+    /* round half away from zero on the magnitude */
+    const uint64_t m = v < 0 ? (uint64_t)0u - (uint64_t)v : (uint64_t)v;
+    const uint64_t r = (m >> s) + ((m >> (s - 1u)) & (uint64_t)1u);
+    return v < 0 ? -(int64_t)r : (int64_t)r;  /* r <= 2^62 + 1: fits */
+}
 /** v * 2^s, saturated and counted when it does not fit. */
 int64_t lloc_fx_shl64(int64_t v, unsigned s, lloc_fx_stats_t *st);
 
