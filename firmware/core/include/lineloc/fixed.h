@@ -118,9 +118,18 @@ static inline lloc_q16_16_t lloc_q16_16_div(lloc_q16_16_t a, lloc_q16_16_t b, ll
     return lloc_fx_div32(a, b, 16u, st);
 }
 
+/* The small operations below are inline in every build: at -Os GCC would otherwise keep one
+ * out-of-line copy per file and call it (the call, with a 64- or 128-bit value in and out, costs
+ * as much on the M3 as the operation itself; they run several times per point in the extractor). */
+#if defined(__GNUC__)
+#define LLOC_FX_INLINE static inline __attribute__((always_inline))
+#else
+#define LLOC_FX_INLINE static inline
+#endif
+
 /** Shifts of signed values without the undefined or implementation-defined cases of C's own:
  * floor(v / 2^s) and round(v / 2^s) for s <= 63 (s >= 64 gives 0 or -1 / 0). */
-static inline int64_t lloc_fx_asr64(int64_t v, unsigned s)
+LLOC_FX_INLINE int64_t lloc_fx_asr64(int64_t v, unsigned s)
 {
     if (s >= 64u) {
         return v < 0 ? -1 : 0;
@@ -132,9 +141,7 @@ static inline int64_t lloc_fx_asr64(int64_t v, unsigned s)
     const uint64_t w = ~(uint64_t)v;
     return -(int64_t)(w >> s) - 1;
 }
-/* Inline (as the 128-bit operations below): it is called several times per point in the line
- * extractor, and the call costs as much as the shift on the M3. */
-static inline int64_t lloc_fx_rshr64(int64_t v, unsigned s)
+LLOC_FX_INLINE int64_t lloc_fx_rshr64(int64_t v, unsigned s)
 {
     if (s == 0u) {
         return v;
@@ -156,31 +163,31 @@ int64_t lloc_fx_shl64(int64_t v, unsigned s, lloc_fx_stats_t *st);
 
 /* The small operations are inline (defined below): returned by value through a call they would
  * each need a temporary on the stack; inline, the compiler keeps the two words in registers. */
-static inline lloc_fx_i128_t lloc_fx_i128_make(uint64_t hi, uint64_t lo)
+LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_make(uint64_t hi, uint64_t lo)
 {
     lloc_fx_i128_t r;
     r.hi = hi;
     r.lo = lo;
     return r;
 }
-static inline lloc_fx_i128_t lloc_fx_i128_from_i64(int64_t v) { return lloc_fx_i128_make(v < 0 ? UINT64_MAX : 0u, (uint64_t)v); }
-static inline lloc_fx_i128_t lloc_fx_i128_from_u64(uint64_t v) { return lloc_fx_i128_make(0u, v); }
+LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_from_i64(int64_t v) { return lloc_fx_i128_make(v < 0 ? UINT64_MAX : 0u, (uint64_t)v); }
+LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_from_u64(uint64_t v) { return lloc_fx_i128_make(0u, v); }
 /** modulo 2^128 */
-static inline lloc_fx_i128_t lloc_fx_i128_add(lloc_fx_i128_t a, lloc_fx_i128_t b)
+LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_add(lloc_fx_i128_t a, lloc_fx_i128_t b)
 {
     const uint64_t lo = a.lo + b.lo;
     return lloc_fx_i128_make(a.hi + b.hi + (lo < a.lo ? 1u : 0u), lo);
 }
 /** modulo 2^128 */
-static inline lloc_fx_i128_t lloc_fx_i128_sub(lloc_fx_i128_t a, lloc_fx_i128_t b)
+LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_sub(lloc_fx_i128_t a, lloc_fx_i128_t b)
 {
     return lloc_fx_i128_make(a.hi - b.hi - (a.lo < b.lo ? 1u : 0u), a.lo - b.lo);
 }
-static inline lloc_fx_i128_t lloc_fx_i128_neg(lloc_fx_i128_t a) { return lloc_fx_i128_sub(lloc_fx_i128_make(0u, 0u), a); }
-static inline bool lloc_fx_i128_is_neg(lloc_fx_i128_t a) { return (a.hi >> 63) != 0u; }
-static inline bool lloc_fx_i128_is_zero(lloc_fx_i128_t a) { return a.hi == 0u && a.lo == 0u; }
+LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_neg(lloc_fx_i128_t a) { return lloc_fx_i128_sub(lloc_fx_i128_make(0u, 0u), a); }
+LLOC_FX_INLINE bool lloc_fx_i128_is_neg(lloc_fx_i128_t a) { return (a.hi >> 63) != 0u; }
+LLOC_FX_INLINE bool lloc_fx_i128_is_zero(lloc_fx_i128_t a) { return a.hi == 0u && a.lo == 0u; }
 /** -1, 0, 1 as a < b, a == b, a > b, unsigned */
-static inline int lloc_fx_u128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
+LLOC_FX_INLINE int lloc_fx_u128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
 {
     if (a.hi != b.hi) {
         return a.hi < b.hi ? -1 : 1;
@@ -191,15 +198,15 @@ static inline int lloc_fx_u128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
     return 0;
 }
 /** -1, 0, 1 as a < b, a == b, a > b, signed (flipping the sign bit maps it onto the unsigned order) */
-static inline int lloc_fx_i128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
+LLOC_FX_INLINE int lloc_fx_i128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
 {
     const uint64_t sign = (uint64_t)1u << 63;
     return lloc_fx_u128_cmp(lloc_fx_i128_make(a.hi ^ sign, a.lo), lloc_fx_i128_make(b.hi ^ sign, b.lo));
 }
 /** |a| as an unsigned value (exact for every a, -2^127 included) */
-static inline lloc_fx_i128_t lloc_fx_i128_abs(lloc_fx_i128_t a) { return lloc_fx_i128_is_neg(a) ? lloc_fx_i128_neg(a) : a; }
+LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_abs(lloc_fx_i128_t a) { return lloc_fx_i128_is_neg(a) ? lloc_fx_i128_neg(a) : a; }
 /** exact uint64 x uint64 */
-static inline lloc_fx_i128_t lloc_fx_u128_mul_u64(uint64_t a, uint64_t b)
+LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_u128_mul_u64(uint64_t a, uint64_t b)
 {
     const uint64_t m32 = 0xFFFFFFFFu;
     const uint64_t a0 = a & m32;
@@ -214,7 +221,7 @@ static inline lloc_fx_i128_t lloc_fx_u128_mul_u64(uint64_t a, uint64_t b)
     return lloc_fx_i128_make(p11 + (p01 >> 32) + (p10 >> 32) + (mid >> 32), (p00 & m32) | (mid << 32));
 }
 /** exact int64 x int64 */
-static inline lloc_fx_i128_t lloc_fx_i128_mul_i64(int64_t a, int64_t b)
+LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_mul_i64(int64_t a, int64_t b)
 {
     const uint64_t ua = a < 0 ? (uint64_t)0u - (uint64_t)a : (uint64_t)a;
     const uint64_t ub = b < 0 ? (uint64_t)0u - (uint64_t)b : (uint64_t)b;
@@ -222,7 +229,7 @@ static inline lloc_fx_i128_t lloc_fx_i128_mul_i64(int64_t a, int64_t b)
     return ((a < 0) != (b < 0)) ? lloc_fx_i128_neg(m) : m;
 }
 /** Logical shifts of the 128 bits (s >= 128 gives 0). */
-static inline lloc_fx_i128_t lloc_fx_u128_shl(lloc_fx_i128_t a, unsigned s)
+LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_u128_shl(lloc_fx_i128_t a, unsigned s)
 {
     if (s == 0u) {
         return a;
@@ -235,7 +242,7 @@ static inline lloc_fx_i128_t lloc_fx_u128_shl(lloc_fx_i128_t a, unsigned s)
     }
     return lloc_fx_i128_make((a.hi << s) | (a.lo >> (64u - s)), a.lo << s);
 }
-static inline lloc_fx_i128_t lloc_fx_u128_shr(lloc_fx_i128_t a, unsigned s)
+LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_u128_shr(lloc_fx_i128_t a, unsigned s)
 {
     if (s == 0u) {
         return a;
