@@ -272,6 +272,44 @@ static void test_i128_against_compiler(void **state)
     assert_int_equal(lloc_fx_u128_bitlen(prv_from(mn)), 128);
 }
 
+/* lloc_fx_udiv64_u32 against the compiler's division: random operands of random width, the
+ * quotient digits' correction cases (divisors with all ones or a single bit below the top half,
+ * dividends just below a multiple), the quotient at 2^32 - 1 and above, division by zero. */
+static void test_udiv64_u32(void **state)
+{
+    (void)state;
+    lloc_rng_t r;
+    lloc_rng_seed(&r, 11u);
+    for (int i = 0; i < 2000000; ++i) {
+        uint32_t v = (uint32_t)prv_rand_width(&r);
+        switch (i % 4) {
+        case 1:
+            v |= 0xFFFFu;  /* the low digit of the normalised divisor all ones */
+            break;
+        case 2:
+            v = (v | 1u) << (prv_rand64(&r) % 32u);
+            break;
+        default:
+            break;
+        }
+        if (v == 0u) {
+            v = 1u;
+        }
+        uint64_t u = prv_rand_width(&r);
+        if (i % 3 == 0) {
+            /* a multiple of v, or one below, with a quotient below 2^32 */
+            const uint64_t q = prv_rand64(&r) >> 32;
+            u = q * v - (uint64_t)(i % 2);
+        }
+        assert_true(lloc_fx_udiv64_u32(u, v) == u / v);
+    }
+    assert_true(lloc_fx_udiv64_u32(UINT64_MAX, 1u) == UINT64_MAX);
+    assert_true(lloc_fx_udiv64_u32(UINT64_MAX, UINT32_MAX) == UINT64_MAX / UINT32_MAX);
+    assert_true(lloc_fx_udiv64_u32(((uint64_t)UINT32_MAX << 32) - 1u, UINT32_MAX) == ((uint64_t)UINT32_MAX << 32) / UINT32_MAX - 1u);
+    assert_true(lloc_fx_udiv64_u32(0u, 7u) == 0u);
+    assert_true(lloc_fx_udiv64_u32(5u, 0u) == UINT64_MAX);
+}
+
 /* ---- square roots -------------------------------------------------------------------------- */
 
 static void test_isqrt(void **state)
@@ -565,6 +603,7 @@ int main(void)
         cmocka_unit_test(test_saturation_counts),
         cmocka_unit_test(test_mul_div_random),
         cmocka_unit_test(test_i128_against_compiler),
+        cmocka_unit_test(test_udiv64_u32),
         cmocka_unit_test(test_isqrt),
         cmocka_unit_test(test_sincos_whole_domain),
         cmocka_unit_test(test_atan2_whole_domain),

@@ -150,7 +150,7 @@ int64_t lloc_fx_div64(int64_t a, int64_t b, unsigned frac, lloc_fx_stats_t *st)
 /* In-place operations on the two words of a 128-bit value: the arithmetic below is written with
  * them instead of calls that return structures, so that it needs a few registers and no
  * temporaries on the stack (the fixed-point extractor's deepest call chain runs through here). */
-static inline void prv_w_neg(uint64_t *hi, uint64_t *lo)
+LLOC_FX_INLINE void prv_w_neg(uint64_t *hi, uint64_t *lo)
 {
     /* -(hi 2^64 + lo) = (~hi + [lo == 0]) 2^64 + (2^64 - lo) */
     const uint64_t carry = *lo == 0u ? 1u : 0u;
@@ -158,7 +158,7 @@ static inline void prv_w_neg(uint64_t *hi, uint64_t *lo)
     *hi = ~*hi + carry;
 }
 
-static inline void prv_w_inc(uint64_t *hi, uint64_t *lo)
+LLOC_FX_INLINE void prv_w_inc(uint64_t *hi, uint64_t *lo)
 {
     (*lo)++;
     if (*lo == 0u) {
@@ -166,7 +166,7 @@ static inline void prv_w_inc(uint64_t *hi, uint64_t *lo)
     }
 }
 
-static inline void prv_w_shr(uint64_t *hi, uint64_t *lo, unsigned s)
+LLOC_FX_INLINE void prv_w_shr(uint64_t *hi, uint64_t *lo, unsigned s)
 {
     if (s == 0u) {
         return;
@@ -183,7 +183,7 @@ static inline void prv_w_shr(uint64_t *hi, uint64_t *lo, unsigned s)
     }
 }
 
-static inline void prv_w_shl(uint64_t *hi, uint64_t *lo, unsigned s)
+LLOC_FX_INLINE void prv_w_shl(uint64_t *hi, uint64_t *lo, unsigned s)
 {
     if (s == 0u) {
         return;
@@ -201,7 +201,7 @@ static inline void prv_w_shl(uint64_t *hi, uint64_t *lo, unsigned s)
 }
 
 /* bit k of the value (0 beyond 127) */
-static inline uint64_t prv_w_bit(uint64_t hi, uint64_t lo, unsigned k)
+LLOC_FX_INLINE uint64_t prv_w_bit(uint64_t hi, uint64_t lo, unsigned k)
 {
     if (k < 64u) {
         return (lo >> k) & (uint64_t)1u;
@@ -213,12 +213,12 @@ static inline uint64_t prv_w_bit(uint64_t hi, uint64_t lo, unsigned k)
     return (hi >> kh) & (uint64_t)1u;
 }
 
-static inline bool prv_w_ge(uint64_t ahi, uint64_t alo, uint64_t bhi, uint64_t blo)
+LLOC_FX_INLINE bool prv_w_ge(uint64_t ahi, uint64_t alo, uint64_t bhi, uint64_t blo)
 {
     return ahi > bhi || (ahi == bhi && alo >= blo);
 }
 
-static inline void prv_w_sub(uint64_t *ahi, uint64_t *alo, uint64_t bhi, uint64_t blo)
+LLOC_FX_INLINE void prv_w_sub(uint64_t *ahi, uint64_t *alo, uint64_t bhi, uint64_t blo)
 {
     const uint64_t borrow = *alo < blo ? 1u : 0u;
     *alo -= blo;
@@ -310,6 +310,58 @@ lloc_fx_i128_t lloc_fx_i128_shl(lloc_fx_i128_t a, unsigned s, lloc_fx_stats_t *s
     }
     const lloc_fx_i128_t r = lloc_fx_u128_shl(m, s);
     return neg ? lloc_fx_i128_neg(r) : r;
+}
+
+/*
+ * floor((u1 2^32 + u0) / v) for u1 < v (the quotient fits 32 bits): Knuth's algorithm D with
+ * 16-bit digits, as divlu of Hacker's Delight (2nd ed., fig. 9-3). v is normalised (top bit
+ * set); each quotient digit is estimated by one 32-bit division by the divisor's top half and
+ * corrected at most twice.
+ */
+static uint32_t prv_divlu(uint32_t u1, uint32_t u0, uint32_t v)
+{
+    const uint32_t b = 65536u;
+    const unsigned s = 32u - (unsigned)lloc_fx_u64_bitlen((uint64_t)v);  /* v != 0 */
+    const uint32_t vn = v << s;
+    const uint32_t vn1 = vn >> 16;
+    const uint32_t vn0 = vn & 0xFFFFu;
+    const uint32_t un32 = s == 0u ? u1 : ((u1 << s) | (u0 >> (32u - s)));
+    const uint32_t un10 = u0 << s;
+    const uint32_t un1 = un10 >> 16;
+    const uint32_t un0 = un10 & 0xFFFFu;
+    uint32_t q1 = un32 / vn1;
+    uint32_t rhat = un32 - q1 * vn1;
+    while (q1 >= b || q1 * vn0 > b * rhat + un1) {
+        q1--;
+        rhat += vn1;
+        if (rhat >= b) {
+            break;
+        }
+    }
+    const uint32_t un21 = un32 * b + un1 - q1 * vn;  /* modulo 2^32: the true value is below vn */
+    uint32_t q0 = un21 / vn1;
+    rhat = un21 - q0 * vn1;
+    while (q0 >= b || q0 * vn0 > b * rhat + un0) {
+        q0--;
+        rhat += vn1;
+        if (rhat >= b) {
+            break;
+        }
+    }
+    return q1 * b + q0;
+}
+
+uint64_t lloc_fx_udiv64_u32(uint64_t u, uint32_t v)
+{
+    if (v == 0u) {
+        return UINT64_MAX;
+    }
+    const uint32_t hi = (uint32_t)(u >> 32);
+    const uint32_t lo = (uint32_t)u;
+    if (hi < v) {
+        return (uint64_t)prv_divlu(hi, lo, v);
+    }
+    return ((uint64_t)(hi / v) << 32) | (uint64_t)prv_divlu(hi % v, lo, v);
 }
 
 lloc_fx_i128_t lloc_fx_u128_div(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_i128_t *rem)

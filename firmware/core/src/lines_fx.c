@@ -121,8 +121,8 @@ lloc_status_t lloc_lines_fx_cfg_validate(const lloc_lines_fx_cfg_t *cfg, const c
 
 static int64_t prv_sq_i32(int64_t v) { return v * v; }  /* |v| < 2^31.5 */
 
-/* a += v (exact, modulo 2^128) */
-static void prv_acc(lloc_fx_i128_t *a, int64_t v)
+/* a += v (exact, modulo 2^128); inline: three per point in the sums */
+LLOC_FX_INLINE void prv_acc(lloc_fx_i128_t *a, int64_t v)
 {
     const uint64_t u = (uint64_t)v;
     const uint64_t lo = a->lo + u;
@@ -130,10 +130,10 @@ static void prv_acc(lloc_fx_i128_t *a, int64_t v)
     a->lo = lo;
 }
 
-static void prv_acc128(lloc_fx_i128_t *a, lloc_fx_i128_t v) { *a = lloc_fx_i128_add(*a, v); }
+LLOC_FX_INLINE void prv_acc128(lloc_fx_i128_t *a, lloc_fx_i128_t v) { *a = lloc_fx_i128_add(*a, v); }
 
 /* a * n for a small count n (exact; the results of this file stay far below 2^127) */
-static lloc_fx_i128_t prv_mul_n(lloc_fx_i128_t a, uint32_t n)
+LLOC_FX_INLINE lloc_fx_i128_t prv_mul_n(lloc_fx_i128_t a, uint32_t n)
 {
     const lloc_fx_i128_t p = lloc_fx_u128_mul_u64(a.lo, (uint64_t)n);
     lloc_fx_i128_t r;
@@ -142,10 +142,14 @@ static lloc_fx_i128_t prv_mul_n(lloc_fx_i128_t a, uint32_t n)
     return r;
 }
 
-/* round(num / den), den > 0, |num| < 2^63 - den */
-static int64_t prv_div_round(int64_t num, int64_t den)
+/* round(num / den), 0 < den < 2^32, |num| < 2^63 - den: every divisor of this file fits 32 bits
+ * (a count, a range in Q14, a root of at most 2^31.5), so the division is lloc_fx_udiv64_u32 (the
+ * M3's hardware divide), not libgcc's 64-bit one */
+static int64_t prv_div_round(int64_t num, uint32_t den)
 {
-    return num >= 0 ? (num + den / 2) / den : -((-num + den / 2) / den);
+    const uint64_t m = (num < 0 ? (uint64_t)0u - (uint64_t)num : (uint64_t)num) + (uint64_t)(den / 2u);
+    const int64_t q = (int64_t)lloc_fx_udiv64_u32(m, den);
+    return num < 0 ? -q : q;
 }
 
 /* Scale two 128-bit values by one power of two so that the larger magnitude has 31 bits:
@@ -252,10 +256,10 @@ static void prv_half_angle(int64_t c2, int64_t s2, int64_t *cp, int64_t *sp)
 {
     if (c2 >= 0) {
         *cp = (int64_t)lloc_fx_isqrt64((uint64_t)(LLOC_Q30_ONE + c2) << 29);  /* sqrt((1 + c2) / 2) */
-        *sp = prv_div_round(s2 * (int64_t)536870912, *cp);                    /* s2 / (2 cp) */
+        *sp = prv_div_round(s2 * (int64_t)536870912, (uint32_t)*cp);  /* s2 / (2 cp) */
     } else {
         *sp = (int64_t)lloc_fx_isqrt64((uint64_t)(LLOC_Q30_ONE - c2) << 29);
-        *cp = prv_div_round(s2 * (int64_t)536870912, *sp);
+        *cp = prv_div_round(s2 * (int64_t)536870912, (uint32_t)*sp);
     }
 }
 
@@ -276,8 +280,8 @@ static int64_t prv_line_c(int32_t nx, int32_t ny, int64_t mx24, int64_t my24) { 
 
 static void prv_centroid(const prv_fx_sums_t *s, int64_t *mx24, int64_t *my24)
 {
-    *mx24 = prv_div_round(s->sx * 1024, (int64_t)s->n);  /* |sx| < 2^40: no overflow */
-    *my24 = prv_div_round(s->sy * 1024, (int64_t)s->n);
+    *mx24 = prv_div_round(s->sx * 1024, s->n);  /* |sx| < 2^40: no overflow */
+    *my24 = prv_div_round(s->sy * 1024, s->n);
 }
 
 /*
@@ -319,11 +323,11 @@ static PRV_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t 
             return false;  /* not reached: a > 0 */
         }
         const int64_t hq = (int64_t)lloc_fx_isqrt64((uint64_t)prv_sq_i32(p) + (uint64_t)prv_sq_i32(q));
-        nx = prv_div_round((int64_t)p * LLOC_Q30_ONE, hq);
-        ny = prv_div_round((int64_t)q * LLOC_Q30_ONE, hq);
+        nx = prv_div_round((int64_t)p * LLOC_Q30_ONE, (uint32_t)hq);
+        ny = prv_div_round((int64_t)q * LLOC_Q30_ONE, (uint32_t)hq);
     } else {
-        const int64_t c2 = prv_div_round((int64_t)u * LLOC_Q30_ONE, (int64_t)h.hn);  /* cos 2phi */
-        const int64_t s2 = prv_div_round((int64_t)v * LLOC_Q30_ONE, (int64_t)h.hn);
+        const int64_t c2 = prv_div_round((int64_t)u * LLOC_Q30_ONE, h.hn);  /* cos 2phi */
+        const int64_t s2 = prv_div_round((int64_t)v * LLOC_Q30_ONE, h.hn);
         int64_t cp;
         int64_t sp;
         prv_half_angle(c2, s2, &cp, &sp);
@@ -589,7 +593,7 @@ static PRV_NOINLINE void prv_cov_point(const lloc_lines_fx_cfg_t *cfg, const prv
     const int64_t pn44 = (int64_t)l->nx * p.x_mm_q14 + (int64_t)l->ny * p.y_mm_q14;  /* r cos(phi - psi) */
     const int64_t pt44 = -(int64_t)l->ny * p.x_mm_q14 + (int64_t)l->nx * p.y_mm_q14; /* r sin(phi - psi) */
     const int64_t sr14 = (int64_t)cfg->sigma_r0_mm_q14 + lloc_fx_rshr64((int64_t)cfg->sigma_r1_q30 * r14, 30u);
-    const int64_t cosr30 = r14 > 0 ? prv_div_round(pn44, r14) : 0;                /* Q44 / Q14 = Q30 */
+    const int64_t cosr30 = r14 > 0 ? prv_div_round(pn44, (uint32_t)r14) : 0;     /* Q44 / Q14 = Q30 */
     const int64_t sc18 = lloc_fx_rshr64(sr14 * cosr30, 26u);                       /* Q18 mm */
     const int64_t sp18 = lloc_fx_rshr64((int64_t)cfg->sigma_phi_rad_q30 * lloc_fx_rshr64(pt44, 30u), 26u);
     const uint64_t s2 = (uint64_t)(sc18 * sc18) + (uint64_t)(sp18 * sp18);         /* Q36 mm^2, < 2^63 */
