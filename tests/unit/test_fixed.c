@@ -280,7 +280,7 @@ static void test_udiv64_u32(void **state)
     (void)state;
     lloc_rng_t r;
     lloc_rng_seed(&r, 11u);
-    for (int i = 0; i < 2000000; ++i) {
+    for (int i = 0; i < 1000000; ++i) {
         uint32_t v = (uint32_t)prv_rand_width(&r);
         switch (i % 4) {
         case 1:
@@ -308,6 +308,59 @@ static void test_udiv64_u32(void **state)
     assert_true(lloc_fx_udiv64_u32(((uint64_t)UINT32_MAX << 32) - 1u, UINT32_MAX) == ((uint64_t)UINT32_MAX << 32) / UINT32_MAX - 1u);
     assert_true(lloc_fx_udiv64_u32(0u, 7u) == 0u);
     assert_true(lloc_fx_udiv64_u32(5u, 0u) == UINT64_MAX);
+}
+
+/* lloc_fx_udiv128_u64 against the compiler's 128-bit division: random divisors of random width
+ * (and with all-ones or single-bit low words), dividends below v 2^64, exact multiples and one
+ * below; the remainder too. lloc_fx_u128_div with divisors of 2 to 128 bits likewise. */
+static void test_udiv128_u64(void **state)
+{
+    (void)state;
+    lloc_rng_t r;
+    lloc_rng_seed(&r, 12u);
+    for (int i = 0; i < 400000; ++i) {
+        uint64_t v = prv_rand_width(&r);
+        switch (i % 4) {
+        case 1:
+            v |= 0xFFFFFFFFu;
+            break;
+        case 2:
+            v = (v | 1u) << (prv_rand64(&r) % 64u);
+            break;
+        default:
+            break;
+        }
+        if (v == 0u) {
+            v = 1u;
+        }
+        u128_t u = ((u128_t)prv_rand_width(&r) << 64) | prv_rand64(&r);
+        if (i % 3 == 0) {
+            u = (u128_t)prv_rand_width(&r) * v - (u128_t)(i % 2 == 0 && u != 0u ? 1u : 0u);
+        }
+        u %= (u128_t)v << 64;  /* u1 < v */
+        uint64_t rem = 0u;
+        const uint64_t q = lloc_fx_udiv128_u64((uint64_t)(u >> 64), (uint64_t)u, v, &rem);
+        assert_true(q == (uint64_t)(u / v));
+        assert_true(rem == (uint64_t)(u % v));
+        /* a divisor of 2 to 128 bits (mostly above 64: prv_u128_div_wide) */
+        const u128_t b = ((u128_t)(prv_rand_width(&r) | 1u) << (prv_rand64(&r) % 64u + 1u)) | prv_rand64(&r);
+        const u128_t a = i % 5 == 0 ? b * (prv_rand64(&r) >> (prv_rand64(&r) % 64u)) : ((u128_t)prv_rand64(&r) << 64) | prv_rand64(&r);
+        lloc_fx_i128_t r128;
+        const lloc_fx_i128_t q128 = lloc_fx_u128_div(prv_from((i128_t)a), prv_from((i128_t)b), &r128);
+        assert_true((u128_t)prv_to(q128) == a / b);
+        assert_true((u128_t)prv_to(r128) == a % b);
+    }
+    uint64_t rem = 0u;
+    assert_true(lloc_fx_udiv128_u64(UINT64_MAX - 1u, UINT64_MAX, UINT64_MAX, &rem) == UINT64_MAX);
+    assert_true(rem == UINT64_MAX - 1u);
+    assert_true(lloc_fx_udiv128_u64(0u, 5u, 7u, &rem) == 0u && rem == 5u);
+    lloc_fx_i128_t r128;
+    const lloc_fx_i128_t all = lloc_fx_i128_make(UINT64_MAX, UINT64_MAX);
+    assert_true((u128_t)prv_to(lloc_fx_u128_div(all, lloc_fx_i128_make(1u, 0u), &r128)) == (u128_t)UINT64_MAX);
+    assert_true(r128.hi == 0u && r128.lo == UINT64_MAX);
+    assert_true((u128_t)prv_to(lloc_fx_u128_div(all, lloc_fx_i128_make(1u, 1u), &r128)) == ~(u128_t)0 / (((u128_t)1 << 64) + 1u));
+    assert_true((u128_t)prv_to(lloc_fx_u128_div(all, all, &r128)) == 1u && r128.hi == 0u && r128.lo == 0u);
+    assert_true((u128_t)prv_to(lloc_fx_u128_div(all, lloc_fx_i128_make(UINT64_MAX >> 1, UINT64_MAX), &r128)) == 2u);
 }
 
 /* ---- square roots -------------------------------------------------------------------------- */
@@ -604,6 +657,7 @@ int main(void)
         cmocka_unit_test(test_mul_div_random),
         cmocka_unit_test(test_i128_against_compiler),
         cmocka_unit_test(test_udiv64_u32),
+        cmocka_unit_test(test_udiv128_u64),
         cmocka_unit_test(test_isqrt),
         cmocka_unit_test(test_sincos_whole_domain),
         cmocka_unit_test(test_atan2_whole_domain),

@@ -364,6 +364,87 @@ uint64_t lloc_fx_udiv64_u32(uint64_t u, uint32_t v)
     return ((uint64_t)(hi / v) << 32) | (uint64_t)prv_divlu(hi % v, lo, v);
 }
 
+/*
+ * floor((u1 2^64 + u0) / v) for u1 < v (the quotient fits 64 bits), and the remainder: divlu
+ * (above) one level up, with 32-bit digits on 64-bit words. Each digit estimate is a 64-by-32-bit
+ * division (lloc_fx_udiv64_u32) by the normalised divisor's top word, corrected at most twice;
+ * no product below leaves 64 bits (q1 < b where q1 vn0 is formed, rhat < b where b rhat is).
+ */
+uint64_t lloc_fx_udiv128_u64(uint64_t u1, uint64_t u0, uint64_t v, uint64_t *rem)
+{
+    const uint64_t b = (uint64_t)1u << 32;
+    const uint64_t m32 = 0xFFFFFFFFu;
+    const unsigned s = 64u - lloc_fx_u64_bitlen(v);  /* v > u1 >= 0: v != 0 */
+    const uint64_t vn = v << s;
+    const uint64_t vn1 = vn >> 32;
+    const uint64_t vn0 = vn & m32;
+    const uint64_t un32 = s == 0u ? u1 : ((u1 << s) | (u0 >> (64u - s)));
+    const uint64_t un10 = u0 << s;
+    const uint64_t un1 = un10 >> 32;
+    const uint64_t un0 = un10 & m32;
+    uint64_t q1 = lloc_fx_udiv64_u32(un32, (uint32_t)vn1);
+    uint64_t rhat = un32 - q1 * vn1;  /* q1 vn1 <= un32 */
+    while (q1 >= b || q1 * vn0 > b * rhat + un1) {
+        q1--;
+        rhat += vn1;
+        if (rhat >= b) {
+            break;
+        }
+    }
+    const uint64_t un21 = un32 * b + un1 - q1 * vn;  /* modulo 2^64: the true value is below vn */
+    uint64_t q0 = lloc_fx_udiv64_u32(un21, (uint32_t)vn1);
+    rhat = un21 - q0 * vn1;
+    while (q0 >= b || q0 * vn0 > b * rhat + un0) {
+        q0--;
+        rhat += vn1;
+        if (rhat >= b) {
+            break;
+        }
+    }
+    if (rem != NULL) {
+        *rem = (un21 * b + un0 - q0 * vn) >> s;
+    }
+    return q1 * b + q0;
+}
+
+/* q b as 192 bits: *top (bits 128..191) and the low 128 bits */
+static lloc_fx_i128_t prv_mul_u128_u64(lloc_fx_i128_t b, uint64_t q, uint64_t *top)
+{
+    const lloc_fx_i128_t p0 = lloc_fx_u128_mul_u64(q, b.lo);
+    const lloc_fx_i128_t p1 = lloc_fx_u128_mul_u64(q, b.hi);  /* weight 2^64 */
+    const uint64_t mid = p0.hi + p1.lo;
+    *top = p1.hi + (mid < p1.lo ? 1u : 0u);
+    return lloc_fx_i128_make(mid, p0.lo);
+}
+
+/*
+ * A divisor of more than 64 bits (the quotient is below 2^64): the quotient of a and b both cut
+ * to b's top 64 bits (a >> t over b >> t, one lloc_fx_udiv128_u64) is within [q - 1, q + 2] of
+ * the true q (the cut divisor is low by less than 2^-63 of itself, the cut dividend by less than
+ * one unit), then corrected exactly against q b.
+ */
+static uint64_t prv_u128_div_wide(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_i128_t *r)
+{
+    const unsigned t = lloc_fx_u64_bitlen(b.hi);  /* 1..64 */
+    const lloc_fx_i128_t as = lloc_fx_u128_shr(a, t);
+    const lloc_fx_i128_t bs = lloc_fx_u128_shr(b, t);  /* 64 bits, the top one set; as.hi < bs */
+    uint64_t q = lloc_fx_udiv128_u64(as.hi, as.lo, bs.lo, NULL);
+    uint64_t top;
+    lloc_fx_i128_t p = prv_mul_u128_u64(b, q, &top);
+    while (top != 0u || lloc_fx_u128_cmp(p, a) > 0) {
+        q--;
+        top -= lloc_fx_u128_cmp(p, b) < 0 ? 1u : 0u;
+        p = lloc_fx_i128_sub(p, b);
+    }
+    lloc_fx_i128_t rr = lloc_fx_i128_sub(a, p);
+    while (lloc_fx_u128_cmp(rr, b) >= 0) {
+        q++;
+        rr = lloc_fx_i128_sub(rr, b);
+    }
+    *r = rr;
+    return q;
+}
+
 lloc_fx_i128_t lloc_fx_u128_div(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_i128_t *rem)
 {
     if (b.hi == 0u && b.lo == 0u) {
@@ -372,41 +453,25 @@ lloc_fx_i128_t lloc_fx_u128_div(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_i128
         }
         return lloc_fx_i128_make(UINT64_MAX, UINT64_MAX);
     }
-    if (a.hi == 0u && b.hi == 0u) {  /* the common case: one native division */
-        if (rem != NULL) {
-            *rem = lloc_fx_i128_make(0u, a.lo % b.lo);
-        }
-        return lloc_fx_i128_make(0u, a.lo / b.lo);
-    }
-    /* shift and subtract, from the quotient's top bit */
-    uint64_t qhi = 0u;
-    uint64_t qlo = 0u;
-    uint64_t rhi = a.hi;
-    uint64_t rlo = a.lo;
-    const unsigned la = lloc_fx_u128_bitlen(a);
-    const unsigned lb = lloc_fx_u128_bitlen(b);
-    if (la >= lb) {
-        unsigned k = la - lb;
-        uint64_t dhi = b.hi;
-        uint64_t dlo = b.lo;
-        prv_w_shl(&dhi, &dlo, k);
-        for (;;) {
-            prv_w_shl(&qhi, &qlo, 1u);
-            if (prv_w_ge(rhi, rlo, dhi, dlo)) {
-                prv_w_sub(&rhi, &rlo, dhi, dlo);
-                qlo |= 1u;
-            }
-            if (k == 0u) {
-                break;
-            }
-            k--;
-            prv_w_shr(&dhi, &dlo, 1u);
-        }
+    lloc_fx_i128_t q;
+    lloc_fx_i128_t r;
+    if (lloc_fx_u128_cmp(a, b) < 0) {
+        q = lloc_fx_i128_make(0u, 0u);
+        r = a;
+    } else if (b.hi == 0u) {
+        /* a 64-bit divisor: the high word first when the quotient has more than 64 bits */
+        const uint64_t qh = a.hi >= b.lo ? a.hi / b.lo : 0u;
+        uint64_t rl;
+        const uint64_t ql = lloc_fx_udiv128_u64(a.hi - qh * b.lo, a.lo, b.lo, &rl);
+        q = lloc_fx_i128_make(qh, ql);
+        r = lloc_fx_i128_make(0u, rl);
+    } else {
+        q = lloc_fx_i128_make(0u, prv_u128_div_wide(a, b, &r));
     }
     if (rem != NULL) {
-        *rem = lloc_fx_i128_make(rhi, rlo);
+        *rem = r;
     }
-    return lloc_fx_i128_make(qhi, qlo);
+    return q;
 }
 
 lloc_fx_i128_t lloc_fx_i128_div_round(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_stats_t *st)
@@ -845,20 +910,11 @@ void lloc_fx_xf_div(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, const lloc_fx_xf_t *
         r->e = 0;
         return;
     }
-    /* (|ma| 2^62) / |mb| in (2^61, 2^63), bit by bit on one word: the remainder stays below
-     * |mb| < 2^62, so doubling it cannot overflow; rounded to nearest */
+    /* (|ma| 2^62) / |mb| in (2^61, 2^63) (both mantissas in [2^61, 2^62)), rounded to nearest */
     const uint64_t den = prv_abs64(bm);
-    uint64_t rem = prv_abs64(am);
-    uint64_t q = rem >= den ? 1u : 0u;
-    rem -= q * den;
-    for (unsigned i = 0u; i < 62u; ++i) {
-        rem <<= 1;
-        q <<= 1;
-        if (rem >= den) {
-            rem -= den;
-            q |= 1u;
-        }
-    }
+    const uint64_t num = prv_abs64(am);
+    uint64_t rem;
+    uint64_t q = lloc_fx_udiv128_u64(num >> 2, num << 62, den, &rem);  /* num / 4 < den */
     if (rem >= den - rem) {
         q++;  /* q < 2^63: no carry out */
     }

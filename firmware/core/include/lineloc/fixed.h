@@ -268,6 +268,9 @@ unsigned lloc_fx_u64_bitlen(uint64_t a);
 /** floor(u / v) for v != 0 (v = 0: all ones): a 64-by-32-bit division from the M3's 32-bit
  * hardware divide (two for a quotient below 2^32, three above), exact; not the libgcc routine. */
 uint64_t lloc_fx_udiv64_u32(uint64_t u, uint32_t v);
+/** floor((u1 2^64 + u0) / v) for u1 < v (the quotient fits 64 bits), the remainder in *rem (may
+ * be NULL): Knuth's algorithm D on 32-bit digits over lloc_fx_udiv64_u32, exact. */
+uint64_t lloc_fx_udiv128_u64(uint64_t u1, uint64_t u0, uint64_t v, uint64_t *rem);
 /** Unsigned division a / b (b != 0): quotient, remainder in *rem (may be NULL). b = 0: all ones. */
 lloc_fx_i128_t lloc_fx_u128_div(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_i128_t *rem);
 /** Signed division rounded to nearest; b = 0 saturates (0/0 = 0) and is counted. */
