@@ -594,32 +594,37 @@ uint32_t lloc_fx_isqrt64(uint64_t x)
     return (uint32_t)(r >> (sh / 2u));
 }
 
+/* floor(sqrt(x)) for 128 bits: lloc_fx_isqrt64's Karatsuba step one level up. x scaled by 4^k
+ * so that its top bit is bit 127 or 126; r1 = floor(sqrt(hi)) (exact, < 2^32), rem = hi - r1^2 <=
+ * 2 r1, q = floor((rem 2^31 + floor(lo / 2^33)) / r1) (rem 2^31 < 2^64 - 2^32), the root r1 2^32 + q
+ * within one of floor(sqrt) (the same bounds as there), then corrected exactly on 128 bits. */
 uint64_t lloc_fx_isqrt128(lloc_fx_i128_t x)
 {
     if (x.hi == 0u) {
         return (uint64_t)lloc_fx_isqrt64(x.lo);
     }
-    /* the digit-by-digit method of lloc_fx_isqrt64 on two words */
-    uint64_t xhi = x.hi;
-    uint64_t xlo = x.lo;
-    uint64_t rhi = 0u;
-    uint64_t rlo = 0u;
-    uint64_t bhi = 0u;
-    uint64_t blo = 1u;
-    prv_w_shl(&bhi, &blo, (lloc_fx_u128_bitlen(x) - 1u) & ~1u);
-    while (bhi != 0u || blo != 0u) {
-        uint64_t thi = rhi + bhi;  /* t = res + bit */
-        const uint64_t tlo = rlo + blo;
-        thi += tlo < rlo ? 1u : 0u;
-        prv_w_shr(&rhi, &rlo, 1u);
-        if (prv_w_ge(xhi, xlo, thi, tlo)) {
-            prv_w_sub(&xhi, &xlo, thi, tlo);
-            rlo += blo;
-            rhi += bhi + (rlo < blo ? 1u : 0u);
-        }
-        prv_w_shr(&bhi, &blo, 2u);
+    const unsigned sh = (128u - lloc_fx_u128_bitlen(x)) & ~1u;  /* <= 62 */
+    const lloc_fx_i128_t xn = lloc_fx_u128_shl(x, sh);
+    const uint64_t r1 = (uint64_t)lloc_fx_isqrt64(xn.hi);  /* xn.hi >= 2^62: r1 >= 2^31 */
+    const uint64_t rem = xn.hi - r1 * r1;
+    const uint64_t q = lloc_fx_udiv64_u32((rem << 31) + (xn.lo >> 33), (uint32_t)r1);
+    const uint64_t top = r1 << 32;
+    uint64_t r = q > UINT64_MAX - top ? UINT64_MAX : top + q;  /* the root of 128 bits is below 2^64 */
+    lloc_fx_i128_t sq = lloc_fx_u128_mul_u64(r, r);
+    while (lloc_fx_u128_cmp(sq, xn) > 0) {
+        sq = lloc_fx_i128_sub(sq, lloc_fx_i128_make(0u, r));  /* (r - 1)^2 = r^2 - 2 r + 1 */
+        sq = lloc_fx_i128_sub(sq, lloc_fx_i128_make(0u, r - 1u));
+        r--;
     }
-    return rlo;
+    /* (r + 1)^2 <= xn  <=>  xn - r^2 > 2 r */
+    lloc_fx_i128_t left = lloc_fx_i128_sub(xn, sq);
+    lloc_fx_i128_t two_r = lloc_fx_u128_shl(lloc_fx_i128_make(0u, r), 1u);
+    while (lloc_fx_u128_cmp(left, two_r) > 0) {
+        left = lloc_fx_i128_sub(left, lloc_fx_i128_add(two_r, lloc_fx_i128_make(0u, 1u)));
+        r++;
+        two_r = lloc_fx_u128_shl(lloc_fx_i128_make(0u, r), 1u);
+    }
+    return r >> (sh / 2u);
 }
 
 /* ---- sin, cos ------------------------------------------------------------------------------ */
