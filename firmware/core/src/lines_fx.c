@@ -152,6 +152,16 @@ static int64_t prv_div_round(int64_t num, uint32_t den)
     return num < 0 ? -q : q;
 }
 
+/* round(|x| / 2^k) for k >= 1 where the result has at most 32 bits (|x| < 2^(k + 31)): the one
+ * 64-bit word of |x| >> (k - 1) that holds it, then halved with the rounding bit (the same value
+ * as lloc_fx_i128_rshr, without its 128-bit rounding and negation) */
+static int64_t prv_rshr_mag31(lloc_fx_i128_t x, unsigned k)
+{
+    const uint64_t w = lloc_fx_u128_shr(lloc_fx_i128_abs(x), k - 1u).lo;  /* < 2^32 */
+    const int64_t m = (int64_t)((w + 1u) >> 1);
+    return lloc_fx_i128_is_neg(x) ? -m : m;
+}
+
 /* Scale two 128-bit values by one power of two so that the larger magnitude has 31 bits:
  * x = *ox 2^shift (rounded), same for y. False when both are zero. */
 static PRV_NOINLINE bool prv_norm2(const lloc_fx_i128_t *px, const lloc_fx_i128_t *py, int32_t *ox, int32_t *oy,
@@ -167,19 +177,18 @@ static PRV_NOINLINE bool prv_norm2(const lloc_fx_i128_t *px, const lloc_fx_i128_
     }
     int64_t vx;
     int64_t vy;
-    lloc_fx_stats_t dummy;  /* nothing here can saturate: the values are brought to 31 bits */
-    lloc_fx_stats_reset(&dummy);
     if (bl > 31u) {
-        vx = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(x, bl - 31u), &dummy);
-        vy = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(y, bl - 31u), &dummy);
-        *shift = (int32_t)bl - 31;
+        vx = prv_rshr_mag31(x, bl - 31u);
+        vy = prv_rshr_mag31(y, bl - 31u);
     } else {
         const unsigned up = 31u - bl;
         const int64_t scale = (int64_t)((uint64_t)1u << up);  /* < 2^31 */
+        lloc_fx_stats_t dummy;  /* both below 2^31: nothing saturates */
+        lloc_fx_stats_reset(&dummy);
         vx = lloc_fx_i128_to_i64(x, &dummy) * scale;
         vy = lloc_fx_i128_to_i64(y, &dummy) * scale;
-        *shift = (int32_t)bl - 31;
     }
+    *shift = (int32_t)bl - 31;
     /* the rounding may reach 2^31 */
     *ox = (int32_t)(vx > INT32_MAX ? INT32_MAX : (vx < -INT32_MAX ? -INT32_MAX : vx));
     *oy = (int32_t)(vy > INT32_MAX ? INT32_MAX : (vy < -INT32_MAX ? -INT32_MAX : vy));
@@ -368,6 +377,15 @@ static lloc_q18_14_t prv_dist(const prv_fx_line_t *l, lloc_fx_point_t p)
     const int64_t d = lloc_fx_rshr64(prv_signed_dist44(l, p), 30u);
     const int64_t a = d < 0 ? -d : d;
     return (lloc_q18_14_t)(a > INT32_MAX ? INT32_MAX : a);
+}
+
+/* |p - q|^2 in Q28 for two points of a scan (|x|, |y| < 2^30, so each difference fits 32 bits and
+ * its square is one 32 x 32 -> 64-bit multiply) */
+static uint64_t prv_gap2(lloc_fx_point_t p, lloc_fx_point_t q)
+{
+    const int32_t dx = p.x_mm_q14 - q.x_mm_q14;
+    const int32_t dy = p.y_mm_q14 - q.y_mm_q14;
+    return (uint64_t)((int64_t)dx * dx) + (uint64_t)((int64_t)dy * dy);
 }
 
 /* ---- per-point bits (as lines.c) ---------------------------------------------------------- */
@@ -815,12 +833,11 @@ static PRV_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, con
         lloc_q2_30_t cs;
         lloc_fx_sincos(ang, &sn, &cs);
         lloc_fx_point_t p;
-        p.x_mm_q14 = (int32_t)lloc_fx_rshr64(r * cs, 16u);  /* Q30 mm -> Q14, |.| <= 65535 mm */
-        p.y_mm_q14 = (int32_t)lloc_fx_rshr64(r * sn, 16u);
+        const int32_t r32 = (int32_t)scan->range_mm[i];  /* 32 x 32 -> 64-bit products */
+        p.x_mm_q14 = (int32_t)lloc_fx_rshr64((int64_t)r32 * cs, 16u);  /* Q30 mm -> Q14, |.| <= 65535 mm */
+        p.y_mm_q14 = (int32_t)lloc_fx_rshr64((int64_t)r32 * sn, 16u);
         if (n > 0u) {
-            const int64_t dx = (int64_t)p.x_mm_q14 - prev.x_mm_q14;
-            const int64_t dy = (int64_t)p.y_mm_q14 - prev.y_mm_q14;
-            if ((uint64_t)(dx * dx) + (uint64_t)(dy * dy) > g2) {
+            if (prv_gap2(p, prev) > g2) {
                 prv_bit_set(w->gap, n - 1u);
             }
         }
@@ -1078,9 +1095,7 @@ static PRV_NOINLINE void prv_lsq_grow(const lloc_lines_fx_cfg_t *cfg, lloc_lines
     for (size_t j = from; j < n_pts; ++j) {
         const lloc_fx_point_t p = w->pt[j];
         if (prv_dist(&sd->l, p) <= sd->thr) {
-            const int64_t dx = (int64_t)p.x_mm_q14 - w->pt[sd->last].x_mm_q14;
-            const int64_t dy = (int64_t)p.y_mm_q14 - w->pt[sd->last].y_mm_q14;
-            if ((uint64_t)(dx * dx) + (uint64_t)(dy * dy) > g2) {
+            if (prv_gap2(p, w->pt[sd->last]) > g2) {
                 break;
             }
             prv_sums_add(&sd->s, p);
