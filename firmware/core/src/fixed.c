@@ -654,6 +654,9 @@ static const uint32_t prv_sin_tab[129] = {
 
 #define PRV_TWO_PI_Q28 1686629713  /* round(2 pi * 2^28) */
 
+/* round(v / 2^s) for 1 <= s <= 63 and v < 2^63 (lloc_fx_rshr64 of a non-negative value) */
+static uint64_t prv_urshr64(uint64_t v, unsigned s) { return (v + ((uint64_t)1u << (s - 1u))) >> s; }
+
 /* round(v / k) for k > 0, |v| < 2^31 - k */
 static int32_t prv_div_round32(int32_t v, int32_t k)
 {
@@ -682,17 +685,18 @@ void lloc_fx_sincos(lloc_bam32_t a, lloc_q2_30_t *s, lloc_q2_30_t *c)
      * are held in 32 bits (their bounds below), so each product is one 32 x 32 -> 64 multiply and
      * the small quotients one 32-bit division; the values are those of the 64-bit expressions. */
     const int32_t d = (int32_t)lloc_fx_rshr64((int64_t)du * PRV_TWO_PI_Q28, 24u);  /* |d| <= pi/512: < 2^28.7 */
-    const int32_t d2 = (int32_t)lloc_fx_rshr64((int64_t)d * d, 36u);    /* < 2^21.4 */
-    const int32_t d3 = (int32_t)lloc_fx_rshr64((int64_t)d2 * d, 36u);   /* < 2^14.1 */
-    const int32_t d4 = (int32_t)lloc_fx_rshr64((int64_t)d2 * d2, 36u);  /* < 2^6.8 */
-    const int64_t sk = (int64_t)prv_sin_tab[k];           /* Q31 */
-    const int64_t ck = (int64_t)prv_sin_tab[128u - k];
+    const uint32_t d2 = (uint32_t)prv_urshr64((uint64_t)((int64_t)d * d), 36u);  /* < 2^21.4 */
+    const int32_t d3 = (int32_t)lloc_fx_rshr64((int64_t)d * d2, 36u);             /* < 2^14.1 */
+    const uint32_t d4 = (uint32_t)prv_urshr64((uint64_t)d2 * d2, 36u);             /* < 2^6.8 */
+    const uint64_t sk = (uint64_t)prv_sin_tab[k];           /* Q31, <= 2^31 */
+    const uint64_t ck = (uint64_t)prv_sin_tab[128u - k];
     /* sin(x + d) = S (1 - d^2/2 + d^4/24) + C (d - d^3/6), cos(x + d) = C (...) - S (...), in Q36;
-     * a Q31 times a Q36 is a Q67 (below 2^60); the d^4 and d^3 terms are below 2^6.8 and 2^14.1 */
-    const int64_t even_s = sk * 32 - lloc_fx_rshr64(sk * d2, 32u) + prv_div_round32((int32_t)lloc_fx_rshr64(sk * d4, 31u), 24);
-    const int64_t even_c = ck * 32 - lloc_fx_rshr64(ck * d2, 32u) + prv_div_round32((int32_t)lloc_fx_rshr64(ck * d4, 31u), 24);
-    const int64_t odd_s = lloc_fx_rshr64(sk * d, 31u) - prv_div_round32((int32_t)lloc_fx_rshr64(sk * d3, 31u), 6);
-    const int64_t odd_c = lloc_fx_rshr64(ck * d, 31u) - prv_div_round32((int32_t)lloc_fx_rshr64(ck * d3, 31u), 6);
+     * a Q31 times a Q36 is a Q67 (below 2^60); the d^4 and d^3 terms are below 2^6.8 and 2^14.1.
+     * The even terms are non-negative: rounded as unsigned values (the same result, fewer steps). */
+    const int64_t even_s = (int64_t)(sk * 32u - prv_urshr64(sk * d2, 32u) + ((uint32_t)prv_urshr64(sk * d4, 31u) + 12u) / 24u);
+    const int64_t even_c = (int64_t)(ck * 32u - prv_urshr64(ck * d2, 32u) + ((uint32_t)prv_urshr64(ck * d4, 31u) + 12u) / 24u);
+    const int64_t odd_s = lloc_fx_rshr64((int64_t)sk * d, 31u) - prv_div_round32((int32_t)lloc_fx_rshr64((int64_t)sk * d3, 31u), 6);
+    const int64_t odd_c = lloc_fx_rshr64((int64_t)ck * d, 31u) - prv_div_round32((int32_t)lloc_fx_rshr64((int64_t)ck * d3, 31u), 6);
     const int32_t sv = prv_clamp_unit(lloc_fx_rshr64(even_s + odd_c, 6u));
     const int32_t cv = prv_clamp_unit(lloc_fx_rshr64(even_c - odd_s, 6u));
     switch (quad) {
