@@ -610,11 +610,20 @@ static PRV_NOINLINE void prv_cov_point(const lloc_lines_fx_cfg_t *cfg, const prv
     const prv_fx_line_t *l = &f->l;
     const int64_t pn44 = (int64_t)l->nx * p.x_mm_q14 + (int64_t)l->ny * p.y_mm_q14;  /* r cos(phi - psi) */
     const int64_t pt44 = -(int64_t)l->ny * p.x_mm_q14 + (int64_t)l->nx * p.y_mm_q14; /* r sin(phi - psi) */
-    const int64_t sr14 = (int64_t)cfg->sigma_r0_mm_q14 + lloc_fx_rshr64((int64_t)cfg->sigma_r1_q30 * r14, 30u);
+    /* a zero sigma_r1 or sigma_phi (the defaults) skips its products: the terms are 0 either way */
+    const int64_t sr14 = (int64_t)cfg->sigma_r0_mm_q14 +
+                         (cfg->sigma_r1_q30 != 0 ? lloc_fx_rshr64((int64_t)cfg->sigma_r1_q30 * r14, 30u) : 0);
     const int64_t cosr30 = r14 > 0 ? prv_div_round(pn44, (uint32_t)r14) : 0;     /* Q44 / Q14 = Q30 */
     const int64_t sc18 = lloc_fx_rshr64(sr14 * cosr30, 26u);                       /* Q18 mm */
-    const int64_t sp18 = lloc_fx_rshr64((int64_t)cfg->sigma_phi_rad_q30 * lloc_fx_rshr64(pt44, 30u), 26u);
-    const uint64_t s2 = (uint64_t)(sc18 * sc18) + (uint64_t)(sp18 * sp18);         /* Q36 mm^2, < 2^63 */
+    const int64_t sp18 = cfg->sigma_phi_rad_q30 != 0
+                             ? lloc_fx_rshr64((int64_t)cfg->sigma_phi_rad_q30 * lloc_fx_rshr64(pt44, 30u), 26u)
+                             : 0;
+    /* sigma_r <= 1 m + 0.1 |p| and sigma_phi |pt| <= 0.1 |p| with |p| <= 92.7 m (a corner of the
+     * point domain): both magnitudes below 2^31.4 in Q18, so each square is one 32 x 32 -> 64-bit
+     * multiply; their sum is (sigma_r cos)^2 + (sigma_phi r sin)^2 <= (10.3 m)^2: < 2^63 */
+    const uint32_t msc = (uint32_t)(sc18 < 0 ? -sc18 : sc18);
+    const uint32_t msp = (uint32_t)(sp18 < 0 ? -sp18 : sp18);
+    const uint64_t s2 = (uint64_t)msc * msc + (uint64_t)msp * msp;                 /* Q36 mm^2 */
     const int64_t u14 = lloc_fx_rshr64(pt44 - f->e0_44, 30u);                     /* t . (p - centroid) */
     const int64_t u2 = u14 * u14;                                                  /* Q28 */
     prv_acc128(&cs->su2s2, lloc_fx_u128_mul_u64((uint64_t)lloc_fx_rshr64(u2, 14u), s2));
