@@ -318,7 +318,7 @@ lloc_fx_i128_t lloc_fx_i128_shl(lloc_fx_i128_t a, unsigned s, lloc_fx_stats_t *s
  * set); each quotient digit is estimated by one 32-bit division by the divisor's top half and
  * corrected at most twice.
  */
-static uint32_t prv_divlu(uint32_t u1, uint32_t u0, uint32_t v)
+LLOC_FX_INLINE uint32_t prv_divlu(uint32_t u1, uint32_t u0, uint32_t v)
 {
     const uint32_t b = 65536u;
     const unsigned s = 32u - (unsigned)lloc_fx_u64_bitlen((uint64_t)v);  /* v != 0 */
