@@ -238,6 +238,19 @@ static void prv_sums_add(prv_fx_sums_t *s, lloc_fx_point_t p)
     prv_acc(&s->syy, y * y);
 }
 
+/* the inverse of prv_sums_add (exact: the sums are integers) */
+static void prv_sums_sub(prv_fx_sums_t *s, lloc_fx_point_t p)
+{
+    const int64_t x = (int64_t)p.x_mm_q14;
+    const int64_t y = (int64_t)p.y_mm_q14;
+    s->n--;
+    s->sx -= x;
+    s->sy -= y;
+    prv_acc(&s->sxx, -(x * x));
+    prv_acc(&s->sxy, -(x * y));
+    prv_acc(&s->syy, -(y * y));
+}
+
 static void prv_moments(const prv_fx_sums_t *s, prv_fx_mom_t *m)
 {
     m->a = lloc_fx_i128_sub(prv_mul_n(s->sxx, s->n), lloc_fx_i128_mul_i64(s->sx, s->sx));
@@ -540,12 +553,20 @@ static PRV_NOINLINE void prv_set_sums(const prv_fx_set_t *set, prv_fx_sums_t *sm
     *last_out = last;
 }
 
-static PRV_NOINLINE bool prv_fit_line(uint8_t fit, const prv_fx_set_t *set, prv_fx_fit_t *f)
+/* known: the sums of the set's members when the caller has them (then k0 and k1 are members), or
+ * NULL: summed here */
+static PRV_NOINLINE bool prv_fit_line(uint8_t fit, const prv_fx_set_t *set, const prv_fx_sums_t *known, prv_fx_fit_t *f)
 {
     prv_fx_sums_t sm;
     size_t first;
     size_t last;
-    prv_set_sums(set, &sm, &first, &last);
+    if (known != NULL) {
+        sm = *known;
+        first = set->k0;
+        last = set->k1;
+    } else {
+        prv_set_sums(set, &sm, &first, &last);
+    }
     if (sm.n < 2u) {
         return false;
     }
@@ -790,7 +811,7 @@ lloc_status_t lloc_lines_fx_fit(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_po
     lloc_fx_segment_t s;
     (void)memset(&s, 0, sizeof s);
     prv_fx_fit_t f;
-    if (!prv_fit_line(cfg->fit, &set, &f)) {
+    if (!prv_fit_line(cfg->fit, &set, NULL, &f)) {
         return LLOC_ERR_DEGENERATE;
     }
     lloc_fx_stats_t st;
@@ -938,14 +959,18 @@ typedef struct {
     lloc_fx_stats_t *fx;
 } prv_fx_out_t;
 
-/* prv_emit of lines.c. h >= 1e-6 m^2 there is n h >= n 2^28 here (Q28 mm^2). */
-static PRV_NOINLINE void prv_emit(const lloc_lines_fx_cfg_t *cfg, prv_fx_set_t *set, lloc_q18_14_t thr, prv_fx_out_t *o)
+/* prv_emit of lines.c. h >= 1e-6 m^2 there is n h >= n 2^28 here (Q28 mm^2). sums: the exact sums
+ * of the set's members, with k0 and k1 members (the LSQ growth has them), kept up to date as the
+ * ends are trimmed, so that no fit sums the members again; or NULL (each fit sums them). Either
+ * way the fits are the same: the sums are integers. */
+static PRV_NOINLINE void prv_emit(const lloc_lines_fx_cfg_t *cfg, prv_fx_set_t *set, prv_fx_sums_t *sums, lloc_q18_14_t thr,
+                                  prv_fx_out_t *o)
 {
     lloc_fx_segment_t s;
     prv_fx_fit_t f;
     lloc_lines_stats_t *st = o->st;
     for (unsigned it = 0;; ++it) {
-        if (!prv_fit_line(cfg->fit, set, &f)) {
+        if (!prv_fit_line(cfg->fit, set, sums, &f)) {
             st->n_groups_rejected++;
             return;
         }
@@ -954,11 +979,18 @@ static PRV_NOINLINE void prv_emit(const lloc_lines_fx_cfg_t *cfg, prv_fx_set_t *
         }
         prv_fx_set_t t = *set;
         bool trimmed = false;
+        /* a trimmed end leaves *sums at once: from here the set is either t or rejected */
         if (prv_end_off(cfg, &t, &f, t.k1, thr)) {
+            if (sums != NULL) {
+                prv_sums_sub(sums, t.pt[t.k1]);
+            }
             t.k1 = prv_prev(&t, t.k1);
             trimmed = true;
         }
         if (t.k1 > t.k0 && prv_end_off(cfg, &t, &f, t.k0, thr)) {
+            if (sums != NULL) {
+                prv_sums_sub(sums, t.pt[t.k0]);
+            }
             t.k0 = prv_next(&t, t.k0);
             trimmed = true;
         }
@@ -1146,10 +1178,11 @@ static PRV_NOINLINE void prv_lsq(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_w
             while (first > lo && !prv_bit_get(w->gap, first - 1u) && prv_dist(&sd.l, w->pt[first - 1u]) <= sd.thr) {
                 first--;
                 prv_bit_set(w->bits, first);
+                prv_sums_add(&sd.s, w->pt[first]);
             }
         }
         prv_fx_set_t set = {w->pt, range_mm, w->beam, w->bits, first, sd.last};
-        prv_emit(cfg, &set, sd.thr, o);
+        prv_emit(cfg, &set, &sd.s, sd.thr, o);  /* sd.s: the sums of the members first..sd.last */
         k = set.k1 + 1u;
         lo = k;
         for (size_t j = k; j <= sd.last; ++j) {
@@ -1210,7 +1243,7 @@ static void prv_merge_emit(const lloc_lines_fx_cfg_t *cfg, const lloc_lines_fx_w
         }
     }
     prv_fx_set_t set = {w->pt, range_mm, w->beam, NULL, s, e};
-    prv_emit(cfg, &set, thr, o);
+    prv_emit(cfg, &set, NULL, thr, o);
     m->lo = set.k1 + 1u;
     m->have = false;
 }
