@@ -358,6 +358,15 @@ uint64_t lloc_fx_udiv64_u32(uint64_t u, uint32_t v)
     }
     const uint32_t hi = (uint32_t)(u >> 32);
     const uint32_t lo = (uint32_t)u;
+    if (v <= 0xFFFFu) {
+        /* a 16-bit divisor (a count of points): schoolbook on 32-, 16- and 16-bit digits, each
+         * partial dividend below v 2^16 <= 2^32, so one hardware division per digit */
+        const uint32_t q2 = hi / v;
+        const uint32_t m1 = ((hi - q2 * v) << 16) | (lo >> 16);
+        const uint32_t q1 = m1 / v;
+        const uint32_t m0 = ((m1 - q1 * v) << 16) | (lo & 0xFFFFu);
+        return ((uint64_t)q2 << 32) + ((uint64_t)q1 << 16) + (uint64_t)(m0 / v);
+    }
     if (hi < v) {
         return (uint64_t)prv_divlu(hi, lo, v);
     }
