@@ -9,8 +9,9 @@
 #   make lint-c   static analysis of the C firmware: cppcheck, clang-tidy, MISRA C:2012, call cycles (docs/misra.md)
 #   make firmware the STM32F407 and STM32F103 images (arm-none-eabi-gcc), sizes and budgets
 #   make fuzz     every parser and loader under libFuzzer, FUZZ_SECONDS each (docs/fuzzing.md)
-#   make fixed-compare / fixed-m3 / fixed-m3-bench   the fixed-point extractor vs the double build on
-#                 the CSAIL scans; its Cortex-M3 build (no float symbol, size, stack; instructions) (docs/fixed-point.md)
+#   make fixed-compare / fixed-m3 / fixed-m3-bench / fixed-m3-profile   the fixed-point extractor vs the
+#                 double build on the CSAIL scans; its Cortex-M3 build (no float symbol, size, stack;
+#                 instructions per scan, per function) (docs/fixed-point.md)
 # BUILD and VENV may be overridden (parallel work in one tree: `make test-c BUILD=build/mine`).
 
 BUILD ?= build
@@ -254,6 +255,16 @@ fixed-m3-bench: $(FX_BENCH_DIR)/bench_m3.elf
 	@$(MAKE) --no-print-directory $(TGT_PLUGIN) BUILD=$(BUILD)
 	@python3 tools/fixed/m3_insns.py --elf $(FX_BENCH_DIR)/bench_m3.elf --plugin $(TGT_PLUGIN) \
 	    --nm $(ARM_PREFIX)nm --out docs/results/fixed-m3-insns.md
+# where the fixed extractor's instructions go, per function (the same image, a per-block plugin
+# built against the header that build_plugin.sh fetched for the counting plugin)
+FX_PROF_PLUGIN = $(TGT_DIR)/libinsn_prof.so
+.PHONY: fixed-m3-profile
+fixed-m3-profile: $(FX_BENCH_DIR)/bench_m3.elf tools/qemu/insn_prof.c
+	@$(MAKE) --no-print-directory $(TGT_PLUGIN) BUILD=$(BUILD)
+	$(Q)$(CC) -std=c11 -O2 -Wall -Wextra -Werror -fPIC -shared -I$(TGT_DIR)/qemu-include tools/qemu/insn_prof.c \
+	    -o $(FX_PROF_PLUGIN)
+	@python3 tools/fixed/m3_profile.py --elf $(FX_BENCH_DIR)/bench_m3.elf --plugin $(FX_PROF_PLUGIN) \
+	    --nm $(ARM_PREFIX)nm --out docs/results/fixed-m3-profile.md
 
 # --- soak (issue 15 item 6, docs/reliability.md "Soak"): the core for SOAK_CYCLES cycles against
 # its own plant with faults mixed in (tools/soak/soak.c), then one SIL run under valgrind memcheck

@@ -1,0 +1,143 @@
+/*
+ * QEMU TCG plugin: executed guest instructions per translation block, inside every second
+ * begin/end marker pair (glib-free; the sibling of insn_count.c).
+ *
+ *   qemu-system-arm ... -plugin libinsn_prof.so,begin=0xADDR,end=0xADDR,out=FILE[,odd=0|1]
+ *
+ * Counting is on from `begin` to `end` of the pairs whose index (0, 1, 2, ... in execution order)
+ * is odd (odd=1, the default) or even (odd=0). Each translated block has a record; when the
+ * block runs with counting on, its instruction count and one execution are added (a callback per
+ * block: slower than insn_count's inline counter, exact all the same). At exit FILE gets one line
+ * per block that ran: "vaddr instructions executions" (hex, decimal, decimal).
+ * tools/fixed/m3_profile.py maps the blocks to functions (`make fixed-m3-profile`,
+ * docs/fixed-point.md): a block's start that is a function's entry counts one call of it.
+ * Single vCPU (the Cortex-M boards).
+ */
+#include <inttypes.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <qemu-plugin.h>
+
+QEMU_PLUGIN_EXPORT int qemu_plugin_version = QEMU_PLUGIN_VERSION;
+
+typedef struct prv_tb {
+    uint64_t va;
+    uint64_t n_insns;
+    uint64_t insns;  /* executed with counting on */
+    uint64_t execs;
+    struct prv_tb *next;
+} prv_tb_t;
+
+static prv_tb_t *g_tbs;      /* every translated block (a block retranslated gets a second record) */
+static int g_on;             /* counting */
+static uint64_t g_n_begin;   /* begin markers seen */
+static uint64_t g_want_odd = 1u;
+static uint64_t g_begin_va;
+static uint64_t g_end_va;
+static char g_out[4096];
+
+static void prv_on_begin(unsigned int vcpu, void *udata)
+{
+    (void)vcpu;
+    (void)udata;
+    g_on = (g_n_begin & 1u) == g_want_odd;
+    g_n_begin++;
+}
+
+static void prv_on_end(unsigned int vcpu, void *udata)
+{
+    (void)vcpu;
+    (void)udata;
+    g_on = 0;
+}
+
+static void prv_on_tb(unsigned int vcpu, void *udata)
+{
+    (void)vcpu;
+    if (g_on) {
+        prv_tb_t *t = udata;
+        t->insns += t->n_insns;
+        t->execs++;
+    }
+}
+
+static void prv_tb_trans(qemu_plugin_id_t id, struct qemu_plugin_tb *tb)
+{
+    (void)id;
+    prv_tb_t *t = calloc(1, sizeof *t);
+    if (t == NULL) {
+        return;  /* out of memory: this block goes uncounted */
+    }
+    const size_t n = qemu_plugin_tb_n_insns(tb);
+    t->va = qemu_plugin_tb_vaddr(tb);
+    t->n_insns = n;
+    t->next = g_tbs;
+    g_tbs = t;
+    for (size_t i = 0; i < n; ++i) {
+        struct qemu_plugin_insn *insn = qemu_plugin_tb_get_insn(tb, i);
+        const uint64_t va = qemu_plugin_insn_vaddr(insn);
+        if (va == g_begin_va) {
+            qemu_plugin_register_vcpu_insn_exec_cb(insn, prv_on_begin, QEMU_PLUGIN_CB_NO_REGS, NULL);
+        }
+        if (va == g_end_va) {
+            qemu_plugin_register_vcpu_insn_exec_cb(insn, prv_on_end, QEMU_PLUGIN_CB_NO_REGS, NULL);
+        }
+    }
+    /* a block is counted by the state when it starts: the markers are one-instruction functions
+     * (bx lr), so the end marker's instruction is counted instead of the begin marker's: the same
+     * total per pair as insn_count.c */
+    qemu_plugin_register_vcpu_tb_exec_cb(tb, prv_on_tb, QEMU_PLUGIN_CB_NO_REGS, t);
+}
+
+static void prv_exit(qemu_plugin_id_t id, void *udata)
+{
+    (void)id;
+    (void)udata;
+    FILE *f = fopen(g_out, "w");
+    if (f == NULL) {
+        qemu_plugin_outs("insn_prof: cannot write the output file\n");
+        return;
+    }
+    for (const prv_tb_t *t = g_tbs; t != NULL; t = t->next) {
+        if (t->execs != 0u) {
+            fprintf(f, "%" PRIx64 " %" PRIu64 " %" PRIu64 "\n", t->va, t->insns, t->execs);
+        }
+    }
+    fclose(f);
+}
+
+QEMU_PLUGIN_EXPORT int qemu_plugin_install(qemu_plugin_id_t id, const qemu_info_t *info, int argc,
+                                           char **argv)
+{
+    (void)info;
+    int have = 0;
+    for (int i = 0; i < argc; ++i) {
+        const char *a = argv[i];
+        char *end = NULL;
+        if (strncmp(a, "begin=", 6) == 0) {
+            g_begin_va = strtoull(a + 6, &end, 0);
+            have |= (end != a + 6 && *end == '\0') ? 1 : 0;
+        } else if (strncmp(a, "end=", 4) == 0) {
+            g_end_va = strtoull(a + 4, &end, 0);
+            have |= (end != a + 4 && *end == '\0') ? 2 : 0;
+        } else if (strncmp(a, "out=", 4) == 0 && strlen(a + 4) < sizeof g_out) {
+            strcpy(g_out, a + 4);
+            have |= 4;
+        } else if (strcmp(a, "odd=0") == 0 || strcmp(a, "odd=1") == 0) {
+            g_want_odd = a[4] == '1' ? 1u : 0u;
+        } else {
+            fprintf(stderr, "insn_prof: unknown or bad argument '%s'\n", a);
+            return -1;
+        }
+    }
+    if (have != 7) {
+        fprintf(stderr, "insn_prof: need begin=ADDR,end=ADDR,out=FILE\n");
+        return -1;
+    }
+    qemu_plugin_register_vcpu_tb_trans_cb(id, prv_tb_trans);
+    qemu_plugin_register_atexit_cb(id, prv_exit, NULL);
+    return 0;
+}
