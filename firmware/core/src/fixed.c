@@ -383,11 +383,18 @@ uint64_t lloc_fx_udiv128_u64(uint64_t u1, uint64_t u0, uint64_t v, uint64_t *rem
 {
     const uint64_t b = (uint64_t)1u << 32;
     const uint64_t m32 = 0xFFFFFFFFu;
-    const unsigned s = 64u - lloc_fx_u64_bitlen(v);  /* v > u1 >= 0: v != 0 */
+    if (v == 0u) {
+        if (rem != NULL) {
+            *rem = 0u;
+        }
+        return UINT64_MAX;  /* not reached: every caller divides by a non-zero value (v > u1 >= 0) */
+    }
+    const unsigned s = 64u - lloc_fx_u64_bitlen(v);
+    const unsigned s_right = 64u - s;  /* used only when s != 0 */
     const uint64_t vn = v << s;
     const uint64_t vn1 = vn >> 32;
     const uint64_t vn0 = vn & m32;
-    const uint64_t un32 = s == 0u ? u1 : ((u1 << s) | (u0 >> (64u - s)));
+    const uint64_t un32 = s == 0u ? u1 : ((u1 << s) | (u0 >> s_right));
     const uint64_t un10 = u0 << s;
     const uint64_t un1 = un10 >> 32;
     const uint64_t un0 = un10 & m32;
@@ -600,7 +607,8 @@ uint32_t lloc_fx_isqrt64(uint64_t x)
         left -= 2u * r + 1u;
         r++;
     }
-    return (uint32_t)(r >> (sh / 2u));
+    const unsigned half = sh / 2u;
+    return (uint32_t)(r >> half);
 }
 
 /* floor(sqrt(x)) for 128 bits: lloc_fx_isqrt64's Karatsuba step one level up. x scaled by 4^k
@@ -633,7 +641,8 @@ uint64_t lloc_fx_isqrt128(lloc_fx_i128_t x)
         r++;
         two_r = lloc_fx_u128_shl(lloc_fx_i128_make(0u, r), 1u);
     }
-    return r >> (sh / 2u);
+    const unsigned half = sh / 2u;
+    return r >> half;
 }
 
 /* ---- sin, cos ------------------------------------------------------------------------------ */
@@ -664,7 +673,11 @@ static const uint32_t prv_sin_tab[129] = {
 #define PRV_TWO_PI_Q28 1686629713  /* round(2 pi * 2^28) */
 
 /* round(v / 2^s) for 1 <= s <= 63 and v < 2^63 (lloc_fx_rshr64 of a non-negative value) */
-static uint64_t prv_urshr64(uint64_t v, unsigned s) { return (v + ((uint64_t)1u << (s - 1u))) >> s; }
+static uint64_t prv_urshr64(uint64_t v, unsigned s)
+{
+    const unsigned s1 = s - 1u;
+    return (v + ((uint64_t)1u << s1)) >> s;
+}
 
 /* round(v / k) for k > 0, |v| < 2^31 - k */
 static int32_t prv_div_round32(int32_t v, int32_t k)

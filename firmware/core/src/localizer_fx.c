@@ -28,7 +28,7 @@ lloc_status_t lloc_loc_fx_cfg_validate(const lloc_loc_fx_cfg_t *cfg, const char 
         return LLOC_ERR_ARG;
     }
     const lloc_loc_fx_own_cfg_t *lc = &cfg->loc;
-    const int32_t mount_max = (int32_t)5000 << 14;  /* LLOC_LOC_MAX_MOUNT_M */
+    const int32_t mount_max = 81920000;  /* LLOC_LOC_MAX_MOUNT_M: 5000 mm in Q18.14 */
     if (lc->mode > LLOC_LOC_MODE_LRF_CAMERA) {
         bad = "loc.mode";
     } else if (lc->map_source > LLOC_LOC_MAP_GIVEN) {
@@ -375,18 +375,18 @@ static int prv_ray_verdict(const lloc_localizer_fx_t *loc, const lloc_fx_pose_t 
     mw.y_mm_q14 = lloc_fx_sat32((int64_t)pose->y_mm_q14 + lloc_fx_rshr64(s * mx2 + c * my2, 31u), &st);
     const int64_t ox = (int64_t)mw.x_mm_q14 - o->x_mm_q14;
     const int64_t oy = (int64_t)mw.y_mm_q14 - o->y_mm_q14;
-    const int64_t lim = (int64_t)1 << 31;  /* a ray beyond 131 m: no evidence (and no overflow below) */
+    const int64_t lim = 2147483648;  /* 2^31: a ray beyond 131 m is no evidence (and no overflow below) */
     if (ox >= lim || ox <= -lim || oy >= lim || oy <= -lim) {
         return -1;
     }
     const uint64_t d2 = (uint64_t)(ox * ox) + (uint64_t)(oy * oy);  /* Q28, < 2^63 */
     const int64_t d_q14 = (int64_t)lloc_fx_isqrt64(d2);
-    if (st.n_overflow != 0u || d_q14 <= ((int64_t)1 << 14)) {
+    if (st.n_overflow != 0u || d_q14 <= 16384) {  /* 1 mm in Q14 */
         return -1;  /* 1 mm or less from the sensor (or beyond the world): no evidence */
     }
     size_t j = 0u;
     const int64_t hit = lloc_integ_fx_ray_hit(o, &mw, lloc_map_fx_lines(&loc->map), NULL, loc->map.n,
-                                              (int64_t)1000000 << 32, &j);
+                                              4294967296000000, &j);  /* 1e6 in Q32.32, as the float build */
     if (hit < 0) {
         return -1;  /* outside the map */
     }

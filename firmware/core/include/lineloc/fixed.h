@@ -151,7 +151,8 @@ LLOC_FX_INLINE int64_t lloc_fx_rshr64(int64_t v, unsigned s)
     }
     /* round half away from zero on the magnitude */
     const uint64_t m = v < 0 ? (uint64_t)0u - (uint64_t)v : (uint64_t)v;
-    const uint64_t r = (m >> s) + ((m >> (s - 1u)) & (uint64_t)1u);
+    const unsigned s1 = s - 1u;
+    const uint64_t r = (m >> s) + ((m >> s1) & (uint64_t)1u);
     return v < 0 ? -(int64_t)r : (int64_t)r;  /* r <= 2^62 + 1: fits */
 }
 /** v * 2^s, saturated and counted when it does not fit. */
@@ -269,7 +270,8 @@ unsigned lloc_fx_u64_bitlen(uint64_t a);
  * hardware divide (two for a quotient below 2^32, three above), exact; not the libgcc routine. */
 uint64_t lloc_fx_udiv64_u32(uint64_t u, uint32_t v);
 /** floor((u1 2^64 + u0) / v) for u1 < v (the quotient fits 64 bits), the remainder in *rem (may
- * be NULL): Knuth's algorithm D on 32-bit digits over lloc_fx_udiv64_u32, exact. */
+ * be NULL): Knuth's algorithm D on 32-bit digits over lloc_fx_udiv64_u32, exact (v = 0: all ones,
+ * remainder 0). */
 uint64_t lloc_fx_udiv128_u64(uint64_t u1, uint64_t u0, uint64_t v, uint64_t *rem);
 /** Unsigned division a / b (b != 0): quotient, remainder in *rem (may be NULL). b = 0: all ones. */
 lloc_fx_i128_t lloc_fx_u128_div(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_i128_t *rem);
