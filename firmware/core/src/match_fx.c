@@ -13,6 +13,14 @@
 #define PRV_LOCAL_MAX_Q14 ((int64_t)65536 * LLOC_Q14_ONE)  /* the scan type's reach, 65536 mm */
 #define PRV_P_MAX ((int64_t)1 << 62)                      /* |P_ij| bound (the S sums fit) */
 
+/* Kept out of line where inlining would put sibling frames on one chain (as in lines_fx.c); no
+ * effect on a result. */
+#if defined(__GNUC__)
+#define PRV_NOINLINE __attribute__((noinline))
+#else
+#define PRV_NOINLINE
+#endif
+
 void lloc_match_fx_cfg_default(lloc_match_fx_cfg_t *cfg)
 {
     /* lloc_match_cfg_default in fixed units (values and reasons in match.c) */
@@ -171,37 +179,40 @@ static int64_t prv_dist_q20(const lloc_fx_point_t *a, const lloc_fx_point64_t *b
 }
 
 /* The paper's overlap rate of a local end point p against g1-g2 of length len (Q20 mm) */
-static int64_t prv_overlap_q20(const lloc_fx_point_t *p, const lloc_fx_point64_t *g1, const lloc_fx_point64_t *g2,
+static PRV_NOINLINE int64_t prv_overlap_q20(const lloc_fx_point_t *p, const lloc_fx_point64_t *g1, const lloc_fx_point64_t *g2,
                                int64_t len_q20)
 {
     const int64_t o = prv_dist_q20(p, g1) + prv_dist_q20(p, g2) - len_q20;
     return o < 0 ? -o : o;
 }
 
-/* (p - g1) . (g2 - g1) / len in Q20 mm: the exact dot product (Q28, < 2^71), one rounded division */
-static int64_t prv_along_q20(const lloc_fx_point_t *p, const lloc_fx_point64_t *g1, const lloc_fx_point64_t *g2,
-                             int64_t len_q20, lloc_fx_stats_t *fx)
+/* (p - g1) . (g2 - g1): the exact dot product, mm^2 in Q28 (< 2^71) */
+static lloc_fx_i128_t prv_dot_q28(const lloc_fx_point_t *p, const lloc_fx_point64_t *g1, const lloc_fx_point64_t *g2)
 {
     const int64_t ux = g2->x_mm_q14 - g1->x_mm_q14;
     const int64_t uy = g2->y_mm_q14 - g1->y_mm_q14;
-    const lloc_fx_i128_t dot = lloc_fx_i128_add(lloc_fx_i128_mul_i64(ux, (int64_t)p->x_mm_q14 - g1->x_mm_q14),
-                                                lloc_fx_i128_mul_i64(uy, (int64_t)p->y_mm_q14 - g1->y_mm_q14));
-    const lloc_fx_i128_t q = lloc_fx_i128_div_round(lloc_fx_i128_shl(dot, 12u, fx), lloc_fx_i128_from_i64(len_q20), fx);
-    return lloc_fx_i128_to_i64(q, fx);
+    return lloc_fx_i128_add(lloc_fx_i128_mul_i64(ux, (int64_t)p->x_mm_q14 - g1->x_mm_q14),
+                            lloc_fx_i128_mul_i64(uy, (int64_t)p->y_mm_q14 - g1->y_mm_q14));
 }
 
 /* The extent-overlap test of match.c (prv_extent_overlaps): the local segment must overlap the
  * map segment's extent widened by margin + k (sig_xy + r sig_th), r = the farther end point's
- * range; sig_xy < 0: not tested. Lengths in Q20 mm, sig_th in Q20 mrad, k in Q16.16. */
-static bool prv_extent_overlaps(const lloc_match_fx_cfg_t *cfg, const lloc_fx_segment_t *L,
-                                const lloc_fx_point64_t *g1, const lloc_fx_point64_t *g2, int64_t len_q20,
-                                int64_t sig_xy_q20, int64_t sig_th_q20, lloc_fx_stats_t *fx)
+ * range; sig_xy < 0: not tested. Lengths in Q20 mm, sig_th in Q20 mrad, k in Q16.16. The float
+ * build's t = dot / len against -tol and len + tol is compared as dot 2^12 against -tol len and
+ * (len + tol) len (all Q40, exact in 128 bits): no division. */
+static PRV_NOINLINE bool prv_extent_overlaps(const lloc_match_fx_cfg_t *cfg, const lloc_fx_segment_t *L,
+                                             const lloc_fx_point64_t *g1, const lloc_fx_point64_t *g2,
+                                             int64_t len_q20, int64_t sig_xy_q20, int64_t sig_th_q20,
+                                             lloc_fx_stats_t *fx)
 {
     if (sig_xy_q20 < 0 || len_q20 <= 0) {
         return true;
     }
-    const int64_t t1 = prv_along_q20(&L->p1, g1, g2, len_q20, fx);
-    const int64_t t2 = prv_along_q20(&L->p2, g1, g2, len_q20, fx);
+    const lloc_fx_i128_t d1 = prv_dot_q28(&L->p1, g1, g2);
+    const lloc_fx_i128_t d2 = prv_dot_q28(&L->p2, g1, g2);
+    const bool first_lower = lloc_fx_i128_cmp(d1, d2) < 0;
+    const lloc_fx_i128_t lo = lloc_fx_u128_shl(first_lower ? d1 : d2, 12u);  /* Q40, < 2^83: no overflow */
+    const lloc_fx_i128_t hi = lloc_fx_u128_shl(first_lower ? d2 : d1, 12u);
     const int64_t x1 = L->p1.x_mm_q14, y1 = L->p1.y_mm_q14, x2 = L->p2.x_mm_q14, y2 = L->p2.y_mm_q14;
     const int64_t r1 = x1 * x1 + y1 * y1;  /* < 2^61: local points within +-2^30 */
     const int64_t r2 = x2 * x2 + y2 * y2;
@@ -210,9 +221,9 @@ static bool prv_extent_overlaps(const lloc_match_fx_cfg_t *cfg, const lloc_fx_se
     const int64_t r_th = lloc_fx_mul64(r_q20, sig_th_q20, 20u, fx) / 1000;
     const int64_t k_sig = lloc_fx_mul64((int64_t)cfg->overlap_sigmas_q16, lloc_fx_add64(sig_xy_q20, r_th, fx), 16u, fx);
     const int64_t tol = lloc_fx_add64((int64_t)cfg->overlap_margin_mm_q14 * 64, k_sig, fx);
-    const int64_t lo = t1 < t2 ? t1 : t2;
-    const int64_t hi = t1 < t2 ? t2 : t1;
-    return hi >= -tol && lo <= lloc_fx_add64(len_q20, tol, fx);
+    const lloc_fx_i128_t neg_tol_len = lloc_fx_i128_mul_i64(-tol, len_q20);
+    const lloc_fx_i128_t end_len = lloc_fx_i128_mul_i64(lloc_fx_add64(len_q20, tol, fx), len_q20);
+    return lloc_fx_i128_cmp(hi, neg_tol_len) >= 0 && lloc_fx_i128_cmp(lo, end_len) <= 0;
 }
 
 /* An angle difference folded to [-pi/2, pi/2] (match.c prv_fold_half_pi), BAM32 in int64 */
@@ -241,7 +252,7 @@ static void prv_local_cov(const lloc_fx_segment_t *L, bool flip, lloc_fx_cov2_t 
 
 /* S += H P H^T: each entry one sum of nine exact products H_aj H_bk P_jk (Q30 Q30 Q24 = Q84,
  * |.| < 2^123 each, the sum < 2^127), rounded once to Q24 */
-static void prv_add_hph(const lloc_fx_expected_t *e, const lloc_q40_24_t *P, lloc_fx_cov2_t *S, lloc_fx_stats_t *fx)
+static PRV_NOINLINE void prv_add_hph(const lloc_fx_expected_t *e, const lloc_q40_24_t *P, lloc_fx_cov2_t *S, lloc_fx_stats_t *fx)
 {
     static const uint8_t rows[3][2] = {{0u, 0u}, {0u, 1u}, {1u, 1u}};
     int64_t add[3];
@@ -263,7 +274,7 @@ static void prv_add_hph(const lloc_fx_expected_t *e, const lloc_q40_24_t *P, llo
 /* The chi-square gate nu^T S^-1 nu < chi2 as nu^T adj(S) nu < chi2 det(S), exact (192 bits), and
  * nu^T S^-1 nu in Q32.32 for the record and the cost. nu in Q24 (mrad, mm). false: S is not
  * positive definite (aa <= 0 or det <= 0, exact), *m2 = -1.0. */
-static bool prv_mahal2(const lloc_fx_cov2_t *S, int64_t nu_psi, int64_t nu_rho, lloc_q40_24_t chi2_q24,
+static PRV_NOINLINE bool prv_mahal2(const lloc_fx_cov2_t *S, int64_t nu_psi, int64_t nu_rho, lloc_q40_24_t chi2_q24,
                        bool *pass, int64_t *m2_q32, lloc_fx_stats_t *fx)
 {
     *pass = false;
@@ -322,7 +333,7 @@ typedef struct {
 /* The expected line and the local one in the normal nearest it (lloc_ekf_update_line's rule);
  * false when the map line is beyond Q18.14 from the robot (rho saturated at 131 m: the local line
  * is within 65.5 m, so T_rho <= 10 m fails whatever the exact value) */
-static bool prv_expect(const prv_ctx_t *cx, const lloc_fx_segment_t *L, const lloc_fx_mapline_t *G,
+static PRV_NOINLINE bool prv_expect(const prv_ctx_t *cx, const lloc_fx_segment_t *L, const lloc_fx_mapline_t *G,
                        lloc_match_fx_pair_t *pr, bool *flip)
 {
     lloc_fx_stats_t lfx;
@@ -344,7 +355,7 @@ static bool prv_expect(const prv_ctx_t *cx, const lloc_fx_segment_t *L, const ll
 }
 
 /* S, the Mahalanobis form and the cost; false when the gate (if on) rejects */
-static bool prv_gate_cost(const prv_ctx_t *cx, const lloc_fx_segment_t *L, bool flip, lloc_match_fx_pair_t *pr)
+static PRV_NOINLINE bool prv_gate_cost(const prv_ctx_t *cx, const lloc_fx_segment_t *L, bool flip, lloc_match_fx_pair_t *pr)
 {
     const uint32_t sat_before = cx->fx->n_overflow;
     lloc_fx_cov2_t S;
@@ -376,7 +387,7 @@ static bool prv_gate_cost(const prv_ctx_t *cx, const lloc_fx_segment_t *L, bool 
 }
 
 /* All tests of one trial in match.c's order (cheap first); fills *pr, true when every gate passes */
-static bool prv_trial(const prv_ctx_t *cx, const lloc_fx_segment_t *L, const lloc_fx_mapline_t *G,
+static PRV_NOINLINE bool prv_trial(const prv_ctx_t *cx, const lloc_fx_segment_t *L, const lloc_fx_mapline_t *G,
                       lloc_match_fx_pair_t *pr, lloc_match_stats_t *st)
 {
     /* T_psi on the angle between the lines: wrap(psi_L - (alpha_G - theta)) folded, squared exactly */
@@ -444,7 +455,7 @@ static bool prv_pose_ok(const lloc_fx_pose_t *pose, const lloc_q40_24_t *P)
 
 /* The extent test's sigmas (match.c): position = sqrt of the xy block's largest eigenvalue
  * (tr + sqrt((Pxx - Pyy)^2 + (Pxy + Pyx)^2)) / 2, exact sums in 128 bits; heading = sqrt(Ptt) */
-static void prv_pose_sigmas(const lloc_q40_24_t *P, int64_t *sig_xy_q20, int64_t *sig_th_q20)
+static PRV_NOINLINE void prv_pose_sigmas(const lloc_q40_24_t *P, int64_t *sig_xy_q20, int64_t *sig_th_q20)
 {
     const int64_t d = P[0] - P[4];         /* |.| <= 2^62 */
     const int64_t b = P[1] + P[3];         /* |.| <= 2^63 - 2 */
@@ -488,7 +499,7 @@ static lloc_status_t prv_offer(const lloc_match_fx_pair_t *best, lloc_match_fx_p
 }
 
 /* sorted by local index (a replacement may have disturbed the order); n is small */
-static void prv_sort(lloc_match_fx_pair_t *pairs, size_t np)
+static PRV_NOINLINE void prv_sort(lloc_match_fx_pair_t *pairs, size_t np)
 {
     for (size_t a = 1; a < np; ++a) {
         const lloc_match_fx_pair_t t = pairs[a];
@@ -502,7 +513,7 @@ static void prv_sort(lloc_match_fx_pair_t *pairs, size_t np)
 }
 
 /* One local segment against every line in view: its best pair (false: none or ambiguous) */
-static bool prv_best_for(const prv_ctx_t *cx, const lloc_fx_map_t *map, const lloc_map_fx_view_t *view,
+static PRV_NOINLINE bool prv_best_for(const prv_ctx_t *cx, const lloc_fx_map_t *map, const lloc_map_fx_view_t *view,
                          const lloc_fx_segment_t *L, uint16_t li, lloc_match_fx_pair_t *best, lloc_match_stats_t *st)
 {
     const lloc_fx_mapline_t *lines = lloc_map_fx_lines(map);
