@@ -510,6 +510,116 @@ static void test_fixtures_as_float(void **state)
     printf("fixtures: %zu / %zu the same\n", t.same, t.runs);
 }
 
+/* The fixed matcher alone on g_fmap, from real inputs (for the rules pinned one by one) */
+static lloc_status_t prv_fx_run(const lloc_match_cfg_t *cfg, const lloc_pose_t *pose, const lloc_real_t *P,
+                                const lloc_segment_t *loc, size_t n, lloc_match_fx_pair_t *pr, size_t cap, size_t *np,
+                                lloc_match_stats_t *st)
+{
+    lloc_match_fx_cfg_t fcfg;
+    assert_int_equal(lloc_match_fx_cfg_from_real(cfg, &fcfg), LLOC_OK);
+    lloc_fx_pose_t fp;
+    assert_int_equal(lloc_fx_pose_from_real(pose, &fp, NULL), LLOC_OK);
+    lloc_q40_24_t fP[9];
+    if (P != NULL) {
+        assert_int_equal(lloc_fx_cov3_from_real(P, (lloc_q40_24_t(*)[3])fP, NULL), LLOC_OK);
+    }
+    lloc_fx_segment_t fl[8];
+    assert_true(n <= 8u);
+    for (size_t i = 0; i < n; ++i) {
+        assert_int_equal(lloc_fx_segment_from_real(&loc[i], &fl[i], NULL), LLOC_OK);
+    }
+    return lloc_match_fx_run(&fcfg, &g_fmap, NULL, &fp, P != NULL ? fP : NULL, fl, n, pr, cap, np, st, NULL);
+}
+
+static void test_rules_pinned(void **state)
+{
+    (void)state;
+    lloc_match_cfg_t cfg;
+    lloc_match_cfg_default(&cfg);
+    lloc_match_fx_pair_t pr[2];
+    size_t np = 9;
+    lloc_match_stats_t st;
+    const lloc_pose_t origin = {LLOC_R(0.0), LLOC_R(0.0), LLOC_R(0.0)};
+    /* ambiguity: between two parallel walls 10 cm apart (a tie) and 5 mm nearer one (cost ratio
+     * 0.67 > 0.5) no pair; on the first wall, that one; with the ratio at 1 the nearer wins */
+    const double par[2][4] = {{-2.0, 2.0, 3.0, 2.0}, {-2.0, 2.1, 3.0, 2.1}};
+    prv_maps_from(par, 2, 0.01);
+    const lloc_segment_t mid = prv_local(-1.0, 2.05, 2.0, 2.05, 0.01);
+    const lloc_segment_t near_mid = prv_local(-1.0, 2.045, 2.0, 2.045, 0.01);
+    const lloc_segment_t on = prv_local(-1.0, 2.0, 2.0, 2.0, 0.01);
+    assert_int_equal(prv_fx_run(&cfg, &origin, NULL, &mid, 1, pr, 2, &np, &st), LLOC_OK);
+    assert_int_equal(np, 0);
+    assert_int_equal(st.ambiguous, 1);
+    assert_int_equal(prv_fx_run(&cfg, &origin, NULL, &near_mid, 1, pr, 2, &np, &st), LLOC_OK);
+    assert_int_equal(st.ambiguous, 1);
+    assert_int_equal(prv_fx_run(&cfg, &origin, NULL, &on, 1, pr, 2, &np, &st), LLOC_OK);
+    assert_int_equal(np, 1);
+    assert_int_equal(pr[0].map_idx, 0);
+    lloc_match_cfg_t off = cfg;
+    off.ambiguity_ratio = LLOC_R(1.0);
+    assert_int_equal(prv_fx_run(&off, &origin, NULL, &near_mid, 1, pr, 2, &np, &st), LLOC_OK);
+    assert_int_equal(np, 1);
+    assert_int_equal(pr[0].map_idx, 0);
+    /* one-to-one: the better of two pieces keeps the wall */
+    const double two[2][4] = {{-2.0, 2.0, 4.0, 2.0}, {-2.0, 2.25, 4.0, 2.25}};
+    prv_maps_from(two, 2, 0.01);
+    const lloc_segment_t pieces[2] = {prv_local(-1.5, 2.03, 0.0, 2.03, 0.01), prv_local(1.0, 2.005, 3.0, 2.005, 0.01)};
+    assert_int_equal(prv_fx_run(&cfg, &origin, NULL, pieces, 2, pr, 2, &np, &st), LLOC_OK);
+    assert_int_equal(np, 1);
+    assert_int_equal(pr[0].local_idx, 1);
+    assert_int_equal(pr[0].map_idx, 0);
+    assert_int_equal(st.lost_one_to_one, 1);
+    /* a wall through the robot seen with the other normal (rho ~ 0): matched, d_psi ~ 0 */
+    const double thru[1][4] = {{-3.0, 0.0, 3.0, 0.0}};
+    prv_maps_from(thru, 1, 0.01);
+    const lloc_segment_t flipped = prv_local(2.0, -0.001, -1.0, 0.002, 0.005);
+    assert_int_equal(prv_fx_run(&cfg, &origin, NULL, &flipped, 1, pr, 2, &np, &st), LLOC_OK);
+    assert_int_equal(np, 1);
+    assert_true(llabs((long long)pr[0].d_psi_bam32) < 1500000);  /* 2 mrad */
+    /* the extent test: a person 3 m ahead, wholly beyond the end of a 25 cm niche wall, passes the
+     * paper's overlap rates (O < T) but not the extent test with a pose known to 2.5 cm */
+    const double niche[1][4] = {{3.0, 1.6, 3.0, 1.85}};
+    prv_maps_from(niche, 1, 0.01);
+    const lloc_pose_t pe = {LLOC_R(0.0), LLOC_R(0.8), LLOC_R(0.0)};
+    const lloc_segment_t person = prv_local(3.0, -0.2, 3.0, 0.1, 0.01);
+    lloc_real_t P[9] = {0};
+    P[0] = P[4] = LLOC_R(0.025 * 0.025);
+    P[8] = LLOC_R(1e-5);
+    assert_int_equal(prv_fx_run(&cfg, &pe, P, &person, 1, pr, 1, &np, &st), LLOC_OK);
+    assert_int_equal(np, 0);
+    assert_int_equal(st.fail_overlap, 1);
+    lloc_match_cfg_t paper = cfg;
+    paper.overlap_sigmas = LLOC_R(0.0);
+    assert_int_equal(prv_fx_run(&paper, &pe, P, &person, 1, pr, 1, &np, &st), LLOC_OK);
+    assert_int_equal(np, 1);
+    assert_true(pr[0].o_ab_mm_q20 > ((int64_t)1500 << 20) && pr[0].o_ab_mm_q20 < ((int64_t)2500 << 20));
+    assert_int_equal(prv_fx_run(&cfg, &pe, NULL, &person, 1, pr, 1, &np, &st), LLOC_OK);
+    assert_int_equal(np, 1);
+    g_fmap.anchor_on = 1u;  /* a first-scan map: its extents are only what its scan saw */
+    assert_int_equal(prv_fx_run(&cfg, &pe, P, &person, 1, pr, 1, &np, &st), LLOC_OK);
+    assert_int_equal(np, 1);
+    g_fmap.anchor_on = 0u;
+    P[0] = P[4] = LLOC_R(0.25);  /* known to 0.5 m: the widened extent reaches the person */
+    assert_int_equal(prv_fx_run(&cfg, &pe, P, &person, 1, pr, 1, &np, &st), LLOC_OK);
+    assert_int_equal(np, 1);
+    P[0] = P[4] = LLOC_R(0.025 * 0.025);
+    const lloc_segment_t longer = prv_local(3.0, 0.85, 3.0, 1.5, 0.01);  /* overlaps and runs past */
+    assert_int_equal(prv_fx_run(&cfg, &pe, P, &longer, 1, pr, 1, &np, &st), LLOC_OK);
+    assert_int_equal(np, 1);
+    /* T_psi, T_rho and the overlap rate, each alone: a wall 20 deg off, 35 cm off, and one 1.4 m
+     * beyond the map wall's end (O = 2.8 m > T = 2.5 m) */
+    prv_maps_from(two, 1, 0.01);
+    const lloc_segment_t tilted = prv_local(0.0, 2.0, 2.0, 2.0 + 2.0 * tan(20.0 * DEG), 0.01);
+    const lloc_segment_t shifted = prv_local(0.0, 2.35, 2.0, 2.35, 0.01);
+    const lloc_segment_t past = prv_local(5.4, 2.0, 6.4, 2.0, 0.01);
+    assert_int_equal(prv_fx_run(&cfg, &origin, NULL, &tilted, 1, pr, 1, &np, &st), LLOC_OK);
+    assert_int_equal(st.fail_psi, 1);
+    assert_int_equal(prv_fx_run(&cfg, &origin, NULL, &shifted, 1, pr, 1, &np, &st), LLOC_OK);
+    assert_int_equal(st.fail_rho, 1);
+    assert_int_equal(prv_fx_run(&cfg, &origin, NULL, &past, 1, pr, 1, &np, &st), LLOC_OK);
+    assert_int_equal(st.fail_overlap, 1);
+}
+
 /* ---- exactness of the Mahalanobis gate ----------------------------------------------------- */
 
 static void test_mahalanobis_gate_exact(void **state)
@@ -763,6 +873,7 @@ int main(void)
         cmocka_unit_test(test_worlds_random_pose_errors),
         cmocka_unit_test(test_csail_scans_both_extractors),
         cmocka_unit_test(test_fixtures_as_float),
+        cmocka_unit_test(test_rules_pinned),
         cmocka_unit_test(test_mahalanobis_gate_exact),
         cmocka_unit_test(test_world_edges_and_overflow),
         cmocka_unit_test(test_bad_input_and_capacity),
