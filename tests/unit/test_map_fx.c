@@ -6,6 +6,7 @@
 #include "test_util.h"
 
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "lineloc/ekf.h"
@@ -427,6 +428,90 @@ static void test_conversions_from_real(void **state)
     assert_int_equal(fm.n, 0);
 }
 
+/* ---- a map row as float32 bit patterns (map_store.h's upload stream) ----------------------- */
+
+static uint32_t f32_bits(float f)
+{
+    uint32_t b;
+    memcpy(&b, &f, sizeof b);
+    return b;
+}
+
+static void test_row_f32_decoded_with_integers(void **state)
+{
+    (void)state;
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 32u);
+    const double bam_per_rad = 4294967296.0 / (2.0 * PI);
+    int n_ok = 0;
+    for (int k = 0; k < 20000; ++k) {
+        /* walls within +-120 m, any alpha within +-3 turns, r of either sign, covariances of any scale */
+        const double cx = lloc_rng_range(&rng, -120.0, 120.0), cy = lloc_rng_range(&rng, -120.0, 120.0);
+        const double d = lloc_rng_range(&rng, -PI, PI), half = lloc_rng_range(&rng, 0.01, 5.0);
+        const double sa = pow(10.0, lloc_rng_range(&rng, -5.0, 0.0)), sr = pow(10.0, lloc_rng_range(&rng, -4.0, 0.5));
+        const float row[9] = {(float)(cx - half * cos(d)), (float)(cy - half * sin(d)), (float)(cx + half * cos(d)),
+                              (float)(cy + half * sin(d)), (float)lloc_rng_range(&rng, -19.0, 19.0),
+                              (float)lloc_rng_range(&rng, -120.0, 120.0), (float)(sa * sa),
+                              (float)(lloc_rng_range(&rng, -0.9, 0.9) * sa * sr), (float)(sr * sr)};
+        uint32_t bits[9];
+        for (int i = 0; i < 9; ++i) {
+            bits[i] = f32_bits(row[i]);
+        }
+        lloc_fx_mapline_t ml;
+        lloc_fx_stats_t fx;
+        lloc_fx_stats_reset(&fx);
+        const lloc_status_t rc = lloc_map_fx_line_from_row_f32(bits, &ml, &fx);
+        assert_int_equal(rc, LLOC_OK);
+        assert_int_equal(fx.n_overflow, 0);
+        /* the exact scalings, in double (exact: 24-bit values times 14-bit constants) */
+        const bool flip = row[5] < 0.0f;
+        assert_int_equal(ml.p1.x_mm_q14, llround((double)row[0] * 16384000.0));
+        assert_int_equal(ml.p2.y_mm_q14, llround((double)row[3] * 16384000.0));
+        assert_int_equal(ml.r_mm_q14, llround(fabs((double)row[5]) * 16384000.0));
+        assert_true(ml.cov.aa == llround((double)row[6] * 16777216.0e6));
+        assert_true(ml.cov.ab == (flip ? -1 : 1) * llround((double)row[7] * 16777216.0e6));
+        assert_true(ml.cov.bb == llround((double)row[8] * 16777216.0e6));
+        /* alpha: within one BAM32 unit of the exact value, modulo the turn, pi added for the flip */
+        const double want = fmod((double)row[4] * bam_per_rad + (flip ? 2147483648.0 : 0.0), 4294967296.0);
+        double got = fmod((double)(uint32_t)ml.alpha_bam32 - want, 4294967296.0);
+        got = got > 2147483648.0 ? got - 4294967296.0 : (got < -2147483648.0 ? got + 4294967296.0 : got);
+        assert_true(fabs(got) <= 1.0);
+        n_ok++;
+    }
+    printf("map rows: %d float32 rows decoded with integers, exact (alpha within 1 BAM32 unit)\n", n_ok);
+    /* the statuses of lloc_map_segment_from_row */
+    float row[9] = {1.0f, 2.0f, 4.0f, 2.0f, 1.5707964f, 2.0f, 1e-4f, 0.0f, 1e-4f};
+    uint32_t bits[9];
+    for (int i = 0; i < 9; ++i) {
+        bits[i] = f32_bits(row[i]);
+    }
+    lloc_fx_mapline_t ml;
+    assert_int_equal(lloc_map_fx_line_from_row_f32(bits, &ml, NULL), LLOC_OK);
+    assert_true(llabs((long long)ml.alpha_bam32 - LLOC_BAM32_QUARTER) <= 41);  /* float's pi/2: half an ulp, 41 units */
+    bits[7] = f32_bits(NAN);
+    assert_int_equal(lloc_map_fx_line_from_row_f32(bits, &ml, NULL), LLOC_ERR_NONFINITE);
+    bits[7] = f32_bits(INFINITY);
+    assert_int_equal(lloc_map_fx_line_from_row_f32(bits, &ml, NULL), LLOC_ERR_NONFINITE);
+    bits[7] = f32_bits(2e-4f);  /* |corr| = 2: not PSD */
+    assert_int_equal(lloc_map_fx_line_from_row_f32(bits, &ml, NULL), LLOC_ERR_DEGENERATE);
+    bits[7] = f32_bits(0.0f);
+    bits[2] = f32_bits(1.005f);  /* 5 mm long */
+    bits[3] = f32_bits(2.0f);
+    assert_int_equal(lloc_map_fx_line_from_row_f32(bits, &ml, NULL), LLOC_ERR_DEGENERATE);
+    bits[2] = f32_bits(140.0f);  /* beyond the fixed world */
+    lloc_fx_stats_t fx;
+    lloc_fx_stats_reset(&fx);
+    assert_int_equal(lloc_map_fx_line_from_row_f32(bits, &ml, &fx), LLOC_ERR_OVERFLOW);
+    assert_int_equal(fx.n_overflow, 1);
+    bits[2] = f32_bits(4.0f);
+    bits[4] = f32_bits(70.0f);  /* |alpha| >= 64 rad */
+    assert_int_equal(lloc_map_fx_line_from_row_f32(bits, &ml, NULL), LLOC_ERR_OVERFLOW);
+    bits[4] = f32_bits(1e-40f);  /* a subnormal alpha: 0 */
+    assert_int_equal(lloc_map_fx_line_from_row_f32(bits, &ml, NULL), LLOC_OK);
+    assert_int_equal(ml.alpha_bam32, 0);
+    assert_int_equal(lloc_map_fx_line_from_row_f32(NULL, &ml, NULL), LLOC_ERR_ARG);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -436,6 +521,7 @@ int main(void)
         cmocka_unit_test(test_world_limit_overflow_counted),
         cmocka_unit_test(test_map_storage_rules),
         cmocka_unit_test(test_conversions_from_real),
+        cmocka_unit_test(test_row_f32_decoded_with_integers),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -97,6 +97,93 @@ lloc_status_t lloc_map_fx_attach(lloc_fx_map_t *map, const lloc_fx_mapline_t *li
     return LLOC_OK;
 }
 
+/* ---- a map row as float32 bit patterns, decoded with integers ------------------------------ */
+
+#define PRV_F32_INF_EXP 255u
+/* 2^42 / (2 pi): radians -> BAM32 with 10 more bits (times 2^-10) */
+#define PRV_BAM_PER_RAD_Q10 ((uint64_t)699970842190u)
+
+/* round(f k 2^ke) of the binary32 f (bits), k < 2^40, saturated to int64 and counted;
+ * false for NaN and Inf */
+static bool prv_f32_scale(uint32_t bits, uint64_t k, int32_t ke, int64_t *out, lloc_fx_stats_t *fx)
+{
+    const uint32_t ex = (bits >> 23) & 0xFFu;
+    if (ex == PRV_F32_INF_EXP) {
+        return false;
+    }
+    const uint64_t m = ex == 0u ? (uint64_t)(bits & 0x7FFFFFu) : (uint64_t)((bits & 0x7FFFFFu) | 0x800000u);
+    const int32_t e = (ex == 0u ? -149 : (int32_t)ex - 150) + ke;  /* value = m k 2^e */
+    const uint64_t p = m * k;                                      /* < 2^64 */
+    uint64_t v;
+    if (e >= 0) {
+        if (p != 0u && lloc_fx_u64_bitlen(p) + (unsigned)e > 63u) {
+            fx->n_overflow++;
+            v = (uint64_t)LLOC_FX_I64_MAX;
+        } else {
+            v = p << (unsigned)e;
+        }
+    } else if (e <= -64) {
+        v = 0u;  /* below half a unit (p < 2^64) */
+    } else {
+        const unsigned s = (unsigned)-e;
+        v = (p >> s) + ((p >> (s - 1u)) & 1u);  /* halves away from zero */
+    }
+    if (v > (uint64_t)LLOC_FX_I64_MAX) {
+        fx->n_overflow++;
+        v = (uint64_t)LLOC_FX_I64_MAX;
+    }
+    *out = (bits >> 31) != 0u ? -(int64_t)v : (int64_t)v;
+    return true;
+}
+
+lloc_status_t lloc_map_fx_line_from_row_f32(const uint32_t row[LLOC_MAP_ROW_N], lloc_fx_mapline_t *out,
+                                            lloc_fx_stats_t *fx)
+{
+    if (row == NULL || out == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    lloc_fx_stats_t local;
+    lloc_fx_stats_reset(&local);
+    int64_t v[LLOC_MAP_ROW_N];
+    /* x1 y1 x2 y2 r: m -> mm Q14 = x 1000 2^14 = x 125 2^17; alpha rad -> BAM32; cov x 1e6 2^24 */
+    static const uint64_t k[LLOC_MAP_ROW_N] = {125u, 125u, 125u, 125u, PRV_BAM_PER_RAD_Q10, 125u, 15625u, 15625u, 15625u};
+    static const int8_t ke[LLOC_MAP_ROW_N] = {17, 17, 17, 17, -10, 17, 30, 30, 30};
+    for (unsigned i = 0; i < LLOC_MAP_ROW_N; ++i) {
+        if (!prv_f32_scale(row[i], k[i], ke[i], &v[i], &local)) {
+            return LLOC_ERR_NONFINITE;
+        }
+    }
+    if (((row[4] >> 23) & 0xFFu) >= 133u) {  /* |alpha| >= 64 rad */
+        local.n_overflow++;
+    }
+    lloc_fx_mapline_t ml;
+    ml.p1.x_mm_q14 = lloc_fx_sat32(v[0], &local);
+    ml.p1.y_mm_q14 = lloc_fx_sat32(v[1], &local);
+    ml.p2.x_mm_q14 = lloc_fx_sat32(v[2], &local);
+    ml.p2.y_mm_q14 = lloc_fx_sat32(v[3], &local);
+    ml.alpha_bam32 = lloc_fx_bam32_from_i64(v[4]);
+    ml.r_mm_q14 = lloc_fx_sat32(v[5], &local);
+    ml.cov.aa = v[6];
+    ml.cov.ab = v[7];
+    ml.cov.bb = v[8];
+    if (ml.r_mm_q14 < 0) {  /* map.c prv_canonical: the same line with the other normal */
+        ml.r_mm_q14 = ml.r_mm_q14 == INT32_MIN ? INT32_MAX : -ml.r_mm_q14;
+        ml.alpha_bam32 = lloc_fx_angle_add(ml.alpha_bam32, LLOC_BAM32_MIN);
+        ml.cov.ab = lloc_fx_sub64(0, ml.cov.ab, &local);
+    }
+    if (fx != NULL) {
+        fx->n_overflow += local.n_overflow;
+    }
+    if (lloc_fx_stats_status(&local) != LLOC_OK) {
+        return LLOC_ERR_OVERFLOW;
+    }
+    if (!lloc_map_fx_line_valid(&ml)) {
+        return LLOC_ERR_DEGENERATE;
+    }
+    *out = ml;
+    return LLOC_OK;
+}
+
 /* ---- expected observation (ekf.c prv_line_expected) --------------------------------------- */
 
 /* The map covariance carried through J = [[1, 0], [j10, j11]] (j11 = +-1, j10 in Q24.40 mm/mrad):
@@ -139,7 +226,7 @@ lloc_status_t lloc_map_fx_line_robot_st(const lloc_fx_pose_t *pose, const lloc_f
     }
     out->psi_bam32 = psi;
     out->rho_mm_q14 = lloc_fx_sat32(lloc_fx_rshr64(rho_q44, 30u), &local);
-    out->flipped = sgn < 0 ? 1u : 0u;
+    out->flipped = (uint8_t)(sgn < 0 ? 1u : 0u);
     /* H: d psi / d theta = -1 (mrad/mrad), d rho / d(x, y) = -sgn (cos, sin) (mm/mm) */
     out->H_q30[0][0] = 0;
     out->H_q30[0][1] = 0;

@@ -109,6 +109,21 @@ LLOC_MUST_CHECK lloc_status_t lloc_map_fx_add(lloc_fx_map_t *map, const lloc_fx_
 LLOC_MUST_CHECK lloc_status_t lloc_map_fx_attach(lloc_fx_map_t *map, const lloc_fx_mapline_t *lines, uint32_t n);
 
 /**
+ * A map line from one row of a map upload (map.h's row: x1 y1 x2 y2 m, alpha rad, r m, cov_aa rad^2,
+ * cov_ab m rad, cov_bb m^2, as the IEEE 754 binary32 bit patterns map_store.h's stream carries),
+ * without floating point: each value decoded from its sign, exponent and mantissa and scaled by an
+ * integer (m -> Q18.14 mm: x 125 2^17; rad^2, m rad, m^2 -> Q40.24 milli-units: x 15625 2^30; both
+ * exact, one rounding) or by 2^32 / (2 pi) in 40 bits (rad -> BAM32, within 1 unit for |alpha| <
+ * 64 rad). Stored canonical as lloc_map_segment_from_row stores it (r < 0: (alpha + pi, -r), ab
+ * negated) and checked with lloc_map_fx_line_valid.
+ * @return LLOC_OK; LLOC_ERR_NONFINITE (NaN, Inf); LLOC_ERR_OVERFLOW (a value beyond its format: a
+ *         point beyond 131 m, |alpha| >= 64 rad; counted in fx, may be NULL); LLOC_ERR_DEGENERATE
+ *         (short, cov not PSD); LLOC_ERR_ARG. *out is written only on LLOC_OK.
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_map_fx_line_from_row_f32(const uint32_t row[LLOC_MAP_ROW_N], lloc_fx_mapline_t *out,
+                                                            lloc_fx_stats_t *fx);
+
+/**
  * The expected observation of map line ml from pose (lloc_ekf_line_expected in fixed point):
  * psi, rho, the flip, H, J and the map covariance carried into (psi, rho).
  * @return LLOC_OK; LLOC_ERR_OVERFLOW (rho or a covariance entry beyond its format: saturated, out
