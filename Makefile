@@ -204,6 +204,15 @@ $(FIXED_DIR)/compare_lines_f32: tools/fixed/compare_lines.c tools/common/clf.c $
 	@mkdir -p $(dir $@)
 	$(SAY) "  CC  $@"
 	$(Q)$(CC) $(TWARN) $(INC) -O2 $(filter %.c,$^) -lm -o $@
+# the fixed map and matcher against the double build (fxmatch; docs/results/fixed-match.md)
+$(FIXED_DIR)/compare_match_f64: tools/fixed/compare_match.c tools/common/clf.c $(CORE_SRC) $(CORE_H)
+	@mkdir -p $(dir $@)
+	$(SAY) "  CC  $@"
+	$(Q)$(CC) $(TWARN) $(INC) -O2 -DLLOC_CFG_REAL_DOUBLE $(filter %.c,$^) -lm -o $@
+.PHONY: fixed-compare-match
+fixed-compare-match: $(FIXED_DIR)/compare_match_f64
+	@mkdir -p docs/results
+	@$(FIXED_DIR)/compare_match_f64 $(CSAIL_CLF) docs/results/fixed-match.md
 .PHONY: fixed-compare fixed-m3
 fixed-compare: $(FIXED_DIR)/compare_lines_f64 $(FIXED_DIR)/compare_lines_f32
 	@mkdir -p docs/results
