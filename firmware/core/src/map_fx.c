@@ -126,7 +126,9 @@ static bool prv_f32_scale(uint32_t bits, uint64_t k, int32_t ke, int64_t *out, l
         v = 0u;  /* below half a unit (p < 2^64) */
     } else {
         const unsigned s = (unsigned)-e;
-        v = (p >> s) + ((p >> (s - 1u)) & 1u);  /* halves away from zero */
+        const unsigned s_half = s - 1u;
+        const uint64_t half_bit = (p >> s_half) & (uint64_t)1u;
+        v = (p >> s) + half_bit;  /* halves away from zero */
     }
     if (v > (uint64_t)LLOC_FX_I64_MAX) {
         fx->n_overflow++;
@@ -213,7 +215,7 @@ lloc_status_t lloc_map_fx_line_robot_st(const lloc_fx_pose_t *pose, const lloc_f
     const int64_t x = pose->x_mm_q14;
     const int64_t y = pose->y_mm_q14;
     /* Q14 x Q30 = Q44, every product < 2^61 and each sum < 2^63: exact */
-    int64_t rho_q44 = (int64_t)ml->r_mm_q14 * ((int64_t)1 << 30) - (x * ca + y * sa);
+    int64_t rho_q44 = (int64_t)ml->r_mm_q14 * (int64_t)LLOC_Q30_ONE - (x * ca + y * sa);
     /* d rho / d alpha = x sin(alpha) - y cos(alpha), mm per rad */
     int64_t jr_q44 = x * sa - y * ca;
     lloc_bam32_t psi = lloc_fx_angle_sub(ml->alpha_bam32, pose->theta_bam32);
@@ -234,7 +236,7 @@ lloc_status_t lloc_map_fx_line_robot_st(const lloc_fx_pose_t *pose, const lloc_f
     out->H_q30[1][0] = sgn < 0 ? ca : -ca;
     out->H_q30[1][1] = sgn < 0 ? sa : -sa;
     out->H_q30[1][2] = 0;
-    const lloc_q24_40_t one_q40 = (int64_t)1 << 40;
+    const lloc_q24_40_t one_q40 = (int64_t)1099511627776;  /* 1.0 in Q24.40 */
     out->J_q40[0][0] = one_q40;
     out->J_q40[0][1] = 0;
     out->J_q40[1][0] = prv_div_round(jr_q44, PRV_Q44_TO_Q40_MM_PER_MRAD);  /* |.| < 2^48 */

@@ -11,7 +11,7 @@
 /* (pi/2)^2 - eps = 2.4674 rad^2 in BAM32^2: round(2.4674 (2^32 / 2 pi)^2) (match.c's bound) */
 #define PRV_T_PSI_MAX_BAM2 ((uint64_t)1152920990491958784u)
 #define PRV_LOCAL_MAX_Q14 ((int64_t)65536 * LLOC_Q14_ONE)  /* the scan type's reach, 65536 mm */
-#define PRV_P_MAX ((int64_t)1 << 62)                      /* |P_ij| bound (the S sums fit) */
+#define PRV_P_MAX ((int64_t)4611686018427387904)          /* 2^62: |P_ij| bound (the S sums fit) */
 
 /* Kept out of line where inlining would put sibling frames on one chain (as in lines_fx.c); no
  * effect on a result. */
@@ -327,14 +327,13 @@ typedef struct {
     lloc_q2_30_t s;
     int64_t sig_xy_q20;         /* the extent test's position sigma (< 0: test off), mm Q20 */
     int64_t sig_th_q20;         /* heading sigma, mrad Q20 */
-    lloc_fx_stats_t *fx;
 } prv_ctx_t;
 
 /* The expected line and the local one in the normal nearest it (lloc_ekf_update_line's rule);
  * false when the map line is beyond Q18.14 from the robot (rho saturated at 131 m: the local line
  * is within 65.5 m, so T_rho <= 10 m fails whatever the exact value) */
 static PRV_NOINLINE bool prv_expect(const prv_ctx_t *cx, const lloc_fx_segment_t *L, const lloc_fx_mapline_t *G,
-                       lloc_match_fx_pair_t *pr, bool *flip)
+                                    lloc_match_fx_pair_t *pr, bool *flip, lloc_fx_stats_t *fx)
 {
     lloc_fx_stats_t lfx;
     lloc_fx_stats_reset(&lfx);
@@ -343,7 +342,7 @@ static PRV_NOINLINE bool prv_expect(const prv_ctx_t *cx, const lloc_fx_segment_t
         return false;
     }
     if (es != LLOC_OK) {
-        cx->fx->n_overflow += lfx.n_overflow;  /* the carried covariance: an abnormal map line */
+        fx->n_overflow += lfx.n_overflow;  /* the carried covariance: an abnormal map line */
     }
     const lloc_bam32_t d = lloc_fx_angle_sub(L->psi_bam32, pr->expected.psi_bam32);
     *flip = d > LLOC_BAM32_QUARTER || d < -LLOC_BAM32_QUARTER;  /* |wrap(d)| > pi/2 */
@@ -355,23 +354,24 @@ static PRV_NOINLINE bool prv_expect(const prv_ctx_t *cx, const lloc_fx_segment_t
 }
 
 /* S, the Mahalanobis form and the cost; false when the gate (if on) rejects */
-static PRV_NOINLINE bool prv_gate_cost(const prv_ctx_t *cx, const lloc_fx_segment_t *L, bool flip, lloc_match_fx_pair_t *pr)
+static PRV_NOINLINE bool prv_gate_cost(const prv_ctx_t *cx, const lloc_fx_segment_t *L, bool flip, lloc_match_fx_pair_t *pr,
+                                       lloc_fx_stats_t *fx)
 {
-    const uint32_t sat_before = cx->fx->n_overflow;
+    const uint32_t sat_before = fx->n_overflow;
     lloc_fx_cov2_t S;
-    prv_local_cov(L, flip, &S, cx->fx);
-    S.aa = lloc_fx_add64(S.aa, pr->expected.cov.aa, cx->fx);
-    S.ab = lloc_fx_add64(S.ab, pr->expected.cov.ab, cx->fx);
-    S.bb = lloc_fx_add64(S.bb, pr->expected.cov.bb, cx->fx);
+    prv_local_cov(L, flip, &S, fx);
+    S.aa = lloc_fx_add64(S.aa, pr->expected.cov.aa, fx);
+    S.ab = lloc_fx_add64(S.ab, pr->expected.cov.ab, fx);
+    S.bb = lloc_fx_add64(S.bb, pr->expected.cov.bb, fx);
     if (cx->P != NULL) {
-        prv_add_hph(&pr->expected, cx->P, &S, cx->fx);
+        prv_add_hph(&pr->expected, cx->P, &S, fx);
     }
     /* nu in Q24: psi BAM32 -> mrad, rho Q14 -> Q24 (|d rho| < 10 m after the T_rho gate) */
-    const int64_t nu_psi = lloc_fx_mul64(pr->d_psi_bam32, PRV_MRAD_Q24_PER_BAM_Q32, 32u, cx->fx);
+    const int64_t nu_psi = lloc_fx_mul64(pr->d_psi_bam32, PRV_MRAD_Q24_PER_BAM_Q32, 32u, fx);
     const int64_t nu_rho = pr->d_rho_mm_q14 * 1024;
     bool pass = false;
-    const bool s_ok = prv_mahal2(&S, nu_psi, nu_rho, cx->cfg->chi2_q24, &pass, &pr->mahal2_q32, cx->fx) &&
-                      cx->fx->n_overflow == sat_before;  /* a saturated S decides nothing */
+    const bool s_ok = prv_mahal2(&S, nu_psi, nu_rho, cx->cfg->chi2_q24, &pass, &pr->mahal2_q32, fx) &&
+                      fx->n_overflow == sat_before;  /* a saturated S decides nothing */
     if (cx->cfg->use_mahalanobis != 0u) {
         if (!s_ok || !pass) {
             return false;
@@ -388,7 +388,7 @@ static PRV_NOINLINE bool prv_gate_cost(const prv_ctx_t *cx, const lloc_fx_segmen
 
 /* All tests of one trial in match.c's order (cheap first); fills *pr, true when every gate passes */
 static PRV_NOINLINE bool prv_trial(const prv_ctx_t *cx, const lloc_fx_segment_t *L, const lloc_fx_mapline_t *G,
-                      lloc_match_fx_pair_t *pr, lloc_match_stats_t *st)
+                                   lloc_match_fx_pair_t *pr, lloc_match_stats_t *st, lloc_fx_stats_t *fx)
 {
     /* T_psi on the angle between the lines: wrap(psi_L - (alpha_G - theta)) folded, squared exactly */
     const int64_t fold = prv_fold_half_pi(lloc_fx_angle_sub(L->psi_bam32,
@@ -398,7 +398,7 @@ static PRV_NOINLINE bool prv_trial(const prv_ctx_t *cx, const lloc_fx_segment_t 
         return false;
     }
     bool flip = false;
-    if (!prv_expect(cx, L, G, pr, &flip) ||
+    if (!prv_expect(cx, L, G, pr, &flip, fx) ||
         prv_sq_u64(pr->d_rho_mm_q14) >= cx->cfg->t_rho_mm2_q28) {
         st->fail_rho++;  /* |d rho| < 2^32 units: the square fits uint64 */
         return false;
@@ -411,11 +411,11 @@ static PRV_NOINLINE bool prv_trial(const prv_ctx_t *cx, const lloc_fx_segment_t 
     pr->o_cd_mm_q20 = prv_overlap_q20(&L->p2, &pr->g1_robot, &pr->g2_robot, len);
     const int64_t t_q20 = (int64_t)cx->cfg->overlap_t_mm_q14 * 64;
     if (!(pr->o_ab_mm_q20 < t_q20 && pr->o_cd_mm_q20 < t_q20) ||
-        !prv_extent_overlaps(cx->cfg, L, &pr->g1_robot, &pr->g2_robot, len, cx->sig_xy_q20, cx->sig_th_q20, cx->fx)) {
+        !prv_extent_overlaps(cx->cfg, L, &pr->g1_robot, &pr->g2_robot, len, cx->sig_xy_q20, cx->sig_th_q20, fx)) {
         st->fail_overlap++;
         return false;
     }
-    if (!prv_gate_cost(cx, L, flip, pr)) {
+    if (!prv_gate_cost(cx, L, flip, pr, fx)) {
         st->fail_mahal++;
         return false;
     }
@@ -514,7 +514,8 @@ static PRV_NOINLINE void prv_sort(lloc_match_fx_pair_t *pairs, size_t np)
 
 /* One local segment against every line in view: its best pair (false: none or ambiguous) */
 static PRV_NOINLINE bool prv_best_for(const prv_ctx_t *cx, const lloc_fx_map_t *map, const lloc_map_fx_view_t *view,
-                         const lloc_fx_segment_t *L, uint16_t li, lloc_match_fx_pair_t *best, lloc_match_stats_t *st)
+                                      const lloc_fx_segment_t *L, uint16_t li, lloc_match_fx_pair_t *best,
+                                      lloc_match_stats_t *st, lloc_fx_stats_t *fx)
 {
     const lloc_fx_mapline_t *lines = lloc_map_fx_lines(map);
     const uint16_t n_visit = view != NULL ? view->n : map->n;
@@ -524,7 +525,7 @@ static PRV_NOINLINE bool prv_best_for(const prv_ctx_t *cx, const lloc_fx_map_t *
     int64_t second = 0;
     for (uint16_t k = 0; k < n_visit; ++k) {
         const uint16_t j = (view != NULL && view->id != NULL) ? view->id[k] : k;
-        if (!prv_trial(cx, L, &lines[j], &trial, st)) {
+        if (!prv_trial(cx, L, &lines[j], &trial, st, fx)) {
             continue;
         }
         trial.local_idx = li;
@@ -579,6 +580,7 @@ lloc_status_t lloc_match_fx_run(const lloc_match_fx_cfg_t *cfg, const lloc_fx_ma
                                 lloc_match_stats_t *stats, lloc_fx_stats_t *fx)
 {
     lloc_match_stats_t scratch;
+    /* cppcheck-suppress uninitvar ; only its address is taken here, the memset below writes it */
     lloc_match_stats_t *st = stats != NULL ? stats : &scratch;
     (void)memset(st, 0, sizeof *st);
     if (n_pairs != NULL) {
@@ -590,7 +592,7 @@ lloc_status_t lloc_match_fx_run(const lloc_match_fx_cfg_t *cfg, const lloc_fx_ma
     }
     lloc_fx_stats_t lfx;
     lloc_fx_stats_reset(&lfx);
-    prv_ctx_t cx = {cfg, pose, P3x3, 0, 0, -1, 0, &lfx};
+    prv_ctx_t cx = {cfg, pose, P3x3, 0, 0, -1, 0};
     lloc_fx_sincos(pose->theta_bam32, &cx.s, &cx.c);
     if (P3x3 != NULL && cfg->overlap_sigmas_q16 > 0u && map->anchor_on == 0u) {
         prv_pose_sigmas(P3x3, &cx.sig_xy_q20, &cx.sig_th_q20);
@@ -603,7 +605,7 @@ lloc_status_t lloc_match_fx_run(const lloc_match_fx_cfg_t *cfg, const lloc_fx_ma
         lloc_match_fx_pair_t best;
         if (!prv_local_valid(&local[i])) {
             st->local_invalid++;
-        } else if (prv_best_for(&cx, map, view, &local[i], (uint16_t)i, &best, st) &&
+        } else if (prv_best_for(&cx, map, view, &local[i], (uint16_t)i, &best, st, &lfx) &&
                    prv_offer(&best, pairs, cap, &np, st) != LLOC_OK) {
             result = LLOC_ERR_FULL;
         }

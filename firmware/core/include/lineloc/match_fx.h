@@ -61,7 +61,7 @@ typedef struct {
     int64_t y_mm_q14;
 } lloc_fx_point64_t;
 
-#define LLOC_MATCH_FX_COST_ONE ((int64_t)1 << 32)  /**< 1.0 of a cost or mahal2 (Q32.32) */
+#define LLOC_MATCH_FX_COST_ONE ((int64_t)4294967296)  /**< 1.0 of a cost or mahal2 (Q32.32) */
 
 /** One accepted pair (lloc_match_pair_t in fixed units). */
 typedef struct {
