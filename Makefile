@@ -260,6 +260,17 @@ $(FX_BENCH_DIR)/bench_m3.elf: $(FX_BENCH_OBJ) tests/target/qemu_lm3s6965.ld
 	$(SAY) "  LD  $@"
 	$(Q)$(ARM_PREFIX)gcc -mcpu=cortex-m3 -mthumb -mfloat-abi=soft -nostartfiles --specs=nano.specs -Wl,--gc-sections \
 	    -Ltests/target -Tqemu_lm3s6965.ld -o $@ $(FX_BENCH_OBJ) -lm
+# the matchers on the M3 (fxmatch; docs/fixed-point-match.md): the bench image's objects as above
+FX_MBENCH_OBJ := $(patsubst %.c,$(FX_BENCH_DIR)/obj/%.o,$(CORE_SRC) tools/fixed/bench_match_m3.c) $(FX_BENCH_DIR)/obj/qemu_startup.o
+$(FX_BENCH_DIR)/bench_match_m3.elf: $(FX_MBENCH_OBJ) tests/target/qemu_lm3s6965.ld
+	$(SAY) "  LD  $@"
+	$(Q)$(ARM_PREFIX)gcc -mcpu=cortex-m3 -mthumb -mfloat-abi=soft -nostartfiles --specs=nano.specs -Wl,--gc-sections \
+	    -Ltests/target -Tqemu_lm3s6965.ld -o $@ $(FX_MBENCH_OBJ) -lm
+.PHONY: fixed-m3-bench-match
+fixed-m3-bench-match: $(FX_BENCH_DIR)/bench_match_m3.elf
+	@$(MAKE) --no-print-directory $(TGT_PLUGIN) BUILD=$(BUILD)
+	@python3 tools/fixed/m3_match_insns.py --elf $(FX_BENCH_DIR)/bench_match_m3.elf --plugin $(TGT_PLUGIN) \
+	    --nm $(ARM_PREFIX)nm --out docs/results/fixed-m3-match-insns.md
 .PHONY: fixed-m3-bench
 fixed-m3-bench: $(FX_BENCH_DIR)/bench_m3.elf
 	@$(MAKE) --no-print-directory $(TGT_PLUGIN) BUILD=$(BUILD)
