@@ -7,8 +7,9 @@
 
 /* LLOC_MAP_MIN_LENGTH_M (10 mm) in Q18.14 */
 #define PRV_MIN_LEN_Q14 ((int64_t)10 * LLOC_Q14_ONE)
-/* Q20.44 mm / 16000 = Q24.40 mm per mrad (2^4 for the format, 1000 for rad -> mrad) */
-#define PRV_Q44_TO_Q40_MM_PER_MRAD 16000
+/* Q20.44 mm / 16000 = Q24.40 mm per mrad (2^4 for the format, 1000 for rad -> mrad), as a
+ * product with round(2^64 / 16000) and a shift: within one unit of Q24.40 of the exact quotient */
+#define PRV_INV_16000_Q64 ((int64_t)1152921504606847)
 
 void lloc_map_fx_init(lloc_fx_map_t *map)
 {
@@ -21,13 +22,6 @@ void lloc_map_fx_init(lloc_fx_map_t *map)
 static uint64_t prv_abs64(int64_t v)
 {
     return v < 0 ? (uint64_t)0u - (uint64_t)v : (uint64_t)v;
-}
-
-/* round(v / d) for d > 0, halves away from zero; |v| < 2^63 - d. */
-static int64_t prv_div_round(int64_t v, int64_t d)
-{
-    const int64_t half = d / 2;
-    return v < 0 ? -((-v + half) / d) : (v + half) / d;
 }
 
 /* The map's PSD test (types.h lloc_cov2_is_psd) exactly in 128 bits: aa, bb >= 0 and
@@ -239,7 +233,7 @@ lloc_status_t lloc_map_fx_line_robot_st(const lloc_fx_pose_t *pose, const lloc_f
     const lloc_q24_40_t one_q40 = (int64_t)1099511627776;  /* 1.0 in Q24.40 */
     out->J_q40[0][0] = one_q40;
     out->J_q40[0][1] = 0;
-    out->J_q40[1][0] = prv_div_round(jr_q44, PRV_Q44_TO_Q40_MM_PER_MRAD);  /* |.| < 2^48 */
+    out->J_q40[1][0] = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(jr_q44, PRV_INV_16000_Q64), 64u), &local);
     out->J_q40[1][1] = sgn < 0 ? -one_q40 : one_q40;
     prv_carry_cov(&ml->cov, out->J_q40[1][0], sgn, &out->cov, &local);
     if (fx != NULL) {

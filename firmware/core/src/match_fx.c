@@ -165,12 +165,38 @@ void lloc_match_fx_transform_point(const lloc_fx_pose_t *pose, const lloc_fx_poi
     prv_to_robot(c, s, pose, p_world, p_robot);
 }
 
-/* |(dx, dy)| in Q20 mm for differences in Q14 (|d| < 2^35): floor of the exact root of the exact
- * square (< 2^71, times 2^12) */
+/* floor(sqrt(x)): lloc_fx_isqrt64's digit-by-digit method started at x's top bit pair (found with
+ * one count of leading zeros instead of a loop) */
+static uint64_t prv_isqrt64(uint64_t x)
+{
+    uint64_t res = 0u;
+    const unsigned top = lloc_fx_u64_bitlen(x);
+    uint64_t bit = top == 0u ? 0u : (uint64_t)1u << ((top - 1u) & ~1u);
+    while (bit != 0u) {
+        const uint64_t t = res + bit;
+        res >>= 1;
+        if (x >= t) {
+            x -= t;
+            res += bit;
+        }
+        bit >>= 2;
+    }
+    return res;
+}
+
+/* |(dx, dy)| in Q20 mm for differences in Q14 (|d| < 2^35), within 2^-20 mm below the exact value:
+ * r = floor(sqrt(sq)) in Q14 by the 64-bit root (sq < 2^64: distances below 262 m; beyond, the
+ * 128-bit root), then the six fraction bits from the remainder, delta = rem / (r + sqrt(sq)) in
+ * [rem / (2r + 1), rem / (2r)]: floor(64 rem / (2r + 1)) is at most one unit of Q20 low */
 static int64_t prv_norm_q20(int64_t dx, int64_t dy)
 {
     const lloc_fx_i128_t sq = lloc_fx_i128_add(lloc_fx_i128_mul_i64(dx, dx), lloc_fx_i128_mul_i64(dy, dy));
-    return (int64_t)lloc_fx_isqrt128(lloc_fx_u128_shl(sq, 12u));
+    if (sq.hi != 0u) {
+        return (int64_t)lloc_fx_isqrt128(lloc_fx_u128_shl(sq, 12u));
+    }
+    const uint64_t r = prv_isqrt64(sq.lo);
+    const uint64_t rem = sq.lo - r * r;  /* <= 2r < 2^33 */
+    return (int64_t)((r << 6) + ((rem << 6) / (2u * r + 1u)));
 }
 
 static int64_t prv_dist_q20(const lloc_fx_point_t *a, const lloc_fx_point64_t *b)
@@ -216,7 +242,8 @@ static PRV_NOINLINE bool prv_extent_overlaps(const lloc_match_fx_cfg_t *cfg, con
     const int64_t x1 = L->p1.x_mm_q14, y1 = L->p1.y_mm_q14, x2 = L->p2.x_mm_q14, y2 = L->p2.y_mm_q14;
     const int64_t r1 = x1 * x1 + y1 * y1;  /* < 2^61: local points within +-2^30 */
     const int64_t r2 = x2 * x2 + y2 * y2;
-    const int64_t r_q20 = (int64_t)lloc_fx_isqrt128(lloc_fx_u128_shl(lloc_fx_i128_from_i64(r1 > r2 ? r1 : r2), 12u));
+    /* the range in Q14 (61 nm; it is multiplied by sig_th, mrad) */
+    const int64_t r_q20 = (int64_t)prv_isqrt64((uint64_t)(r1 > r2 ? r1 : r2)) * 64;
     /* r sig_th: mm x mrad / 1000 = mm */
     const int64_t r_th = lloc_fx_mul64(r_q20, sig_th_q20, 20u, fx) / 1000;
     const int64_t k_sig = lloc_fx_mul64((int64_t)cfg->overlap_sigmas_q16, lloc_fx_add64(sig_xy_q20, r_th, fx), 16u, fx);
@@ -261,7 +288,9 @@ static PRV_NOINLINE void prv_add_hph(const lloc_fx_expected_t *e, const lloc_q40
         for (int j = 0; j < 3; ++j) {
             for (int k = 0; k < 3; ++k) {
                 const int64_t hh = (int64_t)e->H_q30[rows[n][0]][j] * (int64_t)e->H_q30[rows[n][1]][k];
-                acc = lloc_fx_i128_add(acc, lloc_fx_i128_mul_i64(hh, P[3 * j + k]));
+                if (hh != 0) {  /* H has three zeros: 7 of the 27 products remain */
+                    acc = lloc_fx_i128_add(acc, lloc_fx_i128_mul_i64(hh, P[3 * j + k]));
+                }
             }
         }
         add[n] = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(acc, 60u), fx);
@@ -309,11 +338,15 @@ static uint64_t prv_sq_u64(int64_t v)
     return u * u;
 }
 
-/* d^2 / T in Q32.32, floor (d^2 < T after the gates, so < 1.0) */
+/* d^2 / T in Q32.32 for d^2 < T (after the gates: < 1.0), floor, with one 64-bit division: both
+ * shifted right until T fits 31 bits (relative error 2^-30; the costs only order the candidates) */
 static int64_t prv_ratio_q32(uint64_t d2, uint64_t t)
 {
-    const lloc_fx_i128_t q = lloc_fx_u128_div(lloc_fx_u128_shl(lloc_fx_i128_from_u64(d2), 32u), lloc_fx_i128_from_u64(t), NULL);
-    return q.hi != 0u || (q.lo >> 63) != 0u ? LLOC_FX_I64_MAX : (int64_t)q.lo;
+    const unsigned bits = lloc_fx_u64_bitlen(t);
+    const unsigned s = bits > 31u ? bits - 31u : 0u;
+    const uint64_t ts = t >> s;
+    const uint64_t ds = d2 >> s;
+    return (ds >= ts) ? LLOC_MATCH_FX_COST_ONE : (int64_t)((ds << 32) / ts);
 }
 
 /* ---- one (local, map) trial ----------------------------------------------------------------- */
