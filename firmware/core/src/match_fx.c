@@ -486,6 +486,16 @@ static bool prv_pose_ok(const lloc_fx_pose_t *pose, const lloc_q40_24_t *P)
     return true;
 }
 
+/* floor(sqrt(x)) of an unsigned 128-bit x to 31 significant bits: x shifted right by an even
+ * 2k until it fits 62 bits, the 64-bit root shifted back by k (the extent test's sigmas: a
+ * tolerance, not a decision) */
+static uint64_t prv_sqrt128_approx(lloc_fx_i128_t x)
+{
+    const unsigned bits = lloc_fx_u128_bitlen(x);
+    const unsigned s = bits > 62u ? (bits - 61u) & ~1u : 0u;
+    return prv_isqrt64(lloc_fx_u128_shr(x, s).lo) << (s / 2u);
+}
+
 /* The extent test's sigmas (match.c): position = sqrt of the xy block's largest eigenvalue
  * (tr + sqrt((Pxx - Pyy)^2 + (Pxy + Pyx)^2)) / 2, exact sums in 128 bits; heading = sqrt(Ptt) */
 static PRV_NOINLINE void prv_pose_sigmas(const lloc_q40_24_t *P, int64_t *sig_xy_q20, int64_t *sig_th_q20)
@@ -494,10 +504,10 @@ static PRV_NOINLINE void prv_pose_sigmas(const lloc_q40_24_t *P, int64_t *sig_xy
     const int64_t b = P[1] + P[3];         /* |.| <= 2^63 - 2 */
     const lloc_fx_i128_t disc = lloc_fx_i128_add(lloc_fx_i128_mul_i64(d, d), lloc_fx_i128_mul_i64(b, b));
     const lloc_fx_i128_t tr = lloc_fx_i128_add(lloc_fx_i128_from_i64(P[0]), lloc_fx_i128_from_i64(P[4]));
-    const lloc_fx_i128_t twice = lloc_fx_i128_add(tr, lloc_fx_i128_from_u64(lloc_fx_isqrt128(disc)));
+    const lloc_fx_i128_t twice = lloc_fx_i128_add(tr, lloc_fx_i128_from_u64(prv_sqrt128_approx(disc)));
     /* sqrt(lmax) in Q20 = sqrt(2 lmax 2^15) (lmax Q24 x 2^16 = Q40) */
-    *sig_xy_q20 = (int64_t)lloc_fx_isqrt128(lloc_fx_u128_shl(twice, 15u));
-    *sig_th_q20 = (int64_t)lloc_fx_isqrt128(lloc_fx_u128_shl(lloc_fx_i128_from_i64(P[8]), 16u));
+    *sig_xy_q20 = (int64_t)prv_sqrt128_approx(lloc_fx_u128_shl(twice, 15u));
+    *sig_th_q20 = (int64_t)prv_sqrt128_approx(lloc_fx_u128_shl(lloc_fx_i128_from_i64(P[8]), 16u));
 }
 
 /* best >= ratio * second, exactly on the Q32 costs (Q62 products in 128 bits) */
