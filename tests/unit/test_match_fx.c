@@ -716,6 +716,18 @@ static void test_world_edges_and_overflow(void **state)
     assert_true(fx.n_overflow >= 1u);
     assert_int_equal(np, 0);
     assert_int_equal(st.fail_mahal, 1);
+    /* a diagonal wall across the whole fixed world, seen near its end: its far end point is 365 m
+     * from the robot (the distances' 128-bit root path); matched, with the same record as float */
+    const double diag[1][4] = {{-130.0, -130.0, 130.0, 130.0}};
+    prv_maps_from(diag, 1, 0.01);
+    const lloc_pose_t dpose = {LLOC_R(128.0), LLOC_R(127.0), LLOC_R(0.0)};
+    /* robot frame: the wall y = x + 1 m, a piece of it beside the robot */
+    const lloc_segment_t dseg = prv_local(-1.0, 0.0, 1.0, 2.0, 0.005);
+    tally_t dt;
+    memset(&dt, 0, sizeof dt);
+    assert_true(prv_compare(&rcfg, &dpose, NULL, &dseg, 1, NULL, "diagonal wall", &dt));
+    assert_int_equal(dt.pairs, 1);
+    prv_maps_from(walls, 5, 0.01);
     /* P near its limit (2^62 in Q24, sigma 2e6 m): refused beyond, accepted at it */
     lloc_q40_24_t P[9] = {0};
     P[0] = P[4] = P[8] = (int64_t)1 << 62;

@@ -17,9 +17,11 @@
  *   Mahalanobis gate   exact: nu^T adj(S) nu < chi2 det(S) in 192 bits (S in Q40.24, nu in Q24
  *                      mrad and mm: the products need up to 191 bits, more than 128), chi2 in Q24;
  *                      S positive definite (aa > 0, det > 0) exact in 128 bits
- *   overlap, extent    on distances in Q20 mm (floor of the exact 128-bit square root: within
- *                      2^-20 mm = 1e-6 mm of the exact value each)
- *   pairing            on costs in Q32.32 (the quotient in lloc_fx_xf_t, 61 bits, then rounded)
+ *   overlap, extent    on distances in Q20 mm from exact squares (the 64-bit root and six fraction
+ *                      bits from its remainder: within 2e-6 mm below the exact value each); the
+ *                      extent test without division, its sigmas to 31 significant bits
+ *   pairing            on costs in Q32.32 (mahal2's quotient in lloc_fx_xf_t, 61 bits; the plain
+ *                      cost's ratios with one 64-bit division each, 2^-30 relative)
  * Every input is checked: a local segment with a value out of range (rho < 0 or beyond 65536 mm,
  * an end point beyond +-65536 mm, a negative variance) is skipped and counted (local_invalid); a
  * pose at the limit of its format (a saturated coordinate) or a P with a negative or saturated
