@@ -95,7 +95,7 @@ static bool prv_stats_equal(const lloc_match_stats_t *a, const lloc_match_stats_
 }
 
 /* Both matchers on g_map / g_fmap; floc NULL: loc converted. */
-static void prv_compare(const lloc_match_cfg_t *cfg, const lloc_pose_t *pose, const double *P,
+static void prv_compare(const lloc_match_cfg_t *cfg, const lloc_pose_t *pose, const lloc_real_t *P,
                         const lloc_segment_t *loc, size_t n, const lloc_fx_segment_t *floc, const char *label,
                         tally_t *t)
 {
@@ -155,15 +155,15 @@ static void prv_compare(const lloc_match_cfg_t *cfg, const lloc_pose_t *pose, co
     }
 }
 
-static void prv_cfg(int c, lloc_match_cfg_t *cfg, double P[9], double pos_var, double head_var)
+static void prv_cfg(int c, lloc_match_cfg_t *cfg, lloc_real_t P[9], double pos_var, double head_var)
 {
     lloc_match_cfg_default(cfg);
     cfg->use_mahalanobis = (uint8_t)(c >= 2);
     const double s = c == 3 ? 1.0 / 25.0 : 1.0;
     memset(P, 0, 9 * sizeof P[0]);
-    P[0] = P[4] = s * pos_var;
-    P[1] = P[3] = 0.2 * s * pos_var;
-    P[8] = s * head_var;
+    P[0] = P[4] = (lloc_real_t)(s * pos_var);
+    P[1] = P[3] = (lloc_real_t)(0.2 * s * pos_var);
+    P[8] = (lloc_real_t)(s * head_var);
 }
 
 /* ---- synthetic worlds ---------------------------------------------------------------------- */
@@ -242,7 +242,7 @@ static void prv_world(const double (*walls0)[4], int nw, const double box[4], do
             const lloc_pose_t est = {truth[0] + er * cos(dir), truth[1] + er * sin(dir),
                                      remainder(truth[2] + prv_range(-10 * DEG, 10 * DEG), 2 * PI)};
             lloc_match_cfg_t cfg;
-            double P[9];
+            lloc_real_t P[9];
             prv_cfg(c, &cfg, P, 0.04 / 3.0, 100 * DEG * DEG / 3.0);
             char label[96];
             snprintf(label, sizeof label, "%s, configuration %d, trial %d", name, c, k);
@@ -291,7 +291,7 @@ static void prv_log(const lloc_scan_t *scans, size_t n_scans, tally_t same_in[N_
             const lloc_pose_t est = {0.03 * prv_normal(), 0.03 * prv_normal(), 1.5 * DEG * prv_normal()};
             for (int c = 0; c < N_CFG; ++c) {
                 lloc_match_cfg_t cfg;
-                double P[9];
+                lloc_real_t P[9];
                 prv_cfg(c, &cfg, P, 0.0025, 9.0 * DEG * DEG);
                 char label[96];
                 snprintf(label, sizeof label, "scan %zu against scan %zu, configuration %d", k, k - 1, c);
