@@ -33,13 +33,13 @@ def main() -> None:
     end = addr(a.nm, a.elf, "lloc_qemu_mark_end")
     with tempfile.TemporaryDirectory() as tmp:
         counts = Path(tmp) / "counts.txt"
-        cmd = ["qemu-system-arm", "-M", "lm3s6965evb", "-nographic", "-monitor", "none", "-serial", "none",
-               "-semihosting-config", "enable=on,target=native", "-kernel", str(a.elf),
-               "-plugin", f"{a.plugin},begin={begin},end={end},out={counts}"]
+        cmd = ["qemu-system-arm", "-M", "lm3s6965evb", "-nographic", "-monitor", "none",
+               "-serial", "none", "-semihosting-config", "enable=on,target=native",
+               "-kernel", str(a.elf), "-plugin", f"{a.plugin},begin={begin},end={end},out={counts}"]
         res = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
         if res.returncode != 0:
-            sys.exit(f"error: the image exited with {res.returncode} (1: different pairs, 2: an error status): "
-                     f"{res.stderr.strip()}")
+            sys.exit(f"error: the image exited with {res.returncode} (1: different pairs, "
+                     f"2: an error status): {res.stderr.strip()}")
         vals = [int(x) for x in counts.read_text().split() if x.isdigit()]
     groups = vals[: len(vals) - len(vals) % 4]
     cols = [groups[i::4] for i in range(4)]
@@ -56,10 +56,10 @@ def main() -> None:
         f"Written by `{a.cmd}` (tools/fixed/bench_match_m3.c, tools/fixed/m3_match_insns.py;",
         f"docs/fixed-point-match.md): {n} cycles in a room of 8 m x 6 m with a doubled partition",
         "(7 map lines), 2-7 local segments a cycle (walls seen, 0-2 clutter), pose errors up to",
-        "20 cm / 10 deg, in one image for `qemu-system-arm -M lm3s6965evb` (a Cortex-M3 without FPU)",
-        "built like the STM32F103 image (`-Os`, `f1_caps.h`). Counted by tools/qemu/insn_count.c",
-        "between markers around each call: executed instructions, not cycles. The image checks that",
-        "both matchers returned the same pairs in every call.",
+        "20 cm / 10 deg, in one image for `qemu-system-arm -M lm3s6965evb` (a Cortex-M3 without",
+        "FPU) built like the STM32F103 image (`-Os`, `f1_caps.h`). Counted by",
+        "tools/qemu/insn_count.c between markers around each call: executed instructions, not",
+        "cycles. The image checks that both matchers returned the same pairs in every call.",
         "",
         "| matcher | median | p90 | max | min |",
         "|---|---:|---:|---:|---:|",
@@ -69,8 +69,8 @@ def main() -> None:
     for label, f, x in (("default", cols[0], cols[1]), ("Mahalanobis", cols[2], cols[3])):
         r = [b / c for b, c in zip(x, f, strict=True)]
         lines.append("")
-        lines.append(f"Fixed / float per call, {label}: median {pct(r, 0.5):.2f}, p90 {pct(r, 0.9):.2f}, "
-                     f"range {min(r):.2f} to {max(r):.2f}.")
+        lines.append(f"Fixed / float per call, {label}: median {pct(r, 0.5):.2f}, "
+                     f"p90 {pct(r, 0.9):.2f}, range {min(r):.2f} to {max(r):.2f}.")
     lines.append("")
     a.out.write_text("\n".join(lines))
     print("\n".join(lines[10:]))
