@@ -11,7 +11,15 @@
 /* (pi/2)^2 - eps = 2.4674 rad^2 in BAM32^2: round(2.4674 (2^32 / 2 pi)^2) (match.c's bound) */
 #define PRV_T_PSI_MAX_BAM2 ((uint64_t)1152920990491958784u)
 #define PRV_LOCAL_MAX_Q14 ((int64_t)65536 * LLOC_Q14_ONE)  /* the scan type's reach, 65536 mm */
-#define PRV_P_MAX ((int64_t)1 << 62)                      /* |P_ij| bound (the S sums fit) */
+#define PRV_P_MAX ((int64_t)4611686018427387904)          /* 2^62: |P_ij| bound (the S sums fit) */
+
+/* Kept out of line where inlining would put sibling frames on one chain (as in lines_fx.c); no
+ * effect on a result. */
+#if defined(__GNUC__)
+#define PRV_NOINLINE __attribute__((noinline))
+#else
+#define PRV_NOINLINE
+#endif
 
 void lloc_match_fx_cfg_default(lloc_match_fx_cfg_t *cfg)
 {
@@ -157,12 +165,38 @@ void lloc_match_fx_transform_point(const lloc_fx_pose_t *pose, const lloc_fx_poi
     prv_to_robot(c, s, pose, p_world, p_robot);
 }
 
-/* |(dx, dy)| in Q20 mm for differences in Q14 (|d| < 2^35): floor of the exact root of the exact
- * square (< 2^71, times 2^12) */
+/* floor(sqrt(x)): lloc_fx_isqrt64's digit-by-digit method started at x's top bit pair (found with
+ * one count of leading zeros instead of a loop) */
+static uint64_t prv_isqrt64(uint64_t x)
+{
+    uint64_t res = 0u;
+    const unsigned top = lloc_fx_u64_bitlen(x);
+    uint64_t bit = top == 0u ? 0u : (uint64_t)1u << ((top - 1u) & ~1u);
+    while (bit != 0u) {
+        const uint64_t t = res + bit;
+        res >>= 1;
+        if (x >= t) {
+            x -= t;
+            res += bit;
+        }
+        bit >>= 2;
+    }
+    return res;
+}
+
+/* |(dx, dy)| in Q20 mm for differences in Q14 (|d| < 2^35), within 2^-20 mm below the exact value:
+ * r = floor(sqrt(sq)) in Q14 by the 64-bit root (sq < 2^64: distances below 262 m; beyond, the
+ * 128-bit root), then the six fraction bits from the remainder, delta = rem / (r + sqrt(sq)) in
+ * [rem / (2r + 1), rem / (2r)]: floor(64 rem / (2r + 1)) is at most one unit of Q20 low */
 static int64_t prv_norm_q20(int64_t dx, int64_t dy)
 {
     const lloc_fx_i128_t sq = lloc_fx_i128_add(lloc_fx_i128_mul_i64(dx, dx), lloc_fx_i128_mul_i64(dy, dy));
-    return (int64_t)lloc_fx_isqrt128(lloc_fx_u128_shl(sq, 12u));
+    if (sq.hi != 0u) {
+        return (int64_t)lloc_fx_isqrt128(lloc_fx_u128_shl(sq, 12u));
+    }
+    const uint64_t r = prv_isqrt64(sq.lo);
+    const uint64_t rem = sq.lo - r * r;  /* <= 2r < 2^33 */
+    return (int64_t)((r << 6) + ((rem << 6) / (2u * r + 1u)));
 }
 
 static int64_t prv_dist_q20(const lloc_fx_point_t *a, const lloc_fx_point64_t *b)
@@ -171,48 +205,52 @@ static int64_t prv_dist_q20(const lloc_fx_point_t *a, const lloc_fx_point64_t *b
 }
 
 /* The paper's overlap rate of a local end point p against g1-g2 of length len (Q20 mm) */
-static int64_t prv_overlap_q20(const lloc_fx_point_t *p, const lloc_fx_point64_t *g1, const lloc_fx_point64_t *g2,
+static PRV_NOINLINE int64_t prv_overlap_q20(const lloc_fx_point_t *p, const lloc_fx_point64_t *g1, const lloc_fx_point64_t *g2,
                                int64_t len_q20)
 {
     const int64_t o = prv_dist_q20(p, g1) + prv_dist_q20(p, g2) - len_q20;
     return o < 0 ? -o : o;
 }
 
-/* (p - g1) . (g2 - g1) / len in Q20 mm: the exact dot product (Q28, < 2^71), one rounded division */
-static int64_t prv_along_q20(const lloc_fx_point_t *p, const lloc_fx_point64_t *g1, const lloc_fx_point64_t *g2,
-                             int64_t len_q20, lloc_fx_stats_t *fx)
+/* (p - g1) . (g2 - g1): the exact dot product, mm^2 in Q28 (< 2^71) */
+static lloc_fx_i128_t prv_dot_q28(const lloc_fx_point_t *p, const lloc_fx_point64_t *g1, const lloc_fx_point64_t *g2)
 {
     const int64_t ux = g2->x_mm_q14 - g1->x_mm_q14;
     const int64_t uy = g2->y_mm_q14 - g1->y_mm_q14;
-    const lloc_fx_i128_t dot = lloc_fx_i128_add(lloc_fx_i128_mul_i64(ux, (int64_t)p->x_mm_q14 - g1->x_mm_q14),
-                                                lloc_fx_i128_mul_i64(uy, (int64_t)p->y_mm_q14 - g1->y_mm_q14));
-    const lloc_fx_i128_t q = lloc_fx_i128_div_round(lloc_fx_i128_shl(dot, 12u, fx), lloc_fx_i128_from_i64(len_q20), fx);
-    return lloc_fx_i128_to_i64(q, fx);
+    return lloc_fx_i128_add(lloc_fx_i128_mul_i64(ux, (int64_t)p->x_mm_q14 - g1->x_mm_q14),
+                            lloc_fx_i128_mul_i64(uy, (int64_t)p->y_mm_q14 - g1->y_mm_q14));
 }
 
 /* The extent-overlap test of match.c (prv_extent_overlaps): the local segment must overlap the
  * map segment's extent widened by margin + k (sig_xy + r sig_th), r = the farther end point's
- * range; sig_xy < 0: not tested. Lengths in Q20 mm, sig_th in Q20 mrad, k in Q16.16. */
-static bool prv_extent_overlaps(const lloc_match_fx_cfg_t *cfg, const lloc_fx_segment_t *L,
-                                const lloc_fx_point64_t *g1, const lloc_fx_point64_t *g2, int64_t len_q20,
-                                int64_t sig_xy_q20, int64_t sig_th_q20, lloc_fx_stats_t *fx)
+ * range; sig_xy < 0: not tested. Lengths in Q20 mm, sig_th in Q20 mrad, k in Q16.16. The float
+ * build's t = dot / len against -tol and len + tol is compared as dot 2^12 against -tol len and
+ * (len + tol) len (all Q40, exact in 128 bits): no division. */
+static PRV_NOINLINE bool prv_extent_overlaps(const lloc_match_fx_cfg_t *cfg, const lloc_fx_segment_t *L,
+                                             const lloc_fx_point64_t *g1, const lloc_fx_point64_t *g2,
+                                             int64_t len_q20, int64_t sig_xy_q20, int64_t sig_th_q20,
+                                             lloc_fx_stats_t *fx)
 {
     if (sig_xy_q20 < 0 || len_q20 <= 0) {
         return true;
     }
-    const int64_t t1 = prv_along_q20(&L->p1, g1, g2, len_q20, fx);
-    const int64_t t2 = prv_along_q20(&L->p2, g1, g2, len_q20, fx);
+    const lloc_fx_i128_t d1 = prv_dot_q28(&L->p1, g1, g2);
+    const lloc_fx_i128_t d2 = prv_dot_q28(&L->p2, g1, g2);
+    const bool first_lower = lloc_fx_i128_cmp(d1, d2) < 0;
+    const lloc_fx_i128_t lo = lloc_fx_u128_shl(first_lower ? d1 : d2, 12u);  /* Q40, < 2^83: no overflow */
+    const lloc_fx_i128_t hi = lloc_fx_u128_shl(first_lower ? d2 : d1, 12u);
     const int64_t x1 = L->p1.x_mm_q14, y1 = L->p1.y_mm_q14, x2 = L->p2.x_mm_q14, y2 = L->p2.y_mm_q14;
     const int64_t r1 = x1 * x1 + y1 * y1;  /* < 2^61: local points within +-2^30 */
     const int64_t r2 = x2 * x2 + y2 * y2;
-    const int64_t r_q20 = (int64_t)lloc_fx_isqrt128(lloc_fx_u128_shl(lloc_fx_i128_from_i64(r1 > r2 ? r1 : r2), 12u));
+    /* the range in Q14 (61 nm; it is multiplied by sig_th, mrad) */
+    const int64_t r_q20 = (int64_t)prv_isqrt64((uint64_t)(r1 > r2 ? r1 : r2)) * 64;
     /* r sig_th: mm x mrad / 1000 = mm */
     const int64_t r_th = lloc_fx_mul64(r_q20, sig_th_q20, 20u, fx) / 1000;
     const int64_t k_sig = lloc_fx_mul64((int64_t)cfg->overlap_sigmas_q16, lloc_fx_add64(sig_xy_q20, r_th, fx), 16u, fx);
     const int64_t tol = lloc_fx_add64((int64_t)cfg->overlap_margin_mm_q14 * 64, k_sig, fx);
-    const int64_t lo = t1 < t2 ? t1 : t2;
-    const int64_t hi = t1 < t2 ? t2 : t1;
-    return hi >= -tol && lo <= lloc_fx_add64(len_q20, tol, fx);
+    const lloc_fx_i128_t neg_tol_len = lloc_fx_i128_mul_i64(-tol, len_q20);
+    const lloc_fx_i128_t end_len = lloc_fx_i128_mul_i64(lloc_fx_add64(len_q20, tol, fx), len_q20);
+    return lloc_fx_i128_cmp(hi, neg_tol_len) >= 0 && lloc_fx_i128_cmp(lo, end_len) <= 0;
 }
 
 /* An angle difference folded to [-pi/2, pi/2] (match.c prv_fold_half_pi), BAM32 in int64 */
@@ -241,7 +279,7 @@ static void prv_local_cov(const lloc_fx_segment_t *L, bool flip, lloc_fx_cov2_t 
 
 /* S += H P H^T: each entry one sum of nine exact products H_aj H_bk P_jk (Q30 Q30 Q24 = Q84,
  * |.| < 2^123 each, the sum < 2^127), rounded once to Q24 */
-static void prv_add_hph(const lloc_fx_expected_t *e, const lloc_q40_24_t *P, lloc_fx_cov2_t *S, lloc_fx_stats_t *fx)
+static PRV_NOINLINE void prv_add_hph(const lloc_fx_expected_t *e, const lloc_q40_24_t *P, lloc_fx_cov2_t *S, lloc_fx_stats_t *fx)
 {
     static const uint8_t rows[3][2] = {{0u, 0u}, {0u, 1u}, {1u, 1u}};
     int64_t add[3];
@@ -250,7 +288,9 @@ static void prv_add_hph(const lloc_fx_expected_t *e, const lloc_q40_24_t *P, llo
         for (int j = 0; j < 3; ++j) {
             for (int k = 0; k < 3; ++k) {
                 const int64_t hh = (int64_t)e->H_q30[rows[n][0]][j] * (int64_t)e->H_q30[rows[n][1]][k];
-                acc = lloc_fx_i128_add(acc, lloc_fx_i128_mul_i64(hh, P[3 * j + k]));
+                if (hh != 0) {  /* H has three zeros: 7 of the 27 products remain */
+                    acc = lloc_fx_i128_add(acc, lloc_fx_i128_mul_i64(hh, P[3 * j + k]));
+                }
             }
         }
         add[n] = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(acc, 60u), fx);
@@ -263,7 +303,7 @@ static void prv_add_hph(const lloc_fx_expected_t *e, const lloc_q40_24_t *P, llo
 /* The chi-square gate nu^T S^-1 nu < chi2 as nu^T adj(S) nu < chi2 det(S), exact (192 bits), and
  * nu^T S^-1 nu in Q32.32 for the record and the cost. nu in Q24 (mrad, mm). false: S is not
  * positive definite (aa <= 0 or det <= 0, exact), *m2 = -1.0. */
-static bool prv_mahal2(const lloc_fx_cov2_t *S, int64_t nu_psi, int64_t nu_rho, lloc_q40_24_t chi2_q24,
+static PRV_NOINLINE bool prv_mahal2(const lloc_fx_cov2_t *S, int64_t nu_psi, int64_t nu_rho, lloc_q40_24_t chi2_q24,
                        bool *pass, int64_t *m2_q32, lloc_fx_stats_t *fx)
 {
     *pass = false;
@@ -298,11 +338,15 @@ static uint64_t prv_sq_u64(int64_t v)
     return u * u;
 }
 
-/* d^2 / T in Q32.32, floor (d^2 < T after the gates, so < 1.0) */
+/* d^2 / T in Q32.32 for d^2 < T (after the gates: < 1.0), floor, with one 64-bit division: both
+ * shifted right until T fits 31 bits (relative error 2^-30; the costs only order the candidates) */
 static int64_t prv_ratio_q32(uint64_t d2, uint64_t t)
 {
-    const lloc_fx_i128_t q = lloc_fx_u128_div(lloc_fx_u128_shl(lloc_fx_i128_from_u64(d2), 32u), lloc_fx_i128_from_u64(t), NULL);
-    return q.hi != 0u || (q.lo >> 63) != 0u ? LLOC_FX_I64_MAX : (int64_t)q.lo;
+    const unsigned bits = lloc_fx_u64_bitlen(t);
+    const unsigned s = bits > 31u ? bits - 31u : 0u;
+    const uint64_t ts = t >> s;
+    const uint64_t ds = d2 >> s;
+    return (ds >= ts) ? LLOC_MATCH_FX_COST_ONE : (int64_t)((ds << 32) / ts);
 }
 
 /* ---- one (local, map) trial ----------------------------------------------------------------- */
@@ -316,14 +360,13 @@ typedef struct {
     lloc_q2_30_t s;
     int64_t sig_xy_q20;         /* the extent test's position sigma (< 0: test off), mm Q20 */
     int64_t sig_th_q20;         /* heading sigma, mrad Q20 */
-    lloc_fx_stats_t *fx;
 } prv_ctx_t;
 
 /* The expected line and the local one in the normal nearest it (lloc_ekf_update_line's rule);
  * false when the map line is beyond Q18.14 from the robot (rho saturated at 131 m: the local line
  * is within 65.5 m, so T_rho <= 10 m fails whatever the exact value) */
-static bool prv_expect(const prv_ctx_t *cx, const lloc_fx_segment_t *L, const lloc_fx_mapline_t *G,
-                       lloc_match_fx_pair_t *pr, bool *flip)
+static PRV_NOINLINE bool prv_expect(const prv_ctx_t *cx, const lloc_fx_segment_t *L, const lloc_fx_mapline_t *G,
+                                    lloc_match_fx_pair_t *pr, bool *flip, lloc_fx_stats_t *fx)
 {
     lloc_fx_stats_t lfx;
     lloc_fx_stats_reset(&lfx);
@@ -332,7 +375,7 @@ static bool prv_expect(const prv_ctx_t *cx, const lloc_fx_segment_t *L, const ll
         return false;
     }
     if (es != LLOC_OK) {
-        cx->fx->n_overflow += lfx.n_overflow;  /* the carried covariance: an abnormal map line */
+        fx->n_overflow += lfx.n_overflow;  /* the carried covariance: an abnormal map line */
     }
     const lloc_bam32_t d = lloc_fx_angle_sub(L->psi_bam32, pr->expected.psi_bam32);
     *flip = d > LLOC_BAM32_QUARTER || d < -LLOC_BAM32_QUARTER;  /* |wrap(d)| > pi/2 */
@@ -344,23 +387,24 @@ static bool prv_expect(const prv_ctx_t *cx, const lloc_fx_segment_t *L, const ll
 }
 
 /* S, the Mahalanobis form and the cost; false when the gate (if on) rejects */
-static bool prv_gate_cost(const prv_ctx_t *cx, const lloc_fx_segment_t *L, bool flip, lloc_match_fx_pair_t *pr)
+static PRV_NOINLINE bool prv_gate_cost(const prv_ctx_t *cx, const lloc_fx_segment_t *L, bool flip, lloc_match_fx_pair_t *pr,
+                                       lloc_fx_stats_t *fx)
 {
-    const uint32_t sat_before = cx->fx->n_overflow;
+    const uint32_t sat_before = fx->n_overflow;
     lloc_fx_cov2_t S;
-    prv_local_cov(L, flip, &S, cx->fx);
-    S.aa = lloc_fx_add64(S.aa, pr->expected.cov.aa, cx->fx);
-    S.ab = lloc_fx_add64(S.ab, pr->expected.cov.ab, cx->fx);
-    S.bb = lloc_fx_add64(S.bb, pr->expected.cov.bb, cx->fx);
+    prv_local_cov(L, flip, &S, fx);
+    S.aa = lloc_fx_add64(S.aa, pr->expected.cov.aa, fx);
+    S.ab = lloc_fx_add64(S.ab, pr->expected.cov.ab, fx);
+    S.bb = lloc_fx_add64(S.bb, pr->expected.cov.bb, fx);
     if (cx->P != NULL) {
-        prv_add_hph(&pr->expected, cx->P, &S, cx->fx);
+        prv_add_hph(&pr->expected, cx->P, &S, fx);
     }
     /* nu in Q24: psi BAM32 -> mrad, rho Q14 -> Q24 (|d rho| < 10 m after the T_rho gate) */
-    const int64_t nu_psi = lloc_fx_mul64(pr->d_psi_bam32, PRV_MRAD_Q24_PER_BAM_Q32, 32u, cx->fx);
+    const int64_t nu_psi = lloc_fx_mul64(pr->d_psi_bam32, PRV_MRAD_Q24_PER_BAM_Q32, 32u, fx);
     const int64_t nu_rho = pr->d_rho_mm_q14 * 1024;
     bool pass = false;
-    const bool s_ok = prv_mahal2(&S, nu_psi, nu_rho, cx->cfg->chi2_q24, &pass, &pr->mahal2_q32, cx->fx) &&
-                      cx->fx->n_overflow == sat_before;  /* a saturated S decides nothing */
+    const bool s_ok = prv_mahal2(&S, nu_psi, nu_rho, cx->cfg->chi2_q24, &pass, &pr->mahal2_q32, fx) &&
+                      fx->n_overflow == sat_before;  /* a saturated S decides nothing */
     if (cx->cfg->use_mahalanobis != 0u) {
         if (!s_ok || !pass) {
             return false;
@@ -376,8 +420,8 @@ static bool prv_gate_cost(const prv_ctx_t *cx, const lloc_fx_segment_t *L, bool 
 }
 
 /* All tests of one trial in match.c's order (cheap first); fills *pr, true when every gate passes */
-static bool prv_trial(const prv_ctx_t *cx, const lloc_fx_segment_t *L, const lloc_fx_mapline_t *G,
-                      lloc_match_fx_pair_t *pr, lloc_match_stats_t *st)
+static PRV_NOINLINE bool prv_trial(const prv_ctx_t *cx, const lloc_fx_segment_t *L, const lloc_fx_mapline_t *G,
+                                   lloc_match_fx_pair_t *pr, lloc_match_stats_t *st, lloc_fx_stats_t *fx)
 {
     /* T_psi on the angle between the lines: wrap(psi_L - (alpha_G - theta)) folded, squared exactly */
     const int64_t fold = prv_fold_half_pi(lloc_fx_angle_sub(L->psi_bam32,
@@ -387,7 +431,7 @@ static bool prv_trial(const prv_ctx_t *cx, const lloc_fx_segment_t *L, const llo
         return false;
     }
     bool flip = false;
-    if (!prv_expect(cx, L, G, pr, &flip) ||
+    if (!prv_expect(cx, L, G, pr, &flip, fx) ||
         prv_sq_u64(pr->d_rho_mm_q14) >= cx->cfg->t_rho_mm2_q28) {
         st->fail_rho++;  /* |d rho| < 2^32 units: the square fits uint64 */
         return false;
@@ -400,11 +444,11 @@ static bool prv_trial(const prv_ctx_t *cx, const lloc_fx_segment_t *L, const llo
     pr->o_cd_mm_q20 = prv_overlap_q20(&L->p2, &pr->g1_robot, &pr->g2_robot, len);
     const int64_t t_q20 = (int64_t)cx->cfg->overlap_t_mm_q14 * 64;
     if (!(pr->o_ab_mm_q20 < t_q20 && pr->o_cd_mm_q20 < t_q20) ||
-        !prv_extent_overlaps(cx->cfg, L, &pr->g1_robot, &pr->g2_robot, len, cx->sig_xy_q20, cx->sig_th_q20, cx->fx)) {
+        !prv_extent_overlaps(cx->cfg, L, &pr->g1_robot, &pr->g2_robot, len, cx->sig_xy_q20, cx->sig_th_q20, fx)) {
         st->fail_overlap++;
         return false;
     }
-    if (!prv_gate_cost(cx, L, flip, pr)) {
+    if (!prv_gate_cost(cx, L, flip, pr, fx)) {
         st->fail_mahal++;
         return false;
     }
@@ -442,18 +486,28 @@ static bool prv_pose_ok(const lloc_fx_pose_t *pose, const lloc_q40_24_t *P)
     return true;
 }
 
+/* floor(sqrt(x)) of an unsigned 128-bit x to 31 significant bits: x shifted right by an even
+ * 2k until it fits 62 bits, the 64-bit root shifted back by k (the extent test's sigmas: a
+ * tolerance, not a decision) */
+static uint64_t prv_sqrt128_approx(lloc_fx_i128_t x)
+{
+    const unsigned bits = lloc_fx_u128_bitlen(x);
+    const unsigned s = bits > 62u ? (bits - 61u) & ~1u : 0u;
+    return prv_isqrt64(lloc_fx_u128_shr(x, s).lo) << (s / 2u);
+}
+
 /* The extent test's sigmas (match.c): position = sqrt of the xy block's largest eigenvalue
  * (tr + sqrt((Pxx - Pyy)^2 + (Pxy + Pyx)^2)) / 2, exact sums in 128 bits; heading = sqrt(Ptt) */
-static void prv_pose_sigmas(const lloc_q40_24_t *P, int64_t *sig_xy_q20, int64_t *sig_th_q20)
+static PRV_NOINLINE void prv_pose_sigmas(const lloc_q40_24_t *P, int64_t *sig_xy_q20, int64_t *sig_th_q20)
 {
     const int64_t d = P[0] - P[4];         /* |.| <= 2^62 */
     const int64_t b = P[1] + P[3];         /* |.| <= 2^63 - 2 */
     const lloc_fx_i128_t disc = lloc_fx_i128_add(lloc_fx_i128_mul_i64(d, d), lloc_fx_i128_mul_i64(b, b));
     const lloc_fx_i128_t tr = lloc_fx_i128_add(lloc_fx_i128_from_i64(P[0]), lloc_fx_i128_from_i64(P[4]));
-    const lloc_fx_i128_t twice = lloc_fx_i128_add(tr, lloc_fx_i128_from_u64(lloc_fx_isqrt128(disc)));
+    const lloc_fx_i128_t twice = lloc_fx_i128_add(tr, lloc_fx_i128_from_u64(prv_sqrt128_approx(disc)));
     /* sqrt(lmax) in Q20 = sqrt(2 lmax 2^15) (lmax Q24 x 2^16 = Q40) */
-    *sig_xy_q20 = (int64_t)lloc_fx_isqrt128(lloc_fx_u128_shl(twice, 15u));
-    *sig_th_q20 = (int64_t)lloc_fx_isqrt128(lloc_fx_u128_shl(lloc_fx_i128_from_i64(P[8]), 16u));
+    *sig_xy_q20 = (int64_t)prv_sqrt128_approx(lloc_fx_u128_shl(twice, 15u));
+    *sig_th_q20 = (int64_t)prv_sqrt128_approx(lloc_fx_u128_shl(lloc_fx_i128_from_i64(P[8]), 16u));
 }
 
 /* best >= ratio * second, exactly on the Q32 costs (Q62 products in 128 bits) */
@@ -488,7 +542,7 @@ static lloc_status_t prv_offer(const lloc_match_fx_pair_t *best, lloc_match_fx_p
 }
 
 /* sorted by local index (a replacement may have disturbed the order); n is small */
-static void prv_sort(lloc_match_fx_pair_t *pairs, size_t np)
+static PRV_NOINLINE void prv_sort(lloc_match_fx_pair_t *pairs, size_t np)
 {
     for (size_t a = 1; a < np; ++a) {
         const lloc_match_fx_pair_t t = pairs[a];
@@ -502,8 +556,9 @@ static void prv_sort(lloc_match_fx_pair_t *pairs, size_t np)
 }
 
 /* One local segment against every line in view: its best pair (false: none or ambiguous) */
-static bool prv_best_for(const prv_ctx_t *cx, const lloc_fx_map_t *map, const lloc_map_fx_view_t *view,
-                         const lloc_fx_segment_t *L, uint16_t li, lloc_match_fx_pair_t *best, lloc_match_stats_t *st)
+static PRV_NOINLINE bool prv_best_for(const prv_ctx_t *cx, const lloc_fx_map_t *map, const lloc_map_fx_view_t *view,
+                                      const lloc_fx_segment_t *L, uint16_t li, lloc_match_fx_pair_t *best,
+                                      lloc_match_stats_t *st, lloc_fx_stats_t *fx)
 {
     const lloc_fx_mapline_t *lines = lloc_map_fx_lines(map);
     const uint16_t n_visit = view != NULL ? view->n : map->n;
@@ -513,7 +568,7 @@ static bool prv_best_for(const prv_ctx_t *cx, const lloc_fx_map_t *map, const ll
     int64_t second = 0;
     for (uint16_t k = 0; k < n_visit; ++k) {
         const uint16_t j = (view != NULL && view->id != NULL) ? view->id[k] : k;
-        if (!prv_trial(cx, L, &lines[j], &trial, st)) {
+        if (!prv_trial(cx, L, &lines[j], &trial, st, fx)) {
             continue;
         }
         trial.local_idx = li;
@@ -568,6 +623,7 @@ lloc_status_t lloc_match_fx_run(const lloc_match_fx_cfg_t *cfg, const lloc_fx_ma
                                 lloc_match_stats_t *stats, lloc_fx_stats_t *fx)
 {
     lloc_match_stats_t scratch;
+    /* cppcheck-suppress uninitvar ; only its address is taken here, the memset below writes it */
     lloc_match_stats_t *st = stats != NULL ? stats : &scratch;
     (void)memset(st, 0, sizeof *st);
     if (n_pairs != NULL) {
@@ -579,7 +635,7 @@ lloc_status_t lloc_match_fx_run(const lloc_match_fx_cfg_t *cfg, const lloc_fx_ma
     }
     lloc_fx_stats_t lfx;
     lloc_fx_stats_reset(&lfx);
-    prv_ctx_t cx = {cfg, pose, P3x3, 0, 0, -1, 0, &lfx};
+    prv_ctx_t cx = {cfg, pose, P3x3, 0, 0, -1, 0};
     lloc_fx_sincos(pose->theta_bam32, &cx.s, &cx.c);
     if (P3x3 != NULL && cfg->overlap_sigmas_q16 > 0u && map->anchor_on == 0u) {
         prv_pose_sigmas(P3x3, &cx.sig_xy_q20, &cx.sig_th_q20);
@@ -592,7 +648,7 @@ lloc_status_t lloc_match_fx_run(const lloc_match_fx_cfg_t *cfg, const lloc_fx_ma
         lloc_match_fx_pair_t best;
         if (!prv_local_valid(&local[i])) {
             st->local_invalid++;
-        } else if (prv_best_for(&cx, map, view, &local[i], (uint16_t)i, &best, st) &&
+        } else if (prv_best_for(&cx, map, view, &local[i], (uint16_t)i, &best, st, &lfx) &&
                    prv_offer(&best, pairs, cap, &np, st) != LLOC_OK) {
             result = LLOC_ERR_FULL;
         }
