@@ -72,6 +72,8 @@ lloc_status_t lloc_ekf_fx_cfg_validate(const lloc_ekf_fx_cfg_t *cfg, const char 
     return bad == NULL ? LLOC_OK : LLOC_ERR_RANGE;
 }
 
+static void prv_track_recips(lloc_q18_14_t track_mm_q14, int64_t *bam_per_mm_q32, int64_t *inv_track_q60);
+
 /* ---------------------------------------------------------------------------------------- */
 /* state                                                                                      */
 /* ---------------------------------------------------------------------------------------- */
@@ -119,9 +121,8 @@ void lloc_ekf_fx_consider_anchor(lloc_ekf_fx_t *ekf, const lloc_fx_map_t *map)
 /* A Q18.14 mm difference as mm/mrad in Q24.40 (divided by 1000): the lever arm of a rotation. */
 static int64_t prv_lever_q40(int64_t d_mm_q14)
 {
-    lloc_fx_stats_t st = {0u, 0u};  /* |d| < 2^33 Q14: the quotient always fits */
-    const lloc_fx_i128_t num = lloc_fx_i128_shl(lloc_fx_i128_from_i64(d_mm_q14), LLOC_EKF_FX_JF - 14u, &st);
-    return lloc_fx_i128_to_i64(lloc_fx_i128_div_round(num, lloc_fx_i128_from_i64(1000), &st), &st);
+    lloc_fx_stats_t st = {0u, 0u};  /* |d| < 2^33 Q14: the result always fits */
+    return lloc_ekf_fx_priv_div1000(lloc_fx_i128_shl(lloc_fx_i128_from_i64(d_mm_q14), LLOC_EKF_FX_JF - 14u, &st), 0u, &st);
 }
 
 lloc_status_t lloc_ekf_fx_world_cov(const lloc_ekf_fx_t *ekf, lloc_q40_24_t Pw[LLOC_NX][LLOC_NX])
@@ -188,12 +189,13 @@ lloc_status_t lloc_ekf_fx_init(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_cfg_t *cfg,
     if (ekf == NULL || cfg == NULL || pose0 == NULL) {
         return LLOC_ERR_ARG;
     }
-    if (lloc_ekf_fx_cfg_validate(cfg, NULL) != LLOC_OK || track_mm_q14 <= 0) {
+    if (lloc_ekf_fx_cfg_validate(cfg, NULL) != LLOC_OK || track_mm_q14 < LLOC_Q14_ONE) {
         return LLOC_ERR_RANGE;
     }
     (void)memset(ekf, 0, sizeof *ekf);
     ekf->cfg = cfg;
     ekf->track_mm_q14 = track_mm_q14;
+    prv_track_recips(track_mm_q14, &ekf->bam_per_mm_q32, &ekf->inv_track_q60);
     return lloc_ekf_fx_set_state(ekf, pose0, NULL);
 }
 
@@ -212,6 +214,15 @@ static int64_t prv_div(lloc_fx_i128_t num, int64_t den, lloc_fx_stats_t *st)
     return lloc_fx_i128_to_i64(lloc_fx_i128_div_round(num, lloc_fx_i128_from_i64(den), st), st);
 }
 
+/* The track's two reciprocals (L >= 1 mm: both fit): BAM32 units per mm of dr - dl in Q32,
+ * 2^32 2^32 / (2 pi L_mm) = 2^32/(2 pi) in Q30 times 2^16 2^14 / L_q14; and 2^60 / L_mm. */
+static void prv_track_recips(lloc_q18_14_t track_mm_q14, int64_t *bam_per_mm_q32, int64_t *inv_track_q60)
+{
+    lloc_fx_stats_t st = {0u, 0u};
+    *bam_per_mm_q32 = prv_div(lloc_fx_i128_shl(lloc_fx_i128_from_i64(PRV_TURN_BAM_Q30), 16u, &st), track_mm_q14, &st);
+    *inv_track_q60 = prv_div(lloc_fx_i128_shl(lloc_fx_i128_from_u64(1u), 74u, &st), track_mm_q14, &st);
+}
+
 /* x + round(ssum c / 2^31): a Q18.14 coordinate moved by s cos (ssum = 2 s in Q14, c Q2.30). */
 static lloc_q18_14_t prv_move(lloc_q18_14_t x, int64_t ssum, lloc_q2_30_t c, lloc_fx_stats_t *st)
 {
@@ -219,49 +230,53 @@ static lloc_q18_14_t prv_move(lloc_q18_14_t x, int64_t ssum, lloc_q2_30_t c, llo
     return lloc_fx_sat32((int64_t)x + d, st);
 }
 
-lloc_status_t lloc_ekf_fx_motion(uint8_t mode, lloc_q18_14_t track_mm_q14, const lloc_fx_pose_t *x,
-                                 lloc_q18_14_t d_left_mm_q14, lloc_q18_14_t d_right_mm_q14, lloc_fx_pose_t *x_out,
-                                 lloc_q24_40_t A[LLOC_NX][LLOC_NX], lloc_q24_40_t W[LLOC_NX][2], lloc_fx_stats_t *fx)
+/* The Jacobians of the motion (eqs. 5, 6) at the heading thm. */
+static void prv_motion_jac(bool mid, int64_t inv_track_q60, int64_t ssum, lloc_q2_30_t sn, lloc_q2_30_t c,
+                           lloc_q24_40_t A[LLOC_NX][LLOC_NX], lloc_q24_40_t W[LLOC_NX][2], lloc_fx_stats_t *st)
 {
-    if (x == NULL || x_out == NULL || fx == NULL || track_mm_q14 <= 0) {
-        return LLOC_ERR_ARG;
-    }
-    lloc_fx_stats_t st = {0u, 0u};
-    const int64_t ssum = (int64_t)d_left_mm_q14 + d_right_mm_q14;   /* 2 s, Q14 mm */
-    const int64_t ddiff = (int64_t)d_right_mm_q14 - d_left_mm_q14;  /* CCW positive; eq. 1 has L-R */
-    /* dth = (dr - dl) / L in BAM32 units (not reduced: a step may turn more than half a turn) */
-    const int64_t dth_u = prv_div(lloc_fx_i128_mul_i64(ddiff, PRV_TURN_BAM_Q30), (int64_t)track_mm_q14 << 30, &st);
-    const bool mid = (mode == LLOC_PREDICT_MIDPOINT);
-    /* midpoint: heading half-way through the step; Euler (eq. 1): heading at its start */
-    const lloc_bam32_t thm = lloc_fx_angle_add(x->theta_bam32, mid ? lloc_fx_bam32_from_i64(lloc_fx_rshr64(dth_u, 1u)) : 0);
-    lloc_q2_30_t sn;
-    lloc_q2_30_t c;
-    lloc_fx_sincos(thm, &sn, &c);
     if (A != NULL) {  /* eq. 5: d(x mm)/d(theta mrad) = -s sin(thm) / 1000 */
         (void)memset(A, 0, sizeof(int64_t) * LLOC_NX * LLOC_NX);
         A[0][0] = LLOC_EKF_FX_J_ONE;
         A[1][1] = LLOC_EKF_FX_J_ONE;
         A[2][2] = LLOC_EKF_FX_J_ONE;
         /* ssum (Q14, = 2 s) sin (Q30) = s sin in Q45; / 1000 and to Q40: / (1000 2^5) */
-        A[0][2] = -prv_div(lloc_fx_i128_mul_i64(ssum, sn), 32000, &st);
-        A[1][2] = prv_div(lloc_fx_i128_mul_i64(ssum, c), 32000, &st);
+        A[0][2] = -lloc_ekf_fx_priv_div1000(lloc_fx_i128_mul_i64(ssum, sn), 5u, st);
+        A[1][2] = lloc_ekf_fx_priv_div1000(lloc_fx_i128_mul_i64(ssum, c), 5u, st);
     }
     if (W != NULL) {  /* eq. 6, written for the wheel inputs (dl, dr) */
-        /* g = k s / L, k = 1/2 (midpoint) or 0: ssum / (4 L) in Q40 */
-        const int64_t g = mid ? prv_div(lloc_fx_i128_shl(lloc_fx_i128_from_i64(ssum), LLOC_EKF_FX_JF, &st),
-                                        4 * (int64_t)track_mm_q14, &st) : 0;
+        /* g = k s / L, k = 1/2 (midpoint) or 0: ssum / (4 L) = ssum_q14 inv_track_q60 / 2^(14 + 60 + 2 - 40) */
+        const int64_t g = mid ? lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(ssum, inv_track_q60), 36u), st) : 0;
         const int64_t hc = (int64_t)c * 512;  /* cos / 2 in Q40 */
         const int64_t hs = (int64_t)sn * 512;
-        const int64_t gs = lloc_fx_mul64(g, sn, 30u, &st);
-        const int64_t gc = lloc_fx_mul64(g, c, 30u, &st);
-        W[0][0] = lloc_fx_add64(hc, gs, &st);
-        W[0][1] = lloc_fx_sub64(hc, gs, &st);
-        W[1][0] = lloc_fx_sub64(hs, gc, &st);
-        W[1][1] = lloc_fx_add64(hs, gc, &st);
-        /* d(theta mrad)/d(d mm) = 1000 / L_mm = 1000 2^14 / L_q14, in Q40 */
-        W[2][1] = prv_div(lloc_fx_i128_shl(lloc_fx_i128_from_i64(1000), LLOC_EKF_FX_JF + 14u, &st), track_mm_q14, &st);
+        const int64_t gs = lloc_fx_mul64(g, sn, 30u, st);
+        const int64_t gc = lloc_fx_mul64(g, c, 30u, st);
+        W[0][0] = lloc_fx_add64(hc, gs, st);
+        W[0][1] = lloc_fx_sub64(hc, gs, st);
+        W[1][0] = lloc_fx_sub64(hs, gc, st);
+        W[1][1] = lloc_fx_add64(hs, gc, st);
+        /* d(theta mrad)/d(d mm) = 1000 / L_mm in Q40 */
+        W[2][1] = lloc_fx_rshr64(inv_track_q60, 20u) * 1000;
         W[2][0] = -W[2][1];
     }
+}
+
+/* lloc_ekf_fx_motion with the track's reciprocals given (the prediction keeps them). */
+static lloc_status_t prv_motion(uint8_t mode, int64_t bam_per_mm_q32, int64_t inv_track_q60, const lloc_fx_pose_t *x,
+                                lloc_q18_14_t d_left_mm_q14, lloc_q18_14_t d_right_mm_q14, lloc_fx_pose_t *x_out,
+                                lloc_q24_40_t A[LLOC_NX][LLOC_NX], lloc_q24_40_t W[LLOC_NX][2], lloc_fx_stats_t *fx)
+{
+    lloc_fx_stats_t st = {0u, 0u};
+    const int64_t ssum = (int64_t)d_left_mm_q14 + d_right_mm_q14;   /* 2 s, Q14 mm */
+    const int64_t ddiff = (int64_t)d_right_mm_q14 - d_left_mm_q14;  /* CCW positive; eq. 1 has L-R */
+    /* dth = (dr - dl) / L in BAM32 units (not reduced: a step may turn more than half a turn) */
+    const int64_t dth_u = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(ddiff, bam_per_mm_q32), 46u), &st);
+    const bool mid = (mode == LLOC_PREDICT_MIDPOINT);
+    /* midpoint: heading half-way through the step; Euler (eq. 1): heading at its start */
+    const lloc_bam32_t thm = lloc_fx_angle_add(x->theta_bam32, mid ? lloc_fx_bam32_from_i64(lloc_fx_rshr64(dth_u, 1u)) : 0);
+    lloc_q2_30_t sn;
+    lloc_q2_30_t c;
+    lloc_fx_sincos(thm, &sn, &c);
+    prv_motion_jac(mid, inv_track_q60, ssum, sn, c, A, W, &st);
     const lloc_q18_14_t xo = prv_move(x->x_mm_q14, ssum, c, &st);
     const lloc_q18_14_t yo = prv_move(x->y_mm_q14, ssum, sn, &st);
     x_out->theta_bam32 = lloc_fx_angle_add(x->theta_bam32, lloc_fx_bam32_from_i64(dth_u));
@@ -270,6 +285,19 @@ lloc_status_t lloc_ekf_fx_motion(uint8_t mode, lloc_q18_14_t track_mm_q14, const
     fx->n_overflow += st.n_overflow;
     fx->n_div_zero += st.n_div_zero;
     return lloc_fx_stats_status(&st) == LLOC_OK ? LLOC_OK : LLOC_ERR_OVERFLOW;
+}
+
+lloc_status_t lloc_ekf_fx_motion(uint8_t mode, lloc_q18_14_t track_mm_q14, const lloc_fx_pose_t *x,
+                                 lloc_q18_14_t d_left_mm_q14, lloc_q18_14_t d_right_mm_q14, lloc_fx_pose_t *x_out,
+                                 lloc_q24_40_t A[LLOC_NX][LLOC_NX], lloc_q24_40_t W[LLOC_NX][2], lloc_fx_stats_t *fx)
+{
+    if (x == NULL || x_out == NULL || fx == NULL || track_mm_q14 < LLOC_Q14_ONE) {
+        return LLOC_ERR_ARG;
+    }
+    int64_t bam_q32;
+    int64_t inv_q60;
+    prv_track_recips(track_mm_q14, &bam_q32, &inv_q60);
+    return prv_motion(mode, bam_q32, inv_q60, x, d_left_mm_q14, d_right_mm_q14, x_out, A, W, fx);
 }
 
 /* The inputs' noise of one step (ekf.c's prv_input_noise): wheel variances q[0..1] (mm^2), the turn
@@ -290,18 +318,17 @@ static LLOC_EKF_FX_NOINLINE void prv_input_noise(const lloc_ekf_fx_t *ekf, lloc_
     }
     const int64_t adl = dl < 0 ? -(int64_t)dl : (int64_t)dl;
     const int64_t adr = dr < 0 ? -(int64_t)dr : (int64_t)dr;
-    /* dth in mrad, Q40: (dr - dl) 1000 / L */
-    const int64_t dth = prv_div(lloc_fx_i128_shl(lloc_fx_i128_from_i64(((int64_t)dr - dl) * 1000), LLOC_EKF_FX_JF, st),
-                                ekf->track_mm_q14, st);
+    /* dth in mrad, Q40: (dr - dl) 1000 / L = (dr - dl)_q14 W[2][1] / 2^14 */
+    const int64_t dth = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64((int64_t)dr - dl, W[2][1]), 14u), st);
     const int64_t adth = dth < 0 ? -dth : dth;
     q[0] = lloc_fx_mul64(cfg->wheel_var_mm2_per_mm, adl, 30u, st);   /* Q40 Q14 -> Q24 */
     q[1] = lloc_fx_mul64(cfg->wheel_var_mm2_per_mm, adr, 30u, st);
     q[2] = lloc_fx_mul64(cfg->turn_var_mrad2_per_mrad, adth, 56u, st);  /* Q40 Q40 -> Q24 */
     /* true travel d_i (1 + e_i), true track L (1 + e_t): df/de = [W_l d_l, W_r d_r, -dth g], per mille */
     for (int i = 0; i < LLOC_NX; ++i) {
-        B[i][LLOC_ODO_C_SCALE_L] = prv_div(lloc_fx_i128_mul_i64(W[i][0], dl), (int64_t)1000 << 14, st);
-        B[i][LLOC_ODO_C_SCALE_R] = prv_div(lloc_fx_i128_mul_i64(W[i][1], dr), (int64_t)1000 << 14, st);
-        B[i][LLOC_ODO_C_TRACK] = -prv_div(lloc_fx_i128_mul_i64(dth, g[i]), (int64_t)1000 << 40, st);
+        B[i][LLOC_ODO_C_SCALE_L] = lloc_ekf_fx_priv_div1000(lloc_fx_i128_mul_i64(W[i][0], dl), 14u, st);
+        B[i][LLOC_ODO_C_SCALE_R] = lloc_ekf_fx_priv_div1000(lloc_fx_i128_mul_i64(W[i][1], dr), 14u, st);
+        B[i][LLOC_ODO_C_TRACK] = -lloc_ekf_fx_priv_div1000(lloc_fx_i128_mul_i64(dth, g[i]), 40u, st);
     }
     sig[LLOC_ODO_C_SCALE_L] = cfg->wheel_scale_var_pm2;
     sig[LLOC_ODO_C_SCALE_R] = cfg->wheel_scale_var_pm2;
@@ -360,7 +387,8 @@ static LLOC_EKF_FX_NOINLINE void prv_propagate(const lloc_ekf_fx_t *ekf, int64_t
 /* The floor's variance over dt: rate (Q40 per s) dt_us / 10^6, in Q24. */
 static int64_t prv_floor_q24(int64_t rate_q40, uint32_t dt_us, lloc_fx_stats_t *st)
 {
-    return prv_div(lloc_fx_i128_mul_i64(rate_q40, (int64_t)dt_us), (int64_t)1000000 << 16, st);
+    const int64_t per_ms = lloc_ekf_fx_priv_div1000(lloc_fx_i128_mul_i64(rate_q40, (int64_t)dt_us), 0u, st);
+    return lloc_ekf_fx_priv_div1000(lloc_fx_i128_from_i64(per_ms), 16u, st);
 }
 
 /* C <- A C for every consider block but the odometry's (the map and its anchor do not move). By
@@ -390,8 +418,8 @@ lloc_status_t lloc_ekf_fx_predict(lloc_ekf_fx_t *ekf, lloc_q18_14_t d_left_mm_q1
     int64_t W[LLOC_NX][2];
     lloc_fx_pose_t xn;
     /* its status is the counters in st, checked with the rest below */
-    const lloc_status_t ms = lloc_ekf_fx_motion(cfg->predict_mode, ekf->track_mm_q14, &ekf->x, d_left_mm_q14,
-                                                d_right_mm_q14, &xn, A, W, &st);
+    const lloc_status_t ms = prv_motion(cfg->predict_mode, ekf->bam_per_mm_q32, ekf->inv_track_q60, &ekf->x,
+                                        d_left_mm_q14, d_right_mm_q14, &xn, A, W, &st);
     /* g = df/d(dth) at fixed s = [k A02, k A12, 1] (turn noise, track error) */
     const bool mid = cfg->predict_mode == LLOC_PREDICT_MIDPOINT;
     const int64_t g[LLOC_NX] = {mid ? lloc_fx_rshr64(A[0][2], 1u) : 0, mid ? lloc_fx_rshr64(A[1][2], 1u) : 0,

@@ -138,6 +138,15 @@ lloc_bam32_t lloc_ekf_fx_priv_mrad_to_bam(const lloc_fx_xf_t *mrad, lloc_fx_stat
     return lloc_fx_bam32_from_i64(lloc_fx_xf_to_q(&b, 0, st));
 }
 
+/* 2^72 / 1000, rounded */
+#define PRV_INV1000_Q72 ((int64_t)4722366482869645214)
+
+int64_t lloc_ekf_fx_priv_div1000(lloc_fx_i128_t x, unsigned sh, lloc_fx_stats_t *st)
+{
+    const int64_t y = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(x, sh), st);
+    return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(y, PRV_INV1000_Q72), 72u), st);
+}
+
 void lloc_ekf_fx_priv_slots_free(lloc_ekf_fx_consider_t *cs)
 {
     for (size_t i = 0; i < LLOC_CFG_EKF_CONSIDER_SLOTS; ++i) {

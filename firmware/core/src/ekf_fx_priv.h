@@ -40,6 +40,9 @@ bool lloc_ekf_fx_priv_pd3(const int64_t *P9);
 int64_t lloc_ekf_fx_priv_bam_to_mrad_q24(lloc_bam32_t a);
 lloc_bam32_t lloc_ekf_fx_priv_mrad_to_bam(const lloc_fx_xf_t *mrad, lloc_fx_stats_t *st);
 
+/* round(x / (1000 2^sh)): x rounded to 2^sh, then times 2^72 / 1000 (no division; within 1 LSB) */
+int64_t lloc_ekf_fx_priv_div1000(lloc_fx_i128_t x, unsigned sh, lloc_fx_stats_t *st);
+
 /* Free every map-line slot. */
 void lloc_ekf_fx_priv_slots_free(lloc_ekf_fx_consider_t *cs);
 

@@ -110,6 +110,8 @@ typedef struct {
 typedef struct {
     const lloc_ekf_fx_cfg_t *cfg;
     lloc_q18_14_t track_mm_q14;
+    int64_t bam_per_mm_q32;     /**< from the track at init: 2^32 / (2 pi L) BAM32 units per mm of dr - dl */
+    int64_t inv_track_q60;      /**< from the track at init: 2^60 / L_mm (no division in the prediction) */
     lloc_fx_pose_t x;
     lloc_q40_24_t P[LLOC_NX][LLOC_NX];
     lloc_ekf_fx_consider_t cs;
@@ -123,7 +125,8 @@ typedef struct {
  * lloc_ekf_cfg_validate in fixed units. */
 LLOC_MUST_CHECK lloc_status_t lloc_ekf_fx_cfg_validate(const lloc_ekf_fx_cfg_t *cfg, const char **bad_field);
 
-/** Initialise at pose0, P = diag(init_var_xy, init_var_xy, init_var_theta); track > 0. */
+/** Initialise at pose0, P = diag(init_var_xy, init_var_xy, init_var_theta); track >= 1 mm (the
+ * float build: > 0; the reciprocals of the track must fit their formats), else LLOC_ERR_RANGE. */
 LLOC_MUST_CHECK lloc_status_t lloc_ekf_fx_init(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_cfg_t *cfg,
                                                lloc_q18_14_t track_mm_q14, const lloc_fx_pose_t *pose0);
 
@@ -152,7 +155,7 @@ void lloc_ekf_fx_get_pose(const lloc_ekf_fx_t *ekf, lloc_fx_pose_t *pose);
  * The motion model (lloc_ekf_motion): x_out = f(x, dl, dr) (may alias x) and the Jacobians
  * A = df/dx, W = df/d(dl, dr) in Q24.40 milli-units (A or W NULL: not wanted).
  * @return LLOC_OK, or LLOC_ERR_OVERFLOW (x_out beyond +-131 m or a Jacobian beyond Q24.40:
- *         saturated, counted in *fx) / LLOC_ERR_ARG (track <= 0, NULL).
+ *         saturated, counted in *fx) / LLOC_ERR_ARG (track < 1 mm, NULL).
  */
 LLOC_MUST_CHECK lloc_status_t lloc_ekf_fx_motion(uint8_t mode, lloc_q18_14_t track_mm_q14, const lloc_fx_pose_t *x,
                                                  lloc_q18_14_t d_left_mm_q14, lloc_q18_14_t d_right_mm_q14,
