@@ -745,7 +745,7 @@ static void test_p_near_limits(void **state)
         const lloc_ekf_fx_line_t fz = prv_fline(&z);
         lloc_ekf_fx_rec_t rf;
         const lloc_status_t sf = lloc_ekf_fx_update_line(&g_f, &fz, &g_flines[idx], &rf);
-        assert_true(sf == LLOC_OK || sf == LLOC_ERR_NOT_PD);
+        assert_int_equal(sf, LLOC_OK);  /* a zero variance is floored (256 LSB), never refused */
         assert_true(lloc_ekf_fx_set_state(&g_f, &g_f.x, &g_f.P[0][0]) == LLOC_OK);  /* still PD */
         if (k == 0) {  /* the first update: 100 m to 0.1 mm in one step, exact in fixed point */
             lloc_ekf_rec_t rr;
@@ -760,6 +760,7 @@ static void test_p_near_limits(void **state)
            (double)g_f.P[0][0] / Q24, (double)g_f.P[1][1] / Q24, (double)g_f.P[2][2] / Q24,
            (unsigned)g_f.stats.rejected_not_pd);
     assert_true(g_f.P[0][0] > 4 && g_f.P[1][1] > 4 && g_f.P[2][2] > 4);
+    assert_int_equal(g_f.stats.rejected_not_pd, 0u);
     assert_int_equal(g_f.stats.rejected_overflow, 0u);
     assert_true(fabs(prv_m(g_f.x.x_mm_q14) - 2.0) < 1e-6);  /* the exact pose, to the micrometre */
     assert_true(fabs(prv_m(g_f.x.y_mm_q14) - 1.0) < 1e-6);
