@@ -266,6 +266,20 @@ fixed-m3-bench: $(FX_BENCH_DIR)/bench_m3.elf
 	@python3 tools/fixed/m3_insns.py --elf $(FX_BENCH_DIR)/bench_m3.elf --plugin $(TGT_PLUGIN) \
 	    --nm $(ARM_PREFIX)nm --out docs/results/fixed-m3-insns.md
 
+# instructions per call of both EKFs on a Cortex-M3 under QEMU (docs/fixed-point-ekf.md): a drive
+# around a room, each predict / line / heading call of the float (soft float) and the fixed EKF
+# between markers; the core objects are the extractor bench's (same flags)
+FX_EKF_BENCH_OBJ := $(patsubst %.c,$(FX_BENCH_DIR)/obj/%.o,$(CORE_SRC) tools/fixed/bench_ekf_m3.c) $(FX_BENCH_DIR)/obj/qemu_startup.o
+$(FX_BENCH_DIR)/bench_ekf_m3.elf: $(FX_EKF_BENCH_OBJ) tests/target/qemu_lm3s6965.ld
+	$(SAY) "  LD  $@"
+	$(Q)$(ARM_PREFIX)gcc -mcpu=cortex-m3 -mthumb -mfloat-abi=soft -nostartfiles --specs=nano.specs -Wl,--gc-sections \
+	    -Ltests/target -Tqemu_lm3s6965.ld -o $@ $(FX_EKF_BENCH_OBJ) -lm
+.PHONY: fixed-m3-ekf-bench
+fixed-m3-ekf-bench: $(FX_BENCH_DIR)/bench_ekf_m3.elf
+	@$(MAKE) --no-print-directory $(TGT_PLUGIN) BUILD=$(BUILD)
+	@python3 tools/fixed/m3_ekf_insns.py --elf $(FX_BENCH_DIR)/bench_ekf_m3.elf --plugin $(TGT_PLUGIN) \
+	    --nm $(ARM_PREFIX)nm --out docs/results/fixed-m3-ekf-insns.md
+
 # --- soak (issue 15 item 6, docs/reliability.md "Soak"): the core for SOAK_CYCLES cycles against
 # its own plant with faults mixed in (tools/soak/soak.c), then one SIL run under valgrind memcheck
 SOAK_CYCLES ?= 1000000

@@ -1,0 +1,106 @@
+#!/usr/bin/env python3
+"""Run the Cortex-M3 EKF bench image (tools/fixed/bench_ekf_m3.c) under QEMU with the
+instruction-counting plugin and write the executed instructions per call of the float and the
+fixed-point EKF.
+
+    python3 tools/fixed/m3_ekf_insns.py --elf E --plugin P --nm NM --out OUT.md [--cmd "make ..."]
+
+The image's schedule (its BENCH_* constants): per step one prediction, BENCH_LINES map-line
+updates, a heading every BENCH_HEADING_EVERY steps; each call float first, then fixed, each between
+its own markers. Plain Python (no third-party package).
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+STEPS, LINES, HEADING_EVERY = 100, 10, 5
+
+
+def addr(nm: str, elf: Path, sym: str) -> str:
+    out = subprocess.run([nm, str(elf)], capture_output=True, text=True, check=True).stdout
+    for line in out.splitlines():
+        f = line.split()
+        if len(f) == 3 and f[2] == sym:
+            return "0x" + f[0]
+    sys.exit(f"error: {sym} not in {elf}")
+
+
+def pct(v: list[int], p: float) -> int:
+    s = sorted(v)
+    return s[min(len(s) - 1, int(round(p * (len(s) - 1))))]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--elf", type=Path, required=True)
+    ap.add_argument("--plugin", type=Path, required=True)
+    ap.add_argument("--nm", default="arm-none-eabi-nm")
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--cmd", default="make fixed-m3-ekf-bench")
+    a = ap.parse_args()
+    begin = addr(a.nm, a.elf, "lloc_qemu_mark_begin")
+    end = addr(a.nm, a.elf, "lloc_qemu_mark_end")
+    with tempfile.TemporaryDirectory() as tmp:
+        counts = Path(tmp) / "counts.txt"
+        cmd = ["qemu-system-arm", "-M", "lm3s6965evb", "-nographic", "-monitor", "none", "-serial", "none",
+               "-semihosting-config", "enable=on,target=native", "-kernel", str(a.elf),
+               "-plugin", f"{a.plugin},begin={begin},end={end},out={counts}"]
+        res = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+        if res.returncode != 0:
+            sys.exit(f"error: the image exited with {res.returncode} (1: the estimates or a decision differ, "
+                     f"2: an error status): {res.stderr.strip()}")
+        vals = [int(x) for x in counts.read_text().split() if x.isdigit()]
+    calls = vals[:-1] if len(vals) % 2 == 1 else vals  # the last line is "total N"
+    kinds: dict[str, tuple[list[int], list[int]]] = {
+        k: ([], []) for k in ("predict", "map line", "heading", "expected line (in each map line)")}
+    cycle_f: list[int] = []
+    cycle_x: list[int] = []
+    i = 0
+    for k in range(STEPS):
+        sched = ["predict"] + ["map line", "expected line (in each map line)"] * LINES + \
+            (["heading"] if k % HEADING_EVERY == 0 else [])
+        cf = cx = 0
+        for kind in sched:
+            f, x = calls[i], calls[i + 1]
+            i += 2
+            kinds[kind][0].append(f)
+            kinds[kind][1].append(x)
+            if not kind.startswith("expected"):
+                cf += f
+                cx += x
+        cycle_f.append(cf)
+        cycle_x.append(cx)
+    if i != len(calls):
+        sys.exit(f"error: {len(calls)} counts, the schedule has {i}")
+    lines = [
+        "# The EKF on the Cortex-M3: executed instructions per call",
+        "",
+        f"Written by `{a.cmd}` (tools/fixed/bench_ekf_m3.c, tools/fixed/m3_ekf_insns.py;",
+        "docs/fixed-point-ekf.md): a drive around a 6 m x 4 m room with a pillar, 100 steps of one",
+        "prediction, 10 map-line updates (map error as consider states, 10 slots in use) and a camera",
+        "heading every 5th step, through the float EKF (soft float) and the fixed-point EKF on the same",
+        "inputs, in one image for `qemu-system-arm -M lm3s6965evb` (a Cortex-M3 without FPU) built like",
+        "the STM32F103 image (`-Os`, `f1_caps.h`). Counted by tools/qemu/insn_count.c between markers",
+        "around each call: instructions, not cycles. The image checks that both took the same decisions",
+        "and end within 1 mm / 0.01 deg of each other.",
+        "",
+        "| call | float median | float max | fixed median | fixed max | fixed / float (median) |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for kind, (f, x) in kinds.items():
+        lines.append(f"| {kind} | {pct(f, 0.5):,} | {max(f):,} | {pct(x, 0.5):,} | {max(x):,} | "
+                     f"{pct(x, 0.5) / pct(f, 0.5):.2f} |")
+    lines.append(f"| one step (predict + 10 lines + heading/5) | {pct(cycle_f, 0.5):,} | {max(cycle_f):,} | "
+                 f"{pct(cycle_x, 0.5):,} | {max(cycle_x):,} | {pct(cycle_x, 0.5) / pct(cycle_f, 0.5):.2f} |")
+    lines.append("")
+    a.out.write_text("\n".join(lines))
+    print("\n".join(lines[11:]))
+
+
+if __name__ == "__main__":
+    main()
