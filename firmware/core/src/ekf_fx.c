@@ -226,7 +226,7 @@ static void prv_track_recips(lloc_q18_14_t track_mm_q14, int64_t *bam_per_mm_q32
 /* x + round(ssum c / 2^31): a Q18.14 coordinate moved by s cos (ssum = 2 s in Q14, c Q2.30). */
 static lloc_q18_14_t prv_move(lloc_q18_14_t x, int64_t ssum, lloc_q2_30_t c, lloc_fx_stats_t *st)
 {
-    const int64_t d = lloc_fx_mul64(ssum, c, 31u, st);
+    const int64_t d = lloc_ekf_fx_priv_mulq(ssum, c, 31u, st);
     return lloc_fx_sat32((int64_t)x + d, st);
 }
 
@@ -248,8 +248,8 @@ static void prv_motion_jac(bool mid, int64_t inv_track_q60, int64_t ssum, lloc_q
         const int64_t g = mid ? lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(ssum, inv_track_q60), 36u), st) : 0;
         const int64_t hc = (int64_t)c * 512;  /* cos / 2 in Q40 */
         const int64_t hs = (int64_t)sn * 512;
-        const int64_t gs = lloc_fx_mul64(g, sn, 30u, st);
-        const int64_t gc = lloc_fx_mul64(g, c, 30u, st);
+        const int64_t gs = lloc_ekf_fx_priv_mulq(g, sn, 30u, st);
+        const int64_t gc = lloc_ekf_fx_priv_mulq(g, c, 30u, st);
         W[0][0] = lloc_fx_add64(hc, gs, st);
         W[0][1] = lloc_fx_sub64(hc, gs, st);
         W[1][0] = lloc_fx_sub64(hs, gc, st);
@@ -321,9 +321,9 @@ static LLOC_EKF_FX_NOINLINE void prv_input_noise(const lloc_ekf_fx_t *ekf, lloc_
     /* dth in mrad, Q40: (dr - dl) 1000 / L = (dr - dl)_q14 W[2][1] / 2^14 */
     const int64_t dth = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64((int64_t)dr - dl, W[2][1]), 14u), st);
     const int64_t adth = dth < 0 ? -dth : dth;
-    q[0] = lloc_fx_mul64(cfg->wheel_var_mm2_per_mm, adl, 30u, st);   /* Q40 Q14 -> Q24 */
-    q[1] = lloc_fx_mul64(cfg->wheel_var_mm2_per_mm, adr, 30u, st);
-    q[2] = lloc_fx_mul64(cfg->turn_var_mrad2_per_mrad, adth, 56u, st);  /* Q40 Q40 -> Q24 */
+    q[0] = lloc_ekf_fx_priv_mulq(cfg->wheel_var_mm2_per_mm, adl, 30u, st);   /* Q40 Q14 -> Q24 */
+    q[1] = lloc_ekf_fx_priv_mulq(cfg->wheel_var_mm2_per_mm, adr, 30u, st);
+    q[2] = lloc_ekf_fx_priv_mulq(cfg->turn_var_mrad2_per_mrad, adth, 56u, st);  /* Q40 Q40 -> Q24 */
     /* true travel d_i (1 + e_i), true track L (1 + e_t): df/de = [W_l d_l, W_r d_r, -dth g], per mille */
     for (int i = 0; i < LLOC_NX; ++i) {
         B[i][LLOC_ODO_C_SCALE_L] = lloc_ekf_fx_priv_div1000(lloc_fx_i128_mul_i64(W[i][0], dl), 14u, st);
@@ -357,11 +357,11 @@ static LLOC_EKF_FX_NOINLINE void prv_propagate(const lloc_ekf_fx_t *ekf, int64_t
     lloc_ekf_fx_priv_jx(&t->AC[0][0], 3, &A[0][0], 3, &ekf->cs.odo_C[0][0], 3, 3, 3, 3, st);
     for (int i = 0; i < LLOC_NX; ++i) {
         for (int m = 0; m < 3; ++m) {
-            t->BS[i][m] = lloc_fx_mul64(B[i][m], sig[m], LLOC_EKF_FX_JF, st);
+            t->BS[i][m] = lloc_ekf_fx_priv_mulq(B[i][m], sig[m], LLOC_EKF_FX_JF, st);
         }
-        t->WQ[i][0] = lloc_fx_mul64(W[i][0], q[0], LLOC_EKF_FX_JF, st);
-        t->WQ[i][1] = lloc_fx_mul64(W[i][1], q[1], LLOC_EKF_FX_JF, st);
-        t->gq[i] = lloc_fx_mul64(g[i], q[2], LLOC_EKF_FX_JF, st);
+        t->WQ[i][0] = lloc_ekf_fx_priv_mulq(W[i][0], q[0], LLOC_EKF_FX_JF, st);
+        t->WQ[i][1] = lloc_ekf_fx_priv_mulq(W[i][1], q[1], LLOC_EKF_FX_JF, st);
+        t->gq[i] = lloc_ekf_fx_priv_mulq(g[i], q[2], LLOC_EKF_FX_JF, st);
     }
     for (int i = 0; i < LLOC_NX; ++i) {
         for (int j = i; j < LLOC_NX; ++j) {

@@ -15,24 +15,6 @@
 #define PRV_PD_MARGIN_LSB 4
 #define PRV_PD_MARGIN_SHIFT 48u
 
-void lloc_ekf_fx_priv_mac(lloc_fx_i128_t *acc, int64_t a, int64_t b, lloc_fx_stats_t *st)
-{
-    const lloc_fx_i128_t p = lloc_fx_i128_mul_i64(a, b);
-    const lloc_fx_i128_t s = lloc_fx_i128_add(*acc, p);
-    const bool na = lloc_fx_i128_is_neg(*acc);
-    if (na == lloc_fx_i128_is_neg(p) && na != lloc_fx_i128_is_neg(s)) {
-        st->n_overflow++;  /* two of the same sign gave the other sign: beyond 2^127 */
-        *acc = na ? lloc_fx_i128_make((uint64_t)1u << 63, 0u) : lloc_fx_i128_make(((uint64_t)1u << 63) - 1u, UINT64_MAX);
-        return;
-    }
-    *acc = s;
-}
-
-int64_t lloc_ekf_fx_priv_q24(lloc_fx_i128_t acc, lloc_fx_stats_t *st)
-{
-    return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(acc, LLOC_EKF_FX_JF), st);
-}
-
 void lloc_ekf_fx_priv_jx(int64_t *out, int ldo, const int64_t *J, int ldj, const int64_t *X, int ldx,
                          int r, int n, int c, lloc_fx_stats_t *st)
 {
@@ -52,50 +34,53 @@ void lloc_ekf_fx_priv_xcov_predict(int64_t *C, int ldc, int k, const int64_t *A9
     for (int j = 0; j < k; ++j) {
         const int64_t c2 = C[2 * ldc + j];
         for (int i = 0; i < 2; ++i) {
-            lloc_fx_i128_t acc = lloc_fx_i128_shl(lloc_fx_i128_from_i64(C[i * ldc + j]), LLOC_EKF_FX_JF, st);
-            lloc_ekf_fx_priv_mac(&acc, A9[i * LLOC_NX + 2], c2, st);
-            C[i * ldc + j] = lloc_ekf_fx_priv_q24(acc, st);
+            C[i * ldc + j] = lloc_ekf_fx_priv_add(C[i * ldc + j], lloc_ekf_fx_priv_mulq(A9[i * LLOC_NX + 2], c2, LLOC_EKF_FX_JF, st), st);
         }
     }
 }
 
-/* pivot > margin: p (a value in LSB, as xf) against the absolute and the relative margin of diag */
-static bool prv_pivot_ok(const lloc_fx_xf_t *p, int64_t diag, lloc_fx_stats_t *st)
+/* the margin of a pivot: max(4 LSB, 2^-48 of its diagonal entry) */
+static int64_t prv_margin(int64_t diag)
 {
     const int64_t rel = lloc_fx_asr64(diag, PRV_PD_MARGIN_SHIFT);
-    lloc_fx_xf_t m;
-    lloc_fx_xf_from_i64(&m, (rel > PRV_PD_MARGIN_LSB ? rel : PRV_PD_MARGIN_LSB), 0);
-    lloc_fx_xf_t d;
-    lloc_fx_xf_sub(&d, p, &m, st);
-    return d.m > 0;
+    return rel > PRV_PD_MARGIN_LSB ? rel : PRV_PD_MARGIN_LSB;
 }
 
-/* The last pivot det / M2, det from its cofactor expansion (the cofactors exact in 128 bits, the
- * three products summed in the mantissa form); out of line: its frame and prv_pivot_ok's apart. */
+/* The last pivot's test det > margin M2 (det / M2 is the pivot; M2 > 0), det from its cofactor
+ * expansion: the cofactors exact in 128 bits, brought with M2 to one 62-bit scale, the sum exact;
+ * no division. Out of line: its frame apart from the caller's. */
 #define P(i, j) P9[(i) * LLOC_NX + (j)]
-static LLOC_EKF_FX_NOINLINE void prv_pivot2(const int64_t *P9, const lloc_fx_xf_t *xm2, lloc_fx_xf_t *d, lloc_fx_stats_t *st)
+static LLOC_EKF_FX_NOINLINE bool prv_pivot2_ok(const int64_t *P9, lloc_fx_i128_t m2, lloc_fx_stats_t *st)
 {
     /* det = P00 (P11 P22 - P12^2) - P01 (P01 P22 - P12 P02) + P02 (P01 P12 - P11 P02) */
     const int64_t row[3] = {P(0, 0), -P(0, 1), P(0, 2)};
     const int64_t cf[3][4] = {{P(1, 1), P(2, 2), P(1, 2), P(1, 2)}, {P(0, 1), P(2, 2), P(1, 2), P(0, 2)},
                               {P(0, 1), P(1, 2), P(1, 1), P(0, 2)}};
-    lloc_fx_xf_t det = {0, 0};
+    lloc_fx_i128_t c[3];
+    unsigned bits = lloc_fx_u128_bitlen(lloc_fx_i128_abs(m2));
     for (int k = 0; k < 3; ++k) {
-        const lloc_fx_i128_t c = lloc_fx_i128_sub(lloc_fx_i128_mul_i64(cf[k][0], cf[k][1]), lloc_fx_i128_mul_i64(cf[k][2], cf[k][3]));
-        lloc_fx_xf_t t;
-        lloc_fx_xf_t a;
-        lloc_fx_xf_from_i128(&t, c, 0);
-        lloc_fx_xf_from_i64(&a, row[k], 0);
-        lloc_fx_xf_mul(&t, &a, &t, st);
-        lloc_fx_xf_add(&det, &det, &t, st);
+        lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
+        lloc_ekf_fx_priv_mac(&acc, cf[k][0], cf[k][1], st);
+        lloc_ekf_fx_priv_mac(&acc, -cf[k][2], cf[k][3], st);  /* |.| < 2^127: exact */
+        c[k] = acc;
+        const unsigned b = lloc_fx_u128_bitlen(lloc_fx_i128_abs(acc));
+        bits = b > bits ? b : bits;
     }
-    lloc_fx_xf_div(d, &det, xm2, st);
+    /* the cofactors and M2 on one scale of 62 bits (relative 2^-61 of the largest), then
+     * det - margin M2 exact in 128 bits: 3 products below 2^125 and one below 2^125 */
+    const unsigned sh = bits > 62u ? bits - 62u : 0u;
+    lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
+    for (int k = 0; k < 3; ++k) {
+        lloc_ekf_fx_priv_mac(&acc, row[k], lloc_ekf_fx_priv_rshr_i64(c[k].hi, c[k].lo, sh, st), st);
+    }
+    lloc_ekf_fx_priv_mac(&acc, -prv_margin(P(2, 2)), lloc_ekf_fx_priv_rshr_i64(m2.hi, m2.lo, sh, st), st);
+    return !lloc_fx_i128_is_neg(acc) && !lloc_fx_i128_is_zero(acc);
 }
 
 /*
- * LDL^T pivots of a symmetric 3x3 from its leading minors: d0 = P00, d1 = M2 / P00 with the 2x2
- * minor M2 exact in 128 bits, d2 = det / M2 with the determinant from its cofactor expansion
- * (the cofactors exact in 128 bits, the three products summed in the 61-bit mantissa form).
+ * LDL^T pivots of a symmetric 3x3 from its leading minors, each test without a division:
+ * d0 = P00 > margin; d1 = M2 / P00 > margin as M2 > margin P00 with the 2x2 minor M2 exact in
+ * 128 bits; d2 = det / M2 > margin as det > margin M2 (prv_pivot2_ok).
  */
 bool lloc_ekf_fx_priv_pd3(const int64_t *P9)
 {
@@ -103,21 +88,15 @@ bool lloc_ekf_fx_priv_pd3(const int64_t *P9)
     if (P(0, 1) != P(1, 0) || P(0, 2) != P(2, 0) || P(1, 2) != P(2, 1)) {
         return false;
     }
-    if (P(0, 0) <= PRV_PD_MARGIN_LSB || P(1, 1) <= 0 || P(2, 2) <= 0 || P(0, 1) == LLOC_FX_I64_MIN) {
+    if (P(0, 0) <= PRV_PD_MARGIN_LSB || P(1, 1) <= 0 || P(2, 2) <= 0 || P(0, 1) == LLOC_FX_I64_MIN ||
+        P(0, 2) == LLOC_FX_I64_MIN || P(1, 2) == LLOC_FX_I64_MIN) {  /* (their negation is taken) */
         return false;
     }
     const lloc_fx_i128_t m2 = lloc_fx_i128_sub(lloc_fx_i128_mul_i64(P(0, 0), P(1, 1)), lloc_fx_i128_mul_i64(P(0, 1), P(0, 1)));
-    lloc_fx_xf_t xm2;
-    lloc_fx_xf_t x00;
-    lloc_fx_xf_t d;
-    lloc_fx_xf_from_i128(&xm2, m2, 0);
-    lloc_fx_xf_from_i64(&x00, P(0, 0), 0);
-    lloc_fx_xf_div(&d, &xm2, &x00, &st);
-    if (!prv_pivot_ok(&d, P(1, 1), &st)) {
+    if (lloc_fx_i128_cmp(m2, lloc_fx_i128_mul_i64(prv_margin(P(1, 1)), P(0, 0))) <= 0) {
         return false;
     }
-    prv_pivot2(P9, &xm2, &d, &st);
-    return prv_pivot_ok(&d, P(2, 2), &st) && st.n_overflow == 0u && st.n_div_zero == 0u;
+    return prv_pivot2_ok(P9, m2, &st) && st.n_overflow == 0u && st.n_div_zero == 0u;
 }
 #undef P
 
@@ -128,14 +107,30 @@ int64_t lloc_ekf_fx_priv_bam_to_mrad_q24(lloc_bam32_t a)
     return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(a, PRV_BAM2MRAD_Q56), 56u), &st);
 }
 
-lloc_bam32_t lloc_ekf_fx_priv_mrad_to_bam(const lloc_fx_xf_t *mrad, lloc_fx_stats_t *st)
+lloc_bam32_t lloc_ekf_fx_priv_mrad_q24_to_bam(int64_t mrad_q24, lloc_fx_stats_t *st)
 {
-    lloc_fx_xf_t k;
-    lloc_fx_xf_t b;
-    lloc_fx_xf_from_i64(&k, PRV_MRAD2BAM_Q40, 40);
-    lloc_fx_xf_mul(&b, mrad, &k, st);
-    /* a correction of more than 2^62 units (10^9 turns) saturates, counted; modulo a turn after */
-    return lloc_fx_bam32_from_i64(lloc_fx_xf_to_q(&b, 0, st));
+    /* Q24 mrad times BAM32 units per mrad (Q40): a correction of 2^63 units saturates, counted;
+     * modulo a turn after */
+    return lloc_fx_bam32_from_i64(lloc_ekf_fx_priv_mulq(mrad_q24, PRV_MRAD2BAM_Q40, 64u, st));
+}
+
+int64_t lloc_ekf_fx_priv_gain_apply(const lloc_ekf_fx_gain_t *g, int i, const int64_t v[2], lloc_fx_stats_t *st)
+{
+    int64_t out = 0;
+    for (int a = 0; a < g->m; ++a) {
+        uint64_t hi;
+        uint64_t lo;
+        lloc_ekf_fx_priv_mul128(g->k[i][a], v[a], &hi, &lo);
+        const int32_t e = g->e[a];
+        int64_t term;
+        if (e <= 0) {  /* always, but for gains of 2^61 and more */
+            term = lloc_ekf_fx_priv_rshr_i64(hi, lo, (unsigned)(e < -127 ? 127 : -e), st);
+        } else {
+            term = lloc_fx_i128_to_i64(lloc_fx_i128_shl(lloc_fx_i128_make(hi, lo), (unsigned)(e > 127 ? 127 : e), st), st);
+        }
+        out = lloc_ekf_fx_priv_add(out, term, st);
+    }
+    return out;
 }
 
 /* 2^72 / 1000, rounded */
@@ -143,8 +138,8 @@ lloc_bam32_t lloc_ekf_fx_priv_mrad_to_bam(const lloc_fx_xf_t *mrad, lloc_fx_stat
 
 int64_t lloc_ekf_fx_priv_div1000(lloc_fx_i128_t x, unsigned sh, lloc_fx_stats_t *st)
 {
-    const int64_t y = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(x, sh), st);
-    return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(y, PRV_INV1000_Q72), 72u), st);
+    const int64_t y = lloc_ekf_fx_priv_rshr_i64(x.hi, x.lo, sh, st);
+    return lloc_ekf_fx_priv_mulq(y, PRV_INV1000_Q72, 72u, st);
 }
 
 void lloc_ekf_fx_priv_slots_free(lloc_ekf_fx_consider_t *cs)

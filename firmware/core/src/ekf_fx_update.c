@@ -35,8 +35,9 @@ typedef struct {
     int64_t U[LLOC_NX][2];   /* cov(pose error, innovation) = P H^T + Z, Q24 */
     int64_t Z[LLOC_NX][2];   /* sum of C D^T over the blocks */
     int64_t S[2][2];
-    lloc_fx_xf_t Si[2][2];   /* S^-1 (1 / milli-unit^2) */
-    lloc_fx_xf_t K[LLOC_NX][2];  /* U S^-1 */
+    int64_t A[2][2];         /* S^-1 = A inv: A = adj(S) (Q24) and inv = 2^24 / det (Q48); m = 1: A = 1, inv = 2^24 / S */
+    lloc_fx_xf_t inv;
+    lloc_ekf_fx_gain_t G;    /* K = U S^-1 as integers (lloc_ekf_fx_gain_t) */
 } prv_terms_t;
 
 /* Z = sum C D^T and the blocks' D Sig D^T into acc (Q64) */
@@ -113,18 +114,21 @@ static LLOC_EKF_FX_NOINLINE void prv_innovation_cov(const lloc_ekf_fx_t *ekf, co
     }
 }
 
-/* Step 2: S positive definite (else NOT_PD) and S^-1 = adj(S) / det in the mantissa form. */
+/* Step 2: S positive definite (else NOT_PD) and S^-1 = A inv with A = adj(S) (integers) and
+ * inv = 2^24 / det S, the one division of the update, in the mantissa form. */
 static LLOC_EKF_FX_NOINLINE lloc_status_t prv_invert(prv_terms_t *t, lloc_fx_stats_t *st)
 {
-    lloc_fx_xf_t one;
-    lloc_fx_xf_from_i64(&one, 1, 0);
+    lloc_fx_xf_t num;
+    lloc_fx_xf_t den;
+    lloc_fx_xf_from_i64(&num, 1, -(int32_t)LLOC_EKF_FX_CF);  /* 2^24 */
+    (void)memset(t->A, 0, sizeof t->A);
     if (t->m == 1) {
         if (t->S[0][0] <= 0) {
             return LLOC_ERR_NOT_PD;
         }
-        lloc_fx_xf_t s;
-        lloc_fx_xf_from_i64(&s, t->S[0][0], (int32_t)LLOC_EKF_FX_CF);
-        lloc_fx_xf_div(&t->Si[0][0], &one, &s, st);
+        t->A[0][0] = 1;
+        lloc_fx_xf_from_i64(&den, t->S[0][0], 0);
+        lloc_fx_xf_div(&t->inv, &num, &den, st);
         return LLOC_OK;
     }
     const lloc_fx_i128_t d0 = lloc_fx_i128_mul_i64(t->S[0][0], t->S[1][1]);
@@ -132,114 +136,116 @@ static LLOC_EKF_FX_NOINLINE lloc_status_t prv_invert(prv_terms_t *t, lloc_fx_sta
     if (t->S[0][0] <= 0 || t->S[1][1] <= 0 || lloc_fx_i128_cmp(det, lloc_fx_i128_asr(d0, PRV_S_DET_SHIFT)) <= 0) {
         return LLOC_ERR_NOT_PD;
     }
-    lloc_fx_xf_t xd;
-    lloc_fx_xf_t inv;
-    lloc_fx_xf_from_i128(&xd, det, 2 * (int32_t)LLOC_EKF_FX_CF);
-    lloc_fx_xf_div(&inv, &one, &xd, st);
-    lloc_fx_xf_t e;
-    lloc_fx_xf_from_i64(&e, t->S[1][1], (int32_t)LLOC_EKF_FX_CF);
-    lloc_fx_xf_mul(&t->Si[0][0], &e, &inv, st);
-    lloc_fx_xf_from_i64(&e, t->S[0][0], (int32_t)LLOC_EKF_FX_CF);
-    lloc_fx_xf_mul(&t->Si[1][1], &e, &inv, st);
-    lloc_fx_xf_from_i64(&e, -t->S[0][1], (int32_t)LLOC_EKF_FX_CF);
-    lloc_fx_xf_mul(&t->Si[0][1], &e, &inv, st);
-    t->Si[1][0] = t->Si[0][1];
+    t->A[0][0] = t->S[1][1];
+    t->A[1][1] = t->S[0][0];
+    t->A[0][1] = -t->S[0][1];  /* |S01| < sqrt(S00 S11): no INT64_MIN */
+    t->A[1][0] = t->A[0][1];
+    lloc_fx_xf_from_i128(&den, det, 0);
+    lloc_fx_xf_div(&t->inv, &num, &den, st);
     return LLOC_OK;
 }
 
-/* Step 3: NIS = nu^T S^-1 nu against the gate; the decision on the Q40.24 integers. */
-static LLOC_EKF_FX_NOINLINE lloc_status_t prv_gate(const prv_terms_t *t, const int64_t nu[2], int64_t gate, lloc_ekf_fx_rec_t *rec,
-                              lloc_fx_stats_t *st)
+/* w = sum_a x_a A[a][.] exact, brought to 62 bits: w_b 2^sh (the products and the gain below) */
+static void prv_times_adj(const prv_terms_t *t, const int64_t x[2], int64_t w[2], unsigned *sh, lloc_fx_stats_t *st)
 {
-    lloc_fx_xf_t nis = {0, 0};
-    for (int a = 0; a < t->m; ++a) {
-        lloc_fx_xf_t na;
-        lloc_fx_xf_from_i64(&na, nu[a], (int32_t)LLOC_EKF_FX_CF);
-        for (int b = 0; b < t->m; ++b) {
-            lloc_fx_xf_t nb;
-            lloc_fx_xf_t p;
-            lloc_fx_xf_from_i64(&nb, nu[b], (int32_t)LLOC_EKF_FX_CF);
-            lloc_fx_xf_mul(&p, &na, &t->Si[a][b], st);
-            lloc_fx_xf_mul(&p, &p, &nb, st);
-            lloc_fx_xf_add(&nis, &nis, &p, st);
+    lloc_fx_i128_t acc[2];
+    unsigned bits = 0u;
+    for (int b = 0; b < t->m; ++b) {
+        acc[b] = lloc_fx_i128_make(0u, 0u);
+        for (int a = 0; a < t->m; ++a) {
+            lloc_ekf_fx_priv_mac(&acc[b], x[a], t->A[a][b], st);
         }
+        const unsigned n = lloc_fx_u128_bitlen(lloc_fx_i128_abs(acc[b]));
+        bits = n > bits ? n : bits;
     }
+    *sh = bits > 62u ? bits - 62u : 0u;
+    for (int b = 0; b < t->m; ++b) {
+        w[b] = lloc_ekf_fx_priv_rshr_i64(acc[b].hi, acc[b].lo, *sh, st);
+    }
+}
+
+/* Step 3: NIS = nu^T S^-1 nu = (nu^T A nu) inv 2^-24 against the gate; the decision on the Q40.24
+ * integers. */
+static LLOC_EKF_FX_NOINLINE lloc_status_t prv_gate(const prv_terms_t *t, const int64_t nu[2], int64_t gate,
+                                                  lloc_ekf_fx_rec_t *rec, lloc_fx_stats_t *st)
+{
+    int64_t w[2];
+    unsigned sh;
+    prv_times_adj(t, nu, w, &sh, st);
+    lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
+    for (int b = 0; b < t->m; ++b) {
+        lloc_ekf_fx_priv_mac(&acc, w[b], nu[b], st);  /* >= 0: A is PD */
+    }
+    lloc_fx_xf_t nis;
+    lloc_fx_xf_from_i128(&nis, acc, -(int32_t)sh);
+    lloc_fx_xf_mul(&nis, &nis, &t->inv, st);  /* nu^T A nu inv = NIS 2^48: Q24 after 2^-24 */
     /* an NIS beyond Q40.24 (5.5e11) is a wild outlier, not an overflow of the filter: saturated
      * in the record, gated, not counted */
     lloc_fx_stats_t local = {0u, 0u};
-    rec->nis = lloc_fx_xf_to_q(&nis, (int32_t)LLOC_EKF_FX_CF, &local);
-    lloc_fx_xf_t g;
-    lloc_fx_xf_t r;
-    lloc_fx_xf_from_i64(&g, gate, (int32_t)LLOC_EKF_FX_CF);
-    lloc_fx_xf_div(&r, &nis, &g, &local);
-    rec->test_ratio = lloc_fx_xf_to_q(&r, (int32_t)LLOC_EKF_FX_CF, &local);
+    rec->nis = lloc_fx_xf_to_q(&nis, -(int32_t)LLOC_EKF_FX_CF, &local);
+    /* for telemetry: nis / gate in Q40.24 by one 64-bit division (gate >= 1 LSB, validated);
+     * an NIS of 2^15 and more saturates the ratio at 2^39 */
+    const int64_t top = (int64_t)1 << 39;
+    rec->test_ratio = rec->nis < top ? (rec->nis * LLOC_Q24_ONE + gate / 2) / gate : LLOC_FX_I64_MAX;
     return rec->nis > gate ? LLOC_ERR_GATE : LLOC_OK;
 }
 
-/* Step 4: K = U S^-1 and P' = P - K U^T (= the Joseph form for this gain), upper triangle, mirrored:
- * the subtraction exact, the correction rounded once from the mantissa form. */
-static LLOC_EKF_FX_NOINLINE void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_terms_t *t, int64_t Pn[LLOC_NX][LLOC_NX], lloc_fx_stats_t *st)
+/* Step 4: the gain K = U S^-1 = (U A) inv as integers, column by column on one exponent
+ * (lloc_ekf_fx_gain_t): N = U A exact in 128 bits on a 62-bit scale, times inv's 62-bit mantissa;
+ * then P' = P - K U^T (= the Joseph form for this gain), upper triangle, mirrored: the subtraction
+ * exact, each product exact and rounded once. */
+static LLOC_EKF_FX_NOINLINE void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_terms_t *t, int64_t Pn[LLOC_NX][LLOC_NX],
+                                               lloc_fx_stats_t *st)
 {
     const int m = t->m;
-    lloc_fx_xf_t u[LLOC_NX][2];
-    for (int i = 0; i < LLOC_NX; ++i) {
-        for (int a = 0; a < m; ++a) {
-            lloc_fx_xf_from_i64(&u[i][a], t->U[i][a], (int32_t)LLOC_EKF_FX_CF);
-        }
-    }
+    lloc_fx_i128_t acc[LLOC_NX][2];
+    unsigned bits[2] = {0u, 0u};
     for (int i = 0; i < LLOC_NX; ++i) {
         for (int b = 0; b < m; ++b) {
-            lloc_fx_xf_t acc = {0, 0};
+            acc[i][b] = lloc_fx_i128_make(0u, 0u);
             for (int a = 0; a < m; ++a) {
-                lloc_fx_xf_t p;
-                lloc_fx_xf_mul(&p, &u[i][a], &t->Si[a][b], st);
-                lloc_fx_xf_add(&acc, &acc, &p, st);
+                lloc_ekf_fx_priv_mac(&acc[i][b], t->U[i][a], t->A[a][b], st);
             }
-            t->K[i][b] = acc;
+            const unsigned n = lloc_fx_u128_bitlen(lloc_fx_i128_abs(acc[i][b]));
+            bits[b] = n > bits[b] ? n : bits[b];
         }
+    }
+    t->G.m = m;
+    for (int b = 0; b < m; ++b) {
+        const unsigned sh = bits[b] > 62u ? bits[b] - 62u : 0u;
+        for (int i = 0; i < LLOC_NX; ++i) {  /* k = round(N 2^-sh inv.m 2^-62), |k| < 2^62 */
+            const int64_t n = lloc_ekf_fx_priv_rshr_i64(acc[i][b].hi, acc[i][b].lo, sh, st);
+            t->G.k[i][b] = lloc_ekf_fx_priv_mulq(n, t->inv.m, 62u, st);
+        }
+        t->G.e[b] = (int32_t)sh + t->inv.e + 62 - (int32_t)LLOC_EKF_FX_CF;  /* K = U A inv 2^-24 */
     }
     for (int i = 0; i < LLOC_NX; ++i) {
         for (int j = i; j < LLOC_NX; ++j) {
-            lloc_fx_xf_t w = {0, 0};
-            for (int a = 0; a < m; ++a) {
-                lloc_fx_xf_t p;
-                lloc_fx_xf_mul(&p, &t->K[i][a], &u[j][a], st);
-                lloc_fx_xf_add(&w, &w, &p, st);
-            }
-            Pn[i][j] = lloc_fx_sub64(ekf->P[i][j], lloc_fx_xf_to_q(&w, (int32_t)LLOC_EKF_FX_CF, st), st);
+            Pn[i][j] = lloc_ekf_fx_priv_sub(ekf->P[i][j], lloc_ekf_fx_priv_gain_apply(&t->G, i, t->U[j], st), st);
             Pn[j][i] = Pn[i][j];
         }
     }
 }
 
-/* Step 5: x' = x + K nu (x, y in Q18.14 mm; theta by its BAM32 correction, modulo a turn). */
-static LLOC_EKF_FX_NOINLINE void prv_state_update(const lloc_ekf_fx_t *ekf, const prv_terms_t *t, const int64_t nu[2], lloc_fx_pose_t *xn,
-                             lloc_fx_stats_t *st)
+/* Step 5: x' = x + K nu (x, y in Q18.14 mm from the Q24 correction; theta by its BAM32 units). */
+static LLOC_EKF_FX_NOINLINE void prv_state_update(const lloc_ekf_fx_t *ekf, const prv_terms_t *t, const int64_t nu[2],
+                                                 lloc_fx_pose_t *xn, lloc_fx_stats_t *st)
 {
-    lloc_fx_xf_t dx[LLOC_NX];
-    for (int i = 0; i < LLOC_NX; ++i) {
-        dx[i].m = 0;
-        dx[i].e = 0;
-        for (int a = 0; a < t->m; ++a) {
-            lloc_fx_xf_t n;
-            lloc_fx_xf_t p;
-            lloc_fx_xf_from_i64(&n, nu[a], (int32_t)LLOC_EKF_FX_CF);
-            lloc_fx_xf_mul(&p, &t->K[i][a], &n, st);
-            lloc_fx_xf_add(&dx[i], &dx[i], &p, st);
-        }
-    }
-    xn->x_mm_q14 = lloc_fx_sat32((int64_t)ekf->x.x_mm_q14 + lloc_fx_xf_to_q(&dx[0], 14, st), st);
-    xn->y_mm_q14 = lloc_fx_sat32((int64_t)ekf->x.y_mm_q14 + lloc_fx_xf_to_q(&dx[1], 14, st), st);
-    xn->theta_bam32 = lloc_fx_angle_add(ekf->x.theta_bam32, lloc_ekf_fx_priv_mrad_to_bam(&dx[2], st));
+    const int64_t dx = lloc_ekf_fx_priv_gain_apply(&t->G, LLOC_IX, nu, st);
+    const int64_t dy = lloc_ekf_fx_priv_gain_apply(&t->G, LLOC_IY, nu, st);
+    const int64_t dth = lloc_ekf_fx_priv_gain_apply(&t->G, LLOC_ITH, nu, st);
+    xn->x_mm_q14 = lloc_fx_sat32((int64_t)ekf->x.x_mm_q14 + lloc_fx_rshr64(dx, 10u), st);
+    xn->y_mm_q14 = lloc_fx_sat32((int64_t)ekf->x.y_mm_q14 + lloc_fx_rshr64(dy, 10u), st);
+    xn->theta_bam32 = lloc_fx_angle_add(ekf->x.theta_bam32, lloc_ekf_fx_priv_mrad_q24_to_bam(dth, st));
 }
 
 /* C <- C - K V for one 3 x k block, V = H C (+ D Sig for the measurement's own blocks): the float
  * build's M C - K D Sig. By Cauchy-Schwarz |C'_ij| <= sqrt(P'_ii Sig_jj): it cannot saturate. */
-static LLOC_EKF_FX_NOINLINE void prv_xcov_apply(int64_t *C, int ldc, int k, const int64_t *H, const prv_blk_t *own, const prv_terms_t *t,
-                           lloc_fx_stats_t *st)
+static LLOC_EKF_FX_NOINLINE void prv_xcov_apply(int64_t *C, int ldc, int k, const int64_t *H, const prv_blk_t *own,
+                                               const prv_terms_t *t, lloc_fx_stats_t *st)
 {
     for (int j = 0; j < k; ++j) {
-        lloc_fx_xf_t v[2];
+        int64_t v[2] = {0, 0};
         for (int a = 0; a < t->m; ++a) {
             lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
             for (int i = 0; i < LLOC_NX; ++i) {
@@ -248,16 +254,10 @@ static LLOC_EKF_FX_NOINLINE void prv_xcov_apply(int64_t *C, int ldc, int k, cons
             for (int l = 0; own != NULL && l < own->k; ++l) {
                 lloc_ekf_fx_priv_mac(&acc, own->D[a][l], own->Sig[l * own->k + j], st);
             }
-            lloc_fx_xf_from_i128(&v[a], acc, (int32_t)(LLOC_EKF_FX_CF + LLOC_EKF_FX_JF));
+            v[a] = lloc_ekf_fx_priv_q24(acc, st);
         }
         for (int i = 0; i < LLOC_NX; ++i) {
-            lloc_fx_xf_t w = {0, 0};
-            for (int a = 0; a < t->m; ++a) {
-                lloc_fx_xf_t p;
-                lloc_fx_xf_mul(&p, &t->K[i][a], &v[a], st);
-                lloc_fx_xf_add(&w, &w, &p, st);
-            }
-            C[i * ldc + j] = lloc_fx_sub64(C[i * ldc + j], lloc_fx_xf_to_q(&w, (int32_t)LLOC_EKF_FX_CF, st), st);
+            C[i * ldc + j] = lloc_ekf_fx_priv_sub(C[i * ldc + j], lloc_ekf_fx_priv_gain_apply(&t->G, i, v, st), st);
         }
     }
 }
