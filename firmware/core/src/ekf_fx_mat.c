@@ -133,6 +133,22 @@ int64_t lloc_ekf_fx_priv_gain_apply(const lloc_ekf_fx_gain_t *g, int i, const in
     return out;
 }
 
+void lloc_ekf_fx_priv_gain_common(lloc_ekf_fx_gain_t *g)
+{
+    const int32_t ec = (g->m == 2 && g->e[1] > g->e[0]) ? g->e[1] : g->e[0];
+    g->ec = ec;
+    g->common = 1u;
+    for (int a = 0; a < g->m; ++a) {
+        const int32_t d = ec - g->e[a];
+        if (d > LLOC_EKF_FX_GAIN_SPREAD) {
+            g->common = 0u;
+        }
+        for (int i = 0; i < LLOC_NX; ++i) {
+            g->kc[i][a] = d > 63 ? 0 : lloc_fx_rshr64(g->k[i][a], (unsigned)d);
+        }
+    }
+}
+
 /* 2^72 / 1000, rounded */
 #define PRV_INV1000_Q72 ((int64_t)4722366482869645214)
 

@@ -13,9 +13,13 @@
  * docs/fixed-point-ekf.md, "On the Cortex-M3"); no effect on a result. */
 #if defined(__GNUC__)
 #define LLOC_EKF_FX_NOINLINE __attribute__((noinline))
+#define LLOC_EKF_FX_INLINE inline __attribute__((always_inline))
 #else
 #define LLOC_EKF_FX_NOINLINE
+#define LLOC_EKF_FX_INLINE inline
 #endif
+/* (-Os keeps a static inline function out of line: the few primitives of every product are forced
+ * inline, the rest left to the compiler) */
 
 /* The three operations every matrix product is made of, inline (a call each would cost as much
  * as the operation on the M3):
@@ -27,7 +31,7 @@
 /* The exact product of two int64 as a two's-complement 128-bit value, from 32-bit limbs (four
  * UMULL on the M3, no call): the unsigned product of the bit patterns, then 2^64 b subtracted for
  * a < 0 and 2^64 a for b < 0. */
-static inline void lloc_ekf_fx_priv_mul128(int64_t a, int64_t b, uint64_t *hi, uint64_t *lo)
+static LLOC_EKF_FX_INLINE void lloc_ekf_fx_priv_mul128(int64_t a, int64_t b, uint64_t *hi, uint64_t *lo)
 {
     const uint64_t ua = (uint64_t)a;
     const uint64_t ub = (uint64_t)b;
@@ -172,7 +176,18 @@ typedef struct {
     int64_t k[LLOC_NX][2];
     int32_t e[2];
     int m;
+    /* the same on one exponent ec for both columns (kc = k 2^(e - ec)), when the columns' exponents
+     * differ by at most LLOC_EKF_FX_GAIN_SPREAD bits (common = 1): one shift per entry of K v */
+    int64_t kc[LLOC_NX][2];
+    int32_t ec;
+    uint8_t common;
 } lloc_ekf_fx_gain_t;
+
+/* Up to 30 bits between the columns' exponents a column keeps 32 bits and more of its own: the
+ * consider cross-covariances are updated with 2^-32 relative error per term (float keeps 24). */
+#define LLOC_EKF_FX_GAIN_SPREAD 30
+/* kc, ec, common from k and e */
+void lloc_ekf_fx_priv_gain_common(lloc_ekf_fx_gain_t *g);
 /* round(sum_a K[i][a] v[a]) for v in Q40.24: Q40.24, each term rounded once, saturated and counted */
 int64_t lloc_ekf_fx_priv_gain_apply(const lloc_ekf_fx_gain_t *g, int i, const int64_t v[2], lloc_fx_stats_t *st);
 

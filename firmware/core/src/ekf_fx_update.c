@@ -219,6 +219,11 @@ static LLOC_EKF_FX_NOINLINE void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_te
         }
         t->G.e[b] = (int32_t)sh + t->inv.e + 62 - (int32_t)LLOC_EKF_FX_CF;  /* K = U A inv 2^-24 */
     }
+    for (int i = 0; m == 1 && i < LLOC_NX; ++i) {  /* a 1-d measurement: no second column */
+        t->G.k[i][1] = 0;
+    }
+    t->G.e[1] = m == 1 ? t->G.e[0] : t->G.e[1];
+    lloc_ekf_fx_priv_gain_common(&t->G);
     for (int i = 0; i < LLOC_NX; ++i) {
         for (int j = i; j < LLOC_NX; ++j) {
             Pn[i][j] = lloc_ekf_fx_priv_sub(ekf->P[i][j], lloc_ekf_fx_priv_gain_apply(&t->G, i, t->U[j], st), st);
@@ -244,6 +249,9 @@ static LLOC_EKF_FX_NOINLINE void prv_state_update(const lloc_ekf_fx_t *ekf, cons
 static LLOC_EKF_FX_NOINLINE void prv_xcov_apply(int64_t *C, int ldc, int k, const int64_t *H, const prv_blk_t *own,
                                                const prv_terms_t *t, lloc_fx_stats_t *st)
 {
+    const lloc_ekf_fx_gain_t *g = &t->G;
+    const bool common = g->common != 0u && g->ec <= 0;
+    const unsigned sh = (unsigned)(g->ec < -127 ? 127 : -g->ec);
     for (int j = 0; j < k; ++j) {
         int64_t v[2] = {0, 0};
         for (int a = 0; a < t->m; ++a) {
@@ -257,7 +265,16 @@ static LLOC_EKF_FX_NOINLINE void prv_xcov_apply(int64_t *C, int ldc, int k, cons
             v[a] = lloc_ekf_fx_priv_q24(acc, st);
         }
         for (int i = 0; i < LLOC_NX; ++i) {
-            C[i * ldc + j] = lloc_ekf_fx_priv_sub(C[i * ldc + j], lloc_ekf_fx_priv_gain_apply(&t->G, i, v, st), st);
+            int64_t w;
+            if (common) {  /* both terms exact on one exponent (< 2^125 each: no overflow), one shift */
+                lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
+                lloc_ekf_fx_priv_mac(&acc, g->kc[i][0], v[0], st);
+                lloc_ekf_fx_priv_mac(&acc, g->kc[i][1], v[1], st);
+                w = lloc_ekf_fx_priv_rshr_i64(acc.hi, acc.lo, sh, st);
+            } else {
+                w = lloc_ekf_fx_priv_gain_apply(g, i, v, st);
+            }
+            C[i * ldc + j] = lloc_ekf_fx_priv_sub(C[i * ldc + j], w, st);
         }
     }
 }

@@ -19,11 +19,12 @@
  * The update is the float build's (S once, gate, gain, Schmidt consider terms), with the covariance
  * in the form P' = P - U S^-1 U^T, U = P H^T + Z = cov(pose error, innovation): for the gain
  * K = U S^-1 it equals the generalized Joseph form of ekf.c exactly, and in fixed point it is the
- * better one: the subtraction is exact in integers, only the rank-m correction U S^-1 U^T is
- * rounded, once, from a 61-bit mantissa (lloc_fx_xf_t). P is computed on its upper triangle and
- * mirrored (symmetric by construction), and an update that would leave P without positive LDL^T
- * pivots (above a margin of a few LSB) is refused (LLOC_ERR_NOT_PD). An intermediate or a result
- * beyond its format is LLOC_ERR_OVERFLOW (stats.rejected_overflow), the state unchanged.
+ * better one: the subtraction is exact in integers and each term of the correction K U^T is an
+ * exact 128-bit product rounded once (the gain as integers per column on one exponent, from adj(S)
+ * and one division 1/det S in the mantissa form lloc_fx_xf_t). P is computed on its upper triangle
+ * and mirrored (symmetric by construction), and an update that would leave P without positive
+ * LDL^T pivots (above a margin of a few LSB) is refused (LLOC_ERR_NOT_PD). An intermediate or a
+ * result beyond its format is LLOC_ERR_OVERFLOW (stats.rejected_overflow), the state unchanged.
  */
 #ifndef LINELOC_EKF_FX_H
 #define LINELOC_EKF_FX_H
