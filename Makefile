@@ -86,7 +86,8 @@ $(ASAN_DIR)/tests/%: tests/unit/%.c $(ASAN_DIR)/libtest.a
 	$(Q)$(CC) $(TWARN) $(FW_INC) -Itests/unit -Itests/unit/support -Ifirmware/ports/posix $(SAN) -g -O1 -MMD -MP $< $(ASAN_DIR)/libtest.a -lcmocka -lm -o $@
 unit: $(UNIT_BIN)
 # the same source with lloc_real_t = double and the core compiled in double (as compare_lines_f64)
-$(ASAN_DIR)/tests/test_ekf_fx_f64: tests/unit/test_ekf_fx.c tests/unit/support/test_util.c $(CORE_SRC)
+$(ASAN_DIR)/tests/test_ekf_fx_f64: tests/unit/test_ekf_fx.c tests/unit/support/test_util.c $(CORE_SRC) \
+    $(wildcard firmware/core/include/lineloc/*.h firmware/core/src/*.h)
 	@mkdir -p $(dir $@)
 	$(SAY) "  CC  $@"
 	$(Q)$(CC) $(TWARN) $(INC) -Itests/unit -Itests/unit/support $(SAN) -g -O1 -DLLOC_CFG_REAL_DOUBLE $(filter %.c,$^) -lcmocka -lm -o $@

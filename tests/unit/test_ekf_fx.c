@@ -735,13 +735,12 @@ static void test_p_near_limits(void **state)
     for (int k = 0; k < 2000; ++k) {
         const uint16_t idx = (uint16_t)(k % 4);
         const double s = k < 1000 ? 1e-4 : 0.0;
-        lloc_nline_t z = prv_nline(0, 0, 0, 0, 0);
         double psi = w[idx].a - 0.1, rho = w[idx].r - 2.0 * cos(w[idx].a) - 1.0 * sin(w[idx].a);
         if (rho < 0) {
             rho = -rho;
             psi += PI;
         }
-        z = prv_nline(prv_wrap(psi), rho, (s * 1e-2) * (s * 1e-2), 0.0, s * s);
+        const lloc_nline_t z = prv_nline(prv_wrap(psi), rho, (s * 1e-2) * (s * 1e-2), 0.0, s * s);
         const lloc_ekf_fx_line_t fz = prv_fline(&z);
         lloc_ekf_fx_rec_t rf;
         const lloc_status_t sf = lloc_ekf_fx_update_line(&g_f, &fz, &g_flines[idx], &rf);

@@ -141,7 +141,7 @@ lloc_status_t lloc_ekf_fx_world_cov(const lloc_ekf_fx_t *ekf, lloc_q40_24_t Pw[L
     J[1][2] = prv_lever_q40((int64_t)ekf->x.x_mm_q14 - cs->anchor_pose.x_mm_q14);
     lloc_fx_stats_t st = {0u, 0u};
     int64_t JP[LLOC_NX][LLOC_NX];
-    lloc_ekf_fx_priv_jx(&JP[0][0], 3, &J[0][0], 3, &cs->anchor_P[0][0], 3, 3, 3, 3, &st);
+    lloc_ekf_fx_priv_jx33(&JP[0][0], &J[0][0], &cs->anchor_P[0][0], &st);
     for (int i = 0; i < LLOC_NX; ++i) {
         for (int j = i; j < LLOC_NX; ++j) {
             lloc_fx_i128_t acc = lloc_fx_i128_shl(lloc_fx_i128_from_i64(ekf->P[i][j]), LLOC_EKF_FX_JF, &st);
@@ -353,8 +353,8 @@ static LLOC_EKF_FX_NOINLINE void prv_propagate(const lloc_ekf_fx_t *ekf, int64_t
 {
     prv_prop_t tt;
     prv_prop_t *t = &tt;
-    lloc_ekf_fx_priv_jx(&t->AP[0][0], 3, &A[0][0], 3, &ekf->P[0][0], 3, 3, 3, 3, st);
-    lloc_ekf_fx_priv_jx(&t->AC[0][0], 3, &A[0][0], 3, &ekf->cs.odo_C[0][0], 3, 3, 3, 3, st);
+    lloc_ekf_fx_priv_jx33(&t->AP[0][0], &A[0][0], &ekf->P[0][0], st);
+    lloc_ekf_fx_priv_jx33(&t->AC[0][0], &A[0][0], &ekf->cs.odo_C[0][0], st);
     for (int i = 0; i < LLOC_NX; ++i) {
         for (int m = 0; m < 3; ++m) {
             t->BS[i][m] = lloc_ekf_fx_priv_mulq(B[i][m], sig[m], LLOC_EKF_FX_JF, st);

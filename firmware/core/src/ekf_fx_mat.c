@@ -15,16 +15,15 @@
 #define PRV_PD_MARGIN_LSB 4
 #define PRV_PD_MARGIN_SHIFT 48u
 
-void lloc_ekf_fx_priv_jx(int64_t *out, int ldo, const int64_t *J, int ldj, const int64_t *X, int ldx,
-                         int r, int n, int c, lloc_fx_stats_t *st)
+void lloc_ekf_fx_priv_jx33(int64_t *out, const int64_t *J, const int64_t *X, lloc_fx_stats_t *st)
 {
-    for (int i = 0; i < r; ++i) {
-        for (int j = 0; j < c; ++j) {
+    for (int i = 0; i < LLOC_NX; ++i) {
+        for (int j = 0; j < LLOC_NX; ++j) {
             lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
-            for (int l = 0; l < n; ++l) {
-                lloc_ekf_fx_priv_mac(&acc, J[i * ldj + l], X[l * ldx + j], st);
+            for (int l = 0; l < LLOC_NX; ++l) {
+                lloc_ekf_fx_priv_mac(&acc, J[i * LLOC_NX + l], X[l * LLOC_NX + j], st);
             }
-            out[i * ldo + j] = lloc_ekf_fx_priv_q24(acc, st);
+            out[i * LLOC_NX + j] = lloc_ekf_fx_priv_q24(acc, st);
         }
     }
 }
@@ -49,13 +48,13 @@ static int64_t prv_margin(int64_t diag)
 /* The last pivot's test det > margin M2 (det / M2 is the pivot; M2 > 0), det from its cofactor
  * expansion: the cofactors exact in 128 bits, brought with M2 to one 62-bit scale, the sum exact;
  * no division. Out of line: its frame apart from the caller's. */
-#define P(i, j) P9[(i) * LLOC_NX + (j)]
+#define PRV_P(i, j) P9[(i) * LLOC_NX + (j)]
 static LLOC_EKF_FX_NOINLINE bool prv_pivot2_ok(const int64_t *P9, lloc_fx_i128_t m2, lloc_fx_stats_t *st)
 {
     /* det = P00 (P11 P22 - P12^2) - P01 (P01 P22 - P12 P02) + P02 (P01 P12 - P11 P02) */
-    const int64_t row[3] = {P(0, 0), -P(0, 1), P(0, 2)};
-    const int64_t cf[3][4] = {{P(1, 1), P(2, 2), P(1, 2), P(1, 2)}, {P(0, 1), P(2, 2), P(1, 2), P(0, 2)},
-                              {P(0, 1), P(1, 2), P(1, 1), P(0, 2)}};
+    const int64_t row[3] = {PRV_P(0, 0), -PRV_P(0, 1), PRV_P(0, 2)};
+    const int64_t cf[3][4] = {{PRV_P(1, 1), PRV_P(2, 2), PRV_P(1, 2), PRV_P(1, 2)}, {PRV_P(0, 1), PRV_P(2, 2), PRV_P(1, 2), PRV_P(0, 2)},
+                              {PRV_P(0, 1), PRV_P(1, 2), PRV_P(1, 1), PRV_P(0, 2)}};
     lloc_fx_i128_t c[3];
     unsigned bits = lloc_fx_u128_bitlen(lloc_fx_i128_abs(m2));
     for (int k = 0; k < 3; ++k) {
@@ -73,7 +72,7 @@ static LLOC_EKF_FX_NOINLINE bool prv_pivot2_ok(const int64_t *P9, lloc_fx_i128_t
     for (int k = 0; k < 3; ++k) {
         lloc_ekf_fx_priv_mac(&acc, row[k], lloc_ekf_fx_priv_rshr_i64(c[k].hi, c[k].lo, sh, st), st);
     }
-    lloc_ekf_fx_priv_mac(&acc, -prv_margin(P(2, 2)), lloc_ekf_fx_priv_rshr_i64(m2.hi, m2.lo, sh, st), st);
+    lloc_ekf_fx_priv_mac(&acc, -prv_margin(PRV_P(2, 2)), lloc_ekf_fx_priv_rshr_i64(m2.hi, m2.lo, sh, st), st);
     return !lloc_fx_i128_is_neg(acc) && !lloc_fx_i128_is_zero(acc);
 }
 
@@ -85,20 +84,20 @@ static LLOC_EKF_FX_NOINLINE bool prv_pivot2_ok(const int64_t *P9, lloc_fx_i128_t
 bool lloc_ekf_fx_priv_pd3(const int64_t *P9)
 {
     lloc_fx_stats_t st = {0u, 0u};
-    if (P(0, 1) != P(1, 0) || P(0, 2) != P(2, 0) || P(1, 2) != P(2, 1)) {
+    if (PRV_P(0, 1) != PRV_P(1, 0) || PRV_P(0, 2) != PRV_P(2, 0) || PRV_P(1, 2) != PRV_P(2, 1)) {
         return false;
     }
-    if (P(0, 0) <= PRV_PD_MARGIN_LSB || P(1, 1) <= 0 || P(2, 2) <= 0 || P(0, 1) == LLOC_FX_I64_MIN ||
-        P(0, 2) == LLOC_FX_I64_MIN || P(1, 2) == LLOC_FX_I64_MIN) {  /* (their negation is taken) */
+    if (PRV_P(0, 0) <= PRV_PD_MARGIN_LSB || PRV_P(1, 1) <= 0 || PRV_P(2, 2) <= 0 || PRV_P(0, 1) == LLOC_FX_I64_MIN ||
+        PRV_P(0, 2) == LLOC_FX_I64_MIN || PRV_P(1, 2) == LLOC_FX_I64_MIN) {  /* (their negation is taken) */
         return false;
     }
-    const lloc_fx_i128_t m2 = lloc_fx_i128_sub(lloc_fx_i128_mul_i64(P(0, 0), P(1, 1)), lloc_fx_i128_mul_i64(P(0, 1), P(0, 1)));
-    if (lloc_fx_i128_cmp(m2, lloc_fx_i128_mul_i64(prv_margin(P(1, 1)), P(0, 0))) <= 0) {
+    const lloc_fx_i128_t m2 = lloc_fx_i128_sub(lloc_fx_i128_mul_i64(PRV_P(0, 0), PRV_P(1, 1)), lloc_fx_i128_mul_i64(PRV_P(0, 1), PRV_P(0, 1)));
+    if (lloc_fx_i128_cmp(m2, lloc_fx_i128_mul_i64(prv_margin(PRV_P(1, 1)), PRV_P(0, 0))) <= 0) {
         return false;
     }
     return prv_pivot2_ok(P9, m2, &st) && st.n_overflow == 0u && st.n_div_zero == 0u;
 }
-#undef P
+#undef PRV_P
 
 int64_t lloc_ekf_fx_priv_bam_to_mrad_q24(lloc_bam32_t a)
 {

@@ -7,7 +7,7 @@
 
 #define LLOC_EKF_FX_CF 24u  /* fraction bits of a covariance (Q40.24) */
 #define LLOC_EKF_FX_JF 40u  /* fraction bits of a Jacobian (Q24.40) */
-#define LLOC_EKF_FX_J_ONE ((int64_t)1 << 40)
+#define LLOC_EKF_FX_J_ONE ((int64_t)1099511627776)  /* 1.0 in Q24.40 (2^40) */
 
 /* Kept out of line where inlining would put sibling frames on one chain (the stack of the F103,
  * docs/fixed-point-ekf.md, "On the Cortex-M3"); no effect on a result. */
@@ -79,7 +79,8 @@ static inline int64_t lloc_ekf_fx_priv_q24(lloc_fx_i128_t acc, lloc_fx_stats_t *
     /* + 2^39, then the bits 40..103: rounded half up; it fits when bits 103..127 are all equal */
     const uint64_t half = (uint64_t)1u << 39;
     const uint64_t lo = acc.lo + half;
-    const uint64_t hi = acc.hi + (lo < half ? 1u : 0u);
+    /* cppcheck-suppress knownConditionTrueFalse ; false only where a caller's acc is known small */
+    const uint64_t hi = acc.hi + (lo < acc.lo ? 1u : 0u);  /* the carry */
     const uint64_t top = hi >> 39;  /* 25 bits */
     if (top != 0u && top != 0x1FFFFFFu) {
         st->n_overflow++;
@@ -96,8 +97,15 @@ static inline int64_t lloc_ekf_fx_priv_q24(lloc_fx_i128_t acc, lloc_fx_stats_t *
 static inline int64_t lloc_ekf_fx_priv_rshr_i64(uint64_t hi, uint64_t lo, unsigned s, lloc_fx_stats_t *st)
 {
     if (s > 0u) {  /* + 2^(s-1) */
-        const uint64_t h = s > 64u ? (uint64_t)1u << (s - 65u) : 0u;
-        const uint64_t l = s <= 64u ? (uint64_t)1u << (s - 1u) : 0u;
+        const unsigned sh = s - 1u;
+        uint64_t h = 0u;
+        uint64_t l = 0u;
+        if (sh >= 64u) {
+            const unsigned k = sh - 64u;
+            h = (uint64_t)1u << k;
+        } else {
+            l = (uint64_t)1u << sh;
+        }
         lo += l;
         hi += h + (lo < l ? 1u : 0u);
     }
@@ -108,11 +116,14 @@ static inline int64_t lloc_ekf_fx_priv_rshr_i64(uint64_t hi, uint64_t lo, unsign
         q = lo;
         ok = hi == ((lo >> 63) != 0u ? UINT64_MAX : 0u);
     } else if (s < 64u) {
-        const uint64_t top = hi >> (s - 1u);  /* 65 - s bits */
-        q = (lo >> s) | (hi << (64u - s));
-        ok = top == 0u || top == (UINT64_MAX >> (s - 1u));
+        const unsigned sm1 = s - 1u;
+        const unsigned rest = 64u - s;
+        const uint64_t top = hi >> sm1;  /* 65 - s bits */
+        q = (lo >> s) | (hi << rest);
+        ok = top == 0u || top == (UINT64_MAX >> sm1);
     } else {  /* |q| < 2^(127 - s) <= 2^63: always fits */
-        q = s == 64u ? hi : (((hi >> 63) != 0u) ? ~(~hi >> (s - 64u)) : hi >> (s - 64u));
+        const unsigned k = s - 64u;
+        q = k == 0u ? hi : (((hi >> 63) != 0u) ? ~(~hi >> k) : hi >> k);
     }
     if (!ok) {
         st->n_overflow++;
@@ -149,10 +160,9 @@ static inline int64_t lloc_ekf_fx_priv_mulq(int64_t a, int64_t b, unsigned s, ll
     return lloc_ekf_fx_priv_rshr_i64(hi, lo, s, st);
 }
 
-/* out (r x c, row stride ldo) = J (r x n, Q24.40, stride ldj) X (n x c, Q40.24, stride ldx),
- * each entry rounded once. out must not alias X. */
-void lloc_ekf_fx_priv_jx(int64_t *out, int ldo, const int64_t *J, int ldj, const int64_t *X, int ldx,
-                         int r, int n, int c, lloc_fx_stats_t *st);
+/* out = J X for 3x3 row-major matrices, J Q24.40, X Q40.24, each entry rounded once; out must not
+ * alias X. */
+void lloc_ekf_fx_priv_jx33(int64_t *out, const int64_t *J, const int64_t *X, lloc_fx_stats_t *st);
 
 /* C <- A C for a 3 x k cross-covariance (stride ldc), A (3x3 row-major) = I but A[0][2], A[1][2]
  * (the motion's). */

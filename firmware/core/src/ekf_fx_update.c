@@ -19,7 +19,7 @@ static void prv_rec_init(lloc_ekf_fx_rec_t *rec, uint8_t kind, uint8_t dim)
     rec->dim = dim;
 }
 
-/* One consider block (ekf.c's prv_blk_t): C = cov(pose error, c) (3 x k, stride ldc, Q24), Sig its
+/* One consider block (ekf.c's prv_fx_blk_t): C = cov(pose error, c) (3 x k, stride ldc, Q24), Sig its
  * parameters' covariance (k x k, Q24), D = d(measurement)/d(c) (m x k, Q40). */
 typedef struct {
     int64_t *C;
@@ -27,7 +27,7 @@ typedef struct {
     const int64_t *Sig;
     int64_t D[2][3];
     int k;
-} prv_blk_t;
+} prv_fx_blk_t;
 
 /* What one update computes before the gate. */
 typedef struct {
@@ -38,16 +38,16 @@ typedef struct {
     int64_t A[2][2];         /* S^-1 = A inv: A = adj(S) (Q24) and inv = 2^24 / det (Q48); m = 1: A = 1, inv = 2^24 / S */
     lloc_fx_xf_t inv;
     lloc_ekf_fx_gain_t G;    /* K = U S^-1 as integers (lloc_ekf_fx_gain_t) */
-} prv_terms_t;
+} prv_fx_terms_t;
 
 /* Z = sum C D^T and the blocks' D Sig D^T into acc (Q64) */
-static LLOC_EKF_FX_NOINLINE void prv_blocks(const prv_blk_t *blk, int nb, int m, prv_terms_t *t, lloc_fx_i128_t rt[2][2],
+static LLOC_EKF_FX_NOINLINE void prv_blocks(const prv_fx_blk_t *blk, int nb, int m, prv_fx_terms_t *t, lloc_fx_i128_t rt[2][2],
                        lloc_fx_stats_t *st)
 {
     lloc_fx_i128_t z[LLOC_NX][2];
     (void)memset(z, 0, sizeof z);
     for (int b = 0; b < nb; ++b) {
-        const prv_blk_t *q = &blk[b];
+        const prv_fx_blk_t *q = &blk[b];
         for (int a = 0; a < m; ++a) {
             int64_t ds[3];  /* (D Sig)[a][.] */
             for (int j = 0; j < q->k; ++j) {
@@ -78,7 +78,7 @@ static LLOC_EKF_FX_NOINLINE void prv_blocks(const prv_blk_t *blk, int nb, int m,
 
 /* Step 1: U, Z and S = H P H^T + H Z + Z^T H^T + D Sig D^T + R (R's diagonal floored). */
 static LLOC_EKF_FX_NOINLINE void prv_innovation_cov(const lloc_ekf_fx_t *ekf, const int64_t *H, const lloc_fx_cov2_t *R,
-                               const prv_blk_t *blk, int nb, prv_terms_t *t, lloc_fx_stats_t *st)
+                               const prv_fx_blk_t *blk, int nb, prv_fx_terms_t *t, lloc_fx_stats_t *st)
 {
     const int m = t->m;
     lloc_fx_i128_t s[2][2];
@@ -116,7 +116,7 @@ static LLOC_EKF_FX_NOINLINE void prv_innovation_cov(const lloc_ekf_fx_t *ekf, co
 
 /* Step 2: S positive definite (else NOT_PD) and S^-1 = A inv with A = adj(S) (integers) and
  * inv = 2^24 / det S, the one division of the update, in the mantissa form. */
-static LLOC_EKF_FX_NOINLINE lloc_status_t prv_invert(prv_terms_t *t, lloc_fx_stats_t *st)
+static LLOC_EKF_FX_NOINLINE lloc_status_t prv_invert(prv_fx_terms_t *t, lloc_fx_stats_t *st)
 {
     lloc_fx_xf_t num;
     lloc_fx_xf_t den;
@@ -146,34 +146,34 @@ static LLOC_EKF_FX_NOINLINE lloc_status_t prv_invert(prv_terms_t *t, lloc_fx_sta
 }
 
 /* w = sum_a x_a A[a][.] exact, brought to 62 bits: w_b 2^sh (the products and the gain below) */
-static void prv_times_adj(const prv_terms_t *t, const int64_t x[2], int64_t w[2], unsigned *sh, lloc_fx_stats_t *st)
+static void prv_times_adj(const prv_fx_terms_t *t, const int64_t x[2], int64_t w[2], unsigned *sh, lloc_fx_stats_t *st)
 {
-    lloc_fx_i128_t acc[2];
+    const int m = t->m == 2 ? 2 : 1;  /* (the dimension, as the analyzer can see it) */
+    lloc_fx_i128_t acc[2] = {{0u, 0u}, {0u, 0u}};
     unsigned bits = 0u;
-    for (int b = 0; b < t->m; ++b) {
-        acc[b] = lloc_fx_i128_make(0u, 0u);
-        for (int a = 0; a < t->m; ++a) {
+    for (int b = 0; b < m; ++b) {
+        for (int a = 0; a < m; ++a) {
             lloc_ekf_fx_priv_mac(&acc[b], x[a], t->A[a][b], st);
         }
         const unsigned n = lloc_fx_u128_bitlen(lloc_fx_i128_abs(acc[b]));
         bits = n > bits ? n : bits;
     }
     *sh = bits > 62u ? bits - 62u : 0u;
-    for (int b = 0; b < t->m; ++b) {
+    for (int b = 0; b < m; ++b) {
         w[b] = lloc_ekf_fx_priv_rshr_i64(acc[b].hi, acc[b].lo, *sh, st);
     }
 }
 
 /* Step 3: NIS = nu^T S^-1 nu = (nu^T A nu) inv 2^-24 against the gate; the decision on the Q40.24
  * integers. */
-static LLOC_EKF_FX_NOINLINE lloc_status_t prv_gate(const prv_terms_t *t, const int64_t nu[2], int64_t gate,
+static LLOC_EKF_FX_NOINLINE lloc_status_t prv_gate(const prv_fx_terms_t *t, const int64_t nu[2], int64_t gate,
                                                   lloc_ekf_fx_rec_t *rec, lloc_fx_stats_t *st)
 {
-    int64_t w[2];
-    unsigned sh;
+    int64_t w[2] = {0, 0};
+    unsigned sh = 0u;
     prv_times_adj(t, nu, w, &sh, st);
     lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
-    for (int b = 0; b < t->m; ++b) {
+    for (int b = 0; b < (t->m == 2 ? 2 : 1); ++b) {
         lloc_ekf_fx_priv_mac(&acc, w[b], nu[b], st);  /* >= 0: A is PD */
     }
     lloc_fx_xf_t nis;
@@ -185,7 +185,7 @@ static LLOC_EKF_FX_NOINLINE lloc_status_t prv_gate(const prv_terms_t *t, const i
     rec->nis = lloc_fx_xf_to_q(&nis, -(int32_t)LLOC_EKF_FX_CF, &local);
     /* for telemetry: nis / gate in Q40.24 by one 64-bit division (gate >= 1 LSB, validated);
      * an NIS of 2^15 and more saturates the ratio at 2^39 */
-    const int64_t top = (int64_t)1 << 39;
+    const int64_t top = (int64_t)549755813888;  /* 2^39 */
     rec->test_ratio = rec->nis < top ? (rec->nis * LLOC_Q24_ONE + gate / 2) / gate : LLOC_FX_I64_MAX;
     return rec->nis > gate ? LLOC_ERR_GATE : LLOC_OK;
 }
@@ -194,7 +194,7 @@ static LLOC_EKF_FX_NOINLINE lloc_status_t prv_gate(const prv_terms_t *t, const i
  * (lloc_ekf_fx_gain_t): N = U A exact in 128 bits on a 62-bit scale, times inv's 62-bit mantissa;
  * then P' = P - K U^T (= the Joseph form for this gain), upper triangle, mirrored: the subtraction
  * exact, each product exact and rounded once. */
-static LLOC_EKF_FX_NOINLINE void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_terms_t *t, int64_t Pn[LLOC_NX][LLOC_NX],
+static LLOC_EKF_FX_NOINLINE void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_fx_terms_t *t, int64_t Pn[LLOC_NX][LLOC_NX],
                                                lloc_fx_stats_t *st)
 {
     const int m = t->m;
@@ -233,7 +233,7 @@ static LLOC_EKF_FX_NOINLINE void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_te
 }
 
 /* Step 5: x' = x + K nu (x, y in Q18.14 mm from the Q24 correction; theta by its BAM32 units). */
-static LLOC_EKF_FX_NOINLINE void prv_state_update(const lloc_ekf_fx_t *ekf, const prv_terms_t *t, const int64_t nu[2],
+static LLOC_EKF_FX_NOINLINE void prv_state_update(const lloc_ekf_fx_t *ekf, const prv_fx_terms_t *t, const int64_t nu[2],
                                                  lloc_fx_pose_t *xn, lloc_fx_stats_t *st)
 {
     const int64_t dx = lloc_ekf_fx_priv_gain_apply(&t->G, LLOC_IX, nu, st);
@@ -246,8 +246,8 @@ static LLOC_EKF_FX_NOINLINE void prv_state_update(const lloc_ekf_fx_t *ekf, cons
 
 /* C <- C - K V for one 3 x k block, V = H C (+ D Sig for the measurement's own blocks): the float
  * build's M C - K D Sig. By Cauchy-Schwarz |C'_ij| <= sqrt(P'_ii Sig_jj): it cannot saturate. */
-static LLOC_EKF_FX_NOINLINE void prv_xcov_apply(int64_t *C, int ldc, int k, const int64_t *H, const prv_blk_t *own,
-                                               const prv_terms_t *t, lloc_fx_stats_t *st)
+static LLOC_EKF_FX_NOINLINE void prv_xcov_apply(int64_t *C, int ldc, int k, const int64_t *H, const prv_fx_blk_t *own,
+                                               const prv_fx_terms_t *t, lloc_fx_stats_t *st)
 {
     const lloc_ekf_fx_gain_t *g = &t->G;
     const bool common = g->common != 0u && g->ec <= 0;
@@ -280,12 +280,12 @@ static LLOC_EKF_FX_NOINLINE void prv_xcov_apply(int64_t *C, int ldc, int k, cons
 }
 
 /* Step 6, after the update is accepted: every cross-covariance moves (ekf.c's prv_consider_update). */
-static LLOC_EKF_FX_NOINLINE void prv_consider_update(lloc_ekf_fx_t *ekf, const int64_t *H, const prv_terms_t *t, const prv_blk_t *blk,
+static LLOC_EKF_FX_NOINLINE void prv_consider_update(lloc_ekf_fx_t *ekf, const int64_t *H, const prv_fx_terms_t *t, prv_fx_blk_t *blk,
                                 int nb, lloc_fx_stats_t *st)
 {
     lloc_ekf_fx_consider_t *cs = &ekf->cs;
-    const prv_blk_t *own_anchor = NULL;
-    const prv_blk_t *own_line = NULL;
+    const prv_fx_blk_t *own_anchor = NULL;
+    prv_fx_blk_t *own_line = NULL;
     for (int b = 0; b < nb; ++b) {
         if (blk[b].C == &cs->anchor_C[0][0]) {
             own_anchor = &blk[b];
@@ -314,10 +314,11 @@ static LLOC_EKF_FX_NOINLINE void prv_consider_update(lloc_ekf_fx_t *ekf, const i
  * passed; an overflow anywhere before that is LLOC_ERR_OVERFLOW with the state unchanged.
  */
 static lloc_status_t prv_fuse(lloc_ekf_fx_t *ekf, int m, const int64_t *H, const int64_t nu[2], const lloc_fx_cov2_t *R,
-                              int64_t gate, const prv_blk_t *blk, int nb, lloc_ekf_fx_rec_t *rec)
+                              int64_t gate, prv_fx_blk_t *blk, int nb, lloc_ekf_fx_rec_t *rec)
 {
     lloc_fx_stats_t st = {0u, 0u};
-    prv_terms_t t;
+    prv_fx_terms_t t;
+    (void)memset(&t, 0, sizeof t);
     t.m = m;
     prv_innovation_cov(ekf, H, R, blk, nb, &t, &st);
     rec->S.aa = t.S[0][0];
@@ -437,8 +438,8 @@ lloc_status_t lloc_ekf_fx_update_line(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line
     int64_t H[2][LLOC_NX];
     lloc_status_t st = prv_line_prepare(ekf, meas, ml, &e, H);
     if (st == LLOC_OK) {
-        int64_t nu[2];
-        int64_t zab;
+        int64_t nu[2] = {0, 0};
+        int64_t zab = 0;
         prv_line_innovation(meas, &e, nu, &zab);
         /* the map line's covariance as fresh noise: R = R_z + J Sigma_map J^T (saturating: an
          * overflow here is one of the update) */
@@ -509,7 +510,7 @@ static int prv_slot_take(lloc_ekf_fx_t *ekf, uint16_t idx)
 /* The consider block of map line ml: its slot's cross-covariance (or the zero one `fresh` of a line
  * never fused), Sig = the line's covariance + the LRF's bias on r, D = J (Q40). */
 static void prv_line_block(lloc_ekf_fx_t *ekf, const lloc_fx_mapline_t *ml, const lloc_fx_expected_t *e, int slot,
-                           int64_t fresh[LLOC_NX][2], int64_t Sig[4], prv_blk_t *blk, lloc_fx_stats_t *st)
+                           int64_t fresh[LLOC_NX][2], int64_t Sig[4], prv_fx_blk_t *blk, lloc_fx_stats_t *st)
 {
     Sig[0] = ml->cov.aa;
     Sig[1] = ml->cov.ab;
@@ -551,15 +552,15 @@ static LLOC_EKF_FX_NOINLINE lloc_status_t prv_map_line_consider(lloc_ekf_fx_t *e
     int64_t H[2][LLOC_NX];
     lloc_status_t st = prv_line_prepare(ekf, meas, ml, &e, H);
     if (st == LLOC_OK) {
-        int64_t nu[2];
-        int64_t zab;
+        int64_t nu[2] = {0, 0};
+        int64_t zab = 0;
         prv_line_innovation(meas, &e, nu, &zab);
         const lloc_fx_cov2_t R = {meas->cov.aa, zab, meas->cov.bb};
         const int slot = prv_slot_find(&ekf->cs, map_idx);
         int64_t fresh[LLOC_NX][2];
         (void)memset(fresh, 0, sizeof fresh);
         int64_t Sig[4];
-        prv_blk_t blk;
+        prv_fx_blk_t blk;
         lloc_fx_stats_t fx = {0u, 0u};
         prv_line_block(ekf, ml, &e, slot, fresh, Sig, &blk, &fx);
         if (fx.n_overflow != 0u) {
@@ -623,7 +624,7 @@ lloc_status_t lloc_ekf_fx_update_heading(lloc_ekf_fx_t *ekf, lloc_bam32_t headin
         const lloc_fx_cov2_t R = {var_mrad2, 0, 0};
         /* the camera sees the world's heading: in an anchored map's frame that is theta plus the
          * anchor's heading error, D = [0 0 1] on the anchor (docs/ekf.md §3.1) */
-        prv_blk_t blk;
+        prv_fx_blk_t blk;
         (void)memset(&blk, 0, sizeof blk);
         blk.C = &ekf->cs.anchor_C[0][0];
         blk.ldc = 3;
