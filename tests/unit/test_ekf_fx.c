@@ -25,16 +25,23 @@
 #define Q40 1099511627776.0
 #define TRACK_M 0.6
 
-/* Tolerances against the reference (the float build's own error is ~1e-7 relative, the fixed
- * build's 61 nm / 1.5e-9 rad per rounding: these bound the float build's, far inside issue 16's) */
-#define TOL_RUN_RMS_MM 0.02        /* issue 16: 2 mm RMS over a run */
-#define TOL_RUN_RMS_DEG 2.0e-4     /* issue 16: 0.05 deg RMS */
-#define TOL_STEP_MM 0.1            /* any single step's pose difference */
-#define TOL_STEP_DEG 1.0e-3
+/* Tolerances against the reference. Against double they bound the fixed build's own rounding (61 nm,
+ * 1.5e-9 rad per operation; measured: docs/fixed-point-ekf.md), against float the float build's
+ * (~1e-7 relative). Both far inside issue 16's 2 mm / 0.05 deg RMS over a run. */
 #if defined(LLOC_CFG_REAL_DOUBLE)
-#define TOL_P_REL 1.0e-5           /* |dP_ij| / sqrt(P_ii P_jj) against double (measured 7e-7) */
+#define TOL_RUN_RMS_MM 1.0e-3      /* measured <= 3.0e-4 */
+#define TOL_RUN_RMS_DEG 1.0e-5     /* measured <= 1.4e-6 */
+#define TOL_STEP_MM 5.0e-3         /* any single step's pose difference; measured <= 1.7e-3 */
+#define TOL_STEP_DEG 5.0e-5        /* measured <= 5.3e-6 */
+#define TOL_P_REL 1.0e-5           /* |dP_ij| / sqrt(P_ii P_jj); measured <= 6.8e-7 */
+#define TOL_NIS_REL 5.0e-4         /* |dNIS| / max(NIS, 1); measured <= 6.7e-5 */
 #else
-#define TOL_P_REL 1.0e-3           /* against float: its own rounding (measured 5e-4) */
+#define TOL_RUN_RMS_MM 0.02        /* measured <= 3e-3 */
+#define TOL_RUN_RMS_DEG 2.0e-4     /* measured <= 2.5e-5 */
+#define TOL_STEP_MM 0.1
+#define TOL_STEP_DEG 1.0e-3
+#define TOL_P_REL 1.0e-3           /* measured <= 6.7e-5 */
+#define TOL_NIS_REL 1.0e-2         /* measured <= 7.6e-4 */
 #endif
 /* The random states' largest position sigma: float's guard (R floored at 64 eps of H P H^T,
  * docs/ekf.md §5) acts when a 2 m prior meets a 1 mm line (3 % on P: the float build's choice, not
@@ -44,7 +51,6 @@
 #else
 #define RAND_SIGMA_XY_MAX_M 0.2
 #endif
-#define TOL_NIS_REL 1.0e-3         /* |dNIS| / max(NIS, 1) */
 #define TOL_JAC_ABS 1.0e-6         /* motion Jacobians (milli-units), absolute */
 #define SAME_DECISIONS_MIN 0.999   /* issue 16: the same decisions in >= 99.9 % */
 
@@ -404,7 +410,7 @@ static void test_motion_matches_real(void **state)
         max_x = fmax(max_x, fabs(prv_m(fo.x_mm_q14) - (double)xo[0]) * 1e3);
         max_x = fmax(max_x, fabs(prv_m(fo.y_mm_q14) - (double)xo[1]) * 1e3);
         assert_true(fabs(prv_wrap(prv_rad(fo.theta_bam32) - (double)xo[2])) < 1e-5);
-        /* Jacobians in milli-units: A02 mm/mrad = m/rad / 1000... the same numbers as m/rad x 1e-3 x 1e3 */
+        /* Jacobians in milli-units have the float build's numbers: mm/mrad = 1e-3 m / 1e-3 rad = m/rad */
         const double jA[2] = {(double)A[0][2], (double)A[1][2]};
         for (int i = 0; i < 2; ++i) {
             max_j = fmax(max_j, fabs((double)fA[i][2] / Q40 - jA[i]));
