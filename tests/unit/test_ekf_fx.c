@@ -722,6 +722,36 @@ static void test_consider_reset(void **state)
     prv_cmp_report("consider reset", &c);
 }
 
+/* A gain whose two columns are 2^33 apart (a heading known to 0.1 mrad, a line whose angle is
+ * good to 10 rad: a 1 mm wall, and a position known to 0.1 m): the consider update's two-exponent
+ * path (LLOC_EKF_FX_GAIN_SPREAD), against the reference */
+static void test_gain_columns_far_apart(void **state)
+{
+    (void)state;
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 71u);
+    prv_cmp_t c;
+    memset(&c, 0, sizeof c);
+    prv_setup(LLOC_ODO_DISTANCE, LLOC_MAP_ERR_CONSIDER, LLOC_PREDICT_MIDPOINT);
+    wline_t w[ROOM_N];
+    prv_room(w);
+    for (int i = 0; i < ROOM_N; ++i) {  /* an exact map: no cross term couples the columns */
+        w[i].caa = 0.0;
+        w[i].cbb = 0.0;
+    }
+    prv_map_set(w, ROOM_N);
+    const double P[9] = {1e-2, 0, 0, 0, 1e-2, 0, 0, 0, 1e-8};
+    prv_start(2.0, 1.5, 0.1, P);
+    for (int k = 0; k < 40; ++k) {
+        const uint16_t idx = (uint16_t)(k % 4);
+        const lloc_nline_t z = prv_observe(&rng, &w[idx], (double)g_r.x[0], (double)g_r.x[1], (double)g_r.x[2],
+                                           0.1 * DEG, 0.001, 1.0);
+        const lloc_nline_t wide = prv_nline((double)z.angle_rad, (double)z.dist_m, 100.0, 0.0, 1e-6);
+        prv_line(&c, &wide, idx, false);
+    }
+    prv_cmp_report("gain columns 2^33 apart", &c);
+}
+
 /* P near its limits: a 100 m initial sigma meeting sub-millimetre lines; variances far below one
  * LSB (measurement variance 0: floored); thousands of updates with tiny variances */
 static void test_p_near_limits(void **state)
@@ -945,6 +975,7 @@ int main(void)
         cmocka_unit_test(test_room_drive),
         cmocka_unit_test(test_slots_evicted_alike),
         cmocka_unit_test(test_consider_reset),
+        cmocka_unit_test(test_gain_columns_far_apart),
         cmocka_unit_test(test_p_near_limits),
         cmocka_unit_test(test_overflow_on_purpose),
         cmocka_unit_test(test_bad_inputs),

@@ -212,12 +212,15 @@ static LLOC_EKF_FX_NOINLINE void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_fx
     }
     t->G.m = m;
     for (int b = 0; b < m; ++b) {
-        const unsigned sh = bits[b] > 62u ? bits[b] - 62u : 0u;
-        for (int i = 0; i < LLOC_NX; ++i) {  /* k = round(N 2^-sh inv.m 2^-62), |k| < 2^62 */
-            const int64_t n = lloc_ekf_fx_priv_rshr_i64(acc[i][b].hi, acc[i][b].lo, sh, st);
+        /* N on a 62-bit scale, down or up: the column's largest k then has 61 bits of its own */
+        const unsigned down = bits[b] > 62u ? bits[b] - 62u : 0u;
+        const unsigned up = (bits[b] < 62u && bits[b] > 0u) ? 62u - bits[b] : 0u;
+        for (int i = 0; i < LLOC_NX; ++i) {  /* k = round(N 2^(up - down) inv.m 2^-62), |k| < 2^62 */
+            const int64_t n = lloc_fx_shl64(lloc_ekf_fx_priv_rshr_i64(acc[i][b].hi, acc[i][b].lo, down, st), up, st);
             t->G.k[i][b] = lloc_ekf_fx_priv_mulq(n, t->inv.m, 62u, st);
         }
-        t->G.e[b] = (int32_t)sh + t->inv.e + 62 - (int32_t)LLOC_EKF_FX_CF;  /* K = U A inv 2^-24 */
+        /* K = U A inv 2^-24 */
+        t->G.e[b] = (int32_t)down - (int32_t)up + t->inv.e + 62 - (int32_t)LLOC_EKF_FX_CF;
     }
     for (int i = 0; m == 1 && i < LLOC_NX; ++i) {  /* a 1-d measurement: no second column */
         t->G.k[i][1] = 0;
