@@ -202,7 +202,7 @@ bench-reloc: apt
 FIXED_DIR := $(BUILD)/fixed
 FX_M3_SRC := firmware/core/src/fixed.c firmware/core/src/lines_fx.c
 # the fixed map and matcher (fxmatch; docs/fixed-point-match.md)
-FX_M3_SRC += firmware/core/src/map_fx.c
+FX_M3_SRC += firmware/core/src/map_fx.c firmware/core/src/match_fx.c
 # the fixed-point EKF (docs/fixed-point-ekf.md): no float symbol either
 FX_M3_SRC += firmware/core/src/ekf_fx.c firmware/core/src/ekf_fx_mat.c firmware/core/src/ekf_fx_update.c
 CORE_H := $(wildcard firmware/core/include/lineloc/*.h) tools/common/clf.h
@@ -214,6 +214,15 @@ $(FIXED_DIR)/compare_lines_f32: tools/fixed/compare_lines.c tools/common/clf.c $
 	@mkdir -p $(dir $@)
 	$(SAY) "  CC  $@"
 	$(Q)$(CC) $(TWARN) $(INC) -O2 $(filter %.c,$^) -lm -o $@
+# the fixed map and matcher against the double build (fxmatch; docs/results/fixed-match.md)
+$(FIXED_DIR)/compare_match_f64: tools/fixed/compare_match.c tools/common/clf.c $(CORE_SRC) $(CORE_H)
+	@mkdir -p $(dir $@)
+	$(SAY) "  CC  $@"
+	$(Q)$(CC) $(TWARN) $(INC) -O2 -DLLOC_CFG_REAL_DOUBLE $(filter %.c,$^) -lm -o $@
+.PHONY: fixed-compare-match
+fixed-compare-match: $(FIXED_DIR)/compare_match_f64
+	@mkdir -p docs/results
+	@$(FIXED_DIR)/compare_match_f64 $(CSAIL_CLF) docs/results/fixed-match.md
 .PHONY: fixed-compare fixed-m3
 fixed-compare: $(FIXED_DIR)/compare_lines_f64 $(FIXED_DIR)/compare_lines_f32
 	@mkdir -p docs/results
@@ -261,6 +270,17 @@ $(FX_BENCH_DIR)/bench_m3.elf: $(FX_BENCH_OBJ) tests/target/qemu_lm3s6965.ld
 	$(SAY) "  LD  $@"
 	$(Q)$(ARM_PREFIX)gcc -mcpu=cortex-m3 -mthumb -mfloat-abi=soft -nostartfiles --specs=nano.specs -Wl,--gc-sections \
 	    -Ltests/target -Tqemu_lm3s6965.ld -o $@ $(FX_BENCH_OBJ) -lm
+# the matchers on the M3 (fxmatch; docs/fixed-point-match.md): the bench image's objects as above
+FX_MBENCH_OBJ := $(patsubst %.c,$(FX_BENCH_DIR)/obj/%.o,$(CORE_SRC) tools/fixed/bench_match_m3.c) $(FX_BENCH_DIR)/obj/qemu_startup.o
+$(FX_BENCH_DIR)/bench_match_m3.elf: $(FX_MBENCH_OBJ) tests/target/qemu_lm3s6965.ld
+	$(SAY) "  LD  $@"
+	$(Q)$(ARM_PREFIX)gcc -mcpu=cortex-m3 -mthumb -mfloat-abi=soft -nostartfiles --specs=nano.specs -Wl,--gc-sections \
+	    -Ltests/target -Tqemu_lm3s6965.ld -o $@ $(FX_MBENCH_OBJ) -lm
+.PHONY: fixed-m3-bench-match
+fixed-m3-bench-match: $(FX_BENCH_DIR)/bench_match_m3.elf
+	@$(MAKE) --no-print-directory $(TGT_PLUGIN) BUILD=$(BUILD)
+	@python3 tools/fixed/m3_match_insns.py --elf $(FX_BENCH_DIR)/bench_match_m3.elf --plugin $(TGT_PLUGIN) \
+	    --nm $(ARM_PREFIX)nm --out docs/results/fixed-m3-match-insns.md
 .PHONY: fixed-m3-bench
 fixed-m3-bench: $(FX_BENCH_DIR)/bench_m3.elf
 	@$(MAKE) --no-print-directory $(TGT_PLUGIN) BUILD=$(BUILD)

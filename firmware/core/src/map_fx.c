@@ -7,8 +7,9 @@
 
 /* LLOC_MAP_MIN_LENGTH_M (10 mm) in Q18.14 */
 #define PRV_MIN_LEN_Q14 ((int64_t)10 * LLOC_Q14_ONE)
-/* Q20.44 mm / 16000 = Q24.40 mm per mrad (2^4 for the format, 1000 for rad -> mrad) */
-#define PRV_Q44_TO_Q40_MM_PER_MRAD 16000
+/* Q20.44 mm / 16000 = Q24.40 mm per mrad (2^4 for the format, 1000 for rad -> mrad), as a
+ * product with round(2^64 / 16000) and a shift: within one unit of Q24.40 of the exact quotient */
+#define PRV_INV_16000_Q64 ((int64_t)1152921504606847)
 
 void lloc_map_fx_init(lloc_fx_map_t *map)
 {
@@ -21,13 +22,6 @@ void lloc_map_fx_init(lloc_fx_map_t *map)
 static uint64_t prv_abs64(int64_t v)
 {
     return v < 0 ? (uint64_t)0u - (uint64_t)v : (uint64_t)v;
-}
-
-/* round(v / d) for d > 0, halves away from zero; |v| < 2^63 - d. */
-static int64_t prv_div_round(int64_t v, int64_t d)
-{
-    const int64_t half = d / 2;
-    return v < 0 ? -((-v + half) / d) : (v + half) / d;
 }
 
 /* The map's PSD test (types.h lloc_cov2_is_psd) exactly in 128 bits: aa, bb >= 0 and
@@ -97,6 +91,95 @@ lloc_status_t lloc_map_fx_attach(lloc_fx_map_t *map, const lloc_fx_mapline_t *li
     return LLOC_OK;
 }
 
+/* ---- a map row as float32 bit patterns, decoded with integers ------------------------------ */
+
+#define PRV_F32_INF_EXP 255u
+/* 2^42 / (2 pi): radians -> BAM32 with 10 more bits (times 2^-10) */
+#define PRV_BAM_PER_RAD_Q10 ((uint64_t)699970842190u)
+
+/* round(f k 2^ke) of the binary32 f (bits), k < 2^40, saturated to int64 and counted;
+ * false for NaN and Inf */
+static bool prv_f32_scale(uint32_t bits, uint64_t k, int32_t ke, int64_t *out, lloc_fx_stats_t *fx)
+{
+    const uint32_t ex = (bits >> 23) & 0xFFu;
+    if (ex == PRV_F32_INF_EXP) {
+        return false;
+    }
+    const uint64_t m = ex == 0u ? (uint64_t)(bits & 0x7FFFFFu) : (uint64_t)((bits & 0x7FFFFFu) | 0x800000u);
+    const int32_t e = (ex == 0u ? -149 : (int32_t)ex - 150) + ke;  /* value = m k 2^e */
+    const uint64_t p = m * k;                                      /* < 2^64 */
+    uint64_t v;
+    if (e >= 0) {
+        if (p != 0u && lloc_fx_u64_bitlen(p) + (unsigned)e > 63u) {
+            fx->n_overflow++;
+            v = (uint64_t)LLOC_FX_I64_MAX;
+        } else {
+            v = p << (unsigned)e;
+        }
+    } else if (e <= -64) {
+        v = 0u;  /* below half a unit (p < 2^64) */
+    } else {
+        const unsigned s = (unsigned)-e;
+        const unsigned s_half = s - 1u;
+        const uint64_t half_bit = (p >> s_half) & (uint64_t)1u;
+        v = (p >> s) + half_bit;  /* halves away from zero */
+    }
+    if (v > (uint64_t)LLOC_FX_I64_MAX) {
+        fx->n_overflow++;
+        v = (uint64_t)LLOC_FX_I64_MAX;
+    }
+    *out = (bits >> 31) != 0u ? -(int64_t)v : (int64_t)v;
+    return true;
+}
+
+lloc_status_t lloc_map_fx_line_from_row_f32(const uint32_t row[LLOC_MAP_ROW_N], lloc_fx_mapline_t *out,
+                                            lloc_fx_stats_t *fx)
+{
+    if (row == NULL || out == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    lloc_fx_stats_t local;
+    lloc_fx_stats_reset(&local);
+    int64_t v[LLOC_MAP_ROW_N];
+    /* x1 y1 x2 y2 r: m -> mm Q14 = x 1000 2^14 = x 125 2^17; alpha rad -> BAM32; cov x 1e6 2^24 */
+    static const uint64_t k[LLOC_MAP_ROW_N] = {125u, 125u, 125u, 125u, PRV_BAM_PER_RAD_Q10, 125u, 15625u, 15625u, 15625u};
+    static const int8_t ke[LLOC_MAP_ROW_N] = {17, 17, 17, 17, -10, 17, 30, 30, 30};
+    for (unsigned i = 0; i < LLOC_MAP_ROW_N; ++i) {
+        if (!prv_f32_scale(row[i], k[i], ke[i], &v[i], &local)) {
+            return LLOC_ERR_NONFINITE;
+        }
+    }
+    if (((row[4] >> 23) & 0xFFu) >= 133u) {  /* |alpha| >= 64 rad */
+        local.n_overflow++;
+    }
+    lloc_fx_mapline_t ml;
+    ml.p1.x_mm_q14 = lloc_fx_sat32(v[0], &local);
+    ml.p1.y_mm_q14 = lloc_fx_sat32(v[1], &local);
+    ml.p2.x_mm_q14 = lloc_fx_sat32(v[2], &local);
+    ml.p2.y_mm_q14 = lloc_fx_sat32(v[3], &local);
+    ml.alpha_bam32 = lloc_fx_bam32_from_i64(v[4]);
+    ml.r_mm_q14 = lloc_fx_sat32(v[5], &local);
+    ml.cov.aa = v[6];
+    ml.cov.ab = v[7];
+    ml.cov.bb = v[8];
+    if (ml.r_mm_q14 < 0) {  /* map.c prv_canonical: the same line with the other normal */
+        ml.r_mm_q14 = ml.r_mm_q14 == INT32_MIN ? INT32_MAX : -ml.r_mm_q14;
+        ml.alpha_bam32 = lloc_fx_angle_add(ml.alpha_bam32, LLOC_BAM32_MIN);
+        ml.cov.ab = lloc_fx_sub64(0, ml.cov.ab, &local);
+    }
+    if (fx != NULL) {
+        fx->n_overflow += local.n_overflow;
+    }
+    if (lloc_fx_stats_status(&local) != LLOC_OK) {
+        return LLOC_ERR_OVERFLOW;
+    }
+    if (!lloc_map_fx_line_valid(&ml)) {
+        return LLOC_ERR_DEGENERATE;
+    }
+    *out = ml;
+    return LLOC_OK;
+}
+
 /* ---- expected observation (ekf.c prv_line_expected) --------------------------------------- */
 
 /* The map covariance carried through J = [[1, 0], [j10, j11]] (j11 = +-1, j10 in Q24.40 mm/mrad):
@@ -126,7 +209,7 @@ lloc_status_t lloc_map_fx_line_robot_st(const lloc_fx_pose_t *pose, const lloc_f
     const int64_t x = pose->x_mm_q14;
     const int64_t y = pose->y_mm_q14;
     /* Q14 x Q30 = Q44, every product < 2^61 and each sum < 2^63: exact */
-    int64_t rho_q44 = (int64_t)ml->r_mm_q14 * ((int64_t)1 << 30) - (x * ca + y * sa);
+    int64_t rho_q44 = (int64_t)ml->r_mm_q14 * (int64_t)LLOC_Q30_ONE - (x * ca + y * sa);
     /* d rho / d alpha = x sin(alpha) - y cos(alpha), mm per rad */
     int64_t jr_q44 = x * sa - y * ca;
     lloc_bam32_t psi = lloc_fx_angle_sub(ml->alpha_bam32, pose->theta_bam32);
@@ -139,7 +222,7 @@ lloc_status_t lloc_map_fx_line_robot_st(const lloc_fx_pose_t *pose, const lloc_f
     }
     out->psi_bam32 = psi;
     out->rho_mm_q14 = lloc_fx_sat32(lloc_fx_rshr64(rho_q44, 30u), &local);
-    out->flipped = sgn < 0 ? 1u : 0u;
+    out->flipped = (uint8_t)(sgn < 0 ? 1u : 0u);
     /* H: d psi / d theta = -1 (mrad/mrad), d rho / d(x, y) = -sgn (cos, sin) (mm/mm) */
     out->H_q30[0][0] = 0;
     out->H_q30[0][1] = 0;
@@ -147,10 +230,10 @@ lloc_status_t lloc_map_fx_line_robot_st(const lloc_fx_pose_t *pose, const lloc_f
     out->H_q30[1][0] = sgn < 0 ? ca : -ca;
     out->H_q30[1][1] = sgn < 0 ? sa : -sa;
     out->H_q30[1][2] = 0;
-    const lloc_q24_40_t one_q40 = (int64_t)1 << 40;
+    const lloc_q24_40_t one_q40 = (int64_t)1099511627776;  /* 1.0 in Q24.40 */
     out->J_q40[0][0] = one_q40;
     out->J_q40[0][1] = 0;
-    out->J_q40[1][0] = prv_div_round(jr_q44, PRV_Q44_TO_Q40_MM_PER_MRAD);  /* |.| < 2^48 */
+    out->J_q40[1][0] = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(jr_q44, PRV_INV_16000_Q64), 64u), &local);
     out->J_q40[1][1] = sgn < 0 ? -one_q40 : one_q40;
     prv_carry_cov(&ml->cov, out->J_q40[1][0], sgn, &out->cov, &local);
     if (fx != NULL) {
