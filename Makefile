@@ -87,7 +87,8 @@ $(ASAN_DIR)/tests/%: tests/unit/%.c $(ASAN_DIR)/libtest.a
 	$(Q)$(CC) $(TWARN) $(FW_INC) -Itests/unit -Itests/unit/support -Ifirmware/ports/posix $(SAN) -g -O1 -MMD -MP $< $(ASAN_DIR)/libtest.a -lcmocka -lm -o $@
 unit: $(UNIT_BIN)
 # the same source with lloc_real_t = double and the core compiled in double (as compare_lines_f64)
-$(ASAN_DIR)/tests/test_ekf_fx_f64: tests/unit/test_ekf_fx.c tests/unit/support/test_util.c $(CORE_SRC)
+$(ASAN_DIR)/tests/test_ekf_fx_f64: tests/unit/test_ekf_fx.c tests/unit/support/test_util.c $(CORE_SRC) \
+    $(wildcard firmware/core/include/lineloc/*.h firmware/core/src/*.h)
 	@mkdir -p $(dir $@)
 	$(SAY) "  CC  $@"
 	$(Q)$(CC) $(TWARN) $(INC) -Itests/unit -Itests/unit/support $(SAN) -g -O1 -DLLOC_CFG_REAL_DOUBLE $(filter %.c,$^) -lcmocka -lm -o $@
@@ -301,6 +302,20 @@ fixed-m3-profile: $(FX_BENCH_DIR)/bench_m3.elf tools/qemu/insn_prof.c
 	    -o $(FX_PROF_PLUGIN)
 	@python3 tools/fixed/m3_profile.py --elf $(FX_BENCH_DIR)/bench_m3.elf --plugin $(FX_PROF_PLUGIN) \
 	    --nm $(ARM_PREFIX)nm --out docs/results/fixed-m3-profile.md
+
+# instructions per call of both EKFs on a Cortex-M3 under QEMU (docs/fixed-point-ekf.md): a drive
+# around a room, each predict / line / heading call of the float (soft float) and the fixed EKF
+# between markers; the core objects are the extractor bench's (same flags)
+FX_EKF_BENCH_OBJ := $(patsubst %.c,$(FX_BENCH_DIR)/obj/%.o,$(CORE_SRC) tools/fixed/bench_ekf_m3.c) $(FX_BENCH_DIR)/obj/qemu_startup.o
+$(FX_BENCH_DIR)/bench_ekf_m3.elf: $(FX_EKF_BENCH_OBJ) tests/target/qemu_lm3s6965.ld
+	$(SAY) "  LD  $@"
+	$(Q)$(ARM_PREFIX)gcc -mcpu=cortex-m3 -mthumb -mfloat-abi=soft -nostartfiles --specs=nano.specs -Wl,--gc-sections \
+	    -Ltests/target -Tqemu_lm3s6965.ld -o $@ $(FX_EKF_BENCH_OBJ) -lm
+.PHONY: fixed-m3-ekf-bench
+fixed-m3-ekf-bench: $(FX_BENCH_DIR)/bench_ekf_m3.elf
+	@$(MAKE) --no-print-directory $(TGT_PLUGIN) BUILD=$(BUILD)
+	@python3 tools/fixed/m3_ekf_insns.py --elf $(FX_BENCH_DIR)/bench_ekf_m3.elf --plugin $(TGT_PLUGIN) \
+	    --nm $(ARM_PREFIX)nm --out docs/results/fixed-m3-ekf-insns.md
 
 # --- soak (issue 15 item 6, docs/reliability.md "Soak"): the core for SOAK_CYCLES cycles against
 # its own plant with faults mixed in (tools/soak/soak.c), then one SIL run under valgrind memcheck

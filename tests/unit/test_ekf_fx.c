@@ -25,16 +25,23 @@
 #define Q40 1099511627776.0
 #define TRACK_M 0.6
 
-/* Tolerances against the reference (the float build's own error is ~1e-7 relative, the fixed
- * build's 61 nm / 1.5e-9 rad per rounding: these bound the float build's, far inside issue 16's) */
-#define TOL_RUN_RMS_MM 0.02        /* issue 16: 2 mm RMS over a run */
-#define TOL_RUN_RMS_DEG 2.0e-4     /* issue 16: 0.05 deg RMS */
-#define TOL_STEP_MM 0.1            /* any single step's pose difference */
-#define TOL_STEP_DEG 1.0e-3
+/* Tolerances against the reference. Against double they bound the fixed build's own rounding (61 nm,
+ * 1.5e-9 rad per operation; measured: docs/fixed-point-ekf.md), against float the float build's
+ * (~1e-7 relative). Both far inside issue 16's 2 mm / 0.05 deg RMS over a run. */
 #if defined(LLOC_CFG_REAL_DOUBLE)
-#define TOL_P_REL 1.0e-5           /* |dP_ij| / sqrt(P_ii P_jj) against double (measured 7e-7) */
+#define TOL_RUN_RMS_MM 1.0e-3      /* measured <= 3.0e-4 */
+#define TOL_RUN_RMS_DEG 1.0e-5     /* measured <= 1.4e-6 */
+#define TOL_STEP_MM 5.0e-3         /* any single step's pose difference; measured <= 1.7e-3 */
+#define TOL_STEP_DEG 5.0e-5        /* measured <= 5.3e-6 */
+#define TOL_P_REL 1.0e-5           /* |dP_ij| / sqrt(P_ii P_jj); measured <= 6.8e-7 */
+#define TOL_NIS_REL 5.0e-4         /* |dNIS| / max(NIS, 1); measured <= 6.7e-5 */
 #else
-#define TOL_P_REL 1.0e-3           /* against float: its own rounding (measured 5e-4) */
+#define TOL_RUN_RMS_MM 0.02        /* measured <= 3e-3 */
+#define TOL_RUN_RMS_DEG 2.0e-4     /* measured <= 2.5e-5 */
+#define TOL_STEP_MM 0.1
+#define TOL_STEP_DEG 1.0e-3
+#define TOL_P_REL 1.0e-3           /* measured <= 6.7e-5 */
+#define TOL_NIS_REL 1.0e-2         /* measured <= 7.6e-4 */
 #endif
 /* The random states' largest position sigma: float's guard (R floored at 64 eps of H P H^T,
  * docs/ekf.md §5) acts when a 2 m prior meets a 1 mm line (3 % on P: the float build's choice, not
@@ -44,7 +51,6 @@
 #else
 #define RAND_SIGMA_XY_MAX_M 0.2
 #endif
-#define TOL_NIS_REL 1.0e-3         /* |dNIS| / max(NIS, 1) */
 #define TOL_JAC_ABS 1.0e-6         /* motion Jacobians (milli-units), absolute */
 #define SAME_DECISIONS_MIN 0.999   /* issue 16: the same decisions in >= 99.9 % */
 
@@ -404,7 +410,7 @@ static void test_motion_matches_real(void **state)
         max_x = fmax(max_x, fabs(prv_m(fo.x_mm_q14) - (double)xo[0]) * 1e3);
         max_x = fmax(max_x, fabs(prv_m(fo.y_mm_q14) - (double)xo[1]) * 1e3);
         assert_true(fabs(prv_wrap(prv_rad(fo.theta_bam32) - (double)xo[2])) < 1e-5);
-        /* Jacobians in milli-units: A02 mm/mrad = m/rad / 1000... the same numbers as m/rad x 1e-3 x 1e3 */
+        /* Jacobians in milli-units have the float build's numbers: mm/mrad = 1e-3 m / 1e-3 rad = m/rad */
         const double jA[2] = {(double)A[0][2], (double)A[1][2]};
         for (int i = 0; i < 2; ++i) {
             max_j = fmax(max_j, fabs((double)fA[i][2] / Q40 - jA[i]));
@@ -716,6 +722,36 @@ static void test_consider_reset(void **state)
     prv_cmp_report("consider reset", &c);
 }
 
+/* A gain whose two columns are 2^33 apart (a heading known to 0.1 mrad, a line whose angle is
+ * good to 10 rad: a 1 mm wall, and a position known to 0.1 m): the consider update's two-exponent
+ * path (LLOC_EKF_FX_GAIN_SPREAD), against the reference */
+static void test_gain_columns_far_apart(void **state)
+{
+    (void)state;
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 71u);
+    prv_cmp_t c;
+    memset(&c, 0, sizeof c);
+    prv_setup(LLOC_ODO_DISTANCE, LLOC_MAP_ERR_CONSIDER, LLOC_PREDICT_MIDPOINT);
+    wline_t w[ROOM_N];
+    prv_room(w);
+    for (int i = 0; i < ROOM_N; ++i) {  /* an exact map: no cross term couples the columns */
+        w[i].caa = 0.0;
+        w[i].cbb = 0.0;
+    }
+    prv_map_set(w, ROOM_N);
+    const double P[9] = {1e-2, 0, 0, 0, 1e-2, 0, 0, 0, 1e-8};
+    prv_start(2.0, 1.5, 0.1, P);
+    for (int k = 0; k < 40; ++k) {
+        const uint16_t idx = (uint16_t)(k % 4);
+        const lloc_nline_t z = prv_observe(&rng, &w[idx], (double)g_r.x[0], (double)g_r.x[1], (double)g_r.x[2],
+                                           0.1 * DEG, 0.001, 1.0);
+        const lloc_nline_t wide = prv_nline((double)z.angle_rad, (double)z.dist_m, 100.0, 0.0, 1e-6);
+        prv_line(&c, &wide, idx, false);
+    }
+    prv_cmp_report("gain columns 2^33 apart", &c);
+}
+
 /* P near its limits: a 100 m initial sigma meeting sub-millimetre lines; variances far below one
  * LSB (measurement variance 0: floored); thousands of updates with tiny variances */
 static void test_p_near_limits(void **state)
@@ -735,17 +771,16 @@ static void test_p_near_limits(void **state)
     for (int k = 0; k < 2000; ++k) {
         const uint16_t idx = (uint16_t)(k % 4);
         const double s = k < 1000 ? 1e-4 : 0.0;
-        lloc_nline_t z = prv_nline(0, 0, 0, 0, 0);
         double psi = w[idx].a - 0.1, rho = w[idx].r - 2.0 * cos(w[idx].a) - 1.0 * sin(w[idx].a);
         if (rho < 0) {
             rho = -rho;
             psi += PI;
         }
-        z = prv_nline(prv_wrap(psi), rho, (s * 1e-2) * (s * 1e-2), 0.0, s * s);
+        const lloc_nline_t z = prv_nline(prv_wrap(psi), rho, (s * 1e-2) * (s * 1e-2), 0.0, s * s);
         const lloc_ekf_fx_line_t fz = prv_fline(&z);
         lloc_ekf_fx_rec_t rf;
         const lloc_status_t sf = lloc_ekf_fx_update_line(&g_f, &fz, &g_flines[idx], &rf);
-        assert_true(sf == LLOC_OK || sf == LLOC_ERR_NOT_PD);
+        assert_int_equal(sf, LLOC_OK);  /* a zero variance is floored (256 LSB), never refused */
         assert_true(lloc_ekf_fx_set_state(&g_f, &g_f.x, &g_f.P[0][0]) == LLOC_OK);  /* still PD */
         if (k == 0) {  /* the first update: 100 m to 0.1 mm in one step, exact in fixed point */
             lloc_ekf_rec_t rr;
@@ -760,6 +795,7 @@ static void test_p_near_limits(void **state)
            (double)g_f.P[0][0] / Q24, (double)g_f.P[1][1] / Q24, (double)g_f.P[2][2] / Q24,
            (unsigned)g_f.stats.rejected_not_pd);
     assert_true(g_f.P[0][0] > 4 && g_f.P[1][1] > 4 && g_f.P[2][2] > 4);
+    assert_int_equal(g_f.stats.rejected_not_pd, 0u);
     assert_int_equal(g_f.stats.rejected_overflow, 0u);
     assert_true(fabs(prv_m(g_f.x.x_mm_q14) - 2.0) < 1e-6);  /* the exact pose, to the micrometre */
     assert_true(fabs(prv_m(g_f.x.y_mm_q14) - 1.0) < 1e-6);
@@ -939,6 +975,7 @@ int main(void)
         cmocka_unit_test(test_room_drive),
         cmocka_unit_test(test_slots_evicted_alike),
         cmocka_unit_test(test_consider_reset),
+        cmocka_unit_test(test_gain_columns_far_apart),
         cmocka_unit_test(test_p_near_limits),
         cmocka_unit_test(test_overflow_on_purpose),
         cmocka_unit_test(test_bad_inputs),

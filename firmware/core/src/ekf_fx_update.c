@@ -19,7 +19,7 @@ static void prv_rec_init(lloc_ekf_fx_rec_t *rec, uint8_t kind, uint8_t dim)
     rec->dim = dim;
 }
 
-/* One consider block (ekf.c's prv_blk_t): C = cov(pose error, c) (3 x k, stride ldc, Q24), Sig its
+/* One consider block (ekf.c's prv_fx_blk_t): C = cov(pose error, c) (3 x k, stride ldc, Q24), Sig its
  * parameters' covariance (k x k, Q24), D = d(measurement)/d(c) (m x k, Q40). */
 typedef struct {
     int64_t *C;
@@ -27,7 +27,7 @@ typedef struct {
     const int64_t *Sig;
     int64_t D[2][3];
     int k;
-} prv_blk_t;
+} prv_fx_blk_t;
 
 /* What one update computes before the gate. */
 typedef struct {
@@ -35,18 +35,19 @@ typedef struct {
     int64_t U[LLOC_NX][2];   /* cov(pose error, innovation) = P H^T + Z, Q24 */
     int64_t Z[LLOC_NX][2];   /* sum of C D^T over the blocks */
     int64_t S[2][2];
-    lloc_fx_xf_t Si[2][2];   /* S^-1 (1 / milli-unit^2) */
-    lloc_fx_xf_t K[LLOC_NX][2];  /* U S^-1 */
-} prv_terms_t;
+    int64_t A[2][2];         /* S^-1 = A inv: A = adj(S) (Q24) and inv = 2^24 / det (Q48); m = 1: A = 1, inv = 2^24 / S */
+    lloc_fx_xf_t inv;
+    lloc_ekf_fx_gain_t G;    /* K = U S^-1 as integers (lloc_ekf_fx_gain_t) */
+} prv_fx_terms_t;
 
 /* Z = sum C D^T and the blocks' D Sig D^T into acc (Q64) */
-static LLOC_EKF_FX_NOINLINE void prv_blocks(const prv_blk_t *blk, int nb, int m, prv_terms_t *t, lloc_fx_i128_t rt[2][2],
+static LLOC_EKF_FX_NOINLINE void prv_blocks(const prv_fx_blk_t *blk, int nb, int m, prv_fx_terms_t *t, lloc_fx_i128_t rt[2][2],
                        lloc_fx_stats_t *st)
 {
     lloc_fx_i128_t z[LLOC_NX][2];
     (void)memset(z, 0, sizeof z);
     for (int b = 0; b < nb; ++b) {
-        const prv_blk_t *q = &blk[b];
+        const prv_fx_blk_t *q = &blk[b];
         for (int a = 0; a < m; ++a) {
             int64_t ds[3];  /* (D Sig)[a][.] */
             for (int j = 0; j < q->k; ++j) {
@@ -77,7 +78,7 @@ static LLOC_EKF_FX_NOINLINE void prv_blocks(const prv_blk_t *blk, int nb, int m,
 
 /* Step 1: U, Z and S = H P H^T + H Z + Z^T H^T + D Sig D^T + R (R's diagonal floored). */
 static LLOC_EKF_FX_NOINLINE void prv_innovation_cov(const lloc_ekf_fx_t *ekf, const int64_t *H, const lloc_fx_cov2_t *R,
-                               const prv_blk_t *blk, int nb, prv_terms_t *t, lloc_fx_stats_t *st)
+                               const prv_fx_blk_t *blk, int nb, prv_fx_terms_t *t, lloc_fx_stats_t *st)
 {
     const int m = t->m;
     lloc_fx_i128_t s[2][2];
@@ -113,18 +114,21 @@ static LLOC_EKF_FX_NOINLINE void prv_innovation_cov(const lloc_ekf_fx_t *ekf, co
     }
 }
 
-/* Step 2: S positive definite (else NOT_PD) and S^-1 = adj(S) / det in the mantissa form. */
-static LLOC_EKF_FX_NOINLINE lloc_status_t prv_invert(prv_terms_t *t, lloc_fx_stats_t *st)
+/* Step 2: S positive definite (else NOT_PD) and S^-1 = A inv with A = adj(S) (integers) and
+ * inv = 2^24 / det S, the one division of the update, in the mantissa form. */
+static LLOC_EKF_FX_NOINLINE lloc_status_t prv_invert(prv_fx_terms_t *t, lloc_fx_stats_t *st)
 {
-    lloc_fx_xf_t one;
-    lloc_fx_xf_from_i64(&one, 1, 0);
+    lloc_fx_xf_t num;
+    lloc_fx_xf_t den;
+    lloc_fx_xf_from_i64(&num, 1, -(int32_t)LLOC_EKF_FX_CF);  /* 2^24 */
+    (void)memset(t->A, 0, sizeof t->A);
     if (t->m == 1) {
         if (t->S[0][0] <= 0) {
             return LLOC_ERR_NOT_PD;
         }
-        lloc_fx_xf_t s;
-        lloc_fx_xf_from_i64(&s, t->S[0][0], (int32_t)LLOC_EKF_FX_CF);
-        lloc_fx_xf_div(&t->Si[0][0], &one, &s, st);
+        t->A[0][0] = 1;
+        lloc_fx_xf_from_i64(&den, t->S[0][0], 0);
+        lloc_fx_xf_div(&t->inv, &num, &den, st);
         return LLOC_OK;
     }
     const lloc_fx_i128_t d0 = lloc_fx_i128_mul_i64(t->S[0][0], t->S[1][1]);
@@ -132,114 +136,127 @@ static LLOC_EKF_FX_NOINLINE lloc_status_t prv_invert(prv_terms_t *t, lloc_fx_sta
     if (t->S[0][0] <= 0 || t->S[1][1] <= 0 || lloc_fx_i128_cmp(det, lloc_fx_i128_asr(d0, PRV_S_DET_SHIFT)) <= 0) {
         return LLOC_ERR_NOT_PD;
     }
-    lloc_fx_xf_t xd;
-    lloc_fx_xf_t inv;
-    lloc_fx_xf_from_i128(&xd, det, 2 * (int32_t)LLOC_EKF_FX_CF);
-    lloc_fx_xf_div(&inv, &one, &xd, st);
-    lloc_fx_xf_t e;
-    lloc_fx_xf_from_i64(&e, t->S[1][1], (int32_t)LLOC_EKF_FX_CF);
-    lloc_fx_xf_mul(&t->Si[0][0], &e, &inv, st);
-    lloc_fx_xf_from_i64(&e, t->S[0][0], (int32_t)LLOC_EKF_FX_CF);
-    lloc_fx_xf_mul(&t->Si[1][1], &e, &inv, st);
-    lloc_fx_xf_from_i64(&e, -t->S[0][1], (int32_t)LLOC_EKF_FX_CF);
-    lloc_fx_xf_mul(&t->Si[0][1], &e, &inv, st);
-    t->Si[1][0] = t->Si[0][1];
+    t->A[0][0] = t->S[1][1];
+    t->A[1][1] = t->S[0][0];
+    t->A[0][1] = -t->S[0][1];  /* |S01| < sqrt(S00 S11): no INT64_MIN */
+    t->A[1][0] = t->A[0][1];
+    lloc_fx_xf_from_i128(&den, det, 0);
+    lloc_fx_xf_div(&t->inv, &num, &den, st);
     return LLOC_OK;
 }
 
-/* Step 3: NIS = nu^T S^-1 nu against the gate; the decision on the Q40.24 integers. */
-static LLOC_EKF_FX_NOINLINE lloc_status_t prv_gate(const prv_terms_t *t, const int64_t nu[2], int64_t gate, lloc_ekf_fx_rec_t *rec,
-                              lloc_fx_stats_t *st)
+/* w = sum_a x_a A[a][.] exact, brought to 62 bits: w_b 2^sh (the products and the gain below) */
+static void prv_times_adj(const prv_fx_terms_t *t, const int64_t x[2], int64_t w[2], unsigned *sh, lloc_fx_stats_t *st)
 {
-    lloc_fx_xf_t nis = {0, 0};
-    for (int a = 0; a < t->m; ++a) {
-        lloc_fx_xf_t na;
-        lloc_fx_xf_from_i64(&na, nu[a], (int32_t)LLOC_EKF_FX_CF);
-        for (int b = 0; b < t->m; ++b) {
-            lloc_fx_xf_t nb;
-            lloc_fx_xf_t p;
-            lloc_fx_xf_from_i64(&nb, nu[b], (int32_t)LLOC_EKF_FX_CF);
-            lloc_fx_xf_mul(&p, &na, &t->Si[a][b], st);
-            lloc_fx_xf_mul(&p, &p, &nb, st);
-            lloc_fx_xf_add(&nis, &nis, &p, st);
+    const int m = t->m == 2 ? 2 : 1;  /* (the dimension, as the analyzer can see it) */
+    lloc_fx_i128_t acc[2] = {{0u, 0u}, {0u, 0u}};
+    unsigned bits = 0u;
+    for (int b = 0; b < m; ++b) {
+        for (int a = 0; a < m; ++a) {
+            lloc_ekf_fx_priv_mac(&acc[b], x[a], t->A[a][b], st);
         }
+        const unsigned n = lloc_fx_u128_bitlen(lloc_fx_i128_abs(acc[b]));
+        bits = n > bits ? n : bits;
     }
+    *sh = bits > 62u ? bits - 62u : 0u;
+    for (int b = 0; b < m; ++b) {
+        w[b] = lloc_ekf_fx_priv_rshr_i64(acc[b].hi, acc[b].lo, *sh, st);
+    }
+}
+
+/* Step 3: NIS = nu^T S^-1 nu = (nu^T A nu) inv 2^-24 against the gate; the decision on the Q40.24
+ * integers. */
+static LLOC_EKF_FX_NOINLINE lloc_status_t prv_gate(const prv_fx_terms_t *t, const int64_t nu[2], int64_t gate,
+                                                  lloc_ekf_fx_rec_t *rec, lloc_fx_stats_t *st)
+{
+    int64_t w[2] = {0, 0};
+    unsigned sh = 0u;
+    prv_times_adj(t, nu, w, &sh, st);
+    lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
+    for (int b = 0; b < (t->m == 2 ? 2 : 1); ++b) {
+        lloc_ekf_fx_priv_mac(&acc, w[b], nu[b], st);  /* >= 0: A is PD */
+    }
+    lloc_fx_xf_t nis;
+    lloc_fx_xf_from_i128(&nis, acc, -(int32_t)sh);
+    lloc_fx_xf_mul(&nis, &nis, &t->inv, st);  /* nu^T A nu inv = NIS 2^48: Q24 after 2^-24 */
     /* an NIS beyond Q40.24 (5.5e11) is a wild outlier, not an overflow of the filter: saturated
      * in the record, gated, not counted */
     lloc_fx_stats_t local = {0u, 0u};
-    rec->nis = lloc_fx_xf_to_q(&nis, (int32_t)LLOC_EKF_FX_CF, &local);
-    lloc_fx_xf_t g;
-    lloc_fx_xf_t r;
-    lloc_fx_xf_from_i64(&g, gate, (int32_t)LLOC_EKF_FX_CF);
-    lloc_fx_xf_div(&r, &nis, &g, &local);
-    rec->test_ratio = lloc_fx_xf_to_q(&r, (int32_t)LLOC_EKF_FX_CF, &local);
+    rec->nis = lloc_fx_xf_to_q(&nis, -(int32_t)LLOC_EKF_FX_CF, &local);
+    /* for telemetry: nis / gate in Q40.24 by one 64-bit division (gate >= 1 LSB, validated);
+     * an NIS of 2^15 and more saturates the ratio at 2^39 */
+    const int64_t top = (int64_t)549755813888;  /* 2^39 */
+    rec->test_ratio = rec->nis < top ? (rec->nis * LLOC_Q24_ONE + gate / 2) / gate : LLOC_FX_I64_MAX;
     return rec->nis > gate ? LLOC_ERR_GATE : LLOC_OK;
 }
 
-/* Step 4: K = U S^-1 and P' = P - K U^T (= the Joseph form for this gain), upper triangle, mirrored:
- * the subtraction exact, the correction rounded once from the mantissa form. */
-static LLOC_EKF_FX_NOINLINE void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_terms_t *t, int64_t Pn[LLOC_NX][LLOC_NX], lloc_fx_stats_t *st)
+/* Step 4: the gain K = U S^-1 = (U A) inv as integers, column by column on one exponent
+ * (lloc_ekf_fx_gain_t): N = U A exact in 128 bits on a 62-bit scale, times inv's 62-bit mantissa;
+ * then P' = P - K U^T (= the Joseph form for this gain), upper triangle, mirrored: the subtraction
+ * exact, each product exact and rounded once. */
+static LLOC_EKF_FX_NOINLINE void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_fx_terms_t *t, int64_t Pn[LLOC_NX][LLOC_NX],
+                                               lloc_fx_stats_t *st)
 {
     const int m = t->m;
-    lloc_fx_xf_t u[LLOC_NX][2];
-    for (int i = 0; i < LLOC_NX; ++i) {
-        for (int a = 0; a < m; ++a) {
-            lloc_fx_xf_from_i64(&u[i][a], t->U[i][a], (int32_t)LLOC_EKF_FX_CF);
-        }
-    }
+    lloc_fx_i128_t acc[LLOC_NX][2];
+    unsigned bits[2] = {0u, 0u};
     for (int i = 0; i < LLOC_NX; ++i) {
         for (int b = 0; b < m; ++b) {
-            lloc_fx_xf_t acc = {0, 0};
+            acc[i][b] = lloc_fx_i128_make(0u, 0u);
             for (int a = 0; a < m; ++a) {
-                lloc_fx_xf_t p;
-                lloc_fx_xf_mul(&p, &u[i][a], &t->Si[a][b], st);
-                lloc_fx_xf_add(&acc, &acc, &p, st);
+                lloc_ekf_fx_priv_mac(&acc[i][b], t->U[i][a], t->A[a][b], st);
             }
-            t->K[i][b] = acc;
+            const unsigned n = lloc_fx_u128_bitlen(lloc_fx_i128_abs(acc[i][b]));
+            bits[b] = n > bits[b] ? n : bits[b];
         }
     }
+    t->G.m = m;
+    for (int b = 0; b < m; ++b) {
+        /* N on a 62-bit scale, down or up: the column's largest k then has 61 bits of its own */
+        const unsigned down = bits[b] > 62u ? bits[b] - 62u : 0u;
+        const unsigned up = (bits[b] < 62u && bits[b] > 0u) ? 62u - bits[b] : 0u;
+        for (int i = 0; i < LLOC_NX; ++i) {  /* k = round(N 2^(up - down) inv.m 2^-62), |k| < 2^62 */
+            const int64_t n = lloc_fx_shl64(lloc_ekf_fx_priv_rshr_i64(acc[i][b].hi, acc[i][b].lo, down, st), up, st);
+            t->G.k[i][b] = lloc_ekf_fx_priv_mulq(n, t->inv.m, 62u, st);
+        }
+        /* K = U A inv 2^-24 */
+        t->G.e[b] = (int32_t)down - (int32_t)up + t->inv.e + 62 - (int32_t)LLOC_EKF_FX_CF;
+    }
+    for (int i = 0; m == 1 && i < LLOC_NX; ++i) {  /* a 1-d measurement: no second column */
+        t->G.k[i][1] = 0;
+    }
+    t->G.e[1] = m == 1 ? t->G.e[0] : t->G.e[1];
+    lloc_ekf_fx_priv_gain_common(&t->G);
     for (int i = 0; i < LLOC_NX; ++i) {
         for (int j = i; j < LLOC_NX; ++j) {
-            lloc_fx_xf_t w = {0, 0};
-            for (int a = 0; a < m; ++a) {
-                lloc_fx_xf_t p;
-                lloc_fx_xf_mul(&p, &t->K[i][a], &u[j][a], st);
-                lloc_fx_xf_add(&w, &w, &p, st);
-            }
-            Pn[i][j] = lloc_fx_sub64(ekf->P[i][j], lloc_fx_xf_to_q(&w, (int32_t)LLOC_EKF_FX_CF, st), st);
+            Pn[i][j] = lloc_ekf_fx_priv_sub(ekf->P[i][j], lloc_ekf_fx_priv_gain_apply(&t->G, i, t->U[j], st), st);
             Pn[j][i] = Pn[i][j];
         }
     }
 }
 
-/* Step 5: x' = x + K nu (x, y in Q18.14 mm; theta by its BAM32 correction, modulo a turn). */
-static LLOC_EKF_FX_NOINLINE void prv_state_update(const lloc_ekf_fx_t *ekf, const prv_terms_t *t, const int64_t nu[2], lloc_fx_pose_t *xn,
-                             lloc_fx_stats_t *st)
+/* Step 5: x' = x + K nu (x, y in Q18.14 mm from the Q24 correction; theta by its BAM32 units). */
+static LLOC_EKF_FX_NOINLINE void prv_state_update(const lloc_ekf_fx_t *ekf, const prv_fx_terms_t *t, const int64_t nu[2],
+                                                 lloc_fx_pose_t *xn, lloc_fx_stats_t *st)
 {
-    lloc_fx_xf_t dx[LLOC_NX];
-    for (int i = 0; i < LLOC_NX; ++i) {
-        dx[i].m = 0;
-        dx[i].e = 0;
-        for (int a = 0; a < t->m; ++a) {
-            lloc_fx_xf_t n;
-            lloc_fx_xf_t p;
-            lloc_fx_xf_from_i64(&n, nu[a], (int32_t)LLOC_EKF_FX_CF);
-            lloc_fx_xf_mul(&p, &t->K[i][a], &n, st);
-            lloc_fx_xf_add(&dx[i], &dx[i], &p, st);
-        }
-    }
-    xn->x_mm_q14 = lloc_fx_sat32((int64_t)ekf->x.x_mm_q14 + lloc_fx_xf_to_q(&dx[0], 14, st), st);
-    xn->y_mm_q14 = lloc_fx_sat32((int64_t)ekf->x.y_mm_q14 + lloc_fx_xf_to_q(&dx[1], 14, st), st);
-    xn->theta_bam32 = lloc_fx_angle_add(ekf->x.theta_bam32, lloc_ekf_fx_priv_mrad_to_bam(&dx[2], st));
+    const int64_t dx = lloc_ekf_fx_priv_gain_apply(&t->G, LLOC_IX, nu, st);
+    const int64_t dy = lloc_ekf_fx_priv_gain_apply(&t->G, LLOC_IY, nu, st);
+    const int64_t dth = lloc_ekf_fx_priv_gain_apply(&t->G, LLOC_ITH, nu, st);
+    xn->x_mm_q14 = lloc_fx_sat32((int64_t)ekf->x.x_mm_q14 + lloc_fx_rshr64(dx, 10u), st);
+    xn->y_mm_q14 = lloc_fx_sat32((int64_t)ekf->x.y_mm_q14 + lloc_fx_rshr64(dy, 10u), st);
+    xn->theta_bam32 = lloc_fx_angle_add(ekf->x.theta_bam32, lloc_ekf_fx_priv_mrad_q24_to_bam(dth, st));
 }
 
 /* C <- C - K V for one 3 x k block, V = H C (+ D Sig for the measurement's own blocks): the float
  * build's M C - K D Sig. By Cauchy-Schwarz |C'_ij| <= sqrt(P'_ii Sig_jj): it cannot saturate. */
-static LLOC_EKF_FX_NOINLINE void prv_xcov_apply(int64_t *C, int ldc, int k, const int64_t *H, const prv_blk_t *own, const prv_terms_t *t,
-                           lloc_fx_stats_t *st)
+static LLOC_EKF_FX_NOINLINE void prv_xcov_apply(int64_t *C, int ldc, int k, const int64_t *H, const prv_fx_blk_t *own,
+                                               const prv_fx_terms_t *t, lloc_fx_stats_t *st)
 {
+    const lloc_ekf_fx_gain_t *g = &t->G;
+    const bool common = g->common != 0u && g->ec <= 0;
+    const unsigned sh = (unsigned)(g->ec < -127 ? 127 : -g->ec);
     for (int j = 0; j < k; ++j) {
-        lloc_fx_xf_t v[2];
+        int64_t v[2] = {0, 0};
         for (int a = 0; a < t->m; ++a) {
             lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
             for (int i = 0; i < LLOC_NX; ++i) {
@@ -248,27 +265,30 @@ static LLOC_EKF_FX_NOINLINE void prv_xcov_apply(int64_t *C, int ldc, int k, cons
             for (int l = 0; own != NULL && l < own->k; ++l) {
                 lloc_ekf_fx_priv_mac(&acc, own->D[a][l], own->Sig[l * own->k + j], st);
             }
-            lloc_fx_xf_from_i128(&v[a], acc, (int32_t)(LLOC_EKF_FX_CF + LLOC_EKF_FX_JF));
+            v[a] = lloc_ekf_fx_priv_q24(acc, st);
         }
         for (int i = 0; i < LLOC_NX; ++i) {
-            lloc_fx_xf_t w = {0, 0};
-            for (int a = 0; a < t->m; ++a) {
-                lloc_fx_xf_t p;
-                lloc_fx_xf_mul(&p, &t->K[i][a], &v[a], st);
-                lloc_fx_xf_add(&w, &w, &p, st);
+            int64_t w;
+            if (common) {  /* both terms exact on one exponent (< 2^125 each: no overflow), one shift */
+                lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
+                lloc_ekf_fx_priv_mac(&acc, g->kc[i][0], v[0], st);
+                lloc_ekf_fx_priv_mac(&acc, g->kc[i][1], v[1], st);
+                w = lloc_ekf_fx_priv_rshr_i64(acc.hi, acc.lo, sh, st);
+            } else {
+                w = lloc_ekf_fx_priv_gain_apply(g, i, v, st);
             }
-            C[i * ldc + j] = lloc_fx_sub64(C[i * ldc + j], lloc_fx_xf_to_q(&w, (int32_t)LLOC_EKF_FX_CF, st), st);
+            C[i * ldc + j] = lloc_ekf_fx_priv_sub(C[i * ldc + j], w, st);
         }
     }
 }
 
 /* Step 6, after the update is accepted: every cross-covariance moves (ekf.c's prv_consider_update). */
-static LLOC_EKF_FX_NOINLINE void prv_consider_update(lloc_ekf_fx_t *ekf, const int64_t *H, const prv_terms_t *t, const prv_blk_t *blk,
+static LLOC_EKF_FX_NOINLINE void prv_consider_update(lloc_ekf_fx_t *ekf, const int64_t *H, const prv_fx_terms_t *t, prv_fx_blk_t *blk,
                                 int nb, lloc_fx_stats_t *st)
 {
     lloc_ekf_fx_consider_t *cs = &ekf->cs;
-    const prv_blk_t *own_anchor = NULL;
-    const prv_blk_t *own_line = NULL;
+    const prv_fx_blk_t *own_anchor = NULL;
+    prv_fx_blk_t *own_line = NULL;
     for (int b = 0; b < nb; ++b) {
         if (blk[b].C == &cs->anchor_C[0][0]) {
             own_anchor = &blk[b];
@@ -297,10 +317,11 @@ static LLOC_EKF_FX_NOINLINE void prv_consider_update(lloc_ekf_fx_t *ekf, const i
  * passed; an overflow anywhere before that is LLOC_ERR_OVERFLOW with the state unchanged.
  */
 static lloc_status_t prv_fuse(lloc_ekf_fx_t *ekf, int m, const int64_t *H, const int64_t nu[2], const lloc_fx_cov2_t *R,
-                              int64_t gate, const prv_blk_t *blk, int nb, lloc_ekf_fx_rec_t *rec)
+                              int64_t gate, prv_fx_blk_t *blk, int nb, lloc_ekf_fx_rec_t *rec)
 {
     lloc_fx_stats_t st = {0u, 0u};
-    prv_terms_t t;
+    prv_fx_terms_t t;
+    (void)memset(&t, 0, sizeof t);
     t.m = m;
     prv_innovation_cov(ekf, H, R, blk, nb, &t, &st);
     rec->S.aa = t.S[0][0];
@@ -420,8 +441,8 @@ lloc_status_t lloc_ekf_fx_update_line(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line
     int64_t H[2][LLOC_NX];
     lloc_status_t st = prv_line_prepare(ekf, meas, ml, &e, H);
     if (st == LLOC_OK) {
-        int64_t nu[2];
-        int64_t zab;
+        int64_t nu[2] = {0, 0};
+        int64_t zab = 0;
         prv_line_innovation(meas, &e, nu, &zab);
         /* the map line's covariance as fresh noise: R = R_z + J Sigma_map J^T (saturating: an
          * overflow here is one of the update) */
@@ -492,7 +513,7 @@ static int prv_slot_take(lloc_ekf_fx_t *ekf, uint16_t idx)
 /* The consider block of map line ml: its slot's cross-covariance (or the zero one `fresh` of a line
  * never fused), Sig = the line's covariance + the LRF's bias on r, D = J (Q40). */
 static void prv_line_block(lloc_ekf_fx_t *ekf, const lloc_fx_mapline_t *ml, const lloc_fx_expected_t *e, int slot,
-                           int64_t fresh[LLOC_NX][2], int64_t Sig[4], prv_blk_t *blk, lloc_fx_stats_t *st)
+                           int64_t fresh[LLOC_NX][2], int64_t Sig[4], prv_fx_blk_t *blk, lloc_fx_stats_t *st)
 {
     Sig[0] = ml->cov.aa;
     Sig[1] = ml->cov.ab;
@@ -534,15 +555,15 @@ static LLOC_EKF_FX_NOINLINE lloc_status_t prv_map_line_consider(lloc_ekf_fx_t *e
     int64_t H[2][LLOC_NX];
     lloc_status_t st = prv_line_prepare(ekf, meas, ml, &e, H);
     if (st == LLOC_OK) {
-        int64_t nu[2];
-        int64_t zab;
+        int64_t nu[2] = {0, 0};
+        int64_t zab = 0;
         prv_line_innovation(meas, &e, nu, &zab);
         const lloc_fx_cov2_t R = {meas->cov.aa, zab, meas->cov.bb};
         const int slot = prv_slot_find(&ekf->cs, map_idx);
         int64_t fresh[LLOC_NX][2];
         (void)memset(fresh, 0, sizeof fresh);
         int64_t Sig[4];
-        prv_blk_t blk;
+        prv_fx_blk_t blk;
         lloc_fx_stats_t fx = {0u, 0u};
         prv_line_block(ekf, ml, &e, slot, fresh, Sig, &blk, &fx);
         if (fx.n_overflow != 0u) {
@@ -606,7 +627,7 @@ lloc_status_t lloc_ekf_fx_update_heading(lloc_ekf_fx_t *ekf, lloc_bam32_t headin
         const lloc_fx_cov2_t R = {var_mrad2, 0, 0};
         /* the camera sees the world's heading: in an anchored map's frame that is theta plus the
          * anchor's heading error, D = [0 0 1] on the anchor (docs/ekf.md §3.1) */
-        prv_blk_t blk;
+        prv_fx_blk_t blk;
         (void)memset(&blk, 0, sizeof blk);
         blk.C = &ekf->cs.anchor_C[0][0];
         blk.ldc = 3;
