@@ -47,8 +47,9 @@ static int64_t prv_round_half_up(bool neg, uint64_t m, int32_t s, lloc_fx_stats_
     }
     if (s >= 0) {
         const unsigned bl = lloc_fx_u64_bitlen(m);
+        const unsigned top = bl - 1u;  /* m >= 1 */
         if (bl + (unsigned)s > 63u) {
-            if (neg && (bl + (unsigned)s == 64u) && m == ((uint64_t)1u << (bl - 1u))) {
+            if (neg && (bl + (unsigned)s == 64u) && m == ((uint64_t)1u << top)) {
                 return LLOC_FX_I64_MIN;  /* -2^63 fits */
             }
             st->n_overflow++;
@@ -61,7 +62,8 @@ static int64_t prv_round_half_up(bool neg, uint64_t m, int32_t s, lloc_fx_stats_
     if (k > 62u) {
         return 0;  /* |x| < 2^(62 - k) / 2 <= 1/2 (m < 2^62): both signs round to 0 */
     }
-    const uint64_t half = (uint64_t)1u << (k - 1u);
+    const unsigned km1 = k - 1u;
+    const uint64_t half = (uint64_t)1u << km1;
     if (!neg) {
         return (int64_t)((m + half) >> k);
     }
@@ -198,7 +200,7 @@ static int64_t prv_q(uint32_t bits, uint32_t mul, int32_t frac, uint8_t mode, ll
 /* a bound: its binary32 value and the sign of (that value - the decimal bound) */
 typedef struct {
     uint32_t bits;
-    int8_t dir;
+    int32_t dir;
 } prv_bound_t;
 
 #define PRV_NAN_CMP 2
@@ -229,7 +231,7 @@ static int prv_cmp_b(uint32_t x, prv_bound_t b, uint8_t mode)
 {
     int c = prv_cmp_ff(x, b.bits);
     if (c == 0 && mode == LLOC_CFG_FX_EXACT) {
-        c = b.dir;
+        c = (int)b.dir;
     }
     return c;
 }

@@ -4,10 +4,10 @@
 
 #define PRV_US_PER_S 1000000u
 /* an accepted step's wheel travel must stay below 2^31 - 2 units of Q18.14 once rounded (131 m) */
-#define PRV_TRAVEL_MAX_Q44 ((int64_t)2147483646 * ((int64_t)1 << 30))
-#define PRV_MPT_MAX_Q44 ((int64_t)1 << 57)          /* 8192 mm per tick */
+#define PRV_TRAVEL_MAX_Q44 ((int64_t)2305843007066210304)  /* (2^31 - 2) 2^30 */
+#define PRV_MPT_MAX_Q44 ((int64_t)144115188075855872)  /* 2^57: 8192 mm per tick */
 #define PRV_SPEED_MAX_Q32 ((uint64_t)20000u << 32)  /* 20 m/s */
-#define PRV_BAM_PER_MM_MAX_Q32 ((int64_t)1 << 56)   /* track above 50 mm: 1.37e7 units per mm */
+#define PRV_BAM_PER_MM_MAX_Q32 ((int64_t)72057594037927936)  /* 2^56; track above 50 mm: 1.37e7 units per mm */
 
 lloc_status_t lloc_odom_fx_cfg_validate(const lloc_odom_fx_cfg_t *cfg, const char **bad_field)
 {
@@ -110,24 +110,8 @@ static int64_t prv_carry(int64_t v, int64_t *rem, unsigned s)
 {
     const int64_t t = v + *rem;
     const int64_t q = lloc_fx_rshr64(t, s);
-    *rem = t - q * ((int64_t)1 << s);
+    *rem = t - q * (int64_t)((uint64_t)1u << s);
     return q;
-}
-
-static void prv_jump(lloc_odom_fx_t *od, uint32_t left_raw, uint32_t right_raw, uint32_t span_us)
-{
-    od->n_jumps++;
-    od->consecutive_jumps++;
-    if (od->consecutive_jumps >= LLOC_ODOM_REANCHOR_AFTER) {
-        /* the counter really moved (reset, swapped encoder): start over from here */
-        od->anchor_left = left_raw;
-        od->anchor_right = right_raw;
-        od->since_anchor_us = 0u;
-        od->consecutive_jumps = 0u;
-        od->n_reanchors++;
-    } else {
-        od->since_anchor_us = span_us;  /* a glitch: measure the next step from the good anchor */
-    }
 }
 
 static void prv_accept(lloc_odom_fx_t *od, uint32_t left_raw, uint32_t right_raw)
@@ -160,7 +144,15 @@ lloc_status_t lloc_odom_fx_update(lloc_odom_fx_t *od, uint32_t left_raw, uint32_
     const int32_t dr = lloc_odom_fx_counter_diff(right_raw, od->anchor_right, cfg->counter_bits);
     if (prv_is_jump(cfg, prv_abs32(dl), cfg->mm_per_tick_left_q44, span_us) ||
         prv_is_jump(cfg, prv_abs32(dr), cfg->mm_per_tick_right_q44, span_us)) {
-        prv_jump(od, left_raw, right_raw, span_us);
+        od->n_jumps++;
+        od->consecutive_jumps++;
+        if (od->consecutive_jumps >= LLOC_ODOM_REANCHOR_AFTER) {
+            /* the counter really moved (reset, swapped encoder): start over from here */
+            prv_accept(od, left_raw, right_raw);
+            od->n_reanchors++;
+        } else {
+            od->since_anchor_us = span_us;  /* a glitch: measure the next step from the good anchor */
+        }
         prv_zero(out, dt_us);
         return LLOC_ERR_JUMP;
     }

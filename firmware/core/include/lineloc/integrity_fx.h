@@ -37,9 +37,9 @@ extern "C" {
 #endif
 
 #define LLOC_INTEG_FX_SHARE_NONE (-LLOC_Q30_ONE)  /**< no share (-1 in Q2.30) */
-#define LLOC_INTEG_FX_NO_HIT (-((int64_t)1 << 32))  /**< lloc_integ_fx_ray_hit: no map wall (-1 in Q32.32) */
+#define LLOC_INTEG_FX_NO_HIT ((int64_t)-4294967296)  /**< lloc_integ_fx_ray_hit: no map wall (-1 in Q32.32) */
 /** An entry of P at or beyond this magnitude (2^62 in Q40.24) counts as too large. */
-#define LLOC_INTEG_FX_P_LIMIT ((int64_t)1 << 62)
+#define LLOC_INTEG_FX_P_LIMIT ((int64_t)4611686018427387904)  /* 2^62 */
 
 /** Settings in fixed units (lloc_integ_cfg_t; made by lloc_integ_fx_cfg_from_f32, cfg_fx.h). */
 typedef struct {
