@@ -206,6 +206,88 @@ static void test_equals_q_from_real_where_exact(void **state)
     }
 }
 
+/* binary64 -> binary32 against the compiler's (float) */
+static void prv_check_d2f(uint64_t b)
+{
+    double d;
+    memcpy(&d, &b, sizeof d);
+    const float want = (float)d;
+    const uint32_t got = lloc_fx_f32_bits_from_f64_bits(b);
+    if (isnan(want)) {
+        if (!isnan(prv_float(got))) {
+            printf("0x%016llx: NaN expected, got 0x%08x\n", (unsigned long long)b, (unsigned)got);
+            fail();
+        }
+        return;
+    }
+    if (got != prv_bits(want)) {
+        printf("0x%016llx (%.17g): got 0x%08x, want 0x%08x\n", (unsigned long long)b, d, (unsigned)got,
+               (unsigned)prv_bits(want));
+        fail();
+    }
+}
+
+static uint64_t prv_dbits(double d)
+{
+    uint64_t b;
+    memcpy(&b, &d, sizeof b);
+    return b;
+}
+
+static void test_f64_to_f32_as_the_compiler(void **state)
+{
+    (void)state;
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 64u);
+    uint32_t n = 0u;
+    /* random patterns over the whole space, and over the exponents a float can hold */
+    for (uint32_t i = 0; i < 2000000u; ++i) {
+        const uint64_t hi = (uint64_t)(lloc_rng_uniform(&rng) * 4294967296.0);
+        const uint64_t lo = (uint64_t)(lloc_rng_uniform(&rng) * 4294967296.0);
+        uint64_t b = (hi << 32) | lo;
+        prv_check_d2f(b);
+        const uint64_t ex = 1023u - 160u + (uint64_t)(lloc_rng_uniform(&rng) * 300.0);  /* 2^-160 .. 2^140 */
+        b = (b & 0x800FFFFFFFFFFFFFu) | (ex << 52);
+        prv_check_d2f(b);
+        n += 2u;
+    }
+    /* every binary32 value's neighbours in binary64: the value, the ties half-way to the next
+     * float and one binary64 step either side of them (a dense sweep of 2^22 floats) */
+    for (uint32_t i = 0; i < (1u << 22); ++i) {
+        const uint32_t fb = i * 1024u + i % 1021u;
+        const float f = prv_float(fb);
+        if (isnan(f) || isinf(f)) {
+            continue;
+        }
+        const float g = nextafterf(f, FLT_MAX);
+        const double mid = ((double)f + (double)g) / 2.0;  /* exact: both have 24 bits */
+        const uint64_t bm = prv_dbits(mid);
+        const uint64_t bf = prv_dbits((double)f);
+        const uint64_t cand[] = {bf, bf + 1u, bf - 1u, bm, bm + 1u, bm - 1u};
+        for (size_t k = 0; k < sizeof cand / sizeof cand[0]; ++k) {
+            prv_check_d2f(cand[k]);
+            n++;
+        }
+    }
+    static const double special[] = {0.0, -0.0, 1.0, -1.0, 0.1, 65.535, 3.4028234663852886e38, 3.4028235677973366e38,
+                                     3.4028235677973362e38, 1e39, -1e300, 1.1754943508222875e-38, 1.401298464324817e-45,
+                                     7.006492321624085e-46, 7.006492321624087e-46, 2.1019476964872256e-45, 1e-50,
+                                     4.9406564584124654e-324, 2.2250738585072014e-308};
+    for (size_t k = 0; k < sizeof special / sizeof special[0]; ++k) {
+        prv_check_d2f(prv_dbits(special[k]));
+        prv_check_d2f(prv_dbits(special[k]) + 1u);
+        prv_check_d2f(prv_dbits(special[k]) - 1u);
+        prv_check_d2f(prv_dbits(-special[k]));
+    }
+    prv_check_d2f(0x7FF0000000000000u);  /* +Inf */
+    prv_check_d2f(0xFFF0000000000000u);
+    prv_check_d2f(0x7FF8000000000000u);  /* NaNs */
+    prv_check_d2f(0x7FF0000000000001u);
+    prv_check_d2f(0xFFFFFFFFFFFFFFFFu);
+    printf("  binary64 -> binary32: %u patterns (random, every float's ties, specials): all as (float)\n",
+           (unsigned)n);
+}
+
 /* ---- the lines configuration ------------------------------------------------------------------ */
 
 #define REAL_FIELDS(X) \
@@ -501,6 +583,7 @@ int main(void)
         cmocka_unit_test(test_random_patterns),
         cmocka_unit_test(test_status_form),
         cmocka_unit_test(test_equals_q_from_real_where_exact),
+        cmocka_unit_test(test_f64_to_f32_as_the_compiler),
         cmocka_unit_test(test_lines_cfg_bit_for_bit),
         cmocka_unit_test(test_n2_at_its_edges),
         cmocka_unit_test(test_modes_differ_where_the_builds_do),

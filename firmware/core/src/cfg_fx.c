@@ -115,7 +115,7 @@ lloc_status_t lloc_fx_q_from_f32_bits(uint32_t bits, int frac, int64_t lo, int64
 /* ---- the float build's roundings, emulated (mode LLOC_CFG_FX_AS_F32) -------------------------- */
 
 /* m 2^e (m >= 0) rounded to binary32, to nearest, ties to even (the subnormal quantum 2^-149
- * included); the result again as m 2^e (m <= 2^24) */
+ * included); the result again as m 2^e (m <= 2^24), not normalised */
 static void prv_to_f32(uint64_t *m, int32_t *e)
 {
     if (*m == 0u) {
@@ -128,10 +128,14 @@ static void prv_to_f32(uint64_t *m, int32_t *e)
     if (sh <= 0) {
         return;  /* exact already */
     }
-    if (sh >= 64) {
-        *m = 0u;  /* below half the smallest subnormal (m < 2^64 <= 2^(sh)): rounds to 0 */
-        *e = 0;
-        return;
+    if (sh > 62) {
+        /* far below the quantum: keep 63 - (sh - 62) bits and a sticky one, so that the rounding
+         * below (now by 62) sees the same half and the same "more than half" */
+        const int32_t d = sh - 62;
+        const uint64_t lost = d >= 64 ? *m : (*m & (((uint64_t)1u << (unsigned)d) - 1u));
+        *m = (d >= 64 ? 0u : (*m >> (unsigned)d)) | (lost != 0u ? 1u : 0u);
+        *e += d;
+        sh = 62;
     }
     uint64_t q = *m >> (unsigned)sh;
     const uint64_t r = *m & (((uint64_t)1u << (unsigned)sh) - 1u);
@@ -141,6 +145,46 @@ static void prv_to_f32(uint64_t *m, int32_t *e)
     }
     *m = q;
     *e += sh;
+}
+
+uint32_t lloc_fx_f32_bits_from_f64_bits(uint64_t bits)
+{
+    const uint32_t sign = (uint32_t)(bits >> 63) << 31;
+    const uint32_t ex = (uint32_t)(bits >> 52) & 0x7FFu;
+    const uint64_t fr = bits & 0xFFFFFFFFFFFFFu;
+    if (ex == 0x7FFu) {
+        /* NaN: quiet, the top payload bits kept (as the Cortex-M4F and x86 conversions); Inf */
+        return fr != 0u ? (sign | 0x7FC00000u | (uint32_t)(fr >> 29)) : (sign | 0x7F800000u);
+    }
+    uint64_t m = ex == 0u ? fr : (fr | ((uint64_t)1u << 52));
+    int32_t e = ex == 0u ? -1074 : (int32_t)ex - 1075;
+    prv_to_f32(&m, &e);
+    if (m == 0u) {
+        return sign;
+    }
+    /* normalise to [2^23, 2^24) unless subnormal */
+    const int32_t bl = (int32_t)lloc_fx_u64_bitlen(m);
+    if (bl > 24) {
+        m >>= (unsigned)(bl - 24);  /* m = 2^24 after rounding up: exact */
+        e += bl - 24;
+    } else if (bl < 24) {
+        int32_t up = 24 - bl;
+        if (e - up < -149) {
+            up = e + 149;
+        }
+        m <<= (unsigned)up;
+        e -= up;
+    } else {
+        /* normal already */
+    }
+    if (m < 0x800000u) {
+        return sign | (uint32_t)m;  /* subnormal (e = -149) */
+    }
+    const int32_t biased = e + 150;
+    if (biased >= 255) {
+        return sign | 0x7F800000u;  /* beyond FLT_MAX: Inf, as (float) rounds it */
+    }
+    return sign | ((uint32_t)biased << 23) | ((uint32_t)m & 0x7FFFFFu);
 }
 
 /* the float build's lloc_fx_q_from_real(x, frac): v = x 2^frac (exact), floor(float(v + 0.5f)),

@@ -49,6 +49,14 @@ int64_t lloc_fx_from_f32_bits(uint32_t bits, int frac, lloc_fx_stats_t *st);
 LLOC_MUST_CHECK lloc_status_t lloc_fx_q_from_f32_bits(uint32_t bits, int frac, int64_t lo, int64_t hi, int64_t *out,
                                                       lloc_fx_stats_t *st);
 
+/**
+ * The binary32 pattern of (float)x for the binary64 value x with these bits: round to nearest,
+ * ties to even, subnormal results and overflow to +-Inf as C's conversion; NaN stays a (quiet)
+ * NaN. For the store's 8-byte REAL records (a double build's image): the fixed target converts
+ * them to the binary32 a float build would have held, without __aeabi_d2f.
+ */
+uint32_t lloc_fx_f32_bits_from_f64_bits(uint64_t bits);
+
 /** lloc_lines_cfg_t as the configuration store holds it: every lloc_real_t field as its binary32
  * bit pattern (same names, same meaning). */
 typedef struct {
