@@ -503,6 +503,48 @@ static void test_lines_cfg_bit_for_bit(void **state)
     assert_true(n_range > N_RANDOM_CONFIGS / 4u);
 }
 
+/* every field on its own over its whole valid range (and a little beyond), the rest the defaults:
+ * 2^18 binary32 values per field, evenly spaced in bit patterns, so every binade is in */
+static void test_lines_cfg_field_sweeps(void **state)
+{
+    (void)state;
+    uint32_t n = 0u;
+    uint32_t n_ok = 0u;
+    for (size_t fi = 0; fi < N_REAL; ++fi) {
+        const uint32_t lo = prv_bits(k_ranges[fi].lo) == 0u ? 0u : prv_bits(k_ranges[fi].lo) - 4u;
+        const uint32_t hi = prv_bits(k_ranges[fi].hi) + 4u;
+        const uint32_t step = (hi - lo) / (1u << 18) + 1u;
+        for (uint32_t b = lo; b <= hi; b += step) {
+            lloc_lines_cfg_t c;
+            lloc_lines_cfg_default(&c);
+            lloc_lines_cfg_f32_t x;
+            prv_bits_of(&c, &x);
+            size_t i = 0;
+#define SETF(name)                                   \
+    if (i == fi) {                                   \
+        c.name = (lloc_real_t)prv_float(b);          \
+        x.name = b;                                  \
+    }                                                \
+    ++i;
+            REAL_FIELDS(SETF)
+#undef SETF
+            lloc_lines_fx_cfg_t want;
+            lloc_lines_fx_cfg_t got;
+            memset(&want, 0, sizeof want);
+            memset(&got, 0, sizeof got);
+            const lloc_status_t sw = lloc_lines_fx_cfg_from_real(&c, &want);
+            const lloc_status_t sg = lloc_lines_fx_cfg_from_f32(&x, MODE_OF_BUILD, &got, NULL);
+            if (sw != sg || (sw == LLOC_OK && !prv_same(&want, &got))) {
+                printf("field %u, bits 0x%08x: status %d vs %d\n", (unsigned)fi, (unsigned)b, (int)sw, (int)sg);
+                fail();
+            }
+            n++;
+            n_ok += sw == LLOC_OK ? 1u : 0u;
+        }
+    }
+    printf("  field sweeps: %u single-field configurations (%u valid), all bit for bit\n", (unsigned)n, (unsigned)n_ok);
+}
+
 /* N2 where it is decided: every n2_frac within 3 binary32 steps of (k + 1e-4) / n1 */
 static void test_n2_at_its_edges(void **state)
 {
@@ -585,6 +627,7 @@ int main(void)
         cmocka_unit_test(test_equals_q_from_real_where_exact),
         cmocka_unit_test(test_f64_to_f32_as_the_compiler),
         cmocka_unit_test(test_lines_cfg_bit_for_bit),
+        cmocka_unit_test(test_lines_cfg_field_sweeps),
         cmocka_unit_test(test_n2_at_its_edges),
         cmocka_unit_test(test_modes_differ_where_the_builds_do),
     };
