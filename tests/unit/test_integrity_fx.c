@@ -913,25 +913,21 @@ static void test_ties_at_the_shares(void **state)
     assert_string_equal(bad, "integ.through_margin_m");
 }
 
-/* integrity.c: lloc_integ_new_pose forgets the window but not its running sum (prv_forget resets
- * nis_n, nis_head and nis_mean, not nis_sum): the next NIS value's mean carries the old window's
- * sum. The fixed monitor forgets the sum too. This pins both (a fix of integrity.c turns the
- * first assertion around). */
+/* a new pose forgets the NIS window and its running sum (integrity.c's prv_forget kept nis_sum until
+ * main 40916be, found by this comparison): the next mean is the new values' only, in both */
 static void test_new_pose_forgets_the_nis_sum(void **state)
 {
     (void)state;
     tw_t f;
     prv_tw(&f);
-    f.strict = false;
     for (unsigned i = 0; i < 10u; ++i) {
         tw_nis(&f, LLOC_R(40.0));
     }
     tw_new_pose(&f);
     tw_nis(&f, LLOC_R(1.0));
-    assert_true(f.m.nis_mean > LLOC_R(8.0));       /* the float build: (400 + 1) / 1 */
-    assert_true(f.x.nis_mean_q24 == 16777216);    /* the fixed one: 1 */
+    assert_near((double)f.m.nis_mean, 1.0, 1e-6);
+    assert_true(f.x.nis_mean_q24 == 16777216);
     prv_cycle(&f, 1.0, 100u);
-    assert_true((f.m.reasons & LLOC_INTEG_R_NIS) != 0u);
     assert_true((f.x.reasons & LLOC_INTEG_R_NIS) == 0u);
 }
 
@@ -955,9 +951,9 @@ static double prv_share_draw(lloc_rng_t *rng)
     return lloc_rng_range(rng, 0.3, 0.6);
 }
 
-/* the float monitor's windowed mean against the mean of its own window: integrity.c's prv_forget
- * (lloc_integ_new_pose) leaves nis_sum as it was, so after a new pose the float mean carries the
- * old window's sum until the ring has gone round once (24 updates) */
+/* the float monitor's windowed mean against the mean of its own window (a float build before main
+ * 40916be kept nis_sum over a new pose: its mean carried the old window's sum for a lap of the
+ * ring); a difference found with a stale float mean is counted apart */
 static bool prv_float_nis_stale(const lloc_integ_t *m)
 {
     if (m->nis_n == 0u) {
@@ -1067,10 +1063,11 @@ static void test_random_sequences_same_decisions(void **state)
     const double agree = 1.0 - (double)cyc / n;
     const double agree_expl = 1.0 - (double)(cyc - stale) / n;
     printf("  random sequences: %u cycles (%u calls): the decisions differ in %u cycles (%.4f %% equal); %u of them "
-           "the float build's stale NIS sum after a new pose: %u unexplained (%.4f %% equal)\n",
+           "with a stale float NIS sum: %u otherwise (%.4f %% equal)\n",
            (unsigned)n, (unsigned)calls, (unsigned)cyc, 100.0 * agree, (unsigned)stale, (unsigned)(cyc - stale),
            100.0 * agree_expl);
-    assert_true(agree_expl >= MIN_AGREEMENT);
+    assert_true(agree >= MIN_AGREEMENT);
+    assert_int_equal(stale, 0u);
 }
 
 int main(void)
