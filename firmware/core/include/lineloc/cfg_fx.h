@@ -8,7 +8,7 @@
  * M 2^E; subnormals M < 2^23 with E = -149) and scaled by integer shifts and products: no
  * floating-point operation and no soft-float helper.
  *
- * Rounding (both as lloc_fx_q_from_real, fixed_real.h): to nearest, halves up (floor(x + 1/2));
+ * Rounding (as lloc_fx_q_from_real, fixed_real.h): to nearest, halves up (floor(x + 1/2));
  * NaN gives 0 and +-Inf or a value beyond int64 the int64 limit, each counted in st->n_overflow.
  *
  * Two modes for the conversion of a whole module configuration, because the float and the double
@@ -18,9 +18,11 @@
  *                       decimal bounds of the validation exactly);
  *   LLOC_CFG_FX_AS_F32  the float build bit for bit: m * 1000.0f and x + 0.5f rounded to binary32
  *                       (to nearest, ties to even) as the float build rounds them, the bounds as
- *                       their binary32 values (0.1f > 0.1: the float build accepts sigma_r1 = 0.1f,
- *                       the double build refuses it).
- * A configuration written by the float firmware loads into a fixed build in either mode.
+ *                       their binary32 values (0.1f > 0.1 and its real validation passes
+ *                       sigma_r1 = 0.1f, the double build's does not).
+ * AS_F32 takes the decisions the float firmware took on the same store; EXACT the double build's
+ * (they differ only for a value equal to a bound's binary32 rounding, e.g. through_margin_m = 0.01f,
+ * and in the last bits of lengths above 0.512 m, which the float build's conversion rounds to 24 bits).
  */
 #ifndef LINELOC_CFG_FX_H
 #define LINELOC_CFG_FX_H
