@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cache
 
 import cv2
 import numpy as np
@@ -96,15 +97,13 @@ class OmniRenderer:
         cam_pose = np.array([pose[0], pose[1], pose[2] + m.azimuth_offset_rad])
         e = self._elev()[:, None]
         tan_e = np.tan(e)
-        img = np.empty((self.rows, self.cols, 3))
-        img[:] = CEILING_BGR
-        zbuf = np.full((self.rows, self.cols), np.inf)
         floor = e < 0
-        d_floor = np.where(floor, m.height_m / np.maximum(-tan_e, 1e-9), np.inf)
-        fl = np.broadcast_to(floor, zbuf.shape)
-        shade = np.clip(1.0 - np.broadcast_to(d_floor, zbuf.shape) / 25.0, 0.6, 1.0)
-        img[fl] = np.asarray(FLOOR_BGR) * shade[fl][:, None]
-        zbuf[fl] = np.broadcast_to(d_floor, zbuf.shape)[fl]
+        d_floor = np.where(floor, m.height_m / np.maximum(-tan_e, 1e-9), np.inf)  # (rows, 1)
+        shade = np.clip(1.0 - d_floor / 25.0, 0.6, 1.0)
+        row_bgr = np.where(floor, np.asarray(FLOOR_BGR)[None, :] * shade,
+                           np.asarray(CEILING_BGR)[None, :])  # (rows, 3): a row's colour
+        img = np.repeat(row_bgr[:, None, :], self.cols, axis=1)
+        zbuf = np.repeat(d_floor, self.cols, axis=1)  # inf above the horizon
         # walls: two passes (low plates, then the walls behind them seen over the plates)
         segs = self.world.segments
         for low in (True, False):
@@ -132,18 +131,27 @@ class OmniRenderer:
 
     def _paint(self, img: F64, zbuf: F64, e: F64, d: F64, lo: F64, hi: F64, hit: npt.ArrayLike,
                colour: F64) -> None:
-        cols = np.nonzero(np.asarray(hit))[0]  # only the columns the object covers
+        hit_b = np.asarray(hit, dtype=bool)
+        cols = np.nonzero(hit_b)[0]  # only the columns the object covers
         if cols.size == 0:
             return
         if colour.shape[0] != d.shape[0]:
             colour = np.broadcast_to(colour, (d.shape[0], 3))
+        if cols[-1] - cols[0] + 1 == cols.size:  # one run of columns (a wall, most cylinders):
+            sl = slice(int(cols[0]), int(cols[-1]) + 1)  # paint through views, in place
+            z, sub = zbuf[:, sl], img[:, sl]
+            d, lo, hi, colour = d[sl], lo[sl], hi[sl], colour[sl]
+            cover = (e >= lo[None, :]) & (e <= hi[None, :]) & (d[None, :] < z)
+            np.copyto(z, np.broadcast_to(d[None, :], z.shape), where=cover)
+            np.copyto(sub, np.broadcast_to(colour[None, :, :], sub.shape), where=cover[:, :, None])
+            return
         d, lo, hi, colour = d[cols], lo[cols], hi[cols], colour[cols]
         z = zbuf[:, cols]
         cover = (e >= lo[None, :]) & (e <= hi[None, :]) & (d[None, :] < z)
-        z[cover] = np.broadcast_to(d[None, :], z.shape)[cover]
+        np.copyto(z, np.broadcast_to(d[None, :], z.shape), where=cover)
         zbuf[:, cols] = z
         sub = img[:, cols]
-        sub[cover] = np.broadcast_to(colour[None, :, :], sub.shape)[cover]
+        np.copyto(sub, np.broadcast_to(colour[None, :, :], sub.shape), where=cover[:, :, None])
         img[:, cols] = sub
 
     def _cylinder(self, img: F64, zbuf: F64, e: F64, az: F64, cam_pose: npt.NDArray[np.floating],
@@ -184,12 +192,11 @@ class OmniRenderer:
         pano = np.concatenate([pano, pano[:, :1]], axis=1).astype(np.float32)
         mx, my, inside = wrap_maps(self.model, self.cols, self.rows)
         omni = cv2.remap(pano, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        omni = np.where(inside[:, :, None], omni, np.float32(8.0))
+        omni[~inside] = np.float32(8.0)
         m = self.model
         if c.gradient:
-            v, u = np.mgrid[0:m.height_px, 0:m.width_px]
-            t = ((u - m.cx_px) * math.cos(c.gradient_dir_rad)
-                 - (v - m.cy_px) * math.sin(c.gradient_dir_rad)) / m.r_out_px
+            du, dv = _centred_grid(m)
+            t = (du * math.cos(c.gradient_dir_rad) - dv * math.sin(c.gradient_dir_rad)) / m.r_out_px
             omni = omni * (1.0 + c.gradient * t)[:, :, None]
         omni = omni * c.gain
         if c.noise_sigma > 0:
@@ -200,6 +207,13 @@ class OmniRenderer:
             omni = cv2.warpAffine(np.asarray(omni, np.float32), a, (m.width_px, m.height_px),
                                   flags=cv2.INTER_LINEAR, borderValue=(8.0, 8.0, 8.0))
         return np.asarray(np.clip(np.rint(omni), 0, 255), dtype=np.uint8)
+
+
+@cache
+def _centred_grid(m: OmniModel) -> tuple[F64, F64]:
+    """Pixel coordinates about the image centre (u - cx, v - cy), height x width."""
+    v, u = np.mgrid[0:m.height_px, 0:m.width_px]
+    return u - m.cx_px, v - m.cy_px
 
 
 TILT_SHIFT_SIGMA_PX = 0.8  # per axis: ~0.3 deg of tilt at 0.37 deg of elevation per radial px
