@@ -34,6 +34,7 @@ class Status(IntEnum):
     OK = 0
     NO_LANDMARK = 1
     AMBIGUOUS = 2
+    NO_POSITION = 3  # the node's, not the detector's: a landmark but no robot position
 
 
 @dataclass(frozen=True)

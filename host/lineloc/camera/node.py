@@ -6,6 +6,12 @@ refused image (no landmark, two candidates) is sent as the DBC's "no heading" fr
 SampleAge is the time from the image's capture to the frame's transmission on the node's clock
 (docs/protocol/can.md). The clock is injected: `SimClock` (the simulator's time, no sleeping;
 what the tests use) or `WallClock` (time.monotonic, sleeping until a frame is due).
+
+The robot's position for the bearing -> heading relation comes from the image (the simulator
+knows it), a fixed `Geometry.robot_xy`, or the bus (`bus_pose`: the localizer's own
+LocalizerPose/LocalizerPoseCov frames, lineloc.camera.buspose) at the image's capture time, with
+its covariance; an image without a position is sent as "no heading" (counted in `no_position`).
+`process` = `detect` (the image alone: what can be cached) + `publish`.
 """
 
 from __future__ import annotations
@@ -20,7 +26,8 @@ import can
 import numpy as np
 import numpy.typing as npt
 
-from lineloc.camera.detect import DetectorConfig, DetectorStats, Status, detect
+from lineloc.camera.buspose import BusPose
+from lineloc.camera.detect import Detection, DetectorConfig, DetectorStats, Status, detect
 from lineloc.camera.heading import heading_from_bearing, heading_paper
 from lineloc.links import can as lcan
 
@@ -90,9 +97,11 @@ class Published:
 class HeadingNode:
     def __init__(self, bus: can.BusABC | None, geometry: Geometry,
                  det_cfg: DetectorConfig | None = None, clock: Clock | None = None,
-                 latency_s: float = 0.0) -> None:
+                 latency_s: float = 0.0, bus_pose: BusPose | None = None) -> None:
         """latency_s: with a SimClock, the processing time the frame is sent after its capture
-        (a WallClock measures the real one)."""
+        (a WallClock measures the real one). bus_pose: take the robot's position from the
+        localizer's frames (fed by the caller, or read off `bus` by `read_bus`) instead of the
+        image's or the geometry's fixed one."""
         if geometry.phi0_rad is None and geometry.landmark_xy is None:
             raise ValueError("need the landmark's position or the paper's phi0")
         self.bus = bus
@@ -100,43 +109,85 @@ class HeadingNode:
         self.det_cfg = det_cfg or DetectorConfig()
         self.clock: Clock = clock or SimClock()
         self.latency_s = latency_s
+        self.bus_pose = bus_pose
         self.stats = DetectorStats()
+        self.no_position = 0  # detections sent as "no heading" for want of a position
         self.counter = 0
 
-    def heading(self, bearing_rad: float, robot_xy: tuple[float, float] | None
-                ) -> tuple[float, float]:
+    def heading(self, bearing_rad: float, robot_xy: tuple[float, float] | None,
+                pos_cov_m2: npt.ArrayLike | None = None) -> tuple[float, float]:
+        """(heading, the variance the position adds). pos_cov_m2 (2x2) overrides the
+        geometry's fixed one."""
         g = self.geometry
         if g.phi0_rad is not None:
             return heading_paper(bearing_rad, g.phi0_rad), 0.0
         xy = robot_xy if robot_xy is not None else g.robot_xy
         if xy is None or g.landmark_xy is None:
             raise ValueError("no robot position for the bearing -> heading relation")
-        cov = None
-        if g.pos_cov_m2 is not None:
+        cov = None if pos_cov_m2 is None else np.asarray(pos_cov_m2, float).reshape(2, 2)
+        if cov is None and g.pos_cov_m2 is not None:
             xx, xy_, yy = g.pos_cov_m2
             cov = np.array([[xx, xy_], [xy_, yy]])
         return heading_from_bearing(bearing_rad, g.landmark_xy, xy, cov)
 
-    def process(self, im: Image) -> Published:
+    def read_bus(self) -> int:
+        """Take every frame waiting on the bus into bus_pose (stamped on the node's clock);
+        returns how many pose frames were read."""
+        if self.bus is None or self.bus_pose is None:
+            return 0
+        n = 0
+        while True:
+            m = self.bus.recv(0.0)
+            if m is None:
+                return n
+            n += self.bus_pose.feed(m, self.clock.now_s())
+
+    def _position(self, capture_s: float, robot_xy: tuple[float, float] | None
+                  ) -> tuple[tuple[float, float] | None, npt.ArrayLike | None]:
+        if self.geometry.phi0_rad is not None:
+            return None, None
+        if self.bus_pose is not None:
+            bp = self.bus_pose.at(capture_s)
+            return (None, None) if bp is None else (bp.xy, bp.cov_xy_m2)
+        return (robot_xy if robot_xy is not None else self.geometry.robot_xy), None
+
+    def detect(self, im: Image) -> Detection:
+        """The image alone -> the landmark's bearing (counted in `stats`)."""
         d = detect(im.bgr, self.det_cfg)
         self.stats.count(d)
+        return d
+
+    def publish(self, d: Detection, capture_s: float, robot_xy: tuple[float, float] | None = None,
+                name: str = "", counter: int | None = None) -> Published:
+        """One frame for an image's detection: the heading from the position at its capture
+        time (robot_xy: the image's own, when the source knows it), SampleAge from its capture
+        time; counter: the frame's Counter (default: the node's own, +1 per image)."""
+        quality = 0
+        th, var = math.nan, VAR_MAX_RAD2
         if d.status == Status.OK:
-            th, extra = self.heading(d.bearing_rad, im.robot_xy)
-            var = min(d.var_rad2 + extra, VAR_MAX_RAD2)
-            quality = 100
-        else:
-            th, var, quality = math.nan, VAR_MAX_RAD2, 0
+            xy, cov = self._position(capture_s, robot_xy)
+            if xy is None and self.geometry.phi0_rad is None:
+                self.no_position += 1
+            else:
+                th, extra = self.heading(d.bearing_rad, xy, cov)
+                var = min(d.var_rad2 + extra, VAR_MAX_RAD2)
+                quality = 100
         if isinstance(self.clock, SimClock):
-            self.clock.sleep_until(im.capture_s + self.latency_s)
+            self.clock.sleep_until(capture_s + self.latency_s)
         sent = self.clock.now_s()
-        age_ms = max(0, min(65535, int(round((sent - im.capture_s) * 1000.0))))
-        data = lcan.encode_heading(th, var, self.counter, age_ms, quality)
+        age_ms = max(0, min(65535, int(round((sent - capture_s) * 1000.0))))
+        k = self.counter if counter is None else counter % 256
+        data = lcan.encode_heading(th, var, k, age_ms, quality)
         msg = can.Message(arbitration_id=lcan.ID_CAMERA_HEADING, is_extended_id=False,
                           data=data, timestamp=sent)
         if self.bus is not None:
             self.bus.send(msg)
-        self.counter = (self.counter + 1) % 256
-        return Published(msg, im.capture_s, sent, d.status, th, var, im.name)
+        self.counter = (k + 1) % 256
+        status = d.status if quality or d.status != Status.OK else Status.NO_POSITION
+        return Published(msg, capture_s, sent, status, th, var, name)
+
+    def process(self, im: Image) -> Published:
+        return self.publish(self.detect(im), im.capture_s, im.robot_xy, im.name)
 
     def run(self, images: Iterable[Image]) -> Iterator[Published]:
         for im in images:

@@ -6,7 +6,8 @@ steps at `SimConfig.substep_s` (1 ms) from power-on (t = 1 substep) to the simul
 cycle. Per step it
 
 1. writes what the LMS emulator has sent by t (lms_emulator.py) and the camera frames due by t
-   (camera_node.py, slcan lines) on the LRF and CAN ptys,
+   (slcan lines: the noise model of camera_node.py, or the camera node on rendered images,
+   camera_images.py) on the LRF and CAN ptys,
 2. sends `step <t_us> <enc_left> <enc_right> <lrf_n> <can_n>` and reads `done <t_us> <lrf_tx>
    <can_tx> <host_tx>`,
 3. reads exactly lrf_tx / can_tx / host_tx bytes from the ptys and hands them to the emulator
@@ -48,10 +49,10 @@ import tempfile
 import termios
 import time
 import tty
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -286,6 +287,41 @@ def make_emulator(sim: SimResult, t_end_us: int, faults: Faults | None = None) -
     return emu
 
 
+class PlantCamera(Protocol):
+    """What puts the camera's frames on the firmware's CAN: the noise model (ScheduledCamera,
+    the default) or the camera node on rendered images (lineloc.sim.camera_images)."""
+
+    def due(self, step: int, t_us: int) -> bytes:
+        """slcan bytes to write before the step at t_us. Called in step order, for a batch of
+        steps before the firmware's output of any of them is read (see run_plant)."""
+        ...
+
+    def seen(self, t_us: int, msgs: Sequence[Any]) -> None:
+        """The frames the firmware sent in the step at t_us (called for every step, in order)."""
+        ...
+
+    def stats(self) -> dict[str, Any]: ...
+
+
+class ScheduledCamera:
+    """The noise model's frames (camera_node.CameraNode), scheduled before the run."""
+
+    def __init__(self, node: CameraNode, step_us: I64) -> None:
+        self.node = node
+        self.sched = node.schedule(step_us)
+
+    def due(self, step: int, t_us: int) -> bytes:
+        return self.sched.get(step, b"")
+
+    def seen(self, t_us: int, msgs: Sequence[Any]) -> None:
+        pass
+
+    def stats(self) -> dict[str, Any]:
+        n = self.node
+        return {"source": "model", "frames": len(n.frames), "sent": n.sent,
+                "dropped": n.dropped, "stale": n.stale_sent}
+
+
 def make_camera(sim: SimResult, faults: Faults | None = None) -> CameraNode:
     node = CameraNode.from_sim(sim.log.headings, sim.camera_capture_us)
     f = faults or Faults()
@@ -409,7 +445,8 @@ def _write_all(fd: int, data: bytes) -> None:
 def run_plant(sim: SimResult, fw: Path | None = None, overrides: Mapping[str, Any] | None = None,
               faults: Faults | None = None, *, extra_args: list[str] | None = None,
               progress: Callable[[int, int], None] | None = None,
-              workdir: Path | None = None, pipeline: int | None = None) -> PlantResult:
+              workdir: Path | None = None, pipeline: int | None = None,
+              camera: PlantCamera | None = None) -> PlantResult:
     """Run the firmware against the plant of one simulated run; returns all the bytes.
 
     pipeline: steps sent ahead before their `done` is read (None: as many as the LMS's reply
@@ -417,7 +454,12 @@ def run_plant(sim: SimResult, fw: Path | None = None, overrides: Mapping[str, An
     exactly lrf_n/can_n bytes per step, so sending k steps at once is the same protocol. It is
     also the same run, byte for byte: nothing the plant sends depends on the firmware's output
     sooner than the LMS answers (reply_delay_us, 5 ms), so up to that many steps the bytes of
-    step i+1.. cannot depend on what the firmware wrote at step i (tested)."""
+    step i+1.. cannot depend on what the firmware wrote at step i (tested). A camera that reads
+    the firmware's frames (camera_images with the position from the bus) uses only those sent
+    before an image's capture, 40 ms before its frame is due.
+
+    camera: what sends the camera's frames (default: the noise model of the simulator's
+    headings, with the faults' camera windows)."""
     c = sim.cfg
     fw = fw if fw is not None else firmware_path()
     if not fw.is_file():
@@ -428,9 +470,8 @@ def run_plant(sim: SimResult, fw: Path | None = None, overrides: Mapping[str, An
     t_us = step_times(sim)
     enc_l, enc_r = encoder_schedule(sim, t_us)
     emu = make_emulator(sim, int(t_us[-1]), faults)
-    cam = make_camera(sim, faults)
-    can_sched = cam.schedule(t_us)
-    can_sched[0] = SLCAN_OPEN + can_sched.get(0, b"")
+    cam: PlantCamera = camera if camera is not None else ScheduledCamera(
+        make_camera(sim, faults), t_us)
     slcan = SlcanParser()
     from lineloc.logs.hostlink_capture import HostlinkCapture
 
@@ -534,7 +575,9 @@ def run_plant(sim: SimResult, fw: Path | None = None, overrides: Mapping[str, An
                 if not lrf_ok:  # the LMS talks to a device that is not there (or not open)
                     gone_counts["lrf_bytes_lost"] += len(lb)
                     lb = b""
-                cb = can_sched.get(s_, b"")
+                cb = cam.due(s_, t)
+                if s_ == 0:
+                    cb = SLCAN_OPEN + cb
                 lrf_out += lb
                 can_out += cb
                 lines.append(f"step {t} {l_list[s_]} {r_list[s_]} {len(lb)} {len(cb)}\n"
@@ -558,10 +601,12 @@ def run_plant(sim: SimResult, fw: Path | None = None, overrides: Mapping[str, An
                     d = rd.take(lrf_m, n_lrf, deadline)
                     lrf_tx += d
                     emu.feed(d, t)
+                msgs: list[Any] = []
                 if n_can:
                     d = rd.take(can_m, n_can, deadline)
                     can_tx += d
-                    slcan.feed(d, t)
+                    msgs = slcan.feed(d, t)
+                cam.seen(t, msgs)
                 if n_host:
                     cap.feed(rd.take(host_m, n_host, deadline))
             i = j
@@ -598,8 +643,7 @@ def run_plant(sim: SimResult, fw: Path | None = None, overrides: Mapping[str, An
         "lms_scans_sent": len(st.sent_scans),
         "lms_first_scan_n": st.sent_scans[0] if st.sent_scans else None,
         "lms_final_baud": emu.baud, "lms_streaming": emu.streaming,
-        "camera": {"frames": len(cam.frames), "sent": cam.sent, "dropped": cam.dropped,
-                   "stale": cam.stale_sent},
+        "camera": cam.stats(),
         "slcan": {"frames": len(slcan.messages), "oks": slcan.oks, "errors": slcan.errors,
                   "tx_acks": slcan.tx_acks, "bad_lines": slcan.bad_lines,
                   "other_lines": [b.decode("ascii", "replace") for b in slcan.other_lines[:20]]},
@@ -613,5 +657,6 @@ def run_plant(sim: SimResult, fw: Path | None = None, overrides: Mapping[str, An
     return res
 
 
-__all__ = ["Faults", "PlantError", "PlantResult", "encoder_schedule", "firmware_path",
-           "make_camera", "make_emulator", "run_plant", "scan_source", "step_times"]
+__all__ = ["Faults", "PlantCamera", "PlantError", "PlantResult", "ScheduledCamera",
+           "encoder_schedule", "firmware_path", "make_camera", "make_emulator", "run_plant",
+           "scan_source", "step_times"]

@@ -23,7 +23,7 @@ import numpy as np
 
 from lineloc.logs.model import Poses, RunLog
 from lineloc.sim import camera as cam
-from lineloc.sim.plant import Faults, PlantResult, run_plant
+from lineloc.sim.plant import Faults, PlantCamera, PlantResult, run_plant
 from lineloc.sim.scenario import SimConfig, SimResult, simulate_detailed
 from lineloc.sim.worlds import World
 
@@ -53,7 +53,9 @@ def run_sil_detailed(world: str | World, cfg: SimConfig | None = None,
                      pose0_params: tuple[str, str, str] | None = POSE0_PARAMS,
                      given_map: np.ndarray | None = None, survey_map: bool = False,
                      map_index: Any = None, fw_args: list[str] | None = None,
-                     progress: Callable[[int, int], None] | None = None) -> SilRun:
+                     progress: Callable[[int, int], None] | None = None,
+                     camera: Callable[[SimResult, Faults | None], PlantCamera] | None = None
+                     ) -> SilRun:
     """given_map: map rows (lineloc.match's 9 columns) the firmware starts with (`--map`, written
     as a map file; loc.map_source = 1), e.g. the surveyed walls with their stated accuracy, with
     its spatial index map_index (lineloc.mapfile.MapIndex) when given;
@@ -61,7 +63,8 @@ def run_sil_detailed(world: str | World, cfg: SimConfig | None = None,
     accuracy meta["map_survey"] states. fw_args: more lineloc-fw options (e.g. `--map-store
     FILE`, whose stored map the firmware uses with loc.map_source = 1). With cfg.start_unknown
     the firmware is told cfg.pose0_told and starts lost (loc.start_unknown = 1); it needs a map
-    then."""
+    then. camera: makes the plant's camera from the simulation and the faults (default: the
+    noise model; lineloc.sim.camera_images.image_camera: the camera node on rendered images)."""
     sim = simulate_detailed(world, cfg)
     tr0 = sim.log.truth
     assert tr0 is not None
@@ -86,7 +89,8 @@ def run_sil_detailed(world: str | World, cfg: SimConfig | None = None,
             from lineloc.mapfile import write_map
 
             extra += ["--map", str(write_map(Path(td) / "map.txt", given_map, index=map_index))]
-        res = run_plant(sim, fw, ov, faults, extra_args=extra, progress=progress)
+        cam = camera(sim, faults) if camera is not None else None
+        res = run_plant(sim, fw, ov, faults, extra_args=extra, progress=progress, camera=cam)
     cap = res.stats.pop("capture")
     meta = dict(sim.log.meta)
     meta["generator"] = "lineloc.sim.sil"
