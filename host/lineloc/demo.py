@@ -17,6 +17,13 @@ configuration, with the estimates taken from its hostlink capture; the captured 
 replayed through the shared library (for the diagnostics the figures use) and must give the
 firmware's poses bit for bit, else the demo fails. "library" runs the simulated logs through the
 shared library in-process (faster, and the only way to use the double build).
+
+Camera: "model" (default) sends the simulator's headings (the true heading plus the paper's
+noise, 0.0265 rad^2); "images" (firmware engine only) renders an omni image at every capture and
+sends what the camera node (lineloc.camera) makes of it (lineloc.sim.camera_images), its position
+for the bearing -> heading relation from the firmware's LocalizerPose frames ("bus", default) or
+the simulator's ("true"). The images are rendered and detected once per simulation and shared by
+its runs.
 """
 
 from __future__ import annotations
@@ -81,6 +88,8 @@ class DemoConfig:
     engine: str = "firmware"  # "firmware" (lineloc-fw in the loop) or "library" (in-process)
     firmware: Path | None = None  # lineloc-fw; None: lineloc.sim.plant.firmware_path()
     jobs: int = 2  # parallel SIL runs
+    camera: str = "model"  # "model" (the simulator's noisy headings) or "images" (the node)
+    camera_position: str = "bus"  # images: the robot's position from the bus, or "true"
 
 
 @dataclass
@@ -126,8 +135,10 @@ def _fused_counts(res: RunResult) -> tuple[float, int]:
 def summary_markdown(result: DemoResult) -> str:
     """The table and the verdicts: deterministic for a seed (no times, no paths)."""
     c = result.config
+    cam = ("" if c.camera == "model"
+           else f", camera heading from images (position: {c.camera_position})")
     out = [
-        f"# lineloc demo: {c.world}, seed {c.seed}, {c.duration_s:g} s",
+        f"# lineloc demo: {c.world}, seed {c.seed}, {c.duration_s:g} s{cam}",
         "",
         "| sensors | map | configuration | position RMSE [cm] | position max [cm] "
         "| position final [cm] | heading RMSE [deg] | heading max [deg] | heading final [deg] "
@@ -211,6 +222,10 @@ def run_demo(cfg: DemoConfig, say: Callable[[str], None] = print) -> DemoResult:
         raise ValueError(f"unknown engine {cfg.engine!r} (firmware or library)")
     if cfg.engine == "firmware" and cfg.double:
         raise ValueError("the firmware is the float build: the double core needs engine 'library'")
+    if cfg.camera not in ("model", "images"):
+        raise ValueError(f"unknown camera {cfg.camera!r} (model or images)")
+    if cfg.camera == "images" and cfg.engine != "firmware":
+        raise ValueError("the camera from images needs the firmware engine (its pose on the bus)")
     logs: dict[str, RunLog] = {}
     runs: dict[tuple[str, str, str], RunResult] = {}
     main_log: RunLog | None = None
@@ -276,20 +291,57 @@ def _library_runs(
     return logs, runs
 
 
-def _sil_job(
-    job: tuple[str, int, float, str, str, str, str],
-) -> tuple[str, str, str, RunLog, float, float]:
+@dataclass(frozen=True)
+class _SilJob:
+    world: str
+    seed: int
+    duration_s: float
+    sensors: str
+    mode: str
+    map_: str
+    fw: str
+    camera: Any = None  # lineloc.sim.camera_images.ImageCameraConfig, None: the noise model
+    detections: Any = None  # its detections of the run's images (frame number -> Detection)
+
+
+def _sil_job(job: _SilJob) -> tuple[str, str, str, RunLog, float, float]:
     """One SIL run (in a worker process): the firmware in `mode`, its capture as a RunLog."""
     from lineloc.sim import SimConfig, simulate
     from lineloc.sim.sil import run_sil_detailed
 
-    world, seed, duration, sensors, mode, map_, fw = job
-    sc = SimConfig(seed=seed, duration_s=duration, ideal=sensors == "ideal")
-    given = survey_map(simulate(world, sc)) if map_ == "survey" else None
-    ov = {"loc.mode": str(MODES[mode])}
-    ov.update({k: f"{v:.17g}" for k, v in run_params(sensors).items()})
-    r = run_sil_detailed(world, sc, overrides=ov, fw=Path(fw), given_map=given)
-    return sensors, mode, map_, r.log, r.plant.realtime_factor, r.plant.wall_s
+    sc = SimConfig(seed=job.seed, duration_s=job.duration_s, ideal=job.sensors == "ideal")
+    given = survey_map(simulate(job.world, sc)) if job.map_ == "survey" else None
+    ov = {"loc.mode": str(MODES[job.mode])}
+    ov.update({k: f"{v:.17g}" for k, v in run_params(job.sensors).items()})
+    cam = None
+    if job.camera is not None:
+        from lineloc.sim.camera_images import image_camera
+
+        cam = image_camera(job.camera, job.detections)
+    r = run_sil_detailed(job.world, sc, overrides=ov, fw=Path(job.fw), given_map=given,
+                         camera=cam)
+    return job.sensors, job.mode, job.map_, r.log, r.plant.realtime_factor, r.plant.wall_s
+
+
+def _image_detections(cfg: DemoConfig, step: Callable[[str], None]) -> tuple[Any, dict[str, Any]]:
+    """Render and detect the camera's images of both simulations once (cfg.jobs processes)."""
+    from lineloc.camera.detect import Status
+    from lineloc.sim import SimConfig
+    from lineloc.sim.camera_images import ImageCameraConfig, detect_frames
+    from lineloc.sim.scenario import simulate_detailed
+
+    icfg = ImageCameraConfig(position=cfg.camera_position)
+    dets: dict[str, Any] = {}
+    for sensors in SENSORS:
+        t0 = time.perf_counter()
+        sim = simulate_detailed(cfg.world, SimConfig(seed=cfg.seed, duration_s=cfg.duration_s,
+                                                     ideal=sensors == "ideal"))
+        d = detect_frames(sim, icfg, jobs=cfg.jobs)
+        dets[sensors] = d
+        ok = sum(x.status == Status.OK for x in d.values())
+        step(f"camera images ({sensors} sensors): {len(d)} rendered and detected in "
+             f"{time.perf_counter() - t0:.1f} s, landmark found in {ok}")
+    return icfg, dets
 
 
 def _firmware_runs(
@@ -303,18 +355,25 @@ def _firmware_runs(
     fw = cfg.firmware if cfg.firmware is not None else firmware_path()
     if not fw.is_file():
         raise FileNotFoundError(f"lineloc-fw not found at {fw} (run `make fw-posix`)")
-    jobs = [(cfg.world, cfg.seed, cfg.duration_s, se, mo, ma, str(fw)) for se, mo, ma in RUNS]
+    icfg, dets = _image_detections(cfg, step) if cfg.camera == "images" else (None, {})
+    jobs = [_SilJob(cfg.world, cfg.seed, cfg.duration_s, se, mo, ma, str(fw), icfg,
+                    dets.get(se)) for se, mo, ma in RUNS]
     sil: dict[tuple[str, str, str], RunLog] = {}
     step(f"firmware in the loop: {fw}, {len(jobs)} runs, {cfg.jobs} at a time")
     with ProcessPoolExecutor(max_workers=max(1, cfg.jobs)) as pool:
         for sensors, mode, map_, log, rtf, wall in pool.map(_sil_job, jobs):
             sil[(sensors, mode, map_)] = log
             fwm = log.meta["firmware"]
+            cam = ""
+            if cfg.camera == "images":
+                cs = log.meta["sil"]["stats"]["camera"]["sent_by_status"]
+                cam = (f", camera frames: {cs['ok']} headings, "
+                       f"{cs['no_landmark'] + cs['ambiguous'] + cs['no_position']} 'no heading'")
             step(
                 f"SIL {sensors:9s} {MAP_LABELS[map_]:10s} {MODE_LABELS[mode]:20s} "
                 f"{len(log.ticks.t_us)} cycles in {wall:.1f} s ({rtf:.0f}x real time), hostlink "
                 f"frames lost {fwm['hostlink']['lost_frames']}, CRC errors "
-                f"{fwm['hostlink']['crc_errors']}"
+                f"{fwm['hostlink']['crc_errors']}{cam}"
             )
     names = set(core.param_names())
     runs: dict[tuple[str, str, str], RunResult] = {}

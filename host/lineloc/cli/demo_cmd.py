@@ -48,6 +48,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument(
         "--double", action="store_true", help="use the double-precision core (with --in-process)"
     )
+    p.add_argument(
+        "--camera", choices=("model", "images"), default="model",
+        help="the camera heading the firmware fuses: the simulator's noise model (default) or "
+        "the camera node on omni images rendered at each capture (firmware in the loop only)",
+    )
+    p.add_argument(
+        "--camera-position", choices=("bus", "true"), default=None,
+        help="with --camera images: the robot's position for the bearing->heading relation, "
+        "from the firmware's LocalizerPose frames (bus, default) or the simulator's (true)",
+    )
     p.set_defaults(func=run)
 
 
@@ -70,6 +80,11 @@ def run(args: argparse.Namespace) -> int:
         if unused:
             raise UsageError(f"{' and '.join(unused)} with --in-process: nothing would read "
                              f"{'them' if len(unused) > 1 else 'it'} (no firmware runs)")
+    if args.camera == "images" and args.in_process:
+        raise UsageError("--camera images needs the firmware in the loop (not --in-process): "
+                         "the node reads the firmware's pose from the bus")
+    if args.camera_position is not None and args.camera != "images":
+        raise UsageError("--camera-position is read only with --camera images")
     jobs = DEFAULT_JOBS if args.jobs is None else args.jobs
     if not 1 <= jobs <= 64:
         raise UsageError("--jobs must be within 1..64")
@@ -95,6 +110,8 @@ def run(args: argparse.Namespace) -> int:
         engine="library" if args.in_process else "firmware",
         firmware=args.firmware,
         jobs=jobs,
+        camera=args.camera,
+        camera_position=args.camera_position or "bus",
     )
     try:
         result = run_demo(cfg, say=lambda m: print(m, flush=True))

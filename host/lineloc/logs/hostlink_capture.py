@@ -278,6 +278,9 @@ _SEG_KEYS = ("x1_m", "y1_m", "x2_m", "y2_m", "psi_rad", "rho_m", "cov_pp_rad2", 
 _PAIR_KEYS = ("local_idx", "map_idx", "flags", "d_psi_rad", "d_rho_m", "overlap_m", "mahal2")
 _UPD_KEYS = ("kind", "dim", "result", "innov0", "innov1", "s_aa", "s_ab", "s_bb", "nis",
              "test_ratio")
+# The columns of a captured diagnostics["updates"] row: NOT those of a replay through the shared
+# library (lineloc.localizer.UPDATE_FIELDS: kind, result, innov0, ...): index a row by name.
+CAPTURE_UPDATE_KEYS = _UPD_KEYS
 # diagnostics["integ"] (the names of lloc_loc_integ_t; best_pose is added as [x, y, theta])
 INTEG_KEYS = ("state", "reasons", "reloc_status", "reloc_reason", "n_hyp", "bad_ms",
               "explained_share", "nis_mean", "best_score", "second_score", "reloc_ops")
