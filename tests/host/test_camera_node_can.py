@@ -108,3 +108,109 @@ def test_cli_empty_folder_is_runtime_error(tmp_path: object,
                                            capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["camera", "--folder", str(tmp_path), "--paper-phi0", "0"]) == 1
     assert "no images" in capsys.readouterr().err
+
+
+# --- the robot's position from the bus (LocalizerPose / LocalizerPoseCov) ----------------------
+def _pose_frames(x: float, y: float, th: float, counter: int, sigma_m: float = 0.01
+                 ) -> list[can.Message]:
+    p = lcan.to_message("LocalizerPose", {"PoseX": x, "PoseY": y, "PoseTheta": th,
+                                          "Counter": counter})
+    cov = np.diag([sigma_m ** 2, (2 * sigma_m) ** 2, 1e-4])
+    cov[0, 1] = cov[1, 0] = 0.5 * sigma_m * 2 * sigma_m
+    c = lcan.to_message("LocalizerPoseCov", lcan.cov_to_signals(cov, counter))
+    return [p, c]
+
+
+def test_bus_pose_pairs_extrapolates_and_ignores_later_frames() -> None:
+    from lineloc.camera.buspose import BusPose
+
+    bp = BusPose()
+    assert bp.at(1.0) is None
+    for k, (t, x) in enumerate(((0.0, 1.0), (0.1, 1.03))):
+        for m in _pose_frames(x, 2.0, 0.0, k):
+            assert bp.feed(m, t)
+    for m in _pose_frames(9.0, 9.0, 0.0, 2):  # arrives after the asked time: not used
+        bp.feed(m, 0.3)
+    got = bp.at(0.15)
+    assert got is not None and got.extrapolated
+    assert got.xy == pytest.approx((1.045, 2.0), abs=2e-3)  # 0.3 m/s for 50 ms more
+    assert got.cov_xy_m2 is not None
+    assert got.cov_xy_m2 == pytest.approx(np.array([[1e-4, 1e-4], [1e-4, 4e-4]]), rel=0.05)
+    assert bp.at(0.3).xy == pytest.approx((9.0, 9.0), abs=2e-3)  # type: ignore[union-attr]
+    assert bp.at(5.0) is None  # the localizer went quiet: no position
+    nox = BusPose(extrapolate=False)
+    for m in _pose_frames(1.0, 2.0, 0.0, 0):
+        nox.feed(m, 0.0)
+    assert nox.at(0.05).xy == pytest.approx((1.0, 2.0), abs=1e-3)  # type: ignore[union-attr]
+    # a covariance frame of another cycle (Counter) is not paired
+    bad = _pose_frames(1.0, 2.0, 0.0, 7)[1]
+    assert not nox.feed(bad, 0.06) and nox.covs_unpaired == 1
+
+
+def test_node_heading_from_the_bus_position_and_its_covariance() -> None:
+    from lineloc.camera.buspose import BusPose
+    from lineloc.camera.heading import heading_from_bearing
+
+    room = OmniRenderer.for_world("paper_room")
+    img = room.render((1.2, 0.7, 0.4), Conditions(noise_sigma=0.0))
+    bp = BusPose()
+    node = HeadingNode(None, Geometry(landmark_xy=room.landmark_xy), bus_pose=bp)
+    first = node.process(Image(0.05, img))
+    assert first.status == Status.NO_POSITION and math.isnan(first.heading_rad)
+    assert node.no_position == 1
+    raw = lcan.decode_raw(lcan.ID_CAMERA_HEADING, bytes(first.message.data))
+    assert raw["Heading"] == lcan.HEADING_NOT_AVAILABLE_RAW and raw["Quality"] == 0
+    for m in _pose_frames(1.22, 0.69, 0.4, 3):
+        bp.feed(m, 0.1)
+    p = node.process(Image(0.12, img))
+    assert p.status == Status.OK
+    ref = HeadingNode(None, Geometry(landmark_xy=room.landmark_xy, robot_xy=(1.22, 0.69)))
+    pr = ref.process(Image(0.12, img))
+    assert p.heading_rad == pytest.approx(pr.heading_rad, abs=1e-3)  # the pose's mm LSB
+    pos = bp.at(0.12)
+    assert pos is not None and pos.cov_xy_m2 is not None
+    _, extra = heading_from_bearing(0.0, room.landmark_xy, pos.xy, pos.cov_xy_m2)
+    assert p.var_rad2 - pr.var_rad2 == pytest.approx(extra, rel=1e-6)
+
+
+def test_cli_position_from_bus(tmp_path: object, capsys: pytest.CaptureFixture[str],
+                               monkeypatch: pytest.MonkeyPatch) -> None:
+    import cv2
+
+    room = OmniRenderer.for_world("paper_room")
+    folder = tmp_path / "imgs"  # type: ignore[operator]
+    folder.mkdir()
+    for k in range(3):
+        cv2.imwrite(str(folder / f"{k:03d}.png"), room.render((1.2, 0.7, 0.1 * k)))
+    argv = ["camera", "--folder", str(folder), "--landmark", *map(str, room.landmark_xy),
+            "--position-from-bus", "--no-pace", "-c", "cam17-bus"]
+    assert main(argv) == 0  # nobody sends a pose: every image is 'no heading'
+    assert "headings 0" in capsys.readouterr().out
+
+    opened = lcan.open_bus_from_args
+    localizer = can.Bus(interface="virtual", channel="cam17-bus")
+    rx = can.Bus(interface="virtual", channel="cam17-bus")
+
+    def open_and_send(args: object, **kw: object) -> can.BusABC:
+        bus = opened(args, **kw)  # type: ignore[arg-type]
+        for m in _pose_frames(1.2, 0.7, 0.0, 0):
+            localizer.send(m)
+        return bus
+
+    monkeypatch.setattr(lcan, "open_bus_from_args", open_and_send)
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    heads = []
+    while (m := rx.recv(0.2)) is not None:
+        if m.arbitration_id == lcan.ID_CAMERA_HEADING:
+            heads.append(lcan.from_message(m)[1]["Heading"])
+    localizer.shutdown()
+    rx.shutdown()
+    assert "images 3  headings 3" in out and "no_position 0" in out
+    assert heads == pytest.approx([0.0, 0.1, 0.2], abs=math.radians(0.5))
+
+
+def test_cli_position_from_bus_usage(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["camera", "--folder", "x", "--landmark", "1", "1", "--position", "1", "1",
+                 "--position-from-bus"]) == 2
+    assert capsys.readouterr().err.startswith("error: --position-from-bus")

@@ -3,8 +3,10 @@
 Images from a folder, a video device (OpenCV) or the simulator -> the paper's detector -> one
 CameraHeading frame per image on python-can (--interface/--channel/--bitrate), stamped with the
 image's capture time (SampleAge). Frames are paced at the camera's rate on the wall clock;
---no-pace runs on a simulated clock (no sleeping; SampleAge = --latency-ms). One line per frame,
-then a summary (images, headings, no landmark, two candidates refused).
+--no-pace runs on a simulated clock (no sleeping; SampleAge = --latency-ms). The robot's
+position for the bearing -> heading relation: --position, the simulator's (--sim), or the
+localizer's own frames on the bus (--position-from-bus). One line per frame, then a summary
+(images, headings, no landmark, two candidates refused, no position).
 """
 
 from __future__ import annotations
@@ -45,6 +47,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    "simulated robot's)")
     p.add_argument("--position-sigma", type=float, default=0.0, metavar="M",
                    help="the position's standard deviation per axis, m: adds to the variance")
+    p.add_argument("--position-from-bus", action="store_true",
+                   help="the robot's position from the localizer's LocalizerPose / "
+                   "LocalizerPoseCov frames on the same bus (the newest before each capture, "
+                   "extrapolated to it; its covariance adds to the variance); an image before "
+                   "the first pose is sent as 'no heading'")
     p.add_argument("--paper-phi0", type=float, metavar="RAD",
                    help="the paper's relation: heading = PHI0 - bearing (no position needed; "
                    "wrong away from the calibration point, docs/camera.md)")
@@ -65,12 +72,17 @@ def _check(args: argparse.Namespace) -> None:
     if args.count is not None and args.count < 1:
         raise UsageError("--count must be at least 1")
     if args.sim is None and args.paper_phi0 is None:
-        if args.landmark is None or args.position is None:
-            raise UsageError("need --landmark X Y and --position X Y, or --paper-phi0 RAD")
+        if args.landmark is None or (args.position is None and not args.position_from_bus):
+            raise UsageError("need --landmark X Y and --position X Y (or --position-from-bus), "
+                             "or --paper-phi0 RAD")
     if args.paper_phi0 is not None and (args.landmark is not None or args.position is not None):
         raise UsageError("--paper-phi0 excludes --landmark and --position")
     if args.sim is not None and args.position is not None:
         raise UsageError("--sim knows the robot's position: --position is not read")
+    if args.position_from_bus and (args.position is not None or args.paper_phi0 is not None
+                                   or args.position_sigma):
+        raise UsageError("--position-from-bus excludes --position, --position-sigma and "
+                         "--paper-phi0")
     if args.sim is None and (args.people or args.seed or args.duration != 10.0):
         raise UsageError("--duration, --seed and --people are read only with --sim")
     if args.position_sigma < 0 or args.latency_ms < 0:
@@ -110,8 +122,13 @@ def run(args: argparse.Namespace) -> int:
                    robot_xy=tuple(args.position) if args.position else None,  # type: ignore
                    pos_cov_m2=(s2, 0.0, s2) if s2 > 0 else None, phi0_rad=args.paper_phi0)
     bus = lcan.open_bus_from_args(args)
+    bus_pose = None
+    if args.position_from_bus:
+        from lineloc.camera.buspose import BusPose
+
+        bus_pose = BusPose()
     node = HeadingNode(bus, geo, DetectorConfig(var_mode=args.var_mode), clock,
-                       latency_s=args.latency_ms * 1e-3)
+                       latency_s=args.latency_ms * 1e-3, bus_pose=bus_pose)
     n = 0
     try:
         for im in images:
@@ -119,6 +136,7 @@ def run(args: argparse.Namespace) -> int:
                 break
             if not args.no_pace and args.video is None:
                 clock.sleep_until(im.capture_s)
+            node.read_bus()  # the localizer's pose frames waiting (with --position-from-bus)
             try:
                 out = node.process(im)
             except ValueError as exc:
@@ -135,6 +153,10 @@ def run(args: argparse.Namespace) -> int:
     finally:
         bus.shutdown()
     st = node.stats
-    print(f"images {st.images}  headings {st.ok}  no_landmark {st.no_landmark}  "
-          f"refused_two_candidates {st.ambiguous}", file=sys.stderr if args.quiet else sys.stdout)
+    extra = ""
+    if bus_pose is not None:
+        extra = f"  no_position {node.no_position}  bus_poses {bus_pose.poses}"
+    print(f"images {st.images}  headings {st.ok - node.no_position}  no_landmark "
+          f"{st.no_landmark}  refused_two_candidates {st.ambiguous}{extra}",
+          file=sys.stderr if args.quiet else sys.stdout)
     return 0
