@@ -368,7 +368,7 @@ def _firmware_runs(
             if cfg.camera == "images":
                 cs = log.meta["sil"]["stats"]["camera"]["sent_by_status"]
                 cam = (f", camera frames: {cs['ok']} headings, "
-                       f"{cs['no_landmark'] + cs['ambiguous'] + cs['no_position']} 'no heading'")
+                       f"{sum(cs.values()) - cs['ok']} 'no heading'")
             step(
                 f"SIL {sensors:9s} {MAP_LABELS[map_]:10s} {MODE_LABELS[mode]:20s} "
                 f"{len(log.ticks.t_us)} cycles in {wall:.1f} s ({rtf:.0f}x real time), hostlink "

@@ -11,6 +11,7 @@ import pytest
 
 from lineloc.camera.detect import PAPER_VAR_RAD2, DetectorConfig, DetectorStats, Status, detect
 from lineloc.camera.heading import heading_from_bearing, paper_error_rad
+from lineloc.camera.node import Image
 from lineloc.sim.omni import Conditions, OmniRenderer, random_conditions
 
 N_IMAGES = 80
@@ -42,16 +43,24 @@ def test_ideal_image_heading_exact(room: OmniRenderer) -> None:
 def test_nis_inside_chi2_band(room: OmniRenderer) -> None:
     """Random poses, lighting, noise, tilt and turn rate up to 1 rad/s: every image gives a
     heading, and its NIS mean lies in the chi2 band of the stated variance."""
+    from lineloc.camera.node import Geometry, HeadingNode
+
     rng = np.random.default_rng(17)
+    node = HeadingNode(None, Geometry(landmark_xy=room.landmark_xy))  # what the node sends
     nis = []
     for _ in range(N_IMAGES):
         pose = _pose(rng)
         img = room.render(pose, random_conditions(rng, omega_rad_s=float(rng.uniform(-1, 1))),
                           rng)
-        d = detect(img)
+        d = node.detect(Image(0.0, img))
         assert d.status == Status.OK
-        nis.append(_err(room, pose, d.bearing_rad) ** 2 / d.var_rad2)
+        p = node.publish(d, 0.0, pose[:2])
+        e = math.remainder(p.heading_rad - pose[2], 2 * math.pi)
+        assert p.status == Status.OK and e == pytest.approx(_err(room, pose, d.bearing_rad),
+                                                            abs=1e-9)
+        nis.append(e ** 2 / p.var_rad2)
     band = NIS_Z * math.sqrt(2.0 / N_IMAGES)
+    print(f"\n{N_IMAGES} images: NIS mean {np.mean(nis):.3f} (band 1 +- {band:.2f})")
     assert abs(float(np.mean(nis)) - 1.0) < band, np.mean(nis)
     # and no single frame is wrong with a confident variance (beyond 5 sigma)
     assert max(nis) < 25.0
@@ -122,3 +131,41 @@ def test_paper_relation_error() -> None:
     on_ray = (1.2 + 0.5 * (lm[0] - 1.2), 0.7 + 0.5 * (lm[1] - 0.7))
     assert abs(paper_error_rad(lm, on_ray, (1.2, 0.7))) < 1e-12
     assert abs(math.degrees(paper_error_rad(lm, (4.5, 0.3), (1.2, 0.7)))) > 30.0
+
+
+N_OCCLUSIONS = 100
+
+
+def test_random_partial_occlusions_refused_or_covered(room: OmniRenderer) -> None:
+    """A person's edge across the pole at a random place and depth (random poses, lighting,
+    noise, tilt, turn rate), through the node (true position): each image is refused ("no
+    heading") or its heading's error is covered by the stated variance: the NIS mean of those
+    sent in its chi2 band, none beyond 5 sigma. Without the node's occlusion term (the band
+    narrower than the pole's expected width) the NIS mean was 2.2 and errors reached 4.5 sigma
+    (docs/camera.md)."""
+    from lineloc.camera.node import Geometry, HeadingNode
+    from lineloc.sim.omni import edge_occluder
+
+    rng = np.random.default_rng(23)
+    geo = Geometry(landmark_xy=room.landmark_xy)
+    node = HeadingNode(None, geo)
+    nis, refused, hidden_some = [], 0, 0
+    for _ in range(N_OCCLUSIONS):
+        pose = _pose(rng)
+        ppl = edge_occluder(rng, pose[:2], room.landmark_xy)
+        cond = random_conditions(rng, omega_rad_s=float(rng.uniform(-1, 1)), people_xyr=ppl)
+        d = node.detect(Image(0.0, room.render(pose, cond, rng)))
+        p = node.publish(d, 0.0, pose[:2])
+        if p.status != Status.OK:
+            refused += 1
+            continue
+        hidden_some += p.var_rad2 > d.var_rad2 * 1.5
+        nis.append(math.remainder(p.heading_rad - pose[2], 2 * math.pi) ** 2 / p.var_rad2)
+    band = NIS_Z * math.sqrt(2.0 / len(nis))
+    print(f"\n{N_OCCLUSIONS} occlusions: {len(nis)} headings (variance raised in {hidden_some}), "
+          f"{refused} refused ({node.stats.no_landmark} no landmark, {node.occluded} occluded); "
+          f"NIS mean {np.mean(nis):.2f} (band 1 +- {band:.2f}), max {max(nis):.1f}")
+    assert len(nis) >= 0.4 * N_OCCLUSIONS and refused >= 0.1 * N_OCCLUSIONS
+    assert hidden_some >= 10, "the occlusion term was exercised"
+    assert abs(float(np.mean(nis)) - 1.0) < band
+    assert max(nis) < 25.0

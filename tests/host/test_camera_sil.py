@@ -93,7 +93,7 @@ def test_the_firmware_received_and_fused_the_headings_from_images(runs: Runs, po
     st = run.plant.stats["camera"]
     assert st["source"] == "images" and st["position"] == pos
     sent = st["sent_by_status"]
-    blind = sent["no_landmark"] + sent["ambiguous"] + sent["no_position"]
+    blind = sum(sent.values()) - sent["ok"]
     assert st["sent"] == len(cam.frames) == sent["ok"] + blind
     assert sent["ok"] >= 0.6 * st["sent"]
     assert blind >= 3, "the people hide the landmark now and then (seed 1): 'no heading' frames"

@@ -35,6 +35,7 @@ class Status(IntEnum):
     NO_LANDMARK = 1
     AMBIGUOUS = 2
     NO_POSITION = 3  # the node's, not the detector's: a landmark but no robot position
+    OCCLUDED = 4  # the node's: most of the pole hidden (its band far narrower than expected)
 
 
 @dataclass(frozen=True)

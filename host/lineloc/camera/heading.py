@@ -13,6 +13,12 @@ error elsewhere is atan2(y_m - y, x_m - x) - phi0 (`paper_error_rad`).
 
 With the robot's position known to a covariance P_xy, the heading's variance gains J P J^T with
 J = d atan2 / d(x, y) = [(y_m - y) / d^2, -(x_m - x) / d^2].
+
+A pole of radius R at distance d is 2 asin(R / d) wide in the image. A red band narrower than
+that by h is a pole partly hidden (a person's edge across it): the visible part's centroid lies
+h / 2 off the pole's axis, to the hidden side, which the band alone does not tell; the variance
+gains (h / 2)^2 (`occlusion`), and with more than `refuse_frac` of the pole hidden the image is
+refused. (Unoccluded, the band is the expected width to 0.13 deg rms, docs/camera.md.)
 """
 
 from __future__ import annotations
@@ -58,3 +64,18 @@ def paper_error_rad(landmark_xy: tuple[float, float], robot_xy: tuple[float, flo
     """What the paper's relation gets wrong at robot_xy when calibrated at calib_xy."""
     return wrap_pi(landmark_world_bearing(landmark_xy, robot_xy)
                    - landmark_world_bearing(landmark_xy, calib_xy))
+
+
+def expected_width_rad(landmark_xy: tuple[float, float], robot_xy: tuple[float, float],
+                       radius_m: float) -> float:
+    """The angular width of a pole of radius_m seen from robot_xy."""
+    d = math.hypot(landmark_xy[0] - robot_xy[0], landmark_xy[1] - robot_xy[1])
+    return 2.0 * math.asin(min(1.0, radius_m / max(d, 1e-9)))
+
+
+def occlusion(width_rad: float, landmark_xy: tuple[float, float], robot_xy: tuple[float, float],
+              radius_m: float) -> tuple[float, float, float]:
+    """(hidden width, the variance it adds (hidden / 2)^2, the expected width), rad."""
+    w_exp = expected_width_rad(landmark_xy, robot_xy, radius_m)
+    hidden = max(0.0, w_exp - width_rad) if math.isfinite(width_rad) else 0.0
+    return hidden, 0.25 * hidden * hidden, w_exp

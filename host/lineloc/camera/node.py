@@ -10,7 +10,10 @@ what the tests use) or `WallClock` (time.monotonic, sleeping until a frame is du
 The robot's position for the bearing -> heading relation comes from the image (the simulator
 knows it), a fixed `Geometry.robot_xy`, or the bus (`bus_pose`: the localizer's own
 LocalizerPose/LocalizerPoseCov frames, lineloc.camera.buspose) at the image's capture time, with
-its covariance; an image without a position is sent as "no heading" (counted in `no_position`).
+its covariance; an image without a position is sent as "no heading" (counted in `no_position`),
+and so is one whose red band is less than a quarter of the pole's expected width (`occluded`:
+a person's edge across it; a narrower band adds (hidden / 2)^2 to the variance,
+lineloc.camera.heading.occlusion).
 `process` = `detect` (the image alone: what can be cached) + `publish`.
 """
 
@@ -28,7 +31,7 @@ import numpy.typing as npt
 
 from lineloc.camera.buspose import BusPose
 from lineloc.camera.detect import Detection, DetectorConfig, DetectorStats, Status, detect
-from lineloc.camera.heading import heading_from_bearing, heading_paper
+from lineloc.camera.heading import heading_from_bearing, heading_paper, occlusion
 from lineloc.links import can as lcan
 
 VAR_MAX_RAD2 = 0.65535  # the DBC's largest HeadingVar
@@ -81,6 +84,11 @@ class Geometry:
     robot_xy: tuple[float, float] | None = None  # fixed position, when the image has none
     pos_cov_m2: tuple[float, float, float] | None = None  # (xx, xy, yy) of that position
     phi0_rad: float | None = None  # the paper's relation (heading = phi0 - bearing)
+    # the landmark's radius: a red band narrower than the pole's expected width is a partial
+    # occlusion (variance + (hidden/2)^2; more than occluded_refuse_frac hidden: refused);
+    # 0: not checked
+    landmark_radius_m: float = 0.05
+    occluded_refuse_frac: float = 0.75
 
 
 @dataclass(frozen=True)
@@ -112,6 +120,7 @@ class HeadingNode:
         self.bus_pose = bus_pose
         self.stats = DetectorStats()
         self.no_position = 0  # detections sent as "no heading" for want of a position
+        self.occluded = 0  # ... because most of the pole was hidden (Geometry.landmark_radius_m)
         self.counter = 0
 
     def heading(self, bearing_rad: float, robot_xy: tuple[float, float] | None,
@@ -164,13 +173,23 @@ class HeadingNode:
         time; counter: the frame's Counter (default: the node's own, +1 per image)."""
         quality = 0
         th, var = math.nan, VAR_MAX_RAD2
+        status = d.status
         if d.status == Status.OK:
+            g = self.geometry
             xy, cov = self._position(capture_s, robot_xy)
-            if xy is None and self.geometry.phi0_rad is None:
+            hidden, occ_var, w_exp = 0.0, 0.0, 0.0
+            if xy is not None and g.landmark_xy is not None and g.landmark_radius_m > 0:
+                hidden, occ_var, w_exp = occlusion(d.width_rad, g.landmark_xy, xy,
+                                                   g.landmark_radius_m)
+            if xy is None and g.phi0_rad is None:
                 self.no_position += 1
+                status = Status.NO_POSITION
+            elif hidden > g.occluded_refuse_frac * w_exp:
+                self.occluded += 1
+                status = Status.OCCLUDED
             else:
                 th, extra = self.heading(d.bearing_rad, xy, cov)
-                var = min(d.var_rad2 + extra, VAR_MAX_RAD2)
+                var = min(d.var_rad2 + extra + occ_var, VAR_MAX_RAD2)
                 quality = 100
         if isinstance(self.clock, SimClock):
             self.clock.sleep_until(capture_s + self.latency_s)
@@ -183,7 +202,6 @@ class HeadingNode:
         if self.bus is not None:
             self.bus.send(msg)
         self.counter = (k + 1) % 256
-        status = d.status if quality or d.status != Status.OK else Status.NO_POSITION
         return Published(msg, capture_s, sent, status, th, var, name)
 
     def process(self, im: Image) -> Published:

@@ -55,6 +55,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--paper-phi0", type=float, metavar="RAD",
                    help="the paper's relation: heading = PHI0 - bearing (no position needed; "
                    "wrong away from the calibration point, docs/camera.md)")
+    p.add_argument("--landmark-radius", type=float, default=0.05, metavar="M",
+                   help="the landmark pole's radius, m (default 0.05): a red band narrower than "
+                   "the pole's expected width is a partial occlusion (more variance; under a "
+                   "quarter visible: 'no heading'); 0: not checked")
     p.add_argument("--var-mode", choices=("estimated", "paper"), default="estimated",
                    help="variance: from the detection (default) or the paper's 0.0265 rad^2")
     p.add_argument("--no-pace", action="store_true",
@@ -85,6 +89,8 @@ def _check(args: argparse.Namespace) -> None:
                          "--paper-phi0")
     if args.sim is None and (args.people or args.seed or args.duration != 10.0):
         raise UsageError("--duration, --seed and --people are read only with --sim")
+    if not (args.landmark_radius >= 0 and math.isfinite(args.landmark_radius)):
+        raise UsageError("--landmark-radius must be a non-negative number of metres")
     if args.position_sigma < 0 or args.latency_ms < 0:
         raise UsageError("--position-sigma and --latency-ms must not be negative")
 
@@ -120,7 +126,8 @@ def run(args: argparse.Namespace) -> int:
     s2 = args.position_sigma ** 2
     geo = Geometry(landmark_xy=landmark,  # type: ignore[arg-type]
                    robot_xy=tuple(args.position) if args.position else None,  # type: ignore
-                   pos_cov_m2=(s2, 0.0, s2) if s2 > 0 else None, phi0_rad=args.paper_phi0)
+                   pos_cov_m2=(s2, 0.0, s2) if s2 > 0 else None, phi0_rad=args.paper_phi0,
+                   landmark_radius_m=args.landmark_radius)
     bus = lcan.open_bus_from_args(args)
     bus_pose = None
     if args.position_from_bus:
@@ -156,7 +163,8 @@ def run(args: argparse.Namespace) -> int:
     extra = ""
     if bus_pose is not None:
         extra = f"  no_position {node.no_position}  bus_poses {bus_pose.poses}"
-    print(f"images {st.images}  headings {st.ok - node.no_position}  no_landmark "
-          f"{st.no_landmark}  refused_two_candidates {st.ambiguous}{extra}",
+    print(f"images {st.images}  headings {st.ok - node.no_position - node.occluded}  "
+          f"no_landmark {st.no_landmark}  refused_two_candidates {st.ambiguous}  "
+          f"refused_occluded {node.occluded}{extra}",
           file=sys.stderr if args.quiet else sys.stdout)
     return 0

@@ -216,6 +216,25 @@ def _centred_grid(m: OmniModel) -> tuple[F64, F64]:
     return u - m.cx_px, v - m.cy_px
 
 
+def edge_occluder(rng: np.random.Generator, robot_xy: tuple[float, float],
+                  landmark_xy: tuple[float, float], across: float = 1.5) -> F64:
+    """A person (x, y, radius) between the robot and the landmark whose edge, seen from the
+    robot, falls across the pole: at a random place along the line of sight (0.6 m from either
+    end), the edge at a random fraction in [-across, across] of the pole's half width from its
+    axis (|fraction| < 1: the pole partly hidden; the sign: which part), from either side."""
+    u = np.asarray(landmark_xy, float) - np.asarray(robot_xy, float)
+    dist = float(np.hypot(*u))
+    u /= dist
+    n = np.array([-u[1], u[0]])
+    s = float(rng.uniform(0.6, max(0.7, dist - 0.6)))
+    rp = float(rng.uniform(0.18, 0.28))
+    half = math.asin(min(1.0, LANDMARK_RADIUS_M / dist))
+    a = float(rng.uniform(-across, across)) * half
+    side = float(rng.choice([-1.0, 1.0]))
+    c = np.asarray(robot_xy, float) + s * u + side * (rp / math.cos(a) + s * math.tan(a)) * n
+    return np.array([[c[0], c[1], rp]])
+
+
 TILT_SHIFT_SIGMA_PX = 0.8  # per axis: ~0.3 deg of tilt at 0.37 deg of elevation per radial px
 
 
