@@ -214,3 +214,58 @@ def test_cli_position_from_bus_usage(capsys: pytest.CaptureFixture[str]) -> None
     assert main(["camera", "--folder", "x", "--landmark", "1", "1", "--position", "1", "1",
                  "--position-from-bus"]) == 2
     assert capsys.readouterr().err.startswith("error: --position-from-bus")
+
+
+# --- --video: a synthetic video file (cv2.VideoWriter, Motion-JPEG) ---------------------------
+VIDEO_POSES = [(1.2, 0.7, 0.15 * k - 0.3) for k in range(6)]
+
+
+@pytest.fixture(scope="module")
+def video(tmp_path_factory: pytest.TempPathFactory) -> object:
+    import cv2
+
+    room = OmniRenderer.for_world("paper_room")
+    rng = np.random.default_rng(4)
+    path = tmp_path_factory.mktemp("video") / "omni.avi"
+    w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), RATE_HZ, (640, 480))
+    assert w.isOpened()
+    for pose in VIDEO_POSES:
+        w.write(room.render(pose, Conditions(noise_sigma=3.0), rng))
+    w.release()
+    return path
+
+
+def test_video_file_frames_at_their_own_times(video: object) -> None:
+    ims = list(sources.video_images(str(video), SimClock(2.0), None))
+    assert [im.name for im in ims] == [f"frame{k}" for k in range(len(VIDEO_POSES))]
+    assert [im.capture_s for im in ims] == pytest.approx(
+        [2.0 + k / RATE_HZ for k in range(len(VIDEO_POSES))], abs=1e-6)
+    assert ims[0].bgr.shape == (480, 640, 3)
+
+
+def test_cli_video_file_headings_on_the_bus(video: object,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    room = OmniRenderer.for_world("paper_room")
+    rx = can.Bus(interface="virtual", channel="cam17-video")
+    rc = main(["camera", "--video", str(video), "--landmark", *map(str, room.landmark_xy),
+               "--position", "1.2", "0.7", "--no-pace", "--latency-ms", "30",
+               "-c", "cam17-video"])
+    got = []
+    while (m := rx.recv(0.2)) is not None:
+        got.append(lcan.from_message(m)[1])
+    rx.shutdown()
+    out = capsys.readouterr().out
+    assert rc == 0 and f"images {len(VIDEO_POSES)}  headings {len(VIDEO_POSES)}" in out
+    assert [s["Counter"] for s in got] == list(range(len(VIDEO_POSES)))
+    assert all(s["SampleAge"] == 30 and s["Quality"] == 100 for s in got)
+    for s, pose in zip(got, VIDEO_POSES, strict=True):  # through JPEG: within 3 sigma
+        err = math.remainder(s["Heading"] - pose[2], 2 * math.pi)
+        assert err ** 2 < 9 * s["HeadingVar"], (err, s["HeadingVar"])
+
+
+def test_cli_video_file_missing(tmp_path: object, capsys: pytest.CaptureFixture[str]) -> None:
+    rc = main(["camera", "--video", str(tmp_path / "none.avi"),  # type: ignore[operator]
+               "--paper-phi0", "0", "-c", "cam17-video2"])
+    assert rc == 1
+    err = capsys.readouterr().err
+    assert err.startswith("error: cannot open video device") and "Traceback" not in err

@@ -3,8 +3,8 @@ or the simulator (lineloc.sim.omni rendering a simulated run's true poses and pe
 
 Every source yields lineloc.camera.node.Image with its capture time on the node's clock:
 - folder: files sorted by name, one every 1 / rate_hz s (a folder has no capture clock);
-- video: the time the frame was grabbed (the node's clock, so SampleAge includes the
-  processing);
+- video: from a device, the time the frame was grabbed (the node's clock, so SampleAge
+  includes the processing); from a file, its own frame times (after the time it was opened);
 - sim: the simulator's camera capture times (SimConfig.camera_rate_hz, its own phase).
 """
 
@@ -43,15 +43,25 @@ def folder_images(folder: Path, rate_hz: float, t0_s: float = 0.0) -> Iterator[I
         yield Image(t0_s + k / rate_hz, np.asarray(img, np.uint8), None, p.name)
 
 
+def is_video_file(device: str) -> bool:
+    """A video file (its frames carry their own times), not a device (0, /dev/video0)."""
+    p = Path(device)
+    return not device.isdigit() and p.is_file() and not str(p).startswith("/dev/")
+
+
 def video_images(device: str, clock: Clock, count: int | None) -> Iterator[Image]:
+    """A device's frames stamped when grabbed (the node's clock); a file's at the clock's time
+    when it was opened plus the frame's own timestamp in the file (CAP_PROP_POS_MSEC)."""
     cap = cv2.VideoCapture(int(device) if device.isdigit() else device)
     if not cap.isOpened():
         raise SourceError(f"cannot open video device {device}")
+    from_file = is_video_file(device)
+    t0 = clock.now_s()
     try:
         k = 0
         while count is None or k < count:
             ok, img = cap.read()
-            t = clock.now_s()
+            t = t0 + cap.get(cv2.CAP_PROP_POS_MSEC) * 1e-3 if from_file else clock.now_s()
             if not ok:
                 return
             yield Image(t, np.asarray(img, np.uint8), None, f"frame{k}")

@@ -30,7 +30,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
         "without the landmark, or with two red candidates, is sent as 'no heading'.")
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--folder", type=Path, metavar="DIR", help="image files, sorted by name")
-    src.add_argument("--video", metavar="DEV", help="OpenCV video device (0, /dev/video0, file)")
+    src.add_argument("--video", metavar="DEV", help="OpenCV video device (0, /dev/video0) or "
+                     "file (its frames at their own times in the file)")
     src.add_argument("--sim", metavar="WORLD", help="render a simulated run of this world")
     p.add_argument("--rate", type=float, default=5.0, metavar="HZ",
                    help="camera frame rate (folder: one image per 1/HZ; sim: its camera rate; "
@@ -141,8 +142,8 @@ def run(args: argparse.Namespace) -> int:
         for im in images:
             if args.count is not None and n >= args.count:
                 break
-            if not args.no_pace and args.video is None:
-                clock.sleep_until(im.capture_s)
+            if not args.no_pace and (args.video is None or sources.is_video_file(args.video)):
+                clock.sleep_until(im.capture_s)  # a device paces itself
             node.read_bus()  # the localizer's pose frames waiting (with --position-from-bus)
             try:
                 out = node.process(im)
