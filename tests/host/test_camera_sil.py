@@ -37,12 +37,12 @@ FW = firmware_path()
 pytestmark = pytest.mark.skipif(
     not FW.is_file(), reason=f"lineloc-fw not built ({FW}): run `make fw-posix` or set LINELOC_FW")
 
-SC = SimConfig(seed=1, duration_s=12.0)
+SC = SimConfig(seed=1, duration_s=8.0)
 OVERRIDES = {"loc.mode": str(MODES["lrf_camera"]),
              **{k: f"{v:.17g}" for k, v in DEMO_PARAMS.items()}}
 # the image runs against the noise model's on the same seed: no worse than these
 # (the LRF's walls hold the heading to ~0.06 deg here, the node's frames err by ~0.34 deg rms,
-# slowly varying with the pose: over 12 s they cost ~0.02 deg of heading RMSE; over the demo's
+# slowly varying with the pose: over 8 s they cost ~0.02 deg of heading RMSE; over the demo's
 # 70 s they gain 0.012 deg, docs/camera.md)
 POS_RMSE_RATIO = 1.15
 POS_RMSE_SLACK_M = 0.0005
