@@ -216,6 +216,7 @@ def test_a_zero_cycle_log_is_an_error(files: dict[str, Path], tmp_path: Path,
     (["config", "load", "PLAN", "--port", "NOPORT", "--dry-run", "--save"], ("--save",)),
     (["demo", "--in-process", "--jobs", "2"], ("--jobs", "--in-process")),
     (["demo", "--in-process", "--firmware", "FILE"], ("--firmware",)),
+    (["demo", "--camera-position", "true"], ("--camera-position", "--camera images")),
 ], ids=lambda a: " ".join(a[:1] + a[-2:]) if isinstance(a, list) else None)
 def test_an_option_nothing_reads_is_a_usage_error(files: dict[str, Path], argv: list[str],
                                                   words: tuple[str, ...]) -> None:
@@ -254,6 +255,14 @@ def test_an_option_nothing_reads_is_a_usage_error(files: dict[str, Path], argv: 
     (["camera", "--folder", "X", "--paper-phi0", "0"], EXIT_RUNTIME, ("not a directory",)),
     (["camera", "--sim", "paper_room", "--duration", "0.4", "--no-pace", "--interface",
       "no-such-if"], EXIT_RUNTIME, ("cannot open CAN bus",)),
+    (["camera", "--folder", "X", "--position-from-bus", "--paper-phi0", "0"], EXIT_USAGE,
+     ("--position-from-bus",)),
+    (["camera", "--sim", "paper_room", "--landmark-radius", "-1"], EXIT_USAGE,
+     ("--landmark-radius",)),
+    (["camera", "--video", "X", "--paper-phi0", "0"], EXIT_RUNTIME, ("cannot open video",)),
+    (["demo", "--camera", "images", "--in-process"], EXIT_USAGE, ("--camera images",
+                                                                   "--in-process")),
+    (["demo", "--camera", "pictures"], EXIT_USAGE, ("invalid choice",)),
 ], ids=lambda a: " ".join(a[:1] + a[-2:]) if isinstance(a, list) else None)
 def test_exit_status(files: dict[str, Path], argv: list[str], status: int,
                      words: tuple[str, ...]) -> None:
