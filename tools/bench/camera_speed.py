@@ -35,11 +35,19 @@ def main() -> int:
     from lineloc.sim.omni import OmniRenderer, random_conditions
 
     room = OmniRenderer.for_world("paper_room")
+    small = OmniRenderer.for_world("paper_room", cols=768, rows=80)
     rng = np.random.default_rng(0)
     imgs = []
+    render_ms: dict[str, list[float]] = {"1536x160": [], "768x80": []}
     for _ in range(a.images):
         pose = (rng.uniform(0.3, 4.5), rng.uniform(0.3, 3.3), rng.uniform(-math.pi, math.pi))
-        imgs.append(room.render(pose, random_conditions(rng, float(rng.uniform(-1, 1))), rng))
+        cond = random_conditions(rng, float(rng.uniform(-1, 1)))
+        t0 = time.perf_counter()
+        imgs.append(room.render(pose, cond, rng))
+        render_ms["1536x160"].append((time.perf_counter() - t0) * 1e3)
+        t0 = time.perf_counter()
+        small.render(pose, cond, rng)
+        render_ms["768x80"].append((time.perf_counter() - t0) * 1e3)
     detect(imgs[0])  # the unwrap maps are built once
     ms = []
     for _ in range(a.repeat):
@@ -51,13 +59,19 @@ def main() -> int:
     verdict = "meets" if p90 <= GOAL_MS else "misses"
     line = (f"| detect, 640x480 omni image | {med:.2f} ms | {p90:.2f} ms | <= {GOAL_MS:.0f} ms "
             f"| {verdict} |")
+    rows = [line]
+    for size, t in render_ms.items():  # the simulator's cost (the SIL's camera from images)
+        rows.append(f"| render (simulator, panorama {size}) | {np.median(t):.2f} ms "
+                    f"| {np.percentile(t, 90):.2f} ms | - | |")
     text = "\n".join([
         "# Camera node speed (make bench: tools/bench/camera_speed.py)", "",
         f"{len(ms)} timings ({a.images} synthetic images x {a.repeat}), OpenCV "
         f"{cv2.__version__} with {cv2.getNumThreads()} threads, "
         f"{platform.machine()} {platform.processor() or ''}, Python {platform.python_version()}.",
-        "", "| what | median | p90 | goal | |", "|---|---|---|---|---|", line, ""])
-    print(line)
+        "The renderer is the simulator's, not the node's: what a SIL run with the camera from "
+        "images (`lineloc demo --camera images`) costs per frame.",
+        "", "| what | median | p90 | goal | |", "|---|---|---|---|---|", *rows, ""])
+    print("\n".join(rows))
     if a.out:
         a.out.write_text(text)
     return 0
