@@ -187,13 +187,14 @@ class ImageCamera:
     stale_windows_us: list[tuple[int, int]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        from lineloc.sim.omni import default_landmark
+        from lineloc.sim.omni import LANDMARK_RADIUS_M, default_landmark
 
         self.landmark_xy = default_landmark(self.sim.world)
         self.bus_pose = (BusPose(extrapolate=self.cfg.extrapolate)
                          if self.cfg.position == "bus" else None)
         self.clock = SimClock()
-        self.node = HeadingNode(None, Geometry(landmark_xy=self.landmark_xy),
+        self.node = HeadingNode(None, Geometry(landmark_xy=self.landmark_xy,
+                                               landmark_radius_m=LANDMARK_RADIUS_M),
                                 DetectorConfig(var_mode=self.cfg.var_mode), self.clock,
                                 bus_pose=self.bus_pose)
         self.frames = [_Due(k, c, a) for k, c, a in delivered_frames(self.sim)]
