@@ -35,8 +35,10 @@ def main() -> int:
     room = OmniRenderer.for_world("paper_room", cols=a.render_cols, rows=a.render_rows)
     node = HeadingNode(None, Geometry(landmark_xy=room.landmark_xy))
     rng = np.random.default_rng(a.seed)
-    errs, var, outcomes = [], [], {}
-    t_render = []
+    errs: list[float] = []
+    var: list[float] = []
+    outcomes: dict[str, int] = {}
+    t_render: list[float] = []
     for _ in range(a.images):
         p = (rng.uniform(0.3, 4.5), rng.uniform(0.3, 3.3), rng.uniform(-math.pi, math.pi))
         ppl = edge_occluder(rng, p[:2], room.landmark_xy) if a.occlusions else None

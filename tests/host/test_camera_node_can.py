@@ -227,7 +227,7 @@ def video(tmp_path_factory: pytest.TempPathFactory) -> object:
     room = OmniRenderer.for_world("paper_room")
     rng = np.random.default_rng(4)
     path = tmp_path_factory.mktemp("video") / "omni.avi"
-    w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), RATE_HZ, (640, 480))
+    w = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*"MJPG"), RATE_HZ, (640, 480))
     assert w.isOpened()
     for pose in VIDEO_POSES:
         w.write(room.render(pose, Conditions(noise_sigma=3.0), rng))
