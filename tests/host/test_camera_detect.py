@@ -169,3 +169,32 @@ def test_random_partial_occlusions_refused_or_covered(room: OmniRenderer) -> Non
     assert hidden_some >= 10, "the occlusion term was exercised"
     assert abs(float(np.mean(nis)) - 1.0) < band
     assert max(nis) < 25.0
+
+
+def test_a_near_pole_is_one_candidate(room: OmniRenderer) -> None:
+    """At 2.6 m the pole is ~9 panorama columns wide and Hough found its two edges 6.3 columns
+    apart: one contiguous red band is one candidate (it was refused as two, ideal run of the
+    demo, frame 265)."""
+    pose = (4.098, 2.447, 1.676)
+    d = detect(room.render(pose, Conditions(noise_sigma=0.0)))
+    assert d.status == Status.OK and d.candidates == 1
+    assert abs(_err(room, pose, d.bearing_rad)) < math.radians(0.3)
+
+
+def test_red_beside_the_pole_refused(room: OmniRenderer) -> None:
+    """A person in red right beside the pole (one red band with it): the band is far wider than
+    the pole, so the node refuses it rather than averaging the person into the bearing."""
+    from lineloc.camera.node import Geometry, HeadingNode
+
+    pose = (2.4, 1.8, 0.0)
+    lx, ly = room.landmark_xy
+    u = np.array([lx - pose[0], ly - pose[1]])
+    dist = float(np.hypot(*u))
+    u /= dist
+    n = np.array([-u[1], u[0]])
+    at = np.array(pose[:2]) + (dist - 0.6) * u + 0.3 * n  # just beside it, nearer the robot
+    cond = Conditions(people_xyr=np.array([[at[0], at[1], 0.25]]), red_person=0)
+    node = HeadingNode(None, Geometry(landmark_xy=room.landmark_xy))
+    p = node.process(Image(0.0, room.render(pose, cond), pose[:2]))
+    assert p.status in (Status.TOO_WIDE, Status.AMBIGUOUS)
+    assert math.isnan(p.heading_rad)

@@ -5,7 +5,8 @@ Steps (the paper's order): a noise filter (median, 3x3), the red area (HSV: hue 
 grey levels, binarised), the image unwrapped into a panorama (lineloc.camera.model) where the
 landmark is vertical, and a Hough transform for near-vertical lines (cv2.HoughLines, theta
 within `max_tilt_deg` of vertical, at least `min_rows` votes = the landmark's visible height).
-Lines closer than `merge_cols` columns are one candidate; its azimuth is the centroid of the red
+Lines closer than `merge_cols` columns are one candidate, and so are candidates that form one
+contiguous band of red columns (a near pole's two edges); its azimuth is the centroid of the red
 pixels in its columns (sub-column).
 
 Outcomes: OK with the landmark's bearing in the camera frame and a variance; NO_LANDMARK (no
@@ -36,6 +37,7 @@ class Status(IntEnum):
     AMBIGUOUS = 2
     NO_POSITION = 3  # the node's, not the detector's: a landmark but no robot position
     OCCLUDED = 4  # the node's: most of the pole hidden (its band far narrower than expected)
+    TOO_WIDE = 5  # the node's: the band far wider than the pole (something red beside it)
 
 
 @dataclass(frozen=True)
@@ -143,6 +145,33 @@ def _clusters(cols: list[float], n: int, merge: int) -> list[tuple[float, float]
     return [(g[0], g[-1]) for g in groups]
 
 
+def _merge_connected(groups: list[tuple[float, float]], pano_mask: U8
+                     ) -> list[tuple[float, float]]:
+    """Candidates that are one contiguous band of red columns are one candidate: a near pole is
+    up to ~10 columns wide and Hough may find its two edges more than merge_cols apart (seen at
+    2.6 m). Two red things with a column without red between them stay apart."""
+    if len(groups) < 2:
+        return groups
+    n = pano_mask.shape[1]
+    red = np.asarray(pano_mask.any(axis=0), dtype=bool)
+
+    def joined(a_last: float, b_first: float) -> bool:
+        idx = np.arange(int(math.floor(a_last)), int(math.ceil(b_first)) + 1) % n
+        return bool(red[idx].all())
+
+    gs = sorted(groups)
+    out = [gs[0]]
+    for g in gs[1:]:
+        if joined(out[-1][1], g[0]):
+            out[-1] = (out[-1][0], max(out[-1][1], g[1]))
+        else:
+            out.append(g)
+    if len(out) > 1 and joined(out[-1][1], out[0][0] + n):  # across azimuth 0
+        out[0] = (out[-1][0], out[0][1] + n)
+        out.pop()
+    return out
+
+
 def _refine(pano_mask: U8, first: float, last: float, cfg: DetectorConfig
             ) -> tuple[float, float, int, float]:
     """(centroid column, width in columns, red rows, mean radius of the red pixels in px)."""
@@ -178,7 +207,8 @@ def detect(img_bgr: U8, cfg: DetectorConfig | None = None) -> Detection:
     if img_bgr.ndim != 3 or img_bgr.shape[2] != 3:
         raise ValueError("expected a BGR image (H, W, 3)")
     pano_mask = unwrap(red_mask(img_bgr, c), c)
-    groups = _clusters(_hough_cols(pano_mask, c), c.pano.cols, c.merge_cols)
+    groups = _merge_connected(_clusters(_hough_cols(pano_mask, c), c.pano.cols, c.merge_cols),
+                              pano_mask)
     rpc = c.pano.rad_per_col
     if not groups:
         return Detection(Status.NO_LANDMARK)

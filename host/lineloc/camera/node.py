@@ -13,7 +13,7 @@ LocalizerPose/LocalizerPoseCov frames, lineloc.camera.buspose) at the image's ca
 its covariance; an image without a position is sent as "no heading" (counted in `no_position`),
 and so is one whose red band is less than a quarter of the pole's expected width (`occluded`:
 a person's edge across it; a narrower band adds (hidden / 2)^2 to the variance,
-lineloc.camera.heading.occlusion).
+lineloc.camera.heading.occlusion), or far wider than it (`too_wide`: something red beside it).
 `process` = `detect` (the image alone: what can be cached) + `publish`.
 """
 
@@ -89,6 +89,10 @@ class Geometry:
     # 0: not checked
     landmark_radius_m: float = 0.05
     occluded_refuse_frac: float = 0.75
+    # a band wider than too_wide_factor x the expected width + too_wide_slack_rad is something
+    # red beside the pole (a person in red next to it): refused, never averaged into the bearing
+    too_wide_factor: float = 1.5
+    too_wide_slack_rad: float = math.radians(0.5)
 
 
 @dataclass(frozen=True)
@@ -121,6 +125,7 @@ class HeadingNode:
         self.stats = DetectorStats()
         self.no_position = 0  # detections sent as "no heading" for want of a position
         self.occluded = 0  # ... because most of the pole was hidden (Geometry.landmark_radius_m)
+        self.too_wide = 0  # ... because the band was far wider than the pole (red beside it)
         self.counter = 0
 
     def heading(self, bearing_rad: float, robot_xy: tuple[float, float] | None,
@@ -187,6 +192,9 @@ class HeadingNode:
             elif hidden > g.occluded_refuse_frac * w_exp:
                 self.occluded += 1
                 status = Status.OCCLUDED
+            elif w_exp > 0 and d.width_rad > g.too_wide_factor * w_exp + g.too_wide_slack_rad:
+                self.too_wide += 1
+                status = Status.TOO_WIDE
             else:
                 th, extra = self.heading(d.bearing_rad, xy, cov)
                 var = min(d.var_rad2 + extra + occ_var, VAR_MAX_RAD2)

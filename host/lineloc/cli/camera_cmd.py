@@ -164,8 +164,9 @@ def run(args: argparse.Namespace) -> int:
     extra = ""
     if bus_pose is not None:
         extra = f"  no_position {node.no_position}  bus_poses {bus_pose.poses}"
-    print(f"images {st.images}  headings {st.ok - node.no_position - node.occluded}  "
-          f"no_landmark {st.no_landmark}  refused_two_candidates {st.ambiguous}  "
-          f"refused_occluded {node.occluded}{extra}",
+    heads = st.ok - node.no_position - node.occluded - node.too_wide
+    print(f"images {st.images}  headings {heads}  no_landmark {st.no_landmark}  "
+          f"refused_two_candidates {st.ambiguous}  refused_occluded {node.occluded}  "
+          f"refused_too_wide {node.too_wide}{extra}",
           file=sys.stderr if args.quiet else sys.stdout)
     return 0
