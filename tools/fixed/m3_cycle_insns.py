@@ -40,16 +40,18 @@ SEED, DURATION_S = 1, 70.0
 GROUPS = (
     ("extraction", ("lines.c", "lines_fx.c")),
     ("matching", ("match.c", "match_fx.c", "map.c", "map_fx.c", "map_fx_build.c")),
-    ("EKF", ("ekf.c", "ekf_fx.c", "ekf_fx_mat.c", "ekf_fx_update.c")),
+    ("EKF", ("ekf.c", "ekf_fx.c", "ekf_fx_mat.c", "ekf_fx_update.c", "ekf_fx_priv.h")),
     ("integrity", ("integrity.c", "integrity_fx.c")),
     ("odometry", ("odom.c", "odom_fx.c")),
     ("localizer", ("localizer.c", "localizer_fx.c")),
-    ("arithmetic (fixed.c, types.c: own sin/cos)", ("fixed.c", "types.c")),
+    ("arithmetic (fixed.c/.h, types.c: own sin/cos)", ("fixed.c", "fixed.h", "types.c", "types.h")),
     ("the image's markers around the step", ("qemu_core_main.c", "qemu_fixed_main.c")),
     ("C library (memset, memcpy)", ()),
     ("64-bit integer division (libgcc)", ()),
     ("soft float and libm", ()),
+    ("other", ()),
 )
+SOFT_FLOAT_SRC = ("ieee754-sf.S", "ieee754-df.S", "math.h", "libm")
 CLIB = ("memset", "memcpy", "memmove", "__aeabi_mem")
 IDIV = ("__aeabi_ldivmod", "__aeabi_uldivmod", "__udivmoddi4", "__divdi3", "__udivdi3", "__moddi3",
         "__umoddi3", "__aeabi_idiv", "__aeabi_uidiv", "__divsi3", "__udivsi3", "__aeabi_llsl",
@@ -58,15 +60,23 @@ IDIV = ("__aeabi_ldivmod", "__aeabi_uldivmod", "__udivmoddi4", "__divdi3", "__ud
 
 
 def _group_of(sym: str, src: str | None) -> int:
+    """The part of a function: its source file's group; the C library, libgcc's integer helpers
+    and the soft-float/libm routines by name or file; anything else (a project file not listed)
+    is "other", never counted as floating point."""
     base = Path(src).name if src else ""
+    names = [g for g, _ in GROUPS]
     for i, (_, files) in enumerate(GROUPS):
         if base in files:
             return i
-    if sym.startswith(CLIB):
-        return len(GROUPS) - 3
+    if sym.startswith(CLIB) or base in ("string.h", "memcpy-armv7m.S", "memset.c"):
+        return names.index("C library (memset, memcpy)")
     if sym in IDIV:
-        return len(GROUPS) - 2
-    return len(GROUPS) - 1
+        return names.index("64-bit integer division (libgcc)")
+    if (base in SOFT_FLOAT_SRC or base.startswith(("ef_", "e_", "sf_", "s_", "wf_", "w_"))
+            or sym.startswith(("__aeabi_f", "__aeabi_d", "__aeabi_i2", "__aeabi_ui2", "__aeabi_l2",
+                               "__aeabi_ul2")) or "sf" in sym or "df" in sym):
+        return names.index("soft float and libm")
+    return names.index("other")
 
 
 def ranges(nm: str, elf: Path, out: Path) -> None:
