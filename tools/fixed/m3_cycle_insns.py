@@ -53,10 +53,30 @@ GROUPS = (
 )
 SOFT_FLOAT_SRC = ("ieee754-sf.S", "ieee754-df.S", "math.h", "libm")
 CLIB = ("memset", "memcpy", "memmove", "__aeabi_mem")
-IDIV = ("__aeabi_ldivmod", "__aeabi_uldivmod", "__udivmoddi4", "__divdi3", "__udivdi3", "__moddi3",
-        "__umoddi3", "__aeabi_idiv", "__aeabi_uidiv", "__divsi3", "__udivsi3", "__aeabi_llsl",
-        "__aeabi_llsr", "__aeabi_lasr", "__aeabi_lmul", "__muldi3", "__ashldi3", "__lshrdi3",
-        "__ashrdi3", "__clzdi2", "__clzsi2", "__ctzdi2")
+IDIV = (
+    "__aeabi_ldivmod",
+    "__aeabi_uldivmod",
+    "__udivmoddi4",
+    "__divdi3",
+    "__udivdi3",
+    "__moddi3",
+    "__umoddi3",
+    "__aeabi_idiv",
+    "__aeabi_uidiv",
+    "__divsi3",
+    "__udivsi3",
+    "__aeabi_llsl",
+    "__aeabi_llsr",
+    "__aeabi_lasr",
+    "__aeabi_lmul",
+    "__muldi3",
+    "__ashldi3",
+    "__lshrdi3",
+    "__ashrdi3",
+    "__clzdi2",
+    "__clzsi2",
+    "__ctzdi2",
+)
 
 
 def _group_of(sym: str, src: str | None) -> int:
@@ -72,17 +92,24 @@ def _group_of(sym: str, src: str | None) -> int:
         return names.index("C library (memset, memcpy)")
     if sym in IDIV:
         return names.index("64-bit integer division (libgcc)")
-    if (base in SOFT_FLOAT_SRC or base.startswith(("ef_", "e_", "sf_", "s_", "wf_", "w_"))
-            or sym.startswith(("__aeabi_f", "__aeabi_d", "__aeabi_i2", "__aeabi_ui2", "__aeabi_l2",
-                               "__aeabi_ul2")) or "sf" in sym or "df" in sym):
+    if (
+        base in SOFT_FLOAT_SRC
+        or base.startswith(("ef_", "e_", "sf_", "s_", "wf_", "w_"))
+        or sym.startswith(
+            ("__aeabi_f", "__aeabi_d", "__aeabi_i2", "__aeabi_ui2", "__aeabi_l2", "__aeabi_ul2")
+        )
+        or "sf" in sym
+        or "df" in sym
+    ):
         return names.index("soft float and libm")
     return names.index("other")
 
 
 def ranges(nm: str, elf: Path, out: Path) -> None:
     """The ranges file of every function in the image (nm -l -S: address, size, DWARF file)."""
-    res = subprocess.run([nm, "-l", "-S", "--defined-only", str(elf)], capture_output=True,
-                         text=True, check=True)
+    res = subprocess.run(
+        [nm, "-l", "-S", "--defined-only", str(elf)], capture_output=True, text=True, check=True
+    )
     rows = []
     for line in res.stdout.splitlines():
         parts = line.split()
@@ -101,7 +128,9 @@ def ranges(nm: str, elf: Path, out: Path) -> None:
     out.write_text("".join(f"{s:x} {e:x} {g}\n" for s, e, g in merged))
 
 
-def count(elf: Path, inp: Path, plugin: Path, nm: str, tmp: Path) -> tuple[np.ndarray, dict[int, int]]:
+def count(
+    elf: Path, inp: Path, plugin: Path, nm: str, tmp: Path
+) -> tuple[np.ndarray, dict[int, int]]:
     sym = {}
     res = subprocess.run([nm, str(elf)], capture_output=True, text=True, check=True)
     for line in res.stdout.splitlines():
@@ -112,8 +141,10 @@ def count(elf: Path, inp: Path, plugin: Path, nm: str, tmp: Path) -> tuple[np.nd
     ranges(nm, elf, rng)
     counts = tmp / f"{elf.stem}.counts"
     out = tmp / f"{elf.stem}.out"
-    plug = (f"{plugin},begin={sym['lloc_qemu_mark_begin']:#x},end={sym['lloc_qemu_mark_end']:#x},"
-            f"ranges={rng},out={counts}")
+    plug = (
+        f"{plugin},begin={sym['lloc_qemu_mark_begin']:#x},end={sym['lloc_qemu_mark_end']:#x},"
+        f"ranges={rng},out={counts}"
+    )
     r = qemu_io.run_image(elf, "lm3s6965evb", inp, out, 1200.0, plugin=plug)
     if r.returncode != 0:
         sys.exit(f"error: {elf.name} exited with {r.returncode}: {r.stderr.strip()}")
@@ -159,10 +190,12 @@ def main() -> None:
         "# The localizer cycle on the Cortex-M3: fixed point against soft float",
         "",
         f"Written by `{a.cmd}` (tools/fixed/m3_cycle_insns.py; docs/fixed-point.md). paper_room,",
-        f"seed {SEED}, {DURATION_S:g} s ({n} cycles of 100 ms), LRF + camera, the map from the first",
+        f"seed {SEED}, {DURATION_S:g} s ({n} cycles of 100 ms), LRF + camera, the map from the "
+        "first",
         "scan, lines.deskew = 0 on both; both images for `-M lm3s6965evb` (Cortex-M3, no FPU) with",
         "the F103's capacities and `-Os`. Executed instructions per `lloc_loc_step` /",
-        "`lloc_loc_fx_step` (QEMU plugin tools/qemu/insn_count.c; the first, priming step left out).",
+        "`lloc_loc_fx_step` (QEMU plugin tools/qemu/insn_count.c; the first, priming step left "
+        "out).",
         "",
         "| core | median | p90 | max |",
         "|---|---:|---:|---:|",
@@ -175,22 +208,28 @@ def main() -> None:
         "## CPU share at 72 MHz, 10 Hz",
         "",
         "QEMU counts instructions, not clock cycles: the M3 takes more than one cycle for loads,",
-        "taken branches, multiplies (the 64-bit ones: 3 to 5) and divides (2 to 12), and the F103's",
+        "taken branches, multiplies (the 64-bit ones: 3 to 5) and divides (2 to 12), and the "
+        "F103's",
         "flash adds wait states (2 at 72 MHz, hidden by its prefetch buffer in straight code). The",
         "CPU share is therefore stated for a range of cycles per instruction (CPI), not measured:",
         "",
         "| core | CPI 1.0 | CPI 1.5 | CPI 2.0 | goal |",
         "|---|---:|---:|---:|---|",
     ]
-    for name, s in (("float, soft float (max cycle)", sf), ("fixed point (max cycle)", sx),
-                    ("fixed point (median cycle)", (sx[0], 0, sx[0]))):
+    for name, s in (
+        ("float, soft float (max cycle)", sf),
+        ("fixed point (max cycle)", sx),
+        ("fixed point (median cycle)", (sx[0], 0, sx[0])),
+    ):
         shares = [s[2] * cpi / (F_CPU_HZ * CYCLE_S) for cpi in (1.0, 1.5, 2.0)]
-        lines.append(f"| {name} | " + " | ".join(f"{v:.1%}" for v in shares) +
-                     f" | < {GOAL_CPU:.0%} |")
+        lines.append(
+            f"| {name} | " + " | ".join(f"{v:.1%}" for v in shares) + f" | < {GOAL_CPU:.0%} |"
+        )
     lines += [
         "",
         f"10 % of a 100 ms cycle at 72 MHz is {budget:,.0f} clock cycles; the fixed core's worst "
-        f"cycle fits it up to a CPI of {budget / sx[2]:.2f}, its median up to {budget / sx[0]:.2f}.",
+        f"cycle fits it up to a CPI of {budget / sx[2]:.2f}, its median up to "
+        f"{budget / sx[0]:.2f}.",
         "",
         "## Where the instructions go (all cycles, self time by source file)",
         "",

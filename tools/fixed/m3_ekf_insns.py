@@ -47,23 +47,43 @@ def main() -> None:
     end = addr(a.nm, a.elf, "lloc_qemu_mark_end")
     with tempfile.TemporaryDirectory() as tmp:
         counts = Path(tmp) / "counts.txt"
-        cmd = ["qemu-system-arm", "-M", "lm3s6965evb", "-nographic", "-monitor", "none", "-serial", "none",
-               "-semihosting-config", "enable=on,target=native", "-kernel", str(a.elf),
-               "-plugin", f"{a.plugin},begin={begin},end={end},out={counts}"]
+        cmd = [
+            "qemu-system-arm",
+            "-M",
+            "lm3s6965evb",
+            "-nographic",
+            "-monitor",
+            "none",
+            "-serial",
+            "none",
+            "-semihosting-config",
+            "enable=on,target=native",
+            "-kernel",
+            str(a.elf),
+            "-plugin",
+            f"{a.plugin},begin={begin},end={end},out={counts}",
+        ]
         res = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
         if res.returncode != 0:
-            sys.exit(f"error: the image exited with {res.returncode} (1: the estimates or a decision differ, "
-                     f"2: an error status): {res.stderr.strip()}")
+            sys.exit(
+                f"error: the image exited with {res.returncode} (1: the estimates or a decision "
+                "differ, "
+                f"2: an error status): {res.stderr.strip()}"
+            )
         vals = [int(x) for x in counts.read_text().split() if x.isdigit()]
     calls = vals[:-1] if len(vals) % 2 == 1 else vals  # the last line is "total N"
     kinds: dict[str, tuple[list[int], list[int]]] = {
-        k: ([], []) for k in ("predict", "map line", "heading", "expected line (in each map line)")}
+        k: ([], []) for k in ("predict", "map line", "heading", "expected line (in each map line)")
+    }
     cycle_f: list[int] = []
     cycle_x: list[int] = []
     i = 0
     for k in range(STEPS):
-        sched = ["predict"] + ["map line", "expected line (in each map line)"] * LINES + \
-            (["heading"] if k % HEADING_EVERY == 0 else [])
+        sched = (
+            ["predict"]
+            + ["map line", "expected line (in each map line)"] * LINES
+            + (["heading"] if k % HEADING_EVERY == 0 else [])
+        )
         cf = cx = 0
         for kind in sched:
             f, x = calls[i], calls[i + 1]
@@ -82,21 +102,30 @@ def main() -> None:
         "",
         f"Written by `{a.cmd}` (tools/fixed/bench_ekf_m3.c, tools/fixed/m3_ekf_insns.py;",
         "docs/fixed-point-ekf.md): a drive around a 6 m x 4 m room with a pillar, 100 steps of one",
-        "prediction, 10 map-line updates (map error as consider states, 10 slots in use) and a camera",
-        "heading every 5th step, through the float EKF (soft float) and the fixed-point EKF on the same",
-        "inputs, in one image for `qemu-system-arm -M lm3s6965evb` (a Cortex-M3 without FPU) built like",
-        "the STM32F103 image (`-Os`, `f1_caps.h`). Counted by tools/qemu/insn_count.c between markers",
-        "around each call: instructions, not cycles. The image checks that both took the same decisions",
+        "prediction, 10 map-line updates (map error as consider states, 10 slots in use) and a "
+        "camera",
+        "heading every 5th step, through the float EKF (soft float) and the fixed-point EKF on "
+        "the same",
+        "inputs, in one image for `qemu-system-arm -M lm3s6965evb` (a Cortex-M3 without FPU) "
+        "built like",
+        "the STM32F103 image (`-Os`, `f1_caps.h`). Counted by tools/qemu/insn_count.c between "
+        "markers",
+        "around each call: instructions, not cycles. The image checks that both took the same "
+        "decisions",
         "and end within 1 mm / 0.01 deg of each other.",
         "",
         "| call | float median | float max | fixed median | fixed max | fixed / float (median) |",
         "|---|---:|---:|---:|---:|---:|",
     ]
     for kind, (f, x) in kinds.items():
-        lines.append(f"| {kind} | {pct(f, 0.5):,} | {max(f):,} | {pct(x, 0.5):,} | {max(x):,} | "
-                     f"{pct(x, 0.5) / pct(f, 0.5):.2f} |")
-    lines.append(f"| one step (predict + 10 lines + heading/5) | {pct(cycle_f, 0.5):,} | {max(cycle_f):,} | "
-                 f"{pct(cycle_x, 0.5):,} | {max(cycle_x):,} | {pct(cycle_x, 0.5) / pct(cycle_f, 0.5):.2f} |")
+        lines.append(
+            f"| {kind} | {pct(f, 0.5):,} | {max(f):,} | {pct(x, 0.5):,} | {max(x):,} | "
+            f"{pct(x, 0.5) / pct(f, 0.5):.2f} |"
+        )
+    lines.append(
+        f"| one step (predict + 10 lines + heading/5) | {pct(cycle_f, 0.5):,} | {max(cycle_f):,} | "
+        f"{pct(cycle_x, 0.5):,} | {max(cycle_x):,} | {pct(cycle_x, 0.5) / pct(cycle_f, 0.5):.2f} |"
+    )
     lines.append("")
     a.out.write_text("\n".join(lines))
     print("\n".join(lines[11:]))
