@@ -20,7 +20,7 @@ from lineloc.sim import SimConfig, simulate
 
 POS_RMS_MM = 0.02      # the 2 mm / 100
 HEADING_RMS_DEG = 5e-4  # the 0.05 deg / 100
-PARAMS = {**DEMO_PARAMS, "lines.deskew": 0.0}
+PARAMS = dict(DEMO_PARAMS)  # the demo's configuration: de-skew on
 
 
 @pytest.fixture(scope="module")
@@ -33,13 +33,15 @@ def _decisions(d: dict) -> tuple:
             tuple((int(u[0]), int(u[1])) for u in d["updates"]), int(d["status"]))
 
 
-@pytest.mark.parametrize(("mode", "map_"), [("lrf_camera", "first_scan"), ("lrf_camera", "survey"),
-                                            ("lrf", "first_scan"), ("odom", "first_scan")])
-def test_fixed_matches_double(log, mode: str, map_: str) -> None:  # type: ignore[no-untyped-def]
+@pytest.mark.parametrize(("mode", "map_", "deskew"), [
+    ("lrf_camera", "first_scan", 1), ("lrf_camera", "survey", 1), ("lrf", "first_scan", 1),
+    ("odom", "first_scan", 1), ("lrf_camera", "first_scan", 0)])
+def test_fixed_matches_double(log, mode: str, map_: str, deskew: int) -> None:  # type: ignore[no-untyped-def]
     core = load_core(double=True)
     given = survey_map(log, double=True) if map_ == "survey" else None
-    ref = run_localizer(log, mode, PARAMS, core=core, given_map=given)
-    fx = run_localizer(log, mode, PARAMS, core=core, given_map=given, fixed=True)
+    params = {**PARAMS, "lines.deskew": float(deskew)}
+    ref = run_localizer(log, mode, params, core=core, given_map=given)
+    fx = run_localizer(log, mode, params, core=core, given_map=given, fixed=True)
     a, b = ref.estimate, fx.estimate
     d_mm = np.hypot(a.x_m - b.x_m, a.y_m - b.y_m) * 1e3
     d_deg = np.degrees(np.abs(np.angle(np.exp(1j * (a.theta_rad - b.theta_rad)))))
@@ -62,8 +64,8 @@ def test_fixed_matches_double(log, mode: str, map_: str) -> None:  # type: ignor
 
 def test_fixed_core_refuses_what_it_lacks(log) -> None:  # type: ignore[no-untyped-def]
     core = load_core(double=True)
-    with pytest.raises(CoreError, match="lines.deskew"):
-        Localizer(core, params={"lines.deskew": 1.0}, fixed=True)
+    with pytest.raises(CoreError, match="loc.start_unknown"):
+        Localizer(core, params={"loc.start_unknown": 1.0, "loc.map_source": 1.0}, fixed=True)
     loc = Localizer(core, params=PARAMS, map_segments=survey_map(log, double=True), fixed=True)
     with pytest.raises(CoreError):
         loc.relocalize()  # no global localization in the fixed build

@@ -15,7 +15,7 @@
 #define LLOC_LLQI_OPT_START_UNKNOWN 0x02u
 #define LLOC_LLQI_OPT_BUDGET        0x04u  /* a u32 reloc.budget_ops follows (after the map) */
 #define LLOC_LLQI_OPT_BUILTIN_MAP   0x08u  /* the image's built-in map */
-#define LLOC_LLQI_OPT_NO_DESKEW     0x10u  /* lines.deskew = 0 (the fixed-point image always has it) */
+#define LLOC_LLQI_OPT_NO_DESKEW     0x10u  /* lines.deskew = 0 */
 #define LLOC_LLQI_OPT_ALL           0x1Fu
 
 typedef struct {

@@ -7,8 +7,8 @@
  * behaviour, an implementation-defined shift, an uninitialised field, a 32/64-bit mix-up).
  *
  * Input: the LLQI file of the float image (llqi.h, the format in qemu_core_main.c; option 0x01, a
- * given map, is taken, and 0x10, no de-skew, which this image always has). The configuration is lloc_config_default with the file's mode and
- * lines.deskew = 0 (the fixed extractor has no de-skew yet), converted by lloc_loc_fx_cfg_from_real
+ * given map, is taken, and 0x10, no de-skew). The configuration is lloc_config_default with the
+ * file's mode (and lines.deskew = 0 with option 0x10), converted by lloc_loc_fx_cfg_from_real
  * once at the start, as the host tool does before it writes a target's parameters; every cycle then
  * runs lloc_loc_fx_step (localizer_fx.h) on its inputs converted by lloc_loc_fx_input_from_real
  * (IEEE-754 basic operations only: correctly rounded on every core).
@@ -151,7 +151,7 @@ static void prv_init(const lloc_llqi_hdr_t *h)
 {
     lloc_config_default(&g_cfg);
     g_cfg.loc.mode = h->mode;
-    g_cfg.lines.deskew = 0u;
+    g_cfg.lines.deskew = (h->options & LLOC_LLQI_OPT_NO_DESKEW) != 0u ? 0u : 1u;  /* the default: on */
     if ((h->options & LLOC_LLQI_OPT_MAP) != 0u && !prv_read_map()) {
         prv_fail("qemu_fixed: a map row was refused\n", LLOC_TIO_EXIT_BAD_REC);
     }

@@ -351,6 +351,112 @@ static void test_rooms_match_float(void **state)
     }
 }
 
+/* The de-skew (lloc_lines_fx_extract_moving) against the float build's lloc_lines_extract_moving:
+ * rooms seen by a sensor moving at random velocities and turn rates, the default timing of an LMS
+ * 2xx (2 interlaced sweeps of 1/75 s, 180 of 360 deg); a sensor at rest gives the static result bit
+ * for bit; a motion beyond the bounds is refused; and the de-skew does move the points. */
+static lloc_lines_fx_motion_t prv_motion(const lloc_lines_cfg_t *cfg, double vx, double vy, double w)
+{
+    lloc_lines_fx_motion_t m;
+    m.vx_mm_s_q16 = (int64_t)llround(vx * 1000.0 * 65536.0);
+    m.vy_mm_s_q16 = (int64_t)llround(vy * 1000.0 * 65536.0);
+    m.w_rad_s_q30 = (int64_t)llround(w * 1073741824.0);
+    m.n_sweeps = cfg->n_sweeps;
+    m.sweep_s_q32 = (int64_t)llround((double)cfg->sweep_s * 4294967296.0);
+    m.fov_share_q30 = (lloc_q2_30_t)llround((double)cfg->fov_share * 1073741824.0);
+    return m;
+}
+
+static void test_deskew_matches_float(void **state)
+{
+    (void)state;
+    static lloc_segment_t fr[64];
+    static lloc_fx_segment_t still[64];
+    const wall_t room[4] = {{-2.0, -1.5, 4.0, -1.5}, {4.0, -1.5, 4.0, 2.5}, {4.0, 2.5, -2.0, 2.5}, {-2.0, 2.5, -2.0, -1.5}};
+    lloc_lines_cfg_t cfg;
+    lloc_lines_cfg_default(&cfg);
+    assert_int_equal(cfg.deskew, 1u);
+    lloc_lines_fx_cfg_t fcfg;
+    assert_int_equal(lloc_lines_fx_cfg_from_real(&cfg, &fcfg), LLOC_OK);
+    uint32_t rng = 16u;
+    int same = 0;
+    int runs = 0;
+    double psi_max = 0.0;
+    double rho_max = 0.0;
+    double moved_max = 0.0;
+    for (int k = 0; k < 200; ++k) {
+        rng = rng * 1664525u + 1013904223u;
+        const double ang = (double)(rng >> 8) / 16777216.0 * 2.0 * PI;
+        wall_t w[4];
+        for (int j = 0; j < 4; ++j) {
+            w[j].x1 = cos(ang) * room[j].x1 - sin(ang) * room[j].y1;
+            w[j].y1 = sin(ang) * room[j].x1 + cos(ang) * room[j].y1;
+            w[j].x2 = cos(ang) * room[j].x2 - sin(ang) * room[j].y2;
+            w[j].y2 = sin(ang) * room[j].x2 + cos(ang) * room[j].y2;
+        }
+        prv_cast(&g_scan, 361, -PI / 2, PI / 360, w, 4);
+        rng = rng * 1664525u + 1013904223u;
+        const double vx = ((double)(rng >> 8) / 16777216.0 - 0.3) * 2.0;   /* -0.6 .. 1.4 m/s */
+        rng = rng * 1664525u + 1013904223u;
+        const double vy = ((double)(rng >> 8) / 16777216.0 - 0.5) * 0.4;
+        rng = rng * 1664525u + 1013904223u;
+        const double wr = ((double)(rng >> 8) / 16777216.0 - 0.5) * 3.0;   /* +-1.5 rad/s */
+        const lloc_lines_twist_t tw = {(lloc_real_t)vx, (lloc_real_t)vy, (lloc_real_t)wr};
+        const lloc_lines_fx_motion_t m = prv_motion(&cfg, vx, vy, wr);
+        assert_int_equal(lloc_fx_scan_from_real(&g_scan, &g_fscan), LLOC_OK);
+        size_t nf = 0;
+        size_t ns = 0;
+        size_t nr = 0;
+        lloc_fx_stats_t fx;
+        lloc_fx_stats_reset(&fx);
+        assert_int_equal(lloc_lines_fx_extract_moving(&fcfg, &g_fscan, &m, &g_fwork, g_fseg, 64, &nf, NULL, &fx), LLOC_OK);
+        assert_int_equal(lloc_fx_stats_status(&fx), LLOC_OK);
+        assert_int_equal(lloc_lines_fx_extract(&fcfg, &g_fscan, &g_fwork, still, 64, &ns, NULL, NULL), LLOC_OK);
+        lloc_lines_work_init(&g_work);
+        assert_int_equal(lloc_lines_extract_moving(&cfg, &g_scan, &tw, &g_work, g_seg, 64, &nr, NULL), LLOC_OK);
+        runs++;
+        for (size_t i = 0; nf == ns && i < nf; ++i) {
+            if (g_fseg[i].first_beam == still[i].first_beam && g_fseg[i].last_beam == still[i].last_beam) {
+                moved_max = fmax(moved_max, fabs((double)(g_fseg[i].rho_mm_q14 - still[i].rho_mm_q14)) / 16384.0);
+            }
+        }
+        bool eq = nf == nr;
+        for (size_t i = 0; eq && i < nf; ++i) {
+            lloc_fx_segment_to_real(&g_fseg[i], &fr[i]);
+            eq = fr[i].first_beam == g_seg[i].first_beam && fr[i].last_beam == g_seg[i].last_beam;
+        }
+        if (!eq) {
+            continue;
+        }
+        same++;
+        for (size_t i = 0; i < nf; ++i) {
+            psi_max = fmax(psi_max, fabs(prv_wrap((double)fr[i].line.angle_rad - (double)g_seg[i].line.angle_rad)));
+            rho_max = fmax(rho_max, fabs((double)fr[i].line.dist_m - (double)g_seg[i].line.dist_m));
+        }
+    }
+    printf("  de-skew: %d/%d rooms the same segments as the float build, psi %.2e deg, rho %.2e mm; "
+           "the de-skew moved rho by up to %.1f mm\n", same, runs, psi_max / DEG, rho_max * 1e3, moved_max);
+    assert_true(same >= runs - 2);
+    assert_true(psi_max < TOL_PSI_RAD && rho_max < TOL_RHO_M);
+    assert_true(moved_max > 5.0);  /* the de-skew is not a no-op at these speeds */
+    /* at rest: lloc_lines_fx_extract bit for bit */
+    const lloc_lines_fx_motion_t rest = prv_motion(&cfg, 0.0, 0.0, 0.0);
+    size_t n1 = 0;
+    size_t n2 = 0;
+    assert_int_equal(lloc_lines_fx_extract_moving(&fcfg, &g_fscan, &rest, &g_fwork, g_fseg, 64, &n1, NULL, NULL), LLOC_OK);
+    assert_int_equal(lloc_lines_fx_extract(&fcfg, &g_fscan, &g_fwork, still, 64, &n2, NULL, NULL), LLOC_OK);
+    assert_int_equal(n1, n2);
+    assert_memory_equal(g_fseg, still, n1 * sizeof g_fseg[0]);
+    /* beyond the bounds: refused */
+    lloc_lines_fx_motion_t bad = prv_motion(&cfg, 30.0, 0.0, 0.0);
+    assert_int_equal(lloc_lines_fx_extract_moving(&fcfg, &g_fscan, &bad, &g_fwork, g_fseg, 64, &n1, NULL, NULL),
+                     LLOC_ERR_RANGE);
+    bad = prv_motion(&cfg, 1.0, 0.0, 0.1);
+    bad.n_sweeps = 0u;
+    assert_int_equal(lloc_lines_fx_extract_moving(&fcfg, &g_fscan, &bad, &g_fwork, g_fseg, 64, &n1, NULL, NULL),
+                     LLOC_ERR_RANGE);
+}
+
 /* ---- an excerpt of the MIT CSAIL log ------------------------------------------------------- */
 
 static void test_csail_excerpt_matches_float(void **state)
@@ -503,6 +609,7 @@ int main(void)
         cmocka_unit_test(test_overflow_30m_corridor),
         cmocka_unit_test(test_overflow_reported_by_extractor),
         cmocka_unit_test(test_rooms_match_float),
+        cmocka_unit_test(test_deskew_matches_float),
         cmocka_unit_test(test_csail_excerpt_matches_float),
         cmocka_unit_test(test_config_and_bad_input),
     };

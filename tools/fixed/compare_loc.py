@@ -3,8 +3,8 @@ same host library (lineloc.localizer.Localizer(fixed=True) and liblineloc_f64).
 
 For each seed, the demo's simulated room (paper_room, realistic sensors, the demo's parameters) is
 run through both cores in the fused mode (LRF + camera) with the map from the first scan and with
-the surveyed map, and in LRF-only mode with the first-scan map. Both get lines.deskew = 0: the fixed
-extractor has no de-skew yet (docs/fixed-point.md), so the comparison is of the same algorithm.
+the surveyed map, and in LRF-only mode with the first-scan map, the demo's configuration (de-skew
+on) on both.
 Per run it reports the pose difference (RMS and max over the run, mm and degrees), the share of
 cycles whose discrete decisions are equal (flags, the number of segments, the (local, map) pairs,
 every update's result), the first differing cycles, and the fixed core's saturations.
@@ -78,7 +78,7 @@ def compare(a: RunResult, b: RunResult, seed: int, mode: str, map_: str) -> Row:
 
 def run(seeds: list[int], duration_s: float) -> list[Row]:
     core = load_core(double=True)
-    params = {**DEMO_PARAMS, "lines.deskew": 0.0}
+    params = dict(DEMO_PARAMS)  # the demo's configuration, de-skew on
     rows = []
     for seed in seeds:
         log = simulate("paper_room", SimConfig(seed=seed, duration_s=duration_s))
@@ -97,7 +97,7 @@ def run(seeds: list[int], duration_s: float) -> list[Row]:
 def markdown(rows: list[Row], cmd: str) -> str:
     out = ["# The fixed-point localizer against the double build (issue 16)", "",
            f"`{cmd}` (tools/fixed/compare_loc.py; docs/fixed-point.md). paper_room, realistic "
-           "sensors, the demo's parameters with lines.deskew = 0 on both cores. Bounds: pose "
+           "sensors, the demo's parameters (de-skew on) on both cores. Bounds: pose "
            f"<= {BOUND_POS_RMS_MM} mm and <= {BOUND_HEADING_RMS_DEG} deg RMS, the same decisions "
            f"in >= {BOUND_SAME_SHARE:.1%} of cycles, no saturation.", "",
            "| seed | mode | map | cycles | pos RMS / max (mm) | heading RMS / max (deg) | same "

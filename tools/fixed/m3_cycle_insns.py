@@ -7,7 +7,7 @@ Both QEMU images (-M lm3s6965evb, a Cortex-M3 without FPU) are built like the ST
 the F103's capacities (firmware/ports/stm32f1/f1_caps.h) and -Os. The float one runs lloc_loc_step
 (tests/target/qemu_core_main.c), the fixed one lloc_loc_fx_step (qemu_fixed_main.c), on one
 simulated demo run (paper_room, seed 1, 70 s, LRF + camera, the map from the first scan,
-lines.deskew = 0 on both: the fixed extractor has no de-skew yet). The counting plugin
+the default configuration, de-skew on, on both). The counting plugin
 (tools/qemu/insn_count.c) counts the instructions between the markers around each step and, with
 its ranges file, which source file they were executed in (self time, from the ELF's symbols and
 their DWARF file names; the soft-float and libm routines have none of the project's files).
@@ -171,7 +171,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as td:
         tmp = Path(td)
         inp = tmp / "in.bin"
-        n = qemu_io.write_input(inp, log, "lrf_camera", no_deskew=True)
+        n = qemu_io.write_input(inp, log, "lrf_camera")
         c_flt, b_flt = count(a.flt, inp, a.plugin, a.nm, tmp)
         c_fx, b_fx = count(a.fixed, inp, a.plugin, a.nm, tmp)
     if len(c_flt) != n or len(c_fx) != n:
@@ -192,7 +192,8 @@ def main() -> None:
         f"Written by `{a.cmd}` (tools/fixed/m3_cycle_insns.py; docs/fixed-point.md). paper_room,",
         f"seed {SEED}, {DURATION_S:g} s ({n} cycles of 100 ms), LRF + camera, the map from the "
         "first",
-        "scan, lines.deskew = 0 on both; both images for `-M lm3s6965evb` (Cortex-M3, no FPU) with",
+        "scan, the default configuration (de-skew on) on both; both images for `-M lm3s6965evb`",
+        "(Cortex-M3, no FPU) with",
         "the F103's capacities and `-Os`. Executed instructions per `lloc_loc_step` /",
         "`lloc_loc_fx_step` (QEMU plugin tools/qemu/insn_count.c; the first, priming step left "
         "out).",

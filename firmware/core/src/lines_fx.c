@@ -832,8 +832,89 @@ lloc_status_t lloc_lines_fx_fit(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_po
 
 /* ---- scan -> points ------------------------------------------------------------------------ */
 
-static PRV_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_scan_t *scan, lloc_lines_fx_work_t *w,
-                                size_t *n_pts, lloc_lines_stats_t *st)
+/* The de-skew of one scan, prepared once (lines.c's prv_deskew_t): beam i's time after t_ref is
+ * (i mod ns) T + i per_beam - t_ref, per_beam = s T / (N - 1) in Q48 seconds (one rounding, no
+ * division per beam). */
+typedef struct {
+    int64_t vx_q16;
+    int64_t vy_q16;
+    int64_t w_q30;
+    int64_t t_ref_q32;
+    int64_t sweep_q32;
+    int64_t per_beam_q48;
+    uint32_t n_sweeps;
+} prv_deskew_t;
+
+static int64_t prv_abs64(int64_t v) { return v < 0 ? -v : v; }  /* |v| <= 2^62 here */
+
+static int64_t prv_beam_off_q32(const prv_deskew_t *d, uint16_t i)
+{
+    return (int64_t)(i % d->n_sweeps) * d->sweep_q32 + lloc_fx_rshr64((int64_t)i * d->per_beam_q48, 16u);
+}
+
+/* From the motion: bounds checked (|v| <= 20 m/s, |w| <= 8 rad/s, the timing's ranges), the
+ * timing of an N-beam scan. false: outside. */
+static bool prv_deskew_prepare(const lloc_lines_fx_motion_t *m, uint16_t nb, prv_deskew_t *d)
+{
+    const int64_t v_max = (int64_t)20000 * 65536;     /* 20 m/s in mm/s Q16 */
+    const int64_t w_max = (int64_t)8 * LLOC_Q30_ONE;  /* 8 rad/s in Q30 */
+    const int64_t t_one = (int64_t)4294967296;        /* 1 s in Q32 */
+    if (m->vx_mm_s_q16 < -v_max || m->vx_mm_s_q16 > v_max || m->vy_mm_s_q16 < -v_max || m->vy_mm_s_q16 > v_max ||
+        m->w_rad_s_q30 < -w_max || m->w_rad_s_q30 > w_max || m->n_sweeps < 1u || m->n_sweeps > 4u ||
+        m->sweep_s_q32 <= 0 || m->sweep_s_q32 > t_one || m->fov_share_q30 <= 0 || m->fov_share_q30 > LLOC_Q30_ONE) {
+        return false;
+    }
+    d->vx_q16 = m->vx_mm_s_q16;
+    d->vy_q16 = m->vy_mm_s_q16;
+    d->w_q30 = m->w_rad_s_q30;
+    d->sweep_q32 = m->sweep_s_q32;
+    d->n_sweeps = m->n_sweeps;
+    /* s T: Q30 x Q32 = Q62 (< 2^62) -> Q48, over N - 1 rounded */
+    const int64_t st_q48 = lloc_fx_rshr64((int64_t)m->fov_share_q30 * m->sweep_s_q32, 14u);
+    d->per_beam_q48 = nb >= 2u ? (st_q48 + (int64_t)(nb - 1u) / 2) / (int64_t)(nb - 1u) : 0;
+    /* t_ref: half the latest offset, which is among the last ns beams (lines.c) */
+    int64_t hi = 0;
+    for (uint16_t k = 0; k < d->n_sweeps && k < nb; ++k) {
+        const int64_t o = nb >= 2u ? prv_beam_off_q32(d, (uint16_t)(nb - 1u - k)) : 0;
+        hi = o > hi ? o : hi;
+    }
+    d->t_ref_q32 = lloc_fx_rshr64(hi, 1u);
+    /* |tau| <= t_ref (beam 0 and the latest beam are the extremes): the per-point products in 64
+     * bits when |tau| |v| and |tau| |w| stay below 2^62 -- any LRF of a sweep below 1.6 s at the
+     * bounds' 20 m/s and 8 rad/s; a scan timing beyond that is refused */
+    const int64_t lim = (int64_t)1 << 62;
+    const int64_t vmax = prv_abs64(d->vx_q16) > prv_abs64(d->vy_q16) ? prv_abs64(d->vx_q16) : prv_abs64(d->vy_q16);
+    const int64_t tr = d->t_ref_q32 + 1;
+    return (vmax == 0 || tr <= lim / vmax) && (d->w_q30 == 0 || tr <= lim / prv_abs64(d->w_q30));
+}
+
+/* Point p of beam i moved to the sensor at t_ref (lines.c's prv_deskew, the same second-order
+ * rotation): th = w tau in Q30, cos = 1 - th^2/2. |th| is below 0.2 rad for any real LRF (T of a
+ * few tens of ms); beyond 2 rad (the model meaningless) it saturates and is counted. Products:
+ * Q30 x Q14 < 2^61; w tau and tau v below 2^62 by prv_deskew_prepare's check. */
+static lloc_fx_point_t prv_deskew(const prv_deskew_t *d, uint16_t i, lloc_fx_point_t p, lloc_fx_stats_t *st)
+{
+    const int64_t tau = prv_beam_off_q32(d, i) - d->t_ref_q32;
+    int64_t th = lloc_fx_rshr64(d->w_q30 * tau, 32u);  /* |w tau| < 2^62 (prv_deskew_prepare) */
+    if (th > INT32_MAX || th < -(int64_t)INT32_MAX) {  /* |w tau| >= 2 rad: no second-order model */
+        st->n_overflow++;
+        th = th > 0 ? INT32_MAX : -(int64_t)INT32_MAX;
+    }
+    const int64_t cs = (int64_t)LLOC_Q30_ONE - lloc_fx_rshr64(th * th, 31u);  /* th^2 < 2^62 */
+    const int64_t x = p.x_mm_q14;
+    const int64_t y = p.y_mm_q14;
+    const int64_t tx = lloc_fx_rshr64(tau * d->vx_q16, 34u);  /* |tau v| < 2^62 (prv_deskew_prepare) */
+    const int64_t ty = lloc_fx_rshr64(tau * d->vy_q16, 34u);
+    lloc_fx_point_t q;
+    q.x_mm_q14 = lloc_fx_sat32(lloc_fx_rshr64(cs * x - th * y, 30u) + tx, st);
+    q.y_mm_q14 = lloc_fx_sat32(lloc_fx_rshr64(th * x + cs * y, 30u) + ty, st);
+    return q;
+}
+
+
+static PRV_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_scan_t *scan,
+                                             const prv_deskew_t *dsk, lloc_lines_fx_work_t *w, size_t *n_pts,
+                                             lloc_lines_stats_t *st, lloc_fx_stats_t *fx)
 {
     const uint16_t nb = scan->n_beams;
     const int64_t rmin = (int64_t)cfg->min_range_mm_q14;
@@ -866,6 +947,9 @@ static PRV_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, con
         const int32_t r32 = (int32_t)scan->range_mm[i];  /* 32 x 32 -> 64-bit products */
         p.x_mm_q14 = (int32_t)lloc_fx_rshr64((int64_t)r32 * cs, 16u);  /* Q30 mm -> Q14, |.| <= 65535 mm */
         p.y_mm_q14 = (int32_t)lloc_fx_rshr64((int64_t)r32 * sn, 16u);
+        if (dsk != NULL) {
+            p = prv_deskew(dsk, i, p, fx);
+        }
         if (n > 0u) {
             if (prv_gap2(p, prev) > g2) {
                 prv_bit_set(w->gap, n - 1u);
@@ -1350,9 +1434,10 @@ static bool prv_scan_ok(const lloc_fx_scan_t *scan)
     return mag <= (uint64_t)PRV_FOV_MAX && mag * (uint64_t)(scan->n_beams - 1u) <= (uint64_t)PRV_FOV_MAX;
 }
 
-lloc_status_t lloc_lines_fx_extract(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_scan_t *scan,
-                                    lloc_lines_fx_work_t *work, lloc_fx_segment_t *out, size_t cap, size_t *n_out,
-                                    lloc_lines_stats_t *stats, lloc_fx_stats_t *fx)
+lloc_status_t lloc_lines_fx_extract_moving(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_scan_t *scan,
+                                           const lloc_lines_fx_motion_t *motion, lloc_lines_fx_work_t *work,
+                                           lloc_fx_segment_t *out, size_t cap, size_t *n_out,
+                                           lloc_lines_stats_t *stats, lloc_fx_stats_t *fx)
 {
     lloc_lines_stats_t st;
     (void)memset(&st, 0, sizeof st);
@@ -1371,11 +1456,18 @@ lloc_status_t lloc_lines_fx_extract(const lloc_lines_fx_cfg_t *cfg, const lloc_f
     if (!prv_scan_ok(scan)) {
         return LLOC_ERR_ARG;
     }
+    prv_deskew_t dsk;
+    /* a sensor at rest needs no de-skew: the same points, without the work (lines.c) */
+    const bool moving = motion != NULL && (motion->vx_mm_s_q16 != 0 || motion->vy_mm_s_q16 != 0 ||
+                                           motion->w_rad_s_q30 != 0);
+    if (moving && !prv_deskew_prepare(motion, scan->n_beams, &dsk)) {
+        return LLOC_ERR_RANGE;
+    }
     lloc_fx_stats_t fst;
     lloc_fx_stats_reset(&fst);
     prv_fx_out_t o = {out, cap, n_out, &st, &fst};
     size_t n_pts = 0;
-    lloc_status_t rc = prv_points(cfg, scan, work, &n_pts, &st);
+    lloc_status_t rc = prv_points(cfg, scan, moving ? &dsk : NULL, work, &n_pts, &st, &fst);
     if (rc == LLOC_OK) {
 #if LLOC_CFG_LINES_SPLIT_MERGE
         if (cfg->algorithm == LLOC_LINES_ALGO_SPLIT_MERGE) {
@@ -1399,4 +1491,11 @@ lloc_status_t lloc_lines_fx_extract(const lloc_lines_fx_cfg_t *cfg, const lloc_f
         *stats = st;
     }
     return rc;
+}
+
+lloc_status_t lloc_lines_fx_extract(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_scan_t *scan,
+                                    lloc_lines_fx_work_t *work, lloc_fx_segment_t *out, size_t cap, size_t *n_out,
+                                    lloc_lines_stats_t *stats, lloc_fx_stats_t *fx)
+{
+    return lloc_lines_fx_extract_moving(cfg, scan, NULL, work, out, cap, n_out, stats, fx);
 }

@@ -45,6 +45,14 @@ lloc_status_t lloc_loc_fx_cfg_validate(const lloc_loc_fx_cfg_t *cfg, const char 
         bad = "loc.lrf_y_m";
     } else if (cfg->track_mm_q14 <= 0) {
         bad = "odom.track_m";
+    } else if (lc->deskew > 1u) {
+        bad = "lines.deskew";
+    } else if (lc->n_sweeps < 1u || lc->n_sweeps > 4u) {
+        bad = "lines.n_sweeps";
+    } else if (lc->sweep_s_q32 <= 0 || lc->sweep_s_q32 > (int64_t)4294967296) {
+        bad = "lines.sweep_s";
+    } else if (lc->fov_share_q30 <= 0 || lc->fov_share_q30 > LLOC_Q30_ONE) {
+        bad = "lines.fov_share";
     }
     lloc_status_t st = bad != NULL ? LLOC_ERR_RANGE : LLOC_OK;
     if (st == LLOC_OK) {
@@ -452,16 +460,56 @@ static void prv_scan_evidence(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *po
     lloc_integ_fx_scan(&loc->integ, ic, t_us, &ev);
 }
 
+/* pi/2 in Q30: a BAM32 angle times this is the angle in rad Q30 after a shift of 30 */
+#define PRV_HALF_PI_Q30 ((int64_t)1686629713)
+
+/* The LRF's velocity in its own frame while the scan was taken (localizer.c's prv_sensor_twist):
+ * the robot's (ds/dt, 0, dtheta/dt) moved to the mount (lever arm) and turned into the sensor's
+ * axes; zero for a step without time. Units of lloc_lines_fx_motion_t; 128-bit products. */
+static lloc_lines_fx_motion_t prv_sensor_twist(const lloc_loc_fx_own_cfg_t *lc, const lloc_odom_fx_delta_t *d,
+                                               lloc_fx_stats_t *st)
+{
+    lloc_lines_fx_motion_t m = {0, 0, 0, lc->n_sweeps, lc->sweep_s_q32, lc->fov_share_q30};
+    if (d->dt_us == 0u) {
+        return m;
+    }
+    const lloc_fx_i128_t dt = lloc_fx_i128_from_u64(d->dt_us);
+    /* v = ds / dt: Q14 mm x 4 x 1e6 / us = mm/s in Q16 */
+    const lloc_fx_i128_t v = lloc_fx_i128_div_round(lloc_fx_i128_mul_i64((int64_t)d->ds_mm_q14, 4000000), dt, st);
+    /* w = dtheta / dt: BAM32 units x (pi/2 in Q30) = rad in Q60 -> / 2^30, x 1e6 / us: rad/s in Q30 */
+    const lloc_fx_i128_t th_q30 = lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(d->dtheta_bam, PRV_HALF_PI_Q30), 30u);
+    const lloc_fx_i128_t w = lloc_fx_i128_div_round(lloc_fx_i128_mul_i128_i64(th_q30, 1000000, st), dt, st);
+    const int64_t v_q16 = lloc_fx_i128_to_i64(v, st);
+    const int64_t w_q30 = lloc_fx_i128_to_i64(w, st);
+    /* v + w x r_mount in the robot's axes: w (Q30 rad/s) x mount (Q14 mm) = Q44 -> Q16 */
+    const int64_t vx = lloc_fx_sub64(v_q16, lloc_fx_i128_to_i64(
+        lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(w_q30, lc->lrf_mount.y_mm_q14), 28u), st), st);
+    const int64_t vy = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(w_q30, lc->lrf_mount.x_mm_q14), 28u),
+                                           st);
+    lloc_q2_30_t sn = 0;
+    lloc_q2_30_t cs = 0;
+    lloc_fx_sincos(lc->lrf_mount.theta_bam32, &sn, &cs);
+    m.vx_mm_s_q16 = lloc_fx_i128_to_i64(
+        lloc_fx_i128_rshr(lloc_fx_i128_add(lloc_fx_i128_mul_i64(cs, vx), lloc_fx_i128_mul_i64(sn, vy)), 30u), st);
+    m.vy_mm_s_q16 = lloc_fx_i128_to_i64(
+        lloc_fx_i128_rshr(lloc_fx_i128_sub(lloc_fx_i128_mul_i64(cs, vy), lloc_fx_i128_mul_i64(sn, vx)), 30u), st);
+    m.w_rad_s_q30 = w_q30;
+    return m;
+}
+
 /* Extract, carry into the robot frame, then build the map or match and fuse. */
 static void prv_fuse_scan(lloc_localizer_fx_t *loc, const lloc_fx_scan_t *scan, const lloc_fx_pose_t *sensor,
-                          lloc_loc_fx_diag_t *diag)
+                          const lloc_odom_fx_delta_t *motion, lloc_loc_fx_diag_t *diag)
 {
     lloc_fx_segment_t *seg = diag->seg;
     size_t n = 0u;
     lloc_fx_stats_t st;
     lloc_fx_stats_reset(&st);
-    const lloc_status_t est = lloc_lines_fx_extract(&loc->cfg.lines, scan, &loc->work, seg, LLOC_LOC_MAX_SEGMENTS,
-                                                    &n, &diag->lines, &st);
+    /* each beam moved to where the sensor was at the scan's time (lines.deskew) */
+    const lloc_lines_fx_motion_t tw = prv_sensor_twist(&loc->cfg.loc, motion, &st);
+    const lloc_status_t est = lloc_lines_fx_extract_moving(&loc->cfg.lines, scan, loc->cfg.loc.deskew != 0u ? &tw : NULL,
+                                                           &loc->work, seg, LLOC_LOC_MAX_SEGMENTS, &n, &diag->lines,
+                                                           &st);
     prv_fx_add(loc, diag, &st);
     if (est != LLOC_OK && est != LLOC_ERR_FULL && est != LLOC_ERR_DEGENERATE && est != LLOC_ERR_OVERFLOW) {
         diag->flags |= LLOC_LOC_F_SCAN_BAD;
@@ -708,7 +756,8 @@ lloc_status_t lloc_loc_fx_step(lloc_localizer_fx_t *loc, const lloc_loc_fx_input
             prv_predict(loc, &d1);
         }
         const lloc_fx_pose_t sensor = prv_sensor_pose(loc, pk.gnum, pk.gden);
-        prv_fuse_scan(loc, pk.scan, &sensor, diag);
+        prv_fuse_scan(loc, pk.scan, &sensor, (diag->flags & LLOC_LOC_F_SCAN_LATE) != 0u ? &loc->prev_delta : &d,
+                      diag);
         if (!first) {
             prv_predict(loc, &d2);
         }
@@ -718,7 +767,8 @@ lloc_status_t lloc_loc_fx_step(lloc_localizer_fx_t *loc, const lloc_loc_fx_input
         }
         if (pk.scan != NULL) {
             const lloc_fx_pose_t sensor = prv_sensor_pose(loc, 0u, 1u);
-            prv_fuse_scan(loc, pk.scan, &sensor, diag);
+            prv_fuse_scan(loc, pk.scan, &sensor,
+                          (diag->flags & LLOC_LOC_F_SCAN_LATE) != 0u ? &loc->prev_delta : &d, diag);
         }
     }
 

@@ -75,11 +75,7 @@ lloc_status_t lloc_loc_fx_cfg_from_real(const lloc_config_t *in, lloc_loc_fx_cfg
         return LLOC_ERR_ARG;
     }
     (void)memset(out, 0, sizeof *out);
-    if (in->lines.deskew != 0u) {
-        bad = "lines.deskew";  /* the fixed extractor has no de-skew yet (localizer_fx.h) */
-        st = LLOC_ERR_RANGE;
-    }
-    if (st == LLOC_OK && lloc_lines_fx_cfg_from_real(&in->lines, &out->lines) != LLOC_OK) {
+    if (lloc_lines_fx_cfg_from_real(&in->lines, &out->lines) != LLOC_OK) {
         bad = "lines";
         st = LLOC_ERR_RANGE;
     }
@@ -112,6 +108,10 @@ lloc_status_t lloc_loc_fx_cfg_from_real(const lloc_config_t *in, lloc_loc_fx_cfg
             st = LLOC_ERR_RANGE;
         }
         out->track_mm_q14 = (lloc_q18_14_t)lloc_fx_q_from_real(in->odom.track_m * LLOC_R(1000.0), 14u, &fx);
+        out->loc.deskew = in->lines.deskew;
+        out->loc.n_sweeps = in->lines.n_sweeps;
+        out->loc.sweep_s_q32 = lloc_fx_q_from_real(in->lines.sweep_s, 32u, &fx);
+        out->loc.fov_share_q30 = lloc_fx_sat32(lloc_fx_q_from_real(in->lines.fov_share, 30u, &fx), &fx);
         if (st == LLOC_OK && lc->start_unknown != 0u) {
             bad = "loc.start_unknown";  /* no global localization in the fixed build */
             st = LLOC_ERR_RANGE;

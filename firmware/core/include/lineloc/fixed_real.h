@@ -28,8 +28,8 @@ int64_t lloc_fx_q_from_real(lloc_real_t x, unsigned frac, lloc_fx_stats_t *st);
 
 /**
  * The fixed configuration of a real one: lengths in Q18.14 mm (max_range_m above 65.535 m becomes
- * 65535 mm: no range of the scan type is longer), N2 = lloc_lines_n2(in). The de-skew fields have
- * no counterpart (the fixed extractor has no de-skew yet). @return LLOC_OK, LLOC_ERR_ARG (NULL) or
+ * 65535 mm: no range of the scan type is longer), N2 = lloc_lines_n2(in). The de-skew fields are
+ * the localizer's (lloc_loc_fx_own_cfg_t; lloc_lines_fx_motion_t), not the extractor's. @return LLOC_OK, LLOC_ERR_ARG (NULL) or
  * LLOC_ERR_RANGE (in does not validate; *out untouched).
  */
 LLOC_MUST_CHECK lloc_status_t lloc_lines_fx_cfg_from_real(const lloc_lines_cfg_t *in, lloc_lines_fx_cfg_t *out);

@@ -128,6 +128,35 @@ LLOC_MUST_CHECK lloc_status_t lloc_lines_fx_extract(const lloc_lines_fx_cfg_t *c
                                                     size_t *n_out, lloc_lines_stats_t *stats, lloc_fx_stats_t *fx);
 
 /**
+ * The sensor's motion while the scan was taken and the scan's timing, for the de-skew
+ * (lloc_lines_fx_extract_moving; lines.h "Per-beam timing" and lloc_lines_twist_t): beam i measured
+ * at off_i = (i mod ns) T + (i / (N - 1)) s T after beam 0, tau_i = off_i - t_ref with t_ref half the
+ * largest offset; the point moved to the sensor at t_ref, p_ref = R(w tau) p + tau (vx, vy), to second
+ * order in w tau (cos = 1 - th^2/2, sin = th) exactly as the float build.
+ */
+typedef struct {
+    int64_t vx_mm_s_q16;          /**< the sensor's velocity in its own axes, mm/s in Q16 (|v| <= 20 m/s) */
+    int64_t vy_mm_s_q16;
+    int64_t w_rad_s_q30;          /**< its turn rate, rad/s in Q30 (|w| <= 8 rad/s) */
+    uint8_t n_sweeps;             /**< ns, [1, 4] (lines.n_sweeps) */
+    int64_t sweep_s_q32;          /**< T, seconds in Q32, (0, 1] (lines.sweep_s) */
+    lloc_q2_30_t fov_share_q30;   /**< s, (0, 1] (lines.fov_share) */
+} lloc_lines_fx_motion_t;
+
+/**
+ * lloc_lines_fx_extract for a moving sensor (lloc_lines_extract_moving): motion NULL, or a sensor at
+ * rest (all three rates zero), gives lloc_lines_fx_extract's result bit for bit; otherwise every
+ * usable point is de-skewed as it is made (the range and the beam direction of its covariance stay
+ * the measured ones, as in the float build). @return as lloc_lines_fx_extract; LLOC_ERR_RANGE for
+ * a motion outside the stated bounds.
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_lines_fx_extract_moving(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_scan_t *scan,
+                                                           const lloc_lines_fx_motion_t *motion,
+                                                           lloc_lines_fx_work_t *work, lloc_fx_segment_t *out,
+                                                           size_t cap, size_t *n_out, lloc_lines_stats_t *stats,
+                                                           lloc_fx_stats_t *fx);
+
+/**
  * lloc_lines_fit in fixed point: one line through n points (Q18.14 mm, |coordinate| < 2^30), the
  * points taken as beams from the origin (range = |p|). @return LLOC_OK, LLOC_ERR_ARG (NULL, n < 2,
  * n > LLOC_CFG_MAX_BEAMS, a coordinate beyond +-65535 mm), LLOC_ERR_DEGENERATE (no unique line),

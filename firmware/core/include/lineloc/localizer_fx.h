@@ -18,8 +18,9 @@
  * Differences, by design (docs/fixed-point.md):
  *   - the split of a step at the scan's time is exact: the first part is d * num / den rounded, the
  *     second d minus the first (the float build scales both and their sum may differ by rounding);
- *   - no de-skew of a moving sensor yet (the fixed extractor has no lloc_lines_extract_moving): a
- *     configuration with lines.deskew = 1 is refused by lloc_loc_fx_cfg_validate;
+ *   - the de-skew's twist (the LRF's velocity from the odometry step, with the mount's lever arm)
+ *     is computed in integers from the step's travel and time; the extractor moves each beam with
+ *     lloc_lines_fx_extract_moving, the float build's second-order model;
  *   - no global localization (LLOC_CFG_RELOC: the F103 has none either): LOST stays LOST until a
  *     pose comes from the host (lloc_loc_fx_set_pose); no map index and no map view (every line of
  *     the map is tried: the F103 keeps a room of 24 lines).
@@ -51,6 +52,10 @@ typedef struct {
     uint32_t max_scan_age_us;      /**< [1e3, 1e7] */
     uint32_t max_heading_age_us;   /**< [1e3, 1e7] */
     lloc_fx_pose_t lrf_mount;      /**< the LRF's origin and x axis in the robot frame (|x|, |y| <= 5 m) */
+    uint8_t deskew;                /**< 0/1: lines.deskew, each beam moved to the scan's time */
+    uint8_t n_sweeps;              /**< lines.n_sweeps, [1, 4] */
+    int64_t sweep_s_q32;           /**< lines.sweep_s, (0, 1] s in Q32 */
+    lloc_q2_30_t fov_share_q30;    /**< lines.fov_share, (0, 1] */
 } lloc_loc_fx_own_cfg_t;
 
 /** Everything the fixed localizer is configured with. */

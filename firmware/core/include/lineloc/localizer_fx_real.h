@@ -19,7 +19,7 @@ extern "C" {
  * path the target takes: cfg_fx.h, the localizer's own fields). The real configuration must have
  * passed lloc_config_validate.
  * @return LLOC_OK; LLOC_ERR_RANGE with *bad_field for what the fixed build cannot take
- *         ("lines.deskew": no de-skew yet; a field beyond its fixed format).
+ *         (a field beyond its fixed format; "loc.start_unknown": no search in this build).
  */
 LLOC_MUST_CHECK lloc_status_t lloc_loc_fx_cfg_from_real(const lloc_config_t *in, lloc_loc_fx_cfg_t *out,
                                                         const char **bad_field);
