@@ -882,7 +882,7 @@ static bool prv_deskew_prepare(const lloc_lines_fx_motion_t *m, uint16_t nb, prv
     /* |tau| <= t_ref (beam 0 and the latest beam are the extremes): the per-point products in 64
      * bits when |tau| |v| and |tau| |w| stay below 2^62 -- any LRF of a sweep below 1.6 s at the
      * bounds' 20 m/s and 8 rad/s; a scan timing beyond that is refused */
-    const int64_t lim = (int64_t)1 << 62;
+    const int64_t lim = 4611686018427387904;  /* 2^62 */
     const int64_t vmax = prv_abs64(d->vx_q16) > prv_abs64(d->vy_q16) ? prv_abs64(d->vx_q16) : prv_abs64(d->vy_q16);
     const int64_t tr = d->t_ref_q32 + 1;
     return (vmax == 0 || tr <= lim / vmax) && (d->w_q30 == 0 || tr <= lim / prv_abs64(d->w_q30));
