@@ -13,26 +13,17 @@ its own markers. Plain Python (no third-party package).
 from __future__ import annotations
 
 import argparse
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
+from m3_run import addr, pct, run_bench
+
 STEPS, LINES, HEADING_EVERY = 100, 10, 5
 
 
-def addr(nm: str, elf: Path, sym: str) -> str:
-    out = subprocess.run([nm, str(elf)], capture_output=True, text=True, check=True).stdout
-    for line in out.splitlines():
-        f = line.split()
-        if len(f) == 3 and f[2] == sym:
-            return "0x" + f[0]
-    sys.exit(f"error: {sym} not in {elf}")
 
 
-def pct(v: list[int], p: float) -> int:
-    s = sorted(v)
-    return s[min(len(s) - 1, int(round(p * (len(s) - 1))))]
 
 
 def main() -> None:
@@ -47,23 +38,7 @@ def main() -> None:
     end = addr(a.nm, a.elf, "lloc_qemu_mark_end")
     with tempfile.TemporaryDirectory() as tmp:
         counts = Path(tmp) / "counts.txt"
-        cmd = [
-            "qemu-system-arm",
-            "-M",
-            "lm3s6965evb",
-            "-nographic",
-            "-monitor",
-            "none",
-            "-serial",
-            "none",
-            "-semihosting-config",
-            "enable=on,target=native",
-            "-kernel",
-            str(a.elf),
-            "-plugin",
-            f"{a.plugin},begin={begin},end={end},out={counts}",
-        ]
-        res = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+        res = run_bench(a.elf, f"{a.plugin},begin={begin},end={end},out={counts}", 600)
         if res.returncode != 0:
             sys.exit(
                 f"error: the image exited with {res.returncode} (1: the estimates or a decision "

@@ -12,13 +12,12 @@ Markers per cycle k: 4k lloc_match_run, 4k + 1 lloc_match_fx_run (default config
 from __future__ import annotations
 
 import argparse
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from m3_insns import addr, pct  # noqa: E402
+from m3_run import addr, pct, run_bench  # noqa: E402
 
 
 def main() -> None:
@@ -33,10 +32,7 @@ def main() -> None:
     end = addr(a.nm, a.elf, "lloc_qemu_mark_end")
     with tempfile.TemporaryDirectory() as tmp:
         counts = Path(tmp) / "counts.txt"
-        cmd = ["qemu-system-arm", "-M", "lm3s6965evb", "-nographic", "-monitor", "none",
-               "-serial", "none", "-semihosting-config", "enable=on,target=native",
-               "-kernel", str(a.elf), "-plugin", f"{a.plugin},begin={begin},end={end},out={counts}"]
-        res = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+        res = run_bench(a.elf, f"{a.plugin},begin={begin},end={end},out={counts}", 600)
         if res.returncode != 0:
             sys.exit(f"error: the image exited with {res.returncode} (1: different pairs, "
                      f"2: an error status): {res.stderr.strip()}")

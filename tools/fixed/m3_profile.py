@@ -19,6 +19,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from m3_run import run_bench
+
 
 def symbols(nm: str, elf: Path) -> list[tuple[int, int, str]]:
     """(start, size, name) of the code symbols; a symbol without a size (libgcc's assembly
@@ -59,24 +61,10 @@ def main() -> None:
     starts = [s[0] for s in syms]
     with tempfile.TemporaryDirectory() as tmp:
         blocks = Path(tmp) / "blocks.txt"
-        cmd = [
-            "qemu-system-arm",
-            "-M",
-            "lm3s6965evb",
-            "-nographic",
-            "-monitor",
-            "none",
-            "-serial",
-            "none",
-            "-semihosting-config",
-            "enable=on,target=native",
-            "-kernel",
-            str(a.elf),
-            "-plugin",
+        res = run_bench(a.elf, (
             f"{a.plugin},begin={by_name['lloc_qemu_mark_begin']:#x},end={by_name['lloc_qemu_mark_end']:#x},"
-            f"out={blocks},odd=1",
-        ]
-        res = subprocess.run(cmd, capture_output=True, text=True, timeout=1200)
+            f"out={blocks},odd=1"
+        ), 1200)
         if res.returncode != 0:
             sys.exit(f"error: the image exited with {res.returncode}: {res.stderr.strip()}")
         rows = [line.split() for line in blocks.read_text().splitlines() if line.strip()]
