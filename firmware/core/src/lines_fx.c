@@ -832,7 +832,7 @@ lloc_status_t lloc_lines_fx_fit(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_po
 
 /* ---- scan -> points ------------------------------------------------------------------------ */
 
-/* The de-skew of one scan, prepared once (lines.c's prv_deskew_t): beam i's time after t_ref is
+/* The de-skew of one scan, prepared once (lines.c's prv_fx_deskew_t): beam i's time after t_ref is
  * (i mod ns) T + i per_beam - t_ref, per_beam = s T / (N - 1) in Q48 seconds (one rounding, no
  * division per beam). */
 typedef struct {
@@ -843,18 +843,18 @@ typedef struct {
     int64_t sweep_q32;
     int64_t per_beam_q48;
     uint32_t n_sweeps;
-} prv_deskew_t;
+} prv_fx_deskew_t;
 
 static int64_t prv_abs64(int64_t v) { return v < 0 ? -v : v; }  /* |v| <= 2^62 here */
 
-static int64_t prv_beam_off_q32(const prv_deskew_t *d, uint16_t i)
+static int64_t prv_beam_off_q32(const prv_fx_deskew_t *d, uint16_t i)
 {
     return (int64_t)(i % d->n_sweeps) * d->sweep_q32 + lloc_fx_rshr64((int64_t)i * d->per_beam_q48, 16u);
 }
 
 /* From the motion: bounds checked (|v| <= 20 m/s, |w| <= 8 rad/s, the timing's ranges), the
  * timing of an N-beam scan. false: outside. */
-static bool prv_deskew_prepare(const lloc_lines_fx_motion_t *m, uint16_t nb, prv_deskew_t *d)
+static bool prv_deskew_prepare(const lloc_lines_fx_motion_t *m, uint16_t nb, prv_fx_deskew_t *d)
 {
     const int64_t v_max = (int64_t)20000 * 65536;     /* 20 m/s in mm/s Q16 */
     const int64_t w_max = (int64_t)8 * LLOC_Q30_ONE;  /* 8 rad/s in Q30 */
@@ -892,7 +892,7 @@ static bool prv_deskew_prepare(const lloc_lines_fx_motion_t *m, uint16_t nb, prv
  * rotation): th = w tau in Q30, cos = 1 - th^2/2. |th| is below 0.2 rad for any real LRF (T of a
  * few tens of ms); beyond 2 rad (the model meaningless) it saturates and is counted. Products:
  * Q30 x Q14 < 2^61; w tau and tau v below 2^62 by prv_deskew_prepare's check. */
-static lloc_fx_point_t prv_deskew(const prv_deskew_t *d, uint16_t i, lloc_fx_point_t p, lloc_fx_stats_t *st)
+static lloc_fx_point_t prv_deskew(const prv_fx_deskew_t *d, uint16_t i, lloc_fx_point_t p, lloc_fx_stats_t *st)
 {
     const int64_t tau = prv_beam_off_q32(d, i) - d->t_ref_q32;
     int64_t th = lloc_fx_rshr64(d->w_q30 * tau, 32u);  /* |w tau| < 2^62 (prv_deskew_prepare) */
@@ -913,7 +913,7 @@ static lloc_fx_point_t prv_deskew(const prv_deskew_t *d, uint16_t i, lloc_fx_poi
 
 
 static PRV_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_scan_t *scan,
-                                             const prv_deskew_t *dsk, lloc_lines_fx_work_t *w, size_t *n_pts,
+                                             const prv_fx_deskew_t *dsk, lloc_lines_fx_work_t *w, size_t *n_pts,
                                              lloc_lines_stats_t *st, lloc_fx_stats_t *fx)
 {
     const uint16_t nb = scan->n_beams;
@@ -1456,7 +1456,7 @@ lloc_status_t lloc_lines_fx_extract_moving(const lloc_lines_fx_cfg_t *cfg, const
     if (!prv_scan_ok(scan)) {
         return LLOC_ERR_ARG;
     }
-    prv_deskew_t dsk;
+    prv_fx_deskew_t dsk;
     /* a sensor at rest needs no de-skew: the same points, without the work (lines.c) */
     const bool moving = motion != NULL && (motion->vx_mm_s_q16 != 0 || motion->vy_mm_s_q16 != 0 ||
                                            motion->w_rad_s_q30 != 0);
