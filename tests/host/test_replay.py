@@ -68,6 +68,20 @@ def test_cli_replay_override_changes_the_result(
     assert "identical" not in text and "max position difference" in text
 
 
+def test_cli_replay_through_the_fixed_point_core(
+    recorded: tuple[Path, object], capsys: pytest.CaptureFixture[str]
+) -> None:
+    """--fixed replays through lloc_loc_fx_step: another computation (not identical), within a
+    micrometre-scale difference of the float core that recorded the log (docs/results/fixed-loc.md
+    has the double build's 0.0019 mm worst)."""
+    path, _ = recorded
+    assert main(["replay", str(path), "--fixed"]) == 0
+    text = capsys.readouterr().out
+    assert "core fixed point" in text and "identical" not in text
+    diff_mm = float(text.split("max position difference ")[1].split(" mm")[0])
+    assert 0.0 < diff_mm < 0.05
+
+
 @pytest.mark.parametrize(
     "argv, msg, status",
     [

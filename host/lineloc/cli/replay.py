@@ -60,6 +60,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
         help="the start pose (m, m, rad) in place of the log's, and optionally its standard "
         "deviations (m, rad: ekf.init_sigma_xy_m / ekf.init_sigma_theta_rad)",
     )
+    p.add_argument(
+        "--fixed",
+        action="store_true",
+        help="run the fixed-point core (issue 16, docs/fixed-point-localizer.md) on the inputs as "
+        "the target gets them; it has no map index and no global localization",
+    )
     p.add_argument("--out", type=Path, help="write the log with the new estimates (.mcap)")
     p.add_argument("--csv", type=Path, metavar="DIR", help="write the CSV trajectories here")
     p.set_defaults(func=run)
@@ -225,14 +231,18 @@ def run(args: argparse.Namespace) -> int:
             given = map_file
         elif use_given:
             given = given_map(log, args.log, acc, args.double)
+        if args.fixed and map_index is not None:
+            raise UserError(f"{args.map}: the fixed-point core has no map index (--fixed takes a "
+                            "map file without one)")
         res = run_localizer(log, mode, params, core=core, given_map=given, map_index=map_index,
-                            pose0=pose0)
+                            pose0=pose0, fixed=args.fixed)
     except CoreLibraryError as exc:
         raise UserError(f"{exc} (run `make lib` first)") from exc
     except (CoreError, ValueError) as exc:
         raise UserError(str(exc)) from exc
     n = len(res.estimate)
-    print(f"replayed {args.log}: {n} cycles, mode {mode}, core {core.real_name}")
+    name = f"fixed point (through the {core.real_name} library)" if args.fixed else core.real_name
+    print(f"replayed {args.log}: {n} cycles, mode {mode}, core {name}")
     if params:
         print("parameters: " + ", ".join(f"{k}={v:g}" for k, v in sorted(params.items())))
     print("counters: " + ", ".join(f"{k}={v}" for k, v in res.counters.items()))
