@@ -22,14 +22,24 @@ uint32_t lloc_llqi_header(const uint8_t first12[12], lloc_llqi_hdr_t *h)
     return LLOC_TIO_EXIT_OK;
 }
 
-uint32_t lloc_llqi_map_row(float row[LLOC_MAP_ROW_N])
+uint32_t lloc_llqi_map(lloc_map_t *map)
 {
     uint8_t b[4u * LLOC_MAP_ROW_N];
-    if (!lloc_tio_read(b, sizeof b)) {
+    if (!lloc_tio_read(b, 4u)) {
         return LLOC_TIO_EXIT_TRUNCATED;
     }
-    for (unsigned k = 0; k < LLOC_MAP_ROW_N; ++k) {
-        row[k] = lloc_tio_f32(b + 4u * k);
+    const uint32_t n_map = lloc_tio_u32(b);
+    for (uint32_t i = 0; i < n_map; ++i) {
+        if (!lloc_tio_read(b, sizeof b)) {
+            return LLOC_TIO_EXIT_TRUNCATED;
+        }
+        lloc_real_t row[LLOC_MAP_ROW_N];
+        for (unsigned k = 0; k < LLOC_MAP_ROW_N; ++k) {
+            row[k] = (lloc_real_t)lloc_tio_f32(b + 4u * k);
+        }
+        if (lloc_map_add_row(map, row) != LLOC_OK) {
+            return LLOC_TIO_EXIT_BAD_REC;
+        }
     }
     return LLOC_TIO_EXIT_OK;
 }

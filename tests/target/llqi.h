@@ -28,8 +28,9 @@ typedef struct {
 /* The rest of the header after its first 12 bytes (which the caller read: a file may be another
  * kind, the libm probe's). LLOC_TIO_EXIT_OK, _TRUNCATED or _HEADER. */
 uint32_t lloc_llqi_header(const uint8_t first12[12], lloc_llqi_hdr_t *h);
-/* One map row (after the u32 count): LLOC_TIO_EXIT_OK or _TRUNCATED. */
-uint32_t lloc_llqi_map_row(float row[LLOC_MAP_ROW_N]);
+/* The given map (option 0x01: u32 n, n rows of 9 f32) added to *map (lloc_map_add_row; the map is
+ * not emptied first). LLOC_TIO_EXIT_OK, _TRUNCATED, or _BAD_REC (a row refused, or the map full). */
+uint32_t lloc_llqi_map(lloc_map_t *map);
 /* One cycle record into *in, its scan into *scan (in->scan = scan when it has one); as the host
  * shim fills them: only LLOC_CFG_MAX_BEAMS beams are kept, n_beams as given (the localizer
  * refuses and counts an oversized scan). LLOC_TIO_EXIT_OK, _TRUNCATED or _BAD_REC. */

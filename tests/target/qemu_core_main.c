@@ -137,23 +137,11 @@ static void prv_fail(const char *msg, uint32_t code)
 /* The given map's rows into g_map (after the header). */
 static void prv_read_map(void)
 {
-    uint8_t b[4];
-    if (!lloc_tio_read(b, 4u)) {
-        lloc_tio_finish(LLOC_TIO_EXIT_TRUNCATED);
-    }
-    const uint32_t n_map = lloc_tio_u32(b);
-    for (uint32_t i = 0; i < n_map; ++i) {
-        float row32[LLOC_MAP_ROW_N];
-        if (lloc_llqi_map_row(row32) != LLOC_TIO_EXIT_OK) {
-            lloc_tio_finish(LLOC_TIO_EXIT_TRUNCATED);
-        }
-        lloc_real_t row[LLOC_MAP_ROW_N];
-        for (unsigned k = 0; k < LLOC_MAP_ROW_N; ++k) {
-            row[k] = (lloc_real_t)row32[k];
-        }
-        if (lloc_map_add_row(&g_map, row) != LLOC_OK) {
-            prv_fail("qemu_core: a map row was refused (or the map is full)\n", LLOC_TIO_EXIT_BAD_REC);
-        }
+    const uint32_t rc = lloc_llqi_map(&g_map);
+    if (rc == LLOC_TIO_EXIT_BAD_REC) {
+        prv_fail("qemu_core: a map row was refused (or the map is full)\n", rc);
+    } else if (rc != LLOC_TIO_EXIT_OK) {
+        lloc_tio_finish(rc);
     }
     g_cfg.loc.map_source = LLOC_LOC_MAP_GIVEN;
 }

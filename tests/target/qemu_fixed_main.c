@@ -122,29 +122,15 @@ static void prv_put_cycle(const lloc_loc_fx_diag_t *d)
 /* The given map (option 0x01) into g_fmap; false when a row is refused. */
 static bool prv_read_map(void)
 {
-    uint8_t b[4];
-    if (!lloc_tio_read(b, 4u)) {
-        lloc_tio_finish(LLOC_TIO_EXIT_TRUNCATED);
-    }
-    const uint32_t n_map = lloc_tio_u32(b);
     lloc_map_init(&g_map);
-    for (uint32_t i = 0; i < n_map; ++i) {
-        float row32[LLOC_MAP_ROW_N];
-        if (lloc_llqi_map_row(row32) != LLOC_TIO_EXIT_OK) {
-            lloc_tio_finish(LLOC_TIO_EXIT_TRUNCATED);
-        }
-        lloc_real_t row[LLOC_MAP_ROW_N];
-        for (unsigned k = 0; k < LLOC_MAP_ROW_N; ++k) {
-            row[k] = (lloc_real_t)row32[k];
-        }
-        if (lloc_map_add_row(&g_map, row) != LLOC_OK) {
-            return false;
-        }
+    const uint32_t rc = lloc_llqi_map(&g_map);
+    if (rc == LLOC_TIO_EXIT_TRUNCATED) {
+        lloc_tio_finish(rc);
     }
     lloc_fx_stats_t fx;
     lloc_fx_stats_reset(&fx);
     g_cfg.loc.map_source = LLOC_LOC_MAP_GIVEN;
-    return lloc_map_fx_from_real(&g_map, &g_fmap, &fx) == LLOC_OK;
+    return rc == LLOC_TIO_EXIT_OK && lloc_map_fx_from_real(&g_map, &g_fmap, &fx) == LLOC_OK;
 }
 
 static void prv_init(const lloc_llqi_hdr_t *h)
