@@ -5,7 +5,7 @@
 #   make consistency  NEES/NIS/errors on every simulated world with a surveyed map -> docs/results/
 #   make evaluate the C core on the public real logs (DATA=../shared/data) -> docs/results/real-data.md
 #   make lib      the C core as shared libraries for the host tool (float and double builds)
-#   make fw-posix the firmware's posix SIL port, build/fw/posix/lineloc-fw
+#   make fw-posix the firmware's posix SIL port, build/fw/posix/lineloc-fw (fw-posix-fixed: on the fixed-point core)
 #   make lint-c   static analysis of the C firmware: cppcheck, clang-tidy, MISRA C:2012, call cycles (docs/misra.md)
 #   make firmware the STM32F407 and STM32F103 images (arm-none-eabi-gcc), sizes and budgets
 #   make fuzz     every parser and loader under libFuzzer, FUZZ_SECONDS each (docs/fuzzing.md)
@@ -48,7 +48,7 @@ UNIT_BIN := $(patsubst tests/unit/%.c,$(ASAN_DIR)/tests/%,$(UNIT_SRC))
 # the fixed-point EKF's test once more against the double build (docs/fixed-point-ekf.md)
 UNIT_BIN += $(ASAN_DIR)/tests/test_ekf_fx_f64
 
-.PHONY: all setup apt apt-host venv lib unit fw-posix test test-c test-py test-fuzz lint lint-c misra-report bench figures demo golden consistency clean help
+.PHONY: all setup apt apt-host venv lib unit fw-posix fw-posix-fixed test test-c test-py test-fuzz lint lint-c misra-report bench figures demo golden consistency clean help
 .DELETE_ON_ERROR:
 
 all: lib unit fw-posix firmware
@@ -116,6 +116,19 @@ $(FW_DIR)/posix-asan/lineloc-fw: $(FW_ASAN_OBJ)
 	$(Q)$(CC) $(SAN) -o $@ $^ -lm
 fw-posix: $(FW_DIR)/posix/lineloc-fw $(FW_DIR)/posix-asan/lineloc-fw
 
+# The same firmware on the fixed-point core (LLOC_CFG_FIXED 1, docs/app.md "The core: float or
+# fixed point"; no relocalization, as on the F103), ASan+UBSan: tests/host/test_sil_fixed.py.
+FW_FX_DEF := -DLLOC_CFG_FIXED=1 -DLLOC_CFG_RELOC=0
+FW_FX_OBJ := $(patsubst %.c,$(FW_DIR)/posix-fixed/obj/%.o,$(FW_POSIX_SRC))
+$(FW_DIR)/posix-fixed/obj/%.o: %.c
+	@mkdir -p $(dir $@)
+	$(SAY) "  CC  $@"
+	$(Q)$(CC) $(WARN) $(FW_INC) $(FW_FX_DEF) -Ifirmware/ports/posix $(if $(filter firmware/ports/%,$<),$(FW_POSIX_DEF)) $(SAN) -g -O1 -MMD -MP -c $< -o $@
+$(FW_DIR)/posix-fixed/lineloc-fw: $(FW_FX_OBJ)
+	$(SAY) "  LD  $@"
+	$(Q)$(CC) $(SAN) -o $@ $^ -lm
+fw-posix-fixed: $(FW_DIR)/posix-fixed/lineloc-fw
+
 # --- C: the core as shared libraries for the host (same sources, float and double) -----------
 F32_OBJ := $(patsubst %.c,$(LIB_DIR)/f32/%.o,$(LIB_SRC) $(SHIM_SRC))
 F64_OBJ := $(patsubst %.c,$(LIB_DIR)/f64/%.o,$(LIB_SRC) $(SHIM_SRC))
@@ -140,7 +153,7 @@ lib: $(LIB_DIR)/liblineloc_f32.so $(LIB_DIR)/liblineloc_f64.so
 # --- tests -----------------------------------------------------------------------------------
 # Build failures are reported by make itself (non-zero exit) before any test runs.
 test: apt venv
-	@$(MAKE) --no-print-directory -j2 unit lib fw-posix firmware fuzz-build $(SOAK_DIR)/soak
+	@$(MAKE) --no-print-directory -j2 unit lib fw-posix fw-posix-fixed firmware fuzz-build $(SOAK_DIR)/soak
 	@BUILD=$(BUILD) VENV=$(VENV) FUZZ_TEST_SECONDS=$(FUZZ_TEST_SECONDS) tools/run_tests.sh all $(UNIT_BIN)
 
 test-c: apt
@@ -148,7 +161,7 @@ test-c: apt
 	@BUILD=$(BUILD) VENV=$(VENV) tools/run_tests.sh c $(UNIT_BIN)
 
 test-py: apt venv
-	@$(MAKE) --no-print-directory -j2 lib fw-posix
+	@$(MAKE) --no-print-directory -j2 lib fw-posix fw-posix-fixed
 	@BUILD=$(BUILD) VENV=$(VENV) tools/run_tests.sh py
 
 # the fuzz harnesses alone, as make test runs them (FUZZ_TEST_SECONDS each)

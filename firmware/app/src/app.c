@@ -2,6 +2,7 @@
  * (docs/app.md). */
 #include <string.h>
 
+#include "app_core.h"
 #include "app_priv.h"
 #include "lineloc/hal.h"
 #include "lineloc/parse.h"
@@ -20,10 +21,16 @@ lloc_status_t lloc_app_init(lloc_app_t *app)
         app->flags |= LLOC_APP_F_CONFIG_DEFAULTS | LLOC_APP_F_FLASH_ERROR;  /* banks too small */
     } else {
         lloc_config_t loaded;
+        bool usable = true;
         if (lloc_cfg_store_load(&app->store, &loaded, &app->load_info) == LLOC_OK) {
-            app->cfg = loaded;  /* a valid bank, or the defaults */
+            /* a valid bank, or the defaults; the fixed core may refuse a stored value beyond its
+             * formats (the float one takes every valid config): then the defaults */
+            usable = lloc_app_core_cfg_check(&loaded, NULL) == LLOC_OK;
+            if (usable) {
+                app->cfg = loaded;
+            }
         }
-        if (app->load_info.source != LLOC_CFG_SRC_FLASH) {
+        if (app->load_info.source != LLOC_CFG_SRC_FLASH || !usable) {
             app->flags |= LLOC_APP_F_CONFIG_DEFAULTS;
         }
     }
@@ -89,8 +96,7 @@ lloc_status_t lloc_app_start(lloc_app_t *app)
     if (!app->inited || app->started) {
         return LLOC_ERR_STATE;
     }
-    const lloc_pose_t pose0 = {app->cfg.app.x0_m, app->cfg.app.y0_m, app->cfg.app.theta0_rad};
-    lloc_status_t st = lloc_loc_init(&app->loc, &app->cfg, &pose0);
+    lloc_status_t st = lloc_app_core_init(app, &app->cfg);
     if (st != LLOC_OK) {
         return st;
     }
@@ -122,7 +128,7 @@ lloc_status_t lloc_app_set_map(lloc_app_t *app, const lloc_map_t *map)
     if (!app->started) {
         return LLOC_ERR_STATE;
     }
-    const lloc_status_t st = lloc_loc_set_map(&app->loc, map);
+    const lloc_status_t st = lloc_app_core_set_map(app, map);
     if (st == LLOC_OK) {
         app->map_src = LLOC_HL_MAP_SRC_PORT;  /* the port's map wins over the stored one */
     }
@@ -131,9 +137,11 @@ lloc_status_t lloc_app_set_map(lloc_app_t *app, const lloc_map_t *map)
 
 static void prv_update_flags(lloc_app_t *app)
 {
-    const lloc_loc_diag_t *dg = &app->diag;
+    lloc_app_core_sum_t sum;
+    lloc_app_core_summary(app, &sum);
+    const lloc_app_core_sum_t *dg = &sum;
     uint32_t fl = app->flags;
-    fl = app->loc.primed ? (fl | LLOC_APP_F_LOC_PRIMED) : (fl & ~LLOC_APP_F_LOC_PRIMED);
+    fl = dg->primed ? (fl | LLOC_APP_F_LOC_PRIMED) : (fl & ~LLOC_APP_F_LOC_PRIMED);
     fl = (dg->flags & LLOC_LOC_F_ODOM_REJECTED) != 0u ? (fl | LLOC_APP_F_ODOM_REJECTED)
                                                       : (fl & ~LLOC_APP_F_ODOM_REJECTED);
     fl = dg->status != LLOC_OK ? (fl | LLOC_APP_F_LOC_ERROR) : (fl & ~LLOC_APP_F_LOC_ERROR);
@@ -144,9 +152,9 @@ static void prv_update_flags(lloc_app_t *app)
     const bool heading_ok = app->heading_fused_ever && dg->t_us - app->last_heading_fused_us <= LLOC_APP_HEADING_OK_US;
     fl = heading_ok ? (fl | LLOC_APP_F_HEADING_OK) : (fl & ~LLOC_APP_F_HEADING_OK);
     fl &= ~(LLOC_APP_F_LOST | LLOC_APP_F_DEGRADED);
-    if (dg->integ.state == LLOC_INTEG_LOST) {
+    if (dg->integ_state == LLOC_INTEG_LOST) {
         fl |= LLOC_APP_F_LOST;
-    } else if (dg->integ.state == LLOC_INTEG_DEGRADED) {
+    } else if (dg->integ_state == LLOC_INTEG_DEGRADED) {
         fl |= LLOC_APP_F_DEGRADED;
     }
     app->flags = fl;
@@ -174,7 +182,7 @@ static void prv_cycle(lloc_app_t *app)
         app->heading_next_valid = false;
         app->stats.headings_used++;
     }
-    const lloc_status_t st = lloc_loc_step(&app->loc, in, &app->diag);
+    const lloc_status_t st = lloc_app_core_step(app);
     app->stats.cycles++;
     if (st != LLOC_OK) {
         app->stats.loc_errors++;
@@ -198,7 +206,7 @@ void lloc_app_poll(lloc_app_t *app)
     lloc_app_hl_poll(app);
     const uint64_t now = lloc_hal_time_us();
     if (now >= app->next_cycle_us) {
-        const uint32_t cycle_us = app->loc.cfg.app.cycle_us;
+        const uint32_t cycle_us = lloc_app_core_cfg(app)->app.cycle_us;
         const uint64_t late = now - app->next_cycle_us;
         if (late >= cycle_us) {
             /* more than a cycle late: run one cycle now, skip the missed grid points */

@@ -3,6 +3,7 @@
  * docs/protocol/can.md). */
 #include <string.h>
 
+#include "app_core.h"
 #include "app_priv.h"
 #include "lineloc/hal.h"
 
@@ -128,8 +129,8 @@ static void prv_cmd(lloc_app_t *app, const lloc_hal_can_frame_t *f)
     } else if (st == LLOC_OK && c.kind == LLOC_CAN_CMD_SET_POSE) {
         const bool staged = app->can_sigma_seq == c.seq;
         const lloc_real_t a[5] = {c.x_m, c.y_m, c.theta_rad,
-                                  staged ? app->can_sigma_xy_m : app->loc.cfg.ekf.init_sigma_xy_m,
-                                  staged ? app->can_sigma_theta_rad : app->loc.cfg.ekf.init_sigma_theta_rad};
+                                  staged ? app->can_sigma_xy_m : lloc_app_core_cfg(app)->ekf.init_sigma_xy_m,
+                                  staged ? app->can_sigma_theta_rad : lloc_app_core_cfg(app)->ekf.init_sigma_theta_rad};
         app->can_sigma_seq = 0xFFu;  /* the sigmas belong to this pose only */
         st = lloc_app_cmd_set_pose(app, a, &detail);
     } else if (st == LLOC_OK) {
@@ -208,11 +209,14 @@ static uint8_t prv_health(const lloc_app_t *app)
 void lloc_app_can_cycle(lloc_app_t *app)
 {
     lloc_can_frame_t f1, f2;
-    const uint8_t period = app->loc.cfg.app.can_pose_period;
+    const uint8_t period = lloc_app_core_cfg(app)->app.can_pose_period;
     if (period > 0u) {
         if (app->can_pose_countdown == 0u) {
             app->can_pose_countdown = period;
-            if (lloc_can_pose_encode(&app->can_tx, &app->diag.pose, &app->diag.P[0][0], &f1, &f2) == LLOC_OK) {
+            lloc_pose_t pose;
+            lloc_real_t P[9];
+            lloc_app_core_pose_real(app, &pose, P);
+            if (lloc_can_pose_encode(&app->can_tx, &pose, P, &f1, &f2) == LLOC_OK) {
                 prv_send(app, &f1);
                 prv_send(app, &f2);
             } else {
@@ -224,26 +228,21 @@ void lloc_app_can_cycle(lloc_app_t *app)
     lloc_can_status_t s;
     memset(&s, 0, sizeof s);
     s.health = prv_health(app);
-    const lloc_loc_counters_t *c = &app->diag.counters;
+    const lloc_loc_counters_t *c = lloc_app_core_counters(app);
     s.heading_fused = c->headings_used;
     s.heading_rejected = lloc_can_heading_rejected(&app->heading_rx.stats) + c->headings_rejected +
                          c->headings_stale + c->heading_nonfinite;
-    uint32_t lines = 0u;
-    for (uint16_t i = 0; i < app->diag.n_updates && i < LLOC_LOC_MAX_UPDATES; ++i) {
-        if (app->diag.upd[i].rec.kind == LLOC_MEAS_LINE && app->diag.upd[i].rec.result == LLOC_OK) {
-            lines++;
-        }
-    }
-    s.lines_fused = lines;
+    s.lines_fused = lloc_app_core_lines_fused(app);
     s.lrf_errors = app->sick_parser.stats.crc_errors + app->sick.stats.timeouts + lloc_hal_uart_errors(LLOC_HAL_UART_LRF);
     if (lloc_can_status_encode(&app->can_tx, &s, &f1) == LLOC_OK) {
         prv_send(app, &f1);
     }
-    const lloc_loc_integ_t *ig = &app->diag.integ;
-    const lloc_can_integ_t g = {ig->state, ig->reasons, ig->reloc_status, ig->reloc_reason,
-                                (app->diag.flags & LLOC_LOC_F_POSE_SET) != 0u ? 1u : 0u,
-                                (app->diag.flags & LLOC_LOC_F_RELOC_FOUND) != 0u ? 1u : 0u,
-                                ig->n_hyp, ig->best_score, ig->second_score, ig->explained_share, ig->bad_ms};
+    lloc_hl_integ_t ig;
+    lloc_app_core_integ_msg(app, &ig);  /* the INTEG message's fields (binary32, as the wire) */
+    const lloc_can_integ_t g = {ig.state, ig.reasons, ig.reloc_status, ig.reloc_reason,
+                                (ig.flags & LLOC_LOC_F_POSE_SET) != 0u ? 1u : 0u,
+                                (ig.flags & LLOC_LOC_F_RELOC_FOUND) != 0u ? 1u : 0u,
+                                ig.n_hyp, ig.best_score, ig.second_score, ig.explained_share, ig.bad_ms};
     if (lloc_can_integ_encode(&app->can_tx, &g, &f1) == LLOC_OK) {
         prv_send(app, &f1);
     }

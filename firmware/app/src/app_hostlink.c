@@ -3,6 +3,7 @@
  * Frames go out through app_hl_tx.c (the ring, log lines, parameter answers). */
 #include <string.h>
 
+#include "app_core.h"
 #include "app_priv.h"
 #include "lineloc/hal.h"
 
@@ -194,82 +195,35 @@ void lloc_app_hl_poll(lloc_app_t *app)
 
 static void prv_pose(lloc_app_t *app)
 {
-    const lloc_loc_diag_t *dg = &app->diag;
     lloc_hl_pose_t *p = &app->hl_msg.u.pose;
     app->hl_msg.type = LLOC_HL_POSE;
     p->t_us = (uint32_t)app->in.t_us;
-    p->x_m = (float)dg->pose.x_m;
-    p->y_m = (float)dg->pose.y_m;
-    p->theta_rad = (float)dg->pose.theta_rad;
-    p->p_xx_m2 = (float)dg->P[0][0];
-    p->p_xy_m2 = (float)dg->P[0][1];
-    p->p_xt_m_rad = (float)dg->P[0][2];
-    p->p_yy_m2 = (float)dg->P[1][1];
-    p->p_yt_m_rad = (float)dg->P[1][2];
-    p->p_tt_rad2 = (float)dg->P[2][2];
+    lloc_app_core_pose_msg(app, p);
     lloc_app_hl_send(app);
 }
 
 static void prv_integ(lloc_app_t *app)
 {
-    const lloc_loc_diag_t *dg = &app->diag;
-    const lloc_loc_integ_t *ig = &dg->integ;
     lloc_hl_integ_t *g = &app->hl_msg.u.integ;
     app->hl_msg.type = LLOC_HL_INTEG;
     g->t_us = (uint32_t)app->in.t_us;
-    g->flags = dg->flags;
-    g->state = ig->state;
-    g->reasons = ig->reasons;
-    g->reloc_status = ig->reloc_status;
-    g->reloc_reason = ig->reloc_reason;
-    g->n_hyp = ig->n_hyp;
-    g->bad_ms = ig->bad_ms;
-    g->explained_share = (float)ig->explained_share;
-    g->nis_mean = (float)ig->nis_mean;
-    g->best_score = (float)ig->best_score;
-    g->second_score = (float)ig->second_score;
-    g->best_x_m = (float)ig->best_pose.x_m;
-    g->best_y_m = (float)ig->best_pose.y_m;
-    g->best_theta_rad = (float)ig->best_pose.theta_rad;
-    g->reloc_ops = ig->reloc_ops;
-    g->lost = dg->counters.lost;
-    g->degraded = dg->counters.degraded;
-    g->reloc_found = dg->counters.reloc_found;
-    g->reloc_refused = dg->counters.reloc_refused;
-    g->poses_set = dg->counters.poses_set;
+    lloc_app_core_integ_msg(app, g);
     lloc_app_hl_send(app);  /* an enum out of range is refused (counted): a bug, not traffic */
 }
 
 static void prv_segments(lloc_app_t *app, uint32_t t_us)
 {
-    const lloc_loc_diag_t *dg = &app->diag;
     lloc_hl_segments_t *s = &app->hl_msg.u.segments;
     app->hl_msg.type = LLOC_HL_SEGMENTS;
     s->t_us = t_us;
-    uint16_t n = dg->n_segments;
-    if (n > LLOC_LOC_MAX_SEGMENTS) {
-        n = LLOC_LOC_MAX_SEGMENTS;
-    }
+    uint16_t n = lloc_app_core_n_segments(app);
     if (n > LLOC_HL_SEGMENTS_MAX) {
         app->stats.segments_truncated += (uint32_t)(n - LLOC_HL_SEGMENTS_MAX);
         n = LLOC_HL_SEGMENTS_MAX;
     }
     s->n = n;
     for (uint16_t i = 0; i < n; ++i) {
-        const lloc_segment_t *g = &dg->seg[i];
-        lloc_hl_segment_t *o = &s->s[i];
-        o->x1_m = (float)g->p1.x_m;
-        o->y1_m = (float)g->p1.y_m;
-        o->x2_m = (float)g->p2.x_m;
-        o->y2_m = (float)g->p2.y_m;
-        o->psi_rad = (float)g->line.angle_rad;
-        o->rho_m = (float)g->line.dist_m;
-        o->cov_pp_rad2 = (float)g->line.cov.aa;
-        o->cov_pr_rad_m = (float)g->line.cov.ab;
-        o->cov_rr_m2 = (float)g->line.cov.bb;
-        o->n_points = g->n_points;
-        o->first_beam = g->first_beam;
-        o->last_beam = g->last_beam;
+        lloc_app_core_segment(app, i, &s->s[i]);
     }
     lloc_app_hl_send(app);
 }
@@ -279,55 +233,25 @@ _Static_assert(LLOC_LOC_MAX_PAIRS <= LLOC_HL_PAIRS_MAX, "a cycle's pairs fit one
 
 static void prv_pairs(lloc_app_t *app, uint32_t t_us)
 {
-    const lloc_loc_diag_t *dg = &app->diag;
     lloc_hl_pairs_t *s = &app->hl_msg.u.pairs;
     app->hl_msg.type = LLOC_HL_PAIRS;
     s->t_us = t_us;
-    uint16_t n = dg->n_pairs;
-    if (n > LLOC_LOC_MAX_PAIRS) {
-        n = LLOC_LOC_MAX_PAIRS;
-    }
+    const uint16_t n = lloc_app_core_n_pairs(app);
     s->n = n;
-    const uint8_t passed = (uint8_t)(LLOC_HL_PAIR_OVERLAP | LLOC_HL_PAIR_PSI | LLOC_HL_PAIR_RHO |
-                                     (app->loc.cfg.match.use_mahalanobis != 0u ? LLOC_HL_PAIR_MAHAL : 0u));
     for (uint16_t i = 0; i < n; ++i) {
-        const lloc_match_pair_t *m = &dg->pairs[i];
-        lloc_hl_pair_t *o = &s->p[i];
-        o->local_idx = m->local_idx;
-        o->map_idx = m->map_idx;
-        o->flags = passed;  /* every listed pair passed the matching tests */
-        for (uint16_t u = 0; u < dg->n_updates && u < LLOC_LOC_MAX_UPDATES; ++u) {
-            const lloc_loc_update_t *up = &dg->upd[u];
-            if (up->local_idx == m->local_idx && up->map_idx == m->map_idx && up->rec.result == LLOC_OK) {
-                o->flags = (uint8_t)(o->flags | LLOC_HL_PAIR_ACCEPTED);
-            }
-        }
-        o->d_psi_rad = (float)m->d_psi_rad;
-        o->d_rho_m = (float)m->d_rho_m;
-        o->overlap_m = (float)(m->o_ab_m > m->o_cd_m ? m->o_ab_m : m->o_cd_m);  /* both must be < T */
-        o->mahal2 = (float)m->mahal2;
+        lloc_app_core_pair(app, i, &s->p[i]);
     }
     lloc_app_hl_send(app);
 }
 
 static void prv_updates(lloc_app_t *app)
 {
-    const lloc_loc_diag_t *dg = &app->diag;
-    for (uint16_t u = 0; u < dg->n_updates && u < LLOC_LOC_MAX_UPDATES; ++u) {
-        const lloc_ekf_rec_t *r = &dg->upd[u].rec;
+    const uint16_t n = lloc_app_core_n_updates(app);
+    for (uint16_t u = 0; u < n; ++u) {
         lloc_hl_update_t *o = &app->hl_msg.u.update;
         app->hl_msg.type = LLOC_HL_UPDATE;
         o->t_us = (uint32_t)app->in.t_us;
-        o->kind = r->kind;
-        o->dim = r->dim;
-        o->result = r->result;
-        o->innov[0] = (float)r->innov[0];
-        o->innov[1] = r->dim == 2u ? (float)r->innov[1] : 0.0f;
-        o->s_aa = (float)r->S.aa;
-        o->s_ab = r->dim == 2u ? (float)r->S.ab : 0.0f;
-        o->s_bb = r->dim == 2u ? (float)r->S.bb : 0.0f;
-        o->nis = (float)r->nis;
-        o->test_ratio = (float)r->test_ratio;
+        lloc_app_core_update(app, u, o);
         lloc_app_hl_send(app);
     }
 }
@@ -353,22 +277,20 @@ static void prv_status_block(lloc_app_t *app, uint16_t base, const void *fields,
 }
 
 _Static_assert(sizeof(lloc_app_stats_t) % sizeof(uint32_t) == 0u, "app stats are u32 fields");
-_Static_assert(sizeof(lloc_loc_counters_t) % sizeof(uint32_t) == 0u, "localizer counters are u32 fields");
-_Static_assert(sizeof(lloc_ekf_stats_t) % sizeof(uint32_t) == 0u, "ekf stats are u32 fields");
 _Static_assert(sizeof(lloc_sick_parser_stats_t) % sizeof(uint32_t) == 0u, "sick parser stats are u32 fields");
 _Static_assert(sizeof(lloc_sick_session_stats_t) % sizeof(uint32_t) == 0u, "sick session stats are u32 fields");
 _Static_assert(sizeof(lloc_can_heading_stats_t) % sizeof(uint32_t) == 0u, "can stats are u32 fields");
 
 /** Ids of the STATUS counters beyond hostlink.h's bases (docs/app.md, "Counters"). */
-#define PRV_CNT_LOC_BASE     0x0180u  /* + index in lloc_loc_counters_t */
+/* (the core's: app_core.h, LLOC_APP_CNT_LOC_BASE, LLOC_APP_CNT_FX_BASE) */
 #define PRV_CNT_SICK_SESSION 0x0210u  /* + index in lloc_sick_session_stats_t (parser: SICK_BASE + i) */
 #define PRV_CNT_HAL_RX_DROP  0x0500u  /* + lloc_hal_uart_t: bytes the HAL lost in reception */
 #define PRV_CNT_HAL_ERRORS   0x0510u  /* + lloc_hal_uart_t: lloc_hal_uart_errors (device failures, framing) */
 
 /* The counters of one STATUS report (prv_status below) fit the messages the ring sizing counts. */
-_Static_assert((size_t)9u + (sizeof(lloc_ekf_stats_t) + sizeof(lloc_loc_counters_t) + sizeof(lloc_sick_parser_stats_t) +
-                     sizeof(lloc_sick_session_stats_t) + sizeof(lloc_can_heading_stats_t) + sizeof(uint32_t) +
-                     sizeof(lloc_app_stats_t)) / sizeof(uint32_t) + (size_t)2u * LLOC_HAL_UART_COUNT
+_Static_assert((size_t)9u + LLOC_APP_CORE_CNT_MAX +
+                   (sizeof(lloc_sick_parser_stats_t) + sizeof(lloc_sick_session_stats_t) + sizeof(lloc_can_heading_stats_t) +
+                    sizeof(uint32_t) + sizeof(lloc_app_stats_t)) / sizeof(uint32_t) + (size_t)2u * LLOC_HAL_UART_COUNT
                    <= (size_t)LLOC_APP_HL_STATUS_FRAMES * LLOC_HL_STATUS_MAX,
                "STATUS counters exceed LLOC_APP_HL_STATUS_FRAMES messages: update the ring sizing");
 
@@ -382,8 +304,13 @@ static void prv_status(lloc_app_t *app, uint32_t t_us)
     const uint32_t hl[9] = {h->frames_ok,   h->crc_errors,   h->cobs_errors, h->oversize,      h->format_errors,
                             h->bad_version, h->unknown_type, h->lost_frames, app->hl_tx.frames};
     prv_status_block(app, LLOC_HL_CNT_HL_FRAMES_OK, hl, sizeof hl, t_us);
-    prv_status_block(app, LLOC_HL_CNT_EKF_BASE, &app->loc.ekf.stats, sizeof app->loc.ekf.stats, t_us);
-    prv_status_block(app, PRV_CNT_LOC_BASE, &app->diag.counters, sizeof app->diag.counters, t_us);
+    lloc_app_cnt_block_t core[LLOC_APP_CORE_CNT_BLOCKS];
+    const size_t nb = lloc_app_core_cnt_blocks(app, core);
+    for (size_t b = 0; b < nb && b < LLOC_APP_CORE_CNT_BLOCKS; ++b) {
+        if (core[b].base != LLOC_APP_CNT_FX_BASE) {  /* in the order of the float build's report */
+            prv_status_block(app, core[b].base, core[b].fields, core[b].size, t_us);
+        }
+    }
     prv_status_block(app, LLOC_HL_CNT_SICK_BASE, &app->sick_parser.stats, sizeof app->sick_parser.stats, t_us);
     prv_status_block(app, PRV_CNT_SICK_SESSION, &app->sick.stats, sizeof app->sick.stats, t_us);
     prv_status_block(app, LLOC_HL_CNT_CAN_BASE, &app->heading_rx.stats, sizeof app->heading_rx.stats, t_us);
@@ -396,6 +323,11 @@ static void prv_status(lloc_app_t *app, uint32_t t_us)
     const uint32_t errs[LLOC_HAL_UART_COUNT] = {lloc_hal_uart_errors(LLOC_HAL_UART_LRF),
                                                 lloc_hal_uart_errors(LLOC_HAL_UART_HOST)};
     prv_status_block(app, PRV_CNT_HAL_ERRORS, errs, sizeof errs, t_us);
+    for (size_t b = 0; b < nb && b < LLOC_APP_CORE_CNT_BLOCKS; ++b) {
+        if (core[b].base == LLOC_APP_CNT_FX_BASE) {  /* the fixed build's, after every other */
+            prv_status_block(app, core[b].base, core[b].fields, core[b].size, t_us);
+        }
+    }
     if (s->n > 0u) {
         lloc_app_hl_send(app);
     }
@@ -404,7 +336,7 @@ static void prv_status(lloc_app_t *app, uint32_t t_us)
 void lloc_app_hl_cycle(lloc_app_t *app, const lloc_scan_t *scan)
 {
     const lloc_loc_input_t *in = &app->in;
-    if (app->loc.cfg.app.telemetry != 0u) {
+    if (lloc_app_core_cfg(app)->app.telemetry != 0u) {
         if (scan != NULL) {
             for (uint32_t first = 0; first < scan->n_beams; first += LLOC_HL_SCAN_MAX_BEAMS) {
                 if (lloc_hostlink_scan_chunk(scan, app->scan_id, (uint16_t)first, &app->hl_msg) == LLOC_OK) {

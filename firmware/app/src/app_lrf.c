@@ -2,6 +2,7 @@
  * reconnect), keep the newest complete scan for the next cycle (docs/app.md, "LRF"). */
 #include <string.h>
 
+#include "app_core.h"
 #include "app_priv.h"
 #include "lineloc/hal.h"
 
@@ -13,7 +14,7 @@ lloc_status_t lloc_app_lrf_start(lloc_app_t *app)
 {
     lloc_sick_session_cfg_t sc;
     lloc_sick_session_cfg_default(&sc);
-    sc.baud = app->loc.cfg.app.lrf_baud;
+    sc.baud = lloc_app_core_cfg(app)->app.lrf_baud;
     lloc_sick_parser_init(&app->sick_parser);
     lloc_sick_parser_set_adr_filter(&app->sick_parser, (uint16_t)(LLOC_SICK_ADDR_REPLY | sc.lms_addr));
     app->scan_next_valid = false;
@@ -39,7 +40,7 @@ static void prv_take_scan(lloc_app_t *app, const lloc_scan_t *scan, uint64_t rx_
     dst->increment_rad = lloc_app_wire_real(scan->increment_rad);
     /* stamp: arrival of the last byte minus the LMS's sweep-to-output delay; the low 32 bits are
      * what lloc_scan_t and the SCAN message carry (the localizer unwraps around the cycle time) */
-    dst->t_us = (uint32_t)(rx_us - app->loc.cfg.app.lrf_latency_us);
+    dst->t_us = (uint32_t)(rx_us - lloc_app_core_cfg(app)->app.lrf_latency_us);
     app->scan_next_valid = true;
     app->stats.scans_received++;
     app->flags &= ~LLOC_APP_F_LRF_TIMEOUT;

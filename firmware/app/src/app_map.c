@@ -8,6 +8,7 @@
  * LLOC_ERR_RANGE with its capacity for a map bigger than it holds, else LLOC_ERR_STATE. */
 #include <string.h>
 
+#include "app_core.h"
 #include "app_priv.h"
 #include "lineloc/hal.h"
 
@@ -45,13 +46,10 @@ void lloc_app_map_init(lloc_app_t *app)
 }
 
 #if LLOC_CFG_MAP_STORE
-/* The active stored map onto the localizer (in place: the localizer's own map attaches the bank). */
+/* The active stored map onto the localizer (app_core.h). */
 static lloc_status_t prv_use_stored(lloc_app_t *app)
 {
-    lloc_status_t st = lloc_map_store_attach(&app->map_store, &app->loc.map);
-    if (st == LLOC_OK) {
-        st = lloc_loc_set_map(&app->loc, &app->loc.map);
-    }
+    const lloc_status_t st = lloc_app_core_use_stored(app, &app->map_store);
     if (st == LLOC_OK) {
         app->map_src = LLOC_HL_MAP_SRC_STORE;
     }
@@ -65,7 +63,7 @@ void lloc_app_map_start(lloc_app_t *app)
     if (!app->map_store_ok || app->map_store.active == LLOC_MAP_BANK_NONE) {
         return;
     }
-    if (app->loc.cfg.loc.map_source != LLOC_LOC_MAP_GIVEN) {
+    if (lloc_app_core_cfg(app)->loc.map_source != LLOC_LOC_MAP_GIVEN) {
         lloc_app_hl_log(app, LLOC_HL_LEVEL_INFO, "map: stored, not used (loc.map_source is not GIVEN); lines", NULL,
                         true, app->map_store.cur.n_lines);
         return;
@@ -86,7 +84,7 @@ static uint8_t prv_source(const lloc_app_t *app)
     if (app->map_src != LLOC_HL_MAP_SRC_NONE) {
         return app->map_src;
     }
-    return lloc_loc_map(&app->loc)->n > 0u ? LLOC_HL_MAP_SRC_SCAN : LLOC_HL_MAP_SRC_NONE;
+    return lloc_app_core_map_lines(app) > 0u ? LLOC_HL_MAP_SRC_SCAN : LLOC_HL_MAP_SRC_NONE;
 }
 
 #if LLOC_CFG_MAP_STORE
@@ -96,7 +94,7 @@ static void prv_committed(lloc_app_t *app)
 {
     app->stats.map_commits++;
     const lloc_map_store_t *ms = &app->map_store;
-    if (app->map_src != LLOC_HL_MAP_SRC_STORE && app->loc.cfg.loc.map_source != LLOC_LOC_MAP_GIVEN) {
+    if (app->map_src != LLOC_HL_MAP_SRC_STORE && lloc_app_core_cfg(app)->loc.map_source != LLOC_LOC_MAP_GIVEN) {
         lloc_app_hl_log(app, LLOC_HL_LEVEL_INFO, "map: uploaded and stored (used from the next start with "
                         "loc.map_source GIVEN); lines", NULL, true, ms->cur.n_lines);
         return;
@@ -106,10 +104,9 @@ static void prv_committed(lloc_app_t *app)
                         ms->cur.n_lines);
         return;
     }
-    lloc_map_init(&app->loc.map);  /* unreachable (the store checked every line): no dangling bank */
-    if (lloc_loc_set_map(&app->loc, &app->loc.map) != LLOC_OK) {
-        app->stats.loc_errors++;  /* an empty map is always taken */
-    }
+    /* the float build: unreachable (the store checked every line); the fixed one: a map beyond its
+     * formats or its store. No dangling bank either way. */
+    lloc_app_core_clear_map(app);
     app->map_src = LLOC_HL_MAP_SRC_NONE;
     lloc_app_hl_log(app, LLOC_HL_LEVEL_ERROR, "map: the uploaded map was refused by the localizer", NULL, false, 0u);
 }
@@ -165,7 +162,7 @@ static lloc_status_t prv_store_op(lloc_app_t *app, uint8_t op, uint16_t *n_lines
 void lloc_app_hl_map_req(lloc_app_t *app, uint16_t req_seq, lloc_status_t refused)
 {
     const uint8_t op = app->hl_msg.u.map_req.op;
-    uint16_t n_lines = lloc_loc_map(&app->loc)->n;
+    uint16_t n_lines = lloc_app_core_map_lines(app);
     lloc_status_t st = refused;
     lloc_hl_map_resp_t r;
     memset(&r, 0, sizeof r);
@@ -185,7 +182,7 @@ void lloc_app_hl_map_req(lloc_app_t *app, uint16_t req_seq, lloc_status_t refuse
         r.bank_bytes = app->map_flash.bank_size;
     }
     if (op == LLOC_HL_MAP_INFO || refused != LLOC_OK) {
-        n_lines = lloc_loc_map(&app->loc)->n;
+        n_lines = lloc_app_core_map_lines(app);
     }
 #else
     /* no map store in this build: a bigger map than it holds is RANGE (with the capacity) */

@@ -1,5 +1,6 @@
 /* Parameters at run time: set / reset / save through the parameter table and config_store,
  * applied to the running localizer where that is safe (docs/app.md, "Parameters"). */
+#include "app_core.h"
 #include "app_priv.h"
 #include "lineloc/hal.h"
 
@@ -63,21 +64,22 @@ static void prv_apply_live(lloc_app_t *app)
     if (!app->started) {
         return;  /* lloc_app_start takes app->cfg as a whole */
     }
+    const lloc_config_t *cur = lloc_app_core_cfg(app);
     lloc_config_t run = app->cfg;
-    prv_keep_restart_fields(&run, &app->loc.cfg);
-    if (prv_restart_differs(&app->cfg, &app->loc.cfg)) {
+    prv_keep_restart_fields(&run, cur);
+    if (prv_restart_differs(&app->cfg, cur)) {
         app->flags |= LLOC_APP_F_RESTART_PENDING;
     } else {
         app->flags &= ~LLOC_APP_F_RESTART_PENDING;
     }
-    if (lloc_config_validate(&run, NULL) != LLOC_OK) {
-        /* cannot happen (the groups have no rule in common); keep the running config */
+    const uint32_t old_cycle = cur->app.cycle_us;
+    const uint8_t old_period = cur->app.can_pose_period;
+    if (lloc_config_validate(&run, NULL) != LLOC_OK || lloc_app_core_set_cfg(app, &run) != LLOC_OK) {
+        /* cannot happen (the groups have no rule in common, and lloc_app_param_set checked the
+         * core takes the new values); keep the running config */
         app->flags |= LLOC_APP_F_RESTART_PENDING;
         return;
     }
-    const uint32_t old_cycle = app->loc.cfg.app.cycle_us;
-    const uint8_t old_period = app->loc.cfg.app.can_pose_period;
-    app->loc.cfg = run;  /* the localizer re-reads its config copy every step */
     if (run.app.cycle_us != old_cycle) {
         /* the new grid from the next grid point after now (no cycle is run twice or early) */
         lloc_app_grid_restart(app, lloc_hal_time_us());
@@ -99,10 +101,21 @@ static void prv_record(lloc_app_t *app, uint8_t source, uint8_t op, uint16_t id)
 
 lloc_status_t lloc_app_param_set(lloc_app_t *app, uint16_t id, const lloc_param_value_t *v, uint8_t source)
 {
-    const lloc_status_t st = lloc_params_set(&app->cfg, id, v, NULL);  /* refused: cfg untouched */
+#if LLOC_CFG_FIXED
+    const lloc_config_t old = app->cfg;
+#endif
+    lloc_status_t st = lloc_params_set(&app->cfg, id, v, NULL);  /* refused: cfg untouched */
     if (st != LLOC_OK) {
         return st;
     }
+#if LLOC_CFG_FIXED
+    /* a value the fixed core cannot take (beyond its formats) is refused as the table's range */
+    st = lloc_app_core_cfg_check(&app->cfg, NULL);
+    if (st != LLOC_OK) {
+        app->cfg = old;
+        return LLOC_ERR_RANGE;
+    }
+#endif
     app->stats.params_changed++;
     prv_apply_live(app);
     prv_record(app, source, LLOC_HL_PARAM_SET, id);

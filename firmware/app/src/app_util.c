@@ -1,12 +1,13 @@
 /* Helpers the application's parts share (app_priv.h, "lowest layer"): the cycle grid and the UART
  * drain. Here, not in app.c, so that the parts never call back into the file that calls them
  * (docs/app.md, "Sources and layers"). */
+#include "app_core.h"
 #include "app_priv.h"
 #include "lineloc/hal.h"
 
 void lloc_app_grid_restart(lloc_app_t *app, uint64_t now)
 {
-    const uint32_t cycle_us = app->loc.cfg.app.cycle_us;
+    const uint32_t cycle_us = lloc_app_core_cfg(app)->app.cycle_us;
     app->next_cycle_us = (now / cycle_us + 1u) * cycle_us;
 }
 

@@ -20,6 +20,16 @@
 #include "lineloc/map_store.h"
 #include "lineloc/sick_lms2xx.h"
 
+/** The core the app runs (docs/app.md, "The core: float or fixed point"): 0 the float (or double)
+ * localizer lloc_localizer_t, 1 the fixed-point one lloc_localizer_fx_t (localizer_fx.h; no
+ * relocalization). The app holds one of the two, never both; app_core.h is the one interface. */
+#ifndef LLOC_CFG_FIXED
+#define LLOC_CFG_FIXED 0
+#endif
+#if LLOC_CFG_FIXED
+#include "lineloc/localizer_fx.h"
+#endif
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -143,9 +153,17 @@ typedef struct {
     uint64_t last_heading_fused_us;    /**< cycle time of the last fused heading */
     bool heading_fused_ever;
 
-    /* ---- localizer ---- */
+    /* ---- localizer (app_core_float.c / app_core_fx.c read and write these) ---- */
+#if LLOC_CFG_FIXED
+    lloc_localizer_fx_t loc;
+    lloc_loc_fx_diag_t diag;
+    lloc_config_t run_cfg;             /**< the configuration the core runs (cfg with the restart-only
+                                            fields of the start), in the float build loc.cfg */
+    lloc_fx_scan_t scan_fx;            /**< the cycle's scan in fixed units (the one conversion buffer) */
+#else
     lloc_localizer_t loc;
     lloc_loc_diag_t diag;
+#endif
     lloc_loc_input_t in;               /**< the last cycle's input */
 
     /* ---- LRF ---- */

@@ -1,0 +1,236 @@
+/* app_core.h for the float (or double) localizer, lloc_localizer_t (LLOC_CFG_FIXED 0): the calls
+ * and the telemetry packing the app files made themselves before the fixed build existed, moved
+ * here unchanged (the float firmware's bytes on every link are the same). */
+#include "app_core.h"
+
+#if !LLOC_CFG_FIXED
+
+#include <string.h>
+
+const lloc_config_t *lloc_app_core_cfg(const lloc_app_t *app) { return &app->loc.cfg; }
+
+lloc_status_t lloc_app_core_cfg_check(const lloc_config_t *cfg, const char **bad_field)
+{
+    (void)cfg;
+    if (bad_field != NULL) {
+        *bad_field = NULL;
+    }
+    return LLOC_OK;  /* the float core runs every valid configuration */
+}
+
+lloc_status_t lloc_app_core_init(lloc_app_t *app, const lloc_config_t *cfg)
+{
+    const lloc_pose_t pose0 = {cfg->app.x0_m, cfg->app.y0_m, cfg->app.theta0_rad};
+    return lloc_loc_init(&app->loc, cfg, &pose0);
+}
+
+lloc_status_t lloc_app_core_set_cfg(lloc_app_t *app, const lloc_config_t *run)
+{
+    app->loc.cfg = *run;  /* the localizer re-reads its config copy every step */
+    return LLOC_OK;
+}
+
+lloc_status_t lloc_app_core_set_map(lloc_app_t *app, const lloc_map_t *map)
+{
+    return lloc_loc_set_map(&app->loc, map);
+}
+
+#if LLOC_CFG_MAP_STORE
+lloc_status_t lloc_app_core_use_stored(lloc_app_t *app, const lloc_map_store_t *ms)
+{
+    /* in place: the localizer's own map attaches the bank */
+    lloc_status_t st = lloc_map_store_attach(ms, &app->loc.map);
+    if (st == LLOC_OK) {
+        st = lloc_loc_set_map(&app->loc, &app->loc.map);
+    }
+    return st;
+}
+
+void lloc_app_core_clear_map(lloc_app_t *app)
+{
+    lloc_map_init(&app->loc.map);
+    if (lloc_loc_set_map(&app->loc, &app->loc.map) != LLOC_OK) {
+        app->stats.loc_errors++;  /* an empty map is always taken */
+    }
+}
+#endif
+
+uint16_t lloc_app_core_map_lines(const lloc_app_t *app) { return lloc_loc_map(&app->loc)->n; }
+
+lloc_status_t lloc_app_core_set_pose(lloc_app_t *app, const lloc_pose_t *pose, lloc_real_t sigma_xy_m,
+                                     lloc_real_t sigma_theta_rad)
+{
+    return lloc_loc_set_pose(&app->loc, pose, sigma_xy_m, sigma_theta_rad);
+}
+
+lloc_status_t lloc_app_core_relocalize(lloc_app_t *app) { return lloc_loc_relocalize(&app->loc); }
+
+void lloc_app_core_integ_now(const lloc_app_t *app, uint8_t *state, uint8_t *reloc_status)
+{
+    *state = app->loc.integ.state;
+#if LLOC_CFG_RELOC
+    *reloc_status = app->loc.reloc.status;
+#else
+    *reloc_status = LLOC_RELOC_IDLE;
+#endif
+}
+
+lloc_status_t lloc_app_core_step(lloc_app_t *app) { return lloc_loc_step(&app->loc, &app->in, &app->diag); }
+
+void lloc_app_core_summary(const lloc_app_t *app, lloc_app_core_sum_t *out)
+{
+    out->t_us = app->diag.t_us;
+    out->status = app->diag.status;
+    out->flags = app->diag.flags;
+    out->integ_state = app->diag.integ.state;
+    out->primed = app->loc.primed;
+}
+
+const lloc_loc_counters_t *lloc_app_core_counters(const lloc_app_t *app) { return &app->diag.counters; }
+
+void lloc_app_core_pose_msg(const lloc_app_t *app, lloc_hl_pose_t *p)
+{
+    const lloc_loc_diag_t *dg = &app->diag;
+    p->x_m = (float)dg->pose.x_m;
+    p->y_m = (float)dg->pose.y_m;
+    p->theta_rad = (float)dg->pose.theta_rad;
+    p->p_xx_m2 = (float)dg->P[0][0];
+    p->p_xy_m2 = (float)dg->P[0][1];
+    p->p_xt_m_rad = (float)dg->P[0][2];
+    p->p_yy_m2 = (float)dg->P[1][1];
+    p->p_yt_m_rad = (float)dg->P[1][2];
+    p->p_tt_rad2 = (float)dg->P[2][2];
+}
+
+void lloc_app_core_pose_real(const lloc_app_t *app, lloc_pose_t *pose, lloc_real_t P[9])
+{
+    *pose = app->diag.pose;
+    (void)memcpy(P, &app->diag.P[0][0], 9u * sizeof P[0]);
+}
+
+void lloc_app_core_integ_msg(const lloc_app_t *app, lloc_hl_integ_t *g)
+{
+    const lloc_loc_diag_t *dg = &app->diag;
+    const lloc_loc_integ_t *ig = &dg->integ;
+    g->flags = dg->flags;
+    g->state = ig->state;
+    g->reasons = ig->reasons;
+    g->reloc_status = ig->reloc_status;
+    g->reloc_reason = ig->reloc_reason;
+    g->n_hyp = ig->n_hyp;
+    g->bad_ms = ig->bad_ms;
+    g->explained_share = (float)ig->explained_share;
+    g->nis_mean = (float)ig->nis_mean;
+    g->best_score = (float)ig->best_score;
+    g->second_score = (float)ig->second_score;
+    g->best_x_m = (float)ig->best_pose.x_m;
+    g->best_y_m = (float)ig->best_pose.y_m;
+    g->best_theta_rad = (float)ig->best_pose.theta_rad;
+    g->reloc_ops = ig->reloc_ops;
+    g->lost = dg->counters.lost;
+    g->degraded = dg->counters.degraded;
+    g->reloc_found = dg->counters.reloc_found;
+    g->reloc_refused = dg->counters.reloc_refused;
+    g->poses_set = dg->counters.poses_set;
+}
+
+uint16_t lloc_app_core_n_segments(const lloc_app_t *app)
+{
+    const uint16_t n = app->diag.n_segments;
+    return n > LLOC_LOC_MAX_SEGMENTS ? (uint16_t)LLOC_LOC_MAX_SEGMENTS : n;
+}
+
+void lloc_app_core_segment(const lloc_app_t *app, uint16_t i, lloc_hl_segment_t *o)
+{
+    const lloc_segment_t *g = &app->diag.seg[i];
+    o->x1_m = (float)g->p1.x_m;
+    o->y1_m = (float)g->p1.y_m;
+    o->x2_m = (float)g->p2.x_m;
+    o->y2_m = (float)g->p2.y_m;
+    o->psi_rad = (float)g->line.angle_rad;
+    o->rho_m = (float)g->line.dist_m;
+    o->cov_pp_rad2 = (float)g->line.cov.aa;
+    o->cov_pr_rad_m = (float)g->line.cov.ab;
+    o->cov_rr_m2 = (float)g->line.cov.bb;
+    o->n_points = g->n_points;
+    o->first_beam = g->first_beam;
+    o->last_beam = g->last_beam;
+}
+
+uint16_t lloc_app_core_n_pairs(const lloc_app_t *app)
+{
+    const uint16_t n = app->diag.n_pairs;
+    return n > LLOC_LOC_MAX_PAIRS ? (uint16_t)LLOC_LOC_MAX_PAIRS : n;
+}
+
+void lloc_app_core_pair(const lloc_app_t *app, uint16_t i, lloc_hl_pair_t *o)
+{
+    const lloc_loc_diag_t *dg = &app->diag;
+    const lloc_match_pair_t *m = &dg->pairs[i];
+    o->local_idx = m->local_idx;
+    o->map_idx = m->map_idx;
+    /* every listed pair passed the matching tests */
+    o->flags = (uint8_t)(LLOC_HL_PAIR_OVERLAP | LLOC_HL_PAIR_PSI | LLOC_HL_PAIR_RHO |
+                         (app->loc.cfg.match.use_mahalanobis != 0u ? LLOC_HL_PAIR_MAHAL : 0u));
+    for (uint16_t u = 0; u < dg->n_updates && u < LLOC_LOC_MAX_UPDATES; ++u) {
+        const lloc_loc_update_t *up = &dg->upd[u];
+        if (up->local_idx == m->local_idx && up->map_idx == m->map_idx && up->rec.result == LLOC_OK) {
+            o->flags = (uint8_t)(o->flags | LLOC_HL_PAIR_ACCEPTED);
+        }
+    }
+    o->d_psi_rad = (float)m->d_psi_rad;
+    o->d_rho_m = (float)m->d_rho_m;
+    o->overlap_m = (float)(m->o_ab_m > m->o_cd_m ? m->o_ab_m : m->o_cd_m);  /* both must be < T */
+    o->mahal2 = (float)m->mahal2;
+}
+
+uint16_t lloc_app_core_n_updates(const lloc_app_t *app)
+{
+    const uint16_t n = app->diag.n_updates;
+    return n > LLOC_LOC_MAX_UPDATES ? (uint16_t)LLOC_LOC_MAX_UPDATES : n;
+}
+
+void lloc_app_core_update(const lloc_app_t *app, uint16_t i, lloc_hl_update_t *o)
+{
+    const lloc_ekf_rec_t *r = &app->diag.upd[i].rec;
+    o->kind = r->kind;
+    o->dim = r->dim;
+    o->result = r->result;
+    o->innov[0] = (float)r->innov[0];
+    o->innov[1] = r->dim == 2u ? (float)r->innov[1] : 0.0f;
+    o->s_aa = (float)r->S.aa;
+    o->s_ab = r->dim == 2u ? (float)r->S.ab : 0.0f;
+    o->s_bb = r->dim == 2u ? (float)r->S.bb : 0.0f;
+    o->nis = (float)r->nis;
+    o->test_ratio = (float)r->test_ratio;
+}
+
+uint32_t lloc_app_core_lines_fused(const lloc_app_t *app)
+{
+    uint32_t lines = 0u;
+    for (uint16_t i = 0; i < app->diag.n_updates && i < LLOC_LOC_MAX_UPDATES; ++i) {
+        if (app->diag.upd[i].rec.kind == LLOC_MEAS_LINE && app->diag.upd[i].rec.result == LLOC_OK) {
+            lines++;
+        }
+    }
+    return lines;
+}
+
+_Static_assert(sizeof(lloc_loc_counters_t) % sizeof(uint32_t) == 0u, "localizer counters are u32 fields");
+_Static_assert(sizeof(lloc_ekf_stats_t) % sizeof(uint32_t) == 0u, "ekf stats are u32 fields");
+
+size_t lloc_app_core_cnt_blocks(const lloc_app_t *app, lloc_app_cnt_block_t out[LLOC_APP_CORE_CNT_BLOCKS])
+{
+    out[0].base = LLOC_HL_CNT_EKF_BASE;
+    out[0].fields = &app->loc.ekf.stats;
+    out[0].size = sizeof app->loc.ekf.stats;
+    out[1].base = LLOC_APP_CNT_LOC_BASE;
+    out[1].fields = &app->diag.counters;
+    out[1].size = sizeof app->diag.counters;
+    return 2u;
+}
+
+#else
+/* the fixed build: app_core_fx.c (ISO C wants a declaration in every translation unit) */
+typedef int lloc_app_core_float_unused_t;
+#endif
