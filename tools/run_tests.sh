@@ -45,7 +45,8 @@ run_pytest() {
     for d in tests/host tests/system tests/target; do [ -d "$d" ] && dirs+=("$d"); done
     rm -f "$xml"
     LINELOC_LIB_DIR="$(cd "$build/lib" 2>/dev/null && pwd)" \
-        LINELOC_FW="${LINELOC_FW:-$(pwd)/$build/fw/posix-asan/lineloc-fw}" "$py" -m pytest -q -rs \
+        LINELOC_FW="${LINELOC_FW:-$(pwd)/$build/fw/posix-asan/lineloc-fw}" \
+        LINELOC_FW_FIXED="${LINELOC_FW_FIXED:-$(pwd)/$build/fw/posix-fixed/lineloc-fw}" "$py" -m pytest -q -rs \
         --junitxml="$xml" "${dirs[@]}" 2>&1 | tee "$logdir/pytest.log" | tail -n 25
     rc=${PIPESTATUS[0]}
     if [ -f "$xml" ]; then

@@ -80,7 +80,18 @@ const lloc_config_t *lloc_app_core_cfg(const lloc_app_t *app) { return &app->run
 lloc_status_t lloc_app_core_cfg_check(const lloc_config_t *cfg, const char **bad_field)
 {
     lloc_loc_fx_cfg_t fx;
-    return prv_cfg_to_fx(cfg, &fx, bad_field);
+    const lloc_status_t st = prv_cfg_to_fx(cfg, &fx, bad_field);
+    if (st != LLOC_OK) {
+        return st;
+    }
+    /* the start pose too: the fixed world is +-131 m (the float build takes LLOC_APP_MAX_POSE0_M) */
+    if (!lloc_in_abs(cfg->app.x0_m, LLOC_APP_CORE_MAX_XY_M) || !lloc_in_abs(cfg->app.y0_m, LLOC_APP_CORE_MAX_XY_M)) {
+        if (bad_field != NULL) {
+            *bad_field = lloc_in_abs(cfg->app.x0_m, LLOC_APP_CORE_MAX_XY_M) ? "app.y0_m" : "app.x0_m";
+        }
+        return LLOC_ERR_RANGE;
+    }
+    return LLOC_OK;
 }
 
 lloc_status_t lloc_app_core_init(lloc_app_t *app, const lloc_config_t *cfg)
