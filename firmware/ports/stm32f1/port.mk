@@ -1,8 +1,20 @@
 # stm32f1 port (STM32F103C8, Cortex-M3, 72 MHz, 64 KiB flash, 20 KiB RAM): the image, its budget
 # check and `make flash TARGET=stm32f1` (docs/targets.md, "STM32F103C8 (Cortex-M3)").
-# Float core as soft-float until the fixed-point build exists; -Os (flash is the scarcer of the
-# two budgets on this part besides RAM, and -Os is what the 62 KiB of code pages call for).
+# -Os (flash is the scarcer of the two budgets on this part besides RAM, and -Os is what the 62 KiB
+# of code pages call for). F1_CORE=float (default): the float core as soft float; F1_CORE=fixed:
+# the fixed-point core (LLOC_CFG_FIXED 1, docs/app.md "The core: float or fixed point"), built in
+# its own directory, stm32f1-fixed, with the same budget check (it does not fit yet: the check
+# prints the figures and fails).
+F1_CORE  ?= float
+ifeq ($(F1_CORE),fixed)
+F1_DIR   := $(BUILD)/fw/stm32f1-fixed
+F1_CORE_DEF := -DLLOC_CFG_FIXED=1
+else ifeq ($(F1_CORE),float)
 F1_DIR   := $(BUILD)/fw/stm32f1
+F1_CORE_DEF :=
+else
+$(error F1_CORE must be float or fixed, not '$(F1_CORE)')
+endif
 F1_PORT  := firmware/ports/stm32f1
 F1_ARCH  := -mcpu=cortex-m3 -mthumb -mfloat-abi=soft
 # Compile-time capacities for this part: f1_caps.h (also read by the host RAM check,
@@ -11,7 +23,7 @@ F1_CAPS  ?= -include $(F1_PORT)/f1_caps.h
 F1_STACK ?= 2048
 F1_RAM_BUDGET   := 20480
 F1_FLASH_BUDGET := 63488
-F1_CFLAGS := $(WARN) $(F1_ARCH) $(F1_CAPS) -Os -g -ffunction-sections -fdata-sections -fno-common \
+F1_CFLAGS := $(WARN) $(F1_ARCH) $(F1_CAPS) $(F1_CORE_DEF) -Os -g -ffunction-sections -fdata-sections -fno-common \
              -fstack-usage $(FW_INC) -I$(F1_PORT) -Ifirmware/ports/cortexm
 F1_SRC   := $(CORE_SRC) $(DRV_SRC) $(APP_SRC) $(filter-out $(F1_PORT)/f1_ram_report.c,$(sort $(wildcard $(F1_PORT)/*.c))) \
             $(sort $(wildcard firmware/ports/cortexm/*.c))
@@ -49,11 +61,11 @@ $(F1_DIR)/f1_ram_report.o: $(F1_PORT)/f1_ram_report.c
 # the RAM; fails the build when over.
 $(F1_DIR)/budget.ok: $(F1_DIR)/lineloc-f1-measure.elf $(F1_DIR)/f1_ram_report.o
 	@rm -f $@
-	@echo "stm32f1 (STM32F103C8, soft-float, -Os, stack $(F1_STACK) B):"
+	@echo "stm32f1 (STM32F103C8, $(F1_CORE) core, soft-float, -Os, stack $(F1_STACK) B):"
 	@$(ARM_PREFIX)size $< | sed 's/^/  /'
 	@echo "  RAM users (bytes):"; $(ARM_PREFIX)nm -S --size-sort $< | awk '$$3 ~ /[bBdD]/' | tail -8 | \
 	  while read a s t n; do printf "    %-28s %6d\n" $$n $$((0x$$s)); done
-	@echo "  lloc_app_t members (bytes):"; $(ARM_PREFIX)nm -S --size-sort $(F1_DIR)/f1_ram_report.o | tail -14 | \
+	@echo "  lloc_app_t members (bytes):"; $(ARM_PREFIX)nm -S --size-sort $(F1_DIR)/f1_ram_report.o | tail -16 | \
 	  while read a s t n; do printf "    %-28s %6d\n" $$n $$((0x$$s)); done
 	@ram=$$((0x$$($(ARM_PREFIX)nm $< | awk '$$3=="__ram_used"{print $$1}'))); \
 	 fl=$$((0x$$($(ARM_PREFIX)nm $< | awk '$$3=="__flash_used"{print $$1}'))); \
