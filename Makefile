@@ -408,8 +408,9 @@ ARM_PREFIX ?= arm-none-eabi-
 # both STM32 images (LTO objects, read by the toolchain's nm). tools/lint_c.sh call-cycles runs it.
 ARM_CC_OK := $(shell command -v $(ARM_PREFIX)gcc 2>/dev/null)
 .PHONY: call-cycles
-call-cycles: $(FW_POSIX_OBJ) $(F32_OBJ) $(if $(ARM_CC_OK),$(F1_OBJ) $(F4_OBJ))
-	@python3 tools/lint/call_cycles.py --group posix $(FW_POSIX_OBJ) --group host-lib $(F32_OBJ) \
+call-cycles: $(FW_POSIX_OBJ) $(FW_FX_OBJ) $(F32_OBJ) $(if $(ARM_CC_OK),$(F1_OBJ) $(F4_OBJ))
+	@python3 tools/lint/call_cycles.py --group posix $(FW_POSIX_OBJ) --group posix-fixed $(FW_FX_OBJ) \
+	    --group host-lib $(F32_OBJ) \
 	    $(if $(ARM_CC_OK),--nm $(ARM_PREFIX)nm --group stm32f1 $(F1_OBJ) --group stm32f4 $(F4_OBJ))
 
 # --- fuzzing (docs/fuzzing.md): libFuzzer harnesses of every parser and loader ----------------

@@ -19,6 +19,8 @@ JOBS=${LINT_JOBS:-2}
 
 INC=(-Ifirmware/core/include -Ifirmware/drivers/include -Ifirmware/hal/include -Ifirmware/app/include)
 POSIX_DEF=(-D_DEFAULT_SOURCE -D_XOPEN_SOURCE=700)
+# the app on the fixed-point core (Makefile FW_FX_DEF)
+FIXED_DEF=(-DLLOC_CFG_FIXED=1 -DLLOC_CFG_RELOC=0)
 # the generated CAN code (cantools, firmware/can/lineloc.dbc) is checked by cppcheck but not held
 # to clang-tidy's or MISRA's style: a fix there would be lost at the next generation
 GEN_C=firmware/drivers/src/lineloc_can.c
@@ -65,6 +67,11 @@ run_cppcheck() {
         "${core[@]}" "${drv[@]}" "${app[@]}" "${f4[@]}"
     cfg stm32f1 --include=firmware/ports/stm32f1/f1_caps.h -Ifirmware/ports/stm32f1 -Ifirmware/ports/cortexm \
         "${core[@]}" "${drv[@]}" "${app[@]}" "${f1[@]}"
+    # the app on the fixed-point core (make fw-posix-fixed, F1_CORE=fixed): the app and ports only,
+    # the core and drivers are the same code as above
+    cfg posix-fixed -Ifirmware/ports/posix "${POSIX_DEF[@]}" "${FIXED_DEF[@]}" "${app[@]}" "${posix[@]}"
+    cfg stm32f1-fixed --include=firmware/ports/stm32f1/f1_caps.h -Ifirmware/ports/stm32f1 -Ifirmware/ports/cortexm \
+        -DLLOC_CFG_FIXED=1 "${app[@]}" "${f1[@]}"
     [ "$rc" = 0 ] && echo "cppcheck: clean"
     return "$rc"
 }
@@ -98,6 +105,7 @@ run_clang_tidy() {
     # target; clang-tidy on the host's 64-bit one reports them wrong); host/csrc is the host
     # tool's shim, not firmware
     tidy_group core-drivers-app "${core[@]}" "${drv[@]}" "${app[@]}" -- "${INC[@]}"
+    tidy_group app-fixed "${app[@]}" -- "${INC[@]}" "${FIXED_DEF[@]}"
     tidy_group posix "${posix[@]}" -- "${INC[@]}" -Ifirmware/ports/posix "${POSIX_DEF[@]}"
     local here found
     here="$(pwd)/"
