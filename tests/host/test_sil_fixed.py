@@ -11,7 +11,8 @@ plant, checked against things it does not compute itself:
   lineloc.pipeline from what the firmware reported: the poses agree bit for bit);
 - the wire: a bad parameter SET is refused with the old value kept, a start pose the fixed world
   cannot hold (|x| > 131 m) is refused there while the float firmware takes it, RELOCALIZE is
-  refused with "no global localization", a map upload is stored and used.
+  refused with "no global localization", a map upload is stored and used, one bigger than the
+  fixed core holds is refused with its capacity.
 
 The binaries: $LINELOC_FW_FIXED (else <repo>/build/fw/posix-fixed/lineloc-fw) and, for the
 comparison, $LINELOC_FW (the float one, as the other SIL tests). Without the fixed one these
@@ -61,6 +62,7 @@ CNT_EKF_OVERFLOW, CNT_FX_SATURATIONS = "0x0108", "0x0520"  # docs/app.md, "Flags
 LINE_TIMEOUT_S = 10.0
 MEAS_LINE = 1                   # lloc_ekf_rec_t.kind (ekf.h)
 CNT_MAP_LINES = "0x0191"        # lloc_loc_counters_t.map_lines
+MAP_LINES_FIXED = 64            # LLOC_CFG_MAP_STORE_LINES at the host's capacities (map.h)
 
 
 def _errors(run: SilRun) -> tuple[np.ndarray, np.ndarray]:
@@ -344,10 +346,20 @@ def test_map_upload_is_stored_and_tracked_with(tmp_path: Path) -> None:
             rc = main(["map", "upload", str(mapf), "-p", str(link), "--timeout", "30"])
         assert rc == 0, err.getvalue()
         assert f"stored: {len(rows)} lines" in out.getvalue() and "in use" in out.getvalue()
+        # a map the fixed core cannot hold (more lines than its own store, with an index) is
+        # refused at BEGIN, before the erase: the stored map stays, in use
+        big = np.tile(rows, (9, 1))
+        bigf = write_map(tmp_path / "big.map", big)
+        out, err = io.StringIO(), io.StringIO()
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            rc = main(["map", "upload", str(bigf), "-p", str(link), "--timeout", "30"])
+        assert rc == 1 and "ERR_RANGE" in err.getvalue(), err.getvalue()
+        assert f"at most {MAP_LINES_FIXED} lines (this map has {len(big)})" in err.getvalue()
         out = io.StringIO()
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
             rc = main(["map", "info", "-p", str(link), "--timeout", "30"])
         assert rc == 0 and f"map in use: {len(rows)} lines, from the map store" in out.getvalue()
+        assert "map 1 in bank 0" in out.getvalue()
     finally:
         p.terminate()
         _, e = p.communicate(timeout=10)

@@ -36,7 +36,7 @@ LLOC_MUST_CHECK lloc_status_t lloc_app_core_set_cfg(lloc_app_t *app, const lloc_
 
 /* Give the core map (world lines; lloc_loc_set_map). The fixed build converts it line by line into
  * the core's own map (no second map in RAM): a refused map leaves the core with none; a map with
- * an index, or more lines than LLOC_CFG_MAP_STORE_LINES, is LLOC_ERR_RANGE there. */
+ * an index is LLOC_ERR_RANGE there, one of more lines than LLOC_CFG_MAP_STORE_LINES LLOC_ERR_FULL. */
 LLOC_MUST_CHECK lloc_status_t lloc_app_core_set_map(lloc_app_t *app, const lloc_map_t *map);
 
 #if LLOC_CFG_MAP_STORE
@@ -44,6 +44,14 @@ LLOC_MUST_CHECK lloc_status_t lloc_app_core_set_map(lloc_app_t *app, const lloc_
 LLOC_MUST_CHECK lloc_status_t lloc_app_core_use_stored(lloc_app_t *app, const lloc_map_store_t *ms);
 /* No map (after a refused one: nothing dangles on a bank about to be erased). */
 void lloc_app_core_clear_map(lloc_app_t *app);
+#endif
+
+/* The most map lines the core takes (MAP_RESP.capacity): the fixed core has no attached (external)
+ * map and no index, its map is its own store. */
+#if LLOC_CFG_FIXED
+#define LLOC_APP_CORE_MAP_LINES LLOC_CFG_MAP_STORE_LINES
+#else
+#define LLOC_APP_CORE_MAP_LINES LLOC_CFG_MAX_MAP_LINES
 #endif
 
 /* Lines of the map in use. */

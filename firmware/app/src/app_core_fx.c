@@ -214,10 +214,14 @@ lloc_status_t lloc_app_core_step(lloc_app_t *app)
         bare.scan = NULL;
         bare.heading_valid = 0u;
         if (prv_input_to_fx(&bare, &app->scan_fx, &in) != LLOC_OK) {
+            app->diag.status = conv;
             return conv;  /* unreachable: the encoder counters always convert */
         }
     }
     const lloc_status_t st = lloc_loc_fx_step(&app->loc, &in, &app->diag);
+    if (conv != LLOC_OK && st == LLOC_OK) {
+        app->diag.status = conv;  /* LOC_ERROR in the app's flags, counted in loc_errors */
+    }
     return conv != LLOC_OK ? conv : st;
 }
 

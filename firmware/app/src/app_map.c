@@ -159,6 +159,18 @@ static lloc_status_t prv_store_op(lloc_app_t *app, uint8_t op, uint16_t *n_lines
 }
 #endif
 
+#if LLOC_CFG_MAP_STORE && LLOC_CFG_FIXED
+/* A BEGIN the store would take but the fixed core could not use (more lines than its map holds,
+ * an index): refused before the erase, LLOC_MAP_WHAT_* (NONE: taken). */
+static uint8_t prv_core_refuses(const lloc_hl_map_req_t *rq)
+{
+    if (rq->n_lines > LLOC_APP_CORE_MAP_LINES) {
+        return LLOC_MAP_WHAT_LINES;
+    }
+    return rq->nx > 0u || rq->ny > 0u || rq->n_ids > 0u ? LLOC_MAP_WHAT_GRID : LLOC_MAP_WHAT_NONE;
+}
+#endif
+
 void lloc_app_hl_map_req(lloc_app_t *app, uint16_t req_seq, lloc_status_t refused)
 {
     const uint8_t op = app->hl_msg.u.map_req.op;
@@ -168,13 +180,22 @@ void lloc_app_hl_map_req(lloc_app_t *app, uint16_t req_seq, lloc_status_t refuse
     memset(&r, 0, sizeof r);
     r.bank = LLOC_MAP_BANK_NONE;
 #if LLOC_CFG_MAP_STORE
-    if (op != LLOC_HL_MAP_INFO && refused == LLOC_OK) {
+    uint8_t core_what = LLOC_MAP_WHAT_NONE;
+#if LLOC_CFG_FIXED
+    if (op == LLOC_HL_MAP_BEGIN && refused == LLOC_OK) {
+        core_what = prv_core_refuses(&app->hl_msg.u.map_req);
+    }
+#endif
+    if (core_what != LLOC_MAP_WHAT_NONE) {
+        st = LLOC_ERR_RANGE;  /* the store and the map in use are not touched */
+        n_lines = app->hl_msg.u.map_req.n_lines;
+    } else if (op != LLOC_HL_MAP_INFO && refused == LLOC_OK) {
         st = prv_store_op(app, op, &n_lines);
     }
     const lloc_map_store_t *ms = &app->map_store;
     if (app->map_store_ok) {
-        r.what = st != LLOC_OK ? ms->bad_what : LLOC_MAP_WHAT_NONE;
-        r.item = ms->bad_item;
+        r.what = core_what != LLOC_MAP_WHAT_NONE ? core_what : (st != LLOC_OK ? ms->bad_what : LLOC_MAP_WHAT_NONE);
+        r.item = core_what != LLOC_MAP_WHAT_NONE ? 0u : ms->bad_item;
         r.bank = ms->active;
         r.seq = ms->active != LLOC_MAP_BANK_NONE ? ms->cur.seq : 0u;
         r.crc = ms->active != LLOC_MAP_BANK_NONE ? ms->cur.stream_crc : 0u;
@@ -190,7 +211,7 @@ void lloc_app_hl_map_req(lloc_app_t *app, uint16_t req_seq, lloc_status_t refuse
         /* the receiver's refusal stands */
     } else if (op == LLOC_HL_MAP_BEGIN) {
         n_lines = app->hl_msg.u.map_req.n_lines;
-        const bool too_big = n_lines > LLOC_CFG_MAX_MAP_LINES;
+        const bool too_big = n_lines > LLOC_APP_CORE_MAP_LINES;
         st = too_big ? LLOC_ERR_RANGE : LLOC_ERR_STATE;
         r.what = too_big ? LLOC_MAP_WHAT_LINES : LLOC_MAP_WHAT_NONE;
     } else if (op != LLOC_HL_MAP_INFO) {
@@ -206,7 +227,7 @@ void lloc_app_hl_map_req(lloc_app_t *app, uint16_t req_seq, lloc_status_t refuse
     r.source = prv_source(app);
     r.result = (int16_t)st;
     r.n_lines = n_lines;
-    r.capacity = (uint16_t)LLOC_CFG_MAX_MAP_LINES;
+    r.capacity = (uint16_t)LLOC_APP_CORE_MAP_LINES;
     app->hl_msg.type = LLOC_HL_MAP_RESP;
     app->hl_msg.u.map_resp = r;
     lloc_app_hl_send(app);
