@@ -126,7 +126,7 @@ def test_telemetry_decodes_whole(fixed_run: SilRun) -> None:
 
 
 def _decisions(run: SilRun) -> list[tuple[object, ...]]:
-    out = []
+    out: list[tuple[object, ...]] = []
     for d in run.log.diagnostics:
         pairs = tuple((p[0], p[1], p[2]) for p in d["pairs"])  # local, map, flags (with ACCEPTED)
         upd = tuple((u[0], u[2]) for u in d["updates"])  # kind, result
