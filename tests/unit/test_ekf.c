@@ -459,6 +459,48 @@ static void test_predict_input_noise_by_hand(void **state)
     assert_near(e.x[2], 0.1 / L, TOL_ANG_RAD);
 }
 
+/* Unseen motion (an encoder re-anchor): P grows by the uniform bound's variance b^2/3 per wheel
+ * through W at zero motion, written out by hand: dP = b^2/3 [c^2/2, cs/2, 0; cs/2, s^2/2, 0;
+ * 0, 0, 2/L^2]; the state and the consider cross-covariances stay; bad bounds change nothing. */
+static void test_unseen_motion_by_hand(void **state)
+{
+    (void)state;
+    for (uint8_t mode = LLOC_PREDICT_EULER; mode <= LLOC_PREDICT_MIDPOINT; ++mode) {
+        lloc_ekf_cfg_t cfg;
+        lloc_ekf_cfg_default(&cfg);
+        cfg.predict_mode = mode;
+        lloc_ekf_t e;
+        const double th = 0.7, b = 0.6, L = 0.6;
+        prv_make(&e, &cfg, 1.0, 2.0, th, 1e-4, 2e-4, 3e-4);
+        e.cs.odo_C[0][0] = LLOC_R(1e-5);
+        const lloc_ekf_t before = e;
+        assert_int_equal(lloc_ekf_unseen_motion(&e, LLOC_R(b)), LLOC_OK);
+        const double q = b * b / 3.0, c = cos(th), sn = sin(th);
+        const double expect[3][3] = {
+            {1e-4 + q * c * c / 2.0, q * c * sn / 2.0, 0.0},
+            {q * c * sn / 2.0, 2e-4 + q * sn * sn / 2.0, 0.0},
+            {0.0, 0.0, 3e-4 + q * 2.0 / (L * L)},
+        };
+        for (int i = 0; i < 3; ++i) {
+            for (int j = 0; j < 3; ++j) {
+                assert_near(e.P[i][j], expect[i][j], TOL_P_ABS + 1e-6 * fabs(expect[i][j]));
+            }
+            assert_true(e.x[i] == before.x[i]);
+        }
+        assert_memory_equal(&e.cs, &before.cs, sizeof e.cs);
+        /* no bound, no growth; a bad one is refused and changes nothing */
+        const lloc_ekf_t grown = e;
+        assert_int_equal(lloc_ekf_unseen_motion(&e, LLOC_R(0.0)), LLOC_OK);
+        assert_memory_equal(e.P, grown.P, sizeof e.P);
+        assert_int_equal(lloc_ekf_unseen_motion(&e, LLOC_R(-0.1)), LLOC_ERR_ARG);
+        assert_int_equal(lloc_ekf_unseen_motion(&e, (lloc_real_t)NAN), LLOC_ERR_NONFINITE);
+        assert_int_equal(lloc_ekf_unseen_motion(&e, (lloc_real_t)INFINITY), LLOC_ERR_NONFINITE);
+        assert_int_equal(e.stats.rejected_nonfinite, grown.stats.rejected_nonfinite + 2u);
+        assert_memory_equal(e.P, grown.P, sizeof e.P);
+        assert_int_equal(lloc_ekf_unseen_motion(NULL, LLOC_R(0.1)), LLOC_ERR_ARG);
+    }
+}
+
 /* ---------------------------------------------------------------------------------------- */
 /* 3. Line update                                                                            */
 /* ---------------------------------------------------------------------------------------- */
@@ -1244,6 +1286,7 @@ int main(void)
         cmocka_unit_test(test_predict_straight_and_rotation),
         cmocka_unit_test(test_predict_noise_floor_standing),
         cmocka_unit_test(test_predict_input_noise_by_hand),
+        cmocka_unit_test(test_unseen_motion_by_hand),
         cmocka_unit_test(test_line_update_normal_only),
         cmocka_unit_test(test_line_innovation_wraps),
         cmocka_unit_test(test_line_opposite_normal_same_update),

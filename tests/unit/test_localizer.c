@@ -872,6 +872,71 @@ static void test_odometry_jump(void **state)
     assert_true(g_diag.P[0][0] >= pxx);  /* still predicted: the floor noise grew */
 }
 
+/* An encoder jump during an LRF dropout (make soak seed 6, docs/reliability.md): the robot turns in
+ * place at 1 rad/s, the LRF is silent, the left counter jumps by 5000 ticks for good. The odometry
+ * rejects three steps (up to 2 m/s x 0.3 s) and re-anchors: 0.3 rad of turning is lost, not late.
+ * From the re-anchor on P must say so (the error within 3 sigma at every cycle; before the fix: 17 deg off with sigma
+ * 1.5 deg), so the camera (the paper's variance, 9.3 deg) pulls the heading back at once instead of
+ * 0.4 deg a cycle, and the monitor is never TRACKING more than 10 deg off. The scans, back after
+ * the dropout, end it TRACKING within 1 deg and 3 cm. All on the plant's clock. */
+static void test_encoder_jump_in_lrf_dropout(void **state)
+{
+    (void)state;
+    const lloc_config_t c = prv_cfg(LLOC_LOC_MODE_LRF_CAMERA, LLOC_LOC_MAP_GIVEN);
+    sim_t s;
+    prv_sim_init(&s, 0.0, 0.0, 0.3, 1.0);
+    prv_init(&g_loc, &c, s.x, s.y, s.th);
+    lloc_map_t map;
+    prv_room_map(&map);
+    assert_int_equal(lloc_loc_set_map(&g_loc, &map), LLOC_OK);
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 6u);
+    const double zero[3] = {0.0, 0.0, 0.0};
+    const uint32_t jump_ticks = 5000u;  /* 0.77 m of a wheel */
+    const int k_drop = 30, k_jump = 32, k_back = 80, k_end = 120;
+    int lost_flags = 0, rejected = 0;
+    for (int k = 0; k < k_end; ++k) {
+        if (k > 0) {
+            prv_sim_move(&s, 0.0, 1.0, 0.1);
+        }
+        lloc_loc_input_t in = prv_input(&s);
+        if (k >= k_jump) {
+            in.left_raw += jump_ticks;
+        }
+        if (k < k_drop || k >= k_back) {
+            prv_render(&g_scan, s.x, s.y, s.th, zero, s.t_us, 0.010, &rng);
+            in.scan = &g_scan;
+        }
+        in.heading_valid = 1u;
+        in.heading_t_us = s.t_us;
+        in.heading_rad = (lloc_real_t)prv_wrap(s.th);
+        in.heading_var_rad2 = LLOC_R(0.0265);
+        prv_step_ok(&g_loc, &in);
+        rejected += (g_diag.flags & LLOC_LOC_F_ODOM_REJECTED) != 0u ? 1 : 0;
+        if ((g_diag.flags & LLOC_LOC_F_ODOM_LOST) != 0u) {
+            lost_flags++;
+            assert_int_equal(k, k_jump + 2);  /* the third rejection re-anchors */
+        }
+        if (k < k_jump + 2) {
+            continue;  /* the two steps the odometry holds back still hope for the good anchor: late, not lost */
+        }
+        const double eth = fabs(prv_wrap((double)g_diag.pose.theta_rad - s.th));
+        const double sth = sqrt((double)g_diag.P[2][2]);
+        if (eth > 3.0 * sth) {
+            fail_msg("cycle %d: heading %.2f deg off, sigma %.2f deg", k, eth / DEG, sth / DEG);
+        }
+        if (g_diag.integ.state == LLOC_INTEG_TRACKING && eth > 10.0 * DEG) {
+            fail_msg("cycle %d: TRACKING %.2f deg off", k, eth / DEG);
+        }
+    }
+    assert_int_equal(rejected, 3);
+    assert_int_equal(lost_flags, 1);
+    assert_int_equal(g_loc.odom.n_reanchors, 1u);
+    assert_int_equal(g_diag.integ.state, LLOC_INTEG_TRACKING);
+    assert_true(fabs(prv_wrap((double)g_diag.pose.theta_rad - s.th)) < 1.0 * DEG);
+    assert_true(prv_pos_err(&g_diag, &s) < 0.03);
+}
+
 /* ---- latency compensation ---------------------------------------------------------------------- */
 
 /* 25 cycles at 1 m/s (arc rate omega_rad_s) in the room map, from (x0, y0, 0); each scan is
@@ -1418,6 +1483,7 @@ int main(void)
         cmocka_unit_test(test_stale_repeated_and_bad_scans),
         cmocka_unit_test(test_time_backwards_and_null),
         cmocka_unit_test(test_odometry_jump),
+        cmocka_unit_test(test_encoder_jump_in_lrf_dropout),
         cmocka_unit_test(test_latency_split),
         cmocka_unit_test(test_late_scan),
         cmocka_unit_test(test_late_scan_carried),

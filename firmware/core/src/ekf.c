@@ -517,6 +517,37 @@ lloc_status_t lloc_ekf_predict(lloc_ekf_t *ekf, const lloc_odom_delta_t *d)
     return LLOC_OK;
 }
 
+lloc_status_t lloc_ekf_unseen_motion(lloc_ekf_t *ekf, lloc_real_t max_travel_m)
+{
+    if (ekf == NULL || ekf->cfg == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    if (!lloc_isfinite(max_travel_m)) {
+        ekf->stats.rejected_nonfinite++;
+        return LLOC_ERR_NONFINITE;
+    }
+    if (max_travel_m < LLOC_R(0.0)) {
+        return LLOC_ERR_ARG;
+    }
+    lloc_real_t W[LLOC_NX][2];
+    lloc_real_t xn[LLOC_NX];
+    lloc_ekf_motion(ekf->cfg->predict_mode, ekf->track_m, ekf->x, LLOC_R(0.0), LLOC_R(0.0), xn, NULL, W);
+    const lloc_real_t q = max_travel_m * max_travel_m / LLOC_R(3.0);  /* uniform on [-b, b] */
+    lloc_real_t Pn[LLOC_NX][LLOC_NX];
+    for (int i = 0; i < LLOC_NX; ++i) {
+        for (int j = 0; j < LLOC_NX; ++j) {
+            Pn[i][j] = ekf->P[i][j] + q * (W[i][0] * W[j][0] + W[i][1] * W[j][1]);
+        }
+    }
+    prv_symmetrize(Pn);
+    if (!prv_all_finite(&Pn[0][0], LLOC_NX * LLOC_NX)) {
+        ekf->stats.rejected_nonfinite++;
+        return LLOC_ERR_NONFINITE;
+    }
+    (void)memcpy(ekf->P, Pn, sizeof Pn);
+    return LLOC_OK;
+}
+
 /* ---------------------------------------------------------------------------------------- */
 /* correction (eqs. 13-16), shared by both measurement kinds, with consider states            */
 /* ---------------------------------------------------------------------------------------- */

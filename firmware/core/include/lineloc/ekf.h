@@ -239,6 +239,18 @@ void lloc_ekf_motion(uint8_t mode, lloc_real_t track_m, const lloc_real_t x[LLOC
 LLOC_MUST_CHECK lloc_status_t lloc_ekf_predict(lloc_ekf_t *ekf, const lloc_odom_delta_t *d);
 
 /**
+ * The robot may have moved without the odometry seeing it (the encoders jumped and the odometry
+ * re-anchored, odom.h: the travel since the last accepted reading is lost). Each wheel travelled
+ * an unknown distance within +-max_travel_m (the wheels' speed bound times the time lost): P grows
+ * by that bound's variance as a uniform, max_travel_m^2 / 3 per wheel, independent, through the
+ * motion Jacobian W at zero motion (eq. 6). The state is unchanged (zero motion was predicted); the
+ * consider cross-covariances too (the unseen travel is independent of every error they hold).
+ * @return LLOC_OK, LLOC_ERR_ARG (NULL, max_travel_m < 0) or LLOC_ERR_NONFINITE (counted); P is
+ *         unchanged on an error.
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_ekf_unseen_motion(lloc_ekf_t *ekf, lloc_real_t max_travel_m);
+
+/**
  * The expected observation of a world line from pose x, in canonical robot-frame form
  * (dist_m >= 0): out->angle_rad = psi, out->dist_m = rho, out->cov = the map line's covariance
  * carried into (psi, rho). H (2x3, may be NULL) = d(psi, rho)/d(x, y, theta).

@@ -135,6 +135,10 @@ extern "C" {
 #define LLOC_LOC_F_RELOC_FOUND     (1u << 18) /**< the global localization was accepted this cycle: the
                                                    EKF restarted at its pose */
 #define LLOC_LOC_F_POSE_SET        (1u << 19) /**< a pose from the host (lloc_loc_set_pose) took effect */
+#define LLOC_LOC_F_ODOM_LOST       (1u << 20) /**< the odometry re-anchored after repeated jumps: the wheels'
+                                                   travel since the last accepted reading is lost, and P
+                                                   grew by what they could have travelled in that time
+                                                   (odom.max_wheel_speed_m_s; lloc_ekf_unseen_motion) */
 
 /** Cycles of odometry kept to carry a camera heading from its sample time to the cycle time
  * (docs/localizer.md, "Camera heading at its sample time"); a heading older than what they cover
