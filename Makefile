@@ -296,10 +296,9 @@ fixed-m3-bench: $(FX_BENCH_DIR)/bench_m3.elf
 # built against the header that build_plugin.sh fetched for the counting plugin)
 FX_PROF_PLUGIN = $(TGT_DIR)/libinsn_prof.so
 .PHONY: fixed-m3-profile
-fixed-m3-profile: $(FX_BENCH_DIR)/bench_m3.elf tools/qemu/insn_prof.c
+fixed-m3-profile: $(FX_BENCH_DIR)/bench_m3.elf tools/qemu/insn_prof.c tools/qemu/plugin_args.c tools/qemu/plugin_args.h
 	@$(MAKE) --no-print-directory $(TGT_PLUGIN) BUILD=$(BUILD)
-	$(Q)$(CC) -std=c11 -O2 -Wall -Wextra -Werror -fPIC -shared -I$(TGT_DIR)/qemu-include tools/qemu/insn_prof.c \
-	    -o $(FX_PROF_PLUGIN)
+	$(Q)tools/qemu/build_plugin.sh $(TGT_DIR) insn_prof
 	@python3 tools/fixed/m3_profile.py --elf $(FX_BENCH_DIR)/bench_m3.elf --plugin $(FX_PROF_PLUGIN) \
 	    --nm $(ARM_PREFIX)nm --out docs/results/fixed-m3-profile.md
 

@@ -129,7 +129,8 @@ fixed-bitexact: $(TGT_FX_ELF) $(TGT_FX_HOST) lib venv
 
 # the counting plugin (qemu-plugin.h from Debian's QEMU source package, see the script)
 TGT_PLUGIN := $(TGT_DIR)/libinsn_count.so
-$(TGT_PLUGIN): tools/qemu/insn_count.c tools/qemu/build_plugin.sh
+QEMU_PLUGIN_ARGS := tools/qemu/plugin_args.c tools/qemu/plugin_args.h
+$(TGT_PLUGIN): tools/qemu/insn_count.c $(QEMU_PLUGIN_ARGS) tools/qemu/build_plugin.sh
 	$(Q)tools/qemu/build_plugin.sh $(TGT_DIR)
 
 .PHONY: target-images target-bench target-py

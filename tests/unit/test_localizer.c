@@ -875,10 +875,11 @@ static void test_odometry_jump(void **state)
 /* An encoder jump during an LRF dropout (make soak seed 6, docs/reliability.md): the robot turns in
  * place at 1 rad/s, the LRF is silent, the left counter jumps by 5000 ticks for good. The odometry
  * rejects three steps (up to 2 m/s x 0.3 s) and re-anchors: 0.3 rad of turning is lost, not late.
- * From the re-anchor on P must say so (the error within 3 sigma at every cycle; before the fix: 17 deg off with sigma
- * 1.5 deg), so the camera (the paper's variance, 9.3 deg) pulls the heading back at once instead of
- * 0.4 deg a cycle, and the monitor is never TRACKING more than 10 deg off. The scans, back after
- * the dropout, end it TRACKING within 1 deg and 3 cm. All on the plant's clock. */
+ * From the re-anchor on P must say so: the error within 3 sigma at every cycle (without the fix
+ * 17 deg off with sigma 0.45 deg), so the camera (the paper's variance, 9.3 deg) pulls the heading
+ * back at once instead of 0.4 deg a cycle, and the monitor is never TRACKING more than 10 deg off.
+ * The scans, back after the dropout, end it TRACKING within 1 deg and 3 cm. All on the plant's
+ * clock (the simulated t_us). */
 static void test_encoder_jump_in_lrf_dropout(void **state)
 {
     (void)state;

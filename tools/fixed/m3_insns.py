@@ -10,35 +10,12 @@ on the same scan. Plain Python (no third-party package).
 
 from __future__ import annotations
 
-import argparse
-import sys
-import tempfile
-from pathlib import Path
-
-from m3_run import addr, pct, run_bench
+from m3_run import bench_parser, marker_counts, pct
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--elf", type=Path, required=True)
-    ap.add_argument("--plugin", type=Path, required=True)
-    ap.add_argument("--nm", default="arm-none-eabi-nm")
-    ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--cmd", default="make fixed-m3-bench")
-    a = ap.parse_args()
-    begin = addr(a.nm, a.elf, "lloc_qemu_mark_begin")
-    end = addr(a.nm, a.elf, "lloc_qemu_mark_end")
-    with tempfile.TemporaryDirectory() as tmp:
-        counts = Path(tmp) / "counts.txt"
-        res = run_bench(a.elf, f"{a.plugin},begin={begin},end={end},out={counts}", 600)
-        if res.returncode != 0:
-            sys.exit(
-                f"error: the image exited with {res.returncode} (1: different segment counts, "
-                f"2: an error status): {res.stderr.strip()}"
-            )
-        vals = [int(x) for x in counts.read_text().split() if x.isdigit()]
-    # the last line is "total N": the digits before it are the pairs
-    pairs = vals[:-1] if len(vals) % 2 == 1 else vals
+    a = bench_parser(__doc__, "make fixed-m3-bench").parse_args()
+    pairs = marker_counts(a, "1: different segment counts, 2: an error status")
     flt, fxd = pairs[0::2], pairs[1::2]
     n = len(flt)
     ratio = [f / g for f, g in zip(fxd, flt, strict=True)]

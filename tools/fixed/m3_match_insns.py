@@ -11,32 +11,16 @@ Markers per cycle k: 4k lloc_match_run, 4k + 1 lloc_match_fx_run (default config
 
 from __future__ import annotations
 
-import argparse
 import sys
-import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from m3_run import addr, pct, run_bench  # noqa: E402
+from m3_run import bench_parser, marker_counts, pct  # noqa: E402
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--elf", type=Path, required=True)
-    ap.add_argument("--plugin", type=Path, required=True)
-    ap.add_argument("--nm", default="arm-none-eabi-nm")
-    ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--cmd", default="make fixed-m3-bench-match")
-    a = ap.parse_args()
-    begin = addr(a.nm, a.elf, "lloc_qemu_mark_begin")
-    end = addr(a.nm, a.elf, "lloc_qemu_mark_end")
-    with tempfile.TemporaryDirectory() as tmp:
-        counts = Path(tmp) / "counts.txt"
-        res = run_bench(a.elf, f"{a.plugin},begin={begin},end={end},out={counts}", 600)
-        if res.returncode != 0:
-            sys.exit(f"error: the image exited with {res.returncode} (1: different pairs, "
-                     f"2: an error status): {res.stderr.strip()}")
-        vals = [int(x) for x in counts.read_text().split() if x.isdigit()]
+    a = bench_parser(__doc__, "make fixed-m3-bench-match").parse_args()
+    vals = marker_counts(a, "1: different pairs, 2: an error status")
     groups = vals[: len(vals) - len(vals) % 4]
     cols = [groups[i::4] for i in range(4)]
     n = len(cols[0])

@@ -11,15 +11,12 @@ Plain Python (no third-party package).
 
 from __future__ import annotations
 
-import argparse
 import bisect
 import collections
 import subprocess
-import sys
-import tempfile
 from pathlib import Path
 
-from m3_run import run_bench
+from m3_run import bench_parser, run_marked
 
 
 def symbols(nm: str, elf: Path) -> list[tuple[int, int, str]]:
@@ -45,29 +42,13 @@ def symbols(nm: str, elf: Path) -> list[tuple[int, int, str]]:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--elf", type=Path, required=True)
-    ap.add_argument("--plugin", type=Path, required=True)
-    ap.add_argument("--nm", default="arm-none-eabi-nm")
-    ap.add_argument("--out", type=Path, required=True)
+    ap = bench_parser(__doc__, "make fixed-m3-profile")
     ap.add_argument("--top", type=int, default=30)
-    ap.add_argument("--cmd", default="make fixed-m3-profile")
     a = ap.parse_args()
     syms = symbols(a.nm, a.elf)
-    by_name = {s[2]: s[0] for s in syms}
-    for m in ("lloc_qemu_mark_begin", "lloc_qemu_mark_end"):
-        if m not in by_name:
-            sys.exit(f"error: {m} not in {a.elf}")
     starts = [s[0] for s in syms]
-    with tempfile.TemporaryDirectory() as tmp:
-        blocks = Path(tmp) / "blocks.txt"
-        res = run_bench(a.elf, (
-            f"{a.plugin},begin={by_name['lloc_qemu_mark_begin']:#x},end={by_name['lloc_qemu_mark_end']:#x},"
-            f"out={blocks},odd=1"
-        ), 1200)
-        if res.returncode != 0:
-            sys.exit(f"error: the image exited with {res.returncode}: {res.stderr.strip()}")
-        rows = [line.split() for line in blocks.read_text().splitlines() if line.strip()]
+    text = run_marked(a, "odd=1", 1200, "")
+    rows = [line.split() for line in text.splitlines() if line.strip()]
     insns: collections.Counter[str] = collections.Counter()
     calls: collections.Counter[str] = collections.Counter()
     for va_s, n_s, x_s in rows:

@@ -3,9 +3,10 @@
 # the installed qemu-system-arm. Debian ships no plugin header, so it is taken from Debian's QEMU
 # source package of the same version (apt-get source --download-only; ~23 MB, once per build dir).
 # A deb-src entry is added as a private list (/etc/apt/sources.list.d/lineloc-deb-src.sources) only
-# when apt has none. Usage: tools/qemu/build_plugin.sh OUTDIR   -> OUTDIR/libinsn_count.so
+# when apt has none. Usage: tools/qemu/build_plugin.sh OUTDIR [PLUGIN]   -> OUTDIR/libPLUGIN.so
+# (PLUGIN insn_count, the default, or insn_prof: tools/qemu/PLUGIN.c with plugin_args.c)
 set -eu
-out=${1:?usage: build_plugin.sh OUTDIR}
+out=${1:?usage: build_plugin.sh OUTDIR [insn_count|insn_prof]}
 here=$(cd "$(dirname "$0")" && pwd)
 mkdir -p "$out"
 out=$(cd "$out" && pwd)
@@ -43,6 +44,9 @@ SRC
     mkdir -p "$out/qemu-include"
     tar xf "$orig" -O "$member" > "$hdr.tmp" && mv "$hdr.tmp" "$hdr"
 fi
+# the plugins' shared argument parsing: tools/qemu/plugin_args.c
+name=${2:-insn_count}
+case "$name" in insn_count|insn_prof) ;; *) echo "error: no plugin '$name'" >&2; exit 1;; esac
 ${CC:-gcc} -std=c11 -O2 -Wall -Wextra -Werror -fPIC -shared -I"$out/qemu-include" \
-    "$here/insn_count.c" -o "$out/libinsn_count.so"
-echo "  built $out/libinsn_count.so"
+    "$here/$name.c" "$here/plugin_args.c" -o "$out/lib$name.so"
+echo "  built $out/lib$name.so"

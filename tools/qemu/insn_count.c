@@ -28,14 +28,14 @@
 
 #include <qemu-plugin.h>
 
+#include "plugin_args.h"
+
 QEMU_PLUGIN_EXPORT int qemu_plugin_version = QEMU_PLUGIN_VERSION;
 
 static uint64_t g_total;     /* instructions executed so far */
 static uint64_t g_begin_at;  /* g_total when `begin` last executed */
 static int g_open;           /* a begin without its end yet */
-static uint64_t g_begin_va;
-static uint64_t g_end_va;
-static char g_out[4096];
+static qp_args_t g_args;
 static uint64_t *g_counts;
 static size_t g_n;
 static size_t g_cap;
@@ -140,12 +140,7 @@ static void prv_tb_trans(qemu_plugin_id_t id, struct qemu_plugin_tb *tb)
         const uint64_t va = qemu_plugin_insn_vaddr(insn);
         /* the marker callbacks first, then the count: `begin` itself is counted in the pair,
          * `end` is not (callbacks and inline ops run in registration order) */
-        if (va == g_begin_va) {
-            qemu_plugin_register_vcpu_insn_exec_cb(insn, prv_on_begin, QEMU_PLUGIN_CB_NO_REGS, NULL);
-        }
-        if (va == g_end_va) {
-            qemu_plugin_register_vcpu_insn_exec_cb(insn, prv_on_end, QEMU_PLUGIN_CB_NO_REGS, NULL);
-        }
+        qp_register_markers(insn, &g_args, prv_on_begin, prv_on_end);
         qemu_plugin_register_vcpu_insn_exec_inline(insn, QEMU_PLUGIN_INLINE_ADD_U64, &g_total, 1);
         const int b = g_have_ranges ? prv_bucket_of(va) : -1;
         if (b >= 0) {
@@ -158,7 +153,7 @@ static void prv_exit(qemu_plugin_id_t id, void *udata)
 {
     (void)id;
     (void)udata;
-    FILE *f = fopen(g_out, "w");
+    FILE *f = fopen(g_args.out, "w");
     if (f == NULL) {
         qemu_plugin_outs("insn_count: cannot write the output file\n");
         return;
@@ -175,36 +170,26 @@ static void prv_exit(qemu_plugin_id_t id, void *udata)
     fclose(f);
 }
 
+/* ranges=FILE (the plugin's one option of its own) */
+static int prv_option(const char *arg, void *ctx)
+{
+    (void)ctx;
+    if (strncmp(arg, "ranges=", 7) != 0) {
+        return QP_OPT_UNKNOWN;
+    }
+    if (prv_read_ranges(arg + 7) != 0) {
+        fprintf(stderr, "insn_count: cannot read the ranges '%s'\n", arg + 7);
+        return QP_OPT_FAILED;
+    }
+    g_have_ranges = 1;
+    return QP_OPT_TAKEN;
+}
+
 QEMU_PLUGIN_EXPORT int qemu_plugin_install(qemu_plugin_id_t id, const qemu_info_t *info, int argc,
                                            char **argv)
 {
     (void)info;
-    int have = 0;
-    for (int i = 0; i < argc; ++i) {
-        const char *a = argv[i];
-        char *end = NULL;
-        if (strncmp(a, "begin=", 6) == 0) {
-            g_begin_va = strtoull(a + 6, &end, 0);
-            have |= (end != a + 6 && *end == '\0') ? 1 : 0;
-        } else if (strncmp(a, "end=", 4) == 0) {
-            g_end_va = strtoull(a + 4, &end, 0);
-            have |= (end != a + 4 && *end == '\0') ? 2 : 0;
-        } else if (strncmp(a, "ranges=", 7) == 0) {
-            if (prv_read_ranges(a + 7) != 0) {
-                fprintf(stderr, "insn_count: cannot read the ranges '%s'\n", a + 7);
-                return -1;
-            }
-            g_have_ranges = 1;
-        } else if (strncmp(a, "out=", 4) == 0 && strlen(a + 4) < sizeof g_out) {
-            strcpy(g_out, a + 4);
-            have |= 4;
-        } else {
-            fprintf(stderr, "insn_count: unknown or bad argument '%s'\n", a);
-            return -1;
-        }
-    }
-    if (have != 7) {
-        fprintf(stderr, "insn_count: need begin=ADDR,end=ADDR,out=FILE\n");
+    if (qp_parse_args("insn_count", argc, argv, &g_args, prv_option, NULL) != 0) {
         return -1;
     }
     qemu_plugin_register_vcpu_tb_trans_cb(id, prv_tb_trans);

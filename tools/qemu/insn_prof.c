@@ -21,6 +21,8 @@
 
 #include <qemu-plugin.h>
 
+#include "plugin_args.h"
+
 QEMU_PLUGIN_EXPORT int qemu_plugin_version = QEMU_PLUGIN_VERSION;
 
 typedef struct prv_tb {
@@ -35,9 +37,7 @@ static prv_tb_t *g_tbs;      /* every translated block (a block retranslated get
 static int g_on;             /* counting */
 static uint64_t g_n_begin;   /* begin markers seen */
 static uint64_t g_want_odd = 1u;
-static uint64_t g_begin_va;
-static uint64_t g_end_va;
-static char g_out[4096];
+static qp_args_t g_args;
 
 static void prv_on_begin(unsigned int vcpu, void *udata)
 {
@@ -77,14 +77,7 @@ static void prv_tb_trans(qemu_plugin_id_t id, struct qemu_plugin_tb *tb)
     t->next = g_tbs;
     g_tbs = t;
     for (size_t i = 0; i < n; ++i) {
-        struct qemu_plugin_insn *insn = qemu_plugin_tb_get_insn(tb, i);
-        const uint64_t va = qemu_plugin_insn_vaddr(insn);
-        if (va == g_begin_va) {
-            qemu_plugin_register_vcpu_insn_exec_cb(insn, prv_on_begin, QEMU_PLUGIN_CB_NO_REGS, NULL);
-        }
-        if (va == g_end_va) {
-            qemu_plugin_register_vcpu_insn_exec_cb(insn, prv_on_end, QEMU_PLUGIN_CB_NO_REGS, NULL);
-        }
+        qp_register_markers(qemu_plugin_tb_get_insn(tb, i), &g_args, prv_on_begin, prv_on_end);
     }
     /* a block is counted by the state when it starts: the markers are one-instruction functions
      * (bx lr), so the end marker's instruction is counted instead of the begin marker's: the same
@@ -96,7 +89,7 @@ static void prv_exit(qemu_plugin_id_t id, void *udata)
 {
     (void)id;
     (void)udata;
-    FILE *f = fopen(g_out, "w");
+    FILE *f = fopen(g_args.out, "w");
     if (f == NULL) {
         qemu_plugin_outs("insn_prof: cannot write the output file\n");
         return;
@@ -109,32 +102,22 @@ static void prv_exit(qemu_plugin_id_t id, void *udata)
     fclose(f);
 }
 
+/* odd=0|1 (the plugin's one option of its own) */
+static int prv_option(const char *arg, void *ctx)
+{
+    (void)ctx;
+    if (strcmp(arg, "odd=0") != 0 && strcmp(arg, "odd=1") != 0) {
+        return QP_OPT_UNKNOWN;
+    }
+    g_want_odd = arg[4] == '1' ? 1u : 0u;
+    return QP_OPT_TAKEN;
+}
+
 QEMU_PLUGIN_EXPORT int qemu_plugin_install(qemu_plugin_id_t id, const qemu_info_t *info, int argc,
                                            char **argv)
 {
     (void)info;
-    int have = 0;
-    for (int i = 0; i < argc; ++i) {
-        const char *a = argv[i];
-        char *end = NULL;
-        if (strncmp(a, "begin=", 6) == 0) {
-            g_begin_va = strtoull(a + 6, &end, 0);
-            have |= (end != a + 6 && *end == '\0') ? 1 : 0;
-        } else if (strncmp(a, "end=", 4) == 0) {
-            g_end_va = strtoull(a + 4, &end, 0);
-            have |= (end != a + 4 && *end == '\0') ? 2 : 0;
-        } else if (strncmp(a, "out=", 4) == 0 && strlen(a + 4) < sizeof g_out) {
-            strcpy(g_out, a + 4);
-            have |= 4;
-        } else if (strcmp(a, "odd=0") == 0 || strcmp(a, "odd=1") == 0) {
-            g_want_odd = a[4] == '1' ? 1u : 0u;
-        } else {
-            fprintf(stderr, "insn_prof: unknown or bad argument '%s'\n", a);
-            return -1;
-        }
-    }
-    if (have != 7) {
-        fprintf(stderr, "insn_prof: need begin=ADDR,end=ADDR,out=FILE\n");
+    if (qp_parse_args("insn_prof", argc, argv, &g_args, prv_option, NULL) != 0) {
         return -1;
     }
     qemu_plugin_register_vcpu_tb_trans_cb(id, prv_tb_trans);
