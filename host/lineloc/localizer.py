@@ -49,6 +49,7 @@ FLAG_MAP_FULL = 1 << 16
 FLAG_LOST = 1 << 17
 FLAG_RELOC_FOUND = 1 << 18
 FLAG_POSE_SET = 1 << 19
+FLAG_ODOM_LOST = 1 << 20
 FLAG_NAMES = {
     v: k[5:].lower()
     for k, v in dict(globals()).items()
