@@ -711,6 +711,31 @@ static void prv_heading(lloc_localizer_t *loc, const lloc_loc_input_t *in, lloc_
     }
 }
 
+/* Odometry over (t_prev, t_now] into *d: zero motion on a jump (flagged, counted). At a re-anchor
+ * the odometry gave up the last good reading: the wheels' travel since it is lost, not late. Zero
+ * motion was predicted for that time, so P must hold what the wheels could have done in it (make
+ * soak seed 6: 17 deg lost while turning, P still saying 1.5 deg, and the camera's one-sided
+ * innovations taken as noise). */
+static void prv_odometry(lloc_localizer_t *loc, const lloc_loc_input_t *in, lloc_real_t dt_s, lloc_odom_delta_t *d,
+                         lloc_loc_diag_t *diag)
+{
+    const uint32_t reanchors = loc->odom.n_reanchors;
+    const lloc_real_t unseen_s = loc->odom.since_anchor_s + dt_s;  /* since the last accepted reading */
+    if (lloc_odom_update(&loc->odom, in->left_raw, in->right_raw, dt_s, d) == LLOC_OK) {
+        return;
+    }
+    (void)memset(d, 0, sizeof *d);  /* a jump: the filter still predicts, with zero motion */
+    d->dt_s = dt_s;
+    diag->flags |= LLOC_LOC_F_ODOM_REJECTED;
+    loc->cnt.odom_rejected++;
+    if (loc->odom.n_reanchors != reanchors) {
+        diag->flags |= LLOC_LOC_F_ODOM_LOST;
+        if (lloc_ekf_unseen_motion(&loc->ekf, loc->cfg.odom.max_wheel_speed_m_s * unseen_s) != LLOC_OK) {
+            loc->cnt.predict_failed++;
+        }
+    }
+}
+
 lloc_status_t lloc_loc_step(lloc_localizer_t *loc, const lloc_loc_input_t *in, lloc_loc_diag_t *diag)
 {
     if (loc == NULL || in == NULL || diag == NULL) {
@@ -731,25 +756,7 @@ lloc_status_t lloc_loc_step(lloc_localizer_t *loc, const lloc_loc_input_t *in, l
     /* odometry over (t_prev, t_now]; the first step only primes the counters */
     const lloc_real_t dt_s = first ? LLOC_R(0.0) : (lloc_real_t)(in->t_us - loc->t_prev_us) * LLOC_R(1e-6);
     lloc_odom_delta_t d;
-    const uint32_t reanchors = loc->odom.n_reanchors;
-    const lloc_real_t unseen_s = loc->odom.since_anchor_s + dt_s;  /* since the last accepted reading */
-    const lloc_status_t ost = lloc_odom_update(&loc->odom, in->left_raw, in->right_raw, dt_s, &d);
-    if (ost != LLOC_OK) {
-        (void)memset(&d, 0, sizeof d);  /* a jump: the filter still predicts, with zero motion */
-        d.dt_s = dt_s;
-        diag->flags |= LLOC_LOC_F_ODOM_REJECTED;
-        loc->cnt.odom_rejected++;
-        if (loc->odom.n_reanchors != reanchors) {
-            /* the odometry gave up the last good reading: the wheels' travel since it is lost, not
-             * late. Zero motion was predicted for that time, so P must hold what the wheels could
-             * have done in it (make soak seed 6: 17 deg lost while turning, P still saying 1.5 deg,
-             * and the camera's one-sided innovations taken as noise) */
-            diag->flags |= LLOC_LOC_F_ODOM_LOST;
-            if (lloc_ekf_unseen_motion(&loc->ekf, loc->cfg.odom.max_wheel_speed_m_s * unseen_s) != LLOC_OK) {
-                loc->cnt.predict_failed++;
-            }
-        }
-    }
+    prv_odometry(loc, in, dt_s, &d, diag);
     if (first) {
         diag->flags |= LLOC_LOC_F_PRIMED;
     }
