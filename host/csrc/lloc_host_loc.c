@@ -413,27 +413,8 @@ static void prv_fx_rec_to_real(const lloc_ekf_fx_rec_t *f, lloc_ekf_rec_t *r)
     r->test_ratio = (lloc_real_t)((double)f->test_ratio * q24);
 }
 
-static void prv_fx_pair_to_real(const lloc_match_fx_pair_t *f, lloc_match_pair_t *r)
-{
-    const double q14m = 1.0 / 16384.0 * 1e-3;
-    memset(r, 0, sizeof *r);
-    r->local_idx = f->local_idx;
-    r->map_idx = f->map_idx;
-    r->o_ab_m = (lloc_real_t)((double)f->o_ab_mm_q20 / 1048576.0 * 1e-3);
-    r->o_cd_m = (lloc_real_t)((double)f->o_cd_mm_q20 / 1048576.0 * 1e-3);
-    r->d_psi_rad = lloc_fx_bam32_to_rad(f->d_psi_bam32);
-    r->d_rho_m = (lloc_real_t)((double)f->d_rho_mm_q14 * q14m);
-    r->mahal2 = (lloc_real_t)((double)f->mahal2_q32 / 4294967296.0);
-    r->cost = (lloc_real_t)((double)f->cost_q32 / 4294967296.0);
-    lloc_real_t H[2][3];
-    lloc_fx_expected_to_real(&f->expected, &r->expected, H);
-    r->g1_robot.x_m = (lloc_real_t)((double)f->g1_robot.x_mm_q14 * q14m);
-    r->g1_robot.y_m = (lloc_real_t)((double)f->g1_robot.y_mm_q14 * q14m);
-    r->g2_robot.x_m = (lloc_real_t)((double)f->g2_robot.x_mm_q14 * q14m);
-    r->g2_robot.y_m = (lloc_real_t)((double)f->g2_robot.y_mm_q14 * q14m);
-}
-
-static void prv_fx_diag_to_real(const lloc_loc_fx_diag_t *f, lloc_loc_diag_t *d)
+/* map: the fixed localizer's (the pairs' expected lines are recomputed from it and the pose matched at) */
+static void prv_fx_diag_to_real(const lloc_loc_fx_diag_t *f, const lloc_fx_map_t *map, lloc_loc_diag_t *d)
 {
     d->t_us = f->t_us;
     d->status = f->status;
@@ -449,7 +430,7 @@ static void prv_fx_diag_to_real(const lloc_loc_fx_diag_t *f, lloc_loc_diag_t *d)
         lloc_fx_segment_to_real(&f->seg[k], &d->seg[k]);
     }
     for (uint16_t k = 0; k < f->n_pairs; ++k) {
-        prv_fx_pair_to_real(&f->pairs[k], &d->pairs[k]);
+        lloc_match_fx_pair_to_real(&f->pairs[k], &f->match_pose, map, &d->pairs[k]);
     }
     for (uint16_t k = 0; k < f->n_updates; ++k) {
         prv_fx_rec_to_real(&f->upd[k].rec, &d->upd[k].rec);
@@ -490,7 +471,7 @@ static int32_t prv_step_fixed(prv_loc_host_t *p, const lloc_loc_input_t *in, dou
     }
     st = lloc_loc_fx_step(&p->floc, &fin, &p->fdiag);
     if (out != NULL) {
-        prv_fx_diag_to_real(&p->fdiag, &p->diag);
+        prv_fx_diag_to_real(&p->fdiag, &p->floc.map, &p->diag);
         prv_diag_out(&p->diag, out);
     }
     return st;

@@ -192,10 +192,24 @@ static void prv_print_stats(const char *who, lloc_status_t rc, const lloc_match_
 }
 
 /* The record of an equal pair within the tolerances (the float build's error), maxima tallied */
-static void prv_check_record(const lloc_match_pair_t *f, const lloc_match_fx_pair_t *x, double reach_m, tally_t *t)
+static void prv_check_record(const lloc_match_pair_t *f, const lloc_match_fx_pair_t *x, const lloc_fx_pose_t *fp,
+                             double reach_m, tally_t *t)
 {
     lloc_match_pair_t g;
-    lloc_match_fx_pair_to_real(x, &g);
+    lloc_match_fx_pair_to_real(x, fp, &g_fmap, &g);
+    /* the expected line and the map segment in the robot frame, recomputed from the pose matched at
+     * (the fixed pair does not carry them), against the float matcher's record of the same pair */
+    assert_true(fabs(remainder((double)g.expected.angle_rad - (double)f->expected.angle_rad, 2.0 * PI)) <= TOL_DPSI_RAD);
+    assert_true(fabs((double)g.expected.dist_m - (double)f->expected.dist_m) <= TOL_DRHO_M + 1e-6 * reach_m);
+    const double dg = fmax(fmax(fabs((double)g.g1_robot.x_m - (double)f->g1_robot.x_m),
+                                fabs((double)g.g1_robot.y_m - (double)f->g1_robot.y_m)),
+                           fmax(fabs((double)g.g2_robot.x_m - (double)f->g2_robot.x_m),
+                                fabs((double)g.g2_robot.y_m - (double)f->g2_robot.y_m)));
+    assert_true(dg <= TOL_O_M + 1e-6 * reach_m);
+    lloc_match_pair_t bare;
+    lloc_match_fx_pair_to_real(x, NULL, NULL, &bare);  /* without the pose: the same record, no line */
+    assert_true(bare.d_rho_m == g.d_rho_m && bare.cost == g.cost && bare.expected.dist_m == 0 &&
+                bare.g1_robot.x_m == 0);
     const double dpsi = fabs(remainder((double)g.d_psi_rad - (double)f->d_psi_rad, 2.0 * PI));
     const double drho = fabs((double)g.d_rho_m - (double)f->d_rho_m);
     const double o = fmax(fabs((double)g.o_ab_m - (double)f->o_ab_m), fabs((double)g.o_cd_m - (double)f->o_cd_m));
@@ -270,7 +284,7 @@ static bool prv_compare(const lloc_match_cfg_t *cfg, const lloc_pose_t *pose, co
     t->lost += sf.lost_one_to_one;
     const double reach = hypot((double)pose->x_m, (double)pose->y_m);
     for (size_t k = 0; k < nf; ++k) {
-        prv_check_record(&fr[k], &xr[k], reach, t);
+        prv_check_record(&fr[k], &xr[k], &fp, reach, t);
     }
     return true;
 }

@@ -145,7 +145,7 @@ static void prv_compare(const lloc_match_cfg_t *cfg, const lloc_pose_t *pose, co
     t->pairs += nf;
     for (size_t k = 0; k < nf; ++k) {
         lloc_match_pair_t g;
-        lloc_match_fx_pair_to_real(&xr[k], &g);
+        lloc_match_fx_pair_to_real(&xr[k], &fp, &g_fmap, &g);
         t->dpsi = fmax(t->dpsi, fabs(remainder(g.d_psi_rad - fr[k].d_psi_rad, 2.0 * PI)));
         t->drho = fmax(t->drho, fabs(g.d_rho_m - fr[k].d_rho_m));
         t->o = fmax(t->o, fmax(fabs(g.o_ab_m - fr[k].o_ab_m), fabs(g.o_cd_m - fr[k].o_cd_m)));

@@ -156,8 +156,11 @@ static void prv_become_lost(lloc_localizer_fx_t *loc, uint8_t reason, bool was_l
 
 /* ---- the cycle ------------------------------------------------------------------------------ */
 
-static void prv_diag_begin(lloc_loc_fx_diag_t *diag, uint64_t t_us)
+static void prv_diag_begin(const lloc_localizer_fx_t *loc, lloc_loc_fx_diag_t *diag, uint64_t t_us)
 {
+    diag->pairs = loc->work.rec.pairs;
+    diag->upd = loc->work.rec.upd;
+    (void)memset(&diag->match_pose, 0, sizeof diag->match_pose);
     diag->t_us = t_us;
     diag->status = LLOC_OK;
     diag->flags = 0u;
@@ -328,18 +331,19 @@ static void prv_match_fuse(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *at, c
                            lloc_loc_fx_diag_t *diag)
 {
     const lloc_fx_pose_t pose = *at;
+    diag->match_pose = pose;
     size_t np = 0u;
     lloc_fx_stats_t fx;
     lloc_fx_stats_reset(&fx);
     const lloc_status_t st = lloc_match_fx_run(&loc->cfg.match, &loc->map, NULL, &pose, &loc->ekf.P[0][0], seg, m,
-                                               diag->pairs, LLOC_LOC_MAX_PAIRS, &np, &diag->match, &fx);
+                                               loc->work.rec.pairs, LLOC_LOC_MAX_PAIRS, &np, &diag->match, &fx);
     prv_fx_add(loc, diag, &fx);
     if (st != LLOC_OK && st != LLOC_ERR_FULL) {
         np = 0u;  /* FULL pairs are valid; nothing else reaches here with a pose the EKF kept */
     }
     for (size_t k = 0; k < np; ++k) {
-        const lloc_match_fx_pair_t *pr = &diag->pairs[k];
-        lloc_loc_fx_update_t *u = &diag->upd[diag->n_updates++];
+        const lloc_match_fx_pair_t *pr = &loc->work.rec.pairs[k];
+        lloc_loc_fx_update_t *u = &loc->work.rec.upd[diag->n_updates++];
         u->local_idx = pr->local_idx;
         u->map_idx = pr->map_idx;
         lloc_ekf_fx_line_t meas;
@@ -508,7 +512,7 @@ static void prv_fuse_scan(lloc_localizer_fx_t *loc, const lloc_fx_scan_t *scan, 
     /* each beam moved to where the sensor was at the scan's time (lines.deskew) */
     const lloc_lines_fx_motion_t tw = prv_sensor_twist(&loc->cfg.loc, motion, &st);
     const lloc_status_t est = lloc_lines_fx_extract_moving(&loc->cfg.lines, scan, loc->cfg.loc.deskew != 0u ? &tw : NULL,
-                                                           &loc->work, seg, LLOC_LOC_MAX_SEGMENTS, &n, &diag->lines,
+                                                           &loc->work.lines, seg, LLOC_LOC_MAX_SEGMENTS, &n, &diag->lines,
                                                            &st);
     prv_fx_add(loc, diag, &st);
     if (est != LLOC_OK && est != LLOC_ERR_FULL && est != LLOC_ERR_DEGENERATE && est != LLOC_ERR_OVERFLOW) {
@@ -611,7 +615,7 @@ static void prv_heading(lloc_localizer_fx_t *loc, const lloc_loc_fx_input_t *in,
     loc->have_heading = true;
     loc->last_heading_t_us = in->heading_t_us;
     const lloc_q40_24_t var = in->heading_var_mrad2 == 0 ? loc->cfg.ekf.heading_var_mrad2 : in->heading_var_mrad2;
-    lloc_loc_fx_update_t *u = &diag->upd[diag->n_updates++];
+    lloc_loc_fx_update_t *u = &loc->work.rec.upd[diag->n_updates++];
     u->local_idx = LLOC_LOC_IDX_NONE;
     u->map_idx = LLOC_LOC_IDX_NONE;
     const lloc_bam32_t h = lloc_fx_angle_add(in->heading_bam32, lloc_fx_bam32_from_i64(carry));
@@ -715,7 +719,7 @@ lloc_status_t lloc_loc_fx_step(lloc_localizer_fx_t *loc, const lloc_loc_fx_input
         return LLOC_ERR_ARG;
     }
     prv_bind(loc);
-    prv_diag_begin(diag, in->t_us);
+    prv_diag_begin(loc, diag, in->t_us);
     if (loc->primed && in->t_us <= loc->t_prev_us) {
         loc->cnt.time_backwards++;
         diag->flags |= LLOC_LOC_F_TIME_BACKWARDS;

@@ -283,7 +283,8 @@ static lloc_real_t prv_m64(int64_t v_q14)
     return lloc_fx_q_to_real(v_q14, 14u) / PRV_MILLI;
 }
 
-void lloc_match_fx_pair_to_real(const lloc_match_fx_pair_t *in, lloc_match_pair_t *out)
+void lloc_match_fx_pair_to_real(const lloc_match_fx_pair_t *in, const lloc_fx_pose_t *pose, const lloc_fx_map_t *map,
+                                lloc_match_pair_t *out)
 {
     (void)memset(out, 0, sizeof *out);
     out->local_idx = in->local_idx;
@@ -294,9 +295,19 @@ void lloc_match_fx_pair_to_real(const lloc_match_fx_pair_t *in, lloc_match_pair_
     out->d_rho_m = prv_m64(in->d_rho_mm_q14);
     out->mahal2 = lloc_fx_q_to_real(in->mahal2_q32, 32u);
     out->cost = lloc_fx_q_to_real(in->cost_q32, 32u);
-    lloc_fx_expected_to_real(&in->expected, &out->expected, NULL);
-    out->g1_robot.x_m = prv_m64(in->g1_robot.x_mm_q14);
-    out->g1_robot.y_m = prv_m64(in->g1_robot.y_mm_q14);
-    out->g2_robot.x_m = prv_m64(in->g2_robot.x_mm_q14);
-    out->g2_robot.y_m = prv_m64(in->g2_robot.y_mm_q14);
+    if (pose == NULL || map == NULL || in->map_idx >= map->n) {
+        return;
+    }
+    const lloc_fx_mapline_t *ml = &lloc_map_fx_lines(map)[in->map_idx];
+    lloc_fx_expected_t e;
+    const lloc_status_t es = lloc_map_fx_line_robot(pose, ml, &e);
+    (void)es;  /* a saturation shows in the values, as in the matcher's record */
+    lloc_fx_expected_to_real(&e, &out->expected, NULL);
+    lloc_fx_point64_t g;
+    lloc_match_fx_transform_point(pose, &ml->p1, &g);
+    out->g1_robot.x_m = prv_m64(g.x_mm_q14);
+    out->g1_robot.y_m = prv_m64(g.y_mm_q14);
+    lloc_match_fx_transform_point(pose, &ml->p2, &g);
+    out->g2_robot.x_m = prv_m64(g.x_mm_q14);
+    out->g2_robot.y_m = prv_m64(g.y_mm_q14);
 }

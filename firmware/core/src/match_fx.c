@@ -366,38 +366,38 @@ typedef struct {
  * false when the map line is beyond Q18.14 from the robot (rho saturated at 131 m: the local line
  * is within 65.5 m, so T_rho <= 10 m fails whatever the exact value) */
 static PRV_NOINLINE bool prv_expect(const prv_ctx_t *cx, const lloc_fx_segment_t *L, const lloc_fx_mapline_t *G,
-                                    lloc_match_fx_pair_t *pr, bool *flip, lloc_fx_stats_t *fx)
+                                    lloc_fx_expected_t *e, lloc_match_fx_pair_t *pr, bool *flip, lloc_fx_stats_t *fx)
 {
     lloc_fx_stats_t lfx;
     lloc_fx_stats_reset(&lfx);
-    const lloc_status_t es = lloc_map_fx_line_robot_st(cx->pose, G, &pr->expected, &lfx);
-    if (pr->expected.rho_mm_q14 == INT32_MAX) {
+    const lloc_status_t es = lloc_map_fx_line_robot_st(cx->pose, G, e, &lfx);
+    if (e->rho_mm_q14 == INT32_MAX) {
         return false;
     }
     if (es != LLOC_OK) {
         fx->n_overflow += lfx.n_overflow;  /* the carried covariance: an abnormal map line */
     }
-    const lloc_bam32_t d = lloc_fx_angle_sub(L->psi_bam32, pr->expected.psi_bam32);
+    const lloc_bam32_t d = lloc_fx_angle_sub(L->psi_bam32, e->psi_bam32);
     *flip = d > LLOC_BAM32_QUARTER || d < -LLOC_BAM32_QUARTER;  /* |wrap(d)| > pi/2 */
     const lloc_bam32_t zpsi = *flip ? lloc_fx_angle_add(L->psi_bam32, LLOC_BAM32_MIN) : L->psi_bam32;
     const int64_t zrho = *flip ? -(int64_t)L->rho_mm_q14 : (int64_t)L->rho_mm_q14;
-    pr->d_psi_bam32 = lloc_fx_angle_sub(zpsi, pr->expected.psi_bam32);
-    pr->d_rho_mm_q14 = zrho - (int64_t)pr->expected.rho_mm_q14;
+    pr->d_psi_bam32 = lloc_fx_angle_sub(zpsi, e->psi_bam32);
+    pr->d_rho_mm_q14 = zrho - (int64_t)e->rho_mm_q14;
     return true;
 }
 
 /* S, the Mahalanobis form and the cost; false when the gate (if on) rejects */
-static PRV_NOINLINE bool prv_gate_cost(const prv_ctx_t *cx, const lloc_fx_segment_t *L, bool flip, lloc_match_fx_pair_t *pr,
-                                       lloc_fx_stats_t *fx)
+static PRV_NOINLINE bool prv_gate_cost(const prv_ctx_t *cx, const lloc_fx_segment_t *L, bool flip,
+                                       const lloc_fx_expected_t *e, lloc_match_fx_pair_t *pr, lloc_fx_stats_t *fx)
 {
     const uint32_t sat_before = fx->n_overflow;
     lloc_fx_cov2_t S;
     prv_local_cov(L, flip, &S, fx);
-    S.aa = lloc_fx_add64(S.aa, pr->expected.cov.aa, fx);
-    S.ab = lloc_fx_add64(S.ab, pr->expected.cov.ab, fx);
-    S.bb = lloc_fx_add64(S.bb, pr->expected.cov.bb, fx);
+    S.aa = lloc_fx_add64(S.aa, e->cov.aa, fx);
+    S.ab = lloc_fx_add64(S.ab, e->cov.ab, fx);
+    S.bb = lloc_fx_add64(S.bb, e->cov.bb, fx);
     if (cx->P != NULL) {
-        prv_add_hph(&pr->expected, cx->P, &S, fx);
+        prv_add_hph(e, cx->P, &S, fx);
     }
     /* nu in Q24: psi BAM32 -> mrad, rho Q14 -> Q24 (|d rho| < 10 m after the T_rho gate) */
     const int64_t nu_psi = lloc_fx_mul64(pr->d_psi_bam32, PRV_MRAD_Q24_PER_BAM_Q32, 32u, fx);
@@ -431,24 +431,26 @@ static PRV_NOINLINE bool prv_trial(const prv_ctx_t *cx, const lloc_fx_segment_t 
         return false;
     }
     bool flip = false;
-    if (!prv_expect(cx, L, G, pr, &flip, fx) ||
+    lloc_fx_expected_t e;
+    if (!prv_expect(cx, L, G, &e, pr, &flip, fx) ||
         prv_sq_u64(pr->d_rho_mm_q14) >= cx->cfg->t_rho_mm2_q28) {
         st->fail_rho++;  /* |d rho| < 2^32 units: the square fits uint64 */
         return false;
     }
-    prv_to_robot(cx->c, cx->s, cx->pose, &G->p1, &pr->g1_robot);
-    prv_to_robot(cx->c, cx->s, cx->pose, &G->p2, &pr->g2_robot);
-    const int64_t len = prv_norm_q20(pr->g2_robot.x_mm_q14 - pr->g1_robot.x_mm_q14,
-                                     pr->g2_robot.y_mm_q14 - pr->g1_robot.y_mm_q14);
-    pr->o_ab_mm_q20 = prv_overlap_q20(&L->p1, &pr->g1_robot, &pr->g2_robot, len);
-    pr->o_cd_mm_q20 = prv_overlap_q20(&L->p2, &pr->g1_robot, &pr->g2_robot, len);
+    lloc_fx_point64_t g1;
+    lloc_fx_point64_t g2;
+    prv_to_robot(cx->c, cx->s, cx->pose, &G->p1, &g1);
+    prv_to_robot(cx->c, cx->s, cx->pose, &G->p2, &g2);
+    const int64_t len = prv_norm_q20(g2.x_mm_q14 - g1.x_mm_q14, g2.y_mm_q14 - g1.y_mm_q14);
+    pr->o_ab_mm_q20 = prv_overlap_q20(&L->p1, &g1, &g2, len);
+    pr->o_cd_mm_q20 = prv_overlap_q20(&L->p2, &g1, &g2, len);
     const int64_t t_q20 = (int64_t)cx->cfg->overlap_t_mm_q14 * 64;
     if (!(pr->o_ab_mm_q20 < t_q20 && pr->o_cd_mm_q20 < t_q20) ||
-        !prv_extent_overlaps(cx->cfg, L, &pr->g1_robot, &pr->g2_robot, len, cx->sig_xy_q20, cx->sig_th_q20, fx)) {
+        !prv_extent_overlaps(cx->cfg, L, &g1, &g2, len, cx->sig_xy_q20, cx->sig_th_q20, fx)) {
         st->fail_overlap++;
         return false;
     }
-    if (!prv_gate_cost(cx, L, flip, pr, fx)) {
+    if (!prv_gate_cost(cx, L, flip, &e, pr, fx)) {
         st->fail_mahal++;
         return false;
     }

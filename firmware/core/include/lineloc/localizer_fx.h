@@ -85,7 +85,17 @@ typedef struct {
     uint16_t map_idx;
 } lloc_loc_fx_update_t;
 
-/** What one step did (lloc_loc_diag_t in fixed units); also the cycle's storage for its segments. */
+/** A cycle's pairs and update records. They are written after the extraction, into the memory of
+ * its scratch (lloc_localizer_fx_t.work): lloc_loc_fx_diag_t points at them. */
+typedef struct {
+    lloc_match_fx_pair_t pairs[LLOC_LOC_MAX_PAIRS];
+    lloc_loc_fx_update_t upd[LLOC_LOC_MAX_UPDATES];
+} lloc_loc_fx_records_t;
+
+/** What one step did (lloc_loc_diag_t in fixed units); also the cycle's storage for its segments.
+ * Its pairs and updates are the localizer's (lloc_localizer_fx_t.work.rec): they are valid until
+ * the next lloc_loc_fx_step of the same localizer; a copy of the diag that must outlive it copies
+ * pairs[0 .. n_pairs - 1] and upd[0 .. n_updates - 1] too. */
 typedef struct {
     uint64_t t_us;
     lloc_status_t status;
@@ -98,8 +108,9 @@ typedef struct {
     uint16_t n_pairs;
     uint16_t n_updates;
     lloc_fx_segment_t seg[LLOC_LOC_MAX_SEGMENTS];     /**< robot frame */
-    lloc_match_fx_pair_t pairs[LLOC_LOC_MAX_PAIRS];
-    lloc_loc_fx_update_t upd[LLOC_LOC_MAX_UPDATES];
+    lloc_fx_pose_t match_pose;                        /**< the pose the pairs were matched at (world) */
+    const lloc_match_fx_pair_t *pairs;                /**< [n_pairs], in the localizer (above); never NULL */
+    const lloc_loc_fx_update_t *upd;                  /**< [n_updates], in the localizer; never NULL */
     lloc_lines_stats_t lines;
     lloc_match_stats_t match;
     lloc_fx_stats_t fx;                               /**< saturations of this cycle (0 in normal operation) */
@@ -117,7 +128,10 @@ typedef struct {
     lloc_odom_fx_t odom;
     lloc_ekf_fx_t ekf;
     lloc_fx_map_t map;
-    lloc_lines_fx_work_t work;
+    union {
+        lloc_lines_fx_work_t lines;           /**< the extractor's scratch, during the extraction */
+        lloc_loc_fx_records_t rec;            /**< after it: the cycle's pairs and updates (the diag's) */
+    } work;
     uint64_t t_prev_us;
     uint64_t t_prev2_us;
     lloc_odom_fx_delta_t prev_delta;          /**< odometry of (t_prev2, t_prev] */

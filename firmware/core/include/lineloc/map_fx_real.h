@@ -68,8 +68,12 @@ LLOC_MUST_CHECK lloc_status_t lloc_fx_segment_from_real(const lloc_segment_t *in
  */
 LLOC_MUST_CHECK lloc_status_t lloc_match_fx_cfg_from_real(const lloc_match_cfg_t *in, lloc_match_fx_cfg_t *out);
 
-/** A fixed pair in the real build's units (m, rad; mahal2 and cost as numbers; -1: not computable). */
-void lloc_match_fx_pair_to_real(const lloc_match_fx_pair_t *in, lloc_match_pair_t *out);
+/** A fixed pair in the real build's units (m, rad; mahal2 and cost as numbers; -1: not computable).
+ * The fixed pair does not carry the expected line and the map segment in the robot frame: with the
+ * pose the pair was matched at and its map (both not NULL) they are recomputed exactly as the
+ * matcher computed them (lloc_map_fx_line_robot, lloc_match_fx_transform_point); else left 0. */
+void lloc_match_fx_pair_to_real(const lloc_match_fx_pair_t *in, const lloc_fx_pose_t *pose, const lloc_fx_map_t *map,
+                                lloc_match_pair_t *out);
 
 #ifdef __cplusplus
 }

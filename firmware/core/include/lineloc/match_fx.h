@@ -65,19 +65,20 @@ typedef struct {
 
 #define LLOC_MATCH_FX_COST_ONE ((int64_t)4294967296)  /**< 1.0 of a cost or mahal2 (Q32.32) */
 
-/** One accepted pair (lloc_match_pair_t in fixed units). */
+/** One accepted pair (lloc_match_pair_t in fixed units), what the telemetry sends and the pairing
+ * compares. Unlike lloc_match_pair_t it does not carry the expected line or the map segment's end
+ * points in the robot frame (the F103's RAM): both follow exactly from the pose matched at and the
+ * map line (lloc_map_fx_line_robot, lloc_match_fx_transform_point; lloc_match_fx_pair_to_real
+ * recomputes them), and the EKF computes its own. */
 typedef struct {
     uint16_t local_idx;
     uint16_t map_idx;
+    lloc_bam32_t d_psi_bam32;       /**< wrap(psi_L - psi_G), the consistent normal */
     int64_t o_ab_mm_q20;            /**< O(a, b) of the local end point p1, mm in Q20 */
     int64_t o_cd_mm_q20;            /**< O(c, d) of p2 */
-    lloc_bam32_t d_psi_bam32;       /**< wrap(psi_L - psi_G), the consistent normal */
     int64_t d_rho_mm_q14;           /**< rho_L - rho_G, mm in Q14 */
     int64_t mahal2_q32;             /**< nu^T S^-1 nu in Q32.32 (-1.0: S not positive definite) */
     int64_t cost_q32;               /**< the pairing cost (match.h), Q32.32 */
-    lloc_fx_expected_t expected;    /**< the expected line, H, J, map covariance in the robot frame */
-    lloc_fx_point64_t g1_robot;     /**< the map segment's end points in the robot frame (eq. 21) */
-    lloc_fx_point64_t g2_robot;
 } lloc_match_fx_pair_t;
 
 /** lloc_match_cfg_default in fixed units. */
