@@ -240,12 +240,12 @@ static void prv_motion_jac(bool mid, int64_t inv_track_q60, int64_t ssum, lloc_q
         A[1][1] = LLOC_EKF_FX_J_ONE;
         A[2][2] = LLOC_EKF_FX_J_ONE;
         /* ssum (Q14, = 2 s) sin (Q30) = s sin in Q45; / 1000 and to Q40: / (1000 2^5) */
-        A[0][2] = -lloc_ekf_fx_priv_div1000(lloc_fx_i128_mul_i64(ssum, sn), 5u, st);
-        A[1][2] = lloc_ekf_fx_priv_div1000(lloc_fx_i128_mul_i64(ssum, c), 5u, st);
+        A[0][2] = -lloc_ekf_fx_priv_mul_div1000(ssum, sn, 5u, st);
+        A[1][2] = lloc_ekf_fx_priv_mul_div1000(ssum, c, 5u, st);
     }
     if (W != NULL) {  /* eq. 6, written for the wheel inputs (dl, dr) */
         /* g = k s / L, k = 1/2 (midpoint) or 0: ssum / (4 L) = ssum_q14 inv_track_q60 / 2^(14 + 60 + 2 - 40) */
-        const int64_t g = mid ? lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(ssum, inv_track_q60), 36u), st) : 0;
+        const int64_t g = mid ? lloc_ekf_fx_priv_mul_shr(ssum, inv_track_q60, 36u, st) : 0;
         const int64_t hc = (int64_t)c * 512;  /* cos / 2 in Q40 */
         const int64_t hs = (int64_t)sn * 512;
         const int64_t gs = lloc_ekf_fx_priv_mulq(g, sn, 30u, st);
@@ -269,7 +269,7 @@ static lloc_status_t prv_motion(uint8_t mode, int64_t bam_per_mm_q32, int64_t in
     const int64_t ssum = (int64_t)d_left_mm_q14 + d_right_mm_q14;   /* 2 s, Q14 mm */
     const int64_t ddiff = (int64_t)d_right_mm_q14 - d_left_mm_q14;  /* CCW positive; eq. 1 has L-R */
     /* dth = (dr - dl) / L in BAM32 units (not reduced: a step may turn more than half a turn) */
-    const int64_t dth_u = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(ddiff, bam_per_mm_q32), 46u), &st);
+    const int64_t dth_u = lloc_ekf_fx_priv_mul_shr(ddiff, bam_per_mm_q32, 46u, &st);
     const bool mid = (mode == LLOC_PREDICT_MIDPOINT);
     /* midpoint: heading half-way through the step; Euler (eq. 1): heading at its start */
     const lloc_bam32_t thm = lloc_fx_angle_add(x->theta_bam32, mid ? lloc_fx_bam32_from_i64(lloc_fx_rshr64(dth_u, 1u)) : 0);
@@ -311,24 +311,24 @@ static LLOC_EKF_FX_NOINLINE void prv_input_noise(const lloc_ekf_fx_t *ekf, lloc_
     (void)memset(B, 0, sizeof(int64_t) * LLOC_NX * 3u);
     (void)memset(sig, 0, sizeof(int64_t) * 3u);
     if (cfg->odo_model == LLOC_ODO_PAPER) {  /* eq. 7: delta (Q30) d^2 (Q28) -> Q24 */
-        q[0] = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(cfg->input_noise_delta_q30, (int64_t)dl * dl), 34u), st);
-        q[1] = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(cfg->input_noise_delta_q30, (int64_t)dr * dr), 34u), st);
+        q[0] = lloc_ekf_fx_priv_mul_shr(cfg->input_noise_delta_q30, (int64_t)dl * dl, 34u, st);
+        q[1] = lloc_ekf_fx_priv_mul_shr(cfg->input_noise_delta_q30, (int64_t)dr * dr, 34u, st);
         q[2] = 0;
         return;
     }
     const int64_t adl = dl < 0 ? -(int64_t)dl : (int64_t)dl;
     const int64_t adr = dr < 0 ? -(int64_t)dr : (int64_t)dr;
     /* dth in mrad, Q40: (dr - dl) 1000 / L = (dr - dl)_q14 W[2][1] / 2^14 */
-    const int64_t dth = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64((int64_t)dr - dl, W[2][1]), 14u), st);
+    const int64_t dth = lloc_ekf_fx_priv_mul_shr((int64_t)dr - dl, W[2][1], 14u, st);
     const int64_t adth = dth < 0 ? -dth : dth;
     q[0] = lloc_ekf_fx_priv_mulq(cfg->wheel_var_mm2_per_mm, adl, 30u, st);   /* Q40 Q14 -> Q24 */
     q[1] = lloc_ekf_fx_priv_mulq(cfg->wheel_var_mm2_per_mm, adr, 30u, st);
     q[2] = lloc_ekf_fx_priv_mulq(cfg->turn_var_mrad2_per_mrad, adth, 56u, st);  /* Q40 Q40 -> Q24 */
     /* true travel d_i (1 + e_i), true track L (1 + e_t): df/de = [W_l d_l, W_r d_r, -dth g], per mille */
     for (int i = 0; i < LLOC_NX; ++i) {
-        B[i][LLOC_ODO_C_SCALE_L] = lloc_ekf_fx_priv_div1000(lloc_fx_i128_mul_i64(W[i][0], dl), 14u, st);
-        B[i][LLOC_ODO_C_SCALE_R] = lloc_ekf_fx_priv_div1000(lloc_fx_i128_mul_i64(W[i][1], dr), 14u, st);
-        B[i][LLOC_ODO_C_TRACK] = -lloc_ekf_fx_priv_div1000(lloc_fx_i128_mul_i64(dth, g[i]), 40u, st);
+        B[i][LLOC_ODO_C_SCALE_L] = lloc_ekf_fx_priv_mul_div1000(W[i][0], dl, 14u, st);
+        B[i][LLOC_ODO_C_SCALE_R] = lloc_ekf_fx_priv_mul_div1000(W[i][1], dr, 14u, st);
+        B[i][LLOC_ODO_C_TRACK] = -lloc_ekf_fx_priv_mul_div1000(dth, g[i], 40u, st);
     }
     sig[LLOC_ODO_C_SCALE_L] = cfg->wheel_scale_var_pm2;
     sig[LLOC_ODO_C_SCALE_R] = cfg->wheel_scale_var_pm2;
@@ -387,7 +387,7 @@ static LLOC_EKF_FX_NOINLINE void prv_propagate(const lloc_ekf_fx_t *ekf, int64_t
 /* The floor's variance over dt: rate (Q40 per s) dt_us / 10^6, in Q24. */
 static int64_t prv_floor_q24(int64_t rate_q40, uint32_t dt_us, lloc_fx_stats_t *st)
 {
-    const int64_t per_ms = lloc_ekf_fx_priv_div1000(lloc_fx_i128_mul_i64(rate_q40, (int64_t)dt_us), 0u, st);
+    const int64_t per_ms = lloc_ekf_fx_priv_mul_div1000(rate_q40, (int64_t)dt_us, 0u, st);
     return lloc_ekf_fx_priv_div1000(lloc_fx_i128_from_i64(per_ms), 16u, st);
 }
 

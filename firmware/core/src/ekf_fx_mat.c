@@ -43,6 +43,21 @@ static LLOC_EKF_FX_INLINE void prv_mul128(int64_t a, int64_t b, uint64_t *hi, ui
     *lo = (p00 & 0xFFFFFFFFu) | (mid << 32);
 }
 
+lloc_fx_i128_t lloc_ekf_fx_priv_mul(int64_t a, int64_t b)
+{
+    return lloc_fx_i128_mul_i64(a, b);
+}
+
+int64_t lloc_ekf_fx_priv_mul_shr(int64_t a, int64_t b, unsigned s, lloc_fx_stats_t *st)
+{
+    return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(a, b), s), st);
+}
+
+unsigned lloc_ekf_fx_priv_bits(lloc_fx_i128_t v)
+{
+    return lloc_fx_u128_bitlen(lloc_fx_i128_abs(v));
+}
+
 void lloc_ekf_fx_priv_mac(lloc_fx_i128_t *acc, int64_t a, int64_t b, lloc_fx_stats_t *st)
 {
     if (a == 0 || b == 0) {
@@ -190,13 +205,13 @@ static LLOC_EKF_FX_NOINLINE bool prv_pivot2_ok(const int64_t *P9, lloc_fx_i128_t
     const int64_t cf[3][4] = {{PRV_P(1, 1), PRV_P(2, 2), PRV_P(1, 2), PRV_P(1, 2)}, {PRV_P(0, 1), PRV_P(2, 2), PRV_P(1, 2), PRV_P(0, 2)},
                               {PRV_P(0, 1), PRV_P(1, 2), PRV_P(1, 1), PRV_P(0, 2)}};
     lloc_fx_i128_t c[3];
-    unsigned bits = lloc_fx_u128_bitlen(lloc_fx_i128_abs(m2));
+    unsigned bits = lloc_ekf_fx_priv_bits(m2);
     for (int k = 0; k < 3; ++k) {
         lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
         lloc_ekf_fx_priv_mac(&acc, cf[k][0], cf[k][1], st);
         lloc_ekf_fx_priv_mac(&acc, -cf[k][2], cf[k][3], st);  /* |.| < 2^127: exact */
         c[k] = acc;
-        const unsigned b = lloc_fx_u128_bitlen(lloc_fx_i128_abs(acc));
+        const unsigned b = lloc_ekf_fx_priv_bits(acc);
         bits = b > bits ? b : bits;
     }
     /* the cofactors and M2 on one scale of 62 bits (relative 2^-61 of the largest), then
@@ -225,8 +240,8 @@ bool lloc_ekf_fx_priv_pd3(const int64_t *P9)
         PRV_P(0, 2) == LLOC_FX_I64_MIN || PRV_P(1, 2) == LLOC_FX_I64_MIN) {  /* (their negation is taken) */
         return false;
     }
-    const lloc_fx_i128_t m2 = lloc_fx_i128_sub(lloc_fx_i128_mul_i64(PRV_P(0, 0), PRV_P(1, 1)), lloc_fx_i128_mul_i64(PRV_P(0, 1), PRV_P(0, 1)));
-    if (lloc_fx_i128_cmp(m2, lloc_fx_i128_mul_i64(prv_margin(PRV_P(1, 1)), PRV_P(0, 0))) <= 0) {
+    const lloc_fx_i128_t m2 = lloc_fx_i128_sub(lloc_ekf_fx_priv_mul(PRV_P(0, 0), PRV_P(1, 1)), lloc_ekf_fx_priv_mul(PRV_P(0, 1), PRV_P(0, 1)));
+    if (lloc_fx_i128_cmp(m2, lloc_ekf_fx_priv_mul(prv_margin(PRV_P(1, 1)), PRV_P(0, 0))) <= 0) {
         return false;
     }
     return prv_pivot2_ok(P9, m2, &st) && st.n_overflow == 0u && st.n_div_zero == 0u;
@@ -237,7 +252,7 @@ int64_t lloc_ekf_fx_priv_bam_to_mrad_q24(lloc_bam32_t a)
 {
     /* |a| <= 2^31 times 2^61: exact in 128 bits, one rounding; the result < 2^60 always fits */
     lloc_fx_stats_t st = {0u, 0u};
-    return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(a, PRV_BAM2MRAD_Q56), 56u), &st);
+    return lloc_ekf_fx_priv_mul_shr(a, PRV_BAM2MRAD_Q56, 56u, &st);
 }
 
 lloc_bam32_t lloc_ekf_fx_priv_mrad_q24_to_bam(int64_t mrad_q24, lloc_fx_stats_t *st)
@@ -289,6 +304,11 @@ int64_t lloc_ekf_fx_priv_div1000(lloc_fx_i128_t x, unsigned sh, lloc_fx_stats_t 
 {
     const int64_t y = lloc_ekf_fx_priv_rshr_i64(x.hi, x.lo, sh, st);
     return lloc_ekf_fx_priv_mulq(y, PRV_INV1000_Q72, 72u, st);
+}
+
+int64_t lloc_ekf_fx_priv_mul_div1000(int64_t a, int64_t b, unsigned sh, lloc_fx_stats_t *st)
+{
+    return lloc_ekf_fx_priv_div1000(lloc_fx_i128_mul_i64(a, b), sh, st);
 }
 
 void lloc_ekf_fx_priv_slots_free(lloc_ekf_fx_consider_t *cs)

@@ -30,7 +30,14 @@
  *   lloc_ekf_fx_priv_rshr_i64  round(v / 2^s) of v = hi 2^64 + lo (two's complement), s <= 127,
  *                            as int64 (half up), saturated and counted;
  *   lloc_ekf_fx_priv_add/sub a +- b, saturated and counted;
- *   lloc_ekf_fx_priv_mulq    round(a b / 2^s), s <= 127: the product of two Q numbers. */
+ *   lloc_ekf_fx_priv_mulq    round(a b / 2^s), s <= 127: the product of two Q numbers;
+ *   lloc_ekf_fx_priv_mul     the exact 128-bit product (fixed.h's, once);
+ *   lloc_ekf_fx_priv_mul_shr round(a b / 2^s) as fixed.c rounds (lloc_fx_i128_rshr: half away from
+ *                            zero), saturated and counted;
+ *   lloc_ekf_fx_priv_bits    the bit length of |v|. */
+lloc_fx_i128_t lloc_ekf_fx_priv_mul(int64_t a, int64_t b);
+int64_t lloc_ekf_fx_priv_mul_shr(int64_t a, int64_t b, unsigned s, lloc_fx_stats_t *st);
+unsigned lloc_ekf_fx_priv_bits(lloc_fx_i128_t v);
 void lloc_ekf_fx_priv_mac(lloc_fx_i128_t *acc, int64_t a, int64_t b, lloc_fx_stats_t *st);
 int64_t lloc_ekf_fx_priv_q24(lloc_fx_i128_t acc, lloc_fx_stats_t *st);
 int64_t lloc_ekf_fx_priv_rshr_i64(uint64_t hi, uint64_t lo, unsigned s, lloc_fx_stats_t *st);
@@ -56,6 +63,8 @@ lloc_bam32_t lloc_ekf_fx_priv_mrad_q24_to_bam(int64_t mrad_q24, lloc_fx_stats_t 
 
 /* round(x / (1000 2^sh)): x rounded to 2^sh, then times 2^72 / 1000 (no division; within 1 LSB) */
 int64_t lloc_ekf_fx_priv_div1000(lloc_fx_i128_t x, unsigned sh, lloc_fx_stats_t *st);
+/* lloc_ekf_fx_priv_div1000 of the exact product a b */
+int64_t lloc_ekf_fx_priv_mul_div1000(int64_t a, int64_t b, unsigned sh, lloc_fx_stats_t *st);
 
 /* A gain as integers: K[i][a] = k[i][a] 2^e[a] (K in milli-units per milli-unit), |k| < 2^62, each
  * column on one exponent: the many products of the covariance, state and consider updates are then

@@ -131,8 +131,8 @@ static LLOC_EKF_FX_NOINLINE lloc_status_t prv_invert(prv_fx_terms_t *t, lloc_fx_
         lloc_fx_xf_div(&t->inv, &num, &den, st);
         return LLOC_OK;
     }
-    const lloc_fx_i128_t d0 = lloc_fx_i128_mul_i64(t->S[0][0], t->S[1][1]);
-    const lloc_fx_i128_t det = lloc_fx_i128_sub(d0, lloc_fx_i128_mul_i64(t->S[0][1], t->S[0][1]));  /* exact */
+    const lloc_fx_i128_t d0 = lloc_ekf_fx_priv_mul(t->S[0][0], t->S[1][1]);
+    const lloc_fx_i128_t det = lloc_fx_i128_sub(d0, lloc_ekf_fx_priv_mul(t->S[0][1], t->S[0][1]));  /* exact */
     if (t->S[0][0] <= 0 || t->S[1][1] <= 0 || lloc_fx_i128_cmp(det, lloc_fx_i128_asr(d0, PRV_S_DET_SHIFT)) <= 0) {
         return LLOC_ERR_NOT_PD;
     }
@@ -155,7 +155,7 @@ static void prv_times_adj(const prv_fx_terms_t *t, const int64_t x[2], int64_t w
         for (int a = 0; a < m; ++a) {
             lloc_ekf_fx_priv_mac(&acc[b], x[a], t->A[a][b], st);
         }
-        const unsigned n = lloc_fx_u128_bitlen(lloc_fx_i128_abs(acc[b]));
+        const unsigned n = lloc_ekf_fx_priv_bits(acc[b]);
         bits = n > bits ? n : bits;
     }
     *sh = bits > 62u ? bits - 62u : 0u;
@@ -206,7 +206,7 @@ static LLOC_EKF_FX_NOINLINE void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_fx
             for (int a = 0; a < m; ++a) {
                 lloc_ekf_fx_priv_mac(&acc[i][b], t->U[i][a], t->A[a][b], st);
             }
-            const unsigned n = lloc_fx_u128_bitlen(lloc_fx_i128_abs(acc[i][b]));
+            const unsigned n = lloc_ekf_fx_priv_bits(acc[i][b]);
             bits[b] = n > bits[b] ? n : bits[b];
         }
     }
@@ -373,8 +373,8 @@ static bool prv_cov2_psd(const lloc_fx_cov2_t *c)
     if (c->aa < 0 || c->bb < 0) {
         return false;
     }
-    const lloc_fx_i128_t d0 = lloc_fx_i128_mul_i64(c->aa, c->bb);
-    const lloc_fx_i128_t det = lloc_fx_i128_sub(d0, lloc_fx_i128_mul_i64(c->ab, c->ab));
+    const lloc_fx_i128_t d0 = lloc_ekf_fx_priv_mul(c->aa, c->bb);
+    const lloc_fx_i128_t det = lloc_fx_i128_sub(d0, lloc_ekf_fx_priv_mul(c->ab, c->ab));
     return lloc_fx_i128_cmp(det, lloc_fx_i128_neg(lloc_fx_i128_asr(d0, 16u))) >= 0;
 }
 
@@ -658,8 +658,8 @@ lloc_status_t lloc_ekf_fx_line_from_segment(const lloc_fx_segment_t *seg, lloc_e
     out->psi_bam32 = seg->psi_bam32;
     out->rho_mm_q14 = seg->rho_mm_q14;
     /* rad^2 Q50 -> mrad^2 Q24: x 10^6 / 2^26; rad mm Q40 -> mrad mm Q24: x 1000 / 2^16; mm^2 Q28 -> Q24 */
-    out->cov.aa = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(seg->cov_psi2_q50, 1000000), 26u), &st);
-    out->cov.ab = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(seg->cov_psi_rho_q40, 1000), 16u), &st);
+    out->cov.aa = lloc_ekf_fx_priv_mul_shr(seg->cov_psi2_q50, 1000000, 26u, &st);
+    out->cov.ab = lloc_ekf_fx_priv_mul_shr(seg->cov_psi_rho_q40, 1000, 16u, &st);
     out->cov.bb = lloc_fx_rshr64(seg->cov_rho2_q28, 4u);
     return lloc_fx_stats_status(&st);
 }

@@ -84,7 +84,14 @@ lloc_status_t lloc_integ_fx_cfg_validate(const lloc_integ_fx_cfg_t *cfg, const c
 
 /* ---- does a segment contradict the map? ------------------------------------------------------ */
 
-static lloc_fx_i128_t prv_mul(int64_t a, int64_t b) { return lloc_fx_i128_mul_i64(a, b); }
+/* The exact products, out of line (inline each is some 90 B of code; the call a few instructions) */
+#if defined(__GNUC__)
+#define PRV_NOINLINE __attribute__((noinline))
+#else
+#define PRV_NOINLINE
+#endif
+static PRV_NOINLINE lloc_fx_i128_t prv_mul(int64_t a, int64_t b) { return lloc_fx_i128_mul_i64(a, b); }
+static PRV_NOINLINE lloc_fx_i128_t prv_umul(uint64_t a, uint64_t b) { return lloc_fx_u128_mul_u64(a, b); }
 
 /* a b - c d, exact (each factor below 2^33 in magnitude) */
 static lloc_fx_i128_t prv_cross(int64_t a, int64_t b, int64_t c, int64_t d)
@@ -414,7 +421,7 @@ static bool prv_cov_xy_big(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, c
     const int64_t b2 = P[1] + P[3];                            /* 2b, |.| < 2^63 */
     const uint64_t amc = a >= c ? (uint64_t)(a - c) : (uint64_t)(c - a);  /* < 2^63 */
     const uint64_t ab2 = b2 >= 0 ? (uint64_t)b2 : (uint64_t)0u - (uint64_t)b2;
-    const lloc_fx_i128_t lhs = lloc_fx_i128_add(lloc_fx_u128_mul_u64(amc, amc), lloc_fx_u128_mul_u64(ab2, ab2));
+    const lloc_fx_i128_t lhs = lloc_fx_i128_add(prv_umul(amc, amc), prv_umul(ab2, ab2));
     const uint64_t root = lloc_fx_isqrt128(lhs);               /* < 2^63.5 */
     const lloc_fx_i128_t two_lmax = lloc_fx_i128_add(lloc_fx_i128_from_i64(a + c), lloc_fx_i128_from_u64(root));
     const lloc_fx_i128_t lmax = lloc_fx_i128_asr(two_lmax, 1u);
@@ -428,7 +435,7 @@ static bool prv_cov_xy_big(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, c
     if (d.hi != 0u) {
         return false;  /* D >= 2^64: D^2 >= 2^128 > lhs */
     }
-    return lloc_fx_u128_cmp(lhs, lloc_fx_u128_mul_u64(d.lo, d.lo)) > 0;
+    return lloc_fx_u128_cmp(lhs, prv_umul(d.lo, d.lo)) > 0;
 }
 
 static bool prv_cov_theta_big(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, const lloc_q40_24_t *P)

@@ -8,6 +8,39 @@
 
 #define PRV_Q32_ONE 0xFFFFFFFFu  /* "not split" in scan_frac_q32 */
 
+#if defined(__GNUC__)
+#define PRV_NOINLINE __attribute__((noinline))
+#else
+#define PRV_NOINLINE
+#endif
+
+/* The exact 128-bit product, out of line (inline it is some 90 B of code at every product) */
+static PRV_NOINLINE lloc_fx_i128_t prv_mul(int64_t a, int64_t b)
+{
+    return lloc_fx_i128_mul_i64(a, b);
+}
+
+/* round((a1 b1 + a2 b2) / 2^s) as int64 (lloc_fx_i128_rshr, saturated and counted): exact products */
+static PRV_NOINLINE int64_t prv_dot_shr(int64_t a1, int64_t b1, int64_t a2, int64_t b2, unsigned s, lloc_fx_stats_t *st)
+{
+    return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_add(prv_mul(a1, b1), prv_mul(a2, b2)), s), st);
+}
+
+/* round(a b c / 2^s) as int64 (a b exact, times c saturated and counted) */
+static PRV_NOINLINE int64_t prv_mul3_shr(int64_t a, int64_t b, int64_t c, unsigned s, lloc_fx_stats_t *st)
+{
+    return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i128_i64(prv_mul(a, b), c, st), s), st);
+}
+
+/* (c x - s y, s x + c y) / 2^sh, each rounded (lloc_fx_rshr64): (x, y) turned by the angle whose
+ * cosine and sine are (c, s) in Q2.30; the callers' |x|, |y| < 2^32 keep each sum within 64 bits
+ * (|c| + |s| <= sqrt(2) 2^30) */
+static PRV_NOINLINE void prv_rot(lloc_q2_30_t c, lloc_q2_30_t s, int64_t x, int64_t y, unsigned sh, int64_t out[2])
+{
+    out[0] = lloc_fx_rshr64(c * x - s * y, sh);
+    out[1] = lloc_fx_rshr64(s * x + c * y, sh);
+}
+
 static void prv_bind(lloc_localizer_fx_t *loc)
 {
     loc->odom.cfg = &loc->cfg.odom;
@@ -214,7 +247,7 @@ static int64_t prv_part(int64_t v, uint64_t num, uint64_t den)
     if (den == 0u || num >= den) {
         return v;
     }
-    const lloc_fx_i128_t p = lloc_fx_i128_mul_i64(v, (int64_t)num);
+    const lloc_fx_i128_t p = prv_mul(v, (int64_t)num);
     lloc_fx_stats_t st;
     lloc_fx_stats_reset(&st);
     const lloc_fx_i128_t q = lloc_fx_i128_div_round(p, lloc_fx_i128_from_u64(den), &st);
@@ -260,18 +293,20 @@ static lloc_fx_pose_t prv_sensor_pose(const lloc_localizer_fx_t *loc, uint64_t g
     lloc_q2_30_t sh = 0;
     lloc_q2_30_t chh = 0;
     lloc_fx_sincos((lloc_bam32_t)lloc_fx_asr64(dth, 1u), &sh, &chh);
-    const int64_t fx = lloc_fx_rshr64(ds * chh, 30u);  /* forward motion in the scan-time frame */
-    const int64_t fy = lloc_fx_rshr64(ds * sh, 30u);
+    int64_t f[2];  /* forward motion in the scan-time frame */
+    prv_rot(chh, sh, ds, 0, 30u, f);
     lloc_q2_30_t s = 0;
     lloc_q2_30_t c = 0;
     lloc_fx_sincos(lloc_fx_bam32_from_i64(dth), &s, &c);
     /* the scan-time frame seen from t_prev: rotation by -dth, origin at -(R^T f) */
-    const int64_t rx = -lloc_fx_rshr64(c * fx + s * fy, 30u);
-    const int64_t ry = -lloc_fx_rshr64(-s * fx + c * fy, 30u);
+    int64_t r[2];
+    prv_rot(c, -s, f[0], f[1], 30u, r);
     /* then the mount, in that frame: R(-dth) m + r */
+    int64_t m[2];
+    prv_rot(c, -s, mnt->x_mm_q14, mnt->y_mm_q14, 30u, m);
     lloc_fx_pose_t p;
-    p.x_mm_q14 = lloc_fx_sat32(rx + lloc_fx_rshr64(c * mnt->x_mm_q14 + s * mnt->y_mm_q14, 30u), &st);
-    p.y_mm_q14 = lloc_fx_sat32(ry + lloc_fx_rshr64(-s * mnt->x_mm_q14 + c * mnt->y_mm_q14, 30u), &st);
+    p.x_mm_q14 = lloc_fx_sat32(m[0] - r[0], &st);
+    p.y_mm_q14 = lloc_fx_sat32(m[1] - r[1], &st);
     p.theta_bam32 = lloc_fx_angle_add(lloc_fx_bam32_from_i64(-dth), mnt->theta_bam32);
     return p;
 }
@@ -287,15 +322,12 @@ static void prv_drop_offset_part(const lloc_lines_fx_cfg_t *lc, lloc_fx_segment_
         const int64_t dp = seg[i].dpsi_db_q40;  /* rad/mm */
         const int64_t dr = seg[i].drho_db_q30;  /* mm/mm */
         /* v dp^2: Q28 Q40 Q40 = Q108 -> Q50; v dp dr: Q98 -> Q40; v dr^2: Q88 -> Q28 */
-        const lloc_fx_i128_t aa = lloc_fx_i128_rshr(lloc_fx_i128_mul_i128_i64(lloc_fx_i128_mul_i64(dp, dp), v_q28, &st), 58u);
-        const lloc_fx_i128_t ab = lloc_fx_i128_rshr(lloc_fx_i128_mul_i128_i64(lloc_fx_i128_mul_i64(dp, dr), v_q28, &st), 58u);
-        const lloc_fx_i128_t bb = lloc_fx_i128_rshr(lloc_fx_i128_mul_i128_i64(lloc_fx_i128_mul_i64(dr, dr), v_q28, &st), 60u);
-        const int64_t caa = lloc_fx_sub64(seg[i].cov_psi2_q50, lloc_fx_i128_to_i64(aa, &st), &st);
-        const int64_t cab = lloc_fx_sub64(seg[i].cov_psi_rho_q40, lloc_fx_i128_to_i64(ab, &st), &st);
-        const int64_t cbb = lloc_fx_sub64(seg[i].cov_rho2_q28, lloc_fx_i128_to_i64(bb, &st), &st);
+        const int64_t caa = lloc_fx_sub64(seg[i].cov_psi2_q50, prv_mul3_shr(dp, dp, v_q28, 58u, &st), &st);
+        const int64_t cab = lloc_fx_sub64(seg[i].cov_psi_rho_q40, prv_mul3_shr(dp, dr, v_q28, 58u, &st), &st);
+        const int64_t cbb = lloc_fx_sub64(seg[i].cov_rho2_q28, prv_mul3_shr(dr, dr, v_q28, 60u, &st), &st);
         /* aa bb (Q78) >= ab^2 (Q80) / 4 */
-        const lloc_fx_i128_t det_l = lloc_fx_i128_mul_i64(caa, cbb);
-        const lloc_fx_i128_t det_r = lloc_fx_i128_asr(lloc_fx_i128_mul_i64(cab, cab), 2u);
+        const lloc_fx_i128_t det_l = prv_mul(caa, cbb);
+        const lloc_fx_i128_t det_r = lloc_fx_i128_asr(prv_mul(cab, cab), 2u);
         if (st.n_overflow == 0u && caa >= 0 && cbb >= 0 && lloc_fx_i128_cmp(det_l, det_r) >= 0) {
             seg[i].cov_psi2_q50 = caa;
             seg[i].cov_psi_rho_q40 = cab;
@@ -382,9 +414,11 @@ static int prv_ray_verdict(const lloc_localizer_fx_t *loc, const lloc_fx_pose_t 
     /* the segment's middle (Q14, exact halving of the Q14 sum in Q15 first) in the world */
     const int64_t mx2 = (int64_t)sg->p1.x_mm_q14 + sg->p2.x_mm_q14;  /* Q14 x 2 */
     const int64_t my2 = (int64_t)sg->p1.y_mm_q14 + sg->p2.y_mm_q14;
+    int64_t r[2];
+    prv_rot(c, s, mx2, my2, 31u, r);
     lloc_fx_point_t mw;
-    mw.x_mm_q14 = lloc_fx_sat32((int64_t)pose->x_mm_q14 + lloc_fx_rshr64(c * mx2 - s * my2, 31u), &st);
-    mw.y_mm_q14 = lloc_fx_sat32((int64_t)pose->y_mm_q14 + lloc_fx_rshr64(s * mx2 + c * my2, 31u), &st);
+    mw.x_mm_q14 = lloc_fx_sat32((int64_t)pose->x_mm_q14 + r[0], &st);
+    mw.y_mm_q14 = lloc_fx_sat32((int64_t)pose->y_mm_q14 + r[1], &st);
     const int64_t ox = (int64_t)mw.x_mm_q14 - o->x_mm_q14;
     const int64_t oy = (int64_t)mw.y_mm_q14 - o->y_mm_q14;
     const int64_t lim = 2147483648;  /* 2^31: a ray beyond 131 m is no evidence (and no overflow below) */
@@ -403,9 +437,10 @@ static int prv_ray_verdict(const lloc_localizer_fx_t *loc, const lloc_fx_pose_t 
         return -1;  /* outside the map */
     }
     /* hit vs 1 +- margin/d, as hit d vs (d +- margin) 2^32: Q32 x Q14 in 128 bits */
-    const lloc_fx_i128_t hd = lloc_fx_i128_mul_i64(hit, d_q14);
-    const lloc_fx_i128_t hi = lloc_fx_i128_shl(lloc_fx_i128_from_i64(d_q14 + ic->through_margin_mm_q14), 32u, &st);
-    const lloc_fx_i128_t lo = lloc_fx_i128_shl(lloc_fx_i128_from_i64(d_q14 - ic->through_margin_mm_q14), 32u, &st);
+    const int64_t q32_one = 4294967296;  /* (d +- margin) 2^32 exact: |d +- margin| < 2^40 */
+    const lloc_fx_i128_t hd = prv_mul(hit, d_q14);
+    const lloc_fx_i128_t hi = prv_mul(d_q14 + ic->through_margin_mm_q14, q32_one);
+    const lloc_fx_i128_t lo = prv_mul(d_q14 - ic->through_margin_mm_q14, q32_one);
     if (lloc_fx_i128_cmp(hd, hi) > 0) {  /* in the map's free space */
         return (ic->free_space == 0u || loc->cfg.loc.map_source != LLOC_LOC_MAP_GIVEN) ? -1 : 0;
     }
@@ -435,9 +470,10 @@ static void prv_scan_evidence(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *po
     lloc_fx_sincos(pose.theta_bam32, &s, &c);
     lloc_fx_stats_t st;
     lloc_fx_stats_reset(&st);
-    const lloc_fx_point_t o = {
-        lloc_fx_sat32((int64_t)pose.x_mm_q14 + lloc_fx_rshr64((int64_t)c * sensor->x_mm_q14 - (int64_t)s * sensor->y_mm_q14, 30u), &st),
-        lloc_fx_sat32((int64_t)pose.y_mm_q14 + lloc_fx_rshr64((int64_t)s * sensor->x_mm_q14 + (int64_t)c * sensor->y_mm_q14, 30u), &st)};
+    int64_t r[2];
+    prv_rot(c, s, sensor->x_mm_q14, sensor->y_mm_q14, 30u, r);
+    const lloc_fx_point_t o = {lloc_fx_sat32((int64_t)pose.x_mm_q14 + r[0], &st),
+                               lloc_fx_sat32((int64_t)pose.y_mm_q14 + r[1], &st)};
     lloc_integ_fx_scan_t ev;
     (void)memset(&ev, 0, sizeof ev);
     uint32_t fused_bits[(LLOC_LOC_MAX_SEGMENTS + 31u) / 32u] = {0u};
@@ -479,24 +515,20 @@ static lloc_lines_fx_motion_t prv_sensor_twist(const lloc_loc_fx_own_cfg_t *lc, 
     }
     const lloc_fx_i128_t dt = lloc_fx_i128_from_u64(d->dt_us);
     /* v = ds / dt: Q14 mm x 4 x 1e6 / us = mm/s in Q16 */
-    const lloc_fx_i128_t v = lloc_fx_i128_div_round(lloc_fx_i128_mul_i64((int64_t)d->ds_mm_q14, 4000000), dt, st);
+    const lloc_fx_i128_t v = lloc_fx_i128_div_round(prv_mul((int64_t)d->ds_mm_q14, 4000000), dt, st);
     /* w = dtheta / dt: BAM32 units x (pi/2 in Q30) = rad in Q60 -> / 2^30, x 1e6 / us: rad/s in Q30 */
-    const lloc_fx_i128_t th_q30 = lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(d->dtheta_bam, PRV_HALF_PI_Q30), 30u);
+    const lloc_fx_i128_t th_q30 = lloc_fx_i128_rshr(prv_mul(d->dtheta_bam, PRV_HALF_PI_Q30), 30u);
     const lloc_fx_i128_t w = lloc_fx_i128_div_round(lloc_fx_i128_mul_i128_i64(th_q30, 1000000, st), dt, st);
     const int64_t v_q16 = lloc_fx_i128_to_i64(v, st);
     const int64_t w_q30 = lloc_fx_i128_to_i64(w, st);
     /* v + w x r_mount in the robot's axes: w (Q30 rad/s) x mount (Q14 mm) = Q44 -> Q16 */
-    const int64_t vx = lloc_fx_sub64(v_q16, lloc_fx_i128_to_i64(
-        lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(w_q30, lc->lrf_mount.y_mm_q14), 28u), st), st);
-    const int64_t vy = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(w_q30, lc->lrf_mount.x_mm_q14), 28u),
-                                           st);
+    const int64_t vx = lloc_fx_sub64(v_q16, prv_dot_shr(w_q30, lc->lrf_mount.y_mm_q14, 0, 0, 28u, st), st);
+    const int64_t vy = prv_dot_shr(w_q30, lc->lrf_mount.x_mm_q14, 0, 0, 28u, st);
     lloc_q2_30_t sn = 0;
     lloc_q2_30_t cs = 0;
     lloc_fx_sincos(lc->lrf_mount.theta_bam32, &sn, &cs);
-    m.vx_mm_s_q16 = lloc_fx_i128_to_i64(
-        lloc_fx_i128_rshr(lloc_fx_i128_add(lloc_fx_i128_mul_i64(cs, vx), lloc_fx_i128_mul_i64(sn, vy)), 30u), st);
-    m.vy_mm_s_q16 = lloc_fx_i128_to_i64(
-        lloc_fx_i128_rshr(lloc_fx_i128_sub(lloc_fx_i128_mul_i64(cs, vy), lloc_fx_i128_mul_i64(sn, vx)), 30u), st);
+    m.vx_mm_s_q16 = prv_dot_shr(cs, vx, sn, vy, 30u, st);
+    m.vy_mm_s_q16 = prv_dot_shr(cs, vy, -(int64_t)sn, vx, 30u, st);
     m.w_rad_s_q30 = w_q30;
     return m;
 }

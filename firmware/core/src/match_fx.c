@@ -21,6 +21,13 @@
 #define PRV_NOINLINE
 #endif
 
+/* The exact 128-bit product, out of line (inline it is some 90 B of code at every one of the
+ * matcher's products; the call costs a few instructions) */
+static PRV_NOINLINE lloc_fx_i128_t prv_mul(int64_t a, int64_t b)
+{
+    return lloc_fx_i128_mul_i64(a, b);
+}
+
 void lloc_match_fx_cfg_default(lloc_match_fx_cfg_t *cfg)
 {
     /* lloc_match_cfg_default in fixed units (values and reasons in match.c) */
@@ -190,7 +197,7 @@ static uint64_t prv_isqrt64(uint64_t x)
  * [rem / (2r + 1), rem / (2r)]: floor(64 rem / (2r + 1)) is at most one unit of Q20 low */
 static int64_t prv_norm_q20(int64_t dx, int64_t dy)
 {
-    const lloc_fx_i128_t sq = lloc_fx_i128_add(lloc_fx_i128_mul_i64(dx, dx), lloc_fx_i128_mul_i64(dy, dy));
+    const lloc_fx_i128_t sq = lloc_fx_i128_add(prv_mul(dx, dx), prv_mul(dy, dy));
     if (sq.hi != 0u) {
         return (int64_t)lloc_fx_isqrt128(lloc_fx_u128_shl(sq, 12u));
     }
@@ -217,8 +224,8 @@ static lloc_fx_i128_t prv_dot_q28(const lloc_fx_point_t *p, const lloc_fx_point6
 {
     const int64_t ux = g2->x_mm_q14 - g1->x_mm_q14;
     const int64_t uy = g2->y_mm_q14 - g1->y_mm_q14;
-    return lloc_fx_i128_add(lloc_fx_i128_mul_i64(ux, (int64_t)p->x_mm_q14 - g1->x_mm_q14),
-                            lloc_fx_i128_mul_i64(uy, (int64_t)p->y_mm_q14 - g1->y_mm_q14));
+    return lloc_fx_i128_add(prv_mul(ux, (int64_t)p->x_mm_q14 - g1->x_mm_q14),
+                            prv_mul(uy, (int64_t)p->y_mm_q14 - g1->y_mm_q14));
 }
 
 /* The extent-overlap test of match.c (prv_extent_overlaps): the local segment must overlap the
@@ -248,8 +255,8 @@ static PRV_NOINLINE bool prv_extent_overlaps(const lloc_match_fx_cfg_t *cfg, con
     const int64_t r_th = lloc_fx_mul64(r_q20, sig_th_q20, 20u, fx) / 1000;
     const int64_t k_sig = lloc_fx_mul64((int64_t)cfg->overlap_sigmas_q16, lloc_fx_add64(sig_xy_q20, r_th, fx), 16u, fx);
     const int64_t tol = lloc_fx_add64((int64_t)cfg->overlap_margin_mm_q14 * 64, k_sig, fx);
-    const lloc_fx_i128_t neg_tol_len = lloc_fx_i128_mul_i64(-tol, len_q20);
-    const lloc_fx_i128_t end_len = lloc_fx_i128_mul_i64(lloc_fx_add64(len_q20, tol, fx), len_q20);
+    const lloc_fx_i128_t neg_tol_len = prv_mul(-tol, len_q20);
+    const lloc_fx_i128_t end_len = prv_mul(lloc_fx_add64(len_q20, tol, fx), len_q20);
     return lloc_fx_i128_cmp(hi, neg_tol_len) >= 0 && lloc_fx_i128_cmp(lo, end_len) <= 0;
 }
 
@@ -289,7 +296,7 @@ static PRV_NOINLINE void prv_add_hph(const lloc_fx_expected_t *e, const lloc_q40
             for (int k = 0; k < 3; ++k) {
                 const int64_t hh = (int64_t)e->H_q30[rows[n][0]][j] * (int64_t)e->H_q30[rows[n][1]][k];
                 if (hh != 0) {  /* H has three zeros: 7 of the 27 products remain */
-                    acc = lloc_fx_i128_add(acc, lloc_fx_i128_mul_i64(hh, P[3 * j + k]));
+                    acc = lloc_fx_i128_add(acc, prv_mul(hh, P[3 * j + k]));
                 }
             }
         }
@@ -308,17 +315,17 @@ static PRV_NOINLINE bool prv_mahal2(const lloc_fx_cov2_t *S, int64_t nu_psi, int
 {
     *pass = false;
     *m2_q32 = -LLOC_MATCH_FX_COST_ONE;
-    const lloc_fx_i128_t det = lloc_fx_i128_sub(lloc_fx_i128_mul_i64(S->aa, S->bb), lloc_fx_i128_mul_i64(S->ab, S->ab));
+    const lloc_fx_i128_t det = lloc_fx_i128_sub(prv_mul(S->aa, S->bb), prv_mul(S->ab, S->ab));
     if (S->aa <= 0 || lloc_fx_i128_is_neg(det) || lloc_fx_i128_is_zero(det)) {
         return false;
     }
     prv_i192_t num;
     prv_i192_t t;
-    prv_i192_mul(&num, lloc_fx_i128_mul_i64(nu_psi, nu_psi), S->bb);
-    prv_i192_mul(&t, lloc_fx_i128_mul_i64(nu_psi, nu_rho), S->ab);
+    prv_i192_mul(&num, prv_mul(nu_psi, nu_psi), S->bb);
+    prv_i192_mul(&t, prv_mul(nu_psi, nu_rho), S->ab);
     prv_i192_acc(&num, &t, -1);
     prv_i192_acc(&num, &t, -1);
-    prv_i192_mul(&t, lloc_fx_i128_mul_i64(nu_rho, nu_rho), S->aa);
+    prv_i192_mul(&t, prv_mul(nu_rho, nu_rho), S->aa);
     prv_i192_acc(&num, &t, 1);  /* Q72, >= 0 (S is positive definite) */
     prv_i192_mul(&t, det, chi2_q24);  /* Q48 x Q24 = Q72 */
     *pass = prv_i192_cmp(&num, &t) < 0;
@@ -504,7 +511,7 @@ static PRV_NOINLINE void prv_pose_sigmas(const lloc_q40_24_t *P, int64_t *sig_xy
 {
     const int64_t d = P[0] - P[4];         /* |.| <= 2^62 */
     const int64_t b = P[1] + P[3];         /* |.| <= 2^63 - 2 */
-    const lloc_fx_i128_t disc = lloc_fx_i128_add(lloc_fx_i128_mul_i64(d, d), lloc_fx_i128_mul_i64(b, b));
+    const lloc_fx_i128_t disc = lloc_fx_i128_add(prv_mul(d, d), prv_mul(b, b));
     const lloc_fx_i128_t tr = lloc_fx_i128_add(lloc_fx_i128_from_i64(P[0]), lloc_fx_i128_from_i64(P[4]));
     const lloc_fx_i128_t twice = lloc_fx_i128_add(tr, lloc_fx_i128_from_u64(prv_sqrt128_approx(disc)));
     /* sqrt(lmax) in Q20 = sqrt(2 lmax 2^15) (lmax Q24 x 2^16 = Q40) */
@@ -515,8 +522,8 @@ static PRV_NOINLINE void prv_pose_sigmas(const lloc_q40_24_t *P, int64_t *sig_xy
 /* best >= ratio * second, exactly on the Q32 costs (Q62 products in 128 bits) */
 static bool prv_ambiguous(int64_t best, int64_t second, lloc_q2_30_t ratio_q30)
 {
-    const lloc_fx_i128_t lhs = lloc_fx_i128_mul_i64(best, LLOC_Q30_ONE);
-    const lloc_fx_i128_t rhs = lloc_fx_i128_mul_i64(second, ratio_q30);
+    const lloc_fx_i128_t lhs = prv_mul(best, LLOC_Q30_ONE);
+    const lloc_fx_i128_t rhs = prv_mul(second, ratio_q30);
     return lloc_fx_i128_cmp(lhs, rhs) >= 0;
 }
 
