@@ -200,16 +200,15 @@ static int64_t prv_margin(int64_t diag)
 #define PRV_P(i, j) P9[(i) * LLOC_NX + (j)]
 static LLOC_EKF_FX_NOINLINE bool prv_pivot2_ok(const int64_t *P9, lloc_fx_i128_t m2, lloc_fx_stats_t *st)
 {
-    /* det = P00 (P11 P22 - P12^2) - P01 (P01 P22 - P12 P02) + P02 (P01 P12 - P11 P02) */
-    const int64_t row[3] = {PRV_P(0, 0), -PRV_P(0, 1), PRV_P(0, 2)};
-    const int64_t cf[3][4] = {{PRV_P(1, 1), PRV_P(2, 2), PRV_P(1, 2), PRV_P(1, 2)}, {PRV_P(0, 1), PRV_P(2, 2), PRV_P(1, 2), PRV_P(0, 2)},
-                              {PRV_P(0, 1), PRV_P(1, 2), PRV_P(1, 1), PRV_P(0, 2)}};
+    /* det = P00 (P11 P22 - P12^2) - P01 (P01 P22 - P12 P02) + P02 (P01 P12 - P11 P02): the row's
+     * entries (P01 negated) times the cofactors a b - c d, their indices into P9 */
+    static const uint8_t cf[3][4] = {{4u, 8u, 5u, 5u}, {1u, 8u, 5u, 2u}, {1u, 5u, 4u, 2u}};
     lloc_fx_i128_t c[3];
     unsigned bits = lloc_ekf_fx_priv_bits(m2);
     for (int k = 0; k < 3; ++k) {
         lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
-        lloc_ekf_fx_priv_mac(&acc, cf[k][0], cf[k][1], st);
-        lloc_ekf_fx_priv_mac(&acc, -cf[k][2], cf[k][3], st);  /* |.| < 2^127: exact */
+        lloc_ekf_fx_priv_mac(&acc, P9[cf[k][0]], P9[cf[k][1]], st);
+        lloc_ekf_fx_priv_mac(&acc, -P9[cf[k][2]], P9[cf[k][3]], st);  /* |.| < 2^127: exact */
         c[k] = acc;
         const unsigned b = lloc_ekf_fx_priv_bits(acc);
         bits = b > bits ? b : bits;
@@ -219,7 +218,8 @@ static LLOC_EKF_FX_NOINLINE bool prv_pivot2_ok(const int64_t *P9, lloc_fx_i128_t
     const unsigned sh = bits > 62u ? bits - 62u : 0u;
     lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
     for (int k = 0; k < 3; ++k) {
-        lloc_ekf_fx_priv_mac(&acc, row[k], lloc_ekf_fx_priv_rshr_i64(c[k].hi, c[k].lo, sh, st), st);
+        const int64_t row = k == 1 ? -P9[1] : P9[k];
+        lloc_ekf_fx_priv_mac(&acc, row, lloc_ekf_fx_priv_rshr_i64(c[k].hi, c[k].lo, sh, st), st);
     }
     lloc_ekf_fx_priv_mac(&acc, -prv_margin(PRV_P(2, 2)), lloc_ekf_fx_priv_rshr_i64(m2.hi, m2.lo, sh, st), st);
     return !lloc_fx_i128_is_neg(acc) && !lloc_fx_i128_is_zero(acc);

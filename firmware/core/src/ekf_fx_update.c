@@ -425,42 +425,6 @@ static void prv_count_line(lloc_ekf_fx_t *ekf, lloc_status_t st)
     }
 }
 
-lloc_status_t lloc_ekf_fx_update_line(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas, const lloc_fx_mapline_t *ml,
-                                      lloc_ekf_fx_rec_t *rec)
-{
-    lloc_ekf_fx_rec_t local;
-    if (rec == NULL) {
-        rec = &local;
-    }
-    prv_rec_init(rec, LLOC_MEAS_LINE, 2u);
-    if (ekf == NULL || ekf->cfg == NULL || meas == NULL || ml == NULL) {
-        rec->result = (int16_t)LLOC_ERR_ARG;
-        return LLOC_ERR_ARG;
-    }
-    lloc_fx_expected_t e;
-    int64_t H[2][LLOC_NX];
-    lloc_status_t st = prv_line_prepare(ekf, meas, ml, &e, H);
-    if (st == LLOC_OK) {
-        int64_t nu[2] = {0, 0};
-        int64_t zab = 0;
-        prv_line_innovation(meas, &e, nu, &zab);
-        /* the map line's covariance as fresh noise: R = R_z + J Sigma_map J^T (saturating: an
-         * overflow here is one of the update) */
-        lloc_fx_stats_t fx = {0u, 0u};
-        const lloc_fx_cov2_t R = {lloc_fx_add64(meas->cov.aa, e.cov.aa, &fx), lloc_fx_add64(zab, e.cov.ab, &fx),
-                                  lloc_fx_add64(meas->cov.bb, e.cov.bb, &fx)};
-        if (fx.n_overflow != 0u) {
-            ekf->stats.rejected_overflow++;
-            st = LLOC_ERR_OVERFLOW;
-        } else {
-            st = prv_fuse(ekf, 2, &H[0][0], nu, &R, ekf->cfg->gate_chi2_2, NULL, 0, rec);
-        }
-        prv_count_line(ekf, st);
-    }
-    rec->result = (int16_t)st;
-    return st;
-}
-
 /* The slot of map line idx, or -1. */
 static int prv_slot_find(const lloc_ekf_fx_consider_t *cs, uint16_t idx)
 {
@@ -545,60 +509,79 @@ static void prv_slot_commit(lloc_ekf_fx_t *ekf, uint16_t map_idx, int slot, int6
     }
 }
 
-/* The map line's error as a consider state (its slot): lloc_ekf_fx_update_map_line's main path, out of
- * line so that its frame and lloc_ekf_fx_update_line's are never on one chain. */
-static LLOC_EKF_FX_NOINLINE lloc_status_t prv_map_line_consider(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas,
-                                                                const lloc_fx_mapline_t *ml, uint16_t map_idx,
-                                                                lloc_ekf_fx_rec_t *rec)
+/* Both line updates (ekf.c's lloc_ekf_update_line and _update_map_line's consider path): the map
+ * line's error as fresh noise (consider = false: R = R_z + J Sigma_map J^T, saturating: an overflow
+ * here is one of the update) or as the consider state of its slot (map_idx's). Out of line so that
+ * its frame and its callers' are never on one chain. */
+static LLOC_EKF_FX_NOINLINE lloc_status_t prv_line_update(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas,
+                                                          const lloc_fx_mapline_t *ml, bool consider, uint16_t map_idx,
+                                                          lloc_ekf_fx_rec_t *rec)
 {
     lloc_fx_expected_t e;
     int64_t H[2][LLOC_NX];
     lloc_status_t st = prv_line_prepare(ekf, meas, ml, &e, H);
-    if (st == LLOC_OK) {
-        int64_t nu[2] = {0, 0};
-        int64_t zab = 0;
-        prv_line_innovation(meas, &e, nu, &zab);
-        const lloc_fx_cov2_t R = {meas->cov.aa, zab, meas->cov.bb};
-        const int slot = prv_slot_find(&ekf->cs, map_idx);
-        int64_t fresh[LLOC_NX][2];
-        (void)memset(fresh, 0, sizeof fresh);
-        int64_t Sig[4];
-        prv_fx_blk_t blk;
-        lloc_fx_stats_t fx = {0u, 0u};
-        prv_line_block(ekf, ml, &e, slot, fresh, Sig, &blk, &fx);
-        if (fx.n_overflow != 0u) {
-            ekf->stats.rejected_overflow++;
-            st = LLOC_ERR_OVERFLOW;
-        } else {
-            st = prv_fuse(ekf, 2, &H[0][0], nu, &R, ekf->cfg->gate_chi2_2, &blk, 1, rec);
-        }
-        if (st == LLOC_OK) {
-            prv_slot_commit(ekf, map_idx, slot, fresh);
-        }
-        prv_count_line(ekf, st);
+    if (st != LLOC_OK) {
+        return st;
     }
+    int64_t nu[2] = {0, 0};
+    int64_t zab = 0;
+    prv_line_innovation(meas, &e, nu, &zab);
+    lloc_fx_cov2_t R = {meas->cov.aa, zab, meas->cov.bb};
+    int slot = -1;
+    int64_t fresh[LLOC_NX][2];
+    int64_t Sig[4];
+    prv_fx_blk_t blk;
+    lloc_fx_stats_t fx = {0u, 0u};
+    if (consider) {
+        slot = prv_slot_find(&ekf->cs, map_idx);
+        (void)memset(fresh, 0, sizeof fresh);
+        prv_line_block(ekf, ml, &e, slot, fresh, Sig, &blk, &fx);
+    } else {
+        R.aa = lloc_fx_add64(R.aa, e.cov.aa, &fx);
+        R.ab = lloc_fx_add64(R.ab, e.cov.ab, &fx);
+        R.bb = lloc_fx_add64(R.bb, e.cov.bb, &fx);
+    }
+    if (fx.n_overflow != 0u) {
+        ekf->stats.rejected_overflow++;
+        st = LLOC_ERR_OVERFLOW;
+    } else {
+        st = prv_fuse(ekf, 2, &H[0][0], nu, &R, ekf->cfg->gate_chi2_2, consider ? &blk : NULL, consider ? 1 : 0, rec);
+    }
+    if (consider && st == LLOC_OK) {
+        prv_slot_commit(ekf, map_idx, slot, fresh);
+    }
+    prv_count_line(ekf, st);
     return st;
 }
 
-lloc_status_t lloc_ekf_fx_update_map_line(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas, const lloc_fx_map_t *map,
-                                          uint16_t map_idx, lloc_ekf_fx_rec_t *rec)
+/* The record initialized, the arguments checked, the update run: both line entry points. */
+static lloc_status_t prv_line_entry(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas, const lloc_fx_mapline_t *ml,
+                                    bool consider, uint16_t map_idx, lloc_ekf_fx_rec_t *rec)
 {
-    if (ekf != NULL && ekf->cfg != NULL && ekf->cfg->map_model == LLOC_MAP_ERR_NOISE && map != NULL &&
-        map_idx < map->n) {
-        return lloc_ekf_fx_update_line(ekf, meas, &lloc_map_fx_lines(map)[map_idx], rec);
-    }
     lloc_ekf_fx_rec_t local;
     if (rec == NULL) {
         rec = &local;
     }
     prv_rec_init(rec, LLOC_MEAS_LINE, 2u);
-    if (ekf == NULL || ekf->cfg == NULL || meas == NULL || map == NULL || map_idx >= map->n) {
-        rec->result = (int16_t)LLOC_ERR_ARG;
-        return LLOC_ERR_ARG;
-    }
-    const lloc_status_t st = prv_map_line_consider(ekf, meas, &lloc_map_fx_lines(map)[map_idx], map_idx, rec);
+    const lloc_status_t st = (ekf == NULL || ekf->cfg == NULL || meas == NULL || ml == NULL)
+                                 ? LLOC_ERR_ARG
+                                 : prv_line_update(ekf, meas, ml, consider, map_idx, rec);
     rec->result = (int16_t)st;
     return st;
+}
+
+lloc_status_t lloc_ekf_fx_update_line(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas, const lloc_fx_mapline_t *ml,
+                                      lloc_ekf_fx_rec_t *rec)
+{
+    return prv_line_entry(ekf, meas, ml, false, 0u, rec);
+}
+
+lloc_status_t lloc_ekf_fx_update_map_line(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas, const lloc_fx_map_t *map,
+                                          uint16_t map_idx, lloc_ekf_fx_rec_t *rec)
+{
+    const lloc_fx_mapline_t *ml = (map != NULL && map_idx < map->n) ? &lloc_map_fx_lines(map)[map_idx] : NULL;
+    const bool consider = ekf == NULL || ekf->cfg == NULL || ekf->cfg->map_model != LLOC_MAP_ERR_NOISE;
+    return prv_line_entry(ekf, meas, ml, consider, map_idx, rec);
 }
 
 /* ---------------------------------------------------------------------------------------- */

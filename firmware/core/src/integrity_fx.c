@@ -92,6 +92,8 @@ lloc_status_t lloc_integ_fx_cfg_validate(const lloc_integ_fx_cfg_t *cfg, const c
 #endif
 static PRV_NOINLINE lloc_fx_i128_t prv_mul(int64_t a, int64_t b) { return lloc_fx_i128_mul_i64(a, b); }
 static PRV_NOINLINE lloc_fx_i128_t prv_umul(uint64_t a, uint64_t b) { return lloc_fx_u128_mul_u64(a, b); }
+#define PRV_2P30 ((int64_t)1073741824)  /* x 2^30 as an exact product */
+#define PRV_2P31 ((int64_t)2147483648)
 
 /* a b - c d, exact (each factor below 2^33 in magnitude) */
 static lloc_fx_i128_t prv_cross(int64_t a, int64_t b, int64_t c, int64_t d)
@@ -158,7 +160,7 @@ static const int32_t k_dir_c2s2[8][2] = {
 /* 2 u^T A u in Q44 (mm): (xx + yy) + (xx - yy) cos 2phi + 2 xy sin 2phi */
 static lloc_fx_i128_t prv_quad2(const int64_t *a, const int32_t *c2s2)
 {
-    lloc_fx_i128_t q = lloc_fx_u128_shl(lloc_fx_i128_from_i64(a[0] + a[2]), 30u);
+    lloc_fx_i128_t q = prv_mul(a[0] + a[2], PRV_2P30);
     q = lloc_fx_i128_add(q, prv_mul(a[0] - a[2], c2s2[0]));
     return lloc_fx_i128_add(q, prv_mul(2 * a[1], c2s2[1]));
 }
@@ -170,8 +172,8 @@ static bool prv_dir_ok(const lloc_integ_fx_scan_t *ev, lloc_q18_14_t min_len, si
 {
     *qa = prv_quad2(ev->wall_nn_mm_q14, k_dir_c2s2[k]);
     const lloc_fx_i128_t five_qa = lloc_fx_i128_add(lloc_fx_u128_shl(*qa, 2u), *qa);  /* |qa| < 2^120 */
-    const lloc_fx_i128_t two_l = lloc_fx_u128_shl(lloc_fx_i128_from_i64(ev->wall_length_mm_q14), 31u);
-    const lloc_fx_i128_t two_min = lloc_fx_u128_shl(lloc_fx_i128_from_i64((int64_t)min_len), 31u);
+    const lloc_fx_i128_t two_l = prv_mul(ev->wall_length_mm_q14, PRV_2P31);
+    const lloc_fx_i128_t two_min = prv_mul(min_len, PRV_2P31);
     if (lloc_fx_i128_cmp(five_qa, two_l) < 0 || lloc_fx_i128_cmp(*qa, two_min) < 0) {
         return false;
     }
@@ -248,11 +250,12 @@ void lloc_integ_fx_scan_add(lloc_integ_fx_scan_t *ev, const lloc_fx_point_t *p1,
     /* len n n^T, n = (-dy, dx) / len: (dy^2, -dx dy, dx^2) / len, Q28 / Q14 = Q14 */
     lloc_fx_stats_t st;  /* |entry| <= len: cannot saturate */
     lloc_fx_stats_reset(&st);
-    const lloc_fx_i128_t l128 = lloc_fx_i128_from_i64(len);
+    const int64_t f[3][2] = {{dy, dy}, {-dx, dy}, {dx, dx}};
     int64_t nn[3];
-    nn[0] = lloc_fx_i128_to_i64(lloc_fx_i128_div_round(prv_mul(dy, dy), l128, &st), &st);
-    nn[1] = lloc_fx_i128_to_i64(lloc_fx_i128_div_round(prv_mul(-dx, dy), l128, &st), &st);
-    nn[2] = lloc_fx_i128_to_i64(lloc_fx_i128_div_round(prv_mul(dx, dx), l128, &st), &st);
+    for (size_t q = 0; q < 3u; ++q) {
+        nn[q] = lloc_fx_i128_to_i64(lloc_fx_i128_div_round(prv_mul(f[q][0], f[q][1]), lloc_fx_i128_from_i64(len), &st),
+                                    &st);
+    }
     ev->wall_length_mm_q14 += len;
     ev->n_wall_segments++;
     for (size_t q = 0; q < 3u; ++q) {
@@ -333,7 +336,7 @@ static int64_t prv_fused_clamped(const lloc_integ_fx_scan_t *ev)
 /* share >= q (share = f / w, q in Q30): f 2^30 >= q w */
 static bool prv_share_ge(int64_t f, int64_t w, lloc_q2_30_t q)
 {
-    return lloc_fx_i128_cmp(lloc_fx_u128_shl(lloc_fx_i128_from_i64(f), 30u), prv_mul(q, w)) >= 0;
+    return lloc_fx_i128_cmp(prv_mul(f, PRV_2P30), prv_mul(q, w)) >= 0;
 }
 
 static void prv_scan_bad(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, uint64_t t_us, int64_t f, int64_t w)
@@ -370,7 +373,7 @@ void lloc_integ_fx_scan(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, uint
     const int64_t f = prv_fused_clamped(ev);
     lloc_fx_stats_t st;  /* 0 <= f <= w, w > 0 */
     lloc_fx_stats_reset(&st);
-    const lloc_fx_i128_t s = lloc_fx_i128_div_round(lloc_fx_u128_shl(lloc_fx_i128_from_i64(f), 30u),
+    const lloc_fx_i128_t s = lloc_fx_i128_div_round(prv_mul(f, PRV_2P30),
                                                     lloc_fx_i128_from_i64(w), &st);
     m->explained_share_q30 = (int32_t)s.lo;  /* [0, 2^30] */
     if (prv_share_ge(f, w, cfg->good_share_q30) && !prv_one_way_unexplained(ev, cfg)) {

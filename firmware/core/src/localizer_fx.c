@@ -37,8 +37,10 @@ static PRV_NOINLINE int64_t prv_mul3_shr(int64_t a, int64_t b, int64_t c, unsign
  * (|c| + |s| <= sqrt(2) 2^30) */
 static PRV_NOINLINE void prv_rot(lloc_q2_30_t c, lloc_q2_30_t s, int64_t x, int64_t y, unsigned sh, int64_t out[2])
 {
-    out[0] = lloc_fx_rshr64(c * x - s * y, sh);
-    out[1] = lloc_fx_rshr64(s * x + c * y, sh);
+    const int64_t row[2][2] = {{c, -(int64_t)s}, {s, c}};
+    for (int k = 0; k < 2; ++k) {
+        out[k] = lloc_fx_rshr64(row[k][0] * x + row[k][1] * y, sh);
+    }
 }
 
 static void prv_bind(lloc_localizer_fx_t *loc)
