@@ -529,6 +529,7 @@ static LLOC_EKF_FX_NOINLINE lloc_status_t prv_line_update(lloc_ekf_fx_t *ekf, co
     lloc_fx_cov2_t R = {meas->cov.aa, zab, meas->cov.bb};
     int slot = -1;
     int64_t fresh[LLOC_NX][2];
+    /* cppcheck-suppress variableScope ; blk.Sig points at it until prv_fuse, after the branch */
     int64_t Sig[4];
     prv_fx_blk_t blk;
     lloc_fx_stats_t fx = {0u, 0u};
