@@ -70,7 +70,7 @@ static void prv_segment_to_real(const lloc_fx_segment_t *in, lloc_segment_t *out
 
 static void prv_pair_to_real(const lloc_match_fx_pair_t *in, lloc_match_pair_t *out)
 {
-    lloc_match_fx_pair_to_real(in, out);
+    lloc_match_fx_pair_to_real(in, NULL, NULL, out);  /* the app sends no expected line */
 }
 
 /* ---- configuration ------------------------------------------------------------------------ */

@@ -15,6 +15,155 @@
 #define PRV_PD_MARGIN_LSB 4
 #define PRV_PD_MARGIN_SHIFT 48u
 
+/* ---- the primitives of every product (ekf_fx_priv.h) ---------------------------------------- */
+
+/* The exact product of two int64 as a two's-complement 128-bit value, from 32-bit limbs (four
+ * UMULL on the M3, no call): the unsigned product of the bit patterns, then 2^64 b subtracted for
+ * a < 0 and 2^64 a for b < 0. */
+static LLOC_EKF_FX_INLINE void prv_mul128(int64_t a, int64_t b, uint64_t *hi, uint64_t *lo)
+{
+    const uint64_t ua = (uint64_t)a;
+    const uint64_t ub = (uint64_t)b;
+    const uint32_t a0 = (uint32_t)ua;
+    const uint32_t a1 = (uint32_t)(ua >> 32);
+    const uint32_t b0 = (uint32_t)ub;
+    const uint32_t b1 = (uint32_t)(ub >> 32);
+    const uint64_t p00 = (uint64_t)a0 * b0;
+    const uint64_t p01 = (uint64_t)a0 * b1;
+    const uint64_t p10 = (uint64_t)a1 * b0;
+    const uint64_t mid = (p00 >> 32) + (p01 & 0xFFFFFFFFu) + (p10 & 0xFFFFFFFFu);
+    uint64_t h = (uint64_t)a1 * b1 + (p01 >> 32) + (p10 >> 32) + (mid >> 32);
+    if (a < 0) {
+        h -= ub;
+    }
+    if (b < 0) {
+        h -= ua;
+    }
+    *hi = h;
+    *lo = (p00 & 0xFFFFFFFFu) | (mid << 32);
+}
+
+lloc_fx_i128_t lloc_ekf_fx_priv_mul(int64_t a, int64_t b)
+{
+    return lloc_fx_i128_mul_i64(a, b);
+}
+
+int64_t lloc_ekf_fx_priv_mul_shr(int64_t a, int64_t b, unsigned s, lloc_fx_stats_t *st)
+{
+    return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(a, b), s), st);
+}
+
+unsigned lloc_ekf_fx_priv_bits(lloc_fx_i128_t v)
+{
+    return lloc_fx_u128_bitlen(lloc_fx_i128_abs(v));
+}
+
+void lloc_ekf_fx_priv_mac(lloc_fx_i128_t *acc, int64_t a, int64_t b, lloc_fx_stats_t *st)
+{
+    if (a == 0 || b == 0) {
+        return;  /* the Jacobians are sparse (H of a heading: two zeros of three) */
+    }
+    uint64_t ph;
+    uint64_t pl;
+    prv_mul128(a, b, &ph, &pl);
+    const uint64_t lo = acc->lo + pl;
+    const uint64_t hi = acc->hi + ph + (lo < pl ? 1u : 0u);
+    const uint64_t sa = acc->hi >> 63;
+    if (sa == (ph >> 63) && sa != (hi >> 63)) {
+        st->n_overflow++;  /* two of the same sign gave the other sign: beyond 2^127 */
+        *acc = sa != 0u ? lloc_fx_i128_make((uint64_t)1u << 63, 0u) : lloc_fx_i128_make(((uint64_t)1u << 63) - 1u, UINT64_MAX);
+        return;
+    }
+    acc->hi = hi;
+    acc->lo = lo;
+}
+
+int64_t lloc_ekf_fx_priv_q24(lloc_fx_i128_t acc, lloc_fx_stats_t *st)
+{
+    /* + 2^39, then the bits 40..103: rounded half up; it fits when bits 103..127 are all equal */
+    const uint64_t half = (uint64_t)1u << 39;
+    const uint64_t lo = acc.lo + half;
+    /* cppcheck-suppress knownConditionTrueFalse ; false only where a caller's acc is known small */
+    const uint64_t hi = acc.hi + (lo < acc.lo ? 1u : 0u);  /* the carry */
+    const uint64_t top = hi >> 39;  /* 25 bits */
+    if (top != 0u && top != 0x1FFFFFFu) {
+        st->n_overflow++;
+        return (hi >> 63) != 0u ? LLOC_FX_I64_MIN : LLOC_FX_I64_MAX;
+    }
+    const uint64_t q = (lo >> 40) | (hi << 24);
+    return q <= (uint64_t)LLOC_FX_I64_MAX ? (int64_t)q : -(int64_t)(~q) - 1;  /* two's complement, no UB */
+}
+
+
+/* round(v / 2^s) of a two's-complement 128-bit v = hi 2^64 + lo, s <= 127, as int64 (half up);
+ * saturated and counted when it does not fit. Inline: the generic 128-bit shift and conversion of
+ * fixed.c cost 150 instructions on the M3, this about 30. */
+int64_t lloc_ekf_fx_priv_rshr_i64(uint64_t hi, uint64_t lo, unsigned s, lloc_fx_stats_t *st)
+{
+    if (s > 0u) {  /* + 2^(s-1) */
+        const unsigned sh = s - 1u;
+        uint64_t h = 0u;
+        uint64_t l = 0u;
+        if (sh >= 64u) {
+            const unsigned k = sh - 64u;
+            h = (uint64_t)1u << k;
+        } else {
+            l = (uint64_t)1u << sh;
+        }
+        lo += l;
+        hi += h + (lo < l ? 1u : 0u);
+    }
+    /* q = bits s .. s + 63; it fits when the bits from s + 63 up are all equal (the sign) */
+    uint64_t q;
+    bool ok = true;
+    if (s == 0u) {
+        q = lo;
+        ok = hi == ((lo >> 63) != 0u ? UINT64_MAX : 0u);
+    } else if (s < 64u) {
+        const unsigned sm1 = s - 1u;
+        const unsigned rest = 64u - s;
+        const uint64_t top = hi >> sm1;  /* 65 - s bits */
+        q = (lo >> s) | (hi << rest);
+        ok = top == 0u || top == (UINT64_MAX >> sm1);
+    } else {  /* |q| < 2^(127 - s) <= 2^63: always fits */
+        const unsigned k = s - 64u;
+        q = k == 0u ? hi : (((hi >> 63) != 0u) ? ~(~hi >> k) : hi >> k);
+    }
+    if (!ok) {
+        st->n_overflow++;
+        return (hi >> 63) != 0u ? LLOC_FX_I64_MIN : LLOC_FX_I64_MAX;
+    }
+    return q <= (uint64_t)LLOC_FX_I64_MAX ? (int64_t)q : -(int64_t)(~q) - 1;
+}
+
+/* a + b, saturated and counted (inline: lloc_fx_add64 is a call) */
+int64_t lloc_ekf_fx_priv_add(int64_t a, int64_t b, lloc_fx_stats_t *st)
+{
+    if ((b > 0 && a > LLOC_FX_I64_MAX - b) || (b < 0 && a < LLOC_FX_I64_MIN - b)) {
+        st->n_overflow++;
+        return b > 0 ? LLOC_FX_I64_MAX : LLOC_FX_I64_MIN;
+    }
+    return a + b;
+}
+
+int64_t lloc_ekf_fx_priv_sub(int64_t a, int64_t b, lloc_fx_stats_t *st)
+{
+    if ((b < 0 && a > LLOC_FX_I64_MAX + b) || (b > 0 && a < LLOC_FX_I64_MIN + b)) {
+        st->n_overflow++;
+        return b < 0 ? LLOC_FX_I64_MAX : LLOC_FX_I64_MIN;
+    }
+    return a - b;
+}
+
+/* round(a b / 2^s), s <= 127: the product of two Q numbers, inline (lloc_fx_mul64 costs 230). */
+int64_t lloc_ekf_fx_priv_mulq(int64_t a, int64_t b, unsigned s, lloc_fx_stats_t *st)
+{
+    uint64_t hi;
+    uint64_t lo;
+    prv_mul128(a, b, &hi, &lo);
+    return lloc_ekf_fx_priv_rshr_i64(hi, lo, s, st);
+}
+
 void lloc_ekf_fx_priv_jx33(int64_t *out, const int64_t *J, const int64_t *X, lloc_fx_stats_t *st)
 {
     for (int i = 0; i < LLOC_NX; ++i) {
@@ -51,18 +200,17 @@ static int64_t prv_margin(int64_t diag)
 #define PRV_P(i, j) P9[(i) * LLOC_NX + (j)]
 static LLOC_EKF_FX_NOINLINE bool prv_pivot2_ok(const int64_t *P9, lloc_fx_i128_t m2, lloc_fx_stats_t *st)
 {
-    /* det = P00 (P11 P22 - P12^2) - P01 (P01 P22 - P12 P02) + P02 (P01 P12 - P11 P02) */
-    const int64_t row[3] = {PRV_P(0, 0), -PRV_P(0, 1), PRV_P(0, 2)};
-    const int64_t cf[3][4] = {{PRV_P(1, 1), PRV_P(2, 2), PRV_P(1, 2), PRV_P(1, 2)}, {PRV_P(0, 1), PRV_P(2, 2), PRV_P(1, 2), PRV_P(0, 2)},
-                              {PRV_P(0, 1), PRV_P(1, 2), PRV_P(1, 1), PRV_P(0, 2)}};
+    /* det = P00 (P11 P22 - P12^2) - P01 (P01 P22 - P12 P02) + P02 (P01 P12 - P11 P02): the row's
+     * entries (P01 negated) times the cofactors a b - c d, their indices into P9 */
+    static const uint8_t cf[3][4] = {{4u, 8u, 5u, 5u}, {1u, 8u, 5u, 2u}, {1u, 5u, 4u, 2u}};
     lloc_fx_i128_t c[3];
-    unsigned bits = lloc_fx_u128_bitlen(lloc_fx_i128_abs(m2));
+    unsigned bits = lloc_ekf_fx_priv_bits(m2);
     for (int k = 0; k < 3; ++k) {
         lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
-        lloc_ekf_fx_priv_mac(&acc, cf[k][0], cf[k][1], st);
-        lloc_ekf_fx_priv_mac(&acc, -cf[k][2], cf[k][3], st);  /* |.| < 2^127: exact */
+        lloc_ekf_fx_priv_mac(&acc, P9[cf[k][0]], P9[cf[k][1]], st);
+        lloc_ekf_fx_priv_mac(&acc, -P9[cf[k][2]], P9[cf[k][3]], st);  /* |.| < 2^127: exact */
         c[k] = acc;
-        const unsigned b = lloc_fx_u128_bitlen(lloc_fx_i128_abs(acc));
+        const unsigned b = lloc_ekf_fx_priv_bits(acc);
         bits = b > bits ? b : bits;
     }
     /* the cofactors and M2 on one scale of 62 bits (relative 2^-61 of the largest), then
@@ -70,7 +218,8 @@ static LLOC_EKF_FX_NOINLINE bool prv_pivot2_ok(const int64_t *P9, lloc_fx_i128_t
     const unsigned sh = bits > 62u ? bits - 62u : 0u;
     lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
     for (int k = 0; k < 3; ++k) {
-        lloc_ekf_fx_priv_mac(&acc, row[k], lloc_ekf_fx_priv_rshr_i64(c[k].hi, c[k].lo, sh, st), st);
+        const int64_t row = k == 1 ? -P9[1] : P9[k];
+        lloc_ekf_fx_priv_mac(&acc, row, lloc_ekf_fx_priv_rshr_i64(c[k].hi, c[k].lo, sh, st), st);
     }
     lloc_ekf_fx_priv_mac(&acc, -prv_margin(PRV_P(2, 2)), lloc_ekf_fx_priv_rshr_i64(m2.hi, m2.lo, sh, st), st);
     return !lloc_fx_i128_is_neg(acc) && !lloc_fx_i128_is_zero(acc);
@@ -91,8 +240,8 @@ bool lloc_ekf_fx_priv_pd3(const int64_t *P9)
         PRV_P(0, 2) == LLOC_FX_I64_MIN || PRV_P(1, 2) == LLOC_FX_I64_MIN) {  /* (their negation is taken) */
         return false;
     }
-    const lloc_fx_i128_t m2 = lloc_fx_i128_sub(lloc_fx_i128_mul_i64(PRV_P(0, 0), PRV_P(1, 1)), lloc_fx_i128_mul_i64(PRV_P(0, 1), PRV_P(0, 1)));
-    if (lloc_fx_i128_cmp(m2, lloc_fx_i128_mul_i64(prv_margin(PRV_P(1, 1)), PRV_P(0, 0))) <= 0) {
+    const lloc_fx_i128_t m2 = lloc_fx_i128_sub(lloc_ekf_fx_priv_mul(PRV_P(0, 0), PRV_P(1, 1)), lloc_ekf_fx_priv_mul(PRV_P(0, 1), PRV_P(0, 1)));
+    if (lloc_fx_i128_cmp(m2, lloc_ekf_fx_priv_mul(prv_margin(PRV_P(1, 1)), PRV_P(0, 0))) <= 0) {
         return false;
     }
     return prv_pivot2_ok(P9, m2, &st) && st.n_overflow == 0u && st.n_div_zero == 0u;
@@ -103,7 +252,7 @@ int64_t lloc_ekf_fx_priv_bam_to_mrad_q24(lloc_bam32_t a)
 {
     /* |a| <= 2^31 times 2^61: exact in 128 bits, one rounding; the result < 2^60 always fits */
     lloc_fx_stats_t st = {0u, 0u};
-    return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(a, PRV_BAM2MRAD_Q56), 56u), &st);
+    return lloc_ekf_fx_priv_mul_shr(a, PRV_BAM2MRAD_Q56, 56u, &st);
 }
 
 lloc_bam32_t lloc_ekf_fx_priv_mrad_q24_to_bam(int64_t mrad_q24, lloc_fx_stats_t *st)
@@ -119,7 +268,7 @@ int64_t lloc_ekf_fx_priv_gain_apply(const lloc_ekf_fx_gain_t *g, int i, const in
     for (int a = 0; a < g->m; ++a) {
         uint64_t hi;
         uint64_t lo;
-        lloc_ekf_fx_priv_mul128(g->k[i][a], v[a], &hi, &lo);
+        prv_mul128(g->k[i][a], v[a], &hi, &lo);
         const int32_t e = g->e[a];
         int64_t term;
         if (e <= 0) {  /* always, but for gains of 2^61 and more */
@@ -155,6 +304,11 @@ int64_t lloc_ekf_fx_priv_div1000(lloc_fx_i128_t x, unsigned sh, lloc_fx_stats_t 
 {
     const int64_t y = lloc_ekf_fx_priv_rshr_i64(x.hi, x.lo, sh, st);
     return lloc_ekf_fx_priv_mulq(y, PRV_INV1000_Q72, 72u, st);
+}
+
+int64_t lloc_ekf_fx_priv_mul_div1000(int64_t a, int64_t b, unsigned sh, lloc_fx_stats_t *st)
+{
+    return lloc_ekf_fx_priv_div1000(lloc_fx_i128_mul_i64(a, b), sh, st);
 }
 
 void lloc_ekf_fx_priv_slots_free(lloc_ekf_fx_consider_t *cs)

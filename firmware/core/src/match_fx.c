@@ -21,6 +21,13 @@
 #define PRV_NOINLINE
 #endif
 
+/* The exact 128-bit product, out of line (inline it is some 90 B of code at every one of the
+ * matcher's products; the call costs a few instructions) */
+static PRV_NOINLINE lloc_fx_i128_t prv_mul(int64_t a, int64_t b)
+{
+    return lloc_fx_i128_mul_i64(a, b);
+}
+
 void lloc_match_fx_cfg_default(lloc_match_fx_cfg_t *cfg)
 {
     /* lloc_match_cfg_default in fixed units (values and reasons in match.c) */
@@ -152,8 +159,13 @@ static void prv_to_robot(lloc_q2_30_t c, lloc_q2_30_t s, const lloc_fx_pose_t *p
 {
     const int64_t dx = (int64_t)pw->x_mm_q14 - (int64_t)pose->x_mm_q14;
     const int64_t dy = (int64_t)pw->y_mm_q14 - (int64_t)pose->y_mm_q14;
-    pr->x_mm_q14 = lloc_fx_rshr64(c * dx + s * dy, 30u);
-    pr->y_mm_q14 = lloc_fx_rshr64(c * dy - s * dx, 30u);
+    const int64_t row[2][2] = {{c, s}, {-(int64_t)s, c}};  /* R(theta)^T */
+    int64_t out[2];
+    for (int k = 0; k < 2; ++k) {
+        out[k] = lloc_fx_rshr64(row[k][0] * dx + row[k][1] * dy, 30u);
+    }
+    pr->x_mm_q14 = out[0];
+    pr->y_mm_q14 = out[1];
 }
 
 void lloc_match_fx_transform_point(const lloc_fx_pose_t *pose, const lloc_fx_point_t *p_world,
@@ -190,7 +202,7 @@ static uint64_t prv_isqrt64(uint64_t x)
  * [rem / (2r + 1), rem / (2r)]: floor(64 rem / (2r + 1)) is at most one unit of Q20 low */
 static int64_t prv_norm_q20(int64_t dx, int64_t dy)
 {
-    const lloc_fx_i128_t sq = lloc_fx_i128_add(lloc_fx_i128_mul_i64(dx, dx), lloc_fx_i128_mul_i64(dy, dy));
+    const lloc_fx_i128_t sq = lloc_fx_i128_add(prv_mul(dx, dx), prv_mul(dy, dy));
     if (sq.hi != 0u) {
         return (int64_t)lloc_fx_isqrt128(lloc_fx_u128_shl(sq, 12u));
     }
@@ -217,8 +229,8 @@ static lloc_fx_i128_t prv_dot_q28(const lloc_fx_point_t *p, const lloc_fx_point6
 {
     const int64_t ux = g2->x_mm_q14 - g1->x_mm_q14;
     const int64_t uy = g2->y_mm_q14 - g1->y_mm_q14;
-    return lloc_fx_i128_add(lloc_fx_i128_mul_i64(ux, (int64_t)p->x_mm_q14 - g1->x_mm_q14),
-                            lloc_fx_i128_mul_i64(uy, (int64_t)p->y_mm_q14 - g1->y_mm_q14));
+    return lloc_fx_i128_add(prv_mul(ux, (int64_t)p->x_mm_q14 - g1->x_mm_q14),
+                            prv_mul(uy, (int64_t)p->y_mm_q14 - g1->y_mm_q14));
 }
 
 /* The extent-overlap test of match.c (prv_extent_overlaps): the local segment must overlap the
@@ -248,8 +260,8 @@ static PRV_NOINLINE bool prv_extent_overlaps(const lloc_match_fx_cfg_t *cfg, con
     const int64_t r_th = lloc_fx_mul64(r_q20, sig_th_q20, 20u, fx) / 1000;
     const int64_t k_sig = lloc_fx_mul64((int64_t)cfg->overlap_sigmas_q16, lloc_fx_add64(sig_xy_q20, r_th, fx), 16u, fx);
     const int64_t tol = lloc_fx_add64((int64_t)cfg->overlap_margin_mm_q14 * 64, k_sig, fx);
-    const lloc_fx_i128_t neg_tol_len = lloc_fx_i128_mul_i64(-tol, len_q20);
-    const lloc_fx_i128_t end_len = lloc_fx_i128_mul_i64(lloc_fx_add64(len_q20, tol, fx), len_q20);
+    const lloc_fx_i128_t neg_tol_len = prv_mul(-tol, len_q20);
+    const lloc_fx_i128_t end_len = prv_mul(lloc_fx_add64(len_q20, tol, fx), len_q20);
     return lloc_fx_i128_cmp(hi, neg_tol_len) >= 0 && lloc_fx_i128_cmp(lo, end_len) <= 0;
 }
 
@@ -289,7 +301,7 @@ static PRV_NOINLINE void prv_add_hph(const lloc_fx_expected_t *e, const lloc_q40
             for (int k = 0; k < 3; ++k) {
                 const int64_t hh = (int64_t)e->H_q30[rows[n][0]][j] * (int64_t)e->H_q30[rows[n][1]][k];
                 if (hh != 0) {  /* H has three zeros: 7 of the 27 products remain */
-                    acc = lloc_fx_i128_add(acc, lloc_fx_i128_mul_i64(hh, P[3 * j + k]));
+                    acc = lloc_fx_i128_add(acc, prv_mul(hh, P[3 * j + k]));
                 }
             }
         }
@@ -308,17 +320,17 @@ static PRV_NOINLINE bool prv_mahal2(const lloc_fx_cov2_t *S, int64_t nu_psi, int
 {
     *pass = false;
     *m2_q32 = -LLOC_MATCH_FX_COST_ONE;
-    const lloc_fx_i128_t det = lloc_fx_i128_sub(lloc_fx_i128_mul_i64(S->aa, S->bb), lloc_fx_i128_mul_i64(S->ab, S->ab));
+    const lloc_fx_i128_t det = lloc_fx_i128_sub(prv_mul(S->aa, S->bb), prv_mul(S->ab, S->ab));
     if (S->aa <= 0 || lloc_fx_i128_is_neg(det) || lloc_fx_i128_is_zero(det)) {
         return false;
     }
     prv_i192_t num;
     prv_i192_t t;
-    prv_i192_mul(&num, lloc_fx_i128_mul_i64(nu_psi, nu_psi), S->bb);
-    prv_i192_mul(&t, lloc_fx_i128_mul_i64(nu_psi, nu_rho), S->ab);
+    prv_i192_mul(&num, prv_mul(nu_psi, nu_psi), S->bb);
+    prv_i192_mul(&t, prv_mul(nu_psi, nu_rho), S->ab);
     prv_i192_acc(&num, &t, -1);
     prv_i192_acc(&num, &t, -1);
-    prv_i192_mul(&t, lloc_fx_i128_mul_i64(nu_rho, nu_rho), S->aa);
+    prv_i192_mul(&t, prv_mul(nu_rho, nu_rho), S->aa);
     prv_i192_acc(&num, &t, 1);  /* Q72, >= 0 (S is positive definite) */
     prv_i192_mul(&t, det, chi2_q24);  /* Q48 x Q24 = Q72 */
     *pass = prv_i192_cmp(&num, &t) < 0;
@@ -366,38 +378,38 @@ typedef struct {
  * false when the map line is beyond Q18.14 from the robot (rho saturated at 131 m: the local line
  * is within 65.5 m, so T_rho <= 10 m fails whatever the exact value) */
 static PRV_NOINLINE bool prv_expect(const prv_ctx_t *cx, const lloc_fx_segment_t *L, const lloc_fx_mapline_t *G,
-                                    lloc_match_fx_pair_t *pr, bool *flip, lloc_fx_stats_t *fx)
+                                    lloc_fx_expected_t *e, lloc_match_fx_pair_t *pr, bool *flip, lloc_fx_stats_t *fx)
 {
     lloc_fx_stats_t lfx;
     lloc_fx_stats_reset(&lfx);
-    const lloc_status_t es = lloc_map_fx_line_robot_st(cx->pose, G, &pr->expected, &lfx);
-    if (pr->expected.rho_mm_q14 == INT32_MAX) {
+    const lloc_status_t es = lloc_map_fx_line_robot_st(cx->pose, G, e, &lfx);
+    if (e->rho_mm_q14 == INT32_MAX) {
         return false;
     }
     if (es != LLOC_OK) {
         fx->n_overflow += lfx.n_overflow;  /* the carried covariance: an abnormal map line */
     }
-    const lloc_bam32_t d = lloc_fx_angle_sub(L->psi_bam32, pr->expected.psi_bam32);
+    const lloc_bam32_t d = lloc_fx_angle_sub(L->psi_bam32, e->psi_bam32);
     *flip = d > LLOC_BAM32_QUARTER || d < -LLOC_BAM32_QUARTER;  /* |wrap(d)| > pi/2 */
     const lloc_bam32_t zpsi = *flip ? lloc_fx_angle_add(L->psi_bam32, LLOC_BAM32_MIN) : L->psi_bam32;
     const int64_t zrho = *flip ? -(int64_t)L->rho_mm_q14 : (int64_t)L->rho_mm_q14;
-    pr->d_psi_bam32 = lloc_fx_angle_sub(zpsi, pr->expected.psi_bam32);
-    pr->d_rho_mm_q14 = zrho - (int64_t)pr->expected.rho_mm_q14;
+    pr->d_psi_bam32 = lloc_fx_angle_sub(zpsi, e->psi_bam32);
+    pr->d_rho_mm_q14 = zrho - (int64_t)e->rho_mm_q14;
     return true;
 }
 
 /* S, the Mahalanobis form and the cost; false when the gate (if on) rejects */
-static PRV_NOINLINE bool prv_gate_cost(const prv_ctx_t *cx, const lloc_fx_segment_t *L, bool flip, lloc_match_fx_pair_t *pr,
-                                       lloc_fx_stats_t *fx)
+static PRV_NOINLINE bool prv_gate_cost(const prv_ctx_t *cx, const lloc_fx_segment_t *L, bool flip,
+                                       const lloc_fx_expected_t *e, lloc_match_fx_pair_t *pr, lloc_fx_stats_t *fx)
 {
     const uint32_t sat_before = fx->n_overflow;
     lloc_fx_cov2_t S;
     prv_local_cov(L, flip, &S, fx);
-    S.aa = lloc_fx_add64(S.aa, pr->expected.cov.aa, fx);
-    S.ab = lloc_fx_add64(S.ab, pr->expected.cov.ab, fx);
-    S.bb = lloc_fx_add64(S.bb, pr->expected.cov.bb, fx);
+    S.aa = lloc_fx_add64(S.aa, e->cov.aa, fx);
+    S.ab = lloc_fx_add64(S.ab, e->cov.ab, fx);
+    S.bb = lloc_fx_add64(S.bb, e->cov.bb, fx);
     if (cx->P != NULL) {
-        prv_add_hph(&pr->expected, cx->P, &S, fx);
+        prv_add_hph(e, cx->P, &S, fx);
     }
     /* nu in Q24: psi BAM32 -> mrad, rho Q14 -> Q24 (|d rho| < 10 m after the T_rho gate) */
     const int64_t nu_psi = lloc_fx_mul64(pr->d_psi_bam32, PRV_MRAD_Q24_PER_BAM_Q32, 32u, fx);
@@ -431,24 +443,26 @@ static PRV_NOINLINE bool prv_trial(const prv_ctx_t *cx, const lloc_fx_segment_t 
         return false;
     }
     bool flip = false;
-    if (!prv_expect(cx, L, G, pr, &flip, fx) ||
+    lloc_fx_expected_t e;
+    if (!prv_expect(cx, L, G, &e, pr, &flip, fx) ||
         prv_sq_u64(pr->d_rho_mm_q14) >= cx->cfg->t_rho_mm2_q28) {
         st->fail_rho++;  /* |d rho| < 2^32 units: the square fits uint64 */
         return false;
     }
-    prv_to_robot(cx->c, cx->s, cx->pose, &G->p1, &pr->g1_robot);
-    prv_to_robot(cx->c, cx->s, cx->pose, &G->p2, &pr->g2_robot);
-    const int64_t len = prv_norm_q20(pr->g2_robot.x_mm_q14 - pr->g1_robot.x_mm_q14,
-                                     pr->g2_robot.y_mm_q14 - pr->g1_robot.y_mm_q14);
-    pr->o_ab_mm_q20 = prv_overlap_q20(&L->p1, &pr->g1_robot, &pr->g2_robot, len);
-    pr->o_cd_mm_q20 = prv_overlap_q20(&L->p2, &pr->g1_robot, &pr->g2_robot, len);
+    lloc_fx_point64_t g1;
+    lloc_fx_point64_t g2;
+    prv_to_robot(cx->c, cx->s, cx->pose, &G->p1, &g1);
+    prv_to_robot(cx->c, cx->s, cx->pose, &G->p2, &g2);
+    const int64_t len = prv_norm_q20(g2.x_mm_q14 - g1.x_mm_q14, g2.y_mm_q14 - g1.y_mm_q14);
+    pr->o_ab_mm_q20 = prv_overlap_q20(&L->p1, &g1, &g2, len);
+    pr->o_cd_mm_q20 = prv_overlap_q20(&L->p2, &g1, &g2, len);
     const int64_t t_q20 = (int64_t)cx->cfg->overlap_t_mm_q14 * 64;
     if (!(pr->o_ab_mm_q20 < t_q20 && pr->o_cd_mm_q20 < t_q20) ||
-        !prv_extent_overlaps(cx->cfg, L, &pr->g1_robot, &pr->g2_robot, len, cx->sig_xy_q20, cx->sig_th_q20, fx)) {
+        !prv_extent_overlaps(cx->cfg, L, &g1, &g2, len, cx->sig_xy_q20, cx->sig_th_q20, fx)) {
         st->fail_overlap++;
         return false;
     }
-    if (!prv_gate_cost(cx, L, flip, pr, fx)) {
+    if (!prv_gate_cost(cx, L, flip, &e, pr, fx)) {
         st->fail_mahal++;
         return false;
     }
@@ -502,7 +516,7 @@ static PRV_NOINLINE void prv_pose_sigmas(const lloc_q40_24_t *P, int64_t *sig_xy
 {
     const int64_t d = P[0] - P[4];         /* |.| <= 2^62 */
     const int64_t b = P[1] + P[3];         /* |.| <= 2^63 - 2 */
-    const lloc_fx_i128_t disc = lloc_fx_i128_add(lloc_fx_i128_mul_i64(d, d), lloc_fx_i128_mul_i64(b, b));
+    const lloc_fx_i128_t disc = lloc_fx_i128_add(prv_mul(d, d), prv_mul(b, b));
     const lloc_fx_i128_t tr = lloc_fx_i128_add(lloc_fx_i128_from_i64(P[0]), lloc_fx_i128_from_i64(P[4]));
     const lloc_fx_i128_t twice = lloc_fx_i128_add(tr, lloc_fx_i128_from_u64(prv_sqrt128_approx(disc)));
     /* sqrt(lmax) in Q20 = sqrt(2 lmax 2^15) (lmax Q24 x 2^16 = Q40) */
@@ -513,8 +527,8 @@ static PRV_NOINLINE void prv_pose_sigmas(const lloc_q40_24_t *P, int64_t *sig_xy
 /* best >= ratio * second, exactly on the Q32 costs (Q62 products in 128 bits) */
 static bool prv_ambiguous(int64_t best, int64_t second, lloc_q2_30_t ratio_q30)
 {
-    const lloc_fx_i128_t lhs = lloc_fx_i128_mul_i64(best, LLOC_Q30_ONE);
-    const lloc_fx_i128_t rhs = lloc_fx_i128_mul_i64(second, ratio_q30);
+    const lloc_fx_i128_t lhs = prv_mul(best, LLOC_Q30_ONE);
+    const lloc_fx_i128_t rhs = prv_mul(second, ratio_q30);
     return lloc_fx_i128_cmp(lhs, rhs) >= 0;
 }
 
