@@ -118,10 +118,19 @@ $(TGT_F1F_ELF): $(TGT_F1F_OBJ) tests/target/qemu_lm3s6965.ld $(TGT_LDS)
 fixed-m3-cycle-bench: $(TGT_FX_ELF) $(TGT_F1F_ELF) $(TGT_PLUGIN) lib venv
 	@LINELOC_LIB_DIR=$(abspath $(LIB_DIR)) $(PY) tools/fixed/m3_cycle_insns.py --fixed $(TGT_FX_ELF) \
 	    --float $(TGT_F1F_ELF) --plugin $(abspath $(TGT_PLUGIN)) --nm $(ARM_PREFIX)nm --out docs/results/fixed-m3-cycle.md
-# the fixed and the float core linked alone for the M3 like the F103 (docs/fixed-point-localizer.md)
+# the fixed and the float core linked alone for the M3 as the F103 image links them
+# (docs/fixed-point-localizer.md, "Size on the F103"): the core's objects compiled with the image's
+# own flags (port.mk's F1_CFLAGS less the port's include paths: f1_caps.h, -Os, -flto) and linked
+# with -flto -Os from the entry points the app calls
+TGT_LTO_OBJ := $(patsubst %.c,$(TGT_DIR)/m3lto/obj/%.o,$(CORE_SRC))
+$(TGT_DIR)/m3lto/obj/%.o: %.c tests/target/target.mk
+	@mkdir -p $(dir $@)
+	$(SAY) "  CC  $@"
+	$(Q)$(TGT_CC) $(TGT_M3_CPU) $(TGT_FX_CAPS) $(WARN) -Ifirmware/core/include -Os -g -flto -ffunction-sections \
+	    -fdata-sections -fno-common -MMD -MP -c $< -o $@
 .PHONY: fixed-core-size
-fixed-core-size: $(TGT_FX_ELF) $(TGT_F1F_ELF)
-	@FX_GCC=$(TGT_CC) FX_NM=$(ARM_PREFIX)nm FX_SIZE=$(TGT_SIZE) sh tools/fixed/core_size.sh $(TGT_DIR)/m3fx/obj/firmware/core/src
+fixed-core-size: $(TGT_LTO_OBJ)
+	@FX_GCC=$(TGT_CC) FX_NM=$(ARM_PREFIX)nm FX_SIZE=$(TGT_SIZE) sh tools/fixed/core_size.sh $(TGT_DIR)/m3lto/obj/firmware/core/src
 .PHONY: fixed-bitexact
 fixed-bitexact: $(TGT_FX_ELF) $(TGT_FX_HOST) lib venv
 	@LINELOC_LIB_DIR=$(abspath $(LIB_DIR)) LINELOC_TARGET_DIR=$(abspath $(TGT_DIR)) \

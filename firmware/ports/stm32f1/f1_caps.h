@@ -47,5 +47,9 @@
  * without soft double (issue 16) made the room. */
 #define LLOC_CFG_APP_UART_LINK 0
 #define LLOC_CFG_ANSWER_MALFORMED 1
+/* Issue 16 (docs/fixed-point-localizer.md, "Size on the F103"): fixed.h's small 64/128-bit
+ * operations left to the compiler (plain inline) rather than forced inline everywhere: the fixed
+ * core's code must fit beside the app in 56 KiB; the same integers, fewer instructions saved. */
+#define LLOC_CFG_FX_SPEED_INLINE 0
 
 #endif /* LINELOC_F1_CAPS_H */

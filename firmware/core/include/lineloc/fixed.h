@@ -118,10 +118,16 @@ static inline lloc_q16_16_t lloc_q16_16_div(lloc_q16_16_t a, lloc_q16_16_t b, ll
     return lloc_fx_div32(a, b, 16u, st);
 }
 
-/* The small operations below are inline in every build: at -Os GCC would otherwise keep one
- * out-of-line copy per file and call it (the call, with a 64- or 128-bit value in and out, costs
- * as much on the M3 as the operation itself; they run several times per point in the extractor). */
-#if defined(__GNUC__)
+/* LLOC_CFG_FX_SPEED_INLINE (docs/config.md, "Compile-time capacities"): 1 (default) forces the
+ * small operations below inline everywhere: at -Os GCC would otherwise keep one out-of-line copy
+ * per file and call it (the call, with a 64- or 128-bit value in and out, costs as much on the M3
+ * as the operation itself; they run several times per point in the extractor). 0 leaves them
+ * plain `static inline`, the compiler's choice: the code the F103 image can afford (f1_caps.h).
+ * The results are the same integers either way; only size and speed differ. */
+#ifndef LLOC_CFG_FX_SPEED_INLINE
+#define LLOC_CFG_FX_SPEED_INLINE 1
+#endif
+#if defined(__GNUC__) && LLOC_CFG_FX_SPEED_INLINE
 #define LLOC_FX_INLINE static inline __attribute__((always_inline))
 #else
 #define LLOC_FX_INLINE static inline
