@@ -114,6 +114,11 @@ $(TGT_F1F_ELF): $(TGT_F1F_OBJ) tests/target/qemu_lm3s6965.ld $(TGT_LDS)
 	$(SAY) "  LD  $@"
 	$(Q)$(TGT_CC) $(TGT_M3_CPU) $(TGT_LDFLAGS) -Tqemu_lm3s6965.ld -o $@ $(TGT_F1F_OBJ) -lm
 	$(Q)$(TGT_SIZE) $@
+# the counting plugin (qemu-plugin.h from Debian's QEMU source package, see the script); defined
+# before the first rule that names it (prerequisites are expanded when make reads the rule)
+TGT_PLUGIN := $(TGT_DIR)/libinsn_count.so
+$(TGT_PLUGIN): tools/qemu/insn_count.c tools/qemu/build_plugin.sh
+	$(Q)tools/qemu/build_plugin.sh $(TGT_DIR)
 .PHONY: fixed-m3-cycle-bench
 fixed-m3-cycle-bench: $(TGT_FX_ELF) $(TGT_F1F_ELF) $(TGT_PLUGIN) lib venv
 	@LINELOC_LIB_DIR=$(abspath $(LIB_DIR)) $(PY) tools/fixed/m3_cycle_insns.py --fixed $(TGT_FX_ELF) \
@@ -135,11 +140,6 @@ fixed-core-size: $(TGT_LTO_OBJ)
 fixed-bitexact: $(TGT_FX_ELF) $(TGT_FX_HOST) lib venv
 	@LINELOC_LIB_DIR=$(abspath $(LIB_DIR)) LINELOC_TARGET_DIR=$(abspath $(TGT_DIR)) \
 	    $(PY) -m pytest -q -rs tests/target/test_qemu_fixed.py
-
-# the counting plugin (qemu-plugin.h from Debian's QEMU source package, see the script)
-TGT_PLUGIN := $(TGT_DIR)/libinsn_count.so
-$(TGT_PLUGIN): tools/qemu/insn_count.c tools/qemu/build_plugin.sh
-	$(Q)tools/qemu/build_plugin.sh $(TGT_DIR)
 
 .PHONY: target-images target-bench target-py
 target-images: $(TGT_M4F_ELF) $(TGT_M3_ELF)

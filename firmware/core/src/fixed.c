@@ -60,7 +60,7 @@ static int32_t prv_u32_to_i32(uint32_t u)
 
 /* ---- saturating 32/64-bit arithmetic ------------------------------------------------------- */
 
-int32_t lloc_fx_sat32(int64_t v, lloc_fx_stats_t *st)
+LLOC_FX_OUTLINE int32_t lloc_fx_sat32(int64_t v, lloc_fx_stats_t *st)
 {
     if (v > (int64_t)INT32_MAX) {
         prv_overflow(st);
@@ -73,12 +73,12 @@ int32_t lloc_fx_sat32(int64_t v, lloc_fx_stats_t *st)
     return (int32_t)v;
 }
 
-int32_t lloc_fx_add32(int32_t a, int32_t b, lloc_fx_stats_t *st) { return lloc_fx_sat32((int64_t)a + (int64_t)b, st); }
-int32_t lloc_fx_sub32(int32_t a, int32_t b, lloc_fx_stats_t *st) { return lloc_fx_sat32((int64_t)a - (int64_t)b, st); }
+LLOC_FX_OUTLINE int32_t lloc_fx_add32(int32_t a, int32_t b, lloc_fx_stats_t *st) { return lloc_fx_sat32((int64_t)a + (int64_t)b, st); }
+LLOC_FX_OUTLINE int32_t lloc_fx_sub32(int32_t a, int32_t b, lloc_fx_stats_t *st) { return lloc_fx_sat32((int64_t)a - (int64_t)b, st); }
 
 /* lloc_fx_asr64 and lloc_fx_rshr64 are inline in fixed.h (called per point in the hot loops) */
 
-int64_t lloc_fx_shl64(int64_t v, unsigned s, lloc_fx_stats_t *st)
+LLOC_FX_OUTLINE int64_t lloc_fx_shl64(int64_t v, unsigned s, lloc_fx_stats_t *st)
 {
     if (v == 0) {
         return 0;
@@ -93,12 +93,12 @@ int64_t lloc_fx_shl64(int64_t v, unsigned s, lloc_fx_stats_t *st)
     return v < 0 ? prv_u64_to_i64((uint64_t)0u - r) : (int64_t)r;
 }
 
-int32_t lloc_fx_mul32(int32_t a, int32_t b, unsigned frac, lloc_fx_stats_t *st)
+LLOC_FX_OUTLINE int32_t lloc_fx_mul32(int32_t a, int32_t b, unsigned frac, lloc_fx_stats_t *st)
 {
     return lloc_fx_sat32(lloc_fx_rshr64((int64_t)a * (int64_t)b, frac), st);
 }
 
-int32_t lloc_fx_div32(int32_t a, int32_t b, unsigned frac, lloc_fx_stats_t *st)
+LLOC_FX_OUTLINE int32_t lloc_fx_div32(int32_t a, int32_t b, unsigned frac, lloc_fx_stats_t *st)
 {
     if (b == 0) {
         prv_div_zero(st);
@@ -112,7 +112,7 @@ int32_t lloc_fx_div32(int32_t a, int32_t b, unsigned frac, lloc_fx_stats_t *st)
     return lloc_fx_sat32(neg ? -(int64_t)q : (int64_t)q, st);
 }
 
-int64_t lloc_fx_add64(int64_t a, int64_t b, lloc_fx_stats_t *st)
+LLOC_FX_OUTLINE int64_t lloc_fx_add64(int64_t a, int64_t b, lloc_fx_stats_t *st)
 {
     if ((b > 0 && a > LLOC_FX_I64_MAX - b) || (b < 0 && a < LLOC_FX_I64_MIN - b)) {
         prv_overflow(st);
@@ -121,7 +121,7 @@ int64_t lloc_fx_add64(int64_t a, int64_t b, lloc_fx_stats_t *st)
     return a + b;
 }
 
-int64_t lloc_fx_sub64(int64_t a, int64_t b, lloc_fx_stats_t *st)
+LLOC_FX_OUTLINE int64_t lloc_fx_sub64(int64_t a, int64_t b, lloc_fx_stats_t *st)
 {
     if ((b < 0 && a > LLOC_FX_I64_MAX + b) || (b > 0 && a < LLOC_FX_I64_MIN + b)) {
         prv_overflow(st);
@@ -130,12 +130,12 @@ int64_t lloc_fx_sub64(int64_t a, int64_t b, lloc_fx_stats_t *st)
     return a - b;
 }
 
-int64_t lloc_fx_mul64(int64_t a, int64_t b, unsigned frac, lloc_fx_stats_t *st)
+LLOC_FX_OUTLINE int64_t lloc_fx_mul64(int64_t a, int64_t b, unsigned frac, lloc_fx_stats_t *st)
 {
     return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(a, b), frac), st);
 }
 
-int64_t lloc_fx_div64(int64_t a, int64_t b, unsigned frac, lloc_fx_stats_t *st)
+LLOC_FX_OUTLINE int64_t lloc_fx_div64(int64_t a, int64_t b, unsigned frac, lloc_fx_stats_t *st)
 {
     if (b == 0) {
         prv_div_zero(st);
@@ -225,7 +225,7 @@ LLOC_FX_INLINE void prv_w_sub(uint64_t *ahi, uint64_t *alo, uint64_t bhi, uint64
     *ahi -= bhi + borrow;
 }
 
-lloc_fx_i128_t lloc_fx_i128_mul_i128_i64(lloc_fx_i128_t a, int64_t b, lloc_fx_stats_t *st)
+LLOC_FX_OUTLINE lloc_fx_i128_t lloc_fx_i128_mul_i128_i64(lloc_fx_i128_t a, int64_t b, lloc_fx_stats_t *st)
 {
     const bool neg = lloc_fx_i128_is_neg(a) != (b < 0);
     const lloc_fx_i128_t ma = lloc_fx_i128_abs(a);
@@ -243,7 +243,7 @@ lloc_fx_i128_t lloc_fx_i128_mul_i128_i64(lloc_fx_i128_t a, int64_t b, lloc_fx_st
     return neg ? lloc_fx_i128_neg(m) : m;
 }
 
-lloc_fx_i128_t lloc_fx_i128_asr(lloc_fx_i128_t a, unsigned s)
+LLOC_FX_OUTLINE lloc_fx_i128_t lloc_fx_i128_asr(lloc_fx_i128_t a, unsigned s)
 {
     if (!lloc_fx_i128_is_neg(a)) {
         return lloc_fx_u128_shr(a, s);
@@ -253,7 +253,7 @@ lloc_fx_i128_t lloc_fx_i128_asr(lloc_fx_i128_t a, unsigned s)
     return lloc_fx_i128_make(~w.hi, ~w.lo);
 }
 
-lloc_fx_i128_t lloc_fx_i128_rshr(lloc_fx_i128_t a, unsigned s)
+LLOC_FX_OUTLINE lloc_fx_i128_t lloc_fx_i128_rshr(lloc_fx_i128_t a, unsigned s)
 {
     if (s == 0u) {
         return a;
@@ -296,7 +296,7 @@ unsigned lloc_fx_u128_bitlen(lloc_fx_i128_t a)
     return a.hi != 0u ? 64u + lloc_fx_u64_bitlen(a.hi) : lloc_fx_u64_bitlen(a.lo);
 }
 
-lloc_fx_i128_t lloc_fx_i128_shl(lloc_fx_i128_t a, unsigned s, lloc_fx_stats_t *st)
+LLOC_FX_OUTLINE lloc_fx_i128_t lloc_fx_i128_shl(lloc_fx_i128_t a, unsigned s, lloc_fx_stats_t *st)
 {
     const bool neg = lloc_fx_i128_is_neg(a);
     const lloc_fx_i128_t m = lloc_fx_i128_abs(a);
@@ -379,7 +379,7 @@ uint64_t lloc_fx_udiv64_u32(uint64_t u, uint32_t v)
  * division (lloc_fx_udiv64_u32) by the normalised divisor's top word, corrected at most twice;
  * no product below leaves 64 bits (q1 < b where q1 vn0 is formed, rhat < b where b rhat is).
  */
-uint64_t lloc_fx_udiv128_u64(uint64_t u1, uint64_t u0, uint64_t v, uint64_t *rem)
+LLOC_FX_OUTLINE uint64_t lloc_fx_udiv128_u64(uint64_t u1, uint64_t u0, uint64_t v, uint64_t *rem)
 {
     const uint64_t b = (uint64_t)1u << 32;
     const uint64_t m32 = 0xFFFFFFFFu;
@@ -461,7 +461,7 @@ static uint64_t prv_u128_div_wide(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_i1
     return q;
 }
 
-lloc_fx_i128_t lloc_fx_u128_div(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_i128_t *rem)
+LLOC_FX_OUTLINE lloc_fx_i128_t lloc_fx_u128_div(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_i128_t *rem)
 {
     if (b.hi == 0u && b.lo == 0u) {
         if (rem != NULL) {
@@ -490,7 +490,7 @@ lloc_fx_i128_t lloc_fx_u128_div(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_i128
     return q;
 }
 
-lloc_fx_i128_t lloc_fx_i128_div_round(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_stats_t *st)
+LLOC_FX_OUTLINE lloc_fx_i128_t lloc_fx_i128_div_round(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_stats_t *st)
 {
     const bool na = (a.hi >> 63) != 0u;
     const bool nb = (b.hi >> 63) != 0u;
@@ -530,7 +530,7 @@ lloc_fx_i128_t lloc_fx_i128_div_round(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_f
     return q;
 }
 
-int64_t lloc_fx_i128_to_i64(lloc_fx_i128_t a, lloc_fx_stats_t *st)
+LLOC_FX_OUTLINE int64_t lloc_fx_i128_to_i64(lloc_fx_i128_t a, lloc_fx_stats_t *st)
 {
     const uint64_t ext = (a.lo >> 63) != 0u ? UINT64_MAX : 0u;
     if (a.hi != ext) {
@@ -583,7 +583,7 @@ uint32_t lloc_fx_isqrt32(uint32_t x)
  * (a 32-bit division: rem 2^15 < 2^32 - 2^16), within one of floor(sqrt) either way (the
  * neglected E^2 / 8A^3 term is below 1, the truncations below 1). Then corrected exactly.
  */
-uint32_t lloc_fx_isqrt64(uint64_t x)
+LLOC_FX_OUTLINE uint32_t lloc_fx_isqrt64(uint64_t x)
 {
     if ((x >> 32) == 0u) {
         return lloc_fx_isqrt32((uint32_t)x);
@@ -615,7 +615,7 @@ uint32_t lloc_fx_isqrt64(uint64_t x)
  * so that its top bit is bit 127 or 126; r1 = floor(sqrt(hi)) (exact, < 2^32), rem = hi - r1^2 <=
  * 2 r1, q = floor((rem 2^31 + floor(lo / 2^33)) / r1) (rem 2^31 < 2^64 - 2^32), the root r1 2^32 + q
  * within one of floor(sqrt) (the same bounds as there), then corrected exactly on 128 bits. */
-uint64_t lloc_fx_isqrt128(lloc_fx_i128_t x)
+LLOC_FX_OUTLINE uint64_t lloc_fx_isqrt128(lloc_fx_i128_t x)
 {
     if (x.hi == 0u) {
         return (uint64_t)lloc_fx_isqrt64(x.lo);
@@ -696,7 +696,7 @@ static int32_t prv_clamp_unit(int64_t v)
     return (int32_t)v;
 }
 
-void lloc_fx_sincos(lloc_bam32_t a, lloc_q2_30_t *s, lloc_q2_30_t *c)
+LLOC_FX_OUTLINE void lloc_fx_sincos(lloc_bam32_t a, lloc_q2_30_t *s, lloc_q2_30_t *c)
 {
     const uint32_t u = (uint32_t)a;              /* the angle as 0 .. 2^32 - 1 (one turn) */
     const uint32_t quad = u >> 30;               /* quadrant */
@@ -706,9 +706,9 @@ void lloc_fx_sincos(lloc_bam32_t a, lloc_q2_30_t *s, lloc_q2_30_t *c)
     /* the offset d in rad, Q36: du * 2 pi / 2^32 = du * (2 pi 2^28) / 2^24 in Q36. d and its powers
      * are held in 32 bits (their bounds below), so each product is one 32 x 32 -> 64 multiply and
      * the small quotients one 32-bit division; the values are those of the 64-bit expressions. */
-    const int32_t d = (int32_t)lloc_fx_rshr64((int64_t)du * PRV_TWO_PI_Q28, 24u);  /* |d| <= pi/512: < 2^28.7 */
+    const int32_t d = (int32_t)lloc_fx_rshr64_hot((int64_t)du * PRV_TWO_PI_Q28, 24u);  /* |d| <= pi/512: < 2^28.7 */
     const uint32_t d2 = (uint32_t)prv_urshr64((uint64_t)((int64_t)d * d), 36u);  /* < 2^21.4 */
-    const int32_t d3 = (int32_t)lloc_fx_rshr64((int64_t)d * d2, 36u);             /* < 2^14.1 */
+    const int32_t d3 = (int32_t)lloc_fx_rshr64_hot((int64_t)d * d2, 36u);             /* < 2^14.1 */
     const uint32_t d4 = (uint32_t)prv_urshr64((uint64_t)d2 * d2, 36u);             /* < 2^6.8 */
     const uint64_t sk = (uint64_t)prv_sin_tab[k];           /* Q31, <= 2^31 */
     const uint64_t ck = (uint64_t)prv_sin_tab[128u - k];
@@ -717,10 +717,10 @@ void lloc_fx_sincos(lloc_bam32_t a, lloc_q2_30_t *s, lloc_q2_30_t *c)
      * The even terms are non-negative: rounded as unsigned values (the same result, fewer steps). */
     const int64_t even_s = (int64_t)(sk * 32u - prv_urshr64(sk * d2, 32u) + ((uint32_t)prv_urshr64(sk * d4, 31u) + 12u) / 24u);
     const int64_t even_c = (int64_t)(ck * 32u - prv_urshr64(ck * d2, 32u) + ((uint32_t)prv_urshr64(ck * d4, 31u) + 12u) / 24u);
-    const int64_t odd_s = lloc_fx_rshr64((int64_t)sk * d, 31u) - prv_div_round32((int32_t)lloc_fx_rshr64((int64_t)sk * d3, 31u), 6);
-    const int64_t odd_c = lloc_fx_rshr64((int64_t)ck * d, 31u) - prv_div_round32((int32_t)lloc_fx_rshr64((int64_t)ck * d3, 31u), 6);
-    const int32_t sv = prv_clamp_unit(lloc_fx_rshr64(even_s + odd_c, 6u));
-    const int32_t cv = prv_clamp_unit(lloc_fx_rshr64(even_c - odd_s, 6u));
+    const int64_t odd_s = lloc_fx_rshr64_hot((int64_t)sk * d, 31u) - prv_div_round32((int32_t)lloc_fx_rshr64_hot((int64_t)sk * d3, 31u), 6);
+    const int64_t odd_c = lloc_fx_rshr64_hot((int64_t)ck * d, 31u) - prv_div_round32((int32_t)lloc_fx_rshr64_hot((int64_t)ck * d3, 31u), 6);
+    const int32_t sv = prv_clamp_unit(lloc_fx_rshr64_hot(even_s + odd_c, 6u));
+    const int32_t cv = prv_clamp_unit(lloc_fx_rshr64_hot(even_c - odd_s, 6u));
     switch (quad) {
     case 0u:
         *s = sv;
@@ -779,7 +779,7 @@ static int64_t prv_cordic_atan(int64_t x, int64_t y)
     return z;
 }
 
-lloc_bam32_t lloc_fx_atan2(int64_t y, int64_t x)
+LLOC_FX_OUTLINE lloc_bam32_t lloc_fx_atan2(int64_t y, int64_t x)
 {
     uint64_t ux = prv_abs64(x);
     uint64_t uy = prv_abs64(y);
@@ -889,7 +889,7 @@ static void prv_xf_norm(lloc_fx_xf_t *r, bool neg, uint64_t hi, uint64_t lo, int
     r->e = ee;
 }
 
-void lloc_fx_xf_from_i128(lloc_fx_xf_t *r, lloc_fx_i128_t v, int32_t frac)
+LLOC_FX_OUTLINE void lloc_fx_xf_from_i128(lloc_fx_xf_t *r, lloc_fx_i128_t v, int32_t frac)
 {
     uint64_t hi = v.hi;
     uint64_t lo = v.lo;
@@ -900,7 +900,7 @@ void lloc_fx_xf_from_i128(lloc_fx_xf_t *r, lloc_fx_i128_t v, int32_t frac)
     prv_xf_norm(r, neg, hi, lo, -frac, NULL);
 }
 
-void lloc_fx_xf_from_i64(lloc_fx_xf_t *r, int64_t v, int32_t frac)
+LLOC_FX_OUTLINE void lloc_fx_xf_from_i64(lloc_fx_xf_t *r, int64_t v, int32_t frac)
 {
     prv_xf_norm(r, v < 0, 0u, prv_abs64(v), -frac, NULL);
 }
@@ -911,7 +911,7 @@ void lloc_fx_xf_neg(lloc_fx_xf_t *r, const lloc_fx_xf_t *a)
     r->e = a->e;
 }
 
-void lloc_fx_xf_mul(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, const lloc_fx_xf_t *b, lloc_fx_stats_t *st)
+LLOC_FX_OUTLINE void lloc_fx_xf_mul(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, const lloc_fx_xf_t *b, lloc_fx_stats_t *st)
 {
     const int64_t am = a->m;
     const int64_t bm = b->m;
@@ -925,7 +925,7 @@ void lloc_fx_xf_mul(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, const lloc_fx_xf_t *
     prv_xf_norm(r, (am < 0) != (bm < 0), p.hi, p.lo, e, st);
 }
 
-void lloc_fx_xf_div(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, const lloc_fx_xf_t *b, lloc_fx_stats_t *st)
+LLOC_FX_OUTLINE void lloc_fx_xf_div(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, const lloc_fx_xf_t *b, lloc_fx_stats_t *st)
 {
     const int64_t am = a->m;
     const int64_t bm = b->m;
@@ -953,7 +953,7 @@ void lloc_fx_xf_div(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, const lloc_fx_xf_t *
     prv_xf_norm(r, (am < 0) != (bm < 0), qq.hi, qq.lo, e, st);
 }
 
-void lloc_fx_xf_add(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, const lloc_fx_xf_t *b, lloc_fx_stats_t *st)
+LLOC_FX_OUTLINE void lloc_fx_xf_add(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, const lloc_fx_xf_t *b, lloc_fx_stats_t *st)
 {
     /* the one with the larger exponent first */
     const bool swap = a->e < b->e;
@@ -990,14 +990,14 @@ void lloc_fx_xf_add(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, const lloc_fx_xf_t *
     prv_xf_norm(r, neg, hi, lo, be, st);
 }
 
-void lloc_fx_xf_sub(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, const lloc_fx_xf_t *b, lloc_fx_stats_t *st)
+LLOC_FX_OUTLINE void lloc_fx_xf_sub(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, const lloc_fx_xf_t *b, lloc_fx_stats_t *st)
 {
     lloc_fx_xf_t nb;
     lloc_fx_xf_neg(&nb, b);
     lloc_fx_xf_add(r, a, &nb, st);
 }
 
-void lloc_fx_xf_sqrt(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, lloc_fx_stats_t *st)
+LLOC_FX_OUTLINE void lloc_fx_xf_sqrt(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, lloc_fx_stats_t *st)
 {
     const int64_t m = a->m;
     const int32_t e = a->e;
@@ -1018,7 +1018,7 @@ void lloc_fx_xf_sqrt(lloc_fx_xf_t *r, const lloc_fx_xf_t *a, lloc_fx_stats_t *st
     prv_xf_norm(r, false, 0u, root, (e - (int32_t)l) / 2, st);
 }
 
-int64_t lloc_fx_xf_to_q(const lloc_fx_xf_t *a, int32_t frac, lloc_fx_stats_t *st)
+LLOC_FX_OUTLINE int64_t lloc_fx_xf_to_q(const lloc_fx_xf_t *a, int32_t frac, lloc_fx_stats_t *st)
 {
     if (a->m == 0) {
         return 0;

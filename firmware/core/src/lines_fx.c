@@ -122,7 +122,7 @@ lloc_status_t lloc_lines_fx_cfg_validate(const lloc_lines_fx_cfg_t *cfg, const c
 static int64_t prv_sq_i32(int64_t v) { return v * v; }  /* |v| < 2^31.5 */
 
 /* a += v (exact, modulo 2^128); inline: three per point in the sums */
-LLOC_FX_INLINE void prv_acc(lloc_fx_i128_t *a, int64_t v)
+LLOC_FX_ALWAYS_INLINE void prv_acc(lloc_fx_i128_t *a, int64_t v)
 {
     const uint64_t u = (uint64_t)v;
     const uint64_t lo = a->lo + u;
@@ -938,15 +938,15 @@ static PRV_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, con
             continue;
         }
         /* eqs. 17-18: beam angle start + i inc (the increment rounded once per beam, not summed) */
-        const int64_t off = lloc_fx_rshr64((int64_t)i * scan->increment_turn_q48, 16u);
+        const int64_t off = lloc_fx_rshr64_hot((int64_t)i * scan->increment_turn_q48, 16u);
         const lloc_bam32_t ang = lloc_fx_angle_add(scan->start_bam32, lloc_fx_bam32_from_i64(off));
         lloc_q2_30_t sn;
         lloc_q2_30_t cs;
         lloc_fx_sincos(ang, &sn, &cs);
         lloc_fx_point_t p;
         const int32_t r32 = (int32_t)scan->range_mm[i];  /* 32 x 32 -> 64-bit products */
-        p.x_mm_q14 = (int32_t)lloc_fx_rshr64((int64_t)r32 * cs, 16u);  /* Q30 mm -> Q14, |.| <= 65535 mm */
-        p.y_mm_q14 = (int32_t)lloc_fx_rshr64((int64_t)r32 * sn, 16u);
+        p.x_mm_q14 = (int32_t)lloc_fx_rshr64_hot((int64_t)r32 * cs, 16u);  /* Q30 mm -> Q14, |.| <= 65535 mm */
+        p.y_mm_q14 = (int32_t)lloc_fx_rshr64_hot((int64_t)r32 * sn, 16u);
         if (dsk != NULL) {
             p = prv_deskew(dsk, i, p, fx);
         }

@@ -127,10 +127,22 @@ static inline lloc_q16_16_t lloc_q16_16_div(lloc_q16_16_t a, lloc_q16_16_t b, ll
 #ifndef LLOC_CFG_FX_SPEED_INLINE
 #define LLOC_CFG_FX_SPEED_INLINE 1
 #endif
-#if defined(__GNUC__) && LLOC_CFG_FX_SPEED_INLINE
-#define LLOC_FX_INLINE static inline __attribute__((always_inline))
+#if defined(__GNUC__)
+#define LLOC_FX_ALWAYS_INLINE static inline __attribute__((always_inline))
+#else
+#define LLOC_FX_ALWAYS_INLINE static inline
+#endif
+#if LLOC_CFG_FX_SPEED_INLINE
+#define LLOC_FX_INLINE LLOC_FX_ALWAYS_INLINE
 #else
 #define LLOC_FX_INLINE static inline
+#endif
+/* In the size build, the out-of-line functions of fixed.c stay out of line (link-time
+ * optimisation would otherwise copy the saturating ones into every caller). */
+#if defined(__GNUC__) && !LLOC_CFG_FX_SPEED_INLINE
+#define LLOC_FX_OUTLINE __attribute__((noinline))
+#else
+#define LLOC_FX_OUTLINE
 #endif
 
 /** Shifts of signed values without the undefined or implementation-defined cases of C's own:
@@ -147,7 +159,10 @@ LLOC_FX_INLINE int64_t lloc_fx_asr64(int64_t v, unsigned s)
     const uint64_t w = ~(uint64_t)v;
     return -(int64_t)(w >> s) - 1;
 }
-LLOC_FX_INLINE int64_t lloc_fx_rshr64(int64_t v, unsigned s)
+/* lloc_fx_rshr64_hot is lloc_fx_rshr64 inline in every build: for the few per-beam and per-point
+ * call sites (sin/cos, the points) where the size build would otherwise call it thousands of
+ * times a scan; with a constant s its inline code is a handful of instructions. */
+LLOC_FX_ALWAYS_INLINE int64_t lloc_fx_rshr64_hot(int64_t v, unsigned s)
 {
     if (s == 0u) {
         return v;
@@ -161,6 +176,7 @@ LLOC_FX_INLINE int64_t lloc_fx_rshr64(int64_t v, unsigned s)
     const uint64_t r = (m >> s) + ((m >> s1) & (uint64_t)1u);
     return v < 0 ? -(int64_t)r : (int64_t)r;  /* r <= 2^62 + 1: fits */
 }
+LLOC_FX_INLINE int64_t lloc_fx_rshr64(int64_t v, unsigned s) { return lloc_fx_rshr64_hot(v, s); }
 /** v * 2^s, saturated and counted when it does not fit. */
 int64_t lloc_fx_shl64(int64_t v, unsigned s, lloc_fx_stats_t *st);
 
