@@ -696,6 +696,22 @@ static int32_t prv_clamp_unit(int64_t v)
     return (int32_t)v;
 }
 
+/* The Taylor terms about a node for one table value t (Q31, <= 2^31): even = t (1 - d^2/2 +
+ * d^4/24), odd = t (d - d^3/6), both in Q36. A Q31 times a Q36 is a Q67 (below 2^60); the d^4 and
+ * d^3 terms are below 2^6.8 and 2^14.1. The even term is non-negative: rounded as an unsigned
+ * value (the same result, fewer steps). Out of line in the size build: sin and cos share it. */
+typedef struct {
+    int64_t even;
+    int64_t odd;
+} prv_sc_terms_t;
+
+static LLOC_FX_OUTLINE void prv_sc_terms(uint32_t t, int32_t d, uint32_t d2, int32_t d3, uint32_t d4, prv_sc_terms_t *r)
+{
+    const uint64_t tk = (uint64_t)t;
+    r->even = (int64_t)(tk * 32u - prv_urshr64(tk * d2, 32u) + ((uint32_t)prv_urshr64(tk * d4, 31u) + 12u) / 24u);
+    r->odd = lloc_fx_rshr64_hot((int64_t)tk * d, 31u) - prv_div_round32((int32_t)lloc_fx_rshr64_hot((int64_t)tk * d3, 31u), 6);
+}
+
 LLOC_FX_OUTLINE void lloc_fx_sincos(lloc_bam32_t a, lloc_q2_30_t *s, lloc_q2_30_t *c)
 {
     const uint32_t u = (uint32_t)a;              /* the angle as 0 .. 2^32 - 1 (one turn) */
@@ -710,17 +726,14 @@ LLOC_FX_OUTLINE void lloc_fx_sincos(lloc_bam32_t a, lloc_q2_30_t *s, lloc_q2_30_
     const uint32_t d2 = (uint32_t)prv_urshr64((uint64_t)((int64_t)d * d), 36u);  /* < 2^21.4 */
     const int32_t d3 = (int32_t)lloc_fx_rshr64_hot((int64_t)d * d2, 36u);             /* < 2^14.1 */
     const uint32_t d4 = (uint32_t)prv_urshr64((uint64_t)d2 * d2, 36u);             /* < 2^6.8 */
-    const uint64_t sk = (uint64_t)prv_sin_tab[k];           /* Q31, <= 2^31 */
-    const uint64_t ck = (uint64_t)prv_sin_tab[128u - k];
-    /* sin(x + d) = S (1 - d^2/2 + d^4/24) + C (d - d^3/6), cos(x + d) = C (...) - S (...), in Q36;
-     * a Q31 times a Q36 is a Q67 (below 2^60); the d^4 and d^3 terms are below 2^6.8 and 2^14.1.
-     * The even terms are non-negative: rounded as unsigned values (the same result, fewer steps). */
-    const int64_t even_s = (int64_t)(sk * 32u - prv_urshr64(sk * d2, 32u) + ((uint32_t)prv_urshr64(sk * d4, 31u) + 12u) / 24u);
-    const int64_t even_c = (int64_t)(ck * 32u - prv_urshr64(ck * d2, 32u) + ((uint32_t)prv_urshr64(ck * d4, 31u) + 12u) / 24u);
-    const int64_t odd_s = lloc_fx_rshr64_hot((int64_t)sk * d, 31u) - prv_div_round32((int32_t)lloc_fx_rshr64_hot((int64_t)sk * d3, 31u), 6);
-    const int64_t odd_c = lloc_fx_rshr64_hot((int64_t)ck * d, 31u) - prv_div_round32((int32_t)lloc_fx_rshr64_hot((int64_t)ck * d3, 31u), 6);
-    const int32_t sv = prv_clamp_unit(lloc_fx_rshr64_hot(even_s + odd_c, 6u));
-    const int32_t cv = prv_clamp_unit(lloc_fx_rshr64_hot(even_c - odd_s, 6u));
+    /* sin(x + d) = S (1 - d^2/2 + d^4/24) + C (d - d^3/6), cos(x + d) = C (...) - S (...), in Q36
+     * (S = sin x, C = cos x from the table); the two terms of each table value by one helper */
+    prv_sc_terms_t ts;
+    prv_sc_terms_t tc;
+    prv_sc_terms(prv_sin_tab[k], d, d2, d3, d4, &ts);
+    prv_sc_terms(prv_sin_tab[128u - k], d, d2, d3, d4, &tc);
+    const int32_t sv = prv_clamp_unit(lloc_fx_rshr64_hot(ts.even + tc.odd, 6u));
+    const int32_t cv = prv_clamp_unit(lloc_fx_rshr64_hot(tc.even - ts.odd, 6u));
     switch (quad) {
     case 0u:
         *s = sv;

@@ -226,30 +226,24 @@ static void prv_sums_reset(prv_fx_sums_t *s)
     (void)memset(s, 0, sizeof *s);
 }
 
-static void prv_sums_add(prv_fx_sums_t *s, lloc_fx_point_t p)
+/* p added to the sums (sub false) or taken out of them (sub true: the inverse, exact since the
+ * sums are integers); one body for both, -(x x) being (-x) x */
+static PRV_NOINLINE void prv_sums_step(prv_fx_sums_t *s, lloc_fx_point_t p, bool sub)
 {
     const int64_t x = (int64_t)p.x_mm_q14;
     const int64_t y = (int64_t)p.y_mm_q14;
-    s->n++;
-    s->sx += x;
-    s->sy += y;
-    prv_acc(&s->sxx, x * x);
-    prv_acc(&s->sxy, x * y);
-    prv_acc(&s->syy, y * y);
+    const int64_t kx = sub ? -x : x;
+    const int64_t ky = sub ? -y : y;
+    s->n = sub ? s->n - 1u : s->n + 1u;
+    s->sx += kx;
+    s->sy += ky;
+    prv_acc(&s->sxx, kx * x);
+    prv_acc(&s->sxy, kx * y);
+    prv_acc(&s->syy, ky * y);
 }
 
-/* the inverse of prv_sums_add (exact: the sums are integers) */
-static void prv_sums_sub(prv_fx_sums_t *s, lloc_fx_point_t p)
-{
-    const int64_t x = (int64_t)p.x_mm_q14;
-    const int64_t y = (int64_t)p.y_mm_q14;
-    s->n--;
-    s->sx -= x;
-    s->sy -= y;
-    prv_acc(&s->sxx, -(x * x));
-    prv_acc(&s->sxy, -(x * y));
-    prv_acc(&s->syy, -(y * y));
-}
+static void prv_sums_add(prv_fx_sums_t *s, lloc_fx_point_t p) { prv_sums_step(s, p, false); }
+static void prv_sums_sub(prv_fx_sums_t *s, lloc_fx_point_t p) { prv_sums_step(s, p, true); }
 
 static void prv_moments(const prv_fx_sums_t *s, prv_fx_mom_t *m)
 {
@@ -283,6 +277,16 @@ static void prv_half_angle(int64_t c2, int64_t s2, int64_t *cp, int64_t *sp)
         *sp = (int64_t)lloc_fx_isqrt64((uint64_t)(LLOC_Q30_ONE - c2) << 29);
         *cp = prv_div_round(s2 * (int64_t)536870912, (uint32_t)*sp);
     }
+}
+
+/* (u, v) / |(u, v)| in Q2.30 for 31-bit u, v not both zero (prv_norm2's output): |.| = floor of
+ * the root (>= 2^30 / 2: a divisor of 32 bits), each component rounded; returns |.| */
+static PRV_NOINLINE uint32_t prv_unit(int32_t u, int32_t v, int64_t *ux, int64_t *uy)
+{
+    const uint32_t len = lloc_fx_isqrt64((uint64_t)prv_sq_i32(u) + (uint64_t)prv_sq_i32(v));
+    *ux = prv_div_round((int64_t)u * LLOC_Q30_ONE, len);
+    *uy = prv_div_round((int64_t)v * LLOC_Q30_ONE, len);
+    return len;
 }
 
 /* c = n . centroid in Q44 from the centroid in Q24 (mx24 = Sx 2^10 / n, rounded) */
@@ -326,7 +330,9 @@ static PRV_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t 
     if (!prv_norm2(&amc, &b2, &u, &v, &h.shift)) {
         return false;  /* an isotropic cloud: no direction */
     }
-    h.hn = lloc_fx_isqrt64((uint64_t)prv_sq_i32(u) + (uint64_t)prv_sq_i32(v));
+    int64_t c2;  /* cos 2phi */
+    int64_t s2;
+    h.hn = prv_unit(u, v, &c2, &s2);
     if (!prv_h_above(h, tr)) {
         return false;
     }
@@ -344,12 +350,8 @@ static PRV_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t 
         if (!prv_norm2(&mb, &m->a, &p, &q, &sh)) {
             return false;  /* not reached: a > 0 */
         }
-        const int64_t hq = (int64_t)lloc_fx_isqrt64((uint64_t)prv_sq_i32(p) + (uint64_t)prv_sq_i32(q));
-        nx = prv_div_round((int64_t)p * LLOC_Q30_ONE, (uint32_t)hq);
-        ny = prv_div_round((int64_t)q * LLOC_Q30_ONE, (uint32_t)hq);
+        (void)prv_unit(p, q, &nx, &ny);
     } else {
-        const int64_t c2 = prv_div_round((int64_t)u * LLOC_Q30_ONE, h.hn);  /* cos 2phi */
-        const int64_t s2 = prv_div_round((int64_t)v * LLOC_Q30_ONE, h.hn);
         int64_t cp;
         int64_t sp;
         prv_half_angle(c2, s2, &cp, &sp);
@@ -600,18 +602,22 @@ static PRV_NOINLINE bool prv_fit_line(uint8_t fit, const prv_fx_set_t *set, cons
     return true;
 }
 
+/* p projected onto the line, saturated and counted when beyond Q18.14 */
+static void prv_project(const prv_fx_line_t *l, lloc_fx_point_t p, lloc_fx_point_t *out, lloc_fx_stats_t *fx)
+{
+    const int64_t d = lloc_fx_rshr64(prv_signed_dist44(l, p), 30u);  /* Q14, < 2^32 */
+    out->x_mm_q14 = lloc_fx_sat32((int64_t)p.x_mm_q14 - lloc_fx_rshr64(d * l->nx, 30u), fx);
+    out->y_mm_q14 = lloc_fx_sat32((int64_t)p.y_mm_q14 - lloc_fx_rshr64(d * l->ny, 30u), fx);
+}
+
 /* End points: the first and last member projected onto the line; false when one is beyond
  * Q18.14 (a point far off a meaningless fit; counted). */
 static bool prv_fit_ends(const prv_fx_line_t *l, lloc_fx_point_t p1, lloc_fx_point_t p2, lloc_fx_segment_t *seg,
                          lloc_fx_stats_t *fx)
 {
-    const int64_t d1 = lloc_fx_rshr64(prv_signed_dist44(l, p1), 30u);  /* Q14, < 2^32 */
-    const int64_t d2 = lloc_fx_rshr64(prv_signed_dist44(l, p2), 30u);
     const uint32_t before = fx->n_overflow;
-    seg->p1.x_mm_q14 = lloc_fx_sat32((int64_t)p1.x_mm_q14 - lloc_fx_rshr64(d1 * l->nx, 30u), fx);
-    seg->p1.y_mm_q14 = lloc_fx_sat32((int64_t)p1.y_mm_q14 - lloc_fx_rshr64(d1 * l->ny, 30u), fx);
-    seg->p2.x_mm_q14 = lloc_fx_sat32((int64_t)p2.x_mm_q14 - lloc_fx_rshr64(d2 * l->nx, 30u), fx);
-    seg->p2.y_mm_q14 = lloc_fx_sat32((int64_t)p2.y_mm_q14 - lloc_fx_rshr64(d2 * l->ny, 30u), fx);
+    prv_project(l, p1, &seg->p1, fx);
+    prv_project(l, p2, &seg->p2, fx);
     return fx->n_overflow == before;
 }
 

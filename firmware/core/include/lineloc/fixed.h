@@ -137,6 +137,13 @@ static inline lloc_q16_16_t lloc_q16_16_div(lloc_q16_16_t a, lloc_q16_16_t b, ll
 #else
 #define LLOC_FX_INLINE static inline
 #endif
+/* LLOC_FX_INLINE_COLD: the header's operations that are not on a per-point path (comparisons):
+ * one out-of-line copy in the size build (identical copies are folded at link time) */
+#if defined(__GNUC__) && !LLOC_CFG_FX_SPEED_INLINE
+#define LLOC_FX_INLINE_COLD static __attribute__((noinline, unused))
+#else
+#define LLOC_FX_INLINE_COLD LLOC_FX_INLINE
+#endif
 /* In the size build, the out-of-line functions of fixed.c stay out of line (link-time
  * optimisation would otherwise copy the saturating ones into every caller). */
 #if defined(__GNUC__) && !LLOC_CFG_FX_SPEED_INLINE
@@ -210,7 +217,7 @@ LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_neg(lloc_fx_i128_t a) { return lloc_f
 LLOC_FX_INLINE bool lloc_fx_i128_is_neg(lloc_fx_i128_t a) { return (a.hi >> 63) != 0u; }
 LLOC_FX_INLINE bool lloc_fx_i128_is_zero(lloc_fx_i128_t a) { return a.hi == 0u && a.lo == 0u; }
 /** -1, 0, 1 as a < b, a == b, a > b, unsigned */
-LLOC_FX_INLINE int lloc_fx_u128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
+LLOC_FX_INLINE_COLD int lloc_fx_u128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
 {
     if (a.hi != b.hi) {
         return a.hi < b.hi ? -1 : 1;
@@ -221,7 +228,7 @@ LLOC_FX_INLINE int lloc_fx_u128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
     return 0;
 }
 /** -1, 0, 1 as a < b, a == b, a > b, signed (flipping the sign bit maps it onto the unsigned order) */
-LLOC_FX_INLINE int lloc_fx_i128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
+LLOC_FX_INLINE_COLD int lloc_fx_i128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
 {
     const uint64_t sign = (uint64_t)1u << 63;
     return lloc_fx_u128_cmp(lloc_fx_i128_make(a.hi ^ sign, a.lo), lloc_fx_i128_make(b.hi ^ sign, b.lo));
