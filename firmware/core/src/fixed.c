@@ -621,25 +621,31 @@ LLOC_FX_OUTLINE uint64_t lloc_fx_isqrt128(lloc_fx_i128_t x)
         return (uint64_t)lloc_fx_isqrt64(x.lo);
     }
     const unsigned sh = (128u - lloc_fx_u128_bitlen(x)) & ~1u;  /* <= 62 */
-    const lloc_fx_i128_t xn = lloc_fx_u128_shl(x, sh);
-    const uint64_t r1 = (uint64_t)lloc_fx_isqrt64(xn.hi);  /* xn.hi >= 2^62: r1 >= 2^31 */
-    const uint64_t rem = xn.hi - r1 * r1;
-    const uint64_t q = lloc_fx_udiv64_u32((rem << 31) + (xn.lo >> 33), (uint32_t)r1);
+    uint64_t xh = x.hi;
+    uint64_t xl = x.lo;
+    prv_w_shl(&xh, &xl, sh);
+    const uint64_t r1 = (uint64_t)lloc_fx_isqrt64(xh);  /* xh >= 2^62: r1 >= 2^31 */
+    const uint64_t rem = xh - r1 * r1;
+    const uint64_t q = lloc_fx_udiv64_u32((rem << 31) + (xl >> 33), (uint32_t)r1);
     const uint64_t top = r1 << 32;
     uint64_t r = q > UINT64_MAX - top ? UINT64_MAX : top + q;  /* the root of 128 bits is below 2^64 */
-    lloc_fx_i128_t sq = lloc_fx_u128_mul_u64(r, r);
-    while (lloc_fx_u128_cmp(sq, xn) > 0) {
-        sq = lloc_fx_i128_sub(sq, lloc_fx_i128_make(0u, r));  /* (r - 1)^2 = r^2 - 2 r + 1 */
-        sq = lloc_fx_i128_sub(sq, lloc_fx_i128_make(0u, r - 1u));
+    /* the corrections on the two words in place (no 128-bit temporaries on the stack) */
+    const lloc_fx_i128_t sq = lloc_fx_u128_mul_u64(r, r);
+    uint64_t qh = sq.hi;
+    uint64_t ql = sq.lo;
+    while (!prv_w_ge(xh, xl, qh, ql)) {  /* r^2 > xn: (r - 1)^2 = r^2 - r - (r - 1) */
+        prv_w_sub(&qh, &ql, 0u, r);
+        prv_w_sub(&qh, &ql, 0u, r - 1u);
         r--;
     }
-    /* (r + 1)^2 <= xn  <=>  xn - r^2 > 2 r */
-    lloc_fx_i128_t left = lloc_fx_i128_sub(xn, sq);
-    lloc_fx_i128_t two_r = lloc_fx_u128_shl(lloc_fx_i128_make(0u, r), 1u);
-    while (lloc_fx_u128_cmp(left, two_r) > 0) {
-        left = lloc_fx_i128_sub(left, lloc_fx_i128_add(two_r, lloc_fx_i128_make(0u, 1u)));
+    /* (r + 1)^2 <= xn  <=>  left = xn - r^2 > 2 r (2 r as two words: r < 2^64) */
+    uint64_t lh = xh;
+    uint64_t ll = xl;
+    prv_w_sub(&lh, &ll, qh, ql);
+    while (!prv_w_ge(r >> 63, r << 1, lh, ll)) {
+        prv_w_sub(&lh, &ll, r >> 63, r << 1);
+        prv_w_sub(&lh, &ll, 0u, 1u);
         r++;
-        two_r = lloc_fx_u128_shl(lloc_fx_i128_make(0u, r), 1u);
     }
     const unsigned half = sh / 2u;
     return r >> half;

@@ -523,12 +523,20 @@ static PRV_NOINLINE lloc_fx_i128_t prv_ssr(const prv_fx_mom_t *m, prv_fx_h_t h)
     const int32_t k = h.shift - (int32_t)t;
     const uint64_t hv = k >= 0 ? (uint64_t)h.hn << (unsigned)k : (uint64_t)lloc_fx_rshr64((int64_t)h.hn, (unsigned)(-k));
     const uint64_t den = (uint64_t)a + (uint64_t)c + hv;  /* < 2^63 */
-    lloc_fx_i128_t rem;
-    det = lloc_fx_u128_div(det, lloc_fx_i128_from_u64(den), &rem);
-    if (rem.lo >= den - rem.lo) {  /* rounded; rem < den: one word */
-        det = lloc_fx_i128_add(det, lloc_fx_i128_from_u64(1u));
+    /* One 128-by-64-bit division: a, c >= 0 (n Sxx >= Sx^2 on integers, kept by the rounding
+     * shift) and det <= a c, so det / den <= a c / (a + c) <= min(a, c) < 2^61 whenever a + c > 0;
+     * a + c = 0 leaves det = -b^2, < 0 (returned above) since the largest of a, |b|, c has 61 bits.
+     * Hence det.hi < den, as lloc_fx_udiv128_u64 needs. Should that ever fail, the largest
+     * lambda_min can be is returned, tr / 2 (lambda_min <= lambda_max), the caller's cap. */
+    if (det.hi >= den) {
+        return lloc_fx_u128_shr(lloc_fx_i128_add(m->a, m->c), 1u);
     }
-    return lloc_fx_u128_shl(det, t + 1u);
+    uint64_t rem;
+    uint64_t q = lloc_fx_udiv128_u64(det.hi, det.lo, den, &rem);
+    if (rem >= den - rem) {  /* rounded */
+        q++;  /* q < 2^61: no carry */
+    }
+    return lloc_fx_u128_shl(lloc_fx_i128_from_u64(q), t + 1u);
 }
 
 /* the sums of a set's members, its first and last member */
