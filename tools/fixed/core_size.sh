@@ -67,8 +67,9 @@ for (name, end, a), (_, _, b) in zip(rows, rows[1:]):
 for l in open(nm):
     f = l.split()
     if len(f) >= 4 and len(f[1]) == 8 and f[2] in "rR":
-        src = f[4].rsplit(":", 1)[0].rsplit("/", 1)[-1] if len(f) >= 5 else "?"
-        per[src + " (constants)"] += int(f[1], 16)
+        # constant tables carry no line information: named by their symbol
+        src = f[4].rsplit(":", 1)[0].rsplit("/", 1)[-1] if len(f) >= 5 else f[3].split(".")[0]
+        per[src + " (constant)"] += int(f[1], 16)
         covered += int(f[1], 16)
 print(f"  by source file: code ({hi - lo} B of .text) from the DWARF line table, a header's inlined"
       " code counted in the header; constants from the symbols")

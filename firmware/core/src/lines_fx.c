@@ -228,7 +228,7 @@ static void prv_sums_reset(prv_fx_sums_t *s)
 
 /* p added to the sums (sub false) or taken out of them (sub true: the inverse, exact since the
  * sums are integers); one body for both, -(x x) being (-x) x */
-static PRV_NOINLINE void prv_sums_step(prv_fx_sums_t *s, lloc_fx_point_t p, bool sub)
+static LLOC_FX_OUTLINE void prv_sums_step(prv_fx_sums_t *s, lloc_fx_point_t p, bool sub)
 {
     const int64_t x = (int64_t)p.x_mm_q14;
     const int64_t y = (int64_t)p.y_mm_q14;
@@ -281,7 +281,7 @@ static void prv_half_angle(int64_t c2, int64_t s2, int64_t *cp, int64_t *sp)
 
 /* (u, v) / |(u, v)| in Q2.30 for 31-bit u, v not both zero (prv_norm2's output): |.| = floor of
  * the root (>= 2^30 / 2: a divisor of 32 bits), each component rounded; returns |.| */
-static PRV_NOINLINE uint32_t prv_unit(int32_t u, int32_t v, int64_t *ux, int64_t *uy)
+static LLOC_FX_OUTLINE uint32_t prv_unit(int32_t u, int32_t v, int64_t *ux, int64_t *uy)
 {
     const uint32_t len = lloc_fx_isqrt64((uint64_t)prv_sq_i32(u) + (uint64_t)prv_sq_i32(v));
     *ux = prv_div_round((int64_t)u * LLOC_Q30_ONE, len);

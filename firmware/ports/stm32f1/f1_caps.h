@@ -50,6 +50,8 @@
 /* Issue 16 (docs/fixed-point-localizer.md, "Size on the F103"): fixed.h's small 64/128-bit
  * operations left to the compiler (plain inline) rather than forced inline everywhere: the fixed
  * core's code must fit beside the app in 56 KiB; the same integers, fewer instructions saved. */
+#ifndef LLOC_CFG_FX_SPEED_INLINE /* -DLLOC_CFG_FX_SPEED_INLINE=1 measures the speed build */
 #define LLOC_CFG_FX_SPEED_INLINE 0
+#endif
 
 #endif /* LINELOC_F1_CAPS_H */
