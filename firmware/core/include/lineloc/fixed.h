@@ -118,13 +118,38 @@ static inline lloc_q16_16_t lloc_q16_16_div(lloc_q16_16_t a, lloc_q16_16_t b, ll
     return lloc_fx_div32(a, b, 16u, st);
 }
 
-/* The small operations below are inline in every build: at -Os GCC would otherwise keep one
- * out-of-line copy per file and call it (the call, with a 64- or 128-bit value in and out, costs
- * as much on the M3 as the operation itself; they run several times per point in the extractor). */
+/* LLOC_CFG_FX_SPEED_INLINE (docs/config.md, "Compile-time capacities"): 1 (default) forces the
+ * small operations below inline everywhere: at -Os GCC would otherwise keep one out-of-line copy
+ * per file and call it (the call, with a 64- or 128-bit value in and out, costs as much on the M3
+ * as the operation itself; they run several times per point in the extractor). 0 leaves them
+ * plain `static inline`, the compiler's choice: the code the F103 image can afford (f1_caps.h).
+ * The results are the same integers either way; only size and speed differ. */
+#ifndef LLOC_CFG_FX_SPEED_INLINE
+#define LLOC_CFG_FX_SPEED_INLINE 1
+#endif
 #if defined(__GNUC__)
-#define LLOC_FX_INLINE static inline __attribute__((always_inline))
+#define LLOC_FX_ALWAYS_INLINE static inline __attribute__((always_inline))
+#else
+#define LLOC_FX_ALWAYS_INLINE static inline
+#endif
+#if LLOC_CFG_FX_SPEED_INLINE
+#define LLOC_FX_INLINE LLOC_FX_ALWAYS_INLINE
 #else
 #define LLOC_FX_INLINE static inline
+#endif
+/* LLOC_FX_INLINE_COLD: the header's operations that are not on a per-point path (comparisons):
+ * one out-of-line copy in the size build (identical copies are folded at link time) */
+#if defined(__GNUC__) && !LLOC_CFG_FX_SPEED_INLINE
+#define LLOC_FX_INLINE_COLD static __attribute__((noinline, unused))
+#else
+#define LLOC_FX_INLINE_COLD LLOC_FX_INLINE
+#endif
+/* In the size build, the out-of-line functions of fixed.c stay out of line (link-time
+ * optimisation would otherwise copy the saturating ones into every caller). */
+#if defined(__GNUC__) && !LLOC_CFG_FX_SPEED_INLINE
+#define LLOC_FX_OUTLINE __attribute__((noinline))
+#else
+#define LLOC_FX_OUTLINE
 #endif
 
 /** Shifts of signed values without the undefined or implementation-defined cases of C's own:
@@ -141,7 +166,10 @@ LLOC_FX_INLINE int64_t lloc_fx_asr64(int64_t v, unsigned s)
     const uint64_t w = ~(uint64_t)v;
     return -(int64_t)(w >> s) - 1;
 }
-LLOC_FX_INLINE int64_t lloc_fx_rshr64(int64_t v, unsigned s)
+/* lloc_fx_rshr64_hot is lloc_fx_rshr64 inline in every build: for the few per-beam and per-point
+ * call sites (sin/cos, the points) where the size build would otherwise call it thousands of
+ * times a scan; with a constant s its inline code is a handful of instructions. */
+LLOC_FX_ALWAYS_INLINE int64_t lloc_fx_rshr64_hot(int64_t v, unsigned s)
 {
     if (s == 0u) {
         return v;
@@ -155,6 +183,7 @@ LLOC_FX_INLINE int64_t lloc_fx_rshr64(int64_t v, unsigned s)
     const uint64_t r = (m >> s) + ((m >> s1) & (uint64_t)1u);
     return v < 0 ? -(int64_t)r : (int64_t)r;  /* r <= 2^62 + 1: fits */
 }
+LLOC_FX_INLINE int64_t lloc_fx_rshr64(int64_t v, unsigned s) { return lloc_fx_rshr64_hot(v, s); }
 /** v * 2^s, saturated and counted when it does not fit. */
 int64_t lloc_fx_shl64(int64_t v, unsigned s, lloc_fx_stats_t *st);
 
@@ -188,7 +217,7 @@ LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_neg(lloc_fx_i128_t a) { return lloc_f
 LLOC_FX_INLINE bool lloc_fx_i128_is_neg(lloc_fx_i128_t a) { return (a.hi >> 63) != 0u; }
 LLOC_FX_INLINE bool lloc_fx_i128_is_zero(lloc_fx_i128_t a) { return a.hi == 0u && a.lo == 0u; }
 /** -1, 0, 1 as a < b, a == b, a > b, unsigned */
-LLOC_FX_INLINE int lloc_fx_u128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
+LLOC_FX_INLINE_COLD int lloc_fx_u128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
 {
     if (a.hi != b.hi) {
         return a.hi < b.hi ? -1 : 1;
@@ -199,7 +228,7 @@ LLOC_FX_INLINE int lloc_fx_u128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
     return 0;
 }
 /** -1, 0, 1 as a < b, a == b, a > b, signed (flipping the sign bit maps it onto the unsigned order) */
-LLOC_FX_INLINE int lloc_fx_i128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
+LLOC_FX_INLINE_COLD int lloc_fx_i128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
 {
     const uint64_t sign = (uint64_t)1u << 63;
     return lloc_fx_u128_cmp(lloc_fx_i128_make(a.hi ^ sign, a.lo), lloc_fx_i128_make(b.hi ^ sign, b.lo));
