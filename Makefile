@@ -47,6 +47,8 @@ LIB_DIR  := $(BUILD)/lib
 UNIT_BIN := $(patsubst tests/unit/%.c,$(ASAN_DIR)/tests/%,$(UNIT_SRC))
 # the fixed-point EKF's test once more against the double build (docs/fixed-point-ekf.md)
 UNIT_BIN += $(ASAN_DIR)/tests/test_ekf_fx_f64
+# the app's binary32 conversions against the double build's host conversions (docs/fixed-point-misc.md)
+UNIT_BIN += $(ASAN_DIR)/tests/test_wire_fx_f64
 
 .PHONY: all setup apt apt-host venv lib unit fw-posix test test-c test-py test-fuzz lint lint-c misra-report bench figures demo golden consistency clean help
 .DELETE_ON_ERROR:
@@ -88,6 +90,11 @@ $(ASAN_DIR)/tests/%: tests/unit/%.c $(ASAN_DIR)/libtest.a
 unit: $(UNIT_BIN)
 # the same source with lloc_real_t = double and the core compiled in double (as compare_lines_f64)
 $(ASAN_DIR)/tests/test_ekf_fx_f64: tests/unit/test_ekf_fx.c tests/unit/support/test_util.c $(CORE_SRC) \
+    $(wildcard firmware/core/include/lineloc/*.h firmware/core/src/*.h)
+	@mkdir -p $(dir $@)
+	$(SAY) "  CC  $@"
+	$(Q)$(CC) $(TWARN) $(INC) -Itests/unit -Itests/unit/support $(SAN) -g -O1 -DLLOC_CFG_REAL_DOUBLE $(filter %.c,$^) -lcmocka -lm -o $@
+$(ASAN_DIR)/tests/test_wire_fx_f64: tests/unit/test_wire_fx.c tests/unit/support/test_util.c $(CORE_SRC) \
     $(wildcard firmware/core/include/lineloc/*.h firmware/core/src/*.h)
 	@mkdir -p $(dir $@)
 	$(SAY) "  CC  $@"
@@ -211,6 +218,8 @@ FX_M3_SRC += firmware/core/src/ekf_fx.c firmware/core/src/ekf_fx_mat.c firmware/
 FX_M3_SRC += firmware/core/src/odom_fx.c firmware/core/src/cfg_fx.c firmware/core/src/integrity_fx.c
 # the fixed-point localizer and its segment transforms (docs/fixed-point.md, "The localizer")
 FX_M3_SRC += firmware/core/src/map_fx_build.c firmware/core/src/localizer_fx.c
+# the app's binary32 conversions around the fixed core (fxconv; docs/fixed-point-misc.md)
+FX_M3_SRC += firmware/core/src/wire_fx.c
 CORE_H := $(wildcard firmware/core/include/lineloc/*.h) tools/common/clf.h
 $(FIXED_DIR)/compare_lines_f64: tools/fixed/compare_lines.c tools/common/clf.c $(CORE_SRC) $(CORE_H)
 	@mkdir -p $(dir $@)

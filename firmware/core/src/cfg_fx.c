@@ -2,6 +2,10 @@
  * float build rounds them. Why two modes and what each one matches: docs/fixed-point-misc.md. */
 #include "lineloc/cfg_fx.h"
 
+#include <string.h>
+
+#include "wire_fx_priv.h"
+
 /* ---- binary32, taken apart ------------------------------------------------------------------ */
 
 #define PRV_F32_ZERO 0u
@@ -321,6 +325,11 @@ static const prv_bound_t k_100 = {0x42C80000u, 0};
 static const prv_bound_t k_1000 = {0x447A0000u, 0};
 static const prv_bound_t k_3_2 = {0x404CCCCDu, 1};
 static const prv_bound_t k_1e6 = {0x49742400u, 0};
+/* and of lloc_ekf_cfg_validate and lloc_match_cfg_validate */
+static const prv_bound_t k_0_2 = {0x3E4CCCCDu, 1};
+static const prv_bound_t k_4 = {0x40800000u, 0};
+static const prv_bound_t k_2_4674 = {0x401DE9E2u, 1};
+static const prv_bound_t k_0_99999 = {0x3F7FFF58u, -1};
 
 /* ---- the lines configuration --------------------------------------------------------------- */
 
@@ -800,4 +809,235 @@ void lloc_integ_fx_cfg_default(lloc_integ_fx_cfg_t *cfg)
                                                0x42480000u, 5u,          0x3F000000u, 0x3EB33333u, 0x41200000u};
     const lloc_status_t s = lloc_integ_fx_cfg_from_f32(&k_def, LLOC_CFG_FX_EXACT, cfg, NULL);
     (void)s;  /* LLOC_OK: the defaults validate (tests/unit/test_integrity_fx.c) */
+}
+
+/* ---- the whole localizer configuration ------------------------------------------------------ */
+
+static uint32_t prv_rb(const lloc_real_t *v) { return lloc_fx_f32_bits_of_real(v); }
+
+/* lloc_ekf_cfg_validate on the binary32 values */
+static bool prv_ekf_valid(const lloc_ekf_cfg_t *c, uint8_t mode)
+{
+    return (c->predict_mode == LLOC_PREDICT_EULER || c->predict_mode == LLOC_PREDICT_MIDPOINT) &&
+           prv_in(prv_rb(&c->input_noise_delta), k_0, k_1, mode) && prv_in(prv_rb(&c->q_floor_xy_m2_s), k_0, k_1, mode) &&
+           prv_in(prv_rb(&c->q_floor_theta_rad2_s), k_0, k_1, mode) &&
+           prv_in_open(prv_rb(&c->heading_var_rad2), k_0, k_10, mode) &&
+           prv_in(prv_rb(&c->gate_prob), k_0_5, k_0_99999, mode) &&
+           prv_in_open(prv_rb(&c->init_sigma_xy_m), k_0, k_100, mode) &&
+           prv_in_open(prv_rb(&c->init_sigma_theta_rad), k_0, k_4, mode) &&
+           (c->odo_model == LLOC_ODO_PAPER || c->odo_model == LLOC_ODO_DISTANCE) &&
+           prv_in(prv_rb(&c->wheel_var_m2_per_m), k_0, k_0_1, mode) &&
+           prv_in(prv_rb(&c->turn_var_rad2_per_rad), k_0, k_0_1, mode) &&
+           prv_in(prv_rb(&c->wheel_scale_sigma), k_0, k_0_2, mode) && prv_in(prv_rb(&c->track_sigma), k_0, k_0_2, mode) &&
+           (c->map_model == LLOC_MAP_ERR_NOISE || c->map_model == LLOC_MAP_ERR_CONSIDER) &&
+           prv_in(prv_rb(&c->lrf_bias_sigma_m), k_0, k_1, mode);
+}
+
+/* lloc_ekf_fx_cfg_from_real (ekf_fx_real.c: double arithmetic in both builds) */
+static lloc_status_t prv_ekf(const lloc_ekf_cfg_t *in, uint8_t mode, lloc_ekf_fx_cfg_t *out)
+{
+    if (!prv_ekf_valid(in, mode)) {
+        return LLOC_ERR_RANGE;
+    }
+    out->predict_mode = in->predict_mode;
+    out->odo_model = in->odo_model;
+    out->map_model = in->map_model;
+    out->input_noise_delta_q30 = (lloc_q2_30_t)lloc_wire_fx_priv_llround(prv_rb(&in->input_noise_delta), 1u, 30);
+    out->q_floor_xy_mm2_per_s = lloc_wire_fx_priv_llround(prv_rb(&in->q_floor_xy_m2_s), 1000000u, 40);
+    out->q_floor_theta_mrad2_per_s = lloc_wire_fx_priv_llround(prv_rb(&in->q_floor_theta_rad2_s), 1000000u, 40);
+    out->heading_var_mrad2 = lloc_wire_fx_priv_llround(prv_rb(&in->heading_var_rad2), 1000000u, 24);
+    if (lloc_fx_chi2_quantile_q24(1u, prv_rb(&in->gate_prob), mode, &out->gate_chi2_1) != LLOC_OK ||
+        lloc_fx_chi2_quantile_q24(2u, prv_rb(&in->gate_prob), mode, &out->gate_chi2_2) != LLOC_OK) {
+        return LLOC_ERR_RANGE;  /* not reached: gate_prob validated */
+    }
+    out->init_var_xy_mm2 = lloc_wire_fx_priv_llround_sq(prv_rb(&in->init_sigma_xy_m), 1000u, 24);
+    out->init_var_theta_mrad2 = lloc_wire_fx_priv_llround_sq(prv_rb(&in->init_sigma_theta_rad), 1000u, 24);
+    out->wheel_var_mm2_per_mm = lloc_wire_fx_priv_llround(prv_rb(&in->wheel_var_m2_per_m), 1000u, 40);
+    out->turn_var_mrad2_per_mrad = lloc_wire_fx_priv_llround(prv_rb(&in->turn_var_rad2_per_rad), 1000u, 40);
+    out->wheel_scale_var_pm2 = lloc_wire_fx_priv_llround_sq(prv_rb(&in->wheel_scale_sigma), 1000u, 24);
+    out->track_var_pm2 = lloc_wire_fx_priv_llround_sq(prv_rb(&in->track_sigma), 1000u, 24);
+    out->lrf_bias_var_mm2 = lloc_wire_fx_priv_llround_sq(prv_rb(&in->lrf_bias_sigma_m), 1000u, 24);
+    return LLOC_OK;
+}
+
+/* lloc_match_cfg_validate on the binary32 values */
+static bool prv_match_valid(const lloc_match_cfg_t *c, uint8_t mode)
+{
+    return prv_in_open(prv_rb(&c->overlap_t_m), k_0, k_20, mode) && prv_in(prv_rb(&c->overlap_sigmas), k_0, k_10, mode) &&
+           prv_in_open(prv_rb(&c->overlap_margin_m), k_0, k_20, mode) &&
+           prv_in_open(prv_rb(&c->t_rho_m2), k_0, k_100, mode) && prv_in_open(prv_rb(&c->t_psi_rad2), k_0, k_2_4674, mode) &&
+           c->use_mahalanobis <= 1u && prv_in(prv_rb(&c->mahal_prob), k_0_5, k_0_99999, mode) &&
+           prv_in_open(prv_rb(&c->ambiguity_ratio), k_0, k_1, mode);
+}
+
+/* 4294967296.0 / 6.283185307179586476925 as the double build holds it: 0x41C45F306DC9C883 */
+#define PRV_BAM_PER_RAD_M ((uint64_t)0x145F306DC9C883u)
+#define PRV_BAM_PER_RAD_E (-23)
+
+/* lloc_match_fx_cfg_from_real (map_fx_real.c): lengths in lloc_real_t, the rest in double */
+static lloc_status_t prv_match(const lloc_match_cfg_t *in, uint8_t mode, lloc_match_fx_cfg_t *out)
+{
+    if (!prv_match_valid(in, mode)) {
+        return LLOC_ERR_RANGE;
+    }
+    lloc_fx_stats_t st;
+    lloc_fx_stats_reset(&st);
+    lloc_match_fx_cfg_t c;
+    c.overlap_t_mm_q14 = lloc_fx_sat32(lloc_fx_q_from_f32_as(prv_rb(&in->overlap_t_m), 1000u, 14u, mode, &st), &st);
+    c.t_rho_mm2_q28 = (uint64_t)lloc_wire_fx_priv_llround(prv_rb(&in->t_rho_m2), 1000000u, 28);
+    c.t_psi_bam2 = (uint64_t)lloc_wire_fx_priv_llround_mul2(prv_rb(&in->t_psi_rad2), PRV_BAM_PER_RAD_M, PRV_BAM_PER_RAD_E);
+    c.use_mahalanobis = in->use_mahalanobis;
+    if (lloc_fx_chi2_quantile_q24(2u, prv_rb(&in->mahal_prob), mode, &c.chi2_q24) != LLOC_OK) {
+        return LLOC_ERR_RANGE;  /* not reached: mahal_prob validated */
+    }
+    c.ambiguity_ratio_q30 = (lloc_q2_30_t)lloc_wire_fx_priv_llround(prv_rb(&in->ambiguity_ratio), 1u, 30);
+    c.overlap_sigmas_q16 = (uint32_t)lloc_wire_fx_priv_llround(prv_rb(&in->overlap_sigmas), 1u, 16);
+    c.overlap_margin_mm_q14 = lloc_fx_sat32(lloc_fx_q_from_f32_as(prv_rb(&in->overlap_margin_m), 1000u, 14u, mode, &st), &st);
+    if (lloc_fx_stats_status(&st) != LLOC_OK || lloc_match_fx_cfg_validate(&c, NULL) != LLOC_OK) {
+        return LLOC_ERR_RANGE;
+    }
+    *out = c;
+    return LLOC_OK;
+}
+
+static void prv_lines_bits(const lloc_lines_cfg_t *in, lloc_lines_cfg_f32_t *f)
+{
+    (void)memset(f, 0, sizeof *f);
+    f->algorithm = in->algorithm;
+    f->fit = in->fit;
+    f->dynamic_threshold = in->dynamic_threshold;
+    f->refine_ends = in->refine_ends;
+    f->deskew = in->deskew;
+    f->n_sweeps = in->n_sweeps;
+    f->n1 = in->n1;
+    f->min_points = in->min_points;
+    f->max_skip = in->max_skip;
+    f->n2_frac = prv_rb(&in->n2_frac);
+    f->min_range_m = prv_rb(&in->min_range_m);
+    f->max_range_m = prv_rb(&in->max_range_m);
+    f->dist_thresh_m = prv_rb(&in->dist_thresh_m);
+    f->dist_thresh_max_m = prv_rb(&in->dist_thresh_max_m);
+    f->dyn_scale = prv_rb(&in->dyn_scale);
+    f->dist_thresh_min_m = prv_rb(&in->dist_thresh_min_m);
+    f->max_gap_m = prv_rb(&in->max_gap_m);
+    f->sigma_r0_m = prv_rb(&in->sigma_r0_m);
+    f->sigma_r1 = prv_rb(&in->sigma_r1);
+    f->sigma_phi_rad = prv_rb(&in->sigma_phi_rad);
+    f->sigma_tilt_m = prv_rb(&in->sigma_tilt_m);
+    f->sigma_bias_m = prv_rb(&in->sigma_bias_m);
+    f->min_length_m = prv_rb(&in->min_length_m);
+    f->sweep_s = prv_rb(&in->sweep_s);
+    f->fov_share = prv_rb(&in->fov_share);
+}
+
+static void prv_odom_bits(const lloc_odom_cfg_t *in, lloc_odom_cfg_f32_t *f)
+{
+    (void)memset(f, 0, sizeof *f);
+    f->wheel_diameter_m = prv_rb(&in->wheel_diameter_m);
+    f->track_m = prv_rb(&in->track_m);
+    f->ticks_per_rev = in->ticks_per_rev;
+    f->counter_bits = in->counter_bits;
+    f->left_sign = in->left_sign;
+    f->right_sign = in->right_sign;
+    f->max_wheel_speed_m_s = prv_rb(&in->max_wheel_speed_m_s);
+    f->wheel_ratio = prv_rb(&in->wheel_ratio);
+}
+
+static void prv_integ_bits(const lloc_integ_cfg_t *in, lloc_integ_cfg_f32_t *f)
+{
+    (void)memset(f, 0, sizeof *f);
+    f->lost_after_ms = in->lost_after_ms;
+    f->degraded_after_ms = in->degraded_after_ms;
+    f->good_after_scans = in->good_after_scans;
+    f->min_wall_segments = in->min_wall_segments;
+    f->min_wall_length_m = prv_rb(&in->min_wall_length_m);
+    f->min_explained_share = prv_rb(&in->min_explained_share);
+    f->good_share = prv_rb(&in->good_share);
+    f->free_space = in->free_space;
+    f->through_margin_m = prv_rb(&in->through_margin_m);
+    f->agree_angle_rad = prv_rb(&in->agree_angle_rad);
+    f->nis_mean_max = prv_rb(&in->nis_mean_max);
+    f->nis_cap = prv_rb(&in->nis_cap);
+    f->heading_reject_count = in->heading_reject_count;
+    f->max_sigma_xy_m = prv_rb(&in->max_sigma_xy_m);
+    f->max_sigma_theta_rad = prv_rb(&in->max_sigma_theta_rad);
+    f->lost_sigma_xy_m = prv_rb(&in->lost_sigma_xy_m);
+}
+
+/* the localizer's own fields (localizer_fx_real.c) */
+static const char *prv_loc_own(const lloc_config_t *in, uint8_t mode, lloc_loc_fx_cfg_t *c)
+{
+    lloc_fx_stats_t fx;
+    lloc_fx_stats_reset(&fx);
+    const lloc_loc_cfg_t *lc = &in->loc;
+    const char *bad = NULL;
+    c->loc.mode = lc->mode;
+    c->loc.map_source = lc->map_source;
+    c->loc.latency_comp = lc->latency_comp;
+    c->loc.max_scan_age_us = lc->max_scan_age_us;
+    c->loc.max_heading_age_us = lc->max_heading_age_us;
+    if (lloc_fx_pose_from_f32(prv_rb(&lc->lrf_x_m), prv_rb(&lc->lrf_y_m), prv_rb(&lc->lrf_yaw_rad), mode,
+                              &c->loc.lrf_mount, &fx) != LLOC_OK) {
+        bad = "loc.lrf_x_m";
+    }
+    /* (lloc_q18_14_t) of the int64: the validated track (<= 5 m) fits */
+    c->track_mm_q14 = lloc_fx_sat32(lloc_fx_q_from_f32_as(prv_rb(&in->odom.track_m), 1000u, 14u, mode, &fx), &fx);
+    c->loc.deskew = in->lines.deskew;
+    c->loc.n_sweeps = in->lines.n_sweeps;
+    c->loc.sweep_s_q32 = lloc_fx_q_from_f32_as(prv_rb(&in->lines.sweep_s), 1u, 32u, mode, &fx);
+    c->loc.fov_share_q30 = lloc_fx_sat32(lloc_fx_q_from_f32_as(prv_rb(&in->lines.fov_share), 1u, 30u, mode, &fx), &fx);
+    if (bad == NULL && lc->start_unknown != 0u) {
+        bad = "loc.start_unknown";  /* no global localization in the fixed build */
+    }
+    return bad;
+}
+
+lloc_status_t lloc_loc_fx_cfg_from_f32(const lloc_config_t *in, uint8_t mode, lloc_loc_fx_cfg_t *out,
+                                       const char **bad_field)
+{
+    if (in == NULL || out == NULL || (mode != LLOC_CFG_FX_EXACT && mode != LLOC_CFG_FX_AS_F32)) {
+        return LLOC_ERR_ARG;
+    }
+    lloc_loc_fx_cfg_t c;
+    (void)memset(&c, 0, sizeof c);
+    const char *bad = NULL;
+    lloc_status_t st = LLOC_OK;
+    lloc_lines_cfg_f32_t lf;
+    prv_lines_bits(&in->lines, &lf);
+    if (lloc_lines_fx_cfg_from_f32(&lf, mode, &c.lines, NULL) != LLOC_OK) {
+        bad = "lines";
+        st = LLOC_ERR_RANGE;
+    }
+    if (st == LLOC_OK && prv_match(&in->match, mode, &c.match) != LLOC_OK) {
+        bad = "match";
+        st = LLOC_ERR_RANGE;
+    }
+    if (st == LLOC_OK && prv_ekf(&in->ekf, mode, &c.ekf) != LLOC_OK) {
+        bad = "ekf";
+        st = LLOC_ERR_RANGE;
+    }
+    if (st == LLOC_OK) {
+        lloc_odom_cfg_f32_t of;
+        prv_odom_bits(&in->odom, &of);
+        st = lloc_odom_fx_cfg_from_f32(&of, mode, &c.odom, &bad);
+    }
+    if (st == LLOC_OK) {
+        lloc_integ_cfg_f32_t itf;
+        prv_integ_bits(&in->integ, &itf);
+        st = lloc_integ_fx_cfg_from_f32(&itf, mode, &c.integ, &bad);
+    }
+    if (st == LLOC_OK) {
+        bad = prv_loc_own(in, mode, &c);
+        st = bad != NULL ? LLOC_ERR_RANGE : LLOC_OK;
+    }
+    if (st == LLOC_OK) {
+        st = lloc_loc_fx_cfg_validate(&c, &bad);
+    }
+    if (bad_field != NULL) {
+        *bad_field = bad;
+    }
+    if (st == LLOC_OK) {
+        *out = c;
+    }
+    return st;
 }

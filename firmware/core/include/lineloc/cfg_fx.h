@@ -27,9 +27,11 @@
 #ifndef LINELOC_CFG_FX_H
 #define LINELOC_CFG_FX_H
 
+#include "lineloc/config.h"
 #include "lineloc/fixed.h"
 #include "lineloc/integrity_fx.h"
 #include "lineloc/lines_fx.h"
+#include "lineloc/localizer_fx.h"
 #include "lineloc/odom_fx.h"
 
 #ifdef __cplusplus
@@ -158,6 +160,27 @@ void lloc_integ_fx_cfg_default(lloc_integ_fx_cfg_t *cfg);
 
 /** lloc_odom_cfg_default in fixed units (through lloc_odom_fx_cfg_from_f32). */
 void lloc_odom_fx_cfg_default(lloc_odom_fx_cfg_t *cfg);
+
+/**
+ * The whole fixed localizer configuration (localizer_fx.h) of a real one whose lloc_real_t fields are
+ * read as bit patterns (binary32 in the float build; a double build's values are narrowed to binary32
+ * first, lloc_fx_f32_bits_of_real), with integer arithmetic only: what lloc_loc_fx_cfg_from_real
+ * (localizer_fx_real.h) gives, field for field, in the build the mode names (AS_F32: the float build;
+ * EXACT: the double build on the same binary32 values), with the same refusals and the same
+ * *bad_field: "lines", "match", "ekf" for a section the real conversion refuses as a whole, the field's
+ * name for the odometry and integrity sections, "loc.lrf_x_m" for the LRF mount (either coordinate
+ * or its yaw non-finite or beyond Q18.14), "loc.start_unknown", then lloc_loc_fx_cfg_validate's names.
+ * The EKF's and the matcher's conversions compute in double in both builds: emulated in integers
+ * (wire_fx_priv.h). One difference by design: the chi-square thresholds (gate_chi2_1, gate_chi2_2,
+ * match chi2_q24) come from lloc_fx_chi2_quantile_q24 (wire_fx.h), not from libm; they equal the
+ * float build's for dof 2 (a correctly rounded logf) and the double build's but within ~1e-5 of a
+ * rounding tie; the float build's dof-1 bisection differs (docs/fixed-point-misc.md).
+ * NaN, Inf and out-of-range values are refused by the section's validation with its name.
+ * @return LLOC_OK; LLOC_ERR_ARG (NULL, unknown mode); LLOC_ERR_RANGE with *bad_field (if not NULL).
+ *         *out is written on LLOC_OK only.
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_loc_fx_cfg_from_f32(const lloc_config_t *in, uint8_t mode, lloc_loc_fx_cfg_t *out,
+                                                       const char **bad_field);
 
 #ifdef __cplusplus
 }

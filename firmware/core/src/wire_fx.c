@@ -1,0 +1,849 @@
+/* binary32 in and out of the fixed image with integers only (wire_fx.h): telemetry, commands, the
+ * map, and the emulation of the host conversions' binary32/binary64 roundings. Why and what each
+ * one matches: docs/fixed-point-misc.md, "The app's conversions". */
+#include "lineloc/wire_fx.h"
+
+#include <string.h>
+
+#include "wire_fx_priv.h"
+
+/* ---- numbers as sign, integer significand and binary exponent -------------------------------- */
+
+typedef lloc_fx_i128_t prv_u128_t;  /* used unsigned here */
+
+/* the rounding of a build: p significand bits, quantum not below 2^emin, values from 2^emax Inf */
+typedef struct {
+    unsigned p;
+    int32_t emin;
+    int32_t emax;
+} prv_fmt_t;
+
+static const prv_fmt_t k_f32 = {24u, -149, 128};
+static const prv_fmt_t k_f64 = {53u, -1074, 1024};
+
+static const prv_fmt_t *prv_fmt(uint8_t mode)
+{
+    return mode == LLOC_CFG_FX_AS_F32 ? &k_f32 : &k_f64;
+}
+
+#define PRV_CLS_ZERO 0u
+#define PRV_CLS_FIN 1u
+#define PRV_CLS_INF 2u
+#define PRV_CLS_NAN 3u
+
+typedef struct {
+    uint8_t cls;
+    bool neg;
+    uint32_t m;  /* value m 2^e */
+    int32_t e;
+} prv_b32_t;
+
+static prv_b32_t prv_b32(uint32_t bits)
+{
+    prv_b32_t f;
+    const uint32_t ex = (bits >> 23) & 0xFFu;
+    const uint32_t fr = bits & 0x7FFFFFu;
+    f.neg = (bits >> 31) != 0u;
+    f.m = 0u;
+    f.e = 0;
+    if (ex == 0xFFu) {
+        f.cls = fr != 0u ? PRV_CLS_NAN : PRV_CLS_INF;
+    } else if (ex == 0u) {
+        f.m = fr;
+        f.e = -149;
+        f.cls = fr != 0u ? PRV_CLS_FIN : PRV_CLS_ZERO;
+    } else {
+        f.m = fr | 0x800000u;
+        f.e = (int32_t)ex - 150;
+        f.cls = PRV_CLS_FIN;
+    }
+    return f;
+}
+
+static prv_u128_t prv_u(uint64_t v) { return lloc_fx_i128_from_u64(v); }
+
+/*
+ * m 2^e, plus a part below m's last bit when sticky (then m must have at least p + 2 bits), rounded
+ * to fmt: to nearest, ties to even, quantum >= 2^emin. The result is m 2^e again (m <= 2^p).
+ */
+static void prv_rn(prv_u128_t *m, int32_t *e, bool sticky, const prv_fmt_t *fmt)
+{
+    const unsigned bl = lloc_fx_u128_bitlen(*m);
+    if (bl == 0u) {
+        return;
+    }
+    int32_t sh = (int32_t)bl - (int32_t)fmt->p;
+    if (*e + sh < fmt->emin) {
+        sh = fmt->emin - *e;
+    }
+    if (sh <= 0) {
+        return;  /* exact (a sticky part always comes with two spare bits: sh >= 2) */
+    }
+    if ((unsigned)sh > bl) {
+        *m = prv_u(0u);  /* below half the quantum */
+        *e += sh;
+        return;
+    }
+    const prv_u128_t q = lloc_fx_u128_shr(*m, (unsigned)sh);
+    const prv_u128_t r = lloc_fx_i128_sub(*m, lloc_fx_u128_shl(q, (unsigned)sh));
+    const prv_u128_t half = lloc_fx_u128_shl(prv_u(1u), (unsigned)sh - 1u);
+    const int c = lloc_fx_u128_cmp(r, half);
+    const bool up = c > 0 || (c == 0 && (sticky || (q.lo & 1u) != 0u));
+    *m = up ? lloc_fx_i128_add(q, prv_u(1u)) : q;
+    *e += sh;
+}
+
+/* m 2^e of the format beyond its largest finite value (Inf after the rounding) */
+static bool prv_is_inf(prv_u128_t m, int32_t e, const prv_fmt_t *fmt)
+{
+    const unsigned bl = lloc_fx_u128_bitlen(m);
+    return bl != 0u && (int32_t)bl + e > fmt->emax;
+}
+
+/* a rounded binary32 value +-m 2^e (m <= 2^24) as its bit pattern; 0 is +0 */
+static uint32_t prv_pack_f32(bool neg, prv_u128_t mv, int32_t e)
+{
+    uint64_t m = mv.lo;
+    if (m == 0u || mv.hi != 0u) {
+        return mv.hi != 0u ? (neg ? 0xFF800000u : 0x7F800000u) : 0u;
+    }
+    const uint32_t sign = neg ? 0x80000000u : 0u;
+    int32_t bl = (int32_t)lloc_fx_u64_bitlen(m);
+    if (bl > 24) {
+        m >>= (unsigned)(bl - 24);  /* 2^24 after a carry: exact */
+        e += bl - 24;
+    } else if (bl < 24) {
+        int32_t up = 24 - bl;
+        if (e - up < -149) {
+            up = e + 149;
+        }
+        m <<= (unsigned)up;
+        e -= up;
+    } else {
+        /* normal already */
+    }
+    if (m < 0x800000u) {
+        return sign | (uint32_t)m;  /* subnormal */
+    }
+    const int32_t biased = e + 150;
+    if (biased >= 255) {
+        return sign | 0x7F800000u;
+    }
+    return sign | ((uint32_t)biased << 23) | ((uint32_t)m & 0x7FFFFFu);
+}
+
+/* num / den 2^ex correctly rounded to binary32 (num < 2^64, 0 < den < 2^48) */
+static uint32_t prv_f32_ratio(bool neg, uint64_t num, uint64_t den, int32_t ex)
+{
+    if (num == 0u) {
+        return 0u;
+    }
+    const int32_t s0 = 27 + (int32_t)lloc_fx_u64_bitlen(den) - (int32_t)lloc_fx_u64_bitlen(num);
+    const unsigned s = s0 > 0 ? (unsigned)s0 : 0u;
+    prv_u128_t rem;
+    prv_u128_t q = lloc_fx_u128_div(lloc_fx_u128_shl(prv_u(num), s), prv_u(den), &rem);
+    int32_t e = ex - (int32_t)s;
+    prv_rn(&q, &e, !lloc_fx_i128_is_zero(rem), &k_f32);
+    return prv_pack_f32(neg, q, e);
+}
+
+static uint64_t prv_mag(int64_t v)
+{
+    return v < 0 ? (uint64_t)0 - (uint64_t)v : (uint64_t)v;
+}
+
+/* ---- out ------------------------------------------------------------------------------------ */
+
+uint32_t lloc_fx_f32_bits_from_q(int64_t v, int frac)
+{
+    /* |frac| beyond 400 puts every int64 beyond FLT_MAX or below the subnormals anyway */
+    const int32_t f = frac > 400 ? 400 : (frac < -400 ? -400 : (int32_t)frac);
+    return prv_f32_ratio(v < 0, prv_mag(v), 1u, -f);
+}
+
+uint32_t lloc_fx_f32_bits_m_from_mm_q14(int64_t v_mm_q14)
+{
+    return prv_f32_ratio(v_mm_q14 < 0, prv_mag(v_mm_q14), 1000u, -14);
+}
+
+uint32_t lloc_fx_f32_bits_from_q40_24_milli(lloc_q40_24_t v)
+{
+    return prv_f32_ratio(v < 0, prv_mag(v), 1000000u, -24);
+}
+
+/* pi in Q126 as two words: floor(pi 2^62), the next 64 bits */
+#define PRV_PI_HI 0xC90FDAA22168C234u
+#define PRV_PI_LO 0xC4C6628B80DC1CD1u
+
+uint32_t lloc_fx_f32_bits_rad_from_bam32(lloc_bam32_t a)
+{
+    if (a == 0) {
+        return 0u;
+    }
+    /* -2^31 is +pi: the same magnitude, positive */
+    const bool neg = a < 0 && a != LLOC_BAM32_MIN;
+    const uint64_t u = prv_mag((int64_t)a);
+    /* u pi 2^94 to within 2 units, truncated: the exact value is above it (pi is irrational) */
+    prv_u128_t m = lloc_fx_u128_shl(lloc_fx_u128_mul_u64(u, PRV_PI_HI), 32u);
+    m = lloc_fx_i128_add(m, prv_u(lloc_fx_u128_shr(lloc_fx_u128_mul_u64(u, PRV_PI_LO), 96u).lo));
+    int32_t e = -94 - 31;
+    prv_rn(&m, &e, true, &k_f32);
+    return prv_pack_f32(neg, m, e);
+}
+
+void lloc_fx_pose_to_f32(const lloc_fx_pose_t *in, lloc_fx_pose_f32_t *out)
+{
+    out->x_m = lloc_fx_f32_bits_m_from_mm_q14(in->x_mm_q14);
+    out->y_m = lloc_fx_f32_bits_m_from_mm_q14(in->y_mm_q14);
+    out->theta_rad = lloc_fx_f32_bits_rad_from_bam32(in->theta_bam32);
+}
+
+void lloc_fx_cov3_to_f32(const lloc_q40_24_t in[3][3], uint32_t out[9])
+{
+    for (unsigned i = 0u; i < 3u; ++i) {
+        for (unsigned j = 0u; j < 3u; ++j) {
+            out[3u * i + j] = lloc_fx_f32_bits_from_q40_24_milli(in[i][j]);
+        }
+    }
+}
+
+void lloc_fx_segment_to_f32(const lloc_fx_segment_t *in, lloc_fx_segment_f32_t *out)
+{
+    out->p1_x_m = lloc_fx_f32_bits_m_from_mm_q14(in->p1.x_mm_q14);
+    out->p1_y_m = lloc_fx_f32_bits_m_from_mm_q14(in->p1.y_mm_q14);
+    out->p2_x_m = lloc_fx_f32_bits_m_from_mm_q14(in->p2.x_mm_q14);
+    out->p2_y_m = lloc_fx_f32_bits_m_from_mm_q14(in->p2.y_mm_q14);
+    out->angle_rad = lloc_fx_f32_bits_rad_from_bam32(in->psi_bam32);
+    out->dist_m = lloc_fx_f32_bits_m_from_mm_q14(in->rho_mm_q14);
+    out->cov_aa = lloc_fx_f32_bits_from_q(in->cov_psi2_q50, 50);
+    out->cov_ab = prv_f32_ratio(in->cov_psi_rho_q40 < 0, prv_mag(in->cov_psi_rho_q40), 1000u, -40);
+    out->cov_bb = prv_f32_ratio(in->cov_rho2_q28 < 0, prv_mag(in->cov_rho2_q28), 1000000u, -28);
+    out->threshold_m = lloc_fx_f32_bits_m_from_mm_q14(in->threshold_mm_q14);
+}
+
+/* ---- in: the host conversions' arithmetic, emulated ---------------------------------------- */
+
+/*
+ * floor(v + 0.5) of v = +-t 2^ev (t < 2^54), v + 0.5 rounded to fmt, as lloc_fx_q_from_real ends:
+ * >= 2^63 gives INT64_MAX, < -2^63 INT64_MIN, both counted.
+ */
+static int64_t prv_floor_half(bool neg, prv_u128_t t, int32_t ev, const prv_fmt_t *fmt, lloc_fx_stats_t *st)
+{
+    const unsigned bl = lloc_fx_u128_bitlen(t);
+    if (bl == 0u) {
+        return 0;
+    }
+    if ((int32_t)bl + ev > 64) {
+        st->n_overflow++;
+        return neg ? LLOC_FX_I64_MIN : LLOC_FX_I64_MAX;
+    }
+    if ((int32_t)bl + ev < -60) {
+        return 0;  /* |v| < 2^-60: v + 0.5 rounds to 0.5 in both formats */
+    }
+    const int32_t g = ev < -1 ? ev : -1;
+    prv_u128_t a = lloc_fx_u128_shl(t, (unsigned)(ev - g));
+    const prv_u128_t h = lloc_fx_u128_shl(prv_u(1u), (unsigned)(-1 - g));
+    bool rneg = false;
+    if (!neg) {
+        a = lloc_fx_i128_add(a, h);
+    } else if (lloc_fx_u128_cmp(a, h) >= 0) {
+        a = lloc_fx_i128_sub(a, h);
+        rneg = true;
+    } else {
+        a = lloc_fx_i128_sub(h, a);
+    }
+    int32_t e = g;
+    prv_rn(&a, &e, false, fmt);
+    if (lloc_fx_i128_is_zero(a)) {
+        return 0;
+    }
+    const int32_t top = (int32_t)lloc_fx_u128_bitlen(a) + e;  /* |w| < 2^top */
+    if (e >= 0) {
+        if (top > 64 || (top == 64 && !(rneg && lloc_fx_u128_bitlen(a) == 1u))) {
+            st->n_overflow++;
+            return rneg ? LLOC_FX_I64_MIN : LLOC_FX_I64_MAX;
+        }
+        if (top == 64) {
+            return LLOC_FX_I64_MIN;  /* -2^63 itself */
+        }
+        const int64_t w = (int64_t)lloc_fx_u128_shl(a, (unsigned)e).lo;
+        return rneg ? -w : w;
+    }
+    const unsigned k = (unsigned)(-e);
+    const prv_u128_t q = lloc_fx_u128_shr(a, k);
+    const bool exact = lloc_fx_i128_is_zero(lloc_fx_i128_sub(a, lloc_fx_u128_shl(q, k)));
+    const int64_t w = (int64_t)q.lo;  /* < 2^63: top <= 64 with e < 0 leaves q < 2^63 after the checks */
+    return rneg ? -(w + (exact ? 0 : 1)) : w;
+}
+
+int64_t lloc_fx_q_from_f32_as(uint32_t bits, uint32_t mul, unsigned frac, uint8_t mode, lloc_fx_stats_t *st)
+{
+    const prv_fmt_t *fmt = prv_fmt(mode);
+    const prv_b32_t x = prv_b32(bits);
+    if (x.cls == PRV_CLS_NAN || x.cls == PRV_CLS_INF) {
+        st->n_overflow++;
+        return 0;
+    }
+    prv_u128_t t = lloc_fx_u128_mul_u64(x.m, mul);
+    int32_t e = x.e;
+    prv_rn(&t, &e, false, fmt);
+    if (prv_is_inf(t, e, fmt)) {
+        st->n_overflow++;  /* x * mul is Inf: lloc_fx_q_from_real's non-finite case */
+        return 0;
+    }
+    const unsigned f = frac > 400u ? 400u : frac;
+    return prv_floor_half(x.neg, t, e + (int32_t)f, fmt, st);
+}
+
+/* 2 pi as each build holds LLOC_TWO_PI: float 0x40C90FDB, double 0x401921FB54442D18 */
+#define PRV_TWO_PI_F32_M 0xC90FDBu
+#define PRV_TWO_PI_F32_E (-21)
+#define PRV_TWO_PI_F64_M 0x1921FB54442D18u
+#define PRV_TWO_PI_F64_E (-50)
+
+/* turns - floor(turns) of turns = +-m 2^e (rounded to fmt): [0, 1] as m 2^e */
+static void prv_frac_part(bool neg, prv_u128_t *m, int32_t *e, const prv_fmt_t *fmt)
+{
+    if (*e >= 0 || lloc_fx_i128_is_zero(*m)) {
+        *m = prv_u(0u);  /* an integer: its fraction is +0 */
+        *e = 0;
+        return;
+    }
+    const unsigned k = (unsigned)(-*e);
+    const prv_u128_t ip = lloc_fx_u128_shr(*m, k);
+    const prv_u128_t fr = lloc_fx_i128_sub(*m, lloc_fx_u128_shl(ip, k));
+    if (!neg || lloc_fx_i128_is_zero(fr)) {
+        *m = fr;  /* exact: fewer bits than m */
+        return;
+    }
+    /* 1 - fr 2^e: when fr 2^e <= 2^-(p+1) it rounds to 1 (a tie goes to 1, the even one) */
+    const int32_t frbits = (int32_t)lloc_fx_u128_bitlen(fr) + *e;  /* fr 2^e < 2^frbits */
+    if (frbits <= -(int32_t)fmt->p - 1 || k > 120u) {
+        *m = prv_u(1u);
+        *e = 0;
+        return;
+    }
+    prv_u128_t d = lloc_fx_i128_sub(lloc_fx_u128_shl(prv_u(1u), k), fr);
+    prv_rn(&d, e, false, fmt);
+    *m = d;
+}
+
+lloc_bam32_t lloc_fx_bam32_from_f32_as(uint32_t bits, uint8_t mode)
+{
+    const prv_fmt_t *fmt = prv_fmt(mode);
+    const prv_b32_t x = prv_b32(bits);
+    if (x.cls == PRV_CLS_NAN || x.cls == PRV_CLS_INF) {
+        return 0;
+    }
+    if (x.cls == PRV_CLS_ZERO) {
+        return 0;
+    }
+    const bool f32 = mode == LLOC_CFG_FX_AS_F32;
+    const uint64_t tm = f32 ? PRV_TWO_PI_F32_M : PRV_TWO_PI_F64_M;
+    const int32_t te = f32 ? PRV_TWO_PI_F32_E : PRV_TWO_PI_F64_E;
+    /* turns = rad / 2pi: a quotient of at least p + 3 bits and the remainder's sticky bit */
+    const int32_t s = (int32_t)fmt->p + 3 + (int32_t)lloc_fx_u64_bitlen(tm) - (int32_t)lloc_fx_u64_bitlen(x.m);
+    prv_u128_t rem;
+    prv_u128_t q = lloc_fx_u128_div(lloc_fx_u128_shl(prv_u(x.m), (unsigned)s), prv_u(tm), &rem);
+    int32_t e = x.e - s - te;
+    prv_rn(&q, &e, !lloc_fx_i128_is_zero(rem), fmt);
+    prv_frac_part(x.neg, &q, &e, fmt);
+    lloc_fx_stats_t st;  /* turns in [0, 1]: nothing to count */
+    lloc_fx_stats_reset(&st);
+    int64_t u = prv_floor_half(false, q, e + 32, fmt, &st);
+    if (u >= ((int64_t)1 << 32)) {
+        u -= (int64_t)1 << 32;
+    }
+    return lloc_fx_bam32_from_i64(u);
+}
+
+static bool prv_finite(uint32_t bits) { return (bits & 0x7F800000u) != 0x7F800000u; }
+
+static lloc_fx_stats_t *prv_stats(lloc_fx_stats_t *fx, lloc_fx_stats_t *local)
+{
+    lloc_fx_stats_reset(local);
+    return fx != NULL ? fx : local;
+}
+
+/* prv_mm_q14 of fixed_real.c / map_fx_real.c: sat32(lloc_fx_q_from_real(m * 1000, 14)) */
+static lloc_q18_14_t prv_mm_q14(uint32_t bits, uint8_t mode, lloc_fx_stats_t *st)
+{
+    return lloc_fx_sat32(lloc_fx_q_from_f32_as(bits, 1000u, 14u, mode, st), st);
+}
+
+static bool prv_mode_ok(uint8_t mode) { return mode == LLOC_CFG_FX_EXACT || mode == LLOC_CFG_FX_AS_F32; }
+
+lloc_status_t lloc_fx_pose_from_f32(uint32_t x_m, uint32_t y_m, uint32_t theta_rad, uint8_t mode, lloc_fx_pose_t *out,
+                                    lloc_fx_stats_t *fx)
+{
+    lloc_fx_stats_t local;
+    lloc_fx_stats_t *st = prv_stats(fx, &local);
+    if (out == NULL || !prv_mode_ok(mode)) {
+        return LLOC_ERR_ARG;
+    }
+    if (!prv_finite(x_m) || !prv_finite(y_m) || !prv_finite(theta_rad)) {
+        return LLOC_ERR_NONFINITE;
+    }
+    const uint32_t before = st->n_overflow;
+    out->x_mm_q14 = prv_mm_q14(x_m, mode, st);
+    out->y_mm_q14 = prv_mm_q14(y_m, mode, st);
+    out->theta_bam32 = lloc_fx_bam32_from_f32_as(theta_rad, mode);
+    return st->n_overflow != before ? LLOC_ERR_OVERFLOW : LLOC_OK;
+}
+
+/* ---- the set-pose command -------------------------------------------------------------------- */
+
+/* sign of x - c for a finite binary32 x and a decimal bound c held as float(c) with the sign of
+ * float(c) - c (cfg_fx.c's rule): AS_F32 compares with float(c), EXACT with c itself */
+static int prv_cmp_bound(uint32_t x, uint32_t cbits, int cdir, uint8_t mode)
+{
+    const int32_t a = (x >> 31) != 0u ? -(int32_t)(x & 0x7FFFFFFFu) : (int32_t)(x & 0x7FFFFFFFu);
+    const int32_t b = (cbits >> 31) != 0u ? -(int32_t)(cbits & 0x7FFFFFFFu) : (int32_t)(cbits & 0x7FFFFFFFu);
+    int c = a < b ? -1 : (a > b ? 1 : 0);
+    if (c == 0 && mode == LLOC_CFG_FX_EXACT) {
+        c = cdir;
+    }
+    return c;
+}
+
+#define PRV_F32_500 0x43FA0000u
+#define PRV_F32_M500 0xC3FA0000u
+#define PRV_F32_1000 0x447A0000u
+#define PRV_F32_PI8 0x40490FDBu  /* 3.14159265f, above 3.14159265 */
+#define PRV_F32_PI8_DIR 1
+
+/* round((1000 x)^2 2^24) halves up of a finite x > 0; false when beyond int64 */
+static bool prv_var_q24(uint32_t bits, lloc_q40_24_t *out)
+{
+    const prv_b32_t f = prv_b32(bits);
+    const uint64_t a = (uint64_t)f.m * 1000u;  /* < 2^34 */
+    const prv_u128_t sq = lloc_fx_u128_mul_u64(a, a);
+    const int32_t s = 2 * f.e + 24;
+    prv_u128_t v;
+    if (s >= 0) {
+        if ((int32_t)lloc_fx_u128_bitlen(sq) + s > 63) {
+            return false;
+        }
+        v = lloc_fx_u128_shl(sq, (unsigned)s);
+    } else if (s < -127) {
+        v = prv_u(0u);
+    } else {
+        const unsigned k = (unsigned)(-s);
+        v = lloc_fx_u128_shr(lloc_fx_i128_add(sq, lloc_fx_u128_shl(prv_u(1u), k - 1u)), k);
+    }
+    if (v.hi != 0u || v.lo > (uint64_t)LLOC_FX_I64_MAX) {
+        return false;
+    }
+    *out = (lloc_q40_24_t)v.lo;
+    return true;
+}
+
+static uint8_t prv_setpose_bad(const uint32_t a[LLOC_FX_SETPOSE_N], uint8_t mode, lloc_status_t *st)
+{
+    for (uint8_t i = 0u; i < LLOC_FX_SETPOSE_N; ++i) {
+        if (!prv_finite(a[i])) {
+            *st = LLOC_ERR_NONFINITE;
+            return i;
+        }
+    }
+    *st = LLOC_ERR_RANGE;
+    for (uint8_t i = 0u; i < 2u; ++i) {
+        if (prv_cmp_bound(a[i], PRV_F32_M500, 0, mode) < 0 || prv_cmp_bound(a[i], PRV_F32_500, 0, mode) > 0) {
+            return i;
+        }
+    }
+    if (prv_cmp_bound(a[3], 0u, 0, mode) <= 0 || prv_cmp_bound(a[3], PRV_F32_1000, 0, mode) > 0) {
+        return LLOC_FX_SETPOSE_SIGMA_XY;
+    }
+    if (prv_cmp_bound(a[4], 0u, 0, mode) <= 0 || prv_cmp_bound(a[4], PRV_F32_PI8, PRV_F32_PI8_DIR, mode) > 0) {
+        return LLOC_FX_SETPOSE_SIGMA_THETA;
+    }
+    *st = LLOC_OK;
+    return LLOC_FX_SETPOSE_N;
+}
+
+lloc_status_t lloc_fx_set_pose_from_f32(const uint32_t arg[LLOC_FX_SETPOSE_N], uint8_t mode, lloc_fx_pose_t *pose,
+                                        lloc_q40_24_t *var_xy_mm2, lloc_q40_24_t *var_theta_mrad2, uint8_t *bad_arg)
+{
+    if (arg == NULL || pose == NULL || var_xy_mm2 == NULL || var_theta_mrad2 == NULL || !prv_mode_ok(mode)) {
+        return LLOC_ERR_ARG;
+    }
+    lloc_status_t st;
+    uint8_t bad = prv_setpose_bad(arg, mode, &st);
+    lloc_fx_pose_t p = {0, 0, 0};
+    lloc_q40_24_t vxy = 0;
+    lloc_q40_24_t vth = 0;
+    if (st == LLOC_OK) {
+        lloc_fx_stats_t fx;
+        lloc_fx_stats_reset(&fx);
+        /* the fixed core's reach: Q18.14 mm is +-131 m, not the float build's 500 m */
+        p.x_mm_q14 = prv_mm_q14(arg[0], mode, &fx);
+        if (fx.n_overflow != 0u) {
+            bad = LLOC_FX_SETPOSE_X;
+        } else {
+            p.y_mm_q14 = prv_mm_q14(arg[1], mode, &fx);
+            p.theta_bam32 = lloc_fx_bam32_from_f32_as(arg[2], mode);
+            if (fx.n_overflow != 0u) {
+                bad = LLOC_FX_SETPOSE_Y;
+            } else if (!prv_var_q24(arg[3], &vxy)) {
+                bad = LLOC_FX_SETPOSE_SIGMA_XY;
+            } else if (!prv_var_q24(arg[4], &vth)) {
+                bad = LLOC_FX_SETPOSE_SIGMA_THETA;  /* not reached: (pi rad)^2 fits */
+            } else {
+                bad = LLOC_FX_SETPOSE_N;
+            }
+        }
+        st = bad == LLOC_FX_SETPOSE_N ? LLOC_OK : LLOC_ERR_RANGE;
+    }
+    if (st == LLOC_OK) {
+        *pose = p;
+        *var_xy_mm2 = vxy;
+        *var_theta_mrad2 = vth;
+    }
+    if (bad_arg != NULL) {
+        *bad_arg = bad;
+    }
+    return st;
+}
+
+/* ---- the camera heading ---------------------------------------------------------------------- */
+
+lloc_status_t lloc_fx_heading_from_f32(uint32_t heading_rad, uint32_t var_rad2, uint8_t mode,
+                                       lloc_bam32_t *heading_bam32, lloc_q40_24_t *var_mrad2, lloc_fx_stats_t *fx)
+{
+    lloc_fx_stats_t local;
+    lloc_fx_stats_t *st = prv_stats(fx, &local);
+    if (heading_bam32 == NULL || var_mrad2 == NULL || !prv_mode_ok(mode)) {
+        return LLOC_ERR_ARG;
+    }
+    if (!prv_finite(heading_rad) || !prv_finite(var_rad2)) {
+        return LLOC_ERR_NONFINITE;
+    }
+    const uint32_t before = st->n_overflow;
+    *heading_bam32 = lloc_fx_bam32_from_f32_as(heading_rad, mode);
+    *var_mrad2 = lloc_fx_q_from_f32_as(var_rad2, 1000000u, 24u, mode, st);
+    return st->n_overflow != before ? LLOC_ERR_OVERFLOW : LLOC_OK;
+}
+
+/* ---- the map --------------------------------------------------------------------------------- */
+
+uint32_t lloc_fx_f32_bits_of_real(const lloc_real_t *v)
+{
+    _Static_assert(sizeof(lloc_real_t) == 4u || sizeof(lloc_real_t) == 8u, "lloc_real_t is binary32 or binary64");
+    if (sizeof(lloc_real_t) == 4u) {
+        uint32_t b;
+        (void)memcpy(&b, v, sizeof b);
+        return b;
+    }
+    uint64_t d;
+    (void)memcpy(&d, v, sizeof d);
+    return lloc_fx_f32_bits_from_f64_bits(d);
+}
+
+static uint32_t prv_rb(const lloc_real_t *v) { return lloc_fx_f32_bits_of_real(v); }
+
+/* lloc_fx_q40_24_from_real: v * 1e6 in Q24 */
+static lloc_q40_24_t prv_q24_milli(const lloc_real_t *v, uint8_t mode, lloc_fx_stats_t *st)
+{
+    return lloc_fx_q_from_f32_as(prv_rb(v), 1000000u, 24u, mode, st);
+}
+
+lloc_status_t lloc_fx_mapline_from_segment_as(const lloc_segment_t *in, uint8_t mode, lloc_fx_mapline_t *out,
+                                              lloc_fx_stats_t *fx)
+{
+    lloc_fx_stats_t local;
+    lloc_fx_stats_t *st = prv_stats(fx, &local);
+    if (in == NULL || out == NULL || !prv_mode_ok(mode)) {
+        return LLOC_ERR_ARG;
+    }
+    const lloc_real_t *f[9] = {&in->p1.x_m,      &in->p1.y_m,        &in->p2.x_m,
+                               &in->p2.y_m,      &in->line.angle_rad, &in->line.dist_m,
+                               &in->line.cov.aa, &in->line.cov.ab,    &in->line.cov.bb};
+    uint32_t b[9];
+    for (unsigned i = 0u; i < 9u; ++i) {
+        b[i] = prv_rb(f[i]);
+        if (!prv_finite(b[i])) {
+            return LLOC_ERR_NONFINITE;  /* lloc_segment_finite */
+        }
+    }
+    const uint32_t before = st->n_overflow;
+    out->p1.x_mm_q14 = prv_mm_q14(b[0], mode, st);
+    out->p1.y_mm_q14 = prv_mm_q14(b[1], mode, st);
+    out->p2.x_mm_q14 = prv_mm_q14(b[2], mode, st);
+    out->p2.y_mm_q14 = prv_mm_q14(b[3], mode, st);
+    out->alpha_bam32 = lloc_fx_bam32_from_f32_as(b[4], mode);
+    out->r_mm_q14 = prv_mm_q14(b[5], mode, st);
+    out->cov.aa = lloc_fx_q_from_f32_as(b[6], 1000000u, 24u, mode, st);
+    out->cov.ab = lloc_fx_q_from_f32_as(b[7], 1000000u, 24u, mode, st);
+    out->cov.bb = lloc_fx_q_from_f32_as(b[8], 1000000u, 24u, mode, st);
+    if (st->n_overflow != before) {
+        return LLOC_ERR_OVERFLOW;
+    }
+    return lloc_map_fx_line_valid(out) ? LLOC_OK : LLOC_ERR_DEGENERATE;
+}
+
+static lloc_status_t prv_anchor(const lloc_map_t *in, uint8_t mode, lloc_fx_map_t *out, lloc_fx_stats_t *fx)
+{
+    const lloc_pose_t *p = &in->anchor.pose;
+    lloc_status_t s = lloc_fx_pose_from_f32(prv_rb(&p->x_m), prv_rb(&p->y_m), prv_rb(&p->theta_rad), mode,
+                                            &out->anchor_pose, fx);
+    if (s != LLOC_OK) {
+        return s;
+    }
+    for (unsigned i = 0u; i < 3u; ++i) {
+        for (unsigned j = 0u; j < 3u; ++j) {
+            if (!prv_finite(prv_rb(&in->anchor.P[i][j]))) {
+                return LLOC_ERR_NONFINITE;
+            }
+        }
+    }
+    lloc_fx_stats_t local;
+    lloc_fx_stats_t *st = prv_stats(fx, &local);
+    const uint32_t before = st->n_overflow;
+    for (unsigned i = 0u; i < 3u; ++i) {
+        for (unsigned j = 0u; j < 3u; ++j) {
+            out->anchor_P[i][j] = prv_q24_milli(&in->anchor.P[i][j], mode, st);
+        }
+    }
+    return st->n_overflow != before ? LLOC_ERR_OVERFLOW : LLOC_OK;
+}
+
+lloc_status_t lloc_map_fx_from_map_as(const lloc_map_t *in, uint8_t mode, lloc_fx_map_t *out, lloc_fx_stats_t *fx)
+{
+    if (in == NULL || out == NULL || !prv_mode_ok(mode)) {
+        return LLOC_ERR_ARG;
+    }
+    lloc_map_fx_init(out);
+    lloc_status_t s = LLOC_OK;
+    if (in->n > LLOC_CFG_MAP_STORE_LINES) {
+        s = LLOC_ERR_FULL;
+    }
+    const lloc_segment_t *lines = lloc_map_lines(in);
+    for (uint16_t i = 0u; s == LLOC_OK && i < in->n; ++i) {
+        s = lloc_fx_mapline_from_segment_as(&lines[i], mode, &out->store[i], fx);
+    }
+    if (s == LLOC_OK && in->anchor.on != 0u) {
+        s = prv_anchor(in, mode, out, fx);
+        out->anchor_on = 1u;
+    }
+    if (s != LLOC_OK) {
+        lloc_map_fx_init(out);
+        return s;
+    }
+    out->n = in->n;
+    return LLOC_OK;
+}
+
+/* ---- the chi-square quantiles ---------------------------------------------------------------- */
+
+#define PRV_LN2_Q62 ((int64_t)3196577161300663914)       /* round(ln 2 2^62) */
+#define PRV_2_SQRTPI_Q61 ((int64_t)2601865214189558307)  /* round(2 / sqrt(pi) 2^61) */
+
+static void prv_xi(lloc_fx_xf_t *r, int64_t v) { lloc_fx_xf_from_i64(r, v, 0); }
+
+/* |a| < 2^-k |b| (or a = 0) */
+static bool prv_xf_small(const lloc_fx_xf_t *a, const lloc_fx_xf_t *b, int32_t k)
+{
+    return a->m == 0 || (b->m != 0 && a->e + k < b->e);  /* mantissas are normalised to 62 bits */
+}
+
+/* -ln(q) for q = qm 2^-24, 1 <= qm < 2^24: k ln 2 - ln(m), qm = 2^k' m, m in [sqrt(1/2), sqrt(2)],
+ * ln m = 2 atanh(z), z = (m - 1) / (m + 1) = (qm - 2^k') / (qm + 2^k') */
+static void prv_neg_ln(lloc_fx_xf_t *r, uint32_t qm, lloc_fx_stats_t *st)
+{
+    int32_t k = (int32_t)lloc_fx_u64_bitlen(qm) - 1;
+    if ((uint64_t)qm * qm > ((uint64_t)1u << (unsigned)(2 * k + 1))) {
+        k++;  /* m > sqrt(2): halve it */
+    }
+    lloc_fx_xf_t z;
+    lloc_fx_xf_t t;
+    lloc_fx_xf_t z2;
+    lloc_fx_xf_t sum;
+    prv_xi(&z, (int64_t)qm - ((int64_t)1 << (unsigned)k));
+    prv_xi(&t, (int64_t)qm + ((int64_t)1 << (unsigned)k));
+    lloc_fx_xf_div(&z, &z, &t, st);
+    lloc_fx_xf_mul(&z2, &z, &z, st);
+    sum = z;
+    lloc_fx_xf_t term = z;
+    for (int64_t j = 1; j < 40; ++j) {
+        lloc_fx_xf_mul(&term, &term, &z2, st);
+        prv_xi(&t, 2 * j + 1);
+        lloc_fx_xf_div(&t, &term, &t, st);
+        lloc_fx_xf_add(&sum, &sum, &t, st);
+        if (prv_xf_small(&t, &sum, 64)) {
+            break;
+        }
+    }
+    /* -ln q = (24 - k) ln 2 - 2 sum */
+    lloc_fx_xf_from_i64(&t, PRV_LN2_Q62, 62);
+    lloc_fx_xf_t n;
+    prv_xi(&n, 24 - k);
+    lloc_fx_xf_mul(&t, &t, &n, st);
+    lloc_fx_xf_add(&sum, &sum, &sum, st);
+    lloc_fx_xf_sub(r, &t, &sum, st);
+}
+
+/* exp(-t), 0 <= t < 64: 2^-k exp(-(t - k ln 2)), the rest |r| <= ln 2 / 2 by its series */
+static void prv_exp_neg(lloc_fx_xf_t *r, const lloc_fx_xf_t *t, lloc_fx_stats_t *st)
+{
+    lloc_fx_xf_t ln2;
+    lloc_fx_xf_t a;
+    lloc_fx_xf_t term;
+    lloc_fx_xf_t sum;
+    lloc_fx_xf_from_i64(&ln2, PRV_LN2_Q62, 62);
+    lloc_fx_xf_div(&a, t, &ln2, st);
+    const int64_t k = lloc_fx_xf_to_q(&a, 0, st);
+    prv_xi(&a, k);
+    lloc_fx_xf_mul(&a, &a, &ln2, st);
+    lloc_fx_xf_sub(&a, &a, t, st);  /* -(t - k ln 2) */
+    prv_xi(&sum, 1);
+    prv_xi(&term, 1);
+    for (int64_t n = 1; n < 40; ++n) {
+        lloc_fx_xf_t d;
+        lloc_fx_xf_mul(&term, &term, &a, st);
+        prv_xi(&d, n);
+        lloc_fx_xf_div(&term, &term, &d, st);
+        lloc_fx_xf_add(&sum, &sum, &term, st);
+        if (prv_xf_small(&term, &sum, 64)) {
+            break;
+        }
+    }
+    lloc_fx_xf_from_i64(&a, 1, (int32_t)k);  /* 2^-k */
+    lloc_fx_xf_mul(r, &sum, &a, st);
+}
+
+/* erf(y), 0 <= y <= 6, and its derivative 2/sqrt(pi) exp(-y^2): the series of positive terms of
+ * ekf.c's prv_erf, erf y = 2/sqrt(pi) exp(-y^2) sum_n 2^n y^(2n+1) / (1 3 5 ... (2n+1)) */
+static void prv_erf(lloc_fx_xf_t *erf, lloc_fx_xf_t *deriv, const lloc_fx_xf_t *y, lloc_fx_stats_t *st)
+{
+    lloc_fx_xf_t y2;
+    lloc_fx_xf_t two_y2;
+    lloc_fx_xf_t term = *y;
+    lloc_fx_xf_t sum = *y;
+    lloc_fx_xf_mul(&y2, y, y, st);
+    lloc_fx_xf_add(&two_y2, &y2, &y2, st);
+    for (int64_t n = 1; n < 400; ++n) {
+        lloc_fx_xf_t d;
+        lloc_fx_xf_mul(&term, &term, &two_y2, st);
+        prv_xi(&d, 2 * n + 1);
+        lloc_fx_xf_div(&term, &term, &d, st);
+        lloc_fx_xf_add(&sum, &sum, &term, st);
+        if (prv_xf_small(&term, &sum, 64)) {
+            break;
+        }
+    }
+    lloc_fx_xf_t c;
+    lloc_fx_xf_from_i64(&c, PRV_2_SQRTPI_Q61, 61);
+    prv_exp_neg(deriv, &y2, st);
+    lloc_fx_xf_mul(deriv, deriv, &c, st);
+    lloc_fx_xf_mul(erf, deriv, &sum, st);
+}
+
+/* 2 y^2 for erf(y) = p = pm 2^-24: Newton from y = 0 (erf is concave for y > 0: every step stays
+ * below the root and the steps shrink) */
+static void prv_chi2_1(lloc_fx_xf_t *r, uint32_t pm, lloc_fx_stats_t *st)
+{
+    lloc_fx_xf_t p;
+    lloc_fx_xf_t y;
+    lloc_fx_xf_from_i64(&p, (int64_t)pm, 24);
+    prv_xi(&y, 0);
+    for (int i = 0; i < 100; ++i) {
+        lloc_fx_xf_t e;
+        lloc_fx_xf_t d;
+        prv_erf(&e, &d, &y, st);
+        lloc_fx_xf_sub(&e, &p, &e, st);
+        lloc_fx_xf_div(&e, &e, &d, st);
+        lloc_fx_xf_add(&y, &y, &e, st);
+        if (prv_xf_small(&e, &y, 60)) {
+            break;
+        }
+    }
+    lloc_fx_xf_mul(r, &y, &y, st);
+    lloc_fx_xf_add(r, r, r, st);
+}
+
+#define PRV_F32_HALF 0x3F000000u
+#define PRV_F32_P_MAX 0x3F7FFF58u  /* 0.99999f, below 0.99999 */
+#define PRV_F32_P_MAX_DIR (-1)
+
+lloc_status_t lloc_fx_chi2_quantile_q24(unsigned dof, uint32_t p_bits, uint8_t mode, lloc_q40_24_t *out)
+{
+    if (out == NULL || !prv_mode_ok(mode) || (dof != 1u && dof != 2u)) {
+        return LLOC_ERR_ARG;
+    }
+    if (!prv_finite(p_bits) || prv_cmp_bound(p_bits, PRV_F32_HALF, 0, mode) < 0 ||
+        prv_cmp_bound(p_bits, PRV_F32_P_MAX, PRV_F32_P_MAX_DIR, mode) > 0) {
+        return LLOC_ERR_RANGE;
+    }
+    const prv_b32_t f = prv_b32(p_bits);  /* p = m 2^-24, m in [2^23, 2^24) */
+    lloc_fx_stats_t st;
+    lloc_fx_stats_reset(&st);
+    lloc_fx_xf_t x;
+    if (dof == 2u) {
+        prv_neg_ln(&x, (1u << 24) - f.m, &st);
+        lloc_fx_xf_add(&x, &x, &x, &st);
+    } else {
+        prv_chi2_1(&x, f.m, &st);
+    }
+    if (dof == 2u && mode == LLOC_CFG_FX_AS_F32) {
+        /* the float build's -2 logf(1 - p): the value rounded to binary32 (>= 1.38: Q24 exact) */
+        prv_u128_t m = prv_u((uint64_t)x.m);
+        int32_t e = x.e;
+        prv_rn(&m, &e, false, &k_f32);
+        *out = (lloc_q40_24_t)lloc_fx_u128_shl(m, (unsigned)(e + 24)).lo;
+    } else {
+        *out = lloc_fx_xf_to_q(&x, 24, &st);
+    }
+    return lloc_fx_stats_status(&st);
+}
+
+/* ---- the double build's arithmetic for cfg_fx.c (wire_fx_priv.h) ------------------------------ */
+
+/* llround of m 2^e (m >= 0 exact): halves up, saturated at INT64_MAX (not reached by a validated
+ * field) */
+static int64_t prv_llround_u(prv_u128_t m, int32_t e)
+{
+    if (lloc_fx_i128_is_zero(m)) {
+        return 0;
+    }
+    if (e >= 0) {
+        if ((int32_t)lloc_fx_u128_bitlen(m) + e > 63) {
+            return LLOC_FX_I64_MAX;
+        }
+        return (int64_t)lloc_fx_u128_shl(m, (unsigned)e).lo;
+    }
+    const unsigned k = (unsigned)(-e);
+    if (k > 127u) {
+        return 0;
+    }
+    const prv_u128_t r = lloc_fx_u128_shr(lloc_fx_i128_add(m, lloc_fx_u128_shl(prv_u(1u), k - 1u)), k);
+    return (r.hi != 0u || r.lo > (uint64_t)LLOC_FX_I64_MAX) ? LLOC_FX_I64_MAX : (int64_t)r.lo;
+}
+
+int64_t lloc_wire_fx_priv_llround(uint32_t bits, uint32_t mul, int32_t frac)
+{
+    const prv_b32_t x = prv_b32(bits);
+    return prv_llround_u(lloc_fx_u128_mul_u64(x.m, mul), x.e + frac);
+}
+
+int64_t lloc_wire_fx_priv_llround_sq(uint32_t bits, uint32_t mul, int32_t frac)
+{
+    const prv_b32_t x = prv_b32(bits);
+    const uint64_t s = (uint64_t)x.m * mul;  /* < 2^54 */
+    prv_u128_t q = lloc_fx_u128_mul_u64(s, s);
+    int32_t e = 2 * x.e;
+    prv_rn(&q, &e, false, &k_f64);
+    return prv_llround_u(q, e + frac);
+}
+
+int64_t lloc_wire_fx_priv_llround_mul2(uint32_t bits, uint64_t cm, int32_t ce)
+{
+    const prv_b32_t x = prv_b32(bits);
+    prv_u128_t q = lloc_fx_u128_mul_u64(x.m, cm);
+    int32_t e = x.e + ce;
+    prv_rn(&q, &e, false, &k_f64);
+    q = lloc_fx_u128_mul_u64(q.lo, cm);
+    e += ce;
+    prv_rn(&q, &e, false, &k_f64);
+    return prv_llround_u(q, e);
+}
