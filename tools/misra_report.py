@@ -140,14 +140,18 @@ DEVIATIONS = {
              "empty final `else` would add lines and no decision; each chain is short and the "
              "remaining case is visible above it."),
     "21.15": (["firmware/drivers/src/config_store.c", "firmware/drivers/src/map_store.c",
-               "firmware/drivers/src/params.c", "firmware/core/src/localizer_fx_real.c"],
+               "firmware/drivers/src/params.c", "firmware/core/src/localizer_fx_real.c",
+               "firmware/core/src/wire_fx.c"],
               "Byte-wise storage: `memcpy` between a typed field (`uint16_t`, `float`) and a byte "
               "buffer (`unsigned char`, `uint8_t`) of the flash bank or the parameter table, the "
               "defined way to read and write a value at any alignment; the size is the field's "
               "(`sizeof x`). The addon reported these only once the calls were `(void)`-cast "
               "(rule 17.7): they were there before. localizer_fx_real.c (hosts only): a float's "
               "binary32 bit pattern as the target's parameter table holds it (`memcpy` to a "
-              "`uint32_t` of the same size), the input of cfg_fx's integer conversions."),
+              "`uint32_t` of the same size), the input of cfg_fx's integer conversions. wire_fx.c: "
+              "the same for the fixed image's `lloc_real_t` fields (`lloc_fx_f32_bits_of_real`: "
+              "`memcpy` of `sizeof(uint32_t)` or `sizeof(uint64_t)` bytes, asserted equal to "
+              "`sizeof(lloc_real_t)`), the only way to read a float's bits without float arithmetic."),
     "17.7": (FAULT_WORK,
              "Temporary: `memset`/`memcpy` in hostlink.c and can_msgs.c, which are under edit on "
              "the fault-handling branch; the `(void)` casts follow there (everywhere else they are "

@@ -345,7 +345,7 @@ static void test_q_from_f32_as(void **state)
         lloc_fx_stats_t h;
         lloc_fx_stats_reset(&a);
         lloc_fx_stats_reset(&h);
-        const int64_t got = lloc_fx_q_from_f32_as(b, mul, frac, MODE_OF_BUILD, &a);
+        const int64_t got = lloc_fx_q_from_f32_as(b, mul, (int)frac, MODE_OF_BUILD, &a);
         const int64_t want = lloc_fx_q_from_real((lloc_real_t)bfloat(b) * (lloc_real_t)mul, frac, &h);
         if (got != want || a.n_overflow != h.n_overflow) {
             printf("0x%08x * %u Q%u: got %lld (%u) want %lld (%u)\n", (unsigned)b, (unsigned)mul, frac,

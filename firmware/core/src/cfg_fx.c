@@ -883,7 +883,7 @@ static lloc_status_t prv_match(const lloc_match_cfg_t *in, uint8_t mode, lloc_ma
     lloc_fx_stats_t st;
     lloc_fx_stats_reset(&st);
     lloc_match_fx_cfg_t c;
-    c.overlap_t_mm_q14 = lloc_fx_sat32(lloc_fx_q_from_f32_as(prv_rb(&in->overlap_t_m), 1000u, 14u, mode, &st), &st);
+    c.overlap_t_mm_q14 = lloc_fx_sat32(lloc_fx_q_from_f32_as(prv_rb(&in->overlap_t_m), 1000u, 14, mode, &st), &st);
     c.t_rho_mm2_q28 = (uint64_t)lloc_wire_fx_priv_llround(prv_rb(&in->t_rho_m2), 1000000u, 28);
     c.t_psi_bam2 = (uint64_t)lloc_wire_fx_priv_llround_mul2(prv_rb(&in->t_psi_rad2), PRV_BAM_PER_RAD_M, PRV_BAM_PER_RAD_E);
     c.use_mahalanobis = in->use_mahalanobis;
@@ -892,7 +892,7 @@ static lloc_status_t prv_match(const lloc_match_cfg_t *in, uint8_t mode, lloc_ma
     }
     c.ambiguity_ratio_q30 = (lloc_q2_30_t)lloc_wire_fx_priv_llround(prv_rb(&in->ambiguity_ratio), 1u, 30);
     c.overlap_sigmas_q16 = (uint32_t)lloc_wire_fx_priv_llround(prv_rb(&in->overlap_sigmas), 1u, 16);
-    c.overlap_margin_mm_q14 = lloc_fx_sat32(lloc_fx_q_from_f32_as(prv_rb(&in->overlap_margin_m), 1000u, 14u, mode, &st), &st);
+    c.overlap_margin_mm_q14 = lloc_fx_sat32(lloc_fx_q_from_f32_as(prv_rb(&in->overlap_margin_m), 1000u, 14, mode, &st), &st);
     if (lloc_fx_stats_status(&st) != LLOC_OK || lloc_match_fx_cfg_validate(&c, NULL) != LLOC_OK) {
         return LLOC_ERR_RANGE;
     }
@@ -981,11 +981,11 @@ static const char *prv_loc_own(const lloc_config_t *in, uint8_t mode, lloc_loc_f
         bad = "loc.lrf_x_m";
     }
     /* (lloc_q18_14_t) of the int64: the validated track (<= 5 m) fits */
-    c->track_mm_q14 = lloc_fx_sat32(lloc_fx_q_from_f32_as(prv_rb(&in->odom.track_m), 1000u, 14u, mode, &fx), &fx);
+    c->track_mm_q14 = lloc_fx_sat32(lloc_fx_q_from_f32_as(prv_rb(&in->odom.track_m), 1000u, 14, mode, &fx), &fx);
     c->loc.deskew = in->lines.deskew;
     c->loc.n_sweeps = in->lines.n_sweeps;
-    c->loc.sweep_s_q32 = lloc_fx_q_from_f32_as(prv_rb(&in->lines.sweep_s), 1u, 32u, mode, &fx);
-    c->loc.fov_share_q30 = lloc_fx_sat32(lloc_fx_q_from_f32_as(prv_rb(&in->lines.fov_share), 1u, 30u, mode, &fx), &fx);
+    c->loc.sweep_s_q32 = lloc_fx_q_from_f32_as(prv_rb(&in->lines.sweep_s), 1u, 32, mode, &fx);
+    c->loc.fov_share_q30 = lloc_fx_sat32(lloc_fx_q_from_f32_as(prv_rb(&in->lines.fov_share), 1u, 30, mode, &fx), &fx);
     if (bad == NULL && lc->start_unknown != 0u) {
         bad = "loc.start_unknown";  /* no global localization in the fixed build */
     }

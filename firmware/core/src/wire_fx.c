@@ -16,12 +16,12 @@ typedef struct {
     unsigned p;
     int32_t emin;
     int32_t emax;
-} prv_fmt_t;
+} prv_rfmt_t;
 
-static const prv_fmt_t k_f32 = {24u, -149, 128};
-static const prv_fmt_t k_f64 = {53u, -1074, 1024};
+static const prv_rfmt_t k_f32 = {24u, -149, 128};
+static const prv_rfmt_t k_f64 = {53u, -1074, 1024};
 
-static const prv_fmt_t *prv_fmt(uint8_t mode)
+static const prv_rfmt_t *prv_fmt(uint8_t mode)
 {
     return mode == LLOC_CFG_FX_AS_F32 ? &k_f32 : &k_f64;
 }
@@ -66,7 +66,7 @@ static prv_u128_t prv_u(uint64_t v) { return lloc_fx_i128_from_u64(v); }
  * m 2^e, plus a part below m's last bit when sticky (then m must have at least p + 2 bits), rounded
  * to fmt: to nearest, ties to even, quantum >= 2^emin. The result is m 2^e again (m <= 2^p).
  */
-static void prv_rn(prv_u128_t *m, int32_t *e, bool sticky, const prv_fmt_t *fmt)
+static void prv_rn(prv_u128_t *m, int32_t *e, bool sticky, const prv_rfmt_t *fmt)
 {
     const unsigned bl = lloc_fx_u128_bitlen(*m);
     if (bl == 0u) {
@@ -94,7 +94,7 @@ static void prv_rn(prv_u128_t *m, int32_t *e, bool sticky, const prv_fmt_t *fmt)
 }
 
 /* m 2^e of the format beyond its largest finite value (Inf after the rounding) */
-static bool prv_is_inf(prv_u128_t m, int32_t e, const prv_fmt_t *fmt)
+static bool prv_is_inf(prv_u128_t m, int32_t e, const prv_rfmt_t *fmt)
 {
     const unsigned bl = lloc_fx_u128_bitlen(m);
     return bl != 0u && (int32_t)bl + e > fmt->emax;
@@ -183,9 +183,10 @@ uint32_t lloc_fx_f32_bits_rad_from_bam32(lloc_bam32_t a)
     /* -2^31 is +pi: the same magnitude, positive */
     const bool neg = a < 0 && a != LLOC_BAM32_MIN;
     const uint64_t u = prv_mag((int64_t)a);
-    /* u pi 2^94 to within 2 units, truncated: the exact value is above it (pi is irrational) */
+    /* u pi 2^94 = u PI_HI 2^32 + u PI_LO 2^-32, truncated to within 2 units: the exact value is
+     * above it (pi is irrational), hence the sticky bit */
     prv_u128_t m = lloc_fx_u128_shl(lloc_fx_u128_mul_u64(u, PRV_PI_HI), 32u);
-    m = lloc_fx_i128_add(m, prv_u(lloc_fx_u128_shr(lloc_fx_u128_mul_u64(u, PRV_PI_LO), 96u).lo));
+    m = lloc_fx_i128_add(m, prv_u(lloc_fx_u128_shr(lloc_fx_u128_mul_u64(u, PRV_PI_LO), 32u).lo));
     int32_t e = -94 - 31;
     prv_rn(&m, &e, true, &k_f32);
     return prv_pack_f32(neg, m, e);
@@ -227,7 +228,7 @@ void lloc_fx_segment_to_f32(const lloc_fx_segment_t *in, lloc_fx_segment_f32_t *
  * floor(v + 0.5) of v = +-t 2^ev (t < 2^54), v + 0.5 rounded to fmt, as lloc_fx_q_from_real ends:
  * >= 2^63 gives INT64_MAX, < -2^63 INT64_MIN, both counted.
  */
-static int64_t prv_floor_half(bool neg, prv_u128_t t, int32_t ev, const prv_fmt_t *fmt, lloc_fx_stats_t *st)
+static int64_t prv_floor_half(bool neg, prv_u128_t t, int32_t ev, const prv_rfmt_t *fmt, lloc_fx_stats_t *st)
 {
     const unsigned bl = lloc_fx_u128_bitlen(t);
     if (bl == 0u) {
@@ -276,9 +277,9 @@ static int64_t prv_floor_half(bool neg, prv_u128_t t, int32_t ev, const prv_fmt_
     return rneg ? -(w + (exact ? 0 : 1)) : w;
 }
 
-int64_t lloc_fx_q_from_f32_as(uint32_t bits, uint32_t mul, unsigned frac, uint8_t mode, lloc_fx_stats_t *st)
+int64_t lloc_fx_q_from_f32_as(uint32_t bits, uint32_t mul, int frac, uint8_t mode, lloc_fx_stats_t *st)
 {
-    const prv_fmt_t *fmt = prv_fmt(mode);
+    const prv_rfmt_t *fmt = prv_fmt(mode);
     const prv_b32_t x = prv_b32(bits);
     if (x.cls == PRV_CLS_NAN || x.cls == PRV_CLS_INF) {
         st->n_overflow++;
@@ -291,8 +292,9 @@ int64_t lloc_fx_q_from_f32_as(uint32_t bits, uint32_t mul, unsigned frac, uint8_
         st->n_overflow++;  /* x * mul is Inf: lloc_fx_q_from_real's non-finite case */
         return 0;
     }
-    const unsigned f = frac > 400u ? 400u : frac;
-    return prv_floor_half(x.neg, t, e + (int32_t)f, fmt, st);
+    /* |frac| beyond 400 moves every value beyond int64 or below 2^-60 anyway */
+    const int32_t f = frac > 400 ? 400 : (frac < -400 ? -400 : (int32_t)frac);
+    return prv_floor_half(x.neg, t, e + f, fmt, st);
 }
 
 /* 2 pi as each build holds LLOC_TWO_PI: float 0x40C90FDB, double 0x401921FB54442D18 */
@@ -302,7 +304,7 @@ int64_t lloc_fx_q_from_f32_as(uint32_t bits, uint32_t mul, unsigned frac, uint8_
 #define PRV_TWO_PI_F64_E (-50)
 
 /* turns - floor(turns) of turns = +-m 2^e (rounded to fmt): [0, 1] as m 2^e */
-static void prv_frac_part(bool neg, prv_u128_t *m, int32_t *e, const prv_fmt_t *fmt)
+static void prv_frac_part(bool neg, prv_u128_t *m, int32_t *e, const prv_rfmt_t *fmt)
 {
     if (*e >= 0 || lloc_fx_i128_is_zero(*m)) {
         *m = prv_u(0u);  /* an integer: its fraction is +0 */
@@ -328,9 +330,11 @@ static void prv_frac_part(bool neg, prv_u128_t *m, int32_t *e, const prv_fmt_t *
     *m = d;
 }
 
+#define PRV_TWO32 ((int64_t)4294967296)
+
 lloc_bam32_t lloc_fx_bam32_from_f32_as(uint32_t bits, uint8_t mode)
 {
-    const prv_fmt_t *fmt = prv_fmt(mode);
+    const prv_rfmt_t *fmt = prv_fmt(mode);
     const prv_b32_t x = prv_b32(bits);
     if (x.cls == PRV_CLS_NAN || x.cls == PRV_CLS_INF) {
         return 0;
@@ -351,8 +355,8 @@ lloc_bam32_t lloc_fx_bam32_from_f32_as(uint32_t bits, uint8_t mode)
     lloc_fx_stats_t st;  /* turns in [0, 1]: nothing to count */
     lloc_fx_stats_reset(&st);
     int64_t u = prv_floor_half(false, q, e + 32, fmt, &st);
-    if (u >= ((int64_t)1 << 32)) {
-        u -= (int64_t)1 << 32;
+    if (u >= PRV_TWO32) {
+        u -= PRV_TWO32;  /* a fraction that rounded up to one turn */
     }
     return lloc_fx_bam32_from_i64(u);
 }
@@ -368,7 +372,7 @@ static lloc_fx_stats_t *prv_stats(lloc_fx_stats_t *fx, lloc_fx_stats_t *local)
 /* prv_mm_q14 of fixed_real.c / map_fx_real.c: sat32(lloc_fx_q_from_real(m * 1000, 14)) */
 static lloc_q18_14_t prv_mm_q14(uint32_t bits, uint8_t mode, lloc_fx_stats_t *st)
 {
-    return lloc_fx_sat32(lloc_fx_q_from_f32_as(bits, 1000u, 14u, mode, st), st);
+    return lloc_fx_sat32(lloc_fx_q_from_f32_as(bits, 1000u, 14, mode, st), st);
 }
 
 static bool prv_mode_ok(uint8_t mode) { return mode == LLOC_CFG_FX_EXACT || mode == LLOC_CFG_FX_AS_F32; }
@@ -521,7 +525,7 @@ lloc_status_t lloc_fx_heading_from_f32(uint32_t heading_rad, uint32_t var_rad2, 
     }
     const uint32_t before = st->n_overflow;
     *heading_bam32 = lloc_fx_bam32_from_f32_as(heading_rad, mode);
-    *var_mrad2 = lloc_fx_q_from_f32_as(var_rad2, 1000000u, 24u, mode, st);
+    *var_mrad2 = lloc_fx_q_from_f32_as(var_rad2, 1000000u, 24, mode, st);
     return st->n_overflow != before ? LLOC_ERR_OVERFLOW : LLOC_OK;
 }
 
@@ -545,7 +549,7 @@ static uint32_t prv_rb(const lloc_real_t *v) { return lloc_fx_f32_bits_of_real(v
 /* lloc_fx_q40_24_from_real: v * 1e6 in Q24 */
 static lloc_q40_24_t prv_q24_milli(const lloc_real_t *v, uint8_t mode, lloc_fx_stats_t *st)
 {
-    return lloc_fx_q_from_f32_as(prv_rb(v), 1000000u, 24u, mode, st);
+    return lloc_fx_q_from_f32_as(prv_rb(v), 1000000u, 24, mode, st);
 }
 
 lloc_status_t lloc_fx_mapline_from_segment_as(const lloc_segment_t *in, uint8_t mode, lloc_fx_mapline_t *out,
@@ -573,9 +577,9 @@ lloc_status_t lloc_fx_mapline_from_segment_as(const lloc_segment_t *in, uint8_t 
     out->p2.y_mm_q14 = prv_mm_q14(b[3], mode, st);
     out->alpha_bam32 = lloc_fx_bam32_from_f32_as(b[4], mode);
     out->r_mm_q14 = prv_mm_q14(b[5], mode, st);
-    out->cov.aa = lloc_fx_q_from_f32_as(b[6], 1000000u, 24u, mode, st);
-    out->cov.ab = lloc_fx_q_from_f32_as(b[7], 1000000u, 24u, mode, st);
-    out->cov.bb = lloc_fx_q_from_f32_as(b[8], 1000000u, 24u, mode, st);
+    out->cov.aa = lloc_fx_q_from_f32_as(b[6], 1000000u, 24, mode, st);
+    out->cov.ab = lloc_fx_q_from_f32_as(b[7], 1000000u, 24, mode, st);
+    out->cov.bb = lloc_fx_q_from_f32_as(b[8], 1000000u, 24, mode, st);
     if (st->n_overflow != before) {
         return LLOC_ERR_OVERFLOW;
     }
@@ -659,8 +663,9 @@ static void prv_neg_ln(lloc_fx_xf_t *r, uint32_t qm, lloc_fx_stats_t *st)
     lloc_fx_xf_t t;
     lloc_fx_xf_t z2;
     lloc_fx_xf_t sum;
-    prv_xi(&z, (int64_t)qm - ((int64_t)1 << (unsigned)k));
-    prv_xi(&t, (int64_t)qm + ((int64_t)1 << (unsigned)k));
+    const int64_t pk = (int64_t)((uint64_t)1u << (unsigned)k);
+    prv_xi(&z, (int64_t)qm - pk);
+    prv_xi(&t, (int64_t)qm + pk);
     lloc_fx_xf_div(&z, &z, &t, st);
     lloc_fx_xf_mul(&z2, &z, &z, st);
     sum = z;

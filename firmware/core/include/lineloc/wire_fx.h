@@ -39,7 +39,7 @@ uint32_t lloc_fx_f32_bits_from_q(int64_t v, int frac);
 uint32_t lloc_fx_f32_bits_m_from_mm_q14(int64_t v_mm_q14);
 
 /** A BAM32 angle as binary32 radians: a pi / 2^31 correctly rounded (pi to 126 bits: the result is
- * the correct rounding unless the exact value lies within 2^-90 of a unit of the result from a tie).
+ * the correct rounding unless the exact value lies within 2^-70 of a unit of the result from a tie).
  * -2^31 gives +pi (as lloc_fx_bam32_to_rad: (-pi, pi]). */
 uint32_t lloc_fx_f32_bits_rad_from_bam32(lloc_bam32_t a);
 
@@ -81,9 +81,10 @@ void lloc_fx_segment_to_f32(const lloc_fx_segment_t *in, lloc_fx_segment_f32_t *
  * lloc_fx_q_from_real(x * mul, frac) of the binary32 value x with these bits as the mode's build
  * computes it: x * mul and each doubling rounded to the build's precision, then floor(v + 0.5) with
  * v + 0.5 rounded too; NaN, Inf and an x * mul beyond FLT_MAX (AS_F32) give 0, beyond int64 the
- * limit, each counted in st. mul: an integer the build holds exactly (1, 1000, 10^6). st not NULL.
+ * limit, each counted in st. mul: an integer the build holds exactly (1, 1000, 10^6); frac as
+ * lloc_fx_q_from_real's (>= 0 there; negative scales down). st not NULL.
  */
-int64_t lloc_fx_q_from_f32_as(uint32_t bits, uint32_t mul, unsigned frac, uint8_t mode, lloc_fx_stats_t *st);
+int64_t lloc_fx_q_from_f32_as(uint32_t bits, uint32_t mul, int frac, uint8_t mode, lloc_fx_stats_t *st);
 
 /** lloc_fx_bam32_from_rad of the binary32 value with these bits as the mode's build computes it
  * (turns = rad / 2 pi rounded, its fraction, floor(turns 2^32 + 0.5) rounded; non-finite: 0). */
