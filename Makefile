@@ -217,7 +217,6 @@ bench: $(BENCH_DIR)/bench_lines lib fw-posix venv
 	@$(PY) tools/bench/camera_speed.py --out docs/results/bench_camera.md
 	@$(MAKE) --no-print-directory target-bench BUILD=$(BUILD)
 	@$(MAKE) --no-print-directory bench-reloc BUILD=$(BUILD)
-	@$(MAKE) --no-print-directory fixed-m3-cycle-bench BUILD=$(BUILD)
 
 # the global-localization search on the M4F in QEMU, instructions per step (docs/reloc.md
 # "Work budget"); the plugin's rule is in tests/target/target.mk, included below, so it is made

@@ -6,7 +6,8 @@
 #   make target-images   both images (+ sizes)
 #   make target-py       the QEMU comparison tests alone (pytest tests/target)
 #   make target-bench    instruction count of one localizer cycle on the M4F (QEMU plugin)
-#                        -> docs/results/qemu_insn_count.md
+#                        -> docs/results/qemu_insn_count.md; and issue 16's goals (fixed-target-bench)
+#                        -> docs/results/fixed-m3-cycle.md, docs/results/fixed-f103-image.md
 #
 # The images run the real core (CORE_SRC) on an input file read over semihosting; the pytest
 # test tests/target/test_qemu_core.py compares their output with the host float build.
@@ -155,3 +156,14 @@ target-bench: target-images $(TGT_BLDG_ELF) $(TGT_PLUGIN) venv
 	@LINELOC_LIB_DIR=$(abspath $(LIB_DIR)) $(PY) tools/qemu/count_insns.py \
 	    --elf $(TGT_M4F_ELF) --building-elf $(TGT_BLDG_ELF) --plugin $(TGT_PLUGIN) --work $(TGT_DIR)/bench \
 	    --out docs/results/qemu_insn_count.md
+	@$(MAKE) --no-print-directory fixed-target-bench BUILD=$(BUILD)
+# issue 16's goals, figures beside them: the fixed core's instructions per cycle on the M3 against
+# soft float (fixed-m3-cycle-bench) and the F103 image on each core against the budget and the goals
+# (port.mk's measurement links; an image over the budget is still measured)
+.PHONY: fixed-target-bench
+fixed-target-bench:
+	@$(MAKE) --no-print-directory fixed-m3-cycle-bench BUILD=$(BUILD)
+	@$(MAKE) --no-print-directory F1_CORE=float $(BUILD)/fw/stm32f1/lineloc-f1-measure.elf BUILD=$(BUILD)
+	@$(MAKE) --no-print-directory F1_CORE=fixed $(BUILD)/fw/stm32f1-fixed/lineloc-f1-measure.elf BUILD=$(BUILD)
+	@python3 tools/fixed/f103_image.py --nm $(ARM_PREFIX)nm --float $(BUILD)/fw/stm32f1/lineloc-f1-measure.elf \
+	    --fixed $(BUILD)/fw/stm32f1-fixed/lineloc-f1-measure.elf --out docs/results/fixed-f103-image.md
