@@ -8,7 +8,8 @@ plant, checked against things it does not compute itself:
 - the float firmware on the same run (issue 16's bounds: 2 mm RMS, 0.05 deg RMS; the same fused
   and gated updates in every cycle but a tenth of a percent);
 - the host library's fixed core replaying the capture (another build of the same core, fed by
-  lineloc.pipeline from what the firmware reported: the poses agree bit for bit);
+  lineloc.pipeline from what the firmware reported: the same decisions in every cycle, the poses
+  within the telemetry's rounding and the scan step's binary32 difference, each bounded);
 - the wire: a bad parameter SET is refused with the old value kept, a start pose the fixed world
   cannot hold (|x| > 131 m) is refused there while the float firmware takes it, RELOCALIZE is
   refused with "no global localization", a map upload is stored and used, one bigger than the
@@ -153,7 +154,30 @@ def test_fixed_agrees_with_the_float_firmware(fixed_run: SilRun, float_run: SilR
     assert np.array_equal(float_run.log.scans.range_mm, fixed_run.log.scans.range_mm)
 
 
-def test_replay_through_the_host_librarys_fixed_core_is_bit_identical(fixed_run: SilRun) -> None:
+def _host_step_q48(increment_rad: float) -> int:
+    """The Q16.48 turn step the host library's fixed path makes of a binary32 increment (float
+    build, fixed_real.c: turns = rad / LLOC_TWO_PI in binary32, then floor(turns 2^48 + 0.5)
+    with the scaling exact and the + 0.5 rounded to binary32)."""
+    turns = np.float32(increment_rad) / np.float32(2.0 * np.pi)
+    v = np.float32(turns * np.float32(2.0**48))
+    return int(np.floor(np.float32(v + np.float32(0.5))))
+
+
+def test_replay_through_the_host_librarys_fixed_core(fixed_run: SilRun) -> None:
+    """The host library's fixed core on the capture makes the firmware's decisions in every cycle,
+    and its poses differ from the firmware's by two things only, each bounded here:
+
+    - the telemetry's rounding: the firmware converts its fixed pose to binary32 once, correctly
+      rounded (wire_fx.h), the host library's lloc_fx_pose_to_real rounds twice in float
+      (Q14 -> float, then / 1000): at most 2 binary32 spacings of the value;
+    - the scan's angle step: the firmware's is exact from the telegram (lloc_sick_geometry_fx,
+      res_cdeg 2^48 / 36000 rounded), the replay's comes through the SCAN message's binary32
+      increment_rad (host_step); each beam angle differs by at most beam x the step difference,
+      so the heading by at most n_beams times it (measured: 31 BAM32 units beyond the rounding).
+    Given the replay's geometry instead (a one-off experiment build, docs/app.md) the firmware's
+    poses are within the rounding alone. The chi-square 1-dof gate (the heading's) also differs by
+    design (lloc_fx_chi2_quantile_q24 against the host's bisection: 10.82738 against 10.82704, p = 0.999): a heading
+    update deciding differently would show as a decision below; none does."""
     from lineloc.core import load_core
     from lineloc.pipeline import MODES, run_localizer
 
@@ -163,14 +187,30 @@ def test_replay_through_the_host_librarys_fixed_core_is_bit_identical(fixed_run:
     params = {k: float(v) for k, v in log.meta["firmware"]["params"].items() if k in names}
     mode = {float(v): k for k, v in MODES.items()}[params.pop("loc.mode")]
     x0, y0, th0 = (float(v) for v in log.meta["pose0"])
-    rp = run_localizer(log, mode, params, core=core, pose0=(x0, y0, th0), keep_diagnostics=False,
-                       fixed=True).estimate
-    est = log.estimate
+    rr = run_localizer(log, mode, params, core=core, pose0=(x0, y0, th0), keep_diagnostics=True,
+                       fixed=True)
+    rp, est = rr.estimate, log.estimate
     assert est is not None
     assert np.array_equal(rp.t_us, est.t_us)
-    assert np.array_equal(rp.x_m, est.x_m) and np.array_equal(rp.y_m, est.y_m)
-    assert np.array_equal(rp.theta_rad, est.theta_rad)
-
+    fw = [(f, n, tuple((p[0], p[1]) for p in pr), tuple(u[0] for u in up))
+          for f, n, pr, up in _decisions(fixed_run)]
+    host = [(d.get("flags"), len(d["segments"]), tuple((int(p[0]), int(p[1])) for p in d["pairs"]),
+             tuple(int(u[0]) for u in d["updates"])) for d in rr.diagnostics]
+    assert fw == host  # flags, segment counts, pairs, updates: every cycle
+    inc = np.unique(np.asarray(log.scans.increment_rad, np.float32))
+    n_beams = int(np.max(np.asarray(log.scans.range_mm).shape[-1]))
+    assert len(inc) == 1  # one LMS variant: 0.5 deg
+    exact_q48 = (50 * 2**48 + 18000) // 36000  # lloc_sick_geometry_fx, res_cdeg = 50
+    step_rad = abs(_host_step_q48(float(inc[0])) - exact_q48) * 2.0 * np.pi / 2.0**48
+    assert step_rad > 0.0  # the two geometries do differ (else the bound below is the rounding)
+    for k, extra in (("x_m", 0.0), ("y_m", 0.0), ("theta_rad", n_beams * step_rad)):
+        a = np.asarray(getattr(rp, k), np.float64)
+        b = np.asarray(getattr(est, k), np.float64)
+        spacing = np.spacing(np.maximum(np.abs(a), np.abs(b)).astype(np.float32)).astype(np.float64)
+        d = np.abs(a - b)
+        print(f"\nreplay vs firmware {k}: max {d.max():.3g}, {np.max(d / spacing):.0f} spacings, "
+              f"{int(np.count_nonzero(d))} / {len(d)} cycles differ; allowed 2 spacings + {extra:.3g}")
+        assert np.all(d <= 2.0 * spacing + extra), k
 
 def test_given_map_file_tracks() -> None:
     """The surveyed walls as --map FILE (lloc_app_set_map: converted to the fixed map)."""

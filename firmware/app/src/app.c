@@ -167,12 +167,11 @@ static void prv_cycle(lloc_app_t *app)
     memset(in, 0, sizeof *in);
     in->t_us = lloc_hal_time_us();  /* when the counters are sampled, right below */
     lloc_hal_encoders_read(&in->left_raw, &in->right_raw);
-    const lloc_scan_t *scan = NULL;
+    const lloc_app_scan_t *scan = NULL;
     if (app->scan_next_valid) {
         scan = &app->scan_next;
         app->stats.scans_used++;
     }
-    in->scan = scan;
     if (app->heading_next_valid) {
         in->heading_valid = 1u;
         in->heading_t_us = app->heading_next_t_us;
@@ -182,7 +181,7 @@ static void prv_cycle(lloc_app_t *app)
         app->heading_next_valid = false;
         app->stats.headings_used++;
     }
-    const lloc_status_t st = lloc_app_core_step(app);
+    const lloc_status_t st = lloc_app_core_step(app, scan);
     app->stats.cycles++;
     if (st != LLOC_OK) {
         app->stats.loc_errors++;

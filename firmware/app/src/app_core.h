@@ -67,9 +67,10 @@ uint16_t lloc_app_core_map_lines(const lloc_app_t *app);
 #define LLOC_APP_CORE_MAX_SIGMA_XY_M LLOC_R(1000.0)
 #endif
 
-/* The pose from the host (lloc_loc_set_pose's checks and statuses, with the bounds above). */
-LLOC_MUST_CHECK lloc_status_t lloc_app_core_set_pose(lloc_app_t *app, const lloc_pose_t *pose, lloc_real_t sigma_xy_m,
-                                                     lloc_real_t sigma_theta_rad);
+/* The pose from the host, a = {x m, y m, theta rad, sigma_xy m, sigma_theta rad} (lloc_loc_set_pose's
+ * checks and statuses, with the bounds above). *bad_arg: the LLOC_HL_CMD_ARG_* refused (the first
+ * non-finite one, else x, y, sigma_xy, sigma_theta), LLOC_HL_CMD_ARG_NONE if none. */
+LLOC_MUST_CHECK lloc_status_t lloc_app_core_set_pose(lloc_app_t *app, const lloc_real_t a[5], uint8_t *bad_arg);
 
 /* A global localization now (lloc_loc_relocalize). The fixed core has none: LLOC_ERR_STATE. */
 LLOC_MUST_CHECK lloc_status_t lloc_app_core_relocalize(lloc_app_t *app);
@@ -79,8 +80,15 @@ void lloc_app_core_integ_now(const lloc_app_t *app, uint8_t *state, uint8_t *rel
 
 /* ---- the cycle ---------------------------------------------------------------------------- */
 
-/* One step with app->in (its scan and heading as the float build has them). @return its status. */
-LLOC_MUST_CHECK lloc_status_t lloc_app_core_step(lloc_app_t *app);
+/* One step with app->in (encoders and heading as the float build has them; its scan field is the
+ * core file's) and scan (the core's own type, app_state.h; NULL: none this cycle). @return its
+ * status. */
+LLOC_MUST_CHECK lloc_status_t lloc_app_core_step(lloc_app_t *app, const lloc_app_scan_t *scan);
+
+/* The SCAN message's chunk of beams from first_beam (lloc_hostlink_scan_chunk's statuses; the
+ * fixed build: the geometry as binary32 from the scan's BAM32 start and Q16.48 step). */
+LLOC_MUST_CHECK lloc_status_t lloc_app_core_scan_chunk(const lloc_app_scan_t *scan, uint16_t scan_id,
+                                                       uint16_t first_beam, lloc_hl_msg_t *msg);
 
 /* What the last step said (for the app's flags). */
 typedef struct {

@@ -57,10 +57,32 @@ void lloc_app_core_clear_map(lloc_app_t *app)
 
 uint16_t lloc_app_core_map_lines(const lloc_app_t *app) { return lloc_loc_map(&app->loc)->n; }
 
-lloc_status_t lloc_app_core_set_pose(lloc_app_t *app, const lloc_pose_t *pose, lloc_real_t sigma_xy_m,
-                                     lloc_real_t sigma_theta_rad)
+/* The first argument lloc_loc_set_pose refuses, in its order: non-finite, then the ranges. */
+static uint8_t prv_bad_arg(const lloc_real_t a[5])
 {
-    return lloc_loc_set_pose(&app->loc, pose, sigma_xy_m, sigma_theta_rad);
+    for (uint8_t i = 0; i < 5u; ++i) {
+        if (!lloc_isfinite(a[i])) {
+            return (uint8_t)(LLOC_HL_CMD_ARG_X + i);
+        }
+    }
+    if (!(a[0] >= -LLOC_APP_CORE_MAX_XY_M && a[0] <= LLOC_APP_CORE_MAX_XY_M)) {
+        return LLOC_HL_CMD_ARG_X;
+    }
+    if (!(a[1] >= -LLOC_APP_CORE_MAX_XY_M && a[1] <= LLOC_APP_CORE_MAX_XY_M)) {
+        return LLOC_HL_CMD_ARG_Y;
+    }
+    if (!(a[3] > LLOC_R(0.0) && a[3] <= LLOC_APP_CORE_MAX_SIGMA_XY_M)) {
+        return LLOC_HL_CMD_ARG_SIGMA_XY;
+    }
+    return LLOC_HL_CMD_ARG_SIGMA_THETA;  /* the only one left */
+}
+
+lloc_status_t lloc_app_core_set_pose(lloc_app_t *app, const lloc_real_t a[5], uint8_t *bad_arg)
+{
+    const lloc_pose_t pose = {a[0], a[1], a[2]};
+    const lloc_status_t st = lloc_loc_set_pose(&app->loc, &pose, a[3], a[4]);
+    *bad_arg = st == LLOC_ERR_NONFINITE || st == LLOC_ERR_RANGE ? prv_bad_arg(a) : LLOC_HL_CMD_ARG_NONE;
+    return st;
 }
 
 lloc_status_t lloc_app_core_relocalize(lloc_app_t *app) { return lloc_loc_relocalize(&app->loc); }
@@ -75,7 +97,17 @@ void lloc_app_core_integ_now(const lloc_app_t *app, uint8_t *state, uint8_t *rel
 #endif
 }
 
-lloc_status_t lloc_app_core_step(lloc_app_t *app) { return lloc_loc_step(&app->loc, &app->in, &app->diag); }
+lloc_status_t lloc_app_core_step(lloc_app_t *app, const lloc_app_scan_t *scan)
+{
+    app->in.scan = scan;
+    return lloc_loc_step(&app->loc, &app->in, &app->diag);
+}
+
+lloc_status_t lloc_app_core_scan_chunk(const lloc_app_scan_t *scan, uint16_t scan_id, uint16_t first_beam,
+                                       lloc_hl_msg_t *msg)
+{
+    return lloc_hostlink_scan_chunk(scan, scan_id, first_beam, msg);
+}
 
 void lloc_app_core_summary(const lloc_app_t *app, lloc_app_core_sum_t *out)
 {

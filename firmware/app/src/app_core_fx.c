@@ -3,74 +3,103 @@
  * copy and the float build's units on its links; this file converts between them and the core's
  * fixed units, and is the only app file that does.
  *
- * The conversions here are the real ones of the host tools (localizer_fx_real.h, map_fx_real.h,
- * fixed_real.h): they compute in lloc_real_t, soft float on a part without an FPU. Each is called
- * from one prv_ function below so that the integer-only ones (cfg_fx.h and its successors) can
- * replace them in one place. */
+ * The conversions are the integer-only ones of wire_fx.h and cfg_fx.h (docs/fixed-point-misc.md,
+ * "The app's conversions"): a float is handled as its bit pattern, no floating-point operation and
+ * no soft-float helper. They give what the host conversions (localizer_fx_real.h, map_fx_real.h)
+ * give in this build (mode PRV_MODE) but for the chi-square gates and the deliberate differences
+ * docs/app.md lists. The scan arrives in the fixed type (lloc_sick_decode_b0_fx): no conversion. */
 #include "app_core.h"
 
 #if LLOC_CFG_FIXED
 
 #include <stddef.h>
+#include <string.h>
 
-#include "lineloc/localizer_fx_real.h"
-#include "lineloc/map_fx_real.h"
+#include "lineloc/wire_fx.h"
 
 #if LLOC_CFG_RELOC
 #error "the fixed core has no global localization: build it with LLOC_CFG_RELOC 0"
 #endif
 
-/* ---- the conversions (the one place to swap them for integer ones) ------------------------- */
+/* the host conversion this build's integer ones reproduce: the float build's, or the double
+ * build's on the same binary32 values */
+#if defined(LLOC_CFG_REAL_DOUBLE)
+#define PRV_MODE LLOC_CFG_FX_EXACT
+#else
+#define PRV_MODE LLOC_CFG_FX_AS_F32
+#endif
+
+/* ---- binary32 as bit patterns ---------------------------------------------------------------- */
+
+static uint32_t prv_bits(lloc_real_t v) { return lloc_fx_f32_bits_of_real(&v); }
+
+/* the float with these bits (a copy, no arithmetic) */
+static float prv_f32(uint32_t bits)
+{
+    float f;
+    (void)memcpy(&f, &bits, sizeof f);
+    return f;
+}
+
+/* |v| <= the positive finite binary32 limit, compared as bit patterns (NaN is not) */
+static bool prv_abs_le(lloc_real_t v, lloc_real_t limit)
+{
+    return (prv_bits(v) & 0x7FFFFFFFu) <= prv_bits(limit);
+}
+
+/* v 2^e of the binary32 v (exact: the exponent only), 0 for a zero or a result beyond the normal
+ * range (never reached: the callers' values are far inside it) */
+static uint32_t prv_f32_scale2(uint32_t bits, int e)
+{
+    const int32_t ex = (int32_t)((bits >> 23) & 0xFFu);
+    const int32_t nx = ex + e;
+    if (ex == 0 || ex == 255 || nx <= 0 || nx >= 255) {
+        return ex == 255 ? bits : 0u;
+    }
+    return (bits & 0x807FFFFFu) | ((uint32_t)nx << 23);
+}
+
+/* an angle step in turns Q16.48 as binary32 rad: q 2 pi / 2^48 = (q / 2^16) pi / 2^31, the BAM32
+ * conversion of q / 2^k (rounded, below 2^31) scaled by 2^(k - 16) in the exponent: correctly
+ * rounded but within 2^-31 relative of a rounding tie. q >= 0 (the SICK steps: 0.25 to 1 deg). */
+static uint32_t prv_f32_rad_from_turn_q48(lloc_q16_48_t q)
+{
+    if (q <= 0) {
+        return 0u;
+    }
+    int k = 0;
+    uint64_t u = (uint64_t)q;
+    while ((u >> k) >= 0x40000000u) {
+        k++;
+    }
+    const uint64_t half = k > 0 ? (uint64_t)1u << (k - 1) : 0u;
+    const lloc_bam32_t a = (lloc_bam32_t)((u + half) >> k);
+    return prv_f32_scale2(lloc_fx_f32_bits_rad_from_bam32(a), k - 16);
+}
+
+/* Q40.24 milli-units (mrad, mm) as binary32 units (rad, m): v / (1000 2^14) / 2^10 */
+static float prv_milli(lloc_q40_24_t v) { return prv_f32(prv_f32_scale2(lloc_fx_f32_bits_m_from_mm_q14(v), -10)); }
+
+/* Q40.24 squared milli-units (mrad^2, mrad mm, mm^2) as units */
+static float prv_micro(lloc_q40_24_t v) { return prv_f32(lloc_fx_f32_bits_from_q40_24_milli(v)); }
+
+/* Q40.24 plain numbers (NIS, ratios), Q2.30 shares, Q32.32 */
+static float prv_q(int64_t v, int frac) { return prv_f32(lloc_fx_f32_bits_from_q(v, frac)); }
+
+/* ---- the conversions ----------------------------------------------------------------------- */
 
 static lloc_status_t prv_cfg_to_fx(const lloc_config_t *in, lloc_loc_fx_cfg_t *out, const char **bad_field)
 {
-    return lloc_loc_fx_cfg_from_real(in, out, bad_field);
+    return lloc_loc_fx_cfg_from_f32(in, PRV_MODE, out, bad_field);
 }
 
-static lloc_status_t prv_pose_to_fx(const lloc_pose_t *in, lloc_fx_pose_t *out)
+/* the start pose of cfg; LLOC_ERR_RANGE beyond what the fixed pose holds */
+static lloc_status_t prv_pose0_to_fx(const lloc_config_t *cfg, lloc_fx_pose_t *out)
 {
     lloc_fx_stats_t fx = {0u, 0u};
-    return lloc_fx_pose_from_real(in, out, &fx) == LLOC_OK ? LLOC_OK : LLOC_ERR_RANGE;
-}
-
-/* a variance in m^2 or rad^2 as Q40.24 mm^2 or mrad^2; LLOC_ERR_RANGE beyond the format */
-static lloc_status_t prv_var_to_fx(lloc_real_t var, lloc_q40_24_t *out)
-{
-    lloc_fx_stats_t fx = {0u, 0u};
-    *out = lloc_fx_q40_24_from_real(var, &fx);
-    return fx.n_overflow == 0u && *out > 0 ? LLOC_OK : LLOC_ERR_RANGE;
-}
-
-static lloc_status_t prv_map_to_fx(const lloc_map_t *in, lloc_fx_map_t *out)
-{
-    lloc_fx_stats_t fx = {0u, 0u};
-    return lloc_map_fx_from_real(in, out, &fx);
-}
-
-static lloc_status_t prv_input_to_fx(const lloc_loc_input_t *in, lloc_fx_scan_t *scan, lloc_loc_fx_input_t *out)
-{
-    return lloc_loc_fx_input_from_real(in, scan, out);
-}
-
-static void prv_pose_to_real(const lloc_fx_pose_t *in, lloc_pose_t *out) { lloc_fx_pose_to_real(in, out); }
-
-static void prv_cov3_to_real(const lloc_q40_24_t in[3][3], lloc_real_t P[9]) { lloc_fx_cov3_to_real(in, P); }
-
-/* Q40.24 milli-units (mrad, mm) to units (rad, m) */
-static float prv_milli(lloc_q40_24_t v) { return (float)(lloc_fx_q_to_real(v, 24u) / LLOC_R(1000.0)); }
-
-/* Q40.24 squared milli-units (mrad^2, mrad mm, mm^2) to units */
-static float prv_micro(lloc_q40_24_t v) { return (float)lloc_fx_q40_24_to_real(v); }
-
-/* Q40.24 plain numbers (NIS, ratios), Q2.30 shares */
-static float prv_q24(lloc_q40_24_t v) { return (float)lloc_fx_q_to_real(v, 24u); }
-static float prv_q30(lloc_q2_30_t v) { return (float)lloc_fx_q_to_real(v, 30u); }
-
-static void prv_segment_to_real(const lloc_fx_segment_t *in, lloc_segment_t *out) { lloc_fx_segment_to_real(in, out); }
-
-static void prv_pair_to_real(const lloc_match_fx_pair_t *in, lloc_match_pair_t *out)
-{
-    lloc_match_fx_pair_to_real(in, NULL, NULL, out);  /* the app sends no expected line */
+    const lloc_status_t st = lloc_fx_pose_from_f32(prv_bits(cfg->app.x0_m), prv_bits(cfg->app.y0_m),
+                                                   prv_bits(cfg->app.theta0_rad), PRV_MODE, out, &fx);
+    return st == LLOC_OK ? LLOC_OK : LLOC_ERR_RANGE;
 }
 
 /* ---- configuration ------------------------------------------------------------------------ */
@@ -85,9 +114,10 @@ lloc_status_t lloc_app_core_cfg_check(const lloc_config_t *cfg, const char **bad
         return st;
     }
     /* the start pose too: the fixed world is +-131 m (the float build takes LLOC_APP_MAX_POSE0_M) */
-    if (!lloc_in_abs(cfg->app.x0_m, LLOC_APP_CORE_MAX_XY_M) || !lloc_in_abs(cfg->app.y0_m, LLOC_APP_CORE_MAX_XY_M)) {
+    const bool x_ok = prv_abs_le(cfg->app.x0_m, LLOC_APP_CORE_MAX_XY_M);
+    if (!x_ok || !prv_abs_le(cfg->app.y0_m, LLOC_APP_CORE_MAX_XY_M)) {
         if (bad_field != NULL) {
-            *bad_field = lloc_in_abs(cfg->app.x0_m, LLOC_APP_CORE_MAX_XY_M) ? "app.y0_m" : "app.x0_m";
+            *bad_field = x_ok ? "app.y0_m" : "app.x0_m";
         }
         return LLOC_ERR_RANGE;
     }
@@ -98,10 +128,9 @@ lloc_status_t lloc_app_core_init(lloc_app_t *app, const lloc_config_t *cfg)
 {
     lloc_loc_fx_cfg_t fx;
     lloc_status_t st = prv_cfg_to_fx(cfg, &fx, NULL);
-    const lloc_pose_t pose0 = {cfg->app.x0_m, cfg->app.y0_m, cfg->app.theta0_rad};
     lloc_fx_pose_t p0;
     if (st == LLOC_OK) {
-        st = prv_pose_to_fx(&pose0, &p0);
+        st = prv_pose0_to_fx(cfg, &p0);
     }
     if (st == LLOC_OK) {
         st = lloc_loc_fx_init(&app->loc, &fx, &p0);
@@ -132,7 +161,8 @@ lloc_status_t lloc_app_core_set_map(lloc_app_t *app, const lloc_map_t *map)
 {
     lloc_status_t st = map->grid != NULL ? LLOC_ERR_RANGE : LLOC_OK;  /* no map index in the fixed core */
     if (st == LLOC_OK) {
-        st = prv_map_to_fx(map, &app->loc.map);  /* in place; emptied on error */
+        lloc_fx_stats_t fx = {0u, 0u};
+        st = lloc_map_fx_from_map_as(map, PRV_MODE, &app->loc.map, &fx);  /* in place; emptied on error */
     }
     if (st != LLOC_OK) {
         lloc_map_fx_init(&app->loc.map);
@@ -163,29 +193,19 @@ void lloc_app_core_clear_map(lloc_app_t *app)
 
 uint16_t lloc_app_core_map_lines(const lloc_app_t *app) { return app->loc.map.n; }
 
-lloc_status_t lloc_app_core_set_pose(lloc_app_t *app, const lloc_pose_t *pose, lloc_real_t sigma_xy_m,
-                                     lloc_real_t sigma_theta_rad)
+lloc_status_t lloc_app_core_set_pose(lloc_app_t *app, const lloc_real_t a[5], uint8_t *bad_arg)
 {
-    /* lloc_loc_set_pose's checks in its order, then what the fixed formats hold */
-    if (!lloc_isfinite(pose->x_m) || !lloc_isfinite(pose->y_m) || !lloc_isfinite(pose->theta_rad) ||
-        !lloc_isfinite(sigma_xy_m) || !lloc_isfinite(sigma_theta_rad)) {
-        return LLOC_ERR_NONFINITE;
-    }
-    if (!(sigma_xy_m > LLOC_R(0.0)) || sigma_xy_m > LLOC_APP_CORE_MAX_SIGMA_XY_M || !(sigma_theta_rad > LLOC_R(0.0)) ||
-        sigma_theta_rad > LLOC_R(3.14159265) || !lloc_in_abs(pose->x_m, LLOC_APP_CORE_MAX_XY_M) ||
-        !lloc_in_abs(pose->y_m, LLOC_APP_CORE_MAX_XY_M)) {
-        return LLOC_ERR_RANGE;
+    /* lloc_loc_set_pose's checks in its order, then what the fixed formats hold (wire_fx.h) */
+    uint32_t arg[LLOC_FX_SETPOSE_N];
+    for (unsigned i = 0; i < LLOC_FX_SETPOSE_N; ++i) {
+        arg[i] = prv_bits(a[i]);
     }
     lloc_fx_pose_t p;
     lloc_q40_24_t var_xy = 0;
     lloc_q40_24_t var_th = 0;
-    lloc_status_t st = prv_pose_to_fx(pose, &p);
-    if (st == LLOC_OK) {
-        st = prv_var_to_fx(sigma_xy_m * sigma_xy_m, &var_xy);
-    }
-    if (st == LLOC_OK) {
-        st = prv_var_to_fx(sigma_theta_rad * sigma_theta_rad, &var_th);
-    }
+    uint8_t bad = LLOC_FX_SETPOSE_N;
+    const lloc_status_t st = lloc_fx_set_pose_from_f32(arg, PRV_MODE, &p, &var_xy, &var_th, &bad);
+    *bad_arg = st != LLOC_OK && bad < LLOC_FX_SETPOSE_N ? (uint8_t)(LLOC_HL_CMD_ARG_X + bad) : LLOC_HL_CMD_ARG_NONE;
     return st != LLOC_OK ? st : lloc_loc_fx_set_pose(&app->loc, &p, var_xy, var_th);
 }
 
@@ -203,26 +223,55 @@ void lloc_app_core_integ_now(const lloc_app_t *app, uint8_t *state, uint8_t *rel
 
 /* ---- the cycle ---------------------------------------------------------------------------- */
 
-lloc_status_t lloc_app_core_step(lloc_app_t *app)
+/* the cycle's inputs in fixed units: the encoders, the scan as it is, the heading converted; a
+ * heading the fixed formats cannot take (non-finite, or a variance beyond Q40.24: the CAN decoder
+ * gives neither) is dropped with its status */
+static lloc_status_t prv_input(const lloc_app_t *app, const lloc_app_scan_t *scan, lloc_loc_fx_input_t *out)
 {
-    lloc_loc_fx_input_t in;
-    lloc_status_t conv = prv_input_to_fx(&app->in, &app->scan_fx, &in);
-    if (conv != LLOC_OK) {
-        /* a scan or heading the fixed formats cannot take (non-finite: the drivers never give
-         * one): the cycle runs on the encoders alone, and the status says why */
-        lloc_loc_input_t bare = app->in;
-        bare.scan = NULL;
-        bare.heading_valid = 0u;
-        if (prv_input_to_fx(&bare, &app->scan_fx, &in) != LLOC_OK) {
-            app->diag.status = conv;
-            return conv;  /* unreachable: the encoder counters always convert */
-        }
+    const lloc_loc_input_t *in = &app->in;
+    (void)memset(out, 0, sizeof *out);
+    out->t_us = in->t_us;
+    out->left_raw = in->left_raw;
+    out->right_raw = in->right_raw;
+    out->scan = scan;
+    if (in->heading_valid == 0u) {
+        return LLOC_OK;
     }
+    lloc_fx_stats_t fx = {0u, 0u};
+    const lloc_status_t st = lloc_fx_heading_from_f32(prv_bits(in->heading_rad), prv_bits(in->heading_var_rad2),
+                                                      PRV_MODE, &out->heading_bam32, &out->heading_var_mrad2, &fx);
+    if (st == LLOC_OK) {
+        out->heading_valid = 1u;
+        out->heading_t_us = in->heading_t_us;
+    }
+    return st;
+}
+
+lloc_status_t lloc_app_core_step(lloc_app_t *app, const lloc_app_scan_t *scan)
+{
+    app->in.scan = NULL;  /* the float build's scan type: the fixed one goes in below */
+    lloc_loc_fx_input_t in;
+    const lloc_status_t conv = prv_input(app, scan, &in);
     const lloc_status_t st = lloc_loc_fx_step(&app->loc, &in, &app->diag);
     if (conv != LLOC_OK && st == LLOC_OK) {
         app->diag.status = conv;  /* LOC_ERROR in the app's flags, counted in loc_errors */
     }
     return conv != LLOC_OK ? conv : st;
+}
+
+lloc_status_t lloc_app_core_scan_chunk(const lloc_app_scan_t *scan, uint16_t scan_id, uint16_t first_beam,
+                                       lloc_hl_msg_t *msg)
+{
+    if (scan == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    const lloc_hl_scan_src_t src = {scan->t_us,
+                                    scan->n_beams,
+                                    prv_f32(lloc_fx_f32_bits_rad_from_bam32(scan->start_bam32)),
+                                    prv_f32(prv_f32_rad_from_turn_q48(scan->increment_turn_q48)),
+                                    scan->range_mm,
+                                    scan->status};
+    return lloc_hostlink_scan_chunk_src(&src, scan_id, first_beam, msg);
 }
 
 void lloc_app_core_summary(const lloc_app_t *app, lloc_app_core_sum_t *out)
@@ -240,24 +289,33 @@ const lloc_loc_counters_t *lloc_app_core_counters(const lloc_app_t *app) { retur
 
 void lloc_app_core_pose_real(const lloc_app_t *app, lloc_pose_t *pose, lloc_real_t P[9])
 {
-    prv_pose_to_real(&app->diag.pose, pose);
-    prv_cov3_to_real(app->diag.P, P);
+    lloc_fx_pose_f32_t p;
+    uint32_t c[9];
+    lloc_fx_pose_to_f32(&app->diag.pose, &p);
+    lloc_fx_cov3_to_f32(app->diag.P, c);
+    pose->x_m = prv_f32(p.x_m);
+    pose->y_m = prv_f32(p.y_m);
+    pose->theta_rad = prv_f32(p.theta_rad);
+    for (unsigned i = 0; i < 9u; ++i) {
+        P[i] = prv_f32(c[i]);
+    }
 }
 
 void lloc_app_core_pose_msg(const lloc_app_t *app, lloc_hl_pose_t *p)
 {
-    lloc_pose_t pose;
-    lloc_real_t P[9];
-    lloc_app_core_pose_real(app, &pose, P);
-    p->x_m = (float)pose.x_m;
-    p->y_m = (float)pose.y_m;
-    p->theta_rad = (float)pose.theta_rad;
-    p->p_xx_m2 = (float)P[0];
-    p->p_xy_m2 = (float)P[1];
-    p->p_xt_m_rad = (float)P[2];
-    p->p_yy_m2 = (float)P[4];
-    p->p_yt_m_rad = (float)P[5];
-    p->p_tt_rad2 = (float)P[8];
+    lloc_fx_pose_f32_t q;
+    uint32_t c[9];
+    lloc_fx_pose_to_f32(&app->diag.pose, &q);
+    lloc_fx_cov3_to_f32(app->diag.P, c);
+    p->x_m = prv_f32(q.x_m);
+    p->y_m = prv_f32(q.y_m);
+    p->theta_rad = prv_f32(q.theta_rad);
+    p->p_xx_m2 = prv_f32(c[0]);
+    p->p_xy_m2 = prv_f32(c[1]);
+    p->p_xt_m_rad = prv_f32(c[2]);
+    p->p_yy_m2 = prv_f32(c[4]);
+    p->p_yt_m_rad = prv_f32(c[5]);
+    p->p_tt_rad2 = prv_f32(c[8]);
 }
 
 void lloc_app_core_integ_msg(const lloc_app_t *app, lloc_hl_integ_t *g)
@@ -270,8 +328,8 @@ void lloc_app_core_integ_msg(const lloc_app_t *app, lloc_hl_integ_t *g)
     g->reloc_reason = 0u;
     g->n_hyp = 0u;
     g->bad_ms = dg->integ_bad_ms;
-    g->explained_share = prv_q30(dg->explained_share_q30);  /* none: -1, as the float build */
-    g->nis_mean = prv_q24(dg->nis_mean_q24);
+    g->explained_share = prv_q(dg->explained_share_q30, 30);  /* none: -1, as the float build */
+    g->nis_mean = prv_q(dg->nis_mean_q24, 24);
     g->best_score = 0.0f;
     g->second_score = 0.0f;
     g->best_x_m = 0.0f;
@@ -293,20 +351,21 @@ uint16_t lloc_app_core_n_segments(const lloc_app_t *app)
 
 void lloc_app_core_segment(const lloc_app_t *app, uint16_t i, lloc_hl_segment_t *o)
 {
-    lloc_segment_t g;
-    prv_segment_to_real(&app->diag.seg[i], &g);
-    o->x1_m = (float)g.p1.x_m;
-    o->y1_m = (float)g.p1.y_m;
-    o->x2_m = (float)g.p2.x_m;
-    o->y2_m = (float)g.p2.y_m;
-    o->psi_rad = (float)g.line.angle_rad;
-    o->rho_m = (float)g.line.dist_m;
-    o->cov_pp_rad2 = (float)g.line.cov.aa;
-    o->cov_pr_rad_m = (float)g.line.cov.ab;
-    o->cov_rr_m2 = (float)g.line.cov.bb;
-    o->n_points = g.n_points;
-    o->first_beam = g.first_beam;
-    o->last_beam = g.last_beam;
+    const lloc_fx_segment_t *in = &app->diag.seg[i];
+    lloc_fx_segment_f32_t g;
+    lloc_fx_segment_to_f32(in, &g);
+    o->x1_m = prv_f32(g.p1_x_m);
+    o->y1_m = prv_f32(g.p1_y_m);
+    o->x2_m = prv_f32(g.p2_x_m);
+    o->y2_m = prv_f32(g.p2_y_m);
+    o->psi_rad = prv_f32(g.angle_rad);
+    o->rho_m = prv_f32(g.dist_m);
+    o->cov_pp_rad2 = prv_f32(g.cov_aa);
+    o->cov_pr_rad_m = prv_f32(g.cov_ab);
+    o->cov_rr_m2 = prv_f32(g.cov_bb);
+    o->n_points = in->n_points;
+    o->first_beam = in->first_beam;
+    o->last_beam = in->last_beam;
 }
 
 uint16_t lloc_app_core_n_pairs(const lloc_app_t *app)
@@ -318,22 +377,23 @@ uint16_t lloc_app_core_n_pairs(const lloc_app_t *app)
 void lloc_app_core_pair(const lloc_app_t *app, uint16_t i, lloc_hl_pair_t *o)
 {
     const lloc_loc_fx_diag_t *dg = &app->diag;
-    lloc_match_pair_t m;
-    prv_pair_to_real(&dg->pairs[i], &m);
-    o->local_idx = m.local_idx;
-    o->map_idx = m.map_idx;
+    const lloc_match_fx_pair_t *m = &dg->pairs[i];
+    o->local_idx = m->local_idx;
+    o->map_idx = m->map_idx;
     o->flags = (uint8_t)(LLOC_HL_PAIR_OVERLAP | LLOC_HL_PAIR_PSI | LLOC_HL_PAIR_RHO |
                          (app->run_cfg.match.use_mahalanobis != 0u ? LLOC_HL_PAIR_MAHAL : 0u));
     for (uint16_t u = 0; u < dg->n_updates && u < LLOC_LOC_MAX_UPDATES; ++u) {
         const lloc_loc_fx_update_t *up = &dg->upd[u];
-        if (up->local_idx == m.local_idx && up->map_idx == m.map_idx && up->rec.result == LLOC_OK) {
+        if (up->local_idx == m->local_idx && up->map_idx == m->map_idx && up->rec.result == LLOC_OK) {
             o->flags = (uint8_t)(o->flags | LLOC_HL_PAIR_ACCEPTED);
         }
     }
-    o->d_psi_rad = (float)m.d_psi_rad;
-    o->d_rho_m = (float)m.d_rho_m;
-    o->overlap_m = (float)(m.o_ab_m > m.o_cd_m ? m.o_ab_m : m.o_cd_m);
-    o->mahal2 = (float)m.mahal2;
+    o->d_psi_rad = prv_f32(lloc_fx_f32_bits_rad_from_bam32(m->d_psi_bam32));
+    o->d_rho_m = prv_f32(lloc_fx_f32_bits_m_from_mm_q14(m->d_rho_mm_q14));
+    /* mm Q20 = mm Q14 / 2^6 */
+    const int64_t overlap = m->o_ab_mm_q20 > m->o_cd_mm_q20 ? m->o_ab_mm_q20 : m->o_cd_mm_q20;
+    o->overlap_m = prv_f32(prv_f32_scale2(lloc_fx_f32_bits_m_from_mm_q14(overlap), -6));
+    o->mahal2 = prv_q(m->mahal2_q32, 32);
 }
 
 uint16_t lloc_app_core_n_updates(const lloc_app_t *app)
@@ -353,8 +413,8 @@ void lloc_app_core_update(const lloc_app_t *app, uint16_t i, lloc_hl_update_t *o
     o->s_aa = prv_micro(r->S.aa);
     o->s_ab = r->dim == 2u ? prv_micro(r->S.ab) : 0.0f;
     o->s_bb = r->dim == 2u ? prv_micro(r->S.bb) : 0.0f;
-    o->nis = prv_q24(r->nis);
-    o->test_ratio = prv_q24(r->test_ratio);
+    o->nis = prv_q(r->nis, 24);
+    o->test_ratio = prv_q(r->test_ratio, 24);
 }
 
 uint32_t lloc_app_core_lines_fused(const lloc_app_t *app)

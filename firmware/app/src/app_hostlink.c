@@ -333,13 +333,13 @@ static void prv_status(lloc_app_t *app, uint32_t t_us)
     }
 }
 
-void lloc_app_hl_cycle(lloc_app_t *app, const lloc_scan_t *scan)
+void lloc_app_hl_cycle(lloc_app_t *app, const lloc_app_scan_t *scan)
 {
     const lloc_loc_input_t *in = &app->in;
     if (lloc_app_core_cfg(app)->app.telemetry != 0u) {
         if (scan != NULL) {
             for (uint32_t first = 0; first < scan->n_beams; first += LLOC_HL_SCAN_MAX_BEAMS) {
-                if (lloc_hostlink_scan_chunk(scan, app->scan_id, (uint16_t)first, &app->hl_msg) == LLOC_OK) {
+                if (lloc_app_core_scan_chunk(scan, app->scan_id, (uint16_t)first, &app->hl_msg) == LLOC_OK) {
                     lloc_app_hl_send(app);
                 }
             }

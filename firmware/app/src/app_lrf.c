@@ -24,20 +24,20 @@ lloc_status_t lloc_app_lrf_start(lloc_app_t *app)
 /* The session decoded a scan into app->scan_next (its buffer, see lloc_app_lrf_start): it replaces
  * any scan still pending there. Cycles run between polls, never during one, so the buffer is
  * never the input of a running cycle. */
-static void prv_take_scan(lloc_app_t *app, const lloc_scan_t *scan, uint64_t rx_us)
+static void prv_take_scan(lloc_app_t *app, const lloc_app_scan_t *scan, uint64_t rx_us)
 {
     if (app->scan_next_valid) {
         app->stats.scans_superseded++;
     }
-    lloc_scan_t *dst = &app->scan_next;
+    lloc_app_scan_t *dst = &app->scan_next;
     if (scan != dst) {  /* not reached with the session wired to scan_next; kept for safety */
-        dst->n_beams = scan->n_beams;
-        const size_t n = scan->n_beams <= LLOC_CFG_MAX_BEAMS ? scan->n_beams : LLOC_CFG_MAX_BEAMS;
-        memcpy(dst->range_mm, scan->range_mm, n * sizeof dst->range_mm[0]);
-        memcpy(dst->status, scan->status, n * sizeof dst->status[0]);
+        *dst = *scan;
     }
+#if !LLOC_CFG_FIXED
+    /* the float build's angles as the wire's binary32 (the fixed build's are integers) */
     dst->start_angle_rad = lloc_app_wire_real(scan->start_angle_rad);
     dst->increment_rad = lloc_app_wire_real(scan->increment_rad);
+#endif
     /* stamp: arrival of the last byte minus the LMS's sweep-to-output delay; the low 32 bits are
      * what lloc_scan_t and the SCAN message carry (the localizer unwraps around the cycle time) */
     dst->t_us = (uint32_t)(rx_us - lloc_app_core_cfg(app)->app.lrf_latency_us);

@@ -104,7 +104,7 @@ void lloc_app_can_cycle(lloc_app_t *app);
 void lloc_app_hl_start(lloc_app_t *app);
 void lloc_app_hl_poll(lloc_app_t *app);
 /* the per-cycle telemetry (scan may be NULL; heading from app->in) and, when due, STATUS */
-void lloc_app_hl_cycle(lloc_app_t *app, const lloc_scan_t *scan);
+void lloc_app_hl_cycle(lloc_app_t *app, const lloc_app_scan_t *scan);
 
 /* app.c (app.h's functions) calls the parts; none of them calls it. */
 

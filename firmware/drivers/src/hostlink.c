@@ -900,10 +900,10 @@ lloc_status_t lloc_hostlink_frame_encode(uint8_t type, uint16_t seq, const uint8
     return LLOC_OK;
 }
 
-lloc_status_t lloc_hostlink_scan_chunk(const lloc_scan_t *scan, uint16_t scan_id, uint16_t first_beam,
-                                       lloc_hl_msg_t *msg)
+lloc_status_t lloc_hostlink_scan_chunk_src(const lloc_hl_scan_src_t *scan, uint16_t scan_id, uint16_t first_beam,
+                                           lloc_hl_msg_t *msg)
 {
-    if (scan == NULL || msg == NULL) {
+    if (scan == NULL || msg == NULL || scan->range_mm == NULL || scan->status == NULL) {
         return LLOC_ERR_ARG;
     }
     if (scan->n_beams == 0u || scan->n_beams > LLOC_CFG_MAX_BEAMS || first_beam >= scan->n_beams) {
@@ -918,11 +918,23 @@ lloc_status_t lloc_hostlink_scan_chunk(const lloc_scan_t *scan, uint16_t scan_id
     s->n_beams = scan->n_beams;
     s->first_beam = first_beam;
     s->count = (uint16_t)count;
-    s->start_angle_rad = (float)scan->start_angle_rad; /* the wire is f32 in both builds */
-    s->increment_rad = (float)scan->increment_rad;
+    s->start_angle_rad = scan->start_angle_rad;
+    s->increment_rad = scan->increment_rad;
     memcpy(s->range_mm, &scan->range_mm[first_beam], count * sizeof s->range_mm[0]);
     memcpy(s->status, &scan->status[first_beam], count * sizeof s->status[0]);
     return LLOC_OK;
+}
+
+lloc_status_t lloc_hostlink_scan_chunk(const lloc_scan_t *scan, uint16_t scan_id, uint16_t first_beam,
+                                       lloc_hl_msg_t *msg)
+{
+    if (scan == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    const lloc_hl_scan_src_t src = {scan->t_us, scan->n_beams,
+                                    (float)scan->start_angle_rad, /* the wire is f32 in both builds */
+                                    (float)scan->increment_rad, scan->range_mm, scan->status};
+    return lloc_hostlink_scan_chunk_src(&src, scan_id, first_beam, msg);
 }
 
 void lloc_hostlink_tx_init(lloc_hostlink_tx_t *tx, uint16_t first_seq)

@@ -568,7 +568,7 @@ lloc_status_t lloc_sick_session_cfg_validate(const lloc_sick_session_cfg_t *cfg,
 }
 
 lloc_status_t lloc_sick_session_init(lloc_sick_session_t *s, const lloc_sick_session_cfg_t *cfg,
-                                     lloc_scan_t *scan_buf)
+                                     lloc_sick_scan_buf_t *scan_buf)
 {
     if (s == NULL || cfg == NULL || scan_buf == NULL) {
         return LLOC_ERR_ARG;
@@ -666,7 +666,11 @@ static lloc_status_t prv_stream_telegram(lloc_sick_session_t *s, uint32_t now_us
     if (ev->cmd != LLOC_SICK_REPLY_VALUES) {
         return LLOC_OK;
     }
+#if LLOC_CFG_SICK_SCAN_FX
+    const lloc_status_t st = lloc_sick_decode_b0_fx(ev, &s->cfg.scan, now_us, s->scan, &s->b0);
+#else
     const lloc_status_t st = lloc_sick_decode_b0(ev, &s->cfg.scan, now_us, s->scan, &s->b0);
+#endif
     if (st != LLOC_OK) {
         s->stats.format_errors++;
         return st;

@@ -30,6 +30,13 @@
 #include "lineloc/localizer_fx.h"
 #endif
 
+/** The one scan buffer's type: the core's (lloc_fx_scan_t in the fixed build, lloc_scan_t in the
+ * float one), which the SICK session decodes into directly (LLOC_CFG_SICK_SCAN_FX follows
+ * LLOC_CFG_FIXED: sick_lms2xx.h). */
+_Static_assert(LLOC_CFG_SICK_SCAN_FX == LLOC_CFG_FIXED,
+               "the SICK session must decode into the core's scan type (define LLOC_CFG_FIXED for every file)");
+typedef lloc_sick_scan_buf_t lloc_app_scan_t;
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -159,17 +166,17 @@ typedef struct {
     lloc_loc_fx_diag_t diag;
     lloc_config_t run_cfg;             /**< the configuration the core runs (cfg with the restart-only
                                             fields of the start), in the float build loc.cfg */
-    lloc_fx_scan_t scan_fx;            /**< the cycle's scan in fixed units (the one conversion buffer) */
 #else
     lloc_localizer_t loc;
     lloc_loc_diag_t diag;
 #endif
-    lloc_loc_input_t in;               /**< the last cycle's input */
+    lloc_loc_input_t in;               /**< the last cycle's input (the fixed build: its scan is NULL,
+                                            the core file converts the rest) */
 
     /* ---- LRF ---- */
     lloc_sick_parser_t sick_parser;
     lloc_sick_session_t sick;
-    lloc_scan_t scan_next;             /**< the one scan buffer: the session decodes into it (a telegram
+    lloc_app_scan_t scan_next;         /**< the one scan buffer: the session decodes into it (a telegram
                                             is checked whole before a byte is written), it is the newest
                                             complete scan since the last cycle and that cycle's input */
     bool scan_next_valid;

@@ -471,6 +471,22 @@ LLOC_MUST_CHECK lloc_status_t lloc_hostlink_frame_encode(uint8_t type, uint16_t 
 LLOC_MUST_CHECK lloc_status_t lloc_hostlink_scan_chunk(const lloc_scan_t *scan, uint16_t scan_id,
                                                        uint16_t first_beam, lloc_hl_msg_t *msg);
 
+/** A scan as the SCAN message carries it: the beams (the caller's arrays, n_beams long) and the
+ * geometry already in the wire's binary32 (a fixed-point scan converts its integer angles itself). */
+typedef struct {
+    uint32_t t_us;
+    uint16_t n_beams;
+    float start_angle_rad;
+    float increment_rad;
+    const uint16_t *range_mm;
+    const uint8_t *status;
+} lloc_hl_scan_src_t;
+
+/** lloc_hostlink_scan_chunk of a scan given as lloc_hl_scan_src_t (the same statuses; NULL arrays:
+ * LLOC_ERR_ARG). */
+LLOC_MUST_CHECK lloc_status_t lloc_hostlink_scan_chunk_src(const lloc_hl_scan_src_t *scan, uint16_t scan_id,
+                                                           uint16_t first_beam, lloc_hl_msg_t *msg);
+
 /* ------------------------------------------------------------------------------------------ */
 /* Sender                                                                                      */
 /* ------------------------------------------------------------------------------------------ */

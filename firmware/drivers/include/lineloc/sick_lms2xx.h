@@ -379,6 +379,23 @@ typedef struct {
     uint32_t baud;           /**< UART rate at the time */
 } lloc_sick_failure_t;
 
+/** The session's scan type (compile time): LLOC_CFG_SICK_SCAN_FX 1 decodes streamed scans with
+ * lloc_sick_decode_b0_fx into the fixed-point lloc_fx_scan_t (no floating point: the fixed-point
+ * firmware), 0 (default) with lloc_sick_decode_b0 into lloc_scan_t. Follows LLOC_CFG_FIXED (the
+ * app's core) when that is defined, so the app keeps one scan buffer of its core's type. */
+#ifndef LLOC_CFG_SICK_SCAN_FX
+#if defined(LLOC_CFG_FIXED)
+#define LLOC_CFG_SICK_SCAN_FX LLOC_CFG_FIXED
+#else
+#define LLOC_CFG_SICK_SCAN_FX 0
+#endif
+#endif
+#if LLOC_CFG_SICK_SCAN_FX
+typedef lloc_fx_scan_t lloc_sick_scan_buf_t;
+#else
+typedef lloc_scan_t lloc_sick_scan_buf_t;
+#endif
+
 #define LLOC_SICK_ACT_NONE     0u
 #define LLOC_SICK_ACT_SEND     1u  /**< write tx[0..tx_len) to the UART */
 #define LLOC_SICK_ACT_SET_BAUD 2u  /**< switch the UART to baud (and lloc_sick_parser_flush) */
@@ -390,13 +407,13 @@ typedef struct {
     const uint8_t *tx;
     size_t tx_len;
     uint32_t baud;
-    const lloc_scan_t *scan;
+    const lloc_sick_scan_buf_t *scan;
     const lloc_sick_b0_info_t *b0;
 } lloc_sick_action_t;
 
 typedef struct {
     lloc_sick_session_cfg_t cfg;
-    lloc_scan_t *scan;       /**< caller-owned output buffer for streamed scans */
+    lloc_sick_scan_buf_t *scan; /**< caller-owned output buffer for streamed scans */
     uint8_t step;            /**< LLOC_SICK_STEP_* */
     uint8_t tries;           /**< attempts of the current step so far */
     uint8_t probe;           /**< status step: 0 probing power_up_baud, 1 probing cfg.baud */
@@ -421,11 +438,12 @@ LLOC_MUST_CHECK lloc_status_t lloc_sick_session_cfg_validate(const lloc_sick_ses
                                                              const char **bad_field);
 
 /**
- * Start (not yet talking). scan_buf receives the streamed scans. The config is copied.
+ * Start (not yet talking). scan_buf receives the streamed scans (lloc_scan_t, or lloc_fx_scan_t
+ * with LLOC_CFG_SICK_SCAN_FX 1). The config is copied.
  * @return LLOC_OK, LLOC_ERR_ARG (NULL), or the validation error (session unusable).
  */
 LLOC_MUST_CHECK lloc_status_t lloc_sick_session_init(lloc_sick_session_t *s, const lloc_sick_session_cfg_t *cfg,
-                                                     lloc_scan_t *scan_buf);
+                                                     lloc_sick_scan_buf_t *scan_buf);
 
 /**
  * Advance the session: with ev = a parser event (or NULL for a plain tick at now_us). Never
