@@ -176,7 +176,7 @@ def test_replay_through_the_host_librarys_fixed_core(fixed_run: SilRun) -> None:
       so the heading by at most n_beams times it (measured: 31 BAM32 units beyond the rounding).
     Given the replay's geometry instead (a one-off experiment build, docs/app.md) the firmware's
     poses are within the rounding alone. The chi-square 1-dof gate (the heading's) also differs by
-    design (lloc_fx_chi2_quantile_q24 against the host's bisection: 10.82738 against 10.82704, p = 0.999): a heading
+    design (lloc_fx_chi2_quantile_q24 against the host's bisection: 10.82759 against 10.82725, p = 0.999): a heading
     update deciding differently would show as a decision below; none does."""
     from lineloc.core import load_core
     from lineloc.pipeline import MODES, run_localizer

@@ -47,6 +47,10 @@
  * without soft double (issue 16) made the room. */
 #define LLOC_CFG_APP_UART_LINK 0
 #define LLOC_CFG_ANSWER_MALFORMED 1
+/* The UART drain's copy buffer (app_state.h, 256 B by default) at 64 B: the same bytes per poll
+ * (LLOC_APP_MAX_UART_BYTES_PER_POLL) in more, smaller reads from the port's rings; the parsers
+ * stream, so nothing else changes. 192 B of RAM, which the fixed-core image needs (docs/app.md). */
+#define LLOC_CFG_APP_RX_CHUNK 64u
 /* Issue 16 (docs/fixed-point-localizer.md, "Size on the F103"): fixed.h's small 64/128-bit
  * operations left to the compiler (plain inline) rather than forced inline everywhere: the fixed
  * core's code must fit beside the app in 56 KiB; the same integers, fewer instructions saved. */

@@ -9,7 +9,7 @@ PRV_M(loc) PRV_M(diag) PRV_M(sick_parser) PRV_M(scan_next) PRV_M(hl_tx) PRV_M(hl
 PRV_M(hl_frame) PRV_M(hl_ring) PRV_M(rx_chunk) PRV_M(cfg)
 #if LLOC_CFG_FIXED
 #define PRV_L(name) char loc_##name[sizeof(((lloc_localizer_fx_t *)0)->name)];
-PRV_M(run_cfg) PRV_M(scan_fx)
+PRV_M(run_cfg)
 #else
 #define PRV_L(name) char loc_##name[sizeof(((lloc_localizer_t *)0)->name)];
 #endif
