@@ -143,14 +143,13 @@ lloc_status_t lloc_app_core_init(lloc_app_t *app, const lloc_config_t *cfg)
 
 lloc_status_t lloc_app_core_set_cfg(lloc_app_t *app, const lloc_config_t *run)
 {
-    lloc_loc_fx_cfg_t fx;
-    const lloc_status_t st = prv_cfg_to_fx(run, &fx, NULL);
+    /* in place: the EKF and the monitor hold pointers into loc.cfg, which the conversion writes on
+     * success only (no local copy: this is the image's deepest stack chain); the fields derived
+     * from the restart-only parameters are those of the start (run keeps them) */
+    const lloc_status_t st = prv_cfg_to_fx(run, &app->loc.cfg, NULL);
     if (st != LLOC_OK) {
         return st;  /* the core keeps the configuration it has */
     }
-    /* in place: the EKF and the monitor hold pointers into loc.cfg; the fields derived from the
-     * restart-only parameters are those of the start (run keeps them) */
-    app->loc.cfg = fx;
     app->run_cfg = *run;
     return LLOC_OK;
 }

@@ -99,10 +99,29 @@ static void prv_record(lloc_app_t *app, uint8_t source, uint8_t op, uint16_t id)
     lloc_app_hl_param_resp(app, 0u, op, id, LLOC_OK);
 }
 
+#if LLOC_CFG_FIXED
+/* The parameter's old value back into cfg as it was (no check: it was part of a valid cfg). */
+static void prv_restore(lloc_config_t *cfg, uint16_t id, const lloc_param_value_t *old)
+{
+    for (size_t i = 0; i < lloc_params_count(); ++i) {
+        const lloc_param_desc_t *d = lloc_params_at(i);
+        if (d != NULL && d->id == id) {
+            lloc_params_poke(cfg, d, old);
+            return;
+        }
+    }
+}
+#endif
+
 lloc_status_t lloc_app_param_set(lloc_app_t *app, uint16_t id, const lloc_param_value_t *v, uint8_t source)
 {
 #if LLOC_CFG_FIXED
-    const lloc_config_t old = app->cfg;
+    /* the one value, not a copy of the configuration: this chain is the image's deepest stack
+     * (CAN or hostlink SET -> the core's conversion; docs/app.md, "The F103 image on the fixed core") */
+    lloc_param_value_t old;
+    if (lloc_params_get(&app->cfg, id, &old) != LLOC_OK) {
+        return lloc_params_set(&app->cfg, id, v, NULL);  /* an unknown id: the table's refusal */
+    }
 #endif
     lloc_status_t st = lloc_params_set(&app->cfg, id, v, NULL);  /* refused: cfg untouched */
     if (st != LLOC_OK) {
@@ -112,7 +131,7 @@ lloc_status_t lloc_app_param_set(lloc_app_t *app, uint16_t id, const lloc_param_
     /* a value the fixed core cannot take (beyond its formats) is refused as the table's range */
     st = lloc_app_core_cfg_check(&app->cfg, NULL);
     if (st != LLOC_OK) {
-        app->cfg = old;
+        prv_restore(&app->cfg, id, &old);
         return LLOC_ERR_RANGE;
     }
 #endif
