@@ -176,8 +176,8 @@ def test_replay_through_the_host_librarys_fixed_core(fixed_run: SilRun) -> None:
       so the heading by at most n_beams times it (measured: 31 BAM32 units beyond the rounding).
     Given the replay's geometry instead (a one-off experiment build, docs/app.md) the firmware's
     poses are within the rounding alone. The chi-square 1-dof gate (the heading's) also differs by
-    design (lloc_fx_chi2_quantile_q24 against the host's bisection: 10.82759 against 10.82725, p = 0.999): a heading
-    update deciding differently would show as a decision below; none does."""
+    design (lloc_fx_chi2_quantile_q24 against the host's bisection: 10.82759 against 10.82725 at
+    p = 0.999): a heading update deciding differently would show as a decision below; none does."""
     from lineloc.core import load_core
     from lineloc.pipeline import MODES, run_localizer
 
@@ -192,10 +192,14 @@ def test_replay_through_the_host_librarys_fixed_core(fixed_run: SilRun) -> None:
     rp, est = rr.estimate, log.estimate
     assert est is not None
     assert np.array_equal(rp.t_us, est.t_us)
-    fw = [(f, n, tuple((p[0], p[1]) for p in pr), tuple(u[0] for u in up))
-          for f, n, pr, up in _decisions(fixed_run)]
-    host = [(d.get("flags"), len(d["segments"]), tuple((int(p[0]), int(p[1])) for p in d["pairs"]),
-             tuple(int(u[0]) for u in d["updates"])) for d in rr.diagnostics]
+
+    def decisions(diags: list[dict]) -> list[tuple[object, ...]]:
+        return [(d.get("flags"), len(d["segments"]),
+                 tuple((int(p[0]), int(p[1])) for p in d["pairs"]),
+                 tuple(int(u[0]) for u in d["updates"])) for d in diags]
+
+    fw, host = decisions(log.diagnostics), decisions(rr.diagnostics)
+    assert len(fw) == len(est.t_us)
     assert fw == host  # flags, segment counts, pairs, updates: every cycle
     inc = np.unique(np.asarray(log.scans.increment_rad, np.float32))
     n_beams = int(np.max(np.asarray(log.scans.range_mm).shape[-1]))
@@ -209,7 +213,8 @@ def test_replay_through_the_host_librarys_fixed_core(fixed_run: SilRun) -> None:
         spacing = np.spacing(np.maximum(np.abs(a), np.abs(b)).astype(np.float32)).astype(np.float64)
         d = np.abs(a - b)
         print(f"\nreplay vs firmware {k}: max {d.max():.3g}, {np.max(d / spacing):.0f} spacings, "
-              f"{int(np.count_nonzero(d))} / {len(d)} cycles differ; allowed 2 spacings + {extra:.3g}")
+              f"{int(np.count_nonzero(d))} / {len(d)} cycles differ; "
+              f"allowed 2 spacings + {extra:.3g}")
         assert np.all(d <= 2.0 * spacing + extra), k
 
 def test_given_map_file_tracks() -> None:
