@@ -58,7 +58,9 @@ void lloc_app_core_clear_map(lloc_app_t *app);
 uint16_t lloc_app_core_map_lines(const lloc_app_t *app);
 
 /* The largest |x|, |y| and sigma_xy a pose from the host may have: the float core's, or what the
- * fixed formats hold (Q18.14 mm positions: 131.072 m; a Q40.24 mm^2 variance: 741.4 m). */
+ * fixed formats hold (Q18.14 mm positions: 131.072 m; a Q40.24 mm^2 variance: 741.4 m). The fixed
+ * build checks a SET_POSE with lloc_fx_set_pose_from_f32 (wire_fx.h: 131.07 m, 741.455 m exactly)
+ * and the start pose app.x0_m, app.y0_m against LLOC_APP_CORE_MAX_XY_M. */
 #if LLOC_CFG_FIXED
 #define LLOC_APP_CORE_MAX_XY_M       LLOC_R(131.0)
 #define LLOC_APP_CORE_MAX_SIGMA_XY_M LLOC_R(741.0)
