@@ -14,8 +14,8 @@ import pytest
 
 from lineloc.core import CoreError, load_core
 from lineloc.demo import DEMO_PARAMS, survey_map
-from lineloc.localizer import Localizer
-from lineloc.pipeline import run_localizer
+from lineloc.localizer import FLAG_ODOM_LOST, FLAG_ODOM_REJECTED, Localizer
+from lineloc.pipeline import cycle_inputs, run_localizer, start_pose
 from lineloc.sim import SimConfig, simulate
 
 POS_RMS_MM = 0.02      # the issue's 2 mm / 100
@@ -71,3 +71,37 @@ def test_fixed_core_refuses_what_it_lacks(log) -> None:  # type: ignore[no-untyp
         loc.relocalize()  # no global localization in the fixed build
     with pytest.raises(CoreError):
         Localizer(core, pose0=(200.0, 0.0, 0.0), params=PARAMS, fixed=True)  # beyond +-131 m
+
+
+def test_encoder_jump_in_lrf_dropout_as_double(log) -> None:  # type: ignore[no-untyped-def]
+    """The fixed twin of test_encoder_jump_in_lrf_dropout (tests/unit/test_localizer.c): the LRF
+    silent for 5 s, the left counter jumping for good inside it; the odometry rejects its steps and
+    re-anchors, and both builds grow P by the lost travel (flag ODOM_LOST) on the same cycle, with
+    the same decisions on every cycle, and the same pose and P within the bounds above."""
+    core = load_core(double=True)
+    k_drop, k_jump, k_back = 100, 110, 150
+    jump_ticks = 20000
+    runs = []
+    for fixed in (False, True):
+        loc = Localizer(core, pose0=start_pose(log), params={**PARAMS, "loc.mode": 2.0},
+                        fixed=fixed)
+        rows = []
+        for k, (_si, scan_in, _hi, head_in) in enumerate(cycle_inputs(log)):
+            left = int(log.ticks.left[k]) + (jump_ticks if k >= k_jump else 0)
+            scan = None if k_drop <= k < k_back else scan_in
+            st = loc.step(int(log.ticks.t_us[k]), left & 0xFFFFFFFF, int(log.ticks.right[k]), scan,
+                          head_in)
+            rows.append((st.pose, st.P, _decisions(st.to_dict())))
+        runs.append(rows)
+    ref, fx = runs
+    lost = [k for k, r in enumerate(ref) if r[2][0] & FLAG_ODOM_LOST]
+    assert len(lost) == 1 and lost[0] > k_jump  # the re-anchor after the held-back steps
+    assert ref[k_jump][2][0] & FLAG_ODOM_REJECTED
+    assert [r[2] for r in ref] == [r[2] for r in fx]
+    # P grew at the re-anchor by the lost travel (at least the wheels' bound over the held steps)
+    k = lost[0]
+    assert ref[k][1][2][2] > 10.0 * ref[k - 1][1][2][2]
+    for (pa, Pa, _), (pb, Pb, _) in zip(ref, fx):
+        assert np.hypot(pa[0] - pb[0], pa[1] - pb[1]) * 1e3 <= 10 * POS_RMS_MM
+        sd = np.sqrt(np.diag(Pa))
+        assert (np.abs(np.asarray(Pa) - np.asarray(Pb)) / np.outer(sd, sd)).max() < 1e-3

@@ -472,6 +472,54 @@ static void test_predict_matches_real(void **state)
     }
 }
 
+/* Unseen motion (an encoder re-anchor, lloc_ekf_unseen_motion) from random states, both motion
+ * modes: P against the real EKF's (the usual tolerance), the pose and the consider cross-covariances
+ * unchanged; then the refusals: a negative bound (ARG) and one whose theta variance leaves Q40.24
+ * (OVERFLOW, counted, P unchanged). */
+static void test_unseen_motion_matches_real(void **state)
+{
+    (void)state;
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 20u);
+    for (int mode = 0; mode < 2; ++mode) {
+        prv_cmp_t c;
+        memset(&c, 0, sizeof c);
+        prv_setup(LLOC_ODO_DISTANCE, LLOC_MAP_ERR_CONSIDER, mode == 0 ? LLOC_PREDICT_MIDPOINT : LLOC_PREDICT_EULER);
+        for (int s = 0; s < 200; ++s) {
+            double P[9];
+            prv_random_P(&rng, P, 1e-3, 1.0, 1e-3, 0.5);
+            prv_start(lloc_rng_range(&rng, -5, 5), lloc_rng_range(&rng, -5, 5), lloc_rng_range(&rng, -PI, PI), P);
+            prv_predict(&c, prv_q14(0.05), prv_q14(0.08), 0.1);  /* non-zero odometry consider terms */
+            const double b_m = exp(lloc_rng_range(&rng, log(1e-3), log(5.0)));
+            const int32_t b_q14 = prv_q14(b_m);
+            const lloc_fx_pose_t x0 = g_f.x;
+            lloc_ekf_fx_consider_t cs0;
+            memcpy(&cs0, &g_f.cs, sizeof cs0);
+            assert_int_equal(lloc_ekf_unseen_motion(&g_r, (lloc_real_t)prv_m(b_q14)), LLOC_OK);
+            assert_int_equal(lloc_ekf_fx_unseen_motion(&g_f, b_q14), LLOC_OK);
+            prv_cmp_pose_p(&c);
+            assert_memory_equal(&g_f.x, &x0, sizeof x0);
+            assert_memory_equal(&g_f.cs, &cs0, sizeof cs0);
+        }
+        prv_cmp_report(mode == 0 ? "unseen motion/midpoint" : "unseen motion/Euler", &c);
+    }
+    lloc_q40_24_t P0[LLOC_NX][LLOC_NX];
+    memcpy(P0, g_f.P, sizeof P0);
+    assert_int_equal(lloc_ekf_fx_unseen_motion(&g_f, -1), LLOC_ERR_ARG);
+    assert_int_equal(lloc_ekf_fx_unseen_motion(NULL, 0), LLOC_ERR_ARG);
+    assert_int_equal(lloc_ekf_fx_unseen_motion(&g_f, 0), LLOC_OK);  /* no bound, no growth */
+    assert_memory_equal(g_f.P, P0, sizeof P0);
+    /* b = 131 m on a 5 cm track: 2 q 10^6 / L^2 = 4.6e12 mrad^2, beyond Q40.24 (2^39 = 5.5e11) */
+    prv_setup(LLOC_ODO_DISTANCE, LLOC_MAP_ERR_CONSIDER, LLOC_PREDICT_MIDPOINT);
+    const lloc_fx_pose_t fp = {0, 0, 0};
+    assert_int_equal(lloc_ekf_fx_init(&g_f, &g_fc, prv_q14(0.05), &fp), LLOC_OK);
+    memcpy(P0, g_f.P, sizeof P0);
+    const uint32_t ovf = g_f.stats.rejected_overflow;
+    assert_int_equal(lloc_ekf_fx_unseen_motion(&g_f, INT32_MAX), LLOC_ERR_OVERFLOW);
+    assert_int_equal(g_f.stats.rejected_overflow, ovf + 1u);
+    assert_memory_equal(g_f.P, P0, sizeof P0);
+}
+
 /* random map lines around (x, y): at 0.3 to 5 m, any direction, survey error up to 0.5 deg / 2 cm */
 static int prv_random_map(lloc_rng_t *rng, double x, double y, wline_t *w, int n)
 {
@@ -970,6 +1018,7 @@ int main(void)
         cmocka_unit_test(test_set_state_pd),
         cmocka_unit_test(test_motion_matches_real),
         cmocka_unit_test(test_predict_matches_real),
+        cmocka_unit_test(test_unseen_motion_matches_real),
         cmocka_unit_test(test_random_sequences_noise),
         cmocka_unit_test(test_random_sequences_consider),
         cmocka_unit_test(test_room_drive),

@@ -391,6 +391,44 @@ static int64_t prv_floor_q24(int64_t rate_q40, uint32_t dt_us, lloc_fx_stats_t *
     return lloc_ekf_fx_priv_div1000(lloc_fx_i128_from_i64(per_ms), 16u, st);
 }
 
+lloc_status_t lloc_ekf_fx_unseen_motion(lloc_ekf_fx_t *ekf, lloc_q18_14_t max_travel_mm_q14)
+{
+    if (ekf == NULL || ekf->cfg == NULL || max_travel_mm_q14 < 0) {
+        return LLOC_ERR_ARG;
+    }
+    lloc_fx_stats_t st = {0u, 0u};
+    /* W at zero motion (eq. 6): the heading's cos/2, sin/2 for x, y; -+1000/L for theta */
+    lloc_q2_30_t sn;
+    lloc_q2_30_t c;
+    lloc_fx_sincos(ekf->x.theta_bam32, &sn, &c);
+    int64_t W[LLOC_NX][2];
+    prv_motion_jac(ekf->cfg->predict_mode == LLOC_PREDICT_MIDPOINT, ekf->inv_track_q60, 0, sn, c, NULL, W, &st);
+    /* uniform on [-b, b] per wheel: q = b^2 / 3 mm^2; b Q14, b^2 Q28 (< 2^62) -> Q24: / 48, rounded */
+    const int64_t b2 = (int64_t)max_travel_mm_q14 * max_travel_mm_q14;
+    const int64_t q = (int64_t)lloc_fx_udiv64_u32((uint64_t)b2 + 24u, 48u);
+    int64_t WQ[LLOC_NX][2];
+    for (int i = 0; i < LLOC_NX; ++i) {
+        WQ[i][0] = lloc_ekf_fx_priv_mulq(W[i][0], q, LLOC_EKF_FX_JF, &st);
+        WQ[i][1] = lloc_ekf_fx_priv_mulq(W[i][1], q, LLOC_EKF_FX_JF, &st);
+    }
+    int64_t Pn[LLOC_NX][LLOC_NX];
+    for (int i = 0; i < LLOC_NX; ++i) {
+        for (int j = i; j < LLOC_NX; ++j) {
+            lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
+            lloc_ekf_fx_priv_mac(&acc, WQ[i][0], W[j][0], &st);
+            lloc_ekf_fx_priv_mac(&acc, WQ[i][1], W[j][1], &st);
+            Pn[i][j] = lloc_fx_add64(ekf->P[i][j], lloc_ekf_fx_priv_q24(acc, &st), &st);
+            Pn[j][i] = Pn[i][j];
+        }
+    }
+    if (lloc_fx_stats_status(&st) != LLOC_OK) {  /* as the prediction: refused, P unchanged */
+        ekf->stats.rejected_overflow++;
+        return LLOC_ERR_OVERFLOW;
+    }
+    (void)memcpy(ekf->P, Pn, sizeof Pn);
+    return LLOC_OK;
+}
+
 /* C <- A C for every consider block but the odometry's (the map and its anchor do not move). By
  * Cauchy-Schwarz |C'_ij| <= sqrt(P'_ii Sig_jj): with P' in range these cannot saturate. */
 static void prv_consider_predict(lloc_ekf_fx_t *ekf, const int64_t *A9, lloc_fx_stats_t *st)

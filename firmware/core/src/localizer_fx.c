@@ -272,6 +272,20 @@ static void prv_split(const lloc_odom_fx_delta_t *d, uint64_t num, uint64_t den,
     rest->dt_us = d->dt_us - first->dt_us;
 }
 
+static uint32_t prv_add_sat_u32(uint32_t a, uint32_t b)
+{
+    return a > UINT32_MAX - b ? UINT32_MAX : a + b;
+}
+
+/* The most a wheel can travel in t_us at odom.max_wheel_speed: mm/s Q32.32 x us / 10^6 as Q18.14 mm
+ * (the product < 2^79, shifted by 18 < 2^61: one 64-by-32-bit division), saturated at +-131 m. */
+static lloc_q18_14_t prv_unseen_travel(const lloc_odom_fx_cfg_t *od, uint32_t t_us)
+{
+    const lloc_fx_i128_t p = lloc_fx_u128_shr(lloc_fx_u128_mul_u64(od->max_speed_mm_s_q32, t_us), 18u);
+    const uint64_t b = p.hi != 0u ? UINT64_MAX : lloc_fx_udiv64_u32(p.lo, 1000000u);
+    return b > (uint64_t)INT32_MAX ? INT32_MAX : (lloc_q18_14_t)b;
+}
+
 static void prv_predict(lloc_localizer_fx_t *loc, const lloc_odom_fx_delta_t *d)
 {
     if (lloc_ekf_fx_predict(&loc->ekf, d->d_left_mm_q14, d->d_right_mm_q14, d->dt_us) != LLOC_OK) {
@@ -769,11 +783,21 @@ lloc_status_t lloc_loc_fx_step(lloc_localizer_fx_t *loc, const lloc_loc_fx_input
     lloc_odom_fx_delta_t d;
     lloc_fx_stats_t st;
     lloc_fx_stats_reset(&st);
+    const uint32_t reanchors = loc->odom.n_reanchors;
+    const uint32_t unseen_us = prv_add_sat_u32(loc->odom.since_anchor_us, dt_us);  /* since the last accepted reading */
     if (lloc_odom_fx_update(&loc->odom, in->left_raw, in->right_raw, dt_us, &d, &st) != LLOC_OK) {
         (void)memset(&d, 0, sizeof d);  /* a jump: the filter still predicts, with zero motion */
         d.dt_us = dt_us;
         diag->flags |= LLOC_LOC_F_ODOM_REJECTED;
         loc->cnt.odom_rejected++;
+        if (loc->odom.n_reanchors != reanchors) {
+            /* the odometry gave up the last good reading: the wheels' travel since it is lost, and
+             * zero motion was predicted for it (localizer.c, make soak seed 6) */
+            diag->flags |= LLOC_LOC_F_ODOM_LOST;
+            if (lloc_ekf_fx_unseen_motion(&loc->ekf, prv_unseen_travel(&loc->cfg.odom, unseen_us)) != LLOC_OK) {
+                loc->cnt.predict_failed++;
+            }
+        }
     }
     prv_fx_add(loc, diag, &st);
     if (first) {

@@ -170,6 +170,17 @@ LLOC_MUST_CHECK lloc_status_t lloc_ekf_fx_motion(uint8_t mode, lloc_q18_14_t tra
 LLOC_MUST_CHECK lloc_status_t lloc_ekf_fx_predict(lloc_ekf_fx_t *ekf, lloc_q18_14_t d_left_mm_q14,
                                                   lloc_q18_14_t d_right_mm_q14, uint32_t dt_us);
 
+/**
+ * The robot may have moved without the odometry seeing it (lloc_ekf_unseen_motion): each wheel
+ * travelled an unknown distance within +-max_travel_mm_q14 (Q18.14 mm, >= 0); P grows by
+ * q W W^T, q = b^2 / 3 mm^2, W the motion Jacobian at zero motion (eq. 6): P[x][x] += q c^2 / 2,
+ * P[x][y] += q c s / 2, P[y][y] += q s^2 / 2, P[th][th] += 2 q 10^6 / L_mm^2 (mrad^2), no cross
+ * terms with theta. The state and the consider cross-covariances are unchanged.
+ * @return LLOC_OK; LLOC_ERR_ARG (NULL, max_travel_mm_q14 < 0); LLOC_ERR_OVERFLOW (an entry beyond
+ *         Q40.24: counted in stats.rejected_overflow, P unchanged).
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_ekf_fx_unseen_motion(lloc_ekf_fx_t *ekf, lloc_q18_14_t max_travel_mm_q14);
+
 /** Fuse a matched line, the map line's error as fresh noise (lloc_ekf_update_line).
  * @return LLOC_OK, LLOC_ERR_GATE, LLOC_ERR_NOT_PD, LLOC_ERR_OVERFLOW or LLOC_ERR_ARG; on error the
  *         state is unchanged and the matching counter grows. rec (may be NULL) is always filled. */
