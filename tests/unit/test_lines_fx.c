@@ -327,6 +327,9 @@ static void test_rooms_match_float(void **state)
     for (int algo = 0; algo < 2; ++algo) {
         for (int dyn = 0; dyn < 2; ++dyn) {
             for (int fit = 0; fit < 2; ++fit) {
+                if ((dyn != 0 && LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD == 0) || (fit != 0 && LLOC_CFG_FX_LINES_SLOPE_FIT == 0)) {
+                    continue;  /* not in this build: test_config_and_bad_input checks the refusal */
+                }
                 for (int turn = 0; turn < 3; ++turn) {
                     const double ang = turn * 0.5236 - 0.3;
                     wall_t w[4];
@@ -483,6 +486,9 @@ static void test_csail_excerpt_matches_float(void **state)
         lloc_lines_cfg_t cfg;
         lloc_lines_cfg_default(&cfg);
         cfg.dynamic_threshold = (uint8_t)(c == 1 || c == 2);
+        if (cfg.dynamic_threshold != 0u && LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD == 0) {
+            continue;  /* not in this build */
+        }
         if (c == 2) {
             cfg.dyn_scale = LLOC_R(1.0);
             cfg.dist_thresh_min_m = LLOC_R(0.0);
@@ -547,6 +553,22 @@ static void test_config_and_bad_input(void **state)
     b.dyn_scale_q16 = 11u << 16;
     assert_int_equal(lloc_lines_fx_cfg_validate(&b, &bad), LLOC_ERR_RANGE);
     assert_string_equal(bad, "lines.dyn_scale");
+    /* the features a build may leave out (LLOC_CFG_FX_LINES_*: the _sz build leaves them out as the
+     * F103 does) are refused with their parameter's name, and accepted where built */
+    b = a;
+    b.fit = LLOC_LINES_FIT_SLOPE;
+    bad = NULL;
+    assert_int_equal(lloc_lines_fx_cfg_validate(&b, &bad), LLOC_CFG_FX_LINES_SLOPE_FIT != 0 ? LLOC_OK : LLOC_ERR_RANGE);
+    assert_string_equal(bad != NULL ? bad : "", LLOC_CFG_FX_LINES_SLOPE_FIT != 0 ? "" : "lines.fit");
+    b = a;
+    b.dynamic_threshold = 1u;
+    bad = NULL;
+    assert_int_equal(lloc_lines_fx_cfg_validate(&b, &bad),
+                     LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD != 0 ? LLOC_OK : LLOC_ERR_RANGE);
+    assert_string_equal(bad != NULL ? bad : "", LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD != 0 ? "" : "lines.dynamic_threshold");
+    rc.fit = LLOC_LINES_FIT_SLOPE;  /* the conversion refuses it too (it validates its result) */
+    assert_int_equal(lloc_lines_fx_cfg_from_real(&rc, &b), LLOC_CFG_FX_LINES_SLOPE_FIT != 0 ? LLOC_OK : LLOC_ERR_RANGE);
+    lloc_lines_cfg_default(&rc);
     b = a;
     b.sigma_phi_rad_q30 = -1;
     assert_int_equal(lloc_lines_fx_cfg_validate(&b, &bad), LLOC_ERR_RANGE);

@@ -67,9 +67,9 @@ lloc_status_t lloc_lines_fx_cfg_validate(const lloc_lines_fx_cfg_t *cfg, const c
     }
     if (cfg->algorithm > LLOC_LINES_ALGO_MAX) {
         bad = "lines.algorithm";
-    } else if (cfg->fit > LLOC_LINES_FIT_SLOPE) {
-        bad = "lines.fit";
-    } else if (cfg->dynamic_threshold > 1u) {
+    } else if (cfg->fit > (LLOC_CFG_FX_LINES_SLOPE_FIT != 0 ? LLOC_LINES_FIT_SLOPE : LLOC_LINES_FIT_TLS)) {
+        bad = "lines.fit";  /* the slope fit is not in this build when LLOC_CFG_FX_LINES_SLOPE_FIT is 0 */
+    } else if (cfg->dynamic_threshold > (LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD != 0 ? 1u : 0u)) {
         bad = "lines.dynamic_threshold";
     } else if (cfg->refine_ends > 1u) {
         bad = "lines.refine_ends";
@@ -338,6 +338,7 @@ static PRV_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t 
     }
     int64_t nx;
     int64_t ny;
+#if LLOC_CFG_FX_LINES_SLOPE_FIT
     if (fit == LLOC_LINES_FIT_SLOPE) {
         /* a > 64 eps tr, i.e. a 2^46 > tr (a < 2^81: the shift fits) */
         if (!(lloc_fx_i128_cmp(lloc_fx_u128_shl(m->a, 46u), tr) > 0)) {
@@ -351,7 +352,11 @@ static PRV_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t 
             return false;  /* not reached: a > 0 */
         }
         (void)prv_unit(p, q, &nx, &ny);
-    } else {
+    } else
+#else
+    (void)fit;  /* TLS only: lloc_lines_fx_cfg_validate refused the slope fit */
+#endif
+    {
         int64_t cp;
         int64_t sp;
         prv_half_angle(c2, s2, &cp, &sp);
@@ -1125,6 +1130,7 @@ static PRV_NOINLINE void prv_emit(const lloc_lines_fx_cfg_t *cfg, prv_fx_set_t *
 
 /* ---- the paper's extractor ---------------------------------------------------------------- */
 
+#if LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD
 /* k-th smallest (0-based) of v[0..n-1], reordering v: the quickselect of lines.c. */
 static lloc_q18_14_t prv_select(lloc_q18_14_t *v, size_t n, size_t k)
 {
@@ -1159,6 +1165,7 @@ static lloc_q18_14_t prv_select(lloc_q18_14_t *v, size_t n, size_t k)
     }
     return v[k];
 }
+#endif
 
 typedef struct {
     prv_fx_sums_t s;
@@ -1184,6 +1191,7 @@ static PRV_NOINLINE bool prv_lsq_seed(const lloc_lines_fx_cfg_t *cfg, lloc_lines
         return false;
     }
     lloc_q18_14_t thr = cfg->dist_thresh_mm_q14;
+#if LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD
     if (cfg->dynamic_threshold != 0u) {
         /* paper: the N2-th smallest distance becomes the threshold if below disTmax */
         for (size_t j = 0; j < n1; ++j) {
@@ -1199,6 +1207,7 @@ static PRV_NOINLINE bool prv_lsq_seed(const lloc_lines_fx_cfg_t *cfg, lloc_lines
         thr = thr < cfg->dist_thresh_min_mm_q14 ? cfg->dist_thresh_min_mm_q14 : thr;
         thr = thr > cfg->dist_thresh_max_mm_q14 ? cfg->dist_thresh_max_mm_q14 : thr;
     }
+#endif
     prv_sums_reset(&sd->s);
     sd->first = ge + 1u;
     sd->last = k;

@@ -54,4 +54,12 @@
 #define LLOC_CFG_FX_SPEED_INLINE 0
 #endif
 
+/* Issue 16: fixed-core features the F103 leaves out (docs/fixed-point-localizer.md, "Features left
+ * out on the F103"; both off by default, so lloc_config_default is accepted): the paper's dynamic
+ * threshold (256 B) and its slope/intercept fit (220 B; the TLS fit is kept). A configuration that
+ * asks for either is refused by lloc_lines_fx_cfg_validate: LLOC_ERR_RANGE, "lines.dynamic_threshold"
+ * / "lines.fit". */
+#define LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD 0
+#define LLOC_CFG_FX_LINES_SLOPE_FIT 0
+
 #endif /* LINELOC_F1_CAPS_H */

@@ -33,6 +33,17 @@
 #include "lineloc/fixed.h"
 #include "lineloc/lines.h"
 
+/* Compile-time features of the fixed extractor (docs/config.md, "Compile-time capacities";
+ * docs/fixed-point-localizer.md, "Features left out on the F103"): 1 (the default) builds the
+ * feature, 0 leaves its code out and lloc_lines_fx_cfg_validate refuses a configuration that asks
+ * for it (LLOC_ERR_RANGE with the parameter's name). */
+#ifndef LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD /* lines.dynamic_threshold 1 (default 0) */
+#define LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD 1
+#endif
+#ifndef LLOC_CFG_FX_LINES_SLOPE_FIT /* lines.fit 1, the paper's eqs. 19-20 (default 0, TLS) */
+#define LLOC_CFG_FX_LINES_SLOPE_FIT 1
+#endif
+
 #ifdef __cplusplus
 extern "C" {
 #endif
