@@ -186,7 +186,7 @@ static LLOC_EKF_FX_NOINLINE lloc_status_t prv_gate(const prv_fx_terms_t *t, cons
     /* for telemetry: nis / gate in Q40.24 by one 64-bit division (gate >= 1 LSB, validated);
      * an NIS of 2^15 and more saturates the ratio at 2^39 */
     const int64_t top = (int64_t)549755813888;  /* 2^39 */
-    rec->test_ratio = rec->nis < top ? (rec->nis * LLOC_Q24_ONE + gate / 2) / gate : LLOC_FX_I64_MAX;
+    rec->test_ratio = rec->nis < top ? lloc_fx_sdiv64(rec->nis * LLOC_Q24_ONE + gate / 2, gate) : LLOC_FX_I64_MAX;
     return rec->nis > gate ? LLOC_ERR_GATE : LLOC_OK;
 }
 

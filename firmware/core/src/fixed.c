@@ -107,7 +107,7 @@ LLOC_FX_OUTLINE int32_t lloc_fx_div32(int32_t a, int32_t b, unsigned frac, lloc_
     const int64_t num = lloc_fx_shl64((int64_t)a, frac > 31u ? 31u : frac, st);
     const uint64_t un = prv_abs64(num);
     const uint64_t ud = prv_abs64((int64_t)b);
-    const uint64_t q = (un + ud / 2u) / ud;  /* un <= 2^62, no wrap */
+    const uint64_t q = lloc_fx_udiv64_u32(un + ud / 2u, (uint32_t)ud);  /* un <= 2^62, no wrap; ud <= 2^31 */
     const bool neg = (a < 0) != (b < 0);
     return lloc_fx_sat32(neg ? -(int64_t)q : (int64_t)q, st);
 }
@@ -423,6 +423,19 @@ LLOC_FX_OUTLINE uint64_t lloc_fx_udiv128_u64(uint64_t u1, uint64_t u0, uint64_t 
     return q1 * b + q0;
 }
 
+uint64_t lloc_fx_udiv64(uint64_t u, uint64_t v)
+{
+    return v <= UINT32_MAX ? lloc_fx_udiv64_u32(u, (uint32_t)v) : lloc_fx_udiv128_u64(0u, u, v, NULL);
+}
+
+int64_t lloc_fx_sdiv64(int64_t a, int64_t b)
+{
+    const uint64_t ua = a < 0 ? (uint64_t)0u - (uint64_t)a : (uint64_t)a;
+    const uint64_t ub = b < 0 ? (uint64_t)0u - (uint64_t)b : (uint64_t)b;
+    const uint64_t q = lloc_fx_udiv64(ua, ub);
+    return ((a < 0) != (b < 0)) ? (int64_t)((uint64_t)0u - q) : (int64_t)q;
+}
+
 /* q b as 192 bits: *top (bits 128..191) and the low 128 bits */
 static lloc_fx_i128_t prv_mul_u128_u64(lloc_fx_i128_t b, uint64_t q, uint64_t *top)
 {
@@ -476,7 +489,7 @@ LLOC_FX_OUTLINE lloc_fx_i128_t lloc_fx_u128_div(lloc_fx_i128_t a, lloc_fx_i128_t
         r = a;
     } else if (b.hi == 0u) {
         /* a 64-bit divisor: the high word first when the quotient has more than 64 bits */
-        const uint64_t qh = a.hi >= b.lo ? a.hi / b.lo : 0u;
+        const uint64_t qh = a.hi >= b.lo ? lloc_fx_udiv64(a.hi, b.lo) : 0u;
         uint64_t rl;
         const uint64_t ql = lloc_fx_udiv128_u64(a.hi - qh * b.lo, a.lo, b.lo, &rl);
         q = lloc_fx_i128_make(qh, ql);

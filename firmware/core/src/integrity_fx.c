@@ -311,7 +311,7 @@ void lloc_integ_fx_line_nis(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, 
         m->nis_n++;
     }
     m->nis_sum_q24 += v - leaving;  /* exact: no lap refresh needed (< 24 x 1e6 x 2^24 < 2^49) */
-    m->nis_mean_q24 = (m->nis_sum_q24 + (int64_t)(m->nis_n / 2u)) / (int64_t)m->nis_n;
+    m->nis_mean_q24 = lloc_fx_sdiv64(m->nis_sum_q24 + (int64_t)(m->nis_n / 2u), (int64_t)m->nis_n);
 }
 
 void lloc_integ_fx_heading(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, uint8_t accepted)
@@ -349,7 +349,7 @@ static void prv_scan_bad(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, uin
         m->bad_run = kind;
         m->bad_ms = 0u;
     } else if (t_us > m->last_bad_us) {
-        const uint64_t sum = (uint64_t)m->bad_ms + (t_us - m->last_bad_us) / 1000u;
+        const uint64_t sum = (uint64_t)m->bad_ms + lloc_fx_udiv64_u32(t_us - m->last_bad_us, 1000u);
         m->bad_ms = sum > UINT32_MAX ? UINT32_MAX : (uint32_t)sum;
     } else {
         /* a stamp going backwards adds nothing */

@@ -890,7 +890,7 @@ static bool prv_deskew_prepare(const lloc_lines_fx_motion_t *m, uint16_t nb, prv
     d->n_sweeps = m->n_sweeps;
     /* s T: Q30 x Q32 = Q62 (< 2^62) -> Q48, over N - 1 rounded */
     const int64_t st_q48 = lloc_fx_rshr64((int64_t)m->fov_share_q30 * m->sweep_s_q32, 14u);
-    d->per_beam_q48 = nb >= 2u ? (st_q48 + (int64_t)(nb - 1u) / 2) / (int64_t)(nb - 1u) : 0;
+    d->per_beam_q48 = nb >= 2u ? prv_div_round(st_q48, nb - 1u) : 0;  /* st_q48 >= 0 */
     /* t_ref: half the latest offset, which is among the last ns beams (lines.c) */
     int64_t hi = 0;
     for (uint16_t k = 0; k < d->n_sweeps && k < nb; ++k) {
@@ -904,7 +904,7 @@ static bool prv_deskew_prepare(const lloc_lines_fx_motion_t *m, uint16_t nb, prv
     const int64_t lim = 4611686018427387904;  /* 2^62 */
     const int64_t vmax = prv_abs64(d->vx_q16) > prv_abs64(d->vy_q16) ? prv_abs64(d->vx_q16) : prv_abs64(d->vy_q16);
     const int64_t tr = d->t_ref_q32 + 1;
-    return (vmax == 0 || tr <= lim / vmax) && (d->w_q30 == 0 || tr <= lim / prv_abs64(d->w_q30));
+    return (vmax == 0 || tr <= lloc_fx_sdiv64(lim, vmax)) && (d->w_q30 == 0 || tr <= lloc_fx_sdiv64(lim, prv_abs64(d->w_q30)));
 }
 
 /* Point p of beam i moved to the sensor at t_ref (lines.c's prv_deskew, the same second-order

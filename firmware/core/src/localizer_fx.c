@@ -743,7 +743,7 @@ static uint32_t prv_frac_q32(uint64_t num, uint64_t den)
         num >>= 1;
         den >>= 1;
     }
-    return (uint32_t)((num << 32) / den);
+    return (uint32_t)lloc_fx_udiv64_u32(num << 32, (uint32_t)den);
 }
 
 static void prv_pose_pending(lloc_localizer_fx_t *loc, lloc_loc_fx_diag_t *diag)

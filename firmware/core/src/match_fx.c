@@ -208,7 +208,7 @@ static int64_t prv_norm_q20(int64_t dx, int64_t dy)
     }
     const uint64_t r = prv_isqrt64(sq.lo);
     const uint64_t rem = sq.lo - r * r;  /* <= 2r < 2^33 */
-    return (int64_t)((r << 6) + ((rem << 6) / (2u * r + 1u)));
+    return (int64_t)((r << 6) + lloc_fx_udiv64(rem << 6, 2u * r + 1u));
 }
 
 static int64_t prv_dist_q20(const lloc_fx_point_t *a, const lloc_fx_point64_t *b)
@@ -257,7 +257,7 @@ static PRV_NOINLINE bool prv_extent_overlaps(const lloc_match_fx_cfg_t *cfg, con
     /* the range in Q14 (61 nm; it is multiplied by sig_th, mrad) */
     const int64_t r_q20 = (int64_t)prv_isqrt64((uint64_t)(r1 > r2 ? r1 : r2)) * 64;
     /* r sig_th: mm x mrad / 1000 = mm */
-    const int64_t r_th = lloc_fx_mul64(r_q20, sig_th_q20, 20u, fx) / 1000;
+    const int64_t r_th = lloc_fx_sdiv64(lloc_fx_mul64(r_q20, sig_th_q20, 20u, fx), 1000);
     const int64_t k_sig = lloc_fx_mul64((int64_t)cfg->overlap_sigmas_q16, lloc_fx_add64(sig_xy_q20, r_th, fx), 16u, fx);
     const int64_t tol = lloc_fx_add64((int64_t)cfg->overlap_margin_mm_q14 * 64, k_sig, fx);
     const lloc_fx_i128_t neg_tol_len = prv_mul(-tol, len_q20);
@@ -358,7 +358,7 @@ static int64_t prv_ratio_q32(uint64_t d2, uint64_t t)
     const unsigned s = bits > 31u ? bits - 31u : 0u;
     const uint64_t ts = t >> s;
     const uint64_t ds = d2 >> s;
-    return (ds >= ts) ? LLOC_MATCH_FX_COST_ONE : (int64_t)((ds << 32) / ts);
+    return (ds >= ts) ? LLOC_MATCH_FX_COST_ONE : (int64_t)lloc_fx_udiv64_u32(ds << 32, (uint32_t)ts);
 }
 
 /* ---- one (local, map) trial ----------------------------------------------------------------- */

@@ -302,6 +302,12 @@ uint64_t lloc_fx_udiv64_u32(uint64_t u, uint32_t v);
  * be NULL): Knuth's algorithm D on 32-bit digits over lloc_fx_udiv64_u32, exact (v = 0: all ones,
  * remainder 0). */
 uint64_t lloc_fx_udiv128_u64(uint64_t u1, uint64_t u0, uint64_t v, uint64_t *rem);
+/** floor(u / v) (v = 0: all ones): lloc_fx_udiv64_u32 for a divisor of 32 bits, else
+ * lloc_fx_udiv128_u64; exact. The core's 64-bit divisions go through this (or lloc_fx_sdiv64) so
+ * that libgcc's __udivmoddi4 (702 B on the M3) is not linked. */
+uint64_t lloc_fx_udiv64(uint64_t u, uint64_t v);
+/** a / b truncated toward zero, as C's / (b != 0; INT64_MIN / -1 is not asked for). */
+int64_t lloc_fx_sdiv64(int64_t a, int64_t b);
 /** Unsigned division a / b (b != 0): quotient, remainder in *rem (may be NULL). b = 0: all ones. */
 lloc_fx_i128_t lloc_fx_u128_div(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_i128_t *rem);
 /** Signed division rounded to nearest; b = 0 saturates (0/0 = 0) and is counted. */
