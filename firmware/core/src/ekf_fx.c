@@ -397,27 +397,23 @@ lloc_status_t lloc_ekf_fx_unseen_motion(lloc_ekf_fx_t *ekf, lloc_q18_14_t max_tr
         return LLOC_ERR_ARG;
     }
     lloc_fx_stats_t st = {0u, 0u};
-    /* W at zero motion (eq. 6): the heading's cos/2, sin/2 for x, y; -+1000/L for theta */
+    /* W at zero motion (eq. 6, both modes): rows (c/2, c/2), (s/2, s/2), (-1000/L, 1000/L), so
+     * q W W^T = 2 q v v^T with v = (c/2, s/2, 1000/L) but for the x-theta and y-theta terms, which
+     * cancel exactly: no cross terms with theta */
     lloc_q2_30_t sn;
     lloc_q2_30_t c;
     lloc_fx_sincos(ekf->x.theta_bam32, &sn, &c);
-    int64_t W[LLOC_NX][2];
-    prv_motion_jac(ekf->cfg->predict_mode == LLOC_PREDICT_MIDPOINT, ekf->inv_track_q60, 0, sn, c, NULL, W, &st);
-    /* uniform on [-b, b] per wheel: q = b^2 / 3 mm^2; b Q14, b^2 Q28 (< 2^62) -> Q24: / 48, rounded */
+    const int64_t v[LLOC_NX] = {(int64_t)c * 512, (int64_t)sn * 512,  /* Q40 */
+                                lloc_fx_rshr64(ekf->inv_track_q60, 20u) * 1000};
+    /* uniform on [-b, b] per wheel: q = b^2 / 3 mm^2; b Q14, b^2 Q28 (< 2^62) -> 2 q in Q24: / 24 */
     const int64_t b2 = (int64_t)max_travel_mm_q14 * max_travel_mm_q14;
-    const int64_t q = (int64_t)lloc_fx_udiv64_u32((uint64_t)b2 + 24u, 48u);
-    int64_t WQ[LLOC_NX][2];
-    for (int i = 0; i < LLOC_NX; ++i) {
-        WQ[i][0] = lloc_ekf_fx_priv_mulq(W[i][0], q, LLOC_EKF_FX_JF, &st);
-        WQ[i][1] = lloc_ekf_fx_priv_mulq(W[i][1], q, LLOC_EKF_FX_JF, &st);
-    }
+    const int64_t q2 = (int64_t)lloc_fx_udiv64_u32((uint64_t)b2 + 12u, 24u);
     int64_t Pn[LLOC_NX][LLOC_NX];
+    (void)memcpy(Pn, ekf->P, sizeof Pn);
     for (int i = 0; i < LLOC_NX; ++i) {
-        for (int j = i; j < LLOC_NX; ++j) {
-            lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
-            lloc_ekf_fx_priv_mac(&acc, WQ[i][0], W[j][0], &st);
-            lloc_ekf_fx_priv_mac(&acc, WQ[i][1], W[j][1], &st);
-            Pn[i][j] = lloc_fx_add64(ekf->P[i][j], lloc_ekf_fx_priv_q24(acc, &st), &st);
+        const int64_t qv = lloc_ekf_fx_priv_mulq(v[i], q2, LLOC_EKF_FX_JF, &st);  /* Q24 */
+        for (int j = i; j < (i == LLOC_ITH ? LLOC_NX : LLOC_ITH); ++j) {
+            Pn[i][j] = lloc_fx_add64(Pn[i][j], lloc_ekf_fx_priv_mulq(qv, v[j], LLOC_EKF_FX_JF, &st), &st);
             Pn[j][i] = Pn[i][j];
         }
     }
