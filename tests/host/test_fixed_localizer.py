@@ -101,7 +101,7 @@ def test_encoder_jump_in_lrf_dropout_as_double(log) -> None:  # type: ignore[no-
     # P grew at the re-anchor by the lost travel (at least the wheels' bound over the held steps)
     k = lost[0]
     assert ref[k][1][2][2] > 10.0 * ref[k - 1][1][2][2]
-    for (pa, Pa, _), (pb, Pb, _) in zip(ref, fx):
+    for (pa, Pa, _), (pb, Pb, _) in zip(ref, fx, strict=True):
         assert np.hypot(pa[0] - pb[0], pa[1] - pb[1]) * 1e3 <= 10 * POS_RMS_MM
         sd = np.sqrt(np.diag(Pa))
         assert (np.abs(np.asarray(Pa) - np.asarray(Pb)) / np.outer(sd, sd)).max() < 1e-3
