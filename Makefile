@@ -49,7 +49,8 @@ UNIT_BIN := $(patsubst tests/unit/%.c,$(ASAN_DIR)/tests/%,$(UNIT_SRC))
 UNIT_BIN += $(ASAN_DIR)/tests/test_ekf_fx_f64
 # the fixed arithmetic's and extractor's tests once more on the size build of fixed.h's helpers
 # (LLOC_CFG_FX_SPEED_INLINE 0, the F103's: docs/fixed-point-localizer.md, "Size on the F103"), without
-# the features the F103 leaves out (LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD, _SLOPE_FIT 0: refused there)
+# the features the F103 leaves out (LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD, _SLOPE_FIT 0: refused there) and
+# without the de-skew (LLOC_CFG_FX_LINES_DESKEW 0: its refusal, a build the F103 may choose)
 UNIT_BIN += $(ASAN_DIR)/tests/test_fixed_sz $(ASAN_DIR)/tests/test_lines_fx_sz
 
 .PHONY: all setup apt apt-host venv lib unit fw-posix fw-posix-fixed test test-c test-py test-fuzz lint lint-c misra-report bench figures demo golden consistency clean help
@@ -102,7 +103,7 @@ $(ASAN_DIR)/tests/%_sz: tests/unit/%.c tests/unit/support/test_util.c $(CORE_SRC
 	@mkdir -p $(dir $@)
 	$(SAY) "  CC  $@"
 	$(Q)$(CC) $(TWARN) $(INC) -Itests/unit -Itests/unit/support $(SAN) -g -O1 -DLLOC_CFG_FX_SPEED_INLINE=0 \
-	    -DLLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD=0 -DLLOC_CFG_FX_LINES_SLOPE_FIT=0 \
+	    -DLLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD=0 -DLLOC_CFG_FX_LINES_SLOPE_FIT=0 -DLLOC_CFG_FX_LINES_DESKEW=0 \
 	    $(filter %.c,$^) -lcmocka -lm -o $@
 
 # --- the firmware, posix software-in-the-loop port: lineloc-fw (see docs/sil.md) ---------------

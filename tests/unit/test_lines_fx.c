@@ -12,6 +12,8 @@
 #include "lineloc/fixed_real.h"
 #include "lineloc/lines.h"
 #include "lineloc/lines_fx.h"
+#include "lineloc/config.h"
+#include "lineloc/localizer_fx_real.h"
 
 /* the CARMEN reader of the host tools (tools/common/clf.c), compiled into this test */
 #include "../../tools/common/clf.c"
@@ -381,6 +383,34 @@ static void test_deskew_matches_float(void **state)
     assert_int_equal(cfg.deskew, 1u);
     lloc_lines_fx_cfg_t fcfg;
     assert_int_equal(lloc_lines_fx_cfg_from_real(&cfg, &fcfg), LLOC_OK);
+#if !LLOC_CFG_FX_LINES_DESKEW
+    /* a build without the de-skew: a moving sensor is refused, one at rest is the static result;
+     * the localizer's configuration refuses lines.deskew 1 by name, and takes lines.deskew 0 */
+    prv_cast(&g_scan, 361, -PI / 2, PI / 360, room, 4);
+    assert_int_equal(lloc_fx_scan_from_real(&g_scan, &g_fscan), LLOC_OK);
+    const lloc_lines_fx_motion_t moving = prv_motion(&cfg, 0.5, 0.0, 0.5);
+    const lloc_lines_fx_motion_t at_rest = prv_motion(&cfg, 0.0, 0.0, 0.0);
+    size_t nm = 0;
+    size_t nst = 0;
+    assert_int_equal(lloc_lines_fx_extract_moving(&fcfg, &g_fscan, &moving, &g_fwork, g_fseg, 64, &nm, NULL, NULL),
+                     LLOC_ERR_RANGE);
+    assert_int_equal(lloc_lines_fx_extract_moving(&fcfg, &g_fscan, &at_rest, &g_fwork, g_fseg, 64, &nm, NULL, NULL),
+                     LLOC_OK);
+    assert_int_equal(lloc_lines_fx_extract(&fcfg, &g_fscan, &g_fwork, still, 64, &nst, NULL, NULL), LLOC_OK);
+    assert_int_equal(nm, nst);
+    assert_true(nm >= 2u);  /* the walls in the 180 deg view */
+    assert_memory_equal(g_fseg, still, nm * sizeof g_fseg[0]);
+    static lloc_config_t lc;
+    static lloc_loc_fx_cfg_t lfx;
+    lloc_config_default(&lc);
+    const char *bad = NULL;
+    assert_int_equal(lloc_loc_fx_cfg_from_real(&lc, &lfx, &bad), LLOC_ERR_RANGE);
+    assert_non_null(bad);
+    assert_string_equal(bad, "lines.deskew");
+    lc.lines.deskew = 0u;
+    assert_int_equal(lloc_loc_fx_cfg_from_real(&lc, &lfx, &bad), LLOC_OK);
+    (void)fr;
+#else
     uint32_t rng = 16u;
     int same = 0;
     int runs = 0;
@@ -458,6 +488,7 @@ static void test_deskew_matches_float(void **state)
     bad.n_sweeps = 0u;
     assert_int_equal(lloc_lines_fx_extract_moving(&fcfg, &g_fscan, &bad, &g_fwork, g_fseg, 64, &n1, NULL, NULL),
                      LLOC_ERR_RANGE);
+#endif
 }
 
 /* ---- an excerpt of the MIT CSAIL log ------------------------------------------------------- */

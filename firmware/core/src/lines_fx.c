@@ -851,6 +851,7 @@ lloc_status_t lloc_lines_fx_fit(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_po
 
 /* ---- scan -> points ------------------------------------------------------------------------ */
 
+#if LLOC_CFG_FX_LINES_DESKEW
 /* The de-skew of one scan, prepared once (lines.c's prv_fx_deskew_t): beam i's time after t_ref is
  * (i mod ns) T + i per_beam - t_ref, per_beam = s T / (N - 1) in Q48 seconds (one rounding, no
  * division per beam). */
@@ -929,12 +930,20 @@ static lloc_fx_point_t prv_deskew(const prv_fx_deskew_t *d, uint16_t i, lloc_fx_
     q.y_mm_q14 = lloc_fx_sat32(lloc_fx_rshr64(th * x + cs * y, 30u) + ty, st);
     return q;
 }
-
+#else
+typedef struct {
+    int64_t unused;  /* no de-skew in this build: prv_points is never given one */
+} prv_fx_deskew_t;
+#endif
 
 static PRV_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_scan_t *scan,
                                              const prv_fx_deskew_t *dsk, lloc_lines_fx_work_t *w, size_t *n_pts,
                                              lloc_lines_stats_t *st, lloc_fx_stats_t *fx)
 {
+#if !LLOC_CFG_FX_LINES_DESKEW
+    (void)dsk;  /* always NULL without the de-skew */
+    (void)fx;
+#endif
     const uint16_t nb = scan->n_beams;
     const int64_t rmin = (int64_t)cfg->min_range_mm_q14;
     const int64_t rmax = (int64_t)cfg->max_range_mm_q14;
@@ -966,9 +975,11 @@ static PRV_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, con
         const int32_t r32 = (int32_t)scan->range_mm[i];  /* 32 x 32 -> 64-bit products */
         p.x_mm_q14 = (int32_t)lloc_fx_rshr64_hot((int64_t)r32 * cs, 16u);  /* Q30 mm -> Q14, |.| <= 65535 mm */
         p.y_mm_q14 = (int32_t)lloc_fx_rshr64_hot((int64_t)r32 * sn, 16u);
+#if LLOC_CFG_FX_LINES_DESKEW
         if (dsk != NULL) {
             p = prv_deskew(dsk, i, p, fx);
         }
+#endif
         if (n > 0u) {
             if (prv_gap2(p, prev) > g2) {
                 prv_bit_set(w->gap, n - 1u);
@@ -1483,9 +1494,15 @@ lloc_status_t lloc_lines_fx_extract_moving(const lloc_lines_fx_cfg_t *cfg, const
     /* a sensor at rest needs no de-skew: the same points, without the work (lines.c) */
     const bool moving = motion != NULL && (motion->vx_mm_s_q16 != 0 || motion->vy_mm_s_q16 != 0 ||
                                            motion->w_rad_s_q30 != 0);
+#if LLOC_CFG_FX_LINES_DESKEW
     if (moving && !prv_deskew_prepare(motion, scan->n_beams, &dsk)) {
         return LLOC_ERR_RANGE;
     }
+#else
+    if (moving) {
+        return LLOC_ERR_RANGE;  /* no de-skew in this build (LLOC_CFG_FX_LINES_DESKEW 0) */
+    }
+#endif
     lloc_fx_stats_t fst;
     lloc_fx_stats_reset(&fst);
     prv_fx_out_t o = {out, cap, n_out, &st, &fst};

@@ -20,11 +20,13 @@ static PRV_NOINLINE lloc_fx_i128_t prv_mul(int64_t a, int64_t b)
     return lloc_fx_i128_mul_i64(a, b);
 }
 
+#if LLOC_CFG_FX_LINES_DESKEW /* the twist's only user */
 /* round((a1 b1 + a2 b2) / 2^s) as int64 (lloc_fx_i128_rshr, saturated and counted): exact products */
 static PRV_NOINLINE int64_t prv_dot_shr(int64_t a1, int64_t b1, int64_t a2, int64_t b2, unsigned s, lloc_fx_stats_t *st)
 {
     return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_add(prv_mul(a1, b1), prv_mul(a2, b2)), s), st);
 }
+#endif
 
 /* round(a b c / 2^s) as int64 (a b exact, times c saturated and counted) */
 static PRV_NOINLINE int64_t prv_mul3_shr(int64_t a, int64_t b, int64_t c, unsigned s, lloc_fx_stats_t *st)
@@ -80,8 +82,8 @@ lloc_status_t lloc_loc_fx_cfg_validate(const lloc_loc_fx_cfg_t *cfg, const char 
         bad = "loc.lrf_y_m";
     } else if (cfg->track_mm_q14 <= 0) {
         bad = "odom.track_m";
-    } else if (lc->deskew > 1u) {
-        bad = "lines.deskew";
+    } else if (lc->deskew > (LLOC_CFG_FX_LINES_DESKEW != 0 ? 1u : 0u)) {
+        bad = "lines.deskew";  /* no de-skew in this build when LLOC_CFG_FX_LINES_DESKEW is 0 */
     } else if (lc->n_sweeps < 1u || lc->n_sweeps > 4u) {
         bad = "lines.n_sweeps";
     } else if (lc->sweep_s_q32 <= 0 || lc->sweep_s_q32 > (int64_t)4294967296) {
@@ -516,6 +518,7 @@ static void prv_scan_evidence(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *po
     lloc_integ_fx_scan(&loc->integ, ic, t_us, &ev);
 }
 
+#if LLOC_CFG_FX_LINES_DESKEW
 /* pi/2 in Q30: a BAM32 angle times this is the angle in rad Q30 after a shift of 30 */
 #define PRV_HALF_PI_Q30 ((int64_t)1686629713)
 
@@ -548,6 +551,7 @@ static lloc_lines_fx_motion_t prv_sensor_twist(const lloc_loc_fx_own_cfg_t *lc, 
     m.w_rad_s_q30 = w_q30;
     return m;
 }
+#endif
 
 /* Extract, carry into the robot frame, then build the map or match and fuse. */
 static void prv_fuse_scan(lloc_localizer_fx_t *loc, const lloc_fx_scan_t *scan, const lloc_fx_pose_t *sensor,
@@ -558,8 +562,14 @@ static void prv_fuse_scan(lloc_localizer_fx_t *loc, const lloc_fx_scan_t *scan, 
     lloc_fx_stats_t st;
     lloc_fx_stats_reset(&st);
     /* each beam moved to where the sensor was at the scan's time (lines.deskew) */
+#if LLOC_CFG_FX_LINES_DESKEW
     const lloc_lines_fx_motion_t tw = prv_sensor_twist(&loc->cfg.loc, motion, &st);
-    const lloc_status_t est = lloc_lines_fx_extract_moving(&loc->cfg.lines, scan, loc->cfg.loc.deskew != 0u ? &tw : NULL,
+    const lloc_lines_fx_motion_t *twp = loc->cfg.loc.deskew != 0u ? &tw : NULL;
+#else
+    (void)motion;  /* lines.deskew 0: refused otherwise by lloc_loc_fx_cfg_validate */
+    const lloc_lines_fx_motion_t *twp = NULL;
+#endif
+    const lloc_status_t est = lloc_lines_fx_extract_moving(&loc->cfg.lines, scan, twp,
                                                            &loc->work.lines, seg, LLOC_LOC_MAX_SEGMENTS, &n, &diag->lines,
                                                            &st);
     prv_fx_add(loc, diag, &st);

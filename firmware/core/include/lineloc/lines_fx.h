@@ -40,6 +40,9 @@
 #ifndef LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD /* lines.dynamic_threshold 1 (default 0) */
 #define LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD 1
 #endif
+#ifndef LLOC_CFG_FX_LINES_DESKEW /* lines.deskew 1 (the default: a build without it needs lines.deskew 0) */
+#define LLOC_CFG_FX_LINES_DESKEW 1
+#endif
 #ifndef LLOC_CFG_FX_LINES_SLOPE_FIT /* lines.fit 1, the paper's eqs. 19-20 (default 0, TLS) */
 #define LLOC_CFG_FX_LINES_SLOPE_FIT 1
 #endif
