@@ -48,7 +48,9 @@ UNIT_BIN := $(patsubst tests/unit/%.c,$(ASAN_DIR)/tests/%,$(UNIT_SRC))
 # the fixed-point EKF's test once more against the double build (docs/fixed-point-ekf.md)
 UNIT_BIN += $(ASAN_DIR)/tests/test_ekf_fx_f64
 # the fixed arithmetic's and extractor's tests once more on the size build of fixed.h's helpers
-# (LLOC_CFG_FX_SPEED_INLINE 0, the F103's: docs/fixed-point-localizer.md, "Size on the F103")
+# (LLOC_CFG_FX_SPEED_INLINE 0, the F103's: docs/fixed-point-localizer.md, "Size on the F103"), without
+# the features the F103 leaves out (LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD, _SLOPE_FIT 0: refused there) and
+# without the de-skew (LLOC_CFG_FX_LINES_DESKEW 0: its refusal, a build the F103 may choose)
 UNIT_BIN += $(ASAN_DIR)/tests/test_fixed_sz $(ASAN_DIR)/tests/test_lines_fx_sz
 # the app's binary32 conversions against the double build's host conversions (docs/fixed-point-misc.md)
 UNIT_BIN += $(ASAN_DIR)/tests/test_wire_fx_f64
@@ -108,6 +110,7 @@ $(ASAN_DIR)/tests/%_sz: tests/unit/%.c tests/unit/support/test_util.c $(CORE_SRC
 	@mkdir -p $(dir $@)
 	$(SAY) "  CC  $@"
 	$(Q)$(CC) $(TWARN) $(INC) -Itests/unit -Itests/unit/support $(SAN) -g -O1 -DLLOC_CFG_FX_SPEED_INLINE=0 \
+	    -DLLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD=0 -DLLOC_CFG_FX_LINES_SLOPE_FIT=0 -DLLOC_CFG_FX_LINES_DESKEW=0 \
 	    $(filter %.c,$^) -lcmocka -lm -o $@
 
 # --- the firmware, posix software-in-the-loop port: lineloc-fw (see docs/sil.md) ---------------

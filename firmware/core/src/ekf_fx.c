@@ -391,6 +391,40 @@ static int64_t prv_floor_q24(int64_t rate_q40, uint32_t dt_us, lloc_fx_stats_t *
     return lloc_ekf_fx_priv_div1000(lloc_fx_i128_from_i64(per_ms), 16u, st);
 }
 
+lloc_status_t lloc_ekf_fx_unseen_motion(lloc_ekf_fx_t *ekf, lloc_q18_14_t max_travel_mm_q14)
+{
+    if (ekf == NULL || ekf->cfg == NULL || max_travel_mm_q14 < 0) {
+        return LLOC_ERR_ARG;
+    }
+    lloc_fx_stats_t st = {0u, 0u};
+    /* W at zero motion (eq. 6, both modes): rows (c/2, c/2), (s/2, s/2), (-1000/L, 1000/L), so
+     * q W W^T = 2 q v v^T with v = (c/2, s/2, 1000/L) but for the x-theta and y-theta terms, which
+     * cancel exactly: no cross terms with theta */
+    lloc_q2_30_t sn;
+    lloc_q2_30_t c;
+    lloc_fx_sincos(ekf->x.theta_bam32, &sn, &c);
+    const int64_t v[LLOC_NX] = {(int64_t)c * 512, (int64_t)sn * 512,  /* Q40 */
+                                lloc_fx_rshr64(ekf->inv_track_q60, 20u) * 1000};
+    /* uniform on [-b, b] per wheel: q = b^2 / 3 mm^2; b Q14, b^2 Q28 (< 2^62) -> 2 q in Q24: / 24 */
+    const int64_t b2 = (int64_t)max_travel_mm_q14 * max_travel_mm_q14;
+    const int64_t q2 = (int64_t)lloc_fx_udiv64_u32((uint64_t)b2 + 12u, 24u);
+    int64_t Pn[LLOC_NX][LLOC_NX];
+    (void)memcpy(Pn, ekf->P, sizeof Pn);
+    for (int i = 0; i < LLOC_NX; ++i) {
+        const int64_t qv = lloc_ekf_fx_priv_mulq(v[i], q2, LLOC_EKF_FX_JF, &st);  /* Q24 */
+        for (int j = i; j < (i == LLOC_ITH ? LLOC_NX : LLOC_ITH); ++j) {
+            Pn[i][j] = lloc_fx_add64(Pn[i][j], lloc_ekf_fx_priv_mulq(qv, v[j], LLOC_EKF_FX_JF, &st), &st);
+            Pn[j][i] = Pn[i][j];
+        }
+    }
+    if (lloc_fx_stats_status(&st) != LLOC_OK) {  /* as the prediction: refused, P unchanged */
+        ekf->stats.rejected_overflow++;
+        return LLOC_ERR_OVERFLOW;
+    }
+    (void)memcpy(ekf->P, Pn, sizeof Pn);
+    return LLOC_OK;
+}
+
 /* C <- A C for every consider block but the odometry's (the map and its anchor do not move). By
  * Cauchy-Schwarz |C'_ij| <= sqrt(P'_ii Sig_jj): with P' in range these cannot saturate. */
 static void prv_consider_predict(lloc_ekf_fx_t *ekf, const int64_t *A9, lloc_fx_stats_t *st)

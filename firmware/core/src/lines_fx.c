@@ -67,9 +67,9 @@ lloc_status_t lloc_lines_fx_cfg_validate(const lloc_lines_fx_cfg_t *cfg, const c
     }
     if (cfg->algorithm > LLOC_LINES_ALGO_MAX) {
         bad = "lines.algorithm";
-    } else if (cfg->fit > LLOC_LINES_FIT_SLOPE) {
-        bad = "lines.fit";
-    } else if (cfg->dynamic_threshold > 1u) {
+    } else if (cfg->fit > (LLOC_CFG_FX_LINES_SLOPE_FIT != 0 ? LLOC_LINES_FIT_SLOPE : LLOC_LINES_FIT_TLS)) {
+        bad = "lines.fit";  /* the slope fit is not in this build when LLOC_CFG_FX_LINES_SLOPE_FIT is 0 */
+    } else if (cfg->dynamic_threshold > (LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD != 0 ? 1u : 0u)) {
         bad = "lines.dynamic_threshold";
     } else if (cfg->refine_ends > 1u) {
         bad = "lines.refine_ends";
@@ -338,6 +338,7 @@ static PRV_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t 
     }
     int64_t nx;
     int64_t ny;
+#if LLOC_CFG_FX_LINES_SLOPE_FIT
     if (fit == LLOC_LINES_FIT_SLOPE) {
         /* a > 64 eps tr, i.e. a 2^46 > tr (a < 2^81: the shift fits) */
         if (!(lloc_fx_i128_cmp(lloc_fx_u128_shl(m->a, 46u), tr) > 0)) {
@@ -351,7 +352,11 @@ static PRV_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t 
             return false;  /* not reached: a > 0 */
         }
         (void)prv_unit(p, q, &nx, &ny);
-    } else {
+    } else
+#else
+    (void)fit;  /* TLS only: lloc_lines_fx_cfg_validate refused the slope fit */
+#endif
+    {
         int64_t cp;
         int64_t sp;
         prv_half_angle(c2, s2, &cp, &sp);
@@ -846,6 +851,7 @@ lloc_status_t lloc_lines_fx_fit(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_po
 
 /* ---- scan -> points ------------------------------------------------------------------------ */
 
+#if LLOC_CFG_FX_LINES_DESKEW
 /* The de-skew of one scan, prepared once (lines.c's prv_fx_deskew_t): beam i's time after t_ref is
  * (i mod ns) T + i per_beam - t_ref, per_beam = s T / (N - 1) in Q48 seconds (one rounding, no
  * division per beam). */
@@ -885,7 +891,7 @@ static bool prv_deskew_prepare(const lloc_lines_fx_motion_t *m, uint16_t nb, prv
     d->n_sweeps = m->n_sweeps;
     /* s T: Q30 x Q32 = Q62 (< 2^62) -> Q48, over N - 1 rounded */
     const int64_t st_q48 = lloc_fx_rshr64((int64_t)m->fov_share_q30 * m->sweep_s_q32, 14u);
-    d->per_beam_q48 = nb >= 2u ? (st_q48 + (int64_t)(nb - 1u) / 2) / (int64_t)(nb - 1u) : 0;
+    d->per_beam_q48 = nb >= 2u ? prv_div_round(st_q48, nb - 1u) : 0;  /* st_q48 >= 0 */
     /* t_ref: half the latest offset, which is among the last ns beams (lines.c) */
     int64_t hi = 0;
     for (uint16_t k = 0; k < d->n_sweeps && k < nb; ++k) {
@@ -899,7 +905,7 @@ static bool prv_deskew_prepare(const lloc_lines_fx_motion_t *m, uint16_t nb, prv
     const int64_t lim = 4611686018427387904;  /* 2^62 */
     const int64_t vmax = prv_abs64(d->vx_q16) > prv_abs64(d->vy_q16) ? prv_abs64(d->vx_q16) : prv_abs64(d->vy_q16);
     const int64_t tr = d->t_ref_q32 + 1;
-    return (vmax == 0 || tr <= lim / vmax) && (d->w_q30 == 0 || tr <= lim / prv_abs64(d->w_q30));
+    return (vmax == 0 || tr <= lloc_fx_sdiv64(lim, vmax)) && (d->w_q30 == 0 || tr <= lloc_fx_sdiv64(lim, prv_abs64(d->w_q30)));
 }
 
 /* Point p of beam i moved to the sensor at t_ref (lines.c's prv_deskew, the same second-order
@@ -924,12 +930,20 @@ static lloc_fx_point_t prv_deskew(const prv_fx_deskew_t *d, uint16_t i, lloc_fx_
     q.y_mm_q14 = lloc_fx_sat32(lloc_fx_rshr64(th * x + cs * y, 30u) + ty, st);
     return q;
 }
-
+#else
+typedef struct {
+    int64_t unused;  /* no de-skew in this build: prv_points is never given one */
+} prv_fx_deskew_t;
+#endif
 
 static PRV_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_scan_t *scan,
                                              const prv_fx_deskew_t *dsk, lloc_lines_fx_work_t *w, size_t *n_pts,
                                              lloc_lines_stats_t *st, lloc_fx_stats_t *fx)
 {
+#if !LLOC_CFG_FX_LINES_DESKEW
+    (void)dsk;  /* always NULL without the de-skew */
+    (void)fx;
+#endif
     const uint16_t nb = scan->n_beams;
     const int64_t rmin = (int64_t)cfg->min_range_mm_q14;
     const int64_t rmax = (int64_t)cfg->max_range_mm_q14;
@@ -961,9 +975,11 @@ static PRV_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, con
         const int32_t r32 = (int32_t)scan->range_mm[i];  /* 32 x 32 -> 64-bit products */
         p.x_mm_q14 = (int32_t)lloc_fx_rshr64_hot((int64_t)r32 * cs, 16u);  /* Q30 mm -> Q14, |.| <= 65535 mm */
         p.y_mm_q14 = (int32_t)lloc_fx_rshr64_hot((int64_t)r32 * sn, 16u);
+#if LLOC_CFG_FX_LINES_DESKEW
         if (dsk != NULL) {
             p = prv_deskew(dsk, i, p, fx);
         }
+#endif
         if (n > 0u) {
             if (prv_gap2(p, prev) > g2) {
                 prv_bit_set(w->gap, n - 1u);
@@ -1125,6 +1141,7 @@ static PRV_NOINLINE void prv_emit(const lloc_lines_fx_cfg_t *cfg, prv_fx_set_t *
 
 /* ---- the paper's extractor ---------------------------------------------------------------- */
 
+#if LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD
 /* k-th smallest (0-based) of v[0..n-1], reordering v: the quickselect of lines.c. */
 static lloc_q18_14_t prv_select(lloc_q18_14_t *v, size_t n, size_t k)
 {
@@ -1159,6 +1176,7 @@ static lloc_q18_14_t prv_select(lloc_q18_14_t *v, size_t n, size_t k)
     }
     return v[k];
 }
+#endif
 
 typedef struct {
     prv_fx_sums_t s;
@@ -1184,6 +1202,7 @@ static PRV_NOINLINE bool prv_lsq_seed(const lloc_lines_fx_cfg_t *cfg, lloc_lines
         return false;
     }
     lloc_q18_14_t thr = cfg->dist_thresh_mm_q14;
+#if LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD
     if (cfg->dynamic_threshold != 0u) {
         /* paper: the N2-th smallest distance becomes the threshold if below disTmax */
         for (size_t j = 0; j < n1; ++j) {
@@ -1199,6 +1218,7 @@ static PRV_NOINLINE bool prv_lsq_seed(const lloc_lines_fx_cfg_t *cfg, lloc_lines
         thr = thr < cfg->dist_thresh_min_mm_q14 ? cfg->dist_thresh_min_mm_q14 : thr;
         thr = thr > cfg->dist_thresh_max_mm_q14 ? cfg->dist_thresh_max_mm_q14 : thr;
     }
+#endif
     prv_sums_reset(&sd->s);
     sd->first = ge + 1u;
     sd->last = k;
@@ -1474,9 +1494,15 @@ lloc_status_t lloc_lines_fx_extract_moving(const lloc_lines_fx_cfg_t *cfg, const
     /* a sensor at rest needs no de-skew: the same points, without the work (lines.c) */
     const bool moving = motion != NULL && (motion->vx_mm_s_q16 != 0 || motion->vy_mm_s_q16 != 0 ||
                                            motion->w_rad_s_q30 != 0);
+#if LLOC_CFG_FX_LINES_DESKEW
     if (moving && !prv_deskew_prepare(motion, scan->n_beams, &dsk)) {
         return LLOC_ERR_RANGE;
     }
+#else
+    if (moving) {
+        return LLOC_ERR_RANGE;  /* no de-skew in this build (LLOC_CFG_FX_LINES_DESKEW 0) */
+    }
+#endif
     lloc_fx_stats_t fst;
     lloc_fx_stats_reset(&fst);
     prv_fx_out_t o = {out, cap, n_out, &st, &fst};

@@ -20,11 +20,13 @@ static PRV_NOINLINE lloc_fx_i128_t prv_mul(int64_t a, int64_t b)
     return lloc_fx_i128_mul_i64(a, b);
 }
 
+#if LLOC_CFG_FX_LINES_DESKEW /* the twist's only user */
 /* round((a1 b1 + a2 b2) / 2^s) as int64 (lloc_fx_i128_rshr, saturated and counted): exact products */
 static PRV_NOINLINE int64_t prv_dot_shr(int64_t a1, int64_t b1, int64_t a2, int64_t b2, unsigned s, lloc_fx_stats_t *st)
 {
     return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_add(prv_mul(a1, b1), prv_mul(a2, b2)), s), st);
 }
+#endif
 
 /* round(a b c / 2^s) as int64 (a b exact, times c saturated and counted) */
 static PRV_NOINLINE int64_t prv_mul3_shr(int64_t a, int64_t b, int64_t c, unsigned s, lloc_fx_stats_t *st)
@@ -80,8 +82,8 @@ lloc_status_t lloc_loc_fx_cfg_validate(const lloc_loc_fx_cfg_t *cfg, const char 
         bad = "loc.lrf_y_m";
     } else if (cfg->track_mm_q14 <= 0) {
         bad = "odom.track_m";
-    } else if (lc->deskew > 1u) {
-        bad = "lines.deskew";
+    } else if (lc->deskew > (LLOC_CFG_FX_LINES_DESKEW != 0 ? 1u : 0u)) {
+        bad = "lines.deskew";  /* no de-skew in this build when LLOC_CFG_FX_LINES_DESKEW is 0 */
     } else if (lc->n_sweeps < 1u || lc->n_sweeps > 4u) {
         bad = "lines.n_sweeps";
     } else if (lc->sweep_s_q32 <= 0 || lc->sweep_s_q32 > (int64_t)4294967296) {
@@ -270,6 +272,20 @@ static void prv_split(const lloc_odom_fx_delta_t *d, uint64_t num, uint64_t den,
     rest->ds_mm_q14 = d->ds_mm_q14 - first->ds_mm_q14;
     rest->dtheta_bam = d->dtheta_bam - first->dtheta_bam;
     rest->dt_us = d->dt_us - first->dt_us;
+}
+
+static uint32_t prv_add_sat_u32(uint32_t a, uint32_t b)
+{
+    return a > UINT32_MAX - b ? UINT32_MAX : a + b;
+}
+
+/* The most a wheel can travel in t_us at odom.max_wheel_speed: mm/s Q32.32 x us / 10^6 as Q18.14 mm
+ * (the product < 2^79, shifted by 18 < 2^61: one 64-by-32-bit division), saturated at +-131 m. */
+static lloc_q18_14_t prv_unseen_travel(const lloc_odom_fx_cfg_t *od, uint32_t t_us)
+{
+    const lloc_fx_i128_t p = lloc_fx_u128_shr(lloc_fx_u128_mul_u64(od->max_speed_mm_s_q32, t_us), 18u);
+    const uint64_t b = p.hi != 0u ? UINT64_MAX : lloc_fx_udiv64_u32(p.lo, 1000000u);
+    return b > (uint64_t)INT32_MAX ? INT32_MAX : (lloc_q18_14_t)b;
 }
 
 static void prv_predict(lloc_localizer_fx_t *loc, const lloc_odom_fx_delta_t *d)
@@ -502,6 +518,7 @@ static void prv_scan_evidence(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *po
     lloc_integ_fx_scan(&loc->integ, ic, t_us, &ev);
 }
 
+#if LLOC_CFG_FX_LINES_DESKEW
 /* pi/2 in Q30: a BAM32 angle times this is the angle in rad Q30 after a shift of 30 */
 #define PRV_HALF_PI_Q30 ((int64_t)1686629713)
 
@@ -534,6 +551,7 @@ static lloc_lines_fx_motion_t prv_sensor_twist(const lloc_loc_fx_own_cfg_t *lc, 
     m.w_rad_s_q30 = w_q30;
     return m;
 }
+#endif
 
 /* Extract, carry into the robot frame, then build the map or match and fuse. */
 static void prv_fuse_scan(lloc_localizer_fx_t *loc, const lloc_fx_scan_t *scan, const lloc_fx_pose_t *sensor,
@@ -544,8 +562,14 @@ static void prv_fuse_scan(lloc_localizer_fx_t *loc, const lloc_fx_scan_t *scan, 
     lloc_fx_stats_t st;
     lloc_fx_stats_reset(&st);
     /* each beam moved to where the sensor was at the scan's time (lines.deskew) */
+#if LLOC_CFG_FX_LINES_DESKEW
     const lloc_lines_fx_motion_t tw = prv_sensor_twist(&loc->cfg.loc, motion, &st);
-    const lloc_status_t est = lloc_lines_fx_extract_moving(&loc->cfg.lines, scan, loc->cfg.loc.deskew != 0u ? &tw : NULL,
+    const lloc_lines_fx_motion_t *twp = loc->cfg.loc.deskew != 0u ? &tw : NULL;
+#else
+    (void)motion;  /* lines.deskew 0: refused otherwise by lloc_loc_fx_cfg_validate */
+    const lloc_lines_fx_motion_t *twp = NULL;
+#endif
+    const lloc_status_t est = lloc_lines_fx_extract_moving(&loc->cfg.lines, scan, twp,
                                                            &loc->work.lines, seg, LLOC_LOC_MAX_SEGMENTS, &n, &diag->lines,
                                                            &st);
     prv_fx_add(loc, diag, &st);
@@ -729,7 +753,7 @@ static uint32_t prv_frac_q32(uint64_t num, uint64_t den)
         num >>= 1;
         den >>= 1;
     }
-    return (uint32_t)((num << 32) / den);
+    return (uint32_t)lloc_fx_udiv64_u32(num << 32, (uint32_t)den);
 }
 
 static void prv_pose_pending(lloc_localizer_fx_t *loc, lloc_loc_fx_diag_t *diag)
@@ -769,11 +793,21 @@ lloc_status_t lloc_loc_fx_step(lloc_localizer_fx_t *loc, const lloc_loc_fx_input
     lloc_odom_fx_delta_t d;
     lloc_fx_stats_t st;
     lloc_fx_stats_reset(&st);
+    const uint32_t reanchors = loc->odom.n_reanchors;
+    const uint32_t unseen_us = prv_add_sat_u32(loc->odom.since_anchor_us, dt_us);  /* since the last accepted reading */
     if (lloc_odom_fx_update(&loc->odom, in->left_raw, in->right_raw, dt_us, &d, &st) != LLOC_OK) {
         (void)memset(&d, 0, sizeof d);  /* a jump: the filter still predicts, with zero motion */
         d.dt_us = dt_us;
         diag->flags |= LLOC_LOC_F_ODOM_REJECTED;
         loc->cnt.odom_rejected++;
+        if (loc->odom.n_reanchors != reanchors) {
+            /* the odometry gave up the last good reading: the wheels' travel since it is lost, and
+             * zero motion was predicted for it (localizer.c, make soak seed 6) */
+            diag->flags |= LLOC_LOC_F_ODOM_LOST;
+            if (lloc_ekf_fx_unseen_motion(&loc->ekf, prv_unseen_travel(&loc->cfg.odom, unseen_us)) != LLOC_OK) {
+                loc->cnt.predict_failed++;
+            }
+        }
     }
     prv_fx_add(loc, diag, &st);
     if (first) {
