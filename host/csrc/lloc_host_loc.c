@@ -19,17 +19,36 @@
  * Only the rows in use are written. Map rows: x1 y1 x2 y2 angle dist cov_aa cov_ab cov_bb (world).
  *
  * The fixed-point core (issue 16, localizer_fx.h): lloc_host_loc_use_fixed(h, 1) before init runs
- * every step through lloc_loc_fx_step instead, on the inputs converted as the target would get them
- * (localizer_fx_real.h), and writes the same row, its fixed values converted back (so every host
- * tool -- replay, the demo's metrics, the comparison with the double build -- reads both alike). The
- * fixed build has no map index (a grid is refused) and no global localization (LOST until a pose
- * is set, as on the F103).
+ * every step through lloc_loc_fx_step instead, and writes the same row, its fixed values converted
+ * back (so every host tool -- replay, the demo's metrics, the comparison with the double build --
+ * reads both alike). Its inputs are converted as the fixed firmware converts them (app_core_fx.c,
+ * docs/fixed-point-misc.md "The app's conversions"): the configuration by lloc_loc_fx_cfg_from_f32,
+ * the map by lloc_map_fx_from_map_as, the start pose, set-pose and heading by wire_fx.h, all in the
+ * mode of this library's build (PRV_FX_MODE), and a scan whose geometry is an LMS variant's (within
+ * binary32 rounding, with its beam count) gets that variant's exact fixed geometry
+ * (lloc_sick_geometry_fx, as lloc_sick_decode_b0_fx gives the firmware); any other geometry, which
+ * no firmware receives, goes through the host conversion (lloc_fx_scan_from_real). The float
+ * library's pose, covariance and segments come back as the firmware's telemetry rounds them
+ * (wire_fx.h: once, correctly); the double library's through fixed_real.h, in double. So the float
+ * library replays a capture of the fixed posix firmware bit for bit (tests/host/test_sil_fixed.py).
+ * The fixed build has no map index (a grid is refused) and no global localization (LOST until a
+ * pose is set, as on the F103).
  */
+#include <stdbool.h>
 #include <string.h>
 
 #include "lineloc/localizer.h"
 #include "lineloc/localizer_fx_real.h"
 #include "lineloc/map_fx_real.h"
+#include "lineloc/sick_lms2xx.h"
+#include "lineloc/wire_fx.h"
+
+/* the firmware's conversion mode for this build (app_core_fx.c's PRV_MODE) */
+#if defined(LLOC_CFG_REAL_DOUBLE)
+#define PRV_FX_MODE LLOC_CFG_FX_EXACT
+#else
+#define PRV_FX_MODE LLOC_CFG_FX_AS_F32
+#endif
 
 #define PRV_HDR_N 20
 #define PRV_LSTATS_N 9
@@ -57,7 +76,6 @@ int32_t lloc_host_loc_set_map(void *h, const double *rows, int n, void *seg_buf,
                               int *bad_row);
 int lloc_host_loc_map(const void *h, double *rows, int cap);
 void lloc_host_loc_counters(const void *h, uint32_t out[PRV_CNT_N]);
-static lloc_real_t pose_var(double sigma) { return (lloc_real_t)(sigma * sigma); }
 
 int32_t lloc_host_loc_set_pose(void *h, double x_m, double y_m, double theta_rad, double sigma_xy_m,
                                double sigma_theta_rad);
@@ -133,14 +151,15 @@ int32_t lloc_host_loc_init(void *h, const double pose[3], const char **bad_field
     if (ist != LLOC_OK || p->fixed == 0u) {
         return ist;
     }
-    const lloc_status_t fst = lloc_loc_fx_cfg_from_real(&p->cfg, &p->fcfg, bad_field);
+    const lloc_status_t fst = lloc_loc_fx_cfg_from_f32(&p->cfg, PRV_FX_MODE, &p->fcfg, bad_field);
     if (fst != LLOC_OK) {
         return fst;
     }
     lloc_fx_stats_t fx;
     lloc_fx_stats_reset(&fx);
     lloc_fx_pose_t fp0;
-    if (lloc_fx_pose_from_real(&p0, &fp0, &fx) != LLOC_OK) {
+    if (lloc_fx_pose_from_f32(lloc_fx_f32_bits_of_real(&p0.x_m), lloc_fx_f32_bits_of_real(&p0.y_m),
+                              lloc_fx_f32_bits_of_real(&p0.theta_rad), PRV_FX_MODE, &fp0, &fx) != LLOC_OK) {
         if (bad_field != NULL) {
             *bad_field = "pose0";
         }
@@ -223,7 +242,7 @@ int32_t lloc_host_loc_set_map(void *h, const double *rows, int n, void *seg_buf,
         }
         lloc_fx_stats_t fx;
         lloc_fx_stats_reset(&fx);
-        const lloc_status_t cst = lloc_map_fx_from_real(&p->map, &p->fmap, &fx);
+        const lloc_status_t cst = lloc_map_fx_from_map_as(&p->map, PRV_FX_MODE, &p->fmap, &fx);
         if (cst != LLOC_OK) {
             return cst;
         }
@@ -281,14 +300,19 @@ int32_t lloc_host_loc_set_pose(void *h, double x_m, double y_m, double theta_rad
     if (st != LLOC_OK || p->fixed == 0u) {
         return st;
     }
-    lloc_fx_stats_t fx;
-    lloc_fx_stats_reset(&fx);
-    lloc_fx_pose_t fp;
-    if (lloc_fx_pose_from_real(&pose, &fp, &fx) != LLOC_OK) {
-        return LLOC_ERR_RANGE;
+    /* the firmware's set-pose command (app_core_fx.c): the binary32 arguments through wire_fx.h */
+    const lloc_real_t a[LLOC_FX_SETPOSE_N] = {pose.x_m, pose.y_m, pose.theta_rad, (lloc_real_t)sigma_xy_m,
+                                              (lloc_real_t)sigma_theta_rad};
+    uint32_t arg[LLOC_FX_SETPOSE_N];
+    for (unsigned i = 0; i < LLOC_FX_SETPOSE_N; ++i) {
+        arg[i] = lloc_fx_f32_bits_of_real(&a[i]);
     }
-    return lloc_loc_fx_set_pose(&p->floc, &fp, lloc_fx_q40_24_from_real(pose_var(sigma_xy_m), &fx),
-                                lloc_fx_q40_24_from_real(pose_var(sigma_theta_rad), &fx));
+    lloc_fx_pose_t fp;
+    lloc_q40_24_t var_xy = 0;
+    lloc_q40_24_t var_th = 0;
+    uint8_t bad = LLOC_FX_SETPOSE_N;
+    const lloc_status_t fst = lloc_fx_set_pose_from_f32(arg, PRV_FX_MODE, &fp, &var_xy, &var_th, &bad);
+    return fst != LLOC_OK ? fst : lloc_loc_fx_set_pose(&p->floc, &fp, var_xy, var_th);
 }
 
 int32_t lloc_host_loc_relocalize(void *h)
@@ -396,6 +420,57 @@ static void prv_diag_out(const lloc_loc_diag_t *d, double *o)
     }
 }
 
+#if !defined(LLOC_CFG_REAL_DOUBLE)
+/* the float with these bits (a copy) */
+static float prv_f32(uint32_t bits)
+{
+    float f;
+    (void)memcpy(&f, &bits, sizeof f);
+    return f;
+}
+#endif
+
+/* The pose, the covariance and a segment as the row carries them: the float library rounds each
+ * fixed value once to binary32 as the firmware's telemetry does (wire_fx.h), the double library
+ * keeps fixed_real.h's double values (finer than binary32: the comparison with the double build). */
+static void prv_fx_pose_out(const lloc_fx_pose_t *pose, const lloc_q40_24_t P[3][3], lloc_loc_diag_t *d)
+{
+#if defined(LLOC_CFG_REAL_DOUBLE)
+    lloc_fx_pose_to_real(pose, &d->pose);
+    lloc_fx_cov3_to_real(P, &d->P[0][0]);
+#else
+    lloc_fx_pose_f32_t q;
+    uint32_t c[9];
+    lloc_fx_pose_to_f32(pose, &q);
+    lloc_fx_cov3_to_f32(P, c);
+    d->pose.x_m = prv_f32(q.x_m);
+    d->pose.y_m = prv_f32(q.y_m);
+    d->pose.theta_rad = prv_f32(q.theta_rad);
+    for (unsigned i = 0; i < 9u; ++i) {
+        d->P[i / 3u][i % 3u] = prv_f32(c[i]);
+    }
+#endif
+}
+
+static void prv_fx_segment_out(const lloc_fx_segment_t *in, lloc_segment_t *out)
+{
+    lloc_fx_segment_to_real(in, out);  /* and the fields the telemetry does not carry */
+#if !defined(LLOC_CFG_REAL_DOUBLE)
+    lloc_fx_segment_f32_t g;
+    lloc_fx_segment_to_f32(in, &g);
+    out->p1.x_m = prv_f32(g.p1_x_m);
+    out->p1.y_m = prv_f32(g.p1_y_m);
+    out->p2.x_m = prv_f32(g.p2_x_m);
+    out->p2.y_m = prv_f32(g.p2_y_m);
+    out->line.angle_rad = prv_f32(g.angle_rad);
+    out->line.dist_m = prv_f32(g.dist_m);
+    out->line.cov.aa = prv_f32(g.cov_aa);
+    out->line.cov.ab = prv_f32(g.cov_ab);
+    out->line.cov.bb = prv_f32(g.cov_bb);
+    out->threshold_m = prv_f32(g.threshold_m);
+#endif
+}
+
 /* The fixed cycle's record in the real one's units (then written by prv_diag_out). */
 static void prv_fx_rec_to_real(const lloc_ekf_fx_rec_t *f, lloc_ekf_rec_t *r)
 {
@@ -419,15 +494,14 @@ static void prv_fx_diag_to_real(const lloc_loc_fx_diag_t *f, const lloc_fx_map_t
     d->t_us = f->t_us;
     d->status = f->status;
     d->flags = f->flags;
-    lloc_fx_pose_to_real(&f->pose, &d->pose);
-    lloc_fx_cov3_to_real(f->P, &d->P[0][0]);
+    prv_fx_pose_out(&f->pose, f->P, d);
     d->scan_frac = f->scan_frac_q32 == 0xFFFFFFFFu ? LLOC_R(1.0) : (lloc_real_t)((double)f->scan_frac_q32 / 4294967296.0);
     d->n_segments = f->n_segments;
     d->segments_dropped = f->segments_dropped;
     d->n_pairs = f->n_pairs;
     d->n_updates = f->n_updates;
     for (uint16_t k = 0; k < f->n_segments; ++k) {
-        lloc_fx_segment_to_real(&f->seg[k], &d->seg[k]);
+        prv_fx_segment_out(&f->seg[k], &d->seg[k]);
     }
     for (uint16_t k = 0; k < f->n_pairs; ++k) {
         lloc_match_fx_pair_to_real(&f->pairs[k], &f->match_pose, map, &d->pairs[k]);
@@ -451,30 +525,93 @@ static void prv_fx_diag_to_real(const lloc_loc_fx_diag_t *f, const lloc_fx_map_t
     d->counters = f->counters;
 }
 
-/* A scan geometry or a heading the target could not receive (NaN, Inf: its decoders give integers)
- * is refused and counted as the float core counts it; the rest of the cycle goes on. */
-static int32_t prv_step_fixed(prv_loc_host_t *p, const lloc_loc_input_t *in, double *out)
+/* |v - ref| within 2^-23 |ref|: twice binary32's rounding of ref (a geometry the firmware sent
+ * through its SCAN message, or a simulator's exact one) */
+static bool prv_near(double v, double ref)
 {
-    lloc_loc_input_t a = *in;
-    if (a.scan != NULL && (!lloc_isfinite(a.scan->start_angle_rad) || !lloc_isfinite(a.scan->increment_rad))) {
-        p->floc.cnt.scans_bad++;
-        a.scan = NULL;
+    const double d = v - ref;
+    const double tol = (ref < 0.0 ? -ref : ref) * (1.0 / 8388608.0);
+    return d <= tol && d >= -tol;
+}
+
+/* The LMS variant (angle_deg, res_cdeg) whose geometry the scan has, its beam count too: true and
+ * the variant's exact fixed geometry (lloc_sick_geometry_fx, what lloc_sick_decode_b0_fx gives the
+ * firmware), else false. The variants are those lloc_sick_variant_beams knows. */
+static bool prv_sick_geometry(uint16_t n_beams, double start_rad, double inc_rad, lloc_fx_scan_t *out)
+{
+    static const uint16_t variants[][2] = {{180u, 100u}, {180u, 50u}, {100u, 100u}, {100u, 50u}, {100u, 25u}};
+    const double deg = 3.14159265358979323846 / 180.0;
+    for (size_t i = 0; i < sizeof variants / sizeof variants[0]; ++i) {
+        const uint16_t angle_deg = variants[i][0];
+        const uint16_t res_cdeg = variants[i][1];
+        if (lloc_sick_variant_beams(angle_deg, res_cdeg) == n_beams &&
+            prv_near(start_rad, -0.5 * (double)angle_deg * deg) && prv_near(inc_rad, (double)res_cdeg * 0.01 * deg)) {
+            lloc_sick_geometry_fx(angle_deg, res_cdeg, &out->start_bam32, &out->increment_turn_q48);
+            return true;
+        }
     }
-    if (a.heading_valid != 0u && (!lloc_isfinite(a.heading_rad) || !lloc_isfinite(a.heading_var_rad2))) {
-        p->floc.cnt.heading_nonfinite++;
-        a.heading_valid = 0u;
+    return false;
+}
+
+/* The real scan into the fixed one: ranges and statuses as they are (more than LLOC_CFG_MAX_BEAMS:
+ * that many, the count kept for the core to refuse and count), the geometry an LMS variant's or the
+ * host conversion's (fixed_real.h). start_rad, inc_rad: the caller's doubles, finite. */
+static void prv_scan_to_fx(const lloc_scan_t *in, double start_rad, double inc_rad, lloc_fx_scan_t *out)
+{
+    const size_t nc = in->n_beams < LLOC_CFG_MAX_BEAMS ? in->n_beams : LLOC_CFG_MAX_BEAMS;
+    out->t_us = in->t_us;
+    out->n_beams = in->n_beams;
+    (void)memcpy(out->range_mm, in->range_mm, nc * sizeof out->range_mm[0]);
+    (void)memcpy(out->status, in->status, nc * sizeof out->status[0]);
+    if (!prv_sick_geometry(in->n_beams, start_rad, inc_rad, out)) {
+        out->start_bam32 = lloc_fx_bam32_from_rad(in->start_angle_rad);
+        out->increment_turn_q48 = lloc_fx_turn_q48_from_rad(in->increment_rad);
     }
+}
+
+/* The cycle's inputs as app_core_fx.c's prv_input makes them. A scan geometry or a heading the
+ * target could not receive (NaN, Inf: its decoders give integers) is refused and counted as the
+ * float core counts it; a heading variance beyond Q40.24 is dropped with LLOC_ERR_OVERFLOW as the
+ * status of the cycle, as the firmware reports it; the rest of the cycle goes on. */
+static int32_t prv_step_fixed(prv_loc_host_t *p, const lloc_loc_input_t *in, double start_rad, double inc_rad,
+                              double *out)
+{
     lloc_loc_fx_input_t fin;
-    lloc_status_t st = lloc_loc_fx_input_from_real(&a, &p->fscan, &fin);
-    if (st != LLOC_OK) {
-        return st;
+    (void)memset(&fin, 0, sizeof fin);
+    fin.t_us = in->t_us;
+    fin.left_raw = in->left_raw;
+    fin.right_raw = in->right_raw;
+    if (in->scan != NULL) {
+        if (!lloc_isfinite(in->scan->start_angle_rad) || !lloc_isfinite(in->scan->increment_rad)) {
+            p->floc.cnt.scans_bad++;
+        } else {
+            prv_scan_to_fx(in->scan, start_rad, inc_rad, &p->fscan);
+            fin.scan = &p->fscan;
+        }
     }
-    st = lloc_loc_fx_step(&p->floc, &fin, &p->fdiag);
+    lloc_status_t conv = LLOC_OK;
+    if (in->heading_valid != 0u) {
+        if (!lloc_isfinite(in->heading_rad) || !lloc_isfinite(in->heading_var_rad2)) {
+            p->floc.cnt.heading_nonfinite++;
+        } else {
+            lloc_fx_stats_t fx;
+            lloc_fx_stats_reset(&fx);
+            conv = lloc_fx_heading_from_f32(lloc_fx_f32_bits_of_real(&in->heading_rad),
+                                            lloc_fx_f32_bits_of_real(&in->heading_var_rad2), PRV_FX_MODE,
+                                            &fin.heading_bam32, &fin.heading_var_mrad2, &fx);
+            fin.heading_valid = conv == LLOC_OK ? 1u : 0u;
+            fin.heading_t_us = in->heading_t_us;
+        }
+    }
+    const lloc_status_t st = lloc_loc_fx_step(&p->floc, &fin, &p->fdiag);
+    if (conv != LLOC_OK && st == LLOC_OK) {
+        p->fdiag.status = conv;
+    }
     if (out != NULL) {
         prv_fx_diag_to_real(&p->fdiag, &p->floc.map, &p->diag);
         prv_diag_out(&p->diag, out);
     }
-    return st;
+    return conv != LLOC_OK ? conv : st;
 }
 
 /* n_beams < 0: no scan. More beams than LLOC_CFG_MAX_BEAMS: only that many are copied and the
@@ -511,7 +648,7 @@ int32_t lloc_host_loc_step(void *h, uint64_t t_us, uint32_t left_raw, uint32_t r
     in.heading_rad = (lloc_real_t)heading_rad;
     in.heading_var_rad2 = (lloc_real_t)heading_var_rad2;
     if (p->fixed != 0u) {
-        return prv_step_fixed(p, &in, out);
+        return prv_step_fixed(p, &in, start_rad, inc_rad, out);
     }
     const lloc_status_t st = lloc_loc_step(&p->loc, &in, &p->diag);
     if (out != NULL) {

@@ -8,8 +8,8 @@ plant, checked against things it does not compute itself:
 - the float firmware on the same run (issue 16's bounds: 2 mm RMS, 0.05 deg RMS; the same fused
   and gated updates in every cycle but a tenth of a percent);
 - the host library's fixed core replaying the capture (another build of the same core, fed by
-  lineloc.pipeline from what the firmware reported: the same decisions in every cycle, the poses
-  within the telemetry's rounding and the scan step's binary32 difference, each bounded);
+  lineloc.pipeline from what the firmware reported, converting it with the firmware's integer
+  conversions: the same decisions, poses, covariances and segments in every cycle, bit for bit);
 - the wire: a bad parameter SET is refused with the old value kept, a start pose the fixed world
   cannot hold (|x| > 131 m) is refused there while the float firmware takes it, RELOCALIZE is
   refused with "no global localization", a map upload is stored and used, one bigger than the
@@ -154,35 +154,22 @@ def test_fixed_agrees_with_the_float_firmware(fixed_run: SilRun, float_run: SilR
     assert np.array_equal(float_run.log.scans.range_mm, fixed_run.log.scans.range_mm)
 
 
-def _host_step_q48(increment_rad: float) -> int:
-    """The Q16.48 turn step the host library's fixed path makes of a binary32 increment (float
-    build, fixed_real.c: turns = rad / LLOC_TWO_PI in binary32, then floor(turns 2^48 + 0.5)
-    with the scaling exact and the + 0.5 rounded to binary32)."""
-    turns = np.float32(increment_rad) / np.float32(2.0 * np.pi)
-    v = np.float32(turns * np.float32(2.0**48))
-    return int(np.floor(np.float32(v + np.float32(0.5))))
-
-
 def test_replay_through_the_host_librarys_fixed_core(fixed_run: SilRun) -> None:
-    """The host library's fixed core on the capture makes the firmware's decisions in every cycle,
-    and its poses differ from the firmware's by two things only, each bounded here:
+    """The host library's fixed core on the capture computes what the firmware computed, bit for
+    bit: the same decisions in every cycle and the same binary32 poses, covariances and segments.
 
-    - the telemetry's rounding: the firmware converts its fixed pose to binary32 once, correctly
-      rounded (wire_fx.h), the host library's lloc_fx_pose_to_real rounds twice in float
-      (Q14 -> float, then / 1000): at most 2 binary32 spacings of the value;
-    - the scan's angle step: the firmware's is exact from the telegram (lloc_sick_geometry_fx,
-      res_cdeg 2^48 / 36000 rounded), the replay's comes through the SCAN message's binary32
-      increment_rad (host_step); each beam angle differs by at most beam x the step difference,
-      so the heading by at most n_beams times it (measured: 31 BAM32 units beyond the rounding).
-    Given the replay's geometry instead (a one-off experiment build, docs/app.md) the firmware's
-    poses are within the rounding alone. The chi-square 1-dof gate (the heading's) also differs by
-    design (lloc_fx_chi2_quantile_q24 against the host's bisection: 10.82759 against 10.82725 at
-    p = 0.999): a heading update deciding differently would show as a decision below; none does."""
+    It converts its inputs with the firmware's integer conversions (lloc_loc_fx_cfg_from_f32,
+    lloc_map_fx_from_map_as, wire_fx.h for the start pose and the heading, the LMS variant's exact
+    geometry as lloc_sick_geometry_fx gives it) and rounds its results once to binary32 as the
+    firmware's telemetry does (docs/app.md, "Replaying a fixed capture"). Any one of these done the
+    host's float way instead moves poses by a few binary32 spacings (the measured difference before
+    they were shared: 2 spacings in x and y, 31 BAM32 units in theta from the scan step alone) and
+    fails the equalities below."""
     from lineloc.core import load_core
     from lineloc.pipeline import MODES, run_localizer
 
     log = fixed_run.log
-    core = load_core()
+    core = load_core()  # the float library: the mode (LLOC_CFG_FX_AS_F32) of the posix firmware
     names = set(core.param_names())
     params = {k: float(v) for k, v in log.meta["firmware"]["params"].items() if k in names}
     mode = {float(v): k for k, v in MODES.items()}[params.pop("loc.mode")]
@@ -201,21 +188,23 @@ def test_replay_through_the_host_librarys_fixed_core(fixed_run: SilRun) -> None:
     fw, host = decisions(log.diagnostics), decisions(rr.diagnostics)
     assert len(fw) == len(est.t_us)
     assert fw == host  # flags, segment counts, pairs, updates: every cycle
-    inc = np.unique(np.asarray(log.scans.increment_rad, np.float32))
-    n_beams = int(np.max(np.asarray(log.scans.range_mm).shape[-1]))
-    assert len(inc) == 1  # one LMS variant: 0.5 deg
-    exact_q48 = (50 * 2**48 + 18000) // 36000  # lloc_sick_geometry_fx, res_cdeg = 50
-    step_rad = abs(_host_step_q48(float(inc[0])) - exact_q48) * 2.0 * np.pi / 2.0**48
-    assert step_rad > 0.0  # the two geometries do differ (else the bound below is the rounding)
-    for k, extra in (("x_m", 0.0), ("y_m", 0.0), ("theta_rad", n_beams * step_rad)):
+    # one LMS variant (180 deg, 0.5 deg): the geometry the host library recognizes
+    assert len(np.unique(np.asarray(log.scans.increment_rad, np.float32))) == 1
+    for k in ("x_m", "y_m", "theta_rad"):
         a = np.asarray(getattr(rp, k), np.float64)
         b = np.asarray(getattr(est, k), np.float64)
-        spacing = np.spacing(np.maximum(np.abs(a), np.abs(b)).astype(np.float32)).astype(np.float64)
-        d = np.abs(a - b)
-        print(f"\nreplay vs firmware {k}: max {d.max():.3g}, {np.max(d / spacing):.0f} spacings, "
-              f"{int(np.count_nonzero(d))} / {len(d)} cycles differ; "
-              f"allowed 2 spacings + {extra:.3g}")
-        assert np.all(d <= 2.0 * spacing + extra), k
+        print(f"\nreplay vs firmware {k}: {int(np.count_nonzero(a != b))} / {len(a)} cycles differ")
+        assert np.array_equal(a, b), k
+    assert rp.cov is not None and est.cov is not None
+    assert np.array_equal(np.asarray(rp.cov, np.float64), np.asarray(est.cov, np.float64))
+    # the robot-frame walls too (the capture's binary32 fields against the library's row)
+    n_seg = 0
+    for d_fw, d_host in zip(log.diagnostics, rr.diagnostics, strict=True):
+        for s_fw, s_host in zip(d_fw["segments"], d_host["segments"], strict=True):
+            assert np.array_equal(np.asarray(s_fw[:9], np.float32), np.asarray(s_host[:9], np.float32))
+            n_seg += 1
+    assert n_seg > 100
+
 
 def test_given_map_file_tracks() -> None:
     """The surveyed walls as --map FILE (lloc_app_set_map: converted to the fixed map)."""
