@@ -9,12 +9,14 @@ the bounds) so that a regression far inside the issue's bounds still fails.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
 from lineloc.core import CoreError, load_core
 from lineloc.demo import DEMO_PARAMS, survey_map
-from lineloc.localizer import Localizer
+from lineloc.localizer import UPDATE_FIELDS, HeadingIn, Localizer
 from lineloc.pipeline import run_localizer
 from lineloc.sim import SimConfig, simulate
 
@@ -71,3 +73,41 @@ def test_fixed_core_refuses_what_it_lacks(log) -> None:  # type: ignore[no-untyp
         loc.relocalize()  # no global localization in the fixed build
     with pytest.raises(CoreError):
         Localizer(core, pose0=(200.0, 0.0, 0.0), params=PARAMS, fixed=True)  # beyond +-131 m
+
+
+def _chi2_1dof(p: float) -> float:
+    """The 1-dof chi-square quantile by bisection on math.erf in double (an independent reference:
+    neither lloc_chi2_quantile's float bisection nor lloc_fx_chi2_quantile_q24's series)."""
+    lo, hi = 0.0, 100.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if math.erf(math.sqrt(0.5 * mid)) < p else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+@pytest.mark.parametrize("double", [False, True])
+def test_fixed_heading_gate_is_the_firmwares(double: bool) -> None:
+    """The fixed path's configuration comes through the firmware's lloc_loc_fx_cfg_from_f32, so its
+    1-dof gate is the accurate quantile (lloc_fx_chi2_quantile_q24: 10.82757 at p = 0.999f), not the
+    float library's host conversion (lloc_loc_fx_cfg_from_real: a float bisection, 10.82725; the
+    double library's equals the quantile either way): a heading whose NIS lies between them is fused,
+    one just above the quantile is gated (docs/fixed-point-misc.md, "The app's conversions")."""
+    core = load_core(double=double)
+    params = {"loc.mode": 2.0, "lines.deskew": 0.0}
+    gate = _chi2_1dof(float(np.float32(0.999)))  # ekf.gate_prob's default as binary32
+    assert 10.8275 < gate < 10.8276
+
+    def heading_update(rad: float) -> np.ndarray:
+        loc = Localizer(core, params=params, fixed=True)
+        loc.step(100_000, 0, 0, heading=HeadingIn(100_000, 0.0, 0.0))  # fused: P_tt shrinks
+        st = loc.step(200_000, 0, 0, heading=HeadingIn(200_000, rad, 0.0))
+        assert st.updates.shape[0] == 1 and int(st.updates[0][0]) == 2  # one heading update
+        return st.updates[0]
+
+    k_s, k_nis, k_res = (UPDATE_FIELDS.index(k) for k in ("S_aa", "nis", "result"))
+    s_aa = float(heading_update(0.1)[k_s])  # S of the second update (no motion: not rad's)
+    below = heading_update(math.sqrt((gate - 1e-4) * s_aa))
+    above = heading_update(math.sqrt((gate + 1e-4) * s_aa))
+    assert 10.82725 + 5e-5 < float(below[k_nis]) < gate < float(above[k_nis])  # the NIS as aimed
+    assert int(below[k_res]) == 0  # fused: the host bisection's 10.82725 would gate it
+    assert int(above[k_res]) != 0  # gated
