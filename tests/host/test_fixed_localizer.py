@@ -90,8 +90,9 @@ def test_fixed_heading_gate_is_the_firmwares(double: bool) -> None:
     """The fixed path's configuration comes through the firmware's lloc_loc_fx_cfg_from_f32, so its
     1-dof gate is the accurate quantile (lloc_fx_chi2_quantile_q24: 10.82757 at p = 0.999f), not the
     float library's host conversion (lloc_loc_fx_cfg_from_real: a float bisection, 10.82725; the
-    double library's equals the quantile either way): a heading whose NIS lies between them is fused,
-    one just above the quantile is gated (docs/fixed-point-misc.md, "The app's conversions")."""
+    double library's equals the quantile either way): a heading whose NIS lies between them is
+    fused, one just above the quantile is gated (docs/fixed-point-misc.md, "The app's
+    conversions")."""
     core = load_core(double=double)
     params = {"loc.mode": 2.0, "lines.deskew": 0.0}
     gate = _chi2_1dof(float(np.float32(0.999)))  # ekf.gate_prob's default as binary32

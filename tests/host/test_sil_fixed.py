@@ -201,7 +201,8 @@ def test_replay_through_the_host_librarys_fixed_core(fixed_run: SilRun) -> None:
     n_seg = 0
     for d_fw, d_host in zip(log.diagnostics, rr.diagnostics, strict=True):
         for s_fw, s_host in zip(d_fw["segments"], d_host["segments"], strict=True):
-            assert np.array_equal(np.asarray(s_fw[:9], np.float32), np.asarray(s_host[:9], np.float32))
+            a, b = np.asarray(s_fw[:9], np.float64), np.asarray(s_host[:9], np.float64)
+            assert np.array_equal(a, b)
             n_seg += 1
     assert n_seg > 100
 
