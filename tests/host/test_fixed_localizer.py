@@ -88,7 +88,7 @@ def _chi2_1dof(p: float) -> float:
 @pytest.mark.parametrize("double", [False, True])
 def test_fixed_heading_gate_is_the_firmwares(double: bool) -> None:
     """The fixed path's configuration comes through the firmware's lloc_loc_fx_cfg_from_f32, so its
-    1-dof gate is the accurate quantile (lloc_fx_chi2_quantile_q24: 10.82757 at p = 0.999f), not the
+    1-dof gate is the accurate quantile (lloc_fx_chi2_quantile_q24: 10.82759 at p = 0.999f), not the
     float library's host conversion (lloc_loc_fx_cfg_from_real: a float bisection, 10.82725; the
     double library's equals the quantile either way): a heading whose NIS lies between them is
     fused, one just above the quantile is gated (docs/fixed-point-misc.md, "The app's
