@@ -9,6 +9,7 @@ the bounds) so that a regression far inside the issue's bounds still fails.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -16,13 +17,14 @@ import pytest
 
 from lineloc.core import CoreError, load_core
 from lineloc.demo import DEMO_PARAMS, survey_map
-from lineloc.localizer import UPDATE_FIELDS, HeadingIn, Localizer
+from lineloc.localizer import UPDATE_FIELDS, HeadingIn, Localizer, ScanIn
 from lineloc.pipeline import run_localizer
 from lineloc.sim import SimConfig, simulate
 
 POS_RMS_MM = 0.02      # the issue's 2 mm / 100
 HEADING_RMS_DEG = 5e-4  # the issue's 0.05 deg / 100
 PARAMS = dict(DEMO_PARAMS)  # the demo's configuration: de-skew on
+LLOC_ERR_OVERFLOW = -15  # types.h
 
 
 @pytest.fixture(scope="module")
@@ -112,3 +114,44 @@ def test_fixed_heading_gate_is_the_firmwares(double: bool) -> None:
     assert 10.82725 + 5e-5 < float(below[k_nis]) < gate < float(above[k_nis])  # the NIS as aimed
     assert int(below[k_res]) == 0  # fused: the host bisection's 10.82725 would gate it
     assert int(above[k_res]) != 0  # gated
+
+
+def test_fixed_scan_geometry_of_the_lms_variant(log) -> None:  # type: ignore[no-untyped-def]
+    """An LMS variant's geometry, given exactly (the simulator) or as the SCAN message's binary32
+    (a fixed capture), becomes the variant's exact fixed geometry (lloc_sick_geometry_fx): the same
+    run either way. A step off the variant by 10^-6 (beyond binary32's rounding) is converted as
+    given (lloc_fx_scan_from_real) and gives another run (docs/app.md, "Replaying a fixed
+    capture")."""
+    core = load_core()
+    given = dataclasses.replace(log)
+    sc = log.scans
+    assert sc.n_beams == 361 and sc.start_angle_rad == -math.pi / 2  # 180 deg, 0.5 deg
+
+    def run(start: float, inc: float) -> np.ndarray:
+        given.scans = dataclasses.replace(sc, start_angle_rad=start, increment_rad=inc)
+        r = run_localizer(given, "lrf", PARAMS, core=core, fixed=True)
+        return np.column_stack([r.estimate.x_m, r.estimate.y_m, r.estimate.theta_rad])
+
+    exact = run(sc.start_angle_rad, sc.increment_rad)
+    f32 = run(float(np.float32(sc.start_angle_rad)), float(np.float32(sc.increment_rad)))
+    assert float(np.float32(sc.increment_rad)) != sc.increment_rad  # the inputs do differ
+    assert np.array_equal(exact, f32)
+    off = run(sc.start_angle_rad, sc.increment_rad * (1.0 + 1e-6))
+    assert not np.array_equal(exact, off)
+
+
+def test_fixed_bad_heading_and_scan_are_refused_and_counted() -> None:
+    """A heading variance the fixed format cannot hold is dropped with LLOC_ERR_OVERFLOW as the
+    cycle's status (as the fixed firmware reports it); a NaN heading or scan geometry is refused
+    and counted as the float core counts it; the next cycle goes on."""
+    loc = Localizer(load_core(), params={"loc.mode": 2.0, "lines.deskew": 0.0}, fixed=True)
+    st = loc.step(100_000, 0, 0, heading=HeadingIn(100_000, 0.1, 1e6))  # > 5.5e5 rad^2
+    assert st.status == LLOC_ERR_OVERFLOW and st.updates.shape[0] == 0
+    st = loc.step(200_000, 0, 0, heading=HeadingIn(200_000, math.nan, 0.0))
+    scan = ScanIn(300_000, np.full(361, 2000, np.uint16), np.zeros(361, np.uint8), math.nan,
+                  math.radians(0.5))
+    loc.step(300_000, 0, 0, scan=scan)
+    c = loc.counters()
+    assert c["heading_nonfinite"] == 1 and c["scans_bad"] == 1
+    st = loc.step(400_000, 0, 0, heading=HeadingIn(400_000, 0.0, 0.0))
+    assert st.status == 0 and st.updates.shape[0] == 1 and int(st.updates[0][1]) == 0  # fused
