@@ -317,8 +317,9 @@ class Localizer:
         fixed: bool = False,
     ) -> None:
         """`fixed`: run every step through the fixed-point core (localizer_fx.h, issue 16) on the
-        inputs as the target gets them; its results come back in the same units and rows. It has
-        no map index, no global localization and no de-skew (lines.deskew must be 0)."""
+        inputs converted as the fixed firmware converts them (docs/app.md, "Replaying a fixed
+        capture"); its results come back in the same units and rows. It has no map index and
+        no global localization."""
         self.core = core if core is not None else load_core()
         self.fixed = bool(fixed)
         lib = _bind(self.core)

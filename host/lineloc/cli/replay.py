@@ -63,8 +63,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument(
         "--fixed",
         action="store_true",
-        help="run the fixed-point core (issue 16, docs/fixed-point-localizer.md) on the inputs as "
-        "the target gets them; it has no map index and no global localization",
+        help="run the fixed-point core (issue 16, docs/fixed-point-localizer.md) on the inputs "
+        "converted as the fixed firmware converts them (a fixed capture replays bit for bit with "
+        "the float library: docs/app.md); it has no map index and no global localization",
     )
     p.add_argument("--out", type=Path, help="write the log with the new estimates (.mcap)")
     p.add_argument("--csv", type=Path, metavar="DIR", help="write the CSV trajectories here")
