@@ -121,8 +121,9 @@ def test_fixed_scan_geometry_of_the_lms_variant(log) -> None:  # type: ignore[no
     (a fixed capture), becomes the variant's exact fixed geometry (lloc_sick_geometry_fx): the same
     run either way. A step off the variant by 10^-6 (beyond binary32's rounding) is converted as
     given (lloc_fx_scan_from_real) and gives another run (docs/app.md, "Replaying a fixed
-    capture")."""
-    core = load_core()
+    capture"). The double library: the float one narrows both to the same binary32 anyway (the
+    replay in tests/host/test_sil_fixed.py pins the variant's geometry there)."""
+    core = load_core(double=True)
     given = dataclasses.replace(log)
     sc = log.scans
     assert sc.n_beams == 361 and sc.start_angle_rad == -math.pi / 2  # 180 deg, 0.5 deg
