@@ -45,7 +45,10 @@ static LLOC_EKF_FX_NOINLINE void prv_blocks(const prv_fx_blk_t *blk, int nb, int
                        lloc_fx_stats_t *st)
 {
     lloc_fx_i128_t z[LLOC_NX][2];
-    (void)memset(z, 0, sizeof z);
+    for (int i = 0; i < LLOC_NX; ++i) {  /* (a loop, not memset: no library frame on this chain) */
+        z[i][0] = lloc_fx_i128_make(0u, 0u);
+        z[i][1] = lloc_fx_i128_make(0u, 0u);
+    }
     for (int b = 0; b < nb; ++b) {
         const prv_fx_blk_t *q = &blk[b];
         for (int a = 0; a < m; ++a) {
@@ -311,6 +314,33 @@ static LLOC_EKF_FX_NOINLINE void prv_consider_update(lloc_ekf_fx_t *ekf, const i
     }
 }
 
+/* Steps 4 to 6 of an update that passed the gate: the new covariance and state, kept only when
+ * no product overflowed and P' is positive definite, then the cross-covariances. Out of line: P'
+ * is not on the chain of the steps before. */
+static LLOC_EKF_FX_NOINLINE lloc_status_t prv_apply(lloc_ekf_fx_t *ekf, const int64_t *H, const int64_t nu[2],
+                                                    prv_fx_terms_t *t, prv_fx_blk_t *blk, int nb, lloc_fx_stats_t *st)
+{
+    int64_t Pn[LLOC_NX][LLOC_NX];
+    prv_cov_update(ekf, t, Pn, st);
+    lloc_fx_pose_t xn;
+    prv_state_update(ekf, t, nu, &xn, st);
+    if (lloc_fx_stats_status(st) != LLOC_OK) {
+        ekf->stats.rejected_overflow++;
+        return LLOC_ERR_OVERFLOW;
+    }
+    if (!lloc_ekf_fx_priv_pd3(&Pn[0][0])) {  /* keep the old, valid P */
+        ekf->stats.rejected_not_pd++;
+        return LLOC_ERR_NOT_PD;
+    }
+    ekf->x = xn;
+    (void)memcpy(ekf->P, Pn, sizeof Pn);
+    prv_consider_update(ekf, H, t, blk, nb, st);
+    if (st->n_overflow != 0u) {  /* not expected (Cauchy-Schwarz, above): counted all the same */
+        ekf->stats.rejected_overflow++;
+    }
+    return LLOC_OK;
+}
+
 /*
  * Fuse a measurement of dimension m (1 or 2): H (m x 3, Q40), innovation nu (Q24), noise R, the
  * consider blocks it depends on. The state and the cross-covariances change only when everything
@@ -342,25 +372,7 @@ static lloc_status_t prv_fuse(lloc_ekf_fx_t *ekf, int m, const int64_t *H, const
     if (s != LLOC_OK) {
         return s;  /* a gated update is counted by the caller */
     }
-    int64_t Pn[LLOC_NX][LLOC_NX];
-    prv_cov_update(ekf, &t, Pn, &st);
-    lloc_fx_pose_t xn;
-    prv_state_update(ekf, &t, nu, &xn, &st);
-    if (lloc_fx_stats_status(&st) != LLOC_OK) {
-        ekf->stats.rejected_overflow++;
-        return LLOC_ERR_OVERFLOW;
-    }
-    if (!lloc_ekf_fx_priv_pd3(&Pn[0][0])) {  /* keep the old, valid P */
-        ekf->stats.rejected_not_pd++;
-        return LLOC_ERR_NOT_PD;
-    }
-    ekf->x = xn;
-    (void)memcpy(ekf->P, Pn, sizeof Pn);
-    prv_consider_update(ekf, H, &t, blk, nb, &st);
-    if (st.n_overflow != 0u) {  /* not expected (Cauchy-Schwarz, above): counted all the same */
-        ekf->stats.rejected_overflow++;
-    }
-    return LLOC_OK;
+    return prv_apply(ekf, H, nu, &t, blk, nb, &st);
 }
 
 /* ---------------------------------------------------------------------------------------- */
@@ -509,6 +521,53 @@ static void prv_slot_commit(lloc_ekf_fx_t *ekf, uint16_t map_idx, int slot, int6
     }
 }
 
+/* What a line update hands to prv_fuse: H (Q40), the innovation, the noise, the map line's consider
+ * block (its slot, or the zero cross-covariance `fresh` of a line never fused, and Sig). */
+typedef struct {
+    int64_t H[2][LLOC_NX];
+    int64_t nu[2];
+    lloc_fx_cov2_t R;
+    int64_t fresh[LLOC_NX][2];
+    int64_t Sig[4];
+    prv_fx_blk_t blk;
+    int slot;
+} prv_line_in_t;
+
+/* The inputs of a line update (the expected line, the checks, the noise or the consider block):
+ * LLOC_OK, or the status of a refused update (counted). Out of line: the expected line and the
+ * checks' 128-bit temporaries are not on prv_fuse's chain. */
+static LLOC_EKF_FX_NOINLINE lloc_status_t prv_line_inputs(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas,
+                                                          const lloc_fx_mapline_t *ml, bool consider, uint16_t map_idx,
+                                                          prv_line_in_t *in)
+{
+    lloc_fx_expected_t e;
+    const lloc_status_t st = prv_line_prepare(ekf, meas, ml, &e, in->H);
+    if (st != LLOC_OK) {
+        return st;
+    }
+    int64_t zab = 0;
+    prv_line_innovation(meas, &e, in->nu, &zab);
+    in->R.aa = meas->cov.aa;
+    in->R.ab = zab;
+    in->R.bb = meas->cov.bb;
+    in->slot = -1;
+    lloc_fx_stats_t fx = {0u, 0u};
+    if (consider) {
+        in->slot = prv_slot_find(&ekf->cs, map_idx);
+        (void)memset(in->fresh, 0, sizeof in->fresh);
+        prv_line_block(ekf, ml, &e, in->slot, in->fresh, in->Sig, &in->blk, &fx);
+    } else {
+        in->R.aa = lloc_fx_add64(in->R.aa, e.cov.aa, &fx);
+        in->R.ab = lloc_fx_add64(in->R.ab, e.cov.ab, &fx);
+        in->R.bb = lloc_fx_add64(in->R.bb, e.cov.bb, &fx);
+    }
+    if (fx.n_overflow != 0u) {
+        ekf->stats.rejected_overflow++;
+        return LLOC_ERR_OVERFLOW;
+    }
+    return LLOC_OK;
+}
+
 /* Both line updates (ekf.c's lloc_ekf_update_line and _update_map_line's consider path): the map
  * line's error as fresh noise (consider = false: R = R_z + J Sigma_map J^T, saturating: an overflow
  * here is one of the update) or as the consider state of its slot (map_idx's). Out of line so that
@@ -517,39 +576,15 @@ static LLOC_EKF_FX_NOINLINE lloc_status_t prv_line_update(lloc_ekf_fx_t *ekf, co
                                                           const lloc_fx_mapline_t *ml, bool consider, uint16_t map_idx,
                                                           lloc_ekf_fx_rec_t *rec)
 {
-    lloc_fx_expected_t e;
-    int64_t H[2][LLOC_NX];
-    lloc_status_t st = prv_line_prepare(ekf, meas, ml, &e, H);
+    prv_line_in_t in;
+    lloc_status_t st = prv_line_inputs(ekf, meas, ml, consider, map_idx, &in);
     if (st != LLOC_OK) {
-        return st;
+        return st;  /* NOT_PD or OVERFLOW, counted: neither is a fused or gated line */
     }
-    int64_t nu[2] = {0, 0};
-    int64_t zab = 0;
-    prv_line_innovation(meas, &e, nu, &zab);
-    lloc_fx_cov2_t R = {meas->cov.aa, zab, meas->cov.bb};
-    int slot = -1;
-    int64_t fresh[LLOC_NX][2];
-    /* cppcheck-suppress variableScope ; blk.Sig points at it until prv_fuse, after the branch */
-    int64_t Sig[4];
-    prv_fx_blk_t blk;
-    lloc_fx_stats_t fx = {0u, 0u};
-    if (consider) {
-        slot = prv_slot_find(&ekf->cs, map_idx);
-        (void)memset(fresh, 0, sizeof fresh);
-        prv_line_block(ekf, ml, &e, slot, fresh, Sig, &blk, &fx);
-    } else {
-        R.aa = lloc_fx_add64(R.aa, e.cov.aa, &fx);
-        R.ab = lloc_fx_add64(R.ab, e.cov.ab, &fx);
-        R.bb = lloc_fx_add64(R.bb, e.cov.bb, &fx);
-    }
-    if (fx.n_overflow != 0u) {
-        ekf->stats.rejected_overflow++;
-        st = LLOC_ERR_OVERFLOW;
-    } else {
-        st = prv_fuse(ekf, 2, &H[0][0], nu, &R, ekf->cfg->gate_chi2_2, consider ? &blk : NULL, consider ? 1 : 0, rec);
-    }
+    st = prv_fuse(ekf, 2, &in.H[0][0], in.nu, &in.R, ekf->cfg->gate_chi2_2, consider ? &in.blk : NULL, consider ? 1 : 0,
+                  rec);
     if (consider && st == LLOC_OK) {
-        prv_slot_commit(ekf, map_idx, slot, fresh);
+        prv_slot_commit(ekf, map_idx, in.slot, in.fresh);
     }
     prv_count_line(ekf, st);
     return st;

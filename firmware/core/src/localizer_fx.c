@@ -170,7 +170,7 @@ lloc_status_t lloc_loc_fx_set_pose(lloc_localizer_fx_t *loc, const lloc_fx_pose_
 
 /* The estimate is lost: P says so (the position anywhere within lost_sigma_xy, the heading unknown),
  * no line is fused any more. The F103's fixed build has no search: a pose from the host ends it. */
-static void prv_become_lost(lloc_localizer_fx_t *loc, uint8_t reason, bool was_lost)
+static PRV_NOINLINE void prv_become_lost(lloc_localizer_fx_t *loc, uint8_t reason, bool was_lost)
 {
     if (reason != 0u) {
         lloc_integ_fx_force_lost(&loc->integ, reason);
@@ -193,7 +193,7 @@ static void prv_become_lost(lloc_localizer_fx_t *loc, uint8_t reason, bool was_l
 
 /* ---- the cycle ------------------------------------------------------------------------------ */
 
-static void prv_diag_begin(const lloc_localizer_fx_t *loc, lloc_loc_fx_diag_t *diag, uint64_t t_us)
+static PRV_NOINLINE void prv_diag_begin(const lloc_localizer_fx_t *loc, lloc_loc_fx_diag_t *diag, uint64_t t_us)
 {
     diag->pairs = loc->work.rec.pairs;
     diag->upd = loc->work.rec.upd;
@@ -211,7 +211,7 @@ static void prv_diag_begin(const lloc_localizer_fx_t *loc, lloc_loc_fx_diag_t *d
     lloc_fx_stats_reset(&diag->fx);
 }
 
-static void prv_diag_end(lloc_localizer_fx_t *loc, lloc_loc_fx_diag_t *diag, lloc_status_t st)
+static PRV_NOINLINE void prv_diag_end(lloc_localizer_fx_t *loc, lloc_loc_fx_diag_t *diag, lloc_status_t st)
 {
     diag->status = st;
     lloc_ekf_fx_get_pose(&loc->ekf, &diag->pose);
@@ -259,7 +259,7 @@ static int64_t prv_part(int64_t v, uint64_t num, uint64_t den)
 }
 
 /* d split at num/den: first = d * num/den (rounded), rest = d - first, field by field (exact sum). */
-static void prv_split(const lloc_odom_fx_delta_t *d, uint64_t num, uint64_t den, lloc_odom_fx_delta_t *first,
+static PRV_NOINLINE void prv_split(const lloc_odom_fx_delta_t *d, uint64_t num, uint64_t den, lloc_odom_fx_delta_t *first,
                       lloc_odom_fx_delta_t *rest)
 {
     first->d_left_mm_q14 = (lloc_q18_14_t)prv_part(d->d_left_mm_q14, num, den);
@@ -281,14 +281,14 @@ static uint32_t prv_add_sat_u32(uint32_t a, uint32_t b)
 
 /* The most a wheel can travel in t_us at odom.max_wheel_speed: mm/s Q32.32 x us / 10^6 as Q18.14 mm
  * (the product < 2^79, shifted by 18 < 2^61: one 64-by-32-bit division), saturated at +-131 m. */
-static lloc_q18_14_t prv_unseen_travel(const lloc_odom_fx_cfg_t *od, uint32_t t_us)
+static PRV_NOINLINE lloc_q18_14_t prv_unseen_travel(const lloc_odom_fx_cfg_t *od, uint32_t t_us)
 {
     const lloc_fx_i128_t p = lloc_fx_u128_shr(lloc_fx_u128_mul_u64(od->max_speed_mm_s_q32, t_us), 18u);
     const uint64_t b = p.hi != 0u ? UINT64_MAX : lloc_fx_udiv64_u32(p.lo, 1000000u);
     return b > (uint64_t)INT32_MAX ? INT32_MAX : (lloc_q18_14_t)b;
 }
 
-static void prv_predict(lloc_localizer_fx_t *loc, const lloc_odom_fx_delta_t *d)
+static PRV_NOINLINE void prv_predict(lloc_localizer_fx_t *loc, const lloc_odom_fx_delta_t *d)
 {
     if (lloc_ekf_fx_predict(&loc->ekf, d->d_left_mm_q14, d->d_right_mm_q14, d->dt_us) != LLOC_OK) {
         loc->cnt.predict_failed++;  /* state unchanged: the next cycle predicts from here */
@@ -298,7 +298,7 @@ static void prv_predict(lloc_localizer_fx_t *loc, const lloc_odom_fx_delta_t *d)
 /* Where the sensor was at the scan's time, in the robot frame of the fusion time (localizer.c's
  * prv_sensor_pose): the mount composed with the inverse of the motion after a late scan's time,
  * g = gnum/gden of the previous cycle's odometry (0: none), as the midpoint arc. */
-static lloc_fx_pose_t prv_sensor_pose(const lloc_localizer_fx_t *loc, uint64_t gnum, uint64_t gden)
+static PRV_NOINLINE lloc_fx_pose_t prv_sensor_pose(const lloc_localizer_fx_t *loc, uint64_t gnum, uint64_t gden)
 {
     const lloc_fx_pose_t *mnt = &loc->cfg.loc.lrf_mount;
     if (gnum == 0u) {
@@ -355,7 +355,7 @@ static void prv_drop_offset_part(const lloc_lines_fx_cfg_t *lc, lloc_fx_segment_
 }
 
 /* The first scan becomes the map, anchored on the pose estimate (paper §III.A.2; localizer.c). */
-static void prv_build_map(lloc_localizer_fx_t *loc, lloc_fx_segment_t *seg, size_t m, lloc_loc_fx_diag_t *diag)
+static PRV_NOINLINE void prv_build_map(lloc_localizer_fx_t *loc, lloc_fx_segment_t *seg, size_t m, lloc_loc_fx_diag_t *diag)
 {
     prv_drop_offset_part(&loc->cfg.lines, seg, m);
     lloc_fx_pose_t pose;
@@ -377,7 +377,7 @@ static void prv_build_map(lloc_localizer_fx_t *loc, lloc_fx_segment_t *seg, size
 }
 
 /* Match against every map line and fuse each pair (eqs. 13-16, the map's error as configured). */
-static void prv_match_fuse(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *at, const lloc_fx_segment_t *seg, size_t m,
+static PRV_NOINLINE void prv_match_fuse(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *at, const lloc_fx_segment_t *seg, size_t m,
                            lloc_loc_fx_diag_t *diag)
 {
     const lloc_fx_pose_t pose = *at;
@@ -473,7 +473,7 @@ static int prv_ray_verdict(const lloc_localizer_fx_t *loc, const lloc_fx_pose_t 
 }
 
 /* The integrity evidence of one fused scan (localizer.c's prv_scan_evidence). */
-static void prv_scan_evidence(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *pose_in, const lloc_fx_pose_t *sensor,
+static PRV_NOINLINE void prv_scan_evidence(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *pose_in, const lloc_fx_pose_t *sensor,
                               const lloc_fx_segment_t *seg, size_t m, const lloc_loc_fx_diag_t *diag, uint64_t t_us)
 {
     const lloc_integ_fx_cfg_t *ic = &loc->cfg.integ;
@@ -525,7 +525,7 @@ static void prv_scan_evidence(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *po
 /* The LRF's velocity in its own frame while the scan was taken (localizer.c's prv_sensor_twist):
  * the robot's (ds/dt, 0, dtheta/dt) moved to the mount (lever arm) and turned into the sensor's
  * axes; zero for a step without time. Units of lloc_lines_fx_motion_t; 128-bit products. */
-static lloc_lines_fx_motion_t prv_sensor_twist(const lloc_loc_fx_own_cfg_t *lc, const lloc_odom_fx_delta_t *d,
+static PRV_NOINLINE lloc_lines_fx_motion_t prv_sensor_twist(const lloc_loc_fx_own_cfg_t *lc, const lloc_odom_fx_delta_t *d,
                                                lloc_fx_stats_t *st)
 {
     lloc_lines_fx_motion_t m = {0, 0, 0, lc->n_sweeps, lc->sweep_s_q32, lc->fov_share_q30};
@@ -553,8 +553,33 @@ static lloc_lines_fx_motion_t prv_sensor_twist(const lloc_loc_fx_own_cfg_t *lc, 
 }
 #endif
 
+/* The n extracted segments (diag->seg) carried from the sensor's frame to the robot's, in place;
+ * the ones that do not fit dropped (counted). Out of line: its copy of a record is not on the
+ * update's chain. Returns how many are kept. */
+static PRV_NOINLINE size_t prv_to_robot(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *sensor, size_t n,
+                                        lloc_loc_fx_diag_t *diag)
+{
+    lloc_fx_segment_t *seg = diag->seg;
+    uint32_t dropped = diag->lines.n_full;
+    size_t m = 0u;
+    for (size_t i = 0; i < n; ++i) {
+        const lloc_fx_segment_t s_sensor = seg[i];  /* m <= i */
+        lloc_fx_stats_t st;
+        lloc_fx_stats_reset(&st);
+        if (lloc_fx_segment_rigid(&s_sensor, sensor, &seg[m], &st) == LLOC_OK) {
+            ++m;
+        } else {
+            ++dropped;
+            prv_fx_add(loc, diag, &st);
+        }
+    }
+    diag->n_segments = (uint16_t)m;
+    diag->segments_dropped = (uint16_t)(dropped > UINT16_MAX ? UINT16_MAX : dropped);
+    return m;
+}
+
 /* Extract, carry into the robot frame, then build the map or match and fuse. */
-static void prv_fuse_scan(lloc_localizer_fx_t *loc, const lloc_fx_scan_t *scan, const lloc_fx_pose_t *sensor,
+static PRV_NOINLINE void prv_fuse_scan(lloc_localizer_fx_t *loc, const lloc_fx_scan_t *scan, const lloc_fx_pose_t *sensor,
                           const lloc_odom_fx_delta_t *motion, lloc_loc_fx_diag_t *diag)
 {
     lloc_fx_segment_t *seg = diag->seg;
@@ -578,20 +603,7 @@ static void prv_fuse_scan(lloc_localizer_fx_t *loc, const lloc_fx_scan_t *scan, 
         loc->cnt.scans_bad++;
         return;
     }
-    uint32_t dropped = diag->lines.n_full;
-    size_t m = 0u;
-    for (size_t i = 0; i < n; ++i) {
-        const lloc_fx_segment_t s_sensor = seg[i];  /* m <= i */
-        lloc_fx_stats_reset(&st);
-        if (lloc_fx_segment_rigid(&s_sensor, sensor, &seg[m], &st) == LLOC_OK) {
-            ++m;
-        } else {
-            ++dropped;
-            prv_fx_add(loc, diag, &st);
-        }
-    }
-    diag->n_segments = (uint16_t)m;
-    diag->segments_dropped = (uint16_t)(dropped > UINT16_MAX ? UINT16_MAX : dropped);
+    const size_t m = prv_to_robot(loc, sensor, n, diag);
     if (loc->map.n == 0u) {
         if (loc->cfg.loc.map_source != LLOC_LOC_MAP_FIRST_SCAN) {
             diag->flags |= LLOC_LOC_F_NO_MAP;
@@ -611,7 +623,7 @@ static void prv_fuse_scan(lloc_localizer_fx_t *loc, const lloc_fx_scan_t *scan, 
     prv_scan_evidence(loc, &pose, sensor, seg, m, diag, loc->last_scan_t_us);
 }
 
-static void prv_hist_push(lloc_localizer_fx_t *loc, uint64_t t_us, int64_t dtheta_bam)
+static PRV_NOINLINE void prv_hist_push(lloc_localizer_fx_t *loc, uint64_t t_us, int64_t dtheta_bam)
 {
     loc->hist_head = (uint16_t)((loc->hist_head + 1u) % LLOC_CFG_LOC_HEADING_HISTORY);
     loc->hist[loc->hist_head].t_us = (uint32_t)t_us;
@@ -651,7 +663,7 @@ static bool prv_hist_carry(const lloc_localizer_fx_t *loc, uint64_t t_h64, int64
     return false;
 }
 
-static void prv_heading(lloc_localizer_fx_t *loc, const lloc_loc_fx_input_t *in, lloc_loc_fx_diag_t *diag)
+static PRV_NOINLINE void prv_heading(lloc_localizer_fx_t *loc, const lloc_loc_fx_input_t *in, lloc_loc_fx_diag_t *diag)
 {
     const uint64_t age_us = in->t_us > in->heading_t_us ? in->t_us - in->heading_t_us : 0u;
     if (age_us > loc->cfg.loc.max_heading_age_us) {
@@ -701,7 +713,7 @@ typedef struct {
     uint64_t gden;
 } prv_pick_t;
 
-static prv_pick_t prv_pick_scan(lloc_localizer_fx_t *loc, const lloc_loc_fx_input_t *in, bool first,
+static PRV_NOINLINE prv_pick_t prv_pick_scan(lloc_localizer_fx_t *loc, const lloc_loc_fx_input_t *in, bool first,
                                 lloc_loc_fx_diag_t *diag)
 {
     prv_pick_t p = {NULL, 1u, 1u, 0u, 1u};
@@ -747,7 +759,7 @@ static prv_pick_t prv_pick_scan(lloc_localizer_fx_t *loc, const lloc_loc_fx_inpu
 }
 
 /* num / den (num < den) in Q0.32, truncated; a span beyond 2^32 us first loses its low bits. */
-static uint32_t prv_frac_q32(uint64_t num, uint64_t den)
+static PRV_NOINLINE uint32_t prv_frac_q32(uint64_t num, uint64_t den)
 {
     while (den > UINT32_MAX) {
         num >>= 1;
@@ -756,7 +768,7 @@ static uint32_t prv_frac_q32(uint64_t num, uint64_t den)
     return (uint32_t)lloc_fx_udiv64_u32(num << 32, (uint32_t)den);
 }
 
-static void prv_pose_pending(lloc_localizer_fx_t *loc, lloc_loc_fx_diag_t *diag)
+static PRV_NOINLINE void prv_pose_pending(lloc_localizer_fx_t *loc, lloc_loc_fx_diag_t *diag)
 {
     loc->pose_pending = 0u;
     lloc_q40_24_t P[LLOC_NX][LLOC_NX];
