@@ -21,13 +21,7 @@ static void prv_rec_init(lloc_ekf_fx_rec_t *rec, uint8_t kind, uint8_t dim)
 
 /* One consider block (ekf.c's prv_fx_blk_t): C = cov(pose error, c) (3 x k, stride ldc, Q24), Sig its
  * parameters' covariance (k x k, Q24), D = d(measurement)/d(c) (m x k, Q40). */
-typedef struct {
-    int64_t *C;
-    int ldc;
-    const int64_t *Sig;
-    int64_t D[2][3];
-    int k;
-} prv_fx_blk_t;
+typedef lloc_ekf_fx_blk_t prv_fx_blk_t;  /* (public for lloc_ekf_fx_line_work_t) */
 
 /* What one update computes before the gate. */
 typedef struct {
@@ -521,17 +515,8 @@ static void prv_slot_commit(lloc_ekf_fx_t *ekf, uint16_t map_idx, int slot, int6
     }
 }
 
-/* What a line update hands to prv_fuse: H (Q40), the innovation, the noise, the map line's consider
- * block (its slot, or the zero cross-covariance `fresh` of a line never fused, and Sig). */
-typedef struct {
-    int64_t H[2][LLOC_NX];
-    int64_t nu[2];
-    lloc_fx_cov2_t R;
-    int64_t fresh[LLOC_NX][2];
-    int64_t Sig[4];
-    prv_fx_blk_t blk;
-    int slot;
-} prv_line_in_t;
+/* What a line update hands to prv_fuse (lloc_ekf_fx_line_work_t, in the caller's memory). */
+typedef lloc_ekf_fx_line_work_t prv_line_in_t;
 
 /* The inputs of a line update (the expected line, the checks, the noise or the consider block):
  * LLOC_OK, or the status of a refused update (counted). Out of line: the expected line and the
@@ -574,34 +559,30 @@ static LLOC_EKF_FX_NOINLINE lloc_status_t prv_line_inputs(lloc_ekf_fx_t *ekf, co
  * its frame and its callers' are never on one chain. */
 static LLOC_EKF_FX_NOINLINE lloc_status_t prv_line_update(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas,
                                                           const lloc_fx_mapline_t *ml, bool consider, uint16_t map_idx,
-                                                          lloc_ekf_fx_rec_t *rec)
+                                                          lloc_ekf_fx_rec_t *rec, prv_line_in_t *in)
 {
-    prv_line_in_t in;
-    lloc_status_t st = prv_line_inputs(ekf, meas, ml, consider, map_idx, &in);
+    lloc_status_t st = prv_line_inputs(ekf, meas, ml, consider, map_idx, in);
     if (st != LLOC_OK) {
         return st;  /* NOT_PD or OVERFLOW, counted: neither is a fused or gated line */
     }
-    st = prv_fuse(ekf, 2, &in.H[0][0], in.nu, &in.R, ekf->cfg->gate_chi2_2, consider ? &in.blk : NULL, consider ? 1 : 0,
-                  rec);
+    st = prv_fuse(ekf, 2, &in->H[0][0], in->nu, &in->R, ekf->cfg->gate_chi2_2, consider ? &in->blk : NULL,
+                  consider ? 1 : 0, rec);
     if (consider && st == LLOC_OK) {
-        prv_slot_commit(ekf, map_idx, in.slot, in.fresh);
+        prv_slot_commit(ekf, map_idx, in->slot, in->fresh);
     }
     prv_count_line(ekf, st);
     return st;
 }
 
-/* The record initialized, the arguments checked, the update run: both line entry points. */
+/* The record initialized, the arguments checked, the update run: every line entry point (rec and
+ * in given). */
 static lloc_status_t prv_line_entry(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas, const lloc_fx_mapline_t *ml,
-                                    bool consider, uint16_t map_idx, lloc_ekf_fx_rec_t *rec)
+                                    bool consider, uint16_t map_idx, lloc_ekf_fx_rec_t *rec, prv_line_in_t *in)
 {
-    lloc_ekf_fx_rec_t local;
-    if (rec == NULL) {
-        rec = &local;
-    }
     prv_rec_init(rec, LLOC_MEAS_LINE, 2u);
     const lloc_status_t st = (ekf == NULL || ekf->cfg == NULL || meas == NULL || ml == NULL)
                                  ? LLOC_ERR_ARG
-                                 : prv_line_update(ekf, meas, ml, consider, map_idx, rec);
+                                 : prv_line_update(ekf, meas, ml, consider, map_idx, rec, in);
     rec->result = (int16_t)st;
     return st;
 }
@@ -609,15 +590,38 @@ static lloc_status_t prv_line_entry(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t
 lloc_status_t lloc_ekf_fx_update_line(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas, const lloc_fx_mapline_t *ml,
                                       lloc_ekf_fx_rec_t *rec)
 {
-    return prv_line_entry(ekf, meas, ml, false, 0u, rec);
+    lloc_ekf_fx_rec_t local;
+    prv_line_in_t in;
+    return prv_line_entry(ekf, meas, ml, false, 0u, rec != NULL ? rec : &local, &in);
+}
+
+/* Map line map_idx of map (NULL when out of range) and how its error enters the update. */
+static const lloc_fx_mapline_t *prv_map_line(const lloc_ekf_fx_t *ekf, const lloc_fx_map_t *map, uint16_t map_idx,
+                                             bool *consider)
+{
+    *consider = ekf == NULL || ekf->cfg == NULL || ekf->cfg->map_model != LLOC_MAP_ERR_NOISE;
+    return (map != NULL && map_idx < map->n) ? &lloc_map_fx_lines(map)[map_idx] : NULL;
 }
 
 lloc_status_t lloc_ekf_fx_update_map_line(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas, const lloc_fx_map_t *map,
                                           uint16_t map_idx, lloc_ekf_fx_rec_t *rec)
 {
-    const lloc_fx_mapline_t *ml = (map != NULL && map_idx < map->n) ? &lloc_map_fx_lines(map)[map_idx] : NULL;
-    const bool consider = ekf == NULL || ekf->cfg == NULL || ekf->cfg->map_model != LLOC_MAP_ERR_NOISE;
-    return prv_line_entry(ekf, meas, ml, consider, map_idx, rec);
+    lloc_ekf_fx_rec_t local;
+    prv_line_in_t in;
+    bool consider = false;
+    const lloc_fx_mapline_t *ml = prv_map_line(ekf, map, map_idx, &consider);
+    return prv_line_entry(ekf, meas, ml, consider, map_idx, rec != NULL ? rec : &local, &in);
+}
+
+lloc_status_t lloc_ekf_fx_update_map_line_w(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas, const lloc_fx_map_t *map,
+                                            uint16_t map_idx, lloc_ekf_fx_rec_t *rec, lloc_ekf_fx_line_work_t *work)
+{
+    if (rec == NULL || work == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    bool consider = false;
+    const lloc_fx_mapline_t *ml = prv_map_line(ekf, map, map_idx, &consider);
+    return prv_line_entry(ekf, meas, ml, consider, map_idx, rec, work);
 }
 
 /* ---------------------------------------------------------------------------------------- */

@@ -1468,6 +1468,28 @@ static bool prv_scan_ok(const lloc_fx_scan_t *scan)
     return mag <= (uint64_t)PRV_FOV_MAX && mag * (uint64_t)(scan->n_beams - 1u) <= (uint64_t)PRV_FOV_MAX;
 }
 
+/* The usable points (prv_points), each beam de-skewed for a moving sensor (LLOC_ERR_RANGE when its
+ * motion cannot be). Out of line: the de-skew's terms are not on the chain of the fits. */
+static PRV_NOINLINE lloc_status_t prv_points_at(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_scan_t *scan,
+                                                const lloc_lines_fx_motion_t *motion, lloc_lines_fx_work_t *work,
+                                                size_t *n_pts, lloc_lines_stats_t *st, lloc_fx_stats_t *fx)
+{
+    prv_fx_deskew_t dsk;
+    /* a sensor at rest needs no de-skew: the same points, without the work (lines.c) */
+    const bool moving = motion != NULL && (motion->vx_mm_s_q16 != 0 || motion->vy_mm_s_q16 != 0 ||
+                                           motion->w_rad_s_q30 != 0);
+#if LLOC_CFG_FX_LINES_DESKEW
+    if (moving && !prv_deskew_prepare(motion, scan->n_beams, &dsk)) {
+        return LLOC_ERR_RANGE;
+    }
+#else
+    if (moving) {
+        return LLOC_ERR_RANGE;  /* no de-skew in this build (LLOC_CFG_FX_LINES_DESKEW 0) */
+    }
+#endif
+    return prv_points(cfg, scan, moving ? &dsk : NULL, work, n_pts, st, fx);
+}
+
 lloc_status_t lloc_lines_fx_extract_moving(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_scan_t *scan,
                                            const lloc_lines_fx_motion_t *motion, lloc_lines_fx_work_t *work,
                                            lloc_fx_segment_t *out, size_t cap, size_t *n_out,
@@ -1490,24 +1512,11 @@ lloc_status_t lloc_lines_fx_extract_moving(const lloc_lines_fx_cfg_t *cfg, const
     if (!prv_scan_ok(scan)) {
         return LLOC_ERR_ARG;
     }
-    prv_fx_deskew_t dsk;
-    /* a sensor at rest needs no de-skew: the same points, without the work (lines.c) */
-    const bool moving = motion != NULL && (motion->vx_mm_s_q16 != 0 || motion->vy_mm_s_q16 != 0 ||
-                                           motion->w_rad_s_q30 != 0);
-#if LLOC_CFG_FX_LINES_DESKEW
-    if (moving && !prv_deskew_prepare(motion, scan->n_beams, &dsk)) {
-        return LLOC_ERR_RANGE;
-    }
-#else
-    if (moving) {
-        return LLOC_ERR_RANGE;  /* no de-skew in this build (LLOC_CFG_FX_LINES_DESKEW 0) */
-    }
-#endif
     lloc_fx_stats_t fst;
     lloc_fx_stats_reset(&fst);
-    prv_fx_out_t o = {out, cap, n_out, &st, &fst};
     size_t n_pts = 0;
-    lloc_status_t rc = prv_points(cfg, scan, moving ? &dsk : NULL, work, &n_pts, &st, &fst);
+    lloc_status_t rc = prv_points_at(cfg, scan, motion, work, &n_pts, &st, &fst);  /* RANGE: no count, no point */
+    prv_fx_out_t o = {out, cap, n_out, &st, &fst};
     if (rc == LLOC_OK) {
 #if LLOC_CFG_LINES_SPLIT_MERGE
         if (cfg->algorithm == LLOC_LINES_ALGO_SPLIT_MERGE) {

@@ -399,7 +399,8 @@ static PRV_NOINLINE void prv_match_fuse(lloc_localizer_fx_t *loc, const lloc_fx_
         lloc_ekf_fx_line_t meas;
         lloc_status_t ust = lloc_ekf_fx_line_from_segment(&seg[pr->local_idx], &meas);
         if (ust == LLOC_OK) {
-            ust = lloc_ekf_fx_update_map_line(&loc->ekf, &meas, &loc->map, pr->map_idx, &u->rec);
+            ust = lloc_ekf_fx_update_map_line_w(&loc->ekf, &meas, &loc->map, pr->map_idx, &u->rec,
+                                                 &loc->work.rec.ekf_line);
         } else {
             (void)memset(&u->rec, 0, sizeof u->rec);
             u->rec.kind = LLOC_MEAS_LINE;

@@ -193,6 +193,37 @@ LLOC_MUST_CHECK lloc_status_t lloc_ekf_fx_update_map_line(lloc_ekf_fx_t *ekf, co
                                                           const lloc_fx_map_t *map, uint16_t map_idx,
                                                           lloc_ekf_fx_rec_t *rec);
 
+/** One consider block of an update: C = cov(pose error, c) (3 x k, stride ldc, Q24), Sig its
+ * parameters' covariance (k x k, Q24), D = d(measurement)/d(c) (m x k, Q40). Internal to the update;
+ * public only as a member of lloc_ekf_fx_line_work_t. */
+typedef struct {
+    int64_t *C;
+    int ldc;
+    const int64_t *Sig;
+    int64_t D[2][3];
+    int k;
+} lloc_ekf_fx_blk_t;
+
+/** A line update's inputs (H in Q40, the innovation, the noise, the map line's consider block: its
+ * slot, or the zero cross-covariance `fresh` of a line never fused), in the caller's memory so that
+ * they are not on the update's stack (lloc_ekf_fx_update_map_line_w). Meaningless between calls. */
+typedef struct {
+    int64_t H[2][LLOC_NX];
+    int64_t nu[2];
+    lloc_fx_cov2_t R;
+    int64_t fresh[LLOC_NX][2];
+    int64_t Sig[4];
+    lloc_ekf_fx_blk_t blk;
+    int slot;
+} lloc_ekf_fx_line_work_t;
+
+/** lloc_ekf_fx_update_map_line with its inputs in *work (the localizer's scratch) instead of on the
+ * stack, and a record that must be given: the same result and the same record. @return as
+ * lloc_ekf_fx_update_map_line; LLOC_ERR_ARG also for rec or work NULL (no record written then). */
+LLOC_MUST_CHECK lloc_status_t lloc_ekf_fx_update_map_line_w(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas,
+                                                            const lloc_fx_map_t *map, uint16_t map_idx,
+                                                            lloc_ekf_fx_rec_t *rec, lloc_ekf_fx_line_work_t *work);
+
 /** Fuse an absolute heading (BAM32) with its variance (mrad^2, > 0). @return as above. */
 LLOC_MUST_CHECK lloc_status_t lloc_ekf_fx_update_heading(lloc_ekf_fx_t *ekf, lloc_bam32_t heading_bam32,
                                                          lloc_q40_24_t var_mrad2, lloc_ekf_fx_rec_t *rec);

@@ -90,6 +90,7 @@ typedef struct {
 typedef struct {
     lloc_match_fx_pair_t pairs[LLOC_LOC_MAX_PAIRS];
     lloc_loc_fx_update_t upd[LLOC_LOC_MAX_UPDATES];
+    lloc_ekf_fx_line_work_t ekf_line;  /**< the inputs of the line update being run (not a record) */
 } lloc_loc_fx_records_t;
 
 /** What one step did (lloc_loc_diag_t in fixed units); also the cycle's storage for its segments.
