@@ -6,6 +6,14 @@
 
 #include "wire_fx_priv.h"
 
+/* Kept out of line: each section's binary32 copy is in a sibling frame, not beside the
+ * configuration being built (the F103's stack, docs/app.md "Static stack"); no effect on a result. */
+#if defined(__GNUC__)
+#define PRV_NOINLINE __attribute__((noinline))
+#else
+#define PRV_NOINLINE
+#endif
+
 /* ---- binary32, taken apart ------------------------------------------------------------------ */
 
 #define PRV_F32_ZERO 0u
@@ -834,7 +842,7 @@ static bool prv_ekf_valid(const lloc_ekf_cfg_t *c, uint8_t mode)
 }
 
 /* lloc_ekf_fx_cfg_from_real (ekf_fx_real.c: double arithmetic in both builds) */
-static lloc_status_t prv_ekf(const lloc_ekf_cfg_t *in, uint8_t mode, lloc_ekf_fx_cfg_t *out)
+static PRV_NOINLINE lloc_status_t prv_ekf(const lloc_ekf_cfg_t *in, uint8_t mode, lloc_ekf_fx_cfg_t *out)
 {
     if (!prv_ekf_valid(in, mode)) {
         return LLOC_ERR_RANGE;
@@ -875,7 +883,7 @@ static bool prv_match_valid(const lloc_match_cfg_t *c, uint8_t mode)
 #define PRV_BAM_PER_RAD_E (-23)
 
 /* lloc_match_fx_cfg_from_real (map_fx_real.c): lengths in lloc_real_t, the rest in double */
-static lloc_status_t prv_match(const lloc_match_cfg_t *in, uint8_t mode, lloc_match_fx_cfg_t *out)
+static PRV_NOINLINE lloc_status_t prv_match(const lloc_match_cfg_t *in, uint8_t mode, lloc_match_fx_cfg_t *out)
 {
     if (!prv_match_valid(in, mode)) {
         return LLOC_ERR_RANGE;
@@ -965,7 +973,7 @@ static void prv_integ_bits(const lloc_integ_cfg_t *in, lloc_integ_cfg_f32_t *f)
 }
 
 /* the localizer's own fields (localizer_fx_real.c) */
-static const char *prv_loc_own(const lloc_config_t *in, uint8_t mode, lloc_loc_fx_cfg_t *c)
+static PRV_NOINLINE const char *prv_loc_own(const lloc_config_t *in, uint8_t mode, lloc_loc_fx_cfg_t *c)
 {
     lloc_fx_stats_t fx;
     lloc_fx_stats_reset(&fx);
@@ -992,6 +1000,29 @@ static const char *prv_loc_own(const lloc_config_t *in, uint8_t mode, lloc_loc_f
     return bad;
 }
 
+static PRV_NOINLINE lloc_status_t prv_lines_conv(const lloc_lines_cfg_t *in, uint8_t mode, lloc_lines_fx_cfg_t *out)
+{
+    lloc_lines_cfg_f32_t lf;
+    prv_lines_bits(in, &lf);
+    return lloc_lines_fx_cfg_from_f32(&lf, mode, out, NULL);
+}
+
+static PRV_NOINLINE lloc_status_t prv_odom_conv(const lloc_odom_cfg_t *in, uint8_t mode, lloc_odom_fx_cfg_t *out,
+                                                const char **bad)
+{
+    lloc_odom_cfg_f32_t of;
+    prv_odom_bits(in, &of);
+    return lloc_odom_fx_cfg_from_f32(&of, mode, out, bad);
+}
+
+static PRV_NOINLINE lloc_status_t prv_integ_conv(const lloc_integ_cfg_t *in, uint8_t mode, lloc_integ_fx_cfg_t *out,
+                                                 const char **bad)
+{
+    lloc_integ_cfg_f32_t itf;
+    prv_integ_bits(in, &itf);
+    return lloc_integ_fx_cfg_from_f32(&itf, mode, out, bad);
+}
+
 lloc_status_t lloc_loc_fx_cfg_from_f32(const lloc_config_t *in, uint8_t mode, lloc_loc_fx_cfg_t *out,
                                        const char **bad_field)
 {
@@ -1002,9 +1033,7 @@ lloc_status_t lloc_loc_fx_cfg_from_f32(const lloc_config_t *in, uint8_t mode, ll
     (void)memset(&c, 0, sizeof c);
     const char *bad = NULL;
     lloc_status_t st = LLOC_OK;
-    lloc_lines_cfg_f32_t lf;
-    prv_lines_bits(&in->lines, &lf);
-    if (lloc_lines_fx_cfg_from_f32(&lf, mode, &c.lines, NULL) != LLOC_OK) {
+    if (prv_lines_conv(&in->lines, mode, &c.lines) != LLOC_OK) {
         bad = "lines";
         st = LLOC_ERR_RANGE;
     }
@@ -1017,14 +1046,10 @@ lloc_status_t lloc_loc_fx_cfg_from_f32(const lloc_config_t *in, uint8_t mode, ll
         st = LLOC_ERR_RANGE;
     }
     if (st == LLOC_OK) {
-        lloc_odom_cfg_f32_t of;
-        prv_odom_bits(&in->odom, &of);
-        st = lloc_odom_fx_cfg_from_f32(&of, mode, &c.odom, &bad);
+        st = prv_odom_conv(&in->odom, mode, &c.odom, &bad);
     }
     if (st == LLOC_OK) {
-        lloc_integ_cfg_f32_t itf;
-        prv_integ_bits(&in->integ, &itf);
-        st = lloc_integ_fx_cfg_from_f32(&itf, mode, &c.integ, &bad);
+        st = prv_integ_conv(&in->integ, mode, &c.integ, &bad);
     }
     if (st == LLOC_OK) {
         bad = prv_loc_own(in, mode, &c);

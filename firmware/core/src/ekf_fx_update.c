@@ -613,8 +613,9 @@ lloc_status_t lloc_ekf_fx_update_map_line(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_
     return prv_line_entry(ekf, meas, ml, consider, map_idx, rec != NULL ? rec : &local, &in);
 }
 
-lloc_status_t lloc_ekf_fx_update_map_line_w(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas, const lloc_fx_map_t *map,
-                                            uint16_t map_idx, lloc_ekf_fx_rec_t *rec, lloc_ekf_fx_line_work_t *work)
+lloc_status_t lloc_ekf_fx_update_map_line_w(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas,
+                                            const lloc_fx_map_t *map, uint16_t map_idx, lloc_ekf_fx_rec_t *rec,
+                                            lloc_ekf_fx_line_work_t *work)
 {
     if (rec == NULL || work == NULL) {
         return LLOC_ERR_ARG;

@@ -259,8 +259,9 @@ static int64_t prv_part(int64_t v, uint64_t num, uint64_t den)
 }
 
 /* d split at num/den: first = d * num/den (rounded), rest = d - first, field by field (exact sum). */
-static PRV_NOINLINE void prv_split(const lloc_odom_fx_delta_t *d, uint64_t num, uint64_t den, lloc_odom_fx_delta_t *first,
-                      lloc_odom_fx_delta_t *rest)
+static PRV_NOINLINE void prv_split(const lloc_odom_fx_delta_t *d, uint64_t num, uint64_t den,
+                                   lloc_odom_fx_delta_t *first,
+                                   lloc_odom_fx_delta_t *rest)
 {
     first->d_left_mm_q14 = (lloc_q18_14_t)prv_part(d->d_left_mm_q14, num, den);
     first->d_right_mm_q14 = (lloc_q18_14_t)prv_part(d->d_right_mm_q14, num, den);
@@ -355,7 +356,8 @@ static void prv_drop_offset_part(const lloc_lines_fx_cfg_t *lc, lloc_fx_segment_
 }
 
 /* The first scan becomes the map, anchored on the pose estimate (paper §III.A.2; localizer.c). */
-static PRV_NOINLINE void prv_build_map(lloc_localizer_fx_t *loc, lloc_fx_segment_t *seg, size_t m, lloc_loc_fx_diag_t *diag)
+static PRV_NOINLINE void prv_build_map(lloc_localizer_fx_t *loc, lloc_fx_segment_t *seg, size_t m,
+                                       lloc_loc_fx_diag_t *diag)
 {
     prv_drop_offset_part(&loc->cfg.lines, seg, m);
     lloc_fx_pose_t pose;
@@ -377,8 +379,9 @@ static PRV_NOINLINE void prv_build_map(lloc_localizer_fx_t *loc, lloc_fx_segment
 }
 
 /* Match against every map line and fuse each pair (eqs. 13-16, the map's error as configured). */
-static PRV_NOINLINE void prv_match_fuse(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *at, const lloc_fx_segment_t *seg, size_t m,
-                           lloc_loc_fx_diag_t *diag)
+static PRV_NOINLINE void prv_match_fuse(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *at,
+                                        const lloc_fx_segment_t *seg, size_t m,
+                                        lloc_loc_fx_diag_t *diag)
 {
     const lloc_fx_pose_t pose = *at;
     diag->match_pose = pose;
@@ -474,8 +477,9 @@ static int prv_ray_verdict(const lloc_localizer_fx_t *loc, const lloc_fx_pose_t 
 }
 
 /* The integrity evidence of one fused scan (localizer.c's prv_scan_evidence). */
-static PRV_NOINLINE void prv_scan_evidence(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *pose_in, const lloc_fx_pose_t *sensor,
-                              const lloc_fx_segment_t *seg, size_t m, const lloc_loc_fx_diag_t *diag, uint64_t t_us)
+static PRV_NOINLINE void prv_scan_evidence(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *pose_in,
+                                           const lloc_fx_pose_t *sensor, const lloc_fx_segment_t *seg, size_t m,
+                                           const lloc_loc_fx_diag_t *diag, uint64_t t_us)
 {
     const lloc_integ_fx_cfg_t *ic = &loc->cfg.integ;
     for (uint16_t k = 0; k < diag->n_updates; ++k) {
@@ -526,8 +530,9 @@ static PRV_NOINLINE void prv_scan_evidence(lloc_localizer_fx_t *loc, const lloc_
 /* The LRF's velocity in its own frame while the scan was taken (localizer.c's prv_sensor_twist):
  * the robot's (ds/dt, 0, dtheta/dt) moved to the mount (lever arm) and turned into the sensor's
  * axes; zero for a step without time. Units of lloc_lines_fx_motion_t; 128-bit products. */
-static PRV_NOINLINE lloc_lines_fx_motion_t prv_sensor_twist(const lloc_loc_fx_own_cfg_t *lc, const lloc_odom_fx_delta_t *d,
-                                               lloc_fx_stats_t *st)
+static PRV_NOINLINE lloc_lines_fx_motion_t prv_sensor_twist(const lloc_loc_fx_own_cfg_t *lc,
+                                                            const lloc_odom_fx_delta_t *d,
+                                                            lloc_fx_stats_t *st)
 {
     lloc_lines_fx_motion_t m = {0, 0, 0, lc->n_sweeps, lc->sweep_s_q32, lc->fov_share_q30};
     if (d->dt_us == 0u) {
@@ -580,8 +585,9 @@ static PRV_NOINLINE size_t prv_to_robot(lloc_localizer_fx_t *loc, const lloc_fx_
 }
 
 /* Extract, carry into the robot frame, then build the map or match and fuse. */
-static PRV_NOINLINE void prv_fuse_scan(lloc_localizer_fx_t *loc, const lloc_fx_scan_t *scan, const lloc_fx_pose_t *sensor,
-                          const lloc_odom_fx_delta_t *motion, lloc_loc_fx_diag_t *diag)
+static PRV_NOINLINE void prv_fuse_scan(lloc_localizer_fx_t *loc, const lloc_fx_scan_t *scan,
+                                       const lloc_fx_pose_t *sensor,
+                                       const lloc_odom_fx_delta_t *motion, lloc_loc_fx_diag_t *diag)
 {
     lloc_fx_segment_t *seg = diag->seg;
     size_t n = 0u;
@@ -715,7 +721,7 @@ typedef struct {
 } prv_pick_t;
 
 static PRV_NOINLINE prv_pick_t prv_pick_scan(lloc_localizer_fx_t *loc, const lloc_loc_fx_input_t *in, bool first,
-                                lloc_loc_fx_diag_t *diag)
+                                             lloc_loc_fx_diag_t *diag)
 {
     prv_pick_t p = {NULL, 1u, 1u, 0u, 1u};
     const lloc_loc_fx_own_cfg_t *lc = &loc->cfg.loc;
