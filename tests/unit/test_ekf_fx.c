@@ -307,8 +307,19 @@ static void prv_line(prv_cmp_t *c, const lloc_nline_t *z, uint16_t idx, bool as_
         sr = lloc_ekf_update_line(&g_r, z, &lloc_map_lines(&g_rmap)[idx].line, &rr);
         sf = lloc_ekf_fx_update_line(&g_f, &fz, &g_flines[idx], &rf);
     } else {
+        /* the localizer's variant (its inputs in the caller's scratch) on a twin of the state: the
+         * same status, state and record byte for byte */
+        static lloc_ekf_fx_t twin;
+        static lloc_ekf_fx_line_work_t work;
+        lloc_ekf_fx_rec_t rw;
+        twin = g_f;
+        (void)memset(&rf, 0, sizeof rf);
+        (void)memset(&rw, 0, sizeof rw);
         sr = lloc_ekf_update_map_line(&g_r, z, &g_rmap, idx, &rr);
         sf = lloc_ekf_fx_update_map_line(&g_f, &fz, &g_fmap, idx, &rf);
+        assert_int_equal(lloc_ekf_fx_update_map_line_w(&twin, &fz, &g_fmap, idx, &rw, &work), sf);
+        assert_memory_equal(&twin, &g_f, sizeof twin);
+        assert_memory_equal(&rw, &rf, sizeof rw);
     }
     prv_cmp_upd(c, sr, sf, &rr, &rf);
     prv_cmp_pose_p(c);
@@ -915,6 +926,10 @@ static void test_bad_inputs(void **state)
     assert_int_equal(lloc_ekf_fx_update_map_line(&g_f, &fz, &g_fmap, ROOM_N, &rf), LLOC_ERR_ARG);
     assert_int_equal(rf.result, LLOC_ERR_ARG);
     assert_int_equal(lloc_ekf_fx_update_map_line(NULL, &fz, &g_fmap, 0, &rf), LLOC_ERR_ARG);
+    static lloc_ekf_fx_line_work_t work;
+    assert_int_equal(lloc_ekf_fx_update_map_line_w(&g_f, &fz, &g_fmap, 0, NULL, &work), LLOC_ERR_ARG);
+    assert_int_equal(lloc_ekf_fx_update_map_line_w(&g_f, &fz, &g_fmap, 0, &rf, NULL), LLOC_ERR_ARG);
+    assert_int_equal(lloc_ekf_fx_update_map_line_w(&g_f, &fz, &g_fmap, ROOM_N, &rf, &work), LLOC_ERR_ARG);
     assert_int_equal(lloc_ekf_fx_update_line(&g_f, NULL, &g_flines[0], NULL), LLOC_ERR_ARG);
     assert_int_equal(lloc_ekf_fx_predict(NULL, 0, 0, 0), LLOC_ERR_ARG);
     assert_int_equal(lloc_ekf_fx_update_heading(NULL, 0, 1, NULL), LLOC_ERR_ARG);
