@@ -60,7 +60,7 @@ TRACK_ID = 0x0101               # odom.track_m, [0.05, 5] m, default 0.60
 X0_ID = 0x0701                  # app.x0_m (docs/config.md)
 LLOC_ERR_RANGE, LLOC_ERR_STATE = -2, -11
 CNT_EKF_OVERFLOW, CNT_FX_SATURATIONS = "0x0108", "0x0520"  # docs/app.md, "Flags and counters"
-LINE_TIMEOUT_S = 10.0
+LINE_TIMEOUT_S = 60.0  # a hang guard only (never a speed check): generous for loaded machines
 MEAS_LINE = 1                   # lloc_ekf_rec_t.kind (ekf.h)
 CNT_MAP_LINES = "0x0191"        # lloc_loc_counters_t.map_lines
 MAP_LINES_FIXED = 64            # LLOC_CFG_MAP_STORE_LINES at the host's capacities (map.h)
@@ -372,7 +372,7 @@ def test_map_upload_is_stored_and_tracked_with(tmp_path: Path) -> None:
                          stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                          stderr=subprocess.PIPE)
     try:
-        end = time.monotonic() + 60
+        end = time.monotonic() + 120  # hang guard only
         while not link.exists():
             assert p.poll() is None and time.monotonic() < end, p.communicate()[1]
             time.sleep(0.01)
