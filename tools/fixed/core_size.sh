@@ -39,52 +39,7 @@ for core in fixed float; do
     done
     echo "$core core (-flto -Os), linked from $ent:"
     echo "  $($size "$tmp/$core.elf" | awk 'NR==2 {print "text " $1 " B, data " $2 " B"}')"
-    $nm -l -S --defined-only "$tmp/$core.elf" > "$tmp/$core.nm"
-    ${FX_READELF:-arm-none-eabi-readelf} --debug-dump=decodedline "$tmp/$core.elf" > "$tmp/$core.lines" 2>/dev/null
-    ${FX_READELF:-arm-none-eabi-readelf} -S -W "$tmp/$core.elf" > "$tmp/$core.sec"
-    python3 - "$tmp/$core.nm" "$tmp/$core.lines" "$tmp/$core.sec" <<'PY'
-import collections, re, sys
-nm, lines, sec = sys.argv[1:4]
-text = [(int(m.group(1), 16), int(m.group(2), 16)) for m in
-        (re.search(r"\s\.text\s+PROGBITS\s+([0-9a-f]+)\s+[0-9a-f]+\s+([0-9a-f]+)", l)
-         for l in open(sec)) if m][0]
-lo, hi = text[0], text[0] + text[1]
-# the DWARF line table: each row's bytes up to the next row of its sequence, counted in the file
-# the row's source line is written in (so an inlined fixed.h helper counts as fixed.h)
-per = collections.Counter()
-rows = []
-for l in open(lines):
-    f = l.split()
-    if len(f) >= 3 and f[2].startswith("0x"):
-        rows.append((f[0], f[1] == "-", int(f[2], 16)))
-covered = 0
-for (name, end, a), (_, _, b) in zip(rows, rows[1:]):
-    if end or not (lo <= a < hi) or b < a:
-        continue
-    per[name] += min(b, hi) - a
-    covered += min(b, hi) - a
-# what the line table does not cover: constant tables and library code without line info
-for l in open(nm):
-    f = l.split()
-    if len(f) >= 4 and len(f[1]) == 8 and f[2] in "rR":
-        # constant tables carry no line information: named by their symbol
-        src = f[4].rsplit(":", 1)[0].rsplit("/", 1)[-1] if len(f) >= 5 else f[3].split(".")[0]
-        per[src + " (constant)"] += int(f[1], 16)
-        covered += int(f[1], 16)
-print(f"  by source file: code ({hi - lo} B of .text) from the DWARF line table, a header's inlined"
-      " code counted in the header; constants from the symbols")
-for name, n in per.most_common():
-    print(f"  {n:7d} B  {name}")
-print("  largest functions (nm -S):")
-fun = []
-for l in open(nm):
-    f = l.split()
-    if len(f) >= 4 and len(f[1]) == 8 and f[2] in "tT":
-        src = f[4].rsplit(":", 1)[0].rsplit("/", 1)[-1] if len(f) >= 5 else "?"
-        fun.append((int(f[1], 16), f[3], src))
-for n, name, src in sorted(fun, reverse=True)[:20]:
-    print(f"  {n:7d} B  {name} ({src})")
-PY
+    python3 tools/fixed/elf_by_file.py "$tmp/$core.elf" --nm "$nm" --readelf "${FX_READELF:-arm-none-eabi-readelf}"
 done
 cat > "$tmp/sz.c" <<'C'
 #include "lineloc/localizer.h"

@@ -10,8 +10,12 @@ __flash_used and __ram_used (RAM includes the stack). Standard library only.
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from elf_by_file import by_file  # noqa: E402
 
 BUDGET_FLASH = 63488  # 62 KiB: the last two 1 KiB pages are the configuration banks
 BUDGET_RAM = 20480
@@ -74,6 +78,19 @@ def main(argv: list[str] | None = None) -> int:
         f"| RAM <= 18 KiB ({GOAL_RAM:,} B) | {ram:,} B | {verdict(ram, GOAL_RAM)} |",
         "",
     ]
+    readelf = a.nm[:-2] + "readelf" if a.nm.endswith("nm") else "readelf"
+    for core, elf in (("float", a.float_elf), ("fixed", a.fixed_elf)):
+        size, per, _ = by_file(elf, readelf, a.nm)
+        lines += [
+            f"Where the {core} image's {size:,} B of .text come from (tools/fixed/elf_by_file.py:"
+            " the DWARF line table, LTO's inlining counted in the file the code is written in;"
+            " files over 500 B):",
+            "",
+            "| file | bytes |",
+            "|---|---:|",
+        ]
+        lines += [f"| {name} | {n:,} |" for name, n in per.most_common() if n > 500]
+        lines.append("")
     with open(a.out, "w", encoding="utf-8") as fh:
         fh.write("\n".join(lines))
     print("\n".join(lines))
