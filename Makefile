@@ -328,12 +328,10 @@ fixed-m3-bench: $(FX_BENCH_DIR)/bench_m3.elf
 	    --nm $(ARM_PREFIX)nm --out docs/results/fixed-m3-insns.md
 # where the fixed extractor's instructions go, per function (the same image, a per-block plugin
 # built against the header that build_plugin.sh fetched for the counting plugin)
-FX_PROF_PLUGIN = $(TGT_DIR)/libinsn_prof.so
 .PHONY: fixed-m3-profile
-fixed-m3-profile: $(FX_BENCH_DIR)/bench_m3.elf tools/qemu/insn_prof.c tools/qemu/plugin_args.c tools/qemu/plugin_args.h
-	@$(MAKE) --no-print-directory $(TGT_PLUGIN) BUILD=$(BUILD)
-	$(Q)tools/qemu/build_plugin.sh $(TGT_DIR) insn_prof
-	@python3 tools/fixed/m3_profile.py --elf $(FX_BENCH_DIR)/bench_m3.elf --plugin $(FX_PROF_PLUGIN) \
+fixed-m3-profile: $(FX_BENCH_DIR)/bench_m3.elf
+	@$(MAKE) --no-print-directory $(TGT_PROF_PLUGIN) BUILD=$(BUILD)
+	@python3 tools/fixed/m3_profile.py --elf $(FX_BENCH_DIR)/bench_m3.elf --plugin $(TGT_PROF_PLUGIN) \
 	    --nm $(ARM_PREFIX)nm --out docs/results/fixed-m3-profile.md
 
 # instructions per call of both EKFs on a Cortex-M3 under QEMU (docs/fixed-point-ekf.md): a drive

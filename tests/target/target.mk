@@ -121,10 +121,15 @@ TGT_PLUGIN := $(TGT_DIR)/libinsn_count.so
 QEMU_PLUGIN_ARGS := tools/qemu/plugin_args.c tools/qemu/plugin_args.h
 $(TGT_PLUGIN): tools/qemu/insn_count.c $(QEMU_PLUGIN_ARGS) tools/qemu/build_plugin.sh
 	$(Q)tools/qemu/build_plugin.sh $(TGT_DIR)
+# the per-block plugin (after the counting one: that fetches the header)
+TGT_PROF_PLUGIN := $(TGT_DIR)/libinsn_prof.so
+$(TGT_PROF_PLUGIN): tools/qemu/insn_prof.c $(QEMU_PLUGIN_ARGS) tools/qemu/build_plugin.sh | $(TGT_PLUGIN)
+	$(Q)tools/qemu/build_plugin.sh $(TGT_DIR) insn_prof
 .PHONY: fixed-m3-cycle-bench
-fixed-m3-cycle-bench: $(TGT_FX_ELF) $(TGT_F1F_ELF) $(TGT_PLUGIN) lib venv
+fixed-m3-cycle-bench: $(TGT_FX_ELF) $(TGT_F1F_ELF) $(TGT_PLUGIN) $(TGT_PROF_PLUGIN) lib venv
 	@LINELOC_LIB_DIR=$(abspath $(LIB_DIR)) $(PY) tools/fixed/m3_cycle_insns.py --fixed $(TGT_FX_ELF) \
-	    --float $(TGT_F1F_ELF) --plugin $(abspath $(TGT_PLUGIN)) --nm $(ARM_PREFIX)nm --out docs/results/fixed-m3-cycle.md
+	    --float $(TGT_F1F_ELF) --plugin $(abspath $(TGT_PLUGIN)) --prof-plugin $(abspath $(TGT_PROF_PLUGIN)) \
+	    --nm $(ARM_PREFIX)nm --objdump $(ARM_PREFIX)objdump --out docs/results/fixed-m3-cycle.md
 # the fixed and the float core linked alone for the M3 as the F103 image links them
 # (docs/fixed-point-localizer.md, "Size on the F103"): the core's objects compiled with the image's
 # own flags (port.mk's F1_CFLAGS less the port's include paths: f1_caps.h, -Os, -flto) and linked

@@ -26,8 +26,10 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests" / "target"))
+sys.path.insert(0, str(ROOT / "tools" / "fixed"))
 
 import qemu_io  # noqa: E402
+from m3_cpi import block_cycles, disassemble, parse_profile  # noqa: E402
 
 from lineloc.sim import SimConfig, simulate  # noqa: E402
 
@@ -158,6 +160,30 @@ def count(
     return np.asarray(per, dtype=np.int64), dict(buckets)
 
 
+def profile(elf: Path, inp: Path, plugin: Path, nm: str, objdump: str, tmp: Path) -> tuple[
+        int, int, int, int]:
+    """The timing model (tools/fixed/m3_cpi.py) over every second step (the odd marker pairs,
+    so the priming step 0 is left out): (instructions, low, high, flash) cycles."""
+    sym = {}
+    res = subprocess.run([nm, str(elf)], capture_output=True, text=True, check=True)
+    for line in res.stdout.splitlines():
+        p = line.split()
+        if len(p) == 3 and p[2] in ("lloc_qemu_mark_begin", "lloc_qemu_mark_end"):
+            sym[p[2]] = int(p[0], 16) & ~1
+    prof = tmp / f"{elf.stem}.prof"
+    plug = (
+        f"{plugin},begin={sym['lloc_qemu_mark_begin']:#x},end={sym['lloc_qemu_mark_end']:#x},"
+        f"out={prof},odd=1"
+    )
+    r = qemu_io.run_image(elf, "lm3s6965evb", inp, tmp / f"{elf.stem}.pout", 1200.0, plugin=plug)
+    if r.returncode != 0:
+        sys.exit(f"error: {elf.name} exited with {r.returncode}: {r.stderr.strip()}")
+    c = block_cycles(disassemble(objdump, elf), parse_profile(prof.read_text()))
+    if c.unknown:
+        sys.exit(f"error: {elf.name}: {c.unknown} executed instructions not in the disassembly")
+    return c.insns, c.low, c.high, c.flash
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--fixed", type=Path, required=True)
@@ -166,6 +192,8 @@ def main() -> None:
     ap.add_argument("--nm", default="arm-none-eabi-nm")
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--cmd", default="make fixed-m3-cycle-bench")
+    ap.add_argument("--prof-plugin", type=Path, help="tools/qemu/insn_prof.c: the CPI model")
+    ap.add_argument("--objdump", default="arm-none-eabi-objdump")
     a = ap.parse_args()
     log = simulate("paper_room", SimConfig(seed=SEED, duration_s=DURATION_S))
     with tempfile.TemporaryDirectory() as td:
@@ -174,6 +202,10 @@ def main() -> None:
         n = qemu_io.write_input(inp, log, "lrf_camera")
         c_flt, b_flt = count(a.flt, inp, a.plugin, a.nm, tmp)
         c_fx, b_fx = count(a.fixed, inp, a.plugin, a.nm, tmp)
+        cpi = {}
+        if a.prof_plugin is not None:
+            for core, elf in (("float", a.flt), ("fixed", a.fixed)):
+                cpi[core] = profile(elf, inp, a.prof_plugin, a.nm, a.objdump, tmp)
     if len(c_flt) != n or len(c_fx) != n:
         sys.exit(f"error: {len(c_flt)} / {len(c_fx)} counted cycles of {n}")
     busy = np.asarray([k for k in range(n) if k > 0])  # the first step only primes the encoders
@@ -232,6 +264,31 @@ def main() -> None:
         f"cycle fits it up to a CPI of {budget / sx[2]:.2f}, its median up to "
         f"{budget / sx[0]:.2f}.",
         "",
+    ]
+    if cpi:
+        lines += [
+            "### The CPI by a timing model",
+            "",
+            "tools/fixed/m3_cpi.py prices every instruction the steps executed (the per-block",
+            "profile of tools/qemu/insn_prof.c over every second step, with how often each block",
+            "was left by a taken branch) with the Cortex-M3's instruction timings (ARM DDI 0337):",
+            "*low* the best case of every range, *high* the worst, *F103 flash* high plus the 2",
+            "wait states of the F103's flash at 72 MHz at each taken branch and literal load. A",
+            "model, not a measurement on a board (the assumptions are in m3_cpi.py).",
+            "",
+            "| core | CPI low | CPI high | CPI F103 flash | CPU, max cycle (low / high / flash) "
+            "| goal |",
+            "|---|---:|---:|---:|---|---|",
+        ]
+        for core, s_ in (("float", sf), ("fixed", sx)):
+            ins, lo, hi, fl = cpi[core]
+            r = [x / ins for x in (lo, hi, fl)]
+            sh = " / ".join(f"{s_[2] * x / (F_CPU_HZ * CYCLE_S):.1%}" for x in r)
+            name = "float, soft float" if core == "float" else "fixed point"
+            lines.append(f"| {name} | {r[0]:.2f} | {r[1]:.2f} | {r[2]:.2f} | {sh} "
+                         f"| < {GOAL_CPU:.0%} |")
+        lines.append("")
+    lines += [
         "## Where the instructions go (all cycles, self time by source file)",
         "",
         "| part | float, soft float | share | fixed point | share |",

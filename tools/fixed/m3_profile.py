@@ -51,7 +51,7 @@ def main() -> None:
     rows = [line.split() for line in text.splitlines() if line.strip()]
     insns: collections.Counter[str] = collections.Counter()
     calls: collections.Counter[str] = collections.Counter()
-    for va_s, n_s, x_s in rows:
+    for va_s, n_s, x_s, *_ in rows:
         va = int(va_s, 16)
         i = bisect.bisect_right(starts, va) - 1
         inside = i >= 0 and va < syms[i][0] + max(syms[i][1], 1)

@@ -7,10 +7,14 @@
  * Counting is on from `begin` to `end` of the pairs whose index (0, 1, 2, ... in execution order)
  * is odd (odd=1, the default) or even (odd=0). Each translated block has a record; when the
  * block runs with counting on, its instruction count and one execution are added (a callback per
- * block: slower than insn_count's inline counter, exact all the same). At exit FILE gets one line
- * per block that ran: "vaddr instructions executions" (hex, decimal, decimal).
- * tools/fixed/m3_profile.py maps the blocks to functions (`make fixed-m3-profile`,
- * docs/fixed-point.md): a block's start that is a function's entry counts one call of it.
+ * block: slower than insn_count's inline counter, exact all the same). A block ends at a branch
+ * (or where QEMU cut it): when the next block that runs does not start at the first byte after
+ * it, its last instruction was a taken branch (a call, a return, a jump taken) and it counts one
+ * "taken". At exit FILE gets one line per block that ran: "vaddr instructions executions taken
+ * bytes" (hex, then decimal). tools/fixed/m3_profile.py maps the blocks to functions (`make
+ * fixed-m3-profile`, docs/fixed-point.md): a block's start that is a function's entry counts one
+ * call of it; tools/fixed/m3_cpi.py prices every instruction with the Cortex-M3's timings (the
+ * taken branches pay the pipeline refill).
  * Single vCPU (the Cortex-M boards).
  */
 #include <inttypes.h>
@@ -30,6 +34,8 @@ typedef struct prv_tb {
     uint64_t n_insns;
     uint64_t insns;  /* executed with counting on */
     uint64_t execs;
+    uint64_t taken;  /* executions after which the next block did not start right after this one */
+    uint64_t bytes;  /* from va to the end of its last instruction */
     struct prv_tb *next;
 } prv_tb_t;
 
@@ -38,6 +44,7 @@ static int g_on;             /* counting */
 static uint64_t g_n_begin;   /* begin markers seen */
 static uint64_t g_want_odd = 1u;
 static qp_args_t g_args;
+static prv_tb_t *g_prev;     /* the block that ran last while counting (NULL: none yet) */
 
 static void prv_on_begin(unsigned int vcpu, void *udata)
 {
@@ -52,6 +59,7 @@ static void prv_on_end(unsigned int vcpu, void *udata)
     (void)vcpu;
     (void)udata;
     g_on = 0;
+    g_prev = NULL;  /* what runs between the pairs is not counted: neither is its first branch */
 }
 
 static void prv_on_tb(unsigned int vcpu, void *udata)
@@ -61,6 +69,10 @@ static void prv_on_tb(unsigned int vcpu, void *udata)
         prv_tb_t *t = udata;
         t->insns += t->n_insns;
         t->execs++;
+        if (g_prev != NULL && t->va != g_prev->va + g_prev->bytes) {
+            g_prev->taken++;
+        }
+        g_prev = t;
     }
 }
 
@@ -74,6 +86,10 @@ static void prv_tb_trans(qemu_plugin_id_t id, struct qemu_plugin_tb *tb)
     const size_t n = qemu_plugin_tb_n_insns(tb);
     t->va = qemu_plugin_tb_vaddr(tb);
     t->n_insns = n;
+    if (n > 0u) {
+        const struct qemu_plugin_insn *last = qemu_plugin_tb_get_insn(tb, n - 1u);
+        t->bytes = qemu_plugin_insn_vaddr(last) + qemu_plugin_insn_size(last) - t->va;
+    }
     t->next = g_tbs;
     g_tbs = t;
     for (size_t i = 0; i < n; ++i) {
@@ -96,7 +112,8 @@ static void prv_exit(qemu_plugin_id_t id, void *udata)
     }
     for (const prv_tb_t *t = g_tbs; t != NULL; t = t->next) {
         if (t->execs != 0u) {
-            fprintf(f, "%" PRIx64 " %" PRIu64 " %" PRIu64 "\n", t->va, t->insns, t->execs);
+            fprintf(f, "%" PRIx64 " %" PRIu64 " %" PRIu64 " %" PRIu64 " %" PRIu64 "\n", t->va, t->insns,
+                    t->execs, t->taken, t->bytes);
         }
     }
     fclose(f);
