@@ -43,7 +43,7 @@ static void prv_cycle(fx_t *f, double share, uint32_t period_ms)
         ev.fused_length_m = LLOC_R(0.0);
     }
     lloc_integ_scan(&f->m, &f->cfg, f->t_us, &ev);
-    lloc_integ_cycle(&f->m, &f->cfg, f->P);
+    lloc_integ_cycle(&f->m, &f->cfg, f->P, f->t_us);
 }
 
 /* Cycles of 100 ms with that share until the state is want; the elapsed ms, or -1 after limit_ms. */
@@ -67,7 +67,7 @@ static void test_cfg_defaults_and_every_range(void **state)
     assert_int_equal(lloc_integ_cfg_validate(&good, &bad), LLOC_OK);
     assert_null(bad);
     assert_int_equal(lloc_integ_cfg_validate(NULL, &bad), LLOC_ERR_ARG);
-    enum { N = 15 };
+    enum { N = 17 };
     struct {
         const char *field;
         lloc_integ_cfg_t c;
@@ -90,11 +90,18 @@ static void test_cfg_defaults_and_every_range(void **state)
     cases[12].field = "integ.lost_sigma_xy_m";     cases[12].c.lost_sigma_xy_m = LLOC_R(-1.0);
     cases[13].field = "integ.min_explained_share"; cases[13].c.min_explained_share = LLOC_R(NAN);
     cases[14].field = "integ.max_sigma_xy_m";      cases[14].c.max_sigma_xy_m = LLOC_R(NAN);
+    cases[15].field = "integ.blind_after_ms";      cases[15].c.blind_after_ms = 99u;
+    cases[16].field = "integ.blind_after_ms";      cases[16].c.blind_after_ms = 600001u;
     for (int i = 0; i < N; ++i) {
         bad = NULL;
         assert_int_equal(lloc_integ_cfg_validate(&cases[i].c, &bad), LLOC_ERR_RANGE);
         assert_non_null(bad);
         assert_string_equal(bad, cases[i].field);
+    }
+    lloc_integ_cfg_t edge = good;  /* 0 (never) and both ends of the range are taken */
+    for (uint32_t v = 0u; v <= 2u; ++v) {
+        edge.blind_after_ms = v == 0u ? 0u : (v == 1u ? 100u : 600000u);
+        assert_int_equal(lloc_integ_cfg_validate(&edge, &bad), LLOC_OK);
     }
 }
 
@@ -196,7 +203,7 @@ static void test_no_walls_in_view_is_no_evidence(void **state)
         f.t_us += 100u * MS;
         const lloc_integ_scan_t one = SCAN_EV(LLOC_R(5.0), LLOC_R(0.0), 1u);
         lloc_integ_scan(&f.m, &f.cfg, f.t_us, &one);
-        lloc_integ_cycle(&f.m, &f.cfg, f.P);
+        lloc_integ_cycle(&f.m, &f.cfg, f.P, f.t_us);
         prv_cycle(&f, -1.0, 100u);
         assert_int_not_equal(f.m.state, LLOC_INTEG_LOST);
     }
@@ -447,7 +454,7 @@ static void test_offset_along_the_walls_is_seen_across_them(void **state)
         for (ms = 100; ms <= 30000; ms += 100) {
             f.t_us += 100u * MS;
             lloc_integ_scan(&f.m, &f.cfg, f.t_us, &ev);
-            lloc_integ_cycle(&f.m, &f.cfg, f.P);
+            lloc_integ_cycle(&f.m, &f.cfg, f.P, f.t_us);
             if (degraded_ms < 0 && f.m.state == LLOC_INTEG_DEGRADED) {
                 degraded_ms = ms;
             }
@@ -478,7 +485,7 @@ static void test_too_little_wall_across_is_no_evidence(void **state)
     for (int i = 0; i < 100; ++i) {
         f.t_us += 100u * MS;
         lloc_integ_scan(&f.m, &f.cfg, f.t_us, &ev);
-        lloc_integ_cycle(&f.m, &f.cfg, f.P);
+        lloc_integ_cycle(&f.m, &f.cfg, f.P, f.t_us);
         assert_int_equal(f.m.state, LLOC_INTEG_TRACKING);
     }
     /* walls across both ways, a third of the x wall contradicting: a person's shadow is short, a
@@ -534,14 +541,14 @@ static void test_degraded_with_an_open_bad_run_waits_for_good_scans(void **state
         lloc_integ_heading(&f.m, &f.cfg, 0u);
     }
     f.t_us += 100u * MS;
-    lloc_integ_cycle(&f.m, &f.cfg, f.P);  /* the LRF silent from here */
+    lloc_integ_cycle(&f.m, &f.cfg, f.P, f.t_us);  /* the LRF silent from here */
     assert_int_equal(f.m.state, LLOC_INTEG_DEGRADED);
     assert_int_equal(f.m.reasons, LLOC_INTEG_R_HEADING);
     lloc_integ_heading(&f.m, &f.cfg, 1u);
     for (int i = 0; i < 50; ++i) {  /* 5 s of camera agreeing, no scans */
         lloc_integ_heading(&f.m, &f.cfg, 1u);
         f.t_us += 100u * MS;
-        lloc_integ_cycle(&f.m, &f.cfg, f.P);
+        lloc_integ_cycle(&f.m, &f.cfg, f.P, f.t_us);
         assert_int_equal(f.m.state, LLOC_INTEG_DEGRADED);
         assert_true((f.m.reasons & LLOC_INTEG_R_UNEXPLAINED) != 0u);
         assert_true((f.m.reasons & LLOC_INTEG_R_HEADING) == 0u);  /* that reason is over */
@@ -557,12 +564,83 @@ static void test_degraded_with_an_open_bad_run_waits_for_good_scans(void **state
         lloc_integ_heading(&f.m, &f.cfg, 0u);
     }
     f.t_us += 100u * MS;
-    lloc_integ_cycle(&f.m, &f.cfg, f.P);
+    lloc_integ_cycle(&f.m, &f.cfg, f.P, f.t_us);
     assert_int_equal(f.m.state, LLOC_INTEG_DEGRADED);
     lloc_integ_heading(&f.m, &f.cfg, 1u);
     f.t_us += 100u * MS;
-    lloc_integ_cycle(&f.m, &f.cfg, f.P);
+    lloc_integ_cycle(&f.m, &f.cfg, f.P, f.t_us);
     assert_int_equal(f.m.state, LLOC_INTEG_TRACKING);
+}
+
+/* Blind (make soak seeds 8 and 9: a kidnap while the LRF was silent, TRACKING 0.7 m off): no scan
+ * with walls in view for blind_after_ms of the cycles' clock makes DEGRADED (BLIND), whether the
+ * LRF is silent or its scans show no walls; walls seen again, it waits for good_after_scans good
+ * scans (the pose is unconfirmed until then); 0 turns it off; a new pose restarts its clock. */
+static void test_blind_degrades_until_good_scans(void **state)
+{
+    (void)state;
+    for (int kind = 0; kind < 2; ++kind) {  /* 0: no scans at all, 1: scans without walls */
+        fx_t f;
+        prv_fx(&f);
+        prv_cycle(&f, 1.0, 100u);  /* walls seen at t0 */
+        const uint64_t t0 = f.t_us;
+        int degraded_ms = -1;
+        for (int ms = 100; ms <= 3000; ms += 100) {
+            if (kind == 0) {
+                f.t_us += 100u * MS;
+                lloc_integ_cycle(&f.m, &f.cfg, f.P, f.t_us);
+            } else {
+                prv_cycle(&f, -1.0, 100u);
+            }
+            if (f.m.state != LLOC_INTEG_TRACKING && degraded_ms < 0) {
+                degraded_ms = ms;
+                assert_int_equal(f.m.state, LLOC_INTEG_DEGRADED);
+                assert_int_equal(f.m.reasons, LLOC_INTEG_R_BLIND);
+            }
+        }
+        assert_int_equal(degraded_ms, (int)f.cfg.blind_after_ms);  /* at blind_after_ms, not before */
+        assert_int_equal(f.t_us - t0, 3000u * MS);
+        assert_int_equal(f.m.degraded_count, 1u);
+        /* walls again: scans in between do not confirm it, good ones do, good_after_scans of them */
+        prv_cycle(&f, 0.45, 100u);
+        assert_int_equal(f.m.state, LLOC_INTEG_DEGRADED);
+        assert_true((f.m.reasons & LLOC_INTEG_R_BLIND) != 0u);
+        for (uint16_t i = 0; i < f.cfg.good_after_scans; ++i) {
+            assert_int_equal(f.m.state, LLOC_INTEG_DEGRADED);
+            prv_cycle(&f, 1.0, 100u);
+        }
+        assert_int_equal(f.m.state, LLOC_INTEG_TRACKING);
+        assert_int_equal(f.m.reasons, 0u);
+    }
+    /* off: a minute without walls stays TRACKING */
+    fx_t g;
+    prv_fx(&g);
+    g.cfg.blind_after_ms = 0u;
+    for (int i = 0; i < 600; ++i) {
+        g.t_us += 100u * MS;
+        lloc_integ_cycle(&g.m, &g.cfg, g.P, g.t_us);
+        assert_int_equal(g.m.state, LLOC_INTEG_TRACKING);
+    }
+    /* a new pose: DEGRADED (RECOVERED), and the blind clock starts at the next cycle, not at the
+     * last walls before it */
+    lloc_integ_new_pose(&g.m);
+    g.cfg.blind_after_ms = 1000u;
+    for (int i = 0; i < 9; ++i) {
+        g.t_us += 100u * MS;
+        lloc_integ_cycle(&g.m, &g.cfg, g.P, g.t_us);
+        assert_int_equal(g.m.reasons, LLOC_INTEG_R_RECOVERED);
+    }
+    g.t_us += 200u * MS;
+    lloc_integ_cycle(&g.m, &g.cfg, g.P, g.t_us);
+    assert_int_equal(g.m.reasons, LLOC_INTEG_R_RECOVERED | LLOC_INTEG_R_BLIND);
+    /* time going back restarts the clock rather than wrapping it into a huge blind spell */
+    fx_t h;
+    prv_fx(&h);
+    prv_cycle(&h, 1.0, 100u);
+    lloc_integ_cycle(&h.m, &h.cfg, h.P, h.t_us - 50u * MS);
+    assert_int_equal(h.m.state, LLOC_INTEG_TRACKING);
+    lloc_integ_cycle(&h.m, &h.cfg, h.P, h.t_us + 900u * MS);
+    assert_int_equal(h.m.state, LLOC_INTEG_TRACKING);
 }
 
 int main(void)
@@ -582,6 +660,7 @@ int main(void)
         cmocka_unit_test(test_too_little_wall_across_is_no_evidence),
         cmocka_unit_test(test_degraded_with_an_open_bad_run_waits_for_good_scans),
         cmocka_unit_test(test_new_pose_forgets_the_nis_sum),
+        cmocka_unit_test(test_blind_degrades_until_good_scans),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

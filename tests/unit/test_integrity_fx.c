@@ -168,7 +168,7 @@ static void tw_cyc(tw_t *f)
     for (int i = 0; i < 9; ++i) {
         P[i] = prv_q((double)f->P[i], 1e6 * Q24, INT64_MAX);  /* m^2 -> mm^2, m rad -> mm mrad, rad^2 -> mrad^2 */
     }
-    lloc_integ_cycle(&f->m, &f->cfg, f->P);
+    lloc_integ_cycle(&f->m, &f->cfg, f->P, f->t_us);
     lloc_integ_fx_cycle(&f->x, &c, P);
     prv_compare(f);
 }

@@ -342,14 +342,14 @@ static void test_integrity_runs_saturate(void **state)
     lloc_integ_scan(&m, &cfg, 1000000u, &good);
     lloc_integ_scan(&m, &cfg, 1100000u, &good);
     assert_int_equal(m.good_scans, UINT16_MAX);
-    lloc_integ_cycle(&m, &cfg, P);
+    lloc_integ_cycle(&m, &cfg, P, 1100000u);
     assert_int_equal(m.state, LLOC_INTEG_TRACKING);
     /* rejected headings in a row: the same */
     m.heading_rejects = UINT16_MAX - 1u;
     lloc_integ_heading(&m, &cfg, 0u);
     lloc_integ_heading(&m, &cfg, 0u);
     assert_int_equal(m.heading_rejects, UINT16_MAX);
-    lloc_integ_cycle(&m, &cfg, P);
+    lloc_integ_cycle(&m, &cfg, P, 1100000u);
     assert_true((m.reasons & LLOC_INTEG_R_HEADING) != 0u);
     lloc_integ_heading(&m, &cfg, 1u);
     assert_int_equal(m.heading_rejects, 0u);
@@ -359,7 +359,7 @@ static void test_integrity_runs_saturate(void **state)
     m.bad_ms = UINT32_MAX - 10u;
     lloc_integ_scan(&m, &cfg, 1000000u + 200000000ull, &bad);
     assert_int_equal(m.bad_ms, UINT32_MAX);
-    lloc_integ_cycle(&m, &cfg, P);
+    lloc_integ_cycle(&m, &cfg, P, 1000000u + 200000000ull);
     assert_int_equal(m.state, LLOC_INTEG_LOST);
     /* lost_count at UINT32_MAX wraps to 0 (a statistic; the state is what counts) */
     lloc_integ_init(&m);
@@ -388,7 +388,7 @@ static void test_integrity_nis_degraded_waits_for_good_scans(void **state)
     for (int k = 0; k < 5; ++k, t += 100000u) {
         lloc_integ_scan(&m, &cfg, t, &good);
         lloc_integ_line_nis(&m, &cfg, LLOC_R(1.0));
-        lloc_integ_cycle(&m, &cfg, P);
+        lloc_integ_cycle(&m, &cfg, P, t);
     }
     assert_int_equal(m.state, LLOC_INTEG_TRACKING);
     for (unsigned k = 0; k < LLOC_CFG_INTEG_WINDOW; ++k) {
@@ -396,21 +396,21 @@ static void test_integrity_nis_degraded_waits_for_good_scans(void **state)
     }
     lloc_integ_scan(&m, &cfg, t, &between);
     t += 100000u;
-    lloc_integ_cycle(&m, &cfg, P);
+    lloc_integ_cycle(&m, &cfg, P, t);
     assert_int_equal(m.state, LLOC_INTEG_DEGRADED);
     assert_true((m.reasons & LLOC_INTEG_R_NIS) != 0u);
     /* the NIS window calms down (the one wall it fuses agrees), the scans stay in between */
     for (int k = 0; k < 50; ++k, t += 100000u) {
         lloc_integ_line_nis(&m, &cfg, LLOC_R(0.5));
         lloc_integ_scan(&m, &cfg, t, &between);
-        lloc_integ_cycle(&m, &cfg, P);
+        lloc_integ_cycle(&m, &cfg, P, t);
         assert_int_equal(m.state, LLOC_INTEG_DEGRADED);
     }
     /* good scans confirm it */
     for (uint16_t k = 0; k < cfg.good_after_scans; ++k, t += 100000u) {
         lloc_integ_line_nis(&m, &cfg, LLOC_R(0.5));
         lloc_integ_scan(&m, &cfg, t, &good);
-        lloc_integ_cycle(&m, &cfg, P);
+        lloc_integ_cycle(&m, &cfg, P, t);
     }
     assert_int_equal(m.state, LLOC_INTEG_TRACKING);
     assert_int_equal(m.reasons, 0u);

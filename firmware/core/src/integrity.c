@@ -22,6 +22,7 @@ void lloc_integ_cfg_default(lloc_integ_cfg_t *cfg)
     cfg->max_sigma_xy_m = LLOC_R(0.5);
     cfg->max_sigma_theta_rad = LLOC_R(0.35);  /* 20 deg */
     cfg->lost_sigma_xy_m = LLOC_R(10.0);
+    cfg->blind_after_ms = 1000u;  /* lost_after_ms: how long bad scans would take to find a kidnap */
 }
 
 /* lo < x <= hi (open_lo) or lo <= x <= hi; NaN fails both */
@@ -68,6 +69,8 @@ lloc_status_t lloc_integ_cfg_validate(const lloc_integ_cfg_t *cfg, const char **
         bad = "integ.max_sigma_theta_rad";
     } else if (!prv_in(cfg->lost_sigma_xy_m, LLOC_R(0.0), LLOC_R(1000.0), true)) {
         bad = "integ.lost_sigma_xy_m";
+    } else if (cfg->blind_after_ms != 0u && (cfg->blind_after_ms < 100u || cfg->blind_after_ms > 600000u)) {
+        bad = "integ.blind_after_ms";
     }
     if (bad_field != NULL) {
         *bad_field = bad;
@@ -152,6 +155,8 @@ static void prv_forget(lloc_integ_t *m)
     m->bad_run = 0u;
     m->last_bad_us = 0u;
     m->bad_ms = 0u;
+    m->walls_us = 0u;
+    m->walls_known = 0u;  /* the blind clock starts again at the next cycle */
     m->explained_share = LLOC_R(-1.0);
     (void)memset(m->nis_win, 0, sizeof m->nis_win);
     m->nis_n = 0u;
@@ -215,6 +220,10 @@ void lloc_integ_scan(lloc_integ_t *m, const lloc_integ_cfg_t *cfg, uint64_t t_us
         }
         return;
     }
+    if (m->walls_known == 0u || t_us > m->walls_us) {
+        m->walls_us = t_us;  /* walls in view: the blind clock starts again (a stamp going back: not) */
+        m->walls_known = 1u;
+    }
     lloc_real_t share = ev->fused_length_m / ev->wall_length_m;
     if (!lloc_isfinite(share) || share < LLOC_R(0.0)) {
         share = LLOC_R(0.0);
@@ -274,8 +283,12 @@ static lloc_real_t prv_sigma(lloc_real_t var)
     return var > LLOC_R(0.0) ? LLOC_SQRT(var) : LLOC_R(0.0);
 }
 
-void lloc_integ_cycle(lloc_integ_t *m, const lloc_integ_cfg_t *cfg, const lloc_real_t *P)
+void lloc_integ_cycle(lloc_integ_t *m, const lloc_integ_cfg_t *cfg, const lloc_real_t *P, uint64_t t_us)
 {
+    if (m->walls_known == 0u || t_us < m->walls_us) {
+        m->walls_us = t_us;  /* the first cycle since init or a new pose (or time went back) */
+        m->walls_known = 1u;
+    }
     /* the position block's largest eigenvalue (closed form for a symmetric 2x2) */
     const lloc_real_t a = P[0];
     const lloc_real_t b = LLOC_R(0.5) * (P[1] + P[3]);
@@ -308,6 +321,9 @@ void lloc_integ_cycle(lloc_integ_t *m, const lloc_integ_cfg_t *cfg, const lloc_r
     if (!(m->sigma_xy_m <= cfg->max_sigma_xy_m) || !(m->sigma_theta_rad <= cfg->max_sigma_theta_rad)) {
         why |= LLOC_INTEG_R_COV;  /* NaN counts as too large */
     }
+    if (cfg->blind_after_ms != 0u && t_us - m->walls_us >= (uint64_t)cfg->blind_after_ms * 1000u) {
+        why |= LLOC_INTEG_R_BLIND;
+    }
     /* LOST: the scans have disagreed for lost_after_ms, or for half as long while the camera
      * disagrees too (two sensors against the estimate) */
     const uint32_t lost_ms = heading_bad ? cfg->lost_after_ms / 2u : cfg->lost_after_ms;
@@ -316,11 +332,12 @@ void lloc_integ_cycle(lloc_integ_t *m, const lloc_integ_cfg_t *cfg, const lloc_r
         prv_enter(m, LLOC_INTEG_LOST);
         return;
     }
-    /* a new pose, a run of bad scans that ended and a NIS window that calmed down wait for
+    /* a new pose, a run of bad scans that ended, a NIS window that calmed down and walls seen again
+     * after a blind spell wait for
      * good_after_scans good scans (a wrong estimate that fuses one wall of a few has a calm NIS
      * while its scans stay between the two shares: found by make soak, docs/reliability.md) */
-    const uint8_t sticky =
-        (uint8_t)(m->reasons & (LLOC_INTEG_R_RECOVERED | LLOC_INTEG_R_UNEXPLAINED | LLOC_INTEG_R_NIS));
+    const uint8_t sticky = (uint8_t)(m->reasons & (LLOC_INTEG_R_RECOVERED | LLOC_INTEG_R_UNEXPLAINED |
+                                                   LLOC_INTEG_R_NIS | LLOC_INTEG_R_BLIND));
     if (m->state == LLOC_INTEG_DEGRADED && m->good_scans < cfg->good_after_scans) {
         why |= sticky;
         if (m->bad_run != LLOC_INTEG_RUN_NONE) {

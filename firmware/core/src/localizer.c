@@ -847,7 +847,7 @@ lloc_status_t lloc_loc_step(lloc_localizer_t *loc, const lloc_loc_input_t *in, l
         (void)prv_search_step(loc, NULL, 0u, NULL, NULL, diag);  /* no scan: the search goes on working */
     }
     const uint8_t was = loc->integ.state;
-    lloc_integ_cycle(&loc->integ, &loc->cfg.integ, &loc->ekf.P[0][0]);
+    lloc_integ_cycle(&loc->integ, &loc->cfg.integ, &loc->ekf.P[0][0], in->t_us);
     if (was != LLOC_INTEG_LOST && loc->integ.state == LLOC_INTEG_LOST) {
         prv_become_lost(loc, 0u, false);  /* the monitor's verdict: P says so, the search starts */
     }

@@ -31,6 +31,11 @@
  *     after lost_after_ms / 2 (two independent sensors disagree with the estimate).
  *   - P: sqrt of the largest eigenvalue of P's position block above max_sigma_xy_m, or sigma_theta
  *     above max_sigma_theta_rad: DEGRADED (the estimate is honest but no longer useful).
+ *   - blind: no scan with walls in view for blind_after_ms of the cycles' clock (the LRF silent or
+ *     blocked, open space, the odometry-only mode): DEGRADED. The pose rests on the wheels (and the
+ *     camera's heading) alone, and what the wheels cannot see (a kidnap, a slip) no sensor could
+ *     tell: the estimate is unconfirmed, not wrong (make soak seeds 8 and 9: a kidnap while the LRF
+ *     was silent, 0.7 m off in TRACKING). Like a run of bad scans, it waits for good scans.
  * DEGRADED returns to TRACKING after good_after_scans good scans in a row (and no other reason);
  * while a run of bad or in-between scans is open, no reason ends before them (UNEXPLAINED stays).
  * LOST is left only by a new pose: a global localization that was accepted (then DEGRADED until
@@ -65,6 +70,7 @@ extern "C" {
 #define LLOC_INTEG_R_COMMAND     (1u << 4)  /**< a relocalization was asked for */
 #define LLOC_INTEG_R_START       (1u << 5)  /**< the start pose is unknown (loc.start_unknown) */
 #define LLOC_INTEG_R_RECOVERED   (1u << 6)  /**< a new pose (search or host) not yet confirmed by good scans */
+#define LLOC_INTEG_R_BLIND       (1u << 7)  /**< no scan with walls in view for blind_after_ms */
 
 /** Settings (parameters 0x08xx, "integ.<field>"). */
 typedef struct {
@@ -86,6 +92,8 @@ typedef struct {
     lloc_real_t max_sigma_xy_m;     /**< P's position sigma above this: DEGRADED, (0, 1000]; default 0.5 */
     lloc_real_t max_sigma_theta_rad;/**< P's heading sigma above this: DEGRADED, (0, 3.2]; default 0.35 */
     lloc_real_t lost_sigma_xy_m;    /**< the covariance reported while LOST: sigma x, y, (0, 1000]; default 10 */
+    uint32_t blind_after_ms;        /**< no scan with walls in view for this long: DEGRADED, 0 (never) or
+                                         [100, 600000]; default 1000 (as long as bad scans take to LOST) */
 } lloc_integ_cfg_t;
 
 /** What one scan showed, for lloc_integ_scan. */
@@ -136,6 +144,9 @@ typedef struct {
     uint8_t bad_run;                /**< LLOC_INTEG_RUN_*: a run of bad (or only partly explained) scans */
     uint64_t last_bad_us;           /**< time of its last scan (or of a scan without walls during it) */
     uint32_t bad_ms;                /**< how long the run has lasted, pauses without walls not counted, ms */
+    uint64_t walls_us;              /**< time of the last scan with walls in view (or of the first cycle
+                                         since init or a new pose): the blind clock */
+    uint8_t walls_known;            /**< walls_us is set */
     lloc_real_t explained_share;    /**< of the last scan with walls in view (-1: none yet) */
     lloc_real_t nis_win[LLOC_CFG_INTEG_WINDOW]; /**< the last line NIS values (capped), a ring */
     uint16_t nis_n;                 /**< entries in use */
@@ -165,8 +176,9 @@ void lloc_integ_heading(lloc_integ_t *m, const lloc_integ_cfg_t *cfg, uint8_t ac
 /** One scan's evidence at time t_us (after its updates were fused). */
 void lloc_integ_scan(lloc_integ_t *m, const lloc_integ_cfg_t *cfg, uint64_t t_us, const lloc_integ_scan_t *ev);
 
-/** End of a cycle: the covariance check and the state decision. P is 3x3 row-major (the EKF's). */
-void lloc_integ_cycle(lloc_integ_t *m, const lloc_integ_cfg_t *cfg, const lloc_real_t *P);
+/** End of the cycle at t_us: the covariance and blind checks and the state decision. P is 3x3
+ *  row-major (the EKF's). */
+void lloc_integ_cycle(lloc_integ_t *m, const lloc_integ_cfg_t *cfg, const lloc_real_t *P, uint64_t t_us);
 
 /** Force LOST with this reason (LLOC_INTEG_R_COMMAND, LLOC_INTEG_R_START). */
 void lloc_integ_force_lost(lloc_integ_t *m, uint8_t reason);
