@@ -150,6 +150,7 @@ INTEG_REASONS = {
     1 << 4: "command",
     1 << 5: "start",
     1 << 6: "recovered",
+    1 << 7: "blind",
 }
 RELOC_IDLE, RELOC_SEARCHING, RELOC_VERIFYING, RELOC_FOUND, RELOC_AMBIGUOUS, RELOC_REFUSED = range(6)
 RELOC_STATUS = ("IDLE", "SEARCHING", "VERIFYING", "FOUND", "AMBIGUOUS", "REFUSED")
