@@ -12,6 +12,7 @@
 
 #include "lineloc/cfg_fx.h"
 #include "lineloc/fixed_real.h"
+#include "lineloc/config.h"
 #include "lineloc/lines.h"
 
 #if defined(LLOC_CFG_REAL_DOUBLE)
@@ -616,6 +617,181 @@ static void test_modes_differ_where_the_builds_do(void **state)
     assert_int_equal(lloc_lines_fx_cfg_from_f32(&b, 2u, &x, &bad), LLOC_ERR_ARG);
 }
 
+/* ---- lloc_config_fx_validate against lloc_config_validate ------------------------------------- */
+
+/* every field lloc_config_validate checks, listed here apart from cfg_fx.c's table (a field the
+ * table lacks fails below) */
+#define CFG_REALS(X)                                                                                            \
+    X(ts_s) X(odom.wheel_diameter_m) X(odom.track_m) X(odom.max_wheel_speed_m_s) X(odom.wheel_ratio)           \
+    X(ekf.input_noise_delta) X(ekf.q_floor_xy_m2_s) X(ekf.q_floor_theta_rad2_s) X(ekf.heading_var_rad2)        \
+    X(ekf.gate_prob) X(ekf.init_sigma_xy_m) X(ekf.init_sigma_theta_rad) X(ekf.wheel_var_m2_per_m)              \
+    X(ekf.turn_var_rad2_per_rad) X(ekf.wheel_scale_sigma) X(ekf.track_sigma) X(ekf.lrf_bias_sigma_m)           \
+    X(lines.n2_frac) X(lines.min_range_m) X(lines.max_range_m) X(lines.dist_thresh_m)                          \
+    X(lines.dist_thresh_max_m) X(lines.dyn_scale) X(lines.dist_thresh_min_m) X(lines.max_gap_m)                \
+    X(lines.sigma_r0_m) X(lines.sigma_r1) X(lines.sigma_phi_rad) X(lines.sigma_tilt_m) X(lines.sigma_bias_m)   \
+    X(lines.min_length_m) X(lines.sweep_s) X(lines.fov_share) X(match.overlap_t_m) X(match.overlap_sigmas)     \
+    X(match.overlap_margin_m) X(match.t_rho_m2) X(match.t_psi_rad2) X(match.mahal_prob)                        \
+    X(match.ambiguity_ratio) X(loc.lrf_x_m) X(loc.lrf_y_m) X(loc.lrf_yaw_rad) X(integ.min_wall_length_m)      \
+    X(integ.min_explained_share) X(integ.good_share) X(integ.through_margin_m) X(integ.agree_angle_rad)        \
+    X(integ.nis_mean_max) X(integ.nis_cap) X(integ.max_sigma_xy_m) X(integ.max_sigma_theta_rad)                \
+    X(integ.lost_sigma_xy_m) X(app.x0_m) X(app.y0_m) X(app.theta0_rad)
+#define CFG_INTS(X)                                                                                             \
+    X(odom.ticks_per_rev) X(odom.counter_bits) X(odom.left_sign) X(odom.right_sign) X(ekf.predict_mode)       \
+    X(ekf.odo_model) X(ekf.map_model) X(lines.algorithm) X(lines.fit) X(lines.dynamic_threshold)               \
+    X(lines.refine_ends) X(lines.deskew) X(lines.n_sweeps) X(lines.n1) X(lines.min_points) X(lines.max_skip)   \
+    X(match.use_mahalanobis) X(loc.mode) X(loc.map_source) X(loc.latency_comp) X(loc.max_scan_age_us)          \
+    X(loc.max_heading_age_us) X(loc.start_unknown) X(loc.reloc_auto) X(integ.lost_after_ms)                    \
+    X(integ.degraded_after_ms) X(integ.good_after_scans) X(integ.min_wall_segments) X(integ.free_space)        \
+    X(integ.heading_reject_count) X(app.cycle_us) X(app.telemetry) X(app.can_pose_period) X(app.lrf_baud)     \
+    X(app.lrf_latency_us)
+
+/* the decimal bounds of the validators and their neighbours */
+static const double k_cfg_decimals[] = {0.0,  0.01, 0.05, 0.1,  0.2,  0.3,  0.5,     0.6,  0.8,        0.99999,
+                                        1.0,  1.25, 2.0,  2.4674, 3.14159265, 3.2, 4.0, 5.0, 10.0, 20.0,
+                                        30.0, 65.535, 100.0, 131.0, 500.0, 1000.0, 1e6, 1e7};
+static const uint32_t k_cfg_ints[] = {0u,     1u,     2u,     3u,     4u,     5u,      15u,     16u,     17u,
+                                      31u,    32u,    33u,    99u,    100u,   101u,    254u,    255u,    999u,
+                                      1000u,  1001u,  9599u,  9600u,  19200u, 38400u,  9999u,   10000u,  10001u,
+                                      59999u, 60000u, 60001u, 65535u, 499999u, 500000u, 999999u, 1000000u,
+                                      1000001u, 9999999u, 10000000u, 10000001u, 16777215u, 16777216u, 16777217u,
+                                      4294967295u};
+
+static uint32_t s_n_cfg;
+
+static void prv_cfg_agree(const lloc_config_t *c)
+{
+    const char *want = NULL;
+    const char *got = NULL;
+    const lloc_status_t sw = lloc_config_validate(c, &want);
+    const lloc_status_t sg = lloc_config_fx_validate(c, MODE_OF_BUILD, &got);
+    if (sw != sg || (want == NULL) != (got == NULL) || (want != NULL && strcmp(want, got) != 0)) {
+        printf("status %d '%s' vs %d '%s'\n", (int)sw, want != NULL ? want : "-", (int)sg, got != NULL ? got : "-");
+        fail();
+    }
+    s_n_cfg++;
+}
+
+/* a real field set to v: the float value and its neighbours, both signs, and the specials */
+static void prv_cfg_sweep_real(lloc_real_t *f, const lloc_config_t *c)
+{
+    const lloc_real_t keep = *f;
+    for (size_t i = 0; i < sizeof k_cfg_decimals / sizeof k_cfg_decimals[0]; ++i) {
+        for (int sign = -1; sign <= 1; sign += 2) {
+            const uint32_t b = prv_bits((float)(sign * k_cfg_decimals[i]));
+            for (int d = -2; d <= 2; ++d) {
+                if ((b & 0x7FFFFFFFu) == 0u && d < 0) {
+                    continue;
+                }
+                *f = (lloc_real_t)prv_float(b + (uint32_t)d);
+                prv_cfg_agree(c);
+            }
+        }
+    }
+    static const uint32_t special[] = {0x7FC00000u, 0xFFC00000u, 0x7F800000u, 0xFF800000u, 0x00000001u, 0x80000001u};
+    for (size_t i = 0; i < sizeof special / sizeof special[0]; ++i) {
+        *f = (lloc_real_t)prv_float(special[i]);
+        prv_cfg_agree(c);
+    }
+    *f = keep;
+}
+
+static void prv_cfg_set_int(void *f, size_t size, uint32_t v)
+{
+    if (size == 1u) {
+        const uint8_t b = (uint8_t)v;
+        memcpy(f, &b, 1u);
+    } else if (size == 2u) {
+        const uint16_t h = (uint16_t)v;
+        memcpy(f, &h, 2u);
+    } else {
+        memcpy(f, &v, 4u);
+    }
+}
+
+static void prv_cfg_sweep_int(void *f, size_t size, const lloc_config_t *c)
+{
+    uint8_t keep[4];
+    memcpy(keep, f, size);
+    for (size_t i = 0; i < sizeof k_cfg_ints / sizeof k_cfg_ints[0]; ++i) {
+        prv_cfg_set_int(f, size, k_cfg_ints[i]);
+        prv_cfg_agree(c);
+    }
+    memcpy(f, keep, size);
+}
+
+/* every field on its own over the bounds, then random configurations of several fields at once:
+ * the same status and the same name as lloc_config_validate (this build's comparisons) */
+static void test_config_validate_as_the_real_one(void **state)
+{
+    (void)state;
+    lloc_config_t c;
+    lloc_config_default(&c);
+    c.loc.start_unknown = 0u;
+    s_n_cfg = 0u;
+    prv_cfg_agree(&c);
+#define SWEEP_R(name) prv_cfg_sweep_real(&c.name, &c);
+    CFG_REALS(SWEEP_R)
+#undef SWEEP_R
+#define SWEEP_I(name) prv_cfg_sweep_int(&c.name, sizeof c.name, &c);
+    CFG_INTS(SWEEP_I)
+#undef SWEEP_I
+    const uint32_t n_single = s_n_cfg;
+    /* several fields at once: up to 4 fields per configuration from the sweep values */
+    lloc_real_t *reals[] = {
+#define PTR_R(name) &c.name,
+        CFG_REALS(PTR_R)
+#undef PTR_R
+    };
+    void *ints[] = {
+#define PTR_I(name) (void *)&c.name,
+        CFG_INTS(PTR_I)
+#undef PTR_I
+    };
+    const size_t int_size[] = {
+#define SZ_I(name) sizeof c.name,
+        CFG_INTS(SZ_I)
+#undef SZ_I
+    };
+    const size_t n_reals = sizeof reals / sizeof reals[0];
+    const size_t n_ints = sizeof ints / sizeof ints[0];
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 77u);
+    uint32_t n_ok = 0u;
+    for (uint32_t k = 0; k < 200000u; ++k) {
+        lloc_config_default(&c);
+        c.loc.start_unknown = 0u;
+        const unsigned nf = 1u + (unsigned)(lloc_rng_uniform(&rng) * 4.0);
+        for (unsigned j = 0; j < nf; ++j) {
+            if (lloc_rng_uniform(&rng) < 0.6) {
+                const size_t fi = (size_t)(lloc_rng_uniform(&rng) * (double)n_reals) % n_reals;
+                const size_t di = (size_t)(lloc_rng_uniform(&rng) * 28.0) % 28u;
+                const double sgn = lloc_rng_uniform(&rng) < 0.2 ? -1.0 : 1.0;
+                const int d = (int)(lloc_rng_uniform(&rng) * 5.0) - 2;
+                const uint32_t b = prv_bits((float)(sgn * k_cfg_decimals[di]));
+                *reals[fi] = (lloc_real_t)prv_float(d < 0 && (b & 0x7FFFFFFFu) == 0u ? b : b + (uint32_t)d);
+            } else {
+                const size_t fi = (size_t)(lloc_rng_uniform(&rng) * (double)n_ints) % n_ints;
+                const size_t vi = (size_t)(lloc_rng_uniform(&rng) * 43.0) % 43u;
+                prv_cfg_set_int(ints[fi], int_size[fi], k_cfg_ints[vi]);
+            }
+        }
+        const char *bad = NULL;
+        n_ok += lloc_config_validate(&c, &bad) == LLOC_OK ? 1u : 0u;
+        prv_cfg_agree(&c);
+    }
+    c.loc.start_unknown = 1u;
+    c.loc.map_source = LLOC_LOC_MAP_FIRST_SCAN;
+    prv_cfg_agree(&c);
+    c.loc.map_source = LLOC_LOC_MAP_GIVEN;
+    prv_cfg_agree(&c);
+    assert_int_equal(lloc_config_fx_validate(NULL, MODE_OF_BUILD, NULL), LLOC_ERR_ARG);
+    assert_int_equal(lloc_config_fx_validate(&c, 9u, NULL), LLOC_ERR_ARG);
+    printf("  lloc_config_fx_validate: %u single-field and %u multi-field configurations (%u valid), the same "
+           "status and name as lloc_config_validate\n",
+           (unsigned)n_single, (unsigned)(s_n_cfg - n_single), (unsigned)n_ok);
+    assert_true(n_ok > 10000u && n_ok < 190000u);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -630,6 +806,7 @@ int main(void)
         cmocka_unit_test(test_lines_cfg_field_sweeps),
         cmocka_unit_test(test_n2_at_its_edges),
         cmocka_unit_test(test_modes_differ_where_the_builds_do),
+        cmocka_unit_test(test_config_validate_as_the_real_one),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

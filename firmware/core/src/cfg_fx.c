@@ -6,50 +6,24 @@
 
 #include "wire_fx_priv.h"
 
-/* Kept out of line: each section's binary32 copy is in a sibling frame, not beside the
- * configuration being built (the F103's stack, docs/app.md "Static stack"); no effect on a result. */
+/* Kept out of line: each section's fixed copy is in a sibling frame, not beside the configuration
+ * being built (the F103's stack, docs/app.md "Static stack"); no effect on a result. */
 #if defined(__GNUC__)
 #define PRV_NOINLINE __attribute__((noinline))
 #else
 #define PRV_NOINLINE
 #endif
 
-/* ---- binary32, taken apart ------------------------------------------------------------------ */
+/* ---- binary32, taken apart (wire_fx.c's: one decoder, one rounding to binary32) ------------- */
 
-#define PRV_F32_ZERO 0u
-#define PRV_F32_FINITE 1u
-#define PRV_F32_INF 2u
-#define PRV_F32_NAN 3u
+typedef lloc_wire_fx_priv_f32_t prv_f32_t;
 
-/* value = (neg ? -1 : 1) * m * 2^e */
-typedef struct {
-    uint8_t cls;
-    bool neg;
-    uint32_t m;
-    int32_t e;
-} prv_f32_t;
+#define PRV_F32_ZERO LLOC_WIRE_FX_PRIV_ZERO
+#define PRV_F32_FINITE LLOC_WIRE_FX_PRIV_FIN
+#define PRV_F32_INF LLOC_WIRE_FX_PRIV_INF
+#define PRV_F32_NAN LLOC_WIRE_FX_PRIV_NAN
 
-static prv_f32_t prv_decode(uint32_t bits)
-{
-    prv_f32_t f;
-    const uint32_t ex = (bits >> 23) & 0xFFu;
-    const uint32_t fr = bits & 0x7FFFFFu;
-    f.neg = (bits >> 31) != 0u;
-    f.m = 0u;
-    f.e = 0;
-    if (ex == 0xFFu) {
-        f.cls = fr != 0u ? PRV_F32_NAN : PRV_F32_INF;
-    } else if (ex == 0u) {
-        f.m = fr;  /* subnormal: 0.fr * 2^-126 = fr * 2^-149 */
-        f.e = -149;
-        f.cls = fr != 0u ? PRV_F32_FINITE : PRV_F32_ZERO;
-    } else {
-        f.m = fr | 0x800000u;
-        f.e = (int32_t)ex - 150;
-        f.cls = PRV_F32_FINITE;
-    }
-    return f;
-}
+static prv_f32_t prv_decode(uint32_t bits) { return lloc_wire_fx_priv_decode(bits); }
 
 /* floor(x + 1/2) of x = +-m 2^s, m < 2^62; saturated and counted beyond int64 */
 static int64_t prv_round_half_up(bool neg, uint64_t m, int32_t s, lloc_fx_stats_t *st)
@@ -124,41 +98,6 @@ lloc_status_t lloc_fx_q_from_f32_bits(uint32_t bits, int frac, int64_t lo, int64
     return LLOC_OK;
 }
 
-/* ---- the float build's roundings, emulated (mode LLOC_CFG_FX_AS_F32) -------------------------- */
-
-/* m 2^e (m >= 0) rounded to binary32, to nearest, ties to even (the subnormal quantum 2^-149
- * included); the result again as m 2^e (m <= 2^24), not normalised */
-static void prv_to_f32(uint64_t *m, int32_t *e)
-{
-    if (*m == 0u) {
-        return;
-    }
-    int32_t sh = (int32_t)lloc_fx_u64_bitlen(*m) - 24;
-    if (*e + sh < -149) {
-        sh = -149 - *e;
-    }
-    if (sh <= 0) {
-        return;  /* exact already */
-    }
-    if (sh > 62) {
-        /* far below the quantum: keep 63 - (sh - 62) bits and a sticky one, so that the rounding
-         * below (now by 62) sees the same half and the same "more than half" */
-        const int32_t d = sh - 62;
-        const uint64_t lost = d >= 64 ? *m : (*m & (((uint64_t)1u << (unsigned)d) - 1u));
-        *m = (d >= 64 ? 0u : (*m >> (unsigned)d)) | (lost != 0u ? 1u : 0u);
-        *e += d;
-        sh = 62;
-    }
-    uint64_t q = *m >> (unsigned)sh;
-    const uint64_t r = *m & (((uint64_t)1u << (unsigned)sh) - 1u);
-    const uint64_t half = (uint64_t)1u << (unsigned)(sh - 1);
-    if (r > half || (r == half && (q & 1u) != 0u)) {
-        q++;
-    }
-    *m = q;
-    *e += sh;
-}
-
 uint32_t lloc_fx_f32_bits_from_f64_bits(uint64_t bits)
 {
     const uint32_t sign = (uint32_t)(bits >> 63) << 31;
@@ -170,85 +109,9 @@ uint32_t lloc_fx_f32_bits_from_f64_bits(uint64_t bits)
     }
     uint64_t m = ex == 0u ? fr : (fr | ((uint64_t)1u << 52));
     int32_t e = ex == 0u ? -1074 : (int32_t)ex - 1075;
-    prv_to_f32(&m, &e);
-    if (m == 0u) {
-        return sign;
-    }
-    /* normalise to [2^23, 2^24) unless subnormal */
-    const int32_t bl = (int32_t)lloc_fx_u64_bitlen(m);
-    if (bl > 24) {
-        m >>= (unsigned)(bl - 24);  /* m = 2^24 after rounding up: exact */
-        e += bl - 24;
-    } else if (bl < 24) {
-        int32_t up = 24 - bl;
-        if (e - up < -149) {
-            up = e + 149;
-        }
-        m <<= (unsigned)up;
-        e -= up;
-    } else {
-        /* normal already */
-    }
-    if (m < 0x800000u) {
-        return sign | (uint32_t)m;  /* subnormal (e = -149) */
-    }
-    const int32_t biased = e + 150;
-    if (biased >= 255) {
-        return sign | 0x7F800000u;  /* beyond FLT_MAX: Inf, as (float) rounds it */
-    }
-    return sign | ((uint32_t)biased << 23) | ((uint32_t)m & 0x7FFFFFu);
-}
-
-/* the float build's lloc_fx_q_from_real(x, frac): v = x 2^frac (exact), floor(float(v + 0.5f)),
- * for x = m 2^e >= 0 (validated) */
-static int64_t prv_f32_round_half(uint64_t m, int32_t e, int32_t frac)
-{
-    uint64_t sm;
-    int32_t se;
-    const int32_t ve = e + frac;
-    if (m == 0u) {
-        return 0;
-    }
-    if (ve >= -1) {
-        if (ve > 36) {
-            return LLOC_FX_I64_MAX;  /* not reached by a validated field (< 2^40 units) */
-        }
-        sm = (m << (unsigned)(ve + 1)) + 1u;  /* (v + 1/2) 2^1, exact: m < 2^25 */
-        se = -1;
-    } else {
-        const int32_t k = -1 - ve;  /* 1/2 = 2^k units of 2^ve */
-        if (k > 38) {
-            return 0;  /* v < 2^(25 - 40): v + 0.5f rounds to 0.5f or just above, floor 0 */
-        }
-        sm = m + ((uint64_t)1u << (unsigned)k);
-        se = ve;
-    }
-    prv_to_f32(&sm, &se);
-    if (se >= 0) {
-        return (int64_t)(sm << (unsigned)se);
-    }
-    return se <= -63 ? 0 : (int64_t)(sm >> (unsigned)(-se));
-}
-
-/* round(x mul 2^frac) of a validated x >= 0 as the mode says: exactly, or as the float build's
- * lloc_fx_q_from_real(x * mul, frac) (x * mul rounded to binary32 first) */
-static int64_t prv_q(uint32_t bits, uint32_t mul, int32_t frac, uint8_t mode, lloc_fx_stats_t *st)
-{
-    const prv_f32_t f = prv_decode(bits);
-    if (f.cls == PRV_F32_ZERO) {
-        return 0;
-    }
-    if (f.cls != PRV_F32_FINITE || f.neg) {
-        st->n_overflow++;  /* not reached after the validation */
-        return 0;
-    }
-    uint64_t m = (uint64_t)f.m * mul;
-    int32_t e = f.e;
-    if (mode == LLOC_CFG_FX_EXACT) {
-        return prv_round_half_up(false, m, e + frac, st);
-    }
-    prv_to_f32(&m, &e);
-    return prv_f32_round_half(m, e, frac);
+    lloc_wire_fx_priv_rn_f32(&m, &e);
+    /* a zero keeps its sign (C's conversion); beyond FLT_MAX +-Inf */
+    return m == 0u ? sign : lloc_wire_fx_priv_pack_f32(sign != 0u, m, e);
 }
 
 /* ---- comparisons with the validation's bounds ------------------------------------------------ */
@@ -261,6 +124,8 @@ typedef struct {
 
 #define PRV_NAN_CMP 2
 
+/* binary32 order as integers: sign and magnitude to a signed key (IEEE 754 totalOrder on the
+ * non-NaN values but for -0 = +0, which is the order of the float comparisons) */
 static int32_t prv_key(uint32_t bits)
 {
     const int32_t mag = (int32_t)(bits & 0x7FFFFFFFu);
@@ -297,143 +162,326 @@ static bool prv_ge(uint32_t x, prv_bound_t b, uint8_t mode)
     const int c = prv_cmp_b(x, b, mode);
     return c == 0 || c == 1;
 }
-static bool prv_gt(uint32_t x, prv_bound_t b, uint8_t mode) { return prv_cmp_b(x, b, mode) == 1; }
-static bool prv_le(uint32_t x, prv_bound_t b, uint8_t mode)
+
+/* ---- the checks of lloc_config_validate, as a table --------------------------------------------- */
+
+/* The decimal bounds of the validators (binary32 bits; dir: the sign of float(c) - c, checked by
+ * tests/unit/test_cfg_fx.c against the compiler) */
+static const prv_bound_t k_bnd[] = {
+    {0x00000000u, 0},  {0x3C23D70Au, -1}, {0x3D4CCCCDu, 1}, {0x3DCCCCCDu, 1}, {0x3E4CCCCDu, 1},
+    {0x3F000000u, 0},  {0x3F4CCCCDu, 1},  {0x3F7FFF58u, -1}, {0x3F800000u, 0}, {0x3FA00000u, 0},
+    {0x40000000u, 0},  {0x401DE9E2u, 1},  {0x40490FDBu, 1}, {0x404CCCCDu, 1}, {0x40800000u, 0},
+    {0x40A00000u, 0},  {0x41200000u, 0},  {0x41A00000u, 0}, {0x42C80000u, 0}, {0x43FA0000u, 0},
+    {0x447A0000u, 0},  {0x49742400u, 0},  {0xC0A00000u, 0}, {0xC0490FDBu, -1}, {0xC3FA0000u, 0},
+};
+#define B_0 0u
+#define B_0_01 1u
+#define B_0_05 2u
+#define B_0_1 3u
+#define B_0_2 4u
+#define B_0_5 5u
+#define B_0_8 6u
+#define B_0_99999 7u
+#define B_1 8u
+#define B_1_25 9u
+#define B_2 10u
+#define B_2_4674 11u
+#define B_PI8 12u  /* 3.14159265 */
+#define B_3_2 13u
+#define B_4 14u
+#define B_5 15u
+#define B_10 16u
+#define B_20 17u
+#define B_100 18u
+#define B_500 19u
+#define B_1000 20u
+#define B_1E6 21u
+#define B_M5 22u
+#define B_MPI8 23u
+#define B_M500 24u
+
+/* the integer bounds and sets (a set: the values k_int[lo..hi]) */
+static const uint32_t k_int[] = {0u,
+                                 1u,
+                                 0xFFu, /* (uint8_t)(int8_t)-1: the sign fields read as bytes */
+                                 2u,
+                                 3u,
+                                 4u,
+                                 16u,
+                                 32u,
+                                 100u,
+                                 1000u,
+                                 60000u,
+                                 1u << 24,
+                                 LLOC_APP_MIN_CYCLE_US,
+                                 LLOC_APP_MAX_CYCLE_US,
+                                 LLOC_LOC_MAX_AGE_US,
+                                 LLOC_LINES_MAX_N1,
+                                 LLOC_LINES_ALGO_MAX,
+                                 LLOC_APP_LRF_BAUD_9600,
+                                 LLOC_APP_LRF_BAUD_19200,
+                                 LLOC_APP_LRF_BAUD_38400,
+                                 LLOC_APP_LRF_BAUD_500K};
+#define I_0 0u
+#define I_1 1u
+#define I_M1 2u
+#define I_2 3u
+#define I_3 4u
+#define I_4 5u
+#define I_16 6u
+#define I_32 7u
+#define I_100 8u
+#define I_1000 9u
+#define I_60000 10u
+#define I_2P24 11u
+#define I_CYC_MIN 12u
+#define I_CYC_MAX 13u /* also LLOC_APP_MAX_LRF_LATENCY_US */
+#define I_AGE_MAX 14u
+#define I_N1_MAX 15u
+#define I_ALGO_MAX 16u
+#define I_BAUD_FIRST 17u
+#define I_BAUD_LAST 20u
+
+_Static_assert(LLOC_PREDICT_EULER == 0u && LLOC_PREDICT_MIDPOINT == 1u && LLOC_ODO_PAPER == 0u &&
+                   LLOC_ODO_DISTANCE == 1u && LLOC_MAP_ERR_NOISE == 0u && LLOC_MAP_ERR_CONSIDER == 1u &&
+                   LLOC_LINES_FIT_SLOPE == 1u && LLOC_LOC_MODE_LRF_CAMERA == 2u && LLOC_LOC_MAP_GIVEN == 1u &&
+                   LLOC_LOC_MIN_AGE_US == 1000u && LLOC_APP_MAX_LRF_LATENCY_US == LLOC_APP_MAX_CYCLE_US &&
+                   LLOC_APP_MAX_CAN_POSE_PERIOD == 100u,
+               "the enumerations and limits the check table writes as ranges");
+
+/* flags of a check */
+#define F_OPEN 0x01u /* a real: lo < x (else lo <= x) */
+#define F_PREV 0x02u /* a real: the previous entry's field is lo; an integer: the previous one is hi */
+#define F_INT 0x04u  /* an unsigned integer of 1, 2 or 4 bytes (size in the top nibble), else lloc_real_t */
+#define F_SET 0x08u  /* an integer in the set k_int[lo..hi] (else in [k_int[lo], k_int[hi]]) */
+
+/* the sections, in lloc_config_validate's order */
+#define S_TOP 0u
+#define S_ODOM 1u
+#define S_EKF 2u
+#define S_LINES 3u
+#define S_MATCH 4u
+#define S_LOC 5u
+#define S_INTEG 6u
+#define S_APP 7u
+
+typedef struct {
+    const char *name; /* the validator's name of the field */
+    uint16_t off;     /* offsetof(lloc_config_t, field) */
+    uint8_t sec;
+    uint8_t fl;
+    uint8_t lo;
+    uint8_t hi;
+} prv_chk_t;
+
+#define PRV_SZ(f) ((uint8_t)(sizeof(((const lloc_config_t *)NULL)->f) << 4))
+#define R(sec, f, lo, hi) {#f, (uint16_t)offsetof(lloc_config_t, f), (sec), 0u, (lo), (hi)}
+#define RO(sec, f, lo, hi) {#f, (uint16_t)offsetof(lloc_config_t, f), (sec), F_OPEN, (lo), (hi)}
+#define RF(sec, f, fl, lo, hi) {#f, (uint16_t)offsetof(lloc_config_t, f), (sec), (uint8_t)(fl), (lo), (hi)}
+#define IN(sec, f, fl, lo, hi, name) \
+    {(name), (uint16_t)offsetof(lloc_config_t, f), (sec), (uint8_t)(F_INT | (fl) | PRV_SZ(f)), (lo), (hi)}
+#define I(sec, f, lo, hi) IN(sec, f, 0u, lo, hi, #f)
+
+/* every check of lloc_config_validate but the two across sections (loc.start_unknown with
+ * loc.map_source; none with LLOC_CFG_RELOC), in its order: the first that fails names the field */
+static const prv_chk_t k_chk[] = {
+    R(S_TOP, ts_s, B_0_01, B_1),
+    /* lloc_odom_cfg_validate */
+    RO(S_ODOM, odom.wheel_diameter_m, B_0_01, B_2),
+    RO(S_ODOM, odom.track_m, B_0_05, B_5),
+    I(S_ODOM, odom.ticks_per_rev, I_1, I_2P24),
+    IN(S_ODOM, odom.counter_bits, F_SET, I_16, I_32, "odom.counter_bits"),
+    IN(S_ODOM, odom.left_sign, F_SET, I_1, I_M1, "odom.left_sign"),
+    IN(S_ODOM, odom.right_sign, F_SET, I_1, I_M1, "odom.right_sign"),
+    RO(S_ODOM, odom.max_wheel_speed_m_s, B_0, B_20),
+    R(S_ODOM, odom.wheel_ratio, B_0_8, B_1_25),
+    /* lloc_ekf_cfg_validate */
+    I(S_EKF, ekf.predict_mode, I_0, I_1),
+    R(S_EKF, ekf.input_noise_delta, B_0, B_1),
+    R(S_EKF, ekf.q_floor_xy_m2_s, B_0, B_1),
+    R(S_EKF, ekf.q_floor_theta_rad2_s, B_0, B_1),
+    RO(S_EKF, ekf.heading_var_rad2, B_0, B_10),
+    R(S_EKF, ekf.gate_prob, B_0_5, B_0_99999),
+    RO(S_EKF, ekf.init_sigma_xy_m, B_0, B_100),
+    RO(S_EKF, ekf.init_sigma_theta_rad, B_0, B_4),
+    I(S_EKF, ekf.odo_model, I_0, I_1),
+    R(S_EKF, ekf.wheel_var_m2_per_m, B_0, B_0_1),
+    R(S_EKF, ekf.turn_var_rad2_per_rad, B_0, B_0_1),
+    R(S_EKF, ekf.wheel_scale_sigma, B_0, B_0_2),
+    R(S_EKF, ekf.track_sigma, B_0, B_0_2),
+    I(S_EKF, ekf.map_model, I_0, I_1),
+    R(S_EKF, ekf.lrf_bias_sigma_m, B_0, B_1),
+    /* lloc_lines_cfg_validate */
+    I(S_LINES, lines.algorithm, I_0, I_ALGO_MAX),
+    I(S_LINES, lines.fit, I_0, I_1),
+    I(S_LINES, lines.dynamic_threshold, I_0, I_1),
+    I(S_LINES, lines.refine_ends, I_0, I_1),
+    I(S_LINES, lines.n1, I_3, I_N1_MAX),
+    I(S_LINES, lines.min_points, I_2, I_1000),
+    I(S_LINES, lines.max_skip, I_0, I_100),
+    RO(S_LINES, lines.n2_frac, B_0, B_1),
+    R(S_LINES, lines.min_range_m, B_0, B_10),
+    RF(S_LINES, lines.max_range_m, F_OPEN | F_PREV, 0u, B_1000), /* (min_range_m, 1000] */
+    RO(S_LINES, lines.dist_thresh_m, B_0, B_5),
+    R(S_LINES, lines.dist_thresh_min_m, B_0, B_5),
+    RF(S_LINES, lines.dist_thresh_max_m, F_PREV, 0u, B_5), /* [dist_thresh_min_m, 5] */
+    RO(S_LINES, lines.dist_thresh_max_m, B_0, B_5),          /* and > 0 */
+    R(S_LINES, lines.dyn_scale, B_1, B_10),
+    RO(S_LINES, lines.max_gap_m, B_0, B_100),
+    R(S_LINES, lines.sigma_r0_m, B_0, B_1),
+    R(S_LINES, lines.sigma_r1, B_0, B_0_1),
+    R(S_LINES, lines.sigma_phi_rad, B_0, B_0_1),
+    I(S_LINES, lines.deskew, I_0, I_1),
+    I(S_LINES, lines.n_sweeps, I_1, I_4),
+    RO(S_LINES, lines.sweep_s, B_0, B_1),
+    RO(S_LINES, lines.fov_share, B_0, B_1),
+    R(S_LINES, lines.sigma_tilt_m, B_0, B_0_5),
+    R(S_LINES, lines.sigma_bias_m, B_0, B_0_5),
+    R(S_LINES, lines.min_length_m, B_0, B_100),
+    /* lloc_match_cfg_validate */
+    RO(S_MATCH, match.overlap_t_m, B_0, B_20),
+    R(S_MATCH, match.overlap_sigmas, B_0, B_10),
+    RO(S_MATCH, match.overlap_margin_m, B_0, B_20),
+    RO(S_MATCH, match.t_rho_m2, B_0, B_100),
+    RO(S_MATCH, match.t_psi_rad2, B_0, B_2_4674),
+    I(S_MATCH, match.use_mahalanobis, I_0, I_1),
+    R(S_MATCH, match.mahal_prob, B_0_5, B_0_99999),
+    RO(S_MATCH, match.ambiguity_ratio, B_0, B_1),
+    /* lloc_loc_cfg_validate */
+    I(S_LOC, loc.mode, I_0, I_2),
+    I(S_LOC, loc.map_source, I_0, I_1),
+    I(S_LOC, loc.latency_comp, I_0, I_1),
+    I(S_LOC, loc.max_scan_age_us, I_1000, I_AGE_MAX),
+    I(S_LOC, loc.max_heading_age_us, I_1000, I_AGE_MAX),
+    R(S_LOC, loc.lrf_x_m, B_M5, B_5),
+    R(S_LOC, loc.lrf_y_m, B_M5, B_5),
+    R(S_LOC, loc.lrf_yaw_rad, B_MPI8, B_PI8),
+    I(S_LOC, loc.start_unknown, I_0, I_1),
+    I(S_LOC, loc.reloc_auto, I_0, I_1),
+    /* lloc_integ_cfg_validate */
+    I(S_INTEG, integ.lost_after_ms, I_100, I_60000),
+    IN(S_INTEG, integ.degraded_after_ms, F_PREV, I_0, 0u, "integ.degraded_after_ms"), /* <= lost_after_ms */
+    I(S_INTEG, integ.good_after_scans, I_1, I_100),
+    I(S_INTEG, integ.min_wall_segments, I_1, I_16),
+    R(S_INTEG, integ.min_wall_length_m, B_0_1, B_10),
+    R(S_INTEG, integ.min_explained_share, B_0, B_1),
+    RF(S_INTEG, integ.good_share, F_PREV, 0u, B_1), /* [min_explained_share, 1] */
+    I(S_INTEG, integ.free_space, I_0, I_1),
+    R(S_INTEG, integ.through_margin_m, B_0_01, B_5),
+    RO(S_INTEG, integ.agree_angle_rad, B_0, B_1),
+    R(S_INTEG, integ.nis_mean_max, B_1, B_1000),
+    R(S_INTEG, integ.nis_cap, B_1, B_1E6),
+    I(S_INTEG, integ.heading_reject_count, I_1, I_1000),
+    RO(S_INTEG, integ.max_sigma_xy_m, B_0, B_1000),
+    RO(S_INTEG, integ.max_sigma_theta_rad, B_0, B_3_2),
+    RO(S_INTEG, integ.lost_sigma_xy_m, B_0, B_1000),
+    /* lloc_app_cfg_validate */
+    I(S_APP, app.cycle_us, I_CYC_MIN, I_CYC_MAX),
+    R(S_APP, app.x0_m, B_M500, B_500),
+    R(S_APP, app.y0_m, B_M500, B_500),
+    R(S_APP, app.theta0_rad, B_MPI8, B_PI8),
+    I(S_APP, app.telemetry, I_0, I_1),
+    I(S_APP, app.can_pose_period, I_0, I_100),
+    IN(S_APP, app.lrf_baud, F_SET, I_BAUD_FIRST, I_BAUD_LAST, "lrf.baud"),
+    IN(S_APP, app.lrf_latency_us, 0u, I_0, I_CYC_MAX, "lrf.latency_us"),
+};
+#define PRV_N_CHK (sizeof k_chk / sizeof k_chk[0])
+
+static uint32_t prv_uint_at(const lloc_config_t *c, const prv_chk_t *k)
 {
-    const int c = prv_cmp_b(x, b, mode);
-    return c == 0 || c == -1;
-}
-/* lo <= x <= hi */
-static bool prv_in(uint32_t x, prv_bound_t lo, prv_bound_t hi, uint8_t mode)
-{
-    return prv_ge(x, lo, mode) && prv_le(x, hi, mode);
-}
-/* lo < x <= hi */
-static bool prv_in_open(uint32_t x, prv_bound_t lo, prv_bound_t hi, uint8_t mode)
-{
-    return prv_gt(x, lo, mode) && prv_le(x, hi, mode);
+    const uint8_t *p = (const uint8_t *)c + k->off;
+    const unsigned size = (unsigned)k->fl >> 4;
+    if (size == 1u) {
+        return *p;
+    }
+    if (size == 2u) {
+        uint16_t v;
+        (void)memcpy(&v, p, sizeof v);
+        return v;
+    }
+    uint32_t v;
+    (void)memcpy(&v, p, sizeof v);
+    return v;
 }
 
-/* the bounds of lloc_lines_cfg_validate and lloc_odom_cfg_validate (binary32 bits; dir: tools:
- * the sign of float(c) - c, checked by tests/unit/test_cfg_fx.c) */
-static const prv_bound_t k_0 = {0x00000000u, 0};
-static const prv_bound_t k_0_01 = {0x3C23D70Au, -1};
-static const prv_bound_t k_0_05 = {0x3D4CCCCDu, 1};
-static const prv_bound_t k_0_1 = {0x3DCCCCCDu, 1};
-static const prv_bound_t k_0_5 = {0x3F000000u, 0};
-static const prv_bound_t k_0_8 = {0x3F4CCCCDu, 1};
-static const prv_bound_t k_1 = {0x3F800000u, 0};
-static const prv_bound_t k_1_25 = {0x3FA00000u, 0};
-static const prv_bound_t k_2 = {0x40000000u, 0};
-static const prv_bound_t k_5 = {0x40A00000u, 0};
-static const prv_bound_t k_10 = {0x41200000u, 0};
-static const prv_bound_t k_20 = {0x41A00000u, 0};
-static const prv_bound_t k_65_535 = {0x428311ECu, 1};
-static const prv_bound_t k_100 = {0x42C80000u, 0};
-static const prv_bound_t k_1000 = {0x447A0000u, 0};
-static const prv_bound_t k_3_2 = {0x404CCCCDu, 1};
-static const prv_bound_t k_1e6 = {0x49742400u, 0};
-/* and of lloc_ekf_cfg_validate and lloc_match_cfg_validate */
-static const prv_bound_t k_0_2 = {0x3E4CCCCDu, 1};
-static const prv_bound_t k_4 = {0x40800000u, 0};
-static const prv_bound_t k_2_4674 = {0x401DE9E2u, 1};
-static const prv_bound_t k_0_99999 = {0x3F7FFF58u, -1};
+static uint32_t prv_real_at(const lloc_config_t *c, const prv_chk_t *k)
+{
+    lloc_real_t v;
+    (void)memcpy(&v, (const uint8_t *)c + k->off, sizeof v);
+    return lloc_fx_f32_bits_of_real(&v);
+}
+
+static bool prv_chk_ok(const lloc_config_t *c, size_t i, uint8_t mode)
+{
+    const prv_chk_t *k = &k_chk[i];
+    const bool prev = (k->fl & F_PREV) != 0u;
+    if ((k->fl & F_INT) != 0u) {
+        const uint32_t v = prv_uint_at(c, k);
+        if ((k->fl & F_SET) != 0u) {
+            bool in = false;
+            for (unsigned j = k->lo; j <= k->hi; ++j) {
+                in = in || v == k_int[j];
+            }
+            return in;
+        }
+        const uint32_t hi = prev ? prv_uint_at(c, &k_chk[i - 1u]) : k_int[k->hi];
+        return v >= k_int[k->lo] && v <= hi;
+    }
+    const uint32_t x = prv_real_at(c, k);
+    const int cl = prev ? prv_cmp_ff(x, prv_real_at(c, &k_chk[i - 1u])) : prv_cmp_b(x, k_bnd[k->lo], mode);
+    const int ch = prv_cmp_b(x, k_bnd[k->hi], mode);
+    return (cl == 1 || (cl == 0 && (k->fl & F_OPEN) == 0u)) && (ch == -1 || ch == 0);
+}
+
+/* the first check of section sec that c fails (its field's name), NULL if none */
+static const char *prv_check(const lloc_config_t *c, uint8_t sec, uint8_t mode)
+{
+    for (size_t i = 0u; i < PRV_N_CHK; ++i) {
+        if (k_chk[i].sec == sec && !prv_chk_ok(c, i, mode)) {
+            return k_chk[i].name;
+        }
+    }
+    return NULL;
+}
+
+lloc_status_t lloc_config_fx_validate(const lloc_config_t *cfg, uint8_t mode, const char **bad_field)
+{
+    if (cfg == NULL || (mode != LLOC_CFG_FX_EXACT && mode != LLOC_CFG_FX_AS_F32)) {
+        return LLOC_ERR_ARG;
+    }
+    const char *bad = NULL;
+    for (uint8_t sec = S_TOP; bad == NULL && sec <= S_INTEG; ++sec) {
+        bad = prv_check(cfg, sec, mode);
+    }
+    if (bad == NULL && cfg->loc.start_unknown != 0u && cfg->loc.map_source != LLOC_LOC_MAP_GIVEN) {
+        bad = "loc.start_unknown";  /* a first-scan map is placed at the start pose: it must be known */
+    }
+    if (bad == NULL) {
+        bad = prv_check(cfg, S_APP, mode);
+    }
+    if (bad_field != NULL) {
+        *bad_field = bad;
+    }
+    return bad == NULL ? LLOC_OK : LLOC_ERR_RANGE;
+}
 
 /* ---- the lines configuration --------------------------------------------------------------- */
 
-/* lloc_lines_cfg_validate's real fields (the integer ones: prv_lines_ints) */
-static const char *prv_lines_reals(const lloc_lines_cfg_f32_t *c, uint8_t mode)
+static uint32_t prv_rb(const lloc_real_t *v) { return lloc_fx_f32_bits_of_real(v); }
+
+/* round(x mul 2^frac) of a validated x >= 0 as the mode's build (wire_fx.h) */
+static int64_t prv_q(const lloc_real_t *v, uint32_t mul, int32_t frac, uint8_t mode, lloc_fx_stats_t *st)
 {
-    const int cmp_range = prv_cmp_ff(c->max_range_m, c->min_range_m);
-    const int cmp_thr = prv_cmp_ff(c->dist_thresh_max_m, c->dist_thresh_min_m);
-    if (!prv_in_open(c->n2_frac, k_0, k_1, mode)) {
-        return "lines.n2_frac";
-    }
-    if (!prv_in(c->min_range_m, k_0, k_10, mode)) {
-        return "lines.min_range_m";
-    }
-    if (!(cmp_range == 1 && prv_le(c->max_range_m, k_1000, mode))) {
-        return "lines.max_range_m";
-    }
-    if (!prv_in_open(c->dist_thresh_m, k_0, k_5, mode)) {
-        return "lines.dist_thresh_m";
-    }
-    if (!prv_in(c->dist_thresh_min_m, k_0, k_5, mode)) {
-        return "lines.dist_thresh_min_m";
-    }
-    if (!(prv_in_open(c->dist_thresh_max_m, k_0, k_5, mode) && (cmp_thr == 0 || cmp_thr == 1))) {
-        return "lines.dist_thresh_max_m";
-    }
-    if (!prv_in(c->dyn_scale, k_1, k_10, mode)) {
-        return "lines.dyn_scale";
-    }
-    if (!prv_in_open(c->max_gap_m, k_0, k_100, mode)) {
-        return "lines.max_gap_m";
-    }
-    if (!prv_in(c->sigma_r0_m, k_0, k_1, mode)) {
-        return "lines.sigma_r0_m";
-    }
-    if (!prv_in(c->sigma_r1, k_0, k_0_1, mode)) {
-        return "lines.sigma_r1";
-    }
-    if (!prv_in(c->sigma_phi_rad, k_0, k_0_1, mode)) {
-        return "lines.sigma_phi_rad";
-    }
-    return NULL;
+    return lloc_fx_q_from_f32_as(prv_rb(v), mul, (int)frac, mode, st);
 }
 
-/* lines.c's prv_validate_more */
-static const char *prv_lines_more(const lloc_lines_cfg_f32_t *c, uint8_t mode)
+static lloc_q18_14_t prv_mm_q14(const lloc_real_t *v, uint8_t mode, lloc_fx_stats_t *st)
 {
-    if (c->deskew > 1u) {
-        return "lines.deskew";
-    }
-    if (c->n_sweeps < 1u || c->n_sweeps > 4u) {
-        return "lines.n_sweeps";
-    }
-    if (!prv_in_open(c->sweep_s, k_0, k_1, mode)) {
-        return "lines.sweep_s";
-    }
-    if (!prv_in_open(c->fov_share, k_0, k_1, mode)) {
-        return "lines.fov_share";
-    }
-    if (!prv_in(c->sigma_tilt_m, k_0, k_0_5, mode)) {
-        return "lines.sigma_tilt_m";
-    }
-    if (!prv_in(c->sigma_bias_m, k_0, k_0_5, mode)) {
-        return "lines.sigma_bias_m";
-    }
-    if (!prv_in(c->min_length_m, k_0, k_100, mode)) {
-        return "lines.min_length_m";
-    }
-    return NULL;
+    return lloc_fx_sat32(prv_q(v, 1000u, 14, mode, st), st);
 }
 
-static const char *prv_lines_validate(const lloc_lines_cfg_f32_t *c, uint8_t mode)
-{
-    const char *bad = NULL;
-    if (c->algorithm > LLOC_LINES_ALGO_MAX) {
-        bad = "lines.algorithm";
-    } else if (c->fit > LLOC_LINES_FIT_SLOPE) {
-        bad = "lines.fit";
-    } else if (c->dynamic_threshold > 1u) {
-        bad = "lines.dynamic_threshold";
-    } else if (c->refine_ends > 1u) {
-        bad = "lines.refine_ends";
-    } else if (c->n1 < 3u || c->n1 > LLOC_LINES_MAX_N1) {
-        bad = "lines.n1";
-    } else if (c->min_points < 2u || c->min_points > 1000u) {
-        bad = "lines.min_points";
-    } else if (c->max_skip > 100u) {
-        bad = "lines.max_skip";
-    } else {
-        bad = prv_lines_reals(c, mode);
-        if (bad == NULL) {
-            bad = prv_lines_more(c, mode);
-        }
-    }
-    return bad;
-}
+/* lloc_lines_cfg_validate's bound of max_range_m's Q14 clamp */
+static const prv_bound_t k_65_535 = {0x428311ECu, 1};
 
 /* lloc_lines_n2 = clamp(ceil(n2_frac n1 - 1e-4), 2, n1), exact: the smallest k with
  * (1e4 k + 1) >= 1e4 n2_frac n1 */
@@ -463,7 +511,7 @@ static uint32_t prv_n2_f32(prv_f32_t f, uint32_t n1)
 {
     uint64_t pm = (uint64_t)f.m * n1;
     int32_t pe = f.e;
-    prv_to_f32(&pm, &pe);
+    lloc_wire_fx_priv_rn_f32(&pm, &pe);
     const uint64_t cm = 0xD1B717u;  /* 1e-4f = 0xD1B717 2^-37 */
     const int32_t ce = -37;
     if (pm == 0u || pe < ce - 30) {
@@ -486,7 +534,7 @@ static uint32_t prv_n2_f32(prv_f32_t f, uint32_t n1)
         return 0u;  /* f <= 0: (uint16_t)f is 0 and 0 < f is false */
     }
     uint64_t dm = a - b;
-    prv_to_f32(&dm, &e);
+    lloc_wire_fx_priv_rn_f32(&dm, &e);
     if (e >= 0) {
         return (uint32_t)(dm << (unsigned)e);
     }
@@ -497,12 +545,7 @@ static uint32_t prv_n2_f32(prv_f32_t f, uint32_t n1)
     return (uint32_t)((dm + one - 1u) >> (unsigned)(-e));
 }
 
-static lloc_q18_14_t prv_mm_q14(uint32_t bits, uint8_t mode, lloc_fx_stats_t *st)
-{
-    return lloc_fx_sat32(prv_q(bits, 1000u, 14, mode, st), st);
-}
-
-static void prv_lines_convert(const lloc_lines_cfg_f32_t *in, uint8_t mode, lloc_lines_fx_cfg_t *c,
+static void prv_lines_convert(const lloc_lines_cfg_t *in, uint8_t mode, lloc_lines_fx_cfg_t *c,
                               lloc_fx_stats_t *st)
 {
     c->algorithm = in->algorithm;
@@ -510,92 +553,43 @@ static void prv_lines_convert(const lloc_lines_cfg_f32_t *in, uint8_t mode, lloc
     c->dynamic_threshold = in->dynamic_threshold;
     c->refine_ends = in->refine_ends;
     c->n1 = in->n1;
-    const prv_f32_t n2f = prv_decode(in->n2_frac);
+    const prv_f32_t n2f = prv_decode(prv_rb(&in->n2_frac));
     uint32_t n2 = mode == LLOC_CFG_FX_EXACT ? prv_n2_exact(n2f, in->n1) : prv_n2_f32(n2f, in->n1);
     n2 = n2 < 2u ? 2u : n2;
     c->n2 = n2 > in->n1 ? in->n1 : n2;
     c->min_points = in->min_points;
     c->max_skip = in->max_skip;
-    c->min_range_mm_q14 = prv_mm_q14(in->min_range_m, mode, st);
-    c->max_range_mm_q14 = prv_ge(in->max_range_m, k_65_535, mode) ? 65535 * LLOC_Q14_ONE
-                                                                   : prv_mm_q14(in->max_range_m, mode, st);
+    c->min_range_mm_q14 = prv_mm_q14(&in->min_range_m, mode, st);
+    c->max_range_mm_q14 = prv_ge(prv_rb(&in->max_range_m), k_65_535, mode) ? 65535 * LLOC_Q14_ONE
+                                                                   : prv_mm_q14(&in->max_range_m, mode, st);
     if (c->max_range_mm_q14 <= c->min_range_mm_q14) {
         c->max_range_mm_q14 = c->min_range_mm_q14 + 1;
     }
-    c->dist_thresh_mm_q14 = prv_mm_q14(in->dist_thresh_m, mode, st);
-    c->dist_thresh_max_mm_q14 = prv_mm_q14(in->dist_thresh_max_m, mode, st);
-    c->dist_thresh_min_mm_q14 = prv_mm_q14(in->dist_thresh_min_m, mode, st);
-    c->dyn_scale_q16 = (uint32_t)prv_q(in->dyn_scale, 1u, 16, mode, st);
-    c->max_gap_mm_q14 = prv_mm_q14(in->max_gap_m, mode, st);
-    c->sigma_r0_mm_q14 = prv_mm_q14(in->sigma_r0_m, mode, st);
-    c->sigma_r1_q30 = lloc_fx_sat32(prv_q(in->sigma_r1, 1u, 30, mode, st), st);
-    c->sigma_phi_rad_q30 = lloc_fx_sat32(prv_q(in->sigma_phi_rad, 1u, 30, mode, st), st);
-    c->sigma_tilt_mm_q14 = prv_mm_q14(in->sigma_tilt_m, mode, st);
-    c->sigma_bias_mm_q14 = prv_mm_q14(in->sigma_bias_m, mode, st);
-    c->min_length_mm_q14 = prv_mm_q14(in->min_length_m, mode, st);
-}
-
-lloc_status_t lloc_lines_fx_cfg_from_f32(const lloc_lines_cfg_f32_t *in, uint8_t mode, lloc_lines_fx_cfg_t *out,
-                                         const char **bad_field)
-{
-    if (in == NULL || out == NULL || (mode != LLOC_CFG_FX_EXACT && mode != LLOC_CFG_FX_AS_F32)) {
-        return LLOC_ERR_ARG;
-    }
-    const char *bad = prv_lines_validate(in, mode);
-    if (bad_field != NULL) {
-        *bad_field = bad;
-    }
-    if (bad != NULL) {
-        return LLOC_ERR_RANGE;
-    }
-    lloc_fx_stats_t st;  /* every validated value fits its fixed field */
-    lloc_fx_stats_reset(&st);
-    lloc_lines_fx_cfg_t c;
-    prv_lines_convert(in, mode, &c, &st);
-    if (lloc_fx_stats_status(&st) != LLOC_OK || lloc_lines_fx_cfg_validate(&c, bad_field) != LLOC_OK) {
-        return LLOC_ERR_RANGE;
-    }
-    *out = c;
-    return LLOC_OK;
+    c->dist_thresh_mm_q14 = prv_mm_q14(&in->dist_thresh_m, mode, st);
+    c->dist_thresh_max_mm_q14 = prv_mm_q14(&in->dist_thresh_max_m, mode, st);
+    c->dist_thresh_min_mm_q14 = prv_mm_q14(&in->dist_thresh_min_m, mode, st);
+    c->dyn_scale_q16 = (uint32_t)prv_q(&in->dyn_scale, 1u, 16, mode, st);
+    c->max_gap_mm_q14 = prv_mm_q14(&in->max_gap_m, mode, st);
+    c->sigma_r0_mm_q14 = prv_mm_q14(&in->sigma_r0_m, mode, st);
+    c->sigma_r1_q30 = lloc_fx_sat32(prv_q(&in->sigma_r1, 1u, 30, mode, st), st);
+    c->sigma_phi_rad_q30 = lloc_fx_sat32(prv_q(&in->sigma_phi_rad, 1u, 30, mode, st), st);
+    c->sigma_tilt_mm_q14 = prv_mm_q14(&in->sigma_tilt_m, mode, st);
+    c->sigma_bias_mm_q14 = prv_mm_q14(&in->sigma_bias_m, mode, st);
+    c->min_length_mm_q14 = prv_mm_q14(&in->min_length_m, mode, st);
 }
 
 /* ---- the odometry configuration ------------------------------------------------------------ */
 
-static const char *prv_odom_validate(const lloc_odom_cfg_f32_t *c, uint8_t mode)
-{
-    const char *bad = NULL;
-    if (!(prv_gt(c->wheel_diameter_m, k_0_01, mode) && prv_le(c->wheel_diameter_m, k_2, mode))) {
-        bad = "odom.wheel_diameter_m";
-    } else if (!(prv_gt(c->track_m, k_0_05, mode) && prv_le(c->track_m, k_5, mode))) {
-        bad = "odom.track_m";
-    } else if (c->ticks_per_rev < 1u || c->ticks_per_rev > (1u << 24)) {
-        bad = "odom.ticks_per_rev";
-    } else if (c->counter_bits != 16u && c->counter_bits != 32u) {
-        bad = "odom.counter_bits";
-    } else if (c->left_sign != 1 && c->left_sign != -1) {
-        bad = "odom.left_sign";
-    } else if (c->right_sign != 1 && c->right_sign != -1) {
-        bad = "odom.right_sign";
-    } else if (!prv_in_open(c->max_wheel_speed_m_s, k_0, k_20, mode)) {
-        bad = "odom.max_wheel_speed_m_s";
-    } else if (!prv_in(c->wheel_ratio, k_0_8, k_1_25, mode)) {
-        bad = "odom.wheel_ratio";
-    } else {
-        /* valid */
-    }
-    return bad;
-}
-
 /* a validated positive binary32 value times mul, as a mantissa number */
-static void prv_xf_of(lloc_fx_xf_t *r, uint32_t bits, int64_t mul)
+static void prv_xf_of(lloc_fx_xf_t *r, const lloc_real_t *v, int64_t mul)
 {
-    const prv_f32_t f = prv_decode(bits);
+    const prv_f32_t f = prv_decode(prv_rb(v));
     lloc_fx_xf_from_i64(r, (int64_t)f.m * mul, -f.e);
 }
 
 #define PRV_PI_Q60 ((int64_t)3622009729038561421)  /* round(pi 2^60) */
 
-static void prv_odom_convert(const lloc_odom_cfg_f32_t *in, lloc_odom_fx_cfg_t *c, lloc_fx_stats_t *st)
+static void prv_odom_convert(const lloc_odom_cfg_t *in, lloc_odom_fx_cfg_t *c, lloc_fx_stats_t *st)
 {
     lloc_fx_xf_t pi;
     lloc_fx_xf_t d_mm;
@@ -604,8 +598,8 @@ static void prv_odom_convert(const lloc_odom_cfg_f32_t *in, lloc_odom_fx_cfg_t *
     lloc_fx_xf_t base;
     lloc_fx_xf_t k;
     lloc_fx_xf_from_i64(&pi, PRV_PI_Q60, 60);
-    prv_xf_of(&d_mm, in->wheel_diameter_m, 1000);
-    prv_xf_of(&q, in->wheel_ratio, 1);
+    prv_xf_of(&d_mm, &in->wheel_diameter_m, 1000);
+    prv_xf_of(&q, &in->wheel_ratio, 1);
     lloc_fx_xf_from_i64(&t, (int64_t)in->ticks_per_rev, 0);
     /* base = pi D / ticks, mm per tick of the mean wheel */
     lloc_fx_xf_mul(&base, &pi, &d_mm, st);
@@ -623,116 +617,25 @@ static void prv_odom_convert(const lloc_odom_cfg_f32_t *in, lloc_odom_fx_cfg_t *
     c->slack_q44 = c->mm_per_tick_left_q44 > c->mm_per_tick_right_q44 ? c->mm_per_tick_left_q44
                                                                       : c->mm_per_tick_right_q44;
     /* 2^32 / (2 pi L_mm) in Q32 = 2^63 / (pi L_mm) */
-    prv_xf_of(&d_mm, in->track_m, 1000);
+    prv_xf_of(&d_mm, &in->track_m, 1000);
     lloc_fx_xf_mul(&t, &pi, &d_mm, st);
     lloc_fx_xf_from_i64(&k, 1, 0);
     lloc_fx_xf_div(&k, &k, &t, st);
     c->bam_per_mm_q32 = lloc_fx_xf_to_q(&k, 63, st);
     /* max speed, mm/s in Q32.32, exact */
-    const prv_f32_t v = prv_decode(in->max_wheel_speed_m_s);
+    const prv_f32_t v = prv_decode(prv_rb(&in->max_wheel_speed_m_s));
     c->max_speed_mm_s_q32 = (uint64_t)prv_round_half_up(false, (uint64_t)v.m * 1000u, v.e + 32, st);
     c->counter_bits = in->counter_bits;
     c->left_sign = in->left_sign;
     c->right_sign = in->right_sign;
 }
 
-lloc_status_t lloc_odom_fx_cfg_from_f32(const lloc_odom_cfg_f32_t *in, uint8_t mode, lloc_odom_fx_cfg_t *out,
-                                        const char **bad_field)
-{
-    if (in == NULL || out == NULL || (mode != LLOC_CFG_FX_EXACT && mode != LLOC_CFG_FX_AS_F32)) {
-        return LLOC_ERR_ARG;
-    }
-    const char *bad = prv_odom_validate(in, mode);
-    if (bad_field != NULL) {
-        *bad_field = bad;
-    }
-    if (bad != NULL) {
-        return LLOC_ERR_RANGE;
-    }
-    lloc_fx_stats_t st;
-    lloc_fx_stats_reset(&st);
-    lloc_odom_fx_cfg_t c;
-    prv_odom_convert(in, &c, &st);
-    if (lloc_fx_stats_status(&st) != LLOC_OK || lloc_odom_fx_cfg_validate(&c, bad_field) != LLOC_OK) {
-        return LLOC_ERR_RANGE;
-    }
-    *out = c;
-    return LLOC_OK;
-}
-
-void lloc_odom_fx_cfg_default(lloc_odom_fx_cfg_t *cfg)
-{
-    /* lloc_odom_cfg_default: 0.10f m, 0.60f m, 2048 ticks, 32 bits, +1, +1, 2.0f m/s, 1.0f */
-    static const lloc_odom_cfg_f32_t k_def = {0x3DCCCCCDu, 0x3F19999Au, 2048u, 32u, 1, 1, 0x40000000u, 0x3F800000u};
-    const lloc_status_t s = lloc_odom_fx_cfg_from_f32(&k_def, LLOC_CFG_FX_EXACT, cfg, NULL);
-    (void)s;  /* LLOC_OK: the defaults validate (tests/unit/test_odom_fx.c) */
-}
-
 /* ---- the integrity configuration ----------------------------------------------------------- */
 
-static const char *prv_integ_reals(const lloc_integ_cfg_f32_t *c, uint8_t mode)
-{
-    const int cmp_share = prv_cmp_ff(c->good_share, c->min_explained_share);
-    if (!prv_in(c->min_wall_length_m, k_0_1, k_10, mode)) {
-        return "integ.min_wall_length_m";
-    }
-    if (!prv_in(c->min_explained_share, k_0, k_1, mode)) {
-        return "integ.min_explained_share";
-    }
-    if (!((cmp_share == 0 || cmp_share == 1) && prv_le(c->good_share, k_1, mode))) {
-        return "integ.good_share";
-    }
-    if (c->free_space > 1u) {
-        return "integ.free_space";
-    }
-    if (!prv_in(c->through_margin_m, k_0_01, k_5, mode)) {
-        return "integ.through_margin_m";
-    }
-    if (!prv_in_open(c->agree_angle_rad, k_0, k_1, mode)) {
-        return "integ.agree_angle_rad";
-    }
-    if (!prv_in(c->nis_mean_max, k_1, k_1000, mode)) {
-        return "integ.nis_mean_max";
-    }
-    if (!prv_in(c->nis_cap, k_1, k_1e6, mode)) {
-        return "integ.nis_cap";
-    }
-    if (c->heading_reject_count < 1u || c->heading_reject_count > 1000u) {
-        return "integ.heading_reject_count";
-    }
-    if (!prv_in_open(c->max_sigma_xy_m, k_0, k_1000, mode)) {
-        return "integ.max_sigma_xy_m";
-    }
-    if (!prv_in_open(c->max_sigma_theta_rad, k_0, k_3_2, mode)) {
-        return "integ.max_sigma_theta_rad";
-    }
-    if (!prv_in_open(c->lost_sigma_xy_m, k_0, k_1000, mode)) {
-        return "integ.lost_sigma_xy_m";
-    }
-    return NULL;
-}
-
-static const char *prv_integ_validate(const lloc_integ_cfg_f32_t *c, uint8_t mode)
-{
-    if (c->lost_after_ms < 100u || c->lost_after_ms > 60000u) {
-        return "integ.lost_after_ms";
-    }
-    if (c->degraded_after_ms > c->lost_after_ms) {
-        return "integ.degraded_after_ms";
-    }
-    if (c->good_after_scans < 1u || c->good_after_scans > 100u) {
-        return "integ.good_after_scans";
-    }
-    if (c->min_wall_segments < 1u || c->min_wall_segments > 16u) {
-        return "integ.min_wall_segments";
-    }
-    return prv_integ_reals(c, mode);
-}
-
 /* floor((1000 x)^2 2^24) of a validated x > 0, saturated at UINT64_MAX */
-static uint64_t prv_var_q24(uint32_t bits)
+static uint64_t prv_var_q24(const lloc_real_t *x)
 {
-    const prv_f32_t f = prv_decode(bits);
+    const prv_f32_t f = prv_decode(prv_rb(x));
     const uint64_t a = (uint64_t)f.m * 1000u;  /* < 2^34 */
     const lloc_fx_i128_t sq = lloc_fx_u128_mul_u64(a, a);  /* value sq 2^(2e), < 2^68 */
     const int32_t s = 2 * f.e + 24;
@@ -748,22 +651,22 @@ static uint64_t prv_var_q24(uint32_t bits)
     return v.hi != 0u ? UINT64_MAX : v.lo;
 }
 
-static void prv_integ_convert(const lloc_integ_cfg_f32_t *in, lloc_integ_fx_cfg_t *c, lloc_fx_stats_t *st)
+static void prv_integ_convert(const lloc_integ_cfg_t *in, lloc_integ_fx_cfg_t *c, lloc_fx_stats_t *st)
 {
     c->lost_after_ms = in->lost_after_ms;
     c->degraded_after_ms = in->degraded_after_ms;
     c->good_after_scans = in->good_after_scans;
     c->min_wall_segments = in->min_wall_segments;
-    c->min_wall_length_mm_q14 = prv_mm_q14(in->min_wall_length_m, LLOC_CFG_FX_EXACT, st);
-    c->min_explained_share_q30 = lloc_fx_sat32(prv_q(in->min_explained_share, 1u, 30, LLOC_CFG_FX_EXACT, st), st);
-    c->good_share_q30 = lloc_fx_sat32(prv_q(in->good_share, 1u, 30, LLOC_CFG_FX_EXACT, st), st);
+    c->min_wall_length_mm_q14 = prv_mm_q14(&in->min_wall_length_m, LLOC_CFG_FX_EXACT, st);
+    c->min_explained_share_q30 = lloc_fx_sat32(prv_q(&in->min_explained_share, 1u, 30, LLOC_CFG_FX_EXACT, st), st);
+    c->good_share_q30 = lloc_fx_sat32(prv_q(&in->good_share, 1u, 30, LLOC_CFG_FX_EXACT, st), st);
     c->free_space = in->free_space;
-    c->through_margin_mm_q14 = prv_mm_q14(in->through_margin_m, LLOC_CFG_FX_EXACT, st);
+    c->through_margin_mm_q14 = prv_mm_q14(&in->through_margin_m, LLOC_CFG_FX_EXACT, st);
     /* rad -> BAM32: x 2^31 / pi */
     lloc_fx_xf_t a;
     lloc_fx_xf_t pi;
     lloc_fx_xf_t k;
-    prv_xf_of(&a, in->agree_angle_rad, 1);
+    prv_xf_of(&a, &in->agree_angle_rad, 1);
     lloc_fx_xf_from_i64(&pi, PRV_PI_Q60, 60);
     lloc_fx_xf_from_i64(&k, 1, -31);
     lloc_fx_xf_div(&k, &k, &pi, st);
@@ -772,25 +675,66 @@ static void prv_integ_convert(const lloc_integ_cfg_f32_t *in, lloc_integ_fx_cfg_
     /* a positive value below one unit of its format is the smallest positive one, not 0 (which
      * the validation refuses where the real one is accepted) */
     c->agree_angle_bam32 = c->agree_angle_bam32 < 1 ? 1 : c->agree_angle_bam32;
-    c->nis_mean_max_q24 = prv_q(in->nis_mean_max, 1u, 24, LLOC_CFG_FX_EXACT, st);
-    c->nis_cap_q24 = prv_q(in->nis_cap, 1u, 24, LLOC_CFG_FX_EXACT, st);
+    c->nis_mean_max_q24 = prv_q(&in->nis_mean_max, 1u, 24, LLOC_CFG_FX_EXACT, st);
+    c->nis_cap_q24 = prv_q(&in->nis_cap, 1u, 24, LLOC_CFG_FX_EXACT, st);
     c->heading_reject_count = in->heading_reject_count;
-    c->max_var_xy_mm2_q24 = prv_var_q24(in->max_sigma_xy_m);
-    const uint64_t vt = prv_var_q24(in->max_sigma_theta_rad);
+    c->max_var_xy_mm2_q24 = prv_var_q24(&in->max_sigma_xy_m);
+    const uint64_t vt = prv_var_q24(&in->max_sigma_theta_rad);
     c->max_var_theta_mrad2_q24 = vt > (uint64_t)LLOC_FX_I64_MAX ? LLOC_FX_I64_MAX : (int64_t)vt;
-    c->lost_sigma_xy_mm_q14 = prv_q(in->lost_sigma_xy_m, 1000u, 14, LLOC_CFG_FX_EXACT, st);
+    c->lost_sigma_xy_mm_q14 = prv_q(&in->lost_sigma_xy_m, 1000u, 14, LLOC_CFG_FX_EXACT, st);
     c->max_var_xy_mm2_q24 = c->max_var_xy_mm2_q24 < 1u ? 1u : c->max_var_xy_mm2_q24;
     c->max_var_theta_mrad2_q24 = c->max_var_theta_mrad2_q24 < 1 ? 1 : c->max_var_theta_mrad2_q24;
     c->lost_sigma_xy_mm_q14 = c->lost_sigma_xy_mm_q14 < 1 ? 1 : c->lost_sigma_xy_mm_q14;
 }
 
-lloc_status_t lloc_integ_fx_cfg_from_f32(const lloc_integ_cfg_f32_t *in, uint8_t mode, lloc_integ_fx_cfg_t *out,
-                                         const char **bad_field)
+/* Each section: the table's checks (*bad_field the field's name), the conversion, the fixed
+ * module's own validation (its names). *out written on LLOC_OK only. */
+static PRV_NOINLINE lloc_status_t prv_lines(const lloc_config_t *cfg, uint8_t mode, lloc_lines_fx_cfg_t *out,
+                                            const char **bad_field)
 {
-    if (in == NULL || out == NULL || (mode != LLOC_CFG_FX_EXACT && mode != LLOC_CFG_FX_AS_F32)) {
-        return LLOC_ERR_ARG;
+    const char *bad = prv_check(cfg, S_LINES, mode);
+    if (bad_field != NULL) {
+        *bad_field = bad;
     }
-    const char *bad = prv_integ_validate(in, mode);
+    if (bad != NULL) {
+        return LLOC_ERR_RANGE;
+    }
+    lloc_fx_stats_t st;  /* every validated value fits its fixed field */
+    lloc_fx_stats_reset(&st);
+    lloc_lines_fx_cfg_t c;
+    prv_lines_convert(&cfg->lines, mode, &c, &st);
+    if (lloc_fx_stats_status(&st) != LLOC_OK || lloc_lines_fx_cfg_validate(&c, bad_field) != LLOC_OK) {
+        return LLOC_ERR_RANGE;
+    }
+    *out = c;
+    return LLOC_OK;
+}
+
+static PRV_NOINLINE lloc_status_t prv_odom(const lloc_config_t *cfg, uint8_t mode, lloc_odom_fx_cfg_t *out,
+                                           const char **bad_field)
+{
+    const char *bad = prv_check(cfg, S_ODOM, mode);
+    if (bad_field != NULL) {
+        *bad_field = bad;
+    }
+    if (bad != NULL) {
+        return LLOC_ERR_RANGE;
+    }
+    lloc_fx_stats_t st;
+    lloc_fx_stats_reset(&st);
+    lloc_odom_fx_cfg_t c;
+    prv_odom_convert(&cfg->odom, &c, &st);
+    if (lloc_fx_stats_status(&st) != LLOC_OK || lloc_odom_fx_cfg_validate(&c, bad_field) != LLOC_OK) {
+        return LLOC_ERR_RANGE;
+    }
+    *out = c;
+    return LLOC_OK;
+}
+
+static PRV_NOINLINE lloc_status_t prv_integ(const lloc_config_t *cfg, uint8_t mode, lloc_integ_fx_cfg_t *out,
+                                            const char **bad_field)
+{
+    const char *bad = prv_check(cfg, S_INTEG, mode);
     if (bad_field != NULL) {
         *bad_field = bad;
     }
@@ -800,12 +744,117 @@ lloc_status_t lloc_integ_fx_cfg_from_f32(const lloc_integ_cfg_f32_t *in, uint8_t
     lloc_fx_stats_t st;
     lloc_fx_stats_reset(&st);
     lloc_integ_fx_cfg_t c;
-    prv_integ_convert(in, &c, &st);
+    prv_integ_convert(&cfg->integ, &c, &st);
     if (lloc_fx_stats_status(&st) != LLOC_OK || lloc_integ_fx_cfg_validate(&c, bad_field) != LLOC_OK) {
         return LLOC_ERR_RANGE;
     }
     *out = c;
     return LLOC_OK;
+}
+
+/* ---- one section from its binary32 form (host and tests: the firmware converts lloc_config_t) --- */
+
+/* the real with these bits: exact in both builds (a double holds every binary32 value) */
+static lloc_real_t prv_real_of_bits(uint32_t bits)
+{
+    float f;
+    (void)memcpy(&f, &bits, sizeof f);
+    return (lloc_real_t)f;
+}
+
+static bool prv_mode_ok(uint8_t mode) { return mode == LLOC_CFG_FX_EXACT || mode == LLOC_CFG_FX_AS_F32; }
+
+lloc_status_t lloc_lines_fx_cfg_from_f32(const lloc_lines_cfg_f32_t *in, uint8_t mode, lloc_lines_fx_cfg_t *out,
+                                         const char **bad_field)
+{
+    if (in == NULL || out == NULL || !prv_mode_ok(mode)) {
+        return LLOC_ERR_ARG;
+    }
+    lloc_config_t c;
+    (void)memset(&c, 0, sizeof c);
+    lloc_lines_cfg_t *l = &c.lines;
+    l->algorithm = in->algorithm;
+    l->fit = in->fit;
+    l->dynamic_threshold = in->dynamic_threshold;
+    l->refine_ends = in->refine_ends;
+    l->deskew = in->deskew;
+    l->n_sweeps = in->n_sweeps;
+    l->n1 = in->n1;
+    l->min_points = in->min_points;
+    l->max_skip = in->max_skip;
+    l->n2_frac = prv_real_of_bits(in->n2_frac);
+    l->min_range_m = prv_real_of_bits(in->min_range_m);
+    l->max_range_m = prv_real_of_bits(in->max_range_m);
+    l->dist_thresh_m = prv_real_of_bits(in->dist_thresh_m);
+    l->dist_thresh_max_m = prv_real_of_bits(in->dist_thresh_max_m);
+    l->dyn_scale = prv_real_of_bits(in->dyn_scale);
+    l->dist_thresh_min_m = prv_real_of_bits(in->dist_thresh_min_m);
+    l->max_gap_m = prv_real_of_bits(in->max_gap_m);
+    l->sigma_r0_m = prv_real_of_bits(in->sigma_r0_m);
+    l->sigma_r1 = prv_real_of_bits(in->sigma_r1);
+    l->sigma_phi_rad = prv_real_of_bits(in->sigma_phi_rad);
+    l->sigma_tilt_m = prv_real_of_bits(in->sigma_tilt_m);
+    l->sigma_bias_m = prv_real_of_bits(in->sigma_bias_m);
+    l->min_length_m = prv_real_of_bits(in->min_length_m);
+    l->sweep_s = prv_real_of_bits(in->sweep_s);
+    l->fov_share = prv_real_of_bits(in->fov_share);
+    return prv_lines(&c, mode, out, bad_field);
+}
+
+lloc_status_t lloc_odom_fx_cfg_from_f32(const lloc_odom_cfg_f32_t *in, uint8_t mode, lloc_odom_fx_cfg_t *out,
+                                        const char **bad_field)
+{
+    if (in == NULL || out == NULL || !prv_mode_ok(mode)) {
+        return LLOC_ERR_ARG;
+    }
+    lloc_config_t c;
+    (void)memset(&c, 0, sizeof c);
+    lloc_odom_cfg_t *o = &c.odom;
+    o->wheel_diameter_m = prv_real_of_bits(in->wheel_diameter_m);
+    o->track_m = prv_real_of_bits(in->track_m);
+    o->ticks_per_rev = in->ticks_per_rev;
+    o->counter_bits = in->counter_bits;
+    o->left_sign = in->left_sign;
+    o->right_sign = in->right_sign;
+    o->max_wheel_speed_m_s = prv_real_of_bits(in->max_wheel_speed_m_s);
+    o->wheel_ratio = prv_real_of_bits(in->wheel_ratio);
+    return prv_odom(&c, mode, out, bad_field);
+}
+
+void lloc_odom_fx_cfg_default(lloc_odom_fx_cfg_t *cfg)
+{
+    /* lloc_odom_cfg_default: 0.10f m, 0.60f m, 2048 ticks, 32 bits, +1, +1, 2.0f m/s, 1.0f */
+    static const lloc_odom_cfg_f32_t k_def = {0x3DCCCCCDu, 0x3F19999Au, 2048u, 32u, 1, 1, 0x40000000u, 0x3F800000u};
+    const lloc_status_t s = lloc_odom_fx_cfg_from_f32(&k_def, LLOC_CFG_FX_EXACT, cfg, NULL);
+    (void)s;  /* LLOC_OK: the defaults validate (tests/unit/test_odom_fx.c) */
+}
+
+lloc_status_t lloc_integ_fx_cfg_from_f32(const lloc_integ_cfg_f32_t *in, uint8_t mode, lloc_integ_fx_cfg_t *out,
+                                         const char **bad_field)
+{
+    if (in == NULL || out == NULL || !prv_mode_ok(mode)) {
+        return LLOC_ERR_ARG;
+    }
+    lloc_config_t c;
+    (void)memset(&c, 0, sizeof c);
+    lloc_integ_cfg_t *g = &c.integ;
+    g->lost_after_ms = in->lost_after_ms;
+    g->degraded_after_ms = in->degraded_after_ms;
+    g->good_after_scans = in->good_after_scans;
+    g->min_wall_segments = in->min_wall_segments;
+    g->min_wall_length_m = prv_real_of_bits(in->min_wall_length_m);
+    g->min_explained_share = prv_real_of_bits(in->min_explained_share);
+    g->good_share = prv_real_of_bits(in->good_share);
+    g->free_space = in->free_space;
+    g->through_margin_m = prv_real_of_bits(in->through_margin_m);
+    g->agree_angle_rad = prv_real_of_bits(in->agree_angle_rad);
+    g->nis_mean_max = prv_real_of_bits(in->nis_mean_max);
+    g->nis_cap = prv_real_of_bits(in->nis_cap);
+    g->heading_reject_count = in->heading_reject_count;
+    g->max_sigma_xy_m = prv_real_of_bits(in->max_sigma_xy_m);
+    g->max_sigma_theta_rad = prv_real_of_bits(in->max_sigma_theta_rad);
+    g->lost_sigma_xy_m = prv_real_of_bits(in->lost_sigma_xy_m);
+    return prv_integ(&c, mode, out, bad_field);
 }
 
 void lloc_integ_fx_cfg_default(lloc_integ_fx_cfg_t *cfg)
@@ -821,30 +870,11 @@ void lloc_integ_fx_cfg_default(lloc_integ_fx_cfg_t *cfg)
 
 /* ---- the whole localizer configuration ------------------------------------------------------ */
 
-static uint32_t prv_rb(const lloc_real_t *v) { return lloc_fx_f32_bits_of_real(v); }
-
-/* lloc_ekf_cfg_validate on the binary32 values */
-static bool prv_ekf_valid(const lloc_ekf_cfg_t *c, uint8_t mode)
-{
-    return (c->predict_mode == LLOC_PREDICT_EULER || c->predict_mode == LLOC_PREDICT_MIDPOINT) &&
-           prv_in(prv_rb(&c->input_noise_delta), k_0, k_1, mode) && prv_in(prv_rb(&c->q_floor_xy_m2_s), k_0, k_1, mode) &&
-           prv_in(prv_rb(&c->q_floor_theta_rad2_s), k_0, k_1, mode) &&
-           prv_in_open(prv_rb(&c->heading_var_rad2), k_0, k_10, mode) &&
-           prv_in(prv_rb(&c->gate_prob), k_0_5, k_0_99999, mode) &&
-           prv_in_open(prv_rb(&c->init_sigma_xy_m), k_0, k_100, mode) &&
-           prv_in_open(prv_rb(&c->init_sigma_theta_rad), k_0, k_4, mode) &&
-           (c->odo_model == LLOC_ODO_PAPER || c->odo_model == LLOC_ODO_DISTANCE) &&
-           prv_in(prv_rb(&c->wheel_var_m2_per_m), k_0, k_0_1, mode) &&
-           prv_in(prv_rb(&c->turn_var_rad2_per_rad), k_0, k_0_1, mode) &&
-           prv_in(prv_rb(&c->wheel_scale_sigma), k_0, k_0_2, mode) && prv_in(prv_rb(&c->track_sigma), k_0, k_0_2, mode) &&
-           (c->map_model == LLOC_MAP_ERR_NOISE || c->map_model == LLOC_MAP_ERR_CONSIDER) &&
-           prv_in(prv_rb(&c->lrf_bias_sigma_m), k_0, k_1, mode);
-}
-
 /* lloc_ekf_fx_cfg_from_real (ekf_fx_real.c: double arithmetic in both builds) */
-static PRV_NOINLINE lloc_status_t prv_ekf(const lloc_ekf_cfg_t *in, uint8_t mode, lloc_ekf_fx_cfg_t *out)
+static PRV_NOINLINE lloc_status_t prv_ekf(const lloc_config_t *cfg, uint8_t mode, lloc_ekf_fx_cfg_t *out)
 {
-    if (!prv_ekf_valid(in, mode)) {
+    const lloc_ekf_cfg_t *in = &cfg->ekf;
+    if (prv_check(cfg, S_EKF, mode) != NULL) {
         return LLOC_ERR_RANGE;
     }
     out->predict_mode = in->predict_mode;
@@ -868,24 +898,15 @@ static PRV_NOINLINE lloc_status_t prv_ekf(const lloc_ekf_cfg_t *in, uint8_t mode
     return LLOC_OK;
 }
 
-/* lloc_match_cfg_validate on the binary32 values */
-static bool prv_match_valid(const lloc_match_cfg_t *c, uint8_t mode)
-{
-    return prv_in_open(prv_rb(&c->overlap_t_m), k_0, k_20, mode) && prv_in(prv_rb(&c->overlap_sigmas), k_0, k_10, mode) &&
-           prv_in_open(prv_rb(&c->overlap_margin_m), k_0, k_20, mode) &&
-           prv_in_open(prv_rb(&c->t_rho_m2), k_0, k_100, mode) && prv_in_open(prv_rb(&c->t_psi_rad2), k_0, k_2_4674, mode) &&
-           c->use_mahalanobis <= 1u && prv_in(prv_rb(&c->mahal_prob), k_0_5, k_0_99999, mode) &&
-           prv_in_open(prv_rb(&c->ambiguity_ratio), k_0, k_1, mode);
-}
-
 /* 4294967296.0 / 6.283185307179586476925 as the double build holds it: 0x41C45F306DC9C883 */
 #define PRV_BAM_PER_RAD_M ((uint64_t)0x145F306DC9C883u)
 #define PRV_BAM_PER_RAD_E (-23)
 
 /* lloc_match_fx_cfg_from_real (map_fx_real.c): lengths in lloc_real_t, the rest in double */
-static PRV_NOINLINE lloc_status_t prv_match(const lloc_match_cfg_t *in, uint8_t mode, lloc_match_fx_cfg_t *out)
+static PRV_NOINLINE lloc_status_t prv_match(const lloc_config_t *cfg, uint8_t mode, lloc_match_fx_cfg_t *out)
 {
-    if (!prv_match_valid(in, mode)) {
+    const lloc_match_cfg_t *in = &cfg->match;
+    if (prv_check(cfg, S_MATCH, mode) != NULL) {
         return LLOC_ERR_RANGE;
     }
     lloc_fx_stats_t st;
@@ -906,70 +927,6 @@ static PRV_NOINLINE lloc_status_t prv_match(const lloc_match_cfg_t *in, uint8_t 
     }
     *out = c;
     return LLOC_OK;
-}
-
-static void prv_lines_bits(const lloc_lines_cfg_t *in, lloc_lines_cfg_f32_t *f)
-{
-    (void)memset(f, 0, sizeof *f);
-    f->algorithm = in->algorithm;
-    f->fit = in->fit;
-    f->dynamic_threshold = in->dynamic_threshold;
-    f->refine_ends = in->refine_ends;
-    f->deskew = in->deskew;
-    f->n_sweeps = in->n_sweeps;
-    f->n1 = in->n1;
-    f->min_points = in->min_points;
-    f->max_skip = in->max_skip;
-    f->n2_frac = prv_rb(&in->n2_frac);
-    f->min_range_m = prv_rb(&in->min_range_m);
-    f->max_range_m = prv_rb(&in->max_range_m);
-    f->dist_thresh_m = prv_rb(&in->dist_thresh_m);
-    f->dist_thresh_max_m = prv_rb(&in->dist_thresh_max_m);
-    f->dyn_scale = prv_rb(&in->dyn_scale);
-    f->dist_thresh_min_m = prv_rb(&in->dist_thresh_min_m);
-    f->max_gap_m = prv_rb(&in->max_gap_m);
-    f->sigma_r0_m = prv_rb(&in->sigma_r0_m);
-    f->sigma_r1 = prv_rb(&in->sigma_r1);
-    f->sigma_phi_rad = prv_rb(&in->sigma_phi_rad);
-    f->sigma_tilt_m = prv_rb(&in->sigma_tilt_m);
-    f->sigma_bias_m = prv_rb(&in->sigma_bias_m);
-    f->min_length_m = prv_rb(&in->min_length_m);
-    f->sweep_s = prv_rb(&in->sweep_s);
-    f->fov_share = prv_rb(&in->fov_share);
-}
-
-static void prv_odom_bits(const lloc_odom_cfg_t *in, lloc_odom_cfg_f32_t *f)
-{
-    (void)memset(f, 0, sizeof *f);
-    f->wheel_diameter_m = prv_rb(&in->wheel_diameter_m);
-    f->track_m = prv_rb(&in->track_m);
-    f->ticks_per_rev = in->ticks_per_rev;
-    f->counter_bits = in->counter_bits;
-    f->left_sign = in->left_sign;
-    f->right_sign = in->right_sign;
-    f->max_wheel_speed_m_s = prv_rb(&in->max_wheel_speed_m_s);
-    f->wheel_ratio = prv_rb(&in->wheel_ratio);
-}
-
-static void prv_integ_bits(const lloc_integ_cfg_t *in, lloc_integ_cfg_f32_t *f)
-{
-    (void)memset(f, 0, sizeof *f);
-    f->lost_after_ms = in->lost_after_ms;
-    f->degraded_after_ms = in->degraded_after_ms;
-    f->good_after_scans = in->good_after_scans;
-    f->min_wall_segments = in->min_wall_segments;
-    f->min_wall_length_m = prv_rb(&in->min_wall_length_m);
-    f->min_explained_share = prv_rb(&in->min_explained_share);
-    f->good_share = prv_rb(&in->good_share);
-    f->free_space = in->free_space;
-    f->through_margin_m = prv_rb(&in->through_margin_m);
-    f->agree_angle_rad = prv_rb(&in->agree_angle_rad);
-    f->nis_mean_max = prv_rb(&in->nis_mean_max);
-    f->nis_cap = prv_rb(&in->nis_cap);
-    f->heading_reject_count = in->heading_reject_count;
-    f->max_sigma_xy_m = prv_rb(&in->max_sigma_xy_m);
-    f->max_sigma_theta_rad = prv_rb(&in->max_sigma_theta_rad);
-    f->lost_sigma_xy_m = prv_rb(&in->lost_sigma_xy_m);
 }
 
 /* the localizer's own fields (localizer_fx_real.c) */
@@ -1000,56 +957,33 @@ static PRV_NOINLINE const char *prv_loc_own(const lloc_config_t *in, uint8_t mod
     return bad;
 }
 
-static PRV_NOINLINE lloc_status_t prv_lines_conv(const lloc_lines_cfg_t *in, uint8_t mode, lloc_lines_fx_cfg_t *out)
-{
-    lloc_lines_cfg_f32_t lf;
-    prv_lines_bits(in, &lf);
-    return lloc_lines_fx_cfg_from_f32(&lf, mode, out, NULL);
-}
-
-static PRV_NOINLINE lloc_status_t prv_odom_conv(const lloc_odom_cfg_t *in, uint8_t mode, lloc_odom_fx_cfg_t *out,
-                                                const char **bad)
-{
-    lloc_odom_cfg_f32_t of;
-    prv_odom_bits(in, &of);
-    return lloc_odom_fx_cfg_from_f32(&of, mode, out, bad);
-}
-
-static PRV_NOINLINE lloc_status_t prv_integ_conv(const lloc_integ_cfg_t *in, uint8_t mode, lloc_integ_fx_cfg_t *out,
-                                                 const char **bad)
-{
-    lloc_integ_cfg_f32_t itf;
-    prv_integ_bits(in, &itf);
-    return lloc_integ_fx_cfg_from_f32(&itf, mode, out, bad);
-}
-
 lloc_status_t lloc_loc_fx_cfg_from_f32(const lloc_config_t *in, uint8_t mode, lloc_loc_fx_cfg_t *out,
                                        const char **bad_field)
 {
-    if (in == NULL || out == NULL || (mode != LLOC_CFG_FX_EXACT && mode != LLOC_CFG_FX_AS_F32)) {
+    if (in == NULL || out == NULL || !prv_mode_ok(mode)) {
         return LLOC_ERR_ARG;
     }
     lloc_loc_fx_cfg_t c;
     (void)memset(&c, 0, sizeof c);
     const char *bad = NULL;
     lloc_status_t st = LLOC_OK;
-    if (prv_lines_conv(&in->lines, mode, &c.lines) != LLOC_OK) {
+    if (prv_lines(in, mode, &c.lines, NULL) != LLOC_OK) {
         bad = "lines";
         st = LLOC_ERR_RANGE;
     }
-    if (st == LLOC_OK && prv_match(&in->match, mode, &c.match) != LLOC_OK) {
+    if (st == LLOC_OK && prv_match(in, mode, &c.match) != LLOC_OK) {
         bad = "match";
         st = LLOC_ERR_RANGE;
     }
-    if (st == LLOC_OK && prv_ekf(&in->ekf, mode, &c.ekf) != LLOC_OK) {
+    if (st == LLOC_OK && prv_ekf(in, mode, &c.ekf) != LLOC_OK) {
         bad = "ekf";
         st = LLOC_ERR_RANGE;
     }
     if (st == LLOC_OK) {
-        st = prv_odom_conv(&in->odom, mode, &c.odom, &bad);
+        st = prv_odom(in, mode, &c.odom, &bad);
     }
     if (st == LLOC_OK) {
-        st = prv_integ_conv(&in->integ, mode, &c.integ, &bad);
+        st = prv_integ(in, mode, &c.integ, &bad);
     }
     if (st == LLOC_OK) {
         bad = prv_loc_own(in, mode, &c);

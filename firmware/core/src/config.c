@@ -1,6 +1,22 @@
 /* The aggregate configuration (see config.h). */
 #include "lineloc/config.h"
 
+/* The fixed-point image on a target without an FPU (LLOC_CFG_FIXED, binary32 lloc_real_t) validates
+ * with the integer table of cfg_fx.c, the same decisions and names as the float comparisons below
+ * without soft float (docs/fixed-point-misc.md, "One set of checks"). */
+#if defined(LLOC_CFG_FIXED) && !defined(LLOC_CFG_REAL_DOUBLE)
+#if LLOC_CFG_FIXED && !LLOC_CFG_RELOC
+#define PRV_INT_VALIDATE 1
+#endif
+#endif
+#ifndef PRV_INT_VALIDATE
+#define PRV_INT_VALIDATE 0
+#endif
+
+#if PRV_INT_VALIDATE
+#include "lineloc/cfg_fx.h"
+#endif
+
 void lloc_config_default(lloc_config_t *cfg)
 {
     cfg->ts_s = LLOC_R(0.1);  /* paper §IV.A */
@@ -59,6 +75,12 @@ lloc_status_t lloc_app_cfg_validate(const lloc_app_cfg_t *cfg, const char **bad_
     return bad == NULL ? LLOC_OK : LLOC_ERR_RANGE;
 }
 
+#if PRV_INT_VALIDATE
+lloc_status_t lloc_config_validate(const lloc_config_t *cfg, const char **bad_field)
+{
+    return lloc_config_fx_validate(cfg, LLOC_CFG_FX_AS_F32, bad_field);
+}
+#else
 lloc_status_t lloc_config_validate(const lloc_config_t *cfg, const char **bad_field)
 {
     const char *bad = NULL;
@@ -109,6 +131,7 @@ lloc_status_t lloc_config_validate(const lloc_config_t *cfg, const char **bad_fi
     }
     return bad == NULL ? LLOC_OK : LLOC_ERR_RANGE;
 }
+#endif
 
 lloc_status_t lloc_config_apply(lloc_config_t *active, const lloc_config_t *candidate,
                                 const char **bad_field)

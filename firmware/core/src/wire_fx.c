@@ -34,36 +34,24 @@ static const prv_rfmt_t *prv_fmt(uint8_t mode)
     return mode == LLOC_CFG_FX_AS_F32 ? &k_f32 : &k_f64;
 }
 
-#define PRV_CLS_ZERO 0u
-#define PRV_CLS_FIN 1u
-#define PRV_CLS_INF 2u
-#define PRV_CLS_NAN 3u
-
-typedef struct {
-    uint8_t cls;
-    bool neg;
-    uint32_t m;  /* value m 2^e */
-    int32_t e;
-} prv_b32_t;
-
-static prv_b32_t prv_b32(uint32_t bits)
+lloc_wire_fx_priv_f32_t lloc_wire_fx_priv_decode(uint32_t bits)
 {
-    prv_b32_t f;
+    lloc_wire_fx_priv_f32_t f;
     const uint32_t ex = (bits >> 23) & 0xFFu;
     const uint32_t fr = bits & 0x7FFFFFu;
     f.neg = (bits >> 31) != 0u;
     f.m = 0u;
     f.e = 0;
     if (ex == 0xFFu) {
-        f.cls = fr != 0u ? PRV_CLS_NAN : PRV_CLS_INF;
+        f.cls = fr != 0u ? LLOC_WIRE_FX_PRIV_NAN : LLOC_WIRE_FX_PRIV_INF;
     } else if (ex == 0u) {
-        f.m = fr;
+        f.m = fr;  /* subnormal: 0.fr 2^-126 = fr 2^-149 */
         f.e = -149;
-        f.cls = fr != 0u ? PRV_CLS_FIN : PRV_CLS_ZERO;
+        f.cls = fr != 0u ? LLOC_WIRE_FX_PRIV_FIN : LLOC_WIRE_FX_PRIV_ZERO;
     } else {
         f.m = fr | 0x800000u;
         f.e = (int32_t)ex - 150;
-        f.cls = PRV_CLS_FIN;
+        f.cls = LLOC_WIRE_FX_PRIV_FIN;
     }
     return f;
 }
@@ -139,6 +127,15 @@ static uint32_t prv_pack_f32(bool neg, prv_u128_t mv, int32_t e)
     }
     return sign | ((uint32_t)biased << 23) | ((uint32_t)m & 0x7FFFFFu);
 }
+
+void lloc_wire_fx_priv_rn_f32(uint64_t *m, int32_t *e)
+{
+    prv_u128_t q = prv_u(*m);
+    prv_rn(&q, e, false, &k_f32);
+    *m = q.lo;  /* <= 2^24 */
+}
+
+uint32_t lloc_wire_fx_priv_pack_f32(bool neg, uint64_t m, int32_t e) { return prv_pack_f32(neg, prv_u(m), e); }
 
 /* num / den 2^ex correctly rounded to binary32 (num < 2^64, 0 < den < 2^48) */
 static uint32_t prv_f32_ratio(bool neg, uint64_t num, uint64_t den, int32_t ex)
@@ -288,8 +285,8 @@ static int64_t prv_floor_half(bool neg, prv_u128_t t, int32_t ev, const prv_rfmt
 int64_t lloc_fx_q_from_f32_as(uint32_t bits, uint32_t mul, int frac, uint8_t mode, lloc_fx_stats_t *st)
 {
     const prv_rfmt_t *fmt = prv_fmt(mode);
-    const prv_b32_t x = prv_b32(bits);
-    if (x.cls == PRV_CLS_NAN || x.cls == PRV_CLS_INF) {
+    const lloc_wire_fx_priv_f32_t x = lloc_wire_fx_priv_decode(bits);
+    if (x.cls == LLOC_WIRE_FX_PRIV_NAN || x.cls == LLOC_WIRE_FX_PRIV_INF) {
         st->n_overflow++;
         return 0;
     }
@@ -343,11 +340,11 @@ static PRV_NOINLINE void prv_frac_part(bool neg, prv_u128_t *m, int32_t *e, cons
 lloc_bam32_t lloc_fx_bam32_from_f32_as(uint32_t bits, uint8_t mode)
 {
     const prv_rfmt_t *fmt = prv_fmt(mode);
-    const prv_b32_t x = prv_b32(bits);
-    if (x.cls == PRV_CLS_NAN || x.cls == PRV_CLS_INF) {
+    const lloc_wire_fx_priv_f32_t x = lloc_wire_fx_priv_decode(bits);
+    if (x.cls == LLOC_WIRE_FX_PRIV_NAN || x.cls == LLOC_WIRE_FX_PRIV_INF) {
         return 0;
     }
-    if (x.cls == PRV_CLS_ZERO) {
+    if (x.cls == LLOC_WIRE_FX_PRIV_ZERO) {
         return 0;
     }
     const bool f32 = mode == LLOC_CFG_FX_AS_F32;
@@ -427,7 +424,7 @@ static int prv_cmp_bound(uint32_t x, uint32_t cbits, int cdir, uint8_t mode)
 /* round((1000 x)^2 2^24) halves up of a finite x > 0; false when beyond int64 */
 static bool prv_var_q24(uint32_t bits, lloc_q40_24_t *out)
 {
-    const prv_b32_t f = prv_b32(bits);
+    const lloc_wire_fx_priv_f32_t f = lloc_wire_fx_priv_decode(bits);
     const uint64_t a = (uint64_t)f.m * 1000u;  /* < 2^34 */
     const prv_u128_t sq = lloc_fx_u128_mul_u64(a, a);
     const int32_t s = 2 * f.e + 24;
@@ -788,7 +785,7 @@ lloc_status_t lloc_fx_chi2_quantile_q24(unsigned dof, uint32_t p_bits, uint8_t m
         prv_cmp_bound(p_bits, PRV_F32_P_MAX, PRV_F32_P_MAX_DIR, mode) > 0) {
         return LLOC_ERR_RANGE;
     }
-    const prv_b32_t f = prv_b32(p_bits);  /* p = m 2^-24, m in [2^23, 2^24) */
+    const lloc_wire_fx_priv_f32_t f = lloc_wire_fx_priv_decode(p_bits);  /* p = m 2^-24, m in [2^23, 2^24) */
     lloc_fx_stats_t st;
     lloc_fx_stats_reset(&st);
     lloc_fx_xf_t x;
@@ -835,13 +832,13 @@ static int64_t prv_llround_u(prv_u128_t m, int32_t e)
 
 int64_t lloc_wire_fx_priv_llround(uint32_t bits, uint32_t mul, int32_t frac)
 {
-    const prv_b32_t x = prv_b32(bits);
+    const lloc_wire_fx_priv_f32_t x = lloc_wire_fx_priv_decode(bits);
     return prv_llround_u(lloc_fx_u128_mul_u64(x.m, mul), x.e + frac);
 }
 
 int64_t lloc_wire_fx_priv_llround_sq(uint32_t bits, uint32_t mul, int32_t frac)
 {
-    const prv_b32_t x = prv_b32(bits);
+    const lloc_wire_fx_priv_f32_t x = lloc_wire_fx_priv_decode(bits);
     const uint64_t s = (uint64_t)x.m * mul;  /* < 2^54 */
     prv_u128_t q = lloc_fx_u128_mul_u64(s, s);
     int32_t e = 2 * x.e;
@@ -851,7 +848,7 @@ int64_t lloc_wire_fx_priv_llround_sq(uint32_t bits, uint32_t mul, int32_t frac)
 
 int64_t lloc_wire_fx_priv_llround_mul2(uint32_t bits, uint64_t cm, int32_t ce)
 {
-    const prv_b32_t x = prv_b32(bits);
+    const lloc_wire_fx_priv_f32_t x = lloc_wire_fx_priv_decode(bits);
     prv_u128_t q = lloc_fx_u128_mul_u64(x.m, cm);
     int32_t e = x.e + ce;
     prv_rn(&q, &e, false, &k_f64);

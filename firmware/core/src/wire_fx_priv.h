@@ -1,9 +1,34 @@
-/* The double build's arithmetic on binary32 values, for cfg_fx.c's EKF and matcher configuration
- * (their host conversions compute in double in both builds: ekf_fx_real.c, map_fx_real.c). */
+/* What wire_fx.c and cfg_fx.c share: a binary32 value taken apart, the one rounding to binary32
+ * (to nearest, ties to even, subnormals included) and its packing, and the double build's
+ * arithmetic on binary32 values for cfg_fx.c's EKF and matcher configuration (their host
+ * conversions compute in double in both builds: ekf_fx_real.c, map_fx_real.c). */
 #ifndef LINELOC_WIRE_FX_PRIV_H
 #define LINELOC_WIRE_FX_PRIV_H
 
 #include "lineloc/wire_fx.h"
+
+#define LLOC_WIRE_FX_PRIV_ZERO 0u
+#define LLOC_WIRE_FX_PRIV_FIN 1u
+#define LLOC_WIRE_FX_PRIV_INF 2u
+#define LLOC_WIRE_FX_PRIV_NAN 3u
+
+/* a binary32 value: (neg ? -1 : 1) m 2^e, m < 2^24 (subnormals: e = -149); cls one of the above */
+typedef struct {
+    uint8_t cls;
+    bool neg;
+    uint32_t m;
+    int32_t e;
+} lloc_wire_fx_priv_f32_t;
+
+lloc_wire_fx_priv_f32_t lloc_wire_fx_priv_decode(uint32_t bits);
+
+/* m 2^e (m >= 0) rounded to binary32 in place: to nearest, ties to even, quantum >= 2^-149; the
+ * result m 2^e again, m <= 2^24, not normalised (0 stays 0) */
+void lloc_wire_fx_priv_rn_f32(uint64_t *m, int32_t *e);
+
+/* the bit pattern of a rounded binary32 value +-m 2^e (m <= 2^24); a zero m gives +0, beyond
+ * FLT_MAX +-Inf */
+uint32_t lloc_wire_fx_priv_pack_f32(bool neg, uint64_t m, int32_t e);
 
 /* llround(ldexp((double)x * mul, frac)) of a finite x >= 0 (x * mul exact in double: mul < 2^29) */
 int64_t lloc_wire_fx_priv_llround(uint32_t bits, uint32_t mul, int32_t frac);

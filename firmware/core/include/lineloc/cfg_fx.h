@@ -61,6 +61,18 @@ LLOC_MUST_CHECK lloc_status_t lloc_fx_q_from_f32_bits(uint32_t bits, int frac, i
  */
 uint32_t lloc_fx_f32_bits_from_f64_bits(uint64_t bits);
 
+/**
+ * lloc_config_validate (config.h, a build without LLOC_CFG_RELOC) on the binary32 values of the
+ * lloc_real_t fields (a double build's narrowed first, lloc_fx_f32_bits_of_real) with integers
+ * only: one table of checks in the validators' order, the bounds compared as the mode says
+ * (AS_F32: with their binary32 values, what the float build's comparisons decide; EXACT: with the
+ * decimal bounds). The same statuses and *bad_field (if not NULL) names as lloc_config_validate.
+ * The fixed image's lloc_config_validate is this function (config.c), and each section of
+ * lloc_loc_fx_cfg_from_f32 starts with the same table's checks. @return LLOC_OK, LLOC_ERR_ARG
+ * (NULL, unknown mode), LLOC_ERR_RANGE.
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_config_fx_validate(const lloc_config_t *cfg, uint8_t mode, const char **bad_field);
+
 /** lloc_lines_cfg_t as the configuration store holds it: every lloc_real_t field as its binary32
  * bit pattern (same names, same meaning). */
 typedef struct {
