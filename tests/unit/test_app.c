@@ -12,6 +12,7 @@
 #include <string.h>
 
 #include "fake_hal.h"
+#include "../../firmware/app/src/app_priv.h" /* lloc_app_hl_send: the output queue on its own */
 #include "lineloc/app.h"
 #include "lineloc/config_store.h"
 #include "lineloc/hostlink.h"
@@ -1442,6 +1443,183 @@ static void test_hostlink_backpressure(void **state)
     assert_true(r.rx.cnt.frames_ok > 100u);
 }
 
+/* One STATUS message of lcg-chosen size and bytes through lloc_app_hl_send, checked against its
+ * real encoded length n (encoded apart with a twin of the sender): dropped only when the bytes
+ * held (after what the HAL took during the send) plus n exceed LLOC_CFG_APP_HOST_TX_RING, else
+ * exactly those n bytes appended. @return true when kept. */
+static bool queue_send_checked(uint32_t lcg, size_t *drops)
+{
+    lloc_hl_msg_t *m = &g_app.hl_msg;
+    memset(m, 0, sizeof *m);
+    m->type = LLOC_HL_STATUS;
+    m->u.status.t_us = (lcg & 1u) != 0u ? 0xFFFFFFFFu : 0u;
+    m->u.status.n = (uint16_t)((lcg >> 8) % (LLOC_HL_STATUS_MAX + 1u));
+    for (uint16_t i = 0; i < m->u.status.n; ++i) {
+        m->u.status.c[i].id = (uint16_t)(0x0101u + i);
+        m->u.status.c[i].value = (lcg & 2u) != 0u ? 0xA5A5A5A5u : i;  /* no zero byte, or many */
+    }
+    uint8_t twin_out[LLOC_HOSTLINK_MAX_ENCODED];
+    lloc_hostlink_tx_t twin = g_app.hl_tx;
+    size_t n = 0u;
+    assert_int_equal(lloc_hostlink_tx_msg(&twin, m, twin_out, sizeof twin_out, &n), LLOC_OK);
+    const size_t held = g_app.hl_ring.len;
+    const size_t hal0 = lloc_fake_hal.tx[LLOC_HAL_UART_HOST].len;
+    const uint16_t seq = g_app.hl_tx.seq;
+    const uint32_t dropped = lloc_app_stats(&g_app)->hl_tx_dropped;
+    lloc_app_hl_send(&g_app);
+    const size_t left = held - (lloc_fake_hal.tx[LLOC_HAL_UART_HOST].len - hal0);  /* after the HAL's take */
+    assert_int_equal(g_app.hl_tx.seq, (uint16_t)(seq + 1u));  /* kept or dropped, its seq is used */
+    if (lloc_app_stats(&g_app)->hl_tx_dropped != dropped) {
+        assert_int_equal(g_app.hl_ring.len, left);
+        assert_true(left + n > LLOC_CFG_APP_HOST_TX_RING);
+        (*drops)++;
+        return false;
+    }
+    assert_int_equal(g_app.hl_ring.len, left + n);
+    assert_memory_equal(&g_app.hl_ring.buf[g_app.hl_ring.head + left], twin_out, n);
+    return true;
+}
+
+/* The output queue keeps every frame that fits (queue_send_checked, frame by frame), and the stream
+ * the HAL takes in pieces of every size, with sends between the pieces (the queue moves its held
+ * bytes to the front), decodes to exactly the kept frames, each once, in order, with one seq gap
+ * for each drop and no other loss. */
+static void test_hostlink_queue_drops_only_when_full(void **state)
+{
+    (void)state;
+    sim_start(&g_sim, false);
+    uint32_t lcg = 12345u;
+    uint16_t kept_seq[1024];
+    size_t n_kept = 0u;
+    size_t drops = 0u;
+    static const size_t takes[] = {1u, 7u, 64u, 333u, 1000u, (size_t)-1};
+    for (size_t round = 0; round < sizeof takes / sizeof takes[0]; ++round) {
+        lloc_fake_hal.tx_accept[LLOC_HAL_UART_HOST] = 0u;  /* the HAL takes nothing: the queue fills */
+        const size_t drops0 = drops;
+        for (int k = 0; k < 60; ++k) {
+            lcg = lcg * 1103515245u + 12345u;
+            const uint16_t seq = g_app.hl_tx.seq;
+            if (queue_send_checked(lcg, &drops)) {
+                kept_seq[n_kept++] = seq;
+            }
+        }
+        assert_true(drops > drops0);  /* the queue did fill */
+        lloc_fake_hal.tx_accept[LLOC_HAL_UART_HOST] = takes[round];  /* partial writes */
+        for (int k = 0; k < 20000 && g_app.hl_ring.len > 0u; ++k) {
+            lloc_app_hl_flush(&g_app);
+            capture_drain();
+            if (k % 5 == 0 && k < 600) {
+                lcg = lcg * 1103515245u + 12345u;
+                const uint16_t seq = g_app.hl_tx.seq;
+                if (queue_send_checked(lcg, &drops)) {
+                    kept_seq[n_kept++] = seq;
+                }
+                capture_drain();
+            }
+            assert_true(n_kept < sizeof kept_seq / sizeof kept_seq[0] - 1u);
+        }
+        assert_int_equal(g_app.hl_ring.len, 0u);
+        assert_int_equal(g_app.hl_ring.head, 0u);
+    }
+    cap_reader_t r;
+    cap_open(&r, 0);
+    size_t found = 0u;
+    size_t after_first = 0u;  /* frames decoded from the first kept one on */
+    while (cap_next(&r)) {
+        if (found < n_kept && r.seq == kept_seq[found]) {
+            found++;
+        }
+        after_first += found > 0u ? 1u : 0u;
+    }
+    assert_int_equal(found, n_kept);        /* every kept frame, in order */
+    assert_int_equal(after_first, n_kept);  /* and nothing else after the first */
+    assert_int_equal(r.rx.cnt.crc_errors, 0u);
+    assert_int_equal(r.rx.cnt.cobs_errors, 0u);
+    assert_int_equal(r.rx.cnt.lost_frames, drops);  /* one gap per drop, no other loss */
+    print_message("# queue: %zu frames kept, %zu dropped (each with held + n > %u B)\n", n_kept, drops,
+                  (unsigned)LLOC_CFG_APP_HOST_TX_RING);
+}
+
+/* A LOG of L bytes of text (no zero byte) in g_app.hl_msg; @return its real encoded length. */
+static size_t queue_log_msg(size_t L)
+{
+    lloc_hl_msg_t *m = &g_app.hl_msg;
+    memset(m, 0, sizeof *m);
+    m->type = LLOC_HL_LOG;
+    m->u.log.t_us = 0x01010101u;
+    m->u.log.level = LLOC_HL_LEVEL_INFO;
+    m->u.log.n = (uint8_t)L;
+    memset(m->u.log.text, 'x', L);
+    uint8_t out[LLOC_HOSTLINK_MAX_ENCODED];
+    lloc_hostlink_tx_t twin = g_app.hl_tx;
+    size_t n = 0u;
+    assert_int_equal(lloc_hostlink_tx_msg(&twin, m, out, sizeof out, &n), LLOC_OK);
+    return n;
+}
+
+/* The edge the queue's slack is for: a frame whose worst-case COBS length (the room tx_msg asks)
+ * is above its real one, with exactly its real length free in the nominal ring, is kept (this
+ * fails with LLOC_APP_HL_QUEUE_SLACK 0); one byte less than tx_msg asks and it is dropped. */
+static void test_hostlink_queue_takes_a_frame_that_fits_exactly(void **state)
+{
+    (void)state;
+    for (size_t short_by = 0u; short_by < 2u; ++short_by) {
+        sim_start(&g_sim, false);
+        lloc_fake_hal.tx_accept[LLOC_HAL_UART_HOST] = 0u;
+        /* the big one: a full STATUS (390 payload bytes) with zero bytes everywhere, so COBS adds no
+         * code byte beyond the first, while the room asked for counts one per 254 bytes */
+        lloc_hl_msg_t big;
+        memset(&big, 0, sizeof big);
+        big.type = LLOC_HL_STATUS;
+        big.u.status.n = LLOC_HL_STATUS_MAX;
+        for (uint16_t i = 0; i < big.u.status.n; ++i) {
+            big.u.status.c[i].id = (uint16_t)(0x0101u + i);
+            big.u.status.c[i].value = i;
+        }
+        uint8_t out[LLOC_HOSTLINK_MAX_ENCODED];
+        size_t n_big = 0u;
+        lloc_hostlink_tx_t twin = g_app.hl_tx;
+        assert_int_equal(lloc_hostlink_tx_msg(&twin, &big, out, sizeof out, &n_big), LLOC_OK);
+        assert_true(lloc_hostlink_tx_need(&big) > n_big);  /* the case this test is about */
+        /* fill with LOGs until exactly n_big (+ short_by) bytes are free */
+        const size_t min_log = queue_log_msg(0u);
+        const size_t max_log = queue_log_msg(LLOC_HL_LOG_MAX_TEXT);
+        /* 0: exactly n_big free in the nominal ring; 1: one byte short of what tx_msg asks, slack
+         * included (the queue holds up to LLOC_APP_HL_QUEUE_SLACK bytes beyond the nominal ring) */
+        const size_t want_held = short_by == 0u ? LLOC_CFG_APP_HOST_TX_RING - n_big
+                                                : LLOC_CFG_APP_HOST_TX_RING + LLOC_APP_HL_QUEUE_SLACK -
+                                                      lloc_hostlink_tx_need(&big) + 1u;
+        while (g_app.hl_ring.len < want_held) {
+            const size_t gap = want_held - g_app.hl_ring.len;
+            const size_t target = gap > max_log ? (gap - max_log < min_log ? gap - min_log : max_log) : gap;
+            assert_true(target >= min_log);
+            size_t L = 0u;
+            while (L < LLOC_HL_LOG_MAX_TEXT && queue_log_msg(L) < target) {
+                L++;
+            }
+            assert_int_equal(queue_log_msg(L), target);
+            lloc_app_hl_send(&g_app);
+        }
+        assert_int_equal(g_app.hl_ring.len, want_held);
+        const uint32_t dropped = lloc_app_stats(&g_app)->hl_tx_dropped;
+        assert_int_equal(dropped, 0u);
+        twin = g_app.hl_tx;  /* the seq now */
+        size_t n_now = 0u;
+        assert_int_equal(lloc_hostlink_tx_msg(&twin, &big, out, sizeof out, &n_now), LLOC_OK);
+        assert_int_equal(n_now, n_big);
+        g_app.hl_msg = big;
+        lloc_app_hl_send(&g_app);
+        if (short_by == 0u) {
+            assert_int_equal(lloc_app_stats(&g_app)->hl_tx_dropped, 0u);
+            assert_int_equal(g_app.hl_ring.len, LLOC_CFG_APP_HOST_TX_RING);
+            assert_memory_equal(&g_app.hl_ring.buf[want_held], out, n_big);
+        } else {
+            assert_int_equal(lloc_app_stats(&g_app)->hl_tx_dropped, 1u);
+            assert_int_equal(g_app.hl_ring.len, want_held);
+        }
+    }
+}
+
 /* The CAN side: pose + covariance every can_pose_period cycles, status every cycle; a full bus
  * is counted. */
 static void test_can_outputs(void **state)
@@ -1934,6 +2112,8 @@ int main(void)
         cmocka_unit_test(test_drain_bounds),
         cmocka_unit_test(test_can_filter_is_what_the_app_consumes),
         cmocka_unit_test(test_hostlink_backpressure),
+        cmocka_unit_test(test_hostlink_queue_drops_only_when_full),
+        cmocka_unit_test(test_hostlink_queue_takes_a_frame_that_fits_exactly),
         cmocka_unit_test(test_can_outputs),
         cmocka_unit_test(test_status_reports_hal_rx_drops),
         cmocka_unit_test(test_integ_telemetry_every_cycle),

@@ -686,6 +686,16 @@ static void test_frame_vectors(void **state)
                          LLOC_OK);
         assert_int_equal(n, v->wire_len);
         assert_memory_equal(buf, v->wire, n);
+        /* the room tx_msg asks: its worst-case COBS length, never below the real one, at most
+         * LLOC_HOSTLINK_MAX_FRAME / 254 above it; that cap suffices, one byte less does not */
+        const size_t need = lloc_hostlink_tx_need(&m);
+        assert_true(need >= v->wire_len && need <= v->wire_len + LLOC_HOSTLINK_MAX_FRAME / 254u);
+        static lloc_hostlink_tx_t tx;
+        lloc_hostlink_tx_init(&tx, v->seq);
+        assert_int_equal(lloc_hostlink_tx_msg(&tx, &m, buf, need - 1u, &n), LLOC_ERR_FULL);
+        assert_int_equal(lloc_hostlink_tx_msg(&tx, &m, buf, need, &n), LLOC_OK);
+        assert_int_equal(n, v->wire_len);
+        assert_memory_equal(buf, v->wire, n);
         seen[v->type] = true;
     }
     const uint8_t types[] = {LLOC_HL_LOG, LLOC_HL_STATUS, LLOC_HL_SCAN, LLOC_HL_TICKS, LLOC_HL_HEADING,
@@ -1248,6 +1258,20 @@ static void test_pack_refuses_bad_messages(void **state)
     assert_int_equal(lloc_hostlink_tx_msg(&tx, &m, out, sizeof out, &n), LLOC_ERR_FULL);
     assert_int_equal(tx.seq, 9);
     assert_int_equal(tx.errors, 1);
+    /* tx_need: 0 for what tx_msg refuses; a skipped message uses its seq and counts as a frame */
+    assert_int_equal(lloc_hostlink_tx_need(NULL), 0u);
+    m.type = 0x7F;
+    assert_int_equal(lloc_hostlink_tx_need(&m), 0u);
+    m.type = LLOC_HL_LOG;
+    m.u.log.n = LLOC_HL_LOG_MAX_TEXT + 1;
+    assert_int_equal(lloc_hostlink_tx_need(&m), 0u);
+    m.type = LLOC_HL_TICKS;
+    assert_int_equal(lloc_hostlink_tx_need(&m), LLOC_COBS_MAX_ENCODED(4u + LLOC_HL_TICKS_SIZE + 2u) + 1u);
+    lloc_hostlink_tx_skip(&tx);
+    assert_int_equal(tx.seq, 10);
+    assert_int_equal(tx.frames, 1);
+    assert_int_equal(tx.errors, 1);
+    lloc_hostlink_tx_skip(NULL);  /* no crash */
 }
 
 /* A 361-beam LMS 2xx scan goes out as chunks of 256 + 105 beams that reassemble exactly. */

@@ -34,7 +34,7 @@ static const ram_part_t prv_f4[] = {
     PRV_L(odom), PRV_L(cnt), PRV_L(integ), PRV_L(reloc), PRV_L(view),
     PRV_A(diag), PRV_D(seg), PRV_D(pairs), PRV_D(upd),
     PRV_A(scan_next), PRV_A(sick_parser), PRV_A(sick),
-    PRV_A(hl_ring), PRV_A(hl_rx), PRV_A(hl_msg), PRV_A(hl_frame), PRV_A(hl_tx), PRV_A(rx_chunk),
+    PRV_A(hl_ring), PRV_A(hl_rx), PRV_A(hl_msg), PRV_A(hl_tx), PRV_A(rx_chunk),
     PRV_A(cfg), PRV_A(stats),
 };
 

@@ -4,6 +4,7 @@
 
 #include "app_core.h"
 #include "app_priv.h"
+#include "lineloc/fixed.h"
 #include "lineloc/hal.h"
 #include "lineloc/parse.h"
 
@@ -210,7 +211,7 @@ void lloc_app_poll(lloc_app_t *app)
         if (late >= cycle_us) {
             /* more than a cycle late: run one cycle now, skip the missed grid points */
             app->stats.overruns++;
-            app->stats.cycles_skipped += (uint32_t)(late / cycle_us);
+            app->stats.cycles_skipped += (uint32_t)lloc_fx_udiv64_u32(late, cycle_us);  /* exact, no libgcc */
             app->flags |= LLOC_APP_F_OVERRUN;
         } else {
             app->flags &= ~LLOC_APP_F_OVERRUN;

@@ -6,51 +6,47 @@
 #include "app_priv.h"
 #include "lineloc/hal.h"
 
-/* ---- the ring ---------------------------------------------------------------------------- */
-
-static void prv_ring_put(lloc_app_ring_t *r, const uint8_t *p, size_t n)
-{
-    size_t tail = ((size_t)r->head + r->len) % LLOC_CFG_APP_HOST_TX_RING;
-    for (size_t i = 0; i < n; ++i) {
-        r->buf[tail] = p[i];
-        tail = tail + 1u == LLOC_CFG_APP_HOST_TX_RING ? 0u : tail + 1u;
-    }
-    r->len = (uint16_t)(r->len + n);
-}
+/* ---- the output queue -------------------------------------------------------------------- */
 
 void lloc_app_hl_flush(lloc_app_t *app)
 {
     lloc_app_ring_t *r = &app->hl_ring;
-    /* at most two contiguous pieces (before and after the wrap) */
-    for (unsigned k = 0; k < 2u && r->len > 0u; ++k) {
-        size_t piece = LLOC_CFG_APP_HOST_TX_RING - r->head;
-        if (piece > r->len) {
-            piece = r->len;
-        }
-        const size_t w = lloc_hal_uart_write(LLOC_HAL_UART_HOST, &r->buf[r->head], piece);
-        const size_t taken = w < piece ? w : piece;
-        r->head = (uint16_t)(((size_t)r->head + taken) % LLOC_CFG_APP_HOST_TX_RING);
+    if (r->len > 0u) {
+        const size_t w = lloc_hal_uart_write(LLOC_HAL_UART_HOST, &r->buf[r->head], r->len);
+        const size_t taken = w < r->len ? w : r->len;  /* the rest goes in a later poll */
+        r->head = (uint16_t)(r->head + taken);
         r->len = (uint16_t)(r->len - taken);
-        if (taken < piece) {
-            break;  /* the HAL is full: the rest goes in a later poll */
-        }
+    }
+    if (r->len == 0u) {
+        r->head = 0u;
     }
 }
 
+/* Free bytes after the held ones. */
+static size_t prv_tail_room(const lloc_app_ring_t *r) { return sizeof r->buf - (size_t)r->head - r->len; }
+
 void lloc_app_hl_send(lloc_app_t *app)
 {
+    lloc_app_ring_t *r = &app->hl_ring;
+    const size_t need = lloc_hostlink_tx_need(&app->hl_msg);  /* 0: refused below, counted there */
+    if (need != 0u && prv_tail_room(r) < need) {
+        lloc_app_hl_flush(app);  /* make room if the HAL takes some now */
+        if (r->head > 0u) {
+            memmove(r->buf, &r->buf[r->head], r->len);  /* the free bytes in one piece */
+            r->head = 0u;
+        }
+        if (prv_tail_room(r) < need) {
+            app->stats.hl_tx_dropped++;
+            lloc_hostlink_tx_skip(&app->hl_tx);  /* its seq is used: the host counts the gap as lost */
+            return;
+        }
+    }
     size_t n = 0u;
-    if (lloc_hostlink_tx_msg(&app->hl_tx, &app->hl_msg, app->hl_frame, sizeof app->hl_frame, &n) != LLOC_OK) {
+    if (lloc_hostlink_tx_msg(&app->hl_tx, &app->hl_msg, &r->buf[(size_t)r->head + r->len], prv_tail_room(r), &n) !=
+        LLOC_OK) {
         return;  /* counted in hl_tx.errors (a message outside its layout: a bug, not traffic) */
     }
-    if (LLOC_CFG_APP_HOST_TX_RING - app->hl_ring.len < n) {
-        lloc_app_hl_flush(app);  /* make room if the HAL takes some now */
-    }
-    if (LLOC_CFG_APP_HOST_TX_RING - app->hl_ring.len < n) {
-        app->stats.hl_tx_dropped++;  /* its seq is used: the host counts the gap as lost */
-        return;
-    }
-    prv_ring_put(&app->hl_ring, app->hl_frame, n);
+    r->len = (uint16_t)(r->len + n);
     app->stats.hl_tx_frames++;
 }
 

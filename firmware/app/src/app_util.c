@@ -3,12 +3,14 @@
  * (docs/app.md, "Sources and layers"). */
 #include "app_core.h"
 #include "app_priv.h"
+#include "lineloc/fixed.h"
 #include "lineloc/hal.h"
 
 void lloc_app_grid_restart(lloc_app_t *app, uint64_t now)
 {
     const uint32_t cycle_us = lloc_app_core_cfg(app)->app.cycle_us;
-    app->next_cycle_us = (now / cycle_us + 1u) * cycle_us;
+    /* exact 64/32 division from the M3's 32-bit divide, not libgcc's __udivmoddi4 (702 B) */
+    app->next_cycle_us = (lloc_fx_udiv64_u32(now, cycle_us) + 1u) * cycle_us;
 }
 
 bool lloc_app_uart_drain(lloc_app_t *app, lloc_hal_uart_t uart, lloc_app_feed_fn feed)

@@ -168,13 +168,6 @@ static uint32_t prv_g32(prv_rd_t *r)
     const uint32_t lo = prv_g16(r);
     return lo | ((uint32_t)prv_g16(r) << 16);
 }
-static float prv_gf(prv_rd_t *r)
-{
-    const uint32_t bits = prv_g32(r);
-    float v;
-    memcpy(&v, &bits, sizeof v);
-    return v;
-}
 
 static uint16_t prv_peek16(const uint8_t *p) { return (uint16_t)(p[0] | (uint16_t)((uint16_t)p[1] << 8)); }
 
@@ -203,33 +196,211 @@ static void prv_value_get(prv_rd_t *r, uint8_t vtype, lloc_hl_value_t *v)
 }
 
 /* ------------------------------------------------------------------------------------------ */
+/* Layouts as tables                                                                           */
+/* ------------------------------------------------------------------------------------------ */
+
+/* One wire field: where it sits in its message's struct and its width on the wire (1, 2 or 4
+ * bytes, little-endian; the struct member has that size: a float travels as its binary32 bits, a
+ * signed integer as its two's complement). A message's table lists its fields in wire order
+ * (docs/protocol/hostlink.md); pack and unpack walk the same table, so they cannot disagree. */
+typedef struct {
+    uint8_t off;
+    uint8_t width;
+} prv_field_t;
+
+#define PRV_F(T, m) {(uint8_t)offsetof(T, m), (uint8_t)sizeof(((T *)0)->m)}
+#define PRV_N(tab) (sizeof(tab) / sizeof((tab)[0]))
+
+/* Every table's offsets fit its uint8_t (the fields are in the first 256 bytes of their struct). */
+_Static_assert(offsetof(lloc_hl_log_t, text) <= 0xFFu && offsetof(lloc_hl_scan_t, range_mm) <= 0xFFu &&
+                   offsetof(lloc_hl_map_req_t, data) <= 0xFFu && sizeof(lloc_hl_integ_t) <= 0xFFu &&
+                   sizeof(lloc_hl_map_resp_t) <= 0xFFu && sizeof(lloc_hl_segment_t) <= 0xFFu,
+               "hostlink field offsets fit 8 bits");
+/* STATUS, SEGMENTS and PAIRS share their header: t_us u32, n u16 */
+_Static_assert(offsetof(lloc_hl_status_t, n) == 4u && offsetof(lloc_hl_segments_t, n) == 4u &&
+                   offsetof(lloc_hl_pairs_t, n) == 4u && sizeof(((lloc_hl_status_t *)0)->n) == 2u &&
+                   sizeof(((lloc_hl_segments_t *)0)->n) == 2u && sizeof(((lloc_hl_pairs_t *)0)->n) == 2u,
+               "list headers: t_us at 0, a u16 n at 4");
+
+static const prv_field_t prv_list_hdr[] = {{0u, 4u}, {4u, 2u}};
+static const prv_field_t prv_log[] = {PRV_F(lloc_hl_log_t, t_us), PRV_F(lloc_hl_log_t, level),
+                                      PRV_F(lloc_hl_log_t, n)};
+static const prv_field_t prv_counter[] = {PRV_F(lloc_hl_counter_t, id), PRV_F(lloc_hl_counter_t, value)};
+static const prv_field_t prv_scan[] = {
+    PRV_F(lloc_hl_scan_t, t_us),       PRV_F(lloc_hl_scan_t, scan_id),         PRV_F(lloc_hl_scan_t, n_beams),
+    PRV_F(lloc_hl_scan_t, first_beam), PRV_F(lloc_hl_scan_t, count),           PRV_F(lloc_hl_scan_t, start_angle_rad),
+    PRV_F(lloc_hl_scan_t, increment_rad)};
+static const prv_field_t prv_ticks[] = {PRV_F(lloc_hl_ticks_t, t_us), PRV_F(lloc_hl_ticks_t, left_raw),
+                                        PRV_F(lloc_hl_ticks_t, right_raw)};
+static const prv_field_t prv_heading[] = {PRV_F(lloc_hl_heading_t, t_us), PRV_F(lloc_hl_heading_t, heading_rad),
+                                          PRV_F(lloc_hl_heading_t, var_rad2), PRV_F(lloc_hl_heading_t, counter)};
+static const prv_field_t prv_pose[] = {
+    PRV_F(lloc_hl_pose_t, t_us),       PRV_F(lloc_hl_pose_t, x_m),     PRV_F(lloc_hl_pose_t, y_m),
+    PRV_F(lloc_hl_pose_t, theta_rad),  PRV_F(lloc_hl_pose_t, p_xx_m2), PRV_F(lloc_hl_pose_t, p_xy_m2),
+    PRV_F(lloc_hl_pose_t, p_xt_m_rad), PRV_F(lloc_hl_pose_t, p_yy_m2), PRV_F(lloc_hl_pose_t, p_yt_m_rad),
+    PRV_F(lloc_hl_pose_t, p_tt_rad2)};
+static const prv_field_t prv_segment[] = {
+    PRV_F(lloc_hl_segment_t, x1_m),         PRV_F(lloc_hl_segment_t, y1_m),        PRV_F(lloc_hl_segment_t, x2_m),
+    PRV_F(lloc_hl_segment_t, y2_m),         PRV_F(lloc_hl_segment_t, psi_rad),     PRV_F(lloc_hl_segment_t, rho_m),
+    PRV_F(lloc_hl_segment_t, cov_pp_rad2),  PRV_F(lloc_hl_segment_t, cov_pr_rad_m), PRV_F(lloc_hl_segment_t, cov_rr_m2),
+    PRV_F(lloc_hl_segment_t, n_points),     PRV_F(lloc_hl_segment_t, first_beam),  PRV_F(lloc_hl_segment_t, last_beam)};
+static const prv_field_t prv_pair[] = {
+    PRV_F(lloc_hl_pair_t, local_idx), PRV_F(lloc_hl_pair_t, map_idx),   PRV_F(lloc_hl_pair_t, flags),
+    PRV_F(lloc_hl_pair_t, d_psi_rad), PRV_F(lloc_hl_pair_t, d_rho_m),   PRV_F(lloc_hl_pair_t, overlap_m),
+    PRV_F(lloc_hl_pair_t, mahal2)};
+static const prv_field_t prv_update[] = {
+    PRV_F(lloc_hl_update_t, t_us),     PRV_F(lloc_hl_update_t, kind),     PRV_F(lloc_hl_update_t, dim),
+    PRV_F(lloc_hl_update_t, result),   PRV_F(lloc_hl_update_t, innov[0]), PRV_F(lloc_hl_update_t, innov[1]),
+    PRV_F(lloc_hl_update_t, s_aa),     PRV_F(lloc_hl_update_t, s_ab),     PRV_F(lloc_hl_update_t, s_bb),
+    PRV_F(lloc_hl_update_t, nis),      PRV_F(lloc_hl_update_t, test_ratio)};
+/* PARAM_REQ / PARAM_RESP: the fields before the value (its 4 bytes follow by vtype) */
+static const prv_field_t prv_param_req[] = {PRV_F(lloc_hl_param_req_t, op), PRV_F(lloc_hl_param_req_t, value.vtype),
+                                            PRV_F(lloc_hl_param_req_t, param_id)};
+static const prv_field_t prv_param_resp[] = {PRV_F(lloc_hl_param_resp_t, req_seq), PRV_F(lloc_hl_param_resp_t, op),
+                                             PRV_F(lloc_hl_param_resp_t, value.vtype),
+                                             PRV_F(lloc_hl_param_resp_t, param_id)};
+static const prv_field_t prv_integ[] = {
+    PRV_F(lloc_hl_integ_t, t_us),          PRV_F(lloc_hl_integ_t, flags),          PRV_F(lloc_hl_integ_t, state),
+    PRV_F(lloc_hl_integ_t, reasons),       PRV_F(lloc_hl_integ_t, reloc_status),   PRV_F(lloc_hl_integ_t, reloc_reason),
+    PRV_F(lloc_hl_integ_t, n_hyp),         PRV_F(lloc_hl_integ_t, bad_ms),         PRV_F(lloc_hl_integ_t, explained_share),
+    PRV_F(lloc_hl_integ_t, nis_mean),      PRV_F(lloc_hl_integ_t, best_score),     PRV_F(lloc_hl_integ_t, second_score),
+    PRV_F(lloc_hl_integ_t, best_x_m),      PRV_F(lloc_hl_integ_t, best_y_m),       PRV_F(lloc_hl_integ_t, best_theta_rad),
+    PRV_F(lloc_hl_integ_t, reloc_ops),     PRV_F(lloc_hl_integ_t, lost),           PRV_F(lloc_hl_integ_t, degraded),
+    PRV_F(lloc_hl_integ_t, reloc_found),   PRV_F(lloc_hl_integ_t, reloc_refused),  PRV_F(lloc_hl_integ_t, poses_set)};
+static const prv_field_t prv_cmd[] = {PRV_F(lloc_hl_cmd_t, cmd),    PRV_F(lloc_hl_cmd_t, arg[0]),
+                                      PRV_F(lloc_hl_cmd_t, arg[1]), PRV_F(lloc_hl_cmd_t, arg[2]),
+                                      PRV_F(lloc_hl_cmd_t, arg[3]), PRV_F(lloc_hl_cmd_t, arg[4])};
+_Static_assert(LLOC_HL_CMD_NARGS == 5u, "prv_cmd lists five arguments");
+static const prv_field_t prv_cmd_resp[] = {
+    PRV_F(lloc_hl_cmd_resp_t, req_seq), PRV_F(lloc_hl_cmd_resp_t, cmd),   PRV_F(lloc_hl_cmd_resp_t, detail),
+    PRV_F(lloc_hl_cmd_resp_t, result),  PRV_F(lloc_hl_cmd_resp_t, state), PRV_F(lloc_hl_cmd_resp_t, reloc_status)};
+/* MAP_REQ after its op byte: BEGIN's fields, DATA's header (its n bytes follow) */
+static const prv_field_t prv_map_begin[] = {
+    PRV_F(lloc_hl_map_req_t, n_lines), PRV_F(lloc_hl_map_req_t, nx),   PRV_F(lloc_hl_map_req_t, ny),
+    PRV_F(lloc_hl_map_req_t, n_ids),   PRV_F(lloc_hl_map_req_t, x0_m), PRV_F(lloc_hl_map_req_t, y0_m),
+    PRV_F(lloc_hl_map_req_t, cell_m),  PRV_F(lloc_hl_map_req_t, stream_crc)};
+static const prv_field_t prv_map_data[] = {PRV_F(lloc_hl_map_req_t, offset), PRV_F(lloc_hl_map_req_t, n)};
+static const prv_field_t prv_map_resp[] = {
+    PRV_F(lloc_hl_map_resp_t, req_seq),  PRV_F(lloc_hl_map_resp_t, op),       PRV_F(lloc_hl_map_resp_t, source),
+    PRV_F(lloc_hl_map_resp_t, result),   PRV_F(lloc_hl_map_resp_t, what),     PRV_F(lloc_hl_map_resp_t, bank),
+    PRV_F(lloc_hl_map_resp_t, n_lines),  PRV_F(lloc_hl_map_resp_t, capacity), PRV_F(lloc_hl_map_resp_t, item),
+    PRV_F(lloc_hl_map_resp_t, seq),      PRV_F(lloc_hl_map_resp_t, received), PRV_F(lloc_hl_map_resp_t, crc),
+    PRV_F(lloc_hl_map_resp_t, bank_bytes)};
+
+/* Write the n fields of f from the struct at base. */
+static void prv_put(prv_wr_t *w, const void *base, const prv_field_t *f, size_t n)
+{
+    const uint8_t *b = (const uint8_t *)base;
+    for (size_t i = 0; i < n; ++i) {
+        uint32_t v = 0u;
+        if (f[i].width == 1u) {
+            v = b[f[i].off];
+        } else if (f[i].width == 2u) {
+            uint16_t h;
+            memcpy(&h, &b[f[i].off], sizeof h);
+            v = h;
+        } else {
+            memcpy(&v, &b[f[i].off], sizeof v);
+        }
+        for (unsigned k = 0u; k < f[i].width; ++k) {
+            prv_u8(w, (uint8_t)(v >> (8u * k)));
+        }
+    }
+}
+
+/* Read the n fields of f into the struct at base. */
+static void prv_get(prv_rd_t *r, void *base, const prv_field_t *f, size_t n)
+{
+    uint8_t *b = (uint8_t *)base;
+    for (size_t i = 0; i < n; ++i) {
+        if (f[i].width == 1u) {
+            b[f[i].off] = prv_g8(r);
+        } else if (f[i].width == 2u) {
+            const uint16_t h = prv_g16(r);
+            memcpy(&b[f[i].off], &h, sizeof h);
+        } else {
+            const uint32_t v = prv_g32(r);
+            memcpy(&b[f[i].off], &v, sizeof v);
+        }
+    }
+}
+
+/* count elements of an array of structs, each as the table f says */
+static void prv_put_list(prv_wr_t *w, const void *elems, size_t stride, size_t count, const prv_field_t *f, size_t n)
+{
+    for (size_t i = 0; i < count; ++i) {
+        prv_put(w, (const uint8_t *)elems + i * stride, f, n);
+    }
+}
+
+static void prv_get_list(prv_rd_t *r, void *elems, size_t stride, size_t count, const prv_field_t *f, size_t n)
+{
+    for (size_t i = 0; i < count; ++i) {
+        prv_get(r, (uint8_t *)elems + i * stride, f, n);
+    }
+}
+
+#define PRV_PUT(w, base, tab) prv_put((w), (base), (tab), PRV_N(tab))
+#define PRV_GET(r, base, tab) prv_get((r), (base), (tab), PRV_N(tab))
+#define PRV_PUT_LIST(w, arr, count, tab) prv_put_list((w), (arr), sizeof((arr)[0]), (count), (tab), PRV_N(tab))
+#define PRV_GET_LIST(r, arr, count, tab) prv_get_list((r), (arr), sizeof((arr)[0]), (count), (tab), PRV_N(tab))
+
+/* ------------------------------------------------------------------------------------------ */
 /* Layout checks                                                                               */
 /* ------------------------------------------------------------------------------------------ */
 
-bool lloc_hostlink_type_known(uint8_t type)
+/* The size and enum rules of each type's payload (docs/protocol/hostlink.md), one row per type:
+ * a fixed size (elem 0), or a header of base bytes with a count at count_at (LOG: a u8, the
+ * others a u16) and that many elements of elem bytes, at most max_n; and up to two payload bytes
+ * that hold an enum with their largest value. SCAN (first + count within the scan), PARAM_RESP
+ * (its op) and MAP_REQ (by its op) add their own rule in lloc_hostlink_payload_check. */
+typedef struct {
+    uint8_t type;
+    uint8_t base;
+    uint8_t elem;
+    uint8_t count_at;
+    uint16_t max_n;
+    uint8_t enum_at[2];   /* PRV_NO_ENUM: none */
+    uint8_t enum_max[2];
+} prv_rule_t;
+
+#define PRV_NO_ENUM 0xFFu
+#define PRV_FIXED(type, size) {(type), (size), 0u, 0u, 0u, {PRV_NO_ENUM, PRV_NO_ENUM}, {0u, 0u}}
+#define PRV_LIST(type, hdr, elem, at, max_n) {(type), (hdr), (elem), (at), (max_n), {PRV_NO_ENUM, PRV_NO_ENUM}, {0u, 0u}}
+#define PRV_ENUMS(type, size, at0, max0, at1, max1) {(type), (size), 0u, 0u, 0u, {(at0), (at1)}, {(max0), (max1)}}
+
+static const prv_rule_t prv_rules[] = {
+    PRV_LIST(LLOC_HL_LOG, LLOC_HL_LOG_HDR_SIZE, 1u, 5u, LLOC_HL_LOG_MAX_TEXT),
+    PRV_LIST(LLOC_HL_STATUS, LLOC_HL_STATUS_HDR_SIZE, LLOC_HL_STATUS_ELEM_SIZE, 4u, LLOC_HL_STATUS_MAX),
+    PRV_LIST(LLOC_HL_SCAN, LLOC_HL_SCAN_HDR_SIZE, LLOC_HL_SCAN_ELEM_SIZE, 10u, LLOC_HL_SCAN_MAX_BEAMS),
+    PRV_FIXED(LLOC_HL_TICKS, LLOC_HL_TICKS_SIZE),
+    PRV_FIXED(LLOC_HL_HEADING, LLOC_HL_HEADING_SIZE),
+    PRV_FIXED(LLOC_HL_POSE, LLOC_HL_POSE_SIZE),
+    PRV_LIST(LLOC_HL_SEGMENTS, LLOC_HL_SEGMENTS_HDR_SIZE, LLOC_HL_SEGMENT_SIZE, 4u, LLOC_HL_SEGMENTS_MAX),
+    PRV_LIST(LLOC_HL_PAIRS, LLOC_HL_PAIRS_HDR_SIZE, LLOC_HL_PAIR_SIZE, 4u, LLOC_HL_PAIRS_MAX),
+    PRV_FIXED(LLOC_HL_UPDATE, LLOC_HL_UPDATE_SIZE),
+    PRV_ENUMS(LLOC_HL_PARAM_REQ, LLOC_HL_PARAM_REQ_SIZE, 0u, LLOC_HL_PARAM_OP_MAX, 1u, LLOC_HL_VT_I32),
+    PRV_ENUMS(LLOC_HL_PARAM_RESP, LLOC_HL_PARAM_RESP_SIZE, 3u, LLOC_HL_VT_I32, PRV_NO_ENUM, 0u),
+    PRV_ENUMS(LLOC_HL_INTEG, LLOC_HL_INTEG_SIZE, 8u, LLOC_HL_INTEG_STATE_MAX, 10u, LLOC_HL_RELOC_STATUS_MAX),
+    PRV_FIXED(LLOC_HL_CMD, LLOC_HL_CMD_SIZE),  /* an unknown cmd is answered, not dropped */
+    PRV_ENUMS(LLOC_HL_CMD_RESP, LLOC_HL_CMD_RESP_SIZE, 6u, LLOC_HL_INTEG_STATE_MAX, 7u, LLOC_HL_RELOC_STATUS_MAX),
+    PRV_FIXED(LLOC_HL_MAP_REQ, LLOC_HL_MAP_REQ_SHORT_SIZE),  /* by its op: prv_map_req_len */
+    PRV_ENUMS(LLOC_HL_MAP_RESP, LLOC_HL_MAP_RESP_SIZE, 3u, LLOC_HL_MAP_SRC_MAX, 6u, LLOC_HL_MAP_WHAT_MAX),
+};
+_Static_assert(LLOC_HL_INTEG_SIZE <= 0xFFu && LLOC_HL_SCAN_HDR_SIZE <= 0xFFu && LLOC_HL_SEGMENT_SIZE <= 0xFFu,
+               "rule sizes fit 8 bits");
+
+static const prv_rule_t *prv_rule(uint8_t type)
 {
-    switch (type) {
-    case LLOC_HL_LOG:
-    case LLOC_HL_STATUS:
-    case LLOC_HL_SCAN:
-    case LLOC_HL_TICKS:
-    case LLOC_HL_HEADING:
-    case LLOC_HL_POSE:
-    case LLOC_HL_SEGMENTS:
-    case LLOC_HL_PAIRS:
-    case LLOC_HL_UPDATE:
-    case LLOC_HL_PARAM_REQ:
-    case LLOC_HL_PARAM_RESP:
-    case LLOC_HL_INTEG:
-    case LLOC_HL_CMD:
-    case LLOC_HL_CMD_RESP:
-    case LLOC_HL_MAP_REQ:
-    case LLOC_HL_MAP_RESP:
-        return true;
-    default:
-        return false;
+    for (size_t i = 0; i < sizeof prv_rules / sizeof prv_rules[0]; ++i) {
+        if (prv_rules[i].type == type) {
+            return &prv_rules[i];
+        }
     }
+    return NULL;
 }
+
+bool lloc_hostlink_type_known(uint8_t type) { return prv_rule(type) != NULL; }
 
 /* The length a MAP_REQ payload must have (0 when it cannot be one): by its op; an op this version
  * does not know takes any length (it is answered LLOC_ERR_NOT_FOUND, not dropped). */
@@ -257,19 +428,6 @@ static size_t prv_map_req_len(const uint8_t *p, size_t len)
     }
 }
 
-/* A list message: header of hdr bytes with a u16 count at offset 4, then n elements. */
-static lloc_status_t prv_check_list(const uint8_t *p, size_t len, size_t hdr, size_t elem, size_t max_n)
-{
-    if (len < hdr) {
-        return LLOC_ERR_FORMAT;
-    }
-    const size_t n = prv_peek16(p + 4);
-    if (n > max_n || len != hdr + n * elem) {
-        return LLOC_ERR_FORMAT;
-    }
-    return LLOC_OK;
-}
-
 /* A PARAM_RESP's op is the request's: a known op, or any byte in the error answer to a malformed
  * request (result < 0). */
 static bool prv_resp_op_ok(uint8_t op, int16_t result)
@@ -282,133 +440,55 @@ lloc_status_t lloc_hostlink_payload_check(uint8_t type, const uint8_t *p, size_t
     if (p == NULL && len != 0u) {
         return LLOC_ERR_ARG;
     }
-    switch (type) {
-    case LLOC_HL_LOG:
-        if (len < LLOC_HL_LOG_HDR_SIZE || p[5] > LLOC_HL_LOG_MAX_TEXT || len != LLOC_HL_LOG_HDR_SIZE + p[5]) {
-            return LLOC_ERR_FORMAT;
-        }
-        return LLOC_OK;
-    case LLOC_HL_STATUS:
-        return prv_check_list(p, len, LLOC_HL_STATUS_HDR_SIZE, LLOC_HL_STATUS_ELEM_SIZE, LLOC_HL_STATUS_MAX);
-    case LLOC_HL_SCAN: {
-        if (len < LLOC_HL_SCAN_HDR_SIZE) {
-            return LLOC_ERR_FORMAT;
-        }
-        const size_t n_beams = prv_peek16(p + 6);
-        const size_t first = prv_peek16(p + 8);
-        const size_t count = prv_peek16(p + 10);
-        if (count == 0u || count > LLOC_HL_SCAN_MAX_BEAMS || first + count > n_beams ||
-            len != LLOC_HL_SCAN_HDR_SIZE + count * LLOC_HL_SCAN_ELEM_SIZE) {
-            return LLOC_ERR_FORMAT;
-        }
-        return LLOC_OK;
-    }
-    case LLOC_HL_TICKS:
-        return len == LLOC_HL_TICKS_SIZE ? LLOC_OK : LLOC_ERR_FORMAT;
-    case LLOC_HL_HEADING:
-        return len == LLOC_HL_HEADING_SIZE ? LLOC_OK : LLOC_ERR_FORMAT;
-    case LLOC_HL_POSE:
-        return len == LLOC_HL_POSE_SIZE ? LLOC_OK : LLOC_ERR_FORMAT;
-    case LLOC_HL_SEGMENTS:
-        return prv_check_list(p, len, LLOC_HL_SEGMENTS_HDR_SIZE, LLOC_HL_SEGMENT_SIZE, LLOC_HL_SEGMENTS_MAX);
-    case LLOC_HL_PAIRS:
-        return prv_check_list(p, len, LLOC_HL_PAIRS_HDR_SIZE, LLOC_HL_PAIR_SIZE, LLOC_HL_PAIRS_MAX);
-    case LLOC_HL_UPDATE:
-        return len == LLOC_HL_UPDATE_SIZE ? LLOC_OK : LLOC_ERR_FORMAT;
-    case LLOC_HL_PARAM_REQ:
-        if (len != LLOC_HL_PARAM_REQ_SIZE || p[0] > LLOC_HL_PARAM_OP_MAX || p[1] > LLOC_HL_VT_I32) {
-            return LLOC_ERR_FORMAT;
-        }
-        return LLOC_OK;
-    case LLOC_HL_PARAM_RESP:
-        if (len != LLOC_HL_PARAM_RESP_SIZE || p[3] > LLOC_HL_VT_I32 ||
-            !prv_resp_op_ok(p[2], (int16_t)prv_peek16(p + 10))) {
-            return LLOC_ERR_FORMAT;
-        }
-        return LLOC_OK;
-    case LLOC_HL_INTEG:
-        if (len != LLOC_HL_INTEG_SIZE || p[8] > LLOC_HL_INTEG_STATE_MAX || p[10] > LLOC_HL_RELOC_STATUS_MAX) {
-            return LLOC_ERR_FORMAT;
-        }
-        return LLOC_OK;
-    case LLOC_HL_CMD:
-        return len == LLOC_HL_CMD_SIZE ? LLOC_OK : LLOC_ERR_FORMAT;  /* an unknown cmd is answered, not dropped */
-    case LLOC_HL_CMD_RESP:
-        if (len != LLOC_HL_CMD_RESP_SIZE || p[6] > LLOC_HL_INTEG_STATE_MAX || p[7] > LLOC_HL_RELOC_STATUS_MAX) {
-            return LLOC_ERR_FORMAT;
-        }
-        return LLOC_OK;
-    case LLOC_HL_MAP_REQ:
-        return len > 0u && prv_map_req_len(p, len) == len ? LLOC_OK : LLOC_ERR_FORMAT;
-    case LLOC_HL_MAP_RESP:
-        if (len != LLOC_HL_MAP_RESP_SIZE || p[3] > LLOC_HL_MAP_SRC_MAX || p[6] > LLOC_HL_MAP_WHAT_MAX) {
-            return LLOC_ERR_FORMAT;
-        }
-        return LLOC_OK;
-    default:
+    const prv_rule_t *r = prv_rule(type);
+    if (r == NULL) {
         return LLOC_ERR_NOT_FOUND;
     }
+    if (type == LLOC_HL_MAP_REQ) {
+        return len > 0u && prv_map_req_len(p, len) == len ? LLOC_OK : LLOC_ERR_FORMAT;
+    }
+    if (len < r->base) {
+        return LLOC_ERR_FORMAT;
+    }
+    if (r->elem == 0u) {
+        if (len != r->base) {
+            return LLOC_ERR_FORMAT;
+        }
+    } else {
+        const size_t n = type == LLOC_HL_LOG ? p[r->count_at] : prv_peek16(p + r->count_at);
+        if (n > r->max_n || len != r->base + n * r->elem) {
+            return LLOC_ERR_FORMAT;
+        }
+        /* a SCAN chunk: at least one beam, all of them within the scan (first u16 at 8, n_beams at 6) */
+        if (type == LLOC_HL_SCAN && (n == 0u || (size_t)prv_peek16(p + 8) + n > prv_peek16(p + 6))) {
+            return LLOC_ERR_FORMAT;
+        }
+    }
+    for (size_t k = 0; k < 2u; ++k) {
+        if (r->enum_at[k] != PRV_NO_ENUM && p[r->enum_at[k]] > r->enum_max[k]) {
+            return LLOC_ERR_FORMAT;
+        }
+    }
+    if (type == LLOC_HL_PARAM_RESP && !prv_resp_op_ok(p[2], (int16_t)prv_peek16(p + 10))) {
+        return LLOC_ERR_FORMAT;
+    }
+    return LLOC_OK;
 }
 
 /* ------------------------------------------------------------------------------------------ */
 /* Pack                                                                                        */
 /* ------------------------------------------------------------------------------------------ */
 
-/* Wire size of a message, or 0 when a count or enum is out of range. */
+/* Wire size of a message, or 0 when its type is unknown or a count outside its layout (the
+ * counts bound what pack reads from the message's arrays; the enums are checked on the packed
+ * payload, by the receiver's own lloc_hostlink_payload_check). */
 static size_t prv_wire_size(const lloc_hl_msg_t *m)
 {
-    switch (m->type) {
-    case LLOC_HL_LOG:
-        return m->u.log.n <= LLOC_HL_LOG_MAX_TEXT ? LLOC_HL_LOG_HDR_SIZE + m->u.log.n : 0u;
-    case LLOC_HL_STATUS:
-        return m->u.status.n <= LLOC_HL_STATUS_MAX
-                   ? LLOC_HL_STATUS_HDR_SIZE + (size_t)m->u.status.n * LLOC_HL_STATUS_ELEM_SIZE
-                   : 0u;
-    case LLOC_HL_SCAN: {
-        const lloc_hl_scan_t *s = &m->u.scan;
-        if (s->count == 0u || s->count > LLOC_HL_SCAN_MAX_BEAMS ||
-            (size_t)s->first_beam + s->count > s->n_beams) {
-            return 0u;
-        }
-        return LLOC_HL_SCAN_HDR_SIZE + (size_t)s->count * LLOC_HL_SCAN_ELEM_SIZE;
+    const prv_rule_t *r = prv_rule(m->type);
+    if (r == NULL) {
+        return 0u;
     }
-    case LLOC_HL_TICKS:
-        return LLOC_HL_TICKS_SIZE;
-    case LLOC_HL_HEADING:
-        return LLOC_HL_HEADING_SIZE;
-    case LLOC_HL_POSE:
-        return LLOC_HL_POSE_SIZE;
-    case LLOC_HL_SEGMENTS:
-        return m->u.segments.n <= LLOC_HL_SEGMENTS_MAX
-                   ? LLOC_HL_SEGMENTS_HDR_SIZE + (size_t)m->u.segments.n * LLOC_HL_SEGMENT_SIZE
-                   : 0u;
-    case LLOC_HL_PAIRS:
-        return m->u.pairs.n <= LLOC_HL_PAIRS_MAX
-                   ? LLOC_HL_PAIRS_HDR_SIZE + (size_t)m->u.pairs.n * LLOC_HL_PAIR_SIZE
-                   : 0u;
-    case LLOC_HL_UPDATE:
-        return LLOC_HL_UPDATE_SIZE;
-    case LLOC_HL_PARAM_REQ:
-        return (m->u.param_req.op <= LLOC_HL_PARAM_OP_MAX && m->u.param_req.value.vtype <= LLOC_HL_VT_I32)
-                   ? LLOC_HL_PARAM_REQ_SIZE
-                   : 0u;
-    case LLOC_HL_PARAM_RESP:
-        return (prv_resp_op_ok(m->u.param_resp.op, m->u.param_resp.result) &&
-                m->u.param_resp.value.vtype <= LLOC_HL_VT_I32)
-                   ? LLOC_HL_PARAM_RESP_SIZE
-                   : 0u;
-    case LLOC_HL_INTEG:
-        return (m->u.integ.state <= LLOC_HL_INTEG_STATE_MAX && m->u.integ.reloc_status <= LLOC_HL_RELOC_STATUS_MAX)
-                   ? LLOC_HL_INTEG_SIZE
-                   : 0u;
-    case LLOC_HL_CMD:
-        return LLOC_HL_CMD_SIZE;
-    case LLOC_HL_CMD_RESP:
-        return (m->u.cmd_resp.state <= LLOC_HL_INTEG_STATE_MAX &&
-                m->u.cmd_resp.reloc_status <= LLOC_HL_RELOC_STATUS_MAX)
-                   ? LLOC_HL_CMD_RESP_SIZE
-                   : 0u;
-    case LLOC_HL_MAP_REQ: {
+    if (m->type == LLOC_HL_MAP_REQ) {
         const lloc_hl_map_req_t *q = &m->u.map_req;
         if (q->op == LLOC_HL_MAP_BEGIN) {
             return LLOC_HL_MAP_REQ_BEGIN_SIZE;
@@ -418,13 +498,21 @@ static size_t prv_wire_size(const lloc_hl_msg_t *m)
         }
         return q->op <= LLOC_HL_MAP_OP_MAX ? LLOC_HL_MAP_REQ_SHORT_SIZE : 0u;
     }
-    case LLOC_HL_MAP_RESP:
-        return (m->u.map_resp.source <= LLOC_HL_MAP_SRC_MAX && m->u.map_resp.what <= LLOC_HL_MAP_WHAT_MAX)
-                   ? LLOC_HL_MAP_RESP_SIZE
-                   : 0u;
-    default:
-        return 0u;
+    size_t n = 0u;
+    switch (m->type) {
+    case LLOC_HL_LOG: n = m->u.log.n; break;
+    case LLOC_HL_STATUS: n = m->u.status.n; break;
+    case LLOC_HL_SEGMENTS: n = m->u.segments.n; break;
+    case LLOC_HL_PAIRS: n = m->u.pairs.n; break;
+    case LLOC_HL_SCAN:
+        n = m->u.scan.count;
+        if (n == 0u || (size_t)m->u.scan.first_beam + n > m->u.scan.n_beams) {
+            return 0u;
+        }
+        break;
+    default: break;  /* a fixed size */
     }
+    return n <= r->max_n ? r->base + n * r->elem : 0u;
 }
 
 lloc_status_t lloc_hostlink_msg_pack(const lloc_hl_msg_t *m, uint8_t *payload, size_t cap, size_t *out_len)
@@ -445,199 +533,79 @@ lloc_status_t lloc_hostlink_msg_pack(const lloc_hl_msg_t *m, uint8_t *payload, s
     prv_wr_t w = {payload, 0u};
     switch (m->type) {
     case LLOC_HL_LOG:
-        prv_u32(&w, m->u.log.t_us);
-        prv_u8(&w, m->u.log.level);
-        prv_u8(&w, m->u.log.n);
-        for (size_t i = 0; i < m->u.log.n; ++i) {
-            prv_u8(&w, (uint8_t)m->u.log.text[i]);
-        }
+        PRV_PUT(&w, &m->u.log, prv_log);
+        memcpy(&payload[w.n], m->u.log.text, m->u.log.n);
+        w.n += m->u.log.n;
         break;
     case LLOC_HL_STATUS:
-        prv_u32(&w, m->u.status.t_us);
-        prv_u16(&w, m->u.status.n);
-        for (size_t i = 0; i < m->u.status.n; ++i) {
-            prv_u16(&w, m->u.status.c[i].id);
-            prv_u32(&w, m->u.status.c[i].value);
-        }
+        PRV_PUT(&w, &m->u.status, prv_list_hdr);
+        PRV_PUT_LIST(&w, m->u.status.c, m->u.status.n, prv_counter);
         break;
-    case LLOC_HL_SCAN: {
-        const lloc_hl_scan_t *s = &m->u.scan;
-        prv_u32(&w, s->t_us);
-        prv_u16(&w, s->scan_id);
-        prv_u16(&w, s->n_beams);
-        prv_u16(&w, s->first_beam);
-        prv_u16(&w, s->count);
-        prv_f32(&w, s->start_angle_rad);
-        prv_f32(&w, s->increment_rad);
-        for (size_t i = 0; i < s->count; ++i) {
-            prv_u16(&w, s->range_mm[i]);
+    case LLOC_HL_SCAN:
+        PRV_PUT(&w, &m->u.scan, prv_scan);
+        for (size_t i = 0; i < m->u.scan.count; ++i) {
+            prv_u16(&w, m->u.scan.range_mm[i]);
         }
-        for (size_t i = 0; i < s->count; ++i) {
-            prv_u8(&w, s->status[i]);
-        }
+        memcpy(&payload[w.n], m->u.scan.status, m->u.scan.count);
+        w.n += m->u.scan.count;
         break;
-    }
     case LLOC_HL_TICKS:
-        prv_u32(&w, m->u.ticks.t_us);
-        prv_u32(&w, m->u.ticks.left_raw);
-        prv_u32(&w, m->u.ticks.right_raw);
+        PRV_PUT(&w, &m->u.ticks, prv_ticks);
         break;
     case LLOC_HL_HEADING:
-        prv_u32(&w, m->u.heading.t_us);
-        prv_f32(&w, m->u.heading.heading_rad);
-        prv_f32(&w, m->u.heading.var_rad2);
-        prv_u8(&w, m->u.heading.counter);
+        PRV_PUT(&w, &m->u.heading, prv_heading);
         break;
-    case LLOC_HL_POSE: {
-        const lloc_hl_pose_t *p = &m->u.pose;
-        prv_u32(&w, p->t_us);
-        prv_f32(&w, p->x_m);
-        prv_f32(&w, p->y_m);
-        prv_f32(&w, p->theta_rad);
-        prv_f32(&w, p->p_xx_m2);
-        prv_f32(&w, p->p_xy_m2);
-        prv_f32(&w, p->p_xt_m_rad);
-        prv_f32(&w, p->p_yy_m2);
-        prv_f32(&w, p->p_yt_m_rad);
-        prv_f32(&w, p->p_tt_rad2);
+    case LLOC_HL_POSE:
+        PRV_PUT(&w, &m->u.pose, prv_pose);
         break;
-    }
     case LLOC_HL_SEGMENTS:
-        prv_u32(&w, m->u.segments.t_us);
-        prv_u16(&w, m->u.segments.n);
-        for (size_t i = 0; i < m->u.segments.n; ++i) {
-            const lloc_hl_segment_t *s = &m->u.segments.s[i];
-            prv_f32(&w, s->x1_m);
-            prv_f32(&w, s->y1_m);
-            prv_f32(&w, s->x2_m);
-            prv_f32(&w, s->y2_m);
-            prv_f32(&w, s->psi_rad);
-            prv_f32(&w, s->rho_m);
-            prv_f32(&w, s->cov_pp_rad2);
-            prv_f32(&w, s->cov_pr_rad_m);
-            prv_f32(&w, s->cov_rr_m2);
-            prv_u16(&w, s->n_points);
-            prv_u16(&w, s->first_beam);
-            prv_u16(&w, s->last_beam);
-        }
+        PRV_PUT(&w, &m->u.segments, prv_list_hdr);
+        PRV_PUT_LIST(&w, m->u.segments.s, m->u.segments.n, prv_segment);
         break;
     case LLOC_HL_PAIRS:
-        prv_u32(&w, m->u.pairs.t_us);
-        prv_u16(&w, m->u.pairs.n);
-        for (size_t i = 0; i < m->u.pairs.n; ++i) {
-            const lloc_hl_pair_t *q = &m->u.pairs.p[i];
-            prv_u16(&w, q->local_idx);
-            prv_u16(&w, q->map_idx);
-            prv_u8(&w, q->flags);
-            prv_f32(&w, q->d_psi_rad);
-            prv_f32(&w, q->d_rho_m);
-            prv_f32(&w, q->overlap_m);
-            prv_f32(&w, q->mahal2);
-        }
+        PRV_PUT(&w, &m->u.pairs, prv_list_hdr);
+        PRV_PUT_LIST(&w, m->u.pairs.p, m->u.pairs.n, prv_pair);
         break;
-    case LLOC_HL_UPDATE: {
-        const lloc_hl_update_t *u = &m->u.update;
-        prv_u32(&w, u->t_us);
-        prv_u8(&w, u->kind);
-        prv_u8(&w, u->dim);
-        prv_u16(&w, (uint16_t)u->result);
-        prv_f32(&w, u->innov[0]);
-        prv_f32(&w, u->innov[1]);
-        prv_f32(&w, u->s_aa);
-        prv_f32(&w, u->s_ab);
-        prv_f32(&w, u->s_bb);
-        prv_f32(&w, u->nis);
-        prv_f32(&w, u->test_ratio);
+    case LLOC_HL_UPDATE:
+        PRV_PUT(&w, &m->u.update, prv_update);
         break;
-    }
     case LLOC_HL_PARAM_REQ:
-        prv_u8(&w, m->u.param_req.op);
-        prv_u8(&w, m->u.param_req.value.vtype);
-        prv_u16(&w, m->u.param_req.param_id);
+        PRV_PUT(&w, &m->u.param_req, prv_param_req);
         prv_value_bytes(&w, &m->u.param_req.value);
         break;
     case LLOC_HL_CMD:
-        prv_u8(&w, m->u.cmd.cmd);
-        for (size_t i = 0; i < LLOC_HL_CMD_NARGS; ++i) {
-            prv_f32(&w, m->u.cmd.arg[i]);
-        }
+        PRV_PUT(&w, &m->u.cmd, prv_cmd);
         break;
     case LLOC_HL_PARAM_RESP:
-        prv_u16(&w, m->u.param_resp.req_seq);
-        prv_u8(&w, m->u.param_resp.op);
-        prv_u8(&w, m->u.param_resp.value.vtype);
-        prv_u16(&w, m->u.param_resp.param_id);
+        PRV_PUT(&w, &m->u.param_resp, prv_param_resp);
         prv_value_bytes(&w, &m->u.param_resp.value);
         prv_u16(&w, (uint16_t)m->u.param_resp.result);
         break;
-    case LLOC_HL_INTEG: {
-        const lloc_hl_integ_t *g = &m->u.integ;
-        prv_u32(&w, g->t_us);
-        prv_u32(&w, g->flags);
-        prv_u8(&w, g->state);
-        prv_u8(&w, g->reasons);
-        prv_u8(&w, g->reloc_status);
-        prv_u8(&w, g->reloc_reason);
-        prv_u8(&w, g->n_hyp);
-        prv_u32(&w, g->bad_ms);
-        const float f[7] = {g->explained_share, g->nis_mean, g->best_score, g->second_score,
-                            g->best_x_m, g->best_y_m, g->best_theta_rad};
-        for (size_t i = 0; i < 7u; ++i) {
-            prv_f32(&w, f[i]);
-        }
-        const uint32_t u[6] = {g->reloc_ops, g->lost, g->degraded, g->reloc_found, g->reloc_refused, g->poses_set};
-        for (size_t i = 0; i < 6u; ++i) {
-            prv_u32(&w, u[i]);
-        }
+    case LLOC_HL_INTEG:
+        PRV_PUT(&w, &m->u.integ, prv_integ);
         break;
-    }
     case LLOC_HL_CMD_RESP:
-        prv_u16(&w, m->u.cmd_resp.req_seq);
-        prv_u8(&w, m->u.cmd_resp.cmd);
-        prv_u8(&w, m->u.cmd_resp.detail);
-        prv_u16(&w, (uint16_t)m->u.cmd_resp.result);
-        prv_u8(&w, m->u.cmd_resp.state);
-        prv_u8(&w, m->u.cmd_resp.reloc_status);
+        PRV_PUT(&w, &m->u.cmd_resp, prv_cmd_resp);
         break;
-    case LLOC_HL_MAP_REQ: {
-        const lloc_hl_map_req_t *q = &m->u.map_req;
-        prv_u8(&w, q->op);
-        if (q->op == LLOC_HL_MAP_BEGIN) {
-            prv_u16(&w, q->n_lines);
-            prv_u16(&w, q->nx);
-            prv_u16(&w, q->ny);
-            prv_u32(&w, q->n_ids);
-            prv_f32(&w, q->x0_m);
-            prv_f32(&w, q->y0_m);
-            prv_f32(&w, q->cell_m);
-            prv_u32(&w, q->stream_crc);
-        } else if (q->op == LLOC_HL_MAP_DATA) {
-            prv_u32(&w, q->offset);
-            prv_u16(&w, q->n);
-            for (size_t i = 0; i < q->n; ++i) {
-                prv_u8(&w, q->data[i]);
-            }
+    case LLOC_HL_MAP_REQ:
+        prv_u8(&w, m->u.map_req.op);
+        if (m->u.map_req.op == LLOC_HL_MAP_BEGIN) {
+            PRV_PUT(&w, &m->u.map_req, prv_map_begin);
+        } else if (m->u.map_req.op == LLOC_HL_MAP_DATA) {
+            PRV_PUT(&w, &m->u.map_req, prv_map_data);
+            memcpy(&payload[w.n], m->u.map_req.data, m->u.map_req.n);
+            w.n += m->u.map_req.n;
         }
         break;
-    }
-    case LLOC_HL_MAP_RESP: {
-        const lloc_hl_map_resp_t *q = &m->u.map_resp;
-        prv_u16(&w, q->req_seq);
-        prv_u8(&w, q->op);
-        prv_u8(&w, q->source);
-        prv_u16(&w, (uint16_t)q->result);
-        prv_u8(&w, q->what);
-        prv_u8(&w, q->bank);
-        prv_u16(&w, q->n_lines);
-        prv_u16(&w, q->capacity);
-        const uint32_t u[5] = {q->item, q->seq, q->received, q->crc, q->bank_bytes};
-        for (size_t i = 0; i < 5u; ++i) {
-            prv_u32(&w, u[i]);
-        }
+    case LLOC_HL_MAP_RESP:
+        PRV_PUT(&w, &m->u.map_resp, prv_map_resp);
         break;
-    }
     default:
         return LLOC_ERR_NOT_FOUND;
+    }
+    /* the enums (and every rule the receiver applies): refused, the payload written is not used */
+    if (lloc_hostlink_payload_check(m->type, payload, w.n) != LLOC_OK) {
+        return LLOC_ERR_RANGE;
     }
     *out_len = w.n;
     return LLOC_OK;
@@ -659,209 +627,73 @@ lloc_status_t lloc_hostlink_msg_unpack(uint8_t type, const uint8_t *payload, siz
     m->type = type;
     prv_rd_t r = {payload, 0u};
     switch (type) {
-    case LLOC_HL_PARAM_REQ: {
-        lloc_hl_param_req_t *q = &m->u.param_req;
-        q->op = prv_g8(&r);
-        const uint8_t vt = prv_g8(&r);
-        q->param_id = prv_g16(&r);
-        prv_value_get(&r, vt, &q->value);
+    case LLOC_HL_PARAM_REQ:
+        PRV_GET(&r, &m->u.param_req, prv_param_req);
+        prv_value_get(&r, m->u.param_req.value.vtype, &m->u.param_req.value);
         break;
-    }
     case LLOC_HL_CMD:
-        m->u.cmd.cmd = prv_g8(&r);
-        for (size_t i = 0; i < LLOC_HL_CMD_NARGS; ++i) {
-            m->u.cmd.arg[i] = prv_gf(&r);
+        PRV_GET(&r, &m->u.cmd, prv_cmd);
+        break;
+    case LLOC_HL_MAP_REQ:
+        memset(&m->u.map_req, 0, offsetof(lloc_hl_map_req_t, data));
+        m->u.map_req.op = prv_g8(&r);
+        if (m->u.map_req.op == LLOC_HL_MAP_BEGIN) {
+            PRV_GET(&r, &m->u.map_req, prv_map_begin);
+        } else if (m->u.map_req.op == LLOC_HL_MAP_DATA) {
+            PRV_GET(&r, &m->u.map_req, prv_map_data);
+            memcpy(m->u.map_req.data, &payload[r.n], m->u.map_req.n);
         }
         break;
-    case LLOC_HL_MAP_REQ: {
-        lloc_hl_map_req_t *q = &m->u.map_req;
-        memset(q, 0, offsetof(lloc_hl_map_req_t, data));
-        q->op = prv_g8(&r);
-        if (q->op == LLOC_HL_MAP_BEGIN) {
-            q->n_lines = prv_g16(&r);
-            q->nx = prv_g16(&r);
-            q->ny = prv_g16(&r);
-            q->n_ids = prv_g32(&r);
-            q->x0_m = prv_gf(&r);
-            q->y0_m = prv_gf(&r);
-            q->cell_m = prv_gf(&r);
-            q->stream_crc = prv_g32(&r);
-        } else if (q->op == LLOC_HL_MAP_DATA) {
-            q->offset = prv_g32(&r);
-            q->n = prv_g16(&r);
-            memcpy(q->data, payload + r.n, q->n);
-        }
+    case LLOC_HL_MAP_RESP:
+        PRV_GET(&r, &m->u.map_resp, prv_map_resp);
         break;
-    }
-    case LLOC_HL_MAP_RESP: {
-        lloc_hl_map_resp_t *q = &m->u.map_resp;
-        q->req_seq = prv_g16(&r);
-        q->op = prv_g8(&r);
-        q->source = prv_g8(&r);
-        q->result = (int16_t)prv_g16(&r);
-        q->what = prv_g8(&r);
-        q->bank = prv_g8(&r);
-        q->n_lines = prv_g16(&r);
-        q->capacity = prv_g16(&r);
-        q->item = prv_g32(&r);
-        q->seq = prv_g32(&r);
-        q->received = prv_g32(&r);
-        q->crc = prv_g32(&r);
-        q->bank_bytes = prv_g32(&r);
-        break;
-    }
     case LLOC_HL_LOG:
-        m->u.log.t_us = prv_g32(&r);
-        m->u.log.level = prv_g8(&r);
-        m->u.log.n = prv_g8(&r);
-        for (size_t i = 0; i < m->u.log.n; ++i) {
-            m->u.log.text[i] = (char)prv_g8(&r);
-        }
+        PRV_GET(&r, &m->u.log, prv_log);
+        memcpy(m->u.log.text, &payload[r.n], m->u.log.n);
         m->u.log.text[m->u.log.n] = '\0';
         break;
     case LLOC_HL_STATUS:
-        m->u.status.t_us = prv_g32(&r);
-        m->u.status.n = prv_g16(&r);
-        for (size_t i = 0; i < m->u.status.n; ++i) {
-            m->u.status.c[i].id = prv_g16(&r);
-            m->u.status.c[i].value = prv_g32(&r);
-        }
+        PRV_GET(&r, &m->u.status, prv_list_hdr);
+        PRV_GET_LIST(&r, m->u.status.c, m->u.status.n, prv_counter);
         break;
-    case LLOC_HL_SCAN: {
-        lloc_hl_scan_t *s = &m->u.scan;
-        s->t_us = prv_g32(&r);
-        s->scan_id = prv_g16(&r);
-        s->n_beams = prv_g16(&r);
-        s->first_beam = prv_g16(&r);
-        s->count = prv_g16(&r);
-        s->start_angle_rad = prv_gf(&r);
-        s->increment_rad = prv_gf(&r);
-        for (size_t i = 0; i < s->count; ++i) {
-            s->range_mm[i] = prv_g16(&r);
+    case LLOC_HL_SCAN:
+        PRV_GET(&r, &m->u.scan, prv_scan);
+        for (size_t i = 0; i < m->u.scan.count; ++i) {
+            m->u.scan.range_mm[i] = prv_g16(&r);
         }
-        for (size_t i = 0; i < s->count; ++i) {
-            s->status[i] = prv_g8(&r);
-        }
+        memcpy(m->u.scan.status, &payload[r.n], m->u.scan.count);
         break;
-    }
     case LLOC_HL_TICKS:
-        m->u.ticks.t_us = prv_g32(&r);
-        m->u.ticks.left_raw = prv_g32(&r);
-        m->u.ticks.right_raw = prv_g32(&r);
+        PRV_GET(&r, &m->u.ticks, prv_ticks);
         break;
     case LLOC_HL_HEADING:
-        m->u.heading.t_us = prv_g32(&r);
-        m->u.heading.heading_rad = prv_gf(&r);
-        m->u.heading.var_rad2 = prv_gf(&r);
-        m->u.heading.counter = prv_g8(&r);
+        PRV_GET(&r, &m->u.heading, prv_heading);
         break;
-    case LLOC_HL_POSE: {
-        lloc_hl_pose_t *p = &m->u.pose;
-        p->t_us = prv_g32(&r);
-        p->x_m = prv_gf(&r);
-        p->y_m = prv_gf(&r);
-        p->theta_rad = prv_gf(&r);
-        p->p_xx_m2 = prv_gf(&r);
-        p->p_xy_m2 = prv_gf(&r);
-        p->p_xt_m_rad = prv_gf(&r);
-        p->p_yy_m2 = prv_gf(&r);
-        p->p_yt_m_rad = prv_gf(&r);
-        p->p_tt_rad2 = prv_gf(&r);
+    case LLOC_HL_POSE:
+        PRV_GET(&r, &m->u.pose, prv_pose);
         break;
-    }
     case LLOC_HL_SEGMENTS:
-        m->u.segments.t_us = prv_g32(&r);
-        m->u.segments.n = prv_g16(&r);
-        for (size_t i = 0; i < m->u.segments.n; ++i) {
-            lloc_hl_segment_t *s = &m->u.segments.s[i];
-            s->x1_m = prv_gf(&r);
-            s->y1_m = prv_gf(&r);
-            s->x2_m = prv_gf(&r);
-            s->y2_m = prv_gf(&r);
-            s->psi_rad = prv_gf(&r);
-            s->rho_m = prv_gf(&r);
-            s->cov_pp_rad2 = prv_gf(&r);
-            s->cov_pr_rad_m = prv_gf(&r);
-            s->cov_rr_m2 = prv_gf(&r);
-            s->n_points = prv_g16(&r);
-            s->first_beam = prv_g16(&r);
-            s->last_beam = prv_g16(&r);
-        }
+        PRV_GET(&r, &m->u.segments, prv_list_hdr);
+        PRV_GET_LIST(&r, m->u.segments.s, m->u.segments.n, prv_segment);
         break;
     case LLOC_HL_PAIRS:
-        m->u.pairs.t_us = prv_g32(&r);
-        m->u.pairs.n = prv_g16(&r);
-        for (size_t i = 0; i < m->u.pairs.n; ++i) {
-            lloc_hl_pair_t *q = &m->u.pairs.p[i];
-            q->local_idx = prv_g16(&r);
-            q->map_idx = prv_g16(&r);
-            q->flags = prv_g8(&r);
-            q->d_psi_rad = prv_gf(&r);
-            q->d_rho_m = prv_gf(&r);
-            q->overlap_m = prv_gf(&r);
-            q->mahal2 = prv_gf(&r);
-        }
+        PRV_GET(&r, &m->u.pairs, prv_list_hdr);
+        PRV_GET_LIST(&r, m->u.pairs.p, m->u.pairs.n, prv_pair);
         break;
-    case LLOC_HL_UPDATE: {
-        lloc_hl_update_t *u = &m->u.update;
-        u->t_us = prv_g32(&r);
-        u->kind = prv_g8(&r);
-        u->dim = prv_g8(&r);
-        u->result = (int16_t)prv_g16(&r);
-        u->innov[0] = prv_gf(&r);
-        u->innov[1] = prv_gf(&r);
-        u->s_aa = prv_gf(&r);
-        u->s_ab = prv_gf(&r);
-        u->s_bb = prv_gf(&r);
-        u->nis = prv_gf(&r);
-        u->test_ratio = prv_gf(&r);
+    case LLOC_HL_UPDATE:
+        PRV_GET(&r, &m->u.update, prv_update);
         break;
-    }
-    case LLOC_HL_PARAM_RESP: {
-        lloc_hl_param_resp_t *q = &m->u.param_resp;
-        q->req_seq = prv_g16(&r);
-        q->op = prv_g8(&r);
-        const uint8_t vt = prv_g8(&r);
-        q->param_id = prv_g16(&r);
-        prv_value_get(&r, vt, &q->value);
-        q->result = (int16_t)prv_g16(&r);
+    case LLOC_HL_PARAM_RESP:
+        PRV_GET(&r, &m->u.param_resp, prv_param_resp);
+        prv_value_get(&r, m->u.param_resp.value.vtype, &m->u.param_resp.value);
+        m->u.param_resp.result = (int16_t)prv_g16(&r);
         break;
-    }
-    case LLOC_HL_INTEG: {
-        lloc_hl_integ_t *g = &m->u.integ;
-        g->t_us = prv_g32(&r);
-        g->flags = prv_g32(&r);
-        g->state = prv_g8(&r);
-        g->reasons = prv_g8(&r);
-        g->reloc_status = prv_g8(&r);
-        g->reloc_reason = prv_g8(&r);
-        g->n_hyp = prv_g8(&r);
-        g->bad_ms = prv_g32(&r);
-        g->explained_share = prv_gf(&r);
-        g->nis_mean = prv_gf(&r);
-        g->best_score = prv_gf(&r);
-        g->second_score = prv_gf(&r);
-        g->best_x_m = prv_gf(&r);
-        g->best_y_m = prv_gf(&r);
-        g->best_theta_rad = prv_gf(&r);
-        g->reloc_ops = prv_g32(&r);
-        g->lost = prv_g32(&r);
-        g->degraded = prv_g32(&r);
-        g->reloc_found = prv_g32(&r);
-        g->reloc_refused = prv_g32(&r);
-        g->poses_set = prv_g32(&r);
+    case LLOC_HL_INTEG:
+        PRV_GET(&r, &m->u.integ, prv_integ);
         break;
-    }
-    case LLOC_HL_CMD_RESP: {
-        lloc_hl_cmd_resp_t *q = &m->u.cmd_resp;
-        q->req_seq = prv_g16(&r);
-        q->cmd = prv_g8(&r);
-        q->detail = prv_g8(&r);
-        q->result = (int16_t)prv_g16(&r);
-        q->state = prv_g8(&r);
-        q->reloc_status = prv_g8(&r);
+    case LLOC_HL_CMD_RESP:
+        PRV_GET(&r, &m->u.cmd_resp, prv_cmd_resp);
         break;
-    }
     default:
         return LLOC_ERR_NOT_FOUND;
     }
@@ -944,6 +776,22 @@ void lloc_hostlink_tx_init(lloc_hostlink_tx_t *tx, uint16_t first_seq)
     }
     memset(tx, 0, sizeof *tx);
     tx->seq = first_seq;
+}
+
+size_t lloc_hostlink_tx_need(const lloc_hl_msg_t *msg)
+{
+    const size_t need = msg != NULL && lloc_hostlink_type_known(msg->type) ? prv_wire_size(msg) : 0u;
+    /* frame_encode's bound (COBS of the frame, then the delimiter) is above tx_msg's at + need */
+    return need == 0u ? 0u
+                      : LLOC_COBS_MAX_ENCODED(LLOC_HOSTLINK_HEADER_SIZE + need + LLOC_HOSTLINK_CRC_SIZE) + 1u;
+}
+
+void lloc_hostlink_tx_skip(lloc_hostlink_tx_t *tx)
+{
+    if (tx != NULL) {
+        ++tx->seq;
+        ++tx->frames;
+    }
 }
 
 lloc_status_t lloc_hostlink_tx_msg(lloc_hostlink_tx_t *tx, const lloc_hl_msg_t *msg, uint8_t *out, size_t cap,

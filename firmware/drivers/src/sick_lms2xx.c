@@ -431,10 +431,11 @@ void lloc_sick_geometry_fx(uint16_t angle_deg, uint16_t res_cdeg, lloc_bam32_t *
 {
     /* -angle/2 degrees = -angle * 2^32 / 720 BAM32 units, rounded to nearest (exact for 180 deg:
      * -2^30); res_cdeg / 36000 turn = res_cdeg * 2^48 / 36000, rounded (0.5 deg: 2^48 / 720, off by
-     * 0.24 unit = 5e-12 rad a beam). Both fit: angle <= 360, res <= 36000. */
-    const uint64_t start_units = (((uint64_t)angle_deg << 32) + 360u) / 720u;
+     * 0.24 unit = 5e-12 rad a beam). Both fit: angle <= 360, res <= 36000. The divisions are the
+     * exact 64/32 one of fixed.c (no libgcc __udivmoddi4 in either image). */
+    const uint64_t start_units = lloc_fx_udiv64_u32(((uint64_t)angle_deg << 32) + 360u, 720u);
     *start_bam32 = (lloc_bam32_t)(-(int64_t)start_units);
-    *increment_turn_q48 = (lloc_q16_48_t)((((uint64_t)res_cdeg << 48) + 18000u) / 36000u);
+    *increment_turn_q48 = (lloc_q16_48_t)lloc_fx_udiv64_u32(((uint64_t)res_cdeg << 48) + 18000u, 36000u);
 }
 
 lloc_status_t lloc_sick_decode_b0_fx(const lloc_sick_event_t *ev, const lloc_sick_scan_cfg_t *cfg, uint32_t t_us,

@@ -6,7 +6,7 @@
 #define PRV_M(name) char app_##name[sizeof(((lloc_app_t *)0)->name)];
 char app_total[sizeof(lloc_app_t)];
 PRV_M(loc) PRV_M(diag) PRV_M(sick_parser) PRV_M(scan_next) PRV_M(hl_tx) PRV_M(hl_rx) PRV_M(hl_msg)
-PRV_M(hl_frame) PRV_M(hl_ring) PRV_M(rx_chunk) PRV_M(cfg)
+PRV_M(hl_ring) PRV_M(rx_chunk) PRV_M(cfg)
 #if LLOC_CFG_FIXED
 #define PRV_L(name) char loc_##name[sizeof(((lloc_localizer_fx_t *)0)->name)];
 PRV_M(run_cfg)

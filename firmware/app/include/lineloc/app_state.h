@@ -80,7 +80,7 @@ extern "C" {
 #define LLOC_CFG_APP_RX_CHUNK 256u
 #endif
 _Static_assert(LLOC_CFG_APP_HOST_TX_RING >= LLOC_HOSTLINK_MAX_ENCODED, "host tx ring holds one frame");
-_Static_assert(LLOC_CFG_APP_HOST_TX_RING <= 0xFFFFu, "ring indices are 16 bit");
+_Static_assert(LLOC_CFG_APP_HOST_TX_RING + LLOC_HOSTLINK_MAX_FRAME / 254u <= 0xFFFFu, "ring indices are 16 bit");
 
 /** Counters of the application (they only grow, wrap at 2^32). Sent in STATUS as
  * LLOC_HL_CNT_APP_BASE + 1 + (index of the field); docs/app.md lists them. */
@@ -126,11 +126,18 @@ typedef struct {
     uint32_t map_commits;         /**< uploads stored (committed) */
 } lloc_app_stats_t;
 
-/** A byte ring (whole frames go in, the HAL takes what it can). */
+/** The room lloc_hostlink_tx_msg asks for a frame is its worst-case COBS length, up to
+ * LLOC_HOSTLINK_MAX_FRAME / 254 bytes more than its real one: the queue has that much more than
+ * LLOC_CFG_APP_HOST_TX_RING, so every frame that fits the ring's free bytes is taken. */
+#define LLOC_APP_HL_QUEUE_SLACK (LLOC_HOSTLINK_MAX_FRAME / 254u)
+
+/** The hostlink's output queue: whole frames are packed and COBS-encoded straight into its free
+ * tail (no separate frame buffer), the HAL takes bytes from head. It is linear, not a ring: when
+ * a frame does not fit the tail, the held bytes move to the front (app_hl_tx.c). */
 typedef struct {
-    uint8_t buf[LLOC_CFG_APP_HOST_TX_RING];
+    uint8_t buf[LLOC_CFG_APP_HOST_TX_RING + LLOC_APP_HL_QUEUE_SLACK];
     uint16_t head;  /**< index of the oldest byte */
-    uint16_t len;   /**< bytes held */
+    uint16_t len;   /**< bytes held: buf[head .. head + len) */
 } lloc_app_ring_t;
 
 typedef struct {
@@ -202,8 +209,7 @@ typedef struct {
     lloc_hostlink_tx_t hl_tx;
     lloc_hostlink_rx_t hl_rx;
     lloc_hl_msg_t hl_msg;              /**< message being built (the union is large: not on the stack) */
-    uint8_t hl_frame[LLOC_HOSTLINK_MAX_ENCODED];
-    lloc_app_ring_t hl_ring;
+    lloc_app_ring_t hl_ring;           /**< frames are encoded straight into it */
 
     lloc_app_stats_t stats;
 } lloc_app_t;

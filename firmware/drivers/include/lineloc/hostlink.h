@@ -493,7 +493,7 @@ LLOC_MUST_CHECK lloc_status_t lloc_hostlink_scan_chunk_src(const lloc_hl_scan_sr
 
 typedef struct {
     uint16_t seq;          /**< seq of the next frame */
-    uint32_t frames;       /**< frames built */
+    uint32_t frames;       /**< seqs used: frames built, and those lloc_hostlink_tx_skip gave up */
     uint32_t errors;       /**< messages refused (pack or encode failed) */
 } lloc_hostlink_tx_t;
 
@@ -504,6 +504,16 @@ void lloc_hostlink_tx_init(lloc_hostlink_tx_t *tx, uint16_t first_seq);
  * encoded frame needs (LLOC_HOSTLINK_MAX_ENCODED holds any). */
 LLOC_MUST_CHECK lloc_status_t lloc_hostlink_tx_msg(lloc_hostlink_tx_t *tx, const lloc_hl_msg_t *msg,
                                                    uint8_t *out, size_t cap, size_t *out_len);
+
+/** The cap lloc_hostlink_tx_msg needs for msg (its frame's worst-case COBS length and the
+ * delimiter, at most LLOC_HOSTLINK_MAX_ENCODED; the frame written is up to
+ * LLOC_HOSTLINK_MAX_FRAME / 254 bytes shorter); 0 for NULL, an unknown type or a count outside
+ * its layout (an enum out of range is found by tx_msg: RANGE). With this cap tx_msg never fails FULL. */
+size_t lloc_hostlink_tx_need(const lloc_hl_msg_t *msg);
+
+/** A message the caller has no room for: its seq is used all the same (the receiver counts the gap
+ * in lost_frames) and counted in frames, as if it had been sent and lost. */
+void lloc_hostlink_tx_skip(lloc_hostlink_tx_t *tx);
 
 /* ------------------------------------------------------------------------------------------ */
 /* Streaming receiver                                                                          */
