@@ -11,17 +11,17 @@
     (0u * sizeof(char[_Generic(((lloc_config_t *)0)->field, ctype: 1, default: -1)])) /* NOLINT(bugprone-macro-parentheses) */
 
 #if LLOC_CFG_PARAMS_DESC
-#define PRV_DESC(d) , .desc = (d)
+#define PRV_DESC(u, d) , .unit = (u), .desc = (d)
 #else
-#define PRV_DESC(d)
+#define PRV_DESC(u, d)
 #endif
 
 #define PRV_ROW(id_, name_, field, ctype, tag, mem, excl, unit_, lo, hi, def_, desc_)        \
     {                                                                                        \
-        .id = (id_), .type = (tag), .min_excl = (excl), .name = (name_), .unit = (unit_),     \
+        .id = (id_), .type = (tag), .min_excl = (excl), .name = (name_),                      \
         .min = {.mem = (lo)}, .max = {.mem = (hi)}, .def = {.mem = (def_)},                  \
         .offset = (uint16_t)(offsetof(lloc_config_t, field) + PRV_TYPE_OK(field, ctype)),     \
-        .size = (uint8_t)sizeof(ctype) PRV_DESC(desc_)                                        \
+        .size = (uint8_t)sizeof(ctype) PRV_DESC(unit_, desc_)                                 \
     }
 _Static_assert(sizeof(lloc_config_t) <= UINT16_MAX, "lloc_param_desc_t.offset is 16 bit");
 

@@ -53,9 +53,10 @@ typedef struct {
     lloc_param_num_t v;
 } lloc_param_value_t;
 
-/** 1: the table carries each parameter's one-line description; 0: the rows have no desc member
- * (the MCU images, whose firmware never sends it: the host tools read the descriptions from their
- * own build of this table; 3.5 kB of flash for the texts and 4 B per row for the pointer). */
+/** 1: the table carries each parameter's one-line description and its unit; 0: the rows have no
+ * desc and unit members (the MCU images, whose firmware never sends either: the host tools read
+ * them from their own build of this table; 3.5 kB of flash for the texts and 8 B per row for the
+ * two pointers). */
 #ifndef LLOC_CFG_PARAMS_DESC
 #define LLOC_CFG_PARAMS_DESC 1
 #endif
@@ -66,7 +67,6 @@ typedef struct {
     uint8_t type;           /**< LLOC_PARAM_*: how the value travels and is stored in flash */
     bool min_excl;          /**< true: the range is (min, max]; false: [min, max] */
     const char *name;       /**< "module.field", the same string lloc_config_validate reports */
-    const char *unit;       /**< SI unit ("m", "rad^2", "1" for dimensionless) */
     lloc_param_num_t min;
     lloc_param_num_t max;
     lloc_param_num_t def;   /**< equals what lloc_config_default writes */
@@ -74,6 +74,8 @@ typedef struct {
     uint8_t size;           /**< bytes of the field: the type's, or 2 for a U32 row over a uint16_t
                                  field (its range fits 16 bits; on the wire and in flash it is a u32) */
 #if LLOC_CFG_PARAMS_DESC
+    const char *unit;       /**< SI unit ("m", "rad^2", "1" for dimensionless; not in a build
+                                 without descriptions: the firmware never sends it) */
     const char *desc;       /**< one line for tools and docs (not in a build without descriptions) */
 #endif
 } lloc_param_desc_t;
