@@ -85,9 +85,11 @@ DEVIATIONS = {
             "size negative and the build fails). It sits inside `sizeof` in an integer constant "
             "expression that evaluates to 0: no code, nothing at run time. Both compilers of the "
             "project (gcc 12, arm-none-eabi-gcc 12) implement C11 `_Generic`."),
-    "20.7": (["firmware/drivers/src/params.c"],
+    "20.7": (["firmware/drivers/src/params.c", "firmware/drivers/src/hostlink.c"],
              "The same macro, `PRV_TYPE_OK(field, ctype)`: `field` follows `->` and `ctype` is a "
-             "type name in a `_Generic` association; neither can be parenthesised."),
+             "type name in a `_Generic` association; neither can be parenthesised. hostlink.c's "
+             "`PRV_F(T, m)` (a field table row: `offsetof(T, m)` and the size of `((T *)0)->m`): "
+             "a type name and a member designator, which cannot be parenthesised either."),
     "9.3": (["firmware/core/src/*"],
             "Tool false positives. `{{0}}` zero-initialises a 2-D array (the `{0}` exception, one "
             "level of braces per dimension, which `-Wmissing-braces` asks for); `{w1, w2}` and "

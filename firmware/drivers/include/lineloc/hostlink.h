@@ -444,8 +444,9 @@ LLOC_MUST_CHECK lloc_status_t lloc_hostlink_payload_check(uint8_t type, const ui
 
 /**
  * Serialize a message into payload[0..cap). @return LLOC_OK, LLOC_ERR_ARG, LLOC_ERR_NOT_FOUND
- * (unknown type), LLOC_ERR_RANGE (a count above its capacity, enum out of range),
- * LLOC_ERR_FULL (cap too small).
+ * (unknown type), LLOC_ERR_RANGE (a count above its capacity, enum out of range: the packed
+ * payload fails lloc_hostlink_payload_check, the receiver's own check; payload then holds bytes
+ * that are not a message), LLOC_ERR_FULL (cap too small, checked before an enum).
  */
 LLOC_MUST_CHECK lloc_status_t lloc_hostlink_msg_pack(const lloc_hl_msg_t *msg, uint8_t *payload, size_t cap,
                                                      size_t *out_len);
