@@ -458,15 +458,16 @@ static int prv_ray_verdict(const lloc_localizer_fx_t *loc, const lloc_fx_pose_t 
     if (hit < 0) {
         return -1;  /* outside the map */
     }
-    /* hit vs 1 +- margin/d, as hit d vs (d +- margin) 2^32: Q32 x Q14 in 128 bits */
-    const int64_t q32_one = 4294967296;  /* (d +- margin) 2^32 exact: |d +- margin| < 2^40 */
+    /* hit vs 1 +- margin/d, as hit d vs (d +- margin) 2^32 (Q32 x Q14, exact in 128 bits): with
+     * hit d = q 2^32 + rem (0 <= hit d < 2^95: q < 2^63), hit d > X 2^32 exactly when
+     * ceil(hit d / 2^32) = q + (rem > 0) > X, and hit d >= X 2^32 when q >= X */
     const lloc_fx_i128_t hd = prv_mul(hit, d_q14);
-    const lloc_fx_i128_t hi = prv_mul(d_q14 + ic->through_margin_mm_q14, q32_one);
-    const lloc_fx_i128_t lo = prv_mul(d_q14 - ic->through_margin_mm_q14, q32_one);
-    if (lloc_fx_i128_cmp(hd, hi) > 0) {  /* in the map's free space */
+    const int64_t q = (int64_t)((hd.hi << 32) | (hd.lo >> 32));
+    const int64_t q_up = q + ((hd.lo & 0xFFFFFFFFu) != 0u ? 1 : 0);
+    if (q_up > d_q14 + ic->through_margin_mm_q14) {  /* in the map's free space */
         return (ic->free_space == 0u || loc->cfg.loc.map_source != LLOC_LOC_MAP_GIVEN) ? -1 : 0;
     }
-    if (lloc_fx_i128_cmp(hd, lo) >= 0) {  /* at a map wall: agrees when it runs the same way (mod pi) */
+    if (q >= d_q14 - ic->through_margin_mm_q14) {  /* at a map wall: agrees when it runs the same way (mod pi) */
         const lloc_bam32_t d = lloc_fx_angle_sub(lloc_fx_angle_add(sg->psi_bam32, pose->theta_bam32),
                                                  lloc_map_fx_lines(&loc->map)[j].alpha_bam32);
         const lloc_bam32_t d2x = lloc_fx_angle_add(d, d);
@@ -560,8 +561,7 @@ static PRV_NOINLINE lloc_lines_fx_motion_t prv_sensor_twist(const lloc_loc_fx_ow
 #endif
 
 /* The n extracted segments (diag->seg) carried from the sensor's frame to the robot's, in place;
- * the ones that do not fit dropped (counted). Out of line: its copy of a record is not on the
- * update's chain. Returns how many are kept. */
+ * the ones that do not fit dropped (counted). Returns how many are kept. */
 static PRV_NOINLINE size_t prv_to_robot(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *sensor, size_t n,
                                         lloc_loc_fx_diag_t *diag)
 {
@@ -569,10 +569,10 @@ static PRV_NOINLINE size_t prv_to_robot(lloc_localizer_fx_t *loc, const lloc_fx_
     uint32_t dropped = diag->lines.n_full;
     size_t m = 0u;
     for (size_t i = 0; i < n; ++i) {
-        const lloc_fx_segment_t s_sensor = seg[i];  /* m <= i */
         lloc_fx_stats_t st;
         lloc_fx_stats_reset(&st);
-        if (lloc_fx_segment_rigid(&s_sensor, sensor, &seg[m], &st) == LLOC_OK) {
+        /* m <= i: seg[m] may be seg[i] (rigid works in place); a dropped one leaves seg[m] to the next */
+        if (lloc_fx_segment_rigid(&seg[i], sensor, &seg[m], &st) == LLOC_OK) {
             ++m;
         } else {
             ++dropped;
@@ -836,31 +836,29 @@ lloc_status_t lloc_loc_fx_step(lloc_localizer_fx_t *loc, const lloc_loc_fx_input
         prv_pose_pending(loc, diag);
     }
 
+    /* the scan's fusion between the two parts of a split step (a late scan: g of the previous
+     * cycle's motion after its time; gnum is 0 unless the step is split) */
     const prv_pick_t pk = prv_pick_scan(loc, in, first, diag);
-    if (pk.scan != NULL && pk.fnum < pk.fden) {
-        lloc_odom_fx_delta_t d1;
-        lloc_odom_fx_delta_t d2;
+    const bool split = pk.scan != NULL && pk.fnum < pk.fden;
+    lloc_odom_fx_delta_t d1;
+    lloc_odom_fx_delta_t d2;
+    const lloc_odom_fx_delta_t *before = &d;
+    if (split) {
         prv_split(&d, pk.fnum, pk.fden, &d1, &d2);
+        before = &d1;
         diag->flags |= LLOC_LOC_F_SPLIT;
         diag->scan_frac_q32 = prv_frac_q32(pk.fnum, pk.fden);
-        if (!first) {
-            prv_predict(loc, &d1);
-        }
+    }
+    if (!first) {
+        prv_predict(loc, before);
+    }
+    if (pk.scan != NULL) {
         const lloc_fx_pose_t sensor = prv_sensor_pose(loc, pk.gnum, pk.gden);
         prv_fuse_scan(loc, pk.scan, &sensor, (diag->flags & LLOC_LOC_F_SCAN_LATE) != 0u ? &loc->prev_delta : &d,
                       diag);
-        if (!first) {
-            prv_predict(loc, &d2);
-        }
-    } else {
-        if (!first) {
-            prv_predict(loc, &d);
-        }
-        if (pk.scan != NULL) {
-            const lloc_fx_pose_t sensor = prv_sensor_pose(loc, 0u, 1u);
-            prv_fuse_scan(loc, pk.scan, &sensor,
-                          (diag->flags & LLOC_LOC_F_SCAN_LATE) != 0u ? &loc->prev_delta : &d, diag);
-        }
+    }
+    if (split && !first) {
+        prv_predict(loc, &d2);
     }
 
     prv_hist_push(loc, in->t_us, d.dtheta_bam);

@@ -34,39 +34,41 @@ lloc_status_t lloc_fx_segment_rigid(const lloc_fx_segment_t *seg, const lloc_fx_
     }
     lloc_fx_stats_t st;
     lloc_fx_stats_reset(&st);
-    const lloc_fx_segment_t in = *seg;  /* out may alias seg */
-    lloc_fx_segment_t w = in;
+    /* worked on in place in *out (out may be seg: a copy onto itself is exact), every field read
+     * before it is written */
+    *out = *seg;
+    lloc_fx_segment_t *w = out;
     lloc_q2_30_t c = 0;
     lloc_q2_30_t s = 0;
     lloc_fx_sincos(pose->theta_bam32, &s, &c);
-    prv_point(&in.p1, c, s, pose, &w.p1, &st);
-    prv_point(&in.p2, c, s, pose, &w.p2, &st);
+    prv_point(&w->p1, c, s, pose, &w->p1, &st);
+    prv_point(&w->p2, c, s, pose, &w->p2, &st);
 
-    const lloc_bam32_t alpha = lloc_fx_angle_add(in.psi_bam32, pose->theta_bam32);
+    const lloc_bam32_t alpha = lloc_fx_angle_add(w->psi_bam32, pose->theta_bam32);
     lloc_q2_30_t sa = 0;
     lloc_q2_30_t ca = 0;
     lloc_fx_sincos(alpha, &sa, &ca);
     /* r = rho + x cos(alpha) + y sin(alpha); k = dr/dalpha = -x sin(alpha) + y cos(alpha): Q18.14 */
     const int64_t proj = (int64_t)pose->x_mm_q14 * ca + (int64_t)pose->y_mm_q14 * sa;
-    const int64_t r = (int64_t)in.rho_mm_q14 + lloc_fx_rshr64(proj, 30u);
+    const int64_t r = (int64_t)w->rho_mm_q14 + lloc_fx_rshr64(proj, 30u);
     /* k in Q20.44 (not rounded to Q14: k^2 aa is the largest term of var rho' far from the origin) */
     const int64_t k_q44 = (int64_t)pose->y_mm_q14 * ca - (int64_t)pose->x_mm_q14 * sa;
     const bool neg = r < 0;
-    w.psi_bam32 = neg ? lloc_fx_angle_add(alpha, LLOC_BAM32_MIN) : alpha;
-    w.rho_mm_q14 = lloc_fx_sat32(neg ? -r : r, &st);
+    w->psi_bam32 = neg ? lloc_fx_angle_add(alpha, LLOC_BAM32_MIN) : alpha;
+    w->rho_mm_q14 = lloc_fx_sat32(neg ? -r : r, &st);
 
     /* the covariance through J = [[1, 0], [sg k, sg]]: k (Q44 mm/rad) x aa (Q50 rad^2) = Q94 -> Q40 */
-    const int64_t k_aa_q40 = prv_mul_shr(k_q44, in.cov_psi2_q50, 54u, &st);
-    const int64_t ab_q40 = lloc_fx_add64(k_aa_q40, in.cov_psi_rho_q40, &st);
-    w.cov_psi_rho_q40 = neg ? -ab_q40 : ab_q40;
+    const int64_t ab_in = w->cov_psi_rho_q40;
+    const int64_t k_aa_q40 = prv_mul_shr(k_q44, w->cov_psi2_q50, 54u, &st);
+    const int64_t ab_q40 = lloc_fx_add64(k_aa_q40, ab_in, &st);
+    w->cov_psi_rho_q40 = neg ? -ab_q40 : ab_q40;
     /* bb' = k (k aa) + 2 k ab + bb: Q44 x Q40 = Q84 -> Q28 (the factor 2 in the shift) */
     const int64_t t1 = prv_mul_shr(k_q44, k_aa_q40, 56u, &st);
-    const int64_t t2 = prv_mul_shr(k_q44, in.cov_psi_rho_q40, 55u, &st);
-    w.cov_rho2_q28 = lloc_fx_add64(lloc_fx_add64(t1, t2, &st), in.cov_rho2_q28, &st);
+    const int64_t t2 = prv_mul_shr(k_q44, ab_in, 55u, &st);
+    w->cov_rho2_q28 = lloc_fx_add64(lloc_fx_add64(t1, t2, &st), w->cov_rho2_q28, &st);
     /* dbias: dpsi/db unchanged; drho/db' = sg (k dpsi/db + drho/db): Q44 x Q40 = Q84 -> Q30 */
-    const int64_t db = lloc_fx_add64(prv_mul_shr(k_q44, in.dpsi_db_q40, 54u, &st), in.drho_db_q30, &st);
-    w.drho_db_q30 = neg ? -db : db;
-    *out = w;
+    const int64_t db = lloc_fx_add64(prv_mul_shr(k_q44, w->dpsi_db_q40, 54u, &st), w->drho_db_q30, &st);
+    w->drho_db_q30 = neg ? -db : db;
     if (fx != NULL) {
         fx->n_overflow += st.n_overflow;
         fx->n_div_zero += st.n_div_zero;

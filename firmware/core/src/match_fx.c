@@ -76,78 +76,41 @@ typedef struct {
     uint64_t w[3];  /* two's complement, w[0] least significant */
 } prv_i192_t;
 
-static void prv_i192_neg(prv_i192_t *r)
-{
-    uint64_t carry = 1u;
-    for (int i = 0; i < 3; ++i) {
-        const uint64_t v = ~r->w[i] + carry;
-        carry = (carry != 0u && v == 0u) ? 1u : 0u;
-        r->w[i] = v;
-    }
-}
-
-/* r = a * b, exact (|a| < 2^127, |b| < 2^63) */
-static void prv_i192_mul(prv_i192_t *r, lloc_fx_i128_t a, int64_t b)
+/* r += a * b, exact products (|a| < 2^127, |b| < 2^63), modulo 2^192 (the callers' sums stay
+ * below 2^191): the product's magnitude in three words, added as is or as its two's complement
+ * (each word inverted, one carried in) */
+static PRV_NOINLINE void prv_i192_mac(prv_i192_t *r, lloc_fx_i128_t a, int64_t b)
 {
     const lloc_fx_i128_t ua = lloc_fx_i128_abs(a);
     const uint64_t ub = b < 0 ? (uint64_t)0u - (uint64_t)b : (uint64_t)b;
     const lloc_fx_i128_t lo = lloc_fx_u128_mul_u64(ua.lo, ub);
     const lloc_fx_i128_t hi = lloc_fx_u128_mul_u64(ua.hi, ub);
-    r->w[0] = lo.lo;
-    r->w[1] = lo.hi + hi.lo;
-    r->w[2] = hi.hi + (r->w[1] < lo.hi ? 1u : 0u);
-    if (lloc_fx_i128_is_neg(a) != (b < 0)) {
-        prv_i192_neg(r);
-    }
-}
-
-/* r += s * a (s = +1 or -1), modulo 2^192 (the callers' sums stay below 2^191) */
-static void prv_i192_acc(prv_i192_t *r, const prv_i192_t *a, int s)
-{
-    prv_i192_t t = *a;
-    if (s < 0) {
-        prv_i192_neg(&t);
-    }
-    uint64_t carry = 0u;
+    const uint64_t mid = lo.hi + hi.lo;
+    const uint64_t p[3] = {lo.lo, mid, hi.hi + (mid < lo.hi ? 1u : 0u)};
+    const bool neg = lloc_fx_i128_is_neg(a) != (b < 0);
+    const uint64_t inv = neg ? UINT64_MAX : 0u;
+    uint64_t carry = neg ? 1u : 0u;
     for (int i = 0; i < 3; ++i) {
-        const uint64_t v = r->w[i] + t.w[i];
-        const uint64_t c1 = v < r->w[i] ? 1u : 0u;
-        r->w[i] = v + carry;
-        carry = c1 | ((r->w[i] < v) ? 1u : 0u);
+        const uint64_t x = p[i] ^ inv;
+        const uint64_t s = r->w[i] + x;
+        const uint64_t c1 = s < x ? 1u : 0u;
+        r->w[i] = s + carry;
+        carry = c1 | (r->w[i] < s ? 1u : 0u);
     }
-}
-
-/* -1, 0, 1 as a < b, a == b, a > b (signed) */
-static int prv_i192_cmp(const prv_i192_t *a, const prv_i192_t *b)
-{
-    const uint64_t sign = (uint64_t)1u << 63;
-    for (int i = 2; i >= 0; --i) {
-        const uint64_t x = i == 2 ? a->w[i] ^ sign : a->w[i];
-        const uint64_t y = i == 2 ? b->w[i] ^ sign : b->w[i];
-        if (x != y) {
-            return x < y ? -1 : 1;
-        }
-    }
-    return 0;
 }
 
 /* a non-negative a / 2^frac as a mantissa number: shifted right until it fits 126 bits (the
- * mantissa keeps 61 of them anyway) */
-static void prv_i192_to_xf(lloc_fx_xf_t *r, const prv_i192_t *a, int32_t frac)
+ * mantissa keeps 61 of them anyway; a < 2^191: at most 65 steps, none for the usual sizes) */
+static void prv_i192_to_xf(lloc_fx_xf_t *r, prv_i192_t a, int32_t frac)
 {
-    const unsigned bits = a->w[2] != 0u ? 128u + lloc_fx_u64_bitlen(a->w[2]) : 64u + lloc_fx_u64_bitlen(a->w[1]);
-    const unsigned s = bits > 126u ? bits - 126u : 0u;  /* <= 65: a < 2^191 */
-    lloc_fx_i128_t v;
-    if (s == 0u) {
-        v = lloc_fx_i128_make(a->w[1], a->w[0]);
-    } else if (s < 64u) {
-        v = lloc_fx_i128_make((a->w[1] >> s) | (a->w[2] << (64u - s)), (a->w[0] >> s) | (a->w[1] << (64u - s)));
-    } else if (s == 64u) {
-        v = lloc_fx_i128_make(a->w[2], a->w[1]);
-    } else {
-        v = lloc_fx_i128_make(a->w[2] >> (s - 64u), (a->w[1] >> (s - 64u)) | (a->w[2] << (128u - s)));
+    int32_t s = 0;
+    while (a.w[2] != 0u || (a.w[1] >> 62) != 0u) {
+        a.w[0] = (a.w[0] >> 1) | (a.w[1] << 63);
+        a.w[1] = (a.w[1] >> 1) | (a.w[2] << 63);
+        a.w[2] >>= 1;
+        ++s;
     }
-    lloc_fx_xf_from_i128(r, v, frac - (int32_t)s);
+    lloc_fx_xf_from_i128(r, lloc_fx_i128_make(a.w[1], a.w[0]), frac - s);
 }
 
 /* ---- geometry ------------------------------------------------------------------------------ */
@@ -324,19 +287,18 @@ static PRV_NOINLINE bool prv_mahal2(const lloc_fx_cov2_t *S, int64_t nu_psi, int
     if (S->aa <= 0 || lloc_fx_i128_is_neg(det) || lloc_fx_i128_is_zero(det)) {
         return false;
     }
-    prv_i192_t num;
-    prv_i192_t t;
-    prv_i192_mul(&num, prv_mul(nu_psi, nu_psi), S->bb);
-    prv_i192_mul(&t, prv_mul(nu_psi, nu_rho), S->ab);
-    prv_i192_acc(&num, &t, -1);
-    prv_i192_acc(&num, &t, -1);
-    prv_i192_mul(&t, prv_mul(nu_rho, nu_rho), S->aa);
-    prv_i192_acc(&num, &t, 1);  /* Q72, >= 0 (S is positive definite) */
-    prv_i192_mul(&t, det, chi2_q24);  /* Q48 x Q24 = Q72 */
-    *pass = prv_i192_cmp(&num, &t) < 0;
+    /* nu_psi^2 bb - 2 nu_psi nu_rho ab + nu_rho^2 aa (Q72, >= 0: S is positive definite);
+     * |2 nu_psi nu_rho| < 2^75 (|nu_psi| < 2^36, |nu_rho| < 2^38 after the T_rho gate) */
+    const lloc_fx_i128_t cross = prv_mul(nu_psi, nu_rho);
+    prv_i192_t acc = {{0u, 0u, 0u}};
+    prv_i192_mac(&acc, prv_mul(nu_psi, nu_psi), S->bb);
+    prv_i192_mac(&acc, lloc_fx_i128_neg(lloc_fx_i128_add(cross, cross)), S->ab);
+    prv_i192_mac(&acc, prv_mul(nu_rho, nu_rho), S->aa);
     lloc_fx_xf_t xn;
+    prv_i192_to_xf(&xn, acc, 72);
+    prv_i192_mac(&acc, det, -chi2_q24);  /* num - chi2 det: Q48 x Q24 = Q72 */
+    *pass = (acc.w[2] >> 63) != 0u;      /* num < chi2 det */
     lloc_fx_xf_t xd;
-    prv_i192_to_xf(&xn, &num, 72);
     lloc_fx_xf_from_i128(&xd, det, 48);
     lloc_fx_xf_div(&xn, &xn, &xd, fx);
     *m2_q32 = lloc_fx_xf_to_q(&xn, 32, fx);
