@@ -2,6 +2,7 @@
  * fixed-point modules. The function names follow localizer.c's, so the two read side by side. */
 #include "lineloc/localizer_fx.h"
 
+#include <stddef.h>
 #include <string.h>
 
 #include "lineloc/map_fx_build.h"
@@ -43,6 +44,13 @@ static PRV_NOINLINE void prv_rot(lloc_q2_30_t c, lloc_q2_30_t s, int64_t x, int6
     for (int k = 0; k < 2; ++k) {
         out[k] = lloc_fx_rshr64(row[k][0] * x + row[k][1] * y, sh);
     }
+}
+
+/* A cycle's event: its flag in the diag and its counter (out of line: some 20 call sites) */
+static PRV_NOINLINE void prv_event(lloc_loc_fx_diag_t *diag, uint32_t flag, uint32_t *counter)
+{
+    diag->flags |= flag;
+    (*counter)++;
 }
 
 static void prv_bind(lloc_localizer_fx_t *loc)
@@ -168,6 +176,18 @@ lloc_status_t lloc_loc_fx_set_pose(lloc_localizer_fx_t *loc, const lloc_fx_pose_
 /* (3.14159265 rad)^2 in mrad^2 Q40.24: the float build's lost heading variance */
 #define PRV_LOST_VAR_THETA_Q24 ((int64_t)165584484493211)
 
+/* The EKF at pose with P = diag(var_xy, var_xy, var_theta) (a lost estimate, a pose from the host) */
+static PRV_NOINLINE lloc_status_t prv_set_diag(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *pose,
+                                               lloc_q40_24_t var_xy_mm2, lloc_q40_24_t var_theta_mrad2)
+{
+    lloc_q40_24_t P[LLOC_NX][LLOC_NX];
+    (void)memset(P, 0, sizeof P);
+    P[LLOC_IX][LLOC_IX] = var_xy_mm2;
+    P[LLOC_IY][LLOC_IY] = var_xy_mm2;
+    P[LLOC_ITH][LLOC_ITH] = var_theta_mrad2;
+    return lloc_ekf_fx_set_state(&loc->ekf, pose, &P[0][0]);
+}
+
 /* The estimate is lost: P says so (the position anywhere within lost_sigma_xy, the heading unknown),
  * no line is fused any more. The F103's fixed build has no search: a pose from the host ends it. */
 static PRV_NOINLINE void prv_become_lost(lloc_localizer_fx_t *loc, uint8_t reason, bool was_lost)
@@ -180,14 +200,9 @@ static PRV_NOINLINE void prv_become_lost(lloc_localizer_fx_t *loc, uint8_t reaso
         lloc_fx_pose_t pose;
         lloc_ekf_fx_get_pose(&loc->ekf, &pose);
         const int64_t s = loc->cfg.integ.lost_sigma_xy_mm_q14;
-        const int64_t v = lloc_fx_rshr64(s * s, 4u);  /* Q28 -> Q24 mm^2 (s <= 1000 m in Q14 < 2^34) */
-        lloc_q40_24_t P[LLOC_NX][LLOC_NX];
-        (void)memset(P, 0, sizeof P);
-        P[LLOC_IX][LLOC_IX] = v;
-        P[LLOC_IY][LLOC_IY] = v;
-        P[LLOC_ITH][LLOC_ITH] = PRV_LOST_VAR_THETA_Q24;
-        const lloc_status_t st = lloc_ekf_fx_set_state(&loc->ekf, &pose, &P[0][0]);
-        (void)st;  /* the pose the EKF keeps and a diagonal P: cannot fail */
+        /* Q28 -> Q24 mm^2 (s <= 1000 m in Q14 < 2^34); the pose the EKF keeps and a diagonal P:
+         * cannot fail */
+        (void)prv_set_diag(loc, &pose, lloc_fx_rshr64(s * s, 4u), PRV_LOST_VAR_THETA_Q24);
     }
 }
 
@@ -206,9 +221,8 @@ static PRV_NOINLINE void prv_diag_begin(const lloc_localizer_fx_t *loc, lloc_loc
     diag->segments_dropped = 0u;
     diag->n_pairs = 0u;
     diag->n_updates = 0u;
-    (void)memset(&diag->lines, 0, sizeof diag->lines);
-    (void)memset(&diag->match, 0, sizeof diag->match);
-    lloc_fx_stats_reset(&diag->fx);
+    /* lines, match and fx (the stats' reset: all zero), one after the other in the diag */
+    (void)memset(&diag->lines, 0, offsetof(lloc_loc_fx_diag_t, fx) + sizeof diag->fx - offsetof(lloc_loc_fx_diag_t, lines));
 }
 
 static PRV_NOINLINE void prv_diag_end(lloc_localizer_fx_t *loc, lloc_loc_fx_diag_t *diag, lloc_status_t st)
@@ -338,19 +352,20 @@ static void prv_drop_offset_part(const lloc_lines_fx_cfg_t *lc, lloc_fx_segment_
     lloc_fx_stats_t st;
     for (size_t i = 0; i < n; ++i) {
         lloc_fx_stats_reset(&st);
-        const int64_t dp = seg[i].dpsi_db_q40;  /* rad/mm */
-        const int64_t dr = seg[i].drho_db_q30;  /* mm/mm */
+        const int64_t jb[2] = {seg[i].dpsi_db_q40, seg[i].drho_db_q30};  /* rad/mm, mm/mm */
+        int64_t c[3] = {seg[i].cov_psi2_q50, seg[i].cov_psi_rho_q40, seg[i].cov_rho2_q28};
         /* v dp^2: Q28 Q40 Q40 = Q108 -> Q50; v dp dr: Q98 -> Q40; v dr^2: Q88 -> Q28 */
-        const int64_t caa = lloc_fx_sub64(seg[i].cov_psi2_q50, prv_mul3_shr(dp, dp, v_q28, 58u, &st), &st);
-        const int64_t cab = lloc_fx_sub64(seg[i].cov_psi_rho_q40, prv_mul3_shr(dp, dr, v_q28, 58u, &st), &st);
-        const int64_t cbb = lloc_fx_sub64(seg[i].cov_rho2_q28, prv_mul3_shr(dr, dr, v_q28, 60u, &st), &st);
+        for (unsigned k = 0; k < 3u; ++k) {
+            const int64_t part = prv_mul3_shr(jb[k == 2u ? 1 : 0], jb[k == 0u ? 0 : 1], v_q28, k == 2u ? 60u : 58u, &st);
+            c[k] = lloc_fx_sub64(c[k], part, &st);
+        }
         /* aa bb (Q78) >= ab^2 (Q80) / 4 */
-        const lloc_fx_i128_t det_l = prv_mul(caa, cbb);
-        const lloc_fx_i128_t det_r = lloc_fx_i128_asr(prv_mul(cab, cab), 2u);
-        if (st.n_overflow == 0u && caa >= 0 && cbb >= 0 && lloc_fx_i128_cmp(det_l, det_r) >= 0) {
-            seg[i].cov_psi2_q50 = caa;
-            seg[i].cov_psi_rho_q40 = cab;
-            seg[i].cov_rho2_q28 = cbb;
+        const lloc_fx_i128_t det_l = prv_mul(c[0], c[2]);
+        const lloc_fx_i128_t det_r = lloc_fx_i128_asr(prv_mul(c[1], c[1]), 2u);
+        if (st.n_overflow == 0u && c[0] >= 0 && c[2] >= 0 && lloc_fx_i128_cmp(det_l, det_r) >= 0) {
+            seg[i].cov_psi2_q50 = c[0];
+            seg[i].cov_psi_rho_q40 = c[1];
+            seg[i].cov_rho2_q28 = c[2];
         }
     }
 }
@@ -417,30 +432,40 @@ static PRV_NOINLINE void prv_match_fuse(lloc_localizer_fx_t *loc, const lloc_fx_
         }
     }
     diag->n_pairs = (uint16_t)np;
-    diag->flags |= LLOC_LOC_F_SCAN_USED;
-    loc->cnt.scans_used++;
+    prv_event(diag, LLOC_LOC_F_SCAN_USED, &loc->cnt.scans_used);
+}
+
+/* The robot frame of a pose, for points carried to the world */
+typedef struct {
+    const lloc_fx_pose_t *pose;
+    lloc_q2_30_t c;  /* cos, sin of its heading */
+    lloc_q2_30_t s;
+} prv_frame_t;
+
+/* pose + R(theta) (x, y) / 2^sh, saturated to Q18.14 (counted) */
+static PRV_NOINLINE void prv_to_world(const prv_frame_t *w, int64_t x, int64_t y, unsigned sh, lloc_fx_point_t *out,
+                                      lloc_fx_stats_t *st)
+{
+    int64_t r[2];
+    prv_rot(w->c, w->s, x, y, sh, r);
+    out->x_mm_q14 = lloc_fx_sat32((int64_t)w->pose->x_mm_q14 + r[0], st);
+    out->y_mm_q14 = lloc_fx_sat32((int64_t)w->pose->y_mm_q14 + r[1], st);
 }
 
 /* Is a segment that was not fused explained by the map (at a wall running the same way), or does it
  * contradict it (a wall in front of it; free space of a given map)? 1 agrees, 0 contradicts, -1 no
  * evidence (localizer.c's prv_scan_evidence, the ray part). */
-static int prv_ray_verdict(const lloc_localizer_fx_t *loc, const lloc_fx_pose_t *pose, const lloc_fx_point_t *o,
+static int prv_ray_verdict(const lloc_localizer_fx_t *loc, const prv_frame_t *w, const lloc_fx_point_t *o,
                            const lloc_fx_segment_t *sg)
 {
     const lloc_integ_fx_cfg_t *ic = &loc->cfg.integ;
-    lloc_q2_30_t s = 0;
-    lloc_q2_30_t c = 0;
-    lloc_fx_sincos(pose->theta_bam32, &s, &c);
+    const lloc_fx_pose_t *pose = w->pose;
     lloc_fx_stats_t st;
     lloc_fx_stats_reset(&st);
     /* the segment's middle (Q14, exact halving of the Q14 sum in Q15 first) in the world */
-    const int64_t mx2 = (int64_t)sg->p1.x_mm_q14 + sg->p2.x_mm_q14;  /* Q14 x 2 */
-    const int64_t my2 = (int64_t)sg->p1.y_mm_q14 + sg->p2.y_mm_q14;
-    int64_t r[2];
-    prv_rot(c, s, mx2, my2, 31u, r);
     lloc_fx_point_t mw;
-    mw.x_mm_q14 = lloc_fx_sat32((int64_t)pose->x_mm_q14 + r[0], &st);
-    mw.y_mm_q14 = lloc_fx_sat32((int64_t)pose->y_mm_q14 + r[1], &st);
+    prv_to_world(w, (int64_t)sg->p1.x_mm_q14 + sg->p2.x_mm_q14, (int64_t)sg->p1.y_mm_q14 + sg->p2.y_mm_q14, 31u,
+                 &mw, &st);
     const int64_t ox = (int64_t)mw.x_mm_q14 - o->x_mm_q14;
     const int64_t oy = (int64_t)mw.y_mm_q14 - o->y_mm_q14;
     const int64_t lim = 2147483648;  /* 2^31: a ray beyond 131 m is no evidence (and no overflow below) */
@@ -483,37 +508,32 @@ static PRV_NOINLINE void prv_scan_evidence(lloc_localizer_fx_t *loc, const lloc_
                                            const lloc_loc_fx_diag_t *diag, uint64_t t_us)
 {
     const lloc_integ_fx_cfg_t *ic = &loc->cfg.integ;
+    uint32_t fused_bits[(LLOC_LOC_MAX_SEGMENTS + 31u) / 32u] = {0u};
     for (uint16_t k = 0; k < diag->n_updates; ++k) {
-        if (diag->upd[k].rec.kind == LLOC_MEAS_LINE) {
-            lloc_integ_fx_line_nis(&loc->integ, ic, diag->upd[k].rec.nis);
+        const lloc_loc_fx_update_t *u = &diag->upd[k];
+        if (u->rec.kind == LLOC_MEAS_LINE) {
+            lloc_integ_fx_line_nis(&loc->integ, ic, u->rec.nis);
+        }
+        if (u->local_idx < LLOC_LOC_MAX_SEGMENTS && u->rec.result == LLOC_OK) {
+            fused_bits[u->local_idx / 32u] |= 1u << (u->local_idx % 32u);
         }
     }
     const lloc_fx_pose_t pose = *pose_in;  /* the pose the scan was matched at */
-    lloc_q2_30_t s = 0;
-    lloc_q2_30_t c = 0;
-    lloc_fx_sincos(pose.theta_bam32, &s, &c);
+    prv_frame_t w = {&pose, 0, 0};
+    lloc_fx_sincos(pose.theta_bam32, &w.s, &w.c);
     lloc_fx_stats_t st;
     lloc_fx_stats_reset(&st);
-    int64_t r[2];
-    prv_rot(c, s, sensor->x_mm_q14, sensor->y_mm_q14, 30u, r);
-    const lloc_fx_point_t o = {lloc_fx_sat32((int64_t)pose.x_mm_q14 + r[0], &st),
-                               lloc_fx_sat32((int64_t)pose.y_mm_q14 + r[1], &st)};
+    lloc_fx_point_t o;
+    prv_to_world(&w, sensor->x_mm_q14, sensor->y_mm_q14, 30u, &o, &st);
     lloc_integ_fx_scan_t ev;
     (void)memset(&ev, 0, sizeof ev);
-    uint32_t fused_bits[(LLOC_LOC_MAX_SEGMENTS + 31u) / 32u] = {0u};
-    for (uint16_t k = 0; k < diag->n_updates; ++k) {
-        const uint16_t li = diag->upd[k].local_idx;
-        if (li < LLOC_LOC_MAX_SEGMENTS && diag->upd[k].rec.result == LLOC_OK) {
-            fused_bits[li / 32u] |= 1u << (li % 32u);
-        }
-    }
     for (size_t i = 0; i < m && i < LLOC_LOC_MAX_SEGMENTS; ++i) {
         if (lloc_integ_fx_seg_length(&seg[i].p1, &seg[i].p2) < ic->min_wall_length_mm_q14) {
             continue;
         }
         bool agrees = ((fused_bits[i / 32u] >> (i % 32u)) & 1u) != 0u;
         if (!agrees) {
-            const int v = prv_ray_verdict(loc, &pose, &o, &seg[i]);
+            const int v = prv_ray_verdict(loc, &w, &o, &seg[i]);
             if (v < 0) {
                 continue;
             }
@@ -540,8 +560,8 @@ static PRV_NOINLINE lloc_lines_fx_motion_t prv_sensor_twist(const lloc_loc_fx_ow
         return m;
     }
     const lloc_fx_i128_t dt = lloc_fx_i128_from_u64(d->dt_us);
-    /* v = ds / dt: Q14 mm x 4 x 1e6 / us = mm/s in Q16 */
-    const lloc_fx_i128_t v = lloc_fx_i128_div_round(prv_mul((int64_t)d->ds_mm_q14, 4000000), dt, st);
+    /* v = ds / dt: Q14 mm x 4 x 1e6 / us = mm/s in Q16 (|ds 4e6| < 2^53: a 64-bit product) */
+    const lloc_fx_i128_t v = lloc_fx_i128_div_round(lloc_fx_i128_from_i64((int64_t)d->ds_mm_q14 * 4000000), dt, st);
     /* w = dtheta / dt: BAM32 units x (pi/2 in Q30) = rad in Q60 -> / 2^30, x 1e6 / us: rad/s in Q30 */
     const lloc_fx_i128_t th_q30 = lloc_fx_i128_rshr(prv_mul(d->dtheta_bam, PRV_HALF_PI_Q30), 30u);
     const lloc_fx_i128_t w = lloc_fx_i128_div_round(lloc_fx_i128_mul_i128_i64(th_q30, 1000000, st), dt, st);
@@ -606,15 +626,13 @@ static PRV_NOINLINE void prv_fuse_scan(lloc_localizer_fx_t *loc, const lloc_fx_s
                                                            &st);
     prv_fx_add(loc, diag, &st);
     if (est != LLOC_OK && est != LLOC_ERR_FULL && est != LLOC_ERR_DEGENERATE && est != LLOC_ERR_OVERFLOW) {
-        diag->flags |= LLOC_LOC_F_SCAN_BAD;
-        loc->cnt.scans_bad++;
+        prv_event(diag, LLOC_LOC_F_SCAN_BAD, &loc->cnt.scans_bad);
         return;
     }
     const size_t m = prv_to_robot(loc, sensor, n, diag);
     if (loc->map.n == 0u) {
         if (loc->cfg.loc.map_source != LLOC_LOC_MAP_FIRST_SCAN) {
-            diag->flags |= LLOC_LOC_F_NO_MAP;
-            loc->cnt.scans_no_map++;
+            prv_event(diag, LLOC_LOC_F_NO_MAP, &loc->cnt.scans_no_map);
             return;
         }
         prv_build_map(loc, seg, m, diag);
@@ -674,19 +692,16 @@ static PRV_NOINLINE void prv_heading(lloc_localizer_fx_t *loc, const lloc_loc_fx
 {
     const uint64_t age_us = in->t_us > in->heading_t_us ? in->t_us - in->heading_t_us : 0u;
     if (age_us > loc->cfg.loc.max_heading_age_us) {
-        diag->flags |= LLOC_LOC_F_HEADING_STALE;
-        loc->cnt.headings_stale++;
+        prv_event(diag, LLOC_LOC_F_HEADING_STALE, &loc->cnt.headings_stale);
         return;
     }
     if (loc->have_heading && in->heading_t_us <= loc->last_heading_t_us) {
-        diag->flags |= LLOC_LOC_F_HEADING_REPEATED;
-        loc->cnt.headings_repeated++;
+        prv_event(diag, LLOC_LOC_F_HEADING_REPEATED, &loc->cnt.headings_repeated);
         return;
     }
     int64_t carry = 0;
     if (loc->cfg.loc.latency_comp != 0u && age_us > 0u && !prv_hist_carry(loc, in->heading_t_us, &carry)) {
-        diag->flags |= LLOC_LOC_F_HEADING_STALE;
-        loc->cnt.headings_stale++;
+        prv_event(diag, LLOC_LOC_F_HEADING_STALE, &loc->cnt.headings_stale);
         return;
     }
     loc->have_heading = true;
@@ -698,11 +713,9 @@ static PRV_NOINLINE void prv_heading(lloc_localizer_fx_t *loc, const lloc_loc_fx
     const lloc_bam32_t h = lloc_fx_angle_add(in->heading_bam32, lloc_fx_bam32_from_i64(carry));
     const bool ok = lloc_ekf_fx_update_heading(&loc->ekf, h, var, &u->rec) == LLOC_OK;
     if (ok) {
-        diag->flags |= LLOC_LOC_F_HEADING_USED;
-        loc->cnt.headings_used++;
+        prv_event(diag, LLOC_LOC_F_HEADING_USED, &loc->cnt.headings_used);
     } else {
-        diag->flags |= LLOC_LOC_F_HEADING_REJECTED;
-        loc->cnt.headings_rejected++;
+        prv_event(diag, LLOC_LOC_F_HEADING_REJECTED, &loc->cnt.headings_rejected);
     }
     if (loc->integ.state != LLOC_INTEG_LOST) {
         lloc_integ_fx_heading(&loc->integ, &loc->cfg.integ, ok ? 1u : 0u);
@@ -733,21 +746,17 @@ static PRV_NOINLINE prv_pick_t prv_pick_scan(lloc_localizer_fx_t *loc, const llo
         ts = in->t_us;
     }
     if (!prv_scan_sane(in->scan)) {
-        diag->flags |= LLOC_LOC_F_SCAN_BAD;
-        loc->cnt.scans_bad++;
+        prv_event(diag, LLOC_LOC_F_SCAN_BAD, &loc->cnt.scans_bad);
     } else if (in->t_us - ts > lc->max_scan_age_us) {
-        diag->flags |= LLOC_LOC_F_SCAN_STALE;
-        loc->cnt.scans_stale++;
+        prv_event(diag, LLOC_LOC_F_SCAN_STALE, &loc->cnt.scans_stale);
     } else if (loc->have_scan && ts <= loc->last_scan_t_us) {
-        diag->flags |= LLOC_LOC_F_SCAN_REPEATED;
-        loc->cnt.scans_repeated++;
+        prv_event(diag, LLOC_LOC_F_SCAN_REPEATED, &loc->cnt.scans_repeated);
     } else {
         p.scan = in->scan;
         loc->have_scan = true;
         loc->last_scan_t_us = ts;
         if (!first && ts <= loc->t_prev_us) {
-            diag->flags |= LLOC_LOC_F_SCAN_LATE;
-            loc->cnt.scans_late++;
+            prv_event(diag, LLOC_LOC_F_SCAN_LATE, &loc->cnt.scans_late);
             if (lc->latency_comp != 0u) {
                 p.fnum = 0u;
                 if (loc->t_prev_us > loc->t_prev2_us) {
@@ -778,15 +787,9 @@ static PRV_NOINLINE uint32_t prv_frac_q32(uint64_t num, uint64_t den)
 static PRV_NOINLINE void prv_pose_pending(lloc_localizer_fx_t *loc, lloc_loc_fx_diag_t *diag)
 {
     loc->pose_pending = 0u;
-    lloc_q40_24_t P[LLOC_NX][LLOC_NX];
-    (void)memset(P, 0, sizeof P);
-    P[LLOC_IX][LLOC_IX] = loc->pending_var_xy_mm2;
-    P[LLOC_IY][LLOC_IY] = loc->pending_var_xy_mm2;
-    P[LLOC_ITH][LLOC_ITH] = loc->pending_var_theta_mrad2;
-    if (lloc_ekf_fx_set_state(&loc->ekf, &loc->pending_pose, &P[0][0]) == LLOC_OK) {
+    if (prv_set_diag(loc, &loc->pending_pose, loc->pending_var_xy_mm2, loc->pending_var_theta_mrad2) == LLOC_OK) {
         lloc_integ_fx_new_pose(&loc->integ);
-        diag->flags |= LLOC_LOC_F_POSE_SET;
-        loc->cnt.poses_set++;
+        prv_event(diag, LLOC_LOC_F_POSE_SET, &loc->cnt.poses_set);
     }
 }
 
@@ -798,8 +801,7 @@ lloc_status_t lloc_loc_fx_step(lloc_localizer_fx_t *loc, const lloc_loc_fx_input
     prv_bind(loc);
     prv_diag_begin(loc, diag, in->t_us);
     if (loc->primed && in->t_us <= loc->t_prev_us) {
-        loc->cnt.time_backwards++;
-        diag->flags |= LLOC_LOC_F_TIME_BACKWARDS;
+        prv_event(diag, LLOC_LOC_F_TIME_BACKWARDS, &loc->cnt.time_backwards);
         prv_diag_end(loc, diag, LLOC_ERR_STATE);
         return LLOC_ERR_STATE;
     }
@@ -817,8 +819,7 @@ lloc_status_t lloc_loc_fx_step(lloc_localizer_fx_t *loc, const lloc_loc_fx_input
     if (lloc_odom_fx_update(&loc->odom, in->left_raw, in->right_raw, dt_us, &d, &st) != LLOC_OK) {
         (void)memset(&d, 0, sizeof d);  /* a jump: the filter still predicts, with zero motion */
         d.dt_us = dt_us;
-        diag->flags |= LLOC_LOC_F_ODOM_REJECTED;
-        loc->cnt.odom_rejected++;
+        prv_event(diag, LLOC_LOC_F_ODOM_REJECTED, &loc->cnt.odom_rejected);
         if (loc->odom.n_reanchors != reanchors) {
             /* the odometry gave up the last good reading: the wheels' travel since it is lost, and
              * zero motion was predicted for it (localizer.c, make soak seed 6) */

@@ -314,7 +314,7 @@ static uint64_t prv_sq_u64(int64_t v)
 
 /* d^2 / T in Q32.32 for d^2 < T (after the gates: < 1.0), floor, with one 64-bit division: both
  * shifted right until T fits 31 bits (relative error 2^-30; the costs only order the candidates) */
-static int64_t prv_ratio_q32(uint64_t d2, uint64_t t)
+static PRV_NOINLINE int64_t prv_ratio_q32(uint64_t d2, uint64_t t)
 {
     const unsigned bits = lloc_fx_u64_bitlen(t);
     const unsigned s = bits > 31u ? bits - 31u : 0u;
@@ -494,7 +494,9 @@ static bool prv_ambiguous(int64_t best, int64_t second, lloc_q2_30_t ratio_q30)
     return lloc_fx_i128_cmp(lhs, rhs) >= 0;
 }
 
-/* Offer one local segment's best pair: one-to-one, the map segment keeps the cheaper proposal */
+/* Offer one local segment's best pair: one-to-one, the map segment keeps the cheaper proposal.
+ * The pairs stay sorted by local index: the offers come in its order, and a replacement (the
+ * newest, highest index) moves to the end (what a stable sort after the replacement gives). */
 static lloc_status_t prv_offer(const lloc_match_fx_pair_t *best, lloc_match_fx_pair_t *pairs, size_t cap,
                                size_t *np, lloc_match_stats_t *st)
 {
@@ -504,31 +506,18 @@ static lloc_status_t prv_offer(const lloc_match_fx_pair_t *best, lloc_match_fx_p
     }
     if (k < *np) {
         st->lost_one_to_one++;
-        if (best->cost_q32 < pairs[k].cost_q32) {
-            pairs[k] = *best;
+        if (best->cost_q32 >= pairs[k].cost_q32) {
+            return LLOC_OK;
         }
-    } else if (*np < cap) {
-        pairs[*np] = *best;
-        (*np)++;
-    } else {
+        (void)memmove(&pairs[k], &pairs[k + 1u], (*np - k - 1u) * sizeof *pairs);
+        (*np)--;
+    } else if (*np >= cap) {
         st->dropped_full++;
         return LLOC_ERR_FULL;
     }
+    pairs[*np] = *best;
+    (*np)++;
     return LLOC_OK;
-}
-
-/* sorted by local index (a replacement may have disturbed the order); n is small */
-static PRV_NOINLINE void prv_sort(lloc_match_fx_pair_t *pairs, size_t np)
-{
-    for (size_t a = 1; a < np; ++a) {
-        const lloc_match_fx_pair_t t = pairs[a];
-        size_t b = a;
-        while (b > 0u && pairs[b - 1u].local_idx > t.local_idx) {
-            pairs[b] = pairs[b - 1u];
-            --b;
-        }
-        pairs[b] = t;
-    }
 }
 
 /* One local segment against every line in view: its best pair (false: none or ambiguous) */
@@ -629,7 +618,6 @@ lloc_status_t lloc_match_fx_run(const lloc_match_fx_cfg_t *cfg, const lloc_fx_ma
             result = LLOC_ERR_FULL;
         }
     }
-    prv_sort(pairs, np);
     *n_pairs = np;
     st->n_pairs = (uint16_t)np;
     if (fx != NULL) {
