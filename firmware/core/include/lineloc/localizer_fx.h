@@ -44,18 +44,18 @@
 extern "C" {
 #endif
 
-/** The localizer's own settings in fixed units (lloc_loc_cfg_t). */
+/** The localizer's own settings in fixed units (lloc_loc_cfg_t; the widest first: no padding). */
 typedef struct {
-    uint8_t mode;                  /**< LLOC_LOC_MODE_* */
-    uint8_t map_source;            /**< LLOC_LOC_MAP_* */
-    uint8_t latency_comp;          /**< 0/1 */
+    int64_t sweep_s_q32;           /**< lines.sweep_s, (0, 1] s in Q32 */
     uint32_t max_scan_age_us;      /**< [1e3, 1e7] */
     uint32_t max_heading_age_us;   /**< [1e3, 1e7] */
     lloc_fx_pose_t lrf_mount;      /**< the LRF's origin and x axis in the robot frame (|x|, |y| <= 5 m) */
+    lloc_q2_30_t fov_share_q30;    /**< lines.fov_share, (0, 1] */
+    uint8_t mode;                  /**< LLOC_LOC_MODE_* */
+    uint8_t map_source;            /**< LLOC_LOC_MAP_* */
+    uint8_t latency_comp;          /**< 0/1 */
     uint8_t deskew;                /**< 0/1: lines.deskew, each beam moved to the scan's time */
     uint8_t n_sweeps;              /**< lines.n_sweeps, [1, 4] */
-    int64_t sweep_s_q32;           /**< lines.sweep_s, (0, 1] s in Q32 */
-    lloc_q2_30_t fov_share_q30;    /**< lines.fov_share, (0, 1] */
 } lloc_loc_fx_own_cfg_t;
 
 /** Everything the fixed localizer is configured with. */
@@ -102,24 +102,24 @@ typedef struct {
     lloc_status_t status;
     uint32_t flags;                                   /**< LLOC_LOC_F_* */
     lloc_fx_pose_t pose;                              /**< after the step (world) */
-    lloc_q40_24_t P[LLOC_NX][LLOC_NX];                /**< its covariance (world; mm, mrad) */
     uint32_t scan_frac_q32;                           /**< f of the split in Q0.32 (2^32 - 1: not split) */
+    lloc_q40_24_t P[LLOC_NX][LLOC_NX];                /**< its covariance (world; mm, mrad) */
     uint16_t n_segments;
     uint16_t segments_dropped;
     uint16_t n_pairs;
     uint16_t n_updates;
     lloc_fx_segment_t seg[LLOC_LOC_MAX_SEGMENTS];     /**< robot frame */
+    lloc_q40_24_t nis_mean_q24;
     lloc_fx_pose_t match_pose;                        /**< the pose the pairs were matched at (world) */
     const lloc_match_fx_pair_t *pairs;                /**< [n_pairs], in the localizer (above); never NULL */
     const lloc_loc_fx_update_t *upd;                  /**< [n_updates], in the localizer; never NULL */
+    uint32_t integ_bad_ms;
+    lloc_q2_30_t explained_share_q30;                 /**< of the last scan with walls (LLOC_INTEG_FX_SHARE_NONE) */
+    uint8_t integ_state;                              /**< LLOC_INTEG_* after the cycle */
+    uint8_t integ_reasons;                            /**< LLOC_INTEG_R_* */
     lloc_lines_stats_t lines;
     lloc_match_stats_t match;
     lloc_fx_stats_t fx;                               /**< saturations of this cycle (0 in normal operation) */
-    uint8_t integ_state;                              /**< LLOC_INTEG_* after the cycle */
-    uint8_t integ_reasons;                            /**< LLOC_INTEG_R_* */
-    uint32_t integ_bad_ms;
-    lloc_q2_30_t explained_share_q30;                 /**< of the last scan with walls (LLOC_INTEG_FX_SHARE_NONE) */
-    lloc_q40_24_t nis_mean_q24;
     lloc_loc_counters_t counters;                     /**< cumulative */
 } lloc_loc_fx_diag_t;
 
