@@ -131,6 +131,19 @@ static void test_rigid_identity_and_alias(void **state)
     lloc_fx_segment_t w = s;
     assert_int_equal(lloc_fx_segment_rigid(&w, &zero, &w, NULL), LLOC_OK);  /* out aliases seg */
     assert_memory_equal(&w, &s, sizeof w);  /* the identity is exact */
+    /* in place (out = seg) the same as into another record, for poses that change every field */
+    for (int k = 0; k < 200; ++k) {
+        const lloc_fx_segment_t r = random_segment();
+        const lloc_fx_pose_t p = {(int32_t)lround(urand(-60000.0, 60000.0) * 16384.0),
+                                  (int32_t)lround(urand(-60000.0, 60000.0) * 16384.0),
+                                  (lloc_bam32_t)(int32_t)(uint32_t)rand()};
+        lloc_fx_segment_t apart;
+        lloc_fx_segment_t inplace = r;
+        const lloc_status_t sa = lloc_fx_segment_rigid(&r, &p, &apart, NULL);
+        assert_int_equal(lloc_fx_segment_rigid(&inplace, &p, &inplace, NULL), sa);
+        assert_memory_equal(&inplace, &apart, sizeof apart);
+        assert_true(memcmp(&apart, &r, sizeof r) != 0);  /* the pose moved it */
+    }
     assert_int_equal(lloc_fx_segment_rigid(NULL, &zero, &w, NULL), LLOC_ERR_ARG);
     assert_int_equal(lloc_fx_segment_rigid(&s, NULL, &w, NULL), LLOC_ERR_ARG);
 }

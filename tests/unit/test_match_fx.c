@@ -583,6 +583,17 @@ static void test_rules_pinned(void **state)
     assert_int_equal(pr[0].local_idx, 1);
     assert_int_equal(pr[0].map_idx, 0);
     assert_int_equal(st.lost_one_to_one, 1);
+    /* the pairs stay sorted by local index after a replacement: piece 0 takes wall 0, piece 1
+     * wall 1, piece 2 takes wall 0 from piece 0 (nearer) and comes after piece 1 */
+    const lloc_segment_t three[3] = {prv_local(-1.5, 2.03, 0.0, 2.03, 0.01), prv_local(0.5, 2.25, 2.5, 2.25, 0.01),
+                                     prv_local(1.0, 2.005, 3.0, 2.005, 0.01)};
+    assert_int_equal(prv_fx_run(&cfg, &origin, NULL, three, 3, pr, 2, &np, &st), LLOC_OK);
+    assert_int_equal(np, 2);
+    assert_int_equal(st.lost_one_to_one, 1);
+    assert_int_equal(pr[0].local_idx, 1);
+    assert_int_equal(pr[0].map_idx, 1);
+    assert_int_equal(pr[1].local_idx, 2);
+    assert_int_equal(pr[1].map_idx, 0);
     /* a wall through the robot seen with the other normal (rho ~ 0): matched, d_psi ~ 0 */
     const double thru[1][4] = {{-3.0, 0.0, 3.0, 0.0}};
     prv_maps_from(thru, 1, 0.01);
