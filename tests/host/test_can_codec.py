@@ -297,13 +297,13 @@ def test_hand_packed_frames_match_cantools() -> None:
     integ = {"IntegState": 2, "RelocStatus": 3, "RelocReason": 0, "PoseSet": 0,
              "ReasonUnexplained": 1, "ReasonNis": 0, "ReasonHeading": 0, "ReasonCov": 0,
              "ReasonCommand": 1, "ReasonStart": 0, "ReasonRecovered": 0, "RelocFound": 1,
-             "NHyp": 4, "BestScore": 0.81, "SecondScore": -0.25, "ExplainedShare": -1.0,
-             "BadTime": 1.3, "Counter": 7}
+             "NHyp": 4, "ReasonBlind": 1, "BestScore": 0.81, "SecondScore": -0.25,
+             "ExplainedShare": -1.0, "BadTime": 1.3, "Counter": 7}
     assert lcan.encode("LocalizerIntegrity", integ) == _pack(
         [(0, 2, 2), (2, 3, 3), (5, 2, 0), (7, 1, 0), (8, 1, 1), (12, 1, 1), (15, 1, 1),
-         (16, 8, 4), (24, 8, 81), (32, 8, -25), (40, 8, -100), (48, 8, 13), (56, 8, 7)])
+         (16, 7, 4), (23, 1, 1), (24, 8, 81), (32, 8, -25), (40, 8, -100), (48, 8, 13), (56, 8, 7)])
     assert lcan.integ_reasons(lcan.decode(lcan.ID_INTEGRITY, lcan.encode(
-        "LocalizerIntegrity", integ))[1]) == 0x11  # UNEXPLAINED | COMMAND, the hostlink's byte
+        "LocalizerIntegrity", integ))[1]) == 0x91  # UNEXPLAINED | COMMAND | BLIND: the hostlink's
     ack = {"CmdKind": 1, "CmdSeq": 9, "CmdResult": -3, "CmdDetail": 1, "IntegState": 2,
            "RelocStatus": 1}
     assert lcan.encode("LocalizerCommandAck", ack) == _pack(

@@ -95,7 +95,8 @@ def by_hand(frame_id: int, data: bytes) -> dict[str, float]:
         out = {"IntegState": _bits(v, 0, 2), "RelocStatus": _bits(v, 2, 3),
                "RelocReason": _bits(v, 5, 2)}
         out.update({n: _bits(v, 7 + i, 1) for i, n in enumerate(bits)})
-        out.update(NHyp=_bits(v, 16, 8), BestScore=_bits(v, 24, 8, True) * 0.01,
+        out.update(NHyp=_bits(v, 16, 7), ReasonBlind=_bits(v, 23, 1),
+                   BestScore=_bits(v, 24, 8, True) * 0.01,
                    SecondScore=_bits(v, 32, 8, True) * 0.01,
                    ExplainedShare=_bits(v, 40, 8, True) * 0.01, BadTime=_bits(v, 48, 8) * 0.1,
                    Counter=_bits(v, 56, 8))

@@ -214,6 +214,7 @@ SIG_FNS(localizer_integrity, reason_start)
 SIG_FNS(localizer_integrity, reason_recovered)
 SIG_FNS(localizer_integrity, reloc_found)
 SIG_FNS(localizer_integrity, n_hyp)
+SIG_FNS(localizer_integrity, reason_blind)
 SIG_FNS(localizer_integrity, best_score)
 SIG_FNS(localizer_integrity, second_score)
 SIG_FNS(localizer_integrity, explained_share)
@@ -234,6 +235,7 @@ static const prv_sig_t prv_sigs_integ[] = {
     SIG(localizer_integrity, reason_recovered, "ReasonRecovered", LINELOC_CAN_LOCALIZER_INTEGRITY_REASON_RECOVERED),
     SIG(localizer_integrity, reloc_found, "RelocFound", LINELOC_CAN_LOCALIZER_INTEGRITY_RELOC_FOUND),
     SIG(localizer_integrity, n_hyp, "NHyp", LINELOC_CAN_LOCALIZER_INTEGRITY_N_HYP),
+    SIG(localizer_integrity, reason_blind, "ReasonBlind", LINELOC_CAN_LOCALIZER_INTEGRITY_REASON_BLIND),
     SIG(localizer_integrity, best_score, "BestScore", LINELOC_CAN_LOCALIZER_INTEGRITY_BEST_SCORE),
     SIG(localizer_integrity, second_score, "SecondScore", LINELOC_CAN_LOCALIZER_INTEGRITY_SECOND_SCORE),
     SIG(localizer_integrity, explained_share, "ExplainedShare", LINELOC_CAN_LOCALIZER_INTEGRITY_EXPLAINED_SHARE),
@@ -1335,15 +1337,16 @@ static void test_hand_packed_integrity(void **state)
     lloc_can_tx_init(&tx);
     tx.integ_counter = 200;
     /* LOST (2), VERIFYING (2), reason NONE, PoseSet; reasons COMMAND | UNEXPLAINED (0x11); RelocFound;
-     * 3 hypotheses; scores 0.81 / 0.25; explained -1 (none yet); bad 1.26 s -> 13 tenths */
-    const lloc_can_integ_t g = {2u, 0x11u, 2u, 0u, 1u, 1u, 3u, LLOC_R(0.81), LLOC_R(0.25), LLOC_R(-1.0), 1260u};
+     * 3 hypotheses; scores 0.81 / 0.25; explained -1 (none yet); bad 1.26 s -> 13 tenths; BLIND
+     * (reasons bit 7) at bit 23 */
+    const lloc_can_integ_t g = {2u, 0x91u, 2u, 0u, 1u, 1u, 3u, LLOC_R(0.81), LLOC_R(0.25), LLOC_R(-1.0), 1260u};
     lloc_can_frame_t f;
     assert_int_equal(lloc_can_integ_encode(&tx, &g, &f), LLOC_OK);
     assert_int_equal(f.id, 0x183u);
     assert_int_equal(f.dlc, 8u);
     assert_int_equal(tx.integ_counter, 201);
     const uint64_t v = (uint64_t)2u | ((uint64_t)2u << 2) | ((uint64_t)0u << 5) | ((uint64_t)1u << 7) |
-                       ((uint64_t)0x11u << 8) | ((uint64_t)1u << 15) | ((uint64_t)3u << 16) |
+                       ((uint64_t)0x11u << 8) | ((uint64_t)1u << 15) | ((uint64_t)3u << 16) | ((uint64_t)1u << 23) |
                        ((uint64_t)81u << 24) | ((uint64_t)25u << 32) | ((uint64_t)(uint8_t)-100 << 40) |
                        ((uint64_t)13u << 48) | ((uint64_t)200u << 56);
     uint8_t want[8];
@@ -1358,8 +1361,9 @@ static void test_hand_packed_integrity(void **state)
     assert_int_equal(m.reloc_status, 5);
     assert_int_equal(m.reloc_reason, 3);
     assert_int_equal(m.reason_recovered, 1);
-    assert_int_equal(m.reloc_found, 0);  /* bit 7 of reasons does not leak into RelocFound */
-    assert_int_equal(m.n_hyp, 255);
+    assert_int_equal(m.reloc_found, 0);  /* bit 7 of reasons (BLIND) does not leak into RelocFound */
+    assert_int_equal(m.reason_blind, 1);
+    assert_int_equal(m.n_hyp, 127);
     assert_int_equal(m.best_score, 100);
     assert_int_equal(m.second_score, 0);
     assert_int_equal(m.explained_share, -100);

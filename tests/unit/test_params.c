@@ -45,6 +45,7 @@ static const prv_field_t prv_fields[] = {
     F(integ.min_wall_length_m), F(integ.min_explained_share), F(integ.nis_mean_max), F(integ.nis_cap),
     F(integ.heading_reject_count), F(integ.max_sigma_xy_m), F(integ.max_sigma_theta_rad), F(integ.lost_sigma_xy_m),
     F(integ.good_share), F(integ.free_space), F(integ.through_margin_m), F(integ.agree_angle_rad),
+    F(integ.blind_after_ms),
     F(reloc.min_pair_angle_rad), F(reloc.angle_tol_rad), F(reloc.length_slack_m), F(reloc.min_seg_length_m),
     F(reloc.heading_gate_sigmas), F(reloc.match_psi_rad), F(reloc.match_rho_m), F(reloc.through_margin_m),
     F(reloc.beam_stride), F(reloc.budget_ops), F(reloc.verify_cycles), F(reloc.min_match_share),

@@ -464,8 +464,9 @@ lloc_status_t lloc_can_integ_encode(lloc_can_tx_t *tx, const lloc_can_integ_t *i
     m.reason_command = prv_bit(in->reasons, 4u);
     m.reason_start = prv_bit(in->reasons, 5u);
     m.reason_recovered = prv_bit(in->reasons, 6u);
+    m.reason_blind = prv_bit(in->reasons, 7u);
     m.reloc_found = in->reloc_found != 0u ? 1u : 0u;
-    m.n_hyp = in->n_hyp > 255u ? 255u : (uint8_t)in->n_hyp;
+    m.n_hyp = in->n_hyp > 127u ? 127u : (uint8_t)in->n_hyp;
     /* clamped to [-1, 1], NaN sent as 0 (lloc_can_raw_from_real saturates) */
     m.best_score = (int8_t)prv_sat(in->best_score, PRV_SCALE(LINELOC_CAN_LOCALIZER_INTEGRITY_BEST_SCORE));
     m.second_score = (int8_t)prv_sat(in->second_score, PRV_SCALE(LINELOC_CAN_LOCALIZER_INTEGRITY_SECOND_SCORE));

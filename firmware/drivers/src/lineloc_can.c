@@ -599,7 +599,8 @@ int lineloc_can_localizer_integrity_pack(
     dst_p[1] |= pack_left_shift_u8(src_p->reason_start, 5u, 0x20u);
     dst_p[1] |= pack_left_shift_u8(src_p->reason_recovered, 6u, 0x40u);
     dst_p[1] |= pack_left_shift_u8(src_p->reloc_found, 7u, 0x80u);
-    dst_p[2] |= pack_left_shift_u8(src_p->n_hyp, 0u, 0xffu);
+    dst_p[2] |= pack_left_shift_u8(src_p->n_hyp, 0u, 0x7fu);
+    dst_p[2] |= pack_left_shift_u8(src_p->reason_blind, 7u, 0x80u);
     best_score = (uint8_t)src_p->best_score;
     dst_p[3] |= pack_left_shift_u8(best_score, 0u, 0xffu);
     second_score = (uint8_t)src_p->second_score;
@@ -637,7 +638,8 @@ int lineloc_can_localizer_integrity_unpack(
     dst_p->reason_start = unpack_right_shift_u8(src_p[1], 5u, 0x20u);
     dst_p->reason_recovered = unpack_right_shift_u8(src_p[1], 6u, 0x40u);
     dst_p->reloc_found = unpack_right_shift_u8(src_p[1], 7u, 0x80u);
-    dst_p->n_hyp = unpack_right_shift_u8(src_p[2], 0u, 0xffu);
+    dst_p->n_hyp = unpack_right_shift_u8(src_p[2], 0u, 0x7fu);
+    dst_p->reason_blind = unpack_right_shift_u8(src_p[2], 7u, 0x80u);
     best_score = unpack_right_shift_u8(src_p[3], 0u, 0xffu);
     dst_p->best_score = (int8_t)best_score;
     second_score = unpack_right_shift_u8(src_p[4], 0u, 0xffu);
@@ -721,9 +723,12 @@ bool lineloc_can_localizer_integrity_reloc_found_is_in_range(uint8_t value)
 
 bool lineloc_can_localizer_integrity_n_hyp_is_in_range(uint8_t value)
 {
-    (void)value;
+    return (value <= 127u);
+}
 
-    return (true);
+bool lineloc_can_localizer_integrity_reason_blind_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
 }
 
 bool lineloc_can_localizer_integrity_best_score_is_in_range(int8_t value)

@@ -263,7 +263,7 @@ def relocalize_message(seq: int) -> can.Message:
 
 
 INTEG_REASON_SIGNALS = ("ReasonUnexplained", "ReasonNis", "ReasonHeading", "ReasonCov",
-                        "ReasonCommand", "ReasonStart", "ReasonRecovered")
+                        "ReasonCommand", "ReasonStart", "ReasonRecovered", "ReasonBlind")
 
 
 def integ_reasons(s: Mapping[str, Any]) -> int:

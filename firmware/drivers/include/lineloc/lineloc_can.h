@@ -206,6 +206,7 @@ extern "C" {
 #define LINELOC_CAN_LOCALIZER_INTEGRITY_REASON_RECOVERED_NAME "ReasonRecovered"
 #define LINELOC_CAN_LOCALIZER_INTEGRITY_RELOC_FOUND_NAME "RelocFound"
 #define LINELOC_CAN_LOCALIZER_INTEGRITY_N_HYP_NAME "NHyp"
+#define LINELOC_CAN_LOCALIZER_INTEGRITY_REASON_BLIND_NAME "ReasonBlind"
 #define LINELOC_CAN_LOCALIZER_INTEGRITY_BEST_SCORE_NAME "BestScore"
 #define LINELOC_CAN_LOCALIZER_INTEGRITY_SECOND_SCORE_NAME "SecondScore"
 #define LINELOC_CAN_LOCALIZER_INTEGRITY_EXPLAINED_SHARE_NAME "ExplainedShare"
@@ -649,13 +650,22 @@ struct lineloc_can_localizer_integrity_t {
     uint8_t reloc_found;
 
     /**
-     * Hypotheses alive in the search (saturates at 255).
+     * Hypotheses alive in the search (saturates at 127).
      *
-     * Range: 0..255 (0..255 -)
+     * Range: 0..127 (0..127 -)
      * Scale: 1
      * Offset: 0
      */
     uint8_t n_hyp;
+
+    /**
+     * No scan with walls in view for integ.blind_after_ms: the pose rests on odometry alone.
+     *
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t reason_blind;
 
     /**
      * Mean score of the best hypothesis (explained share minus through share), 0 when none.
@@ -1526,6 +1536,15 @@ bool lineloc_can_localizer_integrity_reloc_found_is_in_range(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool lineloc_can_localizer_integrity_n_hyp_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool lineloc_can_localizer_integrity_reason_blind_is_in_range(uint8_t value);
 
 /**
  * Check that given signal is in allowed range.
