@@ -2,6 +2,8 @@
  * docs/integrity.md). */
 #include "lineloc/integrity.h"
 
+#include "lineloc/fixed.h"
+
 #include <string.h>
 
 void lloc_integ_cfg_default(lloc_integ_cfg_t *cfg)
@@ -256,7 +258,8 @@ void lloc_integ_scan(lloc_integ_t *m, const lloc_integ_cfg_t *cfg, uint64_t t_us
         m->bad_run = kind;
         m->bad_ms = 0u;
     } else if (t_us > m->last_bad_us) {
-        const uint64_t sum = (uint64_t)m->bad_ms + (t_us - m->last_bad_us) / 1000u;
+        /* exact 64/32 division (fixed.h): no libgcc 64-bit division in the images */
+        const uint64_t sum = (uint64_t)m->bad_ms + lloc_fx_udiv64_u32(t_us - m->last_bad_us, 1000u);
         m->bad_ms = sum > UINT32_MAX ? UINT32_MAX : (uint32_t)sum;
     }
     if (t_us > m->last_bad_us) {
