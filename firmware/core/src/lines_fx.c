@@ -121,16 +121,27 @@ lloc_status_t lloc_lines_fx_cfg_validate(const lloc_lines_fx_cfg_t *cfg, const c
 
 static int64_t prv_sq_i32(int64_t v) { return v * v; }  /* |v| < 2^31.5 */
 
-/* a += v (exact, modulo 2^128); inline: three per point in the sums */
-LLOC_FX_ALWAYS_INLINE void prv_acc(lloc_fx_i128_t *a, int64_t v)
+/* *a += x y for any 64-bit x, y (exact, modulo 2^128); out of line in the size build */
+static LLOC_FX_OUTLINE void prv_acc_mul128(lloc_fx_i128_t *a, int64_t x, int64_t y)
 {
+    *a = lloc_fx_i128_add(*a, lloc_fx_i128_mul_i64(x, y));
+}
+
+/* *a += x y for a product x y that fits 64 bits (every caller's does): the speed build adds the
+ * 64-bit product inline (three per point in the sums), the size build calls prv_acc_mul128: the
+ * same integer */
+LLOC_FX_ALWAYS_INLINE void prv_acc_mul(lloc_fx_i128_t *a, int64_t x, int64_t y)
+{
+#if LLOC_CFG_FX_SPEED_INLINE
+    const int64_t v = x * y;
     const uint64_t u = (uint64_t)v;
     const uint64_t lo = a->lo + u;
     a->hi += (v < 0 ? UINT64_MAX : 0u) + (lo < a->lo ? 1u : 0u);
     a->lo = lo;
+#else
+    prv_acc_mul128(a, x, y);
+#endif
 }
-
-LLOC_FX_INLINE void prv_acc128(lloc_fx_i128_t *a, lloc_fx_i128_t v) { *a = lloc_fx_i128_add(*a, v); }
 
 /* a * n for a small count n (exact; the results of this file stay far below 2^127) */
 LLOC_FX_INLINE lloc_fx_i128_t prv_mul_n(lloc_fx_i128_t a, uint32_t n)
@@ -152,46 +163,28 @@ static int64_t prv_div_round(int64_t num, uint32_t den)
     return num < 0 ? -q : q;
 }
 
-/* round(|x| / 2^k) for k >= 1 where the result has at most 32 bits (|x| < 2^(k + 31)): the one
- * 64-bit word of |x| >> (k - 1) that holds it, then halved with the rounding bit (the same value
- * as lloc_fx_i128_rshr, without its 128-bit rounding and negation) */
-static int64_t prv_rshr_mag31(lloc_fx_i128_t x, unsigned k)
+/* Scale two 128-bit values v[0], v[1] by one power of two so that the larger magnitude has 31 bits:
+ * v[i] = o[i] 2^shift, each rounded on its magnitude (half away from zero) and held to +-INT32_MAX
+ * (the rounding may reach 2^31). False when both are zero. */
+static PRV_NOINLINE bool prv_norm2(const lloc_fx_i128_t *v, int32_t *o, int32_t *shift)
 {
-    const uint64_t w = lloc_fx_u128_shr(lloc_fx_i128_abs(x), k - 1u).lo;  /* < 2^32 */
-    const int64_t m = (int64_t)((w + 1u) >> 1);
-    return lloc_fx_i128_is_neg(x) ? -m : m;
-}
-
-/* Scale two 128-bit values by one power of two so that the larger magnitude has 31 bits:
- * x = *ox 2^shift (rounded), same for y. False when both are zero. */
-static PRV_NOINLINE bool prv_norm2(const lloc_fx_i128_t *px, const lloc_fx_i128_t *py, int32_t *ox, int32_t *oy,
-                                    int32_t *shift)
-{
-    const lloc_fx_i128_t x = *px;
-    const lloc_fx_i128_t y = *py;
-    const unsigned bx = lloc_fx_u128_bitlen(lloc_fx_i128_abs(x));
-    const unsigned by = lloc_fx_u128_bitlen(lloc_fx_i128_abs(y));
-    const unsigned bl = bx > by ? bx : by;
+    unsigned bl = 0u;
+    for (unsigned i = 0; i < 2u; ++i) {
+        const unsigned b = lloc_fx_u128_bitlen(lloc_fx_i128_abs(v[i]));
+        bl = b > bl ? b : bl;
+    }
     if (bl == 0u) {
         return false;
     }
-    int64_t vx;
-    int64_t vy;
-    if (bl > 31u) {
-        vx = prv_rshr_mag31(x, bl - 31u);
-        vy = prv_rshr_mag31(y, bl - 31u);
-    } else {
-        const unsigned up = 31u - bl;
-        const int64_t scale = (int64_t)((uint64_t)1u << up);  /* < 2^31 */
-        lloc_fx_stats_t dummy;  /* both below 2^31: nothing saturates */
-        lloc_fx_stats_reset(&dummy);
-        vx = lloc_fx_i128_to_i64(x, &dummy) * scale;
-        vy = lloc_fx_i128_to_i64(y, &dummy) * scale;
+    for (unsigned i = 0; i < 2u; ++i) {
+        const lloc_fx_i128_t a = lloc_fx_i128_abs(v[i]);
+        /* above 31 bits: the one word of |v| >> (bl - 32) (< 2^32), halved with its rounding bit;
+         * otherwise |v| 2^(31 - bl) (< 2^31) */
+        const uint64_t m = bl > 31u ? (lloc_fx_u128_shr(a, bl - 32u).lo + 1u) >> 1 : a.lo << (31u - bl);
+        const int32_t r = (int32_t)(m > (uint64_t)INT32_MAX ? (uint64_t)INT32_MAX : m);
+        o[i] = lloc_fx_i128_is_neg(v[i]) ? -r : r;
     }
     *shift = (int32_t)bl - 31;
-    /* the rounding may reach 2^31 */
-    *ox = (int32_t)(vx > INT32_MAX ? INT32_MAX : (vx < -INT32_MAX ? -INT32_MAX : vx));
-    *oy = (int32_t)(vy > INT32_MAX ? INT32_MAX : (vy < -INT32_MAX ? -INT32_MAX : vy));
     return true;
 }
 
@@ -200,8 +193,8 @@ static PRV_NOINLINE bool prv_norm2(const lloc_fx_i128_t *px, const lloc_fx_i128_
 /* Exact running sums of the points (Q18.14 mm): no origin is needed, nothing cancels. */
 typedef struct {
     uint32_t n;
-    int64_t sx, sy;                /* Q14, |.| < 2^40 */
-    lloc_fx_i128_t sxx, sxy, syy;  /* Q28, |.| < 2^70 */
+    int64_t s1[2];             /* Sx, Sy: Q14, |.| < 2^40 */
+    lloc_fx_i128_t s2[3];      /* Sxx, Sxy, Syy: Q28, |.| < 2^70; s2[i] sums v[i >> 1] v[(i + 1) >> 1] */
 } prv_fx_sums_t;
 
 /* A line n . p = c: unit normal in Q2.30, c in Q20.44 mm (either sign until canonicalised). */
@@ -210,9 +203,11 @@ typedef struct {
     int64_t c;
 } prv_fx_line_t;
 
-/* n times the central moments (n Sxx - Sx^2, ...): exact, Q28 mm^2 */
+/* n times the central moments: exact, Q28 mm^2; a = n Sxx - Sx^2 >= 0, b = n Sxy - Sx Sy,
+ * c = n Syy - Sy^2 >= 0 (Cauchy-Schwarz, exact on integers), in the order of the sums' s2 */
+enum { PRV_MA = 0, PRV_MB = 1, PRV_MC = 2 };
 typedef struct {
-    lloc_fx_i128_t a, b, c;
+    lloc_fx_i128_t m[3];
 } prv_fx_mom_t;
 
 /* the direction's magnitude h = n (lambda_max - lambda_min) as hn 2^shift */
@@ -230,26 +225,25 @@ static void prv_sums_reset(prv_fx_sums_t *s)
  * sums are integers); one body for both, -(x x) being (-x) x */
 static LLOC_FX_OUTLINE void prv_sums_step(prv_fx_sums_t *s, lloc_fx_point_t p, bool sub)
 {
-    const int64_t x = (int64_t)p.x_mm_q14;
-    const int64_t y = (int64_t)p.y_mm_q14;
-    const int64_t kx = sub ? -x : x;
-    const int64_t ky = sub ? -y : y;
+    const int64_t v[2] = {(int64_t)p.x_mm_q14, (int64_t)p.y_mm_q14};
     s->n = sub ? s->n - 1u : s->n + 1u;
-    s->sx += kx;
-    s->sy += ky;
-    prv_acc(&s->sxx, kx * x);
-    prv_acc(&s->sxy, kx * y);
-    prv_acc(&s->syy, ky * y);
+    for (unsigned i = 0; i < 3u; ++i) {
+        const int64_t k = sub ? -v[i >> 1] : v[i >> 1];
+        if (i != 1u) {
+            s->s1[i >> 1] += k;
+        }
+        prv_acc_mul(&s->s2[i], k, v[(i + 1u) >> 1]);  /* |.| < 2^62 */
+    }
 }
 
 static void prv_sums_add(prv_fx_sums_t *s, lloc_fx_point_t p) { prv_sums_step(s, p, false); }
 static void prv_sums_sub(prv_fx_sums_t *s, lloc_fx_point_t p) { prv_sums_step(s, p, true); }
 
-static void prv_moments(const prv_fx_sums_t *s, prv_fx_mom_t *m)
+static PRV_NOINLINE void prv_moments(const prv_fx_sums_t *s, prv_fx_mom_t *m)
 {
-    m->a = lloc_fx_i128_sub(prv_mul_n(s->sxx, s->n), lloc_fx_i128_mul_i64(s->sx, s->sx));
-    m->b = lloc_fx_i128_sub(prv_mul_n(s->sxy, s->n), lloc_fx_i128_mul_i64(s->sx, s->sy));
-    m->c = lloc_fx_i128_sub(prv_mul_n(s->syy, s->n), lloc_fx_i128_mul_i64(s->sy, s->sy));
+    for (unsigned i = 0; i < 3u; ++i) {
+        m->m[i] = lloc_fx_i128_sub(prv_mul_n(s->s2[i], s->n), lloc_fx_i128_mul_i64(s->s1[i >> 1], s->s1[(i + 1u) >> 1]));
+    }
 }
 
 /* hn 2^(shift + 46) > tr, exactly (the float build's h > 64 eps tr: 64 eps = 2^-46) */
@@ -289,25 +283,27 @@ static LLOC_FX_OUTLINE uint32_t prv_unit(int32_t u, int32_t v, int64_t *ux, int6
     return len;
 }
 
-/* c = n . centroid in Q44 from the centroid in Q24 (mx24 = Sx 2^10 / n, rounded) */
-/* round((ax mx24 + ay my24) / 2^10): a Q2.30 vector times a Q24 point in Q44, in 64 bits (the
- * products reach 2^70): each coordinate split into its Q14 part and the 10 bits below it. */
-static int64_t prv_dot24(int32_t ax, int32_t ay, int64_t mx24, int64_t my24)
+/* round((a . m24) / 2^10): a Q2.30 vector times a Q24 point (the centroid, m24 = S 2^10 / n
+ * rounded) in Q44, in 64 bits (the products reach 2^70): each coordinate split into its Q14
+ * part (< 2^30) and the 10 bits below it ([0, 1024)). */
+static int64_t prv_dot24(int32_t ax, int32_t ay, const int64_t *m24)
 {
-    const int64_t xh = lloc_fx_asr64(mx24, 10u);  /* < 2^30 */
-    const int64_t yh = lloc_fx_asr64(my24, 10u);
-    const int64_t xl = mx24 - xh * 1024;          /* [0, 1024) */
-    const int64_t yl = my24 - yh * 1024;
-    return (int64_t)ax * xh + (int64_t)ay * yh + lloc_fx_rshr64((int64_t)ax * xl + (int64_t)ay * yl, 10u);
+    const int64_t a[2] = {ax, ay};
+    int64_t hi = 0;
+    int64_t lo = 0;
+    for (unsigned i = 0; i < 2u; ++i) {
+        const int64_t h = lloc_fx_asr64(m24[i], 10u);
+        hi += a[i] * h;
+        lo += a[i] * (m24[i] - h * 1024);
+    }
+    return hi + lloc_fx_rshr64(lo, 10u);
 }
 
-/* c = n . centroid in Q44 (|c| <= 65535 mm: 2^60) */
-static int64_t prv_line_c(int32_t nx, int32_t ny, int64_t mx24, int64_t my24) { return prv_dot24(nx, ny, mx24, my24); }
-
-static void prv_centroid(const prv_fx_sums_t *s, int64_t *mx24, int64_t *my24)
+static void prv_centroid(const prv_fx_sums_t *s, int64_t *m24)
 {
-    *mx24 = prv_div_round(s->sx * 1024, s->n);  /* |sx| < 2^40: no overflow */
-    *my24 = prv_div_round(s->sy * 1024, s->n);
+    for (unsigned i = 0; i < 2u; ++i) {
+        m24[i] = prv_div_round(s->s1[i] * 1024, s->n);  /* |S| < 2^40: no overflow */
+    }
 }
 
 /*
@@ -316,23 +312,22 @@ static void prv_centroid(const prv_fx_sums_t *s, int64_t *mx24, int64_t *my24)
  * only); slope variant (eq. 19): the normal is (-b, a) / |.|. The moments are exact; (a - c, 2b)
  * are taken to 31 bits (2^-31 of the direction) for the division. False when no unique line.
  */
-static PRV_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t *s, const prv_fx_mom_t *m, prv_fx_line_t *l, prv_fx_h_t *h_out)
+static PRV_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t *s, const prv_fx_mom_t *m, prv_fx_line_t *l,
+                                               prv_fx_h_t *h_out, int64_t *m24)
 {
-    const lloc_fx_i128_t tr = lloc_fx_i128_add(m->a, m->c);
+    const lloc_fx_i128_t tr = lloc_fx_i128_add(m->m[PRV_MA], m->m[PRV_MC]);
     if (lloc_fx_i128_is_zero(tr) || lloc_fx_i128_is_neg(tr)) {
         return false;  /* coincident points */
     }
-    int32_t u;
-    int32_t v;
+    int32_t uv[2];
     prv_fx_h_t h;
-    const lloc_fx_i128_t amc = lloc_fx_i128_sub(m->a, m->c);
-    const lloc_fx_i128_t b2 = lloc_fx_i128_add(m->b, m->b);
-    if (!prv_norm2(&amc, &b2, &u, &v, &h.shift)) {
+    const lloc_fx_i128_t d[2] = {lloc_fx_i128_sub(m->m[PRV_MA], m->m[PRV_MC]), lloc_fx_i128_add(m->m[PRV_MB], m->m[PRV_MB])};
+    if (!prv_norm2(d, uv, &h.shift)) {
         return false;  /* an isotropic cloud: no direction */
     }
     int64_t c2;  /* cos 2phi */
     int64_t s2;
-    h.hn = prv_unit(u, v, &c2, &s2);
+    h.hn = prv_unit(uv[0], uv[1], &c2, &s2);
     if (!prv_h_above(h, tr)) {
         return false;
     }
@@ -341,17 +336,16 @@ static PRV_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t 
 #if LLOC_CFG_FX_LINES_SLOPE_FIT
     if (fit == LLOC_LINES_FIT_SLOPE) {
         /* a > 64 eps tr, i.e. a 2^46 > tr (a < 2^81: the shift fits) */
-        if (!(lloc_fx_i128_cmp(lloc_fx_u128_shl(m->a, 46u), tr) > 0)) {
+        if (!(lloc_fx_i128_cmp(lloc_fx_u128_shl(m->m[PRV_MA], 46u), tr) > 0)) {
             return false;  /* eq. 19's denominator vanishes: a line parallel to the y axis */
         }
-        int32_t p;
-        int32_t q;
+        int32_t pq[2];
         int32_t sh;
-        const lloc_fx_i128_t mb = lloc_fx_i128_neg(m->b);
-        if (!prv_norm2(&mb, &m->a, &p, &q, &sh)) {
+        const lloc_fx_i128_t nb[2] = {lloc_fx_i128_neg(m->m[PRV_MB]), m->m[PRV_MA]};
+        if (!prv_norm2(nb, pq, &sh)) {
             return false;  /* not reached: a > 0 */
         }
-        (void)prv_unit(p, q, &nx, &ny);
+        (void)prv_unit(pq[0], pq[1], &nx, &ny);
     } else
 #else
     (void)fit;  /* TLS only: lloc_lines_fx_cfg_validate refused the slope fit */
@@ -365,10 +359,8 @@ static PRV_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t 
     }
     l->nx = (int32_t)nx;  /* |n| <= 2^30 (+ a rounding) */
     l->ny = (int32_t)ny;
-    int64_t mx24;
-    int64_t my24;
-    prv_centroid(s, &mx24, &my24);
-    l->c = prv_line_c(l->nx, l->ny, mx24, my24);  /* the line passes through the centroid */
+    prv_centroid(s, m24);
+    l->c = prv_dot24(l->nx, l->ny, m24);  /* c = n . centroid in Q44 (|c| <= 65535 mm: 2^60): the line passes through it */
     if (h_out != NULL) {
         *h_out = h;
     }
@@ -381,8 +373,9 @@ static bool prv_sums_line(uint8_t fit, const prv_fx_sums_t *s, prv_fx_line_t *l)
         return false;
     }
     prv_fx_mom_t m;
+    int64_t m24[2];
     prv_moments(s, &m);
-    return prv_line_from_moments(fit, s, &m, l, NULL);
+    return prv_line_from_moments(fit, s, &m, l, NULL, m24);
 }
 
 /* n . p - c in Q44 (|.| < 2^62) */
@@ -478,7 +471,6 @@ static bool prv_set_has(const prv_fx_set_t *s, size_t k) { return s->mark == NUL
 typedef struct {
     prv_fx_line_t l;              /* canonical: c >= 0 */
     uint32_t n;
-    int64_t mx24, my24;        /* centroid, Q24 mm */
     int64_t e0_44;             /* t . centroid, Q44 mm */
     lloc_fx_i128_t ssr;        /* n lambda_min, Q28 mm^2 */
     lloc_fx_i128_t suu;        /* n lambda_max */
@@ -509,18 +501,21 @@ static bool prv_set_run(const prv_fx_set_t *set, size_t k, size_t *s, size_t *e)
  * shift (their product then fits 128 bits) and H = n h from the direction's magnitude. */
 static PRV_NOINLINE lloc_fx_i128_t prv_ssr(const prv_fx_mom_t *m, prv_fx_h_t h)
 {
-    const unsigned ba = lloc_fx_u128_bitlen(m->a);
-    const unsigned bb = lloc_fx_u128_bitlen(lloc_fx_i128_abs(m->b));
-    const unsigned bc = lloc_fx_u128_bitlen(m->c);
-    unsigned bl = ba > bb ? ba : bb;
-    bl = bc > bl ? bc : bl;
+    unsigned bl = 0u;
+    for (unsigned i = 0; i < 3u; ++i) {
+        const unsigned b = lloc_fx_u128_bitlen(lloc_fx_i128_abs(m->m[i]));  /* a, c >= 0 */
+        bl = b > bl ? b : bl;
+    }
     const unsigned t = bl > 61u ? bl - 61u : 0u;
     lloc_fx_stats_t dummy;  /* the moments by 2^t fit 61 bits */
     lloc_fx_stats_reset(&dummy);
-    const int64_t a = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(m->a, t), &dummy);
-    const int64_t b = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(m->b, t), &dummy);
-    const int64_t c = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(m->c, t), &dummy);
-    lloc_fx_i128_t det = lloc_fx_i128_sub(lloc_fx_i128_mul_i64(a, c), lloc_fx_i128_mul_i64(b, b));
+    int64_t v[3];
+    for (unsigned i = 0; i < 3u; ++i) {
+        v[i] = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(m->m[i], t), &dummy);
+    }
+    const int64_t a = v[PRV_MA];
+    const int64_t c = v[PRV_MC];
+    lloc_fx_i128_t det = lloc_fx_i128_sub(lloc_fx_i128_mul_i64(a, c), lloc_fx_i128_mul_i64(v[PRV_MB], v[PRV_MB]));
     if (lloc_fx_i128_is_neg(det)) {
         return lloc_fx_i128_from_u64(0u);  /* a rounding of collinear points */
     }
@@ -534,7 +529,7 @@ static PRV_NOINLINE lloc_fx_i128_t prv_ssr(const prv_fx_mom_t *m, prv_fx_h_t h)
      * Hence det.hi < den, as lloc_fx_udiv128_u64 needs. Should that ever fail, the largest
      * lambda_min can be is returned, tr / 2 (lambda_min <= lambda_max), the caller's cap. */
     if (det.hi >= den) {
-        return lloc_fx_u128_shr(lloc_fx_i128_add(m->a, m->c), 1u);
+        return lloc_fx_u128_shr(lloc_fx_i128_add(m->m[PRV_MA], m->m[PRV_MC]), 1u);
     }
     uint64_t rem;
     uint64_t q = lloc_fx_udiv128_u64(det.hi, det.lo, den, &rem);
@@ -589,7 +584,8 @@ static PRV_NOINLINE bool prv_fit_line(uint8_t fit, const prv_fx_set_t *set, cons
     prv_moments(&sm, &m);
     prv_fx_line_t l;
     prv_fx_h_t h;
-    if (!prv_line_from_moments(fit, &sm, &m, &l, &h)) {
+    int64_t m24[2];
+    if (!prv_line_from_moments(fit, &sm, &m, &l, &h, m24)) {
         return false;
     }
     if (l.c < 0) {  /* canonical: rho >= 0 */
@@ -599,9 +595,8 @@ static PRV_NOINLINE bool prv_fit_line(uint8_t fit, const prv_fx_set_t *set, cons
     }
     f->l = l;
     f->n = sm.n;
-    prv_centroid(&sm, &f->mx24, &f->my24);
-    f->e0_44 = prv_dot24(-l.ny, l.nx, f->mx24, f->my24);  /* t . centroid, t = (-ny, nx) */
-    const lloc_fx_i128_t tr = lloc_fx_i128_add(m.a, m.c);
+    f->e0_44 = prv_dot24(-l.ny, l.nx, m24);  /* t . centroid, t = (-ny, nx) */
+    const lloc_fx_i128_t tr = lloc_fx_i128_add(m.m[PRV_MA], m.m[PRV_MC]);
     lloc_fx_i128_t ssr = prv_ssr(&m, h);
     const lloc_fx_i128_t half = lloc_fx_u128_shr(tr, 1u);
     if (lloc_fx_i128_cmp(ssr, half) > 0) {
@@ -666,11 +661,13 @@ static PRV_NOINLINE void prv_cov_point(const lloc_lines_fx_cfg_t *cfg, const prv
     const uint64_t s2 = (uint64_t)msc * msc + (uint64_t)msp * msp;                 /* Q36 mm^2 */
     const int64_t u14 = lloc_fx_rshr64(pt44 - f->e0_44, 30u);                     /* t . (p - centroid) */
     const int64_t u2 = u14 * u14;                                                  /* Q28 */
-    prv_acc128(&cs->su2s2, lloc_fx_u128_mul_u64((uint64_t)lloc_fx_rshr64(u2, 14u), s2));
-    prv_acc128(&cs->sus2, lloc_fx_i128_mul_i64(u14, (int64_t)s2));
-    prv_acc(&cs->ss2, (int64_t)s2);
-    prv_acc(&cs->suc, u14 * cosr30);
-    prv_acc128(&cs->su2c, lloc_fx_i128_mul_i64(u2, cosr30));
+    /* u2 and s2 below 2^63 (u2 = u14^2 in 64 bits, s2 above): the signed products are the
+     * unsigned ones; u14 cosr30 fits 64 bits */
+    prv_acc_mul128(&cs->su2s2, lloc_fx_rshr64(u2, 14u), (int64_t)s2);
+    prv_acc_mul128(&cs->sus2, u14, (int64_t)s2);
+    prv_acc_mul(&cs->ss2, (int64_t)s2, 1);
+    prv_acc_mul(&cs->suc, u14, cosr30);
+    prv_acc_mul128(&cs->su2c, u2, cosr30);
     cs->sc += cosr30;
 }
 
