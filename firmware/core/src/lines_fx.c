@@ -853,16 +853,12 @@ lloc_status_t lloc_lines_fx_fit(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_po
  * (i mod ns) T + i per_beam - t_ref, per_beam = s T / (N - 1) in Q48 seconds (one rounding, no
  * division per beam). */
 typedef struct {
-    int64_t vx_q16;
-    int64_t vy_q16;
-    int64_t w_q30;
+    int64_t rate[3];  /* the motion's vx, vy (mm/s in Q16) and w (rad/s in Q30) */
     int64_t t_ref_q32;
     int64_t sweep_q32;
     int64_t per_beam_q48;
     uint32_t n_sweeps;
 } prv_fx_deskew_t;
-
-static int64_t prv_abs64(int64_t v) { return v < 0 ? -v : v; }  /* |v| <= 2^62 here */
 
 static int64_t prv_beam_off_q32(const prv_fx_deskew_t *d, uint16_t i)
 {
@@ -873,17 +869,21 @@ static int64_t prv_beam_off_q32(const prv_fx_deskew_t *d, uint16_t i)
  * timing of an N-beam scan. false: outside. */
 static bool prv_deskew_prepare(const lloc_lines_fx_motion_t *m, uint16_t nb, prv_fx_deskew_t *d)
 {
-    const int64_t v_max = (int64_t)20000 * 65536;     /* 20 m/s in mm/s Q16 */
-    const int64_t w_max = (int64_t)8 * LLOC_Q30_ONE;  /* 8 rad/s in Q30 */
     const int64_t t_one = (int64_t)4294967296;        /* 1 s in Q32 */
-    if (m->vx_mm_s_q16 < -v_max || m->vx_mm_s_q16 > v_max || m->vy_mm_s_q16 < -v_max || m->vy_mm_s_q16 > v_max ||
-        m->w_rad_s_q30 < -w_max || m->w_rad_s_q30 > w_max || m->n_sweeps < 1u || m->n_sweeps > 4u ||
-        m->sweep_s_q32 <= 0 || m->sweep_s_q32 > t_one || m->fov_share_q30 <= 0 || m->fov_share_q30 > LLOC_Q30_ONE) {
+    d->rate[0] = m->vx_mm_s_q16;
+    d->rate[1] = m->vy_mm_s_q16;
+    d->rate[2] = m->w_rad_s_q30;
+    for (unsigned k = 0; k < 3u; ++k) {
+        /* 20 m/s in mm/s Q16, 8 rad/s in Q30 */
+        const int64_t lim = k < 2u ? (int64_t)20000 * 65536 : (int64_t)8 * LLOC_Q30_ONE;
+        if (d->rate[k] < -lim || d->rate[k] > lim) {
+            return false;
+        }
+    }
+    if (m->n_sweeps < 1u || m->n_sweeps > 4u || m->sweep_s_q32 <= 0 || m->sweep_s_q32 > t_one || m->fov_share_q30 <= 0 ||
+        m->fov_share_q30 > LLOC_Q30_ONE) {
         return false;
     }
-    d->vx_q16 = m->vx_mm_s_q16;
-    d->vy_q16 = m->vy_mm_s_q16;
-    d->w_q30 = m->w_rad_s_q30;
     d->sweep_q32 = m->sweep_s_q32;
     d->n_sweeps = m->n_sweeps;
     /* s T: Q30 x Q32 = Q62 (< 2^62) -> Q48, over N - 1 rounded */
@@ -898,11 +898,16 @@ static bool prv_deskew_prepare(const lloc_lines_fx_motion_t *m, uint16_t nb, prv
     d->t_ref_q32 = lloc_fx_rshr64(hi, 1u);
     /* |tau| <= t_ref (beam 0 and the latest beam are the extremes): the per-point products in 64
      * bits when |tau| |v| and |tau| |w| stay below 2^62 -- any LRF of a sweep below 1.6 s at the
-     * bounds' 20 m/s and 8 rad/s; a scan timing beyond that is refused */
-    const int64_t lim = 4611686018427387904;  /* 2^62 */
-    const int64_t vmax = prv_abs64(d->vx_q16) > prv_abs64(d->vy_q16) ? prv_abs64(d->vx_q16) : prv_abs64(d->vy_q16);
+     * bounds' 20 m/s and 8 rad/s; a scan timing beyond that is refused. Each rate on its own:
+     * floor(2^62 / a) does not grow with a, so this is the test on the larger of |vx|, |vy|. */
     const int64_t tr = d->t_ref_q32 + 1;
-    return (vmax == 0 || tr <= lloc_fx_sdiv64(lim, vmax)) && (d->w_q30 == 0 || tr <= lloc_fx_sdiv64(lim, prv_abs64(d->w_q30)));
+    for (unsigned k = 0; k < 3u; ++k) {
+        const int64_t a = d->rate[k] < 0 ? -d->rate[k] : d->rate[k];  /* bounded above */
+        if (a != 0 && tr > lloc_fx_sdiv64(4611686018427387904, a)) {  /* 2^62 */
+            return false;
+        }
+    }
+    return true;
 }
 
 /* Point p of beam i moved to the sensor at t_ref (lines.c's prv_deskew, the same second-order
@@ -912,7 +917,7 @@ static bool prv_deskew_prepare(const lloc_lines_fx_motion_t *m, uint16_t nb, prv
 static lloc_fx_point_t prv_deskew(const prv_fx_deskew_t *d, uint16_t i, lloc_fx_point_t p, lloc_fx_stats_t *st)
 {
     const int64_t tau = prv_beam_off_q32(d, i) - d->t_ref_q32;
-    int64_t th = lloc_fx_rshr64(d->w_q30 * tau, 32u);  /* |w tau| < 2^62 (prv_deskew_prepare) */
+    int64_t th = lloc_fx_rshr64(d->rate[2] * tau, 32u);  /* |w tau| < 2^62 (prv_deskew_prepare) */
     if (th > INT32_MAX || th < -(int64_t)INT32_MAX) {  /* |w tau| >= 2 rad: no second-order model */
         st->n_overflow++;
         th = th > 0 ? INT32_MAX : -(int64_t)INT32_MAX;
@@ -920,12 +925,16 @@ static lloc_fx_point_t prv_deskew(const prv_fx_deskew_t *d, uint16_t i, lloc_fx_
     const int64_t cs = (int64_t)LLOC_Q30_ONE - lloc_fx_rshr64(th * th, 31u);  /* th^2 < 2^62 */
     const int64_t x = p.x_mm_q14;
     const int64_t y = p.y_mm_q14;
-    const int64_t tx = lloc_fx_rshr64(tau * d->vx_q16, 34u);  /* |tau v| < 2^62 (prv_deskew_prepare) */
-    const int64_t ty = lloc_fx_rshr64(tau * d->vy_q16, 34u);
-    lloc_fx_point_t q;
-    q.x_mm_q14 = lloc_fx_sat32(lloc_fx_rshr64(cs * x - th * y, 30u) + tx, st);
-    q.y_mm_q14 = lloc_fx_sat32(lloc_fx_rshr64(th * x + cs * y, 30u) + ty, st);
-    return q;
+    int32_t q[2];
+    for (unsigned k = 0; k < 2u; ++k) {
+        /* row k of the rotation (cs, -th; th, cs), then the shift tau v (|tau v| < 2^62) */
+        const int64_t a = k == 0u ? cs : th;
+        const int64_t b = k == 0u ? -th : cs;
+        q[k] = lloc_fx_sat32(lloc_fx_rshr64(a * x + b * y, 30u) + lloc_fx_rshr64(tau * d->rate[k], 34u), st);
+    }
+    p.x_mm_q14 = q[0];
+    p.y_mm_q14 = q[1];
+    return p;
 }
 #else
 typedef struct {
@@ -942,8 +951,6 @@ static PRV_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, con
     (void)fx;
 #endif
     const uint16_t nb = scan->n_beams;
-    const int64_t rmin = (int64_t)cfg->min_range_mm_q14;
-    const int64_t rmax = (int64_t)cfg->max_range_mm_q14;
     const uint64_t g2 = (uint64_t)prv_sq_i32(cfg->max_gap_mm_q14);  /* Q28, < 2^62 */
     (void)memset(w->gap, 0, ((nb + 31u) / 32u) * sizeof w->gap[0]);
     lloc_fx_point_t prev = {0, 0};
@@ -953,12 +960,12 @@ static PRV_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, con
             st->n_invalid++;
             continue;
         }
-        const int64_t r = (int64_t)scan->range_mm[i];
-        if (r * LLOC_Q14_ONE < rmin) {
+        const int32_t r32 = (int32_t)scan->range_mm[i];  /* 32 x 32 -> 64-bit products */
+        if (r32 * LLOC_Q14_ONE < cfg->min_range_mm_q14) {  /* < 2^30 */
             st->n_too_near++;
             continue;
         }
-        if (r * LLOC_Q14_ONE > rmax) {
+        if (r32 * LLOC_Q14_ONE > cfg->max_range_mm_q14) {
             st->n_too_far++;
             continue;
         }
@@ -968,10 +975,12 @@ static PRV_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, con
         lloc_q2_30_t sn;
         lloc_q2_30_t cs;
         lloc_fx_sincos(ang, &sn, &cs);
-        lloc_fx_point_t p;
-        const int32_t r32 = (int32_t)scan->range_mm[i];  /* 32 x 32 -> 64-bit products */
-        p.x_mm_q14 = (int32_t)lloc_fx_rshr64_hot((int64_t)r32 * cs, 16u);  /* Q30 mm -> Q14, |.| <= 65535 mm */
-        p.y_mm_q14 = (int32_t)lloc_fx_rshr64_hot((int64_t)r32 * sn, 16u);
+        const lloc_q2_30_t dir[2] = {cs, sn};
+        int32_t xy[2];
+        for (unsigned k = 0; k < 2u; ++k) {
+            xy[k] = (int32_t)lloc_fx_rshr64_hot((int64_t)r32 * dir[k], 16u);  /* Q30 mm -> Q14, |.| <= 65535 mm */
+        }
+        lloc_fx_point_t p = {xy[0], xy[1]};
 #if LLOC_CFG_FX_LINES_DESKEW
         if (dsk != NULL) {
             p = prv_deskew(dsk, i, p, fx);
@@ -1008,22 +1017,28 @@ static PRV_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, con
  *    (where s_(k)^2 <= 0 both are true, since n > 3).
  */
 static PRV_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_fx_set_t *set, const prv_fx_fit_t *f, size_t k,
-                        lloc_q18_14_t thr)
+                                     lloc_q18_14_t thr)
 {
     const prv_fx_line_t *l = &f->l;
     const lloc_fx_point_t p = set->pt[k];
-    const int64_t r = prv_range14(set->range_mm, set->beam, k, p);
     const int64_t d = (int64_t)prv_dist(l, p);
-    const int64_t sr = (int64_t)cfg->sigma_r0_mm_q14 + lloc_fx_rshr64((int64_t)cfg->sigma_r1_q30 * r, 30u);
-    const int64_t pn = lloc_fx_rshr64((int64_t)l->nx * p.x_mm_q14 + (int64_t)l->ny * p.y_mm_q14, 30u);
     const int64_t ptq = -(int64_t)l->ny * p.x_mm_q14 + (int64_t)l->nx * p.y_mm_q14;  /* Q44 */
-    const int64_t pt = lloc_fx_rshr64(ptq, 30u);
+    const lloc_fx_i128_t zero = lloc_fx_i128_from_u64(0u);
     if (2 * d > (int64_t)thr) {
-        const lloc_fx_i128_t dr = lloc_fx_u128_mul_u64((uint64_t)(d * r), (uint64_t)(d * r));  /* Q56 */
-        const int64_t a1 = sr * pn;                                                          /* Q28 */
-        const int64_t a2 = lloc_fx_rshr64((int64_t)cfg->sigma_phi_rad_q30 * pt, 30u) * r;   /* Q28 */
-        const lloc_fx_i128_t s2r2 = lloc_fx_i128_add(lloc_fx_i128_mul_i64(a1, a1), lloc_fx_i128_mul_i64(a2, a2));
-        if (lloc_fx_u128_cmp(dr, prv_mul_n(s2r2, 9u)) > 0) {
+        const int64_t r = prv_range14(set->range_mm, set->beam, k, p);  /* < 2^31.5 */
+        const int64_t sr = (int64_t)cfg->sigma_r0_mm_q14 + lloc_fx_rshr64((int64_t)cfg->sigma_r1_q30 * r, 30u);
+        const int64_t pn = lloc_fx_rshr64((int64_t)l->nx * p.x_mm_q14 + (int64_t)l->ny * p.y_mm_q14, 30u);
+        const int64_t pt = lloc_fx_rshr64(ptq, 30u);
+        /* 9 (a1^2 + a2^2) as (3 a1)^2 + (3 a2)^2, Q56: a1 = sr pn < 2^27 2^31.5 and
+         * a2 = (sphi pt) r < 2^28.2 2^31.5 (Q28), so 3 a fits 64 bits; d r < 2^31 2^31.5 */
+        const int64_t a1 = 3 * sr * pn;
+        const int64_t a2 = 3 * lloc_fx_rshr64((int64_t)cfg->sigma_phi_rad_q30 * pt, 30u) * r;
+        lloc_fx_i128_t dr = zero;
+        lloc_fx_i128_t s2r2 = zero;
+        prv_acc_mul128(&dr, d * r, d * r);
+        prv_acc_mul128(&s2r2, a1, a1);
+        prv_acc_mul128(&s2r2, a2, a2);
+        if (lloc_fx_u128_cmp(dr, s2r2) > 0) {
             return true;
         }
     }
@@ -1031,33 +1046,30 @@ static PRV_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_f
         return false;
     }
     const int64_t u = lloc_fx_rshr64(ptq - f->e0_44, 30u);
-    const uint64_t n = (uint64_t)f->n;
-    const lloc_fx_i128_t nu2 = lloc_fx_u128_mul_u64((uint64_t)(u * u), n * n);
-    const lloc_fx_i128_t lhs = prv_mul_n(f->suu, f->n - 1u);
+    const int64_t n = (int64_t)f->n;
+    lloc_fx_i128_t nu2 = zero;
+    prv_acc_mul128(&nu2, u * u, n * n);  /* both below 2^63 */
+    const lloc_fx_i128_t nsuu = prv_mul_n(f->suu, f->n);
+    const lloc_fx_i128_t lhs = lloc_fx_i128_sub(nsuu, f->suu);  /* (n - 1) Suu */
     if (!(lloc_fx_i128_cmp(lhs, nu2) > 0)) {
         return false;  /* h_k >= 1 */
     }
-    const lloc_fx_i128_t w32 = lloc_fx_u128_div(lloc_fx_u128_shl(lloc_fx_i128_sub(lhs, nu2), 32u), prv_mul_n(f->suu, f->n), NULL);
-    const lloc_fx_i128_t left = lloc_fx_u128_shl(lloc_fx_u128_mul_u64((uint64_t)(d * d), (n + 6u) * n), 32u);
-    lloc_fx_stats_t dummy;  /* w32 <= 2^32 and SSR < 2^80: the product fits */
+    /* w 2^32 <= 2^32 (lhs < n Suu), so 9 w32 fits 64 bits and 9 w32 SSR < 2^36 2^80 */
+    const lloc_fx_i128_t w32 = lloc_fx_u128_div(lloc_fx_u128_shl(lloc_fx_i128_sub(lhs, nu2), 32u), nsuu, NULL);
+    lloc_fx_i128_t left = zero;
+    prv_acc_mul128(&left, d * d, (n + 6) * n);
+    lloc_fx_stats_t dummy;  /* nothing saturates (above) */
     lloc_fx_stats_reset(&dummy);
-    const lloc_fx_i128_t right = prv_mul_n(lloc_fx_i128_mul_i128_i64(f->ssr, (int64_t)w32.lo, &dummy), 9u);
-    return lloc_fx_u128_cmp(left, right) > 0;
+    const lloc_fx_i128_t right = lloc_fx_i128_mul_i128_i64(f->ssr, 9 * (int64_t)w32.lo, &dummy);
+    return lloc_fx_u128_cmp(lloc_fx_u128_shl(left, 32u), right) > 0;
 }
 
-static size_t prv_prev(const prv_fx_set_t *set, size_t k)
+/* the set's member after k (up) or before it, or its end k1 / k0 */
+static size_t prv_step(const prv_fx_set_t *set, size_t k, bool up)
 {
     do {
-        k--;
-    } while (k > set->k0 && !prv_set_has(set, k));
-    return k;
-}
-
-static size_t prv_next(const prv_fx_set_t *set, size_t k)
-{
-    do {
-        k++;
-    } while (k < set->k1 && !prv_set_has(set, k));
+        k = up ? k + 1u : k - 1u;
+    } while ((up ? k < set->k1 : k > set->k0) && !prv_set_has(set, k));
     return k;
 }
 
@@ -1090,25 +1102,22 @@ static PRV_NOINLINE void prv_emit(const lloc_lines_fx_cfg_t *cfg, prv_fx_set_t *
         }
         prv_fx_set_t t = *set;
         bool trimmed = false;
-        /* a trimmed end leaves *sums at once: from here the set is either t or rejected */
-        if (prv_end_off(cfg, &t, &f, t.k1, thr)) {
-            if (sums != NULL) {
-                prv_sums_sub(sums, t.pt[t.k1]);
+        /* the last member, then the first while another remains; a trimmed end leaves *sums at
+         * once: from here the set is either t or rejected */
+        for (unsigned end = 0; end < 2u; ++end) {
+            size_t *k = end == 0u ? &t.k1 : &t.k0;
+            if ((end == 0u || t.k1 > t.k0) && prv_end_off(cfg, &t, &f, *k, thr)) {
+                if (sums != NULL) {
+                    prv_sums_sub(sums, t.pt[*k]);
+                }
+                *k = prv_step(&t, *k, end != 0u);
+                trimmed = true;
             }
-            t.k1 = prv_prev(&t, t.k1);
-            trimmed = true;
-        }
-        if (t.k1 > t.k0 && prv_end_off(cfg, &t, &f, t.k0, thr)) {
-            if (sums != NULL) {
-                prv_sums_sub(sums, t.pt[t.k0]);
-            }
-            t.k0 = prv_next(&t, t.k0);
-            trimmed = true;
         }
         if (!trimmed) {
             break;
         }
-        const lloc_fx_i128_t h_floor = lloc_fx_u128_shl(lloc_fx_i128_from_u64((uint64_t)f.n), 28u);
+        const lloc_fx_i128_t h_floor = lloc_fx_i128_from_u64((uint64_t)f.n << 28);  /* n < 2^16 */
         if (lloc_fx_i128_cmp(f.hh, h_floor) < 0 && !prv_fit_out(cfg, set, &f, &s, o->fx)) {
             st->n_groups_rejected++;
             return;
