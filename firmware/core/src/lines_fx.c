@@ -40,10 +40,72 @@ void lloc_lines_fx_cfg_default(lloc_lines_fx_cfg_t *cfg)
     cfg->min_length_mm_q14 = PRV_MM(300);
 }
 
+/* Kept out of line where inlining would put sibling frames on one chain (docs/fixed-point.md,
+ * "Stack"), or where one copy serves every caller; no effect on a result. */
+#if defined(__GNUC__)
+#define PRV_NOINLINE __attribute__((noinline))
+#else
+#define PRV_NOINLINE
+#endif
+
 static bool prv_in(int32_t v, int32_t lo, int32_t hi) { return v >= lo && v <= hi; }
 
-static const char *prv_validate_more(const lloc_lines_fx_cfg_t *cfg)
+/* The first field out of its range, in lines.c's order, or NULL; early returns, one tail in the
+ * caller (the compiler would otherwise copy the store of the name into every branch). */
+static PRV_NOINLINE const char *prv_bad_field(const lloc_lines_fx_cfg_t *cfg)
 {
+    if (cfg->algorithm > LLOC_LINES_ALGO_MAX) {
+        return "lines.algorithm";
+    }
+    if (cfg->fit > (LLOC_CFG_FX_LINES_SLOPE_FIT != 0 ? LLOC_LINES_FIT_SLOPE : LLOC_LINES_FIT_TLS)) {
+        return "lines.fit";  /* the slope fit is not in this build when LLOC_CFG_FX_LINES_SLOPE_FIT is 0 */
+    }
+    if (cfg->dynamic_threshold > (LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD != 0 ? 1u : 0u)) {
+        return "lines.dynamic_threshold";
+    }
+    if (cfg->refine_ends > 1u) {
+        return "lines.refine_ends";
+    }
+    if (cfg->n1 < 3u || cfg->n1 > LLOC_LINES_MAX_N1) {
+        return "lines.n1";
+    }
+    if (cfg->min_points < 2u || cfg->min_points > 1000u) {
+        return "lines.min_points";
+    }
+    if (cfg->max_skip > 100u) {
+        return "lines.max_skip";
+    }
+    if (!prv_in(cfg->min_range_mm_q14, 0, PRV_MM(10000))) {
+        return "lines.min_range_m";
+    }
+    if (!(cfg->max_range_mm_q14 > cfg->min_range_mm_q14 && cfg->max_range_mm_q14 <= PRV_MM(131071))) {
+        return "lines.max_range_m";
+    }
+    if (!(cfg->dist_thresh_mm_q14 > 0 && cfg->dist_thresh_mm_q14 <= PRV_MM(5000))) {
+        return "lines.dist_thresh_m";
+    }
+    if (!prv_in(cfg->dist_thresh_min_mm_q14, 0, PRV_MM(5000))) {
+        return "lines.dist_thresh_min_m";
+    }
+    if (!(cfg->dist_thresh_max_mm_q14 > 0 && cfg->dist_thresh_max_mm_q14 >= cfg->dist_thresh_min_mm_q14 &&
+          cfg->dist_thresh_max_mm_q14 <= PRV_MM(5000))) {
+        return "lines.dist_thresh_max_m";
+    }
+    if (cfg->dyn_scale_q16 < (uint32_t)LLOC_Q16_ONE || cfg->dyn_scale_q16 > 10u * (uint32_t)LLOC_Q16_ONE) {
+        return "lines.dyn_scale";
+    }
+    if (!(cfg->max_gap_mm_q14 > 0 && cfg->max_gap_mm_q14 <= PRV_MM(100000))) {
+        return "lines.max_gap_m";
+    }
+    if (!prv_in(cfg->sigma_r0_mm_q14, 0, PRV_MM(1000))) {
+        return "lines.sigma_r0_m";
+    }
+    if (!prv_in(cfg->sigma_r1_q30, 0, PRV_Q30_TENTH)) {
+        return "lines.sigma_r1";
+    }
+    if (!prv_in(cfg->sigma_phi_rad_q30, 0, PRV_Q30_TENTH)) {
+        return "lines.sigma_phi_rad";
+    }
     if (!prv_in(cfg->sigma_tilt_mm_q14, 0, PRV_MM(500))) {
         return "lines.sigma_tilt_m";
     }
@@ -61,48 +123,10 @@ static const char *prv_validate_more(const lloc_lines_fx_cfg_t *cfg)
 
 lloc_status_t lloc_lines_fx_cfg_validate(const lloc_lines_fx_cfg_t *cfg, const char **bad_field)
 {
-    const char *bad = NULL;
     if (cfg == NULL) {
         return LLOC_ERR_ARG;
     }
-    if (cfg->algorithm > LLOC_LINES_ALGO_MAX) {
-        bad = "lines.algorithm";
-    } else if (cfg->fit > (LLOC_CFG_FX_LINES_SLOPE_FIT != 0 ? LLOC_LINES_FIT_SLOPE : LLOC_LINES_FIT_TLS)) {
-        bad = "lines.fit";  /* the slope fit is not in this build when LLOC_CFG_FX_LINES_SLOPE_FIT is 0 */
-    } else if (cfg->dynamic_threshold > (LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD != 0 ? 1u : 0u)) {
-        bad = "lines.dynamic_threshold";
-    } else if (cfg->refine_ends > 1u) {
-        bad = "lines.refine_ends";
-    } else if (cfg->n1 < 3u || cfg->n1 > LLOC_LINES_MAX_N1) {
-        bad = "lines.n1";
-    } else if (cfg->min_points < 2u || cfg->min_points > 1000u) {
-        bad = "lines.min_points";
-    } else if (cfg->max_skip > 100u) {
-        bad = "lines.max_skip";
-    } else if (!prv_in(cfg->min_range_mm_q14, 0, PRV_MM(10000))) {
-        bad = "lines.min_range_m";
-    } else if (!(cfg->max_range_mm_q14 > cfg->min_range_mm_q14 && cfg->max_range_mm_q14 <= PRV_MM(131071))) {
-        bad = "lines.max_range_m";
-    } else if (!(cfg->dist_thresh_mm_q14 > 0 && cfg->dist_thresh_mm_q14 <= PRV_MM(5000))) {
-        bad = "lines.dist_thresh_m";
-    } else if (!prv_in(cfg->dist_thresh_min_mm_q14, 0, PRV_MM(5000))) {
-        bad = "lines.dist_thresh_min_m";
-    } else if (!(cfg->dist_thresh_max_mm_q14 > 0 && cfg->dist_thresh_max_mm_q14 >= cfg->dist_thresh_min_mm_q14 &&
-                 cfg->dist_thresh_max_mm_q14 <= PRV_MM(5000))) {
-        bad = "lines.dist_thresh_max_m";
-    } else if (cfg->dyn_scale_q16 < (uint32_t)LLOC_Q16_ONE || cfg->dyn_scale_q16 > 10u * (uint32_t)LLOC_Q16_ONE) {
-        bad = "lines.dyn_scale";
-    } else if (!(cfg->max_gap_mm_q14 > 0 && cfg->max_gap_mm_q14 <= PRV_MM(100000))) {
-        bad = "lines.max_gap_m";
-    } else if (!prv_in(cfg->sigma_r0_mm_q14, 0, PRV_MM(1000))) {
-        bad = "lines.sigma_r0_m";
-    } else if (!prv_in(cfg->sigma_r1_q30, 0, PRV_Q30_TENTH)) {
-        bad = "lines.sigma_r1";
-    } else if (!prv_in(cfg->sigma_phi_rad_q30, 0, PRV_Q30_TENTH)) {
-        bad = "lines.sigma_phi_rad";
-    } else {
-        bad = prv_validate_more(cfg);
-    }
+    const char *bad = prv_bad_field(cfg);
     if (bad_field != NULL) {
         *bad_field = bad;
     }
@@ -111,13 +135,6 @@ lloc_status_t lloc_lines_fx_cfg_validate(const lloc_lines_fx_cfg_t *cfg, const c
 
 /* ---- small integer helpers --------------------------------------------------------------- */
 
-/* Kept out of line where inlining would put sibling frames on one chain (docs/fixed-point.md,
- * "Stack"); no effect on a result. */
-#if defined(__GNUC__)
-#define PRV_NOINLINE __attribute__((noinline))
-#else
-#define PRV_NOINLINE
-#endif
 
 static int64_t prv_sq_i32(int64_t v) { return v * v; }  /* |v| < 2^31.5 */
 
@@ -250,15 +267,16 @@ static PRV_NOINLINE void prv_moments(const prv_fx_sums_t *s, prv_fx_mom_t *m)
 static bool prv_h_above(prv_fx_h_t h, lloc_fx_i128_t tr)
 {
     const int32_t k = h.shift + 46;
-    const lloc_fx_i128_t hv = lloc_fx_i128_from_u64((uint64_t)h.hn);
+    lloc_fx_i128_t hv = lloc_fx_i128_from_u64((uint64_t)h.hn);
     if (k >= 0) {
         if ((int32_t)lloc_fx_u128_bitlen(hv) + k > 127) {
             return true;  /* beyond any trace of ours (< 2^81) */
         }
-        return lloc_fx_u128_cmp(lloc_fx_u128_shl(hv, (unsigned)k), tr) > 0;
+        hv = lloc_fx_u128_shl(hv, (unsigned)k);
+    } else {
+        tr = lloc_fx_u128_shr(tr, (unsigned)(-k));  /* hn > tr / 2^-k  <=>  hn > floor(tr / 2^-k) for an integer hn */
     }
-    /* hn > tr / 2^-k  <=>  hn > floor(tr / 2^-k) for an integer hn */
-    return lloc_fx_u128_cmp(hv, lloc_fx_u128_shr(tr, (unsigned)(-k))) > 0;
+    return lloc_fx_u128_cmp(hv, tr) > 0;
 }
 
 /* cp, sp of the half angle from cos 2phi, sin 2phi (Q2.30), the well-conditioned branch */
@@ -405,6 +423,12 @@ static uint64_t prv_gap2(lloc_fx_point_t p, lloc_fx_point_t q)
 
 static void prv_bit_set(uint32_t *b, size_t k) { b[k >> 5] |= (uint32_t)1u << (k & 31u); }
 static void prv_bit_clr(uint32_t *b, size_t k) { b[k >> 5] &= ~((uint32_t)1u << (k & 31u)); }
+static void prv_bits_clr(uint32_t *b, size_t from, size_t to)  /* bits from..to */
+{
+    for (size_t k = from; k <= to; ++k) {
+        prv_bit_clr(b, k);
+    }
+}
 static bool prv_bit_get(const uint32_t *b, size_t k) { return ((b[k >> 5] >> (k & 31u)) & 1u) != 0u; }
 
 static unsigned prv_ctz(uint32_t w)  /* w != 0 */
@@ -614,19 +638,14 @@ static PRV_NOINLINE bool prv_fit_line(uint8_t fit, const prv_fx_set_t *set, cons
 static void prv_project(const prv_fx_line_t *l, lloc_fx_point_t p, lloc_fx_point_t *out, lloc_fx_stats_t *fx)
 {
     const int64_t d = lloc_fx_rshr64(prv_signed_dist44(l, p), 30u);  /* Q14, < 2^32 */
-    out->x_mm_q14 = lloc_fx_sat32((int64_t)p.x_mm_q14 - lloc_fx_rshr64(d * l->nx, 30u), fx);
-    out->y_mm_q14 = lloc_fx_sat32((int64_t)p.y_mm_q14 - lloc_fx_rshr64(d * l->ny, 30u), fx);
-}
-
-/* End points: the first and last member projected onto the line; false when one is beyond
- * Q18.14 (a point far off a meaningless fit; counted). */
-static bool prv_fit_ends(const prv_fx_line_t *l, lloc_fx_point_t p1, lloc_fx_point_t p2, lloc_fx_segment_t *seg,
-                         lloc_fx_stats_t *fx)
-{
-    const uint32_t before = fx->n_overflow;
-    prv_project(l, p1, &seg->p1, fx);
-    prv_project(l, p2, &seg->p2, fx);
-    return fx->n_overflow == before;
+    const int32_t pv[2] = {p.x_mm_q14, p.y_mm_q14};
+    const int32_t nv[2] = {l->nx, l->ny};
+    int32_t q[2];
+    for (unsigned k = 0; k < 2u; ++k) {
+        q[k] = lloc_fx_sat32((int64_t)pv[k] - lloc_fx_rshr64(d * nv[k], 30u), fx);
+    }
+    out->x_mm_q14 = q[0];
+    out->y_mm_q14 = q[1];
 }
 
 /* The covariance sums of prv_fit_out over the members (lines.c: same terms). */
@@ -777,13 +796,14 @@ static PRV_NOINLINE void prv_cov_final(const lloc_lines_fx_cfg_t *cfg, const prv
     seg->drho_db_q30 = lloc_fx_xf_to_q(&c->jrho, 30, st);
 }
 
-/* prv_fit_out of lines.c: covariance, psi, end points into *seg. False (counted in *fx) when an
- * output does not fit its format; the float build's "not finite". */
+/* prv_fit_out of lines.c: covariance, psi, end points (the first and last member projected onto
+ * the line) into *seg. False when an output does not fit its format (the float build's "not
+ * finite"; an end point beyond Q18.14 is a point far off a meaningless fit): then a counter of *fx
+ * (never NULL) went up during the call. */
 static PRV_NOINLINE bool prv_fit_out(const lloc_lines_fx_cfg_t *cfg, const prv_fx_set_t *set, const prv_fx_fit_t *f, lloc_fx_segment_t *seg,
                         lloc_fx_stats_t *fx)
 {
-    lloc_fx_stats_t st;
-    lloc_fx_stats_reset(&st);
+    const lloc_fx_stats_t before = *fx;  /* 32-bit counters: one call cannot wrap them */
     prv_fx_cov_sums_t cs;
     (void)memset(&cs, 0, sizeof cs);
     size_t s;
@@ -794,21 +814,26 @@ static PRV_NOINLINE bool prv_fit_out(const lloc_lines_fx_cfg_t *cfg, const prv_f
         }
     }
     prv_fx_cov_t cv;
-    prv_cov_base(f, &cs, &cv, &st);
-    prv_cov_jac(f, &cs, &cv, &st);
-    prv_cov_final(cfg, &cv, seg, &st);
+    prv_cov_base(f, &cs, &cv, fx);
+    prv_cov_jac(f, &cs, &cv, fx);
+    prv_cov_final(cfg, &cv, seg, fx);
     seg->psi_bam32 = lloc_fx_atan2((int64_t)f->l.ny, (int64_t)f->l.nx);
-    seg->rho_mm_q14 = lloc_fx_sat32(lloc_fx_rshr64(f->l.c, 30u), &st);
-    const bool ends_ok = prv_fit_ends(&f->l, set->pt[f->first], set->pt[f->last], seg, &st);
+    seg->rho_mm_q14 = lloc_fx_sat32(lloc_fx_rshr64(f->l.c, 30u), fx);
+    prv_project(&f->l, set->pt[f->first], &seg->p1, fx);
+    prv_project(&f->l, set->pt[f->last], &seg->p2, fx);
     seg->n_points = (uint16_t)f->n;
     seg->first_beam = (uint16_t)f->first;  /* point indices; the caller maps them to beams */
     seg->last_beam = (uint16_t)f->last;
     seg->threshold_mm_q14 = 0;
+    return fx->n_overflow == before.n_overflow && fx->n_div_zero == before.n_div_zero;
+}
+
+static void prv_stats_add(lloc_fx_stats_t *fx, const lloc_fx_stats_t *st)
+{
     if (fx != NULL) {
-        fx->n_overflow += st.n_overflow;
-        fx->n_div_zero += st.n_div_zero;
+        fx->n_overflow += st->n_overflow;
+        fx->n_div_zero += st->n_div_zero;
     }
-    return ends_ok && lloc_fx_stats_status(&st) == LLOC_OK;
 }
 
 lloc_status_t lloc_lines_fx_fit(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_point_t *pts, size_t n,
@@ -818,9 +843,11 @@ lloc_status_t lloc_lines_fx_fit(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_po
         return LLOC_ERR_ARG;
     }
     for (size_t k = 0; k < n; ++k) {
-        if (pts[k].x_mm_q14 < -PRV_MM(65535) || pts[k].x_mm_q14 > PRV_MM(65535) || pts[k].y_mm_q14 < -PRV_MM(65535) ||
-            pts[k].y_mm_q14 > PRV_MM(65535)) {
-            return LLOC_ERR_ARG;
+        const int32_t v[2] = {pts[k].x_mm_q14, pts[k].y_mm_q14};
+        for (unsigned i = 0; i < 2u; ++i) {
+            if (!prv_in(v[i], -PRV_MM(65535), PRV_MM(65535))) {
+                return LLOC_ERR_ARG;
+            }
         }
     }
     const prv_fx_set_t set = {pts, NULL, NULL, NULL, 0u, n - 1u};
@@ -833,10 +860,7 @@ lloc_status_t lloc_lines_fx_fit(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_po
     lloc_fx_stats_t st;
     lloc_fx_stats_reset(&st);
     const bool ok = prv_fit_out(cfg, &set, &f, &s, &st);
-    if (fx != NULL) {
-        fx->n_overflow += st.n_overflow;
-        fx->n_div_zero += st.n_div_zero;
-    }
+    prv_stats_add(fx, &st);
     if (!ok) {
         return LLOC_ERR_OVERFLOW;
     }
@@ -1241,9 +1265,7 @@ static PRV_NOINLINE bool prv_lsq_seed(const lloc_lines_fx_cfg_t *cfg, lloc_lines
         }
     }
     if (n_in < n2 || !prv_sums_line(cfg->fit, &sd->s, &l)) {
-        for (size_t j = k; j <= ge; ++j) {
-            prv_bit_clr(w->bits, j);
-        }
+        prv_bits_clr(w->bits, k, ge);
         st->n_groups_rejected++;
         return false;
     }
@@ -1309,9 +1331,7 @@ static PRV_NOINLINE void prv_lsq(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_w
         prv_emit(cfg, &set, &sd.s, sd.thr, o);  /* sd.s: the sums of the members first..sd.last */
         k = set.k1 + 1u;
         lo = k;
-        for (size_t j = k; j <= sd.last; ++j) {
-            prv_bit_clr(w->bits, j);
-        }
+        prv_bits_clr(w->bits, k, sd.last);
     }
 }
 
@@ -1538,10 +1558,7 @@ lloc_status_t lloc_lines_fx_extract_moving(const lloc_lines_fx_cfg_t *cfg, const
             rc = st.n_full > 0u ? LLOC_ERR_FULL : LLOC_OK;
         }
     }
-    if (fx != NULL) {
-        fx->n_overflow += fst.n_overflow;
-        fx->n_div_zero += fst.n_div_zero;
-    }
+    prv_stats_add(fx, &fst);
     if (stats != NULL) {
         *stats = st;
     }
