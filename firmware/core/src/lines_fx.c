@@ -648,14 +648,18 @@ static void prv_project(const prv_fx_line_t *l, lloc_fx_point_t p, lloc_fx_point
     out->y_mm_q14 = q[1];
 }
 
-/* The covariance sums of prv_fit_out over the members (lines.c: same terms). */
+/* The covariance sums of prv_fit_out over the members (lines.c: same terms), indexed by PRV_CS_* */
+enum {
+    PRV_CS_SU2S2,  /* sum u^2 s^2, Q50 mm^4 */
+    PRV_CS_SUS2,   /* sum u s^2, Q50 mm^3 */
+    PRV_CS_SS2,    /* sum s^2, Q36 mm^2 */
+    PRV_CS_SUC,    /* sum u cos, Q44 mm */
+    PRV_CS_SU2C,   /* sum u^2 cos, Q58 mm^2 */
+    PRV_CS_SC,     /* sum cos, Q30 (|.| < 2^39) */
+    PRV_CS_N
+};
 typedef struct {
-    lloc_fx_i128_t su2s2;  /* sum u^2 s^2, Q50 mm^4 */
-    lloc_fx_i128_t sus2;   /* sum u s^2, Q50 mm^3 */
-    lloc_fx_i128_t ss2;    /* sum s^2, Q36 mm^2 */
-    lloc_fx_i128_t suc;    /* sum u cos, Q44 mm */
-    lloc_fx_i128_t su2c;   /* sum u^2 cos, Q58 mm^2 */
-    int64_t sc;            /* sum cos, Q30 */
+    lloc_fx_i128_t v[PRV_CS_N];
 } prv_fx_cov_sums_t;
 
 static PRV_NOINLINE void prv_cov_point(const lloc_lines_fx_cfg_t *cfg, const prv_fx_fit_t *f, lloc_fx_point_t p, int64_t r14,
@@ -682,118 +686,152 @@ static PRV_NOINLINE void prv_cov_point(const lloc_lines_fx_cfg_t *cfg, const prv
     const int64_t u2 = u14 * u14;                                                  /* Q28 */
     /* u2 and s2 below 2^63 (u2 = u14^2 in 64 bits, s2 above): the signed products are the
      * unsigned ones; u14 cosr30 fits 64 bits */
-    prv_acc_mul128(&cs->su2s2, lloc_fx_rshr64(u2, 14u), (int64_t)s2);
-    prv_acc_mul128(&cs->sus2, u14, (int64_t)s2);
-    prv_acc_mul(&cs->ss2, (int64_t)s2, 1);
-    prv_acc_mul(&cs->suc, u14, cosr30);
-    prv_acc_mul128(&cs->su2c, u2, cosr30);
-    cs->sc += cosr30;
+    prv_acc_mul128(&cs->v[PRV_CS_SU2S2], lloc_fx_rshr64(u2, 14u), (int64_t)s2);
+    prv_acc_mul128(&cs->v[PRV_CS_SUS2], u14, (int64_t)s2);
+    prv_acc_mul(&cs->v[PRV_CS_SS2], (int64_t)s2, 1);
+    prv_acc_mul(&cs->v[PRV_CS_SUC], u14, cosr30);
+    prv_acc_mul128(&cs->v[PRV_CS_SU2C], u2, cosr30);
+    prv_acc_mul(&cs->v[PRV_CS_SC], cosr30, 1);
 }
 
-/* The terms of prv_fit_out's covariance in the mantissa/exponent form (docs/fixed-point.md, "Why a
- * mantissa for the covariance"), in millimetres and radians: the formulas of lines.c. They are
- * computed in three sibling steps (not nested, not inlined) so that the deepest call chain holds the
- * temporaries of one step only (docs/fixed-point.md, "Stack"). */
+/*
+ * The terms of prv_fit_out's covariance in the mantissa/exponent form (docs/fixed-point.md, "Why a
+ * mantissa for the covariance"), in millimetres and radians: the formulas of lines.c, written as
+ * one program of mantissa operations on a file of registers (3 bytes an operation where each call
+ * written out costs 10 to 14), run by prv_xf_run. The registers below; an input's register is
+ * reused for the value computed from it once the input is dead.
+ */
+enum {
+    PRV_X_N,     /* n (points); then the output var psi */
+    PRV_X_H,     /* n h (Q28), then h = lambda_max - lambda_min (mm^2); then the output cov(psi, rho) */
+    PRV_X_E0,    /* t . centroid (mm) */
+    PRV_X_VPSI,  /* sum u^2 s^2, then var psi = sum u^2 s^2 / h^2 */
+    PRV_X_CPN,   /* sum u s^2, then cov(psi, nu) = -sum u s^2 / (n h) */
+    PRV_X_VNU,   /* sum s^2, then var nu = sum s^2 / n^2 */
+    PRV_X_SUC,   /* sum u cos; then the output var rho */
+    PRV_X_SC,    /* sum cos, then mean cos */
+    PRV_X_LEN,   /* n lambda_max (Q28), then len = sqrt(12 lambda_max) + 1 mm */
+    PRV_X_KPSI,  /* sum u^2 cos, then dpsi/dD = -sum u^2 cos / (h len) (the tilt) */
+    PRV_X_12,
+    PRV_X_1,
+    PRV_X_WB,    /* sigma_bias^2 */
+    PRV_X_WT,    /* sigma_tilt^2 */
+    PRV_X_JPSI,  /* dpsi/db = -sum u cos / h */
+    PRV_X_JRHO,  /* drho/db = e0 dpsi/db + mean cos */
+    PRV_X_KRHO,  /* drho/dD = e0 kpsi + sum u cos / (n len) */
+    PRV_X_T,
+    PRV_X_D,
+    PRV_X_A,
+    PRV_X_COUNT
+};
+enum { PRV_XF_MUL, PRV_XF_DIV, PRV_XF_ADD, PRV_XF_NEG, PRV_XF_SQRT };
+/* one operation: x[r] = x[a] op x[b] (x[a] alone for NEG and SQRT); op in the top 3 bits of the
+ * first byte, r in its low 5 */
 typedef struct {
-    lloc_fx_xf_t n, h, e0;           /* points, lambda_max - lambda_min (mm^2), t . centroid (mm) */
-    lloc_fx_xf_t var_psi, cov_pn, var_nu;
-    lloc_fx_xf_t jpsi, jrho;         /* d(psi, rho)/db */
-    lloc_fx_xf_t kpsi, krho;         /* d(psi, rho)/dD, the tilt */
-} prv_fx_cov_t;
+    uint8_t op_r;
+    uint8_t a;
+    uint8_t b;
+} prv_xf_op_t;
+#define PRV_OP(op, r, a, b) {(uint8_t)(((unsigned)(op) << 5) | (unsigned)(r)), (uint8_t)(a), (uint8_t)(b)}
+/* *r = a + sigma_b^2 x1 y1 + sigma_t^2 x2 y2 (the correlated range error's two terms; D, A scratch) */
+#define PRV_OP_TERMS(r, a, x1, y1, x2, y2)                                                                  \
+    PRV_OP(PRV_XF_MUL, PRV_X_D, x1, y1), PRV_OP(PRV_XF_MUL, PRV_X_D, PRV_X_WB, PRV_X_D),                   \
+        PRV_OP(PRV_XF_ADD, PRV_X_A, a, PRV_X_D), PRV_OP(PRV_XF_MUL, PRV_X_D, x2, y2),                     \
+        PRV_OP(PRV_XF_MUL, PRV_X_D, PRV_X_WT, PRV_X_D), PRV_OP(PRV_XF_ADD, r, PRV_X_A, PRV_X_D)
 
-static PRV_NOINLINE void prv_cov_base(const prv_fx_fit_t *f, const prv_fx_cov_sums_t *cs, prv_fx_cov_t *c,
-                                      lloc_fx_stats_t *st)
-{
-    lloc_fx_xf_t t;
-    lloc_fx_xf_t d;
-    lloc_fx_xf_from_i64(&c->n, (int64_t)f->n, 0);
-    lloc_fx_xf_from_i128(&t, f->hh, 28);
-    lloc_fx_xf_div(&c->h, &t, &c->n, st);                 /* h = (n h) / n */
-    lloc_fx_xf_from_i64(&c->e0, f->e0_44, 44);
-    lloc_fx_xf_mul(&d, &c->h, &c->h, st);
-    lloc_fx_xf_from_i128(&t, cs->su2s2, 50);
-    lloc_fx_xf_div(&c->var_psi, &t, &d, st);              /* sum u^2 s^2 / h^2 */
-    lloc_fx_xf_mul(&d, &c->n, &c->h, st);
-    lloc_fx_xf_from_i128(&t, cs->sus2, 50);
-    lloc_fx_xf_div(&t, &t, &d, st);
-    lloc_fx_xf_neg(&c->cov_pn, &t);                       /* -sum u s^2 / (n h) */
-    lloc_fx_xf_mul(&d, &c->n, &c->n, st);
-    lloc_fx_xf_from_i128(&t, cs->ss2, 36);
-    lloc_fx_xf_div(&c->var_nu, &t, &d, st);               /* sum s^2 / n^2 */
-}
-
-static PRV_NOINLINE void prv_cov_jac(const prv_fx_fit_t *f, const prv_fx_cov_sums_t *cs, prv_fx_cov_t *c,
-                                     lloc_fx_stats_t *st)
-{
-    lloc_fx_xf_t suc;
-    lloc_fx_xf_t t;
-    lloc_fx_xf_t d;
-    lloc_fx_xf_t len;
-    lloc_fx_xf_from_i128(&suc, cs->suc, 44);
-    lloc_fx_xf_div(&t, &suc, &c->h, st);
-    lloc_fx_xf_neg(&c->jpsi, &t);                         /* dpsi/db = -sum u c / h */
-    lloc_fx_xf_mul(&t, &c->e0, &c->jpsi, st);
-    lloc_fx_xf_from_i64(&d, cs->sc, 30);
-    lloc_fx_xf_div(&d, &d, &c->n, st);
-    lloc_fx_xf_add(&c->jrho, &t, &d, st);                 /* drho/db = e0 dpsi/db + mean c */
+static const prv_xf_op_t PRV_COV_PROG[] = {
+    /* the moments' terms */
+    PRV_OP(PRV_XF_DIV, PRV_X_H, PRV_X_H, PRV_X_N),            /* h = (n h) / n */
+    PRV_OP(PRV_XF_MUL, PRV_X_D, PRV_X_H, PRV_X_H),
+    PRV_OP(PRV_XF_DIV, PRV_X_VPSI, PRV_X_VPSI, PRV_X_D),      /* sum u^2 s^2 / h^2 */
+    PRV_OP(PRV_XF_MUL, PRV_X_D, PRV_X_N, PRV_X_H),
+    PRV_OP(PRV_XF_DIV, PRV_X_CPN, PRV_X_CPN, PRV_X_D),
+    PRV_OP(PRV_XF_NEG, PRV_X_CPN, PRV_X_CPN, 0),              /* -sum u s^2 / (n h) */
+    PRV_OP(PRV_XF_MUL, PRV_X_D, PRV_X_N, PRV_X_N),
+    PRV_OP(PRV_XF_DIV, PRV_X_VNU, PRV_X_VNU, PRV_X_D),        /* sum s^2 / n^2 */
+    /* the Jacobians */
+    PRV_OP(PRV_XF_DIV, PRV_X_T, PRV_X_SUC, PRV_X_H),
+    PRV_OP(PRV_XF_NEG, PRV_X_JPSI, PRV_X_T, 0),               /* dpsi/db = -sum u c / h */
+    PRV_OP(PRV_XF_MUL, PRV_X_T, PRV_X_E0, PRV_X_JPSI),
+    PRV_OP(PRV_XF_DIV, PRV_X_SC, PRV_X_SC, PRV_X_N),
+    PRV_OP(PRV_XF_ADD, PRV_X_JRHO, PRV_X_T, PRV_X_SC),        /* drho/db = e0 dpsi/db + mean c */
     /* a tilt: len = sqrt(12 suu / n) + 1 mm with suu = (n lambda_max) / n */
-    lloc_fx_xf_from_i128(&t, f->suu, 28);
-    lloc_fx_xf_from_i64(&d, 12, 0);
-    lloc_fx_xf_mul(&t, &t, &d, st);
-    lloc_fx_xf_mul(&d, &c->n, &c->n, st);
-    lloc_fx_xf_div(&t, &t, &d, st);
-    lloc_fx_xf_sqrt(&t, &t, st);
-    lloc_fx_xf_from_i64(&d, 1, 0);
-    lloc_fx_xf_add(&len, &t, &d, st);
-    lloc_fx_xf_mul(&d, &c->h, &len, st);
-    lloc_fx_xf_from_i128(&t, cs->su2c, 58);
-    lloc_fx_xf_div(&t, &t, &d, st);
-    lloc_fx_xf_neg(&c->kpsi, &t);                         /* -sum u^2 c / (h len) */
-    lloc_fx_xf_mul(&t, &c->e0, &c->kpsi, st);
-    lloc_fx_xf_mul(&d, &c->n, &len, st);
-    lloc_fx_xf_div(&d, &suc, &d, st);
-    lloc_fx_xf_add(&c->krho, &t, &d, st);                 /* e0 kpsi + sum u c / (n len) */
-}
-
-/* *r = *a + sigma_b^2 x1 y1 + sigma_t^2 x2 y2 (the correlated range error's two terms) */
-static PRV_NOINLINE void prv_cov_terms(const lloc_lines_fx_cfg_t *cfg, lloc_fx_xf_t *r, const lloc_fx_xf_t *a,
-                                       const lloc_fx_xf_t *x1, const lloc_fx_xf_t *y1, const lloc_fx_xf_t *x2,
-                                       const lloc_fx_xf_t *y2, lloc_fx_stats_t *st)
-{
-    lloc_fx_xf_t w;
-    lloc_fx_xf_t t;
-    lloc_fx_xf_t acc = *a;
-    lloc_fx_xf_from_i64(&w, prv_sq_i32(cfg->sigma_bias_mm_q14), 28);
-    lloc_fx_xf_mul(&t, x1, y1, st);
-    lloc_fx_xf_mul(&t, &w, &t, st);
-    lloc_fx_xf_add(&acc, &acc, &t, st);
-    lloc_fx_xf_from_i64(&w, prv_sq_i32(cfg->sigma_tilt_mm_q14), 28);
-    lloc_fx_xf_mul(&t, x2, y2, st);
-    lloc_fx_xf_mul(&t, &w, &t, st);
-    lloc_fx_xf_add(r, &acc, &t, st);
-}
-
-/* aa, ab, bb of lines.c and dbias, in their Q formats */
-static PRV_NOINLINE void prv_cov_final(const lloc_lines_fx_cfg_t *cfg, const prv_fx_cov_t *c, lloc_fx_segment_t *seg,
-                                       lloc_fx_stats_t *st)
-{
-    lloc_fx_xf_t v;
-    lloc_fx_xf_t t;
-    prv_cov_terms(cfg, &v, &c->var_psi, &c->jpsi, &c->jpsi, &c->kpsi, &c->kpsi, st);
-    seg->cov_psi2_q50 = lloc_fx_xf_to_q(&v, 50, st);
-    lloc_fx_xf_mul(&t, &c->e0, &c->var_psi, st);
-    lloc_fx_xf_add(&t, &t, &c->cov_pn, st);               /* e0 var psi + cov(psi, nu) */
-    prv_cov_terms(cfg, &v, &t, &c->jpsi, &c->jrho, &c->kpsi, &c->krho, st);
-    seg->cov_psi_rho_q40 = lloc_fx_xf_to_q(&v, 40, st);
+    PRV_OP(PRV_XF_MUL, PRV_X_LEN, PRV_X_LEN, PRV_X_12),
+    PRV_OP(PRV_XF_MUL, PRV_X_D, PRV_X_N, PRV_X_N),
+    PRV_OP(PRV_XF_DIV, PRV_X_LEN, PRV_X_LEN, PRV_X_D),
+    PRV_OP(PRV_XF_SQRT, PRV_X_LEN, PRV_X_LEN, 0),
+    PRV_OP(PRV_XF_ADD, PRV_X_LEN, PRV_X_LEN, PRV_X_1),
+    PRV_OP(PRV_XF_MUL, PRV_X_D, PRV_X_H, PRV_X_LEN),
+    PRV_OP(PRV_XF_DIV, PRV_X_KPSI, PRV_X_KPSI, PRV_X_D),
+    PRV_OP(PRV_XF_NEG, PRV_X_KPSI, PRV_X_KPSI, 0),            /* -sum u^2 c / (h len) */
+    PRV_OP(PRV_XF_MUL, PRV_X_T, PRV_X_E0, PRV_X_KPSI),
+    PRV_OP(PRV_XF_MUL, PRV_X_D, PRV_X_N, PRV_X_LEN),
+    PRV_OP(PRV_XF_DIV, PRV_X_D, PRV_X_SUC, PRV_X_D),
+    PRV_OP(PRV_XF_ADD, PRV_X_KRHO, PRV_X_T, PRV_X_D),         /* e0 kpsi + sum u c / (n len) */
+    /* aa, ab, bb of lines.c (N, H, SUC are dead: they take the three outputs) */
+    PRV_OP_TERMS(PRV_X_N, PRV_X_VPSI, PRV_X_JPSI, PRV_X_JPSI, PRV_X_KPSI, PRV_X_KPSI),
+    PRV_OP(PRV_XF_MUL, PRV_X_T, PRV_X_E0, PRV_X_VPSI),
+    PRV_OP(PRV_XF_ADD, PRV_X_T, PRV_X_T, PRV_X_CPN),          /* e0 var psi + cov(psi, nu) */
+    PRV_OP_TERMS(PRV_X_H, PRV_X_T, PRV_X_JPSI, PRV_X_JRHO, PRV_X_KPSI, PRV_X_KRHO),
     /* e0^2 var psi + 2 e0 cov_pn + var nu = e0 (e0 var psi + cov_pn) + e0 cov_pn + var nu */
-    lloc_fx_xf_mul(&t, &c->e0, &t, st);
-    lloc_fx_xf_mul(&v, &c->e0, &c->cov_pn, st);
-    lloc_fx_xf_add(&t, &t, &v, st);
-    lloc_fx_xf_add(&t, &t, &c->var_nu, st);
-    prv_cov_terms(cfg, &v, &t, &c->jrho, &c->jrho, &c->krho, &c->krho, st);
-    seg->cov_rho2_q28 = lloc_fx_xf_to_q(&v, 28, st);
-    seg->dpsi_db_q40 = lloc_fx_xf_to_q(&c->jpsi, 40, st);
-    seg->drho_db_q30 = lloc_fx_xf_to_q(&c->jrho, 30, st);
+    PRV_OP(PRV_XF_MUL, PRV_X_T, PRV_X_E0, PRV_X_T),
+    PRV_OP(PRV_XF_MUL, PRV_X_D, PRV_X_E0, PRV_X_CPN),
+    PRV_OP(PRV_XF_ADD, PRV_X_T, PRV_X_T, PRV_X_D),
+    PRV_OP(PRV_XF_ADD, PRV_X_T, PRV_X_T, PRV_X_VNU),
+    PRV_OP_TERMS(PRV_X_SUC, PRV_X_T, PRV_X_JRHO, PRV_X_JRHO, PRV_X_KRHO, PRV_X_KRHO),
+};
+
+static PRV_NOINLINE void prv_xf_run(lloc_fx_xf_t *x, lloc_fx_stats_t *st)
+{
+    for (size_t i = 0; i < sizeof PRV_COV_PROG / sizeof PRV_COV_PROG[0]; ++i) {
+        const prv_xf_op_t *o = &PRV_COV_PROG[i];
+        lloc_fx_xf_t *r = &x[o->op_r & 31u];
+        const lloc_fx_xf_t *a = &x[o->a];
+        const lloc_fx_xf_t *b = &x[o->b];
+        switch (o->op_r >> 5) {
+        case PRV_XF_MUL:
+            lloc_fx_xf_mul(r, a, b, st);
+            break;
+        case PRV_XF_DIV:
+            lloc_fx_xf_div(r, a, b, st);
+            break;
+        case PRV_XF_ADD:
+            lloc_fx_xf_add(r, a, b, st);
+            break;
+        case PRV_XF_NEG:
+            lloc_fx_xf_neg(r, a);
+            break;
+        default:
+            lloc_fx_xf_sqrt(r, a, st);
+            break;
+        }
+    }
+}
+
+/* the covariance and the range-offset Jacobian into *seg, in their Q formats */
+static PRV_NOINLINE void prv_cov(const lloc_lines_fx_cfg_t *cfg, const prv_fx_fit_t *f, const prv_fx_cov_sums_t *cs,
+                                 lloc_fx_segment_t *seg, lloc_fx_stats_t *st)
+{
+    static const uint8_t reg[PRV_CS_N] = {PRV_X_VPSI, PRV_X_CPN, PRV_X_VNU, PRV_X_SUC, PRV_X_KPSI, PRV_X_SC};
+    static const uint8_t frac[PRV_CS_N] = {50u, 50u, 36u, 44u, 58u, 30u};
+    lloc_fx_xf_t x[PRV_X_COUNT];
+    for (unsigned i = 0; i < (unsigned)PRV_CS_N; ++i) {
+        lloc_fx_xf_from_i128(&x[reg[i]], cs->v[i], (int32_t)frac[i]);
+    }
+    lloc_fx_xf_from_i64(&x[PRV_X_N], (int64_t)f->n, 0);
+    lloc_fx_xf_from_i128(&x[PRV_X_H], f->hh, 28);
+    lloc_fx_xf_from_i64(&x[PRV_X_E0], f->e0_44, 44);
+    lloc_fx_xf_from_i128(&x[PRV_X_LEN], f->suu, 28);
+    lloc_fx_xf_from_i64(&x[PRV_X_12], 12, 0);
+    lloc_fx_xf_from_i64(&x[PRV_X_1], 1, 0);
+    lloc_fx_xf_from_i64(&x[PRV_X_WB], prv_sq_i32(cfg->sigma_bias_mm_q14), 28);
+    lloc_fx_xf_from_i64(&x[PRV_X_WT], prv_sq_i32(cfg->sigma_tilt_mm_q14), 28);
+    prv_xf_run(x, st);
+    seg->cov_psi2_q50 = lloc_fx_xf_to_q(&x[PRV_X_N], 50, st);
+    seg->cov_psi_rho_q40 = lloc_fx_xf_to_q(&x[PRV_X_H], 40, st);
+    seg->cov_rho2_q28 = lloc_fx_xf_to_q(&x[PRV_X_SUC], 28, st);
+    seg->dpsi_db_q40 = lloc_fx_xf_to_q(&x[PRV_X_JPSI], 40, st);
+    seg->drho_db_q30 = lloc_fx_xf_to_q(&x[PRV_X_JRHO], 30, st);
 }
 
 /* prv_fit_out of lines.c: covariance, psi, end points (the first and last member projected onto
@@ -813,10 +851,7 @@ static PRV_NOINLINE bool prv_fit_out(const lloc_lines_fx_cfg_t *cfg, const prv_f
             prv_cov_point(cfg, f, set->pt[j], prv_range14(set->range_mm, set->beam, j, set->pt[j]), &cs);
         }
     }
-    prv_fx_cov_t cv;
-    prv_cov_base(f, &cs, &cv, fx);
-    prv_cov_jac(f, &cs, &cv, fx);
-    prv_cov_final(cfg, &cv, seg, fx);
+    prv_cov(cfg, f, &cs, seg, fx);
     seg->psi_bam32 = lloc_fx_atan2((int64_t)f->l.ny, (int64_t)f->l.nx);
     seg->rho_mm_q14 = lloc_fx_sat32(lloc_fx_rshr64(f->l.c, 30u), fx);
     prv_project(&f->l, set->pt[f->first], &seg->p1, fx);
