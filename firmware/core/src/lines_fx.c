@@ -180,6 +180,10 @@ static int64_t prv_div_round(int64_t num, uint32_t den)
     return num < 0 ? -q : q;
 }
 
+/* round(a b / 2^s) for a product a b that fits 64 bits (every caller's does): one copy in the size
+ * build */
+static LLOC_FX_OUTLINE int64_t prv_mulr(int64_t a, int64_t b, unsigned s) { return lloc_fx_rshr64(a * b, s); }
+
 /* Scale two 128-bit values v[0], v[1] by one power of two so that the larger magnitude has 31 bits:
  * v[i] = o[i] 2^shift, each rounded on its magnitude (half away from zero) and held to +-INT32_MAX
  * (the rounding may reach 2^31). False when both are zero. */
@@ -642,7 +646,7 @@ static void prv_project(const prv_fx_line_t *l, lloc_fx_point_t p, lloc_fx_point
     const int32_t nv[2] = {l->nx, l->ny};
     int32_t q[2];
     for (unsigned k = 0; k < 2u; ++k) {
-        q[k] = lloc_fx_sat32((int64_t)pv[k] - lloc_fx_rshr64(d * nv[k], 30u), fx);
+        q[k] = lloc_fx_sat32((int64_t)pv[k] - prv_mulr(d, nv[k], 30u), fx);
     }
     out->x_mm_q14 = q[0];
     out->y_mm_q14 = q[1];
@@ -662,20 +666,33 @@ typedef struct {
     lloc_fx_i128_t v[PRV_CS_N];
 } prv_fx_cov_sums_t;
 
+/* p in the line's frame, Q44: pv[0] = n . p, pv[1] = t . p with t = (-ny, nx) (|.| < 2^62) */
+static PRV_NOINLINE void prv_line_frame(const prv_fx_line_t *l, lloc_fx_point_t p, int64_t *pv)
+{
+    pv[0] = (int64_t)l->nx * p.x_mm_q14 + (int64_t)l->ny * p.y_mm_q14;
+    pv[1] = -(int64_t)l->ny * p.x_mm_q14 + (int64_t)l->nx * p.y_mm_q14;
+}
+
+/* sigma_r = sigma_r0 + sigma_r1 r in Q14 for a range r in Q14 (a zero sigma_r1, the default,
+ * skips the product: 0 either way) */
+static int64_t prv_sigma_r(const lloc_lines_fx_cfg_t *cfg, int64_t r14)
+{
+    return (int64_t)cfg->sigma_r0_mm_q14 + (cfg->sigma_r1_q30 != 0 ? prv_mulr(cfg->sigma_r1_q30, r14, 30u) : 0);
+}
+
 static PRV_NOINLINE void prv_cov_point(const lloc_lines_fx_cfg_t *cfg, const prv_fx_fit_t *f, lloc_fx_point_t p, int64_t r14,
                           prv_fx_cov_sums_t *cs)
 {
     const prv_fx_line_t *l = &f->l;
-    const int64_t pn44 = (int64_t)l->nx * p.x_mm_q14 + (int64_t)l->ny * p.y_mm_q14;  /* r cos(phi - psi) */
-    const int64_t pt44 = -(int64_t)l->ny * p.x_mm_q14 + (int64_t)l->nx * p.y_mm_q14; /* r sin(phi - psi) */
-    /* a zero sigma_r1 or sigma_phi (the defaults) skips its products: the terms are 0 either way */
-    const int64_t sr14 = (int64_t)cfg->sigma_r0_mm_q14 +
-                         (cfg->sigma_r1_q30 != 0 ? lloc_fx_rshr64((int64_t)cfg->sigma_r1_q30 * r14, 30u) : 0);
+    int64_t pv[2];
+    prv_line_frame(l, p, pv);
+    const int64_t pn44 = pv[0];  /* r cos(phi - psi) */
+    const int64_t pt44 = pv[1];  /* r sin(phi - psi) */
+    /* a zero sigma_phi (the default) skips its products: the term is 0 either way */
+    const int64_t sr14 = prv_sigma_r(cfg, r14);
     const int64_t cosr30 = r14 > 0 ? prv_div_round(pn44, (uint32_t)r14) : 0;     /* Q44 / Q14 = Q30 */
-    const int64_t sc18 = lloc_fx_rshr64(sr14 * cosr30, 26u);                       /* Q18 mm */
-    const int64_t sp18 = cfg->sigma_phi_rad_q30 != 0
-                             ? lloc_fx_rshr64((int64_t)cfg->sigma_phi_rad_q30 * lloc_fx_rshr64(pt44, 30u), 26u)
-                             : 0;
+    const int64_t sc18 = prv_mulr(sr14, cosr30, 26u);                             /* Q18 mm */
+    const int64_t sp18 = cfg->sigma_phi_rad_q30 != 0 ? prv_mulr(cfg->sigma_phi_rad_q30, lloc_fx_rshr64(pt44, 30u), 26u) : 0;
     /* sigma_r <= 1 m + 0.1 |p| and sigma_phi |pt| <= 0.1 |p| with |p| <= 92.7 m (a corner of the
      * point domain): both magnitudes below 2^31.4 in Q18, so each square is one 32 x 32 -> 64-bit
      * multiply; their sum is (sigma_r cos)^2 + (sigma_phi r sin)^2 <= (10.3 m)^2: < 2^63 */
@@ -921,7 +938,7 @@ typedef struct {
 
 static int64_t prv_beam_off_q32(const prv_fx_deskew_t *d, uint16_t i)
 {
-    return (int64_t)(i % d->n_sweeps) * d->sweep_q32 + lloc_fx_rshr64((int64_t)i * d->per_beam_q48, 16u);
+    return (int64_t)(i % d->n_sweeps) * d->sweep_q32 + prv_mulr((int64_t)i, d->per_beam_q48, 16u);
 }
 
 /* From the motion: bounds checked (|v| <= 20 m/s, |w| <= 8 rad/s, the timing's ranges), the
@@ -946,7 +963,7 @@ static bool prv_deskew_prepare(const lloc_lines_fx_motion_t *m, uint16_t nb, prv
     d->sweep_q32 = m->sweep_s_q32;
     d->n_sweeps = m->n_sweeps;
     /* s T: Q30 x Q32 = Q62 (< 2^62) -> Q48, over N - 1 rounded */
-    const int64_t st_q48 = lloc_fx_rshr64((int64_t)m->fov_share_q30 * m->sweep_s_q32, 14u);
+    const int64_t st_q48 = prv_mulr(m->fov_share_q30, m->sweep_s_q32, 14u);
     d->per_beam_q48 = nb >= 2u ? prv_div_round(st_q48, nb - 1u) : 0;  /* st_q48 >= 0 */
     /* t_ref: half the latest offset, which is among the last ns beams (lines.c) */
     int64_t hi = 0;
@@ -976,12 +993,12 @@ static bool prv_deskew_prepare(const lloc_lines_fx_motion_t *m, uint16_t nb, prv
 static lloc_fx_point_t prv_deskew(const prv_fx_deskew_t *d, uint16_t i, lloc_fx_point_t p, lloc_fx_stats_t *st)
 {
     const int64_t tau = prv_beam_off_q32(d, i) - d->t_ref_q32;
-    int64_t th = lloc_fx_rshr64(d->rate[2] * tau, 32u);  /* |w tau| < 2^62 (prv_deskew_prepare) */
+    int64_t th = prv_mulr(d->rate[2], tau, 32u);  /* |w tau| < 2^62 (prv_deskew_prepare) */
     if (th > INT32_MAX || th < -(int64_t)INT32_MAX) {  /* |w tau| >= 2 rad: no second-order model */
         st->n_overflow++;
         th = th > 0 ? INT32_MAX : -(int64_t)INT32_MAX;
     }
-    const int64_t cs = (int64_t)LLOC_Q30_ONE - lloc_fx_rshr64(th * th, 31u);  /* th^2 < 2^62 */
+    const int64_t cs = (int64_t)LLOC_Q30_ONE - prv_mulr(th, th, 31u);  /* th^2 < 2^62 */
     const int64_t x = p.x_mm_q14;
     const int64_t y = p.y_mm_q14;
     int32_t q[2];
@@ -989,7 +1006,7 @@ static lloc_fx_point_t prv_deskew(const prv_fx_deskew_t *d, uint16_t i, lloc_fx_
         /* row k of the rotation (cs, -th; th, cs), then the shift tau v (|tau v| < 2^62) */
         const int64_t a = k == 0u ? cs : th;
         const int64_t b = k == 0u ? -th : cs;
-        q[k] = lloc_fx_sat32(lloc_fx_rshr64(a * x + b * y, 30u) + lloc_fx_rshr64(tau * d->rate[k], 34u), st);
+        q[k] = lloc_fx_sat32(lloc_fx_rshr64(a * x + b * y, 30u) + prv_mulr(tau, d->rate[k], 34u), st);
     }
     p.x_mm_q14 = q[0];
     p.y_mm_q14 = q[1];
@@ -1081,17 +1098,19 @@ static PRV_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_f
     const prv_fx_line_t *l = &f->l;
     const lloc_fx_point_t p = set->pt[k];
     const int64_t d = (int64_t)prv_dist(l, p);
-    const int64_t ptq = -(int64_t)l->ny * p.x_mm_q14 + (int64_t)l->nx * p.y_mm_q14;  /* Q44 */
+    int64_t pv[2];  /* Q44 */
+    prv_line_frame(l, p, pv);
+    const int64_t ptq = pv[1];
     const lloc_fx_i128_t zero = lloc_fx_i128_from_u64(0u);
     if (2 * d > (int64_t)thr) {
         const int64_t r = prv_range14(set->range_mm, set->beam, k, p);  /* < 2^31.5 */
-        const int64_t sr = (int64_t)cfg->sigma_r0_mm_q14 + lloc_fx_rshr64((int64_t)cfg->sigma_r1_q30 * r, 30u);
-        const int64_t pn = lloc_fx_rshr64((int64_t)l->nx * p.x_mm_q14 + (int64_t)l->ny * p.y_mm_q14, 30u);
+        const int64_t sr = prv_sigma_r(cfg, r);
+        const int64_t pn = lloc_fx_rshr64(pv[0], 30u);
         const int64_t pt = lloc_fx_rshr64(ptq, 30u);
         /* 9 (a1^2 + a2^2) as (3 a1)^2 + (3 a2)^2, Q56: a1 = sr pn < 2^27 2^31.5 and
          * a2 = (sphi pt) r < 2^28.2 2^31.5 (Q28), so 3 a fits 64 bits; d r < 2^31 2^31.5 */
         const int64_t a1 = 3 * sr * pn;
-        const int64_t a2 = 3 * lloc_fx_rshr64((int64_t)cfg->sigma_phi_rad_q30 * pt, 30u) * r;
+        const int64_t a2 = 3 * prv_mulr(cfg->sigma_phi_rad_q30, pt, 30u) * r;
         lloc_fx_i128_t dr = zero;
         lloc_fx_i128_t s2r2 = zero;
         prv_acc_mul128(&dr, d * r, d * r);
