@@ -476,7 +476,7 @@ static size_t prv_clr_next(const uint32_t *b, size_t from, size_t to)
 }
 
 /* the range of point k in Q14: the scan's range (integer mm), or |p| when range_mm is NULL */
-static int64_t prv_range14(const uint16_t *range_mm, const uint16_t *beam, size_t k, lloc_fx_point_t p)
+static LLOC_FX_OUTLINE int64_t prv_range14(const uint16_t *range_mm, const uint16_t *beam, size_t k, lloc_fx_point_t p)
 {
     if (range_mm != NULL) {
         return (int64_t)range_mm[beam[k]] * LLOC_Q14_ONE;
@@ -675,7 +675,7 @@ static PRV_NOINLINE void prv_line_frame(const prv_fx_line_t *l, lloc_fx_point_t 
 
 /* sigma_r = sigma_r0 + sigma_r1 r in Q14 for a range r in Q14 (a zero sigma_r1, the default,
  * skips the product: 0 either way) */
-static int64_t prv_sigma_r(const lloc_lines_fx_cfg_t *cfg, int64_t r14)
+static LLOC_FX_OUTLINE int64_t prv_sigma_r(const lloc_lines_fx_cfg_t *cfg, int64_t r14)
 {
     return (int64_t)cfg->sigma_r0_mm_q14 + (cfg->sigma_r1_q30 != 0 ? prv_mulr(cfg->sigma_r1_q30, r14, 30u) : 0);
 }
@@ -1109,8 +1109,8 @@ static PRV_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_f
         const int64_t pt = lloc_fx_rshr64(ptq, 30u);
         /* 9 (a1^2 + a2^2) as (3 a1)^2 + (3 a2)^2, Q56: a1 = sr pn < 2^27 2^31.5 and
          * a2 = (sphi pt) r < 2^28.2 2^31.5 (Q28), so 3 a fits 64 bits; d r < 2^31 2^31.5 */
-        const int64_t a1 = 3 * sr * pn;
-        const int64_t a2 = 3 * prv_mulr(cfg->sigma_phi_rad_q30, pt, 30u) * r;
+        const int64_t a1 = prv_mulr(3 * sr, pn, 0u);
+        const int64_t a2 = prv_mulr(3 * prv_mulr(cfg->sigma_phi_rad_q30, pt, 30u), r, 0u);
         lloc_fx_i128_t dr = zero;
         lloc_fx_i128_t s2r2 = zero;
         prv_acc_mul128(&dr, d * r, d * r);
