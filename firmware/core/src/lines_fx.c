@@ -729,32 +729,30 @@ enum {
     PRV_X_SC,    /* sum cos, then mean cos */
     PRV_X_LEN,   /* n lambda_max (Q28), then len = sqrt(12 lambda_max) + 1 mm */
     PRV_X_KPSI,  /* sum u^2 cos, then dpsi/dD = -sum u^2 cos / (h len) (the tilt) */
-    PRV_X_12,
-    PRV_X_1,
     PRV_X_WB,    /* sigma_bias^2 */
     PRV_X_WT,    /* sigma_tilt^2 */
     PRV_X_JPSI,  /* dpsi/db = -sum u cos / h */
     PRV_X_JRHO,  /* drho/db = e0 dpsi/db + mean cos */
     PRV_X_KRHO,  /* drho/dD = e0 kpsi + sum u cos / (n len) */
-    PRV_X_T,
-    PRV_X_D,
-    PRV_X_A,
+    PRV_X_T,     /* scratch */
+    PRV_X_D,     /* scratch */
     PRV_X_COUNT
 };
-enum { PRV_XF_MUL, PRV_XF_DIV, PRV_XF_ADD, PRV_XF_NEG, PRV_XF_SQRT };
-/* one operation: x[r] = x[a] op x[b] (x[a] alone for NEG and SQRT); op in the top 3 bits of the
- * first byte, r in its low 5 */
+enum { PRV_XF_MUL, PRV_XF_DIV, PRV_XF_ADD, PRV_XF_NEG, PRV_XF_SQRT, PRV_XF_K };
+/* one operation: x[r] = x[a] op x[b] (x[a] alone for NEG and SQRT; K: x[r] = the integer a); op in
+ * the top 3 bits of the first byte, r in its low 5 */
 typedef struct {
     uint8_t op_r;
     uint8_t a;
     uint8_t b;
 } prv_xf_op_t;
 #define PRV_OP(op, r, a, b) {(uint8_t)(((unsigned)(op) << 5) | (unsigned)(r)), (uint8_t)(a), (uint8_t)(b)}
-/* *r = a + sigma_b^2 x1 y1 + sigma_t^2 x2 y2 (the correlated range error's two terms; D, A scratch) */
+/* *r = a + sigma_b^2 x1 y1 + sigma_t^2 x2 y2 (the correlated range error's two terms; D scratch;
+ * r none of a, x2, y2) */
 #define PRV_OP_TERMS(r, a, x1, y1, x2, y2)                                                                  \
     PRV_OP(PRV_XF_MUL, PRV_X_D, x1, y1), PRV_OP(PRV_XF_MUL, PRV_X_D, PRV_X_WB, PRV_X_D),                   \
-        PRV_OP(PRV_XF_ADD, PRV_X_A, a, PRV_X_D), PRV_OP(PRV_XF_MUL, PRV_X_D, x2, y2),                     \
-        PRV_OP(PRV_XF_MUL, PRV_X_D, PRV_X_WT, PRV_X_D), PRV_OP(PRV_XF_ADD, r, PRV_X_A, PRV_X_D)
+        PRV_OP(PRV_XF_ADD, r, a, PRV_X_D), PRV_OP(PRV_XF_MUL, PRV_X_D, x2, y2),                           \
+        PRV_OP(PRV_XF_MUL, PRV_X_D, PRV_X_WT, PRV_X_D), PRV_OP(PRV_XF_ADD, r, r, PRV_X_D)
 
 static const prv_xf_op_t PRV_COV_PROG[] = {
     /* the moments' terms */
@@ -773,11 +771,13 @@ static const prv_xf_op_t PRV_COV_PROG[] = {
     PRV_OP(PRV_XF_DIV, PRV_X_SC, PRV_X_SC, PRV_X_N),
     PRV_OP(PRV_XF_ADD, PRV_X_JRHO, PRV_X_T, PRV_X_SC),        /* drho/db = e0 dpsi/db + mean c */
     /* a tilt: len = sqrt(12 suu / n) + 1 mm with suu = (n lambda_max) / n */
-    PRV_OP(PRV_XF_MUL, PRV_X_LEN, PRV_X_LEN, PRV_X_12),
+    PRV_OP(PRV_XF_K, PRV_X_D, 12, 0),
+    PRV_OP(PRV_XF_MUL, PRV_X_LEN, PRV_X_LEN, PRV_X_D),
     PRV_OP(PRV_XF_MUL, PRV_X_D, PRV_X_N, PRV_X_N),
     PRV_OP(PRV_XF_DIV, PRV_X_LEN, PRV_X_LEN, PRV_X_D),
     PRV_OP(PRV_XF_SQRT, PRV_X_LEN, PRV_X_LEN, 0),
-    PRV_OP(PRV_XF_ADD, PRV_X_LEN, PRV_X_LEN, PRV_X_1),
+    PRV_OP(PRV_XF_K, PRV_X_D, 1, 0),
+    PRV_OP(PRV_XF_ADD, PRV_X_LEN, PRV_X_LEN, PRV_X_D),
     PRV_OP(PRV_XF_MUL, PRV_X_D, PRV_X_H, PRV_X_LEN),
     PRV_OP(PRV_XF_DIV, PRV_X_KPSI, PRV_X_KPSI, PRV_X_D),
     PRV_OP(PRV_XF_NEG, PRV_X_KPSI, PRV_X_KPSI, 0),            /* -sum u^2 c / (h len) */
@@ -818,8 +818,11 @@ static PRV_NOINLINE void prv_xf_run(lloc_fx_xf_t *x, lloc_fx_stats_t *st)
         case PRV_XF_NEG:
             lloc_fx_xf_neg(r, a);
             break;
-        default:
+        case PRV_XF_SQRT:
             lloc_fx_xf_sqrt(r, a, st);
+            break;
+        default:
+            lloc_fx_xf_from_i64(r, (int64_t)o->a, 0);
             break;
         }
     }
@@ -839,8 +842,6 @@ static PRV_NOINLINE void prv_cov(const lloc_lines_fx_cfg_t *cfg, const prv_fx_fi
     lloc_fx_xf_from_i128(&x[PRV_X_H], f->hh, 28);
     lloc_fx_xf_from_i64(&x[PRV_X_E0], f->e0_44, 44);
     lloc_fx_xf_from_i128(&x[PRV_X_LEN], f->suu, 28);
-    lloc_fx_xf_from_i64(&x[PRV_X_12], 12, 0);
-    lloc_fx_xf_from_i64(&x[PRV_X_1], 1, 0);
     lloc_fx_xf_from_i64(&x[PRV_X_WB], prv_sq_i32(cfg->sigma_bias_mm_q14), 28);
     lloc_fx_xf_from_i64(&x[PRV_X_WT], prv_sq_i32(cfg->sigma_tilt_mm_q14), 28);
     prv_xf_run(x, st);
