@@ -828,15 +828,31 @@ static PRV_NOINLINE void prv_xf_run(lloc_fx_xf_t *x, lloc_fx_stats_t *st)
     }
 }
 
-/* the covariance and the range-offset Jacobian into *seg, in their Q formats */
-static PRV_NOINLINE void prv_cov(const lloc_lines_fx_cfg_t *cfg, const prv_fx_fit_t *f, const prv_fx_cov_sums_t *cs,
+/* The covariance sums, then the program's registers in the same memory (one frame for both: the
+ * extraction's deepest stack chain runs through here). Sum i is read before register
+ * PRV_CS_REG(i) is written over it: prv_cov loads them last first, and no sum's register is one of
+ * the sums still to be read (PRV_CS_REG(i) >= i, asserted below). */
+typedef union {
+    prv_fx_cov_sums_t cs;
+    lloc_fx_xf_t x[PRV_X_COUNT];
+} prv_fx_cov_mem_t;
+_Static_assert(sizeof(lloc_fx_xf_t) == sizeof(lloc_fx_i128_t), "a sum and a register take the same bytes");
+_Static_assert((int)PRV_X_VPSI >= (int)PRV_CS_SU2S2 && (int)PRV_X_CPN >= (int)PRV_CS_SUS2 &&
+                   (int)PRV_X_VNU >= (int)PRV_CS_SS2 && (int)PRV_X_SUC >= (int)PRV_CS_SUC &&
+                   (int)PRV_X_KPSI >= (int)PRV_CS_SU2C && (int)PRV_X_SC >= (int)PRV_CS_SC,
+               "no sum is overwritten before it is read");
+
+/* the covariance and the range-offset Jacobian into *seg, in their Q formats, from the sums in
+ * mem->cs (mem->x afterwards) */
+static PRV_NOINLINE void prv_cov(const lloc_lines_fx_cfg_t *cfg, const prv_fx_fit_t *f, prv_fx_cov_mem_t *mem,
                                  lloc_fx_segment_t *seg, lloc_fx_stats_t *st)
 {
     static const uint8_t reg[PRV_CS_N] = {PRV_X_VPSI, PRV_X_CPN, PRV_X_VNU, PRV_X_SUC, PRV_X_KPSI, PRV_X_SC};
     static const uint8_t frac[PRV_CS_N] = {50u, 50u, 36u, 44u, 58u, 30u};
-    lloc_fx_xf_t x[PRV_X_COUNT];
-    for (unsigned i = 0; i < (unsigned)PRV_CS_N; ++i) {
-        lloc_fx_xf_from_i128(&x[reg[i]], cs->v[i], (int32_t)frac[i]);
+    lloc_fx_xf_t *x = mem->x;
+    for (unsigned i = (unsigned)PRV_CS_N; i-- > 0u;) {
+        const lloc_fx_i128_t v = mem->cs.v[i];  /* read before x[reg[i]] is written */
+        lloc_fx_xf_from_i128(&x[reg[i]], v, (int32_t)frac[i]);
     }
     lloc_fx_xf_from_i64(&x[PRV_X_N], (int64_t)f->n, 0);
     lloc_fx_xf_from_i128(&x[PRV_X_H], f->hh, 28);
@@ -860,16 +876,16 @@ static PRV_NOINLINE bool prv_fit_out(const lloc_lines_fx_cfg_t *cfg, const prv_f
                         lloc_fx_stats_t *fx)
 {
     const lloc_fx_stats_t before = *fx;  /* 32-bit counters: one call cannot wrap them */
-    prv_fx_cov_sums_t cs;
-    (void)memset(&cs, 0, sizeof cs);
+    prv_fx_cov_mem_t mem;
+    (void)memset(&mem.cs, 0, sizeof mem.cs);
     size_t s;
     size_t e;
     for (size_t k = f->first; prv_set_run(set, k, &s, &e); k = e + 1u) {
         for (size_t j = s; j <= e; ++j) {
-            prv_cov_point(cfg, f, set->pt[j], prv_range14(set->range_mm, set->beam, j, set->pt[j]), &cs);
+            prv_cov_point(cfg, f, set->pt[j], prv_range14(set->range_mm, set->beam, j, set->pt[j]), &mem.cs);
         }
     }
-    prv_cov(cfg, f, &cs, seg, fx);
+    prv_cov(cfg, f, &mem, seg, fx);
     seg->psi_bam32 = lloc_fx_atan2((int64_t)f->l.ny, (int64_t)f->l.nx);
     seg->rho_mm_q14 = lloc_fx_sat32(lloc_fx_rshr64(f->l.c, 30u), fx);
     prv_project(&f->l, set->pt[f->first], &seg->p1, fx);
