@@ -150,10 +150,9 @@ static LLOC_FX_OUTLINE void prv_acc_mul128(lloc_fx_i128_t *a, int64_t x, int64_t
 LLOC_FX_ALWAYS_INLINE void prv_acc_mul(lloc_fx_i128_t *a, int64_t x, int64_t y)
 {
 #if LLOC_CFG_FX_SPEED_INLINE
-    const int64_t v = x * y;
-    const uint64_t u = (uint64_t)v;
+    const uint64_t u = (uint64_t)(x * y);
     const uint64_t lo = a->lo + u;
-    a->hi += (v < 0 ? UINT64_MAX : 0u) + (lo < a->lo ? 1u : 0u);
+    a->hi += ((uint64_t)0u - (u >> 63)) + (lo < a->lo ? 1u : 0u);  /* the sign extension, the carry */
     a->lo = lo;
 #else
     prv_acc_mul128(a, x, y);
