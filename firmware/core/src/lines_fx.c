@@ -40,10 +40,72 @@ void lloc_lines_fx_cfg_default(lloc_lines_fx_cfg_t *cfg)
     cfg->min_length_mm_q14 = PRV_MM(300);
 }
 
+/* Kept out of line where inlining would put sibling frames on one chain (docs/fixed-point.md,
+ * "Stack"), or where one copy serves every caller; no effect on a result. */
+#if defined(__GNUC__)
+#define PRV_NOINLINE __attribute__((noinline))
+#else
+#define PRV_NOINLINE
+#endif
+
 static bool prv_in(int32_t v, int32_t lo, int32_t hi) { return v >= lo && v <= hi; }
 
-static const char *prv_validate_more(const lloc_lines_fx_cfg_t *cfg)
+/* The first field out of its range, in lines.c's order, or NULL; early returns, one tail in the
+ * caller (the compiler would otherwise copy the store of the name into every branch). */
+static PRV_NOINLINE const char *prv_bad_field(const lloc_lines_fx_cfg_t *cfg)
 {
+    if (cfg->algorithm > LLOC_LINES_ALGO_MAX) {
+        return "lines.algorithm";
+    }
+    if (cfg->fit > (LLOC_CFG_FX_LINES_SLOPE_FIT != 0 ? LLOC_LINES_FIT_SLOPE : LLOC_LINES_FIT_TLS)) {
+        return "lines.fit";  /* the slope fit is not in this build when LLOC_CFG_FX_LINES_SLOPE_FIT is 0 */
+    }
+    if (cfg->dynamic_threshold > (LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD != 0 ? 1u : 0u)) {
+        return "lines.dynamic_threshold";
+    }
+    if (cfg->refine_ends > 1u) {
+        return "lines.refine_ends";
+    }
+    if (cfg->n1 < 3u || cfg->n1 > LLOC_LINES_MAX_N1) {
+        return "lines.n1";
+    }
+    if (cfg->min_points < 2u || cfg->min_points > 1000u) {
+        return "lines.min_points";
+    }
+    if (cfg->max_skip > 100u) {
+        return "lines.max_skip";
+    }
+    if (!prv_in(cfg->min_range_mm_q14, 0, PRV_MM(10000))) {
+        return "lines.min_range_m";
+    }
+    if (!(cfg->max_range_mm_q14 > cfg->min_range_mm_q14 && cfg->max_range_mm_q14 <= PRV_MM(131071))) {
+        return "lines.max_range_m";
+    }
+    if (!(cfg->dist_thresh_mm_q14 > 0 && cfg->dist_thresh_mm_q14 <= PRV_MM(5000))) {
+        return "lines.dist_thresh_m";
+    }
+    if (!prv_in(cfg->dist_thresh_min_mm_q14, 0, PRV_MM(5000))) {
+        return "lines.dist_thresh_min_m";
+    }
+    if (!(cfg->dist_thresh_max_mm_q14 > 0 && cfg->dist_thresh_max_mm_q14 >= cfg->dist_thresh_min_mm_q14 &&
+          cfg->dist_thresh_max_mm_q14 <= PRV_MM(5000))) {
+        return "lines.dist_thresh_max_m";
+    }
+    if (cfg->dyn_scale_q16 < (uint32_t)LLOC_Q16_ONE || cfg->dyn_scale_q16 > 10u * (uint32_t)LLOC_Q16_ONE) {
+        return "lines.dyn_scale";
+    }
+    if (!(cfg->max_gap_mm_q14 > 0 && cfg->max_gap_mm_q14 <= PRV_MM(100000))) {
+        return "lines.max_gap_m";
+    }
+    if (!prv_in(cfg->sigma_r0_mm_q14, 0, PRV_MM(1000))) {
+        return "lines.sigma_r0_m";
+    }
+    if (!prv_in(cfg->sigma_r1_q30, 0, PRV_Q30_TENTH)) {
+        return "lines.sigma_r1";
+    }
+    if (!prv_in(cfg->sigma_phi_rad_q30, 0, PRV_Q30_TENTH)) {
+        return "lines.sigma_phi_rad";
+    }
     if (!prv_in(cfg->sigma_tilt_mm_q14, 0, PRV_MM(500))) {
         return "lines.sigma_tilt_m";
     }
@@ -61,48 +123,10 @@ static const char *prv_validate_more(const lloc_lines_fx_cfg_t *cfg)
 
 lloc_status_t lloc_lines_fx_cfg_validate(const lloc_lines_fx_cfg_t *cfg, const char **bad_field)
 {
-    const char *bad = NULL;
     if (cfg == NULL) {
         return LLOC_ERR_ARG;
     }
-    if (cfg->algorithm > LLOC_LINES_ALGO_MAX) {
-        bad = "lines.algorithm";
-    } else if (cfg->fit > (LLOC_CFG_FX_LINES_SLOPE_FIT != 0 ? LLOC_LINES_FIT_SLOPE : LLOC_LINES_FIT_TLS)) {
-        bad = "lines.fit";  /* the slope fit is not in this build when LLOC_CFG_FX_LINES_SLOPE_FIT is 0 */
-    } else if (cfg->dynamic_threshold > (LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD != 0 ? 1u : 0u)) {
-        bad = "lines.dynamic_threshold";
-    } else if (cfg->refine_ends > 1u) {
-        bad = "lines.refine_ends";
-    } else if (cfg->n1 < 3u || cfg->n1 > LLOC_LINES_MAX_N1) {
-        bad = "lines.n1";
-    } else if (cfg->min_points < 2u || cfg->min_points > 1000u) {
-        bad = "lines.min_points";
-    } else if (cfg->max_skip > 100u) {
-        bad = "lines.max_skip";
-    } else if (!prv_in(cfg->min_range_mm_q14, 0, PRV_MM(10000))) {
-        bad = "lines.min_range_m";
-    } else if (!(cfg->max_range_mm_q14 > cfg->min_range_mm_q14 && cfg->max_range_mm_q14 <= PRV_MM(131071))) {
-        bad = "lines.max_range_m";
-    } else if (!(cfg->dist_thresh_mm_q14 > 0 && cfg->dist_thresh_mm_q14 <= PRV_MM(5000))) {
-        bad = "lines.dist_thresh_m";
-    } else if (!prv_in(cfg->dist_thresh_min_mm_q14, 0, PRV_MM(5000))) {
-        bad = "lines.dist_thresh_min_m";
-    } else if (!(cfg->dist_thresh_max_mm_q14 > 0 && cfg->dist_thresh_max_mm_q14 >= cfg->dist_thresh_min_mm_q14 &&
-                 cfg->dist_thresh_max_mm_q14 <= PRV_MM(5000))) {
-        bad = "lines.dist_thresh_max_m";
-    } else if (cfg->dyn_scale_q16 < (uint32_t)LLOC_Q16_ONE || cfg->dyn_scale_q16 > 10u * (uint32_t)LLOC_Q16_ONE) {
-        bad = "lines.dyn_scale";
-    } else if (!(cfg->max_gap_mm_q14 > 0 && cfg->max_gap_mm_q14 <= PRV_MM(100000))) {
-        bad = "lines.max_gap_m";
-    } else if (!prv_in(cfg->sigma_r0_mm_q14, 0, PRV_MM(1000))) {
-        bad = "lines.sigma_r0_m";
-    } else if (!prv_in(cfg->sigma_r1_q30, 0, PRV_Q30_TENTH)) {
-        bad = "lines.sigma_r1";
-    } else if (!prv_in(cfg->sigma_phi_rad_q30, 0, PRV_Q30_TENTH)) {
-        bad = "lines.sigma_phi_rad";
-    } else {
-        bad = prv_validate_more(cfg);
-    }
+    const char *bad = prv_bad_field(cfg);
     if (bad_field != NULL) {
         *bad_field = bad;
     }
@@ -111,26 +135,29 @@ lloc_status_t lloc_lines_fx_cfg_validate(const lloc_lines_fx_cfg_t *cfg, const c
 
 /* ---- small integer helpers --------------------------------------------------------------- */
 
-/* Kept out of line where inlining would put sibling frames on one chain (docs/fixed-point.md,
- * "Stack"); no effect on a result. */
-#if defined(__GNUC__)
-#define PRV_NOINLINE __attribute__((noinline))
-#else
-#define PRV_NOINLINE
-#endif
 
 static int64_t prv_sq_i32(int64_t v) { return v * v; }  /* |v| < 2^31.5 */
 
-/* a += v (exact, modulo 2^128); inline: three per point in the sums */
-LLOC_FX_ALWAYS_INLINE void prv_acc(lloc_fx_i128_t *a, int64_t v)
+/* *a += x y for any 64-bit x, y (exact, modulo 2^128); out of line in the size build */
+static LLOC_FX_OUTLINE void prv_acc_mul128(lloc_fx_i128_t *a, int64_t x, int64_t y)
 {
-    const uint64_t u = (uint64_t)v;
-    const uint64_t lo = a->lo + u;
-    a->hi += (v < 0 ? UINT64_MAX : 0u) + (lo < a->lo ? 1u : 0u);
-    a->lo = lo;
+    *a = lloc_fx_i128_add(*a, lloc_fx_i128_mul_i64(x, y));
 }
 
-LLOC_FX_INLINE void prv_acc128(lloc_fx_i128_t *a, lloc_fx_i128_t v) { *a = lloc_fx_i128_add(*a, v); }
+/* *a += x y for a product x y that fits 64 bits (every caller's does): the speed build adds the
+ * 64-bit product inline (three per point in the sums), the size build calls prv_acc_mul128: the
+ * same integer */
+LLOC_FX_ALWAYS_INLINE void prv_acc_mul(lloc_fx_i128_t *a, int64_t x, int64_t y)
+{
+#if LLOC_CFG_FX_SPEED_INLINE
+    const uint64_t u = (uint64_t)(x * y);
+    const uint64_t lo = a->lo + u;
+    a->hi += ((uint64_t)0u - (u >> 63)) + (lo < a->lo ? 1u : 0u);  /* the sign extension, the carry */
+    a->lo = lo;
+#else
+    prv_acc_mul128(a, x, y);
+#endif
+}
 
 /* a * n for a small count n (exact; the results of this file stay far below 2^127) */
 LLOC_FX_INLINE lloc_fx_i128_t prv_mul_n(lloc_fx_i128_t a, uint32_t n)
@@ -152,46 +179,32 @@ static int64_t prv_div_round(int64_t num, uint32_t den)
     return num < 0 ? -q : q;
 }
 
-/* round(|x| / 2^k) for k >= 1 where the result has at most 32 bits (|x| < 2^(k + 31)): the one
- * 64-bit word of |x| >> (k - 1) that holds it, then halved with the rounding bit (the same value
- * as lloc_fx_i128_rshr, without its 128-bit rounding and negation) */
-static int64_t prv_rshr_mag31(lloc_fx_i128_t x, unsigned k)
-{
-    const uint64_t w = lloc_fx_u128_shr(lloc_fx_i128_abs(x), k - 1u).lo;  /* < 2^32 */
-    const int64_t m = (int64_t)((w + 1u) >> 1);
-    return lloc_fx_i128_is_neg(x) ? -m : m;
-}
+/* round(a b / 2^s) for a product a b that fits 64 bits (every caller's does): one copy in the size
+ * build */
+static LLOC_FX_OUTLINE int64_t prv_mulr(int64_t a, int64_t b, unsigned s) { return lloc_fx_rshr64(a * b, s); }
 
-/* Scale two 128-bit values by one power of two so that the larger magnitude has 31 bits:
- * x = *ox 2^shift (rounded), same for y. False when both are zero. */
-static PRV_NOINLINE bool prv_norm2(const lloc_fx_i128_t *px, const lloc_fx_i128_t *py, int32_t *ox, int32_t *oy,
-                                    int32_t *shift)
+/* Scale two 128-bit values v[0], v[1] by one power of two so that the larger magnitude has 31 bits:
+ * v[i] = o[i] 2^shift, each rounded on its magnitude (half away from zero) and held to +-INT32_MAX
+ * (the rounding may reach 2^31). False when both are zero. */
+static PRV_NOINLINE bool prv_norm2(const lloc_fx_i128_t *v, int32_t *o, int32_t *shift)
 {
-    const lloc_fx_i128_t x = *px;
-    const lloc_fx_i128_t y = *py;
-    const unsigned bx = lloc_fx_u128_bitlen(lloc_fx_i128_abs(x));
-    const unsigned by = lloc_fx_u128_bitlen(lloc_fx_i128_abs(y));
-    const unsigned bl = bx > by ? bx : by;
+    unsigned bl = 0u;
+    for (unsigned i = 0; i < 2u; ++i) {
+        const unsigned b = lloc_fx_u128_bitlen(lloc_fx_i128_abs(v[i]));
+        bl = b > bl ? b : bl;
+    }
     if (bl == 0u) {
         return false;
     }
-    int64_t vx;
-    int64_t vy;
-    if (bl > 31u) {
-        vx = prv_rshr_mag31(x, bl - 31u);
-        vy = prv_rshr_mag31(y, bl - 31u);
-    } else {
-        const unsigned up = 31u - bl;
-        const int64_t scale = (int64_t)((uint64_t)1u << up);  /* < 2^31 */
-        lloc_fx_stats_t dummy;  /* both below 2^31: nothing saturates */
-        lloc_fx_stats_reset(&dummy);
-        vx = lloc_fx_i128_to_i64(x, &dummy) * scale;
-        vy = lloc_fx_i128_to_i64(y, &dummy) * scale;
+    for (unsigned i = 0; i < 2u; ++i) {
+        const lloc_fx_i128_t a = lloc_fx_i128_abs(v[i]);
+        /* above 31 bits: the one word of |v| >> (bl - 32) (< 2^32), halved with its rounding bit;
+         * otherwise |v| 2^(31 - bl) (< 2^31) */
+        const uint64_t m = bl > 31u ? (lloc_fx_u128_shr(a, bl - 32u).lo + 1u) >> 1 : a.lo << (31u - bl);
+        const int32_t r = (int32_t)(m > (uint64_t)INT32_MAX ? (uint64_t)INT32_MAX : m);
+        o[i] = lloc_fx_i128_is_neg(v[i]) ? -r : r;
     }
     *shift = (int32_t)bl - 31;
-    /* the rounding may reach 2^31 */
-    *ox = (int32_t)(vx > INT32_MAX ? INT32_MAX : (vx < -INT32_MAX ? -INT32_MAX : vx));
-    *oy = (int32_t)(vy > INT32_MAX ? INT32_MAX : (vy < -INT32_MAX ? -INT32_MAX : vy));
     return true;
 }
 
@@ -200,8 +213,8 @@ static PRV_NOINLINE bool prv_norm2(const lloc_fx_i128_t *px, const lloc_fx_i128_
 /* Exact running sums of the points (Q18.14 mm): no origin is needed, nothing cancels. */
 typedef struct {
     uint32_t n;
-    int64_t sx, sy;                /* Q14, |.| < 2^40 */
-    lloc_fx_i128_t sxx, sxy, syy;  /* Q28, |.| < 2^70 */
+    int64_t s1[2];             /* Sx, Sy: Q14, |.| < 2^40 */
+    lloc_fx_i128_t s2[3];      /* Sxx, Sxy, Syy: Q28, |.| < 2^70; s2[i] sums v[i >> 1] v[(i + 1) >> 1] */
 } prv_fx_sums_t;
 
 /* A line n . p = c: unit normal in Q2.30, c in Q20.44 mm (either sign until canonicalised). */
@@ -210,9 +223,11 @@ typedef struct {
     int64_t c;
 } prv_fx_line_t;
 
-/* n times the central moments (n Sxx - Sx^2, ...): exact, Q28 mm^2 */
+/* n times the central moments: exact, Q28 mm^2; a = n Sxx - Sx^2 >= 0, b = n Sxy - Sx Sy,
+ * c = n Syy - Sy^2 >= 0 (Cauchy-Schwarz, exact on integers), in the order of the sums' s2 */
+enum { PRV_MA = 0, PRV_MB = 1, PRV_MC = 2 };
 typedef struct {
-    lloc_fx_i128_t a, b, c;
+    lloc_fx_i128_t m[3];
 } prv_fx_mom_t;
 
 /* the direction's magnitude h = n (lambda_max - lambda_min) as hn 2^shift */
@@ -230,41 +245,41 @@ static void prv_sums_reset(prv_fx_sums_t *s)
  * sums are integers); one body for both, -(x x) being (-x) x */
 static LLOC_FX_OUTLINE void prv_sums_step(prv_fx_sums_t *s, lloc_fx_point_t p, bool sub)
 {
-    const int64_t x = (int64_t)p.x_mm_q14;
-    const int64_t y = (int64_t)p.y_mm_q14;
-    const int64_t kx = sub ? -x : x;
-    const int64_t ky = sub ? -y : y;
+    const int64_t v[2] = {(int64_t)p.x_mm_q14, (int64_t)p.y_mm_q14};
     s->n = sub ? s->n - 1u : s->n + 1u;
-    s->sx += kx;
-    s->sy += ky;
-    prv_acc(&s->sxx, kx * x);
-    prv_acc(&s->sxy, kx * y);
-    prv_acc(&s->syy, ky * y);
+    for (unsigned i = 0; i < 3u; ++i) {
+        const int64_t k = sub ? -v[i >> 1] : v[i >> 1];
+        if (i != 1u) {
+            s->s1[i >> 1] += k;
+        }
+        prv_acc_mul(&s->s2[i], k, v[(i + 1u) >> 1]);  /* |.| < 2^62 */
+    }
 }
 
 static void prv_sums_add(prv_fx_sums_t *s, lloc_fx_point_t p) { prv_sums_step(s, p, false); }
 static void prv_sums_sub(prv_fx_sums_t *s, lloc_fx_point_t p) { prv_sums_step(s, p, true); }
 
-static void prv_moments(const prv_fx_sums_t *s, prv_fx_mom_t *m)
+static PRV_NOINLINE void prv_moments(const prv_fx_sums_t *s, prv_fx_mom_t *m)
 {
-    m->a = lloc_fx_i128_sub(prv_mul_n(s->sxx, s->n), lloc_fx_i128_mul_i64(s->sx, s->sx));
-    m->b = lloc_fx_i128_sub(prv_mul_n(s->sxy, s->n), lloc_fx_i128_mul_i64(s->sx, s->sy));
-    m->c = lloc_fx_i128_sub(prv_mul_n(s->syy, s->n), lloc_fx_i128_mul_i64(s->sy, s->sy));
+    for (unsigned i = 0; i < 3u; ++i) {
+        m->m[i] = lloc_fx_i128_sub(prv_mul_n(s->s2[i], s->n), lloc_fx_i128_mul_i64(s->s1[i >> 1], s->s1[(i + 1u) >> 1]));
+    }
 }
 
 /* hn 2^(shift + 46) > tr, exactly (the float build's h > 64 eps tr: 64 eps = 2^-46) */
 static bool prv_h_above(prv_fx_h_t h, lloc_fx_i128_t tr)
 {
     const int32_t k = h.shift + 46;
-    const lloc_fx_i128_t hv = lloc_fx_i128_from_u64((uint64_t)h.hn);
+    lloc_fx_i128_t hv = lloc_fx_i128_from_u64((uint64_t)h.hn);
     if (k >= 0) {
         if ((int32_t)lloc_fx_u128_bitlen(hv) + k > 127) {
             return true;  /* beyond any trace of ours (< 2^81) */
         }
-        return lloc_fx_u128_cmp(lloc_fx_u128_shl(hv, (unsigned)k), tr) > 0;
+        hv = lloc_fx_u128_shl(hv, (unsigned)k);
+    } else {
+        tr = lloc_fx_u128_shr(tr, (unsigned)(-k));  /* hn > tr / 2^-k  <=>  hn > floor(tr / 2^-k) for an integer hn */
     }
-    /* hn > tr / 2^-k  <=>  hn > floor(tr / 2^-k) for an integer hn */
-    return lloc_fx_u128_cmp(hv, lloc_fx_u128_shr(tr, (unsigned)(-k))) > 0;
+    return lloc_fx_u128_cmp(hv, tr) > 0;
 }
 
 /* cp, sp of the half angle from cos 2phi, sin 2phi (Q2.30), the well-conditioned branch */
@@ -289,25 +304,27 @@ static LLOC_FX_OUTLINE uint32_t prv_unit(int32_t u, int32_t v, int64_t *ux, int6
     return len;
 }
 
-/* c = n . centroid in Q44 from the centroid in Q24 (mx24 = Sx 2^10 / n, rounded) */
-/* round((ax mx24 + ay my24) / 2^10): a Q2.30 vector times a Q24 point in Q44, in 64 bits (the
- * products reach 2^70): each coordinate split into its Q14 part and the 10 bits below it. */
-static int64_t prv_dot24(int32_t ax, int32_t ay, int64_t mx24, int64_t my24)
+/* round((a . m24) / 2^10): a Q2.30 vector times a Q24 point (the centroid, m24 = S 2^10 / n
+ * rounded) in Q44, in 64 bits (the products reach 2^70): each coordinate split into its Q14
+ * part (< 2^30) and the 10 bits below it ([0, 1024)). */
+static int64_t prv_dot24(int32_t ax, int32_t ay, const int64_t *m24)
 {
-    const int64_t xh = lloc_fx_asr64(mx24, 10u);  /* < 2^30 */
-    const int64_t yh = lloc_fx_asr64(my24, 10u);
-    const int64_t xl = mx24 - xh * 1024;          /* [0, 1024) */
-    const int64_t yl = my24 - yh * 1024;
-    return (int64_t)ax * xh + (int64_t)ay * yh + lloc_fx_rshr64((int64_t)ax * xl + (int64_t)ay * yl, 10u);
+    const int64_t a[2] = {ax, ay};
+    int64_t hi = 0;
+    int64_t lo = 0;
+    for (unsigned i = 0; i < 2u; ++i) {
+        const int64_t h = lloc_fx_asr64(m24[i], 10u);
+        hi += a[i] * h;
+        lo += a[i] * (m24[i] - h * 1024);
+    }
+    return hi + lloc_fx_rshr64(lo, 10u);
 }
 
-/* c = n . centroid in Q44 (|c| <= 65535 mm: 2^60) */
-static int64_t prv_line_c(int32_t nx, int32_t ny, int64_t mx24, int64_t my24) { return prv_dot24(nx, ny, mx24, my24); }
-
-static void prv_centroid(const prv_fx_sums_t *s, int64_t *mx24, int64_t *my24)
+static void prv_centroid(const prv_fx_sums_t *s, int64_t *m24)
 {
-    *mx24 = prv_div_round(s->sx * 1024, s->n);  /* |sx| < 2^40: no overflow */
-    *my24 = prv_div_round(s->sy * 1024, s->n);
+    for (unsigned i = 0; i < 2u; ++i) {
+        m24[i] = prv_div_round(s->s1[i] * 1024, s->n);  /* |S| < 2^40: no overflow */
+    }
 }
 
 /*
@@ -316,23 +333,22 @@ static void prv_centroid(const prv_fx_sums_t *s, int64_t *mx24, int64_t *my24)
  * only); slope variant (eq. 19): the normal is (-b, a) / |.|. The moments are exact; (a - c, 2b)
  * are taken to 31 bits (2^-31 of the direction) for the division. False when no unique line.
  */
-static PRV_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t *s, const prv_fx_mom_t *m, prv_fx_line_t *l, prv_fx_h_t *h_out)
+static PRV_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t *s, const prv_fx_mom_t *m, prv_fx_line_t *l,
+                                               prv_fx_h_t *h_out, int64_t *m24)
 {
-    const lloc_fx_i128_t tr = lloc_fx_i128_add(m->a, m->c);
+    const lloc_fx_i128_t tr = lloc_fx_i128_add(m->m[PRV_MA], m->m[PRV_MC]);
     if (lloc_fx_i128_is_zero(tr) || lloc_fx_i128_is_neg(tr)) {
         return false;  /* coincident points */
     }
-    int32_t u;
-    int32_t v;
+    int32_t uv[2];
     prv_fx_h_t h;
-    const lloc_fx_i128_t amc = lloc_fx_i128_sub(m->a, m->c);
-    const lloc_fx_i128_t b2 = lloc_fx_i128_add(m->b, m->b);
-    if (!prv_norm2(&amc, &b2, &u, &v, &h.shift)) {
+    const lloc_fx_i128_t d[2] = {lloc_fx_i128_sub(m->m[PRV_MA], m->m[PRV_MC]), lloc_fx_i128_add(m->m[PRV_MB], m->m[PRV_MB])};
+    if (!prv_norm2(d, uv, &h.shift)) {
         return false;  /* an isotropic cloud: no direction */
     }
     int64_t c2;  /* cos 2phi */
     int64_t s2;
-    h.hn = prv_unit(u, v, &c2, &s2);
+    h.hn = prv_unit(uv[0], uv[1], &c2, &s2);
     if (!prv_h_above(h, tr)) {
         return false;
     }
@@ -341,17 +357,16 @@ static PRV_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t 
 #if LLOC_CFG_FX_LINES_SLOPE_FIT
     if (fit == LLOC_LINES_FIT_SLOPE) {
         /* a > 64 eps tr, i.e. a 2^46 > tr (a < 2^81: the shift fits) */
-        if (!(lloc_fx_i128_cmp(lloc_fx_u128_shl(m->a, 46u), tr) > 0)) {
+        if (!(lloc_fx_i128_cmp(lloc_fx_u128_shl(m->m[PRV_MA], 46u), tr) > 0)) {
             return false;  /* eq. 19's denominator vanishes: a line parallel to the y axis */
         }
-        int32_t p;
-        int32_t q;
+        int32_t pq[2];
         int32_t sh;
-        const lloc_fx_i128_t mb = lloc_fx_i128_neg(m->b);
-        if (!prv_norm2(&mb, &m->a, &p, &q, &sh)) {
+        const lloc_fx_i128_t nb[2] = {lloc_fx_i128_neg(m->m[PRV_MB]), m->m[PRV_MA]};
+        if (!prv_norm2(nb, pq, &sh)) {
             return false;  /* not reached: a > 0 */
         }
-        (void)prv_unit(p, q, &nx, &ny);
+        (void)prv_unit(pq[0], pq[1], &nx, &ny);
     } else
 #else
     (void)fit;  /* TLS only: lloc_lines_fx_cfg_validate refused the slope fit */
@@ -365,10 +380,8 @@ static PRV_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t 
     }
     l->nx = (int32_t)nx;  /* |n| <= 2^30 (+ a rounding) */
     l->ny = (int32_t)ny;
-    int64_t mx24;
-    int64_t my24;
-    prv_centroid(s, &mx24, &my24);
-    l->c = prv_line_c(l->nx, l->ny, mx24, my24);  /* the line passes through the centroid */
+    prv_centroid(s, m24);
+    l->c = prv_dot24(l->nx, l->ny, m24);  /* c = n . centroid in Q44 (|c| <= 65535 mm: 2^60): the line passes through it */
     if (h_out != NULL) {
         *h_out = h;
     }
@@ -381,8 +394,9 @@ static bool prv_sums_line(uint8_t fit, const prv_fx_sums_t *s, prv_fx_line_t *l)
         return false;
     }
     prv_fx_mom_t m;
+    int64_t m24[2];
     prv_moments(s, &m);
-    return prv_line_from_moments(fit, s, &m, l, NULL);
+    return prv_line_from_moments(fit, s, &m, l, NULL, m24);
 }
 
 /* n . p - c in Q44 (|.| < 2^62) */
@@ -412,6 +426,12 @@ static uint64_t prv_gap2(lloc_fx_point_t p, lloc_fx_point_t q)
 
 static void prv_bit_set(uint32_t *b, size_t k) { b[k >> 5] |= (uint32_t)1u << (k & 31u); }
 static void prv_bit_clr(uint32_t *b, size_t k) { b[k >> 5] &= ~((uint32_t)1u << (k & 31u)); }
+static void prv_bits_clr(uint32_t *b, size_t from, size_t to)  /* bits from..to */
+{
+    for (size_t k = from; k <= to; ++k) {
+        prv_bit_clr(b, k);
+    }
+}
 static bool prv_bit_get(const uint32_t *b, size_t k) { return ((b[k >> 5] >> (k & 31u)) & 1u) != 0u; }
 
 static unsigned prv_ctz(uint32_t w)  /* w != 0 */
@@ -455,7 +475,7 @@ static size_t prv_clr_next(const uint32_t *b, size_t from, size_t to)
 }
 
 /* the range of point k in Q14: the scan's range (integer mm), or |p| when range_mm is NULL */
-static int64_t prv_range14(const uint16_t *range_mm, const uint16_t *beam, size_t k, lloc_fx_point_t p)
+static LLOC_FX_OUTLINE int64_t prv_range14(const uint16_t *range_mm, const uint16_t *beam, size_t k, lloc_fx_point_t p)
 {
     if (range_mm != NULL) {
         return (int64_t)range_mm[beam[k]] * LLOC_Q14_ONE;
@@ -478,7 +498,6 @@ static bool prv_set_has(const prv_fx_set_t *s, size_t k) { return s->mark == NUL
 typedef struct {
     prv_fx_line_t l;              /* canonical: c >= 0 */
     uint32_t n;
-    int64_t mx24, my24;        /* centroid, Q24 mm */
     int64_t e0_44;             /* t . centroid, Q44 mm */
     lloc_fx_i128_t ssr;        /* n lambda_min, Q28 mm^2 */
     lloc_fx_i128_t suu;        /* n lambda_max */
@@ -509,18 +528,21 @@ static bool prv_set_run(const prv_fx_set_t *set, size_t k, size_t *s, size_t *e)
  * shift (their product then fits 128 bits) and H = n h from the direction's magnitude. */
 static PRV_NOINLINE lloc_fx_i128_t prv_ssr(const prv_fx_mom_t *m, prv_fx_h_t h)
 {
-    const unsigned ba = lloc_fx_u128_bitlen(m->a);
-    const unsigned bb = lloc_fx_u128_bitlen(lloc_fx_i128_abs(m->b));
-    const unsigned bc = lloc_fx_u128_bitlen(m->c);
-    unsigned bl = ba > bb ? ba : bb;
-    bl = bc > bl ? bc : bl;
+    unsigned bl = 0u;
+    for (unsigned i = 0; i < 3u; ++i) {
+        const unsigned b = lloc_fx_u128_bitlen(lloc_fx_i128_abs(m->m[i]));  /* a, c >= 0 */
+        bl = b > bl ? b : bl;
+    }
     const unsigned t = bl > 61u ? bl - 61u : 0u;
     lloc_fx_stats_t dummy;  /* the moments by 2^t fit 61 bits */
     lloc_fx_stats_reset(&dummy);
-    const int64_t a = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(m->a, t), &dummy);
-    const int64_t b = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(m->b, t), &dummy);
-    const int64_t c = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(m->c, t), &dummy);
-    lloc_fx_i128_t det = lloc_fx_i128_sub(lloc_fx_i128_mul_i64(a, c), lloc_fx_i128_mul_i64(b, b));
+    int64_t v[3];
+    for (unsigned i = 0; i < 3u; ++i) {
+        v[i] = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(m->m[i], t), &dummy);
+    }
+    const int64_t a = v[PRV_MA];
+    const int64_t c = v[PRV_MC];
+    lloc_fx_i128_t det = lloc_fx_i128_sub(lloc_fx_i128_mul_i64(a, c), lloc_fx_i128_mul_i64(v[PRV_MB], v[PRV_MB]));
     if (lloc_fx_i128_is_neg(det)) {
         return lloc_fx_i128_from_u64(0u);  /* a rounding of collinear points */
     }
@@ -534,7 +556,7 @@ static PRV_NOINLINE lloc_fx_i128_t prv_ssr(const prv_fx_mom_t *m, prv_fx_h_t h)
      * Hence det.hi < den, as lloc_fx_udiv128_u64 needs. Should that ever fail, the largest
      * lambda_min can be is returned, tr / 2 (lambda_min <= lambda_max), the caller's cap. */
     if (det.hi >= den) {
-        return lloc_fx_u128_shr(lloc_fx_i128_add(m->a, m->c), 1u);
+        return lloc_fx_u128_shr(lloc_fx_i128_add(m->m[PRV_MA], m->m[PRV_MC]), 1u);
     }
     uint64_t rem;
     uint64_t q = lloc_fx_udiv128_u64(det.hi, det.lo, den, &rem);
@@ -589,7 +611,8 @@ static PRV_NOINLINE bool prv_fit_line(uint8_t fit, const prv_fx_set_t *set, cons
     prv_moments(&sm, &m);
     prv_fx_line_t l;
     prv_fx_h_t h;
-    if (!prv_line_from_moments(fit, &sm, &m, &l, &h)) {
+    int64_t m24[2];
+    if (!prv_line_from_moments(fit, &sm, &m, &l, &h, m24)) {
         return false;
     }
     if (l.c < 0) {  /* canonical: rho >= 0 */
@@ -599,9 +622,8 @@ static PRV_NOINLINE bool prv_fit_line(uint8_t fit, const prv_fx_set_t *set, cons
     }
     f->l = l;
     f->n = sm.n;
-    prv_centroid(&sm, &f->mx24, &f->my24);
-    f->e0_44 = prv_dot24(-l.ny, l.nx, f->mx24, f->my24);  /* t . centroid, t = (-ny, nx) */
-    const lloc_fx_i128_t tr = lloc_fx_i128_add(m.a, m.c);
+    f->e0_44 = prv_dot24(-l.ny, l.nx, m24);  /* t . centroid, t = (-ny, nx) */
+    const lloc_fx_i128_t tr = lloc_fx_i128_add(m.m[PRV_MA], m.m[PRV_MC]);
     lloc_fx_i128_t ssr = prv_ssr(&m, h);
     const lloc_fx_i128_t half = lloc_fx_u128_shr(tr, 1u);
     if (lloc_fx_i128_cmp(ssr, half) > 0) {
@@ -619,45 +641,57 @@ static PRV_NOINLINE bool prv_fit_line(uint8_t fit, const prv_fx_set_t *set, cons
 static void prv_project(const prv_fx_line_t *l, lloc_fx_point_t p, lloc_fx_point_t *out, lloc_fx_stats_t *fx)
 {
     const int64_t d = lloc_fx_rshr64(prv_signed_dist44(l, p), 30u);  /* Q14, < 2^32 */
-    out->x_mm_q14 = lloc_fx_sat32((int64_t)p.x_mm_q14 - lloc_fx_rshr64(d * l->nx, 30u), fx);
-    out->y_mm_q14 = lloc_fx_sat32((int64_t)p.y_mm_q14 - lloc_fx_rshr64(d * l->ny, 30u), fx);
+    const int32_t pv[2] = {p.x_mm_q14, p.y_mm_q14};
+    const int32_t nv[2] = {l->nx, l->ny};
+    int32_t q[2];
+    for (unsigned k = 0; k < 2u; ++k) {
+        q[k] = lloc_fx_sat32((int64_t)pv[k] - prv_mulr(d, nv[k], 30u), fx);
+    }
+    out->x_mm_q14 = q[0];
+    out->y_mm_q14 = q[1];
 }
 
-/* End points: the first and last member projected onto the line; false when one is beyond
- * Q18.14 (a point far off a meaningless fit; counted). */
-static bool prv_fit_ends(const prv_fx_line_t *l, lloc_fx_point_t p1, lloc_fx_point_t p2, lloc_fx_segment_t *seg,
-                         lloc_fx_stats_t *fx)
-{
-    const uint32_t before = fx->n_overflow;
-    prv_project(l, p1, &seg->p1, fx);
-    prv_project(l, p2, &seg->p2, fx);
-    return fx->n_overflow == before;
-}
-
-/* The covariance sums of prv_fit_out over the members (lines.c: same terms). */
+/* The covariance sums of prv_fit_out over the members (lines.c: same terms), indexed by PRV_CS_* */
+enum {
+    PRV_CS_SU2S2,  /* sum u^2 s^2, Q50 mm^4 */
+    PRV_CS_SUS2,   /* sum u s^2, Q50 mm^3 */
+    PRV_CS_SS2,    /* sum s^2, Q36 mm^2 */
+    PRV_CS_SUC,    /* sum u cos, Q44 mm */
+    PRV_CS_SU2C,   /* sum u^2 cos, Q58 mm^2 */
+    PRV_CS_SC,     /* sum cos, Q30 (|.| < 2^39) */
+    PRV_CS_N
+};
 typedef struct {
-    lloc_fx_i128_t su2s2;  /* sum u^2 s^2, Q50 mm^4 */
-    lloc_fx_i128_t sus2;   /* sum u s^2, Q50 mm^3 */
-    lloc_fx_i128_t ss2;    /* sum s^2, Q36 mm^2 */
-    lloc_fx_i128_t suc;    /* sum u cos, Q44 mm */
-    lloc_fx_i128_t su2c;   /* sum u^2 cos, Q58 mm^2 */
-    int64_t sc;            /* sum cos, Q30 */
+    lloc_fx_i128_t v[PRV_CS_N];
 } prv_fx_cov_sums_t;
+
+/* p in the line's frame, Q44: pv[0] = n . p, pv[1] = t . p with t = (-ny, nx) (|.| < 2^62) */
+static PRV_NOINLINE void prv_line_frame(const prv_fx_line_t *l, lloc_fx_point_t p, int64_t *pv)
+{
+    pv[0] = (int64_t)l->nx * p.x_mm_q14 + (int64_t)l->ny * p.y_mm_q14;
+    pv[1] = -(int64_t)l->ny * p.x_mm_q14 + (int64_t)l->nx * p.y_mm_q14;
+}
+
+/* sigma_r = sigma_r0 + sigma_r1 r in Q14 for a range r in Q14 (a zero sigma_r1, the default,
+ * skips the product: 0 either way) */
+static LLOC_FX_OUTLINE int64_t prv_sigma_r(const lloc_lines_fx_cfg_t *cfg, int64_t r14)
+{
+    return (int64_t)cfg->sigma_r0_mm_q14 + (cfg->sigma_r1_q30 != 0 ? prv_mulr(cfg->sigma_r1_q30, r14, 30u) : 0);
+}
 
 static PRV_NOINLINE void prv_cov_point(const lloc_lines_fx_cfg_t *cfg, const prv_fx_fit_t *f, lloc_fx_point_t p, int64_t r14,
                           prv_fx_cov_sums_t *cs)
 {
     const prv_fx_line_t *l = &f->l;
-    const int64_t pn44 = (int64_t)l->nx * p.x_mm_q14 + (int64_t)l->ny * p.y_mm_q14;  /* r cos(phi - psi) */
-    const int64_t pt44 = -(int64_t)l->ny * p.x_mm_q14 + (int64_t)l->nx * p.y_mm_q14; /* r sin(phi - psi) */
-    /* a zero sigma_r1 or sigma_phi (the defaults) skips its products: the terms are 0 either way */
-    const int64_t sr14 = (int64_t)cfg->sigma_r0_mm_q14 +
-                         (cfg->sigma_r1_q30 != 0 ? lloc_fx_rshr64((int64_t)cfg->sigma_r1_q30 * r14, 30u) : 0);
+    int64_t pv[2];
+    prv_line_frame(l, p, pv);
+    const int64_t pn44 = pv[0];  /* r cos(phi - psi) */
+    const int64_t pt44 = pv[1];  /* r sin(phi - psi) */
+    /* a zero sigma_phi (the default) skips its products: the term is 0 either way */
+    const int64_t sr14 = prv_sigma_r(cfg, r14);
     const int64_t cosr30 = r14 > 0 ? prv_div_round(pn44, (uint32_t)r14) : 0;     /* Q44 / Q14 = Q30 */
-    const int64_t sc18 = lloc_fx_rshr64(sr14 * cosr30, 26u);                       /* Q18 mm */
-    const int64_t sp18 = cfg->sigma_phi_rad_q30 != 0
-                             ? lloc_fx_rshr64((int64_t)cfg->sigma_phi_rad_q30 * lloc_fx_rshr64(pt44, 30u), 26u)
-                             : 0;
+    const int64_t sc18 = prv_mulr(sr14, cosr30, 26u);                             /* Q18 mm */
+    const int64_t sp18 = cfg->sigma_phi_rad_q30 != 0 ? prv_mulr(cfg->sigma_phi_rad_q30, lloc_fx_rshr64(pt44, 30u), 26u) : 0;
     /* sigma_r <= 1 m + 0.1 |p| and sigma_phi |pt| <= 0.1 |p| with |p| <= 92.7 m (a corner of the
      * point domain): both magnitudes below 2^31.4 in Q18, so each square is one 32 x 32 -> 64-bit
      * multiply; their sum is (sigma_r cos)^2 + (sigma_phi r sin)^2 <= (10.3 m)^2: < 2^63 */
@@ -666,152 +700,208 @@ static PRV_NOINLINE void prv_cov_point(const lloc_lines_fx_cfg_t *cfg, const prv
     const uint64_t s2 = (uint64_t)msc * msc + (uint64_t)msp * msp;                 /* Q36 mm^2 */
     const int64_t u14 = lloc_fx_rshr64(pt44 - f->e0_44, 30u);                     /* t . (p - centroid) */
     const int64_t u2 = u14 * u14;                                                  /* Q28 */
-    prv_acc128(&cs->su2s2, lloc_fx_u128_mul_u64((uint64_t)lloc_fx_rshr64(u2, 14u), s2));
-    prv_acc128(&cs->sus2, lloc_fx_i128_mul_i64(u14, (int64_t)s2));
-    prv_acc(&cs->ss2, (int64_t)s2);
-    prv_acc(&cs->suc, u14 * cosr30);
-    prv_acc128(&cs->su2c, lloc_fx_i128_mul_i64(u2, cosr30));
-    cs->sc += cosr30;
+    /* u2 and s2 below 2^63 (u2 = u14^2 in 64 bits, s2 above): the signed products are the
+     * unsigned ones; u14 cosr30 fits 64 bits */
+    prv_acc_mul128(&cs->v[PRV_CS_SU2S2], lloc_fx_rshr64(u2, 14u), (int64_t)s2);
+    prv_acc_mul128(&cs->v[PRV_CS_SUS2], u14, (int64_t)s2);
+    prv_acc_mul(&cs->v[PRV_CS_SS2], (int64_t)s2, 1);
+    prv_acc_mul(&cs->v[PRV_CS_SUC], u14, cosr30);
+    prv_acc_mul128(&cs->v[PRV_CS_SU2C], u2, cosr30);
+    prv_acc_mul(&cs->v[PRV_CS_SC], cosr30, 1);
 }
 
-/* The terms of prv_fit_out's covariance in the mantissa/exponent form (docs/fixed-point.md, "Why a
- * mantissa for the covariance"), in millimetres and radians: the formulas of lines.c. They are
- * computed in three sibling steps (not nested, not inlined) so that the deepest call chain holds the
- * temporaries of one step only (docs/fixed-point.md, "Stack"). */
+/*
+ * The terms of prv_fit_out's covariance in the mantissa/exponent form (docs/fixed-point.md, "Why a
+ * mantissa for the covariance"), in millimetres and radians: the formulas of lines.c, written as
+ * one program of mantissa operations on a file of registers (3 bytes an operation where each call
+ * written out costs 10 to 14), run by prv_xf_run. The registers below; an input's register is
+ * reused for the value computed from it once the input is dead.
+ */
+enum {
+    PRV_X_N,     /* n (points); then the output var psi */
+    PRV_X_H,     /* n h (Q28), then h = lambda_max - lambda_min (mm^2); then the output cov(psi, rho) */
+    PRV_X_E0,    /* t . centroid (mm) */
+    PRV_X_VPSI,  /* sum u^2 s^2, then var psi = sum u^2 s^2 / h^2 */
+    PRV_X_CPN,   /* sum u s^2, then cov(psi, nu) = -sum u s^2 / (n h) */
+    PRV_X_VNU,   /* sum s^2, then var nu = sum s^2 / n^2 */
+    PRV_X_SUC,   /* sum u cos; then the output var rho */
+    PRV_X_SC,    /* sum cos, then mean cos */
+    PRV_X_LEN,   /* n lambda_max (Q28), then len = sqrt(12 lambda_max) + 1 mm */
+    PRV_X_KPSI,  /* sum u^2 cos, then dpsi/dD = -sum u^2 cos / (h len) (the tilt) */
+    PRV_X_WB,    /* sigma_bias^2 */
+    PRV_X_WT,    /* sigma_tilt^2 */
+    PRV_X_JPSI,  /* dpsi/db = -sum u cos / h */
+    PRV_X_JRHO,  /* drho/db = e0 dpsi/db + mean cos */
+    PRV_X_KRHO,  /* drho/dD = e0 kpsi + sum u cos / (n len) */
+    PRV_X_T,     /* scratch */
+    PRV_X_D,     /* scratch */
+    PRV_X_COUNT
+};
+enum { PRV_XF_MUL, PRV_XF_DIV, PRV_XF_ADD, PRV_XF_NEG, PRV_XF_SQRT, PRV_XF_K };
+/* one operation: x[r] = x[a] op x[b] (x[a] alone for NEG and SQRT; K: x[r] = the integer a); op in
+ * the top 3 bits of the first byte, r in its low 5 */
 typedef struct {
-    lloc_fx_xf_t n, h, e0;           /* points, lambda_max - lambda_min (mm^2), t . centroid (mm) */
-    lloc_fx_xf_t var_psi, cov_pn, var_nu;
-    lloc_fx_xf_t jpsi, jrho;         /* d(psi, rho)/db */
-    lloc_fx_xf_t kpsi, krho;         /* d(psi, rho)/dD, the tilt */
-} prv_fx_cov_t;
+    uint8_t op_r;
+    uint8_t a;
+    uint8_t b;
+} prv_xf_op_t;
+#define PRV_OP(op, r, a, b) {(uint8_t)(((unsigned)(op) << 5) | (unsigned)(r)), (uint8_t)(a), (uint8_t)(b)}
+/* *r = a + sigma_b^2 x1 y1 + sigma_t^2 x2 y2 (the correlated range error's two terms; D scratch;
+ * r none of a, x2, y2) */
+#define PRV_OP_TERMS(r, a, x1, y1, x2, y2)                                                                  \
+    PRV_OP(PRV_XF_MUL, PRV_X_D, x1, y1), PRV_OP(PRV_XF_MUL, PRV_X_D, PRV_X_WB, PRV_X_D),                   \
+        PRV_OP(PRV_XF_ADD, r, a, PRV_X_D), PRV_OP(PRV_XF_MUL, PRV_X_D, x2, y2),                           \
+        PRV_OP(PRV_XF_MUL, PRV_X_D, PRV_X_WT, PRV_X_D), PRV_OP(PRV_XF_ADD, r, r, PRV_X_D)
 
-static PRV_NOINLINE void prv_cov_base(const prv_fx_fit_t *f, const prv_fx_cov_sums_t *cs, prv_fx_cov_t *c,
-                                      lloc_fx_stats_t *st)
-{
-    lloc_fx_xf_t t;
-    lloc_fx_xf_t d;
-    lloc_fx_xf_from_i64(&c->n, (int64_t)f->n, 0);
-    lloc_fx_xf_from_i128(&t, f->hh, 28);
-    lloc_fx_xf_div(&c->h, &t, &c->n, st);                 /* h = (n h) / n */
-    lloc_fx_xf_from_i64(&c->e0, f->e0_44, 44);
-    lloc_fx_xf_mul(&d, &c->h, &c->h, st);
-    lloc_fx_xf_from_i128(&t, cs->su2s2, 50);
-    lloc_fx_xf_div(&c->var_psi, &t, &d, st);              /* sum u^2 s^2 / h^2 */
-    lloc_fx_xf_mul(&d, &c->n, &c->h, st);
-    lloc_fx_xf_from_i128(&t, cs->sus2, 50);
-    lloc_fx_xf_div(&t, &t, &d, st);
-    lloc_fx_xf_neg(&c->cov_pn, &t);                       /* -sum u s^2 / (n h) */
-    lloc_fx_xf_mul(&d, &c->n, &c->n, st);
-    lloc_fx_xf_from_i128(&t, cs->ss2, 36);
-    lloc_fx_xf_div(&c->var_nu, &t, &d, st);               /* sum s^2 / n^2 */
-}
-
-static PRV_NOINLINE void prv_cov_jac(const prv_fx_fit_t *f, const prv_fx_cov_sums_t *cs, prv_fx_cov_t *c,
-                                     lloc_fx_stats_t *st)
-{
-    lloc_fx_xf_t suc;
-    lloc_fx_xf_t t;
-    lloc_fx_xf_t d;
-    lloc_fx_xf_t len;
-    lloc_fx_xf_from_i128(&suc, cs->suc, 44);
-    lloc_fx_xf_div(&t, &suc, &c->h, st);
-    lloc_fx_xf_neg(&c->jpsi, &t);                         /* dpsi/db = -sum u c / h */
-    lloc_fx_xf_mul(&t, &c->e0, &c->jpsi, st);
-    lloc_fx_xf_from_i64(&d, cs->sc, 30);
-    lloc_fx_xf_div(&d, &d, &c->n, st);
-    lloc_fx_xf_add(&c->jrho, &t, &d, st);                 /* drho/db = e0 dpsi/db + mean c */
+static const prv_xf_op_t PRV_COV_PROG[] = {
+    /* the moments' terms */
+    PRV_OP(PRV_XF_DIV, PRV_X_H, PRV_X_H, PRV_X_N),            /* h = (n h) / n */
+    PRV_OP(PRV_XF_MUL, PRV_X_D, PRV_X_H, PRV_X_H),
+    PRV_OP(PRV_XF_DIV, PRV_X_VPSI, PRV_X_VPSI, PRV_X_D),      /* sum u^2 s^2 / h^2 */
+    PRV_OP(PRV_XF_MUL, PRV_X_D, PRV_X_N, PRV_X_H),
+    PRV_OP(PRV_XF_DIV, PRV_X_CPN, PRV_X_CPN, PRV_X_D),
+    PRV_OP(PRV_XF_NEG, PRV_X_CPN, PRV_X_CPN, 0),              /* -sum u s^2 / (n h) */
+    PRV_OP(PRV_XF_MUL, PRV_X_D, PRV_X_N, PRV_X_N),
+    PRV_OP(PRV_XF_DIV, PRV_X_VNU, PRV_X_VNU, PRV_X_D),        /* sum s^2 / n^2 */
+    /* the Jacobians */
+    PRV_OP(PRV_XF_DIV, PRV_X_T, PRV_X_SUC, PRV_X_H),
+    PRV_OP(PRV_XF_NEG, PRV_X_JPSI, PRV_X_T, 0),               /* dpsi/db = -sum u c / h */
+    PRV_OP(PRV_XF_MUL, PRV_X_T, PRV_X_E0, PRV_X_JPSI),
+    PRV_OP(PRV_XF_DIV, PRV_X_SC, PRV_X_SC, PRV_X_N),
+    PRV_OP(PRV_XF_ADD, PRV_X_JRHO, PRV_X_T, PRV_X_SC),        /* drho/db = e0 dpsi/db + mean c */
     /* a tilt: len = sqrt(12 suu / n) + 1 mm with suu = (n lambda_max) / n */
-    lloc_fx_xf_from_i128(&t, f->suu, 28);
-    lloc_fx_xf_from_i64(&d, 12, 0);
-    lloc_fx_xf_mul(&t, &t, &d, st);
-    lloc_fx_xf_mul(&d, &c->n, &c->n, st);
-    lloc_fx_xf_div(&t, &t, &d, st);
-    lloc_fx_xf_sqrt(&t, &t, st);
-    lloc_fx_xf_from_i64(&d, 1, 0);
-    lloc_fx_xf_add(&len, &t, &d, st);
-    lloc_fx_xf_mul(&d, &c->h, &len, st);
-    lloc_fx_xf_from_i128(&t, cs->su2c, 58);
-    lloc_fx_xf_div(&t, &t, &d, st);
-    lloc_fx_xf_neg(&c->kpsi, &t);                         /* -sum u^2 c / (h len) */
-    lloc_fx_xf_mul(&t, &c->e0, &c->kpsi, st);
-    lloc_fx_xf_mul(&d, &c->n, &len, st);
-    lloc_fx_xf_div(&d, &suc, &d, st);
-    lloc_fx_xf_add(&c->krho, &t, &d, st);                 /* e0 kpsi + sum u c / (n len) */
-}
-
-/* *r = *a + sigma_b^2 x1 y1 + sigma_t^2 x2 y2 (the correlated range error's two terms) */
-static PRV_NOINLINE void prv_cov_terms(const lloc_lines_fx_cfg_t *cfg, lloc_fx_xf_t *r, const lloc_fx_xf_t *a,
-                                       const lloc_fx_xf_t *x1, const lloc_fx_xf_t *y1, const lloc_fx_xf_t *x2,
-                                       const lloc_fx_xf_t *y2, lloc_fx_stats_t *st)
-{
-    lloc_fx_xf_t w;
-    lloc_fx_xf_t t;
-    lloc_fx_xf_t acc = *a;
-    lloc_fx_xf_from_i64(&w, prv_sq_i32(cfg->sigma_bias_mm_q14), 28);
-    lloc_fx_xf_mul(&t, x1, y1, st);
-    lloc_fx_xf_mul(&t, &w, &t, st);
-    lloc_fx_xf_add(&acc, &acc, &t, st);
-    lloc_fx_xf_from_i64(&w, prv_sq_i32(cfg->sigma_tilt_mm_q14), 28);
-    lloc_fx_xf_mul(&t, x2, y2, st);
-    lloc_fx_xf_mul(&t, &w, &t, st);
-    lloc_fx_xf_add(r, &acc, &t, st);
-}
-
-/* aa, ab, bb of lines.c and dbias, in their Q formats */
-static PRV_NOINLINE void prv_cov_final(const lloc_lines_fx_cfg_t *cfg, const prv_fx_cov_t *c, lloc_fx_segment_t *seg,
-                                       lloc_fx_stats_t *st)
-{
-    lloc_fx_xf_t v;
-    lloc_fx_xf_t t;
-    prv_cov_terms(cfg, &v, &c->var_psi, &c->jpsi, &c->jpsi, &c->kpsi, &c->kpsi, st);
-    seg->cov_psi2_q50 = lloc_fx_xf_to_q(&v, 50, st);
-    lloc_fx_xf_mul(&t, &c->e0, &c->var_psi, st);
-    lloc_fx_xf_add(&t, &t, &c->cov_pn, st);               /* e0 var psi + cov(psi, nu) */
-    prv_cov_terms(cfg, &v, &t, &c->jpsi, &c->jrho, &c->kpsi, &c->krho, st);
-    seg->cov_psi_rho_q40 = lloc_fx_xf_to_q(&v, 40, st);
+    PRV_OP(PRV_XF_K, PRV_X_D, 12, 0),
+    PRV_OP(PRV_XF_MUL, PRV_X_LEN, PRV_X_LEN, PRV_X_D),
+    PRV_OP(PRV_XF_MUL, PRV_X_D, PRV_X_N, PRV_X_N),
+    PRV_OP(PRV_XF_DIV, PRV_X_LEN, PRV_X_LEN, PRV_X_D),
+    PRV_OP(PRV_XF_SQRT, PRV_X_LEN, PRV_X_LEN, 0),
+    PRV_OP(PRV_XF_K, PRV_X_D, 1, 0),
+    PRV_OP(PRV_XF_ADD, PRV_X_LEN, PRV_X_LEN, PRV_X_D),
+    PRV_OP(PRV_XF_MUL, PRV_X_D, PRV_X_H, PRV_X_LEN),
+    PRV_OP(PRV_XF_DIV, PRV_X_KPSI, PRV_X_KPSI, PRV_X_D),
+    PRV_OP(PRV_XF_NEG, PRV_X_KPSI, PRV_X_KPSI, 0),            /* -sum u^2 c / (h len) */
+    PRV_OP(PRV_XF_MUL, PRV_X_T, PRV_X_E0, PRV_X_KPSI),
+    PRV_OP(PRV_XF_MUL, PRV_X_D, PRV_X_N, PRV_X_LEN),
+    PRV_OP(PRV_XF_DIV, PRV_X_D, PRV_X_SUC, PRV_X_D),
+    PRV_OP(PRV_XF_ADD, PRV_X_KRHO, PRV_X_T, PRV_X_D),         /* e0 kpsi + sum u c / (n len) */
+    /* aa, ab, bb of lines.c (N, H, SUC are dead: they take the three outputs) */
+    PRV_OP_TERMS(PRV_X_N, PRV_X_VPSI, PRV_X_JPSI, PRV_X_JPSI, PRV_X_KPSI, PRV_X_KPSI),
+    PRV_OP(PRV_XF_MUL, PRV_X_T, PRV_X_E0, PRV_X_VPSI),
+    PRV_OP(PRV_XF_ADD, PRV_X_T, PRV_X_T, PRV_X_CPN),          /* e0 var psi + cov(psi, nu) */
+    PRV_OP_TERMS(PRV_X_H, PRV_X_T, PRV_X_JPSI, PRV_X_JRHO, PRV_X_KPSI, PRV_X_KRHO),
     /* e0^2 var psi + 2 e0 cov_pn + var nu = e0 (e0 var psi + cov_pn) + e0 cov_pn + var nu */
-    lloc_fx_xf_mul(&t, &c->e0, &t, st);
-    lloc_fx_xf_mul(&v, &c->e0, &c->cov_pn, st);
-    lloc_fx_xf_add(&t, &t, &v, st);
-    lloc_fx_xf_add(&t, &t, &c->var_nu, st);
-    prv_cov_terms(cfg, &v, &t, &c->jrho, &c->jrho, &c->krho, &c->krho, st);
-    seg->cov_rho2_q28 = lloc_fx_xf_to_q(&v, 28, st);
-    seg->dpsi_db_q40 = lloc_fx_xf_to_q(&c->jpsi, 40, st);
-    seg->drho_db_q30 = lloc_fx_xf_to_q(&c->jrho, 30, st);
+    PRV_OP(PRV_XF_MUL, PRV_X_T, PRV_X_E0, PRV_X_T),
+    PRV_OP(PRV_XF_MUL, PRV_X_D, PRV_X_E0, PRV_X_CPN),
+    PRV_OP(PRV_XF_ADD, PRV_X_T, PRV_X_T, PRV_X_D),
+    PRV_OP(PRV_XF_ADD, PRV_X_T, PRV_X_T, PRV_X_VNU),
+    PRV_OP_TERMS(PRV_X_SUC, PRV_X_T, PRV_X_JRHO, PRV_X_JRHO, PRV_X_KRHO, PRV_X_KRHO),
+};
+
+static PRV_NOINLINE void prv_xf_run(lloc_fx_xf_t *x, lloc_fx_stats_t *st)
+{
+    for (size_t i = 0; i < sizeof PRV_COV_PROG / sizeof PRV_COV_PROG[0]; ++i) {
+        const prv_xf_op_t *o = &PRV_COV_PROG[i];
+        lloc_fx_xf_t *r = &x[o->op_r & 31u];
+        const lloc_fx_xf_t *a = &x[o->a];
+        const lloc_fx_xf_t *b = &x[o->b];
+        switch (o->op_r >> 5) {
+        case PRV_XF_MUL:
+            lloc_fx_xf_mul(r, a, b, st);
+            break;
+        case PRV_XF_DIV:
+            lloc_fx_xf_div(r, a, b, st);
+            break;
+        case PRV_XF_ADD:
+            lloc_fx_xf_add(r, a, b, st);
+            break;
+        case PRV_XF_NEG:
+            lloc_fx_xf_neg(r, a);
+            break;
+        case PRV_XF_SQRT:
+            lloc_fx_xf_sqrt(r, a, st);
+            break;
+        default:
+            lloc_fx_xf_from_i64(r, (int64_t)o->a, 0);
+            break;
+        }
+    }
 }
 
-/* prv_fit_out of lines.c: covariance, psi, end points into *seg. False (counted in *fx) when an
- * output does not fit its format; the float build's "not finite". */
+/* The covariance sums, then the program's registers in the same memory (one frame for both: the
+ * extraction's deepest stack chain runs through here). Sum i is read before register
+ * PRV_CS_REG(i) is written over it: prv_cov loads them last first, and no sum's register is one of
+ * the sums still to be read (PRV_CS_REG(i) >= i, asserted below). */
+typedef union {
+    prv_fx_cov_sums_t cs;
+    lloc_fx_xf_t x[PRV_X_COUNT];
+} prv_fx_cov_mem_t;
+_Static_assert(sizeof(lloc_fx_xf_t) == sizeof(lloc_fx_i128_t), "a sum and a register take the same bytes");
+_Static_assert((int)PRV_X_VPSI >= (int)PRV_CS_SU2S2 && (int)PRV_X_CPN >= (int)PRV_CS_SUS2 &&
+                   (int)PRV_X_VNU >= (int)PRV_CS_SS2 && (int)PRV_X_SUC >= (int)PRV_CS_SUC &&
+                   (int)PRV_X_KPSI >= (int)PRV_CS_SU2C && (int)PRV_X_SC >= (int)PRV_CS_SC,
+               "no sum is overwritten before it is read");
+
+/* the covariance and the range-offset Jacobian into *seg, in their Q formats, from the sums in
+ * mem->cs (mem->x afterwards) */
+static PRV_NOINLINE void prv_cov(const lloc_lines_fx_cfg_t *cfg, const prv_fx_fit_t *f, prv_fx_cov_mem_t *mem,
+                                 lloc_fx_segment_t *seg, lloc_fx_stats_t *st)
+{
+    static const uint8_t reg[PRV_CS_N] = {PRV_X_VPSI, PRV_X_CPN, PRV_X_VNU, PRV_X_SUC, PRV_X_KPSI, PRV_X_SC};
+    static const uint8_t frac[PRV_CS_N] = {50u, 50u, 36u, 44u, 58u, 30u};
+    lloc_fx_xf_t *x = mem->x;
+    for (unsigned i = (unsigned)PRV_CS_N; i-- > 0u;) {
+        const lloc_fx_i128_t v = mem->cs.v[i];  /* read before x[reg[i]] is written */
+        lloc_fx_xf_from_i128(&x[reg[i]], v, (int32_t)frac[i]);
+    }
+    lloc_fx_xf_from_i64(&x[PRV_X_N], (int64_t)f->n, 0);
+    lloc_fx_xf_from_i128(&x[PRV_X_H], f->hh, 28);
+    lloc_fx_xf_from_i64(&x[PRV_X_E0], f->e0_44, 44);
+    lloc_fx_xf_from_i128(&x[PRV_X_LEN], f->suu, 28);
+    lloc_fx_xf_from_i64(&x[PRV_X_WB], prv_sq_i32(cfg->sigma_bias_mm_q14), 28);
+    lloc_fx_xf_from_i64(&x[PRV_X_WT], prv_sq_i32(cfg->sigma_tilt_mm_q14), 28);
+    prv_xf_run(x, st);
+    seg->cov_psi2_q50 = lloc_fx_xf_to_q(&x[PRV_X_N], 50, st);
+    seg->cov_psi_rho_q40 = lloc_fx_xf_to_q(&x[PRV_X_H], 40, st);
+    seg->cov_rho2_q28 = lloc_fx_xf_to_q(&x[PRV_X_SUC], 28, st);
+    seg->dpsi_db_q40 = lloc_fx_xf_to_q(&x[PRV_X_JPSI], 40, st);
+    seg->drho_db_q30 = lloc_fx_xf_to_q(&x[PRV_X_JRHO], 30, st);
+}
+
+/* prv_fit_out of lines.c: covariance, psi, end points (the first and last member projected onto
+ * the line) into *seg. False when an output does not fit its format (the float build's "not
+ * finite"; an end point beyond Q18.14 is a point far off a meaningless fit): then a counter of *fx
+ * (never NULL) went up during the call. */
 static PRV_NOINLINE bool prv_fit_out(const lloc_lines_fx_cfg_t *cfg, const prv_fx_set_t *set, const prv_fx_fit_t *f, lloc_fx_segment_t *seg,
                         lloc_fx_stats_t *fx)
 {
-    lloc_fx_stats_t st;
-    lloc_fx_stats_reset(&st);
-    prv_fx_cov_sums_t cs;
-    (void)memset(&cs, 0, sizeof cs);
+    const lloc_fx_stats_t before = *fx;  /* 32-bit counters: one call cannot wrap them */
+    prv_fx_cov_mem_t mem;
+    (void)memset(&mem.cs, 0, sizeof mem.cs);
     size_t s;
     size_t e;
     for (size_t k = f->first; prv_set_run(set, k, &s, &e); k = e + 1u) {
         for (size_t j = s; j <= e; ++j) {
-            prv_cov_point(cfg, f, set->pt[j], prv_range14(set->range_mm, set->beam, j, set->pt[j]), &cs);
+            prv_cov_point(cfg, f, set->pt[j], prv_range14(set->range_mm, set->beam, j, set->pt[j]), &mem.cs);
         }
     }
-    prv_fx_cov_t cv;
-    prv_cov_base(f, &cs, &cv, &st);
-    prv_cov_jac(f, &cs, &cv, &st);
-    prv_cov_final(cfg, &cv, seg, &st);
+    prv_cov(cfg, f, &mem, seg, fx);
     seg->psi_bam32 = lloc_fx_atan2((int64_t)f->l.ny, (int64_t)f->l.nx);
-    seg->rho_mm_q14 = lloc_fx_sat32(lloc_fx_rshr64(f->l.c, 30u), &st);
-    const bool ends_ok = prv_fit_ends(&f->l, set->pt[f->first], set->pt[f->last], seg, &st);
+    seg->rho_mm_q14 = lloc_fx_sat32(lloc_fx_rshr64(f->l.c, 30u), fx);
+    prv_project(&f->l, set->pt[f->first], &seg->p1, fx);
+    prv_project(&f->l, set->pt[f->last], &seg->p2, fx);
     seg->n_points = (uint16_t)f->n;
     seg->first_beam = (uint16_t)f->first;  /* point indices; the caller maps them to beams */
     seg->last_beam = (uint16_t)f->last;
     seg->threshold_mm_q14 = 0;
+    return fx->n_overflow == before.n_overflow && fx->n_div_zero == before.n_div_zero;
+}
+
+static void prv_stats_add(lloc_fx_stats_t *fx, const lloc_fx_stats_t *st)
+{
     if (fx != NULL) {
-        fx->n_overflow += st.n_overflow;
-        fx->n_div_zero += st.n_div_zero;
+        fx->n_overflow += st->n_overflow;
+        fx->n_div_zero += st->n_div_zero;
     }
-    return ends_ok && lloc_fx_stats_status(&st) == LLOC_OK;
 }
 
 lloc_status_t lloc_lines_fx_fit(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_point_t *pts, size_t n,
@@ -821,9 +911,11 @@ lloc_status_t lloc_lines_fx_fit(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_po
         return LLOC_ERR_ARG;
     }
     for (size_t k = 0; k < n; ++k) {
-        if (pts[k].x_mm_q14 < -PRV_MM(65535) || pts[k].x_mm_q14 > PRV_MM(65535) || pts[k].y_mm_q14 < -PRV_MM(65535) ||
-            pts[k].y_mm_q14 > PRV_MM(65535)) {
-            return LLOC_ERR_ARG;
+        const int32_t v[2] = {pts[k].x_mm_q14, pts[k].y_mm_q14};
+        for (unsigned i = 0; i < 2u; ++i) {
+            if (!prv_in(v[i], -PRV_MM(65535), PRV_MM(65535))) {
+                return LLOC_ERR_ARG;
+            }
         }
     }
     const prv_fx_set_t set = {pts, NULL, NULL, NULL, 0u, n - 1u};
@@ -836,10 +928,7 @@ lloc_status_t lloc_lines_fx_fit(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_po
     lloc_fx_stats_t st;
     lloc_fx_stats_reset(&st);
     const bool ok = prv_fit_out(cfg, &set, &f, &s, &st);
-    if (fx != NULL) {
-        fx->n_overflow += st.n_overflow;
-        fx->n_div_zero += st.n_div_zero;
-    }
+    prv_stats_add(fx, &st);
     if (!ok) {
         return LLOC_ERR_OVERFLOW;
     }
@@ -856,41 +945,41 @@ lloc_status_t lloc_lines_fx_fit(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_po
  * (i mod ns) T + i per_beam - t_ref, per_beam = s T / (N - 1) in Q48 seconds (one rounding, no
  * division per beam). */
 typedef struct {
-    int64_t vx_q16;
-    int64_t vy_q16;
-    int64_t w_q30;
+    int64_t rate[3];  /* the motion's vx, vy (mm/s in Q16) and w (rad/s in Q30) */
     int64_t t_ref_q32;
     int64_t sweep_q32;
     int64_t per_beam_q48;
     uint32_t n_sweeps;
 } prv_fx_deskew_t;
 
-static int64_t prv_abs64(int64_t v) { return v < 0 ? -v : v; }  /* |v| <= 2^62 here */
-
 static int64_t prv_beam_off_q32(const prv_fx_deskew_t *d, uint16_t i)
 {
-    return (int64_t)(i % d->n_sweeps) * d->sweep_q32 + lloc_fx_rshr64((int64_t)i * d->per_beam_q48, 16u);
+    return (int64_t)(i % d->n_sweeps) * d->sweep_q32 + prv_mulr((int64_t)i, d->per_beam_q48, 16u);
 }
 
 /* From the motion: bounds checked (|v| <= 20 m/s, |w| <= 8 rad/s, the timing's ranges), the
  * timing of an N-beam scan. false: outside. */
 static bool prv_deskew_prepare(const lloc_lines_fx_motion_t *m, uint16_t nb, prv_fx_deskew_t *d)
 {
-    const int64_t v_max = (int64_t)20000 * 65536;     /* 20 m/s in mm/s Q16 */
-    const int64_t w_max = (int64_t)8 * LLOC_Q30_ONE;  /* 8 rad/s in Q30 */
     const int64_t t_one = (int64_t)4294967296;        /* 1 s in Q32 */
-    if (m->vx_mm_s_q16 < -v_max || m->vx_mm_s_q16 > v_max || m->vy_mm_s_q16 < -v_max || m->vy_mm_s_q16 > v_max ||
-        m->w_rad_s_q30 < -w_max || m->w_rad_s_q30 > w_max || m->n_sweeps < 1u || m->n_sweeps > 4u ||
-        m->sweep_s_q32 <= 0 || m->sweep_s_q32 > t_one || m->fov_share_q30 <= 0 || m->fov_share_q30 > LLOC_Q30_ONE) {
+    d->rate[0] = m->vx_mm_s_q16;
+    d->rate[1] = m->vy_mm_s_q16;
+    d->rate[2] = m->w_rad_s_q30;
+    for (unsigned k = 0; k < 3u; ++k) {
+        /* 20 m/s in mm/s Q16, 8 rad/s in Q30 */
+        const int64_t lim = k < 2u ? (int64_t)20000 * 65536 : (int64_t)8 * LLOC_Q30_ONE;
+        if (d->rate[k] < -lim || d->rate[k] > lim) {
+            return false;
+        }
+    }
+    if (m->n_sweeps < 1u || m->n_sweeps > 4u || m->sweep_s_q32 <= 0 || m->sweep_s_q32 > t_one || m->fov_share_q30 <= 0 ||
+        m->fov_share_q30 > LLOC_Q30_ONE) {
         return false;
     }
-    d->vx_q16 = m->vx_mm_s_q16;
-    d->vy_q16 = m->vy_mm_s_q16;
-    d->w_q30 = m->w_rad_s_q30;
     d->sweep_q32 = m->sweep_s_q32;
     d->n_sweeps = m->n_sweeps;
     /* s T: Q30 x Q32 = Q62 (< 2^62) -> Q48, over N - 1 rounded */
-    const int64_t st_q48 = lloc_fx_rshr64((int64_t)m->fov_share_q30 * m->sweep_s_q32, 14u);
+    const int64_t st_q48 = prv_mulr(m->fov_share_q30, m->sweep_s_q32, 14u);
     d->per_beam_q48 = nb >= 2u ? prv_div_round(st_q48, nb - 1u) : 0;  /* st_q48 >= 0 */
     /* t_ref: half the latest offset, which is among the last ns beams (lines.c) */
     int64_t hi = 0;
@@ -901,11 +990,16 @@ static bool prv_deskew_prepare(const lloc_lines_fx_motion_t *m, uint16_t nb, prv
     d->t_ref_q32 = lloc_fx_rshr64(hi, 1u);
     /* |tau| <= t_ref (beam 0 and the latest beam are the extremes): the per-point products in 64
      * bits when |tau| |v| and |tau| |w| stay below 2^62 -- any LRF of a sweep below 1.6 s at the
-     * bounds' 20 m/s and 8 rad/s; a scan timing beyond that is refused */
-    const int64_t lim = 4611686018427387904;  /* 2^62 */
-    const int64_t vmax = prv_abs64(d->vx_q16) > prv_abs64(d->vy_q16) ? prv_abs64(d->vx_q16) : prv_abs64(d->vy_q16);
+     * bounds' 20 m/s and 8 rad/s; a scan timing beyond that is refused. Each rate on its own:
+     * floor(2^62 / a) does not grow with a, so this is the test on the larger of |vx|, |vy|. */
     const int64_t tr = d->t_ref_q32 + 1;
-    return (vmax == 0 || tr <= lloc_fx_sdiv64(lim, vmax)) && (d->w_q30 == 0 || tr <= lloc_fx_sdiv64(lim, prv_abs64(d->w_q30)));
+    for (unsigned k = 0; k < 3u; ++k) {
+        const int64_t a = d->rate[k] < 0 ? -d->rate[k] : d->rate[k];  /* bounded above */
+        if (a != 0 && tr > lloc_fx_sdiv64(4611686018427387904, a)) {  /* 2^62 */
+            return false;
+        }
+    }
+    return true;
 }
 
 /* Point p of beam i moved to the sensor at t_ref (lines.c's prv_deskew, the same second-order
@@ -915,20 +1009,24 @@ static bool prv_deskew_prepare(const lloc_lines_fx_motion_t *m, uint16_t nb, prv
 static lloc_fx_point_t prv_deskew(const prv_fx_deskew_t *d, uint16_t i, lloc_fx_point_t p, lloc_fx_stats_t *st)
 {
     const int64_t tau = prv_beam_off_q32(d, i) - d->t_ref_q32;
-    int64_t th = lloc_fx_rshr64(d->w_q30 * tau, 32u);  /* |w tau| < 2^62 (prv_deskew_prepare) */
+    int64_t th = prv_mulr(d->rate[2], tau, 32u);  /* |w tau| < 2^62 (prv_deskew_prepare) */
     if (th > INT32_MAX || th < -(int64_t)INT32_MAX) {  /* |w tau| >= 2 rad: no second-order model */
         st->n_overflow++;
         th = th > 0 ? INT32_MAX : -(int64_t)INT32_MAX;
     }
-    const int64_t cs = (int64_t)LLOC_Q30_ONE - lloc_fx_rshr64(th * th, 31u);  /* th^2 < 2^62 */
+    const int64_t cs = (int64_t)LLOC_Q30_ONE - prv_mulr(th, th, 31u);  /* th^2 < 2^62 */
     const int64_t x = p.x_mm_q14;
     const int64_t y = p.y_mm_q14;
-    const int64_t tx = lloc_fx_rshr64(tau * d->vx_q16, 34u);  /* |tau v| < 2^62 (prv_deskew_prepare) */
-    const int64_t ty = lloc_fx_rshr64(tau * d->vy_q16, 34u);
-    lloc_fx_point_t q;
-    q.x_mm_q14 = lloc_fx_sat32(lloc_fx_rshr64(cs * x - th * y, 30u) + tx, st);
-    q.y_mm_q14 = lloc_fx_sat32(lloc_fx_rshr64(th * x + cs * y, 30u) + ty, st);
-    return q;
+    int32_t q[2];
+    for (unsigned k = 0; k < 2u; ++k) {
+        /* row k of the rotation (cs, -th; th, cs), then the shift tau v (|tau v| < 2^62) */
+        const int64_t a = k == 0u ? cs : th;
+        const int64_t b = k == 0u ? -th : cs;
+        q[k] = lloc_fx_sat32(lloc_fx_rshr64(a * x + b * y, 30u) + prv_mulr(tau, d->rate[k], 34u), st);
+    }
+    p.x_mm_q14 = q[0];
+    p.y_mm_q14 = q[1];
+    return p;
 }
 #else
 typedef struct {
@@ -945,8 +1043,6 @@ static PRV_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, con
     (void)fx;
 #endif
     const uint16_t nb = scan->n_beams;
-    const int64_t rmin = (int64_t)cfg->min_range_mm_q14;
-    const int64_t rmax = (int64_t)cfg->max_range_mm_q14;
     const uint64_t g2 = (uint64_t)prv_sq_i32(cfg->max_gap_mm_q14);  /* Q28, < 2^62 */
     (void)memset(w->gap, 0, ((nb + 31u) / 32u) * sizeof w->gap[0]);
     lloc_fx_point_t prev = {0, 0};
@@ -956,12 +1052,12 @@ static PRV_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, con
             st->n_invalid++;
             continue;
         }
-        const int64_t r = (int64_t)scan->range_mm[i];
-        if (r * LLOC_Q14_ONE < rmin) {
+        const int32_t r32 = (int32_t)scan->range_mm[i];  /* 32 x 32 -> 64-bit products */
+        if (r32 * LLOC_Q14_ONE < cfg->min_range_mm_q14) {  /* < 2^30 */
             st->n_too_near++;
             continue;
         }
-        if (r * LLOC_Q14_ONE > rmax) {
+        if (r32 * LLOC_Q14_ONE > cfg->max_range_mm_q14) {
             st->n_too_far++;
             continue;
         }
@@ -971,10 +1067,12 @@ static PRV_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, con
         lloc_q2_30_t sn;
         lloc_q2_30_t cs;
         lloc_fx_sincos(ang, &sn, &cs);
-        lloc_fx_point_t p;
-        const int32_t r32 = (int32_t)scan->range_mm[i];  /* 32 x 32 -> 64-bit products */
-        p.x_mm_q14 = (int32_t)lloc_fx_rshr64_hot((int64_t)r32 * cs, 16u);  /* Q30 mm -> Q14, |.| <= 65535 mm */
-        p.y_mm_q14 = (int32_t)lloc_fx_rshr64_hot((int64_t)r32 * sn, 16u);
+        const lloc_q2_30_t dir[2] = {cs, sn};
+        int32_t xy[2];
+        for (unsigned k = 0; k < 2u; ++k) {
+            xy[k] = (int32_t)lloc_fx_rshr64_hot((int64_t)r32 * dir[k], 16u);  /* Q30 mm -> Q14, |.| <= 65535 mm */
+        }
+        lloc_fx_point_t p = {xy[0], xy[1]};
 #if LLOC_CFG_FX_LINES_DESKEW
         if (dsk != NULL) {
             p = prv_deskew(dsk, i, p, fx);
@@ -1011,22 +1109,30 @@ static PRV_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, con
  *    (where s_(k)^2 <= 0 both are true, since n > 3).
  */
 static PRV_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_fx_set_t *set, const prv_fx_fit_t *f, size_t k,
-                        lloc_q18_14_t thr)
+                                     lloc_q18_14_t thr)
 {
     const prv_fx_line_t *l = &f->l;
     const lloc_fx_point_t p = set->pt[k];
-    const int64_t r = prv_range14(set->range_mm, set->beam, k, p);
     const int64_t d = (int64_t)prv_dist(l, p);
-    const int64_t sr = (int64_t)cfg->sigma_r0_mm_q14 + lloc_fx_rshr64((int64_t)cfg->sigma_r1_q30 * r, 30u);
-    const int64_t pn = lloc_fx_rshr64((int64_t)l->nx * p.x_mm_q14 + (int64_t)l->ny * p.y_mm_q14, 30u);
-    const int64_t ptq = -(int64_t)l->ny * p.x_mm_q14 + (int64_t)l->nx * p.y_mm_q14;  /* Q44 */
-    const int64_t pt = lloc_fx_rshr64(ptq, 30u);
+    int64_t pv[2];  /* Q44 */
+    prv_line_frame(l, p, pv);
+    const int64_t ptq = pv[1];
+    const lloc_fx_i128_t zero = lloc_fx_i128_from_u64(0u);
     if (2 * d > (int64_t)thr) {
-        const lloc_fx_i128_t dr = lloc_fx_u128_mul_u64((uint64_t)(d * r), (uint64_t)(d * r));  /* Q56 */
-        const int64_t a1 = sr * pn;                                                          /* Q28 */
-        const int64_t a2 = lloc_fx_rshr64((int64_t)cfg->sigma_phi_rad_q30 * pt, 30u) * r;   /* Q28 */
-        const lloc_fx_i128_t s2r2 = lloc_fx_i128_add(lloc_fx_i128_mul_i64(a1, a1), lloc_fx_i128_mul_i64(a2, a2));
-        if (lloc_fx_u128_cmp(dr, prv_mul_n(s2r2, 9u)) > 0) {
+        const int64_t r = prv_range14(set->range_mm, set->beam, k, p);  /* < 2^31.5 */
+        const int64_t sr = prv_sigma_r(cfg, r);
+        const int64_t pn = lloc_fx_rshr64(pv[0], 30u);
+        const int64_t pt = lloc_fx_rshr64(ptq, 30u);
+        /* 9 (a1^2 + a2^2) as (3 a1)^2 + (3 a2)^2, Q56: a1 = sr pn < 2^27 2^31.5 and
+         * a2 = (sphi pt) r < 2^28.2 2^31.5 (Q28), so 3 a fits 64 bits; d r < 2^31 2^31.5 */
+        const int64_t a1 = prv_mulr(3 * sr, pn, 0u);
+        const int64_t a2 = prv_mulr(3 * prv_mulr(cfg->sigma_phi_rad_q30, pt, 30u), r, 0u);
+        lloc_fx_i128_t dr = zero;
+        lloc_fx_i128_t s2r2 = zero;
+        prv_acc_mul128(&dr, d * r, d * r);
+        prv_acc_mul128(&s2r2, a1, a1);
+        prv_acc_mul128(&s2r2, a2, a2);
+        if (lloc_fx_u128_cmp(dr, s2r2) > 0) {
             return true;
         }
     }
@@ -1034,33 +1140,30 @@ static PRV_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_f
         return false;
     }
     const int64_t u = lloc_fx_rshr64(ptq - f->e0_44, 30u);
-    const uint64_t n = (uint64_t)f->n;
-    const lloc_fx_i128_t nu2 = lloc_fx_u128_mul_u64((uint64_t)(u * u), n * n);
-    const lloc_fx_i128_t lhs = prv_mul_n(f->suu, f->n - 1u);
+    const int64_t n = (int64_t)f->n;
+    lloc_fx_i128_t nu2 = zero;
+    prv_acc_mul128(&nu2, u * u, n * n);  /* both below 2^63 */
+    const lloc_fx_i128_t nsuu = prv_mul_n(f->suu, f->n);
+    const lloc_fx_i128_t lhs = lloc_fx_i128_sub(nsuu, f->suu);  /* (n - 1) Suu */
     if (!(lloc_fx_i128_cmp(lhs, nu2) > 0)) {
         return false;  /* h_k >= 1 */
     }
-    const lloc_fx_i128_t w32 = lloc_fx_u128_div(lloc_fx_u128_shl(lloc_fx_i128_sub(lhs, nu2), 32u), prv_mul_n(f->suu, f->n), NULL);
-    const lloc_fx_i128_t left = lloc_fx_u128_shl(lloc_fx_u128_mul_u64((uint64_t)(d * d), (n + 6u) * n), 32u);
-    lloc_fx_stats_t dummy;  /* w32 <= 2^32 and SSR < 2^80: the product fits */
+    /* w 2^32 <= 2^32 (lhs < n Suu), so 9 w32 fits 64 bits and 9 w32 SSR < 2^36 2^80 */
+    const lloc_fx_i128_t w32 = lloc_fx_u128_div(lloc_fx_u128_shl(lloc_fx_i128_sub(lhs, nu2), 32u), nsuu, NULL);
+    lloc_fx_i128_t left = zero;
+    prv_acc_mul128(&left, d * d, (n + 6) * n);
+    lloc_fx_stats_t dummy;  /* nothing saturates (above) */
     lloc_fx_stats_reset(&dummy);
-    const lloc_fx_i128_t right = prv_mul_n(lloc_fx_i128_mul_i128_i64(f->ssr, (int64_t)w32.lo, &dummy), 9u);
-    return lloc_fx_u128_cmp(left, right) > 0;
+    const lloc_fx_i128_t right = lloc_fx_i128_mul_i128_i64(f->ssr, 9 * (int64_t)w32.lo, &dummy);
+    return lloc_fx_u128_cmp(lloc_fx_u128_shl(left, 32u), right) > 0;
 }
 
-static size_t prv_prev(const prv_fx_set_t *set, size_t k)
+/* the set's member after k (up) or before it, or its end k1 / k0 */
+static size_t prv_step(const prv_fx_set_t *set, size_t k, bool up)
 {
     do {
-        k--;
-    } while (k > set->k0 && !prv_set_has(set, k));
-    return k;
-}
-
-static size_t prv_next(const prv_fx_set_t *set, size_t k)
-{
-    do {
-        k++;
-    } while (k < set->k1 && !prv_set_has(set, k));
+        k = up ? k + 1u : k - 1u;
+    } while ((up ? k < set->k1 : k > set->k0) && !prv_set_has(set, k));
     return k;
 }
 
@@ -1093,25 +1196,22 @@ static PRV_NOINLINE void prv_emit(const lloc_lines_fx_cfg_t *cfg, prv_fx_set_t *
         }
         prv_fx_set_t t = *set;
         bool trimmed = false;
-        /* a trimmed end leaves *sums at once: from here the set is either t or rejected */
-        if (prv_end_off(cfg, &t, &f, t.k1, thr)) {
-            if (sums != NULL) {
-                prv_sums_sub(sums, t.pt[t.k1]);
+        /* the last member, then the first while another remains; a trimmed end leaves *sums at
+         * once: from here the set is either t or rejected */
+        for (unsigned end = 0; end < 2u; ++end) {
+            size_t *k = end == 0u ? &t.k1 : &t.k0;
+            if ((end == 0u || t.k1 > t.k0) && prv_end_off(cfg, &t, &f, *k, thr)) {
+                if (sums != NULL) {
+                    prv_sums_sub(sums, t.pt[*k]);
+                }
+                *k = prv_step(&t, *k, end != 0u);
+                trimmed = true;
             }
-            t.k1 = prv_prev(&t, t.k1);
-            trimmed = true;
-        }
-        if (t.k1 > t.k0 && prv_end_off(cfg, &t, &f, t.k0, thr)) {
-            if (sums != NULL) {
-                prv_sums_sub(sums, t.pt[t.k0]);
-            }
-            t.k0 = prv_next(&t, t.k0);
-            trimmed = true;
         }
         if (!trimmed) {
             break;
         }
-        const lloc_fx_i128_t h_floor = lloc_fx_u128_shl(lloc_fx_i128_from_u64((uint64_t)f.n), 28u);
+        const lloc_fx_i128_t h_floor = lloc_fx_i128_from_u64((uint64_t)f.n << 28);  /* n < 2^16 */
         if (lloc_fx_i128_cmp(f.hh, h_floor) < 0 && !prv_fit_out(cfg, set, &f, &s, o->fx)) {
             st->n_groups_rejected++;
             return;
@@ -1235,9 +1335,7 @@ static PRV_NOINLINE bool prv_lsq_seed(const lloc_lines_fx_cfg_t *cfg, lloc_lines
         }
     }
     if (n_in < n2 || !prv_sums_line(cfg->fit, &sd->s, &l)) {
-        for (size_t j = k; j <= ge; ++j) {
-            prv_bit_clr(w->bits, j);
-        }
+        prv_bits_clr(w->bits, k, ge);
         st->n_groups_rejected++;
         return false;
     }
@@ -1303,9 +1401,7 @@ static PRV_NOINLINE void prv_lsq(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_w
         prv_emit(cfg, &set, &sd.s, sd.thr, o);  /* sd.s: the sums of the members first..sd.last */
         k = set.k1 + 1u;
         lo = k;
-        for (size_t j = k; j <= sd.last; ++j) {
-            prv_bit_clr(w->bits, j);
-        }
+        prv_bits_clr(w->bits, k, sd.last);
     }
 }
 
@@ -1532,10 +1628,7 @@ lloc_status_t lloc_lines_fx_extract_moving(const lloc_lines_fx_cfg_t *cfg, const
             rc = st.n_full > 0u ? LLOC_ERR_FULL : LLOC_OK;
         }
     }
-    if (fx != NULL) {
-        fx->n_overflow += fst.n_overflow;
-        fx->n_div_zero += fst.n_div_zero;
-    }
+    prv_stats_add(fx, &fst);
     if (stats != NULL) {
         *stats = st;
     }
