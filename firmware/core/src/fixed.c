@@ -1,6 +1,8 @@
 /* Fixed-point arithmetic (fixed.h): saturating operations with counters, 128-bit integers,
  * integer square roots, sin/cos from a quarter-wave table, CORDIC atan2, and the 62-bit
  * mantissa/exponent number. Integers only. Accuracy and the choices: docs/fixed-point.md. */
+/* the size build's one definition of fixed.h's LLOC_FX_HELPER operations is this file's */
+#define LLOC_FX_DEFINE_HELPERS
 #include "lineloc/fixed.h"
 
 /* ---- counters ------------------------------------------------------------------------------ */
@@ -76,7 +78,7 @@ LLOC_FX_OUTLINE int32_t lloc_fx_sat32(int64_t v, lloc_fx_stats_t *st)
 LLOC_FX_OUTLINE int32_t lloc_fx_add32(int32_t a, int32_t b, lloc_fx_stats_t *st) { return lloc_fx_sat32((int64_t)a + (int64_t)b, st); }
 LLOC_FX_OUTLINE int32_t lloc_fx_sub32(int32_t a, int32_t b, lloc_fx_stats_t *st) { return lloc_fx_sat32((int64_t)a - (int64_t)b, st); }
 
-/* lloc_fx_asr64 and lloc_fx_rshr64 are inline in fixed.h (called per point in the hot loops) */
+/* lloc_fx_asr64 and lloc_fx_rshr64 are in fixed.h (called per point in the hot loops) */
 
 LLOC_FX_OUTLINE int64_t lloc_fx_shl64(int64_t v, unsigned s, lloc_fx_stats_t *st)
 {
@@ -224,6 +226,16 @@ LLOC_FX_INLINE void prv_w_sub(uint64_t *ahi, uint64_t *alo, uint64_t bhi, uint64
     *alo -= blo;
     *ahi -= bhi + borrow;
 }
+
+#if LLOC_CFG_FX_SPEED_INLINE /* the size build's lloc_fx_i128_mul is lloc_fx_i128_mul_i64 (fixed.h) */
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
+lloc_fx_i128_t lloc_fx_i128_mul(int64_t a, int64_t b)
+{
+    return lloc_fx_i128_mul_i64(a, b);
+}
+#endif
 
 LLOC_FX_OUTLINE lloc_fx_i128_t lloc_fx_i128_mul_i128_i64(lloc_fx_i128_t a, int64_t b, lloc_fx_stats_t *st)
 {

@@ -14,11 +14,8 @@
 #define PRV_NOINLINE
 #endif
 
-/* The exact 128-bit product, out of line (inline it is some 90 B of code at every product) */
-static PRV_NOINLINE lloc_fx_i128_t prv_mul(int64_t a, int64_t b)
-{
-    return lloc_fx_i128_mul_i64(a, b);
-}
+/* The exact 128-bit product, a call (fixed.h) */
+static inline lloc_fx_i128_t prv_mul(int64_t a, int64_t b) { return lloc_fx_i128_mul(a, b); }
 
 #if LLOC_CFG_FX_LINES_DESKEW /* the twist's only user */
 /* round((a1 b1 + a2 b2) / 2^s) as int64 (lloc_fx_i128_rshr, saturated and counted): exact products */

@@ -21,12 +21,8 @@
 #define PRV_NOINLINE
 #endif
 
-/* The exact 128-bit product, out of line (inline it is some 90 B of code at every one of the
- * matcher's products; the call costs a few instructions) */
-static PRV_NOINLINE lloc_fx_i128_t prv_mul(int64_t a, int64_t b)
-{
-    return lloc_fx_i128_mul_i64(a, b);
-}
+/* The exact 128-bit product, a call (fixed.h) */
+static inline lloc_fx_i128_t prv_mul(int64_t a, int64_t b) { return lloc_fx_i128_mul(a, b); }
 
 void lloc_match_fx_cfg_default(lloc_match_fx_cfg_t *cfg)
 {

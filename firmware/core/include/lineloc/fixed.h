@@ -121,9 +121,10 @@ static inline lloc_q16_16_t lloc_q16_16_div(lloc_q16_16_t a, lloc_q16_16_t b, ll
 /* LLOC_CFG_FX_SPEED_INLINE (docs/config.md, "Compile-time capacities"): 1 (default) forces the
  * small operations below inline everywhere: at -Os GCC would otherwise keep one out-of-line copy
  * per file and call it (the call, with a 64- or 128-bit value in and out, costs as much on the M3
- * as the operation itself; they run several times per point in the extractor). 0 leaves them
- * plain `static inline`, the compiler's choice: the code the F103 image can afford (f1_caps.h).
- * The results are the same integers either way; only size and speed differ. */
+ * as the operation itself; they run several times per point in the extractor). 0 is the code the
+ * F103 image can afford (f1_caps.h): the cheapest ones stay plain `static inline` (the compiler's
+ * choice), the larger ones (LLOC_FX_HELPER below) become ordinary functions defined once, in
+ * fixed.c. The results are the same integers either way; only size and speed differ. */
 #ifndef LLOC_CFG_FX_SPEED_INLINE
 #define LLOC_CFG_FX_SPEED_INLINE 1
 #endif
@@ -137,19 +138,29 @@ static inline lloc_q16_16_t lloc_q16_16_div(lloc_q16_16_t a, lloc_q16_16_t b, ll
 #else
 #define LLOC_FX_INLINE static inline
 #endif
-/* LLOC_FX_INLINE_COLD: the header's operations that are not on a per-point path (comparisons):
- * one out-of-line copy in the size build (identical copies are folded at link time) */
-#if defined(__GNUC__) && !LLOC_CFG_FX_SPEED_INLINE
-#define LLOC_FX_INLINE_COLD static __attribute__((noinline, unused))
-#else
-#define LLOC_FX_INLINE_COLD LLOC_FX_INLINE
-#endif
 /* In the size build, the out-of-line functions of fixed.c stay out of line (link-time
  * optimisation would otherwise copy the saturating ones into every caller). */
 #if defined(__GNUC__) && !LLOC_CFG_FX_SPEED_INLINE
 #define LLOC_FX_OUTLINE __attribute__((noinline))
 #else
 #define LLOC_FX_OUTLINE
+#endif
+/* LLOC_FX_HELPER: the linkage of the header's larger 64/128-bit operations (the rounding shift,
+ * 128-bit products, comparisons, |x|). Their bodies are written once, at the end of the
+ * 128-bit section: inline in every file in the speed build; in the size build only fixed.c
+ * (which defines LLOC_FX_DEFINE_HELPERS before including this header) compiles them, as external
+ * functions kept out of line, and every other file sees the prototypes: one copy in the image
+ * instead of one per file that link-time optimisation kept out of line (or one per call site). */
+#if LLOC_CFG_FX_SPEED_INLINE
+#define LLOC_FX_HELPER LLOC_FX_ALWAYS_INLINE
+#define LLOC_FX_HELPER_BODIES 1
+#else
+#define LLOC_FX_HELPER LLOC_FX_OUTLINE
+#if defined(LLOC_FX_DEFINE_HELPERS)
+#define LLOC_FX_HELPER_BODIES 1
+#else
+#define LLOC_FX_HELPER_BODIES 0
+#endif
 #endif
 
 /** Shifts of signed values without the undefined or implementation-defined cases of C's own:
@@ -183,7 +194,8 @@ LLOC_FX_ALWAYS_INLINE int64_t lloc_fx_rshr64_hot(int64_t v, unsigned s)
     const uint64_t r = (m >> s) + ((m >> s1) & (uint64_t)1u);
     return v < 0 ? -(int64_t)r : (int64_t)r;  /* r <= 2^62 + 1: fits */
 }
-LLOC_FX_INLINE int64_t lloc_fx_rshr64(int64_t v, unsigned s) { return lloc_fx_rshr64_hot(v, s); }
+/** round(v / 2^s), halves away from zero (s >= 64 gives 0) */
+LLOC_FX_HELPER int64_t lloc_fx_rshr64(int64_t v, unsigned s);
 /** v * 2^s, saturated and counted when it does not fit. */
 int64_t lloc_fx_shl64(int64_t v, unsigned s, lloc_fx_stats_t *st);
 
@@ -191,8 +203,9 @@ int64_t lloc_fx_shl64(int64_t v, unsigned s, lloc_fx_stats_t *st);
 /* 128-bit integers (exact; the caller keeps values in range where a function says so)        */
 /* ------------------------------------------------------------------------------------------ */
 
-/* The small operations are inline (defined below): returned by value through a call they would
- * each need a temporary on the stack; inline, the compiler keeps the two words in registers. */
+/* The small operations are inline (the LLOC_FX_HELPER ones in the speed build): returned by value
+ * through a call they would each need a temporary on the stack; inline, the compiler keeps the
+ * two words in registers. */
 LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_make(uint64_t hi, uint64_t lo)
 {
     lloc_fx_i128_t r;
@@ -217,47 +230,24 @@ LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_neg(lloc_fx_i128_t a) { return lloc_f
 LLOC_FX_INLINE bool lloc_fx_i128_is_neg(lloc_fx_i128_t a) { return (a.hi >> 63) != 0u; }
 LLOC_FX_INLINE bool lloc_fx_i128_is_zero(lloc_fx_i128_t a) { return a.hi == 0u && a.lo == 0u; }
 /** -1, 0, 1 as a < b, a == b, a > b, unsigned */
-LLOC_FX_INLINE_COLD int lloc_fx_u128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
-{
-    if (a.hi != b.hi) {
-        return a.hi < b.hi ? -1 : 1;
-    }
-    if (a.lo != b.lo) {
-        return a.lo < b.lo ? -1 : 1;
-    }
-    return 0;
-}
-/** -1, 0, 1 as a < b, a == b, a > b, signed (flipping the sign bit maps it onto the unsigned order) */
-LLOC_FX_INLINE_COLD int lloc_fx_i128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
-{
-    const uint64_t sign = (uint64_t)1u << 63;
-    return lloc_fx_u128_cmp(lloc_fx_i128_make(a.hi ^ sign, a.lo), lloc_fx_i128_make(b.hi ^ sign, b.lo));
-}
+LLOC_FX_HELPER int lloc_fx_u128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b);
+/** -1, 0, 1 as a < b, a == b, a > b, signed */
+LLOC_FX_HELPER int lloc_fx_i128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b);
 /** |a| as an unsigned value (exact for every a, -2^127 included) */
-LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_abs(lloc_fx_i128_t a) { return lloc_fx_i128_is_neg(a) ? lloc_fx_i128_neg(a) : a; }
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_abs(lloc_fx_i128_t a);
 /** exact uint64 x uint64 */
-LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_u128_mul_u64(uint64_t a, uint64_t b)
-{
-    const uint64_t m32 = 0xFFFFFFFFu;
-    const uint64_t a0 = a & m32;
-    const uint64_t a1 = a >> 32;
-    const uint64_t b0 = b & m32;
-    const uint64_t b1 = b >> 32;
-    const uint64_t p00 = a0 * b0;
-    const uint64_t p01 = a0 * b1;
-    const uint64_t p10 = a1 * b0;
-    const uint64_t p11 = a1 * b1;
-    const uint64_t mid = (p00 >> 32) + (p01 & m32) + (p10 & m32);  /* < 3 * 2^32 */
-    return lloc_fx_i128_make(p11 + (p01 >> 32) + (p10 >> 32) + (mid >> 32), (p00 & m32) | (mid << 32));
-}
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_mul_u64(uint64_t a, uint64_t b);
 /** exact int64 x int64 */
-LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_mul_i64(int64_t a, int64_t b)
-{
-    const uint64_t ua = a < 0 ? (uint64_t)0u - (uint64_t)a : (uint64_t)a;
-    const uint64_t ub = b < 0 ? (uint64_t)0u - (uint64_t)b : (uint64_t)b;
-    const lloc_fx_i128_t m = lloc_fx_u128_mul_u64(ua, ub);
-    return ((a < 0) != (b < 0)) ? lloc_fx_i128_neg(m) : m;
-}
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_mul_i64(int64_t a, int64_t b);
+/** exact int64 x int64 as a call in every build: for code with many products off the per-point
+ * paths (the matcher, the localizer), where each inline one would be some 90 B of code. In the
+ * speed build a function of fixed.c (lloc_fx_i128_mul_i64 is inline there); in the size build
+ * lloc_fx_i128_mul_i64 itself, already a call. */
+#if LLOC_CFG_FX_SPEED_INLINE
+lloc_fx_i128_t lloc_fx_i128_mul(int64_t a, int64_t b);
+#else
+static inline lloc_fx_i128_t lloc_fx_i128_mul(int64_t a, int64_t b) { return lloc_fx_i128_mul_i64(a, b); }
+#endif
 /** Logical shifts of the 128 bits (s >= 128 gives 0). */
 LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_u128_shl(lloc_fx_i128_t a, unsigned s)
 {
@@ -314,6 +304,53 @@ lloc_fx_i128_t lloc_fx_u128_div(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_i128
 lloc_fx_i128_t lloc_fx_i128_div_round(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_stats_t *st);
 /** The value as int64, saturated and counted when it does not fit. */
 int64_t lloc_fx_i128_to_i64(lloc_fx_i128_t a, lloc_fx_stats_t *st);
+
+/* The bodies of the LLOC_FX_HELPER operations (declared above): every file in the speed build,
+ * only fixed.c in the size build. */
+#if LLOC_FX_HELPER_BODIES
+LLOC_FX_HELPER int64_t lloc_fx_rshr64(int64_t v, unsigned s) { return lloc_fx_rshr64_hot(v, s); }
+LLOC_FX_HELPER int lloc_fx_u128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
+{
+    if (a.hi != b.hi) {
+        return a.hi < b.hi ? -1 : 1;
+    }
+    if (a.lo != b.lo) {
+        return a.lo < b.lo ? -1 : 1;
+    }
+    return 0;
+}
+LLOC_FX_HELPER int lloc_fx_i128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
+{
+    /* flipping the sign bit maps the signed order onto the unsigned one */
+    const uint64_t sign = (uint64_t)1u << 63;
+    return lloc_fx_u128_cmp(lloc_fx_i128_make(a.hi ^ sign, a.lo), lloc_fx_i128_make(b.hi ^ sign, b.lo));
+}
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_abs(lloc_fx_i128_t a)
+{
+    return lloc_fx_i128_is_neg(a) ? lloc_fx_i128_neg(a) : a;
+}
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_mul_u64(uint64_t a, uint64_t b)
+{
+    const uint64_t m32 = 0xFFFFFFFFu;
+    const uint64_t a0 = a & m32;
+    const uint64_t a1 = a >> 32;
+    const uint64_t b0 = b & m32;
+    const uint64_t b1 = b >> 32;
+    const uint64_t p00 = a0 * b0;
+    const uint64_t p01 = a0 * b1;
+    const uint64_t p10 = a1 * b0;
+    const uint64_t p11 = a1 * b1;
+    const uint64_t mid = (p00 >> 32) + (p01 & m32) + (p10 & m32);  /* < 3 * 2^32 */
+    return lloc_fx_i128_make(p11 + (p01 >> 32) + (p10 >> 32) + (mid >> 32), (p00 & m32) | (mid << 32));
+}
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_mul_i64(int64_t a, int64_t b)
+{
+    const uint64_t ua = a < 0 ? (uint64_t)0u - (uint64_t)a : (uint64_t)a;
+    const uint64_t ub = b < 0 ? (uint64_t)0u - (uint64_t)b : (uint64_t)b;
+    const lloc_fx_i128_t m = lloc_fx_u128_mul_u64(ua, ub);
+    return ((a < 0) != (b < 0)) ? lloc_fx_i128_neg(m) : m;
+}
+#endif /* LLOC_FX_HELPER_BODIES */
 
 /* ------------------------------------------------------------------------------------------ */
 /* Square roots, sin/cos, atan2                                                                */
