@@ -342,7 +342,7 @@ static void test_udiv128_u64(void **state)
         const uint64_t q = lloc_fx_udiv128_u64((uint64_t)(u >> 64), (uint64_t)u, v, &rem);
         assert_true(q == (uint64_t)(u / v));
         assert_true(rem == (uint64_t)(u % v));
-        /* a divisor of 2 to 128 bits (mostly above 64: prv_u128_div_wide) */
+        /* a divisor of 2 to 128 bits (mostly above 64: the doubleword path) */
         const u128_t b = ((u128_t)(prv_rand_width(&r) | 1u) << (prv_rand64(&r) % 64u + 1u)) | prv_rand64(&r);
         const u128_t a = i % 5 == 0 ? b * (prv_rand64(&r) >> (prv_rand64(&r) % 64u)) : ((u128_t)prv_rand64(&r) << 64) | prv_rand64(&r);
         lloc_fx_i128_t r128;
@@ -403,6 +403,13 @@ static void test_isqrt(void **state)
         const u128_t r2 = lloc_fx_isqrt128(prv_from((i128_t)x2));
         assert_true(r2 * r2 <= x2);
         assert_true(r2 == UINT64_MAX || (r2 + 1u) * (r2 + 1u) > x2);
+        /* squares of random 64-bit k and their neighbours (where the corrections decide) */
+        const uint64_t k2 = prv_rand64(&r) >> (prv_rand64(&r) % 32u);
+        const u128_t sq2 = (u128_t)k2 * k2;
+        assert_true(lloc_fx_isqrt128(prv_from((i128_t)sq2)) == k2);
+        if (k2 > 0u) {
+            assert_true(lloc_fx_isqrt128(prv_from((i128_t)(sq2 - 1u))) == k2 - 1u);
+        }
     }
     assert_int_equal(lloc_fx_isqrt64(UINT64_MAX), UINT32_MAX);
     lloc_fx_i128_t all;
@@ -569,6 +576,15 @@ static void test_xf_against_long_double(void **state)
     lloc_rng_t r;
     lloc_rng_seed(&r, 5u);
     double emax = 0.0;
+    /* a mantissa that rounds up to 2^62 (62 one bits, then a one): renormalised to 2^61 */
+    lloc_fx_xf_t c62;
+    lloc_fx_xf_from_i64(&c62, LLOC_FX_I64_MAX, 0);
+    prv_xf_rel(c62, ldexpl(1.0L, 63), &emax);
+    assert_true(c62.m == (1LL << 61) && c62.e == 2);
+    lloc_fx_xf_from_i128(&c62, lloc_fx_i128_make(0u, UINT64_MAX), 0);
+    assert_true(c62.m == (1LL << 61) && c62.e == 3);
+    lloc_fx_xf_from_i64(&c62, -LLOC_FX_I64_MAX, 10);
+    assert_true(c62.m == -(1LL << 61) && c62.e == 2 - 10);
     for (int i = 0; i < 200000; ++i) {
         lloc_fx_stats_t st;
         lloc_fx_stats_reset(&st);

@@ -215,6 +215,17 @@ LLOC_FX_INLINE uint64_t prv_w_bit(uint64_t hi, uint64_t lo, unsigned k)
     return (hi >> kh) & (uint64_t)1u;
 }
 
+/* round(v / 2^s) of the unsigned value v = hi 2^64 + lo, 1 <= s (halves up): for lloc_fx_i128_rshr
+ * and the mantissa's normalisation */
+static LLOC_FX_OUTLINE void prv_w_rshr(uint64_t *hi, uint64_t *lo, unsigned s)
+{
+    const uint64_t half = prv_w_bit(*hi, *lo, s - 1u);
+    prv_w_shr(hi, lo, s);
+    if (half != 0u) {
+        prv_w_inc(hi, lo);
+    }
+}
+
 LLOC_FX_INLINE bool prv_w_ge(uint64_t ahi, uint64_t alo, uint64_t bhi, uint64_t blo)
 {
     return ahi > bhi || (ahi == bhi && alo >= blo);
@@ -276,11 +287,7 @@ LLOC_FX_OUTLINE lloc_fx_i128_t lloc_fx_i128_rshr(lloc_fx_i128_t a, unsigned s)
     if (neg) {
         prv_w_neg(&hi, &lo);  /* the magnitude (2^127 for the most negative value) */
     }
-    const uint64_t half = prv_w_bit(hi, lo, s - 1u);
-    prv_w_shr(&hi, &lo, s);
-    if (half != 0u) {
-        prv_w_inc(&hi, &lo);
-    }
+    prv_w_rshr(&hi, &lo, s);
     if (neg) {
         prv_w_neg(&hi, &lo);
     }
@@ -389,12 +396,30 @@ uint64_t lloc_fx_udiv64_u32(uint64_t u, uint32_t v)
  * floor((u1 2^64 + u0) / v) for u1 < v (the quotient fits 64 bits), and the remainder: divlu
  * (above) one level up, with 32-bit digits on 64-bit words. Each digit estimate is a 64-by-32-bit
  * division (lloc_fx_udiv64_u32) by the normalised divisor's top word, corrected at most twice;
- * no product below leaves 64 bits (q1 < b where q1 vn0 is formed, rhat < b where b rhat is).
+ * no product below leaves 64 bits (q < b where q vn0 is formed, rhat < b where b rhat is).
  */
-LLOC_FX_OUTLINE uint64_t lloc_fx_udiv128_u64(uint64_t u1, uint64_t u0, uint64_t v, uint64_t *rem)
+/* one quotient digit: floor((*un 2^32 + d) / vn) (d < 2^32, *un < vn, vn normalised); *un
+ * becomes the partial remainder (below vn) */
+static uint64_t prv_div_digit(uint64_t *un, uint64_t d, uint64_t vn)
 {
     const uint64_t b = (uint64_t)1u << 32;
-    const uint64_t m32 = 0xFFFFFFFFu;
+    const uint64_t vn1 = vn >> 32;
+    const uint64_t vn0 = vn & 0xFFFFFFFFu;
+    uint64_t q = lloc_fx_udiv64_u32(*un, (uint32_t)vn1);
+    uint64_t rhat = *un - q * vn1;  /* q vn1 <= *un */
+    while (q >= b || q * vn0 > b * rhat + d) {
+        q--;
+        rhat += vn1;
+        if (rhat >= b) {
+            break;
+        }
+    }
+    *un = *un * b + d - q * vn;  /* modulo 2^64: the true value is below vn */
+    return q;
+}
+
+LLOC_FX_OUTLINE uint64_t lloc_fx_udiv128_u64(uint64_t u1, uint64_t u0, uint64_t v, uint64_t *rem)
+{
     if (v == 0u) {
         if (rem != NULL) {
             *rem = 0u;
@@ -404,35 +429,14 @@ LLOC_FX_OUTLINE uint64_t lloc_fx_udiv128_u64(uint64_t u1, uint64_t u0, uint64_t 
     const unsigned s = 64u - lloc_fx_u64_bitlen(v);
     const unsigned s_right = 64u - s;  /* used only when s != 0 */
     const uint64_t vn = v << s;
-    const uint64_t vn1 = vn >> 32;
-    const uint64_t vn0 = vn & m32;
-    const uint64_t un32 = s == 0u ? u1 : ((u1 << s) | (u0 >> s_right));
+    uint64_t un = s == 0u ? u1 : ((u1 << s) | (u0 >> s_right));
     const uint64_t un10 = u0 << s;
-    const uint64_t un1 = un10 >> 32;
-    const uint64_t un0 = un10 & m32;
-    uint64_t q1 = lloc_fx_udiv64_u32(un32, (uint32_t)vn1);
-    uint64_t rhat = un32 - q1 * vn1;  /* q1 vn1 <= un32 */
-    while (q1 >= b || q1 * vn0 > b * rhat + un1) {
-        q1--;
-        rhat += vn1;
-        if (rhat >= b) {
-            break;
-        }
-    }
-    const uint64_t un21 = un32 * b + un1 - q1 * vn;  /* modulo 2^64: the true value is below vn */
-    uint64_t q0 = lloc_fx_udiv64_u32(un21, (uint32_t)vn1);
-    rhat = un21 - q0 * vn1;
-    while (q0 >= b || q0 * vn0 > b * rhat + un0) {
-        q0--;
-        rhat += vn1;
-        if (rhat >= b) {
-            break;
-        }
-    }
+    const uint64_t q1 = prv_div_digit(&un, un10 >> 32, vn);
+    const uint64_t q0 = prv_div_digit(&un, un10 & 0xFFFFFFFFu, vn);
     if (rem != NULL) {
-        *rem = (un21 * b + un0 - q0 * vn) >> s;
+        *rem = un >> s;
     }
-    return q1 * b + q0;
+    return (q1 << 32) + q0;
 }
 
 uint64_t lloc_fx_udiv64(uint64_t u, uint64_t v)
@@ -448,44 +452,14 @@ int64_t lloc_fx_sdiv64(int64_t a, int64_t b)
     return ((a < 0) != (b < 0)) ? (int64_t)((uint64_t)0u - q) : (int64_t)q;
 }
 
-/* q b as 192 bits: *top (bits 128..191) and the low 128 bits */
-static lloc_fx_i128_t prv_mul_u128_u64(lloc_fx_i128_t b, uint64_t q, uint64_t *top)
-{
-    const lloc_fx_i128_t p0 = lloc_fx_u128_mul_u64(q, b.lo);
-    const lloc_fx_i128_t p1 = lloc_fx_u128_mul_u64(q, b.hi);  /* weight 2^64 */
-    const uint64_t mid = p0.hi + p1.lo;
-    *top = p1.hi + (mid < p1.lo ? 1u : 0u);
-    return lloc_fx_i128_make(mid, p0.lo);
-}
-
 /*
- * A divisor of more than 64 bits (the quotient is below 2^64): the quotient of a and b both cut
- * to b's top 64 bits (a >> t over b >> t, one lloc_fx_udiv128_u64) is within [q - 1, q + 2] of
- * the true q (the cut divisor is low by less than 2^-63 of itself, the cut dividend by less than
- * one unit), then corrected exactly against q b.
+ * a / b for b != 0 on lloc_fx_udiv128_u64, exact. A divisor of 64 bits: two digits, the high
+ * one only when a.hi >= b. A wider divisor (the quotient below 2^64): Hacker's Delight's
+ * doubleword division (2nd ed., fig. 9-5, divDu) one level up: with n = the leading zeros of
+ * b.hi and v1 the top 64 bits of b 2^n, q1 = floor((a / 2) / v1) (no overflow: a / 2 < 2^127 <=
+ * v1 2^64), then q = floor(q1 / 2^(63 - n)) is the true quotient or one above it; one less, then
+ * the remainder a - q b, and q one up when that remainder is still >= b.
  */
-static uint64_t prv_u128_div_wide(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_i128_t *r)
-{
-    const unsigned t = lloc_fx_u64_bitlen(b.hi);  /* 1..64 */
-    const lloc_fx_i128_t as = lloc_fx_u128_shr(a, t);
-    const lloc_fx_i128_t bs = lloc_fx_u128_shr(b, t);  /* 64 bits, the top one set; as.hi < bs */
-    uint64_t q = lloc_fx_udiv128_u64(as.hi, as.lo, bs.lo, NULL);
-    uint64_t top;
-    lloc_fx_i128_t p = prv_mul_u128_u64(b, q, &top);
-    while (top != 0u || lloc_fx_u128_cmp(p, a) > 0) {
-        q--;
-        top -= lloc_fx_u128_cmp(p, b) < 0 ? 1u : 0u;
-        p = lloc_fx_i128_sub(p, b);
-    }
-    lloc_fx_i128_t rr = lloc_fx_i128_sub(a, p);
-    while (lloc_fx_u128_cmp(rr, b) >= 0) {
-        q++;
-        rr = lloc_fx_i128_sub(rr, b);
-    }
-    *r = rr;
-    return q;
-}
-
 LLOC_FX_OUTLINE lloc_fx_i128_t lloc_fx_u128_div(lloc_fx_i128_t a, lloc_fx_i128_t b, lloc_fx_i128_t *rem)
 {
     if (b.hi == 0u && b.lo == 0u) {
@@ -496,18 +470,26 @@ LLOC_FX_OUTLINE lloc_fx_i128_t lloc_fx_u128_div(lloc_fx_i128_t a, lloc_fx_i128_t
     }
     lloc_fx_i128_t q;
     lloc_fx_i128_t r;
-    if (lloc_fx_u128_cmp(a, b) < 0) {
-        q = lloc_fx_i128_make(0u, 0u);
-        r = a;
-    } else if (b.hi == 0u) {
-        /* a 64-bit divisor: the high word first when the quotient has more than 64 bits */
-        const uint64_t qh = a.hi >= b.lo ? lloc_fx_udiv64(a.hi, b.lo) : 0u;
-        uint64_t rl;
-        const uint64_t ql = lloc_fx_udiv128_u64(a.hi - qh * b.lo, a.lo, b.lo, &rl);
-        q = lloc_fx_i128_make(qh, ql);
-        r = lloc_fx_i128_make(0u, rl);
+    if (b.hi == 0u) {
+        uint64_t k = a.hi;  /* the high digit's remainder, below b */
+        q.hi = a.hi >= b.lo ? lloc_fx_udiv128_u64(0u, a.hi, b.lo, &k) : 0u;
+        q.lo = lloc_fx_udiv128_u64(k, a.lo, b.lo, &r.lo);
+        r.hi = 0u;
     } else {
-        q = lloc_fx_i128_make(0u, prv_u128_div_wide(a, b, &r));
+        const unsigned n = 64u - lloc_fx_u64_bitlen(b.hi);  /* 0..63 */
+        const uint64_t v1 = lloc_fx_u128_shl(b, n).hi;       /* top bit set */
+        uint64_t q0 = lloc_fx_udiv128_u64(a.hi >> 1, (a.lo >> 1) | (a.hi << 63), v1, NULL) >> (63u - n);
+        if (q0 != 0u) {
+            q0--;
+        }
+        /* q0 b <= a: its low 128 bits are the product */
+        const lloc_fx_i128_t p = lloc_fx_u128_mul_u64(q0, b.lo);
+        r = lloc_fx_i128_sub(a, lloc_fx_i128_make(p.hi + q0 * b.hi, p.lo));
+        if (lloc_fx_u128_cmp(r, b) >= 0) {
+            q0++;
+            r = lloc_fx_i128_sub(r, b);
+        }
+        q = lloc_fx_i128_make(0u, q0);
     }
     if (rem != NULL) {
         *rem = r;
@@ -646,30 +628,17 @@ LLOC_FX_OUTLINE uint64_t lloc_fx_isqrt128(lloc_fx_i128_t x)
         return (uint64_t)lloc_fx_isqrt64(x.lo);
     }
     const unsigned sh = (128u - lloc_fx_u128_bitlen(x)) & ~1u;  /* <= 62 */
-    uint64_t xh = x.hi;
-    uint64_t xl = x.lo;
-    prv_w_shl(&xh, &xl, sh);
-    const uint64_t r1 = (uint64_t)lloc_fx_isqrt64(xh);  /* xh >= 2^62: r1 >= 2^31 */
-    const uint64_t rem = xh - r1 * r1;
-    const uint64_t q = lloc_fx_udiv64_u32((rem << 31) + (xl >> 33), (uint32_t)r1);
+    const lloc_fx_i128_t xn = lloc_fx_u128_shl(x, sh);
+    const uint64_t r1 = (uint64_t)lloc_fx_isqrt64(xn.hi);  /* xn.hi >= 2^62: r1 >= 2^31 */
+    const uint64_t rem = xn.hi - r1 * r1;
+    const uint64_t q = lloc_fx_udiv64_u32((rem << 31) + (xn.lo >> 33), (uint32_t)r1);
     const uint64_t top = r1 << 32;
     uint64_t r = q > UINT64_MAX - top ? UINT64_MAX : top + q;  /* the root of 128 bits is below 2^64 */
-    /* the corrections on the two words in place (no 128-bit temporaries on the stack) */
-    const lloc_fx_i128_t sq = lloc_fx_u128_mul_u64(r, r);
-    uint64_t qh = sq.hi;
-    uint64_t ql = sq.lo;
-    while (!prv_w_ge(xh, xl, qh, ql)) {  /* r^2 > xn: (r - 1)^2 = r^2 - r - (r - 1) */
-        prv_w_sub(&qh, &ql, 0u, r);
-        prv_w_sub(&qh, &ql, 0u, r - 1u);
+    while (lloc_fx_u128_cmp(lloc_fx_u128_mul_u64(r, r), xn) > 0) {
         r--;
     }
-    /* (r + 1)^2 <= xn  <=>  left = xn - r^2 > 2 r (2 r as two words: r < 2^64) */
-    uint64_t lh = xh;
-    uint64_t ll = xl;
-    prv_w_sub(&lh, &ll, qh, ql);
-    while (!prv_w_ge(r >> 63, r << 1, lh, ll)) {
-        prv_w_sub(&lh, &ll, r >> 63, r << 1);
-        prv_w_sub(&lh, &ll, 0u, 1u);
+    /* (r + 1)^2 <= xn; r = 2^64 - 1 is the largest root */
+    while (r < UINT64_MAX && lloc_fx_u128_cmp(lloc_fx_u128_mul_u64(r + 1u, r + 1u), xn) <= 0) {
         r++;
     }
     const unsigned half = sh / 2u;
@@ -901,14 +870,10 @@ static void prv_xf_norm(lloc_fx_xf_t *r, bool neg, uint64_t hi, uint64_t lo, int
     int32_t ee = e;
     if (bl > PRV_XF_MBITS) {
         const unsigned sh = bl - PRV_XF_MBITS;
-        const uint64_t half = prv_w_bit(hi, lo, sh - 1u);
-        prv_w_shr(&hi, &lo, sh);
-        if (half != 0u) {
-            prv_w_inc(&hi, &lo);
-        }
+        prv_w_rshr(&hi, &lo, sh);  /* <= 2^62: hi is 0 */
         ee += (int32_t)sh;
-        if ((lo >> PRV_XF_MBITS) != 0u) {  /* rounding carried into a new bit */
-            prv_w_shr(&hi, &lo, 1u);
+        if ((lo >> PRV_XF_MBITS) != 0u) {  /* rounding carried into a new bit: 2^62 */
+            lo >>= 1;
             ee += 1;
         }
     } else {
