@@ -217,7 +217,7 @@ LLOC_FX_INLINE uint64_t prv_w_bit(uint64_t hi, uint64_t lo, unsigned k)
 
 /* round(v / 2^s) of the unsigned value v = hi 2^64 + lo, 1 <= s (halves up): for lloc_fx_i128_rshr
  * and the mantissa's normalisation */
-static LLOC_FX_OUTLINE void prv_w_rshr(uint64_t *hi, uint64_t *lo, unsigned s)
+LLOC_FX_INLINE void prv_w_rshr(uint64_t *hi, uint64_t *lo, unsigned s)
 {
     const uint64_t half = prv_w_bit(*hi, *lo, s - 1u);
     prv_w_shr(hi, lo, s);

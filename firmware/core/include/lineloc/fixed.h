@@ -145,8 +145,9 @@ static inline lloc_q16_16_t lloc_q16_16_div(lloc_q16_16_t a, lloc_q16_16_t b, ll
 #else
 #define LLOC_FX_OUTLINE
 #endif
-/* LLOC_FX_HELPER: the linkage of the header's larger 64/128-bit operations (the rounding shift,
- * 128-bit products, comparisons, |x|). Their bodies are written once, at the end of the
+/* LLOC_FX_HELPER: the linkage of the header's larger 64/128-bit operations (the 128-bit
+ * products and comparisons; not those on the per-point paths whose call sites mostly fold to a
+ * few instructions inline: lloc_fx_rshr64, |x|, the shifts). Their bodies are written once, at the end of the
  * 128-bit section: inline in every file in the speed build; in the size build only fixed.c
  * (which defines LLOC_FX_DEFINE_HELPERS before including this header) compiles them, as external
  * functions kept out of line, and every other file sees the prototypes: one copy in the image
@@ -194,8 +195,7 @@ LLOC_FX_ALWAYS_INLINE int64_t lloc_fx_rshr64_hot(int64_t v, unsigned s)
     const uint64_t r = (m >> s) + ((m >> s1) & (uint64_t)1u);
     return v < 0 ? -(int64_t)r : (int64_t)r;  /* r <= 2^62 + 1: fits */
 }
-/** round(v / 2^s), halves away from zero (s >= 64 gives 0) */
-LLOC_FX_HELPER int64_t lloc_fx_rshr64(int64_t v, unsigned s);
+LLOC_FX_INLINE int64_t lloc_fx_rshr64(int64_t v, unsigned s) { return lloc_fx_rshr64_hot(v, s); }
 /** v * 2^s, saturated and counted when it does not fit. */
 int64_t lloc_fx_shl64(int64_t v, unsigned s, lloc_fx_stats_t *st);
 
@@ -234,7 +234,7 @@ LLOC_FX_HELPER int lloc_fx_u128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b);
 /** -1, 0, 1 as a < b, a == b, a > b, signed */
 LLOC_FX_HELPER int lloc_fx_i128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b);
 /** |a| as an unsigned value (exact for every a, -2^127 included) */
-LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_abs(lloc_fx_i128_t a);
+LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_abs(lloc_fx_i128_t a) { return lloc_fx_i128_is_neg(a) ? lloc_fx_i128_neg(a) : a; }
 /** exact uint64 x uint64 */
 LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_mul_u64(uint64_t a, uint64_t b);
 /** exact int64 x int64 */
@@ -308,7 +308,6 @@ int64_t lloc_fx_i128_to_i64(lloc_fx_i128_t a, lloc_fx_stats_t *st);
 /* The bodies of the LLOC_FX_HELPER operations (declared above): every file in the speed build,
  * only fixed.c in the size build. */
 #if LLOC_FX_HELPER_BODIES
-LLOC_FX_HELPER int64_t lloc_fx_rshr64(int64_t v, unsigned s) { return lloc_fx_rshr64_hot(v, s); }
 LLOC_FX_HELPER int lloc_fx_u128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
 {
     if (a.hi != b.hi) {
@@ -324,10 +323,6 @@ LLOC_FX_HELPER int lloc_fx_i128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
     /* flipping the sign bit maps the signed order onto the unsigned one */
     const uint64_t sign = (uint64_t)1u << 63;
     return lloc_fx_u128_cmp(lloc_fx_i128_make(a.hi ^ sign, a.lo), lloc_fx_i128_make(b.hi ^ sign, b.lo));
-}
-LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_abs(lloc_fx_i128_t a)
-{
-    return lloc_fx_i128_is_neg(a) ? lloc_fx_i128_neg(a) : a;
 }
 LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_mul_u64(uint64_t a, uint64_t b)
 {
