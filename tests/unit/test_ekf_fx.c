@@ -10,6 +10,7 @@
  * negligible. The tolerances hold for both (the float build's own error dominates there). */
 #include "test_util.h"
 
+#include <stddef.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -372,6 +373,59 @@ static void test_cfg_from_real(void **state)
     rc.init_sigma_xy_m = LLOC_R(100.0);
     assert_int_equal(lloc_ekf_fx_cfg_from_real(&rc, &c), LLOC_OK);
     assert_near((double)c.init_var_xy_mm2 / Q24, 1e10, 1e3);
+    assert_int_equal(lloc_ekf_fx_cfg_validate(&c, NULL), LLOC_OK);
+}
+
+/* Every int64 range of lloc_ekf_fx_cfg_validate at both ends: the ends accepted, one LSB beyond
+ * refused with the field's name (the ranges of lloc_ekf_cfg_validate, written out here in fixed
+ * units independently of ekf_fx.c's table). */
+static void test_cfg_ranges(void **state)
+{
+    (void)state;
+    prv_setup(LLOC_ODO_DISTANCE, LLOC_MAP_ERR_CONSIDER, LLOC_PREDICT_MIDPOINT);
+    const int64_t q24 = (int64_t)1 << 24;
+    const int64_t q40 = (int64_t)1 << 40;
+    const struct {
+        size_t off;
+        int64_t lo;
+        int64_t hi;
+        const char *name;
+    } r[] = {
+        {offsetof(lloc_ekf_fx_cfg_t, q_floor_xy_mm2_per_s), 0, 1000000 * q40, "ekf.q_floor_xy_m2_s"},
+        {offsetof(lloc_ekf_fx_cfg_t, q_floor_theta_mrad2_per_s), 0, 1000000 * q40, "ekf.q_floor_theta_rad2_s"},
+        {offsetof(lloc_ekf_fx_cfg_t, heading_var_mrad2), 1, 10000000 * q24, "ekf.heading_var_rad2"},
+        {offsetof(lloc_ekf_fx_cfg_t, gate_chi2_1), 1, 100 * q24, "ekf.gate_prob"},
+        {offsetof(lloc_ekf_fx_cfg_t, gate_chi2_2), 1, 100 * q24, "ekf.gate_prob"},
+        {offsetof(lloc_ekf_fx_cfg_t, init_var_xy_mm2), 1, (int64_t)10000000000 * q24, "ekf.init_sigma_xy_m"},
+        {offsetof(lloc_ekf_fx_cfg_t, init_var_theta_mrad2), 1, 16000000 * q24, "ekf.init_sigma_theta_rad"},
+        {offsetof(lloc_ekf_fx_cfg_t, wheel_var_mm2_per_mm), 0, 100 * q40, "ekf.wheel_var_m2_per_m"},
+        {offsetof(lloc_ekf_fx_cfg_t, turn_var_mrad2_per_mrad), 0, 100 * q40, "ekf.turn_var_rad2_per_rad"},
+        {offsetof(lloc_ekf_fx_cfg_t, wheel_scale_var_pm2), 0, 40000 * q24, "ekf.wheel_scale_sigma"},
+        {offsetof(lloc_ekf_fx_cfg_t, track_var_pm2), 0, 40000 * q24, "ekf.track_sigma"},
+        {offsetof(lloc_ekf_fx_cfg_t, lrf_bias_var_mm2), 0, 1000000 * q24, "ekf.lrf_bias_sigma_m"},
+    };
+    for (size_t i = 0; i < sizeof r / sizeof r[0]; ++i) {
+        const int64_t v[4] = {r[i].lo, r[i].hi, r[i].lo - 1, r[i].hi + 1};
+        for (size_t k = 0; k < 4u; ++k) {
+            lloc_ekf_fx_cfg_t c = g_fc;
+            (void)memcpy((unsigned char *)&c + r[i].off, &v[k], sizeof v[k]);
+            const char *bad = "unset";
+            const lloc_status_t st = lloc_ekf_fx_cfg_validate(&c, &bad);
+            if (k < 2u) {
+                assert_int_equal(st, LLOC_OK);
+                assert_null(bad);
+            } else {
+                assert_int_equal(st, LLOC_ERR_RANGE);
+                assert_string_equal(bad, r[i].name);
+            }
+        }
+    }
+    lloc_ekf_fx_cfg_t c = g_fc;
+    const char *bad = NULL;
+    c.input_noise_delta_q30 = LLOC_Q30_ONE + 1;
+    assert_int_equal(lloc_ekf_fx_cfg_validate(&c, &bad), LLOC_ERR_RANGE);
+    assert_string_equal(bad, "ekf.input_noise_delta");
+    c.input_noise_delta_q30 = LLOC_Q30_ONE;
     assert_int_equal(lloc_ekf_fx_cfg_validate(&c, NULL), LLOC_OK);
 }
 
@@ -1030,6 +1084,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_cfg_from_real),
+        cmocka_unit_test(test_cfg_ranges),
         cmocka_unit_test(test_set_state_pd),
         cmocka_unit_test(test_motion_matches_real),
         cmocka_unit_test(test_predict_matches_real),

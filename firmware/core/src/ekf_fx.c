@@ -3,6 +3,7 @@
  * formats and guards in docs/fixed-point-ekf.md). The updates are in ekf_fx_update.c. */
 #include "ekf_fx_priv.h"
 
+#include <stddef.h>
 #include <string.h>
 
 /* 2^32 / (2 pi) in Q30: BAM32 units per radian (60-digit arithmetic) */
@@ -12,21 +13,48 @@
 /* configuration                                                                              */
 /* ---------------------------------------------------------------------------------------- */
 
-/* The upper ends of lloc_ekf_cfg_validate's ranges in fixed units (m -> mm, rad -> mrad). */
-#define PRV_Q24(v) ((int64_t)(v) * LLOC_Q24_ONE)
-#define PRV_Q40(v) ((int64_t)(v) * LLOC_EKF_FX_J_ONE)
-#define PRV_MAX_FLOOR_Q40 PRV_Q40(1000000)        /* 1 m^2/s, 1 rad^2/s */
-#define PRV_MAX_HEADING_VAR_Q24 PRV_Q24(10000000) /* 10 rad^2 */
-#define PRV_MAX_GATE_Q24 PRV_Q24(100)             /* above the 2-dof quantile of p = 0.99999 (23.0) */
-#define PRV_MAX_INIT_XY_Q24 PRV_Q24(10000000000)  /* (100 m)^2 */
-#define PRV_MAX_INIT_TH_Q24 PRV_Q24(16000000)     /* (4 rad)^2 */
-#define PRV_MAX_RATE_Q40 PRV_Q40(100)             /* 0.1 m^2/m = 100 mm^2/mm; 0.1 rad^2/rad */
-#define PRV_MAX_REL_VAR_Q24 PRV_Q24(40000)        /* (0.2 = 200 per mille)^2 */
-#define PRV_MAX_BIAS_VAR_Q24 PRV_Q24(1000000)     /* (1 m)^2 */
+/* The int64 fields' ranges of lloc_ekf_cfg_validate in fixed units (m -> mm, rad -> mrad), in the
+ * order they are checked: [lo, hi_m 2^hi_sh] (a table: one compare loop instead of one compare
+ * and one literal pool entry per field). */
+typedef struct {
+    const char *name;
+    uint32_t hi_m;
+    uint8_t hi_sh;
+    uint8_t lo;
+    uint8_t off;  /* offsetof the field, an int64_t */
+} prv_range_t;
 
-static bool prv_in(int64_t v, int64_t lo, int64_t hi)
+#define PRV_RANGE(field, name, lo, hi_m, hi_sh) {(name), (hi_m), (hi_sh), (lo), (uint8_t)offsetof(lloc_ekf_fx_cfg_t, field)}
+static const prv_range_t k_ranges[] = {
+    PRV_RANGE(q_floor_xy_mm2_per_s, "ekf.q_floor_xy_m2_s", 0u, 1000000u, 40u),  /* 1 m^2/s */
+    PRV_RANGE(q_floor_theta_mrad2_per_s, "ekf.q_floor_theta_rad2_s", 0u, 1000000u, 40u),  /* 1 rad^2/s */
+    PRV_RANGE(heading_var_mrad2, "ekf.heading_var_rad2", 1u, 10000000u, 24u),  /* 10 rad^2 */
+    /* above the 2-dof quantile of p = 0.99999 (23.0) */
+    PRV_RANGE(gate_chi2_1, "ekf.gate_prob", 1u, 100u, 24u),
+    PRV_RANGE(gate_chi2_2, "ekf.gate_prob", 1u, 100u, 24u),
+    PRV_RANGE(init_var_xy_mm2, "ekf.init_sigma_xy_m", 1u, 9765625u, 34u),  /* (100 m)^2 = 10^10 mm^2 */
+    PRV_RANGE(init_var_theta_mrad2, "ekf.init_sigma_theta_rad", 1u, 16000000u, 24u),  /* (4 rad)^2 */
+    /* 0.1 m^2/m = 100 mm^2/mm; 0.1 rad^2/rad */
+    PRV_RANGE(wheel_var_mm2_per_mm, "ekf.wheel_var_m2_per_m", 0u, 100u, 40u),
+    PRV_RANGE(turn_var_mrad2_per_mrad, "ekf.turn_var_rad2_per_rad", 0u, 100u, 40u),
+    PRV_RANGE(wheel_scale_var_pm2, "ekf.wheel_scale_sigma", 0u, 40000u, 24u),  /* (0.2 = 200 per mille)^2 */
+    PRV_RANGE(track_var_pm2, "ekf.track_sigma", 0u, 40000u, 24u),
+    PRV_RANGE(lrf_bias_var_mm2, "ekf.lrf_bias_sigma_m", 0u, 1000000u, 24u),  /* (1 m)^2 */
+};
+#undef PRV_RANGE
+
+static const char *prv_validate_ranges(const lloc_ekf_fx_cfg_t *cfg)
 {
-    return v >= lo && v <= hi;
+    const unsigned char *base = (const unsigned char *)cfg;
+    for (size_t i = 0; i < sizeof k_ranges / sizeof k_ranges[0]; ++i) {
+        const prv_range_t *r = &k_ranges[i];
+        int64_t v;
+        (void)memcpy(&v, &base[r->off], sizeof v);
+        if (v < (int64_t)r->lo || v > ((int64_t)r->hi_m << r->hi_sh)) {
+            return r->name;
+        }
+    }
+    return NULL;
 }
 
 lloc_status_t lloc_ekf_fx_cfg_validate(const lloc_ekf_fx_cfg_t *cfg, const char **bad_field)
@@ -41,30 +69,10 @@ lloc_status_t lloc_ekf_fx_cfg_validate(const lloc_ekf_fx_cfg_t *cfg, const char 
         bad = "ekf.odo_model";
     } else if (cfg->map_model != LLOC_MAP_ERR_NOISE && cfg->map_model != LLOC_MAP_ERR_CONSIDER) {
         bad = "ekf.map_model";
-    } else if (!prv_in(cfg->input_noise_delta_q30, 0, LLOC_Q30_ONE)) {
+    } else if (cfg->input_noise_delta_q30 < 0 || cfg->input_noise_delta_q30 > LLOC_Q30_ONE) {
         bad = "ekf.input_noise_delta";
-    } else if (!prv_in(cfg->q_floor_xy_mm2_per_s, 0, PRV_MAX_FLOOR_Q40)) {
-        bad = "ekf.q_floor_xy_m2_s";
-    } else if (!prv_in(cfg->q_floor_theta_mrad2_per_s, 0, PRV_MAX_FLOOR_Q40)) {
-        bad = "ekf.q_floor_theta_rad2_s";
-    } else if (!prv_in(cfg->heading_var_mrad2, 1, PRV_MAX_HEADING_VAR_Q24)) {
-        bad = "ekf.heading_var_rad2";
-    } else if (!prv_in(cfg->gate_chi2_1, 1, PRV_MAX_GATE_Q24) || !prv_in(cfg->gate_chi2_2, 1, PRV_MAX_GATE_Q24)) {
-        bad = "ekf.gate_prob";
-    } else if (!prv_in(cfg->init_var_xy_mm2, 1, PRV_MAX_INIT_XY_Q24)) {
-        bad = "ekf.init_sigma_xy_m";
-    } else if (!prv_in(cfg->init_var_theta_mrad2, 1, PRV_MAX_INIT_TH_Q24)) {
-        bad = "ekf.init_sigma_theta_rad";
-    } else if (!prv_in(cfg->wheel_var_mm2_per_mm, 0, PRV_MAX_RATE_Q40)) {
-        bad = "ekf.wheel_var_m2_per_m";
-    } else if (!prv_in(cfg->turn_var_mrad2_per_mrad, 0, PRV_MAX_RATE_Q40)) {
-        bad = "ekf.turn_var_rad2_per_rad";
-    } else if (!prv_in(cfg->wheel_scale_var_pm2, 0, PRV_MAX_REL_VAR_Q24)) {
-        bad = "ekf.wheel_scale_sigma";
-    } else if (!prv_in(cfg->track_var_pm2, 0, PRV_MAX_REL_VAR_Q24)) {
-        bad = "ekf.track_sigma";
-    } else if (!prv_in(cfg->lrf_bias_var_mm2, 0, PRV_MAX_BIAS_VAR_Q24)) {
-        bad = "ekf.lrf_bias_sigma_m";
+    } else {
+        bad = prv_validate_ranges(cfg);
     }
     if (bad_field != NULL) {
         *bad_field = bad;

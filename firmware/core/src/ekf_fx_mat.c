@@ -136,8 +136,9 @@ int64_t lloc_ekf_fx_priv_rshr_i64(uint64_t hi, uint64_t lo, unsigned s, lloc_fx_
     return q <= (uint64_t)LLOC_FX_I64_MAX ? (int64_t)q : -(int64_t)(~q) - 1;
 }
 
-/* a + b, saturated and counted (inline: lloc_fx_add64 is a call) */
-int64_t lloc_ekf_fx_priv_add(int64_t a, int64_t b, lloc_fx_stats_t *st)
+/* a + b, saturated and counted (out of line: inline at each of its many call sites it cost some
+ * 50 B of code there) */
+LLOC_EKF_FX_NOINLINE int64_t lloc_ekf_fx_priv_add(int64_t a, int64_t b, lloc_fx_stats_t *st)
 {
     if ((b > 0 && a > LLOC_FX_I64_MAX - b) || (b < 0 && a < LLOC_FX_I64_MIN - b)) {
         st->n_overflow++;
@@ -146,7 +147,7 @@ int64_t lloc_ekf_fx_priv_add(int64_t a, int64_t b, lloc_fx_stats_t *st)
     return a + b;
 }
 
-int64_t lloc_ekf_fx_priv_sub(int64_t a, int64_t b, lloc_fx_stats_t *st)
+LLOC_EKF_FX_NOINLINE int64_t lloc_ekf_fx_priv_sub(int64_t a, int64_t b, lloc_fx_stats_t *st)
 {
     if ((b < 0 && a > LLOC_FX_I64_MAX + b) || (b > 0 && a < LLOC_FX_I64_MIN + b)) {
         st->n_overflow++;
@@ -266,15 +267,12 @@ int64_t lloc_ekf_fx_priv_gain_apply(const lloc_ekf_fx_gain_t *g, int i, const in
 {
     int64_t out = 0;
     for (int a = 0; a < g->m; ++a) {
-        uint64_t hi;
-        uint64_t lo;
-        prv_mul128(g->k[i][a], v[a], &hi, &lo);
         const int32_t e = g->e[a];
         int64_t term;
         if (e <= 0) {  /* always, but for gains of 2^61 and more */
-            term = lloc_ekf_fx_priv_rshr_i64(hi, lo, (unsigned)(e < -127 ? 127 : -e), st);
+            term = lloc_ekf_fx_priv_mulq(g->k[i][a], v[a], (unsigned)(e < -127 ? 127 : -e), st);
         } else {
-            term = lloc_fx_i128_to_i64(lloc_fx_i128_shl(lloc_fx_i128_make(hi, lo), (unsigned)(e > 127 ? 127 : e), st), st);
+            term = lloc_fx_i128_to_i64(lloc_fx_i128_shl(lloc_ekf_fx_priv_mul(g->k[i][a], v[a]), (unsigned)(e > 127 ? 127 : e), st), st);
         }
         out = lloc_ekf_fx_priv_add(out, term, st);
     }

@@ -396,10 +396,10 @@ static lloc_status_t prv_line_prepare(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line
         ekf->stats.rejected_overflow++;
         return LLOC_ERR_OVERFLOW;
     }
-    for (int a = 0; a < 2; ++a) {
-        for (int j = 0; j < LLOC_NX; ++j) {
-            H[a][j] = (int64_t)e->H_q30[a][j] * 1024;  /* Q30 -> Q40, exact */
-        }
+    const int32_t *h30 = &e->H_q30[0][0];
+    int64_t *h = &H[0][0];
+    for (int k = 0; k < 2 * LLOC_NX; ++k) {  /* Q30 -> Q40, exact (one loop: -Os unrolled two) */
+        h[k] = (int64_t)h30[k] * 1024;
     }
     return LLOC_OK;
 }
