@@ -154,9 +154,9 @@ lloc_status_t lloc_ekf_fx_world_cov(const lloc_ekf_fx_t *ekf, lloc_q40_24_t Pw[L
         for (int j = i; j < LLOC_NX; ++j) {
             lloc_fx_i128_t acc = lloc_fx_i128_shl(lloc_fx_i128_from_i64(ekf->P[i][j]), LLOC_EKF_FX_JF, &st);
             for (int k = 0; k < LLOC_NX; ++k) {
-                lloc_ekf_fx_priv_mac(&acc, JP[i][k], J[j][k], &st);
-                lloc_ekf_fx_priv_mac(&acc, J[i][k], cs->anchor_C[j][k], &st);
-                lloc_ekf_fx_priv_mac(&acc, cs->anchor_C[i][k], J[j][k], &st);
+                lloc_ekf_fx_priv_mac(&acc, &JP[i][k], &J[j][k], &st);
+                lloc_ekf_fx_priv_mac(&acc, &J[i][k], &cs->anchor_C[j][k], &st);
+                lloc_ekf_fx_priv_mac(&acc, &cs->anchor_C[i][k], &J[j][k], &st);
             }
             Pw[i][j] = lloc_ekf_fx_priv_q24(acc, &st);
             Pw[j][i] = Pw[i][j];
@@ -375,14 +375,14 @@ static LLOC_EKF_FX_NOINLINE void prv_propagate(const lloc_ekf_fx_t *ekf, int64_t
         for (int j = i; j < LLOC_NX; ++j) {
             lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
             for (int m = 0; m < LLOC_NX; ++m) {
-                lloc_ekf_fx_priv_mac(&acc, t->AP[i][m], A[j][m], st);
-                lloc_ekf_fx_priv_mac(&acc, t->AC[i][m], B[j][m], st);
-                lloc_ekf_fx_priv_mac(&acc, t->AC[j][m], B[i][m], st);
-                lloc_ekf_fx_priv_mac(&acc, t->BS[i][m], B[j][m], st);
+                lloc_ekf_fx_priv_mac(&acc, &t->AP[i][m], &A[j][m], st);
+                lloc_ekf_fx_priv_mac(&acc, &t->AC[i][m], &B[j][m], st);
+                lloc_ekf_fx_priv_mac(&acc, &t->AC[j][m], &B[i][m], st);
+                lloc_ekf_fx_priv_mac(&acc, &t->BS[i][m], &B[j][m], st);
             }
-            lloc_ekf_fx_priv_mac(&acc, t->WQ[i][0], W[j][0], st);
-            lloc_ekf_fx_priv_mac(&acc, t->WQ[i][1], W[j][1], st);
-            lloc_ekf_fx_priv_mac(&acc, t->gq[i], g[j], st);
+            lloc_ekf_fx_priv_mac(&acc, &t->WQ[i][0], &W[j][0], st);
+            lloc_ekf_fx_priv_mac(&acc, &t->WQ[i][1], &W[j][1], st);
+            lloc_ekf_fx_priv_mac(&acc, &t->gq[i], &g[j], st);
             Pn[i][j] = lloc_ekf_fx_priv_q24(acc, st);
             Pn[j][i] = Pn[i][j];
         }

@@ -58,8 +58,10 @@ unsigned lloc_ekf_fx_priv_bits(lloc_fx_i128_t v)
     return lloc_fx_u128_bitlen(lloc_fx_i128_abs(v));
 }
 
-void lloc_ekf_fx_priv_mac(lloc_fx_i128_t *acc, int64_t a, int64_t b, lloc_fx_stats_t *st)
+void lloc_ekf_fx_priv_mac(lloc_fx_i128_t *acc, const int64_t *pa, const int64_t *pb, lloc_fx_stats_t *st)
 {
+    const int64_t a = *pa;
+    const int64_t b = *pb;
     if (a == 0 || b == 0) {
         return;  /* the Jacobians are sparse (H of a heading: two zeros of three) */
     }
@@ -95,43 +97,38 @@ int64_t lloc_ekf_fx_priv_q24(lloc_fx_i128_t acc, lloc_fx_stats_t *st)
 }
 
 
+/* v >> k, arithmetic, of a 64-bit two's-complement pattern (k <= 63) */
+static LLOC_EKF_FX_INLINE uint64_t prv_asr_u64(uint64_t v, unsigned k)
+{
+    return (v >> 63) != 0u ? ~(~v >> k) : v >> k;
+}
+
 /* round(v / 2^s) of a two's-complement 128-bit v = hi 2^64 + lo, s <= 127, as int64 (half up);
- * saturated and counted when it does not fit. Inline: the generic 128-bit shift and conversion of
- * fixed.c cost 150 instructions on the M3, this about 30. */
+ * saturated and counted when it does not fit. The generic 128-bit shift and conversion of fixed.c
+ * cost 150 instructions on the M3, this about 50. */
 int64_t lloc_ekf_fx_priv_rshr_i64(uint64_t hi, uint64_t lo, unsigned s, lloc_fx_stats_t *st)
 {
-    if (s > 0u) {  /* + 2^(s-1) */
-        const unsigned sh = s - 1u;
-        uint64_t h = 0u;
-        uint64_t l = 0u;
-        if (sh >= 64u) {
-            const unsigned k = sh - 64u;
-            h = (uint64_t)1u << k;
-        } else {
-            l = (uint64_t)1u << sh;
+    uint64_t h = hi;
+    uint64_t l = lo;
+    if (s > 64u) {  /* + 2^(s-1), modulo 2^128 */
+        h += (uint64_t)1u << (s - 65u);
+    } else if (s > 0u) {
+        const uint64_t half = (uint64_t)1u << (s - 1u);
+        l += half;
+        h += l < half ? 1u : 0u;
+    } else {
+        /* s = 0: exact */
+    }
+    /* s >= 64: q = h >> (s - 64), |q| < 2^(127 - s) <= 2^63: always fits; else q = bits s .. s + 63,
+     * and it fits when the bits above, h >> s, are its sign */
+    const uint64_t a = prv_asr_u64(h, s >= 64u ? s - 64u : s);
+    uint64_t q = a;
+    if (s < 64u) {
+        q = s == 0u ? l : (l >> s) | (h << (64u - s));
+        if (a != ((q >> 63) != 0u ? UINT64_MAX : 0u)) {
+            st->n_overflow++;
+            return (h >> 63) != 0u ? LLOC_FX_I64_MIN : LLOC_FX_I64_MAX;
         }
-        lo += l;
-        hi += h + (lo < l ? 1u : 0u);
-    }
-    /* q = bits s .. s + 63; it fits when the bits from s + 63 up are all equal (the sign) */
-    uint64_t q;
-    bool ok = true;
-    if (s == 0u) {
-        q = lo;
-        ok = hi == ((lo >> 63) != 0u ? UINT64_MAX : 0u);
-    } else if (s < 64u) {
-        const unsigned sm1 = s - 1u;
-        const unsigned rest = 64u - s;
-        const uint64_t top = hi >> sm1;  /* 65 - s bits */
-        q = (lo >> s) | (hi << rest);
-        ok = top == 0u || top == (UINT64_MAX >> sm1);
-    } else {  /* |q| < 2^(127 - s) <= 2^63: always fits */
-        const unsigned k = s - 64u;
-        q = k == 0u ? hi : (((hi >> 63) != 0u) ? ~(~hi >> k) : hi >> k);
-    }
-    if (!ok) {
-        st->n_overflow++;
-        return (hi >> 63) != 0u ? LLOC_FX_I64_MIN : LLOC_FX_I64_MAX;
     }
     return q <= (uint64_t)LLOC_FX_I64_MAX ? (int64_t)q : -(int64_t)(~q) - 1;
 }
@@ -171,7 +168,7 @@ void lloc_ekf_fx_priv_jx33(int64_t *out, const int64_t *J, const int64_t *X, llo
         for (int j = 0; j < LLOC_NX; ++j) {
             lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
             for (int l = 0; l < LLOC_NX; ++l) {
-                lloc_ekf_fx_priv_mac(&acc, J[i * LLOC_NX + l], X[l * LLOC_NX + j], st);
+                lloc_ekf_fx_priv_mac(&acc, &J[i * LLOC_NX + l], &X[l * LLOC_NX + j], st);
             }
             out[i * LLOC_NX + j] = lloc_ekf_fx_priv_q24(acc, st);
         }
@@ -208,8 +205,9 @@ static LLOC_EKF_FX_NOINLINE bool prv_pivot2_ok(const int64_t *P9, lloc_fx_i128_t
     unsigned bits = lloc_ekf_fx_priv_bits(m2);
     for (int k = 0; k < 3; ++k) {
         lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
-        lloc_ekf_fx_priv_mac(&acc, P9[cf[k][0]], P9[cf[k][1]], st);
-        lloc_ekf_fx_priv_mac(&acc, -P9[cf[k][2]], P9[cf[k][3]], st);  /* |.| < 2^127: exact */
+        const int64_t neg = -P9[cf[k][2]];
+        lloc_ekf_fx_priv_mac(&acc, &P9[cf[k][0]], &P9[cf[k][1]], st);
+        lloc_ekf_fx_priv_mac(&acc, &neg, &P9[cf[k][3]], st);  /* |.| < 2^127: exact */
         c[k] = acc;
         const unsigned b = lloc_ekf_fx_priv_bits(acc);
         bits = b > bits ? b : bits;
@@ -220,9 +218,12 @@ static LLOC_EKF_FX_NOINLINE bool prv_pivot2_ok(const int64_t *P9, lloc_fx_i128_t
     lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
     for (int k = 0; k < 3; ++k) {
         const int64_t row = k == 1 ? -P9[1] : P9[k];
-        lloc_ekf_fx_priv_mac(&acc, row, lloc_ekf_fx_priv_rshr_i64(c[k].hi, c[k].lo, sh, st), st);
+        const int64_t cs = lloc_ekf_fx_priv_rshr_i64(c[k].hi, c[k].lo, sh, st);
+        lloc_ekf_fx_priv_mac(&acc, &row, &cs, st);
     }
-    lloc_ekf_fx_priv_mac(&acc, -prv_margin(PRV_P(2, 2)), lloc_ekf_fx_priv_rshr_i64(m2.hi, m2.lo, sh, st), st);
+    const int64_t mneg = -prv_margin(PRV_P(2, 2));
+    const int64_t m2s = lloc_ekf_fx_priv_rshr_i64(m2.hi, m2.lo, sh, st);
+    lloc_ekf_fx_priv_mac(&acc, &mneg, &m2s, st);
     return !lloc_fx_i128_is_neg(acc) && !lloc_fx_i128_is_zero(acc);
 }
 

@@ -23,8 +23,9 @@
 
 /* The operations every matrix product is made of, each defined once in ekf_fx_mat.c (out of line:
  * inline at every call site they made up a third of the EKF's code on the M3):
- *   lloc_ekf_fx_priv_mac     acc += a b, exact; a 128-bit signed overflow saturates acc and counts
- *                            in *st (never a wrap);
+ *   lloc_ekf_fx_priv_mac     acc += *a *b, exact; a 128-bit signed overflow saturates acc and counts
+ *                            in *st (never a wrap); the factors by address (nearly all are array
+ *                            entries: four registers, no stacked arguments at the call);
  *   lloc_ekf_fx_priv_q24     a Q64 accumulator (covariance x Jacobian) as Q40.24: rounded (half
  *                            up), saturated and counted;
  *   lloc_ekf_fx_priv_rshr_i64  round(v / 2^s) of v = hi 2^64 + lo (two's complement), s <= 127,
@@ -38,7 +39,7 @@
 lloc_fx_i128_t lloc_ekf_fx_priv_mul(int64_t a, int64_t b);
 int64_t lloc_ekf_fx_priv_mul_shr(int64_t a, int64_t b, unsigned s, lloc_fx_stats_t *st);
 unsigned lloc_ekf_fx_priv_bits(lloc_fx_i128_t v);
-void lloc_ekf_fx_priv_mac(lloc_fx_i128_t *acc, int64_t a, int64_t b, lloc_fx_stats_t *st);
+void lloc_ekf_fx_priv_mac(lloc_fx_i128_t *acc, const int64_t *a, const int64_t *b, lloc_fx_stats_t *st);
 int64_t lloc_ekf_fx_priv_q24(lloc_fx_i128_t acc, lloc_fx_stats_t *st);
 int64_t lloc_ekf_fx_priv_rshr_i64(uint64_t hi, uint64_t lo, unsigned s, lloc_fx_stats_t *st);
 int64_t lloc_ekf_fx_priv_add(int64_t a, int64_t b, lloc_fx_stats_t *st);

@@ -50,18 +50,18 @@ static LLOC_EKF_FX_NOINLINE void prv_blocks(const prv_fx_blk_t *blk, int nb, int
             for (int j = 0; j < q->k; ++j) {
                 lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
                 for (int l = 0; l < q->k; ++l) {
-                    lloc_ekf_fx_priv_mac(&acc, q->D[a][l], q->Sig[l * q->k + j], st);
+                    lloc_ekf_fx_priv_mac(&acc, &q->D[a][l], &q->Sig[l * q->k + j], st);
                 }
                 ds[j] = lloc_ekf_fx_priv_q24(acc, st);
             }
             for (int i = 0; i < LLOC_NX; ++i) {
                 for (int j = 0; j < q->k; ++j) {
-                    lloc_ekf_fx_priv_mac(&z[i][a], q->C[i * q->ldc + j], q->D[a][j], st);
+                    lloc_ekf_fx_priv_mac(&z[i][a], &q->C[i * q->ldc + j], &q->D[a][j], st);
                 }
             }
             for (int c = 0; c < m; ++c) {
                 for (int j = 0; j < q->k; ++j) {
-                    lloc_ekf_fx_priv_mac(&rt[a][c], ds[j], q->D[c][j], st);
+                    lloc_ekf_fx_priv_mac(&rt[a][c], &ds[j], &q->D[c][j], st);
                 }
             }
         }
@@ -87,7 +87,7 @@ static LLOC_EKF_FX_NOINLINE void prv_innovation_cov(const lloc_ekf_fx_t *ekf, co
         for (int a = 0; a < m; ++a) {
             lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
             for (int j = 0; j < LLOC_NX; ++j) {
-                lloc_ekf_fx_priv_mac(&acc, ekf->P[i][j], H[a * LLOC_NX + j], st);
+                lloc_ekf_fx_priv_mac(&acc, &ekf->P[i][j], &H[a * LLOC_NX + j], st);
             }
             t->U[i][a] = lloc_fx_add64(lloc_ekf_fx_priv_q24(acc, st), t->Z[i][a], st);
         }
@@ -95,8 +95,8 @@ static LLOC_EKF_FX_NOINLINE void prv_innovation_cov(const lloc_ekf_fx_t *ekf, co
     for (int a = 0; a < m; ++a) {
         for (int c = 0; c < m; ++c) {
             for (int j = 0; j < LLOC_NX; ++j) {
-                lloc_ekf_fx_priv_mac(&s[a][c], H[a * LLOC_NX + j], t->U[j][c], st);  /* H P H^T + H Z */
-                lloc_ekf_fx_priv_mac(&s[a][c], t->Z[j][a], H[c * LLOC_NX + j], st);  /* Z^T H^T */
+                lloc_ekf_fx_priv_mac(&s[a][c], &H[a * LLOC_NX + j], &t->U[j][c], st);  /* H P H^T + H Z */
+                lloc_ekf_fx_priv_mac(&s[a][c], &t->Z[j][a], &H[c * LLOC_NX + j], st);  /* Z^T H^T */
             }
         }
     }
@@ -150,7 +150,7 @@ static void prv_times_adj(const prv_fx_terms_t *t, const int64_t x[2], int64_t w
     unsigned bits = 0u;
     for (int b = 0; b < m; ++b) {
         for (int a = 0; a < m; ++a) {
-            lloc_ekf_fx_priv_mac(&acc[b], x[a], t->A[a][b], st);
+            lloc_ekf_fx_priv_mac(&acc[b], &x[a], &t->A[a][b], st);
         }
         const unsigned n = lloc_ekf_fx_priv_bits(acc[b]);
         bits = n > bits ? n : bits;
@@ -171,7 +171,7 @@ static LLOC_EKF_FX_NOINLINE lloc_status_t prv_gate(const prv_fx_terms_t *t, cons
     prv_times_adj(t, nu, w, &sh, st);
     lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
     for (int b = 0; b < (t->m == 2 ? 2 : 1); ++b) {
-        lloc_ekf_fx_priv_mac(&acc, w[b], nu[b], st);  /* >= 0: A is PD */
+        lloc_ekf_fx_priv_mac(&acc, &w[b], &nu[b], st);  /* >= 0: A is PD */
     }
     lloc_fx_xf_t nis;
     lloc_fx_xf_from_i128(&nis, acc, -(int32_t)sh);
@@ -201,7 +201,7 @@ static LLOC_EKF_FX_NOINLINE void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_fx
         for (int b = 0; b < m; ++b) {
             acc[i][b] = lloc_fx_i128_make(0u, 0u);
             for (int a = 0; a < m; ++a) {
-                lloc_ekf_fx_priv_mac(&acc[i][b], t->U[i][a], t->A[a][b], st);
+                lloc_ekf_fx_priv_mac(&acc[i][b], &t->U[i][a], &t->A[a][b], st);
             }
             const unsigned n = lloc_ekf_fx_priv_bits(acc[i][b]);
             bits[b] = n > bits[b] ? n : bits[b];
@@ -257,10 +257,10 @@ static LLOC_EKF_FX_NOINLINE void prv_xcov_apply(int64_t *C, int ldc, int k, cons
         for (int a = 0; a < t->m; ++a) {
             lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
             for (int i = 0; i < LLOC_NX; ++i) {
-                lloc_ekf_fx_priv_mac(&acc, H[a * LLOC_NX + i], C[i * ldc + j], st);
+                lloc_ekf_fx_priv_mac(&acc, &H[a * LLOC_NX + i], &C[i * ldc + j], st);
             }
             for (int l = 0; own != NULL && l < own->k; ++l) {
-                lloc_ekf_fx_priv_mac(&acc, own->D[a][l], own->Sig[l * own->k + j], st);
+                lloc_ekf_fx_priv_mac(&acc, &own->D[a][l], &own->Sig[l * own->k + j], st);
             }
             v[a] = lloc_ekf_fx_priv_q24(acc, st);
         }
@@ -268,8 +268,8 @@ static LLOC_EKF_FX_NOINLINE void prv_xcov_apply(int64_t *C, int ldc, int k, cons
             int64_t w;
             if (common) {  /* both terms exact on one exponent (< 2^125 each: no overflow), one shift */
                 lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
-                lloc_ekf_fx_priv_mac(&acc, g->kc[i][0], v[0], st);
-                lloc_ekf_fx_priv_mac(&acc, g->kc[i][1], v[1], st);
+                lloc_ekf_fx_priv_mac(&acc, &g->kc[i][0], &v[0], st);
+                lloc_ekf_fx_priv_mac(&acc, &g->kc[i][1], &v[1], st);
                 w = lloc_ekf_fx_priv_rshr_i64(acc.hi, acc.lo, sh, st);
             } else {
                 w = lloc_ekf_fx_priv_gain_apply(g, i, v, st);
