@@ -158,7 +158,7 @@ lloc_status_t lloc_ekf_fx_world_cov(const lloc_ekf_fx_t *ekf, lloc_q40_24_t Pw[L
                 lloc_ekf_fx_priv_mac(&acc, &J[i][k], &cs->anchor_C[j][k], &st);
                 lloc_ekf_fx_priv_mac(&acc, &cs->anchor_C[i][k], &J[j][k], &st);
             }
-            Pw[i][j] = lloc_ekf_fx_priv_q24(acc, &st);
+            Pw[i][j] = lloc_ekf_fx_priv_q24(&acc, &st);
             Pw[j][i] = Pw[i][j];
         }
     }
@@ -383,7 +383,7 @@ static LLOC_EKF_FX_NOINLINE void prv_propagate(const lloc_ekf_fx_t *ekf, int64_t
             lloc_ekf_fx_priv_mac(&acc, &t->WQ[i][0], &W[j][0], st);
             lloc_ekf_fx_priv_mac(&acc, &t->WQ[i][1], &W[j][1], st);
             lloc_ekf_fx_priv_mac(&acc, &t->gq[i], &g[j], st);
-            Pn[i][j] = lloc_ekf_fx_priv_q24(acc, st);
+            Pn[i][j] = lloc_ekf_fx_priv_q24(&acc, st);
             Pn[j][i] = Pn[i][j];
         }
         for (int j = 0; j < 3; ++j) {

@@ -80,8 +80,9 @@ void lloc_ekf_fx_priv_mac(lloc_fx_i128_t *acc, const int64_t *pa, const int64_t 
     acc->lo = lo;
 }
 
-int64_t lloc_ekf_fx_priv_q24(lloc_fx_i128_t acc, lloc_fx_stats_t *st)
+int64_t lloc_ekf_fx_priv_q24(const lloc_fx_i128_t *pacc, lloc_fx_stats_t *st)
 {
+    const lloc_fx_i128_t acc = *pacc;
     /* + 2^39, then the bits 40..103: rounded half up; it fits when bits 103..127 are all equal */
     const uint64_t half = (uint64_t)1u << 39;
     const uint64_t lo = acc.lo + half;
@@ -170,7 +171,7 @@ void lloc_ekf_fx_priv_jx33(int64_t *out, const int64_t *J, const int64_t *X, llo
             for (int l = 0; l < LLOC_NX; ++l) {
                 lloc_ekf_fx_priv_mac(&acc, &J[i * LLOC_NX + l], &X[l * LLOC_NX + j], st);
             }
-            out[i * LLOC_NX + j] = lloc_ekf_fx_priv_q24(acc, st);
+            out[i * LLOC_NX + j] = lloc_ekf_fx_priv_q24(&acc, st);
         }
     }
 }

@@ -27,7 +27,7 @@
  *                            in *st (never a wrap); the factors by address (nearly all are array
  *                            entries: four registers, no stacked arguments at the call);
  *   lloc_ekf_fx_priv_q24     a Q64 accumulator (covariance x Jacobian) as Q40.24: rounded (half
- *                            up), saturated and counted;
+ *                            up), saturated and counted (the accumulator by address);
  *   lloc_ekf_fx_priv_rshr_i64  round(v / 2^s) of v = hi 2^64 + lo (two's complement), s <= 127,
  *                            as int64 (half up), saturated and counted;
  *   lloc_ekf_fx_priv_add/sub a +- b, saturated and counted;
@@ -40,7 +40,7 @@ lloc_fx_i128_t lloc_ekf_fx_priv_mul(int64_t a, int64_t b);
 int64_t lloc_ekf_fx_priv_mul_shr(int64_t a, int64_t b, unsigned s, lloc_fx_stats_t *st);
 unsigned lloc_ekf_fx_priv_bits(lloc_fx_i128_t v);
 void lloc_ekf_fx_priv_mac(lloc_fx_i128_t *acc, const int64_t *a, const int64_t *b, lloc_fx_stats_t *st);
-int64_t lloc_ekf_fx_priv_q24(lloc_fx_i128_t acc, lloc_fx_stats_t *st);
+int64_t lloc_ekf_fx_priv_q24(const lloc_fx_i128_t *acc, lloc_fx_stats_t *st);
 int64_t lloc_ekf_fx_priv_rshr_i64(uint64_t hi, uint64_t lo, unsigned s, lloc_fx_stats_t *st);
 int64_t lloc_ekf_fx_priv_add(int64_t a, int64_t b, lloc_fx_stats_t *st);
 int64_t lloc_ekf_fx_priv_sub(int64_t a, int64_t b, lloc_fx_stats_t *st);

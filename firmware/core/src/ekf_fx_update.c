@@ -52,7 +52,7 @@ static LLOC_EKF_FX_NOINLINE void prv_blocks(const prv_fx_blk_t *blk, int nb, int
                 for (int l = 0; l < q->k; ++l) {
                     lloc_ekf_fx_priv_mac(&acc, &q->D[a][l], &q->Sig[l * q->k + j], st);
                 }
-                ds[j] = lloc_ekf_fx_priv_q24(acc, st);
+                ds[j] = lloc_ekf_fx_priv_q24(&acc, st);
             }
             for (int i = 0; i < LLOC_NX; ++i) {
                 for (int j = 0; j < q->k; ++j) {
@@ -68,7 +68,7 @@ static LLOC_EKF_FX_NOINLINE void prv_blocks(const prv_fx_blk_t *blk, int nb, int
     }
     for (int i = 0; i < LLOC_NX; ++i) {
         for (int a = 0; a < m; ++a) {
-            t->Z[i][a] = lloc_ekf_fx_priv_q24(z[i][a], st);
+            t->Z[i][a] = lloc_ekf_fx_priv_q24(&z[i][a], st);
         }
     }
 }
@@ -89,7 +89,7 @@ static LLOC_EKF_FX_NOINLINE void prv_innovation_cov(const lloc_ekf_fx_t *ekf, co
             for (int j = 0; j < LLOC_NX; ++j) {
                 lloc_ekf_fx_priv_mac(&acc, &ekf->P[i][j], &H[a * LLOC_NX + j], st);
             }
-            t->U[i][a] = lloc_fx_add64(lloc_ekf_fx_priv_q24(acc, st), t->Z[i][a], st);
+            t->U[i][a] = lloc_fx_add64(lloc_ekf_fx_priv_q24(&acc, st), t->Z[i][a], st);
         }
     }
     for (int a = 0; a < m; ++a) {
@@ -102,11 +102,11 @@ static LLOC_EKF_FX_NOINLINE void prv_innovation_cov(const lloc_ekf_fx_t *ekf, co
     }
     const int64_t r_diag[2] = {R->aa, R->bb};
     for (int a = 0; a < m; ++a) {
-        t->S[a][a] = lloc_fx_add64(lloc_ekf_fx_priv_q24(s[a][a], st), r_diag[a] < PRV_R_FLOOR_Q24 ? PRV_R_FLOOR_Q24 : r_diag[a], st);
+        t->S[a][a] = lloc_fx_add64(lloc_ekf_fx_priv_q24(&s[a][a], st), r_diag[a] < PRV_R_FLOOR_Q24 ? PRV_R_FLOOR_Q24 : r_diag[a], st);
     }
     if (m == 2) {  /* the two orders' sum, halved in the one rounding: symmetric */
         const lloc_fx_i128_t both = lloc_fx_i128_add(lloc_fx_i128_asr(s[0][1], 1u), lloc_fx_i128_asr(s[1][0], 1u));
-        t->S[0][1] = lloc_fx_add64(lloc_ekf_fx_priv_q24(both, st), R->ab, st);
+        t->S[0][1] = lloc_fx_add64(lloc_ekf_fx_priv_q24(&both, st), R->ab, st);
         t->S[1][0] = t->S[0][1];
     }
 }
@@ -262,7 +262,7 @@ static LLOC_EKF_FX_NOINLINE void prv_xcov_apply(int64_t *C, int ldc, int k, cons
             for (int l = 0; own != NULL && l < own->k; ++l) {
                 lloc_ekf_fx_priv_mac(&acc, &own->D[a][l], &own->Sig[l * own->k + j], st);
             }
-            v[a] = lloc_ekf_fx_priv_q24(acc, st);
+            v[a] = lloc_ekf_fx_priv_q24(&acc, st);
         }
         for (int i = 0; i < LLOC_NX; ++i) {
             int64_t w;
