@@ -15,13 +15,13 @@
 
 /* The int64 fields' ranges of lloc_ekf_cfg_validate in fixed units (m -> mm, rad -> mrad), in the
  * order they are checked: [lo, hi_m 2^hi_sh] (a table: one compare loop instead of one compare
- * and one literal pool entry per field). */
+ * and literal pool entries per field). */
 typedef struct {
     const char *name;
     uint32_t hi_m;
     uint8_t hi_sh;
     uint8_t lo;
-    uint8_t off;  /* offsetof the field, an int64_t */
+    uint8_t off;  /* offsetof the field, an int64_t member (aligned as one) */
 } prv_range_t;
 
 #define PRV_RANGE(field, name, lo, hi_m, hi_sh) {(name), (hi_m), (hi_sh), (lo), (uint8_t)offsetof(lloc_ekf_fx_cfg_t, field)}
@@ -48,9 +48,9 @@ static const char *prv_validate_ranges(const lloc_ekf_fx_cfg_t *cfg)
     const unsigned char *base = (const unsigned char *)cfg;
     for (size_t i = 0; i < sizeof k_ranges / sizeof k_ranges[0]; ++i) {
         const prv_range_t *r = &k_ranges[i];
-        int64_t v;
-        (void)memcpy(&v, &base[r->off], sizeof v);
-        if (v < (int64_t)r->lo || v > ((int64_t)r->hi_m << r->hi_sh)) {
+        const int64_t *v = (const int64_t *)(const void *)&base[r->off];  /* the member itself */
+        const int64_t hi = (int64_t)((uint64_t)r->hi_m << r->hi_sh);  /* < 2^60 */
+        if (*v < (int64_t)r->lo || *v > hi) {
             return r->name;
         }
     }

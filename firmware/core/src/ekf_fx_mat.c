@@ -112,9 +112,11 @@ int64_t lloc_ekf_fx_priv_rshr_i64(uint64_t hi, uint64_t lo, unsigned s, lloc_fx_
     uint64_t h = hi;
     uint64_t l = lo;
     if (s > 64u) {  /* + 2^(s-1), modulo 2^128 */
-        h += (uint64_t)1u << (s - 65u);
+        const unsigned k = s - 65u;
+        h += (uint64_t)1u << k;
     } else if (s > 0u) {
-        const uint64_t half = (uint64_t)1u << (s - 1u);
+        const unsigned k = s - 1u;
+        const uint64_t half = (uint64_t)1u << k;
         l += half;
         h += l < half ? 1u : 0u;
     } else {
@@ -125,7 +127,8 @@ int64_t lloc_ekf_fx_priv_rshr_i64(uint64_t hi, uint64_t lo, unsigned s, lloc_fx_
     const uint64_t a = prv_asr_u64(h, s >= 64u ? s - 64u : s);
     uint64_t q = a;
     if (s < 64u) {
-        q = s == 0u ? l : (l >> s) | (h << (64u - s));
+        const unsigned rest = 64u - s;  /* (s = 0: unused) */
+        q = s == 0u ? l : (l >> s) | (h << rest);
         if (a != ((q >> 63) != 0u ? UINT64_MAX : 0u)) {
             st->n_overflow++;
             return (h >> 63) != 0u ? LLOC_FX_I64_MIN : LLOC_FX_I64_MAX;
