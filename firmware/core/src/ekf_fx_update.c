@@ -50,25 +50,25 @@ static LLOC_EKF_FX_NOINLINE void prv_blocks(const prv_fx_blk_t *blk, int nb, int
             for (int j = 0; j < q->k; ++j) {
                 lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
                 for (int l = 0; l < q->k; ++l) {
-                    lloc_ekf_fx_priv_mac(&acc, q->D[a][l], q->Sig[l * q->k + j], st);
+                    lloc_ekf_fx_priv_mac(&acc, &q->D[a][l], &q->Sig[l * q->k + j], st);
                 }
-                ds[j] = lloc_ekf_fx_priv_q24(acc, st);
+                ds[j] = lloc_ekf_fx_priv_q24(&acc, st);
             }
             for (int i = 0; i < LLOC_NX; ++i) {
                 for (int j = 0; j < q->k; ++j) {
-                    lloc_ekf_fx_priv_mac(&z[i][a], q->C[i * q->ldc + j], q->D[a][j], st);
+                    lloc_ekf_fx_priv_mac(&z[i][a], &q->C[i * q->ldc + j], &q->D[a][j], st);
                 }
             }
             for (int c = 0; c < m; ++c) {
                 for (int j = 0; j < q->k; ++j) {
-                    lloc_ekf_fx_priv_mac(&rt[a][c], ds[j], q->D[c][j], st);
+                    lloc_ekf_fx_priv_mac(&rt[a][c], &ds[j], &q->D[c][j], st);
                 }
             }
         }
     }
     for (int i = 0; i < LLOC_NX; ++i) {
         for (int a = 0; a < m; ++a) {
-            t->Z[i][a] = lloc_ekf_fx_priv_q24(z[i][a], st);
+            t->Z[i][a] = lloc_ekf_fx_priv_q24(&z[i][a], st);
         }
     }
 }
@@ -87,26 +87,26 @@ static LLOC_EKF_FX_NOINLINE void prv_innovation_cov(const lloc_ekf_fx_t *ekf, co
         for (int a = 0; a < m; ++a) {
             lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
             for (int j = 0; j < LLOC_NX; ++j) {
-                lloc_ekf_fx_priv_mac(&acc, ekf->P[i][j], H[a * LLOC_NX + j], st);
+                lloc_ekf_fx_priv_mac(&acc, &ekf->P[i][j], &H[a * LLOC_NX + j], st);
             }
-            t->U[i][a] = lloc_fx_add64(lloc_ekf_fx_priv_q24(acc, st), t->Z[i][a], st);
+            t->U[i][a] = lloc_fx_add64(lloc_ekf_fx_priv_q24(&acc, st), t->Z[i][a], st);
         }
     }
     for (int a = 0; a < m; ++a) {
         for (int c = 0; c < m; ++c) {
             for (int j = 0; j < LLOC_NX; ++j) {
-                lloc_ekf_fx_priv_mac(&s[a][c], H[a * LLOC_NX + j], t->U[j][c], st);  /* H P H^T + H Z */
-                lloc_ekf_fx_priv_mac(&s[a][c], t->Z[j][a], H[c * LLOC_NX + j], st);  /* Z^T H^T */
+                lloc_ekf_fx_priv_mac(&s[a][c], &H[a * LLOC_NX + j], &t->U[j][c], st);  /* H P H^T + H Z */
+                lloc_ekf_fx_priv_mac(&s[a][c], &t->Z[j][a], &H[c * LLOC_NX + j], st);  /* Z^T H^T */
             }
         }
     }
     const int64_t r_diag[2] = {R->aa, R->bb};
     for (int a = 0; a < m; ++a) {
-        t->S[a][a] = lloc_fx_add64(lloc_ekf_fx_priv_q24(s[a][a], st), r_diag[a] < PRV_R_FLOOR_Q24 ? PRV_R_FLOOR_Q24 : r_diag[a], st);
+        t->S[a][a] = lloc_fx_add64(lloc_ekf_fx_priv_q24(&s[a][a], st), r_diag[a] < PRV_R_FLOOR_Q24 ? PRV_R_FLOOR_Q24 : r_diag[a], st);
     }
     if (m == 2) {  /* the two orders' sum, halved in the one rounding: symmetric */
         const lloc_fx_i128_t both = lloc_fx_i128_add(lloc_fx_i128_asr(s[0][1], 1u), lloc_fx_i128_asr(s[1][0], 1u));
-        t->S[0][1] = lloc_fx_add64(lloc_ekf_fx_priv_q24(both, st), R->ab, st);
+        t->S[0][1] = lloc_fx_add64(lloc_ekf_fx_priv_q24(&both, st), R->ab, st);
         t->S[1][0] = t->S[0][1];
     }
 }
@@ -150,7 +150,7 @@ static void prv_times_adj(const prv_fx_terms_t *t, const int64_t x[2], int64_t w
     unsigned bits = 0u;
     for (int b = 0; b < m; ++b) {
         for (int a = 0; a < m; ++a) {
-            lloc_ekf_fx_priv_mac(&acc[b], x[a], t->A[a][b], st);
+            lloc_ekf_fx_priv_mac(&acc[b], &x[a], &t->A[a][b], st);
         }
         const unsigned n = lloc_ekf_fx_priv_bits(acc[b]);
         bits = n > bits ? n : bits;
@@ -171,7 +171,7 @@ static LLOC_EKF_FX_NOINLINE lloc_status_t prv_gate(const prv_fx_terms_t *t, cons
     prv_times_adj(t, nu, w, &sh, st);
     lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
     for (int b = 0; b < (t->m == 2 ? 2 : 1); ++b) {
-        lloc_ekf_fx_priv_mac(&acc, w[b], nu[b], st);  /* >= 0: A is PD */
+        lloc_ekf_fx_priv_mac(&acc, &w[b], &nu[b], st);  /* >= 0: A is PD */
     }
     lloc_fx_xf_t nis;
     lloc_fx_xf_from_i128(&nis, acc, -(int32_t)sh);
@@ -201,7 +201,7 @@ static LLOC_EKF_FX_NOINLINE void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_fx
         for (int b = 0; b < m; ++b) {
             acc[i][b] = lloc_fx_i128_make(0u, 0u);
             for (int a = 0; a < m; ++a) {
-                lloc_ekf_fx_priv_mac(&acc[i][b], t->U[i][a], t->A[a][b], st);
+                lloc_ekf_fx_priv_mac(&acc[i][b], &t->U[i][a], &t->A[a][b], st);
             }
             const unsigned n = lloc_ekf_fx_priv_bits(acc[i][b]);
             bits[b] = n > bits[b] ? n : bits[b];
@@ -257,19 +257,19 @@ static LLOC_EKF_FX_NOINLINE void prv_xcov_apply(int64_t *C, int ldc, int k, cons
         for (int a = 0; a < t->m; ++a) {
             lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
             for (int i = 0; i < LLOC_NX; ++i) {
-                lloc_ekf_fx_priv_mac(&acc, H[a * LLOC_NX + i], C[i * ldc + j], st);
+                lloc_ekf_fx_priv_mac(&acc, &H[a * LLOC_NX + i], &C[i * ldc + j], st);
             }
             for (int l = 0; own != NULL && l < own->k; ++l) {
-                lloc_ekf_fx_priv_mac(&acc, own->D[a][l], own->Sig[l * own->k + j], st);
+                lloc_ekf_fx_priv_mac(&acc, &own->D[a][l], &own->Sig[l * own->k + j], st);
             }
-            v[a] = lloc_ekf_fx_priv_q24(acc, st);
+            v[a] = lloc_ekf_fx_priv_q24(&acc, st);
         }
         for (int i = 0; i < LLOC_NX; ++i) {
             int64_t w;
             if (common) {  /* both terms exact on one exponent (< 2^125 each: no overflow), one shift */
                 lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
-                lloc_ekf_fx_priv_mac(&acc, g->kc[i][0], v[0], st);
-                lloc_ekf_fx_priv_mac(&acc, g->kc[i][1], v[1], st);
+                lloc_ekf_fx_priv_mac(&acc, &g->kc[i][0], &v[0], st);
+                lloc_ekf_fx_priv_mac(&acc, &g->kc[i][1], &v[1], st);
                 w = lloc_ekf_fx_priv_rshr_i64(acc.hi, acc.lo, sh, st);
             } else {
                 w = lloc_ekf_fx_priv_gain_apply(g, i, v, st);
@@ -396,10 +396,10 @@ static lloc_status_t prv_line_prepare(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line
         ekf->stats.rejected_overflow++;
         return LLOC_ERR_OVERFLOW;
     }
-    for (int a = 0; a < 2; ++a) {
-        for (int j = 0; j < LLOC_NX; ++j) {
-            H[a][j] = (int64_t)e->H_q30[a][j] * 1024;  /* Q30 -> Q40, exact */
-        }
+    const int32_t *h30 = &e->H_q30[0][0];
+    int64_t *h = &H[0][0];
+    for (int k = 0; k < 2 * LLOC_NX; ++k) {  /* Q30 -> Q40, exact (one loop: -Os unrolled two) */
+        h[k] = (int64_t)h30[k] * 1024;
     }
     return LLOC_OK;
 }
