@@ -90,7 +90,7 @@ static void test_cfg_defaults_and_every_range(void **state)
     cases[12].field = "integ.lost_sigma_xy_m";     cases[12].c.lost_sigma_xy_m = LLOC_R(-1.0);
     cases[13].field = "integ.min_explained_share"; cases[13].c.min_explained_share = LLOC_R(NAN);
     cases[14].field = "integ.max_sigma_xy_m";      cases[14].c.max_sigma_xy_m = LLOC_R(NAN);
-    cases[15].field = "integ.blind_after_ms";      cases[15].c.blind_after_ms = 99u;
+    cases[15].field = "integ.blind_after_ms";      cases[15].c.blind_after_ms = UINT32_MAX;
     cases[16].field = "integ.blind_after_ms";      cases[16].c.blind_after_ms = 600001u;
     for (int i = 0; i < N; ++i) {
         bad = NULL;
@@ -100,7 +100,7 @@ static void test_cfg_defaults_and_every_range(void **state)
     }
     lloc_integ_cfg_t edge = good;  /* 0 (never) and both ends of the range are taken */
     for (uint32_t v = 0u; v <= 2u; ++v) {
-        edge.blind_after_ms = v == 0u ? 0u : (v == 1u ? 100u : 600000u);
+        edge.blind_after_ms = v == 0u ? 0u : (v == 1u ? 1u : 600000u);
         assert_int_equal(lloc_integ_cfg_validate(&edge, &bad), LLOC_OK);
     }
 }

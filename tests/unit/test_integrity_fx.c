@@ -49,6 +49,7 @@ static lloc_integ_cfg_f32_t prv_cfg_bits(const lloc_integ_cfg_t *c)
     b.max_sigma_xy_m = prv_bits((float)c->max_sigma_xy_m);
     b.max_sigma_theta_rad = prv_bits((float)c->max_sigma_theta_rad);
     b.lost_sigma_xy_m = prv_bits((float)c->lost_sigma_xy_m);
+    b.blind_after_ms = c->blind_after_ms;
     return b;
 }
 
@@ -169,7 +170,7 @@ static void tw_cyc(tw_t *f)
         P[i] = prv_q((double)f->P[i], 1e6 * Q24, INT64_MAX);  /* m^2 -> mm^2, m rad -> mm mrad, rad^2 -> mrad^2 */
     }
     lloc_integ_cycle(&f->m, &f->cfg, f->P, f->t_us);
-    lloc_integ_fx_cycle(&f->x, &c, P);
+    lloc_integ_fx_cycle(&f->x, &c, P, f->t_us);
     prv_compare(f);
 }
 
@@ -247,7 +248,8 @@ static void test_cfg_defaults_and_every_range(void **state)
     assert_true(a.min_wall_length_mm_q14 == d.min_wall_length_mm_q14 && a.good_share_q30 == d.good_share_q30 &&
                 a.min_explained_share_q30 == d.min_explained_share_q30 && a.agree_angle_bam32 == d.agree_angle_bam32 &&
                 a.nis_cap_q24 == d.nis_cap_q24 && a.max_var_xy_mm2_q24 == d.max_var_xy_mm2_q24 &&
-                a.max_var_theta_mrad2_q24 == d.max_var_theta_mrad2_q24 && a.lost_sigma_xy_mm_q14 == d.lost_sigma_xy_mm_q14);
+                a.max_var_theta_mrad2_q24 == d.max_var_theta_mrad2_q24 && a.lost_sigma_xy_mm_q14 == d.lost_sigma_xy_mm_q14 && a.blind_after_ms == d.blind_after_ms);
+    assert_int_equal(d.blind_after_ms, 1000u);
     assert_int_equal(d.min_wall_length_mm_q14, 500 * 16384);
     assert_int_equal(d.nis_mean_max_q24, 8 * 16777216);
     assert_true(d.max_var_xy_mm2_q24 == (uint64_t)250000u * 16777216u);       /* (500 mm)^2 */
@@ -257,7 +259,7 @@ static void test_cfg_defaults_and_every_range(void **state)
     assert_null(bad);
     assert_int_equal(lloc_integ_fx_cfg_validate(NULL, &bad), LLOC_ERR_ARG);
     /* test_integrity.c's table: each refused with the same field, in both modes */
-    enum { N = 15 };
+    enum { N = 16 };
     struct {
         const char *field;
         lloc_integ_cfg_t c;
@@ -280,6 +282,7 @@ static void test_cfg_defaults_and_every_range(void **state)
     cases[12].field = "integ.lost_sigma_xy_m";     cases[12].c.lost_sigma_xy_m = LLOC_R(-1.0);
     cases[13].field = "integ.min_explained_share"; cases[13].c.min_explained_share = LLOC_R(NAN);
     cases[14].field = "integ.max_sigma_xy_m";      cases[14].c.max_sigma_xy_m = LLOC_R(NAN);
+    cases[15].field = "integ.blind_after_ms";      cases[15].c.blind_after_ms = 600001u;
     for (int i = 0; i < N; ++i) {
         const lloc_integ_cfg_f32_t b = prv_cfg_bits(&cases[i].c);
         for (uint8_t mode = 0u; mode <= 1u; ++mode) {
@@ -572,7 +575,7 @@ static void test_covariance_growth_degrades(void **state)
             lloc_q40_24_t P[9] = {0};
             P[0] = P[4] = P[8] = 16777216;  /* 1 mm^2, 1 mrad^2 */
             P[e] = big[i];
-            lloc_integ_fx_cycle(&x, &c, P);
+            lloc_integ_fx_cycle(&x, &c, P, 0u);
             assert_int_equal(x.reasons, LLOC_INTEG_R_COV);
         }
     }
@@ -584,15 +587,15 @@ static void test_covariance_growth_degrades(void **state)
     P[0] = P[4] = LLOC_INTEG_FX_P_LIMIT - 1;
     P[1] = P[3] = LLOC_INTEG_FX_P_LIMIT - 1;
     P[8] = 16777216;
-    lloc_integ_fx_cycle(&x, &c, P);
+    lloc_integ_fx_cycle(&x, &c, P, 0u);
     assert_int_equal(x.reasons, 0u);  /* lmax = 2^63 - 2 < 2^64 - 1 (D, the squares near 2^126: no wrap) */
     P[1] = -(LLOC_INTEG_FX_P_LIMIT - 1);
     lloc_integ_fx_init(&x);
-    lloc_integ_fx_cycle(&x, &c, P);
+    lloc_integ_fx_cycle(&x, &c, P, 0u);
     assert_int_equal(x.reasons, 0u);  /* lmax = 1.5 (2^62 - 1) */
     lloc_integ_fx_cfg_default(&c);
     lloc_integ_fx_init(&x);
-    lloc_integ_fx_cycle(&x, &c, P);
+    lloc_integ_fx_cycle(&x, &c, P, 0u);
     assert_int_equal(x.reasons, LLOC_INTEG_R_COV);
 }
 
@@ -1070,6 +1073,45 @@ static void test_random_sequences_same_decisions(void **state)
     assert_int_equal(stale, 0u);
 }
 
+/* Blind (integrity.c's test_blind_degrades_until_good_scans) in both monitors, strictly equal at
+ * every call: silent LRF, scans without walls, walls back (in between, then good), blind off, a
+ * new pose, time going back; each with blind_after_ms 1000 and 250. */
+static void test_twin_blind(void **state)
+{
+    (void)state;
+    static const uint32_t k_blind[] = {1000u, 250u, 0u};
+    for (size_t b = 0; b < sizeof k_blind / sizeof k_blind[0]; ++b) {
+        tw_t f;
+        prv_tw(&f);
+        f.cfg.blind_after_ms = k_blind[b];
+        const lloc_integ_scan_t good = SCAN_EV(LLOC_R(6.0), LLOC_R(6.0), 3u);
+        const lloc_integ_scan_t between = SCAN_EV(LLOC_R(6.0), LLOC_R(2.7), 3u);
+        const lloc_integ_scan_t none = SCAN_EV(LLOC_R(0.0), LLOC_R(0.0), 0u);
+        bool seen_blind = false;
+        for (int k = 0; k < 200; ++k) {
+            f.t_us += 100u * MS;
+            const int phase = (k / 25) % 4;  /* 2.5 s each: silent, no walls, in between, good */
+            if (phase == 1) {
+                tw_scan(&f, f.t_us - 30u * MS, &none);
+            } else if (phase == 2) {
+                tw_scan(&f, f.t_us - 30u * MS, &between);
+            } else if (phase == 3) {
+                tw_scan(&f, f.t_us - 30u * MS, &good);
+            }
+            if (k == 130) {
+                tw_new_pose(&f);
+            }
+            tw_cyc(&f);
+            seen_blind = seen_blind || (f.x.reasons & LLOC_INTEG_R_BLIND) != 0u;
+        }
+        assert_true(seen_blind == (k_blind[b] != 0u));
+        const uint64_t back = f.t_us - 500u * MS;  /* the cycles' clock going back */
+        f.t_us = back;
+        tw_cyc(&f);
+        assert_int_equal(f.n_diff, 0u);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1083,6 +1125,7 @@ int main(void)
         cmocka_unit_test(test_camera_disagreement_halves_the_time_to_lost),
         cmocka_unit_test(test_covariance_growth_degrades),
         cmocka_unit_test(test_forced_lost_and_bad_evidence),
+        cmocka_unit_test(test_twin_blind),
         cmocka_unit_test(test_offset_along_the_walls_is_seen_across_them),
         cmocka_unit_test(test_too_little_wall_across_is_no_evidence),
         cmocka_unit_test(test_degraded_with_an_open_bad_run_waits_for_good_scans),

@@ -834,7 +834,7 @@ static int integ_eq(const lloc_integ_fx_cfg_t *a, const lloc_integ_fx_cfg_t *b)
            EQ(min_wall_length_mm_q14) && EQ(min_explained_share_q30) && EQ(good_share_q30) && EQ(free_space) &&
            EQ(through_margin_mm_q14) && EQ(agree_angle_bam32) && EQ(nis_mean_max_q24) && EQ(nis_cap_q24) &&
            EQ(heading_reject_count) && EQ(max_var_xy_mm2_q24) && EQ(max_var_theta_mrad2_q24) &&
-           EQ(lost_sigma_xy_mm_q14);
+           EQ(lost_sigma_xy_mm_q14) && EQ(blind_after_ms);
 }
 static int match_eq(const lloc_match_fx_cfg_t *a, const lloc_match_fx_cfg_t *b)
 {

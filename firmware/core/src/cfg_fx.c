@@ -221,7 +221,8 @@ static const uint32_t k_int[] = {0u,
                                  LLOC_APP_LRF_BAUD_9600,
                                  LLOC_APP_LRF_BAUD_19200,
                                  LLOC_APP_LRF_BAUD_38400,
-                                 LLOC_APP_LRF_BAUD_500K};
+                                 LLOC_APP_LRF_BAUD_500K,
+                                 600000u};
 #define I_0 0u
 #define I_1 1u
 #define I_M1 2u
@@ -241,6 +242,7 @@ static const uint32_t k_int[] = {0u,
 #define I_ALGO_MAX 16u
 #define I_BAUD_FIRST 17u
 #define I_BAUD_LAST 20u
+#define I_600000 21u
 
 _Static_assert(LLOC_PREDICT_EULER == 0u && LLOC_PREDICT_MIDPOINT == 1u && LLOC_ODO_PAPER == 0u &&
                    LLOC_ODO_DISTANCE == 1u && LLOC_MAP_ERR_NOISE == 0u && LLOC_MAP_ERR_CONSIDER == 1u &&
@@ -375,6 +377,7 @@ static const prv_chk_t k_chk[] = {
     RO(S_INTEG, integ.max_sigma_xy_m, B_0, B_1000),
     RO(S_INTEG, integ.max_sigma_theta_rad, B_0, B_3_2),
     RO(S_INTEG, integ.lost_sigma_xy_m, B_0, B_1000),
+    I(S_INTEG, integ.blind_after_ms, I_0, I_600000),
     /* lloc_app_cfg_validate */
     I(S_APP, app.cycle_us, I_CYC_MIN, I_CYC_MAX),
     R(S_APP, app.x0_m, B_M500, B_500),
@@ -678,6 +681,7 @@ static void prv_integ_convert(const lloc_integ_cfg_t *in, lloc_integ_fx_cfg_t *c
     c->nis_mean_max_q24 = prv_q(&in->nis_mean_max, 1u, 24, LLOC_CFG_FX_EXACT, st);
     c->nis_cap_q24 = prv_q(&in->nis_cap, 1u, 24, LLOC_CFG_FX_EXACT, st);
     c->heading_reject_count = in->heading_reject_count;
+    c->blind_after_ms = in->blind_after_ms;
     c->max_var_xy_mm2_q24 = prv_var_q24(&in->max_sigma_xy_m);
     const uint64_t vt = prv_var_q24(&in->max_sigma_theta_rad);
     c->max_var_theta_mrad2_q24 = vt > (uint64_t)LLOC_FX_I64_MAX ? LLOC_FX_I64_MAX : (int64_t)vt;
@@ -851,6 +855,7 @@ lloc_status_t lloc_integ_fx_cfg_from_f32(const lloc_integ_cfg_f32_t *in, uint8_t
     g->nis_mean_max = prv_real_of_bits(in->nis_mean_max);
     g->nis_cap = prv_real_of_bits(in->nis_cap);
     g->heading_reject_count = in->heading_reject_count;
+    g->blind_after_ms = in->blind_after_ms;
     g->max_sigma_xy_m = prv_real_of_bits(in->max_sigma_xy_m);
     g->max_sigma_theta_rad = prv_real_of_bits(in->max_sigma_theta_rad);
     g->lost_sigma_xy_m = prv_real_of_bits(in->lost_sigma_xy_m);
@@ -860,10 +865,11 @@ lloc_status_t lloc_integ_fx_cfg_from_f32(const lloc_integ_cfg_f32_t *in, uint8_t
 void lloc_integ_fx_cfg_default(lloc_integ_fx_cfg_t *cfg)
 {
     /* lloc_integ_cfg_default: 1000 ms, 300 ms, 3, 1, 0.5f, 0.3f, 0.6f, 1, 0.2f, 0.17f, 8, 50, 5,
-     * 0.5f, 0.35f, 10 */
+     * 0.5f, 0.35f, 10, 1000 ms */
     static const lloc_integ_cfg_f32_t k_def = {1000u,       300u,        3u, 1u,          0x3F000000u, 0x3E99999Au,
                                                0x3F19999Au, 1u,          0x3E4CCCCDu, 0x3E2E147Bu, 0x41000000u,
-                                               0x42480000u, 5u,          0x3F000000u, 0x3EB33333u, 0x41200000u};
+                                               0x42480000u, 5u,          0x3F000000u, 0x3EB33333u, 0x41200000u,
+                                               1000u};
     const lloc_status_t s = lloc_integ_fx_cfg_from_f32(&k_def, LLOC_CFG_FX_EXACT, cfg, NULL);
     (void)s;  /* LLOC_OK: the defaults validate (tests/unit/test_integrity_fx.c) */
 }

@@ -71,7 +71,7 @@ lloc_status_t lloc_integ_cfg_validate(const lloc_integ_cfg_t *cfg, const char **
         bad = "integ.max_sigma_theta_rad";
     } else if (!prv_in(cfg->lost_sigma_xy_m, LLOC_R(0.0), LLOC_R(1000.0), true)) {
         bad = "integ.lost_sigma_xy_m";
-    } else if (cfg->blind_after_ms != 0u && (cfg->blind_after_ms < 100u || cfg->blind_after_ms > 600000u)) {
+    } else if (cfg->blind_after_ms > 600000u) {
         bad = "integ.blind_after_ms";
     }
     if (bad_field != NULL) {

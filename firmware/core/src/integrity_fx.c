@@ -56,6 +56,9 @@ static const char *prv_validate_reals(const lloc_integ_fx_cfg_t *cfg)
     if (!prv_in64(cfg->lost_sigma_xy_mm_q14, 1, (int64_t)1000000 * LLOC_Q14_ONE)) {
         return "integ.lost_sigma_xy_m";
     }
+    if (cfg->blind_after_ms > 600000u) {
+        return "integ.blind_after_ms";
+    }
     return NULL;
 }
 
@@ -278,6 +281,8 @@ static void prv_forget(lloc_integ_fx_t *m)
     m->bad_run = 0u;
     m->last_bad_us = 0u;
     m->bad_ms = 0u;
+    m->walls_us = 0u;
+    m->walls_known = 0u;
     m->explained_share_q30 = LLOC_INTEG_FX_SHARE_NONE;
     (void)memset(m->nis_win_q24, 0, sizeof m->nis_win_q24);
     m->nis_n = 0u;
@@ -369,6 +374,10 @@ void lloc_integ_fx_scan(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, uint
         }
         return;
     }
+    if (m->walls_known == 0u || t_us > m->walls_us) {
+        m->walls_us = t_us;  /* walls in view: the blind clock starts again */
+        m->walls_known = 1u;
+    }
     const int64_t w = ev->wall_length_mm_q14;
     const int64_t f = prv_fused_clamped(ev);
     lloc_fx_stats_t st;  /* 0 <= f <= w, w > 0 */
@@ -452,7 +461,8 @@ static bool prv_cov_theta_big(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg
 }
 
 /* the reasons of this cycle (integrity.c lloc_integ_cycle, before LOST is decided) */
-static uint8_t prv_reasons(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, bool cov_big, bool heading_bad)
+static uint8_t prv_reasons(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, bool cov_big, bool heading_bad,
+                           uint64_t t_us)
 {
     uint8_t why = 0u;
     const bool unexplained = (m->bad_run == LLOC_INTEG_RUN_BAD && m->bad_ms >= cfg->degraded_after_ms) ||
@@ -470,26 +480,33 @@ static uint8_t prv_reasons(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, b
     if (cov_big) {
         why |= LLOC_INTEG_R_COV;
     }
+    if (cfg->blind_after_ms != 0u && t_us - m->walls_us >= (uint64_t)cfg->blind_after_ms * 1000u) {
+        why |= LLOC_INTEG_R_BLIND;
+    }
     return why;
 }
 
-void lloc_integ_fx_cycle(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, const lloc_q40_24_t *P)
+void lloc_integ_fx_cycle(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, const lloc_q40_24_t *P, uint64_t t_us)
 {
+    if (m->walls_known == 0u || t_us < m->walls_us) {
+        m->walls_us = t_us;  /* the first cycle since init or a new pose (or time went back) */
+        m->walls_known = 1u;
+    }
     const bool xy_big = prv_cov_xy_big(m, cfg, P);
     const bool th_big = prv_cov_theta_big(m, cfg, P);
     if (m->state == LLOC_INTEG_LOST) {
         return;  /* only a new pose leaves LOST */
     }
     const bool heading_bad = m->heading_rejects >= cfg->heading_reject_count;
-    uint8_t why = prv_reasons(m, cfg, xy_big || th_big, heading_bad);
+    uint8_t why = prv_reasons(m, cfg, xy_big || th_big, heading_bad, t_us);
     const uint32_t lost_ms = heading_bad ? cfg->lost_after_ms / 2u : cfg->lost_after_ms;
     if (m->bad_run == LLOC_INTEG_RUN_BAD && m->bad_ms >= lost_ms) {
         m->reasons = (uint8_t)(why | LLOC_INTEG_R_UNEXPLAINED);
         prv_enter(m, LLOC_INTEG_LOST);
         return;
     }
-    const uint8_t sticky =
-        (uint8_t)(m->reasons & (LLOC_INTEG_R_RECOVERED | LLOC_INTEG_R_UNEXPLAINED | LLOC_INTEG_R_NIS));
+    const uint8_t sticky = (uint8_t)(m->reasons & (LLOC_INTEG_R_RECOVERED | LLOC_INTEG_R_UNEXPLAINED |
+                                                   LLOC_INTEG_R_NIS | LLOC_INTEG_R_BLIND));
     if (m->state == LLOC_INTEG_DEGRADED && m->good_scans < cfg->good_after_scans) {
         why |= sticky;
         if (m->bad_run != LLOC_INTEG_RUN_NONE) {

@@ -865,7 +865,7 @@ lloc_status_t lloc_loc_fx_step(lloc_localizer_fx_t *loc, const lloc_loc_fx_input
     }
 
     const uint8_t was = loc->integ.state;
-    lloc_integ_fx_cycle(&loc->integ, &loc->cfg.integ, &loc->ekf.P[0][0]);
+    lloc_integ_fx_cycle(&loc->integ, &loc->cfg.integ, &loc->ekf.P[0][0], in->t_us);
     if (was != LLOC_INTEG_LOST && loc->integ.state == LLOC_INTEG_LOST) {
         prv_become_lost(loc, 0u, false);  /* the monitor's verdict: P says so */
     }

@@ -64,6 +64,7 @@ static lloc_status_t prv_integ(const lloc_integ_cfg_t *in, lloc_integ_fx_cfg_t *
     f.max_sigma_xy_m = prv_bits(in->max_sigma_xy_m);
     f.max_sigma_theta_rad = prv_bits(in->max_sigma_theta_rad);
     f.lost_sigma_xy_m = prv_bits(in->lost_sigma_xy_m);
+    f.blind_after_ms = in->blind_after_ms;
     return lloc_integ_fx_cfg_from_f32(&f, prv_mode(), out, bad);
 }
 

@@ -225,7 +225,7 @@ static const lloc_param_desc_t prv_table[] = {
     PRV_REAL(0x080Fu, "integ.agree_angle_rad", integ.agree_angle_rad, true, "rad", 0.0, 1.0, 0.17,
              "a segment at a map wall agrees with it within this angle"),
     PRV_U32(0x0810u, "integ.blind_after_ms", integ.blind_after_ms, "ms", 0u, 600000u, 1000u,
-            "no scan with walls in view this long: DEGRADED (BLIND); 0: never, else >= 100"),
+            "no scan with walls in view this long: DEGRADED (BLIND); 0: never"),
 #if LLOC_CFG_RELOC
     /* 0x0900.. the global localization (reloc.h); a build without it (LLOC_CFG_RELOC 0, the
      * stm32f1 image) has no such parameters: they would do nothing */

@@ -153,6 +153,7 @@ typedef struct {
     uint32_t max_sigma_xy_m;
     uint32_t max_sigma_theta_rad;
     uint32_t lost_sigma_xy_m;
+    uint32_t blind_after_ms;
 } lloc_integ_cfg_f32_t;
 
 /**

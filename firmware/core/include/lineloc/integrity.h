@@ -92,8 +92,8 @@ typedef struct {
     lloc_real_t max_sigma_xy_m;     /**< P's position sigma above this: DEGRADED, (0, 1000]; default 0.5 */
     lloc_real_t max_sigma_theta_rad;/**< P's heading sigma above this: DEGRADED, (0, 3.2]; default 0.35 */
     lloc_real_t lost_sigma_xy_m;    /**< the covariance reported while LOST: sigma x, y, (0, 1000]; default 10 */
-    uint32_t blind_after_ms;        /**< no scan with walls in view for this long: DEGRADED, 0 (never) or
-                                         [100, 600000]; default 1000 (as long as bad scans take to LOST) */
+    uint32_t blind_after_ms;        /**< no scan with walls in view for this long: DEGRADED, [0, 600000],
+                                         0: never; default 1000 (as long as bad scans take to LOST) */
 } lloc_integ_cfg_t;
 
 /** What one scan showed, for lloc_integ_scan. */

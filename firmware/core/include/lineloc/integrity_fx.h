@@ -59,6 +59,7 @@ typedef struct {
     uint64_t max_var_xy_mm2_q24;            /**< floor(max_sigma_xy^2), mm^2 in Q24 (UINT64_MAX: beyond) */
     int64_t max_var_theta_mrad2_q24;        /**< floor(max_sigma_theta^2), mrad^2 in Q24 */
     int64_t lost_sigma_xy_mm_q14;           /**< the sigma reported while LOST, mm Q14 */
+    uint32_t blind_after_ms;                /**< [0, 600000], 0: never */
 } lloc_integ_fx_cfg_t;
 
 /** One scan's evidence (lloc_integ_scan_t in fixed units; lloc_integ_fx_scan_add builds it). */
@@ -79,6 +80,8 @@ typedef struct {
     uint8_t bad_run;
     uint64_t last_bad_us;
     uint32_t bad_ms;
+    uint64_t walls_us;                         /**< the blind clock (lloc_integ_t.walls_us) */
+    uint8_t walls_known;
     lloc_q2_30_t explained_share_q30;          /**< of the last scan with walls (LLOC_INTEG_FX_SHARE_NONE: none yet) */
     lloc_q40_24_t nis_win_q24[LLOC_CFG_INTEG_WINDOW];
     uint16_t nis_n;
@@ -126,8 +129,9 @@ void lloc_integ_fx_heading(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, u
 void lloc_integ_fx_scan(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, uint64_t t_us,
                         const lloc_integ_fx_scan_t *ev);
 
-/** End of a cycle: the covariance check and the state decision. P: 3x3 row-major Q40.24. */
-void lloc_integ_fx_cycle(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, const lloc_q40_24_t *P);
+/** End of the cycle at t_us: the covariance and blind checks and the state decision. P: 3x3
+ *  row-major Q40.24. */
+void lloc_integ_fx_cycle(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, const lloc_q40_24_t *P, uint64_t t_us);
 
 /** Force LOST with this reason. */
 void lloc_integ_fx_force_lost(lloc_integ_fx_t *m, uint8_t reason);
