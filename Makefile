@@ -54,6 +54,8 @@ UNIT_BIN += $(ASAN_DIR)/tests/test_ekf_fx_f64
 UNIT_BIN += $(ASAN_DIR)/tests/test_fixed_sz $(ASAN_DIR)/tests/test_lines_fx_sz
 # the app's binary32 conversions against the double build's host conversions (docs/fixed-point-misc.md)
 UNIT_BIN += $(ASAN_DIR)/tests/test_wire_fx_f64
+# the configuration's conversions and the check table (mode EXACT) against the double build
+UNIT_BIN += $(ASAN_DIR)/tests/test_cfg_fx_f64
 
 .PHONY: all setup apt apt-host venv lib unit fw-posix fw-posix-fixed test test-c test-py test-fuzz lint lint-c misra-report bench figures demo golden consistency clean help
 .DELETE_ON_ERROR:
@@ -99,7 +101,7 @@ $(ASAN_DIR)/tests/test_ekf_fx_f64: tests/unit/test_ekf_fx.c tests/unit/support/t
 	@mkdir -p $(dir $@)
 	$(SAY) "  CC  $@"
 	$(Q)$(CC) $(TWARN) $(INC) -Itests/unit -Itests/unit/support $(SAN) -g -O1 -DLLOC_CFG_REAL_DOUBLE $(filter %.c,$^) -lcmocka -lm -o $@
-$(ASAN_DIR)/tests/test_wire_fx_f64: tests/unit/test_wire_fx.c tests/unit/support/test_util.c $(CORE_SRC) \
+$(ASAN_DIR)/tests/test_wire_fx_f64 $(ASAN_DIR)/tests/test_cfg_fx_f64: $(ASAN_DIR)/tests/%_f64: tests/unit/%.c tests/unit/support/test_util.c $(CORE_SRC) \
     $(wildcard firmware/core/include/lineloc/*.h firmware/core/src/*.h)
 	@mkdir -p $(dir $@)
 	$(SAY) "  CC  $@"

@@ -420,16 +420,6 @@ static void prv_diag_out(const lloc_loc_diag_t *d, double *o)
     }
 }
 
-#if !defined(LLOC_CFG_REAL_DOUBLE)
-/* the float with these bits (a copy) */
-static float prv_f32(uint32_t bits)
-{
-    float f;
-    (void)memcpy(&f, &bits, sizeof f);
-    return f;
-}
-#endif
-
 /* The pose, the covariance and a segment as the row carries them: the float library rounds each
  * fixed value once to binary32 as the firmware's telemetry does (wire_fx.h), the double library
  * keeps fixed_real.h's double values (finer than binary32: the comparison with the double build). */
@@ -439,16 +429,7 @@ static void prv_fx_pose_out(const lloc_fx_pose_t *pose, const lloc_q40_24_t P[3]
     lloc_fx_pose_to_real(pose, &d->pose);
     lloc_fx_cov3_to_real(P, &d->P[0][0]);
 #else
-    lloc_fx_pose_f32_t q;
-    uint32_t c[9];
-    lloc_fx_pose_to_f32(pose, &q);
-    lloc_fx_cov3_to_f32(P, c);
-    d->pose.x_m = prv_f32(q.x_m);
-    d->pose.y_m = prv_f32(q.y_m);
-    d->pose.theta_rad = prv_f32(q.theta_rad);
-    for (unsigned i = 0; i < 9u; ++i) {
-        d->P[i / 3u][i % 3u] = prv_f32(c[i]);
-    }
+    lloc_fx_pose_cov_to_real_f32(pose, P, &d->pose, d->P);
 #endif
 }
 
@@ -456,18 +437,7 @@ static void prv_fx_segment_out(const lloc_fx_segment_t *in, lloc_segment_t *out)
 {
     lloc_fx_segment_to_real(in, out);  /* and the fields the telemetry does not carry */
 #if !defined(LLOC_CFG_REAL_DOUBLE)
-    lloc_fx_segment_f32_t g;
-    lloc_fx_segment_to_f32(in, &g);
-    out->p1.x_m = prv_f32(g.p1_x_m);
-    out->p1.y_m = prv_f32(g.p1_y_m);
-    out->p2.x_m = prv_f32(g.p2_x_m);
-    out->p2.y_m = prv_f32(g.p2_y_m);
-    out->line.angle_rad = prv_f32(g.angle_rad);
-    out->line.dist_m = prv_f32(g.dist_m);
-    out->line.cov.aa = prv_f32(g.cov_aa);
-    out->line.cov.ab = prv_f32(g.cov_ab);
-    out->line.cov.bb = prv_f32(g.cov_bb);
-    out->threshold_m = prv_f32(g.threshold_m);
+    lloc_fx_segment_to_real_f32(in, out);
 #endif
 }
 
@@ -576,33 +546,22 @@ static void prv_scan_to_fx(const lloc_scan_t *in, double start_rad, double inc_r
 static int32_t prv_step_fixed(prv_loc_host_t *p, const lloc_loc_input_t *in, double start_rad, double inc_rad,
                               double *out)
 {
-    lloc_loc_fx_input_t fin;
-    (void)memset(&fin, 0, sizeof fin);
-    fin.t_us = in->t_us;
-    fin.left_raw = in->left_raw;
-    fin.right_raw = in->right_raw;
+    const lloc_fx_scan_t *scan = NULL;
     if (in->scan != NULL) {
         if (!lloc_isfinite(in->scan->start_angle_rad) || !lloc_isfinite(in->scan->increment_rad)) {
             p->floc.cnt.scans_bad++;
         } else {
             prv_scan_to_fx(in->scan, start_rad, inc_rad, &p->fscan);
-            fin.scan = &p->fscan;
+            scan = &p->fscan;
         }
     }
-    lloc_status_t conv = LLOC_OK;
-    if (in->heading_valid != 0u) {
-        if (!lloc_isfinite(in->heading_rad) || !lloc_isfinite(in->heading_var_rad2)) {
-            p->floc.cnt.heading_nonfinite++;
-        } else {
-            lloc_fx_stats_t fx;
-            lloc_fx_stats_reset(&fx);
-            conv = lloc_fx_heading_from_f32(lloc_fx_f32_bits_of_real(&in->heading_rad),
-                                            lloc_fx_f32_bits_of_real(&in->heading_var_rad2), PRV_FX_MODE,
-                                            &fin.heading_bam32, &fin.heading_var_mrad2, &fx);
-            fin.heading_valid = conv == LLOC_OK ? 1u : 0u;
-            fin.heading_t_us = in->heading_t_us;
-        }
+    lloc_loc_input_t hin = *in;
+    if (hin.heading_valid != 0u && (!lloc_isfinite(in->heading_rad) || !lloc_isfinite(in->heading_var_rad2))) {
+        p->floc.cnt.heading_nonfinite++;
+        hin.heading_valid = 0u;
     }
+    lloc_loc_fx_input_t fin;
+    const lloc_status_t conv = lloc_loc_fx_input_from_f32(&hin, scan, PRV_FX_MODE, &fin);
     const lloc_status_t st = lloc_loc_fx_step(&p->floc, &fin, &p->fdiag);
     if (conv != LLOC_OK && st == LLOC_OK) {
         p->fdiag.status = conv;

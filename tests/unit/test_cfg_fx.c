@@ -719,14 +719,26 @@ static void prv_cfg_sweep_int(void *f, size_t size, const lloc_config_t *c)
     memcpy(f, keep, size);
 }
 
+/* the defaults with every real field a binary32 value (the double build's defaults are decimals
+ * rounded to double: lloc_config_fx_validate takes the binary32 values a store holds, and a double
+ * between two of them would compare with its narrowed value, not itself) */
+static void prv_cfg_default_f32(lloc_config_t *c)
+{
+    lloc_config_default(c);
+#define NARROW_R(name) c->name = (lloc_real_t)(float)c->name;
+    CFG_REALS(NARROW_R)
+#undef NARROW_R
+    c->loc.start_unknown = 0u;
+}
+
 /* every field on its own over the bounds, then random configurations of several fields at once:
- * the same status and the same name as lloc_config_validate (this build's comparisons) */
+ * the same status and the same name as lloc_config_validate (this build's comparisons: the float
+ * build's with mode AS_F32, the double build's, test_cfg_fx_f64, with mode EXACT) */
 static void test_config_validate_as_the_real_one(void **state)
 {
     (void)state;
     lloc_config_t c;
-    lloc_config_default(&c);
-    c.loc.start_unknown = 0u;
+    prv_cfg_default_f32(&c);
     s_n_cfg = 0u;
     prv_cfg_agree(&c);
 #define SWEEP_R(name) prv_cfg_sweep_real(&c.name, &c);
@@ -758,8 +770,7 @@ static void test_config_validate_as_the_real_one(void **state)
     lloc_rng_seed(&rng, 77u);
     uint32_t n_ok = 0u;
     for (uint32_t k = 0; k < 200000u; ++k) {
-        lloc_config_default(&c);
-        c.loc.start_unknown = 0u;
+        prv_cfg_default_f32(&c);
         const unsigned nf = 1u + (unsigned)(lloc_rng_uniform(&rng) * 4.0);
         for (unsigned j = 0; j < nf; ++j) {
             if (lloc_rng_uniform(&rng) < 0.6) {

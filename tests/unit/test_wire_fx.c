@@ -43,6 +43,11 @@ static float bfloat(uint32_t b)
     memcpy(&f, &b, sizeof f);
     return f;
 }
+
+/* a segment's fields as binary32 patterns (what lloc_fx_segment_to_real_f32 holds) */
+typedef struct {
+    uint32_t p1_x_m, p1_y_m, p2_x_m, p2_y_m, angle_rad, dist_m, cov_aa, cov_ab, cov_bb, threshold_m;
+} lloc_fx_segment_f32_t;
 static uint64_t rnd64(lloc_rng_t *r)
 {
     const uint64_t a = (uint64_t)(lloc_rng_uniform(r) * 4294967296.0);
@@ -269,8 +274,24 @@ static void test_struct_helpers(void **state)
         s.cov_psi_rho_q40 = rnd_i64(&r);
         s.cov_rho2_q28 = rnd_i64(&r);
         s.threshold_mm_q14 = (int32_t)(rnd32(&r) >> 8);
-        lloc_fx_segment_f32_t o;
-        lloc_fx_segment_to_f32(&s, &o);
+        s.n_points = (uint16_t)rnd32(&r);
+        s.first_beam = (uint16_t)rnd32(&r);
+        s.last_beam = (uint16_t)rnd32(&r);
+        lloc_segment_t os;
+        memset(&os, 0, sizeof os);
+        os.dbias[0] = LLOC_R(7.0);
+        lloc_fx_segment_to_real_f32(&s, &os);
+        const lloc_fx_segment_f32_t o = {fbits((float)os.p1.x_m),        fbits((float)os.p1.y_m),
+                                         fbits((float)os.p2.x_m),        fbits((float)os.p2.y_m),
+                                         fbits((float)os.line.angle_rad), fbits((float)os.line.dist_m),
+                                         fbits((float)os.line.cov.aa),    fbits((float)os.line.cov.ab),
+                                         fbits((float)os.line.cov.bb),    fbits((float)os.threshold_m)};
+        /* binary32 values held exactly, the integers copied, dbias left as it was */
+        assert_true((lloc_real_t)bfloat(o.p2_x_m) == os.p2.x_m && (lloc_real_t)bfloat(o.cov_ab) == os.line.cov.ab);
+        assert_int_equal(os.n_points, s.n_points);
+        assert_int_equal(os.first_beam, s.first_beam);
+        assert_int_equal(os.last_beam, s.last_beam);
+        assert_true(os.dbias[0] == LLOC_R(7.0));
         assert_int_equal(o.p1_x_m, lloc_fx_f32_bits_m_from_mm_q14(s.p1.x_mm_q14));
         assert_int_equal(o.p2_y_m, lloc_fx_f32_bits_m_from_mm_q14(s.p2.y_mm_q14));
         assert_int_equal(o.angle_rad, lloc_fx_f32_bits_rad_from_bam32(s.psi_bam32));
@@ -300,19 +321,20 @@ static void test_struct_helpers(void **state)
             n_ulp[d > 2u ? 2u : d]++;
         }
         lloc_fx_pose_t p = {s.p1.x_mm_q14, s.p1.y_mm_q14, s.psi_bam32};
-        lloc_fx_pose_f32_t pf;
-        lloc_fx_pose_to_f32(&p, &pf);
-        assert_int_equal(pf.x_m, o.p1_x_m);
-        assert_int_equal(pf.y_m, o.p1_y_m);
-        assert_int_equal(pf.theta_rad, o.angle_rad);
         lloc_q40_24_t P[3][3];
-        uint32_t Pf[9];
         for (unsigned k = 0; k < 9u; ++k) {
             P[k / 3u][k % 3u] = rnd_i64(&r);
         }
-        lloc_fx_cov3_to_f32((const lloc_q40_24_t(*)[3])P, Pf);
+        lloc_pose_t pr;
+        lloc_real_t Pr3[3][3];
+        lloc_fx_pose_cov_to_real_f32(&p, (const lloc_q40_24_t(*)[3])P, &pr, Pr3);
+        const lloc_real_t *Pr = &Pr3[0][0];
+        assert_int_equal(fbits((float)pr.x_m), o.p1_x_m);
+        assert_int_equal(fbits((float)pr.y_m), o.p1_y_m);
+        assert_int_equal(fbits((float)pr.theta_rad), o.angle_rad);
         for (unsigned k = 0; k < 9u; ++k) {
-            assert_int_equal(Pf[k], lloc_fx_f32_bits_from_q40_24_milli(P[k / 3u][k % 3u]));
+            assert_int_equal(fbits((float)Pr[k]), lloc_fx_f32_bits_from_q40_24_milli(P[k / 3u][k % 3u]));
+            assert_true((lloc_real_t)(float)Pr[k] == Pr[k]);
         }
     }
     printf("segment_to_f32 (" BUILD_NAME " build): %u fields: %u equal to the host conversion's (float)(result), "

@@ -1,6 +1,7 @@
 /* The one interface between the application and the localizer core it is built with
  * (LLOC_CFG_FIXED, app_state.h; docs/app.md, "The core: float or fixed point"): app_core_float.c
- * for lloc_localizer_t, app_core_fx.c for lloc_localizer_fx_t. Every other app file reaches the
+ * for lloc_localizer_t, app_core_fx.c for lloc_localizer_fx_t, and app_core_tel.c for the
+ * telemetry packing both share (it calls the core file's functions only). Every other app file reaches the
  * localizer, its configuration copy and its diagnostics through these functions only.
  *
  * Layer 0 (docs/app.md, "Sources and layers"): calls no other app file. Units at this interface
@@ -122,6 +123,13 @@ uint16_t lloc_app_core_n_updates(const lloc_app_t *app);
 void lloc_app_core_update(const lloc_app_t *app, uint16_t i, lloc_hl_update_t *o);
 /* Line updates fused in the last step. */
 uint32_t lloc_app_core_lines_fused(const lloc_app_t *app);
+
+/* What app_core_tel.c packs the telemetry above from (the core file's, the float build's types;
+ * the fixed build: each fixed value rounded once to binary32, wire_fx.h): segment i, update record
+ * i, and pair i's d_psi_rad, d_rho_m, overlap_m and mahal2 (the rest of *o is app_core_tel.c's). */
+void lloc_app_core_segment_real(const lloc_app_t *app, uint16_t i, lloc_segment_t *s);
+void lloc_app_core_update_real(const lloc_app_t *app, uint16_t i, lloc_ekf_rec_t *r);
+void lloc_app_core_pair_real(const lloc_app_t *app, uint16_t i, lloc_hl_pair_t *o);
 
 /* A block of u32 counters for STATUS: ids base, base + 1, ... */
 typedef struct {

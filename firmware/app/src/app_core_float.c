@@ -118,22 +118,6 @@ void lloc_app_core_summary(const lloc_app_t *app, lloc_app_core_sum_t *out)
     out->primed = app->loc.primed;
 }
 
-const lloc_loc_counters_t *lloc_app_core_counters(const lloc_app_t *app) { return &app->diag.counters; }
-
-void lloc_app_core_pose_msg(const lloc_app_t *app, lloc_hl_pose_t *p)
-{
-    const lloc_loc_diag_t *dg = &app->diag;
-    p->x_m = (float)dg->pose.x_m;
-    p->y_m = (float)dg->pose.y_m;
-    p->theta_rad = (float)dg->pose.theta_rad;
-    p->p_xx_m2 = (float)dg->P[0][0];
-    p->p_xy_m2 = (float)dg->P[0][1];
-    p->p_xt_m_rad = (float)dg->P[0][2];
-    p->p_yy_m2 = (float)dg->P[1][1];
-    p->p_yt_m_rad = (float)dg->P[1][2];
-    p->p_tt_rad2 = (float)dg->P[2][2];
-}
-
 void lloc_app_core_pose_real(const lloc_app_t *app, lloc_pose_t *pose, lloc_real_t P[9])
 {
     *pose = app->diag.pose;
@@ -166,86 +150,17 @@ void lloc_app_core_integ_msg(const lloc_app_t *app, lloc_hl_integ_t *g)
     g->poses_set = dg->counters.poses_set;
 }
 
-uint16_t lloc_app_core_n_segments(const lloc_app_t *app)
-{
-    const uint16_t n = app->diag.n_segments;
-    return n > LLOC_LOC_MAX_SEGMENTS ? (uint16_t)LLOC_LOC_MAX_SEGMENTS : n;
-}
+void lloc_app_core_segment_real(const lloc_app_t *app, uint16_t i, lloc_segment_t *s) { *s = app->diag.seg[i]; }
 
-void lloc_app_core_segment(const lloc_app_t *app, uint16_t i, lloc_hl_segment_t *o)
-{
-    const lloc_segment_t *g = &app->diag.seg[i];
-    o->x1_m = (float)g->p1.x_m;
-    o->y1_m = (float)g->p1.y_m;
-    o->x2_m = (float)g->p2.x_m;
-    o->y2_m = (float)g->p2.y_m;
-    o->psi_rad = (float)g->line.angle_rad;
-    o->rho_m = (float)g->line.dist_m;
-    o->cov_pp_rad2 = (float)g->line.cov.aa;
-    o->cov_pr_rad_m = (float)g->line.cov.ab;
-    o->cov_rr_m2 = (float)g->line.cov.bb;
-    o->n_points = g->n_points;
-    o->first_beam = g->first_beam;
-    o->last_beam = g->last_beam;
-}
+void lloc_app_core_update_real(const lloc_app_t *app, uint16_t i, lloc_ekf_rec_t *r) { *r = app->diag.upd[i].rec; }
 
-uint16_t lloc_app_core_n_pairs(const lloc_app_t *app)
+void lloc_app_core_pair_real(const lloc_app_t *app, uint16_t i, lloc_hl_pair_t *o)
 {
-    const uint16_t n = app->diag.n_pairs;
-    return n > LLOC_LOC_MAX_PAIRS ? (uint16_t)LLOC_LOC_MAX_PAIRS : n;
-}
-
-void lloc_app_core_pair(const lloc_app_t *app, uint16_t i, lloc_hl_pair_t *o)
-{
-    const lloc_loc_diag_t *dg = &app->diag;
-    const lloc_match_pair_t *m = &dg->pairs[i];
-    o->local_idx = m->local_idx;
-    o->map_idx = m->map_idx;
-    /* every listed pair passed the matching tests */
-    o->flags = (uint8_t)(LLOC_HL_PAIR_OVERLAP | LLOC_HL_PAIR_PSI | LLOC_HL_PAIR_RHO |
-                         (app->loc.cfg.match.use_mahalanobis != 0u ? LLOC_HL_PAIR_MAHAL : 0u));
-    for (uint16_t u = 0; u < dg->n_updates && u < LLOC_LOC_MAX_UPDATES; ++u) {
-        const lloc_loc_update_t *up = &dg->upd[u];
-        if (up->local_idx == m->local_idx && up->map_idx == m->map_idx && up->rec.result == LLOC_OK) {
-            o->flags = (uint8_t)(o->flags | LLOC_HL_PAIR_ACCEPTED);
-        }
-    }
+    const lloc_match_pair_t *m = &app->diag.pairs[i];
     o->d_psi_rad = (float)m->d_psi_rad;
     o->d_rho_m = (float)m->d_rho_m;
     o->overlap_m = (float)(m->o_ab_m > m->o_cd_m ? m->o_ab_m : m->o_cd_m);  /* both must be < T */
     o->mahal2 = (float)m->mahal2;
-}
-
-uint16_t lloc_app_core_n_updates(const lloc_app_t *app)
-{
-    const uint16_t n = app->diag.n_updates;
-    return n > LLOC_LOC_MAX_UPDATES ? (uint16_t)LLOC_LOC_MAX_UPDATES : n;
-}
-
-void lloc_app_core_update(const lloc_app_t *app, uint16_t i, lloc_hl_update_t *o)
-{
-    const lloc_ekf_rec_t *r = &app->diag.upd[i].rec;
-    o->kind = r->kind;
-    o->dim = r->dim;
-    o->result = r->result;
-    o->innov[0] = (float)r->innov[0];
-    o->innov[1] = r->dim == 2u ? (float)r->innov[1] : 0.0f;
-    o->s_aa = (float)r->S.aa;
-    o->s_ab = r->dim == 2u ? (float)r->S.ab : 0.0f;
-    o->s_bb = r->dim == 2u ? (float)r->S.bb : 0.0f;
-    o->nis = (float)r->nis;
-    o->test_ratio = (float)r->test_ratio;
-}
-
-uint32_t lloc_app_core_lines_fused(const lloc_app_t *app)
-{
-    uint32_t lines = 0u;
-    for (uint16_t i = 0; i < app->diag.n_updates && i < LLOC_LOC_MAX_UPDATES; ++i) {
-        if (app->diag.upd[i].rec.kind == LLOC_MEAS_LINE && app->diag.upd[i].rec.result == LLOC_OK) {
-            lines++;
-        }
-    }
-    return lines;
 }
 
 _Static_assert(sizeof(lloc_loc_counters_t) % sizeof(uint32_t) == 0u, "localizer counters are u32 fields");

@@ -222,35 +222,14 @@ void lloc_app_core_integ_now(const lloc_app_t *app, uint8_t *state, uint8_t *rel
 
 /* ---- the cycle ---------------------------------------------------------------------------- */
 
-/* the cycle's inputs in fixed units: the encoders, the scan as it is, the heading converted; a
- * heading the fixed formats cannot take (non-finite, or a variance beyond Q40.24: the CAN decoder
- * gives neither) is dropped with its status */
-static lloc_status_t prv_input(const lloc_app_t *app, const lloc_app_scan_t *scan, lloc_loc_fx_input_t *out)
-{
-    const lloc_loc_input_t *in = &app->in;
-    (void)memset(out, 0, sizeof *out);
-    out->t_us = in->t_us;
-    out->left_raw = in->left_raw;
-    out->right_raw = in->right_raw;
-    out->scan = scan;
-    if (in->heading_valid == 0u) {
-        return LLOC_OK;
-    }
-    lloc_fx_stats_t fx = {0u, 0u};
-    const lloc_status_t st = lloc_fx_heading_from_f32(prv_bits(in->heading_rad), prv_bits(in->heading_var_rad2),
-                                                      PRV_MODE, &out->heading_bam32, &out->heading_var_mrad2, &fx);
-    if (st == LLOC_OK) {
-        out->heading_valid = 1u;
-        out->heading_t_us = in->heading_t_us;
-    }
-    return st;
-}
-
 lloc_status_t lloc_app_core_step(lloc_app_t *app, const lloc_app_scan_t *scan)
 {
     app->in.scan = NULL;  /* the float build's scan type: the fixed one goes in below */
+    /* the encoders, the scan as it is, the heading converted; a heading the fixed formats cannot
+     * take (non-finite, or a variance beyond Q40.24: the CAN decoder gives neither) is dropped with
+     * its status */
     lloc_loc_fx_input_t in;
-    const lloc_status_t conv = prv_input(app, scan, &in);
+    const lloc_status_t conv = lloc_loc_fx_input_from_f32(&app->in, scan, PRV_MODE, &in);
     const lloc_status_t st = lloc_loc_fx_step(&app->loc, &in, &app->diag);
     if (conv != LLOC_OK && st == LLOC_OK) {
         app->diag.status = conv;  /* LOC_ERROR in the app's flags, counted in loc_errors */
@@ -282,39 +261,13 @@ void lloc_app_core_summary(const lloc_app_t *app, lloc_app_core_sum_t *out)
     out->primed = app->loc.primed;
 }
 
-const lloc_loc_counters_t *lloc_app_core_counters(const lloc_app_t *app) { return &app->diag.counters; }
-
 /* ---- telemetry ---------------------------------------------------------------------------- */
 
 void lloc_app_core_pose_real(const lloc_app_t *app, lloc_pose_t *pose, lloc_real_t P[9])
 {
-    lloc_fx_pose_f32_t p;
-    uint32_t c[9];
-    lloc_fx_pose_to_f32(&app->diag.pose, &p);
-    lloc_fx_cov3_to_f32(app->diag.P, c);
-    pose->x_m = prv_f32(p.x_m);
-    pose->y_m = prv_f32(p.y_m);
-    pose->theta_rad = prv_f32(p.theta_rad);
-    for (unsigned i = 0; i < 9u; ++i) {
-        P[i] = prv_f32(c[i]);
-    }
-}
-
-void lloc_app_core_pose_msg(const lloc_app_t *app, lloc_hl_pose_t *p)
-{
-    lloc_fx_pose_f32_t q;
-    uint32_t c[9];
-    lloc_fx_pose_to_f32(&app->diag.pose, &q);
-    lloc_fx_cov3_to_f32(app->diag.P, c);
-    p->x_m = prv_f32(q.x_m);
-    p->y_m = prv_f32(q.y_m);
-    p->theta_rad = prv_f32(q.theta_rad);
-    p->p_xx_m2 = prv_f32(c[0]);
-    p->p_xy_m2 = prv_f32(c[1]);
-    p->p_xt_m_rad = prv_f32(c[2]);
-    p->p_yy_m2 = prv_f32(c[4]);
-    p->p_yt_m_rad = prv_f32(c[5]);
-    p->p_tt_rad2 = prv_f32(c[8]);
+    lloc_real_t q[3][3];
+    lloc_fx_pose_cov_to_real_f32(&app->diag.pose, app->diag.P, pose, q);
+    (void)memcpy(P, q, sizeof q);
 }
 
 void lloc_app_core_integ_msg(const lloc_app_t *app, lloc_hl_integ_t *g)
@@ -342,51 +295,14 @@ void lloc_app_core_integ_msg(const lloc_app_t *app, lloc_hl_integ_t *g)
     g->poses_set = dg->counters.poses_set;
 }
 
-uint16_t lloc_app_core_n_segments(const lloc_app_t *app)
+void lloc_app_core_segment_real(const lloc_app_t *app, uint16_t i, lloc_segment_t *s)
 {
-    const uint16_t n = app->diag.n_segments;
-    return n > LLOC_LOC_MAX_SEGMENTS ? (uint16_t)LLOC_LOC_MAX_SEGMENTS : n;
+    lloc_fx_segment_to_real_f32(&app->diag.seg[i], s);
 }
 
-void lloc_app_core_segment(const lloc_app_t *app, uint16_t i, lloc_hl_segment_t *o)
+void lloc_app_core_pair_real(const lloc_app_t *app, uint16_t i, lloc_hl_pair_t *o)
 {
-    const lloc_fx_segment_t *in = &app->diag.seg[i];
-    lloc_fx_segment_f32_t g;
-    lloc_fx_segment_to_f32(in, &g);
-    o->x1_m = prv_f32(g.p1_x_m);
-    o->y1_m = prv_f32(g.p1_y_m);
-    o->x2_m = prv_f32(g.p2_x_m);
-    o->y2_m = prv_f32(g.p2_y_m);
-    o->psi_rad = prv_f32(g.angle_rad);
-    o->rho_m = prv_f32(g.dist_m);
-    o->cov_pp_rad2 = prv_f32(g.cov_aa);
-    o->cov_pr_rad_m = prv_f32(g.cov_ab);
-    o->cov_rr_m2 = prv_f32(g.cov_bb);
-    o->n_points = in->n_points;
-    o->first_beam = in->first_beam;
-    o->last_beam = in->last_beam;
-}
-
-uint16_t lloc_app_core_n_pairs(const lloc_app_t *app)
-{
-    const uint16_t n = app->diag.n_pairs;
-    return n > LLOC_LOC_MAX_PAIRS ? (uint16_t)LLOC_LOC_MAX_PAIRS : n;
-}
-
-void lloc_app_core_pair(const lloc_app_t *app, uint16_t i, lloc_hl_pair_t *o)
-{
-    const lloc_loc_fx_diag_t *dg = &app->diag;
-    const lloc_match_fx_pair_t *m = &dg->pairs[i];
-    o->local_idx = m->local_idx;
-    o->map_idx = m->map_idx;
-    o->flags = (uint8_t)(LLOC_HL_PAIR_OVERLAP | LLOC_HL_PAIR_PSI | LLOC_HL_PAIR_RHO |
-                         (app->run_cfg.match.use_mahalanobis != 0u ? LLOC_HL_PAIR_MAHAL : 0u));
-    for (uint16_t u = 0; u < dg->n_updates && u < LLOC_LOC_MAX_UPDATES; ++u) {
-        const lloc_loc_fx_update_t *up = &dg->upd[u];
-        if (up->local_idx == m->local_idx && up->map_idx == m->map_idx && up->rec.result == LLOC_OK) {
-            o->flags = (uint8_t)(o->flags | LLOC_HL_PAIR_ACCEPTED);
-        }
-    }
+    const lloc_match_fx_pair_t *m = &app->diag.pairs[i];
     o->d_psi_rad = prv_f32(lloc_fx_f32_bits_rad_from_bam32(m->d_psi_bam32));
     o->d_rho_m = prv_f32(lloc_fx_f32_bits_m_from_mm_q14(m->d_rho_mm_q14));
     /* mm Q20 = mm Q14 / 2^6 */
@@ -395,36 +311,19 @@ void lloc_app_core_pair(const lloc_app_t *app, uint16_t i, lloc_hl_pair_t *o)
     o->mahal2 = prv_q(m->mahal2_q32, 32);
 }
 
-uint16_t lloc_app_core_n_updates(const lloc_app_t *app)
-{
-    const uint16_t n = app->diag.n_updates;
-    return n > LLOC_LOC_MAX_UPDATES ? (uint16_t)LLOC_LOC_MAX_UPDATES : n;
-}
-
-void lloc_app_core_update(const lloc_app_t *app, uint16_t i, lloc_hl_update_t *o)
+void lloc_app_core_update_real(const lloc_app_t *app, uint16_t i, lloc_ekf_rec_t *o)
 {
     const lloc_ekf_fx_rec_t *r = &app->diag.upd[i].rec;
     o->kind = r->kind;
     o->dim = r->dim;
     o->result = r->result;
     o->innov[0] = prv_milli(r->innov[0]);  /* psi mrad or heading mrad */
-    o->innov[1] = r->dim == 2u ? prv_milli(r->innov[1]) : 0.0f;  /* rho mm */
-    o->s_aa = prv_micro(r->S.aa);
-    o->s_ab = r->dim == 2u ? prv_micro(r->S.ab) : 0.0f;
-    o->s_bb = r->dim == 2u ? prv_micro(r->S.bb) : 0.0f;
+    o->innov[1] = prv_milli(r->innov[1]);  /* rho mm (0 for a heading: app_core_tel.c sends 0) */
+    o->S.aa = prv_micro(r->S.aa);
+    o->S.ab = prv_micro(r->S.ab);
+    o->S.bb = prv_micro(r->S.bb);
     o->nis = prv_q(r->nis, 24);
     o->test_ratio = prv_q(r->test_ratio, 24);
-}
-
-uint32_t lloc_app_core_lines_fused(const lloc_app_t *app)
-{
-    uint32_t lines = 0u;
-    for (uint16_t i = 0; i < app->diag.n_updates && i < LLOC_LOC_MAX_UPDATES; ++i) {
-        if (app->diag.upd[i].rec.kind == LLOC_MEAS_LINE && app->diag.upd[i].rec.result == LLOC_OK) {
-            lines++;
-        }
-    }
-    return lines;
 }
 
 /* the EKF's counters are lloc_ekf_stats_t's in its order, then rejected_overflow (0x0108) */

@@ -116,64 +116,33 @@ uint32_t lloc_fx_f32_bits_from_f64_bits(uint64_t bits)
 
 /* ---- comparisons with the validation's bounds ------------------------------------------------ */
 
-/* a bound: its binary32 value and the sign of (that value - the decimal bound) */
-typedef struct {
-    uint32_t bits;
-    int32_t dir;
-} prv_bound_t;
+/* ---- the checks of lloc_config_validate, as a table --------------------------------------------- */
 
-#define PRV_NAN_CMP 2
+/* The decimal bounds of the validators as binary32 bits, and the sign of float(c) - c (checked by
+ * tests/unit/test_cfg_fx.c against the compiler) */
+static const uint32_t k_bnd[] = {
+    0x00000000u, 0x3C23D70Au, 0x3D4CCCCDu, 0x3DCCCCCDu, 0x3E4CCCCDu, 0x3F000000u, 0x3F4CCCCDu,
+    0x3F7FFF58u, 0x3F800000u, 0x3FA00000u, 0x40000000u, 0x401DE9E2u, 0x40490FDBu, 0x404CCCCDu,
+    0x40800000u, 0x40A00000u, 0x41200000u, 0x41A00000u, 0x42C80000u, 0x43FA0000u, 0x447A0000u,
+    0x49742400u, 0xC0A00000u, 0xC0490FDBu, 0xC3FA0000u, 0x428311ECu,
+};
+static const int8_t k_bnd_dir[] = {0, -1, 1, 1, 1, 0, 1, -1, 0, 0, 0, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, -1, 0, 1};
+_Static_assert(sizeof k_bnd / sizeof k_bnd[0] == sizeof k_bnd_dir, "one direction a bound");
 
-/* binary32 order as integers: sign and magnitude to a signed key (IEEE 754 totalOrder on the
- * non-NaN values but for -0 = +0, which is the order of the float comparisons) */
-static int32_t prv_key(uint32_t bits)
-{
-    const int32_t mag = (int32_t)(bits & 0x7FFFFFFFu);
-    return (bits >> 31) != 0u ? -mag : mag;  /* -0 and +0 are both 0 */
-}
-
-static bool prv_is_nan(uint32_t bits) { return (bits & 0x7FFFFFFFu) > 0x7F800000u; }
-
-/* sign of x - y for two binary32 values (PRV_NAN_CMP if either is NaN) */
-static int prv_cmp_ff(uint32_t x, uint32_t y)
-{
-    if (prv_is_nan(x) || prv_is_nan(y)) {
-        return PRV_NAN_CMP;
-    }
-    const int32_t a = prv_key(x);
-    const int32_t b = prv_key(y);
-    return a < b ? -1 : (a > b ? 1 : 0);
-}
-
-/* sign of x - bound: against its binary32 value (the float build), or against the decimal value
+/* sign of x - bound k: against its binary32 value (the float build), or against the decimal value
  * exactly (the double build; no binary32 value lies between the two, so only x equal to the
- * binary32 bound compares otherwise) */
-static int prv_cmp_b(uint32_t x, prv_bound_t b, uint8_t mode)
+ * binary32 bound compares otherwise); LLOC_WIRE_FX_PRIV_UNORDERED if x is NaN */
+static int prv_cmp_b(uint32_t x, size_t k, uint8_t mode)
 {
-    int c = prv_cmp_ff(x, b.bits);
-    if (c == 0 && mode == LLOC_CFG_FX_EXACT) {
-        c = (int)b.dir;
-    }
-    return c;
+    return lloc_wire_fx_priv_cmp(x, k_bnd[k], (int)k_bnd_dir[k], mode);
 }
 
-static bool prv_ge(uint32_t x, prv_bound_t b, uint8_t mode)
+static bool prv_ge(uint32_t x, size_t k, uint8_t mode)
 {
-    const int c = prv_cmp_b(x, b, mode);
+    const int c = prv_cmp_b(x, k, mode);
     return c == 0 || c == 1;
 }
 
-/* ---- the checks of lloc_config_validate, as a table --------------------------------------------- */
-
-/* The decimal bounds of the validators (binary32 bits; dir: the sign of float(c) - c, checked by
- * tests/unit/test_cfg_fx.c against the compiler) */
-static const prv_bound_t k_bnd[] = {
-    {0x00000000u, 0},  {0x3C23D70Au, -1}, {0x3D4CCCCDu, 1}, {0x3DCCCCCDu, 1}, {0x3E4CCCCDu, 1},
-    {0x3F000000u, 0},  {0x3F4CCCCDu, 1},  {0x3F7FFF58u, -1}, {0x3F800000u, 0}, {0x3FA00000u, 0},
-    {0x40000000u, 0},  {0x401DE9E2u, 1},  {0x40490FDBu, 1}, {0x404CCCCDu, 1}, {0x40800000u, 0},
-    {0x40A00000u, 0},  {0x41200000u, 0},  {0x41A00000u, 0}, {0x42C80000u, 0}, {0x43FA0000u, 0},
-    {0x447A0000u, 0},  {0x49742400u, 0},  {0xC0A00000u, 0}, {0xC0490FDBu, -1}, {0xC3FA0000u, 0},
-};
 #define B_0 0u
 #define B_0_01 1u
 #define B_0_05 2u
@@ -199,6 +168,7 @@ static const prv_bound_t k_bnd[] = {
 #define B_M5 22u
 #define B_MPI8 23u
 #define B_M500 24u
+#define B_65_535 25u /* lloc_lines_cfg_validate's bound of max_range_m's Q14 clamp */
 
 /* the integer bounds and sets (a set: the values k_int[lo..hi]) */
 static const uint32_t k_int[] = {0u,
@@ -252,7 +222,7 @@ _Static_assert(LLOC_PREDICT_EULER == 0u && LLOC_PREDICT_MIDPOINT == 1u && LLOC_O
 /* flags of a check */
 #define F_OPEN 0x01u /* a real: lo < x (else lo <= x) */
 #define F_PREV 0x02u /* a real: the previous entry's field is lo; an integer: the previous one is hi */
-#define F_INT 0x04u  /* an unsigned integer of 1, 2 or 4 bytes (size in the top nibble), else lloc_real_t */
+#define F_INT 0x04u  /* an unsigned integer of 1, 2 or 4 bytes, else lloc_real_t */
 #define F_SET 0x08u  /* an integer in the set k_int[lo..hi] (else in [k_int[lo], k_int[hi]]) */
 
 /* the sections, in lloc_config_validate's order */
@@ -265,21 +235,33 @@ _Static_assert(LLOC_PREDICT_EULER == 0u && LLOC_PREDICT_MIDPOINT == 1u && LLOC_O
 #define S_INTEG 6u
 #define S_APP 7u
 
+/* a check: the validator's name of the field and one word, packed (8 bytes an entry, not 12):
+ * bits 0-9 offsetof(lloc_config_t, field), 10-12 the section, 13-16 the flags, 17-18 log2 of an
+ * integer's size, 19-23 lo, 24-28 hi (indices into k_bnd or k_int) */
 typedef struct {
-    const char *name; /* the validator's name of the field */
-    uint16_t off;     /* offsetof(lloc_config_t, field) */
-    uint8_t sec;
-    uint8_t fl;
-    uint8_t lo;
-    uint8_t hi;
+    const char *name;
+    uint32_t w;
 } prv_chk_t;
 
-#define PRV_SZ(f) ((uint8_t)(sizeof(((const lloc_config_t *)NULL)->f) << 4))
-#define R(sec, f, lo, hi) {#f, (uint16_t)offsetof(lloc_config_t, f), (sec), 0u, (lo), (hi)}
-#define RO(sec, f, lo, hi) {#f, (uint16_t)offsetof(lloc_config_t, f), (sec), F_OPEN, (lo), (hi)}
-#define RF(sec, f, fl, lo, hi) {#f, (uint16_t)offsetof(lloc_config_t, f), (sec), (uint8_t)(fl), (lo), (hi)}
-#define IN(sec, f, fl, lo, hi, name) \
-    {(name), (uint16_t)offsetof(lloc_config_t, f), (sec), (uint8_t)(F_INT | (fl) | PRV_SZ(f)), (lo), (hi)}
+#define W_OFF(w) ((w) & 0x3FFu)
+#define W_SEC(w) (((w) >> 10) & 0x7u)
+#define W_FL(w) (((w) >> 13) & 0xFu)
+#define W_SZLOG(w) (((w) >> 17) & 0x3u)
+#define W_LO(w) (((w) >> 19) & 0x1Fu)
+#define W_HI(w) (((w) >> 24) & 0x1Fu)
+
+_Static_assert(sizeof(lloc_config_t) <= 0x400u && sizeof k_bnd / sizeof k_bnd[0] <= 32u &&
+                   sizeof k_int / sizeof k_int[0] <= 32u,
+               "a check's offset and bound indices fit their bits");
+
+#define PRV_SZLOG(f) (sizeof(((const lloc_config_t *)NULL)->f) == 4u ? 2u : (sizeof(((const lloc_config_t *)NULL)->f) == 2u ? 1u : 0u))
+#define PRV_W(f, sec, fl, szlog, lo, hi)                                                                     \
+    ((uint32_t)offsetof(lloc_config_t, f) | ((uint32_t)(sec) << 10) | ((uint32_t)(fl) << 13) |             \
+     ((uint32_t)(szlog) << 17) | ((uint32_t)(lo) << 19) | ((uint32_t)(hi) << 24))
+#define R(sec, f, lo, hi) {#f, PRV_W(f, sec, 0u, 0u, lo, hi)}
+#define RO(sec, f, lo, hi) {#f, PRV_W(f, sec, F_OPEN, 0u, lo, hi)}
+#define RF(sec, f, fl, lo, hi) {#f, PRV_W(f, sec, fl, 0u, lo, hi)}
+#define IN(sec, f, fl, lo, hi, name) {(name), PRV_W(f, sec, F_INT | (fl), PRV_SZLOG(f), lo, hi)}
 #define I(sec, f, lo, hi) IN(sec, f, 0u, lo, hi, #f)
 
 /* every check of lloc_config_validate but the two across sections (loc.start_unknown with
@@ -387,14 +369,14 @@ static const prv_chk_t k_chk[] = {
 };
 #define PRV_N_CHK (sizeof k_chk / sizeof k_chk[0])
 
-static uint32_t prv_uint_at(const lloc_config_t *c, const prv_chk_t *k)
+static uint32_t prv_uint_at(const lloc_config_t *c, uint32_t w)
 {
-    const uint8_t *p = (const uint8_t *)c + k->off;
-    const unsigned size = (unsigned)k->fl >> 4;
-    if (size == 1u) {
+    const uint8_t *p = (const uint8_t *)c + W_OFF(w);
+    const uint32_t szlog = W_SZLOG(w);
+    if (szlog == 0u) {
         return *p;
     }
-    if (size == 2u) {
+    if (szlog == 1u) {
         uint16_t v;
         (void)memcpy(&v, p, sizeof v);
         return v;
@@ -404,40 +386,43 @@ static uint32_t prv_uint_at(const lloc_config_t *c, const prv_chk_t *k)
     return v;
 }
 
-static uint32_t prv_real_at(const lloc_config_t *c, const prv_chk_t *k)
+static uint32_t prv_real_at(const lloc_config_t *c, uint32_t w)
 {
     lloc_real_t v;
-    (void)memcpy(&v, (const uint8_t *)c + k->off, sizeof v);
+    (void)memcpy(&v, (const uint8_t *)c + W_OFF(w), sizeof v);
     return lloc_fx_f32_bits_of_real(&v);
 }
 
 static bool prv_chk_ok(const lloc_config_t *c, size_t i, uint8_t mode)
 {
-    const prv_chk_t *k = &k_chk[i];
-    const bool prev = (k->fl & F_PREV) != 0u;
-    if ((k->fl & F_INT) != 0u) {
-        const uint32_t v = prv_uint_at(c, k);
-        if ((k->fl & F_SET) != 0u) {
+    const uint32_t w = k_chk[i].w;
+    const uint32_t fl = W_FL(w);
+    const uint32_t lo = W_LO(w);
+    const uint32_t hi = W_HI(w);
+    const bool prev = (fl & F_PREV) != 0u;
+    if ((fl & F_INT) != 0u) {
+        const uint32_t v = prv_uint_at(c, w);
+        if ((fl & F_SET) != 0u) {
             bool in = false;
-            for (unsigned j = k->lo; j <= k->hi; ++j) {
+            for (uint32_t j = lo; j <= hi; ++j) {
                 in = in || v == k_int[j];
             }
             return in;
         }
-        const uint32_t hi = prev ? prv_uint_at(c, &k_chk[i - 1u]) : k_int[k->hi];
-        return v >= k_int[k->lo] && v <= hi;
+        const uint32_t top = prev ? prv_uint_at(c, k_chk[i - 1u].w) : k_int[hi];
+        return v >= k_int[lo] && v <= top;
     }
-    const uint32_t x = prv_real_at(c, k);
-    const int cl = prev ? prv_cmp_ff(x, prv_real_at(c, &k_chk[i - 1u])) : prv_cmp_b(x, k_bnd[k->lo], mode);
-    const int ch = prv_cmp_b(x, k_bnd[k->hi], mode);
-    return (cl == 1 || (cl == 0 && (k->fl & F_OPEN) == 0u)) && (ch == -1 || ch == 0);
+    const uint32_t x = prv_real_at(c, w);
+    const int cl = prev ? lloc_wire_fx_priv_cmp(x, prv_real_at(c, k_chk[i - 1u].w), 0, mode) : prv_cmp_b(x, k_bnd[lo], mode);
+    const int ch = prv_cmp_b(x, k_bnd[hi], mode);
+    return (cl == 1 || (cl == 0 && (fl & F_OPEN) == 0u)) && (ch == -1 || ch == 0);
 }
 
 /* the first check of section sec that c fails (its field's name), NULL if none */
 static const char *prv_check(const lloc_config_t *c, uint8_t sec, uint8_t mode)
 {
     for (size_t i = 0u; i < PRV_N_CHK; ++i) {
-        if (k_chk[i].sec == sec && !prv_chk_ok(c, i, mode)) {
+        if (W_SEC(k_chk[i].w) == sec && !prv_chk_ok(c, i, mode)) {
             return k_chk[i].name;
         }
     }
@@ -479,9 +464,6 @@ static lloc_q18_14_t prv_mm_q14(const lloc_real_t *v, uint8_t mode, lloc_fx_stat
 {
     return lloc_fx_sat32(prv_q(v, 1000u, 14, mode, st), st);
 }
-
-/* lloc_lines_cfg_validate's bound of max_range_m's Q14 clamp */
-static const prv_bound_t k_65_535 = {0x428311ECu, 1};
 
 /* lloc_lines_n2 = clamp(ceil(n2_frac n1 - 1e-4), 2, n1), exact: the smallest k with
  * (1e4 k + 1) >= 1e4 n2_frac n1 */
@@ -560,7 +542,7 @@ static void prv_lines_convert(const lloc_lines_cfg_t *in, uint8_t mode, lloc_lin
     c->min_points = in->min_points;
     c->max_skip = in->max_skip;
     c->min_range_mm_q14 = prv_mm_q14(&in->min_range_m, mode, st);
-    c->max_range_mm_q14 = prv_ge(prv_rb(&in->max_range_m), k_65_535, mode) ? 65535 * LLOC_Q14_ONE
+    c->max_range_mm_q14 = prv_ge(prv_rb(&in->max_range_m), B_65_535, mode) ? 65535 * LLOC_Q14_ONE
                                                                    : prv_mm_q14(&in->max_range_m, mode, st);
     if (c->max_range_mm_q14 <= c->min_range_mm_q14) {
         c->max_range_mm_q14 = c->min_range_mm_q14 + 1;

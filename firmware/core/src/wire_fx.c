@@ -197,34 +197,44 @@ uint32_t lloc_fx_f32_bits_rad_from_bam32(lloc_bam32_t a)
     return prv_pack_f32(neg, m, e);
 }
 
-void lloc_fx_pose_to_f32(const lloc_fx_pose_t *in, lloc_fx_pose_f32_t *out)
+/* the binary32 value with these bits as lloc_real_t (exact in both builds) */
+static lloc_real_t prv_real(uint32_t bits)
 {
-    out->x_m = lloc_fx_f32_bits_m_from_mm_q14(in->x_mm_q14);
-    out->y_m = lloc_fx_f32_bits_m_from_mm_q14(in->y_mm_q14);
-    out->theta_rad = lloc_fx_f32_bits_rad_from_bam32(in->theta_bam32);
+    float f;
+    (void)memcpy(&f, &bits, sizeof f);
+    return (lloc_real_t)f;
 }
 
-void lloc_fx_cov3_to_f32(const lloc_q40_24_t in[3][3], uint32_t out[9])
+static lloc_real_t prv_m(int64_t v_mm_q14) { return prv_real(lloc_fx_f32_bits_m_from_mm_q14(v_mm_q14)); }
+
+static lloc_real_t prv_rad(lloc_bam32_t a) { return prv_real(lloc_fx_f32_bits_rad_from_bam32(a)); }
+
+void lloc_fx_pose_cov_to_real_f32(const lloc_fx_pose_t *pose, const lloc_q40_24_t P[3][3], lloc_pose_t *out,
+                                  lloc_real_t out_P[3][3])
 {
-    for (unsigned i = 0u; i < 3u; ++i) {
-        for (unsigned j = 0u; j < 3u; ++j) {
-            out[3u * i + j] = lloc_fx_f32_bits_from_q40_24_milli(in[i][j]);
-        }
+    out->x_m = prv_m(pose->x_mm_q14);
+    out->y_m = prv_m(pose->y_mm_q14);
+    out->theta_rad = prv_rad(pose->theta_bam32);
+    for (unsigned i = 0u; i < 9u; ++i) {
+        out_P[i / 3u][i % 3u] = prv_real(lloc_fx_f32_bits_from_q40_24_milli(P[i / 3u][i % 3u]));
     }
 }
 
-void lloc_fx_segment_to_f32(const lloc_fx_segment_t *in, lloc_fx_segment_f32_t *out)
+void lloc_fx_segment_to_real_f32(const lloc_fx_segment_t *in, lloc_segment_t *out)
 {
-    out->p1_x_m = lloc_fx_f32_bits_m_from_mm_q14(in->p1.x_mm_q14);
-    out->p1_y_m = lloc_fx_f32_bits_m_from_mm_q14(in->p1.y_mm_q14);
-    out->p2_x_m = lloc_fx_f32_bits_m_from_mm_q14(in->p2.x_mm_q14);
-    out->p2_y_m = lloc_fx_f32_bits_m_from_mm_q14(in->p2.y_mm_q14);
-    out->angle_rad = lloc_fx_f32_bits_rad_from_bam32(in->psi_bam32);
-    out->dist_m = lloc_fx_f32_bits_m_from_mm_q14(in->rho_mm_q14);
-    out->cov_aa = lloc_fx_f32_bits_from_q(in->cov_psi2_q50, 50);
-    out->cov_ab = prv_f32_ratio(in->cov_psi_rho_q40 < 0, prv_mag(in->cov_psi_rho_q40), 1000u, -40);
-    out->cov_bb = prv_f32_ratio(in->cov_rho2_q28 < 0, prv_mag(in->cov_rho2_q28), 1000000u, -28);
-    out->threshold_m = lloc_fx_f32_bits_m_from_mm_q14(in->threshold_mm_q14);
+    out->p1.x_m = prv_m(in->p1.x_mm_q14);
+    out->p1.y_m = prv_m(in->p1.y_mm_q14);
+    out->p2.x_m = prv_m(in->p2.x_mm_q14);
+    out->p2.y_m = prv_m(in->p2.y_mm_q14);
+    out->line.angle_rad = prv_rad(in->psi_bam32);
+    out->line.dist_m = prv_m(in->rho_mm_q14);
+    out->line.cov.aa = prv_real(lloc_fx_f32_bits_from_q(in->cov_psi2_q50, 50));
+    out->line.cov.ab = prv_real(prv_f32_ratio(in->cov_psi_rho_q40 < 0, prv_mag(in->cov_psi_rho_q40), 1000u, -40));
+    out->line.cov.bb = prv_real(prv_f32_ratio(in->cov_rho2_q28 < 0, prv_mag(in->cov_rho2_q28), 1000000u, -28));
+    out->threshold_m = prv_m(in->threshold_mm_q14);
+    out->n_points = in->n_points;
+    out->first_beam = in->first_beam;
+    out->last_beam = in->last_beam;
 }
 
 /* ---- in: the host conversions' arithmetic, emulated ---------------------------------------- */
@@ -402,17 +412,28 @@ lloc_status_t lloc_fx_pose_from_f32(uint32_t x_m, uint32_t y_m, uint32_t theta_r
 
 /* ---- the set-pose command -------------------------------------------------------------------- */
 
-/* sign of x - c for a finite binary32 x and a decimal bound c held as float(c) with the sign of
- * float(c) - c (cfg_fx.c's rule): AS_F32 compares with float(c), EXACT with c itself */
-static int prv_cmp_bound(uint32_t x, uint32_t cbits, int cdir, uint8_t mode)
+/* binary32 order as integers: sign and magnitude to a signed key (IEEE 754 totalOrder on the
+ * non-NaN values but for -0 = +0, which is the order of the float comparisons) */
+static int32_t prv_key(uint32_t bits)
 {
-    const int32_t a = (x >> 31) != 0u ? -(int32_t)(x & 0x7FFFFFFFu) : (int32_t)(x & 0x7FFFFFFFu);
-    const int32_t b = (cbits >> 31) != 0u ? -(int32_t)(cbits & 0x7FFFFFFFu) : (int32_t)(cbits & 0x7FFFFFFFu);
-    int c = a < b ? -1 : (a > b ? 1 : 0);
-    if (c == 0 && mode == LLOC_CFG_FX_EXACT) {
-        c = cdir;
+    const int32_t mag = (int32_t)(bits & 0x7FFFFFFFu);
+    return (bits >> 31) != 0u ? -mag : mag;  /* -0 and +0 are both 0 */
+}
+
+static bool prv_is_nan(uint32_t bits) { return (bits & 0x7FFFFFFFu) > 0x7F800000u; }
+
+int lloc_wire_fx_priv_cmp(uint32_t x, uint32_t c, int cdir, uint8_t mode)
+{
+    if (prv_is_nan(x) || prv_is_nan(c)) {
+        return LLOC_WIRE_FX_PRIV_UNORDERED;
     }
-    return c;
+    const int32_t a = prv_key(x);
+    const int32_t b = prv_key(c);
+    int r = a < b ? -1 : (a > b ? 1 : 0);
+    if (r == 0 && mode == LLOC_CFG_FX_EXACT) {
+        r = cdir;
+    }
+    return r;
 }
 
 #define PRV_F32_500 0x43FA0000u
@@ -457,14 +478,14 @@ static uint8_t prv_setpose_bad(const uint32_t a[LLOC_FX_SETPOSE_N], uint8_t mode
     }
     *st = LLOC_ERR_RANGE;
     for (uint8_t i = 0u; i < 2u; ++i) {
-        if (prv_cmp_bound(a[i], PRV_F32_M500, 0, mode) < 0 || prv_cmp_bound(a[i], PRV_F32_500, 0, mode) > 0) {
+        if (lloc_wire_fx_priv_cmp(a[i], PRV_F32_M500, 0, mode) < 0 || lloc_wire_fx_priv_cmp(a[i], PRV_F32_500, 0, mode) > 0) {
             return i;
         }
     }
-    if (prv_cmp_bound(a[3], 0u, 0, mode) <= 0 || prv_cmp_bound(a[3], PRV_F32_1000, 0, mode) > 0) {
+    if (lloc_wire_fx_priv_cmp(a[3], 0u, 0, mode) <= 0 || lloc_wire_fx_priv_cmp(a[3], PRV_F32_1000, 0, mode) > 0) {
         return LLOC_FX_SETPOSE_SIGMA_XY;
     }
-    if (prv_cmp_bound(a[4], 0u, 0, mode) <= 0 || prv_cmp_bound(a[4], PRV_F32_PI8, PRV_F32_PI8_DIR, mode) > 0) {
+    if (lloc_wire_fx_priv_cmp(a[4], 0u, 0, mode) <= 0 || lloc_wire_fx_priv_cmp(a[4], PRV_F32_PI8, PRV_F32_PI8_DIR, mode) > 0) {
         return LLOC_FX_SETPOSE_SIGMA_THETA;
     }
     *st = LLOC_OK;
@@ -532,6 +553,25 @@ lloc_status_t lloc_fx_heading_from_f32(uint32_t heading_rad, uint32_t var_rad2, 
     *heading_bam32 = lloc_fx_bam32_from_f32_as(heading_rad, mode);
     *var_mrad2 = lloc_fx_q_from_f32_as(var_rad2, 1000000u, 24, mode, st);
     return st->n_overflow != before ? LLOC_ERR_OVERFLOW : LLOC_OK;
+}
+
+lloc_status_t lloc_loc_fx_input_from_f32(const lloc_loc_input_t *in, const lloc_fx_scan_t *scan, uint8_t mode,
+                                         lloc_loc_fx_input_t *out)
+{
+    (void)memset(out, 0, sizeof *out);
+    out->t_us = in->t_us;
+    out->left_raw = in->left_raw;
+    out->right_raw = in->right_raw;
+    out->scan = scan;
+    out->heading_t_us = in->heading_t_us;
+    if (in->heading_valid == 0u) {
+        return LLOC_OK;
+    }
+    const lloc_status_t st = lloc_fx_heading_from_f32(lloc_fx_f32_bits_of_real(&in->heading_rad),
+                                                      lloc_fx_f32_bits_of_real(&in->heading_var_rad2), mode,
+                                                      &out->heading_bam32, &out->heading_var_mrad2, NULL);
+    out->heading_valid = st == LLOC_OK ? 1u : 0u;
+    return st;
 }
 
 /* ---- the map --------------------------------------------------------------------------------- */
@@ -781,8 +821,8 @@ lloc_status_t lloc_fx_chi2_quantile_q24(unsigned dof, uint32_t p_bits, uint8_t m
     if (out == NULL || !prv_mode_ok(mode) || (dof != 1u && dof != 2u)) {
         return LLOC_ERR_ARG;
     }
-    if (!prv_finite(p_bits) || prv_cmp_bound(p_bits, PRV_F32_HALF, 0, mode) < 0 ||
-        prv_cmp_bound(p_bits, PRV_F32_P_MAX, PRV_F32_P_MAX_DIR, mode) > 0) {
+    if (!prv_finite(p_bits) || lloc_wire_fx_priv_cmp(p_bits, PRV_F32_HALF, 0, mode) < 0 ||
+        lloc_wire_fx_priv_cmp(p_bits, PRV_F32_P_MAX, PRV_F32_P_MAX_DIR, mode) > 0) {
         return LLOC_ERR_RANGE;
     }
     const lloc_wire_fx_priv_f32_t f = lloc_wire_fx_priv_decode(p_bits);  /* p = m 2^-24, m in [2^23, 2^24) */

@@ -30,6 +30,15 @@ void lloc_wire_fx_priv_rn_f32(uint64_t *m, int32_t *e);
  * FLT_MAX +-Inf */
 uint32_t lloc_wire_fx_priv_pack_f32(bool neg, uint64_t m, int32_t e);
 
+/* what lloc_wire_fx_priv_cmp gives when either value is NaN (every C comparison is false) */
+#define LLOC_WIRE_FX_PRIV_UNORDERED 2
+
+/* sign of x - c (-1, 0, 1) for binary32 x and c compared as the float build compares them (their
+ * sign-magnitude keys: -0 = +0), LLOC_WIRE_FX_PRIV_UNORDERED if either is NaN; with mode
+ * LLOC_CFG_FX_EXACT and x equal to c, cdir instead: c is then float(d) of a decimal bound d and
+ * cdir the sign of float(d) - d (the double build's decision; 0 for two binary32 values) */
+int lloc_wire_fx_priv_cmp(uint32_t x, uint32_t c, int cdir, uint8_t mode);
+
 /* llround(ldexp((double)x * mul, frac)) of a finite x >= 0 (x * mul exact in double: mul < 2^29) */
 int64_t lloc_wire_fx_priv_llround(uint32_t bits, uint32_t mul, int32_t frac);
 

@@ -21,6 +21,7 @@
 #include "lineloc/cfg_fx.h"
 #include "lineloc/fixed.h"
 #include "lineloc/lines_fx.h"
+#include "lineloc/localizer.h"
 #include "lineloc/map.h"
 #include "lineloc/map_fx.h"
 
@@ -47,33 +48,16 @@ uint32_t lloc_fx_f32_bits_rad_from_bam32(lloc_bam32_t a);
  * v / (10^6 2^24), correctly rounded. */
 uint32_t lloc_fx_f32_bits_from_q40_24_milli(lloc_q40_24_t v);
 
-/** A pose as the hostlink/CAN messages carry it: binary32 m, m, rad (lloc_fx_pose_to_real's units). */
-typedef struct {
-    uint32_t x_m;
-    uint32_t y_m;
-    uint32_t theta_rad;
-} lloc_fx_pose_f32_t;
+/** A pose and its 3x3 Q40.24 covariance (mm^2, mm mrad, mrad^2) as the hostlink/CAN messages carry
+ * them: every value rounded once, correctly, to binary32 m, m, rad and m^2, m rad, rad^2 (row-major),
+ * held as lloc_real_t (a double build's fields hold the binary32 values exactly). */
+void lloc_fx_pose_cov_to_real_f32(const lloc_fx_pose_t *pose, const lloc_q40_24_t P[3][3], lloc_pose_t *out,
+                                  lloc_real_t out_P[3][3]);
 
-void lloc_fx_pose_to_f32(const lloc_fx_pose_t *in, lloc_fx_pose_f32_t *out);
-
-/** A 3x3 Q40.24 covariance (mm^2, mm mrad, mrad^2) as 9 binary32 (m^2, m rad, rad^2), row-major. */
-void lloc_fx_cov3_to_f32(const lloc_q40_24_t in[3][3], uint32_t out[9]);
-
-/** A segment in the real build's units (lloc_fx_segment_to_real's fields), binary32 patterns. */
-typedef struct {
-    uint32_t p1_x_m;
-    uint32_t p1_y_m;
-    uint32_t p2_x_m;
-    uint32_t p2_y_m;
-    uint32_t angle_rad;   /**< psi */
-    uint32_t dist_m;      /**< rho */
-    uint32_t cov_aa;      /**< rad^2 (Q50) */
-    uint32_t cov_ab;      /**< rad m (Q40 rad mm) */
-    uint32_t cov_bb;      /**< m^2 (Q28 mm^2) */
-    uint32_t threshold_m;
-} lloc_fx_segment_f32_t;
-
-void lloc_fx_segment_to_f32(const lloc_fx_segment_t *in, lloc_fx_segment_f32_t *out);
+/** A segment in the real build's units (lloc_fx_segment_to_real's fields: end points, psi, rho,
+ * its covariance in rad^2 (Q50), rad m (Q40 rad mm), m^2 (Q28 mm^2), the threshold), every value
+ * rounded once, correctly, to binary32; n_points, first_beam, last_beam copied; dbias untouched. */
+void lloc_fx_segment_to_real_f32(const lloc_fx_segment_t *in, lloc_segment_t *out);
 
 /* ---- in: binary32 -> fixed, as a build's host conversion ------------------------------------ */
 
@@ -130,6 +114,17 @@ LLOC_MUST_CHECK lloc_status_t lloc_fx_set_pose_from_f32(const uint32_t arg[LLOC_
 LLOC_MUST_CHECK lloc_status_t lloc_fx_heading_from_f32(uint32_t heading_rad, uint32_t var_rad2, uint8_t mode,
                                                        lloc_bam32_t *heading_bam32, lloc_q40_24_t *var_mrad2,
                                                        lloc_fx_stats_t *fx);
+
+/**
+ * One cycle's inputs in fixed units as the fixed firmware takes them (app_core_fx.c; the host
+ * library's fixed path, lloc_host_loc.c, the same): t_us and the encoders copied, scan as given
+ * (already fixed: lloc_sick_decode_b0_fx, or the host's conversion; may be NULL), a valid heading
+ * through lloc_fx_heading_from_f32 in mode (in's lloc_real_t fields as binary32 bit patterns,
+ * lloc_fx_f32_bits_of_real). A heading the fixed formats cannot take is dropped (heading_valid 0)
+ * and its status returned (LLOC_ERR_NONFINITE, LLOC_ERR_OVERFLOW); else LLOC_OK (no heading: OK).
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_loc_fx_input_from_f32(const lloc_loc_input_t *in, const lloc_fx_scan_t *scan,
+                                                         uint8_t mode, lloc_loc_fx_input_t *out);
 
 /** lloc_fx_mapline_from_segment (map_fx_real.h) in the mode's build, reading the segment's
  * lloc_real_t fields as bit patterns (a double build's binary64 values are first narrowed to the
