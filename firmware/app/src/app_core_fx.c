@@ -311,19 +311,19 @@ void lloc_app_core_pair_real(const lloc_app_t *app, uint16_t i, lloc_hl_pair_t *
     o->mahal2 = prv_q(m->mahal2_q32, 32);
 }
 
-void lloc_app_core_update_real(const lloc_app_t *app, uint16_t i, lloc_ekf_rec_t *o)
+void lloc_app_core_update_real(const lloc_app_t *app, uint16_t i, lloc_ekf_rec_t *r)
 {
-    const lloc_ekf_fx_rec_t *r = &app->diag.upd[i].rec;
-    o->kind = r->kind;
-    o->dim = r->dim;
-    o->result = r->result;
-    o->innov[0] = prv_milli(r->innov[0]);  /* psi mrad or heading mrad */
-    o->innov[1] = prv_milli(r->innov[1]);  /* rho mm (0 for a heading: app_core_tel.c sends 0) */
-    o->S.aa = prv_micro(r->S.aa);
-    o->S.ab = prv_micro(r->S.ab);
-    o->S.bb = prv_micro(r->S.bb);
-    o->nis = prv_q(r->nis, 24);
-    o->test_ratio = prv_q(r->test_ratio, 24);
+    const lloc_ekf_fx_rec_t *f = &app->diag.upd[i].rec;
+    r->kind = f->kind;
+    r->dim = f->dim;
+    r->result = f->result;
+    r->innov[0] = prv_milli(f->innov[0]);  /* psi mrad or heading mrad */
+    r->innov[1] = prv_milli(f->innov[1]);  /* rho mm (0 for a heading: app_core_tel.c sends 0) */
+    r->S.aa = prv_micro(f->S.aa);
+    r->S.ab = prv_micro(f->S.ab);
+    r->S.bb = prv_micro(f->S.bb);
+    r->nis = prv_q(f->nis, 24);
+    r->test_ratio = prv_q(f->test_ratio, 24);
 }
 
 /* the EKF's counters are lloc_ekf_stats_t's in its order, then rejected_overflow (0x0108) */

@@ -25,36 +25,22 @@ typedef lloc_wire_fx_priv_f32_t prv_f32_t;
 
 static prv_f32_t prv_decode(uint32_t bits) { return lloc_wire_fx_priv_decode(bits); }
 
-/* floor(x + 1/2) of x = +-m 2^s, m < 2^62; saturated and counted beyond int64 */
+/* floor(x + 1/2) of x = +-m 2^s, m < 2^62 (a tie of a negative x goes up, to the smaller
+ * magnitude); saturated and counted beyond int64 (-2^63 itself fits) */
 static int64_t prv_round_half_up(bool neg, uint64_t m, int32_t s, lloc_fx_stats_t *st)
 {
-    if (m == 0u) {
-        return 0;
+    const uint64_t top = (uint64_t)1u << 63;
+    uint64_t u;
+    const bool ok = lloc_wire_fx_priv_to_u64(lloc_fx_i128_from_u64(m), s,
+                                             neg ? LLOC_WIRE_FX_PRIV_HALF_DOWN : LLOC_WIRE_FX_PRIV_HALF_UP, &u);
+    if (neg && ok && u <= top) {
+        return u == top ? LLOC_FX_I64_MIN : -(int64_t)u;
     }
-    if (s >= 0) {
-        const unsigned bl = lloc_fx_u64_bitlen(m);
-        const unsigned top = bl - 1u;  /* m >= 1 */
-        if (bl + (unsigned)s > 63u) {
-            if (neg && (bl + (unsigned)s == 64u) && m == ((uint64_t)1u << top)) {
-                return LLOC_FX_I64_MIN;  /* -2^63 fits */
-            }
-            st->n_overflow++;
-            return neg ? LLOC_FX_I64_MIN : LLOC_FX_I64_MAX;
-        }
-        const int64_t v = (int64_t)(m << (unsigned)s);
-        return neg ? -v : v;
+    if (!neg && ok && u < top) {
+        return (int64_t)u;
     }
-    const unsigned k = (unsigned)(-s);
-    if (k > 62u) {
-        return 0;  /* |x| < 2^(62 - k) / 2 <= 1/2 (m < 2^62): both signs round to 0 */
-    }
-    const unsigned km1 = k - 1u;
-    const uint64_t half = (uint64_t)1u << km1;
-    if (!neg) {
-        return (int64_t)((m + half) >> k);
-    }
-    /* floor(-a + 1/2) = -ceil(a - 1/2): a tie goes up, to the smaller magnitude */
-    return -(int64_t)((m + half - 1u) >> k);
+    st->n_overflow++;
+    return neg ? LLOC_FX_I64_MIN : LLOC_FX_I64_MAX;
 }
 
 int64_t lloc_fx_from_f32_bits(uint32_t bits, int frac, lloc_fx_stats_t *st)
@@ -191,7 +177,8 @@ static const uint32_t k_int[] = {0u,
                                  LLOC_APP_LRF_BAUD_9600,
                                  LLOC_APP_LRF_BAUD_19200,
                                  LLOC_APP_LRF_BAUD_38400,
-                                 LLOC_APP_LRF_BAUD_500K};
+                                 LLOC_APP_LRF_BAUD_500K,
+                                 LLOC_APP_MAX_LRF_LATENCY_US};
 #define I_0 0u
 #define I_1 1u
 #define I_M1 2u
@@ -205,18 +192,18 @@ static const uint32_t k_int[] = {0u,
 #define I_60000 10u
 #define I_2P24 11u
 #define I_CYC_MIN 12u
-#define I_CYC_MAX 13u /* also LLOC_APP_MAX_LRF_LATENCY_US */
+#define I_CYC_MAX 13u
 #define I_AGE_MAX 14u
 #define I_N1_MAX 15u
 #define I_ALGO_MAX 16u
 #define I_BAUD_FIRST 17u
 #define I_BAUD_LAST 20u
+#define I_LAT_MAX 21u
 
 _Static_assert(LLOC_PREDICT_EULER == 0u && LLOC_PREDICT_MIDPOINT == 1u && LLOC_ODO_PAPER == 0u &&
                    LLOC_ODO_DISTANCE == 1u && LLOC_MAP_ERR_NOISE == 0u && LLOC_MAP_ERR_CONSIDER == 1u &&
                    LLOC_LINES_FIT_SLOPE == 1u && LLOC_LOC_MODE_LRF_CAMERA == 2u && LLOC_LOC_MAP_GIVEN == 1u &&
-                   LLOC_LOC_MIN_AGE_US == 1000u && LLOC_APP_MAX_LRF_LATENCY_US == LLOC_APP_MAX_CYCLE_US &&
-                   LLOC_APP_MAX_CAN_POSE_PERIOD == 100u,
+                   LLOC_LOC_MIN_AGE_US == 1000u && LLOC_APP_MAX_CAN_POSE_PERIOD == 100u,
                "the enumerations and limits the check table writes as ranges");
 
 /* flags of a check */
@@ -365,7 +352,7 @@ static const prv_chk_t k_chk[] = {
     I(S_APP, app.telemetry, I_0, I_1),
     I(S_APP, app.can_pose_period, I_0, I_100),
     IN(S_APP, app.lrf_baud, F_SET, I_BAUD_FIRST, I_BAUD_LAST, "lrf.baud"),
-    IN(S_APP, app.lrf_latency_us, 0u, I_0, I_CYC_MAX, "lrf.latency_us"),
+    IN(S_APP, app.lrf_latency_us, 0u, I_0, I_LAT_MAX, "lrf.latency_us"),
 };
 #define PRV_N_CHK (sizeof k_chk / sizeof k_chk[0])
 
@@ -413,8 +400,8 @@ static bool prv_chk_ok(const lloc_config_t *c, size_t i, uint8_t mode)
         return v >= k_int[lo] && v <= top;
     }
     const uint32_t x = prv_real_at(c, w);
-    const int cl = prev ? lloc_wire_fx_priv_cmp(x, prv_real_at(c, k_chk[i - 1u].w), 0, mode) : prv_cmp_b(x, k_bnd[lo], mode);
-    const int ch = prv_cmp_b(x, k_bnd[hi], mode);
+    const int cl = prev ? lloc_wire_fx_priv_cmp(x, prv_real_at(c, k_chk[i - 1u].w), 0, mode) : prv_cmp_b(x, lo, mode);
+    const int ch = prv_cmp_b(x, hi, mode);
     return (cl == 1 || (cl == 0 && (fl & F_OPEN) == 0u)) && (ch == -1 || ch == 0);
 }
 
@@ -527,6 +514,44 @@ static uint32_t prv_n2_f32(prv_f32_t f, uint32_t n1)
     return (uint32_t)((dm + one - 1u) >> (unsigned)(-e));
 }
 
+/* a real field to a 32-bit fixed one: sat32(round(x mul 2^frac)) as the mode's build (prv_q) */
+typedef struct {
+    uint8_t src;   /* offset of the lloc_real_t field */
+    uint8_t dst;   /* offset of the int32_t/uint32_t field */
+    uint8_t frac;
+    uint8_t milli; /* 1: mul 1000 (m -> mm), 0: mul 1 */
+} prv_conv_t;
+
+#define PRV_CONV(tin, fin, tout, fout, frac, milli) \
+    {(uint8_t)offsetof(tin, fin), (uint8_t)offsetof(tout, fout), (uint8_t)(frac), (uint8_t)(milli)}
+#define PRV_LC(fin, fout, frac, milli) PRV_CONV(lloc_lines_cfg_t, fin, lloc_lines_fx_cfg_t, fout, frac, milli)
+#define PRV_GC(fin, fout, frac, milli) PRV_CONV(lloc_integ_cfg_t, fin, lloc_integ_fx_cfg_t, fout, frac, milli)
+
+_Static_assert(sizeof(lloc_lines_cfg_t) <= 256u && sizeof(lloc_lines_fx_cfg_t) <= 256u &&
+                   sizeof(lloc_integ_cfg_t) <= 256u && sizeof(lloc_integ_fx_cfg_t) <= 256u,
+               "the offsets of prv_conv_t fit a byte");
+
+static void prv_convert(const void *in, void *out, const prv_conv_t *t, size_t n, uint8_t mode, lloc_fx_stats_t *st)
+{
+    for (size_t i = 0u; i < n; ++i) {
+        lloc_real_t v;
+        (void)memcpy(&v, (const uint8_t *)in + t[i].src, sizeof v);
+        const int32_t q = lloc_fx_sat32(prv_q(&v, t[i].milli != 0u ? 1000u : 1u, (int32_t)t[i].frac, mode, st), st);
+        (void)memcpy((uint8_t *)out + t[i].dst, &q, sizeof q);
+    }
+}
+
+/* the lines section's plain fields (dyn_scale_q16 <= 10 2^16: the saturation never acts) */
+static const prv_conv_t k_lines_conv[] = {
+    PRV_LC(min_range_m, min_range_mm_q14, 14, 1),      PRV_LC(dist_thresh_m, dist_thresh_mm_q14, 14, 1),
+    PRV_LC(dist_thresh_max_m, dist_thresh_max_mm_q14, 14, 1),
+    PRV_LC(dist_thresh_min_m, dist_thresh_min_mm_q14, 14, 1), PRV_LC(dyn_scale, dyn_scale_q16, 16, 0),
+    PRV_LC(max_gap_m, max_gap_mm_q14, 14, 1),          PRV_LC(sigma_r0_m, sigma_r0_mm_q14, 14, 1),
+    PRV_LC(sigma_r1, sigma_r1_q30, 30, 0),             PRV_LC(sigma_phi_rad, sigma_phi_rad_q30, 30, 0),
+    PRV_LC(sigma_tilt_m, sigma_tilt_mm_q14, 14, 1),    PRV_LC(sigma_bias_m, sigma_bias_mm_q14, 14, 1),
+    PRV_LC(min_length_m, min_length_mm_q14, 14, 1),
+};
+
 static void prv_lines_convert(const lloc_lines_cfg_t *in, uint8_t mode, lloc_lines_fx_cfg_t *c,
                               lloc_fx_stats_t *st)
 {
@@ -541,23 +566,12 @@ static void prv_lines_convert(const lloc_lines_cfg_t *in, uint8_t mode, lloc_lin
     c->n2 = n2 > in->n1 ? in->n1 : n2;
     c->min_points = in->min_points;
     c->max_skip = in->max_skip;
-    c->min_range_mm_q14 = prv_mm_q14(&in->min_range_m, mode, st);
+    prv_convert(in, c, k_lines_conv, sizeof k_lines_conv / sizeof k_lines_conv[0], mode, st);
     c->max_range_mm_q14 = prv_ge(prv_rb(&in->max_range_m), B_65_535, mode) ? 65535 * LLOC_Q14_ONE
-                                                                   : prv_mm_q14(&in->max_range_m, mode, st);
+                                                                           : prv_mm_q14(&in->max_range_m, mode, st);
     if (c->max_range_mm_q14 <= c->min_range_mm_q14) {
         c->max_range_mm_q14 = c->min_range_mm_q14 + 1;
     }
-    c->dist_thresh_mm_q14 = prv_mm_q14(&in->dist_thresh_m, mode, st);
-    c->dist_thresh_max_mm_q14 = prv_mm_q14(&in->dist_thresh_max_m, mode, st);
-    c->dist_thresh_min_mm_q14 = prv_mm_q14(&in->dist_thresh_min_m, mode, st);
-    c->dyn_scale_q16 = (uint32_t)prv_q(&in->dyn_scale, 1u, 16, mode, st);
-    c->max_gap_mm_q14 = prv_mm_q14(&in->max_gap_m, mode, st);
-    c->sigma_r0_mm_q14 = prv_mm_q14(&in->sigma_r0_m, mode, st);
-    c->sigma_r1_q30 = lloc_fx_sat32(prv_q(&in->sigma_r1, 1u, 30, mode, st), st);
-    c->sigma_phi_rad_q30 = lloc_fx_sat32(prv_q(&in->sigma_phi_rad, 1u, 30, mode, st), st);
-    c->sigma_tilt_mm_q14 = prv_mm_q14(&in->sigma_tilt_m, mode, st);
-    c->sigma_bias_mm_q14 = prv_mm_q14(&in->sigma_bias_m, mode, st);
-    c->min_length_mm_q14 = prv_mm_q14(&in->min_length_m, mode, st);
 }
 
 /* ---- the odometry configuration ------------------------------------------------------------ */
@@ -619,19 +633,20 @@ static uint64_t prv_var_q24(const lloc_real_t *x)
 {
     const prv_f32_t f = prv_decode(prv_rb(x));
     const uint64_t a = (uint64_t)f.m * 1000u;  /* < 2^34 */
-    const lloc_fx_i128_t sq = lloc_fx_u128_mul_u64(a, a);  /* value sq 2^(2e), < 2^68 */
     const int32_t s = 2 * f.e + 24;
-    lloc_fx_i128_t v;
-    if (s >= 0) {
-        if (s >= 60) {
-            return UINT64_MAX;
-        }
-        v = lloc_fx_u128_shl(sq, (unsigned)s);
-    } else {
-        v = lloc_fx_u128_shr(sq, (unsigned)(-s));
+    uint64_t v;
+    if (s >= 60) {
+        return UINT64_MAX;
     }
-    return v.hi != 0u ? UINT64_MAX : v.lo;
+    (void)lloc_wire_fx_priv_to_u64(lloc_fx_u128_mul_u64(a, a), s, LLOC_WIRE_FX_PRIV_FLOOR, &v);  /* UINT64_MAX beyond */
+    return v;
 }
+
+/* the integrity section's plain fields (every one exact: there is no float conversion to match) */
+static const prv_conv_t k_integ_conv[] = {
+    PRV_GC(min_wall_length_m, min_wall_length_mm_q14, 14, 1), PRV_GC(min_explained_share, min_explained_share_q30, 30, 0),
+    PRV_GC(good_share, good_share_q30, 30, 0),                PRV_GC(through_margin_m, through_margin_mm_q14, 14, 1),
+};
 
 static void prv_integ_convert(const lloc_integ_cfg_t *in, lloc_integ_fx_cfg_t *c, lloc_fx_stats_t *st)
 {
@@ -639,11 +654,8 @@ static void prv_integ_convert(const lloc_integ_cfg_t *in, lloc_integ_fx_cfg_t *c
     c->degraded_after_ms = in->degraded_after_ms;
     c->good_after_scans = in->good_after_scans;
     c->min_wall_segments = in->min_wall_segments;
-    c->min_wall_length_mm_q14 = prv_mm_q14(&in->min_wall_length_m, LLOC_CFG_FX_EXACT, st);
-    c->min_explained_share_q30 = lloc_fx_sat32(prv_q(&in->min_explained_share, 1u, 30, LLOC_CFG_FX_EXACT, st), st);
-    c->good_share_q30 = lloc_fx_sat32(prv_q(&in->good_share, 1u, 30, LLOC_CFG_FX_EXACT, st), st);
+    prv_convert(in, c, k_integ_conv, sizeof k_integ_conv / sizeof k_integ_conv[0], LLOC_CFG_FX_EXACT, st);
     c->free_space = in->free_space;
-    c->through_margin_mm_q14 = prv_mm_q14(&in->through_margin_m, LLOC_CFG_FX_EXACT, st);
     /* rad -> BAM32: x 2^31 / pi */
     lloc_fx_xf_t a;
     lloc_fx_xf_t pi;

@@ -157,6 +157,46 @@ static uint64_t prv_mag(int64_t v)
     return v < 0 ? (uint64_t)0 - (uint64_t)v : (uint64_t)v;
 }
 
+bool lloc_wire_fx_priv_to_u64(prv_u128_t m, int32_t e, uint8_t rnd, uint64_t *out)
+{
+    *out = UINT64_MAX;
+    const unsigned bl = lloc_fx_u128_bitlen(m);
+    if (bl == 0u) {
+        *out = 0u;
+        return true;
+    }
+    if (e >= 0) {
+        if ((int32_t)bl + e > 64) {
+            return false;
+        }
+        *out = lloc_fx_u128_shl(m, (unsigned)e).lo;
+        return true;
+    }
+    const unsigned k = (unsigned)(-e);
+    if (k > 127u) {
+        *out = 0u;
+        return true;
+    }
+    const prv_u128_t one = lloc_fx_u128_shl(prv_u(1u), k);  /* 2^k: the unit of m */
+    const prv_u128_t half = lloc_fx_u128_shr(one, 1u);
+    prv_u128_t add = prv_u(0u);
+    if (rnd == LLOC_WIRE_FX_PRIV_HALF_UP) {
+        add = half;
+    } else if (rnd == LLOC_WIRE_FX_PRIV_HALF_DOWN) {
+        add = lloc_fx_i128_sub(half, prv_u(1u));
+    } else if (rnd == LLOC_WIRE_FX_PRIV_CEIL) {
+        add = lloc_fx_i128_sub(one, prv_u(1u));
+    } else {
+        /* floor: nothing to add */
+    }
+    const prv_u128_t r = lloc_fx_u128_shr(lloc_fx_i128_add(m, add), k);
+    if (r.hi != 0u) {
+        return false;
+    }
+    *out = r.lo;
+    return true;
+}
+
 /* ---- out ------------------------------------------------------------------------------------ */
 
 uint32_t lloc_fx_f32_bits_from_q(int64_t v, int frac)
@@ -237,6 +277,8 @@ void lloc_fx_segment_to_real_f32(const lloc_fx_segment_t *in, lloc_segment_t *ou
     out->last_beam = in->last_beam;
 }
 
+#define PRV_2P63 ((uint64_t)1u << 63)
+
 /* ---- in: the host conversions' arithmetic, emulated ---------------------------------------- */
 
 /*
@@ -273,23 +315,17 @@ static int64_t prv_floor_half(bool neg, prv_u128_t t, int32_t ev, const prv_rfmt
     if (lloc_fx_i128_is_zero(a)) {
         return 0;
     }
-    const int32_t top = (int32_t)lloc_fx_u128_bitlen(a) + e;  /* |w| < 2^top */
-    if (e >= 0) {
-        if (top > 64 || (top == 64 && !(rneg && lloc_fx_u128_bitlen(a) == 1u))) {
-            st->n_overflow++;
-            return rneg ? LLOC_FX_I64_MIN : LLOC_FX_I64_MAX;
-        }
-        if (top == 64) {
-            return LLOC_FX_I64_MIN;  /* -2^63 itself */
-        }
-        const int64_t w = (int64_t)lloc_fx_u128_shl(a, (unsigned)e).lo;
-        return rneg ? -w : w;
+    /* floor(w): the magnitude's floor for w >= 0, its ceiling for w < 0 (-2^63 itself fits) */
+    uint64_t u;
+    const bool ok = lloc_wire_fx_priv_to_u64(a, e, rneg ? LLOC_WIRE_FX_PRIV_CEIL : LLOC_WIRE_FX_PRIV_FLOOR, &u);
+    if (rneg && ok && u <= PRV_2P63) {
+        return u == PRV_2P63 ? LLOC_FX_I64_MIN : -(int64_t)u;
     }
-    const unsigned k = (unsigned)(-e);
-    const prv_u128_t q = lloc_fx_u128_shr(a, k);
-    const bool exact = lloc_fx_i128_is_zero(lloc_fx_i128_sub(a, lloc_fx_u128_shl(q, k)));
-    const int64_t w = (int64_t)q.lo;  /* < 2^63: top <= 64 with e < 0 leaves q < 2^63 after the checks */
-    return rneg ? -(w + (exact ? 0 : 1)) : w;
+    if (!rneg && ok && u < PRV_2P63) {
+        return (int64_t)u;
+    }
+    st->n_overflow++;
+    return rneg ? LLOC_FX_I64_MIN : LLOC_FX_I64_MAX;
 }
 
 int64_t lloc_fx_q_from_f32_as(uint32_t bits, uint32_t mul, int frac, uint8_t mode, lloc_fx_stats_t *st)
@@ -447,24 +483,12 @@ static bool prv_var_q24(uint32_t bits, lloc_q40_24_t *out)
 {
     const lloc_wire_fx_priv_f32_t f = lloc_wire_fx_priv_decode(bits);
     const uint64_t a = (uint64_t)f.m * 1000u;  /* < 2^34 */
-    const prv_u128_t sq = lloc_fx_u128_mul_u64(a, a);
-    const int32_t s = 2 * f.e + 24;
-    prv_u128_t v;
-    if (s >= 0) {
-        if ((int32_t)lloc_fx_u128_bitlen(sq) + s > 63) {
-            return false;
-        }
-        v = lloc_fx_u128_shl(sq, (unsigned)s);
-    } else if (s < -127) {
-        v = prv_u(0u);
-    } else {
-        const unsigned k = (unsigned)(-s);
-        v = lloc_fx_u128_shr(lloc_fx_i128_add(sq, lloc_fx_u128_shl(prv_u(1u), k - 1u)), k);
-    }
-    if (v.hi != 0u || v.lo > (uint64_t)LLOC_FX_I64_MAX) {
+    uint64_t u;
+    if (!lloc_wire_fx_priv_to_u64(lloc_fx_u128_mul_u64(a, a), 2 * f.e + 24, LLOC_WIRE_FX_PRIV_HALF_UP, &u) ||
+        u >= PRV_2P63) {
         return false;
     }
-    *out = (lloc_q40_24_t)v.lo;
+    *out = (lloc_q40_24_t)u;
     return true;
 }
 
@@ -696,6 +720,28 @@ static bool prv_xf_small(const lloc_fx_xf_t *a, const lloc_fx_xf_t *b, int32_t k
     return a->m == 0 || (b->m != 0 && a->e + k < b->e);  /* mantissas are normalised to 62 bits */
 }
 
+/* sum += the terms t_n, n = 1, 2, ... below nmax, until one is below 2^-64 of the sum: term is
+ * multiplied by x each step and t_n = term / (a n + b); with cum, term becomes t_n (a series whose
+ * terms carry the divisions: exp, erf), else it keeps the powers (atanh) */
+static void prv_series(lloc_fx_xf_t *sum, lloc_fx_xf_t *term, const lloc_fx_xf_t *x, int64_t a, int64_t b, bool cum,
+                       int64_t nmax, lloc_fx_stats_t *st)
+{
+    for (int64_t n = 1; n < nmax; ++n) {
+        lloc_fx_xf_t d;
+        lloc_fx_xf_t t;
+        lloc_fx_xf_mul(term, term, x, st);
+        prv_xi(&d, a * n + b);
+        lloc_fx_xf_div(&t, term, &d, st);
+        if (cum) {
+            *term = t;
+        }
+        lloc_fx_xf_add(sum, sum, &t, st);
+        if (prv_xf_small(&t, sum, 64)) {
+            break;
+        }
+    }
+}
+
 /* -ln(q) for q = qm 2^-24, 1 <= qm < 2^24: k ln 2 - ln(m), qm = 2^k' m, m in [sqrt(1/2), sqrt(2)],
  * ln m = 2 atanh(z), z = (m - 1) / (m + 1) = (qm - 2^k') / (qm + 2^k') */
 static void prv_neg_ln(lloc_fx_xf_t *r, uint32_t qm, lloc_fx_stats_t *st)
@@ -715,15 +761,7 @@ static void prv_neg_ln(lloc_fx_xf_t *r, uint32_t qm, lloc_fx_stats_t *st)
     lloc_fx_xf_mul(&z2, &z, &z, st);
     sum = z;
     lloc_fx_xf_t term = z;
-    for (int64_t j = 1; j < 40; ++j) {
-        lloc_fx_xf_mul(&term, &term, &z2, st);
-        prv_xi(&t, 2 * j + 1);
-        lloc_fx_xf_div(&t, &term, &t, st);
-        lloc_fx_xf_add(&sum, &sum, &t, st);
-        if (prv_xf_small(&t, &sum, 64)) {
-            break;
-        }
-    }
+    prv_series(&sum, &term, &z2, 2, 1, false, 40, st);
     /* -ln q = (24 - k) ln 2 - 2 sum */
     lloc_fx_xf_from_i64(&t, PRV_LN2_Q62, 62);
     lloc_fx_xf_t n;
@@ -748,16 +786,7 @@ static void prv_exp_neg(lloc_fx_xf_t *r, const lloc_fx_xf_t *t, lloc_fx_stats_t 
     lloc_fx_xf_sub(&a, &a, t, st);  /* -(t - k ln 2) */
     prv_xi(&sum, 1);
     prv_xi(&term, 1);
-    for (int64_t n = 1; n < 40; ++n) {
-        lloc_fx_xf_t d;
-        lloc_fx_xf_mul(&term, &term, &a, st);
-        prv_xi(&d, n);
-        lloc_fx_xf_div(&term, &term, &d, st);
-        lloc_fx_xf_add(&sum, &sum, &term, st);
-        if (prv_xf_small(&term, &sum, 64)) {
-            break;
-        }
-    }
+    prv_series(&sum, &term, &a, 1, 0, true, 40, st);
     lloc_fx_xf_from_i64(&a, 1, (int32_t)k);  /* 2^-k */
     lloc_fx_xf_mul(r, &sum, &a, st);
 }
@@ -772,16 +801,7 @@ static void prv_erf(lloc_fx_xf_t *erf, lloc_fx_xf_t *deriv, const lloc_fx_xf_t *
     lloc_fx_xf_t sum = *y;
     lloc_fx_xf_mul(&y2, y, y, st);
     lloc_fx_xf_add(&two_y2, &y2, &y2, st);
-    for (int64_t n = 1; n < 400; ++n) {
-        lloc_fx_xf_t d;
-        lloc_fx_xf_mul(&term, &term, &two_y2, st);
-        prv_xi(&d, 2 * n + 1);
-        lloc_fx_xf_div(&term, &term, &d, st);
-        lloc_fx_xf_add(&sum, &sum, &term, st);
-        if (prv_xf_small(&term, &sum, 64)) {
-            break;
-        }
-    }
+    prv_series(&sum, &term, &two_y2, 2, 1, true, 400, st);
     lloc_fx_xf_t c;
     lloc_fx_xf_from_i64(&c, PRV_2_SQRTPI_Q61, 61);
     prv_exp_neg(deriv, &y2, st);
@@ -853,21 +873,9 @@ lloc_status_t lloc_fx_chi2_quantile_q24(unsigned dof, uint32_t p_bits, uint8_t m
  * field) */
 static int64_t prv_llround_u(prv_u128_t m, int32_t e)
 {
-    if (lloc_fx_i128_is_zero(m)) {
-        return 0;
-    }
-    if (e >= 0) {
-        if ((int32_t)lloc_fx_u128_bitlen(m) + e > 63) {
-            return LLOC_FX_I64_MAX;
-        }
-        return (int64_t)lloc_fx_u128_shl(m, (unsigned)e).lo;
-    }
-    const unsigned k = (unsigned)(-e);
-    if (k > 127u) {
-        return 0;
-    }
-    const prv_u128_t r = lloc_fx_u128_shr(lloc_fx_i128_add(m, lloc_fx_u128_shl(prv_u(1u), k - 1u)), k);
-    return (r.hi != 0u || r.lo > (uint64_t)LLOC_FX_I64_MAX) ? LLOC_FX_I64_MAX : (int64_t)r.lo;
+    uint64_t u;
+    const bool ok = lloc_wire_fx_priv_to_u64(m, e, LLOC_WIRE_FX_PRIV_HALF_UP, &u);
+    return ok && u < PRV_2P63 ? (int64_t)u : LLOC_FX_I64_MAX;
 }
 
 int64_t lloc_wire_fx_priv_llround(uint32_t bits, uint32_t mul, int32_t frac)

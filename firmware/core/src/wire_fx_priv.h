@@ -30,6 +30,17 @@ void lloc_wire_fx_priv_rn_f32(uint64_t *m, int32_t *e);
  * FLT_MAX +-Inf */
 uint32_t lloc_wire_fx_priv_pack_f32(bool neg, uint64_t m, int32_t e);
 
+/* the roundings of lloc_wire_fx_priv_to_u64 */
+#define LLOC_WIRE_FX_PRIV_FLOOR 0u
+#define LLOC_WIRE_FX_PRIV_HALF_UP 1u   /* floor(x + 1/2) */
+#define LLOC_WIRE_FX_PRIV_HALF_DOWN 2u /* ceil(x - 1/2) */
+#define LLOC_WIRE_FX_PRIV_CEIL 3u
+
+/* m 2^e (m >= 0) rounded to an integer as rnd says: true and *out, or false and *out UINT64_MAX at
+ * 2^64 and beyond; a quantum beyond 2^127 (e < -127) gives 0 (m 2^e below 1/2 for every use:
+ * m < 2^126) */
+bool lloc_wire_fx_priv_to_u64(lloc_fx_i128_t m, int32_t e, uint8_t rnd, uint64_t *out);
+
 /* what lloc_wire_fx_priv_cmp gives when either value is NaN (every C comparison is false) */
 #define LLOC_WIRE_FX_PRIV_UNORDERED 2
 
