@@ -5,6 +5,9 @@
  * same names in both builds (lloc_loc_diag_t, lloc_loc_fx_diag_t). Calls the core file only. */
 #include "app_core.h"
 
+/* a count of the diagnostics, at most its array's capacity */
+static uint16_t prv_count(uint16_t n, size_t cap) { return n > cap ? (uint16_t)cap : n; }
+
 void lloc_app_core_pose_msg(const lloc_app_t *app, lloc_hl_pose_t *p)
 {
     lloc_pose_t pose;
@@ -23,8 +26,7 @@ void lloc_app_core_pose_msg(const lloc_app_t *app, lloc_hl_pose_t *p)
 
 uint16_t lloc_app_core_n_segments(const lloc_app_t *app)
 {
-    const uint16_t n = app->diag.n_segments;
-    return n > LLOC_LOC_MAX_SEGMENTS ? (uint16_t)LLOC_LOC_MAX_SEGMENTS : n;
+    return prv_count(app->diag.n_segments, LLOC_LOC_MAX_SEGMENTS);
 }
 
 void lloc_app_core_segment(const lloc_app_t *app, uint16_t i, lloc_hl_segment_t *o)
@@ -47,8 +49,7 @@ void lloc_app_core_segment(const lloc_app_t *app, uint16_t i, lloc_hl_segment_t 
 
 uint16_t lloc_app_core_n_pairs(const lloc_app_t *app)
 {
-    const uint16_t n = app->diag.n_pairs;
-    return n > LLOC_LOC_MAX_PAIRS ? (uint16_t)LLOC_LOC_MAX_PAIRS : n;
+    return prv_count(app->diag.n_pairs, LLOC_LOC_MAX_PAIRS);
 }
 
 void lloc_app_core_pair(const lloc_app_t *app, uint16_t i, lloc_hl_pair_t *o)
@@ -71,8 +72,7 @@ void lloc_app_core_pair(const lloc_app_t *app, uint16_t i, lloc_hl_pair_t *o)
 
 uint16_t lloc_app_core_n_updates(const lloc_app_t *app)
 {
-    const uint16_t n = app->diag.n_updates;
-    return n > LLOC_LOC_MAX_UPDATES ? (uint16_t)LLOC_LOC_MAX_UPDATES : n;
+    return prv_count(app->diag.n_updates, LLOC_LOC_MAX_UPDATES);
 }
 
 void lloc_app_core_update(const lloc_app_t *app, uint16_t i, lloc_hl_update_t *o)

@@ -29,18 +29,8 @@ static prv_f32_t prv_decode(uint32_t bits) { return lloc_wire_fx_priv_decode(bit
  * magnitude); saturated and counted beyond int64 (-2^63 itself fits) */
 static int64_t prv_round_half_up(bool neg, uint64_t m, int32_t s, lloc_fx_stats_t *st)
 {
-    const uint64_t top = (uint64_t)1u << 63;
-    uint64_t u;
-    const bool ok = lloc_wire_fx_priv_to_u64(lloc_fx_i128_from_u64(m), s,
-                                             neg ? LLOC_WIRE_FX_PRIV_HALF_DOWN : LLOC_WIRE_FX_PRIV_HALF_UP, &u);
-    if (neg && ok && u <= top) {
-        return u == top ? LLOC_FX_I64_MIN : -(int64_t)u;
-    }
-    if (!neg && ok && u < top) {
-        return (int64_t)u;
-    }
-    st->n_overflow++;
-    return neg ? LLOC_FX_I64_MIN : LLOC_FX_I64_MAX;
+    return lloc_wire_fx_priv_to_i64(lloc_fx_i128_from_u64(m), s, neg,
+                                    neg ? LLOC_WIRE_FX_PRIV_HALF_DOWN : LLOC_WIRE_FX_PRIV_HALF_UP, st);
 }
 
 int64_t lloc_fx_from_f32_bits(uint32_t bits, int frac, lloc_fx_stats_t *st)

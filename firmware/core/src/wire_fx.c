@@ -279,6 +279,20 @@ void lloc_fx_segment_to_real_f32(const lloc_fx_segment_t *in, lloc_segment_t *ou
 
 #define PRV_2P63 ((uint64_t)1u << 63)
 
+int64_t lloc_wire_fx_priv_to_i64(prv_u128_t m, int32_t e, bool neg, uint8_t rnd, lloc_fx_stats_t *st)
+{
+    uint64_t u;
+    const bool ok = lloc_wire_fx_priv_to_u64(m, e, rnd, &u);
+    if (neg && ok && u <= PRV_2P63) {
+        return u == PRV_2P63 ? LLOC_FX_I64_MIN : -(int64_t)u;
+    }
+    if (!neg && ok && u < PRV_2P63) {
+        return (int64_t)u;
+    }
+    st->n_overflow++;
+    return neg ? LLOC_FX_I64_MIN : LLOC_FX_I64_MAX;
+}
+
 /* ---- in: the host conversions' arithmetic, emulated ---------------------------------------- */
 
 /*
@@ -315,17 +329,8 @@ static int64_t prv_floor_half(bool neg, prv_u128_t t, int32_t ev, const prv_rfmt
     if (lloc_fx_i128_is_zero(a)) {
         return 0;
     }
-    /* floor(w): the magnitude's floor for w >= 0, its ceiling for w < 0 (-2^63 itself fits) */
-    uint64_t u;
-    const bool ok = lloc_wire_fx_priv_to_u64(a, e, rneg ? LLOC_WIRE_FX_PRIV_CEIL : LLOC_WIRE_FX_PRIV_FLOOR, &u);
-    if (rneg && ok && u <= PRV_2P63) {
-        return u == PRV_2P63 ? LLOC_FX_I64_MIN : -(int64_t)u;
-    }
-    if (!rneg && ok && u < PRV_2P63) {
-        return (int64_t)u;
-    }
-    st->n_overflow++;
-    return rneg ? LLOC_FX_I64_MIN : LLOC_FX_I64_MAX;
+    /* floor(w): the magnitude's floor for w >= 0, its ceiling for w < 0 */
+    return lloc_wire_fx_priv_to_i64(a, e, rneg, rneg ? LLOC_WIRE_FX_PRIV_CEIL : LLOC_WIRE_FX_PRIV_FLOOR, st);
 }
 
 int64_t lloc_fx_q_from_f32_as(uint32_t bits, uint32_t mul, int frac, uint8_t mode, lloc_fx_stats_t *st)

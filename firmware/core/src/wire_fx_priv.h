@@ -41,6 +41,10 @@ uint32_t lloc_wire_fx_priv_pack_f32(bool neg, uint64_t m, int32_t e);
  * m < 2^126) */
 bool lloc_wire_fx_priv_to_u64(lloc_fx_i128_t m, int32_t e, uint8_t rnd, uint64_t *out);
 
+/* +-(m 2^e) (neg: minus) with the magnitude rounded as rnd says (lloc_wire_fx_priv_to_u64), as
+ * int64: beyond it saturated and counted in st (-2^63 itself fits) */
+int64_t lloc_wire_fx_priv_to_i64(lloc_fx_i128_t m, int32_t e, bool neg, uint8_t rnd, lloc_fx_stats_t *st);
+
 /* what lloc_wire_fx_priv_cmp gives when either value is NaN (every C comparison is false) */
 #define LLOC_WIRE_FX_PRIV_UNORDERED 2
 
