@@ -85,9 +85,11 @@ DEVIATIONS = {
             "size negative and the build fails). It sits inside `sizeof` in an integer constant "
             "expression that evaluates to 0: no code, nothing at run time. Both compilers of the "
             "project (gcc 12, arm-none-eabi-gcc 12) implement C11 `_Generic`."),
-    "20.7": (["firmware/drivers/src/params.c"],
+    "20.7": (["firmware/drivers/src/params.c", "firmware/core/src/cfg_fx.c"],
              "The same macro, `PRV_TYPE_OK(field, ctype)`: `field` follows `->` and `ctype` is a "
-             "type name in a `_Generic` association; neither can be parenthesised."),
+             "type name in a `_Generic` association; neither can be parenthesised. cfg_fx.c: "
+             "`PRV_SZLOG(f)`, the size of the check table's field `f` of `lloc_config_t`, which "
+             "follows `->` as well."),
     "9.3": (["firmware/core/src/*"],
             "Tool false positives. `{{0}}` zero-initialises a 2-D array (the `{0}` exception, one "
             "level of braces per dimension, which `-Wmissing-braces` asks for); `{w1, w2}` and "
@@ -141,7 +143,7 @@ DEVIATIONS = {
              "remaining case is visible above it."),
     "21.15": (["firmware/drivers/src/config_store.c", "firmware/drivers/src/map_store.c",
                "firmware/drivers/src/params.c", "firmware/core/src/localizer_fx_real.c",
-               "firmware/core/src/wire_fx.c"],
+               "firmware/core/src/wire_fx.c", "firmware/core/src/cfg_fx.c"],
               "Byte-wise storage: `memcpy` between a typed field (`uint16_t`, `float`) and a byte "
               "buffer (`unsigned char`, `uint8_t`) of the flash bank or the parameter table, the "
               "defined way to read and write a value at any alignment; the size is the field's "
@@ -151,7 +153,11 @@ DEVIATIONS = {
               "`uint32_t` of the same size), the input of cfg_fx's integer conversions. wire_fx.c: "
               "the same for the fixed image's `lloc_real_t` fields (`lloc_fx_f32_bits_of_real`: "
               "`memcpy` of `sizeof(uint32_t)` or `sizeof(uint64_t)` bytes, asserted equal to "
-              "`sizeof(lloc_real_t)`), the only way to read a float's bits without float arithmetic."),
+              "`sizeof(lloc_real_t)`), the only way to read a float's bits without float arithmetic. "
+              "cfg_fx.c: the check table reads a field of `lloc_config_t` at its offset "
+              "(`memcpy` of the field's size from the configuration's bytes into a `uint16_t`, "
+              "`uint32_t` or `lloc_real_t`), and a binary32 pattern into a float "
+              "(`prv_real_of_bits`, host and tests)."),
     "17.7": (FAULT_WORK,
              "Temporary: `memset`/`memcpy` in hostlink.c and can_msgs.c, which are under edit on "
              "the fault-handling branch; the `(void)` casts follow there (everywhere else they are "

@@ -190,11 +190,19 @@ static const uint32_t k_int[] = {0u,
 #define I_BAUD_LAST 20u
 #define I_LAT_MAX 21u
 
-_Static_assert(LLOC_PREDICT_EULER == 0u && LLOC_PREDICT_MIDPOINT == 1u && LLOC_ODO_PAPER == 0u &&
-                   LLOC_ODO_DISTANCE == 1u && LLOC_MAP_ERR_NOISE == 0u && LLOC_MAP_ERR_CONSIDER == 1u &&
-                   LLOC_LINES_FIT_SLOPE == 1u && LLOC_LOC_MODE_LRF_CAMERA == 2u && LLOC_LOC_MAP_GIVEN == 1u &&
-                   LLOC_LOC_MIN_AGE_US == 1000u && LLOC_APP_MAX_CAN_POSE_PERIOD == 100u,
-               "the enumerations and limits the check table writes as ranges");
+/* the enumerations and limits the check table writes as ranges (one assertion each: clang-tidy
+ * takes two equal expansions in one expression for a slip) */
+_Static_assert(LLOC_PREDICT_EULER == 0u, "ekf.predict_mode from 0");
+_Static_assert(LLOC_PREDICT_MIDPOINT == 1u, "ekf.predict_mode to 1");
+_Static_assert(LLOC_ODO_PAPER == 0u, "ekf.odo_model from 0");
+_Static_assert(LLOC_ODO_DISTANCE == 1u, "ekf.odo_model to 1");
+_Static_assert(LLOC_MAP_ERR_NOISE == 0u, "ekf.map_model from 0");
+_Static_assert(LLOC_MAP_ERR_CONSIDER == 1u, "ekf.map_model to 1");
+_Static_assert(LLOC_LINES_FIT_SLOPE == 1u, "lines.fit to 1");
+_Static_assert(LLOC_LOC_MODE_LRF_CAMERA == 2u, "loc.mode to 2");
+_Static_assert(LLOC_LOC_MAP_GIVEN == 1u, "loc.map_source to 1");
+_Static_assert(LLOC_LOC_MIN_AGE_US == 1000u, "the ages from 1000 us");
+_Static_assert(LLOC_APP_MAX_CAN_POSE_PERIOD == 100u, "app.can_pose_period to 100");
 
 /* flags of a check */
 #define F_OPEN 0x01u /* a real: lo < x (else lo <= x) */
