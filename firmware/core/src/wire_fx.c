@@ -157,6 +157,46 @@ static uint64_t prv_mag(int64_t v)
     return v < 0 ? (uint64_t)0 - (uint64_t)v : (uint64_t)v;
 }
 
+bool lloc_wire_fx_priv_to_u64(prv_u128_t m, int32_t e, uint8_t rnd, uint64_t *out)
+{
+    *out = UINT64_MAX;
+    const unsigned bl = lloc_fx_u128_bitlen(m);
+    if (bl == 0u) {
+        *out = 0u;
+        return true;
+    }
+    if (e >= 0) {
+        if ((int32_t)bl + e > 64) {
+            return false;
+        }
+        *out = lloc_fx_u128_shl(m, (unsigned)e).lo;
+        return true;
+    }
+    const unsigned k = (unsigned)(-e);
+    if (k > 127u) {
+        *out = 0u;
+        return true;
+    }
+    const prv_u128_t one = lloc_fx_u128_shl(prv_u(1u), k);  /* 2^k: the unit of m */
+    const prv_u128_t half = lloc_fx_u128_shr(one, 1u);
+    prv_u128_t add = prv_u(0u);
+    if (rnd == LLOC_WIRE_FX_PRIV_HALF_UP) {
+        add = half;
+    } else if (rnd == LLOC_WIRE_FX_PRIV_HALF_DOWN) {
+        add = lloc_fx_i128_sub(half, prv_u(1u));
+    } else if (rnd == LLOC_WIRE_FX_PRIV_CEIL) {
+        add = lloc_fx_i128_sub(one, prv_u(1u));
+    } else {
+        /* floor: nothing to add */
+    }
+    const prv_u128_t r = lloc_fx_u128_shr(lloc_fx_i128_add(m, add), k);
+    if (r.hi != 0u) {
+        return false;
+    }
+    *out = r.lo;
+    return true;
+}
+
 /* ---- out ------------------------------------------------------------------------------------ */
 
 uint32_t lloc_fx_f32_bits_from_q(int64_t v, int frac)
@@ -197,34 +237,60 @@ uint32_t lloc_fx_f32_bits_rad_from_bam32(lloc_bam32_t a)
     return prv_pack_f32(neg, m, e);
 }
 
-void lloc_fx_pose_to_f32(const lloc_fx_pose_t *in, lloc_fx_pose_f32_t *out)
+/* the binary32 value with these bits as lloc_real_t (exact in both builds) */
+static lloc_real_t prv_real(uint32_t bits)
 {
-    out->x_m = lloc_fx_f32_bits_m_from_mm_q14(in->x_mm_q14);
-    out->y_m = lloc_fx_f32_bits_m_from_mm_q14(in->y_mm_q14);
-    out->theta_rad = lloc_fx_f32_bits_rad_from_bam32(in->theta_bam32);
+    float f;
+    (void)memcpy(&f, &bits, sizeof f);
+    return (lloc_real_t)f;
 }
 
-void lloc_fx_cov3_to_f32(const lloc_q40_24_t in[3][3], uint32_t out[9])
+static lloc_real_t prv_m(int64_t v_mm_q14) { return prv_real(lloc_fx_f32_bits_m_from_mm_q14(v_mm_q14)); }
+
+static lloc_real_t prv_rad(lloc_bam32_t a) { return prv_real(lloc_fx_f32_bits_rad_from_bam32(a)); }
+
+void lloc_fx_pose_cov_to_real_f32(const lloc_fx_pose_t *pose, const lloc_q40_24_t P[3][3], lloc_pose_t *out,
+                                  lloc_real_t out_P[3][3])
 {
-    for (unsigned i = 0u; i < 3u; ++i) {
-        for (unsigned j = 0u; j < 3u; ++j) {
-            out[3u * i + j] = lloc_fx_f32_bits_from_q40_24_milli(in[i][j]);
-        }
+    out->x_m = prv_m(pose->x_mm_q14);
+    out->y_m = prv_m(pose->y_mm_q14);
+    out->theta_rad = prv_rad(pose->theta_bam32);
+    for (unsigned i = 0u; i < 9u; ++i) {
+        out_P[i / 3u][i % 3u] = prv_real(lloc_fx_f32_bits_from_q40_24_milli(P[i / 3u][i % 3u]));
     }
 }
 
-void lloc_fx_segment_to_f32(const lloc_fx_segment_t *in, lloc_fx_segment_f32_t *out)
+void lloc_fx_segment_to_real_f32(const lloc_fx_segment_t *in, lloc_segment_t *out)
 {
-    out->p1_x_m = lloc_fx_f32_bits_m_from_mm_q14(in->p1.x_mm_q14);
-    out->p1_y_m = lloc_fx_f32_bits_m_from_mm_q14(in->p1.y_mm_q14);
-    out->p2_x_m = lloc_fx_f32_bits_m_from_mm_q14(in->p2.x_mm_q14);
-    out->p2_y_m = lloc_fx_f32_bits_m_from_mm_q14(in->p2.y_mm_q14);
-    out->angle_rad = lloc_fx_f32_bits_rad_from_bam32(in->psi_bam32);
-    out->dist_m = lloc_fx_f32_bits_m_from_mm_q14(in->rho_mm_q14);
-    out->cov_aa = lloc_fx_f32_bits_from_q(in->cov_psi2_q50, 50);
-    out->cov_ab = prv_f32_ratio(in->cov_psi_rho_q40 < 0, prv_mag(in->cov_psi_rho_q40), 1000u, -40);
-    out->cov_bb = prv_f32_ratio(in->cov_rho2_q28 < 0, prv_mag(in->cov_rho2_q28), 1000000u, -28);
-    out->threshold_m = lloc_fx_f32_bits_m_from_mm_q14(in->threshold_mm_q14);
+    out->p1.x_m = prv_m(in->p1.x_mm_q14);
+    out->p1.y_m = prv_m(in->p1.y_mm_q14);
+    out->p2.x_m = prv_m(in->p2.x_mm_q14);
+    out->p2.y_m = prv_m(in->p2.y_mm_q14);
+    out->line.angle_rad = prv_rad(in->psi_bam32);
+    out->line.dist_m = prv_m(in->rho_mm_q14);
+    out->line.cov.aa = prv_real(lloc_fx_f32_bits_from_q(in->cov_psi2_q50, 50));
+    out->line.cov.ab = prv_real(prv_f32_ratio(in->cov_psi_rho_q40 < 0, prv_mag(in->cov_psi_rho_q40), 1000u, -40));
+    out->line.cov.bb = prv_real(prv_f32_ratio(in->cov_rho2_q28 < 0, prv_mag(in->cov_rho2_q28), 1000000u, -28));
+    out->threshold_m = prv_m(in->threshold_mm_q14);
+    out->n_points = in->n_points;
+    out->first_beam = in->first_beam;
+    out->last_beam = in->last_beam;
+}
+
+#define PRV_2P63 ((uint64_t)1u << 63)
+
+int64_t lloc_wire_fx_priv_to_i64(prv_u128_t m, int32_t e, bool neg, uint8_t rnd, lloc_fx_stats_t *st)
+{
+    uint64_t u;
+    const bool ok = lloc_wire_fx_priv_to_u64(m, e, rnd, &u);
+    if (neg && ok && u <= PRV_2P63) {
+        return u == PRV_2P63 ? LLOC_FX_I64_MIN : -(int64_t)u;
+    }
+    if (!neg && ok && u < PRV_2P63) {
+        return (int64_t)u;
+    }
+    st->n_overflow++;
+    return neg ? LLOC_FX_I64_MIN : LLOC_FX_I64_MAX;
 }
 
 /* ---- in: the host conversions' arithmetic, emulated ---------------------------------------- */
@@ -263,23 +329,8 @@ static int64_t prv_floor_half(bool neg, prv_u128_t t, int32_t ev, const prv_rfmt
     if (lloc_fx_i128_is_zero(a)) {
         return 0;
     }
-    const int32_t top = (int32_t)lloc_fx_u128_bitlen(a) + e;  /* |w| < 2^top */
-    if (e >= 0) {
-        if (top > 64 || (top == 64 && !(rneg && lloc_fx_u128_bitlen(a) == 1u))) {
-            st->n_overflow++;
-            return rneg ? LLOC_FX_I64_MIN : LLOC_FX_I64_MAX;
-        }
-        if (top == 64) {
-            return LLOC_FX_I64_MIN;  /* -2^63 itself */
-        }
-        const int64_t w = (int64_t)lloc_fx_u128_shl(a, (unsigned)e).lo;
-        return rneg ? -w : w;
-    }
-    const unsigned k = (unsigned)(-e);
-    const prv_u128_t q = lloc_fx_u128_shr(a, k);
-    const bool exact = lloc_fx_i128_is_zero(lloc_fx_i128_sub(a, lloc_fx_u128_shl(q, k)));
-    const int64_t w = (int64_t)q.lo;  /* < 2^63: top <= 64 with e < 0 leaves q < 2^63 after the checks */
-    return rneg ? -(w + (exact ? 0 : 1)) : w;
+    /* floor(w): the magnitude's floor for w >= 0, its ceiling for w < 0 */
+    return lloc_wire_fx_priv_to_i64(a, e, rneg, rneg ? LLOC_WIRE_FX_PRIV_CEIL : LLOC_WIRE_FX_PRIV_FLOOR, st);
 }
 
 int64_t lloc_fx_q_from_f32_as(uint32_t bits, uint32_t mul, int frac, uint8_t mode, lloc_fx_stats_t *st)
@@ -402,17 +453,28 @@ lloc_status_t lloc_fx_pose_from_f32(uint32_t x_m, uint32_t y_m, uint32_t theta_r
 
 /* ---- the set-pose command -------------------------------------------------------------------- */
 
-/* sign of x - c for a finite binary32 x and a decimal bound c held as float(c) with the sign of
- * float(c) - c (cfg_fx.c's rule): AS_F32 compares with float(c), EXACT with c itself */
-static int prv_cmp_bound(uint32_t x, uint32_t cbits, int cdir, uint8_t mode)
+/* binary32 order as integers: sign and magnitude to a signed key (IEEE 754 totalOrder on the
+ * non-NaN values but for -0 = +0, which is the order of the float comparisons) */
+static int32_t prv_key(uint32_t bits)
 {
-    const int32_t a = (x >> 31) != 0u ? -(int32_t)(x & 0x7FFFFFFFu) : (int32_t)(x & 0x7FFFFFFFu);
-    const int32_t b = (cbits >> 31) != 0u ? -(int32_t)(cbits & 0x7FFFFFFFu) : (int32_t)(cbits & 0x7FFFFFFFu);
-    int c = a < b ? -1 : (a > b ? 1 : 0);
-    if (c == 0 && mode == LLOC_CFG_FX_EXACT) {
-        c = cdir;
+    const int32_t mag = (int32_t)(bits & 0x7FFFFFFFu);
+    return (bits >> 31) != 0u ? -mag : mag;  /* -0 and +0 are both 0 */
+}
+
+static bool prv_is_nan(uint32_t bits) { return (bits & 0x7FFFFFFFu) > 0x7F800000u; }
+
+int lloc_wire_fx_priv_cmp(uint32_t x, uint32_t c, int cdir, uint8_t mode)
+{
+    if (prv_is_nan(x) || prv_is_nan(c)) {
+        return LLOC_WIRE_FX_PRIV_UNORDERED;
     }
-    return c;
+    const int32_t a = prv_key(x);
+    const int32_t b = prv_key(c);
+    int r = a < b ? -1 : (a > b ? 1 : 0);
+    if (r == 0 && mode == LLOC_CFG_FX_EXACT) {
+        r = cdir;
+    }
+    return r;
 }
 
 #define PRV_F32_500 0x43FA0000u
@@ -426,24 +488,12 @@ static bool prv_var_q24(uint32_t bits, lloc_q40_24_t *out)
 {
     const lloc_wire_fx_priv_f32_t f = lloc_wire_fx_priv_decode(bits);
     const uint64_t a = (uint64_t)f.m * 1000u;  /* < 2^34 */
-    const prv_u128_t sq = lloc_fx_u128_mul_u64(a, a);
-    const int32_t s = 2 * f.e + 24;
-    prv_u128_t v;
-    if (s >= 0) {
-        if ((int32_t)lloc_fx_u128_bitlen(sq) + s > 63) {
-            return false;
-        }
-        v = lloc_fx_u128_shl(sq, (unsigned)s);
-    } else if (s < -127) {
-        v = prv_u(0u);
-    } else {
-        const unsigned k = (unsigned)(-s);
-        v = lloc_fx_u128_shr(lloc_fx_i128_add(sq, lloc_fx_u128_shl(prv_u(1u), k - 1u)), k);
-    }
-    if (v.hi != 0u || v.lo > (uint64_t)LLOC_FX_I64_MAX) {
+    uint64_t u;
+    if (!lloc_wire_fx_priv_to_u64(lloc_fx_u128_mul_u64(a, a), 2 * f.e + 24, LLOC_WIRE_FX_PRIV_HALF_UP, &u) ||
+        u >= PRV_2P63) {
         return false;
     }
-    *out = (lloc_q40_24_t)v.lo;
+    *out = (lloc_q40_24_t)u;
     return true;
 }
 
@@ -457,14 +507,14 @@ static uint8_t prv_setpose_bad(const uint32_t a[LLOC_FX_SETPOSE_N], uint8_t mode
     }
     *st = LLOC_ERR_RANGE;
     for (uint8_t i = 0u; i < 2u; ++i) {
-        if (prv_cmp_bound(a[i], PRV_F32_M500, 0, mode) < 0 || prv_cmp_bound(a[i], PRV_F32_500, 0, mode) > 0) {
+        if (lloc_wire_fx_priv_cmp(a[i], PRV_F32_M500, 0, mode) < 0 || lloc_wire_fx_priv_cmp(a[i], PRV_F32_500, 0, mode) > 0) {
             return i;
         }
     }
-    if (prv_cmp_bound(a[3], 0u, 0, mode) <= 0 || prv_cmp_bound(a[3], PRV_F32_1000, 0, mode) > 0) {
+    if (lloc_wire_fx_priv_cmp(a[3], 0u, 0, mode) <= 0 || lloc_wire_fx_priv_cmp(a[3], PRV_F32_1000, 0, mode) > 0) {
         return LLOC_FX_SETPOSE_SIGMA_XY;
     }
-    if (prv_cmp_bound(a[4], 0u, 0, mode) <= 0 || prv_cmp_bound(a[4], PRV_F32_PI8, PRV_F32_PI8_DIR, mode) > 0) {
+    if (lloc_wire_fx_priv_cmp(a[4], 0u, 0, mode) <= 0 || lloc_wire_fx_priv_cmp(a[4], PRV_F32_PI8, PRV_F32_PI8_DIR, mode) > 0) {
         return LLOC_FX_SETPOSE_SIGMA_THETA;
     }
     *st = LLOC_OK;
@@ -532,6 +582,25 @@ lloc_status_t lloc_fx_heading_from_f32(uint32_t heading_rad, uint32_t var_rad2, 
     *heading_bam32 = lloc_fx_bam32_from_f32_as(heading_rad, mode);
     *var_mrad2 = lloc_fx_q_from_f32_as(var_rad2, 1000000u, 24, mode, st);
     return st->n_overflow != before ? LLOC_ERR_OVERFLOW : LLOC_OK;
+}
+
+lloc_status_t lloc_loc_fx_input_from_f32(const lloc_loc_input_t *in, const lloc_fx_scan_t *scan, uint8_t mode,
+                                         lloc_loc_fx_input_t *out)
+{
+    (void)memset(out, 0, sizeof *out);
+    out->t_us = in->t_us;
+    out->left_raw = in->left_raw;
+    out->right_raw = in->right_raw;
+    out->scan = scan;
+    out->heading_t_us = in->heading_t_us;
+    if (in->heading_valid == 0u) {
+        return LLOC_OK;
+    }
+    const lloc_status_t st = lloc_fx_heading_from_f32(lloc_fx_f32_bits_of_real(&in->heading_rad),
+                                                      lloc_fx_f32_bits_of_real(&in->heading_var_rad2), mode,
+                                                      &out->heading_bam32, &out->heading_var_mrad2, NULL);
+    out->heading_valid = st == LLOC_OK ? 1u : 0u;
+    return st;
 }
 
 /* ---- the map --------------------------------------------------------------------------------- */
@@ -656,6 +725,28 @@ static bool prv_xf_small(const lloc_fx_xf_t *a, const lloc_fx_xf_t *b, int32_t k
     return a->m == 0 || (b->m != 0 && a->e + k < b->e);  /* mantissas are normalised to 62 bits */
 }
 
+/* sum += the terms t_n, n = 1, 2, ... below nmax, until one is below 2^-64 of the sum: term is
+ * multiplied by x each step and t_n = term / (a n + b); with cum, term becomes t_n (a series whose
+ * terms carry the divisions: exp, erf), else it keeps the powers (atanh) */
+static void prv_series(lloc_fx_xf_t *sum, lloc_fx_xf_t *term, const lloc_fx_xf_t *x, int64_t a, int64_t b, bool cum,
+                       int64_t nmax, lloc_fx_stats_t *st)
+{
+    for (int64_t n = 1; n < nmax; ++n) {
+        lloc_fx_xf_t d;
+        lloc_fx_xf_t t;
+        lloc_fx_xf_mul(term, term, x, st);
+        prv_xi(&d, a * n + b);
+        lloc_fx_xf_div(&t, term, &d, st);
+        if (cum) {
+            *term = t;
+        }
+        lloc_fx_xf_add(sum, sum, &t, st);
+        if (prv_xf_small(&t, sum, 64)) {
+            break;
+        }
+    }
+}
+
 /* -ln(q) for q = qm 2^-24, 1 <= qm < 2^24: k ln 2 - ln(m), qm = 2^k' m, m in [sqrt(1/2), sqrt(2)],
  * ln m = 2 atanh(z), z = (m - 1) / (m + 1) = (qm - 2^k') / (qm + 2^k') */
 static void prv_neg_ln(lloc_fx_xf_t *r, uint32_t qm, lloc_fx_stats_t *st)
@@ -675,15 +766,7 @@ static void prv_neg_ln(lloc_fx_xf_t *r, uint32_t qm, lloc_fx_stats_t *st)
     lloc_fx_xf_mul(&z2, &z, &z, st);
     sum = z;
     lloc_fx_xf_t term = z;
-    for (int64_t j = 1; j < 40; ++j) {
-        lloc_fx_xf_mul(&term, &term, &z2, st);
-        prv_xi(&t, 2 * j + 1);
-        lloc_fx_xf_div(&t, &term, &t, st);
-        lloc_fx_xf_add(&sum, &sum, &t, st);
-        if (prv_xf_small(&t, &sum, 64)) {
-            break;
-        }
-    }
+    prv_series(&sum, &term, &z2, 2, 1, false, 40, st);
     /* -ln q = (24 - k) ln 2 - 2 sum */
     lloc_fx_xf_from_i64(&t, PRV_LN2_Q62, 62);
     lloc_fx_xf_t n;
@@ -708,16 +791,7 @@ static void prv_exp_neg(lloc_fx_xf_t *r, const lloc_fx_xf_t *t, lloc_fx_stats_t 
     lloc_fx_xf_sub(&a, &a, t, st);  /* -(t - k ln 2) */
     prv_xi(&sum, 1);
     prv_xi(&term, 1);
-    for (int64_t n = 1; n < 40; ++n) {
-        lloc_fx_xf_t d;
-        lloc_fx_xf_mul(&term, &term, &a, st);
-        prv_xi(&d, n);
-        lloc_fx_xf_div(&term, &term, &d, st);
-        lloc_fx_xf_add(&sum, &sum, &term, st);
-        if (prv_xf_small(&term, &sum, 64)) {
-            break;
-        }
-    }
+    prv_series(&sum, &term, &a, 1, 0, true, 40, st);
     lloc_fx_xf_from_i64(&a, 1, (int32_t)k);  /* 2^-k */
     lloc_fx_xf_mul(r, &sum, &a, st);
 }
@@ -732,16 +806,7 @@ static void prv_erf(lloc_fx_xf_t *erf, lloc_fx_xf_t *deriv, const lloc_fx_xf_t *
     lloc_fx_xf_t sum = *y;
     lloc_fx_xf_mul(&y2, y, y, st);
     lloc_fx_xf_add(&two_y2, &y2, &y2, st);
-    for (int64_t n = 1; n < 400; ++n) {
-        lloc_fx_xf_t d;
-        lloc_fx_xf_mul(&term, &term, &two_y2, st);
-        prv_xi(&d, 2 * n + 1);
-        lloc_fx_xf_div(&term, &term, &d, st);
-        lloc_fx_xf_add(&sum, &sum, &term, st);
-        if (prv_xf_small(&term, &sum, 64)) {
-            break;
-        }
-    }
+    prv_series(&sum, &term, &two_y2, 2, 1, true, 400, st);
     lloc_fx_xf_t c;
     lloc_fx_xf_from_i64(&c, PRV_2_SQRTPI_Q61, 61);
     prv_exp_neg(deriv, &y2, st);
@@ -781,8 +846,8 @@ lloc_status_t lloc_fx_chi2_quantile_q24(unsigned dof, uint32_t p_bits, uint8_t m
     if (out == NULL || !prv_mode_ok(mode) || (dof != 1u && dof != 2u)) {
         return LLOC_ERR_ARG;
     }
-    if (!prv_finite(p_bits) || prv_cmp_bound(p_bits, PRV_F32_HALF, 0, mode) < 0 ||
-        prv_cmp_bound(p_bits, PRV_F32_P_MAX, PRV_F32_P_MAX_DIR, mode) > 0) {
+    if (!prv_finite(p_bits) || lloc_wire_fx_priv_cmp(p_bits, PRV_F32_HALF, 0, mode) < 0 ||
+        lloc_wire_fx_priv_cmp(p_bits, PRV_F32_P_MAX, PRV_F32_P_MAX_DIR, mode) > 0) {
         return LLOC_ERR_RANGE;
     }
     const lloc_wire_fx_priv_f32_t f = lloc_wire_fx_priv_decode(p_bits);  /* p = m 2^-24, m in [2^23, 2^24) */
@@ -813,21 +878,9 @@ lloc_status_t lloc_fx_chi2_quantile_q24(unsigned dof, uint32_t p_bits, uint8_t m
  * field) */
 static int64_t prv_llround_u(prv_u128_t m, int32_t e)
 {
-    if (lloc_fx_i128_is_zero(m)) {
-        return 0;
-    }
-    if (e >= 0) {
-        if ((int32_t)lloc_fx_u128_bitlen(m) + e > 63) {
-            return LLOC_FX_I64_MAX;
-        }
-        return (int64_t)lloc_fx_u128_shl(m, (unsigned)e).lo;
-    }
-    const unsigned k = (unsigned)(-e);
-    if (k > 127u) {
-        return 0;
-    }
-    const prv_u128_t r = lloc_fx_u128_shr(lloc_fx_i128_add(m, lloc_fx_u128_shl(prv_u(1u), k - 1u)), k);
-    return (r.hi != 0u || r.lo > (uint64_t)LLOC_FX_I64_MAX) ? LLOC_FX_I64_MAX : (int64_t)r.lo;
+    uint64_t u;
+    const bool ok = lloc_wire_fx_priv_to_u64(m, e, LLOC_WIRE_FX_PRIV_HALF_UP, &u);
+    return ok && u < PRV_2P63 ? (int64_t)u : LLOC_FX_I64_MAX;
 }
 
 int64_t lloc_wire_fx_priv_llround(uint32_t bits, uint32_t mul, int32_t frac)
