@@ -642,8 +642,8 @@ static void test_modes_differ_where_the_builds_do(void **state)
     X(match.use_mahalanobis) X(loc.mode) X(loc.map_source) X(loc.latency_comp) X(loc.max_scan_age_us)          \
     X(loc.max_heading_age_us) X(loc.start_unknown) X(loc.reloc_auto) X(integ.lost_after_ms)                    \
     X(integ.degraded_after_ms) X(integ.good_after_scans) X(integ.min_wall_segments) X(integ.free_space)        \
-    X(integ.heading_reject_count) X(app.cycle_us) X(app.telemetry) X(app.can_pose_period) X(app.lrf_baud)     \
-    X(app.lrf_latency_us)
+    X(integ.heading_reject_count) X(integ.blind_after_ms) X(app.cycle_us) X(app.telemetry)                   \
+    X(app.can_pose_period) X(app.lrf_baud) X(app.lrf_latency_us)
 
 /* the decimal bounds of the validators and their neighbours */
 static const double k_cfg_decimals[] = {0.0,  0.01, 0.05, 0.1,  0.2,  0.3,  0.5,     0.6,  0.8,        0.99999,
@@ -652,7 +652,7 @@ static const double k_cfg_decimals[] = {0.0,  0.01, 0.05, 0.1,  0.2,  0.3,  0.5,
 static const uint32_t k_cfg_ints[] = {0u,     1u,     2u,     3u,     4u,     5u,      15u,     16u,     17u,
                                       31u,    32u,    33u,    99u,    100u,   101u,    254u,    255u,    999u,
                                       1000u,  1001u,  9599u,  9600u,  19200u, 38400u,  9999u,   10000u,  10001u,
-                                      59999u, 60000u, 60001u, 65535u, 499999u, 500000u, 999999u, 1000000u,
+                                      59999u, 60000u, 60001u, 65535u, 499999u, 500000u, 599999u, 600000u, 600001u, 999999u, 1000000u,
                                       1000001u, 9999999u, 10000000u, 10000001u, 16777215u, 16777216u, 16777217u,
                                       4294967295u};
 
