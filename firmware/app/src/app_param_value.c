@@ -4,6 +4,7 @@
 #include <string.h>
 
 #include "app_priv.h"
+#include "lineloc/f32i.h"
 
 void lloc_app_param_to_hl(const lloc_param_value_t *v, lloc_hl_value_t *out)
 {
@@ -33,9 +34,9 @@ lloc_real_t lloc_app_param_to_real(const lloc_param_value_t *v)
 {
     switch (v->type) {
     case LLOC_PARAM_REAL: return v->v.r;
-    case LLOC_PARAM_I8: return (lloc_real_t)v->v.i32;
+    case LLOC_PARAM_I8: return lloc_rop_from_i64(v->v.i32);
     case LLOC_PARAM_U8:
-    case LLOC_PARAM_U32: return (lloc_real_t)v->v.u32;
+    case LLOC_PARAM_U32: return lloc_rop_from_i64((int64_t)v->v.u32);
     default: return LLOC_R(0.0);
     }
 }
@@ -65,7 +66,7 @@ lloc_status_t lloc_app_param_from_hl(const lloc_param_desc_t *d, const lloc_hl_v
             return LLOC_ERR_ARG;
         }
         const lloc_real_t x = (lloc_real_t)in->f32;
-        if (!lloc_isfinite(x)) {
+        if (!lloc_rop_finite(x)) {
             return LLOC_ERR_NONFINITE;
         }
         *out = lloc_param_real(x);
@@ -79,7 +80,7 @@ lloc_status_t lloc_app_param_from_hl(const lloc_param_desc_t *d, const lloc_hl_v
 
 lloc_status_t lloc_app_param_from_real(const lloc_param_desc_t *d, lloc_real_t x, lloc_param_value_t *out)
 {
-    if (!lloc_isfinite(x)) {
+    if (!lloc_rop_finite(x)) {
         return LLOC_ERR_NONFINITE;
     }
     if (d->type == LLOC_PARAM_REAL) {
@@ -87,13 +88,13 @@ lloc_status_t lloc_app_param_from_real(const lloc_param_desc_t *d, lloc_real_t x
         return LLOC_OK;
     }
     /* integers travel as float32 on CAN (exact to 2^24): refuse a fraction, then the range */
-    if (LLOC_FLOOR(x) != x) {
+    if (!lloc_rop_eq(lloc_rop_floor(x), x)) {
         return LLOC_ERR_FORMAT;
     }
-    if (x < LLOC_R(-2147483648.0) || x > LLOC_R(4294967040.0)) {
+    if (lloc_rop_lt(x, LLOC_R(-2147483648.0)) || lloc_rop_lt(LLOC_R(4294967040.0), x)) {
         return LLOC_ERR_RANGE;
     }
-    /* through int32 / uint32, not (int64_t)x: libgcc converts a float to 64 bits in soft double
-     * (__aeabi_f2lz), which was the last double in the CAN path of the images (issue 16) */
-    return prv_int_value(d, x < LLOC_R(0.0) ? (int64_t)(int32_t)x : (int64_t)(uint32_t)x, out);
+    /* through int32 / uint32 (lloc_rop_to_i64), not (int64_t)x: libgcc converts a float to 64
+     * bits in soft double (__aeabi_f2lz), which was the last double in the CAN path (issue 16) */
+    return prv_int_value(d, lloc_rop_to_i64(x), out);
 }

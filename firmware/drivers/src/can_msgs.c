@@ -4,6 +4,7 @@
 
 #include <string.h>
 
+#include "lineloc/f32i.h"
 #include "lineloc/lineloc_can.h"
 #include "lineloc/lineloc_can_scale.h"
 
@@ -163,7 +164,9 @@ lloc_status_t lloc_can_raw_from_real(lloc_real_t value, uint8_t decimals, int32_
 lloc_real_t lloc_can_real_from_raw(int32_t raw, uint8_t decimals)
 {
     /* correctly rounded, hence the float nearest cantools' double raw * scale (|raw| < 2^24) */
-    return decimals > LINELOC_CAN_MAX_DECIMALS ? 0.0f : (float)raw / (float)prv_pow10[decimals];
+    return decimals > LINELOC_CAN_MAX_DECIMALS
+               ? 0.0f
+               : lloc_rop_div(lloc_rop_from_i64(raw), lloc_rop_from_i64((int64_t)prv_pow10[decimals]));
 }
 #endif
 
@@ -182,7 +185,7 @@ lloc_status_t lloc_can_heading_cfg_validate(const lloc_can_heading_cfg_t *cfg, c
     }
     if (cfg->max_age_ms == 0u) {
         bad = "can_heading.max_age_ms";
-    } else if (!lloc_isfinite(cfg->max_var_rad2) || !(cfg->max_var_rad2 > LLOC_R(0.0))) {
+    } else if (!lloc_rop_finite(cfg->max_var_rad2) || !lloc_rop_lt(LLOC_R(0.0), cfg->max_var_rad2)) {
         bad = "can_heading.max_var_rad2";
     } else if (cfg->max_counter_jump == 0u) {
         bad = "can_heading.max_counter_jump";
@@ -221,7 +224,7 @@ static lloc_status_t prv_heading_values(const lloc_can_heading_rx_t *rx, const s
     }
     if (!lineloc_can_camera_heading_heading_is_in_range(m->heading) ||
         !lineloc_can_camera_heading_heading_var_is_in_range(m->heading_var) ||
-        !lineloc_can_camera_heading_quality_is_in_range(m->quality) || var_rad2 > rx->cfg->max_var_rad2) {
+        !lineloc_can_camera_heading_quality_is_in_range(m->quality) || lloc_rop_lt(rx->cfg->max_var_rad2, var_rad2)) {
         return LLOC_ERR_RANGE;
     }
     return m->sample_age > rx->cfg->max_age_ms ? LLOC_ERR_TIMEOUT : LLOC_OK;
@@ -300,7 +303,7 @@ lloc_status_t lloc_can_heading_decode(lloc_can_heading_rx_t *rx, uint32_t id, ui
 
     /* raw +-31416 is +-3.1416 rad, just past pi: wrap into (-pi, pi] */
     out->heading_rad =
-        lloc_wrap_pi(lloc_can_real_from_raw(m.heading, LINELOC_CAN_CAMERA_HEADING_HEADING_DECIMALS));
+        lloc_rop_wrap_pi(lloc_can_real_from_raw(m.heading, LINELOC_CAN_CAMERA_HEADING_HEADING_DECIMALS));
     out->var_rad2 = var_rad2;
     out->quality_pct = m.quality;
     out->counter = m.counter;
@@ -329,21 +332,21 @@ static void prv_frame(lloc_can_frame_t *f, uint32_t id) { f->id = id; f->dlc = L
 /* sqrt of a variance, saturated at the field maximum (the wire says "at least that") */
 static lloc_real_t prv_sigma(lloc_real_t var)
 {
-    const lloc_real_t s = LLOC_SQRT(var);
-    return s > LLOC_CAN_SIGMA_MAX ? LLOC_CAN_SIGMA_MAX : s;
+    const lloc_real_t s = lloc_rop_sqrt(var);
+    return lloc_rop_lt(LLOC_CAN_SIGMA_MAX, s) ? LLOC_CAN_SIGMA_MAX : s;
 }
 
 /* correlation from the unsaturated sigmas, clamped (rounding can push it just past 1) */
 static lloc_real_t prv_corr(lloc_real_t pij, lloc_real_t pii, lloc_real_t pjj)
 {
-    const lloc_real_t den = LLOC_SQRT(pii) * LLOC_SQRT(pjj);
-    if (!(den > LLOC_R(0.0))) {
+    const lloc_real_t den = lloc_rop_mul(lloc_rop_sqrt(pii), lloc_rop_sqrt(pjj));
+    if (!lloc_rop_lt(LLOC_R(0.0), den)) {
         return LLOC_R(0.0);
     }
-    lloc_real_t c = pij / den;
-    if (c > LLOC_R(1.0)) {
+    lloc_real_t c = lloc_rop_div(pij, den);
+    if (lloc_rop_lt(LLOC_R(1.0), c)) {
         c = LLOC_R(1.0);
-    } else if (c < LLOC_R(-1.0)) {
+    } else if (lloc_rop_lt(c, LLOC_R(-1.0))) {
         c = LLOC_R(-1.0);
     }
     return c;
@@ -355,26 +358,26 @@ lloc_status_t lloc_can_pose_encode(lloc_can_tx_t *tx, const lloc_pose_t *pose, c
     if (tx == NULL || pose == NULL || P9 == NULL || pose_frame == NULL || cov_frame == NULL) {
         return LLOC_ERR_ARG;
     }
-    if (!lloc_isfinite(pose->x_m) || !lloc_isfinite(pose->y_m) || !lloc_isfinite(pose->theta_rad)) {
+    if (!lloc_rop_finite(pose->x_m) || !lloc_rop_finite(pose->y_m) || !lloc_rop_finite(pose->theta_rad)) {
         return LLOC_ERR_NONFINITE;
     }
     /* upper triangle and diagonal: xx xy xt / yy yt / tt */
     const lloc_real_t pxx = P9[0], pxy = P9[1], pxt = P9[2], pyy = P9[4], pyt = P9[5], ptt = P9[8];
-    if (!lloc_isfinite(pxx) || !lloc_isfinite(pxy) || !lloc_isfinite(pxt) || !lloc_isfinite(pyy) ||
-        !lloc_isfinite(pyt) || !lloc_isfinite(ptt)) {
+    if (!lloc_rop_finite(pxx) || !lloc_rop_finite(pxy) || !lloc_rop_finite(pxt) || !lloc_rop_finite(pyy) ||
+        !lloc_rop_finite(pyt) || !lloc_rop_finite(ptt)) {
         return LLOC_ERR_NONFINITE;
     }
     /* checked before encoding: the pack would wrap an out-of-range raw value silently; a theta
      * so large (float: beyond about 2e9 rad) that lloc_wrap_pi cannot bring it into (-pi, pi]
      * is out of range too (it overflowed the int16 conversion once: tools/fuzz/regress/can/) */
-    const lloc_real_t theta = lloc_wrap_pi(pose->theta_rad);
+    const lloc_real_t theta = lloc_rop_wrap_pi(pose->theta_rad);
     int32_t x_raw = 0;
     int32_t y_raw = 0;
     int32_t th_raw = 0;
     if (lloc_can_raw_from_real(pose->x_m, PRV_SCALE(LINELOC_CAN_LOCALIZER_POSE_POSE_X), &x_raw) != LLOC_OK ||
         lloc_can_raw_from_real(pose->y_m, PRV_SCALE(LINELOC_CAN_LOCALIZER_POSE_POSE_Y), &y_raw) != LLOC_OK ||
         lloc_can_raw_from_real(theta, PRV_SCALE(LINELOC_CAN_LOCALIZER_POSE_POSE_THETA), &th_raw) != LLOC_OK ||
-        pxx < LLOC_R(0.0) || pyy < LLOC_R(0.0) || ptt < LLOC_R(0.0)) {
+        lloc_rop_lt(pxx, LLOC_R(0.0)) || lloc_rop_lt(pyy, LLOC_R(0.0)) || lloc_rop_lt(ptt, LLOC_R(0.0))) {
         return LLOC_ERR_RANGE;
     }
 
@@ -597,7 +600,7 @@ lloc_status_t lloc_can_param_request_decode(uint32_t id, uint8_t dlc, const uint
     if (!lineloc_can_param_request_param_op_is_in_range(m.param_op)) {
         return LLOC_ERR_RANGE;
     }
-    if (m.param_op == LLOC_CAN_PARAM_SET && !lloc_isfinite(out->value)) {
+    if (m.param_op == LLOC_CAN_PARAM_SET && !lloc_rop_finite(out->value)) {
         return LLOC_ERR_NONFINITE;
     }
     return LLOC_OK;

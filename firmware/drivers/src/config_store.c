@@ -3,6 +3,7 @@
 
 #include <string.h>
 
+#include "lineloc/f32i.h"
 #include "lineloc/params.h"
 
 #define PRV_CHUNK 32u  /* staging buffer for writes and CRC reads; a multiple of the write alignment */
@@ -110,9 +111,7 @@ static lloc_status_t prv_decode_value(uint8_t type, const uint8_t *in, uint8_t l
             v->v.r = (lloc_real_t)f;
         } else if (len == 8u) {
             const uint64_t bits = (uint64_t)prv_get_u32(in) | ((uint64_t)prv_get_u32(in + 4) << 32);
-            double d;
-            (void)memcpy(&d, &bits, sizeof d);
-            v->v.r = (lloc_real_t)d;
+            v->v.r = lloc_rop_from_f64_bits(bits);
         } else {
             return LLOC_ERR_FORMAT;
         }

@@ -4,6 +4,8 @@
 
 #include <string.h>
 
+#include "lineloc/f32i.h"
+
 /* Compile-time proof that the type tag matches the field's C type: a mismatch makes the array
  * size negative. Evaluates to 0, so it can be added to the offset. */
 /* (field and ctype are a member and a type name: they cannot be parenthesised, MISRA 20.7 too) */
@@ -314,10 +316,10 @@ lloc_status_t lloc_params_check(const lloc_param_desc_t *d, const lloc_param_val
     switch (d->type) {
     case LLOC_PARAM_REAL: {
         const lloc_real_t x = value->v.r;
-        if (!lloc_isfinite(x)) {
+        if (!lloc_rop_finite(x)) {
             return LLOC_ERR_NONFINITE;
         }
-        ok = (d->min_excl ? x > d->min.r : x >= d->min.r) && x <= d->max.r;
+        ok = (d->min_excl ? lloc_rop_lt(d->min.r, x) : lloc_rop_le(d->min.r, x)) && lloc_rop_le(x, d->max.r);
         break;
     }
     case LLOC_PARAM_I8:
@@ -429,7 +431,7 @@ bool lloc_params_same(const lloc_config_t *a, const lloc_config_t *b, const lloc
         return false;
     }
     switch (d->type) {
-    case LLOC_PARAM_REAL: return va.v.r == vb.v.r;
+    case LLOC_PARAM_REAL: return lloc_rop_eq(va.v.r, vb.v.r);
     case LLOC_PARAM_I8: return va.v.i32 == vb.v.i32;
     default: return va.v.u32 == vb.v.u32;
     }
