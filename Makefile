@@ -54,6 +54,12 @@ UNIT_BIN += $(ASAN_DIR)/tests/test_ekf_fx_f64
 UNIT_BIN += $(ASAN_DIR)/tests/test_fixed_sz $(ASAN_DIR)/tests/test_lines_fx_sz
 # the app's binary32 conversions against the double build's host conversions (docs/fixed-point-misc.md)
 UNIT_BIN += $(ASAN_DIR)/tests/test_wire_fx_f64
+# the CAN codec, the parameter table and values and the config store once more with their real
+# operations as the fixed image's integer code (LLOC_CFG_F32I 1, lineloc/f32i.h)
+F32I_SRC := firmware/drivers/src/can_msgs.c firmware/drivers/src/params.c firmware/drivers/src/config_store.c \
+            firmware/app/src/app_param_value.c firmware/drivers/src/f32i.c
+UNIT_BIN += $(ASAN_DIR)/tests/test_can_msgs_f32i $(ASAN_DIR)/tests/test_params_f32i \
+            $(ASAN_DIR)/tests/test_config_store_f32i $(ASAN_DIR)/tests/test_app_f32i
 
 .PHONY: all setup apt apt-host venv lib unit fw-posix fw-posix-fixed test test-c test-py test-fuzz lint lint-c misra-report bench figures demo golden consistency clean help
 .DELETE_ON_ERROR:
@@ -104,6 +110,12 @@ $(ASAN_DIR)/tests/test_wire_fx_f64: tests/unit/test_wire_fx.c tests/unit/support
 	@mkdir -p $(dir $@)
 	$(SAY) "  CC  $@"
 	$(Q)$(CC) $(TWARN) $(INC) -Itests/unit -Itests/unit/support $(SAN) -g -O1 -DLLOC_CFG_REAL_DOUBLE $(filter %.c,$^) -lcmocka -lm -o $@
+
+$(ASAN_DIR)/tests/%_f32i: tests/unit/%.c $(F32I_SRC) $(ASAN_DIR)/libtest.a
+	@mkdir -p $(dir $@)
+	$(SAY) "  CC  $@"
+	$(Q)$(CC) $(TWARN) $(FW_INC) -Itests/unit -Itests/unit/support -Ifirmware/ports/posix $(SAN) -g -O1 -DLLOC_CFG_F32I=1 \
+	    $< $(F32I_SRC) $(ASAN_DIR)/libtest.a -lcmocka -lm -o $@
 
 $(ASAN_DIR)/tests/%_sz: tests/unit/%.c tests/unit/support/test_util.c $(CORE_SRC) \
     $(wildcard firmware/core/include/lineloc/*.h firmware/core/src/*.h)

@@ -20,9 +20,6 @@
 #include <string.h>
 
 #include "lineloc/types.h"
-#if defined(LLOC_CFG_FIXED) && !defined(LLOC_CFG_REAL_DOUBLE)
-#include "lineloc/cfg_fx.h"  /* lloc_fx_f32_bits_from_f64_bits */
-#endif
 
 #ifdef __cplusplus
 extern "C" {
@@ -36,6 +33,10 @@ extern "C" {
 #else
 #define LLOC_CFG_F32I 0
 #endif
+#endif
+
+#if LLOC_CFG_F32I
+#include "lineloc/cfg_fx.h"  /* lloc_fx_f32_bits_from_f64_bits */
 #endif
 
 #define LLOC_F32I_QNAN 0x7FC00000u  /**< the NaN every NaN result is */
