@@ -82,10 +82,11 @@ def _callees(elf: Path) -> dict[str, set[str]]:
 
 def test_the_pattern_names_the_soft_float_routines() -> None:
     """the check can fail: what the image linked before lineloc/f32i.h, and what it must keep"""
-    linked_before = ["__aeabi_fadd", "__addsf3", "__aeabi_fdiv", "__aeabi_fcmpun", "__aeabi_i2f",
-                     "__aeabi_ul2f", "__floatundisf", "__aeabi_f2iz", "__aeabi_f2uiz", "__aeabi_d2f",
-                     "__truncdfsf2", "__unordsf2", "__gtsf2", "sqrtf", "__ieee754_sqrtf", "floorf",
-                     "__aeabi_cfcmpeq", "__aeabi_dmul", "__aeabi_l2d"]
+    linked_before = ["__aeabi_fadd", "__addsf3", "__aeabi_fdiv", "__aeabi_fcmpun",
+                     "__aeabi_i2f", "__aeabi_ul2f", "__floatundisf", "__aeabi_f2iz",
+                     "__aeabi_f2uiz", "__aeabi_d2f", "__truncdfsf2", "__unordsf2", "__gtsf2",
+                     "sqrtf", "__ieee754_sqrtf", "floorf", "__aeabi_cfcmpeq", "__aeabi_dmul",
+                     "__aeabi_l2d"]
     assert all(SOFT_RE.match(s) for s in linked_before)
     kept = ["lloc_f32i_sqrt", "lloc_fx_isqrt64", "prv_floor_half", "lloc_fx_f32_bits_from_q",
             "__aeabi_uldivmod", "__aeabi_idiv", "__aeabi_memcpy", "memset", "__udivmoddi4"]

@@ -51,21 +51,15 @@ uint32_t lloc_f32i_add(uint32_t a, uint32_t b)
     if (prv_inf(a) || prv_inf(b)) {
         return prv_inf(a) ? a : b;
     }
-    int32_t ea;
-    int32_t eb;
-    uint32_t ma = prv_sig(a, &ea);
-    uint32_t mb = prv_sig(b, &eb);
-    if (eb > ea) {
+    if ((b & PRV_MAG) > (a & PRV_MAG)) {  /* a the larger magnitude, so ea >= eb */
         const uint32_t t = a;
         a = b;
         b = t;
-        const uint32_t tm = ma;
-        ma = mb;
-        mb = tm;
-        const int32_t te = ea;
-        ea = eb;
-        eb = te;
     }
+    int32_t ea;
+    int32_t eb;
+    const uint32_t ma = prv_sig(a, &ea);
+    const uint32_t mb = prv_sig(b, &eb);
     /* a's significand at 2^38 (< 2^62); b's aligned to it exactly when the exponents differ by
      * at most 38, else (a is then normal: its significand >= 2^23) b is below 2^23 units of
      * 2^(ea - 38), far below half a unit of the result (>= 2^36): one sticky unit rounds the same */
@@ -204,9 +198,15 @@ static int32_t prv_key(uint32_t a)
     return (a & PRV_SIGN) != 0u ? -m : m;
 }
 
-bool lloc_f32i_lt(uint32_t a, uint32_t b) { return !prv_nan(a) && !prv_nan(b) && prv_key(a) < prv_key(b); }
-bool lloc_f32i_le(uint32_t a, uint32_t b) { return !prv_nan(a) && !prv_nan(b) && prv_key(a) <= prv_key(b); }
-bool lloc_f32i_eq(uint32_t a, uint32_t b) { return !prv_nan(a) && !prv_nan(b) && prv_key(a) == prv_key(b); }
+int32_t lloc_f32i_cmp(uint32_t a, uint32_t b)
+{
+    if (prv_nan(a) || prv_nan(b)) {
+        return 2;
+    }
+    const int32_t ka = prv_key(a);
+    const int32_t kb = prv_key(b);
+    return ka < kb ? -1 : (ka > kb ? 1 : 0);
+}
 
 uint32_t lloc_f32i_wrap_pi(uint32_t a)
 {

@@ -50,14 +50,16 @@ uint32_t lloc_f32i_from_i64(int64_t v);          /**< (float)v (lloc_fx_f32_bits
 /** (int64_t)a, truncated toward zero, for |a| < 2^63 (else: not defined in C either; here the
  * value modulo 2^64 of the shifted significand, 0 for NaN). */
 int64_t lloc_f32i_trunc(uint32_t a);
-bool lloc_f32i_lt(uint32_t a, uint32_t b);       /**< a < b (false with a NaN) */
-bool lloc_f32i_le(uint32_t a, uint32_t b);       /**< a <= b (false with a NaN) */
-bool lloc_f32i_eq(uint32_t a, uint32_t b);       /**< a == b (-0 == +0; false with a NaN) */
+/** The float comparison of a and b: -1 (a < b), 0 (a == b, -0 == +0), 1 (a > b), 2 (a NaN). */
+int32_t lloc_f32i_cmp(uint32_t a, uint32_t b);
 /** lloc_wrap_pi (types.h) of the float build: the same operations in the same order. */
 uint32_t lloc_f32i_wrap_pi(uint32_t a);
 
 /** isfinite(a) */
 static inline bool lloc_f32i_finite(uint32_t a) { return (a & 0x7F800000u) != 0x7F800000u; }
+static inline bool lloc_f32i_lt(uint32_t a, uint32_t b) { return lloc_f32i_cmp(a, b) < 0; }   /**< a < b */
+static inline bool lloc_f32i_le(uint32_t a, uint32_t b) { return lloc_f32i_cmp(a, b) <= 0; }  /**< a <= b */
+static inline bool lloc_f32i_eq(uint32_t a, uint32_t b) { return lloc_f32i_cmp(a, b) == 0; }  /**< a == b */
 
 /* ---- lloc_real_t operations: one source for the three builds ----------------------------- */
 
