@@ -143,7 +143,8 @@ DEVIATIONS = {
              "remaining case is visible above it."),
     "21.15": (["firmware/drivers/src/config_store.c", "firmware/drivers/src/map_store.c",
                "firmware/drivers/src/params.c", "firmware/core/src/localizer_fx_real.c",
-               "firmware/core/src/wire_fx.c"],
+               "firmware/core/src/wire_fx.c", "firmware/drivers/include/lineloc/f32i.h",
+               "firmware/drivers/src/f32i.c"],
               "Byte-wise storage: `memcpy` between a typed field (`uint16_t`, `float`) and a byte "
               "buffer (`unsigned char`, `uint8_t`) of the flash bank or the parameter table, the "
               "defined way to read and write a value at any alignment; the size is the field's "
@@ -153,7 +154,10 @@ DEVIATIONS = {
               "`uint32_t` of the same size), the input of cfg_fx's integer conversions. wire_fx.c: "
               "the same for the fixed image's `lloc_real_t` fields (`lloc_fx_f32_bits_of_real`: "
               "`memcpy` of `sizeof(uint32_t)` or `sizeof(uint64_t)` bytes, asserted equal to "
-              "`sizeof(lloc_real_t)`), the only way to read a float's bits without float arithmetic."),
+              "`sizeof(lloc_real_t)`), the only way to read a float's bits without float arithmetic. "
+              "f32i.h: the same for the app's and drivers' real operations in the fixed image "
+              "(`lloc_rop_bits`/`_real`, `uint32_t` and binary32 `lloc_real_t`, asserted of one size) "
+              "and the 8-byte store record's `uint64_t` read as the `double` it is."),
     "17.7": (FAULT_WORK,
              "Temporary: `memset`/`memcpy` in hostlink.c and can_msgs.c, which are under edit on "
              "the fault-handling branch; the `(void)` casts follow there (everywhere else they are "

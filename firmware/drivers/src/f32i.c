@@ -40,7 +40,9 @@ static uint32_t prv_sig_norm(uint32_t a, int32_t *e)
 /* mag 2^e (mag < 2^63) rounded once, with the sign bit sign */
 static uint32_t prv_round(uint32_t sign, uint64_t mag, int32_t e)
 {
-    return lloc_fx_f32_bits_from_q((int64_t)mag, (int)-e) | sign;
+    const int64_t v = (int64_t)mag;
+    const int frac = -(int)e;
+    return lloc_fx_f32_bits_from_q(v, frac) | sign;
 }
 
 uint32_t lloc_f32i_add(uint32_t a, uint32_t b)
@@ -63,9 +65,12 @@ uint32_t lloc_f32i_add(uint32_t a, uint32_t b)
     /* a's significand at 2^38 (< 2^62); b's aligned to it exactly when the exponents differ by
      * at most 38, else (a is then normal: its significand >= 2^23) b is below 2^23 units of
      * 2^(ea - 38), far below half a unit of the result (>= 2^36): one sticky unit rounds the same */
-    const uint32_t d = (uint32_t)(ea - eb);
-    int64_t va = (int64_t)((uint64_t)ma << 38u);
-    int64_t vb = d > 38u ? (mb != 0u ? 1 : 0) : (int64_t)((uint64_t)mb << (38u - d));
+    const int32_t gap = ea - eb;
+    const uint32_t d = (uint32_t)gap;
+    const uint64_t ua = (uint64_t)ma << 38u;
+    const uint64_t ub = d > 38u ? (mb != 0u ? 1u : 0u) : ((uint64_t)mb << (38u - d));
+    int64_t va = (int64_t)ua;
+    int64_t vb = (int64_t)ub;
     if ((a & PRV_SIGN) != 0u) {
         va = -va;
     }
@@ -76,7 +81,8 @@ uint32_t lloc_f32i_add(uint32_t a, uint32_t b)
     if (s == 0) {
         return a & b & PRV_SIGN;  /* an exact zero is +0 but for (-0) + (-0) */
     }
-    return prv_round(s < 0 ? PRV_SIGN : 0u, s < 0 ? (uint64_t)-s : (uint64_t)s, ea - 38);
+    const uint64_t us = (uint64_t)s;
+    return prv_round(s < 0 ? PRV_SIGN : 0u, s < 0 ? 0u - us : us, ea - 38);
 }
 
 uint32_t lloc_f32i_mul(uint32_t a, uint32_t b)
@@ -184,17 +190,20 @@ int64_t lloc_f32i_trunc(uint32_t a)
     if (e >= 0) {
         mag = e < 40 ? ((uint64_t)m << (uint32_t)e) : 0u;
     } else if (e > -24) {
-        mag = (uint64_t)(m >> (uint32_t)-e);
+        const int32_t sh = -e;
+        mag = (uint64_t)m >> (uint32_t)sh;
     } else {
         mag = 0u;
     }
-    return (a & PRV_SIGN) != 0u ? -(int64_t)mag : (int64_t)mag;
+    const int64_t v = (int64_t)mag;
+    return (a & PRV_SIGN) != 0u ? -v : v;
 }
 
 /* the float order as integers: sign and magnitude to a signed key (-0 = +0) */
 static int32_t prv_key(uint32_t a)
 {
-    const int32_t m = (int32_t)(a & PRV_MAG);
+    const uint32_t mag = a & PRV_MAG;
+    const int32_t m = (int32_t)mag;
     return (a & PRV_SIGN) != 0u ? -m : m;
 }
 

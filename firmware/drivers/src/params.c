@@ -427,6 +427,8 @@ bool lloc_params_same(const lloc_config_t *a, const lloc_config_t *b, const lloc
 {
     lloc_param_value_t va;
     lloc_param_value_t vb;
+    (void)memset(&va, 0, sizeof va);
+    (void)memset(&vb, 0, sizeof vb);
     if (d == NULL || lloc_params_get(a, d->id, &va) != LLOC_OK || lloc_params_get(b, d->id, &vb) != LLOC_OK) {
         return false;
     }
