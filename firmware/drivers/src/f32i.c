@@ -40,9 +40,7 @@ static uint32_t prv_sig_norm(uint32_t a, int32_t *e)
 /* mag 2^e (mag < 2^63) rounded once, with the sign bit sign */
 static uint32_t prv_round(uint32_t sign, uint64_t mag, int32_t e)
 {
-    const int64_t v = (int64_t)mag;
-    const int frac = -(int)e;
-    return lloc_fx_f32_bits_from_q(v, frac) | sign;
+    return lloc_fx_f32_bits_from_q((int64_t)mag, (int)-e) | sign;
 }
 
 uint32_t lloc_f32i_add(uint32_t a, uint32_t b)
@@ -68,7 +66,11 @@ uint32_t lloc_f32i_add(uint32_t a, uint32_t b)
     const int32_t gap = ea - eb;
     const uint32_t d = (uint32_t)gap;
     const uint64_t ua = (uint64_t)ma << 38u;
-    const uint64_t ub = d > 38u ? (mb != 0u ? 1u : 0u) : ((uint64_t)mb << (38u - d));
+    uint64_t ub = (mb != 0u) ? 1u : 0u;
+    if (d <= 38u) {
+        const uint32_t sh = 38u - d;
+        ub = (uint64_t)mb << sh;
+    }
     int64_t va = (int64_t)ua;
     int64_t vb = (int64_t)ub;
     if ((a & PRV_SIGN) != 0u) {
@@ -190,20 +192,17 @@ int64_t lloc_f32i_trunc(uint32_t a)
     if (e >= 0) {
         mag = e < 40 ? ((uint64_t)m << (uint32_t)e) : 0u;
     } else if (e > -24) {
-        const int32_t sh = -e;
-        mag = (uint64_t)m >> (uint32_t)sh;
+        mag = (uint64_t)(m >> (uint32_t)-e);
     } else {
         mag = 0u;
     }
-    const int64_t v = (int64_t)mag;
-    return (a & PRV_SIGN) != 0u ? -v : v;
+    return (a & PRV_SIGN) != 0u ? -(int64_t)mag : (int64_t)mag;
 }
 
 /* the float order as integers: sign and magnitude to a signed key (-0 = +0) */
 static int32_t prv_key(uint32_t a)
 {
-    const uint32_t mag = a & PRV_MAG;
-    const int32_t m = (int32_t)mag;
+    const int32_t m = (int32_t)(a & PRV_MAG);
     return (a & PRV_SIGN) != 0u ? -m : m;
 }
 
