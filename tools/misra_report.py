@@ -146,7 +146,8 @@ DEVIATIONS = {
              "remaining case is visible above it."),
     "21.15": (["firmware/drivers/src/config_store.c", "firmware/drivers/src/map_store.c",
                "firmware/drivers/src/params.c", "firmware/core/src/localizer_fx_real.c",
-               "firmware/core/src/wire_fx.c", "firmware/core/src/cfg_fx.c"],
+               "firmware/core/src/wire_fx.c", "firmware/core/src/cfg_fx.c",
+               "firmware/drivers/include/lineloc/f32i.h", "firmware/drivers/src/f32i.c"],
               "Byte-wise storage: `memcpy` between a typed field (`uint16_t`, `float`) and a byte "
               "buffer (`unsigned char`, `uint8_t`) of the flash bank or the parameter table, the "
               "defined way to read and write a value at any alignment; the size is the field's "
@@ -160,7 +161,10 @@ DEVIATIONS = {
               "cfg_fx.c: the check table reads a field of `lloc_config_t` at its offset "
               "(`memcpy` of the field's size from the configuration's bytes into a `uint16_t`, "
               "`uint32_t` or `lloc_real_t`), and a binary32 pattern into a float "
-              "(`prv_real_of_bits`, host and tests)."),
+              "(`prv_real_of_bits`, host and tests). "
+              "f32i.h: the same for the app's and drivers' real operations in the fixed image "
+              "(`lloc_rop_bits`/`_real`, `uint32_t` and binary32 `lloc_real_t`, asserted of one size) "
+              "and the 8-byte store record's `uint64_t` read as the `double` it is."),
     "17.7": (FAULT_WORK,
              "Temporary: `memset`/`memcpy` in hostlink.c and can_msgs.c, which are under edit on "
              "the fault-handling branch; the `(void)` casts follow there (everywhere else they are "
