@@ -144,19 +144,15 @@ static LLOC_FX_OUTLINE void prv_acc_mul128(lloc_fx_i128_t *a, int64_t x, int64_t
     *a = lloc_fx_i128_add(*a, lloc_fx_i128_mul_i64(x, y));
 }
 
-/* *a += x y for a product x y that fits 64 bits (every caller's does): the speed build adds the
- * 64-bit product inline (three per point in the sums), the size build calls prv_acc_mul128: the
- * same integer */
+/* *a += x y for a product x y that fits 64 bits (every caller's does): the 64-bit product added
+ * inline in both builds (three per point in the sums: the size build's call of prv_acc_mul128
+ * here cost 129k instructions a cycle for 144 B, make fixed-m3-cycle-bench) */
 LLOC_FX_ALWAYS_INLINE void prv_acc_mul(lloc_fx_i128_t *a, int64_t x, int64_t y)
 {
-#if LLOC_CFG_FX_SPEED_INLINE
     const uint64_t u = (uint64_t)(x * y);
     const uint64_t lo = a->lo + u;
     a->hi += ((uint64_t)0u - (u >> 63)) + (lo < a->lo ? 1u : 0u);  /* the sign extension, the carry */
     a->lo = lo;
-#else
-    prv_acc_mul128(a, x, y);
-#endif
 }
 
 /* a * n for a small count n (exact; the results of this file stay far below 2^127) */
