@@ -20,6 +20,8 @@ from pathlib import Path
 
 import f4_build
 import pytest
+from test_no_soft_double import _callers as _callees
+from test_no_soft_double import _defined as _symbols
 
 # libgcc's soft-float and soft-double entry points (AEABI names and their GCC aliases: add, sub,
 # mul, div, compare, conversions) and newlib's float and double math (sqrtf, floorf, their
@@ -55,29 +57,6 @@ def elf() -> Path:
     if why is not None:
         pytest.skip(why)
     return _elf()
-
-
-def _symbols(elf: Path) -> set[str]:
-    out = subprocess.run(["arm-none-eabi-nm", str(elf)], capture_output=True, text=True,
-                         check=True).stdout
-    return {line.split()[-1] for line in out.splitlines() if len(line.split()) == 3}
-
-
-def _callees(elf: Path) -> dict[str, set[str]]:
-    """callee -> the functions whose code branches to it (bl/b.w/b), from the disassembly."""
-    out = subprocess.run(["arm-none-eabi-objdump", "-d", "--no-show-raw-insn", str(elf)],
-                         capture_output=True, text=True, check=True).stdout
-    calls: dict[str, set[str]] = {}
-    fn = ""
-    for line in out.splitlines():
-        m = re.match(r"^[0-9a-f]+ <(.+)>:$", line)
-        if m:
-            fn = m.group(1)
-            continue
-        m = re.search(r"\s(?:bl|b\.w|b)\s+[0-9a-f]+ <([^>+]+)(?:\+0x[0-9a-f]+)?>", line)
-        if m and m.group(1) != fn:
-            calls.setdefault(m.group(1), set()).add(fn)
-    return calls
 
 
 def test_the_pattern_names_the_soft_float_routines() -> None:

@@ -130,15 +130,21 @@ def ranges(nm: str, elf: Path, out: Path) -> None:
     out.write_text("".join(f"{s:x} {e:x} {g}\n" for s, e, g in merged))
 
 
-def count(
-    elf: Path, inp: Path, plugin: Path, nm: str, tmp: Path
-) -> tuple[np.ndarray, dict[int, int]]:
+def _markers(nm: str, elf: Path) -> dict[str, int]:
+    """The addresses of the image's begin/end markers around each step."""
     sym = {}
     res = subprocess.run([nm, str(elf)], capture_output=True, text=True, check=True)
     for line in res.stdout.splitlines():
         p = line.split()
         if len(p) == 3 and p[2] in ("lloc_qemu_mark_begin", "lloc_qemu_mark_end"):
             sym[p[2]] = int(p[0], 16) & ~1
+    return sym
+
+
+def count(
+    elf: Path, inp: Path, plugin: Path, nm: str, tmp: Path
+) -> tuple[np.ndarray, dict[int, int]]:
+    sym = _markers(nm, elf)
     rng = tmp / f"{elf.stem}.ranges"
     ranges(nm, elf, rng)
     counts = tmp / f"{elf.stem}.counts"
@@ -164,12 +170,7 @@ def profile(elf: Path, inp: Path, plugin: Path, nm: str, objdump: str, tmp: Path
         int, int, int, int]:
     """The timing model (tools/fixed/m3_cpi.py) over every second step (the odd marker pairs,
     so the priming step 0 is left out): (instructions, low, high, flash) cycles."""
-    sym = {}
-    res = subprocess.run([nm, str(elf)], capture_output=True, text=True, check=True)
-    for line in res.stdout.splitlines():
-        p = line.split()
-        if len(p) == 3 and p[2] in ("lloc_qemu_mark_begin", "lloc_qemu_mark_end"):
-            sym[p[2]] = int(p[0], 16) & ~1
+    sym = _markers(nm, elf)
     prof = tmp / f"{elf.stem}.prof"
     plug = (
         f"{plugin},begin={sym['lloc_qemu_mark_begin']:#x},end={sym['lloc_qemu_mark_end']:#x},"
