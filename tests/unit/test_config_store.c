@@ -17,7 +17,7 @@ static bool prv_same_cfg(const lloc_config_t *a, const lloc_config_t *b)
 {
     for (size_t i = 0; i < lloc_params_count(); ++i) {
         const lloc_param_desc_t *d = lloc_params_at(i);
-        if (memcmp((const uint8_t *)a + d->offset, (const uint8_t *)b + d->offset, d->size) != 0) {
+        if (memcmp((const uint8_t *)a + d->offset, (const uint8_t *)b + d->offset, lloc_params_size(d)) != 0) {
             return false;
         }
     }

@@ -65,12 +65,12 @@ static size_t prv_type_size(uint8_t t)
 /* The bytes a row covers in lloc_config_t: its type's, except a U32 row over a uint16_t field. */
 static size_t prv_row_size(const lloc_param_desc_t *d)
 {
-    if (d->type == LLOC_PARAM_U32 && d->size == 2u) {
+    if (d->type == LLOC_PARAM_U32 && lloc_params_size(d) == 2u) {
         assert_true(d->max.u32 <= UINT16_MAX);  /* the range keeps every value within the field */
         return 2u;
     }
-    assert_int_equal(d->size, prv_type_size(d->type));
-    return d->size;
+    assert_int_equal(lloc_params_size(d), prv_type_size(d->type));
+    return lloc_params_size(d);
 }
 
 /* A config with every byte (padding included) set, so memcmp is meaningful. */
@@ -172,6 +172,36 @@ static void test_defaults_equal_config_default(void **state)
     assert_near(v.v.r, 0.60, 1e-7);
     assert_int_equal(lloc_params_get(&c, lloc_params_by_name("ekf.heading_var_rad2")->id, &v), LLOC_OK);
     assert_near(v.v.r, 0.0265, 1e-9);
+}
+
+/* lloc_params_reset writes the defaults from the table's rows (the app and the store reset through
+ * it): every field equal, byte for byte, to what lloc_config_default writes, from any prior content,
+ * and the padding (the bytes no row covers) zero. */
+static void test_reset_equals_config_default(void **state)
+{
+    (void)state;
+    lloc_config_t ref;
+    prv_defaults(&ref);
+    static const unsigned char fills[] = {0x00u, 0xA5u, 0xFFu};
+    for (size_t k = 0; k < sizeof fills; ++k) {
+        lloc_config_t c;
+        memset(&c, fills[k], sizeof c);
+        lloc_params_reset(&c);
+        unsigned char covered[sizeof(lloc_config_t)];
+        memset(covered, 0, sizeof covered);
+        for (size_t i = 0; i < lloc_params_count(); ++i) {
+            const lloc_param_desc_t *d = lloc_params_at(i);
+            assert_memory_equal((const uint8_t *)&c + d->offset, (const uint8_t *)&ref + d->offset, prv_row_size(d));
+            memset(covered + d->offset, 1, prv_row_size(d));
+        }
+        for (size_t b = 0; b < sizeof c; ++b) {
+            if (covered[b] == 0u) {
+                assert_int_equal(((const unsigned char *)&c)[b], 0);
+            }
+        }
+        assert_int_equal(lloc_config_validate(&c, NULL), LLOC_OK);
+    }
+    lloc_params_reset(NULL);  /* no effect, no crash */
 }
 
 /* Value at, or just past, an edge of the range. */
@@ -505,6 +535,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_table_covers_every_field),
         cmocka_unit_test(test_ids_unique_and_in_module_range),
         cmocka_unit_test(test_defaults_equal_config_default),
+        cmocka_unit_test(test_reset_equals_config_default),
         cmocka_unit_test(test_ranges_agree_with_validate),
         cmocka_unit_test(test_set_get_round_trip),
         cmocka_unit_test(test_refused_sets_leave_config_untouched),

@@ -216,7 +216,7 @@ static lloc_status_t prv_check_bank(const lloc_cfg_flash_t *f, uint8_t bank, llo
     uint8_t seen[LLOC_PARAMS_CAPACITY / 8u];
     (void)memset(seen, 0, sizeof seen);
     const lloc_param_desc_t *first = lloc_params_at(0);
-    lloc_config_default(cfg);
+    lloc_params_reset(cfg);
     uint32_t off = 0;
     while (off < body_len) {
         uint8_t rh[LLOC_CFG_STORE_REC_HDR];
@@ -312,7 +312,7 @@ lloc_status_t lloc_cfg_store_load(lloc_cfg_store_t *st, lloc_config_t *cfg, lloc
     }
 
     if (pick == LLOC_CFG_BANK_NONE) {
-        lloc_config_default(cfg);
+        lloc_params_reset(cfg);
         inf.source = LLOC_CFG_SRC_DEFAULTS;
     } else {
         *cfg = cand[pick];

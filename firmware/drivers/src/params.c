@@ -18,14 +18,17 @@
 #define PRV_DESC(u, d)
 #endif
 
+/* log2 of a field's size (1, 2, 4 or 8 bytes) */
+#define PRV_LOG2(n) ((n) == 1u ? 0u : ((n) == 2u ? 1u : ((n) == 4u ? 2u : 3u)))
 #define PRV_ROW(id_, name_, field, ctype, tag, mem, excl, unit_, lo, hi, def_, desc_)        \
     {                                                                                        \
         .id = (id_), .type = (tag), .min_excl = (excl), .name = (name_),                      \
         .min = {.mem = (lo)}, .max = {.mem = (hi)}, .def = {.mem = (def_)},                  \
-        .offset = (uint16_t)(offsetof(lloc_config_t, field) + PRV_TYPE_OK(field, ctype)),     \
-        .size = (uint8_t)sizeof(ctype) PRV_DESC(unit_, desc_)                                 \
+        .offset = (unsigned int)(offsetof(lloc_config_t, field) + PRV_TYPE_OK(field, ctype)), \
+        .size_log2 = PRV_LOG2(sizeof(ctype)) PRV_DESC(unit_, desc_)                           \
     }
-_Static_assert(sizeof(lloc_config_t) <= UINT16_MAX, "lloc_param_desc_t.offset is 16 bit");
+_Static_assert(sizeof(lloc_config_t) <= 1024u, "lloc_param_desc_t.offset is 10 bits");
+_Static_assert(LLOC_PARAM_U32 <= 7u, "lloc_param_desc_t.type is 3 bits");
 
 /* One row per parameter; ranges mirror the lloc_*_cfg_validate functions. */
 #define PRV_REAL(id, name, field, excl, unit, lo, hi, def, desc) \
@@ -358,7 +361,7 @@ lloc_status_t lloc_params_get(const lloc_config_t *cfg, uint16_t id, lloc_param_
     /* NOLINTNEXTLINE(bugprone-signed-char-misuse,cert-str34-c): an int8_t field, sign-extended on purpose */
     case LLOC_PARAM_I8: { int8_t x; (void)memcpy(&x, p, sizeof x); value->v.i32 = x; break; }
     default:
-        if (d->size == sizeof(uint16_t)) {
+        if (lloc_params_size(d) == sizeof(uint16_t)) {
             uint16_t x;
             (void)memcpy(&x, p, sizeof x);
             value->v.u32 = x;
@@ -378,7 +381,7 @@ void lloc_params_poke(lloc_config_t *cfg, const lloc_param_desc_t *d, const lloc
     case LLOC_PARAM_U8: { const uint8_t x = (uint8_t)value->v.u32; (void)memcpy(p, &x, sizeof x); break; }
     case LLOC_PARAM_I8: { const int8_t x = (int8_t)value->v.i32; (void)memcpy(p, &x, sizeof x); break; }
     default:
-        if (d->size == sizeof(uint16_t)) {
+        if (lloc_params_size(d) == sizeof(uint16_t)) {
             const uint16_t x = (uint16_t)value->v.u32;  /* the row's range is within 16 bits */
             (void)memcpy(p, &x, sizeof x);
         } else {
@@ -467,9 +470,18 @@ lloc_status_t lloc_params_set(lloc_config_t *cfg, uint16_t id, const lloc_param_
     return lloc_config_apply(cfg, &cand, bad_field);
 }
 
+/* From the table's defaults, not lloc_config_default: the rows cover every field (test_params),
+ * so this writes the same values, and the images that reset through here (the app, the store) link
+ * one copy of the defaults (the table's) instead of the modules' default functions as well. */
 void lloc_params_reset(lloc_config_t *cfg)
 {
     if (cfg != NULL) {
-        lloc_config_default(cfg);
+        (void)memset(cfg, 0, sizeof *cfg);  /* the padding, and a field no row has (none: test_params) */
+        for (size_t i = 0; i < PRV_COUNT; ++i) {
+            lloc_param_value_t v;
+            v.type = prv_table[i].type;
+            v.v = prv_table[i].def;
+            lloc_params_poke(cfg, &prv_table[i], &v);
+        }
     }
 }

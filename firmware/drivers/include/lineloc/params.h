@@ -61,24 +61,30 @@ typedef struct {
 #define LLOC_CFG_PARAMS_DESC 1
 #endif
 
-/** One row of the parameter table (constant, lives in flash). */
+/** One row of the parameter table (constant, lives in flash). The id, offset, type, range kind and
+ * size share one 32-bit word (a row is 20 B in the MCU images instead of 24 B: 368 B of flash for
+ * 92 rows); read them as the members they are, the size through lloc_params_size. */
 typedef struct {
-    uint16_t id;            /**< stable, unique, never reused */
-    uint8_t type;           /**< LLOC_PARAM_*: how the value travels and is stored in flash */
-    bool min_excl;          /**< true: the range is (min, max]; false: [min, max] */
+    unsigned int id : 16;        /**< stable, unique, never reused */
+    unsigned int offset : 10;    /**< offsetof(lloc_config_t, field) (params.c asserts the struct < 1 KiB) */
+    unsigned int type : 3;       /**< LLOC_PARAM_*: how the value travels and is stored in flash */
+    bool min_excl : 1;           /**< true: the range is (min, max]; false: [min, max] */
+    unsigned int size_log2 : 2;  /**< log2 of the field's bytes (lloc_params_size): the type's, or 2 for a
+                                      U32 row over a uint16_t field (its range fits 16 bits; on the wire
+                                      and in flash it is a u32) */
     const char *name;       /**< "module.field", the same string lloc_config_validate reports */
     lloc_param_num_t min;
     lloc_param_num_t max;
     lloc_param_num_t def;   /**< equals what lloc_config_default writes */
-    uint16_t offset;        /**< offsetof(lloc_config_t, field) */
-    uint8_t size;           /**< bytes of the field: the type's, or 2 for a U32 row over a uint16_t
-                                 field (its range fits 16 bits; on the wire and in flash it is a u32) */
 #if LLOC_CFG_PARAMS_DESC
     const char *unit;       /**< SI unit ("m", "rad^2", "1" for dimensionless; not in a build
                                  without descriptions: the firmware never sends it) */
     const char *desc;       /**< one line for tools and docs (not in a build without descriptions) */
 #endif
 } lloc_param_desc_t;
+
+/** Bytes of the row's field in lloc_config_t: 1, 2, 4 or 8. */
+static inline size_t lloc_params_size(const lloc_param_desc_t *d) { return (size_t)1u << d->size_log2; }
 
 /** Value constructors (the host shim and protocol decoders build values with these). */
 static inline lloc_param_value_t lloc_param_real(lloc_real_t x)
@@ -164,7 +170,8 @@ void lloc_params_copy(lloc_config_t *dst, const lloc_config_t *src, const lloc_p
 /** True when *a and *b hold the same value in row d (reals compared with ==). */
 bool lloc_params_same(const lloc_config_t *a, const lloc_config_t *b, const lloc_param_desc_t *d);
 
-/** Every parameter back to its default (same as lloc_config_default). */
+/** Every parameter back to its default: the table's `def` of each row, so the same values as
+ * lloc_config_default (test_params: every field, byte for byte); padding bytes become 0. */
 void lloc_params_reset(lloc_config_t *cfg);
 
 #ifdef __cplusplus
