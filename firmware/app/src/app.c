@@ -14,7 +14,7 @@ lloc_status_t lloc_app_init(lloc_app_t *app)
         return LLOC_ERR_ARG;
     }
     memset(app, 0, sizeof *app);
-    lloc_config_default(&app->cfg);
+    lloc_params_reset(&app->cfg);  /* the table's defaults (= lloc_config_default) */
     app->load_info.source = LLOC_CFG_SRC_DEFAULTS;
     app->load_info.bank = LLOC_CFG_BANK_NONE;
     lloc_app_flash_bind(app);
