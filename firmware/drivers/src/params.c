@@ -22,7 +22,7 @@
 #define PRV_LOG2(n) ((n) == 1u ? 0u : ((n) == 2u ? 1u : ((n) == 4u ? 2u : 3u)))
 #define PRV_ROW(id_, name_, field, ctype, tag, mem, excl, unit_, lo, hi, def_, desc_)        \
     {                                                                                        \
-        .id = (id_), .type = (tag), .min_excl = (excl), .name = (name_),                      \
+        .id = (id_), .type = (tag), .min_excl = (excl) ? 1u : 0u, .name = (name_),              \
         .min = {.mem = (lo)}, .max = {.mem = (hi)}, .def = {.mem = (def_)},                  \
         .offset = (unsigned int)(offsetof(lloc_config_t, field) + PRV_TYPE_OK(field, ctype)), \
         .size_log2 = PRV_LOG2(sizeof(ctype)) PRV_DESC(unit_, desc_)                           \
@@ -324,7 +324,7 @@ lloc_status_t lloc_params_check(const lloc_param_desc_t *d, const lloc_param_val
         if (!lloc_rop_finite(x)) {
             return LLOC_ERR_NONFINITE;
         }
-        ok = (d->min_excl ? lloc_rop_lt(d->min.r, x) : lloc_rop_le(d->min.r, x)) && lloc_rop_le(x, d->max.r);
+        ok = ((d->min_excl != 0u) ? lloc_rop_lt(d->min.r, x) : lloc_rop_le(d->min.r, x)) && lloc_rop_le(x, d->max.r);
         break;
     }
     case LLOC_PARAM_I8:

@@ -68,7 +68,7 @@ typedef struct {
     unsigned int id : 16;        /**< stable, unique, never reused */
     unsigned int offset : 10;    /**< offsetof(lloc_config_t, field) (params.c asserts the struct < 1 KiB) */
     unsigned int type : 3;       /**< LLOC_PARAM_*: how the value travels and is stored in flash */
-    bool min_excl : 1;           /**< true: the range is (min, max]; false: [min, max] */
+    unsigned int min_excl : 1;   /**< 1: the range is (min, max]; 0: [min, max] */
     unsigned int size_log2 : 2;  /**< log2 of the field's bytes (lloc_params_size): the type's, or 2 for a
                                       U32 row over a uint16_t field (its range fits 16 bits; on the wire
                                       and in flash it is a u32) */
