@@ -366,20 +366,6 @@ static void prv_put(prv_writer_t *w, const uint8_t *p, uint32_t n)
     }
 }
 
-/* Bit-identical values (a REAL compared by its bits: the store must not round anything). */
-static bool prv_same(const lloc_param_value_t *a, const lloc_param_value_t *b)
-{
-    if (a->type != b->type) {
-        return false;
-    }
-    switch (a->type) {
-    /* NOLINTNEXTLINE(bugprone-suspicious-memory-comparison,cert-exp42-c,cert-flp37-c): by bits on purpose (-0.0, NaN payloads) */
-    case LLOC_PARAM_REAL: return memcmp(&a->v.r, &b->v.r, sizeof a->v.r) == 0;
-    case LLOC_PARAM_I8: return a->v.i32 == b->v.i32;
-    default: return a->v.u32 == b->v.u32;
-    }
-}
-
 lloc_status_t lloc_cfg_store_save(lloc_cfg_store_t *st, const lloc_config_t *cfg, const char **bad_field)
 {
     if (bad_field != NULL) {
@@ -454,12 +440,12 @@ lloc_status_t lloc_cfg_store_save(lloc_cfg_store_t *st, const lloc_config_t *cfg
     if (prv_check_bank(f, bank, &back, &info) != LLOC_OK || info.seq != seq) {
         return LLOC_ERR_IO;
     }
+    /* every field bit-identical (a REAL by its bits: the store must not round anything); the
+     * field's bytes are its value for every type, so this is the value comparison */
     for (size_t i = 0; i < lloc_params_count(); ++i) {
         const lloc_param_desc_t *d = lloc_params_at(i);
-        lloc_param_value_t a;
-        lloc_param_value_t b;
-        if (lloc_params_get(cfg, d->id, &a) != LLOC_OK || lloc_params_get(&back, d->id, &b) != LLOC_OK ||
-            !prv_same(&a, &b)) {
+        const size_t off = d->offset;
+        if (memcmp((const unsigned char *)cfg + off, (const unsigned char *)&back + off, lloc_params_size(d)) != 0) {
             return LLOC_ERR_IO;
         }
     }
