@@ -178,6 +178,9 @@ static int64_t prv_div_round(int64_t num, uint32_t den)
 /* round(a b / 2^s) for a product a b that fits 64 bits (every caller's does): one copy in the size
  * build */
 static LLOC_FX_OUTLINE int64_t prv_mulr(int64_t a, int64_t b, unsigned s) { return lloc_fx_rshr64(a * b, s); }
+/* prv_mulr inline, for the per-point sites with a constant s (a few instructions there; a call of
+ * the out-of-line one with its variable shift costs some 35 on the M3) */
+LLOC_FX_ALWAYS_INLINE int64_t prv_mulr_hot(int64_t a, int64_t b, unsigned s) { return lloc_fx_rshr64_hot(a * b, s); }
 
 /* Scale two 128-bit values v[0], v[1] by one power of two so that the larger magnitude has 31 bits:
  * v[i] = o[i] 2^shift, each rounded on its magnitude (half away from zero) and held to +-INT32_MAX
@@ -313,7 +316,7 @@ static int64_t prv_dot24(int32_t ax, int32_t ay, const int64_t *m24)
         hi += a[i] * h;
         lo += a[i] * (m24[i] - h * 1024);
     }
-    return hi + lloc_fx_rshr64(lo, 10u);
+    return hi + lloc_fx_rshr64_hot(lo, 10u);
 }
 
 static void prv_centroid(const prv_fx_sums_t *s, int64_t *m24)
@@ -404,7 +407,7 @@ static int64_t prv_signed_dist44(const prv_fx_line_t *l, lloc_fx_point_t p)
 /* |n . p - c| in Q18.14 mm (< 2^31 for every point the scan type can hold) */
 static lloc_q18_14_t prv_dist(const prv_fx_line_t *l, lloc_fx_point_t p)
 {
-    const int64_t d = lloc_fx_rshr64(prv_signed_dist44(l, p), 30u);
+    const int64_t d = lloc_fx_rshr64_hot(prv_signed_dist44(l, p), 30u);
     const int64_t a = d < 0 ? -d : d;
     return (lloc_q18_14_t)(a > INT32_MAX ? INT32_MAX : a);
 }
@@ -686,7 +689,7 @@ static PRV_NOINLINE void prv_cov_point(const lloc_lines_fx_cfg_t *cfg, const prv
     /* a zero sigma_phi (the default) skips its products: the term is 0 either way */
     const int64_t sr14 = prv_sigma_r(cfg, r14);
     const int64_t cosr30 = r14 > 0 ? prv_div_round(pn44, (uint32_t)r14) : 0;     /* Q44 / Q14 = Q30 */
-    const int64_t sc18 = prv_mulr(sr14, cosr30, 26u);                             /* Q18 mm */
+    const int64_t sc18 = prv_mulr_hot(sr14, cosr30, 26u);                            /* Q18 mm */
     const int64_t sp18 = cfg->sigma_phi_rad_q30 != 0 ? prv_mulr(cfg->sigma_phi_rad_q30, lloc_fx_rshr64(pt44, 30u), 26u) : 0;
     /* sigma_r <= 1 m + 0.1 |p| and sigma_phi |pt| <= 0.1 |p| with |p| <= 92.7 m (a corner of the
      * point domain): both magnitudes below 2^31.4 in Q18, so each square is one 32 x 32 -> 64-bit
@@ -694,11 +697,11 @@ static PRV_NOINLINE void prv_cov_point(const lloc_lines_fx_cfg_t *cfg, const prv
     const uint32_t msc = (uint32_t)(sc18 < 0 ? -sc18 : sc18);
     const uint32_t msp = (uint32_t)(sp18 < 0 ? -sp18 : sp18);
     const uint64_t s2 = (uint64_t)msc * msc + (uint64_t)msp * msp;                 /* Q36 mm^2 */
-    const int64_t u14 = lloc_fx_rshr64(pt44 - f->e0_44, 30u);                     /* t . (p - centroid) */
+    const int64_t u14 = lloc_fx_rshr64_hot(pt44 - f->e0_44, 30u);                 /* t . (p - centroid) */
     const int64_t u2 = u14 * u14;                                                  /* Q28 */
     /* u2 and s2 below 2^63 (u2 = u14^2 in 64 bits, s2 above): the signed products are the
      * unsigned ones; u14 cosr30 fits 64 bits */
-    prv_acc_mul128(&cs->v[PRV_CS_SU2S2], lloc_fx_rshr64(u2, 14u), (int64_t)s2);
+    prv_acc_mul128(&cs->v[PRV_CS_SU2S2], lloc_fx_rshr64_hot(u2, 14u), (int64_t)s2);
     prv_acc_mul128(&cs->v[PRV_CS_SUS2], u14, (int64_t)s2);
     prv_acc_mul(&cs->v[PRV_CS_SS2], (int64_t)s2, 1);
     prv_acc_mul(&cs->v[PRV_CS_SUC], u14, cosr30);
@@ -950,7 +953,7 @@ typedef struct {
 
 static int64_t prv_beam_off_q32(const prv_fx_deskew_t *d, uint16_t i)
 {
-    return (int64_t)(i % d->n_sweeps) * d->sweep_q32 + prv_mulr((int64_t)i, d->per_beam_q48, 16u);
+    return (int64_t)(i % d->n_sweeps) * d->sweep_q32 + prv_mulr_hot((int64_t)i, d->per_beam_q48, 16u);
 }
 
 /* From the motion: bounds checked (|v| <= 20 m/s, |w| <= 8 rad/s, the timing's ranges), the
@@ -1005,12 +1008,12 @@ static bool prv_deskew_prepare(const lloc_lines_fx_motion_t *m, uint16_t nb, prv
 static lloc_fx_point_t prv_deskew(const prv_fx_deskew_t *d, uint16_t i, lloc_fx_point_t p, lloc_fx_stats_t *st)
 {
     const int64_t tau = prv_beam_off_q32(d, i) - d->t_ref_q32;
-    int64_t th = prv_mulr(d->rate[2], tau, 32u);  /* |w tau| < 2^62 (prv_deskew_prepare) */
+    int64_t th = prv_mulr_hot(d->rate[2], tau, 32u);  /* |w tau| < 2^62 (prv_deskew_prepare) */
     if (th > INT32_MAX || th < -(int64_t)INT32_MAX) {  /* |w tau| >= 2 rad: no second-order model */
         st->n_overflow++;
         th = th > 0 ? INT32_MAX : -(int64_t)INT32_MAX;
     }
-    const int64_t cs = (int64_t)LLOC_Q30_ONE - prv_mulr(th, th, 31u);  /* th^2 < 2^62 */
+    const int64_t cs = (int64_t)LLOC_Q30_ONE - prv_mulr_hot(th, th, 31u);  /* th^2 < 2^62 */
     const int64_t x = p.x_mm_q14;
     const int64_t y = p.y_mm_q14;
     int32_t q[2];
@@ -1018,7 +1021,8 @@ static lloc_fx_point_t prv_deskew(const prv_fx_deskew_t *d, uint16_t i, lloc_fx_
         /* row k of the rotation (cs, -th; th, cs), then the shift tau v (|tau v| < 2^62) */
         const int64_t a = k == 0u ? cs : th;
         const int64_t b = k == 0u ? -th : cs;
-        q[k] = lloc_fx_sat32(lloc_fx_rshr64(a * x + b * y, 30u) + prv_mulr(tau, d->rate[k], 34u), st);
+        const int64_t v = lloc_fx_rshr64_hot(a * x + b * y, 30u) + prv_mulr_hot(tau, d->rate[k], 34u);
+        q[k] = v >= (int64_t)INT32_MIN && v <= (int64_t)INT32_MAX ? (int32_t)v : lloc_fx_sat32(v, st);  /* counted */
     }
     p.x_mm_q14 = q[0];
     p.y_mm_q14 = q[1];
