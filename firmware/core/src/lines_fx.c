@@ -138,15 +138,9 @@ lloc_status_t lloc_lines_fx_cfg_validate(const lloc_lines_fx_cfg_t *cfg, const c
 
 static int64_t prv_sq_i32(int64_t v) { return v * v; }  /* |v| < 2^31.5 */
 
-/* *a += x y for any 64-bit x, y (exact, modulo 2^128); out of line in the size build */
-static LLOC_FX_OUTLINE void prv_acc_mul128(lloc_fx_i128_t *a, int64_t x, int64_t y)
-{
-    *a = lloc_fx_i128_add(*a, lloc_fx_i128_mul_i64(x, y));
-}
-
 /* *a += x y for a product x y that fits 64 bits (every caller's does): the 64-bit product added
- * inline in both builds (three per point in the sums: the size build's call of prv_acc_mul128
- * here cost 129k instructions a cycle for 144 B, make fixed-m3-cycle-bench) */
+ * inline in both builds (three per point in the sums: the size build's call of a 128-bit
+ * multiply-accumulate here cost 129k instructions a cycle for 144 B, make fixed-m3-cycle-bench) */
 LLOC_FX_ALWAYS_INLINE void prv_acc_mul(lloc_fx_i128_t *a, int64_t x, int64_t y)
 {
     const uint64_t u = (uint64_t)(x * y);
@@ -261,7 +255,8 @@ static void prv_sums_sub(prv_fx_sums_t *s, lloc_fx_point_t p) { prv_sums_step(s,
 static PRV_NOINLINE void prv_moments(const prv_fx_sums_t *s, prv_fx_mom_t *m)
 {
     for (unsigned i = 0; i < 3u; ++i) {
-        m->m[i] = lloc_fx_i128_sub(prv_mul_n(s->s2[i], s->n), lloc_fx_i128_mul_i64(s->s1[i >> 1], s->s1[(i + 1u) >> 1]));
+        m->m[i] = prv_mul_n(s->s2[i], s->n);
+        lloc_fx_i128_mac_i64(&m->m[i], -s->s1[i >> 1], s->s1[(i + 1u) >> 1]);  /* |S| < 2^40: negated exactly */
     }
 }
 
@@ -701,11 +696,11 @@ static PRV_NOINLINE void prv_cov_point(const lloc_lines_fx_cfg_t *cfg, const prv
     const int64_t u2 = u14 * u14;                                                  /* Q28 */
     /* u2 and s2 below 2^63 (u2 = u14^2 in 64 bits, s2 above): the signed products are the
      * unsigned ones; u14 cosr30 fits 64 bits */
-    prv_acc_mul128(&cs->v[PRV_CS_SU2S2], lloc_fx_rshr64_hot(u2, 14u), (int64_t)s2);
-    prv_acc_mul128(&cs->v[PRV_CS_SUS2], u14, (int64_t)s2);
+    lloc_fx_i128_mac_i64(&cs->v[PRV_CS_SU2S2], lloc_fx_rshr64_hot(u2, 14u), (int64_t)s2);
+    lloc_fx_i128_mac_i64(&cs->v[PRV_CS_SUS2], u14, (int64_t)s2);
     prv_acc_mul(&cs->v[PRV_CS_SS2], (int64_t)s2, 1);
     prv_acc_mul(&cs->v[PRV_CS_SUC], u14, cosr30);
-    prv_acc_mul128(&cs->v[PRV_CS_SU2C], u2, cosr30);
+    lloc_fx_i128_mac_i64(&cs->v[PRV_CS_SU2C], u2, cosr30);
     prv_acc_mul(&cs->v[PRV_CS_SC], cosr30, 1);
 }
 
@@ -1129,9 +1124,9 @@ static PRV_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_f
         const int64_t a2 = prv_mulr(3 * prv_mulr(cfg->sigma_phi_rad_q30, pt, 30u), r, 0u);
         lloc_fx_i128_t dr = zero;
         lloc_fx_i128_t s2r2 = zero;
-        prv_acc_mul128(&dr, d * r, d * r);
-        prv_acc_mul128(&s2r2, a1, a1);
-        prv_acc_mul128(&s2r2, a2, a2);
+        lloc_fx_i128_mac_i64(&dr, d * r, d * r);
+        lloc_fx_i128_mac_i64(&s2r2, a1, a1);
+        lloc_fx_i128_mac_i64(&s2r2, a2, a2);
         if (lloc_fx_u128_cmp(dr, s2r2) > 0) {
             return true;
         }
@@ -1142,7 +1137,7 @@ static PRV_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_f
     const int64_t u = lloc_fx_rshr64(ptq - f->e0_44, 30u);
     const int64_t n = (int64_t)f->n;
     lloc_fx_i128_t nu2 = zero;
-    prv_acc_mul128(&nu2, u * u, n * n);  /* both below 2^63 */
+    lloc_fx_i128_mac_i64(&nu2, u * u, n * n);  /* both below 2^63 */
     const lloc_fx_i128_t nsuu = prv_mul_n(f->suu, f->n);
     const lloc_fx_i128_t lhs = lloc_fx_i128_sub(nsuu, f->suu);  /* (n - 1) Suu */
     if (!(lloc_fx_i128_cmp(lhs, nu2) > 0)) {
@@ -1151,7 +1146,7 @@ static PRV_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_f
     /* w 2^32 <= 2^32 (lhs < n Suu), so 9 w32 fits 64 bits and 9 w32 SSR < 2^36 2^80 */
     const lloc_fx_i128_t w32 = lloc_fx_u128_div(lloc_fx_u128_shl(lloc_fx_i128_sub(lhs, nu2), 32u), nsuu, NULL);
     lloc_fx_i128_t left = zero;
-    prv_acc_mul128(&left, d * d, (n + 6) * n);
+    lloc_fx_i128_mac_i64(&left, d * d, (n + 6) * n);
     lloc_fx_stats_t dummy;  /* nothing saturates (above) */
     lloc_fx_stats_reset(&dummy);
     const lloc_fx_i128_t right = lloc_fx_i128_mul_i128_i64(f->ssr, 9 * (int64_t)w32.lo, &dummy);

@@ -239,6 +239,9 @@ LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_abs(lloc_fx_i128_t a) { return lloc_f
 LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_mul_u64(uint64_t a, uint64_t b);
 /** exact int64 x int64 */
 LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_mul_i64(int64_t a, int64_t b);
+/** *acc += a b for any int64 a, b (exact, modulo 2^128): a sum of products without a 128-bit
+ * value returned per term */
+LLOC_FX_HELPER void lloc_fx_i128_mac_i64(lloc_fx_i128_t *acc, int64_t a, int64_t b);
 /** exact int64 x int64 as a call in every build: for code with many products off the per-point
  * paths (the matcher, the localizer), where each inline one would be some 90 B of code. In the
  * speed build a function of fixed.c (lloc_fx_i128_mul_i64 is inline there); in the size build
@@ -324,26 +327,60 @@ LLOC_FX_HELPER int lloc_fx_i128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
     const uint64_t sign = (uint64_t)1u << 63;
     return lloc_fx_u128_cmp(lloc_fx_i128_make(a.hi ^ sign, a.lo), lloc_fx_i128_make(b.hi ^ sign, b.lo));
 }
-LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_mul_u64(uint64_t a, uint64_t b)
+/* hi 2^64 + lo = a b, exact: the one body of the 128-bit products (inline in the two below). A
+ * factor below 2^32 (a count, a Q30 cosine, most 32-bit magnitudes) takes two 32 x 32 -> 64-bit
+ * multiplies, else four; each partial sum is a product plus a 32-bit word (the M3's UMLAL), and
+ * none leaves 64 bits ((2^32 - 1)^2 + 2 (2^32 - 1) = 2^64 - 1). */
+LLOC_FX_ALWAYS_INLINE void lloc_fx_priv_umul128(uint64_t a, uint64_t b, uint64_t *hi, uint64_t *lo)
 {
     const uint64_t m32 = 0xFFFFFFFFu;
-    const uint64_t a0 = a & m32;
-    const uint64_t a1 = a >> 32;
-    const uint64_t b0 = b & m32;
-    const uint64_t b1 = b >> 32;
-    const uint64_t p00 = a0 * b0;
-    const uint64_t p01 = a0 * b1;
-    const uint64_t p10 = a1 * b0;
-    const uint64_t p11 = a1 * b1;
-    const uint64_t mid = (p00 >> 32) + (p01 & m32) + (p10 & m32);  /* < 3 * 2^32 */
-    return lloc_fx_i128_make(p11 + (p01 >> 32) + (p10 >> 32) + (mid >> 32), (p00 & m32) | (mid << 32));
+    const uint32_t a1 = (uint32_t)(a >> 32);
+    const uint32_t b1 = (uint32_t)(b >> 32);
+    if (a1 == 0u || b1 == 0u) {
+        const uint32_t x = a1 == 0u ? (uint32_t)a : (uint32_t)b;  /* the factor below 2^32 */
+        const uint64_t y = a1 == 0u ? b : a;
+        const uint64_t p0 = (uint64_t)x * (uint32_t)y;
+        const uint64_t p1 = (uint64_t)x * (uint32_t)(y >> 32) + (p0 >> 32);
+        *hi = p1 >> 32;
+        *lo = (p1 << 32) | (p0 & m32);
+        return;
+    }
+    const uint32_t a0 = (uint32_t)a;
+    const uint32_t b0 = (uint32_t)b;
+    const uint64_t p00 = (uint64_t)a0 * b0;
+    const uint64_t t = (uint64_t)a0 * b1 + (p00 >> 32);
+    const uint64_t u = (uint64_t)a1 * b0 + (t & m32);
+    *hi = (uint64_t)a1 * b1 + (t >> 32) + (u >> 32);
+    *lo = (u << 32) | (p00 & m32);
 }
-LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_mul_i64(int64_t a, int64_t b)
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_mul_u64(uint64_t a, uint64_t b)
+{
+    uint64_t hi;
+    uint64_t lo;
+    lloc_fx_priv_umul128(a, b, &hi, &lo);
+    return lloc_fx_i128_make(hi, lo);
+}
+LLOC_FX_HELPER void lloc_fx_i128_mac_i64(lloc_fx_i128_t *acc, int64_t a, int64_t b)
 {
     const uint64_t ua = a < 0 ? (uint64_t)0u - (uint64_t)a : (uint64_t)a;
     const uint64_t ub = b < 0 ? (uint64_t)0u - (uint64_t)b : (uint64_t)b;
-    const lloc_fx_i128_t m = lloc_fx_u128_mul_u64(ua, ub);
-    return ((a < 0) != (b < 0)) ? lloc_fx_i128_neg(m) : m;
+    uint64_t hi;
+    uint64_t lo;
+    lloc_fx_priv_umul128(ua, ub, &hi, &lo);
+    if ((a < 0) != (b < 0)) {  /* acc - |a b|, modulo 2^128 */
+        const uint64_t borrow = acc->lo < lo ? 1u : 0u;
+        acc->lo -= lo;
+        acc->hi -= hi + borrow;
+    } else {
+        acc->lo += lo;
+        acc->hi += hi + (acc->lo < lo ? 1u : 0u);
+    }
+}
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_mul_i64(int64_t a, int64_t b)
+{
+    lloc_fx_i128_t r = lloc_fx_i128_make(0u, 0u);
+    lloc_fx_i128_mac_i64(&r, a, b);
+    return r;
 }
 #endif /* LLOC_FX_HELPER_BODIES */
 
