@@ -138,12 +138,12 @@ lloc_status_t lloc_lines_fx_cfg_validate(const lloc_lines_fx_cfg_t *cfg, const c
 
 static int64_t prv_sq_i32(int64_t v) { return v * v; }  /* |v| < 2^31.5 */
 
-/* *a += x y for a product x y that fits 64 bits (every caller's does): the 64-bit product added
+/* *a += v for a 64-bit value v (a product that fits 64 bits, every caller's does): added
  * inline in both builds (three per point in the sums: the size build's call of a 128-bit
  * multiply-accumulate here cost 129k instructions a cycle for 144 B, make fixed-m3-cycle-bench) */
-LLOC_FX_ALWAYS_INLINE void prv_acc_mul(lloc_fx_i128_t *a, int64_t x, int64_t y)
+LLOC_FX_ALWAYS_INLINE void prv_acc_i64(lloc_fx_i128_t *a, int64_t v)
 {
-    const uint64_t u = (uint64_t)(x * y);
+    const uint64_t u = (uint64_t)v;
     const uint64_t lo = a->lo + u;
     a->hi += ((uint64_t)0u - (u >> 63)) + (lo < a->lo ? 1u : 0u);  /* the sign extension, the carry */
     a->lo = lo;
@@ -238,14 +238,16 @@ static void prv_sums_reset(prv_fx_sums_t *s)
  * sums are integers); one body for both, -(x x) being (-x) x */
 static LLOC_FX_OUTLINE void prv_sums_step(prv_fx_sums_t *s, lloc_fx_point_t p, bool sub)
 {
-    const int64_t v[2] = {(int64_t)p.x_mm_q14, (int64_t)p.y_mm_q14};
+    /* written out, each product one 32 x 32 -> 64-bit multiply of the int32 coordinates
+     * (|.| <= 2^62: negated exactly) */
+    const int32_t x = p.x_mm_q14;
+    const int32_t y = p.y_mm_q14;
+    const int64_t q[3] = {(int64_t)x * x, (int64_t)x * y, (int64_t)y * y};
     s->n = sub ? s->n - 1u : s->n + 1u;
+    s->s1[0] += sub ? -(int64_t)x : (int64_t)x;
+    s->s1[1] += sub ? -(int64_t)y : (int64_t)y;
     for (unsigned i = 0; i < 3u; ++i) {
-        const int64_t k = sub ? -v[i >> 1] : v[i >> 1];
-        if (i != 1u) {
-            s->s1[i >> 1] += k;
-        }
-        prv_acc_mul(&s->s2[i], k, v[(i + 1u) >> 1]);  /* |.| < 2^62 */
+        prv_acc_i64(&s->s2[i], sub ? -q[i] : q[i]);
     }
 }
 
@@ -698,10 +700,10 @@ static PRV_NOINLINE void prv_cov_point(const lloc_lines_fx_cfg_t *cfg, const prv
      * unsigned ones; u14 cosr30 fits 64 bits */
     lloc_fx_i128_mac_i64(&cs->v[PRV_CS_SU2S2], lloc_fx_rshr64_hot(u2, 14u), (int64_t)s2);
     lloc_fx_i128_mac_i64(&cs->v[PRV_CS_SUS2], u14, (int64_t)s2);
-    prv_acc_mul(&cs->v[PRV_CS_SS2], (int64_t)s2, 1);
-    prv_acc_mul(&cs->v[PRV_CS_SUC], u14, cosr30);
+    prv_acc_i64(&cs->v[PRV_CS_SS2], (int64_t)s2);
+    prv_acc_i64(&cs->v[PRV_CS_SUC], u14 * cosr30);
     lloc_fx_i128_mac_i64(&cs->v[PRV_CS_SU2C], u2, cosr30);
-    prv_acc_mul(&cs->v[PRV_CS_SC], cosr30, 1);
+    prv_acc_i64(&cs->v[PRV_CS_SC], cosr30);
 }
 
 /*
