@@ -337,7 +337,7 @@ LLOC_FX_OUTLINE lloc_fx_i128_t lloc_fx_i128_shl(lloc_fx_i128_t a, unsigned s, ll
  * set); each quotient digit is estimated by one 32-bit division by the divisor's top half and
  * corrected at most twice.
  */
-LLOC_FX_INLINE uint32_t prv_divlu(uint32_t u1, uint32_t u0, uint32_t v)
+LLOC_FX_ALWAYS_INLINE uint32_t prv_divlu(uint32_t u1, uint32_t u0, uint32_t v)
 {
     const uint32_t b = 65536u;
     const unsigned s = 32u - (unsigned)lloc_fx_u64_bitlen((uint64_t)v);  /* v != 0 */
@@ -377,6 +377,9 @@ uint64_t lloc_fx_udiv64_u32(uint64_t u, uint32_t v)
     }
     const uint32_t hi = (uint32_t)(u >> 32);
     const uint32_t lo = (uint32_t)u;
+    if (hi == 0u) {
+        return (uint64_t)(lo / v);  /* a dividend of 32 bits: one hardware division */
+    }
     if (v <= 0xFFFFu) {
         /* a 16-bit divisor (a count of points): schoolbook on 32-, 16- and 16-bit digits, each
          * partial dividend below v 2^16 <= 2^32, so one hardware division per digit */
@@ -386,10 +389,9 @@ uint64_t lloc_fx_udiv64_u32(uint64_t u, uint32_t v)
         const uint32_t m0 = ((m1 - q1 * v) << 16) | (lo & 0xFFFFu);
         return ((uint64_t)q2 << 32) + ((uint64_t)q1 << 16) + (uint64_t)(m0 / v);
     }
-    if (hi < v) {
-        return (uint64_t)prv_divlu(hi, lo, v);
-    }
-    return ((uint64_t)(hi / v) << 32) | (uint64_t)prv_divlu(hi % v, lo, v);
+    /* the high quotient digit when hi >= v, then divlu once (inline: its one call) */
+    const uint32_t qh = hi < v ? 0u : hi / v;
+    return ((uint64_t)qh << 32) | (uint64_t)prv_divlu(hi - qh * v, lo, v);
 }
 
 /*
