@@ -47,18 +47,8 @@ static int64_t prv_u64_to_i64(uint64_t u)
     return -(int64_t)(~u) - 1;  /* ~u <= LLOC_FX_I64_MAX */
 }
 
-static uint64_t prv_i64_to_u64(int64_t v) { return (uint64_t)v; }  /* defined: modulo 2^64 */
-
 /* |v| as uint64, exact for LLOC_FX_I64_MIN */
 static uint64_t prv_abs64(int64_t v) { return v < 0 ? (uint64_t)0 - (uint64_t)v : (uint64_t)v; }
-
-static int32_t prv_u32_to_i32(uint32_t u)
-{
-    if (u <= (uint32_t)INT32_MAX) {
-        return (int32_t)u;
-    }
-    return -(int32_t)(~u) - 1;
-}
 
 /* ---- saturating 32/64-bit arithmetic ------------------------------------------------------- */
 
@@ -840,20 +830,7 @@ LLOC_FX_OUTLINE lloc_bam32_t lloc_fx_atan2(int64_t y, int64_t x)
     return lloc_fx_bam32_from_i64(lloc_fx_rshr64(t, 8u));
 }
 
-lloc_bam32_t lloc_fx_angle_add(lloc_bam32_t a, lloc_bam32_t b)
-{
-    return prv_u32_to_i32((uint32_t)a + (uint32_t)b);
-}
-
-lloc_bam32_t lloc_fx_angle_sub(lloc_bam32_t a, lloc_bam32_t b)
-{
-    return prv_u32_to_i32((uint32_t)a - (uint32_t)b);
-}
-
-lloc_bam32_t lloc_fx_bam32_from_i64(int64_t units)
-{
-    return prv_u32_to_i32((uint32_t)(prv_i64_to_u64(units) & 0xFFFFFFFFu));
-}
+/* lloc_fx_angle_add, _sub and lloc_fx_bam32_from_i64 are in fixed.h (inline: one instruction) */
 
 /* ---- the 62-bit mantissa number ------------------------------------------------------------ */
 

@@ -400,11 +400,26 @@ void lloc_fx_sincos(lloc_bam32_t a, lloc_q2_30_t *s, lloc_q2_30_t *c);
  * 64-bit CORDIC (vectoring, 36 steps) in the first octant. (0, 0) gives 0; (x < 0, 0) gives -2^31. */
 lloc_bam32_t lloc_fx_atan2(int64_t y, int64_t x);
 
-/** Angle arithmetic modulo one turn (never an overflow: see above). */
-lloc_bam32_t lloc_fx_angle_add(lloc_bam32_t a, lloc_bam32_t b);
-lloc_bam32_t lloc_fx_angle_sub(lloc_bam32_t a, lloc_bam32_t b);
+/* The int32 whose two's-complement bits are u (C leaves the conversion of values >= 2^31 to the
+ * implementation; this spells it out, and compiles to nothing). */
+LLOC_FX_ALWAYS_INLINE int32_t lloc_fx_priv_i32_bits(uint32_t u)
+{
+    return u <= (uint32_t)INT32_MAX ? (int32_t)u : -(int32_t)(~u) - 1;
+}
+/** Angle arithmetic modulo one turn (never an overflow: see above). Inline: one instruction. */
+LLOC_FX_INLINE lloc_bam32_t lloc_fx_angle_add(lloc_bam32_t a, lloc_bam32_t b)
+{
+    return lloc_fx_priv_i32_bits((uint32_t)a + (uint32_t)b);
+}
+LLOC_FX_INLINE lloc_bam32_t lloc_fx_angle_sub(lloc_bam32_t a, lloc_bam32_t b)
+{
+    return lloc_fx_priv_i32_bits((uint32_t)a - (uint32_t)b);
+}
 /** An angle counted in BAM32 units by a wider integer, reduced modulo one turn. */
-lloc_bam32_t lloc_fx_bam32_from_i64(int64_t units);
+LLOC_FX_INLINE lloc_bam32_t lloc_fx_bam32_from_i64(int64_t units)
+{
+    return lloc_fx_priv_i32_bits((uint32_t)((uint64_t)units & 0xFFFFFFFFu));
+}
 
 /* ------------------------------------------------------------------------------------------ */
 /* A 62-bit mantissa with a binary exponent, for quantities spanning many decades              */
