@@ -671,12 +671,6 @@ static uint64_t prv_urshr64(uint64_t v, unsigned s)
     return (v + ((uint64_t)1u << s1)) >> s;
 }
 
-/* round(v / k) for k > 0, |v| < 2^31 - k */
-static int32_t prv_div_round32(int32_t v, int32_t k)
-{
-    return v >= 0 ? (v + k / 2) / k : -((-v + k / 2) / k);
-}
-
 static int32_t prv_clamp_unit(int64_t v)
 {
     if (v > (int64_t)LLOC_Q30_ONE) {
@@ -691,18 +685,11 @@ static int32_t prv_clamp_unit(int64_t v)
 /* The Taylor terms about a node for one table value t (Q31, <= 2^31): even = t (1 - d^2/2 +
  * d^4/24), odd = t (d - d^3/6), both in Q36. A Q31 times a Q36 is a Q67 (below 2^60); the d^4 and
  * d^3 terms are below 2^6.8 and 2^14.1. The even term is non-negative: rounded as an unsigned
- * value (the same result, fewer steps). Out of line in the size build: sin and cos share it. */
+ * value (the same result, fewer steps). Index 0: sin x's table value, 1: cos x's. */
 typedef struct {
-    int64_t even;
-    int64_t odd;
+    int64_t even[2];
+    int64_t odd[2];
 } prv_sc_terms_t;
-
-static LLOC_FX_OUTLINE void prv_sc_terms(uint32_t t, int32_t d, uint32_t d2, int32_t d3, uint32_t d4, prv_sc_terms_t *r)
-{
-    const uint64_t tk = (uint64_t)t;
-    r->even = (int64_t)(tk * 32u - prv_urshr64(tk * d2, 32u) + ((uint32_t)prv_urshr64(tk * d4, 31u) + 12u) / 24u);
-    r->odd = lloc_fx_rshr64_hot((int64_t)tk * d, 31u) - prv_div_round32((int32_t)lloc_fx_rshr64_hot((int64_t)tk * d3, 31u), 6);
-}
 
 LLOC_FX_OUTLINE void lloc_fx_sincos(lloc_bam32_t a, lloc_q2_30_t *s, lloc_q2_30_t *c)
 {
@@ -713,19 +700,26 @@ LLOC_FX_OUTLINE void lloc_fx_sincos(lloc_bam32_t a, lloc_q2_30_t *s, lloc_q2_30_
     const int32_t du = (int32_t)r - (int32_t)(k << 23);   /* [-2^22, 2^22] units of 2^-32 turn */
     /* the offset d in rad, Q36: du * 2 pi / 2^32 = du * (2 pi 2^28) / 2^24 in Q36. d and its powers
      * are held in 32 bits (their bounds below), so each product is one 32 x 32 -> 64 multiply and
-     * the small quotients one 32-bit division; the values are those of the 64-bit expressions. */
-    const int32_t d = (int32_t)lloc_fx_rshr64_hot((int64_t)du * PRV_TWO_PI_Q28, 24u);  /* |d| <= pi/512: < 2^28.7 */
-    const uint32_t d2 = (uint32_t)prv_urshr64((uint64_t)((int64_t)d * d), 36u);  /* < 2^21.4 */
-    const int32_t d3 = (int32_t)lloc_fx_rshr64_hot((int64_t)d * d2, 36u);             /* < 2^14.1 */
-    const uint32_t d4 = (uint32_t)prv_urshr64((uint64_t)d2 * d2, 36u);             /* < 2^6.8 */
+     * the small quotients one 32-bit division; the values are those of the 64-bit expressions.
+     * The odd powers of d carry its sign: every rounding here is symmetric (half away from zero),
+     * so they are taken on |d| unsigned (no sign tests) and the sign put back on the odd terms. */
+    const bool neg = du < 0;
+    const uint32_t adu = neg ? (uint32_t)0u - (uint32_t)du : (uint32_t)du;
+    const uint32_t d = (uint32_t)prv_urshr64((uint64_t)adu * PRV_TWO_PI_Q28, 24u);  /* |d| <= pi/512: < 2^28.7 */
+    const uint32_t d2 = (uint32_t)prv_urshr64((uint64_t)d * d, 36u);   /* < 2^21.4 */
+    const uint32_t d3 = (uint32_t)prv_urshr64((uint64_t)d * d2, 36u);  /* |d^3| < 2^14.1 */
+    const uint32_t d4 = (uint32_t)prv_urshr64((uint64_t)d2 * d2, 36u); /* < 2^6.8 */
     /* sin(x + d) = S (1 - d^2/2 + d^4/24) + C (d - d^3/6), cos(x + d) = C (...) - S (...), in Q36
-     * (S = sin x, C = cos x from the table); the two terms of each table value by one helper */
-    prv_sc_terms_t ts;
-    prv_sc_terms_t tc;
-    prv_sc_terms(prv_sin_tab[k], d, d2, d3, d4, &ts);
-    prv_sc_terms(prv_sin_tab[128u - k], d, d2, d3, d4, &tc);
-    const int32_t sv = prv_clamp_unit(lloc_fx_rshr64_hot(ts.even + tc.odd, 6u));
-    const int32_t cv = prv_clamp_unit(lloc_fx_rshr64_hot(tc.even - ts.odd, 6u));
+     * (S = sin x, C = cos x from the table); the two terms of each table value in one loop */
+    prv_sc_terms_t tm;
+    for (unsigned j = 0u; j < 2u; ++j) {  /* one body for both table values, no call */
+        const uint64_t tk = (uint64_t)prv_sin_tab[j == 0u ? k : 128u - k];
+        tm.even[j] = (int64_t)(tk * 32u - prv_urshr64(tk * d2, 32u) + ((uint32_t)prv_urshr64(tk * d4, 31u) + 12u) / 24u);
+        const int64_t odd = (int64_t)prv_urshr64(tk * d, 31u) - (int64_t)(((uint32_t)prv_urshr64(tk * d3, 31u) + 3u) / 6u);
+        tm.odd[j] = neg ? -odd : odd;
+    }
+    const int32_t sv = prv_clamp_unit(lloc_fx_rshr64_hot(tm.even[0] + tm.odd[1], 6u));
+    const int32_t cv = prv_clamp_unit(lloc_fx_rshr64_hot(tm.even[1] - tm.odd[0], 6u));
     switch (quad) {
     case 0u:
         *s = sv;
