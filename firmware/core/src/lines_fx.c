@@ -181,16 +181,14 @@ LLOC_FX_ALWAYS_INLINE int64_t prv_mulr_hot(int64_t a, int64_t b, unsigned s) { r
  * (the rounding may reach 2^31). False when both are zero. */
 static PRV_NOINLINE bool prv_norm2(const lloc_fx_i128_t *v, int32_t *o, int32_t *shift)
 {
-    unsigned bl = 0u;
-    for (unsigned i = 0; i < 2u; ++i) {
-        const unsigned b = lloc_fx_u128_bitlen(lloc_fx_i128_abs(v[i]));
-        bl = b > bl ? b : bl;
-    }
+    const lloc_fx_i128_t mag[2] = {lloc_fx_i128_abs(v[0]), lloc_fx_i128_abs(v[1])};
+    /* the larger bit length is that of the two magnitudes or'ed */
+    const unsigned bl = lloc_fx_u128_bitlen(lloc_fx_i128_make(mag[0].hi | mag[1].hi, mag[0].lo | mag[1].lo));
     if (bl == 0u) {
         return false;
     }
     for (unsigned i = 0; i < 2u; ++i) {
-        const lloc_fx_i128_t a = lloc_fx_i128_abs(v[i]);
+        const lloc_fx_i128_t a = mag[i];
         /* above 31 bits: the one word of |v| >> (bl - 32) (< 2^32), halved with its rounding bit;
          * otherwise |v| 2^(31 - bl) (< 2^31) */
         const uint64_t m = bl > 31u ? (lloc_fx_u128_shr(a, bl - 32u).lo + 1u) >> 1 : a.lo << (31u - bl);
@@ -1010,15 +1008,18 @@ static lloc_fx_point_t prv_deskew(const prv_fx_deskew_t *d, uint16_t i, lloc_fx_
         st->n_overflow++;
         th = th > 0 ? INT32_MAX : -(int64_t)INT32_MAX;
     }
-    const int64_t cs = (int64_t)LLOC_Q30_ONE - prv_mulr_hot(th, th, 31u);  /* th^2 < 2^62 */
-    const int64_t x = p.x_mm_q14;
-    const int64_t y = p.y_mm_q14;
+    /* th in [-INT32_MAX, INT32_MAX], cs in (2^30 - 2^31, 2^30]: both int32, so each product of
+     * the rotation is one 32 x 32 -> 64-bit multiply (the same values) */
+    const int32_t th32 = (int32_t)th;
+    const int32_t cs = (int32_t)((int64_t)LLOC_Q30_ONE - prv_mulr_hot(th, th, 31u));  /* th^2 < 2^62 */
+    const int32_t x = p.x_mm_q14;
+    const int32_t y = p.y_mm_q14;
     int32_t q[2];
     for (unsigned k = 0; k < 2u; ++k) {
         /* row k of the rotation (cs, -th; th, cs), then the shift tau v (|tau v| < 2^62) */
-        const int64_t a = k == 0u ? cs : th;
-        const int64_t b = k == 0u ? -th : cs;
-        const int64_t v = lloc_fx_rshr64_hot(a * x + b * y, 30u) + prv_mulr_hot(tau, d->rate[k], 34u);
+        const int32_t a = k == 0u ? cs : th32;
+        const int32_t b = k == 0u ? -th32 : cs;
+        const int64_t v = lloc_fx_rshr64_hot((int64_t)a * x + (int64_t)b * y, 30u) + prv_mulr_hot(tau, d->rate[k], 34u);
         q[k] = v >= (int64_t)INT32_MIN && v <= (int64_t)INT32_MAX ? (int32_t)v : lloc_fx_sat32(v, st);  /* counted */
     }
     p.x_mm_q14 = q[0];
