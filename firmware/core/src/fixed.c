@@ -192,25 +192,15 @@ LLOC_FX_INLINE void prv_w_shl(uint64_t *hi, uint64_t *lo, unsigned s)
     }
 }
 
-/* bit k of the value (0 beyond 127) */
-LLOC_FX_INLINE uint64_t prv_w_bit(uint64_t hi, uint64_t lo, unsigned k)
-{
-    if (k < 64u) {
-        return (lo >> k) & (uint64_t)1u;
-    }
-    if (k >= 128u) {
-        return 0u;
-    }
-    const unsigned kh = k - 64u;
-    return (hi >> kh) & (uint64_t)1u;
-}
-
 /* round(v / 2^s) of the unsigned value v = hi 2^64 + lo, 1 <= s (halves up): for lloc_fx_i128_rshr
  * and the mantissa's normalisation */
 LLOC_FX_INLINE void prv_w_rshr(uint64_t *hi, uint64_t *lo, unsigned s)
 {
-    const uint64_t half = prv_w_bit(*hi, *lo, s - 1u);
-    prv_w_shr(hi, lo, s);
+    /* floor(v / 2^(s - 1)), whose low bit is bit s - 1 of v (the rounding bit), then one more */
+    prv_w_shr(hi, lo, s - 1u);
+    const uint64_t half = *lo & (uint64_t)1u;
+    *lo = (*lo >> 1) | (*hi << 63);
+    *hi >>= 1;
     if (half != 0u) {
         prv_w_inc(hi, lo);
     }

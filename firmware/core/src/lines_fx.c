@@ -175,6 +175,13 @@ static LLOC_FX_OUTLINE int64_t prv_mulr(int64_t a, int64_t b, unsigned s) { retu
 /* prv_mulr inline, for the per-point sites with a constant s (a few instructions there; a call of
  * the out-of-line one with its variable shift costs some 35 on the M3) */
 LLOC_FX_ALWAYS_INLINE int64_t prv_mulr_hot(int64_t a, int64_t b, unsigned s) { return lloc_fx_rshr64_hot(a * b, s); }
+/* round(v / 2^s) of a non-negative v < 2^62, 1 <= s <= 62: lloc_fx_rshr64's value without its sign
+ * tests */
+LLOC_FX_ALWAYS_INLINE int64_t prv_urshr_hot(int64_t v, unsigned s)
+{
+    const unsigned s1 = s - 1u;
+    return (int64_t)(((uint64_t)v + ((uint64_t)1u << s1)) >> s);
+}
 
 /* Scale two 128-bit values v[0], v[1] by one power of two so that the larger magnitude has 31 bits:
  * v[i] = o[i] 2^shift, each rounded on its magnitude (half away from zero) and held to +-INT32_MAX
@@ -948,7 +955,7 @@ typedef struct {
 
 static int64_t prv_beam_off_q32(const prv_fx_deskew_t *d, uint16_t i)
 {
-    return (int64_t)(i % d->n_sweeps) * d->sweep_q32 + prv_mulr_hot((int64_t)i, d->per_beam_q48, 16u);
+    return (int64_t)(i % d->n_sweeps) * d->sweep_q32 + prv_urshr_hot((int64_t)i * d->per_beam_q48, 16u);  /* i per_beam < 2^49 */
 }
 
 /* From the motion: bounds checked (|v| <= 20 m/s, |w| <= 8 rad/s, the timing's ranges), the
@@ -1011,7 +1018,7 @@ static lloc_fx_point_t prv_deskew(const prv_fx_deskew_t *d, uint16_t i, lloc_fx_
     /* th in [-INT32_MAX, INT32_MAX], cs in (2^30 - 2^31, 2^30]: both int32, so each product of
      * the rotation is one 32 x 32 -> 64-bit multiply (the same values) */
     const int32_t th32 = (int32_t)th;
-    const int32_t cs = (int32_t)((int64_t)LLOC_Q30_ONE - prv_mulr_hot(th, th, 31u));  /* th^2 < 2^62 */
+    const int32_t cs = (int32_t)((int64_t)LLOC_Q30_ONE - prv_urshr_hot(th * th, 31u));  /* th^2 < 2^62 */
     const int32_t x = p.x_mm_q14;
     const int32_t y = p.y_mm_q14;
     int32_t q[2];
