@@ -203,6 +203,9 @@ static void test_i128_against_compiler(void **state)
         const int64_t y = (int64_t)prv_rand64(&r) >> (prv_rand64(&r) % 64u);
         assert_true(prv_to(lloc_fx_i128_mul_i64(x, y)) == (i128_t)x * y);
         assert_true((u128_t)prv_to(lloc_fx_u128_mul_u64((uint64_t)x, (uint64_t)y)) == (u128_t)(uint64_t)x * (uint64_t)y);
+        lloc_fx_i128_t acc = fb;  /* the multiply-accumulate, modulo 2^128 */
+        lloc_fx_i128_mac_i64(&acc, x, y);
+        assert_true((u128_t)prv_to(acc) == (u128_t)b + (u128_t)((i128_t)x * y));
         /* i128 x i64 with overflow detection */
         lloc_fx_stats_t st;
         lloc_fx_stats_reset(&st);
@@ -255,6 +258,27 @@ static void test_i128_against_compiler(void **state)
             assert_true(prv_to(sh) == (i128_t)((u128_t)a << sl));
         } else {
             assert_int_equal(st.n_overflow, 1);
+        }
+    }
+    /* the products at the edges of their paths (a factor below 2^32 takes two multiplies, else
+     * four): every pair of these magnitudes and signs, against the compiler */
+    const uint64_t edge[] = {0u, 1u, 0xFFFFFFFFu, 0x100000000u, 0x1FFFFFFFFu, 0xFFFFFFFF00000000u,
+                             0x7FFFFFFFFFFFFFFFu, 0x8000000000000000u, UINT64_MAX};
+    const size_t n_edge = sizeof edge / sizeof edge[0];
+    for (size_t i = 0; i < n_edge; ++i) {
+        for (size_t j = 0; j < n_edge; ++j) {
+            const uint64_t ua = edge[i];
+            const uint64_t ub = edge[j];
+            assert_true((u128_t)prv_to(lloc_fx_u128_mul_u64(ua, ub)) == (u128_t)ua * ub);
+            for (unsigned sg = 0u; sg < 4u; ++sg) {
+                const int64_t x = (int64_t)((sg & 1u) != 0u ? (uint64_t)0u - ua : ua);  /* gcc: modulo 2^64 */
+                const int64_t y = (int64_t)((sg & 2u) != 0u ? (uint64_t)0u - ub : ub);
+                assert_true(prv_to(lloc_fx_i128_mul_i64(x, y)) == (i128_t)x * y);
+                const i128_t a0 = (i128_t)(ua ^ ub) - ((i128_t)1 << 100);
+                lloc_fx_i128_t acc = prv_from(a0);
+                lloc_fx_i128_mac_i64(&acc, x, y);
+                assert_true((u128_t)prv_to(acc) == (u128_t)a0 + (u128_t)((i128_t)x * y));
+            }
         }
     }
     /* the ends of the range */
