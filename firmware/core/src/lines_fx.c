@@ -1027,7 +1027,7 @@ static lloc_fx_point_t prv_deskew(const prv_fx_deskew_t *d, uint16_t i, lloc_fx_
         const int32_t a = k == 0u ? cs : th32;
         const int32_t b = k == 0u ? -th32 : cs;
         const int64_t v = lloc_fx_rshr64_hot((int64_t)a * x + (int64_t)b * y, 30u) + prv_mulr_hot(tau, d->rate[k], 34u);
-        q[k] = v >= (int64_t)INT32_MIN && v <= (int64_t)INT32_MAX ? (int32_t)v : lloc_fx_sat32(v, st);  /* counted */
+        q[k] = (v >= (int64_t)INT32_MIN && v <= (int64_t)INT32_MAX) ? (int32_t)v : lloc_fx_sat32(v, st);  /* counted */
     }
     p.x_mm_q14 = q[0];
     p.y_mm_q14 = q[1];
