@@ -329,8 +329,8 @@ LLOC_FX_HELPER int lloc_fx_i128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b)
 }
 /* hi 2^64 + lo = a b, exact: the one body of the 128-bit products (inline in the two below). A
  * factor below 2^32 (a count, a Q30 cosine, most 32-bit magnitudes) takes two 32 x 32 -> 64-bit
- * multiplies, else four; each partial sum is a product plus a 32-bit word (the M3's UMLAL), and
- * none leaves 64 bits ((2^32 - 1)^2 + 2 (2^32 - 1) = 2^64 - 1). */
+ * multiplies, else four; each partial sum is a product plus a 32-bit word (UMLAL's form; GCC -Os
+ * emits UMULL and an add), and none leaves 64 bits ((2^32 - 1)^2 + 2 (2^32 - 1) = 2^64 - 1). */
 LLOC_FX_ALWAYS_INLINE void lloc_fx_priv_umul128(uint64_t a, uint64_t b, uint64_t *hi, uint64_t *lo)
 {
     const uint64_t m32 = 0xFFFFFFFFu;
