@@ -47,18 +47,8 @@ static int64_t prv_u64_to_i64(uint64_t u)
     return -(int64_t)(~u) - 1;  /* ~u <= LLOC_FX_I64_MAX */
 }
 
-static uint64_t prv_i64_to_u64(int64_t v) { return (uint64_t)v; }  /* defined: modulo 2^64 */
-
 /* |v| as uint64, exact for LLOC_FX_I64_MIN */
 static uint64_t prv_abs64(int64_t v) { return v < 0 ? (uint64_t)0 - (uint64_t)v : (uint64_t)v; }
-
-static int32_t prv_u32_to_i32(uint32_t u)
-{
-    if (u <= (uint32_t)INT32_MAX) {
-        return (int32_t)u;
-    }
-    return -(int32_t)(~u) - 1;
-}
 
 /* ---- saturating 32/64-bit arithmetic ------------------------------------------------------- */
 
@@ -202,25 +192,15 @@ LLOC_FX_INLINE void prv_w_shl(uint64_t *hi, uint64_t *lo, unsigned s)
     }
 }
 
-/* bit k of the value (0 beyond 127) */
-LLOC_FX_INLINE uint64_t prv_w_bit(uint64_t hi, uint64_t lo, unsigned k)
-{
-    if (k < 64u) {
-        return (lo >> k) & (uint64_t)1u;
-    }
-    if (k >= 128u) {
-        return 0u;
-    }
-    const unsigned kh = k - 64u;
-    return (hi >> kh) & (uint64_t)1u;
-}
-
 /* round(v / 2^s) of the unsigned value v = hi 2^64 + lo, 1 <= s (halves up): for lloc_fx_i128_rshr
  * and the mantissa's normalisation */
 LLOC_FX_INLINE void prv_w_rshr(uint64_t *hi, uint64_t *lo, unsigned s)
 {
-    const uint64_t half = prv_w_bit(*hi, *lo, s - 1u);
-    prv_w_shr(hi, lo, s);
+    /* floor(v / 2^(s - 1)), whose low bit is bit s - 1 of v (the rounding bit), then one more */
+    prv_w_shr(hi, lo, s - 1u);
+    const uint64_t half = *lo & (uint64_t)1u;
+    *lo = (*lo >> 1) | (*hi << 63);
+    *hi >>= 1;
     if (half != 0u) {
         prv_w_inc(hi, lo);
     }
@@ -337,7 +317,7 @@ LLOC_FX_OUTLINE lloc_fx_i128_t lloc_fx_i128_shl(lloc_fx_i128_t a, unsigned s, ll
  * set); each quotient digit is estimated by one 32-bit division by the divisor's top half and
  * corrected at most twice.
  */
-LLOC_FX_INLINE uint32_t prv_divlu(uint32_t u1, uint32_t u0, uint32_t v)
+LLOC_FX_ALWAYS_INLINE uint32_t prv_divlu(uint32_t u1, uint32_t u0, uint32_t v)
 {
     const uint32_t b = 65536u;
     const unsigned s = 32u - (unsigned)lloc_fx_u64_bitlen((uint64_t)v);  /* v != 0 */
@@ -377,6 +357,9 @@ uint64_t lloc_fx_udiv64_u32(uint64_t u, uint32_t v)
     }
     const uint32_t hi = (uint32_t)(u >> 32);
     const uint32_t lo = (uint32_t)u;
+    if (hi == 0u) {
+        return (uint64_t)(lo / v);  /* a dividend of 32 bits: one hardware division */
+    }
     if (v <= 0xFFFFu) {
         /* a 16-bit divisor (a count of points): schoolbook on 32-, 16- and 16-bit digits, each
          * partial dividend below v 2^16 <= 2^32, so one hardware division per digit */
@@ -386,10 +369,9 @@ uint64_t lloc_fx_udiv64_u32(uint64_t u, uint32_t v)
         const uint32_t m0 = ((m1 - q1 * v) << 16) | (lo & 0xFFFFu);
         return ((uint64_t)q2 << 32) + ((uint64_t)q1 << 16) + (uint64_t)(m0 / v);
     }
-    if (hi < v) {
-        return (uint64_t)prv_divlu(hi, lo, v);
-    }
-    return ((uint64_t)(hi / v) << 32) | (uint64_t)prv_divlu(hi % v, lo, v);
+    /* the high quotient digit when hi >= v, then divlu once (inline: its one call) */
+    const uint32_t qh = hi < v ? 0u : hi / v;
+    return ((uint64_t)qh << 32) | (uint64_t)prv_divlu(hi - qh * v, lo, v);
 }
 
 /*
@@ -679,12 +661,6 @@ static uint64_t prv_urshr64(uint64_t v, unsigned s)
     return (v + ((uint64_t)1u << s1)) >> s;
 }
 
-/* round(v / k) for k > 0, |v| < 2^31 - k */
-static int32_t prv_div_round32(int32_t v, int32_t k)
-{
-    return v >= 0 ? (v + k / 2) / k : -((-v + k / 2) / k);
-}
-
 static int32_t prv_clamp_unit(int64_t v)
 {
     if (v > (int64_t)LLOC_Q30_ONE) {
@@ -699,18 +675,11 @@ static int32_t prv_clamp_unit(int64_t v)
 /* The Taylor terms about a node for one table value t (Q31, <= 2^31): even = t (1 - d^2/2 +
  * d^4/24), odd = t (d - d^3/6), both in Q36. A Q31 times a Q36 is a Q67 (below 2^60); the d^4 and
  * d^3 terms are below 2^6.8 and 2^14.1. The even term is non-negative: rounded as an unsigned
- * value (the same result, fewer steps). Out of line in the size build: sin and cos share it. */
+ * value (the same result, fewer steps). Index 0: sin x's table value, 1: cos x's. */
 typedef struct {
-    int64_t even;
-    int64_t odd;
+    int64_t even[2];
+    int64_t odd[2];
 } prv_sc_terms_t;
-
-static LLOC_FX_OUTLINE void prv_sc_terms(uint32_t t, int32_t d, uint32_t d2, int32_t d3, uint32_t d4, prv_sc_terms_t *r)
-{
-    const uint64_t tk = (uint64_t)t;
-    r->even = (int64_t)(tk * 32u - prv_urshr64(tk * d2, 32u) + ((uint32_t)prv_urshr64(tk * d4, 31u) + 12u) / 24u);
-    r->odd = lloc_fx_rshr64_hot((int64_t)tk * d, 31u) - prv_div_round32((int32_t)lloc_fx_rshr64_hot((int64_t)tk * d3, 31u), 6);
-}
 
 LLOC_FX_OUTLINE void lloc_fx_sincos(lloc_bam32_t a, lloc_q2_30_t *s, lloc_q2_30_t *c)
 {
@@ -721,19 +690,26 @@ LLOC_FX_OUTLINE void lloc_fx_sincos(lloc_bam32_t a, lloc_q2_30_t *s, lloc_q2_30_
     const int32_t du = (int32_t)r - (int32_t)(k << 23);   /* [-2^22, 2^22] units of 2^-32 turn */
     /* the offset d in rad, Q36: du * 2 pi / 2^32 = du * (2 pi 2^28) / 2^24 in Q36. d and its powers
      * are held in 32 bits (their bounds below), so each product is one 32 x 32 -> 64 multiply and
-     * the small quotients one 32-bit division; the values are those of the 64-bit expressions. */
-    const int32_t d = (int32_t)lloc_fx_rshr64_hot((int64_t)du * PRV_TWO_PI_Q28, 24u);  /* |d| <= pi/512: < 2^28.7 */
-    const uint32_t d2 = (uint32_t)prv_urshr64((uint64_t)((int64_t)d * d), 36u);  /* < 2^21.4 */
-    const int32_t d3 = (int32_t)lloc_fx_rshr64_hot((int64_t)d * d2, 36u);             /* < 2^14.1 */
-    const uint32_t d4 = (uint32_t)prv_urshr64((uint64_t)d2 * d2, 36u);             /* < 2^6.8 */
+     * the small quotients one 32-bit division; the values are those of the 64-bit expressions.
+     * The odd powers of d carry its sign: every rounding here is symmetric (half away from zero),
+     * so they are taken on |d| unsigned (no sign tests) and the sign put back on the odd terms. */
+    const bool neg = du < 0;
+    const uint32_t adu = neg ? (uint32_t)0u - (uint32_t)du : (uint32_t)du;
+    const uint32_t d = (uint32_t)prv_urshr64((uint64_t)adu * PRV_TWO_PI_Q28, 24u);  /* |d| <= pi/512: < 2^28.7 */
+    const uint32_t d2 = (uint32_t)prv_urshr64((uint64_t)d * d, 36u);   /* < 2^21.4 */
+    const uint32_t d3 = (uint32_t)prv_urshr64((uint64_t)d * d2, 36u);  /* |d^3| < 2^14.1 */
+    const uint32_t d4 = (uint32_t)prv_urshr64((uint64_t)d2 * d2, 36u); /* < 2^6.8 */
     /* sin(x + d) = S (1 - d^2/2 + d^4/24) + C (d - d^3/6), cos(x + d) = C (...) - S (...), in Q36
-     * (S = sin x, C = cos x from the table); the two terms of each table value by one helper */
-    prv_sc_terms_t ts;
-    prv_sc_terms_t tc;
-    prv_sc_terms(prv_sin_tab[k], d, d2, d3, d4, &ts);
-    prv_sc_terms(prv_sin_tab[128u - k], d, d2, d3, d4, &tc);
-    const int32_t sv = prv_clamp_unit(lloc_fx_rshr64_hot(ts.even + tc.odd, 6u));
-    const int32_t cv = prv_clamp_unit(lloc_fx_rshr64_hot(tc.even - ts.odd, 6u));
+     * (S = sin x, C = cos x from the table); the two terms of each table value in one loop */
+    prv_sc_terms_t tm;
+    for (unsigned j = 0u; j < 2u; ++j) {  /* one body for both table values, no call */
+        const uint64_t tk = (uint64_t)prv_sin_tab[j == 0u ? k : 128u - k];
+        tm.even[j] = (int64_t)(tk * 32u - prv_urshr64(tk * d2, 32u) + ((uint32_t)prv_urshr64(tk * d4, 31u) + 12u) / 24u);
+        const int64_t odd = (int64_t)prv_urshr64(tk * d, 31u) - (int64_t)(((uint32_t)prv_urshr64(tk * d3, 31u) + 3u) / 6u);
+        tm.odd[j] = neg ? -odd : odd;
+    }
+    const int32_t sv = prv_clamp_unit(lloc_fx_rshr64_hot(tm.even[0] + tm.odd[1], 6u));
+    const int32_t cv = prv_clamp_unit(lloc_fx_rshr64_hot(tm.even[1] - tm.odd[0], 6u));
     switch (quad) {
     case 0u:
         *s = sv;
@@ -838,20 +814,7 @@ LLOC_FX_OUTLINE lloc_bam32_t lloc_fx_atan2(int64_t y, int64_t x)
     return lloc_fx_bam32_from_i64(lloc_fx_rshr64(t, 8u));
 }
 
-lloc_bam32_t lloc_fx_angle_add(lloc_bam32_t a, lloc_bam32_t b)
-{
-    return prv_u32_to_i32((uint32_t)a + (uint32_t)b);
-}
-
-lloc_bam32_t lloc_fx_angle_sub(lloc_bam32_t a, lloc_bam32_t b)
-{
-    return prv_u32_to_i32((uint32_t)a - (uint32_t)b);
-}
-
-lloc_bam32_t lloc_fx_bam32_from_i64(int64_t units)
-{
-    return prv_u32_to_i32((uint32_t)(prv_i64_to_u64(units) & 0xFFFFFFFFu));
-}
+/* lloc_fx_angle_add, _sub and lloc_fx_bam32_from_i64 are in fixed.h (inline: one instruction) */
 
 /* ---- the 62-bit mantissa number ------------------------------------------------------------ */
 

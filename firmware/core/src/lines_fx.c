@@ -138,18 +138,12 @@ lloc_status_t lloc_lines_fx_cfg_validate(const lloc_lines_fx_cfg_t *cfg, const c
 
 static int64_t prv_sq_i32(int64_t v) { return v * v; }  /* |v| < 2^31.5 */
 
-/* *a += x y for any 64-bit x, y (exact, modulo 2^128); out of line in the size build */
-static LLOC_FX_OUTLINE void prv_acc_mul128(lloc_fx_i128_t *a, int64_t x, int64_t y)
+/* *a += v for a 64-bit value v (a product that fits 64 bits, every caller's does): added
+ * inline in both builds (three per point in the sums: the size build's call of a 128-bit
+ * multiply-accumulate here cost 129k instructions a cycle for 144 B, make fixed-m3-cycle-bench) */
+LLOC_FX_ALWAYS_INLINE void prv_acc_i64(lloc_fx_i128_t *a, int64_t v)
 {
-    *a = lloc_fx_i128_add(*a, lloc_fx_i128_mul_i64(x, y));
-}
-
-/* *a += x y for a product x y that fits 64 bits (every caller's does): the 64-bit product added
- * inline in both builds (three per point in the sums: the size build's call of prv_acc_mul128
- * here cost 129k instructions a cycle for 144 B, make fixed-m3-cycle-bench) */
-LLOC_FX_ALWAYS_INLINE void prv_acc_mul(lloc_fx_i128_t *a, int64_t x, int64_t y)
-{
-    const uint64_t u = (uint64_t)(x * y);
+    const uint64_t u = (uint64_t)v;
     const uint64_t lo = a->lo + u;
     a->hi += ((uint64_t)0u - (u >> 63)) + (lo < a->lo ? 1u : 0u);  /* the sign extension, the carry */
     a->lo = lo;
@@ -178,22 +172,30 @@ static int64_t prv_div_round(int64_t num, uint32_t den)
 /* round(a b / 2^s) for a product a b that fits 64 bits (every caller's does): one copy in the size
  * build */
 static LLOC_FX_OUTLINE int64_t prv_mulr(int64_t a, int64_t b, unsigned s) { return lloc_fx_rshr64(a * b, s); }
+/* prv_mulr inline, for the per-point sites with a constant s (a few instructions there; a call of
+ * the out-of-line one with its variable shift costs some 35 on the M3) */
+LLOC_FX_ALWAYS_INLINE int64_t prv_mulr_hot(int64_t a, int64_t b, unsigned s) { return lloc_fx_rshr64_hot(a * b, s); }
+/* round(v / 2^s) of a non-negative v < 2^62, 1 <= s <= 62: lloc_fx_rshr64's value without its sign
+ * tests */
+LLOC_FX_ALWAYS_INLINE int64_t prv_urshr_hot(int64_t v, unsigned s)
+{
+    const unsigned s1 = s - 1u;
+    return (int64_t)(((uint64_t)v + ((uint64_t)1u << s1)) >> s);
+}
 
 /* Scale two 128-bit values v[0], v[1] by one power of two so that the larger magnitude has 31 bits:
  * v[i] = o[i] 2^shift, each rounded on its magnitude (half away from zero) and held to +-INT32_MAX
  * (the rounding may reach 2^31). False when both are zero. */
 static PRV_NOINLINE bool prv_norm2(const lloc_fx_i128_t *v, int32_t *o, int32_t *shift)
 {
-    unsigned bl = 0u;
-    for (unsigned i = 0; i < 2u; ++i) {
-        const unsigned b = lloc_fx_u128_bitlen(lloc_fx_i128_abs(v[i]));
-        bl = b > bl ? b : bl;
-    }
+    const lloc_fx_i128_t mag[2] = {lloc_fx_i128_abs(v[0]), lloc_fx_i128_abs(v[1])};
+    /* the larger bit length is that of the two magnitudes or'ed */
+    const unsigned bl = lloc_fx_u128_bitlen(lloc_fx_i128_make(mag[0].hi | mag[1].hi, mag[0].lo | mag[1].lo));
     if (bl == 0u) {
         return false;
     }
     for (unsigned i = 0; i < 2u; ++i) {
-        const lloc_fx_i128_t a = lloc_fx_i128_abs(v[i]);
+        const lloc_fx_i128_t a = mag[i];
         /* above 31 bits: the one word of |v| >> (bl - 32) (< 2^32), halved with its rounding bit;
          * otherwise |v| 2^(31 - bl) (< 2^31) */
         const uint64_t m = bl > 31u ? (lloc_fx_u128_shr(a, bl - 32u).lo + 1u) >> 1 : a.lo << (31u - bl);
@@ -241,14 +243,16 @@ static void prv_sums_reset(prv_fx_sums_t *s)
  * sums are integers); one body for both, -(x x) being (-x) x */
 static LLOC_FX_OUTLINE void prv_sums_step(prv_fx_sums_t *s, lloc_fx_point_t p, bool sub)
 {
-    const int64_t v[2] = {(int64_t)p.x_mm_q14, (int64_t)p.y_mm_q14};
+    /* written out, each product one 32 x 32 -> 64-bit multiply of the int32 coordinates
+     * (|.| <= 2^62: negated exactly) */
+    const int32_t x = p.x_mm_q14;
+    const int32_t y = p.y_mm_q14;
+    const int64_t q[3] = {(int64_t)x * x, (int64_t)x * y, (int64_t)y * y};
     s->n = sub ? s->n - 1u : s->n + 1u;
+    s->s1[0] += sub ? -(int64_t)x : (int64_t)x;
+    s->s1[1] += sub ? -(int64_t)y : (int64_t)y;
     for (unsigned i = 0; i < 3u; ++i) {
-        const int64_t k = sub ? -v[i >> 1] : v[i >> 1];
-        if (i != 1u) {
-            s->s1[i >> 1] += k;
-        }
-        prv_acc_mul(&s->s2[i], k, v[(i + 1u) >> 1]);  /* |.| < 2^62 */
+        prv_acc_i64(&s->s2[i], sub ? -q[i] : q[i]);
     }
 }
 
@@ -258,7 +262,8 @@ static void prv_sums_sub(prv_fx_sums_t *s, lloc_fx_point_t p) { prv_sums_step(s,
 static PRV_NOINLINE void prv_moments(const prv_fx_sums_t *s, prv_fx_mom_t *m)
 {
     for (unsigned i = 0; i < 3u; ++i) {
-        m->m[i] = lloc_fx_i128_sub(prv_mul_n(s->s2[i], s->n), lloc_fx_i128_mul_i64(s->s1[i >> 1], s->s1[(i + 1u) >> 1]));
+        m->m[i] = prv_mul_n(s->s2[i], s->n);
+        lloc_fx_i128_mac_i64(&m->m[i], -s->s1[i >> 1], s->s1[(i + 1u) >> 1]);  /* |S| < 2^40: negated exactly */
     }
 }
 
@@ -313,7 +318,7 @@ static int64_t prv_dot24(int32_t ax, int32_t ay, const int64_t *m24)
         hi += a[i] * h;
         lo += a[i] * (m24[i] - h * 1024);
     }
-    return hi + lloc_fx_rshr64(lo, 10u);
+    return hi + lloc_fx_rshr64_hot(lo, 10u);
 }
 
 static void prv_centroid(const prv_fx_sums_t *s, int64_t *m24)
@@ -404,7 +409,7 @@ static int64_t prv_signed_dist44(const prv_fx_line_t *l, lloc_fx_point_t p)
 /* |n . p - c| in Q18.14 mm (< 2^31 for every point the scan type can hold) */
 static lloc_q18_14_t prv_dist(const prv_fx_line_t *l, lloc_fx_point_t p)
 {
-    const int64_t d = lloc_fx_rshr64(prv_signed_dist44(l, p), 30u);
+    const int64_t d = lloc_fx_rshr64_hot(prv_signed_dist44(l, p), 30u);
     const int64_t a = d < 0 ? -d : d;
     return (lloc_q18_14_t)(a > INT32_MAX ? INT32_MAX : a);
 }
@@ -686,7 +691,7 @@ static PRV_NOINLINE void prv_cov_point(const lloc_lines_fx_cfg_t *cfg, const prv
     /* a zero sigma_phi (the default) skips its products: the term is 0 either way */
     const int64_t sr14 = prv_sigma_r(cfg, r14);
     const int64_t cosr30 = r14 > 0 ? prv_div_round(pn44, (uint32_t)r14) : 0;     /* Q44 / Q14 = Q30 */
-    const int64_t sc18 = prv_mulr(sr14, cosr30, 26u);                             /* Q18 mm */
+    const int64_t sc18 = prv_mulr_hot(sr14, cosr30, 26u);                            /* Q18 mm */
     const int64_t sp18 = cfg->sigma_phi_rad_q30 != 0 ? prv_mulr(cfg->sigma_phi_rad_q30, lloc_fx_rshr64(pt44, 30u), 26u) : 0;
     /* sigma_r <= 1 m + 0.1 |p| and sigma_phi |pt| <= 0.1 |p| with |p| <= 92.7 m (a corner of the
      * point domain): both magnitudes below 2^31.4 in Q18, so each square is one 32 x 32 -> 64-bit
@@ -694,16 +699,16 @@ static PRV_NOINLINE void prv_cov_point(const lloc_lines_fx_cfg_t *cfg, const prv
     const uint32_t msc = (uint32_t)(sc18 < 0 ? -sc18 : sc18);
     const uint32_t msp = (uint32_t)(sp18 < 0 ? -sp18 : sp18);
     const uint64_t s2 = (uint64_t)msc * msc + (uint64_t)msp * msp;                 /* Q36 mm^2 */
-    const int64_t u14 = lloc_fx_rshr64(pt44 - f->e0_44, 30u);                     /* t . (p - centroid) */
+    const int64_t u14 = lloc_fx_rshr64_hot(pt44 - f->e0_44, 30u);                 /* t . (p - centroid) */
     const int64_t u2 = u14 * u14;                                                  /* Q28 */
     /* u2 and s2 below 2^63 (u2 = u14^2 in 64 bits, s2 above): the signed products are the
      * unsigned ones; u14 cosr30 fits 64 bits */
-    prv_acc_mul128(&cs->v[PRV_CS_SU2S2], lloc_fx_rshr64(u2, 14u), (int64_t)s2);
-    prv_acc_mul128(&cs->v[PRV_CS_SUS2], u14, (int64_t)s2);
-    prv_acc_mul(&cs->v[PRV_CS_SS2], (int64_t)s2, 1);
-    prv_acc_mul(&cs->v[PRV_CS_SUC], u14, cosr30);
-    prv_acc_mul128(&cs->v[PRV_CS_SU2C], u2, cosr30);
-    prv_acc_mul(&cs->v[PRV_CS_SC], cosr30, 1);
+    lloc_fx_i128_mac_i64(&cs->v[PRV_CS_SU2S2], lloc_fx_rshr64_hot(u2, 14u), (int64_t)s2);
+    lloc_fx_i128_mac_i64(&cs->v[PRV_CS_SUS2], u14, (int64_t)s2);
+    prv_acc_i64(&cs->v[PRV_CS_SS2], (int64_t)s2);
+    prv_acc_i64(&cs->v[PRV_CS_SUC], u14 * cosr30);
+    lloc_fx_i128_mac_i64(&cs->v[PRV_CS_SU2C], u2, cosr30);
+    prv_acc_i64(&cs->v[PRV_CS_SC], cosr30);
 }
 
 /*
@@ -950,7 +955,7 @@ typedef struct {
 
 static int64_t prv_beam_off_q32(const prv_fx_deskew_t *d, uint16_t i)
 {
-    return (int64_t)(i % d->n_sweeps) * d->sweep_q32 + prv_mulr((int64_t)i, d->per_beam_q48, 16u);
+    return (int64_t)(i % d->n_sweeps) * d->sweep_q32 + prv_urshr_hot((int64_t)i * d->per_beam_q48, 16u);  /* i per_beam < 2^49 */
 }
 
 /* From the motion: bounds checked (|v| <= 20 m/s, |w| <= 8 rad/s, the timing's ranges), the
@@ -1005,20 +1010,24 @@ static bool prv_deskew_prepare(const lloc_lines_fx_motion_t *m, uint16_t nb, prv
 static lloc_fx_point_t prv_deskew(const prv_fx_deskew_t *d, uint16_t i, lloc_fx_point_t p, lloc_fx_stats_t *st)
 {
     const int64_t tau = prv_beam_off_q32(d, i) - d->t_ref_q32;
-    int64_t th = prv_mulr(d->rate[2], tau, 32u);  /* |w tau| < 2^62 (prv_deskew_prepare) */
+    int64_t th = prv_mulr_hot(d->rate[2], tau, 32u);  /* |w tau| < 2^62 (prv_deskew_prepare) */
     if (th > INT32_MAX || th < -(int64_t)INT32_MAX) {  /* |w tau| >= 2 rad: no second-order model */
         st->n_overflow++;
         th = th > 0 ? INT32_MAX : -(int64_t)INT32_MAX;
     }
-    const int64_t cs = (int64_t)LLOC_Q30_ONE - prv_mulr(th, th, 31u);  /* th^2 < 2^62 */
-    const int64_t x = p.x_mm_q14;
-    const int64_t y = p.y_mm_q14;
+    /* th in [-INT32_MAX, INT32_MAX], cs in (2^30 - 2^31, 2^30]: both int32, so each product of
+     * the rotation is one 32 x 32 -> 64-bit multiply (the same values) */
+    const int32_t th32 = (int32_t)th;
+    const int32_t cs = (int32_t)((int64_t)LLOC_Q30_ONE - prv_urshr_hot(th * th, 31u));  /* th^2 < 2^62 */
+    const int32_t x = p.x_mm_q14;
+    const int32_t y = p.y_mm_q14;
     int32_t q[2];
     for (unsigned k = 0; k < 2u; ++k) {
         /* row k of the rotation (cs, -th; th, cs), then the shift tau v (|tau v| < 2^62) */
-        const int64_t a = k == 0u ? cs : th;
-        const int64_t b = k == 0u ? -th : cs;
-        q[k] = lloc_fx_sat32(lloc_fx_rshr64(a * x + b * y, 30u) + prv_mulr(tau, d->rate[k], 34u), st);
+        const int32_t a = k == 0u ? cs : th32;
+        const int32_t b = k == 0u ? -th32 : cs;
+        const int64_t v = lloc_fx_rshr64_hot((int64_t)a * x + (int64_t)b * y, 30u) + prv_mulr_hot(tau, d->rate[k], 34u);
+        q[k] = (v >= (int64_t)INT32_MIN && v <= (int64_t)INT32_MAX) ? (int32_t)v : lloc_fx_sat32(v, st);  /* counted */
     }
     p.x_mm_q14 = q[0];
     p.y_mm_q14 = q[1];
@@ -1125,9 +1134,9 @@ static PRV_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_f
         const int64_t a2 = prv_mulr(3 * prv_mulr(cfg->sigma_phi_rad_q30, pt, 30u), r, 0u);
         lloc_fx_i128_t dr = zero;
         lloc_fx_i128_t s2r2 = zero;
-        prv_acc_mul128(&dr, d * r, d * r);
-        prv_acc_mul128(&s2r2, a1, a1);
-        prv_acc_mul128(&s2r2, a2, a2);
+        lloc_fx_i128_mac_i64(&dr, d * r, d * r);
+        lloc_fx_i128_mac_i64(&s2r2, a1, a1);
+        lloc_fx_i128_mac_i64(&s2r2, a2, a2);
         if (lloc_fx_u128_cmp(dr, s2r2) > 0) {
             return true;
         }
@@ -1138,7 +1147,7 @@ static PRV_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_f
     const int64_t u = lloc_fx_rshr64(ptq - f->e0_44, 30u);
     const int64_t n = (int64_t)f->n;
     lloc_fx_i128_t nu2 = zero;
-    prv_acc_mul128(&nu2, u * u, n * n);  /* both below 2^63 */
+    lloc_fx_i128_mac_i64(&nu2, u * u, n * n);  /* both below 2^63 */
     const lloc_fx_i128_t nsuu = prv_mul_n(f->suu, f->n);
     const lloc_fx_i128_t lhs = lloc_fx_i128_sub(nsuu, f->suu);  /* (n - 1) Suu */
     if (!(lloc_fx_i128_cmp(lhs, nu2) > 0)) {
@@ -1147,7 +1156,7 @@ static PRV_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_f
     /* w 2^32 <= 2^32 (lhs < n Suu), so 9 w32 fits 64 bits and 9 w32 SSR < 2^36 2^80 */
     const lloc_fx_i128_t w32 = lloc_fx_u128_div(lloc_fx_u128_shl(lloc_fx_i128_sub(lhs, nu2), 32u), nsuu, NULL);
     lloc_fx_i128_t left = zero;
-    prv_acc_mul128(&left, d * d, (n + 6) * n);
+    lloc_fx_i128_mac_i64(&left, d * d, (n + 6) * n);
     lloc_fx_stats_t dummy;  /* nothing saturates (above) */
     lloc_fx_stats_reset(&dummy);
     const lloc_fx_i128_t right = lloc_fx_i128_mul_i128_i64(f->ssr, 9 * (int64_t)w32.lo, &dummy);
