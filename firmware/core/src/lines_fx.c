@@ -416,11 +416,21 @@ static lloc_q18_14_t prv_dist(const prv_fx_line_t *l, lloc_fx_point_t p)
 
 /* |p - q|^2 in Q28 for two points of a scan (|x|, |y| < 2^30, so each difference fits 32 bits and
  * its square is one 32 x 32 -> 64-bit multiply) */
+/* The squared distance of two points, in 64 bits: a point saturated at the int32 limits (an
+ * over-range de-skew, already counted) may lie 2^32 from its neighbour, so the differences are
+ * taken in 64 bits and the sum saturates (a gap either way) instead of overflowing. */
+static uint64_t prv_abs_diff(int32_t a, int32_t b)
+{
+    const int64_t d = (int64_t)a - (int64_t)b;
+    return d < 0 ? (uint64_t)(-d) : (uint64_t)d;
+}
 static uint64_t prv_gap2(lloc_fx_point_t p, lloc_fx_point_t q)
 {
-    const int32_t dx = p.x_mm_q14 - q.x_mm_q14;
-    const int32_t dy = p.y_mm_q14 - q.y_mm_q14;
-    return (uint64_t)((int64_t)dx * dx) + (uint64_t)((int64_t)dy * dy);
+    const uint64_t ax = prv_abs_diff(p.x_mm_q14, q.x_mm_q14);
+    const uint64_t ay = prv_abs_diff(p.y_mm_q14, q.y_mm_q14);
+    const uint64_t x2 = ax * ax;  /* ax < 2^32: x2 < 2^64 */
+    const uint64_t y2 = ay * ay;
+    return (x2 > UINT64_MAX - y2) ? UINT64_MAX : x2 + y2;
 }
 
 /* ---- per-point bits (as lines.c) ---------------------------------------------------------- */
