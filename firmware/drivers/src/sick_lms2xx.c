@@ -303,16 +303,13 @@ void lloc_sick_status_decode(uint8_t raw, lloc_sick_status_t *st)
     st->pollution = (raw & 0x80u) != 0u;
 }
 
+_Static_assert(LLOC_SICK_RANGE_8M == 0u && LLOC_SICK_RANGE_16M == 1u && LLOC_SICK_RANGE_32M == 2u &&
+                   LLOC_SICK_RANGE_16BIT == 3u, "range mode m: a mask of 13 + m bits (16 for 16BIT)");
+
 uint8_t lloc_sick_value_decode(uint16_t word, uint8_t range_mode, uint16_t *range_raw, uint8_t *flags)
 {
-    uint16_t mask;
-    switch (range_mode) {
-    case LLOC_SICK_RANGE_8M: mask = 0x1FFFu; break;
-    case LLOC_SICK_RANGE_16M: mask = 0x3FFFu; break;
-    case LLOC_SICK_RANGE_32M: mask = 0x7FFFu; break;
-    case LLOC_SICK_RANGE_16BIT: mask = 0xFFFFu; break;
-    default: mask = 0u; break;
-    }
+    /* 8M 0x1FFF, 16M 0x3FFF, 32M 0x7FFF, 16BIT 0xFFFF; an unknown mode none */
+    const uint16_t mask = range_mode <= LLOC_SICK_RANGE_16BIT ? (uint16_t)(0xFFFFu >> (3u - range_mode)) : 0u;
     const uint16_t r = (uint16_t)(word & mask);
     if (range_raw != NULL) {
         *range_raw = r;
@@ -326,26 +323,19 @@ uint8_t lloc_sick_value_decode(uint16_t word, uint8_t range_mode, uint16_t *rang
     if (range_mode == LLOC_SICK_RANGE_16BIT || r < (uint16_t)(mask - 8u)) {
         return LLOC_SICK_CODE_VALID;
     }
-    switch ((uint16_t)(mask - r)) {  /* the top 9 values of the range field are codes */
-    case 0u: return LLOC_SICK_CODE_NOT_VALID;
-    case 1u: return LLOC_SICK_CODE_DAZZLE;
-    case 2u: return LLOC_SICK_CODE_OVERFLOW;
-    case 4u: return LLOC_SICK_CODE_SN_LOW;
-    case 5u: return LLOC_SICK_CODE_CH1_ERROR;
-    case 8u: return LLOC_SICK_CODE_OVER_MAX;
-    default: return LLOC_SICK_CODE_RESERVED;
-    }
+    /* the top 9 values of the range field are codes, by mask - r */
+    static const uint8_t codes[9] = {LLOC_SICK_CODE_NOT_VALID, LLOC_SICK_CODE_DAZZLE,    LLOC_SICK_CODE_OVERFLOW,
+                                     LLOC_SICK_CODE_RESERVED,  LLOC_SICK_CODE_SN_LOW,    LLOC_SICK_CODE_CH1_ERROR,
+                                     LLOC_SICK_CODE_RESERVED,  LLOC_SICK_CODE_RESERVED,  LLOC_SICK_CODE_OVER_MAX};
+    return codes[(uint16_t)(mask - r)];
 }
 
 uint8_t lloc_sick_code_beam_status(uint8_t code)
 {
-    switch (code) {
-    case LLOC_SICK_CODE_VALID: return LLOC_BEAM_OK;
-    case LLOC_SICK_CODE_DAZZLE: return LLOC_BEAM_DAZZLE;
-    case LLOC_SICK_CODE_SN_LOW:
-    case LLOC_SICK_CODE_OVER_MAX: return LLOC_BEAM_NO_RETURN;
-    default: return LLOC_BEAM_ERROR;
-    }
+    static const uint8_t status[8] = {LLOC_BEAM_OK,        LLOC_BEAM_ERROR,     LLOC_BEAM_DAZZLE,
+                                      LLOC_BEAM_ERROR,     LLOC_BEAM_NO_RETURN, LLOC_BEAM_ERROR,
+                                      LLOC_BEAM_NO_RETURN, LLOC_BEAM_ERROR};  /* by LLOC_SICK_CODE_* */
+    return code < sizeof status ? status[code] : LLOC_BEAM_ERROR;
 }
 
 static bool prv_is_reply(const lloc_sick_event_t *ev, uint8_t cmd)
@@ -758,19 +748,40 @@ static lloc_status_t prv_handshake_event(lloc_sick_session_t *s, uint32_t now_us
     return prv_attempt_failed(s, now_us, LLOC_SICK_CAUSE_BAD_REPLY, result, act);
 }
 
+/* The current step's request: its command byte and data, then one lloc_sick_build (so the
+ * builder and its CRC exist once in the image; the public lloc_sick_build_* say the same). */
 static lloc_status_t prv_build_request(lloc_sick_session_t *s)
 {
-    const uint8_t adr = s->cfg.lms_addr;
+    const lloc_sick_scan_cfg_t *sc = &s->cfg.scan;
+    uint8_t d[4] = {(uint8_t)(sc->angle_deg & 0xFFu), (uint8_t)(sc->angle_deg >> 8), (uint8_t)(sc->res_cdeg & 0xFFu),
+                    (uint8_t)(sc->res_cdeg >> 8)};
+    uint8_t cmd = LLOC_SICK_CMD_MODE;
+    size_t n = 1u;
     switch (s->step) {
-    case LLOC_SICK_STEP_STATUS: return lloc_sick_build_status(adr, s->tx, sizeof s->tx, &s->tx_len);
+    case LLOC_SICK_STEP_STATUS:
+        cmd = LLOC_SICK_CMD_STATUS;
+        n = 0u;
+        break;
     case LLOC_SICK_STEP_VARIANT:
-        return lloc_sick_build_variant(adr, s->cfg.scan.angle_deg, s->cfg.scan.res_cdeg, s->tx, sizeof s->tx,
-                                       &s->tx_len);
-    case LLOC_SICK_STEP_BAUD: return lloc_sick_build_baud(adr, s->cfg.baud, s->tx, sizeof s->tx, &s->tx_len);
+        if (lloc_sick_variant_beams(sc->angle_deg, sc->res_cdeg) == 0u) {
+            return LLOC_ERR_RANGE;  /* as lloc_sick_build_variant */
+        }
+        cmd = LLOC_SICK_CMD_VARIANT;
+        n = sizeof d;
+        break;
+    case LLOC_SICK_STEP_BAUD:
+        d[0] = lloc_sick_baud_code(s->cfg.baud);
+        if (d[0] == 0u) {
+            return LLOC_ERR_RANGE;  /* as lloc_sick_build_baud */
+        }
+        break;
     case LLOC_SICK_STEP_MODE:
-        return lloc_sick_build_mode(adr, LLOC_SICK_MODE_CONTINUOUS, s->tx, sizeof s->tx, &s->tx_len);
-    default: return LLOC_ERR_STATE;
+        d[0] = LLOC_SICK_MODE_CONTINUOUS;
+        break;
+    default:
+        return LLOC_ERR_STATE;
     }
+    return lloc_sick_build(s->cfg.lms_addr, cmd, d, n, s->tx, sizeof s->tx, &s->tx_len);
 }
 
 /* Timeouts and due requests. */
