@@ -60,8 +60,7 @@ _Static_assert(LLOC_HL_INTEG_STATE_MAX == LLOC_INTEG_LOST && LLOC_HL_RELOC_STATU
                "INTEG enums");
 
 /* The CMD_RESP to the CMD of seq req_seq, counted. */
-static void prv_cmd_answer(lloc_app_t *app, uint16_t req_seq, const lloc_hl_cmd_t *c, lloc_status_t st,
-                           uint8_t detail)
+static void prv_cmd_answer(lloc_app_t *app, uint16_t req_seq, uint8_t cmd, lloc_status_t st, uint8_t detail)
 {
     app->stats.hl_cmd_requests++;
     if (st != LLOC_OK) {
@@ -70,7 +69,7 @@ static void prv_cmd_answer(lloc_app_t *app, uint16_t req_seq, const lloc_hl_cmd_
     lloc_hl_cmd_resp_t *r = &app->hl_msg.u.cmd_resp;
     app->hl_msg.type = LLOC_HL_CMD_RESP;
     r->req_seq = req_seq;
-    r->cmd = c->cmd;
+    r->cmd = cmd;
     r->detail = detail;
     r->result = (int16_t)st;
     lloc_app_integ_now(app, &r->state, &r->reloc_status);
@@ -91,7 +90,7 @@ static void prv_cmd(lloc_app_t *app, uint16_t req_seq, const lloc_hl_cmd_t *c)
     } else if (c->cmd == LLOC_HL_CMD_RELOCALIZE) {
         st = lloc_app_cmd_relocalize(app, &detail);
     }
-    prv_cmd_answer(app, req_seq, c, st, detail);
+    prv_cmd_answer(app, req_seq, c->cmd, st, detail);
 }
 
 /* The answer to a request whose CRC holds but whose payload does not fit its layout (the receiver
@@ -117,8 +116,7 @@ static void prv_refused(lloc_app_t *app, const lloc_hostlink_frame_t *fr)
         lloc_app_hl_param_resp(app, fr->seq, op, fr->len >= 4u ? (uint16_t)(p[2] | (uint16_t)((uint16_t)p[3] << 8)) : 0u,
                                st);
     } else {
-        const lloc_hl_cmd_t c = {op, {0.0f, 0.0f, 0.0f, 0.0f, 0.0f}};
-        prv_cmd_answer(app, fr->seq, &c, LLOC_ERR_FORMAT, 0u);
+        prv_cmd_answer(app, fr->seq, op, LLOC_ERR_FORMAT, 0u);
     }
 }
 #endif
@@ -294,16 +292,27 @@ _Static_assert((size_t)9u + LLOC_APP_CORE_CNT_MAX +
                    <= (size_t)LLOC_APP_HL_STATUS_FRAMES * LLOC_HL_STATUS_MAX,
                "STATUS counters exceed LLOC_APP_HL_STATUS_FRAMES messages: update the ring sizing");
 
+_Static_assert(offsetof(lloc_hostlink_counters_t, crc_errors) == 4u * (LLOC_HL_CNT_HL_CRC_ERRORS - 1u) &&
+                   offsetof(lloc_hostlink_counters_t, cobs_errors) == 4u * (LLOC_HL_CNT_HL_COBS_ERRORS - 1u) &&
+                   offsetof(lloc_hostlink_counters_t, oversize) == 4u * (LLOC_HL_CNT_HL_OVERSIZE - 1u) &&
+                   offsetof(lloc_hostlink_counters_t, format_errors) == 4u * (LLOC_HL_CNT_HL_FORMAT - 1u) &&
+                   offsetof(lloc_hostlink_counters_t, bad_version) == 4u * (LLOC_HL_CNT_HL_BAD_VERSION - 1u) &&
+                   offsetof(lloc_hostlink_counters_t, unknown_type) == 4u * (LLOC_HL_CNT_HL_UNKNOWN_TYPE - 1u) &&
+                   offsetof(lloc_hostlink_counters_t, lost_frames) == 4u * (LLOC_HL_CNT_HL_LOST - 1u) &&
+                   offsetof(lloc_hostlink_counters_t, seq_resets) == 4u * (LLOC_HL_CNT_HL_TX_FRAMES - 1u) &&
+                   LLOC_HL_CNT_HL_FRAMES_OK == 1u && offsetof(lloc_hostlink_counters_t, frames_ok) == 0u,
+               "STATUS ids 0x0001..0x0008: the receiver's counters in their struct order, 4 bytes each");
+
 static void prv_status(lloc_app_t *app, uint32_t t_us)
 {
     lloc_hl_status_t *s = &app->hl_msg.u.status;
     app->hl_msg.type = LLOC_HL_STATUS;
     s->t_us = t_us;
     s->n = 0u;
-    const lloc_hostlink_counters_t *h = &app->hl_rx.cnt;
-    const uint32_t hl[9] = {h->frames_ok,   h->crc_errors,   h->cobs_errors, h->oversize,      h->format_errors,
-                            h->bad_version, h->unknown_type, h->lost_frames, app->hl_tx.frames};
-    prv_status_block(app, LLOC_HL_CNT_HL_FRAMES_OK, hl, sizeof hl, t_us);
+    /* the receiver's first eight counters are ids 0x0001..0x0008 in their struct order, then TX_FRAMES */
+    prv_status_block(app, LLOC_HL_CNT_HL_FRAMES_OK, &app->hl_rx.cnt, offsetof(lloc_hostlink_counters_t, seq_resets),
+                     t_us);
+    prv_status_block(app, LLOC_HL_CNT_HL_TX_FRAMES, &app->hl_tx.frames, sizeof app->hl_tx.frames, t_us);
     lloc_app_cnt_block_t core[LLOC_APP_CORE_CNT_BLOCKS];
     const size_t nb = lloc_app_core_cnt_blocks(app, core);
     for (size_t b = 0; b < nb && b < LLOC_APP_CORE_CNT_BLOCKS; ++b) {

@@ -134,66 +134,13 @@ typedef struct {
     size_t n;
 } prv_wr_t;
 
-static void prv_u8(prv_wr_t *w, uint8_t v) { w->p[w->n++] = v; }
-static void prv_u16(prv_wr_t *w, uint16_t v)
-{
-    prv_u8(w, (uint8_t)(v & 0xFFu));
-    prv_u8(w, (uint8_t)(v >> 8));
-}
-static void prv_u32(prv_wr_t *w, uint32_t v)
-{
-    prv_u16(w, (uint16_t)(v & 0xFFFFu));
-    prv_u16(w, (uint16_t)(v >> 16));
-}
-static void prv_f32(prv_wr_t *w, float v)
-{
-    uint32_t bits;
-    memcpy(&bits, &v, sizeof bits);
-    prv_u32(w, bits);
-}
-
 typedef struct {
     const uint8_t *p;
     size_t n;
 } prv_rd_t;
 
-static uint8_t prv_g8(prv_rd_t *r) { return r->p[r->n++]; }
-static uint16_t prv_g16(prv_rd_t *r)
-{
-    const uint16_t lo = prv_g8(r);
-    return (uint16_t)(lo | (uint16_t)((uint16_t)prv_g8(r) << 8));
-}
-static uint32_t prv_g32(prv_rd_t *r)
-{
-    const uint32_t lo = prv_g16(r);
-    return lo | ((uint32_t)prv_g16(r) << 16);
-}
-
 static uint16_t prv_peek16(const uint8_t *p) { return (uint16_t)(p[0] | (uint16_t)((uint16_t)p[1] << 8)); }
 
-static void prv_value_bytes(prv_wr_t *w, const lloc_hl_value_t *v)
-{
-    if (v->vtype == LLOC_HL_VT_F32) {
-        prv_f32(w, v->f32);
-    } else if (v->vtype == LLOC_HL_VT_I32) {
-        prv_u32(w, (uint32_t)v->i32);
-    } else {
-        prv_u32(w, 0u);
-    }
-}
-
-static void prv_value_get(prv_rd_t *r, uint8_t vtype, lloc_hl_value_t *v)
-{
-    const uint32_t bits = prv_g32(r);
-    v->vtype = vtype;
-    v->f32 = 0.0f;
-    v->i32 = 0;
-    if (vtype == LLOC_HL_VT_F32) {
-        memcpy(&v->f32, &bits, sizeof v->f32);
-    } else if (vtype == LLOC_HL_VT_I32) {
-        memcpy(&v->i32, &bits, sizeof v->i32); /* two's complement reinterpretation */
-    }
-}
 
 /* ------------------------------------------------------------------------------------------ */
 /* Layouts as tables                                                                           */
@@ -201,14 +148,18 @@ static void prv_value_get(prv_rd_t *r, uint8_t vtype, lloc_hl_value_t *v)
 
 /* One wire field: where it sits in its message's struct and its width on the wire (1, 2 or 4
  * bytes, little-endian; the struct member has that size: a float travels as its binary32 bits, a
- * signed integer as its two's complement). A message's table lists its fields in wire order
- * (docs/protocol/hostlink.md); pack and unpack walk the same table, so they cannot disagree. */
+ * signed integer as its two's complement), or PRV_VALUE: a lloc_hl_value_t whose 4 wire bytes are
+ * its f32 or its i32 by its vtype (0 for another vtype; the vtype is a field of its own before it).
+ * A message's table lists its fields in wire order (docs/protocol/hostlink.md); pack and unpack
+ * walk the same tables (prv_parts below), so they cannot disagree. */
 typedef struct {
     uint8_t off;
     uint8_t width;
 } prv_field_t;
 
+#define PRV_VALUE 0u
 #define PRV_F(T, m) {(uint8_t)offsetof(T, m), (uint8_t)sizeof(((T *)0)->m)}
+#define PRV_V(T, m) {(uint8_t)offsetof(T, m), PRV_VALUE}
 #define PRV_N(tab) (sizeof(tab) / sizeof((tab)[0]))
 
 /* Every table's offsets fit its uint8_t (the fields are in the first 256 bytes of their struct). */
@@ -253,12 +204,13 @@ static const prv_field_t prv_update[] = {
     PRV_F(lloc_hl_update_t, result),   PRV_F(lloc_hl_update_t, innov[0]), PRV_F(lloc_hl_update_t, innov[1]),
     PRV_F(lloc_hl_update_t, s_aa),     PRV_F(lloc_hl_update_t, s_ab),     PRV_F(lloc_hl_update_t, s_bb),
     PRV_F(lloc_hl_update_t, nis),      PRV_F(lloc_hl_update_t, test_ratio)};
-/* PARAM_REQ / PARAM_RESP: the fields before the value (its 4 bytes follow by vtype) */
+/* PARAM_REQ / PARAM_RESP: the value's type before the id, its 4 bytes after it */
 static const prv_field_t prv_param_req[] = {PRV_F(lloc_hl_param_req_t, op), PRV_F(lloc_hl_param_req_t, value.vtype),
-                                            PRV_F(lloc_hl_param_req_t, param_id)};
+                                            PRV_F(lloc_hl_param_req_t, param_id), PRV_V(lloc_hl_param_req_t, value)};
 static const prv_field_t prv_param_resp[] = {PRV_F(lloc_hl_param_resp_t, req_seq), PRV_F(lloc_hl_param_resp_t, op),
                                              PRV_F(lloc_hl_param_resp_t, value.vtype),
-                                             PRV_F(lloc_hl_param_resp_t, param_id)};
+                                             PRV_F(lloc_hl_param_resp_t, param_id), PRV_V(lloc_hl_param_resp_t, value),
+                                             PRV_F(lloc_hl_param_resp_t, result)};
 static const prv_field_t prv_integ[] = {
     PRV_F(lloc_hl_integ_t, t_us),          PRV_F(lloc_hl_integ_t, flags),          PRV_F(lloc_hl_integ_t, state),
     PRV_F(lloc_hl_integ_t, reasons),       PRV_F(lloc_hl_integ_t, reloc_status),   PRV_F(lloc_hl_integ_t, reloc_reason),
@@ -274,7 +226,8 @@ _Static_assert(LLOC_HL_CMD_NARGS == 5u, "prv_cmd lists five arguments");
 static const prv_field_t prv_cmd_resp[] = {
     PRV_F(lloc_hl_cmd_resp_t, req_seq), PRV_F(lloc_hl_cmd_resp_t, cmd),   PRV_F(lloc_hl_cmd_resp_t, detail),
     PRV_F(lloc_hl_cmd_resp_t, result),  PRV_F(lloc_hl_cmd_resp_t, state), PRV_F(lloc_hl_cmd_resp_t, reloc_status)};
-/* MAP_REQ after its op byte: BEGIN's fields, DATA's header (its n bytes follow) */
+/* MAP_REQ: its op byte, then BEGIN's fields or DATA's header (its n bytes follow) */
+static const prv_field_t prv_map_op[] = {PRV_F(lloc_hl_map_req_t, op)};
 static const prv_field_t prv_map_begin[] = {
     PRV_F(lloc_hl_map_req_t, n_lines), PRV_F(lloc_hl_map_req_t, nx),   PRV_F(lloc_hl_map_req_t, ny),
     PRV_F(lloc_hl_map_req_t, n_ids),   PRV_F(lloc_hl_map_req_t, x0_m), PRV_F(lloc_hl_map_req_t, y0_m),
@@ -286,64 +239,163 @@ static const prv_field_t prv_map_resp[] = {
     PRV_F(lloc_hl_map_resp_t, n_lines),  PRV_F(lloc_hl_map_resp_t, capacity), PRV_F(lloc_hl_map_resp_t, item),
     PRV_F(lloc_hl_map_resp_t, seq),      PRV_F(lloc_hl_map_resp_t, received), PRV_F(lloc_hl_map_resp_t, crc),
     PRV_F(lloc_hl_map_resp_t, bank_bytes)};
+/* an element of a byte array (LOG text, SCAN status, MAP_REQ data) or of a u16 array (SCAN ranges) */
+static const prv_field_t prv_byte[] = {{0u, 1u}};
+static const prv_field_t prv_half[] = {{0u, 2u}};
+
+/* One part of a message's wire layout: the fields f, once (count_w 0: at offset 0 of the
+ * message's struct), or for each element of the array at arr_off (stride bytes apart) as many
+ * times as the u8 or u16 count member at count_off says; an earlier part carries that count, so
+ * unpack has it when it reaches the array. prv_parts lists every type's parts in wire order; a
+ * MAP_REQ part after the op applies to its op only (the op is the struct's first member). */
+typedef struct {
+    const prv_field_t *f;
+    uint16_t arr_off;
+    uint8_t type;
+    uint8_t op;       /* PRV_ANY_OP, or the LLOC_HL_MAP_* the part belongs to */
+    uint8_t nf;
+    uint8_t count_off;
+    uint8_t count_w;  /* 0: once, 1 or 2: the count member's size */
+    uint8_t stride;
+} prv_part_t;
+
+#define PRV_ANY_OP 0xFFu
+#define PRV_ONCE_OP(type, op, tab) {(tab), 0u, (type), (op), (uint8_t)PRV_N(tab), 0u, 0u, 0u}
+#define PRV_ONCE(type, tab) PRV_ONCE_OP(type, PRV_ANY_OP, tab)
+#define PRV_EACH_OP(type, op, T, cnt, arr, tab)                                                                     \
+    {(tab),        (uint16_t)offsetof(T, arr),       (type),                                   (op),              \
+     (uint8_t)PRV_N(tab), (uint8_t)offsetof(T, cnt), (uint8_t)sizeof(((T *)0)->cnt), (uint8_t)sizeof(((T *)0)->arr[0])}
+#define PRV_EACH(type, T, cnt, arr, tab) PRV_EACH_OP(type, PRV_ANY_OP, T, cnt, arr, tab)
+
+_Static_assert(offsetof(lloc_hl_map_req_t, op) == 0u, "a MAP_REQ part's op is the struct's first byte");
+_Static_assert(offsetof(lloc_hl_scan_t, status) <= 0xFFFFu && offsetof(lloc_hl_map_req_t, data) <= 0xFFFFu &&
+                   sizeof(lloc_hl_pair_t) <= 0xFFu && sizeof(lloc_hl_counter_t) <= 0xFFu,
+               "array offsets fit 16 bits, strides 8 bits");
+
+static const prv_part_t prv_parts[] = {
+    PRV_ONCE(LLOC_HL_LOG, prv_log),
+    PRV_EACH(LLOC_HL_LOG, lloc_hl_log_t, n, text, prv_byte),
+    PRV_ONCE(LLOC_HL_STATUS, prv_list_hdr),
+    PRV_EACH(LLOC_HL_STATUS, lloc_hl_status_t, n, c, prv_counter),
+    PRV_ONCE(LLOC_HL_SCAN, prv_scan),
+    PRV_EACH(LLOC_HL_SCAN, lloc_hl_scan_t, count, range_mm, prv_half),
+    PRV_EACH(LLOC_HL_SCAN, lloc_hl_scan_t, count, status, prv_byte),
+    PRV_ONCE(LLOC_HL_TICKS, prv_ticks),
+    PRV_ONCE(LLOC_HL_HEADING, prv_heading),
+    PRV_ONCE(LLOC_HL_POSE, prv_pose),
+    PRV_ONCE(LLOC_HL_SEGMENTS, prv_list_hdr),
+    PRV_EACH(LLOC_HL_SEGMENTS, lloc_hl_segments_t, n, s, prv_segment),
+    PRV_ONCE(LLOC_HL_PAIRS, prv_list_hdr),
+    PRV_EACH(LLOC_HL_PAIRS, lloc_hl_pairs_t, n, p, prv_pair),
+    PRV_ONCE(LLOC_HL_UPDATE, prv_update),
+    PRV_ONCE(LLOC_HL_PARAM_REQ, prv_param_req),
+    PRV_ONCE(LLOC_HL_PARAM_RESP, prv_param_resp),
+    PRV_ONCE(LLOC_HL_INTEG, prv_integ),
+    PRV_ONCE(LLOC_HL_CMD, prv_cmd),
+    PRV_ONCE(LLOC_HL_CMD_RESP, prv_cmd_resp),
+    PRV_ONCE(LLOC_HL_MAP_REQ, prv_map_op),
+    PRV_ONCE_OP(LLOC_HL_MAP_REQ, LLOC_HL_MAP_BEGIN, prv_map_begin),
+    PRV_ONCE_OP(LLOC_HL_MAP_REQ, LLOC_HL_MAP_DATA, prv_map_data),
+    PRV_EACH_OP(LLOC_HL_MAP_REQ, LLOC_HL_MAP_DATA, lloc_hl_map_req_t, n, data, prv_byte),
+    PRV_ONCE(LLOC_HL_MAP_RESP, prv_map_resp),
+};
+
+/* Does part pt belong to a message of this type whose struct is at base? */
+static bool prv_part_of(const prv_part_t *pt, uint8_t type, const uint8_t *base)
+{
+    return pt->type == type && (pt->op == PRV_ANY_OP || pt->op == base[0]);
+}
+
+/* How many times part pt applies to the struct at base: its count member, 1 without one. */
+static size_t prv_part_count(const prv_part_t *pt, const uint8_t *base)
+{
+    if (pt->count_w == 0u) {
+        return 1u;
+    }
+    if (pt->count_w == 1u) {
+        return base[pt->count_off];
+    }
+    uint16_t n;
+    memcpy(&n, &base[pt->count_off], sizeof n);
+    return n;
+}
+
+/* The 4 wire bytes of a value: its f32's bits or its i32's two's complement by vtype, else 0. */
+static uint32_t prv_value_bits(const lloc_hl_value_t *v)
+{
+    uint32_t bits = 0u;
+    if (v->vtype == LLOC_HL_VT_F32) {
+        memcpy(&bits, &v->f32, sizeof bits);
+    } else if (v->vtype == LLOC_HL_VT_I32) {
+        bits = (uint32_t)v->i32;
+    } else {
+        /* another vtype carries 0 */
+    }
+    return bits;
+}
 
 /* Write the n fields of f from the struct at base. */
-static void prv_put(prv_wr_t *w, const void *base, const prv_field_t *f, size_t n)
+static void prv_put(prv_wr_t *w, const uint8_t *base, const prv_field_t *f, size_t n)
 {
-    const uint8_t *b = (const uint8_t *)base;
     for (size_t i = 0; i < n; ++i) {
+        const uint8_t *src = &base[f[i].off];
+        unsigned width = f[i].width;
         uint32_t v = 0u;
-        if (f[i].width == 1u) {
-            v = b[f[i].off];
-        } else if (f[i].width == 2u) {
+        if (width == 1u) {
+            v = src[0];
+        } else if (width == 2u) {
             uint16_t h;
-            memcpy(&h, &b[f[i].off], sizeof h);
+            memcpy(&h, src, sizeof h);
             v = h;
-        } else {
-            memcpy(&v, &b[f[i].off], sizeof v);
+        } else if (width == 4u) {
+            memcpy(&v, src, sizeof v);
+        } else {  /* PRV_VALUE */
+            lloc_hl_value_t val;
+            memcpy(&val, src, sizeof val);
+            v = prv_value_bits(&val);
+            width = 4u;
         }
-        for (unsigned k = 0u; k < f[i].width; ++k) {
-            prv_u8(w, (uint8_t)(v >> (8u * k)));
+        for (unsigned k = 0u; k < width; ++k) {
+            w->p[w->n++] = (uint8_t)(v >> (8u * k));
         }
     }
 }
 
 /* Read the n fields of f into the struct at base. */
-static void prv_get(prv_rd_t *r, void *base, const prv_field_t *f, size_t n)
+static void prv_get(prv_rd_t *r, uint8_t *base, const prv_field_t *f, size_t n)
 {
-    uint8_t *b = (uint8_t *)base;
     for (size_t i = 0; i < n; ++i) {
+        uint8_t *dst = &base[f[i].off];
+        const unsigned width = f[i].width == PRV_VALUE ? 4u : f[i].width;
+        uint32_t v = 0u;
+        for (unsigned k = 0u; k < width; ++k) {
+            v |= (uint32_t)r->p[r->n++] << (8u * k);
+        }
         if (f[i].width == 1u) {
-            b[f[i].off] = prv_g8(r);
+            dst[0] = (uint8_t)v;
         } else if (f[i].width == 2u) {
-            const uint16_t h = prv_g16(r);
-            memcpy(&b[f[i].off], &h, sizeof h);
-        } else {
-            const uint32_t v = prv_g32(r);
-            memcpy(&b[f[i].off], &v, sizeof v);
+            const uint16_t h = (uint16_t)v;
+            memcpy(dst, &h, sizeof h);
+        } else if (f[i].width == 4u) {
+            memcpy(dst, &v, sizeof v);
+        } else {  /* PRV_VALUE: its vtype came before */
+            lloc_hl_value_t val;
+            memcpy(&val, dst, sizeof val);
+            val.f32 = 0.0f;
+            val.i32 = 0;
+            if (val.vtype == LLOC_HL_VT_F32) {
+                memcpy(&val.f32, &v, sizeof val.f32);
+            } else if (val.vtype == LLOC_HL_VT_I32) {
+                memcpy(&val.i32, &v, sizeof val.i32); /* two's complement reinterpretation */
+            } else {
+                /* another vtype: both 0 */
+            }
+            memcpy(dst, &val, sizeof val);
         }
     }
 }
 
-/* count elements of an array of structs, each as the table f says */
-static void prv_put_list(prv_wr_t *w, const void *elems, size_t stride, size_t count, const prv_field_t *f, size_t n)
-{
-    for (size_t i = 0; i < count; ++i) {
-        prv_put(w, (const uint8_t *)elems + i * stride, f, n);
-    }
-}
 
-static void prv_get_list(prv_rd_t *r, void *elems, size_t stride, size_t count, const prv_field_t *f, size_t n)
-{
-    for (size_t i = 0; i < count; ++i) {
-        prv_get(r, (uint8_t *)elems + i * stride, f, n);
-    }
-}
-
-#define PRV_PUT(w, base, tab) prv_put((w), (base), (tab), PRV_N(tab))
-#define PRV_GET(r, base, tab) prv_get((r), (base), (tab), PRV_N(tab))
-#define PRV_PUT_LIST(w, arr, count, tab) prv_put_list((w), (arr), sizeof((arr)[0]), (count), (tab), PRV_N(tab))
-#define PRV_GET_LIST(r, arr, count, tab) prv_get_list((r), (arr), sizeof((arr)[0]), (count), (tab), PRV_N(tab))
 
 /* ------------------------------------------------------------------------------------------ */
 /* Layout checks                                                                               */
@@ -475,6 +527,7 @@ lloc_status_t lloc_hostlink_payload_check(uint8_t type, const uint8_t *p, size_t
     return LLOC_OK;
 }
 
+
 /* ------------------------------------------------------------------------------------------ */
 /* Pack                                                                                        */
 /* ------------------------------------------------------------------------------------------ */
@@ -498,19 +551,17 @@ static size_t prv_wire_size(const lloc_hl_msg_t *m)
         }
         return q->op <= LLOC_HL_MAP_OP_MAX ? LLOC_HL_MAP_REQ_SHORT_SIZE : 0u;
     }
+    /* a list's count (LOG's n, SCAN's count, ...): its type's first part with a count; else a fixed size */
+    const uint8_t *base = (const uint8_t *)&m->u;
     size_t n = 0u;
-    switch (m->type) {
-    case LLOC_HL_LOG: n = m->u.log.n; break;
-    case LLOC_HL_STATUS: n = m->u.status.n; break;
-    case LLOC_HL_SEGMENTS: n = m->u.segments.n; break;
-    case LLOC_HL_PAIRS: n = m->u.pairs.n; break;
-    case LLOC_HL_SCAN:
-        n = m->u.scan.count;
-        if (n == 0u || (size_t)m->u.scan.first_beam + n > m->u.scan.n_beams) {
-            return 0u;
+    for (size_t k = 0; k < PRV_N(prv_parts); ++k) {
+        if (prv_parts[k].type == m->type && prv_parts[k].count_w != 0u) {
+            n = prv_part_count(&prv_parts[k], base);
+            break;
         }
-        break;
-    default: break;  /* a fixed size */
+    }
+    if (m->type == LLOC_HL_SCAN && (n == 0u || (size_t)m->u.scan.first_beam + n > m->u.scan.n_beams)) {
+        return 0u;
     }
     return n <= r->max_n ? r->base + n * r->elem : 0u;
 }
@@ -531,77 +582,15 @@ lloc_status_t lloc_hostlink_msg_pack(const lloc_hl_msg_t *m, uint8_t *payload, s
         return LLOC_ERR_FULL;
     }
     prv_wr_t w = {payload, 0u};
-    switch (m->type) {
-    case LLOC_HL_LOG:
-        PRV_PUT(&w, &m->u.log, prv_log);
-        memcpy(&payload[w.n], m->u.log.text, m->u.log.n);
-        w.n += m->u.log.n;
-        break;
-    case LLOC_HL_STATUS:
-        PRV_PUT(&w, &m->u.status, prv_list_hdr);
-        PRV_PUT_LIST(&w, m->u.status.c, m->u.status.n, prv_counter);
-        break;
-    case LLOC_HL_SCAN:
-        PRV_PUT(&w, &m->u.scan, prv_scan);
-        for (size_t i = 0; i < m->u.scan.count; ++i) {
-            prv_u16(&w, m->u.scan.range_mm[i]);
+    const uint8_t *base = (const uint8_t *)&m->u;
+    for (size_t k = 0; k < PRV_N(prv_parts); ++k) {
+        const prv_part_t *pt = &prv_parts[k];
+        if (prv_part_of(pt, m->type, base)) {
+            const size_t n = prv_part_count(pt, base);
+            for (size_t i = 0; i < n; ++i) {
+                prv_put(&w, &base[pt->arr_off + i * pt->stride], pt->f, pt->nf);
+            }
         }
-        memcpy(&payload[w.n], m->u.scan.status, m->u.scan.count);
-        w.n += m->u.scan.count;
-        break;
-    case LLOC_HL_TICKS:
-        PRV_PUT(&w, &m->u.ticks, prv_ticks);
-        break;
-    case LLOC_HL_HEADING:
-        PRV_PUT(&w, &m->u.heading, prv_heading);
-        break;
-    case LLOC_HL_POSE:
-        PRV_PUT(&w, &m->u.pose, prv_pose);
-        break;
-    case LLOC_HL_SEGMENTS:
-        PRV_PUT(&w, &m->u.segments, prv_list_hdr);
-        PRV_PUT_LIST(&w, m->u.segments.s, m->u.segments.n, prv_segment);
-        break;
-    case LLOC_HL_PAIRS:
-        PRV_PUT(&w, &m->u.pairs, prv_list_hdr);
-        PRV_PUT_LIST(&w, m->u.pairs.p, m->u.pairs.n, prv_pair);
-        break;
-    case LLOC_HL_UPDATE:
-        PRV_PUT(&w, &m->u.update, prv_update);
-        break;
-    case LLOC_HL_PARAM_REQ:
-        PRV_PUT(&w, &m->u.param_req, prv_param_req);
-        prv_value_bytes(&w, &m->u.param_req.value);
-        break;
-    case LLOC_HL_CMD:
-        PRV_PUT(&w, &m->u.cmd, prv_cmd);
-        break;
-    case LLOC_HL_PARAM_RESP:
-        PRV_PUT(&w, &m->u.param_resp, prv_param_resp);
-        prv_value_bytes(&w, &m->u.param_resp.value);
-        prv_u16(&w, (uint16_t)m->u.param_resp.result);
-        break;
-    case LLOC_HL_INTEG:
-        PRV_PUT(&w, &m->u.integ, prv_integ);
-        break;
-    case LLOC_HL_CMD_RESP:
-        PRV_PUT(&w, &m->u.cmd_resp, prv_cmd_resp);
-        break;
-    case LLOC_HL_MAP_REQ:
-        prv_u8(&w, m->u.map_req.op);
-        if (m->u.map_req.op == LLOC_HL_MAP_BEGIN) {
-            PRV_PUT(&w, &m->u.map_req, prv_map_begin);
-        } else if (m->u.map_req.op == LLOC_HL_MAP_DATA) {
-            PRV_PUT(&w, &m->u.map_req, prv_map_data);
-            memcpy(&payload[w.n], m->u.map_req.data, m->u.map_req.n);
-            w.n += m->u.map_req.n;
-        }
-        break;
-    case LLOC_HL_MAP_RESP:
-        PRV_PUT(&w, &m->u.map_resp, prv_map_resp);
-        break;
-    default:
-        return LLOC_ERR_NOT_FOUND;
     }
     /* the enums (and every rule the receiver applies): refused, the payload written is not used */
     if (lloc_hostlink_payload_check(m->type, payload, w.n) != LLOC_OK) {
@@ -625,80 +614,26 @@ lloc_status_t lloc_hostlink_msg_unpack(uint8_t type, const uint8_t *payload, siz
         return st;
     }
     m->type = type;
+    if (type == LLOC_HL_MAP_REQ) {
+        memset(&m->u.map_req, 0, offsetof(lloc_hl_map_req_t, data));  /* the other op's fields read 0 */
+    }
     prv_rd_t r = {payload, 0u};
-    switch (type) {
-    case LLOC_HL_PARAM_REQ:
-        PRV_GET(&r, &m->u.param_req, prv_param_req);
-        prv_value_get(&r, m->u.param_req.value.vtype, &m->u.param_req.value);
-        break;
-    case LLOC_HL_CMD:
-        PRV_GET(&r, &m->u.cmd, prv_cmd);
-        break;
-    case LLOC_HL_MAP_REQ:
-        memset(&m->u.map_req, 0, offsetof(lloc_hl_map_req_t, data));
-        m->u.map_req.op = prv_g8(&r);
-        if (m->u.map_req.op == LLOC_HL_MAP_BEGIN) {
-            PRV_GET(&r, &m->u.map_req, prv_map_begin);
-        } else if (m->u.map_req.op == LLOC_HL_MAP_DATA) {
-            PRV_GET(&r, &m->u.map_req, prv_map_data);
-            memcpy(m->u.map_req.data, &payload[r.n], m->u.map_req.n);
+    uint8_t *base = (uint8_t *)&m->u;
+    for (size_t k = 0; k < PRV_N(prv_parts); ++k) {
+        const prv_part_t *pt = &prv_parts[k];
+        if (prv_part_of(pt, type, base)) {  /* MAP_REQ: its op was read by the part before */
+            const size_t n = prv_part_count(pt, base);
+            for (size_t i = 0; i < n; ++i) {
+                prv_get(&r, &base[pt->arr_off + i * pt->stride], pt->f, pt->nf);
+            }
         }
-        break;
-    case LLOC_HL_MAP_RESP:
-        PRV_GET(&r, &m->u.map_resp, prv_map_resp);
-        break;
-    case LLOC_HL_LOG:
-        PRV_GET(&r, &m->u.log, prv_log);
-        memcpy(m->u.log.text, &payload[r.n], m->u.log.n);
+    }
+    if (type == LLOC_HL_LOG) {
         m->u.log.text[m->u.log.n] = '\0';
-        break;
-    case LLOC_HL_STATUS:
-        PRV_GET(&r, &m->u.status, prv_list_hdr);
-        PRV_GET_LIST(&r, m->u.status.c, m->u.status.n, prv_counter);
-        break;
-    case LLOC_HL_SCAN:
-        PRV_GET(&r, &m->u.scan, prv_scan);
-        for (size_t i = 0; i < m->u.scan.count; ++i) {
-            m->u.scan.range_mm[i] = prv_g16(&r);
-        }
-        memcpy(m->u.scan.status, &payload[r.n], m->u.scan.count);
-        break;
-    case LLOC_HL_TICKS:
-        PRV_GET(&r, &m->u.ticks, prv_ticks);
-        break;
-    case LLOC_HL_HEADING:
-        PRV_GET(&r, &m->u.heading, prv_heading);
-        break;
-    case LLOC_HL_POSE:
-        PRV_GET(&r, &m->u.pose, prv_pose);
-        break;
-    case LLOC_HL_SEGMENTS:
-        PRV_GET(&r, &m->u.segments, prv_list_hdr);
-        PRV_GET_LIST(&r, m->u.segments.s, m->u.segments.n, prv_segment);
-        break;
-    case LLOC_HL_PAIRS:
-        PRV_GET(&r, &m->u.pairs, prv_list_hdr);
-        PRV_GET_LIST(&r, m->u.pairs.p, m->u.pairs.n, prv_pair);
-        break;
-    case LLOC_HL_UPDATE:
-        PRV_GET(&r, &m->u.update, prv_update);
-        break;
-    case LLOC_HL_PARAM_RESP:
-        PRV_GET(&r, &m->u.param_resp, prv_param_resp);
-        prv_value_get(&r, m->u.param_resp.value.vtype, &m->u.param_resp.value);
-        m->u.param_resp.result = (int16_t)prv_g16(&r);
-        break;
-    case LLOC_HL_INTEG:
-        PRV_GET(&r, &m->u.integ, prv_integ);
-        break;
-    case LLOC_HL_CMD_RESP:
-        PRV_GET(&r, &m->u.cmd_resp, prv_cmd_resp);
-        break;
-    default:
-        return LLOC_ERR_NOT_FOUND;
     }
     return LLOC_OK;
 }
+
 
 /* ------------------------------------------------------------------------------------------ */
 /* Frames                                                                                      */
