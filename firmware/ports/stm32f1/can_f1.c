@@ -23,6 +23,10 @@
 #endif
 _Static_assert((LLOC_F1_CAN_RX_RING & (LLOC_F1_CAN_RX_RING - 1u)) == 0u, "power of two");
 
+/* The mailbox data registers hold bytes 0..3 and 4..7 low byte first: a word copy on this
+ * little-endian core. */
+_Static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "the Cortex-M3 port is little-endian");
+
 #define PRV_WAIT_LOOPS 100000u
 #define PRV_BANKS 3u /* bit 0 and 1 of the filter registers (FA1R, FM1R, ...): banks 0 and 1 */
 
@@ -113,12 +117,10 @@ void CAN1_RX0_IRQHandler(void)
                                                      : (ri >> CAN_CAN_RI0R_STID_Pos) & 0x7FFu;
             const uint32_t dlc = CAN_CAN_RDT0R & CAN_CAN_RDT0R_DLC_Msk;
             f->dlc = (uint8_t)(dlc > 8u ? 8u : dlc);
-            const uint32_t lo = CAN_CAN_RDL0R;
-            const uint32_t hi = CAN_CAN_RDH0R;
-            for (unsigned i = 0u; i < 4u; i++) {
-                f->data[i] = (uint8_t)(lo >> (8u * i));
-                f->data[4u + i] = (uint8_t)(hi >> (8u * i));
-            }
+            uint32_t lohi[2];
+            lohi[0] = CAN_CAN_RDL0R;
+            lohi[1] = CAN_CAN_RDH0R;
+            (void)memcpy(f->data, lohi, sizeof lohi);  /* data byte 0 = the low byte of RDL (little-endian) */
             prv_rx_head = head + 1u;
         } else {
             prv_rx_lost++;
@@ -161,15 +163,11 @@ lloc_status_t lloc_hal_can_send(const lloc_hal_can_frame_t *f)
     }
     const uint32_t mb = (tsr & CAN_CAN_TSR_CODE_Msk) >> CAN_CAN_TSR_CODE_Pos;  /* next empty mailbox */
     volatile uint32_t *m = &CAN_CAN_TI0R + 4u * mb;  /* TIxR, TDTxR, TDLxR, TDHxR; stride 0x10 */
-    uint32_t lo = 0u;
-    uint32_t hi = 0u;
-    for (unsigned i = 0u; i < 4u; i++) {
-        lo |= (uint32_t)f->data[i] << (8u * i);
-        hi |= (uint32_t)f->data[4u + i] << (8u * i);
-    }
+    uint32_t lohi[2];
+    (void)memcpy(lohi, f->data, sizeof lohi);  /* data byte 0 = the low byte of TDL (little-endian) */
     m[1] = f->dlc;
-    m[2] = lo;
-    m[3] = hi;
+    m[2] = lohi[0];
+    m[3] = lohi[1];
     m[0] = (ext ? (id << 3) | CAN_CAN_TI0R_IDE_Msk : id << CAN_CAN_TI0R_STID_Pos) | CAN_CAN_TI0R_TXRQ_Msk;
     return LLOC_OK;
 }

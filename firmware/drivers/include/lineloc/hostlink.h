@@ -543,7 +543,7 @@ typedef struct {
 } lloc_hostlink_frame_t;
 
 typedef struct {
-    uint8_t buf[LLOC_COBS_MAX_ENCODED(LLOC_HOSTLINK_MAX_FRAME)]; /**< one COBS frame, decoded in place */
+    /* the per-byte state first, the buffer last: small offsets, short instructions on Thumb-2 */
     uint16_t n;               /**< bytes collected of the current frame (< sizeof buf) */
     bool discarding;          /**< oversize: drop bytes until the next 0x00 */
     bool have_seq;
@@ -551,6 +551,7 @@ typedef struct {
     uint16_t next_seq;        /**< expected seq of the next frame */
     lloc_hostlink_frame_t frame;
     lloc_hostlink_counters_t cnt;
+    uint8_t buf[LLOC_COBS_MAX_ENCODED(LLOC_HOSTLINK_MAX_FRAME)]; /**< one COBS frame, decoded in place */
 } lloc_hostlink_rx_t;
 
 _Static_assert(LLOC_COBS_MAX_ENCODED(LLOC_HOSTLINK_MAX_FRAME) <= 0xFFFFu, "rx.n counts the buffer in 16 bits");

@@ -192,7 +192,7 @@ typedef struct {
  * valid byte after a frame is ever lost.
  */
 typedef struct {
-    uint8_t buf[LLOC_SICK_MAX_TELEGRAM];
+    /* the per-byte state first, the buffer last: small offsets, short instructions on Thumb-2 */
     uint16_t fill;           /**< bytes of the current candidate in buf */
     uint16_t need;           /**< total size of the candidate once LEN is known, else 0 */
     uint16_t replay_pos;     /**< bytes still to re-scan after a rejection: buf[replay_pos..replay_end) */
@@ -201,6 +201,7 @@ typedef struct {
     uint16_t adr_filter;     /**< LLOC_SICK_ADR_ANY, or the only ADR byte that starts a telegram */
     lloc_sick_event_t ev;
     lloc_sick_parser_stats_t stats;
+    uint8_t buf[LLOC_SICK_MAX_TELEGRAM];
 } lloc_sick_parser_t;
 
 /** adr_filter value: accept telegrams from any address (the default after init). */
@@ -412,8 +413,7 @@ typedef struct {
 } lloc_sick_action_t;
 
 typedef struct {
-    lloc_sick_session_cfg_t cfg;
-    lloc_sick_scan_buf_t *scan; /**< caller-owned output buffer for streamed scans */
+    /* the state the step reads most comes first: small offsets, short instructions on Thumb-2 */
     uint8_t step;            /**< LLOC_SICK_STEP_* */
     uint8_t tries;           /**< attempts of the current step so far */
     uint8_t probe;           /**< status step: 0 probing power_up_baud, 1 probing cfg.baud */
@@ -423,6 +423,8 @@ typedef struct {
     uint32_t not_before_us;
     uint32_t deadline_us;
     uint32_t last_rx_us;     /**< last telegram while streaming */
+    lloc_sick_scan_buf_t *scan; /**< caller-owned output buffer for streamed scans */
+    lloc_sick_session_cfg_t cfg;
     uint8_t tx[16];
     size_t tx_len;
     lloc_sick_b0_info_t b0;
