@@ -146,6 +146,7 @@ typedef struct {
     bool started;
     uint8_t map_src;                   /**< LLOC_HL_MAP_SRC_* of the map given to the localizer (app_map.c) */
     uint32_t flags;                    /**< LLOC_APP_F_* */
+    lloc_app_stats_t stats;            /**< near the start: its many increments take short offsets (Thumb-2) */
 
     /* ---- configuration ---- */
     lloc_config_t cfg;                 /**< the active configuration (what GET/SET/SAVE see) */
@@ -210,8 +211,6 @@ typedef struct {
     lloc_hostlink_rx_t hl_rx;
     lloc_hl_msg_t hl_msg;              /**< message being built (the union is large: not on the stack) */
     lloc_app_ring_t hl_ring;           /**< frames are encoded straight into it */
-
-    lloc_app_stats_t stats;
 } lloc_app_t;
 
 #ifdef __cplusplus
