@@ -320,19 +320,11 @@ static size_t prv_part_count(const prv_part_t *pt, const uint8_t *base)
     return n;
 }
 
-/* The 4 wire bytes of a value: its f32's bits or its i32's two's complement by vtype, else 0. */
-static uint32_t prv_value_bits(const lloc_hl_value_t *v)
-{
-    uint32_t bits = 0u;
-    if (v->vtype == LLOC_HL_VT_F32) {
-        memcpy(&bits, &v->f32, sizeof bits);
-    } else if (v->vtype == LLOC_HL_VT_I32) {
-        bits = (uint32_t)v->i32;
-    } else {
-        /* another vtype carries 0 */
-    }
-    return bits;
-}
+/* A PRV_VALUE field: its vtype first (an earlier field), then the f32 or the i32 member. */
+_Static_assert(offsetof(lloc_hl_value_t, vtype) == 0u && sizeof(float) == 4u && sizeof(int32_t) == 4u,
+               "a value: vtype at 0, 4-byte f32 and i32");
+#define PRV_VAL_F32 offsetof(lloc_hl_value_t, f32)
+#define PRV_VAL_I32 offsetof(lloc_hl_value_t, i32)
 
 /* Write the n fields of f from the struct at base. */
 static void prv_put(prv_wr_t *w, const uint8_t *base, const prv_field_t *f, size_t n)
@@ -341,19 +333,23 @@ static void prv_put(prv_wr_t *w, const uint8_t *base, const prv_field_t *f, size
         const uint8_t *src = &base[f[i].off];
         unsigned width = f[i].width;
         uint32_t v = 0u;
-        if (width == 1u) {
+        if (width == PRV_VALUE) {  /* the f32's bits or the i32's two's complement by vtype, else 0 */
+            width = 4u;
+            if (src[0] == LLOC_HL_VT_F32) {
+                memcpy(&v, &src[PRV_VAL_F32], sizeof v);
+            } else if (src[0] == LLOC_HL_VT_I32) {
+                memcpy(&v, &src[PRV_VAL_I32], sizeof v);
+            } else {
+                /* another vtype carries 0 */
+            }
+        } else if (width == 1u) {
             v = src[0];
         } else if (width == 2u) {
             uint16_t h;
             memcpy(&h, src, sizeof h);
             v = h;
-        } else if (width == 4u) {
+        } else {
             memcpy(&v, src, sizeof v);
-        } else {  /* PRV_VALUE */
-            lloc_hl_value_t val;
-            memcpy(&val, src, sizeof val);
-            v = prv_value_bits(&val);
-            width = 4u;
         }
         for (unsigned k = 0u; k < width; ++k) {
             w->p[w->n++] = (uint8_t)(v >> (8u * k));
@@ -371,31 +367,22 @@ static void prv_get(prv_rd_t *r, uint8_t *base, const prv_field_t *f, size_t n)
         for (unsigned k = 0u; k < width; ++k) {
             v |= (uint32_t)r->p[r->n++] << (8u * k);
         }
-        if (f[i].width == 1u) {
+        if (f[i].width == PRV_VALUE) {
+            /* by the vtype read before: the f32 (bits) or the i32 (two's complement), the other 0 (0.0f) */
+            const uint32_t as_f32 = dst[0] == LLOC_HL_VT_F32 ? v : 0u;
+            const uint32_t as_i32 = dst[0] == LLOC_HL_VT_I32 ? v : 0u;
+            memcpy(&dst[PRV_VAL_F32], &as_f32, sizeof as_f32);
+            memcpy(&dst[PRV_VAL_I32], &as_i32, sizeof as_i32);
+        } else if (width == 1u) {
             dst[0] = (uint8_t)v;
-        } else if (f[i].width == 2u) {
+        } else if (width == 2u) {
             const uint16_t h = (uint16_t)v;
             memcpy(dst, &h, sizeof h);
-        } else if (f[i].width == 4u) {
+        } else {
             memcpy(dst, &v, sizeof v);
-        } else {  /* PRV_VALUE: its vtype came before */
-            lloc_hl_value_t val;
-            memcpy(&val, dst, sizeof val);
-            val.f32 = 0.0f;
-            val.i32 = 0;
-            if (val.vtype == LLOC_HL_VT_F32) {
-                memcpy(&val.f32, &v, sizeof val.f32);
-            } else if (val.vtype == LLOC_HL_VT_I32) {
-                memcpy(&val.i32, &v, sizeof val.i32); /* two's complement reinterpretation */
-            } else {
-                /* another vtype: both 0 */
-            }
-            memcpy(dst, &val, sizeof val);
         }
     }
 }
-
-
 
 /* ------------------------------------------------------------------------------------------ */
 /* Layout checks                                                                               */
@@ -715,7 +702,7 @@ void lloc_hostlink_tx_init(lloc_hostlink_tx_t *tx, uint16_t first_seq)
 
 size_t lloc_hostlink_tx_need(const lloc_hl_msg_t *msg)
 {
-    const size_t need = msg != NULL && lloc_hostlink_type_known(msg->type) ? prv_wire_size(msg) : 0u;
+    const size_t need = msg != NULL ? prv_wire_size(msg) : 0u;  /* 0 for an unknown type too */
     /* frame_encode's bound (COBS of the frame, then the delimiter) is above tx_msg's at + need */
     return need == 0u ? 0u
                       : LLOC_COBS_MAX_ENCODED(LLOC_HOSTLINK_HEADER_SIZE + need + LLOC_HOSTLINK_CRC_SIZE) + 1u;
@@ -742,7 +729,7 @@ lloc_status_t lloc_hostlink_tx_msg(lloc_hostlink_tx_t *tx, const lloc_hl_msg_t *
      * no write reaches a payload byte not yet read. A cap the encoder takes (>= the frame's
      * LLOC_COBS_MAX_ENCODED + 1) always holds at + payload, so a too-small cap fails as before.
      */
-    const size_t need = lloc_hostlink_type_known(msg->type) ? prv_wire_size(msg) : 0u;
+    const size_t need = prv_wire_size(msg);  /* 0 for an unknown type too */
     const size_t frame = LLOC_HOSTLINK_HEADER_SIZE + need + LLOC_HOSTLINK_CRC_SIZE;
     const size_t at = LLOC_HOSTLINK_HEADER_SIZE + 1u + frame / 254u;
     size_t len = 0u;
