@@ -87,7 +87,9 @@ static uint32_t prv_brr(const prv_uart_t *u, uint32_t baud)
     }
     const uint32_t actual = pclk / brr;
     const uint32_t err = actual > baud ? actual - baud : baud - actual;
-    return (uint64_t)err * 1000u <= (uint64_t)baud * 20u ? brr : 0u;  /* within 2 % */
+    /* within 2 %: err * 1000 <= baud * 20, divided by 20; brr >= 16 bounds baud and actual by
+     * pclk / 15.5 < 4.7e6, so err * 50 < 2.4e8 fits 32 bits */
+    return err * 50u <= baud ? brr : 0u;
 }
 
 static void prv_start(prv_uart_t *u, uint32_t baud, uint32_t irq_uart, uint32_t irq_dma)
