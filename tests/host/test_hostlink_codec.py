@@ -427,10 +427,10 @@ class _CFrame(ctypes.Structure):
 
 
 class _CRx(ctypes.Structure):  # mirrors lloc_hostlink_rx_t
-    _fields_ = [("buf", ctypes.c_uint8 * (hl.MAX_FRAME + hl.MAX_FRAME // 254 + 1)),
-                ("n", ctypes.c_uint16), ("discarding", ctypes.c_bool),
+    _fields_ = [("n", ctypes.c_uint16), ("discarding", ctypes.c_bool),
                 ("have_seq", ctypes.c_bool), ("keep_refused", ctypes.c_bool),
-                ("next_seq", ctypes.c_uint16), ("frame", _CFrame), ("cnt", _CCounters)]
+                ("next_seq", ctypes.c_uint16), ("frame", _CFrame), ("cnt", _CCounters),
+                ("buf", ctypes.c_uint8 * (hl.MAX_FRAME + hl.MAX_FRAME // 254 + 1))]
 
 
 LLOC_FRAME_READY = 2
