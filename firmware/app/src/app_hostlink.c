@@ -292,15 +292,18 @@ _Static_assert((size_t)9u + LLOC_APP_CORE_CNT_MAX +
                    <= (size_t)LLOC_APP_HL_STATUS_FRAMES * LLOC_HL_STATUS_MAX,
                "STATUS counters exceed LLOC_APP_HL_STATUS_FRAMES messages: update the ring sizing");
 
-_Static_assert(offsetof(lloc_hostlink_counters_t, crc_errors) == 4u * (LLOC_HL_CNT_HL_CRC_ERRORS - 1u) &&
-                   offsetof(lloc_hostlink_counters_t, cobs_errors) == 4u * (LLOC_HL_CNT_HL_COBS_ERRORS - 1u) &&
-                   offsetof(lloc_hostlink_counters_t, oversize) == 4u * (LLOC_HL_CNT_HL_OVERSIZE - 1u) &&
-                   offsetof(lloc_hostlink_counters_t, format_errors) == 4u * (LLOC_HL_CNT_HL_FORMAT - 1u) &&
-                   offsetof(lloc_hostlink_counters_t, bad_version) == 4u * (LLOC_HL_CNT_HL_BAD_VERSION - 1u) &&
-                   offsetof(lloc_hostlink_counters_t, unknown_type) == 4u * (LLOC_HL_CNT_HL_UNKNOWN_TYPE - 1u) &&
-                   offsetof(lloc_hostlink_counters_t, lost_frames) == 4u * (LLOC_HL_CNT_HL_LOST - 1u) &&
-                   offsetof(lloc_hostlink_counters_t, seq_resets) == 4u * (LLOC_HL_CNT_HL_TX_FRAMES - 1u) &&
-                   LLOC_HL_CNT_HL_FRAMES_OK == 1u && offsetof(lloc_hostlink_counters_t, frames_ok) == 0u,
+/* where STATUS id `id` of the receiver's block sits in lloc_hostlink_counters_t */
+#define PRV_HL_CNT_AT(id) (((size_t)(id) - (size_t)1u) * sizeof(uint32_t))
+_Static_assert(offsetof(lloc_hostlink_counters_t, frames_ok) == PRV_HL_CNT_AT(LLOC_HL_CNT_HL_FRAMES_OK) &&
+                   offsetof(lloc_hostlink_counters_t, crc_errors) == PRV_HL_CNT_AT(LLOC_HL_CNT_HL_CRC_ERRORS) &&
+                   offsetof(lloc_hostlink_counters_t, cobs_errors) == PRV_HL_CNT_AT(LLOC_HL_CNT_HL_COBS_ERRORS) &&
+                   offsetof(lloc_hostlink_counters_t, oversize) == PRV_HL_CNT_AT(LLOC_HL_CNT_HL_OVERSIZE) &&
+                   offsetof(lloc_hostlink_counters_t, format_errors) == PRV_HL_CNT_AT(LLOC_HL_CNT_HL_FORMAT) &&
+                   offsetof(lloc_hostlink_counters_t, bad_version) == PRV_HL_CNT_AT(LLOC_HL_CNT_HL_BAD_VERSION) &&
+                   offsetof(lloc_hostlink_counters_t, unknown_type) == PRV_HL_CNT_AT(LLOC_HL_CNT_HL_UNKNOWN_TYPE) &&
+                   offsetof(lloc_hostlink_counters_t, lost_frames) == PRV_HL_CNT_AT(LLOC_HL_CNT_HL_LOST) &&
+                   offsetof(lloc_hostlink_counters_t, seq_resets) == PRV_HL_CNT_AT(LLOC_HL_CNT_HL_TX_FRAMES) &&
+                   LLOC_HL_CNT_HL_FRAMES_OK == 1u,
                "STATUS ids 0x0001..0x0008: the receiver's counters in their struct order, 4 bytes each");
 
 static void prv_status(lloc_app_t *app, uint32_t t_us)

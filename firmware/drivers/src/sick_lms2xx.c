@@ -308,8 +308,9 @@ _Static_assert(LLOC_SICK_RANGE_8M == 0u && LLOC_SICK_RANGE_16M == 1u && LLOC_SIC
 
 uint8_t lloc_sick_value_decode(uint16_t word, uint8_t range_mode, uint16_t *range_raw, uint8_t *flags)
 {
-    /* 8M 0x1FFF, 16M 0x3FFF, 32M 0x7FFF, 16BIT 0xFFFF; an unknown mode none */
-    const uint16_t mask = range_mode <= LLOC_SICK_RANGE_16BIT ? (uint16_t)(0xFFFFu >> (3u - range_mode)) : 0u;
+    /* 8M 0x1FFF, 16M 0x3FFF, 32M 0x7FFF, 16BIT 0xFFFF: 16 bits less 3 - mode; an unknown mode none */
+    const uint32_t drop = (uint32_t)LLOC_SICK_RANGE_16BIT - (uint32_t)range_mode;
+    const uint16_t mask = range_mode <= LLOC_SICK_RANGE_16BIT ? (uint16_t)((uint32_t)0xFFFFu >> drop) : 0u;
     const uint16_t r = (uint16_t)(word & mask);
     if (range_raw != NULL) {
         *range_raw = r;
