@@ -10,6 +10,7 @@
 #define LINELOC_APP_STATE_H
 
 #include <stdbool.h>
+#include <stddef.h>
 #include <stdint.h>
 
 #include "lineloc/can_msgs.h"
@@ -140,6 +141,17 @@ typedef struct {
     uint16_t len;   /**< bytes held: buf[head .. head + len) */
 } lloc_app_ring_t;
 
+#if LLOC_CFG_FIXED
+/** Where the fixed build's hl_msg starts in lloc_localizer_fx_t: past the cycle's pairs and update
+ * records (lloc_loc_fx_records_t, which the telemetry reads through the diag while it builds
+ * messages), aligned for the message. lloc_loc_fx_step overwrites it (the extraction), so a message
+ * is built or unpacked and then sent or answered within one call (app_hl_tx.c, app_hostlink.c,
+ * app_map.c), never kept across a cycle: docs/app.md, "Memory". */
+#define LLOC_APP_HL_MSG_AT                                                                                \
+    ((offsetof(lloc_localizer_fx_t, work) + sizeof(lloc_loc_fx_records_t) + _Alignof(lloc_hl_msg_t) - 1u) / \
+     _Alignof(lloc_hl_msg_t) * _Alignof(lloc_hl_msg_t))
+#endif
+
 typedef struct {
     /* ---- state ---- */
     bool inited;
@@ -169,7 +181,16 @@ typedef struct {
 
     /* ---- localizer (app_core_float.c / app_core_fx.c read and write these) ---- */
 #if LLOC_CFG_FIXED
-    lloc_localizer_fx_t loc;
+    /* hl_msg (below, "hostlink") lies in the fixed localizer's scratch, past the cycle's records:
+     * the extractor's scratch is meaningless between two steps, and a message lives only from its
+     * build (or its unpack) to its send within one call, never across a step (LLOC_APP_HL_MSG_AT) */
+    union {
+        lloc_localizer_fx_t loc;
+        struct {
+            uint8_t hl_msg_at[LLOC_APP_HL_MSG_AT];
+            lloc_hl_msg_t hl_msg;              /**< message being built or read (see "hostlink") */
+        };
+    };
     lloc_loc_fx_diag_t diag;
     lloc_config_t run_cfg;             /**< the configuration the core runs (cfg with the restart-only
                                             fields of the start), in the float build loc.cfg */
@@ -208,11 +229,25 @@ typedef struct {
     /* ---- hostlink ---- */
     lloc_hostlink_tx_t hl_tx;
     lloc_hostlink_rx_t hl_rx;
-    lloc_hl_msg_t hl_msg;              /**< message being built (the union is large: not on the stack) */
+#if !LLOC_CFG_FIXED
+    lloc_hl_msg_t hl_msg;              /**< message being built (the union is large: not on the stack);
+                                            the fixed build keeps it in the localizer's scratch (above) */
+#endif
     lloc_app_ring_t hl_ring;           /**< frames are encoded straight into it */
 
     lloc_app_stats_t stats;
 } lloc_app_t;
+
+#if LLOC_CFG_FIXED
+/* hl_msg inside the extractor's scratch and after the records, so it overlaps neither the diag's
+ * pairs and updates nor any other member of the localizer */
+_Static_assert(offsetof(lloc_app_t, hl_msg) - offsetof(lloc_app_t, loc) >=
+                   offsetof(lloc_localizer_fx_t, work) + sizeof(lloc_loc_fx_records_t),
+               "hl_msg after the cycle's records");
+_Static_assert(offsetof(lloc_app_t, hl_msg) - offsetof(lloc_app_t, loc) + sizeof(lloc_hl_msg_t) <=
+                   offsetof(lloc_localizer_fx_t, work) + sizeof(((lloc_localizer_fx_t *)0)->work),
+               "hl_msg inside the extractor's scratch (LLOC_CFG_MAX_BEAMS too small for the overlay)");
+#endif
 
 #ifdef __cplusplus
 }
