@@ -548,13 +548,17 @@ static PRV_NOINLINE void prv_scan_evidence(lloc_localizer_fx_t *loc, const lloc_
 /* The LRF's velocity in its own frame while the scan was taken (localizer.c's prv_sensor_twist):
  * the robot's (ds/dt, 0, dtheta/dt) moved to the mount (lever arm) and turned into the sensor's
  * axes; zero for a step without time. Units of lloc_lines_fx_motion_t; 128-bit products. */
-static PRV_NOINLINE lloc_lines_fx_motion_t prv_sensor_twist(const lloc_loc_fx_own_cfg_t *lc,
-                                                            const lloc_odom_fx_delta_t *d,
-                                                            lloc_fx_stats_t *st)
+static PRV_NOINLINE void prv_sensor_twist(const lloc_loc_fx_own_cfg_t *lc, const lloc_odom_fx_delta_t *d,
+                                          lloc_lines_fx_motion_t *m, lloc_fx_stats_t *st)
 {
-    lloc_lines_fx_motion_t m = {0, 0, 0, lc->n_sweeps, lc->sweep_s_q32, lc->fov_share_q30};
+    m->vx_mm_s_q16 = 0;
+    m->vy_mm_s_q16 = 0;
+    m->w_rad_s_q30 = 0;
+    m->n_sweeps = lc->n_sweeps;
+    m->sweep_s_q32 = lc->sweep_s_q32;
+    m->fov_share_q30 = lc->fov_share_q30;
     if (d->dt_us == 0u) {
-        return m;
+        return;
     }
     const lloc_fx_i128_t dt = lloc_fx_i128_from_u64(d->dt_us);
     /* v = ds / dt: Q14 mm x 4 x 1e6 / us = mm/s in Q16 (|ds 4e6| < 2^53: a 64-bit product) */
@@ -570,10 +574,9 @@ static PRV_NOINLINE lloc_lines_fx_motion_t prv_sensor_twist(const lloc_loc_fx_ow
     lloc_q2_30_t sn = 0;
     lloc_q2_30_t cs = 0;
     lloc_fx_sincos(lc->lrf_mount.theta_bam32, &sn, &cs);
-    m.vx_mm_s_q16 = prv_dot_shr(cs, vx, sn, vy, 30u, st);
-    m.vy_mm_s_q16 = prv_dot_shr(cs, vy, -(int64_t)sn, vx, 30u, st);
-    m.w_rad_s_q30 = w_q30;
-    return m;
+    m->vx_mm_s_q16 = prv_dot_shr(cs, vx, sn, vy, 30u, st);
+    m->vy_mm_s_q16 = prv_dot_shr(cs, vy, -(int64_t)sn, vx, 30u, st);
+    m->w_rad_s_q30 = w_q30;
 }
 #endif
 
@@ -612,7 +615,8 @@ static PRV_NOINLINE void prv_fuse_scan(lloc_localizer_fx_t *loc, const lloc_fx_s
     lloc_fx_stats_reset(&st);
     /* each beam moved to where the sensor was at the scan's time (lines.deskew) */
 #if LLOC_CFG_FX_LINES_DESKEW
-    const lloc_lines_fx_motion_t tw = prv_sensor_twist(&loc->cfg.loc, motion, &st);
+    lloc_lines_fx_motion_t tw;
+    prv_sensor_twist(&loc->cfg.loc, motion, &tw, &st);
     const lloc_lines_fx_motion_t *twp = loc->cfg.loc.deskew != 0u ? &tw : NULL;
 #else
     (void)motion;  /* lines.deskew 0: refused otherwise by lloc_loc_fx_cfg_validate */
@@ -730,13 +734,18 @@ typedef struct {
     uint64_t gden;
 } prv_pick_t;
 
-static PRV_NOINLINE prv_pick_t prv_pick_scan(lloc_localizer_fx_t *loc, const lloc_loc_fx_input_t *in, bool first,
-                                             lloc_loc_fx_diag_t *diag)
+static PRV_NOINLINE void prv_pick_scan(lloc_localizer_fx_t *loc, const lloc_loc_fx_input_t *in, bool first,
+                                       lloc_loc_fx_diag_t *diag, prv_pick_t *p)
 {
-    prv_pick_t p = {NULL, 1u, 1u, 0u, 1u};
+    /* written in place (not returned: a copy of 40 B) */
+    p->scan = NULL;
+    p->fnum = 1u;
+    p->fden = 1u;
+    p->gnum = 0u;
+    p->gden = 1u;
     const lloc_loc_fx_own_cfg_t *lc = &loc->cfg.loc;
     if (in->scan == NULL || lc->mode < LLOC_LOC_MODE_LRF) {
-        return p;
+        return;
     }
     uint64_t ts = prv_scan_time(in->t_us, in->scan->t_us);
     if (ts > in->t_us) {
@@ -749,26 +758,25 @@ static PRV_NOINLINE prv_pick_t prv_pick_scan(lloc_localizer_fx_t *loc, const llo
     } else if (loc->have_scan && ts <= loc->last_scan_t_us) {
         prv_event(diag, LLOC_LOC_F_SCAN_REPEATED, &loc->cnt.scans_repeated);
     } else {
-        p.scan = in->scan;
+        p->scan = in->scan;
         loc->have_scan = true;
         loc->last_scan_t_us = ts;
         if (!first && ts <= loc->t_prev_us) {
             prv_event(diag, LLOC_LOC_F_SCAN_LATE, &loc->cnt.scans_late);
             if (lc->latency_comp != 0u) {
-                p.fnum = 0u;
+                p->fnum = 0u;
                 if (loc->t_prev_us > loc->t_prev2_us) {
                     const uint64_t back = loc->t_prev_us - ts;
                     const uint64_t span = loc->t_prev_us - loc->t_prev2_us;
-                    p.gnum = back >= span ? span : back;
-                    p.gden = span;
+                    p->gnum = back >= span ? span : back;
+                    p->gden = span;
                 }
             }
         } else if (!first && lc->latency_comp != 0u) {
-            p.fnum = ts - loc->t_prev_us;
-            p.fden = in->t_us - loc->t_prev_us;
+            p->fnum = ts - loc->t_prev_us;
+            p->fden = in->t_us - loc->t_prev_us;
         }
     }
-    return p;
 }
 
 /* num / den (num < den) in Q0.32, truncated; a span beyond 2^32 us first loses its low bits. */
@@ -836,7 +844,8 @@ lloc_status_t lloc_loc_fx_step(lloc_localizer_fx_t *loc, const lloc_loc_fx_input
 
     /* the scan's fusion between the two parts of a split step (a late scan: g of the previous
      * cycle's motion after its time; gnum is 0 unless the step is split) */
-    const prv_pick_t pk = prv_pick_scan(loc, in, first, diag);
+    prv_pick_t pk;
+    prv_pick_scan(loc, in, first, diag, &pk);
     const bool split = pk.scan != NULL && pk.fnum < pk.fden;
     lloc_odom_fx_delta_t d1;
     lloc_odom_fx_delta_t d2;
