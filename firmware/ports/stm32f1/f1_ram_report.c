@@ -1,5 +1,6 @@
 /* stm32f1 port: what lloc_app_t is made of in this build (compiled by port.mk's budget check with
- * the F1 capacities, never linked: each array is as big as the member it names). */
+ * the F1 capacities, never linked: each array is as big as the member it names; in the fixed build
+ * hl_msg lies inside loc.work (app_state.h), so it is not in addition to loc). */
 #include "lineloc/app.h"
 #include "lineloc/app_state.h"
 
