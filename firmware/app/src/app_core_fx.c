@@ -273,18 +273,21 @@ void lloc_app_core_pose_real(const lloc_app_t *app, lloc_pose_t *pose, lloc_real
 void lloc_app_core_integ_msg(const lloc_app_t *app, lloc_hl_integ_t *g)
 {
     const lloc_loc_fx_diag_t *dg = &app->diag;
-    /* no search: the float build's values without one (0, the scores +0.0f: all bits zero); t_us
-     * is the caller's */
-    const uint32_t t_us = g->t_us;
-    (void)memset(g, 0, sizeof *g);
-    g->t_us = t_us;
     g->flags = dg->flags;
     g->state = dg->integ_state;
     g->reasons = dg->integ_reasons;
-    g->reloc_status = LLOC_RELOC_IDLE;
+    g->reloc_status = LLOC_RELOC_IDLE;  /* no search: the float build's values without one */
+    g->reloc_reason = 0u;
+    g->n_hyp = 0u;
     g->bad_ms = dg->integ_bad_ms;
     g->explained_share = prv_q(dg->explained_share_q30, 30);  /* none: -1, as the float build */
     g->nis_mean = prv_q(dg->nis_mean_q24, 24);
+    g->best_score = 0.0f;
+    g->second_score = 0.0f;
+    g->best_x_m = 0.0f;
+    g->best_y_m = 0.0f;
+    g->best_theta_rad = 0.0f;
+    g->reloc_ops = 0u;
     g->lost = dg->counters.lost;
     g->degraded = dg->counters.degraded;
     g->reloc_found = dg->counters.reloc_found;
