@@ -499,11 +499,12 @@ static int prv_ray_verdict(const lloc_localizer_fx_t *loc, const prv_frame_t *w,
     return 0;  /* a map wall in front of it */
 }
 
-/* The integrity evidence of one fused scan (localizer.c's prv_scan_evidence). */
+/* The integrity evidence of one fused scan (localizer.c's prv_scan_evidence): its m segments
+ * (diag->seg), taken at loc->last_scan_t_us. */
 static PRV_NOINLINE void prv_scan_evidence(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *pose_in,
-                                           const lloc_fx_pose_t *sensor, const lloc_fx_segment_t *seg, size_t m,
-                                           const lloc_loc_fx_diag_t *diag, uint64_t t_us)
+                                           const lloc_fx_pose_t *sensor, size_t m, const lloc_loc_fx_diag_t *diag)
 {
+    const lloc_fx_segment_t *seg = diag->seg;
     const lloc_integ_fx_cfg_t *ic = &loc->cfg.integ;
     uint32_t fused_bits[(LLOC_LOC_MAX_SEGMENTS + 31u) / 32u] = {0u};
     for (uint16_t k = 0; k < diag->n_updates; ++k) {
@@ -538,7 +539,7 @@ static PRV_NOINLINE void prv_scan_evidence(lloc_localizer_fx_t *loc, const lloc_
         }
         lloc_integ_fx_scan_add(&ev, &seg[i].p1, &seg[i].p2, agrees);
     }
-    lloc_integ_fx_scan(&loc->integ, ic, t_us, &ev);
+    lloc_integ_fx_scan(&loc->integ, ic, loc->last_scan_t_us, &ev);
 }
 
 #if LLOC_CFG_FX_LINES_DESKEW
@@ -646,7 +647,7 @@ static PRV_NOINLINE void prv_fuse_scan(lloc_localizer_fx_t *loc, const lloc_fx_s
     lloc_fx_pose_t pose;
     lloc_ekf_fx_get_pose(&loc->ekf, &pose);  /* the evidence is judged at the pose matched at */
     prv_match_fuse(loc, &pose, seg, m, diag);
-    prv_scan_evidence(loc, &pose, sensor, seg, m, diag, loc->last_scan_t_us);
+    prv_scan_evidence(loc, &pose, sensor, m, diag);
 }
 
 static PRV_NOINLINE void prv_hist_push(lloc_localizer_fx_t *loc, uint64_t t_us, int64_t dtheta_bam)
