@@ -253,7 +253,7 @@ static void prv_motion_jac(bool mid, int64_t inv_track_q60, int64_t ssum, lloc_q
     }
     if (W != NULL) {  /* eq. 6, written for the wheel inputs (dl, dr) */
         /* g = k s / L, k = 1/2 (midpoint) or 0: ssum / (4 L) = ssum_q14 inv_track_q60 / 2^(14 + 60 + 2 - 40) */
-        const int64_t g = mid ? lloc_ekf_fx_priv_mul_shr(ssum, inv_track_q60, 36u, st) : 0;
+        const int64_t g = mid ? lloc_fx_mul64(ssum, inv_track_q60, 36u, st) : 0;
         const int64_t hc = (int64_t)c * 512;  /* cos / 2 in Q40 */
         const int64_t hs = (int64_t)sn * 512;
         const int64_t gs = lloc_ekf_fx_priv_mulq(g, sn, 30u, st);
@@ -277,7 +277,7 @@ static lloc_status_t prv_motion(uint8_t mode, int64_t bam_per_mm_q32, int64_t in
     const int64_t ssum = (int64_t)d_left_mm_q14 + d_right_mm_q14;   /* 2 s, Q14 mm */
     const int64_t ddiff = (int64_t)d_right_mm_q14 - d_left_mm_q14;  /* CCW positive; eq. 1 has L-R */
     /* dth = (dr - dl) / L in BAM32 units (not reduced: a step may turn more than half a turn) */
-    const int64_t dth_u = lloc_ekf_fx_priv_mul_shr(ddiff, bam_per_mm_q32, 46u, &st);
+    const int64_t dth_u = lloc_fx_mul64(ddiff, bam_per_mm_q32, 46u, &st);
     const bool mid = (mode == LLOC_PREDICT_MIDPOINT);
     /* midpoint: heading half-way through the step; Euler (eq. 1): heading at its start */
     const lloc_bam32_t thm = lloc_fx_angle_add(x->theta_bam32, mid ? lloc_fx_bam32_from_i64(lloc_fx_rshr64(dth_u, 1u)) : 0);
@@ -319,15 +319,15 @@ static LLOC_EKF_FX_NOINLINE void prv_input_noise(const lloc_ekf_fx_t *ekf, lloc_
     (void)memset(B, 0, sizeof(int64_t) * LLOC_NX * 3u);
     (void)memset(sig, 0, sizeof(int64_t) * 3u);
     if (cfg->odo_model == LLOC_ODO_PAPER) {  /* eq. 7: delta (Q30) d^2 (Q28) -> Q24 */
-        q[0] = lloc_ekf_fx_priv_mul_shr(cfg->input_noise_delta_q30, (int64_t)dl * dl, 34u, st);
-        q[1] = lloc_ekf_fx_priv_mul_shr(cfg->input_noise_delta_q30, (int64_t)dr * dr, 34u, st);
+        q[0] = lloc_fx_mul64(cfg->input_noise_delta_q30, (int64_t)dl * dl, 34u, st);
+        q[1] = lloc_fx_mul64(cfg->input_noise_delta_q30, (int64_t)dr * dr, 34u, st);
         q[2] = 0;
         return;
     }
     const int64_t adl = dl < 0 ? -(int64_t)dl : (int64_t)dl;
     const int64_t adr = dr < 0 ? -(int64_t)dr : (int64_t)dr;
     /* dth in mrad, Q40: (dr - dl) 1000 / L = (dr - dl)_q14 W[2][1] / 2^14 */
-    const int64_t dth = lloc_ekf_fx_priv_mul_shr((int64_t)dr - dl, W[2][1], 14u, st);
+    const int64_t dth = lloc_fx_mul64((int64_t)dr - dl, W[2][1], 14u, st);
     const int64_t adth = dth < 0 ? -dth : dth;
     q[0] = lloc_ekf_fx_priv_mulq(cfg->wheel_var_mm2_per_mm, adl, 30u, st);   /* Q40 Q14 -> Q24 */
     q[1] = lloc_ekf_fx_priv_mulq(cfg->wheel_var_mm2_per_mm, adr, 30u, st);

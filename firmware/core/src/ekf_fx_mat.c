@@ -48,11 +48,6 @@ lloc_fx_i128_t lloc_ekf_fx_priv_mul(int64_t a, int64_t b)
     return lloc_fx_i128_mul_i64(a, b);
 }
 
-int64_t lloc_ekf_fx_priv_mul_shr(int64_t a, int64_t b, unsigned s, lloc_fx_stats_t *st)
-{
-    return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(a, b), s), st);
-}
-
 unsigned lloc_ekf_fx_priv_bits(lloc_fx_i128_t v)
 {
     return lloc_fx_u128_bitlen(lloc_fx_i128_abs(v));
@@ -258,7 +253,7 @@ int64_t lloc_ekf_fx_priv_bam_to_mrad_q24(lloc_bam32_t a)
 {
     /* |a| <= 2^31 times 2^61: exact in 128 bits, one rounding; the result < 2^60 always fits */
     lloc_fx_stats_t st = {0u, 0u};
-    return lloc_ekf_fx_priv_mul_shr(a, PRV_BAM2MRAD_Q56, 56u, &st);
+    return lloc_fx_mul64(a, PRV_BAM2MRAD_Q56, 56u, &st);
 }
 
 lloc_bam32_t lloc_ekf_fx_priv_mrad_q24_to_bam(int64_t mrad_q24, lloc_fx_stats_t *st)

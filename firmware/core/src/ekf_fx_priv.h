@@ -33,11 +33,9 @@
  *   lloc_ekf_fx_priv_add/sub a +- b, saturated and counted;
  *   lloc_ekf_fx_priv_mulq    round(a b / 2^s), s <= 127: the product of two Q numbers;
  *   lloc_ekf_fx_priv_mul     the exact 128-bit product (fixed.h's, once);
- *   lloc_ekf_fx_priv_mul_shr round(a b / 2^s) as fixed.c rounds (lloc_fx_i128_rshr: half away from
- *                            zero), saturated and counted;
+ *   (round(a b / 2^s) as fixed.c rounds, half away from zero, saturated: fixed.h's lloc_fx_mul64);
  *   lloc_ekf_fx_priv_bits    the bit length of |v|. */
 lloc_fx_i128_t lloc_ekf_fx_priv_mul(int64_t a, int64_t b);
-int64_t lloc_ekf_fx_priv_mul_shr(int64_t a, int64_t b, unsigned s, lloc_fx_stats_t *st);
 unsigned lloc_ekf_fx_priv_bits(lloc_fx_i128_t v);
 void lloc_ekf_fx_priv_mac(lloc_fx_i128_t *acc, const int64_t *a, const int64_t *b, lloc_fx_stats_t *st);
 int64_t lloc_ekf_fx_priv_q24(const lloc_fx_i128_t *acc, lloc_fx_stats_t *st);

@@ -373,22 +373,12 @@ static lloc_status_t prv_fuse(lloc_ekf_fx_t *ekf, int m, const int64_t *H, const
 /* line measurement                                                                           */
 /* ---------------------------------------------------------------------------------------- */
 
-/* PSD as lloc_cov2_is_psd and map_fx's line check: aa, bb >= 0, det >= -2^-16 aa bb (exact). */
-static bool prv_cov2_psd(const lloc_fx_cov2_t *c)
-{
-    if (c->aa < 0 || c->bb < 0) {
-        return false;
-    }
-    const lloc_fx_i128_t d0 = lloc_ekf_fx_priv_mul(c->aa, c->bb);
-    const lloc_fx_i128_t det = lloc_fx_i128_sub(d0, lloc_ekf_fx_priv_mul(c->ab, c->ab));
-    return lloc_fx_i128_cmp(det, lloc_fx_i128_neg(lloc_fx_i128_asr(d0, 16u))) >= 0;
-}
-
 /* The expected line and the input checks shared by both line updates; H to Q40. */
 static lloc_status_t prv_line_prepare(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas, const lloc_fx_mapline_t *ml,
                                       lloc_fx_expected_t *e, int64_t H[2][LLOC_NX])
 {
-    if (!prv_cov2_psd(&meas->cov) || !prv_cov2_psd(&ml->cov)) {
+    /* PSD as lloc_cov2_is_psd and map_fx's line check: aa, bb >= 0, det >= -2^-16 aa bb (exact) */
+    if (!lloc_map_fx_cov2_psd(&meas->cov) || !lloc_map_fx_cov2_psd(&ml->cov)) {
         ekf->stats.rejected_not_pd++;
         return LLOC_ERR_NOT_PD;
     }
@@ -542,9 +532,7 @@ static LLOC_EKF_FX_NOINLINE lloc_status_t prv_line_inputs(lloc_ekf_fx_t *ekf, co
         (void)memset(in->fresh, 0, sizeof in->fresh);
         prv_line_block(ekf, ml, &e, in->slot, in->fresh, in->Sig, &in->blk, &fx);
     } else {
-        in->R.aa = lloc_fx_add64(in->R.aa, e.cov.aa, &fx);
-        in->R.ab = lloc_fx_add64(in->R.ab, e.cov.ab, &fx);
-        in->R.bb = lloc_fx_add64(in->R.bb, e.cov.bb, &fx);
+        lloc_map_fx_cov2_add(&in->R, &e.cov, &fx);
     }
     if (fx.n_overflow != 0u) {
         ekf->stats.rejected_overflow++;
@@ -681,9 +669,6 @@ lloc_status_t lloc_ekf_fx_line_from_segment(const lloc_fx_segment_t *seg, lloc_e
     lloc_fx_stats_t st = {0u, 0u};
     out->psi_bam32 = seg->psi_bam32;
     out->rho_mm_q14 = seg->rho_mm_q14;
-    /* rad^2 Q50 -> mrad^2 Q24: x 10^6 / 2^26; rad mm Q40 -> mrad mm Q24: x 1000 / 2^16; mm^2 Q28 -> Q24 */
-    out->cov.aa = lloc_ekf_fx_priv_mul_shr(seg->cov_psi2_q50, 1000000, 26u, &st);
-    out->cov.ab = lloc_ekf_fx_priv_mul_shr(seg->cov_psi_rho_q40, 1000, 16u, &st);
-    out->cov.bb = lloc_fx_rshr64(seg->cov_rho2_q28, 4u);
+    lloc_map_fx_seg_cov(seg, &out->cov, &st);  /* rad^2 Q50, rad mm Q40, mm^2 Q28 -> Q24 milli-units */
     return lloc_fx_stats_status(&st);
 }

@@ -26,7 +26,7 @@ static uint64_t prv_abs64(int64_t v)
 
 /* The map's PSD test (types.h lloc_cov2_is_psd) exactly in 128 bits: aa, bb >= 0 and
  * ab^2 <= aa bb (1 + 2^-16); the real build admits det >= -1e-5 aa bb (2^-16 = 1.5e-5). */
-static bool prv_cov_psd(const lloc_fx_cov2_t *c)
+bool lloc_map_fx_cov2_psd(const lloc_fx_cov2_t *c)
 {
     if (c->aa < 0 || c->bb < 0) {
         return false;
@@ -36,9 +36,23 @@ static bool prv_cov_psd(const lloc_fx_cov2_t *c)
     return lloc_fx_u128_cmp(lloc_fx_i128_add(p, lloc_fx_u128_shr(p, 16u)), q) >= 0;
 }
 
+void lloc_map_fx_cov2_add(lloc_fx_cov2_t *acc, const lloc_fx_cov2_t *b, lloc_fx_stats_t *st)
+{
+    acc->aa = lloc_fx_add64(acc->aa, b->aa, st);
+    acc->ab = lloc_fx_add64(acc->ab, b->ab, st);
+    acc->bb = lloc_fx_add64(acc->bb, b->bb, st);
+}
+
+void lloc_map_fx_seg_cov(const lloc_fx_segment_t *seg, lloc_fx_cov2_t *out, lloc_fx_stats_t *st)
+{
+    out->aa = lloc_fx_mul64(seg->cov_psi2_q50, 1000000, 26u, st);
+    out->ab = lloc_fx_mul64(seg->cov_psi_rho_q40, 1000, 16u, st);
+    out->bb = lloc_fx_rshr64(seg->cov_rho2_q28, 4u);
+}
+
 bool lloc_map_fx_line_valid(const lloc_fx_mapline_t *ml)
 {
-    if (ml == NULL || ml->r_mm_q14 < 0 || ml->cov.ab == LLOC_FX_I64_MIN || !prv_cov_psd(&ml->cov)) {
+    if (ml == NULL || ml->r_mm_q14 < 0 || ml->cov.ab == LLOC_FX_I64_MIN || !lloc_map_fx_cov2_psd(&ml->cov)) {
         return false;
     }
     /* length >= 10 mm, compared squared (each difference < 2^32, so one of them decides when it
@@ -233,7 +247,7 @@ lloc_status_t lloc_map_fx_line_robot_st(const lloc_fx_pose_t *pose, const lloc_f
     const lloc_q24_40_t one_q40 = (int64_t)1099511627776;  /* 1.0 in Q24.40 */
     out->J_q40[0][0] = one_q40;
     out->J_q40[0][1] = 0;
-    out->J_q40[1][0] = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(jr_q44, PRV_INV_16000_Q64), 64u), &local);
+    out->J_q40[1][0] = lloc_fx_mul64(jr_q44, PRV_INV_16000_Q64, 64u, &local);  /* (the same rounding) */
     out->J_q40[1][1] = sgn < 0 ? -one_q40 : one_q40;
     prv_carry_cov(&ml->cov, out->J_q40[1][0], sgn, &out->cov, &local);
     if (fx != NULL) {

@@ -3,12 +3,6 @@
 
 #include <string.h>
 
-/* (a * b) / 2^s rounded, a, b any int64, the product in 128 bits; saturated to int64 and counted. */
-static int64_t prv_mul_shr(int64_t a, int64_t b, unsigned s, lloc_fx_stats_t *fx)
-{
-    return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(a, b), s), fx);
-}
-
 /* c * x - s * y (and the like) for Q2.30 c, s and Q18.14 x, y, to Q18.14 + t: every product is
  * below 2^61, the sum below 2^62. */
 static int32_t prv_rot(lloc_q2_30_t c, int32_t x, lloc_q2_30_t s, int32_t y, int32_t t, lloc_fx_stats_t *fx)
@@ -59,15 +53,15 @@ lloc_status_t lloc_fx_segment_rigid(const lloc_fx_segment_t *seg, const lloc_fx_
 
     /* the covariance through J = [[1, 0], [sg k, sg]]: k (Q44 mm/rad) x aa (Q50 rad^2) = Q94 -> Q40 */
     const int64_t ab_in = w->cov_psi_rho_q40;
-    const int64_t k_aa_q40 = prv_mul_shr(k_q44, w->cov_psi2_q50, 54u, &st);
+    const int64_t k_aa_q40 = lloc_fx_mul64(k_q44, w->cov_psi2_q50, 54u, &st);
     const int64_t ab_q40 = lloc_fx_add64(k_aa_q40, ab_in, &st);
     w->cov_psi_rho_q40 = neg ? -ab_q40 : ab_q40;
     /* bb' = k (k aa) + 2 k ab + bb: Q44 x Q40 = Q84 -> Q28 (the factor 2 in the shift) */
-    const int64_t t1 = prv_mul_shr(k_q44, k_aa_q40, 56u, &st);
-    const int64_t t2 = prv_mul_shr(k_q44, ab_in, 55u, &st);
+    const int64_t t1 = lloc_fx_mul64(k_q44, k_aa_q40, 56u, &st);
+    const int64_t t2 = lloc_fx_mul64(k_q44, ab_in, 55u, &st);
     w->cov_rho2_q28 = lloc_fx_add64(lloc_fx_add64(t1, t2, &st), w->cov_rho2_q28, &st);
     /* dbias: dpsi/db unchanged; drho/db' = sg (k dpsi/db + drho/db): Q44 x Q40 = Q84 -> Q30 */
-    const int64_t db = lloc_fx_add64(prv_mul_shr(k_q44, w->dpsi_db_q40, 54u, &st), w->drho_db_q30, &st);
+    const int64_t db = lloc_fx_add64(lloc_fx_mul64(k_q44, w->dpsi_db_q40, 54u, &st), w->drho_db_q30, &st);
     w->drho_db_q30 = neg ? -db : db;
     if (fx != NULL) {
         fx->n_overflow += st.n_overflow;
@@ -89,10 +83,7 @@ lloc_status_t lloc_map_fx_line_from_segment(const lloc_fx_segment_t *seg_world, 
     out->p2 = seg_world->p2;
     out->alpha_bam32 = seg_world->psi_bam32;
     out->r_mm_q14 = seg_world->rho_mm_q14;
-    /* rad^2 Q50 -> mrad^2 Q24: x 10^6 / 2^26; rad mm Q40 -> mrad mm Q24: x 1000 / 2^16; mm^2 Q28 -> Q24 */
-    out->cov.aa = prv_mul_shr(seg_world->cov_psi2_q50, 1000000, 26u, &st);
-    out->cov.ab = prv_mul_shr(seg_world->cov_psi_rho_q40, 1000, 16u, &st);
-    out->cov.bb = lloc_fx_rshr64(seg_world->cov_rho2_q28, 4u);
+    lloc_map_fx_seg_cov(seg_world, &out->cov, &st);  /* rad^2 Q50, rad mm Q40, mm^2 Q28 -> Q24 milli-units */
     if (fx != NULL) {
         fx->n_overflow += st.n_overflow;
         fx->n_div_zero += st.n_div_zero;

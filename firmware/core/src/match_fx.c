@@ -238,16 +238,6 @@ static int64_t prv_fold_half_pi(lloc_bam32_t d)
 
 /* ---- covariances and the Mahalanobis gate ------------------------------------------------- */
 
-/* The local segment's (psi, rho) covariance in Q40.24 (mrad^2, mrad mm, mm^2): rad^2 Q50 x 1e6 /
- * 2^26 = x 15625 / 2^20, rad mm Q40 x 1000 / 2^16 = x 125 / 2^13, mm^2 Q28 / 2^4. ab with the
- * sign of the consistent normal. */
-static void prv_local_cov(const lloc_fx_segment_t *L, bool flip, lloc_fx_cov2_t *c, lloc_fx_stats_t *fx)
-{
-    c->aa = lloc_fx_mul64(L->cov_psi2_q50, 15625, 20u, fx);
-    c->ab = lloc_fx_mul64(L->cov_psi_rho_q40, flip ? -125 : 125, 13u, fx);
-    c->bb = lloc_fx_rshr64(L->cov_rho2_q28, 4u);
-}
-
 /* S += H P H^T: each entry one sum of nine exact products H_aj H_bk P_jk (Q30 Q30 Q24 = Q84,
  * |.| < 2^123 each, the sum < 2^127), rounded once to Q24 */
 static PRV_NOINLINE void prv_add_hph(const lloc_fx_expected_t *e, const lloc_q40_24_t *P, lloc_fx_cov2_t *S, lloc_fx_stats_t *fx)
@@ -266,9 +256,8 @@ static PRV_NOINLINE void prv_add_hph(const lloc_fx_expected_t *e, const lloc_q40
         }
         add[n] = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(acc, 60u), fx);
     }
-    S->aa = lloc_fx_add64(S->aa, add[0], fx);
-    S->ab = lloc_fx_add64(S->ab, add[1], fx);
-    S->bb = lloc_fx_add64(S->bb, add[2], fx);
+    const lloc_fx_cov2_t hph = {add[0], add[1], add[2]};
+    lloc_map_fx_cov2_add(S, &hph, fx);
 }
 
 /* The chi-square gate nu^T S^-1 nu < chi2 as nu^T adj(S) nu < chi2 det(S), exact (192 bits), and
@@ -361,11 +350,12 @@ static PRV_NOINLINE bool prv_gate_cost(const prv_ctx_t *cx, const lloc_fx_segmen
                                        const lloc_fx_expected_t *e, lloc_match_fx_pair_t *pr, lloc_fx_stats_t *fx)
 {
     const uint32_t sat_before = fx->n_overflow;
+    /* the local segment's covariance, ab with the sign of the consistent normal (|ab| < 2^57:
+     * never saturated, so negating the rounded value is rounding the negated one) */
     lloc_fx_cov2_t S;
-    prv_local_cov(L, flip, &S, fx);
-    S.aa = lloc_fx_add64(S.aa, e->cov.aa, fx);
-    S.ab = lloc_fx_add64(S.ab, e->cov.ab, fx);
-    S.bb = lloc_fx_add64(S.bb, e->cov.bb, fx);
+    lloc_map_fx_seg_cov(L, &S, fx);
+    S.ab = flip ? -S.ab : S.ab;
+    lloc_map_fx_cov2_add(&S, &e->cov, fx);
     if (cx->P != NULL) {
         prv_add_hph(e, cx->P, &S, fx);
     }

@@ -104,6 +104,18 @@ bool lloc_map_fx_line_valid(const lloc_fx_mapline_t *ml);
  * (not valid, rejected_invalid++); LLOC_ERR_STATE (an attached map is read only); LLOC_ERR_ARG. */
 LLOC_MUST_CHECK lloc_status_t lloc_map_fx_add(lloc_fx_map_t *map, const lloc_fx_mapline_t *ml);
 
+/** The PSD test of lloc_map_fx_line_valid on a covariance alone, exact in 128 bits: aa >= 0,
+ * bb >= 0 and ab^2 <= aa bb (1 + 2^-16) (the EKF checks its measured lines with it too). */
+bool lloc_map_fx_cov2_psd(const lloc_fx_cov2_t *c);
+
+/** acc += b entry by entry (aa, ab, bb), each sum saturated and counted in *st. */
+void lloc_map_fx_cov2_add(lloc_fx_cov2_t *acc, const lloc_fx_cov2_t *b, lloc_fx_stats_t *st);
+
+/** A segment's (psi, rho) covariance in Q40.24 milli-units: aa = cov_psi2 (rad^2 Q50) 10^6 2^-26
+ * mrad^2, ab = cov_psi_rho (rad mm Q40) 1000 2^-16 mrad mm, bb = cov_rho2 (mm^2 Q28) 2^-4 mm^2,
+ * each rounded once (lloc_fx_mul64, lloc_fx_rshr64), a saturation counted in *st. */
+void lloc_map_fx_seg_cov(const lloc_fx_segment_t *seg, lloc_fx_cov2_t *out, lloc_fx_stats_t *st);
+
 /** Make the map the n read-only lines at lines (each checked). @return LLOC_OK; LLOC_ERR_RANGE
  * (n > LLOC_CFG_MAX_MAP_LINES); LLOC_ERR_DEGENERATE (a bad line; map unchanged); LLOC_ERR_ARG. */
 LLOC_MUST_CHECK lloc_status_t lloc_map_fx_attach(lloc_fx_map_t *map, const lloc_fx_mapline_t *lines, uint32_t n);
