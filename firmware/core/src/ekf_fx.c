@@ -130,7 +130,8 @@ void lloc_ekf_fx_consider_anchor(lloc_ekf_fx_t *ekf, const lloc_fx_map_t *map)
 static int64_t prv_lever_q40(int64_t d_mm_q14)
 {
     lloc_fx_stats_t st = {0u, 0u};  /* |d| < 2^33 Q14: the result always fits */
-    return lloc_ekf_fx_priv_div1000(lloc_fx_i128_shl(lloc_fx_i128_from_i64(d_mm_q14), LLOC_EKF_FX_JF - 14u, &st), 0u, &st);
+    const lloc_fx_i128_t x = lloc_fx_i128_shl(lloc_fx_i128_from_i64(d_mm_q14), LLOC_EKF_FX_JF - 14u, &st);
+    return lloc_ekf_fx_priv_div1000(&x, 0u, &st);
 }
 
 lloc_status_t lloc_ekf_fx_world_cov(const lloc_ekf_fx_t *ekf, lloc_q40_24_t Pw[LLOC_NX][LLOC_NX])
@@ -258,10 +259,15 @@ static void prv_motion_jac(bool mid, int64_t inv_track_q60, int64_t ssum, lloc_q
         const int64_t hs = (int64_t)sn * 512;
         const int64_t gs = lloc_ekf_fx_priv_mulq(g, sn, 30u, st);
         const int64_t gc = lloc_ekf_fx_priv_mulq(g, c, 30u, st);
-        W[0][0] = lloc_fx_add64(hc, gs, st);
-        W[0][1] = lloc_fx_sub64(hc, gs, st);
-        W[1][0] = lloc_fx_sub64(hs, gc, st);
-        W[1][1] = lloc_fx_add64(hs, gc, st);
+        /* rows (hc + gs, hc - gs), (hs - gc, hs + gc): the sum on the diagonal (a loop: one call
+         * site of each) */
+        for (int r = 0; r < 2; ++r) {
+            const int64_t base = r == 0 ? hc : hs;
+            const int64_t t = r == 0 ? gs : gc;
+            for (int k = 0; k < 2; ++k) {
+                W[r][k] = r == k ? lloc_fx_add64(base, t, st) : lloc_fx_sub64(base, t, st);
+            }
+        }
         /* d(theta mrad)/d(d mm) = 1000 / L_mm in Q40 */
         W[2][1] = lloc_fx_rshr64(inv_track_q60, 20u) * 1000;
         W[2][0] = -W[2][1];
@@ -318,19 +324,21 @@ static LLOC_EKF_FX_NOINLINE void prv_input_noise(const lloc_ekf_fx_t *ekf, lloc_
     const lloc_ekf_fx_cfg_t *cfg = ekf->cfg;
     (void)memset(B, 0, sizeof(int64_t) * LLOC_NX * 3u);
     (void)memset(sig, 0, sizeof(int64_t) * 3u);
-    if (cfg->odo_model == LLOC_ODO_PAPER) {  /* eq. 7: delta (Q30) d^2 (Q28) -> Q24 */
-        q[0] = lloc_fx_mul64(cfg->input_noise_delta_q30, (int64_t)dl * dl, 34u, st);
-        q[1] = lloc_fx_mul64(cfg->input_noise_delta_q30, (int64_t)dr * dr, 34u, st);
-        q[2] = 0;
+    const bool paper = cfg->odo_model == LLOC_ODO_PAPER;
+    const int64_t d[2] = {dl, dr};
+    for (int w = 0; w < 2; ++w) {
+        /* eq. 7: delta (Q30) d^2 (Q28) -> Q24; the distance model: Q40 Q14 -> Q24 */
+        const int64_t ad = d[w] < 0 ? -d[w] : d[w];
+        q[w] = paper ? lloc_fx_mul64(cfg->input_noise_delta_q30, d[w] * d[w], 34u, st)
+                     : lloc_ekf_fx_priv_mulq(cfg->wheel_var_mm2_per_mm, ad, 30u, st);
+    }
+    q[2] = 0;
+    if (paper) {
         return;
     }
-    const int64_t adl = dl < 0 ? -(int64_t)dl : (int64_t)dl;
-    const int64_t adr = dr < 0 ? -(int64_t)dr : (int64_t)dr;
     /* dth in mrad, Q40: (dr - dl) 1000 / L = (dr - dl)_q14 W[2][1] / 2^14 */
     const int64_t dth = lloc_fx_mul64((int64_t)dr - dl, W[2][1], 14u, st);
     const int64_t adth = dth < 0 ? -dth : dth;
-    q[0] = lloc_ekf_fx_priv_mulq(cfg->wheel_var_mm2_per_mm, adl, 30u, st);   /* Q40 Q14 -> Q24 */
-    q[1] = lloc_ekf_fx_priv_mulq(cfg->wheel_var_mm2_per_mm, adr, 30u, st);
     q[2] = lloc_ekf_fx_priv_mulq(cfg->turn_var_mrad2_per_mrad, adth, 56u, st);  /* Q40 Q40 -> Q24 */
     /* true travel d_i (1 + e_i), true track L (1 + e_t): df/de = [W_l d_l, W_r d_r, -dth g], per mille */
     for (int i = 0; i < LLOC_NX; ++i) {
@@ -396,7 +404,8 @@ static LLOC_EKF_FX_NOINLINE void prv_propagate(const lloc_ekf_fx_t *ekf, int64_t
 static int64_t prv_floor_q24(int64_t rate_q40, uint32_t dt_us, lloc_fx_stats_t *st)
 {
     const int64_t per_ms = lloc_ekf_fx_priv_mul_div1000(rate_q40, (int64_t)dt_us, 0u, st);
-    return lloc_ekf_fx_priv_div1000(lloc_fx_i128_from_i64(per_ms), 16u, st);
+    const lloc_fx_i128_t x = lloc_fx_i128_from_i64(per_ms);
+    return lloc_ekf_fx_priv_div1000(&x, 16u, st);
 }
 
 lloc_status_t lloc_ekf_fx_unseen_motion(lloc_ekf_fx_t *ekf, lloc_q18_14_t max_travel_mm_q14)
@@ -473,10 +482,10 @@ lloc_status_t lloc_ekf_fx_predict(lloc_ekf_fx_t *ekf, lloc_q18_14_t d_left_mm_q1
     int64_t Pn[LLOC_NX][LLOC_NX];
     int64_t Cn[LLOC_NX][3];
     prv_propagate(ekf, A, W, g, q, B, sig, Pn, Cn, &st);
-    const int64_t fxy = prv_floor_q24(cfg->q_floor_xy_mm2_per_s, dt_us, &st);
-    Pn[LLOC_IX][LLOC_IX] = lloc_fx_add64(Pn[LLOC_IX][LLOC_IX], fxy, &st);
-    Pn[LLOC_IY][LLOC_IY] = lloc_fx_add64(Pn[LLOC_IY][LLOC_IY], fxy, &st);
-    Pn[LLOC_ITH][LLOC_ITH] = lloc_fx_add64(Pn[LLOC_ITH][LLOC_ITH], prv_floor_q24(cfg->q_floor_theta_mrad2_per_s, dt_us, &st), &st);
+    for (int i = 0; i < LLOC_NX; ++i) {  /* the floors: x and y the same, theta its own */
+        const int64_t rate = i == LLOC_ITH ? cfg->q_floor_theta_mrad2_per_s : cfg->q_floor_xy_mm2_per_s;
+        Pn[i][i] = lloc_fx_add64(Pn[i][i], prv_floor_q24(rate, dt_us, &st), &st);
+    }
     if (ms != LLOC_OK || lloc_fx_stats_status(&st) != LLOC_OK) {  /* the float build's non-finite guard */
         ekf->stats.rejected_overflow++;
         return LLOC_ERR_OVERFLOW;

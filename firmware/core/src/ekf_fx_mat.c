@@ -102,10 +102,10 @@ static LLOC_EKF_FX_INLINE uint64_t prv_asr_u64(uint64_t v, unsigned k)
 /* round(v / 2^s) of a two's-complement 128-bit v = hi 2^64 + lo, s <= 127, as int64 (half up);
  * saturated and counted when it does not fit. The generic 128-bit shift and conversion of fixed.c
  * cost 150 instructions on the M3, this about 50. */
-int64_t lloc_ekf_fx_priv_rshr_i64(uint64_t hi, uint64_t lo, unsigned s, lloc_fx_stats_t *st)
+int64_t lloc_ekf_fx_priv_rshr_i64(const lloc_fx_i128_t *v, unsigned s, lloc_fx_stats_t *st)
 {
-    uint64_t h = hi;
-    uint64_t l = lo;
+    uint64_t h = v->hi;
+    uint64_t l = v->lo;
     if (s > 64u) {  /* + 2^(s-1), modulo 2^128 */
         const unsigned k = s - 65u;
         h += (uint64_t)1u << k;
@@ -155,10 +155,9 @@ LLOC_EKF_FX_NOINLINE int64_t lloc_ekf_fx_priv_sub(int64_t a, int64_t b, lloc_fx_
 /* round(a b / 2^s), s <= 127: the product of two Q numbers, inline (lloc_fx_mul64 costs 230). */
 int64_t lloc_ekf_fx_priv_mulq(int64_t a, int64_t b, unsigned s, lloc_fx_stats_t *st)
 {
-    uint64_t hi;
-    uint64_t lo;
-    prv_mul128(a, b, &hi, &lo);
-    return lloc_ekf_fx_priv_rshr_i64(hi, lo, s, st);
+    lloc_fx_i128_t p;
+    prv_mul128(a, b, &p.hi, &p.lo);
+    return lloc_ekf_fx_priv_rshr_i64(&p, s, st);
 }
 
 void lloc_ekf_fx_priv_jx33(int64_t *out, const int64_t *J, const int64_t *X, lloc_fx_stats_t *st)
@@ -217,11 +216,11 @@ static LLOC_EKF_FX_NOINLINE bool prv_pivot2_ok(const int64_t *P9, lloc_fx_i128_t
     lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
     for (int k = 0; k < 3; ++k) {
         const int64_t row = k == 1 ? -P9[1] : P9[k];
-        const int64_t cs = lloc_ekf_fx_priv_rshr_i64(c[k].hi, c[k].lo, sh, st);
+        const int64_t cs = lloc_ekf_fx_priv_rshr_i64(&c[k], sh, st);
         lloc_ekf_fx_priv_mac(&acc, &row, &cs, st);
     }
     const int64_t mneg = -prv_margin(PRV_P(2, 2));
-    const int64_t m2s = lloc_ekf_fx_priv_rshr_i64(m2.hi, m2.lo, sh, st);
+    const int64_t m2s = lloc_ekf_fx_priv_rshr_i64(&m2, sh, st);
     lloc_ekf_fx_priv_mac(&acc, &mneg, &m2s, st);
     return !lloc_fx_i128_is_neg(acc) && !lloc_fx_i128_is_zero(acc);
 }
@@ -298,15 +297,16 @@ void lloc_ekf_fx_priv_gain_common(lloc_ekf_fx_gain_t *g)
 /* 2^72 / 1000, rounded */
 #define PRV_INV1000_Q72 ((int64_t)4722366482869645214)
 
-int64_t lloc_ekf_fx_priv_div1000(lloc_fx_i128_t x, unsigned sh, lloc_fx_stats_t *st)
+int64_t lloc_ekf_fx_priv_div1000(const lloc_fx_i128_t *x, unsigned sh, lloc_fx_stats_t *st)
 {
-    const int64_t y = lloc_ekf_fx_priv_rshr_i64(x.hi, x.lo, sh, st);
+    const int64_t y = lloc_ekf_fx_priv_rshr_i64(x, sh, st);
     return lloc_ekf_fx_priv_mulq(y, PRV_INV1000_Q72, 72u, st);
 }
 
 int64_t lloc_ekf_fx_priv_mul_div1000(int64_t a, int64_t b, unsigned sh, lloc_fx_stats_t *st)
 {
-    return lloc_ekf_fx_priv_div1000(lloc_fx_i128_mul_i64(a, b), sh, st);
+    const lloc_fx_i128_t p = lloc_fx_i128_mul_i64(a, b);
+    return lloc_ekf_fx_priv_div1000(&p, sh, st);
 }
 
 void lloc_ekf_fx_priv_slots_free(lloc_ekf_fx_consider_t *cs)

@@ -28,7 +28,7 @@
  *                            entries: four registers, no stacked arguments at the call);
  *   lloc_ekf_fx_priv_q24     a Q64 accumulator (covariance x Jacobian) as Q40.24: rounded (half
  *                            up), saturated and counted (the accumulator by address);
- *   lloc_ekf_fx_priv_rshr_i64  round(v / 2^s) of v = hi 2^64 + lo (two's complement), s <= 127,
+ *   lloc_ekf_fx_priv_rshr_i64  round(v / 2^s) of the 128-bit v (by address), s <= 127,
  *                            as int64 (half up), saturated and counted;
  *   lloc_ekf_fx_priv_add/sub a +- b, saturated and counted;
  *   lloc_ekf_fx_priv_mulq    round(a b / 2^s), s <= 127: the product of two Q numbers;
@@ -39,7 +39,7 @@ lloc_fx_i128_t lloc_ekf_fx_priv_mul(int64_t a, int64_t b);
 unsigned lloc_ekf_fx_priv_bits(lloc_fx_i128_t v);
 void lloc_ekf_fx_priv_mac(lloc_fx_i128_t *acc, const int64_t *a, const int64_t *b, lloc_fx_stats_t *st);
 int64_t lloc_ekf_fx_priv_q24(const lloc_fx_i128_t *acc, lloc_fx_stats_t *st);
-int64_t lloc_ekf_fx_priv_rshr_i64(uint64_t hi, uint64_t lo, unsigned s, lloc_fx_stats_t *st);
+int64_t lloc_ekf_fx_priv_rshr_i64(const lloc_fx_i128_t *v, unsigned s, lloc_fx_stats_t *st);
 int64_t lloc_ekf_fx_priv_add(int64_t a, int64_t b, lloc_fx_stats_t *st);
 int64_t lloc_ekf_fx_priv_sub(int64_t a, int64_t b, lloc_fx_stats_t *st);
 int64_t lloc_ekf_fx_priv_mulq(int64_t a, int64_t b, unsigned s, lloc_fx_stats_t *st);
@@ -61,7 +61,7 @@ int64_t lloc_ekf_fx_priv_bam_to_mrad_q24(lloc_bam32_t a);
 lloc_bam32_t lloc_ekf_fx_priv_mrad_q24_to_bam(int64_t mrad_q24, lloc_fx_stats_t *st);
 
 /* round(x / (1000 2^sh)): x rounded to 2^sh, then times 2^72 / 1000 (no division; within 1 LSB) */
-int64_t lloc_ekf_fx_priv_div1000(lloc_fx_i128_t x, unsigned sh, lloc_fx_stats_t *st);
+int64_t lloc_ekf_fx_priv_div1000(const lloc_fx_i128_t *x, unsigned sh, lloc_fx_stats_t *st);
 /* lloc_ekf_fx_priv_div1000 of the exact product a b */
 int64_t lloc_ekf_fx_priv_mul_div1000(int64_t a, int64_t b, unsigned sh, lloc_fx_stats_t *st);
 

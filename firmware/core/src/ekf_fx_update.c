@@ -119,25 +119,24 @@ static LLOC_EKF_FX_NOINLINE lloc_status_t prv_invert(prv_fx_terms_t *t, lloc_fx_
     lloc_fx_xf_t den;
     lloc_fx_xf_from_i64(&num, 1, -(int32_t)LLOC_EKF_FX_CF);  /* 2^24 */
     (void)memset(t->A, 0, sizeof t->A);
+    lloc_fx_i128_t det = lloc_fx_i128_from_i64(t->S[0][0]);  /* m = 1: S itself, A = 1 */
     if (t->m == 1) {
         if (t->S[0][0] <= 0) {
             return LLOC_ERR_NOT_PD;
         }
         t->A[0][0] = 1;
-        lloc_fx_xf_from_i64(&den, t->S[0][0], 0);
-        lloc_fx_xf_div(&t->inv, &num, &den, st);
-        return LLOC_OK;
+    } else {
+        const lloc_fx_i128_t d0 = lloc_ekf_fx_priv_mul(t->S[0][0], t->S[1][1]);
+        det = lloc_fx_i128_sub(d0, lloc_ekf_fx_priv_mul(t->S[0][1], t->S[0][1]));  /* exact */
+        if (t->S[0][0] <= 0 || t->S[1][1] <= 0 || lloc_fx_i128_cmp(det, lloc_fx_i128_asr(d0, PRV_S_DET_SHIFT)) <= 0) {
+            return LLOC_ERR_NOT_PD;
+        }
+        t->A[0][0] = t->S[1][1];
+        t->A[1][1] = t->S[0][0];
+        t->A[0][1] = -t->S[0][1];  /* |S01| < sqrt(S00 S11): no INT64_MIN */
+        t->A[1][0] = t->A[0][1];
     }
-    const lloc_fx_i128_t d0 = lloc_ekf_fx_priv_mul(t->S[0][0], t->S[1][1]);
-    const lloc_fx_i128_t det = lloc_fx_i128_sub(d0, lloc_ekf_fx_priv_mul(t->S[0][1], t->S[0][1]));  /* exact */
-    if (t->S[0][0] <= 0 || t->S[1][1] <= 0 || lloc_fx_i128_cmp(det, lloc_fx_i128_asr(d0, PRV_S_DET_SHIFT)) <= 0) {
-        return LLOC_ERR_NOT_PD;
-    }
-    t->A[0][0] = t->S[1][1];
-    t->A[1][1] = t->S[0][0];
-    t->A[0][1] = -t->S[0][1];  /* |S01| < sqrt(S00 S11): no INT64_MIN */
-    t->A[1][0] = t->A[0][1];
-    lloc_fx_xf_from_i128(&den, det, 0);
+    lloc_fx_xf_from_i128(&den, det, 0);  /* (of a sign-extended int64: lloc_fx_xf_from_i64's value) */
     lloc_fx_xf_div(&t->inv, &num, &den, st);
     return LLOC_OK;
 }
@@ -157,7 +156,7 @@ static void prv_times_adj(const prv_fx_terms_t *t, const int64_t x[2], int64_t w
     }
     *sh = bits > 62u ? bits - 62u : 0u;
     for (int b = 0; b < m; ++b) {
-        w[b] = lloc_ekf_fx_priv_rshr_i64(acc[b].hi, acc[b].lo, *sh, st);
+        w[b] = lloc_ekf_fx_priv_rshr_i64(&acc[b], *sh, st);
     }
 }
 
@@ -213,7 +212,7 @@ static LLOC_EKF_FX_NOINLINE void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_fx
         const unsigned down = bits[b] > 62u ? bits[b] - 62u : 0u;
         const unsigned up = (bits[b] < 62u && bits[b] > 0u) ? 62u - bits[b] : 0u;
         for (int i = 0; i < LLOC_NX; ++i) {  /* k = round(N 2^(up - down) inv.m 2^-62), |k| < 2^62 */
-            const int64_t n = lloc_fx_shl64(lloc_ekf_fx_priv_rshr_i64(acc[i][b].hi, acc[i][b].lo, down, st), up, st);
+            const int64_t n = lloc_fx_shl64(lloc_ekf_fx_priv_rshr_i64(&acc[i][b], down, st), up, st);
             t->G.k[i][b] = lloc_ekf_fx_priv_mulq(n, t->inv.m, 62u, st);
         }
         /* K = U A inv 2^-24 */
@@ -270,7 +269,7 @@ static LLOC_EKF_FX_NOINLINE void prv_xcov_apply(int64_t *C, int ldc, int k, cons
                 lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
                 lloc_ekf_fx_priv_mac(&acc, &g->kc[i][0], &v[0], st);
                 lloc_ekf_fx_priv_mac(&acc, &g->kc[i][1], &v[1], st);
-                w = lloc_ekf_fx_priv_rshr_i64(acc.hi, acc.lo, sh, st);
+                w = lloc_ekf_fx_priv_rshr_i64(&acc, sh, st);
             } else {
                 w = lloc_ekf_fx_priv_gain_apply(g, i, v, st);
             }
