@@ -136,25 +136,6 @@ void lloc_match_fx_transform_point(const lloc_fx_pose_t *pose, const lloc_fx_poi
     prv_to_robot(c, s, pose, p_world, p_robot);
 }
 
-/* floor(sqrt(x)): lloc_fx_isqrt64's digit-by-digit method started at x's top bit pair (found with
- * one count of leading zeros instead of a loop) */
-static uint64_t prv_isqrt64(uint64_t x)
-{
-    uint64_t res = 0u;
-    const unsigned top = lloc_fx_u64_bitlen(x);
-    uint64_t bit = top == 0u ? 0u : (uint64_t)1u << ((top - 1u) & ~1u);
-    while (bit != 0u) {
-        const uint64_t t = res + bit;
-        res >>= 1;
-        if (x >= t) {
-            x -= t;
-            res += bit;
-        }
-        bit >>= 2;
-    }
-    return res;
-}
-
 /* |(dx, dy)| in Q20 mm for differences in Q14 (|d| < 2^35), within 2^-20 mm below the exact value:
  * r = floor(sqrt(sq)) in Q14 by the 64-bit root (sq < 2^64: distances below 262 m; beyond, the
  * 128-bit root), then the six fraction bits from the remainder, delta = rem / (r + sqrt(sq)) in
@@ -165,7 +146,7 @@ static int64_t prv_norm_q20(int64_t dx, int64_t dy)
     if (sq.hi != 0u) {
         return (int64_t)lloc_fx_isqrt128(lloc_fx_u128_shl(sq, 12u));
     }
-    const uint64_t r = prv_isqrt64(sq.lo);
+    const uint64_t r = lloc_fx_isqrt64(sq.lo);  /* floor(sqrt) */
     const uint64_t rem = sq.lo - r * r;  /* <= 2r < 2^33 */
     return (int64_t)((r << 6) + lloc_fx_udiv64(rem << 6, 2u * r + 1u));
 }
@@ -214,7 +195,7 @@ static PRV_NOINLINE bool prv_extent_overlaps(const lloc_match_fx_cfg_t *cfg, con
     const int64_t r1 = x1 * x1 + y1 * y1;  /* < 2^61: local points within +-2^30 */
     const int64_t r2 = x2 * x2 + y2 * y2;
     /* the range in Q14 (61 nm; it is multiplied by sig_th, mrad) */
-    const int64_t r_q20 = (int64_t)prv_isqrt64((uint64_t)(r1 > r2 ? r1 : r2)) * 64;
+    const int64_t r_q20 = (int64_t)lloc_fx_isqrt64((uint64_t)(r1 > r2 ? r1 : r2)) * 64;
     /* r sig_th: mm x mrad / 1000 = mm */
     const int64_t r_th = lloc_fx_sdiv64(lloc_fx_mul64(r_q20, sig_th_q20, 20u, fx), 1000);
     const int64_t k_sig = lloc_fx_mul64((int64_t)cfg->overlap_sigmas_q16, lloc_fx_add64(sig_xy_q20, r_th, fx), 16u, fx);
@@ -455,7 +436,7 @@ static uint64_t prv_sqrt128_approx(lloc_fx_i128_t x)
 {
     const unsigned bits = lloc_fx_u128_bitlen(x);
     const unsigned s = bits > 62u ? (bits - 61u) & ~1u : 0u;
-    return prv_isqrt64(lloc_fx_u128_shr(x, s).lo) << (s / 2u);
+    return (uint64_t)lloc_fx_isqrt64(lloc_fx_u128_shr(x, s).lo) << (s / 2u);
 }
 
 /* The extent test's sigmas (match.c): position = sqrt of the xy block's largest eigenvalue
