@@ -132,26 +132,6 @@ int64_t lloc_ekf_fx_priv_rshr_i64(const lloc_fx_i128_t *v, unsigned s, lloc_fx_s
     return q <= (uint64_t)LLOC_FX_I64_MAX ? (int64_t)q : -(int64_t)(~q) - 1;
 }
 
-/* a + b, saturated and counted (out of line: inline at each of its many call sites it cost some
- * 50 B of code there) */
-LLOC_EKF_FX_NOINLINE int64_t lloc_ekf_fx_priv_add(int64_t a, int64_t b, lloc_fx_stats_t *st)
-{
-    if ((b > 0 && a > LLOC_FX_I64_MAX - b) || (b < 0 && a < LLOC_FX_I64_MIN - b)) {
-        st->n_overflow++;
-        return b > 0 ? LLOC_FX_I64_MAX : LLOC_FX_I64_MIN;
-    }
-    return a + b;
-}
-
-LLOC_EKF_FX_NOINLINE int64_t lloc_ekf_fx_priv_sub(int64_t a, int64_t b, lloc_fx_stats_t *st)
-{
-    if ((b < 0 && a > LLOC_FX_I64_MAX + b) || (b > 0 && a < LLOC_FX_I64_MIN + b)) {
-        st->n_overflow++;
-        return b < 0 ? LLOC_FX_I64_MAX : LLOC_FX_I64_MIN;
-    }
-    return a - b;
-}
-
 /* round(a b / 2^s), s <= 127: the product of two Q numbers, inline (lloc_fx_mul64 costs 230). */
 int64_t lloc_ekf_fx_priv_mulq(int64_t a, int64_t b, unsigned s, lloc_fx_stats_t *st)
 {
@@ -178,7 +158,7 @@ void lloc_ekf_fx_priv_xcov_predict(int64_t *C, int ldc, int k, const int64_t *A9
     for (int j = 0; j < k; ++j) {
         const int64_t c2 = C[2 * ldc + j];
         for (int i = 0; i < 2; ++i) {
-            C[i * ldc + j] = lloc_ekf_fx_priv_add(C[i * ldc + j], lloc_ekf_fx_priv_mulq(A9[i * LLOC_NX + 2], c2, LLOC_EKF_FX_JF, st), st);
+            C[i * ldc + j] = lloc_fx_add64(C[i * ldc + j], lloc_ekf_fx_priv_mulq(A9[i * LLOC_NX + 2], c2, LLOC_EKF_FX_JF, st), st);
         }
     }
 }
@@ -273,7 +253,7 @@ int64_t lloc_ekf_fx_priv_gain_apply(const lloc_ekf_fx_gain_t *g, int i, const in
         } else {
             term = lloc_fx_i128_to_i64(lloc_fx_i128_shl(lloc_ekf_fx_priv_mul(g->k[i][a], v[a]), (unsigned)(e > 127 ? 127 : e), st), st);
         }
-        out = lloc_ekf_fx_priv_add(out, term, st);
+        out = lloc_fx_add64(out, term, st);
     }
     return out;
 }

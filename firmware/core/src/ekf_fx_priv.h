@@ -30,7 +30,7 @@
  *                            up), saturated and counted (the accumulator by address);
  *   lloc_ekf_fx_priv_rshr_i64  round(v / 2^s) of the 128-bit v (by address), s <= 127,
  *                            as int64 (half up), saturated and counted;
- *   lloc_ekf_fx_priv_add/sub a +- b, saturated and counted;
+ *   (a +- b saturated and counted: fixed.h's lloc_fx_add64 / lloc_fx_sub64);
  *   lloc_ekf_fx_priv_mulq    round(a b / 2^s), s <= 127: the product of two Q numbers;
  *   lloc_ekf_fx_priv_mul     the exact 128-bit product (fixed.h's, once);
  *   (round(a b / 2^s) as fixed.c rounds, half away from zero, saturated: fixed.h's lloc_fx_mul64);
@@ -40,8 +40,6 @@ unsigned lloc_ekf_fx_priv_bits(lloc_fx_i128_t v);
 void lloc_ekf_fx_priv_mac(lloc_fx_i128_t *acc, const int64_t *a, const int64_t *b, lloc_fx_stats_t *st);
 int64_t lloc_ekf_fx_priv_q24(const lloc_fx_i128_t *acc, lloc_fx_stats_t *st);
 int64_t lloc_ekf_fx_priv_rshr_i64(const lloc_fx_i128_t *v, unsigned s, lloc_fx_stats_t *st);
-int64_t lloc_ekf_fx_priv_add(int64_t a, int64_t b, lloc_fx_stats_t *st);
-int64_t lloc_ekf_fx_priv_sub(int64_t a, int64_t b, lloc_fx_stats_t *st);
 int64_t lloc_ekf_fx_priv_mulq(int64_t a, int64_t b, unsigned s, lloc_fx_stats_t *st);
 
 /* out = J X for 3x3 row-major matrices, J Q24.40, X Q40.24, each entry rounded once; out must not

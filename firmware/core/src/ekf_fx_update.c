@@ -225,7 +225,7 @@ static LLOC_EKF_FX_NOINLINE void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_fx
     lloc_ekf_fx_priv_gain_common(&t->G);
     for (int i = 0; i < LLOC_NX; ++i) {
         for (int j = i; j < LLOC_NX; ++j) {
-            Pn[i][j] = lloc_ekf_fx_priv_sub(ekf->P[i][j], lloc_ekf_fx_priv_gain_apply(&t->G, i, t->U[j], st), st);
+            Pn[i][j] = lloc_fx_sub64(ekf->P[i][j], lloc_ekf_fx_priv_gain_apply(&t->G, i, t->U[j], st), st);
             Pn[j][i] = Pn[i][j];
         }
     }
@@ -273,7 +273,7 @@ static LLOC_EKF_FX_NOINLINE void prv_xcov_apply(int64_t *C, int ldc, int k, cons
             } else {
                 w = lloc_ekf_fx_priv_gain_apply(g, i, v, st);
             }
-            C[i * ldc + j] = lloc_ekf_fx_priv_sub(C[i * ldc + j], w, st);
+            C[i * ldc + j] = lloc_fx_sub64(C[i * ldc + j], w, st);
         }
     }
 }

@@ -255,11 +255,16 @@ static PRV_NOINLINE bool prv_mahal2(const lloc_fx_cov2_t *S, int64_t nu_psi, int
     }
     /* nu_psi^2 bb - 2 nu_psi nu_rho ab + nu_rho^2 aa (Q72, >= 0: S is positive definite);
      * |2 nu_psi nu_rho| < 2^75 (|nu_psi| < 2^36, |nu_rho| < 2^38 after the T_rho gate) */
-    const lloc_fx_i128_t cross = prv_mul(nu_psi, nu_rho);
+    /* the terms (nu_psi nu_psi) bb, (nu_psi (-2 nu_rho)) ab, (nu_rho nu_rho) aa in that order;
+     * -2 nu_rho fits (|nu_rho| < 2^42: a Q14 difference below 2^32 units, in Q24) and the product
+     * is -(2 nu_psi nu_rho) exactly */
+    const int64_t u[3] = {nu_psi, nu_psi, nu_rho};
+    const int64_t v[3] = {nu_psi, -2 * nu_rho, nu_rho};
+    const int64_t w[3] = {S->bb, S->ab, S->aa};
     prv_i192_t acc = {{0u, 0u, 0u}};
-    prv_i192_mac(&acc, prv_mul(nu_psi, nu_psi), S->bb);
-    prv_i192_mac(&acc, lloc_fx_i128_neg(lloc_fx_i128_add(cross, cross)), S->ab);
-    prv_i192_mac(&acc, prv_mul(nu_rho, nu_rho), S->aa);
+    for (int k = 0; k < 3; ++k) {
+        prv_i192_mac(&acc, prv_mul(u[k], v[k]), w[k]);
+    }
     lloc_fx_xf_t xn;
     prv_i192_to_xf(&xn, acc, 72);
     prv_i192_mac(&acc, det, -chi2_q24);  /* num - chi2 det: Q48 x Q24 = Q72 */
