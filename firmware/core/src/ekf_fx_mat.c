@@ -213,11 +213,15 @@ static LLOC_EKF_FX_NOINLINE bool prv_pivot2_ok(const int64_t *P9, lloc_fx_i128_t
 bool lloc_ekf_fx_priv_pd3(const int64_t *P9)
 {
     lloc_fx_stats_t st = {0u, 0u};
-    if (PRV_P(0, 1) != PRV_P(1, 0) || PRV_P(0, 2) != PRV_P(2, 0) || PRV_P(1, 2) != PRV_P(2, 1)) {
-        return false;
+    /* exactly symmetric, no off-diagonal entry INT64_MIN (their negation is taken): the three
+     * pairs (01, 10), (02, 20), (12, 21) by their indices (a loop: one test, not six) */
+    static const uint8_t off[3][2] = {{1u, 3u}, {2u, 6u}, {5u, 7u}};
+    for (int k = 0; k < 3; ++k) {
+        if (P9[off[k][0]] != P9[off[k][1]] || P9[off[k][0]] == LLOC_FX_I64_MIN) {
+            return false;
+        }
     }
-    if (PRV_P(0, 0) <= PRV_PD_MARGIN_LSB || PRV_P(1, 1) <= 0 || PRV_P(2, 2) <= 0 || PRV_P(0, 1) == LLOC_FX_I64_MIN ||
-        PRV_P(0, 2) == LLOC_FX_I64_MIN || PRV_P(1, 2) == LLOC_FX_I64_MIN) {  /* (their negation is taken) */
+    if (PRV_P(0, 0) <= PRV_PD_MARGIN_LSB || PRV_P(1, 1) <= 0 || PRV_P(2, 2) <= 0) {
         return false;
     }
     const lloc_fx_i128_t m2 = lloc_fx_i128_sub(lloc_ekf_fx_priv_mul(PRV_P(0, 0), PRV_P(1, 1)), lloc_ekf_fx_priv_mul(PRV_P(0, 1), PRV_P(0, 1)));

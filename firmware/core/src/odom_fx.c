@@ -83,14 +83,22 @@ static void prv_zero(lloc_odom_fx_delta_t *out, uint32_t dt_us)
 static uint32_t prv_abs32(int32_t v) { return v < 0 ? 0u - (uint32_t)v : (uint32_t)v; }
 
 /* |ticks| mm_per_tick 1e6 > v_max span + slack 1e6, exactly (mm * 2^44 * 1e6 on both sides; the
- * float build's |d| > max_wheel_speed span + m_per_tick max(kl, kr)) */
-static bool prv_is_jump(const lloc_odom_fx_cfg_t *cfg, uint32_t abs_ticks, int64_t mpt_q44, uint32_t span_us)
+ * float build's |d| > max_wheel_speed span + m_per_tick max(kl, kr)), for both wheels: the right
+ * side once */
+static bool prv_is_jump(const lloc_odom_fx_cfg_t *cfg, int32_t dl, int32_t dr, uint32_t span_us)
 {
-    const lloc_fx_i128_t lhs = lloc_fx_u128_mul_u64((uint64_t)abs_ticks * PRV_US_PER_S, (uint64_t)mpt_q44);
     const lloc_fx_i128_t speed = lloc_fx_u128_shl(lloc_fx_u128_mul_u64(cfg->max_speed_mm_s_q32, span_us), 12u);
     const lloc_fx_i128_t rhs =
         lloc_fx_i128_add(speed, lloc_fx_u128_mul_u64((uint64_t)cfg->slack_q44, PRV_US_PER_S));
-    return lloc_fx_u128_cmp(lhs, rhs) > 0;
+    const uint32_t ticks[2] = {prv_abs32(dl), prv_abs32(dr)};
+    const int64_t mpt[2] = {cfg->mm_per_tick_left_q44, cfg->mm_per_tick_right_q44};
+    for (int w = 0; w < 2; ++w) {
+        const lloc_fx_i128_t lhs = lloc_fx_u128_mul_u64((uint64_t)ticks[w] * PRV_US_PER_S, (uint64_t)mpt[w]);
+        if (lloc_fx_u128_cmp(lhs, rhs) > 0) {
+            return true;
+        }
+    }
+    return false;
 }
 
 /* sign * ticks * mm_per_tick in Q44; false when beyond PRV_TRAVEL_MAX_Q44 */
@@ -142,8 +150,7 @@ lloc_status_t lloc_odom_fx_update(lloc_odom_fx_t *od, uint32_t left_raw, uint32_
     }
     const int32_t dl = lloc_odom_fx_counter_diff(left_raw, od->anchor_left, cfg->counter_bits);
     const int32_t dr = lloc_odom_fx_counter_diff(right_raw, od->anchor_right, cfg->counter_bits);
-    if (prv_is_jump(cfg, prv_abs32(dl), cfg->mm_per_tick_left_q44, span_us) ||
-        prv_is_jump(cfg, prv_abs32(dr), cfg->mm_per_tick_right_q44, span_us)) {
+    if (prv_is_jump(cfg, dl, dr, span_us)) {
         od->n_jumps++;
         od->consecutive_jumps++;
         if (od->consecutive_jumps >= LLOC_ODOM_REANCHOR_AFTER) {
