@@ -93,10 +93,12 @@ int64_t lloc_ekf_fx_priv_q24(const lloc_fx_i128_t *pacc, lloc_fx_stats_t *st)
 }
 
 
-/* v >> k, arithmetic, of a 64-bit two's-complement pattern (k <= 63) */
+/* v >> k, arithmetic, of a 64-bit two's-complement pattern (k <= 63): ~(~v >> k) for v < 0, as
+ * ((v ^ m) >> k) ^ m with m the sign mask (one variable 64-bit shift, not two) */
 static LLOC_EKF_FX_INLINE uint64_t prv_asr_u64(uint64_t v, unsigned k)
 {
-    return (v >> 63) != 0u ? ~(~v >> k) : v >> k;
+    const uint64_t m = (v >> 63) != 0u ? UINT64_MAX : 0u;
+    return ((v ^ m) >> k) ^ m;
 }
 
 /* round(v / 2^s) of a two's-complement 128-bit v = hi 2^64 + lo, s <= 127, as int64 (half up);
@@ -132,11 +134,13 @@ int64_t lloc_ekf_fx_priv_rshr_i64(const lloc_fx_i128_t *v, unsigned s, lloc_fx_s
     return q <= (uint64_t)LLOC_FX_I64_MAX ? (int64_t)q : -(int64_t)(~q) - 1;
 }
 
-/* round(a b / 2^s), s <= 127: the product of two Q numbers, inline (lloc_fx_mul64 costs 230). */
+/* round(a b / 2^s), s <= 127: the product of two Q numbers (lloc_fx_mul64 costs 230). The exact
+ * product is lloc_ekf_fx_priv_mac's into a zero accumulator (one product below 2^126: no
+ * saturation; a zero factor leaves the zero), so the limb product has one body. */
 int64_t lloc_ekf_fx_priv_mulq(int64_t a, int64_t b, unsigned s, lloc_fx_stats_t *st)
 {
-    lloc_fx_i128_t p;
-    prv_mul128(a, b, &p.hi, &p.lo);
+    lloc_fx_i128_t p = {0u, 0u};
+    lloc_ekf_fx_priv_mac(&p, &a, &b, st);
     return lloc_ekf_fx_priv_rshr_i64(&p, s, st);
 }
 

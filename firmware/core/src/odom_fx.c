@@ -113,7 +113,11 @@ static bool prv_travel(int8_t sign, int32_t ticks, int64_t mpt_q44, int64_t *tra
     return true;
 }
 
-/* round((v + *rem) / 2^s) with the new remainder left in *rem (error feedback) */
+/* round((v + *rem) / 2^s) with the new remainder left in *rem (error feedback); out of line:
+ * inline at its four call sites it was four copies */
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
 static int64_t prv_carry(int64_t v, int64_t *rem, unsigned s)
 {
     const int64_t t = v + *rem;
