@@ -119,10 +119,7 @@ void lloc_ekf_fx_consider_anchor(lloc_ekf_fx_t *ekf, const lloc_fx_map_t *map)
         return;
     }
     /* the map frame is defined by the pose the map was placed from: here, now */
-    (void)memset(ekf->P, 0, sizeof ekf->P);
-    ekf->P[LLOC_IX][LLOC_IX] = LLOC_EKF_FX_ANCHOR_P_Q24;
-    ekf->P[LLOC_IY][LLOC_IY] = LLOC_EKF_FX_ANCHOR_P_Q24;
-    ekf->P[LLOC_ITH][LLOC_ITH] = LLOC_EKF_FX_ANCHOR_P_Q24;
+    lloc_ekf_fx_priv_diag3(&ekf->P[0][0], LLOC_EKF_FX_ANCHOR_P_Q24, LLOC_EKF_FX_ANCHOR_P_Q24);
     (void)memset(ekf->cs.odo_C, 0, sizeof ekf->cs.odo_C);
 }
 
@@ -145,7 +142,8 @@ lloc_status_t lloc_ekf_fx_world_cov(const lloc_ekf_fx_t *ekf, lloc_q40_24_t Pw[L
         return LLOC_OK;
     }
     /* J = d(world pose)/d(anchor error): the map frame turned about the anchor point */
-    int64_t J[LLOC_NX][LLOC_NX] = {{LLOC_EKF_FX_J_ONE, 0, 0}, {0, LLOC_EKF_FX_J_ONE, 0}, {0, 0, LLOC_EKF_FX_J_ONE}};
+    int64_t J[LLOC_NX][LLOC_NX];
+    lloc_ekf_fx_priv_diag3(&J[0][0], LLOC_EKF_FX_J_ONE, LLOC_EKF_FX_J_ONE);
     J[0][2] = -prv_lever_q40((int64_t)ekf->x.y_mm_q14 - cs->anchor_pose.y_mm_q14);
     J[1][2] = prv_lever_q40((int64_t)ekf->x.x_mm_q14 - cs->anchor_pose.x_mm_q14);
     lloc_fx_stats_t st = {0u, 0u};
@@ -180,10 +178,7 @@ lloc_status_t lloc_ekf_fx_set_state(lloc_ekf_fx_t *ekf, const lloc_fx_pose_t *po
     if (P0 != NULL) {
         (void)memcpy(ekf->P, P0, sizeof ekf->P);
     } else {
-        (void)memset(ekf->P, 0, sizeof ekf->P);
-        ekf->P[LLOC_IX][LLOC_IX] = ekf->cfg->init_var_xy_mm2;
-        ekf->P[LLOC_IY][LLOC_IY] = ekf->cfg->init_var_xy_mm2;
-        ekf->P[LLOC_ITH][LLOC_ITH] = ekf->cfg->init_var_theta_mrad2;
+        lloc_ekf_fx_priv_diag3(&ekf->P[0][0], ekf->cfg->init_var_xy_mm2, ekf->cfg->init_var_theta_mrad2);
     }
     /* a pose from outside: its error is independent of every consider parameter's */
     lloc_ekf_fx_priv_slots_free(&ekf->cs);
@@ -244,10 +239,7 @@ static void prv_motion_jac(bool mid, int64_t inv_track_q60, int64_t ssum, lloc_q
                            lloc_q24_40_t A[LLOC_NX][LLOC_NX], lloc_q24_40_t W[LLOC_NX][2], lloc_fx_stats_t *st)
 {
     if (A != NULL) {  /* eq. 5: d(x mm)/d(theta mrad) = -s sin(thm) / 1000 */
-        (void)memset(A, 0, sizeof(int64_t) * LLOC_NX * LLOC_NX);
-        A[0][0] = LLOC_EKF_FX_J_ONE;
-        A[1][1] = LLOC_EKF_FX_J_ONE;
-        A[2][2] = LLOC_EKF_FX_J_ONE;
+        lloc_ekf_fx_priv_diag3(&A[0][0], LLOC_EKF_FX_J_ONE, LLOC_EKF_FX_J_ONE);
         /* ssum (Q14, = 2 s) sin (Q30) = s sin in Q45; / 1000 and to Q40: / (1000 2^5) */
         A[0][2] = -lloc_ekf_fx_priv_mul_div1000(ssum, sn, 5u, st);
         A[1][2] = lloc_ekf_fx_priv_mul_div1000(ssum, c, 5u, st);

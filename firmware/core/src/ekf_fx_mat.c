@@ -297,6 +297,13 @@ int64_t lloc_ekf_fx_priv_mul_div1000(int64_t a, int64_t b, unsigned sh, lloc_fx_
     return lloc_ekf_fx_priv_div1000(&p, sh, st);
 }
 
+void lloc_ekf_fx_priv_diag3(int64_t *A9, int64_t xy, int64_t th)
+{
+    for (int k = 0; k < LLOC_NX * LLOC_NX; ++k) {
+        A9[k] = (k % (LLOC_NX + 1)) != 0 ? 0 : (k == LLOC_NX * LLOC_NX - 1 ? th : xy);
+    }
+}
+
 void lloc_ekf_fx_priv_slots_free(lloc_ekf_fx_consider_t *cs)
 {
     for (size_t i = 0; i < LLOC_CFG_EKF_CONSIDER_SLOTS; ++i) {

@@ -85,6 +85,9 @@ void lloc_ekf_fx_priv_gain_common(lloc_ekf_fx_gain_t *g);
 /* round(sum_a K[i][a] v[a]) for v in Q40.24: Q40.24, each term rounded once, saturated and counted */
 int64_t lloc_ekf_fx_priv_gain_apply(const lloc_ekf_fx_gain_t *g, int i, const int64_t v[2], lloc_fx_stats_t *st);
 
+/* A9 (3x3 row-major) = diag(xy, xy, th): a diagonal P or, with 2^40 twice, the identity in Q40 */
+void lloc_ekf_fx_priv_diag3(int64_t *A9, int64_t xy, int64_t th);
+
 /* Free every map-line slot. */
 void lloc_ekf_fx_priv_slots_free(lloc_ekf_fx_consider_t *cs);
 
