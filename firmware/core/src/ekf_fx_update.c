@@ -235,11 +235,15 @@ static LLOC_EKF_FX_NOINLINE void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_fx
 static LLOC_EKF_FX_NOINLINE void prv_state_update(const lloc_ekf_fx_t *ekf, const prv_fx_terms_t *t, const int64_t nu[2],
                                                  lloc_fx_pose_t *xn, lloc_fx_stats_t *st)
 {
-    const int64_t dx = lloc_ekf_fx_priv_gain_apply(&t->G, LLOC_IX, nu, st);
-    const int64_t dy = lloc_ekf_fx_priv_gain_apply(&t->G, LLOC_IY, nu, st);
+    const int32_t from[2] = {ekf->x.x_mm_q14, ekf->x.y_mm_q14};
+    int32_t to[2];
+    for (int i = 0; i < 2; ++i) {  /* x, y (LLOC_IX, LLOC_IY) */
+        const int64_t d = lloc_ekf_fx_priv_gain_apply(&t->G, i, nu, st);
+        to[i] = lloc_fx_sat32((int64_t)from[i] + lloc_fx_rshr64(d, 10u), st);
+    }
     const int64_t dth = lloc_ekf_fx_priv_gain_apply(&t->G, LLOC_ITH, nu, st);
-    xn->x_mm_q14 = lloc_fx_sat32((int64_t)ekf->x.x_mm_q14 + lloc_fx_rshr64(dx, 10u), st);
-    xn->y_mm_q14 = lloc_fx_sat32((int64_t)ekf->x.y_mm_q14 + lloc_fx_rshr64(dy, 10u), st);
+    xn->x_mm_q14 = to[0];
+    xn->y_mm_q14 = to[1];
     xn->theta_bam32 = lloc_fx_angle_add(ekf->x.theta_bam32, lloc_ekf_fx_priv_mrad_q24_to_bam(dth, st));
 }
 
@@ -633,7 +637,9 @@ lloc_status_t lloc_ekf_fx_update_heading(lloc_ekf_fx_t *ekf, lloc_bam32_t headin
         ekf->stats.rejected_not_pd++;
         st = LLOC_ERR_NOT_PD;
     } else {
-        const int64_t H[2][LLOC_NX] = {{0, 0, LLOC_EKF_FX_J_ONE}, {0, 0, 0}};
+        int64_t H[2][LLOC_NX];  /* d(heading)/d(theta) = 1 */
+        (void)memset(H, 0, sizeof H);
+        H[0][LLOC_ITH] = LLOC_EKF_FX_J_ONE;
         const int64_t nu[2] = {lloc_ekf_fx_priv_bam_to_mrad_q24(lloc_fx_angle_sub(heading_bam32, ekf->x.theta_bam32)), 0};
         const lloc_fx_cov2_t R = {var_mrad2, 0, 0};
         /* the camera sees the world's heading: in an anchored map's frame that is theta plus the
