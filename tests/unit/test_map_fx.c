@@ -512,6 +512,98 @@ static void test_row_f32_decoded_with_integers(void **state)
     assert_int_equal(lloc_map_fx_line_from_row_f32(NULL, &ml, NULL), LLOC_ERR_ARG);
 }
 
+/* ---- the helpers the EKF and the matcher share (lloc_map_fx_cov2_psd, _cov2_add, _seg_cov) ---- */
+
+__extension__ typedef __int128 prv_i128_t;
+__extension__ typedef unsigned __int128 prv_u128_t;
+
+static uint64_t g_cov_rng = 0x9E3779B97F4A7C15u;
+static uint64_t cov_rand(void)
+{
+    g_cov_rng ^= g_cov_rng << 13;
+    g_cov_rng ^= g_cov_rng >> 7;
+    g_cov_rng ^= g_cov_rng << 17;
+    return g_cov_rng;
+}
+
+/* round(x k / 2^s) half away from zero, saturated to int64 (the reference, in __int128) */
+static int64_t ref_mul_shr(int64_t x, int64_t k, unsigned s, unsigned *sat)
+{
+    const prv_i128_t p = (prv_i128_t)x * k;
+    const prv_i128_t m = p < 0 ? -p : p;
+    prv_i128_t q = (m + ((prv_i128_t)1 << (s - 1u))) >> s;
+    q = p < 0 ? -q : q;
+    if (q > INT64_MAX || q < INT64_MIN) {
+        ++*sat;
+        return q > 0 ? INT64_MAX : INT64_MIN;
+    }
+    return (int64_t)q;
+}
+
+static void test_shared_cov_helpers(void **state)
+{
+    (void)state;
+    /* the PSD rule ab^2 <= aa bb (1 + 2^-16), at its edge: aa bb = 2^32 2^32, the bound 2^64 + 2^48 */
+    const int64_t e32 = (int64_t)1 << 32;
+    lloc_fx_cov2_t c = {e32, 4295000063, e32};  /* floor(sqrt(2^64 + 2^48)): on the edge, inside */
+    assert_true(lloc_map_fx_cov2_psd(&c));
+    c.ab = 4295000064;  /* its square above 2^64 + 2^48 */
+    assert_false(lloc_map_fx_cov2_psd(&c));
+    c.ab = -4295000064;
+    assert_false(lloc_map_fx_cov2_psd(&c));
+    c.ab = -4295000063;
+    assert_true(lloc_map_fx_cov2_psd(&c));
+    c.ab = 0;
+    c.aa = -1;
+    assert_false(lloc_map_fx_cov2_psd(&c));
+    c.aa = e32;
+    c.bb = -1;
+    assert_false(lloc_map_fx_cov2_psd(&c));
+    c.aa = INT64_MAX;
+    c.bb = INT64_MAX;
+    c.ab = INT64_MIN;  /* 2^126 <= (2^63 - 1)^2 (1 + 2^-16): the magnitude 2^63 is exact */
+    assert_true(lloc_map_fx_cov2_psd(&c));
+    c.aa = (int64_t)1 << 62;
+    c.bb = (int64_t)1 << 62;
+    assert_false(lloc_map_fx_cov2_psd(&c));  /* 2^126 > 2^124 (1 + 2^-16) */
+    /* random covariances against the rule in __int128 (aa bb + floor(aa bb / 2^16) >= ab^2) */
+    for (int i = 0; i < 200000; ++i) {
+        const unsigned sh = (unsigned)(cov_rand() % 63u);
+        lloc_fx_cov2_t r = {(int64_t)(cov_rand() >> (1u + sh)), (int64_t)(cov_rand() >> (1u + sh)),
+                            (int64_t)(cov_rand() >> (1u + sh))};
+        r.ab = (cov_rand() & 1u) != 0u ? -r.ab : r.ab;
+        const prv_u128_t p = (prv_u128_t)(uint64_t)r.aa * (uint64_t)r.bb;
+        const prv_u128_t q = (prv_u128_t)((prv_i128_t)r.ab * r.ab);
+        assert_int_equal(lloc_map_fx_cov2_psd(&r), p + (p >> 16) >= q);
+    }
+    /* the sum: entry by entry, each saturation counted once */
+    lloc_fx_stats_t st;
+    lloc_fx_stats_reset(&st);
+    lloc_fx_cov2_t acc = {INT64_MAX - 1, -5, INT64_MIN + 2};
+    const lloc_fx_cov2_t b = {2, 7, -3};
+    lloc_map_fx_cov2_add(&acc, &b, &st);
+    assert_true(acc.aa == INT64_MAX && acc.ab == 2 && acc.bb == INT64_MIN);
+    assert_int_equal(st.n_overflow, 2);
+    /* a segment's covariance in Q40.24 milli-units against the exact quotients */
+    for (int i = 0; i < 200000; ++i) {
+        lloc_fx_segment_t seg;
+        (void)memset(&seg, 0, sizeof seg);
+        const unsigned sh = (unsigned)(cov_rand() % 64u);
+        seg.cov_psi2_q50 = (int64_t)(cov_rand() >> sh) * ((cov_rand() & 1u) != 0u ? -1 : 1);
+        seg.cov_psi_rho_q40 = (int64_t)(cov_rand() >> sh) * ((cov_rand() & 1u) != 0u ? -1 : 1);
+        seg.cov_rho2_q28 = (int64_t)(cov_rand() >> (1u + sh % 63u));
+        unsigned sat = 0u;
+        const int64_t aa = ref_mul_shr(seg.cov_psi2_q50, 1000000, 26u, &sat);
+        const int64_t ab = ref_mul_shr(seg.cov_psi_rho_q40, 1000, 16u, &sat);
+        const int64_t bb = ref_mul_shr(seg.cov_rho2_q28, 1, 4u, &sat);
+        lloc_fx_cov2_t out;
+        lloc_fx_stats_reset(&st);
+        lloc_map_fx_seg_cov(&seg, &out, &st);
+        assert_true(out.aa == aa && out.ab == ab && out.bb == bb);
+        assert_int_equal(st.n_overflow, sat);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -522,6 +614,7 @@ int main(void)
         cmocka_unit_test(test_map_storage_rules),
         cmocka_unit_test(test_conversions_from_real),
         cmocka_unit_test(test_row_f32_decoded_with_integers),
+        cmocka_unit_test(test_shared_cov_helpers),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
