@@ -442,7 +442,8 @@ static uint64_t prv_sqrt128_approx(lloc_fx_i128_t x)
     const unsigned bits = lloc_fx_u128_bitlen(x);
     const unsigned s = bits > 62u ? (bits - 61u) & ~1u : 0u;
     const uint64_t root = lloc_fx_isqrt64(lloc_fx_u128_shr(x, s).lo);
-    return root << (s / 2u);
+    const unsigned back = s / 2u;
+    return root << back;
 }
 
 /* The extent test's sigmas (match.c): position = sqrt of the xy block's largest eigenvalue
