@@ -48,11 +48,6 @@ lloc_fx_i128_t lloc_ekf_fx_priv_mul(int64_t a, int64_t b)
     return lloc_fx_i128_mul_i64(a, b);
 }
 
-int64_t lloc_ekf_fx_priv_mul_shr(int64_t a, int64_t b, unsigned s, lloc_fx_stats_t *st)
-{
-    return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i64(a, b), s), st);
-}
-
 unsigned lloc_ekf_fx_priv_bits(lloc_fx_i128_t v)
 {
     return lloc_fx_u128_bitlen(lloc_fx_i128_abs(v));
@@ -98,19 +93,21 @@ int64_t lloc_ekf_fx_priv_q24(const lloc_fx_i128_t *pacc, lloc_fx_stats_t *st)
 }
 
 
-/* v >> k, arithmetic, of a 64-bit two's-complement pattern (k <= 63) */
+/* v >> k, arithmetic, of a 64-bit two's-complement pattern (k <= 63): ~(~v >> k) for v < 0, as
+ * ((v ^ m) >> k) ^ m with m the sign mask (one variable 64-bit shift, not two) */
 static LLOC_EKF_FX_INLINE uint64_t prv_asr_u64(uint64_t v, unsigned k)
 {
-    return (v >> 63) != 0u ? ~(~v >> k) : v >> k;
+    const uint64_t m = (v >> 63) != 0u ? UINT64_MAX : 0u;
+    return ((v ^ m) >> k) ^ m;
 }
 
 /* round(v / 2^s) of a two's-complement 128-bit v = hi 2^64 + lo, s <= 127, as int64 (half up);
  * saturated and counted when it does not fit. The generic 128-bit shift and conversion of fixed.c
  * cost 150 instructions on the M3, this about 50. */
-int64_t lloc_ekf_fx_priv_rshr_i64(uint64_t hi, uint64_t lo, unsigned s, lloc_fx_stats_t *st)
+int64_t lloc_ekf_fx_priv_rshr_i64(const lloc_fx_i128_t *v, unsigned s, lloc_fx_stats_t *st)
 {
-    uint64_t h = hi;
-    uint64_t l = lo;
+    uint64_t h = v->hi;
+    uint64_t l = v->lo;
     if (s > 64u) {  /* + 2^(s-1), modulo 2^128 */
         const unsigned k = s - 65u;
         h += (uint64_t)1u << k;
@@ -137,33 +134,14 @@ int64_t lloc_ekf_fx_priv_rshr_i64(uint64_t hi, uint64_t lo, unsigned s, lloc_fx_
     return q <= (uint64_t)LLOC_FX_I64_MAX ? (int64_t)q : -(int64_t)(~q) - 1;
 }
 
-/* a + b, saturated and counted (out of line: inline at each of its many call sites it cost some
- * 50 B of code there) */
-LLOC_EKF_FX_NOINLINE int64_t lloc_ekf_fx_priv_add(int64_t a, int64_t b, lloc_fx_stats_t *st)
-{
-    if ((b > 0 && a > LLOC_FX_I64_MAX - b) || (b < 0 && a < LLOC_FX_I64_MIN - b)) {
-        st->n_overflow++;
-        return b > 0 ? LLOC_FX_I64_MAX : LLOC_FX_I64_MIN;
-    }
-    return a + b;
-}
-
-LLOC_EKF_FX_NOINLINE int64_t lloc_ekf_fx_priv_sub(int64_t a, int64_t b, lloc_fx_stats_t *st)
-{
-    if ((b < 0 && a > LLOC_FX_I64_MAX + b) || (b > 0 && a < LLOC_FX_I64_MIN + b)) {
-        st->n_overflow++;
-        return b < 0 ? LLOC_FX_I64_MAX : LLOC_FX_I64_MIN;
-    }
-    return a - b;
-}
-
-/* round(a b / 2^s), s <= 127: the product of two Q numbers, inline (lloc_fx_mul64 costs 230). */
+/* round(a b / 2^s), s <= 127: the product of two Q numbers (lloc_fx_mul64 costs 230). The exact
+ * product is lloc_ekf_fx_priv_mac's into a zero accumulator (one product below 2^126: no
+ * saturation; a zero factor leaves the zero), so the limb product has one body. */
 int64_t lloc_ekf_fx_priv_mulq(int64_t a, int64_t b, unsigned s, lloc_fx_stats_t *st)
 {
-    uint64_t hi;
-    uint64_t lo;
-    prv_mul128(a, b, &hi, &lo);
-    return lloc_ekf_fx_priv_rshr_i64(hi, lo, s, st);
+    lloc_fx_i128_t p = {0u, 0u};
+    lloc_ekf_fx_priv_mac(&p, &a, &b, st);
+    return lloc_ekf_fx_priv_rshr_i64(&p, s, st);
 }
 
 void lloc_ekf_fx_priv_jx33(int64_t *out, const int64_t *J, const int64_t *X, lloc_fx_stats_t *st)
@@ -184,7 +162,7 @@ void lloc_ekf_fx_priv_xcov_predict(int64_t *C, int ldc, int k, const int64_t *A9
     for (int j = 0; j < k; ++j) {
         const int64_t c2 = C[2 * ldc + j];
         for (int i = 0; i < 2; ++i) {
-            C[i * ldc + j] = lloc_ekf_fx_priv_add(C[i * ldc + j], lloc_ekf_fx_priv_mulq(A9[i * LLOC_NX + 2], c2, LLOC_EKF_FX_JF, st), st);
+            C[i * ldc + j] = lloc_fx_add64(C[i * ldc + j], lloc_ekf_fx_priv_mulq(A9[i * LLOC_NX + 2], c2, LLOC_EKF_FX_JF, st), st);
         }
     }
 }
@@ -222,11 +200,11 @@ static LLOC_EKF_FX_NOINLINE bool prv_pivot2_ok(const int64_t *P9, lloc_fx_i128_t
     lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
     for (int k = 0; k < 3; ++k) {
         const int64_t row = k == 1 ? -P9[1] : P9[k];
-        const int64_t cs = lloc_ekf_fx_priv_rshr_i64(c[k].hi, c[k].lo, sh, st);
+        const int64_t cs = lloc_ekf_fx_priv_rshr_i64(&c[k], sh, st);
         lloc_ekf_fx_priv_mac(&acc, &row, &cs, st);
     }
     const int64_t mneg = -prv_margin(PRV_P(2, 2));
-    const int64_t m2s = lloc_ekf_fx_priv_rshr_i64(m2.hi, m2.lo, sh, st);
+    const int64_t m2s = lloc_ekf_fx_priv_rshr_i64(&m2, sh, st);
     lloc_ekf_fx_priv_mac(&acc, &mneg, &m2s, st);
     return !lloc_fx_i128_is_neg(acc) && !lloc_fx_i128_is_zero(acc);
 }
@@ -239,11 +217,15 @@ static LLOC_EKF_FX_NOINLINE bool prv_pivot2_ok(const int64_t *P9, lloc_fx_i128_t
 bool lloc_ekf_fx_priv_pd3(const int64_t *P9)
 {
     lloc_fx_stats_t st = {0u, 0u};
-    if (PRV_P(0, 1) != PRV_P(1, 0) || PRV_P(0, 2) != PRV_P(2, 0) || PRV_P(1, 2) != PRV_P(2, 1)) {
-        return false;
+    /* exactly symmetric, no off-diagonal entry INT64_MIN (their negation is taken): the three
+     * pairs (01, 10), (02, 20), (12, 21) by their indices (a loop: one test, not six) */
+    static const uint8_t off[3][2] = {{1u, 3u}, {2u, 6u}, {5u, 7u}};
+    for (int k = 0; k < 3; ++k) {
+        if (P9[off[k][0]] != P9[off[k][1]] || P9[off[k][0]] == LLOC_FX_I64_MIN) {
+            return false;
+        }
     }
-    if (PRV_P(0, 0) <= PRV_PD_MARGIN_LSB || PRV_P(1, 1) <= 0 || PRV_P(2, 2) <= 0 || PRV_P(0, 1) == LLOC_FX_I64_MIN ||
-        PRV_P(0, 2) == LLOC_FX_I64_MIN || PRV_P(1, 2) == LLOC_FX_I64_MIN) {  /* (their negation is taken) */
+    if (PRV_P(0, 0) <= PRV_PD_MARGIN_LSB || PRV_P(1, 1) <= 0 || PRV_P(2, 2) <= 0) {
         return false;
     }
     const lloc_fx_i128_t m2 = lloc_fx_i128_sub(lloc_ekf_fx_priv_mul(PRV_P(0, 0), PRV_P(1, 1)), lloc_ekf_fx_priv_mul(PRV_P(0, 1), PRV_P(0, 1)));
@@ -258,7 +240,7 @@ int64_t lloc_ekf_fx_priv_bam_to_mrad_q24(lloc_bam32_t a)
 {
     /* |a| <= 2^31 times 2^61: exact in 128 bits, one rounding; the result < 2^60 always fits */
     lloc_fx_stats_t st = {0u, 0u};
-    return lloc_ekf_fx_priv_mul_shr(a, PRV_BAM2MRAD_Q56, 56u, &st);
+    return lloc_fx_mul64(a, PRV_BAM2MRAD_Q56, 56u, &st);
 }
 
 lloc_bam32_t lloc_ekf_fx_priv_mrad_q24_to_bam(int64_t mrad_q24, lloc_fx_stats_t *st)
@@ -279,7 +261,7 @@ int64_t lloc_ekf_fx_priv_gain_apply(const lloc_ekf_fx_gain_t *g, int i, const in
         } else {
             term = lloc_fx_i128_to_i64(lloc_fx_i128_shl(lloc_ekf_fx_priv_mul(g->k[i][a], v[a]), (unsigned)(e > 127 ? 127 : e), st), st);
         }
-        out = lloc_ekf_fx_priv_add(out, term, st);
+        out = lloc_fx_add64(out, term, st);
     }
     return out;
 }
@@ -303,15 +285,23 @@ void lloc_ekf_fx_priv_gain_common(lloc_ekf_fx_gain_t *g)
 /* 2^72 / 1000, rounded */
 #define PRV_INV1000_Q72 ((int64_t)4722366482869645214)
 
-int64_t lloc_ekf_fx_priv_div1000(lloc_fx_i128_t x, unsigned sh, lloc_fx_stats_t *st)
+int64_t lloc_ekf_fx_priv_div1000(const lloc_fx_i128_t *x, unsigned sh, lloc_fx_stats_t *st)
 {
-    const int64_t y = lloc_ekf_fx_priv_rshr_i64(x.hi, x.lo, sh, st);
+    const int64_t y = lloc_ekf_fx_priv_rshr_i64(x, sh, st);
     return lloc_ekf_fx_priv_mulq(y, PRV_INV1000_Q72, 72u, st);
 }
 
 int64_t lloc_ekf_fx_priv_mul_div1000(int64_t a, int64_t b, unsigned sh, lloc_fx_stats_t *st)
 {
-    return lloc_ekf_fx_priv_div1000(lloc_fx_i128_mul_i64(a, b), sh, st);
+    const lloc_fx_i128_t p = lloc_fx_i128_mul_i64(a, b);
+    return lloc_ekf_fx_priv_div1000(&p, sh, st);
+}
+
+void lloc_ekf_fx_priv_diag3(int64_t *A9, int64_t xy, int64_t th)
+{
+    for (int k = 0; k < LLOC_NX * LLOC_NX; ++k) {
+        A9[k] = (k % (LLOC_NX + 1)) != 0 ? 0 : (k == LLOC_NX * LLOC_NX - 1 ? th : xy);
+    }
 }
 
 void lloc_ekf_fx_priv_slots_free(lloc_ekf_fx_consider_t *cs)

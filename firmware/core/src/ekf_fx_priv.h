@@ -28,22 +28,18 @@
  *                            entries: four registers, no stacked arguments at the call);
  *   lloc_ekf_fx_priv_q24     a Q64 accumulator (covariance x Jacobian) as Q40.24: rounded (half
  *                            up), saturated and counted (the accumulator by address);
- *   lloc_ekf_fx_priv_rshr_i64  round(v / 2^s) of v = hi 2^64 + lo (two's complement), s <= 127,
+ *   lloc_ekf_fx_priv_rshr_i64  round(v / 2^s) of the 128-bit v (by address), s <= 127,
  *                            as int64 (half up), saturated and counted;
- *   lloc_ekf_fx_priv_add/sub a +- b, saturated and counted;
+ *   (a +- b saturated and counted: fixed.h's lloc_fx_add64 / lloc_fx_sub64);
  *   lloc_ekf_fx_priv_mulq    round(a b / 2^s), s <= 127: the product of two Q numbers;
  *   lloc_ekf_fx_priv_mul     the exact 128-bit product (fixed.h's, once);
- *   lloc_ekf_fx_priv_mul_shr round(a b / 2^s) as fixed.c rounds (lloc_fx_i128_rshr: half away from
- *                            zero), saturated and counted;
+ *   (round(a b / 2^s) as fixed.c rounds, half away from zero, saturated: fixed.h's lloc_fx_mul64);
  *   lloc_ekf_fx_priv_bits    the bit length of |v|. */
 lloc_fx_i128_t lloc_ekf_fx_priv_mul(int64_t a, int64_t b);
-int64_t lloc_ekf_fx_priv_mul_shr(int64_t a, int64_t b, unsigned s, lloc_fx_stats_t *st);
 unsigned lloc_ekf_fx_priv_bits(lloc_fx_i128_t v);
 void lloc_ekf_fx_priv_mac(lloc_fx_i128_t *acc, const int64_t *a, const int64_t *b, lloc_fx_stats_t *st);
 int64_t lloc_ekf_fx_priv_q24(const lloc_fx_i128_t *acc, lloc_fx_stats_t *st);
-int64_t lloc_ekf_fx_priv_rshr_i64(uint64_t hi, uint64_t lo, unsigned s, lloc_fx_stats_t *st);
-int64_t lloc_ekf_fx_priv_add(int64_t a, int64_t b, lloc_fx_stats_t *st);
-int64_t lloc_ekf_fx_priv_sub(int64_t a, int64_t b, lloc_fx_stats_t *st);
+int64_t lloc_ekf_fx_priv_rshr_i64(const lloc_fx_i128_t *v, unsigned s, lloc_fx_stats_t *st);
 int64_t lloc_ekf_fx_priv_mulq(int64_t a, int64_t b, unsigned s, lloc_fx_stats_t *st);
 
 /* out = J X for 3x3 row-major matrices, J Q24.40, X Q40.24, each entry rounded once; out must not
@@ -63,7 +59,7 @@ int64_t lloc_ekf_fx_priv_bam_to_mrad_q24(lloc_bam32_t a);
 lloc_bam32_t lloc_ekf_fx_priv_mrad_q24_to_bam(int64_t mrad_q24, lloc_fx_stats_t *st);
 
 /* round(x / (1000 2^sh)): x rounded to 2^sh, then times 2^72 / 1000 (no division; within 1 LSB) */
-int64_t lloc_ekf_fx_priv_div1000(lloc_fx_i128_t x, unsigned sh, lloc_fx_stats_t *st);
+int64_t lloc_ekf_fx_priv_div1000(const lloc_fx_i128_t *x, unsigned sh, lloc_fx_stats_t *st);
 /* lloc_ekf_fx_priv_div1000 of the exact product a b */
 int64_t lloc_ekf_fx_priv_mul_div1000(int64_t a, int64_t b, unsigned sh, lloc_fx_stats_t *st);
 
@@ -88,6 +84,9 @@ typedef struct {
 void lloc_ekf_fx_priv_gain_common(lloc_ekf_fx_gain_t *g);
 /* round(sum_a K[i][a] v[a]) for v in Q40.24: Q40.24, each term rounded once, saturated and counted */
 int64_t lloc_ekf_fx_priv_gain_apply(const lloc_ekf_fx_gain_t *g, int i, const int64_t v[2], lloc_fx_stats_t *st);
+
+/* A9 (3x3 row-major) = diag(xy, xy, th): a diagonal P or, with 2^40 twice, the identity in Q40 */
+void lloc_ekf_fx_priv_diag3(int64_t *A9, int64_t xy, int64_t th);
 
 /* Free every map-line slot. */
 void lloc_ekf_fx_priv_slots_free(lloc_ekf_fx_consider_t *cs);

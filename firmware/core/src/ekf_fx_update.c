@@ -119,25 +119,24 @@ static LLOC_EKF_FX_NOINLINE lloc_status_t prv_invert(prv_fx_terms_t *t, lloc_fx_
     lloc_fx_xf_t den;
     lloc_fx_xf_from_i64(&num, 1, -(int32_t)LLOC_EKF_FX_CF);  /* 2^24 */
     (void)memset(t->A, 0, sizeof t->A);
+    lloc_fx_i128_t det = lloc_fx_i128_from_i64(t->S[0][0]);  /* m = 1: S itself, A = 1 */
     if (t->m == 1) {
         if (t->S[0][0] <= 0) {
             return LLOC_ERR_NOT_PD;
         }
         t->A[0][0] = 1;
-        lloc_fx_xf_from_i64(&den, t->S[0][0], 0);
-        lloc_fx_xf_div(&t->inv, &num, &den, st);
-        return LLOC_OK;
+    } else {
+        const lloc_fx_i128_t d0 = lloc_ekf_fx_priv_mul(t->S[0][0], t->S[1][1]);
+        det = lloc_fx_i128_sub(d0, lloc_ekf_fx_priv_mul(t->S[0][1], t->S[0][1]));  /* exact */
+        if (t->S[0][0] <= 0 || t->S[1][1] <= 0 || lloc_fx_i128_cmp(det, lloc_fx_i128_asr(d0, PRV_S_DET_SHIFT)) <= 0) {
+            return LLOC_ERR_NOT_PD;
+        }
+        t->A[0][0] = t->S[1][1];
+        t->A[1][1] = t->S[0][0];
+        t->A[0][1] = -t->S[0][1];  /* |S01| < sqrt(S00 S11): no INT64_MIN */
+        t->A[1][0] = t->A[0][1];
     }
-    const lloc_fx_i128_t d0 = lloc_ekf_fx_priv_mul(t->S[0][0], t->S[1][1]);
-    const lloc_fx_i128_t det = lloc_fx_i128_sub(d0, lloc_ekf_fx_priv_mul(t->S[0][1], t->S[0][1]));  /* exact */
-    if (t->S[0][0] <= 0 || t->S[1][1] <= 0 || lloc_fx_i128_cmp(det, lloc_fx_i128_asr(d0, PRV_S_DET_SHIFT)) <= 0) {
-        return LLOC_ERR_NOT_PD;
-    }
-    t->A[0][0] = t->S[1][1];
-    t->A[1][1] = t->S[0][0];
-    t->A[0][1] = -t->S[0][1];  /* |S01| < sqrt(S00 S11): no INT64_MIN */
-    t->A[1][0] = t->A[0][1];
-    lloc_fx_xf_from_i128(&den, det, 0);
+    lloc_fx_xf_from_i128(&den, det, 0);  /* (of a sign-extended int64: lloc_fx_xf_from_i64's value) */
     lloc_fx_xf_div(&t->inv, &num, &den, st);
     return LLOC_OK;
 }
@@ -157,7 +156,7 @@ static void prv_times_adj(const prv_fx_terms_t *t, const int64_t x[2], int64_t w
     }
     *sh = bits > 62u ? bits - 62u : 0u;
     for (int b = 0; b < m; ++b) {
-        w[b] = lloc_ekf_fx_priv_rshr_i64(acc[b].hi, acc[b].lo, *sh, st);
+        w[b] = lloc_ekf_fx_priv_rshr_i64(&acc[b], *sh, st);
     }
 }
 
@@ -213,7 +212,7 @@ static LLOC_EKF_FX_NOINLINE void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_fx
         const unsigned down = bits[b] > 62u ? bits[b] - 62u : 0u;
         const unsigned up = (bits[b] < 62u && bits[b] > 0u) ? 62u - bits[b] : 0u;
         for (int i = 0; i < LLOC_NX; ++i) {  /* k = round(N 2^(up - down) inv.m 2^-62), |k| < 2^62 */
-            const int64_t n = lloc_fx_shl64(lloc_ekf_fx_priv_rshr_i64(acc[i][b].hi, acc[i][b].lo, down, st), up, st);
+            const int64_t n = lloc_fx_shl64(lloc_ekf_fx_priv_rshr_i64(&acc[i][b], down, st), up, st);
             t->G.k[i][b] = lloc_ekf_fx_priv_mulq(n, t->inv.m, 62u, st);
         }
         /* K = U A inv 2^-24 */
@@ -226,7 +225,7 @@ static LLOC_EKF_FX_NOINLINE void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_fx
     lloc_ekf_fx_priv_gain_common(&t->G);
     for (int i = 0; i < LLOC_NX; ++i) {
         for (int j = i; j < LLOC_NX; ++j) {
-            Pn[i][j] = lloc_ekf_fx_priv_sub(ekf->P[i][j], lloc_ekf_fx_priv_gain_apply(&t->G, i, t->U[j], st), st);
+            Pn[i][j] = lloc_fx_sub64(ekf->P[i][j], lloc_ekf_fx_priv_gain_apply(&t->G, i, t->U[j], st), st);
             Pn[j][i] = Pn[i][j];
         }
     }
@@ -236,11 +235,15 @@ static LLOC_EKF_FX_NOINLINE void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_fx
 static LLOC_EKF_FX_NOINLINE void prv_state_update(const lloc_ekf_fx_t *ekf, const prv_fx_terms_t *t, const int64_t nu[2],
                                                  lloc_fx_pose_t *xn, lloc_fx_stats_t *st)
 {
-    const int64_t dx = lloc_ekf_fx_priv_gain_apply(&t->G, LLOC_IX, nu, st);
-    const int64_t dy = lloc_ekf_fx_priv_gain_apply(&t->G, LLOC_IY, nu, st);
+    const int32_t from[2] = {ekf->x.x_mm_q14, ekf->x.y_mm_q14};
+    int32_t to[2];
+    for (int i = 0; i < 2; ++i) {  /* x, y (LLOC_IX, LLOC_IY) */
+        const int64_t d = lloc_ekf_fx_priv_gain_apply(&t->G, i, nu, st);
+        to[i] = lloc_fx_sat32((int64_t)from[i] + lloc_fx_rshr64(d, 10u), st);
+    }
     const int64_t dth = lloc_ekf_fx_priv_gain_apply(&t->G, LLOC_ITH, nu, st);
-    xn->x_mm_q14 = lloc_fx_sat32((int64_t)ekf->x.x_mm_q14 + lloc_fx_rshr64(dx, 10u), st);
-    xn->y_mm_q14 = lloc_fx_sat32((int64_t)ekf->x.y_mm_q14 + lloc_fx_rshr64(dy, 10u), st);
+    xn->x_mm_q14 = to[0];
+    xn->y_mm_q14 = to[1];
     xn->theta_bam32 = lloc_fx_angle_add(ekf->x.theta_bam32, lloc_ekf_fx_priv_mrad_q24_to_bam(dth, st));
 }
 
@@ -270,11 +273,11 @@ static LLOC_EKF_FX_NOINLINE void prv_xcov_apply(int64_t *C, int ldc, int k, cons
                 lloc_fx_i128_t acc = lloc_fx_i128_make(0u, 0u);
                 lloc_ekf_fx_priv_mac(&acc, &g->kc[i][0], &v[0], st);
                 lloc_ekf_fx_priv_mac(&acc, &g->kc[i][1], &v[1], st);
-                w = lloc_ekf_fx_priv_rshr_i64(acc.hi, acc.lo, sh, st);
+                w = lloc_ekf_fx_priv_rshr_i64(&acc, sh, st);
             } else {
                 w = lloc_ekf_fx_priv_gain_apply(g, i, v, st);
             }
-            C[i * ldc + j] = lloc_ekf_fx_priv_sub(C[i * ldc + j], w, st);
+            C[i * ldc + j] = lloc_fx_sub64(C[i * ldc + j], w, st);
         }
     }
 }
@@ -373,22 +376,12 @@ static lloc_status_t prv_fuse(lloc_ekf_fx_t *ekf, int m, const int64_t *H, const
 /* line measurement                                                                           */
 /* ---------------------------------------------------------------------------------------- */
 
-/* PSD as lloc_cov2_is_psd and map_fx's line check: aa, bb >= 0, det >= -2^-16 aa bb (exact). */
-static bool prv_cov2_psd(const lloc_fx_cov2_t *c)
-{
-    if (c->aa < 0 || c->bb < 0) {
-        return false;
-    }
-    const lloc_fx_i128_t d0 = lloc_ekf_fx_priv_mul(c->aa, c->bb);
-    const lloc_fx_i128_t det = lloc_fx_i128_sub(d0, lloc_ekf_fx_priv_mul(c->ab, c->ab));
-    return lloc_fx_i128_cmp(det, lloc_fx_i128_neg(lloc_fx_i128_asr(d0, 16u))) >= 0;
-}
-
 /* The expected line and the input checks shared by both line updates; H to Q40. */
 static lloc_status_t prv_line_prepare(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas, const lloc_fx_mapline_t *ml,
                                       lloc_fx_expected_t *e, int64_t H[2][LLOC_NX])
 {
-    if (!prv_cov2_psd(&meas->cov) || !prv_cov2_psd(&ml->cov)) {
+    /* PSD as lloc_cov2_is_psd and map_fx's line check: aa, bb >= 0, det >= -2^-16 aa bb (exact) */
+    if (!lloc_map_fx_cov2_psd(&meas->cov) || !lloc_map_fx_cov2_psd(&ml->cov)) {
         ekf->stats.rejected_not_pd++;
         return LLOC_ERR_NOT_PD;
     }
@@ -542,9 +535,7 @@ static LLOC_EKF_FX_NOINLINE lloc_status_t prv_line_inputs(lloc_ekf_fx_t *ekf, co
         (void)memset(in->fresh, 0, sizeof in->fresh);
         prv_line_block(ekf, ml, &e, in->slot, in->fresh, in->Sig, &in->blk, &fx);
     } else {
-        in->R.aa = lloc_fx_add64(in->R.aa, e.cov.aa, &fx);
-        in->R.ab = lloc_fx_add64(in->R.ab, e.cov.ab, &fx);
-        in->R.bb = lloc_fx_add64(in->R.bb, e.cov.bb, &fx);
+        lloc_map_fx_cov2_add(&in->R, &e.cov, &fx);
     }
     if (fx.n_overflow != 0u) {
         ekf->stats.rejected_overflow++;
@@ -646,7 +637,9 @@ lloc_status_t lloc_ekf_fx_update_heading(lloc_ekf_fx_t *ekf, lloc_bam32_t headin
         ekf->stats.rejected_not_pd++;
         st = LLOC_ERR_NOT_PD;
     } else {
-        const int64_t H[2][LLOC_NX] = {{0, 0, LLOC_EKF_FX_J_ONE}, {0, 0, 0}};
+        int64_t H[2][LLOC_NX];  /* d(heading)/d(theta) = 1 */
+        (void)memset(H, 0, sizeof H);
+        H[0][LLOC_ITH] = LLOC_EKF_FX_J_ONE;
         const int64_t nu[2] = {lloc_ekf_fx_priv_bam_to_mrad_q24(lloc_fx_angle_sub(heading_bam32, ekf->x.theta_bam32)), 0};
         const lloc_fx_cov2_t R = {var_mrad2, 0, 0};
         /* the camera sees the world's heading: in an anchored map's frame that is theta plus the
@@ -681,9 +674,6 @@ lloc_status_t lloc_ekf_fx_line_from_segment(const lloc_fx_segment_t *seg, lloc_e
     lloc_fx_stats_t st = {0u, 0u};
     out->psi_bam32 = seg->psi_bam32;
     out->rho_mm_q14 = seg->rho_mm_q14;
-    /* rad^2 Q50 -> mrad^2 Q24: x 10^6 / 2^26; rad mm Q40 -> mrad mm Q24: x 1000 / 2^16; mm^2 Q28 -> Q24 */
-    out->cov.aa = lloc_ekf_fx_priv_mul_shr(seg->cov_psi2_q50, 1000000, 26u, &st);
-    out->cov.ab = lloc_ekf_fx_priv_mul_shr(seg->cov_psi_rho_q40, 1000, 16u, &st);
-    out->cov.bb = lloc_fx_rshr64(seg->cov_rho2_q28, 4u);
+    lloc_map_fx_seg_cov(seg, &out->cov, &st);  /* rad^2 Q50, rad mm Q40, mm^2 Q28 -> Q24 milli-units */
     return lloc_fx_stats_status(&st);
 }

@@ -136,25 +136,6 @@ void lloc_match_fx_transform_point(const lloc_fx_pose_t *pose, const lloc_fx_poi
     prv_to_robot(c, s, pose, p_world, p_robot);
 }
 
-/* floor(sqrt(x)): lloc_fx_isqrt64's digit-by-digit method started at x's top bit pair (found with
- * one count of leading zeros instead of a loop) */
-static uint64_t prv_isqrt64(uint64_t x)
-{
-    uint64_t res = 0u;
-    const unsigned top = lloc_fx_u64_bitlen(x);
-    uint64_t bit = top == 0u ? 0u : (uint64_t)1u << ((top - 1u) & ~1u);
-    while (bit != 0u) {
-        const uint64_t t = res + bit;
-        res >>= 1;
-        if (x >= t) {
-            x -= t;
-            res += bit;
-        }
-        bit >>= 2;
-    }
-    return res;
-}
-
 /* |(dx, dy)| in Q20 mm for differences in Q14 (|d| < 2^35), within 2^-20 mm below the exact value:
  * r = floor(sqrt(sq)) in Q14 by the 64-bit root (sq < 2^64: distances below 262 m; beyond, the
  * 128-bit root), then the six fraction bits from the remainder, delta = rem / (r + sqrt(sq)) in
@@ -165,7 +146,7 @@ static int64_t prv_norm_q20(int64_t dx, int64_t dy)
     if (sq.hi != 0u) {
         return (int64_t)lloc_fx_isqrt128(lloc_fx_u128_shl(sq, 12u));
     }
-    const uint64_t r = prv_isqrt64(sq.lo);
+    const uint64_t r = lloc_fx_isqrt64(sq.lo);  /* floor(sqrt) */
     const uint64_t rem = sq.lo - r * r;  /* <= 2r < 2^33 */
     return (int64_t)((r << 6) + lloc_fx_udiv64(rem << 6, 2u * r + 1u));
 }
@@ -214,7 +195,7 @@ static PRV_NOINLINE bool prv_extent_overlaps(const lloc_match_fx_cfg_t *cfg, con
     const int64_t r1 = x1 * x1 + y1 * y1;  /* < 2^61: local points within +-2^30 */
     const int64_t r2 = x2 * x2 + y2 * y2;
     /* the range in Q14 (61 nm; it is multiplied by sig_th, mrad) */
-    const int64_t r_q20 = (int64_t)prv_isqrt64((uint64_t)(r1 > r2 ? r1 : r2)) * 64;
+    const int64_t r_q20 = (int64_t)lloc_fx_isqrt64((uint64_t)(r1 > r2 ? r1 : r2)) * 64;
     /* r sig_th: mm x mrad / 1000 = mm */
     const int64_t r_th = lloc_fx_sdiv64(lloc_fx_mul64(r_q20, sig_th_q20, 20u, fx), 1000);
     const int64_t k_sig = lloc_fx_mul64((int64_t)cfg->overlap_sigmas_q16, lloc_fx_add64(sig_xy_q20, r_th, fx), 16u, fx);
@@ -238,16 +219,6 @@ static int64_t prv_fold_half_pi(lloc_bam32_t d)
 
 /* ---- covariances and the Mahalanobis gate ------------------------------------------------- */
 
-/* The local segment's (psi, rho) covariance in Q40.24 (mrad^2, mrad mm, mm^2): rad^2 Q50 x 1e6 /
- * 2^26 = x 15625 / 2^20, rad mm Q40 x 1000 / 2^16 = x 125 / 2^13, mm^2 Q28 / 2^4. ab with the
- * sign of the consistent normal. */
-static void prv_local_cov(const lloc_fx_segment_t *L, bool flip, lloc_fx_cov2_t *c, lloc_fx_stats_t *fx)
-{
-    c->aa = lloc_fx_mul64(L->cov_psi2_q50, 15625, 20u, fx);
-    c->ab = lloc_fx_mul64(L->cov_psi_rho_q40, flip ? -125 : 125, 13u, fx);
-    c->bb = lloc_fx_rshr64(L->cov_rho2_q28, 4u);
-}
-
 /* S += H P H^T: each entry one sum of nine exact products H_aj H_bk P_jk (Q30 Q30 Q24 = Q84,
  * |.| < 2^123 each, the sum < 2^127), rounded once to Q24 */
 static PRV_NOINLINE void prv_add_hph(const lloc_fx_expected_t *e, const lloc_q40_24_t *P, lloc_fx_cov2_t *S, lloc_fx_stats_t *fx)
@@ -266,9 +237,8 @@ static PRV_NOINLINE void prv_add_hph(const lloc_fx_expected_t *e, const lloc_q40
         }
         add[n] = lloc_fx_i128_to_i64(lloc_fx_i128_rshr(acc, 60u), fx);
     }
-    S->aa = lloc_fx_add64(S->aa, add[0], fx);
-    S->ab = lloc_fx_add64(S->ab, add[1], fx);
-    S->bb = lloc_fx_add64(S->bb, add[2], fx);
+    const lloc_fx_cov2_t hph = {add[0], add[1], add[2]};
+    lloc_map_fx_cov2_add(S, &hph, fx);
 }
 
 /* The chi-square gate nu^T S^-1 nu < chi2 as nu^T adj(S) nu < chi2 det(S), exact (192 bits), and
@@ -285,11 +255,16 @@ static PRV_NOINLINE bool prv_mahal2(const lloc_fx_cov2_t *S, int64_t nu_psi, int
     }
     /* nu_psi^2 bb - 2 nu_psi nu_rho ab + nu_rho^2 aa (Q72, >= 0: S is positive definite);
      * |2 nu_psi nu_rho| < 2^75 (|nu_psi| < 2^36, |nu_rho| < 2^38 after the T_rho gate) */
-    const lloc_fx_i128_t cross = prv_mul(nu_psi, nu_rho);
+    /* the terms (nu_psi nu_psi) bb, (nu_psi (-2 nu_rho)) ab, (nu_rho nu_rho) aa in that order;
+     * -2 nu_rho fits (|nu_rho| < 2^42: a Q14 difference below 2^32 units, in Q24) and the product
+     * is -(2 nu_psi nu_rho) exactly */
+    const int64_t u[3] = {nu_psi, nu_psi, nu_rho};
+    const int64_t v[3] = {nu_psi, -2 * nu_rho, nu_rho};
+    const int64_t w[3] = {S->bb, S->ab, S->aa};
     prv_i192_t acc = {{0u, 0u, 0u}};
-    prv_i192_mac(&acc, prv_mul(nu_psi, nu_psi), S->bb);
-    prv_i192_mac(&acc, lloc_fx_i128_neg(lloc_fx_i128_add(cross, cross)), S->ab);
-    prv_i192_mac(&acc, prv_mul(nu_rho, nu_rho), S->aa);
+    for (int k = 0; k < 3; ++k) {
+        prv_i192_mac(&acc, prv_mul(u[k], v[k]), w[k]);
+    }
     lloc_fx_xf_t xn;
     prv_i192_to_xf(&xn, acc, 72);
     prv_i192_mac(&acc, det, -chi2_q24);  /* num - chi2 det: Q48 x Q24 = Q72 */
@@ -361,11 +336,12 @@ static PRV_NOINLINE bool prv_gate_cost(const prv_ctx_t *cx, const lloc_fx_segmen
                                        const lloc_fx_expected_t *e, lloc_match_fx_pair_t *pr, lloc_fx_stats_t *fx)
 {
     const uint32_t sat_before = fx->n_overflow;
+    /* the local segment's covariance, ab with the sign of the consistent normal (|ab| < 2^57:
+     * never saturated, so negating the rounded value is rounding the negated one) */
     lloc_fx_cov2_t S;
-    prv_local_cov(L, flip, &S, fx);
-    S.aa = lloc_fx_add64(S.aa, e->cov.aa, fx);
-    S.ab = lloc_fx_add64(S.ab, e->cov.ab, fx);
-    S.bb = lloc_fx_add64(S.bb, e->cov.bb, fx);
+    lloc_map_fx_seg_cov(L, &S, fx);
+    S.ab = flip ? -S.ab : S.ab;
+    lloc_map_fx_cov2_add(&S, &e->cov, fx);
     if (cx->P != NULL) {
         prv_add_hph(e, cx->P, &S, fx);
     }
@@ -465,7 +441,9 @@ static uint64_t prv_sqrt128_approx(lloc_fx_i128_t x)
 {
     const unsigned bits = lloc_fx_u128_bitlen(x);
     const unsigned s = bits > 62u ? (bits - 61u) & ~1u : 0u;
-    return prv_isqrt64(lloc_fx_u128_shr(x, s).lo) << (s / 2u);
+    const uint64_t root = lloc_fx_isqrt64(lloc_fx_u128_shr(x, s).lo);
+    const unsigned back = s / 2u;
+    return root << back;
 }
 
 /* The extent test's sigmas (match.c): position = sqrt of the xy block's largest eigenvalue
