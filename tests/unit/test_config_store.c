@@ -470,6 +470,134 @@ static void test_flash_errors_keep_the_active_bank(void **state)
     assert_int_equal(tiny.n_erase + tiny.n_write, 0u);
 }
 
+/* ---- a flash that stores a wrong byte and reports success ----------------------------------- */
+
+/* Wraps a fake flash: the write that covers image offset `at` stores that byte XOR `mask`. With
+ * `recrc`, the header write also carries the CRCs of the body as the flash holds it, so the bank is
+ * intact and committed but holds another value than the one saved (a consistent lie: only the
+ * read-back's comparison of the values can see it). */
+typedef struct {
+    lloc_fake_flash_t *ff;
+    lloc_cfg_flash_t iface;
+    uint32_t at;
+    uint8_t mask;
+    bool recrc;
+} prv_liar_t;
+
+static lloc_status_t prv_liar_erase(void *ctx, uint8_t bank)
+{
+    const prv_liar_t *l = ctx;
+    return l->ff->iface.erase(l->ff->iface.ctx, bank);
+}
+
+static lloc_status_t prv_liar_read(void *ctx, uint8_t bank, uint32_t off, uint8_t *dst, uint32_t n)
+{
+    const prv_liar_t *l = ctx;
+    return l->ff->iface.read(l->ff->iface.ctx, bank, off, dst, n);
+}
+
+static lloc_status_t prv_liar_write(void *ctx, uint8_t bank, uint32_t off, const uint8_t *src, uint32_t n)
+{
+    const prv_liar_t *l = ctx;
+    uint8_t tmp[LLOC_FAKE_FLASH_MAX];
+    assert_true(n <= sizeof tmp);
+    memcpy(tmp, src, n);
+    if (l->at >= off && l->at - off < n) {
+        tmp[l->at - off] ^= l->mask;
+    }
+    if (l->recrc && off == 0u && n >= 24u) {  /* the header without its commit word */
+        uint32_t body_len;
+        memcpy(&body_len, tmp + 12, 4);
+        prv_put32(tmp + 16, lloc_cfg_store_crc32(0u, l->ff->mem[bank] + LLOC_CFG_STORE_HDR_LEN, body_len));
+        prv_put32(tmp + 20, lloc_cfg_store_crc32(0u, tmp, 20));
+    }
+    return l->ff->iface.write(l->ff->iface.ctx, bank, off, tmp, n);
+}
+
+static void prv_liar_init(prv_liar_t *l, lloc_fake_flash_t *ff, uint32_t at, uint8_t mask, bool recrc)
+{
+    l->ff = ff;
+    l->iface = ff->iface;
+    l->iface.ctx = l;
+    l->iface.erase = prv_liar_erase;
+    l->iface.write = prv_liar_write;
+    l->iface.read = prv_liar_read;
+    l->at = at;
+    l->mask = mask;
+    l->recrc = recrc;
+}
+
+/* Any wrong byte of the header (its checked words) or the body: the save reports LLOC_ERR_IO, the
+ * store keeps the active bank and its sequence, and the next start loads the older configuration. */
+static void test_save_reports_a_wrong_byte(void **state)
+{
+    (void)state;
+    static lloc_fake_flash_t ff;
+    lloc_cfg_store_t st;
+    lloc_config_t c1, c2, got;
+    lloc_rng_t r;
+    lloc_rng_seed(&r, 11);
+    prv_random_cfg(&r, &c1);
+    prv_random_cfg(&r, &c2);
+    const uint32_t end = LLOC_CFG_STORE_HDR_LEN + lloc_cfg_store_body_len();
+    unsigned n_tried = 0u;
+    for (uint32_t at = 0u; at < end; ++at) {
+        if (at >= 28u && at < LLOC_CFG_STORE_HDR_LEN) {
+            continue;  /* the commit word's padding: no check covers it (docs/config.md) */
+        }
+        lloc_fake_flash_init(&ff, BANK_SIZE);
+        (void)prv_restart(&ff, &st, &got);
+        prv_save_ok(&st, &c1);
+        prv_liar_t liar;
+        prv_liar_init(&liar, &ff, at, (uint8_t)(1u << (at % 8u)), false);
+        assert_int_equal(lloc_cfg_store_init(&st, &liar.iface), LLOC_OK);
+        assert_int_equal(lloc_cfg_store_load(&st, &got, NULL), LLOC_OK);
+        assert_int_equal(lloc_cfg_store_save(&st, &c2, NULL), LLOC_ERR_IO);
+        assert_int_equal(st.active_bank, 0u);
+        assert_int_equal(st.seq, 1u);
+        const lloc_cfg_load_info_t info = prv_restart(&ff, &st, &got);
+        assert_int_equal(info.bank, 0u);
+        assert_true(prv_same_cfg(&got, &c1));
+        ++n_tried;
+    }
+    assert_true(n_tried > 400u);
+    /* the same flash without the fault: the save goes through (the wrapper itself is transparent) */
+    lloc_fake_flash_init(&ff, BANK_SIZE);
+    prv_liar_t ok;
+    prv_liar_init(&ok, &ff, UINT32_MAX, 0u, true);
+    assert_int_equal(lloc_cfg_store_init(&st, &ok.iface), LLOC_OK);
+    assert_int_equal(lloc_cfg_store_load(&st, &got, NULL), LLOC_OK);
+    prv_save_ok(&st, &c2);
+}
+
+/* A bank whose CRCs agree with a wrong value (ts_s's last mantissa bit, still in range): only the
+ * read-back's value comparison can refuse it, and it does. */
+static void test_save_compares_the_values_read_back(void **state)
+{
+    (void)state;
+    static lloc_fake_flash_t ff;
+    lloc_cfg_store_t st;
+    lloc_config_t c, got;
+    lloc_rng_t r;
+    lloc_rng_seed(&r, 12);
+    prv_random_cfg(&r, &c);
+    const lloc_param_desc_t *first = lloc_params_at(0);
+    assert_int_equal(first->id, 0x0001u);  /* ts_s, the first record: its value's low byte at 36 */
+    lloc_fake_flash_init(&ff, BANK_SIZE);
+    prv_liar_t liar;
+    prv_liar_init(&liar, &ff, LLOC_CFG_STORE_HDR_LEN + LLOC_CFG_STORE_REC_HDR, 0x01u, true);
+    assert_int_equal(lloc_cfg_store_init(&st, &liar.iface), LLOC_OK);
+    assert_int_equal(lloc_cfg_store_load(&st, &got, NULL), LLOC_OK);
+    assert_int_equal(lloc_cfg_store_save(&st, &c, NULL), LLOC_ERR_IO);
+    assert_int_equal(st.active_bank, LLOC_CFG_BANK_NONE);
+    /* the bank is intact, so a start loads it: the wrong value differs from the saved one by one ulp */
+    const lloc_cfg_load_info_t info = prv_restart(&ff, &st, &got);
+    assert_int_equal(info.source, LLOC_CFG_SRC_FLASH);
+    assert_false(prv_same_cfg(&got, &c));
+    got.ts_s = c.ts_s;
+    assert_true(prv_same_cfg(&got, &c));
+}
+
 /* ---- power loss ------------------------------------------------------------------------------ */
 
 typedef struct {
@@ -622,6 +750,8 @@ int main(void)
         cmocka_unit_test(test_foreign_image_unknown_and_missing_ids),
         cmocka_unit_test(test_refused_images),
         cmocka_unit_test(test_flash_errors_keep_the_active_bank),
+        cmocka_unit_test(test_save_reports_a_wrong_byte),
+        cmocka_unit_test(test_save_compares_the_values_read_back),
         cmocka_unit_test(test_power_loss_at_every_byte),
         cmocka_unit_test(test_power_loss_random_histories),
     };

@@ -35,27 +35,19 @@ void lloc_app_flash_bind(lloc_app_t *app)
 
 /* ---- what changes live ------------------------------------------------------------------- */
 
-/* The restart-only parameters (lloc_params_needs_restart: the one list, in params.c) keep the
- * values the localizer started with. */
-static void prv_keep_restart_fields(lloc_config_t *run, const lloc_config_t *old)
+/* The restart-only parameters (lloc_params_needs_restart: the one list, in params.c) keep in *run
+ * the values the localizer started with (*old); true when one of them differs in *run. */
+static bool prv_keep_restart_fields(lloc_config_t *run, const lloc_config_t *old)
 {
+    bool differs = false;
     for (size_t i = 0; i < lloc_params_count(); ++i) {
         const lloc_param_desc_t *d = lloc_params_at(i);
         if (lloc_params_needs_restart(d)) {
+            differs = differs || !lloc_params_same(run, old, d);
             lloc_params_copy(run, old, d);
         }
     }
-}
-
-static bool prv_restart_differs(const lloc_config_t *a, const lloc_config_t *b)
-{
-    for (size_t i = 0; i < lloc_params_count(); ++i) {
-        const lloc_param_desc_t *d = lloc_params_at(i);
-        if (lloc_params_needs_restart(d) && !lloc_params_same(a, b, d)) {
-            return true;
-        }
-    }
-    return false;
+    return differs;
 }
 
 /* After a change of app->cfg: push the live fields into the running localizer's copy. */
@@ -66,8 +58,7 @@ static void prv_apply_live(lloc_app_t *app)
     }
     const lloc_config_t *cur = lloc_app_core_cfg(app);
     lloc_config_t run = app->cfg;
-    prv_keep_restart_fields(&run, cur);
-    if (prv_restart_differs(&app->cfg, cur)) {
+    if (prv_keep_restart_fields(&run, cur)) {
         app->flags |= LLOC_APP_F_RESTART_PENDING;
     } else {
         app->flags &= ~LLOC_APP_F_RESTART_PENDING;
@@ -103,12 +94,9 @@ static void prv_record(lloc_app_t *app, uint8_t source, uint8_t op, uint16_t id)
 /* The parameter's old value back into cfg as it was (no check: it was part of a valid cfg). */
 static void prv_restore(lloc_config_t *cfg, uint16_t id, const lloc_param_value_t *old)
 {
-    for (size_t i = 0; i < lloc_params_count(); ++i) {
-        const lloc_param_desc_t *d = lloc_params_at(i);
-        if (d != NULL && d->id == id) {
-            lloc_params_poke(cfg, d, old);
-            return;
-        }
+    const lloc_param_desc_t *d = lloc_params_by_id(id);
+    if (d != NULL) {
+        lloc_params_poke(cfg, d, old);
     }
 }
 #endif

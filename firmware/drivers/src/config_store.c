@@ -73,27 +73,17 @@ static uint8_t prv_value_len(uint8_t type)
     }
 }
 
-/* Encode a value; returns its length. */
-static uint8_t prv_encode_value(const lloc_param_value_t *v, uint8_t *out)
+/* The row's field as an unsigned integer of its size (1, 2, 4 or 8 bytes): its bits. A record's
+ * value is these bits, little-endian, in prv_value_len(type) bytes (a U32 row over a uint16_t
+ * field zero-extended; an I8 field its byte; a REAL its binary32 or binary64 bits). */
+static uint64_t prv_field_bits(const lloc_config_t *c, const lloc_param_desc_t *d)
 {
-    switch (v->type) {
-    case LLOC_PARAM_REAL: {
-#if defined(LLOC_CFG_REAL_DOUBLE)
-        uint64_t bits;
-        (void)memcpy(&bits, &v->v.r, sizeof bits);
-        prv_put_u32(out, (uint32_t)bits);
-        prv_put_u32(out + 4, (uint32_t)(bits >> 32));
-        return 8u;
-#else
-        uint32_t bits;
-        (void)memcpy(&bits, &v->v.r, sizeof bits);
-        prv_put_u32(out, bits);
-        return 4u;
-#endif
-    }
-    case LLOC_PARAM_U8: out[0] = (uint8_t)v->v.u32; return 1u;
-    case LLOC_PARAM_I8: out[0] = (uint8_t)(int8_t)v->v.i32; return 1u;
-    default: prv_put_u32(out, v->v.u32); return 4u;
+    const unsigned char *p = (const unsigned char *)c + d->offset;
+    switch (d->size_log2) {
+    case 0u: return *p;
+    case 1u: { uint16_t x; (void)memcpy(&x, p, sizeof x); return x; }
+    case 2u: { uint32_t x; (void)memcpy(&x, p, sizeof x); return x; }
+    default: { uint64_t x; (void)memcpy(&x, p, sizeof x); return x; }
     }
 }
 
@@ -101,8 +91,7 @@ static uint8_t prv_encode_value(const lloc_param_value_t *v, uint8_t *out)
 static lloc_status_t prv_decode_value(uint8_t type, const uint8_t *in, uint8_t len, lloc_param_value_t *v)
 {
     v->type = type;
-    switch (type) {
-    case LLOC_PARAM_REAL:
+    if (type == LLOC_PARAM_REAL) {
         /* either width is accepted, so images move between the float and double builds */
         if (len == 4u) {
             const uint32_t bits = prv_get_u32(in);
@@ -116,27 +105,18 @@ static lloc_status_t prv_decode_value(uint8_t type, const uint8_t *in, uint8_t l
             return LLOC_ERR_FORMAT;
         }
         return LLOC_OK;
-    case LLOC_PARAM_U8:
-        if (len != 1u) {
-            return LLOC_ERR_FORMAT;
-        }
-        v->v.u32 = in[0];
-        return LLOC_OK;
-    case LLOC_PARAM_I8:
-        if (len != 1u) {
-            return LLOC_ERR_FORMAT;
-        }
-        v->v.i32 = (int8_t)in[0];  /* NOLINT(bugprone-signed-char-misuse,cert-str34-c): sign extension is the point */
-        return LLOC_OK;
-    case LLOC_PARAM_U32:
-        if (len != 4u) {
-            return LLOC_ERR_FORMAT;
-        }
-        v->v.u32 = prv_get_u32(in);
-        return LLOC_OK;
-    default:
+    }
+    if ((type != LLOC_PARAM_U8 && type != LLOC_PARAM_I8 && type != LLOC_PARAM_U32) || len != prv_value_len(type)) {
         return LLOC_ERR_FORMAT;
     }
+    if (type == LLOC_PARAM_U32) {
+        v->v.u32 = prv_get_u32(in);
+    } else if (type == LLOC_PARAM_U8) {
+        v->v.u32 = in[0];
+    } else {
+        v->v.i32 = (int8_t)in[0];  /* NOLINT(bugprone-signed-char-misuse,cert-str34-c): sign extension is the point */
+    }
+    return LLOC_OK;
 }
 
 uint32_t lloc_cfg_store_body_len(void)
@@ -398,15 +378,15 @@ lloc_status_t lloc_cfg_store_save(lloc_cfg_store_t *st, const lloc_config_t *cfg
     w.st = LLOC_OK;
     for (size_t i = 0; i < lloc_params_count(); ++i) {
         const lloc_param_desc_t *d = lloc_params_at(i);
-        lloc_param_value_t v;
         uint8_t rec[LLOC_CFG_STORE_REC_HDR + 8u];
-        if (lloc_params_get(cfg, d->id, &v) != LLOC_OK) {
-            return LLOC_ERR_ARG;  /* unreachable: every row's id is found */
-        }
-        prv_put_u16(rec, d->id);
-        rec[2] = d->type;
-        rec[3] = prv_encode_value(&v, rec + LLOC_CFG_STORE_REC_HDR);
-        prv_put(&w, rec, LLOC_CFG_STORE_REC_HDR + rec[3]);
+        const uint8_t len = prv_value_len(d->type);
+        const uint64_t bits = prv_field_bits(cfg, d);
+        prv_put_u16(rec, (uint16_t)d->id);
+        rec[2] = (uint8_t)d->type;
+        rec[3] = len;
+        prv_put_u32(rec + LLOC_CFG_STORE_REC_HDR, (uint32_t)bits);
+        prv_put_u32(rec + LLOC_CFG_STORE_REC_HDR + 4u, (uint32_t)(bits >> 32));  /* beyond len: not sent */
+        prv_put(&w, rec, LLOC_CFG_STORE_REC_HDR + (uint32_t)len);
     }
     if (w.fill > 0u) {
         const uint32_t padded = (w.fill + LLOC_CFG_STORE_WRITE_ALIGN - 1u) / LLOC_CFG_STORE_WRITE_ALIGN *
@@ -441,11 +421,10 @@ lloc_status_t lloc_cfg_store_save(lloc_cfg_store_t *st, const lloc_config_t *cfg
         return LLOC_ERR_IO;
     }
     /* every field bit-identical (a REAL by its bits: the store must not round anything); the
-     * field's bytes are its value for every type, so this is the value comparison */
+     * field's bits are its value for every type, so this is the value comparison */
     for (size_t i = 0; i < lloc_params_count(); ++i) {
         const lloc_param_desc_t *d = lloc_params_at(i);
-        const size_t off = d->offset;
-        if (memcmp((const unsigned char *)cfg + off, (const unsigned char *)&back + off, lloc_params_size(d)) != 0) {
+        if (prv_field_bits(cfg, d) != prv_field_bits(&back, d)) {
             return LLOC_ERR_IO;
         }
     }
