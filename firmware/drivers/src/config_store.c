@@ -199,11 +199,14 @@ static lloc_status_t prv_check_bank(const lloc_cfg_flash_t *f, uint8_t bank, llo
     lloc_params_reset(cfg);
     uint32_t off = 0;
     while (off < body_len) {
-        uint8_t rh[LLOC_CFG_STORE_REC_HDR];
+        /* the record's header and at most 8 value bytes in one read (all inside the body) */
+        uint8_t rh[LLOC_CFG_STORE_REC_HDR + 8u];
         if (body_len - off < LLOC_CFG_STORE_REC_HDR) {
             return LLOC_ERR_FORMAT;
         }
-        if (prv_read(f, bank, LLOC_CFG_STORE_HDR_LEN + off, rh, sizeof rh) != LLOC_OK) {
+        const uint32_t avail = body_len - off;
+        if (prv_read(f, bank, LLOC_CFG_STORE_HDR_LEN + off, rh, avail < sizeof rh ? avail : (uint32_t)sizeof rh) !=
+            LLOC_OK) {
             return LLOC_ERR_IO;
         }
         const uint16_t id = prv_get_u16(rh);
@@ -226,13 +229,9 @@ static lloc_status_t prv_check_bank(const lloc_cfg_flash_t *f, uint8_t bank, llo
         if (type != d->type || len > 8u || (seen[ix / 8u] & (1u << (ix % 8u))) != 0u) {
             return LLOC_ERR_FORMAT;  /* ids never change type; a duplicate means a broken writer */
         }
-        uint8_t val[8];
-        if (prv_read(f, bank, LLOC_CFG_STORE_HDR_LEN + off, val, len) != LLOC_OK) {
-            return LLOC_ERR_IO;
-        }
         off += len;
         lloc_param_value_t v;
-        st = prv_decode_value(type, val, len, &v);
+        st = prv_decode_value(type, rh + LLOC_CFG_STORE_REC_HDR, len, &v);  /* len <= 8: read above */
         if (st != LLOC_OK) {
             return st;
         }
