@@ -683,20 +683,12 @@ static void prv_integ_convert(const lloc_integ_cfg_t *in, lloc_integ_fx_cfg_t *c
     c->lost_sigma_xy_mm_q14 = c->lost_sigma_xy_mm_q14 < 1 ? 1 : c->lost_sigma_xy_mm_q14;
 }
 
-/* A section of lines, odometry or integrity: the table's checks (*bad_field the field's name), the
- * conversion, the fixed module's own validation (its names); *out (that section's fixed type)
- * written on LLOC_OK only. One body for the three (the same steps; the conversion and the
- * validation by the section). */
-typedef union {
-    lloc_lines_fx_cfg_t lines;
-    lloc_odom_fx_cfg_t odom;
-    lloc_integ_fx_cfg_t integ;
-} prv_section_t;
-
-static PRV_NOINLINE lloc_status_t prv_section(const lloc_config_t *cfg, uint8_t sec, uint8_t mode, void *out,
-                                              const char **bad_field)
+/* Each section: the table's checks (*bad_field the field's name), the conversion, the fixed
+ * module's own validation (its names). *out written on LLOC_OK only. */
+static PRV_NOINLINE lloc_status_t prv_lines(const lloc_config_t *cfg, uint8_t mode, lloc_lines_fx_cfg_t *out,
+                                            const char **bad_field)
 {
-    const char *bad = prv_check(cfg, sec, mode);
+    const char *bad = prv_check(cfg, S_LINES, mode);
     if (bad_field != NULL) {
         *bad_field = bad;
     }
@@ -705,36 +697,54 @@ static PRV_NOINLINE lloc_status_t prv_section(const lloc_config_t *cfg, uint8_t 
     }
     lloc_fx_stats_t st;  /* every validated value fits its fixed field */
     lloc_fx_stats_reset(&st);
-    prv_section_t c;
-    size_t n;
-    if (sec == S_LINES) {
-        prv_lines_convert(&cfg->lines, mode, &c.lines, &st);
-        n = sizeof c.lines;
-    } else if (sec == S_ODOM) {
-        prv_odom_convert(&cfg->odom, &c.odom, &st);
-        n = sizeof c.odom;
-    } else {
-        prv_integ_convert(&cfg->integ, &c.integ, &st);
-        n = sizeof c.integ;
-    }
-    if (lloc_fx_stats_status(&st) != LLOC_OK) {
+    lloc_lines_fx_cfg_t c;
+    prv_lines_convert(&cfg->lines, mode, &c, &st);
+    if (lloc_fx_stats_status(&st) != LLOC_OK || lloc_lines_fx_cfg_validate(&c, bad_field) != LLOC_OK) {
         return LLOC_ERR_RANGE;
     }
-    lloc_status_t v;
-    if (sec == S_LINES) {
-        v = lloc_lines_fx_cfg_validate(&c.lines, &bad);
-    } else if (sec == S_ODOM) {
-        v = lloc_odom_fx_cfg_validate(&c.odom, &bad);
-    } else {
-        v = lloc_integ_fx_cfg_validate(&c.integ, &bad);
-    }
+    *out = c;
+    return LLOC_OK;
+}
+
+static PRV_NOINLINE lloc_status_t prv_odom(const lloc_config_t *cfg, uint8_t mode, lloc_odom_fx_cfg_t *out,
+                                           const char **bad_field)
+{
+    const char *bad = prv_check(cfg, S_ODOM, mode);
     if (bad_field != NULL) {
         *bad_field = bad;
     }
-    if (v != LLOC_OK) {
+    if (bad != NULL) {
         return LLOC_ERR_RANGE;
     }
-    (void)memcpy(out, &c, n);
+    lloc_fx_stats_t st;
+    lloc_fx_stats_reset(&st);
+    lloc_odom_fx_cfg_t c;
+    prv_odom_convert(&cfg->odom, &c, &st);
+    if (lloc_fx_stats_status(&st) != LLOC_OK || lloc_odom_fx_cfg_validate(&c, bad_field) != LLOC_OK) {
+        return LLOC_ERR_RANGE;
+    }
+    *out = c;
+    return LLOC_OK;
+}
+
+static PRV_NOINLINE lloc_status_t prv_integ(const lloc_config_t *cfg, uint8_t mode, lloc_integ_fx_cfg_t *out,
+                                            const char **bad_field)
+{
+    const char *bad = prv_check(cfg, S_INTEG, mode);
+    if (bad_field != NULL) {
+        *bad_field = bad;
+    }
+    if (bad != NULL) {
+        return LLOC_ERR_RANGE;
+    }
+    lloc_fx_stats_t st;
+    lloc_fx_stats_reset(&st);
+    lloc_integ_fx_cfg_t c;
+    prv_integ_convert(&cfg->integ, &c, &st);
+    if (lloc_fx_stats_status(&st) != LLOC_OK || lloc_integ_fx_cfg_validate(&c, bad_field) != LLOC_OK) {
+        return LLOC_ERR_RANGE;
+    }
+    *out = c;
     return LLOC_OK;
 }
 
@@ -784,7 +794,7 @@ lloc_status_t lloc_lines_fx_cfg_from_f32(const lloc_lines_cfg_f32_t *in, uint8_t
     l->min_length_m = prv_real_of_bits(in->min_length_m);
     l->sweep_s = prv_real_of_bits(in->sweep_s);
     l->fov_share = prv_real_of_bits(in->fov_share);
-    return prv_section(&c, S_LINES, mode, out, bad_field);
+    return prv_lines(&c, mode, out, bad_field);
 }
 
 lloc_status_t lloc_odom_fx_cfg_from_f32(const lloc_odom_cfg_f32_t *in, uint8_t mode, lloc_odom_fx_cfg_t *out,
@@ -804,7 +814,7 @@ lloc_status_t lloc_odom_fx_cfg_from_f32(const lloc_odom_cfg_f32_t *in, uint8_t m
     o->right_sign = in->right_sign;
     o->max_wheel_speed_m_s = prv_real_of_bits(in->max_wheel_speed_m_s);
     o->wheel_ratio = prv_real_of_bits(in->wheel_ratio);
-    return prv_section(&c, S_ODOM, mode, out, bad_field);
+    return prv_odom(&c, mode, out, bad_field);
 }
 
 void lloc_odom_fx_cfg_default(lloc_odom_fx_cfg_t *cfg)
@@ -841,7 +851,7 @@ lloc_status_t lloc_integ_fx_cfg_from_f32(const lloc_integ_cfg_f32_t *in, uint8_t
     g->max_sigma_xy_m = prv_real_of_bits(in->max_sigma_xy_m);
     g->max_sigma_theta_rad = prv_real_of_bits(in->max_sigma_theta_rad);
     g->lost_sigma_xy_m = prv_real_of_bits(in->lost_sigma_xy_m);
-    return prv_section(&c, S_INTEG, mode, out, bad_field);
+    return prv_integ(&c, mode, out, bad_field);
 }
 
 void lloc_integ_fx_cfg_default(lloc_integ_fx_cfg_t *cfg)
@@ -955,7 +965,7 @@ lloc_status_t lloc_loc_fx_cfg_from_f32(const lloc_config_t *in, uint8_t mode, ll
     (void)memset(&c, 0, sizeof c);
     const char *bad = NULL;
     lloc_status_t st = LLOC_OK;
-    if (prv_section(in, S_LINES, mode, &c.lines, NULL) != LLOC_OK) {
+    if (prv_lines(in, mode, &c.lines, NULL) != LLOC_OK) {
         bad = "lines";
         st = LLOC_ERR_RANGE;
     }
@@ -968,10 +978,10 @@ lloc_status_t lloc_loc_fx_cfg_from_f32(const lloc_config_t *in, uint8_t mode, ll
         st = LLOC_ERR_RANGE;
     }
     if (st == LLOC_OK) {
-        st = prv_section(in, S_ODOM, mode, &c.odom, &bad);
+        st = prv_odom(in, mode, &c.odom, &bad);
     }
     if (st == LLOC_OK) {
-        st = prv_section(in, S_INTEG, mode, &c.integ, &bad);
+        st = prv_integ(in, mode, &c.integ, &bad);
     }
     if (st == LLOC_OK) {
         bad = prv_loc_own(in, mode, &c);
