@@ -158,38 +158,20 @@ LLOC_FX_INLINE void prv_w_inc(uint64_t *hi, uint64_t *lo)
     }
 }
 
+/* the 128-bit shifts of fixed.h on the two words in place (one copy of the shifts in the size
+ * build) */
 LLOC_FX_INLINE void prv_w_shr(uint64_t *hi, uint64_t *lo, unsigned s)
 {
-    if (s == 0u) {
-        return;
-    }
-    if (s >= 128u) {
-        *hi = 0u;
-        *lo = 0u;
-    } else if (s >= 64u) {
-        *lo = *hi >> (s - 64u);
-        *hi = 0u;
-    } else {
-        *lo = (*lo >> s) | (*hi << (64u - s));
-        *hi >>= s;
-    }
+    const lloc_fx_i128_t r = lloc_fx_u128_shr(lloc_fx_i128_make(*hi, *lo), s);
+    *hi = r.hi;
+    *lo = r.lo;
 }
 
 LLOC_FX_INLINE void prv_w_shl(uint64_t *hi, uint64_t *lo, unsigned s)
 {
-    if (s == 0u) {
-        return;
-    }
-    if (s >= 128u) {
-        *hi = 0u;
-        *lo = 0u;
-    } else if (s >= 64u) {
-        *hi = *lo << (s - 64u);
-        *lo = 0u;
-    } else {
-        *hi = (*hi << s) | (*lo >> (64u - s));
-        *lo <<= s;
-    }
+    const lloc_fx_i128_t r = lloc_fx_u128_shl(lloc_fx_i128_make(*hi, *lo), s);
+    *hi = r.hi;
+    *lo = r.lo;
 }
 
 /* round(v / 2^s) of the unsigned value v = hi 2^64 + lo, 1 <= s (halves up): for lloc_fx_i128_rshr
@@ -654,7 +636,7 @@ static const uint32_t prv_sin_tab[129] = {
 
 #define PRV_TWO_PI_Q28 1686629713  /* round(2 pi * 2^28) */
 
-/* round(v / 2^s) for 1 <= s <= 63 and v < 2^63 (lloc_fx_rshr64 of a non-negative value) */
+/* round(v / 2^s) for 1 <= s <= 63 and v + 2^(s - 1) < 2^64 (lloc_fx_rshr64 of a non-negative value) */
 static uint64_t prv_urshr64(uint64_t v, unsigned s)
 {
     const unsigned s1 = s - 1u;
@@ -748,30 +730,29 @@ static const int64_t prv_atan_tab[PRV_CORDIC_STEPS] = {
 
 /* atan(y / x) for 0 <= y <= x, x in [2^60, 2^61), in units of 2^-40 turn: CORDIC vectoring. The
  * residual after 36 steps is below atan(2^-35) (0.02 BAM32 units), the table's rounding below
- * 18 * 2^-40 turn (0.07 units); x stays below 2^62.3 (gain 1.65 of a vector up to sqrt 2 * 2^61). */
-static int64_t prv_cordic_atan(int64_t x, int64_t y)
+ * 18 * 2^-40 turn (0.07 units); x stays below 2^62.3 (gain 1.65 of a vector up to sqrt 2 * 2^61).
+ * Each step is x += sgn(y) floor(y / 2^i), y -= sgn(y) floor(x / 2^i), z += sgn(y) atan(2^-i)
+ * (sgn(0) = 1), written without branches on the two's-complement words: m is all ones for y < 0,
+ * (v ^ m) - m is v or -v, and floor(y / 2^i) = ((y ^ m) >> i) ^ m (the complement's shift for a
+ * negative y). x never decreases (x > 0: its shift is the logical one), and every value fits its
+ * signed type, so the words modulo 2^64 are the exact values. */
+static int64_t prv_cordic_atan(uint64_t x, uint64_t y)
 {
-    int64_t z = 0;
+    uint64_t z = 0u;
     for (unsigned i = 0u; i < PRV_CORDIC_STEPS; ++i) {
-        const int64_t xs = lloc_fx_asr64(x, i);
-        const int64_t ys = lloc_fx_asr64(y, i);
-        if (y >= 0) {
-            x += ys;
-            y -= xs;
-            z += prv_atan_tab[i];
-        } else {
-            x -= ys;
-            y += xs;
-            z -= prv_atan_tab[i];
-        }
+        const uint64_t m = (uint64_t)0u - (y >> 63);
+        const uint64_t xs = x >> i;
+        x += ((y ^ m) >> i) - m;  /* sgn(y) floor(y / 2^i) */
+        y -= (xs ^ m) - m;
+        z += ((uint64_t)prv_atan_tab[i] ^ m) - m;
     }
-    return z;
+    return prv_u64_to_i64(z);
 }
 
 LLOC_FX_OUTLINE lloc_bam32_t lloc_fx_atan2(int64_t y, int64_t x)
 {
-    uint64_t ux = prv_abs64(x);
-    uint64_t uy = prv_abs64(y);
+    const uint64_t ux = prv_abs64(x);
+    const uint64_t uy = prv_abs64(y);
     if (ux == 0u && uy == 0u) {
         return 0;
     }
@@ -786,20 +767,17 @@ LLOC_FX_OUTLINE lloc_bam32_t lloc_fx_atan2(int64_t y, int64_t x)
         const unsigned sh = 61u - bl;
         bx = big << sh;
         by = small << sh;
-    } else {  /* at most 3 bits off; rounding keeps the ratio to 2^-60 */
+    } else {  /* at most 3 bits off (big <= 2^63: no carry out); rounding keeps the ratio to 2^-60 */
         const unsigned sh = bl - 61u;
-        const unsigned sh1 = sh - 1u;
-        bx = (big >> sh) + ((big >> sh1) & (uint64_t)1u);
-        by = (small >> sh) + ((small >> sh1) & (uint64_t)1u);
+        bx = prv_urshr64(big, sh);
+        by = prv_urshr64(small, sh);
         if (bx > ((uint64_t)1u << 61)) {
             bx = (uint64_t)1u << 61;
         }
         by = by > bx ? bx : by;
     }
-    ux = bx;
-    uy = by;
-    int64_t t = prv_cordic_atan((int64_t)ux, (int64_t)uy);  /* [0, 2^37]: 0 .. pi/4 */
-    const int64_t quarter = (int64_t)274877906944;            /* pi/2 in 2^-40 turn: 2^38 */
+    int64_t t = prv_cordic_atan(bx, by);            /* [0, 2^37]: 0 .. pi/4 */
+    const int64_t quarter = (int64_t)274877906944;  /* pi/2 in 2^-40 turn: 2^38 */
     if (swap) {
         t = quarter - t;
     }

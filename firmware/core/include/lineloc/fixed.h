@@ -195,7 +195,8 @@ LLOC_FX_ALWAYS_INLINE int64_t lloc_fx_rshr64_hot(int64_t v, unsigned s)
     const uint64_t r = (m >> s) + ((m >> s1) & (uint64_t)1u);
     return v < 0 ? -(int64_t)r : (int64_t)r;  /* r <= 2^62 + 1: fits */
 }
-LLOC_FX_INLINE int64_t lloc_fx_rshr64(int64_t v, unsigned s) { return lloc_fx_rshr64_hot(v, s); }
+/** round(v / 2^s): lloc_fx_rshr64_hot as one function in the size build (its off-path callers) */
+LLOC_FX_HELPER int64_t lloc_fx_rshr64(int64_t v, unsigned s);
 /** v * 2^s, saturated and counted when it does not fit. */
 int64_t lloc_fx_shl64(int64_t v, unsigned s, lloc_fx_stats_t *st);
 
@@ -252,32 +253,8 @@ lloc_fx_i128_t lloc_fx_i128_mul(int64_t a, int64_t b);
 static inline lloc_fx_i128_t lloc_fx_i128_mul(int64_t a, int64_t b) { return lloc_fx_i128_mul_i64(a, b); }
 #endif
 /** Logical shifts of the 128 bits (s >= 128 gives 0). */
-LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_u128_shl(lloc_fx_i128_t a, unsigned s)
-{
-    if (s == 0u) {
-        return a;
-    }
-    if (s >= 128u) {
-        return lloc_fx_i128_make(0u, 0u);
-    }
-    if (s >= 64u) {
-        return lloc_fx_i128_make(a.lo << (s - 64u), 0u);
-    }
-    return lloc_fx_i128_make((a.hi << s) | (a.lo >> (64u - s)), a.lo << s);
-}
-LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_u128_shr(lloc_fx_i128_t a, unsigned s)
-{
-    if (s == 0u) {
-        return a;
-    }
-    if (s >= 128u) {
-        return lloc_fx_i128_make(0u, 0u);
-    }
-    if (s >= 64u) {
-        return lloc_fx_i128_make(0u, a.hi >> (s - 64u));
-    }
-    return lloc_fx_i128_make(a.hi >> s, (a.lo >> s) | (a.hi << (64u - s)));
-}
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_shl(lloc_fx_i128_t a, unsigned s);
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_shr(lloc_fx_i128_t a, unsigned s);
 /** a * b; counted and saturated when the result leaves the signed 128-bit range. */
 lloc_fx_i128_t lloc_fx_i128_mul_i128_i64(lloc_fx_i128_t a, int64_t b, lloc_fx_stats_t *st);
 /** Floor and round shifts of a signed value. */
@@ -382,6 +359,35 @@ LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_mul_i64(int64_t a, int64_t b)
     lloc_fx_i128_mac_i64(&r, a, b);
     return r;
 }
+/* the 128-bit shifts: one copy of each in the size build (fixed.c's in-place word operations
+ * call them too) */
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_shl(lloc_fx_i128_t a, unsigned s)
+{
+    if (s == 0u) {
+        return a;
+    }
+    if (s >= 128u) {
+        return lloc_fx_i128_make(0u, 0u);
+    }
+    if (s >= 64u) {
+        return lloc_fx_i128_make(a.lo << (s - 64u), 0u);
+    }
+    return lloc_fx_i128_make((a.hi << s) | (a.lo >> (64u - s)), a.lo << s);
+}
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_shr(lloc_fx_i128_t a, unsigned s)
+{
+    if (s == 0u) {
+        return a;
+    }
+    if (s >= 128u) {
+        return lloc_fx_i128_make(0u, 0u);
+    }
+    if (s >= 64u) {
+        return lloc_fx_i128_make(0u, a.hi >> (s - 64u));
+    }
+    return lloc_fx_i128_make(a.hi >> s, (a.lo >> s) | (a.hi << (64u - s)));
+}
+LLOC_FX_HELPER int64_t lloc_fx_rshr64(int64_t v, unsigned s) { return lloc_fx_rshr64_hot(v, s); }
 #endif /* LLOC_FX_HELPER_BODIES */
 
 /* ------------------------------------------------------------------------------------------ */
