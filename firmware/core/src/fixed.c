@@ -160,14 +160,14 @@ LLOC_FX_INLINE void prv_w_inc(uint64_t *hi, uint64_t *lo)
 
 /* the 128-bit shifts of fixed.h on the two words in place (one copy of the shifts in the size
  * build) */
-LLOC_FX_INLINE void prv_w_shr(uint64_t *hi, uint64_t *lo, unsigned s)
+LLOC_FX_ALWAYS_INLINE void prv_w_shr(uint64_t *hi, uint64_t *lo, unsigned s)
 {
     const lloc_fx_i128_t r = lloc_fx_u128_shr(lloc_fx_i128_make(*hi, *lo), s);
     *hi = r.hi;
     *lo = r.lo;
 }
 
-LLOC_FX_INLINE void prv_w_shl(uint64_t *hi, uint64_t *lo, unsigned s)
+LLOC_FX_ALWAYS_INLINE void prv_w_shl(uint64_t *hi, uint64_t *lo, unsigned s)
 {
     const lloc_fx_i128_t r = lloc_fx_u128_shl(lloc_fx_i128_make(*hi, *lo), s);
     *hi = r.hi;
@@ -279,18 +279,16 @@ unsigned lloc_fx_u128_bitlen(lloc_fx_i128_t a)
 
 LLOC_FX_OUTLINE lloc_fx_i128_t lloc_fx_i128_shl(lloc_fx_i128_t a, unsigned s, lloc_fx_stats_t *st)
 {
-    const bool neg = lloc_fx_i128_is_neg(a);
-    const lloc_fx_i128_t m = lloc_fx_i128_abs(a);
-    const unsigned bl = lloc_fx_u128_bitlen(m);
+    const unsigned bl = lloc_fx_u128_bitlen(lloc_fx_i128_abs(a));
     if (bl == 0u || s == 0u) {
         return a;
     }
     if (bl + s > 127u) {
         prv_overflow(st);
-        return neg ? lloc_fx_i128_make((uint64_t)1u << 63, 0u) : lloc_fx_i128_make(((uint64_t)1u << 63) - 1u, UINT64_MAX);
+        return lloc_fx_i128_is_neg(a) ? lloc_fx_i128_make((uint64_t)1u << 63, 0u) : lloc_fx_i128_make(((uint64_t)1u << 63) - 1u, UINT64_MAX);
     }
-    const lloc_fx_i128_t r = lloc_fx_u128_shl(m, s);
-    return neg ? lloc_fx_i128_neg(r) : r;
+    /* |a| 2^s < 2^127: the two's-complement words shifted are a 2^s (modulo 2^128, exact here) */
+    return lloc_fx_u128_shl(a, s);
 }
 
 /*

@@ -283,16 +283,15 @@ static bool prv_h_above(prv_fx_h_t h, lloc_fx_i128_t tr)
     return lloc_fx_u128_cmp(hv, tr) > 0;
 }
 
-/* cp, sp of the half angle from cos 2phi, sin 2phi (Q2.30), the well-conditioned branch */
+/* cp, sp of the half angle from cos 2phi, sin 2phi (Q2.30), the well-conditioned branch: the
+ * larger of the two is sqrt((1 + |c2|) / 2), the other s2 / (2 times it) */
 static void prv_half_angle(int64_t c2, int64_t s2, int64_t *cp, int64_t *sp)
 {
-    if (c2 >= 0) {
-        *cp = (int64_t)lloc_fx_isqrt64((uint64_t)(LLOC_Q30_ONE + c2) << 29);  /* sqrt((1 + c2) / 2) */
-        *sp = prv_div_round(s2 * (int64_t)536870912, (uint32_t)*cp);  /* s2 / (2 cp) */
-    } else {
-        *sp = (int64_t)lloc_fx_isqrt64((uint64_t)(LLOC_Q30_ONE - c2) << 29);
-        *cp = prv_div_round(s2 * (int64_t)536870912, (uint32_t)*sp);
-    }
+    const bool pos = c2 >= 0;
+    const int64_t big = (int64_t)lloc_fx_isqrt64((uint64_t)(LLOC_Q30_ONE + (pos ? c2 : -c2)) << 29);
+    const int64_t other = prv_div_round(s2 * (int64_t)536870912, (uint32_t)big);
+    *cp = pos ? big : other;
+    *sp = pos ? other : big;
 }
 
 /* (u, v) / |(u, v)| in Q2.30 for 31-bit u, v not both zero (prv_norm2's output): |.| = floor of
@@ -307,16 +306,18 @@ static LLOC_FX_OUTLINE uint32_t prv_unit(int32_t u, int32_t v, int64_t *ux, int6
 
 /* round((a . m24) / 2^10): a Q2.30 vector times a Q24 point (the centroid, m24 = S 2^10 / n
  * rounded) in Q44, in 64 bits (the products reach 2^70): each coordinate split into its Q14
- * part (< 2^30) and the 10 bits below it ([0, 1024)). */
+ * part and the 10 bits below it ([0, 1024)). The Q14 part is int32: m24 lies between 2^10 times
+ * the smallest and the largest member coordinate (int32 integers: the mean's rounding cannot leave
+ * them), so each product is one 32 x 32 -> 64-bit multiply. */
 static int64_t prv_dot24(int32_t ax, int32_t ay, const int64_t *m24)
 {
-    const int64_t a[2] = {ax, ay};
+    const int32_t a[2] = {ax, ay};
     int64_t hi = 0;
     int64_t lo = 0;
     for (unsigned i = 0; i < 2u; ++i) {
         const int64_t h = lloc_fx_asr64(m24[i], 10u);
-        hi += a[i] * h;
-        lo += a[i] * (m24[i] - h * 1024);
+        hi += (int64_t)a[i] * (int32_t)h;
+        lo += (int64_t)a[i] * (int32_t)(m24[i] - h * 1024);
     }
     return hi + lloc_fx_rshr64_hot(lo, 10u);
 }
