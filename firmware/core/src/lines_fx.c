@@ -338,13 +338,13 @@ static void prv_centroid(const prv_fx_sums_t *s, int64_t *m24)
 static PRV_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t *s, const prv_fx_mom_t *m, prv_fx_line_t *l,
                                                prv_fx_h_t *h_out, int64_t *m24)
 {
-    const lloc_fx_i128_t tr = lloc_fx_i128_add(m->m[PRV_MA], m->m[PRV_MC]);
+    const lloc_fx_i128_t tr = lloc_fx_i128_add_hot(m->m[PRV_MA], m->m[PRV_MC]);
     if (lloc_fx_i128_is_zero(tr) || lloc_fx_i128_is_neg(tr)) {
         return false;  /* coincident points */
     }
     int32_t uv[2];
     prv_fx_h_t h;
-    const lloc_fx_i128_t d[2] = {lloc_fx_i128_sub(m->m[PRV_MA], m->m[PRV_MC]), lloc_fx_i128_add(m->m[PRV_MB], m->m[PRV_MB])};
+    const lloc_fx_i128_t d[2] = {lloc_fx_i128_sub_hot(m->m[PRV_MA], m->m[PRV_MC]), lloc_fx_i128_add_hot(m->m[PRV_MB], m->m[PRV_MB])};
     if (!prv_norm2(d, uv, &h.shift)) {
         return false;  /* an isotropic cloud: no direction */
     }

@@ -216,17 +216,20 @@ LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_make(uint64_t hi, uint64_t lo)
 }
 LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_from_i64(int64_t v) { return lloc_fx_i128_make(v < 0 ? UINT64_MAX : 0u, (uint64_t)v); }
 LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_from_u64(uint64_t v) { return lloc_fx_i128_make(0u, v); }
-/** modulo 2^128 */
-LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_add(lloc_fx_i128_t a, lloc_fx_i128_t b)
+/** a + b, a - b modulo 2^128; the _hot ones inline in every build (for the per-fit paths of the
+ * extractor), the others out of line in the size build (inline at the core's other call sites,
+ * each with the copies of its operands, they cost the F103 image 352 B more) */
+LLOC_FX_ALWAYS_INLINE lloc_fx_i128_t lloc_fx_i128_add_hot(lloc_fx_i128_t a, lloc_fx_i128_t b)
 {
     const uint64_t lo = a.lo + b.lo;
     return lloc_fx_i128_make(a.hi + b.hi + (lo < a.lo ? 1u : 0u), lo);
 }
-/** modulo 2^128 */
-LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_sub(lloc_fx_i128_t a, lloc_fx_i128_t b)
+LLOC_FX_ALWAYS_INLINE lloc_fx_i128_t lloc_fx_i128_sub_hot(lloc_fx_i128_t a, lloc_fx_i128_t b)
 {
     return lloc_fx_i128_make(a.hi - b.hi - (a.lo < b.lo ? 1u : 0u), a.lo - b.lo);
 }
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_add(lloc_fx_i128_t a, lloc_fx_i128_t b);
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_sub(lloc_fx_i128_t a, lloc_fx_i128_t b);
 LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_neg(lloc_fx_i128_t a) { return lloc_fx_i128_sub(lloc_fx_i128_make(0u, 0u), a); }
 LLOC_FX_INLINE bool lloc_fx_i128_is_neg(lloc_fx_i128_t a) { return (a.hi >> 63) != 0u; }
 LLOC_FX_INLINE bool lloc_fx_i128_is_zero(lloc_fx_i128_t a) { return a.hi == 0u && a.lo == 0u; }
@@ -359,6 +362,8 @@ LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_mul_i64(int64_t a, int64_t b)
     lloc_fx_i128_mac_i64(&r, a, b);
     return r;
 }
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_add(lloc_fx_i128_t a, lloc_fx_i128_t b) { return lloc_fx_i128_add_hot(a, b); }
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_sub(lloc_fx_i128_t a, lloc_fx_i128_t b) { return lloc_fx_i128_sub_hot(a, b); }
 /* the 128-bit shifts: one copy of each in the size build (fixed.c's in-place word operations
  * call them too) */
 LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_shl(lloc_fx_i128_t a, unsigned s)
