@@ -189,11 +189,12 @@ LLOC_FX_ALWAYS_INLINE int64_t lloc_fx_rshr64_hot(int64_t v, unsigned s)
     if (s >= 64u) {
         return 0;
     }
-    /* round half away from zero on the magnitude */
+    /* round half away from zero on the magnitude m = |v| <= 2^63: floor(m / 2^s) plus bit s - 1
+     * of m, which is floor((m + 2^(s - 1)) / 2^s) (no carry out of 64 bits: s <= 63) */
     const uint64_t m = v < 0 ? (uint64_t)0u - (uint64_t)v : (uint64_t)v;
     const unsigned s1 = s - 1u;
-    const uint64_t r = (m >> s) + ((m >> s1) & (uint64_t)1u);
-    return v < 0 ? -(int64_t)r : (int64_t)r;  /* r <= 2^62 + 1: fits */
+    const uint64_t r = (m + ((uint64_t)1u << s1)) >> s;
+    return v < 0 ? -(int64_t)r : (int64_t)r;  /* r <= 2^62: fits */
 }
 /** round(v / 2^s): lloc_fx_rshr64_hot as one function in the size build (its off-path callers) */
 LLOC_FX_HELPER int64_t lloc_fx_rshr64(int64_t v, unsigned s);
@@ -392,18 +393,7 @@ LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_shr(lloc_fx_i128_t a, unsigned s)
     }
     return lloc_fx_i128_make(a.hi >> s, (a.lo >> s) | (a.hi << (64u - s)));
 }
-/* lloc_fx_rshr64_hot's value: with m = |v| <= 2^63 and s <= 63, (m >> s) plus the rounding bit is
- * (m + 2^(s - 1)) >> s (no carry out of 64 bits); s = 0 leaves v, s >= 64 gives 0 */
-LLOC_FX_HELPER int64_t lloc_fx_rshr64(int64_t v, unsigned s)
-{
-    if (s == 0u || s >= 64u) {
-        return s == 0u ? v : 0;
-    }
-    const uint64_t m = v < 0 ? (uint64_t)0u - (uint64_t)v : (uint64_t)v;
-    const unsigned s1 = s - 1u;
-    const uint64_t r = (m + ((uint64_t)1u << s1)) >> s;
-    return v < 0 ? -(int64_t)r : (int64_t)r;  /* r <= 2^62: fits */
-}
+LLOC_FX_HELPER int64_t lloc_fx_rshr64(int64_t v, unsigned s) { return lloc_fx_rshr64_hot(v, s); }
 #endif /* LLOC_FX_HELPER_BODIES */
 
 /* ------------------------------------------------------------------------------------------ */
