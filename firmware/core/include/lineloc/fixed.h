@@ -231,7 +231,7 @@ LLOC_FX_ALWAYS_INLINE lloc_fx_i128_t lloc_fx_i128_sub_hot(lloc_fx_i128_t a, lloc
 }
 LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_add(lloc_fx_i128_t a, lloc_fx_i128_t b);
 LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_sub(lloc_fx_i128_t a, lloc_fx_i128_t b);
-LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_neg(lloc_fx_i128_t a) { return lloc_fx_i128_sub(lloc_fx_i128_make(0u, 0u), a); }
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_neg(lloc_fx_i128_t a);
 LLOC_FX_INLINE bool lloc_fx_i128_is_neg(lloc_fx_i128_t a) { return (a.hi >> 63) != 0u; }
 LLOC_FX_INLINE bool lloc_fx_i128_is_zero(lloc_fx_i128_t a) { return a.hi == 0u && a.lo == 0u; }
 /** -1, 0, 1 as a < b, a == b, a > b, unsigned */
@@ -239,7 +239,7 @@ LLOC_FX_HELPER int lloc_fx_u128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b);
 /** -1, 0, 1 as a < b, a == b, a > b, signed */
 LLOC_FX_HELPER int lloc_fx_i128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b);
 /** |a| as an unsigned value (exact for every a, -2^127 included) */
-LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_abs(lloc_fx_i128_t a) { return lloc_fx_i128_is_neg(a) ? lloc_fx_i128_neg(a) : a; }
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_abs(lloc_fx_i128_t a);
 /** exact uint64 x uint64 */
 LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_mul_u64(uint64_t a, uint64_t b);
 /** exact int64 x int64 */
@@ -394,6 +394,8 @@ LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_shr(lloc_fx_i128_t a, unsigned s)
     return lloc_fx_i128_make(a.hi >> s, (a.lo >> s) | (a.hi << (64u - s)));
 }
 LLOC_FX_HELPER int64_t lloc_fx_rshr64(int64_t v, unsigned s) { return lloc_fx_rshr64_hot(v, s); }
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_neg(lloc_fx_i128_t a) { return lloc_fx_i128_sub_hot(lloc_fx_i128_make(0u, 0u), a); }
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_abs(lloc_fx_i128_t a) { return lloc_fx_i128_is_neg(a) ? lloc_fx_i128_sub_hot(lloc_fx_i128_make(0u, 0u), a) : a; }
 #endif /* LLOC_FX_HELPER_BODIES */
 
 /* ------------------------------------------------------------------------------------------ */
