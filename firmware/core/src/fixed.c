@@ -158,18 +158,22 @@ LLOC_FX_INLINE void prv_w_inc(uint64_t *hi, uint64_t *lo)
     }
 }
 
-/* the 128-bit shifts of fixed.h on the two words in place (one copy of the shifts in the size
- * build) */
+/* fixed.h's 128-bit shifts on the two words in place: the right one inline (its one user,
+ * prv_w_rshr, runs per mantissa operation), the left one a function of its own (pointers in and
+ * out: a cheaper call than one returning the structure) */
 LLOC_FX_ALWAYS_INLINE void prv_w_shr(uint64_t *hi, uint64_t *lo, unsigned s)
 {
-    const lloc_fx_i128_t r = lloc_fx_u128_shr(lloc_fx_i128_make(*hi, *lo), s);
+    const lloc_fx_i128_t r = lloc_fx_u128_shr_hot(lloc_fx_i128_make(*hi, *lo), s);
     *hi = r.hi;
     *lo = r.lo;
 }
 
-LLOC_FX_ALWAYS_INLINE void prv_w_shl(uint64_t *hi, uint64_t *lo, unsigned s)
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
+static void prv_w_shl(uint64_t *hi, uint64_t *lo, unsigned s)
 {
-    const lloc_fx_i128_t r = lloc_fx_u128_shl(lloc_fx_i128_make(*hi, *lo), s);
+    const lloc_fx_i128_t r = lloc_fx_u128_shl_hot(lloc_fx_i128_make(*hi, *lo), s);
     *hi = r.hi;
     *lo = r.lo;
 }

@@ -183,6 +183,15 @@ LLOC_FX_ALWAYS_INLINE int64_t prv_urshr_hot(int64_t v, unsigned s)
     return (int64_t)(((uint64_t)v + ((uint64_t)1u << s1)) >> s);
 }
 
+/* the low word of a >> s for s < 128 (lloc_fx_u128_shr's low word, without the high one) */
+static uint64_t prv_shr_lo(lloc_fx_i128_t a, unsigned s)
+{
+    if (s >= 64u) {
+        return a.hi >> (s - 64u);
+    }
+    return s == 0u ? a.lo : (a.lo >> s) | (a.hi << (64u - s));
+}
+
 /* Scale two 128-bit values v[0], v[1] by one power of two so that the larger magnitude has 31 bits:
  * v[i] = o[i] 2^shift, each rounded on its magnitude (half away from zero) and held to +-INT32_MAX
  * (the rounding may reach 2^31). False when both are zero. */
@@ -198,7 +207,7 @@ static PRV_NOINLINE bool prv_norm2(const lloc_fx_i128_t *v, int32_t *o, int32_t 
         const lloc_fx_i128_t a = mag[i];
         /* above 31 bits: the one word of |v| >> (bl - 32) (< 2^32), halved with its rounding bit;
          * otherwise |v| 2^(31 - bl) (< 2^31) */
-        const uint64_t m = bl > 31u ? (lloc_fx_u128_shr(a, bl - 32u).lo + 1u) >> 1 : a.lo << (31u - bl);
+        const uint64_t m = bl > 31u ? (prv_shr_lo(a, bl - 32u) + 1u) >> 1 : a.lo << (31u - bl);
         const int32_t r = (int32_t)(m > (uint64_t)INT32_MAX ? (uint64_t)INT32_MAX : m);
         o[i] = lloc_fx_i128_is_neg(v[i]) ? -r : r;
     }
@@ -267,20 +276,16 @@ static PRV_NOINLINE void prv_moments(const prv_fx_sums_t *s, prv_fx_mom_t *m)
     }
 }
 
-/* hn 2^(shift + 46) > tr, exactly (the float build's h > 64 eps tr: 64 eps = 2^-46) */
+/* hn 2^(shift + 46) > tr, exactly (the float build's h > 64 eps tr: 64 eps = 2^-46): with
+ * k = shift + 46 >= 0, hn 2^k > tr  <=>  hn > floor(tr / 2^k) for an integer hn, a 128-bit shift
+ * and a one-word comparison (no product of up to 2^159 to form). k >= 16 here (prv_norm2's shift
+ * is at least -30); a negative k would compare hn with floor(tr / 2^-k), as this function always
+ * has. */
 static bool prv_h_above(prv_fx_h_t h, lloc_fx_i128_t tr)
 {
     const int32_t k = h.shift + 46;
-    lloc_fx_i128_t hv = lloc_fx_i128_from_u64((uint64_t)h.hn);
-    if (k >= 0) {
-        if ((int32_t)lloc_fx_u128_bitlen(hv) + k > 127) {
-            return true;  /* beyond any trace of ours (< 2^81) */
-        }
-        hv = lloc_fx_u128_shl(hv, (unsigned)k);
-    } else {
-        tr = lloc_fx_u128_shr(tr, (unsigned)(-k));  /* hn > tr / 2^-k  <=>  hn > floor(tr / 2^-k) for an integer hn */
-    }
-    return lloc_fx_u128_cmp(hv, tr) > 0;
+    const lloc_fx_i128_t q = lloc_fx_u128_shr_hot(tr, (unsigned)(k >= 0 ? k : -k));
+    return q.hi == 0u && q.lo < (uint64_t)h.hn;
 }
 
 /* cp, sp of the half angle from cos 2phi, sin 2phi (Q2.30), the well-conditioned branch: the

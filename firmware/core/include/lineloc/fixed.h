@@ -256,7 +256,35 @@ lloc_fx_i128_t lloc_fx_i128_mul(int64_t a, int64_t b);
 #else
 static inline lloc_fx_i128_t lloc_fx_i128_mul(int64_t a, int64_t b) { return lloc_fx_i128_mul_i64(a, b); }
 #endif
-/** Logical shifts of the 128 bits (s >= 128 gives 0). */
+/** Logical shifts of the 128 bits (s >= 128 gives 0): the _hot ones inline in every build (the
+ * extractor's per-fit scaling, fixed.c's word operations), the others out of line in the size
+ * build (one copy for the core's other call sites). */
+LLOC_FX_ALWAYS_INLINE lloc_fx_i128_t lloc_fx_u128_shl_hot(lloc_fx_i128_t a, unsigned s)
+{
+    if (s == 0u) {
+        return a;
+    }
+    if (s >= 128u) {
+        return lloc_fx_i128_make(0u, 0u);
+    }
+    if (s >= 64u) {
+        return lloc_fx_i128_make(a.lo << (s - 64u), 0u);
+    }
+    return lloc_fx_i128_make((a.hi << s) | (a.lo >> (64u - s)), a.lo << s);
+}
+LLOC_FX_ALWAYS_INLINE lloc_fx_i128_t lloc_fx_u128_shr_hot(lloc_fx_i128_t a, unsigned s)
+{
+    if (s == 0u) {
+        return a;
+    }
+    if (s >= 128u) {
+        return lloc_fx_i128_make(0u, 0u);
+    }
+    if (s >= 64u) {
+        return lloc_fx_i128_make(0u, a.hi >> (s - 64u));
+    }
+    return lloc_fx_i128_make(a.hi >> s, (a.lo >> s) | (a.hi << (64u - s)));
+}
 LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_shl(lloc_fx_i128_t a, unsigned s);
 LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_shr(lloc_fx_i128_t a, unsigned s);
 /** a * b; counted and saturated when the result leaves the signed 128-bit range. */
@@ -365,34 +393,8 @@ LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_mul_i64(int64_t a, int64_t b)
 }
 LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_add(lloc_fx_i128_t a, lloc_fx_i128_t b) { return lloc_fx_i128_add_hot(a, b); }
 LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_sub(lloc_fx_i128_t a, lloc_fx_i128_t b) { return lloc_fx_i128_sub_hot(a, b); }
-/* the 128-bit shifts: one copy of each in the size build (fixed.c's in-place word operations
- * call them too) */
-LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_shl(lloc_fx_i128_t a, unsigned s)
-{
-    if (s == 0u) {
-        return a;
-    }
-    if (s >= 128u) {
-        return lloc_fx_i128_make(0u, 0u);
-    }
-    if (s >= 64u) {
-        return lloc_fx_i128_make(a.lo << (s - 64u), 0u);
-    }
-    return lloc_fx_i128_make((a.hi << s) | (a.lo >> (64u - s)), a.lo << s);
-}
-LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_shr(lloc_fx_i128_t a, unsigned s)
-{
-    if (s == 0u) {
-        return a;
-    }
-    if (s >= 128u) {
-        return lloc_fx_i128_make(0u, 0u);
-    }
-    if (s >= 64u) {
-        return lloc_fx_i128_make(0u, a.hi >> (s - 64u));
-    }
-    return lloc_fx_i128_make(a.hi >> s, (a.lo >> s) | (a.hi << (64u - s)));
-}
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_shl(lloc_fx_i128_t a, unsigned s) { return lloc_fx_u128_shl_hot(a, s); }
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_shr(lloc_fx_i128_t a, unsigned s) { return lloc_fx_u128_shr_hot(a, s); }
 LLOC_FX_HELPER int64_t lloc_fx_rshr64(int64_t v, unsigned s) { return lloc_fx_rshr64_hot(v, s); }
 LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_neg(lloc_fx_i128_t a) { return lloc_fx_i128_sub_hot(lloc_fx_i128_make(0u, 0u), a); }
 LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_abs(lloc_fx_i128_t a) { return lloc_fx_i128_is_neg(a) ? lloc_fx_i128_sub_hot(lloc_fx_i128_make(0u, 0u), a) : a; }
