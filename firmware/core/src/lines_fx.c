@@ -1138,7 +1138,6 @@ static PRV_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_f
     int64_t pv[2];  /* Q44 */
     prv_line_frame(l, p, pv);
     const int64_t ptq = pv[1];
-    const lloc_fx_i128_t zero = lloc_fx_i128_from_u64(0u);
     if (2 * d > (int64_t)thr) {
         const int64_t r = prv_range14(set->range_mm, set->beam, k, p);  /* < 2^31.5 */
         const int64_t sr = prv_sigma_r(cfg, r);
@@ -1148,10 +1147,8 @@ static PRV_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_f
          * a2 = (sphi pt) r < 2^28.2 2^31.5 (Q28), so 3 a fits 64 bits; d r < 2^31 2^31.5 */
         const int64_t a1 = prv_mulr(3 * sr, pn, 0u);
         const int64_t a2 = prv_mulr(3 * prv_mulr(cfg->sigma_phi_rad_q30, pt, 30u), r, 0u);
-        lloc_fx_i128_t dr = zero;
-        lloc_fx_i128_t s2r2 = zero;
-        lloc_fx_i128_mac_i64(&dr, d * r, d * r);
-        lloc_fx_i128_mac_i64(&s2r2, a1, a1);
+        const lloc_fx_i128_t dr = lloc_fx_u128_mul_u64((uint64_t)(d * r), (uint64_t)(d * r));  /* d, r >= 0 */
+        lloc_fx_i128_t s2r2 = lloc_fx_i128_mul_i64(a1, a1);
         lloc_fx_i128_mac_i64(&s2r2, a2, a2);
         if (lloc_fx_u128_cmp(dr, s2r2) > 0) {
             return true;
@@ -1162,8 +1159,7 @@ static PRV_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_f
     }
     const int64_t u = lloc_fx_rshr64(ptq - f->e0_44, 30u);
     const int64_t n = (int64_t)f->n;
-    lloc_fx_i128_t nu2 = zero;
-    lloc_fx_i128_mac_i64(&nu2, u * u, n * n);  /* both below 2^63 */
+    const lloc_fx_i128_t nu2 = lloc_fx_u128_mul_u64((uint64_t)(u * u), (uint64_t)(n * n));  /* both below 2^63 */
     const lloc_fx_i128_t nsuu = prv_mul_n(f->suu, f->n);
     const lloc_fx_i128_t lhs = lloc_fx_i128_sub(nsuu, f->suu);  /* (n - 1) Suu */
     if (!(lloc_fx_i128_cmp(lhs, nu2) > 0)) {
@@ -1171,8 +1167,7 @@ static PRV_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_f
     }
     /* w 2^32 <= 2^32 (lhs < n Suu), so 9 w32 fits 64 bits and 9 w32 SSR < 2^36 2^80 */
     const lloc_fx_i128_t w32 = lloc_fx_u128_div(lloc_fx_u128_shl(lloc_fx_i128_sub(lhs, nu2), 32u), nsuu, NULL);
-    lloc_fx_i128_t left = zero;
-    lloc_fx_i128_mac_i64(&left, d * d, (n + 6) * n);
+    const lloc_fx_i128_t left = lloc_fx_u128_mul_u64((uint64_t)(d * d), (uint64_t)((n + 6) * n));  /* both >= 0 */
     lloc_fx_stats_t dummy;  /* nothing saturates (above) */
     lloc_fx_stats_reset(&dummy);
     const lloc_fx_i128_t right = lloc_fx_i128_mul_i128_i64(f->ssr, 9 * (int64_t)w32.lo, &dummy);
