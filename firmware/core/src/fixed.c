@@ -289,7 +289,8 @@ LLOC_FX_OUTLINE lloc_fx_i128_t lloc_fx_i128_shl(lloc_fx_i128_t a, unsigned s, ll
     }
     if (bl + s > 127u) {
         prv_overflow(st);
-        return lloc_fx_i128_is_neg(a) ? lloc_fx_i128_make((uint64_t)1u << 63, 0u) : lloc_fx_i128_make(((uint64_t)1u << 63) - 1u, UINT64_MAX);
+        const uint64_t top = (uint64_t)1u << 63;
+        return lloc_fx_i128_is_neg(a) ? lloc_fx_i128_make(top, 0u) : lloc_fx_i128_make(top - 1u, UINT64_MAX);
     }
     /* |a| 2^s < 2^127: the two's-complement words shifted are a 2^s (modulo 2^128, exact here) */
     return lloc_fx_u128_shl(a, s);

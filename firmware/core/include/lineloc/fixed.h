@@ -145,13 +145,14 @@ static inline lloc_q16_16_t lloc_q16_16_div(lloc_q16_16_t a, lloc_q16_16_t b, ll
 #else
 #define LLOC_FX_OUTLINE
 #endif
-/* LLOC_FX_HELPER: the linkage of the header's larger 64/128-bit operations (the 128-bit
- * products and comparisons; not those on the per-point paths whose call sites mostly fold to a
- * few instructions inline: lloc_fx_rshr64, |x|, the shifts). Their bodies are written once, at the end of the
- * 128-bit section: inline in every file in the speed build; in the size build only fixed.c
- * (which defines LLOC_FX_DEFINE_HELPERS before including this header) compiles them, as external
- * functions kept out of line, and every other file sees the prototypes: one copy in the image
- * instead of one per file that link-time optimisation kept out of line (or one per call site). */
+/* LLOC_FX_HELPER: the linkage of the header's 64/128-bit operations that are not one or two
+ * instructions (the 128-bit products, comparisons, sums, negation, |x|, shifts and
+ * lloc_fx_rshr64; the per-point and per-fit paths call their always-inline _hot twins). Their
+ * bodies are written once, at the end of the 128-bit section: inline in every file in the speed
+ * build; in the size build only fixed.c (which defines LLOC_FX_DEFINE_HELPERS before including
+ * this header) compiles them, as external functions kept out of line, and every other file sees
+ * the prototypes: one copy in the image instead of one per file that link-time optimisation kept
+ * out of line (or one per call site). */
 #if LLOC_CFG_FX_SPEED_INLINE
 #define LLOC_FX_HELPER LLOC_FX_ALWAYS_INLINE
 #define LLOC_FX_HELPER_BODIES 1
@@ -397,7 +398,10 @@ LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_shl(lloc_fx_i128_t a, unsigned s) { r
 LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_shr(lloc_fx_i128_t a, unsigned s) { return lloc_fx_u128_shr_hot(a, s); }
 LLOC_FX_HELPER int64_t lloc_fx_rshr64(int64_t v, unsigned s) { return lloc_fx_rshr64_hot(v, s); }
 LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_neg(lloc_fx_i128_t a) { return lloc_fx_i128_sub_hot(lloc_fx_i128_make(0u, 0u), a); }
-LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_abs(lloc_fx_i128_t a) { return lloc_fx_i128_is_neg(a) ? lloc_fx_i128_sub_hot(lloc_fx_i128_make(0u, 0u), a) : a; }
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_abs(lloc_fx_i128_t a)
+{
+    return lloc_fx_i128_is_neg(a) ? lloc_fx_i128_sub_hot(lloc_fx_i128_make(0u, 0u), a) : a;
+}
 #endif /* LLOC_FX_HELPER_BODIES */
 
 /* ------------------------------------------------------------------------------------------ */
