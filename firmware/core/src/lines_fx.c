@@ -183,6 +183,15 @@ LLOC_FX_ALWAYS_INLINE int64_t prv_urshr_hot(int64_t v, unsigned s)
     return (int64_t)(((uint64_t)v + ((uint64_t)1u << s1)) >> s);
 }
 
+/* the low word of a >> s for s < 128 (lloc_fx_u128_shr's low word, without the high one) */
+static uint64_t prv_shr_lo(lloc_fx_i128_t a, unsigned s)
+{
+    if (s >= 64u) {
+        return a.hi >> (s - 64u);
+    }
+    return s == 0u ? a.lo : (a.lo >> s) | (a.hi << (64u - s));
+}
+
 /* Scale two 128-bit values v[0], v[1] by one power of two so that the larger magnitude has 31 bits:
  * v[i] = o[i] 2^shift, each rounded on its magnitude (half away from zero) and held to +-INT32_MAX
  * (the rounding may reach 2^31). False when both are zero. */
@@ -198,7 +207,7 @@ static PRV_NOINLINE bool prv_norm2(const lloc_fx_i128_t *v, int32_t *o, int32_t 
         const lloc_fx_i128_t a = mag[i];
         /* above 31 bits: the one word of |v| >> (bl - 32) (< 2^32), halved with its rounding bit;
          * otherwise |v| 2^(31 - bl) (< 2^31) */
-        const uint64_t m = bl > 31u ? (lloc_fx_u128_shr(a, bl - 32u).lo + 1u) >> 1 : a.lo << (31u - bl);
+        const uint64_t m = bl > 31u ? (prv_shr_lo(a, bl - 32u) + 1u) >> 1 : a.lo << (31u - bl);
         const int32_t r = (int32_t)(m > (uint64_t)INT32_MAX ? (uint64_t)INT32_MAX : m);
         o[i] = lloc_fx_i128_is_neg(v[i]) ? -r : r;
     }
@@ -267,32 +276,27 @@ static PRV_NOINLINE void prv_moments(const prv_fx_sums_t *s, prv_fx_mom_t *m)
     }
 }
 
-/* hn 2^(shift + 46) > tr, exactly (the float build's h > 64 eps tr: 64 eps = 2^-46) */
+/* hn 2^(shift + 46) > tr, exactly (the float build's h > 64 eps tr: 64 eps = 2^-46): with
+ * k = shift + 46 >= 0, hn 2^k > tr  <=>  hn > floor(tr / 2^k) for an integer hn, a 128-bit shift
+ * and a one-word comparison (no product of up to 2^159 to form). k >= 16 here (prv_norm2's shift
+ * is at least -30); a negative k would compare hn with floor(tr / 2^-k), as this function always
+ * has. */
 static bool prv_h_above(prv_fx_h_t h, lloc_fx_i128_t tr)
 {
     const int32_t k = h.shift + 46;
-    lloc_fx_i128_t hv = lloc_fx_i128_from_u64((uint64_t)h.hn);
-    if (k >= 0) {
-        if ((int32_t)lloc_fx_u128_bitlen(hv) + k > 127) {
-            return true;  /* beyond any trace of ours (< 2^81) */
-        }
-        hv = lloc_fx_u128_shl(hv, (unsigned)k);
-    } else {
-        tr = lloc_fx_u128_shr(tr, (unsigned)(-k));  /* hn > tr / 2^-k  <=>  hn > floor(tr / 2^-k) for an integer hn */
-    }
-    return lloc_fx_u128_cmp(hv, tr) > 0;
+    const lloc_fx_i128_t q = lloc_fx_u128_shr_hot(tr, (unsigned)(k >= 0 ? k : -k));
+    return q.hi == 0u && q.lo < (uint64_t)h.hn;
 }
 
-/* cp, sp of the half angle from cos 2phi, sin 2phi (Q2.30), the well-conditioned branch */
+/* cp, sp of the half angle from cos 2phi, sin 2phi (Q2.30), the well-conditioned branch: the
+ * larger of the two is sqrt((1 + |c2|) / 2), the other s2 / (2 times it) */
 static void prv_half_angle(int64_t c2, int64_t s2, int64_t *cp, int64_t *sp)
 {
-    if (c2 >= 0) {
-        *cp = (int64_t)lloc_fx_isqrt64((uint64_t)(LLOC_Q30_ONE + c2) << 29);  /* sqrt((1 + c2) / 2) */
-        *sp = prv_div_round(s2 * (int64_t)536870912, (uint32_t)*cp);  /* s2 / (2 cp) */
-    } else {
-        *sp = (int64_t)lloc_fx_isqrt64((uint64_t)(LLOC_Q30_ONE - c2) << 29);
-        *cp = prv_div_round(s2 * (int64_t)536870912, (uint32_t)*sp);
-    }
+    const bool pos = c2 >= 0;
+    const int64_t big = (int64_t)lloc_fx_isqrt64((uint64_t)(LLOC_Q30_ONE + (pos ? c2 : -c2)) << 29);
+    const int64_t other = prv_div_round(s2 * (int64_t)536870912, (uint32_t)big);
+    *cp = pos ? big : other;
+    *sp = pos ? other : big;
 }
 
 /* (u, v) / |(u, v)| in Q2.30 for 31-bit u, v not both zero (prv_norm2's output): |.| = floor of
@@ -307,16 +311,18 @@ static LLOC_FX_OUTLINE uint32_t prv_unit(int32_t u, int32_t v, int64_t *ux, int6
 
 /* round((a . m24) / 2^10): a Q2.30 vector times a Q24 point (the centroid, m24 = S 2^10 / n
  * rounded) in Q44, in 64 bits (the products reach 2^70): each coordinate split into its Q14
- * part (< 2^30) and the 10 bits below it ([0, 1024)). */
+ * part and the 10 bits below it ([0, 1024)). The Q14 part is int32: m24 lies between 2^10 times
+ * the smallest and the largest member coordinate (int32 integers: the mean's rounding cannot leave
+ * them), so each product is one 32 x 32 -> 64-bit multiply. */
 static int64_t prv_dot24(int32_t ax, int32_t ay, const int64_t *m24)
 {
-    const int64_t a[2] = {ax, ay};
+    const int32_t a[2] = {ax, ay};
     int64_t hi = 0;
     int64_t lo = 0;
     for (unsigned i = 0; i < 2u; ++i) {
         const int64_t h = lloc_fx_asr64(m24[i], 10u);
-        hi += a[i] * h;
-        lo += a[i] * (m24[i] - h * 1024);
+        hi += (int64_t)a[i] * (int32_t)h;
+        lo += (int64_t)a[i] * (int32_t)(m24[i] - h * 1024);
     }
     return hi + lloc_fx_rshr64_hot(lo, 10u);
 }
@@ -337,13 +343,13 @@ static void prv_centroid(const prv_fx_sums_t *s, int64_t *m24)
 static PRV_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t *s, const prv_fx_mom_t *m, prv_fx_line_t *l,
                                                prv_fx_h_t *h_out, int64_t *m24)
 {
-    const lloc_fx_i128_t tr = lloc_fx_i128_add(m->m[PRV_MA], m->m[PRV_MC]);
+    const lloc_fx_i128_t tr = lloc_fx_i128_add_hot(m->m[PRV_MA], m->m[PRV_MC]);
     if (lloc_fx_i128_is_zero(tr) || lloc_fx_i128_is_neg(tr)) {
         return false;  /* coincident points */
     }
     int32_t uv[2];
     prv_fx_h_t h;
-    const lloc_fx_i128_t d[2] = {lloc_fx_i128_sub(m->m[PRV_MA], m->m[PRV_MC]), lloc_fx_i128_add(m->m[PRV_MB], m->m[PRV_MB])};
+    const lloc_fx_i128_t d[2] = {lloc_fx_i128_sub_hot(m->m[PRV_MA], m->m[PRV_MC]), lloc_fx_i128_add_hot(m->m[PRV_MB], m->m[PRV_MB])};
     if (!prv_norm2(d, uv, &h.shift)) {
         return false;  /* an isotropic cloud: no direction */
     }
@@ -1132,7 +1138,6 @@ static PRV_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_f
     int64_t pv[2];  /* Q44 */
     prv_line_frame(l, p, pv);
     const int64_t ptq = pv[1];
-    const lloc_fx_i128_t zero = lloc_fx_i128_from_u64(0u);
     if (2 * d > (int64_t)thr) {
         const int64_t r = prv_range14(set->range_mm, set->beam, k, p);  /* < 2^31.5 */
         const int64_t sr = prv_sigma_r(cfg, r);
@@ -1142,10 +1147,8 @@ static PRV_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_f
          * a2 = (sphi pt) r < 2^28.2 2^31.5 (Q28), so 3 a fits 64 bits; d r < 2^31 2^31.5 */
         const int64_t a1 = prv_mulr(3 * sr, pn, 0u);
         const int64_t a2 = prv_mulr(3 * prv_mulr(cfg->sigma_phi_rad_q30, pt, 30u), r, 0u);
-        lloc_fx_i128_t dr = zero;
-        lloc_fx_i128_t s2r2 = zero;
-        lloc_fx_i128_mac_i64(&dr, d * r, d * r);
-        lloc_fx_i128_mac_i64(&s2r2, a1, a1);
+        const lloc_fx_i128_t dr = lloc_fx_u128_mul_u64((uint64_t)(d * r), (uint64_t)(d * r));  /* d, r >= 0 */
+        lloc_fx_i128_t s2r2 = lloc_fx_i128_mul_i64(a1, a1);
         lloc_fx_i128_mac_i64(&s2r2, a2, a2);
         if (lloc_fx_u128_cmp(dr, s2r2) > 0) {
             return true;
@@ -1156,8 +1159,7 @@ static PRV_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_f
     }
     const int64_t u = lloc_fx_rshr64(ptq - f->e0_44, 30u);
     const int64_t n = (int64_t)f->n;
-    lloc_fx_i128_t nu2 = zero;
-    lloc_fx_i128_mac_i64(&nu2, u * u, n * n);  /* both below 2^63 */
+    const lloc_fx_i128_t nu2 = lloc_fx_u128_mul_u64((uint64_t)(u * u), (uint64_t)(n * n));  /* both below 2^63 */
     const lloc_fx_i128_t nsuu = prv_mul_n(f->suu, f->n);
     const lloc_fx_i128_t lhs = lloc_fx_i128_sub(nsuu, f->suu);  /* (n - 1) Suu */
     if (!(lloc_fx_i128_cmp(lhs, nu2) > 0)) {
@@ -1165,8 +1167,7 @@ static PRV_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_f
     }
     /* w 2^32 <= 2^32 (lhs < n Suu), so 9 w32 fits 64 bits and 9 w32 SSR < 2^36 2^80 */
     const lloc_fx_i128_t w32 = lloc_fx_u128_div(lloc_fx_u128_shl(lloc_fx_i128_sub(lhs, nu2), 32u), nsuu, NULL);
-    lloc_fx_i128_t left = zero;
-    lloc_fx_i128_mac_i64(&left, d * d, (n + 6) * n);
+    const lloc_fx_i128_t left = lloc_fx_u128_mul_u64((uint64_t)(d * d), (uint64_t)((n + 6) * n));  /* both >= 0 */
     lloc_fx_stats_t dummy;  /* nothing saturates (above) */
     lloc_fx_stats_reset(&dummy);
     const lloc_fx_i128_t right = lloc_fx_i128_mul_i128_i64(f->ssr, 9 * (int64_t)w32.lo, &dummy);

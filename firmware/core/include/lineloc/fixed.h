@@ -145,13 +145,14 @@ static inline lloc_q16_16_t lloc_q16_16_div(lloc_q16_16_t a, lloc_q16_16_t b, ll
 #else
 #define LLOC_FX_OUTLINE
 #endif
-/* LLOC_FX_HELPER: the linkage of the header's larger 64/128-bit operations (the 128-bit
- * products and comparisons; not those on the per-point paths whose call sites mostly fold to a
- * few instructions inline: lloc_fx_rshr64, |x|, the shifts). Their bodies are written once, at the end of the
- * 128-bit section: inline in every file in the speed build; in the size build only fixed.c
- * (which defines LLOC_FX_DEFINE_HELPERS before including this header) compiles them, as external
- * functions kept out of line, and every other file sees the prototypes: one copy in the image
- * instead of one per file that link-time optimisation kept out of line (or one per call site). */
+/* LLOC_FX_HELPER: the linkage of the header's 64/128-bit operations that are not one or two
+ * instructions (the 128-bit products, comparisons, sums, negation, |x|, shifts and
+ * lloc_fx_rshr64; the per-point and per-fit paths call their always-inline _hot twins). Their
+ * bodies are written once, at the end of the 128-bit section: inline in every file in the speed
+ * build; in the size build only fixed.c (which defines LLOC_FX_DEFINE_HELPERS before including
+ * this header) compiles them, as external functions kept out of line, and every other file sees
+ * the prototypes: one copy in the image instead of one per file that link-time optimisation kept
+ * out of line (or one per call site). */
 #if LLOC_CFG_FX_SPEED_INLINE
 #define LLOC_FX_HELPER LLOC_FX_ALWAYS_INLINE
 #define LLOC_FX_HELPER_BODIES 1
@@ -189,13 +190,15 @@ LLOC_FX_ALWAYS_INLINE int64_t lloc_fx_rshr64_hot(int64_t v, unsigned s)
     if (s >= 64u) {
         return 0;
     }
-    /* round half away from zero on the magnitude */
+    /* round half away from zero on the magnitude m = |v| <= 2^63: floor(m / 2^s) plus bit s - 1
+     * of m, which is floor((m + 2^(s - 1)) / 2^s) (no carry out of 64 bits: s <= 63) */
     const uint64_t m = v < 0 ? (uint64_t)0u - (uint64_t)v : (uint64_t)v;
     const unsigned s1 = s - 1u;
-    const uint64_t r = (m >> s) + ((m >> s1) & (uint64_t)1u);
-    return v < 0 ? -(int64_t)r : (int64_t)r;  /* r <= 2^62 + 1: fits */
+    const uint64_t r = (m + ((uint64_t)1u << s1)) >> s;
+    return v < 0 ? -(int64_t)r : (int64_t)r;  /* r <= 2^62: fits */
 }
-LLOC_FX_INLINE int64_t lloc_fx_rshr64(int64_t v, unsigned s) { return lloc_fx_rshr64_hot(v, s); }
+/** round(v / 2^s): lloc_fx_rshr64_hot as one function in the size build (its off-path callers) */
+LLOC_FX_HELPER int64_t lloc_fx_rshr64(int64_t v, unsigned s);
 /** v * 2^s, saturated and counted when it does not fit. */
 int64_t lloc_fx_shl64(int64_t v, unsigned s, lloc_fx_stats_t *st);
 
@@ -215,18 +218,21 @@ LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_make(uint64_t hi, uint64_t lo)
 }
 LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_from_i64(int64_t v) { return lloc_fx_i128_make(v < 0 ? UINT64_MAX : 0u, (uint64_t)v); }
 LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_from_u64(uint64_t v) { return lloc_fx_i128_make(0u, v); }
-/** modulo 2^128 */
-LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_add(lloc_fx_i128_t a, lloc_fx_i128_t b)
+/** a + b, a - b modulo 2^128; the _hot ones inline in every build (for the per-fit paths of the
+ * extractor), the others out of line in the size build (inline at the core's other call sites,
+ * each with the copies of its operands, they cost the F103 image 352 B more) */
+LLOC_FX_ALWAYS_INLINE lloc_fx_i128_t lloc_fx_i128_add_hot(lloc_fx_i128_t a, lloc_fx_i128_t b)
 {
     const uint64_t lo = a.lo + b.lo;
     return lloc_fx_i128_make(a.hi + b.hi + (lo < a.lo ? 1u : 0u), lo);
 }
-/** modulo 2^128 */
-LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_sub(lloc_fx_i128_t a, lloc_fx_i128_t b)
+LLOC_FX_ALWAYS_INLINE lloc_fx_i128_t lloc_fx_i128_sub_hot(lloc_fx_i128_t a, lloc_fx_i128_t b)
 {
     return lloc_fx_i128_make(a.hi - b.hi - (a.lo < b.lo ? 1u : 0u), a.lo - b.lo);
 }
-LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_neg(lloc_fx_i128_t a) { return lloc_fx_i128_sub(lloc_fx_i128_make(0u, 0u), a); }
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_add(lloc_fx_i128_t a, lloc_fx_i128_t b);
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_sub(lloc_fx_i128_t a, lloc_fx_i128_t b);
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_neg(lloc_fx_i128_t a);
 LLOC_FX_INLINE bool lloc_fx_i128_is_neg(lloc_fx_i128_t a) { return (a.hi >> 63) != 0u; }
 LLOC_FX_INLINE bool lloc_fx_i128_is_zero(lloc_fx_i128_t a) { return a.hi == 0u && a.lo == 0u; }
 /** -1, 0, 1 as a < b, a == b, a > b, unsigned */
@@ -234,7 +240,7 @@ LLOC_FX_HELPER int lloc_fx_u128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b);
 /** -1, 0, 1 as a < b, a == b, a > b, signed */
 LLOC_FX_HELPER int lloc_fx_i128_cmp(lloc_fx_i128_t a, lloc_fx_i128_t b);
 /** |a| as an unsigned value (exact for every a, -2^127 included) */
-LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_i128_abs(lloc_fx_i128_t a) { return lloc_fx_i128_is_neg(a) ? lloc_fx_i128_neg(a) : a; }
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_abs(lloc_fx_i128_t a);
 /** exact uint64 x uint64 */
 LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_mul_u64(uint64_t a, uint64_t b);
 /** exact int64 x int64 */
@@ -251,8 +257,10 @@ lloc_fx_i128_t lloc_fx_i128_mul(int64_t a, int64_t b);
 #else
 static inline lloc_fx_i128_t lloc_fx_i128_mul(int64_t a, int64_t b) { return lloc_fx_i128_mul_i64(a, b); }
 #endif
-/** Logical shifts of the 128 bits (s >= 128 gives 0). */
-LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_u128_shl(lloc_fx_i128_t a, unsigned s)
+/** Logical shifts of the 128 bits (s >= 128 gives 0): the _hot ones inline in every build (the
+ * extractor's per-fit scaling, fixed.c's word operations), the others out of line in the size
+ * build (one copy for the core's other call sites). */
+LLOC_FX_ALWAYS_INLINE lloc_fx_i128_t lloc_fx_u128_shl_hot(lloc_fx_i128_t a, unsigned s)
 {
     if (s == 0u) {
         return a;
@@ -265,7 +273,7 @@ LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_u128_shl(lloc_fx_i128_t a, unsigned s)
     }
     return lloc_fx_i128_make((a.hi << s) | (a.lo >> (64u - s)), a.lo << s);
 }
-LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_u128_shr(lloc_fx_i128_t a, unsigned s)
+LLOC_FX_ALWAYS_INLINE lloc_fx_i128_t lloc_fx_u128_shr_hot(lloc_fx_i128_t a, unsigned s)
 {
     if (s == 0u) {
         return a;
@@ -278,6 +286,8 @@ LLOC_FX_INLINE lloc_fx_i128_t lloc_fx_u128_shr(lloc_fx_i128_t a, unsigned s)
     }
     return lloc_fx_i128_make(a.hi >> s, (a.lo >> s) | (a.hi << (64u - s)));
 }
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_shl(lloc_fx_i128_t a, unsigned s);
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_shr(lloc_fx_i128_t a, unsigned s);
 /** a * b; counted and saturated when the result leaves the signed 128-bit range. */
 lloc_fx_i128_t lloc_fx_i128_mul_i128_i64(lloc_fx_i128_t a, int64_t b, lloc_fx_stats_t *st);
 /** Floor and round shifts of a signed value. */
@@ -381,6 +391,16 @@ LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_mul_i64(int64_t a, int64_t b)
     lloc_fx_i128_t r = lloc_fx_i128_make(0u, 0u);
     lloc_fx_i128_mac_i64(&r, a, b);
     return r;
+}
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_add(lloc_fx_i128_t a, lloc_fx_i128_t b) { return lloc_fx_i128_add_hot(a, b); }
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_sub(lloc_fx_i128_t a, lloc_fx_i128_t b) { return lloc_fx_i128_sub_hot(a, b); }
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_shl(lloc_fx_i128_t a, unsigned s) { return lloc_fx_u128_shl_hot(a, s); }
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_u128_shr(lloc_fx_i128_t a, unsigned s) { return lloc_fx_u128_shr_hot(a, s); }
+LLOC_FX_HELPER int64_t lloc_fx_rshr64(int64_t v, unsigned s) { return lloc_fx_rshr64_hot(v, s); }
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_neg(lloc_fx_i128_t a) { return lloc_fx_i128_sub_hot(lloc_fx_i128_make(0u, 0u), a); }
+LLOC_FX_HELPER lloc_fx_i128_t lloc_fx_i128_abs(lloc_fx_i128_t a)
+{
+    return lloc_fx_i128_is_neg(a) ? lloc_fx_i128_sub_hot(lloc_fx_i128_make(0u, 0u), a) : a;
 }
 #endif /* LLOC_FX_HELPER_BODIES */
 
