@@ -674,6 +674,43 @@ static lloc_status_t prv_stream_telegram(lloc_sick_session_t *s, uint32_t now_us
     return LLOC_OK;
 }
 
+/* The reply each handshake step waits for (by LLOC_SICK_STEP_STATUS..MODE; IDLE's 0 matches no
+ * telegram the session looks at: it never awaits there). */
+static const uint8_t prv_step_reply[] = {0u, LLOC_SICK_REPLY_STATUS, LLOC_SICK_REPLY_VARIANT, LLOC_SICK_REPLY_MODE,
+                                         LLOC_SICK_REPLY_MODE};
+_Static_assert(LLOC_SICK_STEP_STATUS == 1u && LLOC_SICK_STEP_VARIANT == 2u && LLOC_SICK_STEP_BAUD == 3u &&
+                   LLOC_SICK_STEP_MODE == 4u && LLOC_SICK_STEP_STREAMING == 5u,
+               "the handshake's steps in their order, streaming after the last");
+
+/* Does a reply to the current step accept it? The checks of lloc_sick_decode_b1 / _bb / _a0 on the
+ * same telegram (prv_is_reply, the data length), then the step's own: an accepted variant that is
+ * ours (BB), a mode change done (A0). *result: the byte a refusal reports (BB's accepted byte, A0's
+ * result, 0 for a malformed reply). */
+static bool prv_reply_ok(const lloc_sick_session_t *s, const lloc_sick_event_t *ev, uint8_t *result)
+{
+    const uint8_t *d = ev->data;
+    const uint16_t n = ev->data_len;
+    if (!prv_is_reply(ev, ev->cmd)) {
+        return false;
+    }
+    if (s->step == LLOC_SICK_STEP_STATUS) {
+        return true;
+    }
+    if (s->step == LLOC_SICK_STEP_VARIANT) {
+        if (n != 2u && n != 6u) {
+            return false;
+        }
+        *result = d[0];
+        return d[0] != 0u && (n == 2u || ((uint16_t)(d[1] | ((uint16_t)d[2] << 8)) == s->cfg.scan.angle_deg &&
+                                          (uint16_t)(d[3] | ((uint16_t)d[4] << 8)) == s->cfg.scan.res_cdeg));
+    }
+    if (n != 2u) {
+        return false;
+    }
+    *result = d[0];
+    return d[0] == LLOC_SICK_A0_OK;
+}
+
 /* A reply to the current step's request. */
 static lloc_status_t prv_handshake_event(lloc_sick_session_t *s, uint32_t now_us, const lloc_sick_event_t *ev,
                                          lloc_sick_action_t *act)
@@ -683,70 +720,38 @@ static lloc_status_t prv_handshake_event(lloc_sick_session_t *s, uint32_t now_us
         s->stats.naks++;
         return prv_attempt_failed(s, now_us, LLOC_SICK_CAUSE_NAK, 0u, act);
     }
-    if (ev->kind != LLOC_SICK_EV_TELEGRAM) {
+    const uint8_t step = s->step;
+    if (ev->kind != LLOC_SICK_EV_TELEGRAM || step < LLOC_SICK_STEP_STATUS || step > LLOC_SICK_STEP_MODE) {
         return LLOC_OK;  /* an ACK only says the request arrived; the reply decides */
     }
-    uint8_t result = 0u;
-    lloc_status_t st;
-    switch (s->step) {
-    case LLOC_SICK_STEP_STATUS:
-        if (ev->cmd != LLOC_SICK_REPLY_STATUS) {
-            return LLOC_OK;
-        }
-        st = lloc_sick_decode_b1(ev, NULL, NULL);
-        if (st == LLOC_OK) {
-            prv_enter(s, LLOC_SICK_STEP_VARIANT, now_us);
-            return LLOC_OK;
-        }
-        break;
-    case LLOC_SICK_STEP_VARIANT: {
-        if (ev->cmd != LLOC_SICK_REPLY_VARIANT) {
-            return LLOC_OK;
-        }
-        lloc_sick_bb_t bb;
-        st = lloc_sick_decode_bb(ev, &bb);
-        if (st == LLOC_OK && bb.accepted &&
-            (!bb.has_variant || (bb.angle_deg == s->cfg.scan.angle_deg && bb.res_cdeg == s->cfg.scan.res_cdeg))) {
-            prv_enter(s, s->uart_baud != s->cfg.baud ? LLOC_SICK_STEP_BAUD : LLOC_SICK_STEP_MODE, now_us);
-            return LLOC_OK;
-        }
-        result = (st == LLOC_OK) ? ev->data[0] : 0u;
-        break;
+    const bool values = step == LLOC_SICK_STEP_MODE && ev->cmd == LLOC_SICK_REPLY_VALUES;
+    if (!values && ev->cmd != prv_step_reply[step]) {
+        return LLOC_OK;  /* not the reply we wait for */
     }
-    case LLOC_SICK_STEP_BAUD:
-    case LLOC_SICK_STEP_MODE:
-        if (s->step == LLOC_SICK_STEP_MODE && ev->cmd == LLOC_SICK_REPLY_VALUES) {
-            /* the A0 got lost but the LMS streams: that is what we asked for */
-            s->step = LLOC_SICK_STEP_STREAMING;
-            s->awaiting = false;
-            s->send_pending = false;
-            s->stats.handshakes++;
-            return prv_stream_telegram(s, now_us, ev, act);
-        }
-        if (ev->cmd != LLOC_SICK_REPLY_MODE) {
-            return LLOC_OK;
-        }
-        st = lloc_sick_decode_a0(ev, &result, NULL);
-        if (st == LLOC_OK && result == LLOC_SICK_A0_OK) {
-            if (s->step == LLOC_SICK_STEP_BAUD) {
-                /* the reply came at the old rate; only now may the UART switch */
-                prv_set_baud(s, s->cfg.baud, act);
-                prv_enter(s, LLOC_SICK_STEP_MODE, now_us + s->cfg.baud_settle_us);
-            } else {
-                s->step = LLOC_SICK_STEP_STREAMING;
-                s->awaiting = false;
-                s->send_pending = false;
-                s->last_rx_us = now_us;
-                s->stats.handshakes++;
-            }
-            return LLOC_OK;
-        }
-        break;
-    default:
+    uint8_t result = 0u;
+    if (!values && !prv_reply_ok(s, ev, &result)) {
+        s->stats.bad_replies++;
+        return prv_attempt_failed(s, now_us, LLOC_SICK_CAUSE_BAD_REPLY, result, act);
+    }
+    if (step == LLOC_SICK_STEP_MODE) {
+        /* A0 ok, or a B0: the A0 got lost but the LMS streams, which is what we asked for */
+        s->step = LLOC_SICK_STEP_STREAMING;
+        s->awaiting = false;
+        s->send_pending = false;
+        s->last_rx_us = now_us;
+        s->stats.handshakes++;
+        return values ? prv_stream_telegram(s, now_us, ev, act) : LLOC_OK;
+    }
+    if (step == LLOC_SICK_STEP_BAUD) {
+        /* the reply came at the old rate; only now may the UART switch */
+        prv_set_baud(s, s->cfg.baud, act);
+        prv_enter(s, LLOC_SICK_STEP_MODE, now_us + s->cfg.baud_settle_us);
         return LLOC_OK;
     }
-    s->stats.bad_replies++;
-    return prv_attempt_failed(s, now_us, LLOC_SICK_CAUSE_BAD_REPLY, result, act);
+    /* STATUS -> VARIANT -> BAUD (MODE when the LMS runs at our rate already) */
+    const bool skip_baud = step == LLOC_SICK_STEP_VARIANT && s->uart_baud == s->cfg.baud;
+    prv_enter(s, (uint8_t)(step + (skip_baud ? 2u : 1u)), now_us);
+    return LLOC_OK;
 }
 
 /* The current step's request: its command byte and data, then one lloc_sick_build (so the
