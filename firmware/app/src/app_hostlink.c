@@ -18,50 +18,71 @@ void lloc_app_hl_start(lloc_app_t *app)
 
 /* ---- requests ----------------------------------------------------------------------------- */
 
-static void prv_param_req(lloc_app_t *app, uint16_t req_seq, const lloc_hl_param_req_t *rq)
+/* Answer one PARAM_REQ (op and id as they came) with its PARAM_RESP, counted: st is LLOC_OK for a
+ * request that fits its layout (its value then in hl_msg, read before the first answer reuses
+ * it), else the refusal of a malformed one (prv_request). */
+static void prv_param_req(lloc_app_t *app, uint16_t req_seq, uint8_t op, uint16_t id, lloc_status_t st)
 {
-    const lloc_param_desc_t *d = lloc_params_by_id(rq->param_id);
-    lloc_status_t st = LLOC_OK;
     app->stats.hl_param_requests++;
-    switch (rq->op) {
-    case LLOC_HL_PARAM_LIST:
-        lloc_app_hl_param_list(app, req_seq, rq->param_id);
-        return;
-    case LLOC_HL_PARAM_GET:
-        st = d != NULL ? LLOC_OK : LLOC_ERR_NOT_FOUND;
-        break;
-    case LLOC_HL_PARAM_SET: {
-        lloc_param_value_t v;
-        st = d == NULL ? LLOC_ERR_NOT_FOUND : lloc_app_param_from_hl(d, &rq->value, &v);
-        if (st == LLOC_OK) {
-            st = lloc_app_param_set(app, rq->param_id, &v, LLOC_APP_SRC_HOSTLINK);
+    if (st == LLOC_OK) {
+        const lloc_param_desc_t *d = lloc_params_by_id(id);
+        switch (op) {
+        case LLOC_HL_PARAM_LIST:
+            lloc_app_hl_param_list(app, req_seq, id);
+            return;
+        case LLOC_HL_PARAM_GET:
+            st = d != NULL ? LLOC_OK : LLOC_ERR_NOT_FOUND;
+            break;
+        case LLOC_HL_PARAM_SET: {
+            lloc_param_value_t v;
+            st = d == NULL ? LLOC_ERR_NOT_FOUND : lloc_app_param_from_hl(d, &app->hl_msg.u.param_req.value, &v);
+            if (st == LLOC_OK) {
+                st = lloc_app_param_set(app, id, &v, LLOC_APP_SRC_HOSTLINK);
+            }
+            break;
         }
-        break;
-    }
-    case LLOC_HL_PARAM_SAVE:
-        st = lloc_app_param_save(app);
-        break;
-    case LLOC_HL_PARAM_RESET:
-        lloc_app_hl_param_resp(app, req_seq, rq->op, rq->param_id, LLOC_OK);
-        lloc_app_param_reset(app);  /* then the new list, req_seq 0 */
-        return;
-    default:
-        st = LLOC_ERR_RANGE;  /* unreachable: unpack checks op */
-        break;
+        case LLOC_HL_PARAM_SAVE:
+            st = lloc_app_param_save(app);
+            break;
+        case LLOC_HL_PARAM_RESET:
+            lloc_app_hl_param_resp(app, req_seq, op, id, LLOC_OK);
+            lloc_app_param_reset(app);  /* then the new list, req_seq 0 */
+            return;
+        default:
+            st = LLOC_ERR_RANGE;  /* unreachable: unpack checks op */
+            break;
+        }
     }
     if (st != LLOC_OK) {
         app->stats.hl_param_refused++;
     }
-    lloc_app_hl_param_resp(app, req_seq, rq->op, rq->param_id, st);
+    lloc_app_hl_param_resp(app, req_seq, op, id, st);  /* with the value in force when the id is known */
 }
 
 /* The wire's enums are the core's. */
 _Static_assert(LLOC_HL_INTEG_STATE_MAX == LLOC_INTEG_LOST && LLOC_HL_RELOC_STATUS_MAX == LLOC_RELOC_REFUSED,
                "INTEG enums");
 
-/* The CMD_RESP to the CMD of seq req_seq, counted. */
-static void prv_cmd_answer(lloc_app_t *app, uint16_t req_seq, uint8_t cmd, lloc_status_t st, uint8_t detail)
+/* Answer one CMD (its cmd byte as it came) with one CMD_RESP, counted: st is LLOC_OK for a command
+ * that fits its layout (its arguments then in hl_msg), else the refusal of a malformed one; an
+ * unknown command: LLOC_ERR_NOT_FOUND. */
+static void prv_cmd(lloc_app_t *app, uint16_t req_seq, uint8_t cmd, lloc_status_t st)
 {
+    uint8_t detail = 0u;
+    if (st == LLOC_OK) {
+        st = LLOC_ERR_NOT_FOUND;
+        if (cmd == LLOC_HL_CMD_SET_POSE) {
+            lloc_real_t a[LLOC_HL_CMD_NARGS];
+            for (size_t i = 0; i < LLOC_HL_CMD_NARGS; ++i) {
+                a[i] = (lloc_real_t)app->hl_msg.u.cmd.arg[i];
+            }
+            st = lloc_app_cmd_set_pose(app, a, &detail);
+        } else if (cmd == LLOC_HL_CMD_RELOCALIZE) {
+            st = lloc_app_cmd_relocalize(app, &detail);
+        } else {
+            /* unknown: LLOC_ERR_NOT_FOUND */
+        }
+    }
     app->stats.hl_cmd_requests++;
     if (st != LLOC_OK) {
         app->stats.hl_cmd_refused++;
@@ -76,50 +97,42 @@ static void prv_cmd_answer(lloc_app_t *app, uint16_t req_seq, uint8_t cmd, lloc_
     lloc_app_hl_send(app);
 }
 
-/* Answer one CMD with one CMD_RESP (an unknown command: LLOC_ERR_NOT_FOUND). */
-static void prv_cmd(lloc_app_t *app, uint16_t req_seq, const lloc_hl_cmd_t *c)
-{
-    lloc_status_t st = LLOC_ERR_NOT_FOUND;
-    uint8_t detail = 0u;
-    if (c->cmd == LLOC_HL_CMD_SET_POSE) {
-        lloc_real_t a[LLOC_HL_CMD_NARGS];
-        for (size_t i = 0; i < LLOC_HL_CMD_NARGS; ++i) {
-            a[i] = (lloc_real_t)c->arg[i];
-        }
-        st = lloc_app_cmd_set_pose(app, a, &detail);
-    } else if (c->cmd == LLOC_HL_CMD_RELOCALIZE) {
-        st = lloc_app_cmd_relocalize(app, &detail);
-    }
-    prv_cmd_answer(app, req_seq, c->cmd, st, detail);
-}
-
-/* The answer to a request whose CRC holds but whose payload does not fit its layout (the receiver
- * delivers it with keep_refused): the request's seq, its op byte as far as it came, and why.
- * PARAM_REQ: ERR_FORMAT for a wrong length, ERR_NOT_FOUND for an unknown op, ERR_ARG for an
- * unknown value type (docs/protocol/hostlink.md); CMD and MAP_REQ: ERR_FORMAT (a wrong length). */
-#if LLOC_CFG_ANSWER_MALFORMED
-static void prv_refused(lloc_app_t *app, const lloc_hostlink_frame_t *fr)
+/* One request the receiver delivered: a PARAM_REQ, CMD or MAP_REQ whose CRC holds, answered once.
+ * A malformed one (its payload does not fit its layout; delivered with keep_refused) is answered
+ * with its seq, its first byte (the op or cmd, as far as it came) and why: PARAM_REQ ERR_FORMAT
+ * for a wrong length, ERR_NOT_FOUND for an unknown op, ERR_ARG for an unknown value type
+ * (docs/protocol/hostlink.md); CMD and MAP_REQ ERR_FORMAT (a wrong length). */
+static void prv_request(lloc_app_t *app, const lloc_hostlink_frame_t *fr)
 {
     const uint8_t *p = fr->payload;
-    const uint8_t op = fr->len > 0u ? p[0] : 0xFFu;
-    if (fr->type == LLOC_HL_MAP_REQ) {
-        app->hl_msg.u.map_req.op = op;
-        lloc_app_hl_map_req(app, fr->seq, LLOC_ERR_FORMAT);
-    } else if (fr->type == LLOC_HL_PARAM_REQ) {
-        lloc_status_t st = LLOC_ERR_FORMAT;
-        if (fr->len == LLOC_HL_PARAM_REQ_SIZE) {
+    /* the type spelled as one of the three, so the unpacker's other cases can go (F1 flash) */
+    const uint8_t type = fr->type == LLOC_HL_MAP_REQ ? LLOC_HL_MAP_REQ : (fr->type == LLOC_HL_CMD ? LLOC_HL_CMD : LLOC_HL_PARAM_REQ);
+    const uint8_t op = fr->len > 0u ? p[0] : 0xFFu;  /* each of the three starts with its op byte */
+    lloc_status_t st = LLOC_OK;
+    if (LLOC_CFG_ANSWER_MALFORMED != 0 && fr->check != LLOC_OK) {
+        st = LLOC_ERR_FORMAT;
+        if (type == LLOC_HL_MAP_REQ) {
+            app->hl_msg.u.map_req.op = op;
+        } else if (type == LLOC_HL_PARAM_REQ && fr->len == LLOC_HL_PARAM_REQ_SIZE) {
             st = op > LLOC_HL_PARAM_OP_MAX ? LLOC_ERR_NOT_FOUND : LLOC_ERR_ARG;
+        } else {
+            /* a wrong length */
         }
-        app->stats.hl_param_requests++;
-        app->stats.hl_param_refused++;
-        /* with the value in force when the id is known, as every refusal */
-        lloc_app_hl_param_resp(app, fr->seq, op, fr->len >= 4u ? (uint16_t)(p[2] | (uint16_t)((uint16_t)p[3] << 8)) : 0u,
-                               st);
+    } else if (lloc_hostlink_msg_unpack(type, p, fr->len, &app->hl_msg) != LLOC_OK) {
+        app->stats.hl_rx_ignored++;  /* the receiver checked the layout already */
+        return;
     } else {
-        prv_cmd_answer(app, fr->seq, op, LLOC_ERR_FORMAT, 0u);
+        /* unpacked into hl_msg */
+    }
+    if (type == LLOC_HL_MAP_REQ) {
+        lloc_app_hl_map_req(app, fr->seq, st);  /* read in place (large): the answer reuses hl_msg */
+    } else if (type == LLOC_HL_CMD) {
+        prv_cmd(app, fr->seq, op, st);
+    } else {
+        /* the id as far as it came (bytes 2..3, after op and value type) */
+        prv_param_req(app, fr->seq, op, fr->len >= 4u ? (uint16_t)(p[2] | (uint16_t)((uint16_t)p[3] << 8)) : 0u, st);
     }
 }
-#endif
 
 static void prv_feed(lloc_app_t *app, const uint8_t *p, size_t n)
 {
@@ -131,37 +144,12 @@ static void prv_feed(lloc_app_t *app, const uint8_t *p, size_t n)
         if (st != LLOC_FRAME_READY) {
             break;
         }
-        const lloc_hostlink_frame_t *fr = &app->hl_rx.frame;
-        const uint8_t type = fr->type;
-        const uint16_t seq = fr->seq;
-        if (type != LLOC_HL_PARAM_REQ && type != LLOC_HL_CMD && type != LLOC_HL_MAP_REQ) {
+        const uint8_t type = app->hl_rx.frame.type;
+        if (type == LLOC_HL_PARAM_REQ || type == LLOC_HL_CMD || type == LLOC_HL_MAP_REQ) {
+            prv_request(app, &app->hl_rx.frame);
+        } else {
             app->stats.hl_rx_ignored++;
-            continue;
         }
-#if LLOC_CFG_ANSWER_MALFORMED
-        if (fr->check != LLOC_OK) {
-            prv_refused(app, fr);  /* a malformed request: answered with its seq and the error */
-            continue;
-        }
-#endif
-        lloc_hl_msg_t *m = &app->hl_msg;
-        /* the type spelled as one of the three, so the unpacker's other cases can go (F1 flash) */
-        const uint8_t req = type == LLOC_HL_MAP_REQ ? LLOC_HL_MAP_REQ : (type == LLOC_HL_CMD ? LLOC_HL_CMD : LLOC_HL_PARAM_REQ);
-        if (lloc_hostlink_msg_unpack(req, fr->payload, fr->len, m) != LLOC_OK) {
-            app->stats.hl_rx_ignored++;  /* the receiver checked the layout already */
-            continue;
-        }
-        if (type == LLOC_HL_MAP_REQ) {
-            lloc_app_hl_map_req(app, seq, LLOC_OK);  /* read in place (large): the answer reuses hl_msg */
-            continue;
-        }
-        if (type == LLOC_HL_CMD) {
-            const lloc_hl_cmd_t c = m->u.cmd;  /* hl_msg is reused for the answer */
-            prv_cmd(app, seq, &c);
-            continue;
-        }
-        const lloc_hl_param_req_t rq = m->u.param_req;  /* hl_msg is reused for the answers */
-        prv_param_req(app, seq, &rq);
     }
 }
 
