@@ -242,16 +242,16 @@ static void prv_updates(lloc_app_t *app)
     }
 }
 
-/* Counters as (id, value): a block of u32 fields starting at id base. */
-static void prv_status_block(lloc_app_t *app, uint16_t base, const void *fields, size_t size, uint32_t t_us)
+/* Counters as (id, value): a block of u32 fields starting at id base (the message's t_us is the
+ * report's: a full message goes and the next one continues under the same stamp). */
+static void prv_status_block(lloc_app_t *app, uint16_t base, const void *fields, size_t size)
 {
     lloc_hl_status_t *s = &app->hl_msg.u.status;
     const size_t n = size / sizeof(uint32_t);
     for (size_t i = 0; i < n; ++i) {
         if (s->n == LLOC_HL_STATUS_MAX) {
-            lloc_app_hl_send(app);  /* full: this message goes, the next one continues */
+            lloc_app_hl_send(app);  /* full: this message goes (t_us stays: the send only reads it) */
             app->hl_msg.type = LLOC_HL_STATUS;
-            s->t_us = t_us;
             s->n = 0u;
         }
         uint32_t v;
@@ -259,6 +259,32 @@ static void prv_status_block(lloc_app_t *app, uint16_t base, const void *fields,
         s->c[s->n].id = (uint16_t)(base + i);
         s->c[s->n].value = v;
         s->n++;
+    }
+}
+
+/* A block of lloc_app_t's own counters: its first id, where it sits in lloc_app_t, its bytes. */
+typedef struct {
+    uint16_t base;
+    uint16_t off;
+    uint16_t size;
+} prv_cnt_row_t;
+
+#define PRV_ROW(base, member, size) {(uint16_t)(base), (uint16_t)offsetof(lloc_app_t, member), (uint16_t)(size)}
+
+static void prv_status_rows(lloc_app_t *app, const prv_cnt_row_t *rows, size_t n)
+{
+    for (size_t i = 0; i < n; ++i) {
+        prv_status_block(app, rows[i].base, &((const uint8_t *)app)[rows[i].off], rows[i].size);
+    }
+}
+
+/* The core's blocks: the fixed build's saturations (fx) or every other one. */
+static void prv_status_core(lloc_app_t *app, const lloc_app_cnt_block_t *core, size_t nb, bool fx)
+{
+    for (size_t b = 0; b < nb && b < LLOC_APP_CORE_CNT_BLOCKS; ++b) {
+        if ((core[b].base == LLOC_APP_CNT_FX_BASE) == fx) {
+            prv_status_block(app, core[b].base, core[b].fields, core[b].size);
+        }
     }
 }
 
@@ -294,40 +320,42 @@ _Static_assert(offsetof(lloc_hostlink_counters_t, frames_ok) == PRV_HL_CNT_AT(LL
                    LLOC_HL_CNT_HL_FRAMES_OK == 1u,
                "STATUS ids 0x0001..0x0008: the receiver's counters in their struct order, 4 bytes each");
 
+_Static_assert(sizeof(lloc_app_t) <= 0xFFFFu && sizeof(((lloc_app_t *)0)->hl_tx.frames) == sizeof(uint32_t) &&
+                   offsetof(lloc_app_t, stats) == offsetof(lloc_app_t, flags) + sizeof(uint32_t) &&
+                   sizeof(((lloc_app_t *)0)->flags) == sizeof(uint32_t),
+               "counter rows: 16-bit offsets, TX_FRAMES a u32, the app's stats right after its u32 flags");
+
+/* In the report's order: the receiver's first eight counters (ids 0x0001..0x0008 in their struct
+ * order), then TX_FRAMES; after the core's blocks the SICK parser's and session's, CAN's, and the
+ * app's flags (APP_BASE) followed by its stats (APP_BASE + 1...). */
+static const prv_cnt_row_t prv_rows_head[] = {
+    PRV_ROW(LLOC_HL_CNT_HL_FRAMES_OK, hl_rx.cnt, offsetof(lloc_hostlink_counters_t, seq_resets)),
+    PRV_ROW(LLOC_HL_CNT_HL_TX_FRAMES, hl_tx.frames, sizeof(uint32_t)),
+};
+static const prv_cnt_row_t prv_rows_tail[] = {
+    PRV_ROW(LLOC_HL_CNT_SICK_BASE, sick_parser.stats, sizeof(lloc_sick_parser_stats_t)),
+    PRV_ROW(PRV_CNT_SICK_SESSION, sick.stats, sizeof(lloc_sick_session_stats_t)),
+    PRV_ROW(LLOC_HL_CNT_CAN_BASE, heading_rx.stats, sizeof(lloc_can_heading_stats_t)),
+    PRV_ROW(LLOC_HL_CNT_APP_BASE, flags, sizeof(uint32_t) + sizeof(lloc_app_stats_t)),
+};
+
 static void prv_status(lloc_app_t *app, uint32_t t_us)
 {
     lloc_hl_status_t *s = &app->hl_msg.u.status;
     app->hl_msg.type = LLOC_HL_STATUS;
     s->t_us = t_us;
     s->n = 0u;
-    /* the receiver's first eight counters are ids 0x0001..0x0008 in their struct order, then TX_FRAMES */
-    prv_status_block(app, LLOC_HL_CNT_HL_FRAMES_OK, &app->hl_rx.cnt, offsetof(lloc_hostlink_counters_t, seq_resets),
-                     t_us);
-    prv_status_block(app, LLOC_HL_CNT_HL_TX_FRAMES, &app->hl_tx.frames, sizeof app->hl_tx.frames, t_us);
+    prv_status_rows(app, prv_rows_head, sizeof prv_rows_head / sizeof prv_rows_head[0]);
     lloc_app_cnt_block_t core[LLOC_APP_CORE_CNT_BLOCKS];
     const size_t nb = lloc_app_core_cnt_blocks(app, core);
-    for (size_t b = 0; b < nb && b < LLOC_APP_CORE_CNT_BLOCKS; ++b) {
-        if (core[b].base != LLOC_APP_CNT_FX_BASE) {  /* in the order of the float build's report */
-            prv_status_block(app, core[b].base, core[b].fields, core[b].size, t_us);
-        }
-    }
-    prv_status_block(app, LLOC_HL_CNT_SICK_BASE, &app->sick_parser.stats, sizeof app->sick_parser.stats, t_us);
-    prv_status_block(app, PRV_CNT_SICK_SESSION, &app->sick.stats, sizeof app->sick.stats, t_us);
-    prv_status_block(app, LLOC_HL_CNT_CAN_BASE, &app->heading_rx.stats, sizeof app->heading_rx.stats, t_us);
-    const uint32_t fl = app->flags;
-    prv_status_block(app, LLOC_HL_CNT_APP_BASE, &fl, sizeof fl, t_us);
-    prv_status_block(app, (uint16_t)(LLOC_HL_CNT_APP_BASE + 1u), &app->stats, sizeof app->stats, t_us);
-    const uint32_t drop[LLOC_HAL_UART_COUNT] = {lloc_hal_uart_rx_dropped(LLOC_HAL_UART_LRF),
-                                                lloc_hal_uart_rx_dropped(LLOC_HAL_UART_HOST)};
-    prv_status_block(app, PRV_CNT_HAL_RX_DROP, drop, sizeof drop, t_us);
-    const uint32_t errs[LLOC_HAL_UART_COUNT] = {lloc_hal_uart_errors(LLOC_HAL_UART_LRF),
-                                                lloc_hal_uart_errors(LLOC_HAL_UART_HOST)};
-    prv_status_block(app, PRV_CNT_HAL_ERRORS, errs, sizeof errs, t_us);
-    for (size_t b = 0; b < nb && b < LLOC_APP_CORE_CNT_BLOCKS; ++b) {
-        if (core[b].base == LLOC_APP_CNT_FX_BASE) {  /* the fixed build's, after every other */
-            prv_status_block(app, core[b].base, core[b].fields, core[b].size, t_us);
-        }
-    }
+    prv_status_core(app, core, nb, false);  /* in the order of the float build's report */
+    prv_status_rows(app, prv_rows_tail, sizeof prv_rows_tail / sizeof prv_rows_tail[0]);
+    const uint32_t hal[2u * LLOC_HAL_UART_COUNT] = {
+        lloc_hal_uart_rx_dropped(LLOC_HAL_UART_LRF), lloc_hal_uart_rx_dropped(LLOC_HAL_UART_HOST),
+        lloc_hal_uart_errors(LLOC_HAL_UART_LRF), lloc_hal_uart_errors(LLOC_HAL_UART_HOST)};
+    prv_status_block(app, PRV_CNT_HAL_RX_DROP, hal, LLOC_HAL_UART_COUNT * sizeof(uint32_t));
+    prv_status_block(app, PRV_CNT_HAL_ERRORS, &hal[LLOC_HAL_UART_COUNT], LLOC_HAL_UART_COUNT * sizeof(uint32_t));
+    prv_status_core(app, core, nb, true);  /* the fixed build's, after every other */
     if (s->n > 0u) {
         lloc_app_hl_send(app);
     }
