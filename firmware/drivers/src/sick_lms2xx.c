@@ -4,6 +4,9 @@
 
 #include <string.h>
 
+/* Kept out of line where GCC's -Os inlining copies a helper into several callers (F103 flash). */
+#define PRV_NOINLINE __attribute__((noinline))
+
 _Static_assert(LLOC_SICK_MAX_TELEGRAM == 818u, "4 header + 812 payload + 2 CRC");
 _Static_assert(LLOC_SICK_MAX_TELEGRAM <= UINT16_MAX, "parser indices are 16 bit");
 
@@ -615,7 +618,7 @@ static void prv_restart(lloc_sick_session_t *s, uint32_t now_us, lloc_sick_actio
     }
 }
 
-static lloc_status_t prv_fail(lloc_sick_session_t *s, uint8_t cause, uint8_t detail)
+PRV_NOINLINE static lloc_status_t prv_fail(lloc_sick_session_t *s, uint8_t cause, uint8_t detail)
 {
     s->failure.step = s->step;
     s->failure.cause = cause;
