@@ -812,6 +812,7 @@ typedef struct {
     uint32_t next_scan_us;
     int nak_first[256];      /* answer the next k requests of a command with NAK */
     bool reject_variant;
+    uint8_t variant_xor[4];  /* accept, but echo another angle (bytes 0..1) or resolution (2..3) */
     bool drop_mode_a0;       /* lose the A0 of the 0x24 mode change (streams anyway) */
     int requests[256];
     uint8_t out[STREAM_MAX * 2];
@@ -883,7 +884,9 @@ static void prv_dev_receive(fake_lms_t *d, const uint8_t *b, size_t n)
             const uint8_t info[20] = {'V', '0', '2', '.', '1', '0'};
             prv_dev_reply(d, 0xB1, info, sizeof info);
         } else if (ev->cmd == LLOC_SICK_CMD_VARIANT) {
-            uint8_t v[5] = {d->reject_variant ? 0u : 1u, ev->data[0], ev->data[1], ev->data[2], ev->data[3]};
+            uint8_t v[5] = {d->reject_variant ? 0u : 1u, (uint8_t)(ev->data[0] ^ d->variant_xor[0]),
+                            (uint8_t)(ev->data[1] ^ d->variant_xor[1]), (uint8_t)(ev->data[2] ^ d->variant_xor[2]),
+                            (uint8_t)(ev->data[3] ^ d->variant_xor[3])};
             prv_dev_reply(d, 0xBB, v, 5);
         } else if (ev->cmd == LLOC_SICK_CMD_MODE) {
             const uint8_t mode = ev->data[0];
@@ -1166,6 +1169,18 @@ static void test_session_bad_reply_and_format_errors(void **state)
     assert_int_equal(f->cause, LLOC_SICK_CAUSE_BAD_REPLY);
     assert_int_equal(r.s.stats.bad_replies, 3);
     assert_int_equal(r.errors_io, 1);
+    assert_int_equal(f->detail, 0);  /* the refused BB's accepted byte */
+    /* accepted, but another variant echoed: each byte of angle and resolution is compared */
+    for (size_t k = 0; k < 4u; ++k) {
+        prv_rig_init(&r, &cfg);
+        r.dev.variant_xor[k] = k % 2u == 0u ? 0x01u : 0x80u;
+        prv_run(&r, 500000u);
+        f = lloc_sick_session_failure(&r.s);
+        assert_int_equal(f->step, LLOC_SICK_STEP_VARIANT);
+        assert_int_equal(f->cause, LLOC_SICK_CAUSE_BAD_REPLY);
+        assert_int_equal(f->detail, 1);  /* accepted */
+        assert_int_equal(r.s.stats.bad_replies, 3);
+    }
     /* the LMS sends 181-beam scans while we expect 361: refused and counted, not passed on */
     prv_rig_init(&r, &cfg);
     r.dev.beams = 181;

@@ -704,8 +704,10 @@ static bool prv_reply_ok(const lloc_sick_session_t *s, const lloc_sick_event_t *
             return false;
         }
         *result = d[0];
-        return d[0] != 0u && (n == 2u || ((uint16_t)(d[1] | ((uint16_t)d[2] << 8)) == s->cfg.scan.angle_deg &&
-                                          (uint16_t)(d[3] | ((uint16_t)d[4] << 8)) == s->cfg.scan.res_cdeg));
+        /* a 6-byte reply also echoes angle u16 and resolution u16 (little-endian): ours? */
+        const uint32_t want = (uint32_t)s->cfg.scan.angle_deg | ((uint32_t)s->cfg.scan.res_cdeg << 16);
+        return d[0] != 0u && (n == 2u || ((uint32_t)d[1] | ((uint32_t)d[2] << 8) | ((uint32_t)d[3] << 16) |
+                                          ((uint32_t)d[4] << 24)) == want);
     }
     if (n != 2u) {
         return false;
