@@ -18,50 +18,71 @@ void lloc_app_hl_start(lloc_app_t *app)
 
 /* ---- requests ----------------------------------------------------------------------------- */
 
-static void prv_param_req(lloc_app_t *app, uint16_t req_seq, const lloc_hl_param_req_t *rq)
+/* Answer one PARAM_REQ (op and id as they came) with its PARAM_RESP, counted: st is LLOC_OK for a
+ * request that fits its layout (its value then in hl_msg, read before the first answer reuses
+ * it), else the refusal of a malformed one (prv_request). */
+static void prv_param_req(lloc_app_t *app, uint16_t req_seq, uint8_t op, uint16_t id, lloc_status_t st)
 {
-    const lloc_param_desc_t *d = lloc_params_by_id(rq->param_id);
-    lloc_status_t st = LLOC_OK;
     app->stats.hl_param_requests++;
-    switch (rq->op) {
-    case LLOC_HL_PARAM_LIST:
-        lloc_app_hl_param_list(app, req_seq, rq->param_id);
-        return;
-    case LLOC_HL_PARAM_GET:
-        st = d != NULL ? LLOC_OK : LLOC_ERR_NOT_FOUND;
-        break;
-    case LLOC_HL_PARAM_SET: {
-        lloc_param_value_t v;
-        st = d == NULL ? LLOC_ERR_NOT_FOUND : lloc_app_param_from_hl(d, &rq->value, &v);
-        if (st == LLOC_OK) {
-            st = lloc_app_param_set(app, rq->param_id, &v, LLOC_APP_SRC_HOSTLINK);
+    if (st == LLOC_OK) {
+        const lloc_param_desc_t *d = lloc_params_by_id(id);
+        switch (op) {
+        case LLOC_HL_PARAM_LIST:
+            lloc_app_hl_param_list(app, req_seq, id);
+            return;
+        case LLOC_HL_PARAM_GET:
+            st = d != NULL ? LLOC_OK : LLOC_ERR_NOT_FOUND;
+            break;
+        case LLOC_HL_PARAM_SET: {
+            lloc_param_value_t v;
+            st = d == NULL ? LLOC_ERR_NOT_FOUND : lloc_app_param_from_hl(d, &app->hl_msg.u.param_req.value, &v);
+            if (st == LLOC_OK) {
+                st = lloc_app_param_set(app, id, &v, LLOC_APP_SRC_HOSTLINK);
+            }
+            break;
         }
-        break;
-    }
-    case LLOC_HL_PARAM_SAVE:
-        st = lloc_app_param_save(app);
-        break;
-    case LLOC_HL_PARAM_RESET:
-        lloc_app_hl_param_resp(app, req_seq, rq->op, rq->param_id, LLOC_OK);
-        lloc_app_param_reset(app);  /* then the new list, req_seq 0 */
-        return;
-    default:
-        st = LLOC_ERR_RANGE;  /* unreachable: unpack checks op */
-        break;
+        case LLOC_HL_PARAM_SAVE:
+            st = lloc_app_param_save(app);
+            break;
+        case LLOC_HL_PARAM_RESET:
+            lloc_app_hl_param_resp(app, req_seq, op, id, LLOC_OK);
+            lloc_app_param_reset(app);  /* then the new list, req_seq 0 */
+            return;
+        default:
+            st = LLOC_ERR_RANGE;  /* unreachable: unpack checks op */
+            break;
+        }
     }
     if (st != LLOC_OK) {
         app->stats.hl_param_refused++;
     }
-    lloc_app_hl_param_resp(app, req_seq, rq->op, rq->param_id, st);
+    lloc_app_hl_param_resp(app, req_seq, op, id, st);  /* with the value in force when the id is known */
 }
 
 /* The wire's enums are the core's. */
 _Static_assert(LLOC_HL_INTEG_STATE_MAX == LLOC_INTEG_LOST && LLOC_HL_RELOC_STATUS_MAX == LLOC_RELOC_REFUSED,
                "INTEG enums");
 
-/* The CMD_RESP to the CMD of seq req_seq, counted. */
-static void prv_cmd_answer(lloc_app_t *app, uint16_t req_seq, uint8_t cmd, lloc_status_t st, uint8_t detail)
+/* Answer one CMD (its cmd byte as it came) with one CMD_RESP, counted: st is LLOC_OK for a command
+ * that fits its layout (its arguments then in hl_msg), else the refusal of a malformed one; an
+ * unknown command: LLOC_ERR_NOT_FOUND. */
+static void prv_cmd(lloc_app_t *app, uint16_t req_seq, uint8_t cmd, lloc_status_t st)
 {
+    uint8_t detail = 0u;
+    if (st == LLOC_OK) {
+        st = LLOC_ERR_NOT_FOUND;
+        if (cmd == LLOC_HL_CMD_SET_POSE) {
+            lloc_real_t a[LLOC_HL_CMD_NARGS];
+            for (size_t i = 0; i < LLOC_HL_CMD_NARGS; ++i) {
+                a[i] = (lloc_real_t)app->hl_msg.u.cmd.arg[i];
+            }
+            st = lloc_app_cmd_set_pose(app, a, &detail);
+        } else if (cmd == LLOC_HL_CMD_RELOCALIZE) {
+            st = lloc_app_cmd_relocalize(app, &detail);
+        } else {
+            /* unknown: LLOC_ERR_NOT_FOUND */
+        }
+    }
     app->stats.hl_cmd_requests++;
     if (st != LLOC_OK) {
         app->stats.hl_cmd_refused++;
@@ -76,50 +97,42 @@ static void prv_cmd_answer(lloc_app_t *app, uint16_t req_seq, uint8_t cmd, lloc_
     lloc_app_hl_send(app);
 }
 
-/* Answer one CMD with one CMD_RESP (an unknown command: LLOC_ERR_NOT_FOUND). */
-static void prv_cmd(lloc_app_t *app, uint16_t req_seq, const lloc_hl_cmd_t *c)
-{
-    lloc_status_t st = LLOC_ERR_NOT_FOUND;
-    uint8_t detail = 0u;
-    if (c->cmd == LLOC_HL_CMD_SET_POSE) {
-        lloc_real_t a[LLOC_HL_CMD_NARGS];
-        for (size_t i = 0; i < LLOC_HL_CMD_NARGS; ++i) {
-            a[i] = (lloc_real_t)c->arg[i];
-        }
-        st = lloc_app_cmd_set_pose(app, a, &detail);
-    } else if (c->cmd == LLOC_HL_CMD_RELOCALIZE) {
-        st = lloc_app_cmd_relocalize(app, &detail);
-    }
-    prv_cmd_answer(app, req_seq, c->cmd, st, detail);
-}
-
-/* The answer to a request whose CRC holds but whose payload does not fit its layout (the receiver
- * delivers it with keep_refused): the request's seq, its op byte as far as it came, and why.
- * PARAM_REQ: ERR_FORMAT for a wrong length, ERR_NOT_FOUND for an unknown op, ERR_ARG for an
- * unknown value type (docs/protocol/hostlink.md); CMD and MAP_REQ: ERR_FORMAT (a wrong length). */
-#if LLOC_CFG_ANSWER_MALFORMED
-static void prv_refused(lloc_app_t *app, const lloc_hostlink_frame_t *fr)
+/* One request the receiver delivered: a PARAM_REQ, CMD or MAP_REQ whose CRC holds, answered once.
+ * A malformed one (its payload does not fit its layout; delivered with keep_refused) is answered
+ * with its seq, its first byte (the op or cmd, as far as it came) and why: PARAM_REQ ERR_FORMAT
+ * for a wrong length, ERR_NOT_FOUND for an unknown op, ERR_ARG for an unknown value type
+ * (docs/protocol/hostlink.md); CMD and MAP_REQ ERR_FORMAT (a wrong length). */
+static void prv_request(lloc_app_t *app, const lloc_hostlink_frame_t *fr)
 {
     const uint8_t *p = fr->payload;
-    const uint8_t op = fr->len > 0u ? p[0] : 0xFFu;
-    if (fr->type == LLOC_HL_MAP_REQ) {
-        app->hl_msg.u.map_req.op = op;
-        lloc_app_hl_map_req(app, fr->seq, LLOC_ERR_FORMAT);
-    } else if (fr->type == LLOC_HL_PARAM_REQ) {
-        lloc_status_t st = LLOC_ERR_FORMAT;
-        if (fr->len == LLOC_HL_PARAM_REQ_SIZE) {
+    /* the type spelled as one of the three, so the unpacker's other cases can go (F1 flash) */
+    const uint8_t type = fr->type == LLOC_HL_MAP_REQ ? LLOC_HL_MAP_REQ : (fr->type == LLOC_HL_CMD ? LLOC_HL_CMD : LLOC_HL_PARAM_REQ);
+    const uint8_t op = fr->len > 0u ? p[0] : 0xFFu;  /* each of the three starts with its op byte */
+    lloc_status_t st = LLOC_OK;
+    if (LLOC_CFG_ANSWER_MALFORMED != 0 && fr->check != LLOC_OK) {
+        st = LLOC_ERR_FORMAT;
+        if (type == LLOC_HL_MAP_REQ) {
+            app->hl_msg.u.map_req.op = op;
+        } else if (type == LLOC_HL_PARAM_REQ && fr->len == LLOC_HL_PARAM_REQ_SIZE) {
             st = op > LLOC_HL_PARAM_OP_MAX ? LLOC_ERR_NOT_FOUND : LLOC_ERR_ARG;
+        } else {
+            /* a wrong length */
         }
-        app->stats.hl_param_requests++;
-        app->stats.hl_param_refused++;
-        /* with the value in force when the id is known, as every refusal */
-        lloc_app_hl_param_resp(app, fr->seq, op, fr->len >= 4u ? (uint16_t)(p[2] | (uint16_t)((uint16_t)p[3] << 8)) : 0u,
-                               st);
+    } else if (lloc_hostlink_msg_unpack(type, p, fr->len, &app->hl_msg) != LLOC_OK) {
+        app->stats.hl_rx_ignored++;  /* the receiver checked the layout already */
+        return;
     } else {
-        prv_cmd_answer(app, fr->seq, op, LLOC_ERR_FORMAT, 0u);
+        /* unpacked into hl_msg */
+    }
+    if (type == LLOC_HL_MAP_REQ) {
+        lloc_app_hl_map_req(app, fr->seq, st);  /* read in place (large): the answer reuses hl_msg */
+    } else if (type == LLOC_HL_CMD) {
+        prv_cmd(app, fr->seq, op, st);
+    } else {
+        /* the id as far as it came (bytes 2..3, after op and value type) */
+        prv_param_req(app, fr->seq, op, fr->len >= 4u ? (uint16_t)(p[2] | (uint16_t)((uint16_t)p[3] << 8)) : 0u, st);
     }
 }
-#endif
 
 static void prv_feed(lloc_app_t *app, const uint8_t *p, size_t n)
 {
@@ -131,37 +144,12 @@ static void prv_feed(lloc_app_t *app, const uint8_t *p, size_t n)
         if (st != LLOC_FRAME_READY) {
             break;
         }
-        const lloc_hostlink_frame_t *fr = &app->hl_rx.frame;
-        const uint8_t type = fr->type;
-        const uint16_t seq = fr->seq;
-        if (type != LLOC_HL_PARAM_REQ && type != LLOC_HL_CMD && type != LLOC_HL_MAP_REQ) {
+        const uint8_t type = app->hl_rx.frame.type;
+        if (type == LLOC_HL_PARAM_REQ || type == LLOC_HL_CMD || type == LLOC_HL_MAP_REQ) {
+            prv_request(app, &app->hl_rx.frame);
+        } else {
             app->stats.hl_rx_ignored++;
-            continue;
         }
-#if LLOC_CFG_ANSWER_MALFORMED
-        if (fr->check != LLOC_OK) {
-            prv_refused(app, fr);  /* a malformed request: answered with its seq and the error */
-            continue;
-        }
-#endif
-        lloc_hl_msg_t *m = &app->hl_msg;
-        /* the type spelled as one of the three, so the unpacker's other cases can go (F1 flash) */
-        const uint8_t req = type == LLOC_HL_MAP_REQ ? LLOC_HL_MAP_REQ : (type == LLOC_HL_CMD ? LLOC_HL_CMD : LLOC_HL_PARAM_REQ);
-        if (lloc_hostlink_msg_unpack(req, fr->payload, fr->len, m) != LLOC_OK) {
-            app->stats.hl_rx_ignored++;  /* the receiver checked the layout already */
-            continue;
-        }
-        if (type == LLOC_HL_MAP_REQ) {
-            lloc_app_hl_map_req(app, seq, LLOC_OK);  /* read in place (large): the answer reuses hl_msg */
-            continue;
-        }
-        if (type == LLOC_HL_CMD) {
-            const lloc_hl_cmd_t c = m->u.cmd;  /* hl_msg is reused for the answer */
-            prv_cmd(app, seq, &c);
-            continue;
-        }
-        const lloc_hl_param_req_t rq = m->u.param_req;  /* hl_msg is reused for the answers */
-        prv_param_req(app, seq, &rq);
     }
 }
 
@@ -254,16 +242,16 @@ static void prv_updates(lloc_app_t *app)
     }
 }
 
-/* Counters as (id, value): a block of u32 fields starting at id base. */
-static void prv_status_block(lloc_app_t *app, uint16_t base, const void *fields, size_t size, uint32_t t_us)
+/* Counters as (id, value): a block of u32 fields starting at id base (the message's t_us is the
+ * report's: a full message goes and the next one continues under the same stamp). */
+static void prv_status_block(lloc_app_t *app, uint16_t base, const void *fields, size_t size)
 {
     lloc_hl_status_t *s = &app->hl_msg.u.status;
     const size_t n = size / sizeof(uint32_t);
     for (size_t i = 0; i < n; ++i) {
         if (s->n == LLOC_HL_STATUS_MAX) {
-            lloc_app_hl_send(app);  /* full: this message goes, the next one continues */
+            lloc_app_hl_send(app);  /* full: this message goes (t_us stays: the send only reads it) */
             app->hl_msg.type = LLOC_HL_STATUS;
-            s->t_us = t_us;
             s->n = 0u;
         }
         uint32_t v;
@@ -271,6 +259,32 @@ static void prv_status_block(lloc_app_t *app, uint16_t base, const void *fields,
         s->c[s->n].id = (uint16_t)(base + i);
         s->c[s->n].value = v;
         s->n++;
+    }
+}
+
+/* A block of lloc_app_t's own counters: its first id, where it sits in lloc_app_t, its bytes. */
+typedef struct {
+    uint16_t base;
+    uint16_t off;
+    uint16_t size;
+} prv_cnt_row_t;
+
+#define PRV_ROW(base, member, size) {(uint16_t)(base), (uint16_t)offsetof(lloc_app_t, member), (uint16_t)(size)}
+
+static void prv_status_rows(lloc_app_t *app, const prv_cnt_row_t *rows, size_t n)
+{
+    for (size_t i = 0; i < n; ++i) {
+        prv_status_block(app, rows[i].base, &((const uint8_t *)app)[rows[i].off], rows[i].size);
+    }
+}
+
+/* The core's blocks: the fixed build's saturations (fx) or every other one. */
+static void prv_status_core(lloc_app_t *app, const lloc_app_cnt_block_t *core, size_t nb, bool fx)
+{
+    for (size_t b = 0; b < nb && b < LLOC_APP_CORE_CNT_BLOCKS; ++b) {
+        if ((core[b].base == LLOC_APP_CNT_FX_BASE) == fx) {
+            prv_status_block(app, core[b].base, core[b].fields, core[b].size);
+        }
     }
 }
 
@@ -306,40 +320,42 @@ _Static_assert(offsetof(lloc_hostlink_counters_t, frames_ok) == PRV_HL_CNT_AT(LL
                    LLOC_HL_CNT_HL_FRAMES_OK == 1u,
                "STATUS ids 0x0001..0x0008: the receiver's counters in their struct order, 4 bytes each");
 
+_Static_assert(sizeof(lloc_app_t) <= 0xFFFFu && sizeof(((lloc_app_t *)0)->hl_tx.frames) == sizeof(uint32_t) &&
+                   offsetof(lloc_app_t, stats) == offsetof(lloc_app_t, flags) + sizeof(uint32_t) &&
+                   sizeof(((lloc_app_t *)0)->flags) == sizeof(uint32_t),
+               "counter rows: 16-bit offsets, TX_FRAMES a u32, the app's stats right after its u32 flags");
+
+/* In the report's order: the receiver's first eight counters (ids 0x0001..0x0008 in their struct
+ * order), then TX_FRAMES; after the core's blocks the SICK parser's and session's, CAN's, and the
+ * app's flags (APP_BASE) followed by its stats (APP_BASE + 1...). */
+static const prv_cnt_row_t prv_rows_head[] = {
+    PRV_ROW(LLOC_HL_CNT_HL_FRAMES_OK, hl_rx.cnt, offsetof(lloc_hostlink_counters_t, seq_resets)),
+    PRV_ROW(LLOC_HL_CNT_HL_TX_FRAMES, hl_tx.frames, sizeof(uint32_t)),
+};
+static const prv_cnt_row_t prv_rows_tail[] = {
+    PRV_ROW(LLOC_HL_CNT_SICK_BASE, sick_parser.stats, sizeof(lloc_sick_parser_stats_t)),
+    PRV_ROW(PRV_CNT_SICK_SESSION, sick.stats, sizeof(lloc_sick_session_stats_t)),
+    PRV_ROW(LLOC_HL_CNT_CAN_BASE, heading_rx.stats, sizeof(lloc_can_heading_stats_t)),
+    PRV_ROW(LLOC_HL_CNT_APP_BASE, flags, sizeof(uint32_t) + sizeof(lloc_app_stats_t)),
+};
+
 static void prv_status(lloc_app_t *app, uint32_t t_us)
 {
     lloc_hl_status_t *s = &app->hl_msg.u.status;
     app->hl_msg.type = LLOC_HL_STATUS;
     s->t_us = t_us;
     s->n = 0u;
-    /* the receiver's first eight counters are ids 0x0001..0x0008 in their struct order, then TX_FRAMES */
-    prv_status_block(app, LLOC_HL_CNT_HL_FRAMES_OK, &app->hl_rx.cnt, offsetof(lloc_hostlink_counters_t, seq_resets),
-                     t_us);
-    prv_status_block(app, LLOC_HL_CNT_HL_TX_FRAMES, &app->hl_tx.frames, sizeof app->hl_tx.frames, t_us);
+    prv_status_rows(app, prv_rows_head, sizeof prv_rows_head / sizeof prv_rows_head[0]);
     lloc_app_cnt_block_t core[LLOC_APP_CORE_CNT_BLOCKS];
     const size_t nb = lloc_app_core_cnt_blocks(app, core);
-    for (size_t b = 0; b < nb && b < LLOC_APP_CORE_CNT_BLOCKS; ++b) {
-        if (core[b].base != LLOC_APP_CNT_FX_BASE) {  /* in the order of the float build's report */
-            prv_status_block(app, core[b].base, core[b].fields, core[b].size, t_us);
-        }
-    }
-    prv_status_block(app, LLOC_HL_CNT_SICK_BASE, &app->sick_parser.stats, sizeof app->sick_parser.stats, t_us);
-    prv_status_block(app, PRV_CNT_SICK_SESSION, &app->sick.stats, sizeof app->sick.stats, t_us);
-    prv_status_block(app, LLOC_HL_CNT_CAN_BASE, &app->heading_rx.stats, sizeof app->heading_rx.stats, t_us);
-    const uint32_t fl = app->flags;
-    prv_status_block(app, LLOC_HL_CNT_APP_BASE, &fl, sizeof fl, t_us);
-    prv_status_block(app, (uint16_t)(LLOC_HL_CNT_APP_BASE + 1u), &app->stats, sizeof app->stats, t_us);
-    const uint32_t drop[LLOC_HAL_UART_COUNT] = {lloc_hal_uart_rx_dropped(LLOC_HAL_UART_LRF),
-                                                lloc_hal_uart_rx_dropped(LLOC_HAL_UART_HOST)};
-    prv_status_block(app, PRV_CNT_HAL_RX_DROP, drop, sizeof drop, t_us);
-    const uint32_t errs[LLOC_HAL_UART_COUNT] = {lloc_hal_uart_errors(LLOC_HAL_UART_LRF),
-                                                lloc_hal_uart_errors(LLOC_HAL_UART_HOST)};
-    prv_status_block(app, PRV_CNT_HAL_ERRORS, errs, sizeof errs, t_us);
-    for (size_t b = 0; b < nb && b < LLOC_APP_CORE_CNT_BLOCKS; ++b) {
-        if (core[b].base == LLOC_APP_CNT_FX_BASE) {  /* the fixed build's, after every other */
-            prv_status_block(app, core[b].base, core[b].fields, core[b].size, t_us);
-        }
-    }
+    prv_status_core(app, core, nb, false);  /* in the order of the float build's report */
+    prv_status_rows(app, prv_rows_tail, sizeof prv_rows_tail / sizeof prv_rows_tail[0]);
+    const uint32_t hal[2u * LLOC_HAL_UART_COUNT] = {
+        lloc_hal_uart_rx_dropped(LLOC_HAL_UART_LRF), lloc_hal_uart_rx_dropped(LLOC_HAL_UART_HOST),
+        lloc_hal_uart_errors(LLOC_HAL_UART_LRF), lloc_hal_uart_errors(LLOC_HAL_UART_HOST)};
+    prv_status_block(app, PRV_CNT_HAL_RX_DROP, hal, LLOC_HAL_UART_COUNT * sizeof(uint32_t));
+    prv_status_block(app, PRV_CNT_HAL_ERRORS, &hal[LLOC_HAL_UART_COUNT], LLOC_HAL_UART_COUNT * sizeof(uint32_t));
+    prv_status_core(app, core, nb, true);  /* the fixed build's, after every other */
     if (s->n > 0u) {
         lloc_app_hl_send(app);
     }
