@@ -62,6 +62,23 @@ static prv_u128_t prv_u(uint64_t v) { return lloc_fx_i128_from_u64(v); }
  * m 2^e, plus a part below m's last bit when sticky (then m must have at least p + 2 bits), rounded
  * to fmt: to nearest, ties to even, quantum >= 2^emin. The result is m 2^e again (m <= 2^p).
  */
+/* bit k of m (k < 128), and whether any bit below k is set */
+static bool prv_bit(prv_u128_t m, unsigned k)
+{
+    return k < 64u ? ((m.lo >> k) & 1u) != 0u : ((m.hi >> (k - 64u)) & 1u) != 0u;
+}
+static bool prv_any_below(prv_u128_t m, unsigned k)
+{
+    if (k == 0u) {
+        return false;
+    }
+    if (k < 64u) {
+        return (m.lo & (((uint64_t)1u << k) - 1u)) != 0u;
+    }
+    const uint64_t hi_mask = k == 64u ? 0u : (((uint64_t)1u << (k - 64u)) - 1u);
+    return m.lo != 0u || (m.hi & hi_mask) != 0u;
+}
+
 static void prv_rn(prv_u128_t *m, int32_t *e, bool sticky, const prv_rfmt_t *fmt)
 {
     const unsigned bl = lloc_fx_u128_bitlen(*m);
@@ -80,11 +97,14 @@ static void prv_rn(prv_u128_t *m, int32_t *e, bool sticky, const prv_rfmt_t *fmt
         *e += sh;
         return;
     }
+    /* the dropped part against half the quantum, from m's bits (no 128-bit temporaries: this is
+     * on the configuration check's stack chain, docs/app.md "Static stack"): above half when
+     * bit sh-1 is set and any bit below it, half when only bit sh-1 */
+    const unsigned k = (unsigned)sh - 1u;
+    const bool half_bit = prv_bit(*m, k);
+    const bool below = prv_any_below(*m, k);
     const prv_u128_t q = lloc_fx_u128_shr(*m, (unsigned)sh);
-    const prv_u128_t r = lloc_fx_i128_sub(*m, lloc_fx_u128_shl(q, (unsigned)sh));
-    const prv_u128_t half = lloc_fx_u128_shl(prv_u(1u), (unsigned)sh - 1u);
-    const int c = lloc_fx_u128_cmp(r, half);
-    const bool up = c > 0 || (c == 0 && (sticky || (q.lo & 1u) != 0u));
+    const bool up = half_bit && (below || sticky || (q.lo & 1u) != 0u);
     *m = up ? lloc_fx_i128_add(q, prv_u(1u)) : q;
     *e += sh;
 }
@@ -169,7 +189,7 @@ bool lloc_wire_fx_priv_to_u64(prv_u128_t m, int32_t e, uint8_t rnd, uint64_t *ou
         if ((int32_t)bl + e > 64) {
             return false;
         }
-        *out = lloc_fx_u128_shl(m, (unsigned)e).lo;
+        *out = lloc_fx_u128_shl_hot(m, (unsigned)e).lo;
         return true;
     }
     const unsigned k = (unsigned)(-e);
@@ -177,19 +197,19 @@ bool lloc_wire_fx_priv_to_u64(prv_u128_t m, int32_t e, uint8_t rnd, uint64_t *ou
         *out = 0u;
         return true;
     }
-    const prv_u128_t one = lloc_fx_u128_shl(prv_u(1u), k);  /* 2^k: the unit of m */
-    const prv_u128_t half = lloc_fx_u128_shr(one, 1u);
+    const prv_u128_t one = lloc_fx_u128_shl_hot(prv_u(1u), k);  /* 2^k: the unit of m */
+    const prv_u128_t half = lloc_fx_u128_shr_hot(one, 1u);
     prv_u128_t add = prv_u(0u);
     if (rnd == LLOC_WIRE_FX_PRIV_HALF_UP) {
         add = half;
     } else if (rnd == LLOC_WIRE_FX_PRIV_HALF_DOWN) {
-        add = lloc_fx_i128_sub(half, prv_u(1u));
+        add = lloc_fx_i128_sub_hot(half, prv_u(1u));
     } else if (rnd == LLOC_WIRE_FX_PRIV_CEIL) {
-        add = lloc_fx_i128_sub(one, prv_u(1u));
+        add = lloc_fx_i128_sub_hot(one, prv_u(1u));
     } else {
         /* floor: nothing to add */
     }
-    const prv_u128_t r = lloc_fx_u128_shr(lloc_fx_i128_add(m, add), k);
+    const prv_u128_t r = lloc_fx_u128_shr_hot(lloc_fx_i128_add_hot(m, add), k);
     if (r.hi != 0u) {
         return false;
     }
