@@ -955,44 +955,54 @@ static PRV_NOINLINE const char *prv_loc_own(const lloc_config_t *in, uint8_t mod
     return bad;
 }
 
-lloc_status_t lloc_loc_fx_cfg_from_f32(const lloc_config_t *in, uint8_t mode, lloc_loc_fx_cfg_t *out,
-                                       const char **bad_field)
+lloc_status_t lloc_loc_fx_cfg_from_f32_into(const lloc_config_t *in, uint8_t mode, lloc_loc_fx_cfg_t *work,
+                                            const char **bad_field)
 {
-    if (in == NULL || out == NULL || !prv_mode_ok(mode)) {
+    if (in == NULL || work == NULL || !prv_mode_ok(mode)) {
         return LLOC_ERR_ARG;
     }
-    lloc_loc_fx_cfg_t c;
-    (void)memset(&c, 0, sizeof c);
+    (void)memset(work, 0, sizeof *work);
     const char *bad = NULL;
     lloc_status_t st = LLOC_OK;
-    if (prv_lines(in, mode, &c.lines, NULL) != LLOC_OK) {
+    if (prv_lines(in, mode, &work->lines, NULL) != LLOC_OK) {
         bad = "lines";
         st = LLOC_ERR_RANGE;
     }
-    if (st == LLOC_OK && prv_match(in, mode, &c.match) != LLOC_OK) {
+    if (st == LLOC_OK && prv_match(in, mode, &work->match) != LLOC_OK) {
         bad = "match";
         st = LLOC_ERR_RANGE;
     }
-    if (st == LLOC_OK && prv_ekf(in, mode, &c.ekf) != LLOC_OK) {
+    if (st == LLOC_OK && prv_ekf(in, mode, &work->ekf) != LLOC_OK) {
         bad = "ekf";
         st = LLOC_ERR_RANGE;
     }
     if (st == LLOC_OK) {
-        st = prv_odom(in, mode, &c.odom, &bad);
+        st = prv_odom(in, mode, &work->odom, &bad);
     }
     if (st == LLOC_OK) {
-        st = prv_integ(in, mode, &c.integ, &bad);
+        st = prv_integ(in, mode, &work->integ, &bad);
     }
     if (st == LLOC_OK) {
-        bad = prv_loc_own(in, mode, &c);
+        bad = prv_loc_own(in, mode, work);
         st = bad != NULL ? LLOC_ERR_RANGE : LLOC_OK;
     }
     if (st == LLOC_OK) {
-        st = lloc_loc_fx_cfg_validate(&c, &bad);
+        st = lloc_loc_fx_cfg_validate(work, &bad);
     }
     if (bad_field != NULL) {
         *bad_field = bad;
     }
+    return st;
+}
+
+lloc_status_t lloc_loc_fx_cfg_from_f32(const lloc_config_t *in, uint8_t mode, lloc_loc_fx_cfg_t *out,
+                                       const char **bad_field)
+{
+    if (out == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    lloc_loc_fx_cfg_t c;
+    const lloc_status_t st = lloc_loc_fx_cfg_from_f32_into(in, mode, &c, bad_field);
     if (st == LLOC_OK) {
         *out = c;
     }

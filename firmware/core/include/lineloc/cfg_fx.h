@@ -194,6 +194,14 @@ void lloc_odom_fx_cfg_default(lloc_odom_fx_cfg_t *cfg);
  */
 LLOC_MUST_CHECK lloc_status_t lloc_loc_fx_cfg_from_f32(const lloc_config_t *in, uint8_t mode, lloc_loc_fx_cfg_t *out,
                                                        const char **bad_field);
+/**
+ * lloc_loc_fx_cfg_from_f32 without its own copy of the result: converts straight into *work,
+ * whose contents are unspecified unless it returns LLOC_OK. For callers whose result is a
+ * throwaway local (the app's configuration check and start), so that only one 440 B
+ * lloc_loc_fx_cfg_t is on the stack chain (docs/app.md "Static stack"). Same statuses.
+ */
+LLOC_MUST_CHECK lloc_status_t lloc_loc_fx_cfg_from_f32_into(const lloc_config_t *in, uint8_t mode,
+                                                            lloc_loc_fx_cfg_t *work, const char **bad_field);
 
 #ifdef __cplusplus
 }
