@@ -73,9 +73,11 @@ static bool prv_any_below(prv_u128_t m, unsigned k)
         return false;
     }
     if (k < 64u) {
-        return (m.lo & (((uint64_t)1u << k) - 1u)) != 0u;
+        const uint64_t lo_mask = ((uint64_t)1u << k) - (uint64_t)1u;
+        return (m.lo & lo_mask) != 0u;
     }
-    const uint64_t hi_mask = k == 64u ? 0u : (((uint64_t)1u << (k - 64u)) - 1u);
+    const unsigned kh = k - 64u;
+    const uint64_t hi_mask = (kh == 0u) ? (uint64_t)0u : (((uint64_t)1u << kh) - (uint64_t)1u);
     return m.lo != 0u || (m.hi & hi_mask) != 0u;
 }
 
