@@ -41,7 +41,8 @@ def _build(core: str) -> Path:
         cwd=f4_build.ROOT, capture_output=True, text=True, timeout=f4_build.BUILD_TIMEOUT_S,
         check=False)
     if res.returncode != 0:
-        raise AssertionError(f"building the {core} F103 objects failed:\n{res.stdout}\n{res.stderr}")
+        raise AssertionError(
+            f"building the {core} F103 objects failed:\n{res.stdout}\n{res.stderr}")
     return elf
 
 
@@ -51,7 +52,8 @@ def _depth(obj: Path, root: str) -> int:
         capture_output=True, text=True, check=False)
     m = re.search(r"deepest chain from \S+: (\d+) bytes", res.stdout)
     if res.returncode != 0 or m is None:
-        raise AssertionError(f"stack_depth.py --root {root}: {res.returncode}\n{res.stdout}{res.stderr}")
+        raise AssertionError(
+            f"stack_depth.py --root {root}: {res.returncode}\n{res.stdout}{res.stderr}")
     return int(m.group(1))
 
 
