@@ -517,14 +517,9 @@ static void test_row_f32_decoded_with_integers(void **state)
 __extension__ typedef __int128 prv_i128_t;
 __extension__ typedef unsigned __int128 prv_u128_t;
 
-static uint64_t g_cov_rng = 0x9E3779B97F4A7C15u;
-static uint64_t cov_rand(void)
-{
-    g_cov_rng ^= g_cov_rng << 13;
-    g_cov_rng ^= g_cov_rng >> 7;
-    g_cov_rng ^= g_cov_rng << 17;
-    return g_cov_rng;
-}
+/* the shared deterministic generator (support/test_util.h), one stream for these tests */
+static lloc_rng_t g_cov_rng = {0x9E3779B97F4A7C15u};
+static uint64_t cov_rand(void) { return lloc_rng_u64(&g_cov_rng); }
 
 /* round(x k / 2^s) half away from zero, saturated to int64 (the reference, in __int128) */
 static int64_t ref_mul_shr(int64_t x, int64_t k, unsigned s, unsigned *sat)

@@ -23,6 +23,8 @@ static uint64_t prv_next(lloc_rng_t *r)
     return x * 0x2545F4914F6CDD1Dull;
 }
 
+uint64_t lloc_rng_u64(lloc_rng_t *r) { return prv_next(r); }
+
 double lloc_rng_uniform(lloc_rng_t *r) { return (double)(prv_next(r) >> 11) * (1.0 / 9007199254740992.0); }
 
 double lloc_rng_range(lloc_rng_t *r, double lo, double hi) { return lo + (hi - lo) * lloc_rng_uniform(r); }

@@ -21,6 +21,7 @@ typedef struct {
     uint64_t s;
 } lloc_rng_t;
 void lloc_rng_seed(lloc_rng_t *r, uint64_t seed);
+uint64_t lloc_rng_u64(lloc_rng_t *r);                   /* all 64 bits */
 double lloc_rng_uniform(lloc_rng_t *r);                 /* [0, 1) */
 double lloc_rng_range(lloc_rng_t *r, double lo, double hi);
 double lloc_rng_normal(lloc_rng_t *r);                  /* N(0, 1), Box-Muller */
