@@ -599,6 +599,40 @@ static void test_shared_cov_helpers(void **state)
     }
 }
 
+/* a b + c d against __int128, modulo 2^128 (the limits included: INT64_MIN^2 + INT64_MIN^2 wraps
+ * to -2^127 as the sum of the two 128-bit products does) */
+static void check_dot2(int64_t a, int64_t b, int64_t c, int64_t d)
+{
+    const prv_u128_t ref = (prv_u128_t)((prv_i128_t)a * b) + (prv_u128_t)((prv_i128_t)c * d);
+    const lloc_fx_i128_t r = lloc_map_fx_dot2(a, b, c, d);
+    assert_true(r.hi == (uint64_t)(ref >> 64) && r.lo == (uint64_t)ref);
+}
+
+static void test_dot2(void **state)
+{
+    (void)state;
+    const int64_t edge[] = {0, 1, -1, 2, -2, INT32_MAX, INT32_MIN, (int64_t)1 << 32, -((int64_t)1 << 32),
+                            INT64_MAX, INT64_MIN, INT64_MAX - 1, INT64_MIN + 1};
+    const size_t n = sizeof edge / sizeof edge[0];
+    for (size_t i = 0; i < n; ++i) {
+        for (size_t j = 0; j < n; ++j) {
+            for (size_t k = 0; k < n; ++k) {
+                for (size_t l = 0; l < n; ++l) {
+                    check_dot2(edge[i], edge[j], edge[k], edge[l]);
+                }
+            }
+        }
+    }
+    for (int i = 0; i < 400000; ++i) {
+        int64_t v[4];
+        for (size_t q = 0; q < 4u; ++q) {
+            v[q] = (int64_t)(cov_rand() >> (cov_rand() % 64u));
+            v[q] = (cov_rand() & 1u) != 0u ? -v[q] - 1 : v[q];
+        }
+        check_dot2(v[0], v[1], v[2], v[3]);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -610,6 +644,7 @@ int main(void)
         cmocka_unit_test(test_conversions_from_real),
         cmocka_unit_test(test_row_f32_decoded_with_integers),
         cmocka_unit_test(test_shared_cov_helpers),
+        cmocka_unit_test(test_dot2),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -98,10 +98,10 @@ static PRV_NOINLINE lloc_fx_i128_t prv_umul(uint64_t a, uint64_t b) { return llo
 #define PRV_2P30 ((int64_t)1073741824)  /* x 2^30 as an exact product */
 #define PRV_2P31 ((int64_t)2147483648)
 
-/* a b - c d, exact (each factor below 2^33 in magnitude) */
+/* a b - c d, exact (each factor below 2^33 in magnitude: -c does not overflow) */
 static lloc_fx_i128_t prv_cross(int64_t a, int64_t b, int64_t c, int64_t d)
 {
-    return lloc_fx_i128_sub(prv_mul(a, b), prv_mul(c, d));
+    return lloc_map_fx_dot2(a, b, -c, d);
 }
 
 /* 0 <= num / den <= 1 for den != 0, exactly */
@@ -163,9 +163,9 @@ static const int32_t k_dir_c2s2[8][2] = {
 /* 2 u^T A u in Q44 (mm): (xx + yy) + (xx - yy) cos 2phi + 2 xy sin 2phi */
 static lloc_fx_i128_t prv_quad2(const int64_t *a, const int32_t *c2s2)
 {
-    lloc_fx_i128_t q = prv_mul(a[0] + a[2], PRV_2P30);
-    q = lloc_fx_i128_add(q, prv_mul(a[0] - a[2], c2s2[0]));
-    return lloc_fx_i128_add(q, prv_mul(2 * a[1], c2s2[1]));
+    lloc_fx_i128_t q = lloc_map_fx_dot2(a[0] + a[2], PRV_2P30, a[0] - a[2], c2s2[0]);
+    lloc_fx_i128_mac_i64(&q, 2 * a[1], c2s2[1]);
+    return q;
 }
 
 /* the directions with enough wall (5 all >= L, all >= min: the float build's all >= max(0.2 L,
@@ -236,7 +236,7 @@ lloc_q18_14_t lloc_integ_fx_seg_length(const lloc_fx_point_t *p1, const lloc_fx_
 {
     const int64_t dx = (int64_t)p2->x_mm_q14 - p1->x_mm_q14;
     const int64_t dy = (int64_t)p2->y_mm_q14 - p1->y_mm_q14;
-    const lloc_fx_i128_t d2 = lloc_fx_i128_add(prv_mul(dx, dx), prv_mul(dy, dy));  /* < 2^67 */
+    const lloc_fx_i128_t d2 = lloc_map_fx_dot2(dx, dx, dy, dy);  /* < 2^67 */
     const uint64_t len = lloc_fx_isqrt128(d2);  /* < 2^33.5: beyond Q18.14 only for ends 131 m apart */
     return len > (uint64_t)INT32_MAX ? INT32_MAX : (int32_t)len;
 }
@@ -338,10 +338,10 @@ static int64_t prv_fused_clamped(const lloc_integ_fx_scan_t *ev)
     return f < 0 ? 0 : (f > ev->wall_length_mm_q14 ? ev->wall_length_mm_q14 : f);
 }
 
-/* share >= q (share = f / w, q in Q30): f 2^30 >= q w */
+/* share >= q (share = f / w, q in Q30): f 2^30 - q w >= 0 (|.| < 2^95: no wrap) */
 static bool prv_share_ge(int64_t f, int64_t w, lloc_q2_30_t q)
 {
-    return lloc_fx_i128_cmp(prv_mul(f, PRV_2P30), prv_mul(q, w)) >= 0;
+    return !lloc_fx_i128_is_neg(lloc_map_fx_dot2(f, PRV_2P30, -(int64_t)q, w));
 }
 
 static void prv_scan_bad(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, uint64_t t_us, int64_t f, int64_t w)
@@ -431,9 +431,8 @@ static bool prv_cov_xy_big(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, c
         return true;
     }
     const int64_t b2 = P[1] + P[3];                            /* 2b, |.| < 2^63 */
-    const uint64_t amc = a >= c ? (uint64_t)(a - c) : (uint64_t)(c - a);  /* < 2^63 */
-    const uint64_t ab2 = b2 >= 0 ? (uint64_t)b2 : (uint64_t)0u - (uint64_t)b2;
-    const lloc_fx_i128_t lhs = lloc_fx_i128_add(prv_umul(amc, amc), prv_umul(ab2, ab2));
+    const int64_t amc = a - c;                                 /* |.| < 2^63 */
+    const lloc_fx_i128_t lhs = lloc_map_fx_dot2(amc, amc, b2, b2);  /* < 2^127: the squares' sum */
     const uint64_t root = lloc_fx_isqrt128(lhs);               /* < 2^63.5 */
     const lloc_fx_i128_t two_lmax = lloc_fx_i128_add(lloc_fx_i128_from_i64(a + c), lloc_fx_i128_from_u64(root));
     const lloc_fx_i128_t lmax = lloc_fx_i128_asr(two_lmax, 1u);

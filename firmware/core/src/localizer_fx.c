@@ -22,7 +22,7 @@ static inline lloc_fx_i128_t prv_mul(int64_t a, int64_t b) { return lloc_fx_i128
 /* round((a1 b1 + a2 b2) / 2^s) as int64 (lloc_fx_i128_rshr, saturated and counted): exact products */
 static PRV_NOINLINE int64_t prv_dot_shr(int64_t a1, int64_t b1, int64_t a2, int64_t b2, unsigned s, lloc_fx_stats_t *st)
 {
-    return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_add(prv_mul(a1, b1), prv_mul(a2, b2)), s), st);
+    return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_map_fx_dot2(a1, b1, a2, b2), s), st);
 }
 #endif
 

@@ -36,6 +36,13 @@ bool lloc_map_fx_cov2_psd(const lloc_fx_cov2_t *c)
     return lloc_fx_u128_cmp(lloc_fx_i128_add(p, lloc_fx_u128_shr(p, 16u)), q) >= 0;
 }
 
+lloc_fx_i128_t lloc_map_fx_dot2(int64_t a, int64_t b, int64_t c, int64_t d)
+{
+    lloc_fx_i128_t r = lloc_fx_i128_mul_i64(a, b);
+    lloc_fx_i128_mac_i64(&r, c, d);
+    return r;
+}
+
 void lloc_map_fx_cov2_add(lloc_fx_cov2_t *acc, const lloc_fx_cov2_t *b, lloc_fx_stats_t *st)
 {
     acc->aa = lloc_fx_add64(acc->aa, b->aa, st);

@@ -142,7 +142,7 @@ void lloc_match_fx_transform_point(const lloc_fx_pose_t *pose, const lloc_fx_poi
  * [rem / (2r + 1), rem / (2r)]: floor(64 rem / (2r + 1)) is at most one unit of Q20 low */
 static int64_t prv_norm_q20(int64_t dx, int64_t dy)
 {
-    const lloc_fx_i128_t sq = lloc_fx_i128_add(prv_mul(dx, dx), prv_mul(dy, dy));
+    const lloc_fx_i128_t sq = lloc_map_fx_dot2(dx, dx, dy, dy);
     if (sq.hi != 0u) {
         return (int64_t)lloc_fx_isqrt128(lloc_fx_u128_shl(sq, 12u));
     }
@@ -169,8 +169,7 @@ static lloc_fx_i128_t prv_dot_q28(const lloc_fx_point_t *p, const lloc_fx_point6
 {
     const int64_t ux = g2->x_mm_q14 - g1->x_mm_q14;
     const int64_t uy = g2->y_mm_q14 - g1->y_mm_q14;
-    return lloc_fx_i128_add(prv_mul(ux, (int64_t)p->x_mm_q14 - g1->x_mm_q14),
-                            prv_mul(uy, (int64_t)p->y_mm_q14 - g1->y_mm_q14));
+    return lloc_map_fx_dot2(ux, (int64_t)p->x_mm_q14 - g1->x_mm_q14, uy, (int64_t)p->y_mm_q14 - g1->y_mm_q14);
 }
 
 /* The extent-overlap test of match.c (prv_extent_overlaps): the local segment must overlap the
@@ -231,7 +230,7 @@ static PRV_NOINLINE void prv_add_hph(const lloc_fx_expected_t *e, const lloc_q40
             for (int k = 0; k < 3; ++k) {
                 const int64_t hh = (int64_t)e->H_q30[rows[n][0]][j] * (int64_t)e->H_q30[rows[n][1]][k];
                 if (hh != 0) {  /* H has three zeros: 7 of the 27 products remain */
-                    acc = lloc_fx_i128_add(acc, prv_mul(hh, P[3 * j + k]));
+                    lloc_fx_i128_mac_i64(&acc, hh, P[3 * j + k]);
                 }
             }
         }
@@ -452,7 +451,7 @@ static PRV_NOINLINE void prv_pose_sigmas(const lloc_q40_24_t *P, int64_t *sig_xy
 {
     const int64_t d = P[0] - P[4];         /* |.| <= 2^62 */
     const int64_t b = P[1] + P[3];         /* |.| <= 2^63 - 2 */
-    const lloc_fx_i128_t disc = lloc_fx_i128_add(prv_mul(d, d), prv_mul(b, b));
+    const lloc_fx_i128_t disc = lloc_map_fx_dot2(d, d, b, b);
     const lloc_fx_i128_t tr = lloc_fx_i128_add(lloc_fx_i128_from_i64(P[0]), lloc_fx_i128_from_i64(P[4]));
     const lloc_fx_i128_t twice = lloc_fx_i128_add(tr, lloc_fx_i128_from_u64(prv_sqrt128_approx(disc)));
     /* sqrt(lmax) in Q20 = sqrt(2 lmax 2^15) (lmax Q24 x 2^16 = Q40) */
@@ -463,9 +462,8 @@ static PRV_NOINLINE void prv_pose_sigmas(const lloc_q40_24_t *P, int64_t *sig_xy
 /* best >= ratio * second, exactly on the Q32 costs (Q62 products in 128 bits) */
 static bool prv_ambiguous(int64_t best, int64_t second, lloc_q2_30_t ratio_q30)
 {
-    const lloc_fx_i128_t lhs = prv_mul(best, LLOC_Q30_ONE);
-    const lloc_fx_i128_t rhs = prv_mul(second, ratio_q30);
-    return lloc_fx_i128_cmp(lhs, rhs) >= 0;
+    /* best 2^30 - second ratio: |.| < 2^95, no wrap */
+    return !lloc_fx_i128_is_neg(lloc_map_fx_dot2(best, LLOC_Q30_ONE, second, -(int64_t)ratio_q30));
 }
 
 /* Offer one local segment's best pair: one-to-one, the map segment keeps the cheaper proposal.

@@ -108,6 +108,11 @@ LLOC_MUST_CHECK lloc_status_t lloc_map_fx_add(lloc_fx_map_t *map, const lloc_fx_
  * bb >= 0 and ab^2 <= aa bb (1 + 2^-16) (the EKF checks its measured lines with it too). */
 bool lloc_map_fx_cov2_psd(const lloc_fx_cov2_t *c);
 
+/** a b + c d exact in 128 bits (two's complement, modulo 2^128 as lloc_fx_i128_add of the two
+ * lloc_fx_i128_mul_i64 products, so the same bits for every int64 a, b, c, d; exact whenever
+ * |a b + c d| < 2^127): the dot and cross products of the localizer, matcher and monitor. */
+lloc_fx_i128_t lloc_map_fx_dot2(int64_t a, int64_t b, int64_t c, int64_t d);
+
 /** acc += b entry by entry (aa, ab, bb), each sum saturated and counted in *st. */
 void lloc_map_fx_cov2_add(lloc_fx_cov2_t *acc, const lloc_fx_cov2_t *b, lloc_fx_stats_t *st);
 
