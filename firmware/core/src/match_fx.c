@@ -188,8 +188,8 @@ static PRV_NOINLINE bool prv_extent_overlaps(const lloc_match_fx_cfg_t *cfg, con
     const lloc_fx_i128_t d1 = prv_dot_q28(&L->p1, g1, g2);
     const lloc_fx_i128_t d2 = prv_dot_q28(&L->p2, g1, g2);
     const bool first_lower = lloc_fx_i128_cmp(d1, d2) < 0;
-    const lloc_fx_i128_t lo = lloc_fx_u128_shl(first_lower ? d1 : d2, 12u);  /* Q40, < 2^83: no overflow */
-    const lloc_fx_i128_t hi = lloc_fx_u128_shl(first_lower ? d2 : d1, 12u);
+    lloc_fx_i128_t lo = lloc_fx_u128_shl(first_lower ? d1 : d2, 12u);  /* Q40, < 2^83: no overflow */
+    lloc_fx_i128_t hi = lloc_fx_u128_shl(first_lower ? d2 : d1, 12u);
     const int64_t x1 = L->p1.x_mm_q14, y1 = L->p1.y_mm_q14, x2 = L->p2.x_mm_q14, y2 = L->p2.y_mm_q14;
     const int64_t r1 = x1 * x1 + y1 * y1;  /* < 2^61: local points within +-2^30 */
     const int64_t r2 = x2 * x2 + y2 * y2;
@@ -199,9 +199,12 @@ static PRV_NOINLINE bool prv_extent_overlaps(const lloc_match_fx_cfg_t *cfg, con
     const int64_t r_th = lloc_fx_sdiv64(lloc_fx_mul64(r_q20, sig_th_q20, 20u, fx), 1000);
     const int64_t k_sig = lloc_fx_mul64((int64_t)cfg->overlap_sigmas_q16, lloc_fx_add64(sig_xy_q20, r_th, fx), 16u, fx);
     const int64_t tol = lloc_fx_add64((int64_t)cfg->overlap_margin_mm_q14 * 64, k_sig, fx);
-    const lloc_fx_i128_t neg_tol_len = prv_mul(-tol, len_q20);
-    const lloc_fx_i128_t end_len = prv_mul(lloc_fx_add64(len_q20, tol, fx), len_q20);
-    return lloc_fx_i128_cmp(hi, neg_tol_len) >= 0 && lloc_fx_i128_cmp(lo, end_len) <= 0;
+    /* hi >= -tol len and lo <= (len + tol) len as the signs of hi + tol len and lo - (len + tol) len
+     * (each product below 2^126 in magnitude, hi and lo below 2^83: no wrap; len > 0, so the
+     * saturated len + tol is above INT64_MIN and its negation exact) */
+    lloc_fx_i128_mac_i64(&hi, tol, len_q20);
+    lloc_fx_i128_mac_i64(&lo, -lloc_fx_add64(len_q20, tol, fx), len_q20);
+    return !lloc_fx_i128_is_neg(hi) && (lloc_fx_i128_is_neg(lo) || lloc_fx_i128_is_zero(lo));
 }
 
 /* An angle difference folded to [-pi/2, pi/2] (match.c prv_fold_half_pi), BAM32 in int64 */
