@@ -164,8 +164,9 @@ static PRV_NOINLINE int64_t prv_overlap_q20(const lloc_fx_point_t *p, const lloc
     return o < 0 ? -o : o;
 }
 
-/* (p - g1) . (g2 - g1): the exact dot product, mm^2 in Q28 (< 2^71) */
-static lloc_fx_i128_t prv_dot_q28(const lloc_fx_point_t *p, const lloc_fx_point64_t *g1, const lloc_fx_point64_t *g2)
+/* (p - g1) . (g2 - g1): the exact dot product, mm^2 in Q28 (< 2^71); out of line (inlined twice
+ * by LTO before: 150 B) */
+static PRV_NOINLINE lloc_fx_i128_t prv_dot_q28(const lloc_fx_point_t *p, const lloc_fx_point64_t *g1, const lloc_fx_point64_t *g2)
 {
     const int64_t ux = g2->x_mm_q14 - g1->x_mm_q14;
     const int64_t uy = g2->y_mm_q14 - g1->y_mm_q14;
