@@ -633,6 +633,66 @@ static void test_dot2(void **state)
     }
 }
 
+/* round(v / 2^s), halves away from zero, in __int128 (lloc_fx_rshr64's rule, s in 1..63) */
+static int64_t ref_round_shr(prv_i128_t v, unsigned s)
+{
+    const prv_i128_t m = v < 0 ? -v : v;
+    const prv_i128_t r = (m + ((prv_i128_t)1 << (s - 1u))) >> s;
+    return (int64_t)(v < 0 ? -r : r);
+}
+
+static int32_t ref_sat32(prv_i128_t v, unsigned *sat)
+{
+    if (v > INT32_MAX || v < INT32_MIN) {
+        ++*sat;
+        return v > 0 ? INT32_MAX : INT32_MIN;
+    }
+    return (int32_t)v;
+}
+
+/* the rotation (c x - s y, s x + c y) / 2^sh and the point of a frame in the world against
+ * __int128, at the callers' bounds (|c|, |s| <= 2^30, |x|, |y| < 2^32) and their edges */
+static void test_rot_and_to_world(void **state)
+{
+    (void)state;
+    const int64_t e32 = ((int64_t)1 << 32) - 1;
+    for (int i = 0; i < 400000; ++i) {
+        lloc_q2_30_t cs[2];
+        for (size_t q = 0; q < 2u; ++q) {
+            cs[q] = (int32_t)(cov_rand() % ((1u << 31) + 1u)) - (int32_t)(1 << 30);  /* [-2^30, 2^30] */
+        }
+        if (i < 4) {  /* the extremes */
+            cs[0] = (i & 1) != 0 ? LLOC_Q30_ONE : -LLOC_Q30_ONE;
+            cs[1] = (i & 2) != 0 ? LLOC_Q30_ONE : -LLOC_Q30_ONE;
+        }
+        const unsigned sh = (unsigned)(cov_rand() % 3u) + 29u;  /* the callers' 30 and 31, and 29 */
+        int64_t x = (int64_t)(cov_rand() % (2u * (uint64_t)e32 + 1u)) - e32;
+        int64_t y = (int64_t)(cov_rand() % (2u * (uint64_t)e32 + 1u)) - e32;
+        if (i < 8) {
+            x = (i & 1) != 0 ? e32 : -e32;
+            y = (i & 4) != 0 ? e32 : -e32;
+        }
+        int64_t r[2];
+        lloc_map_fx_rot(cs[0], cs[1], x, y, sh, r);
+        const int64_t rx = ref_round_shr((prv_i128_t)cs[0] * x - (prv_i128_t)cs[1] * y, sh);
+        const int64_t ry = ref_round_shr((prv_i128_t)cs[1] * x + (prv_i128_t)cs[0] * y, sh);
+        assert_true(r[0] == rx && r[1] == ry);
+        lloc_fx_pose_t pose;
+        (void)memset(&pose, 0, sizeof pose);
+        pose.x_mm_q14 = (int32_t)(uint32_t)cov_rand();
+        pose.y_mm_q14 = (int32_t)(uint32_t)cov_rand();
+        lloc_fx_point_t p;
+        lloc_fx_stats_t st;
+        lloc_fx_stats_reset(&st);
+        lloc_map_fx_to_world(&pose, cs[0], cs[1], x, y, sh, &p, &st);
+        unsigned sat = 0u;
+        const int32_t wx = ref_sat32((prv_i128_t)pose.x_mm_q14 + rx, &sat);
+        const int32_t wy = ref_sat32((prv_i128_t)pose.y_mm_q14 + ry, &sat);
+        assert_true(p.x_mm_q14 == wx && p.y_mm_q14 == wy);
+        assert_int_equal(st.n_overflow, sat);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -645,6 +705,7 @@ int main(void)
         cmocka_unit_test(test_row_f32_decoded_with_integers),
         cmocka_unit_test(test_shared_cov_helpers),
         cmocka_unit_test(test_dot2),
+        cmocka_unit_test(test_rot_and_to_world),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -32,16 +32,6 @@ static PRV_NOINLINE int64_t prv_mul3_shr(int64_t a, int64_t b, int64_t c, unsign
     return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i128_i64(prv_mul(a, b), c, st), s), st);
 }
 
-/* (c x - s y, s x + c y) / 2^sh, each rounded (lloc_fx_rshr64): (x, y) turned by the angle whose
- * cosine and sine are (c, s) in Q2.30; the callers' |x|, |y| < 2^32 keep each sum within 64 bits
- * (|c| + |s| <= sqrt(2) 2^30) */
-static PRV_NOINLINE void prv_rot(lloc_q2_30_t c, lloc_q2_30_t s, int64_t x, int64_t y, unsigned sh, int64_t out[2])
-{
-    const int64_t row[2][2] = {{c, -(int64_t)s}, {s, c}};
-    for (int k = 0; k < 2; ++k) {
-        out[k] = lloc_fx_rshr64(row[k][0] * x + row[k][1] * y, sh);
-    }
-}
 
 /* A cycle's event: its flag in the diag and its counter (out of line: some 20 call sites) */
 static PRV_NOINLINE void prv_event(lloc_loc_fx_diag_t *diag, uint32_t flag, uint32_t *counter)
@@ -324,16 +314,16 @@ static PRV_NOINLINE lloc_fx_pose_t prv_sensor_pose(const lloc_localizer_fx_t *lo
     lloc_q2_30_t chh = 0;
     lloc_fx_sincos((lloc_bam32_t)lloc_fx_asr64(dth, 1u), &sh, &chh);
     int64_t f[2];  /* forward motion in the scan-time frame */
-    prv_rot(chh, sh, ds, 0, 30u, f);
+    lloc_map_fx_rot(chh, sh, ds, 0, 30u, f);
     lloc_q2_30_t s = 0;
     lloc_q2_30_t c = 0;
     lloc_fx_sincos(lloc_fx_bam32_from_i64(dth), &s, &c);
     /* the scan-time frame seen from t_prev: rotation by -dth, origin at -(R^T f) */
     int64_t r[2];
-    prv_rot(c, -s, f[0], f[1], 30u, r);
+    lloc_map_fx_rot(c, -s, f[0], f[1], 30u, r);
     /* then the mount, in that frame: R(-dth) m + r */
     int64_t m[2];
-    prv_rot(c, -s, mnt->x_mm_q14, mnt->y_mm_q14, 30u, m);
+    lloc_map_fx_rot(c, -s, mnt->x_mm_q14, mnt->y_mm_q14, 30u, m);
     lloc_fx_pose_t p;
     p.x_mm_q14 = lloc_fx_sat32(m[0] - r[0], &st);
     p.y_mm_q14 = lloc_fx_sat32(m[1] - r[1], &st);
@@ -439,16 +429,6 @@ typedef struct {
     lloc_q2_30_t s;
 } prv_frame_t;
 
-/* pose + R(theta) (x, y) / 2^sh, saturated to Q18.14 (counted) */
-static PRV_NOINLINE void prv_to_world(const prv_frame_t *w, int64_t x, int64_t y, unsigned sh, lloc_fx_point_t *out,
-                                      lloc_fx_stats_t *st)
-{
-    int64_t r[2];
-    prv_rot(w->c, w->s, x, y, sh, r);
-    out->x_mm_q14 = lloc_fx_sat32((int64_t)w->pose->x_mm_q14 + r[0], st);
-    out->y_mm_q14 = lloc_fx_sat32((int64_t)w->pose->y_mm_q14 + r[1], st);
-}
-
 /* Is a segment that was not fused explained by the map (at a wall running the same way), or does it
  * contradict it (a wall in front of it; free space of a given map)? 1 agrees, 0 contradicts, -1 no
  * evidence (localizer.c's prv_scan_evidence, the ray part). */
@@ -461,8 +441,8 @@ static int prv_ray_verdict(const lloc_localizer_fx_t *loc, const prv_frame_t *w,
     lloc_fx_stats_reset(&st);
     /* the segment's middle (Q14, exact halving of the Q14 sum in Q15 first) in the world */
     lloc_fx_point_t mw;
-    prv_to_world(w, (int64_t)sg->p1.x_mm_q14 + sg->p2.x_mm_q14, (int64_t)sg->p1.y_mm_q14 + sg->p2.y_mm_q14, 31u,
-                 &mw, &st);
+    lloc_map_fx_to_world(w->pose, w->c, w->s, (int64_t)sg->p1.x_mm_q14 + sg->p2.x_mm_q14,
+                         (int64_t)sg->p1.y_mm_q14 + sg->p2.y_mm_q14, 31u, &mw, &st);
     const int64_t ox = (int64_t)mw.x_mm_q14 - o->x_mm_q14;
     const int64_t oy = (int64_t)mw.y_mm_q14 - o->y_mm_q14;
     const int64_t lim = 2147483648;  /* 2^31: a ray beyond 131 m is no evidence (and no overflow below) */
@@ -522,7 +502,7 @@ static PRV_NOINLINE void prv_scan_evidence(lloc_localizer_fx_t *loc, const lloc_
     lloc_fx_stats_t st;
     lloc_fx_stats_reset(&st);
     lloc_fx_point_t o;
-    prv_to_world(&w, sensor->x_mm_q14, sensor->y_mm_q14, 30u, &o, &st);
+    lloc_map_fx_to_world(&pose, w.c, w.s, sensor->x_mm_q14, sensor->y_mm_q14, 30u, &o, &st);
     lloc_integ_fx_scan_t ev;
     (void)memset(&ev, 0, sizeof ev);
     for (size_t i = 0; i < m && i < LLOC_LOC_MAX_SEGMENTS; ++i) {

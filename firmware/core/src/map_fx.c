@@ -43,6 +43,23 @@ lloc_fx_i128_t lloc_map_fx_dot2(int64_t a, int64_t b, int64_t c, int64_t d)
     return r;
 }
 
+void lloc_map_fx_rot(lloc_q2_30_t c, lloc_q2_30_t s, int64_t x, int64_t y, unsigned sh, int64_t out[2])
+{
+    const int64_t row[2][2] = {{c, -(int64_t)s}, {s, c}};
+    for (int k = 0; k < 2; ++k) {
+        out[k] = lloc_fx_rshr64(row[k][0] * x + row[k][1] * y, sh);
+    }
+}
+
+void lloc_map_fx_to_world(const lloc_fx_pose_t *pose, lloc_q2_30_t c, lloc_q2_30_t s, int64_t x, int64_t y,
+                          unsigned sh, lloc_fx_point_t *out, lloc_fx_stats_t *st)
+{
+    int64_t r[2];
+    lloc_map_fx_rot(c, s, x, y, sh, r);
+    out->x_mm_q14 = lloc_fx_sat32((int64_t)pose->x_mm_q14 + r[0], st);
+    out->y_mm_q14 = lloc_fx_sat32((int64_t)pose->y_mm_q14 + r[1], st);
+}
+
 void lloc_map_fx_cov2_add(lloc_fx_cov2_t *acc, const lloc_fx_cov2_t *b, lloc_fx_stats_t *st)
 {
     acc->aa = lloc_fx_add64(acc->aa, b->aa, st);

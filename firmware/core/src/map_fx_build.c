@@ -3,21 +3,12 @@
 
 #include <string.h>
 
-/* c * x - s * y (and the like) for Q2.30 c, s and Q18.14 x, y, to Q18.14 + t: every product is
- * below 2^61, the sum below 2^62. */
-static int32_t prv_rot(lloc_q2_30_t c, int32_t x, lloc_q2_30_t s, int32_t y, int32_t t, lloc_fx_stats_t *fx)
-{
-    const int64_t v = (int64_t)c * (int64_t)x - (int64_t)s * (int64_t)y;
-    return lloc_fx_sat32(lloc_fx_rshr64(v, 30u) + (int64_t)t, fx);
-}
-
+/* pose + R (x, y) for Q2.30 c, s and Q18.14 x, y, saturated to Q18.14 (map_fx.h): every product is
+ * below 2^61, the sum below 2^62 */
 static void prv_point(const lloc_fx_point_t *p, lloc_q2_30_t c, lloc_q2_30_t s, const lloc_fx_pose_t *pose,
                       lloc_fx_point_t *out, lloc_fx_stats_t *fx)
 {
-    const int32_t x = p->x_mm_q14;
-    const int32_t y = p->y_mm_q14;
-    out->x_mm_q14 = prv_rot(c, x, s, y, pose->x_mm_q14, fx);
-    out->y_mm_q14 = prv_rot(s, x, -c, y, pose->y_mm_q14, fx);  /* s x + c y */
+    lloc_map_fx_to_world(pose, c, s, p->x_mm_q14, p->y_mm_q14, 30u, out, fx);
 }
 
 lloc_status_t lloc_fx_segment_rigid(const lloc_fx_segment_t *seg, const lloc_fx_pose_t *pose, lloc_fx_segment_t *out,

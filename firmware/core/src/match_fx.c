@@ -118,11 +118,8 @@ static void prv_to_robot(lloc_q2_30_t c, lloc_q2_30_t s, const lloc_fx_pose_t *p
 {
     const int64_t dx = (int64_t)pw->x_mm_q14 - (int64_t)pose->x_mm_q14;
     const int64_t dy = (int64_t)pw->y_mm_q14 - (int64_t)pose->y_mm_q14;
-    const int64_t row[2][2] = {{c, s}, {-(int64_t)s, c}};  /* R(theta)^T */
     int64_t out[2];
-    for (int k = 0; k < 2; ++k) {
-        out[k] = lloc_fx_rshr64(row[k][0] * dx + row[k][1] * dy, 30u);
-    }
+    lloc_map_fx_rot(c, -s, dx, dy, 30u, out);  /* R(theta)^T = R(-theta): (c dx + s dy, -s dx + c dy) */
     pr->x_mm_q14 = out[0];
     pr->y_mm_q14 = out[1];
 }

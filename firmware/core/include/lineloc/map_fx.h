@@ -113,6 +113,17 @@ bool lloc_map_fx_cov2_psd(const lloc_fx_cov2_t *c);
  * |a b + c d| < 2^127): the dot and cross products of the localizer, matcher and monitor. */
 lloc_fx_i128_t lloc_map_fx_dot2(int64_t a, int64_t b, int64_t c, int64_t d);
 
+/** (c x - s y, s x + c y) / 2^sh, each rounded by lloc_fx_rshr64, into out[0], out[1]: (x, y)
+ * turned by the angle whose cosine and sine are (c, s) in Q2.30 (|c|, |s| <= 2^30); the callers'
+ * |x|, |y| < 2^32 keep each sum within 64 bits (|c| + |s| <= sqrt(2) 2^30). The localizer's
+ * frames, the matcher's world -> robot (c, -s) and the segments' rigid transform. */
+void lloc_map_fx_rot(lloc_q2_30_t c, lloc_q2_30_t s, int64_t x, int64_t y, unsigned sh, int64_t out[2]);
+
+/** (pose x, pose y) + lloc_map_fx_rot(c, s, x, y, sh) as a Q18.14 point, each coordinate saturated
+ * (counted in *st): a point of the frame at pose (c, s its heading's cosine and sine) in the world. */
+void lloc_map_fx_to_world(const lloc_fx_pose_t *pose, lloc_q2_30_t c, lloc_q2_30_t s, int64_t x, int64_t y,
+                          unsigned sh, lloc_fx_point_t *out, lloc_fx_stats_t *st);
+
 /** acc += b entry by entry (aa, ab, bb), each sum saturated and counted in *st. */
 void lloc_map_fx_cov2_add(lloc_fx_cov2_t *acc, const lloc_fx_cov2_t *b, lloc_fx_stats_t *st);
 
