@@ -633,9 +633,12 @@ static void test_dot2(void **state)
     }
 }
 
-/* round(v / 2^s), halves away from zero, in __int128 (lloc_fx_rshr64's rule, s in 1..63) */
+/* round(v / 2^s), halves away from zero, in __int128 (lloc_fx_rshr64's rule, s in 0..63) */
 static int64_t ref_round_shr(prv_i128_t v, unsigned s)
 {
+    if (s == 0u) {
+        return (int64_t)v;
+    }
     const prv_i128_t m = v < 0 ? -v : v;
     const prv_i128_t r = (m + ((prv_i128_t)1 << (s - 1u))) >> s;
     return (int64_t)(v < 0 ? -r : r);
@@ -665,7 +668,8 @@ static void test_rot_and_to_world(void **state)
             cs[0] = (i & 1) != 0 ? LLOC_Q30_ONE : -LLOC_Q30_ONE;
             cs[1] = (i & 2) != 0 ? LLOC_Q30_ONE : -LLOC_Q30_ONE;
         }
-        const unsigned sh = (unsigned)(cov_rand() % 3u) + 29u;  /* the callers' 30 and 31, and 29 */
+        const unsigned shs[4] = {0u, 29u, 30u, 31u};  /* the callers' 0 (unrounded), 30 and 31, and 29 */
+        const unsigned sh = shs[cov_rand() % 4u];
         int64_t x = (int64_t)(cov_rand() % (2u * (uint64_t)e32 + 1u)) - e32;
         int64_t y = (int64_t)(cov_rand() % (2u * (uint64_t)e32 + 1u)) - e32;
         if (i < 8) {

@@ -34,10 +34,12 @@ lloc_status_t lloc_fx_segment_rigid(const lloc_fx_segment_t *seg, const lloc_fx_
     lloc_q2_30_t ca = 0;
     lloc_fx_sincos(alpha, &sa, &ca);
     /* r = rho + x cos(alpha) + y sin(alpha); k = dr/dalpha = -x sin(alpha) + y cos(alpha): Q18.14 */
-    const int64_t proj = (int64_t)pose->x_mm_q14 * ca + (int64_t)pose->y_mm_q14 * sa;
-    const int64_t r = (int64_t)w->rho_mm_q14 + lloc_fx_rshr64(proj, 30u);
+    /* (x ca + y sa, -x sa + y ca) unrounded: the rotation by -alpha, Q44 */
+    int64_t pk[2];
+    lloc_map_fx_rot(ca, -sa, pose->x_mm_q14, pose->y_mm_q14, 0u, pk);
+    const int64_t r = (int64_t)w->rho_mm_q14 + lloc_fx_rshr64(pk[0], 30u);
     /* k in Q20.44 (not rounded to Q14: k^2 aa is the largest term of var rho' far from the origin) */
-    const int64_t k_q44 = (int64_t)pose->y_mm_q14 * ca - (int64_t)pose->x_mm_q14 * sa;
+    const int64_t k_q44 = pk[1];
     const bool neg = r < 0;
     w->psi_bam32 = neg ? lloc_fx_angle_add(alpha, LLOC_BAM32_MIN) : alpha;
     w->rho_mm_q14 = lloc_fx_sat32(neg ? -r : r, &st);
