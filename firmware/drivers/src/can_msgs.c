@@ -352,6 +352,8 @@ static lloc_real_t prv_corr(lloc_real_t pij, lloc_real_t pii, lloc_real_t pjj)
     return c;
 }
 
+#define PRV_P9_UPPER 0x137u /* the bits of P9's entries 0, 1, 2, 4, 5 and 8 */
+
 lloc_status_t lloc_can_pose_encode(lloc_can_tx_t *tx, const lloc_pose_t *pose, const lloc_real_t *P9,
                                    lloc_can_frame_t *pose_frame, lloc_can_frame_t *cov_frame)
 {
@@ -361,12 +363,13 @@ lloc_status_t lloc_can_pose_encode(lloc_can_tx_t *tx, const lloc_pose_t *pose, c
     if (!lloc_rop_finite(pose->x_m) || !lloc_rop_finite(pose->y_m) || !lloc_rop_finite(pose->theta_rad)) {
         return LLOC_ERR_NONFINITE;
     }
-    /* upper triangle and diagonal: xx xy xt / yy yt / tt */
-    const lloc_real_t pxx = P9[0], pxy = P9[1], pxt = P9[2], pyy = P9[4], pyt = P9[5], ptt = P9[8];
-    if (!lloc_rop_finite(pxx) || !lloc_rop_finite(pxy) || !lloc_rop_finite(pxt) || !lloc_rop_finite(pyy) ||
-        !lloc_rop_finite(pyt) || !lloc_rop_finite(ptt)) {
-        return LLOC_ERR_NONFINITE;
+    /* upper triangle and diagonal: xx xy xt / yy yt / tt (P9's entries 0, 1, 2, 4, 5, 8) */
+    for (unsigned i = 0u; i < 9u; ++i) {
+        if (((PRV_P9_UPPER >> i) & 1u) != 0u && !lloc_rop_finite(P9[i])) {
+            return LLOC_ERR_NONFINITE;
+        }
     }
+    const lloc_real_t pxx = P9[0], pxy = P9[1], pxt = P9[2], pyy = P9[4], pyt = P9[5], ptt = P9[8];
     /* checked before encoding: the pack would wrap an out-of-range raw value silently; a theta
      * so large (float: beyond about 2e9 rad) that lloc_wrap_pi cannot bring it into (-pi, pi]
      * is out of range too (it overflowed the int16 conversion once: tools/fuzz/regress/can/) */
