@@ -180,25 +180,6 @@ typedef struct {
     uint64_t last_heading_fused_us;    /**< cycle time of the last fused heading */
     bool heading_fused_ever;
 
-    /* ---- localizer (app_core_float.c / app_core_fx.c read and write these) ---- */
-#if LLOC_CFG_FIXED
-    /* hl_msg (below, "hostlink") lies in the fixed localizer's scratch, past the cycle's records:
-     * the extractor's scratch is meaningless between two steps, and a message lives only from its
-     * build (or its unpack) to its send within one call, never across a step (LLOC_APP_HL_MSG_AT) */
-    union {
-        lloc_localizer_fx_t loc;
-        struct {
-            uint8_t hl_msg_at[LLOC_APP_HL_MSG_AT];
-            lloc_hl_msg_t hl_msg;              /**< message being built or read (see "hostlink") */
-        };
-    };
-    lloc_loc_fx_diag_t diag;
-    lloc_config_t run_cfg;             /**< the configuration the core runs (cfg with the restart-only
-                                            fields of the start), in the float build loc.cfg */
-#else
-    lloc_localizer_t loc;
-    lloc_loc_diag_t diag;
-#endif
     lloc_loc_input_t in;               /**< the last cycle's input (the fixed build: its scan is NULL,
                                             the core file converts the rest) */
 
@@ -232,7 +213,30 @@ typedef struct {
     lloc_hostlink_rx_t hl_rx;
 #if !LLOC_CFG_FIXED
     lloc_hl_msg_t hl_msg;              /**< message being built (the union is large: not on the stack);
-                                            the fixed build keeps it in the localizer's scratch (above) */
+                                            the fixed build keeps it in the localizer's scratch (below) */
+#endif
+
+    /* ---- localizer (app_core_float.c / app_core_fx.c read and write these) ----
+     * After the small per-module state above (layout only): the localizer is 7 kB, and placed
+     * before the LRF, CAN and hostlink state it put all of theirs beyond the 4,095 B that a
+     * Thumb-2 load or store reaches from the struct's address. */
+#if LLOC_CFG_FIXED
+    /* hl_msg ("hostlink" above) lies in the fixed localizer's scratch, past the cycle's records:
+     * the extractor's scratch is meaningless between two steps, and a message lives only from its
+     * build (or its unpack) to its send within one call, never across a step (LLOC_APP_HL_MSG_AT) */
+    union {
+        lloc_localizer_fx_t loc;
+        struct {
+            uint8_t hl_msg_at[LLOC_APP_HL_MSG_AT];
+            lloc_hl_msg_t hl_msg;              /**< message being built or read (see "hostlink") */
+        };
+    };
+    lloc_loc_fx_diag_t diag;
+    lloc_config_t run_cfg;             /**< the configuration the core runs (cfg with the restart-only
+                                            fields of the start), in the float build loc.cfg */
+#else
+    lloc_localizer_t loc;
+    lloc_loc_diag_t diag;
 #endif
     lloc_app_ring_t hl_ring;           /**< frames are encoded straight into it */
 } lloc_app_t;
