@@ -184,14 +184,9 @@ typedef struct {
                                             the core file converts the rest) */
 
     /* ---- LRF ---- */
-    lloc_sick_parser_t sick_parser;
     lloc_sick_session_t sick;
-    lloc_app_scan_t scan_next;         /**< the one scan buffer: the session decodes into it (a telegram
-                                            is checked whole before a byte is written), it is the newest
-                                            complete scan since the last cycle and that cycle's input */
     bool scan_next_valid;
     uint16_t scan_id;                  /**< of the next SCAN message */
-    uint8_t rx_chunk[LLOC_CFG_APP_RX_CHUNK]; /**< UART reads go through this */
 
     /* ---- CAN ---- */
     lloc_can_heading_cfg_t heading_cfg;
@@ -210,6 +205,15 @@ typedef struct {
 
     /* ---- hostlink ---- */
     lloc_hostlink_tx_t hl_tx;
+
+    /* ---- the buffers: the LRF's and the hostlink receiver's (layout only: after the small
+     * state of every module, so that most of it stays within Thumb-2's 4,095 B load/store reach
+     * from the struct's address; the localizer follows, it is the largest) ---- */
+    lloc_sick_parser_t sick_parser;
+    lloc_app_scan_t scan_next;         /**< the one scan buffer: the session decodes into it (a telegram
+                                            is checked whole before a byte is written), it is the newest
+                                            complete scan since the last cycle and that cycle's input */
+    uint8_t rx_chunk[LLOC_CFG_APP_RX_CHUNK]; /**< UART reads go through this */
     lloc_hostlink_rx_t hl_rx;
 #if !LLOC_CFG_FIXED
     lloc_hl_msg_t hl_msg;              /**< message being built (the union is large: not on the stack);
@@ -217,9 +221,8 @@ typedef struct {
 #endif
 
     /* ---- localizer (app_core_float.c / app_core_fx.c read and write these) ----
-     * After the small per-module state above (layout only): the localizer is 7 kB, and placed
-     * before the LRF, CAN and hostlink state it put all of theirs beyond the 4,095 B that a
-     * Thumb-2 load or store reaches from the struct's address. */
+     * Last but the ring (layout only): 7 kB, and before the LRF, CAN and hostlink state it put
+     * all of theirs beyond the 4,095 B that a Thumb-2 load or store reaches. */
 #if LLOC_CFG_FIXED
     /* hl_msg ("hostlink" above) lies in the fixed localizer's scratch, past the cycle's records:
      * the extractor's scratch is meaningless between two steps, and a message lives only from its
