@@ -1289,6 +1289,50 @@ static void test_pose_encode_refuses_and_saturates(void **state)
     assert_int_equal(m.pose_y, -524287);
 }
 
+/* Exactly P's upper triangle and diagonal (entries 0, 1, 2, 4, 5, 8) must be finite: a NaN or an
+ * infinity in any of them refuses the pose (nothing written, the counter unmoved); the lower
+ * entries 3, 6, 7 are not read, so a non-finite one there changes nothing in the frames. */
+static void test_pose_encode_checks_each_upper_entry(void **state)
+{
+    (void)state;
+    const lloc_real_t bad[3] = {LLOC_R(NAN), LLOC_R(INFINITY), LLOC_R(-INFINITY)};
+    const lloc_pose_t p = {LLOC_R(1.0), LLOC_R(-2.0), LLOC_R(0.5)};
+    lloc_real_t P[9];
+    prv_P_diag(P, LLOC_R(1e-4), LLOC_R(4e-4), LLOC_R(9e-4));
+    P[1] = P[3] = LLOC_R(1e-5);
+    P[2] = P[6] = LLOC_R(-2e-5);
+    P[5] = P[7] = LLOC_R(3e-5);
+    lloc_can_tx_t tx;
+    lloc_can_tx_init(&tx);
+    lloc_can_frame_t ref_p, ref_c;
+    assert_int_equal(lloc_can_pose_encode(&tx, &p, P, &ref_p, &ref_c), LLOC_OK);
+    for (unsigned i = 0u; i < 9u; ++i) {
+        const bool upper = i == 0u || i == 1u || i == 2u || i == 4u || i == 5u || i == 8u;
+        for (unsigned k = 0u; k < 3u; ++k) {
+            lloc_real_t Q[9];
+            memcpy(Q, P, sizeof Q);
+            Q[i] = bad[k];
+            lloc_can_tx_init(&tx);
+            lloc_can_frame_t fp, fc;
+            memset(&fp, 0x77, sizeof(fp));
+            memset(&fc, 0x77, sizeof(fc));
+            const lloc_status_t st = lloc_can_pose_encode(&tx, &p, Q, &fp, &fc);
+            if (upper) {
+                assert_int_equal(st, LLOC_ERR_NONFINITE);
+                assert_int_equal(tx.pose_counter, 0);
+                for (size_t b = 0; b < sizeof fp.data; ++b) {
+                    assert_int_equal(fp.data[b], 0x77);
+                    assert_int_equal(fc.data[b], 0x77);
+                }
+            } else {
+                assert_int_equal(st, LLOC_OK);
+                assert_memory_equal(fp.data, ref_p.data, sizeof fp.data);
+                assert_memory_equal(fc.data, ref_c.data, sizeof fc.data);
+            }
+        }
+    }
+}
+
 static void test_param_request_refusals(void **state)
 {
     (void)state;
@@ -1467,6 +1511,7 @@ int main(void)
         cmocka_unit_test(test_heading_stretches_and_restart),
         cmocka_unit_test(test_pose_encode_round_trip_and_wrap),
         cmocka_unit_test(test_pose_encode_refuses_and_saturates),
+        cmocka_unit_test(test_pose_encode_checks_each_upper_entry),
         cmocka_unit_test(test_pose_encode_huge_theta),
         cmocka_unit_test(test_param_request_refusals),
         cmocka_unit_test(test_hand_packed_integrity),
