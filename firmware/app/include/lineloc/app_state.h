@@ -180,37 +180,13 @@ typedef struct {
     uint64_t last_heading_fused_us;    /**< cycle time of the last fused heading */
     bool heading_fused_ever;
 
-    /* ---- localizer (app_core_float.c / app_core_fx.c read and write these) ---- */
-#if LLOC_CFG_FIXED
-    /* hl_msg (below, "hostlink") lies in the fixed localizer's scratch, past the cycle's records:
-     * the extractor's scratch is meaningless between two steps, and a message lives only from its
-     * build (or its unpack) to its send within one call, never across a step (LLOC_APP_HL_MSG_AT) */
-    union {
-        lloc_localizer_fx_t loc;
-        struct {
-            uint8_t hl_msg_at[LLOC_APP_HL_MSG_AT];
-            lloc_hl_msg_t hl_msg;              /**< message being built or read (see "hostlink") */
-        };
-    };
-    lloc_loc_fx_diag_t diag;
-    lloc_config_t run_cfg;             /**< the configuration the core runs (cfg with the restart-only
-                                            fields of the start), in the float build loc.cfg */
-#else
-    lloc_localizer_t loc;
-    lloc_loc_diag_t diag;
-#endif
     lloc_loc_input_t in;               /**< the last cycle's input (the fixed build: its scan is NULL,
                                             the core file converts the rest) */
 
     /* ---- LRF ---- */
-    lloc_sick_parser_t sick_parser;
     lloc_sick_session_t sick;
-    lloc_app_scan_t scan_next;         /**< the one scan buffer: the session decodes into it (a telegram
-                                            is checked whole before a byte is written), it is the newest
-                                            complete scan since the last cycle and that cycle's input */
     bool scan_next_valid;
     uint16_t scan_id;                  /**< of the next SCAN message */
-    uint8_t rx_chunk[LLOC_CFG_APP_RX_CHUNK]; /**< UART reads go through this */
 
     /* ---- CAN ---- */
     lloc_can_heading_cfg_t heading_cfg;
@@ -229,10 +205,41 @@ typedef struct {
 
     /* ---- hostlink ---- */
     lloc_hostlink_tx_t hl_tx;
+
+    /* ---- the buffers: the LRF's and the hostlink receiver's (layout only: after the small
+     * state of every module, so that most of it stays within Thumb-2's 4,095 B load/store reach
+     * from the struct's address; the localizer follows, it is the largest) ---- */
+    lloc_sick_parser_t sick_parser;
+    lloc_app_scan_t scan_next;         /**< the one scan buffer: the session decodes into it (a telegram
+                                            is checked whole before a byte is written), it is the newest
+                                            complete scan since the last cycle and that cycle's input */
+    uint8_t rx_chunk[LLOC_CFG_APP_RX_CHUNK]; /**< UART reads go through this */
     lloc_hostlink_rx_t hl_rx;
 #if !LLOC_CFG_FIXED
     lloc_hl_msg_t hl_msg;              /**< message being built (the union is large: not on the stack);
-                                            the fixed build keeps it in the localizer's scratch (above) */
+                                            the fixed build keeps it in the localizer's scratch (below) */
+#endif
+
+    /* ---- localizer (app_core_float.c / app_core_fx.c read and write these) ----
+     * Last but the ring (layout only): 7 kB, and before the LRF, CAN and hostlink state it put
+     * all of theirs beyond the 4,095 B that a Thumb-2 load or store reaches. */
+#if LLOC_CFG_FIXED
+    /* hl_msg ("hostlink" above) lies in the fixed localizer's scratch, past the cycle's records:
+     * the extractor's scratch is meaningless between two steps, and a message lives only from its
+     * build (or its unpack) to its send within one call, never across a step (LLOC_APP_HL_MSG_AT) */
+    union {
+        lloc_localizer_fx_t loc;
+        struct {
+            uint8_t hl_msg_at[LLOC_APP_HL_MSG_AT];
+            lloc_hl_msg_t hl_msg;              /**< message being built or read (see "hostlink") */
+        };
+    };
+    lloc_loc_fx_diag_t diag;
+    lloc_config_t run_cfg;             /**< the configuration the core runs (cfg with the restart-only
+                                            fields of the start), in the float build loc.cfg */
+#else
+    lloc_localizer_t loc;
+    lloc_loc_diag_t diag;
 #endif
     lloc_app_ring_t hl_ring;           /**< frames are encoded straight into it */
 } lloc_app_t;
