@@ -141,19 +141,29 @@ static LLOC_EKF_FX_NOINLINE lloc_status_t prv_invert(prv_fx_terms_t *t, lloc_fx_
     return LLOC_OK;
 }
 
+/* acc_b = sum_a x_a A[a][b] exact for the m columns b (a in order), and bits[b] raised to each
+ * one's magnitude's bit length: one row of x A, shared by the gate's nu A and the gain's U A */
+static void prv_row_adj(const prv_fx_terms_t *t, const int64_t x[2], lloc_fx_i128_t acc[2], unsigned bits[2], lloc_fx_stats_t *st)
+{
+    const int m = t->m == 2 ? 2 : 1;  /* (the dimension, as the analyzer can see it) */
+    for (int b = 0; b < m; ++b) {
+        acc[b] = lloc_fx_i128_make(0u, 0u);
+        for (int a = 0; a < m; ++a) {
+            lloc_ekf_fx_priv_mac(&acc[b], &x[a], &t->A[a][b], st);
+        }
+        const unsigned n = lloc_ekf_fx_priv_bits(acc[b]);
+        bits[b] = n > bits[b] ? n : bits[b];
+    }
+}
+
 /* w = sum_a x_a A[a][.] exact, brought to 62 bits: w_b 2^sh (the products and the gain below) */
 static void prv_times_adj(const prv_fx_terms_t *t, const int64_t x[2], int64_t w[2], unsigned *sh, lloc_fx_stats_t *st)
 {
     const int m = t->m == 2 ? 2 : 1;  /* (the dimension, as the analyzer can see it) */
     lloc_fx_i128_t acc[2] = {{0u, 0u}, {0u, 0u}};
-    unsigned bits = 0u;
-    for (int b = 0; b < m; ++b) {
-        for (int a = 0; a < m; ++a) {
-            lloc_ekf_fx_priv_mac(&acc[b], &x[a], &t->A[a][b], st);
-        }
-        const unsigned n = lloc_ekf_fx_priv_bits(acc[b]);
-        bits = n > bits ? n : bits;
-    }
+    unsigned nb[2] = {0u, 0u};
+    prv_row_adj(t, x, acc, nb, st);
+    const unsigned bits = nb[1] > nb[0] ? nb[1] : nb[0];  /* (nb[1] stays 0 when m = 1) */
     *sh = bits > 62u ? bits - 62u : 0u;
     for (int b = 0; b < m; ++b) {
         w[b] = lloc_ekf_fx_priv_rshr_i64(&acc[b], *sh, st);
@@ -197,14 +207,7 @@ static LLOC_EKF_FX_NOINLINE void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_fx
     lloc_fx_i128_t acc[LLOC_NX][2];
     unsigned bits[2] = {0u, 0u};
     for (int i = 0; i < LLOC_NX; ++i) {
-        for (int b = 0; b < m; ++b) {
-            acc[i][b] = lloc_fx_i128_make(0u, 0u);
-            for (int a = 0; a < m; ++a) {
-                lloc_ekf_fx_priv_mac(&acc[i][b], &t->U[i][a], &t->A[a][b], st);
-            }
-            const unsigned n = lloc_ekf_fx_priv_bits(acc[i][b]);
-            bits[b] = n > bits[b] ? n : bits[b];
-        }
+        prv_row_adj(t, t->U[i], acc[i], bits, st);
     }
     t->G.m = m;
     for (int b = 0; b < m; ++b) {
