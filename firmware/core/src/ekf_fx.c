@@ -367,8 +367,9 @@ static LLOC_EKF_FX_NOINLINE void prv_propagate(const lloc_ekf_fx_t *ekf, int64_t
         for (int m = 0; m < 3; ++m) {
             t->BS[i][m] = lloc_ekf_fx_priv_mulq(B[i][m], sig[m], LLOC_EKF_FX_JF, st);
         }
-        t->WQ[i][0] = lloc_ekf_fx_priv_mulq(W[i][0], q[0], LLOC_EKF_FX_JF, st);
-        t->WQ[i][1] = lloc_ekf_fx_priv_mulq(W[i][1], q[1], LLOC_EKF_FX_JF, st);
+        for (int w = 0; w < 2; ++w) {
+            t->WQ[i][w] = lloc_ekf_fx_priv_mulq(W[i][w], q[w], LLOC_EKF_FX_JF, st);
+        }
         t->gq[i] = lloc_ekf_fx_priv_mulq(g[i], q[2], LLOC_EKF_FX_JF, st);
     }
     for (int i = 0; i < LLOC_NX; ++i) {
@@ -380,8 +381,9 @@ static LLOC_EKF_FX_NOINLINE void prv_propagate(const lloc_ekf_fx_t *ekf, int64_t
                 lloc_ekf_fx_priv_mac(&acc, &t->AC[j][m], &B[i][m], st);
                 lloc_ekf_fx_priv_mac(&acc, &t->BS[i][m], &B[j][m], st);
             }
-            lloc_ekf_fx_priv_mac(&acc, &t->WQ[i][0], &W[j][0], st);
-            lloc_ekf_fx_priv_mac(&acc, &t->WQ[i][1], &W[j][1], st);
+            for (int w = 0; w < 2; ++w) {
+                lloc_ekf_fx_priv_mac(&acc, &t->WQ[i][w], &W[j][w], st);
+            }
             lloc_ekf_fx_priv_mac(&acc, &t->gq[i], &g[j], st);
             Pn[i][j] = lloc_ekf_fx_priv_q24(&acc, st);
             Pn[j][i] = Pn[i][j];
