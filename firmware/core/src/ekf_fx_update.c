@@ -79,9 +79,7 @@ static LLOC_EKF_FX_NOINLINE void prv_innovation_cov(const lloc_ekf_fx_t *ekf, co
 {
     const int m = t->m;
     lloc_fx_i128_t s[2][2];
-    (void)memset(s, 0, sizeof s);
-    (void)memset(t->Z, 0, sizeof t->Z);
-    (void)memset(t->U, 0, sizeof t->U);
+    (void)memset(s, 0, sizeof s);  /* t->Z and t->U: zeroed with *t by prv_fuse, the one caller */
     prv_blocks(blk, nb, m, t, s, st);
     for (int i = 0; i < LLOC_NX; ++i) {
         for (int a = 0; a < m; ++a) {
