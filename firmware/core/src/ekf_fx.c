@@ -240,22 +240,23 @@ static void prv_motion_jac(bool mid, int64_t inv_track_q60, int64_t ssum, lloc_q
 {
     if (A != NULL) {  /* eq. 5: d(x mm)/d(theta mrad) = -s sin(thm) / 1000 */
         lloc_ekf_fx_priv_diag3(&A[0][0], LLOC_EKF_FX_J_ONE, LLOC_EKF_FX_J_ONE);
-        /* ssum (Q14, = 2 s) sin (Q30) = s sin in Q45; / 1000 and to Q40: / (1000 2^5) */
-        A[0][2] = -lloc_ekf_fx_priv_mul_div1000(ssum, sn, 5u, st);
-        A[1][2] = lloc_ekf_fx_priv_mul_div1000(ssum, c, 5u, st);
+        /* ssum (Q14, = 2 s) sin (Q30) = s sin in Q45; / 1000 and to Q40: / (1000 2^5); x: -s sin, y: s cos */
+        const lloc_q2_30_t f[2] = {sn, c};
+        for (int k = 0; k < 2; ++k) {
+            const int64_t v = lloc_ekf_fx_priv_mul_div1000(ssum, f[k], 5u, st);
+            A[k][2] = k == 0 ? -v : v;
+        }
     }
     if (W != NULL) {  /* eq. 6, written for the wheel inputs (dl, dr) */
         /* g = k s / L, k = 1/2 (midpoint) or 0: ssum / (4 L) = ssum_q14 inv_track_q60 / 2^(14 + 60 + 2 - 40) */
         const int64_t g = mid ? lloc_fx_mul64(ssum, inv_track_q60, 36u, st) : 0;
         const int64_t hc = (int64_t)c * 512;  /* cos / 2 in Q40 */
         const int64_t hs = (int64_t)sn * 512;
-        const int64_t gs = lloc_ekf_fx_priv_mulq(g, sn, 30u, st);
-        const int64_t gc = lloc_ekf_fx_priv_mulq(g, c, 30u, st);
-        /* rows (hc + gs, hc - gs), (hs - gc, hs + gc): the sum on the diagonal (a loop: one call
-         * site of each) */
+        /* rows (hc + gs, hc - gs), (hs - gc, hs + gc) with gs = g sin, gc = g cos: the sum on the
+         * diagonal (a loop: one call site of each) */
         for (int r = 0; r < 2; ++r) {
             const int64_t base = r == 0 ? hc : hs;
-            const int64_t t = r == 0 ? gs : gc;
+            const int64_t t = lloc_ekf_fx_priv_mulq(g, r == 0 ? sn : c, 30u, st);
             for (int k = 0; k < 2; ++k) {
                 W[r][k] = r == k ? lloc_fx_add64(base, t, st) : lloc_fx_sub64(base, t, st);
             }
@@ -283,11 +284,15 @@ static lloc_status_t prv_motion(uint8_t mode, int64_t bam_per_mm_q32, int64_t in
     lloc_q2_30_t c;
     lloc_fx_sincos(thm, &sn, &c);
     prv_motion_jac(mid, inv_track_q60, ssum, sn, c, A, W, &st);
-    const lloc_q18_14_t xo = prv_move(x->x_mm_q14, ssum, c, &st);
-    const lloc_q18_14_t yo = prv_move(x->y_mm_q14, ssum, sn, &st);
+    const lloc_q18_14_t from[2] = {x->x_mm_q14, x->y_mm_q14};
+    const lloc_q2_30_t dir[2] = {c, sn};
+    lloc_q18_14_t to[2];
+    for (int k = 0; k < 2; ++k) {  /* x by s cos, y by s sin */
+        to[k] = prv_move(from[k], ssum, dir[k], &st);
+    }
     x_out->theta_bam32 = lloc_fx_angle_add(x->theta_bam32, lloc_fx_bam32_from_i64(dth_u));
-    x_out->x_mm_q14 = xo;
-    x_out->y_mm_q14 = yo;
+    x_out->x_mm_q14 = to[0];
+    x_out->y_mm_q14 = to[1];
     fx->n_overflow += st.n_overflow;
     fx->n_div_zero += st.n_div_zero;
     return lloc_fx_stats_status(&st) == LLOC_OK ? LLOC_OK : LLOC_ERR_OVERFLOW;
@@ -467,8 +472,11 @@ lloc_status_t lloc_ekf_fx_predict(lloc_ekf_fx_t *ekf, lloc_q18_14_t d_left_mm_q1
                                         d_left_mm_q14, d_right_mm_q14, &xn, A, W, &st);
     /* g = df/d(dth) at fixed s = [k A02, k A12, 1] (turn noise, track error) */
     const bool mid = cfg->predict_mode == LLOC_PREDICT_MIDPOINT;
-    const int64_t g[LLOC_NX] = {mid ? lloc_fx_rshr64(A[0][2], 1u) : 0, mid ? lloc_fx_rshr64(A[1][2], 1u) : 0,
-                                LLOC_EKF_FX_J_ONE};
+    int64_t g[LLOC_NX];
+    for (int k = 0; k < 2; ++k) {
+        g[k] = mid ? lloc_fx_rshr64(A[k][2], 1u) : 0;
+    }
+    g[LLOC_ITH] = LLOC_EKF_FX_J_ONE;
     int64_t q[3];
     int64_t B[LLOC_NX][3];
     int64_t sig[3];
