@@ -127,7 +127,8 @@ void lloc_ekf_fx_consider_anchor(lloc_ekf_fx_t *ekf, const lloc_fx_map_t *map)
 static int64_t prv_lever_q40(int64_t d_mm_q14)
 {
     lloc_fx_stats_t st = {0u, 0u};  /* |d| < 2^33 Q14: the result always fits */
-    const lloc_fx_i128_t x = lloc_fx_i128_shl(lloc_fx_i128_from_i64(d_mm_q14), LLOC_EKF_FX_JF - 14u, &st);
+    /* d 2^26 (Q40) in 64 bits: |d| 2^26 < 2^59, exactly the 128-bit shift's value */
+    const lloc_fx_i128_t x = lloc_fx_i128_from_i64(d_mm_q14 * ((int64_t)1 << (LLOC_EKF_FX_JF - 14u)));
     return lloc_ekf_fx_priv_div1000(&x, 0u, &st);
 }
 
@@ -223,8 +224,10 @@ static int64_t prv_div(lloc_fx_i128_t num, int64_t den, lloc_fx_stats_t *st)
 static void prv_track_recips(lloc_q18_14_t track_mm_q14, int64_t *bam_per_mm_q32, int64_t *inv_track_q60)
 {
     lloc_fx_stats_t st = {0u, 0u};
-    *bam_per_mm_q32 = prv_div(lloc_fx_i128_shl(lloc_fx_i128_from_i64(PRV_TURN_BAM_Q30), 16u, &st), track_mm_q14, &st);
-    *inv_track_q60 = prv_div(lloc_fx_i128_shl(lloc_fx_i128_from_u64(1u), 74u, &st), track_mm_q14, &st);
+    /* the numerators as constants: PRV_TURN_BAM_Q30 2^16 (< 2^76) and 2^74 */
+    const uint64_t turn = (uint64_t)PRV_TURN_BAM_Q30;
+    *bam_per_mm_q32 = prv_div(lloc_fx_i128_make(turn >> 48, turn << 16), track_mm_q14, &st);
+    *inv_track_q60 = prv_div(lloc_fx_i128_make((uint64_t)1u << 10, 0u), track_mm_q14, &st);
 }
 
 /* x + round(ssum c / 2^31): a Q18.14 coordinate moved by s cos (ssum = 2 s in Q14, c Q2.30). */
