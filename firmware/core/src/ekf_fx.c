@@ -128,7 +128,7 @@ static int64_t prv_lever_q40(int64_t d_mm_q14)
 {
     lloc_fx_stats_t st = {0u, 0u};  /* |d| < 2^33 Q14: the result always fits */
     /* d 2^26 (Q40) in 64 bits: |d| 2^26 < 2^59, exactly the 128-bit shift's value */
-    const lloc_fx_i128_t x = lloc_fx_i128_from_i64(d_mm_q14 * ((int64_t)1 << (LLOC_EKF_FX_JF - 14u)));
+    const lloc_fx_i128_t x = lloc_fx_i128_from_i64(d_mm_q14 * (int64_t)67108864);  /* 2^(40 - 14) */
     return lloc_ekf_fx_priv_div1000(&x, 0u, &st);
 }
 
