@@ -1130,6 +1130,7 @@ static PRV_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, con
  *        (n + 6) n d^2 > 9 w SSR
  *    (where s_(k)^2 <= 0 both are true, since n > 3).
  */
+_Static_assert(LLOC_CFG_MAX_BEAMS <= 65000u, "prv_end_off: (n + 6) n 2^32 must fit 64 bits");
 static PRV_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_fx_set_t *set, const prv_fx_fit_t *f, size_t k,
                                      lloc_q18_14_t thr)
 {
@@ -1168,11 +1169,13 @@ static PRV_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_f
     }
     /* w 2^32 <= 2^32 (lhs < n Suu), so 9 w32 fits 64 bits and 9 w32 SSR < 2^36 2^80 */
     const lloc_fx_i128_t w32 = lloc_fx_u128_div(lloc_fx_u128_shl(lloc_fx_i128_sub(lhs, nu2), 32u), nsuu, NULL);
-    const lloc_fx_i128_t left = lloc_fx_u128_mul_u64((uint64_t)(d * d), (uint64_t)((n + 6) * n));  /* both >= 0 */
+    /* (n + 6) n d^2 2^32 as one product: (n + 6) n < 2^32 (n <= LLOC_CFG_MAX_BEAMS, asserted), so
+     * its 2^32 multiple fits 64 bits, and the product (< 2^126) is the shifted one exactly */
+    const lloc_fx_i128_t left = lloc_fx_u128_mul_u64((uint64_t)(d * d), (uint64_t)((n + 6) * n) << 32);  /* both >= 0 */
     lloc_fx_stats_t dummy;  /* nothing saturates (above) */
     lloc_fx_stats_reset(&dummy);
     const lloc_fx_i128_t right = lloc_fx_i128_mul_i128_i64(f->ssr, 9 * (int64_t)w32.lo, &dummy);
-    return lloc_fx_u128_cmp(lloc_fx_u128_shl(left, 32u), right) > 0;
+    return lloc_fx_u128_cmp(left, right) > 0;
 }
 
 /* the set's member after k (up) or before it, or its end k1 / k0 */
