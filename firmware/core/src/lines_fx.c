@@ -430,14 +430,13 @@ static uint64_t prv_abs_diff(int32_t a, int32_t b)
     const int64_t d = (int64_t)a - (int64_t)b;
     return d < 0 ? (uint64_t)(-d) : (uint64_t)d;
 }
-/* |p - q|^2 > g2 (Q28): a gap between the points; one copy for the scan's gaps and the growth */
-static PRV_NOINLINE bool prv_gap_over(lloc_fx_point_t p, lloc_fx_point_t q, uint64_t g2)
+static uint64_t prv_gap2(lloc_fx_point_t p, lloc_fx_point_t q)
 {
     const uint64_t ax = prv_abs_diff(p.x_mm_q14, q.x_mm_q14);
     const uint64_t ay = prv_abs_diff(p.y_mm_q14, q.y_mm_q14);
     const uint64_t x2 = ax * ax;  /* ax < 2^32: x2 < 2^64 */
     const uint64_t y2 = ay * ay;
-    return ((x2 > UINT64_MAX - y2) ? UINT64_MAX : x2 + y2) > g2;
+    return (x2 > UINT64_MAX - y2) ? UINT64_MAX : x2 + y2;
 }
 
 /* ---- per-point bits (as lines.c) ---------------------------------------------------------- */
@@ -1101,7 +1100,7 @@ static PRV_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, con
         }
 #endif
         if (n > 0u) {
-            if (prv_gap_over(p, prev, g2)) {
+            if (prv_gap2(p, prev) > g2) {
                 prv_bit_set(w->gap, n - 1u);
             }
         }
@@ -1372,7 +1371,7 @@ static PRV_NOINLINE void prv_lsq_grow(const lloc_lines_fx_cfg_t *cfg, lloc_lines
     for (size_t j = from; j < n_pts; ++j) {
         const lloc_fx_point_t p = w->pt[j];
         if (prv_dist(&sd->l, p) <= sd->thr) {
-            if (prv_gap_over(p, w->pt[sd->last], g2)) {
+            if (prv_gap2(p, w->pt[sd->last]) > g2) {
                 break;
             }
             prv_sums_add(&sd->s, p);
