@@ -127,7 +127,8 @@ void lloc_ekf_fx_consider_anchor(lloc_ekf_fx_t *ekf, const lloc_fx_map_t *map)
 static int64_t prv_lever_q40(int64_t d_mm_q14)
 {
     lloc_fx_stats_t st = {0u, 0u};  /* |d| < 2^33 Q14: the result always fits */
-    const lloc_fx_i128_t x = lloc_fx_i128_shl(lloc_fx_i128_from_i64(d_mm_q14), LLOC_EKF_FX_JF - 14u, &st);
+    /* d 2^26 (Q40) in 64 bits: |d| 2^26 < 2^59, exactly the 128-bit shift's value */
+    const lloc_fx_i128_t x = lloc_fx_i128_from_i64(d_mm_q14 * (int64_t)67108864);  /* 2^(40 - 14) */
     return lloc_ekf_fx_priv_div1000(&x, 0u, &st);
 }
 
@@ -223,8 +224,10 @@ static int64_t prv_div(lloc_fx_i128_t num, int64_t den, lloc_fx_stats_t *st)
 static void prv_track_recips(lloc_q18_14_t track_mm_q14, int64_t *bam_per_mm_q32, int64_t *inv_track_q60)
 {
     lloc_fx_stats_t st = {0u, 0u};
-    *bam_per_mm_q32 = prv_div(lloc_fx_i128_shl(lloc_fx_i128_from_i64(PRV_TURN_BAM_Q30), 16u, &st), track_mm_q14, &st);
-    *inv_track_q60 = prv_div(lloc_fx_i128_shl(lloc_fx_i128_from_u64(1u), 74u, &st), track_mm_q14, &st);
+    /* the numerators as constants: PRV_TURN_BAM_Q30 2^16 (< 2^76) and 2^74 */
+    const uint64_t turn = (uint64_t)PRV_TURN_BAM_Q30;
+    *bam_per_mm_q32 = prv_div(lloc_fx_i128_make(turn >> 48, turn << 16), track_mm_q14, &st);
+    *inv_track_q60 = prv_div(lloc_fx_i128_make((uint64_t)1u << 10, 0u), track_mm_q14, &st);
 }
 
 /* x + round(ssum c / 2^31): a Q18.14 coordinate moved by s cos (ssum = 2 s in Q14, c Q2.30). */
@@ -240,22 +243,23 @@ static void prv_motion_jac(bool mid, int64_t inv_track_q60, int64_t ssum, lloc_q
 {
     if (A != NULL) {  /* eq. 5: d(x mm)/d(theta mrad) = -s sin(thm) / 1000 */
         lloc_ekf_fx_priv_diag3(&A[0][0], LLOC_EKF_FX_J_ONE, LLOC_EKF_FX_J_ONE);
-        /* ssum (Q14, = 2 s) sin (Q30) = s sin in Q45; / 1000 and to Q40: / (1000 2^5) */
-        A[0][2] = -lloc_ekf_fx_priv_mul_div1000(ssum, sn, 5u, st);
-        A[1][2] = lloc_ekf_fx_priv_mul_div1000(ssum, c, 5u, st);
+        /* ssum (Q14, = 2 s) sin (Q30) = s sin in Q45; / 1000 and to Q40: / (1000 2^5); x: -s sin, y: s cos */
+        const lloc_q2_30_t f[2] = {sn, c};
+        for (int k = 0; k < 2; ++k) {
+            const int64_t v = lloc_ekf_fx_priv_mul_div1000(ssum, f[k], 5u, st);
+            A[k][2] = k == 0 ? -v : v;
+        }
     }
     if (W != NULL) {  /* eq. 6, written for the wheel inputs (dl, dr) */
         /* g = k s / L, k = 1/2 (midpoint) or 0: ssum / (4 L) = ssum_q14 inv_track_q60 / 2^(14 + 60 + 2 - 40) */
         const int64_t g = mid ? lloc_fx_mul64(ssum, inv_track_q60, 36u, st) : 0;
         const int64_t hc = (int64_t)c * 512;  /* cos / 2 in Q40 */
         const int64_t hs = (int64_t)sn * 512;
-        const int64_t gs = lloc_ekf_fx_priv_mulq(g, sn, 30u, st);
-        const int64_t gc = lloc_ekf_fx_priv_mulq(g, c, 30u, st);
-        /* rows (hc + gs, hc - gs), (hs - gc, hs + gc): the sum on the diagonal (a loop: one call
-         * site of each) */
+        /* rows (hc + gs, hc - gs), (hs - gc, hs + gc) with gs = g sin, gc = g cos: the sum on the
+         * diagonal (a loop: one call site of each) */
         for (int r = 0; r < 2; ++r) {
             const int64_t base = r == 0 ? hc : hs;
-            const int64_t t = r == 0 ? gs : gc;
+            const int64_t t = lloc_ekf_fx_priv_mulq(g, r == 0 ? sn : c, 30u, st);
             for (int k = 0; k < 2; ++k) {
                 W[r][k] = r == k ? lloc_fx_add64(base, t, st) : lloc_fx_sub64(base, t, st);
             }
@@ -283,11 +287,15 @@ static lloc_status_t prv_motion(uint8_t mode, int64_t bam_per_mm_q32, int64_t in
     lloc_q2_30_t c;
     lloc_fx_sincos(thm, &sn, &c);
     prv_motion_jac(mid, inv_track_q60, ssum, sn, c, A, W, &st);
-    const lloc_q18_14_t xo = prv_move(x->x_mm_q14, ssum, c, &st);
-    const lloc_q18_14_t yo = prv_move(x->y_mm_q14, ssum, sn, &st);
+    const lloc_q18_14_t from[2] = {x->x_mm_q14, x->y_mm_q14};
+    const lloc_q2_30_t dir[2] = {c, sn};
+    lloc_q18_14_t to[2];
+    for (int k = 0; k < 2; ++k) {  /* x by s cos, y by s sin */
+        to[k] = prv_move(from[k], ssum, dir[k], &st);
+    }
     x_out->theta_bam32 = lloc_fx_angle_add(x->theta_bam32, lloc_fx_bam32_from_i64(dth_u));
-    x_out->x_mm_q14 = xo;
-    x_out->y_mm_q14 = yo;
+    x_out->x_mm_q14 = to[0];
+    x_out->y_mm_q14 = to[1];
     fx->n_overflow += st.n_overflow;
     fx->n_div_zero += st.n_div_zero;
     return lloc_fx_stats_status(&st) == LLOC_OK ? LLOC_OK : LLOC_ERR_OVERFLOW;
@@ -367,8 +375,9 @@ static LLOC_EKF_FX_NOINLINE void prv_propagate(const lloc_ekf_fx_t *ekf, int64_t
         for (int m = 0; m < 3; ++m) {
             t->BS[i][m] = lloc_ekf_fx_priv_mulq(B[i][m], sig[m], LLOC_EKF_FX_JF, st);
         }
-        t->WQ[i][0] = lloc_ekf_fx_priv_mulq(W[i][0], q[0], LLOC_EKF_FX_JF, st);
-        t->WQ[i][1] = lloc_ekf_fx_priv_mulq(W[i][1], q[1], LLOC_EKF_FX_JF, st);
+        for (int w = 0; w < 2; ++w) {
+            t->WQ[i][w] = lloc_ekf_fx_priv_mulq(W[i][w], q[w], LLOC_EKF_FX_JF, st);
+        }
         t->gq[i] = lloc_ekf_fx_priv_mulq(g[i], q[2], LLOC_EKF_FX_JF, st);
     }
     for (int i = 0; i < LLOC_NX; ++i) {
@@ -380,8 +389,9 @@ static LLOC_EKF_FX_NOINLINE void prv_propagate(const lloc_ekf_fx_t *ekf, int64_t
                 lloc_ekf_fx_priv_mac(&acc, &t->AC[j][m], &B[i][m], st);
                 lloc_ekf_fx_priv_mac(&acc, &t->BS[i][m], &B[j][m], st);
             }
-            lloc_ekf_fx_priv_mac(&acc, &t->WQ[i][0], &W[j][0], st);
-            lloc_ekf_fx_priv_mac(&acc, &t->WQ[i][1], &W[j][1], st);
+            for (int w = 0; w < 2; ++w) {
+                lloc_ekf_fx_priv_mac(&acc, &t->WQ[i][w], &W[j][w], st);
+            }
             lloc_ekf_fx_priv_mac(&acc, &t->gq[i], &g[j], st);
             Pn[i][j] = lloc_ekf_fx_priv_q24(&acc, st);
             Pn[j][i] = Pn[i][j];
@@ -465,8 +475,11 @@ lloc_status_t lloc_ekf_fx_predict(lloc_ekf_fx_t *ekf, lloc_q18_14_t d_left_mm_q1
                                         d_left_mm_q14, d_right_mm_q14, &xn, A, W, &st);
     /* g = df/d(dth) at fixed s = [k A02, k A12, 1] (turn noise, track error) */
     const bool mid = cfg->predict_mode == LLOC_PREDICT_MIDPOINT;
-    const int64_t g[LLOC_NX] = {mid ? lloc_fx_rshr64(A[0][2], 1u) : 0, mid ? lloc_fx_rshr64(A[1][2], 1u) : 0,
-                                LLOC_EKF_FX_J_ONE};
+    int64_t g[LLOC_NX];
+    for (int k = 0; k < 2; ++k) {
+        g[k] = mid ? lloc_fx_rshr64(A[k][2], 1u) : 0;
+    }
+    g[LLOC_ITH] = LLOC_EKF_FX_J_ONE;
     int64_t q[3];
     int64_t B[LLOC_NX][3];
     int64_t sig[3];
