@@ -192,8 +192,12 @@ static void test_i128_against_compiler(void **state)
         const unsigned s = (unsigned)(prv_rand64(&r) % 130u);
         assert_true((u128_t)prv_to(lloc_fx_u128_shl(fa, s)) == (s >= 128u ? 0u : (u128_t)a << s));
         assert_true((u128_t)prv_to(lloc_fx_u128_shr(fa, s)) == (s >= 128u ? 0u : (u128_t)a >> s));
+        /* the _hot twins (inline bodies in the speed build, calls in the size build) */
+        assert_true((u128_t)prv_to(lloc_fx_u128_shl_hot(fa, s)) == (s >= 128u ? 0u : (u128_t)a << s));
+        assert_true((u128_t)prv_to(lloc_fx_u128_shr_hot(fa, s)) == (s >= 128u ? 0u : (u128_t)a >> s));
         const unsigned s7 = s % 127u;
         assert_true(prv_to(lloc_fx_i128_asr(fa, s7)) == (a >> s7));  /* gcc: arithmetic */
+        assert_true(lloc_fx_asr64((int64_t)a, s % 64u) == ((int64_t)a >> (s % 64u)));  /* a helper in the size build */
         if (s7 > 0u) {
             const i128_t m = a < 0 ? -a : a;
             const i128_t rr = (m >> s7) + ((m >> (s7 - 1u)) & 1);
