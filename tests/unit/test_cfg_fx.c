@@ -803,10 +803,79 @@ static void test_config_validate_as_the_real_one(void **state)
     assert_true(n_ok > 10000u && n_ok < 190000u);
 }
 
+/* every check of lloc_loc_fx_cfg_validate on the localizer's own fixed fields, in its order: each
+ * field at its bounds accepted, one unit beyond refused with the field's name; the first of two bad
+ * fields is named; then the sections' validations are called (a bad section's field named) */
+static void test_loc_fx_validate_names_each_field(void **state)
+{
+    (void)state;
+    lloc_config_t rc;
+    lloc_config_default(&rc);
+    lloc_loc_fx_cfg_t good;
+    assert_int_equal(lloc_loc_fx_cfg_from_f32(&rc, LLOC_CFG_FX_EXACT, &good, NULL), LLOC_OK);
+    const char *bf = "unset";
+    assert_int_equal(lloc_loc_fx_cfg_validate(&good, &bf), LLOC_OK);
+    assert_null(bf);
+    const int32_t mount = 81920000;  /* 5 m in Q18.14 mm */
+    int n = 0;
+#define PRV_CASE(f, ok, bad, name)                                              \
+    do {                                                                     \
+        lloc_loc_fx_cfg_t c = good;                                          \
+        c.f = (ok);                                                          \
+        assert_int_equal(lloc_loc_fx_cfg_validate(&c, NULL), LLOC_OK);       \
+        c.f = (bad);                                                         \
+        const char *b = NULL;                                                \
+        assert_int_equal(lloc_loc_fx_cfg_validate(&c, &b), LLOC_ERR_RANGE);  \
+        assert_non_null(b);                                                  \
+        assert_string_equal(b, (name));                                      \
+        ++n;                                                                 \
+    } while (0)
+    PRV_CASE(loc.mode, LLOC_LOC_MODE_LRF_CAMERA, LLOC_LOC_MODE_LRF_CAMERA + 1u, "loc.mode");
+    PRV_CASE(loc.map_source, LLOC_LOC_MAP_GIVEN, LLOC_LOC_MAP_GIVEN + 1u, "loc.map_source");
+    PRV_CASE(loc.latency_comp, 1u, 2u, "loc.latency_comp");
+    PRV_CASE(loc.max_scan_age_us, 1000u, 999u, "loc.max_scan_age_us");
+    PRV_CASE(loc.max_scan_age_us, LLOC_LOC_MAX_AGE_US, LLOC_LOC_MAX_AGE_US + 1u, "loc.max_scan_age_us");
+    PRV_CASE(loc.max_heading_age_us, 1000u, 999u, "loc.max_heading_age_us");
+    PRV_CASE(loc.max_heading_age_us, LLOC_LOC_MAX_AGE_US, LLOC_LOC_MAX_AGE_US + 1u, "loc.max_heading_age_us");
+    PRV_CASE(loc.lrf_mount.x_mm_q14, -mount, -mount - 1, "loc.lrf_x_m");
+    PRV_CASE(loc.lrf_mount.x_mm_q14, mount, mount + 1, "loc.lrf_x_m");
+    PRV_CASE(loc.lrf_mount.y_mm_q14, -mount, -mount - 1, "loc.lrf_y_m");
+    PRV_CASE(loc.lrf_mount.y_mm_q14, mount, mount + 1, "loc.lrf_y_m");
+    PRV_CASE(track_mm_q14, 1, 0, "odom.track_m");
+    PRV_CASE(loc.deskew, LLOC_CFG_FX_LINES_DESKEW != 0 ? 1u : 0u, LLOC_CFG_FX_LINES_DESKEW != 0 ? 2u : 1u,
+             "lines.deskew");
+    PRV_CASE(loc.n_sweeps, 1u, 0u, "lines.n_sweeps");
+    PRV_CASE(loc.n_sweeps, 4u, 5u, "lines.n_sweeps");
+    PRV_CASE(loc.sweep_s_q32, 1, 0, "lines.sweep_s");
+    PRV_CASE(loc.sweep_s_q32, (int64_t)4294967296, (int64_t)4294967297, "lines.sweep_s");
+    PRV_CASE(loc.fov_share_q30, 1, 0, "lines.fov_share");
+    PRV_CASE(loc.fov_share_q30, LLOC_Q30_ONE, LLOC_Q30_ONE + 1, "lines.fov_share");
+    /* then the sections, odometry first */
+    PRV_CASE(odom.counter_bits, 16u, 24u, "odom.counter_bits");
+    PRV_CASE(lines.refine_ends, 1u, 2u, "lines.refine_ends");
+    PRV_CASE(match.use_mahalanobis, 1u, 2u, "match.use_mahalanobis");
+    PRV_CASE(ekf.map_model, LLOC_MAP_ERR_NOISE, 2u, "ekf.map_model");
+    PRV_CASE(integ.free_space, 0u, 2u, "integ.free_space");
+#undef PRV_CASE
+    assert_int_equal(n, 24);
+    lloc_loc_fx_cfg_t c = good;
+    c.loc.n_sweeps = 0u;
+    c.odom.counter_bits = 24u;
+    assert_int_equal(lloc_loc_fx_cfg_validate(&c, &bf), LLOC_ERR_RANGE);
+    assert_string_equal(bf, "lines.n_sweeps");
+    c = good;
+    c.odom.counter_bits = 24u;
+    c.integ.free_space = 2u;
+    assert_int_equal(lloc_loc_fx_cfg_validate(&c, &bf), LLOC_ERR_RANGE);
+    assert_string_equal(bf, "odom.counter_bits");
+    assert_int_equal(lloc_loc_fx_cfg_validate(NULL, &bf), LLOC_ERR_ARG);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_special_patterns),
+        cmocka_unit_test(test_loc_fx_validate_names_each_field),
         cmocka_unit_test(test_ties_round_half_up),
         cmocka_unit_test(test_dense_sweep),
         cmocka_unit_test(test_random_patterns),

@@ -1080,10 +1080,51 @@ static void test_long_run_symmetric_pd(void **state)
     assert_int_equal(g_f.stats.rejected_not_pd, 0u);
 }
 
+/* the checks of lloc_ekf_fx_cfg_validate before its range table (test_cfg_ranges), in its order:
+ * each field at its bounds accepted, one beyond refused with the field's name; the first of two
+ * bad fields is named */
+static void test_cfg_enums_named(void **state)
+{
+    (void)state;
+    prv_setup(LLOC_ODO_DISTANCE, LLOC_MAP_ERR_CONSIDER, LLOC_PREDICT_MIDPOINT);
+    const lloc_ekf_fx_cfg_t good = g_fc;
+    const char *bf = "unset";
+    assert_int_equal(lloc_ekf_fx_cfg_validate(&good, &bf), LLOC_OK);
+    assert_null(bf);
+    int n = 0;
+#define PRV_CASE(f, ok, bad, name)                                              \
+    do {                                                                     \
+        lloc_ekf_fx_cfg_t c = good;                                          \
+        c.f = (ok);                                                          \
+        assert_int_equal(lloc_ekf_fx_cfg_validate(&c, NULL), LLOC_OK);       \
+        c.f = (bad);                                                         \
+        const char *b = NULL;                                                \
+        assert_int_equal(lloc_ekf_fx_cfg_validate(&c, &b), LLOC_ERR_RANGE);  \
+        assert_non_null(b);                                                  \
+        assert_string_equal(b, (name));                                      \
+        ++n;                                                                 \
+    } while (0)
+    PRV_CASE(predict_mode, LLOC_PREDICT_EULER, 2u, "ekf.predict_mode");
+    PRV_CASE(odo_model, LLOC_ODO_PAPER, 2u, "ekf.odo_model");
+    PRV_CASE(map_model, LLOC_MAP_ERR_NOISE, 2u, "ekf.map_model");
+    PRV_CASE(input_noise_delta_q30, 0, -1, "ekf.input_noise_delta");
+    PRV_CASE(input_noise_delta_q30, LLOC_Q30_ONE, LLOC_Q30_ONE + 1, "ekf.input_noise_delta");
+    PRV_CASE(heading_var_mrad2, 1, 0, "ekf.heading_var_rad2");
+#undef PRV_CASE
+    assert_int_equal(n, 6);
+    lloc_ekf_fx_cfg_t c = good;
+    c.map_model = 2u;
+    c.heading_var_mrad2 = 0;
+    assert_int_equal(lloc_ekf_fx_cfg_validate(&c, &bf), LLOC_ERR_RANGE);
+    assert_string_equal(bf, "ekf.map_model");
+    assert_int_equal(lloc_ekf_fx_cfg_validate(NULL, &bf), LLOC_ERR_ARG);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_cfg_from_real),
+        cmocka_unit_test(test_cfg_enums_named),
         cmocka_unit_test(test_cfg_ranges),
         cmocka_unit_test(test_set_state_pd),
         cmocka_unit_test(test_motion_matches_real),

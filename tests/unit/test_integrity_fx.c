@@ -1112,10 +1112,78 @@ static void test_twin_blind(void **state)
     }
 }
 
+/* every check of lloc_integ_fx_cfg_validate on the fixed fields themselves, in its order: each
+ * field at its bound is accepted and one unit beyond it refused with the field's name (the
+ * conversion's tests above reach only what the configuration table lets through); two bad fields
+ * name the first */
+static void test_fx_validate_names_each_field(void **state)
+{
+    (void)state;
+    lloc_integ_fx_cfg_t good;
+    lloc_integ_fx_cfg_default(&good);
+    const char *bf = "unset";
+    assert_int_equal(lloc_integ_fx_cfg_validate(&good, &bf), LLOC_OK);
+    assert_null(bf);
+    const int32_t mm = LLOC_Q14_ONE;
+    const int64_t q24 = LLOC_Q24_ONE;
+    int n = 0;
+#define PRV_CASE(f, ok, bad, name)                                                 \
+    do {                                                                        \
+        lloc_integ_fx_cfg_t c = good;                                           \
+        c.f = (ok);                                                             \
+        assert_int_equal(lloc_integ_fx_cfg_validate(&c, NULL), LLOC_OK);        \
+        c.f = (bad);                                                            \
+        const char *b = NULL;                                                   \
+        assert_int_equal(lloc_integ_fx_cfg_validate(&c, &b), LLOC_ERR_RANGE);   \
+        assert_non_null(b);                                                     \
+        assert_string_equal(b, (name));                                         \
+        ++n;                                                                    \
+    } while (0)
+    PRV_CASE(lost_after_ms, 100u, 99u, "integ.lost_after_ms");
+    PRV_CASE(lost_after_ms, 60000u, 60001u, "integ.lost_after_ms");
+    PRV_CASE(degraded_after_ms, good.lost_after_ms, good.lost_after_ms + 1u, "integ.degraded_after_ms");
+    PRV_CASE(good_after_scans, 1u, 0u, "integ.good_after_scans");
+    PRV_CASE(good_after_scans, 100u, 101u, "integ.good_after_scans");
+    PRV_CASE(min_wall_segments, 1u, 0u, "integ.min_wall_segments");
+    PRV_CASE(min_wall_segments, 16u, 17u, "integ.min_wall_segments");
+    PRV_CASE(min_wall_length_mm_q14, 100 * mm, 100 * mm - 1, "integ.min_wall_length_m");
+    PRV_CASE(min_wall_length_mm_q14, 10000 * mm, 10000 * mm + 1, "integ.min_wall_length_m");
+    PRV_CASE(min_explained_share_q30, 0, -1, "integ.min_explained_share");
+    PRV_CASE(min_explained_share_q30, good.good_share_q30, LLOC_Q30_ONE + 1, "integ.min_explained_share");
+    PRV_CASE(good_share_q30, good.min_explained_share_q30, good.min_explained_share_q30 - 1, "integ.good_share");
+    PRV_CASE(good_share_q30, LLOC_Q30_ONE, LLOC_Q30_ONE + 1, "integ.good_share");
+    PRV_CASE(free_space, 1u, 2u, "integ.free_space");
+    PRV_CASE(through_margin_mm_q14, 10 * mm, 10 * mm - 1, "integ.through_margin_m");
+    PRV_CASE(through_margin_mm_q14, 5000 * mm, 5000 * mm + 1, "integ.through_margin_m");
+    PRV_CASE(agree_angle_bam32, 1, 0, "integ.agree_angle_rad");
+    PRV_CASE(agree_angle_bam32, 683565276, 683565277, "integ.agree_angle_rad");
+    PRV_CASE(nis_mean_max_q24, q24, q24 - 1, "integ.nis_mean_max");
+    PRV_CASE(nis_mean_max_q24, 1000 * q24, 1000 * q24 + 1, "integ.nis_mean_max");
+    PRV_CASE(nis_cap_q24, q24, q24 - 1, "integ.nis_cap");
+    PRV_CASE(nis_cap_q24, 1000000 * q24, 1000000 * q24 + 1, "integ.nis_cap");
+    PRV_CASE(heading_reject_count, 1u, 0u, "integ.heading_reject_count");
+    PRV_CASE(heading_reject_count, 1000u, 1001u, "integ.heading_reject_count");
+    PRV_CASE(max_var_xy_mm2_q24, 1u, 0u, "integ.max_sigma_xy_m");
+    PRV_CASE(max_var_theta_mrad2_q24, 1, 0, "integ.max_sigma_theta_rad");
+    PRV_CASE(max_var_theta_mrad2_q24, 10240001 * q24, 10240001 * q24 + 1, "integ.max_sigma_theta_rad");
+    PRV_CASE(lost_sigma_xy_mm_q14, 1, 0, "integ.lost_sigma_xy_m");
+    PRV_CASE(lost_sigma_xy_mm_q14, (int64_t)1000000 * mm, (int64_t)1000000 * mm + 1, "integ.lost_sigma_xy_m");
+    PRV_CASE(blind_after_ms, 600000u, 600001u, "integ.blind_after_ms");
+#undef PRV_CASE
+    assert_int_equal(n, 30);
+    lloc_integ_fx_cfg_t c = good;
+    c.free_space = 2u;
+    c.blind_after_ms = 600001u;
+    assert_int_equal(lloc_integ_fx_cfg_validate(&c, &bf), LLOC_ERR_RANGE);
+    assert_string_equal(bf, "integ.free_space");
+    assert_int_equal(lloc_integ_fx_cfg_validate(NULL, &bf), LLOC_ERR_ARG);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_cfg_defaults_and_every_range),
+        cmocka_unit_test(test_fx_validate_names_each_field),
         cmocka_unit_test(test_good_scans_keep_tracking),
         cmocka_unit_test(test_bad_scans_degrade_then_lose_on_the_configured_times),
         cmocka_unit_test(test_a_good_scan_ends_the_run_and_recovery_needs_a_few),

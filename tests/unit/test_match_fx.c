@@ -904,10 +904,60 @@ static void test_cfg_and_transform(void **state)
     assert_true(worst < 5e-4);  /* sin/cos 7.5e-10 x 370 m + rounding */
 }
 
+/* every check of lloc_match_fx_cfg_validate on the fixed fields themselves, in its order: each
+ * field at its bound is accepted and one unit beyond it refused with the field's name; two bad
+ * fields name the first */
+static void test_fx_validate_names_each_field(void **state)
+{
+    (void)state;
+    lloc_match_fx_cfg_t good;
+    lloc_match_fx_cfg_default(&good);
+    const char *bf = "unset";
+    assert_int_equal(lloc_match_fx_cfg_validate(&good, &bf), LLOC_OK);
+    assert_null(bf);
+    const int32_t mm = LLOC_Q14_ONE;
+    int n = 0;
+#define PRV_CASE(f, ok, bad, name)                                                \
+    do {                                                                       \
+        lloc_match_fx_cfg_t c = good;                                          \
+        c.f = (ok);                                                            \
+        assert_int_equal(lloc_match_fx_cfg_validate(&c, NULL), LLOC_OK);       \
+        c.f = (bad);                                                           \
+        const char *b = NULL;                                                  \
+        assert_int_equal(lloc_match_fx_cfg_validate(&c, &b), LLOC_ERR_RANGE);  \
+        assert_non_null(b);                                                    \
+        assert_string_equal(b, (name));                                        \
+        ++n;                                                                   \
+    } while (0)
+    PRV_CASE(overlap_t_mm_q14, 1, 0, "match.overlap_t_m");
+    PRV_CASE(overlap_t_mm_q14, 20000 * mm, 20000 * mm + 1, "match.overlap_t_m");
+    PRV_CASE(overlap_sigmas_q16, 10u * (uint32_t)LLOC_Q16_ONE, 10u * (uint32_t)LLOC_Q16_ONE + 1u, "match.overlap_sigmas");
+    PRV_CASE(overlap_margin_mm_q14, 1, 0, "match.overlap_margin_m");
+    PRV_CASE(overlap_margin_mm_q14, 20000 * mm, 20000 * mm + 1, "match.overlap_margin_m");
+    PRV_CASE(t_rho_mm2_q28, 1u, 0u, "match.t_rho_m2");
+    PRV_CASE(t_rho_mm2_q28, (uint64_t)100000000u << 28, ((uint64_t)100000000u << 28) + 1u, "match.t_rho_m2");
+    PRV_CASE(t_psi_bam2, 1u, 0u, "match.t_psi_rad2");
+    PRV_CASE(t_psi_bam2, (uint64_t)1152920990491958784u, (uint64_t)1152920990491958785u, "match.t_psi_rad2");
+    PRV_CASE(use_mahalanobis, 1u, 2u, "match.use_mahalanobis");
+    PRV_CASE(chi2_q24, 1, 0, "match.mahal_prob");
+    PRV_CASE(chi2_q24, 64 * LLOC_Q24_ONE, 64 * LLOC_Q24_ONE + 1, "match.mahal_prob");
+    PRV_CASE(ambiguity_ratio_q30, 1, 0, "match.ambiguity_ratio");
+    PRV_CASE(ambiguity_ratio_q30, LLOC_Q30_ONE, LLOC_Q30_ONE + 1, "match.ambiguity_ratio");
+#undef PRV_CASE
+    assert_int_equal(n, 14);
+    lloc_match_fx_cfg_t c = good;
+    c.overlap_margin_mm_q14 = 0;
+    c.ambiguity_ratio_q30 = 0;
+    assert_int_equal(lloc_match_fx_cfg_validate(&c, &bf), LLOC_ERR_RANGE);
+    assert_string_equal(bf, "match.overlap_margin_m");
+    assert_int_equal(lloc_match_fx_cfg_validate(NULL, &bf), LLOC_ERR_ARG);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_worlds_random_pose_errors),
+        cmocka_unit_test(test_fx_validate_names_each_field),
         cmocka_unit_test(test_csail_scans_both_extractors),
         cmocka_unit_test(test_fixtures_as_float),
         cmocka_unit_test(test_rules_pinned),

@@ -493,10 +493,62 @@ static void test_carry_keeps_the_sum(void **state)
     assert_int_equal(hi - lo, 1);  /* the steps alternate between the two neighbours */
 }
 
+/* every check of lloc_odom_fx_cfg_validate on the fixed fields themselves, in its order: each
+ * field at its bound is accepted and one unit beyond it refused with the field's name; two bad
+ * fields name the first */
+static void test_fx_validate_names_each_field(void **state)
+{
+    (void)state;
+    lloc_odom_fx_cfg_t good;
+    lloc_odom_fx_cfg_default(&good);
+    const char *bf = "unset";
+    assert_int_equal(lloc_odom_fx_cfg_validate(&good, &bf), LLOC_OK);
+    assert_null(bf);
+    const int64_t mpt_max = (int64_t)1 << 57;
+    int n = 0;
+#define PRV_CASE(f, ok, bad, name)                                               \
+    do {                                                                      \
+        lloc_odom_fx_cfg_t c = good;                                          \
+        c.slack_q44 = mpt_max;                                                \
+        c.f = (ok);                                                           \
+        assert_int_equal(lloc_odom_fx_cfg_validate(&c, NULL), LLOC_OK);       \
+        c.f = (bad);                                                          \
+        const char *b = NULL;                                                 \
+        assert_int_equal(lloc_odom_fx_cfg_validate(&c, &b), LLOC_ERR_RANGE);  \
+        assert_non_null(b);                                                   \
+        assert_string_equal(b, (name));                                       \
+        ++n;                                                                  \
+    } while (0)
+    PRV_CASE(mm_per_tick_left_q44, 1, 0, "odom.wheel_diameter_m");
+    PRV_CASE(mm_per_tick_left_q44, mpt_max, mpt_max + 1, "odom.wheel_diameter_m");
+    PRV_CASE(mm_per_tick_right_q44, 1, 0, "odom.wheel_diameter_m");
+    PRV_CASE(mm_per_tick_right_q44, mpt_max, mpt_max + 1, "odom.wheel_diameter_m");
+    PRV_CASE(slack_q44, good.slack_q44, good.slack_q44 - 1, "odom.wheel_ratio");
+    PRV_CASE(slack_q44, mpt_max, mpt_max + 1, "odom.wheel_ratio");
+    PRV_CASE(bam_per_mm_q32, 1, 0, "odom.track_m");
+    PRV_CASE(bam_per_mm_q32, (int64_t)1 << 56, ((int64_t)1 << 56) + 1, "odom.track_m");
+    PRV_CASE(counter_bits, 16u, 24u, "odom.counter_bits");
+    PRV_CASE(counter_bits, 32u, 0u, "odom.counter_bits");
+    PRV_CASE(left_sign, -1, 0, "odom.left_sign");
+    PRV_CASE(left_sign, 1, 2, "odom.left_sign");
+    PRV_CASE(right_sign, -1, 0, "odom.right_sign");
+    PRV_CASE(right_sign, 1, -2, "odom.right_sign");
+    PRV_CASE(max_speed_mm_s_q32, 1u, 0u, "odom.max_wheel_speed_m_s");
+    PRV_CASE(max_speed_mm_s_q32, (uint64_t)20000u << 32, ((uint64_t)20000u << 32) + 1u, "odom.max_wheel_speed_m_s");
+#undef PRV_CASE
+    assert_int_equal(n, 16);
+    lloc_odom_fx_cfg_t c = good;
+    c.counter_bits = 24u;
+    c.right_sign = 0;
+    assert_int_equal(lloc_odom_fx_cfg_validate(&c, &bf), LLOC_ERR_RANGE);
+    assert_string_equal(bf, "odom.counter_bits");
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_defaults_match_the_float_defaults),
+        cmocka_unit_test(test_fx_validate_names_each_field),
         cmocka_unit_test(test_counter_diff_as_float_build),
         cmocka_unit_test(test_streams_against_float_and_exact),
         cmocka_unit_test(test_jump_bound_to_the_tick),

@@ -586,7 +586,7 @@ static void prv_xf_of(lloc_fx_xf_t *r, const lloc_real_t *v, int64_t mul)
 
 #define PRV_PI_Q60 ((int64_t)3622009729038561421)  /* round(pi 2^60) */
 
-static void prv_odom_convert(const lloc_odom_cfg_t *in, lloc_odom_fx_cfg_t *c, lloc_fx_stats_t *st)
+static PRV_NOINLINE void prv_odom_convert(const lloc_odom_cfg_t *in, lloc_odom_fx_cfg_t *c, lloc_fx_stats_t *st)
 {
     lloc_fx_xf_t pi;
     lloc_fx_xf_t d_mm;
@@ -683,12 +683,36 @@ static void prv_integ_convert(const lloc_integ_cfg_t *in, lloc_integ_fx_cfg_t *c
     c->lost_sigma_xy_mm_q14 = c->lost_sigma_xy_mm_q14 < 1 ? 1 : c->lost_sigma_xy_mm_q14;
 }
 
-/* Each section: the table's checks (*bad_field the field's name), the conversion, the fixed
- * module's own validation (its names). *out written on LLOC_OK only. */
-static PRV_NOINLINE lloc_status_t prv_lines(const lloc_config_t *cfg, uint8_t mode, lloc_lines_fx_cfg_t *out,
-                                            const char **bad_field)
+/* 4294967296.0 / 6.283185307179586476925 as the double build holds it: 0x41C45F306DC9C883 */
+#define PRV_BAM_PER_RAD_M ((uint64_t)0x145F306DC9C883u)
+#define PRV_BAM_PER_RAD_E (-23)
+
+/* lloc_match_fx_cfg_from_real (map_fx_real.c): lengths in lloc_real_t, the rest in double; false
+ * (not reached: mahal_prob validated) if the quantile is refused */
+static bool prv_match_convert(const lloc_match_cfg_t *in, uint8_t mode, lloc_match_fx_cfg_t *c, lloc_fx_stats_t *st)
 {
-    const char *bad = prv_check(cfg, S_LINES, mode);
+    c->overlap_t_mm_q14 = prv_mm_q14(&in->overlap_t_m, mode, st);
+    c->t_rho_mm2_q28 = (uint64_t)lloc_wire_fx_priv_llround(prv_rb(&in->t_rho_m2), 1000000u, 28);
+    c->t_psi_bam2 = (uint64_t)lloc_wire_fx_priv_llround_mul2(prv_rb(&in->t_psi_rad2), PRV_BAM_PER_RAD_M, PRV_BAM_PER_RAD_E);
+    c->use_mahalanobis = in->use_mahalanobis;
+    if (lloc_fx_chi2_quantile_q24(2u, prv_rb(&in->mahal_prob), mode, &c->chi2_q24) != LLOC_OK) {
+        return false;
+    }
+    c->ambiguity_ratio_q30 = (lloc_q2_30_t)lloc_wire_fx_priv_llround(prv_rb(&in->ambiguity_ratio), 1u, 30);
+    c->overlap_sigmas_q16 = (uint32_t)lloc_wire_fx_priv_llround(prv_rb(&in->overlap_sigmas), 1u, 16);
+    c->overlap_margin_mm_q14 = prv_mm_q14(&in->overlap_margin_m, mode, st);
+    return true;
+}
+
+/* The sections with a fixed module's own validation (lines, odometry, integrity, matcher): the
+ * table's checks (*bad_field the field's name), the conversion into sec's member of *w, the fixed
+ * module's own validation (its names). One body for the four (they differed only in their types);
+ * the member's contents are unspecified unless it returns LLOC_OK (lloc_loc_fx_cfg_from_f32_into's
+ * contract: no copy of a section on the stack). */
+static PRV_NOINLINE lloc_status_t prv_section(const lloc_config_t *cfg, uint8_t sec, uint8_t mode, lloc_loc_fx_cfg_t *w,
+                                              const char **bad_field)
+{
+    const char *bad = prv_check(cfg, sec, mode);
     if (bad_field != NULL) {
         *bad_field = bad;
     }
@@ -697,55 +721,30 @@ static PRV_NOINLINE lloc_status_t prv_lines(const lloc_config_t *cfg, uint8_t mo
     }
     lloc_fx_stats_t st;  /* every validated value fits its fixed field */
     lloc_fx_stats_reset(&st);
-    lloc_lines_fx_cfg_t c;
-    prv_lines_convert(&cfg->lines, mode, &c, &st);
-    if (lloc_fx_stats_status(&st) != LLOC_OK || lloc_lines_fx_cfg_validate(&c, bad_field) != LLOC_OK) {
+    bool conv = true;
+    if (sec == S_LINES) {
+        prv_lines_convert(&cfg->lines, mode, &w->lines, &st);
+    } else if (sec == S_ODOM) {
+        prv_odom_convert(&cfg->odom, &w->odom, &st);
+    } else if (sec == S_INTEG) {
+        prv_integ_convert(&cfg->integ, &w->integ, &st);
+    } else {
+        conv = prv_match_convert(&cfg->match, mode, &w->match, &st);
+    }
+    if (!conv || lloc_fx_stats_status(&st) != LLOC_OK) {
         return LLOC_ERR_RANGE;
     }
-    *out = c;
-    return LLOC_OK;
-}
-
-static PRV_NOINLINE lloc_status_t prv_odom(const lloc_config_t *cfg, uint8_t mode, lloc_odom_fx_cfg_t *out,
-                                           const char **bad_field)
-{
-    const char *bad = prv_check(cfg, S_ODOM, mode);
-    if (bad_field != NULL) {
-        *bad_field = bad;
+    lloc_status_t v;
+    if (sec == S_LINES) {
+        v = lloc_lines_fx_cfg_validate(&w->lines, bad_field);
+    } else if (sec == S_ODOM) {
+        v = lloc_odom_fx_cfg_validate(&w->odom, bad_field);
+    } else if (sec == S_INTEG) {
+        v = lloc_integ_fx_cfg_validate(&w->integ, bad_field);
+    } else {
+        v = lloc_match_fx_cfg_validate(&w->match, bad_field);
     }
-    if (bad != NULL) {
-        return LLOC_ERR_RANGE;
-    }
-    lloc_fx_stats_t st;
-    lloc_fx_stats_reset(&st);
-    lloc_odom_fx_cfg_t c;
-    prv_odom_convert(&cfg->odom, &c, &st);
-    if (lloc_fx_stats_status(&st) != LLOC_OK || lloc_odom_fx_cfg_validate(&c, bad_field) != LLOC_OK) {
-        return LLOC_ERR_RANGE;
-    }
-    *out = c;
-    return LLOC_OK;
-}
-
-static PRV_NOINLINE lloc_status_t prv_integ(const lloc_config_t *cfg, uint8_t mode, lloc_integ_fx_cfg_t *out,
-                                            const char **bad_field)
-{
-    const char *bad = prv_check(cfg, S_INTEG, mode);
-    if (bad_field != NULL) {
-        *bad_field = bad;
-    }
-    if (bad != NULL) {
-        return LLOC_ERR_RANGE;
-    }
-    lloc_fx_stats_t st;
-    lloc_fx_stats_reset(&st);
-    lloc_integ_fx_cfg_t c;
-    prv_integ_convert(&cfg->integ, &c, &st);
-    if (lloc_fx_stats_status(&st) != LLOC_OK || lloc_integ_fx_cfg_validate(&c, bad_field) != LLOC_OK) {
-        return LLOC_ERR_RANGE;
-    }
-    *out = c;
-    return LLOC_OK;
+    return v != LLOC_OK ? LLOC_ERR_RANGE : LLOC_OK;
 }
 
 /* ---- one section from its binary32 form (host and tests: the firmware converts lloc_config_t) --- */
@@ -794,7 +793,12 @@ lloc_status_t lloc_lines_fx_cfg_from_f32(const lloc_lines_cfg_f32_t *in, uint8_t
     l->min_length_m = prv_real_of_bits(in->min_length_m);
     l->sweep_s = prv_real_of_bits(in->sweep_s);
     l->fov_share = prv_real_of_bits(in->fov_share);
-    return prv_lines(&c, mode, out, bad_field);
+    lloc_loc_fx_cfg_t w;  /* *out written on LLOC_OK only */
+    const lloc_status_t st = prv_section(&c, S_LINES, mode, &w, bad_field);
+    if (st == LLOC_OK) {
+        *out = w.lines;
+    }
+    return st;
 }
 
 lloc_status_t lloc_odom_fx_cfg_from_f32(const lloc_odom_cfg_f32_t *in, uint8_t mode, lloc_odom_fx_cfg_t *out,
@@ -814,7 +818,12 @@ lloc_status_t lloc_odom_fx_cfg_from_f32(const lloc_odom_cfg_f32_t *in, uint8_t m
     o->right_sign = in->right_sign;
     o->max_wheel_speed_m_s = prv_real_of_bits(in->max_wheel_speed_m_s);
     o->wheel_ratio = prv_real_of_bits(in->wheel_ratio);
-    return prv_odom(&c, mode, out, bad_field);
+    lloc_loc_fx_cfg_t w;  /* *out written on LLOC_OK only */
+    const lloc_status_t st = prv_section(&c, S_ODOM, mode, &w, bad_field);
+    if (st == LLOC_OK) {
+        *out = w.odom;
+    }
+    return st;
 }
 
 void lloc_odom_fx_cfg_default(lloc_odom_fx_cfg_t *cfg)
@@ -851,7 +860,12 @@ lloc_status_t lloc_integ_fx_cfg_from_f32(const lloc_integ_cfg_f32_t *in, uint8_t
     g->max_sigma_xy_m = prv_real_of_bits(in->max_sigma_xy_m);
     g->max_sigma_theta_rad = prv_real_of_bits(in->max_sigma_theta_rad);
     g->lost_sigma_xy_m = prv_real_of_bits(in->lost_sigma_xy_m);
-    return prv_integ(&c, mode, out, bad_field);
+    lloc_loc_fx_cfg_t w;  /* *out written on LLOC_OK only */
+    const lloc_status_t st = prv_section(&c, S_INTEG, mode, &w, bad_field);
+    if (st == LLOC_OK) {
+        *out = w.integ;
+    }
+    return st;
 }
 
 void lloc_integ_fx_cfg_default(lloc_integ_fx_cfg_t *cfg)
@@ -896,37 +910,6 @@ static PRV_NOINLINE lloc_status_t prv_ekf(const lloc_config_t *cfg, uint8_t mode
     return LLOC_OK;
 }
 
-/* 4294967296.0 / 6.283185307179586476925 as the double build holds it: 0x41C45F306DC9C883 */
-#define PRV_BAM_PER_RAD_M ((uint64_t)0x145F306DC9C883u)
-#define PRV_BAM_PER_RAD_E (-23)
-
-/* lloc_match_fx_cfg_from_real (map_fx_real.c): lengths in lloc_real_t, the rest in double */
-static PRV_NOINLINE lloc_status_t prv_match(const lloc_config_t *cfg, uint8_t mode, lloc_match_fx_cfg_t *out)
-{
-    const lloc_match_cfg_t *in = &cfg->match;
-    if (prv_check(cfg, S_MATCH, mode) != NULL) {
-        return LLOC_ERR_RANGE;
-    }
-    lloc_fx_stats_t st;
-    lloc_fx_stats_reset(&st);
-    lloc_match_fx_cfg_t c;
-    c.overlap_t_mm_q14 = lloc_fx_sat32(lloc_fx_q_from_f32_as(prv_rb(&in->overlap_t_m), 1000u, 14, mode, &st), &st);
-    c.t_rho_mm2_q28 = (uint64_t)lloc_wire_fx_priv_llround(prv_rb(&in->t_rho_m2), 1000000u, 28);
-    c.t_psi_bam2 = (uint64_t)lloc_wire_fx_priv_llround_mul2(prv_rb(&in->t_psi_rad2), PRV_BAM_PER_RAD_M, PRV_BAM_PER_RAD_E);
-    c.use_mahalanobis = in->use_mahalanobis;
-    if (lloc_fx_chi2_quantile_q24(2u, prv_rb(&in->mahal_prob), mode, &c.chi2_q24) != LLOC_OK) {
-        return LLOC_ERR_RANGE;  /* not reached: mahal_prob validated */
-    }
-    c.ambiguity_ratio_q30 = (lloc_q2_30_t)lloc_wire_fx_priv_llround(prv_rb(&in->ambiguity_ratio), 1u, 30);
-    c.overlap_sigmas_q16 = (uint32_t)lloc_wire_fx_priv_llround(prv_rb(&in->overlap_sigmas), 1u, 16);
-    c.overlap_margin_mm_q14 = lloc_fx_sat32(lloc_fx_q_from_f32_as(prv_rb(&in->overlap_margin_m), 1000u, 14, mode, &st), &st);
-    if (lloc_fx_stats_status(&st) != LLOC_OK || lloc_match_fx_cfg_validate(&c, NULL) != LLOC_OK) {
-        return LLOC_ERR_RANGE;
-    }
-    *out = c;
-    return LLOC_OK;
-}
-
 /* the localizer's own fields (localizer_fx_real.c) */
 static PRV_NOINLINE const char *prv_loc_own(const lloc_config_t *in, uint8_t mode, lloc_loc_fx_cfg_t *c)
 {
@@ -964,11 +947,11 @@ lloc_status_t lloc_loc_fx_cfg_from_f32_into(const lloc_config_t *in, uint8_t mod
     (void)memset(work, 0, sizeof *work);
     const char *bad = NULL;
     lloc_status_t st = LLOC_OK;
-    if (prv_lines(in, mode, &work->lines, NULL) != LLOC_OK) {
+    if (prv_section(in, S_LINES, mode, work, NULL) != LLOC_OK) {
         bad = "lines";
         st = LLOC_ERR_RANGE;
     }
-    if (st == LLOC_OK && prv_match(in, mode, &work->match) != LLOC_OK) {
+    if (st == LLOC_OK && prv_section(in, S_MATCH, mode, work, NULL) != LLOC_OK) {
         bad = "match";
         st = LLOC_ERR_RANGE;
     }
@@ -977,10 +960,10 @@ lloc_status_t lloc_loc_fx_cfg_from_f32_into(const lloc_config_t *in, uint8_t mod
         st = LLOC_ERR_RANGE;
     }
     if (st == LLOC_OK) {
-        st = prv_odom(in, mode, &work->odom, &bad);
+        st = prv_section(in, S_ODOM, mode, work, &bad);
     }
     if (st == LLOC_OK) {
-        st = prv_integ(in, mode, &work->integ, &bad);
+        st = prv_section(in, S_INTEG, mode, work, &bad);
     }
     if (st == LLOC_OK) {
         bad = prv_loc_own(in, mode, work);

@@ -57,23 +57,39 @@ static const char *prv_validate_ranges(const lloc_ekf_fx_cfg_t *cfg)
     return NULL;
 }
 
+/* Out of line where one copy serves every caller (the validation's first failing field: one tail
+ * in lloc_ekf_fx_cfg_validate, the compiler would otherwise copy its store of the name into every
+ * branch); no effect on a result. */
+#if defined(__GNUC__)
+#define PRV_NOINLINE __attribute__((noinline))
+#else
+#define PRV_NOINLINE
+#endif
+
+/* The first field out of its range, in ekf.c's order, or NULL (early returns) */
+static PRV_NOINLINE const char *prv_bad_field(const lloc_ekf_fx_cfg_t *cfg)
+{
+    if (cfg->predict_mode != LLOC_PREDICT_EULER && cfg->predict_mode != LLOC_PREDICT_MIDPOINT) {
+        return "ekf.predict_mode";
+    }
+    if (cfg->odo_model != LLOC_ODO_PAPER && cfg->odo_model != LLOC_ODO_DISTANCE) {
+        return "ekf.odo_model";
+    }
+    if (cfg->map_model != LLOC_MAP_ERR_NOISE && cfg->map_model != LLOC_MAP_ERR_CONSIDER) {
+        return "ekf.map_model";
+    }
+    if (cfg->input_noise_delta_q30 < 0 || cfg->input_noise_delta_q30 > LLOC_Q30_ONE) {
+        return "ekf.input_noise_delta";
+    }
+    return prv_validate_ranges(cfg);
+}
+
 lloc_status_t lloc_ekf_fx_cfg_validate(const lloc_ekf_fx_cfg_t *cfg, const char **bad_field)
 {
-    const char *bad = NULL;
     if (cfg == NULL) {
         return LLOC_ERR_ARG;
     }
-    if (cfg->predict_mode != LLOC_PREDICT_EULER && cfg->predict_mode != LLOC_PREDICT_MIDPOINT) {
-        bad = "ekf.predict_mode";
-    } else if (cfg->odo_model != LLOC_ODO_PAPER && cfg->odo_model != LLOC_ODO_DISTANCE) {
-        bad = "ekf.odo_model";
-    } else if (cfg->map_model != LLOC_MAP_ERR_NOISE && cfg->map_model != LLOC_MAP_ERR_CONSIDER) {
-        bad = "ekf.map_model";
-    } else if (cfg->input_noise_delta_q30 < 0 || cfg->input_noise_delta_q30 > LLOC_Q30_ONE) {
-        bad = "ekf.input_noise_delta";
-    } else {
-        bad = prv_validate_ranges(cfg);
-    }
+    const char *bad = prv_bad_field(cfg);
     if (bad_field != NULL) {
         *bad_field = bad;
     }

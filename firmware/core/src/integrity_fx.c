@@ -12,11 +12,33 @@
 
 /* ---- configuration -------------------------------------------------------------------------- */
 
+/* Out of line where one copy serves every caller (the validation's first failing field: one tail
+ * in lloc_integ_fx_cfg_validate, the compiler would otherwise copy its store of the name into every
+ * branch); no effect on a result. */
+#if defined(__GNUC__)
+#define PRV_NOINLINE __attribute__((noinline))
+#else
+#define PRV_NOINLINE
+#endif
+
 static bool prv_in32(int32_t v, int32_t lo, int32_t hi) { return v >= lo && v <= hi; }
 static bool prv_in64(int64_t v, int64_t lo, int64_t hi) { return v >= lo && v <= hi; }
 
-static const char *prv_validate_reals(const lloc_integ_fx_cfg_t *cfg)
+/* The first field out of its range, in integrity.c's order, or NULL (early returns) */
+static PRV_NOINLINE const char *prv_bad_field(const lloc_integ_fx_cfg_t *cfg)
 {
+    if (cfg->lost_after_ms < 100u || cfg->lost_after_ms > 60000u) {
+        return "integ.lost_after_ms";
+    }
+    if (cfg->degraded_after_ms > cfg->lost_after_ms) {
+        return "integ.degraded_after_ms";
+    }
+    if (cfg->good_after_scans < 1u || cfg->good_after_scans > 100u) {
+        return "integ.good_after_scans";
+    }
+    if (cfg->min_wall_segments < 1u || cfg->min_wall_segments > 16u) {
+        return "integ.min_wall_segments";
+    }
     /* 1 rad in BAM32: 2^31 / pi = 683565275.6 */
     const lloc_bam32_t one_rad = 683565276;
     if (!prv_in32(cfg->min_wall_length_mm_q14, PRV_MM(100), PRV_MM(10000))) {
@@ -64,21 +86,10 @@ static const char *prv_validate_reals(const lloc_integ_fx_cfg_t *cfg)
 
 lloc_status_t lloc_integ_fx_cfg_validate(const lloc_integ_fx_cfg_t *cfg, const char **bad_field)
 {
-    const char *bad = NULL;
     if (cfg == NULL) {
         return LLOC_ERR_ARG;
     }
-    if (cfg->lost_after_ms < 100u || cfg->lost_after_ms > 60000u) {
-        bad = "integ.lost_after_ms";
-    } else if (cfg->degraded_after_ms > cfg->lost_after_ms) {
-        bad = "integ.degraded_after_ms";
-    } else if (cfg->good_after_scans < 1u || cfg->good_after_scans > 100u) {
-        bad = "integ.good_after_scans";
-    } else if (cfg->min_wall_segments < 1u || cfg->min_wall_segments > 16u) {
-        bad = "integ.min_wall_segments";
-    } else {
-        bad = prv_validate_reals(cfg);
-    }
+    const char *bad = prv_bad_field(cfg);
     if (bad_field != NULL) {
         *bad_field = bad;
     }
@@ -88,11 +99,6 @@ lloc_status_t lloc_integ_fx_cfg_validate(const lloc_integ_fx_cfg_t *cfg, const c
 /* ---- does a segment contradict the map? ------------------------------------------------------ */
 
 /* The exact products, out of line (inline each is some 90 B of code; the call a few instructions) */
-#if defined(__GNUC__)
-#define PRV_NOINLINE __attribute__((noinline))
-#else
-#define PRV_NOINLINE
-#endif
 static PRV_NOINLINE lloc_fx_i128_t prv_mul(int64_t a, int64_t b) { return lloc_fx_i128_mul_i64(a, b); }
 static PRV_NOINLINE lloc_fx_i128_t prv_umul(uint64_t a, uint64_t b) { return lloc_fx_u128_mul_u64(a, b); }
 #define PRV_2P30 ((int64_t)1073741824)  /* x 2^30 as an exact product */

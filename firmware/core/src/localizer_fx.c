@@ -63,39 +63,58 @@ static void prv_fx_add(lloc_localizer_fx_t *loc, lloc_loc_fx_diag_t *diag, const
     loc->fx_overflow_total += st->n_overflow + st->n_div_zero;
 }
 
-lloc_status_t lloc_loc_fx_cfg_validate(const lloc_loc_fx_cfg_t *cfg, const char **bad_field)
+/* The first of the localizer's own fields out of its range, in localizer_cfg.c's order, or NULL
+ * (early returns: one tail in lloc_loc_fx_cfg_validate, the compiler would otherwise copy its
+ * store of the name into every branch) */
+static PRV_NOINLINE const char *prv_bad_own_field(const lloc_loc_fx_cfg_t *cfg)
 {
-    const char *bad = NULL;
-    if (cfg == NULL) {
-        return LLOC_ERR_ARG;
-    }
     const lloc_loc_fx_own_cfg_t *lc = &cfg->loc;
     const int32_t mount_max = 81920000;  /* LLOC_LOC_MAX_MOUNT_M: 5000 mm in Q18.14 */
     if (lc->mode > LLOC_LOC_MODE_LRF_CAMERA) {
-        bad = "loc.mode";
-    } else if (lc->map_source > LLOC_LOC_MAP_GIVEN) {
-        bad = "loc.map_source";
-    } else if (lc->latency_comp > 1u) {
-        bad = "loc.latency_comp";
-    } else if (lc->max_scan_age_us < 1000u || lc->max_scan_age_us > LLOC_LOC_MAX_AGE_US) {
-        bad = "loc.max_scan_age_us";
-    } else if (lc->max_heading_age_us < 1000u || lc->max_heading_age_us > LLOC_LOC_MAX_AGE_US) {
-        bad = "loc.max_heading_age_us";
-    } else if (lc->lrf_mount.x_mm_q14 < -mount_max || lc->lrf_mount.x_mm_q14 > mount_max) {
-        bad = "loc.lrf_x_m";
-    } else if (lc->lrf_mount.y_mm_q14 < -mount_max || lc->lrf_mount.y_mm_q14 > mount_max) {
-        bad = "loc.lrf_y_m";
-    } else if (cfg->track_mm_q14 <= 0) {
-        bad = "odom.track_m";
-    } else if (lc->deskew > (LLOC_CFG_FX_LINES_DESKEW != 0 ? 1u : 0u)) {
-        bad = "lines.deskew";  /* no de-skew in this build when LLOC_CFG_FX_LINES_DESKEW is 0 */
-    } else if (lc->n_sweeps < 1u || lc->n_sweeps > 4u) {
-        bad = "lines.n_sweeps";
-    } else if (lc->sweep_s_q32 <= 0 || lc->sweep_s_q32 > (int64_t)4294967296) {
-        bad = "lines.sweep_s";
-    } else if (lc->fov_share_q30 <= 0 || lc->fov_share_q30 > LLOC_Q30_ONE) {
-        bad = "lines.fov_share";
+        return "loc.mode";
     }
+    if (lc->map_source > LLOC_LOC_MAP_GIVEN) {
+        return "loc.map_source";
+    }
+    if (lc->latency_comp > 1u) {
+        return "loc.latency_comp";
+    }
+    if (lc->max_scan_age_us < 1000u || lc->max_scan_age_us > LLOC_LOC_MAX_AGE_US) {
+        return "loc.max_scan_age_us";
+    }
+    if (lc->max_heading_age_us < 1000u || lc->max_heading_age_us > LLOC_LOC_MAX_AGE_US) {
+        return "loc.max_heading_age_us";
+    }
+    if (lc->lrf_mount.x_mm_q14 < -mount_max || lc->lrf_mount.x_mm_q14 > mount_max) {
+        return "loc.lrf_x_m";
+    }
+    if (lc->lrf_mount.y_mm_q14 < -mount_max || lc->lrf_mount.y_mm_q14 > mount_max) {
+        return "loc.lrf_y_m";
+    }
+    if (cfg->track_mm_q14 <= 0) {
+        return "odom.track_m";
+    }
+    if (lc->deskew > (LLOC_CFG_FX_LINES_DESKEW != 0 ? 1u : 0u)) {
+        return "lines.deskew";  /* no de-skew in this build when LLOC_CFG_FX_LINES_DESKEW is 0 */
+    }
+    if (lc->n_sweeps < 1u || lc->n_sweeps > 4u) {
+        return "lines.n_sweeps";
+    }
+    if (lc->sweep_s_q32 <= 0 || lc->sweep_s_q32 > (int64_t)4294967296) {
+        return "lines.sweep_s";
+    }
+    if (lc->fov_share_q30 <= 0 || lc->fov_share_q30 > LLOC_Q30_ONE) {
+        return "lines.fov_share";
+    }
+    return NULL;
+}
+
+lloc_status_t lloc_loc_fx_cfg_validate(const lloc_loc_fx_cfg_t *cfg, const char **bad_field)
+{
+    if (cfg == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    const char *bad = prv_bad_own_field(cfg);
     lloc_status_t st = bad != NULL ? LLOC_ERR_RANGE : LLOC_OK;
     if (st == LLOC_OK) {
         st = lloc_odom_fx_cfg_validate(&cfg->odom, &bad);

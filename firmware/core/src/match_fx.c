@@ -37,29 +37,44 @@ void lloc_match_fx_cfg_default(lloc_match_fx_cfg_t *cfg)
     cfg->overlap_margin_mm_q14 = PRV_MM(150);
 }
 
+/* The first field out of its range, in match.c's order, or NULL (early returns: one tail in
+ * lloc_match_fx_cfg_validate, the compiler would otherwise copy its store of the name into every
+ * branch) */
+static PRV_NOINLINE const char *prv_bad_field(const lloc_match_fx_cfg_t *cfg)
+{
+    if (cfg->overlap_t_mm_q14 <= 0 || cfg->overlap_t_mm_q14 > PRV_MM(20000)) {
+        return "match.overlap_t_m";
+    }
+    if (cfg->overlap_sigmas_q16 > 10u * (uint32_t)LLOC_Q16_ONE) {
+        return "match.overlap_sigmas";
+    }
+    if (cfg->overlap_margin_mm_q14 <= 0 || cfg->overlap_margin_mm_q14 > PRV_MM(20000)) {
+        return "match.overlap_margin_m";
+    }
+    if (cfg->t_rho_mm2_q28 == 0u || cfg->t_rho_mm2_q28 > PRV_MM2_Q28(100000000)) {
+        return "match.t_rho_m2";
+    }
+    if (cfg->t_psi_bam2 == 0u || cfg->t_psi_bam2 > PRV_T_PSI_MAX_BAM2) {
+        return "match.t_psi_rad2";
+    }
+    if (cfg->use_mahalanobis > 1u) {
+        return "match.use_mahalanobis";
+    }
+    if (cfg->chi2_q24 <= 0 || cfg->chi2_q24 > 64 * LLOC_Q24_ONE) {
+        return "match.mahal_prob";
+    }
+    if (cfg->ambiguity_ratio_q30 <= 0 || cfg->ambiguity_ratio_q30 > LLOC_Q30_ONE) {
+        return "match.ambiguity_ratio";
+    }
+    return NULL;
+}
+
 lloc_status_t lloc_match_fx_cfg_validate(const lloc_match_fx_cfg_t *cfg, const char **bad_field)
 {
-    const char *bad = NULL;
     if (cfg == NULL) {
         return LLOC_ERR_ARG;
     }
-    if (cfg->overlap_t_mm_q14 <= 0 || cfg->overlap_t_mm_q14 > PRV_MM(20000)) {
-        bad = "match.overlap_t_m";
-    } else if (cfg->overlap_sigmas_q16 > 10u * (uint32_t)LLOC_Q16_ONE) {
-        bad = "match.overlap_sigmas";
-    } else if (cfg->overlap_margin_mm_q14 <= 0 || cfg->overlap_margin_mm_q14 > PRV_MM(20000)) {
-        bad = "match.overlap_margin_m";
-    } else if (cfg->t_rho_mm2_q28 == 0u || cfg->t_rho_mm2_q28 > PRV_MM2_Q28(100000000)) {
-        bad = "match.t_rho_m2";
-    } else if (cfg->t_psi_bam2 == 0u || cfg->t_psi_bam2 > PRV_T_PSI_MAX_BAM2) {
-        bad = "match.t_psi_rad2";
-    } else if (cfg->use_mahalanobis > 1u) {
-        bad = "match.use_mahalanobis";
-    } else if (cfg->chi2_q24 <= 0 || cfg->chi2_q24 > 64 * LLOC_Q24_ONE) {
-        bad = "match.mahal_prob";
-    } else if (cfg->ambiguity_ratio_q30 <= 0 || cfg->ambiguity_ratio_q30 > LLOC_Q30_ONE) {
-        bad = "match.ambiguity_ratio";
-    }
+    const char *bad = prv_bad_field(cfg);
     if (bad_field != NULL) {
         *bad_field = bad;
     }

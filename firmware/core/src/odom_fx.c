@@ -9,32 +9,51 @@
 #define PRV_SPEED_MAX_Q32 ((uint64_t)20000u << 32)  /* 20 m/s */
 #define PRV_BAM_PER_MM_MAX_Q32 ((int64_t)72057594037927936)  /* 2^56; track above 50 mm: 1.37e7 units per mm */
 
-lloc_status_t lloc_odom_fx_cfg_validate(const lloc_odom_fx_cfg_t *cfg, const char **bad_field)
+/* Out of line where one copy serves every caller (the validation's first failing field: one tail
+ * in lloc_odom_fx_cfg_validate, the compiler would otherwise copy its store of the name into every
+ * branch); no effect on a result. */
+#if defined(__GNUC__)
+#define PRV_NOINLINE __attribute__((noinline))
+#else
+#define PRV_NOINLINE
+#endif
+
+/* The first field out of its range, in odom.c's order, or NULL (early returns) */
+static PRV_NOINLINE const char *prv_bad_field(const lloc_odom_fx_cfg_t *cfg)
 {
-    const char *bad = NULL;
-    if (cfg == NULL) {
-        return LLOC_ERR_ARG;
-    }
     const int64_t mpt_max = cfg->mm_per_tick_left_q44 > cfg->mm_per_tick_right_q44 ? cfg->mm_per_tick_left_q44
                                                                                     : cfg->mm_per_tick_right_q44;
     if (cfg->mm_per_tick_left_q44 <= 0 || cfg->mm_per_tick_left_q44 > PRV_MPT_MAX_Q44 ||
         cfg->mm_per_tick_right_q44 <= 0 || cfg->mm_per_tick_right_q44 > PRV_MPT_MAX_Q44) {
-        bad = "odom.wheel_diameter_m";
-    } else if (cfg->slack_q44 < mpt_max || cfg->slack_q44 > PRV_MPT_MAX_Q44) {
-        bad = "odom.wheel_ratio";
-    } else if (cfg->bam_per_mm_q32 <= 0 || cfg->bam_per_mm_q32 > PRV_BAM_PER_MM_MAX_Q32) {
-        bad = "odom.track_m";
-    } else if (cfg->counter_bits != 16u && cfg->counter_bits != 32u) {
-        bad = "odom.counter_bits";
-    } else if (cfg->left_sign != 1 && cfg->left_sign != -1) {
-        bad = "odom.left_sign";
-    } else if (cfg->right_sign != 1 && cfg->right_sign != -1) {
-        bad = "odom.right_sign";
-    } else if (cfg->max_speed_mm_s_q32 == 0u || cfg->max_speed_mm_s_q32 > PRV_SPEED_MAX_Q32) {
-        bad = "odom.max_wheel_speed_m_s";
-    } else {
-        /* all fields in range */
+        return "odom.wheel_diameter_m";
     }
+    if (cfg->slack_q44 < mpt_max || cfg->slack_q44 > PRV_MPT_MAX_Q44) {
+        return "odom.wheel_ratio";
+    }
+    if (cfg->bam_per_mm_q32 <= 0 || cfg->bam_per_mm_q32 > PRV_BAM_PER_MM_MAX_Q32) {
+        return "odom.track_m";
+    }
+    if (cfg->counter_bits != 16u && cfg->counter_bits != 32u) {
+        return "odom.counter_bits";
+    }
+    if (cfg->left_sign != 1 && cfg->left_sign != -1) {
+        return "odom.left_sign";
+    }
+    if (cfg->right_sign != 1 && cfg->right_sign != -1) {
+        return "odom.right_sign";
+    }
+    if (cfg->max_speed_mm_s_q32 == 0u || cfg->max_speed_mm_s_q32 > PRV_SPEED_MAX_Q32) {
+        return "odom.max_wheel_speed_m_s";
+    }
+    return NULL;  /* all fields in range */
+}
+
+lloc_status_t lloc_odom_fx_cfg_validate(const lloc_odom_fx_cfg_t *cfg, const char **bad_field)
+{
+    if (cfg == NULL) {
+        return LLOC_ERR_ARG;
+    }
+    const char *bad = prv_bad_field(cfg);
     if (bad_field != NULL) {
         *bad_field = bad;
     }
