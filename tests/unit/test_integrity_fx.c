@@ -1121,6 +1121,7 @@ static void test_fx_validate_names_each_field(void **state)
     (void)state;
     lloc_integ_fx_cfg_t good;
     lloc_integ_fx_cfg_default(&good);
+    good.degraded_after_ms = 100u;  /* <= every lost_after_ms below */
     const char *bf = "unset";
     assert_int_equal(lloc_integ_fx_cfg_validate(&good, &bf), LLOC_OK);
     assert_null(bf);
