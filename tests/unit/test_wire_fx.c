@@ -23,6 +23,8 @@
 #include "lineloc/map_fx_real.h"
 #include "lineloc/wire_fx.h"
 
+#include "../../firmware/core/src/wire_fx_priv.h" /* lloc_wire_fx_priv_to_u64 on its own */
+
 #if defined(LLOC_CFG_REAL_DOUBLE)
 #define MODE_OF_BUILD LLOC_CFG_FX_EXACT
 #define BUILD_NAME "double"
@@ -485,6 +487,93 @@ static int ref_var(float s, int64_t *out)
     }
     *out = (int64_t)sq;
     return 1;
+}
+
+/* lloc_wire_fx_priv_to_u64's reference: the code before fxwire3, floor((m + add) / 2^k) with add
+ * 0, 2^(k-1), 2^(k-1) - 1 or 2^k - 1 as rnd says, in __int128 (m < 2^127: m + add does not wrap) */
+static bool ref_to_u64(u128_t m, int32_t e, uint8_t rnd, uint64_t *out)
+{
+    *out = UINT64_MAX;
+    if (m == 0u) {
+        *out = 0u;
+        return true;
+    }
+    unsigned bl = 0u;
+    for (u128_t t = m; t != 0u; t >>= 1) {
+        bl++;
+    }
+    if (e >= 0) {
+        if ((int32_t)bl + e > 64) {
+            return false;
+        }
+        *out = (uint64_t)(m << e);
+        return true;
+    }
+    const unsigned k = (unsigned)(-e);
+    if (k > 127u) {
+        *out = 0u;
+        return true;
+    }
+    const u128_t one = (u128_t)1 << k;
+    const u128_t add = rnd == LLOC_WIRE_FX_PRIV_HALF_UP ? one / 2u
+                       : rnd == LLOC_WIRE_FX_PRIV_HALF_DOWN ? one / 2u - 1u
+                       : rnd == LLOC_WIRE_FX_PRIV_CEIL ? one - 1u
+                                                       : 0u;
+    const u128_t r = (m + add) >> k;
+    if ((r >> 64) != 0u) {
+        return false;
+    }
+    *out = (uint64_t)r;
+    return true;
+}
+
+/* the integer rounding of m 2^e (the rest below the unit from m's bits, fxwire3) against the
+ * 128-bit sum it replaced: random m of every width below 2^127, exponents around each width (and
+ * both ends), every rounding, and the ties, the ones just above and below them, near 2^64 */
+static void test_to_u64_as_128(void **state)
+{
+    (void)state;
+    lloc_rng_t r;
+    lloc_rng_seed(&r, 0x70753634u);
+    unsigned long n = 0u;
+    unsigned long n_false = 0u;
+    for (unsigned long i = 0u; i < 2000000u; ++i) {
+        const unsigned bits = 1u + (unsigned)(lloc_rng_uniform(&r) * 127.0);  /* 1..127 */
+        u128_t m = ((u128_t)rnd64(&r) << 64) | rnd64(&r);
+        m &= bits >= 128u ? ~(u128_t)0 : (((u128_t)1 << bits) - 1u);
+        const unsigned kind = (unsigned)(rnd64(&r) % 8u);
+        int32_t e = (int32_t)(rnd64(&r) % 300u) - 200;  /* -200..99 */
+        if (kind < 4u) {
+            e = (int32_t)(rnd64(&r) % 70u) - (int32_t)bits;  /* the unit near the top of m */
+        }
+        if (kind == 4u && e < 0 && -e < 128) {
+            /* a tie, or one unit away from it */
+            const unsigned k = (unsigned)(-e);
+            m = (m >> k << k) | ((u128_t)1 << (k - 1u));
+            m += (u128_t)(rnd64(&r) % 3u) - 1u;
+            m &= ~((u128_t)1 << 127);
+        }
+        if (kind == 5u) {
+            m = ((u128_t)UINT64_MAX << 3) + (rnd64(&r) % 16u);  /* 2^64 at e = -3 */
+            e = -3;
+        }
+        const lloc_fx_i128_t mm = lloc_fx_i128_make((uint64_t)(m >> 64), (uint64_t)m);
+        for (uint8_t rnd = 0u; rnd < 4u; ++rnd) {
+            uint64_t got;
+            uint64_t want;
+            const bool ok = lloc_wire_fx_priv_to_u64(mm, e, rnd, &got);
+            const bool ok_ref = ref_to_u64(m, e, rnd, &want);
+            if (ok != ok_ref || got != want) {
+                fail_msg("to_u64 m=%016llx%016llx e=%d rnd=%u: %d %llu, reference %d %llu",
+                         (unsigned long long)(m >> 64), (unsigned long long)m, (int)e, (unsigned)rnd, (int)ok,
+                         (unsigned long long)got, (int)ok_ref, (unsigned long long)want);
+            }
+            n_false += ok ? 0u : 1u;
+            n++;
+        }
+    }
+    assert_true(n_false > 1000u);  /* both outcomes reached */
+    printf("to_u64 against the 128-bit sum: %lu cases, %lu beyond 2^64\n", n, n_false);
 }
 
 static void test_set_pose(void **state)
@@ -1030,6 +1119,7 @@ int main(void)
         cmocka_unit_test(test_q_from_f32_as),
         cmocka_unit_test(test_bam32_from_f32_as),
         cmocka_unit_test(test_pose_from_f32),
+        cmocka_unit_test(test_to_u64_as_128),
         cmocka_unit_test(test_set_pose),
         cmocka_unit_test(test_heading),
         cmocka_unit_test(test_mapline_and_map),

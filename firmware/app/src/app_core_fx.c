@@ -92,11 +92,6 @@ static lloc_status_t prv_cfg_to_fx(const lloc_config_t *in, lloc_loc_fx_cfg_t *o
 {
     return lloc_loc_fx_cfg_from_f32(in, PRV_MODE, out, bad_field);
 }
-/* into a throwaway local: no second copy of the 440 B configuration on the stack chain */
-static lloc_status_t prv_cfg_to_fx_tmp(const lloc_config_t *in, lloc_loc_fx_cfg_t *tmp, const char **bad_field)
-{
-    return lloc_loc_fx_cfg_from_f32_into(in, PRV_MODE, tmp, bad_field);
-}
 
 /* the start pose of cfg; LLOC_ERR_RANGE beyond what the fixed pose holds */
 static lloc_status_t prv_pose0_to_fx(const lloc_config_t *cfg, lloc_fx_pose_t *out)
@@ -113,8 +108,8 @@ const lloc_config_t *lloc_app_core_cfg(const lloc_app_t *app) { return &app->run
 
 lloc_status_t lloc_app_core_cfg_check(const lloc_config_t *cfg, const char **bad_field)
 {
-    lloc_loc_fx_cfg_t fx;
-    const lloc_status_t st = prv_cfg_to_fx_tmp(cfg, &fx, bad_field);
+    lloc_loc_fx_cfg_t fx;  /* a throwaway local: no second copy of the 440 B configuration on the stack chain */
+    const lloc_status_t st = lloc_loc_fx_cfg_from_f32_into(cfg, PRV_MODE, &fx, bad_field);
     if (st != LLOC_OK) {
         return st;
     }
@@ -131,8 +126,8 @@ lloc_status_t lloc_app_core_cfg_check(const lloc_config_t *cfg, const char **bad
 
 lloc_status_t lloc_app_core_init(lloc_app_t *app, const lloc_config_t *cfg)
 {
-    lloc_loc_fx_cfg_t fx;
-    lloc_status_t st = prv_cfg_to_fx_tmp(cfg, &fx, NULL);
+    lloc_loc_fx_cfg_t fx;  /* a throwaway local: no second copy of the 440 B configuration on the stack chain */
+    lloc_status_t st = lloc_loc_fx_cfg_from_f32_into(cfg, PRV_MODE, &fx, NULL);
     lloc_fx_pose_t p0;
     if (st == LLOC_OK) {
         st = prv_pose0_to_fx(cfg, &p0);

@@ -58,29 +58,19 @@ lloc_wire_fx_priv_f32_t lloc_wire_fx_priv_decode(uint32_t bits)
 
 static prv_u128_t prv_u(uint64_t v) { return lloc_fx_i128_from_u64(v); }
 
+/* the part of m below bit k (1 <= k <= 128) against half its unit, 2^(k-1): *half when bit k-1 is
+ * set, *rest when any bit below k-1 is (m's low k bits moved to the top of the 128 by one shift) */
+static void prv_below(prv_u128_t m, unsigned k, bool *half, bool *rest)
+{
+    const prv_u128_t t = lloc_fx_u128_shl(m, 128u - k);
+    *half = (t.hi >> 63u) != 0u;
+    *rest = (t.hi << 1u) != 0u || t.lo != 0u;
+}
+
 /*
  * m 2^e, plus a part below m's last bit when sticky (then m must have at least p + 2 bits), rounded
  * to fmt: to nearest, ties to even, quantum >= 2^emin. The result is m 2^e again (m <= 2^p).
  */
-/* bit k of m (k < 128), and whether any bit below k is set */
-static bool prv_bit(prv_u128_t m, unsigned k)
-{
-    return k < 64u ? ((m.lo >> k) & 1u) != 0u : ((m.hi >> (k - 64u)) & 1u) != 0u;
-}
-static bool prv_any_below(prv_u128_t m, unsigned k)
-{
-    if (k == 0u) {
-        return false;
-    }
-    if (k < 64u) {
-        const uint64_t lo_mask = ((uint64_t)1u << k) - (uint64_t)1u;
-        return (m.lo & lo_mask) != 0u;
-    }
-    const unsigned kh = k - 64u;
-    const uint64_t hi_mask = (kh == 0u) ? (uint64_t)0u : (((uint64_t)1u << kh) - (uint64_t)1u);
-    return m.lo != 0u || (m.hi & hi_mask) != 0u;
-}
-
 static void prv_rn(prv_u128_t *m, int32_t *e, bool sticky, const prv_rfmt_t *fmt)
 {
     const unsigned bl = lloc_fx_u128_bitlen(*m);
@@ -99,12 +89,13 @@ static void prv_rn(prv_u128_t *m, int32_t *e, bool sticky, const prv_rfmt_t *fmt
         *e += sh;
         return;
     }
-    /* the dropped part against half the quantum, from m's bits (no 128-bit temporaries: this is
-     * on the configuration check's stack chain, docs/app.md "Static stack"): above half when
-     * bit sh-1 is set and any bit below it, half when only bit sh-1 */
-    const unsigned k = (unsigned)sh - 1u;
-    const bool half_bit = prv_bit(*m, k);
-    const bool below = prv_any_below(*m, k);
+    /* the dropped part against half the quantum, from m's bits (prv_below: out of line, its one
+     * 128-bit temporary off this frame, which is on the configuration check's stack chain,
+     * docs/app.md "Static stack"): above half when bit sh-1 is set and any bit below it, half when
+     * only bit sh-1 */
+    bool half_bit;
+    bool below;
+    prv_below(*m, (unsigned)sh, &half_bit, &below);
     const prv_u128_t q = lloc_fx_u128_shr(*m, (unsigned)sh);
     const bool up = half_bit && (below || sticky || (q.lo & 1u) != 0u);
     *m = up ? lloc_fx_i128_add(q, prv_u(1u)) : q;
@@ -118,12 +109,12 @@ static bool prv_is_inf(prv_u128_t m, int32_t e, const prv_rfmt_t *fmt)
     return bl != 0u && (int32_t)bl + e > fmt->emax;
 }
 
-/* a rounded binary32 value +-m 2^e (m <= 2^24) as its bit pattern; 0 is +0 */
-static uint32_t prv_pack_f32(bool neg, prv_u128_t mv, int32_t e)
+/* a rounded binary32 value +-m 2^e (m <= 2^24: what prv_rn gives at k_f32, one word) as its bit
+ * pattern; 0 is +0 */
+static uint32_t prv_pack_f32(bool neg, uint64_t m, int32_t e)
 {
-    uint64_t m = mv.lo;
-    if (m == 0u || mv.hi != 0u) {
-        return mv.hi != 0u ? (neg ? 0xFF800000u : 0x7F800000u) : 0u;
+    if (m == 0u) {
+        return 0u;
     }
     const uint32_t sign = neg ? 0x80000000u : 0u;
     int32_t bl = (int32_t)lloc_fx_u64_bitlen(m);
@@ -157,7 +148,7 @@ void lloc_wire_fx_priv_rn_f32(uint64_t *m, int32_t *e)
     *m = q.lo;  /* <= 2^24 */
 }
 
-uint32_t lloc_wire_fx_priv_pack_f32(bool neg, uint64_t m, int32_t e) { return prv_pack_f32(neg, prv_u(m), e); }
+uint32_t lloc_wire_fx_priv_pack_f32(bool neg, uint64_t m, int32_t e) { return prv_pack_f32(neg, m, e); }
 
 /* num / den 2^ex correctly rounded to binary32 (num < 2^64, 0 < den < 2^48) */
 static uint32_t prv_f32_ratio(bool neg, uint64_t num, uint64_t den, int32_t ex)
@@ -171,7 +162,7 @@ static uint32_t prv_f32_ratio(bool neg, uint64_t num, uint64_t den, int32_t ex)
     prv_u128_t q = lloc_fx_u128_div(lloc_fx_u128_shl(prv_u(num), s), prv_u(den), &rem);
     int32_t e = ex - (int32_t)s;
     prv_rn(&q, &e, !lloc_fx_i128_is_zero(rem), &k_f32);
-    return prv_pack_f32(neg, q, e);
+    return prv_pack_f32(neg, q.lo, e);  /* q <= 2^24 */
 }
 
 static uint64_t prv_mag(int64_t v)
@@ -191,7 +182,7 @@ bool lloc_wire_fx_priv_to_u64(prv_u128_t m, int32_t e, uint8_t rnd, uint64_t *ou
         if ((int32_t)bl + e > 64) {
             return false;
         }
-        *out = lloc_fx_u128_shl_hot(m, (unsigned)e).lo;
+        *out = lloc_fx_u128_shl(m, (unsigned)e).lo;
         return true;
     }
     const unsigned k = (unsigned)(-e);
@@ -199,23 +190,27 @@ bool lloc_wire_fx_priv_to_u64(prv_u128_t m, int32_t e, uint8_t rnd, uint64_t *ou
         *out = 0u;
         return true;
     }
-    const prv_u128_t one = lloc_fx_u128_shl_hot(prv_u(1u), k);  /* 2^k: the unit of m */
-    const prv_u128_t half = lloc_fx_u128_shr_hot(one, 1u);
-    prv_u128_t add = prv_u(0u);
+    /* floor(m 2^-k) and the part below, rem = m mod 2^k, against half the unit 2^(k-1) from m's
+     * bits (floor((m + add) / 2^k) with add < 2^k is the floor plus one when rem + add >= 2^k):
+     * halves up when rem >= 2^(k-1), halves down when rem > 2^(k-1), the ceiling when rem > 0 */
+    const prv_u128_t q = lloc_fx_u128_shr(m, k);
+    bool half_bit;
+    bool below;
+    prv_below(m, k, &half_bit, &below);
+    bool up = false;
     if (rnd == LLOC_WIRE_FX_PRIV_HALF_UP) {
-        add = half;
+        up = half_bit;
     } else if (rnd == LLOC_WIRE_FX_PRIV_HALF_DOWN) {
-        add = lloc_fx_i128_sub_hot(half, prv_u(1u));
+        up = half_bit && below;
     } else if (rnd == LLOC_WIRE_FX_PRIV_CEIL) {
-        add = lloc_fx_i128_sub_hot(one, prv_u(1u));
+        up = half_bit || below;
     } else {
-        /* floor: nothing to add */
+        /* floor: never up */
     }
-    const prv_u128_t r = lloc_fx_u128_shr_hot(lloc_fx_i128_add_hot(m, add), k);
-    if (r.hi != 0u) {
+    if (q.hi != 0u || (up && q.lo == UINT64_MAX)) {
         return false;
     }
-    *out = r.lo;
+    *out = q.lo + (up ? 1u : 0u);
     return true;
 }
 
@@ -256,7 +251,7 @@ uint32_t lloc_fx_f32_bits_rad_from_bam32(lloc_bam32_t a)
     m = lloc_fx_i128_add(m, prv_u(lloc_fx_u128_shr(lloc_fx_u128_mul_u64(u, PRV_PI_LO), 32u).lo));
     int32_t e = -94 - 31;
     prv_rn(&m, &e, true, &k_f32);
-    return prv_pack_f32(neg, m, e);
+    return prv_pack_f32(neg, m.lo, e);  /* m <= 2^24 */
 }
 
 /* the binary32 value with these bits as lloc_real_t (exact in both builds) */
