@@ -489,6 +489,40 @@ static int ref_var(float s, int64_t *out)
     return 1;
 }
 
+/* the one binary32 comparison (wire_fx.h) against C's on the floats: every kind of pattern, pairs
+ * of neighbours and of equal magnitudes of both signs */
+static void test_f32_bits_cmp(void **state)
+{
+    (void)state;
+    lloc_rng_t r;
+    lloc_rng_seed(&r, 0x636d7032u);
+    unsigned long n_eq = 0u;
+    for (unsigned long i = 0u; i < 3000000u; ++i) {
+        const uint32_t a = rnd_f32(&r, -40.0, 40.0);
+        const unsigned kind = (unsigned)(rnd64(&r) % 4u);
+        uint32_t b = rnd32(&r);
+        if (kind == 0u) {
+            b = rnd_f32(&r, -40.0, 40.0);
+        } else if (kind == 1u) {
+            b = a ^ 0x80000000u;  /* the same magnitude, the other sign */
+        } else if (kind == 2u) {
+            b = a + (uint32_t)(rnd64(&r) % 3u) - 1u;  /* a neighbour or a itself */
+        } else {
+            /* random bits */
+        }
+        const float fa = bfloat(a);
+        const float fb = bfloat(b);
+        const int want = (isnan(fa) || isnan(fb)) ? LLOC_FX_F32_UNORDERED : (fa < fb ? -1 : (fa > fb ? 1 : 0));
+        const int got = lloc_fx_f32_bits_cmp(a, b);
+        if (got != want) {
+            fail_msg("cmp %08x %08x: %d, C %d", (unsigned)a, (unsigned)b, got, want);
+        }
+        n_eq += got == 0 ? 1u : 0u;
+    }
+    assert_int_equal(lloc_fx_f32_bits_cmp(0x80000000u, 0u), 0);
+    assert_true(n_eq > 1000u);
+}
+
 /* lloc_wire_fx_priv_to_u64's reference: the code before fxwire3, floor((m + add) / 2^k) with add
  * 0, 2^(k-1), 2^(k-1) - 1 or 2^k - 1 as rnd says, in __int128 (m < 2^127: m + add does not wrap) */
 static bool ref_to_u64(u128_t m, int32_t e, uint8_t rnd, uint64_t *out)
@@ -1119,6 +1153,7 @@ int main(void)
         cmocka_unit_test(test_q_from_f32_as),
         cmocka_unit_test(test_bam32_from_f32_as),
         cmocka_unit_test(test_pose_from_f32),
+        cmocka_unit_test(test_f32_bits_cmp),
         cmocka_unit_test(test_to_u64_as_128),
         cmocka_unit_test(test_set_pose),
         cmocka_unit_test(test_heading),

@@ -480,14 +480,19 @@ static int32_t prv_key(uint32_t bits)
 
 static bool prv_is_nan(uint32_t bits) { return (bits & 0x7FFFFFFFu) > 0x7F800000u; }
 
+int lloc_fx_f32_bits_cmp(uint32_t a, uint32_t b)
+{
+    if (prv_is_nan(a) || prv_is_nan(b)) {
+        return LLOC_FX_F32_UNORDERED;
+    }
+    const int32_t ka = prv_key(a);
+    const int32_t kb = prv_key(b);
+    return ka < kb ? -1 : (ka > kb ? 1 : 0);
+}
+
 int lloc_wire_fx_priv_cmp(uint32_t x, uint32_t c, int cdir, uint8_t mode)
 {
-    if (prv_is_nan(x) || prv_is_nan(c)) {
-        return LLOC_WIRE_FX_PRIV_UNORDERED;
-    }
-    const int32_t a = prv_key(x);
-    const int32_t b = prv_key(c);
-    int r = a < b ? -1 : (a > b ? 1 : 0);
+    int r = lloc_fx_f32_bits_cmp(x, c);
     if (r == 0 && mode == LLOC_CFG_FX_EXACT) {
         r = cdir;
     }

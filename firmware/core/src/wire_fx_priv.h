@@ -46,7 +46,7 @@ bool lloc_wire_fx_priv_to_u64(lloc_fx_i128_t m, int32_t e, uint8_t rnd, uint64_t
 int64_t lloc_wire_fx_priv_to_i64(lloc_fx_i128_t m, int32_t e, bool neg, uint8_t rnd, lloc_fx_stats_t *st);
 
 /* what lloc_wire_fx_priv_cmp gives when either value is NaN (every C comparison is false) */
-#define LLOC_WIRE_FX_PRIV_UNORDERED 2
+#define LLOC_WIRE_FX_PRIV_UNORDERED LLOC_FX_F32_UNORDERED
 
 /* sign of x - c (-1, 0, 1) for binary32 x and c compared as the float build compares them (their
  * sign-magnitude keys: -0 = +0), LLOC_WIRE_FX_PRIV_UNORDERED if either is NaN; with mode

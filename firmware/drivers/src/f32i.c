@@ -199,22 +199,8 @@ int64_t lloc_f32i_trunc(uint32_t a)
     return (a & PRV_SIGN) != 0u ? -(int64_t)mag : (int64_t)mag;
 }
 
-/* the float order as integers: sign and magnitude to a signed key (-0 = +0) */
-static int32_t prv_key(uint32_t a)
-{
-    const int32_t m = (int32_t)(a & PRV_MAG);
-    return (a & PRV_SIGN) != 0u ? -m : m;
-}
-
-int32_t lloc_f32i_cmp(uint32_t a, uint32_t b)
-{
-    if (prv_nan(a) || prv_nan(b)) {
-        return 2;
-    }
-    const int32_t ka = prv_key(a);
-    const int32_t kb = prv_key(b);
-    return ka < kb ? -1 : (ka > kb ? 1 : 0);
-}
+/* the one binary32 comparison of the fixed image (wire_fx.h): the sign-magnitude keys */
+int32_t lloc_f32i_cmp(uint32_t a, uint32_t b) { return (int32_t)lloc_fx_f32_bits_cmp(a, b); }
 
 uint32_t lloc_f32i_wrap_pi(uint32_t a)
 {

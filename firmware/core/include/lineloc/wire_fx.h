@@ -29,6 +29,14 @@
 extern "C" {
 #endif
 
+/** What lloc_fx_f32_bits_cmp gives when a or b is NaN (every C comparison is false). */
+#define LLOC_FX_F32_UNORDERED 2
+
+/** The float comparison of the binary32 values a and b as integers (their sign-magnitude keys):
+ * -1 (a < b), 0 (a == b, -0 == +0), 1 (a > b), LLOC_FX_F32_UNORDERED when either is NaN. The one
+ * comparison of the fixed image's binary32 patterns (wire_fx.c, cfg_fx.c, f32i.c). */
+int lloc_fx_f32_bits_cmp(uint32_t a, uint32_t b);
+
 /* ---- out: fixed -> binary32 ------------------------------------------------------------------ */
 
 /** The binary32 pattern of v 2^-frac, correctly rounded (any int64 v, any frac; (float)((double)v *
