@@ -884,10 +884,11 @@ lloc_status_t lloc_fx_chi2_quantile_q24(unsigned dof, uint32_t p_bits, uint8_t m
     }
     if (dof == 2u && mode == LLOC_CFG_FX_AS_F32) {
         /* the float build's -2 logf(1 - p): the value rounded to binary32 (>= 1.38: Q24 exact) */
-        prv_u128_t m = prv_u((uint64_t)x.m);
+        uint64_t m = (uint64_t)x.m;  /* x > 0 */
         int32_t e = x.e;
-        prv_rn(&m, &e, false, &k_f32);
-        *out = (lloc_q40_24_t)lloc_fx_u128_shl(m, (unsigned)(e + 24)).lo;
+        lloc_wire_fx_priv_rn_f32(&m, &e);
+        /* 1.38 <= m 2^e <= 23.1 with m in [2^23, 2^24]: e + 24 in [1, 5], m 2^(e + 24) <= 2^29 */
+        *out = (lloc_q40_24_t)(m << (unsigned)(e + 24));
     } else {
         *out = lloc_fx_xf_to_q(&x, 24, &st);
     }
