@@ -150,18 +150,21 @@ void lloc_wire_fx_priv_rn_f32(uint64_t *m, int32_t *e)
 
 uint32_t lloc_wire_fx_priv_pack_f32(bool neg, uint64_t m, int32_t e) { return prv_pack_f32(neg, m, e); }
 
-/* num / den 2^ex correctly rounded to binary32 (num < 2^64, 0 < den < 2^48) */
-static uint32_t prv_f32_ratio(bool neg, uint64_t num, uint64_t den, int32_t ex)
+/* num / den 2^ex correctly rounded to binary32 (num < 2^64, 0 < den < 2^32): a quotient of at least
+ * 27 bits and the remainder as sticky. num 2^s has 27 + bitlen(den) <= 59 bits when s > 0 (num
+ * itself when s = 0): one division of 64 by 32 bits, exact */
+static uint32_t prv_f32_ratio(bool neg, uint64_t num, uint32_t den, int32_t ex)
 {
     if (num == 0u) {
         return 0u;
     }
     const int32_t s0 = 27 + (int32_t)lloc_fx_u64_bitlen(den) - (int32_t)lloc_fx_u64_bitlen(num);
     const unsigned s = s0 > 0 ? (unsigned)s0 : 0u;
-    prv_u128_t rem;
-    prv_u128_t q = lloc_fx_u128_div(lloc_fx_u128_shl(prv_u(num), s), prv_u(den), &rem);
+    const uint64_t n = num << s;
+    const uint64_t qw = lloc_fx_udiv64_u32(n, den);
+    prv_u128_t q = prv_u(qw);
     int32_t e = ex - (int32_t)s;
-    prv_rn(&q, &e, !lloc_fx_i128_is_zero(rem), &k_f32);
+    prv_rn(&q, &e, qw * den != n, &k_f32);  /* qw den <= n: no wrap */
     return prv_pack_f32(neg, q.lo, e);  /* q <= 2^24 */
 }
 
