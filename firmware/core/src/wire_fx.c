@@ -59,8 +59,11 @@ lloc_wire_fx_priv_f32_t lloc_wire_fx_priv_decode(uint32_t bits)
 static prv_u128_t prv_u(uint64_t v) { return lloc_fx_i128_from_u64(v); }
 
 /* the part of m below bit k (1 <= k <= 128) against half its unit, 2^(k-1): *half when bit k-1 is
- * set, *rest when any bit below k-1 is (m's low k bits moved to the top of the 128 by one shift) */
-static void prv_below(prv_u128_t m, unsigned k, bool *half, bool *rest)
+ * set, *rest when any bit below k-1 is (m's low k bits moved to the top of the 128 by one shift).
+ * Inline: out of line its frame put the image's deepest stack chain (the configuration's
+ * conversion at a live parameter set, through prv_floor_half and lloc_wire_fx_priv_to_u64) at
+ * 1,820 B; no effect on a result. */
+LLOC_FX_ALWAYS_INLINE void prv_below(prv_u128_t m, unsigned k, bool *half, bool *rest)
 {
     const prv_u128_t t = lloc_fx_u128_shl(m, 128u - k);
     *half = (t.hi >> 63u) != 0u;
@@ -89,10 +92,8 @@ static void prv_rn(prv_u128_t *m, int32_t *e, bool sticky, const prv_rfmt_t *fmt
         *e += sh;
         return;
     }
-    /* the dropped part against half the quantum, from m's bits (prv_below: out of line, its one
-     * 128-bit temporary off this frame, which is on the configuration check's stack chain,
-     * docs/app.md "Static stack"): above half when bit sh-1 is set and any bit below it, half when
-     * only bit sh-1 */
+    /* the dropped part against half the quantum, from m's bits (prv_below): above half when bit
+     * sh-1 is set and any bit below it, half when only bit sh-1 */
     bool half_bit;
     bool below;
     prv_below(*m, (unsigned)sh, &half_bit, &below);
