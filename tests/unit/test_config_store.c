@@ -484,6 +484,8 @@ typedef struct {
     bool recrc;
 } prv_liar_t;
 
+#define PRV_COMMIT_AT 24u /* the header's commit word (docs/config.md, the header's layout) */
+
 static lloc_status_t prv_liar_erase(void *ctx, uint8_t bank)
 {
     const prv_liar_t *l = ctx;
@@ -571,31 +573,52 @@ static void test_save_reports_a_wrong_byte(void **state)
 }
 
 /* A bank whose CRCs agree with a wrong value (ts_s's last mantissa bit, still in range): only the
- * read-back's value comparison can refuse it, and it does. */
+ * read-back's value comparison can refuse it, and it does before the commit word is written, so
+ * the refused bank is never committed and the next start loads the configuration saved before it
+ * (with none before it: the defaults). */
 static void test_save_compares_the_values_read_back(void **state)
 {
     (void)state;
     static lloc_fake_flash_t ff;
     lloc_cfg_store_t st;
-    lloc_config_t c, got;
+    lloc_config_t c1, c2, got, dflt;
     lloc_rng_t r;
     lloc_rng_seed(&r, 12);
-    prv_random_cfg(&r, &c);
+    prv_random_cfg(&r, &c1);
+    prv_random_cfg(&r, &c2);
+    prv_defaults(&dflt);
     const lloc_param_desc_t *first = lloc_params_at(0);
     assert_int_equal(first->id, 0x0001u);  /* ts_s, the first record: its value's low byte at 36 */
-    lloc_fake_flash_init(&ff, BANK_SIZE);
-    prv_liar_t liar;
-    prv_liar_init(&liar, &ff, LLOC_CFG_STORE_HDR_LEN + LLOC_CFG_STORE_REC_HDR, 0x01u, true);
-    assert_int_equal(lloc_cfg_store_init(&st, &liar.iface), LLOC_OK);
-    assert_int_equal(lloc_cfg_store_load(&st, &got, NULL), LLOC_OK);
-    assert_int_equal(lloc_cfg_store_save(&st, &c, NULL), LLOC_ERR_IO);
-    assert_int_equal(st.active_bank, LLOC_CFG_BANK_NONE);
-    /* the bank is intact, so a start loads it: the wrong value differs from the saved one by one ulp */
-    const lloc_cfg_load_info_t info = prv_restart(&ff, &st, &got);
-    assert_int_equal(info.source, LLOC_CFG_SRC_FLASH);
-    assert_false(prv_same_cfg(&got, &c));
-    got.ts_s = c.ts_s;
-    assert_true(prv_same_cfg(&got, &c));
+    for (unsigned n_prior = 0u; n_prior < 2u; ++n_prior) {
+        lloc_fake_flash_init(&ff, BANK_SIZE);
+        (void)prv_restart(&ff, &st, &got);
+        if (n_prior > 0u) {
+            prv_save_ok(&st, &c1);
+        }
+        prv_liar_t liar;
+        prv_liar_init(&liar, &ff, LLOC_CFG_STORE_HDR_LEN + LLOC_CFG_STORE_REC_HDR, 0x01u, true);
+        assert_int_equal(lloc_cfg_store_init(&st, &liar.iface), LLOC_OK);
+        assert_int_equal(lloc_cfg_store_load(&st, &got, NULL), LLOC_OK);
+        assert_int_equal(lloc_cfg_store_save(&st, &c2, NULL), LLOC_ERR_IO);
+        assert_int_equal(st.active_bank, n_prior > 0u ? 0u : LLOC_CFG_BANK_NONE);
+        /* the refused bank holds the wrong value with agreeing CRCs, but no commit word */
+        const uint8_t bad = n_prior > 0u ? 1u : 0u;
+        assert_true(ff.mem[bad][PRV_COMMIT_AT] == 0xFFu && ff.mem[bad][PRV_COMMIT_AT + 3u] == 0xFFu);
+        const lloc_cfg_load_info_t info = prv_restart(&ff, &st, &got);
+        assert_int_equal(info.bank_status[bad], LLOC_ERR_FORMAT);
+        if (n_prior > 0u) {
+            assert_int_equal(info.source, LLOC_CFG_SRC_FLASH);
+            assert_int_equal(info.bank, 0u);
+            assert_true(prv_same_cfg(&got, &c1));
+        } else {
+            assert_int_equal(info.source, LLOC_CFG_SRC_DEFAULTS);
+            assert_true(prv_same_cfg(&got, &dflt));
+        }
+        /* the same store saves cleanly once the flash is honest again, over the refused bank */
+        prv_save_ok(&st, &c2);
+        (void)prv_restart(&ff, &st, &got);
+        assert_true(prv_same_cfg(&got, &c2));
+    }
 }
 
 /* ---- power loss ------------------------------------------------------------------------------ */

@@ -143,7 +143,9 @@ static lloc_status_t prv_read(const lloc_cfg_flash_t *f, uint8_t bank, uint32_t 
     return f->read(f->ctx, bank, off, dst, n) == LLOC_OK ? LLOC_OK : LLOC_ERR_IO;
 }
 
-static lloc_status_t prv_check_header(const lloc_cfg_flash_t *f, uint8_t bank, uint32_t *body_len,
+/* committed: the commit word must read LLOC_CFG_STORE_COMMIT (a load; a save after its commit);
+ * false: it is not looked at (a save's check of the bank before it writes the commit word). */
+static lloc_status_t prv_check_header(const lloc_cfg_flash_t *f, uint8_t bank, bool committed, uint32_t *body_len,
                                       uint32_t *body_crc, prv_bank_t *out)
 {
     uint8_t h[LLOC_CFG_STORE_HDR_LEN];
@@ -151,7 +153,8 @@ static lloc_status_t prv_check_header(const lloc_cfg_flash_t *f, uint8_t bank, u
         return LLOC_ERR_IO;
     }
     if (prv_get_u32(h + PRV_H_MAGIC) != LLOC_CFG_STORE_MAGIC || prv_get_u16(h + PRV_H_VERSION) != LLOC_CFG_STORE_VERSION ||
-        prv_get_u16(h + PRV_H_HDRLEN) != LLOC_CFG_STORE_HDR_LEN || prv_get_u32(h + PRV_H_COMMIT) != LLOC_CFG_STORE_COMMIT) {
+        prv_get_u16(h + PRV_H_HDRLEN) != LLOC_CFG_STORE_HDR_LEN ||
+        (committed && prv_get_u32(h + PRV_H_COMMIT) != LLOC_CFG_STORE_COMMIT)) {
         return LLOC_ERR_FORMAT;  /* blank, foreign, or a save that never reached its commit */
     }
     if (lloc_cfg_store_crc32(0u, h, PRV_H_HDRCRC) != prv_get_u32(h + PRV_H_HDRCRC)) {
@@ -167,13 +170,15 @@ static lloc_status_t prv_check_header(const lloc_cfg_flash_t *f, uint8_t bank, u
     return LLOC_OK;
 }
 
-/* Validate a bank completely and decode it into *cfg (which is garbage unless LLOC_OK). */
-static lloc_status_t prv_check_bank(const lloc_cfg_flash_t *f, uint8_t bank, lloc_config_t *cfg, prv_bank_t *out)
+/* Validate a bank completely and decode it into *cfg (which is garbage unless LLOC_OK); committed
+ * as prv_check_header's. */
+static lloc_status_t prv_check_bank(const lloc_cfg_flash_t *f, uint8_t bank, bool committed, lloc_config_t *cfg,
+                                    prv_bank_t *out)
 {
     (void)memset(out, 0, sizeof *out);
     uint32_t body_len = 0;
     uint32_t body_crc = 0;
-    lloc_status_t st = prv_check_header(f, bank, &body_len, &body_crc, out);
+    lloc_status_t st = prv_check_header(f, bank, committed, &body_len, &body_crc, out);
     if (st != LLOC_OK) {
         return st;
     }
@@ -275,7 +280,7 @@ lloc_status_t lloc_cfg_store_load(lloc_cfg_store_t *st, lloc_config_t *cfg, lloc
     bool any_header = false;
     uint32_t newest_seen = 0u;
     for (uint8_t i = 0; i < 2u; ++i) {
-        inf.bank_status[i] = prv_check_bank(st->flash, i, &cand[i], &b[i]);
+        inf.bank_status[i] = prv_check_bank(st->flash, i, true, &cand[i], &b[i]);
         if (b[i].header_ok && (!any_header || lloc_cfg_store_seq_newer(b[i].seq, newest_seen))) {
             newest_seen = b[i].seq;
             any_header = true;
@@ -407,16 +412,16 @@ lloc_status_t lloc_cfg_store_save(lloc_cfg_store_t *st, const lloc_config_t *cfg
     prv_put_u32(h + PRV_H_BODYCRC, w.crc);
     prv_put_u32(h + PRV_H_HDRCRC, lloc_cfg_store_crc32(0u, h, PRV_H_HDRCRC));
     prv_put_u32(h + PRV_H_COMMIT, LLOC_CFG_STORE_COMMIT);
-    /* header without the commit word first; the commit word last makes the bank valid */
-    if (f->write(f->ctx, bank, 0u, h, PRV_H_COMMIT) != LLOC_OK ||
-        f->write(f->ctx, bank, PRV_H_COMMIT, h + PRV_H_COMMIT, LLOC_CFG_STORE_HDR_LEN - PRV_H_COMMIT) != LLOC_OK) {
+    /* the header without the commit word */
+    if (f->write(f->ctx, bank, 0u, h, PRV_H_COMMIT) != LLOC_OK) {
         return LLOC_ERR_IO;
     }
 
-    /* read back before switching: a bank that does not verify must not become the active one */
+    /* read back before committing: a bank that does not verify is never committed, so a start
+     * after a refused save loads what was active before it (docs/config.md, "Save") */
     lloc_config_t back;
     prv_bank_t info;
-    if (prv_check_bank(f, bank, &back, &info) != LLOC_OK || info.seq != seq) {
+    if (prv_check_bank(f, bank, false, &back, &info) != LLOC_OK || info.seq != seq) {
         return LLOC_ERR_IO;
     }
     /* every field bit-identical (a REAL by its bits: the store must not round anything); the
@@ -426,6 +431,16 @@ lloc_status_t lloc_cfg_store_save(lloc_cfg_store_t *st, const lloc_config_t *cfg
         if (prv_field_bits(cfg, d) != prv_field_bits(&back, d)) {
             return LLOC_ERR_IO;
         }
+    }
+
+    /* the commit word last makes the bank valid; then its header once more, commit word included
+     * (a commit word that does not read back leaves the bank uncommitted: the error is true) */
+    uint32_t len_back = 0;
+    uint32_t crc_back = 0;
+    if (f->write(f->ctx, bank, PRV_H_COMMIT, h + PRV_H_COMMIT, LLOC_CFG_STORE_HDR_LEN - PRV_H_COMMIT) != LLOC_OK ||
+        prv_check_header(f, bank, true, &len_back, &crc_back, &info) != LLOC_OK || info.seq != seq ||
+        len_back != body_len || crc_back != w.crc) {
+        return LLOC_ERR_IO;
     }
     st->active_bank = bank;
     st->seq = seq;
