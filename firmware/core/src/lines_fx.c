@@ -1338,7 +1338,10 @@ static PRV_NOINLINE bool prv_lsq_seed(const lloc_lines_fx_cfg_t *cfg, lloc_lines
         thr = thr > cfg->dist_thresh_max_mm_q14 ? cfg->dist_thresh_max_mm_q14 : thr;
     }
 #endif
-    prv_sums_reset(&sd->s);
+    /* the inliers' sums as the group's less its outliers (exact: the sums are integers, and
+     * prv_sums_sub is prv_sums_add's inverse); when every point is an inlier they are the group's
+     * sums, whose line l already is, so that refit is skipped (the same sums give the same line) */
+    sd->s = s;
     sd->first = ge + 1u;
     sd->last = k;
     size_t n_in = 0;
@@ -1347,13 +1350,14 @@ static PRV_NOINLINE bool prv_lsq_seed(const lloc_lines_fx_cfg_t *cfg, lloc_lines
             if (n_in == 0u) {
                 sd->first = j;
             }
-            prv_sums_add(&sd->s, w->pt[j]);
             prv_bit_set(w->bits, j);
             sd->last = j;
             n_in++;
+        } else {
+            prv_sums_sub(&sd->s, w->pt[j]);
         }
     }
-    if (n_in < n2 || !prv_sums_line(cfg->fit, &sd->s, &l)) {
+    if (n_in < n2 || (n_in < n1 && !prv_sums_line(cfg->fit, &sd->s, &l))) {
         prv_bits_clr(w->bits, k, ge);
         st->n_groups_rejected++;
         return false;
