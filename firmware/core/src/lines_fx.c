@@ -183,32 +183,48 @@ LLOC_FX_ALWAYS_INLINE int64_t prv_urshr_hot(int64_t v, unsigned s)
     return (int64_t)(((uint64_t)v + ((uint64_t)1u << s1)) >> s);
 }
 
-/* the low word of a >> s for s < 128 (lloc_fx_u128_shr's low word, without the high one) */
-static uint64_t prv_shr_lo(lloc_fx_i128_t a, unsigned s)
-{
-    if (s >= 64u) {
-        return a.hi >> (s - 64u);
-    }
-    return s == 0u ? a.lo : (a.lo >> s) | (a.hi << (64u - s));
-}
-
 /* Scale two 128-bit values v[0], v[1] by one power of two so that the larger magnitude has 31 bits:
  * v[i] = o[i] 2^shift, each rounded on its magnitude (half away from zero) and held to +-INT32_MAX
- * (the rounding may reach 2^31). False when both are zero. */
+ * (the rounding may reach 2^31). False when both are zero. The magnitudes are taken as 32-bit
+ * words (w[i][0] the lowest, w[i][4] = 0 above them), so that the 32 bits below the top one are
+ * one or two words shifted (no 64-bit shift by a variable count). */
 static PRV_NOINLINE bool prv_norm2(const lloc_fx_i128_t *v, int32_t *o, int32_t *shift)
 {
-    const lloc_fx_i128_t mag[2] = {lloc_fx_i128_abs(v[0]), lloc_fx_i128_abs(v[1])};
+    uint32_t w[2][5];
+    uint64_t any_hi = 0u;
+    uint64_t any_lo = 0u;
+    for (unsigned i = 0; i < 2u; ++i) {
+        /* |v[i]| (the negation modulo 2^128: exact, the moments' values stay far below 2^127) */
+        const lloc_fx_i128_t a = lloc_fx_i128_is_neg(v[i]) ? lloc_fx_i128_sub_hot(lloc_fx_i128_make(0u, 0u), v[i]) : v[i];
+        w[i][0] = (uint32_t)a.lo;
+        w[i][1] = (uint32_t)(a.lo >> 32);
+        w[i][2] = (uint32_t)a.hi;
+        w[i][3] = (uint32_t)(a.hi >> 32);
+        w[i][4] = 0u;
+        any_hi |= a.hi;
+        any_lo |= a.lo;
+    }
     /* the larger bit length is that of the two magnitudes or'ed */
-    const unsigned bl = lloc_fx_u128_bitlen(lloc_fx_i128_make(mag[0].hi | mag[1].hi, mag[0].lo | mag[1].lo));
+    const unsigned bl = lloc_fx_u128_bitlen(lloc_fx_i128_make(any_hi, any_lo));
     if (bl == 0u) {
         return false;
     }
     for (unsigned i = 0; i < 2u; ++i) {
-        const lloc_fx_i128_t a = mag[i];
-        /* above 31 bits: the one word of |v| >> (bl - 32) (< 2^32), halved with its rounding bit;
-         * otherwise |v| 2^(31 - bl) (< 2^31) */
-        const uint64_t m = bl > 31u ? (prv_shr_lo(a, bl - 32u) + 1u) >> 1 : a.lo << (31u - bl);
-        const int32_t r = (int32_t)(m > (uint64_t)INT32_MAX ? (uint64_t)INT32_MAX : m);
+        uint32_t m;
+        if (bl > 31u) {
+            /* the one word of |v| >> (bl - 32) (< 2^32: |v| < 2^bl), the bits bl - 32 .. bl - 1:
+             * word k shifted by b, or'ed with word k + 1's low bits when b > 0 (k + 1 <= 4: bl <= 128
+             * gives k <= 3); then halved with its rounding bit, (t + 1) / 2 = t / 2 + (t & 1) without
+             * the carry out of 32 bits (at most 2^31) */
+            const unsigned sh = bl - 32u;
+            const unsigned k = sh >> 5;
+            const unsigned b = sh & 31u;
+            const uint32_t t = b == 0u ? w[i][k] : (w[i][k] >> b) | (w[i][k + 1u] << (32u - b));
+            m = (t >> 1) + (t & 1u);
+        } else {
+            m = w[i][0] << (31u - bl);  /* |v| < 2^bl <= 2^31: one word, times 2^(31 - bl) < 2^31 */
+        }
+        const int32_t r = (int32_t)(m > (uint32_t)INT32_MAX ? (uint32_t)INT32_MAX : m);
         o[i] = lloc_fx_i128_is_neg(v[i]) ? -r : r;
     }
     *shift = (int32_t)bl - 31;
