@@ -315,13 +315,48 @@ static void prv_half_angle(int64_t c2, int64_t s2, int64_t *cp, int64_t *sp)
     *sp = pos ? other : big;
 }
 
-/* (u, v) / |(u, v)| in Q2.30 for 31-bit u, v not both zero (prv_norm2's output): |.| = floor of
- * the root (>= 2^30 / 2: a divisor of 32 bits), each component rounded; returns |.| */
+/*
+ * round(u 2^30 / len), half away from zero (prv_div_round((int64_t)u 2^30, len)'s value), for
+ * |u| <= 2^31 and 2^30 <= len < 2^32, from r = floor((2^62 - 1) / len) (< 2^32: len >= 2^30) by
+ * two multiplies and one correction, no division: so that one division serves both components of
+ * prv_unit. With N = |u| 2^30 + floor(len / 2) (<= 2^61 + 2^31), Q = floor(N / len) and
+ * q = floor(N r / 2^62):
+ *   r len <= 2^62 - 1, so N r / 2^62 < N / len and q <= Q;
+ *   r > (2^62 - 1) / len - 1, so N r / 2^62 > N / len - (N / 2^62)(1 + 1 / len) > N / len - 1
+ *   ((N / 2^62)(1 + 1 / len) <= (1/2 + 2^-31)(1 + 2^-30) < 1), and q >= Q - 1;
+ * so N - q len is in [0, 2 len) and one step (q + 1 where it is at least len) gives Q.
+ * Widths: N r = Nh r 2^32 + Nl r for N's words (Nh < 2^30), q = floor((Nh r + floor(Nl r / 2^32))
+ * / 2^30), the sum < 2^62 + 2^32; q <= Q <= 2^31 + 2 (a uint32), q len < 2^64, N - q len < 2^33.
+ */
+static int64_t prv_div_recip(int32_t u, uint32_t len, uint32_t r)
+{
+    const uint32_t a = u < 0 ? (uint32_t)0u - (uint32_t)u : (uint32_t)u;
+    const uint64_t num = ((uint64_t)a << 30) + (uint64_t)(len / 2u);
+    const uint64_t lo = (uint64_t)(uint32_t)num * r;
+    const uint64_t hi = (uint64_t)(uint32_t)(num >> 32) * r + (lo >> 32);
+    uint32_t q = (uint32_t)(hi >> 30);
+    if (num - (uint64_t)q * len >= (uint64_t)len) {
+        q++;
+    }
+    return u < 0 ? -(int64_t)q : (int64_t)q;
+}
+
+/* floor((2^62 - 1) / len), the reciprocal prv_div_recip takes, for 2^30 <= len < 2^32 */
+static uint32_t prv_recip62(uint32_t len)
+{
+    return (uint32_t)lloc_fx_udiv64_u32(((uint64_t)1u << 62) - 1u, len);
+}
+
+/* (u, v) / |(u, v)| in Q2.30 for 31-bit u, v not both zero (prv_norm2's output), each component
+ * rounded; returns |.|, the floor of the root: 2^30 <= |.| < 2^31.5 (prv_norm2 gives the larger of
+ * |u|, |v| 31 bits, at least 2^30, and both at most INT32_MAX), so the two quotients share one
+ * reciprocal (prv_div_recip) */
 static LLOC_FX_OUTLINE uint32_t prv_unit(int32_t u, int32_t v, int64_t *ux, int64_t *uy)
 {
     const uint32_t len = lloc_fx_isqrt64((uint64_t)prv_sq_i32(u) + (uint64_t)prv_sq_i32(v));
-    *ux = prv_div_round((int64_t)u * LLOC_Q30_ONE, len);
-    *uy = prv_div_round((int64_t)v * LLOC_Q30_ONE, len);
+    const uint32_t r = prv_recip62(len);
+    *ux = prv_div_recip(u, len, r);
+    *uy = prv_div_recip(v, len, r);
     return len;
 }
 
