@@ -183,32 +183,48 @@ LLOC_FX_ALWAYS_INLINE int64_t prv_urshr_hot(int64_t v, unsigned s)
     return (int64_t)(((uint64_t)v + ((uint64_t)1u << s1)) >> s);
 }
 
-/* the low word of a >> s for s < 128 (lloc_fx_u128_shr's low word, without the high one) */
-static uint64_t prv_shr_lo(lloc_fx_i128_t a, unsigned s)
-{
-    if (s >= 64u) {
-        return a.hi >> (s - 64u);
-    }
-    return s == 0u ? a.lo : (a.lo >> s) | (a.hi << (64u - s));
-}
-
 /* Scale two 128-bit values v[0], v[1] by one power of two so that the larger magnitude has 31 bits:
  * v[i] = o[i] 2^shift, each rounded on its magnitude (half away from zero) and held to +-INT32_MAX
- * (the rounding may reach 2^31). False when both are zero. */
+ * (the rounding may reach 2^31). False when both are zero. The magnitudes are taken as 32-bit
+ * words (w[i][0] the lowest, w[i][4] = 0 above them), so that the 32 bits below the top one are
+ * one or two words shifted (no 64-bit shift by a variable count). */
 static PRV_NOINLINE bool prv_norm2(const lloc_fx_i128_t *v, int32_t *o, int32_t *shift)
 {
-    const lloc_fx_i128_t mag[2] = {lloc_fx_i128_abs(v[0]), lloc_fx_i128_abs(v[1])};
+    uint32_t w[2][5];
+    uint64_t any_hi = 0u;
+    uint64_t any_lo = 0u;
+    for (unsigned i = 0; i < 2u; ++i) {
+        /* |v[i]| (the negation modulo 2^128: exact, the moments' values stay far below 2^127) */
+        const lloc_fx_i128_t a = lloc_fx_i128_is_neg(v[i]) ? lloc_fx_i128_sub_hot(lloc_fx_i128_make(0u, 0u), v[i]) : v[i];
+        w[i][0] = (uint32_t)a.lo;
+        w[i][1] = (uint32_t)(a.lo >> 32);
+        w[i][2] = (uint32_t)a.hi;
+        w[i][3] = (uint32_t)(a.hi >> 32);
+        w[i][4] = 0u;
+        any_hi |= a.hi;
+        any_lo |= a.lo;
+    }
     /* the larger bit length is that of the two magnitudes or'ed */
-    const unsigned bl = lloc_fx_u128_bitlen(lloc_fx_i128_make(mag[0].hi | mag[1].hi, mag[0].lo | mag[1].lo));
+    const unsigned bl = lloc_fx_u128_bitlen(lloc_fx_i128_make(any_hi, any_lo));
     if (bl == 0u) {
         return false;
     }
     for (unsigned i = 0; i < 2u; ++i) {
-        const lloc_fx_i128_t a = mag[i];
-        /* above 31 bits: the one word of |v| >> (bl - 32) (< 2^32), halved with its rounding bit;
-         * otherwise |v| 2^(31 - bl) (< 2^31) */
-        const uint64_t m = bl > 31u ? (prv_shr_lo(a, bl - 32u) + 1u) >> 1 : a.lo << (31u - bl);
-        const int32_t r = (int32_t)(m > (uint64_t)INT32_MAX ? (uint64_t)INT32_MAX : m);
+        uint32_t m;
+        if (bl > 31u) {
+            /* the one word of |v| >> (bl - 32) (< 2^32: |v| < 2^bl), the bits bl - 32 .. bl - 1:
+             * word k shifted by b, or'ed with word k + 1's low bits when b > 0 (k + 1 <= 4: bl <= 128
+             * gives k <= 3); then halved with its rounding bit, (t + 1) / 2 = t / 2 + (t & 1) without
+             * the carry out of 32 bits (at most 2^31) */
+            const unsigned sh = bl - 32u;
+            const unsigned k = sh >> 5;
+            const unsigned b = sh & 31u;
+            const uint32_t t = b == 0u ? w[i][k] : (w[i][k] >> b) | (w[i][k + 1u] << (32u - b));
+            m = (t >> 1) + (t & 1u);
+        } else {
+            m = w[i][0] << (31u - bl);  /* |v| < 2^bl <= 2^31: one word, times 2^(31 - bl) < 2^31 */
+        }
+        const int32_t r = (int32_t)(m > (uint32_t)INT32_MAX ? (uint32_t)INT32_MAX : m);
         o[i] = lloc_fx_i128_is_neg(v[i]) ? -r : r;
     }
     *shift = (int32_t)bl - 31;
@@ -299,13 +315,48 @@ static void prv_half_angle(int64_t c2, int64_t s2, int64_t *cp, int64_t *sp)
     *sp = pos ? other : big;
 }
 
-/* (u, v) / |(u, v)| in Q2.30 for 31-bit u, v not both zero (prv_norm2's output): |.| = floor of
- * the root (>= 2^30 / 2: a divisor of 32 bits), each component rounded; returns |.| */
+/*
+ * round(u 2^30 / len), half away from zero (prv_div_round((int64_t)u 2^30, len)'s value), for
+ * |u| <= 2^31 and 2^30 <= len < 2^32, from r = floor((2^62 - 1) / len) (< 2^32: len >= 2^30) by
+ * two multiplies and one correction, no division: so that one division serves both components of
+ * prv_unit. With N = |u| 2^30 + floor(len / 2) (<= 2^61 + 2^31), Q = floor(N / len) and
+ * q = floor(N r / 2^62):
+ *   r len <= 2^62 - 1, so N r / 2^62 < N / len and q <= Q;
+ *   r > (2^62 - 1) / len - 1, so N r / 2^62 > N / len - (N / 2^62)(1 + 1 / len) > N / len - 1
+ *   ((N / 2^62)(1 + 1 / len) <= (1/2 + 2^-31)(1 + 2^-30) < 1), and q >= Q - 1;
+ * so N - q len is in [0, 2 len) and one step (q + 1 where it is at least len) gives Q.
+ * Widths: N r = Nh r 2^32 + Nl r for N's words (Nh < 2^30), q = floor((Nh r + floor(Nl r / 2^32))
+ * / 2^30), the sum < 2^62 + 2^32; q <= Q <= 2^31 + 2 (a uint32), q len < 2^64, N - q len < 2^33.
+ */
+static int64_t prv_div_recip(int32_t u, uint32_t len, uint32_t r)
+{
+    const uint32_t a = u < 0 ? (uint32_t)0u - (uint32_t)u : (uint32_t)u;
+    const uint64_t num = ((uint64_t)a << 30) + (uint64_t)(len / 2u);
+    const uint64_t lo = (uint64_t)(uint32_t)num * r;
+    const uint64_t hi = (uint64_t)(uint32_t)(num >> 32) * r + (lo >> 32);
+    uint32_t q = (uint32_t)(hi >> 30);
+    if (num - (uint64_t)q * len >= (uint64_t)len) {
+        q++;
+    }
+    return u < 0 ? -(int64_t)q : (int64_t)q;
+}
+
+/* floor((2^62 - 1) / len), the reciprocal prv_div_recip takes, for 2^30 <= len < 2^32 */
+static uint32_t prv_recip62(uint32_t len)
+{
+    return (uint32_t)lloc_fx_udiv64_u32(((uint64_t)1u << 62) - 1u, len);
+}
+
+/* (u, v) / |(u, v)| in Q2.30 for 31-bit u, v not both zero (prv_norm2's output), each component
+ * rounded; returns |.|, the floor of the root: 2^30 <= |.| < 2^31.5 (prv_norm2 gives the larger of
+ * |u|, |v| 31 bits, at least 2^30, and both at most INT32_MAX), so the two quotients share one
+ * reciprocal (prv_div_recip) */
 static LLOC_FX_OUTLINE uint32_t prv_unit(int32_t u, int32_t v, int64_t *ux, int64_t *uy)
 {
     const uint32_t len = lloc_fx_isqrt64((uint64_t)prv_sq_i32(u) + (uint64_t)prv_sq_i32(v));
-    *ux = prv_div_round((int64_t)u * LLOC_Q30_ONE, len);
-    *uy = prv_div_round((int64_t)v * LLOC_Q30_ONE, len);
+    const uint32_t r = prv_recip62(len);
+    *ux = prv_div_recip(u, len, r);
+    *uy = prv_div_recip(v, len, r);
     return len;
 }
 
@@ -1338,7 +1389,10 @@ static PRV_NOINLINE bool prv_lsq_seed(const lloc_lines_fx_cfg_t *cfg, lloc_lines
         thr = thr > cfg->dist_thresh_max_mm_q14 ? cfg->dist_thresh_max_mm_q14 : thr;
     }
 #endif
-    prv_sums_reset(&sd->s);
+    /* the inliers' sums as the group's less its outliers (exact: the sums are integers, and
+     * prv_sums_sub is prv_sums_add's inverse); when every point is an inlier they are the group's
+     * sums, whose line l already is, so that refit is skipped (the same sums give the same line) */
+    sd->s = s;
     sd->first = ge + 1u;
     sd->last = k;
     size_t n_in = 0;
@@ -1347,13 +1401,14 @@ static PRV_NOINLINE bool prv_lsq_seed(const lloc_lines_fx_cfg_t *cfg, lloc_lines
             if (n_in == 0u) {
                 sd->first = j;
             }
-            prv_sums_add(&sd->s, w->pt[j]);
             prv_bit_set(w->bits, j);
             sd->last = j;
             n_in++;
+        } else {
+            prv_sums_sub(&sd->s, w->pt[j]);
         }
     }
-    if (n_in < n2 || !prv_sums_line(cfg->fit, &sd->s, &l)) {
+    if (n_in < n2 || (n_in < n1 && !prv_sums_line(cfg->fit, &sd->s, &l))) {
         prv_bits_clr(w->bits, k, ge);
         st->n_groups_rejected++;
         return false;
