@@ -161,11 +161,21 @@ LLOC_FX_INLINE lloc_fx_i128_t prv_mul_n(lloc_fx_i128_t a, uint32_t n)
 
 /* round(num / den), 0 < den < 2^32, |num| < 2^63 - den: every divisor of this file fits 32 bits
  * (a count, a range in Q14, a root of at most 2^31.5), so the division is lloc_fx_udiv64_u32 (the
- * M3's hardware divide), not libgcc's 64-bit one */
+ * M3's hardware divide), not libgcc's 64-bit one. A divisor of whole Q14 units (a scan's range in
+ * Q14, r 2^14 with r = range_mm < 2^16: the covariance's cosine, once a point) is divided as
+ * floor(floor(m / 2^14) / r), the same quotient (floor(floor(a / b) / c) = floor(a / (b c)) for
+ * integers a >= 0, b, c > 0), by its 16-bit r: lloc_fx_udiv64_u32's three hardware divisions
+ * instead of its normalised long division. The other divisors (a count below 2^14, a root) keep
+ * low bits and take the plain division. */
 static int64_t prv_div_round(int64_t num, uint32_t den)
 {
-    const uint64_t m = (num < 0 ? (uint64_t)0u - (uint64_t)num : (uint64_t)num) + (uint64_t)(den / 2u);
-    const int64_t q = (int64_t)lloc_fx_udiv64_u32(m, den);
+    uint64_t m = (num < 0 ? (uint64_t)0u - (uint64_t)num : (uint64_t)num) + (uint64_t)(den / 2u);
+    uint32_t d = den;
+    if ((d & 0x3FFFu) == 0u) {
+        m >>= 14;
+        d >>= 14;
+    }
+    const int64_t q = (int64_t)lloc_fx_udiv64_u32(m, d);
     return num < 0 ? -q : q;
 }
 
