@@ -692,8 +692,10 @@ typedef struct {
     lloc_fx_i128_t v[PRV_CS_N];
 } prv_fx_cov_sums_t;
 
-/* p in the line's frame, Q44: pv[0] = n . p, pv[1] = t . p with t = (-ny, nx) (|.| < 2^62) */
-static PRV_NOINLINE void prv_line_frame(const prv_fx_line_t *l, lloc_fx_point_t p, int64_t *pv)
+/* p in the line's frame, Q44: pv[0] = n . p, pv[1] = t . p with t = (-ny, nx) (|.| < 2^62). Inline
+ * in both builds: once a point in the covariance sums, where the call and pv through memory cost
+ * more than its four multiplies */
+LLOC_FX_ALWAYS_INLINE void prv_line_frame(const prv_fx_line_t *l, lloc_fx_point_t p, int64_t *pv)
 {
     pv[0] = (int64_t)l->nx * p.x_mm_q14 + (int64_t)l->ny * p.y_mm_q14;
     pv[1] = -(int64_t)l->ny * p.x_mm_q14 + (int64_t)l->nx * p.y_mm_q14;
