@@ -1,31 +1,104 @@
-/* lines_fx.c's division by a shared reciprocal (prv_div_recip, prv_recip62) against the division
- * it replaces (prv_div_round) and the compiler's 128-bit integers, and prv_norm2 on 32-bit words
- * against its definition on __int128; the file is included so that its static helpers are seen. */
-#include <setjmp.h>
-#include <stdarg.h>
-#include <stddef.h>
-#include <stdint.h>
-
-#include <cmocka.h>
+/* lines_fx.c's divisions against the compiler's 128-bit arithmetic, in one program that includes
+ * lines_fx.c to reach its file-local helpers (the library's copy is then not linked: nothing else
+ * this program uses refers to it):
+ *   - prv_div_round: round(num / den) half away from zero, for the divisors of whole Q14 units that
+ *     it divides by their 16-bit (or wider) quotient r = den / 2^14 (a scan's range r 2^14), for the
+ *     other divisors (counts, roots), and for dividends at the ties, at the extremes (|num| up to
+ *     2^63 - den - 1) and at random (branch fxspd3a);
+ *   - the division by a shared reciprocal (prv_div_recip, prv_recip62) against prv_div_round and
+ *     __int128, and prv_norm2 on 32-bit words against its definition on __int128 (branch fxspd3b).
+ */
+#include "test_util.h"
 
 #include "../../firmware/core/src/lines_fx.c"
 
-__extension__ typedef __int128 i128;
-__extension__ typedef unsigned __int128 u128;
+__extension__ typedef __int128 t_i128_t;
+__extension__ typedef unsigned __int128 t_u128_t;
 
-static uint64_t prv_rng(uint64_t *s)
+/* round(num / den), half away from zero, exactly: floor((2 |num| + den) / (2 den)) */
+static int64_t t_ref(int64_t num, uint32_t den)
 {
-    *s ^= *s << 13;
-    *s ^= *s >> 7;
-    *s ^= *s << 17;
-    return *s;
+    const t_u128_t a = num < 0 ? (t_u128_t)(-(t_i128_t)num) : (t_u128_t)num;
+    const t_u128_t q = (2u * a + den) / (2u * (t_u128_t)den);
+    return num < 0 ? -(int64_t)q : (int64_t)q;
+}
+
+static void t_check(int64_t num, uint32_t den)
+{
+    const int64_t got = prv_div_round(num, den);
+    const int64_t want = t_ref(num, den);
+    if (got != want) {
+        print_error("prv_div_round(%lld, %u) = %lld, want %lld\n", (long long)num, den, (long long)got, (long long)want);
+    }
+    assert_true(got == want);
+}
+
+/* every kind of dividend for one divisor: 0, +-1, around the ties k den +- den / 2, the extremes,
+ * random ones below the bound */
+static void t_dividends(uint32_t den, lloc_rng_t *rng)
+{
+    const int64_t lim = INT64_MAX - (int64_t)den;  /* |num| < 2^63 - den */
+    static const int64_t ks[] = {0, 1, 2, 3, 7, 1000, 65535, 1 << 30, (int64_t)1 << 40};
+    t_check(0, den);
+    for (int sg = -1; sg <= 1; sg += 2) {
+        t_check(sg, den);
+        t_check(sg * (lim - 1), den);
+        t_check(sg * (lim - (int64_t)den / 2), den);
+        for (size_t i = 0; i < sizeof ks / sizeof ks[0]; ++i) {
+            const t_i128_t c = (t_i128_t)ks[i] * den + den / 2u;  /* a tie for an even den */
+            for (int d = -2; d <= 2; ++d) {
+                const t_i128_t v = c + d;
+                if (v >= 0 && v < (t_i128_t)lim) {
+                    t_check(sg * (int64_t)v, den);
+                }
+            }
+        }
+        for (int j = 0; j < 2000; ++j) {
+            const int64_t v = (int64_t)(lloc_rng_u64(rng) >> (1u + (unsigned)(j % 40)));
+            if (v < lim) {
+                t_check(sg * v, den);
+            }
+        }
+    }
+}
+
+static void test_div_round_range_divisors(void **state)
+{
+    (void)state;
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 16u);
+    /* r 2^14: the 16-bit r of every scan range, and wider r (a multiple of 2^14 that is no range) */
+    static const uint32_t rs[] = {1u, 2u, 3u, 5u, 200u, 4096u, 8191u, 32768u, 65534u, 65535u, 65536u, 65537u, 131071u, 262143u};
+    for (size_t i = 0; i < sizeof rs / sizeof rs[0]; ++i) {
+        t_dividends(rs[i] << 14, &rng);
+    }
+    for (int j = 0; j < 200; ++j) {
+        t_dividends((uint32_t)(1u + lloc_rng_u64(&rng) % 65535u) << 14, &rng);
+    }
+}
+
+static void test_div_round_other_divisors(void **state)
+{
+    (void)state;
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 17u);
+    /* counts, the low bits of a Q14 range off by one, roots of 2^29 .. 2^32 */
+    static const uint32_t ds[] = {1u, 2u, 3u, 722u, 16383u, 16385u, 32767u, 49153u, 65535u, 65536u, 65537u,
+                                  (1u << 14) - 1u, (65535u << 14) + 1u, (65535u << 14) - 1u, 1u << 29, (1u << 30) + 12345u,
+                                  0x80000000u, 0xFFFFFFFFu};
+    for (size_t i = 0; i < sizeof ds / sizeof ds[0]; ++i) {
+        t_dividends(ds[i], &rng);
+    }
+    for (int j = 0; j < 200; ++j) {
+        t_dividends((uint32_t)(1u + lloc_rng_u64(&rng) % 0xFFFFFFFFu), &rng);
+    }
 }
 
 /* round(u 2^30 / len) half away from zero, on __int128 */
 static int64_t ref_q30(int32_t u, uint32_t len)
 {
-    const i128 a = u < 0 ? -(i128)u : (i128)u;
-    const i128 q = ((a << 30) + (i128)(len / 2u)) / (i128)len;
+    const t_i128_t a = u < 0 ? -(t_i128_t)u : (t_i128_t)u;
+    const t_i128_t q = ((a << 30) + (t_i128_t)(len / 2u)) / (t_i128_t)len;
     return (int64_t)(u < 0 ? -q : q);
 }
 
@@ -57,9 +130,10 @@ static void test_div_recip_edges(void **state)
 static void test_div_recip_random(void **state)
 {
     (void)state;
-    uint64_t s = 0x9E3779B97F4A7C15u;
+    lloc_rng_t s;
+    lloc_rng_seed(&s, 0x9E3779B97F4A7C15u);
     for (int i = 0; i < 2000000; ++i) {
-        const uint64_t x = prv_rng(&s);
+        const uint64_t x = lloc_rng_u64(&s);
         const uint32_t len = (uint32_t)(1073741824u + (uint32_t)(x % 3221225472u));  /* [2^30, 2^32) */
         int32_t u = (int32_t)(uint32_t)(x >> 32);
         if (u == INT32_MIN) {
@@ -69,7 +143,7 @@ static void test_div_recip_random(void **state)
     }
     /* prv_unit's own inputs: the larger component in [2^30, 2^31), len their root */
     for (int i = 0; i < 1000000; ++i) {
-        const uint64_t x = prv_rng(&s);
+        const uint64_t x = lloc_rng_u64(&s);
         int32_t u = (int32_t)(1073741824u + (uint32_t)(x & 0x3FFFFFFFu));
         int32_t v = (int32_t)(uint32_t)(x >> 33);
         u = (x & 1u) != 0u ? -u : u;
@@ -84,31 +158,31 @@ static void test_div_recip_random(void **state)
 
 /* prv_norm2's definition on __int128: the larger magnitude to 31 bits, each rounded on its
  * magnitude, held to INT32_MAX */
-static void ref_norm2(i128 a, i128 b, int32_t *o, int32_t *sh, bool *ok)
+static void ref_norm2(t_i128_t a, t_i128_t b, int32_t *o, int32_t *sh, bool *ok)
 {
-    const u128 m[2] = {a < 0 ? (u128)(-a) : (u128)a,
-                                    b < 0 ? (u128)(-b) : (u128)b};
-    const u128 any = m[0] | m[1];
+    const t_u128_t m[2] = {a < 0 ? (t_u128_t)(-a) : (t_u128_t)a,
+                                    b < 0 ? (t_u128_t)(-b) : (t_u128_t)b};
+    const t_u128_t any = m[0] | m[1];
     unsigned bl = 0;
     while (bl < 128u && (any >> bl) != 0u) {
         bl++;
     }
     *ok = bl != 0u;
     for (int i = 0; i < 2; ++i) {
-        const u128 t = bl > 31u ? ((m[i] >> (bl - 32u)) + 1u) >> 1 : m[i] << (31u - bl);
-        const int32_t r = (int32_t)(t > (u128)INT32_MAX ? (u128)INT32_MAX : t);
+        const t_u128_t t = bl > 31u ? ((m[i] >> (bl - 32u)) + 1u) >> 1 : m[i] << (31u - bl);
+        const int32_t r = (int32_t)(t > (t_u128_t)INT32_MAX ? (t_u128_t)INT32_MAX : t);
         o[i] = (i == 0 ? a : b) < 0 ? -r : r;
     }
     *sh = (int32_t)bl - 31;
 }
 
-static lloc_fx_i128_t to_fx(i128 v)
+static lloc_fx_i128_t to_fx(t_i128_t v)
 {
-    const u128 u = (u128)v;
+    const t_u128_t u = (t_u128_t)v;
     return lloc_fx_i128_make((uint64_t)(u >> 64), (uint64_t)u);
 }
 
-static void check_norm2(i128 a, i128 b)
+static void check_norm2(t_i128_t a, t_i128_t b)
 {
     const lloc_fx_i128_t v[2] = {to_fx(a), to_fx(b)};
     int32_t o[2] = {0, 0};
@@ -132,17 +206,18 @@ static void test_norm2_matches_int128(void **state)
     check_norm2(0, 0);
     check_norm2(1, 0);
     check_norm2(0, -1);
-    uint64_t s = 0xD1B54A32D192ED03u;
+    lloc_rng_t s;
+    lloc_rng_seed(&s, 0xD1B54A32D192ED03u);
     for (unsigned bits = 1; bits <= 126u; ++bits) {
         for (int i = 0; i < 4000; ++i) {
-            const u128 x = ((u128)prv_rng(&s) << 64) | prv_rng(&s);
-            const u128 y = ((u128)prv_rng(&s) << 64) | prv_rng(&s);
-            const u128 mask = (((u128)1u) << bits) - 1u;
+            const t_u128_t x = ((t_u128_t)lloc_rng_u64(&s) << 64) | lloc_rng_u64(&s);
+            const t_u128_t y = ((t_u128_t)lloc_rng_u64(&s) << 64) | lloc_rng_u64(&s);
+            const t_u128_t mask = (((t_u128_t)1u) << bits) - 1u;
             /* the second of a random length at most bits, sometimes all ones below bits (rounds to 2^31) */
-            i128 a = (i128)(x & mask);
-            i128 b = (i128)((i & 7) == 0 ? mask : (y & mask) >> (prv_rng(&s) % (bits + 1u)));
-            a = (prv_rng(&s) & 1u) != 0u ? -a : a;
-            b = (prv_rng(&s) & 1u) != 0u ? -b : b;
+            t_i128_t a = (t_i128_t)(x & mask);
+            t_i128_t b = (t_i128_t)((i & 7) == 0 ? mask : (y & mask) >> (lloc_rng_u64(&s) % (bits + 1u)));
+            a = (lloc_rng_u64(&s) & 1u) != 0u ? -a : a;
+            b = (lloc_rng_u64(&s) & 1u) != 0u ? -b : b;
             check_norm2(a, b);
             check_norm2(b, a);
         }
@@ -152,9 +227,11 @@ static void test_norm2_matches_int128(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_div_round_range_divisors),
+        cmocka_unit_test(test_div_round_other_divisors),
         cmocka_unit_test(test_div_recip_edges),
         cmocka_unit_test(test_div_recip_random),
         cmocka_unit_test(test_norm2_matches_int128),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return cmocka_run_group_tests_name("lines_fx_div", tests, NULL, NULL);
 }
