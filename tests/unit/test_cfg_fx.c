@@ -818,17 +818,10 @@ static void test_loc_fx_validate_names_each_field(void **state)
     assert_null(bf);
     const int32_t mount = 81920000;  /* 5 m in Q18.14 mm */
     int n = 0;
-#define PRV_CASE(f, ok, bad, name)                                              \
-    do {                                                                     \
-        lloc_loc_fx_cfg_t c = good;                                          \
-        c.f = (ok);                                                          \
-        assert_int_equal(lloc_loc_fx_cfg_validate(&c, NULL), LLOC_OK);       \
-        c.f = (bad);                                                         \
-        const char *b = NULL;                                                \
-        assert_int_equal(lloc_loc_fx_cfg_validate(&c, &b), LLOC_ERR_RANGE);  \
-        assert_non_null(b);                                                  \
-        assert_string_equal(b, (name));                                      \
-        ++n;                                                                 \
+#define PRV_CASE(f, ok, bad, name) \
+    do { \
+        LLOC_TEST_FIELD_BOUND(lloc_loc_fx_cfg_t, lloc_loc_fx_cfg_validate, good, f, ok, bad, name); \
+        ++n; \
     } while (0)
     PRV_CASE(loc.mode, LLOC_LOC_MODE_LRF_CAMERA, LLOC_LOC_MODE_LRF_CAMERA + 1u, "loc.mode");
     PRV_CASE(loc.map_source, LLOC_LOC_MAP_GIVEN, LLOC_LOC_MAP_GIVEN + 1u, "loc.map_source");

@@ -1092,17 +1092,10 @@ static void test_cfg_enums_named(void **state)
     assert_int_equal(lloc_ekf_fx_cfg_validate(&good, &bf), LLOC_OK);
     assert_null(bf);
     int n = 0;
-#define PRV_CASE(f, ok, bad, name)                                              \
-    do {                                                                     \
-        lloc_ekf_fx_cfg_t c = good;                                          \
-        c.f = (ok);                                                          \
-        assert_int_equal(lloc_ekf_fx_cfg_validate(&c, NULL), LLOC_OK);       \
-        c.f = (bad);                                                         \
-        const char *b = NULL;                                                \
-        assert_int_equal(lloc_ekf_fx_cfg_validate(&c, &b), LLOC_ERR_RANGE);  \
-        assert_non_null(b);                                                  \
-        assert_string_equal(b, (name));                                      \
-        ++n;                                                                 \
+#define PRV_CASE(f, ok, bad, name) \
+    do { \
+        LLOC_TEST_FIELD_BOUND(lloc_ekf_fx_cfg_t, lloc_ekf_fx_cfg_validate, good, f, ok, bad, name); \
+        ++n; \
     } while (0)
     PRV_CASE(predict_mode, LLOC_PREDICT_EULER, 2u, "ekf.predict_mode");
     PRV_CASE(odo_model, LLOC_ODO_PAPER, 2u, "ekf.odo_model");

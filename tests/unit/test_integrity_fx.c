@@ -1128,17 +1128,10 @@ static void test_fx_validate_names_each_field(void **state)
     const int32_t mm = LLOC_Q14_ONE;
     const int64_t q24 = LLOC_Q24_ONE;
     int n = 0;
-#define PRV_CASE(f, ok, bad, name)                                                 \
-    do {                                                                        \
-        lloc_integ_fx_cfg_t c = good;                                           \
-        c.f = (ok);                                                             \
-        assert_int_equal(lloc_integ_fx_cfg_validate(&c, NULL), LLOC_OK);        \
-        c.f = (bad);                                                            \
-        const char *b = NULL;                                                   \
-        assert_int_equal(lloc_integ_fx_cfg_validate(&c, &b), LLOC_ERR_RANGE);   \
-        assert_non_null(b);                                                     \
-        assert_string_equal(b, (name));                                         \
-        ++n;                                                                    \
+#define PRV_CASE(f, ok, bad, name) \
+    do { \
+        LLOC_TEST_FIELD_BOUND(lloc_integ_fx_cfg_t, lloc_integ_fx_cfg_validate, good, f, ok, bad, name); \
+        ++n; \
     } while (0)
     PRV_CASE(lost_after_ms, 100u, 99u, "integ.lost_after_ms");
     PRV_CASE(lost_after_ms, 60000u, 60001u, "integ.lost_after_ms");

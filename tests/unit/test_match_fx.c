@@ -917,17 +917,10 @@ static void test_fx_validate_names_each_field(void **state)
     assert_null(bf);
     const int32_t mm = LLOC_Q14_ONE;
     int n = 0;
-#define PRV_CASE(f, ok, bad, name)                                                \
-    do {                                                                       \
-        lloc_match_fx_cfg_t c = good;                                          \
-        c.f = (ok);                                                            \
-        assert_int_equal(lloc_match_fx_cfg_validate(&c, NULL), LLOC_OK);       \
-        c.f = (bad);                                                           \
-        const char *b = NULL;                                                  \
-        assert_int_equal(lloc_match_fx_cfg_validate(&c, &b), LLOC_ERR_RANGE);  \
-        assert_non_null(b);                                                    \
-        assert_string_equal(b, (name));                                        \
-        ++n;                                                                   \
+#define PRV_CASE(f, ok, bad, name) \
+    do { \
+        LLOC_TEST_FIELD_BOUND(lloc_match_fx_cfg_t, lloc_match_fx_cfg_validate, good, f, ok, bad, name); \
+        ++n; \
     } while (0)
     PRV_CASE(overlap_t_mm_q14, 1, 0, "match.overlap_t_m");
     PRV_CASE(overlap_t_mm_q14, 20000 * mm, 20000 * mm + 1, "match.overlap_t_m");

@@ -506,18 +506,12 @@ static void test_fx_validate_names_each_field(void **state)
     assert_null(bf);
     const int64_t mpt_max = (int64_t)1 << 57;
     int n = 0;
-#define PRV_CASE(f, ok, bad, name)                                               \
-    do {                                                                      \
-        lloc_odom_fx_cfg_t c = good;                                          \
-        c.slack_q44 = mpt_max;                                                \
-        c.f = (ok);                                                           \
-        assert_int_equal(lloc_odom_fx_cfg_validate(&c, NULL), LLOC_OK);       \
-        c.f = (bad);                                                          \
-        const char *b = NULL;                                                 \
-        assert_int_equal(lloc_odom_fx_cfg_validate(&c, &b), LLOC_ERR_RANGE);  \
-        assert_non_null(b);                                                   \
-        assert_string_equal(b, (name));                                       \
-        ++n;                                                                  \
+    lloc_odom_fx_cfg_t base = good;  /* each case from the slack at its largest */
+    base.slack_q44 = mpt_max;
+#define PRV_CASE(f, ok, bad, name) \
+    do { \
+        LLOC_TEST_FIELD_BOUND(lloc_odom_fx_cfg_t, lloc_odom_fx_cfg_validate, base, f, ok, bad, name); \
+        ++n; \
     } while (0)
     PRV_CASE(mm_per_tick_left_q44, 1, 0, "odom.wheel_diameter_m");
     PRV_CASE(mm_per_tick_left_q44, mpt_max, mpt_max + 1, "odom.wheel_diameter_m");

@@ -6,13 +6,9 @@
 
 #include "wire_fx_priv.h"
 
-/* Kept out of line: each section's fixed copy is in a sibling frame, not beside the configuration
- * being built (the F103's stack, docs/app.md "Static stack"); no effect on a result. */
-#if defined(__GNUC__)
-#define PRV_NOINLINE __attribute__((noinline))
-#else
-#define PRV_NOINLINE
-#endif
+/* LLOC_FX_NOINLINE (fixed.h) in this file: kept out of line: each section's fixed copy is in a
+ * sibling frame, not beside the configuration being built (the F103's stack, docs/app.md "Static
+ * stack"); no effect on a result. */
 
 /* ---- binary32, taken apart (wire_fx.c's: one decoder, one rounding to binary32) ------------- */
 
@@ -586,7 +582,7 @@ static void prv_xf_of(lloc_fx_xf_t *r, const lloc_real_t *v, int64_t mul)
 
 #define PRV_PI_Q60 ((int64_t)3622009729038561421)  /* round(pi 2^60) */
 
-static PRV_NOINLINE void prv_odom_convert(const lloc_odom_cfg_t *in, lloc_odom_fx_cfg_t *c, lloc_fx_stats_t *st)
+static LLOC_FX_NOINLINE void prv_odom_convert(const lloc_odom_cfg_t *in, lloc_odom_fx_cfg_t *c, lloc_fx_stats_t *st)
 {
     lloc_fx_xf_t pi;
     lloc_fx_xf_t d_mm;
@@ -709,7 +705,7 @@ static bool prv_match_convert(const lloc_match_cfg_t *in, uint8_t mode, lloc_mat
  * module's own validation (its names). One body for the four (they differed only in their types);
  * the member's contents are unspecified unless it returns LLOC_OK (lloc_loc_fx_cfg_from_f32_into's
  * contract: no copy of a section on the stack). */
-static PRV_NOINLINE lloc_status_t prv_section(const lloc_config_t *cfg, uint8_t sec, uint8_t mode, lloc_loc_fx_cfg_t *w,
+static LLOC_FX_NOINLINE lloc_status_t prv_section(const lloc_config_t *cfg, uint8_t sec, uint8_t mode, lloc_loc_fx_cfg_t *w,
                                               const char **bad_field)
 {
     const char *bad = prv_check(cfg, sec, mode);
@@ -883,7 +879,7 @@ void lloc_integ_fx_cfg_default(lloc_integ_fx_cfg_t *cfg)
 /* ---- the whole localizer configuration ------------------------------------------------------ */
 
 /* lloc_ekf_fx_cfg_from_real (ekf_fx_real.c: double arithmetic in both builds) */
-static PRV_NOINLINE lloc_status_t prv_ekf(const lloc_config_t *cfg, uint8_t mode, lloc_ekf_fx_cfg_t *out)
+static LLOC_FX_NOINLINE lloc_status_t prv_ekf(const lloc_config_t *cfg, uint8_t mode, lloc_ekf_fx_cfg_t *out)
 {
     const lloc_ekf_cfg_t *in = &cfg->ekf;
     if (prv_check(cfg, S_EKF, mode) != NULL) {
@@ -911,7 +907,7 @@ static PRV_NOINLINE lloc_status_t prv_ekf(const lloc_config_t *cfg, uint8_t mode
 }
 
 /* the localizer's own fields (localizer_fx_real.c) */
-static PRV_NOINLINE const char *prv_loc_own(const lloc_config_t *in, uint8_t mode, lloc_loc_fx_cfg_t *c)
+static LLOC_FX_NOINLINE const char *prv_loc_own(const lloc_config_t *in, uint8_t mode, lloc_loc_fx_cfg_t *c)
 {
     lloc_fx_stats_t fx;
     lloc_fx_stats_reset(&fx);

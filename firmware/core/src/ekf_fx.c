@@ -57,17 +57,12 @@ static const char *prv_validate_ranges(const lloc_ekf_fx_cfg_t *cfg)
     return NULL;
 }
 
-/* Out of line where one copy serves every caller (the validation's first failing field: one tail
- * in lloc_ekf_fx_cfg_validate, the compiler would otherwise copy its store of the name into every
- * branch); no effect on a result. */
-#if defined(__GNUC__)
-#define PRV_NOINLINE __attribute__((noinline))
-#else
-#define PRV_NOINLINE
-#endif
+/* LLOC_FX_NOINLINE (fixed.h) in this file: out of line where one copy serves every caller (the
+ * validation's first failing field: one tail in lloc_ekf_fx_cfg_validate, the compiler would
+ * otherwise copy its store of the name into every branch); no effect on a result. */
 
 /* The first field out of its range, in ekf.c's order, or NULL (early returns) */
-static PRV_NOINLINE const char *prv_bad_field(const lloc_ekf_fx_cfg_t *cfg)
+static LLOC_FX_NOINLINE const char *prv_bad_field(const lloc_ekf_fx_cfg_t *cfg)
 {
     if (cfg->predict_mode != LLOC_PREDICT_EULER && cfg->predict_mode != LLOC_PREDICT_MIDPOINT) {
         return "ekf.predict_mode";
@@ -333,7 +328,7 @@ lloc_status_t lloc_ekf_fx_motion(uint8_t mode, lloc_q18_14_t track_mm_q14, const
 /* The inputs' noise of one step (ekf.c's prv_input_noise): wheel variances q[0..1] (mm^2), the turn
  * variance q[2] (mrad^2), the systematic errors' Jacobian B (Q40, state per per mille) and their
  * variances sig (per mille^2). */
-static LLOC_EKF_FX_NOINLINE void prv_input_noise(const lloc_ekf_fx_t *ekf, lloc_q18_14_t dl, lloc_q18_14_t dr,
+static LLOC_FX_NOINLINE void prv_input_noise(const lloc_ekf_fx_t *ekf, lloc_q18_14_t dl, lloc_q18_14_t dr,
                             int64_t W[LLOC_NX][2], const int64_t g[LLOC_NX], int64_t q[3],
                             int64_t B[LLOC_NX][3], int64_t sig[3], lloc_fx_stats_t *st)
 {
@@ -378,7 +373,7 @@ typedef struct {
 
 /* eq. 4 with the consider odometry errors (ekf.c's prv_propagate), upper triangle, mirrored:
  *   P' = A P A^T + A C B^T + B C^T A^T + B diag(sig) B^T + W Q W^T + g qt g^T,  C' = A C + B diag(sig) */
-static LLOC_EKF_FX_NOINLINE void prv_propagate(const lloc_ekf_fx_t *ekf, int64_t A[LLOC_NX][LLOC_NX], int64_t W[LLOC_NX][2],
+static LLOC_FX_NOINLINE void prv_propagate(const lloc_ekf_fx_t *ekf, int64_t A[LLOC_NX][LLOC_NX], int64_t W[LLOC_NX][2],
                           const int64_t g[LLOC_NX], const int64_t q[3], int64_t B[LLOC_NX][3],
                           const int64_t sig[3], int64_t Pn[LLOC_NX][LLOC_NX], int64_t Cn[LLOC_NX][3],
                           lloc_fx_stats_t *st)

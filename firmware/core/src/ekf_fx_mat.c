@@ -178,7 +178,7 @@ static int64_t prv_margin(int64_t diag)
  * expansion: the cofactors exact in 128 bits, brought with M2 to one 62-bit scale, the sum exact;
  * no division. Out of line: its frame apart from the caller's. */
 #define PRV_P(i, j) P9[(i) * LLOC_NX + (j)]
-static LLOC_EKF_FX_NOINLINE bool prv_pivot2_ok(const int64_t *P9, lloc_fx_i128_t m2, lloc_fx_stats_t *st)
+static LLOC_FX_NOINLINE bool prv_pivot2_ok(const int64_t *P9, lloc_fx_i128_t m2, lloc_fx_stats_t *st)
 {
     /* det = P00 (P11 P22 - P12^2) - P01 (P01 P22 - P12 P02) + P02 (P01 P12 - P11 P02): the row's
      * entries (P01 negated) times the cofactors a b - c d, their indices into P9 */

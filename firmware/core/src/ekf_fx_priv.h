@@ -9,13 +9,12 @@
 #define LLOC_EKF_FX_JF 40u  /* fraction bits of a Jacobian (Q24.40) */
 #define LLOC_EKF_FX_J_ONE ((int64_t)1099511627776)  /* 1.0 in Q24.40 (2^40) */
 
-/* Kept out of line where inlining would put sibling frames on one chain (the stack of the F103,
- * docs/fixed-point-ekf.md, "On the Cortex-M3"); no effect on a result. */
+/* Out of line where inlining would put sibling frames on one chain (the stack of the F103,
+ * docs/fixed-point-ekf.md, "On the Cortex-M3"): LLOC_FX_NOINLINE (fixed.h); no effect on a result.
+ * LLOC_EKF_FX_INLINE: */
 #if defined(__GNUC__)
-#define LLOC_EKF_FX_NOINLINE __attribute__((noinline))
 #define LLOC_EKF_FX_INLINE inline __attribute__((always_inline))
 #else
-#define LLOC_EKF_FX_NOINLINE
 #define LLOC_EKF_FX_INLINE inline
 #endif
 /* (-Os keeps a static inline function out of line: the few primitives of every product are forced

@@ -35,7 +35,7 @@ typedef struct {
 } prv_fx_terms_t;
 
 /* Z = sum C D^T and the blocks' D Sig D^T into acc (Q64) */
-static LLOC_EKF_FX_NOINLINE void prv_blocks(const prv_fx_blk_t *blk, int nb, int m, prv_fx_terms_t *t, lloc_fx_i128_t rt[2][2],
+static LLOC_FX_NOINLINE void prv_blocks(const prv_fx_blk_t *blk, int nb, int m, prv_fx_terms_t *t, lloc_fx_i128_t rt[2][2],
                        lloc_fx_stats_t *st)
 {
     lloc_fx_i128_t z[LLOC_NX][2];
@@ -74,7 +74,7 @@ static LLOC_EKF_FX_NOINLINE void prv_blocks(const prv_fx_blk_t *blk, int nb, int
 }
 
 /* Step 1: U, Z and S = H P H^T + H Z + Z^T H^T + D Sig D^T + R (R's diagonal floored). */
-static LLOC_EKF_FX_NOINLINE void prv_innovation_cov(const lloc_ekf_fx_t *ekf, const int64_t *H, const lloc_fx_cov2_t *R,
+static LLOC_FX_NOINLINE void prv_innovation_cov(const lloc_ekf_fx_t *ekf, const int64_t *H, const lloc_fx_cov2_t *R,
                                const prv_fx_blk_t *blk, int nb, prv_fx_terms_t *t, lloc_fx_stats_t *st)
 {
     const int m = t->m;
@@ -111,7 +111,7 @@ static LLOC_EKF_FX_NOINLINE void prv_innovation_cov(const lloc_ekf_fx_t *ekf, co
 
 /* Step 2: S positive definite (else NOT_PD) and S^-1 = A inv with A = adj(S) (integers) and
  * inv = 2^24 / det S, the one division of the update, in the mantissa form. */
-static LLOC_EKF_FX_NOINLINE lloc_status_t prv_invert(prv_fx_terms_t *t, lloc_fx_stats_t *st)
+static LLOC_FX_NOINLINE lloc_status_t prv_invert(prv_fx_terms_t *t, lloc_fx_stats_t *st)
 {
     lloc_fx_xf_t num;
     lloc_fx_xf_t den;
@@ -170,7 +170,7 @@ static void prv_times_adj(const prv_fx_terms_t *t, const int64_t x[2], int64_t w
 
 /* Step 3: NIS = nu^T S^-1 nu = (nu^T A nu) inv 2^-24 against the gate; the decision on the Q40.24
  * integers. */
-static LLOC_EKF_FX_NOINLINE lloc_status_t prv_gate(const prv_fx_terms_t *t, const int64_t nu[2], int64_t gate,
+static LLOC_FX_NOINLINE lloc_status_t prv_gate(const prv_fx_terms_t *t, const int64_t nu[2], int64_t gate,
                                                   lloc_ekf_fx_rec_t *rec, lloc_fx_stats_t *st)
 {
     int64_t w[2] = {0, 0};
@@ -198,7 +198,7 @@ static LLOC_EKF_FX_NOINLINE lloc_status_t prv_gate(const prv_fx_terms_t *t, cons
  * (lloc_ekf_fx_gain_t): N = U A exact in 128 bits on a 62-bit scale, times inv's 62-bit mantissa;
  * then P' = P - K U^T (= the Joseph form for this gain), upper triangle, mirrored: the subtraction
  * exact, each product exact and rounded once. */
-static LLOC_EKF_FX_NOINLINE void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_fx_terms_t *t, int64_t Pn[LLOC_NX][LLOC_NX],
+static LLOC_FX_NOINLINE void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_fx_terms_t *t, int64_t Pn[LLOC_NX][LLOC_NX],
                                                lloc_fx_stats_t *st)
 {
     const int m = t->m;
@@ -233,7 +233,7 @@ static LLOC_EKF_FX_NOINLINE void prv_cov_update(const lloc_ekf_fx_t *ekf, prv_fx
 }
 
 /* Step 5: x' = x + K nu (x, y in Q18.14 mm from the Q24 correction; theta by its BAM32 units). */
-static LLOC_EKF_FX_NOINLINE void prv_state_update(const lloc_ekf_fx_t *ekf, const prv_fx_terms_t *t, const int64_t nu[2],
+static LLOC_FX_NOINLINE void prv_state_update(const lloc_ekf_fx_t *ekf, const prv_fx_terms_t *t, const int64_t nu[2],
                                                  lloc_fx_pose_t *xn, lloc_fx_stats_t *st)
 {
     const int32_t from[2] = {ekf->x.x_mm_q14, ekf->x.y_mm_q14};
@@ -250,7 +250,7 @@ static LLOC_EKF_FX_NOINLINE void prv_state_update(const lloc_ekf_fx_t *ekf, cons
 
 /* C <- C - K V for one 3 x k block, V = H C (+ D Sig for the measurement's own blocks): the float
  * build's M C - K D Sig. By Cauchy-Schwarz |C'_ij| <= sqrt(P'_ii Sig_jj): it cannot saturate. */
-static LLOC_EKF_FX_NOINLINE void prv_xcov_apply(int64_t *C, int ldc, int k, const int64_t *H, const prv_fx_blk_t *own,
+static LLOC_FX_NOINLINE void prv_xcov_apply(int64_t *C, int ldc, int k, const int64_t *H, const prv_fx_blk_t *own,
                                                const prv_fx_terms_t *t, lloc_fx_stats_t *st)
 {
     const lloc_ekf_fx_gain_t *g = &t->G;
@@ -284,7 +284,7 @@ static LLOC_EKF_FX_NOINLINE void prv_xcov_apply(int64_t *C, int ldc, int k, cons
 }
 
 /* Step 6, after the update is accepted: every cross-covariance moves (ekf.c's prv_consider_update). */
-static LLOC_EKF_FX_NOINLINE void prv_consider_update(lloc_ekf_fx_t *ekf, const int64_t *H, const prv_fx_terms_t *t, prv_fx_blk_t *blk,
+static LLOC_FX_NOINLINE void prv_consider_update(lloc_ekf_fx_t *ekf, const int64_t *H, const prv_fx_terms_t *t, prv_fx_blk_t *blk,
                                 int nb, lloc_fx_stats_t *st)
 {
     lloc_ekf_fx_consider_t *cs = &ekf->cs;
@@ -315,7 +315,7 @@ static LLOC_EKF_FX_NOINLINE void prv_consider_update(lloc_ekf_fx_t *ekf, const i
 /* Steps 4 to 6 of an update that passed the gate: the new covariance and state, kept only when
  * no product overflowed and P' is positive definite, then the cross-covariances. Out of line: P'
  * is not on the chain of the steps before. */
-static LLOC_EKF_FX_NOINLINE lloc_status_t prv_apply(lloc_ekf_fx_t *ekf, const int64_t *H, const int64_t nu[2],
+static LLOC_FX_NOINLINE lloc_status_t prv_apply(lloc_ekf_fx_t *ekf, const int64_t *H, const int64_t nu[2],
                                                     prv_fx_terms_t *t, prv_fx_blk_t *blk, int nb, lloc_fx_stats_t *st)
 {
     int64_t Pn[LLOC_NX][LLOC_NX];
@@ -515,7 +515,7 @@ typedef lloc_ekf_fx_line_work_t prv_line_in_t;
 /* The inputs of a line update (the expected line, the checks, the noise or the consider block):
  * LLOC_OK, or the status of a refused update (counted). Out of line: the expected line and the
  * checks' 128-bit temporaries are not on prv_fuse's chain. */
-static LLOC_EKF_FX_NOINLINE lloc_status_t prv_line_inputs(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas,
+static LLOC_FX_NOINLINE lloc_status_t prv_line_inputs(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas,
                                                           const lloc_fx_mapline_t *ml, bool consider, uint16_t map_idx,
                                                           prv_line_in_t *in)
 {
@@ -549,7 +549,7 @@ static LLOC_EKF_FX_NOINLINE lloc_status_t prv_line_inputs(lloc_ekf_fx_t *ekf, co
  * line's error as fresh noise (consider = false: R = R_z + J Sigma_map J^T, saturating: an overflow
  * here is one of the update) or as the consider state of its slot (map_idx's). Out of line so that
  * its frame and its callers' are never on one chain. */
-static LLOC_EKF_FX_NOINLINE lloc_status_t prv_line_update(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas,
+static LLOC_FX_NOINLINE lloc_status_t prv_line_update(lloc_ekf_fx_t *ekf, const lloc_ekf_fx_line_t *meas,
                                                           const lloc_fx_mapline_t *ml, bool consider, uint16_t map_idx,
                                                           lloc_ekf_fx_rec_t *rec, prv_line_in_t *in)
 {

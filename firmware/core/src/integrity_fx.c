@@ -12,20 +12,15 @@
 
 /* ---- configuration -------------------------------------------------------------------------- */
 
-/* Out of line where one copy serves every caller (the validation's first failing field: one tail
- * in lloc_integ_fx_cfg_validate, the compiler would otherwise copy its store of the name into every
- * branch); no effect on a result. */
-#if defined(__GNUC__)
-#define PRV_NOINLINE __attribute__((noinline))
-#else
-#define PRV_NOINLINE
-#endif
+/* LLOC_FX_NOINLINE (fixed.h) in this file: out of line where one copy serves every caller (the
+ * validation's first failing field: one tail in lloc_integ_fx_cfg_validate, the compiler would
+ * otherwise copy its store of the name into every branch); no effect on a result. */
 
 static bool prv_in32(int32_t v, int32_t lo, int32_t hi) { return v >= lo && v <= hi; }
 static bool prv_in64(int64_t v, int64_t lo, int64_t hi) { return v >= lo && v <= hi; }
 
 /* The first field out of its range, in integrity.c's order, or NULL (early returns) */
-static PRV_NOINLINE const char *prv_bad_field(const lloc_integ_fx_cfg_t *cfg)
+static LLOC_FX_NOINLINE const char *prv_bad_field(const lloc_integ_fx_cfg_t *cfg)
 {
     if (cfg->lost_after_ms < 100u || cfg->lost_after_ms > 60000u) {
         return "integ.lost_after_ms";
@@ -99,8 +94,8 @@ lloc_status_t lloc_integ_fx_cfg_validate(const lloc_integ_fx_cfg_t *cfg, const c
 /* ---- does a segment contradict the map? ------------------------------------------------------ */
 
 /* The exact products, out of line (inline each is some 90 B of code; the call a few instructions) */
-static PRV_NOINLINE lloc_fx_i128_t prv_mul(int64_t a, int64_t b) { return lloc_fx_i128_mul_i64(a, b); }
-static PRV_NOINLINE lloc_fx_i128_t prv_umul(uint64_t a, uint64_t b) { return lloc_fx_u128_mul_u64(a, b); }
+static LLOC_FX_NOINLINE lloc_fx_i128_t prv_mul(int64_t a, int64_t b) { return lloc_fx_i128_mul_i64(a, b); }
+static LLOC_FX_NOINLINE lloc_fx_i128_t prv_umul(uint64_t a, uint64_t b) { return lloc_fx_u128_mul_u64(a, b); }
 #define PRV_2P30 ((int64_t)1073741824)  /* x 2^30 as an exact product */
 #define PRV_2P31 ((int64_t)2147483648)
 

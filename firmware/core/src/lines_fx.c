@@ -40,19 +40,15 @@ void lloc_lines_fx_cfg_default(lloc_lines_fx_cfg_t *cfg)
     cfg->min_length_mm_q14 = PRV_MM(300);
 }
 
-/* Kept out of line where inlining would put sibling frames on one chain (docs/fixed-point.md,
- * "Stack"), or where one copy serves every caller; no effect on a result. */
-#if defined(__GNUC__)
-#define PRV_NOINLINE __attribute__((noinline))
-#else
-#define PRV_NOINLINE
-#endif
+/* LLOC_FX_NOINLINE (fixed.h) in this file: kept out of line where inlining would put sibling
+ * frames on one chain (docs/fixed-point.md, "Stack"), or where one copy serves every caller; no
+ * effect on a result. */
 
 static bool prv_in(int32_t v, int32_t lo, int32_t hi) { return v >= lo && v <= hi; }
 
 /* The first field out of its range, in lines.c's order, or NULL; early returns, one tail in the
  * caller (the compiler would otherwise copy the store of the name into every branch). */
-static PRV_NOINLINE const char *prv_bad_field(const lloc_lines_fx_cfg_t *cfg)
+static LLOC_FX_NOINLINE const char *prv_bad_field(const lloc_lines_fx_cfg_t *cfg)
 {
     if (cfg->algorithm > LLOC_LINES_ALGO_MAX) {
         return "lines.algorithm";
@@ -198,7 +194,7 @@ LLOC_FX_ALWAYS_INLINE int64_t prv_urshr_hot(int64_t v, unsigned s)
  * (the rounding may reach 2^31). False when both are zero. The magnitudes are taken as 32-bit
  * words (w[i][0] the lowest, w[i][4] = 0 above them), so that the 32 bits below the top one are
  * one or two words shifted (no 64-bit shift by a variable count). */
-static PRV_NOINLINE bool prv_norm2(const lloc_fx_i128_t *v, int32_t *o, int32_t *shift)
+static LLOC_FX_NOINLINE bool prv_norm2(const lloc_fx_i128_t *v, int32_t *o, int32_t *shift)
 {
     uint32_t w[2][5];
     uint64_t any_hi = 0u;
@@ -294,7 +290,7 @@ static LLOC_FX_OUTLINE void prv_sums_step(prv_fx_sums_t *s, lloc_fx_point_t p, b
 static void prv_sums_add(prv_fx_sums_t *s, lloc_fx_point_t p) { prv_sums_step(s, p, false); }
 static void prv_sums_sub(prv_fx_sums_t *s, lloc_fx_point_t p) { prv_sums_step(s, p, true); }
 
-static PRV_NOINLINE void prv_moments(const prv_fx_sums_t *s, prv_fx_mom_t *m)
+static LLOC_FX_NOINLINE void prv_moments(const prv_fx_sums_t *s, prv_fx_mom_t *m)
 {
     for (unsigned i = 0; i < 3u; ++i) {
         m->m[i] = prv_mul_n(s->s2[i], s->n);
@@ -401,7 +397,7 @@ static void prv_centroid(const prv_fx_sums_t *s, int64_t *m24)
  * only); slope variant (eq. 19): the normal is (-b, a) / |.|. The moments are exact; (a - c, 2b)
  * are taken to 31 bits (2^-31 of the direction) for the division. False when no unique line.
  */
-static PRV_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t *s, const prv_fx_mom_t *m, prv_fx_line_t *l,
+static LLOC_FX_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t *s, const prv_fx_mom_t *m, prv_fx_line_t *l,
                                                prv_fx_h_t *h_out, int64_t *m24)
 {
     const lloc_fx_i128_t tr = lloc_fx_i128_add_hot(m->m[PRV_MA], m->m[PRV_MC]);
@@ -604,7 +600,7 @@ static bool prv_set_run(const prv_fx_set_t *set, size_t k, size_t *s, size_t *e)
 
 /* n lambda_min = 2 (AC - B^2) / (A + C + H), with A, B, C the moments taken to 61 bits by one
  * shift (their product then fits 128 bits) and H = n h from the direction's magnitude. */
-static PRV_NOINLINE lloc_fx_i128_t prv_ssr(const prv_fx_mom_t *m, prv_fx_h_t h)
+static LLOC_FX_NOINLINE lloc_fx_i128_t prv_ssr(const prv_fx_mom_t *m, prv_fx_h_t h)
 {
     unsigned bl = 0u;
     for (unsigned i = 0; i < 3u; ++i) {
@@ -645,7 +641,7 @@ static PRV_NOINLINE lloc_fx_i128_t prv_ssr(const prv_fx_mom_t *m, prv_fx_h_t h)
 }
 
 /* the sums of a set's members, its first and last member */
-static PRV_NOINLINE void prv_set_sums(const prv_fx_set_t *set, prv_fx_sums_t *sm, size_t *first_out, size_t *last_out)
+static LLOC_FX_NOINLINE void prv_set_sums(const prv_fx_set_t *set, prv_fx_sums_t *sm, size_t *first_out, size_t *last_out)
 {
     const lloc_fx_point_t *pt = set->pt;
     prv_sums_reset(sm);
@@ -670,7 +666,7 @@ static PRV_NOINLINE void prv_set_sums(const prv_fx_set_t *set, prv_fx_sums_t *sm
 
 /* known: the sums of the set's members when the caller has them (then k0 and k1 are members), or
  * NULL: summed here */
-static PRV_NOINLINE bool prv_fit_line(uint8_t fit, const prv_fx_set_t *set, const prv_fx_sums_t *known, prv_fx_fit_t *f)
+static LLOC_FX_NOINLINE bool prv_fit_line(uint8_t fit, const prv_fx_set_t *set, const prv_fx_sums_t *known, prv_fx_fit_t *f)
 {
     prv_fx_sums_t sm;
     size_t first;
@@ -759,7 +755,7 @@ static LLOC_FX_OUTLINE int64_t prv_sigma_r(const lloc_lines_fx_cfg_t *cfg, int64
     return (int64_t)cfg->sigma_r0_mm_q14 + (cfg->sigma_r1_q30 != 0 ? prv_mulr(cfg->sigma_r1_q30, r14, 30u) : 0);
 }
 
-static PRV_NOINLINE void prv_cov_point(const lloc_lines_fx_cfg_t *cfg, const prv_fx_fit_t *f, lloc_fx_point_t p, int64_t r14,
+static LLOC_FX_NOINLINE void prv_cov_point(const lloc_lines_fx_cfg_t *cfg, const prv_fx_fit_t *f, lloc_fx_point_t p, int64_t r14,
                           prv_fx_cov_sums_t *cs)
 {
     const prv_fx_line_t *l = &f->l;
@@ -877,7 +873,7 @@ static const prv_xf_op_t PRV_COV_PROG[] = {
     PRV_OP_TERMS(PRV_X_SUC, PRV_X_T, PRV_X_JRHO, PRV_X_JRHO, PRV_X_KRHO, PRV_X_KRHO),
 };
 
-static PRV_NOINLINE void prv_xf_run(lloc_fx_xf_t *x, lloc_fx_stats_t *st)
+static LLOC_FX_NOINLINE void prv_xf_run(lloc_fx_xf_t *x, lloc_fx_stats_t *st)
 {
     for (size_t i = 0; i < sizeof PRV_COV_PROG / sizeof PRV_COV_PROG[0]; ++i) {
         const prv_xf_op_t *o = &PRV_COV_PROG[i];
@@ -923,7 +919,7 @@ _Static_assert((int)PRV_X_VPSI >= (int)PRV_CS_SU2S2 && (int)PRV_X_CPN >= (int)PR
 
 /* the covariance and the range-offset Jacobian into *seg, in their Q formats, from the sums in
  * mem->cs (mem->x afterwards) */
-static PRV_NOINLINE void prv_cov(const lloc_lines_fx_cfg_t *cfg, const prv_fx_fit_t *f, prv_fx_cov_mem_t *mem,
+static LLOC_FX_NOINLINE void prv_cov(const lloc_lines_fx_cfg_t *cfg, const prv_fx_fit_t *f, prv_fx_cov_mem_t *mem,
                                  lloc_fx_segment_t *seg, lloc_fx_stats_t *st)
 {
     static const uint8_t reg[PRV_CS_N] = {PRV_X_VPSI, PRV_X_CPN, PRV_X_VNU, PRV_X_SUC, PRV_X_KPSI, PRV_X_SC};
@@ -951,7 +947,7 @@ static PRV_NOINLINE void prv_cov(const lloc_lines_fx_cfg_t *cfg, const prv_fx_fi
  * the line) into *seg. False when an output does not fit its format (the float build's "not
  * finite"; an end point beyond Q18.14 is a point far off a meaningless fit): then a counter of *fx
  * (never NULL) went up during the call. */
-static PRV_NOINLINE bool prv_fit_out(const lloc_lines_fx_cfg_t *cfg, const prv_fx_set_t *set, const prv_fx_fit_t *f, lloc_fx_segment_t *seg,
+static LLOC_FX_NOINLINE bool prv_fit_out(const lloc_lines_fx_cfg_t *cfg, const prv_fx_set_t *set, const prv_fx_fit_t *f, lloc_fx_segment_t *seg,
                         lloc_fx_stats_t *fx)
 {
     const lloc_fx_stats_t before = *fx;  /* 32-bit counters: one call cannot wrap them */
@@ -1118,7 +1114,7 @@ typedef struct {
 } prv_fx_deskew_t;
 #endif
 
-static PRV_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_scan_t *scan,
+static LLOC_FX_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_scan_t *scan,
                                              const prv_fx_deskew_t *dsk, lloc_lines_fx_work_t *w, size_t *n_pts,
                                              lloc_lines_stats_t *st, lloc_fx_stats_t *fx)
 {
@@ -1193,7 +1189,7 @@ static PRV_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, con
  *    (where s_(k)^2 <= 0 both are true, since n > 3).
  */
 _Static_assert(LLOC_CFG_MAX_BEAMS <= 65000u, "prv_end_off: (n + 6) n 2^32 must fit 64 bits");
-static PRV_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_fx_set_t *set, const prv_fx_fit_t *f, size_t k,
+static LLOC_FX_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const prv_fx_set_t *set, const prv_fx_fit_t *f, size_t k,
                                      lloc_q18_14_t thr)
 {
     const prv_fx_line_t *l = &f->l;
@@ -1262,7 +1258,7 @@ typedef struct {
  * of the set's members, with k0 and k1 members (the LSQ growth has them), kept up to date as the
  * ends are trimmed, so that no fit sums the members again; or NULL (each fit sums them). Either
  * way the fits are the same: the sums are integers. */
-static PRV_NOINLINE void prv_emit(const lloc_lines_fx_cfg_t *cfg, prv_fx_set_t *set, prv_fx_sums_t *sums, lloc_q18_14_t thr,
+static LLOC_FX_NOINLINE void prv_emit(const lloc_lines_fx_cfg_t *cfg, prv_fx_set_t *set, prv_fx_sums_t *sums, lloc_q18_14_t thr,
                                   prv_fx_out_t *o)
 {
     lloc_fx_segment_t s;
@@ -1367,7 +1363,7 @@ typedef struct {
     size_t first, last;
 } prv_fx_seed_t;
 
-static PRV_NOINLINE bool prv_lsq_seed(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, size_t k, prv_fx_seed_t *sd,
+static LLOC_FX_NOINLINE bool prv_lsq_seed(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, size_t k, prv_fx_seed_t *sd,
                          lloc_lines_stats_t *st)
 {
     const size_t n1 = cfg->n1;
@@ -1430,7 +1426,7 @@ static PRV_NOINLINE bool prv_lsq_seed(const lloc_lines_fx_cfg_t *cfg, lloc_lines
     return true;
 }
 
-static PRV_NOINLINE void prv_lsq_grow(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, size_t from, size_t n_pts,
+static LLOC_FX_NOINLINE void prv_lsq_grow(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, size_t from, size_t n_pts,
                          prv_fx_seed_t *sd)
 {
     const uint64_t g2 = (uint64_t)prv_sq_i32(cfg->max_gap_mm_q14);
@@ -1455,7 +1451,7 @@ static PRV_NOINLINE void prv_lsq_grow(const lloc_lines_fx_cfg_t *cfg, lloc_lines
     }
 }
 
-static PRV_NOINLINE void prv_lsq(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, const uint16_t *range_mm, size_t n_pts,
+static LLOC_FX_NOINLINE void prv_lsq(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, const uint16_t *range_mm, size_t n_pts,
                     prv_fx_out_t *o)
 {
     const size_t n1 = cfg->n1;
@@ -1599,7 +1595,7 @@ static bool prv_chord_split(const lloc_lines_fx_work_t *w, size_t s, size_t e, l
     return lloc_fx_u128_cmp(dmax, t2) > 0;
 }
 
-static PRV_NOINLINE void prv_split_merge(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, const uint16_t *range_mm,
+static LLOC_FX_NOINLINE void prv_split_merge(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, const uint16_t *range_mm,
                             size_t n_pts, prv_fx_out_t *o)
 {
     const lloc_q18_14_t thr = cfg->dist_thresh_mm_q14;
@@ -1652,7 +1648,7 @@ static bool prv_scan_ok(const lloc_fx_scan_t *scan)
 
 /* The usable points (prv_points), each beam de-skewed for a moving sensor (LLOC_ERR_RANGE when its
  * motion cannot be). Out of line: the de-skew's terms are not on the chain of the fits. */
-static PRV_NOINLINE lloc_status_t prv_points_at(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_scan_t *scan,
+static LLOC_FX_NOINLINE lloc_status_t prv_points_at(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_scan_t *scan,
                                                 const lloc_lines_fx_motion_t *motion, lloc_lines_fx_work_t *work,
                                                 size_t *n_pts, lloc_lines_stats_t *st, lloc_fx_stats_t *fx)
 {

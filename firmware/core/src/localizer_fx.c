@@ -9,32 +9,26 @@
 
 #define PRV_Q32_ONE 0xFFFFFFFFu  /* "not split" in scan_frac_q32 */
 
-#if defined(__GNUC__)
-#define PRV_NOINLINE __attribute__((noinline))
-#else
-#define PRV_NOINLINE
-#endif
-
 /* The exact 128-bit product, a call (fixed.h) */
 static inline lloc_fx_i128_t prv_mul(int64_t a, int64_t b) { return lloc_fx_i128_mul(a, b); }
 
 #if LLOC_CFG_FX_LINES_DESKEW /* the twist's only user */
 /* round((a1 b1 + a2 b2) / 2^s) as int64 (lloc_fx_i128_rshr, saturated and counted): exact products */
-static PRV_NOINLINE int64_t prv_dot_shr(int64_t a1, int64_t b1, int64_t a2, int64_t b2, unsigned s, lloc_fx_stats_t *st)
+static LLOC_FX_NOINLINE int64_t prv_dot_shr(int64_t a1, int64_t b1, int64_t a2, int64_t b2, unsigned s, lloc_fx_stats_t *st)
 {
     return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_map_fx_dot2(a1, b1, a2, b2), s), st);
 }
 #endif
 
 /* round(a b c / 2^s) as int64 (a b exact, times c saturated and counted) */
-static PRV_NOINLINE int64_t prv_mul3_shr(int64_t a, int64_t b, int64_t c, unsigned s, lloc_fx_stats_t *st)
+static LLOC_FX_NOINLINE int64_t prv_mul3_shr(int64_t a, int64_t b, int64_t c, unsigned s, lloc_fx_stats_t *st)
 {
     return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i128_i64(prv_mul(a, b), c, st), s), st);
 }
 
 
 /* A cycle's event: its flag in the diag and its counter (out of line: some 20 call sites) */
-static PRV_NOINLINE void prv_event(lloc_loc_fx_diag_t *diag, uint32_t flag, uint32_t *counter)
+static LLOC_FX_NOINLINE void prv_event(lloc_loc_fx_diag_t *diag, uint32_t flag, uint32_t *counter)
 {
     diag->flags |= flag;
     (*counter)++;
@@ -56,7 +50,7 @@ static void prv_fx_add(lloc_localizer_fx_t *loc, lloc_loc_fx_diag_t *diag, const
 /* The first of the localizer's own fields out of its range, in localizer_cfg.c's order, or NULL
  * (early returns: one tail in lloc_loc_fx_cfg_validate, the compiler would otherwise copy its
  * store of the name into every branch) */
-static PRV_NOINLINE const char *prv_bad_own_field(const lloc_loc_fx_cfg_t *cfg)
+static LLOC_FX_NOINLINE const char *prv_bad_own_field(const lloc_loc_fx_cfg_t *cfg)
 {
     const lloc_loc_fx_own_cfg_t *lc = &cfg->loc;
     const int32_t mount_max = 81920000;  /* LLOC_LOC_MAX_MOUNT_M: 5000 mm in Q18.14 */
@@ -183,7 +177,7 @@ lloc_status_t lloc_loc_fx_set_pose(lloc_localizer_fx_t *loc, const lloc_fx_pose_
 #define PRV_LOST_VAR_THETA_Q24 ((int64_t)165584484493211)
 
 /* The EKF at pose with P = diag(var_xy, var_xy, var_theta) (a lost estimate, a pose from the host) */
-static PRV_NOINLINE lloc_status_t prv_set_diag(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *pose,
+static LLOC_FX_NOINLINE lloc_status_t prv_set_diag(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *pose,
                                                lloc_q40_24_t var_xy_mm2, lloc_q40_24_t var_theta_mrad2)
 {
     lloc_q40_24_t P[LLOC_NX][LLOC_NX];
@@ -196,7 +190,7 @@ static PRV_NOINLINE lloc_status_t prv_set_diag(lloc_localizer_fx_t *loc, const l
 
 /* The estimate is lost: P says so (the position anywhere within lost_sigma_xy, the heading unknown),
  * no line is fused any more. The F103's fixed build has no search: a pose from the host ends it. */
-static PRV_NOINLINE void prv_become_lost(lloc_localizer_fx_t *loc, uint8_t reason, bool was_lost)
+static LLOC_FX_NOINLINE void prv_become_lost(lloc_localizer_fx_t *loc, uint8_t reason, bool was_lost)
 {
     if (reason != 0u) {
         lloc_integ_fx_force_lost(&loc->integ, reason);
@@ -214,7 +208,7 @@ static PRV_NOINLINE void prv_become_lost(lloc_localizer_fx_t *loc, uint8_t reaso
 
 /* ---- the cycle ------------------------------------------------------------------------------ */
 
-static PRV_NOINLINE void prv_diag_begin(const lloc_localizer_fx_t *loc, lloc_loc_fx_diag_t *diag, uint64_t t_us)
+static LLOC_FX_NOINLINE void prv_diag_begin(const lloc_localizer_fx_t *loc, lloc_loc_fx_diag_t *diag, uint64_t t_us)
 {
     diag->pairs = loc->work.rec.pairs;
     diag->upd = loc->work.rec.upd;
@@ -231,7 +225,7 @@ static PRV_NOINLINE void prv_diag_begin(const lloc_localizer_fx_t *loc, lloc_loc
     (void)memset(&diag->lines, 0, offsetof(lloc_loc_fx_diag_t, fx) + sizeof diag->fx - offsetof(lloc_loc_fx_diag_t, lines));
 }
 
-static PRV_NOINLINE void prv_diag_end(lloc_localizer_fx_t *loc, lloc_loc_fx_diag_t *diag, lloc_status_t st)
+static LLOC_FX_NOINLINE void prv_diag_end(lloc_localizer_fx_t *loc, lloc_loc_fx_diag_t *diag, lloc_status_t st)
 {
     diag->status = st;
     lloc_ekf_fx_get_pose(&loc->ekf, &diag->pose);
@@ -279,7 +273,7 @@ static int64_t prv_part(int64_t v, uint64_t num, uint64_t den)
 }
 
 /* d split at num/den: first = d * num/den (rounded), rest = d - first, field by field (exact sum). */
-static PRV_NOINLINE void prv_split(const lloc_odom_fx_delta_t *d, uint64_t num, uint64_t den,
+static LLOC_FX_NOINLINE void prv_split(const lloc_odom_fx_delta_t *d, uint64_t num, uint64_t den,
                                    lloc_odom_fx_delta_t *first,
                                    lloc_odom_fx_delta_t *rest)
 {
@@ -302,14 +296,14 @@ static uint32_t prv_add_sat_u32(uint32_t a, uint32_t b)
 
 /* The most a wheel can travel in t_us at odom.max_wheel_speed: mm/s Q32.32 x us / 10^6 as Q18.14 mm
  * (the product < 2^79, shifted by 18 < 2^61: one 64-by-32-bit division), saturated at +-131 m. */
-static PRV_NOINLINE lloc_q18_14_t prv_unseen_travel(const lloc_odom_fx_cfg_t *od, uint32_t t_us)
+static LLOC_FX_NOINLINE lloc_q18_14_t prv_unseen_travel(const lloc_odom_fx_cfg_t *od, uint32_t t_us)
 {
     const lloc_fx_i128_t p = lloc_fx_u128_shr(lloc_fx_u128_mul_u64(od->max_speed_mm_s_q32, t_us), 18u);
     const uint64_t b = p.hi != 0u ? UINT64_MAX : lloc_fx_udiv64_u32(p.lo, 1000000u);
     return b > (uint64_t)INT32_MAX ? INT32_MAX : (lloc_q18_14_t)b;
 }
 
-static PRV_NOINLINE void prv_predict(lloc_localizer_fx_t *loc, const lloc_odom_fx_delta_t *d)
+static LLOC_FX_NOINLINE void prv_predict(lloc_localizer_fx_t *loc, const lloc_odom_fx_delta_t *d)
 {
     if (lloc_ekf_fx_predict(&loc->ekf, d->d_left_mm_q14, d->d_right_mm_q14, d->dt_us) != LLOC_OK) {
         loc->cnt.predict_failed++;  /* state unchanged: the next cycle predicts from here */
@@ -319,7 +313,7 @@ static PRV_NOINLINE void prv_predict(lloc_localizer_fx_t *loc, const lloc_odom_f
 /* Where the sensor was at the scan's time, in the robot frame of the fusion time (localizer.c's
  * prv_sensor_pose): the mount composed with the inverse of the motion after a late scan's time,
  * g = gnum/gden of the previous cycle's odometry (0: none), as the midpoint arc. */
-static PRV_NOINLINE lloc_fx_pose_t prv_sensor_pose(const lloc_localizer_fx_t *loc, uint64_t gnum, uint64_t gden)
+static LLOC_FX_NOINLINE lloc_fx_pose_t prv_sensor_pose(const lloc_localizer_fx_t *loc, uint64_t gnum, uint64_t gden)
 {
     const lloc_fx_pose_t *mnt = &loc->cfg.loc.lrf_mount;
     if (gnum == 0u) {
@@ -377,7 +371,7 @@ static void prv_drop_offset_part(const lloc_lines_fx_cfg_t *lc, lloc_fx_segment_
 }
 
 /* The first scan becomes the map, anchored on the pose estimate (paper §III.A.2; localizer.c). */
-static PRV_NOINLINE void prv_build_map(lloc_localizer_fx_t *loc, lloc_fx_segment_t *seg, size_t m,
+static LLOC_FX_NOINLINE void prv_build_map(lloc_localizer_fx_t *loc, lloc_fx_segment_t *seg, size_t m,
                                        lloc_loc_fx_diag_t *diag)
 {
     prv_drop_offset_part(&loc->cfg.lines, seg, m);
@@ -400,7 +394,7 @@ static PRV_NOINLINE void prv_build_map(lloc_localizer_fx_t *loc, lloc_fx_segment
 }
 
 /* Match against every map line and fuse each pair (eqs. 13-16, the map's error as configured). */
-static PRV_NOINLINE void prv_match_fuse(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *at,
+static LLOC_FX_NOINLINE void prv_match_fuse(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *at,
                                         const lloc_fx_segment_t *seg, size_t m,
                                         lloc_loc_fx_diag_t *diag)
 {
@@ -500,7 +494,7 @@ static int prv_ray_verdict(const lloc_localizer_fx_t *loc, const prv_frame_t *w,
 
 /* The integrity evidence of one fused scan (localizer.c's prv_scan_evidence): its m segments
  * (diag->seg), taken at loc->last_scan_t_us. */
-static PRV_NOINLINE void prv_scan_evidence(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *pose_in,
+static LLOC_FX_NOINLINE void prv_scan_evidence(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *pose_in,
                                            const lloc_fx_pose_t *sensor, size_t m, const lloc_loc_fx_diag_t *diag)
 {
     const lloc_fx_segment_t *seg = diag->seg;
@@ -548,7 +542,7 @@ static PRV_NOINLINE void prv_scan_evidence(lloc_localizer_fx_t *loc, const lloc_
 /* The LRF's velocity in its own frame while the scan was taken (localizer.c's prv_sensor_twist):
  * the robot's (ds/dt, 0, dtheta/dt) moved to the mount (lever arm) and turned into the sensor's
  * axes; zero for a step without time. Units of lloc_lines_fx_motion_t; 128-bit products. */
-static PRV_NOINLINE void prv_sensor_twist(const lloc_loc_fx_own_cfg_t *lc, const lloc_odom_fx_delta_t *d,
+static LLOC_FX_NOINLINE void prv_sensor_twist(const lloc_loc_fx_own_cfg_t *lc, const lloc_odom_fx_delta_t *d,
                                           lloc_lines_fx_motion_t *m, lloc_fx_stats_t *st)
 {
     m->vx_mm_s_q16 = 0;
@@ -582,7 +576,7 @@ static PRV_NOINLINE void prv_sensor_twist(const lloc_loc_fx_own_cfg_t *lc, const
 
 /* The n extracted segments (diag->seg) carried from the sensor's frame to the robot's, in place;
  * the ones that do not fit dropped (counted). Returns how many are kept. */
-static PRV_NOINLINE size_t prv_to_robot(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *sensor, size_t n,
+static LLOC_FX_NOINLINE size_t prv_to_robot(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *sensor, size_t n,
                                         lloc_loc_fx_diag_t *diag)
 {
     lloc_fx_segment_t *seg = diag->seg;
@@ -605,7 +599,7 @@ static PRV_NOINLINE size_t prv_to_robot(lloc_localizer_fx_t *loc, const lloc_fx_
 }
 
 /* Extract, carry into the robot frame, then build the map or match and fuse. */
-static PRV_NOINLINE void prv_fuse_scan(lloc_localizer_fx_t *loc, const lloc_fx_scan_t *scan,
+static LLOC_FX_NOINLINE void prv_fuse_scan(lloc_localizer_fx_t *loc, const lloc_fx_scan_t *scan,
                                        const lloc_fx_pose_t *sensor,
                                        const lloc_odom_fx_delta_t *motion, lloc_loc_fx_diag_t *diag)
 {
@@ -649,7 +643,7 @@ static PRV_NOINLINE void prv_fuse_scan(lloc_localizer_fx_t *loc, const lloc_fx_s
     prv_scan_evidence(loc, &pose, sensor, m, diag);
 }
 
-static PRV_NOINLINE void prv_hist_push(lloc_localizer_fx_t *loc, uint64_t t_us, int64_t dtheta_bam)
+static LLOC_FX_NOINLINE void prv_hist_push(lloc_localizer_fx_t *loc, uint64_t t_us, int64_t dtheta_bam)
 {
     loc->hist_head = (uint16_t)((loc->hist_head + 1u) % LLOC_CFG_LOC_HEADING_HISTORY);
     loc->hist[loc->hist_head].t_us = (uint32_t)t_us;
@@ -689,7 +683,7 @@ static bool prv_hist_carry(const lloc_localizer_fx_t *loc, uint64_t t_h64, int64
     return false;
 }
 
-static PRV_NOINLINE void prv_heading(lloc_localizer_fx_t *loc, const lloc_loc_fx_input_t *in, lloc_loc_fx_diag_t *diag)
+static LLOC_FX_NOINLINE void prv_heading(lloc_localizer_fx_t *loc, const lloc_loc_fx_input_t *in, lloc_loc_fx_diag_t *diag)
 {
     const uint64_t age_us = in->t_us > in->heading_t_us ? in->t_us - in->heading_t_us : 0u;
     if (age_us > loc->cfg.loc.max_heading_age_us) {
@@ -734,7 +728,7 @@ typedef struct {
     uint64_t gden;
 } prv_pick_t;
 
-static PRV_NOINLINE void prv_pick_scan(lloc_localizer_fx_t *loc, const lloc_loc_fx_input_t *in, bool first,
+static LLOC_FX_NOINLINE void prv_pick_scan(lloc_localizer_fx_t *loc, const lloc_loc_fx_input_t *in, bool first,
                                        lloc_loc_fx_diag_t *diag, prv_pick_t *p)
 {
     /* written in place (not returned: a copy of 40 B) */
@@ -780,7 +774,7 @@ static PRV_NOINLINE void prv_pick_scan(lloc_localizer_fx_t *loc, const lloc_loc_
 }
 
 /* num / den (num < den) in Q0.32, truncated; a span beyond 2^32 us first loses its low bits. */
-static PRV_NOINLINE uint32_t prv_frac_q32(uint64_t num, uint64_t den)
+static LLOC_FX_NOINLINE uint32_t prv_frac_q32(uint64_t num, uint64_t den)
 {
     while (den > UINT32_MAX) {
         num >>= 1;
@@ -789,7 +783,7 @@ static PRV_NOINLINE uint32_t prv_frac_q32(uint64_t num, uint64_t den)
     return (uint32_t)lloc_fx_udiv64_u32(num << 32, (uint32_t)den);
 }
 
-static PRV_NOINLINE void prv_pose_pending(lloc_localizer_fx_t *loc, lloc_loc_fx_diag_t *diag)
+static LLOC_FX_NOINLINE void prv_pose_pending(lloc_localizer_fx_t *loc, lloc_loc_fx_diag_t *diag)
 {
     loc->pose_pending = 0u;
     if (prv_set_diag(loc, &loc->pending_pose, loc->pending_var_xy_mm2, loc->pending_var_theta_mrad2) == LLOC_OK) {

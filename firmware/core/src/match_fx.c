@@ -13,13 +13,8 @@
 #define PRV_LOCAL_MAX_Q14 ((int64_t)65536 * LLOC_Q14_ONE)  /* the scan type's reach, 65536 mm */
 #define PRV_P_MAX ((int64_t)4611686018427387904)          /* 2^62: |P_ij| bound (the S sums fit) */
 
-/* Kept out of line where inlining would put sibling frames on one chain (as in lines_fx.c); no
- * effect on a result. */
-#if defined(__GNUC__)
-#define PRV_NOINLINE __attribute__((noinline))
-#else
-#define PRV_NOINLINE
-#endif
+/* LLOC_FX_NOINLINE (fixed.h) in this file: kept out of line where inlining would put sibling
+ * frames on one chain (as in lines_fx.c); no effect on a result. */
 
 /* The exact 128-bit product, a call (fixed.h) */
 static inline lloc_fx_i128_t prv_mul(int64_t a, int64_t b) { return lloc_fx_i128_mul(a, b); }
@@ -40,7 +35,7 @@ void lloc_match_fx_cfg_default(lloc_match_fx_cfg_t *cfg)
 /* The first field out of its range, in match.c's order, or NULL (early returns: one tail in
  * lloc_match_fx_cfg_validate, the compiler would otherwise copy its store of the name into every
  * branch) */
-static PRV_NOINLINE const char *prv_bad_field(const lloc_match_fx_cfg_t *cfg)
+static LLOC_FX_NOINLINE const char *prv_bad_field(const lloc_match_fx_cfg_t *cfg)
 {
     if (cfg->overlap_t_mm_q14 <= 0 || cfg->overlap_t_mm_q14 > PRV_MM(20000)) {
         return "match.overlap_t_m";
@@ -90,7 +85,7 @@ typedef struct {
 /* r += a * b, exact products (|a| < 2^127, |b| < 2^63), modulo 2^192 (the callers' sums stay
  * below 2^191): the product's magnitude in three words, added as is or as its two's complement
  * (each word inverted, one carried in) */
-static PRV_NOINLINE void prv_i192_mac(prv_i192_t *r, lloc_fx_i128_t a, int64_t b)
+static LLOC_FX_NOINLINE void prv_i192_mac(prv_i192_t *r, lloc_fx_i128_t a, int64_t b)
 {
     const lloc_fx_i128_t ua = lloc_fx_i128_abs(a);
     const uint64_t ub = b < 0 ? (uint64_t)0u - (uint64_t)b : (uint64_t)b;
@@ -169,7 +164,7 @@ static int64_t prv_dist_q20(const lloc_fx_point_t *a, const lloc_fx_point64_t *b
 }
 
 /* The paper's overlap rate of a local end point p against g1-g2 of length len (Q20 mm) */
-static PRV_NOINLINE int64_t prv_overlap_q20(const lloc_fx_point_t *p, const lloc_fx_point64_t *g1, const lloc_fx_point64_t *g2,
+static LLOC_FX_NOINLINE int64_t prv_overlap_q20(const lloc_fx_point_t *p, const lloc_fx_point64_t *g1, const lloc_fx_point64_t *g2,
                                int64_t len_q20)
 {
     const int64_t o = prv_dist_q20(p, g1) + prv_dist_q20(p, g2) - len_q20;
@@ -178,7 +173,7 @@ static PRV_NOINLINE int64_t prv_overlap_q20(const lloc_fx_point_t *p, const lloc
 
 /* (p - g1) . (g2 - g1): the exact dot product, mm^2 in Q28 (< 2^71); out of line (inlined twice
  * by LTO before: 150 B) */
-static PRV_NOINLINE lloc_fx_i128_t prv_dot_q28(const lloc_fx_point_t *p, const lloc_fx_point64_t *g1, const lloc_fx_point64_t *g2)
+static LLOC_FX_NOINLINE lloc_fx_i128_t prv_dot_q28(const lloc_fx_point_t *p, const lloc_fx_point64_t *g1, const lloc_fx_point64_t *g2)
 {
     const int64_t ux = g2->x_mm_q14 - g1->x_mm_q14;
     const int64_t uy = g2->y_mm_q14 - g1->y_mm_q14;
@@ -190,7 +185,7 @@ static PRV_NOINLINE lloc_fx_i128_t prv_dot_q28(const lloc_fx_point_t *p, const l
  * range; sig_xy < 0: not tested. Lengths in Q20 mm, sig_th in Q20 mrad, k in Q16.16. The float
  * build's t = dot / len against -tol and len + tol is compared as dot 2^12 against -tol len and
  * (len + tol) len (all Q40, exact in 128 bits): no division. */
-static PRV_NOINLINE bool prv_extent_overlaps(const lloc_match_fx_cfg_t *cfg, const lloc_fx_segment_t *L,
+static LLOC_FX_NOINLINE bool prv_extent_overlaps(const lloc_match_fx_cfg_t *cfg, const lloc_fx_segment_t *L,
                                              const lloc_fx_point64_t *g1, const lloc_fx_point64_t *g2,
                                              int64_t len_q20, int64_t sig_xy_q20, int64_t sig_th_q20,
                                              lloc_fx_stats_t *fx)
@@ -236,7 +231,7 @@ static int64_t prv_fold_half_pi(lloc_bam32_t d)
 
 /* S += H P H^T: each entry one sum of nine exact products H_aj H_bk P_jk (Q30 Q30 Q24 = Q84,
  * |.| < 2^123 each, the sum < 2^127), rounded once to Q24 */
-static PRV_NOINLINE void prv_add_hph(const lloc_fx_expected_t *e, const lloc_q40_24_t *P, lloc_fx_cov2_t *S, lloc_fx_stats_t *fx)
+static LLOC_FX_NOINLINE void prv_add_hph(const lloc_fx_expected_t *e, const lloc_q40_24_t *P, lloc_fx_cov2_t *S, lloc_fx_stats_t *fx)
 {
     static const uint8_t rows[3][2] = {{0u, 0u}, {0u, 1u}, {1u, 1u}};
     int64_t add[3];
@@ -259,7 +254,7 @@ static PRV_NOINLINE void prv_add_hph(const lloc_fx_expected_t *e, const lloc_q40
 /* The chi-square gate nu^T S^-1 nu < chi2 as nu^T adj(S) nu < chi2 det(S), exact (192 bits), and
  * nu^T S^-1 nu in Q32.32 for the record and the cost. nu in Q24 (mrad, mm). false: S is not
  * positive definite (aa <= 0 or det <= 0, exact), *m2 = -1.0. */
-static PRV_NOINLINE bool prv_mahal2(const lloc_fx_cov2_t *S, int64_t nu_psi, int64_t nu_rho, lloc_q40_24_t chi2_q24,
+static LLOC_FX_NOINLINE bool prv_mahal2(const lloc_fx_cov2_t *S, int64_t nu_psi, int64_t nu_rho, lloc_q40_24_t chi2_q24,
                        bool *pass, int64_t *m2_q32, lloc_fx_stats_t *fx)
 {
     *pass = false;
@@ -300,7 +295,7 @@ static uint64_t prv_sq_u64(int64_t v)
 
 /* d^2 / T in Q32.32 for d^2 < T (after the gates: < 1.0), floor, with one 64-bit division: both
  * shifted right until T fits 31 bits (relative error 2^-30; the costs only order the candidates) */
-static PRV_NOINLINE int64_t prv_ratio_q32(uint64_t d2, uint64_t t)
+static LLOC_FX_NOINLINE int64_t prv_ratio_q32(uint64_t d2, uint64_t t)
 {
     const unsigned bits = lloc_fx_u64_bitlen(t);
     const unsigned s = bits > 31u ? bits - 31u : 0u;
@@ -325,7 +320,7 @@ typedef struct {
 /* The expected line and the local one in the normal nearest it (lloc_ekf_update_line's rule);
  * false when the map line is beyond Q18.14 from the robot (rho saturated at 131 m: the local line
  * is within 65.5 m, so T_rho <= 10 m fails whatever the exact value) */
-static PRV_NOINLINE bool prv_expect(const prv_ctx_t *cx, const lloc_fx_segment_t *L, const lloc_fx_mapline_t *G,
+static LLOC_FX_NOINLINE bool prv_expect(const prv_ctx_t *cx, const lloc_fx_segment_t *L, const lloc_fx_mapline_t *G,
                                     lloc_fx_expected_t *e, lloc_match_fx_pair_t *pr, bool *flip, lloc_fx_stats_t *fx)
 {
     lloc_fx_stats_t lfx;
@@ -347,7 +342,7 @@ static PRV_NOINLINE bool prv_expect(const prv_ctx_t *cx, const lloc_fx_segment_t
 }
 
 /* S, the Mahalanobis form and the cost; false when the gate (if on) rejects */
-static PRV_NOINLINE bool prv_gate_cost(const prv_ctx_t *cx, const lloc_fx_segment_t *L, bool flip,
+static LLOC_FX_NOINLINE bool prv_gate_cost(const prv_ctx_t *cx, const lloc_fx_segment_t *L, bool flip,
                                        const lloc_fx_expected_t *e, lloc_match_fx_pair_t *pr, lloc_fx_stats_t *fx)
 {
     const uint32_t sat_before = fx->n_overflow;
@@ -381,7 +376,7 @@ static PRV_NOINLINE bool prv_gate_cost(const prv_ctx_t *cx, const lloc_fx_segmen
 }
 
 /* All tests of one trial in match.c's order (cheap first); fills *pr, true when every gate passes */
-static PRV_NOINLINE bool prv_trial(const prv_ctx_t *cx, const lloc_fx_segment_t *L, const lloc_fx_mapline_t *G,
+static LLOC_FX_NOINLINE bool prv_trial(const prv_ctx_t *cx, const lloc_fx_segment_t *L, const lloc_fx_mapline_t *G,
                                    lloc_match_fx_pair_t *pr, lloc_match_stats_t *st, lloc_fx_stats_t *fx)
 {
     /* T_psi on the angle between the lines: wrap(psi_L - (alpha_G - theta)) folded, squared exactly */
@@ -463,7 +458,7 @@ static uint64_t prv_sqrt128_approx(lloc_fx_i128_t x)
 
 /* The extent test's sigmas (match.c): position = sqrt of the xy block's largest eigenvalue
  * (tr + sqrt((Pxx - Pyy)^2 + (Pxy + Pyx)^2)) / 2, exact sums in 128 bits; heading = sqrt(Ptt) */
-static PRV_NOINLINE void prv_pose_sigmas(const lloc_q40_24_t *P, int64_t *sig_xy_q20, int64_t *sig_th_q20)
+static LLOC_FX_NOINLINE void prv_pose_sigmas(const lloc_q40_24_t *P, int64_t *sig_xy_q20, int64_t *sig_th_q20)
 {
     const int64_t d = P[0] - P[4];         /* |.| <= 2^62 */
     const int64_t b = P[1] + P[3];         /* |.| <= 2^63 - 2 */
@@ -509,7 +504,7 @@ static lloc_status_t prv_offer(const lloc_match_fx_pair_t *best, lloc_match_fx_p
 }
 
 /* One local segment against every line in view: its best pair (false: none or ambiguous) */
-static PRV_NOINLINE bool prv_best_for(const prv_ctx_t *cx, const lloc_fx_map_t *map, const lloc_map_fx_view_t *view,
+static LLOC_FX_NOINLINE bool prv_best_for(const prv_ctx_t *cx, const lloc_fx_map_t *map, const lloc_map_fx_view_t *view,
                                       const lloc_fx_segment_t *L, uint16_t li, lloc_match_fx_pair_t *best,
                                       lloc_match_stats_t *st, lloc_fx_stats_t *fx)
 {

@@ -9,17 +9,12 @@
 #define PRV_SPEED_MAX_Q32 ((uint64_t)20000u << 32)  /* 20 m/s */
 #define PRV_BAM_PER_MM_MAX_Q32 ((int64_t)72057594037927936)  /* 2^56; track above 50 mm: 1.37e7 units per mm */
 
-/* Out of line where one copy serves every caller (the validation's first failing field: one tail
- * in lloc_odom_fx_cfg_validate, the compiler would otherwise copy its store of the name into every
- * branch); no effect on a result. */
-#if defined(__GNUC__)
-#define PRV_NOINLINE __attribute__((noinline))
-#else
-#define PRV_NOINLINE
-#endif
+/* LLOC_FX_NOINLINE (fixed.h) in this file: out of line where one copy serves every caller (the
+ * validation's first failing field: one tail in lloc_odom_fx_cfg_validate, the compiler would
+ * otherwise copy its store of the name into every branch); no effect on a result. */
 
 /* The first field out of its range, in odom.c's order, or NULL (early returns) */
-static PRV_NOINLINE const char *prv_bad_field(const lloc_odom_fx_cfg_t *cfg)
+static LLOC_FX_NOINLINE const char *prv_bad_field(const lloc_odom_fx_cfg_t *cfg)
 {
     const int64_t mpt_max = cfg->mm_per_tick_left_q44 > cfg->mm_per_tick_right_q44 ? cfg->mm_per_tick_left_q44
                                                                                     : cfg->mm_per_tick_right_q44;

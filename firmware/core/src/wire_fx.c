@@ -7,13 +7,8 @@
 
 #include "wire_fx_priv.h"
 
-/* Kept out of line where inlining would put sibling frames on one chain (the F103's stack,
- * docs/app.md "Static stack"); no effect on a result. */
-#if defined(__GNUC__)
-#define PRV_NOINLINE __attribute__((noinline))
-#else
-#define PRV_NOINLINE
-#endif
+/* LLOC_FX_NOINLINE (fixed.h) in this file: kept out of line where inlining would put sibling
+ * frames on one chain (the F103's stack, docs/app.md "Static stack"); no effect on a result. */
 
 /* ---- numbers as sign, integer significand and binary exponent -------------------------------- */
 
@@ -381,7 +376,7 @@ int64_t lloc_fx_q_from_f32_as(uint32_t bits, uint32_t mul, int frac, uint8_t mod
 #define PRV_TWO_PI_F64_E (-50)
 
 /* turns - floor(turns) of turns = +-m 2^e (rounded to fmt): [0, 1] as m 2^e */
-static PRV_NOINLINE void prv_frac_part(bool neg, prv_u128_t *m, int32_t *e, const prv_rfmt_t *fmt)
+static LLOC_FX_NOINLINE void prv_frac_part(bool neg, prv_u128_t *m, int32_t *e, const prv_rfmt_t *fmt)
 {
     if (*e >= 0 || lloc_fx_i128_is_zero(*m)) {
         *m = prv_u(0u);  /* an integer: its fraction is +0 */

@@ -26,4 +26,18 @@ double lloc_rng_uniform(lloc_rng_t *r);                 /* [0, 1) */
 double lloc_rng_range(lloc_rng_t *r, double lo, double hi);
 double lloc_rng_normal(lloc_rng_t *r);                  /* N(0, 1), Box-Muller */
 
+/* One bound of a configuration validator, lloc_status_t validate(const T *, const char **): base
+ * with field f = ok is accepted, with f = bad refused (LLOC_ERR_RANGE) naming the field. */
+#define LLOC_TEST_FIELD_BOUND(T, validate, base, f, ok, bad, name)          \
+    do {                                                                   \
+        T c_ = (base);                                                     \
+        c_.f = (ok);                                                       \
+        assert_int_equal(validate(&c_, NULL), LLOC_OK);                    \
+        c_.f = (bad);                                                      \
+        const char *b_ = NULL;                                             \
+        assert_int_equal(validate(&c_, &b_), LLOC_ERR_RANGE);              \
+        assert_non_null(b_);                                               \
+        assert_string_equal(b_, (name));                                   \
+    } while (0)
+
 #endif

@@ -145,6 +145,14 @@ static inline lloc_q16_16_t lloc_q16_16_div(lloc_q16_16_t a, lloc_q16_16_t b, ll
 #else
 #define LLOC_FX_OUTLINE
 #endif
+/* LLOC_FX_NOINLINE: out of line in every build, for the fixed modules' own functions (one copy
+ * serving every caller, or a frame kept off its caller's stack chain: docs/app.md "Static stack");
+ * no effect on a result. */
+#if defined(__GNUC__)
+#define LLOC_FX_NOINLINE __attribute__((noinline))
+#else
+#define LLOC_FX_NOINLINE
+#endif
 /* LLOC_FX_HELPER: the linkage of the header's 64/128-bit operations that are not one or two
  * instructions (the 128-bit products, comparisons, sums, negation, |x|, shifts and
  * lloc_fx_rshr64; the per-point and per-fit paths call their always-inline _hot twins). Their
