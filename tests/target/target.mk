@@ -170,5 +170,7 @@ fixed-target-bench:
 	@$(MAKE) --no-print-directory fixed-m3-cycle-bench BUILD=$(BUILD)
 	@$(MAKE) --no-print-directory F1_CORE=float $(BUILD)/fw/stm32f1/lineloc-f1-measure.elf BUILD=$(BUILD)
 	@$(MAKE) --no-print-directory F1_CORE=fixed $(BUILD)/fw/stm32f1-fixed/lineloc-f1-measure.elf BUILD=$(BUILD)
+	@$(MAKE) --no-print-directory F1_PART=cb F1_CORE=fixed $(BUILD)/fw/stm32f1cb-fixed/lineloc-f1-measure.elf BUILD=$(BUILD)
 	@python3 tools/fixed/f103_image.py --nm $(ARM_PREFIX)nm --float $(BUILD)/fw/stm32f1/lineloc-f1-measure.elf \
-	    --fixed $(BUILD)/fw/stm32f1-fixed/lineloc-f1-measure.elf --out docs/results/fixed-f103-image.md
+	    --fixed $(BUILD)/fw/stm32f1-fixed/lineloc-f1-measure.elf \
+	    --fixed-cb $(BUILD)/fw/stm32f1cb-fixed/lineloc-f1-measure.elf --out docs/results/fixed-f103-image.md

@@ -5,8 +5,9 @@ link-time optimisation (`F1_LTO=-fcallgraph-info=su`), tools/stack_depth.py sums
 deepest chain from `main`. Interrupts stack on top of it: the port runs three preemption levels
 (SysTick 0x40, the UART and its DMA 0x50, CAN 0x60: clock_f1.c, uart_f1.c, can_f1.c), each level
 the Cortex-M3's 32 B exception frame plus its handler's own deepest chain. The thread's deepest
-chain plus one handler of each level must fit the image's .stack. Both cores: the float one is
-what `make firmware` ships, the fixed one is issue 16's. A round of size work that moved 128-bit
+chain plus one handler of each level must fit the image's .stack. Both images `make firmware`
+ships: the C8 with the float core and the CB with the fixed one (issue 16; the same objects as the
+C8's fixed build but flash_f1.c's bank address). A round of size work that moved 128-bit
 helpers out of line took the fixed image's configuration check from 1,956 to 2,100 B unnoticed:
 this is the check that would have said so.
 """
@@ -33,10 +34,11 @@ EXC_FRAME_B = 32  # R0-R3, R12, LR, PC, xPSR (no FPU on the M3)
 
 def _build(core: str) -> Path:
     build = Path(os.environ.get("BUILD", "build")) / "stack"
-    sub = "stm32f1-fixed" if core == "fixed" else "stm32f1"
+    part = "cb" if core == "fixed" else "c8"
+    sub = "stm32f1cb-fixed" if core == "fixed" else "stm32f1"
     elf = f4_build.ROOT / build / "fw" / sub / "lineloc-f1-measure.elf"
     res = subprocess.run(
-        ["make", "--no-print-directory", f"BUILD={build}", f"F1_CORE={core}",
+        ["make", "--no-print-directory", f"BUILD={build}", f"F1_PART={part}", f"F1_CORE={core}",
          "F1_LTO=-fcallgraph-info=su", str(elf.relative_to(f4_build.ROOT))],
         cwd=f4_build.ROOT, capture_output=True, text=True, timeout=f4_build.BUILD_TIMEOUT_S,
         check=False)

@@ -5,9 +5,10 @@ The STM32F103 has no FPU: every float operation is a libgcc soft-float call (iee
 integers and the app's and drivers' few real operations (the CAN codec's scaling, covariance and
 angle wrap, the parameter checks and values, the config store's 8-byte records) go through
 lineloc/f32i.h, integer code on the binary32 bit patterns (bit for bit the float results:
-tests/unit/test_f32i.c, test_f32i_paths.c). This pins it: the measurement link of
-`make fw-stm32f1 F1_CORE=fixed` (the image's code; the budget check is not this test's) defines
-no soft-float or soft-double routine and no libm function, and no function calls one.
+tests/unit/test_f32i.c, test_f32i_paths.c). This pins it: the image `make firmware` ships on the
+fixed core, the STM32F103CB's (`make fw-stm32f1 F1_PART=cb`, the C8's code but for the
+configuration pages' address), defines no soft-float or soft-double routine and no libm function,
+and no function calls one.
 """
 
 from __future__ import annotations
@@ -37,9 +38,9 @@ SOFT_RE = re.compile(
 
 def _elf() -> Path:
     build = os.environ.get("BUILD", "build")
-    elf = f4_build.build_dir() / "fw" / "stm32f1-fixed" / "lineloc-f1-measure.elf"
+    elf = f4_build.build_dir() / "fw" / "stm32f1cb-fixed" / "lineloc-f1.elf"
     res = subprocess.run(
-        ["make", "--no-print-directory", f"BUILD={build}", "F1_CORE=fixed",
+        ["make", "--no-print-directory", f"BUILD={build}", "F1_PART=cb", "F1_CORE=fixed",
          str(elf.relative_to(f4_build.ROOT))],
         cwd=f4_build.ROOT, capture_output=True, text=True, timeout=f4_build.BUILD_TIMEOUT_S,
         check=False)

@@ -1,7 +1,8 @@
 /* stm32f1 port: the two config banks in the last two flash pages (RM0008 3.3.3: the medium-density
  * F103C8 has 1 KiB pages; PM0075 "STM32F10xxx Flash memory microcontrollers" for the sequences).
- *   bank 0 = page 62 at 0x0800F800, bank 1 = page 63 at 0x0800FC00, 1 KiB each; the linker script
- *   keeps code out of them (region CFG).
+ *   bank 0 = page 62 at 0x0800F800, bank 1 = page 63 at 0x0800FC00, 1 KiB each, on the 64 KiB C8;
+ *   pages 126 and 127 (0x0801F800, 0x0801FC00) on the 128 KiB CB (the same medium-density pages;
+ *   port.mk gives LLOC_F1_FLASH_KIB); the linker script keeps code out of them (region CFG).
  * Erase: unlock (KEYR 0x45670123, 0xCDEF89AB), PER, AR, STRT, wait BSY (bounded), lock, then check
  * every byte reads 0xFF. Program: half-words (PG); a half-word can only be programmed when it is
  * erased (0xFFFF) -- the hardware refuses anything else with PGERR -- so a write that would change
@@ -13,8 +14,12 @@
 
 #include "lineloc/hal.h"
 
+#ifndef LLOC_F1_FLASH_KIB
+#define LLOC_F1_FLASH_KIB 64  /* the C8 */
+#endif
+_Static_assert(LLOC_F1_FLASH_KIB == 64 || LLOC_F1_FLASH_KIB == 128, "a medium-density F103: C8 or CB");
 #define PRV_BANK_SIZE 1024u
-#define PRV_BANK0 0x0800F800u
+#define PRV_BANK0 (0x08000000u + ((uint32_t)LLOC_F1_FLASH_KIB - 2u) * PRV_BANK_SIZE)
 #define PRV_KEY1 0x45670123u
 #define PRV_KEY2 0xCDEF89ABu
 /* BSY bound: page erase max 40 ms, half-word program max 70 us (datasheet); at 72 MHz a pass of
