@@ -106,6 +106,19 @@ $(TGT_FX_HOST): $(TGT_FX_SRC) tests/target/tio_stdio.c $(wildcard tests/target/*
 	$(SAY) "  CC  $@"
 	$(Q)$(CC) $(TGT_FX_CAPS) $(WARN) -Ifirmware/core/include -O2 -g -fsanitize=undefined -fno-sanitize-recover=undefined \
 	    $(filter %.c,$^) -lm -o $@
+# the same image as the STM32F103CB builds it (LLOC_F1_FLASH_KIB 128: f1_caps.h's speed build), for
+# the cycle count of the fixed image `make firmware` ships (the same integers: the knob only inlines)
+TGT_FXS_OBJ := $(patsubst %.c,$(TGT_DIR)/m3fxs/obj/%.o,$(TGT_FX_SRC) tests/target/tio_semi.c) $(TGT_DIR)/m3/obj/qemu_startup.o
+TGT_FXS_ELF := $(TGT_DIR)/qemu_fixed_m3_cb.elf
+$(TGT_DIR)/m3fxs/obj/%.o: %.c tests/target/target.mk
+	@mkdir -p $(dir $@)
+	$(SAY) "  CC  $@"
+	$(Q)$(TGT_CC) $(TGT_M3_CPU) $(TGT_FX_CAPS) -DLLOC_F1_FLASH_KIB=128 $(WARN) -Ifirmware/core/include -Os -g \
+	    -ffunction-sections -fdata-sections -fno-common -MMD -MP -c $< -o $@
+$(TGT_FXS_ELF): $(TGT_FXS_OBJ) tests/target/qemu_lm3s6965.ld $(TGT_LDS)
+	$(SAY) "  LD  $@"
+	$(Q)$(TGT_CC) $(TGT_M3_CPU) $(TGT_LDFLAGS) -Tqemu_lm3s6965.ld -o $@ $(TGT_FXS_OBJ) -lm
+	$(Q)$(TGT_SIZE) $@
 # the float core built the same way (the F103's capacities, -Os, soft float): the cycle-cost
 # comparison of tools/fixed/m3_cycle_insns.py (make fixed-m3-cycle-bench)
 TGT_F1F_OBJ := $(patsubst %.c,$(TGT_DIR)/m3fx/obj/%.o,$(CORE_SRC) tests/target/qemu_core_main.c tests/target/llqi.c \
@@ -126,8 +139,9 @@ TGT_PROF_PLUGIN := $(TGT_DIR)/libinsn_prof.so
 $(TGT_PROF_PLUGIN): tools/qemu/insn_prof.c $(QEMU_PLUGIN_ARGS) tools/qemu/build_plugin.sh | $(TGT_PLUGIN)
 	$(Q)tools/qemu/build_plugin.sh $(TGT_DIR) insn_prof
 .PHONY: fixed-m3-cycle-bench
-fixed-m3-cycle-bench: $(TGT_FX_ELF) $(TGT_F1F_ELF) $(TGT_PLUGIN) $(TGT_PROF_PLUGIN) lib venv
+fixed-m3-cycle-bench: $(TGT_FX_ELF) $(TGT_FXS_ELF) $(TGT_F1F_ELF) $(TGT_PLUGIN) $(TGT_PROF_PLUGIN) lib venv
 	@LINELOC_LIB_DIR=$(abspath $(LIB_DIR)) $(PY) tools/fixed/m3_cycle_insns.py --fixed $(TGT_FX_ELF) \
+	    --fixed-cb $(TGT_FXS_ELF) \
 	    --float $(TGT_F1F_ELF) --plugin $(abspath $(TGT_PLUGIN)) --prof-plugin $(abspath $(TGT_PROF_PLUGIN)) \
 	    --nm $(ARM_PREFIX)nm --objdump $(ARM_PREFIX)objdump --out docs/results/fixed-m3-cycle.md
 # the fixed and the float core linked alone for the M3 as the F103 image links them

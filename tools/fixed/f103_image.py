@@ -41,8 +41,8 @@ def verdict(value: int, limit: int) -> str:
     return "met" if value <= limit else f"**not met** (+{value - limit:,} B)"
 
 
-# the image's source files by part of the system, to set the two cores' images side by side (a file
-# name belongs to one part on either core; the rest is the app, the drivers, the port, the C library)
+# the image's source files by part of the system, to set the two cores' images side by side (a
+# file name belongs to one part on either core; the rest: the app, the drivers, the port, libc)
 PARTS = (
     ("line extraction", re.compile(r"^lines(_fx)?\.c$")),
     ("EKF", re.compile(r"^ekf(_fx\w*)?\.[ch]$")),
@@ -101,9 +101,9 @@ def main(argv: list[str] | None = None) -> int:
         "Written by `make target-bench` (tools/fixed/f103_image.py) from port.mk's measurement",
         "links (`make fw-stm32f1 [F1_PART=c8|cb] F1_CORE=float|fixed`: the same objects with room",
         "to spare). Flash is text + data, RAM is .data + .bss + .noinit + the 2 KiB stack (the",
-        "linker script's `__flash_used`, `__ram_used`); the budget is the part's flash less its two",
-        "configuration pages, and its 20 KiB of RAM. `make firmware` ships the C8 with the float core",
-        "and the CB with the fixed one.",
+        "linker script's `__flash_used`, `__ram_used`); the budget is the part's flash less its",
+        "two configuration pages, and its 20 KiB of RAM. `make firmware` ships the C8 with the",
+        "float core and the CB with the fixed one.",
         "",
         "| part | core | flash | RAM | budget | |",
         "|---|---|---:|---:|---:|---|",
@@ -136,9 +136,9 @@ def main(argv: list[str] | None = None) -> int:
     order = [p for p, _ in PARTS] + ["no line information (constant tables, library code, padding)",
                                      REST]
     lines += [
-        "Where the two C8 images' .text differ, by part of the system (tools/fixed/elf_by_file.py:",
-        "the DWARF line table, LTO's inlining counted in the file the code is written in; the files",
-        "of each part in the last column):",
+        "Where the two C8 images' .text differ, by part of the system",
+        "(tools/fixed/elf_by_file.py: the DWARF line table, LTO's inlining counted in the file the",
+        "code is written in; the files of each part in the last column):",
         "",
         "| part | float core | fixed core | fixed - float | files |",
         "|---|---:|---:|---:|---|",
@@ -150,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(f"| {p} | {fparts[p]:,} | {xparts[p]:,} | {xparts[p] - fparts[p]:+,} |"
                      f" {shown} |")
     lines += [f"| all .text | {fsize:,} | {xsize:,} | {xsize - fsize:+,} | |", ""]
-    for core, (size, per, _) in zip(("float", "fixed"), per_core):
+    for core, (size, per, _) in zip(("float", "fixed"), per_core, strict=True):
         lines += [
             f"The {core} C8 image's {size:,} B of .text by file (files over 500 B):",
             "",

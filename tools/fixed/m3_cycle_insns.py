@@ -187,7 +187,9 @@ def profile(elf: Path, inp: Path, plugin: Path, nm: str, objdump: str, tmp: Path
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--fixed", type=Path, required=True)
+    ap.add_argument("--fixed", type=Path, required=True, help="the fixed core as the C8 builds it")
+    ap.add_argument("--fixed-cb", type=Path,
+                    help="the fixed core as the STM32F103CB builds it (f1_caps.h's speed build)")
     ap.add_argument("--float", dest="flt", type=Path, required=True)
     ap.add_argument("--plugin", type=Path, required=True)
     ap.add_argument("--nm", default="arm-none-eabi-nm")
@@ -203,11 +205,13 @@ def main() -> None:
         n = qemu_io.write_input(inp, log, "lrf_camera")
         c_flt, b_flt = count(a.flt, inp, a.plugin, a.nm, tmp)
         c_fx, b_fx = count(a.fixed, inp, a.plugin, a.nm, tmp)
+        c_cb = count(a.fixed_cb, inp, a.plugin, a.nm, tmp)[0] if a.fixed_cb else None
         cpi = {}
         if a.prof_plugin is not None:
-            for core, elf in (("float", a.flt), ("fixed", a.fixed)):
-                cpi[core] = profile(elf, inp, a.prof_plugin, a.nm, a.objdump, tmp)
-    if len(c_flt) != n or len(c_fx) != n:
+            for core, elf in (("float", a.flt), ("fixed", a.fixed), ("cb", a.fixed_cb)):
+                if elf is not None:
+                    cpi[core] = profile(elf, inp, a.prof_plugin, a.nm, a.objdump, tmp)
+    if len(c_flt) != n or len(c_fx) != n or (c_cb is not None and len(c_cb) != n):
         sys.exit(f"error: {len(c_flt)} / {len(c_fx)} counted cycles of {n}")
     busy = np.asarray([k for k in range(n) if k > 0])  # the first step only primes the encoders
 
@@ -216,8 +220,10 @@ def main() -> None:
         return int(np.median(w)), int(np.percentile(w, 90)), int(w.max())
 
     sf, sx = stats(c_flt), stats(c_fx)
+    sc = stats(c_cb) if c_cb is not None else None
     ratio_med, ratio_max = sf[0] / sx[0], sf[2] / sx[2]
     ok = ratio_med >= GOAL_RATIO and ratio_max >= GOAL_RATIO
+    cb_name = "fixed point, the CB's speed build"
     budget = GOAL_CPU * F_CPU_HZ * CYCLE_S  # cycles of the 72 MHz core in 10 % of 100 ms
     lines = [
         "# The localizer cycle on the Cortex-M3: fixed point against soft float",
@@ -234,10 +240,20 @@ def main() -> None:
         "| core | median | p90 | max |",
         "|---|---:|---:|---:|",
         f"| float, soft float (`lloc_loc_step`) | {sf[0]:,} | {sf[1]:,} | {sf[2]:,} |",
-        f"| fixed point (`lloc_loc_fx_step`) | {sx[0]:,} | {sx[1]:,} | {sx[2]:,} |",
+        f"| fixed point (`lloc_loc_fx_step`), the C8's size build | {sx[0]:,} | {sx[1]:,} |"
+        f" {sx[2]:,} |",
+    ]
+    if sc is not None:
+        lines.append(f"| {cb_name} (`LLOC_F1_FLASH_KIB 128`) | {sc[0]:,} | {sc[1]:,} | {sc[2]:,} |")
+    lines += [
         "",
         f"Float / fixed: median {ratio_med:.2f}x, max {ratio_max:.2f}x (goal: at least "
-        f"{GOAL_RATIO:g}x on both): **{'met' if ok else 'not met'}**.",
+        f"{GOAL_RATIO:g}x on both): **{'met' if ok else 'not met'}**"
+        + (f"; the CB's build {sf[0] / sc[0]:.2f}x / {sf[2] / sc[2]:.2f}x." if sc else "."),
+        "",
+        "The size build is what the fixed core needs on the 64 KiB C8",
+        "(`LLOC_CFG_FX_SPEED_INLINE 0`); the 128 KiB CB, the part `make firmware` builds the fixed",
+        "core for, takes the speed build (f1_caps.h): the same integers, about 7 kB more flash.",
         "",
         "## CPU share at 72 MHz, 10 Hz",
         "",
@@ -250,11 +266,12 @@ def main() -> None:
         "| core | CPI 1.0 | CPI 1.5 | CPI 2.0 | goal |",
         "|---|---:|---:|---:|---|",
     ]
-    for name, s in (
-        ("float, soft float (max cycle)", sf),
-        ("fixed point (max cycle)", sx),
-        ("fixed point (median cycle)", (sx[0], 0, sx[0])),
-    ):
+    share_rows = [("float, soft float (max cycle)", sf), ("fixed point, C8 (max cycle)", sx),
+                  ("fixed point, C8 (median cycle)", (sx[0], 0, sx[0]))]
+    if sc is not None:
+        share_rows += [(f"{cb_name} (max cycle)", sc),
+                       (f"{cb_name} (median cycle)", (sc[0], 0, sc[0]))]
+    for name, s in share_rows:
         shares = [s[2] * cpi / (F_CPU_HZ * CYCLE_S) for cpi in (1.0, 1.5, 2.0)]
         lines.append(
             f"| {name} | " + " | ".join(f"{v:.1%}" for v in shares) + f" | < {GOAL_CPU:.0%} |"
@@ -263,7 +280,8 @@ def main() -> None:
         "",
         f"10 % of a 100 ms cycle at 72 MHz is {budget:,.0f} clock cycles; the fixed core's worst "
         f"cycle fits it up to a CPI of {budget / sx[2]:.2f}, its median up to "
-        f"{budget / sx[0]:.2f}.",
+        f"{budget / sx[0]:.2f}"
+        + (f" (the CB's build: {budget / sc[2]:.2f}, {budget / sc[0]:.2f})." if sc else "."),
         "",
     ]
     if cpi:
@@ -281,11 +299,14 @@ def main() -> None:
             "| goal |",
             "|---|---:|---:|---:|---|---|",
         ]
-        for core, s_ in (("float", sf), ("fixed", sx)):
+        names = {"float": "float, soft float", "fixed": "fixed point, C8", "cb": cb_name}
+        for core, s_ in (("float", sf), ("fixed", sx), ("cb", sc)):
+            if core not in cpi or s_ is None:
+                continue
             ins, lo, hi, fl = cpi[core]
             r = [x / ins for x in (lo, hi, fl)]
             sh = " / ".join(f"{s_[2] * x / (F_CPU_HZ * CYCLE_S):.1%}" for x in r)
-            name = "float, soft float" if core == "float" else "fixed point"
+            name = names[core]
             lines.append(f"| {name} | {r[0]:.2f} | {r[1]:.2f} | {r[2]:.2f} | {sh} "
                          f"| < {GOAL_CPU:.0%} |")
         lines.append("")

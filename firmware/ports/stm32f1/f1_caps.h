@@ -51,11 +51,17 @@
  * (LLOC_APP_MAX_UART_BYTES_PER_POLL) in more, smaller reads from the port's rings; the parsers
  * stream, so nothing else changes. 192 B of RAM, which the fixed-core image needs (docs/app.md). */
 #define LLOC_CFG_APP_RX_CHUNK 64u
-/* Issue 16 (docs/fixed-point-localizer.md, "Size on the F103"): fixed.h's small 64/128-bit
- * operations left to the compiler (plain inline) rather than forced inline everywhere: the fixed
- * core's code must fit beside the app in 56 KiB; the same integers, fewer instructions saved. */
+/* Issue 16 (docs/fixed-point-localizer.md, "Size on the F103"): on the 64 KiB C8, fixed.h's small
+ * 64/128-bit operations left to the compiler (plain inline) rather than forced inline everywhere:
+ * the fixed core's code must fit beside the app; the same integers, fewer instructions saved. The
+ * 128 KiB CB (port.mk: LLOC_F1_FLASH_KIB 128) has the flash for the speed build (about 7 kB more,
+ * "The F103 image"). No other capacity differs between the two parts: they have the same RAM. */
 #ifndef LLOC_CFG_FX_SPEED_INLINE /* -DLLOC_CFG_FX_SPEED_INLINE=1 measures the speed build */
+#if defined(LLOC_F1_FLASH_KIB) && LLOC_F1_FLASH_KIB >= 128
+#define LLOC_CFG_FX_SPEED_INLINE 1
+#else
 #define LLOC_CFG_FX_SPEED_INLINE 0
+#endif
 #endif
 
 /* Issue 16: fixed-core features the F103 leaves out (docs/fixed-point-localizer.md, "Features left
