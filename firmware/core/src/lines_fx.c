@@ -1114,6 +1114,120 @@ typedef struct {
 } prv_fx_deskew_t;
 #endif
 
+/* ---- the beams' directions: a rotation recurrence ----------------------------------------- */
+
+/*
+ * Beam i's direction (cos, sin) of start + i inc (eqs. 17-18). lloc_fx_sincos (some 180
+ * instructions on the M3) is taken for a beam only every PRV_DIR_K beam indices (a seed, the
+ * exact angle of that beam); between seeds the direction is rotated by the increment once per
+ * beam index, skipped beams included (four 32 x 32 -> 64-bit products, a few tens of
+ * instructions), so that it follows i, not the count of points. A run of more than PRV_DIR_GAP
+ * skipped beams is seeded instead (cheaper than its rotations). Increments above 2^-8 turn (no
+ * LRF has one) seed every beam: the values of lloc_fx_sincos as before.
+ *
+ * The error bound (Q2.30 LSBs, 2^-30; a direction error e moves a point at range r by r e):
+ *  - the increment: 1 - cos and sin in Q36 from |inc| in rad in Q36 (|inc| rounded to Q40 turns,
+ *    2 pi in Q29, one rounding: 0.95 unit of 2^-36 together) by their series to the fifth power
+ *    (remainder below 2^-41 for |inc| <= 2^-8 turn = 0.0245 rad; each term's rounding, 1.2 units
+ *    together): each within 2.2 units of 2^-36, 0.035 LSB. The rotation uses one (1 - cos, sin)
+ *    pair for both rows, so its error is a scaled rotation: per step at most 0.035 LSB of
+ *    |(c, s)| and 0.035 LSB (2^-30 rad) of angle;
+ *  - each step rounds c and s once (floor(x + 1/2)): at most 0.5 LSB each, 0.71 LSB as a vector,
+ *    both of its radial (|(c, s)|) and its tangential (angle) part;
+ *  - so per step at most 0.75 LSB of |(c, s)| and 0.75 LSB of angle; the rotation by the exact
+ *    angle keeps the errors' length, so over the K - 1 = 31 steps from a seed at most 23.3 LSB
+ *    of each (both 1.4e-6 m at 65 m range), 23.5 LSB as a vector, plus the seed's own error
+ *    (lloc_fx_sincos: 0.8 LSB a component, 1.13 as a vector).
+ *  - Against lloc_fx_sincos of beam i's own angle (what prv_points took before): also the two
+ *    angles' BAM32 rounding (0.5 unit each, 1.57 LSB together) and that call's 0.8 LSB: at most
+ *    1.13 + 23.5 + 1.57 + 0.8 = 27.0 LSB a component, 1.6e-6 m at 65 m range (the points' Q14 is
+ *    6.1e-8 m; the bounds of issue 16 are 1 mm). test_lines_fx_dir.c checks this bound on whole
+ *    scans.
+ * Nothing accumulates beyond one seed's K beams: every seed restarts from the exact value.
+ */
+#define PRV_DIR_K 32                                 /* beam indices per seed */
+#define PRV_DIR_GAP 8                                /* skipped beams above which a seed is cheaper */
+#define PRV_DIR_INC_MAX ((uint64_t)1 << 40)          /* 2^-8 turn in Q16.48 */
+#define PRV_TWO_PI_Q29 ((uint64_t)3373259426u)      /* round(2 pi 2^29), < 2^32 */
+
+typedef struct {
+    int32_t omc_q36;  /* 1 - cos inc, Q36 (< 2^25.3) */
+    int32_t sin_q36;  /* sin inc, Q36 (|.| < 2^30.7) */
+    int32_t c;        /* cos, sin of beam index at, Q2.30 */
+    int32_t s;
+    int32_t at;       /* the beam index of (c, s) */
+    int32_t seed;     /* the beam index of the last seed */
+    int32_t k;        /* beam indices per seed: PRV_DIR_K, or 1 (every beam seeded) */
+} prv_fx_dir_t;
+
+/* round(v / 2^36), floor(v / 2^36 + 1/2), for |v| < 2^62: on v + 2^62 (non-negative, no sign
+ * tests; the conversion to uint64_t is modulo 2^64, so the sum is exact) */
+LLOC_FX_ALWAYS_INLINE int32_t prv_rnd36(int64_t v)
+{
+    const uint64_t u = (uint64_t)v + ((uint64_t)1 << 62) + ((uint64_t)1 << 35);
+    return (int32_t)((int64_t)(u >> 36) - (int64_t)67108864);  /* 2^62 / 2^36 = 2^26 */
+}
+
+/* (c, s) rotated by the increment: c - ((1 - cos) c + sin s), s + (sin c - (1 - cos) s). |c|, |s|
+ * <= 2^30 + 28 (the bound above): each sum below 2^30.1 2^30.7 < 2^61. */
+LLOC_FX_ALWAYS_INLINE void prv_dir_step(prv_fx_dir_t *d)
+{
+    const int64_t c = d->c;
+    const int64_t s = d->s;
+    const int32_t dc = prv_rnd36(c * d->omc_q36 + s * d->sin_q36);
+    const int32_t ds = prv_rnd36(c * d->sin_q36 - s * d->omc_q36);
+    d->c -= dc;
+    d->s += ds;
+    d->at++;
+}
+
+/* The increment's rotation from scan->increment_turn_q48 (the bound above), and no seed yet */
+static void prv_dir_init(const lloc_fx_scan_t *scan, prv_fx_dir_t *d)
+{
+    const int64_t inc = scan->increment_turn_q48;
+    const uint64_t mag = inc < 0 ? (uint64_t)0 - (uint64_t)inc : (uint64_t)inc;
+    d->c = LLOC_Q30_ONE;
+    d->s = 0;
+    d->seed = -PRV_DIR_K;  /* beam 0 and any other are seeded first */
+    d->at = d->seed;
+    d->k = 1;
+    d->omc_q36 = 0;
+    d->sin_q36 = 0;
+    if (mag > PRV_DIR_INC_MAX) {
+        return;  /* no LRF: every beam seeded */
+    }
+    d->k = PRV_DIR_K;
+    const uint64_t m40 = (mag + 128u) >> 8;  /* Q40 turns, <= 2^32: m40 2 pi Q29 + 2^32 < 2^64 */
+    const int64_t t = (int64_t)((m40 * PRV_TWO_PI_Q29 + ((uint64_t)1 << 32)) >> 33);  /* rad, Q36, < 2^30.7 */
+    const int64_t t2 = prv_urshr_hot(t * t, 36u);   /* < 2^25.3 */
+    const int64_t t3 = prv_urshr_hot(t * t2, 36u);  /* < 2^20 */
+    const int64_t t4 = prv_urshr_hot(t2 * t2, 36u); /* < 2^14.6 */
+    const int64_t t5 = prv_urshr_hot(t2 * t3, 36u); /* < 2^9.3 */
+    /* sin = t - t^3/6 + t^5/120, 1 - cos = t^2/2 - t^4/24; the quotients of 32-bit values */
+    const int64_t sn = t - (int64_t)(((uint32_t)t3 + 3u) / 6u) + (int64_t)(((uint32_t)t5 + 60u) / 120u);
+    d->sin_q36 = (int32_t)(inc < 0 ? -sn : sn);
+    d->omc_q36 = (int32_t)((((uint32_t)t2 + 1u) / 2u) - (((uint32_t)t4 + 12u) / 24u));
+}
+
+/* The direction of beam i (i not below the last call's): a seed, or rotations up to i */
+static void prv_dir_at(const lloc_fx_scan_t *scan, prv_fx_dir_t *d, uint16_t i, lloc_q2_30_t dir[2])
+{
+    const int32_t ii = (int32_t)i;
+    if (ii - d->seed >= d->k || ii - d->at > PRV_DIR_GAP) {
+        /* the exact angle start + i inc (the increment rounded once, not summed) */
+        const int64_t off = lloc_fx_rshr64_hot((int64_t)i * scan->increment_turn_q48, 16u);
+        const lloc_bam32_t ang = lloc_fx_angle_add(scan->start_bam32, lloc_fx_bam32_from_i64(off));
+        lloc_fx_sincos(ang, &d->s, &d->c);
+        d->seed = ii;
+        d->at = ii;
+    }
+    while (d->at < ii) {
+        prv_dir_step(d);
+    }
+    dir[0] = d->c;
+    dir[1] = d->s;
+}
+
 static LLOC_FX_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_scan_t *scan,
                                              const prv_fx_deskew_t *dsk, lloc_lines_fx_work_t *w, size_t *n_pts,
                                              lloc_lines_stats_t *st, lloc_fx_stats_t *fx)
@@ -1127,6 +1241,8 @@ static LLOC_FX_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg,
     (void)memset(w->gap, 0, ((nb + 31u) / 32u) * sizeof w->gap[0]);
     lloc_fx_point_t prev = {0, 0};
     size_t n = 0;
+    prv_fx_dir_t bd;
+    prv_dir_init(scan, &bd);
     for (uint16_t i = 0; i < nb; ++i) {
         if (scan->status[i] != LLOC_BEAM_OK) {
             st->n_invalid++;
@@ -1141,16 +1257,11 @@ static LLOC_FX_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg,
             st->n_too_far++;
             continue;
         }
-        /* eqs. 17-18: beam angle start + i inc (the increment rounded once per beam, not summed) */
-        const int64_t off = lloc_fx_rshr64_hot((int64_t)i * scan->increment_turn_q48, 16u);
-        const lloc_bam32_t ang = lloc_fx_angle_add(scan->start_bam32, lloc_fx_bam32_from_i64(off));
-        lloc_q2_30_t sn;
-        lloc_q2_30_t cs;
-        lloc_fx_sincos(ang, &sn, &cs);
-        const lloc_q2_30_t dir[2] = {cs, sn};
+        lloc_q2_30_t dir[2];  /* eqs. 17-18: (cos, sin) of start + i inc */
+        prv_dir_at(scan, &bd, i, dir);
         int32_t xy[2];
         for (unsigned k = 0; k < 2u; ++k) {
-            xy[k] = (int32_t)lloc_fx_rshr64_hot((int64_t)r32 * dir[k], 16u);  /* Q30 mm -> Q14, |.| <= 65535 mm */
+            xy[k] = (int32_t)lloc_fx_rshr64_hot((int64_t)r32 * dir[k], 16u);  /* Q30 mm -> Q14, below 2^30.01 (|dir| <= 2^30 + 28) */
         }
         lloc_fx_point_t p = {xy[0], xy[1]};
 #if LLOC_CFG_FX_LINES_DESKEW
