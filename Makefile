@@ -7,7 +7,7 @@
 #   make lib      the C core as shared libraries for the host tool (float and double builds)
 #   make fw-posix the firmware's posix SIL port, build/fw/posix/lineloc-fw (fw-posix-fixed: on the fixed-point core)
 #   make lint-c   static analysis of the C firmware: cppcheck, clang-tidy, MISRA C:2012, call cycles (docs/misra.md)
-#   make firmware the STM32F407 and STM32F103 images (arm-none-eabi-gcc), sizes and budgets
+#   make firmware the STM32F407, STM32F103C8 (float) and STM32F103CB (fixed point) images (arm-none-eabi-gcc), sizes and budgets
 #   make fuzz     every parser and loader under libFuzzer, FUZZ_SECONDS each (docs/fuzzing.md)
 #   make fixed-compare / fixed-m3 / fixed-m3-bench / fixed-m3-profile   the fixed-point extractor vs the
 #                 double build on the CSAIL scans; its Cortex-M3 build (no float symbol, size, stack;
