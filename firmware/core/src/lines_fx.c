@@ -290,11 +290,55 @@ static LLOC_FX_OUTLINE void prv_sums_step(prv_fx_sums_t *s, lloc_fx_point_t p, b
 static void prv_sums_add(prv_fx_sums_t *s, lloc_fx_point_t p) { prv_sums_step(s, p, false); }
 static void prv_sums_sub(prv_fx_sums_t *s, lloc_fx_point_t p) { prv_sums_step(s, p, true); }
 
+/* the words of v = h 2^32 + l with l the signed low word, for |v| < 2^40 (|h| <= 2^8 + 1):
+ * so that every product of two words is one signed 32 x 32 -> 64-bit multiply */
+LLOC_FX_ALWAYS_INLINE void prv_words_s(int64_t v, int32_t *h, int32_t *l)
+{
+    *l = lloc_fx_priv_i32_bits((uint32_t)v);
+    *h = lloc_fx_priv_i32_bits((uint32_t)((uint64_t)(v - *l) >> 32));  /* v - l: a multiple of 2^32 */
+}
+
+/* a b exactly for |a|, |b| < 2^40 (the sums Sx, Sy; or a Q2.30 component and a sum): four
+ * signed 32 x 32-bit products of the words, p0 + p1 2^32 + p2 2^64 (|p0| <= 2^62, |p1| < 2^41,
+ * |p2| < 2^17), instead of the general 64 x 64 -> 128-bit lloc_fx_i128_mac_i64 (a call of some
+ * 40 instructions) */
+LLOC_FX_ALWAYS_INLINE lloc_fx_i128_t prv_mul_s1(int64_t a, int64_t b)
+{
+    int32_t ah;
+    int32_t al;
+    int32_t bh;
+    int32_t bl;
+    prv_words_s(a, &ah, &al);
+    prv_words_s(b, &bh, &bl);
+    const int64_t p0 = (int64_t)al * bl;
+    const int64_t p1 = (int64_t)ah * bl + (int64_t)al * bh;
+    const int32_t p2 = ah * bh;
+    const uint64_t p1s = (uint64_t)p1 << 32;
+    lloc_fx_i128_t r;
+    r.lo = (uint64_t)p0 + p1s;
+    const int64_t hi = (p0 < 0 ? -1 : 0) + (int64_t)lloc_fx_priv_i32_bits((uint32_t)((uint64_t)p1 >> 32)) + p2 + (r.lo < p1s ? 1 : 0);
+    r.hi = (uint64_t)hi;
+    return r;
+}
+
+/* a n modulo 2^128 for n < 2^16 and |a| < 2^94 (a sum S2 < 2^70): the high word a.hi as an
+ * int32 (no 64 x 64-bit multiply), the low one by two 32 x 32 -> 64-bit ones */
+LLOC_FX_ALWAYS_INLINE lloc_fx_i128_t prv_mul_n_hot(lloc_fx_i128_t a, uint32_t n)
+{
+    const uint64_t p0 = (uint64_t)(uint32_t)a.lo * n;
+    const uint64_t p1 = (uint64_t)(uint32_t)(a.lo >> 32) * n + (p0 >> 32);
+    lloc_fx_i128_t r;
+    r.lo = (p1 << 32) | (uint32_t)p0;
+    r.hi = (uint64_t)((int64_t)lloc_fx_priv_i32_bits((uint32_t)a.hi) * (int32_t)n) + (p1 >> 32);
+    return r;
+}
+
+/* n S2 - S1 S1' for each moment, exact (the same values as prv_mul_n and lloc_fx_i128_mac_i64
+ * gave), inline */
 static LLOC_FX_NOINLINE void prv_moments(const prv_fx_sums_t *s, prv_fx_mom_t *m)
 {
     for (unsigned i = 0; i < 3u; ++i) {
-        m->m[i] = prv_mul_n(s->s2[i], s->n);
-        lloc_fx_i128_mac_i64(&m->m[i], -s->s1[i >> 1], s->s1[(i + 1u) >> 1]);  /* |S| < 2^40: negated exactly */
+        m->m[i] = lloc_fx_i128_sub_hot(prv_mul_n_hot(s->s2[i], s->n), prv_mul_s1(s->s1[i >> 1], s->s1[(i + 1u) >> 1]));
     }
 }
 
@@ -308,17 +352,6 @@ static bool prv_h_above(prv_fx_h_t h, lloc_fx_i128_t tr)
     const int32_t k = h.shift + 46;
     const lloc_fx_i128_t q = lloc_fx_u128_shr_hot(tr, (unsigned)(k >= 0 ? k : -k));
     return q.hi == 0u && q.lo < (uint64_t)h.hn;
-}
-
-/* cp, sp of the half angle from cos 2phi, sin 2phi (Q2.30), the well-conditioned branch: the
- * larger of the two is sqrt((1 + |c2|) / 2), the other s2 / (2 times it) */
-static void prv_half_angle(int64_t c2, int64_t s2, int64_t *cp, int64_t *sp)
-{
-    const bool pos = c2 >= 0;
-    const int64_t big = (int64_t)lloc_fx_isqrt64((uint64_t)(LLOC_Q30_ONE + (pos ? c2 : -c2)) << 29);
-    const int64_t other = prv_div_round(s2 * (int64_t)536870912, (uint32_t)big);
-    *cp = pos ? big : other;
-    *sp = pos ? other : big;
 }
 
 /*
@@ -366,39 +399,66 @@ static LLOC_FX_OUTLINE uint32_t prv_unit(int32_t u, int32_t v, int64_t *ux, int6
     return len;
 }
 
-/* round((a . m24) / 2^10): a Q2.30 vector times a Q24 point (the centroid, m24 = S 2^10 / n
- * rounded) in Q44, in 64 bits (the products reach 2^70): each coordinate split into its Q14
- * part and the 10 bits below it ([0, 1024)). The Q14 part is int32: m24 lies between 2^10 times
- * the smallest and the largest member coordinate (int32 integers: the mean's rounding cannot leave
- * them), so each product is one 32 x 32 -> 64-bit multiply. */
-static int64_t prv_dot24(int32_t ax, int32_t ay, const int64_t *m24)
+/*
+ * round((a . S) / n) in Q44, half away from zero: a Q2.30 vector (|a_i| <= 2^30 + 1) dotted with
+ * the sums S (Q14, |S_i| < 2^40), i.e. a times the centroid, with one division (exact product,
+ * one rounding) instead of the centroid's two and a rounded dot product. |a . S| < 2^71.5, so its
+ * magnitude plus n / 2 has a top word below n / 4 (the quotient, |a . centroid|, is below 2^62
+ * for int32 coordinates, 2^61 for a scan's)
+ * and four 16-bit digits below it; n < 2^16 (LLOC_CFG_MAX_BEAMS <= 65000, asserted at
+ * prv_end_off), so each partial dividend r 2^16 + digit is below n 2^16 <= 2^32: one hardware
+ * division a digit, each quotient digit below 2^16.
+ */
+static int64_t prv_dot_mean(int32_t ax, int32_t ay, const prv_fx_sums_t *s)
 {
-    const int32_t a[2] = {ax, ay};
-    int64_t hi = 0;
-    int64_t lo = 0;
-    for (unsigned i = 0; i < 2u; ++i) {
-        const int64_t h = lloc_fx_asr64(m24[i], 10u);
-        hi += (int64_t)a[i] * (int32_t)h;
-        lo += (int64_t)a[i] * (int32_t)(m24[i] - h * 1024);
+    const lloc_fx_i128_t d = lloc_fx_i128_add_hot(prv_mul_s1(ax, s->s1[0]), prv_mul_s1(ay, s->s1[1]));
+    const bool neg = lloc_fx_i128_is_neg(d);
+    const uint32_t n = s->n;
+    const lloc_fx_i128_t a = lloc_fx_i128_add_hot(neg ? lloc_fx_i128_sub_hot(lloc_fx_i128_make(0u, 0u), d) : d,
+                                                  lloc_fx_i128_make(0u, (uint64_t)(n / 2u)));
+    /* the top word (below n / 4: the quotient is below 2^62) is the first remainder; then the
+     * four 16-bit digits of the low 64 bits */
+    const uint32_t w[2] = {(uint32_t)(a.lo >> 32), (uint32_t)a.lo};
+    uint32_t r = (uint32_t)a.hi;
+    uint32_t qd[4];
+    for (unsigned k = 0; k < 4u; ++k) {
+        const uint32_t t = (r << 16) | ((w[k >> 1] >> ((k & 1u) == 0u ? 16u : 0u)) & 0xFFFFu);
+        qd[k] = t / n;
+        r = t - qd[k] * n;
     }
-    return hi + lloc_fx_rshr64_hot(lo, 10u);
+    const uint64_t q = ((uint64_t)((qd[0] << 16) | qd[1]) << 32) | (uint64_t)((qd[2] << 16) | qd[3]);
+    return neg ? -(int64_t)q : (int64_t)q;
 }
 
-static void prv_centroid(const prv_fx_sums_t *s, int64_t *m24)
+/* The shift of the TLS normal w = (w0, w1) (the larger magnitude big in [2^30, 2^33)) to
+ * prv_unit's 31 bits: w / 2^k for the k in {0, 1, 2} that brings big below 2^31, each component
+ * rounded (half away from zero) and held to INT32_MAX, as prv_norm2 does */
+static void prv_w31(int64_t w0, int64_t w1, uint64_t big, int32_t *o)
 {
+    const unsigned k = (big >> 31) == 0u ? 0u : (big >> 32) == 0u ? 1u : 2u;
+    const int64_t w[2] = {w0, w1};
     for (unsigned i = 0; i < 2u; ++i) {
-        m24[i] = prv_div_round(s->s1[i] * 1024, s->n);  /* |S| < 2^40: no overflow */
+        const int64_t r = k == 0u ? w[i] : lloc_fx_rshr64_hot(w[i], k);
+        o[i] = (int32_t)(r > INT32_MAX ? INT32_MAX : r < -INT32_MAX ? -INT32_MAX : r);
     }
 }
 
 /*
  * prv_line_from_moments of lines.c: the line through the centroid with the moments m. TLS: the
- * half-angle formulas from cos 2phi = (a - c) / h, sin 2phi = 2b / h (square roots and divisions
- * only); slope variant (eq. 19): the normal is (-b, a) / |.|. The moments are exact; (a - c, 2b)
- * are taken to 31 bits (2^-31 of the direction) for the division. False when no unique line.
+ * normal is the eigenvector of lambda_min, from (u, v) = (a - c, 2b) taken to 31 bits (2^-31 of
+ * the direction) and hn = floor(|(u, v)|): (u - hn, v) and (-v, hn + u) are both multiples of it
+ * (2 hn sin phi (-sin phi, cos phi) and 2 hn cos phi (-sin phi, cos phi), phi the direction's
+ * angle: cos 2phi = u / hn, sin 2phi = v / hn), the first taken for u < 0 and the second for
+ * u >= 0 so that nothing cancels (the larger component hn + |u| >= hn); one normalisation
+ * (prv_unit) instead of the half-angle formulas' root and division after the unit (u, v). The
+ * sign is that of those formulas' (-sin phi, cos phi) on either branch. Error: u, v within 2^-31
+ * of the direction (2 phi: 2^-31.5 rad of phi), hn within 1 of 2^30 (the larger within 2^-30 of
+ * |w|: 2^-30 rad), the rounding to 31 bits 2^-31 rad, prv_unit's 2^-31 a component: below
+ * 2^-28.5 rad (4e-7 deg) in all. Slope variant (eq. 19): the normal is (-b, a) / |.|. False when
+ * no unique line.
  */
 static LLOC_FX_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t *s, const prv_fx_mom_t *m, prv_fx_line_t *l,
-                                               prv_fx_h_t *h_out, int64_t *m24)
+                                               prv_fx_h_t *h_out)
 {
     const lloc_fx_i128_t tr = lloc_fx_i128_add_hot(m->m[PRV_MA], m->m[PRV_MC]);
     if (lloc_fx_i128_is_zero(tr) || lloc_fx_i128_is_neg(tr)) {
@@ -410,42 +470,38 @@ static LLOC_FX_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sum
     if (!prv_norm2(d, uv, &h.shift)) {
         return false;  /* an isotropic cloud: no direction */
     }
-    int64_t c2;  /* cos 2phi */
-    int64_t s2;
-    h.hn = prv_unit(uv[0], uv[1], &c2, &s2);
+    const int64_t u = uv[0];
+    const int64_t v = uv[1];
+    h.hn = lloc_fx_isqrt64((uint64_t)prv_sq_i32(u) + (uint64_t)prv_sq_i32(v));  /* prv_unit's |.| of (u, v) */
     if (!prv_h_above(h, tr)) {
         return false;
     }
-    int64_t nx;
-    int64_t ny;
+    int32_t w[2];
 #if LLOC_CFG_FX_LINES_SLOPE_FIT
     if (fit == LLOC_LINES_FIT_SLOPE) {
         /* a > 64 eps tr, i.e. a 2^46 > tr (a < 2^81: the shift fits) */
         if (!(lloc_fx_i128_cmp(lloc_fx_u128_shl(m->m[PRV_MA], 46u), tr) > 0)) {
             return false;  /* eq. 19's denominator vanishes: a line parallel to the y axis */
         }
-        int32_t pq[2];
         int32_t sh;
         const lloc_fx_i128_t nb[2] = {lloc_fx_i128_neg(m->m[PRV_MB]), m->m[PRV_MA]};
-        if (!prv_norm2(nb, pq, &sh)) {
+        if (!prv_norm2(nb, w, &sh)) {
             return false;  /* not reached: a > 0 */
         }
-        (void)prv_unit(pq[0], pq[1], &nx, &ny);
     } else
 #else
     (void)fit;  /* TLS only: lloc_lines_fx_cfg_validate refused the slope fit */
 #endif
     {
-        int64_t cp;
-        int64_t sp;
-        prv_half_angle(c2, s2, &cp, &sp);
-        nx = -sp;  /* normal = direction turned by +90 degrees */
-        ny = cp;
+        const int64_t big = (int64_t)h.hn + (u < 0 ? -u : u);  /* in [2^30, 2^32.3) */
+        prv_w31(u < 0 ? -big : -v, u < 0 ? v : big, (uint64_t)big, w);
     }
+    int64_t nx;
+    int64_t ny;
+    (void)prv_unit(w[0], w[1], &nx, &ny);
     l->nx = (int32_t)nx;  /* |n| <= 2^30 (+ a rounding) */
     l->ny = (int32_t)ny;
-    prv_centroid(s, m24);
-    l->c = prv_dot24(l->nx, l->ny, m24);  /* c = n . centroid in Q44 (|c| <= 65535 mm: 2^60): the line passes through it */
+    l->c = prv_dot_mean(l->nx, l->ny, s);  /* c = n . centroid in Q44 (|c| <= 65535 mm: 2^60): the line passes through it */
     if (h_out != NULL) {
         *h_out = h;
     }
@@ -458,9 +514,8 @@ static bool prv_sums_line(uint8_t fit, const prv_fx_sums_t *s, prv_fx_line_t *l)
         return false;
     }
     prv_fx_mom_t m;
-    int64_t m24[2];
     prv_moments(s, &m);
-    return prv_line_from_moments(fit, s, &m, l, NULL, m24);
+    return prv_line_from_moments(fit, s, &m, l, NULL);
 }
 
 /* n . p - c in Q44 (|.| < 2^62) */
@@ -685,8 +740,7 @@ static LLOC_FX_NOINLINE bool prv_fit_line(uint8_t fit, const prv_fx_set_t *set, 
     prv_moments(&sm, &m);
     prv_fx_line_t l;
     prv_fx_h_t h;
-    int64_t m24[2];
-    if (!prv_line_from_moments(fit, &sm, &m, &l, &h, m24)) {
+    if (!prv_line_from_moments(fit, &sm, &m, &l, &h)) {
         return false;
     }
     if (l.c < 0) {  /* canonical: rho >= 0 */
@@ -696,7 +750,7 @@ static LLOC_FX_NOINLINE bool prv_fit_line(uint8_t fit, const prv_fx_set_t *set, 
     }
     f->l = l;
     f->n = sm.n;
-    f->e0_44 = prv_dot24(-l.ny, l.nx, m24);  /* t . centroid, t = (-ny, nx) */
+    f->e0_44 = prv_dot_mean(-l.ny, l.nx, &sm);  /* t . centroid, t = (-ny, nx) */
     const lloc_fx_i128_t tr = lloc_fx_i128_add(m.m[PRV_MA], m.m[PRV_MC]);
     lloc_fx_i128_t ssr = prv_ssr(&m, h);
     const lloc_fx_i128_t half = lloc_fx_u128_shr(tr, 1u);
