@@ -6,7 +6,9 @@
  *     other divisors (counts, roots), and for dividends at the ties, at the extremes (|num| up to
  *     2^63 - den - 1) and at random (branch fxspd3a);
  *   - the division by a shared reciprocal (prv_div_recip, prv_recip62) against prv_div_round and
- *     __int128, and prv_norm2 on 32-bit words against its definition on __int128 (branch fxspd3b).
+ *     __int128, and prv_norm2 on 32-bit words against its definition on __int128 (branch fxspd3b);
+ *   - the refit's word products (prv_moments: n S2 - S1 S1') and prv_dot_mean's division by n on
+ *     16-bit digits against __int128, across their input bounds (branch fx5b).
  */
 #include "test_util.h"
 
@@ -224,6 +226,94 @@ static void test_norm2_matches_int128(void **state)
     }
 }
 
+static t_i128_t from_fx(lloc_fx_i128_t v) { return (t_i128_t)(((t_u128_t)v.hi << 64) | v.lo); }
+
+/* a random int64 of magnitude below 2^bits (either sign; sometimes the bound itself less one) */
+static int64_t t_rand_bits(lloc_rng_t *s, unsigned bits, int i)
+{
+    const uint64_t m = ((uint64_t)1u << bits) - 1u;
+    const uint64_t a = (i & 7) == 0 ? m : (lloc_rng_u64(s) & m) >> (lloc_rng_u64(s) % (bits + 1u));
+    return (lloc_rng_u64(s) & 1u) != 0u ? -(int64_t)a : (int64_t)a;
+}
+
+/* prv_moments (inline 32 x 32-bit word products) equals n S2 - S1 S1' on __int128 for n < 2^16,
+ * |S1| < 2^40, |S2| < 2^70 */
+static void test_moments_match_int128(void **state)
+{
+    (void)state;
+    lloc_rng_t s;
+    lloc_rng_seed(&s, 0x5EED5B0Bu);
+    for (int i = 0; i < 200000; ++i) {
+        prv_fx_sums_t sm;
+        sm.n = 1u + (uint32_t)(lloc_rng_u64(&s) % 65000u);
+        t_i128_t s2[3];
+        for (unsigned k = 0; k < 2u; ++k) {
+            sm.s1[k] = t_rand_bits(&s, 40u, i + (int)k);
+        }
+        for (unsigned k = 0; k < 3u; ++k) {
+            const t_i128_t hi = (t_i128_t)t_rand_bits(&s, 6u, i + (int)k);
+            s2[k] = hi * ((t_i128_t)1 << 64) + (t_i128_t)lloc_rng_u64(&s);  /* |.| < 2^70 */
+            sm.s2[k] = to_fx(s2[k]);
+        }
+        prv_fx_mom_t m;
+        prv_moments(&sm, &m);
+        for (unsigned k = 0; k < 3u; ++k) {
+            const t_i128_t want = (t_i128_t)sm.n * s2[k] - (t_i128_t)sm.s1[k >> 1] * sm.s1[(k + 1u) >> 1];
+            assert_true(from_fx(m.m[k]) == want);
+        }
+    }
+}
+
+static void check_dot_mean(int32_t ax, int32_t ay, int64_t sx, int64_t sy, uint32_t n)
+{
+    prv_fx_sums_t sm;
+    prv_sums_reset(&sm);
+    sm.n = n;
+    sm.s1[0] = sx;
+    sm.s1[1] = sy;
+    const t_i128_t d = (t_i128_t)ax * sx + (t_i128_t)ay * sy;
+    const t_u128_t a = d < 0 ? (t_u128_t)(-d) : (t_u128_t)d;
+    const t_u128_t q = (2u * a + n) / (2u * (t_u128_t)n);  /* round half away from zero */
+    const int64_t want = d < 0 ? -(int64_t)q : (int64_t)q;
+    const int64_t got = prv_dot_mean(ax, ay, &sm);
+    if (got != want) {
+        print_error("prv_dot_mean(%d, %d, %lld, %lld, %u) = %lld, want %lld\n", ax, ay, (long long)sx, (long long)sy, n,
+                    (long long)got, (long long)want);
+    }
+    assert_true(got == want);
+}
+
+/* prv_dot_mean equals round((a . S) / n) on __int128 for |a_i| <= 2^30 + 1, n < 2^16 and sums of
+ * n int32 coordinates (|S_i| <= n 2^31): the extremes, the ties (a . S = k n + n / 2) and random */
+static void test_dot_mean_matches_int128(void **state)
+{
+    (void)state;
+    const int32_t amax = (1 << 30) + 1;
+    const uint32_t ns[] = {1u, 2u, 3u, 7u, 361u, 722u, 65000u};
+    for (size_t j = 0; j < sizeof ns / sizeof ns[0]; ++j) {
+        const int64_t smax = (int64_t)ns[j] * INT32_MAX;
+        const int64_t smin = (int64_t)ns[j] * INT32_MIN;
+        check_dot_mean(amax, amax, smax, smax, ns[j]);
+        check_dot_mean(-amax, amax, smax, smin, ns[j]);
+        check_dot_mean(amax, -amax, smin, smin, ns[j]);
+        check_dot_mean(0, amax, 0, smin, ns[j]);
+        check_dot_mean(1, 0, (int64_t)ns[j] / 2, 0, ns[j]);  /* a tie when n is odd: 1/2 up */
+        check_dot_mean(-1, 0, (int64_t)ns[j] / 2, 0, ns[j]);
+        check_dot_mean(0, 0, smax, smax, ns[j]);
+    }
+    lloc_rng_t s;
+    lloc_rng_seed(&s, 0xF5B0B5EEDu);
+    for (int i = 0; i < 300000; ++i) {
+        const uint32_t n = 1u + (uint32_t)(lloc_rng_u64(&s) % 65000u);
+        const int32_t ax = (int32_t)(lloc_rng_u64(&s) % (2u * (uint32_t)amax + 1u)) - amax;
+        const int32_t ay = (int32_t)(lloc_rng_u64(&s) % (2u * (uint32_t)amax + 1u)) - amax;
+        const uint64_t span = 2u * (uint64_t)n * (uint64_t)INT32_MAX;
+        const int64_t sx = (int64_t)(lloc_rng_u64(&s) % span) - (int64_t)n * INT32_MAX;
+        const int64_t sy = (int64_t)(lloc_rng_u64(&s) % span) - (int64_t)n * INT32_MAX;
+        check_dot_mean(ax, ay, sx >> ((unsigned)i % 32u), sy >> ((unsigned)(i / 32) % 32u), n);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -232,6 +322,8 @@ int main(void)
         cmocka_unit_test(test_div_recip_edges),
         cmocka_unit_test(test_div_recip_random),
         cmocka_unit_test(test_norm2_matches_int128),
+        cmocka_unit_test(test_moments_match_int128),
+        cmocka_unit_test(test_dot_mean_matches_int128),
     };
     return cmocka_run_group_tests_name("lines_fx_div", tests, NULL, NULL);
 }

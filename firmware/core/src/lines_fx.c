@@ -298,18 +298,12 @@ LLOC_FX_ALWAYS_INLINE void prv_words_s(int64_t v, int32_t *h, int32_t *l)
     *h = lloc_fx_priv_i32_bits((uint32_t)((uint64_t)(v - *l) >> 32));  /* v - l: a multiple of 2^32 */
 }
 
-/* a b exactly for |a|, |b| < 2^40 (the sums Sx, Sy; or a Q2.30 component and a sum): four
- * signed 32 x 32-bit products of the words, p0 + p1 2^32 + p2 2^64 (|p0| <= 2^62, |p1| < 2^41,
+/* a b exactly from the words (prv_words_s) of |a|, |b| < 2^40 (the sums Sx, Sy; or a Q2.30
+ * component and a sum): four signed 32 x 32-bit products of the words, p0 + p1 2^32 + p2 2^64 (|p0| <= 2^62, |p1| < 2^41,
  * |p2| < 2^17), instead of the general 64 x 64 -> 128-bit lloc_fx_i128_mac_i64 (a call of some
  * 40 instructions) */
-LLOC_FX_ALWAYS_INLINE lloc_fx_i128_t prv_mul_s1(int64_t a, int64_t b)
+LLOC_FX_ALWAYS_INLINE lloc_fx_i128_t prv_mul_w(int32_t ah, int32_t al, int32_t bh, int32_t bl)
 {
-    int32_t ah;
-    int32_t al;
-    int32_t bh;
-    int32_t bl;
-    prv_words_s(a, &ah, &al);
-    prv_words_s(b, &bh, &bl);
     const int64_t p0 = (int64_t)al * bl;
     const int64_t p1 = (int64_t)ah * bl + (int64_t)al * bh;
     const int32_t p2 = ah * bh;
@@ -319,6 +313,17 @@ LLOC_FX_ALWAYS_INLINE lloc_fx_i128_t prv_mul_s1(int64_t a, int64_t b)
     const int64_t hi = (p0 < 0 ? -1 : 0) + (int64_t)lloc_fx_priv_i32_bits((uint32_t)((uint64_t)p1 >> 32)) + p2 + (r.lo < p1s ? 1 : 0);
     r.hi = (uint64_t)hi;
     return r;
+}
+/* prv_mul_w of two values not yet split */
+LLOC_FX_ALWAYS_INLINE lloc_fx_i128_t prv_mul_s1(int64_t a, int64_t b)
+{
+    int32_t ah;
+    int32_t al;
+    int32_t bh;
+    int32_t bl;
+    prv_words_s(a, &ah, &al);
+    prv_words_s(b, &bh, &bl);
+    return prv_mul_w(ah, al, bh, bl);
 }
 
 /* a n modulo 2^128 for n < 2^16 and |a| < 2^94 (a sum S2 < 2^70): the high word a.hi as an
@@ -334,11 +339,16 @@ LLOC_FX_ALWAYS_INLINE lloc_fx_i128_t prv_mul_n_hot(lloc_fx_i128_t a, uint32_t n)
 }
 
 /* n S2 - S1 S1' for each moment, exact (the same values as prv_mul_n and lloc_fx_i128_mac_i64
- * gave), inline */
+ * gave), inline, written out: Sx and Sy split into words once for their three products */
 static LLOC_FX_NOINLINE void prv_moments(const prv_fx_sums_t *s, prv_fx_mom_t *m)
 {
+    int32_t w[2][2];  /* the high and low words of Sx, Sy */
+    prv_words_s(s->s1[0], &w[0][0], &w[0][1]);
+    prv_words_s(s->s1[1], &w[1][0], &w[1][1]);
+    const lloc_fx_i128_t pp[3] = {prv_mul_w(w[0][0], w[0][1], w[0][0], w[0][1]), prv_mul_w(w[0][0], w[0][1], w[1][0], w[1][1]),
+                                  prv_mul_w(w[1][0], w[1][1], w[1][0], w[1][1])};
     for (unsigned i = 0; i < 3u; ++i) {
-        m->m[i] = lloc_fx_i128_sub_hot(prv_mul_n_hot(s->s2[i], s->n), prv_mul_s1(s->s1[i >> 1], s->s1[(i + 1u) >> 1]));
+        m->m[i] = lloc_fx_i128_sub_hot(prv_mul_n_hot(s->s2[i], s->n), pp[i]);
     }
 }
 
@@ -399,6 +409,15 @@ static LLOC_FX_OUTLINE uint32_t prv_unit(int32_t u, int32_t v, int64_t *ux, int6
     return len;
 }
 
+/* one digit of prv_dot_mean's long division: floor((r 2^16 + d) / n), r the remainder */
+LLOC_FX_ALWAYS_INLINE uint32_t prv_digit(uint32_t *r, uint32_t d, uint32_t n)
+{
+    const uint32_t t = (*r << 16) | d;
+    const uint32_t q = t / n;
+    *r = t - q * n;
+    return q;
+}
+
 /*
  * round((a . S) / n) in Q44, half away from zero: a Q2.30 vector (|a_i| <= 2^30 + 1) dotted with
  * the sums S (Q14, |S_i| < 2^40), i.e. a times the centroid, with one division (exact product,
@@ -418,15 +437,14 @@ static int64_t prv_dot_mean(int32_t ax, int32_t ay, const prv_fx_sums_t *s)
                                                   lloc_fx_i128_make(0u, (uint64_t)(n / 2u)));
     /* the top word (below n / 4: the quotient is below 2^62) is the first remainder; then the
      * four 16-bit digits of the low 64 bits */
-    const uint32_t w[2] = {(uint32_t)(a.lo >> 32), (uint32_t)a.lo};
+    const uint32_t w1 = (uint32_t)(a.lo >> 32);
+    const uint32_t w0 = (uint32_t)a.lo;
     uint32_t r = (uint32_t)a.hi;
-    uint32_t qd[4];
-    for (unsigned k = 0; k < 4u; ++k) {
-        const uint32_t t = (r << 16) | ((w[k >> 1] >> ((k & 1u) == 0u ? 16u : 0u)) & 0xFFFFu);
-        qd[k] = t / n;
-        r = t - qd[k] * n;
-    }
-    const uint64_t q = ((uint64_t)((qd[0] << 16) | qd[1]) << 32) | (uint64_t)((qd[2] << 16) | qd[3]);
+    const uint32_t q3 = prv_digit(&r, w1 >> 16, n);
+    const uint32_t q2 = prv_digit(&r, w1 & 0xFFFFu, n);
+    const uint32_t q1 = prv_digit(&r, w0 >> 16, n);
+    const uint32_t q0 = prv_digit(&r, w0 & 0xFFFFu, n);
+    const uint64_t q = ((uint64_t)((q3 << 16) | q2) << 32) | (uint64_t)((q1 << 16) | q0);
     return neg ? -(int64_t)q : (int64_t)q;
 }
 
@@ -452,7 +470,7 @@ static void prv_w31(int64_t w0, int64_t w1, uint64_t big, int32_t *o)
  * u >= 0 so that nothing cancels (the larger component hn + |u| >= hn); one normalisation
  * (prv_unit) instead of the half-angle formulas' root and division after the unit (u, v). The
  * sign is that of those formulas' (-sin phi, cos phi) on either branch. Error: u, v within 2^-31
- * of the direction (2 phi: 2^-31.5 rad of phi), hn within 1 of 2^30 (the larger within 2^-30 of
+ * of the direction (2 phi: 2^-31.5 rad of phi), hn within 1 (hn >= 2^30: the larger within 2^-30 of
  * |w|: 2^-30 rad), the rounding to 31 bits 2^-31 rad, prv_unit's 2^-31 a component: below
  * 2^-28.5 rad (4e-7 deg) in all. Slope variant (eq. 19): the normal is (-b, a) / |.|. False when
  * no unique line.
