@@ -725,19 +725,41 @@ static void prv_project(const prv_fx_line_t *l, lloc_fx_point_t p, lloc_fx_point
     out->y_mm_q14 = q[1];
 }
 
-/* The covariance sums of prv_fit_out over the members (lines.c: same terms), indexed by PRV_CS_* */
+/* The covariance sums of prv_fit_out over the members (lines.c: same terms), indexed by PRV_CS_*.
+ * Each is a 64-bit sum of 32 x 32 -> 64-bit products of factors scaled per segment
+ * (prv_fx_cov_scale_t): u to 26 bits from a bound on |u| known before the loop, s^2 to 27 bits
+ * from the configuration's bound, u^2 = u u / 2^26, cos in Q26 (< 2 in magnitude, held there and
+ * counted otherwise). Every product is then below 2^53 and a sum of n <= LLOC_CFG_MAX_BEAMS < 2^10
+ * of them below 2^63 (the formats: prv_cov_scale). */
 enum {
-    PRV_CS_SU2S2,  /* sum u^2 s^2, Q50 mm^4 */
-    PRV_CS_SUS2,   /* sum u s^2, Q50 mm^3 */
-    PRV_CS_SS2,    /* sum s^2, Q36 mm^2 */
-    PRV_CS_SUC,    /* sum u cos, Q44 mm */
-    PRV_CS_SU2C,   /* sum u^2 cos, Q58 mm^2 */
-    PRV_CS_SC,     /* sum cos, Q30 (|.| < 2^39) */
+    PRV_CS_SU2S2,  /* sum u^2 s^2 */
+    PRV_CS_SUS2,   /* sum u s^2 */
+    PRV_CS_SS2,    /* sum s^2 */
+    PRV_CS_SUC,    /* sum u cos */
+    PRV_CS_SU2C,   /* sum u^2 cos */
+    PRV_CS_SC,     /* sum cos, Q26 */
     PRV_CS_N
 };
 typedef struct {
-    lloc_fx_i128_t v[PRV_CS_N];
+    int64_t v[PRV_CS_N];
 } prv_fx_cov_sums_t;
+_Static_assert(LLOC_CFG_MAX_BEAMS < 1024u, "the covariance sums: n products below 2^53 each fit 63 bits");
+
+#define PRV_CU_BITS 26u   /* |u| <= 2^26 */
+#define PRV_CS2_BITS 27u  /* s^2 < 2^27 */
+#define PRV_CC_FRAC 26    /* cos in Q26, |cos| < 2 (2^27) */
+
+/* The per-segment scales of the factors: u = (t . p - e0) / 2^shu, rounded (e0r = e0 less half a
+ * step, so that the floor of the shift rounds), s^2 = round(s^2 (Q34) / 2^shs); frac[] the sums'
+ * formats for prv_cov. */
+typedef struct {
+    int64_t e0r;
+    uint64_t s2half;
+    unsigned shu;
+    unsigned shs;
+    int32_t sr14;  /* sigma_r when sigma_r1 is 0 (a constant) */
+    int32_t frac[PRV_CS_N];
+} prv_fx_cov_scale_t;
 
 /* p in the line's frame, Q44: pv[0] = n . p, pv[1] = t . p with t = (-ny, nx) (|.| < 2^62). Inline
  * in both builds: once a point in the covariance sums, where the call and pv through memory cost
@@ -755,35 +777,127 @@ static LLOC_FX_OUTLINE int64_t prv_sigma_r(const lloc_lines_fx_cfg_t *cfg, int64
     return (int64_t)cfg->sigma_r0_mm_q14 + (cfg->sigma_r1_q30 != 0 ? prv_mulr(cfg->sigma_r1_q30, r14, 30u) : 0);
 }
 
-static LLOC_FX_NOINLINE void prv_cov_point(const lloc_lines_fx_cfg_t *cfg, const prv_fx_fit_t *f, lloc_fx_point_t p, int64_t r14,
-                          prv_fx_cov_sums_t *cs)
+/*
+ * The scales of prv_fx_cov_scale_t for fit f, from bounds known before the loop:
+ * - u: a first pass over the members takes the largest high word of |u| in Q44 (u = t . p - e0,
+ *   as prv_cov_run's): |u| <= (m + 1) 2^32 <= 2^(32 + bitlen(m)), within a factor 2 of the largest
+ *   (a bound from the moments alone, sum u^2, is sqrt(n) loose: the measured cov aa error rose
+ *   from 2e-6 to 5e-6 with it); shu = 6 + bitlen(m) makes |u| <= 2^26 with its rounding.
+ * - s^2 = (sigma_r cos)^2 + (sigma_phi t . p)^2 in Q34: a range r < 2^16.5 mm (a scan's 16-bit
+ *   range, or |p| of lloc_lines_fx_fit's points) gives sigma_r <= sigma_r0 + 1.5 sigma_r1 2^30 (Q14,
+ *   rounded up: < 2^27.4), and |cos| < 2, so |sigma_r cos| < 16 that in Q17 (< 2^31.4); a point
+ *   of int32 Q14 coordinates has |t . p| <= |p| < 2^17.5 mm, so |sigma_phi t . p| < 23 sigma_phi
+ *   (Q30) in Q17 (< 2^31.2): each a 32-bit magnitude, s^2 below their squares' sum (< 2^63.7,
+ *   uint64). The bound is the configuration's (no segment's ranges are known before the loop):
+ *   for the defaults (sigma_r1 = sigma_phi = 0) 2 sigma_r0, two bits of slack in the 27.
+ */
+static LLOC_FX_NOINLINE void prv_cov_scale(const lloc_lines_fx_cfg_t *cfg, const prv_fx_set_t *set, const prv_fx_fit_t *f,
+                                           prv_fx_cov_scale_t *sc)
+{
+    uint32_t m = 0u;
+    size_t s;
+    size_t e;
+    for (size_t k = f->first; prv_set_run(set, k, &s, &e); k = e + 1u) {
+        for (size_t j = s; j <= e; ++j) {
+            int64_t pv[2];
+            prv_line_frame(&f->l, set->pt[j], pv);
+            const int32_t hi = (int32_t)lloc_fx_asr64(pv[1] - f->e0_44, 32u);  /* floor(u / 2^32): |.| < 2^31 */
+            const uint32_t a = (uint32_t)(hi < 0 ? -(hi + 1) : hi);             /* |u| <= (a + 1) 2^32 */
+            m = a > m ? a : m;
+        }
+    }
+    sc->shu = 6u + lloc_fx_u64_bitlen((uint64_t)m);
+    sc->e0r = f->e0_44 - ((int64_t)1 << (sc->shu - 1u));
+    const uint32_t r1 = (uint32_t)cfg->sigma_r1_q30;
+    const uint64_t srm = 16u * ((uint64_t)cfg->sigma_r0_mm_q14 + r1 + r1 / 2u + 1u);
+    const uint64_t spm = (uint64_t)cfg->sigma_phi_rad_q30 * 23u + 1u;
+    const unsigned bs = lloc_fx_u64_bitlen(srm * srm + spm * spm);  /* < 2^63.6 */
+    sc->shs = bs > PRV_CS2_BITS ? bs - PRV_CS2_BITS : 0u;
+    sc->s2half = sc->shs > 0u ? (uint64_t)1u << (sc->shs - 1u) : 0u;
+    sc->sr14 = cfg->sigma_r0_mm_q14;
+    /* u in Q(44 - shu), u^2 in Q(2 qu - 26), s^2 in Q(34 - shs), cos in Q26 */
+    const int32_t qu = 44 - (int32_t)sc->shu;
+    const int32_t qs = 34 - (int32_t)sc->shs;
+    sc->frac[PRV_CS_SU2S2] = 2 * qu - (int32_t)PRV_CU_BITS + qs;
+    sc->frac[PRV_CS_SUS2] = qu + qs;
+    sc->frac[PRV_CS_SS2] = qs;
+    sc->frac[PRV_CS_SUC] = qu + PRV_CC_FRAC;
+    sc->frac[PRV_CS_SU2C] = 2 * qu - (int32_t)PRV_CU_BITS + PRV_CC_FRAC;
+    sc->frac[PRV_CS_SC] = PRV_CC_FRAC;
+}
+
+/* cos = n . p / r in Q26 for the scan's integer range r_mm > 0: round(|n . p| (Q26) / r) by two
+ * 32-bit hardware divisions (the 16-bit divisor: the high quotient, then the remainder with the
+ * low 16 bits). |cos| >= 2 (a point the de-skew moved by more than its range) is held below 2 and
+ * *ovf set. */
+LLOC_FX_ALWAYS_INLINE int32_t prv_cos_mm(int64_t pn44, uint32_t r_mm, bool *ovf)
+{
+    const uint64_t m = ((pn44 < 0 ? (uint64_t)0u - (uint64_t)pn44 : (uint64_t)pn44) >> 18) + r_mm / 2u;  /* < 2^44.1 */
+    const uint32_t hi = (uint32_t)(m >> 16);
+    const uint32_t q1 = hi / r_mm;
+    const uint32_t lo = ((hi - q1 * r_mm) << 16) | (uint32_t)(m & 0xFFFFu);  /* remainder < 2^16 */
+    uint32_t q = (q1 << 16) + lo / r_mm;
+    if (q1 >= (1u << (PRV_CC_FRAC + 1 - 16))) {
+        *ovf = true;
+        q = (1u << (PRV_CC_FRAC + 1)) - 1u;
+    }
+    return pn44 < 0 ? -(int32_t)q : (int32_t)q;
+}
+
+/* cos in Q26 for a range r14 in Q14 (the points of lloc_lines_fx_fit: r = |p|), as prv_cos_mm */
+static LLOC_FX_OUTLINE int32_t prv_cos_q14(int64_t pn44, int64_t r14, bool *ovf)
+{
+    if (r14 <= 0) {
+        return 0;
+    }
+    const int64_t q = prv_div_round(lloc_fx_asr64(pn44, 4u), (uint32_t)r14);  /* Q40 / Q14 */
+    const int64_t lim = ((int64_t)1 << (PRV_CC_FRAC + 1)) - 1;
+    if (q > lim || q < -lim) {
+        *ovf = true;
+        return (int32_t)(q < 0 ? -lim : lim);
+    }
+    return (int32_t)q;
+}
+
+/* The sums over the members s..e of the set (one run) into *cs, at the scales of *sc; *ovf set when
+ * a cosine was held (prv_cos_mm). One call a run, the loop inside: the sums stay in its frame. */
+static LLOC_FX_NOINLINE void prv_cov_run(const lloc_lines_fx_cfg_t *cfg, const prv_fx_fit_t *f, const prv_fx_set_t *set, size_t s,
+                                         size_t e, const prv_fx_cov_scale_t *sc, prv_fx_cov_sums_t *cs, bool *ovf)
 {
     const prv_fx_line_t *l = &f->l;
-    int64_t pv[2];
-    prv_line_frame(l, p, pv);
-    const int64_t pn44 = pv[0];  /* r cos(phi - psi) */
-    const int64_t pt44 = pv[1];  /* r sin(phi - psi) */
-    /* a zero sigma_phi (the default) skips its products: the term is 0 either way */
-    const int64_t sr14 = prv_sigma_r(cfg, r14);
-    const int64_t cosr30 = r14 > 0 ? prv_div_round(pn44, (uint32_t)r14) : 0;     /* Q44 / Q14 = Q30 */
-    const int64_t sc18 = prv_mulr_hot(sr14, cosr30, 26u);                            /* Q18 mm */
-    const int64_t sp18 = cfg->sigma_phi_rad_q30 != 0 ? prv_mulr(cfg->sigma_phi_rad_q30, lloc_fx_rshr64(pt44, 30u), 26u) : 0;
-    /* sigma_r <= 1 m + 0.1 |p| and sigma_phi |pt| <= 0.1 |p| with |p| <= 92.7 m (a corner of the
-     * point domain): both magnitudes below 2^31.4 in Q18, so each square is one 32 x 32 -> 64-bit
-     * multiply; their sum is (sigma_r cos)^2 + (sigma_phi r sin)^2 <= (10.3 m)^2: < 2^63 */
-    const uint32_t msc = (uint32_t)(sc18 < 0 ? -sc18 : sc18);
-    const uint32_t msp = (uint32_t)(sp18 < 0 ? -sp18 : sp18);
-    const uint64_t s2 = (uint64_t)msc * msc + (uint64_t)msp * msp;                 /* Q36 mm^2 */
-    const int64_t u14 = lloc_fx_rshr64_hot(pt44 - f->e0_44, 30u);                 /* t . (p - centroid) */
-    const int64_t u2 = u14 * u14;                                                  /* Q28 */
-    /* u2 and s2 below 2^63 (u2 = u14^2 in 64 bits, s2 above): the signed products are the
-     * unsigned ones; u14 cosr30 fits 64 bits */
-    lloc_fx_i128_mac_i64(&cs->v[PRV_CS_SU2S2], lloc_fx_rshr64_hot(u2, 14u), (int64_t)s2);
-    lloc_fx_i128_mac_i64(&cs->v[PRV_CS_SUS2], u14, (int64_t)s2);
-    prv_acc_i64(&cs->v[PRV_CS_SS2], (int64_t)s2);
-    prv_acc_i64(&cs->v[PRV_CS_SUC], u14 * cosr30);
-    lloc_fx_i128_mac_i64(&cs->v[PRV_CS_SU2C], u2, cosr30);
-    prv_acc_i64(&cs->v[PRV_CS_SC], cosr30);
+    for (size_t j = s; j <= e; ++j) {
+        const lloc_fx_point_t p = set->pt[j];
+        int64_t pv[2];
+        prv_line_frame(l, p, pv);  /* n . p = r cos(phi - psi), t . p = r sin(phi - psi) */
+        int64_t r14;
+        int32_t c26;
+        if (set->range_mm != NULL) {
+            const uint32_t r = set->range_mm[set->beam[j]];
+            r14 = (int64_t)r * LLOC_Q14_ONE;
+            c26 = r > 0u ? prv_cos_mm(pv[0], r, ovf) : 0;
+        } else {
+            r14 = prv_range14(NULL, NULL, j, p);
+            c26 = prv_cos_q14(pv[0], r14, ovf);
+        }
+        /* a zero sigma_r1 or sigma_phi (the defaults) skips its products: the same value */
+        const int64_t sr14 = cfg->sigma_r1_q30 != 0 ? prv_sigma_r(cfg, r14) : (int64_t)sc->sr14;  /* < 2^27.4 */
+        const int64_t sc17 = lloc_fx_rshr64_hot((int64_t)(int32_t)sr14 * c26, 23u);               /* Q14 Q26 -> Q17 */
+        const int64_t sp17 = cfg->sigma_phi_rad_q30 != 0 ? prv_mulr(cfg->sigma_phi_rad_q30, lloc_fx_rshr64(pv[1], 30u), 27u) : 0;
+        /* both below 2^31.4 in magnitude, s^2 below 2^63.7 (prv_cov_scale) */
+        const uint32_t msc = (uint32_t)(sc17 < 0 ? -sc17 : sc17);
+        const uint32_t msp = (uint32_t)(sp17 < 0 ? -sp17 : sp17);
+        const uint64_t s2q = (uint64_t)msc * msc + (uint64_t)msp * msp;        /* Q34 mm^2 */
+        const int32_t s2 = (int32_t)((s2q + sc->s2half) >> sc->shs);            /* <= 2^27 */
+        const int32_t u = (int32_t)lloc_fx_asr64(pv[1] - sc->e0r, sc->shu);    /* t . (p - c), |.| <= 2^26 */
+        const int32_t u2 = (int32_t)(((int64_t)u * u + ((int64_t)1 << 25)) >> 26);  /* <= 2^26 */
+        /* each product below 2^53 (32 x 32 -> 64-bit multiplies), the sums below 2^63 */
+        cs->v[PRV_CS_SU2S2] += (int64_t)u2 * s2;
+        cs->v[PRV_CS_SUS2] += (int64_t)u * s2;
+        cs->v[PRV_CS_SS2] += s2;
+        cs->v[PRV_CS_SUC] += (int64_t)u * c26;
+        cs->v[PRV_CS_SU2C] += (int64_t)u2 * c26;
+        cs->v[PRV_CS_SC] += c26;
+    }
 }
 
 /*
@@ -911,7 +1025,7 @@ typedef union {
     prv_fx_cov_sums_t cs;
     lloc_fx_xf_t x[PRV_X_COUNT];
 } prv_fx_cov_mem_t;
-_Static_assert(sizeof(lloc_fx_xf_t) == sizeof(lloc_fx_i128_t), "a sum and a register take the same bytes");
+_Static_assert(sizeof(int64_t) <= sizeof(lloc_fx_xf_t), "sum i lies below register i");
 _Static_assert((int)PRV_X_VPSI >= (int)PRV_CS_SU2S2 && (int)PRV_X_CPN >= (int)PRV_CS_SUS2 &&
                    (int)PRV_X_VNU >= (int)PRV_CS_SS2 && (int)PRV_X_SUC >= (int)PRV_CS_SUC &&
                    (int)PRV_X_KPSI >= (int)PRV_CS_SU2C && (int)PRV_X_SC >= (int)PRV_CS_SC,
@@ -920,14 +1034,13 @@ _Static_assert((int)PRV_X_VPSI >= (int)PRV_CS_SU2S2 && (int)PRV_X_CPN >= (int)PR
 /* the covariance and the range-offset Jacobian into *seg, in their Q formats, from the sums in
  * mem->cs (mem->x afterwards) */
 static LLOC_FX_NOINLINE void prv_cov(const lloc_lines_fx_cfg_t *cfg, const prv_fx_fit_t *f, prv_fx_cov_mem_t *mem,
-                                 lloc_fx_segment_t *seg, lloc_fx_stats_t *st)
+                                 const int32_t *frac, lloc_fx_segment_t *seg, lloc_fx_stats_t *st)
 {
     static const uint8_t reg[PRV_CS_N] = {PRV_X_VPSI, PRV_X_CPN, PRV_X_VNU, PRV_X_SUC, PRV_X_KPSI, PRV_X_SC};
-    static const uint8_t frac[PRV_CS_N] = {50u, 50u, 36u, 44u, 58u, 30u};
     lloc_fx_xf_t *x = mem->x;
     for (unsigned i = (unsigned)PRV_CS_N; i-- > 0u;) {
-        const lloc_fx_i128_t v = mem->cs.v[i];  /* read before x[reg[i]] is written */
-        lloc_fx_xf_from_i128(&x[reg[i]], v, (int32_t)frac[i]);
+        const int64_t v = mem->cs.v[i];  /* read before x[reg[i]] is written */
+        lloc_fx_xf_from_i64(&x[reg[i]], v, frac[i]);
     }
     lloc_fx_xf_from_i64(&x[PRV_X_N], (int64_t)f->n, 0);
     lloc_fx_xf_from_i128(&x[PRV_X_H], f->hh, 28);
@@ -955,12 +1068,16 @@ static LLOC_FX_NOINLINE bool prv_fit_out(const lloc_lines_fx_cfg_t *cfg, const p
     (void)memset(&mem.cs, 0, sizeof mem.cs);
     size_t s;
     size_t e;
+    prv_fx_cov_scale_t sc;
+    prv_cov_scale(cfg, set, f, &sc);
+    bool ovf = false;
     for (size_t k = f->first; prv_set_run(set, k, &s, &e); k = e + 1u) {
-        for (size_t j = s; j <= e; ++j) {
-            prv_cov_point(cfg, f, set->pt[j], prv_range14(set->range_mm, set->beam, j, set->pt[j]), &mem.cs);
-        }
+        prv_cov_run(cfg, f, set, s, e, &sc, &mem.cs, &ovf);
     }
-    prv_cov(cfg, f, &mem, seg, fx);
+    if (ovf) {
+        fx->n_overflow++;  /* a cosine held below 2 (prv_cos_mm) */
+    }
+    prv_cov(cfg, f, &mem, sc.frac, seg, fx);
     seg->psi_bam32 = lloc_fx_atan2((int64_t)f->l.ny, (int64_t)f->l.nx);
     seg->rho_mm_q14 = lloc_fx_sat32(lloc_fx_rshr64(f->l.c, 30u), fx);
     prv_project(&f->l, set->pt[f->first], &seg->p1, fx);
