@@ -135,7 +135,7 @@ lloc_status_t lloc_lines_fx_cfg_validate(const lloc_lines_fx_cfg_t *cfg, const c
 static int64_t prv_sq_i32(int64_t v) { return v * v; }  /* |v| < 2^31.5 */
 
 /* *a += v for a 64-bit value v (a product that fits 64 bits, every caller's does): added
- * inline in both builds (three per point in the sums: the size build's call of a 128-bit
+ * inline in both builds (three per point in the line sums, prv_sums_step: a call of a 128-bit
  * multiply-accumulate here cost 129k instructions a cycle for 144 B, make fixed-m3-cycle-bench) */
 LLOC_FX_ALWAYS_INLINE void prv_acc_i64(lloc_fx_i128_t *a, int64_t v)
 {
@@ -157,8 +157,8 @@ LLOC_FX_INLINE lloc_fx_i128_t prv_mul_n(lloc_fx_i128_t a, uint32_t n)
 
 /* round(num / den), 0 < den < 2^32, |num| < 2^63 - den: every divisor of this file fits 32 bits
  * (a count, a range in Q14, a root of at most 2^31.5), so the division is lloc_fx_udiv64_u32 (the
- * M3's hardware divide), not libgcc's 64-bit one. A divisor of whole Q14 units (a scan's range in
- * Q14, r 2^14 with r = range_mm < 2^16: the covariance's cosine, once a point) is divided as
+ * M3's hardware divide), not libgcc's 64-bit one. A divisor of whole Q14 units (a range r 2^14 with
+ * r < 2^16 mm; the scan path's covariance cosine has its own division, prv_cos_mm) is divided as
  * floor(floor(m / 2^14) / r), the same quotient (floor(floor(a / b) / c) = floor(a / (b c)) for
  * integers a >= 0, b, c > 0), by its 16-bit r: lloc_fx_udiv64_u32's three hardware divisions
  * instead of its normalised long division. The other divisors (a count below 2^14, a root) keep
