@@ -5,12 +5,15 @@
  *     it divides by their 16-bit (or wider) quotient r = den / 2^14 (a scan's range r 2^14), for the
  *     other divisors (counts, roots), and for dividends at the ties, at the extremes (|num| up to
  *     2^63 - den - 1) and at random (branch fxspd3a);
- *   - the division by a shared reciprocal (prv_div_recip, prv_recip62) against prv_div_round and
- *     __int128, and prv_norm2 on 32-bit words against its definition on __int128 (branch fxspd3b);
+ *   - prv_norm2 on 32-bit words against its definition on __int128 (branch fxspd3b);
+ *   - the normalisation by an inverse root without division (prv_rsqrt, prv_unit) against long
+ *     double: z's relative error, each component's and the direction's (branch fx5d);
  *   - the refit's word products (prv_moments: n S2 - S1 S1') and prv_dot_mean's division by n on
  *     16-bit digits against __int128, across their input bounds (branch fx5b).
  */
 #include "test_util.h"
+
+#include <math.h>
 
 #include "../../firmware/core/src/lines_fx.c"
 
@@ -96,65 +99,100 @@ static void test_div_round_other_divisors(void **state)
     }
 }
 
-/* round(u 2^30 / len) half away from zero, on __int128 */
-static int64_t ref_q30(int32_t u, uint32_t len)
+/* prv_rsqrt against long double: within 2^-30.4 of 2^63 / sqrt(sn), relative, and below 2^32 */
+static void check_rsqrt(uint64_t sn)
 {
-    const t_i128_t a = u < 0 ? -(t_i128_t)u : (t_i128_t)u;
-    const t_i128_t q = ((a << 30) + (t_i128_t)(len / 2u)) / (t_i128_t)len;
-    return (int64_t)(u < 0 ? -q : q);
+    const uint32_t z = prv_rsqrt(sn);
+    const long double ref = 9223372036854775808.0L / sqrtl((long double)sn);
+    const long double rel = fabsl((long double)z / ref - 1.0L);
+    if (!(rel <= 0x1.86p-31L)) {  /* 2^-30.4 */
+        print_error("prv_rsqrt(%llu) = %u, relative error %Lg\n", (unsigned long long)sn, z, rel);
+    }
+    assert_true(rel <= 0x1.86p-31L);
 }
 
-static void check_q30(int32_t u, uint32_t len)
-{
-    const uint32_t r = prv_recip62(len);
-    assert_true((uint64_t)r == (((uint64_t)1u << 62) - 1u) / len);
-    const int64_t got = prv_div_recip(u, len, r);
-    assert_true(got == ref_q30(u, len));
-    assert_true(got == prv_div_round((int64_t)u * LLOC_Q30_ONE, len));
-}
-
-static void test_div_recip_edges(void **state)
+static void test_rsqrt_bounds(void **state)
 {
     (void)state;
-    const uint32_t lens[] = {1073741824u, 1073741825u, 1518500249u, 2147483647u, 2147483648u,
-                             3037000499u, 4294967294u, 4294967295u};
-    const int32_t us[] = {0, 1, -1, 2, 536870912, -536870912, 1073741823, 1073741824, -1073741824,
-                          2147483647, -2147483647, INT32_MIN};
-    for (size_t i = 0; i < sizeof lens / sizeof lens[0]; ++i) {
-        for (size_t j = 0; j < sizeof us / sizeof us[0]; ++j) {
-            check_q30(us[j], lens[i]);
-            /* the rounding's ties and their neighbours: u 2^30 = (k + 1/2) len +- 1 where it is an integer */
-            check_q30((int32_t)((int64_t)us[j] / 2), lens[i] | 1u);
+    /* the ends, the seed's interval edges and their neighbours */
+    check_rsqrt((uint64_t)1u << 62);
+    check_rsqrt(((uint64_t)1u << 62) + 1u);
+    check_rsqrt(UINT64_MAX);
+    for (uint64_t k = 8u; k <= 32u; ++k) {
+        const uint64_t e = k << 59;
+        if (k > 8u) {
+            check_rsqrt(e - 1u);
+        }
+        if (k < 32u) {
+            check_rsqrt(e);
+            check_rsqrt(e + 0xFFFFFFFFu);
+        }
+    }
+    lloc_rng_t s;
+    lloc_rng_seed(&s, 0x5EEDF00Du);
+    for (int i = 0; i < 2000000; ++i) {
+        check_rsqrt(lloc_rng_u64(&s) | ((uint64_t)1u << 62));
+    }
+}
+
+/* prv_unit: each component within 1.3 of round's exact value u 2^30 / |(u, v)|, the direction
+ * within 2^-30.5 rad (the cross product with (u, v)) */
+static void check_unit(int32_t u, int32_t v)
+{
+    int32_t ux;
+    int32_t uy;
+    prv_unit(u, v, &ux, &uy);
+    const long double len = sqrtl((long double)u * u + (long double)v * v);
+    const long double ex = (long double)u * 1073741824.0L / len;
+    const long double ey = (long double)v * 1073741824.0L / len;
+    const long double ang = fabsl((long double)ux * v - (long double)uy * u) /
+                            (len * sqrtl((long double)ux * ux + (long double)uy * uy));
+    if (!(fabsl((long double)ux - ex) <= 1.3L && fabsl((long double)uy - ey) <= 1.3L && ang <= 0x1.6b8p-31L)) {
+        print_error("prv_unit(%d, %d) = (%lld, %lld), exact (%.3Lf, %.3Lf), angle %Lg\n", u, v, (long long)ux,
+                    (long long)uy, ex, ey, ang);
+    }
+    assert_true(fabsl((long double)ux - ex) <= 1.3L);
+    assert_true(fabsl((long double)uy - ey) <= 1.3L);
+    assert_true(ang <= 0x1.6b8p-31L);  /* 2^-30.5 (1 + 2^-9): the roundings, 0.5 each, over a length of 2^30 (1 +- 2^-30.4) */
+}
+
+static void test_unit_edges(void **state)
+{
+    (void)state;
+    const int32_t big[] = {1073741824, 1073741825, 1518500249, 1518500250, 2147483646, INT32_MAX};
+    const int32_t small[] = {0, 1, 2, 536870912, 1073741823, 1073741824, 1518500249, 2147483646, INT32_MAX};
+    for (size_t i = 0; i < sizeof big / sizeof big[0]; ++i) {
+        for (size_t j = 0; j < sizeof small / sizeof small[0]; ++j) {
+            if (small[j] > big[i]) {
+                continue;
+            }
+            for (int sg = 0; sg < 4; ++sg) {
+                const int32_t a = (sg & 1) != 0 ? -big[i] : big[i];
+                const int32_t b = (sg & 2) != 0 ? -small[j] : small[j];
+                check_unit(a, b);
+                check_unit(b, a);
+            }
         }
     }
 }
 
-static void test_div_recip_random(void **state)
+static void test_unit_random(void **state)
 {
     (void)state;
     lloc_rng_t s;
     lloc_rng_seed(&s, 0x9E3779B97F4A7C15u);
+    /* prv_unit's inputs: the larger component in [2^30, 2^31) */
     for (int i = 0; i < 2000000; ++i) {
         const uint64_t x = lloc_rng_u64(&s);
-        const uint32_t len = (uint32_t)(1073741824u + (uint32_t)(x % 3221225472u));  /* [2^30, 2^32) */
-        int32_t u = (int32_t)(uint32_t)(x >> 32);
-        if (u == INT32_MIN) {
-            u = 0;
-        }
-        check_q30(u, len);
-    }
-    /* prv_unit's own inputs: the larger component in [2^30, 2^31), len their root */
-    for (int i = 0; i < 1000000; ++i) {
-        const uint64_t x = lloc_rng_u64(&s);
         int32_t u = (int32_t)(1073741824u + (uint32_t)(x & 0x3FFFFFFFu));
-        int32_t v = (int32_t)(uint32_t)(x >> 33);
+        int32_t v = (int32_t)((uint32_t)(x >> 33) % ((uint32_t)u + 1u));
         u = (x & 1u) != 0u ? -u : u;
         v = (x & 2u) != 0u ? -v : v;
-        int64_t ux;
-        int64_t uy;
-        const uint32_t len = prv_unit(u, v, &ux, &uy);
-        assert_true(ux == prv_div_round((int64_t)u * LLOC_Q30_ONE, len));
-        assert_true(uy == prv_div_round((int64_t)v * LLOC_Q30_ONE, len));
+        if ((x & 4u) != 0u) {
+            check_unit(v, u);
+        } else {
+            check_unit(u, v);
+        }
     }
 }
 
@@ -210,7 +248,8 @@ static void test_norm2_matches_int128(void **state)
     check_norm2(0, -1);
     lloc_rng_t s;
     lloc_rng_seed(&s, 0xD1B54A32D192ED03u);
-    for (unsigned bits = 1; bits <= 126u; ++bits) {
+    /* the refit's values are below 2^96 (prv_norm2's contract) */
+    for (unsigned bits = 1; bits <= 96u; ++bits) {
         for (int i = 0; i < 4000; ++i) {
             const t_u128_t x = ((t_u128_t)lloc_rng_u64(&s) << 64) | lloc_rng_u64(&s);
             const t_u128_t y = ((t_u128_t)lloc_rng_u64(&s) << 64) | lloc_rng_u64(&s);
@@ -224,6 +263,38 @@ static void test_norm2_matches_int128(void **state)
             check_norm2(b, a);
         }
     }
+}
+
+/* prv_h_above against hn 2^(shift + 46) > tr on __int128 (shifts of -30 .. 66: prv_norm2's range
+ * for values below 2^96; the fast path for shift >= 20 included), tr below 2^96 */
+static void check_h_above(uint32_t hn, int32_t shift, t_u128_t tr)
+{
+    const prv_fx_h_t h = {hn, shift};
+    const int32_t k = shift + 46;
+    const bool ref = k >= 0 ? ((t_u128_t)hn << k) > tr : (t_u128_t)hn > (tr >> -k);
+    assert_true(prv_h_above(h, to_fx((t_i128_t)tr)) == ref);
+}
+
+static void test_h_above_matches_int128(void **state)
+{
+    (void)state;
+    lloc_rng_t s;
+    lloc_rng_seed(&s, 0xA5A5F00DBEEFu);
+    const t_u128_t tmax = ((t_u128_t)1u << 96) - 1u;
+    for (int32_t shift = -30; shift <= 66; ++shift) {
+        for (int i = 0; i < 20000; ++i) {
+            const uint32_t hn = 1073741824u + (uint32_t)(lloc_rng_u64(&s) % 1963225676u);  /* [2^30, 2^31.5) */
+            const int32_t k = shift + 46;
+            /* tr near hn 2^k (the decision's edge) or anywhere below 2^96 */
+            t_u128_t tr = ((t_u128_t)lloc_rng_u64(&s) << 64 | lloc_rng_u64(&s)) & tmax;
+            if ((i & 1) == 0 && k < 66) {
+                const t_u128_t e = (t_u128_t)hn << k;
+                tr = e + (t_u128_t)(lloc_rng_u64(&s) % 5u) - 2u;
+            }
+            check_h_above(hn, shift, tr & tmax);
+        }
+    }
+    check_h_above(1073741824u, 20, tmax);  /* the fast path's edge: 2^96 > tr */
 }
 
 static t_i128_t from_fx(lloc_fx_i128_t v) { return (t_i128_t)(((t_u128_t)v.hi << 64) | v.lo); }
@@ -319,9 +390,11 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_div_round_range_divisors),
         cmocka_unit_test(test_div_round_other_divisors),
-        cmocka_unit_test(test_div_recip_edges),
-        cmocka_unit_test(test_div_recip_random),
+        cmocka_unit_test(test_rsqrt_bounds),
+        cmocka_unit_test(test_unit_edges),
+        cmocka_unit_test(test_unit_random),
         cmocka_unit_test(test_norm2_matches_int128),
+        cmocka_unit_test(test_h_above_matches_int128),
         cmocka_unit_test(test_moments_match_int128),
         cmocka_unit_test(test_dot_mean_matches_int128),
     };

@@ -189,51 +189,49 @@ LLOC_FX_ALWAYS_INLINE int64_t prv_urshr_hot(int64_t v, unsigned s)
     return (int64_t)(((uint64_t)v + ((uint64_t)1u << s1)) >> s);
 }
 
-/* Scale two 128-bit values v[0], v[1] by one power of two so that the larger magnitude has 31 bits:
- * v[i] = o[i] 2^shift, each rounded on its magnitude (half away from zero) and held to +-INT32_MAX
- * (the rounding may reach 2^31). False when both are zero. The magnitudes are taken as 32-bit
- * words (w[i][0] the lowest, w[i][4] = 0 above them), so that the 32 bits below the top one are
- * one or two words shifted (no 64-bit shift by a variable count). */
+/* Scale two 128-bit values v[0], v[1] of magnitude below 2^96 by one power of two so that the
+ * larger magnitude has 31 bits: v[i] = o[i] 2^shift, each rounded on its magnitude (half away from
+ * zero) and held to +-INT32_MAX (the rounding may reach 2^31). False when both are zero. The
+ * refit's values are below 2^96: a - c, 2b and a of moments a, c = sum over pairs of (x_i - x_j)^2
+ * (Lagrange's identity: a, c < n^2 2^63 < 2^95 for n < 2^16 points of int32 coordinates) and
+ * |b| <= sqrt(a c). So the magnitudes are one 32-bit word above one 64-bit one, and the 64 bits
+ * at the top of the pair (the high word and the upper half of the low one where any high word is
+ * set, else the low one) hold every bit the result reads: one bit length of 64 bits and one
+ * 64-bit shift a component, no 128-bit arithmetic (the same values as the general one of
+ * before, tests/unit/test_lines_fx_div.c). */
 static LLOC_FX_NOINLINE bool prv_norm2(const lloc_fx_i128_t *v, int32_t *o, int32_t *shift)
 {
-    uint32_t w[2][5];
-    uint64_t any_hi = 0u;
-    uint64_t any_lo = 0u;
+    uint32_t hi[2];
+    uint64_t lo[2];
     for (unsigned i = 0; i < 2u; ++i) {
-        /* |v[i]| (the negation modulo 2^128: exact, the moments' values stay far below 2^127) */
-        const lloc_fx_i128_t a = lloc_fx_i128_is_neg(v[i]) ? lloc_fx_i128_sub_hot(lloc_fx_i128_make(0u, 0u), v[i]) : v[i];
-        w[i][0] = (uint32_t)a.lo;
-        w[i][1] = (uint32_t)(a.lo >> 32);
-        w[i][2] = (uint32_t)a.hi;
-        w[i][3] = (uint32_t)(a.hi >> 32);
-        w[i][4] = 0u;
-        any_hi |= a.hi;
-        any_lo |= a.lo;
+        /* |v[i]| < 2^96: the negation's high word taken mod 2^32 */
+        const bool neg = lloc_fx_i128_is_neg(v[i]);
+        lo[i] = neg ? (uint64_t)0u - v[i].lo : v[i].lo;
+        hi[i] = neg ? (uint32_t)0u - (uint32_t)v[i].hi - (v[i].lo != 0u ? 1u : 0u) : (uint32_t)v[i].hi;
     }
-    /* the larger bit length is that of the two magnitudes or'ed */
-    const unsigned bl = lloc_fx_u128_bitlen(lloc_fx_i128_make(any_hi, any_lo));
-    if (bl == 0u) {
+    const bool top = (hi[0] | hi[1]) != 0u;
+    uint64_t win[2];  /* the 64-bit windows: the bits 32 .. 95 (top) or 0 .. 63 */
+    for (unsigned i = 0; i < 2u; ++i) {
+        win[i] = top ? ((uint64_t)hi[i] << 32) | (lo[i] >> 32) : lo[i];
+    }
+    const unsigned wl = lloc_fx_u64_bitlen(win[0] | win[1]);  /* the larger bit length in the window */
+    if (wl == 0u) {
         return false;
     }
     for (unsigned i = 0; i < 2u; ++i) {
         uint32_t m;
-        if (bl > 31u) {
-            /* the one word of |v| >> (bl - 32) (< 2^32: |v| < 2^bl), the bits bl - 32 .. bl - 1:
-             * word k shifted by b, or'ed with word k + 1's low bits when b > 0 (k + 1 <= 4: bl <= 128
-             * gives k <= 3); then halved with its rounding bit, (t + 1) / 2 = t / 2 + (t & 1) without
-             * the carry out of 32 bits (at most 2^31) */
-            const unsigned sh = bl - 32u;
-            const unsigned k = sh >> 5;
-            const unsigned b = sh & 31u;
-            const uint32_t t = b == 0u ? w[i][k] : (w[i][k] >> b) | (w[i][k + 1u] << (32u - b));
+        if (wl > 31u) {
+            /* the 32 bits below the top one, then halved with its rounding bit: (t + 1) / 2 =
+             * t / 2 + (t & 1) without the carry out of 32 bits (at most 2^31) */
+            const uint32_t t = (uint32_t)(win[i] >> (wl - 32u));
             m = (t >> 1) + (t & 1u);
         } else {
-            m = w[i][0] << (31u - bl);  /* |v| < 2^bl <= 2^31: one word, times 2^(31 - bl) < 2^31 */
+            m = (uint32_t)win[i] << (31u - wl);  /* only when !top: |v| < 2^wl <= 2^31, exact */
         }
         const int32_t r = (int32_t)(m > (uint32_t)INT32_MAX ? (uint32_t)INT32_MAX : m);
         o[i] = lloc_fx_i128_is_neg(v[i]) ? -r : r;
     }
-    *shift = (int32_t)bl - 31;
+    *shift = (int32_t)wl + (top ? 32 : 0) - 31;
     return true;
 }
 
@@ -356,57 +354,90 @@ static LLOC_FX_NOINLINE void prv_moments(const prv_fx_sums_t *s, prv_fx_mom_t *m
  * k = shift + 46 >= 0, hn 2^k > tr  <=>  hn > floor(tr / 2^k) for an integer hn, a 128-bit shift
  * and a one-word comparison (no product of up to 2^159 to form). k >= 16 here (prv_norm2's shift
  * is at least -30); a negative k would compare hn with floor(tr / 2^-k), as this function always
- * has. */
+ * has. For shift >= 20 (every refit of a real scan: the larger of |a - c|, |2b| at least 2^51) the
+ * answer is known without the 128-bit variable shift: hn >= 2^30 and tr < 2^96, the same decision. */
 static bool prv_h_above(prv_fx_h_t h, lloc_fx_i128_t tr)
 {
+    if (h.shift >= 20) {
+        return true;  /* hn 2^k >= 2^(30 + 66) > tr: tr = a + c < 2^96 (prv_norm2), without the shift */
+    }
     const int32_t k = h.shift + 46;
     const lloc_fx_i128_t q = lloc_fx_u128_shr_hot(tr, (unsigned)(k >= 0 ? k : -k));
     return q.hi == 0u && q.lo < (uint64_t)h.hn;
 }
 
+/* The seed of prv_rsqrt: for x in [k 2^27, (k + 1) 2^27), k = 8 .. 31, 2^31 / sqrt of the
+ * interval's geometric mean, rounded (python: round(2**47 / (k (k + 1) 2**54) ** 0.25 / 2**16)):
+ * within 2^-5.06 of 2^47 / sqrt(x) on the interval, relative */
+static const uint16_t prv_rsqrt_seed[24] = {
+    63634u, 60182u, 57237u, 54687u, 52450u, 50467u, 48693u, 47095u, 45644u, 44319u, 43104u, 41984u,
+    40946u, 39982u, 39083u, 38242u, 37453u, 36711u, 36011u, 35350u, 34724u, 34131u, 33566u, 33029u,
+};
+
+/* floor(a b / 2^32) for int32 a, b: the high word of one signed multiply (its bits) */
+LLOC_FX_ALWAYS_INLINE int32_t prv_mulhi(int32_t a, int32_t b)
+{
+    return lloc_fx_priv_i32_bits((uint32_t)((uint64_t)((int64_t)a * b) >> 32));
+}
+
+/* floor(d / 2^s) in an int32 for d = 2^62 - p modulo 2^64 with |d| < 2^(31 + s), s <= 32: the low
+ * word of the logical shift is that of the arithmetic one */
+LLOC_FX_ALWAYS_INLINE int32_t prv_resid(uint64_t p, unsigned s)
+{
+    return lloc_fx_priv_i32_bits((uint32_t)((((uint64_t)1u << 62) - p) >> s));
+}
+
 /*
- * round(u 2^30 / len), half away from zero (prv_div_round((int64_t)u 2^30, len)'s value), for
- * |u| <= 2^31 and 2^30 <= len < 2^32, from r = floor((2^62 - 1) / len) (< 2^32: len >= 2^30) by
- * two multiplies and one correction, no division: so that one division serves both components of
- * prv_unit. With N = |u| 2^30 + floor(len / 2) (<= 2^61 + 2^31), Q = floor(N / len) and
- * q = floor(N r / 2^62):
- *   r len <= 2^62 - 1, so N r / 2^62 < N / len and q <= Q;
- *   r > (2^62 - 1) / len - 1, so N r / 2^62 > N / len - (N / 2^62)(1 + 1 / len) > N / len - 1
- *   ((N / 2^62)(1 + 1 / len) <= (1/2 + 2^-31)(1 + 2^-30) < 1), and q >= Q - 1;
- * so N - q len is in [0, 2 len) and one step (q + 1 where it is at least len) gives Q.
- * Widths: N r = Nh r 2^32 + Nl r for N's words (Nh < 2^30), q = floor((Nh r + floor(Nl r / 2^32))
- * / 2^30), the sum < 2^62 + 2^32; q <= Q <= 2^31 + 2 (a uint32), q len < 2^64, N - q len < 2^33.
+ * z ~ 2^63 / sqrt(sn) for sn in [2^62, 2^64), z < 2^32 (the true value is in (2^31, 2^32]), with
+ * no division: a 24-entry seed on x = floor(sn / 2^32) (relative error 2^-5.06), then three Newton
+ * steps z <- z + z (1 - e) / 2, e = sn z^2 / 2^126 (2^-9.5, 2^-18.4, 2^-36: delta' = 1.5 delta^2),
+ * the last one on the whole sn. Each step: t = floor(z^2 / 2^32) >= 2^30, p = x t ~ e 2^62, the
+ * residual d = 2^62 - p (|d| < 2^58, 2^53.5, 2^44.6), the correction z d / 2^63 = floor((z / 2)
+ * floor(d / 2^30) / 2^32) (a high word) in the first two, floor((z / 2) floor(d / 2^14) / 2^48) in
+ * the last. Arithmetic: t is up to 2^-30 low (the residual 2^-30 high, z 2^-31 high), the floors
+ * a unit of z each: z within 2^-30.4 of 2^63 / sqrt(sn), relative (measured 2^-31.0;
+ * tests/unit/test_lines_fx_div.c).
  */
-static int64_t prv_div_recip(int32_t u, uint32_t len, uint32_t r)
+static uint32_t prv_rsqrt(uint64_t sn)
 {
-    const uint32_t a = u < 0 ? (uint32_t)0u - (uint32_t)u : (uint32_t)u;
-    const uint64_t num = ((uint64_t)a << 30) + (uint64_t)(len / 2u);
-    const uint64_t lo = (uint64_t)(uint32_t)num * r;
-    const uint64_t hi = (uint64_t)(uint32_t)(num >> 32) * r + (lo >> 32);
-    uint32_t q = (uint32_t)(hi >> 30);
-    if (num - (uint64_t)q * len >= (uint64_t)len) {
-        q++;
+    const uint32_t x = (uint32_t)(sn >> 32);
+    uint32_t z = (uint32_t)prv_rsqrt_seed[(x >> 27) - 8u] << 16;
+    for (unsigned i = 0; i < 2u; ++i) {
+        const uint32_t t = (uint32_t)(((uint64_t)z * z) >> 32);
+        z += (uint32_t)prv_mulhi((int32_t)(z >> 1), prv_resid((uint64_t)x * t, 30u));
     }
-    return u < 0 ? -(int64_t)q : (int64_t)q;
+    const uint32_t t = (uint32_t)(((uint64_t)z * z) >> 32);
+    const uint64_t p = (uint64_t)x * t + (((uint64_t)(uint32_t)sn * t) >> 32);  /* floor(sn t / 2^32) - {0, 1} */
+    const int32_t h = prv_mulhi((int32_t)(z >> 1), prv_resid(p, 14u));
+    const int64_t zf = (int64_t)z + ((int64_t)((((uint32_t)h + 0x80000000u) >> 16)) - 32768);  /* + floor(h / 2^16) */
+    return zf > (int64_t)UINT32_MAX ? UINT32_MAX : (uint32_t)zf;  /* sn = 2^62: the value 2^32 */
 }
 
-/* floor((2^62 - 1) / len), the reciprocal prv_div_recip takes, for 2^30 <= len < 2^32 */
-static uint32_t prv_recip62(uint32_t len)
+/* round(a z / 2^33) with u's sign, for a = |u| 2^j < 2^32 */
+LLOC_FX_ALWAYS_INLINE int32_t prv_unit_c(int32_t u, uint32_t a, uint32_t z)
 {
-    return (uint32_t)lloc_fx_udiv64_u32(((uint64_t)1u << 62) - 1u, len);
+    const int32_t q = (int32_t)((((uint64_t)a * z) + ((uint64_t)1u << 32)) >> 33);
+    return u < 0 ? -q : q;
 }
 
-/* (u, v) / |(u, v)| in Q2.30 for 31-bit u, v not both zero (prv_norm2's output), each component
- * rounded; returns |.|, the floor of the root: 2^30 <= |.| < 2^31.5 (prv_norm2 gives the larger of
- * |u|, |v| 31 bits, at least 2^30, and both at most INT32_MAX), so the two quotients share one
- * reciprocal (prv_div_recip) */
-static LLOC_FX_OUTLINE uint32_t prv_unit(int32_t u, int32_t v, int64_t *ux, int64_t *uy)
+/*
+ * (u, v) / |(u, v)| in Q2.30 for 31-bit u, v with the larger magnitude in [2^30, 2^31) (prv_norm2's
+ * and prv_w31's output), by one inverse root (prv_rsqrt) and two multiplies: S = u^2 + v^2 in
+ * [2^60, 2^63) is brought to sn = S 4^j in [2^62, 2^64), z ~ 2^63 / sqrt(sn), and each component is
+ * round(|u| 2^j z / 2^33) with u's sign (|u| 2^j < 2^32). Both components carry the same factor z,
+ * so z's error (2^-30.4) moves only the length; the direction is off by the two roundings alone,
+ * 2^-30.5 rad, and each component is within 1.3 of its exact value (0.76 from z, 0.5 the
+ * rounding; measured 0.98): tested against long double.
+ */
+static LLOC_FX_OUTLINE void prv_unit(int32_t u, int32_t v, int32_t *ux, int32_t *uy)
 {
-    const uint32_t len = lloc_fx_isqrt64((uint64_t)prv_sq_i32(u) + (uint64_t)prv_sq_i32(v));
-    const uint32_t r = prv_recip62(len);
-    *ux = prv_div_recip(u, len, r);
-    *uy = prv_div_recip(v, len, r);
-    return len;
+    const uint64_t s = (uint64_t)prv_sq_i32(u) + (uint64_t)prv_sq_i32(v);
+    const bool small = (s >> 62) == 0u;
+    const uint32_t z = prv_rsqrt(small ? s << 2 : s);
+    const uint32_t au = u < 0 ? (uint32_t)0u - (uint32_t)u : (uint32_t)u;
+    const uint32_t av = v < 0 ? (uint32_t)0u - (uint32_t)v : (uint32_t)v;
+    *ux = prv_unit_c(u, small ? au << 1 : au, z);
+    *uy = prv_unit_c(v, small ? av << 1 : av, z);
 }
 
 /* one digit of prv_dot_mean's long division: floor((r 2^16 + d) / n), r the remainder */
@@ -453,10 +484,10 @@ static int64_t prv_dot_mean(int32_t ax, int32_t ay, const prv_fx_sums_t *s)
  * rounded (half away from zero) and held to INT32_MAX, as prv_norm2 does */
 static void prv_w31(int64_t w0, int64_t w1, uint64_t big, int32_t *o)
 {
-    const unsigned k = (big >> 31) == 0u ? 0u : (big >> 32) == 0u ? 1u : 2u;
     const int64_t w[2] = {w0, w1};
     for (unsigned i = 0; i < 2u; ++i) {
-        const int64_t r = k == 0u ? w[i] : lloc_fx_rshr64_hot(w[i], k);
+        /* each k its own constant shift (a variable 64-bit one costs some 20 instructions) */
+        const int64_t r = (big >> 32) != 0u ? lloc_fx_rshr64_hot(w[i], 2u) : (big >> 31) != 0u ? lloc_fx_rshr64_hot(w[i], 1u) : w[i];
         o[i] = (int32_t)(r > INT32_MAX ? INT32_MAX : r < -INT32_MAX ? -INT32_MAX : r);
     }
 }
@@ -471,8 +502,8 @@ static void prv_w31(int64_t w0, int64_t w1, uint64_t big, int32_t *o)
  * (prv_unit) instead of the half-angle formulas' root and division after the unit (u, v). The
  * sign is that of those formulas' (-sin phi, cos phi) on either branch. Error: u, v within 2^-31
  * of the direction (2 phi: 2^-31.5 rad of phi), hn within 1 (hn >= 2^30: the larger within 2^-30 of
- * |w|: 2^-30 rad), the rounding to 31 bits 2^-31 rad, prv_unit's 2^-31 a component: below
- * 2^-28.5 rad (4e-7 deg) in all. Slope variant (eq. 19): the normal is (-b, a) / |.|. False when
+ * |w|: 2^-30 rad), the rounding to 31 bits 2^-31 rad, prv_unit's two roundings 2^-30.5 rad (its
+ * inverse root moves the length only, 2^-30.4): below 2^-28.6 rad (4e-7 deg) in all. Slope variant (eq. 19): the normal is (-b, a) / |.|. False when
  * no unique line.
  */
 static LLOC_FX_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t *s, const prv_fx_mom_t *m, prv_fx_line_t *l,
@@ -490,7 +521,7 @@ static LLOC_FX_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sum
     }
     const int64_t u = uv[0];
     const int64_t v = uv[1];
-    h.hn = lloc_fx_isqrt64((uint64_t)prv_sq_i32(u) + (uint64_t)prv_sq_i32(v));  /* prv_unit's |.| of (u, v) */
+    h.hn = lloc_fx_isqrt64((uint64_t)prv_sq_i32(u) + (uint64_t)prv_sq_i32(v));  /* floor(|(u, v)|), exact: the tests' integer */
     if (!prv_h_above(h, tr)) {
         return false;
     }
@@ -514,11 +545,7 @@ static LLOC_FX_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sum
         const int64_t big = (int64_t)h.hn + (u < 0 ? -u : u);  /* in [2^30, 2^32.3) */
         prv_w31(u < 0 ? -big : -v, u < 0 ? v : big, (uint64_t)big, w);
     }
-    int64_t nx;
-    int64_t ny;
-    (void)prv_unit(w[0], w[1], &nx, &ny);
-    l->nx = (int32_t)nx;  /* |n| <= 2^30 (+ a rounding) */
-    l->ny = (int32_t)ny;
+    prv_unit(w[0], w[1], &l->nx, &l->ny);  /* |n| <= 2^30 (+ 2) */
     l->c = prv_dot_mean(l->nx, l->ny, s);  /* c = n . centroid in Q44 (|c| <= 65535 mm: 2^60): the line passes through it */
     if (h_out != NULL) {
         *h_out = h;
