@@ -354,12 +354,18 @@ static LLOC_FX_NOINLINE void prv_moments(const prv_fx_sums_t *s, prv_fx_mom_t *m
  * k = shift + 46 >= 0, hn 2^k > tr  <=>  hn > floor(tr / 2^k) for an integer hn, a 128-bit shift
  * and a one-word comparison (no product of up to 2^159 to form). k >= 16 here (prv_norm2's shift
  * is at least -30); a negative k would compare hn with floor(tr / 2^-k), as this function always
- * has. For shift >= 20 (every refit of a real scan: the larger of |a - c|, |2b| at least 2^51) the
- * answer is known without the 128-bit variable shift: hn >= 2^30 and tr < 2^96, the same decision. */
+ * has. Where tr < 2^(30 + k) (tr's bits above 2^(bl + 45), bl prv_norm2's bit length: all but a
+ * cloud isotropic to 2^-45) the answer is known without the 128-bit variable shift: hn >= 2^30, so
+ * hn 2^k > tr, the same decision on the same integers (tests/unit/test_lines_fx_div.c). */
 static bool prv_h_above(prv_fx_h_t h, lloc_fx_i128_t tr)
 {
-    if (h.shift >= 20) {
-        return true;  /* hn 2^k >= 2^(30 + 66) > tr: tr = a + c < 2^96 (prv_norm2), without the shift */
+    if (h.shift >= -12) {
+        /* hn 2^k >= 2^(30 + k) = 2^(64 + s) for s = shift + 12; tr < 2^96 (prv_norm2), so its high
+         * word is one 32-bit word: tr < 2^(64 + s) when that word shifted by s is zero (or s >= 32) */
+        const unsigned sh = (unsigned)(h.shift + 12);
+        if (sh >= 32u || ((uint32_t)tr.hi >> sh) == 0u) {
+            return true;
+        }
     }
     const int32_t k = h.shift + 46;
     const lloc_fx_i128_t q = lloc_fx_u128_shr_hot(tr, (unsigned)(k >= 0 ? k : -k));
@@ -487,7 +493,9 @@ static void prv_w31(int64_t w0, int64_t w1, uint64_t big, int32_t *o)
     const int64_t w[2] = {w0, w1};
     for (unsigned i = 0; i < 2u; ++i) {
         /* each k its own constant shift (a variable 64-bit one costs some 20 instructions) */
-        const int64_t r = (big >> 32) != 0u ? lloc_fx_rshr64_hot(w[i], 2u) : (big >> 31) != 0u ? lloc_fx_rshr64_hot(w[i], 1u) : w[i];
+        const int64_t r = (big >> 32) != 0u   ? lloc_fx_rshr64_hot(w[i], 2u)
+                          : (big >> 31) != 0u ? lloc_fx_rshr64_hot(w[i], 1u)
+                                              : w[i];
         o[i] = (int32_t)(r > INT32_MAX ? INT32_MAX : r < -INT32_MAX ? -INT32_MAX : r);
     }
 }
@@ -503,8 +511,8 @@ static void prv_w31(int64_t w0, int64_t w1, uint64_t big, int32_t *o)
  * sign is that of those formulas' (-sin phi, cos phi) on either branch. Error: u, v within 2^-31
  * of the direction (2 phi: 2^-31.5 rad of phi), hn within 1 (hn >= 2^30: the larger within 2^-30 of
  * |w|: 2^-30 rad), the rounding to 31 bits 2^-31 rad, prv_unit's two roundings 2^-30.5 rad (its
- * inverse root moves the length only, 2^-30.4): below 2^-28.6 rad (4e-7 deg) in all. Slope variant (eq. 19): the normal is (-b, a) / |.|. False when
- * no unique line.
+ * inverse root moves the length only, 2^-30.4): below 2^-28.6 rad (4e-7 deg) in all. Slope
+ * variant (eq. 19): the normal is (-b, a) / |.|. False when no unique line.
  */
 static LLOC_FX_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sums_t *s, const prv_fx_mom_t *m, prv_fx_line_t *l,
                                                prv_fx_h_t *h_out)
