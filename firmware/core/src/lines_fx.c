@@ -855,6 +855,8 @@ _Static_assert(LLOC_CFG_MAX_BEAMS < 1024u, "the covariance sums: n products belo
 #define PRV_CU_BITS 26u   /* |u| <= 2^26 */
 #define PRV_CS2_BITS 27u  /* s^2 < 2^27 */
 #define PRV_CC_FRAC 26    /* cos in Q26, |cos| < 2 (2^27) */
+#define PRV_CC_MAX 0x07FFFFFFu  /* 2^(PRV_CC_FRAC + 1) - 1: the largest |cos| held (just below 2) */
+_Static_assert(PRV_CC_FRAC == 26, "PRV_CC_MAX is 2^(PRV_CC_FRAC + 1) - 1");
 
 /* The per-segment scales of the factors: u = (t . p - e0) / 2^shu, rounded (e0r = e0 less half a
  * step, so that the floor of the shift rounds), s^2 = round(s^2 (Q34) / 2^shs); frac[] the sums'
@@ -914,8 +916,8 @@ static LLOC_FX_NOINLINE void prv_cov_scale(const lloc_lines_fx_cfg_t *cfg, const
         }
     }
     sc->shu = 6u + lloc_fx_u64_bitlen((uint64_t)m);
-    sc->e0r = f->e0_44 - ((int64_t)1 << (sc->shu - 1u));
-    const uint32_t r1 = (uint32_t)cfg->sigma_r1_q30;
+    sc->e0r = f->e0_44 - (int64_t)((uint64_t)1u << (sc->shu - 1u));
+    const uint64_t r1 = (uint32_t)cfg->sigma_r1_q30;
     const uint64_t srm = 16u * ((uint64_t)cfg->sigma_r0_mm_q14 + r1 + r1 / 2u + 1u);
     const uint64_t spm = (uint64_t)cfg->sigma_phi_rad_q30 * 23u + 1u;
     const unsigned bs = lloc_fx_u64_bitlen(srm * srm + spm * spm);  /* < 2^63.6 */
@@ -939,14 +941,14 @@ static LLOC_FX_NOINLINE void prv_cov_scale(const lloc_lines_fx_cfg_t *cfg, const
  * *ovf set. */
 LLOC_FX_ALWAYS_INLINE int32_t prv_cos_mm(int64_t pn44, uint32_t r_mm, bool *ovf)
 {
-    const uint64_t m = ((pn44 < 0 ? (uint64_t)0u - (uint64_t)pn44 : (uint64_t)pn44) >> 18) + r_mm / 2u;  /* < 2^44.1 */
+    const uint64_t m = ((pn44 < 0 ? (uint64_t)0u - (uint64_t)pn44 : (uint64_t)pn44) >> 18) + (uint64_t)(r_mm / 2u);  /* < 2^44.1 */
     const uint32_t hi = (uint32_t)(m >> 16);
     const uint32_t q1 = hi / r_mm;
     const uint32_t lo = ((hi - q1 * r_mm) << 16) | (uint32_t)(m & 0xFFFFu);  /* remainder < 2^16 */
     uint32_t q = (q1 << 16) + lo / r_mm;
-    if (q1 >= (1u << (PRV_CC_FRAC + 1 - 16))) {
+    if (q1 > (PRV_CC_MAX >> 16)) {
         *ovf = true;
-        q = (1u << (PRV_CC_FRAC + 1)) - 1u;
+        q = PRV_CC_MAX;
     }
     return pn44 < 0 ? -(int32_t)q : (int32_t)q;
 }
@@ -958,7 +960,7 @@ static LLOC_FX_OUTLINE int32_t prv_cos_q14(int64_t pn44, int64_t r14, bool *ovf)
         return 0;
     }
     const int64_t q = prv_div_round(lloc_fx_asr64(pn44, 4u), (uint32_t)r14);  /* Q40 / Q14 */
-    const int64_t lim = ((int64_t)1 << (PRV_CC_FRAC + 1)) - 1;
+    const int64_t lim = (int64_t)PRV_CC_MAX;
     if (q > lim || q < -lim) {
         *ovf = true;
         return (int32_t)(q < 0 ? -lim : lim);
@@ -996,7 +998,7 @@ static LLOC_FX_NOINLINE void prv_cov_run(const lloc_lines_fx_cfg_t *cfg, const p
         const uint64_t s2q = (uint64_t)msc * msc + (uint64_t)msp * msp;        /* Q34 mm^2 */
         const int32_t s2 = (int32_t)((s2q + sc->s2half) >> sc->shs);            /* <= 2^27 */
         const int32_t u = (int32_t)lloc_fx_asr64(pv[1] - sc->e0r, sc->shu);    /* t . (p - c), |.| <= 2^26 */
-        const int32_t u2 = (int32_t)(((int64_t)u * u + ((int64_t)1 << 25)) >> 26);  /* <= 2^26 */
+        const int32_t u2 = (int32_t)prv_urshr_hot((int64_t)u * u, 26u);  /* round(u^2 / 2^26) <= 2^26 */
         /* each product below 2^53 (32 x 32 -> 64-bit multiplies), the sums below 2^63 */
         cs->v[PRV_CS_SU2S2] += (int64_t)u2 * s2;
         cs->v[PRV_CS_SUS2] += (int64_t)u * s2;
