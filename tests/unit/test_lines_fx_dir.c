@@ -53,6 +53,18 @@ static int32_t t_abs32(int32_t v) { return v < 0 ? -v : v; }
 
 /* One scan: each kept beam's direction against lloc_fx_sincos of start + i inc (rounded as
  * prv_points rounds it) */
+/* the worst of *w and r */
+static void t_worst(t_res_t *w, t_res_t r)
+{
+    w->err = r.err > w->err ? r.err : w->err;
+    w->mag = r.mag > w->mag ? r.mag : w->mag;
+}
+
+static void t_report(const char *what, const t_res_t *w)
+{
+    print_message("%s: worst component %d LSB (bound %d), worst |(c, s)| - 2^30 %.2f LSB\n", what, w->err, T_TOL_LSB, w->mag);
+}
+
 static t_res_t t_scan(lloc_bam32_t start, int64_t inc, uint16_t nb, unsigned mode, lloc_rng_t *rng)
 {
     g_scan.n_beams = nb;
@@ -104,14 +116,11 @@ static void test_dir_lms_scans(void **state)
             const lloc_bam32_t start = j == 0 ? -(1 << 30) : j == 1 ? (1 << 30) : lloc_fx_bam32_from_i64((int64_t)(lloc_rng_u64(&rng) >> 32));
             const int64_t inc = (j % 2 == 0) ? lms[k].inc : -lms[k].inc;
             for (unsigned mode = T_KEEP_ALL; mode <= T_SKIP_RUNS; ++mode) {
-                const t_res_t r = t_scan(start, inc, lms[k].nb, mode, &rng);
-                worst.err = r.err > worst.err ? r.err : worst.err;
-                worst.mag = r.mag > worst.mag ? r.mag : worst.mag;
+                t_worst(&worst, t_scan(start, inc, lms[k].nb, mode, &rng));
             }
         }
     }
-    print_message("LMS scans: worst component %d LSB (bound %d), worst |(c, s)| - 2^30 %.2f LSB\n", worst.err, T_TOL_LSB,
-                  worst.mag);
+    t_report("LMS scans", &worst);
 }
 
 static void test_dir_random(void **state)
@@ -128,12 +137,9 @@ static void test_dir_random(void **state)
         const uint64_t cap = most < (uint64_t)LLOC_CFG_MAX_BEAMS ? most : (uint64_t)LLOC_CFG_MAX_BEAMS;
         const uint16_t nb = (uint16_t)(1u + lloc_rng_u64(&rng) % cap);
         const lloc_bam32_t start = lloc_fx_bam32_from_i64((int64_t)(lloc_rng_u64(&rng) >> 32));
-        const t_res_t r = t_scan(start, inc, nb, (unsigned)(j % 3), &rng);
-        worst.err = r.err > worst.err ? r.err : worst.err;
-        worst.mag = r.mag > worst.mag ? r.mag : worst.mag;
+        t_worst(&worst, t_scan(start, inc, nb, (unsigned)(j % 3), &rng));
     }
-    print_message("random scans: worst component %d LSB (bound %d), worst |(c, s)| - 2^30 %.2f LSB\n", worst.err, T_TOL_LSB,
-                  worst.mag);
+    t_report("random scans", &worst);
 }
 
 /* Beyond PRV_DIR_INC_MAX every beam is seeded: lloc_fx_sincos's values, no rounding of its own */

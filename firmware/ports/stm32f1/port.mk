@@ -44,7 +44,9 @@ F1_RAM_BUDGET   := 20480
 # flash budget: the part's flash less the two configuration pages (63,488 B on the C8)
 F1_CODE_KIB     := $(shell echo $$(($(F1_FLASH_KIB) - 2)))
 F1_FLASH_BUDGET := $(shell echo $$(($(F1_CODE_KIB) * 1024)))
-F1_CFLAGS := $(WARN) $(F1_ARCH) $(F1_CAPS) $(F1_CORE_DEF) -DLLOC_F1_FLASH_KIB=$(F1_FLASH_KIB) -Os -g -ffunction-sections -fdata-sections -fno-common \
+# the optimisation level, compile and link (docs/fixed-point-localizer.md "What is left" measures others)
+F1_OPT ?= -Os
+F1_CFLAGS := $(WARN) $(F1_ARCH) $(F1_CAPS) $(F1_CORE_DEF) -DLLOC_F1_FLASH_KIB=$(F1_FLASH_KIB) $(F1_OPT) -g -ffunction-sections -fdata-sections -fno-common \
              -fstack-usage $(FW_INC) -I$(F1_PORT) -Ifirmware/ports/cortexm
 F1_SRC   := $(CORE_SRC) $(DRV_SRC) $(APP_SRC) $(filter-out $(F1_PORT)/f1_ram_report.c,$(sort $(wildcard $(F1_PORT)/*.c))) \
             $(sort $(wildcard firmware/ports/cortexm/*.c))
@@ -52,7 +54,7 @@ F1_OBJ   := $(patsubst %.c,$(F1_DIR)/obj/%.o,$(F1_SRC))
 # Link-time optimisation: cross-module inlining and dead-code removal; IEEE semantics unchanged
 # (no -ffast-math; -std=c11 keeps contraction off), so the numbers are those of the plain build.
 F1_LTO ?= -flto
-F1_LDFLAGS := $(F1_ARCH) $(F1_LTO) -Os -nostartfiles --specs=nano.specs -Wl,--gc-sections -Wl,--no-warn-rwx-segments
+F1_LDFLAGS := $(F1_ARCH) $(F1_LTO) $(F1_OPT) -nostartfiles --specs=nano.specs -Wl,--gc-sections -Wl,--no-warn-rwx-segments
 
 $(F1_DIR)/obj/%.o: %.c
 	@mkdir -p $(dir $@)
