@@ -4,6 +4,8 @@
 
 #include <string.h>
 
+#include "bits_priv.h"
+
 /* ---- configuration ------------------------------------------------------------------------ */
 
 void lloc_lines_cfg_default(lloc_lines_cfg_t *cfg)
@@ -238,54 +240,6 @@ static lloc_real_t prv_dist(const prv_line_t *l, lloc_point_t p)
     return LLOC_FABS(l->nx * p.x_m + l->ny * p.y_m - l->c);
 }
 
-/* ---- per-point bits (lloc_lines_work_t.bits) ------------------------------------------------- */
-
-static void prv_bit_set(uint32_t *b, size_t k) { b[k >> 5] |= (uint32_t)1u << (k & 31u); }
-static void prv_bit_clr(uint32_t *b, size_t k) { b[k >> 5] &= ~((uint32_t)1u << (k & 31u)); }
-static bool prv_bit_get(const uint32_t *b, size_t k) { return ((b[k >> 5] >> (k & 31u)) & 1u) != 0u; }
-
-static unsigned prv_ctz(uint32_t w)  /* w != 0 */
-{
-#if defined(__GNUC__)
-    return (unsigned)__builtin_ctz(w);
-#else
-    unsigned n = 0u;
-    while ((w & 1u) == 0u) {
-        w >>= 1;
-        n++;
-    }
-    return n;
-#endif
-}
-
-/* The first set bit in [from, to), or to when there is none. */
-static size_t prv_bit_next(const uint32_t *b, size_t from, size_t to)
-{
-    while (from < to) {
-        const uint32_t w = b[from >> 5] >> (from & 31u);
-        if (w != 0u) {
-            const size_t k = from + prv_ctz(w);
-            return k < to ? k : to;
-        }
-        from = (from | 31u) + 1u;
-    }
-    return to;
-}
-
-/* The first clear bit in [from, to), or to when there is none. */
-static size_t prv_clr_next(const uint32_t *b, size_t from, size_t to)
-{
-    while (from < to) {
-        const uint32_t w = ~b[from >> 5] >> (from & 31u);  /* the bits above the word's end read as set */
-        if (w != 0u) {
-            const size_t k = from + prv_ctz(w);
-            return k < to ? k : to;
-        }
-        from = (from | 31u) + 1u;
-    }
-    return to;
-}
-
 /* The range of point k as prv_points computed it (the same expression: the same float). */
 static lloc_real_t prv_range(const uint16_t *range_mm, const uint16_t *beam, size_t k)
 {
@@ -302,7 +256,7 @@ typedef struct {
     size_t k0, k1;
 } prv_set_t;
 
-static bool prv_set_has(const prv_set_t *s, size_t k) { return s->mark == NULL || prv_bit_get(s->mark, k); }
+static bool prv_set_has(const prv_set_t *s, size_t k) { return s->mark == NULL || lloc_bits_get(s->mark, k); }
 
 /*
  * Final fit of a set, split in two so that the refits of prv_emit's end trimming need only the
@@ -328,21 +282,7 @@ typedef struct {
 /* The next run of members at or after k: [*s, *e] within [k, k1]; false when there is none. */
 static inline bool prv_set_run(const prv_set_t *set, size_t k, size_t *s, size_t *e)
 {
-    if (k > set->k1) {
-        return false;
-    }
-    if (set->mark == NULL) {
-        *s = k;
-        *e = set->k1;
-        return true;
-    }
-    const size_t a = prv_bit_next(set->mark, k, set->k1 + 1u);
-    if (a > set->k1) {
-        return false;
-    }
-    *s = a;
-    *e = prv_clr_next(set->mark, a, set->k1 + 1u) - 1u;
-    return true;
+    return lloc_bits_run(set->mark, set->k1, k, s, e);
 }
 
 static bool prv_fit_line(uint8_t fit, const prv_set_t *set, prv_fit_t *f)
@@ -629,7 +569,7 @@ static lloc_status_t prv_points(const lloc_lines_cfg_t *cfg, const lloc_scan_t *
             const lloc_real_t dx = p.x_m - prev.x_m;
             const lloc_real_t dy = p.y_m - prev.y_m;
             if (dx * dx + dy * dy > g2) {
-                prv_bit_set(w->gap, n - 1u);
+                lloc_bits_set(w->gap, n - 1u);
             }
         }
         w->pt[n] = p;
@@ -642,7 +582,7 @@ static lloc_status_t prv_points(const lloc_lines_cfg_t *cfg, const lloc_scan_t *
     if (n == 0u) {
         return LLOC_ERR_DEGENERATE;
     }
-    prv_bit_set(w->gap, n - 1u);
+    lloc_bits_set(w->gap, n - 1u);
     *n_pts = n;
     return LLOC_OK;
 }
@@ -849,15 +789,13 @@ static bool prv_lsq_seed(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, size
                 prv_sums_reset(&sd->s, w->pt[j]);
             }
             prv_sums_add(&sd->s, w->pt[j]);
-            prv_bit_set(w->bits, j);
+            lloc_bits_set(w->bits, j);
             sd->last = j;
             n_in++;
         }
     }
     if (n_in < n2 || !prv_sums_line(cfg->fit, &sd->s, &l)) {  /* paper: at least N2 inliers */
-        for (size_t j = k; j <= ge; ++j) {
-            prv_bit_clr(w->bits, j);
-        }
+        lloc_bits_clr_range(w->bits, k, ge);
         st->n_groups_rejected++;
         return false;
     }
@@ -885,7 +823,7 @@ static void prv_lsq_grow(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, size
             if (prv_sums_line(cfg->fit, &sd->s, &ln)) {
                 sd->l = ln;
             }
-            prv_bit_set(w->bits, j);
+            lloc_bits_set(w->bits, j);
             sd->last = j;
             skip = 0;
         } else if (++skip > cfg->max_skip) {
@@ -908,7 +846,7 @@ static void prv_lsq(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, const uin
     size_t lo = 0;  /* first point not claimed by an earlier segment */
     while (k + n1 <= n_pts) {
         const size_t ge = k + n1 - 1u;  /* group end */
-        const size_t re = prv_bit_next(w->gap, k, ge);  /* a run end before the group's last point? */
+        const size_t re = lloc_bits_next(w->gap, k, ge);  /* a run end before the group's last point? */
         if (re < ge) {                  /* the group would straddle a gap */
             k = re + 1u;
             continue;
@@ -925,18 +863,16 @@ static void prv_lsq(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, const uin
             /* our addition: the paper's end is the first inlier of the seed group; points before
              * it that no segment claimed and that lie on the grown line belong to it too (this
              * recovers the points a corner's failed groups skipped) */
-            while (first > lo && !prv_bit_get(w->gap, first - 1u) && prv_dist(&sd.l, w->pt[first - 1u]) <= sd.thr) {
+            while (first > lo && !lloc_bits_get(w->gap, first - 1u) && prv_dist(&sd.l, w->pt[first - 1u]) <= sd.thr) {
                 first--;
-                prv_bit_set(w->bits, first);
+                lloc_bits_set(w->bits, first);
             }
         }
         prv_set_t set = {w->pt, range_mm, w->beam, w->bits, first, sd.last};
         prv_emit(cfg, &set, sd.thr, out, cap, n_out, st);
         k = set.k1 + 1u;
         lo = k;
-        for (size_t j = k; j <= sd.last; ++j) {  /* end points the emit trimmed off: not members any more */
-            prv_bit_clr(w->bits, j);
-        }
+        lloc_bits_clr_range(w->bits, k, sd.last);  /* end points the emit trimmed off: not members any more */
     }
 }
 
@@ -990,10 +926,10 @@ static void prv_merge_emit(const lloc_lines_cfg_t *cfg, const lloc_lines_work_t 
             prv_sums_add(&sm, w->pt[j]);
         }
         if (prv_sums_line(cfg->fit, &sm, &l)) {
-            while (s > m->lo && !prv_bit_get(w->gap, s - 1u) && prv_dist(&l, w->pt[s - 1u]) <= thr) {
+            while (s > m->lo && !lloc_bits_get(w->gap, s - 1u) && prv_dist(&l, w->pt[s - 1u]) <= thr) {
                 s--;
             }
-            while (e + 1u < hi && !prv_bit_get(w->gap, e) && prv_dist(&l, w->pt[e + 1u]) <= thr) {
+            while (e + 1u < hi && !lloc_bits_get(w->gap, e) && prv_dist(&l, w->pt[e + 1u]) <= thr) {
                 e++;
             }
         }
@@ -1009,7 +945,7 @@ static void prv_merge_offer(const lloc_lines_cfg_t *cfg, const lloc_lines_work_t
                             lloc_lines_stats_t *st)
 {
     if (m->have) {
-        if (s == m->e + 1u && !prv_bit_get(w->gap, m->e)) {
+        if (s == m->e + 1u && !lloc_bits_get(w->gap, m->e)) {
             const lloc_real_t r = prv_max_resid(cfg, w, m->s, e);
             if (r >= LLOC_R(0.0) && r <= cfg->dist_thresh_m) {
                 m->e = e;
@@ -1038,13 +974,13 @@ static void prv_split_merge(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, c
     prv_merge_t m = {false, 0u, 0u, 0u};
     size_t k = 0;
     while (k < n_pts) {
-        const size_t re = prv_bit_next(w->gap, k, n_pts);  /* the run's last point (bit n_pts - 1 is set) */
-        prv_bit_set(w->bits, k);
+        const size_t re = lloc_bits_next(w->gap, k, n_pts);  /* the run's last point (bit n_pts - 1 is set) */
+        lloc_bits_set(w->bits, k);
         size_t top = k;  /* start of the interval on top of the stack; the stack is empty past re */
         while (top <= re) {
             const size_t s = top;
-            prv_bit_clr(w->bits, s);
-            const size_t e = prv_bit_next(w->bits, s + 1u, re + 1u) - 1u;
+            lloc_bits_clr(w->bits, s);
+            const size_t e = lloc_bits_next(w->bits, s + 1u, re + 1u) - 1u;
             st->n_groups++;
             if (e - s + 1u < minp) {
                 st->n_short++;
@@ -1074,8 +1010,8 @@ static void prv_split_merge(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, c
             }
             if (dmax > thr && kmax > s) {
                 /* push the right piece [kmax + 1, e], then the left one [s, kmax] on top */
-                prv_bit_set(w->bits, kmax + 1u);
-                prv_bit_set(w->bits, s);
+                lloc_bits_set(w->bits, kmax + 1u);
+                lloc_bits_set(w->bits, s);
             } else {
                 prv_merge_offer(cfg, w, range_mm, &m, s, e, out, cap, n_out, st);
                 top = e + 1u;

@@ -6,6 +6,8 @@
 
 #include <string.h>
 
+#include "bits_priv.h"
+
 #define PRV_MM(mm) ((int32_t)(mm) * LLOC_Q14_ONE)   /* integer millimetres in Q18.14 */
 #define PRV_Q30_TENTH 107374182                      /* 0.1 in Q2.30 */
 #define PRV_TRIM_FLOOR ((int64_t)2 * LLOC_Q14_ONE)   /* LLOC_LINES_TRIM_FLOOR_M */
@@ -604,58 +606,6 @@ static uint64_t prv_gap2(lloc_fx_point_t p, lloc_fx_point_t q)
     return (x2 > UINT64_MAX - y2) ? UINT64_MAX : x2 + y2;
 }
 
-/* ---- per-point bits (as lines.c) ---------------------------------------------------------- */
-
-static void prv_bit_set(uint32_t *b, size_t k) { b[k >> 5] |= (uint32_t)1u << (k & 31u); }
-static void prv_bit_clr(uint32_t *b, size_t k) { b[k >> 5] &= ~((uint32_t)1u << (k & 31u)); }
-static void prv_bits_clr(uint32_t *b, size_t from, size_t to)  /* bits from..to */
-{
-    for (size_t k = from; k <= to; ++k) {
-        prv_bit_clr(b, k);
-    }
-}
-static bool prv_bit_get(const uint32_t *b, size_t k) { return ((b[k >> 5] >> (k & 31u)) & 1u) != 0u; }
-
-static unsigned prv_ctz(uint32_t w)  /* w != 0 */
-{
-#if defined(__GNUC__)
-    return (unsigned)__builtin_ctz(w);
-#else
-    unsigned n = 0u;
-    while ((w & 1u) == 0u) {
-        w >>= 1;
-        n++;
-    }
-    return n;
-#endif
-}
-
-static size_t prv_bit_next(const uint32_t *b, size_t from, size_t to)
-{
-    while (from < to) {
-        const uint32_t w = b[from >> 5] >> (from & 31u);
-        if (w != 0u) {
-            const size_t k = from + prv_ctz(w);
-            return k < to ? k : to;
-        }
-        from = (from | 31u) + 1u;
-    }
-    return to;
-}
-
-static size_t prv_clr_next(const uint32_t *b, size_t from, size_t to)
-{
-    while (from < to) {
-        const uint32_t w = ~b[from >> 5] >> (from & 31u);
-        if (w != 0u) {
-            const size_t k = from + prv_ctz(w);
-            return k < to ? k : to;
-        }
-        from = (from | 31u) + 1u;
-    }
-    return to;
-}
-
 /* the range of point k in Q14: the scan's range (integer mm), or |p| when range_mm is NULL */
 static LLOC_FX_OUTLINE int64_t prv_range14(const uint16_t *range_mm, const uint16_t *beam, size_t k, lloc_fx_point_t p)
 {
@@ -673,7 +623,7 @@ typedef struct {
     size_t k0, k1;
 } prv_fx_set_t;
 
-static bool prv_set_has(const prv_fx_set_t *s, size_t k) { return s->mark == NULL || prv_bit_get(s->mark, k); }
+static bool prv_set_has(const prv_fx_set_t *s, size_t k) { return s->mark == NULL || lloc_bits_get(s->mark, k); }
 
 /* The fit of a set (prv_fx_fit_t of lines.c): the canonical line, the centroid, n lambda_min and
  * n lambda_max (exact to 2^-31 of lambda_min: from the determinant, no cancellation). */
@@ -689,21 +639,7 @@ typedef struct {
 
 static bool prv_set_run(const prv_fx_set_t *set, size_t k, size_t *s, size_t *e)
 {
-    if (k > set->k1) {
-        return false;
-    }
-    if (set->mark == NULL) {
-        *s = k;
-        *e = set->k1;
-        return true;
-    }
-    const size_t a = prv_bit_next(set->mark, k, set->k1 + 1u);
-    if (a > set->k1) {
-        return false;
-    }
-    *s = a;
-    *e = prv_clr_next(set->mark, a, set->k1 + 1u) - 1u;
-    return true;
+    return lloc_bits_run(set->mark, set->k1, k, s, e);
 }
 
 /* n lambda_min = 2 (AC - B^2) / (A + C + H), with A, B, C the moments taken to 61 bits by one
@@ -1497,7 +1433,7 @@ static LLOC_FX_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg,
 #endif
         if (n > 0u) {
             if (prv_gap2(p, prev) > g2) {
-                prv_bit_set(w->gap, n - 1u);
+                lloc_bits_set(w->gap, n - 1u);
             }
         }
         w->pt[n] = p;
@@ -1510,7 +1446,7 @@ static LLOC_FX_NOINLINE lloc_status_t prv_points(const lloc_lines_fx_cfg_t *cfg,
     if (n == 0u) {
         return LLOC_ERR_DEGENERATE;
     }
-    prv_bit_set(w->gap, n - 1u);
+    lloc_bits_set(w->gap, n - 1u);
     *n_pts = n;
     return LLOC_OK;
 }
@@ -1746,7 +1682,7 @@ static LLOC_FX_NOINLINE bool prv_lsq_seed(const lloc_lines_fx_cfg_t *cfg, lloc_l
             if (n_in == 0u) {
                 sd->first = j;
             }
-            prv_bit_set(w->bits, j);
+            lloc_bits_set(w->bits, j);
             sd->last = j;
             n_in++;
         } else {
@@ -1754,7 +1690,7 @@ static LLOC_FX_NOINLINE bool prv_lsq_seed(const lloc_lines_fx_cfg_t *cfg, lloc_l
         }
     }
     if (n_in < n2 || (n_in < n1 && !prv_sums_line(cfg->fit, &sd->s, &l))) {
-        prv_bits_clr(w->bits, k, ge);
+        lloc_bits_clr_range(w->bits, k, ge);
         st->n_groups_rejected++;
         return false;
     }
@@ -1779,7 +1715,7 @@ static LLOC_FX_NOINLINE void prv_lsq_grow(const lloc_lines_fx_cfg_t *cfg, lloc_l
             if (prv_sums_line(cfg->fit, &sd->s, &ln)) {
                 sd->l = ln;
             }
-            prv_bit_set(w->bits, j);
+            lloc_bits_set(w->bits, j);
             sd->last = j;
             skip = 0;
         } else if (++skip > cfg->max_skip) {
@@ -1796,7 +1732,7 @@ static LLOC_FX_NOINLINE void prv_lsq(const lloc_lines_fx_cfg_t *cfg, lloc_lines_
     size_t lo = 0;
     while (k + n1 <= n_pts) {
         const size_t ge = k + n1 - 1u;
-        const size_t re = prv_bit_next(w->gap, k, ge);
+        const size_t re = lloc_bits_next(w->gap, k, ge);
         if (re < ge) {
             k = re + 1u;
             continue;
@@ -1810,9 +1746,9 @@ static LLOC_FX_NOINLINE void prv_lsq(const lloc_lines_fx_cfg_t *cfg, lloc_lines_
         prv_lsq_grow(cfg, w, ge + 1u, n_pts, &sd);
         size_t first = sd.first;
         if (cfg->refine_ends != 0u) {
-            while (first > lo && !prv_bit_get(w->gap, first - 1u) && prv_dist(&sd.l, w->pt[first - 1u]) <= sd.thr) {
+            while (first > lo && !lloc_bits_get(w->gap, first - 1u) && prv_dist(&sd.l, w->pt[first - 1u]) <= sd.thr) {
                 first--;
-                prv_bit_set(w->bits, first);
+                lloc_bits_set(w->bits, first);
                 prv_sums_add(&sd.s, w->pt[first]);
             }
         }
@@ -1820,7 +1756,7 @@ static LLOC_FX_NOINLINE void prv_lsq(const lloc_lines_fx_cfg_t *cfg, lloc_lines_
         prv_emit(cfg, &set, &sd.s, sd.thr, o);  /* sd.s: the sums of the members first..sd.last */
         k = set.k1 + 1u;
         lo = k;
-        prv_bits_clr(w->bits, k, sd.last);
+        lloc_bits_clr_range(w->bits, k, sd.last);
     }
 }
 
@@ -1867,10 +1803,10 @@ static void prv_merge_emit(const lloc_lines_fx_cfg_t *cfg, const lloc_lines_fx_w
             prv_sums_add(&sm, w->pt[j]);
         }
         if (prv_sums_line(cfg->fit, &sm, &l)) {
-            while (s > m->lo && !prv_bit_get(w->gap, s - 1u) && prv_dist(&l, w->pt[s - 1u]) <= thr) {
+            while (s > m->lo && !lloc_bits_get(w->gap, s - 1u) && prv_dist(&l, w->pt[s - 1u]) <= thr) {
                 s--;
             }
-            while (e + 1u < hi && !prv_bit_get(w->gap, e) && prv_dist(&l, w->pt[e + 1u]) <= thr) {
+            while (e + 1u < hi && !lloc_bits_get(w->gap, e) && prv_dist(&l, w->pt[e + 1u]) <= thr) {
                 e++;
             }
         }
@@ -1885,7 +1821,7 @@ static void prv_merge_offer(const lloc_lines_fx_cfg_t *cfg, const lloc_lines_fx_
                             prv_fx_merge_t *m, size_t s, size_t e, prv_fx_out_t *o)
 {
     if (m->have) {
-        if (s == m->e + 1u && !prv_bit_get(w->gap, m->e)) {
+        if (s == m->e + 1u && !lloc_bits_get(w->gap, m->e)) {
             const int64_t r = prv_max_resid(cfg, w, m->s, e);
             if (r >= 0 && r <= (int64_t)cfg->dist_thresh_mm_q14) {
                 m->e = e;
@@ -1940,13 +1876,13 @@ static LLOC_FX_NOINLINE void prv_split_merge(const lloc_lines_fx_cfg_t *cfg, llo
     prv_fx_merge_t m = {false, 0u, 0u, 0u};
     size_t k = 0;
     while (k < n_pts) {
-        const size_t re = prv_bit_next(w->gap, k, n_pts);
-        prv_bit_set(w->bits, k);
+        const size_t re = lloc_bits_next(w->gap, k, n_pts);
+        lloc_bits_set(w->bits, k);
         size_t top = k;
         while (top <= re) {
             const size_t s = top;
-            prv_bit_clr(w->bits, s);
-            const size_t e = prv_bit_next(w->bits, s + 1u, re + 1u) - 1u;
+            lloc_bits_clr(w->bits, s);
+            const size_t e = lloc_bits_next(w->bits, s + 1u, re + 1u) - 1u;
             o->st->n_groups++;
             if (e - s + 1u < minp) {
                 o->st->n_short++;
@@ -1955,8 +1891,8 @@ static LLOC_FX_NOINLINE void prv_split_merge(const lloc_lines_fx_cfg_t *cfg, llo
             }
             size_t kmax;
             if (prv_chord_split(w, s, e, thr, &kmax) && kmax > s) {
-                prv_bit_set(w->bits, kmax + 1u);
-                prv_bit_set(w->bits, s);
+                lloc_bits_set(w->bits, kmax + 1u);
+                lloc_bits_set(w->bits, s);
             } else {
                 prv_merge_offer(cfg, w, range_mm, &m, s, e, o);
                 top = e + 1u;

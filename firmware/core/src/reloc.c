@@ -6,6 +6,8 @@
 
 #include <string.h>
 
+#include "bits_priv.h"
+
 _Static_assert(LLOC_CFG_MAX_MAP_LINES < LLOC_RELOC_NONE, "map line indices and NONE fit uint16_t");
 _Static_assert(LLOC_CFG_RELOC_BUCKETS >= 8u && LLOC_CFG_RELOC_BUCKETS <= 255u, "buckets fit uint8_t");
 _Static_assert(LLOC_CFG_RELOC_MAX_LOCAL >= 2u && LLOC_CFG_RELOC_MAX_LOCAL <= 32u, "segment indices fit uint8_t");
@@ -588,11 +590,11 @@ static bool prv_sector(const prv_input_t *in, prv_beams_t *bm, const prv_wall_vi
                 return false;
             }
             const uint32_t ku = (uint32_t)k;
-            if (((bm->bits[ku >> 5] >> (ku & 31u)) & 1u) != 0u) {
+            if (lloc_bits_get(bm->bits, ku)) {
                 const lloc_real_t cosang = cb * nfx + sb * nfy;
                 const lloc_real_t range_m = LLOC_R(0.001) * (lloc_real_t)sc->range_mm[ku];
                 if (cosang > LLOC_R(0.0) && (range_m - in->cfg->through_margin_m) * cosang > h) {
-                    bm->bits[ku >> 5] &= ~(1u << (ku & 31u));
+                    lloc_bits_clr(bm->bits, ku);
                     bm->n_through++;
                 }
             }
@@ -658,7 +660,7 @@ static bool prv_beams_init(const prv_input_t *in, prv_beams_t *bm, lloc_real_t *
             return false;
         }
         if (in->scan->status[k] == LLOC_BEAM_OK && in->scan->range_mm[k] > 0u) {
-            bm->bits[k >> 5] |= 1u << (k & 31u);
+            lloc_bits_set(bm->bits, k);
             bm->n_sampled++;
             *max_range_m = prv_maxr(*max_range_m, LLOC_R(0.001) * (lloc_real_t)in->scan->range_mm[k]);
         }
@@ -666,37 +668,15 @@ static bool prv_beams_init(const prv_input_t *in, prv_beams_t *bm, lloc_real_t *
     return true;
 }
 
-static uint32_t prv_ctz(uint32_t w)
-{
-#if defined(__GNUC__)
-    return (uint32_t)__builtin_ctz(w);
-#else
-    uint32_t n = 0u;
-    while ((w & 1u) == 0u) {
-        w >>= 1;
-        n++;
-    }
-    return n;
-#endif
-}
-
 /* The first set bit at or after *j among bits[0 .. n); false when there is none. */
 static bool prv_next_bit(const uint32_t *bits, uint32_t n, uint32_t *j)
 {
-    uint32_t k = *j;
-    while (k < n) {
-        const uint32_t w = bits[k >> 5] >> (k & 31u);
-        if (w != 0u) {
-            k += prv_ctz(w);
-            if (k >= n) {
-                return false;
-            }
-            *j = k;
-            return true;
-        }
-        k = (k | 31u) + 1u;
+    const size_t k = lloc_bits_next(bits, *j, n);
+    if (k >= n) {
+        return false;
     }
-    return false;
+    *j = (uint32_t)k;
+    return true;
 }
 
 /* A line the cull found usable in this same call: its fields without the checks. */
@@ -787,10 +767,10 @@ static bool prv_cull(const prv_input_t *in, const lloc_point_t *o, lloc_real_t s
             const lloc_real_t qx = vx - t * ex, qy = vy - t * ey;
             const lloc_real_t d2 = qx * qx + qy * qy;
             if (d2 <= seg_reach * seg_reach) {
-                near_seg[j >> 5] |= 1u << (j & 31u);
+                lloc_bits_set(near_seg, j);
             }
             if (d2 <= beam_reach * beam_reach) {
-                near_beam[j >> 5] |= 1u << (j & 31u);
+                lloc_bits_set(near_beam, j);
             }
         }
     }
