@@ -252,7 +252,8 @@ FX_M3_SRC := firmware/core/src/fixed.c firmware/core/src/lines_fx.c
 # the fixed map and matcher (fxmatch; docs/fixed-point-match.md)
 FX_M3_SRC += firmware/core/src/map_fx.c firmware/core/src/match_fx.c
 # the fixed-point EKF (docs/fixed-point-ekf.md): no float symbol either
-FX_M3_SRC += firmware/core/src/ekf_fx.c firmware/core/src/ekf_fx_mat.c firmware/core/src/ekf_fx_update.c
+FX_M3_SRC += firmware/core/src/ekf_fx.c firmware/core/src/ekf_fx_mat.c firmware/core/src/ekf_fx_update.c \
+             firmware/core/src/ekf_slots.c
 # the fixed odometry, configuration conversion and integrity monitor (fxmisc, docs/fixed-point-misc.md)
 FX_M3_SRC += firmware/core/src/odom_fx.c firmware/core/src/cfg_fx.c firmware/core/src/integrity_fx.c
 # the fixed-point localizer and its segment transforms (docs/fixed-point.md, "The localizer")

@@ -489,10 +489,9 @@ int lloc_host_ekf_consider(const void *h, int which, int map_idx, double out9[9]
         return -1;
     }
     for (size_t k = 0; k < LLOC_CFG_EKF_CONSIDER_SLOTS; ++k) {
-        const lloc_ekf_slot_t *sl = &cs->slot[k];
-        if (sl->map_idx != LLOC_EKF_SLOT_FREE && (int)sl->map_idx == map_idx) {
+        if (cs->slots.map_idx[k] != LLOC_EKF_SLOT_FREE && (int)cs->slots.map_idx[k] == map_idx) {
             for (int i = 0; i < 6; ++i) {
-                out9[i] = (double)sl->C[i / 2][i % 2];
+                out9[i] = (double)cs->slot_C[k][i / 2][i % 2];
             }
             return 6;
         }
@@ -532,10 +531,10 @@ void lloc_host_ekf_consider_info(const void *h, uint32_t out[5])
     const lloc_ekf_t *e = &((const prv_host_t *)h)->ekf;
     uint32_t used = 0;
     for (size_t k = 0; k < LLOC_CFG_EKF_CONSIDER_SLOTS; ++k) {
-        used += e->cs.slot[k].map_idx != LLOC_EKF_SLOT_FREE ? 1u : 0u;
+        used += e->cs.slots.map_idx[k] != LLOC_EKF_SLOT_FREE ? 1u : 0u;
     }
     out[0] = e->cs.anchor_on;
-    out[1] = e->cs.stamp;
+    out[1] = e->cs.slots.stamp;
     out[2] = e->stats.consider_evicted;
     out[3] = used;
     out[4] = (uint32_t)LLOC_CFG_EKF_CONSIDER_SLOTS;

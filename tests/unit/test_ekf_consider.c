@@ -110,9 +110,9 @@ static void test_first_update_equals_noise(void **state)
     /* the line now has a slot with a non-zero cross-covariance */
     int used = 0;
     for (size_t k = 0; k < LLOC_CFG_EKF_CONSIDER_SLOTS; ++k) {
-        if (a.cs.slot[k].map_idx == 0u) {
+        if (a.cs.slots.map_idx[k] == 0u) {
             used++;
-            assert_true(fabs((double)a.cs.slot[k].C[LLOC_IX][1]) > 1e-7);
+            assert_true(fabs((double)a.cs.slot_C[k][LLOC_IX][1]) > 1e-7);
         }
     }
     assert_int_equal(used, 1);

@@ -738,12 +738,12 @@ static void prv_room_drive(uint8_t odo, uint8_t mapm, uint8_t mode, bool anchore
     }
     /* the consider slots agree too */
     for (int s = 0; s < ROOM_N && mapm == LLOC_MAP_ERR_CONSIDER; ++s) {
-        assert_int_equal(g_f.cs.slot[s].map_idx, g_r.cs.slot[s].map_idx);
+        assert_int_equal(g_f.cs.slots.map_idx[s], g_r.cs.slots.map_idx[s]);
         for (int i = 0; i < 3; ++i) {
             for (int j = 0; j < 2; ++j) {
-                const double ref = (double)g_r.cs.slot[s].C[i][j];
+                const double ref = (double)g_r.cs.slot_C[s][i][j];
                 const double sc = sqrt((double)g_r.P[i][i] * (j == 0 ? (double)w[s].caa : (double)w[s].cbb + 1e-4));
-                assert_true(fabs(prv_cr(g_f.cs.slot[s].C[i][j]) - ref) <= TOL_P_REL * sc);
+                assert_true(fabs(prv_cr(g_f.cs.slot_C[s][i][j]) - ref) <= TOL_P_REL * sc);
             }
         }
     }
@@ -812,7 +812,7 @@ static void test_consider_reset(void **state)
     lloc_ekf_fx_consider_reset(&g_f, NULL);
     lloc_ekf_consider_reset(&g_r, NULL);
     for (size_t i = 0; i < LLOC_CFG_EKF_CONSIDER_SLOTS; ++i) {
-        assert_int_equal(g_f.cs.slot[i].map_idx, LLOC_EKF_SLOT_FREE);
+        assert_int_equal(g_f.cs.slots.map_idx[i], LLOC_EKF_SLOT_FREE);
     }
     assert_memory_equal(g_f.cs.odo_C, before.odo_C, sizeof before.odo_C);
     assert_int_equal(g_f.cs.anchor_on, 0u);

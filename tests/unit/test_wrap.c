@@ -83,8 +83,8 @@ static void prv_fuse_exact(lloc_ekf_t *e, const lloc_map_t *map, uint16_t idx)
 static void prv_fill_slots(lloc_ekf_t *e, const uint16_t *used)
 {
     for (size_t i = 0; i < LLOC_CFG_EKF_CONSIDER_SLOTS; ++i) {
-        e->cs.slot[i].map_idx = (uint16_t)(100u + i);
-        e->cs.slot[i].used = used[i];
+        e->cs.slots.map_idx[i] = (uint16_t)(100u + i);
+        e->cs.slots.used[i] = used[i];
     }
 }
 
@@ -103,23 +103,23 @@ static void test_consider_lru_across_stamp_wrap(void **state)
     }
     const size_t oldest = LLOC_CFG_EKF_CONSIDER_SLOTS / 2u;
     used[oldest] = 65500u;  /* age 42 */
-    e.cs.stamp = 6u;
+    e.cs.slots.stamp = 6u;
     prv_fill_slots(&e, used);
     const uint32_t evicted0 = e.stats.consider_evicted;
     prv_fuse_exact(&e, &g_map, 0u);
     assert_int_equal(e.stats.consider_evicted, evicted0 + 1u);
-    assert_int_equal(e.cs.slot[oldest].map_idx, 0u);
-    assert_int_equal(e.cs.slot[oldest].used, 7u);
+    assert_int_equal(e.cs.slots.map_idx[oldest], 0u);
+    assert_int_equal(e.cs.slots.used[oldest], 7u);
     for (size_t i = 0; i < LLOC_CFG_EKF_CONSIDER_SLOTS; ++i) {
         if (i != oldest) {
-            assert_int_equal(e.cs.slot[i].map_idx, 100u + i);  /* nobody else evicted */
+            assert_int_equal(e.cs.slots.map_idx[i], 100u + i);  /* nobody else evicted */
         }
     }
     /* the stamp itself: 65535 -> 0 on the next fused line, and the slot is stamped 0 */
-    e.cs.stamp = 65535u;
+    e.cs.slots.stamp = 65535u;
     prv_fuse_exact(&e, &g_map, 0u);
-    assert_int_equal(e.cs.stamp, 0u);
-    assert_int_equal(e.cs.slot[oldest].used, 0u);
+    assert_int_equal(e.cs.slots.stamp, 0u);
+    assert_int_equal(e.cs.slots.used[oldest], 0u);
     assert_int_equal(e.stats.consider_evicted, evicted0 + 1u);  /* its own slot: no eviction */
 }
 
@@ -137,7 +137,7 @@ static void test_consider_lru_after_more_than_2_16_updates(void **state)
     prv_fuse_exact(&e, &g_map, 1u);  /* line 1: a slot, fused on and on */
     int s0 = -1;
     for (size_t i = 0; i < LLOC_CFG_EKF_CONSIDER_SLOTS; ++i) {
-        if (e.cs.slot[i].map_idx == 0u) {
+        if (e.cs.slots.map_idx[i] == 0u) {
             s0 = (int)i;
         }
     }
@@ -147,13 +147,13 @@ static void test_consider_lru_after_more_than_2_16_updates(void **state)
     }
     /* every other slot: a made-up line used 5000 + i updates ago */
     for (size_t i = 0; i < LLOC_CFG_EKF_CONSIDER_SLOTS; ++i) {
-        if (e.cs.slot[i].map_idx != 0u && e.cs.slot[i].map_idx != 1u) {
-            e.cs.slot[i].map_idx = (uint16_t)(100u + i);
-            e.cs.slot[i].used = (uint16_t)(e.cs.stamp - 5000u - i);
+        if (e.cs.slots.map_idx[i] != 0u && e.cs.slots.map_idx[i] != 1u) {
+            e.cs.slots.map_idx[i] = (uint16_t)(100u + i);
+            e.cs.slots.used[i] = (uint16_t)(e.cs.slots.stamp - 5000u - i);
         }
     }
     prv_fuse_exact(&e, &g_map, 2u);
-    assert_int_equal(e.cs.slot[s0].map_idx, 2u);  /* line 0's slot, unused for 70000 updates */
+    assert_int_equal(e.cs.slots.map_idx[s0], 2u);  /* line 0's slot, unused for 70000 updates */
 }
 
 /* ---- the localizer: counters at UINT32_MAX, stamps across 2^32 us -------------------------- */

@@ -42,7 +42,7 @@ SEED, DURATION_S = 1, 70.0
 GROUPS = (
     ("extraction", ("lines.c", "lines_fx.c")),
     ("matching", ("match.c", "match_fx.c", "map.c", "map_fx.c", "map_fx_build.c")),
-    ("EKF", ("ekf.c", "ekf_fx.c", "ekf_fx_mat.c", "ekf_fx_update.c", "ekf_fx_priv.h")),
+    ("EKF", ("ekf.c", "ekf_slots.c", "ekf_fx.c", "ekf_fx_mat.c", "ekf_fx_update.c", "ekf_fx_priv.h")),
     ("integrity", ("integrity.c", "integrity_fx.c")),
     ("odometry", ("odom.c", "odom_fx.c")),
     ("localizer", ("localizer.c", "localizer_fx.c")),

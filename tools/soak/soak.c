@@ -741,7 +741,7 @@ static void prv_write_report(const args_t *a, const report_t *r, FILE *f)
     fprintf(f, "ekf: predicts %u line_fused %u line_gated %u heading_fused %u heading_gated %u "
                "rejected_nonfinite %u rejected_not_pd %u consider_evicted %u stamp %u\n",
             es->predicts, es->line_fused, es->line_gated, es->heading_fused, es->heading_gated,
-            es->rejected_nonfinite, es->rejected_not_pd, es->consider_evicted, g_loc.ekf.cs.stamp);
+            es->rejected_nonfinite, es->rejected_not_pd, es->consider_evicted, g_loc.ekf.cs.slots.stamp);
     fprintf(f, "faults injected:\n");
     for (unsigned i = 0; i < F_COUNT; ++i) {
         fprintf(f, "  %-15s %10llu  (%g per %s: %s)\n", k_fault[i].name, (unsigned long long)r->n_fault[i],

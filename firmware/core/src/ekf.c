@@ -187,12 +187,8 @@ static void prv_anchor_copy(lloc_ekf_consider_t *cs, const lloc_map_anchor_t *an
 
 static void prv_slots_free(lloc_ekf_consider_t *cs)
 {
-    for (size_t i = 0; i < LLOC_CFG_EKF_CONSIDER_SLOTS; ++i) {
-        (void)memset(cs->slot[i].C, 0, sizeof cs->slot[i].C);
-        cs->slot[i].map_idx = LLOC_EKF_SLOT_FREE;
-        cs->slot[i].used = 0u;
-    }
-    cs->stamp = 0u;
+    (void)memset(cs->slot_C, 0, sizeof cs->slot_C);
+    lloc_ekf_slots_reset(&cs->slots);
 }
 
 void lloc_ekf_consider_reset(lloc_ekf_t *ekf, const lloc_map_anchor_t *anchor)
@@ -509,8 +505,8 @@ lloc_status_t lloc_ekf_predict(lloc_ekf_t *ekf, const lloc_odom_delta_t *d)
         prv_xcov_predict(&cs->anchor_C[0][0], 3, 3, A);
     }
     for (size_t i = 0; i < LLOC_CFG_EKF_CONSIDER_SLOTS; ++i) {
-        if (cs->slot[i].map_idx != LLOC_EKF_SLOT_FREE) {
-            prv_xcov_predict(&cs->slot[i].C[0][0], 2, 2, A);
+        if (cs->slots.map_idx[i] != LLOC_EKF_SLOT_FREE) {
+            prv_xcov_predict(&cs->slot_C[i][0][0], 2, 2, A);
         }
     }
     ekf->stats.predicts++;
@@ -774,8 +770,8 @@ static void prv_consider_update(lloc_ekf_t *ekf, lloc_real_t K[LLOC_NX][2], lloc
         prv_xcov_apply(&cs->anchor_C[0][0], 3, 3, M);
     }
     for (size_t i = 0; i < LLOC_CFG_EKF_CONSIDER_SLOTS; ++i) {
-        if (cs->slot[i].map_idx != LLOC_EKF_SLOT_FREE) {
-            prv_xcov_apply(&cs->slot[i].C[0][0], 2, 2, M);
+        if (cs->slots.map_idx[i] != LLOC_EKF_SLOT_FREE) {
+            prv_xcov_apply(&cs->slot_C[i][0][0], 2, 2, M);
         }
     }
     for (int b = 0; b < nb; ++b) {
@@ -956,57 +952,6 @@ lloc_status_t lloc_ekf_update_line(lloc_ekf_t *ekf, const lloc_nline_t *meas_rob
     return st;
 }
 
-/* The slot of map line idx, or -1. */
-static int prv_slot_find(const lloc_ekf_consider_t *cs, uint16_t idx)
-{
-    for (size_t i = 0; i < LLOC_CFG_EKF_CONSIDER_SLOTS; ++i) {
-        if (cs->slot[i].map_idx == idx) {
-            return (int)i;
-        }
-    }
-    return -1;
-}
-
-/* The stamps are 16 bit: an age (stamp - used, modulo 2^16) would alias to a small one after 2^16
- * updates without the slot. Every 2^14 updates, ages above 2^15 are clamped to 2^15, so no age
- * ever reaches 2^16 (at most 2^15 + 2^14 - 1); slots older than 2^15 updates tie as the oldest. */
-#define PRV_AGE_CLAMP_EVERY 0x3FFFu
-#define PRV_AGE_MAX 0x8000u
-static void prv_slot_age_clamp(lloc_ekf_consider_t *cs)
-{
-    for (size_t i = 0; i < LLOC_CFG_EKF_CONSIDER_SLOTS; ++i) {
-        if (cs->slot[i].map_idx != LLOC_EKF_SLOT_FREE && (uint16_t)(cs->stamp - cs->slot[i].used) > PRV_AGE_MAX) {
-            cs->slot[i].used = (uint16_t)(cs->stamp - PRV_AGE_MAX);
-        }
-    }
-}
-
-/* A slot for map line idx: a free one, else the least recently fused one (counted). */
-static int prv_slot_take(lloc_ekf_t *ekf, uint16_t idx)
-{
-    lloc_ekf_consider_t *cs = &ekf->cs;
-    int best = 0;
-    uint16_t best_age = 0u;
-    for (size_t i = 0; i < LLOC_CFG_EKF_CONSIDER_SLOTS; ++i) {
-        if (cs->slot[i].map_idx == LLOC_EKF_SLOT_FREE) {
-            best = (int)i;
-            best_age = UINT16_MAX;
-            break;
-        }
-        const uint16_t age = (uint16_t)(cs->stamp - cs->slot[i].used);
-        if (age >= best_age) {
-            best = (int)i;
-            best_age = age;
-        }
-    }
-    if (best_age != UINT16_MAX) {
-        ekf->stats.consider_evicted++;
-    }
-    cs->slot[best].map_idx = idx;
-    (void)memset(cs->slot[best].C, 0, sizeof cs->slot[best].C);
-    return best;
-}
-
 /* The consider block of map line idx: its own error (slot, or the zero cross-covariance `fresh` of
  * a line never fused). With an anchored map the state is the pose in its frame: the anchor does
  * not enter a line update. */
@@ -1023,7 +968,7 @@ static void prv_line_block(lloc_ekf_t *ekf, const lloc_map_t *map, uint16_t idx,
     Sig[2] = c->ab;
     Sig[3] = c->bb + vb;
     (void)memset(blk, 0, sizeof *blk);
-    blk->C = slot >= 0 ? &cs->slot[slot].C[0][0] : &fresh[0][0];
+    blk->C = slot >= 0 ? &cs->slot_C[slot][0][0] : &fresh[0][0];
     blk->ldc = 2;
     blk->Sig = Sig;
     blk->k = 2;
@@ -1059,21 +1004,16 @@ lloc_status_t lloc_ekf_update_map_line(lloc_ekf_t *ekf, const lloc_nline_t *meas
         lloc_real_t zab;
         prv_line_innovation(meas_robot, &e, nu, &zab);
         const lloc_cov2_t R = {meas_robot->cov.aa, zab, meas_robot->cov.bb};
-        const int slot = prv_slot_find(&ekf->cs, map_idx);
+        const int slot = lloc_ekf_slots_find(&ekf->cs.slots, map_idx);
         lloc_real_t fresh[LLOC_NX][2] = {{0}};
         lloc_real_t Sig[4];
         prv_blk_t blk;
         prv_line_block(ekf, map, map_idx, J, slot, fresh, Sig, &blk);
         st = prv_fuse(ekf, 2, &H[0][0], nu, &R, ekf->gate_chi2_2, &blk, 1, rec);
         if (st == LLOC_OK) {
-            const int s = slot >= 0 ? slot : prv_slot_take(ekf, map_idx);
+            const int s = lloc_ekf_slots_commit(&ekf->cs.slots, map_idx, slot, &ekf->stats.consider_evicted);
             if (slot < 0) {
-                (void)memcpy(ekf->cs.slot[s].C, fresh, sizeof fresh);
-            }
-            ekf->cs.stamp++;
-            ekf->cs.slot[s].used = ekf->cs.stamp;
-            if ((ekf->cs.stamp & PRV_AGE_CLAMP_EVERY) == 0u) {
-                prv_slot_age_clamp(&ekf->cs);
+                (void)memcpy(ekf->cs.slot_C[s], fresh, sizeof fresh);
             }
         }
         prv_count_line(ekf, st);

@@ -464,8 +464,8 @@ static void prv_consider_predict(lloc_ekf_fx_t *ekf, const int64_t *A9, lloc_fx_
         lloc_ekf_fx_priv_xcov_predict(&cs->anchor_C[0][0], 3, 3, A9, st);
     }
     for (size_t i = 0; i < LLOC_CFG_EKF_CONSIDER_SLOTS; ++i) {
-        if (cs->slot[i].map_idx != LLOC_EKF_SLOT_FREE) {
-            lloc_ekf_fx_priv_xcov_predict(&cs->slot[i].C[0][0], 2, 2, A9, st);
+        if (cs->slots.map_idx[i] != LLOC_EKF_SLOT_FREE) {
+            lloc_ekf_fx_priv_xcov_predict(&cs->slot_C[i][0][0], 2, 2, A9, st);
         }
     }
 }

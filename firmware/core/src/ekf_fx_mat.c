@@ -306,10 +306,6 @@ void lloc_ekf_fx_priv_diag3(int64_t *A9, int64_t xy, int64_t th)
 
 void lloc_ekf_fx_priv_slots_free(lloc_ekf_fx_consider_t *cs)
 {
-    for (size_t i = 0; i < LLOC_CFG_EKF_CONSIDER_SLOTS; ++i) {
-        (void)memset(cs->slot[i].C, 0, sizeof cs->slot[i].C);
-        cs->slot[i].map_idx = LLOC_EKF_SLOT_FREE;
-        cs->slot[i].used = 0u;
-    }
-    cs->stamp = 0u;
+    (void)memset(cs->slot_C, 0, sizeof cs->slot_C);
+    lloc_ekf_slots_reset(&cs->slots);
 }

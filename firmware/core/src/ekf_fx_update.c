@@ -302,8 +302,8 @@ static LLOC_FX_NOINLINE void prv_consider_update(lloc_ekf_fx_t *ekf, const int64
         prv_xcov_apply(&cs->anchor_C[0][0], 3, 3, H, own_anchor, t, st);
     }
     for (size_t i = 0; i < LLOC_CFG_EKF_CONSIDER_SLOTS; ++i) {
-        int64_t *C = &cs->slot[i].C[0][0];
-        if (cs->slot[i].map_idx != LLOC_EKF_SLOT_FREE && (own_line == NULL || own_line->C != C)) {
+        int64_t *C = &cs->slot_C[i][0][0];
+        if (cs->slots.map_idx[i] != LLOC_EKF_SLOT_FREE && (own_line == NULL || own_line->C != C)) {
             prv_xcov_apply(C, 2, 2, H, NULL, t, st);
         }
     }
@@ -425,55 +425,6 @@ static void prv_count_line(lloc_ekf_fx_t *ekf, lloc_status_t st)
     }
 }
 
-/* The slot of map line idx, or -1. */
-static int prv_slot_find(const lloc_ekf_fx_consider_t *cs, uint16_t idx)
-{
-    for (size_t i = 0; i < LLOC_CFG_EKF_CONSIDER_SLOTS; ++i) {
-        if (cs->slot[i].map_idx == idx) {
-            return (int)i;
-        }
-    }
-    return -1;
-}
-
-/* 16-bit LRU stamps, ages clamped as in ekf.c (prv_slot_age_clamp) */
-#define PRV_AGE_CLAMP_EVERY 0x3FFFu
-#define PRV_AGE_MAX 0x8000u
-static void prv_slot_age_clamp(lloc_ekf_fx_consider_t *cs)
-{
-    for (size_t i = 0; i < LLOC_CFG_EKF_CONSIDER_SLOTS; ++i) {
-        if (cs->slot[i].map_idx != LLOC_EKF_SLOT_FREE && (uint16_t)(cs->stamp - cs->slot[i].used) > PRV_AGE_MAX) {
-            cs->slot[i].used = (uint16_t)(cs->stamp - PRV_AGE_MAX);
-        }
-    }
-}
-
-/* A slot for map line idx: a free one, else the least recently fused one (counted). */
-static int prv_slot_take(lloc_ekf_fx_t *ekf, uint16_t idx)
-{
-    lloc_ekf_fx_consider_t *cs = &ekf->cs;
-    int best = 0;
-    uint16_t best_age = 0u;
-    for (size_t i = 0; i < LLOC_CFG_EKF_CONSIDER_SLOTS; ++i) {
-        if (cs->slot[i].map_idx == LLOC_EKF_SLOT_FREE) {
-            best = (int)i;
-            best_age = UINT16_MAX;
-            break;
-        }
-        const uint16_t age = (uint16_t)(cs->stamp - cs->slot[i].used);
-        if (age >= best_age) {
-            best = (int)i;
-            best_age = age;
-        }
-    }
-    if (best_age != UINT16_MAX) {
-        ekf->stats.consider_evicted++;
-    }
-    cs->slot[best].map_idx = idx;
-    (void)memset(cs->slot[best].C, 0, sizeof cs->slot[best].C);
-    return best;
-}
-
 /* The consider block of map line ml: its slot's cross-covariance (or the zero one `fresh` of a line
  * never fused), Sig = the line's covariance + the LRF's bias on r, D = J (Q40). */
 static void prv_line_block(lloc_ekf_fx_t *ekf, const lloc_fx_mapline_t *ml, const lloc_fx_expected_t *e, int slot,
@@ -484,7 +435,7 @@ static void prv_line_block(lloc_ekf_fx_t *ekf, const lloc_fx_mapline_t *ml, cons
     Sig[2] = ml->cov.ab;
     Sig[3] = lloc_fx_add64(ml->cov.bb, ekf->cfg->lrf_bias_var_mm2, st);
     (void)memset(blk, 0, sizeof *blk);
-    blk->C = slot >= 0 ? &ekf->cs.slot[slot].C[0][0] : &fresh[0][0];
+    blk->C = slot >= 0 ? &ekf->cs.slot_C[slot][0][0] : &fresh[0][0];
     blk->ldc = 2;
     blk->Sig = Sig;
     blk->k = 2;
@@ -498,14 +449,9 @@ static void prv_line_block(lloc_ekf_fx_t *ekf, const lloc_fx_mapline_t *ml, cons
 static void prv_slot_commit(lloc_ekf_fx_t *ekf, uint16_t map_idx, int slot, int64_t fresh[LLOC_NX][2])
 {
     lloc_ekf_fx_consider_t *cs = &ekf->cs;
-    const int s = slot >= 0 ? slot : prv_slot_take(ekf, map_idx);
+    const int s = lloc_ekf_slots_commit(&cs->slots, map_idx, slot, &ekf->stats.consider_evicted);
     if (slot < 0) {
-        (void)memcpy(cs->slot[s].C, fresh, sizeof cs->slot[s].C);
-    }
-    cs->stamp++;
-    cs->slot[s].used = cs->stamp;
-    if ((cs->stamp & PRV_AGE_CLAMP_EVERY) == 0u) {
-        prv_slot_age_clamp(cs);
+        (void)memcpy(cs->slot_C[s], fresh, sizeof cs->slot_C[s]);
     }
 }
 
@@ -532,7 +478,7 @@ static LLOC_FX_NOINLINE lloc_status_t prv_line_inputs(lloc_ekf_fx_t *ekf, const 
     in->slot = -1;
     lloc_fx_stats_t fx = {0u, 0u};
     if (consider) {
-        in->slot = prv_slot_find(&ekf->cs, map_idx);
+        in->slot = lloc_ekf_slots_find(&ekf->cs.slots, map_idx);
         (void)memset(in->fresh, 0, sizeof in->fresh);
         prv_line_block(ekf, ml, &e, in->slot, in->fresh, in->Sig, &in->blk, &fx);
     } else {

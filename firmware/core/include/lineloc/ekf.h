@@ -46,6 +46,7 @@
 #ifndef LINELOC_EKF_H
 #define LINELOC_EKF_H
 
+#include "lineloc/ekf_slots.h"
 #include "lineloc/map.h"
 #include "lineloc/odom.h"
 #include "lineloc/types.h"
@@ -72,14 +73,7 @@ extern "C" {
 #define LLOC_MAP_ERR_NOISE    0u  /**< map line covariance added to R as fresh noise every update */
 #define LLOC_MAP_ERR_CONSIDER 1u  /**< map line error as a consider state (a bias; default) */
 
-/** Consider slots for map lines: a bounded set of the lines in view (default: one per line a map
- * can hold in its own store, 64, so a room's map has one per line; a building's map keeps the 64
- * most recently fused). A smaller target may lower it; a line without a slot takes the least
- * recently fused one's (lloc_ekf_stats_t.consider_evicted). */
-#ifndef LLOC_CFG_EKF_CONSIDER_SLOTS
-#define LLOC_CFG_EKF_CONSIDER_SLOTS LLOC_CFG_MAP_STORE_LINES
-#endif
-#define LLOC_EKF_SLOT_FREE 0xFFFFu
+/* Consider slots for map lines (LLOC_CFG_EKF_CONSIDER_SLOTS, LLOC_EKF_SLOT_FREE): ekf_slots.h. */
 
 /** Consider parameters of the odometry (indices into lloc_ekf_consider_t.odo_C columns). */
 #define LLOC_ODO_C_SCALE_L 0
@@ -123,19 +117,13 @@ typedef struct {
     uint32_t consider_evicted;    /**< map-line consider slots taken from a less recently fused line */
 } lloc_ekf_stats_t;
 
-/** One map line's consider slot: the cross-covariance of the pose error with the line's error. */
-typedef struct {
-    lloc_real_t C[LLOC_NX][2];  /**< cov(pose error, (alpha, r) error): m rad, m^2 / rad^2, rad m */
-    uint16_t map_idx;           /**< the map line, LLOC_EKF_SLOT_FREE when free */
-    uint16_t used;              /**< stamp of its last update (LRU, wrap-safe differences) */
-} lloc_ekf_slot_t;
-
 /** The consider states' cross-covariances (the map lines' own covariances live in the map, the
  * odometry's in the configuration; the anchor's is copied here, the EKF needs it for headings). */
 typedef struct {
-    lloc_ekf_slot_t slot[LLOC_CFG_EKF_CONSIDER_SLOTS];
-    uint16_t stamp;                   /**< grows with every map-line update */
+    lloc_ekf_slots_t slots;           /**< which line holds which slot, LRU stamps (ekf_slots.h) */
     uint8_t anchor_on;                /**< the state is the pose in an anchored map's frame */
+    /** per map-line slot: cov(pose error, (alpha, r) error of slots.map_idx[i]): m rad, m^2 / rad^2, rad m */
+    lloc_real_t slot_C[LLOC_CFG_EKF_CONSIDER_SLOTS][LLOC_NX][2];
     lloc_pose_t anchor_pose;          /**< that map's anchor: the pose it was placed from ... */
     lloc_real_t anchor_P[LLOC_NX][LLOC_NX]; /**< ... and that pose's covariance (world) */
     lloc_real_t anchor_C[LLOC_NX][3]; /**< cov(pose error in the map frame, anchor pose error) */

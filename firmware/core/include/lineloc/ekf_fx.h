@@ -71,18 +71,11 @@ typedef struct {
     uint32_t rejected_overflow;   /**< an intermediate or result beyond its format: refused, unchanged */
 } lloc_ekf_fx_stats_t;
 
-/** One map line's consider slot: cov(pose error, (alpha mrad, r mm) error), Q40.24. */
-typedef struct {
-    lloc_q40_24_t C[LLOC_NX][2];
-    uint16_t map_idx;  /**< LLOC_EKF_SLOT_FREE when free */
-    uint16_t used;     /**< LRU stamp */
-} lloc_ekf_fx_slot_t;
-
 /** The consider states' cross-covariances (ekf.h's lloc_ekf_consider_t in fixed units). */
 typedef struct {
-    lloc_ekf_fx_slot_t slot[LLOC_CFG_EKF_CONSIDER_SLOTS];
-    uint16_t stamp;
+    lloc_ekf_slots_t slots;                    /**< the slot table both builds share (ekf_slots.h) */
     uint8_t anchor_on;
+    lloc_q40_24_t slot_C[LLOC_CFG_EKF_CONSIDER_SLOTS][LLOC_NX][2]; /**< cov(pose error, (alpha mrad, r mm) error) */
     lloc_fx_pose_t anchor_pose;
     lloc_q40_24_t anchor_P[LLOC_NX][LLOC_NX];  /**< mm^2, mm mrad, mrad^2 */
     lloc_q40_24_t anchor_C[LLOC_NX][LLOC_NX];  /**< cov(pose error in the map frame, anchor error) */
