@@ -6,6 +6,7 @@
 #include "app_core.h"
 #include "app_priv.h"
 #include "lineloc/hal.h"
+#include "lineloc/le_bytes.h"
 
 void lloc_app_hl_start(lloc_app_t *app)
 {
@@ -130,7 +131,7 @@ static void prv_request(lloc_app_t *app, const lloc_hostlink_frame_t *fr)
         prv_cmd(app, fr->seq, op, st);
     } else {
         /* the id as far as it came (bytes 2..3, after op and value type) */
-        prv_param_req(app, fr->seq, op, fr->len >= 4u ? (uint16_t)(p[2] | (uint16_t)((uint16_t)p[3] << 8)) : 0u, st);
+        prv_param_req(app, fr->seq, op, fr->len >= 4u ? lloc_le_get_u16(&p[2]) : 0u, st);
     }
 }
 

@@ -5,6 +5,7 @@
 #include <string.h>
 
 #include "lineloc/f32i.h"
+#include "lineloc/le_bytes.h"
 #include "lineloc/lineloc_can.h"
 #include "lineloc/lineloc_can_scale.h"
 
@@ -592,7 +593,7 @@ lloc_status_t lloc_can_param_request_decode(uint32_t id, uint8_t dlc, const uint
         /* what came of the op, seq and id, so that the answer can name the request */
         out->op = dlc >= 1u ? (uint8_t)(data[0] & 0x0Fu) : 0u;
         out->seq = dlc >= 1u ? (uint8_t)(data[0] >> 4) : 0u;
-        out->param_id = dlc >= 3u ? (uint16_t)(data[1] | (uint16_t)((uint16_t)data[2] << 8)) : 0u;
+        out->param_id = dlc >= 3u ? lloc_le_get_u16(&data[1]) : 0u;
         out->value = LLOC_R(0.0);
 #endif
         return LLOC_ERR_FORMAT;

@@ -4,6 +4,7 @@
 #include <string.h>
 
 #include "lineloc/f32i.h"
+#include "lineloc/le_bytes.h"
 #include "lineloc/params.h"
 
 #define PRV_CHUNK 32u  /* staging buffer for writes and CRC reads; a multiple of the write alignment */
@@ -21,26 +22,6 @@ _Static_assert(LLOC_CFG_STORE_HDR_LEN % LLOC_CFG_STORE_WRITE_ALIGN == 0u, "heade
 #define PRV_H_COMMIT  24u  /* the commit word and its 4 padding bytes are the last write */
 
 /* ---- little helpers ---------------------------------------------------------------------- */
-
-static void prv_put_u16(uint8_t *p, uint16_t v)
-{
-    p[0] = (uint8_t)v;
-    p[1] = (uint8_t)(v >> 8);
-}
-
-static void prv_put_u32(uint8_t *p, uint32_t v)
-{
-    for (unsigned i = 0; i < 4u; ++i) {
-        p[i] = (uint8_t)(v >> (8u * i));
-    }
-}
-
-static uint16_t prv_get_u16(const uint8_t *p) { return (uint16_t)(p[0] | (p[1] << 8)); }
-
-static uint32_t prv_get_u32(const uint8_t *p)
-{
-    return (uint32_t)p[0] | ((uint32_t)p[1] << 8) | ((uint32_t)p[2] << 16) | ((uint32_t)p[3] << 24);
-}
 
 uint32_t lloc_cfg_store_crc32(uint32_t crc, const uint8_t *data, size_t n)
 {
@@ -94,12 +75,12 @@ static lloc_status_t prv_decode_value(uint8_t type, const uint8_t *in, uint8_t l
     if (type == LLOC_PARAM_REAL) {
         /* either width is accepted, so images move between the float and double builds */
         if (len == 4u) {
-            const uint32_t bits = prv_get_u32(in);
+            const uint32_t bits = lloc_le_get_u32(in);
             float f;
             (void)memcpy(&f, &bits, sizeof f);
             v->v.r = (lloc_real_t)f;
         } else if (len == 8u) {
-            const uint64_t bits = (uint64_t)prv_get_u32(in) | ((uint64_t)prv_get_u32(in + 4) << 32);
+            const uint64_t bits = (uint64_t)lloc_le_get_u32(in) | ((uint64_t)lloc_le_get_u32(in + 4) << 32);
             v->v.r = lloc_rop_from_f64_bits(bits);
         } else {
             return LLOC_ERR_FORMAT;
@@ -110,7 +91,7 @@ static lloc_status_t prv_decode_value(uint8_t type, const uint8_t *in, uint8_t l
         return LLOC_ERR_FORMAT;
     }
     if (type == LLOC_PARAM_U32) {
-        v->v.u32 = prv_get_u32(in);
+        v->v.u32 = lloc_le_get_u32(in);
     } else if (type == LLOC_PARAM_U8) {
         v->v.u32 = in[0];
     } else {
@@ -152,20 +133,20 @@ static lloc_status_t prv_check_header(const lloc_cfg_flash_t *f, uint8_t bank, b
     if (prv_read(f, bank, 0u, h, sizeof h) != LLOC_OK) {
         return LLOC_ERR_IO;
     }
-    if (prv_get_u32(h + PRV_H_MAGIC) != LLOC_CFG_STORE_MAGIC || prv_get_u16(h + PRV_H_VERSION) != LLOC_CFG_STORE_VERSION ||
-        prv_get_u16(h + PRV_H_HDRLEN) != LLOC_CFG_STORE_HDR_LEN ||
-        (committed && prv_get_u32(h + PRV_H_COMMIT) != LLOC_CFG_STORE_COMMIT)) {
+    if (lloc_le_get_u32(h + PRV_H_MAGIC) != LLOC_CFG_STORE_MAGIC || lloc_le_get_u16(h + PRV_H_VERSION) != LLOC_CFG_STORE_VERSION ||
+        lloc_le_get_u16(h + PRV_H_HDRLEN) != LLOC_CFG_STORE_HDR_LEN ||
+        (committed && lloc_le_get_u32(h + PRV_H_COMMIT) != LLOC_CFG_STORE_COMMIT)) {
         return LLOC_ERR_FORMAT;  /* blank, foreign, or a save that never reached its commit */
     }
-    if (lloc_cfg_store_crc32(0u, h, PRV_H_HDRCRC) != prv_get_u32(h + PRV_H_HDRCRC)) {
+    if (lloc_cfg_store_crc32(0u, h, PRV_H_HDRCRC) != lloc_le_get_u32(h + PRV_H_HDRCRC)) {
         return LLOC_ERR_CRC;
     }
-    *body_len = prv_get_u32(h + PRV_H_BODYLEN);
-    *body_crc = prv_get_u32(h + PRV_H_BODYCRC);
+    *body_len = lloc_le_get_u32(h + PRV_H_BODYLEN);
+    *body_crc = lloc_le_get_u32(h + PRV_H_BODYCRC);
     if (*body_len > f->bank_size - LLOC_CFG_STORE_HDR_LEN) {
         return LLOC_ERR_FORMAT;
     }
-    out->seq = prv_get_u32(h + PRV_H_SEQ);
+    out->seq = lloc_le_get_u32(h + PRV_H_SEQ);
     out->header_ok = true;
     return LLOC_OK;
 }
@@ -214,7 +195,7 @@ static lloc_status_t prv_check_bank(const lloc_cfg_flash_t *f, uint8_t bank, boo
             LLOC_OK) {
             return LLOC_ERR_IO;
         }
-        const uint16_t id = prv_get_u16(rh);
+        const uint16_t id = lloc_le_get_u16(rh);
         const uint8_t type = rh[2];
         const uint8_t len = rh[3];
         off += LLOC_CFG_STORE_REC_HDR;
@@ -385,11 +366,11 @@ lloc_status_t lloc_cfg_store_save(lloc_cfg_store_t *st, const lloc_config_t *cfg
         uint8_t rec[LLOC_CFG_STORE_REC_HDR + 8u];
         const uint8_t len = prv_value_len(d->type);
         const uint64_t bits = prv_field_bits(cfg, d);
-        prv_put_u16(rec, (uint16_t)d->id);
+        lloc_le_put_u16(rec, (uint16_t)d->id);
         rec[2] = (uint8_t)d->type;
         rec[3] = len;
-        prv_put_u32(rec + LLOC_CFG_STORE_REC_HDR, (uint32_t)bits);
-        prv_put_u32(rec + LLOC_CFG_STORE_REC_HDR + 4u, (uint32_t)(bits >> 32));  /* beyond len: not sent */
+        lloc_le_put_u32(rec + LLOC_CFG_STORE_REC_HDR, (uint32_t)bits);
+        lloc_le_put_u32(rec + LLOC_CFG_STORE_REC_HDR + 4u, (uint32_t)(bits >> 32));  /* beyond len: not sent */
         prv_put(&w, rec, LLOC_CFG_STORE_REC_HDR + (uint32_t)len);
     }
     if (w.fill > 0u) {
@@ -404,14 +385,14 @@ lloc_status_t lloc_cfg_store_save(lloc_cfg_store_t *st, const lloc_config_t *cfg
 
     uint8_t h[LLOC_CFG_STORE_HDR_LEN];
     (void)memset(h, 0xFF, sizeof h);
-    prv_put_u32(h + PRV_H_MAGIC, LLOC_CFG_STORE_MAGIC);
-    prv_put_u16(h + PRV_H_VERSION, (uint16_t)LLOC_CFG_STORE_VERSION);
-    prv_put_u16(h + PRV_H_HDRLEN, (uint16_t)LLOC_CFG_STORE_HDR_LEN);
-    prv_put_u32(h + PRV_H_SEQ, seq);
-    prv_put_u32(h + PRV_H_BODYLEN, body_len);
-    prv_put_u32(h + PRV_H_BODYCRC, w.crc);
-    prv_put_u32(h + PRV_H_HDRCRC, lloc_cfg_store_crc32(0u, h, PRV_H_HDRCRC));
-    prv_put_u32(h + PRV_H_COMMIT, LLOC_CFG_STORE_COMMIT);
+    lloc_le_put_u32(h + PRV_H_MAGIC, LLOC_CFG_STORE_MAGIC);
+    lloc_le_put_u16(h + PRV_H_VERSION, (uint16_t)LLOC_CFG_STORE_VERSION);
+    lloc_le_put_u16(h + PRV_H_HDRLEN, (uint16_t)LLOC_CFG_STORE_HDR_LEN);
+    lloc_le_put_u32(h + PRV_H_SEQ, seq);
+    lloc_le_put_u32(h + PRV_H_BODYLEN, body_len);
+    lloc_le_put_u32(h + PRV_H_BODYCRC, w.crc);
+    lloc_le_put_u32(h + PRV_H_HDRCRC, lloc_cfg_store_crc32(0u, h, PRV_H_HDRCRC));
+    lloc_le_put_u32(h + PRV_H_COMMIT, LLOC_CFG_STORE_COMMIT);
     /* the header without the commit word */
     if (f->write(f->ctx, bank, 0u, h, PRV_H_COMMIT) != LLOC_OK) {
         return LLOC_ERR_IO;

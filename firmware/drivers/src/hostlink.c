@@ -5,6 +5,8 @@
 
 #include <string.h>
 
+#include "lineloc/le_bytes.h"
+
 /* ------------------------------------------------------------------------------------------ */
 /* CRC and COBS                                                                                */
 /* ------------------------------------------------------------------------------------------ */
@@ -139,7 +141,6 @@ typedef struct {
     size_t n;
 } prv_rd_t;
 
-static uint16_t prv_peek16(const uint8_t *p) { return (uint16_t)(p[0] | (uint16_t)((uint16_t)p[1] << 8)); }
 
 
 /* ------------------------------------------------------------------------------------------ */
@@ -459,7 +460,7 @@ static size_t prv_map_req_len(const uint8_t *p, size_t len)
         if (len < LLOC_HL_MAP_REQ_DATA_HDR) {
             return 0u;
         }
-        const size_t n = prv_peek16(p + 5);
+        const size_t n = lloc_le_get_u16(p + 5);
         return n >= 1u && n <= LLOC_HL_MAP_DATA_MAX ? LLOC_HL_MAP_REQ_DATA_HDR + n : 0u;
     }
     default:
@@ -494,12 +495,12 @@ lloc_status_t lloc_hostlink_payload_check(uint8_t type, const uint8_t *p, size_t
             return LLOC_ERR_FORMAT;
         }
     } else {
-        const size_t n = type == LLOC_HL_LOG ? p[r->count_at] : prv_peek16(p + r->count_at);
+        const size_t n = type == LLOC_HL_LOG ? p[r->count_at] : lloc_le_get_u16(p + r->count_at);
         if (n > r->max_n || len != r->base + n * r->elem) {
             return LLOC_ERR_FORMAT;
         }
         /* a SCAN chunk: at least one beam, all of them within the scan (first u16 at 8, n_beams at 6) */
-        if (type == LLOC_HL_SCAN && (n == 0u || (size_t)prv_peek16(p + 8) + n > prv_peek16(p + 6))) {
+        if (type == LLOC_HL_SCAN && (n == 0u || (size_t)lloc_le_get_u16(p + 8) + n > lloc_le_get_u16(p + 6))) {
             return LLOC_ERR_FORMAT;
         }
     }
@@ -508,7 +509,7 @@ lloc_status_t lloc_hostlink_payload_check(uint8_t type, const uint8_t *p, size_t
             return LLOC_ERR_FORMAT;
         }
     }
-    if (type == LLOC_HL_PARAM_RESP && !prv_resp_op_ok(p[2], (int16_t)prv_peek16(p + 10))) {
+    if (type == LLOC_HL_PARAM_RESP && !prv_resp_op_ok(p[2], (int16_t)lloc_le_get_u16(p + 10))) {
         return LLOC_ERR_FORMAT;
     }
     return LLOC_OK;
@@ -781,7 +782,7 @@ static bool prv_rx_frame(lloc_hostlink_rx_t *rx)
     }
     const uint8_t *f = rx->buf;
     const size_t body = len - LLOC_HOSTLINK_CRC_SIZE;
-    if (lloc_crc16_ccitt(0xFFFFu, f, body) != prv_peek16(f + body)) {
+    if (lloc_crc16_ccitt(0xFFFFu, f, body) != lloc_le_get_u16(f + body)) {
         ++rx->cnt.crc_errors;
         return false;
     }
@@ -790,7 +791,7 @@ static bool prv_rx_frame(lloc_hostlink_rx_t *rx)
         ++rx->cnt.bad_version;
         return false;
     }
-    const uint16_t seq = prv_peek16(f + 2);
+    const uint16_t seq = lloc_le_get_u16(f + 2);
     if (rx->have_seq) {
         const uint16_t gap = (uint16_t)(seq - rx->next_seq); /* modulo 2^16: wrap-safe */
         if (gap >= 0x8000u) {

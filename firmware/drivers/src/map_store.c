@@ -3,6 +3,8 @@
 
 #include <string.h>
 
+#include "lineloc/le_bytes.h"
+
 _Static_assert(LLOC_MAP_STORE_HDR_LEN % LLOC_MAP_STORE_WRITE_ALIGN == 0u, "header keeps the payload aligned");
 _Static_assert(sizeof(((lloc_map_store_t *)0)->stage) % LLOC_MAP_STORE_WRITE_ALIGN == 0u, "staging keeps writes aligned");
 _Static_assert(sizeof(lloc_segment_t) % 4u == 0u, "start[] after the lines stays 4-byte aligned");
@@ -34,29 +36,9 @@ _Static_assert(LLOC_CFG_MAX_MAP_LINES <= 0xFFFFu, "n_lines is a u16");
 #define PRV_PART_IDS   2u
 #define PRV_PART_END   3u
 
-static void prv_put_u16(uint8_t *p, uint16_t v)
-{
-    p[0] = (uint8_t)v;
-    p[1] = (uint8_t)(v >> 8);
-}
-
-static void prv_put_u32(uint8_t *p, uint32_t v)
-{
-    for (unsigned i = 0; i < 4u; ++i) {
-        p[i] = (uint8_t)(v >> (8u * i));
-    }
-}
-
-static uint16_t prv_get_u16(const uint8_t *p) { return (uint16_t)(p[0] | (p[1] << 8)); }
-
-static uint32_t prv_get_u32(const uint8_t *p)
-{
-    return (uint32_t)p[0] | ((uint32_t)p[1] << 8) | ((uint32_t)p[2] << 16) | ((uint32_t)p[3] << 24);
-}
-
 static float prv_get_f32(const uint8_t *p)
 {
-    const uint32_t bits = prv_get_u32(p);
+    const uint32_t bits = lloc_le_get_u32(p);
     float f;
     (void)memcpy(&f, &bits, sizeof f);
     return f;
@@ -66,7 +48,7 @@ static void prv_put_f32(uint8_t *p, float f)
 {
     uint32_t bits;
     (void)memcpy(&bits, &f, sizeof bits);
-    prv_put_u32(p, bits);
+    lloc_le_put_u32(p, bits);
 }
 
 static uint32_t prv_cells(uint32_t nx, uint32_t ny) { return nx * ny; }
@@ -122,37 +104,37 @@ static lloc_status_t prv_check_bank(lloc_map_store_t *st, uint8_t bank, lloc_map
 {
     const uint8_t *b = st->flash->mapped[bank];
     *header_ok = false;
-    if (prv_get_u32(b + PRV_H_MAGIC) != LLOC_MAP_STORE_MAGIC || prv_get_u16(b + PRV_H_VERSION) != LLOC_MAP_STORE_VERSION ||
-        prv_get_u16(b + PRV_H_HDRLEN) != LLOC_MAP_STORE_HDR_LEN || prv_get_u32(b + PRV_H_COMMIT) != LLOC_MAP_STORE_COMMIT) {
+    if (lloc_le_get_u32(b + PRV_H_MAGIC) != LLOC_MAP_STORE_MAGIC || lloc_le_get_u16(b + PRV_H_VERSION) != LLOC_MAP_STORE_VERSION ||
+        lloc_le_get_u16(b + PRV_H_HDRLEN) != LLOC_MAP_STORE_HDR_LEN || lloc_le_get_u32(b + PRV_H_COMMIT) != LLOC_MAP_STORE_COMMIT) {
         return LLOC_ERR_FORMAT;  /* blank, foreign, or an upload that never reached its commit */
     }
-    if (lloc_cfg_store_crc32(0u, b, PRV_H_HDRCRC) != prv_get_u32(b + PRV_H_HDRCRC)) {
+    if (lloc_cfg_store_crc32(0u, b, PRV_H_HDRCRC) != lloc_le_get_u32(b + PRV_H_HDRCRC)) {
         return LLOC_ERR_CRC;
     }
     *header_ok = true;
     (void)memset(out, 0, sizeof *out);
-    out->seq = prv_get_u32(b + PRV_H_SEQ);
-    out->n_lines = prv_get_u16(b + PRV_H_NLINES);
-    out->nx = prv_get_u16(b + PRV_H_NX);
-    out->ny = prv_get_u16(b + PRV_H_NY);
-    out->n_ids = prv_get_u32(b + PRV_H_NIDS);
+    out->seq = lloc_le_get_u32(b + PRV_H_SEQ);
+    out->n_lines = lloc_le_get_u16(b + PRV_H_NLINES);
+    out->nx = lloc_le_get_u16(b + PRV_H_NX);
+    out->ny = lloc_le_get_u16(b + PRV_H_NY);
+    out->n_ids = lloc_le_get_u32(b + PRV_H_NIDS);
     out->x0_m = prv_get_f32(b + PRV_H_X0);
     out->y0_m = prv_get_f32(b + PRV_H_Y0);
     out->cell_m = prv_get_f32(b + PRV_H_CELL);
-    out->stream_crc = prv_get_u32(b + PRV_H_STRCRC);
-    out->stream_len = prv_get_u32(b + PRV_H_STRLEN);
-    if (prv_get_u16(b + PRV_H_SEGSIZE) != sizeof(lloc_segment_t)) {
+    out->stream_crc = lloc_le_get_u32(b + PRV_H_STRCRC);
+    out->stream_len = lloc_le_get_u32(b + PRV_H_STRLEN);
+    if (lloc_le_get_u16(b + PRV_H_SEGSIZE) != sizeof(lloc_segment_t)) {
         return LLOC_ERR_FORMAT;  /* written by a build with another segment layout */
     }
     const uint8_t what = st->bad_what;
     const lloc_status_t d = prv_check_desc(st, out);
     st->bad_what = what;
     const uint32_t pay = lloc_map_store_payload_len(out->n_lines, out->nx, out->ny, out->n_ids);
-    if (d != LLOC_OK || prv_get_u32(b + PRV_H_PAYLEN) != pay ||
+    if (d != LLOC_OK || lloc_le_get_u32(b + PRV_H_PAYLEN) != pay ||
         out->stream_len != lloc_map_store_stream_len(out->n_lines, out->nx, out->ny, out->n_ids)) {
         return LLOC_ERR_RANGE;  /* more than this build holds, or sizes that do not agree */
     }
-    if (lloc_cfg_store_crc32(0u, b + LLOC_MAP_STORE_HDR_LEN, pay) != prv_get_u32(b + PRV_H_PAYCRC)) {
+    if (lloc_cfg_store_crc32(0u, b + LLOC_MAP_STORE_HDR_LEN, pay) != lloc_le_get_u32(b + PRV_H_PAYCRC)) {
         return LLOC_ERR_CRC;
     }
     (void)memset(grid, 0, sizeof *grid);
@@ -348,7 +330,7 @@ static lloc_status_t prv_item(lloc_map_store_t *st, uint8_t part)
         return LLOC_OK;
     }
     if (part == PRV_PART_START) {
-        const uint32_t v = prv_get_u32(st->acc);
+        const uint32_t v = lloc_le_get_u32(st->acc);
         const bool last = k == prv_cells(st->up.nx, st->up.ny);
         if ((k == 0u && v != 0u) || v < st->prev_start || v > st->up.n_ids || (last && v != st->up.n_ids)) {
             return prv_fail(st, LLOC_ERR_RANGE, LLOC_MAP_WHAT_START, k);
@@ -360,7 +342,7 @@ static lloc_status_t prv_item(lloc_map_store_t *st, uint8_t part)
         st->item = last ? 0u : k + 1u;
         return LLOC_OK;
     }
-    const uint16_t id = prv_get_u16(st->acc);
+    const uint16_t id = lloc_le_get_u16(st->acc);
     if (id >= st->up.n_lines) {
         return prv_fail(st, LLOC_ERR_RANGE, LLOC_MAP_WHAT_ID, k);
     }
@@ -436,25 +418,25 @@ lloc_status_t lloc_map_store_commit(lloc_map_store_t *st)
     }
     uint8_t h[LLOC_MAP_STORE_HDR_LEN];
     (void)memset(h, 0xFF, sizeof h);
-    prv_put_u32(h + PRV_H_MAGIC, LLOC_MAP_STORE_MAGIC);
-    prv_put_u16(h + PRV_H_VERSION, (uint16_t)LLOC_MAP_STORE_VERSION);
-    prv_put_u16(h + PRV_H_HDRLEN, (uint16_t)LLOC_MAP_STORE_HDR_LEN);
-    prv_put_u32(h + PRV_H_SEQ, st->up.seq);
-    prv_put_u16(h + PRV_H_NLINES, st->up.n_lines);
-    prv_put_u16(h + PRV_H_SEGSIZE, (uint16_t)sizeof(lloc_segment_t));
-    prv_put_u16(h + PRV_H_NX, st->up.nx);
-    prv_put_u16(h + PRV_H_NY, st->up.ny);
-    prv_put_u32(h + PRV_H_NIDS, st->up.n_ids);
+    lloc_le_put_u32(h + PRV_H_MAGIC, LLOC_MAP_STORE_MAGIC);
+    lloc_le_put_u16(h + PRV_H_VERSION, (uint16_t)LLOC_MAP_STORE_VERSION);
+    lloc_le_put_u16(h + PRV_H_HDRLEN, (uint16_t)LLOC_MAP_STORE_HDR_LEN);
+    lloc_le_put_u32(h + PRV_H_SEQ, st->up.seq);
+    lloc_le_put_u16(h + PRV_H_NLINES, st->up.n_lines);
+    lloc_le_put_u16(h + PRV_H_SEGSIZE, (uint16_t)sizeof(lloc_segment_t));
+    lloc_le_put_u16(h + PRV_H_NX, st->up.nx);
+    lloc_le_put_u16(h + PRV_H_NY, st->up.ny);
+    lloc_le_put_u32(h + PRV_H_NIDS, st->up.n_ids);
     prv_put_f32(h + PRV_H_X0, st->up.x0_m);
     prv_put_f32(h + PRV_H_Y0, st->up.y0_m);
     prv_put_f32(h + PRV_H_CELL, st->up.cell_m);
-    prv_put_u32(h + PRV_H_PAYLEN, pay);
+    lloc_le_put_u32(h + PRV_H_PAYLEN, pay);
     /* the CRC of the payload as staged: a write the flash did not keep fails the read-back check */
-    prv_put_u32(h + PRV_H_PAYCRC, st->pcrc);
-    prv_put_u32(h + PRV_H_STRCRC, st->up.stream_crc);
-    prv_put_u32(h + PRV_H_STRLEN, st->up.stream_len);
-    prv_put_u32(h + PRV_H_HDRCRC, lloc_cfg_store_crc32(0u, h, PRV_H_HDRCRC));
-    prv_put_u32(h + PRV_H_COMMIT, LLOC_MAP_STORE_COMMIT);
+    lloc_le_put_u32(h + PRV_H_PAYCRC, st->pcrc);
+    lloc_le_put_u32(h + PRV_H_STRCRC, st->up.stream_crc);
+    lloc_le_put_u32(h + PRV_H_STRLEN, st->up.stream_len);
+    lloc_le_put_u32(h + PRV_H_HDRCRC, lloc_cfg_store_crc32(0u, h, PRV_H_HDRCRC));
+    lloc_le_put_u32(h + PRV_H_COMMIT, LLOC_MAP_STORE_COMMIT);
     const lloc_map_flash_t *f = st->flash;
     if (f->write(f->ctx, st->bank, 0u, h, PRV_H_COMMIT) != LLOC_OK ||
         f->write(f->ctx, st->bank, PRV_H_COMMIT, h + PRV_H_COMMIT, LLOC_MAP_STORE_HDR_LEN - PRV_H_COMMIT) != LLOC_OK) {

@@ -4,6 +4,8 @@
 
 #include <string.h>
 
+#include "lineloc/le_bytes.h"
+
 /* Kept out of line where GCC's -Os inlining copies a helper into several callers (F103 flash). */
 #define PRV_NOINLINE __attribute__((noinline))
 
@@ -220,7 +222,7 @@ static bool prv_byte(lloc_sick_parser_t *p, uint8_t b)
         return false;
     }
     if (p->fill == LLOC_SICK_HEADER_LEN) {
-        const uint16_t len = (uint16_t)(p->buf[2] | ((uint16_t)p->buf[3] << 8));
+        const uint16_t len = lloc_le_get_u16(&p->buf[2]);
         if (len == 0u || len > LLOC_SICK_MAX_PAYLOAD) {
             p->stats.bad_len++;
             prv_reject(p);
@@ -232,7 +234,7 @@ static bool prv_byte(lloc_sick_parser_t *p, uint8_t b)
     if (p->need == 0u || p->fill < p->need) {
         return false;
     }
-    const uint16_t crc_rx = (uint16_t)(p->buf[p->need - 2u] | ((uint16_t)p->buf[p->need - 1u] << 8));
+    const uint16_t crc_rx = lloc_le_get_u16(&p->buf[p->need - 2u]);
     if (lloc_sick_crc16(p->buf, (size_t)p->need - 2u) != crc_rx) {
         p->stats.crc_errors++;
         prv_reject(p);
@@ -361,7 +363,7 @@ static lloc_status_t prv_b0_values(const lloc_sick_event_t *ev, const lloc_sick_
         return LLOC_ERR_FORMAT;
     }
     const uint8_t *d = ev->data;
-    in->count_raw = (uint16_t)(d[0] | ((uint16_t)d[1] << 8));
+    in->count_raw = lloc_le_get_u16(&d[0]);
     in->n = (uint16_t)(in->count_raw & 0x03FFu);
     in->partial_index = (uint8_t)((in->count_raw >> 11) & 0x03u);
     in->partial = (in->count_raw & 0x2000u) != 0u;
@@ -374,7 +376,7 @@ static lloc_status_t prv_b0_values(const lloc_sick_event_t *ev, const lloc_sick_
     static const uint32_t mm_per_unit[3] = {10u, 1u, 100u};  /* cm, mm, 10 cm */
     const uint32_t mult = mm_per_unit[in->units];
     for (uint16_t i = 0; i < in->n; ++i) {
-        const uint16_t w = (uint16_t)(d[2u + 2u * i] | ((uint16_t)d[3u + 2u * i] << 8));
+        const uint16_t w = lloc_le_get_u16(&d[2u + 2u * i]);
         uint16_t r = 0u;
         uint8_t fl = 0u;
         const uint8_t code = lloc_sick_value_decode(w, cfg->range_mode, &r, &fl);
@@ -397,23 +399,36 @@ static lloc_status_t prv_b0_values(const lloc_sick_event_t *ev, const lloc_sick_
     return LLOC_OK;
 }
 
-lloc_status_t lloc_sick_decode_b0(const lloc_sick_event_t *ev, const lloc_sick_scan_cfg_t *cfg, uint32_t t_us,
-                                  lloc_scan_t *scan, lloc_sick_b0_info_t *info)
+/* The part of both B0 decoders that does not depend on the scan type: the info record zeroed
+ * (the caller's, or a local one), the arguments checked, the ranges and statuses written to the
+ * scan's arrays (range_mm and status are NULL when the scan is); *n the beams decoded. */
+static lloc_status_t prv_b0_decode(const lloc_sick_event_t *ev, const lloc_sick_scan_cfg_t *cfg, uint16_t *range_mm,
+                                   uint8_t *status, lloc_sick_b0_info_t *info, uint16_t *n)
 {
     lloc_sick_b0_info_t local;
     /* cppcheck-suppress uninitvar ; only its address is taken here, the memset below writes it */
     lloc_sick_b0_info_t *in = (info != NULL) ? info : &local;
     (void)memset(in, 0, sizeof *in);
-    if (ev == NULL || cfg == NULL || scan == NULL) {
+    if (ev == NULL || cfg == NULL || range_mm == NULL || status == NULL) {
         return LLOC_ERR_ARG;
     }
-    const lloc_status_t st = prv_b0_values(ev, cfg, scan->range_mm, scan->status, in);
+    const lloc_status_t st = prv_b0_values(ev, cfg, range_mm, status, in);
+    *n = in->n;
+    return st;
+}
+
+lloc_status_t lloc_sick_decode_b0(const lloc_sick_event_t *ev, const lloc_sick_scan_cfg_t *cfg, uint32_t t_us,
+                                  lloc_scan_t *scan, lloc_sick_b0_info_t *info)
+{
+    uint16_t n = 0u;
+    const lloc_status_t st = prv_b0_decode(ev, cfg, scan != NULL ? scan->range_mm : NULL,
+                                           scan != NULL ? scan->status : NULL, info, &n);
     if (st != LLOC_OK) {
         return st;
     }
     const lloc_real_t deg = LLOC_PI / LLOC_R(180.0);
     scan->t_us = t_us;
-    scan->n_beams = in->n;
+    scan->n_beams = n;
     /* beam 0 is the LMS's right-hand side: -angle/2 from straight ahead, CCW steps */
     scan->start_angle_rad = -LLOC_R(0.5) * (lloc_real_t)cfg->angle_deg * deg;
     scan->increment_rad = (lloc_real_t)cfg->res_cdeg * LLOC_R(0.01) * deg;
@@ -435,19 +450,14 @@ void lloc_sick_geometry_fx(uint16_t angle_deg, uint16_t res_cdeg, lloc_bam32_t *
 lloc_status_t lloc_sick_decode_b0_fx(const lloc_sick_event_t *ev, const lloc_sick_scan_cfg_t *cfg, uint32_t t_us,
                                      lloc_fx_scan_t *scan, lloc_sick_b0_info_t *info)
 {
-    lloc_sick_b0_info_t local;
-    /* cppcheck-suppress uninitvar ; only its address is taken here, the memset below writes it */
-    lloc_sick_b0_info_t *in = (info != NULL) ? info : &local;
-    (void)memset(in, 0, sizeof *in);
-    if (ev == NULL || cfg == NULL || scan == NULL) {
-        return LLOC_ERR_ARG;
-    }
-    const lloc_status_t st = prv_b0_values(ev, cfg, scan->range_mm, scan->status, in);
+    uint16_t n = 0u;
+    const lloc_status_t st = prv_b0_decode(ev, cfg, scan != NULL ? scan->range_mm : NULL,
+                                           scan != NULL ? scan->status : NULL, info, &n);
     if (st != LLOC_OK) {
         return st;
     }
     scan->t_us = t_us;
-    scan->n_beams = in->n;
+    scan->n_beams = n;
     lloc_sick_geometry_fx(cfg->angle_deg, cfg->res_cdeg, &scan->start_bam32, &scan->increment_turn_q48);
     return LLOC_OK;
 }
@@ -493,8 +503,8 @@ lloc_status_t lloc_sick_decode_bb(const lloc_sick_event_t *ev, lloc_sick_bb_t *o
     out->accepted = d[0] != 0u;
     if (ev->data_len == 6u) {
         out->has_variant = true;
-        out->angle_deg = (uint16_t)(d[1] | ((uint16_t)d[2] << 8));
-        out->res_cdeg = (uint16_t)(d[3] | ((uint16_t)d[4] << 8));
+        out->angle_deg = lloc_le_get_u16(&d[1]);
+        out->res_cdeg = lloc_le_get_u16(&d[3]);
     }
     lloc_sick_status_decode(d[ev->data_len - 1u], &out->status);
     return LLOC_OK;
@@ -706,8 +716,7 @@ static bool prv_reply_ok(const lloc_sick_session_t *s, const lloc_sick_event_t *
         *result = d[0];
         /* a 6-byte reply also echoes angle u16 and resolution u16 (little-endian): ours? */
         const uint32_t want = (uint32_t)s->cfg.scan.angle_deg | ((uint32_t)s->cfg.scan.res_cdeg << 16);
-        return d[0] != 0u && (n == 2u || ((uint32_t)d[1] | ((uint32_t)d[2] << 8) | ((uint32_t)d[3] << 16) |
-                                          ((uint32_t)d[4] << 24)) == want);
+        return d[0] != 0u && (n == 2u || lloc_le_get_u32(&d[1]) == want);
     }
     if (n != 2u) {
         return false;
