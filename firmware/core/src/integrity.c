@@ -6,6 +6,11 @@
 
 #include <string.h>
 
+/* the state machine and the integer settings' checks, shared with integrity_fx.c */
+#define LLOC_INTEG_SM_MON lloc_integ_t
+#define LLOC_INTEG_SM_CFG lloc_integ_cfg_t
+#include "integ_sm_priv.h"
+
 void lloc_integ_cfg_default(lloc_integ_cfg_t *cfg)
 {
     cfg->lost_after_ms = 1000u;        /* 1 s of scans the map does not explain: a kidnap, not a person */
@@ -35,44 +40,40 @@ static bool prv_in(lloc_real_t x, lloc_real_t lo, lloc_real_t hi, bool open_lo)
 
 lloc_status_t lloc_integ_cfg_validate(const lloc_integ_cfg_t *cfg, const char **bad_field)
 {
-    const char *bad = NULL;
     if (cfg == NULL) {
         return LLOC_ERR_ARG;
     }
-    if (cfg->lost_after_ms < 100u || cfg->lost_after_ms > 60000u) {
-        bad = "integ.lost_after_ms";
-    } else if (cfg->degraded_after_ms > cfg->lost_after_ms) {
-        bad = "integ.degraded_after_ms";
-    } else if (cfg->good_after_scans < 1u || cfg->good_after_scans > 100u) {
-        bad = "integ.good_after_scans";
-    } else if (cfg->min_wall_segments < 1u || cfg->min_wall_segments > 16u) {
-        bad = "integ.min_wall_segments";
-    } else if (!prv_in(cfg->min_wall_length_m, LLOC_R(0.1), LLOC_R(10.0), false)) {
-        bad = "integ.min_wall_length_m";
-    } else if (!prv_in(cfg->min_explained_share, LLOC_R(0.0), LLOC_R(1.0), false)) {
-        bad = "integ.min_explained_share";
-    } else if (!prv_in(cfg->good_share, cfg->min_explained_share, LLOC_R(1.0), false)) {
-        bad = "integ.good_share";
-    } else if (cfg->free_space > 1u) {
-        bad = "integ.free_space";
-    } else if (!prv_in(cfg->through_margin_m, LLOC_R(0.01), LLOC_R(5.0), false)) {
-        bad = "integ.through_margin_m";
-    } else if (!prv_in(cfg->agree_angle_rad, LLOC_R(0.0), LLOC_R(1.0), true)) {
-        bad = "integ.agree_angle_rad";
-    } else if (!prv_in(cfg->nis_mean_max, LLOC_R(1.0), LLOC_R(1000.0), false)) {
-        bad = "integ.nis_mean_max";
-    } else if (!prv_in(cfg->nis_cap, LLOC_R(1.0), LLOC_R(1e6), false)) {
-        bad = "integ.nis_cap";
-    } else if (cfg->heading_reject_count < 1u || cfg->heading_reject_count > 1000u) {
-        bad = "integ.heading_reject_count";
-    } else if (!prv_in(cfg->max_sigma_xy_m, LLOC_R(0.0), LLOC_R(1000.0), true)) {
-        bad = "integ.max_sigma_xy_m";
-    } else if (!prv_in(cfg->max_sigma_theta_rad, LLOC_R(0.0), LLOC_R(3.2), true)) {
-        bad = "integ.max_sigma_theta_rad";
-    } else if (!prv_in(cfg->lost_sigma_xy_m, LLOC_R(0.0), LLOC_R(1000.0), true)) {
-        bad = "integ.lost_sigma_xy_m";
-    } else if (cfg->blind_after_ms > 600000u) {
-        bad = "integ.blind_after_ms";
+    const char *bad = prv_sm_bad_run_field(cfg);
+    if (bad == NULL) {  /* the run and count settings (lost_after_ms .. min_wall_segments) were in range */
+        if (!prv_in(cfg->min_wall_length_m, LLOC_R(0.1), LLOC_R(10.0), false)) {
+            bad = "integ.min_wall_length_m";
+        } else if (!prv_in(cfg->min_explained_share, LLOC_R(0.0), LLOC_R(1.0), false)) {
+            bad = "integ.min_explained_share";
+        } else if (!prv_in(cfg->good_share, cfg->min_explained_share, LLOC_R(1.0), false)) {
+            bad = "integ.good_share";
+        } else if (cfg->free_space > 1u) {
+            bad = "integ.free_space";
+        } else if (!prv_in(cfg->through_margin_m, LLOC_R(0.01), LLOC_R(5.0), false)) {
+            bad = "integ.through_margin_m";
+        } else if (!prv_in(cfg->agree_angle_rad, LLOC_R(0.0), LLOC_R(1.0), true)) {
+            bad = "integ.agree_angle_rad";
+        } else if (!prv_in(cfg->nis_mean_max, LLOC_R(1.0), LLOC_R(1000.0), false)) {
+            bad = "integ.nis_mean_max";
+        } else if (!prv_in(cfg->nis_cap, LLOC_R(1.0), LLOC_R(1e6), false)) {
+            bad = "integ.nis_cap";
+        } else if (cfg->heading_reject_count < 1u || cfg->heading_reject_count > 1000u) {
+            bad = "integ.heading_reject_count";
+        } else if (!prv_in(cfg->max_sigma_xy_m, LLOC_R(0.0), LLOC_R(1000.0), true)) {
+            bad = "integ.max_sigma_xy_m";
+        } else if (!prv_in(cfg->max_sigma_theta_rad, LLOC_R(0.0), LLOC_R(3.2), true)) {
+            bad = "integ.max_sigma_theta_rad";
+        } else if (!prv_in(cfg->lost_sigma_xy_m, LLOC_R(0.0), LLOC_R(1000.0), true)) {
+            bad = "integ.lost_sigma_xy_m";
+        } else if (cfg->blind_after_ms > 600000u) {
+            bad = "integ.blind_after_ms";
+        } else {
+            /* all in range */
+        }
     }
     if (bad_field != NULL) {
         *bad_field = bad;
@@ -150,15 +151,10 @@ lloc_real_t lloc_integ_dir_share(const lloc_integ_scan_t *ev, lloc_real_t min_wa
     return worst;
 }
 
-static void prv_forget(lloc_integ_t *m)
+/* the discrete memory (integ_sm_priv.h) and the numeric evidence forgotten; then this state */
+static void prv_forget(lloc_integ_t *m, uint8_t state, uint8_t reasons)
 {
-    m->good_scans = 0u;
-    m->heading_rejects = 0u;
-    m->bad_run = 0u;
-    m->last_bad_us = 0u;
-    m->bad_ms = 0u;
-    m->walls_us = 0u;
-    m->walls_known = 0u;  /* the blind clock starts again at the next cycle */
+    prv_sm_reset(m, state, reasons);
     m->explained_share = LLOC_R(-1.0);
     (void)memset(m->nis_win, 0, sizeof m->nis_win);
     m->nis_n = 0u;
@@ -170,9 +166,7 @@ static void prv_forget(lloc_integ_t *m)
 void lloc_integ_init(lloc_integ_t *m)
 {
     (void)memset(m, 0, sizeof *m);
-    prv_forget(m);
-    m->state = LLOC_INTEG_TRACKING;
-    m->reasons = 0u;
+    prv_forget(m, LLOC_INTEG_TRACKING, 0u);
 }
 
 void lloc_integ_line_nis(lloc_integ_t *m, const lloc_integ_cfg_t *cfg, lloc_real_t nis)
@@ -205,27 +199,16 @@ void lloc_integ_line_nis(lloc_integ_t *m, const lloc_integ_cfg_t *cfg, lloc_real
 void lloc_integ_heading(lloc_integ_t *m, const lloc_integ_cfg_t *cfg, uint8_t accepted)
 {
     (void)cfg;
-    if (accepted != 0u) {
-        m->heading_rejects = 0u;
-    } else if (m->heading_rejects < UINT16_MAX) {
-        m->heading_rejects++;
-    }
+    prv_sm_heading(m, accepted);
 }
 
 void lloc_integ_scan(lloc_integ_t *m, const lloc_integ_cfg_t *cfg, uint64_t t_us, const lloc_integ_scan_t *ev)
 {
     if (ev->n_wall_segments < cfg->min_wall_segments || !(ev->wall_length_m > LLOC_R(0.0))) {
-        /* no walls in view: no evidence either way; a run of bad scans pauses (the time without
-         * walls is not counted) */
-        if (m->bad_run != 0u && t_us > m->last_bad_us) {
-            m->last_bad_us = t_us;
-        }
+        prv_sm_scan_no_walls(m, t_us);  /* no walls in view: no evidence either way */
         return;
     }
-    if (m->walls_known == 0u || t_us > m->walls_us) {
-        m->walls_us = t_us;  /* walls in view: the blind clock starts again (a stamp going back: not) */
-        m->walls_known = 1u;
-    }
+    prv_sm_scan_walls(m, t_us);
     lloc_real_t share = ev->fused_length_m / ev->wall_length_m;
     if (!lloc_isfinite(share) || share < LLOC_R(0.0)) {
         share = LLOC_R(0.0);
@@ -240,41 +223,10 @@ void lloc_integ_scan(lloc_integ_t *m, const lloc_integ_cfg_t *cfg, uint64_t t_us
     const lloc_real_t across = lloc_integ_dir_share(ev, cfg->min_wall_length_m);
     const bool one_way_unexplained = across >= LLOC_R(0.0) && across < cfg->good_share;
     if (share >= cfg->good_share && !one_way_unexplained) {
-        m->bad_run = LLOC_INTEG_RUN_NONE;
-        m->bad_ms = 0u;
-        if (m->good_scans < UINT16_MAX) {
-            m->good_scans++;
-        }
-        return;
+        prv_sm_scan_good(m);
+    } else {
+        prv_sm_scan_bad(m, t_us, share < cfg->min_explained_share);
     }
-    m->good_scans = 0u;
-    /* a bad scan starts a bad run (a partial run before it does not count towards LOST); an
-     * in-between one after good scans starts a partial run (a wrong estimate that fuses one wall
-     * of a few, found by make soak: docs/reliability.md); otherwise the run's time counts on (an
-     * in-between scan neither ends a run nor restarts it: a lost estimate that happens to explain
-     * part of a scan) */
-    const uint8_t kind = share < cfg->min_explained_share ? LLOC_INTEG_RUN_BAD : LLOC_INTEG_RUN_PARTIAL;
-    if (m->bad_run == LLOC_INTEG_RUN_NONE || (kind == LLOC_INTEG_RUN_BAD && m->bad_run != kind)) {
-        m->bad_run = kind;
-        m->bad_ms = 0u;
-    } else if (t_us > m->last_bad_us) {
-        /* exact 64/32 division (fixed.h): no libgcc 64-bit division in the images */
-        const uint64_t sum = (uint64_t)m->bad_ms + lloc_fx_udiv64_u32(t_us - m->last_bad_us, 1000u);
-        m->bad_ms = sum > UINT32_MAX ? UINT32_MAX : (uint32_t)sum;
-    }
-    if (t_us > m->last_bad_us) {
-        m->last_bad_us = t_us;  /* a stamp going backwards adds nothing */
-    }
-}
-
-static void prv_enter(lloc_integ_t *m, uint8_t state)
-{
-    if (state == LLOC_INTEG_LOST && m->state != LLOC_INTEG_LOST) {
-        m->lost_count++;
-    } else if (state == LLOC_INTEG_DEGRADED && m->state == LLOC_INTEG_TRACKING) {
-        m->degraded_count++;
-    }
-    m->state = state;
 }
 
 /* sqrt of a variance; a non-finite one is as large as can be (never "small") */
@@ -288,10 +240,7 @@ static lloc_real_t prv_sigma(lloc_real_t var)
 
 void lloc_integ_cycle(lloc_integ_t *m, const lloc_integ_cfg_t *cfg, const lloc_real_t *P, uint64_t t_us)
 {
-    if (m->walls_known == 0u || t_us < m->walls_us) {
-        m->walls_us = t_us;  /* the first cycle since init or a new pose (or time went back) */
-        m->walls_known = 1u;
-    }
+    prv_sm_cycle_clock(m, t_us);
     /* the position block's largest eigenvalue (closed form for a symmetric 2x2) */
     const lloc_real_t a = P[0];
     const lloc_real_t b = LLOC_R(0.5) * (P[1] + P[3]);
@@ -300,74 +249,27 @@ void lloc_integ_cycle(lloc_integ_t *m, const lloc_integ_cfg_t *cfg, const lloc_r
     const lloc_real_t lmax = LLOC_R(0.5) * (a + c) + LLOC_SQRT(h * h + b * b);
     m->sigma_xy_m = prv_sigma(lmax);
     m->sigma_theta_rad = prv_sigma(P[8]);
-
     if (m->state == LLOC_INTEG_LOST) {
         return;  /* only a new pose leaves LOST (lloc_integ_new_pose) */
     }
-    uint8_t why = 0u;
-    /* a bad run: DEGRADED after degraded_after_ms; only partly explained scans: after
-     * lost_after_ms (a person in front of a wall gives a few such scans, a wrong pose that fuses
-     * one wall of a few gives them for good) */
-    const bool unexplained =
-        (m->bad_run == LLOC_INTEG_RUN_BAD && m->bad_ms >= cfg->degraded_after_ms) ||
-        (m->bad_run == LLOC_INTEG_RUN_PARTIAL && m->bad_ms >= cfg->lost_after_ms);
-    const bool heading_bad = m->heading_rejects >= cfg->heading_reject_count;
-    if (unexplained) {
-        why |= LLOC_INTEG_R_UNEXPLAINED;
-    }
+    uint8_t numeric = 0u;
     if (m->nis_n > 0u && m->nis_mean > cfg->nis_mean_max) {
-        why |= LLOC_INTEG_R_NIS;
-    }
-    if (heading_bad) {
-        why |= LLOC_INTEG_R_HEADING;
+        numeric |= LLOC_INTEG_R_NIS;
     }
     if (!(m->sigma_xy_m <= cfg->max_sigma_xy_m) || !(m->sigma_theta_rad <= cfg->max_sigma_theta_rad)) {
-        why |= LLOC_INTEG_R_COV;  /* NaN counts as too large */
+        numeric |= LLOC_INTEG_R_COV;  /* NaN counts as too large */
     }
-    if (cfg->blind_after_ms != 0u && t_us - m->walls_us >= (uint64_t)cfg->blind_after_ms * 1000u) {
-        why |= LLOC_INTEG_R_BLIND;
-    }
-    /* LOST: the scans have disagreed for lost_after_ms, or for half as long while the camera
-     * disagrees too (two sensors against the estimate) */
-    const uint32_t lost_ms = heading_bad ? cfg->lost_after_ms / 2u : cfg->lost_after_ms;
-    if (m->bad_run == LLOC_INTEG_RUN_BAD && m->bad_ms >= lost_ms) {
-        m->reasons = (uint8_t)(why | LLOC_INTEG_R_UNEXPLAINED);
-        prv_enter(m, LLOC_INTEG_LOST);
-        return;
-    }
-    /* a new pose, a run of bad scans that ended, a NIS window that calmed down and walls seen again
-     * after a blind spell wait for
-     * good_after_scans good scans (a wrong estimate that fuses one wall of a few has a calm NIS
-     * while its scans stay between the two shares: found by make soak, docs/reliability.md) */
-    const uint8_t sticky = (uint8_t)(m->reasons & (LLOC_INTEG_R_RECOVERED | LLOC_INTEG_R_UNEXPLAINED |
-                                                   LLOC_INTEG_R_NIS | LLOC_INTEG_R_BLIND));
-    if (m->state == LLOC_INTEG_DEGRADED && m->good_scans < cfg->good_after_scans) {
-        why |= sticky;
-        if (m->bad_run != LLOC_INTEG_RUN_NONE) {
-            /* the last scans with walls disagreed and no good one came since: whatever made it
-             * DEGRADED (the camera, P), it stays until good scans (make soak seed 4: a kidnap, four
-             * bad scans, then the LRF silent; the camera accepted again and it went TRACKING
-             * 0.6 m off) */
-            why |= LLOC_INTEG_R_UNEXPLAINED;
-        }
-    } else {
-        why = (uint8_t)(why & ~LLOC_INTEG_R_RECOVERED);
-    }
-    m->reasons = why;
-    prv_enter(m, why == 0u ? LLOC_INTEG_TRACKING : LLOC_INTEG_DEGRADED);
+    prv_sm_cycle_decide(m, cfg, t_us, numeric);
 }
 
 void lloc_integ_force_lost(lloc_integ_t *m, uint8_t reason)
 {
-    m->reasons = (uint8_t)(m->state == LLOC_INTEG_LOST ? (m->reasons | reason) : reason);
-    prv_enter(m, LLOC_INTEG_LOST);
+    prv_sm_force_lost(m, reason);
 }
 
 void lloc_integ_new_pose(lloc_integ_t *m)
 {
-    prv_forget(m);
-    m->reasons = LLOC_INTEG_R_RECOVERED;
-    m->state = LLOC_INTEG_DEGRADED;
+    prv_forget(m, LLOC_INTEG_DEGRADED, LLOC_INTEG_R_RECOVERED);
 }
 
 const char *lloc_integ_state_str(uint8_t state)

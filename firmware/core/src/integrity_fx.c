@@ -4,6 +4,11 @@
 
 #include <string.h>
 
+/* the state machine and the integer settings' checks, shared with integrity.c */
+#define LLOC_INTEG_SM_MON lloc_integ_fx_t
+#define LLOC_INTEG_SM_CFG lloc_integ_fx_cfg_t
+#include "integ_sm_priv.h"
+
 #define PRV_MM(mm) ((int32_t)(mm) * LLOC_Q14_ONE)
 #define PRV_Q24(v) ((int64_t)(v) * LLOC_Q24_ONE)
 #define PRV_SQRT_HALF_Q30 759250125  /* round(2^30 / sqrt(2)) */
@@ -22,17 +27,9 @@ static bool prv_in64(int64_t v, int64_t lo, int64_t hi) { return v >= lo && v <=
 /* The first field out of its range, in integrity.c's order, or NULL (early returns) */
 static LLOC_FX_NOINLINE const char *prv_bad_field(const lloc_integ_fx_cfg_t *cfg)
 {
-    if (cfg->lost_after_ms < 100u || cfg->lost_after_ms > 60000u) {
-        return "integ.lost_after_ms";
-    }
-    if (cfg->degraded_after_ms > cfg->lost_after_ms) {
-        return "integ.degraded_after_ms";
-    }
-    if (cfg->good_after_scans < 1u || cfg->good_after_scans > 100u) {
-        return "integ.good_after_scans";
-    }
-    if (cfg->min_wall_segments < 1u || cfg->min_wall_segments > 16u) {
-        return "integ.min_wall_segments";
+    const char *runs = prv_sm_bad_run_field(cfg);  /* lost_after_ms .. min_wall_segments */
+    if (runs != NULL) {
+        return runs;
     }
     /* 1 rad in BAM32: 2^31 / pi = 683565275.6 */
     const lloc_bam32_t one_rad = 683565276;
@@ -275,15 +272,10 @@ void lloc_integ_fx_scan_add(lloc_integ_fx_scan_t *ev, const lloc_fx_point_t *p1,
 
 /* ---- the monitor ---------------------------------------------------------------------------- */
 
-static void prv_forget(lloc_integ_fx_t *m)
+/* the discrete memory (integ_sm_priv.h) and the numeric evidence forgotten; then this state */
+static void prv_forget(lloc_integ_fx_t *m, uint8_t state, uint8_t reasons)
 {
-    m->good_scans = 0u;
-    m->heading_rejects = 0u;
-    m->bad_run = 0u;
-    m->last_bad_us = 0u;
-    m->bad_ms = 0u;
-    m->walls_us = 0u;
-    m->walls_known = 0u;
+    prv_sm_reset(m, state, reasons);
     m->explained_share_q30 = LLOC_INTEG_FX_SHARE_NONE;
     (void)memset(m->nis_win_q24, 0, sizeof m->nis_win_q24);
     m->nis_n = 0u;
@@ -295,9 +287,7 @@ static void prv_forget(lloc_integ_fx_t *m)
 void lloc_integ_fx_init(lloc_integ_fx_t *m)
 {
     (void)memset(m, 0, sizeof *m);
-    prv_forget(m);
-    m->state = LLOC_INTEG_TRACKING;
-    m->reasons = 0u;
+    prv_forget(m, LLOC_INTEG_TRACKING, 0u);
 }
 
 void lloc_integ_fx_line_nis(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, lloc_q40_24_t nis_q24)
@@ -323,13 +313,7 @@ void lloc_integ_fx_line_nis(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, 
 void lloc_integ_fx_heading(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, uint8_t accepted)
 {
     (void)cfg;
-    if (accepted != 0u) {
-        m->heading_rejects = 0u;
-    } else if (m->heading_rejects < UINT16_MAX) {
-        m->heading_rejects++;
-    } else {
-        /* saturated */
-    }
+    prv_sm_heading(m, accepted);
 }
 
 /* fused / wall clamped to [0, 1]: the clamped fused length (wall > 0) */
@@ -345,40 +329,14 @@ static bool prv_share_ge(int64_t f, int64_t w, lloc_q2_30_t q)
     return !lloc_fx_i128_is_neg(lloc_map_fx_dot2(f, PRV_2P30, -(int64_t)q, w));
 }
 
-static void prv_scan_bad(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, uint64_t t_us, int64_t f, int64_t w)
-{
-    m->good_scans = 0u;
-    /* integrity.c: a bad scan starts a bad run; an in-between one after good scans a partial run;
-     * otherwise the run's time counts on */
-    const uint8_t kind = !prv_share_ge(f, w, cfg->min_explained_share_q30) ? LLOC_INTEG_RUN_BAD : LLOC_INTEG_RUN_PARTIAL;
-    if (m->bad_run == LLOC_INTEG_RUN_NONE || (kind == LLOC_INTEG_RUN_BAD && m->bad_run != kind)) {
-        m->bad_run = kind;
-        m->bad_ms = 0u;
-    } else if (t_us > m->last_bad_us) {
-        const uint64_t sum = (uint64_t)m->bad_ms + lloc_fx_udiv64_u32(t_us - m->last_bad_us, 1000u);
-        m->bad_ms = sum > UINT32_MAX ? UINT32_MAX : (uint32_t)sum;
-    } else {
-        /* a stamp going backwards adds nothing */
-    }
-    if (t_us > m->last_bad_us) {
-        m->last_bad_us = t_us;
-    }
-}
-
 void lloc_integ_fx_scan(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, uint64_t t_us,
                         const lloc_integ_fx_scan_t *ev)
 {
     if (ev->n_wall_segments < cfg->min_wall_segments || ev->wall_length_mm_q14 <= 0) {
-        /* no walls in view: the run pauses */
-        if (m->bad_run != 0u && t_us > m->last_bad_us) {
-            m->last_bad_us = t_us;
-        }
+        prv_sm_scan_no_walls(m, t_us);  /* no walls in view: the run pauses */
         return;
     }
-    if (m->walls_known == 0u || t_us > m->walls_us) {
-        m->walls_us = t_us;  /* walls in view: the blind clock starts again */
-        m->walls_known = 1u;
-    }
+    prv_sm_scan_walls(m, t_us);
     const int64_t w = ev->wall_length_mm_q14;
     const int64_t f = prv_fused_clamped(ev);
     lloc_fx_stats_t st;  /* 0 <= f <= w, w > 0 */
@@ -387,26 +345,10 @@ void lloc_integ_fx_scan(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, uint
                                                     lloc_fx_i128_from_i64(w), &st);
     m->explained_share_q30 = (int32_t)s.lo;  /* [0, 2^30] */
     if (prv_share_ge(f, w, cfg->good_share_q30) && !prv_one_way_unexplained(ev, cfg)) {
-        m->bad_run = LLOC_INTEG_RUN_NONE;
-        m->bad_ms = 0u;
-        if (m->good_scans < UINT16_MAX) {
-            m->good_scans++;
-        }
-        return;
-    }
-    prv_scan_bad(m, cfg, t_us, f, w);
-}
-
-static void prv_enter(lloc_integ_fx_t *m, uint8_t state)
-{
-    if (state == LLOC_INTEG_LOST && m->state != LLOC_INTEG_LOST) {
-        m->lost_count++;
-    } else if (state == LLOC_INTEG_DEGRADED && m->state == LLOC_INTEG_TRACKING) {
-        m->degraded_count++;
+        prv_sm_scan_good(m);
     } else {
-        /* no count */
+        prv_sm_scan_bad(m, t_us, !prv_share_ge(f, w, cfg->min_explained_share_q30));
     }
-    m->state = state;
 }
 
 static bool prv_p_big(int64_t v) { return v >= LLOC_INTEG_FX_P_LIMIT || v <= -LLOC_INTEG_FX_P_LIMIT; }
@@ -460,74 +402,31 @@ static bool prv_cov_theta_big(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg
     return P[8] > cfg->max_var_theta_mrad2_q24;
 }
 
-/* the reasons of this cycle (integrity.c lloc_integ_cycle, before LOST is decided) */
-static uint8_t prv_reasons(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, bool cov_big, bool heading_bad,
-                           uint64_t t_us)
-{
-    uint8_t why = 0u;
-    const bool unexplained = (m->bad_run == LLOC_INTEG_RUN_BAD && m->bad_ms >= cfg->degraded_after_ms) ||
-                             (m->bad_run == LLOC_INTEG_RUN_PARTIAL && m->bad_ms >= cfg->lost_after_ms);
-    if (unexplained) {
-        why |= LLOC_INTEG_R_UNEXPLAINED;
-    }
-    /* mean > max <=> sum > max n, exactly */
-    if (m->nis_n > 0u && m->nis_sum_q24 > cfg->nis_mean_max_q24 * (int64_t)m->nis_n) {
-        why |= LLOC_INTEG_R_NIS;
-    }
-    if (heading_bad) {
-        why |= LLOC_INTEG_R_HEADING;
-    }
-    if (cov_big) {
-        why |= LLOC_INTEG_R_COV;
-    }
-    if (cfg->blind_after_ms != 0u && t_us - m->walls_us >= (uint64_t)cfg->blind_after_ms * 1000u) {
-        why |= LLOC_INTEG_R_BLIND;
-    }
-    return why;
-}
-
 void lloc_integ_fx_cycle(lloc_integ_fx_t *m, const lloc_integ_fx_cfg_t *cfg, const lloc_q40_24_t *P, uint64_t t_us)
 {
-    if (m->walls_known == 0u || t_us < m->walls_us) {
-        m->walls_us = t_us;  /* the first cycle since init or a new pose (or time went back) */
-        m->walls_known = 1u;
-    }
+    prv_sm_cycle_clock(m, t_us);
     const bool xy_big = prv_cov_xy_big(m, cfg, P);
     const bool th_big = prv_cov_theta_big(m, cfg, P);
     if (m->state == LLOC_INTEG_LOST) {
         return;  /* only a new pose leaves LOST */
     }
-    const bool heading_bad = m->heading_rejects >= cfg->heading_reject_count;
-    uint8_t why = prv_reasons(m, cfg, xy_big || th_big, heading_bad, t_us);
-    const uint32_t lost_ms = heading_bad ? cfg->lost_after_ms / 2u : cfg->lost_after_ms;
-    if (m->bad_run == LLOC_INTEG_RUN_BAD && m->bad_ms >= lost_ms) {
-        m->reasons = (uint8_t)(why | LLOC_INTEG_R_UNEXPLAINED);
-        prv_enter(m, LLOC_INTEG_LOST);
-        return;
+    uint8_t numeric = 0u;
+    /* mean > max <=> sum > max n, exactly */
+    if (m->nis_n > 0u && m->nis_sum_q24 > cfg->nis_mean_max_q24 * (int64_t)m->nis_n) {
+        numeric |= LLOC_INTEG_R_NIS;
     }
-    const uint8_t sticky = (uint8_t)(m->reasons & (LLOC_INTEG_R_RECOVERED | LLOC_INTEG_R_UNEXPLAINED |
-                                                   LLOC_INTEG_R_NIS | LLOC_INTEG_R_BLIND));
-    if (m->state == LLOC_INTEG_DEGRADED && m->good_scans < cfg->good_after_scans) {
-        why |= sticky;
-        if (m->bad_run != LLOC_INTEG_RUN_NONE) {
-            why |= LLOC_INTEG_R_UNEXPLAINED;
-        }
-    } else {
-        why = (uint8_t)(why & ~LLOC_INTEG_R_RECOVERED);
+    if (xy_big || th_big) {
+        numeric |= LLOC_INTEG_R_COV;
     }
-    m->reasons = why;
-    prv_enter(m, why == 0u ? LLOC_INTEG_TRACKING : LLOC_INTEG_DEGRADED);
+    prv_sm_cycle_decide(m, cfg, t_us, numeric);
 }
 
 void lloc_integ_fx_force_lost(lloc_integ_fx_t *m, uint8_t reason)
 {
-    m->reasons = (uint8_t)(m->state == LLOC_INTEG_LOST ? (m->reasons | reason) : reason);
-    prv_enter(m, LLOC_INTEG_LOST);
+    prv_sm_force_lost(m, reason);
 }
 
 void lloc_integ_fx_new_pose(lloc_integ_fx_t *m)
 {
-    prv_forget(m);
-    m->reasons = LLOC_INTEG_R_RECOVERED;
-    m->state = LLOC_INTEG_DEGRADED;
+    prv_forget(m, LLOC_INTEG_DEGRADED, LLOC_INTEG_R_RECOVERED);
 }
