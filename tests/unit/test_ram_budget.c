@@ -30,8 +30,8 @@
 static const ram_part_t prv_f4[] = {
     {"lloc_app_t", sizeof(lloc_app_t)},
     PRV_A(loc), PRV_L(work), PRV_W(cos_b), PRV_W(sin_b), PRV_W(pt), PRV_W(beam), PRV_W(gap), PRV_W(bits),
-    PRV_W(dist), PRV_L(map), PRV_L(cfg), PRV_L(ekf), {"ekf.cs", sizeof(lloc_ekf_consider_t)}, PRV_L(hist),
-    PRV_L(odom), PRV_L(cnt), PRV_L(integ), PRV_L(reloc), PRV_L(view),
+    PRV_W(dist), PRV_L(map), PRV_L(cfg), PRV_L(ekf), {"ekf.cs", sizeof(lloc_ekf_consider_t)}, PRV_L(hist_dtheta_rad),
+    PRV_L(clk), PRV_L(odom), PRV_L(cnt), PRV_L(integ), PRV_L(reloc), PRV_L(view),
     PRV_A(diag), PRV_D(seg), PRV_D(pairs), PRV_D(upd),
     PRV_A(scan_next), PRV_A(sick_parser), PRV_A(sick),
     PRV_A(hl_ring), PRV_A(hl_rx), PRV_A(hl_msg), PRV_A(hl_tx), PRV_A(rx_chunk),
@@ -84,7 +84,8 @@ static void test_per_beam_scratch_and_single_copies(void **state)
     const size_t search = LLOC_CFG_RELOC ? sizeof(((lloc_localizer_t *)0)->reloc) : 0u;
     assert_true(sizeof(lloc_localizer_t) < sizeof(lloc_lines_work_t) + sizeof(lloc_map_t) +
                                                sizeof(lloc_ekf_consider_t) +
-                                               sizeof(((lloc_localizer_t *)0)->hist) + sizeof(lloc_integ_t) +
+                                               sizeof(((lloc_localizer_t *)0)->hist_dtheta_rad) +
+                                               sizeof(((lloc_loc_clock_t *)0)->hist_t_us) + sizeof(lloc_integ_t) +
                                                sizeof(lloc_map_view_t) + search + 1024u);
     /* the hostlink sender packs and encodes in the caller's frame buffer: no payload copy */
     assert_true(sizeof(lloc_hostlink_tx_t) < 64u);

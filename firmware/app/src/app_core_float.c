@@ -115,7 +115,7 @@ void lloc_app_core_summary(const lloc_app_t *app, lloc_app_core_sum_t *out)
     out->status = app->diag.status;
     out->flags = app->diag.flags;
     out->integ_state = app->diag.integ.state;
-    out->primed = app->loc.primed;
+    out->primed = app->loc.clk.primed;
 }
 
 void lloc_app_core_pose_real(const lloc_app_t *app, lloc_pose_t *pose, lloc_real_t P[9])

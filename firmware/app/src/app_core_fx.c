@@ -258,7 +258,7 @@ void lloc_app_core_summary(const lloc_app_t *app, lloc_app_core_sum_t *out)
     out->status = app->diag.status;
     out->flags = app->diag.flags;
     out->integ_state = app->diag.integ_state;
-    out->primed = app->loc.primed;
+    out->primed = app->loc.clk.primed;
 }
 
 /* ---- telemetry ---------------------------------------------------------------------------- */

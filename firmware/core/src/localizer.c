@@ -4,6 +4,8 @@
 
 #include <string.h>
 
+#include "localizer_priv.h"
+
 static void prv_become_lost(lloc_localizer_t *loc, uint8_t reason, bool was_lost);
 static void prv_search_start(lloc_localizer_t *loc);
 
@@ -32,17 +34,9 @@ lloc_status_t lloc_loc_init(lloc_localizer_t *loc, const lloc_config_t *cfg, con
     lloc_map_init(&loc->map);
     (void)memset(&loc->view, 0, sizeof loc->view);
     lloc_lines_work_init(&loc->work);
-    loc->t_prev_us = 0u;
-    loc->t_prev2_us = 0u;
     (void)memset(&loc->prev_delta, 0, sizeof loc->prev_delta);
-    loc->last_scan_t_us = 0u;
-    loc->last_heading_t_us = 0u;
-    (void)memset(loc->hist, 0, sizeof loc->hist);
-    loc->hist_n = 0u;
-    loc->hist_head = 0u;
-    loc->primed = false;
-    loc->have_scan = false;
-    loc->have_heading = false;
+    (void)memset(loc->hist_dtheta_rad, 0, sizeof loc->hist_dtheta_rad);
+    (void)memset(&loc->clk, 0, sizeof loc->clk);
     (void)memset(&loc->cnt, 0, sizeof loc->cnt);
     lloc_integ_init(&loc->integ);
 #if LLOC_CFG_RELOC
@@ -236,7 +230,7 @@ static bool prv_search_step(lloc_localizer_t *loc, const lloc_segment_t *seg, si
     /* the camera's absolute heading, as the EKF holds it while lost (only headings are fused) */
     lloc_reloc_heading_t h = {0u, LLOC_R(0.0), LLOC_R(0.0)};
     const lloc_real_t pth = loc->ekf.P[LLOC_ITH][LLOC_ITH];
-    if (loc->cfg.loc.mode == LLOC_LOC_MODE_LRF_CAMERA && loc->have_heading && pth < LLOC_R(0.25)) {
+    if (loc->cfg.loc.mode == LLOC_LOC_MODE_LRF_CAMERA && loc->clk.have_heading && pth < LLOC_R(0.25)) {
         h.valid = 1u;
         h.heading_rad = loc->ekf.x[LLOC_ITH];
         h.var_rad2 = pth;
@@ -252,8 +246,7 @@ static bool prv_search_step(lloc_localizer_t *loc, const lloc_segment_t *seg, si
     if (prv_new_pose(loc, &res.pose, &res.P[0][0]) != LLOC_OK) {
         return false;  /* a non-finite or non-PD result: the search goes on (reloc re-initialised) */
     }
-    diag->flags |= LLOC_LOC_F_RELOC_FOUND;
-    loc->cnt.reloc_found++;
+    lloc_loc_event(&diag->flags, LLOC_LOC_F_RELOC_FOUND, &loc->cnt.reloc_found);
     return true;
 #else
     (void)loc, (void)seg, (void)n, (void)scan, (void)sensor, (void)diag;
@@ -411,16 +404,6 @@ static void prv_diag_end(const lloc_localizer_t *loc, lloc_loc_diag_t *diag, llo
     diag->counters = loc->cnt;
 }
 
-/* The 64-bit time of a 32-bit scan stamp: the one within +-2^31 us of the cycle time. */
-static uint64_t prv_scan_time(uint64_t t_now_us, uint32_t t32_us)
-{
-    const uint32_t back = (uint32_t)t_now_us - t32_us;  /* modulo 2^32 */
-    if (back < 0x80000000u) {
-        return back <= t_now_us ? t_now_us - back : 0u;
-    }
-    return t_now_us + (uint64_t)(0u - back);  /* a stamp ahead of the cycle time */
-}
-
 /* Does the scan have a geometry the extractor can take (the extractor checks it again)? */
 static bool prv_scan_sane(const lloc_scan_t *sc)
 {
@@ -529,8 +512,7 @@ static void prv_fuse_scan(lloc_localizer_t *loc, const lloc_scan_t *scan, uint64
     lloc_status_t st = lloc_lines_extract_moving(&loc->cfg.lines, scan, &tw, &loc->work, seg, LLOC_LOC_MAX_SEGMENTS,
                                                  &n, &diag->lines);
     if (st != LLOC_OK && st != LLOC_ERR_FULL && st != LLOC_ERR_DEGENERATE) {
-        diag->flags |= LLOC_LOC_F_SCAN_BAD;  /* a geometry prv_scan_sane let through */
-        loc->cnt.scans_bad++;
+        lloc_loc_event(&diag->flags, LLOC_LOC_F_SCAN_BAD, &loc->cnt.scans_bad);  /* a geometry prv_scan_sane let through */
         return;
     }
     uint32_t dropped = diag->lines.n_full;
@@ -553,8 +535,7 @@ static void prv_fuse_scan(lloc_localizer_t *loc, const lloc_scan_t *scan, uint64
     lloc_ekf_get_pose(&loc->ekf, &pose);
     if (loc->map.n == 0u) {
         if (loc->cfg.loc.map_source != LLOC_LOC_MAP_FIRST_SCAN) {
-            diag->flags |= LLOC_LOC_F_NO_MAP;
-            loc->cnt.scans_no_map++;
+            lloc_loc_event(&diag->flags, LLOC_LOC_F_NO_MAP, &loc->cnt.scans_no_map);
             return;
         }
         /* paper §III.A.2: the map is the first scan, placed at the pose estimate; that pose's error
@@ -618,93 +599,64 @@ static void prv_fuse_scan(lloc_localizer_t *loc, const lloc_scan_t *scan, uint64
         }
     }
     diag->n_pairs = (uint16_t)np;
-    diag->flags |= LLOC_LOC_F_SCAN_USED;
-    loc->cnt.scans_used++;
+    lloc_loc_event(&diag->flags, LLOC_LOC_F_SCAN_USED, &loc->cnt.scans_used);
     prv_scan_evidence(loc, &pose, sensor, seg, m, diag, scan_t_us);
 }
 
-/* Record the odometry heading change of the cycle ending at t_us. */
-static void prv_hist_push(lloc_localizer_t *loc, uint64_t t_us, lloc_real_t dtheta_rad)
-{
-    loc->hist_head = (uint16_t)((loc->hist_head + 1u) % LLOC_CFG_LOC_HEADING_HISTORY);
-    loc->hist[loc->hist_head].t_us = (uint32_t)t_us;
-    loc->hist[loc->hist_head].dtheta_rad = dtheta_rad;
-    if (loc->hist_n < LLOC_CFG_LOC_HEADING_HISTORY) {
-        loc->hist_n++;
-    }
-}
-
-/* How far t lies after the stamp s, both the low 32 bits of a time (negative: before). */
-static int32_t prv_after_us(uint32_t t, uint32_t s) { return (int32_t)(t - s); }
-
 /* The odometry's heading change from t_h to the newest entry (the cycle time), the cycle that holds
- * t_h taken pro rata. False when t_h lies before what the history covers. */
+ * t_h taken pro rata (the time search: lloc_loc_hist_find). False when t_h lies before what the
+ * history covers. */
 static bool prv_hist_carry(const lloc_localizer_t *loc, uint64_t t_h64, lloc_real_t *dth)
 {
-    const uint32_t t_h = (uint32_t)t_h64;
-    lloc_real_t sum = LLOC_R(0.0);
-    size_t k = loc->hist_head;
-    for (size_t n = 0; n < loc->hist_n; ++n) {
-        const lloc_loc_hist_t *e = &loc->hist[k];
-        if (prv_after_us(t_h, e->t_us) >= 0) {
-            *dth = sum;  /* t_h at or after this entry's end: nothing of it is later */
-            return true;
-        }
-        if (n + 1u >= loc->hist_n) {
-            break;  /* the oldest entry's start is unknown */
-        }
-        const size_t kp = (k + LLOC_CFG_LOC_HEADING_HISTORY - 1u) % LLOC_CFG_LOC_HEADING_HISTORY;
-        const uint32_t t0 = loc->hist[kp].t_us;
-        if (prv_after_us(t_h, t0) >= 0) {  /* inside (t0, e->t_us]: the part after t_h */
-            const lloc_real_t f = (lloc_real_t)prv_after_us(e->t_us, t_h) / (lloc_real_t)prv_after_us(e->t_us, t0);
-            *dth = sum + f * e->dtheta_rad;
-            return true;
-        }
-        sum += e->dtheta_rad;
-        k = kp;
+    size_t n_after = 0u;
+    int32_t num = 0;
+    int32_t den = 0;
+    if (!lloc_loc_hist_find(&loc->clk, t_h64, &n_after, &num, &den)) {
+        return false;
     }
-    return false;
+    lloc_real_t sum = LLOC_R(0.0);
+    size_t k = loc->clk.hist_head;
+    for (size_t n = 0; n < n_after; ++n) {
+        sum += loc->hist_dtheta_rad[k];
+        k = lloc_loc_hist_older(k);
+    }
+    if (den == 0) {
+        *dth = sum;
+    } else {
+        const lloc_real_t f = (lloc_real_t)num / (lloc_real_t)den;
+        *dth = sum + f * loc->hist_dtheta_rad[k];
+    }
+    return true;
 }
 
 static void prv_heading(lloc_localizer_t *loc, const lloc_loc_input_t *in, lloc_loc_diag_t *diag)
 {
     if (!lloc_isfinite(in->heading_rad) || !lloc_isfinite(in->heading_var_rad2)) {
-        diag->flags |= LLOC_LOC_F_HEADING_BAD;
-        loc->cnt.heading_nonfinite++;
+        lloc_loc_event(&diag->flags, LLOC_LOC_F_HEADING_BAD, &loc->cnt.heading_nonfinite);
         return;
     }
-    const uint64_t age_us = in->t_us > in->heading_t_us ? in->t_us - in->heading_t_us : 0u;
-    if (age_us > loc->cfg.loc.max_heading_age_us) {
-        diag->flags |= LLOC_LOC_F_HEADING_STALE;
-        loc->cnt.headings_stale++;
-        return;
-    }
-    if (loc->have_heading && in->heading_t_us <= loc->last_heading_t_us) {
-        diag->flags |= LLOC_LOC_F_HEADING_REPEATED;  /* the same frame again: fusing it twice would lie */
-        loc->cnt.headings_repeated++;
-        return;
+    uint64_t age_us = 0u;
+    if (!lloc_loc_heading_fresh(&loc->clk, &loc->cnt, &diag->flags, in->t_us, in->heading_t_us,
+                                loc->cfg.loc.max_heading_age_us, &age_us)) {
+        return;  /* stale or repeated */
     }
     /* the heading at its sample time, carried to the cycle time by the odometry since (its error
      * is already in P: S = P_theta + var stays on the safe side, docs/localizer.md) */
     lloc_real_t carry = LLOC_R(0.0);
     if (loc->cfg.loc.latency_comp != 0u && age_us > 0u && !prv_hist_carry(loc, in->heading_t_us, &carry)) {
-        diag->flags |= LLOC_LOC_F_HEADING_STALE;
-        loc->cnt.headings_stale++;
+        lloc_loc_event(&diag->flags, LLOC_LOC_F_HEADING_STALE, &loc->cnt.headings_stale);
         return;
     }
-    loc->have_heading = true;
-    loc->last_heading_t_us = in->heading_t_us;
+    lloc_loc_heading_taken(&loc->clk, in->heading_t_us);
     const lloc_real_t var = in->heading_var_rad2 == LLOC_R(0.0) ? loc->cfg.ekf.heading_var_rad2 : in->heading_var_rad2;
     lloc_loc_update_t *u = &diag->upd[diag->n_updates++];
     u->local_idx = LLOC_LOC_IDX_NONE;
     u->map_idx = LLOC_LOC_IDX_NONE;
     const bool ok = lloc_ekf_update_heading(&loc->ekf, lloc_wrap_pi(in->heading_rad + carry), var, &u->rec) == LLOC_OK;
     if (ok) {
-        diag->flags |= LLOC_LOC_F_HEADING_USED;
-        loc->cnt.headings_used++;
+        lloc_loc_event(&diag->flags, LLOC_LOC_F_HEADING_USED, &loc->cnt.headings_used);
     } else {
-        diag->flags |= LLOC_LOC_F_HEADING_REJECTED;
-        loc->cnt.headings_rejected++;
+        lloc_loc_event(&diag->flags, LLOC_LOC_F_HEADING_REJECTED, &loc->cnt.headings_rejected);
     }
     if (loc->integ.state != LLOC_INTEG_LOST) {
         lloc_integ_heading(&loc->integ, &loc->cfg.integ, ok ? 1u : 0u);
@@ -726,8 +678,7 @@ static void prv_odometry(lloc_localizer_t *loc, const lloc_loc_input_t *in, lloc
     }
     (void)memset(d, 0, sizeof *d);  /* a jump: the filter still predicts, with zero motion */
     d->dt_s = dt_s;
-    diag->flags |= LLOC_LOC_F_ODOM_REJECTED;
-    loc->cnt.odom_rejected++;
+    lloc_loc_event(&diag->flags, LLOC_LOC_F_ODOM_REJECTED, &loc->cnt.odom_rejected);
     if (loc->odom.n_reanchors != reanchors) {
         diag->flags |= LLOC_LOC_F_ODOM_LOST;
         if (lloc_ekf_unseen_motion(&loc->ekf, loc->cfg.odom.max_wheel_speed_m_s * unseen_s) != LLOC_OK) {
@@ -743,18 +694,17 @@ lloc_status_t lloc_loc_step(lloc_localizer_t *loc, const lloc_loc_input_t *in, l
     }
     prv_bind(loc);
     prv_diag_begin(diag, in->t_us);
-    if (loc->primed && in->t_us <= loc->t_prev_us) {
-        loc->cnt.time_backwards++;
-        diag->flags |= LLOC_LOC_F_TIME_BACKWARDS;
+    if (lloc_loc_time_backwards(&loc->clk, in->t_us)) {
+        lloc_loc_event(&diag->flags, LLOC_LOC_F_TIME_BACKWARDS, &loc->cnt.time_backwards);
         prv_diag_end(loc, diag, LLOC_ERR_STATE);
         return LLOC_ERR_STATE;
     }
-    const bool first = !loc->primed;
+    const bool first = !loc->clk.primed;
     const lloc_loc_cfg_t *lc = &loc->cfg.loc;
     loc->cnt.cycles++;
 
     /* odometry over (t_prev, t_now]; the first step only primes the counters */
-    const lloc_real_t dt_s = first ? LLOC_R(0.0) : (lloc_real_t)(in->t_us - loc->t_prev_us) * LLOC_R(1e-6);
+    const lloc_real_t dt_s = first ? LLOC_R(0.0) : (lloc_real_t)(in->t_us - loc->clk.t_prev_us) * LLOC_R(1e-6);
     lloc_odom_delta_t d;
     prv_odometry(loc, in, dt_s, &d, diag);
     if (first) {
@@ -767,8 +717,7 @@ lloc_status_t lloc_loc_step(lloc_localizer_t *loc, const lloc_loc_input_t *in, l
         P[LLOC_IY][LLOC_IY] = P[LLOC_IX][LLOC_IX];
         P[LLOC_ITH][LLOC_ITH] = loc->pending_sigma_theta_rad * loc->pending_sigma_theta_rad;
         if (prv_new_pose(loc, &loc->pending_pose, &P[0][0]) == LLOC_OK) {
-            diag->flags |= LLOC_LOC_F_POSE_SET;
-            loc->cnt.poses_set++;
+            lloc_loc_event(&diag->flags, LLOC_LOC_F_POSE_SET, &loc->cnt.poses_set);
         }
     }
     loc->searched = 0u;
@@ -777,38 +726,17 @@ lloc_status_t lloc_loc_step(lloc_localizer_t *loc, const lloc_loc_input_t *in, l
     const lloc_scan_t *scan = NULL;
     lloc_real_t f = LLOC_R(1.0);
     lloc_real_t g = LLOC_R(0.0); /* share of the previous cycle's motion after a late scan's time */
-    if (in->scan != NULL && lc->mode >= LLOC_LOC_MODE_LRF) {
-        uint64_t ts = prv_scan_time(in->t_us, in->scan->t_us);
-        if (ts > in->t_us) {
-            ts = in->t_us;  /* a stamp slightly ahead (clock jitter): taken as now */
+    lloc_loc_when_t w;
+    if (in->scan != NULL && lc->mode >= LLOC_LOC_MODE_LRF &&
+        lloc_loc_pick_scan(&loc->clk, &loc->cnt, &diag->flags, in->t_us, in->scan->t_us, prv_scan_sane(in->scan),
+                           lc->max_scan_age_us, lc->latency_comp, &w)) {
+        scan = in->scan;
+        /* the same quotients as the fractions' (x / x = 1, 0 / x = 0 exactly) */
+        if (w.fnum != w.fden) {
+            f = (lloc_real_t)w.fnum / (lloc_real_t)w.fden;
         }
-        if (!prv_scan_sane(in->scan)) {
-            diag->flags |= LLOC_LOC_F_SCAN_BAD;
-            loc->cnt.scans_bad++;
-        } else if (in->t_us - ts > lc->max_scan_age_us) {
-            diag->flags |= LLOC_LOC_F_SCAN_STALE;
-            loc->cnt.scans_stale++;
-        } else if (loc->have_scan && ts <= loc->last_scan_t_us) {
-            diag->flags |= LLOC_LOC_F_SCAN_REPEATED;
-            loc->cnt.scans_repeated++;
-        } else {
-            scan = in->scan;
-            loc->have_scan = true;
-            loc->last_scan_t_us = ts;
-            if (!first && ts <= loc->t_prev_us) {
-                diag->flags |= LLOC_LOC_F_SCAN_LATE;  /* fused at the state on entry: the nearest we have */
-                loc->cnt.scans_late++;
-                if (lc->latency_comp != 0u) {
-                    f = LLOC_R(0.0);
-                    if (loc->t_prev_us > loc->t_prev2_us) {
-                        const uint64_t back = loc->t_prev_us - ts;
-                        const uint64_t span = loc->t_prev_us - loc->t_prev2_us;
-                        g = back >= span ? LLOC_R(1.0) : (lloc_real_t)back / (lloc_real_t)span;
-                    }
-                }
-            } else if (!first && lc->latency_comp != 0u) {
-                f = (lloc_real_t)(ts - loc->t_prev_us) / (lloc_real_t)(in->t_us - loc->t_prev_us);
-            }
+        if (w.gnum != 0u) {
+            g = w.gnum >= w.gden ? LLOC_R(1.0) : (lloc_real_t)w.gnum / (lloc_real_t)w.gden;
         }
     }
 
@@ -822,7 +750,7 @@ lloc_status_t lloc_loc_step(lloc_localizer_t *loc, const lloc_loc_input_t *in, l
             prv_predict(loc, &d1);
         }
         const lloc_pose_t sensor = prv_sensor_pose(loc, g);
-        prv_fuse_scan(loc, scan, loc->last_scan_t_us, &sensor,
+        prv_fuse_scan(loc, scan, loc->clk.last_scan_t_us, &sensor,
                       (diag->flags & LLOC_LOC_F_SCAN_LATE) != 0u ? &loc->prev_delta : &d, diag);
         if (!first) {
             prv_predict(loc, &d2);
@@ -833,12 +761,12 @@ lloc_status_t lloc_loc_step(lloc_localizer_t *loc, const lloc_loc_input_t *in, l
         }
         if (scan != NULL) {
             const lloc_pose_t sensor = prv_sensor_pose(loc, LLOC_R(0.0));
-            prv_fuse_scan(loc, scan, loc->last_scan_t_us, &sensor,
+            prv_fuse_scan(loc, scan, loc->clk.last_scan_t_us, &sensor,
                           (diag->flags & LLOC_LOC_F_SCAN_LATE) != 0u ? &loc->prev_delta : &d, diag);
         }
     }
 
-    prv_hist_push(loc, in->t_us, d.dtheta_rad);
+    loc->hist_dtheta_rad[lloc_loc_hist_push(&loc->clk, in->t_us)] = d.dtheta_rad;
     if (in->heading_valid != 0u && lc->mode == LLOC_LOC_MODE_LRF_CAMERA) {
         prv_heading(loc, in, diag);
     }
@@ -853,9 +781,7 @@ lloc_status_t lloc_loc_step(lloc_localizer_t *loc, const lloc_loc_input_t *in, l
     }
     loc->cnt.degraded = loc->integ.degraded_count;
 
-    loc->primed = true;
-    loc->t_prev2_us = first ? in->t_us : loc->t_prev_us;
-    loc->t_prev_us = in->t_us;
+    lloc_loc_clock_step_done(&loc->clk, in->t_us);
     loc->prev_delta = d;
     prv_diag_end(loc, diag, LLOC_OK);
     return LLOC_OK;

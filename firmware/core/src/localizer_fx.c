@@ -6,6 +6,7 @@
 #include <string.h>
 
 #include "lineloc/map_fx_build.h"
+#include "localizer_priv.h"
 
 #define PRV_Q32_ONE 0xFFFFFFFFu  /* "not split" in scan_frac_q32 */
 
@@ -26,13 +27,6 @@ static LLOC_FX_NOINLINE int64_t prv_mul3_shr(int64_t a, int64_t b, int64_t c, un
     return lloc_fx_i128_to_i64(lloc_fx_i128_rshr(lloc_fx_i128_mul_i128_i64(prv_mul(a, b), c, st), s), st);
 }
 
-
-/* A cycle's event: its flag in the diag and its counter (out of line: some 20 call sites) */
-static LLOC_FX_NOINLINE void prv_event(lloc_loc_fx_diag_t *diag, uint32_t flag, uint32_t *counter)
-{
-    diag->flags |= flag;
-    (*counter)++;
-}
 
 static void prv_bind(lloc_localizer_fx_t *loc)
 {
@@ -244,16 +238,6 @@ static LLOC_FX_NOINLINE void prv_diag_end(lloc_localizer_fx_t *loc, lloc_loc_fx_
     diag->counters = loc->cnt;
 }
 
-/* The 64-bit time of a 32-bit scan stamp: the one within +-2^31 us of the cycle time. */
-static uint64_t prv_scan_time(uint64_t t_now_us, uint32_t t32_us)
-{
-    const uint32_t back = (uint32_t)t_now_us - t32_us;  /* modulo 2^32 */
-    if (back < 0x80000000u) {
-        return back <= t_now_us ? t_now_us - back : 0u;
-    }
-    return t_now_us + (uint64_t)(0u - back);
-}
-
 static bool prv_scan_sane(const lloc_fx_scan_t *sc)
 {
     return sc->n_beams >= 1u && sc->n_beams <= LLOC_CFG_MAX_BEAMS && sc->increment_turn_q48 != 0;
@@ -432,7 +416,7 @@ static LLOC_FX_NOINLINE void prv_match_fuse(lloc_localizer_fx_t *loc, const lloc
         }
     }
     diag->n_pairs = (uint16_t)np;
-    prv_event(diag, LLOC_LOC_F_SCAN_USED, &loc->cnt.scans_used);
+    lloc_loc_event(&diag->flags, LLOC_LOC_F_SCAN_USED, &loc->cnt.scans_used);
 }
 
 /* The robot frame of a pose, for points carried to the world */
@@ -493,7 +477,7 @@ static int prv_ray_verdict(const lloc_localizer_fx_t *loc, const prv_frame_t *w,
 }
 
 /* The integrity evidence of one fused scan (localizer.c's prv_scan_evidence): its m segments
- * (diag->seg), taken at loc->last_scan_t_us. */
+ * (diag->seg), taken at loc->clk.last_scan_t_us. */
 static LLOC_FX_NOINLINE void prv_scan_evidence(lloc_localizer_fx_t *loc, const lloc_fx_pose_t *pose_in,
                                            const lloc_fx_pose_t *sensor, size_t m, const lloc_loc_fx_diag_t *diag)
 {
@@ -532,7 +516,7 @@ static LLOC_FX_NOINLINE void prv_scan_evidence(lloc_localizer_fx_t *loc, const l
         }
         lloc_integ_fx_scan_add(&ev, &seg[i].p1, &seg[i].p2, agrees);
     }
-    lloc_integ_fx_scan(&loc->integ, ic, loc->last_scan_t_us, &ev);
+    lloc_integ_fx_scan(&loc->integ, ic, loc->clk.last_scan_t_us, &ev);
 }
 
 #if LLOC_CFG_FX_LINES_DESKEW
@@ -621,13 +605,13 @@ static LLOC_FX_NOINLINE void prv_fuse_scan(lloc_localizer_fx_t *loc, const lloc_
                                                            &st);
     prv_fx_add(loc, diag, &st);
     if (est != LLOC_OK && est != LLOC_ERR_FULL && est != LLOC_ERR_DEGENERATE && est != LLOC_ERR_OVERFLOW) {
-        prv_event(diag, LLOC_LOC_F_SCAN_BAD, &loc->cnt.scans_bad);
+        lloc_loc_event(&diag->flags, LLOC_LOC_F_SCAN_BAD, &loc->cnt.scans_bad);
         return;
     }
     const size_t m = prv_to_robot(loc, sensor, n, diag);
     if (loc->map.n == 0u) {
         if (loc->cfg.loc.map_source != LLOC_LOC_MAP_FIRST_SCAN) {
-            prv_event(diag, LLOC_LOC_F_NO_MAP, &loc->cnt.scans_no_map);
+            lloc_loc_event(&diag->flags, LLOC_LOC_F_NO_MAP, &loc->cnt.scans_no_map);
             return;
         }
         prv_build_map(loc, seg, m, diag);
@@ -645,62 +629,43 @@ static LLOC_FX_NOINLINE void prv_fuse_scan(lloc_localizer_fx_t *loc, const lloc_
 
 static LLOC_FX_NOINLINE void prv_hist_push(lloc_localizer_fx_t *loc, uint64_t t_us, int64_t dtheta_bam)
 {
-    loc->hist_head = (uint16_t)((loc->hist_head + 1u) % LLOC_CFG_LOC_HEADING_HISTORY);
-    loc->hist[loc->hist_head].t_us = (uint32_t)t_us;
-    loc->hist[loc->hist_head].dtheta_bam = (int32_t)lloc_fx_bam32_from_i64(dtheta_bam);  /* a cycle turns < pi */
-    if (loc->hist_n < LLOC_CFG_LOC_HEADING_HISTORY) {
-        loc->hist_n++;
-    }
+    /* a cycle turns < pi */
+    loc->hist_dtheta_bam[lloc_loc_hist_push(&loc->clk, t_us)] = (int32_t)lloc_fx_bam32_from_i64(dtheta_bam);
 }
 
-static int32_t prv_after_us(uint32_t t, uint32_t s) { return (int32_t)(t - s); }
-
-/* The odometry's heading change from t_h to the cycle time (localizer.c's prv_hist_carry). */
+/* The odometry's heading change from t_h to the cycle time (localizer.c's prv_hist_carry; the time
+ * search: lloc_loc_hist_find), the cycle that holds t_h taken pro rata (prv_part). */
 static bool prv_hist_carry(const lloc_localizer_fx_t *loc, uint64_t t_h64, int64_t *dth)
 {
-    const uint32_t t_h = (uint32_t)t_h64;
-    int64_t sum = 0;
-    size_t k = loc->hist_head;
-    for (size_t n = 0; n < loc->hist_n; ++n) {
-        const lloc_loc_fx_hist_t *e = &loc->hist[k];
-        if (prv_after_us(t_h, e->t_us) >= 0) {
-            *dth = sum;
-            return true;
-        }
-        if (n + 1u >= loc->hist_n) {
-            break;
-        }
-        const size_t kp = (k + LLOC_CFG_LOC_HEADING_HISTORY - 1u) % LLOC_CFG_LOC_HEADING_HISTORY;
-        const uint32_t t0 = loc->hist[kp].t_us;
-        if (prv_after_us(t_h, t0) >= 0) {
-            *dth = sum + prv_part(e->dtheta_bam, (uint32_t)prv_after_us(e->t_us, t_h),
-                                  (uint32_t)prv_after_us(e->t_us, t0));
-            return true;
-        }
-        sum += e->dtheta_bam;
-        k = kp;
+    size_t n_after = 0u;
+    int32_t num = 0;
+    int32_t den = 0;
+    if (!lloc_loc_hist_find(&loc->clk, t_h64, &n_after, &num, &den)) {
+        return false;
     }
-    return false;
+    int64_t sum = 0;
+    size_t k = loc->clk.hist_head;
+    for (size_t n = 0; n < n_after; ++n) {
+        sum += loc->hist_dtheta_bam[k];
+        k = lloc_loc_hist_older(k);
+    }
+    *dth = den == 0 ? sum : sum + prv_part(loc->hist_dtheta_bam[k], (uint32_t)num, (uint32_t)den);
+    return true;
 }
 
 static LLOC_FX_NOINLINE void prv_heading(lloc_localizer_fx_t *loc, const lloc_loc_fx_input_t *in, lloc_loc_fx_diag_t *diag)
 {
-    const uint64_t age_us = in->t_us > in->heading_t_us ? in->t_us - in->heading_t_us : 0u;
-    if (age_us > loc->cfg.loc.max_heading_age_us) {
-        prv_event(diag, LLOC_LOC_F_HEADING_STALE, &loc->cnt.headings_stale);
-        return;
-    }
-    if (loc->have_heading && in->heading_t_us <= loc->last_heading_t_us) {
-        prv_event(diag, LLOC_LOC_F_HEADING_REPEATED, &loc->cnt.headings_repeated);
-        return;
+    uint64_t age_us = 0u;
+    if (!lloc_loc_heading_fresh(&loc->clk, &loc->cnt, &diag->flags, in->t_us, in->heading_t_us,
+                                loc->cfg.loc.max_heading_age_us, &age_us)) {
+        return;  /* stale or repeated */
     }
     int64_t carry = 0;
     if (loc->cfg.loc.latency_comp != 0u && age_us > 0u && !prv_hist_carry(loc, in->heading_t_us, &carry)) {
-        prv_event(diag, LLOC_LOC_F_HEADING_STALE, &loc->cnt.headings_stale);
+        lloc_loc_event(&diag->flags, LLOC_LOC_F_HEADING_STALE, &loc->cnt.headings_stale);
         return;
     }
-    loc->have_heading = true;
-    loc->last_heading_t_us = in->heading_t_us;
+    lloc_loc_heading_taken(&loc->clk, in->heading_t_us);
     const lloc_q40_24_t var = in->heading_var_mrad2 == 0 ? loc->cfg.ekf.heading_var_mrad2 : in->heading_var_mrad2;
     lloc_loc_fx_update_t *u = &loc->work.rec.upd[diag->n_updates++];
     u->local_idx = LLOC_LOC_IDX_NONE;
@@ -708,68 +673,31 @@ static LLOC_FX_NOINLINE void prv_heading(lloc_localizer_fx_t *loc, const lloc_lo
     const lloc_bam32_t h = lloc_fx_angle_add(in->heading_bam32, lloc_fx_bam32_from_i64(carry));
     const bool ok = lloc_ekf_fx_update_heading(&loc->ekf, h, var, &u->rec) == LLOC_OK;
     if (ok) {
-        prv_event(diag, LLOC_LOC_F_HEADING_USED, &loc->cnt.headings_used);
+        lloc_loc_event(&diag->flags, LLOC_LOC_F_HEADING_USED, &loc->cnt.headings_used);
     } else {
-        prv_event(diag, LLOC_LOC_F_HEADING_REJECTED, &loc->cnt.headings_rejected);
+        lloc_loc_event(&diag->flags, LLOC_LOC_F_HEADING_REJECTED, &loc->cnt.headings_rejected);
     }
     if (loc->integ.state != LLOC_INTEG_LOST) {
         lloc_integ_fx_heading(&loc->integ, &loc->cfg.integ, ok ? 1u : 0u);
     }
 }
 
-/* Which scan is fused this cycle, and where in the cycle it lies: f = fnum/fden of this cycle's
- * odometry before the scan's time (fnum = fden: not split), g = gnum/gden of the previous cycle's
- * after a late scan's time (gnum = 0: none). NULL: none. */
+/* Which scan is fused this cycle (NULL: none), and where in the cycle it lies (lloc_loc_when_t). */
 typedef struct {
     const lloc_fx_scan_t *scan;
-    uint64_t fnum;
-    uint64_t fden;
-    uint64_t gnum;
-    uint64_t gden;
+    lloc_loc_when_t w;
 } prv_pick_t;
 
-static LLOC_FX_NOINLINE void prv_pick_scan(lloc_localizer_fx_t *loc, const lloc_loc_fx_input_t *in, bool first,
-                                       lloc_loc_fx_diag_t *diag, prv_pick_t *p)
+static LLOC_FX_NOINLINE void prv_pick_scan(lloc_localizer_fx_t *loc, const lloc_loc_fx_input_t *in,
+                                           lloc_loc_fx_diag_t *diag, prv_pick_t *p)
 {
     /* written in place (not returned: a copy of 40 B) */
-    p->scan = NULL;
-    p->fnum = 1u;
-    p->fden = 1u;
-    p->gnum = 0u;
-    p->gden = 1u;
+    p->scan = NULL;  /* p->w: set by lloc_loc_pick_scan, read only with a scan */
     const lloc_loc_fx_own_cfg_t *lc = &loc->cfg.loc;
-    if (in->scan == NULL || lc->mode < LLOC_LOC_MODE_LRF) {
-        return;
-    }
-    uint64_t ts = prv_scan_time(in->t_us, in->scan->t_us);
-    if (ts > in->t_us) {
-        ts = in->t_us;
-    }
-    if (!prv_scan_sane(in->scan)) {
-        prv_event(diag, LLOC_LOC_F_SCAN_BAD, &loc->cnt.scans_bad);
-    } else if (in->t_us - ts > lc->max_scan_age_us) {
-        prv_event(diag, LLOC_LOC_F_SCAN_STALE, &loc->cnt.scans_stale);
-    } else if (loc->have_scan && ts <= loc->last_scan_t_us) {
-        prv_event(diag, LLOC_LOC_F_SCAN_REPEATED, &loc->cnt.scans_repeated);
-    } else {
+    if (in->scan != NULL && lc->mode >= LLOC_LOC_MODE_LRF &&
+        lloc_loc_pick_scan(&loc->clk, &loc->cnt, &diag->flags, in->t_us, in->scan->t_us, prv_scan_sane(in->scan),
+                           lc->max_scan_age_us, lc->latency_comp, &p->w)) {
         p->scan = in->scan;
-        loc->have_scan = true;
-        loc->last_scan_t_us = ts;
-        if (!first && ts <= loc->t_prev_us) {
-            prv_event(diag, LLOC_LOC_F_SCAN_LATE, &loc->cnt.scans_late);
-            if (lc->latency_comp != 0u) {
-                p->fnum = 0u;
-                if (loc->t_prev_us > loc->t_prev2_us) {
-                    const uint64_t back = loc->t_prev_us - ts;
-                    const uint64_t span = loc->t_prev_us - loc->t_prev2_us;
-                    p->gnum = back >= span ? span : back;
-                    p->gden = span;
-                }
-            }
-        } else if (!first && lc->latency_comp != 0u) {
-            p->fnum = ts - loc->t_prev_us;
-            p->fden = in->t_us - loc->t_prev_us;
-        }
     }
 }
 
@@ -788,7 +716,7 @@ static LLOC_FX_NOINLINE void prv_pose_pending(lloc_localizer_fx_t *loc, lloc_loc
     loc->pose_pending = 0u;
     if (prv_set_diag(loc, &loc->pending_pose, loc->pending_var_xy_mm2, loc->pending_var_theta_mrad2) == LLOC_OK) {
         lloc_integ_fx_new_pose(&loc->integ);
-        prv_event(diag, LLOC_LOC_F_POSE_SET, &loc->cnt.poses_set);
+        lloc_loc_event(&diag->flags, LLOC_LOC_F_POSE_SET, &loc->cnt.poses_set);
     }
 }
 
@@ -799,16 +727,16 @@ lloc_status_t lloc_loc_fx_step(lloc_localizer_fx_t *loc, const lloc_loc_fx_input
     }
     prv_bind(loc);
     prv_diag_begin(loc, diag, in->t_us);
-    if (loc->primed && in->t_us <= loc->t_prev_us) {
-        prv_event(diag, LLOC_LOC_F_TIME_BACKWARDS, &loc->cnt.time_backwards);
+    if (lloc_loc_time_backwards(&loc->clk, in->t_us)) {
+        lloc_loc_event(&diag->flags, LLOC_LOC_F_TIME_BACKWARDS, &loc->cnt.time_backwards);
         prv_diag_end(loc, diag, LLOC_ERR_STATE);
         return LLOC_ERR_STATE;
     }
-    const bool first = !loc->primed;
+    const bool first = !loc->clk.primed;
     loc->cnt.cycles++;
 
     /* odometry over (t_prev, t_now]; the first step only primes the counters */
-    const uint64_t dt64 = first ? 0u : in->t_us - loc->t_prev_us;
+    const uint64_t dt64 = first ? 0u : in->t_us - loc->clk.t_prev_us;
     const uint32_t dt_us = dt64 > UINT32_MAX ? UINT32_MAX : (uint32_t)dt64;
     lloc_odom_fx_delta_t d;
     lloc_fx_stats_t st;
@@ -818,7 +746,7 @@ lloc_status_t lloc_loc_fx_step(lloc_localizer_fx_t *loc, const lloc_loc_fx_input
     if (lloc_odom_fx_update(&loc->odom, in->left_raw, in->right_raw, dt_us, &d, &st) != LLOC_OK) {
         (void)memset(&d, 0, sizeof d);  /* a jump: the filter still predicts, with zero motion */
         d.dt_us = dt_us;
-        prv_event(diag, LLOC_LOC_F_ODOM_REJECTED, &loc->cnt.odom_rejected);
+        lloc_loc_event(&diag->flags, LLOC_LOC_F_ODOM_REJECTED, &loc->cnt.odom_rejected);
         if (loc->odom.n_reanchors != reanchors) {
             /* the odometry gave up the last good reading: the wheels' travel since it is lost, and
              * zero motion was predicted for it (localizer.c, make soak seed 6) */
@@ -839,22 +767,22 @@ lloc_status_t lloc_loc_fx_step(lloc_localizer_fx_t *loc, const lloc_loc_fx_input
     /* the scan's fusion between the two parts of a split step (a late scan: g of the previous
      * cycle's motion after its time; gnum is 0 unless the step is split) */
     prv_pick_t pk;
-    prv_pick_scan(loc, in, first, diag, &pk);
-    const bool split = pk.scan != NULL && pk.fnum < pk.fden;
+    prv_pick_scan(loc, in, diag, &pk);
+    const bool split = pk.scan != NULL && pk.w.fnum < pk.w.fden;
     lloc_odom_fx_delta_t d1;
     lloc_odom_fx_delta_t d2;
     const lloc_odom_fx_delta_t *before = &d;
     if (split) {
-        prv_split(&d, pk.fnum, pk.fden, &d1, &d2);
+        prv_split(&d, pk.w.fnum, pk.w.fden, &d1, &d2);
         before = &d1;
         diag->flags |= LLOC_LOC_F_SPLIT;
-        diag->scan_frac_q32 = prv_frac_q32(pk.fnum, pk.fden);
+        diag->scan_frac_q32 = prv_frac_q32(pk.w.fnum, pk.w.fden);
     }
     if (!first) {
         prv_predict(loc, before);
     }
     if (pk.scan != NULL) {
-        const lloc_fx_pose_t sensor = prv_sensor_pose(loc, pk.gnum, pk.gden);
+        const lloc_fx_pose_t sensor = prv_sensor_pose(loc, pk.w.gnum, pk.w.gden);
         prv_fuse_scan(loc, pk.scan, &sensor, (diag->flags & LLOC_LOC_F_SCAN_LATE) != 0u ? &loc->prev_delta : &d,
                       diag);
     }
@@ -874,9 +802,7 @@ lloc_status_t lloc_loc_fx_step(lloc_localizer_fx_t *loc, const lloc_loc_fx_input
     }
     loc->cnt.degraded = loc->integ.degraded_count;
 
-    loc->primed = true;
-    loc->t_prev2_us = first ? in->t_us : loc->t_prev_us;
-    loc->t_prev_us = in->t_us;
+    lloc_loc_clock_step_done(&loc->clk, in->t_us);
     loc->prev_delta = d;
     prv_diag_end(loc, diag, LLOC_OK);
     return LLOC_OK;

@@ -13,7 +13,7 @@
 
 static const ram_part_t prv_parts[] = {
     {"lloc_app_t", sizeof(lloc_app_t)}, PRV_A(loc),     PRV_L(work),       PRV_L(map),       PRV_L(ekf),
-    {"ekf.cs", sizeof(lloc_ekf_consider_t)}, PRV_L(hist),   PRV_L(integ),      PRV_A(diag),
+    {"ekf.cs", sizeof(lloc_ekf_consider_t)}, PRV_L(hist_dtheta_rad), PRV_L(clk), PRV_L(integ), PRV_A(diag),
     PRV_A(scan_next),                   PRV_A(sick_parser), PRV_A(hl_rx),  PRV_A(hl_msg),
     PRV_A(hl_ring),                     PRV_A(rx_chunk),    PRV_A(hl_tx),
 };

@@ -147,12 +147,23 @@ extern "C" {
 #define LLOC_CFG_LOC_HEADING_HISTORY 16u
 #endif
 
-/** One cycle of the odometry history: the heading change over (previous entry's t, t]. The time
- * is the cycle time's low 32 bits (differences modulo 2^32: the history spans seconds). */
+/** The cycle's clock, the same in both builds (lloc_localizer_t.clk, lloc_localizer_fx_t.clk;
+ * worked by localizer_priv.h): the steps' times, the last scan's and heading's, and the times of
+ * the odometry history, a ring whose heading changes each build keeps in its own units (hist_dtheta_*
+ * [k] is the change over (hist_t_us[k - 1], hist_t_us[k]]). A history time is the cycle time's low
+ * 32 bits (differences modulo 2^32: the history spans seconds). */
 typedef struct {
-    uint32_t t_us;
-    lloc_real_t dtheta_rad;
-} lloc_loc_hist_t;
+    uint64_t t_prev_us;                        /**< time of the last accepted step */
+    uint64_t t_prev2_us;                       /**< time of the step before it */
+    uint64_t last_scan_t_us;                   /**< time of the last scan fused */
+    uint64_t last_heading_t_us;                /**< time of the last heading tried */
+    uint32_t hist_t_us[LLOC_CFG_LOC_HEADING_HISTORY]; /**< the history's cycle times, a ring */
+    uint16_t hist_n;                           /**< entries in use */
+    uint16_t hist_head;                        /**< index of the newest entry */
+    bool primed;                               /**< a step was accepted */
+    bool have_scan;                            /**< last_scan_t_us holds one */
+    bool have_heading;                         /**< last_heading_t_us holds one */
+} lloc_loc_clock_t;
 
 /** Counters since lloc_loc_init; they only grow. */
 typedef struct {
@@ -240,17 +251,9 @@ typedef struct {
     lloc_map_t map;
     lloc_map_view_t view;                      /**< the map lines the scan's cycle visits */
     lloc_lines_work_t work;
-    uint64_t t_prev_us;                        /**< time of the last accepted step */
-    uint64_t t_prev2_us;                       /**< time of the step before it */
     lloc_odom_delta_t prev_delta;              /**< odometry of (t_prev2, t_prev]: carries late scans */
-    uint64_t last_scan_t_us;                   /**< time of the last scan fused */
-    uint64_t last_heading_t_us;                /**< time of the last heading tried */
-    lloc_loc_hist_t hist[LLOC_CFG_LOC_HEADING_HISTORY]; /**< odometry heading changes, a ring */
-    uint16_t hist_n;                           /**< entries in use */
-    uint16_t hist_head;                        /**< index of the newest entry */
-    bool primed;
-    bool have_scan;
-    bool have_heading;
+    lloc_real_t hist_dtheta_rad[LLOC_CFG_LOC_HEADING_HISTORY]; /**< odometry heading changes (clk's ring) */
+    lloc_loc_clock_t clk;                      /**< times, and the history's ring */
     lloc_integ_t integ;                        /**< the integrity monitor */
 #if LLOC_CFG_RELOC
     lloc_reloc_t reloc;                        /**< the global localization (runs while LOST) */

@@ -72,12 +72,6 @@ typedef struct {
 /** LLOC_OK, LLOC_ERR_ARG, or LLOC_ERR_RANGE with *bad_field (if not NULL) the real parameter's name. */
 LLOC_MUST_CHECK lloc_status_t lloc_loc_fx_cfg_validate(const lloc_loc_fx_cfg_t *cfg, const char **bad_field);
 
-/** One cycle of the odometry history: the heading change over (previous entry's t, t], BAM32 units. */
-typedef struct {
-    uint32_t t_us;
-    int32_t dtheta_bam;
-} lloc_loc_fx_hist_t;
-
 /** One EKF update of the cycle. */
 typedef struct {
     lloc_ekf_fx_rec_t rec;
@@ -133,17 +127,9 @@ typedef struct {
         lloc_lines_fx_work_t lines;           /**< the extractor's scratch, during the extraction */
         lloc_loc_fx_records_t rec;            /**< after it: the cycle's pairs and updates (the diag's) */
     } work;
-    uint64_t t_prev_us;
-    uint64_t t_prev2_us;
     lloc_odom_fx_delta_t prev_delta;          /**< odometry of (t_prev2, t_prev] */
-    uint64_t last_scan_t_us;
-    uint64_t last_heading_t_us;
-    lloc_loc_fx_hist_t hist[LLOC_CFG_LOC_HEADING_HISTORY];
-    uint16_t hist_n;
-    uint16_t hist_head;
-    bool primed;
-    bool have_scan;
-    bool have_heading;
+    int32_t hist_dtheta_bam[LLOC_CFG_LOC_HEADING_HISTORY]; /**< odometry heading changes, BAM32 (clk's ring) */
+    lloc_loc_clock_t clk;                     /**< times, and the history's ring (localizer.h) */
     uint8_t pose_pending;
     lloc_fx_pose_t pending_pose;
     lloc_q40_24_t pending_var_xy_mm2;
