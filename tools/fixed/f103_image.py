@@ -44,11 +44,11 @@ def verdict(value: int, limit: int) -> str:
 # the image's source files by part of the system, to set the two cores' images side by side (a
 # file name belongs to one part on either core; the rest: the app, the drivers, the port, libc)
 PARTS = (
-    ("line extraction", re.compile(r"^lines(_fx)?\.c$")),
-    ("EKF", re.compile(r"^ekf(_fx\w*)?\.[ch]$")),
-    ("localizer cycle", re.compile(r"^localizer(_cfg|_fx)?\.c$")),
+    ("line extraction", re.compile(r"^(lines(_fx)?\.c|lines_flow_priv\.h|bits_priv\.h)$")),
+    ("EKF", re.compile(r"^ekf(_fx\w*|_slots)?\.[ch]$")),
+    ("localizer cycle", re.compile(r"^(localizer(_cfg|_fx|_common)?\.c|localizer_priv\.h)$")),
     ("matching", re.compile(r"^match(_fx)?\.c$")),
-    ("integrity monitor", re.compile(r"^integrity(_fx)?\.c$")),
+    ("integrity monitor", re.compile(r"^(integrity(_fx)?\.c|integ_sm_priv\.h)$")),
     ("map", re.compile(r"^map(_fx\w*)?\.[ch]$")),
     ("odometry", re.compile(r"^odom(_fx)?\.c$")),
     ("arithmetic: fixed.c/.h; soft float, libm, types.c/.h",

@@ -40,12 +40,12 @@ GOAL_CPU = 0.10
 SEED, DURATION_S = 1, 70.0
 # source file -> part of the cycle
 GROUPS = (
-    ("extraction", ("lines.c", "lines_fx.c")),
+    ("extraction", ("lines.c", "lines_fx.c", "lines_flow_priv.h", "bits_priv.h")),
     ("matching", ("match.c", "match_fx.c", "map.c", "map_fx.c", "map_fx_build.c")),
     ("EKF", ("ekf.c", "ekf_slots.c", "ekf_fx.c", "ekf_fx_mat.c", "ekf_fx_update.c", "ekf_fx_priv.h")),
-    ("integrity", ("integrity.c", "integrity_fx.c")),
+    ("integrity", ("integrity.c", "integrity_fx.c", "integ_sm_priv.h")),
     ("odometry", ("odom.c", "odom_fx.c")),
-    ("localizer", ("localizer.c", "localizer_fx.c")),
+    ("localizer", ("localizer.c", "localizer_fx.c", "localizer_common.c", "localizer_priv.h")),
     ("arithmetic (fixed.c/.h, types.c: own sin/cos)", ("fixed.c", "fixed.h", "types.c", "types.h")),
     ("the image's markers around the step", ("qemu_core_main.c", "qemu_fixed_main.c")),
     ("C library (memset, memcpy)", ()),

@@ -5,7 +5,8 @@
  *
  * The same evidence, the same state machine (TRACKING / DEGRADED / LOST, the reasons, the bad and
  * the partial runs timed on the scans' clock, the NIS window, the camera count, the covariance
- * check) as lloc_integ_*, function for function (integrity_fx.c mirrors integrity.c). Every
+ * check) as lloc_integ_*: the discrete part is one text for both builds (integ_sm_priv.h), each
+ * build keeping only its numeric tests (integrity_fx.c beside integrity.c). Every
  * decision is an exact integer comparison: shares are compared as cross products
  * (fused 2^30 < share_q30 wall), the windowed NIS mean as sum > max n, the position sigma of P
  * without a square root ((a - c)^2 + (P01 + P10)^2 > (2 T - a - c)^2).
