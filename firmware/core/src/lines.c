@@ -700,40 +700,10 @@ static void prv_emit(const lloc_lines_cfg_t *cfg, prv_set_t *set, lloc_real_t th
 
 /* ---- the paper's extractor ---------------------------------------------------------------- */
 
-/* k-th smallest (0-based) of v[0..n-1], reordering v: quickselect, O(n) expected, n <= N1. */
-static lloc_real_t prv_select(lloc_real_t *v, size_t n, size_t k)
-{
-    size_t lo = 0;
-    size_t hi = n - 1u;
-    while (lo < hi) {
-        const size_t mid = lo + (hi - lo) / 2u;
-        lloc_real_t t = v[mid];
-        v[mid] = v[hi];
-        v[hi] = t;
-        const lloc_real_t piv = v[hi];
-        size_t store = lo;
-        for (size_t i = lo; i < hi; ++i) {
-            if (v[i] < piv) {
-                t = v[i];
-                v[i] = v[store];
-                v[store] = t;
-                store++;
-            }
-        }
-        t = v[store];
-        v[store] = v[hi];
-        v[hi] = t;
-        if (k == store) {
-            break;
-        }
-        if (k < store) {
-            hi = store - 1u;
-        } else {
-            lo = store + 1u;
-        }
-    }
-    return v[k];
-}
+/* prv_select: lines_flow_priv.h */
+#define LLOC_LINES_FLOW_DIST lloc_real_t
+#define LLOC_LINES_FLOW_DYNAMIC 1
+#include "lines_flow_priv.h"
 
 /* A seed of the paper's extractor: the inliers' running sums and line, the threshold, the first
  * and last inlier. */

@@ -1592,42 +1592,10 @@ static LLOC_FX_NOINLINE void prv_emit(const lloc_lines_fx_cfg_t *cfg, prv_fx_set
 
 /* ---- the paper's extractor ---------------------------------------------------------------- */
 
-#if LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD
-/* k-th smallest (0-based) of v[0..n-1], reordering v: the quickselect of lines.c. */
-static lloc_q18_14_t prv_select(lloc_q18_14_t *v, size_t n, size_t k)
-{
-    size_t lo = 0;
-    size_t hi = n - 1u;
-    while (lo < hi) {
-        const size_t mid = lo + (hi - lo) / 2u;
-        lloc_q18_14_t t = v[mid];
-        v[mid] = v[hi];
-        v[hi] = t;
-        const lloc_q18_14_t piv = v[hi];
-        size_t store = lo;
-        for (size_t i = lo; i < hi; ++i) {
-            if (v[i] < piv) {
-                t = v[i];
-                v[i] = v[store];
-                v[store] = t;
-                store++;
-            }
-        }
-        t = v[store];
-        v[store] = v[hi];
-        v[hi] = t;
-        if (k == store) {
-            break;
-        }
-        if (k < store) {
-            hi = store - 1u;
-        } else {
-            lo = store + 1u;
-        }
-    }
-    return v[k];
-}
-#endif
+/* prv_select: lines_flow_priv.h */
+#define LLOC_LINES_FLOW_DIST lloc_q18_14_t
+#define LLOC_LINES_FLOW_DYNAMIC LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD
+#include "lines_flow_priv.h"
 
 typedef struct {
     prv_fx_sums_t s;
