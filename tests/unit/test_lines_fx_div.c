@@ -338,7 +338,8 @@ static void test_moments_match_int128(void **state)
 static void check_dot_mean(int32_t ax, int32_t ay, int64_t sx, int64_t sy, uint32_t n)
 {
     prv_fx_sums_t sm;
-    prv_sums_reset(&sm);
+    const lloc_fx_point_t o = {0, 0};  /* the origin the fixed sums do not use */
+    prv_sums_reset(&sm, o);
     sm.n = n;
     sm.s1[0] = sx;
     sm.s1[1] = sy;

@@ -640,17 +640,27 @@ static size_t prv_next(const prv_set_t *set, size_t k)
     return k;
 }
 
-/* Fit a set, trim off-line end points (refine_ends), store it as a segment or count it. The
+/* Output of one extraction: the array, its fill and the counters. */
+typedef struct {
+    lloc_segment_t *seg;
+    size_t cap;
+    size_t *n;
+    lloc_lines_stats_t *st;
+} prv_out_t;
+
+/* Fit a set, trim off-line end points (refine_ends), store it as a segment or count it. sums: the
+ * members' sums where the fixed build keeps them (lines_flow_priv.h); not used here. The
  * set's k0/k1 are updated to the points finally used. A refit after a trim needs only the line;
  * the covariance pass runs once, for the set finally used. A fit that is trimmed is still checked
  * as a whole fit would be (a non-finite one rejects the set), but only when its outputs could be
  * non-finite at all: with h >= 1e-6 they cannot (points within max_range_m <= 1000 m and the noise
  * bounds of lloc_lines_cfg_validate keep every covariance term below 1e34). */
-static void prv_emit(const lloc_lines_cfg_t *cfg, prv_set_t *set, lloc_real_t thr, lloc_segment_t *out, size_t cap,
-                     size_t *n_out, lloc_lines_stats_t *st)
+static void prv_emit(const lloc_lines_cfg_t *cfg, prv_set_t *set, prv_sums_t *sums, lloc_real_t thr, prv_out_t *o)
 {
     lloc_segment_t s;
     prv_fit_t f;
+    lloc_lines_stats_t *st = o->st;
+    (void)sums;  /* the fits sum the members again, from an origin in the set (float accuracy) */
     for (unsigned it = 0;; ++it) {
         if (!prv_fit_line(cfg->fit, set, &f)) {
             st->n_groups_rejected++;
@@ -688,163 +698,82 @@ static void prv_emit(const lloc_lines_cfg_t *cfg, prv_set_t *set, lloc_real_t th
         st->n_short++;  /* too few points, or too short: corners bias short segments (docs/lines.md) */
         return;
     }
-    if (*n_out >= cap) {
+    if (*o->n >= o->cap) {
         st->n_full++;
         return;
     }
     s.first_beam = set->beam[s.first_beam];
     s.last_beam = set->beam[s.last_beam];
     s.threshold_m = thr;
-    out[(*n_out)++] = s;
+    o->seg[(*o->n)++] = s;
 }
 
 /* ---- the paper's extractor ---------------------------------------------------------------- */
 
-/* prv_select: lines_flow_priv.h */
+/* The numeric interface of lines_flow_priv.h (its comment), in lloc_real_t metres. */
+static size_t prv_n2(const lloc_lines_cfg_t *cfg) { return lloc_lines_n2(cfg); }
+static lloc_real_t prv_cfg_thr(const lloc_lines_cfg_t *cfg) { return cfg->dist_thresh_m; }
+static lloc_real_t prv_cfg_thr_min(const lloc_lines_cfg_t *cfg) { return cfg->dist_thresh_min_m; }
+static lloc_real_t prv_cfg_thr_max(const lloc_lines_cfg_t *cfg) { return cfg->dist_thresh_max_m; }
+static lloc_real_t prv_thr_scaled(const lloc_lines_cfg_t *cfg, lloc_real_t d) { return cfg->dyn_scale * d; }
+static lloc_real_t prv_gap2_max(const lloc_lines_cfg_t *cfg) { return cfg->max_gap_m * cfg->max_gap_m; }
+
+static lloc_real_t prv_gap2(lloc_point_t p, lloc_point_t q)
+{
+    const lloc_real_t dx = p.x_m - q.x_m;
+    const lloc_real_t dy = p.y_m - q.y_m;
+    return dx * dx + dy * dy;
+}
+
+/* The seed's inliers: summed again from the first inlier as the origin (float sums of squares
+ * relative to a point near the others do not cancel), then refitted. */
+static void prv_seed_start(prv_sums_t *in, const prv_sums_t *group, lloc_point_t p)
+{
+    (void)group;
+    prv_sums_reset(in, p);
+}
+
+static void prv_seed_in(prv_sums_t *in, lloc_point_t p, bool first)
+{
+    if (first) {
+        prv_sums_reset(in, p);
+    }
+    prv_sums_add(in, p);
+}
+
+static void prv_seed_out(prv_sums_t *in, lloc_point_t p)
+{
+    (void)in;
+    (void)p;
+}
+
+static bool prv_seed_refit(uint8_t fit, const prv_sums_t *in, size_t n_in, size_t n1, prv_line_t *l)
+{
+    (void)n_in;
+    (void)n1;
+    return prv_sums_line(fit, in, l);
+}
+
+/* A point claimed by the end refinement: prv_emit's fits sum the members again, nothing to keep. */
+static void prv_members_claim(prv_sums_t *s, lloc_point_t p)
+{
+    (void)s;
+    (void)p;
+}
+
+/* prv_select, prv_lsq_seed, prv_lsq_grow, prv_lsq */
+#define LLOC_LINES_FLOW_CFG lloc_lines_cfg_t
+#define LLOC_LINES_FLOW_WORK lloc_lines_work_t
+#define LLOC_LINES_FLOW_POINT lloc_point_t
+#define LLOC_LINES_FLOW_SUMS prv_sums_t
+#define LLOC_LINES_FLOW_LINE prv_line_t
+#define LLOC_LINES_FLOW_SET prv_set_t
+#define LLOC_LINES_FLOW_OUT prv_out_t
 #define LLOC_LINES_FLOW_DIST lloc_real_t
+#define LLOC_LINES_FLOW_GAP2 lloc_real_t
 #define LLOC_LINES_FLOW_DYNAMIC 1
+#define LLOC_LINES_FLOW_NOINLINE
 #include "lines_flow_priv.h"
-
-/* A seed of the paper's extractor: the inliers' running sums and line, the threshold, the first
- * and last inlier. */
-typedef struct {
-    prv_sums_t s;
-    prv_line_t l;
-    lloc_real_t thr;
-    size_t first, last;
-} prv_seed_t;
-
-/* The group [k, k + n1 - 1]: fit, threshold (fixed, or the paper's dynamic one), inliers marked in
- * w->bits and refitted on (paper: "a new best fit line ... on these points"). False (bits clear,
- * counted) when the group makes no line. */
-static bool prv_lsq_seed(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, size_t k, size_t n2, prv_seed_t *sd,
-                         lloc_lines_stats_t *st)
-{
-    const size_t n1 = cfg->n1;
-    const size_t ge = k + n1 - 1u;  /* group end */
-    prv_sums_t s;
-    prv_line_t l;
-    prv_sums_reset(&s, w->pt[k]);
-    for (size_t j = k; j <= ge; ++j) {
-        prv_sums_add(&s, w->pt[j]);
-    }
-    if (!prv_sums_line(cfg->fit, &s, &l)) {
-        st->n_groups_rejected++;
-        return false;
-    }
-    lloc_real_t thr = cfg->dist_thresh_m;
-    if (cfg->dynamic_threshold != 0u) {
-        /* paper: the N2-th smallest distance becomes the threshold if below disTmax */
-        for (size_t j = 0; j < n1; ++j) {
-            w->dist[j] = prv_dist(&l, w->pt[k + j]);
-        }
-        const lloc_real_t dn2 = prv_select(w->dist, n1, n2 - 1u);
-        if (!(dn2 < cfg->dist_thresh_max_m)) {
-            st->n_groups_rejected++;
-            return false;
-        }
-        /* our additions (paper: scale 1, floor 0): a margin for the growth, see docs/lines.md */
-        thr = cfg->dyn_scale * dn2;
-        thr = thr < cfg->dist_thresh_min_m ? cfg->dist_thresh_min_m : thr;
-        thr = thr > cfg->dist_thresh_max_m ? cfg->dist_thresh_max_m : thr;
-    }
-    prv_sums_reset(&sd->s, w->pt[k]);
-    sd->first = ge + 1u;
-    sd->last = k;
-    size_t n_in = 0;
-    for (size_t j = k; j <= ge; ++j) {
-        if (prv_dist(&l, w->pt[j]) <= thr) {
-            if (n_in == 0u) {
-                sd->first = j;
-                prv_sums_reset(&sd->s, w->pt[j]);
-            }
-            prv_sums_add(&sd->s, w->pt[j]);
-            lloc_bits_set(w->bits, j);
-            sd->last = j;
-            n_in++;
-        }
-    }
-    if (n_in < n2 || !prv_sums_line(cfg->fit, &sd->s, &l)) {  /* paper: at least N2 inliers */
-        lloc_bits_clr_range(w->bits, k, ge);
-        st->n_groups_rejected++;
-        return false;
-    }
-    sd->l = l;
-    sd->thr = thr;
-    return true;
-}
-
-/* Grow a seed over the points after from: each inlier refits the line from the running sums; a
- * jump of more than max_gap_m from the last inlier, or more than max_skip outliers in a row, end it. */
-static void prv_lsq_grow(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, size_t from, size_t n_pts, prv_seed_t *sd)
-{
-    const lloc_real_t g2 = cfg->max_gap_m * cfg->max_gap_m;
-    size_t skip = 0;
-    for (size_t j = from; j < n_pts; ++j) {
-        const lloc_point_t p = w->pt[j];
-        if (prv_dist(&sd->l, p) <= sd->thr) {
-            const lloc_real_t dx = p.x_m - w->pt[sd->last].x_m;
-            const lloc_real_t dy = p.y_m - w->pt[sd->last].y_m;
-            if (dx * dx + dy * dy > g2) {
-                break;  /* too far from its neighbour: the segment ends */
-            }
-            prv_sums_add(&sd->s, p);
-            prv_line_t ln;
-            if (prv_sums_line(cfg->fit, &sd->s, &ln)) {
-                sd->l = ln;
-            }
-            lloc_bits_set(w->bits, j);
-            sd->last = j;
-            skip = 0;
-        } else if (++skip > cfg->max_skip) {
-            break;
-        }
-    }
-}
-
-/*
- * The inliers of the segment being built are the set bits of w->bits (the paper's "points of
- * this line"). Invariant: at the start of every group no bit at or after lo is set (bits before
- * lo are never read again), so a set bit always means "an inlier of the current segment".
- */
-static void prv_lsq(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, const uint16_t *range_mm, size_t n_pts,
-                    lloc_segment_t *out, size_t cap, size_t *n_out, lloc_lines_stats_t *st)
-{
-    const size_t n1 = cfg->n1;
-    const size_t n2 = lloc_lines_n2(cfg);
-    size_t k = 0;
-    size_t lo = 0;  /* first point not claimed by an earlier segment */
-    while (k + n1 <= n_pts) {
-        const size_t ge = k + n1 - 1u;  /* group end */
-        const size_t re = lloc_bits_next(w->gap, k, ge);  /* a run end before the group's last point? */
-        if (re < ge) {                  /* the group would straddle a gap */
-            k = re + 1u;
-            continue;
-        }
-        st->n_groups++;
-        prv_seed_t sd;
-        if (!prv_lsq_seed(cfg, w, k, n2, &sd, st)) {
-            k++;  /* paper: a failed group moves on by one point */
-            continue;
-        }
-        prv_lsq_grow(cfg, w, ge + 1u, n_pts, &sd);
-        size_t first = sd.first;
-        if (cfg->refine_ends != 0u) {
-            /* our addition: the paper's end is the first inlier of the seed group; points before
-             * it that no segment claimed and that lie on the grown line belong to it too (this
-             * recovers the points a corner's failed groups skipped) */
-            while (first > lo && !lloc_bits_get(w->gap, first - 1u) && prv_dist(&sd.l, w->pt[first - 1u]) <= sd.thr) {
-                first--;
-                lloc_bits_set(w->bits, first);
-            }
-        }
-        prv_set_t set = {w->pt, range_mm, w->beam, w->bits, first, sd.last};
-        prv_emit(cfg, &set, sd.thr, out, cap, n_out, st);
-        k = set.k1 + 1u;
-        lo = k;
-        lloc_bits_clr_range(w->bits, k, sd.last);  /* end points the emit trimmed off: not members any more */
-    }
-}
 
 /* ---- split and merge ----------------------------------------------------------------------- */
 
@@ -880,8 +809,7 @@ typedef struct {
 } prv_merge_t;
 
 static void prv_merge_emit(const lloc_lines_cfg_t *cfg, const lloc_lines_work_t *w, const uint16_t *range_mm,
-                           prv_merge_t *m, size_t hi, lloc_segment_t *out, size_t cap, size_t *n_out,
-                           lloc_lines_stats_t *st)
+                           prv_merge_t *m, size_t hi, prv_out_t *o)
 {
     const lloc_real_t thr = cfg->dist_thresh_m;
     size_t s = m->s;
@@ -905,25 +833,24 @@ static void prv_merge_emit(const lloc_lines_cfg_t *cfg, const lloc_lines_work_t 
         }
     }
     prv_set_t set = {w->pt, range_mm, w->beam, NULL, s, e};
-    prv_emit(cfg, &set, thr, out, cap, n_out, st);
+    prv_emit(cfg, &set, NULL, thr, o);
     m->lo = set.k1 + 1u;
     m->have = false;
 }
 
 static void prv_merge_offer(const lloc_lines_cfg_t *cfg, const lloc_lines_work_t *w, const uint16_t *range_mm,
-                            prv_merge_t *m, size_t s, size_t e, lloc_segment_t *out, size_t cap, size_t *n_out,
-                            lloc_lines_stats_t *st)
+                            prv_merge_t *m, size_t s, size_t e, prv_out_t *o)
 {
     if (m->have) {
         if (s == m->e + 1u && !lloc_bits_get(w->gap, m->e)) {
             const lloc_real_t r = prv_max_resid(cfg, w, m->s, e);
             if (r >= LLOC_R(0.0) && r <= cfg->dist_thresh_m) {
                 m->e = e;
-                st->n_merged++;
+                o->st->n_merged++;
                 return;
             }
         }
-        prv_merge_emit(cfg, w, range_mm, m, s, out, cap, n_out, st);
+        prv_merge_emit(cfg, w, range_mm, m, s, o);
     }
     m->have = true;
     m->s = s;
@@ -937,7 +864,7 @@ static void prv_merge_offer(const lloc_lines_cfg_t *cfg, const lloc_lines_work_t
  * where the next start, or the run, begins).
  */
 static void prv_split_merge(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, const uint16_t *range_mm,
-                            size_t n_pts, lloc_segment_t *out, size_t cap, size_t *n_out, lloc_lines_stats_t *st)
+                            size_t n_pts, prv_out_t *o)
 {
     const lloc_real_t thr = cfg->dist_thresh_m;
     const size_t minp = cfg->min_points;
@@ -951,9 +878,9 @@ static void prv_split_merge(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, c
             const size_t s = top;
             lloc_bits_clr(w->bits, s);
             const size_t e = lloc_bits_next(w->bits, s + 1u, re + 1u) - 1u;
-            st->n_groups++;
+            o->st->n_groups++;
             if (e - s + 1u < minp) {
-                st->n_short++;
+                o->st->n_short++;
                 top = e + 1u;
                 continue;
             }
@@ -983,14 +910,14 @@ static void prv_split_merge(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, c
                 lloc_bits_set(w->bits, kmax + 1u);
                 lloc_bits_set(w->bits, s);
             } else {
-                prv_merge_offer(cfg, w, range_mm, &m, s, e, out, cap, n_out, st);
+                prv_merge_offer(cfg, w, range_mm, &m, s, e, o);
                 top = e + 1u;
             }
         }
         k = re + 1u;
     }
     if (m.have) {
-        prv_merge_emit(cfg, w, range_mm, &m, n_pts, out, cap, n_out, st);
+        prv_merge_emit(cfg, w, range_mm, &m, n_pts, o);
     }
 }
 
@@ -1047,14 +974,15 @@ lloc_status_t lloc_lines_extract_moving(const lloc_lines_cfg_t *cfg, const lloc_
     }
     size_t n_pts = 0;
     lloc_status_t rc = prv_points(cfg, scan, moving ? &dsk : NULL, work, &n_pts, &st);
+    prv_out_t o = {out, cap, n_out, &st};
     if (rc == LLOC_OK) {
 #if LLOC_CFG_LINES_SPLIT_MERGE
         if (cfg->algorithm == LLOC_LINES_ALGO_SPLIT_MERGE) {
-            prv_split_merge(cfg, work, scan->range_mm, n_pts, out, cap, n_out, &st);
+            prv_split_merge(cfg, work, scan->range_mm, n_pts, &o);
         } else
 #endif
         {
-            prv_lsq(cfg, work, scan->range_mm, n_pts, out, cap, n_out, &st);
+            prv_lsq(cfg, work, scan->range_mm, n_pts, &o);
         }
         rc = st.n_full > 0u ? LLOC_ERR_FULL : LLOC_OK;
     }

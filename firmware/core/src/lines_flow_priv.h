@@ -1,21 +1,54 @@
 /* The line extractor's control flow, one text for both numeric builds: lines.c (float/double,
- * lloc_real_t) and lines_fx.c (fixed point, Q18.14 mm); not a public interface. The parts of the
- * extractor that contain no arithmetic of their own: the quickselect of the dynamic threshold.
- * The numbers stay in each build (docs/fixed-point.md, "One set of algorithms").
+ * lloc_real_t metres) and lines_fx.c (fixed point, Q18.14 mm); not a public interface. The parts
+ * of the extractor that contain no arithmetic of their own: the paper's extractor (prv_lsq: the
+ * groups, the seed prv_lsq_seed with the quickselect prv_select of the dynamic threshold, the
+ * growth prv_lsq_grow, the end refinement). The numbers stay in each build, behind the small
+ * interface below (docs/fixed-point.md, "One set of algorithms").
  *
  * The including file names its types first:
- *   #define LLOC_LINES_FLOW_DIST    lloc_q18_14_t   (a point-to-line distance, a threshold)
- *   #define LLOC_LINES_FLOW_DYNAMIC 1               (the dynamic threshold is in the build)
- *   #include "lines_flow_priv.h"
+ *   LLOC_LINES_FLOW_CFG      the settings (lloc_lines_cfg_t / lloc_lines_fx_cfg_t)
+ *   LLOC_LINES_FLOW_WORK     the work area (lloc_lines_work_t / lloc_lines_fx_work_t)
+ *   LLOC_LINES_FLOW_POINT    a point (lloc_point_t / lloc_fx_point_t)
+ *   LLOC_LINES_FLOW_SUMS     the running sums of a line's points
+ *   LLOC_LINES_FLOW_LINE     a line n . p = c
+ *   LLOC_LINES_FLOW_SET      the points a final fit runs over (pt, range_mm, beam, mark, k0, k1)
+ *   LLOC_LINES_FLOW_OUT      the output of one extraction (seg, cap, n, st)
+ *   LLOC_LINES_FLOW_DIST     a point-to-line distance, a threshold
+ *   LLOC_LINES_FLOW_GAP2     a squared distance of two points
+ *   LLOC_LINES_FLOW_DYNAMIC  1 when the dynamic threshold is in the build
+ *   LLOC_LINES_FLOW_NOINLINE the attribute of the functions kept out of line (the fixed build's
+ *                            LLOC_FX_NOINLINE: its speed and the F103 stack; empty for float)
+ * and defines these static functions, the numeric interface:
+ *   prv_sums_reset(s, o), prv_sums_add(s, p)  the sums emptied (o: an origin near the points,
+ *                            where the build needs one), one point added
+ *   prv_sums_line(fit, s, l)  the line of the sums; false when there is none
+ *   prv_dist(l, p)           |n . p - c|
+ *   prv_gap2(p, q), prv_gap2_max(cfg)  |p - q|^2 and max_gap^2
+ *   prv_n2(cfg), prv_cfg_thr(cfg)  the paper's N2, the fixed threshold
+ *   prv_cfg_thr_min(cfg), prv_cfg_thr_max(cfg), prv_thr_scaled(cfg, d)  the dynamic threshold's
+ *                            floor and cap (disTmax), dyn_scale d (with LLOC_LINES_FLOW_DYNAMIC)
+ *   prv_seed_start(in, group, p), prv_seed_in(in, p, first), prv_seed_out(in, p),
+ *   prv_seed_refit(fit, in, n_in, n1, l)  the seed's inliers' sums and their line, the way the
+ *                            build keeps them (float: summed again from the first inlier as
+ *                            origin; fixed: the group's less its outliers, exact)
+ *   prv_members_claim(s, p)  a point claimed by the end refinement (the fixed build keeps the
+ *                            members' sums up to date for prv_emit; float refits from the points)
+ *   prv_emit(cfg, set, sums, thr, o)  fit, trim and store the set as a segment, or count it
  * and gets these file-local functions (static: each build compiles its own copy of the one text;
  * an image links one build). */
 #ifndef LINELOC_LINES_FLOW_PRIV_H
 #define LINELOC_LINES_FLOW_PRIV_H
 
+#include <stdbool.h>
 #include <stddef.h>
 
-#if !defined(LLOC_LINES_FLOW_DIST) || !defined(LLOC_LINES_FLOW_DYNAMIC)
-#error "define LLOC_LINES_FLOW_DIST and LLOC_LINES_FLOW_DYNAMIC (lines_flow_priv.h) first"
+#include "bits_priv.h"
+
+#if !defined(LLOC_LINES_FLOW_CFG) || !defined(LLOC_LINES_FLOW_WORK) || !defined(LLOC_LINES_FLOW_POINT) || \
+    !defined(LLOC_LINES_FLOW_SUMS) || !defined(LLOC_LINES_FLOW_LINE) || !defined(LLOC_LINES_FLOW_SET) || \
+    !defined(LLOC_LINES_FLOW_OUT) || !defined(LLOC_LINES_FLOW_DIST) || !defined(LLOC_LINES_FLOW_GAP2) || \
+    !defined(LLOC_LINES_FLOW_DYNAMIC) || !defined(LLOC_LINES_FLOW_NOINLINE)
+#error "define the LLOC_LINES_FLOW_* types (lines_flow_priv.h) first"
 #endif
 
 #if LLOC_LINES_FLOW_DYNAMIC
@@ -54,5 +87,149 @@ static LLOC_LINES_FLOW_DIST prv_select(LLOC_LINES_FLOW_DIST *v, size_t n, size_t
     return v[k];
 }
 #endif
+
+/* A seed of the paper's extractor: the inliers' running sums and line, the threshold, the first
+ * and last inlier. */
+typedef struct {
+    LLOC_LINES_FLOW_SUMS s;
+    LLOC_LINES_FLOW_LINE l;
+    LLOC_LINES_FLOW_DIST thr;
+    size_t first, last;
+} prv_seed_t;
+
+/* The group [k, k + n1 - 1]: fit, threshold (fixed, or the paper's dynamic one), inliers marked in
+ * w->bits and refitted on (paper: "a new best fit line ... on these points"). False (bits clear,
+ * counted) when the group makes no line. */
+static LLOC_LINES_FLOW_NOINLINE bool prv_lsq_seed(const LLOC_LINES_FLOW_CFG *cfg, LLOC_LINES_FLOW_WORK *w, size_t k,
+                                                  prv_seed_t *sd, lloc_lines_stats_t *st)
+{
+    const size_t n1 = cfg->n1;
+    const size_t n2 = prv_n2(cfg);
+    const size_t ge = k + n1 - 1u;  /* group end */
+    LLOC_LINES_FLOW_SUMS s;
+    LLOC_LINES_FLOW_LINE l;
+    prv_sums_reset(&s, w->pt[k]);
+    for (size_t j = k; j <= ge; ++j) {
+        prv_sums_add(&s, w->pt[j]);
+    }
+    if (!prv_sums_line(cfg->fit, &s, &l)) {
+        st->n_groups_rejected++;
+        return false;
+    }
+    LLOC_LINES_FLOW_DIST thr = prv_cfg_thr(cfg);
+#if LLOC_LINES_FLOW_DYNAMIC
+    if (cfg->dynamic_threshold != 0u) {
+        /* paper: the N2-th smallest distance becomes the threshold if below disTmax */
+        for (size_t j = 0; j < n1; ++j) {
+            w->dist[j] = prv_dist(&l, w->pt[k + j]);
+        }
+        const LLOC_LINES_FLOW_DIST dn2 = prv_select(w->dist, n1, n2 - 1u);
+        if (!(dn2 < prv_cfg_thr_max(cfg))) {
+            st->n_groups_rejected++;
+            return false;
+        }
+        /* our additions (paper: scale 1, floor 0): a margin for the growth, see docs/lines.md */
+        thr = prv_thr_scaled(cfg, dn2);
+        thr = thr < prv_cfg_thr_min(cfg) ? prv_cfg_thr_min(cfg) : thr;
+        thr = thr > prv_cfg_thr_max(cfg) ? prv_cfg_thr_max(cfg) : thr;
+    }
+#endif
+    prv_seed_start(&sd->s, &s, w->pt[k]);
+    sd->first = ge + 1u;
+    sd->last = k;
+    size_t n_in = 0;
+    for (size_t j = k; j <= ge; ++j) {
+        if (prv_dist(&l, w->pt[j]) <= thr) {
+            if (n_in == 0u) {
+                sd->first = j;
+            }
+            prv_seed_in(&sd->s, w->pt[j], n_in == 0u);
+            lloc_bits_set(w->bits, j);
+            sd->last = j;
+            n_in++;
+        } else {
+            prv_seed_out(&sd->s, w->pt[j]);
+        }
+    }
+    if (n_in < n2 || !prv_seed_refit(cfg->fit, &sd->s, n_in, n1, &l)) {  /* paper: at least N2 inliers */
+        lloc_bits_clr_range(w->bits, k, ge);
+        st->n_groups_rejected++;
+        return false;
+    }
+    sd->l = l;
+    sd->thr = thr;
+    return true;
+}
+
+/* Grow a seed over the points after from: each inlier refits the line from the running sums; a
+ * jump of more than max_gap from the last inlier, or more than max_skip outliers in a row, end it. */
+static LLOC_LINES_FLOW_NOINLINE void prv_lsq_grow(const LLOC_LINES_FLOW_CFG *cfg, LLOC_LINES_FLOW_WORK *w, size_t from,
+                                                  size_t n_pts, prv_seed_t *sd)
+{
+    const LLOC_LINES_FLOW_GAP2 g2 = prv_gap2_max(cfg);
+    size_t skip = 0;
+    for (size_t j = from; j < n_pts; ++j) {
+        const LLOC_LINES_FLOW_POINT p = w->pt[j];
+        if (prv_dist(&sd->l, p) <= sd->thr) {
+            if (prv_gap2(p, w->pt[sd->last]) > g2) {
+                break;  /* too far from its neighbour: the segment ends */
+            }
+            prv_sums_add(&sd->s, p);
+            LLOC_LINES_FLOW_LINE ln;
+            if (prv_sums_line(cfg->fit, &sd->s, &ln)) {
+                sd->l = ln;
+            }
+            lloc_bits_set(w->bits, j);
+            sd->last = j;
+            skip = 0;
+        } else if (++skip > cfg->max_skip) {
+            break;
+        }
+    }
+}
+
+/*
+ * The inliers of the segment being built are the set bits of w->bits (the paper's "points of
+ * this line"). Invariant: at the start of every group no bit at or after lo is set (bits before
+ * lo are never read again), so a set bit always means "an inlier of the current segment".
+ */
+static LLOC_LINES_FLOW_NOINLINE void prv_lsq(const LLOC_LINES_FLOW_CFG *cfg, LLOC_LINES_FLOW_WORK *w,
+                                             const uint16_t *range_mm, size_t n_pts, LLOC_LINES_FLOW_OUT *o)
+{
+    const size_t n1 = cfg->n1;
+    size_t k = 0;
+    size_t lo = 0;  /* first point not claimed by an earlier segment */
+    while (k + n1 <= n_pts) {
+        const size_t ge = k + n1 - 1u;  /* group end */
+        const size_t re = lloc_bits_next(w->gap, k, ge);  /* a run end before the group's last point? */
+        if (re < ge) {                  /* the group would straddle a gap */
+            k = re + 1u;
+            continue;
+        }
+        o->st->n_groups++;
+        prv_seed_t sd;
+        if (!prv_lsq_seed(cfg, w, k, &sd, o->st)) {
+            k++;  /* paper: a failed group moves on by one point */
+            continue;
+        }
+        prv_lsq_grow(cfg, w, ge + 1u, n_pts, &sd);
+        size_t first = sd.first;
+        if (cfg->refine_ends != 0u) {
+            /* our addition: the paper's end is the first inlier of the seed group; points before
+             * it that no segment claimed and that lie on the grown line belong to it too (this
+             * recovers the points a corner's failed groups skipped) */
+            while (first > lo && !lloc_bits_get(w->gap, first - 1u) && prv_dist(&sd.l, w->pt[first - 1u]) <= sd.thr) {
+                first--;
+                lloc_bits_set(w->bits, first);
+                prv_members_claim(&sd.s, w->pt[first]);
+            }
+        }
+        LLOC_LINES_FLOW_SET set = {w->pt, range_mm, w->beam, w->bits, first, sd.last};
+        prv_emit(cfg, &set, &sd.s, sd.thr, o);  /* sd.s: the sums of the members first..sd.last */
+        k = set.k1 + 1u;
+        lo = k;
+        lloc_bits_clr_range(w->bits, k, sd.last);  /* end points the emit trimmed off: not members any more */
+    }
+}
 
 #endif /* LINELOC_LINES_FLOW_PRIV_H */

@@ -265,8 +265,10 @@ typedef struct {
     int32_t shift;
 } prv_fx_h_t;
 
-static void prv_sums_reset(prv_fx_sums_t *s)
+/* no origin needed (lines_flow_priv.h's prv_sums_reset takes one for the float build) */
+static void prv_sums_reset(prv_fx_sums_t *s, lloc_fx_point_t o)
 {
+    (void)o;
     (void)memset(s, 0, sizeof *s);
 }
 
@@ -688,7 +690,7 @@ static LLOC_FX_NOINLINE lloc_fx_i128_t prv_ssr(const prv_fx_mom_t *m, prv_fx_h_t
 static LLOC_FX_NOINLINE void prv_set_sums(const prv_fx_set_t *set, prv_fx_sums_t *sm, size_t *first_out, size_t *last_out)
 {
     const lloc_fx_point_t *pt = set->pt;
-    prv_sums_reset(sm);
+    prv_sums_reset(sm, pt[set->k0]);
     size_t first = set->k0;
     size_t last = first;
     bool any = false;
@@ -1592,141 +1594,63 @@ static LLOC_FX_NOINLINE void prv_emit(const lloc_lines_fx_cfg_t *cfg, prv_fx_set
 
 /* ---- the paper's extractor ---------------------------------------------------------------- */
 
-/* prv_select: lines_flow_priv.h */
-#define LLOC_LINES_FLOW_DIST lloc_q18_14_t
-#define LLOC_LINES_FLOW_DYNAMIC LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD
-#include "lines_flow_priv.h"
-
-typedef struct {
-    prv_fx_sums_t s;
-    prv_fx_line_t l;
-    lloc_q18_14_t thr;
-    size_t first, last;
-} prv_fx_seed_t;
-
-static LLOC_FX_NOINLINE bool prv_lsq_seed(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, size_t k, prv_fx_seed_t *sd,
-                         lloc_lines_stats_t *st)
-{
-    const size_t n1 = cfg->n1;
-    const size_t n2 = cfg->n2;
-    const size_t ge = k + n1 - 1u;
-    prv_fx_sums_t s;
-    prv_fx_line_t l;
-    prv_sums_reset(&s);
-    for (size_t j = k; j <= ge; ++j) {
-        prv_sums_add(&s, w->pt[j]);
-    }
-    if (!prv_sums_line(cfg->fit, &s, &l)) {
-        st->n_groups_rejected++;
-        return false;
-    }
-    lloc_q18_14_t thr = cfg->dist_thresh_mm_q14;
+/* The numeric interface of lines_flow_priv.h (its comment), in Q18.14 mm; inline, so that the
+ * shared text compiles to the code of before. */
+LLOC_FX_ALWAYS_INLINE size_t prv_n2(const lloc_lines_fx_cfg_t *cfg) { return cfg->n2; }
+LLOC_FX_ALWAYS_INLINE lloc_q18_14_t prv_cfg_thr(const lloc_lines_fx_cfg_t *cfg) { return cfg->dist_thresh_mm_q14; }
 #if LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD
-    if (cfg->dynamic_threshold != 0u) {
-        /* paper: the N2-th smallest distance becomes the threshold if below disTmax */
-        for (size_t j = 0; j < n1; ++j) {
-            w->dist[j] = prv_dist(&l, w->pt[k + j]);
-        }
-        const lloc_q18_14_t dn2 = prv_select(w->dist, n1, n2 - 1u);
-        if (!(dn2 < cfg->dist_thresh_max_mm_q14)) {
-            st->n_groups_rejected++;
-            return false;
-        }
-        /* below disTmax (5 m) times at most 10: < 2^30.3 */
-        thr = (lloc_q18_14_t)lloc_fx_rshr64((int64_t)cfg->dyn_scale_q16 * dn2, 16u);
-        thr = thr < cfg->dist_thresh_min_mm_q14 ? cfg->dist_thresh_min_mm_q14 : thr;
-        thr = thr > cfg->dist_thresh_max_mm_q14 ? cfg->dist_thresh_max_mm_q14 : thr;
-    }
+LLOC_FX_ALWAYS_INLINE lloc_q18_14_t prv_cfg_thr_min(const lloc_lines_fx_cfg_t *cfg) { return cfg->dist_thresh_min_mm_q14; }
+LLOC_FX_ALWAYS_INLINE lloc_q18_14_t prv_cfg_thr_max(const lloc_lines_fx_cfg_t *cfg) { return cfg->dist_thresh_max_mm_q14; }
+/* d dyn_scale: below disTmax (5 m) times at most 10, < 2^30.3 */
+LLOC_FX_ALWAYS_INLINE lloc_q18_14_t prv_thr_scaled(const lloc_lines_fx_cfg_t *cfg, lloc_q18_14_t d)
+{
+    return (lloc_q18_14_t)lloc_fx_rshr64((int64_t)cfg->dyn_scale_q16 * d, 16u);
+}
 #endif
-    /* the inliers' sums as the group's less its outliers (exact: the sums are integers, and
-     * prv_sums_sub is prv_sums_add's inverse); when every point is an inlier they are the group's
-     * sums, whose line l already is, so that refit is skipped (the same sums give the same line) */
-    sd->s = s;
-    sd->first = ge + 1u;
-    sd->last = k;
-    size_t n_in = 0;
-    for (size_t j = k; j <= ge; ++j) {
-        if (prv_dist(&l, w->pt[j]) <= thr) {
-            if (n_in == 0u) {
-                sd->first = j;
-            }
-            lloc_bits_set(w->bits, j);
-            sd->last = j;
-            n_in++;
-        } else {
-            prv_sums_sub(&sd->s, w->pt[j]);
-        }
-    }
-    if (n_in < n2 || (n_in < n1 && !prv_sums_line(cfg->fit, &sd->s, &l))) {
-        lloc_bits_clr_range(w->bits, k, ge);
-        st->n_groups_rejected++;
-        return false;
-    }
-    sd->l = l;
-    sd->thr = thr;
-    return true;
+LLOC_FX_ALWAYS_INLINE uint64_t prv_gap2_max(const lloc_lines_fx_cfg_t *cfg)
+{
+    return (uint64_t)prv_sq_i32(cfg->max_gap_mm_q14);
 }
 
-static LLOC_FX_NOINLINE void prv_lsq_grow(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, size_t from, size_t n_pts,
-                         prv_fx_seed_t *sd)
+/* The seed's inliers' sums as the group's less its outliers (exact: the sums are integers, and
+ * prv_sums_sub is prv_sums_add's inverse); when every point is an inlier they are the group's
+ * sums, whose line l already is, so that refit is skipped (the same sums give the same line). */
+LLOC_FX_ALWAYS_INLINE void prv_seed_start(prv_fx_sums_t *in, const prv_fx_sums_t *group, lloc_fx_point_t p)
 {
-    const uint64_t g2 = (uint64_t)prv_sq_i32(cfg->max_gap_mm_q14);
-    size_t skip = 0;
-    for (size_t j = from; j < n_pts; ++j) {
-        const lloc_fx_point_t p = w->pt[j];
-        if (prv_dist(&sd->l, p) <= sd->thr) {
-            if (prv_gap2(p, w->pt[sd->last]) > g2) {
-                break;
-            }
-            prv_sums_add(&sd->s, p);
-            prv_fx_line_t ln;
-            if (prv_sums_line(cfg->fit, &sd->s, &ln)) {
-                sd->l = ln;
-            }
-            lloc_bits_set(w->bits, j);
-            sd->last = j;
-            skip = 0;
-        } else if (++skip > cfg->max_skip) {
-            break;
-        }
-    }
+    (void)p;
+    *in = *group;
 }
 
-static LLOC_FX_NOINLINE void prv_lsq(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, const uint16_t *range_mm, size_t n_pts,
-                    prv_fx_out_t *o)
+LLOC_FX_ALWAYS_INLINE void prv_seed_in(prv_fx_sums_t *in, lloc_fx_point_t p, bool first)
 {
-    const size_t n1 = cfg->n1;
-    size_t k = 0;
-    size_t lo = 0;
-    while (k + n1 <= n_pts) {
-        const size_t ge = k + n1 - 1u;
-        const size_t re = lloc_bits_next(w->gap, k, ge);
-        if (re < ge) {
-            k = re + 1u;
-            continue;
-        }
-        o->st->n_groups++;
-        prv_fx_seed_t sd;
-        if (!prv_lsq_seed(cfg, w, k, &sd, o->st)) {
-            k++;
-            continue;
-        }
-        prv_lsq_grow(cfg, w, ge + 1u, n_pts, &sd);
-        size_t first = sd.first;
-        if (cfg->refine_ends != 0u) {
-            while (first > lo && !lloc_bits_get(w->gap, first - 1u) && prv_dist(&sd.l, w->pt[first - 1u]) <= sd.thr) {
-                first--;
-                lloc_bits_set(w->bits, first);
-                prv_sums_add(&sd.s, w->pt[first]);
-            }
-        }
-        prv_fx_set_t set = {w->pt, range_mm, w->beam, w->bits, first, sd.last};
-        prv_emit(cfg, &set, &sd.s, sd.thr, o);  /* sd.s: the sums of the members first..sd.last */
-        k = set.k1 + 1u;
-        lo = k;
-        lloc_bits_clr_range(w->bits, k, sd.last);
-    }
+    (void)in;
+    (void)p;
+    (void)first;
 }
+
+LLOC_FX_ALWAYS_INLINE void prv_seed_out(prv_fx_sums_t *in, lloc_fx_point_t p) { prv_sums_sub(in, p); }
+
+LLOC_FX_ALWAYS_INLINE bool prv_seed_refit(uint8_t fit, const prv_fx_sums_t *in, size_t n_in, size_t n1, prv_fx_line_t *l)
+{
+    return n_in >= n1 || prv_sums_line(fit, in, l);
+}
+
+/* A point claimed by the end refinement joins the members' sums that prv_emit fits. */
+LLOC_FX_ALWAYS_INLINE void prv_members_claim(prv_fx_sums_t *s, lloc_fx_point_t p) { prv_sums_add(s, p); }
+
+/* prv_select, prv_lsq_seed, prv_lsq_grow, prv_lsq */
+#define LLOC_LINES_FLOW_CFG lloc_lines_fx_cfg_t
+#define LLOC_LINES_FLOW_WORK lloc_lines_fx_work_t
+#define LLOC_LINES_FLOW_POINT lloc_fx_point_t
+#define LLOC_LINES_FLOW_SUMS prv_fx_sums_t
+#define LLOC_LINES_FLOW_LINE prv_fx_line_t
+#define LLOC_LINES_FLOW_SET prv_fx_set_t
+#define LLOC_LINES_FLOW_OUT prv_fx_out_t
+#define LLOC_LINES_FLOW_DIST lloc_q18_14_t
+#define LLOC_LINES_FLOW_GAP2 uint64_t
+#define LLOC_LINES_FLOW_DYNAMIC LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD
+#define LLOC_LINES_FLOW_NOINLINE LLOC_FX_NOINLINE
+#include "lines_flow_priv.h"
 
 /* ---- split and merge ----------------------------------------------------------------------- */
 
@@ -1736,7 +1660,7 @@ static int64_t prv_max_resid(const lloc_lines_fx_cfg_t *cfg, const lloc_lines_fx
 {
     prv_fx_sums_t sm;
     prv_fx_line_t l;
-    prv_sums_reset(&sm);
+    prv_sums_reset(&sm, w->pt[s]);
     for (size_t k = s; k <= e; ++k) {
         prv_sums_add(&sm, w->pt[k]);
     }
@@ -1766,7 +1690,7 @@ static void prv_merge_emit(const lloc_lines_fx_cfg_t *cfg, const lloc_lines_fx_w
     if (cfg->refine_ends != 0u) {
         prv_fx_sums_t sm;
         prv_fx_line_t l;
-        prv_sums_reset(&sm);
+        prv_sums_reset(&sm, w->pt[s]);
         for (size_t j = s; j <= e; ++j) {
             prv_sums_add(&sm, w->pt[j]);
         }
