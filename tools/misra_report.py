@@ -133,11 +133,13 @@ DEVIATIONS = {
     "14.1": (["firmware/core/src/reloc.c"],
              "Tool false positive: the loop counter `q` is `uint32_t`; the float `rc - rho` is an "
              "argument of the call that gives its start value."),
-    "14.2": (["firmware/core/src/reloc.c", "firmware/core/src/lines.c", "firmware/core/src/lines_fx.c"],
+    "14.2": (["firmware/core/src/reloc.c", "firmware/core/src/lines.c", "firmware/core/src/lines_fx.c",
+              "firmware/core/src/lines_flow_priv.h"],
              "The heap sort's count-down loops `for (k = n / 2u; k-- > 0u;)` (the counter is "
              "decremented in the condition so that an unsigned counter ends at 0 without "
-             "wrapping), and the bounded refinement loop in lines.c and its fixed-point mirror "
-             "lines_fx.c whose exit is inside the body (at most LLOC_LINES_REFINE_MAX iterations)."),
+             "wrapping), and the bounded refinement loops of the line extractor (lines.c, "
+             "lines_fx.c, and prv_emit's end trimming in lines_flow_priv.h, the control flow both "
+             "include) whose exit is inside the body (at most LLOC_LINES_TRIM_MAX iterations)."),
     "15.7": (ALL,
              "Chains of `if ... else if` with nothing to do in the remaining case: counters "
              "incremented for some outcomes only (`prv_count_line`), validation chains that set "

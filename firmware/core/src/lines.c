@@ -285,8 +285,9 @@ static inline bool prv_set_run(const prv_set_t *set, size_t k, size_t *s, size_t
     return lloc_bits_run(set->mark, set->k1, k, s, e);
 }
 
-static bool prv_fit_line(uint8_t fit, const prv_set_t *set, prv_fit_t *f)
+static bool prv_fit_line(uint8_t fit, const prv_set_t *set, const prv_sums_t *known, prv_fit_t *f)
 {
+    (void)known;  /* summed here in two passes whatever the caller has (float accuracy) */
     const lloc_point_t *pt = set->pt;
     const lloc_point_t o = pt[set->k0];
     lloc_real_t n = LLOC_R(0.0);
@@ -454,7 +455,7 @@ lloc_status_t lloc_lines_fit(const lloc_lines_cfg_t *cfg, const lloc_point_t *pt
     lloc_segment_t s;
     (void)memset(&s, 0, sizeof s);
     prv_fit_t f;
-    if (!prv_fit_line(cfg->fit, &set, &f) || !prv_fit_out(cfg, &set, &f, &s)) {
+    if (!prv_fit_line(cfg->fit, &set, NULL, &f) || !prv_fit_out(cfg, &set, &f, &s)) {
         return LLOC_ERR_DEGENERATE;
     }
     s.first_beam = 0u;
@@ -623,23 +624,6 @@ static bool prv_end_off(const lloc_lines_cfg_t *cfg, const prv_set_t *set, const
     return d * d > LLOC_R(9.0) * (LLOC_R(1.0) - hk) * (s2k > LLOC_R(0.0) ? s2k : LLOC_R(0.0));
 }
 
-/* Previous / next member of a set before k1 / after k0 (the set has at least two members). */
-static size_t prv_prev(const prv_set_t *set, size_t k)
-{
-    do {
-        k--;
-    } while (k > set->k0 && !prv_set_has(set, k));
-    return k;
-}
-
-static size_t prv_next(const prv_set_t *set, size_t k)
-{
-    do {
-        k++;
-    } while (k < set->k1 && !prv_set_has(set, k));
-    return k;
-}
-
 /* Output of one extraction: the array, its fill and the counters. */
 typedef struct {
     lloc_segment_t *seg;
@@ -647,66 +631,6 @@ typedef struct {
     size_t *n;
     lloc_lines_stats_t *st;
 } prv_out_t;
-
-/* Fit a set, trim off-line end points (refine_ends), store it as a segment or count it. sums: the
- * members' sums where the fixed build keeps them (lines_flow_priv.h); not used here. The
- * set's k0/k1 are updated to the points finally used. A refit after a trim needs only the line;
- * the covariance pass runs once, for the set finally used. A fit that is trimmed is still checked
- * as a whole fit would be (a non-finite one rejects the set), but only when its outputs could be
- * non-finite at all: with h >= 1e-6 they cannot (points within max_range_m <= 1000 m and the noise
- * bounds of lloc_lines_cfg_validate keep every covariance term below 1e34). */
-static void prv_emit(const lloc_lines_cfg_t *cfg, prv_set_t *set, prv_sums_t *sums, lloc_real_t thr, prv_out_t *o)
-{
-    lloc_segment_t s;
-    prv_fit_t f;
-    lloc_lines_stats_t *st = o->st;
-    (void)sums;  /* the fits sum the members again, from an origin in the set (float accuracy) */
-    for (unsigned it = 0;; ++it) {
-        if (!prv_fit_line(cfg->fit, set, &f)) {
-            st->n_groups_rejected++;
-            return;
-        }
-        if (!cfg->refine_ends || it >= LLOC_LINES_TRIM_MAX || (uint16_t)f.n < cfg->min_points) {
-            break;  /* a fit trimmed below min_points is dropped: it was not one wall */
-        }
-        prv_set_t t = *set;
-        bool trimmed = false;
-        if (prv_end_off(cfg, &t, &f, t.k1, thr)) {
-            t.k1 = prv_prev(&t, t.k1);
-            trimmed = true;
-        }
-        if (t.k1 > t.k0 && prv_end_off(cfg, &t, &f, t.k0, thr)) {
-            t.k0 = prv_next(&t, t.k0);
-            trimmed = true;
-        }
-        if (!trimmed) {
-            break;
-        }
-        if (!(f.h >= LLOC_R(1e-6)) && !prv_fit_out(cfg, set, &f, &s)) {
-            st->n_groups_rejected++;
-            return;
-        }
-        *set = t;
-    }
-    if (!prv_fit_out(cfg, set, &f, &s)) {
-        st->n_groups_rejected++;
-        return;
-    }
-    const lloc_real_t dx = s.p2.x_m - s.p1.x_m;
-    const lloc_real_t dy = s.p2.y_m - s.p1.y_m;
-    if (s.n_points < cfg->min_points || dx * dx + dy * dy < cfg->min_length_m * cfg->min_length_m) {
-        st->n_short++;  /* too few points, or too short: corners bias short segments (docs/lines.md) */
-        return;
-    }
-    if (*o->n >= o->cap) {
-        st->n_full++;
-        return;
-    }
-    s.first_beam = set->beam[s.first_beam];
-    s.last_beam = set->beam[s.last_beam];
-    s.threshold_m = thr;
-    o->seg[(*o->n)++] = s;
-}
 
 /* ---- the paper's extractor ---------------------------------------------------------------- */
 
@@ -754,20 +678,51 @@ static bool prv_seed_refit(uint8_t fit, const prv_sums_t *in, size_t n_in, size_
     return prv_sums_line(fit, in, l);
 }
 
-/* A point claimed by the end refinement: prv_emit's fits sum the members again, nothing to keep. */
+/* prv_emit's fits sum the members again, from the set's first point as the origin (float
+ * accuracy): no members' sums are kept, a claimed or a trimmed point changes none. */
 static void prv_members_claim(prv_sums_t *s, lloc_point_t p)
 {
     (void)s;
     (void)p;
 }
 
-/* prv_select, prv_lsq_seed, prv_lsq_grow, prv_lsq */
+static void prv_members_drop(prv_sums_t *s, lloc_point_t p)
+{
+    (void)s;
+    (void)p;
+}
+
+static uint16_t prv_fit_count(const prv_fit_t *f) { return (uint16_t)f->n; }
+
+/* With h >= 1e-6 no output can be non-finite: points within max_range_m <= 1000 m and the noise
+ * bounds of lloc_lines_cfg_validate keep every covariance term below 1e34. */
+static bool prv_fit_thin(const prv_fit_t *f) { return !(f->h >= LLOC_R(1e-6)); }
+
+static bool prv_fit_emit(const lloc_lines_cfg_t *cfg, const prv_set_t *set, const prv_fit_t *f, lloc_segment_t *seg,
+                         prv_out_t *o)
+{
+    (void)o;
+    return prv_fit_out(cfg, set, f, seg);
+}
+
+static bool prv_seg_short(const lloc_lines_cfg_t *cfg, const lloc_segment_t *seg)
+{
+    const lloc_real_t dx = seg->p2.x_m - seg->p1.x_m;
+    const lloc_real_t dy = seg->p2.y_m - seg->p1.y_m;
+    return dx * dx + dy * dy < cfg->min_length_m * cfg->min_length_m;
+}
+
+static void prv_seg_thr(lloc_segment_t *seg, lloc_real_t thr) { seg->threshold_m = thr; }
+
+/* prv_emit, prv_select, prv_lsq_seed, prv_lsq_grow, prv_lsq */
 #define LLOC_LINES_FLOW_CFG lloc_lines_cfg_t
 #define LLOC_LINES_FLOW_WORK lloc_lines_work_t
 #define LLOC_LINES_FLOW_POINT lloc_point_t
 #define LLOC_LINES_FLOW_SUMS prv_sums_t
 #define LLOC_LINES_FLOW_LINE prv_line_t
 #define LLOC_LINES_FLOW_SET prv_set_t
+#define LLOC_LINES_FLOW_FIT prv_fit_t
+#define LLOC_LINES_FLOW_SEG lloc_segment_t
 #define LLOC_LINES_FLOW_OUT prv_out_t
 #define LLOC_LINES_FLOW_DIST lloc_real_t
 #define LLOC_LINES_FLOW_GAP2 lloc_real_t

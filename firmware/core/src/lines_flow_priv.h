@@ -2,7 +2,8 @@
  * lloc_real_t metres) and lines_fx.c (fixed point, Q18.14 mm); not a public interface. The parts
  * of the extractor that contain no arithmetic of their own: the paper's extractor (prv_lsq: the
  * groups, the seed prv_lsq_seed with the quickselect prv_select of the dynamic threshold, the
- * growth prv_lsq_grow, the end refinement). The numbers stay in each build, behind the small
+ * growth prv_lsq_grow, the end refinement) and prv_emit's end trimming (with the set walk prv_step)
+ * and output. The numbers stay in each build, behind the small
  * interface below (docs/fixed-point.md, "One set of algorithms").
  *
  * The including file names its types first:
@@ -12,6 +13,8 @@
  *   LLOC_LINES_FLOW_SUMS     the running sums of a line's points
  *   LLOC_LINES_FLOW_LINE     a line n . p = c
  *   LLOC_LINES_FLOW_SET      the points a final fit runs over (pt, range_mm, beam, mark, k0, k1)
+ *   LLOC_LINES_FLOW_FIT      the fit of a set (prv_fit_line's)
+ *   LLOC_LINES_FLOW_SEG      a segment (lloc_segment_t / lloc_fx_segment_t)
  *   LLOC_LINES_FLOW_OUT      the output of one extraction (seg, cap, n, st)
  *   LLOC_LINES_FLOW_DIST     a point-to-line distance, a threshold
  *   LLOC_LINES_FLOW_GAP2     a squared distance of two points
@@ -33,7 +36,16 @@
  *                            origin; fixed: the group's less its outliers, exact)
  *   prv_members_claim(s, p)  a point claimed by the end refinement (the fixed build keeps the
  *                            members' sums up to date for prv_emit; float refits from the points)
- *   prv_emit(cfg, set, sums, thr, o)  fit, trim and store the set as a segment, or count it
+ *   prv_set_has(set, k)      is point k a member of the set
+ *   prv_fit_line(fit, set, sums, f)  the fit of a set's members (sums: theirs, or NULL)
+ *   prv_fit_count(f)         its number of points
+ *   prv_fit_thin(f)          could its outputs be out of range (h below 1e-6 m^2)
+ *   prv_fit_emit(cfg, set, f, seg, o)  the rest of the fit (covariance, psi, end points) into
+ *                            *seg; false when an output is not finite / does not fit its format
+ *   prv_end_off(cfg, set, f, k, thr)  is the end point k an outlier of the fit (the trimming)
+ *   prv_members_drop(sums, p)  a trimmed end leaves the members' sums (NULL: none kept)
+ *   prv_seg_short(cfg, seg)  is the segment shorter than min_length
+ *   prv_seg_thr(seg, thr)    the threshold stored in the segment
  * and gets these file-local functions (static: each build compiles its own copy of the one text;
  * an image links one build). */
 #ifndef LINELOC_LINES_FLOW_PRIV_H
@@ -46,7 +58,8 @@
 
 #if !defined(LLOC_LINES_FLOW_CFG) || !defined(LLOC_LINES_FLOW_WORK) || !defined(LLOC_LINES_FLOW_POINT) || \
     !defined(LLOC_LINES_FLOW_SUMS) || !defined(LLOC_LINES_FLOW_LINE) || !defined(LLOC_LINES_FLOW_SET) || \
-    !defined(LLOC_LINES_FLOW_OUT) || !defined(LLOC_LINES_FLOW_DIST) || !defined(LLOC_LINES_FLOW_GAP2) || \
+    !defined(LLOC_LINES_FLOW_OUT) || !defined(LLOC_LINES_FLOW_FIT) || !defined(LLOC_LINES_FLOW_SEG) || \
+    !defined(LLOC_LINES_FLOW_DIST) || !defined(LLOC_LINES_FLOW_GAP2) || \
     !defined(LLOC_LINES_FLOW_DYNAMIC) || !defined(LLOC_LINES_FLOW_NOINLINE)
 #error "define the LLOC_LINES_FLOW_* types (lines_flow_priv.h) first"
 #endif
@@ -87,6 +100,77 @@ static LLOC_LINES_FLOW_DIST prv_select(LLOC_LINES_FLOW_DIST *v, size_t n, size_t
     return v[k];
 }
 #endif
+
+/* The set's member after k (up) or before it, or its end k1 / k0 (the set has at least two
+ * members). */
+static size_t prv_step(const LLOC_LINES_FLOW_SET *set, size_t k, bool up)
+{
+    do {
+        k = up ? k + 1u : k - 1u;
+    } while ((up ? k < set->k1 : k > set->k0) && !prv_set_has(set, k));
+    return k;
+}
+
+/* Fit a set, trim off-line end points (refine_ends), store it as a segment or count it. The
+ * set's k0/k1 are updated to the points finally used. A refit after a trim needs only the line;
+ * the covariance pass runs once, for the set finally used. A fit that is trimmed is still checked
+ * as a whole fit would be (an output out of range rejects the set), but only when its outputs
+ * could be out of range at all (prv_fit_thin). sums: the members' sums where the build keeps them
+ * (the fixed build, for the LSQ's sets: k0 and k1 members, kept up to date as the ends are
+ * trimmed), or NULL. */
+static LLOC_LINES_FLOW_NOINLINE void prv_emit(const LLOC_LINES_FLOW_CFG *cfg, LLOC_LINES_FLOW_SET *set,
+                                              LLOC_LINES_FLOW_SUMS *sums, LLOC_LINES_FLOW_DIST thr,
+                                              LLOC_LINES_FLOW_OUT *o)
+{
+    LLOC_LINES_FLOW_SEG s;
+    LLOC_LINES_FLOW_FIT f;
+    lloc_lines_stats_t *st = o->st;
+    for (unsigned it = 0;; ++it) {
+        if (!prv_fit_line(cfg->fit, set, sums, &f)) {
+            st->n_groups_rejected++;
+            return;
+        }
+        if (!cfg->refine_ends || it >= LLOC_LINES_TRIM_MAX || prv_fit_count(&f) < cfg->min_points) {
+            break;  /* a fit trimmed below min_points is dropped: it was not one wall */
+        }
+        LLOC_LINES_FLOW_SET t = *set;
+        bool trimmed = false;
+        /* the last member, then the first while another remains; a trimmed end leaves *sums at
+         * once: from here the set is either t or rejected */
+        for (unsigned end = 0; end < 2u; ++end) {
+            size_t *k = end == 0u ? &t.k1 : &t.k0;
+            if ((end == 0u || t.k1 > t.k0) && prv_end_off(cfg, &t, &f, *k, thr)) {
+                prv_members_drop(sums, t.pt[*k]);
+                *k = prv_step(&t, *k, end != 0u);
+                trimmed = true;
+            }
+        }
+        if (!trimmed) {
+            break;
+        }
+        if (prv_fit_thin(&f) && !prv_fit_emit(cfg, set, &f, &s, o)) {
+            st->n_groups_rejected++;
+            return;
+        }
+        *set = t;
+    }
+    if (!prv_fit_emit(cfg, set, &f, &s, o)) {
+        st->n_groups_rejected++;
+        return;
+    }
+    if (s.n_points < cfg->min_points || prv_seg_short(cfg, &s)) {
+        st->n_short++;  /* too few points, or too short: corners bias short segments (docs/lines.md) */
+        return;
+    }
+    if (*o->n >= o->cap) {
+        st->n_full++;
+        return;
+    }
+    s.first_beam = set->beam[s.first_beam];
+    s.last_beam = set->beam[s.last_beam];
+    prv_seg_thr(&s, thr);
+    o->seg[(*o->n)++] = s;
+}
 
 /* A seed of the paper's extractor: the inliers' running sums and line, the threshold, the first
  * and last inlier. */

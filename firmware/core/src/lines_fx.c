@@ -1511,15 +1511,6 @@ static LLOC_FX_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const p
     return lloc_fx_u128_cmp(left, right) > 0;
 }
 
-/* the set's member after k (up) or before it, or its end k1 / k0 */
-static size_t prv_step(const prv_fx_set_t *set, size_t k, bool up)
-{
-    do {
-        k = up ? k + 1u : k - 1u;
-    } while ((up ? k < set->k1 : k > set->k0) && !prv_set_has(set, k));
-    return k;
-}
-
 /* Output of one extraction: the array, its fill and the counters. */
 typedef struct {
     lloc_fx_segment_t *seg;
@@ -1528,69 +1519,6 @@ typedef struct {
     lloc_lines_stats_t *st;
     lloc_fx_stats_t *fx;
 } prv_fx_out_t;
-
-/* prv_emit of lines.c. h >= 1e-6 m^2 there is n h >= n 2^28 here (Q28 mm^2). sums: the exact sums
- * of the set's members, with k0 and k1 members (the LSQ growth has them), kept up to date as the
- * ends are trimmed, so that no fit sums the members again; or NULL (each fit sums them). Either
- * way the fits are the same: the sums are integers. */
-static LLOC_FX_NOINLINE void prv_emit(const lloc_lines_fx_cfg_t *cfg, prv_fx_set_t *set, prv_fx_sums_t *sums, lloc_q18_14_t thr,
-                                  prv_fx_out_t *o)
-{
-    lloc_fx_segment_t s;
-    prv_fx_fit_t f;
-    lloc_lines_stats_t *st = o->st;
-    for (unsigned it = 0;; ++it) {
-        if (!prv_fit_line(cfg->fit, set, sums, &f)) {
-            st->n_groups_rejected++;
-            return;
-        }
-        if (!cfg->refine_ends || it >= LLOC_LINES_TRIM_MAX || f.n < cfg->min_points) {
-            break;
-        }
-        prv_fx_set_t t = *set;
-        bool trimmed = false;
-        /* the last member, then the first while another remains; a trimmed end leaves *sums at
-         * once: from here the set is either t or rejected */
-        for (unsigned end = 0; end < 2u; ++end) {
-            size_t *k = end == 0u ? &t.k1 : &t.k0;
-            if ((end == 0u || t.k1 > t.k0) && prv_end_off(cfg, &t, &f, *k, thr)) {
-                if (sums != NULL) {
-                    prv_sums_sub(sums, t.pt[*k]);
-                }
-                *k = prv_step(&t, *k, end != 0u);
-                trimmed = true;
-            }
-        }
-        if (!trimmed) {
-            break;
-        }
-        const lloc_fx_i128_t h_floor = lloc_fx_i128_from_u64((uint64_t)f.n << 28);  /* n < 2^16 */
-        if (lloc_fx_i128_cmp(f.hh, h_floor) < 0 && !prv_fit_out(cfg, set, &f, &s, o->fx)) {
-            st->n_groups_rejected++;
-            return;
-        }
-        *set = t;
-    }
-    if (!prv_fit_out(cfg, set, &f, &s, o->fx)) {
-        st->n_groups_rejected++;
-        return;
-    }
-    const int64_t dx = (int64_t)s.p2.x_mm_q14 - s.p1.x_mm_q14;
-    const int64_t dy = (int64_t)s.p2.y_mm_q14 - s.p1.y_mm_q14;
-    if (s.n_points < cfg->min_points ||
-        (uint64_t)(dx * dx) + (uint64_t)(dy * dy) < (uint64_t)prv_sq_i32(cfg->min_length_mm_q14)) {
-        st->n_short++;
-        return;
-    }
-    if (*o->n >= o->cap) {
-        st->n_full++;
-        return;
-    }
-    s.first_beam = set->beam[s.first_beam];
-    s.last_beam = set->beam[s.last_beam];
-    s.threshold_mm_q14 = thr;
-    o->seg[(*o->n)++] = s;
-}
 
 /* ---- the paper's extractor ---------------------------------------------------------------- */
 
@@ -1635,16 +1563,51 @@ LLOC_FX_ALWAYS_INLINE bool prv_seed_refit(uint8_t fit, const prv_fx_sums_t *in, 
     return n_in >= n1 || prv_sums_line(fit, in, l);
 }
 
-/* A point claimed by the end refinement joins the members' sums that prv_emit fits. */
+/* The members' sums of an LSQ set (prv_emit's sums) are kept up to date, so that no fit sums the
+ * members again: a point claimed by the end refinement joins them, a trimmed end leaves them (sums
+ * NULL: each fit sums the members). Either way the fits are the same: the sums are integers. */
 LLOC_FX_ALWAYS_INLINE void prv_members_claim(prv_fx_sums_t *s, lloc_fx_point_t p) { prv_sums_add(s, p); }
 
-/* prv_select, prv_lsq_seed, prv_lsq_grow, prv_lsq */
+LLOC_FX_ALWAYS_INLINE void prv_members_drop(prv_fx_sums_t *s, lloc_fx_point_t p)
+{
+    if (s != NULL) {
+        prv_sums_sub(s, p);
+    }
+}
+
+LLOC_FX_ALWAYS_INLINE uint32_t prv_fit_count(const prv_fx_fit_t *f) { return f->n; }
+
+/* h >= 1e-6 m^2 of lines.c is n h >= n 2^28 here (Q28 mm^2) */
+LLOC_FX_ALWAYS_INLINE bool prv_fit_thin(const prv_fx_fit_t *f)
+{
+    const lloc_fx_i128_t h_floor = lloc_fx_i128_from_u64((uint64_t)f->n << 28);  /* n < 2^16 */
+    return lloc_fx_i128_cmp(f->hh, h_floor) < 0;
+}
+
+LLOC_FX_ALWAYS_INLINE bool prv_fit_emit(const lloc_lines_fx_cfg_t *cfg, const prv_fx_set_t *set, const prv_fx_fit_t *f,
+                                        lloc_fx_segment_t *seg, prv_fx_out_t *o)
+{
+    return prv_fit_out(cfg, set, f, seg, o->fx);
+}
+
+LLOC_FX_ALWAYS_INLINE bool prv_seg_short(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_segment_t *seg)
+{
+    const int64_t dx = (int64_t)seg->p2.x_mm_q14 - seg->p1.x_mm_q14;
+    const int64_t dy = (int64_t)seg->p2.y_mm_q14 - seg->p1.y_mm_q14;
+    return (uint64_t)(dx * dx) + (uint64_t)(dy * dy) < (uint64_t)prv_sq_i32(cfg->min_length_mm_q14);
+}
+
+LLOC_FX_ALWAYS_INLINE void prv_seg_thr(lloc_fx_segment_t *seg, lloc_q18_14_t thr) { seg->threshold_mm_q14 = thr; }
+
+/* prv_emit, prv_select, prv_lsq_seed, prv_lsq_grow, prv_lsq */
 #define LLOC_LINES_FLOW_CFG lloc_lines_fx_cfg_t
 #define LLOC_LINES_FLOW_WORK lloc_lines_fx_work_t
 #define LLOC_LINES_FLOW_POINT lloc_fx_point_t
 #define LLOC_LINES_FLOW_SUMS prv_fx_sums_t
 #define LLOC_LINES_FLOW_LINE prv_fx_line_t
 #define LLOC_LINES_FLOW_SET prv_fx_set_t
+#define LLOC_LINES_FLOW_FIT prv_fx_fit_t
+#define LLOC_LINES_FLOW_SEG lloc_fx_segment_t
 #define LLOC_LINES_FLOW_OUT prv_fx_out_t
 #define LLOC_LINES_FLOW_DIST lloc_q18_14_t
 #define LLOC_LINES_FLOW_GAP2 uint64_t
