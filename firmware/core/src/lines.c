@@ -1,5 +1,8 @@
 /* Line segments from a polar scan: the paper's sequential LSQ (§III.A.1) and split-and-merge,
- * with the first-order (psi, rho) covariance (§III.A.3). Derivations: docs/lines.md. */
+ * with the first-order (psi, rho) covariance (§III.A.3). Derivations: docs/lines.md. The control
+ * flow (the LSQ's groups, seed and growth, prv_emit's end trimming, split-and-merge) is one text
+ * with the fixed-point build lines_fx.c, lines_flow_priv.h; this file holds the float arithmetic
+ * under it (docs/fixed-point.md, "One set of algorithms"). */
 #include "lineloc/lines.h"
 
 #include <string.h>
@@ -714,7 +717,38 @@ static bool prv_seg_short(const lloc_lines_cfg_t *cfg, const lloc_segment_t *seg
 
 static void prv_seg_thr(lloc_segment_t *seg, lloc_real_t thr) { seg->threshold_m = thr; }
 
-/* prv_emit, prv_select, prv_lsq_seed, prv_lsq_grow, prv_lsq */
+/* ---- split and merge ----------------------------------------------------------------------- */
+
+#if LLOC_CFG_LINES_SPLIT_MERGE
+/* The farthest point of (s, e) from the chord p_s -> p_e (iterative end-point fit), and whether it
+ * is farther than thr. */
+static bool prv_chord_split(const lloc_lines_work_t *w, size_t s, size_t e, lloc_real_t thr, size_t *kmax)
+{
+    const lloc_point_t a = w->pt[s];
+    const lloc_real_t dx = w->pt[e].x_m - a.x_m;
+    const lloc_real_t dy = w->pt[e].y_m - a.y_m;
+    const lloc_real_t len = LLOC_SQRT(dx * dx + dy * dy);
+    lloc_real_t dmax = LLOC_R(0.0);
+    *kmax = s;
+    for (size_t j = s + 1u; j < e; ++j) {
+        const lloc_real_t px = w->pt[j].x_m - a.x_m;
+        const lloc_real_t py = w->pt[j].y_m - a.y_m;
+        /* |cross| = len * distance; a zero-length chord degrades to distance * 0: use |p - a| */
+        const lloc_real_t d = len > LLOC_R(1e-6) ? LLOC_FABS(dx * py - dy * px) : LLOC_SQRT(px * px + py * py);
+        if (d > dmax) {
+            dmax = d;
+            *kmax = j;
+        }
+    }
+    if (len > LLOC_R(1e-6)) {
+        dmax /= len;
+    }
+    return dmax > thr;
+}
+#endif /* LLOC_CFG_LINES_SPLIT_MERGE */
+
+
+/* prv_emit, prv_select, prv_lsq_seed, prv_lsq_grow, prv_lsq; prv_split_merge */
 #define LLOC_LINES_FLOW_CFG lloc_lines_cfg_t
 #define LLOC_LINES_FLOW_WORK lloc_lines_work_t
 #define LLOC_LINES_FLOW_POINT lloc_point_t
@@ -730,154 +764,7 @@ static void prv_seg_thr(lloc_segment_t *seg, lloc_real_t thr) { seg->threshold_m
 #define LLOC_LINES_FLOW_NOINLINE
 #include "lines_flow_priv.h"
 
-/* ---- split and merge ----------------------------------------------------------------------- */
-
-#if LLOC_CFG_LINES_SPLIT_MERGE
-/* Largest distance of a point in [s, e] to the TLS (or slope) fit of [s, e]; < 0 if no line. */
-static lloc_real_t prv_max_resid(const lloc_lines_cfg_t *cfg, const lloc_lines_work_t *w, size_t s, size_t e)
-{
-    prv_sums_t sm;
-    prv_line_t l;
-    prv_sums_reset(&sm, w->pt[s]);
-    for (size_t k = s; k <= e; ++k) {
-        prv_sums_add(&sm, w->pt[k]);
-    }
-    if (!prv_sums_line(cfg->fit, &sm, &l)) {
-        return LLOC_R(-1.0);
-    }
-    lloc_real_t dm = LLOC_R(0.0);
-    for (size_t k = s; k <= e; ++k) {
-        const lloc_real_t d = prv_dist(&l, w->pt[k]);
-        dm = d > dm ? d : dm;
-    }
-    return dm;
-}
-
-/* The merge of split-and-merge, fed the split's pieces in scan order as they come: a piece joins
- * the pending segment when it is adjacent, in the same gap-free run and the joint fit keeps every
- * point within thr; otherwise the pending segment is emitted (the new piece bounds its end
- * refinement) and the piece becomes the pending one. */
-typedef struct {
-    bool have;
-    size_t s, e;  /* the pending segment */
-    size_t lo;    /* first point not claimed by an earlier segment */
-} prv_merge_t;
-
-static void prv_merge_emit(const lloc_lines_cfg_t *cfg, const lloc_lines_work_t *w, const uint16_t *range_mm,
-                           prv_merge_t *m, size_t hi, prv_out_t *o)
-{
-    const lloc_real_t thr = cfg->dist_thresh_m;
-    size_t s = m->s;
-    size_t e = m->e;
-    if (cfg->refine_ends != 0u) {
-        /* claim neighbouring points of dropped short pieces that lie on the line (a corner
-         * split one point off leaves a stub that would otherwise shorten the segment) */
-        prv_sums_t sm;
-        prv_line_t l;
-        prv_sums_reset(&sm, w->pt[s]);
-        for (size_t j = s; j <= e; ++j) {
-            prv_sums_add(&sm, w->pt[j]);
-        }
-        if (prv_sums_line(cfg->fit, &sm, &l)) {
-            while (s > m->lo && !lloc_bits_get(w->gap, s - 1u) && prv_dist(&l, w->pt[s - 1u]) <= thr) {
-                s--;
-            }
-            while (e + 1u < hi && !lloc_bits_get(w->gap, e) && prv_dist(&l, w->pt[e + 1u]) <= thr) {
-                e++;
-            }
-        }
-    }
-    prv_set_t set = {w->pt, range_mm, w->beam, NULL, s, e};
-    prv_emit(cfg, &set, NULL, thr, o);
-    m->lo = set.k1 + 1u;
-    m->have = false;
-}
-
-static void prv_merge_offer(const lloc_lines_cfg_t *cfg, const lloc_lines_work_t *w, const uint16_t *range_mm,
-                            prv_merge_t *m, size_t s, size_t e, prv_out_t *o)
-{
-    if (m->have) {
-        if (s == m->e + 1u && !lloc_bits_get(w->gap, m->e)) {
-            const lloc_real_t r = prv_max_resid(cfg, w, m->s, e);
-            if (r >= LLOC_R(0.0) && r <= cfg->dist_thresh_m) {
-                m->e = e;
-                o->st->n_merged++;
-                return;
-            }
-        }
-        prv_merge_emit(cfg, w, range_mm, m, s, o);
-    }
-    m->have = true;
-    m->s = s;
-    m->e = e;
-}
-
-/*
- * Split: iterative end-point fit on each gap-free run, with a stack of intervals whose left piece
- * comes off first (scan order). The stack always covers [top's start, run end] with adjacent
- * intervals, so it is kept as the set of its intervals' starts: bits of w->bits (an interval ends
- * where the next start, or the run, begins).
- */
-static void prv_split_merge(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, const uint16_t *range_mm,
-                            size_t n_pts, prv_out_t *o)
-{
-    const lloc_real_t thr = cfg->dist_thresh_m;
-    const size_t minp = cfg->min_points;
-    prv_merge_t m = {false, 0u, 0u, 0u};
-    size_t k = 0;
-    while (k < n_pts) {
-        const size_t re = lloc_bits_next(w->gap, k, n_pts);  /* the run's last point (bit n_pts - 1 is set) */
-        lloc_bits_set(w->bits, k);
-        size_t top = k;  /* start of the interval on top of the stack; the stack is empty past re */
-        while (top <= re) {
-            const size_t s = top;
-            lloc_bits_clr(w->bits, s);
-            const size_t e = lloc_bits_next(w->bits, s + 1u, re + 1u) - 1u;
-            o->st->n_groups++;
-            if (e - s + 1u < minp) {
-                o->st->n_short++;
-                top = e + 1u;
-                continue;
-            }
-            /* farthest point from the chord p_s -> p_e (iterative end-point fit) */
-            const lloc_point_t a = w->pt[s];
-            const lloc_real_t dx = w->pt[e].x_m - a.x_m;
-            const lloc_real_t dy = w->pt[e].y_m - a.y_m;
-            const lloc_real_t len = LLOC_SQRT(dx * dx + dy * dy);
-            size_t kmax = s;
-            lloc_real_t dmax = LLOC_R(0.0);
-            for (size_t j = s + 1u; j < e; ++j) {
-                const lloc_real_t px = w->pt[j].x_m - a.x_m;
-                const lloc_real_t py = w->pt[j].y_m - a.y_m;
-                /* |cross| = len * distance; a zero-length chord degrades to distance * 0: use |p - a| */
-                const lloc_real_t d = len > LLOC_R(1e-6) ? LLOC_FABS(dx * py - dy * px)
-                                                         : LLOC_SQRT(px * px + py * py);
-                if (d > dmax) {
-                    dmax = d;
-                    kmax = j;
-                }
-            }
-            if (len > LLOC_R(1e-6)) {
-                dmax /= len;
-            }
-            if (dmax > thr && kmax > s) {
-                /* push the right piece [kmax + 1, e], then the left one [s, kmax] on top */
-                lloc_bits_set(w->bits, kmax + 1u);
-                lloc_bits_set(w->bits, s);
-            } else {
-                prv_merge_offer(cfg, w, range_mm, &m, s, e, o);
-                top = e + 1u;
-            }
-        }
-        k = re + 1u;
-    }
-    if (m.have) {
-        prv_merge_emit(cfg, w, range_mm, &m, n_pts, o);
-    }
-}
-
-/* ---- entry point ---------------------------------------------------------------------------- */
-#endif /* LLOC_CFG_LINES_SPLIT_MERGE */
+/* ---- split and merge: lines_flow_priv.h (prv_chord_split above it) ------------------------ */
 
 lloc_status_t lloc_lines_extract(const lloc_lines_cfg_t *cfg, const lloc_scan_t *scan, lloc_lines_work_t *work,
                                  lloc_segment_t *out, size_t cap, size_t *n_out, lloc_lines_stats_t *stats)

@@ -2,8 +2,9 @@
  * lloc_real_t metres) and lines_fx.c (fixed point, Q18.14 mm); not a public interface. The parts
  * of the extractor that contain no arithmetic of their own: the paper's extractor (prv_lsq: the
  * groups, the seed prv_lsq_seed with the quickselect prv_select of the dynamic threshold, the
- * growth prv_lsq_grow, the end refinement) and prv_emit's end trimming (with the set walk prv_step)
- * and output. The numbers stay in each build, behind the small
+ * growth prv_lsq_grow, the end refinement) prv_emit's end trimming (with the set walk prv_step) and
+ * output; split-and-merge (prv_split_merge: the split stack; the merge prv_merge_offer,
+ * prv_merge_emit with its end refinement, prv_fits_within). The numbers stay in each build, behind the small
  * interface below (docs/fixed-point.md, "One set of algorithms").
  *
  * The including file names its types first:
@@ -46,6 +47,8 @@
  *   prv_members_drop(sums, p)  a trimmed end leaves the members' sums (NULL: none kept)
  *   prv_seg_short(cfg, seg)  is the segment shorter than min_length
  *   prv_seg_thr(seg, thr)    the threshold stored in the segment
+ *   prv_chord_split(w, s, e, thr, kmax)  the farthest point kmax of (s, e) from the chord
+ *                            p_s -> p_e, and whether it is farther than thr (split-and-merge)
  * and gets these file-local functions (static: each build compiles its own copy of the one text;
  * an image links one build). */
 #ifndef LINELOC_LINES_FLOW_PRIV_H
@@ -315,5 +318,130 @@ static LLOC_LINES_FLOW_NOINLINE void prv_lsq(const LLOC_LINES_FLOW_CFG *cfg, LLO
         lloc_bits_clr_range(w->bits, k, sd.last);  /* end points the emit trimmed off: not members any more */
     }
 }
+
+/* ---- split and merge ----------------------------------------------------------------------- */
+
+#if LLOC_CFG_LINES_SPLIT_MERGE
+/* Does the fit of [s, e] keep every point of [s, e] within thr? False when there is no line. */
+static bool prv_fits_within(const LLOC_LINES_FLOW_CFG *cfg, const LLOC_LINES_FLOW_WORK *w, size_t s, size_t e,
+                            LLOC_LINES_FLOW_DIST thr)
+{
+    LLOC_LINES_FLOW_SUMS sm;
+    LLOC_LINES_FLOW_LINE l;
+    prv_sums_reset(&sm, w->pt[s]);
+    for (size_t k = s; k <= e; ++k) {
+        prv_sums_add(&sm, w->pt[k]);
+    }
+    if (!prv_sums_line(cfg->fit, &sm, &l)) {
+        return false;
+    }
+    for (size_t k = s; k <= e; ++k) {
+        if (prv_dist(&l, w->pt[k]) > thr) {
+            return false;  /* the largest distance is above thr (a NaN one is never the largest) */
+        }
+    }
+    return true;
+}
+
+/* The merge of split-and-merge, fed the split's pieces in scan order as they come: a piece joins
+ * the pending segment when it is adjacent, in the same gap-free run and the joint fit keeps every
+ * point within thr; otherwise the pending segment is emitted (the new piece bounds its end
+ * refinement) and the piece becomes the pending one. */
+typedef struct {
+    bool have;
+    size_t s, e;  /* the pending segment */
+    size_t lo;    /* first point not claimed by an earlier segment */
+} prv_merge_t;
+
+static void prv_merge_emit(const LLOC_LINES_FLOW_CFG *cfg, const LLOC_LINES_FLOW_WORK *w, const uint16_t *range_mm,
+                           prv_merge_t *m, size_t hi, LLOC_LINES_FLOW_OUT *o)
+{
+    const LLOC_LINES_FLOW_DIST thr = prv_cfg_thr(cfg);
+    size_t s = m->s;
+    size_t e = m->e;
+    if (cfg->refine_ends != 0u) {
+        /* claim neighbouring points of dropped short pieces that lie on the line (a corner
+         * split one point off leaves a stub that would otherwise shorten the segment) */
+        LLOC_LINES_FLOW_SUMS sm;
+        LLOC_LINES_FLOW_LINE l;
+        prv_sums_reset(&sm, w->pt[s]);
+        for (size_t j = s; j <= e; ++j) {
+            prv_sums_add(&sm, w->pt[j]);
+        }
+        if (prv_sums_line(cfg->fit, &sm, &l)) {
+            while (s > m->lo && !lloc_bits_get(w->gap, s - 1u) && prv_dist(&l, w->pt[s - 1u]) <= thr) {
+                s--;
+            }
+            while (e + 1u < hi && !lloc_bits_get(w->gap, e) && prv_dist(&l, w->pt[e + 1u]) <= thr) {
+                e++;
+            }
+        }
+    }
+    LLOC_LINES_FLOW_SET set = {w->pt, range_mm, w->beam, NULL, s, e};
+    prv_emit(cfg, &set, NULL, thr, o);
+    m->lo = set.k1 + 1u;
+    m->have = false;
+}
+
+static void prv_merge_offer(const LLOC_LINES_FLOW_CFG *cfg, const LLOC_LINES_FLOW_WORK *w, const uint16_t *range_mm,
+                            prv_merge_t *m, size_t s, size_t e, LLOC_LINES_FLOW_OUT *o)
+{
+    if (m->have) {
+        if (s == m->e + 1u && !lloc_bits_get(w->gap, m->e) && prv_fits_within(cfg, w, m->s, e, prv_cfg_thr(cfg))) {
+            m->e = e;
+            o->st->n_merged++;
+            return;
+        }
+        prv_merge_emit(cfg, w, range_mm, m, s, o);
+    }
+    m->have = true;
+    m->s = s;
+    m->e = e;
+}
+
+/*
+ * Split: iterative end-point fit on each gap-free run (prv_chord_split), with a stack of intervals
+ * whose left piece comes off first (scan order). The stack always covers [top's start, run end]
+ * with adjacent intervals, so it is kept as the set of its intervals' starts: bits of w->bits (an
+ * interval ends where the next start, or the run, begins).
+ */
+static LLOC_LINES_FLOW_NOINLINE void prv_split_merge(const LLOC_LINES_FLOW_CFG *cfg, LLOC_LINES_FLOW_WORK *w,
+                                                     const uint16_t *range_mm, size_t n_pts, LLOC_LINES_FLOW_OUT *o)
+{
+    const LLOC_LINES_FLOW_DIST thr = prv_cfg_thr(cfg);
+    const size_t minp = cfg->min_points;
+    prv_merge_t m = {false, 0u, 0u, 0u};
+    size_t k = 0;
+    while (k < n_pts) {
+        const size_t re = lloc_bits_next(w->gap, k, n_pts);  /* the run's last point (bit n_pts - 1 is set) */
+        lloc_bits_set(w->bits, k);
+        size_t top = k;  /* start of the interval on top of the stack; the stack is empty past re */
+        while (top <= re) {
+            const size_t s = top;
+            lloc_bits_clr(w->bits, s);
+            const size_t e = lloc_bits_next(w->bits, s + 1u, re + 1u) - 1u;
+            o->st->n_groups++;
+            if (e - s + 1u < minp) {
+                o->st->n_short++;
+                top = e + 1u;
+                continue;
+            }
+            size_t kmax;
+            if (prv_chord_split(w, s, e, thr, &kmax) && kmax > s) {
+                /* push the right piece [kmax + 1, e], then the left one [s, kmax] on top */
+                lloc_bits_set(w->bits, kmax + 1u);
+                lloc_bits_set(w->bits, s);
+            } else {
+                prv_merge_offer(cfg, w, range_mm, &m, s, e, o);
+                top = e + 1u;
+            }
+        }
+        k = re + 1u;
+    }
+    if (m.have) {
+        prv_merge_emit(cfg, w, range_mm, &m, n_pts, o);
+    }
+}
+#endif /* LLOC_CFG_LINES_SPLIT_MERGE */
 
 #endif /* LINELOC_LINES_FLOW_PRIV_H */

@@ -1,7 +1,9 @@
-/* Line segments from a polar scan in fixed point (lines_fx.h): lines.c function for function,
- * the same decisions taken on integers. Units, scaling and why this is a second file for now:
- * docs/fixed-point.md. Each function below says which one of lines.c it mirrors where the name
- * alone does not. */
+/* Line segments from a polar scan in fixed point (lines_fx.h): the control flow is one text with
+ * lines.c, lines_flow_priv.h (the LSQ's groups, seed and growth, prv_emit's end trimming,
+ * split-and-merge); this file holds the integer arithmetic under it, function for function with
+ * lines.c's, the same decisions taken on integers. Units, scaling and what is still written twice:
+ * docs/fixed-point.md ("One set of algorithms"). Each function below says which one of lines.c
+ * it mirrors where the name alone does not. */
 #include "lineloc/lines_fx.h"
 
 #include <string.h>
@@ -1599,98 +1601,7 @@ LLOC_FX_ALWAYS_INLINE bool prv_seg_short(const lloc_lines_fx_cfg_t *cfg, const l
 
 LLOC_FX_ALWAYS_INLINE void prv_seg_thr(lloc_fx_segment_t *seg, lloc_q18_14_t thr) { seg->threshold_mm_q14 = thr; }
 
-/* prv_emit, prv_select, prv_lsq_seed, prv_lsq_grow, prv_lsq */
-#define LLOC_LINES_FLOW_CFG lloc_lines_fx_cfg_t
-#define LLOC_LINES_FLOW_WORK lloc_lines_fx_work_t
-#define LLOC_LINES_FLOW_POINT lloc_fx_point_t
-#define LLOC_LINES_FLOW_SUMS prv_fx_sums_t
-#define LLOC_LINES_FLOW_LINE prv_fx_line_t
-#define LLOC_LINES_FLOW_SET prv_fx_set_t
-#define LLOC_LINES_FLOW_FIT prv_fx_fit_t
-#define LLOC_LINES_FLOW_SEG lloc_fx_segment_t
-#define LLOC_LINES_FLOW_OUT prv_fx_out_t
-#define LLOC_LINES_FLOW_DIST lloc_q18_14_t
-#define LLOC_LINES_FLOW_GAP2 uint64_t
-#define LLOC_LINES_FLOW_DYNAMIC LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD
-#define LLOC_LINES_FLOW_NOINLINE LLOC_FX_NOINLINE
-#include "lines_flow_priv.h"
-
-/* ---- split and merge ----------------------------------------------------------------------- */
-
 #if LLOC_CFG_LINES_SPLIT_MERGE
-/* Largest distance of a point in [s, e] to the fit of [s, e]; < 0 if no line. */
-static int64_t prv_max_resid(const lloc_lines_fx_cfg_t *cfg, const lloc_lines_fx_work_t *w, size_t s, size_t e)
-{
-    prv_fx_sums_t sm;
-    prv_fx_line_t l;
-    prv_sums_reset(&sm, w->pt[s]);
-    for (size_t k = s; k <= e; ++k) {
-        prv_sums_add(&sm, w->pt[k]);
-    }
-    if (!prv_sums_line(cfg->fit, &sm, &l)) {
-        return -1;
-    }
-    lloc_q18_14_t dm = 0;
-    for (size_t k = s; k <= e; ++k) {
-        const lloc_q18_14_t d = prv_dist(&l, w->pt[k]);
-        dm = d > dm ? d : dm;
-    }
-    return (int64_t)dm;
-}
-
-typedef struct {
-    bool have;
-    size_t s, e;
-    size_t lo;
-} prv_fx_merge_t;
-
-static void prv_merge_emit(const lloc_lines_fx_cfg_t *cfg, const lloc_lines_fx_work_t *w, const uint16_t *range_mm,
-                           prv_fx_merge_t *m, size_t hi, prv_fx_out_t *o)
-{
-    const lloc_q18_14_t thr = cfg->dist_thresh_mm_q14;
-    size_t s = m->s;
-    size_t e = m->e;
-    if (cfg->refine_ends != 0u) {
-        prv_fx_sums_t sm;
-        prv_fx_line_t l;
-        prv_sums_reset(&sm, w->pt[s]);
-        for (size_t j = s; j <= e; ++j) {
-            prv_sums_add(&sm, w->pt[j]);
-        }
-        if (prv_sums_line(cfg->fit, &sm, &l)) {
-            while (s > m->lo && !lloc_bits_get(w->gap, s - 1u) && prv_dist(&l, w->pt[s - 1u]) <= thr) {
-                s--;
-            }
-            while (e + 1u < hi && !lloc_bits_get(w->gap, e) && prv_dist(&l, w->pt[e + 1u]) <= thr) {
-                e++;
-            }
-        }
-    }
-    prv_fx_set_t set = {w->pt, range_mm, w->beam, NULL, s, e};
-    prv_emit(cfg, &set, NULL, thr, o);
-    m->lo = set.k1 + 1u;
-    m->have = false;
-}
-
-static void prv_merge_offer(const lloc_lines_fx_cfg_t *cfg, const lloc_lines_fx_work_t *w, const uint16_t *range_mm,
-                            prv_fx_merge_t *m, size_t s, size_t e, prv_fx_out_t *o)
-{
-    if (m->have) {
-        if (s == m->e + 1u && !lloc_bits_get(w->gap, m->e)) {
-            const int64_t r = prv_max_resid(cfg, w, m->s, e);
-            if (r >= 0 && r <= (int64_t)cfg->dist_thresh_mm_q14) {
-                m->e = e;
-                o->st->n_merged++;
-                return;
-            }
-        }
-        prv_merge_emit(cfg, w, range_mm, m, s, o);
-    }
-    m->have = true;
-    m->s = s;
-    m->e = e;
-}
-
 /* The farthest point of (s, e) from the chord p_s -> p_e, and whether it is farther than thr:
  * |cross| / len > thr as cross^2 > thr^2 len^2 (exact); a chord of 1e-6 m or less (len^2 <= 268
  * in Q28, the float build's test) compares the distance to p_s instead. */
@@ -1722,44 +1633,25 @@ static bool prv_chord_split(const lloc_lines_fx_work_t *w, size_t s, size_t e, l
     }
     return lloc_fx_u128_cmp(dmax, t2) > 0;
 }
-
-static LLOC_FX_NOINLINE void prv_split_merge(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, const uint16_t *range_mm,
-                            size_t n_pts, prv_fx_out_t *o)
-{
-    const lloc_q18_14_t thr = cfg->dist_thresh_mm_q14;
-    const size_t minp = cfg->min_points;
-    prv_fx_merge_t m = {false, 0u, 0u, 0u};
-    size_t k = 0;
-    while (k < n_pts) {
-        const size_t re = lloc_bits_next(w->gap, k, n_pts);
-        lloc_bits_set(w->bits, k);
-        size_t top = k;
-        while (top <= re) {
-            const size_t s = top;
-            lloc_bits_clr(w->bits, s);
-            const size_t e = lloc_bits_next(w->bits, s + 1u, re + 1u) - 1u;
-            o->st->n_groups++;
-            if (e - s + 1u < minp) {
-                o->st->n_short++;
-                top = e + 1u;
-                continue;
-            }
-            size_t kmax;
-            if (prv_chord_split(w, s, e, thr, &kmax) && kmax > s) {
-                lloc_bits_set(w->bits, kmax + 1u);
-                lloc_bits_set(w->bits, s);
-            } else {
-                prv_merge_offer(cfg, w, range_mm, &m, s, e, o);
-                top = e + 1u;
-            }
-        }
-        k = re + 1u;
-    }
-    if (m.have) {
-        prv_merge_emit(cfg, w, range_mm, &m, n_pts, o);
-    }
-}
 #endif /* LLOC_CFG_LINES_SPLIT_MERGE */
+
+/* prv_emit, prv_select, prv_lsq_seed, prv_lsq_grow, prv_lsq; prv_split_merge */
+#define LLOC_LINES_FLOW_CFG lloc_lines_fx_cfg_t
+#define LLOC_LINES_FLOW_WORK lloc_lines_fx_work_t
+#define LLOC_LINES_FLOW_POINT lloc_fx_point_t
+#define LLOC_LINES_FLOW_SUMS prv_fx_sums_t
+#define LLOC_LINES_FLOW_LINE prv_fx_line_t
+#define LLOC_LINES_FLOW_SET prv_fx_set_t
+#define LLOC_LINES_FLOW_FIT prv_fx_fit_t
+#define LLOC_LINES_FLOW_SEG lloc_fx_segment_t
+#define LLOC_LINES_FLOW_OUT prv_fx_out_t
+#define LLOC_LINES_FLOW_DIST lloc_q18_14_t
+#define LLOC_LINES_FLOW_GAP2 uint64_t
+#define LLOC_LINES_FLOW_DYNAMIC LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD
+#define LLOC_LINES_FLOW_NOINLINE LLOC_FX_NOINLINE
+#include "lines_flow_priv.h"
+
+/* ---- split and merge: lines_flow_priv.h (prv_chord_split above it) ------------------------ */
 
 /* ---- entry point ---------------------------------------------------------------------------- */
 
