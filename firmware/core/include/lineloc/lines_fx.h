@@ -4,8 +4,9 @@
  *
  * The same algorithms as lloc_lines_extract (the paper's sequential least squares with the fixed
  * or the dynamic threshold, split-and-merge, the TLS or the slope fit, the end trimming and the
- * covariance), function for function (lines_fx.c mirrors lines.c), taking the same decisions
- * from integer arithmetic. Not in this build yet: the de-skew of a moving sensor
+ * covariance): the control flow is one text with lines.c (lines_flow_priv.h), the arithmetic under
+ * it is lines_fx.c's, function for function with lines.c's, taking the same decisions from
+ * integers. Not in this build yet: the de-skew of a moving sensor
  * (lloc_lines_extract_moving; the fixed extractor is the twist-NULL call).
  *
  * Units and scaling (every length in millimetres):
