@@ -1,5 +1,8 @@
 /* Line segments from a polar scan: the paper's sequential LSQ (§III.A.1) and split-and-merge,
- * with the first-order (psi, rho) covariance (§III.A.3). Derivations: docs/lines.md. */
+ * with the first-order (psi, rho) covariance (§III.A.3). Derivations: docs/lines.md. The control
+ * flow (the LSQ's groups, seed and growth, prv_emit's end trimming, split-and-merge) is one text
+ * with the fixed-point build lines_fx.c, lines_flow_priv.h; this file holds the float arithmetic
+ * under it (docs/fixed-point.md, "One set of algorithms"). */
 #include "lineloc/lines.h"
 
 #include <string.h>
@@ -285,8 +288,9 @@ static inline bool prv_set_run(const prv_set_t *set, size_t k, size_t *s, size_t
     return lloc_bits_run(set->mark, set->k1, k, s, e);
 }
 
-static bool prv_fit_line(uint8_t fit, const prv_set_t *set, prv_fit_t *f)
+static bool prv_fit_line(uint8_t fit, const prv_set_t *set, const prv_sums_t *known, prv_fit_t *f)
 {
+    (void)known;  /* summed here in two passes whatever the caller has (float accuracy) */
     const lloc_point_t *pt = set->pt;
     const lloc_point_t o = pt[set->k0];
     lloc_real_t n = LLOC_R(0.0);
@@ -454,7 +458,7 @@ lloc_status_t lloc_lines_fit(const lloc_lines_cfg_t *cfg, const lloc_point_t *pt
     lloc_segment_t s;
     (void)memset(&s, 0, sizeof s);
     prv_fit_t f;
-    if (!prv_fit_line(cfg->fit, &set, &f) || !prv_fit_out(cfg, &set, &f, &s)) {
+    if (!prv_fit_line(cfg->fit, &set, NULL, &f) || !prv_fit_out(cfg, &set, &f, &s)) {
         return LLOC_ERR_DEGENERATE;
     }
     s.first_beam = 0u;
@@ -623,409 +627,144 @@ static bool prv_end_off(const lloc_lines_cfg_t *cfg, const prv_set_t *set, const
     return d * d > LLOC_R(9.0) * (LLOC_R(1.0) - hk) * (s2k > LLOC_R(0.0) ? s2k : LLOC_R(0.0));
 }
 
-/* Previous / next member of a set before k1 / after k0 (the set has at least two members). */
-static size_t prv_prev(const prv_set_t *set, size_t k)
-{
-    do {
-        k--;
-    } while (k > set->k0 && !prv_set_has(set, k));
-    return k;
-}
-
-static size_t prv_next(const prv_set_t *set, size_t k)
-{
-    do {
-        k++;
-    } while (k < set->k1 && !prv_set_has(set, k));
-    return k;
-}
-
-/* Fit a set, trim off-line end points (refine_ends), store it as a segment or count it. The
- * set's k0/k1 are updated to the points finally used. A refit after a trim needs only the line;
- * the covariance pass runs once, for the set finally used. A fit that is trimmed is still checked
- * as a whole fit would be (a non-finite one rejects the set), but only when its outputs could be
- * non-finite at all: with h >= 1e-6 they cannot (points within max_range_m <= 1000 m and the noise
- * bounds of lloc_lines_cfg_validate keep every covariance term below 1e34). */
-static void prv_emit(const lloc_lines_cfg_t *cfg, prv_set_t *set, lloc_real_t thr, lloc_segment_t *out, size_t cap,
-                     size_t *n_out, lloc_lines_stats_t *st)
-{
-    lloc_segment_t s;
-    prv_fit_t f;
-    for (unsigned it = 0;; ++it) {
-        if (!prv_fit_line(cfg->fit, set, &f)) {
-            st->n_groups_rejected++;
-            return;
-        }
-        if (!cfg->refine_ends || it >= LLOC_LINES_TRIM_MAX || (uint16_t)f.n < cfg->min_points) {
-            break;  /* a fit trimmed below min_points is dropped: it was not one wall */
-        }
-        prv_set_t t = *set;
-        bool trimmed = false;
-        if (prv_end_off(cfg, &t, &f, t.k1, thr)) {
-            t.k1 = prv_prev(&t, t.k1);
-            trimmed = true;
-        }
-        if (t.k1 > t.k0 && prv_end_off(cfg, &t, &f, t.k0, thr)) {
-            t.k0 = prv_next(&t, t.k0);
-            trimmed = true;
-        }
-        if (!trimmed) {
-            break;
-        }
-        if (!(f.h >= LLOC_R(1e-6)) && !prv_fit_out(cfg, set, &f, &s)) {
-            st->n_groups_rejected++;
-            return;
-        }
-        *set = t;
-    }
-    if (!prv_fit_out(cfg, set, &f, &s)) {
-        st->n_groups_rejected++;
-        return;
-    }
-    const lloc_real_t dx = s.p2.x_m - s.p1.x_m;
-    const lloc_real_t dy = s.p2.y_m - s.p1.y_m;
-    if (s.n_points < cfg->min_points || dx * dx + dy * dy < cfg->min_length_m * cfg->min_length_m) {
-        st->n_short++;  /* too few points, or too short: corners bias short segments (docs/lines.md) */
-        return;
-    }
-    if (*n_out >= cap) {
-        st->n_full++;
-        return;
-    }
-    s.first_beam = set->beam[s.first_beam];
-    s.last_beam = set->beam[s.last_beam];
-    s.threshold_m = thr;
-    out[(*n_out)++] = s;
-}
+/* Output of one extraction: the array, its fill and the counters. */
+typedef struct {
+    lloc_segment_t *seg;
+    size_t cap;
+    size_t *n;
+    lloc_lines_stats_t *st;
+} prv_out_t;
 
 /* ---- the paper's extractor ---------------------------------------------------------------- */
 
-/* k-th smallest (0-based) of v[0..n-1], reordering v: quickselect, O(n) expected, n <= N1. */
-static lloc_real_t prv_select(lloc_real_t *v, size_t n, size_t k)
+/* The numeric interface of lines_flow_priv.h (its comment), in lloc_real_t metres. */
+static size_t prv_n2(const lloc_lines_cfg_t *cfg) { return lloc_lines_n2(cfg); }
+static lloc_real_t prv_cfg_thr(const lloc_lines_cfg_t *cfg) { return cfg->dist_thresh_m; }
+static lloc_real_t prv_cfg_thr_min(const lloc_lines_cfg_t *cfg) { return cfg->dist_thresh_min_m; }
+static lloc_real_t prv_cfg_thr_max(const lloc_lines_cfg_t *cfg) { return cfg->dist_thresh_max_m; }
+static lloc_real_t prv_thr_scaled(const lloc_lines_cfg_t *cfg, lloc_real_t d) { return cfg->dyn_scale * d; }
+static lloc_real_t prv_gap2_max(const lloc_lines_cfg_t *cfg) { return cfg->max_gap_m * cfg->max_gap_m; }
+
+static lloc_real_t prv_gap2(lloc_point_t p, lloc_point_t q)
 {
-    size_t lo = 0;
-    size_t hi = n - 1u;
-    while (lo < hi) {
-        const size_t mid = lo + (hi - lo) / 2u;
-        lloc_real_t t = v[mid];
-        v[mid] = v[hi];
-        v[hi] = t;
-        const lloc_real_t piv = v[hi];
-        size_t store = lo;
-        for (size_t i = lo; i < hi; ++i) {
-            if (v[i] < piv) {
-                t = v[i];
-                v[i] = v[store];
-                v[store] = t;
-                store++;
-            }
-        }
-        t = v[store];
-        v[store] = v[hi];
-        v[hi] = t;
-        if (k == store) {
-            break;
-        }
-        if (k < store) {
-            hi = store - 1u;
-        } else {
-            lo = store + 1u;
-        }
-    }
-    return v[k];
+    const lloc_real_t dx = p.x_m - q.x_m;
+    const lloc_real_t dy = p.y_m - q.y_m;
+    return dx * dx + dy * dy;
 }
 
-/* A seed of the paper's extractor: the inliers' running sums and line, the threshold, the first
- * and last inlier. */
-typedef struct {
-    prv_sums_t s;
-    prv_line_t l;
-    lloc_real_t thr;
-    size_t first, last;
-} prv_seed_t;
-
-/* The group [k, k + n1 - 1]: fit, threshold (fixed, or the paper's dynamic one), inliers marked in
- * w->bits and refitted on (paper: "a new best fit line ... on these points"). False (bits clear,
- * counted) when the group makes no line. */
-static bool prv_lsq_seed(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, size_t k, size_t n2, prv_seed_t *sd,
-                         lloc_lines_stats_t *st)
+/* The seed's inliers: summed again from the first inlier as the origin (float sums of squares
+ * relative to a point near the others do not cancel), then refitted. */
+static void prv_seed_start(prv_sums_t *in, const prv_sums_t *group, lloc_point_t p)
 {
-    const size_t n1 = cfg->n1;
-    const size_t ge = k + n1 - 1u;  /* group end */
-    prv_sums_t s;
-    prv_line_t l;
-    prv_sums_reset(&s, w->pt[k]);
-    for (size_t j = k; j <= ge; ++j) {
-        prv_sums_add(&s, w->pt[j]);
-    }
-    if (!prv_sums_line(cfg->fit, &s, &l)) {
-        st->n_groups_rejected++;
-        return false;
-    }
-    lloc_real_t thr = cfg->dist_thresh_m;
-    if (cfg->dynamic_threshold != 0u) {
-        /* paper: the N2-th smallest distance becomes the threshold if below disTmax */
-        for (size_t j = 0; j < n1; ++j) {
-            w->dist[j] = prv_dist(&l, w->pt[k + j]);
-        }
-        const lloc_real_t dn2 = prv_select(w->dist, n1, n2 - 1u);
-        if (!(dn2 < cfg->dist_thresh_max_m)) {
-            st->n_groups_rejected++;
-            return false;
-        }
-        /* our additions (paper: scale 1, floor 0): a margin for the growth, see docs/lines.md */
-        thr = cfg->dyn_scale * dn2;
-        thr = thr < cfg->dist_thresh_min_m ? cfg->dist_thresh_min_m : thr;
-        thr = thr > cfg->dist_thresh_max_m ? cfg->dist_thresh_max_m : thr;
-    }
-    prv_sums_reset(&sd->s, w->pt[k]);
-    sd->first = ge + 1u;
-    sd->last = k;
-    size_t n_in = 0;
-    for (size_t j = k; j <= ge; ++j) {
-        if (prv_dist(&l, w->pt[j]) <= thr) {
-            if (n_in == 0u) {
-                sd->first = j;
-                prv_sums_reset(&sd->s, w->pt[j]);
-            }
-            prv_sums_add(&sd->s, w->pt[j]);
-            lloc_bits_set(w->bits, j);
-            sd->last = j;
-            n_in++;
-        }
-    }
-    if (n_in < n2 || !prv_sums_line(cfg->fit, &sd->s, &l)) {  /* paper: at least N2 inliers */
-        lloc_bits_clr_range(w->bits, k, ge);
-        st->n_groups_rejected++;
-        return false;
-    }
-    sd->l = l;
-    sd->thr = thr;
-    return true;
+    (void)group;
+    prv_sums_reset(in, p);
 }
 
-/* Grow a seed over the points after from: each inlier refits the line from the running sums; a
- * jump of more than max_gap_m from the last inlier, or more than max_skip outliers in a row, end it. */
-static void prv_lsq_grow(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, size_t from, size_t n_pts, prv_seed_t *sd)
+static void prv_seed_in(prv_sums_t *in, lloc_point_t p, bool first)
 {
-    const lloc_real_t g2 = cfg->max_gap_m * cfg->max_gap_m;
-    size_t skip = 0;
-    for (size_t j = from; j < n_pts; ++j) {
-        const lloc_point_t p = w->pt[j];
-        if (prv_dist(&sd->l, p) <= sd->thr) {
-            const lloc_real_t dx = p.x_m - w->pt[sd->last].x_m;
-            const lloc_real_t dy = p.y_m - w->pt[sd->last].y_m;
-            if (dx * dx + dy * dy > g2) {
-                break;  /* too far from its neighbour: the segment ends */
-            }
-            prv_sums_add(&sd->s, p);
-            prv_line_t ln;
-            if (prv_sums_line(cfg->fit, &sd->s, &ln)) {
-                sd->l = ln;
-            }
-            lloc_bits_set(w->bits, j);
-            sd->last = j;
-            skip = 0;
-        } else if (++skip > cfg->max_skip) {
-            break;
-        }
+    if (first) {
+        prv_sums_reset(in, p);
     }
+    prv_sums_add(in, p);
 }
 
-/*
- * The inliers of the segment being built are the set bits of w->bits (the paper's "points of
- * this line"). Invariant: at the start of every group no bit at or after lo is set (bits before
- * lo are never read again), so a set bit always means "an inlier of the current segment".
- */
-static void prv_lsq(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, const uint16_t *range_mm, size_t n_pts,
-                    lloc_segment_t *out, size_t cap, size_t *n_out, lloc_lines_stats_t *st)
+static void prv_seed_out(prv_sums_t *in, lloc_point_t p)
 {
-    const size_t n1 = cfg->n1;
-    const size_t n2 = lloc_lines_n2(cfg);
-    size_t k = 0;
-    size_t lo = 0;  /* first point not claimed by an earlier segment */
-    while (k + n1 <= n_pts) {
-        const size_t ge = k + n1 - 1u;  /* group end */
-        const size_t re = lloc_bits_next(w->gap, k, ge);  /* a run end before the group's last point? */
-        if (re < ge) {                  /* the group would straddle a gap */
-            k = re + 1u;
-            continue;
-        }
-        st->n_groups++;
-        prv_seed_t sd;
-        if (!prv_lsq_seed(cfg, w, k, n2, &sd, st)) {
-            k++;  /* paper: a failed group moves on by one point */
-            continue;
-        }
-        prv_lsq_grow(cfg, w, ge + 1u, n_pts, &sd);
-        size_t first = sd.first;
-        if (cfg->refine_ends != 0u) {
-            /* our addition: the paper's end is the first inlier of the seed group; points before
-             * it that no segment claimed and that lie on the grown line belong to it too (this
-             * recovers the points a corner's failed groups skipped) */
-            while (first > lo && !lloc_bits_get(w->gap, first - 1u) && prv_dist(&sd.l, w->pt[first - 1u]) <= sd.thr) {
-                first--;
-                lloc_bits_set(w->bits, first);
-            }
-        }
-        prv_set_t set = {w->pt, range_mm, w->beam, w->bits, first, sd.last};
-        prv_emit(cfg, &set, sd.thr, out, cap, n_out, st);
-        k = set.k1 + 1u;
-        lo = k;
-        lloc_bits_clr_range(w->bits, k, sd.last);  /* end points the emit trimmed off: not members any more */
-    }
+    (void)in;
+    (void)p;
 }
+
+static bool prv_seed_refit(uint8_t fit, const prv_sums_t *in, size_t n_in, size_t n1, prv_line_t *l)
+{
+    (void)n_in;
+    (void)n1;
+    return prv_sums_line(fit, in, l);
+}
+
+/* prv_emit's fits sum the members again, from the set's first point as the origin (float
+ * accuracy): no members' sums are kept, a claimed or a trimmed point changes none. */
+static void prv_members_claim(prv_sums_t *s, lloc_point_t p)
+{
+    (void)s;
+    (void)p;
+}
+
+static void prv_members_drop(prv_sums_t *s, lloc_point_t p)
+{
+    (void)s;
+    (void)p;
+}
+
+static uint16_t prv_fit_count(const prv_fit_t *f) { return (uint16_t)f->n; }
+
+/* With h >= 1e-6 no output can be non-finite: points within max_range_m <= 1000 m and the noise
+ * bounds of lloc_lines_cfg_validate keep every covariance term below 1e34. */
+static bool prv_fit_thin(const prv_fit_t *f) { return !(f->h >= LLOC_R(1e-6)); }
+
+static bool prv_fit_emit(const lloc_lines_cfg_t *cfg, const prv_set_t *set, const prv_fit_t *f, lloc_segment_t *seg,
+                         prv_out_t *o)
+{
+    (void)o;
+    return prv_fit_out(cfg, set, f, seg);
+}
+
+static bool prv_seg_short(const lloc_lines_cfg_t *cfg, const lloc_segment_t *seg)
+{
+    const lloc_real_t dx = seg->p2.x_m - seg->p1.x_m;
+    const lloc_real_t dy = seg->p2.y_m - seg->p1.y_m;
+    return dx * dx + dy * dy < cfg->min_length_m * cfg->min_length_m;
+}
+
+static void prv_seg_thr(lloc_segment_t *seg, lloc_real_t thr) { seg->threshold_m = thr; }
 
 /* ---- split and merge ----------------------------------------------------------------------- */
 
 #if LLOC_CFG_LINES_SPLIT_MERGE
-/* Largest distance of a point in [s, e] to the TLS (or slope) fit of [s, e]; < 0 if no line. */
-static lloc_real_t prv_max_resid(const lloc_lines_cfg_t *cfg, const lloc_lines_work_t *w, size_t s, size_t e)
+/* The farthest point of (s, e) from the chord p_s -> p_e (iterative end-point fit), and whether it
+ * is farther than thr. */
+static bool prv_chord_split(const lloc_lines_work_t *w, size_t s, size_t e, lloc_real_t thr, size_t *kmax)
 {
-    prv_sums_t sm;
-    prv_line_t l;
-    prv_sums_reset(&sm, w->pt[s]);
-    for (size_t k = s; k <= e; ++k) {
-        prv_sums_add(&sm, w->pt[k]);
-    }
-    if (!prv_sums_line(cfg->fit, &sm, &l)) {
-        return LLOC_R(-1.0);
-    }
-    lloc_real_t dm = LLOC_R(0.0);
-    for (size_t k = s; k <= e; ++k) {
-        const lloc_real_t d = prv_dist(&l, w->pt[k]);
-        dm = d > dm ? d : dm;
-    }
-    return dm;
-}
-
-/* The merge of split-and-merge, fed the split's pieces in scan order as they come: a piece joins
- * the pending segment when it is adjacent, in the same gap-free run and the joint fit keeps every
- * point within thr; otherwise the pending segment is emitted (the new piece bounds its end
- * refinement) and the piece becomes the pending one. */
-typedef struct {
-    bool have;
-    size_t s, e;  /* the pending segment */
-    size_t lo;    /* first point not claimed by an earlier segment */
-} prv_merge_t;
-
-static void prv_merge_emit(const lloc_lines_cfg_t *cfg, const lloc_lines_work_t *w, const uint16_t *range_mm,
-                           prv_merge_t *m, size_t hi, lloc_segment_t *out, size_t cap, size_t *n_out,
-                           lloc_lines_stats_t *st)
-{
-    const lloc_real_t thr = cfg->dist_thresh_m;
-    size_t s = m->s;
-    size_t e = m->e;
-    if (cfg->refine_ends != 0u) {
-        /* claim neighbouring points of dropped short pieces that lie on the line (a corner
-         * split one point off leaves a stub that would otherwise shorten the segment) */
-        prv_sums_t sm;
-        prv_line_t l;
-        prv_sums_reset(&sm, w->pt[s]);
-        for (size_t j = s; j <= e; ++j) {
-            prv_sums_add(&sm, w->pt[j]);
-        }
-        if (prv_sums_line(cfg->fit, &sm, &l)) {
-            while (s > m->lo && !lloc_bits_get(w->gap, s - 1u) && prv_dist(&l, w->pt[s - 1u]) <= thr) {
-                s--;
-            }
-            while (e + 1u < hi && !lloc_bits_get(w->gap, e) && prv_dist(&l, w->pt[e + 1u]) <= thr) {
-                e++;
-            }
+    const lloc_point_t a = w->pt[s];
+    const lloc_real_t dx = w->pt[e].x_m - a.x_m;
+    const lloc_real_t dy = w->pt[e].y_m - a.y_m;
+    const lloc_real_t len = LLOC_SQRT(dx * dx + dy * dy);
+    lloc_real_t dmax = LLOC_R(0.0);
+    *kmax = s;
+    for (size_t j = s + 1u; j < e; ++j) {
+        const lloc_real_t px = w->pt[j].x_m - a.x_m;
+        const lloc_real_t py = w->pt[j].y_m - a.y_m;
+        /* |cross| = len * distance; a zero-length chord degrades to distance * 0: use |p - a| */
+        const lloc_real_t d = len > LLOC_R(1e-6) ? LLOC_FABS(dx * py - dy * px) : LLOC_SQRT(px * px + py * py);
+        if (d > dmax) {
+            dmax = d;
+            *kmax = j;
         }
     }
-    prv_set_t set = {w->pt, range_mm, w->beam, NULL, s, e};
-    prv_emit(cfg, &set, thr, out, cap, n_out, st);
-    m->lo = set.k1 + 1u;
-    m->have = false;
-}
-
-static void prv_merge_offer(const lloc_lines_cfg_t *cfg, const lloc_lines_work_t *w, const uint16_t *range_mm,
-                            prv_merge_t *m, size_t s, size_t e, lloc_segment_t *out, size_t cap, size_t *n_out,
-                            lloc_lines_stats_t *st)
-{
-    if (m->have) {
-        if (s == m->e + 1u && !lloc_bits_get(w->gap, m->e)) {
-            const lloc_real_t r = prv_max_resid(cfg, w, m->s, e);
-            if (r >= LLOC_R(0.0) && r <= cfg->dist_thresh_m) {
-                m->e = e;
-                st->n_merged++;
-                return;
-            }
-        }
-        prv_merge_emit(cfg, w, range_mm, m, s, out, cap, n_out, st);
+    if (len > LLOC_R(1e-6)) {
+        dmax /= len;
     }
-    m->have = true;
-    m->s = s;
-    m->e = e;
+    return dmax > thr;
 }
-
-/*
- * Split: iterative end-point fit on each gap-free run, with a stack of intervals whose left piece
- * comes off first (scan order). The stack always covers [top's start, run end] with adjacent
- * intervals, so it is kept as the set of its intervals' starts: bits of w->bits (an interval ends
- * where the next start, or the run, begins).
- */
-static void prv_split_merge(const lloc_lines_cfg_t *cfg, lloc_lines_work_t *w, const uint16_t *range_mm,
-                            size_t n_pts, lloc_segment_t *out, size_t cap, size_t *n_out, lloc_lines_stats_t *st)
-{
-    const lloc_real_t thr = cfg->dist_thresh_m;
-    const size_t minp = cfg->min_points;
-    prv_merge_t m = {false, 0u, 0u, 0u};
-    size_t k = 0;
-    while (k < n_pts) {
-        const size_t re = lloc_bits_next(w->gap, k, n_pts);  /* the run's last point (bit n_pts - 1 is set) */
-        lloc_bits_set(w->bits, k);
-        size_t top = k;  /* start of the interval on top of the stack; the stack is empty past re */
-        while (top <= re) {
-            const size_t s = top;
-            lloc_bits_clr(w->bits, s);
-            const size_t e = lloc_bits_next(w->bits, s + 1u, re + 1u) - 1u;
-            st->n_groups++;
-            if (e - s + 1u < minp) {
-                st->n_short++;
-                top = e + 1u;
-                continue;
-            }
-            /* farthest point from the chord p_s -> p_e (iterative end-point fit) */
-            const lloc_point_t a = w->pt[s];
-            const lloc_real_t dx = w->pt[e].x_m - a.x_m;
-            const lloc_real_t dy = w->pt[e].y_m - a.y_m;
-            const lloc_real_t len = LLOC_SQRT(dx * dx + dy * dy);
-            size_t kmax = s;
-            lloc_real_t dmax = LLOC_R(0.0);
-            for (size_t j = s + 1u; j < e; ++j) {
-                const lloc_real_t px = w->pt[j].x_m - a.x_m;
-                const lloc_real_t py = w->pt[j].y_m - a.y_m;
-                /* |cross| = len * distance; a zero-length chord degrades to distance * 0: use |p - a| */
-                const lloc_real_t d = len > LLOC_R(1e-6) ? LLOC_FABS(dx * py - dy * px)
-                                                         : LLOC_SQRT(px * px + py * py);
-                if (d > dmax) {
-                    dmax = d;
-                    kmax = j;
-                }
-            }
-            if (len > LLOC_R(1e-6)) {
-                dmax /= len;
-            }
-            if (dmax > thr && kmax > s) {
-                /* push the right piece [kmax + 1, e], then the left one [s, kmax] on top */
-                lloc_bits_set(w->bits, kmax + 1u);
-                lloc_bits_set(w->bits, s);
-            } else {
-                prv_merge_offer(cfg, w, range_mm, &m, s, e, out, cap, n_out, st);
-                top = e + 1u;
-            }
-        }
-        k = re + 1u;
-    }
-    if (m.have) {
-        prv_merge_emit(cfg, w, range_mm, &m, n_pts, out, cap, n_out, st);
-    }
-}
-
-/* ---- entry point ---------------------------------------------------------------------------- */
 #endif /* LLOC_CFG_LINES_SPLIT_MERGE */
+
+
+/* prv_emit, prv_select, prv_lsq_seed, prv_lsq_grow, prv_lsq; prv_split_merge */
+#define LLOC_LINES_FLOW_CFG lloc_lines_cfg_t
+#define LLOC_LINES_FLOW_WORK lloc_lines_work_t
+#define LLOC_LINES_FLOW_POINT lloc_point_t
+#define LLOC_LINES_FLOW_SUMS prv_sums_t
+#define LLOC_LINES_FLOW_LINE prv_line_t
+#define LLOC_LINES_FLOW_SET prv_set_t
+#define LLOC_LINES_FLOW_FIT prv_fit_t
+#define LLOC_LINES_FLOW_SEG lloc_segment_t
+#define LLOC_LINES_FLOW_OUT prv_out_t
+#define LLOC_LINES_FLOW_DIST lloc_real_t
+#define LLOC_LINES_FLOW_GAP2 lloc_real_t
+#define LLOC_LINES_FLOW_DYNAMIC 1
+#define LLOC_LINES_FLOW_NOINLINE
+#include "lines_flow_priv.h"
+
+/* ---- split and merge: lines_flow_priv.h (prv_chord_split above it) ------------------------ */
 
 lloc_status_t lloc_lines_extract(const lloc_lines_cfg_t *cfg, const lloc_scan_t *scan, lloc_lines_work_t *work,
                                  lloc_segment_t *out, size_t cap, size_t *n_out, lloc_lines_stats_t *stats)
@@ -1077,14 +816,15 @@ lloc_status_t lloc_lines_extract_moving(const lloc_lines_cfg_t *cfg, const lloc_
     }
     size_t n_pts = 0;
     lloc_status_t rc = prv_points(cfg, scan, moving ? &dsk : NULL, work, &n_pts, &st);
+    prv_out_t o = {out, cap, n_out, &st};
     if (rc == LLOC_OK) {
 #if LLOC_CFG_LINES_SPLIT_MERGE
         if (cfg->algorithm == LLOC_LINES_ALGO_SPLIT_MERGE) {
-            prv_split_merge(cfg, work, scan->range_mm, n_pts, out, cap, n_out, &st);
+            prv_split_merge(cfg, work, scan->range_mm, n_pts, &o);
         } else
 #endif
         {
-            prv_lsq(cfg, work, scan->range_mm, n_pts, out, cap, n_out, &st);
+            prv_lsq(cfg, work, scan->range_mm, n_pts, &o);
         }
         rc = st.n_full > 0u ? LLOC_ERR_FULL : LLOC_OK;
     }

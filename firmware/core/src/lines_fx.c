@@ -1,7 +1,9 @@
-/* Line segments from a polar scan in fixed point (lines_fx.h): lines.c function for function,
- * the same decisions taken on integers. Units, scaling and why this is a second file for now:
- * docs/fixed-point.md. Each function below says which one of lines.c it mirrors where the name
- * alone does not. */
+/* Line segments from a polar scan in fixed point (lines_fx.h): the control flow is one text with
+ * lines.c, lines_flow_priv.h (the LSQ's groups, seed and growth, prv_emit's end trimming,
+ * split-and-merge); this file holds the integer arithmetic under it, function for function with
+ * lines.c's, the same decisions taken on integers. Units, scaling and what is still written twice:
+ * docs/fixed-point.md ("One set of algorithms"). Each function below says which one of lines.c
+ * it mirrors where the name alone does not. */
 #include "lineloc/lines_fx.h"
 
 #include <string.h>
@@ -265,8 +267,10 @@ typedef struct {
     int32_t shift;
 } prv_fx_h_t;
 
-static void prv_sums_reset(prv_fx_sums_t *s)
+/* no origin needed (lines_flow_priv.h's prv_sums_reset takes one for the float build) */
+static void prv_sums_reset(prv_fx_sums_t *s, lloc_fx_point_t o)
 {
+    (void)o;
     (void)memset(s, 0, sizeof *s);
 }
 
@@ -688,7 +692,7 @@ static LLOC_FX_NOINLINE lloc_fx_i128_t prv_ssr(const prv_fx_mom_t *m, prv_fx_h_t
 static LLOC_FX_NOINLINE void prv_set_sums(const prv_fx_set_t *set, prv_fx_sums_t *sm, size_t *first_out, size_t *last_out)
 {
     const lloc_fx_point_t *pt = set->pt;
-    prv_sums_reset(sm);
+    prv_sums_reset(sm, pt[set->k0]);
     size_t first = set->k0;
     size_t last = first;
     bool any = false;
@@ -1509,15 +1513,6 @@ static LLOC_FX_NOINLINE bool prv_end_off(const lloc_lines_fx_cfg_t *cfg, const p
     return lloc_fx_u128_cmp(left, right) > 0;
 }
 
-/* the set's member after k (up) or before it, or its end k1 / k0 */
-static size_t prv_step(const prv_fx_set_t *set, size_t k, bool up)
-{
-    do {
-        k = up ? k + 1u : k - 1u;
-    } while ((up ? k < set->k1 : k > set->k0) && !prv_set_has(set, k));
-    return k;
-}
-
 /* Output of one extraction: the array, its fill and the counters. */
 typedef struct {
     lloc_fx_segment_t *seg;
@@ -1527,315 +1522,86 @@ typedef struct {
     lloc_fx_stats_t *fx;
 } prv_fx_out_t;
 
-/* prv_emit of lines.c. h >= 1e-6 m^2 there is n h >= n 2^28 here (Q28 mm^2). sums: the exact sums
- * of the set's members, with k0 and k1 members (the LSQ growth has them), kept up to date as the
- * ends are trimmed, so that no fit sums the members again; or NULL (each fit sums them). Either
- * way the fits are the same: the sums are integers. */
-static LLOC_FX_NOINLINE void prv_emit(const lloc_lines_fx_cfg_t *cfg, prv_fx_set_t *set, prv_fx_sums_t *sums, lloc_q18_14_t thr,
-                                  prv_fx_out_t *o)
-{
-    lloc_fx_segment_t s;
-    prv_fx_fit_t f;
-    lloc_lines_stats_t *st = o->st;
-    for (unsigned it = 0;; ++it) {
-        if (!prv_fit_line(cfg->fit, set, sums, &f)) {
-            st->n_groups_rejected++;
-            return;
-        }
-        if (!cfg->refine_ends || it >= LLOC_LINES_TRIM_MAX || f.n < cfg->min_points) {
-            break;
-        }
-        prv_fx_set_t t = *set;
-        bool trimmed = false;
-        /* the last member, then the first while another remains; a trimmed end leaves *sums at
-         * once: from here the set is either t or rejected */
-        for (unsigned end = 0; end < 2u; ++end) {
-            size_t *k = end == 0u ? &t.k1 : &t.k0;
-            if ((end == 0u || t.k1 > t.k0) && prv_end_off(cfg, &t, &f, *k, thr)) {
-                if (sums != NULL) {
-                    prv_sums_sub(sums, t.pt[*k]);
-                }
-                *k = prv_step(&t, *k, end != 0u);
-                trimmed = true;
-            }
-        }
-        if (!trimmed) {
-            break;
-        }
-        const lloc_fx_i128_t h_floor = lloc_fx_i128_from_u64((uint64_t)f.n << 28);  /* n < 2^16 */
-        if (lloc_fx_i128_cmp(f.hh, h_floor) < 0 && !prv_fit_out(cfg, set, &f, &s, o->fx)) {
-            st->n_groups_rejected++;
-            return;
-        }
-        *set = t;
-    }
-    if (!prv_fit_out(cfg, set, &f, &s, o->fx)) {
-        st->n_groups_rejected++;
-        return;
-    }
-    const int64_t dx = (int64_t)s.p2.x_mm_q14 - s.p1.x_mm_q14;
-    const int64_t dy = (int64_t)s.p2.y_mm_q14 - s.p1.y_mm_q14;
-    if (s.n_points < cfg->min_points ||
-        (uint64_t)(dx * dx) + (uint64_t)(dy * dy) < (uint64_t)prv_sq_i32(cfg->min_length_mm_q14)) {
-        st->n_short++;
-        return;
-    }
-    if (*o->n >= o->cap) {
-        st->n_full++;
-        return;
-    }
-    s.first_beam = set->beam[s.first_beam];
-    s.last_beam = set->beam[s.last_beam];
-    s.threshold_mm_q14 = thr;
-    o->seg[(*o->n)++] = s;
-}
-
 /* ---- the paper's extractor ---------------------------------------------------------------- */
 
+/* The numeric interface of lines_flow_priv.h (its comment), in Q18.14 mm; inline, so that the
+ * shared text compiles to the code of before. */
+LLOC_FX_ALWAYS_INLINE size_t prv_n2(const lloc_lines_fx_cfg_t *cfg) { return cfg->n2; }
+LLOC_FX_ALWAYS_INLINE lloc_q18_14_t prv_cfg_thr(const lloc_lines_fx_cfg_t *cfg) { return cfg->dist_thresh_mm_q14; }
 #if LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD
-/* k-th smallest (0-based) of v[0..n-1], reordering v: the quickselect of lines.c. */
-static lloc_q18_14_t prv_select(lloc_q18_14_t *v, size_t n, size_t k)
+LLOC_FX_ALWAYS_INLINE lloc_q18_14_t prv_cfg_thr_min(const lloc_lines_fx_cfg_t *cfg) { return cfg->dist_thresh_min_mm_q14; }
+LLOC_FX_ALWAYS_INLINE lloc_q18_14_t prv_cfg_thr_max(const lloc_lines_fx_cfg_t *cfg) { return cfg->dist_thresh_max_mm_q14; }
+/* d dyn_scale: below disTmax (5 m) times at most 10, < 2^30.3 */
+LLOC_FX_ALWAYS_INLINE lloc_q18_14_t prv_thr_scaled(const lloc_lines_fx_cfg_t *cfg, lloc_q18_14_t d)
 {
-    size_t lo = 0;
-    size_t hi = n - 1u;
-    while (lo < hi) {
-        const size_t mid = lo + (hi - lo) / 2u;
-        lloc_q18_14_t t = v[mid];
-        v[mid] = v[hi];
-        v[hi] = t;
-        const lloc_q18_14_t piv = v[hi];
-        size_t store = lo;
-        for (size_t i = lo; i < hi; ++i) {
-            if (v[i] < piv) {
-                t = v[i];
-                v[i] = v[store];
-                v[store] = t;
-                store++;
-            }
-        }
-        t = v[store];
-        v[store] = v[hi];
-        v[hi] = t;
-        if (k == store) {
-            break;
-        }
-        if (k < store) {
-            hi = store - 1u;
-        } else {
-            lo = store + 1u;
-        }
-    }
-    return v[k];
+    return (lloc_q18_14_t)lloc_fx_rshr64((int64_t)cfg->dyn_scale_q16 * d, 16u);
 }
 #endif
-
-typedef struct {
-    prv_fx_sums_t s;
-    prv_fx_line_t l;
-    lloc_q18_14_t thr;
-    size_t first, last;
-} prv_fx_seed_t;
-
-static LLOC_FX_NOINLINE bool prv_lsq_seed(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, size_t k, prv_fx_seed_t *sd,
-                         lloc_lines_stats_t *st)
+LLOC_FX_ALWAYS_INLINE uint64_t prv_gap2_max(const lloc_lines_fx_cfg_t *cfg)
 {
-    const size_t n1 = cfg->n1;
-    const size_t n2 = cfg->n2;
-    const size_t ge = k + n1 - 1u;
-    prv_fx_sums_t s;
-    prv_fx_line_t l;
-    prv_sums_reset(&s);
-    for (size_t j = k; j <= ge; ++j) {
-        prv_sums_add(&s, w->pt[j]);
-    }
-    if (!prv_sums_line(cfg->fit, &s, &l)) {
-        st->n_groups_rejected++;
-        return false;
-    }
-    lloc_q18_14_t thr = cfg->dist_thresh_mm_q14;
-#if LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD
-    if (cfg->dynamic_threshold != 0u) {
-        /* paper: the N2-th smallest distance becomes the threshold if below disTmax */
-        for (size_t j = 0; j < n1; ++j) {
-            w->dist[j] = prv_dist(&l, w->pt[k + j]);
-        }
-        const lloc_q18_14_t dn2 = prv_select(w->dist, n1, n2 - 1u);
-        if (!(dn2 < cfg->dist_thresh_max_mm_q14)) {
-            st->n_groups_rejected++;
-            return false;
-        }
-        /* below disTmax (5 m) times at most 10: < 2^30.3 */
-        thr = (lloc_q18_14_t)lloc_fx_rshr64((int64_t)cfg->dyn_scale_q16 * dn2, 16u);
-        thr = thr < cfg->dist_thresh_min_mm_q14 ? cfg->dist_thresh_min_mm_q14 : thr;
-        thr = thr > cfg->dist_thresh_max_mm_q14 ? cfg->dist_thresh_max_mm_q14 : thr;
-    }
-#endif
-    /* the inliers' sums as the group's less its outliers (exact: the sums are integers, and
-     * prv_sums_sub is prv_sums_add's inverse); when every point is an inlier they are the group's
-     * sums, whose line l already is, so that refit is skipped (the same sums give the same line) */
-    sd->s = s;
-    sd->first = ge + 1u;
-    sd->last = k;
-    size_t n_in = 0;
-    for (size_t j = k; j <= ge; ++j) {
-        if (prv_dist(&l, w->pt[j]) <= thr) {
-            if (n_in == 0u) {
-                sd->first = j;
-            }
-            lloc_bits_set(w->bits, j);
-            sd->last = j;
-            n_in++;
-        } else {
-            prv_sums_sub(&sd->s, w->pt[j]);
-        }
-    }
-    if (n_in < n2 || (n_in < n1 && !prv_sums_line(cfg->fit, &sd->s, &l))) {
-        lloc_bits_clr_range(w->bits, k, ge);
-        st->n_groups_rejected++;
-        return false;
-    }
-    sd->l = l;
-    sd->thr = thr;
-    return true;
+    return (uint64_t)prv_sq_i32(cfg->max_gap_mm_q14);
 }
 
-static LLOC_FX_NOINLINE void prv_lsq_grow(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, size_t from, size_t n_pts,
-                         prv_fx_seed_t *sd)
+/* The seed's inliers' sums as the group's less its outliers (exact: the sums are integers, and
+ * prv_sums_sub is prv_sums_add's inverse); when every point is an inlier they are the group's
+ * sums, whose line l already is, so that refit is skipped (the same sums give the same line). */
+LLOC_FX_ALWAYS_INLINE void prv_seed_start(prv_fx_sums_t *in, const prv_fx_sums_t *group, lloc_fx_point_t p)
 {
-    const uint64_t g2 = (uint64_t)prv_sq_i32(cfg->max_gap_mm_q14);
-    size_t skip = 0;
-    for (size_t j = from; j < n_pts; ++j) {
-        const lloc_fx_point_t p = w->pt[j];
-        if (prv_dist(&sd->l, p) <= sd->thr) {
-            if (prv_gap2(p, w->pt[sd->last]) > g2) {
-                break;
-            }
-            prv_sums_add(&sd->s, p);
-            prv_fx_line_t ln;
-            if (prv_sums_line(cfg->fit, &sd->s, &ln)) {
-                sd->l = ln;
-            }
-            lloc_bits_set(w->bits, j);
-            sd->last = j;
-            skip = 0;
-        } else if (++skip > cfg->max_skip) {
-            break;
-        }
+    (void)p;
+    *in = *group;
+}
+
+LLOC_FX_ALWAYS_INLINE void prv_seed_in(prv_fx_sums_t *in, lloc_fx_point_t p, bool first)
+{
+    (void)in;
+    (void)p;
+    (void)first;
+}
+
+LLOC_FX_ALWAYS_INLINE void prv_seed_out(prv_fx_sums_t *in, lloc_fx_point_t p) { prv_sums_sub(in, p); }
+
+LLOC_FX_ALWAYS_INLINE bool prv_seed_refit(uint8_t fit, const prv_fx_sums_t *in, size_t n_in, size_t n1, prv_fx_line_t *l)
+{
+    return n_in >= n1 || prv_sums_line(fit, in, l);
+}
+
+/* The members' sums of an LSQ set (prv_emit's sums) are kept up to date, so that no fit sums the
+ * members again: a point claimed by the end refinement joins them, a trimmed end leaves them (sums
+ * NULL: each fit sums the members). Either way the fits are the same: the sums are integers. */
+LLOC_FX_ALWAYS_INLINE void prv_members_claim(prv_fx_sums_t *s, lloc_fx_point_t p) { prv_sums_add(s, p); }
+
+LLOC_FX_ALWAYS_INLINE void prv_members_drop(prv_fx_sums_t *s, lloc_fx_point_t p)
+{
+    if (s != NULL) {
+        prv_sums_sub(s, p);
     }
 }
 
-static LLOC_FX_NOINLINE void prv_lsq(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, const uint16_t *range_mm, size_t n_pts,
-                    prv_fx_out_t *o)
+LLOC_FX_ALWAYS_INLINE uint32_t prv_fit_count(const prv_fx_fit_t *f) { return f->n; }
+
+/* h >= 1e-6 m^2 of lines.c is n h >= n 2^28 here (Q28 mm^2) */
+LLOC_FX_ALWAYS_INLINE bool prv_fit_thin(const prv_fx_fit_t *f)
 {
-    const size_t n1 = cfg->n1;
-    size_t k = 0;
-    size_t lo = 0;
-    while (k + n1 <= n_pts) {
-        const size_t ge = k + n1 - 1u;
-        const size_t re = lloc_bits_next(w->gap, k, ge);
-        if (re < ge) {
-            k = re + 1u;
-            continue;
-        }
-        o->st->n_groups++;
-        prv_fx_seed_t sd;
-        if (!prv_lsq_seed(cfg, w, k, &sd, o->st)) {
-            k++;
-            continue;
-        }
-        prv_lsq_grow(cfg, w, ge + 1u, n_pts, &sd);
-        size_t first = sd.first;
-        if (cfg->refine_ends != 0u) {
-            while (first > lo && !lloc_bits_get(w->gap, first - 1u) && prv_dist(&sd.l, w->pt[first - 1u]) <= sd.thr) {
-                first--;
-                lloc_bits_set(w->bits, first);
-                prv_sums_add(&sd.s, w->pt[first]);
-            }
-        }
-        prv_fx_set_t set = {w->pt, range_mm, w->beam, w->bits, first, sd.last};
-        prv_emit(cfg, &set, &sd.s, sd.thr, o);  /* sd.s: the sums of the members first..sd.last */
-        k = set.k1 + 1u;
-        lo = k;
-        lloc_bits_clr_range(w->bits, k, sd.last);
-    }
+    const lloc_fx_i128_t h_floor = lloc_fx_i128_from_u64((uint64_t)f->n << 28);  /* n < 2^16 */
+    return lloc_fx_i128_cmp(f->hh, h_floor) < 0;
 }
 
-/* ---- split and merge ----------------------------------------------------------------------- */
+LLOC_FX_ALWAYS_INLINE bool prv_fit_emit(const lloc_lines_fx_cfg_t *cfg, const prv_fx_set_t *set, const prv_fx_fit_t *f,
+                                        lloc_fx_segment_t *seg, prv_fx_out_t *o)
+{
+    return prv_fit_out(cfg, set, f, seg, o->fx);
+}
+
+LLOC_FX_ALWAYS_INLINE bool prv_seg_short(const lloc_lines_fx_cfg_t *cfg, const lloc_fx_segment_t *seg)
+{
+    const int64_t dx = (int64_t)seg->p2.x_mm_q14 - seg->p1.x_mm_q14;
+    const int64_t dy = (int64_t)seg->p2.y_mm_q14 - seg->p1.y_mm_q14;
+    return (uint64_t)(dx * dx) + (uint64_t)(dy * dy) < (uint64_t)prv_sq_i32(cfg->min_length_mm_q14);
+}
+
+LLOC_FX_ALWAYS_INLINE void prv_seg_thr(lloc_fx_segment_t *seg, lloc_q18_14_t thr) { seg->threshold_mm_q14 = thr; }
 
 #if LLOC_CFG_LINES_SPLIT_MERGE
-/* Largest distance of a point in [s, e] to the fit of [s, e]; < 0 if no line. */
-static int64_t prv_max_resid(const lloc_lines_fx_cfg_t *cfg, const lloc_lines_fx_work_t *w, size_t s, size_t e)
-{
-    prv_fx_sums_t sm;
-    prv_fx_line_t l;
-    prv_sums_reset(&sm);
-    for (size_t k = s; k <= e; ++k) {
-        prv_sums_add(&sm, w->pt[k]);
-    }
-    if (!prv_sums_line(cfg->fit, &sm, &l)) {
-        return -1;
-    }
-    lloc_q18_14_t dm = 0;
-    for (size_t k = s; k <= e; ++k) {
-        const lloc_q18_14_t d = prv_dist(&l, w->pt[k]);
-        dm = d > dm ? d : dm;
-    }
-    return (int64_t)dm;
-}
-
-typedef struct {
-    bool have;
-    size_t s, e;
-    size_t lo;
-} prv_fx_merge_t;
-
-static void prv_merge_emit(const lloc_lines_fx_cfg_t *cfg, const lloc_lines_fx_work_t *w, const uint16_t *range_mm,
-                           prv_fx_merge_t *m, size_t hi, prv_fx_out_t *o)
-{
-    const lloc_q18_14_t thr = cfg->dist_thresh_mm_q14;
-    size_t s = m->s;
-    size_t e = m->e;
-    if (cfg->refine_ends != 0u) {
-        prv_fx_sums_t sm;
-        prv_fx_line_t l;
-        prv_sums_reset(&sm);
-        for (size_t j = s; j <= e; ++j) {
-            prv_sums_add(&sm, w->pt[j]);
-        }
-        if (prv_sums_line(cfg->fit, &sm, &l)) {
-            while (s > m->lo && !lloc_bits_get(w->gap, s - 1u) && prv_dist(&l, w->pt[s - 1u]) <= thr) {
-                s--;
-            }
-            while (e + 1u < hi && !lloc_bits_get(w->gap, e) && prv_dist(&l, w->pt[e + 1u]) <= thr) {
-                e++;
-            }
-        }
-    }
-    prv_fx_set_t set = {w->pt, range_mm, w->beam, NULL, s, e};
-    prv_emit(cfg, &set, NULL, thr, o);
-    m->lo = set.k1 + 1u;
-    m->have = false;
-}
-
-static void prv_merge_offer(const lloc_lines_fx_cfg_t *cfg, const lloc_lines_fx_work_t *w, const uint16_t *range_mm,
-                            prv_fx_merge_t *m, size_t s, size_t e, prv_fx_out_t *o)
-{
-    if (m->have) {
-        if (s == m->e + 1u && !lloc_bits_get(w->gap, m->e)) {
-            const int64_t r = prv_max_resid(cfg, w, m->s, e);
-            if (r >= 0 && r <= (int64_t)cfg->dist_thresh_mm_q14) {
-                m->e = e;
-                o->st->n_merged++;
-                return;
-            }
-        }
-        prv_merge_emit(cfg, w, range_mm, m, s, o);
-    }
-    m->have = true;
-    m->s = s;
-    m->e = e;
-}
-
 /* The farthest point of (s, e) from the chord p_s -> p_e, and whether it is farther than thr:
  * |cross| / len > thr as cross^2 > thr^2 len^2 (exact); a chord of 1e-6 m or less (len^2 <= 268
  * in Q28, the float build's test) compares the distance to p_s instead. */
@@ -1867,44 +1633,25 @@ static bool prv_chord_split(const lloc_lines_fx_work_t *w, size_t s, size_t e, l
     }
     return lloc_fx_u128_cmp(dmax, t2) > 0;
 }
-
-static LLOC_FX_NOINLINE void prv_split_merge(const lloc_lines_fx_cfg_t *cfg, lloc_lines_fx_work_t *w, const uint16_t *range_mm,
-                            size_t n_pts, prv_fx_out_t *o)
-{
-    const lloc_q18_14_t thr = cfg->dist_thresh_mm_q14;
-    const size_t minp = cfg->min_points;
-    prv_fx_merge_t m = {false, 0u, 0u, 0u};
-    size_t k = 0;
-    while (k < n_pts) {
-        const size_t re = lloc_bits_next(w->gap, k, n_pts);
-        lloc_bits_set(w->bits, k);
-        size_t top = k;
-        while (top <= re) {
-            const size_t s = top;
-            lloc_bits_clr(w->bits, s);
-            const size_t e = lloc_bits_next(w->bits, s + 1u, re + 1u) - 1u;
-            o->st->n_groups++;
-            if (e - s + 1u < minp) {
-                o->st->n_short++;
-                top = e + 1u;
-                continue;
-            }
-            size_t kmax;
-            if (prv_chord_split(w, s, e, thr, &kmax) && kmax > s) {
-                lloc_bits_set(w->bits, kmax + 1u);
-                lloc_bits_set(w->bits, s);
-            } else {
-                prv_merge_offer(cfg, w, range_mm, &m, s, e, o);
-                top = e + 1u;
-            }
-        }
-        k = re + 1u;
-    }
-    if (m.have) {
-        prv_merge_emit(cfg, w, range_mm, &m, n_pts, o);
-    }
-}
 #endif /* LLOC_CFG_LINES_SPLIT_MERGE */
+
+/* prv_emit, prv_select, prv_lsq_seed, prv_lsq_grow, prv_lsq; prv_split_merge */
+#define LLOC_LINES_FLOW_CFG lloc_lines_fx_cfg_t
+#define LLOC_LINES_FLOW_WORK lloc_lines_fx_work_t
+#define LLOC_LINES_FLOW_POINT lloc_fx_point_t
+#define LLOC_LINES_FLOW_SUMS prv_fx_sums_t
+#define LLOC_LINES_FLOW_LINE prv_fx_line_t
+#define LLOC_LINES_FLOW_SET prv_fx_set_t
+#define LLOC_LINES_FLOW_FIT prv_fx_fit_t
+#define LLOC_LINES_FLOW_SEG lloc_fx_segment_t
+#define LLOC_LINES_FLOW_OUT prv_fx_out_t
+#define LLOC_LINES_FLOW_DIST lloc_q18_14_t
+#define LLOC_LINES_FLOW_GAP2 uint64_t
+#define LLOC_LINES_FLOW_DYNAMIC LLOC_CFG_FX_LINES_DYNAMIC_THRESHOLD
+#define LLOC_LINES_FLOW_NOINLINE LLOC_FX_NOINLINE
+#include "lines_flow_priv.h"
+
+/* ---- split and merge: lines_flow_priv.h (prv_chord_split above it) ------------------------ */
 
 /* ---- entry point ---------------------------------------------------------------------------- */
 
