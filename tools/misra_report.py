@@ -19,8 +19,10 @@ import argparse
 import collections
 import fnmatch
 import glob
+import hashlib
 import os
 import re
+import shutil
 import subprocess
 import sys
 
@@ -191,6 +193,10 @@ it is fixed or suppressed with its reason. Tools: Debian 12's cppcheck 2.10 and 
 
 Run one: `tools/lint_c.sh cppcheck|clang-tidy|misra|call-cycles` (about 25 s, 2 min, 1 min and
 10 s on this 2-core machine, the last with the objects built). Rewrite this page: `make misra-report`.
+The MISRA run keeps cppcheck's build dir (`$BUILD/lint/misra-cache`: about 2 s when nothing
+changed) only while none of its inputs changed (a digest of the command, the sources and every
+header); any edit empties it, since a stale file's dump beside a fresh one makes the whole-program
+rules (5.6, 5.7) see one typedef twice (tests/host/test_misra_cache.py).
 
 What is enforced: cppcheck and clang-tidy clean; MISRA mandatory and required rules clean or
 deviated below (a finding outside its deviation's files fails); advisory rules counted; no call
@@ -208,12 +214,44 @@ def files() -> list[str]:
     return [f for f in src if f not in GENERATED]
 
 
+def inputs_digest(cmd: list[str]) -> str:
+    """SHA-256 of the command and of every file the analysis reads (the sources and all headers)."""
+    h = hashlib.sha256("\0".join(cmd).encode())
+    paths = sorted(set(files()) | set(glob.glob("firmware/*/include/**/*.h", recursive=True))
+                   | set(glob.glob("firmware/*/src/*.h")))
+    for p in paths:
+        h.update(p.encode() + b"\0")
+        with open(os.path.join(ROOT, p), "rb") as fh:
+            h.update(hashlib.sha256(fh.read()).digest())
+    return h.hexdigest()
+
+
+def fresh_cache(cache: str, cmd: list[str]) -> None:
+    """cppcheck's build dir holds one dump per source file, reused while that file's own text is
+    unchanged; the whole-program rules (5.6, 5.7, 8.x across files) then compare a stale dump's
+    header lines with a fresh one's (a header edited: the same typedef "at two places"). So the
+    cache is kept only while no input changed at all, and emptied otherwise."""
+    stamp = os.path.join(cache, "inputs.sha256")
+    digest = inputs_digest(cmd)
+    try:
+        with open(stamp, encoding="ascii") as fh:
+            same = fh.read().strip() == digest
+    except OSError:
+        same = False
+    if not same:
+        shutil.rmtree(cache, ignore_errors=True)
+        os.makedirs(cache, exist_ok=True)
+        with open(stamp, "w", encoding="ascii") as fh:
+            fh.write(digest + "\n")
+
+
 def run(build: str) -> list[tuple[str, int, str]]:
     cache = os.path.join(build, "lint", "misra-cache")
     os.makedirs(cache, exist_ok=True)
     cmd = ["cppcheck", "-q", "--std=c11", "-D__GNUC__", "--addon=misra", "--inline-suppr",
            f"--cppcheck-build-dir={cache}", "-Ifirmware/core/include", "-Ifirmware/drivers/include",
            "--template={file}:{line}:{id}", *files()]
+    fresh_cache(cache, cmd)
     res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, check=False)
     out = []
     for line in (res.stdout + res.stderr).splitlines():
