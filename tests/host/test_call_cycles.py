@@ -5,7 +5,6 @@ purpose (it must fail and name both files and the symbols) and one pair calling 
 
 from __future__ import annotations
 
-import importlib.util
 import shutil
 import subprocess
 import sys
@@ -13,16 +12,13 @@ from pathlib import Path
 from types import ModuleType
 
 import pytest
+from tool_loader import load_tool
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def _tool() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("call_cycles", ROOT / "tools/lint/call_cycles.py")
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_tool("call_cycles", "tools/lint/call_cycles.py")
 
 
 cc = _tool()

@@ -7,22 +7,16 @@ own: the digest follows every source and header, and the cache is emptied exactl
 
 from __future__ import annotations
 
-import importlib.util
 import os
 from pathlib import Path
 from types import ModuleType
 
 import pytest
-
-ROOT = Path(__file__).resolve().parents[2]
+from tool_loader import load_tool
 
 
 def _tool() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("misra_report", ROOT / "tools/misra_report.py")
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_tool("misra_report", "tools/misra_report.py")
 
 
 @pytest.fixture()

@@ -741,6 +741,13 @@ static void test_b0_geometry_and_limits(void **state)
     assert_int_equal(info.n, nn);
     /* bad arguments */
     assert_int_equal(lloc_sick_decode_b0(NULL, &cfg, 0u, &g_scan, &info), LLOC_ERR_ARG);
+    /* no scan (both decoders share this check, prv_b0_decode): refused, the info zeroed */
+    info.n = 7u;
+    assert_int_equal(lloc_sick_decode_b0(&ev, &cfg, 0u, NULL, &info), LLOC_ERR_ARG);
+    assert_int_equal(info.n, 0u);
+    info.n = 7u;
+    assert_int_equal(lloc_sick_decode_b0_fx(&ev, &cfg, 0u, NULL, &info), LLOC_ERR_ARG);
+    assert_int_equal(info.n, 0u);
     const lloc_sick_scan_cfg_t bad = {180u, 25u, LLOC_SICK_RANGE_8M};
     assert_int_equal(lloc_sick_decode_b0(&ev, &bad, 0u, &g_scan, &info), LLOC_ERR_ARG);
 }

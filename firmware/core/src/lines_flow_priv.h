@@ -175,6 +175,18 @@ static LLOC_LINES_FLOW_NOINLINE void prv_emit(const LLOC_LINES_FLOW_CFG *cfg, LL
     o->seg[(*o->n)++] = s;
 }
 
+/* The sums of the points [a, b] (from a's point as the origin, where the build takes one) and
+ * their line; false when there is none. */
+static bool prv_run_line(uint8_t fit, const LLOC_LINES_FLOW_POINT *pt, size_t a, size_t b, LLOC_LINES_FLOW_SUMS *sums,
+                         LLOC_LINES_FLOW_LINE *l)
+{
+    prv_sums_reset(sums, pt[a]);
+    for (size_t j = a; j <= b; ++j) {
+        prv_sums_add(sums, pt[j]);
+    }
+    return prv_sums_line(fit, sums, l);
+}
+
 /* A seed of the paper's extractor: the inliers' running sums and line, the threshold, the first
  * and last inlier. */
 typedef struct {
@@ -195,11 +207,7 @@ static LLOC_LINES_FLOW_NOINLINE bool prv_lsq_seed(const LLOC_LINES_FLOW_CFG *cfg
     const size_t ge = k + n1 - 1u;  /* group end */
     LLOC_LINES_FLOW_SUMS s;
     LLOC_LINES_FLOW_LINE l;
-    prv_sums_reset(&s, w->pt[k]);
-    for (size_t j = k; j <= ge; ++j) {
-        prv_sums_add(&s, w->pt[j]);
-    }
-    if (!prv_sums_line(cfg->fit, &s, &l)) {
+    if (!prv_run_line(cfg->fit, w->pt, k, ge, &s, &l)) {
         st->n_groups_rejected++;
         return false;
     }
@@ -328,11 +336,7 @@ static bool prv_fits_within(const LLOC_LINES_FLOW_CFG *cfg, const LLOC_LINES_FLO
 {
     LLOC_LINES_FLOW_SUMS sm;
     LLOC_LINES_FLOW_LINE l;
-    prv_sums_reset(&sm, w->pt[s]);
-    for (size_t k = s; k <= e; ++k) {
-        prv_sums_add(&sm, w->pt[k]);
-    }
-    if (!prv_sums_line(cfg->fit, &sm, &l)) {
+    if (!prv_run_line(cfg->fit, w->pt, s, e, &sm, &l)) {
         return false;
     }
     for (size_t k = s; k <= e; ++k) {
@@ -364,11 +368,7 @@ static void prv_merge_emit(const LLOC_LINES_FLOW_CFG *cfg, const LLOC_LINES_FLOW
          * split one point off leaves a stub that would otherwise shorten the segment) */
         LLOC_LINES_FLOW_SUMS sm;
         LLOC_LINES_FLOW_LINE l;
-        prv_sums_reset(&sm, w->pt[s]);
-        for (size_t j = s; j <= e; ++j) {
-            prv_sums_add(&sm, w->pt[j]);
-        }
-        if (prv_sums_line(cfg->fit, &sm, &l)) {
+        if (prv_run_line(cfg->fit, w->pt, s, e, &sm, &l)) {
             while (s > m->lo && !lloc_bits_get(w->gap, s - 1u) && prv_dist(&l, w->pt[s - 1u]) <= thr) {
                 s--;
             }

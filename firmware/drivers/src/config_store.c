@@ -75,10 +75,7 @@ static lloc_status_t prv_decode_value(uint8_t type, const uint8_t *in, uint8_t l
     if (type == LLOC_PARAM_REAL) {
         /* either width is accepted, so images move between the float and double builds */
         if (len == 4u) {
-            const uint32_t bits = lloc_le_get_u32(in);
-            float f;
-            (void)memcpy(&f, &bits, sizeof f);
-            v->v.r = (lloc_real_t)f;
+            v->v.r = (lloc_real_t)lloc_le_get_f32(in);
         } else if (len == 8u) {
             const uint64_t bits = (uint64_t)lloc_le_get_u32(in) | ((uint64_t)lloc_le_get_u32(in + 4) << 32);
             v->v.r = lloc_rop_from_f64_bits(bits);

@@ -36,21 +36,6 @@ _Static_assert(LLOC_CFG_MAX_MAP_LINES <= 0xFFFFu, "n_lines is a u16");
 #define PRV_PART_IDS   2u
 #define PRV_PART_END   3u
 
-static float prv_get_f32(const uint8_t *p)
-{
-    const uint32_t bits = lloc_le_get_u32(p);
-    float f;
-    (void)memcpy(&f, &bits, sizeof f);
-    return f;
-}
-
-static void prv_put_f32(uint8_t *p, float f)
-{
-    uint32_t bits;
-    (void)memcpy(&bits, &f, sizeof bits);
-    lloc_le_put_u32(p, bits);
-}
-
 static uint32_t prv_cells(uint32_t nx, uint32_t ny) { return nx * ny; }
 
 uint32_t lloc_map_store_payload_len(uint32_t n_lines, uint32_t nx, uint32_t ny, uint32_t n_ids)
@@ -118,9 +103,9 @@ static lloc_status_t prv_check_bank(lloc_map_store_t *st, uint8_t bank, lloc_map
     out->nx = lloc_le_get_u16(b + PRV_H_NX);
     out->ny = lloc_le_get_u16(b + PRV_H_NY);
     out->n_ids = lloc_le_get_u32(b + PRV_H_NIDS);
-    out->x0_m = prv_get_f32(b + PRV_H_X0);
-    out->y0_m = prv_get_f32(b + PRV_H_Y0);
-    out->cell_m = prv_get_f32(b + PRV_H_CELL);
+    out->x0_m = lloc_le_get_f32(b + PRV_H_X0);
+    out->y0_m = lloc_le_get_f32(b + PRV_H_Y0);
+    out->cell_m = lloc_le_get_f32(b + PRV_H_CELL);
     out->stream_crc = lloc_le_get_u32(b + PRV_H_STRCRC);
     out->stream_len = lloc_le_get_u32(b + PRV_H_STRLEN);
     if (lloc_le_get_u16(b + PRV_H_SEGSIZE) != sizeof(lloc_segment_t)) {
@@ -316,7 +301,7 @@ static lloc_status_t prv_item(lloc_map_store_t *st, uint8_t part)
     if (part == PRV_PART_LINES) {
         lloc_real_t row[LLOC_MAP_ROW_N];
         for (unsigned i = 0; i < LLOC_MAP_ROW_N; ++i) {
-            row[i] = (lloc_real_t)prv_get_f32(st->acc + (size_t)(4u * i));
+            row[i] = (lloc_real_t)lloc_le_get_f32(st->acc + (size_t)(4u * i));
         }
         lloc_segment_t seg;
         const lloc_status_t s = lloc_map_segment_from_row(row, &seg);
@@ -427,9 +412,9 @@ lloc_status_t lloc_map_store_commit(lloc_map_store_t *st)
     lloc_le_put_u16(h + PRV_H_NX, st->up.nx);
     lloc_le_put_u16(h + PRV_H_NY, st->up.ny);
     lloc_le_put_u32(h + PRV_H_NIDS, st->up.n_ids);
-    prv_put_f32(h + PRV_H_X0, st->up.x0_m);
-    prv_put_f32(h + PRV_H_Y0, st->up.y0_m);
-    prv_put_f32(h + PRV_H_CELL, st->up.cell_m);
+    lloc_le_put_f32(h + PRV_H_X0, st->up.x0_m);
+    lloc_le_put_f32(h + PRV_H_Y0, st->up.y0_m);
+    lloc_le_put_f32(h + PRV_H_CELL, st->up.cell_m);
     lloc_le_put_u32(h + PRV_H_PAYLEN, pay);
     /* the CRC of the payload as staged: a write the flash did not keep fails the read-back check */
     lloc_le_put_u32(h + PRV_H_PAYCRC, st->pcrc);
