@@ -151,7 +151,8 @@ DEVIATIONS = {
     "21.15": (["firmware/drivers/src/config_store.c", "firmware/drivers/src/map_store.c",
                "firmware/drivers/src/params.c", "firmware/core/src/localizer_fx_real.c",
                "firmware/core/src/wire_fx.c", "firmware/core/src/cfg_fx.c",
-               "firmware/drivers/include/lineloc/f32i.h", "firmware/drivers/src/f32i.c"],
+               "firmware/drivers/include/lineloc/f32i.h", "firmware/drivers/src/f32i.c",
+               "firmware/drivers/include/lineloc/le_bytes.h"],
               "Byte-wise storage: `memcpy` between a typed field (`uint16_t`, `float`) and a byte "
               "buffer (`unsigned char`, `uint8_t`) of the flash bank or the parameter table, the "
               "defined way to read and write a value at any alignment; the size is the field's "

@@ -668,6 +668,16 @@ static bool prv_beams_init(const prv_input_t *in, prv_beams_t *bm, lloc_real_t *
     return true;
 }
 
+/* The first set bit at or after *j among bits[0 .. n); false when there is none. */
+static bool prv_next_bit(const uint32_t *bits, uint32_t n, uint32_t *j)
+{
+    const size_t k = lloc_bits_next(bits, *j, n);
+    if (k >= n) {
+        return false;
+    }
+    *j = (uint32_t)k;
+    return true;
+}
 
 /* A line the cull found usable in this same call: its fields without the checks. */
 static void prv_mraw_load(const lloc_segment_t *s, prv_mraw_t *g)
@@ -700,7 +710,7 @@ static bool prv_score_segments(const prv_input_t *in, const lloc_pose_t *p, lloc
         const lloc_real_t alpha_s = lloc_wrap_pi(sg.psi_rad + p->theta_rad);
         lloc_real_t acc = LLOC_R(0.0);
         const uint32_t n_map = map->n < LLOC_CFG_MAX_MAP_LINES ? map->n : LLOC_CFG_MAX_MAP_LINES;
-        for (size_t j = lloc_bits_next(near, 0u, n_map); j < n_map; j = lloc_bits_next(near, j + 1u, n_map)) {
+        for (uint32_t j = 0u; prv_next_bit(near, n_map, &j); ++j) {
             if (!prv_spend(wk, 1u)) {
                 return false;
             }
@@ -779,7 +789,7 @@ static prv_res_t prv_score_beams(const prv_input_t *in, prv_beams_t *bm, const u
     const lloc_real_t cstep = LLOC_COS(step), sstep = LLOC_SIN(step);
     const lloc_real_t max_through = in->cfg->max_through_share * (lloc_real_t)bm->n_sampled;
     const uint32_t n_map = in->map->n < LLOC_CFG_MAX_MAP_LINES ? in->map->n : LLOC_CFG_MAX_MAP_LINES;
-    for (size_t j = lloc_bits_next(near, 0u, n_map); j < n_map; j = lloc_bits_next(near, j + 1u, n_map)) {
+    for (uint32_t j = 0u; prv_next_bit(near, n_map, &j); ++j) {
         prv_mraw_t g;
         prv_mraw_load(&lloc_map_lines(in->map)[j], &g);  /* near[] holds only usable lines */
         if (!prv_wall_beams(in, bm, &g, cstep, sstep, wk)) {
