@@ -278,6 +278,10 @@ $(FIXED_DIR)/compare_match_f64: tools/fixed/compare_match.c tools/common/clf.c $
 fixed-compare-match: $(FIXED_DIR)/compare_match_f64
 	@mkdir -p docs/results
 	@$(FIXED_DIR)/compare_match_f64 $(CSAIL_CLF) docs/results/fixed-match.md
+# the growth's put-off refits against a refit every inlier, bit for bit (docs/fixed-point.md)
+.PHONY: fixed-lazy-check
+fixed-lazy-check:
+	@sh tools/fixed/lazy_check.sh $(FIXED_DIR)/lazy $(CSAIL_CLF)
 .PHONY: fixed-compare fixed-m3
 fixed-compare: $(FIXED_DIR)/compare_lines_f64 $(FIXED_DIR)/compare_lines_f32
 	@mkdir -p docs/results
@@ -312,11 +316,14 @@ $(FX_BENCH_DIR)/scans.h: tools/fixed/gen_m3_scans.py
 	$(SAY) "  GEN $@"
 	$(Q)PYTHONPATH=host $(PY) tools/fixed/gen_m3_scans.py $(CSAIL_CLF) $@ --stride 20
 $(FX_BENCH_DIR)/obj/tools/fixed/bench_m3.o: $(FX_BENCH_DIR)/scans.h
+# FX_BENCH_DEFS: more -D options for these images (a build directory of its own: the objects do
+# not depend on them), e.g. -DLLOC_CFG_FX_LINES_LAZY_REFIT=1 for the put-off refits in the C8's build
+FX_BENCH_DEFS ?=
 $(FX_BENCH_DIR)/obj/%.o: %.c
 	@mkdir -p $(dir $@)
 	$(SAY) "  CC  $@"
 	$(Q)$(ARM_PREFIX)gcc $(WARN) -mcpu=cortex-m3 -mthumb -mfloat-abi=soft -include firmware/ports/stm32f1/f1_caps.h \
-	    -Os -g -ffunction-sections -fdata-sections -fno-common $(INC) -Itests/target \
+	    $(FX_BENCH_DEFS) -Os -g -ffunction-sections -fdata-sections -fno-common $(INC) -Itests/target \
 	    -DBENCH_SCANS_H='"$(abspath $(FX_BENCH_DIR)/scans.h)"' -MMD -MP -c $< -o $@
 $(FX_BENCH_DIR)/obj/qemu_startup.o: tests/target/qemu_startup.s
 	@mkdir -p $(dir $@)

@@ -11,6 +11,11 @@ equal byte for byte: every cycle's pose, P, flags, segments, pairs and update re
 Integer arithmetic has no libm excuse; a difference would be undefined or implementation-defined
 behaviour, or a type-width bug. A second check makes the comparison meaningful: lines are fused in
 most cycles and nothing saturated (an all-zero output would also be "equal").
+
+The CB's image (qemu_fixed_m3_cb.elf: the speed build of the STM32F103CB, the fixed core `make
+firmware` ships, with the growth's refits put off, LLOC_CFG_FX_LINES_LAZY_REFIT) is compared with
+the same host program (the C8's size build, a refit after every inlier): the two builds give the
+same bytes on the M3 (docs/fixed-point.md, "The growth's put-off refits").
 """
 
 from __future__ import annotations
@@ -43,13 +48,13 @@ def _target_dir() -> Path:
     return ROOT / os.environ.get("BUILD", "build") / "target"
 
 
-@pytest.fixture(scope="module")
-def programs() -> tuple[Path, Path]:
+@pytest.fixture(scope="module", params=["qemu_fixed_m3.elf", "qemu_fixed_m3_cb.elf"], ids=["c8", "cb"])
+def programs(request: pytest.FixtureRequest) -> tuple[Path, Path]:
     why = q.qemu_available()
     if why is not None:
         pytest.skip(why)
     tdir = _target_dir()
-    elf, host = tdir / "qemu_fixed_m3.elf", tdir / "fixed_host"
+    elf, host = tdir / request.param, tdir / "fixed_host"
     if shutil.which("arm-none-eabi-gcc") is None:
         if not (elf.is_file() and host.is_file()):
             pytest.skip("arm-none-eabi-gcc not installed (tools/bootstrap.sh --cross)")

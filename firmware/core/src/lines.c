@@ -762,6 +762,7 @@ static bool prv_chord_split(const lloc_lines_work_t *w, size_t s, size_t e, lloc
 #define LLOC_LINES_FLOW_GAP2 lloc_real_t
 #define LLOC_LINES_FLOW_DYNAMIC 1
 #define LLOC_LINES_FLOW_NOINLINE
+#define LLOC_LINES_FLOW_LAZY 0 /* every inlier refits: no bound on the float fit's rounding is kept */
 #include "lines_flow_priv.h"
 
 /* ---- split and merge: lines_flow_priv.h (prv_chord_split above it) ------------------------ */

@@ -22,6 +22,12 @@
  *   LLOC_LINES_FLOW_DYNAMIC  1 when the dynamic threshold is in the build
  *   LLOC_LINES_FLOW_NOINLINE the attribute of the functions kept out of line (the fixed build's
  *                            LLOC_FX_NOINLINE: its speed and the F103 stack; empty for float)
+ *   LLOC_LINES_FLOW_LAZY     1 when the build puts off the growth's refits (then also
+ *                            LLOC_LINES_FLOW_LAZY_T, its state, and prv_lazy_start(fit, lz, s, l,
+ *                            last), prv_lazy_in(lz, w, s, l, last, thr, p), prv_lazy_add(fit, lz,
+ *                            s, l, p), prv_lazy_end(lz, w, s, l, last) on the seed's sums s, line
+ *                            l and last inlier: prv_lsq_grow's decisions and line as if every
+ *                            inlier were refitted); 0: every inlier refits
  * and defines these static functions, the numeric interface:
  *   prv_sums_reset(s, o), prv_sums_add(s, p)  the sums emptied (o: an origin near the points,
  *                            where the build needs one), one point added
@@ -257,23 +263,39 @@ static LLOC_LINES_FLOW_NOINLINE bool prv_lsq_seed(const LLOC_LINES_FLOW_CFG *cfg
 }
 
 /* Grow a seed over the points after from: each inlier refits the line from the running sums; a
- * jump of more than max_gap from the last inlier, or more than max_skip outliers in a row, end it. */
+ * jump of more than max_gap from the last inlier, or more than max_skip outliers in a row, end it.
+ * With LLOC_LINES_FLOW_LAZY (the fixed build) the build may put a refit off while it proves that
+ * the refitted line would take the same decision on the next point; its prv_lazy_* give the
+ * decisions, sums and final line of refitting after every inlier (lines_fx.c). */
 static LLOC_LINES_FLOW_NOINLINE void prv_lsq_grow(const LLOC_LINES_FLOW_CFG *cfg, LLOC_LINES_FLOW_WORK *w, size_t from,
                                                   size_t n_pts, prv_seed_t *sd)
 {
     const LLOC_LINES_FLOW_GAP2 g2 = prv_gap2_max(cfg);
     size_t skip = 0;
+#if LLOC_LINES_FLOW_LAZY
+    LLOC_LINES_FLOW_LAZY_T lz;
+    prv_lazy_start(cfg->fit, &lz, &sd->s, &sd->l, sd->last);
+#endif
     for (size_t j = from; j < n_pts; ++j) {
         const LLOC_LINES_FLOW_POINT p = w->pt[j];
-        if (prv_dist(&sd->l, p) <= sd->thr) {
+#if LLOC_LINES_FLOW_LAZY
+        const bool in = prv_lazy_in(&lz, w, &sd->s, &sd->l, sd->last, sd->thr, p);
+#else
+        const bool in = prv_dist(&sd->l, p) <= sd->thr;
+#endif
+        if (in) {
             if (prv_gap2(p, w->pt[sd->last]) > g2) {
                 break;  /* too far from its neighbour: the segment ends */
             }
             prv_sums_add(&sd->s, p);
+#if LLOC_LINES_FLOW_LAZY
+            prv_lazy_add(cfg->fit, &lz, &sd->s, &sd->l, p);
+#else
             LLOC_LINES_FLOW_LINE ln;
             if (prv_sums_line(cfg->fit, &sd->s, &ln)) {
                 sd->l = ln;
             }
+#endif
             lloc_bits_set(w->bits, j);
             sd->last = j;
             skip = 0;
@@ -281,6 +303,9 @@ static LLOC_LINES_FLOW_NOINLINE void prv_lsq_grow(const LLOC_LINES_FLOW_CFG *cfg
             break;
         }
     }
+#if LLOC_LINES_FLOW_LAZY
+    prv_lazy_end(&lz, w, &sd->s, &sd->l, sd->last);  /* sd->l: the line of refitting after every inlier */
+#endif
 }
 
 /*

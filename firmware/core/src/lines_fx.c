@@ -1635,6 +1635,301 @@ static bool prv_chord_split(const lloc_lines_fx_work_t *w, size_t s, size_t e, l
 }
 #endif /* LLOC_CFG_LINES_SPLIT_MERGE */
 
+#if LLOC_CFG_FX_LINES_LAZY_REFIT
+/*
+ * ---- the growth's put-off refits (docs/fixed-point.md, "The growth's put-off refits") --------
+ *
+ * prv_lsq_grow refits the TLS line after every inlier and decides the next point by d <= thr on
+ * that line. Here the line of the last refit, the reference (centroid c0, unit normal u0,
+ * h0 = lambda_max - lambda_min of its scatter C0), is kept while a bound proves that the line of
+ * the current sums decides the next point the same way. In u0's frame (t along the line, s across
+ * it, both from c0) the m inliers added since the reference, q_i = (t_i, s_i), change the scatter
+ * by C - C0 = sum q_i q_i' - (sum q_i)(sum q_i)' / n (n points now: the parallel axes), and so the
+ * direction w = (Cxx - Cyy, 2 Cxy) = (lambda_max - lambda_min)(cos 2phi, sin 2phi), which is
+ * (h0, 0) in that frame, by (T, S: the sums of t and s)
+ *   along w0:  D_par  = (sum t^2 - T^2 / n) - (sum s^2 - S^2 / n) >= -sum s^2   (Cauchy-Schwarz)
+ *   across it: |D_perp| = |2 sum t s - 2 T S / n| <= 2 |sum t s| + 2 |T| |S| / n.
+ * Where den = h0 - sum s^2 > 0 the line turned by at most dpsi = atan2(|D_perp|, h0 + D_par) / 2
+ * <= |D_perp| / (2 den) and its centroid moved across it by |S| / n, so for a point p at |p - c|
+ * from the new centroid |d_now(p) - d_ref(p)| <= dpsi |p - c| + |S| / n. A point whose d_ref is
+ * beyond thr by more than that, and 1/16 mm for the roundings (the reference's and the refit's
+ * distances are each within 2^-10 mm of their exact values: 2^-28.6 rad at 2^18.5 mm), is decided
+ * without the refit; any other point gets the refit, which becomes the reference. den above 2^-38
+ * of the trace also proves that each refit put off would have found a line (|w| >= den, and
+ * prv_line_from_moments asks for 2^-46 of the trace, prv_h_above): the line refitted when the
+ * growth ends is the one of refitting every inlier. Where a refit fails (an isotropic cloud; no
+ * scan has one) the inliers since the reference are refitted one by one as prv_lsq_grow does, and
+ * the rest of the growth refits every inlier. The slope fit (its line is not the scatter's axis)
+ * refits every inlier.
+ *
+ * Arithmetic: t, s in Q8 mm (|t| < 2^26.5 for int32 Q14 points; an inlier's |s| <= thr + 1 unit,
+ * thr <= 5000 mm < 2^20.3), at most PRV_LAZY_MAX_M inliers a reference: the sums and products
+ * below 2^62 in int64. Each rounded t, s is within 0.75 of a unit of its value in the exact frame
+ * (0.5 the rounding, 0.25 the reference's direction error), which moves a point's s^2 by at most
+ * 1.5 |s| + 0.6 and its t s by 0.75 (|t| + |s|) + 0.6 (the sums es, e1 bound them), T and S by
+ * 0.75 m; the frame's direction error moves D_par and D_perp by 2^-27.6 |C - C0| <= 2^-26.6 sum
+ * |q|^2 (sum t^2 + s^2: sr). Every such term is added against the proof; the last test,
+ * num |p - c| < 2 den g, is exact (96-bit products).
+ */
+#define PRV_LAZY_MAX_M 256u  /* inliers a reference may lag (the sums' bounds above) */
+#define PRV_LAZY_EPS8 16     /* 1/16 mm in Q8: the roundings' allowance on a distance */
+
+typedef struct {
+    int64_t e0;       /* t . c0 of the reference, Q44 (its line's c is u0 . c0) */
+    int64_t h_lb;     /* h0 in Q16 mm^2, rounded down (held at 2^61) */
+    int64_t tr_ub;    /* the trace of C0 in Q16 mm^2, rounded up (at most 2^61 + 1: else no proof) */
+    int64_t sp;       /* sum t s (Q16) */
+    int64_t ss2;      /* sum s^2 (Q16) */
+    int64_t sr;       /* sum t^2 + s^2 (Q16) */
+    int64_t st;       /* T = sum t (Q8) */
+    int64_t ss;       /* S = sum s (Q8) */
+    int64_t e1;       /* sum 2 (|t| + |s| + 1): the roundings of t s and s^2 (Q16) */
+    /* the figures the next point's test shares (prv_lazy_state) */
+    int64_t dct;      /* round(T / n), the centroid's move along the line (Q8) */
+    uint64_t num;     /* |D_perp| from above (Q16) */
+    uint64_t den2;    /* 2 den (Q16; 0: no proof) */
+    uint32_t qs;      /* |S| / n from above, Q8 */
+    int32_t s8;       /* the last point's s and t, when have_ts */
+    int32_t t8;
+    size_t ref_last;  /* the last inlier at the reference */
+    uint32_t m;       /* inliers since the reference */
+    bool have_ts;     /* s8, t8 are the point being decided, in this reference's frame */
+    bool proof;       /* the reference's trace fits (tr_ub) */
+    bool every;       /* refit every inlier: the slope fit, or after a refit found no line */
+} prv_fx_lazy_t;
+
+/* v 2^e for a non-negative v < 2^32 (e < 0: rounded down), held at 2^61 */
+static int64_t prv_lazy_pow2(uint32_t v, int32_t e)
+{
+    const int64_t cap = (int64_t)((uint64_t)1u << 61);
+    if (e < 0) {
+        return e <= -32 ? 0 : (int64_t)(v >> (unsigned)(-e));
+    }
+    return (e > 29 || ((uint64_t)v << (unsigned)e) >= (uint64_t)cap) ? cap : (int64_t)((uint64_t)v << (unsigned)e);
+}
+
+/* the trace of the scatter from above, Q16 (tr: n times it in Q28, < 2^96): the top 32 bits of
+ * tr rounded up, over n rounded up */
+static int64_t prv_lazy_trace(lloc_fx_i128_t tr, uint32_t n)
+{
+    const unsigned b = lloc_fx_u128_bitlen(tr);
+    const unsigned k = b > 32u ? b - 32u : 0u;
+    const uint64_t top = lloc_fx_u128_shr_hot(tr, k).lo + 1u;  /* > tr / 2^k, <= 2^32 */
+    return prv_lazy_pow2((uint32_t)((top + n - 1u) / n), (int32_t)k - 12) + 1;
+}
+
+/* round(v / n) for |v| < 2^35: one hardware division where the dividend fits 32 bits */
+static int64_t prv_lazy_div(int64_t v, uint32_t n)
+{
+    const uint64_t a = (v < 0 ? (uint64_t)0u - (uint64_t)v : (uint64_t)v) + (uint64_t)(n / 2u);
+    const uint64_t q = (a >> 32) == 0u ? (uint64_t)((uint32_t)a / n) : lloc_fx_udiv64_u32(a, n);
+    return v < 0 ? -(int64_t)q : (int64_t)q;
+}
+
+LLOC_FX_ALWAYS_INLINE uint64_t prv_lazy_abs(int64_t v) { return v < 0 ? (uint64_t)0u - (uint64_t)v : (uint64_t)v; }
+
+/* The figures of the next point's test from the sums, for n points (the comment above) */
+static LLOC_FX_NOINLINE void prv_lazy_state(prv_fx_lazy_t *lz, uint32_t n)
+{
+    const uint32_t as = (uint32_t)prv_lazy_abs(lz->ss);  /* < 2^28.3 */
+    lz->qs = (as + n - 1u) / n + 1u;                      /* >= (|S| + 0.75 m) / n */
+    lz->dct = prv_lazy_div(lz->st, n);
+    const int64_t frame = (int64_t)((uint64_t)lz->sr >> 26) + 1;  /* sr >= 0 */
+    /* h0 + D_par from below: h0 - sum s^2, less the roundings of s^2 and the frame's */
+    const int64_t den = lz->h_lb - lz->ss2 - lz->e1 - frame;
+    const bool ok = den > 0 && den > (int64_t)((uint64_t)(lz->tr_ub + lz->sr + lz->e1) >> 38);  /* each >= 0 */
+    lz->den2 = ok ? 2u * (uint64_t)den : 0u;
+    /* |D_perp| from above: 2 |sum t s| with its roundings, 2 (|T| + m) (|S| + m) / n, the frame */
+    lz->num = 2u * prv_lazy_abs(lz->sp) + (uint64_t)lz->e1 + 2u * (prv_lazy_abs(lz->st) + lz->m) * lz->qs + (uint64_t)frame;
+}
+
+/* The line of the sums s (a refit, as prv_sums_line's) into *l, and it the reference; false (l
+ * and the reference untouched) when there is none */
+static LLOC_FX_NOINLINE bool prv_lazy_ref(prv_fx_lazy_t *lz, const prv_fx_sums_t *s, prv_fx_line_t *l)
+{
+    if (s->n < 2u) {
+        return false;
+    }
+    prv_fx_mom_t mo;
+    prv_moments(s, &mo);
+    prv_fx_h_t h;
+    prv_fx_line_t ln;
+    if (!prv_line_from_moments(LLOC_LINES_FIT_TLS, s, &mo, &ln, &h)) {
+        return false;
+    }
+    *l = ln;
+    /* n h0 >= (hn - 2) 2^shift in Q28 (hn >= 2^30 is floor(|(u, v)|) of the 31-bit direction,
+     * each component within half a unit: prv_norm2), so h0 >= floor((hn - 2) / n) 2^(shift - 12)
+     * in Q16 */
+    lz->h_lb = prv_lazy_pow2((h.hn - 2u) / s->n, h.shift - 12);
+    lz->tr_ub = prv_lazy_trace(lloc_fx_i128_add_hot(mo.m[PRV_MA], mo.m[PRV_MC]), s->n);
+    lz->proof = lz->tr_ub <= (int64_t)((uint64_t)1u << 61);
+    lz->e0 = prv_dot_mean(-ln.ny, ln.nx, s);  /* t = (-ny, nx) */
+    lz->sp = 0;
+    lz->ss2 = 0;
+    lz->sr = 0;
+    lz->st = 0;
+    lz->ss = 0;
+    lz->e1 = 0;
+    lz->m = 0u;
+    lz->have_ts = false;
+    return true;
+}
+
+/* p in the reference's frame, Q8 mm: s = u0 . p - u0 . c0, t = t0 . p - t0 . c0 */
+LLOC_FX_ALWAYS_INLINE void prv_lazy_ts(prv_fx_lazy_t *lz, const prv_fx_line_t *l, lloc_fx_point_t p)
+{
+    int64_t pv[2];
+    prv_line_frame(l, p, pv);  /* each below 2^61.5, as c and e0: the differences fit */
+    lz->s8 = (int32_t)lloc_fx_rshr64_hot(pv[0] - l->c, 36u);
+    lz->t8 = (int32_t)lloc_fx_rshr64_hot(pv[1] - lz->e0, 36u);
+    lz->have_ts = true;
+}
+
+/* a b as hi 2^64 + lo, for b < 2^32 */
+LLOC_FX_ALWAYS_INLINE bool prv_lazy_less(uint64_t a, uint32_t b, uint64_t c, uint32_t d)
+{
+    const uint64_t al = (uint64_t)(uint32_t)a * b;
+    const uint64_t ah = (a >> 32) * b;
+    const uint64_t cl = (uint64_t)(uint32_t)c * d;
+    const uint64_t ch = (c >> 32) * d;
+    /* a b = ah 2^32 + al and c d = ch 2^32 + cl: compare the high parts, then the rest */
+    const uint64_t lo1 = al + (ah << 32);
+    const uint64_t hi1 = (ah >> 32) + (lo1 < al ? 1u : 0u);
+    const uint64_t lo2 = cl + (ch << 32);
+    const uint64_t hi2 = (ch >> 32) + (lo2 < cl ? 1u : 0u);
+    return hi1 < hi2 || (hi1 == hi2 && lo1 < lo2);
+}
+
+/* The decision on p of the line of the current sums, from the reference *l and the figures of
+ * prv_lazy_state: 1 in, -1 out, 0 not proven */
+static LLOC_FX_NOINLINE int prv_lazy_decide(prv_fx_lazy_t *lz, const prv_fx_line_t *l, lloc_fx_point_t p, lloc_q18_14_t thr)
+{
+    prv_lazy_ts(lz, l, p);
+    if (lz->den2 == 0u) {
+        return 0;
+    }
+    const uint64_t d8 = prv_lazy_abs(lz->s8);
+    /* |p - c| from above: along the line from the moved centroid, across it |s| + |S| / n, and the
+     * roundings (< 2^28.2) */
+    const uint32_t r = (uint32_t)(prv_lazy_abs((int64_t)lz->t8 - lz->dct) + d8 + lz->qs + 5u);
+    const uint64_t cs = (uint64_t)lz->qs + PRV_LAZY_EPS8;  /* |S| / n and the allowance */
+    const uint64_t lo = (uint64_t)((uint32_t)thr >> 6);         /* thr (> 0) rounded down, Q8 */
+    const uint64_t hi = (uint64_t)(((uint32_t)thr + 63u) >> 6); /* up */
+    int dec;
+    uint64_t g;
+    if (d8 + cs < lo) {
+        dec = 1;  /* in: d_ref + M <= thr */
+        g = lo - d8 - cs;
+    } else if (d8 > hi + cs) {
+        dec = -1;  /* out: d_ref - M > thr */
+        g = d8 - hi - cs;
+    } else {
+        return 0;
+    }
+    /* M - cs = dpsi |p - c| <= num r / den2 < g (g < 2^27) */
+    return prv_lazy_less(lz->num, r, lz->den2, (uint32_t)g) ? dec : 0;
+}
+
+/* Each inlier after the reference (the set bits of (ref_last, last]) refitted in turn, as
+ * prv_lsq_grow does: *l the line that gives; from now on every inlier refits */
+static LLOC_FX_NOINLINE void prv_lazy_replay(prv_fx_lazy_t *lz, const lloc_lines_fx_work_t *w, const prv_fx_sums_t *s,
+                                             prv_fx_line_t *l, size_t last)
+{
+    prv_fx_sums_t r = *s;
+    for (size_t k = lz->ref_last + 1u; k <= last; ++k) {
+        if (lloc_bits_get(w->bits, k)) {
+            prv_sums_sub(&r, w->pt[k]);
+        }
+    }
+    for (size_t k = lz->ref_last + 1u; k <= last; ++k) {
+        if (lloc_bits_get(w->bits, k)) {
+            prv_sums_add(&r, w->pt[k]);
+            prv_fx_line_t ln;
+            if (prv_sums_line(LLOC_LINES_FIT_TLS, &r, &ln)) {
+                *l = ln;
+            }
+        }
+    }
+    lz->every = true;
+}
+
+/* The refit put off: *l the line of the current sums, the new reference (or the replay) */
+static void prv_lazy_rebase(prv_fx_lazy_t *lz, const lloc_lines_fx_work_t *w, const prv_fx_sums_t *s, prv_fx_line_t *l,
+                            size_t last)
+{
+    if (prv_lazy_ref(lz, s, l)) {
+        lz->ref_last = last;
+    } else {
+        prv_lazy_replay(lz, w, s, l, last);
+    }
+}
+
+/* The seed's line is the one of its sums (prv_seed_refit): the first reference */
+static void prv_lazy_start(uint8_t fit, prv_fx_lazy_t *lz, const prv_fx_sums_t *s, prv_fx_line_t *l, size_t last)
+{
+    lz->ref_last = last;
+    lz->m = 0u;
+    lz->have_ts = false;
+    lz->proof = false;
+    lz->every = fit != LLOC_LINES_FIT_TLS || !prv_lazy_ref(lz, s, l);
+}
+
+static bool prv_lazy_in(prv_fx_lazy_t *lz, const lloc_lines_fx_work_t *w, const prv_fx_sums_t *s, prv_fx_line_t *l, size_t last,
+                        lloc_q18_14_t thr, lloc_fx_point_t p)
+{
+    lz->have_ts = false;
+    if (!lz->every && lz->m != 0u) {
+        if (lz->proof && lz->m < PRV_LAZY_MAX_M) {
+            const int dec = prv_lazy_decide(lz, l, p, thr);
+            if (dec != 0) {
+                return dec > 0;
+            }
+        }
+        prv_lazy_rebase(lz, w, s, l, last);  /* the reference moves: p's s, t are taken again */
+    }
+    return prv_dist(l, p) <= thr;  /* the line of the current sums, or (every) prv_lsq_grow's */
+}
+
+/* p joined the sums s */
+static void prv_lazy_add(uint8_t fit, prv_fx_lazy_t *lz, const prv_fx_sums_t *s, prv_fx_line_t *l, lloc_fx_point_t p)
+{
+    if (lz->every) {
+        prv_fx_line_t ln;
+        if (prv_sums_line(fit, s, &ln)) {
+            *l = ln;
+        }
+        return;
+    }
+    if (!lz->have_ts) {
+        prv_lazy_ts(lz, l, p);
+    }
+    const int64_t t8 = lz->t8;
+    const int64_t s8 = lz->s8;
+    const int64_t tt = t8 * t8;
+    const int64_t ss = s8 * s8;
+    lz->sp += t8 * s8;
+    lz->ss2 += ss;
+    lz->sr += tt + ss;
+    lz->st += t8;
+    lz->ss += s8;
+    lz->e1 += (int64_t)(2u * (prv_lazy_abs(t8) + prv_lazy_abs(s8) + 1u));
+    lz->m++;
+    prv_lazy_state(lz, s->n);
+}
+
+static void prv_lazy_end(prv_fx_lazy_t *lz, const lloc_lines_fx_work_t *w, const prv_fx_sums_t *s, prv_fx_line_t *l, size_t last)
+{
+    if (!lz->every && lz->m != 0u) {
+        prv_lazy_rebase(lz, w, s, l, last);
+    }
+}
+#define LLOC_LINES_FLOW_LAZY 1
+#define LLOC_LINES_FLOW_LAZY_T prv_fx_lazy_t
+#else
+#define LLOC_LINES_FLOW_LAZY 0
+#endif /* LLOC_CFG_FX_LINES_LAZY_REFIT */
+
 /* prv_emit, prv_select, prv_lsq_seed, prv_lsq_grow, prv_lsq; prv_split_merge */
 #define LLOC_LINES_FLOW_CFG lloc_lines_fx_cfg_t
 #define LLOC_LINES_FLOW_WORK lloc_lines_fx_work_t

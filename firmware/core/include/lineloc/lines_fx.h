@@ -47,6 +47,13 @@
 #ifndef LLOC_CFG_FX_LINES_SLOPE_FIT /* lines.fit 1, the paper's eqs. 19-20 (default 0, TLS) */
 #define LLOC_CFG_FX_LINES_SLOPE_FIT 1
 #endif
+/* Not a feature but a speed-up with the same results (docs/fixed-point.md, "The growth's put-off
+ * refits"): 1 (the default) lets the LSQ growth skip the refit after an inlier while a bound proves
+ * that the refit could not change the next decision; 0 refits after every inlier, as the float
+ * build does (tools/fixed/lines_fx_fingerprint.c compares the two). */
+#ifndef LLOC_CFG_FX_LINES_LAZY_REFIT
+#define LLOC_CFG_FX_LINES_LAZY_REFIT 1
+#endif
 
 #ifdef __cplusplus
 extern "C" {
