@@ -5,7 +5,7 @@
  * inlier, the float build's loop), on the same seed and points: the inliers' bits, the last
  * inlier, the sums and the line must be equal bit for bit, on
  *   - random walls with noise, outliers, corners and gaps, at ranges up to 120 m, with thresholds
- *     from 1 mm to 5 m;
+ *     from 1 mm to 5 m; one in four a zigzag about the line at 0.8 to 1.05 thresholds;
  *   - points placed on purpose at the threshold of the line of refitting every inlier (thr and
  *     thr +- a few Q14 units): the decisions a bound cannot prove;
  *   - walls longer than PRV_LAZY_MAX_M inliers, and the slope fit (which refits every inlier);
@@ -103,8 +103,9 @@ static void t_cfg(lloc_lines_fx_cfg_t *cfg, uint32_t max_skip, double max_gap_mm
     cfg->max_gap_mm_q14 = T_Q14(max_gap_mm);
 }
 
-/* n points of a wall from (x0, y0) along direction a, spacing dl, noise sigma; an outlier with
- * probability p_out, a corner (the direction turned by turn) after point corner */
+/* n points of a wall from (x0, y0) along direction a, spacing dl, noise sigma (a negative sigma: a
+ * zigzag of |sigma|); an outlier with probability p_out, a corner (the direction turned by turn)
+ * after point corner */
 static void t_wall(lloc_rng_t *rng, size_t n, double x0, double y0, double a, double dl, double sigma, double p_out, size_t corner,
                    double turn)
 {
@@ -117,6 +118,11 @@ static void t_wall(lloc_rng_t *rng, size_t n, double x0, double y0, double a, do
         x += dl * cos(a);
         y += dl * sin(a);
         double off = sigma * lloc_rng_normal(rng);
+        if (sigma < 0.0) {
+            /* a zigzag: alternately -sigma and +sigma times 0.8 .. 1.05 off the line (the largest
+             * sum s^2 and cross terms a wall of inliers can have) */
+            off = ((j & 1u) ? sigma : -sigma) * lloc_rng_range(rng, 0.8, 1.05);
+        }
         if (lloc_rng_uniform(rng) < p_out) {
             off += lloc_rng_range(rng, -10.0, 10.0) * (sigma + 5.0);
         }
@@ -139,9 +145,10 @@ static void test_lazy_random_walls(void **state)
         const size_t n = 20u + (size_t)(lloc_rng_u64(&rng) % 300u);
         const double r = lloc_rng_range(&rng, 400.0, 120000.0);
         const double b = lloc_rng_range(&rng, -3.14159, 3.14159);
+        /* one wall in four a zigzag at the threshold (a negative sigma: t_wall) */
+        const double sigma = (it % 4u) == 3u ? -thr : thr * lloc_rng_range(&rng, 0.0, 0.6);
         t_wall(&rng, n, r * cos(b), r * sin(b), lloc_rng_range(&rng, -3.14159, 3.14159), lloc_rng_range(&rng, 2.0, 80.0),
-               thr * lloc_rng_range(&rng, 0.0, 0.6), lloc_rng_range(&rng, 0.0, 0.1), (size_t)(lloc_rng_u64(&rng) % n),
-               lloc_rng_range(&rng, -2.0, 2.0));
+               sigma, lloc_rng_range(&rng, 0.0, 0.1), (size_t)(lloc_rng_u64(&rng) % n), lloc_rng_range(&rng, -2.0, 2.0));
         grown += t_compare(&cfg, 10u, n, T_Q14(thr));
     }
     assert_true(grown > 100000u);  /* the walls grew: the comparisons are not of empty growths */
