@@ -1685,7 +1685,7 @@ typedef struct {
     int64_t ss;       /* S = sum s (Q8) */
     int64_t e1;       /* sum 2 (|t| + |s| + 1): the roundings of t s and s^2 (Q16) */
     /* the figures the next point's test shares (prv_lazy_state) */
-    int64_t dct;      /* round(T / n), the centroid's move along the line (Q8) */
+    int32_t dct;      /* round(T / n), the centroid's move along the line (Q8; |.| < 2^26.5) */
     uint64_t num;     /* |D_perp| from above (Q16) */
     uint64_t den2;    /* 2 den (Q16; 0: no proof) */
     uint32_t qs;      /* |S| / n from above, Q8 */
@@ -1733,7 +1733,7 @@ static LLOC_FX_NOINLINE void prv_lazy_state(prv_fx_lazy_t *lz, uint32_t n)
 {
     const uint32_t as = (uint32_t)prv_lazy_abs(lz->ss);  /* < 2^28.3 */
     lz->qs = (as + n - 1u) / n + 1u;                      /* >= (|S| + 0.75 m) / n */
-    lz->dct = prv_lazy_div(lz->st, n);
+    lz->dct = (int32_t)prv_lazy_div(lz->st, n);  /* |T| / n <= max |t| < 2^26.5 */
     const int64_t frame = (int64_t)((uint64_t)lz->sr >> 26) + 1;  /* sr >= 0 */
     /* h0 + D_par from below: h0 - sum s^2, less the roundings of s^2 and the frame's */
     const int64_t den = lz->h_lb - lz->ss2 - lz->e1 - frame;
@@ -1809,15 +1809,17 @@ static LLOC_FX_NOINLINE int prv_lazy_decide(prv_fx_lazy_t *lz, const prv_fx_line
     if (lz->den2 == 0u) {
         return 0;
     }
-    const uint64_t d8 = prv_lazy_abs(lz->s8);
+    /* in 32 bits: s, t and the centroid's move below 2^26.5, |S| / n below 2^20.4 */
+    const uint32_t d8 = (uint32_t)(lz->s8 < 0 ? -lz->s8 : lz->s8);
+    const int32_t dt = lz->t8 - lz->dct;
     /* |p - c| from above: along the line from the moved centroid, across it |s| + |S| / n, and the
      * roundings (< 2^28.2) */
-    const uint32_t r = (uint32_t)(prv_lazy_abs((int64_t)lz->t8 - lz->dct) + d8 + lz->qs + 5u);
-    const uint64_t cs = (uint64_t)lz->qs + PRV_LAZY_EPS8;  /* |S| / n and the allowance */
-    const uint64_t lo = (uint64_t)((uint32_t)thr >> 6);         /* thr (> 0) rounded down, Q8 */
-    const uint64_t hi = (uint64_t)(((uint32_t)thr + 63u) >> 6); /* up */
+    const uint32_t r = (uint32_t)(dt < 0 ? -dt : dt) + d8 + lz->qs + 5u;
+    const uint32_t cs = lz->qs + (uint32_t)PRV_LAZY_EPS8;  /* |S| / n and the allowance */
+    const uint32_t lo = (uint32_t)thr >> 6;                 /* thr (> 0) rounded down, Q8 */
+    const uint32_t hi = ((uint32_t)thr + 63u) >> 6;         /* up */
     int dec;
-    uint64_t g;
+    uint32_t g;
     if (d8 + cs < lo) {
         dec = 1;  /* in: d_ref + M <= thr */
         g = lo - d8 - cs;
@@ -1828,7 +1830,7 @@ static LLOC_FX_NOINLINE int prv_lazy_decide(prv_fx_lazy_t *lz, const prv_fx_line
         return 0;
     }
     /* M - cs = dpsi |p - c| <= num r / den2 < g (g < 2^27) */
-    return prv_lazy_less(lz->num, r, lz->den2, (uint32_t)g) ? dec : 0;
+    return prv_lazy_less(lz->num, r, lz->den2, g) ? dec : 0;
 }
 
 /* Each inlier after the reference (the set bits of (ref_last, last]) refitted in turn, as
