@@ -19,8 +19,13 @@ ROOT = Path(__file__).resolve().parents[2]
 CLF = default_data_dir() / "mit_csail" / "mit-csail.clf"
 
 pytestmark = [
-    pytest.mark.skipif(not CLF.is_file(), reason=f"real-scan data not present: {CLF} (see ../shared/data/README.md)"),
-    pytest.mark.skipif(shutil.which(os.environ.get("CC", "gcc")) is None, reason="no C compiler (CC, default gcc)"),
+    pytest.mark.skipif(
+        not CLF.is_file(),
+        reason=f"real-scan data not present: {CLF} (see ../shared/data/README.md)",
+    ),
+    pytest.mark.skipif(
+        shutil.which(os.environ.get("CC", "gcc")) is None, reason="no C compiler (CC, default gcc)"
+    ),
 ]
 
 

@@ -48,7 +48,9 @@ def _target_dir() -> Path:
     return ROOT / os.environ.get("BUILD", "build") / "target"
 
 
-@pytest.fixture(scope="module", params=["qemu_fixed_m3.elf", "qemu_fixed_m3_cb.elf"], ids=["c8", "cb"])
+@pytest.fixture(
+    scope="module", params=["qemu_fixed_m3.elf", "qemu_fixed_m3_cb.elf"], ids=["c8", "cb"]
+)
 def programs(request: pytest.FixtureRequest) -> tuple[Path, Path]:
     why = q.qemu_available()
     if why is not None:

@@ -16,6 +16,7 @@ their DWARF file names; the soft-float and libm routines have none of the projec
 from __future__ import annotations
 
 import argparse
+import bisect
 import subprocess
 import sys
 import tempfile
@@ -30,10 +31,12 @@ sys.path.insert(0, str(ROOT / "tools" / "fixed"))
 
 import qemu_io  # noqa: E402
 from m3_cpi import block_cycles, disassemble, parse_profile  # noqa: E402
+from m3_profile import symbols  # noqa: E402
 
 from lineloc.sim import SimConfig, simulate  # noqa: E402
 
 GOAL_RATIO = 3.0
+TOP_FUNCTIONS = 30
 F_CPU_HZ = 72e6
 CYCLE_S = 0.1
 GOAL_CPU = 0.10
@@ -167,9 +170,10 @@ def count(
 
 
 def profile(elf: Path, inp: Path, plugin: Path, nm: str, objdump: str, tmp: Path) -> tuple[
-        int, int, int, int]:
+        int, int, int, int, dict[str, tuple[int, int]]]:
     """The timing model (tools/fixed/m3_cpi.py) over every second step (the odd marker pairs,
-    so the priming step 0 is left out): (instructions, low, high, flash) cycles."""
+    so the priming step 0 is left out): (instructions, low, high, flash) cycles, and each
+    function's own instructions and calls over those steps."""
     sym = _markers(nm, elf)
     prof = tmp / f"{elf.stem}.prof"
     plug = (
@@ -179,10 +183,29 @@ def profile(elf: Path, inp: Path, plugin: Path, nm: str, objdump: str, tmp: Path
     r = qemu_io.run_image(elf, "lm3s6965evb", inp, tmp / f"{elf.stem}.pout", 1200.0, plugin=plug)
     if r.returncode != 0:
         sys.exit(f"error: {elf.name} exited with {r.returncode}: {r.stderr.strip()}")
-    c = block_cycles(disassemble(objdump, elf), parse_profile(prof.read_text()))
+    rows = parse_profile(prof.read_text())
+    c = block_cycles(disassemble(objdump, elf), rows)
     if c.unknown:
         sys.exit(f"error: {elf.name}: {c.unknown} executed instructions not in the disassembly")
-    return c.insns, c.low, c.high, c.flash
+    return c.insns, c.low, c.high, c.flash, by_function(nm, elf, rows)
+
+
+def by_function(nm: str, elf: Path, rows: list[tuple[int, int, int, int, int]]) -> dict[
+        str, tuple[int, int]]:
+    """Each function's own instructions (a block counted in the symbol it lies in; a function
+    inlined into another counts there) and calls (executions of its first block)."""
+    syms = symbols(nm, elf)
+    starts = [sy[0] for sy in syms]
+    own: dict[str, int] = defaultdict(int)
+    calls: dict[str, int] = defaultdict(int)
+    for va, n_ins, execs, _taken, _bytes in rows:
+        i = bisect.bisect_right(starts, va) - 1
+        inside = i >= 0 and va < syms[i][0] + max(syms[i][1], 1)
+        name = syms[i][2] if inside else "(outside any symbol)"
+        own[name] += n_ins
+        if inside and va == syms[i][0]:
+            calls[name] += execs
+    return {k: (v, calls.get(k, 0)) for k, v in own.items()}
 
 
 def main() -> None:
@@ -303,7 +326,7 @@ def main() -> None:
         for core, s_ in (("float", sf), ("fixed", sx), ("cb", sc)):
             if core not in cpi or s_ is None:
                 continue
-            ins, lo, hi, fl = cpi[core]
+            ins, lo, hi, fl, _ = cpi[core]
             r = [x / ins for x in (lo, hi, fl)]
             sh = " / ".join(f"{s_[2] * x / (F_CPU_HZ * CYCLE_S):.1%}" for x in r)
             name = names[core]
@@ -323,6 +346,37 @@ def main() -> None:
             continue
         lines.append(f"| {name} | {vf / n:,.0f} | {vf / tf:.1%} | {vx / n:,.0f} | {vx / tx:.1%} |")
     lines += [f"| all (per cycle) | {tf / n:,.0f} | | {tx / n:,.0f} | |", ""]
+    if "fixed" in cpi:
+        # the fixed builds by function: the CB's (when profiled) beside the C8's, sorted by the
+        # first column's
+        cols = [c for c in ("cb", "fixed") if c in cpi]
+        names_c = {"cb": "CB speed build", "fixed": "C8 size build"}
+        funcs = {c: cpi[c][4] for c in cols}
+        steps = max(n // 2, 1)  # the odd steps 1, 3, ... of the n
+        totals = {c: sum(v for v, _ in funcs[c].values()) for c in cols}
+        top = sorted(funcs[cols[0]].items(), key=lambda kv: -kv[1][0])[:TOP_FUNCTIONS]
+        head = " | ".join(f"{names_c[c]}: own | share | calls" for c in cols)
+        lines += [
+            "## Where the instructions go, by function (the fixed builds)",
+            "",
+            "Own instructions per cycle (not a callee's; a function inlined into another counts",
+            f"there), their share and the calls per cycle, over the {steps} odd cycles the timing",
+            "model profiled (tools/qemu/insn_prof.c):",
+            "",
+            f"| function | {head} |",
+            "|---|" + "---:|---:|---:|" * len(cols),
+        ]
+        for name, _ in top:
+            cells = []
+            for c in cols:
+                v, k = funcs[c].get(name, (0, 0))
+                cells.append(f"{v / steps:,.0f} | {v / totals[c]:.1%} | {k / steps:,.1f}")
+            lines.append(f"| `{name}` | " + " | ".join(cells) + " |")
+        cells = []
+        for c in cols:
+            rest = totals[c] - sum(funcs[c].get(name, (0, 0))[0] for name, _ in top)
+            cells.append(f"{rest / steps:,.0f} | {rest / totals[c]:.1%} | ")
+        lines += ["| (the other functions) | " + " | ".join(cells) + " |", ""]
     a.out.write_text("\n".join(lines))
     print("\n".join(lines))
 
