@@ -1664,12 +1664,14 @@ static bool prv_chord_split(const lloc_lines_fx_work_t *w, size_t s, size_t e, l
  *
  * Arithmetic: t, s in Q8 mm (|t| < 2^26.5 for int32 Q14 points; an inlier's |s| <= thr + 1 unit,
  * thr <= 5000 mm < 2^20.3), at most PRV_LAZY_MAX_M inliers a reference: the sums and products
- * below 2^62 in int64. Each rounded t, s is within 0.75 of a unit of its value in the exact frame
- * (0.5 the rounding, 0.25 the reference's direction error), which moves a point's s^2 by at most
- * 1.5 |s| + 0.6 and its t s by 0.75 (|t| + |s|) + 0.6 (the sums es, e1 bound them), T and S by
- * 0.75 m; the frame's direction error moves D_par and D_perp by 2^-27.6 |C - C0| <= 2^-26.6 sum
- * |q|^2 (sum t^2 + s^2: sr). Every such term is added against the proof; the last test,
- * num |p - c| < 2 den g, is exact (96-bit products).
+ * below 2^62 in int64. Each rounded t, s is within 0.75 of a unit of its value in the reference's
+ * computed frame (0.5 the rounding, 0.12 its normal's length error of 2^-29.6 at 2^26.5 units),
+ * which moves a point's s^2 by at most 1.5 |s| + 0.6 and its t s by 0.75 (|t| + |s|) + 0.6 (the
+ * sum e1 bounds both), T and S by 0.75 m. That frame is the exact one turned by at most 2^-28.6 rad
+ * (prv_line_from_moments) and scaled by 1 +- 2^-29.6: D_par and D_perp move by at most 2^-26 sum
+ * |q|^2 (sum t^2 + s^2: sr), a distance by 2^-10 mm (in the 1/16 mm), |S| / n by 0.35 of a unit
+ * (in qs's one). Every such term is added against the proof; the last test, num |p - c| < 2 den g,
+ * is exact (96-bit products).
  */
 #define PRV_LAZY_MAX_M 256u  /* inliers a reference may lag (the sums' bounds above) */
 #define PRV_LAZY_EPS8 16     /* 1/16 mm in Q8: the roundings' allowance on a distance */
