@@ -1665,13 +1665,14 @@ static bool prv_chord_split(const lloc_lines_fx_work_t *w, size_t s, size_t e, l
  * Arithmetic: t, s in Q8 mm (|t| < 2^26.5 for int32 Q14 points; an inlier's |s| <= thr + 1 unit,
  * thr <= 5000 mm < 2^20.3), at most PRV_LAZY_MAX_M inliers a reference: the sums and products
  * below 2^62 in int64. Each rounded t, s is within 0.75 of a unit of its value in the reference's
- * computed frame (0.5 the rounding, 0.12 its normal's length error of 2^-29.6 at 2^26.5 units),
- * which moves a point's s^2 by at most 1.5 |s| + 0.6 and its t s by 0.75 (|t| + |s|) + 0.6 (the
- * sum e1 bounds both), T and S by 0.75 m. That frame is the exact one turned by at most 2^-28.6 rad
- * (prv_line_from_moments) and scaled by 1 +- 2^-29.6: D_par and D_perp move by at most 2^-26 sum
- * |q|^2 (sum t^2 + s^2: sr), a distance by 2^-10 mm (in the 1/16 mm), |S| / n by 0.35 of a unit
- * (in qs's one). Every such term is added against the proof; the last test, num |p - c| < 2 den g,
- * is exact (96-bit products).
+ * computed frame (0.5 the rounding, 0.16 its normal's length error, 2^-29.1 (prv_unit: 1.3 a
+ * component) at 2^26.5 units), which moves a point's s^2 by at most 1.5 |s| + 0.6 and its t s by
+ * 0.75 (|t| + |s|) + 0.6 (the sum e1 bounds both), T and S by 0.75 m. That frame is the exact one
+ * turned by at most 2^-28.6 rad (prv_line_from_moments) and scaled by 1 +- 2^-29.1: with
+ * |C - C0| <= 2 sum |q|^2 (sum t^2 + s^2: sr), D_par and D_perp move by at most (2^-27.6 + 2^-28.1)
+ * 2 sr < 2^-25 sr (the frame term), a distance by 2^-10 mm (in the 1/16 mm), |S| / n by 0.35 of a
+ * unit (in qs's one). Every such term is added against the proof; the last test,
+ * num |p - c| < 2 den g, is exact (96-bit products).
  */
 #define PRV_LAZY_MAX_M 256u  /* inliers a reference may lag (the sums' bounds above) */
 #define PRV_LAZY_EPS8 16     /* 1/16 mm in Q8: the roundings' allowance on a distance */
@@ -1736,7 +1737,7 @@ static LLOC_FX_NOINLINE void prv_lazy_state(prv_fx_lazy_t *lz, uint32_t n)
     const uint32_t as = (uint32_t)prv_lazy_abs(lz->ss);  /* < 2^28.3 */
     lz->qs = (as + n - 1u) / n + 1u;                      /* >= (|S| + 0.75 m) / n */
     lz->dct = (int32_t)prv_lazy_div(lz->st, n);  /* |T| / n <= max |t| < 2^26.5 */
-    const int64_t frame = (int64_t)((uint64_t)lz->sr >> 26) + 1;  /* sr >= 0 */
+    const int64_t frame = (int64_t)((uint64_t)lz->sr >> 25) + 1;  /* sr >= 0: 2^-25 sum |q|^2, above */
     /* h0 + D_par from below: h0 - sum s^2, less the roundings of s^2 and the frame's */
     const int64_t den = lz->h_lb - lz->ss2 - lz->e1 - frame;
     const bool ok = den > 0 && den > (int64_t)((uint64_t)(lz->tr_ub + lz->sr + lz->e1) >> 38);  /* each >= 0 */
