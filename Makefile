@@ -11,7 +11,8 @@
 #   make fuzz     every parser and loader under libFuzzer, FUZZ_SECONDS each (docs/fuzzing.md)
 #   make fixed-compare / fixed-m3 / fixed-m3-bench / fixed-m3-profile   the fixed-point extractor vs the
 #                 double build on the CSAIL scans; its Cortex-M3 build (no float symbol, size, stack;
-#                 instructions per scan, per function) (docs/fixed-point.md)
+#                 instructions per scan, per function) (docs/fixed-point.md); fixed-lazy-check: its
+#                 put-off growth refits against a refit every inlier, bit for bit
 # BUILD and VENV may be overridden (parallel work in one tree: `make test-c BUILD=build/mine`).
 
 BUILD ?= build
