@@ -70,7 +70,7 @@ UNIT_BIN += $(ASAN_DIR)/tests/test_can_msgs_f32i $(ASAN_DIR)/tests/test_params_f
 all: lib unit fw-posix firmware
 
 help:
-	@sed -n '2,14p' Makefile
+	@sed -n '2,16p' Makefile
 
 # --- dependencies (apt packages when missing, the venv) --------------------------------------
 setup: apt venv
