@@ -1685,7 +1685,7 @@ typedef struct {
     int64_t ss2;      /* sum s^2 (Q16) */
     int64_t sr;       /* sum t^2 + s^2 (Q16) */
     int64_t st;       /* T = sum t (Q8) */
-    int64_t ss;       /* S = sum s (Q8) */
+    int32_t ss;       /* S = sum s (Q8; |.| < 2^28.3: an inlier's |s| <= thr + 1 unit) */
     int64_t e1;       /* sum 2 (|t| + |s| + 1): the roundings of t s and s^2 (Q16) */
     /* the figures the next point's test shares (prv_lazy_state) */
     int32_t dct;      /* round(T / n), the centroid's move along the line (Q8; |.| < 2^26.5) */
@@ -1734,7 +1734,7 @@ LLOC_FX_ALWAYS_INLINE uint64_t prv_lazy_abs(int64_t v) { return v < 0 ? (uint64_
 /* The figures of the next point's test from the sums, for n points (the comment above) */
 static LLOC_FX_NOINLINE void prv_lazy_state(prv_fx_lazy_t *lz, uint32_t n)
 {
-    const uint32_t as = (uint32_t)prv_lazy_abs(lz->ss);  /* < 2^28.3 */
+    const uint32_t as = (uint32_t)(lz->ss < 0 ? -lz->ss : lz->ss);  /* < 2^28.3 */
     lz->qs = (as + n - 1u) / n + 1u;                      /* >= (|S| + 0.75 m) / n */
     lz->dct = (int32_t)prv_lazy_div(lz->st, n);  /* |T| / n <= max |t| < 2^26.5 */
     const int64_t frame = (int64_t)((uint64_t)lz->sr >> 25) + 1;  /* sr >= 0: 2^-25 sum |q|^2, above */
@@ -1909,16 +1909,19 @@ static void prv_lazy_add(uint8_t fit, prv_fx_lazy_t *lz, const prv_fx_sums_t *s,
     if (!lz->have_ts) {
         prv_lazy_ts(lz, l, p);
     }
-    const int64_t t8 = lz->t8;
-    const int64_t s8 = lz->s8;
-    const int64_t tt = t8 * t8;
-    const int64_t ss = s8 * s8;
-    lz->sp += t8 * s8;
+    /* |t|, |s| < 2^26.5: each product one 32 x 32 -> 64-bit multiply, |t| + |s| in 32 bits */
+    const int32_t t8 = lz->t8;
+    const int32_t s8 = lz->s8;
+    const int64_t tt = (int64_t)t8 * t8;
+    const int64_t ss = (int64_t)s8 * s8;
+    lz->sp += (int64_t)t8 * s8;
     lz->ss2 += ss;
     lz->sr += tt + ss;
     lz->st += t8;
     lz->ss += s8;
-    lz->e1 += (int64_t)(2u * (prv_lazy_abs(t8) + prv_lazy_abs(s8) + 1u));
+    const uint32_t at = (uint32_t)(t8 < 0 ? -t8 : t8);
+    const uint32_t as = (uint32_t)(s8 < 0 ? -s8 : s8);
+    lz->e1 += (int64_t)(2u * (at + as + 1u));  /* < 2^28.6 */
     lz->m++;
     prv_lazy_state(lz, s->n);
 }
