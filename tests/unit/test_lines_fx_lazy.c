@@ -11,7 +11,8 @@
  *   - walls longer than PRV_LAZY_MAX_M inliers, and the slope fit (which refits every inlier);
  *   - an isotropic cloud, where a refit finds no line and the growth replays its inliers.
  * And the mechanism itself: on a plain wall most decisions are proven (no refit), near the
- * threshold none is; the replay switches the growth to a refit every inlier.
+ * threshold none is; the replay switches the growth to a refit every inlier; the frame coordinates'
+ * rounding to Q8 (prv_lazy_q8) against its definition.
  * tools/fixed/lines_fx_fingerprint.c compares the two ways on every CSAIL scan (make
  * fixed-lazy-check).
  */
@@ -292,6 +293,48 @@ static void test_lazy_replay(void **state)
     assert_true(sd.l.ny == (1 << 30) || sd.l.ny == -(1 << 30));
 }
 
+/* prv_lazy_q8 (the frame coordinates' rounding to Q8) against floor(v / 2^36 + 1/2) on __int128,
+ * over its domain (quotients in (-2^27, 2^27)): the ends, the ties and their neighbours, random */
+static void t_q8(int64_t v)
+{
+    __extension__ typedef __int128 t_i128_t;
+    const t_i128_t num = (t_i128_t)v + ((t_i128_t)1 << 35);
+    const t_i128_t den = (t_i128_t)1 << 36;
+    t_i128_t want = num / den;
+    if (num % den != 0 && num < 0) {
+        want -= 1;  /* floor, not C's truncation */
+    }
+    const int32_t got = prv_lazy_q8(v);
+    if ((t_i128_t)got != want) {
+        print_error("prv_lazy_q8(%lld) = %d, want %lld\n", (long long)v, (int)got, (long long)want);
+        fail();
+    }
+}
+
+static void test_lazy_q8(void **state)
+{
+    (void)state;
+    const int64_t unit = (int64_t)1 << 36;
+    const int64_t half = (int64_t)1 << 35;
+    const int64_t qmax = ((int64_t)1 << 27) - 1;
+    static const int64_t q_ends[] = {0, 1, -1, 2, -2, (1 << 26), -(1 << 26), ((int64_t)1 << 27) - 2, -((int64_t)1 << 27) + 1};
+    for (size_t i = 0; i < sizeof q_ends / sizeof q_ends[0]; ++i) {
+        for (int64_t d = -2; d <= 2; ++d) {
+            /* a tie (q - 1/2) and its neighbours, and the integer itself */
+            t_q8(q_ends[i] * unit - half + d);
+            t_q8(q_ends[i] * unit + d);
+        }
+    }
+    t_q8(qmax * unit + half - 1);          /* the largest v of the domain */
+    t_q8(-(qmax + 1) * unit + half);       /* the smallest: the quotient -2^27 + 1 */
+    lloc_rng_t rng;
+    lloc_rng_seed(&rng, 0x1a2e0005u);
+    for (unsigned k = 0; k < 200000u; ++k) {
+        const int64_t v = (int64_t)(lloc_rng_u64(&rng) >> 1) % ((qmax - 1) * unit);
+        t_q8((lloc_rng_u64(&rng) & 1u) ? -v : v);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -300,6 +343,7 @@ int main(void)
         cmocka_unit_test(test_lazy_long_walls_and_slope),
         cmocka_unit_test(test_lazy_proves_and_refuses),
         cmocka_unit_test(test_lazy_replay),
+        cmocka_unit_test(test_lazy_q8),
     };
     return cmocka_run_group_tests_name("lines_fx_lazy", tests, NULL, NULL);
 }

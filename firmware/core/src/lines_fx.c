@@ -1779,13 +1779,23 @@ static LLOC_FX_NOINLINE bool prv_lazy_ref(prv_fx_lazy_t *lz, const prv_fx_sums_t
     return true;
 }
 
-/* p in the reference's frame, Q8 mm: s = u0 . p - u0 . c0, t = t0 . p - t0 . c0 */
+/* floor(v / 2^36 + 1/2) for a v (Q44) whose quotient lies in (-2^27, 2^27): from the high word of
+ * v + 2^35 taken modulo 2^64 (the quotient modulo 2^28), sign-extended by an xor and a subtraction;
+ * within half a unit, as the bound asks (a tie rounds up: lloc_fx_rshr64_hot's half away from zero
+ * is not needed here, and its sign tests cost twice as much) */
+LLOC_FX_ALWAYS_INLINE int32_t prv_lazy_q8(int64_t v)
+{
+    const uint32_t w = (uint32_t)(((uint64_t)v + ((uint64_t)1u << 35)) >> 36);  /* < 2^28 */
+    return (int32_t)(w ^ 0x08000000u) - (int32_t)0x08000000;
+}
+
+/* p in the reference's frame, Q8 mm: s = u0 . p - u0 . c0, t = t0 . p - t0 . c0 (|.| < 2^26.5) */
 LLOC_FX_ALWAYS_INLINE void prv_lazy_ts(prv_fx_lazy_t *lz, const prv_fx_line_t *l, lloc_fx_point_t p)
 {
     int64_t pv[2];
     prv_line_frame(l, p, pv);  /* each below 2^61.5, as c and e0: the differences fit */
-    lz->s8 = (int32_t)lloc_fx_rshr64_hot(pv[0] - l->c, 36u);
-    lz->t8 = (int32_t)lloc_fx_rshr64_hot(pv[1] - lz->e0, 36u);
+    lz->s8 = prv_lazy_q8(pv[0] - l->c);
+    lz->t8 = prv_lazy_q8(pv[1] - lz->e0);
     lz->have_ts = true;
 }
 
