@@ -12,7 +12,7 @@
  *   - an isotropic cloud, where a refit finds no line and the growth replays its inliers.
  * And the mechanism itself: on a plain wall most decisions are proven (no refit), near the
  * threshold none is; the replay switches the growth to a refit every inlier; the frame coordinates'
- * rounding to Q8 (prv_lazy_q8) against its definition.
+ * rounding to Q8 (prv_rnd36, which the beams' rotation shares) against its definition.
  * tools/fixed/lines_fx_fingerprint.c compares the two ways on every CSAIL scan (make
  * fixed-lazy-check).
  */
@@ -241,10 +241,10 @@ static void test_lazy_proves_and_refuses(void **state)
         prv_lazy_add(LLOC_LINES_FIT_TLS, &lz, &sd.s, &sd.l, g_w[0].pt[j]);
         lloc_bits_set(g_w[0].bits, j);
         sd.last = j;
-        refits += lz.m == 1u ? 1u : 0u;  /* the reference moved to the sums before this point */
+        refits += lz.a.m == 1u ? 1u : 0u;  /* the reference moved to the sums before this point */
     }
     assert_true(refits <= 3u);  /* 30 inliers: at most 3 refits (the first point's, 2 more) */
-    assert_true(lz.m >= 5u);
+    assert_true(lz.a.m >= 5u);
     /* a point 50 mm + 1 unit off the wall's line (the refit of every inlier): not proven */
     prv_fx_line_t now;
     assert_true(prv_sums_line(LLOC_LINES_FIT_TLS, &sd.s, &now));
@@ -253,7 +253,7 @@ static void test_lazy_proves_and_refuses(void **state)
     assert_int_equal(prv_lazy_decide(&lz, &sd.l, q, sd.thr), 0);
     /* the test refitted: the reference is the line of the current sums */
     (void)prv_lazy_in(&lz, &g_w[0], &sd.s, &sd.l, sd.last, sd.thr, q);
-    assert_int_equal(lz.m, 0u);
+    assert_int_equal(lz.a.m, 0u);
     assert_true(sd.l.nx == now.nx && sd.l.ny == now.ny && sd.l.c == now.c);
 }
 
@@ -293,8 +293,9 @@ static void test_lazy_replay(void **state)
     assert_true(sd.l.ny == (1 << 30) || sd.l.ny == -(1 << 30));
 }
 
-/* prv_lazy_q8 (the frame coordinates' rounding to Q8) against floor(v / 2^36 + 1/2) on __int128,
- * over its domain (quotients in (-2^27, 2^27)): the ends, the ties and their neighbours, random */
+/* prv_rnd36 (the frame coordinates' rounding to Q8, and the beams' rotation's) against
+ * floor(v / 2^36 + 1/2) on __int128, over its domain (quotients in (-2^27, 2^27)): the ends, the
+ * ties and their neighbours, random */
 static void t_q8(int64_t v)
 {
     __extension__ typedef __int128 t_i128_t;
@@ -304,14 +305,14 @@ static void t_q8(int64_t v)
     if (num % den != 0 && num < 0) {
         want -= 1;  /* floor, not C's truncation */
     }
-    const int32_t got = prv_lazy_q8(v);
+    const int32_t got = prv_rnd36(v);
     if ((t_i128_t)got != want) {
-        print_error("prv_lazy_q8(%lld) = %d, want %lld\n", (long long)v, (int)got, (long long)want);
+        print_error("prv_rnd36(%lld) = %d, want %lld\n", (long long)v, (int)got, (long long)want);
         fail();
     }
 }
 
-static void test_lazy_q8(void **state)
+static void test_rnd36(void **state)
 {
     (void)state;
     const int64_t unit = (int64_t)1 << 36;
@@ -343,7 +344,7 @@ int main(void)
         cmocka_unit_test(test_lazy_long_walls_and_slope),
         cmocka_unit_test(test_lazy_proves_and_refuses),
         cmocka_unit_test(test_lazy_replay),
-        cmocka_unit_test(test_lazy_q8),
+        cmocka_unit_test(test_rnd36),
     };
     return cmocka_run_group_tests_name("lines_fx_lazy", tests, NULL, NULL);
 }

@@ -16,7 +16,6 @@ their DWARF file names; the soft-float and libm routines have none of the projec
 from __future__ import annotations
 
 import argparse
-import bisect
 import subprocess
 import sys
 import tempfile
@@ -31,7 +30,7 @@ sys.path.insert(0, str(ROOT / "tools" / "fixed"))
 
 import qemu_io  # noqa: E402
 from m3_cpi import block_cycles, disassemble, parse_profile  # noqa: E402
-from m3_profile import symbols  # noqa: E402
+from m3_profile import by_function, symbols  # noqa: E402
 
 from lineloc.sim import SimConfig, simulate  # noqa: E402
 
@@ -45,7 +44,8 @@ SEED, DURATION_S = 1, 70.0
 GROUPS = (
     ("extraction", ("lines.c", "lines_fx.c", "lines_flow_priv.h", "bits_priv.h")),
     ("matching", ("match.c", "match_fx.c", "map.c", "map_fx.c", "map_fx_build.c")),
-    ("EKF", ("ekf.c", "ekf_slots.c", "ekf_fx.c", "ekf_fx_mat.c", "ekf_fx_update.c", "ekf_fx_priv.h")),
+    ("EKF", ("ekf.c", "ekf_slots.c", "ekf_fx.c", "ekf_fx_mat.c", "ekf_fx_update.c",
+             "ekf_fx_priv.h")),
     ("integrity", ("integrity.c", "integrity_fx.c", "integ_sm_priv.h")),
     ("odometry", ("odom.c", "odom_fx.c")),
     ("localizer", ("localizer.c", "localizer_fx.c", "localizer_common.c", "localizer_priv.h")),
@@ -187,25 +187,8 @@ def profile(elf: Path, inp: Path, plugin: Path, nm: str, objdump: str, tmp: Path
     c = block_cycles(disassemble(objdump, elf), rows)
     if c.unknown:
         sys.exit(f"error: {elf.name}: {c.unknown} executed instructions not in the disassembly")
-    return c.insns, c.low, c.high, c.flash, by_function(nm, elf, rows)
-
-
-def by_function(nm: str, elf: Path, rows: list[tuple[int, int, int, int, int]]) -> dict[
-        str, tuple[int, int]]:
-    """Each function's own instructions (a block counted in the symbol it lies in; a function
-    inlined into another counts there) and calls (executions of its first block)."""
-    syms = symbols(nm, elf)
-    starts = [sy[0] for sy in syms]
-    own: dict[str, int] = defaultdict(int)
-    calls: dict[str, int] = defaultdict(int)
-    for va, n_ins, execs, _taken, _bytes in rows:
-        i = bisect.bisect_right(starts, va) - 1
-        inside = i >= 0 and va < syms[i][0] + max(syms[i][1], 1)
-        name = syms[i][2] if inside else "(outside any symbol)"
-        own[name] += n_ins
-        if inside and va == syms[i][0]:
-            calls[name] += execs
-    return {k: (v, calls.get(k, 0)) for k, v in own.items()}
+    own, calls = by_function(symbols(nm, elf), [(va, n_ins, ex) for va, n_ins, ex, _t, _b in rows])
+    return c.insns, c.low, c.high, c.flash, {k: (v, calls.get(k, 0)) for k, v in own.items()}
 
 
 def main() -> None:
@@ -376,7 +359,9 @@ def main() -> None:
         for c in cols:
             rest = totals[c] - sum(funcs[c].get(name, (0, 0))[0] for name, _ in top)
             cells.append(f"{rest / steps:,.0f} | {rest / totals[c]:.1%} | ")
-        lines += ["| (the other functions) | " + " | ".join(cells) + " |", ""]
+        lines += ["| (the other functions) | " + " | ".join(cells) + " |"]
+        lines += ["| all (per profiled cycle) | "
+                  + " | ".join(f"{totals[c] / steps:,.0f} | | " for c in cols) + " |", ""]
     a.out.write_text("\n".join(lines))
     print("\n".join(lines))
 

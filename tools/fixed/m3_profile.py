@@ -41,24 +41,33 @@ def symbols(nm: str, elf: Path) -> list[tuple[int, int, str]]:
     return syms
 
 
+def by_function(
+    syms: list[tuple[int, int, str]], blocks: list[tuple[int, int, int]]
+) -> tuple[collections.Counter[str], collections.Counter[str]]:
+    """Each function's own instructions and calls from insn_prof.c's blocks (vaddr, instructions,
+    executions): a block counts in the symbol it lies in (a function inlined into another counts
+    there), a call is an execution of a symbol's first block."""
+    starts = [s[0] for s in syms]
+    insns: collections.Counter[str] = collections.Counter()
+    calls: collections.Counter[str] = collections.Counter()
+    for va, n_ins, execs in blocks:
+        i = bisect.bisect_right(starts, va) - 1
+        inside = i >= 0 and va < syms[i][0] + max(syms[i][1], 1)
+        name = syms[i][2] if inside else "(outside any symbol)"
+        insns[name] += n_ins
+        if inside and va == syms[i][0]:
+            calls[name] += execs
+    return insns, calls
+
+
 def main() -> None:
     ap = bench_parser(__doc__, "make fixed-m3-profile")
     ap.add_argument("--top", type=int, default=30)
     a = ap.parse_args()
     syms = symbols(a.nm, a.elf)
-    starts = [s[0] for s in syms]
     text = run_marked(a, "odd=1", 1200, "")
     rows = [line.split() for line in text.splitlines() if line.strip()]
-    insns: collections.Counter[str] = collections.Counter()
-    calls: collections.Counter[str] = collections.Counter()
-    for va_s, n_s, x_s, *_ in rows:
-        va = int(va_s, 16)
-        i = bisect.bisect_right(starts, va) - 1
-        inside = i >= 0 and va < syms[i][0] + max(syms[i][1], 1)
-        name = syms[i][2] if inside else "(outside any symbol)"
-        insns[name] += int(n_s)
-        if inside and va == syms[i][0]:
-            calls[name] += int(x_s)
+    insns, calls = by_function(syms, [(int(r[0], 16), int(r[1]), int(r[2])) for r in rows])
     total = sum(insns.values())
     n_scans = calls.get("lloc_lines_fx_extract", 0) or 1
     lines = [

@@ -22,12 +22,12 @@
  *   LLOC_LINES_FLOW_DYNAMIC  1 when the dynamic threshold is in the build
  *   LLOC_LINES_FLOW_NOINLINE the attribute of the functions kept out of line (the fixed build's
  *                            LLOC_FX_NOINLINE: its speed and the F103 stack; empty for float)
- *   LLOC_LINES_FLOW_LAZY     1 when the build puts off the growth's refits (then also
- *                            LLOC_LINES_FLOW_LAZY_T, its state, and prv_lazy_start(fit, lz, s, l,
- *                            last), prv_lazy_in(lz, w, s, l, last, thr, p), prv_lazy_add(fit, lz,
- *                            s, l, p), prv_lazy_end(lz, w, s, l, last) on the seed's sums s, line
- *                            l and last inlier: prv_lsq_grow's decisions and line as if every
- *                            inlier were refitted); 0: every inlier refits
+ *   LLOC_LINES_FLOW_LAZY     1 when the build puts off the growth's refits: it then defines
+ *                            LLOC_LINES_FLOW_LAZY_T, their state, and prv_lazy_start(fit, lz, s,
+ *                            l, last), prv_lazy_in(lz, w, s, l, last, thr, p), prv_lazy_add(fit,
+ *                            lz, s, l, p), prv_lazy_end(lz, w, s, l, last) on the seed's sums s,
+ *                            line l and last inlier, with prv_lsq_grow's decisions and line as if
+ *                            every inlier were refitted; 0: this header's own, a refit every inlier
  * and defines these static functions, the numeric interface:
  *   prv_sums_reset(s, o), prv_sums_add(s, p)  the sums emptied (o: an origin near the points,
  *                            where the build needs one), one point added
@@ -69,7 +69,7 @@
     !defined(LLOC_LINES_FLOW_SUMS) || !defined(LLOC_LINES_FLOW_LINE) || !defined(LLOC_LINES_FLOW_SET) || \
     !defined(LLOC_LINES_FLOW_OUT) || !defined(LLOC_LINES_FLOW_FIT) || !defined(LLOC_LINES_FLOW_SEG) || \
     !defined(LLOC_LINES_FLOW_DIST) || !defined(LLOC_LINES_FLOW_GAP2) || \
-    !defined(LLOC_LINES_FLOW_DYNAMIC) || !defined(LLOC_LINES_FLOW_NOINLINE)
+    !defined(LLOC_LINES_FLOW_DYNAMIC) || !defined(LLOC_LINES_FLOW_NOINLINE) || !defined(LLOC_LINES_FLOW_LAZY)
 #error "define the LLOC_LINES_FLOW_* types (lines_flow_priv.h) first"
 #endif
 
@@ -262,40 +262,82 @@ static LLOC_LINES_FLOW_NOINLINE bool prv_lsq_seed(const LLOC_LINES_FLOW_CFG *cfg
     return true;
 }
 
+#if !LLOC_LINES_FLOW_LAZY
+/* The growth's refit interface of a build that puts none off (the float build; the fixed one with
+ * LLOC_CFG_FX_LINES_LAZY_REFIT 0): the paper's loop, a refit after every inlier. */
+typedef struct {
+    uint8_t unused;
+} prv_lazy_none_t;
+#define LLOC_LINES_FLOW_LAZY_T prv_lazy_none_t
+/* forced inline: -Os keeps a static inline function out of line, and these are the loop's own code */
+#if defined(__GNUC__)
+#define PRV_LAZY_NONE_INLINE static inline __attribute__((always_inline))
+#else
+#define PRV_LAZY_NONE_INLINE static inline
+#endif
+
+PRV_LAZY_NONE_INLINE void prv_lazy_start(uint8_t fit, prv_lazy_none_t *lz, const LLOC_LINES_FLOW_SUMS *s, LLOC_LINES_FLOW_LINE *l,
+                                  size_t last)
+{
+    (void)fit;
+    (void)lz;
+    (void)s;
+    (void)l;
+    (void)last;
+}
+
+PRV_LAZY_NONE_INLINE bool prv_lazy_in(prv_lazy_none_t *lz, const LLOC_LINES_FLOW_WORK *w, const LLOC_LINES_FLOW_SUMS *s,
+                               LLOC_LINES_FLOW_LINE *l, size_t last, LLOC_LINES_FLOW_DIST thr, LLOC_LINES_FLOW_POINT p)
+{
+    (void)lz;
+    (void)w;
+    (void)s;
+    (void)last;
+    return prv_dist(l, p) <= thr;
+}
+
+PRV_LAZY_NONE_INLINE void prv_lazy_add(uint8_t fit, prv_lazy_none_t *lz, const LLOC_LINES_FLOW_SUMS *s, LLOC_LINES_FLOW_LINE *l,
+                                LLOC_LINES_FLOW_POINT p)
+{
+    (void)lz;
+    (void)p;
+    LLOC_LINES_FLOW_LINE ln;
+    if (prv_sums_line(fit, s, &ln)) {
+        *l = ln;  /* no line (coincident points): the last one stays */
+    }
+}
+
+PRV_LAZY_NONE_INLINE void prv_lazy_end(prv_lazy_none_t *lz, const LLOC_LINES_FLOW_WORK *w, const LLOC_LINES_FLOW_SUMS *s,
+                                LLOC_LINES_FLOW_LINE *l, size_t last)
+{
+    (void)lz;
+    (void)w;
+    (void)s;
+    (void)l;
+    (void)last;
+}
+#endif /* !LLOC_LINES_FLOW_LAZY */
+
 /* Grow a seed over the points after from: each inlier refits the line from the running sums; a
  * jump of more than max_gap from the last inlier, or more than max_skip outliers in a row, end it.
- * With LLOC_LINES_FLOW_LAZY (the fixed build) the build may put a refit off while it proves that
- * the refitted line would take the same decision on the next point; its prv_lazy_* give the
- * decisions, sums and final line of refitting after every inlier (lines_fx.c). */
+ * The refit is prv_lazy_add's: with LLOC_LINES_FLOW_LAZY (the fixed build) the build may put it off
+ * while it proves that the refitted line would take the same decision on the next point; its
+ * prv_lazy_* give the decisions, sums and final line of refitting after every inlier (lines_fx.c). */
 static LLOC_LINES_FLOW_NOINLINE void prv_lsq_grow(const LLOC_LINES_FLOW_CFG *cfg, LLOC_LINES_FLOW_WORK *w, size_t from,
                                                   size_t n_pts, prv_seed_t *sd)
 {
     const LLOC_LINES_FLOW_GAP2 g2 = prv_gap2_max(cfg);
     size_t skip = 0;
-#if LLOC_LINES_FLOW_LAZY
     LLOC_LINES_FLOW_LAZY_T lz;
     prv_lazy_start(cfg->fit, &lz, &sd->s, &sd->l, sd->last);
-#endif
     for (size_t j = from; j < n_pts; ++j) {
         const LLOC_LINES_FLOW_POINT p = w->pt[j];
-#if LLOC_LINES_FLOW_LAZY
-        const bool in = prv_lazy_in(&lz, w, &sd->s, &sd->l, sd->last, sd->thr, p);
-#else
-        const bool in = prv_dist(&sd->l, p) <= sd->thr;
-#endif
-        if (in) {
+        if (prv_lazy_in(&lz, w, &sd->s, &sd->l, sd->last, sd->thr, p)) {  /* within thr of the line */
             if (prv_gap2(p, w->pt[sd->last]) > g2) {
                 break;  /* too far from its neighbour: the segment ends */
             }
             prv_sums_add(&sd->s, p);
-#if LLOC_LINES_FLOW_LAZY
-            prv_lazy_add(cfg->fit, &lz, &sd->s, &sd->l, p);
-#else
-            LLOC_LINES_FLOW_LINE ln;
-            if (prv_sums_line(cfg->fit, &sd->s, &ln)) {
-                sd->l = ln;
-            }
-#endif
+            prv_lazy_add(cfg->fit, &lz, &sd->s, &sd->l, p);  /* the refit (or its proof) */
             lloc_bits_set(w->bits, j);
             sd->last = j;
             skip = 0;
@@ -303,9 +345,7 @@ static LLOC_LINES_FLOW_NOINLINE void prv_lsq_grow(const LLOC_LINES_FLOW_CFG *cfg
             break;
         }
     }
-#if LLOC_LINES_FLOW_LAZY
     prv_lazy_end(&lz, w, &sd->s, &sd->l, sd->last);  /* sd->l: the line of refitting after every inlier */
-#endif
 }
 
 /*

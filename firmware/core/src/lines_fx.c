@@ -166,8 +166,9 @@ LLOC_FX_INLINE lloc_fx_i128_t prv_mul_n(lloc_fx_i128_t a, uint32_t n)
  * floor(floor(m / 2^14) / r), the same quotient (floor(floor(a / b) / c) = floor(a / (b c)) for
  * integers a >= 0, b, c > 0), by its 16-bit r: lloc_fx_udiv64_u32's three hardware divisions
  * instead of its normalised long division. The other divisors (a count below 2^14, a root) keep
- * low bits and take the plain division. */
-static int64_t prv_div_round(int64_t num, uint32_t den)
+ * low bits and take the plain division; a dividend that fits 32 bits (the put-off refits' centroid
+ * move, most of the time) one hardware division here, without the call. */
+LLOC_FX_INLINE int64_t prv_div_round(int64_t num, uint32_t den)
 {
     uint64_t m = (num < 0 ? (uint64_t)0u - (uint64_t)num : (uint64_t)num) + (uint64_t)(den / 2u);
     uint32_t d = den;
@@ -175,7 +176,7 @@ static int64_t prv_div_round(int64_t num, uint32_t den)
         m >>= 14;
         d >>= 14;
     }
-    const int64_t q = (int64_t)lloc_fx_udiv64_u32(m, d);
+    const int64_t q = (int64_t)((m >> 32) == 0u ? (uint64_t)((uint32_t)m / d) : lloc_fx_udiv64_u32(m, d));
     return num < 0 ? -q : q;
 }
 
@@ -567,14 +568,21 @@ static LLOC_FX_NOINLINE bool prv_line_from_moments(uint8_t fit, const prv_fx_sum
     return true;
 }
 
-static bool prv_sums_line(uint8_t fit, const prv_fx_sums_t *s, prv_fx_line_t *l)
+/* The line of the sums; the moments into *m and the direction's magnitude into *h (may be NULL:
+ * the put-off refits' reference keeps both) */
+static bool prv_sums_line_mh(uint8_t fit, const prv_fx_sums_t *s, prv_fx_line_t *l, prv_fx_mom_t *m, prv_fx_h_t *h)
 {
     if (s->n < 2u) {
         return false;
     }
+    prv_moments(s, m);
+    return prv_line_from_moments(fit, s, m, l, h);
+}
+
+static bool prv_sums_line(uint8_t fit, const prv_fx_sums_t *s, prv_fx_line_t *l)
+{
     prv_fx_mom_t m;
-    prv_moments(s, &m);
-    return prv_line_from_moments(fit, s, &m, l, NULL);
+    return prv_sums_line_mh(fit, s, l, &m, NULL);
 }
 
 /* n . p - c in Q44 (|.| < 2^62) */
@@ -1326,12 +1334,14 @@ typedef struct {
     int32_t k;        /* beam indices per seed: PRV_DIR_K, or 1 (every beam seeded) */
 } prv_fx_dir_t;
 
-/* round(v / 2^36), floor(v / 2^36 + 1/2), for |v| < 2^62: on v + 2^62 (non-negative, no sign
- * tests; the conversion to uint64_t is modulo 2^64, so the sum is exact) */
+/* round(v / 2^36), floor(v / 2^36 + 1/2), for a v whose quotient lies in (-2^27, 2^27) (every
+ * |v| < 2^62.99): from the high word of v + 2^35 taken modulo 2^64 (the quotient modulo 2^28),
+ * sign-extended by an xor and a subtraction; no sign tests. The rotation below and the put-off
+ * refits' frame (prv_lazy_ts) round with it. */
 LLOC_FX_ALWAYS_INLINE int32_t prv_rnd36(int64_t v)
 {
-    const uint64_t u = (uint64_t)v + ((uint64_t)1 << 62) + ((uint64_t)1 << 35);
-    return (int32_t)((int64_t)(u >> 36) - (int64_t)67108864);  /* 2^62 / 2^36 = 2^26 */
+    const uint32_t w = (uint32_t)(((uint64_t)v + ((uint64_t)1u << 35)) >> 36);  /* < 2^28 */
+    return (int32_t)(w ^ 0x08000000u) - (int32_t)0x08000000;
 }
 
 /* (c, s) rotated by the increment: c - ((1 - cos) c + sin s), s + (sin c - (1 - cos) s). |c|, |s|
@@ -1677,16 +1687,22 @@ static bool prv_chord_split(const lloc_lines_fx_work_t *w, size_t s, size_t e, l
 #define PRV_LAZY_MAX_M 256u  /* inliers a reference may lag (the sums' bounds above) */
 #define PRV_LAZY_EPS8 16     /* 1/16 mm in Q8: the roundings' allowance on a distance */
 
+/* the sums over the inliers since the reference (all zero at a reference) */
 typedef struct {
-    int64_t e0;       /* t . c0 of the reference, Q44 (its line's c is u0 . c0) */
-    int64_t h_lb;     /* h0 in Q16 mm^2, rounded down (held at 2^61) */
-    int64_t tr_ub;    /* the trace of C0 in Q16 mm^2, rounded up (at most 2^61 + 1: else no proof) */
     int64_t sp;       /* sum t s (Q16) */
     int64_t ss2;      /* sum s^2 (Q16) */
     int64_t sr;       /* sum t^2 + s^2 (Q16) */
     int64_t st;       /* T = sum t (Q8) */
-    int32_t ss;       /* S = sum s (Q8; |.| < 2^28.3: an inlier's |s| <= thr + 1 unit) */
     int64_t e1;       /* sum 2 (|t| + |s| + 1): the roundings of t s and s^2 (Q16) */
+    int32_t ss;       /* S = sum s (Q8; |.| < 2^28.3: an inlier's |s| <= thr + 1 unit) */
+    uint32_t m;       /* their number */
+} prv_fx_lazy_sums_t;
+
+typedef struct {
+    int64_t e0;       /* t . c0 of the reference, Q44 (its line's c is u0 . c0) */
+    int64_t h_lb;     /* h0 in Q16 mm^2, rounded down (held at 2^61) */
+    int64_t tr_ub;    /* the trace of C0 in Q16 mm^2, rounded up (above 2^61: no proof) */
+    prv_fx_lazy_sums_t a;
     /* the figures the next point's test shares (prv_lazy_state) */
     int32_t dct;      /* round(T / n), the centroid's move along the line (Q8; |.| < 2^26.5) */
     uint64_t num;     /* |D_perp| from above (Q16) */
@@ -1695,9 +1711,7 @@ typedef struct {
     int32_t s8;       /* the last point's s and t, when have_ts */
     int32_t t8;
     size_t ref_last;  /* the last inlier at the reference */
-    uint32_t m;       /* inliers since the reference */
     bool have_ts;     /* s8, t8 are the point being decided, in this reference's frame */
-    bool proof;       /* the reference's trace fits (tr_ub) */
     bool every;       /* refit every inlier: the slope fit, or after a refit found no line */
 } prv_fx_lazy_t;
 
@@ -1721,43 +1735,34 @@ static int64_t prv_lazy_trace(lloc_fx_i128_t tr, uint32_t n)
     return prv_lazy_pow2((uint32_t)((top + n - 1u) / n), (int32_t)k - 12) + 1;
 }
 
-/* round(v / n) for |v| < 2^35: one hardware division where the dividend fits 32 bits */
-static int64_t prv_lazy_div(int64_t v, uint32_t n)
-{
-    const uint64_t a = (v < 0 ? (uint64_t)0u - (uint64_t)v : (uint64_t)v) + (uint64_t)(n / 2u);
-    const uint64_t q = (a >> 32) == 0u ? (uint64_t)((uint32_t)a / n) : lloc_fx_udiv64_u32(a, n);
-    return v < 0 ? -(int64_t)q : (int64_t)q;
-}
-
 LLOC_FX_ALWAYS_INLINE uint64_t prv_lazy_abs(int64_t v) { return v < 0 ? (uint64_t)0u - (uint64_t)v : (uint64_t)v; }
 
 /* The figures of the next point's test from the sums, for n points (the comment above) */
 static LLOC_FX_NOINLINE void prv_lazy_state(prv_fx_lazy_t *lz, uint32_t n)
 {
-    const uint32_t as = (uint32_t)(lz->ss < 0 ? -lz->ss : lz->ss);  /* < 2^28.3 */
-    lz->qs = (as + n - 1u) / n + 1u;                      /* >= (|S| + 0.75 m) / n */
-    lz->dct = (int32_t)prv_lazy_div(lz->st, n);  /* |T| / n <= max |t| < 2^26.5 */
-    const int64_t frame = (int64_t)((uint64_t)lz->sr >> 25) + 1;  /* sr >= 0: 2^-25 sum |q|^2, above */
-    /* h0 + D_par from below: h0 - sum s^2, less the roundings of s^2 and the frame's */
-    const int64_t den = lz->h_lb - lz->ss2 - lz->e1 - frame;
-    const bool ok = den > 0 && den > (int64_t)((uint64_t)(lz->tr_ub + lz->sr + lz->e1) >> 38);  /* each >= 0 */
+    const prv_fx_lazy_sums_t *a = &lz->a;
+    const uint32_t as = (uint32_t)(a->ss < 0 ? -a->ss : a->ss);  /* < 2^28.3 */
+    lz->qs = (as + n - 1u) / n + 1u;                              /* >= (|S| + 0.75 m) / n */
+    lz->dct = (int32_t)prv_div_round(a->st, n);  /* |T| / n <= max |t| < 2^26.5 */
+    const int64_t frame = (int64_t)((uint64_t)a->sr >> 25) + 1;  /* sr >= 0: 2^-25 sum |q|^2, above */
+    /* h0 + D_par from below: h0 - sum s^2, less the roundings of s^2 and the frame's; a trace
+     * beyond 2^61 (not met by int32 points: below 2^60 for 722 of them) proves nothing */
+    const int64_t cap = (int64_t)((uint64_t)1u << 61);
+    const int64_t den = lz->h_lb - a->ss2 - a->e1 - frame;
+    const bool ok = lz->tr_ub <= cap && den > 0 && den > (int64_t)((uint64_t)(lz->tr_ub + a->sr + a->e1) >> 38);  /* each >= 0 */
     lz->den2 = ok ? 2u * (uint64_t)den : 0u;
     /* |D_perp| from above: 2 |sum t s| with its roundings, 2 (|T| + m) (|S| + m) / n, the frame */
-    lz->num = 2u * prv_lazy_abs(lz->sp) + (uint64_t)lz->e1 + 2u * (prv_lazy_abs(lz->st) + lz->m) * lz->qs + (uint64_t)frame;
+    lz->num = 2u * prv_lazy_abs(a->sp) + (uint64_t)a->e1 + 2u * (prv_lazy_abs(a->st) + a->m) * lz->qs + (uint64_t)frame;
 }
 
 /* The line of the sums s (a refit, as prv_sums_line's) into *l, and it the reference; false (l
  * and the reference untouched) when there is none */
 static LLOC_FX_NOINLINE bool prv_lazy_ref(prv_fx_lazy_t *lz, const prv_fx_sums_t *s, prv_fx_line_t *l)
 {
-    if (s->n < 2u) {
-        return false;
-    }
     prv_fx_mom_t mo;
-    prv_moments(s, &mo);
     prv_fx_h_t h;
     prv_fx_line_t ln;
-    if (!prv_line_from_moments(LLOC_LINES_FIT_TLS, s, &mo, &ln, &h)) {
+    if (!prv_sums_line_mh(LLOC_LINES_FIT_TLS, s, &ln, &mo, &h)) {
         return false;
     }
     *l = ln;
@@ -1766,52 +1771,22 @@ static LLOC_FX_NOINLINE bool prv_lazy_ref(prv_fx_lazy_t *lz, const prv_fx_sums_t
      * in Q16 */
     lz->h_lb = prv_lazy_pow2((h.hn - 2u) / s->n, h.shift - 12);
     lz->tr_ub = prv_lazy_trace(lloc_fx_i128_add_hot(mo.m[PRV_MA], mo.m[PRV_MC]), s->n);
-    lz->proof = lz->tr_ub <= (int64_t)((uint64_t)1u << 61);
     lz->e0 = prv_dot_mean(-ln.ny, ln.nx, s);  /* t = (-ny, nx) */
-    lz->sp = 0;
-    lz->ss2 = 0;
-    lz->sr = 0;
-    lz->st = 0;
-    lz->ss = 0;
-    lz->e1 = 0;
-    lz->m = 0u;
+    (void)memset(&lz->a, 0, sizeof lz->a);
+    lz->den2 = 0u;  /* no figures yet: prv_lazy_state sets them with the first inlier */
     lz->have_ts = false;
     return true;
 }
 
-/* floor(v / 2^36 + 1/2) for a v (Q44) whose quotient lies in (-2^27, 2^27): from the high word of
- * v + 2^35 taken modulo 2^64 (the quotient modulo 2^28), sign-extended by an xor and a subtraction;
- * within half a unit, as the bound asks (a tie rounds up: lloc_fx_rshr64_hot's half away from zero
- * is not needed here, and its sign tests cost twice as much) */
-LLOC_FX_ALWAYS_INLINE int32_t prv_lazy_q8(int64_t v)
-{
-    const uint32_t w = (uint32_t)(((uint64_t)v + ((uint64_t)1u << 35)) >> 36);  /* < 2^28 */
-    return (int32_t)(w ^ 0x08000000u) - (int32_t)0x08000000;
-}
-
-/* p in the reference's frame, Q8 mm: s = u0 . p - u0 . c0, t = t0 . p - t0 . c0 (|.| < 2^26.5) */
+/* p in the reference's frame, Q8 mm: s = u0 . p - u0 . c0, t = t0 . p - t0 . c0 (|.| < 2^26.5),
+ * each within half a unit (prv_rnd36: a tie rounds up; the bound needs no more) */
 LLOC_FX_ALWAYS_INLINE void prv_lazy_ts(prv_fx_lazy_t *lz, const prv_fx_line_t *l, lloc_fx_point_t p)
 {
     int64_t pv[2];
     prv_line_frame(l, p, pv);  /* each below 2^61.5, as c and e0: the differences fit */
-    lz->s8 = prv_lazy_q8(pv[0] - l->c);
-    lz->t8 = prv_lazy_q8(pv[1] - lz->e0);
+    lz->s8 = prv_rnd36(pv[0] - l->c);
+    lz->t8 = prv_rnd36(pv[1] - lz->e0);
     lz->have_ts = true;
-}
-
-/* a b as hi 2^64 + lo, for b < 2^32 */
-LLOC_FX_ALWAYS_INLINE bool prv_lazy_less(uint64_t a, uint32_t b, uint64_t c, uint32_t d)
-{
-    const uint64_t al = (uint64_t)(uint32_t)a * b;
-    const uint64_t ah = (a >> 32) * b;
-    const uint64_t cl = (uint64_t)(uint32_t)c * d;
-    const uint64_t ch = (c >> 32) * d;
-    /* a b = ah 2^32 + al and c d = ch 2^32 + cl: compare the high parts, then the rest */
-    const uint64_t lo1 = al + (ah << 32);
-    const uint64_t hi1 = (ah >> 32) + (lo1 < al ? 1u : 0u);
-    const uint64_t lo2 = cl + (ch << 32);
-    const uint64_t hi2 = (ch >> 32) + (lo2 < cl ? 1u : 0u);
-    return hi1 < hi2 || (hi1 == hi2 && lo1 < lo2);
 }
 
 /* The decision on p of the line of the current sums, from the reference *l and the figures of
@@ -1843,7 +1818,7 @@ static LLOC_FX_NOINLINE int prv_lazy_decide(prv_fx_lazy_t *lz, const prv_fx_line
         return 0;
     }
     /* M - cs = dpsi |p - c| <= num r / den2 < g (g < 2^27) */
-    return prv_lazy_less(lz->num, r, lz->den2, g) ? dec : 0;
+    return lloc_fx_u128_cmp(lloc_fx_u128_mul_u64(lz->num, r), lloc_fx_u128_mul_u64(lz->den2, g)) < 0 ? dec : 0;
 }
 
 /* Each inlier after the reference (the set bits of (ref_last, last]) refitted in turn, as
@@ -1884,9 +1859,6 @@ static void prv_lazy_rebase(prv_fx_lazy_t *lz, const lloc_lines_fx_work_t *w, co
 static void prv_lazy_start(uint8_t fit, prv_fx_lazy_t *lz, const prv_fx_sums_t *s, prv_fx_line_t *l, size_t last)
 {
     lz->ref_last = last;
-    lz->m = 0u;
-    lz->have_ts = false;
-    lz->proof = false;
     lz->every = fit != LLOC_LINES_FIT_TLS || !prv_lazy_ref(lz, s, l);
 }
 
@@ -1894,8 +1866,8 @@ static bool prv_lazy_in(prv_fx_lazy_t *lz, const lloc_lines_fx_work_t *w, const 
                         lloc_q18_14_t thr, lloc_fx_point_t p)
 {
     lz->have_ts = false;
-    if (!lz->every && lz->m != 0u) {
-        if (lz->proof && lz->m < PRV_LAZY_MAX_M) {
+    if (!lz->every && lz->a.m != 0u) {
+        if (lz->a.m < PRV_LAZY_MAX_M) {
             const int dec = prv_lazy_decide(lz, l, p, thr);
             if (dec != 0) {
                 return dec > 0;
@@ -1922,23 +1894,24 @@ static void prv_lazy_add(uint8_t fit, prv_fx_lazy_t *lz, const prv_fx_sums_t *s,
     /* |t|, |s| < 2^26.5: each product one 32 x 32 -> 64-bit multiply, |t| + |s| in 32 bits */
     const int32_t t8 = lz->t8;
     const int32_t s8 = lz->s8;
+    prv_fx_lazy_sums_t *a = &lz->a;
     const int64_t tt = (int64_t)t8 * t8;
     const int64_t ss = (int64_t)s8 * s8;
-    lz->sp += (int64_t)t8 * s8;
-    lz->ss2 += ss;
-    lz->sr += tt + ss;
-    lz->st += t8;
-    lz->ss += s8;
+    a->sp += (int64_t)t8 * s8;
+    a->ss2 += ss;
+    a->sr += tt + ss;
+    a->st += t8;
+    a->ss += s8;
     const uint32_t at = (uint32_t)(t8 < 0 ? -t8 : t8);
     const uint32_t as = (uint32_t)(s8 < 0 ? -s8 : s8);
-    lz->e1 += (int64_t)(2u * (at + as + 1u));  /* < 2^28.6 */
-    lz->m++;
+    a->e1 += (int64_t)(2u * (at + as + 1u));  /* < 2^28.6 */
+    a->m++;
     prv_lazy_state(lz, s->n);
 }
 
 static void prv_lazy_end(prv_fx_lazy_t *lz, const lloc_lines_fx_work_t *w, const prv_fx_sums_t *s, prv_fx_line_t *l, size_t last)
 {
-    if (!lz->every && lz->m != 0u) {
+    if (!lz->every && lz->a.m != 0u) {
         prv_lazy_rebase(lz, w, s, l, last);
     }
 }

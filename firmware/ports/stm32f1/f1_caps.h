@@ -65,7 +65,7 @@
 #endif
 /* Issue 16 (docs/fixed-point.md, "The growth's put-off refits"): the LSQ growth's refits put off
  * while a bound proves the decisions, the same results in fewer instructions, with the speed build
- * (the CB) and not on the C8, where its 2.4 kB of flash would go the wrong way. */
+ * (the CB) and not on the C8, where its 2.3 kB of flash would go the wrong way. */
 #ifndef LLOC_CFG_FX_LINES_LAZY_REFIT
 #define LLOC_CFG_FX_LINES_LAZY_REFIT LLOC_CFG_FX_SPEED_INLINE
 #endif
